@@ -1,0 +1,1 @@
+"""Scripted bots, one module per arena, all sharing the skill-level scheme of ``base``."""

@@ -1,0 +1,39 @@
+"""What acts: the one small protocol every bot, trained or scripted, implements.
+
+A policy reads one seat's egocentric observation (the arena's named features)
+and returns controller values for that seat, once per decision.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from envs.arena import Arena
+
+
+@runtime_checkable
+class Policy(Protocol):
+    spec: str  # the string that names this policy everywhere (CLI, UI, store)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget any per-episode state; reseed the policy's own randomness."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Controller values for the observation (see the arena's ``controller``)."""
+
+
+class RandomPolicy:
+    """Uniformly random rows of the arena's discrete action table, one per decision."""
+
+    def __init__(self, arena_cls: type[Arena], spec: str = "random"):
+        self.spec = spec
+        self.table = arena_cls.actions.table
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.table[int(self.rng.integers(len(self.table)))]

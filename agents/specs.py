@@ -1,0 +1,81 @@
+"""Policy spec strings, parsed in one place.
+
+A spec names a policy everywhere (CLI, UI dropdown, store, config):
+
+- ``random``           uniformly random rows of the arena's action table
+- ``heuristic:L``      the arena's scripted bot at skill level L (1..5)
+
+Other kinds (checkpoints, Stable-Baselines3 files, Markov ensembles) register a
+factory in ``SPEC_KINDS`` under their prefix.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+
+from agents.heuristics.base import LEVELS
+from agents.policy import Policy, RandomPolicy
+from envs.registry import arena_class
+
+HEURISTICS: dict[str, str] = {
+    "tank": "agents.heuristics.tank:TankHeuristic",
+    "sumo": "agents.heuristics.sumo:SumoHeuristic",
+    "soccer": "agents.heuristics.soccer:SoccerHeuristic",
+    "shooter": "agents.heuristics.shooter:ShooterHeuristic",
+}
+
+
+class PolicySpecError(ValueError):
+    """A spec string that names no policy for this arena."""
+
+
+def _load(target: str):
+    module, name = target.split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def _random(arena: str, arg: str | None, spec: str) -> Policy:
+    if arg:
+        raise PolicySpecError(f"'random' takes no argument, got {spec!r}")
+    return RandomPolicy(arena_class(arena), spec="random")
+
+
+def _heuristic(arena: str, arg: str | None, spec: str) -> Policy:
+    try:
+        level = int(arg) if arg is not None else 5
+    except ValueError:
+        level = -1
+    if level not in LEVELS:
+        raise PolicySpecError(
+            f"bad heuristic level in {spec!r}: use heuristic:1 .. heuristic:5 (5 is strongest)"
+        )
+    return _load(HEURISTICS[arena])(arena_class(arena), level)
+
+
+# prefix -> factory(arena_name, argument_or_None, full_spec)
+SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
+    "random": _random,
+    "heuristic": _heuristic,
+}
+
+
+def builtin_specs() -> list[str]:
+    """The specs every arena always offers, in dropdown order."""
+    return ["random"] + [f"heuristic:{lv}" for lv in LEVELS]
+
+
+def make_policy(spec: str, arena: str) -> Policy:
+    """Build the policy a spec names, for the given arena; raise PolicySpecError if none."""
+    arena_class(arena)  # unknown arena -> error listing the valid ones
+    if not isinstance(spec, str) or not spec.strip():
+        raise PolicySpecError(f"empty policy spec; valid: {', '.join(valid_spec_help())}")
+    kind, sep, arg = spec.strip().partition(":")
+    factory = SPEC_KINDS.get(kind)
+    if factory is None:
+        raise PolicySpecError(f"unknown policy spec {spec!r}; valid: {', '.join(valid_spec_help())}")
+    return factory(arena, arg if sep else None, spec.strip())
+
+
+def valid_spec_help() -> list[str]:
+    return ["random", "heuristic:1..5"] + [f"{k}:..." for k in SPEC_KINDS if k not in ("random", "heuristic")]

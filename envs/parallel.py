@@ -1,0 +1,123 @@
+"""PettingZoo face: both seats of an arena as a ``ParallelEnv``.
+
+Agents are ``player_0`` (seat 0) and ``player_1`` (seat 1). Each env step repeats
+the given actions for ``decision_interval`` physics steps. Actions are indices
+into the arena's action table (``action_mode="discrete"``, the default) or raw
+controller vectors (``"continuous"``). Rewards are the sparse outcome: +1 to the
+winner and -1 to the loser when the match is decided, 0 otherwise. Infos carry
+the step's events and the outcome.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from envs.arena import DECISION_INTERVAL, Arena
+from envs.registry import arena_class
+
+AGENTS = ("player_0", "player_1")
+
+
+def action_space_for(arena_cls: type[Arena], action_mode: str) -> spaces.Space:
+    if action_mode == "discrete":
+        return spaces.Discrete(len(arena_cls.actions))
+    if action_mode == "continuous":
+        c = arena_cls.controller
+        return spaces.Box(c.low, c.high, dtype=np.float32)
+    raise ValueError(f"action_mode must be 'discrete' or 'continuous', got {action_mode!r}")
+
+
+def observation_space_for(arena_cls: type[Arena]) -> spaces.Box:
+    f = arena_cls.features
+    return spaces.Box(f.low, f.high, dtype=np.float32)
+
+
+def to_controls(arena_cls: type[Arena], action, action_mode: str, who: str) -> np.ndarray:
+    """An env action (index or vector) as validated controller values."""
+    if action_mode == "discrete":
+        try:
+            index = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"{who}: expected an action index, got {action!r}") from None
+        return arena_cls.actions.controls(index)
+    return arena_cls.controller.validate(action, who)
+
+
+class ArenaParallelEnv(ParallelEnv):
+    metadata = {"name": "playground_arena_v0", "render_modes": []}
+
+    def __init__(
+        self,
+        arena: str = "tank",
+        action_mode: str = "discrete",
+        decision_interval: int = DECISION_INTERVAL,
+        time_limit: float | None = None,
+    ):
+        self.arena_cls = arena_class(arena)
+        self.arena: Arena = self.arena_cls(time_limit=time_limit)
+        self.action_mode = action_mode
+        self._action_space = action_space_for(self.arena_cls, action_mode)
+        self._observation_space = observation_space_for(self.arena_cls)
+        if int(decision_interval) < 1:
+            raise ValueError(f"decision_interval must be >= 1, got {decision_interval!r}")
+        self.decision_interval = int(decision_interval)
+        self.possible_agents = list(AGENTS)
+        self.agents: list[str] = []
+        self.metadata = {"name": f"playground_{arena}_v0", "render_modes": []}
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._observation_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._action_space
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        self.arena.reset(seed)
+        self.agents = list(AGENTS)
+        obs = {a: self.arena.observe(i) for i, a in enumerate(AGENTS)}
+        return obs, {a: {} for a in AGENTS}
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset()")
+        missing = [a for a in AGENTS if a not in actions]
+        if missing:
+            raise ValueError(f"missing actions for {missing}; both seats act every step")
+        c0 = to_controls(self.arena_cls, actions["player_0"], self.action_mode, "player_0")
+        c1 = to_controls(self.arena_cls, actions["player_1"], self.action_mode, "player_1")
+        events = []
+        for _ in range(self.decision_interval):
+            events.extend(self.arena.step_trusted(c0, c1))
+            if self.arena.done:
+                break
+        a = self.arena
+        rewards = {ag: 0.0 for ag in AGENTS}
+        terminated = {ag: False for ag in AGENTS}
+        truncated = {ag: False for ag in AGENTS}
+        if a.done:
+            if a.winner is not None:
+                rewards[AGENTS[a.winner]] = 1.0
+                rewards[AGENTS[1 - a.winner]] = -1.0
+            # time running out is a truncation; a decided match (or stalemate rule) terminates
+            timed_out = a.end_cause == "timeout"
+            for ag in AGENTS:
+                terminated[ag] = not timed_out
+                truncated[ag] = timed_out
+        obs = {ag: a.observe(i) for i, ag in enumerate(AGENTS)}
+        info = {"events": [(e.kind, e.seat) for e in events]}
+        if a.done:
+            info.update(winner=a.winner, end_cause=a.end_cause)
+        infos = {ag: dict(info) for ag in AGENTS}
+        if a.done:
+            self.agents = []
+        return obs, rewards, terminated, truncated, infos
+
+
+def parallel_env(arena: str = "tank", **kwargs) -> ArenaParallelEnv:
+    return ArenaParallelEnv(arena, **kwargs)

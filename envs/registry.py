@@ -1,0 +1,35 @@
+"""The arenas by name: one place to look them up, with an error that lists them."""
+
+from __future__ import annotations
+
+import importlib
+
+from envs.arena import Arena
+
+# name -> "module:ClassName"; imported lazily so a broken arena cannot take the others down
+ARENAS: dict[str, str] = {
+    "tank": "envs.tank:TankArena",
+    "sumo": "envs.sumo:SumoArena",
+    "soccer": "envs.soccer:SoccerArena",
+    "shooter": "envs.shooter:ShooterArena",
+}
+
+
+class UnknownArenaError(KeyError):
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def arena_class(name: str) -> type[Arena]:
+    try:
+        target = ARENAS[name]
+    except KeyError:
+        raise UnknownArenaError(
+            f"unknown arena {name!r}; choose one of: {', '.join(ARENAS)}"
+        ) from None
+    module, cls = target.split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_arena(name: str, **kwargs) -> Arena:
+    return arena_class(name)(**kwargs)

@@ -1,0 +1,54 @@
+"""``playground``: the command line. With no subcommand it serves the web UI."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+import playground.commands
+from playground.errors import CliError
+from agents.specs import PolicySpecError
+from envs.controls import ControlError
+from envs.registry import UnknownArenaError
+
+DESCRIPTION = """\
+Arena Playground: pilot an agent in a physics arena against scripted or trained bots,
+record demonstrations, train bots, and evaluate them head to head.
+
+Run with no subcommand to start the web UI (same as `playground serve`)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="playground", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    for info in sorted(pkgutil.iter_modules(playground.commands.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"playground.commands.{info.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        argv = ["serve", *argv] if "serve" in parser._subparsers._group_actions[0].choices else argv
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:
+        print(f"playground {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

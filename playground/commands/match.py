@@ -1,0 +1,82 @@
+"""``playground match``: headless games between two policies, seeded pairs with sides swapped."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from agents.play import play_pair
+from agents.specs import make_policy, valid_spec_help
+from envs.registry import ARENAS, arena_class
+from playground.errors import CliError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "match",
+        help="play headless games between two bots and print the result",
+        description=(
+            "Play GAMES headless games between P0 and P1. Games come in pairs on the same "
+            "seed with seats swapped, so an odd count is rounded up. Wins are counted per "
+            "policy, not per seat: p0_wins are games P0 won from either seat."
+        ),
+    )
+    p.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena to play (default: tank)")
+    p.add_argument("--p0", default="heuristic:5", help=f"first policy spec ({', '.join(valid_spec_help())})")
+    p.add_argument("--p1", default="random", help="second policy spec (default: random)")
+    p.add_argument("--games", type=int, default=20, help="number of games, rounded up to pairs (default: 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds per game (default: the arena's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.games < 1:
+        raise CliError(f"--games must be at least 1, got {args.games}")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    arena_class(args.arena)
+    a = make_policy(args.p0, args.arena)
+    b = make_policy(args.p1, args.arena)
+    pairs = (args.games + 1) // 2
+    results = []
+    start = time.perf_counter()
+    show_progress = not args.json and sys.stderr.isatty()
+    for i in range(pairs):
+        results.extend(play_pair(args.arena, a, b, args.seed + i, time_limit=args.time_limit))
+        if show_progress:
+            print(f"\r{len(results)}/{2 * pairs} games", end="", file=sys.stderr, flush=True)
+    if show_progress:
+        print(file=sys.stderr)
+    elapsed = time.perf_counter() - start
+    wins_a = sum(r.winner == "A" for r in results)
+    wins_b = sum(r.winner == "B" for r in results)
+    draws = len(results) - wins_a - wins_b
+    causes: dict[str, int] = {}
+    for r in results:
+        causes[r.end_cause] = causes.get(r.end_cause, 0) + 1
+    summary = {
+        "arena": args.arena,
+        "p0": a.spec,
+        "p1": b.spec,
+        "games": len(results),
+        "p0_wins": wins_a,
+        "p1_wins": wins_b,
+        "draws": draws,
+        "p0_score": (wins_a + 0.5 * draws) / len(results),
+        "end_causes": causes,
+        "mean_game_seconds": sum(r.steps for r in results) / len(results) / 60.0,
+        "seed": args.seed,
+        "wall_seconds": elapsed,
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{args.arena}: {a.spec} vs {b.spec}, {len(results)} games (seeds {args.seed}..{args.seed + pairs - 1}, sides swapped)")
+        print(f"  {a.spec:>14} wins {wins_a:4d}   {b.spec} wins {wins_b:4d}   draws {draws:4d}")
+        print(f"  score {100 * summary['p0_score']:.1f}% for {a.spec}; ends: " + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
+        print(f"  mean game {summary['mean_game_seconds']:.1f} s of play; {len(results) / elapsed:.1f} games/s")
+    return 0
