@@ -37,7 +37,7 @@ def _load(target: str):
 
 def _random(arena: str, arg: str | None, spec: str) -> Policy:
     if arg:
-        raise PolicySpecError(f"'random' takes no argument, got {spec!r}")
+        raise PolicySpecError(f"'random' takes no argument, got {spec!r}; for a scripted bot use heuristic:1..5")
     return RandomPolicy(arena_class(arena), spec="random")
 
 

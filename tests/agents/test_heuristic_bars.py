@@ -1,0 +1,29 @@
+"""Issue bar: heuristic:5 wins >= 95% of 200 seeded games vs random and >= 80% vs heuristic:1."""
+
+from __future__ import annotations
+
+import pytest
+
+from agents.play import play_pair
+from agents.specs import make_policy
+
+
+def _win_share(arena: str, a_spec: str, b_spec: str, games: int) -> tuple[float, int]:
+    a, b = make_policy(a_spec, arena), make_policy(b_spec, arena)
+    wins = 0
+    for seed in range(games // 2):
+        for r in play_pair(arena, a, b, seed):
+            wins += r.winner == "A"
+    return wins / games, wins
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rival,bar", [("random", 0.95), ("heuristic:1", 0.80)])
+def test_heuristic5_bar_200_games(arena_name, rival, bar):
+    share, wins = _win_share(arena_name, "heuristic:5", rival, 200)
+    assert share >= bar, f"{arena_name}: heuristic:5 won {wins}/200 vs {rival}"
+
+
+def test_heuristic5_beats_random_quick(arena_name):
+    share, wins = _win_share(arena_name, "heuristic:5", "random", 20)
+    assert share >= 0.8, f"{arena_name}: heuristic:5 won only {wins}/20 vs random"
