@@ -1,0 +1,67 @@
+"""The CLI end to end through ``main`` (same code path as the console script)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from playground.cli import main
+
+
+def test_help_lists_every_subcommand(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("match", "bench"):
+        assert command in out
+
+
+def test_match_json_counts_add_up(capsys):
+    assert main(["match", "--arena", "tank", "--p0", "heuristic:5", "--p1", "random", "--games", "6", "--seed", "3", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["arena"] == "tank" and result["games"] == 6
+    assert result["p0_wins"] + result["p1_wins"] + result["draws"] == 6
+    assert result["p0_wins"] >= 5
+
+
+def test_match_is_reproducible(capsys):
+    main(["match", "--p0", "heuristic:3", "--p1", "heuristic:2", "--games", "4", "--seed", "11", "--json"])
+    first = json.loads(capsys.readouterr().out)
+    main(["match", "--p0", "heuristic:3", "--p1", "heuristic:2", "--games", "4", "--seed", "11", "--json"])
+    second = json.loads(capsys.readouterr().out)
+    for key in ("p0_wins", "p1_wins", "draws", "end_causes", "mean_game_seconds"):
+        assert first[key] == second[key]
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["match", "--p0", "heuristc:5"], "heuristic:1..5"),
+        (["match", "--p1", "heuristic:7"], "heuristic:1"),
+        (["match", "--games", "0"], "--games"),
+        (["bench", "--seconds", "0"], "--seconds"),
+    ],
+)
+def test_user_errors_are_one_line(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_bad_flag_names_valid_choices():
+    proc = subprocess.run(
+        [sys.executable, "-m", "playground", "match", "--arena", "chess"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert "invalid choice" in proc.stderr and "tank" in proc.stderr
+
+
+def test_bench_json_has_arenas_and_references(capsys):
+    assert main(["bench", "--arena", "tank", "--seconds", "0.05", "--repeats", "1", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["arenas"]["tank"] > 1000
+    assert result["reference"]["raw_pymunk_two_body"] > 1000
