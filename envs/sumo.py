@@ -1,0 +1,265 @@
+"""Sumo duel (seed 001_… §3.1): two roller balls on a round platform; push the rival off.
+
+Description
+    A disc-shaped platform seen from above. Each seat drives a rolling ball by
+    applying force along two axes; rolling resistance brings a ball to a stop when
+    no force is applied. A ``dash`` button gives a short burst of speed along the
+    force direction, then needs a cooldown. Balls bounce off each other. A ball
+    whose centre leaves the disc is out.
+
+Controller
+    axes ``force_x``, ``force_y`` (in the seat's frame; the vector is clipped to
+    length 1); button ``dash``.
+
+Action table
+    the 8 compass force directions, idle, and the 8 directions with ``dash``.
+
+Observation
+    ``FEATURES`` below, all egocentric (seat 1 sees the platform rotated by 180
+    degrees). The seed's Eq. 3 quantities are ``time_left``, ``self_edge_distance``,
+    ``rival_distance``, ``self_vx``, ``self_vy``, ``rival_vx`` and ``rival_vy``; the
+    rest (positions, the rival's offset and edge distance, the way to the centre,
+    closing and outward speeds, push alignment, dash cooldowns) save a policy from
+    reconstructing geometry.
+
+Starting state
+    Seat 0 starts in the lower half of the disc at a seeded angle and radius; seat 1
+    starts opposite it through the centre, with a little seeded jitter. Both at rest.
+
+Episode end
+    A ball's centre leaves the disc (``ring_out``, credited to the other seat; if
+    both leave on the same step it is a draw, cause ``double_ring_out``), or the
+    time limit (a ``timeout`` event; a draw with cause ``stalemate``, seed Eq. 2).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pymunk
+
+from envs.arena import PHYSICS_DT, Arena
+from envs.controls import ActionTable, Controller
+from envs.features import Feature, FeatureSpec, signed, unit
+
+PLATFORM_RADIUS = 5.0  # m, the ring a ball's centre must stay inside
+BALL_RADIUS = 0.5  # m
+BALL_MASS = 1.0  # kg
+DRIVE_FORCE = 9.0  # N at full stick (9 m/s^2 on a lone ball)
+ROLL_DAMPING = 3.0  # 1/s, linear velocity decay: top speed = force / (mass * damping)
+TOP_SPEED = DRIVE_FORCE / (BALL_MASS * ROLL_DAMPING)  # m/s, 3 m/s at full stick
+DASH_SPEED = 3.0  # m/s added along the force direction by a dash
+DASH_COOLDOWN = 2.5  # s between dashes
+BALL_ELASTICITY = 0.6  # restitution of ball-on-ball hits (pymunk multiplies the two shapes')
+SPEED_BOUND = TOP_SPEED + DASH_SPEED  # m/s, the velocity features' full scale
+START_RADIUS = (2.0, 3.0)  # m, seeded distance of seat 0 from the centre
+START_SPREAD = math.radians(35.0)  # seat 0 starts within this angle of straight down
+START_JITTER = 0.15  # m, seat 1's offset from the exact mirror image
+CONTACT_MEMORY = 1.0  # s, a ring out within this long after a touch counts as "pushed"
+_COOLDOWN_STEPS = int(round(DASH_COOLDOWN / PHYSICS_DT))
+_CONTACT_STEPS = int(round(CONTACT_MEMORY / PHYSICS_DT))
+_DAMPING_PER_SECOND = math.exp(-ROLL_DAMPING)  # pymunk's space.damping: velocity kept per second
+_CONTACT_DIST = 2.0 * BALL_RADIUS + 0.02
+
+CONTROLLER = Controller(axes=("force_x", "force_y"), buttons=("dash",))
+_COMPASS = (
+    ("n", 0.0, 1.0),
+    ("ne", math.sqrt(0.5), math.sqrt(0.5)),
+    ("e", 1.0, 0.0),
+    ("se", math.sqrt(0.5), -math.sqrt(0.5)),
+    ("s", 0.0, -1.0),
+    ("sw", -math.sqrt(0.5), -math.sqrt(0.5)),
+    ("w", -1.0, 0.0),
+    ("nw", -math.sqrt(0.5), math.sqrt(0.5)),
+)
+ACTIONS = ActionTable(
+    CONTROLLER,
+    [(f"push_{n}", {"force_x": x, "force_y": y}) for n, x, y in _COMPASS]
+    + [("idle", {})]
+    + [(f"dash_{n}", {"force_x": x, "force_y": y, "dash": 1.0}) for n, x, y in _COMPASS],
+)
+FEATURES = FeatureSpec(
+    [
+        Feature("self_x", "signed", "own x / platform radius"),
+        Feature("self_y", "signed", "own y / platform radius"),
+        Feature("rival_x", "signed", "rival x / platform radius"),
+        Feature("rival_y", "signed", "rival y / platform radius"),
+        Feature("rival_dx", "signed", "rival minus own x / platform diameter"),
+        Feature("rival_dy", "signed", "rival minus own y / platform diameter"),
+        Feature("rival_distance", "unit", "centre-to-centre distance to the rival / platform diameter (Eq. 3)"),
+        Feature("self_edge_distance", "unit", "own radial distance to the edge / platform radius (Eq. 3)"),
+        Feature("rival_edge_distance", "unit", "rival radial distance to the edge / platform radius"),
+        Feature("centre_dx", "signed", "unit direction from me to the centre (0 at the centre)"),
+        Feature("centre_dy", "signed", "unit direction from me to the centre (0 at the centre)"),
+        Feature("self_vx", "signed", "own velocity / speed bound (Eq. 3)"),
+        Feature("self_vy", "signed", "own velocity / speed bound (Eq. 3)"),
+        Feature("rival_vx", "signed", "rival velocity / speed bound (Eq. 3)"),
+        Feature("rival_vy", "signed", "rival velocity / speed bound (Eq. 3)"),
+        Feature("self_outward_speed", "signed", "own speed away from the centre / speed bound"),
+        Feature("rival_outward_speed", "signed", "rival speed away from the centre / speed bound"),
+        Feature("closing_speed", "signed", "rate the gap to the rival shrinks / twice the speed bound"),
+        Feature("push_alignment", "signed", "cos of angle between me-to-rival and centre-to-rival (+1: I push it straight out)"),
+        Feature("self_dash_cooldown", "unit", "own dash cooldown left / cooldown"),
+        Feature("rival_dash_cooldown", "unit", "rival dash cooldown left / cooldown"),
+        Feature("time_left", "unit", "time left / time limit (Eq. 3)"),
+    ]
+)
+
+
+class Ball:
+    __slots__ = ("body", "cooldown")
+
+    def __init__(self, body: pymunk.Body):
+        self.body = body
+        self.cooldown = 0  # physics steps until the next dash
+
+
+class SumoArena(Arena):
+    name = "sumo"
+    version = 1
+    controller = CONTROLLER
+    actions = ACTIONS
+    features = FEATURES
+    DEFAULT_TIME_LIMIT = 20.0
+
+    def _build(self) -> None:
+        space = pymunk.Space()
+        space.iterations = 5
+        space.damping = _DAMPING_PER_SECOND
+        rng = self.np_random
+        angle = -math.pi / 2 + float(rng.uniform(-START_SPREAD, START_SPREAD))
+        radius = float(rng.uniform(*START_RADIUS))
+        x0, y0 = radius * math.cos(angle), radius * math.sin(angle)
+        jx, jy = (float(v) for v in rng.uniform(-START_JITTER, START_JITTER, size=2))
+        self.balls = []
+        for x, y in ((x0, y0), (-x0 + jx, -y0 + jy)):
+            body = pymunk.Body(BALL_MASS, math.inf)  # no spin: the balls slide-roll without torque
+            body.position = (x, y)
+            shape = pymunk.Circle(body, BALL_RADIUS)
+            shape.elasticity = math.sqrt(BALL_ELASTICITY)
+            shape.friction = 0.0
+            space.add(body, shape)
+            self.balls.append(Ball(body))
+        self.last_contact = -_CONTACT_STEPS - 1  # step of the most recent touch
+        self.space = space
+
+    def _step(self, c0: np.ndarray, c1: np.ndarray) -> None:
+        for seat, c in ((0, c0), (1, c1)):
+            ball = self.balls[seat]
+            fx, fy = float(c[0]), float(c[1])
+            norm = math.hypot(fx, fy)
+            if norm > 1.0:
+                fx, fy = fx / norm, fy / norm
+                norm = 1.0
+            wx, wy = self.to_world(seat, fx, fy)
+            body = ball.body
+            body.force = (wx * DRIVE_FORCE, wy * DRIVE_FORCE)
+            if ball.cooldown > 0:
+                ball.cooldown -= 1
+            elif c[2] > 0.5 and norm > 1e-6:
+                vx, vy = body.velocity
+                body.velocity = (vx + wx / norm * DASH_SPEED, vy + wy / norm * DASH_SPEED)
+                ball.cooldown = _COOLDOWN_STEPS
+        self.space.step(PHYSICS_DT)
+        p0, p1 = self.balls[0].body.position, self.balls[1].body.position
+        x0, y0, x1, y1 = p0.x, p0.y, p1.x, p1.y
+        if (x1 - x0) ** 2 + (y1 - y0) ** 2 <= _CONTACT_DIST * _CONTACT_DIST:
+            self.last_contact = self.step_count
+        r2 = PLATFORM_RADIUS * PLATFORM_RADIUS
+        out0, out1 = x0 * x0 + y0 * y0 > r2, x1 * x1 + y1 * y1 > r2
+        if not (out0 or out1):
+            return
+        detail = "pushed" if self.step_count - self.last_contact <= _CONTACT_STEPS else "fell"
+        if out0:
+            self.emit("ring_out", 1, detail)
+        if out1:
+            self.emit("ring_out", 0, detail)
+        if out0 and out1:
+            self.finish(None, "double_ring_out")
+        else:
+            self.finish(1 if out0 else 0, "ring_out")
+
+    def _time_up(self) -> None:
+        self.emit("timeout", -1)
+        self.finish(None, "stalemate")
+
+    # ------------------------------------------------------------------ observation
+    def observe(self, seat: int) -> np.ndarray:
+        me, rival = self.balls[seat], self.balls[1 - seat]
+        mp, rp = me.body.position, rival.body.position
+        mv, rv = me.body.velocity, rival.body.velocity
+        if seat == 0:
+            sx, sy, rx, ry = mp.x, mp.y, rp.x, rp.y
+            svx, svy, rvx, rvy = mv.x, mv.y, rv.x, rv.y
+        else:  # the 180-degree rotation, inlined for speed
+            sx, sy, rx, ry = -mp.x, -mp.y, -rp.x, -rp.y
+            svx, svy, rvx, rvy = -mv.x, -mv.y, -rv.x, -rv.y
+        R = PLATFORM_RADIUS
+        dx, dy = rx - sx, ry - sy
+        dist = math.sqrt(dx * dx + dy * dy)
+        s_r = math.sqrt(sx * sx + sy * sy)
+        r_r = math.sqrt(rx * rx + ry * ry)
+        # unit direction to the centre, and outward speeds (zero exactly at the centre)
+        cx, cy = (-sx / s_r, -sy / s_r) if s_r > 1e-9 else (0.0, 0.0)
+        s_out = -(svx * cx + svy * cy)
+        if r_r > 1e-9:
+            rux, ruy = rx / r_r, ry / r_r
+            r_out = rvx * rux + rvy * ruy
+        else:
+            rux = ruy = r_out = 0.0
+        if dist > 1e-9:
+            closing = -((rvx - svx) * dx + (rvy - svy) * dy) / dist
+            align = (dx * rux + dy * ruy) / dist
+        else:
+            closing = align = 0.0
+        D = 2.0 * R
+        V = SPEED_BOUND
+        out = [
+            sx / R, sy / R, rx / R, ry / R,
+            dx / D, dy / D, dist / D,
+            (R - s_r) / R, (R - r_r) / R,
+            cx, cy,
+            svx / V, svy / V, rvx / V, rvy / V,
+            s_out / V, r_out / V,
+            closing / (2.0 * V),
+            align,
+            me.cooldown / _COOLDOWN_STEPS, rival.cooldown / _COOLDOWN_STEPS,
+            (self.max_steps - self.step_count) / self.max_steps if self.step_count < self.max_steps else 0.0,
+        ]
+        return np.clip(np.array(out, dtype=np.float32), FEATURES.low, FEATURES.high)
+
+    # ------------------------------------------------------------------ HUD and drawing
+    def edge_distance(self, seat: int) -> float:
+        """Metres from the seat's ball centre to the platform edge (negative once out)."""
+        p = self.balls[seat].body.position
+        return float(PLATFORM_RADIUS - math.hypot(p.x, p.y))
+
+    def score(self) -> tuple[float, float]:
+        return self.edge_distance(0), self.edge_distance(1)
+
+    def seat_status(self, seat: int) -> dict[str, float]:
+        b = self.balls[seat]
+        return {
+            "edge_distance": self.edge_distance(seat),
+            "speed": float(b.body.velocity.length),
+            "dash_cooldown": b.cooldown / _COOLDOWN_STEPS,
+        }
+
+    def render_state(self) -> dict[str, Any]:
+        return {
+            "platform_radius": PLATFORM_RADIUS,
+            "ball_radius": BALL_RADIUS,
+            "balls": [
+                {
+                    "x": float(b.body.position.x),
+                    "y": float(b.body.position.y),
+                    "vx": float(b.body.velocity.x),
+                    "vy": float(b.body.velocity.y),
+                    "dash_cooldown": b.cooldown / _COOLDOWN_STEPS,
+                    "dash_ready": float(b.cooldown == 0),
+                }
+                for b in self.balls
+            ],
+        }
