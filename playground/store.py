@@ -1,0 +1,398 @@
+"""The one store: a SQLite file holding every round people play and every headless game.
+
+Rounds from the web UI (``record_round``), head-to-head evaluations and tournaments
+(``record_game`` / ``record_games``) land in the same ``games`` table, so a tally reads the
+same way whoever played.
+
+Schema (``PRAGMA user_version`` = ``SCHEMA_VERSION``)
+    ``players``   people who pilot in the UI, by name
+    ``policies``  policy specs that have played (``random``, ``heuristic:3``, checkpoints)
+    ``matches``   a session of rounds or one eval / tournament run: arena, both sides, source
+    ``games``     one row per round: arena, side A and side B (name + kind 'player'|'policy'),
+                  the seat A sat in, outcome **from A's view** ('win'|'draw'|'loss'|'abandoned'),
+                  seed, physics steps, end cause, source ('ui'|'eval'|'tournament'), time.
+
+A tally for (X, arena, Y) counts games where X was side A against Y and, flipped, games
+where Y was side A against X. Names are matched as given, whatever their kind.
+
+Threads: one connection guarded by a lock (the web UI calls from several threads); the file
+is in WAL mode with a busy timeout, so a CLI run and the UI can share it.
+"""
+
+from __future__ import annotations
+
+import os
+import sqlite3
+import threading
+import time
+import uuid
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from playground.stats import wilson_interval
+
+if TYPE_CHECKING:  # pragma: no cover
+    from agents.play import GameResult
+
+SCHEMA_VERSION = 1
+OUTCOMES = ("win", "draw", "loss", "abandoned")
+SOURCES = ("ui", "eval", "tournament")
+FEW_GAMES = 10  # below this a tally is flagged as thin
+_FLIP = {"win": "loss", "loss": "win", "draw": "draw", "abandoned": "abandoned"}
+_LETTER = {"win": "W", "draw": "D", "loss": "L"}
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS players (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL UNIQUE,
+    created_at REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS policies (
+    id INTEGER PRIMARY KEY,
+    spec TEXT NOT NULL UNIQUE,
+    created_at REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS matches (
+    id TEXT PRIMARY KEY,
+    arena TEXT NOT NULL,
+    a_name TEXT NOT NULL,
+    b_name TEXT NOT NULL,
+    source TEXT NOT NULL,
+    created_at REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS games (
+    id INTEGER PRIMARY KEY,
+    match_id TEXT REFERENCES matches(id),
+    arena TEXT NOT NULL,
+    a_name TEXT NOT NULL,
+    a_kind TEXT NOT NULL CHECK (a_kind IN ('player', 'policy')),
+    b_name TEXT NOT NULL,
+    b_kind TEXT NOT NULL CHECK (b_kind IN ('player', 'policy')),
+    a_seat INTEGER NOT NULL CHECK (a_seat IN (0, 1)),
+    outcome TEXT NOT NULL CHECK (outcome IN ('win', 'draw', 'loss', 'abandoned')),
+    seed INTEGER,
+    steps INTEGER NOT NULL DEFAULT 0,
+    end_cause TEXT NOT NULL DEFAULT '',
+    source TEXT NOT NULL,
+    created_at REAL NOT NULL
+);
+CREATE INDEX IF NOT EXISTS games_by_a ON games (a_name, arena, b_name);
+CREATE INDEX IF NOT EXISTS games_by_b ON games (b_name, arena, a_name);
+"""
+
+
+class StoreError(Exception):
+    """The store file cannot be used; the message names the file and what to do."""
+
+
+def default_db_path() -> Path:
+    """``$XDG_DATA_HOME/arena-playground/playground.sqlite3`` (``~/.local/share`` by default); makes the folder."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    folder = Path(base) / "arena-playground"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder / "playground.sqlite3"
+
+
+@dataclass(frozen=True)
+class Tally:
+    player: str
+    arena: str
+    opponent: str
+    wins: int
+    draws: int
+    losses: int
+    abandoned: int
+    games: int  # wins + draws + losses; abandoned rounds are not counted as played
+    score: float  # (wins + draws/2) / games, 0.0 when no games
+    wilson_low: float
+    wilson_high: float
+    last10: str  # e.g. "WWDLW", newest last, counted games only
+    few_games: bool  # games < 10
+
+
+def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally:
+    w = outcomes.count("win")
+    d = outcomes.count("draw")
+    l = outcomes.count("loss")
+    ab = outcomes.count("abandoned")
+    n = w + d + l
+    low, high = wilson_interval(w, d, l)
+    counted = [_LETTER[o] for o in outcomes if o != "abandoned"]
+    return Tally(
+        player, arena, opponent, w, d, l, ab, n,
+        (w + 0.5 * d) / n if n else 0.0, low, high, "".join(counted[-10:]), n < FEW_GAMES,
+    )
+
+
+def _check_outcome(outcome: str) -> None:
+    if outcome not in OUTCOMES:
+        raise ValueError(f"outcome must be one of {', '.join(OUTCOMES)}; got {outcome!r}")
+
+
+def _check_source(source: str) -> None:
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {', '.join(SOURCES)}; got {source!r}")
+
+
+class Store:
+    """SQLite store of players, policies, matches and games. Safe to share between threads."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._lock = threading.RLock()
+        try:
+            if self.path.parent and not self.path.parent.exists():
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._conn = sqlite3.connect(
+                str(self.path), timeout=10.0, check_same_thread=False, isolation_level=None
+            )
+        except (sqlite3.Error, OSError) as exc:
+            raise StoreError(f"cannot open the store {self.path}: {exc}") from None
+        try:
+            self._conn.execute("PRAGMA busy_timeout = 10000")
+            version = self._conn.execute("PRAGMA user_version").fetchone()[0]
+            if version > SCHEMA_VERSION:
+                raise StoreError(
+                    f"the store {self.path} was written by a newer Arena Playground "
+                    f"(schema {version}, this one reads {SCHEMA_VERSION}); upgrade, or pass another --db"
+                )
+            self._conn.execute("PRAGMA journal_mode = WAL")
+            self._conn.execute("PRAGMA foreign_keys = ON")
+            with self._tx():
+                for stmt in _SCHEMA.split(";"):
+                    if stmt.strip():
+                        self._conn.execute(stmt)
+                if version < SCHEMA_VERSION:
+                    self._conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        except StoreError:
+            self._conn.close()
+            raise
+        except sqlite3.DatabaseError as exc:
+            self._conn.close()
+            msg = str(exc)
+            if "not a database" in msg or "malformed" in msg:
+                raise StoreError(
+                    f"{self.path} is not a playground SQLite database ({msg}); "
+                    "move it aside or pass another --db"
+                ) from None
+            if "readonly" in msg or "unable to open" in msg or "disk I/O" in msg:
+                raise StoreError(f"the store {self.path} is not writable ({msg})") from None
+            raise StoreError(f"cannot use the store {self.path}: {msg}") from None
+
+    # ------------------------------------------------------------------ plumbing
+
+    def _tx(self):
+        store = self
+
+        class _Tx:
+            def __enter__(self):
+                store._lock.acquire()
+                try:
+                    store._conn.execute("BEGIN IMMEDIATE")
+                except BaseException:
+                    store._lock.release()
+                    raise
+
+            def __exit__(self, exc_type, exc, tb):
+                try:
+                    store._conn.execute("COMMIT" if exc_type is None else "ROLLBACK")
+                finally:
+                    store._lock.release()
+                return False
+
+        return _Tx()
+
+    def _query(self, sql: str, params: tuple = ()) -> list[tuple]:
+        with self._lock:
+            return self._conn.execute(sql, params).fetchall()
+
+    def _ensure_side(self, name: str, kind: str, now: float) -> None:
+        table, col = ("players", "name") if kind == "player" else ("policies", "spec")
+        self._conn.execute(f"INSERT OR IGNORE INTO {table} ({col}, created_at) VALUES (?, ?)", (name, now))
+
+    def _ensure_match(self, match_id: str, arena: str, a: str, b: str, source: str, now: float) -> None:
+        self._conn.execute(
+            "INSERT OR IGNORE INTO matches (id, arena, a_name, b_name, source, created_at) VALUES (?, ?, ?, ?, ?, ?)",
+            (match_id, arena, a, b, source, now),
+        )
+
+    def _insert_game(self, row: tuple) -> int:
+        cur = self._conn.execute(
+            "INSERT INTO games (match_id, arena, a_name, a_kind, b_name, b_kind, a_seat, outcome, seed, steps,"
+            " end_cause, source, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            row,
+        )
+        return int(cur.lastrowid)
+
+    # ------------------------------------------------------------------ writing
+
+    def new_match(self, *, arena: str, a: str, b: str, source: str = "ui") -> str:
+        """Start a match (a UI session against one opponent, or one eval run); return its id."""
+        _check_source(source)
+        match_id = uuid.uuid4().hex
+        with self._tx():
+            self._ensure_match(match_id, arena, a, b, source, time.time())
+        return match_id
+
+    def record_round(
+        self,
+        *,
+        player: str,
+        arena: str,
+        opponent: str,
+        outcome: str,
+        seat: int = 0,
+        seed: int | None = None,
+        steps: int = 0,
+        end_cause: str = "",
+        match_id: str | None = None,
+        source: str = "ui",
+    ) -> int:
+        """Record one round a person played, outcome from the player's view; return the row id.
+
+        ``opponent`` is the policy spec the player faced. Raises ValueError for an outcome
+        outside ``OUTCOMES``, a seat other than 0/1, or an unknown source.
+        """
+        _check_outcome(outcome)
+        _check_source(source)
+        if seat not in (0, 1):
+            raise ValueError(f"seat must be 0 or 1, got {seat!r}")
+        if not player or not opponent:
+            raise ValueError("player and opponent names must not be empty")
+        now = time.time()
+        with self._tx():
+            self._ensure_side(player, "player", now)
+            self._ensure_side(opponent, "policy", now)
+            if match_id is not None:
+                self._ensure_match(match_id, arena, player, opponent, source, now)
+            return self._insert_game(
+                (match_id, arena, player, "player", opponent, "policy", seat, outcome, seed,
+                 int(steps), end_cause or "", source, now)
+            )
+
+    def record_game(
+        self,
+        *,
+        arena: str,
+        a_spec: str,
+        b_spec: str,
+        outcome: str,
+        a_seat: int = 0,
+        seed: int | None = None,
+        steps: int = 0,
+        end_cause: str = "",
+        match_id: str | None = None,
+        source: str = "eval",
+    ) -> int:
+        """Record one headless game between two policies, outcome from A's view; return the row id."""
+        return self.record_games(
+            arena=arena, a_spec=a_spec, b_spec=b_spec, match_id=match_id, source=source,
+            rows=[(outcome, a_seat, seed, steps, end_cause)],
+        )[0]
+
+    def record_games(
+        self,
+        *,
+        arena: str,
+        a_spec: str,
+        b_spec: str,
+        rows: Iterable[tuple[str, int, int | None, int, str]] = (),
+        results: Iterable[GameResult] = (),
+        match_id: str | None = None,
+        source: str = "eval",
+    ) -> list[int]:
+        """Record many headless games in one transaction; return their row ids.
+
+        Pass ``rows`` of ``(outcome, a_seat, seed, steps, end_cause)`` and/or ``results``
+        (``agents.play.GameResult``, whose ``winner`` is "A", "B" or None).
+        """
+        _check_source(source)
+        all_rows = [tuple(r) for r in rows]
+        for r in results:
+            outcome = "draw" if r.winner is None else ("win" if r.winner == "A" else "loss")
+            all_rows.append((outcome, r.a_seat, r.seed, r.steps, r.end_cause))
+        for outcome, a_seat, *_ in all_rows:
+            _check_outcome(outcome)
+            if a_seat not in (0, 1):
+                raise ValueError(f"a_seat must be 0 or 1, got {a_seat!r}")
+        now = time.time()
+        ids = []
+        with self._tx():
+            self._ensure_side(a_spec, "policy", now)
+            self._ensure_side(b_spec, "policy", now)
+            if match_id is not None:
+                self._ensure_match(match_id, arena, a_spec, b_spec, source, now)
+            for outcome, a_seat, seed, steps, end_cause in all_rows:
+                ids.append(self._insert_game(
+                    (match_id, arena, a_spec, "policy", b_spec, "policy", int(a_seat), outcome,
+                     None if seed is None else int(seed), int(steps), end_cause or "", source, now)
+                ))
+        return ids
+
+    # ------------------------------------------------------------------ reading
+
+    def _outcomes(self, player: str, arena: str, opponent: str) -> list[str]:
+        """Outcomes from ``player``'s view, oldest first."""
+        rows = self._query(
+            "SELECT id, outcome, a_name = ? FROM games WHERE arena = ? AND "
+            "((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?)) ORDER BY id",
+            (player, arena, player, opponent, opponent, player),
+        )
+        return [o if is_a else _FLIP[o] for _, o, is_a in rows]
+
+    def tally(self, player: str, arena: str, opponent: str) -> Tally:
+        """Wins, draws, losses and the score interval of ``player`` against ``opponent``."""
+        return _tally(player, arena, opponent, self._outcomes(player, arena, opponent))
+
+    def tallies(self, player: str, arena: str) -> list[Tally]:
+        """One tally per opponent ``player`` has met in ``arena``, most games first."""
+        rows = self._query(
+            "SELECT b_name FROM games WHERE a_name = ? AND arena = ? "
+            "UNION SELECT a_name FROM games WHERE b_name = ? AND arena = ?",
+            (player, arena, player, arena),
+        )
+        out = [self.tally(player, arena, name) for (name,) in rows if name != player]
+        out.sort(key=lambda t: (-t.games, -t.abandoned, t.opponent))
+        return out
+
+    def running_score(self, player: str, arena: str, opponent: str) -> list[float]:
+        """Score in percent (0..100) after each counted game, oldest first, for a plot."""
+        out, points, n = [], 0.0, 0
+        for o in self._outcomes(player, arena, opponent):
+            if o == "abandoned":
+                continue
+            n += 1
+            points += 1.0 if o == "win" else 0.5 if o == "draw" else 0.0
+            out.append(100.0 * points / n)
+        return out
+
+    def games(self, *, match_id: str | None = None, arena: str | None = None, source: str | None = None) -> list[dict]:
+        """Raw game rows as dicts, oldest first, optionally filtered."""
+        where, params = [], []
+        for col, val in (("match_id", match_id), ("arena", arena), ("source", source)):
+            if val is not None:
+                where.append(f"{col} = ?")
+                params.append(val)
+        sql = "SELECT * FROM games" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY id"
+        with self._lock:
+            cur = self._conn.execute(sql, tuple(params))
+            cols = [c[0] for c in cur.description]
+            return [dict(zip(cols, row)) for row in cur.fetchall()]
+
+    def players(self) -> list[str]:
+        return [n for (n,) in self._query("SELECT name FROM players ORDER BY name")]
+
+    def policies(self) -> list[str]:
+        return [s for (s,) in self._query("SELECT spec FROM policies ORDER BY spec")]
+
+    def close(self) -> None:
+        with self._lock:
+            self._conn.close()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

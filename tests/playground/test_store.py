@@ -1,0 +1,163 @@
+"""The SQLite store on real files in tmp_path: round trips, restarts, threads, bad files."""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+
+import pytest
+
+from agents.play import GameResult
+from playground.stats import wilson_interval
+from playground.store import Store, StoreError, Tally, default_db_path
+
+
+def _play(store: Store, outcomes: str, player="ada", opponent="heuristic:3", arena="tank") -> None:
+    names = {"W": "win", "D": "draw", "L": "loss", "A": "abandoned"}
+    for i, ch in enumerate(outcomes):
+        store.record_round(player=player, arena=arena, opponent=opponent, outcome=names[ch], seed=i, steps=100 + i)
+
+
+def test_round_trip_tally(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    _play(store, "WWDLWWWLWW")
+    t = store.tally("ada", "tank", "heuristic:3")
+    assert isinstance(t, Tally)
+    assert (t.wins, t.draws, t.losses, t.abandoned, t.games) == (7, 1, 2, 0, 10)
+    assert t.score == pytest.approx(7.5 / 10)
+    assert (t.wilson_low, t.wilson_high) == pytest.approx(wilson_interval(7, 1, 2))
+    assert t.last10 == "WWDLWWWLWW"
+    assert t.few_games is False
+    assert store.running_score("ada", "tank", "heuristic:3")[:4] == pytest.approx([100.0, 100.0, 250 / 3, 62.5])
+    store.close()
+
+
+def test_abandoned_rounds_are_not_played_games(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    _play(store, "WAALA")
+    t = store.tally("ada", "tank", "heuristic:3")
+    assert (t.wins, t.losses, t.abandoned, t.games) == (1, 1, 3, 2)
+    assert t.score == 0.5 and t.last10 == "WL" and t.few_games
+    assert store.running_score("ada", "tank", "heuristic:3") == [100.0, 50.0]
+    empty = store.tally("ada", "tank", "random")
+    assert (empty.games, empty.score, empty.last10, empty.few_games) == (0, 0.0, "", True)
+    assert (empty.wilson_low, empty.wilson_high) == (0.0, 1.0)
+
+
+def test_last10_keeps_only_the_newest_ten(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    _play(store, "LLLLL" + "WWWWWDDDDD")
+    assert store.tally("ada", "tank", "heuristic:3").last10 == "WWWWWDDDDD"
+
+
+def test_bad_outcome_is_rejected_and_nothing_written(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    with pytest.raises(ValueError, match="outcome"):
+        store.record_round(player="ada", arena="tank", opponent="random", outcome="victory")
+    with pytest.raises(ValueError, match="seat"):
+        store.record_round(player="ada", arena="tank", opponent="random", outcome="win", seat=2)
+    with pytest.raises(ValueError, match="outcome"):
+        store.record_games(arena="tank", a_spec="x", b_spec="y", rows=[("win", 0, 1, 1, ""), ("tie", 0, 1, 1, "")])
+    assert store.games() == []
+
+
+def test_survives_a_restart(tmp_path):
+    path = tmp_path / "p.sqlite3"
+    store = Store(path)
+    _play(store, "WDLWA")
+    before = store.tally("ada", "tank", "heuristic:3")
+    store.close()
+    again = Store(path)
+    assert again.tally("ada", "tank", "heuristic:3") == before
+    _play(again, "W")
+    assert again.tally("ada", "tank", "heuristic:3").wins == before.wins + 1
+    again.close()
+
+
+def test_tallies_one_per_opponent_most_games_first(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    _play(store, "WL", opponent="random")
+    _play(store, "WWDLL", opponent="heuristic:5")
+    _play(store, "A", opponent="heuristic:1")
+    _play(store, "WWW", opponent="heuristic:5", arena="sumo")  # another arena: not counted
+    ts = store.tallies("ada", "tank")
+    assert [t.opponent for t in ts] == ["heuristic:5", "random", "heuristic:1"]
+    assert [t.games for t in ts] == [5, 2, 0]
+
+
+def test_headless_games_share_the_store_and_read_from_either_side(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    mid = store.new_match(arena="tank", a="heuristic:5", b="random", source="eval")
+    results = [
+        GameResult(seed=0, a_seat=0, winner="A", end_cause="kill", steps=120, score=(1, 0)),
+        GameResult(seed=0, a_seat=1, winner=None, end_cause="timeout", steps=900, score=(0, 0)),
+        GameResult(seed=1, a_seat=0, winner="B", end_cause="kill", steps=300, score=(0, 1)),
+    ]
+    ids = store.record_games(arena="tank", a_spec="heuristic:5", b_spec="random", results=results, match_id=mid)
+    assert len(ids) == 3
+    store.record_game(arena="tank", a_spec="random", b_spec="heuristic:5", outcome="loss", seed=7, source="tournament")
+    a = store.tally("heuristic:5", "tank", "random")
+    assert (a.wins, a.draws, a.losses) == (2, 1, 1)
+    b = store.tally("random", "tank", "heuristic:5")
+    assert (b.wins, b.draws, b.losses) == (1, 1, 2)
+    rows = store.games(match_id=mid)
+    assert [r["outcome"] for r in rows] == ["win", "draw", "loss"]
+    assert [r["a_seat"] for r in rows] == [0, 1, 0]
+    assert rows[1]["end_cause"] == "timeout" and rows[0]["source"] == "eval"
+    assert store.policies() == ["heuristic:5", "random"]
+
+
+def test_two_threads_write_and_read_at_once(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    errors = []
+
+    def worker(name: str) -> None:
+        try:
+            for i in range(100):
+                store.record_round(player=name, arena="tank", opponent="random", outcome="win" if i % 2 else "loss")
+                store.tally(name, "tank", "random")
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker, args=(n,)) for n in ("ada", "bob")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    for name in ("ada", "bob"):
+        t = store.tally(name, "tank", "random")
+        assert (t.wins, t.losses) == (50, 50)
+    assert store.players() == ["ada", "bob"]
+
+
+def test_two_stores_on_one_file(tmp_path):
+    """The web UI and a CLI eval may hold the file open at the same time."""
+    path = tmp_path / "p.sqlite3"
+    ui, cli = Store(path), Store(path)
+    _play(ui, "WW", opponent="random")
+    cli.record_game(arena="tank", a_spec="random", b_spec="ada", outcome="win")
+    assert ui.tally("ada", "tank", "random").losses == 1
+    assert cli.tally("ada", "tank", "random").wins == 2
+    assert sqlite3.connect(path).execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_a_corrupt_file_gives_an_error_naming_the_path(tmp_path):
+    bad = tmp_path / "notes.sqlite3"
+    bad.write_bytes(b"this is not a database, just some text " * 50)
+    with pytest.raises(StoreError) as info:
+        Store(bad)
+    assert str(bad) in str(info.value) and "not a playground SQLite database" in str(info.value)
+
+
+def test_a_directory_is_not_a_store(tmp_path):
+    with pytest.raises(StoreError) as info:
+        Store(tmp_path)
+    assert str(tmp_path) in str(info.value)
+
+
+def test_default_path_honours_xdg_data_home(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    path = default_db_path()
+    assert path == tmp_path / "data" / "arena-playground" / "playground.sqlite3"
+    assert path.parent.is_dir()
