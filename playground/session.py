@@ -1,0 +1,517 @@
+"""One tab's match: two seats, best-of-N rounds, countdown, pause, rematch, opponent switching.
+
+A ``Session`` is plain Python with no UI in it. ``tick()`` advances it by one physics step
+(1/60 s of game time): countdowns and result pauses are counted in ticks too, so a test
+can drive a whole match by calling ``tick()`` in a loop as fast as the CPU allows, and
+what it sees is exactly what a person plays. ``SessionRunner`` is the paced loop a browser
+tab uses: a thread that calls ``tick()`` at 60 Hz on a drift-free schedule (the next
+deadline is always the previous one plus 1/60 s) and hands every frame to the viewers.
+
+Seats: seat 0 is the person at this tab (a ``pilot``, anything with ``controls()``) or, when
+spectating, a bot; seat 1 is a bot or another tab's pilot (human vs human). A pilot's
+controls are read every physics tick, so input latency stays under one tick; a bot decides
+every ``DECISION_INTERVAL`` ticks and its action repeats in between, as in headless play.
+
+Everything that changes the match from outside (GUI callbacks, other threads) goes through
+the command queue and is applied at the start of the next tick under the session lock.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+import uuid
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from agents.policy import Policy
+from agents.specs import PolicySpecError, make_policy
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
+from envs.registry import UnknownArenaError, arena_class
+
+TICK_HZ = 60
+DEFAULT_BEST_OF = 5
+COUNTDOWN_SECONDS = 3.0
+RESULT_SECONDS = 2.5  # the round result stays on screen this long before the next countdown
+SPEEDS = (1, 2, 4)  # spectate speeds: physics ticks per paced tick
+
+
+class Pilot(Protocol):
+    def controls(self) -> np.ndarray: ...
+
+
+class Viewer(Protocol):
+    """Something that shows a session: the viser tab(s). Called from the session's loop thread."""
+
+    def on_frame(self, session: Session, render_state: dict[str, Any]) -> None: ...
+
+    def on_event(self, session: Session, kind: str, data: dict[str, Any]) -> None: ...
+
+
+@dataclass
+class Seat:
+    kind: str  # "pilot" or "bot"
+    name: str  # player name (pilot) or policy spec (bot)
+    pilot: Pilot | None = None
+    policy: Policy | None = None
+    last: np.ndarray | None = None  # a bot's repeated action
+
+
+class Session:
+    """A match between two seats in one arena. Thread-safe: commands queue, ``tick()`` applies."""
+
+    def __init__(
+        self,
+        arena_name: str = "tank",
+        *,
+        opponent: str = "heuristic:3",
+        pilot: Pilot | None = None,
+        player: str = "guest",
+        best_of: int = DEFAULT_BEST_OF,
+        round_seconds: float | None = None,
+        countdown: float = COUNTDOWN_SECONDS,
+        result_seconds: float = RESULT_SECONDS,
+        store=None,
+        seed: int | None = None,
+        policy_factory: Callable[[str, str], Policy] = make_policy,
+    ):
+        if best_of < 1:
+            raise ValueError(f"best_of must be at least 1, got {best_of}")
+        if round_seconds is not None and not (round_seconds > 0 and math.isfinite(round_seconds)):
+            raise ValueError(f"round_seconds must be a positive number, got {round_seconds}")
+        self.lock = threading.RLock()
+        self._commands: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self.policy_factory = policy_factory
+        self.store = store
+        self.best_of = int(best_of)
+        self.round_seconds = round_seconds
+        self.countdown_ticks = max(0, int(round(countdown * TICK_HZ)))
+        self.result_ticks = max(1, int(round(result_seconds * TICK_HZ)))
+        self.rng = np.random.default_rng(seed)
+        self.viewers: list[Viewer] = []
+        self.player = player or "guest"
+        self.pilot = pilot
+        self.paused = False
+        self.speed = 1
+        self.ticks = 0  # session ticks ever run
+        self.last_events: list = []  # arena events of the newest physics step
+        self.recent_events: deque = deque(maxlen=64)  # (tick, kind, seat) for tests and the HUD
+        self.rounds_recorded = 0
+        self.closed = False
+        self.pending_opponent: tuple[str, Policy] | None = None
+        self.arena_name = arena_name
+        self.arena: Arena = self._new_arena(arena_name)
+        opp = self.policy_factory(opponent, arena_name)
+        self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat("heuristic:5", arena_name), Seat("bot", opp.spec, policy=opp)]
+        self._new_match()
+
+    # ------------------------------------------------------------------ building blocks
+    def _new_arena(self, name: str) -> Arena:
+        return arena_class(name)(time_limit=self.round_seconds)
+
+    def _pilot_seat(self) -> Seat:
+        return Seat("pilot", self.player, pilot=self.pilot)
+
+    def _bot_seat(self, spec: str, arena_name: str) -> Seat:
+        p = self.policy_factory(spec, arena_name)
+        return Seat("bot", p.spec, policy=p)
+
+    @property
+    def opponent(self) -> str:
+        return self.seats[1].name
+
+    @property
+    def spectating(self) -> bool:
+        return self.seats[0].kind == "bot"
+
+    def _new_match(self) -> None:
+        self.match_id = uuid.uuid4().hex
+        self.round_index = 0  # rounds started in this match
+        self.round_results: list[int | None] = []  # winner seat per finished round
+        self.match_winner: int | None = None
+        self._start_round()
+
+    def _start_round(self) -> None:
+        self.round_index += 1
+        self.round_seed = int(self.rng.integers(2**31 - 1))
+        self.arena.reset(self.round_seed)
+        for i, seat in enumerate(self.seats):
+            seat.last = None
+            if seat.policy is not None:
+                seat.policy.reset(self.round_seed + 1 + i)
+        self.phase = "countdown" if self.countdown_ticks else "playing"
+        self.phase_ticks = self.countdown_ticks
+        self.last_events = []
+        self._emit("round_start", round=self.round_index, of=self.best_of)
+
+    def _emit(self, kind: str, **data) -> None:
+        for v in list(self.viewers):
+            try:
+                v.on_event(self, kind, data)
+            except Exception as exc:  # a broken viewer must not stop the match
+                print(f"playground: viewer error on {kind}: {exc!r}")
+
+    # ------------------------------------------------------------------ commands (any thread)
+    def submit(self, fn: Callable[[], None]) -> None:
+        self._commands.put(fn)
+
+    def set_opponent(self, spec: str, at_once: bool = False) -> str | None:
+        """Switch seat 1 to the bot ``spec`` from the next round (or at once, which starts a
+        new match). Returns an error message if the spec cannot be built; the match then
+        carries on with the current opponent."""
+        try:
+            policy = self.policy_factory(spec, self.arena_name)
+        except (PolicySpecError, UnknownArenaError, ValueError, OSError, RuntimeError) as exc:
+            self.submit(lambda: self._emit("error", message=f"cannot use opponent {spec!r}: {exc}"))
+            return str(exc)
+        except Exception as exc:  # a corrupt checkpoint can fail in many ways
+            self.submit(lambda: self._emit("error", message=f"cannot use opponent {spec!r}: {exc!r}"))
+            return repr(exc)
+
+        def apply() -> None:
+            if at_once or self.phase == "match_over":
+                self._abandon_round()
+                self.seats[1] = Seat("bot", policy.spec, policy=policy)
+                self.pending_opponent = None
+                self._emit("opponent", spec=policy.spec, when="now")
+                self._new_match()
+            else:
+                self.pending_opponent = (policy.spec, policy)
+                self._emit("opponent", spec=policy.spec, when="next_round")
+
+        self.submit(apply)
+        return None
+
+    def set_player(self, name: str) -> None:
+        name = (name or "").strip()[:40] or "guest"
+
+        def apply() -> None:
+            self.player = name
+            if self.seats[0].kind == "pilot":
+                self.seats[0].name = name
+
+        self.submit(apply)
+
+    def set_paused(self, paused: bool) -> None:
+        def apply() -> None:
+            self.paused = bool(paused)
+            self._emit("paused", paused=self.paused)
+
+        self.submit(apply)
+
+    def rematch(self) -> None:
+        def apply() -> None:
+            self._abandon_round()
+            self.paused = False
+            self._apply_pending_opponent()
+            self._new_match()
+
+        self.submit(apply)
+
+    def set_arena(self, name: str) -> None:
+        arena_class(name)  # raises UnknownArenaError in the caller's thread
+
+        def apply() -> None:
+            self._abandon_round()
+            self.arena_name = name
+            self.arena = self._new_arena(name)
+            self.pending_opponent = None
+            seat1 = self.seats[1]
+            if seat1.kind == "bot":
+                try:
+                    self.seats[1] = self._bot_seat(seat1.name, name)
+                except Exception as exc:
+                    self._emit("error", message=f"{seat1.name} cannot play {name} ({exc}); using heuristic:3")
+                    self.seats[1] = self._bot_seat("heuristic:3", name)
+            if self.seats[0].kind == "bot":
+                self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else "heuristic:5", name)
+            self._emit("arena", name=name)
+            self._new_match()
+
+        self.submit(apply)
+
+    def spectate(self, spec: str | None, speed: int = 1) -> str | None:
+        """Put the bot ``spec`` in seat 0 and watch (``None``: take the seat back)."""
+        if speed not in SPEEDS:
+            return f"speed must be one of {SPEEDS}"
+        policy = None
+        if spec is not None:
+            try:
+                policy = self.policy_factory(spec, self.arena_name)
+            except Exception as exc:
+                self.submit(lambda: self._emit("error", message=f"cannot spectate {spec!r}: {exc}"))
+                return str(exc)
+
+        def apply() -> None:
+            self._abandon_round()
+            self.seats[0] = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()
+            self.speed = speed if policy is not None else 1
+            self._emit("spectate", spec=policy.spec if policy else None, speed=self.speed)
+            self._new_match()
+
+        self.submit(apply)
+        return None
+
+    def set_speed(self, speed: int) -> None:
+        if speed in SPEEDS:
+            self.submit(lambda: setattr(self, "speed", speed if self.spectating else 1))
+
+    def seat_remote_pilot(self, pilot: Pilot | None, name: str = "friend") -> None:
+        """Human vs human: another tab's pilot takes seat 1 (``None`` gives it back to a bot)."""
+
+        def apply() -> None:
+            self._abandon_round()
+            if pilot is not None:
+                self.seats[1] = Seat("pilot", name, pilot=pilot)
+                self._emit("opponent", spec=f"human:{name}", when="now")
+            else:
+                self.seats[1] = self._bot_seat("heuristic:3", self.arena_name)
+                self._emit("opponent", spec=self.seats[1].name, when="now")
+            self._new_match()
+
+        self.submit(apply)
+
+    def close(self) -> None:
+        """The tab went away: a round in progress is recorded as abandoned."""
+        with self.lock:
+            self._drain()
+            self._abandon_round()
+            self.closed = True
+
+    # ------------------------------------------------------------------ the tick
+    def tick(self) -> None:
+        """Advance one physics step of game time (countdown and result pauses included)."""
+        with self.lock:
+            self._drain()
+            if self.closed or self.paused:
+                return
+            self.ticks += 1
+            if self.phase == "countdown":
+                self.phase_ticks -= 1
+                if self.phase_ticks <= 0:
+                    self.phase = "playing"
+                    self._emit("go")
+            elif self.phase == "playing":
+                self._step()
+            elif self.phase == "round_over":
+                self.phase_ticks -= 1
+                if self.phase_ticks <= 0:
+                    if self.pending_opponent is not None:
+                        self._apply_pending_opponent()
+                        self._new_match()
+                    else:
+                        self._start_round()
+            # "match_over": wait for rematch (or an opponent switch)
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                fn = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            fn()
+
+    def _step(self) -> None:
+        arena = self.arena
+        decide = arena.step_count % DECISION_INTERVAL == 0
+        controls = []
+        for i, seat in enumerate(self.seats):
+            if seat.kind == "pilot":
+                c = seat.pilot.controls()
+            else:
+                if decide or seat.last is None:
+                    raw = seat.policy.act(arena.observe(i))
+                    seat.last = arena.controller.validate(raw, f"{seat.name} controls")
+                c = seat.last
+            controls.append(c)
+        events = arena.step_trusted(controls[0], controls[1])
+        self.last_events = events
+        for e in events:
+            self.recent_events.append((self.ticks, e.kind, e.seat))
+        if arena.done:
+            self._end_round()
+
+    def _end_round(self) -> None:
+        winner = self.arena.winner
+        self.round_results.append(winner)
+        outcome = _outcome(winner, 0)
+        self._record(outcome)
+        wins = self.round_wins()
+        need = self.best_of // 2 + 1
+        if max(wins) >= need or len(self.round_results) >= self.best_of:
+            self.phase = "match_over"
+            self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index)
+            self._emit("match_end", winner=self.match_winner, wins=wins)
+        else:
+            self.phase = "round_over"
+            self.phase_ticks = self.result_ticks
+            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index)
+
+    def _apply_pending_opponent(self) -> None:
+        if self.pending_opponent is not None:
+            spec, policy = self.pending_opponent
+            self.seats[1] = Seat("bot", spec, policy=policy)
+            self.pending_opponent = None
+            self._emit("opponent", spec=spec, when="applied")
+
+    def _abandon_round(self) -> None:
+        if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done:
+            self._record("abandoned")
+            self.phase = "round_over"
+            self.phase_ticks = self.result_ticks
+            self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index)
+
+    def _record(self, outcome: str) -> None:
+        """Store the round for every person in it (from their own seat's view)."""
+        if self.store is None:
+            return
+        cause = self.arena.end_cause or ("abandoned" if outcome == "abandoned" else "")
+        for i, seat in enumerate(self.seats):
+            if seat.kind != "pilot":
+                continue
+            other = self.seats[1 - i]
+            opponent = other.name if other.kind == "bot" else f"human:{other.name}"
+            mine = outcome if i == 0 or outcome == "abandoned" else _outcome(self.arena.winner, 1)
+            try:
+                self.store.record_round(
+                    player=seat.name, arena=self.arena_name, opponent=opponent, outcome=mine, seat=i,
+                    seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
+                    match_id=self.match_id, source="ui",
+                )
+                self.rounds_recorded += 1
+            except Exception as exc:  # the match goes on even if the database is unhappy
+                self._emit("error", message=f"could not record the round: {exc}")
+
+    # ------------------------------------------------------------------ reading
+    def round_wins(self) -> tuple[int, int]:
+        return (sum(w == 0 for w in self.round_results), sum(w == 1 for w in self.round_results))
+
+    def render_state(self) -> dict[str, Any]:
+        with self.lock:
+            return self.arena.render_state()
+
+    def snapshot(self) -> dict[str, Any]:
+        """HUD values (and what tests assert on), as plain JSON-able data."""
+        with self.lock:
+            a = self.arena
+            return {
+                "arena": self.arena_name,
+                "phase": self.phase,
+                "paused": self.paused,
+                "countdown": self.phase_ticks / TICK_HZ if self.phase == "countdown" else 0.0,
+                "round": self.round_index,
+                "best_of": self.best_of,
+                "round_wins": list(self.round_wins()),
+                "round_results": list(self.round_results),
+                "match_winner": self.match_winner,
+                "time_left": a.time_left,
+                "step": a.step_count,
+                "score": list(a.score()),
+                "status": [a.seat_status(0), a.seat_status(1)],
+                "seats": [{"kind": s.kind, "name": s.name} for s in self.seats],
+                "opponent": self.opponent,
+                "pending_opponent": self.pending_opponent[0] if self.pending_opponent else None,
+                "player": self.player,
+                "spectating": self.spectating,
+                "speed": self.speed,
+                "ticks": self.ticks,
+                "rounds_recorded": self.rounds_recorded,
+                "winner": a.winner,
+                "end_cause": a.end_cause,
+            }
+
+
+def _outcome(winner: int | None, seat: int) -> str:
+    if winner is None:
+        return "draw"
+    return "win" if winner == seat else "loss"
+
+
+class SessionRunner:
+    """The paced loop of one tab: ``session.tick()`` at 60 Hz, then every viewer gets the frame.
+
+    Drift-free: deadline ``k`` is ``start + k / 60``; after a long stall (more than
+    ``MAX_BEHIND`` periods late) the schedule restarts from now instead of bursting.
+    Keeps tick-interval and CPU-per-tick samples for the benchmark.
+    """
+
+    MAX_BEHIND = 5
+
+    def __init__(self, session: Session, hz: float = TICK_HZ, name: str = "session"):
+        self.session = session
+        self.period = 1.0 / hz
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.intervals: deque[float] = deque(maxlen=4000)  # seconds between tick starts
+        self.cpu: deque[float] = deque(maxlen=4000)  # thread CPU seconds per paced tick
+        self.resyncs = 0
+        self.frames = 0
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, join: bool = True) -> None:
+        self._stop.set()
+        if join and self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(2.0)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def _run(self) -> None:
+        session = self.session
+        deadline = time.perf_counter()
+        last_start = None
+        while not self._stop.is_set():
+            start = time.perf_counter()
+            cpu0 = time.thread_time()
+            if last_start is not None:
+                self.intervals.append(start - last_start)
+            last_start = start
+            try:
+                for _ in range(session.speed if session.spectating else 1):
+                    session.tick()
+                if session.viewers:
+                    state = session.render_state()
+                    for v in list(session.viewers):
+                        v.on_frame(session, state)
+            except Exception as exc:  # keep the tab alive; say what broke
+                print(f"playground: session loop error: {exc!r}")
+                session._emit("error", message=f"match loop error: {exc!r}")
+                time.sleep(0.5)
+            self.cpu.append(time.thread_time() - cpu0)
+            self.frames += 1
+            deadline += self.period
+            delay = deadline - time.perf_counter()
+            if delay < -self.MAX_BEHIND * self.period:
+                deadline = time.perf_counter()
+                self.resyncs += 1
+            elif delay > 0:
+                self._stop.wait(delay)
+
+    def stats(self) -> dict[str, float]:
+        iv = np.array(self.intervals, float)
+        cpu = np.array(self.cpu, float)
+        if iv.size == 0:
+            return {"ticks": 0}
+        return {
+            "ticks": int(iv.size),
+            "interval_mean_ms": 1000 * float(iv.mean()),
+            "interval_std_ms": 1000 * float(iv.std()),
+            "interval_p99_ms": 1000 * float(np.percentile(iv, 99)),
+            "late_share": float((iv > 1.5 * self.period).mean()),
+            "cpu_mean_ms": 1000 * float(cpu.mean()) if cpu.size else 0.0,
+            "resyncs": self.resyncs,
+        }
+
+    def reset_stats(self) -> None:
+        self.intervals.clear()
+        self.cpu.clear()

@@ -1,0 +1,178 @@
+// Arena Playground pilot script: keyboard and gamepad input for one viser tab.
+//
+// Injected by the server with window.__arenaPilotConfig = {port, token, codes} set first.
+// Idempotent: listeners are installed once per page; a re-injection (server restart,
+// arena change) only swaps the config and reconnects. Keys are reported by their
+// physical code (KeyW, ArrowUp, Space, ...) on down and up, auto-repeat ignored, and
+// everything is released when the window loses focus. Pilot keys are swallowed in the
+// capture phase so viser's own camera keys (WASD/QE/arrows) never move the camera,
+// except while typing in a GUI field.
+(function () {
+  "use strict";
+  var cfg = window.__arenaPilotConfig || {};
+  var P = window.__arenaPilot;
+  if (P && P.installed) {
+    P.configure(cfg);
+    return;
+  }
+  P = window.__arenaPilot = {
+    installed: true,
+    cfg: cfg,
+    ws: null,
+    connected: false,
+    codes: {},
+    held: {},
+    sent: 0,
+    lastPad: "",
+    padIndex: null,
+    reconnectTimer: null,
+  };
+
+  function now() {
+    return performance.timeOrigin + performance.now();
+  }
+
+  function send(obj) {
+    if (P.ws && P.ws.readyState === 1) {
+      P.ws.send(JSON.stringify(obj));
+      P.sent += 1;
+      return true;
+    }
+    return false;
+  }
+
+  function setCodes(list) {
+    P.codes = {};
+    (list || []).forEach(function (c) {
+      P.codes[c] = true;
+    });
+  }
+
+  function connect() {
+    if (P.reconnectTimer) {
+      clearTimeout(P.reconnectTimer);
+      P.reconnectTimer = null;
+    }
+    if (P.ws) {
+      try {
+        P.ws.onclose = null;
+        P.ws.close();
+      } catch (e) {}
+    }
+    var c = P.cfg;
+    if (!c.port || !c.token) return;
+    var proto = location.protocol === "https:" ? "wss://" : "ws://";
+    var ws = new WebSocket(proto + location.hostname + ":" + c.port + "/");
+    P.ws = ws;
+    ws.onopen = function () {
+      ws.send(JSON.stringify({ t: "hello", token: c.token }));
+      P.connected = true;
+      // Keys held while (re)connecting are re-announced so the server's view is complete.
+      Object.keys(P.held).forEach(function (code) {
+        send({ t: "k", c: code, d: 1, ts: now() });
+      });
+    };
+    ws.onmessage = function (ev) {
+      try {
+        var m = JSON.parse(ev.data);
+        if (m.t === "keys") setCodes(m.codes);
+      } catch (e) {}
+    };
+    ws.onclose = function (ev) {
+      P.connected = false;
+      if (P.ws !== ws) return;
+      // 4000: tab closed by the server, 4001: stale token (a newer injection will come).
+      if (ev.code === 4001 || ev.code === 4000) return;
+      P.reconnectTimer = setTimeout(connect, 1000);
+    };
+  }
+
+  P.configure = function (c) {
+    P.cfg = c || {};
+    setCodes(P.cfg.codes);
+    connect();
+  };
+
+  function typing(target) {
+    if (!target || !target.tagName) return false;
+    var tag = target.tagName;
+    return (
+      tag === "INPUT" || tag === "TEXTAREA" || tag === "SELECT" || tag === "BUTTON" || target.isContentEditable
+    );
+  }
+
+  function onKeyDown(ev) {
+    var code = ev.code;
+    if (!P.codes[code] || typing(ev.target)) return;
+    ev.stopImmediatePropagation();
+    ev.preventDefault();
+    if (ev.repeat || P.held[code]) return;
+    P.held[code] = true;
+    send({ t: "k", c: code, d: 1, ts: now() });
+  }
+
+  function onKeyUp(ev) {
+    var code = ev.code;
+    // A release is always reported, even into a text field, so no key stays stuck.
+    if (P.held[code]) {
+      delete P.held[code];
+      send({ t: "k", c: code, d: 0, ts: now() });
+    }
+    if (P.codes[code] && !typing(ev.target)) {
+      ev.stopImmediatePropagation();
+      ev.preventDefault();
+    }
+  }
+
+  function releaseAll() {
+    P.held = {};
+    send({ t: "rel", ts: now() });
+    if (P.lastPad) {
+      P.lastPad = "";
+      send({ t: "pad", ax: null, bt: null, ts: now() });
+    }
+  }
+
+  window.addEventListener("keydown", onKeyDown, true);
+  window.addEventListener("keyup", onKeyUp, true);
+  window.addEventListener("blur", releaseAll);
+  document.addEventListener("visibilitychange", function () {
+    if (document.hidden) releaseAll();
+  });
+
+  // Gamepad: polled (the API has no events for axes), sent only when something changed.
+  function pollPad() {
+    var pads = navigator.getGamepads ? navigator.getGamepads() : [];
+    var pad = null;
+    for (var i = 0; i < pads.length; i++) {
+      if (pads[i] && pads[i].connected) {
+        pad = pads[i];
+        break;
+      }
+    }
+    if (!pad) {
+      if (P.lastPad) {
+        P.lastPad = "";
+        send({ t: "pad", ax: null, bt: null, ts: now() });
+      }
+      return;
+    }
+    var ax = Array.prototype.map.call(pad.axes, function (v) {
+      return Math.round(v * 100) / 100;
+    });
+    var bt = Array.prototype.map.call(pad.buttons, function (b) {
+      return Math.round((b.pressed ? Math.max(b.value, 0.5) : b.value) * 100) / 100;
+    });
+    var key = ax.join(",") + "|" + bt.join(",");
+    if (key !== P.lastPad && send({ t: "pad", ax: ax, bt: bt, ts: now() })) P.lastPad = key;
+  }
+  var padTimer = null;
+  window.addEventListener("gamepadconnected", function () {
+    if (!padTimer) padTimer = setInterval(pollPad, 16);
+  });
+  window.addEventListener("gamepaddisconnected", function () {
+    pollPad();
+  });
+
+  P.configure(cfg);
+})();
