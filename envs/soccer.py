@@ -14,7 +14,7 @@ Physics
     velocity each step, the turn rate scales with speed (no turning on the spot, and
     steering reverses when reversing), and forward speed is capped, higher while
     boosting. Boost is a finite tank (0..1) that drains while the button is held and
-    refills slowly otherwise. The ball is a light, elastic circle with mild rolling
+    refills slowly while it is up. The ball is a light, elastic circle with mild rolling
     damping; it bounces off walls, posts and cars.
 
 Controller (seed §2.1.2)
@@ -92,7 +92,7 @@ TYRE_GRIP = 12.0  # 1/s, exponential decay of sideways velocity
 TURN_RATE = 3.0  # rad/s at full steer once at speed
 TURN_FULL_SPEED = 4.0  # m/s; below this the turn rate scales down linearly with speed
 BOOST_DRAIN = 0.5  # tank per second while boosting: a full tank lasts 2 s
-BOOST_REGEN = 0.08  # tank per second while not boosting: empty to full in 12.5 s
+BOOST_REGEN = 0.08  # tank per second while the button is up: empty to full in 12.5 s
 BOOST_START = 0.5  # tank at the start of the match (goals do not refill it)
 KICKOFF_Y = 10.0  # m from the centre spot to each car's kickoff spot
 KICKOFF_JITTER_X = 2.0  # m, uniform jitter of the kickoff spots across the pitch
@@ -270,13 +270,13 @@ class SoccerArena(Arena):
         vr = (vx * rx + vy * ry) * _GRIP_KEEP
         dt = PHYSICS_DT
         car.boosting = boost and car.boost > 0.0
+        cap = MAX_SPEED
         if car.boosting:
             car.boost = max(0.0, car.boost - BOOST_DRAIN * dt)
             vf += BOOST_ACCEL * dt
             cap = BOOST_SPEED
-        else:
+        elif not boost:  # the tank refills only while the button is up
             car.boost = min(1.0, car.boost + BOOST_REGEN * dt)
-            cap = MAX_SPEED
         if throttle * vf < 0.0:  # braking against the motion
             vf += throttle * BRAKE_ACCEL * dt
         elif throttle != 0.0:
