@@ -1,0 +1,176 @@
+"""``playground eval``: A against B over seeded side-swapped pairs, with intervals, Elo and SPRT."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from agents.specs import make_policy, valid_spec_help
+from envs.registry import ARENAS, arena_class
+from playground import stats
+from playground.errors import CliError
+from playground.evaluate import BACKENDS, BackendUnavailable, EvalRun, SprtSpec, check_backend, evaluate, games_per_second
+
+MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
+SPRT_EXIT = {"H1": 0, "H0": 1, "inconclusive": 2}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "eval",
+        help="head-to-head evaluation of two bots: score interval, Elo, SPRT",
+        description=(
+            "Play A against B in seeded pairs of games with seats swapped (pair i uses seed "
+            "SEED+i) and report A's score with a Wilson 95%% interval, the Elo difference with "
+            "its 95%% margin, LOS, pentanomial pair counts and, with --sprt, a sequential test "
+            "that stops as soon as it is decided. Exit status with --sprt: 0 H1 accepted "
+            "(A is at least ELO1 stronger), 1 H0 accepted, 2 inconclusive after --games. "
+            "Results are recorded in the store (--db)."
+        ),
+    )
+    p.add_argument("arena", help=f"arena to play ({', '.join(ARENAS)})")
+    p.add_argument("a", metavar="A", help=f"policy spec of side A ({', '.join(valid_spec_help())})")
+    p.add_argument("b", metavar="B", help="policy spec of side B")
+    p.add_argument("--games", type=int, default=200, help="games to play, rounded up to pairs; the maximum with --sprt (default: 200)")
+    p.add_argument("--sprt", metavar="ELO0,ELO1", default=None,
+                   help="run an SPRT of H0: elo=ELO0 against H1: elo=ELO1 (logistic Elo), e.g. 0,50; "
+                        "write --sprt=-10,10 for a negative ELO0")
+    p.add_argument("--alpha", type=float, default=0.05, help="SPRT false-positive rate (default: 0.05)")
+    p.add_argument("--beta", type=float, default=0.05, help="SPRT false-negative rate (default: 0.05)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
+    p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first pair (default: 0)")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds of play per game (default: the arena's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
+    p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
+    p.add_argument("--no-db", action="store_true", help="do not record the games")
+    p.set_defaults(func=run)
+
+
+def parse_sprt(text: str | None, alpha: float, beta: float) -> SprtSpec | None:
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        elo0, elo1 = (float(x) for x in parts)
+    except ValueError:
+        raise CliError(f"--sprt takes ELO0,ELO1 such as 0,50; got {text!r}") from None
+    try:
+        return SprtSpec(elo0, elo1, alpha, beta)
+    except ValueError as exc:
+        raise CliError(f"--sprt: {exc}") from None
+
+
+def check_workers(workers: int) -> None:
+    if not 1 <= workers <= MAX_WORKERS:
+        raise CliError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+
+
+def check_backend_or_fail(backend: str) -> None:
+    try:
+        check_backend(backend)
+    except BackendUnavailable as exc:
+        raise CliError(str(exc)) from None
+
+
+def open_store(path: str | None, no_db: bool):
+    """The store to record into, or None with --no-db; StoreError becomes a one-line CLI error."""
+    if no_db:
+        return None
+    from playground.store import Store, StoreError, default_db_path
+
+    try:
+        return Store(path if path is not None else default_db_path())
+    except StoreError as exc:
+        raise CliError(str(exc)) from None
+
+
+def progress_bar(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="game", desc=desc, file=sys.stderr, disable=not enabled, leave=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.games < 1:
+        raise CliError(f"--games must be at least 1, got {args.games}")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    check_workers(args.workers)
+    check_backend_or_fail(args.backend)
+    sprt = parse_sprt(args.sprt, args.alpha, args.beta)
+    arena_class(args.arena)  # unknown arena -> error listing the valid ones
+    a = make_policy(args.a, args.arena).spec  # unknown spec -> error listing the valid ones
+    b = make_policy(args.b, args.arena).spec
+    store = open_store(args.db, args.no_db)
+    pairs = (args.games + 1) // 2
+
+    with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
+        run_ = evaluate(
+            args.arena, a, b, pairs=pairs, seed=args.seed, workers=args.workers, backend=args.backend,
+            sprt=sprt, time_limit=args.time_limit, progress=bar.update,
+        )
+    out = dict(run_.summary)
+    out.update(
+        seed=args.seed,
+        seeds=[args.seed, args.seed + out["pairs"] - 1],
+        workers=args.workers,
+        backend=args.backend,
+        stopped_early=run_.stopped_early,
+        wall_seconds=run_.wall_seconds,
+        games_per_second=games_per_second(out["games"], run_.wall_seconds),
+        db=None,
+        match_id=None,
+    )
+    if store is not None:
+        try:
+            match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
+            store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval")
+            out.update(db=str(store.path), match_id=match_id)
+        finally:
+            store.close()
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(format_report(out, run_))
+    return SPRT_EXIT[out["sprt"]["verdict"]] if out["sprt"] else 0
+
+
+def _wdl(d: dict) -> str:
+    return f"{d['wins']} / {d['draws']} / {d['losses']}"
+
+
+def format_report(o: dict, run_: EvalRun | None = None) -> str:
+    elo = None if o["elo"] is None else stats.EloEstimate(o["elo"], o["elo_margin"], o["elo_low"], o["elo_high"])
+    lines = [
+        f"{o['arena']}: {o['a']} (A) vs {o['b']} (B), {o['games']} games = {o['pairs']} pairs on seeds "
+        f"{o['seeds'][0]}..{o['seeds'][1]}, sides swapped"
+        + (" (SPRT stopped early)" if o["stopped_early"] else ""),
+        f"  W / D / L    {_wdl(o)}  (A's view)",
+        f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
+        f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",
+        f"  Elo          {stats.fmt_elo(elo)} (95%)    LOS {stats.fmt_pct(o['los'])}",
+        "  pairs        " + "  ".join(f"{k} {v}" for k, v in zip(("LL", "LD", "DD/WL", "WD", "WW"), o["pentanomial"])),
+    ]
+    if o["sprt"]:
+        s = o["sprt"]
+        verdict = {"H1": "H1 accepted", "H0": "H0 accepted", "inconclusive": "inconclusive"}[s["verdict"]]
+        lines.append(
+            f"  SPRT         elo0 {s['elo0']:g}, elo1 {s['elo1']:g}, alpha {s['alpha']:g}, beta {s['beta']:g}: "
+            f"llr {s['llr']:.2f} in [{s['lower']:.2f}, {s['upper']:.2f}] -> {verdict}"
+        )
+    for seat in (0, 1):
+        d = o["by_seat"][f"seat{seat}"]
+        lines.append(f"  A in seat {seat}  {_wdl(d)}  score {stats.fmt_pct(d['score'])}")
+    ends = ", ".join(f"{k or '?'} {v}" for k, v in o["end_causes"].items())
+    draws = ", ".join(f"{k or '?'} {v}" for k, v in o["draws_by_cause"].items()) or "none"
+    lines += [
+        f"  ends         {ends}; draws by cause: {draws}",
+        f"  length       mean {o['mean_game_seconds']:.1f} s of play ({o['mean_game_steps']:.0f} steps)",
+        f"  speed        {o['games_per_second']:.1f} games/s, {o['wall_seconds']:.2f} s wall, {o['workers']} worker(s), {o['backend']}",
+    ]
+    if o["db"]:
+        lines.append(f"  recorded in  {o['db']} (match {o['match_id'][:8]})")
+    return "\n".join(lines)

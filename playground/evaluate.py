@@ -1,0 +1,452 @@
+"""Head-to-head evaluation and round-robin tournaments over seeded, side-swapped game pairs.
+
+How it avoids bias
+    Every game is half of a **pair**: both games use the same arena seed with the two
+    policies swapping seats (``agents.play.play_pair``), so a lucky spawn or a seat
+    advantage helps both sides equally. Pair ``i`` of a run uses seed ``seed + i``.
+    Results are always reduced in pair order, so the same seeds give the same numbers
+    whatever the number of worker processes, and an SPRT stops at the same pair.
+
+How it runs
+    Pairs are cut into chunks of ``CHUNK_PAIRS`` (a fixed size, never derived from the
+    worker count, so early stopping is reproducible). ``workers=1`` plays in this process;
+    more workers use a ``ProcessPoolExecutor`` on the "forkserver" start method (or
+    "spawn"), and each worker builds its own policies from their spec strings and keeps
+    torch to one thread. The optional Ray backend farms the same chunks out to a cluster.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+
+from agents.play import GameResult, play_pair
+from agents.policy import Policy
+from agents.specs import make_policy
+from envs.arena import PHYSICS_DT
+from playground import stats
+
+CHUNK_PAIRS = 8  # pairs per unit of work: ~16 games, a few ms to a few s of CPU
+BACKENDS = ("local", "ray")
+RAY_INSTALL_HINT = 'pip install -c constraints.txt -e ".[ray]"'
+
+
+class BackendUnavailable(RuntimeError):
+    """The requested backend cannot run here; the message says how to install it."""
+
+
+# ---------------------------------------------------------------- units of work
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Consecutive pairs of one matchup; only plain data, so it pickles cheaply."""
+
+    index: int  # position in the run: results are reduced in this order
+    arena: str
+    a_spec: str
+    b_spec: str
+    seeds: tuple[int, ...]  # one per pair
+    time_limit: float | None = None
+    matchup: int = 0  # which pairing of a tournament this chunk belongs to
+
+
+def make_chunks(
+    arena: str, a_spec: str, b_spec: str, seed: int, pairs: int, *,
+    time_limit: float | None = None, matchup: int = 0, start_index: int = 0, chunk_pairs: int = CHUNK_PAIRS,
+) -> list[Chunk]:
+    seeds = list(range(seed, seed + pairs))
+    return [
+        Chunk(start_index + k, arena, a_spec, b_spec, tuple(seeds[i : i + chunk_pairs]), time_limit, matchup)
+        for k, i in enumerate(range(0, pairs, chunk_pairs))
+    ]
+
+
+_POLICIES: dict[tuple[str, str], Policy] = {}  # per process: built once, reset before every game
+_TORCH_LIMITED = False
+
+
+def _limit_torch_threads() -> None:
+    """One intra-op thread per worker: K workers must not start K x cores torch threads."""
+    global _TORCH_LIMITED
+    if not _TORCH_LIMITED and "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+        _TORCH_LIMITED = True
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _limit_torch_threads()
+
+
+def _policy(spec: str, arena: str) -> Policy:
+    key = (arena, spec)
+    if key not in _POLICIES:
+        _POLICIES[key] = make_policy(spec, arena)
+        _limit_torch_threads()
+    return _POLICIES[key]
+
+
+def play_chunk(chunk: Chunk) -> list[GameResult]:
+    """Play a chunk's pairs (two games per seed, A in seat 0 then seat 1)."""
+    a = _policy(chunk.a_spec, chunk.arena)
+    b = _policy(chunk.b_spec, chunk.arena)
+    out: list[GameResult] = []
+    for seed in chunk.seeds:
+        out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit))
+    return out
+
+
+# ---------------------------------------------------------------- running chunks in order
+
+OnChunk = Callable[[Chunk, list[GameResult]], bool]  # return True to stop early
+
+
+def _mp_context():
+    methods = multiprocessing.get_all_start_methods()
+    if "forkserver" in methods:
+        ctx = multiprocessing.get_context("forkserver")
+        # workers fork from a server that already imported the game code: fast start-up
+        ctx.set_forkserver_preload(["agents.play", "agents.specs", "playground.evaluate"])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def _window(workers: int) -> int:
+    return 2 * workers  # chunks in flight: keeps every worker busy while we wait on the oldest
+
+
+def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
+    if workers == 1:
+        for chunk in chunks:
+            if on_chunk(chunk, play_chunk(chunk)):
+                return
+        return
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_init_worker)
+    pending: dict[int, Future] = {}
+    try:
+        submitted = 0
+        for k in range(len(chunks)):
+            while submitted < len(chunks) and len(pending) < _window(workers):
+                pending[submitted] = pool.submit(play_chunk, chunks[submitted])
+                submitted += 1
+            results = pending.pop(k).result()
+            if on_chunk(chunks[k], results):
+                return
+    finally:
+        for fut in pending.values():
+            fut.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_ray(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
+    ray = _import_ray()
+    if not ray.is_initialized():
+        ray.init(ignore_reinit_error=True, log_to_driver=False)  # honours RAY_ADDRESS for a cluster
+    remote = ray.remote(num_cpus=1)(play_chunk)
+    pending: dict[int, object] = {}
+    submitted = 0
+    try:
+        for k in range(len(chunks)):
+            while submitted < len(chunks) and len(pending) < _window(workers):
+                pending[submitted] = remote.remote(chunks[submitted])
+                submitted += 1
+            if on_chunk(chunks[k], ray.get(pending.pop(k))):
+                return
+    finally:
+        for ref in pending.values():
+            ray.cancel(ref)
+
+
+def _import_ray():
+    try:
+        import ray  # noqa: PLC0415 - optional dependency
+    except ImportError:
+        raise BackendUnavailable(f"the ray backend needs Ray, which is not installed: {RAY_INSTALL_HINT}") from None
+    return ray
+
+
+def check_backend(backend: str) -> None:
+    """Raise BackendUnavailable (with the install command) or ValueError for an unknown backend."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose one of: {', '.join(BACKENDS)}")
+    if backend == "ray":
+        _import_ray()
+
+
+def run_chunks(chunks: Sequence[Chunk], on_chunk: OnChunk, *, workers: int = 1, backend: str = "local") -> None:
+    """Play ``chunks`` and hand each chunk's results to ``on_chunk`` in chunk order.
+
+    Stops (cancelling the work still queued) as soon as ``on_chunk`` returns True; results
+    of chunks that finished after the stopping one are discarded, so what is reported
+    never depends on the worker count.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    check_backend(backend)
+    (_run_ray if backend == "ray" else _run_local)(chunks, workers, on_chunk)
+
+
+# ---------------------------------------------------------------- head to head
+
+
+def game_score(r: GameResult) -> float:
+    """A's score in one game: 1 win, 0.5 draw, 0 loss."""
+    return 1.0 if r.winner == "A" else 0.5 if r.winner is None else 0.0
+
+
+def pair_scores(results: Sequence[GameResult]) -> list[float]:
+    """A's score over each pair (results come as consecutive pairs on one seed)."""
+    if len(results) % 2:
+        raise ValueError("results must come in whole pairs")
+    return [game_score(results[i]) + game_score(results[i + 1]) for i in range(0, len(results), 2)]
+
+
+def _wdl(results: Sequence[GameResult]) -> tuple[int, int, int]:
+    w = sum(r.winner == "A" for r in results)
+    l = sum(r.winner == "B" for r in results)
+    return w, len(results) - w - l, l
+
+
+@dataclass(frozen=True)
+class SprtSpec:
+    elo0: float
+    elo1: float
+    alpha: float = 0.05
+    beta: float = 0.05
+
+    def __post_init__(self) -> None:
+        stats.check_sprt_args(self.elo0, self.elo1, self.alpha, self.beta)
+
+    def test(self, results: Sequence[GameResult]) -> stats.SprtResult:
+        """GSPRT on the pentanomial pair counts (pairs are correlated; games within one are not independent)."""
+        return stats.sprt(stats.pentanomial(pair_scores(results)), self.elo0, self.elo1, self.alpha, self.beta)
+
+
+def summarize(
+    results: Sequence[GameResult], *, arena: str, a: str, b: str, sprt: SprtSpec | None = None,
+) -> dict:
+    """Everything ``playground eval`` reports, as one JSON-ready dict, from A's point of view."""
+    w, d, l = _wdl(results)
+    n = len(results)
+    low, high = stats.wilson_interval(w, d, l)
+    elo = stats.elo_estimate(w, d, l)
+    by_seat = {}
+    for seat in (0, 1):
+        rs = [r for r in results if r.a_seat == seat]
+        sw, sd, sl = _wdl(rs)
+        by_seat[f"seat{seat}"] = {"games": len(rs), "wins": sw, "draws": sd, "losses": sl, "score": stats.score_of(sw, sd, sl)}
+    causes: dict[str, int] = {}
+    draw_causes: dict[str, int] = {}
+    for r in results:
+        causes[r.end_cause] = causes.get(r.end_cause, 0) + 1
+        if r.winner is None:
+            draw_causes[r.end_cause] = draw_causes.get(r.end_cause, 0) + 1
+    steps = sum(r.steps for r in results) / n if n else 0.0
+    return {
+        "arena": arena,
+        "a": a,
+        "b": b,
+        "games": n,
+        "pairs": n // 2,
+        "wins": w,
+        "draws": d,
+        "losses": l,
+        "score": stats.score_of(w, d, l),
+        "score_low": low,
+        "score_high": high,
+        "decisive_games": w + l,
+        "decisive_win_rate": w / (w + l) if w + l else None,
+        "elo": None if elo is None else elo.elo,
+        "elo_margin": None if elo is None else elo.margin,
+        "elo_low": None if elo is None else elo.low,
+        "elo_high": None if elo is None else elo.high,
+        "los": stats.los(w, l),
+        "pentanomial": stats.pentanomial(pair_scores(results)),
+        "sprt": None if sprt is None else sprt.test(results).as_dict(),
+        "by_seat": by_seat,
+        "end_causes": dict(sorted(causes.items())),
+        "draws_by_cause": dict(sorted(draw_causes.items())),
+        "mean_game_steps": steps,
+        "mean_game_seconds": steps * PHYSICS_DT,
+    }
+
+
+@dataclass
+class EvalRun:
+    summary: dict
+    results: list[GameResult]
+    stopped_early: bool
+    wall_seconds: float
+
+
+def evaluate(
+    arena: str,
+    a_spec: str,
+    b_spec: str,
+    *,
+    pairs: int,
+    seed: int = 0,
+    workers: int = 1,
+    backend: str = "local",
+    sprt: SprtSpec | None = None,
+    time_limit: float | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> EvalRun:
+    """Play up to ``pairs`` seeded pairs of A against B; with ``sprt`` stop once a bound is crossed.
+
+    The SPRT is checked after every chunk, in pair order. ``progress`` is called with the
+    number of games each finished chunk added.
+    """
+    if pairs < 1:
+        raise ValueError(f"need at least one pair of games, got {pairs}")
+    results: list[GameResult] = []
+    stopped = False
+
+    def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
+        nonlocal stopped
+        results.extend(rs)
+        if progress:
+            progress(len(rs))
+        if sprt is not None and len(results) < 2 * pairs and sprt.test(results).verdict != "inconclusive":
+            stopped = True
+        return stopped
+
+    start = time.perf_counter()
+    run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit), on_chunk, workers=workers, backend=backend)
+    wall = time.perf_counter() - start
+    summary = summarize(results, arena=arena, a=a_spec, b=b_spec, sprt=sprt)
+    return EvalRun(summary, results, stopped, wall)
+
+
+# ---------------------------------------------------------------- round robin
+
+
+@dataclass
+class Tournament:
+    arena: str
+    specs: list[str]
+    matchups: list[tuple[int, int]]  # (i, j), i < j: spec i is side A
+    results: dict[tuple[int, int], list[GameResult]]  # pairs in seed order, from A's view
+    wall_seconds: float = 0.0
+
+    def points_and_games(self, pair_sample: dict[tuple[int, int], Sequence[float]] | None = None):
+        """Matrices points[i][j] (what i scored against j) and games[i][j]."""
+        k = len(self.specs)
+        points = [[0.0] * k for _ in range(k)]
+        games = [[0.0] * k for _ in range(k)]
+        for (i, j), rs in self.results.items():
+            ps = pair_sample[(i, j)] if pair_sample is not None else pair_scores(rs)
+            s = float(sum(ps))
+            points[i][j] += s
+            points[j][i] += 2 * len(ps) - s
+            games[i][j] += 2 * len(ps)
+            games[j][i] += 2 * len(ps)
+        return points, games
+
+    def crosstable(self) -> list[list[dict | None]]:
+        """cell[i][j]: i's W/D/L and score against j (None on the diagonal)."""
+        k = len(self.specs)
+        table: list[list[dict | None]] = [[None] * k for _ in range(k)]
+        for (i, j), rs in self.results.items():
+            w, d, l = _wdl(rs)
+            table[i][j] = {"wins": w, "draws": d, "losses": l, "games": len(rs), "score": stats.score_of(w, d, l)}
+            table[j][i] = {"wins": l, "draws": d, "losses": w, "games": len(rs), "score": stats.score_of(l, d, w)}
+        return table
+
+    def totals(self) -> list[dict]:
+        out = []
+        for i in range(len(self.specs)):
+            cells = [c for c in self.crosstable()[i] if c is not None]
+            w, d, l = (sum(c[key] for c in cells) for key in ("wins", "draws", "losses"))
+            out.append({"wins": w, "draws": d, "losses": l, "games": w + d + l, "score": stats.score_of(w, d, l)})
+        return out
+
+    def elo(self, prior_sd_elo: float = 500.0) -> list[float]:
+        points, games = self.points_and_games()
+        return stats.bradley_terry(points, games, prior_sd_elo)
+
+    def elo_bootstrap(self, samples: int = 200, seed: int = 0, prior_sd_elo: float = 500.0) -> list[tuple[float, float]]:
+        """95 % percentile intervals of the Bradley-Terry Elo, resampling game pairs within each matchup."""
+        import numpy as np
+
+        rng = np.random.default_rng(seed)
+        observed = {key: np.asarray(pair_scores(rs)) for key, rs in self.results.items()}
+        draws = []
+        for _ in range(samples):
+            sample = {key: ps[rng.integers(0, len(ps), len(ps))] for key, ps in observed.items()}
+            points, games = self.points_and_games(sample)
+            draws.append(stats.bradley_terry(points, games, prior_sd_elo))
+        arr = np.asarray(draws)
+        return [(float(np.percentile(arr[:, i], 2.5)), float(np.percentile(arr[:, i], 97.5))) for i in range(len(self.specs))]
+
+    def openskill(self) -> list[dict]:
+        """Plackett-Luce (openskill) mu, sigma and ordinal (mu - 3 sigma) per spec.
+
+        Games are fed round by round (pair k of every matchup, then pair k+1), so no
+        matchup is rated entirely before another.
+        """
+        from openskill.models import PlackettLuce
+
+        model = PlackettLuce()
+        ratings = [model.rating(name=s) for s in self.specs]
+        longest = max((len(rs) for rs in self.results.values()), default=0)
+        for g in range(longest):
+            for (i, j) in self.matchups:
+                rs = self.results[(i, j)]
+                if g >= len(rs):
+                    continue
+                r = rs[g]
+                ranks = [0, 0] if r.winner is None else ([0, 1] if r.winner == "A" else [1, 0])
+                [[ratings[i]], [ratings[j]]] = model.rate([[ratings[i]], [ratings[j]]], ranks=ranks)
+        return [{"mu": r.mu, "sigma": r.sigma, "ordinal": r.ordinal()} for r in ratings]
+
+
+def run_tournament(
+    arena: str,
+    specs: Sequence[str],
+    *,
+    pairs: int,
+    seed: int = 0,
+    workers: int = 1,
+    backend: str = "local",
+    time_limit: float | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Tournament:
+    """Every spec against every other, ``pairs`` seeded side-swapped pairs per matchup (same seeds for all)."""
+    specs = list(specs)
+    if len(specs) < 2:
+        raise ValueError("a tournament needs at least two specs")
+    if len(set(specs)) != len(specs):
+        raise ValueError(f"each spec may enter once; got duplicates in {specs}")
+    if pairs < 1:
+        raise ValueError(f"need at least one pair of games per matchup, got {pairs}")
+    matchups = [(i, j) for i in range(len(specs)) for j in range(i + 1, len(specs))]
+    chunks: list[Chunk] = []
+    for m, (i, j) in enumerate(matchups):
+        chunks += make_chunks(arena, specs[i], specs[j], seed, pairs, time_limit=time_limit, matchup=m, start_index=len(chunks))
+    results: dict[tuple[int, int], list[GameResult]] = {key: [] for key in matchups}
+
+    def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
+        results[matchups[chunk.matchup]].extend(rs)
+        if progress:
+            progress(len(rs))
+        return False
+
+    start = time.perf_counter()
+    run_chunks(chunks, on_chunk, workers=workers, backend=backend)
+    return Tournament(arena, specs, matchups, results, time.perf_counter() - start)
+
+
+def format_seconds(s: float) -> str:
+    return f"{s:.2f} s" if s < 100 else f"{s / 60:.1f} min"
+
+
+def games_per_second(games: int, wall: float) -> float:
+    return games / wall if wall > 0 else math.inf
