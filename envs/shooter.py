@@ -88,6 +88,8 @@ _RESPAWN_STEPS = int(round(PICKUP_RESPAWN / PHYSICS_DT))
 _RECENT_STEPS = int(round(RECENT / PHYSICS_DT))
 _INNER = ARENA_HALF - FIGHTER_RADIUS  # how far a fighter's centre can go
 _INF = math.inf
+_PROBE_OVERLAP = 0.05  # m, grazing a box's corner by less than this does not block
+_FORCE_GAIN = FIGHTER_MASS / PHYSICS_DT  # N per m/s: reach the stick's velocity in one step
 
 # Layouts: half of each map, completed by the 180-degree rotation (x, y) -> (-x, -y).
 # cover boxes are (centre x, centre y, half width, half height); points are (x, y).
@@ -340,7 +342,9 @@ class ShooterArena(Arena):
             f.sprinting = c[4] > 0.5 and norm > 0.1
             speed = SPRINT_SPEED if f.sprinting else WALK_SPEED
             wx, wy = (mx * speed, my * speed) if seat == 0 else (-mx * speed, -my * speed)
-            f.body.velocity = (wx, wy)
+            # steer by force, not by setting the velocity: pymunk moves bodies with the
+            # velocity left by the previous solve, so only a force keeps walls solid
+            f.body.force = ((wx - f.vx) * _FORCE_GAIN, (wy - f.vy) * _FORCE_GAIN)
             turn = float(c[2])
             if turn != 0.0:
                 f.facing = wrap_angle(f.facing + turn * TURN_RATE * PHYSICS_DT)
@@ -563,22 +567,23 @@ class ShooterArena(Arena):
         cap = PROBE_RANGE
         up, down = _INNER - py, py + _INNER
         right, left = _INNER - px, px + _INNER
+        e = _PROBE_OVERLAP
         for x0, y0, x1, y1 in self._grown:
-            if x0 < px < x1:
-                if y0 >= py - 0.05:
+            if x0 + e < px < x1 - e:  # the box spans my column: it limits up or down
+                if py + py < y0 + y1:
                     d = y0 - py
                     if d < up:
                         up = d
-                elif y1 <= py + 0.05:
+                else:
                     d = py - y1
                     if d < down:
                         down = d
-            elif y0 < py < y1:
-                if x0 >= px - 0.05:
+            elif y0 + e < py < y1 - e:  # it spans my row: it limits right or left
+                if px + px < x0 + x1:
                     d = x0 - px
                     if d < right:
                         right = d
-                elif x1 <= px + 0.05:
+                else:
                     d = px - x1
                     if d < left:
                         left = d

@@ -3,14 +3,17 @@
 The rules, in priority order, read the observation by feature name:
 
 - aim: always turn the facing toward the rival (proportional control);
-- fire when the rival is in the fire cone and the weapon is ready; stand still
+- fire when the rival is in the fire cone and the weapon is ready, after a short
+  random reaction time to a new sighting (which also keeps two identical bots
+  from always trading their shots in the same step); stand still
   while in sight, because walking widens the spread;
 - reload when the magazine is empty and the rival is out of sight (or top up a
   half-empty magazine behind cover); with an empty magazine in sight, take cover;
 - hurt and a med pack is up: go and get it; short of rounds and an ammo pack is
   up: go and get it;
 - otherwise "turn to and approach the target": walk toward the rival until there
-  is a line of sight, sprinting while far;
+  is a line of sight, sprinting while far; now and then wait a moment in ambush
+  instead (two identical chasers would circle a block forever);
 - "do not run indefinitely in a blocked direction": drop a blocked component of
   the move, and when the move is blocked outright, detour sideways along the
   obstacle, then past it, before heading for the target again.
@@ -28,6 +31,9 @@ from envs.shooter import DIST_SCALE
 SPRINT_DISTANCE = 7.0  # m, sprint toward the rival (out of sight) when farther than this
 DETOUR_SIDE = 30  # decisions at most spent sliding along an obstacle
 DETOUR_PAST = 8  # decisions spent moving past the obstacle once the way is clear
+HOLD_CHANCE = 0.02  # per decision out of sight: chance to start waiting in ambush
+HOLD_DECISIONS = (15, 60)  # how long an ambush lasts, in decisions
+REACTION_DECISIONS = 6  # at most this many decisions (0.2 s) of reaction time to a new sighting
 AIM_GAIN = 0.12  # rad of aim error for a full-rate turn (about one decision of turning)
 
 
@@ -39,6 +45,9 @@ class ShooterHeuristic(HeuristicPolicy):
         self.side = (0.0, 0.0)  # the sideways direction of the detour
         self.detour_steps = 0
         self.past_steps = 0
+        self.hold = 0  # decisions left of waiting in ambush
+        self.react = 0  # decisions left before the first shot at a rival just seen
+        self.saw = False  # the rival was in sight at the previous decision
 
     def rules(self, obs: np.ndarray) -> np.ndarray:
         g = self.get
@@ -51,7 +60,14 @@ class ShooterHeuristic(HeuristicPolicy):
         reserve = g(obs, "reserve")
         ammo = g(obs, "ammo")
 
-        fire = 1.0 if g(obs, "rival_in_fire_cone") > 0.5 and g(obs, "can_fire") > 0.5 else 0.0
+        if in_sight and not self.saw:  # a human needs a moment to react to a new sighting
+            self.react = int(self.rng.integers(REACTION_DECISIONS + 1))
+        self.saw = in_sight
+        fire = 0.0
+        if self.react > 0:
+            self.react -= 1
+        elif g(obs, "rival_in_fire_cone") > 0.5 and g(obs, "can_fire") > 0.5:
+            fire = 1.0
         reload = 0.0
         if not reloading and reserve > 0.0 and ammo < 1.0:
             if empty and (not in_sight or g(obs, "cover_distance") > 0.4):
@@ -81,6 +97,14 @@ class ShooterHeuristic(HeuristicPolicy):
         if in_sight:
             self.detour = None
             return (0.0, 0.0), False  # stand and shoot: walking widens the spread
+        # now and then wait for the rival to show instead of chasing: two chasers circling
+        # one block in step would never see each other
+        if self.hold > 0:
+            self.hold -= 1
+            return (0.0, 0.0), False
+        if self.detour is None and self.rng.random() < HOLD_CHANCE:
+            self.hold = int(self.rng.integers(HOLD_DECISIONS[0], HOLD_DECISIONS[1]))
+            return (0.0, 0.0), False
         dx, dy = g(obs, "rival_dx"), g(obs, "rival_dy")
         n = math.hypot(dx, dy)
         if n < 1e-6:
@@ -112,25 +136,26 @@ class ShooterHeuristic(HeuristicPolicy):
             n = math.hypot(vx, vy)
             return vx / n, vy / n
         # mostly blocked: detour along the obstacle toward the side with more room
-        g = self.get
         if by or (not bx and abs(move[1]) >= abs(move[0])):
             self.detour = (0.0, 1.0 if move[1] > 0.0 else -1.0)
-            if move[0] != 0.0 and abs(move[0]) > 0.05:
-                sx = 1.0 if move[0] > 0.0 else -1.0
-            else:
-                sx = 1.0 if g(obs, "clear_right") >= g(obs, "clear_left") else -1.0
-            self.side = (sx, 0.0)
+            self.side = (self._side(obs, move[0], "clear_right", "clear_left"), 0.0)
         else:
             self.detour = (1.0 if move[0] > 0.0 else -1.0, 0.0)
-            if abs(move[1]) > 0.05:
-                sy = 1.0 if move[1] > 0.0 else -1.0
-            else:
-                sy = 1.0 if g(obs, "clear_up") >= g(obs, "clear_down") else -1.0
-            self.side = (0.0, sy)
+            self.side = (0.0, self._side(obs, move[1], "clear_up", "clear_down"))
         self.detour_steps = DETOUR_SIDE
         self.past_steps = 0
         out = self._detour_step(obs)
         return out if out is not None else (0.0, 0.0)
+
+    def _side(self, obs, lean: float, plus: str, minus: str) -> float:
+        """Which way (+1 or -1) to slide along an obstacle: the way the target leans, else
+        the side with more room, else a coin flip (which also breaks mirror-image stalemates)."""
+        if abs(lean) > 0.2:
+            return 1.0 if lean > 0.0 else -1.0
+        room = self.get(obs, plus) - self.get(obs, minus)
+        if abs(room) > 0.1:
+            return 1.0 if room > 0.0 else -1.0
+        return 1.0 if self.rng.random() < 0.5 else -1.0
 
     def _detour_step(self, obs) -> tuple[float, float] | None:
         """One decision of the detour, or None when it is over."""
