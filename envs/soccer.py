@@ -37,10 +37,11 @@ Observation (seed §2.1.1, on a flat pitch)
     seat attacks +Y. Observations describe the state at the end of the last step.
 
 Rewards
-    The faces pay the sparse outcome (+1 win, -1 loss). The seed's shaping terms
-    (§4.1: NearBall, NearGoal, HasBoost, BehindBall; Forwards, Straight, SaveBoost)
-    are read straight off the features (``ball_distance``, ``ball_y``,
-    ``self_boost``, ``behind_ball``) and the controls, for wrappers that want them.
+    The faces pay the sparse outcome (+1 win, -1 loss). The seed's artificial
+    rewards (§4.1: NearBall, NearGoal, HasBoost, BehindBall; Forwards, Straight,
+    SaveBoost) read straight off the features (``ball_distance``, ``ball_y``,
+    ``self_boost``, ``behind_ball``) and the controls: ``seed_reward_terms`` and
+    ``seed_shaped_reward`` compute them for shaping wrappers.
 
 Episode end
     At the time limit (default 60 s) the side with more goals wins (``goals``);
@@ -104,6 +105,8 @@ SPIN_SCALE = 2.0 * TURN_RATE  # rad/s mapped to 1 (collisions can spin a car pas
 _GRIP_KEEP = math.exp(-TYRE_GRIP * PHYSICS_DT)
 _BALL_KEEP = math.exp(-BALL_DAMPING * PHYSICS_DT)
 _GOAL_LINE = PITCH_HALF_LENGTH + BALL_RADIUS  # ball centre beyond this (in y) = fully over the line
+_GOAL_POSTS = GOAL_HALF_WIDTH + WALL_RADIUS  # and within this (in x) = inside the net
+_SIDE_LINE = PITCH_HALF_WIDTH + WALL_RADIUS + BALL_RADIUS  # ball centre beyond this = out of the pitch
 
 CONTROLLER = Controller(axes=("throttle", "steer"), buttons=("boost",))
 
@@ -189,6 +192,44 @@ def pitch_outline() -> list[tuple[float, float]]:
     ]
 
 
+PITCH_OUTLINE = np.array(pitch_outline(), np.float32)
+PITCH_OUTLINE.setflags(write=False)
+
+# seed §4.1: artificial rewards, (term, weight); state terms sum with weight 0.1, action terms 0.2
+SEED_STATE_REWARDS = (("near_ball", 3.0), ("near_goal", 0.3), ("has_boost", 0.1), ("behind_ball", 0.2))
+SEED_ACTION_REWARDS = (("forwards", 0.6), ("straight", 0.6), ("save_boost", 0.1))
+SEED_STATE_WEIGHT, SEED_ACTION_WEIGHT = 0.1, 0.2
+
+
+def seed_reward_terms(obs: np.ndarray, controls: np.ndarray) -> dict[str, float]:
+    """The seed's §4.1 shaping terms for one seat's observation and controls, each in [-1, 1].
+
+    NearBall is 1 at the ball and 0 a pitch diagonal away; NearGoal is the ball's
+    position up the pitch (+1 at the rival goal, -1 at the own goal); HasBoost the
+    tank; BehindBall the goal-side flag; Forwards, Straight and SaveBoost read the
+    throttle, steer and boost controls.
+    """
+    i = FEATURES.index
+    throttle, steer, boost = float(controls[0]), float(controls[1]), float(controls[2])
+    return {
+        "near_ball": 1.0 - float(obs[i["ball_distance"]]),
+        "near_goal": float(obs[i["ball_y"]]),
+        "has_boost": float(obs[i["self_boost"]]),
+        "behind_ball": float(obs[i["behind_ball"]]),
+        "forwards": 0.5 * (throttle + 1.0),
+        "straight": 1.0 - abs(steer),
+        "save_boost": 0.0 if boost > 0.5 else 1.0,
+    }
+
+
+def seed_shaped_reward(obs: np.ndarray, controls: np.ndarray) -> float:
+    """The seed's §4.1 global artificial reward: 0.1 x weighted state terms + 0.2 x action terms."""
+    t = seed_reward_terms(obs, controls)
+    state = sum(w * t[k] for k, w in SEED_STATE_REWARDS)
+    action = sum(w * t[k] for k, w in SEED_ACTION_REWARDS)
+    return SEED_STATE_WEIGHT * state + SEED_ACTION_WEIGHT * action
+
+
 class SoccerArena(Arena):
     name = "soccer"
     version = 1
@@ -253,11 +294,16 @@ class SoccerArena(Arena):
         if speed2 > BALL_MAX_SPEED * BALL_MAX_SPEED:
             keep *= BALL_MAX_SPEED / math.sqrt(speed2)
         ball.velocity = (vx * keep, vy * keep)
-        y = ball.position.y
-        if y > _GOAL_LINE:
-            self._goal(0)
-        elif y < -_GOAL_LINE:
-            self._goal(1)
+        x, y = ball.position
+        if y > _GOAL_LINE or y < -_GOAL_LINE:
+            if -_GOAL_POSTS < x < _GOAL_POSTS:
+                self._goal(0 if y > 0.0 else 1)
+            else:  # squeezed through a wall: never seen, but never leave the ball lost
+                self._kickoff()
+                self.emit("kickoff", -1, "ball left the pitch")
+        elif x > _SIDE_LINE or x < -_SIDE_LINE:
+            self._kickoff()
+            self.emit("kickoff", -1, "ball left the pitch")
 
     def _drive(self, car: Car, throttle: float, steer: float, boost: bool) -> None:
         """Car dynamics in the car's frame: accelerate, grip, steer; then hand back to pymunk."""
@@ -390,6 +436,7 @@ class SoccerArena(Arena):
             "corner_cut": CORNER_CUT,
             "goal_half_width": GOAL_HALF_WIDTH,
             "goal_depth": GOAL_DEPTH,
+            "outline": PITCH_OUTLINE,  # (16, 2) wall polyline, closed, counter-clockwise
             "ball": {
                 "x": float(b.position.x),
                 "y": float(b.position.y),

@@ -18,6 +18,8 @@ from envs.soccer import (
     PITCH_HALF_LENGTH,
     REVERSE_SPEED,
     SoccerArena,
+    seed_reward_terms,
+    seed_shaped_reward,
 )
 
 IDLE = np.zeros(3, np.float32)
@@ -219,3 +221,23 @@ def test_action_table_is_the_seed_discretisation():
     assert row["fwd_left_boost"] == [1.0, -1.0, 1.0]
     assert row["rev_right"] == [-1.0, 1.0, 0.0]
     assert row["coast_straight"] == [0.0, 0.0, 0.0]
+
+
+def test_seed_artificial_rewards_favour_good_play():
+    """Seed §4.1: goal-side, near the ball, ball up the pitch, driving straight on > the reverse."""
+    a = _arena(0)
+    a.place_ball(0.0, 8.0)
+    a.place_car(0, 0.0, 6.0, math.pi / 2)  # just behind the ball, facing the rival goal
+    a.place_car(1, 0.0, 14.0, -math.pi / 2)  # ahead of it (for seat 1: behind, far from its goal)
+    a.cars[0].boost = a.cars[1].boost = 1.0
+    drive = np.array([1.0, 0.0, 0.0], np.float32)
+    flail = np.array([-1.0, 1.0, 1.0], np.float32)
+    terms = seed_reward_terms(a.observe(0), drive)
+    assert terms["behind_ball"] == 1.0 and terms["near_goal"] > 0.0
+    assert terms["forwards"] == terms["straight"] == terms["save_boost"] == 1.0
+    good = seed_shaped_reward(a.observe(0), drive)
+    assert good > seed_shaped_reward(a.observe(0), flail)
+    assert good > seed_shaped_reward(a.observe(1), drive)
+    best = 0.1 * (3.0 + 0.3 + 0.1 + 0.2) + 0.2 * (0.6 + 0.6 + 0.1)
+    shortfall = 0.1 * (3.0 * (1.0 - terms["near_ball"]) + 0.3 * (1.0 - terms["near_goal"]))
+    assert good == pytest.approx(best - shortfall)
