@@ -1,0 +1,203 @@
+"""The arenas drawn in 3D in viser, from their ``render_state()`` dicts.
+
+One ``ArenaScene`` per browser tab draws one arena into that tab's scene
+(``client.scene``): static geometry (floor, walls, pitch lines, goals, cover,
+platform) once, then one batched mesh per entity type (hulls, turrets, bullets,
+balls, cars, flames, fighters, pickups, tracers) moved every tick. Arenas are 2D in
+metres (x, y); they are drawn on the ground plane with z up.
+
+Per-tick cost: ``update`` sets a handful of instance arrays, whatever the number
+of bullets, so a tick costs well under 2 ms of server CPU per tab
+(``tests/playground/bench_scene.py`` measures it).
+
+Usage (a session's loop)::
+
+    scene = ArenaScene(client.scene, "tank")
+    scene.set_view(client, "top", seat=0)
+    ...
+    with server.atomic():
+        scene.update(arena.render_state())
+
+``update`` also enters the owning client's own ``atomic()`` block: a per-client
+scene's messages go through that client's buffer, which ``server.atomic()`` alone
+does not group.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from typing import Any, Callable, ContextManager
+
+import numpy as np
+import viser
+
+from envs.registry import make_arena
+from playground.scene._base import Drawer
+from playground.scene.shooter import ShooterDrawer
+from playground.scene.soccer import SoccerDrawer
+from playground.scene.sumo import SumoDrawer
+from playground.scene.tank import TankDrawer
+
+VIEWS = ("top", "chase")
+
+DRAWERS: dict[str, type[Drawer]] = {
+    d.arena: d for d in (TankDrawer, SumoDrawer, SoccerDrawer, ShooterDrawer)
+}
+
+#: top view: how much room to leave around the arena, as a factor of its extent
+TOP_MARGIN = 1.06
+#: top view: the camera leans this far (radians) off vertical so "up" on screen is defined
+TOP_TILT = 1e-3
+
+
+class ArenaScene:
+    """One arena drawn in one viser scene under ``prefix``.
+
+    ``scene`` is normally a tab's ``client.scene``; ``server.scene`` (shared by all
+    tabs) works too. The static geometry is sized from a freshly reset arena's
+    ``render_state()``; if a later state has a different layout (a new seeded
+    cover layout, say) the static geometry is rebuilt on that ``update``.
+    """
+
+    def __init__(self, scene: viser.SceneApi, arena_name: str, prefix: str = "/arena"):
+        try:
+            drawer_cls = DRAWERS[arena_name]
+        except KeyError:
+            raise ValueError(
+                f"no scene drawer for arena {arena_name!r}; drawers exist for: {', '.join(DRAWERS)}"
+            ) from None
+        self.arena_name = arena_name
+        self.prefix = "/" + prefix.strip("/")
+        self.scene = scene
+        self._atomic = _atomic_of(scene)
+        probe = make_arena(arena_name)
+        probe.reset(seed=0)
+        state = probe.render_state()
+        self._removed = False
+        self._state: dict[str, Any] | None = None
+        with self._atomic():
+            self._root = scene.add_frame(self.prefix, show_axes=False)
+            self._drawer = drawer_cls(scene, self.prefix, state)
+        self._layout = self._drawer.layout(state)
+
+    # ------------------------------------------------------------------ per tick
+    def update(self, state: dict[str, Any]) -> None:
+        """Move the dynamic things to ``state`` (an ``arena.render_state()``).
+
+        A no-op after ``remove()``, so a game loop racing a closing tab is harmless.
+        """
+        if self._removed:
+            return
+        with self._atomic():
+            layout = self._drawer.layout(state)
+            if layout != self._layout:
+                self._rebuild(state, layout)
+            self._drawer.update(state)
+        self._state = state
+
+    def _rebuild(self, state: dict[str, Any], layout) -> None:
+        for b in self._drawer.batches.values():
+            b.handle.remove()
+        self._drawer = type(self._drawer)(self.scene, self.prefix, state)
+        self._layout = layout
+
+    @property
+    def batches(self):
+        """The drawer's batches by key (``"bullets"``, ``"hulls"``, ...), for tests and tools."""
+        return self._drawer.batches
+
+    # ------------------------------------------------------------------ camera
+    def set_view(
+        self,
+        client: viser.ClientHandle,
+        view: str,
+        follow: tuple[float, float] | None = None,
+        heading: float | None = None,
+        seat: int = 0,
+    ) -> None:
+        """Point ``client``'s camera.
+
+        ``"top"``: straight above the arena centre, far enough up to fit the whole
+        arena in the tab's window; seat 1 sees it rotated by 180 degrees so its own
+        side is at the bottom of the screen, like seat 0.
+
+        ``"chase"``: behind and above ``follow`` (default: the seat's own entity in
+        the last state drawn), looking along ``heading`` (radians, world frame) or,
+        without one, towards the arena centre. Call it every tick to keep following.
+
+        A client that has not reported its camera yet (it does so before
+        ``on_client_connect`` fires) is left alone.
+        """
+        if view not in VIEWS:
+            raise ValueError(f"unknown view {view!r}; choose one of: {', '.join(VIEWS)}")
+        if seat not in (0, 1):
+            raise ValueError(f"seat must be 0 or 1, got {seat!r}")
+        if self._removed:
+            return
+        camera = client.camera
+        if camera._state.update_timestamp == 0.0:  # no camera message from the browser yet
+            return
+        position, look_at = (
+            self.top_pose(camera.fov, camera.aspect, seat)
+            if view == "top"
+            else self.chase_pose(follow, heading, seat)
+        )
+        with client.atomic():
+            camera.up_direction = (0.0, 0.0, 1.0)
+            camera.position = position  # moves look_at along with it ...
+            camera.look_at = look_at  # ... so set look_at second
+
+    def top_pose(self, fov: float, aspect: float, seat: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position and look-at point of the top view for a window of this fov/aspect."""
+        ex, ey = self._drawer.extent()
+        aspect = aspect if aspect > 0 else 16 / 9
+        half_fov = 0.5 * (fov if 0.05 < fov < 3.0 else math.radians(75.0))
+        height = TOP_MARGIN * max(ey, ex / aspect) / math.tan(half_fov) + 1.0
+        toward_far_side = 1.0 if seat == 0 else -1.0  # screen "up" is +y for seat 0, -y for seat 1
+        position = np.array([0.0, -toward_far_side * TOP_TILT * height, height])
+        return position, np.zeros(3)
+
+    def chase_pose(
+        self, follow: tuple[float, float] | None, heading: float | None, seat: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position and look-at point of the chase view."""
+        if follow is None:
+            if self._state is not None:
+                follow = self._drawer.entity_xy(self._state, seat)
+            else:  # nothing drawn yet: stand on the seat's own side of the arena
+                ey = self._drawer.extent()[1]
+                follow = (0.0, -0.6 * ey if seat == 0 else 0.6 * ey)
+        fx, fy = float(follow[0]), float(follow[1])
+        if heading is not None:
+            dx, dy = math.cos(heading), math.sin(heading)
+        else:
+            dx, dy = -fx, -fy
+            norm = math.hypot(dx, dy)
+            if norm < 0.5:  # at the centre: look the way the seat attacks
+                dx, dy = (0.0, 1.0) if seat == 0 else (0.0, -1.0)
+            else:
+                dx, dy = dx / norm, dy / norm
+        back, height, ahead = self._drawer.chase
+        position = np.array([fx - dx * back, fy - dy * back, height])
+        look_at = np.array([fx + dx * ahead, fy + dy * ahead, 0.3])
+        return position, look_at
+
+    # ------------------------------------------------------------------ teardown
+    def remove(self) -> None:
+        """Remove every node this scene added. Idempotent."""
+        if self._removed:
+            return
+        self._removed = True
+        with self._atomic():
+            self._root.remove()
+
+
+def _atomic_of(scene: viser.SceneApi) -> Callable[[], ContextManager[None]]:
+    """The ``atomic()`` of whoever owns ``scene``: the client for ``client.scene``."""
+    owner = getattr(scene, "_owner", None)
+    atomic = getattr(owner, "atomic", None)
+    return atomic if callable(atomic) else contextlib.nullcontext
+
+
+__all__ = ["ArenaScene", "VIEWS", "DRAWERS"]

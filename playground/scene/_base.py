@@ -1,0 +1,64 @@
+"""What every arena drawer provides to ``ArenaScene``."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, Hashable
+
+import viser
+
+from playground.scene._kit import Batch, Color, Mesh, NEUTRAL
+
+
+class Drawer(ABC):
+    """Draws one arena under a scene-tree prefix from its ``render_state()`` dicts.
+
+    ``__init__`` builds the static geometry from a first state; ``update`` moves the
+    dynamic batches. ``layout(state)`` names what the static geometry depends on:
+    when it changes (a seeded cover layout, say) ``ArenaScene`` rebuilds the drawer.
+    """
+
+    arena: ClassVar[str]
+    #: chase camera: distance behind the followed entity, height, look-ahead distance (m)
+    chase: ClassVar[tuple[float, float, float]] = (6.0, 4.5, 4.0)
+
+    def __init__(self, scene: viser.SceneApi, prefix: str, state: dict[str, Any]):
+        self.scene = scene
+        self.prefix = prefix
+        self.batches: dict[str, Batch] = {}
+        self.build(state)
+
+    # ------------------------------------------------------------------ helpers
+    def batch(self, key: str, mesh: Mesh, color: Color = NEUTRAL, **kw) -> Batch:
+        b = Batch(self.scene, f"{self.prefix}/{key}", mesh, color, **kw)
+        self.batches[key] = b
+        return b
+
+    def static(self, key: str, mesh: Mesh, positions, color: Color = NEUTRAL, *, wxyzs=None,
+               scales=None, colors=None, **kw) -> Batch:
+        """A batch set once: walls, lines, posts."""
+        b = self.batch(key, mesh, color, scaled=scales is not None,
+                       per_instance_colors=colors is not None, **kw)
+        b.set(positions, wxyzs, scales, colors)
+        return b
+
+    # ------------------------------------------------------------------ what drawers provide
+    @abstractmethod
+    def build(self, state: dict[str, Any]) -> None:
+        """Create every batch (static ones filled in) under ``self.prefix``."""
+
+    @abstractmethod
+    def update(self, state: dict[str, Any]) -> None:
+        """Move the dynamic batches to ``state``."""
+
+    @abstractmethod
+    def layout(self, state: dict[str, Any]) -> Hashable:
+        """The part of a state the static geometry was built from."""
+
+    @abstractmethod
+    def extent(self) -> tuple[float, float]:
+        """Half extents (x, y) in metres of everything the top view must show."""
+
+    @abstractmethod
+    def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
+        """Where the seat's own entity (tank, ball, car, fighter) is."""
