@@ -1,0 +1,720 @@
+"""Record rounds as Minari datasets (HDF5), one episode per finished round, crash-safe.
+
+One dataset per arena and player, id ``playground/<arena>/<player>-v<N>``, stored under
+the datasets root (default ``$XDG_DATA_HOME/arena-playground/datasets``, i.e.
+``~/.local/share/arena-playground/datasets``) in Minari's own layout::
+
+    <root>/playground/tank/alice-v0/data/main_data.hdf5
+    <root>/playground/tank/alice-v0/data/metadata.json
+
+so ``MINARI_DATASETS_PATH=<root>`` makes ``minari.load_dataset("playground/tank/alice-v0")``
+find it (``load_dataset(id, root)`` below does that for you), and
+``recover_environment()`` gives ``playground/Tank-v0`` with ``action_mode="continuous"``
+(pass ``opponent=...`` to choose the bot; the arenas register on ``import envs``).
+
+Using it from a match loop (the UI calls exactly this; so does ``demos generate``)::
+
+    rec = Recorder(None, "tank", "alice", input_device="keyboard")
+    rec.begin_round(seed=7, seat=0, opponent="heuristic:3", tags=["warmup"])
+    while not arena.done:                      # once per decision (DECISION_INTERVAL steps)
+        obs = arena.observe(seat)              # what the pilot saw
+        clean = pilot_controls()               # what the pilot asked for: this is recorded
+        executed = dart_perturb(clean, 0.2, rng, arena.controller)   # optional DART noise
+        events = [e for _ in range(DECISION_INTERVAL) for e in arena.step(executed, bot)]
+        rec.record(obs, clean, reward=r, terminated=..., truncated=...,
+                   info={"events": events, "step": arena.step_count, "executed": executed,
+                         "frame_time": dt, "input_latency_ms": lat, "takeover": False})
+        # curation, any time during the round:
+        #   rec.discard_last(3.0)   drops the last 3 s of game time from this round
+        #   rec.tag("comeback")     adds a tag to this round
+    saved = rec.end_round(arena.observe(seat), winner=arena.winner,
+                          end_cause=arena.end_cause, score=arena.score())
+    # or rec.abort_round() to throw the round away
+
+``end_round`` commits the episode to disk before it returns (``saved.episode_id``,
+``saved.path``); a round in progress lives only in memory, so killing the process loses
+at most that round.
+
+What an episode holds (``N`` decisions; Minari's convention: ``infos`` rows pair with
+``observations`` rows, row 0 belongs to the start, row ``t+1`` describes decision ``t``):
+
+================  ==============  ==========================================================
+observations      (N+1, F) f32    the seat's named features (names in dataset metadata)
+actions           (N, C) f32      the pilot's clean controller values (before DART noise)
+rewards           (N,) f64        sparse outcome: +1 win, -1 loss on the last decision
+terminations      (N,) bool       the round was decided (kill, ring-out, goals)
+truncations       (N,) bool       time ran out, or the round was cut short
+infos/action_index (N+1,) i16     nearest action-table row within ``action_tolerance``, -1 if none
+infos/events      (N+1, 3, K) i16  event counts per kind (``EVENT_KINDS``); rows: caused by
+                                  me, by the rival, by nobody
+infos/step        (N+1,) i32      physics step count after the decision
+infos/time        (N+1,) f32      game seconds after the decision
+infos/frame_time  (N+1,) f32      wall seconds of this decision tick (0 when unknown)
+infos/input_latency_ms (N+1,) f32 pilot input latency, NaN when unknown
+infos/takeover    (N+1,) bool     a human took over from the bot: corrective label
+infos/dart_noise  (N+1, C) f32    executed minus clean controls
+infos/cut         (N+1,) bool     the step after a ``discard_last`` cut (transition broken)
+================  ==============  ==========================================================
+
+Episode metadata (HDF5 attributes, read with ``dataset.storage.get_episode_metadata``):
+arena, arena_version, player, seat, opponent, seed, app_version, input_device, dart_level,
+tags (JSON list), outcome (win/loss/draw/unfinished), winner (-1: none), end_cause, score
+(own, rival), duration_s, started_at (UTC ISO), discarded_s, takeover_steps, and any
+``extra/<key>`` given to ``begin_round``. Dataset metadata (``metadata.json``) holds
+``playground``: arena, arena_version, player, feature_names, controls, action_names,
+event_kinds, event_rows, decision_interval, format.
+
+Crash safety: a commit never modifies the live files. It copies ``main_data.hdf5`` and
+``metadata.json`` into a staging folder, appends the episode there with Minari's storage
+API (``MinariStorage.update_episodes`` + ``update_episode_metadata``), closes and fsyncs,
+then ``os.replace``-s the HDF5 file and then the metadata into place. A kill at any moment
+leaves either the old or the new pair (if it falls between the two renames, the HDF5 file
+has one more complete episode than the metadata counts: readers see the old count, and the
+next commit adopts the extra episode). The first episode creates the dataset in a hidden
+staging folder that is renamed into place. Commits to one dataset are serialised with a
+file lock, so two recorders (two browser tabs) of one player can share a dataset. A failed
+write (full disk) raises ``RecorderError`` naming the file; the live files are untouched and
+the round stays in memory, so ``end_round`` may be called again (or ``abort_round``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as _dt
+import errno
+import fcntl
+import json
+import math
+import os
+import re
+import shutil
+import threading
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import h5py
+import numpy as np
+
+import envs  # noqa: F401  (registers the playground/<Arena>-v0 gym ids)
+from envs import GYM_IDS
+from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT, Arena, Event
+from envs.controls import Controller
+from envs.parallel import action_space_for, observation_space_for
+from envs.registry import arena_class
+
+NAMESPACE = "playground"
+FORMAT = 1  # bump when the episode layout changes
+EVENT_ROWS = ("self", "rival", "none")
+_EVENT_INDEX = {k: i for i, k in enumerate(EVENT_KINDS)}
+_H5 = "main_data.hdf5"
+_META = "metadata.json"
+_GYM_PASSTHROUGH = {"winner", "end_cause"}  # keys of the gym face's info that we ignore
+_INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "executed", "dart_noise"}
+
+
+class RecorderError(RuntimeError):
+    """Recording or storage failed; the message names the file and the reason."""
+
+
+# --------------------------------------------------------------------------- where datasets live
+def default_root() -> Path:
+    """``$XDG_DATA_HOME/arena-playground/datasets`` (``~/.local/share/...`` by default)."""
+    base = os.environ.get("XDG_DATA_HOME") or os.path.join(os.path.expanduser("~"), ".local", "share")
+    return Path(base) / "arena-playground" / "datasets"
+
+
+def resolve_root(root: Path | str | None) -> Path:
+    return default_root() if root is None else Path(root).expanduser()
+
+
+def sanitize_player(name: str) -> str:
+    """A player name as a dataset name: lower case ``[a-z0-9_]`` words joined by ``-``."""
+    s = re.sub(r"[^a-z0-9_]+", "-", str(name).strip().lower()).strip("-_")
+    s = re.sub(r"-v\d+$", "", s)  # a trailing -v3 would read as a dataset version
+    return s[:64] or "anonymous"
+
+
+def dataset_id_for(arena: str, player: str, version: int = 0) -> str:
+    return f"{NAMESPACE}/{arena}/{sanitize_player(player)}-v{int(version)}"
+
+
+def dataset_path(root: Path | str | None, dataset_id: str) -> Path:
+    """The dataset's folder (holding ``data/``) for an id under the root."""
+    return resolve_root(root) / dataset_id
+
+
+def playground_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("arena-playground")
+    except Exception:  # not installed (running from a checkout)
+        return "0+unknown"
+
+
+@contextlib.contextmanager
+def minari_root(root: Path | str | None) -> Iterator[Path]:
+    """Point ``MINARI_DATASETS_PATH`` at the root for the duration (for ``minari.*`` calls)."""
+    path = resolve_root(root)
+    old = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(path)
+    try:
+        yield path
+    finally:
+        if old is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = old
+
+
+def load_dataset(dataset_id: str, root: Path | str | None = None):
+    """``minari.load_dataset`` with the playground's datasets root."""
+    import minari
+
+    with minari_root(root):
+        return minari.load_dataset(dataset_id)
+
+
+def arena_info(arena_cls: type[Arena], decision_interval: int = DECISION_INTERVAL) -> dict[str, Any]:
+    """What a dataset must agree on with the arena to be used for it."""
+    return {
+        "arena": arena_cls.name,
+        "arena_version": int(arena_cls.version),
+        "feature_names": list(arena_cls.features.names),
+        "controls": list(arena_cls.controller.names),
+        "action_names": list(arena_cls.actions.names),
+        "event_kinds": list(EVENT_KINDS),
+        "event_rows": list(EVENT_ROWS),
+        "decision_interval": int(decision_interval),
+        "format": FORMAT,
+    }
+
+
+def compatibility_problem(info: dict[str, Any] | None, arena_cls: type[Arena]) -> str | None:
+    """Why a dataset's ``playground`` metadata does not fit the arena, or None if it does."""
+    if not isinstance(info, dict):
+        return "not an Arena Playground dataset (no 'playground' metadata)"
+    if info.get("arena") != arena_cls.name:
+        return f"dataset of arena {info.get('arena')!r}, not {arena_cls.name!r}"
+    if list(info.get("feature_names", [])) != list(arena_cls.features.names):
+        return f"observation features differ from {arena_cls.name} v{arena_cls.version}'s (recorded with v{info.get('arena_version')})"
+    if list(info.get("controls", [])) != list(arena_cls.controller.names):
+        return f"controls {info.get('controls')} differ from {list(arena_cls.controller.names)}"
+    if info.get("format") != FORMAT:
+        return f"episode format {info.get('format')} is not {FORMAT}"
+    return None
+
+
+# --------------------------------------------------------------------------- DART
+def dart_perturb(controls, level: float, rng: np.random.Generator, controller: Controller) -> np.ndarray:
+    """Controls with DART noise (Laskey et al. 2017) at ``level``: what gets executed.
+
+    Axes get Gaussian noise of standard deviation ``level`` (the axis range is 2 wide) and are
+    clipped to [-1, 1]; each button flips with probability ``level / 4`` (capped at 0.5).
+    The clean controls are what a recorder should record. ``level`` 0 returns a copy.
+    """
+    c = np.array(controls, dtype=np.float32, copy=True)
+    if not level > 0:
+        return c
+    n_axes = len(controller.axes)
+    if n_axes:
+        c[:n_axes] += rng.normal(0.0, float(level), n_axes).astype(np.float32)
+    if len(controller.buttons):
+        flip = rng.random(len(controller.buttons)) < min(0.5, float(level) / 4.0)
+        c[n_axes:] = np.where(flip, 1.0 - np.round(c[n_axes:]), c[n_axes:])
+    return np.clip(c, controller.low, controller.high)
+
+
+# --------------------------------------------------------------------------- the recorder
+@dataclasses.dataclass(frozen=True)
+class SavedEpisode:
+    """What ``end_round`` committed."""
+
+    dataset_id: str
+    episode_id: int
+    steps: int  # decisions
+    seconds: float  # game seconds kept
+    path: Path  # the dataset's main_data.hdf5
+
+
+@dataclasses.dataclass
+class _Round:
+    seed: int | None
+    seat: int
+    opponent: str
+    tags: list[str]
+    input_device: str
+    dart_level: float
+    extra: dict[str, Any]
+    started_at: str
+    obs: list = dataclasses.field(default_factory=list)
+    controls: list = dataclasses.field(default_factory=list)
+    rewards: list = dataclasses.field(default_factory=list)
+    terms: list = dataclasses.field(default_factory=list)
+    truncs: list = dataclasses.field(default_factory=list)
+    info_rows: list = dataclasses.field(default_factory=list)  # tuples, see _info_row
+    clock: float = 0.0  # game seconds, when the caller gives no step counts
+    discarded_s: float = 0.0
+    cut_pending: bool = False
+
+
+class Recorder:
+    """Turns rounds into episodes of the player's dataset for one arena. See the module doc.
+
+    Thread-safe: the UI may call ``discard_last``/``tag`` from a callback while the match
+    loop calls ``record``.
+    """
+
+    def __init__(
+        self,
+        root: Path | str | None,
+        arena: str,
+        player: str,
+        *,
+        input_device: str = "keyboard",
+        app_version: str | None = None,
+        dart_level: float = 0.0,
+        decision_interval: int = DECISION_INTERVAL,
+        action_tolerance: float = 0.05,
+        durable: bool = True,
+    ):
+        self.arena_cls = arena_class(arena)
+        self.arena = arena
+        self.root = resolve_root(root)
+        self.player = str(player)
+        self.input_device = input_device
+        self.app_version = app_version or playground_version()
+        self.dart_level = float(dart_level)
+        self.decision_interval = int(decision_interval)
+        self.action_tolerance = float(action_tolerance)
+        self.durable = durable
+        self.info = arena_info(self.arena_cls, self.decision_interval)
+        self.dataset_id = self._choose_dataset_id()
+        self._lock = threading.RLock()
+        self._round: _Round | None = None
+        c = self.arena_cls.controller
+        self._n_controls = c.size
+        self._table = self.arena_cls.actions.table
+        self._zeros_events = np.zeros((len(EVENT_ROWS), len(EVENT_KINDS)), np.int16)
+
+    # ------------------------------------------------------------------ where
+    @property
+    def path(self) -> Path:
+        """The dataset folder (it holds ``data/``); created by the first commit."""
+        return self.root / self.dataset_id
+
+    @property
+    def h5_path(self) -> Path:
+        return self.path / "data" / _H5
+
+    @property
+    def recording(self) -> bool:
+        """A round is in progress."""
+        return self._round is not None
+
+    @property
+    def round_steps(self) -> int:
+        r = self._round
+        return 0 if r is None else len(r.controls)
+
+    @property
+    def round_seconds(self) -> float:
+        return self.round_steps * self.decision_interval * PHYSICS_DT
+
+    def _choose_dataset_id(self) -> str:
+        """The newest version of the player's dataset, or a new version if it does not fit."""
+        name = sanitize_player(self.player)
+        folder = self.root / NAMESPACE / self.arena
+        versions = []
+        if folder.is_dir():
+            for d in folder.iterdir():
+                m = re.fullmatch(re.escape(name) + r"-v(\d+)", d.name)
+                if m and d.is_dir():
+                    versions.append(int(m.group(1)))
+        if not versions:
+            return dataset_id_for(self.arena, name, 0)
+        latest = max(versions)
+        meta_file = folder / f"{name}-v{latest}" / "data" / _META
+        try:
+            meta = json.loads(meta_file.read_text())
+        except (OSError, ValueError) as exc:
+            raise RecorderError(
+                f"{meta_file}: cannot append to this dataset ({exc}); move it away or "
+                f"run `playground demos delete {dataset_id_for(self.arena, name, latest)}`"
+            ) from None
+        if compatibility_problem(meta.get("playground"), self.arena_cls) is None:
+            return dataset_id_for(self.arena, name, latest)
+        return dataset_id_for(self.arena, name, latest + 1)
+
+    # ------------------------------------------------------------------ a round
+    def begin_round(
+        self,
+        seed: int | None,
+        seat: int,
+        opponent: str,
+        *,
+        tags: Iterable[str] = (),
+        input_device: str | None = None,
+        dart_level: float | None = None,
+        **extra: str | int | float | bool,
+    ) -> None:
+        """Start recording a round; an unfinished previous round is dropped."""
+        if seat not in (0, 1):
+            raise ValueError(f"seat must be 0 or 1, got {seat!r}")
+        for k, v in extra.items():
+            if not isinstance(v, (str, int, float, bool, np.integer, np.floating)):
+                raise ValueError(f"extra metadata {k}={v!r}: use str, int, float or bool")
+        with self._lock:
+            self._round = _Round(
+                seed=None if seed is None else int(seed),
+                seat=int(seat),
+                opponent=str(opponent),
+                tags=[str(t) for t in tags],
+                input_device=input_device or self.input_device,
+                dart_level=self.dart_level if dart_level is None else float(dart_level),
+                extra=dict(extra),
+                started_at=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            )
+
+    def record(
+        self,
+        obs,
+        controls,
+        action_index: int | None = None,
+        reward: float = 0.0,
+        terminated: bool = False,
+        truncated: bool = False,
+        info: dict[str, Any] | None = None,
+    ) -> None:
+        """Record one decision: the observation the pilot saw, the clean controls chosen,
+        and the result of executing them (reward, flags, ``info`` of that decision).
+
+        ``info`` keys (all optional): ``events`` (Event objects or ``(kind, seat)`` pairs),
+        ``step`` (physics step count afterwards), ``frame_time`` (s), ``input_latency_ms``,
+        ``takeover`` (bool), ``executed`` (the controls actually executed) or ``dart_noise``.
+        ``action_index`` defaults to the nearest action-table row within the tolerance.
+        """
+        r = self._round
+        if r is None:
+            raise RecorderError("record() outside a round: call begin_round() first")
+        o = np.asarray(obs, np.float32)
+        c = np.asarray(controls, np.float32)
+        if c.shape != (self._n_controls,):
+            raise ValueError(f"controls: expected shape ({self._n_controls},), got {c.shape}")
+        if o.shape != (len(self.info["feature_names"]),):
+            raise ValueError(f"obs: expected shape ({len(self.info['feature_names'])},), got {o.shape}")
+        info = info or {}
+        unknown = info.keys() - _INFO_KEYS - _GYM_PASSTHROUGH
+        if unknown:
+            raise ValueError(f"unknown info keys {sorted(unknown)}; known: {sorted(_INFO_KEYS)}")
+        if action_index is None:
+            d = np.abs(self._table - c).max(axis=1)
+            i = int(np.argmin(d))
+            action_index = i if d[i] <= self.action_tolerance else -1
+        events = self._zeros_events.copy()
+        seat = r.seat
+        for e in info.get("events", ()):
+            kind, who = (e.kind, e.seat) if isinstance(e, Event) else e
+            k = _EVENT_INDEX.get(kind)
+            if k is not None:
+                events[0 if who == seat else 2 if who < 0 else 1, k] += 1
+        if "executed" in info:
+            noise = np.asarray(info["executed"], np.float32) - c
+        elif "dart_noise" in info:
+            noise = np.asarray(info["dart_noise"], np.float32)
+        else:
+            noise = None
+        with self._lock:
+            if self._round is not r:
+                return  # the round was aborted meanwhile
+            if "step" in info:
+                r.clock = int(info["step"]) * PHYSICS_DT
+            else:
+                r.clock += self.decision_interval * PHYSICS_DT
+            r.obs.append(o.copy())
+            r.controls.append(c.copy())
+            r.rewards.append(float(reward))
+            r.terms.append(bool(terminated))
+            r.truncs.append(bool(truncated))
+            r.info_rows.append(
+                (
+                    int(action_index),
+                    events,
+                    int(round(r.clock / PHYSICS_DT)),
+                    r.clock,
+                    float(info.get("frame_time", 0.0)),
+                    float(info.get("input_latency_ms", math.nan)),
+                    bool(info.get("takeover", False)),
+                    noise,
+                    r.cut_pending,
+                )
+            )
+            r.cut_pending = False
+
+    def discard_last(self, seconds: float) -> int:
+        """Drop the decisions of the last ``seconds`` of game time; return how many."""
+        with self._lock:
+            r = self._round
+            if r is None or not r.controls or not seconds > 0:
+                return 0
+            cutoff = r.clock - float(seconds)
+            n = 0
+            while r.info_rows and r.info_rows[-1][3] > cutoff + 1e-9:
+                for buf in (r.obs, r.controls, r.rewards, r.terms, r.truncs, r.info_rows):
+                    buf.pop()
+                n += 1
+            r.discarded_s += n * self.decision_interval * PHYSICS_DT
+            r.cut_pending = n > 0 or r.cut_pending
+            return n
+
+    def tag(self, *tags: str) -> None:
+        """Add tags to the round in progress."""
+        with self._lock:
+            if self._round is None:
+                raise RecorderError("tag() outside a round")
+            self._round.tags.extend(str(t) for t in tags if str(t) not in self._round.tags)
+
+    def abort_round(self) -> None:
+        """Forget the round in progress; nothing is written."""
+        with self._lock:
+            self._round = None
+
+    def end_round(
+        self,
+        final_obs,
+        *,
+        winner: int | None,
+        end_cause: str | None,
+        score: tuple[float, float] | None = None,
+        tags: Iterable[str] = (),
+    ) -> SavedEpisode | None:
+        """Commit the round as one episode and return what was saved (None if it was empty).
+
+        ``final_obs`` is the seat's observation after the last decision; ``winner`` the
+        winning seat (None for a draw or an unfinished round); ``score`` in seat order.
+        On a storage error the round is kept: fix the cause and call again, or abort.
+        """
+        with self._lock:
+            r = self._round
+            if r is None:
+                raise RecorderError("end_round() outside a round: call begin_round() first")
+            for t in tags:
+                if str(t) not in r.tags:
+                    r.tags.append(str(t))
+            n = len(r.controls)
+            if n == 0:
+                self._round = None
+                return None
+            buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
+            episode_id = self._commit(buffer, meta)
+            self._round = None
+            return SavedEpisode(self.dataset_id, episode_id, n, float(meta["duration_s"]), self.h5_path)
+
+    # ------------------------------------------------------------------ building an episode
+    def _episode(self, r: _Round, final_obs, winner, end_cause, score):
+        from minari.data_collector.episode_buffer import EpisodeBuffer
+
+        n = len(r.controls)
+        fo = np.asarray(final_obs, np.float32)
+        if fo.shape != r.obs[0].shape:
+            raise ValueError(f"final_obs: expected shape {r.obs[0].shape}, got {fo.shape}")
+        terms = list(r.terms)
+        truncs = list(r.truncs)
+        if not (terms[-1] or truncs[-1]):
+            truncs[-1] = True  # the round was cut short: the episode still has to end
+        rows = r.info_rows
+        nc = self._n_controls
+        zero_noise = np.zeros(nc, np.float32)
+        infos = {
+            "action_index": np.array([-1] + [x[0] for x in rows], np.int16),
+            "events": np.stack([self._zeros_events] + [x[1] for x in rows]),
+            "step": np.array([0] + [x[2] for x in rows], np.int32),
+            "time": np.array([0.0] + [x[3] for x in rows], np.float32),
+            "frame_time": np.array([0.0] + [x[4] for x in rows], np.float32),
+            "input_latency_ms": np.array([math.nan] + [x[5] for x in rows], np.float32),
+            "takeover": np.array([False] + [x[6] for x in rows], np.bool_),
+            "dart_noise": np.stack([zero_noise] + [zero_noise if x[7] is None else x[7] for x in rows]),
+            "cut": np.array([False] + [x[8] for x in rows], np.bool_),
+        }
+        buffer = EpisodeBuffer(
+            seed=r.seed,
+            observations=np.stack(r.obs + [fo]),
+            actions=np.stack(r.controls),
+            rewards=np.array(r.rewards, np.float64),
+            terminations=np.array(terms, np.bool_),
+            truncations=np.array(truncs, np.bool_),
+            infos=infos,
+        )
+        if winner is None:
+            outcome = "draw" if end_cause else "unfinished"
+        else:
+            outcome = "win" if int(winner) == r.seat else "loss"
+        sc = (math.nan, math.nan) if score is None else (float(score[0]), float(score[1]))
+        if r.seat == 1:
+            sc = (sc[1], sc[0])
+        meta: dict[str, Any] = {
+            "arena": self.arena,
+            "arena_version": int(self.arena_cls.version),
+            "player": self.player,
+            "seat": r.seat,
+            "opponent": r.opponent,
+            "app_version": self.app_version,
+            "input_device": r.input_device,
+            "dart_level": r.dart_level,
+            "tags": json.dumps(r.tags),
+            "outcome": outcome,
+            "winner": -1 if winner is None else int(winner),
+            "end_cause": end_cause or "",
+            "score": np.array(sc, np.float64),
+            "duration_s": round(n * self.decision_interval * PHYSICS_DT, 6),
+            "started_at": r.started_at,
+            "discarded_s": round(r.discarded_s, 6),
+            "takeover_steps": int(infos["takeover"].sum()),
+            "format": FORMAT,
+        }
+        for k, v in r.extra.items():
+            meta[f"extra/{k}"] = v
+        return buffer, meta
+
+    # ------------------------------------------------------------------ committing
+    def _spaces(self):
+        return observation_space_for(self.arena_cls), action_space_for(self.arena_cls, "continuous")
+
+    def _env_spec(self):
+        spec = gym.spec(GYM_IDS[self.arena])
+        return dataclasses.replace(spec, kwargs={**spec.kwargs, "arena": self.arena, "action_mode": "continuous"})
+
+    def _commit(self, buffer, meta: dict[str, Any]) -> int:
+        folder = self.path
+        target = self.h5_path
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        with _file_lock(folder.parent / f".{folder.name}.lock"):
+            staging = None
+            try:
+                if not (folder / "data" / _META).exists():
+                    if folder.exists():
+                        raise RecorderError(
+                            f"{folder}: a folder without a Minari metadata.json is in the way; move it away"
+                        )
+                    staging = folder.parent / f".{folder.name}.new-{os.getpid()}"
+                    _rmtree(staging)
+                    episode_id = self._stage_new(staging / "data", buffer, meta)
+                    os.rename(staging, folder)
+                    staging = None
+                    self._fsync_dir(folder.parent)
+                else:
+                    staging = folder / f".staging-{os.getpid()}"
+                    _rmtree(staging)
+                    staging.mkdir()
+                    data = folder / "data"
+                    shutil.copyfile(data / _H5, staging / _H5)
+                    shutil.copyfile(data / _META, staging / _META)
+                    episode_id = self._stage_append(staging, buffer, meta)
+                    os.replace(staging / _H5, data / _H5)
+                    os.replace(staging / _META, data / _META)
+                    self._fsync_dir(data)
+            except RecorderError:
+                raise
+            except Exception as exc:  # OSError (disk full), h5py errors, a bad metadata.json
+                reason = os.strerror(exc.errno) if isinstance(exc, OSError) and exc.errno else str(exc) or type(exc).__name__
+                if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+                    reason += " (disk full?)"
+                raise RecorderError(
+                    f"could not save the round to {target}: {reason}; earlier rounds are untouched"
+                ) from exc
+            finally:
+                if staging is not None:
+                    _rmtree(staging)
+        return episode_id
+
+    def _stage_new(self, data: Path, buffer, meta) -> int:
+        from minari.dataset.minari_storage import MinariStorage
+
+        data.mkdir(parents=True)
+        obs_space, act_space = self._spaces()
+        storage = MinariStorage.new(
+            data, obs_space, act_space, env_spec=self._env_spec(), data_format="hdf5", jpeg_encoding=False
+        )
+        storage.update_metadata(
+            {
+                "dataset_id": self.dataset_id,
+                "minari_version": _minari_version(),
+                "author": {self.player},
+                "algorithm_name": "human demonstrations" if self.input_device != "script" else "scripted demonstrator",
+                "description": (
+                    f"Arena Playground demonstrations: {self.player} playing {self.arena}, one episode per round. "
+                    "Observations are the arena's named features (playground.feature_names); actions are the "
+                    "pilot's clean controller values (playground.controls)."
+                ),
+                "requirements": [f"arena-playground>={self.app_version}"] if "unknown" not in self.app_version else [],
+                NAMESPACE: self.info,
+            }
+        )
+        return self._append(storage, buffer, meta)
+
+    def _stage_append(self, staging: Path, buffer, meta) -> int:
+        from minari.dataset.minari_storage import MinariStorage
+
+        storage = MinariStorage.read(staging)
+        problem = compatibility_problem(storage.metadata.get(NAMESPACE), self.arena_cls)
+        if problem:
+            raise RecorderError(f"{self.path / 'data' / _META}: cannot append: {problem}")
+        # adopt an episode left complete but uncounted by a kill between the two renames
+        with h5py.File(staging / _H5, "r") as f:
+            n_file = len(f.keys())
+            if n_file != storage.total_episodes:
+                steps = sum(int(f[k].attrs.get("total_steps", 0)) for k in f.keys())
+        if n_file < storage.total_episodes:
+            raise RecorderError(f"{self.h5_path}: holds {n_file} episodes but metadata counts {storage.total_episodes}")
+        if n_file != storage.total_episodes:
+            storage.update_metadata({"total_episodes": n_file, "total_steps": steps})
+        return self._append(storage, buffer, meta)
+
+    def _append(self, storage, buffer, meta) -> int:
+        episode_id = storage.total_episodes
+        storage.update_episodes([buffer])
+        storage.update_episode_metadata([meta], [episode_id])
+        if self.durable:
+            for name in (_H5, _META):
+                _fsync_file(storage.data_path / name)
+        return episode_id
+
+    def _fsync_dir(self, path: Path) -> None:
+        if self.durable:
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _rmtree(path: Path) -> None:
+    if path.exists():
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def _minari_version() -> str:
+    import minari
+
+    return minari.__version__
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path) -> Iterator[None]:
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
