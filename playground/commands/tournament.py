@@ -1,0 +1,253 @@
+"""``playground tournament``: a round robin with crosstable, Bradley-Terry Elo, openskill and a report."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import html
+import json
+import sys
+from pathlib import Path
+
+from agents.specs import make_policy, valid_spec_help
+from envs.registry import ARENAS, arena_class
+from playground import stats
+from playground.commands.eval import check_backend_or_fail, check_workers, open_store, progress_bar
+from playground.errors import CliError
+from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
+
+PRIOR_SD_ELO = 500.0  # Gaussian prior on each rating: keeps a 100 % score finite, barely moves the rest
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "tournament",
+        help="round robin between bots: crosstable, Elo, openskill, HTML report",
+        description=(
+            "Play every SPEC against every other, GAMES games per pairing in seeded pairs with "
+            "seats swapped (every pairing uses the same seeds). Prints the crosstable and "
+            "ratings: Bradley-Terry Elo (draws as half wins, mean 0) with bootstrap 95%% "
+            "intervals over game pairs, and the openskill (Plackett-Luce) ordinal. Writes "
+            "report.html, heatmap.png and results.json to --out, and records the games in the store."
+        ),
+    )
+    p.add_argument("arena", help=f"arena to play ({', '.join(ARENAS)})")
+    p.add_argument("specs", metavar="SPEC", nargs="+", help=f"two or more policy specs ({', '.join(valid_spec_help())})")
+    p.add_argument("--games", type=int, default=20, help="games per pairing, rounded up to pairs (default: 20)")
+    p.add_argument("--out", default=None, help="report folder (default: ./tournament-ARENA-TIMESTAMP)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
+    p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first pair (default: 0)")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds of play per game (default: the arena's)")
+    p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
+    p.add_argument("--no-db", action="store_true", help="do not record the games")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.games < 1:
+        raise CliError(f"--games must be at least 1, got {args.games}")
+    if args.bootstrap < 0:
+        raise CliError(f"--bootstrap must be 0 or more, got {args.bootstrap}")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    check_workers(args.workers)
+    check_backend_or_fail(args.backend)
+    arena_class(args.arena)
+    specs = [make_policy(s, args.arena).spec for s in args.specs]
+    if len(specs) < 2:
+        raise CliError("a tournament needs at least two specs")
+    dupes = sorted({s for s in specs if specs.count(s) > 1})
+    if dupes:
+        raise CliError(f"each spec may enter once; repeated: {', '.join(dupes)}")
+    out_dir = Path(args.out) if args.out else Path(f"tournament-{args.arena}-{dt.datetime.now():%Y%m%d-%H%M%S}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"cannot create the report folder {out_dir}: {exc.strerror}") from None
+    store = open_store(args.db, args.no_db)
+    pairs = (args.games + 1) // 2
+    n_matchups = len(specs) * (len(specs) - 1) // 2
+
+    with progress_bar(2 * pairs * n_matchups, not args.json, f"{args.arena} round robin") as bar:
+        t = run_tournament(args.arena, specs, pairs=pairs, seed=args.seed, workers=args.workers,
+                           backend=args.backend, time_limit=args.time_limit, progress=bar.update)
+    report = build_report(t, bootstrap=args.bootstrap, seed=args.seed)
+    report.update(seeds=[args.seed, args.seed + pairs - 1], workers=args.workers, out=str(out_dir), db=None)
+    if store is not None:
+        try:
+            for (i, j), rs in t.results.items():
+                mid = store.new_match(arena=args.arena, a=specs[i], b=specs[j], source="tournament")
+                store.record_games(arena=args.arena, a_spec=specs[i], b_spec=specs[j], results=rs,
+                                   match_id=mid, source="tournament")
+            report["db"] = str(store.path)
+        finally:
+            store.close()
+    write_report(report, out_dir)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(format_text(report))
+    return 0
+
+
+def build_report(t: Tournament, *, bootstrap: int = 200, seed: int = 0) -> dict:
+    """Crosstable and ratings as one JSON-ready dict; players listed strongest first."""
+    elo = t.elo(PRIOR_SD_ELO)
+    intervals = t.elo_bootstrap(bootstrap, seed=seed, prior_sd_elo=PRIOR_SD_ELO) if bootstrap else [(None, None)] * len(t.specs)
+    skill = t.openskill()
+    totals = t.totals()
+    cross = t.crosstable()
+    order = sorted(range(len(t.specs)), key=lambda i: -elo[i])
+    games = sum(len(rs) for rs in t.results.values())
+    players = [
+        {
+            "rank": r + 1,
+            "spec": t.specs[i],
+            "elo": elo[i],
+            "elo_low": intervals[i][0],
+            "elo_high": intervals[i][1],
+            "openskill_mu": skill[i]["mu"],
+            "openskill_sigma": skill[i]["sigma"],
+            "openskill_ordinal": skill[i]["ordinal"],
+            **{k: totals[i][k] for k in ("wins", "draws", "losses", "games", "score")},
+            # won or lost every game: the likelihood alone would put this rating at +/- infinity
+            "prior_bound": totals[i]["score"] in (0.0, 1.0),
+        }
+        for r, i in enumerate(order)
+    ]
+    return {
+        "arena": t.arena,
+        "specs": [t.specs[i] for i in order],
+        "games": games,
+        "games_per_pairing": len(next(iter(t.results.values()))),
+        "players": players,
+        # crosstable[r][c]: the r-th ranked spec's result against the c-th (None on the diagonal)
+        "crosstable": [[cross[i][j] for j in order] for i in order],
+        "elo_method": f"Bradley-Terry MAP, draws as half wins, Gaussian prior sd {PRIOR_SD_ELO:g} Elo, mean 0; "
+                      f"95% intervals from {bootstrap} bootstrap resamples of game pairs",
+        "wall_seconds": t.wall_seconds,
+        "games_per_second": games_per_second(games, t.wall_seconds),
+    }
+
+
+def _cell_text(c: dict | None) -> str:
+    return "-" if c is None else f"{100 * c['score']:.0f}% {c['wins']}-{c['draws']}-{c['losses']}"
+
+
+def _interval(p: dict) -> str:
+    if p["elo_low"] is None:
+        return ""
+    return f"[{p['elo_low']:+.0f}, {p['elo_high']:+.0f}]" + ("*" if p["prior_bound"] else "")
+
+
+PRIOR_NOTE = "* won or lost every game: the data put no limit on this rating; its value and interval come from the prior"
+
+
+def format_text(rep: dict) -> str:
+    specs = rep["specs"]
+    width = max(14, *(len(s) for s in specs))
+    cells = [[_cell_text(c) for c in row] for row in rep["crosstable"]]
+    cw = max(12, *(len(x) for row in cells for x in row))
+    lines = [
+        f"{rep['arena']} round robin: {len(specs)} specs, {rep['games_per_pairing']} games per pairing "
+        f"(seeds {rep['seeds'][0]}..{rep['seeds'][1]}, sides swapped), {rep['games']} games",
+        "",
+        " " * (width + 4) + "".join(f"{i + 1:>{cw}}" for i in range(len(specs))) + f"{'score':>9}",
+    ]
+    for r, (p, row) in enumerate(zip(rep["players"], cells)):
+        lines.append(f"{r + 1:>2}. {p['spec']:<{width}}" + "".join(f"{x:>{cw}}" for x in row) + f"{100 * p['score']:>8.1f}%")
+    lines += ["", f"{'':4}{'spec':<{width}}{'Elo':>8}  {'95% (bootstrap)':<18}{'openskill':>10}  W-D-L"]
+    for p in rep["players"]:
+        lines.append(
+            f"{p['rank']:>2}. {p['spec']:<{width}}{p['elo']:>+8.0f}  {_interval(p):<18}{p['openskill_ordinal']:>10.2f}"
+            f"  {p['wins']}-{p['draws']}-{p['losses']}"
+        )
+    lines += [
+        "",
+        f"Elo: {rep['elo_method']}. openskill: Plackett-Luce ordinal (mu - 3 sigma).",
+        *([PRIOR_NOTE] if any(p["prior_bound"] for p in rep["players"]) else []),
+        f"{rep['games_per_second']:.1f} games/s, {rep['wall_seconds']:.2f} s wall; report in {rep['out']}/report.html"
+        + (f"; recorded in {rep['db']}" if rep["db"] else ""),
+    ]
+    return "\n".join(lines)
+
+
+def write_heatmap(rep: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    specs = rep["specs"]
+    k = len(specs)
+    m = np.full((k, k), np.nan)
+    for i, row in enumerate(rep["crosstable"]):
+        for j, c in enumerate(row):
+            if c is not None:
+                m[i, j] = 100 * c["score"]
+    size = 1.6 + 0.9 * k
+    fig, ax = plt.subplots(figsize=(size + 1.5, size))
+    im = ax.imshow(m, cmap="RdYlGn", vmin=0, vmax=100)
+    ax.set_xticks(range(k), specs, rotation=35, ha="right")
+    ax.set_yticks(range(k), specs)
+    ax.set_xlabel("opponent")
+    ax.set_ylabel("player (row scores against column)")
+    for i in range(k):
+        for j in range(k):
+            if not np.isnan(m[i, j]):
+                ax.text(j, i, f"{m[i, j]:.0f}", ha="center", va="center", fontsize=9)
+    fig.colorbar(im, ax=ax, label="score %")
+    ax.set_title(f"{rep['arena']}: pairwise score, {rep['games_per_pairing']} games per pairing")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_html(rep: dict, path: Path, image: str) -> None:
+    e = html.escape
+    head = "".join(f"<th>{r + 1}</th>" for r in range(len(rep["specs"])))
+    cross_rows = "".join(
+        f"<tr><th>{r + 1}. {e(spec)}</th>"
+        + "".join(f"<td>{e(_cell_text(c))}</td>" for c in row)
+        + f"<td>{100 * p['score']:.1f}%</td></tr>"
+        for r, (spec, row, p) in enumerate(zip(rep["specs"], rep["crosstable"], rep["players"]))
+    )
+    rating_rows = "".join(
+        f"<tr><td>{p['rank']}</td><td>{e(p['spec'])}</td><td>{p['elo']:+.0f}</td><td>{e(_interval(p))}</td>"
+        f"<td>{p['openskill_ordinal']:.2f}</td><td>{p['openskill_mu']:.2f} &plusmn; {p['openskill_sigma']:.2f}</td>"
+        f"<td>{p['wins']}-{p['draws']}-{p['losses']}</td><td>{100 * p['score']:.1f}%</td></tr>"
+        for p in rep["players"]
+    )
+    page = f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>{e(rep['arena'])} round robin</title>
+<style>body{{font-family:system-ui,sans-serif;margin:2em;}} table{{border-collapse:collapse;margin:1em 0;}}
+th,td{{border:1px solid #ccc;padding:.3em .6em;text-align:right;}} th{{background:#f4f4f4;}}</style></head>
+<body>
+<h1>{e(rep['arena'])} round robin</h1>
+<p>{len(rep['specs'])} specs, {rep['games_per_pairing']} games per pairing in seeded pairs with seats swapped
+(seeds {rep['seeds'][0]}..{rep['seeds'][1]}), {rep['games']} games in all.</p>
+<h2>Ratings</h2>
+<table><tr><th>#</th><th>spec</th><th>Elo</th><th>95% (bootstrap)</th><th>openskill ordinal</th><th>mu &plusmn; sigma</th><th>W-D-L</th><th>score</th></tr>
+{rating_rows}</table>
+<p>{e(rep['elo_method'])}. openskill: Plackett-Luce, ordinal = mu &minus; 3 sigma.</p>
+{f"<p>{e(PRIOR_NOTE)}</p>" if any(p["prior_bound"] for p in rep["players"]) else ""}
+<h2>Crosstable</h2>
+<p>Each cell: the row's score against the column, then its wins-draws-losses.</p>
+<table><tr><th></th>{head}<th>score</th></tr>
+{cross_rows}</table>
+<h2>Pairwise score</h2>
+<img src="{e(image)}" alt="heatmap of pairwise score percentages">
+</body></html>
+"""
+    path.write_text(page, encoding="utf-8")
+
+
+def write_report(rep: dict, out_dir: Path) -> None:
+    write_heatmap(rep, out_dir / "heatmap.png")
+    write_html(rep, out_dir / "report.html", "heatmap.png")
+    (out_dir / "results.json").write_text(json.dumps(rep, indent=1), encoding="utf-8")
+    print(f"report written to {out_dir / 'report.html'}", file=sys.stderr)
