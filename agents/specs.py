@@ -53,11 +53,17 @@ def _heuristic(arena: str, arg: str | None, spec: str) -> Policy:
     return _load(HEURISTICS[arena])(arena_class(arena), level)
 
 
+def _checkpoint(arena: str, arg: str | None, spec: str) -> Policy:
+    return _load("agents.checkpoint:policy_from_spec")(arena, arg, spec)
+
+
 # prefix -> factory(arena_name, argument_or_None, full_spec)
 SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "random": _random,
     "heuristic": _heuristic,
+    "dqn": _checkpoint,  # dqn:PATH.safetensors (a bare PATH.safetensors works too)
 }
+CHECKPOINT_SUFFIX = ".safetensors"
 
 
 def builtin_specs() -> list[str]:
@@ -70,6 +76,8 @@ def make_policy(spec: str, arena: str) -> Policy:
     arena_class(arena)  # unknown arena -> error listing the valid ones
     if not isinstance(spec, str) or not spec.strip():
         raise PolicySpecError(f"empty policy spec; valid: {', '.join(valid_spec_help())}")
+    if spec.strip().endswith(CHECKPOINT_SUFFIX) and not spec.strip().startswith("dqn:"):
+        return _checkpoint(arena, None, spec.strip())
     kind, sep, arg = spec.strip().partition(":")
     factory = SPEC_KINDS.get(kind)
     if factory is None:

@@ -1,0 +1,327 @@
+"""Safe checkpoints: one ``.safetensors`` file, weights plus JSON metadata, never pickle.
+
+Format
+    A standard safetensors file (8-byte little-endian header length, JSON header,
+    raw little-endian tensor bytes). The header's ``__metadata__`` holds one key,
+    ``"playground"``, whose value is a JSON document::
+
+        {
+          "format": 1,
+          "arena": "tank", "arena_version": 1,
+          "features": ["self_x", ...],             # observation feature names, in order
+          "actions": ["up", ...],                  # the discrete action table, in order
+          "algorithm": "dueling-dqn",
+          "network": {"type": "q_mlp", "hidden": [256, 256], "dueling": true},
+          "training": {"steps": 123456, "seconds": 840.0, "args": {...}},
+          "evaluation": {"heuristic:5": {"games": 40, "win_rate": 0.6, ...}, ...},
+          "created": "2026-12-13T05:00:00+00:00",
+          "name": "Tank DQN"                       # friendly name for menus (optional)
+        }
+
+Loading (``load_checkpoint``) parses the header itself before touching any tensor,
+so every bad file is refused with a message that says what is wrong: missing or
+unreadable, a pickle / ``torch.save`` file (refused, never unpickled), truncated,
+missing metadata, another arena, other observation features, another action table.
+Nothing in this module can execute code from a file.
+
+A loaded checkpoint becomes a greedy :class:`Policy` (``QPolicy``): argmax Q picks a
+row of the arena's action table. The tiny MLP runs in numpy (faster than torch at
+batch 1, see ``tests/agents/bench_inference.py``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import struct
+import warnings
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.specs import PolicySpecError
+from envs.registry import arena_class
+
+SUFFIX = ".safetensors"
+FORMAT_VERSION = 1
+METADATA_KEY = "playground"
+MAX_HEADER_BYTES = 100 * 1024 * 1024  # the safetensors limit
+_DTYPES = {"F32": (np.float32, 4), "F64": (np.float64, 8), "F16": (np.float16, 2), "I64": (np.int64, 8), "I32": (np.int32, 4)}
+# leading bytes of formats we refuse: pickle protocols 2..5 and zip (torch.save)
+_PICKLE_MAGIC = (b"\x80\x02", b"\x80\x03", b"\x80\x04", b"\x80\x05")
+_ZIP_MAGIC = b"PK\x03\x04"
+
+
+class CheckpointError(PolicySpecError):
+    """A checkpoint that cannot be used: the message says which check failed."""
+
+
+@dataclass
+class Checkpoint:
+    path: Path
+    metadata: dict[str, Any]
+    tensors: dict[str, np.ndarray]
+
+    @property
+    def arena(self) -> str:
+        return self.metadata["arena"]
+
+    @property
+    def name(self) -> str:
+        return self.metadata.get("name") or self.path.stem
+
+
+# ---------------------------------------------------------------------- writing
+def checkpoint_metadata(
+    arena: str,
+    algorithm: str,
+    network: dict[str, Any],
+    training: dict[str, Any] | None = None,
+    evaluation: dict[str, Any] | None = None,
+    name: str | None = None,
+) -> dict[str, Any]:
+    """The metadata document for a checkpoint trained on ``arena``."""
+    cls = arena_class(arena)
+    return {
+        "format": FORMAT_VERSION,
+        "arena": cls.name,
+        "arena_version": cls.version,
+        "features": list(cls.features.names),
+        "actions": list(cls.actions.names),
+        "algorithm": algorithm,
+        "network": network,
+        "training": training or {},
+        "evaluation": evaluation or {},
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        **({"name": name} if name else {}),
+    }
+
+
+def save_checkpoint(path: str | os.PathLike, tensors: dict[str, np.ndarray], metadata: dict[str, Any]) -> Path:
+    """Write weights and metadata to one safetensors file, atomically (temp file + rename)."""
+    from safetensors.numpy import save_file
+
+    path = Path(path)
+    if path.suffix != SUFFIX:
+        raise CheckpointError(f"checkpoint path must end in {SUFFIX}, got {str(path)!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in tensors.items()}
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(arrays, str(tmp), metadata={METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+    os.replace(tmp, path)
+    return path
+
+
+# ---------------------------------------------------------------------- reading
+def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
+    """Parse and sanity-check a safetensors header without loading tensors.
+
+    Returns (header, data_start, file_size). Raises CheckpointError naming the problem.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} is not a file")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+            size = os.fstat(fh.fileno()).st_size
+            if head.startswith(_PICKLE_MAGIC) or head.startswith(_ZIP_MAGIC):
+                kind = "a zip / torch.save archive" if head.startswith(_ZIP_MAGIC) else "a Python pickle"
+                raise CheckpointError(
+                    f"checkpoint {str(path)!r} is {kind}, which can run arbitrary code when loaded; "
+                    f"refused (checkpoints must be {SUFFIX} files)"
+                )
+            if len(head) < 8:
+                raise CheckpointError(f"checkpoint {str(path)!r} is truncated or not a safetensors file ({size} bytes)")
+            (n,) = struct.unpack("<Q", head)
+            if n > MAX_HEADER_BYTES or 8 + n > size:
+                raise CheckpointError(
+                    f"checkpoint {str(path)!r} is truncated or not a safetensors file "
+                    f"(header claims {n} bytes, file has {size})"
+                )
+            raw = fh.read(n)
+    except PermissionError:
+        raise CheckpointError(f"checkpoint {str(path)!r} is not readable (permission denied)") from None
+    except IsADirectoryError:
+        raise CheckpointError(f"checkpoint {str(path)!r} is not a file") from None
+    try:
+        header = json.loads(raw.decode("utf-8"))
+        if not isinstance(header, dict):
+            raise ValueError("header is not a JSON object")
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint {str(path)!r} is not a safetensors file (bad header: {exc})") from None
+    data_start = 8 + n
+    data_len = size - data_start
+    for key, info in header.items():
+        if key == "__metadata__":
+            continue
+        try:
+            begin, end = (int(x) for x in info["data_offsets"])
+            dtype = info["dtype"]
+            shape = [int(d) for d in info["shape"]]
+        except (KeyError, TypeError, ValueError):
+            raise CheckpointError(f"checkpoint {str(path)!r}: malformed entry for tensor {key!r}") from None
+        if end > data_len:
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} is truncated: tensor {key!r} needs bytes up to {end}, "
+                f"only {data_len} present"
+            )
+        if dtype not in _DTYPES or _DTYPES[dtype][1] * math.prod(shape) != end - begin:
+            raise CheckpointError(f"checkpoint {str(path)!r}: tensor {key!r} has unsupported dtype or size")
+    return header, data_start, size
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
+    """The checkpoint's metadata document (validated only as far as parsing goes)."""
+    header, _, _ = read_header(path)
+    raw = (header.get("__metadata__") or {}).get(METADATA_KEY)
+    if raw is None:
+        raise CheckpointError(f"checkpoint {str(path)!r} has no {METADATA_KEY!r} metadata (not an Arena Playground checkpoint)")
+    try:
+        meta = json.loads(raw)
+        if not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as exc:
+        raise CheckpointError(f"checkpoint {str(path)!r}: metadata is not valid JSON ({exc})") from None
+    missing = [k for k in ("format", "arena", "features", "actions", "algorithm", "network") if k not in meta]
+    if missing:
+        raise CheckpointError(f"checkpoint {str(path)!r}: metadata lacks {', '.join(missing)}")
+    if meta["format"] != FORMAT_VERSION:
+        raise CheckpointError(f"checkpoint {str(path)!r}: metadata format {meta['format']!r}, expected {FORMAT_VERSION}")
+    return meta
+
+
+def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "checkpoint") -> None:
+    """Raise CheckpointError unless the metadata fits the arena's current features and actions."""
+    cls = arena_class(arena)
+    if meta["arena"] != cls.name:
+        raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}")
+    if meta.get("arena_version") != cls.version:
+        warnings.warn(
+            f"{where} was trained on {cls.name} version {meta.get('arena_version')}, this is version {cls.version}",
+            stacklevel=3,
+        )
+    want, got = list(cls.features.names), list(meta["features"])
+    if got != want:
+        missing = [n for n in want if n not in got]
+        extra = [n for n in got if n not in want]
+        parts = []
+        if missing:
+            parts.append(f"missing {missing}")
+        if extra:
+            parts.append(f"unknown {extra}")
+        if not parts:
+            first = next(i for i, (a, b) in enumerate(zip(want, got)) if a != b)
+            parts.append(f"order differs from position {first} ({got[first]!r} where the arena has {want[first]!r})")
+        raise CheckpointError(f"{where}: observation features differ from {cls.name}'s: " + "; ".join(parts))
+    if len(meta["actions"]) != len(cls.actions):
+        raise CheckpointError(
+            f"{where}: action count differs: checkpoint has {len(meta['actions'])} actions, "
+            f"{cls.name} has {len(cls.actions)}"
+        )
+    if list(meta["actions"]) != list(cls.actions.names):
+        raise CheckpointError(f"{where}: action table differs: {meta['actions']} vs {list(cls.actions.names)}")
+
+
+def load_checkpoint(path: str | os.PathLike, arena: str | None = None) -> Checkpoint:
+    """Read and validate a checkpoint; with ``arena``, check that it fits that arena."""
+    from safetensors.numpy import load_file
+
+    path = Path(path)
+    meta = read_metadata(path)
+    where = f"checkpoint {str(path)!r}"
+    if arena is not None:
+        validate_against_arena(meta, arena, where)
+    try:
+        tensors = load_file(str(path))
+    except Exception as exc:  # safetensors raises its own error types
+        raise CheckpointError(f"{where} is truncated or not a safetensors file ({exc})") from None
+    return Checkpoint(path, meta, tensors)
+
+
+# ---------------------------------------------------------------------- acting
+class QPolicy:
+    """Greedy policy of a Q-network MLP: argmax Q picks a row of the action table.
+
+    Tensor names follow ``agents.dqn.QNetwork``: ``hidden.{i}.weight/bias`` (ReLU),
+    then ``q.weight/bias`` or, for a dueling head, ``value.*`` and ``advantage.*``.
+    """
+
+    def __init__(self, ckpt: Checkpoint, spec: str | None = None):
+        net = ckpt.metadata["network"]
+        where = f"checkpoint {str(ckpt.path)!r}"
+        if net.get("type") != "q_mlp":
+            raise CheckpointError(f"{where}: network type {net.get('type')!r} cannot act as a Q policy")
+        self.spec = spec or f"dqn:{ckpt.path}"
+        self.name = ckpt.name
+        self.metadata = ckpt.metadata
+        self.table = arena_class(ckpt.arena).actions.table
+        t = ckpt.tensors
+        try:
+            self.layers = [
+                (t[f"hidden.{i}.weight"].T.copy(), t[f"hidden.{i}.bias"].copy()) for i in range(len(net["hidden"]))
+            ]
+            self.dueling = bool(net.get("dueling"))
+            if self.dueling:
+                # fold the dueling merge Q = V + A - mean(A) into one linear layer
+                wa, ba = t["advantage.weight"], t["advantage.bias"]
+                wv, bv = t["value.weight"], t["value.bias"]
+                w = wa - wa.mean(axis=0, keepdims=True) + wv
+                b = ba - ba.mean() + bv
+            else:
+                w, b = t["q.weight"], t["q.bias"]
+            self.out = (np.ascontiguousarray(w.T), b.copy())
+        except KeyError as exc:
+            raise CheckpointError(f"{where}: missing tensor {exc.args[0]!r} for network {net}") from None
+        n_in = self.layers[0][0].shape[0] if self.layers else self.out[0].shape[0]
+        if n_in != len(ckpt.metadata["features"]) or self.out[0].shape[1] != len(self.table):
+            raise CheckpointError(f"{where}: tensor shapes do not match the features and actions in its metadata")
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def q_values(self, observation: np.ndarray) -> np.ndarray:
+        h = np.asarray(observation, np.float32)
+        for w, b in self.layers:
+            h = h @ w
+            h += b
+            np.maximum(h, 0.0, out=h)
+        return h @ self.out[0] + self.out[1]
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.table[int(np.argmax(self.q_values(observation)))]
+
+
+def load_policy(path: str | os.PathLike, arena: str, spec: str | None = None) -> QPolicy:
+    return QPolicy(load_checkpoint(path, arena), spec=spec)
+
+
+def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
+    """``SPEC_KINDS`` factory: ``dqn:PATH`` or a bare ``PATH.safetensors``."""
+    path = arg if spec.startswith("dqn:") else spec
+    if not path:
+        raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. dqn:static/bots/tank_dqn{SUFFIX}")
+    return load_policy(path, arena, spec=spec)
+
+
+def shipped_bots(arena: str | None = None, root: str | os.PathLike | None = None) -> list[tuple[str, str]]:
+    """(friendly name, spec) of the checkpoints in ``static/bots/`` that fit ``arena``."""
+    root = Path(root) if root else Path(__file__).resolve().parent.parent / "static" / "bots"
+    out = []
+    for p in sorted(root.glob(f"*{SUFFIX}")):
+        try:
+            meta = read_metadata(p)
+            if arena is not None:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    validate_against_arena(meta, arena)
+        except CheckpointError:
+            continue
+        out.append((meta.get("name") or p.stem, str(p)))
+    return out

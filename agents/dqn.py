@@ -1,0 +1,510 @@
+"""DQN family (seed 003_...): DQN, double DQN and dueling double DQN on one seat of an arena.
+
+Reads top to bottom like CleanRL's ``dqn.py``: the ``Args`` dataclass (one line of
+doc per field), the presets, the Q-network, the replay buffer and the curriculum,
+then ``train`` -- one loop that steps a few single-seat envs, learns from replay,
+evaluates against reference opponents and keeps the best checkpoint.
+
+- Actions are rows of the arena's discrete action table; observations are its
+  named features (egocentric, so alternating seats each episode teaches both sides).
+- Double DQN picks the next action with the online net and values it with the
+  target net; the dueling head is ``Q = V + A - mean(A)``.
+- Target updates are hard copies every ``target_network_frequency`` steps when
+  ``tau == 1``, else a soft (Polyak) update with ``tau`` after every gradient step.
+- epsilon anneals linearly over ``exploration_fraction`` of the budget (steps or
+  minutes, whichever runs out first).
+- Curriculum: the opponent starts at the first of ``curriculum_levels`` and moves
+  up a level when the rolling win rate over ``curriculum_window`` games against the
+  current level reaches ``curriculum_threshold``; a share ``curriculum_mix`` of
+  episodes replays the easier levels so they are not forgotten.
+- Rewards come from ``agents.rewards`` (named, weighted terms); evaluation counts
+  only the sparse outcome (``agents.evaluation``).
+
+TensorBoard: ``charts/episodic_return``, ``charts/episodic_length``,
+``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level``, ``charts/SPS``,
+``charts/eval_win_rate/<opponent>``, ``losses/td_loss``, ``losses/q_values``.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import json
+import random
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+import envs  # registers playground/<Arena>-v0; GYM_IDS
+from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, save_checkpoint
+from agents.evaluation import EVAL_SEED_BASE, REFERENCE_OPPONENTS, EvalResult, evaluate_many, overall_score
+from agents.rewards import ShapedReward, parse_reward
+from agents.specs import make_policy
+
+HEURISTIC_LADDER = ("random", "heuristic:1", "heuristic:2", "heuristic:3", "heuristic:4", "heuristic:5")
+
+
+@dataclass
+class Args:
+    arena: str = "tank"
+    """arena to train on"""
+    algorithm: str = "dueling-dqn"
+    """name recorded in the checkpoint: dqn, double-dqn or dueling-dqn"""
+    seed: int = 1
+    """seed of torch, numpy and the envs"""
+    total_steps: int = 1_000_000
+    """budget in decisions (env steps, summed over envs)"""
+    minutes: float | None = None
+    """wall-clock budget; training stops at whichever of steps and minutes runs out first"""
+    num_envs: int = 4
+    """single-seat envs stepped in lockstep (batched action selection)"""
+    opponent: str = "heuristic:5"
+    """opponent spec when the curriculum is off"""
+    curriculum: bool = True
+    """raise the opponent's level as win-rate thresholds are met"""
+    curriculum_levels: tuple[str, ...] = HEURISTIC_LADDER
+    """opponent ladder, easiest first"""
+    curriculum_threshold: float = 0.7
+    """rolling win rate against the current level that unlocks the next"""
+    curriculum_window: int = 100
+    """games against the current level in the rolling win rate"""
+    curriculum_mix: float = 0.2
+    """share of episodes played against an easier level than the current one"""
+    reward: str = "default"
+    """reward set of agents.rewards (NAME or NAME:term=w,...)"""
+    time_limit: float | None = None
+    """seconds per training episode (arena default when None)"""
+    hidden: tuple[int, ...] = (256, 256)
+    """hidden layer sizes of the Q-network MLP"""
+    double: bool = True
+    """double DQN target"""
+    dueling: bool = True
+    """dueling value/advantage head"""
+    optimizer: str = "adam"
+    """adam or rmsprop"""
+    learning_rate: float = 5e-4
+    """optimizer learning rate"""
+    loss: str = "huber"
+    """huber or mse"""
+    buffer_size: int = 300_000
+    """replay memory size (transitions)"""
+    gamma: float = 0.99
+    """discount factor per decision (30 decisions/s)"""
+    n_step: int = 3
+    """n-step returns (1 = plain one-step TD)"""
+    tau: float = 1.0
+    """target update rate: 1.0 = hard copy every target_network_frequency steps, < 1 = soft update"""
+    target_network_frequency: int = 2000
+    """steps between hard target copies (used when tau == 1)"""
+    batch_size: int = 128
+    """replay minibatch size"""
+    start_e: float = 1.0
+    """initial exploration epsilon"""
+    end_e: float = 0.05
+    """final exploration epsilon"""
+    exploration_fraction: float = 0.3
+    """share of the budget over which epsilon anneals (ignored when exploration_steps is set)"""
+    exploration_steps: int | None = None
+    """anneal epsilon over this many steps instead of a share of the budget"""
+    learning_starts: int = 5000
+    """steps of pure exploration before learning"""
+    train_frequency: int = 4
+    """env steps per gradient step"""
+    eval_every: int = 50_000
+    """steps between evaluations (also evaluated at the end)"""
+    eval_games: int = 40
+    """games per reference opponent at each evaluation (paired seeds, sides swapped)"""
+    eval_opponents: tuple[str, ...] = REFERENCE_OPPONENTS
+    """reference opponents of the periodic evaluation"""
+    out: str = "runs/tank_dqn.safetensors"
+    """where the best checkpoint goes (a PNG learning curve and JSON history go beside it)"""
+    log_dir: str | None = None
+    """TensorBoard directory (default runs/<arena>_<algorithm>_<seed>_<time>)"""
+    name: str | None = None
+    """friendly name stored in the checkpoint (shown in menus)"""
+
+
+# ALGO -> the switches that make the variant
+VARIANTS: dict[str, dict] = {
+    "dqn": {"double": False, "dueling": False},
+    "double-dqn": {"double": True, "dueling": False},
+    "dueling-dqn": {"double": True, "dueling": True},
+}
+
+PRESETS: dict[str, dict] = {
+    # what works here: dueling double DQN, 3-step returns, curriculum up the heuristic ladder
+    "default": {},
+    # seed 003_... Table 3 (experiment 1): Dueling DQN [256], soft tau 0.01, RMSprop 1e-3, MSE
+    "seed-table3": {
+        "hidden": (256,), "double": True, "dueling": True, "buffer_size": 1_000_000, "learning_starts": 2000,
+        "tau": 0.01, "start_e": 1.0, "end_e": 0.1, "exploration_fraction": 0.1, "optimizer": "rmsprop",
+        "learning_rate": 1e-3, "loss": "mse", "n_step": 1, "reward": "table4", "curriculum": False,
+        "batch_size": 32, "train_frequency": 1,
+    },
+    # seed 003_... Table 8 (experiment 2): Dueling DQN [24, 24], Adam 5e-3, eps 1 -> 0.05 over 10k, curriculum
+    "seed-table8": {
+        "hidden": (24, 24), "double": True, "dueling": True, "buffer_size": 5_000_000, "learning_starts": 100,
+        "tau": 0.01, "start_e": 1.0, "end_e": 0.05, "exploration_steps": 10_000, "optimizer": "adam",
+        "learning_rate": 5e-3, "loss": "mse", "n_step": 1, "reward": "table10", "curriculum": True,
+        "batch_size": 32, "train_frequency": 1,
+    },
+}
+
+
+class QNetwork(nn.Module):
+    """MLP Q-network; tensor names are what ``agents.checkpoint.QPolicy`` reads."""
+
+    def __init__(self, n_features: int, n_actions: int, hidden: tuple[int, ...], dueling: bool):
+        super().__init__()
+        self.hidden = nn.ModuleList()
+        prev = n_features
+        for h in hidden:
+            self.hidden.append(nn.Linear(prev, h))
+            prev = h
+        self.dueling = dueling
+        if dueling:
+            self.value = nn.Linear(prev, 1)
+            self.advantage = nn.Linear(prev, n_actions)
+        else:
+            self.q = nn.Linear(prev, n_actions)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for layer in self.hidden:
+            x = F.relu(layer(x))
+        if self.dueling:
+            a = self.advantage(x)
+            return self.value(x) + a - a.mean(dim=-1, keepdim=True)
+        return self.q(x)
+
+    def config(self) -> dict:
+        return {"type": "q_mlp", "hidden": [layer.out_features for layer in self.hidden], "dueling": self.dueling, "activation": "relu"}
+
+    def numpy_tensors(self) -> dict[str, np.ndarray]:
+        return {k: v.detach().cpu().numpy().copy() for k, v in self.state_dict().items()}
+
+
+class ReplayBuffer:
+    """Fixed-size numpy ring of (obs, action, return, next_obs, done, discount) transitions."""
+
+    def __init__(self, size: int, n_features: int, rng: np.random.Generator):
+        self.size = size
+        self.obs = np.zeros((size, n_features), np.float32)
+        self.next_obs = np.zeros((size, n_features), np.float32)
+        self.actions = np.zeros(size, np.int64)
+        self.rewards = np.zeros(size, np.float32)
+        self.dones = np.zeros(size, np.float32)
+        self.discounts = np.zeros(size, np.float32)  # gamma ** (steps to next_obs)
+        self.pos = 0
+        self.full = False
+        self.rng = rng
+
+    def __len__(self) -> int:
+        return self.size if self.full else self.pos
+
+    def add(self, obs, action, reward, next_obs, done, discount) -> None:
+        i = self.pos
+        self.obs[i], self.actions[i], self.rewards[i] = obs, action, reward
+        self.next_obs[i], self.dones[i], self.discounts[i] = next_obs, done, discount
+        self.pos = (i + 1) % self.size
+        self.full = self.full or self.pos == 0
+
+    def sample(self, batch_size: int):
+        idx = self.rng.integers(0, len(self), batch_size)
+        return (
+            torch.from_numpy(self.obs[idx]),
+            torch.from_numpy(self.actions[idx]),
+            torch.from_numpy(self.rewards[idx]),
+            torch.from_numpy(self.next_obs[idx]),
+            torch.from_numpy(self.dones[idx]),
+            torch.from_numpy(self.discounts[idx]),
+        )
+
+
+class Curriculum:
+    """Opponent ladder raised by the rolling win rate against the current level."""
+
+    def __init__(self, levels: tuple[str, ...], threshold: float, window: int, mix: float, rng: np.random.Generator):
+        if not levels:
+            raise ValueError("the curriculum needs at least one opponent level")
+        self.levels = tuple(levels)
+        self.threshold = threshold
+        self.window = window
+        self.mix = mix
+        self.rng = rng
+        self.level = 0
+        self.recent: collections.deque[bool] = collections.deque(maxlen=window)
+
+    @property
+    def current(self) -> str:
+        return self.levels[self.level]
+
+    @property
+    def win_rate(self) -> float:
+        return sum(self.recent) / len(self.recent) if self.recent else 0.0
+
+    def sample(self) -> str:
+        """The opponent of the next episode: mostly the current level, sometimes an easier one."""
+        if self.level > 0 and self.rng.random() < self.mix:
+            return self.levels[int(self.rng.integers(self.level))]
+        return self.current
+
+    def record(self, opponent: str, won: bool) -> bool:
+        """Count a finished game; return True when this raised the level."""
+        if opponent != self.current:
+            return False
+        self.recent.append(bool(won))
+        if (
+            self.level + 1 < len(self.levels)
+            and len(self.recent) == self.window
+            and self.win_rate >= self.threshold
+        ):
+            self.level += 1
+            self.recent.clear()
+            return True
+        return False
+
+
+@dataclass
+class TrainResult:
+    out: Path
+    steps: int
+    seconds: float
+    best_step: int
+    best_score: float
+    best_results: dict[str, dict]
+    history: list[dict] = field(default_factory=list)
+    interrupted: bool = False
+    curriculum_level: str = ""
+
+
+def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrides) -> Args:
+    """Args for an ALGO and a preset, then explicit overrides (None values are ignored)."""
+    if algorithm not in VARIANTS:
+        raise ValueError(f"unknown DQN variant {algorithm!r}; choose one of: {', '.join(VARIANTS)}")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
+    values = {**PRESETS[preset], **VARIANTS[algorithm], "algorithm": algorithm}
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return Args(**values)
+
+
+def linear_schedule(start: float, end: float, fraction_done: float) -> float:
+    return start + (end - start) * min(1.0, max(0.0, fraction_done))
+
+
+def policy_from_network(net: QNetwork, meta: dict, out: Path) -> QPolicy:
+    """A numpy greedy policy of the network's current weights (what a checkpoint would load)."""
+    return QPolicy(Checkpoint(out, meta, net.numpy_tensors()), spec=f"dqn:{out}")
+
+
+def train(args: Args, progress: bool = True, log=print) -> TrainResult:
+    """Train, evaluate periodically, keep the best checkpoint at ``args.out``; Ctrl-C stops cleanly."""
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    torch.set_num_threads(1)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    out = Path(args.out)
+    run_name = f"{args.arena}_{args.algorithm}_{args.seed}_{int(time.time())}"
+    writer = SummaryWriter(args.log_dir or f"runs/{run_name}")
+    writer.add_text("hyperparameters", "|param|value|\n|-|-|\n" + "\n".join(f"|{k}|{v}|" for k, v in dataclasses.asdict(args).items()))
+
+    # envs: single seats with the opponent inside, shaped rewards outside
+    weights = parse_reward(args.arena, args.reward)
+    env_list = [
+        ShapedReward(gym.make(envs.GYM_IDS[args.arena], opponent="random", time_limit=args.time_limit).unwrapped, weights)
+        for _ in range(args.num_envs)
+    ]
+    base = env_list[0].unwrapped
+    n_features, n_actions = len(base.arena_cls.features), len(base.arena_cls.actions)
+    levels = args.curriculum_levels if args.curriculum else (args.opponent,)
+    for spec in levels:
+        make_policy(spec, args.arena)  # fail early on a bad spec
+    curriculum = Curriculum(levels, args.curriculum_threshold, args.curriculum_window, args.curriculum_mix, rng)
+    opponents: dict[tuple[int, str], object] = {}
+
+    def start_episode(i: int, episode: int):
+        spec = curriculum.sample()
+        if (i, spec) not in opponents:
+            opponents[i, spec] = make_policy(spec, args.arena)
+        env = env_list[i]
+        env.unwrapped.seat = episode % 2  # alternate seats: the policy plays both sides
+        env.unwrapped.set_opponent(opponents[i, spec])
+        obs, _ = env.reset(seed=int(rng.integers(2**31)))
+        return obs, spec
+
+    # networks
+    q_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling)
+    target_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling)
+    target_network.load_state_dict(q_network.state_dict())
+    if args.optimizer == "adam":
+        optimizer = torch.optim.Adam(q_network.parameters(), lr=args.learning_rate)
+    elif args.optimizer == "rmsprop":
+        optimizer = torch.optim.RMSprop(q_network.parameters(), lr=args.learning_rate)
+    else:
+        raise ValueError(f"optimizer must be adam or rmsprop, got {args.optimizer!r}")
+    if args.loss not in ("huber", "mse"):
+        raise ValueError(f"loss must be huber or mse, got {args.loss!r}")
+    loss_fn = F.smooth_l1_loss if args.loss == "huber" else F.mse_loss
+    rb = ReplayBuffer(min(args.buffer_size, max(args.total_steps, 1)), n_features, rng)
+
+    meta_base = dict(arena=args.arena, algorithm=args.algorithm, network=q_network.config(), name=args.name)
+    history: list[dict] = []
+    best = {"score": -1.0, "step": 0, "results": {}}
+    start = time.time()
+    budget_seconds = args.minutes * 60.0 if args.minutes else None
+
+    def elapsed_fraction(step: int) -> float:
+        f = step / max(1, args.total_steps)
+        if budget_seconds:
+            f = max(f, (time.time() - start) / budget_seconds)
+        return f
+
+    def evaluate_and_keep(step: int) -> dict[str, EvalResult]:
+        meta = checkpoint_metadata(**meta_base)
+        policy = policy_from_network(q_network, meta, out)
+        results = evaluate_many(args.arena, policy, tuple(args.eval_opponents), args.eval_games, EVAL_SEED_BASE)
+        score = overall_score(results)
+        row = {"step": step, "seconds": time.time() - start, "score": score, "results": {k: r.as_dict() for k, r in results.items()}}
+        history.append(row)
+        for opp, r in results.items():
+            writer.add_scalar(f"charts/eval_win_rate/{opp}", r.win_rate, step)
+        writer.add_scalar("charts/eval_score", score, step)
+        kept = score > best["score"]
+        if kept:
+            best.update(score=score, step=step, results=row["results"])
+            meta = checkpoint_metadata(
+                **meta_base,
+                training={"steps": step, "seconds": round(time.time() - start, 1), "args": _jsonable(args),
+                          "curriculum_level": curriculum.current},
+                evaluation={"step": step, "seed": EVAL_SEED_BASE, **row["results"]},
+            )
+            save_checkpoint(out, q_network.numpy_tensors(), meta)
+        log(f"[eval @ {step:,} steps, {time.time() - start:.0f}s] " + "; ".join(str(r) for r in results.values())
+            + (f"  -> best, saved {out}" if kept else ""))
+        return results
+
+    # the loop
+    episode = 0
+    obs = np.zeros((args.num_envs, n_features), np.float32)
+    specs = [""] * args.num_envs
+    for i in range(args.num_envs):
+        obs[i], specs[i] = start_episode(i, episode)
+        episode += 1
+    ep_return = np.zeros(args.num_envs)
+    ep_length = np.zeros(args.num_envs, np.int64)
+    pending = [collections.deque() for _ in range(args.num_envs)]  # n-step windows per env
+    gammas = args.gamma ** np.arange(args.n_step + 1)
+    recent_wins: collections.deque[float] = collections.deque(maxlen=100)
+    global_step, updates_due, next_eval = 0, 0.0, args.eval_every
+    loss = q = None
+    interrupted = False
+    bar = tqdm(total=None if budget_seconds and args.total_steps >= 10**9 else args.total_steps, disable=not progress, unit="step", dynamic_ncols=True, smoothing=0.05)
+    sps_clock, sps_step = time.time(), 0
+    try:
+        while global_step < args.total_steps and not (budget_seconds and time.time() - start >= budget_seconds):
+            epsilon = linear_schedule(
+                args.start_e, args.end_e,
+                global_step / args.exploration_steps if args.exploration_steps else elapsed_fraction(global_step) / args.exploration_fraction,
+            )
+            with torch.inference_mode():
+                greedy = q_network(torch.from_numpy(obs)).argmax(dim=1).numpy()
+            explore = rng.random(args.num_envs) < epsilon
+            actions = np.where(explore, rng.integers(0, n_actions, args.num_envs), greedy)
+
+            for i, env in enumerate(env_list):
+                next_obs, reward, terminated, truncated, info = env.step(int(actions[i]))
+                done = terminated or truncated  # time running out is the real end of a game (time_left is observed)
+                ep_return[i] += reward
+                ep_length[i] += 1
+                # n-step return: the window's first transition is complete when it holds n steps or the game ends
+                window = pending[i]
+                window.append((obs[i].copy(), int(actions[i]), float(reward)))
+                while window and (len(window) == args.n_step or done):
+                    o0, a0, _ = window[0]
+                    ret = sum(gammas[k] * window[k][2] for k in range(len(window)))
+                    rb.add(o0, a0, ret, next_obs, float(done), gammas[len(window)])
+                    window.popleft()
+                    if not done:
+                        break
+                if done:
+                    won = info.get("winner") == env.unwrapped.seat
+                    recent_wins.append(float(won))
+                    writer.add_scalar("charts/episodic_return", ep_return[i], global_step)
+                    writer.add_scalar("charts/episodic_length", ep_length[i], global_step)
+                    if curriculum.record(specs[i], won):
+                        log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
+                        writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
+                    ep_return[i], ep_length[i] = 0.0, 0
+                    next_obs, specs[i] = start_episode(i, episode)
+                    episode += 1
+                obs[i] = next_obs
+            global_step += args.num_envs
+            bar.update(args.num_envs)
+
+            # learning
+            if global_step > args.learning_starts:
+                updates_due += args.num_envs / args.train_frequency
+                while updates_due >= 1.0:
+                    updates_due -= 1.0
+                    b_obs, b_act, b_ret, b_next, b_done, b_disc = rb.sample(args.batch_size)
+                    with torch.no_grad():
+                        if args.double:
+                            next_a = q_network(b_next).argmax(dim=1, keepdim=True)
+                            next_q = target_network(b_next).gather(1, next_a).squeeze(1)
+                        else:
+                            next_q = target_network(b_next).max(dim=1).values
+                        td_target = b_ret + b_disc * next_q * (1.0 - b_done)
+                    q = q_network(b_obs).gather(1, b_act.unsqueeze(1)).squeeze(1)
+                    loss = loss_fn(q, td_target)
+                    optimizer.zero_grad()
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(q_network.parameters(), 10.0)
+                    optimizer.step()
+                    if args.tau < 1.0:
+                        with torch.no_grad():
+                            for tp, p in zip(target_network.parameters(), q_network.parameters()):
+                                tp.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
+                if args.tau >= 1.0 and global_step % args.target_network_frequency < args.num_envs:
+                    target_network.load_state_dict(q_network.state_dict())
+                if loss is not None and global_step % 1000 < args.num_envs:
+                    writer.add_scalar("losses/td_loss", loss.item(), global_step)
+                    writer.add_scalar("losses/q_values", q.mean().item(), global_step)
+                    writer.add_scalar("charts/epsilon", epsilon, global_step)
+                    writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)) if recent_wins else 0.0, global_step)
+                    now = time.time()
+                    writer.add_scalar("charts/SPS", (global_step - sps_step) / max(1e-9, now - sps_clock), global_step)
+                    sps_clock, sps_step = now, global_step
+                    bar.set_postfix(eps=f"{epsilon:.2f}", opp=curriculum.current, win=f"{np.mean(recent_wins) if recent_wins else 0:.2f}")
+
+            if global_step >= next_eval:
+                next_eval += args.eval_every
+                evaluate_and_keep(global_step)
+    except KeyboardInterrupt:
+        interrupted = True
+        log(f"\ninterrupted at {global_step:,} steps; keeping the best checkpoint so far")
+    finally:
+        bar.close()
+    if not history or history[-1]["step"] != global_step:
+        try:
+            evaluate_and_keep(global_step)
+        except KeyboardInterrupt:
+            interrupted = True
+    seconds = time.time() - start
+    writer.close()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps({"args": _jsonable(args), "history": history, "seconds": seconds}, indent=1))
+    return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted, curriculum.current)
+
+
+def _jsonable(args: Args) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(args), default=list))

@@ -1,0 +1,120 @@
+"""Periodic evaluation for trainers: win rates with Wilson intervals, and the learning-curve plot.
+
+How it avoids bias
+    Games come in seeded pairs with sides swapped (``agents.play.play_pair``), so a
+    lucky spawn helps both policies equally. Trainers evaluate on seeds from
+    ``EVAL_SEED_BASE`` upwards, away from the seeds ``playground match`` uses by
+    default (0, 1, ...), so picking the best checkpoint on these games does not
+    inflate the final measurement. Only the sparse outcome counts: shaping
+    rewards never enter an evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from agents.play import play_pair
+from agents.policy import Policy
+from agents.specs import make_policy
+
+EVAL_SEED_BASE = 1_000_000
+REFERENCE_OPPONENTS = ("random", "heuristic:1", "heuristic:5")
+
+
+def wilson(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95% for z = 1.96)."""
+    if trials <= 0:
+        return 0.0, 1.0
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    opponent: str
+    games: int
+    wins: int
+    losses: int
+    draws: int
+
+    @property
+    def win_rate(self) -> float:
+        return self.wins / self.games if self.games else 0.0
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return wilson(self.wins, self.games)
+
+    def as_dict(self) -> dict:
+        lo, hi = self.interval
+        return {**asdict(self), "win_rate": self.win_rate, "wilson_low": lo, "wilson_high": hi}
+
+    def __str__(self) -> str:
+        lo, hi = self.interval
+        return f"{self.opponent}: {100 * self.win_rate:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}] ({self.wins}W {self.losses}L {self.draws}D)"
+
+
+def evaluate(
+    arena: str,
+    policy: Policy,
+    opponent: str | Policy,
+    games: int = 40,
+    seed: int = EVAL_SEED_BASE,
+) -> EvalResult:
+    """Play ``games`` (rounded up to pairs) between ``policy`` and ``opponent``; count A's wins."""
+    rival = make_policy(opponent, arena) if isinstance(opponent, str) else opponent
+    wins = losses = n = 0
+    for i in range((games + 1) // 2):
+        for r in play_pair(arena, policy, rival, seed + i):
+            n += 1
+            wins += r.winner == "A"
+            losses += r.winner == "B"
+    return EvalResult(rival.spec, n, wins, losses, n - wins - losses)
+
+
+def evaluate_many(
+    arena: str,
+    policy: Policy,
+    opponents: tuple[str, ...] = REFERENCE_OPPONENTS,
+    games: int = 40,
+    seed: int = EVAL_SEED_BASE,
+) -> dict[str, EvalResult]:
+    return {opp: evaluate(arena, policy, opp, games, seed) for opp in opponents}
+
+
+def overall_score(results: dict[str, EvalResult]) -> float:
+    """One number to pick the best checkpoint by: the mean win rate over the opponents."""
+    return sum(r.win_rate for r in results.values()) / max(1, len(results))
+
+
+def plot_learning_curve(history: list[dict], path, title: str = "") -> None:
+    """Win rate (with Wilson band) against training steps, one line per opponent, to a PNG.
+
+    ``history`` rows: ``{"step": int, "results": {opponent: EvalResult.as_dict()}}``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    opponents = sorted({o for row in history for o in row["results"]})
+    for opp in opponents:
+        rows = [(row["step"], row["results"][opp]) for row in history if opp in row["results"]]
+        steps = [s for s, _ in rows]
+        ax.plot(steps, [100 * r["win_rate"] for _, r in rows], marker="o", ms=3, label=opp)
+        ax.fill_between(steps, [100 * r["wilson_low"] for _, r in rows], [100 * r["wilson_high"] for _, r in rows], alpha=0.15)
+    ax.set_xlabel("training steps (decisions)")
+    ax.set_ylabel("win rate % (95% Wilson)")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    if opponents:
+        ax.legend(loc="lower right")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,259 @@
+"""Reward shaping as named, weighted terms per arena, applied by a Gymnasium wrapper.
+
+A **term** is a small function of one env step (the observation before and after,
+the step's events, the outcome) that returns a number; a **reward set** names
+terms with weights. ``ShapedReward`` replaces the env's reward by
+
+    r_t = alpha_t * sum(w_i * dense_i) + sum(w_j * outcome_j)       (seed 001_..., Eq. 1)
+
+where outcome terms (``win``, ``lose``, ``stalemate``, ...) only fire on the last
+step and ``alpha_t`` anneals linearly from 1 to 0 over ``anneal_steps`` (no
+annealing when it is None). The sparse outcome the env reported is kept in
+``info["sparse_reward"]`` and the per-term values in ``info["reward_terms"]``:
+evaluation never looks at shaped rewards.
+
+Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
+``:term=weight,...`` to override weights (``default:aim=0.01``).
+
+- tank ``table9``: seed 003_... Table 9 (hit +50, hit taken -50, win +10 x health,
+  loss -(10 x rival health + 10 x (1 - time used))).
+- tank ``table10`` / ``table4``: Tables 10 / 4 (hit +-5000, turret alignment
+  ``tanh(5 (0.5 - x/180))`` each step, the same on each shot, win/loss scaled by
+  time). The tables print a leading minus on the alignment term, but their note
+  says it rewards ``x < 90``, so the sign here makes aiming at the rival positive.
+  "Steps" in the win/loss terms are counted in seconds of play here.
+- tank ``default``: the same ideas at unit scale (what ``playground train`` uses).
+- sumo ``eq2``: seed 001_... Eq. 2 (win +1, loss -1, stalemate -1); dense sumo
+  exploration terms and soccer's 002_... section 4.1 terms (state terms x 0.1,
+  action terms x 0.2) plug in here when those arenas land; they read features by
+  name through ``StepContext.feature``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+
+@dataclass
+class StepContext:
+    """What a term may look at for one env step, from the learner's seat."""
+
+    seat: int
+    prev_obs: np.ndarray
+    obs: np.ndarray
+    events: list[tuple[str, int]]
+    done: bool
+    winner: int | None  # seat, or None (draw / not over)
+    feature_index: dict[str, int]
+    elapsed: float  # fraction of the episode's time used, 0..1
+
+    def feature(self, name: str, prev: bool = False) -> float:
+        return float((self.prev_obs if prev else self.obs)[self.feature_index[name]])
+
+    def count(self, kind: str, mine: bool = True) -> int:
+        return sum(1 for k, s in self.events if k == kind and (s == self.seat) == mine and s >= 0)
+
+    @property
+    def won(self) -> bool:
+        return self.done and self.winner == self.seat
+
+    @property
+    def lost(self) -> bool:
+        return self.done and self.winner is not None and self.winner != self.seat
+
+    @property
+    def drawn(self) -> bool:
+        return self.done and self.winner is None
+
+
+Term = Callable[[StepContext], float]
+
+
+# ---------------------------------------------------------------------- generic outcome terms
+def win(ctx: StepContext) -> float:
+    return 1.0 if ctx.won else 0.0
+
+
+def lose(ctx: StepContext) -> float:
+    return 1.0 if ctx.lost else 0.0
+
+
+def stalemate(ctx: StepContext) -> float:
+    return 1.0 if ctx.drawn else 0.0
+
+
+OUTCOME_TERMS = {"win", "lose", "stalemate", "win_health", "lose_health", "win_time", "lose_time"}
+
+
+# ---------------------------------------------------------------------- tank terms (003_...)
+def _alignment(aim_error_feature: float) -> float:
+    """tanh(5 (0.5 - x/180)) for the turret x degrees off the rival: +0.99 on target, -0.99 opposite."""
+    x = abs(aim_error_feature) * 180.0
+    return math.tanh(5.0 * (0.5 - x / 180.0))
+
+
+def tank_hit(ctx: StepContext) -> float:
+    return float(ctx.count("hit", mine=True))
+
+
+def tank_got_hit(ctx: StepContext) -> float:
+    return float(ctx.count("hit", mine=False))
+
+
+def tank_aim(ctx: StepContext) -> float:
+    return _alignment(ctx.feature("aim_error"))
+
+
+def tank_shot_aim(ctx: StepContext) -> float:
+    """Alignment at the moment of each own shot (the observation the shot was decided on)."""
+    shots = ctx.count("shot", mine=True)
+    return shots * _alignment(ctx.feature("aim_error", prev=True)) if shots else 0.0
+
+
+def tank_win_health(ctx: StepContext) -> float:
+    """Own health left (in HP) when winning."""
+    return 3.0 * ctx.feature("self_health") if ctx.won else 0.0
+
+
+def tank_lose_health(ctx: StepContext) -> float:
+    """Rival health left (in HP) plus the unused share of time when losing (Table 9)."""
+    return 3.0 * ctx.feature("rival_health") + (1.0 - ctx.elapsed) if ctx.lost else 0.0
+
+
+def tank_win_time(ctx: StepContext) -> float:
+    """Tables 4/10: own HP x 10 minus time used (seconds) when winning."""
+    return 30.0 * ctx.feature("self_health") - 60.0 * ctx.elapsed if ctx.won else 0.0
+
+
+def tank_lose_time(ctx: StepContext) -> float:
+    return 30.0 * ctx.feature("rival_health") - 60.0 * ctx.elapsed if ctx.lost else 0.0
+
+
+TERMS: dict[str, dict[str, Term]] = {
+    "tank": {
+        "win": win,
+        "lose": lose,
+        "hit": tank_hit,
+        "got_hit": tank_got_hit,
+        "aim": tank_aim,
+        "shot_aim": tank_shot_aim,
+        "win_health": tank_win_health,
+        "lose_health": tank_lose_health,
+        "win_time": tank_win_time,
+        "lose_time": tank_lose_time,
+    },
+    "sumo": {"win": win, "lose": lose, "stalemate": stalemate},
+    "soccer": {"win": win, "lose": lose},
+    "shooter": {"win": win, "lose": lose},
+}
+
+REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
+    "tank": {
+        "sparse": {"win": 1.0, "lose": -1.0},
+        "default": {"win": 1.0, "lose": -1.0, "hit": 0.3, "got_hit": -0.3, "aim": 0.002, "shot_aim": 0.02},
+        "table9": {"hit": 50.0, "got_hit": -50.0, "win_health": 10.0, "lose_health": -10.0},
+        "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
+        "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
+    },
+    "sumo": {
+        "sparse": {"win": 1.0, "lose": -1.0},
+        "default": {"win": 1.0, "lose": -1.0},
+        "eq2": {"win": 1.0, "lose": -1.0, "stalemate": -1.0},
+    },
+    "soccer": {"sparse": {"win": 1.0, "lose": -1.0}, "default": {"win": 1.0, "lose": -1.0}},
+    "shooter": {"sparse": {"win": 1.0, "lose": -1.0}, "default": {"win": 1.0, "lose": -1.0}},
+}
+
+
+class RewardError(ValueError):
+    """An unknown reward set or term, or a malformed weight override."""
+
+
+def reward_names(arena: str) -> list[str]:
+    return list(REWARD_SETS.get(arena, {}))
+
+
+def parse_reward(arena: str, name: str) -> dict[str, float]:
+    """``NAME`` or ``NAME:term=w,term=w`` to the weights of a reward set for ``arena``."""
+    base, _, overrides = name.partition(":")
+    sets = REWARD_SETS.get(arena, {})
+    if base not in sets:
+        raise RewardError(f"unknown reward {base!r} for {arena}; choose one of: {', '.join(sets) or '(none)'}")
+    weights = dict(sets[base])
+    terms = TERMS.get(arena, {})
+    for item in filter(None, (s.strip() for s in overrides.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise RewardError(f"reward override {item!r}: write term=weight, e.g. {base}:aim=0.01")
+        if key not in terms:
+            raise RewardError(f"reward override {item!r}: unknown term {key!r}; {arena} has {', '.join(terms)}")
+        try:
+            weights[key] = float(value)
+        except ValueError:
+            raise RewardError(f"reward override {item!r}: weight {value!r} is not a number") from None
+    return weights
+
+
+class ShapedReward(gym.Wrapper):
+    """Replace a SingleSeatEnv's sparse reward by a weighted sum of named terms.
+
+    ``anneal_steps``: when set, dense (non-outcome) terms are scaled by
+    ``alpha = max(0, 1 - t / anneal_steps)`` where ``t`` counts this wrapper's steps.
+    """
+
+    def __init__(self, env: gym.Env, weights: dict[str, float], anneal_steps: int | None = None):
+        super().__init__(env)
+        base = env.unwrapped
+        self.arena_name = base.arena_name
+        terms = TERMS.get(self.arena_name, {})
+        unknown = [k for k in weights if k not in terms]
+        if unknown:
+            raise RewardError(f"unknown reward terms {unknown} for {self.arena_name}")
+        self.terms = [(k, terms[k], float(w), k in OUTCOME_TERMS) for k, w in weights.items() if w != 0.0]
+        self.feature_index = base.arena_cls.features.index
+        self.anneal_steps = anneal_steps
+        self.t = 0
+        self._obs: np.ndarray | None = None
+
+    @property
+    def alpha(self) -> float:
+        if not self.anneal_steps:
+            return 1.0
+        return max(0.0, 1.0 - self.t / self.anneal_steps)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        obs, sparse, terminated, truncated, info = self.env.step(action)
+        base = self.env.unwrapped
+        arena = base.arena
+        ctx = StepContext(
+            seat=base.seat,
+            prev_obs=self._obs if self._obs is not None else obs,
+            obs=obs,
+            events=info.get("events", []),
+            done=bool(terminated or truncated),
+            winner=info.get("winner"),
+            feature_index=self.feature_index,
+            elapsed=arena.step_count / max(1, arena.max_steps),
+        )
+        alpha = self.alpha
+        reward, parts = 0.0, {}
+        for name, fn, w, outcome in self.terms:
+            v = fn(ctx)
+            if v:
+                parts[name] = w * v
+                reward += w * v * (1.0 if outcome else alpha)
+        self._obs = obs
+        self.t += 1
+        info["sparse_reward"] = sparse
+        info["reward_terms"] = parts
+        return obs, reward, terminated, truncated, info

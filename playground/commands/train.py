@@ -1,0 +1,145 @@
+"""``playground train ARENA ALGO``: train a bot, evaluate it as it learns, keep the best checkpoint.
+
+ALGO dispatches through ``TRAINERS`` (name -> module:function); each trainer takes
+the parsed arguments and returns a ``TrainResult``-like object with ``out``,
+``steps``, ``seconds``, ``best_step``, ``best_results`` and ``history``. New
+algorithms (ppo, bc, distill) add a row there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+from pathlib import Path
+
+from agents.rewards import RewardError, parse_reward, reward_names
+from agents.specs import make_policy
+from envs.registry import ARENAS, arena_class
+from playground.errors import CliError
+
+SUFFIX = ".safetensors"
+
+
+def _dqn(args: argparse.Namespace):
+    from agents.dqn import make_args, train
+
+    try:
+        targs = make_args(
+            args.algo,
+            args.preset,
+            arena=args.arena,
+            seed=args.seed,
+            total_steps=args.steps if args.steps is not None else (10**12 if args.minutes else None),
+            minutes=args.minutes,
+            opponent=args.opponent,
+            curriculum=True if args.curriculum else None,
+            reward=args.reward,
+            out=str(args.out),
+            log_dir=args.log_dir,
+            eval_every=args.eval_every,
+            eval_games=args.eval_games,
+            name=args.name,
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if args.opponent is not None and not args.curriculum:
+        targs.curriculum = False  # an explicit opponent means: train against that one
+    print(
+        f"training {targs.algorithm} on {targs.arena} ({args.preset} preset): "
+        + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
+        + (f", curriculum {' > '.join(targs.curriculum_levels)}" if targs.curriculum else f", opponent {targs.opponent}")
+        + f", reward {targs.reward}, seed {targs.seed}"
+    )
+    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent if targs.log_dir else 'runs'}")
+    return train(targs, progress=not args.no_progress)
+
+
+# ALGO -> trainer; colleagues add ppo, bc, distill here
+TRAINERS = {
+    "dqn": _dqn,
+    "double-dqn": _dqn,
+    "dueling-dqn": _dqn,
+}
+PRESETS = ("default", "seed-table3", "seed-table8")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train a bot (DQN family) with periodic evaluation; keeps the best checkpoint",
+        description=(
+            "Train a learning bot on one seat of ARENA. Every --eval-every steps it plays seeded, "
+            "side-swapped games against random, heuristic:1 and heuristic:5 and keeps the best "
+            "checkpoint (by mean win rate) at --out. Ctrl-C stops cleanly and keeps the best so far. "
+            "TensorBoard logs go under runs/; a PNG learning curve goes next to the checkpoint."
+        ),
+    )
+    p.add_argument("arena", choices=list(ARENAS), help="arena to train on")
+    p.add_argument("algo", metavar="ALGO", help=f"algorithm: {', '.join(TRAINERS)}")
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget in minutes")
+    budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
+    p.add_argument("--opponent", default=None, help="train against this policy spec only (turns the curriculum off unless --curriculum)")
+    p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (on in the default preset)")
+    p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4)")
+    p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)}")
+    p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
+    p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
+    p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
+    p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
+    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
+    p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.algo not in TRAINERS:
+        raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}")
+    if args.preset not in PRESETS:
+        raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}")
+    if args.minutes is not None and not (args.minutes > 0 and math.isfinite(args.minutes)):
+        raise CliError(f"--minutes must be a positive number, got {args.minutes}")
+    if args.steps is not None and args.steps < 1:
+        raise CliError(f"--steps must be at least 1, got {args.steps}")
+    if args.eval_every is not None and args.eval_every < 1:
+        raise CliError(f"--eval-every must be at least 1, got {args.eval_every}")
+    if args.eval_games is not None and args.eval_games < 2:
+        raise CliError(f"--eval-games must be at least 2, got {args.eval_games}")
+    cls = arena_class(args.arena)
+    if args.opponent is not None:
+        make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
+    if args.reward is not None:
+        try:
+            parse_reward(args.arena, args.reward)
+        except RewardError as exc:
+            raise CliError(str(exc)) from None
+    elif "default" not in reward_names(args.arena):
+        raise CliError(f"no reward sets for {args.arena} yet")
+    args.out = args.out or Path("runs") / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
+    if args.out.suffix != SUFFIX:
+        raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
+    if args.out.exists() and args.out.is_dir():
+        raise CliError(f"--out {str(args.out)!r} is a directory; give a file name ending in {SUFFIX}")
+
+    result = TRAINERS[args.algo](args)
+
+    png = Path(result.out).with_suffix(".png")
+    if result.history:
+        from agents.evaluation import plot_learning_curve
+
+        plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})")
+    print()
+    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} steps in {result.seconds / 60:.1f} min"
+          + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
+    if result.best_results:
+        print(f"best checkpoint (step {result.best_step:,}): {result.out}")
+        for opp, r in result.best_results.items():
+            print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
+                  f"({r['wins']}W {r['losses']}L {r['draws']}D of {r['games']})")
+        print(f"learning curve: {png}")
+        print(f"measure it: playground match --arena {args.arena} --p0 {result.out} --p1 heuristic:5 --games 200")
+    else:
+        print("no evaluation finished; no checkpoint written")
+    return 0

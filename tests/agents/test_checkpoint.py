@@ -1,0 +1,179 @@
+"""Checkpoints: round trip, every refusal, and no unpickling ever."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import struct
+
+import numpy as np
+import pytest
+import torch
+
+from agents.checkpoint import (
+    CheckpointError,
+    QPolicy,
+    checkpoint_metadata,
+    load_checkpoint,
+    read_metadata,
+    save_checkpoint,
+    shipped_bots,
+)
+from agents.dqn import QNetwork
+from agents.play import play_pair
+from agents.specs import PolicySpecError, make_policy
+from envs.tank import TankArena
+
+N_FEATURES, N_ACTIONS = len(TankArena.features), len(TankArena.actions)
+
+
+def _save(path, dueling=True, hidden=(16, 8), **meta_overrides):
+    torch.manual_seed(0)
+    net = QNetwork(N_FEATURES, N_ACTIONS, hidden, dueling)
+    meta = checkpoint_metadata("tank", "dueling-dqn" if dueling else "dqn", net.config(), training={"steps": 7})
+    meta.update(meta_overrides)
+    save_checkpoint(path, net.numpy_tensors(), meta)
+    return net, path
+
+
+@pytest.mark.parametrize("dueling", [True, False])
+def test_round_trip_acts_like_the_network(tmp_path, dueling):
+    net, path = _save(tmp_path / "bot.safetensors", dueling=dueling)
+    ckpt = load_checkpoint(path, "tank")
+    meta = ckpt.metadata
+    assert meta["arena"] == "tank" and meta["arena_version"] == TankArena.version
+    assert meta["features"] == list(TankArena.features.names)
+    assert meta["actions"] == list(TankArena.actions.names)
+    assert meta["training"]["steps"] == 7 and meta["network"]["dueling"] is dueling and "created" in meta
+    policy = QPolicy(ckpt)
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (64, N_FEATURES)).astype(np.float32)
+    with torch.inference_mode():
+        want = net(torch.from_numpy(obs)).numpy()
+    got = np.stack([policy.q_values(o) for o in obs])
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5)
+    for o, q in zip(obs, want):
+        np.testing.assert_array_equal(policy.act(o), TankArena.actions.table[int(np.argmax(q))])
+
+
+def test_spec_kinds_and_bare_path_play_a_match(tmp_path):
+    _, path = _save(tmp_path / "bot.safetensors")
+    for spec in (f"dqn:{path}", str(path)):
+        p = make_policy(spec, "tank")
+        assert p.spec == spec
+        a, b = play_pair("tank", p, make_policy("random", "tank"), seed=3, time_limit=3.0)
+        assert a.steps > 0 and b.steps > 0
+
+
+def test_other_arena_is_refused(tmp_path):
+    _, path = _save(tmp_path / "bot.safetensors", arena="sumo")
+    with pytest.raises(CheckpointError, match="trained on sumo, not tank"):
+        load_checkpoint(path, "tank")
+
+
+def test_other_features_are_refused(tmp_path):
+    names = list(TankArena.features.names)
+    _, path = _save(tmp_path / "a.safetensors", features=names[:-1] + ["enemy_mood"])
+    with pytest.raises(CheckpointError, match=r"observation features differ.*missing \['time_left'\].*unknown \['enemy_mood'\]"):
+        load_checkpoint(path, "tank")
+    swapped = names.copy()
+    swapped[0], swapped[1] = swapped[1], swapped[0]
+    _, path = _save(tmp_path / "b.safetensors", features=swapped)
+    with pytest.raises(CheckpointError, match="observation features differ.*order differs from position 0"):
+        make_policy(str(path), "tank")
+
+
+def test_other_action_count_is_refused(tmp_path):
+    _, path = _save(tmp_path / "bot.safetensors", actions=list(TankArena.actions.names)[:4])
+    with pytest.raises(CheckpointError, match="action count differs: checkpoint has 4 actions, tank has 8"):
+        load_checkpoint(path, "tank")
+
+
+def test_truncated_file_is_refused(tmp_path):
+    _, path = _save(tmp_path / "bot.safetensors")
+    data = path.read_bytes()
+    for cut in (len(data) - 10, 40, 5, 0):
+        bad = tmp_path / f"cut{cut}.safetensors"
+        bad.write_bytes(data[:cut])
+        with pytest.raises(CheckpointError, match="truncated"):
+            load_checkpoint(bad, "tank")
+
+
+def test_missing_unreadable_and_garbage_files_are_refused(tmp_path):
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "nope.safetensors", "tank")
+    with pytest.raises(CheckpointError, match="not a file"):
+        load_checkpoint(tmp_path, "tank")
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(struct.pack("<Q", 4) + b"{{{{")
+    with pytest.raises(CheckpointError, match="not a safetensors file"):
+        load_checkpoint(junk, "tank")
+    if os.geteuid() != 0:
+        _, locked = _save(tmp_path / "locked.safetensors")
+        locked.chmod(0)
+        with pytest.raises(CheckpointError, match="not readable"):
+            load_checkpoint(locked, "tank")
+
+
+def test_plain_safetensors_without_metadata_is_refused(tmp_path):
+    from safetensors.numpy import save_file
+
+    path = tmp_path / "plain.safetensors"
+    save_file({"w": np.zeros(3, np.float32)}, str(path))
+    with pytest.raises(CheckpointError, match="no 'playground' metadata"):
+        load_checkpoint(path, "tank")
+    path2 = tmp_path / "badjson.safetensors"
+    save_file({"w": np.zeros(3, np.float32)}, str(path2), metadata={"playground": "{not json"})
+    with pytest.raises(CheckpointError, match="metadata is not valid JSON"):
+        read_metadata(path2)
+
+
+class _Evil:
+    def __reduce__(self):
+        return (os.system, (f"touch {_Evil.marker}",))
+
+
+@pytest.mark.parametrize("suffix", [".safetensors", ".pt"])
+def test_pickle_with_malicious_reduce_is_refused_without_running(tmp_path, suffix):
+    marker = tmp_path / "pwned"
+    _Evil.marker = marker
+    path = tmp_path / f"evil{suffix}"
+    path.write_bytes(pickle.dumps({"state_dict": _Evil()}, protocol=4))
+    with pytest.raises(CheckpointError, match="pickle.*refused"):
+        load_checkpoint(path, "tank")
+    # through the spec parser, as the CLI and UI would
+    with pytest.raises(PolicySpecError, match="pickle"):
+        make_policy(f"dqn:{path}", "tank")
+    assert not marker.exists(), "the pickle payload ran"
+
+
+def test_torch_save_archive_is_refused(tmp_path):
+    path = tmp_path / "model.safetensors"
+    torch.save({"w": torch.zeros(3)}, path)
+    with pytest.raises(CheckpointError, match="torch.save archive.*refused"):
+        load_checkpoint(path, "tank")
+
+
+def test_mismatched_tensor_shapes_are_refused(tmp_path):
+    net = QNetwork(N_FEATURES + 1, N_ACTIONS, (8,), False)
+    meta = checkpoint_metadata("tank", "dqn", net.config())
+    path = save_checkpoint(tmp_path / "shape.safetensors", net.numpy_tensors(), meta)
+    with pytest.raises(CheckpointError, match="tensor shapes do not match"):
+        make_policy(str(path), "tank")
+
+
+def test_save_refuses_other_suffix_and_metadata_is_json(tmp_path):
+    with pytest.raises(CheckpointError, match="must end in .safetensors"):
+        _save(tmp_path / "bot.pt")
+    _, path = _save(tmp_path / "bot.safetensors", evaluation={"random": {"win_rate": 1.0}})
+    (n,) = struct.unpack("<Q", path.read_bytes()[:8])
+    header = json.loads(path.read_bytes()[8 : 8 + n])
+    assert json.loads(header["__metadata__"]["playground"])["evaluation"]["random"]["win_rate"] == 1.0
+
+
+def test_shipped_bots_list_only_fitting_checkpoints(tmp_path):
+    _save(tmp_path / "good.safetensors", name="Good Bot")
+    _save(tmp_path / "sumo.safetensors", arena="sumo")
+    (tmp_path / "broken.safetensors").write_bytes(b"\x00" * 3)
+    assert shipped_bots("tank", root=tmp_path) == [("Good Bot", str(tmp_path / "good.safetensors"))]
