@@ -327,6 +327,18 @@ class ShooterArena(Arena):
         self.shots: list[tuple[float, float, float, float, int, bool]] = []  # this step's tracers
         self._update_sight()
 
+    def place(self, seat: int, x: float, y: float, facing: float | None = None) -> None:
+        """Teleport a fighter to world (x, y), at rest, optionally with a new world facing:
+        for tests and scripted scenarios. Line of sight is brought up to date."""
+        f = self.fighters[seat]
+        f.body.position = (x, y)
+        f.body.velocity = (0.0, 0.0)
+        f.x, f.y, f.vx, f.vy = float(x), float(y), 0.0, 0.0
+        if facing is not None:
+            f.facing = wrap_angle(float(facing))
+        self.space.reindex_shapes_for_body(f.body)
+        self._update_sight()
+
     # ------------------------------------------------------------------ stepping
     def _step(self, c0: np.ndarray, c1: np.ndarray) -> None:
         fighters = self.fighters
@@ -437,7 +449,8 @@ class ShooterArena(Arena):
         for p in self.pickups:
             if p.respawn > 0:
                 p.respawn -= 1
-                continue
+                if p.respawn > 0:
+                    continue
             for seat, f in enumerate(self.fighters):
                 if (f.x - p.x) ** 2 + (f.y - p.y) ** 2 > reach2:
                     continue
