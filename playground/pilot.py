@@ -487,7 +487,7 @@ async def _safe_send(ws, text: str) -> None:
         pass
 
 
-def pilot_script(port: int, token: str, codes: list[str]) -> str:
+def pilot_script(port: int, token: str, codes: list[str], **extra) -> str:
     """The JavaScript injected into a tab: config, then ``static/pilot.js`` (idempotent)."""
-    cfg = json.dumps({"port": port, "token": token, "codes": codes})
+    cfg = json.dumps({"port": port, "token": token, "codes": codes, **extra})
     return f"window.__arenaPilotConfig = {cfg};\n" + PILOT_JS.read_text(encoding="utf-8")

@@ -1,0 +1,579 @@
+"""The viser web UI: per browser tab a match, its 3D scene, HUD, controls and tallies.
+
+``PlaygroundApp`` wires one viser server, one pilot ``InputServer`` and one ``Store``.
+Every tab that connects gets a ``TabUI``: a ``Session`` with its own 60 Hz
+``SessionRunner`` thread, an ``ArenaScene`` in the tab's own scene, a pilot token and the
+injected ``static/pilot.js``. GUI callbacks only queue session commands; the session's
+loop thread draws each tick (``ArenaScene.update`` enters the tab's ``atomic()`` block)
+and refreshes the HUD at 10 Hz.
+
+Human vs human: each tab shows a short join code. A second tab that enters it takes seat 1
+of the first tab's match; its keys drive seat 1 and it watches that match from seat 1's
+side. A third tab gets "that match is full".
+"""
+
+from __future__ import annotations
+
+import secrets
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import viser
+import viser.uplot
+from viser import _messages
+
+from envs.registry import ARENAS, arena_class
+from playground.opponents import opponent_specs, short_name
+from playground.pilot import InputServer, KeyMap, PilotInput, pilot_script
+from playground.session import SPEEDS, Session, SessionRunner
+
+HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
+JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
+DEFAULT_OPPONENT = "heuristic:3"
+
+
+def available_arenas() -> list[str]:
+    out = []
+    for name in ARENAS:
+        try:
+            arena_class(name)
+        except Exception:
+            continue
+        out.append(name)
+    return out
+
+
+class PlaygroundApp:
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        inputs: InputServer,
+        store,
+        *,
+        arena: str = "tank",
+        opponent: str = DEFAULT_OPPONENT,
+        best_of: int = 5,
+        round_seconds: float | None = None,
+        countdown: float = 3.0,
+        result_seconds: float = 2.5,
+    ):
+        self.server = server
+        self.inputs = inputs
+        self.store = store
+        self.arena = arena
+        self.opponent = opponent
+        self.best_of = best_of
+        self.round_seconds = round_seconds
+        self.countdown = countdown
+        self.result_seconds = result_seconds
+        self.tabs: dict[int, TabUI] = {}
+        self.codes: dict[str, TabUI] = {}
+        self.lock = threading.Lock()
+        server.gui.configure_theme(control_width="large", dark_mode=True, show_logo=False)
+        server.on_client_connect(self._connect)
+        server.on_client_disconnect(self._disconnect)
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        with self.lock:
+            code = "".join(secrets.choice(JOIN_ALPHABET) for _ in range(4))
+            while code in self.codes:
+                code = "".join(secrets.choice(JOIN_ALPHABET) for _ in range(4))
+        try:
+            tab = TabUI(self, client, code)
+        except Exception as exc:
+            print(f"playground: could not set up tab {client.client_id}: {exc!r}")
+            client.add_notification("Could not start a match", str(exc), color="red")
+            return
+        with self.lock:
+            self.tabs[client.client_id] = tab
+            self.codes[code] = tab
+        tab.start()
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self.lock:
+            tab = self.tabs.pop(client.client_id, None)
+            if tab is not None:
+                self.codes.pop(tab.code, None)
+        if tab is not None:
+            tab.close()
+
+    def close(self) -> None:
+        with self.lock:
+            tabs = list(self.tabs.values())
+            self.tabs.clear()
+            self.codes.clear()
+        for tab in tabs:
+            tab.close()
+
+    # -------------------------------------------------------------- test hooks
+    def test_state(self) -> dict[str, Any]:
+        with self.lock:
+            tabs = list(self.tabs.items())
+        out = {}
+        for cid, tab in tabs:
+            out[str(cid)] = tab.debug_state()
+        return {"tabs": out, "time": time.time(), "rejected_input_connections": self.inputs.rejected}
+
+    def test_command(self, q: dict[str, str]) -> dict[str, Any]:
+        with self.lock:
+            tab = self.tabs.get(int(q.get("client", -1)))
+        if tab is None:
+            return {"ok": False, "error": "no such client"}
+        op = q.get("op")
+        if op == "opponent":
+            err = tab.session.set_opponent(q["spec"], at_once=q.get("now") == "1")
+            return {"ok": err is None, "error": err}
+        if op == "reset_stats":
+            tab.runner.reset_stats()
+            tab.pilot.samples.clear()
+            return {"ok": True}
+        if op == "arena":
+            tab.change_arena(q["name"])
+            return {"ok": True}
+        return {"ok": False, "error": f"unknown op {op!r}"}
+
+
+class TabUI:
+    """One browser tab: its session, scene, pilot and GUI."""
+
+    def __init__(self, app: PlaygroundApp, client: viser.ClientHandle, code: str):
+        self.app = app
+        self.client = client
+        self.code = code
+        self.closed = False
+        self.view = "top"
+        self.frames = 0
+        self.top_until = time.monotonic() + 3.0  # keep re-aiming the top view until the camera reports
+        self.player = "guest"
+        arena = app.arena
+        self.pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
+        self.token = app.inputs.register(self.pilot)
+        self.session = Session(
+            arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
+            round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
+            store=app.store,
+        )
+        self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")
+        # which match this tab shows: its own, or a host's when joined by code
+        self.watching: Session = self.session
+        self.seat = 0
+        self.host: TabUI | None = None  # when this tab sits in another tab's match
+        self.guest: TabUI | None = None  # when another tab sits in this tab's match
+        self.scene = None
+        self.scene_arena = None
+        self._scene_lock = threading.Lock()
+        self._last_hud = ""
+        self._opp_by_label: dict[str, str] = {}
+        self._touch_buttons: list = []
+        self._build_gui()
+        self._ensure_scene(arena)
+        self.session.viewers.append(self)
+        self._inject()
+
+    # -------------------------------------------------------------- setup
+    def _inject(self) -> None:
+        src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id)
+        self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
+
+    def start(self) -> None:
+        self.runner.start()
+        self.refresh_tallies()
+
+    def _ensure_scene(self, arena: str) -> None:
+        with self._scene_lock:
+            if self.scene is not None and self.scene_arena == arena:
+                return
+            from playground.scene import ArenaScene
+
+            if self.scene is not None:
+                self.scene.remove()
+            self.scene = ArenaScene(self.client.scene, arena)
+            self.scene_arena = arena
+            self.top_until = time.monotonic() + 3.0
+
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        app = self.app
+        self.hud = gui.add_markdown("**Arena Playground** — connecting…")
+        with gui.add_folder("Match"):
+            self.name_box = gui.add_text("Player name", initial_value=self.player, hint="Tallies are kept per name")
+            arenas = available_arenas()
+            self.arena_box = gui.add_dropdown("Arena", arenas, initial_value=app.arena)
+            self.opp_box = gui.add_dropdown("Opponent", self._opponent_labels(app.arena), initial_value=app.opponent)
+            self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent plays from the next round")
+            self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
+            row = gui.add_button_group("Round", ("Pause", "Rematch"))
+        with gui.add_folder("Controls"):
+            self.controls_md = gui.add_markdown(self.pilot.keymap.markdown())
+            self.touch_folder = gui.add_folder("Touch buttons", expand_by_default=False)
+        with gui.add_folder("Tallies"):
+            self.tally_md = gui.add_markdown("_no rounds yet_")
+            self.plot = gui.add_uplot(
+                data=(np.zeros(1), np.zeros(1)),
+                series=(viser.uplot.Series(label="round"), viser.uplot.Series(label="score", stroke="#4dabf7", width=2)),
+                scales={"y": viser.uplot.Scale(range=(0, 1))},
+                title="Running score vs opponent",
+                aspect=2.0,
+            )
+        with gui.add_folder("Spectate", expand_by_default=False):
+            self.spec_box = gui.add_dropdown("Seat 0 bot", self._opponent_labels(app.arena), initial_value="heuristic:5")
+            self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPEEDS))
+            self.watch_btn = gui.add_button("Watch bot vs bot")
+            self.play_btn = gui.add_button("Take my seat back")
+        with gui.add_folder("Play a friend", expand_by_default=False):
+            self.code_md = gui.add_markdown(f"Your join code: **{self.code}** — a friend enters it in their tab to take seat 1.")
+            self.join_box = gui.add_text("Join code", initial_value="")
+            self.join_btn = gui.add_button("Join match")
+            self.leave_btn = gui.add_button("Leave match", visible=False)
+        self._build_touch()
+
+        @self.name_box.on_update
+        def _(_e) -> None:
+            self.player = (self.name_box.value or "").strip()[:40] or "guest"
+            self.session.set_player(self.player)
+            threading.Thread(target=self.refresh_tallies, daemon=True).start()
+
+        @self.arena_box.on_update
+        def _(_e) -> None:
+            self.change_arena(self.arena_box.value)
+
+        @self.opp_box.on_update
+        def _(_e) -> None:
+            spec = self._opp_by_label.get(self.opp_box.value, self.opp_box.value)
+            if spec != self.session.opponent or self.at_once_box.value:
+                self.session.set_opponent(spec, at_once=self.at_once_box.value)
+
+        @self.view_box.on_update
+        def _(_e) -> None:
+            self.view = self.view_box.value
+            self.top_until = time.monotonic() + 1.0
+
+        @row.on_click
+        def _(e) -> None:
+            if e.target.value == "Pause":
+                self.watching.set_paused(not self.watching.paused)
+            else:
+                self.watching.rematch()
+
+        @self.speed_box.on_click
+        def _(e) -> None:
+            self.session.set_speed(int(e.target.value.rstrip("×")))
+
+        @self.watch_btn.on_click
+        def _(_e) -> None:
+            spec = self._opp_by_label.get(self.spec_box.value, self.spec_box.value)
+            self.session.spectate(spec, speed=self.session.speed if self.session.speed in SPEEDS else 1)
+
+        @self.play_btn.on_click
+        def _(_e) -> None:
+            self.session.spectate(None)
+
+        @self.join_btn.on_click
+        def _(_e) -> None:
+            self.join((self.join_box.value or "").strip().upper())
+
+        @self.leave_btn.on_click
+        def _(_e) -> None:
+            self.leave()
+
+    def _opponent_labels(self, arena: str) -> list[str]:
+        self._opp_by_label = {}
+        labels = []
+        for spec in opponent_specs(arena):
+            label = short_name(spec)
+            while label in self._opp_by_label:
+                label += "'"
+            self._opp_by_label[label] = spec
+            labels.append(label)
+        return labels
+
+    def _build_touch(self) -> None:
+        for b in self._touch_buttons:
+            b.remove()
+        self._touch_buttons = []
+        with self.touch_folder:
+            for label, control, value in self.pilot.keymap.touch:
+                btn = self.client.gui.add_button(label)
+
+                def hold(_e, control=control, value=value) -> None:
+                    self.pilot.touch(control, value, hold_seconds=0.12)
+
+                btn.on_hold(hold, callback_hz=20.0)
+                self._touch_buttons.append(btn)
+
+    # -------------------------------------------------------------- actions
+    def change_arena(self, name: str) -> None:
+        if self.host is not None:
+            self.notify("Arena is the host's choice", "Leave the joined match to change arenas.", "yellow")
+            return
+        try:
+            self.session.set_arena(name)
+        except Exception as exc:
+            self.notify("Unknown arena", str(exc), "red")
+            return
+        # Keymap, controls panel, opponents follow on the "arena" event (loop thread).
+
+    def _apply_keymap(self, arena: str) -> None:
+        self.pilot.set_keymap(KeyMap(arena, arena_class(arena).controller))
+        self.app.inputs.send(self.token, {"t": "keys", "codes": self.pilot.keymap.codes})
+        self.controls_md.content = self.pilot.keymap.markdown()
+        self._build_touch()
+
+    def join(self, code: str) -> None:
+        app = self.app
+        with app.lock:
+            host = app.codes.get(code)
+        if host is None:
+            self.notify("No such match", f"No open tab has join code {code!r}.", "red")
+            return
+        if host is self:
+            self.notify("That is your own code", "Give it to a friend: they enter it in their tab.", "yellow")
+            return
+        if self.host is not None:
+            self.notify("Already joined", "Leave the current match first.", "yellow")
+            return
+        if host.guest is not None or host.host is not None or host.session.spectating:
+            self.notify("That match is full", f"Match {code} already has two players.", "red")
+            return
+        self.session.set_paused(True)
+        self.session.viewers.remove(self) if self in self.session.viewers else None
+        host.guest = self
+        self.host = host
+        self.watching = host.session
+        self.seat = 1
+        self._apply_keymap(host.session.arena_name)
+        host.session.seat_remote_pilot(self.pilot, self.player)
+        host.session.viewers.append(self)
+        self.leave_btn.visible = True
+        self.join_btn.visible = False
+        self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
+        host.notify("A friend joined", f"{self.player} took seat 1.", "green")
+
+    def leave(self, host_gone: bool = False) -> None:
+        host = self.host
+        if host is None:
+            return
+        if self in host.session.viewers:
+            host.session.viewers.remove(self)
+        host.guest = None
+        if not host_gone:
+            host.session.seat_remote_pilot(None)
+            host.notify("Your friend left", "A bot takes seat 1 again.", "yellow")
+        self.host = None
+        self.watching = self.session
+        self.seat = 0
+        self._apply_keymap(self.session.arena_name)
+        if self not in self.session.viewers:
+            self.session.viewers.append(self)
+        self.session.set_paused(False)
+        self.leave_btn.visible = False
+        self.join_btn.visible = True
+
+    def notify(self, title: str, body: str, color: str | None = None) -> None:
+        if self.closed:
+            return
+        try:
+            self.client.add_notification(title, body, auto_close_seconds=4.0, color=color)
+        except Exception:
+            pass
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        if self.guest is not None:
+            guest = self.guest
+            guest.notify("The host left", "Back to your own match.", "yellow")
+            guest.leave(host_gone=True)
+        if self.host is not None:
+            self.leave()
+        self.session.viewers.clear()
+        self.runner.stop()
+        self.session.close()  # records a round in progress as abandoned
+        self.app.inputs.unregister(self.token)
+        with self._scene_lock:
+            if self.scene is not None:
+                try:
+                    self.scene.remove()
+                except Exception:
+                    pass
+
+    # -------------------------------------------------------------- viewer protocol (loop thread)
+    def on_frame(self, session: Session, state: dict[str, Any]) -> None:
+        if self.closed or session is not self.watching:
+            return
+        if session.arena_name != self.scene_arena:
+            self._ensure_scene(session.arena_name)
+        scene = self.scene
+        if scene is None:
+            return
+        scene.update(state)
+        self.frames += 1
+        if self.view == "chase":
+            scene.set_view(self.client, "chase", seat=self.seat)
+        elif time.monotonic() < self.top_until and self.frames % 15 == 0:
+            scene.set_view(self.client, "top", seat=self.seat)
+        if self.frames % HUD_EVERY == 0:
+            self._update_hud(session)
+
+    def on_event(self, session: Session, kind: str, data: dict[str, Any]) -> None:
+        if self.closed:
+            return
+        me = self.seat
+        if kind == "round_end":
+            outcome = data["outcome"]
+            if me == 1 and outcome in ("win", "loss"):
+                outcome = "loss" if outcome == "win" else "win"
+            if outcome != "abandoned":
+                cause = data.get("cause") or ""
+                self.notify(f"Round {data['round']}: {outcome.upper()}", cause.replace("_", " "),
+                            {"win": "green", "loss": "red"}.get(outcome, "gray"))
+            threading.Thread(target=self.refresh_tallies, daemon=True).start()
+        elif kind == "match_end":
+            w = data["winner"]
+            wins = data["wins"]
+            if w is None:
+                text = "Match drawn"
+            else:
+                text = "You won the match" if w == me else "You lost the match"
+            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. Press Rematch to play again.", "blue")
+        elif kind == "opponent":
+            spec = short_name(data["spec"])
+            if data["when"] == "next_round":
+                self.notify("Opponent switch queued", f"{spec} plays from the next round.", "blue")
+            else:
+                self.notify("Opponent switched", f"Now playing {spec}.", "green")
+                threading.Thread(target=self.refresh_tallies, daemon=True).start()
+        elif kind == "error":
+            self.notify("Problem", data["message"], "red")
+        elif kind == "arena" and session is self.session and self.host is None:
+            name = data["name"]
+            self._apply_keymap(name)
+            labels = self._opponent_labels(name)
+            self.opp_box.options = labels
+            self.spec_box.options = labels
+            opp = session.seats[1].name
+            label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
+            if label is not None:
+                self.opp_box.value = label
+            threading.Thread(target=self.refresh_tallies, daemon=True).start()
+        elif kind == "arena" and self.seat == 1:
+            self._apply_keymap(data["name"])
+        elif kind == "spectate":
+            self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot seat 0 again.", "blue")
+
+    def _update_hud(self, session: Session) -> None:
+        snap = session.snapshot()
+        me = self.seat
+        other = 1 - me
+        st_me, st_op = snap["status"][me], snap["status"][other]
+        names = [s["name"] for s in snap["seats"]]
+        wins = snap["round_wins"]
+        phase = snap["phase"]
+        if snap["paused"]:
+            banner = "⏸ **PAUSED**"
+        elif phase == "countdown":
+            banner = f"## {int(np.ceil(snap['countdown']))}…"
+        elif phase == "playing":
+            banner = "**GO!**"
+        elif phase == "round_over":
+            w = snap["winner"]
+            banner = "Round draw" if w is None else ("**Round won**" if w == me else "Round lost")
+        else:
+            w = snap["match_winner"]
+            banner = "**Match drawn**" if w is None else ("🏆 **Match won!**" if w == me else "**Match lost**") 
+            banner += " — press Rematch"
+        clock = snap["time_left"]
+        lines = [
+            f"{banner}",
+            f"Round **{snap['round']}** of {snap['best_of']} · rounds {wins[me]}–{wins[other]} · clock {int(clock // 60)}:{clock % 60:04.1f}",
+            f"**You** ({names[me]}): {_status_text(st_me)} · score {snap['score'][me]:g}",
+            f"**{short_name(names[other])}**: {_status_text(st_op)} · score {snap['score'][other]:g}",
+        ]
+        if snap["pending_opponent"]:
+            lines.append(f"_next round: {short_name(snap['pending_opponent'])}_")
+        if snap["spectating"]:
+            lines[2] = f"**{short_name(names[0])}** (seat 0): {_status_text(st_me)} · {snap['speed']}×"
+        text = "  \n".join(lines)
+        if text != self._last_hud:
+            self._last_hud = text
+            self.hud.content = text
+
+    def refresh_tallies(self) -> None:
+        store = self.app.store
+        if store is None or self.closed:
+            return
+        session = self.watching
+        arena = session.arena_name
+        opponent = session.seats[1 - self.seat].name if session.seats[1 - self.seat].kind == "bot" else f"human:{session.seats[1 - self.seat].name}"
+        try:
+            rows = store.tallies(self.player, arena)
+            curve = store.running_score(self.player, arena, opponent)
+        except Exception as exc:
+            self.tally_md.content = f"_tallies unavailable: {exc}_"
+            return
+        if not rows:
+            self.tally_md.content = f"_no rounds yet for **{self.player}** in {arena}_"
+        else:
+            md = [f"**{self.player}** in {arena}", "", "| opponent | W | D | L | score | 95% CI | last 10 |", "|---|---|---|---|---|---|---|"]
+            for t in rows:
+                badge = " ⚠ few games" if t.few_games else ""
+                ab = f" (+{t.abandoned} abandoned)" if t.abandoned else ""
+                md.append(
+                    f"| {short_name(t.opponent)}{badge} | {t.wins} | {t.draws} | {t.losses}{ab} | {100 * t.score:.0f}% | "
+                    f"{100 * t.wilson_low:.0f}–{100 * t.wilson_high:.0f}% | {t.last10 or '–'} |"
+                )
+            self.tally_md.content = "\n".join(md)
+        if curve:
+            y = np.asarray(curve, float)
+            self.plot.data = (np.arange(1, len(y) + 1, dtype=float), y)
+        else:
+            self.plot.data = (np.zeros(1), np.zeros(1))
+
+    # -------------------------------------------------------------- test hooks
+    def debug_state(self) -> dict[str, Any]:
+        snap = self.session.snapshot()
+        state = self.session.render_state()
+        return {
+            "client_id": self.client.client_id,
+            "code": self.code,
+            "session": snap,
+            "watching_own": self.watching is self.session,
+            "seat": self.seat,
+            "render": _jsonable(state),
+            "recent_events": list(self.session.recent_events),
+            "pilot": {
+                "connected": self.pilot.connected,
+                "held": sorted(self.pilot.held),
+                "events_received": self.pilot.events_received,
+                "controls": self.pilot.controls().tolist(),
+                "latency_ms": self.pilot.latency_ms()[-500:],
+            },
+            "runner": self.runner.stats(),
+        }
+
+
+def _status_text(st: dict[str, float]) -> str:
+    parts = []
+    if "health" in st:
+        mx = st.get("max_health", st["health"])
+        parts.append(f"❤ {st['health']:g}/{mx:g}")
+    for key, icon in (("ammo", "🔫"), ("boost", "⚡")):
+        if key in st:
+            v = st[key]
+            parts.append(f"{icon} {v:.0%}" if key == "boost" and v <= 1.0 else f"{icon} {v:g}")
+    return " ".join(parts) or "–"
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return x

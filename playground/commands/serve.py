@@ -1,0 +1,131 @@
+"""``playground serve``: the web UI. Also what ``playground`` with no arguments runs."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import socket
+import sys
+import threading
+from pathlib import Path
+
+from envs.registry import ARENAS, arena_class
+from playground.errors import CliError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "serve",
+        help="start the web UI: pilot an agent in the browser against a bot",
+        description=(
+            "Start the viser web UI and print its address. Every browser tab gets its own "
+            "match (best-of-N rounds against a bot, switchable live) and the win-rate tallies, "
+            "kept in a SQLite file that survives restarts."
+        ),
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1, this machine only)")
+    p.add_argument("--port", type=int, default=8080, help="HTTP port of the UI (default: 8080)")
+    p.add_argument("--arena", default="tank", help=f"arena new tabs start in: {', '.join(ARENAS)} (default: tank)")
+    p.add_argument("--opponent", default="heuristic:3", help="opponent new tabs start against (default: heuristic:3)")
+    p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
+    p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
+    p.add_argument("--round-seconds", type=float, default=None, help="length of a round in seconds (default: the arena's)")
+    p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each round (default: 3)")
+    p.add_argument("--result-seconds", type=float, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
+    p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
+    p.set_defaults(func=run)
+
+
+def _port_free(host: str, port: int) -> bool:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0 < args.port < 65536:
+        raise CliError(f"--port must be between 1 and 65535, got {args.port}")
+    if args.best_of < 1:
+        raise CliError(f"--best-of must be at least 1, got {args.best_of}")
+    if args.round_seconds is not None and not args.round_seconds > 0:
+        raise CliError(f"--round-seconds must be positive, got {args.round_seconds}")
+    if args.countdown < 0 or args.result_seconds < 0:
+        raise CliError("--countdown and --result-seconds must not be negative")
+    arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
+    from agents.specs import make_policy
+
+    make_policy(args.opponent, args.arena)  # bad spec: one-line error
+    if not _port_free(args.host, args.port):
+        raise CliError(f"port {args.port} on {args.host} is already in use; pick another with --port")
+
+    from playground.store import Store, default_db_path
+
+    db = args.db if args.db is not None else default_db_path()
+    try:
+        db.parent.mkdir(parents=True, exist_ok=True)
+        store = Store(db)
+    except Exception as exc:
+        raise CliError(f"cannot open the tallies database {db}: {exc}") from None
+
+    import viser
+
+    from playground.app import PlaygroundApp
+    from playground.pilot import InputServer
+
+    server = viser.ViserServer(host=args.host, port=args.port, label="Arena Playground", verbose=False)
+    if server.get_port() != args.port:  # viser moves to the next free port on a race; we do not
+        server.stop()
+        store.close()
+        raise CliError(f"port {args.port} on {args.host} is already in use; pick another with --port")
+    app_ref: dict = {}
+    inputs = InputServer(
+        host=args.host,
+        allowed_port=args.port,
+        state_provider=(lambda: app_ref["app"].test_state()) if args.test_hooks else None,
+        command_handler=(lambda q: app_ref["app"].test_command(q)) if args.test_hooks else None,
+    )
+    try:
+        inputs.start()
+    except Exception as exc:
+        server.stop()
+        store.close()
+        raise CliError(f"cannot start the pilot input server on {args.host}: {exc}") from None
+    app = PlaygroundApp(
+        server, inputs, store, arena=args.arena, opponent=args.opponent, best_of=args.best_of,
+        round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
+    )
+    app_ref["app"] = app
+
+    shown = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+    print(f"Arena Playground: open http://{shown}:{args.port}/ in a browser  (tallies: {db})", flush=True)
+    if args.host in ("0.0.0.0", "::"):
+        print(
+            "warning: serving on every network interface; anyone who can reach this machine "
+            "can play and read the tallies",
+            file=sys.stderr, flush=True,
+        )
+    if args.test_hooks:
+        print(f"test hooks: http://127.0.0.1:{inputs.port}/state", flush=True)
+
+    done = threading.Event()
+
+    def stop(*_):
+        done.set()
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    try:
+        while not done.wait(0.5):
+            pass
+    finally:
+        app.close()  # rounds in progress are recorded as abandoned
+        inputs.stop()
+        server.stop()
+        store.close()
+        print("Arena Playground stopped", flush=True)
+    return 0
