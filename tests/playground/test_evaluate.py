@@ -1,0 +1,190 @@
+"""``playground eval`` and ``playground tournament`` end to end on the tank arena, at a tiny budget."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from playground import stats
+from playground.cli import main
+from playground.evaluate import SprtSpec, evaluate, make_chunks, pair_scores, run_tournament
+from playground.store import Store
+
+TIMING_KEYS = {"wall_seconds", "games_per_second", "workers", "db", "match_id"}
+
+
+def _eval(capsys, *argv: str) -> tuple[int, dict]:
+    code = main(["eval", *argv, "--json"])
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+def test_eval_json_fields_and_store(capsys, tmp_path):
+    db = tmp_path / "p.sqlite3"
+    code, o = _eval(capsys, "tank", "heuristic:2", "heuristic:3", "--games", "15", "--seed", "3", "--db", str(db))
+    assert code == 0
+    assert o["games"] == 16 and o["pairs"] == 8 and o["seeds"] == [3, 10]  # 15 rounds up to pairs
+    assert o["wins"] + o["draws"] + o["losses"] == 16
+    assert o["score"] == pytest.approx(stats.score_of(o["wins"], o["draws"], o["losses"]))
+    assert (o["score_low"], o["score_high"]) == pytest.approx(stats.wilson_interval(o["wins"], o["draws"], o["losses"]))
+    assert sum(o["pentanomial"]) == 8
+    assert o["by_seat"]["seat0"]["games"] == o["by_seat"]["seat1"]["games"] == 8
+    assert sum(d["wins"] for d in o["by_seat"].values()) == o["wins"]
+    assert sum(o["end_causes"].values()) == 16 and sum(o["draws_by_cause"].values()) == o["draws"]
+    assert o["mean_game_seconds"] > 0 and o["games_per_second"] > 0
+    assert o["sprt"] is None and o["stopped_early"] is False
+    with Store(db) as store:
+        t = store.tally("heuristic:2", "tank", "heuristic:3")
+        assert (t.wins, t.draws, t.losses) == (o["wins"], o["draws"], o["losses"])
+        rows = store.games(match_id=o["match_id"])
+        assert [r["seed"] for r in rows] == [s for s in range(3, 11) for _ in (0, 1)]
+        assert {r["source"] for r in rows} == {"eval"}
+
+
+def test_eval_text_report(capsys, tmp_path):
+    code = main(["eval", "tank", "heuristic:5", "random", "--games", "4", "--no-db"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "W / D / L    4 / 0 / 0" in out
+    assert "Elo          n/a" in out  # a 100 % score has no finite Elo
+    assert "A in seat 1" in out and "games/s" in out
+
+
+def test_one_and_two_workers_play_identical_games_and_stop_at_the_same_pair(capsys, tmp_path):
+    argv = ["tank", "heuristic:3", "heuristic:2", "--games", "200", "--sprt", "0,100", "--seed", "0", "--no-db"]
+    code1, one = _eval(capsys, *argv, "--workers", "1")
+    code2, two = _eval(capsys, *argv, "--workers", "2")
+    assert {k: v for k, v in one.items() if k not in TIMING_KEYS} == {k: v for k, v in two.items() if k not in TIMING_KEYS}
+    # the test decides long before 200 games, at a chunk boundary after the first chunk
+    assert one["stopped_early"] and 16 < one["games"] < 200 and one["games"] % 16 == 0
+    assert one["sprt"]["verdict"] == "H1" and code1 == code2 == 0
+    assert one["sprt"]["llr"] >= one["sprt"]["upper"]
+
+
+def test_evaluate_api_matches_across_workers_game_by_game():
+    one = evaluate("tank", "heuristic:2", "heuristic:3", pairs=20, seed=11, workers=1)
+    two = evaluate("tank", "heuristic:2", "heuristic:3", pairs=20, seed=11, workers=2)
+    assert one.results == two.results
+    assert 0 < one.summary["score"] < 1  # a mixed result, so the comparison means something
+
+
+def test_sprt_exit_codes(capsys):
+    code, o = _eval(capsys, "tank", "random", "heuristic:5", "--games", "100", "--sprt", "0,100", "--no-db")
+    assert (code, o["sprt"]["verdict"]) == (1, "H0") and o["stopped_early"]
+    code, o = _eval(capsys, "tank", "heuristic:5", "random", "--games", "2", "--sprt", "0,100", "--no-db")
+    assert (code, o["sprt"]["verdict"]) == (2, "inconclusive")
+    assert o["sprt"]["lower"] == pytest.approx(-2.944, abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["tank", "nosuchbot", "random"], "valid: random, heuristic:1..5"),
+        (["tank", "heuristic:5", "random", "--games", "0"], "--games must be at least 1"),
+        (["tank", "heuristic:5", "random", "--sprt", "10,0"], "ELO0 < ELO1"),
+        (["tank", "heuristic:5", "random", "--sprt", "ten"], "ELO0,ELO1"),
+        (["tank", "heuristic:5", "random", "--workers", "0"], "--workers"),
+        (["tank", "heuristic:5", "random", "--alpha", "0.9", "--sprt", "0,10"], "alpha"),
+        (["nosucharena", "heuristic:5", "random"], "unknown arena"),
+    ],
+)
+def test_eval_user_errors_are_one_line_exit_2(capsys, argv, message):
+    assert main(["eval", *argv, "--no-db"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.startswith("playground eval: error:") and err.count("\n") == 1
+
+
+def test_ray_backend_needs_ray(capsys):
+    pytest.importorskip("tqdm")
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        assert main(["eval", "tank", "heuristic:5", "random", "--backend", "ray", "--no-db"]) == 2
+        assert 'pip install -c constraints.txt -e ".[ray]"' in capsys.readouterr().err
+    else:  # pragma: no cover - ray is optional and not installed here
+        pytest.skip("ray is installed")
+
+
+def test_a_corrupt_store_is_a_cli_error(capsys, tmp_path):
+    bad = tmp_path / "bad.sqlite3"
+    bad.write_text("not sqlite at all\n" * 100)
+    assert main(["eval", "tank", "heuristic:5", "random", "--games", "2", "--db", str(bad)]) == 2
+    assert str(bad) in capsys.readouterr().err
+
+
+def test_chunks_cover_the_seeds_in_order():
+    chunks = make_chunks("tank", "a", "b", seed=5, pairs=19, chunk_pairs=8)
+    assert [c.seeds for c in chunks] == [tuple(range(5, 13)), tuple(range(13, 21)), tuple(range(21, 24))]
+    assert [c.index for c in chunks] == [0, 1, 2]
+
+
+def test_sprt_spec_uses_pair_counts():
+    run = evaluate("tank", "heuristic:2", "heuristic:3", pairs=8, seed=0)
+    spec = SprtSpec(-50, 50)
+    expected = stats.sprt(stats.pentanomial(pair_scores(run.results)), -50, 50)
+    assert spec.test(run.results) == expected
+
+
+# ---------------------------------------------------------------- tournament
+
+
+def test_bradley_terry_two_players_recovers_the_elo_of_the_score():
+    elo = stats.bradley_terry([[0, 75], [25, 0]], [[0, 100], [100, 0]], prior_sd_elo=1e6)
+    assert elo[0] - elo[1] == pytest.approx(stats.elo_from_score(0.75), abs=0.01)
+    assert sum(elo) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bradley_terry_solves_the_score_equations():
+    # with a negligible prior, each player's expected points equal its actual points
+    points = [[0, 60, 80], [40, 0, 70], [20, 30, 0]]
+    games = [[0, 100, 100], [100, 0, 100], [100, 100, 0]]
+    elo = stats.bradley_terry(points, games, prior_sd_elo=1e6)
+    for i in range(3):
+        expected = sum(games[i][j] * stats.score_from_elo(elo[i] - elo[j]) for j in range(3) if j != i)
+        assert expected == pytest.approx(sum(points[i]), abs=1e-3)
+    assert elo[0] > elo[1] > elo[2]
+
+
+def test_tournament_end_to_end(capsys, tmp_path):
+    out, db = tmp_path / "report", tmp_path / "p.sqlite3"
+    code = main(["tournament", "tank", "heuristic:5", "heuristic:2", "random", "--games", "8",
+                 "--out", str(out), "--db", str(db), "--bootstrap", "50", "--json"])
+    assert code == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["specs"][0] == "heuristic:5"  # ranked first
+    assert [p["rank"] for p in rep["players"]] == [1, 2, 3]
+    assert rep["games"] == 3 * 8 and rep["games_per_pairing"] == 8
+    assert sum(p["elo"] for p in rep["players"]) == pytest.approx(0.0, abs=1e-6)
+    for p in rep["players"]:
+        assert p["elo_low"] <= p["elo"] + 1e-6 and p["elo"] <= p["elo_high"] + 1e-6
+    x = rep["crosstable"]
+    assert x[0][0] is None and x[0][1]["wins"] == x[1][0]["losses"]
+    assert x[0][1]["score"] + x[1][0]["score"] == pytest.approx(1.0)
+    assert (out / "heatmap.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    html = (out / "report.html").read_text()
+    assert "heatmap.png" in html and "heuristic:2" in html and "Crosstable" in html
+    assert json.loads((out / "results.json").read_text())["specs"] == rep["specs"]
+    with Store(db) as store:
+        assert len(store.games(source="tournament")) == 24
+        assert store.tally("heuristic:5", "tank", "random").games == 8
+
+
+def test_tournament_same_seeds_same_table_with_two_workers():
+    one = run_tournament("tank", ["heuristic:2", "heuristic:3", "random"], pairs=4, seed=1, workers=1)
+    two = run_tournament("tank", ["heuristic:2", "heuristic:3", "random"], pairs=4, seed=1, workers=2)
+    assert one.results == two.results
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["tank", "random"], "at least two specs"),
+        (["tank", "random", "random"], "repeated: random"),
+        (["tank", "random", "heuristic:7"], "heuristic:1 .. heuristic:5"),
+        (["tank", "random", "heuristic:1", "--games", "0"], "--games"),
+    ],
+)
+def test_tournament_user_errors(capsys, tmp_path, argv, message):
+    assert main(["tournament", *argv, "--no-db", "--out", str(tmp_path / "r")]) == 2
+    assert message in capsys.readouterr().err
