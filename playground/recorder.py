@@ -66,7 +66,7 @@ event_kinds, event_rows, decision_interval, format.
 
 Crash safety: a commit never modifies the live files. It copies ``main_data.hdf5`` and
 ``metadata.json`` into a staging folder, appends the episode there with Minari's storage
-API (``MinariStorage.update_episodes`` + ``update_episode_metadata``), closes and fsyncs,
+API (``MinariStorage.update_episodes``, then the episode's attributes), closes and fsyncs,
 then ``os.replace``-s the HDF5 file and then the metadata into place. A kill at any moment
 leaves either the old or the new pair (if it falls between the two renames, the HDF5 file
 has one more complete episode than the metadata counts: readers see the old count, and the
@@ -240,6 +240,29 @@ class SavedEpisode:
     path: Path  # the dataset's main_data.hdf5
 
 
+class _Columns:
+    """Growable per-decision columns (numpy arrays doubled when full): O(1) record, no
+    stacking at commit."""
+
+    def __init__(self, dtypes: dict[str, tuple[tuple[int, ...], Any]], capacity: int = 512):
+        self.n = 0
+        self._dtypes = dtypes
+        self.cols = {k: np.zeros((capacity, *shape), dt) for k, (shape, dt) in dtypes.items()}
+
+    def next_row(self) -> int:
+        i = self.n
+        if i == len(self.cols["actions"]):
+            for k, a in self.cols.items():
+                grown = np.zeros((2 * len(a), *a.shape[1:]), a.dtype)
+                grown[: len(a)] = a
+                self.cols[k] = grown
+        self.n = i + 1
+        return i
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.cols[key][: self.n]
+
+
 @dataclasses.dataclass
 class _Round:
     seed: int | None
@@ -250,13 +273,8 @@ class _Round:
     dart_level: float
     extra: dict[str, Any]
     started_at: str
-    obs: list = dataclasses.field(default_factory=list)
-    controls: list = dataclasses.field(default_factory=list)
-    rewards: list = dataclasses.field(default_factory=list)
-    terms: list = dataclasses.field(default_factory=list)
-    truncs: list = dataclasses.field(default_factory=list)
-    info_rows: list = dataclasses.field(default_factory=list)  # tuples, see _info_row
-    clock: float = 0.0  # game seconds, when the caller gives no step counts
+    cols: _Columns
+    clock: float = 0.0  # game seconds after the last decision
     discarded_s: float = 0.0
     cut_pending: bool = False
 
@@ -298,7 +316,30 @@ class Recorder:
         c = self.arena_cls.controller
         self._n_controls = c.size
         self._table = self.arena_cls.actions.table
-        self._zeros_events = np.zeros((len(EVENT_ROWS), len(EVENT_KINDS)), np.int16)
+        n_events = (len(EVENT_ROWS), len(EVENT_KINDS))
+        self._column_types: dict[str, tuple[tuple[int, ...], Any]] = {
+            "observations": ((len(self.info["feature_names"]),), np.float32),
+            "actions": ((c.size,), np.float32),
+            "rewards": ((), np.float64),
+            "terminations": ((), np.bool_),
+            "truncations": ((), np.bool_),
+            # infos
+            "action_index": ((), np.int16),
+            "events": (n_events, np.int16),
+            "step": ((), np.int32),
+            "time": ((), np.float32),
+            "frame_time": ((), np.float32),
+            "input_latency_ms": ((), np.float32),
+            "takeover": ((), np.bool_),
+            "dart_noise": ((c.size,), np.float32),
+            "cut": ((), np.bool_),
+        }
+        # infos row 0 belongs to the start of the round (Minari pairs infos with observations)
+        self._start_info = {
+            k: np.full((1, *shape), math.nan if k == "input_latency_ms" else -1 if k == "action_index" else 0, dt)
+            for k, (shape, dt) in self._column_types.items()
+            if k not in ("observations", "actions", "rewards", "terminations", "truncations")
+        }
 
     # ------------------------------------------------------------------ where
     @property
@@ -318,7 +359,7 @@ class Recorder:
     @property
     def round_steps(self) -> int:
         r = self._round
-        return 0 if r is None else len(r.controls)
+        return 0 if r is None else r.cols.n
 
     @property
     def round_seconds(self) -> float:
@@ -377,6 +418,7 @@ class Recorder:
                 dart_level=self.dart_level if dart_level is None else float(dart_level),
                 extra=dict(extra),
                 started_at=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                cols=_Columns(self._column_types),
             )
 
     def record(
@@ -414,58 +456,55 @@ class Recorder:
             d = np.abs(self._table - c).max(axis=1)
             i = int(np.argmin(d))
             action_index = i if d[i] <= self.action_tolerance else -1
-        events = self._zeros_events.copy()
         seat = r.seat
-        for e in info.get("events", ()):
-            kind, who = (e.kind, e.seat) if isinstance(e, Event) else e
-            k = _EVENT_INDEX.get(kind)
-            if k is not None:
-                events[0 if who == seat else 2 if who < 0 else 1, k] += 1
-        if "executed" in info:
-            noise = np.asarray(info["executed"], np.float32) - c
-        elif "dart_noise" in info:
-            noise = np.asarray(info["dart_noise"], np.float32)
-        else:
-            noise = None
         with self._lock:
             if self._round is not r:
                 return  # the round was aborted meanwhile
+            cols = r.cols
+            i = cols.next_row()
+            col = cols.cols
+            col["observations"][i] = o
+            col["actions"][i] = c
+            col["rewards"][i] = reward
+            col["terminations"][i] = terminated
+            col["truncations"][i] = truncated
+            col["action_index"][i] = action_index
+            ev = col["events"][i]
+            ev[:] = 0
+            for e in info.get("events", ()):
+                kind, who = (e.kind, e.seat) if isinstance(e, Event) else e
+                k = _EVENT_INDEX.get(kind)
+                if k is not None:
+                    ev[0 if who == seat else 2 if who < 0 else 1, k] += 1
             if "step" in info:
                 r.clock = int(info["step"]) * PHYSICS_DT
             else:
                 r.clock += self.decision_interval * PHYSICS_DT
-            r.obs.append(o.copy())
-            r.controls.append(c.copy())
-            r.rewards.append(float(reward))
-            r.terms.append(bool(terminated))
-            r.truncs.append(bool(truncated))
-            r.info_rows.append(
-                (
-                    int(action_index),
-                    events,
-                    int(round(r.clock / PHYSICS_DT)),
-                    r.clock,
-                    float(info.get("frame_time", 0.0)),
-                    float(info.get("input_latency_ms", math.nan)),
-                    bool(info.get("takeover", False)),
-                    noise,
-                    r.cut_pending,
-                )
-            )
+            col["step"][i] = int(round(r.clock / PHYSICS_DT))
+            col["time"][i] = r.clock
+            col["frame_time"][i] = info.get("frame_time", 0.0)
+            col["input_latency_ms"][i] = info.get("input_latency_ms", math.nan)
+            col["takeover"][i] = bool(info.get("takeover", False))
+            if "executed" in info:
+                col["dart_noise"][i] = np.asarray(info["executed"], np.float32) - c
+            elif "dart_noise" in info:
+                col["dart_noise"][i] = info["dart_noise"]
+            else:
+                col["dart_noise"][i] = 0.0
+            col["cut"][i] = r.cut_pending
             r.cut_pending = False
 
     def discard_last(self, seconds: float) -> int:
         """Drop the decisions of the last ``seconds`` of game time; return how many."""
         with self._lock:
             r = self._round
-            if r is None or not r.controls or not seconds > 0:
+            if r is None or r.cols.n == 0 or not seconds > 0:
                 return 0
-            cutoff = r.clock - float(seconds)
-            n = 0
-            while r.info_rows and r.info_rows[-1][3] > cutoff + 1e-9:
-                for buf in (r.obs, r.controls, r.rewards, r.terms, r.truncs, r.info_rows):
-                    buf.pop()
-                n += 1
+            # keep decisions whose outcome came at least `seconds` before the latest one
+            cutoff = float(r.cols["time"][-1]) - float(seconds)
+            keep = int(np.searchsorted(r.cols["time"], cutoff + 1e-6, side="right"))
+            n = r.cols.n - keep
+            r.cols.n = keep
             r.discarded_s += n * self.decision_interval * PHYSICS_DT
             r.cut_pending = n > 0 or r.cut_pending
             return n
@@ -504,7 +543,7 @@ class Recorder:
             for t in tags:
                 if str(t) not in r.tags:
                     r.tags.append(str(t))
-            n = len(r.controls)
+            n = r.cols.n
             if n == 0:
                 self._round = None
                 return None
@@ -517,35 +556,22 @@ class Recorder:
     def _episode(self, r: _Round, final_obs, winner, end_cause, score):
         from minari.data_collector.episode_buffer import EpisodeBuffer
 
-        n = len(r.controls)
+        cols = r.cols
+        n = cols.n
         fo = np.asarray(final_obs, np.float32)
-        if fo.shape != r.obs[0].shape:
-            raise ValueError(f"final_obs: expected shape {r.obs[0].shape}, got {fo.shape}")
-        terms = list(r.terms)
-        truncs = list(r.truncs)
-        if not (terms[-1] or truncs[-1]):
+        if fo.shape != cols.cols["observations"].shape[1:]:
+            raise ValueError(f"final_obs: expected shape {cols.cols['observations'].shape[1:]}, got {fo.shape}")
+        truncs = cols["truncations"].copy()
+        if not (cols["terminations"][-1] or truncs[-1]):
             truncs[-1] = True  # the round was cut short: the episode still has to end
-        rows = r.info_rows
-        nc = self._n_controls
-        zero_noise = np.zeros(nc, np.float32)
-        infos = {
-            "action_index": np.array([-1] + [x[0] for x in rows], np.int16),
-            "events": np.stack([self._zeros_events] + [x[1] for x in rows]),
-            "step": np.array([0] + [x[2] for x in rows], np.int32),
-            "time": np.array([0.0] + [x[3] for x in rows], np.float32),
-            "frame_time": np.array([0.0] + [x[4] for x in rows], np.float32),
-            "input_latency_ms": np.array([math.nan] + [x[5] for x in rows], np.float32),
-            "takeover": np.array([False] + [x[6] for x in rows], np.bool_),
-            "dart_noise": np.stack([zero_noise] + [zero_noise if x[7] is None else x[7] for x in rows]),
-            "cut": np.array([False] + [x[8] for x in rows], np.bool_),
-        }
+        infos = {k: np.concatenate([start, cols[k]]) for k, start in self._start_info.items()}
         buffer = EpisodeBuffer(
             seed=r.seed,
-            observations=np.stack(r.obs + [fo]),
-            actions=np.stack(r.controls),
-            rewards=np.array(r.rewards, np.float64),
-            terminations=np.array(terms, np.bool_),
-            truncations=np.array(truncs, np.bool_),
+            observations=np.concatenate([cols["observations"], fo[None]]),
+            actions=cols["actions"].copy(),
+            rewards=cols["rewards"].copy(),
+            terminations=cols["terminations"].copy(),
+            truncations=truncs,
             infos=infos,
         )
         if winner is None:
@@ -615,7 +641,7 @@ class Recorder:
                     episode_id = self._stage_append(staging, buffer, meta)
                     os.replace(staging / _H5, data / _H5)
                     os.replace(staging / _META, data / _META)
-                    self._fsync_dir(data)
+                    # no directory fsync here: after a power cut the old pair is still consistent
             except RecorderError:
                 raise
             except Exception as exc:  # OSError (disk full), h5py errors, a bad metadata.json
@@ -676,7 +702,9 @@ class Recorder:
     def _append(self, storage, buffer, meta) -> int:
         episode_id = storage.total_episodes
         storage.update_episodes([buffer])
-        storage.update_episode_metadata([meta], [episode_id])
+        # what HDF5Storage.update_episode_metadata does, minus its second metadata.json rewrite
+        with h5py.File(storage.data_path / _H5, "a") as f:
+            f[f"episode_{episode_id}"].attrs.update(meta)
         if self.durable:
             for name in (_H5, _META):
                 _fsync_file(storage.data_path / name)

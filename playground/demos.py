@@ -1,0 +1,461 @@
+"""Demonstration datasets: find, check, summarise, export, delete, load for training, generate.
+
+Everything here reads the layout ``playground.recorder`` writes (one Minari HDF5 dataset
+per arena and player under the datasets root). A dataset that fails to load is reported
+with its path and the reason; the others are unaffected.
+
+- ``scan(root)`` -> ``list[DatasetSummary]``: every dataset (and stray HDF5 file) under the
+  root, each either loaded (episodes, minutes, per-opponent breakdown) or with ``error``.
+- ``load_demonstrations(paths_or_ids, arena, root)`` -> ``list[Demonstration]``: episodes
+  for a trainer; raises ``DatasetError`` naming the file if a dataset is unreadable, foreign,
+  or of another arena (or of an incompatible arena version).
+- ``export(dataset_id, fmt, out, root)``: ``npz`` (flat step arrays) or ``csv``.
+- ``delete(dataset_id, root)``.
+- ``generate(...)``: a scripted teacher plays headless through the same ``Recorder``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shutil
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from envs.arena import DECISION_INTERVAL, EVENT_KINDS
+from envs.registry import arena_class
+from playground.recorder import (
+    _H5,
+    _META,
+    EVENT_ROWS,
+    NAMESPACE,
+    Recorder,
+    _file_lock,
+    compatibility_problem,
+    dart_perturb,
+    resolve_root,
+)
+
+
+class DatasetError(RuntimeError):
+    """A dataset that cannot be used; the message starts with the file it is about."""
+
+    def __init__(self, path: Path | str, reason: str):
+        super().__init__(f"{path}: {reason}")
+        self.path = Path(path)
+        self.reason = reason
+
+
+@dataclasses.dataclass
+class DatasetSummary:
+    dataset_id: str
+    path: Path  # the dataset's data folder (or the stray file)
+    error: str | None = None  # "<file>: <reason>" when it failed to load
+    error_path: Path | None = None
+    error_reason: str = ""
+    arena: str = ""
+    player: str = ""
+    episodes: int = 0
+    steps: int = 0
+    seconds: float = 0.0
+    opponents: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
+    episode_meta: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def as_dict(self) -> dict[str, Any]:
+        d = {
+            "dataset_id": self.dataset_id,
+            "path": str(self.path),
+            "error": self.error,
+            "arena": self.arena,
+            "player": self.player,
+            "episodes": self.episodes,
+            "steps": self.steps,
+            "minutes": self.seconds / 60.0,
+            "opponents": self.opponents,
+        }
+        return d
+
+
+@dataclasses.dataclass(frozen=True)
+class Demonstration:
+    """One recorded round. ``infos`` rows pair with ``observations`` (Minari's convention);
+    ``step_infos`` are the rows that describe each action (``infos[k][1:]``)."""
+
+    dataset_id: str
+    episode_id: int
+    observations: np.ndarray  # (N+1, F)
+    actions: np.ndarray  # (N, C) clean controller values
+    rewards: np.ndarray
+    terminations: np.ndarray
+    truncations: np.ndarray
+    infos: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+
+    @property
+    def step_infos(self) -> dict[str, np.ndarray]:
+        return {k: v[1:] for k, v in self.infos.items()}
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+# --------------------------------------------------------------------------- reading
+def _decode_attrs(attrs) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in attrs.items():
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, np.generic):
+            v = v.item()
+        out[k] = v
+    try:
+        out["tags"] = json.loads(out.get("tags", "[]"))
+    except (TypeError, ValueError):
+        out["tags"] = []
+    return out
+
+
+def _check(data: Path, dataset_id: str) -> DatasetSummary:
+    """Load one dataset's metadata and episode attributes; never raises."""
+    s = DatasetSummary(dataset_id, data)
+    h5 = data / _H5
+    meta_file = data / _META
+    try:
+        if not meta_file.exists():
+            raise DatasetError(meta_file, "missing (not a Minari dataset)")
+        try:
+            meta = json.loads(meta_file.read_text())
+        except (OSError, ValueError) as exc:
+            raise DatasetError(meta_file, f"unreadable ({exc})") from None
+        if meta.get("data_format") != "hdf5":
+            raise DatasetError(meta_file, f"data format {meta.get('data_format')!r}, expected 'hdf5'")
+        info = meta.get(NAMESPACE)
+        if not isinstance(info, dict) or "arena" not in info:
+            raise DatasetError(meta_file, "not an Arena Playground dataset (no 'playground' metadata)")
+        s.info, s.arena, s.player = info, str(info["arena"]), ""
+        total = int(meta.get("total_episodes", -1))
+        if not h5.exists():
+            raise DatasetError(h5, "missing")
+        try:
+            with h5py.File(h5, "r") as f:
+                groups = [k for k in f.keys() if k.startswith("episode_")]
+                if len(groups) < total:
+                    raise DatasetError(h5, f"holds {len(groups)} episodes but metadata.json counts {total}")
+                for i in range(total):
+                    g = f[f"episode_{i}"]
+                    m = _decode_attrs(g.attrs)
+                    for key in ("observations", "actions", "rewards"):
+                        if key not in g:
+                            raise DatasetError(h5, f"episode_{i} has no {key!r}")
+                    s.episode_meta.append(m)
+        except DatasetError:
+            raise
+        except Exception as exc:  # truncated or foreign file: h5py's reason is the useful part
+            raise DatasetError(h5, f"cannot read HDF5 ({exc})") from None
+        try:
+            from minari import MinariDataset
+
+            MinariDataset(data)
+        except Exception as exc:
+            raise DatasetError(data, f"Minari cannot load it ({type(exc).__name__}: {exc})") from None
+    except DatasetError as exc:
+        s.error, s.error_path, s.error_reason = str(exc), exc.path, exc.reason
+        s.episode_meta = []
+        return s
+    s.episodes = len(s.episode_meta)
+    for m in s.episode_meta:
+        s.player = s.player or str(m.get("player", ""))
+        s.steps += int(m.get("total_steps", 0))
+        secs = float(m.get("duration_s", 0.0))
+        s.seconds += secs
+        o = s.opponents.setdefault(
+            str(m.get("opponent", "?")), {"episodes": 0, "minutes": 0.0, "win": 0, "loss": 0, "draw": 0}
+        )
+        o["episodes"] += 1
+        o["minutes"] += secs / 60.0
+        outcome = m.get("outcome")
+        if outcome in ("win", "loss", "draw"):
+            o[outcome] += 1
+    return s
+
+
+def scan(root: Path | str | None = None) -> list[DatasetSummary]:
+    """Every dataset under the root, loaded or with the reason it failed; stray HDF5 files too."""
+    base = resolve_root(root)
+    out: list[DatasetSummary] = []
+    if not base.is_dir():
+        return out
+
+    def walk(d: Path) -> None:
+        if (d / "data").is_dir():
+            out.append(_check(d / "data", d.relative_to(base).as_posix()))
+            return
+        for child in sorted(d.iterdir()):
+            if child.name.startswith("."):
+                continue
+            if child.is_dir():
+                walk(child)
+            elif child.suffix in (".hdf5", ".h5"):
+                reason = f"not inside a dataset folder (<id>/data/{_H5}); not loaded"
+                out.append(
+                    DatasetSummary(child.relative_to(base).as_posix(), child, f"{child}: {reason}", child, reason)
+                )
+
+    walk(base)
+    return out
+
+
+def resolve(item: str | Path, root: Path | str | None = None) -> tuple[str, Path]:
+    """A dataset id under the root, a dataset folder, its data folder or its HDF5 file ->
+    (dataset id, data folder). Raises DatasetError when nothing is there."""
+    base = resolve_root(root)
+    if isinstance(item, str) and (base / item / "data").is_dir():
+        return item, base / item / "data"
+    p = Path(item).expanduser()
+    if p.is_file():
+        if not (p.parent / _META).exists():
+            raise DatasetError(p, f"not a Minari dataset (no {_META} beside it)")
+        data = p.parent
+    elif (p / "data").is_dir():
+        data = p / "data"
+    elif (p / _META).exists():
+        data = p
+    else:
+        raise DatasetError(p, f"no such dataset (looked for an id under {base}, a folder, or an HDF5 file)")
+    try:
+        dataset_id = json.loads((data / _META).read_text()).get("dataset_id") or data.parent.name
+    except (OSError, ValueError):
+        dataset_id = data.parent.name
+    return str(dataset_id), data
+
+
+def summary(dataset_id: str, root: Path | str | None = None) -> DatasetSummary:
+    """One dataset's summary; raises DatasetError if it cannot be loaded."""
+    did, data = resolve(dataset_id, root)
+    s = _check(data, did)
+    if s.error:
+        raise DatasetError(s.error_path or data, s.error_reason)
+    return s
+
+
+def load_demonstrations(
+    paths_or_ids: Iterable[str | Path] | str | Path, arena: str, root: Path | str | None = None
+) -> list[Demonstration]:
+    """All episodes of the given datasets, checked against ``arena`` (name, features, controls).
+
+    Raises DatasetError naming the file for a dataset that is unreadable, foreign, or of another
+    arena; nothing is returned in that case, so a trainer never mixes in bad data silently.
+    """
+    from minari import MinariDataset
+
+    arena_cls = arena_class(arena)
+    items = [paths_or_ids] if isinstance(paths_or_ids, (str, Path)) else list(paths_or_ids)
+    out: list[Demonstration] = []
+    for item in items:
+        did, data = resolve(item, root)
+        s = _check(data, did)
+        if s.error:
+            raise DatasetError(s.error_path or data, s.error_reason)
+        problem = compatibility_problem(s.info, arena_cls)
+        if problem:
+            raise DatasetError(data / _H5, f"{problem}; it cannot be used to train for {arena}")
+        try:
+            ds = MinariDataset(data)
+            for ep, meta in zip(ds.iterate_episodes(), s.episode_meta):
+                out.append(
+                    Demonstration(
+                        did, int(ep.id), np.asarray(ep.observations), np.asarray(ep.actions),
+                        np.asarray(ep.rewards), np.asarray(ep.terminations), np.asarray(ep.truncations),
+                        {k: np.asarray(v) for k, v in (ep.infos or {}).items()}, meta,
+                    )
+                )
+        except Exception as exc:
+            raise DatasetError(data / _H5, f"cannot read episodes ({exc})") from None
+    return out
+
+
+# --------------------------------------------------------------------------- export / delete
+def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None = None) -> tuple[Path, int]:
+    """Write the dataset as ``npz`` (flat arrays, one row per decision) or ``csv``; return
+    (path, rows)."""
+    s = summary(dataset_id, root)
+    demos = load_demonstrations([s.path.parent], s.arena)
+    info = s.info
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not demos:
+        raise DatasetError(s.path, "has no episodes to export")
+    ep_index = np.concatenate([np.full(len(d), i, np.int32) for i, d in enumerate(demos)])
+    step_infos = {k: np.concatenate([d.step_infos[k] for d in demos]) for k in demos[0].infos}
+    obs = np.concatenate([d.observations[:-1] for d in demos])
+    next_obs = np.concatenate([d.observations[1:] for d in demos])
+    actions = np.concatenate([d.actions for d in demos])
+    rewards = np.concatenate([d.rewards for d in demos])
+    terms = np.concatenate([d.terminations for d in demos])
+    truncs = np.concatenate([d.truncations for d in demos])
+    if fmt == "npz":
+        np.savez_compressed(
+            out,
+            observations=obs, next_observations=next_obs, actions=actions, rewards=rewards,
+            terminations=terms, truncations=truncs, episode=ep_index,
+            **{f"info_{k}": v for k, v in step_infos.items()},
+            feature_names=np.array(info["feature_names"]), control_names=np.array(info["controls"]),
+            action_names=np.array(info["action_names"]), event_kinds=np.array(info["event_kinds"]),
+            episode_id=np.array([d.episode_id for d in demos]),
+            episode_seat=np.array([d.metadata.get("seat", -1) for d in demos]),
+            episode_seed=np.array([d.metadata.get("seed", -1) for d in demos]),
+            episode_opponent=np.array([str(d.metadata.get("opponent", "")) for d in demos]),
+            episode_outcome=np.array([str(d.metadata.get("outcome", "")) for d in demos]),
+            episode_tags=np.array([json.dumps(d.metadata.get("tags", [])) for d in demos]),
+            dataset_id=np.array(s.dataset_id),
+        )
+        path = out if out.suffix == ".npz" else out.with_name(out.name + ".npz")
+    elif fmt == "csv":
+        kinds = list(info.get("event_kinds", EVENT_KINDS))
+        header = (
+            ["episode", "seat", "opponent", "step", "time"] + list(info["feature_names"])
+            + list(info["controls"])
+            + ["action_index", "reward", "terminated", "truncated", "takeover", "input_latency_ms", "cut"]
+            + [f"{row}_{k}" for row in EVENT_ROWS[:2] for k in kinds]
+        )
+        with open(out, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for i in range(len(actions)):
+                d = demos[ep_index[i]]
+                ev = step_infos["events"][i]
+                w.writerow(
+                    [d.episode_id, d.metadata.get("seat", ""), d.metadata.get("opponent", ""),
+                     int(step_infos["step"][i]), f"{step_infos['time'][i]:.4f}"]
+                    + [f"{v:.6g}" for v in obs[i]] + [f"{v:.6g}" for v in actions[i]]
+                    + [int(step_infos["action_index"][i]), f"{rewards[i]:g}", int(terms[i]), int(truncs[i]),
+                       int(step_infos["takeover"][i]), f"{step_infos['input_latency_ms'][i]:g}", int(step_infos["cut"][i])]
+                    + [int(x) for x in ev[:2].ravel()]
+                )
+        path = out
+    else:
+        raise ValueError(f"unknown export format {fmt!r}; use npz or csv")
+    return path, len(actions)
+
+
+def delete(dataset_id: str, root: Path | str | None = None) -> Path:
+    """Remove a dataset folder (broken ones too); return the folder removed."""
+    base = resolve_root(root)
+    folder = base / dataset_id
+    if not (folder / "data").is_dir() and not folder.is_file():
+        raise DatasetError(folder, "no such dataset")
+    with _file_lock(folder.parent / f".{folder.name}.lock"):
+        if folder.is_file():
+            folder.unlink()
+        else:
+            shutil.rmtree(folder)
+    (folder.parent / f".{folder.name}.lock").unlink(missing_ok=True)
+    return folder
+
+
+# --------------------------------------------------------------------------- scripted demonstrator
+@dataclasses.dataclass(frozen=True)
+class GenerateResult:
+    dataset_id: str
+    path: Path
+    rounds: int
+    steps: int
+    seconds: float  # game seconds recorded
+    wall_seconds: float
+    wins: int
+    losses: int
+    draws: int
+
+
+def generate(
+    arena: str,
+    teacher: str,
+    opponent: str,
+    minutes: float,
+    *,
+    root: Path | str | None = None,
+    player: str | None = None,
+    dart: float = 0.0,
+    seed: int = 0,
+    time_limit: float | None = None,
+    progress: bool | None = None,
+) -> GenerateResult:
+    """Play ``teacher`` against ``opponent`` headless until ``minutes`` of game time are
+    recorded (whole rounds), the teacher's seat alternating; record through ``Recorder``.
+
+    With ``dart`` > 0 the teacher's controls are perturbed by ``dart_perturb`` before they
+    are executed, and the clean controls are recorded. Round ``i`` uses arena seed ``seed + i``.
+    """
+    from tqdm import tqdm
+
+    from agents.specs import make_policy
+
+    if not minutes > 0:
+        raise ValueError(f"minutes must be positive, got {minutes}")
+    t_pol = make_policy(teacher, arena)
+    o_pol = make_policy(opponent, arena)
+    rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart)
+    a = arena_class(arena)(time_limit=time_limit)
+    rng = np.random.default_rng(seed)
+    target = minutes * 60.0
+    done_s = 0.0
+    rounds = steps = wins = losses = draws = 0
+    start = time.perf_counter()
+    bar = tqdm(total=round(target), unit="s", desc=f"{arena} {teacher} vs {opponent}", disable=progress is False if progress is not None else None, leave=False)
+    try:
+        while done_s < target:
+            seat = rounds % 2
+            round_seed = seed + rounds
+            a.reset(round_seed)
+            ss = np.random.SeedSequence(round_seed)
+            s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
+            t_pol.reset(s_t)
+            o_pol.reset(s_o)
+            rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec)
+            while not a.done:
+                tick = time.perf_counter()
+                obs = a.observe(seat)
+                clean = np.asarray(t_pol.act(obs), np.float32)
+                executed = dart_perturb(clean, dart, rng, a.controller) if dart > 0 else clean
+                theirs = np.asarray(o_pol.act(a.observe(1 - seat)), np.float32)
+                c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
+                events = []
+                for _ in range(DECISION_INTERVAL):
+                    events.extend(a.step(c0, c1))
+                    if a.done:
+                        break
+                reward = 0.0
+                if a.done and a.winner is not None:
+                    reward = 1.0 if a.winner == seat else -1.0
+                timeout = a.done and a.end_cause == "timeout"
+                rec.record(
+                    obs, clean, reward=reward, terminated=a.done and not timeout, truncated=timeout,
+                    info={"events": events, "step": a.step_count, "executed": executed,
+                          "frame_time": time.perf_counter() - tick},
+                )
+            saved = rec.end_round(a.observe(seat), winner=a.winner, end_cause=a.end_cause, score=a.score())
+            rounds += 1
+            if saved is not None:
+                steps += saved.steps
+                done_s += saved.seconds
+                bar.update(min(round(target), round(done_s)) - bar.n)
+            if a.winner is None:
+                draws += 1
+            elif a.winner == seat:
+                wins += 1
+            else:
+                losses += 1
+    finally:
+        bar.close()
+    return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws)
