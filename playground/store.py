@@ -39,6 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
 SCHEMA_VERSION = 1
 OUTCOMES = ("win", "draw", "loss", "abandoned")
 SOURCES = ("ui", "eval", "tournament")
+HUMAN_PREFIX = "human:"  # an opponent named "human:NAME" is the person NAME, not a policy
 FEW_GAMES = 10  # below this a tally is flagged as thin
 _FLIP = {"win": "loss", "loss": "win", "draw": "draw", "abandoned": "abandoned"}
 _LETTER = {"win": "W", "draw": "D", "loss": "L"}
@@ -252,7 +253,7 @@ class Store:
     ) -> int:
         """Record one round a person played, outcome from the player's view; return the row id.
 
-        ``opponent`` is the policy spec the player faced. Raises ValueError for an outcome
+        ``opponent`` is the policy spec the player faced, or ``human:NAME`` for a person. Raises ValueError for an outcome
         outside ``OUTCOMES``, a seat other than 0/1, or an unknown source.
         """
         _check_outcome(outcome)
@@ -262,13 +263,15 @@ class Store:
         if not player or not opponent:
             raise ValueError("player and opponent names must not be empty")
         now = time.time()
+        # the UI names a human opponent "human:NAME"; anything else is a policy spec
+        opp_kind = "player" if opponent.startswith(HUMAN_PREFIX) else "policy"
         with self._tx():
             self._ensure_side(player, "player", now)
-            self._ensure_side(opponent, "policy", now)
+            self._ensure_side(opponent[len(HUMAN_PREFIX):] if opp_kind == "player" else opponent, opp_kind, now)
             if match_id is not None:
                 self._ensure_match(match_id, arena, player, opponent, source, now)
             return self._insert_game(
-                (match_id, arena, player, "player", opponent, "policy", seat, outcome, seed,
+                (match_id, arena, player, "player", opponent, opp_kind, seat, outcome, seed,
                  int(steps), end_cause or "", source, now)
             )
 

@@ -161,3 +161,12 @@ def test_default_path_honours_xdg_data_home(tmp_path, monkeypatch):
     path = default_db_path()
     assert path == tmp_path / "data" / "arena-playground" / "playground.sqlite3"
     assert path.parent.is_dir()
+
+
+def test_a_human_opponent_is_a_player_not_a_policy(tmp_path):
+    store = Store(tmp_path / "p.sqlite3")
+    store.record_round(player="ada", arena="tank", opponent="human:bob", outcome="win")
+    store.record_round(player="bob", arena="tank", opponent="human:ada", outcome="loss", seat=1)
+    assert store.players() == ["ada", "bob"] and store.policies() == []
+    assert store.tally("ada", "tank", "human:bob").wins == 1
+    assert store.games()[0]["b_kind"] == "player"
