@@ -104,6 +104,7 @@ PITCH_DIAGONAL = 2.0 * math.hypot(PITCH_HALF_WIDTH, PITCH_HALF_LENGTH)
 SPIN_SCALE = 2.0 * TURN_RATE  # rad/s mapped to 1 (collisions can spin a car past its turn rate)
 _GRIP_KEEP = math.exp(-TYRE_GRIP * PHYSICS_DT)
 _BALL_KEEP = math.exp(-BALL_DAMPING * PHYSICS_DT)
+_TWO_PI = 2.0 * math.pi
 _GOAL_LINE = PITCH_HALF_LENGTH + BALL_RADIUS  # ball centre beyond this (in y) = fully over the line
 _GOAL_POSTS = GOAL_HALF_WIDTH + WALL_RADIUS  # and within this (in x) = inside the net
 _SIDE_LINE = PITCH_HALF_WIDTH + WALL_RADIUS + BALL_RADIUS  # ball centre beyond this = out of the pitch
@@ -173,12 +174,8 @@ class Car:
 
 
 def _wrap(a: float) -> float:
-    """Wrap an angle to [-pi, pi] without a modulo (inputs are within a few turns)."""
-    while a > math.pi:
-        a -= 2.0 * math.pi
-    while a < -math.pi:
-        a += 2.0 * math.pi
-    return a
+    """Wrap an angle to [-pi, pi] (car headings are unbounded: pymunk keeps adding turns)."""
+    return math.remainder(a, _TWO_PI)
 
 
 def pitch_outline() -> list[tuple[float, float]]:
@@ -284,8 +281,8 @@ class SoccerArena(Arena):
 
     # ------------------------------------------------------------------ physics
     def _step(self, c0: np.ndarray, c1: np.ndarray) -> None:
-        self._drive(self.cars[0], float(c0[0]), float(c0[1]), c0[2] > 0.5)
-        self._drive(self.cars[1], float(c1[0]), float(c1[1]), c1[2] > 0.5)
+        self._drive(self.cars[0], float(c0[0]), float(c0[1]), float(c0[2]) > 0.5)
+        self._drive(self.cars[1], float(c1[0]), float(c1[1]), float(c1[2]) > 0.5)
         self.space.step(PHYSICS_DT)
         ball = self.ball
         vx, vy = ball.velocity
@@ -374,10 +371,13 @@ class SoccerArena(Arena):
         """Read the pymunk state once per step for both seats' observations."""
         b = self.ball
         c0, c1 = self.cars[0].body, self.cars[1].body
+        (bx, by), (bvx, bvy) = b.position, b.velocity
+        (x0, y0), (vx0, vy0) = c0.position, c0.velocity
+        (x1, y1), (vx1, vy1) = c1.position, c1.velocity
         self._snap = (
-            tuple(b.position) + tuple(b.velocity),
-            tuple(c0.position) + tuple(c0.velocity) + (c0.angle, c0.angular_velocity),
-            tuple(c1.position) + tuple(c1.velocity) + (c1.angle, c1.angular_velocity),
+            (bx, by, bvx, bvy),
+            (x0, y0, vx0, vy0, c0.angle, c0.angular_velocity),
+            (x1, y1, vx1, vy1, c1.angle, c1.angular_velocity),
         )
         self._snap_at = self.step_count
 
@@ -450,7 +450,7 @@ class SoccerArena(Arena):
                 {
                     "x": float(c.body.position.x),
                     "y": float(c.body.position.y),
-                    "angle": float(c.body.angle),
+                    "angle": _wrap(c.body.angle),
                     "boost": float(c.boost),
                     "boosting": bool(c.boosting),
                     "goals": float(c.goals),

@@ -31,14 +31,15 @@ from envs.soccer import (
 )
 
 APPROACH_BACK = 3.5  # m behind the ball (along the shot line) to line up from
+SWING_WIDE = 2.5  # m sideways of the approach point when coming from the wrong side
 SHOOT_CONE = 0.6  # rad: within this of the shot line behind the ball, go for it
 DEFEND_DEPTH = 9.0  # m from the own goal line: the ball this deep means defend
 STEER_GAIN = 2.5  # steer per radian of heading error
 LEAD_TIME = 0.6  # s of ball velocity to lead by, at most
 STALL_SPEED = 1.0  # m/s: slower than this while driving counts as stalled
-STALL_DECISIONS = 12  # stalled this many decisions in a row (0.4 s) -> back out
+STALL_DECISIONS = 12  # stalled for this many rule calls in a row (0.4 s at level 5) -> back out
+BACK_DECISIONS = 15  # rule calls (0.5 s at level 5) of reversing to get unstuck
 TURN_SPEED = 5.0  # m/s to take a sharp turn onto a near target at
-BACK_DECISIONS = 15  # decisions (0.5 s) of reversing to get unstuck
 
 
 def _wrap(a: float) -> float:
@@ -57,45 +58,56 @@ class SoccerHeuristic(HeuristicPolicy):
         g = self.get
         sx, sy = g(obs, "self_x") * hw, g(obs, "self_y") * hl
         heading = math.atan2(g(obs, "self_sin"), g(obs, "self_cos"))
+        speed = math.hypot(g(obs, "self_vx"), g(obs, "self_vy")) * BOOST_SPEED
         bx, by = g(obs, "ball_x") * hw, g(obs, "ball_y") * hl
         bvx, bvy = g(obs, "ball_vx") * BALL_MAX_SPEED, g(obs, "ball_vy") * BALL_MAX_SPEED
+        # lead the ball by the time it takes to get there (roughly), keeping it on the pitch
         dist = math.hypot(bx - sx, by - sy)
         lead = min(LEAD_TIME, dist / BOOST_SPEED)
         bx = max(-hw + BALL_RADIUS, min(hw - BALL_RADIUS, bx + bvx * lead))
         by = max(-hl - BALL_RADIUS, min(hl + BALL_RADIUS, by + bvy * lead))
-        boost_left = g(obs, "self_boost")
+        tx, ty, urgent = self._target(sx, sy, bx, by, dist)
+        return self._drive_to(tx, ty, sx, sy, heading, speed, urgent, g(obs, "self_boost"))
 
-        # the shot line: from the ball to the rival goal centre
-        shot = math.atan2(hl - by, -bx)
+    @staticmethod
+    def _target(sx: float, sy: float, bx: float, by: float, dist: float) -> tuple[float, float, bool]:
+        """Where to drive (seat frame) for the led ball (bx, by) at ``dist`` now, and whether to boost."""
+        hw, hl = PITCH_HALF_WIDTH, PITCH_HALF_LENGTH
+        shot = math.atan2(hl - by, -bx)  # the shot line: from the ball to the rival goal centre
         dx, dy = math.cos(shot), math.sin(shot)
-        to_ball = math.atan2(by - sy, bx - sx)
-        off_line = abs(_wrap(to_ball - shot))
-        defending = by < -hl + DEFEND_DEPTH and sy > by - 0.5
-        if defending:
+        off_line = abs(_wrap(math.atan2(by - sy, bx - sx) - shot))
+        if by < -hl + DEFEND_DEPTH and sy > by - 0.5:
+            # defend: back to the goal mouth first, then clear the ball from there
             tx, ty = bx * 0.3, -hl + 1.0
             if math.hypot(tx - sx, ty - sy) < 2.5:
-                tx, ty = bx, by  # in the mouth already: clear it
+                tx, ty = bx, by
             urgent = True
         elif off_line < SHOOT_CONE or (dist < 3.0 and off_line < 1.2 and sy < by):
+            # shoot: drive through a point just behind the ball's centre
             tx, ty = bx - dx * 0.4, by - dy * 0.4
             urgent = off_line < 0.25
         else:
+            # get goal-side: the approach point behind the ball on the shot line,
+            # swinging wide when the car is on the wrong side so it does not drive through
             tx, ty = bx - dx * APPROACH_BACK, by - dy * APPROACH_BACK
-            # on the wrong side of the ball: swing wide instead of driving through it
-            side = (sx - bx) * -dy + (sy - by) * dx  # + = car is left of the shot line
             if (sx - bx) * dx + (sy - by) * dy > -1.0:
-                n = 1.0 if side >= 0 else -1.0
-                tx += -dy * n * 2.5
-                ty += dx * n * 2.5
+                side = 1.0 if (sx - bx) * -dy + (sy - by) * dx >= 0.0 else -1.0  # + = car left of the line
+                tx -= dy * side * SWING_WIDE
+                ty += dx * side * SWING_WIDE
             urgent = False
         tx = max(-hw + 1.0, min(hw - 1.0, tx))
         ty = max(-hl + 0.8, min(hl - 0.8, ty))
         if abs(sy) > hl - 0.5 and abs(tx - sx) > 1.0:  # in a goal mouth: drive out of it first
             tx = max(-GOAL_HALF_WIDTH + 1.0, min(GOAL_HALF_WIDTH - 1.0, sx))
             ty = math.copysign(hl - 2.5, sy)
-        err = _wrap(math.atan2(ty - sy, tx - sx) - heading)
+        return tx, ty, urgent
+
+    def _drive_to(
+        self, tx: float, ty: float, sx: float, sy: float, heading: float, speed: float, urgent: bool, boost_left: float
+    ) -> np.ndarray:
+        """Steer at the target, slow for sharp turns, back out when stuck against a wall."""
+        err = _wrap(math.atan2(ty - sy, tx - sx) - heading)  # + = target is to the left
         steer = max(-1.0, min(1.0, -err * STEER_GAIN))
-        speed = math.hypot(g(obs, "self_vx"), g(obs, "self_vy")) * BOOST_SPEED
         self.stalled = self.stalled + 1 if speed < STALL_SPEED else 0
         if self.stalled > STALL_DECISIONS:
             self.stalled, self.backing = 0, BACK_DECISIONS
