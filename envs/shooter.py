@@ -50,7 +50,7 @@ import pymunk
 
 from envs.arena import PHYSICS_DT, Arena
 from envs.controls import ActionTable, Controller
-from envs.features import Feature, FeatureSpec, flag, squash, unit, wrap_angle
+from envs.features import Feature, FeatureSpec, wrap_angle
 
 ARENA_HALF = 12.0  # m, the arena is a 24 m square (inside the walls)
 WALL_THICKNESS = 1.0  # m, the outer walls are boxes just outside the square
@@ -88,6 +88,13 @@ _RESPAWN_STEPS = int(round(PICKUP_RESPAWN / PHYSICS_DT))
 _RECENT_STEPS = int(round(RECENT / PHYSICS_DT))
 _INNER = ARENA_HALF - FIGHTER_RADIUS  # how far a fighter's centre can go
 _INF = math.inf
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_INV_PI = 1.0 / math.pi
+_TWO_OVER_PI = 2.0 / math.pi
+_INV_DIST_SCALE = 1.0 / DIST_SCALE
+_INV_SPRINT = 1.0 / SPRINT_SPEED
+_COVER_MARGIN = FIGHTER_RADIUS + 0.3  # m, a cover spot is this far behind the block's edge
 _PROBE_OVERLAP = 0.05  # m, grazing a box's corner by less than this does not block
 _FORCE_GAIN = FIGHTER_MASS / PHYSICS_DT  # N per m/s: reach the stick's velocity in one step
 
@@ -196,6 +203,7 @@ FEATURES = FeatureSpec(
         Feature("blocked_right", "flag", "cannot move right"),
     ]
 )
+_LOW, _HIGH = FEATURES.low, FEATURES.high
 
 
 def _mirror_boxes(half: list[tuple[float, float, float, float]]) -> list[tuple[float, float, float, float]]:
@@ -474,37 +482,39 @@ class ShooterArena(Arena):
         me, rival = self.fighters[seat], self.fighters[1 - seat]
         s = 1.0 if seat == 0 else -1.0  # the seat frame is the world frame times s
         px, py = me.x, me.y
-        dx, dy = rival.x - px, rival.y - py
-        dist = math.hypot(dx, dy)
+        rx, ry = rival.x, rival.y
+        dx, dy = rx - px, ry - py
+        dist = math.sqrt(dx * dx + dy * dy)
         bearing = math.atan2(dy, dx)  # world frame; angle differences are frame-free
-        aim_error = wrap_angle(bearing - me.facing)
-        rival_aim_error = wrap_angle(bearing + math.pi - rival.facing)
-        facing = me.facing if seat == 0 else me.facing + math.pi
+        aim_error = (bearing - me.facing + _PI) % _TWO_PI - _PI
+        rival_aim_error = (bearing - rival.facing) % _TWO_PI - _PI  # bearing + pi - facing, wrapped
+        facing = me.facing if seat == 0 else me.facing + _PI
         los = self.line_of_sight
-        cone = math.atan2(FIGHTER_RADIUS, dist) if dist > FIGHTER_RADIUS else math.pi
+        cone = math.atan2(FIGHTER_RADIUS, dist) if dist > FIGHTER_RADIUS else _PI
         if cone < FIRE_CONE_MIN:
             cone = FIRE_CONE_MIN
         # nearest available pickups
         med_d = ammo_d = _INF
-        med_v = ammo_v = (0.0, 0.0)
-        med_any = ammo_any = False
+        med_x = med_y = ammo_x = ammo_y = 0.0
         for p in self.pickups:
             if p.respawn:
                 continue
             ox, oy = p.x - px, p.y - py
-            d = math.hypot(ox, oy)
+            d = math.sqrt(ox * ox + oy * oy)
             if p.kind == "med":
-                med_any = True
                 if d < med_d:
-                    med_d, med_v = d, (ox, oy)
-            else:
-                ammo_any = True
-                if d < ammo_d:
-                    ammo_d, ammo_v = d, (ox, oy)
-        med_ux, med_uy = (s * med_v[0] / med_d, s * med_v[1] / med_d) if 0.0 < med_d < _INF else (0.0, 0.0)
-        ammo_ux, ammo_uy = (s * ammo_v[0] / ammo_d, s * ammo_v[1] / ammo_d) if 0.0 < ammo_d < _INF else (0.0, 0.0)
-        cover_d, cover_ux, cover_uy = self._cover_spot(px, py, rival.x, rival.y)
-        cover_ux, cover_uy = s * cover_ux, s * cover_uy
+                    med_d, med_x, med_y = d, ox, oy
+            elif d < ammo_d:
+                ammo_d, ammo_x, ammo_y = d, ox, oy
+        if 0.0 < med_d < _INF:
+            med_x, med_y = s * med_x / med_d, s * med_y / med_d
+        else:
+            med_x = med_y = 0.0
+        if 0.0 < ammo_d < _INF:
+            ammo_x, ammo_y = s * ammo_x / ammo_d, s * ammo_y / ammo_d
+        else:
+            ammo_x = ammo_y = 0.0
+        cover_d, cover_x, cover_y = self._cover_spot(px, py, rx, ry)
         # free travel of my centre in the four world directions, then into my frame
         up, down, right, left = self._probes(px, py)
         if seat == 1:
@@ -512,44 +522,47 @@ class ShooterArena(Arena):
         blocked = BLOCKED_MARGIN
         ammo = me.ammo
         can_fire = ammo > 0 and me.cooldown == 0 and me.reload_left == 0 and not me.sprinting
-        r = _RECENT_STEPS
+        recent = _RECENT_STEPS
+        v = _INV_SPRINT * s
+        svx, svy, rvx, rvy = me.vx * v, me.vy * v, rival.vx * v, rival.vy * v
+        atan, k = math.atan, _INV_DIST_SCALE
         out = [
-            squash(dist, DIST_SCALE),
-            aim_error / math.pi,
-            rival_aim_error / math.pi,
+            _TWO_OVER_PI * atan(dist * k),
+            aim_error * _INV_PI,
+            rival_aim_error * _INV_PI,
             s * dx / SIZE,
             s * dy / SIZE,
             math.cos(facing),
             math.sin(facing),
             s * px / ARENA_HALF,
             s * py / ARENA_HALF,
-            s * me.vx / SPRINT_SPEED,
-            s * me.vy / SPRINT_SPEED,
-            s * rival.vx / SPRINT_SPEED,
-            s * rival.vy / SPRINT_SPEED,
+            -1.0 if svx < -1.0 else 1.0 if svx > 1.0 else svx,
+            -1.0 if svy < -1.0 else 1.0 if svy > 1.0 else svy,
+            -1.0 if rvx < -1.0 else 1.0 if rvx > 1.0 else rvx,
+            -1.0 if rvy < -1.0 else 1.0 if rvy > 1.0 else rvy,
             me.health / MAX_HEALTH,
             rival.health / MAX_HEALTH,
             ammo / MAGAZINE,
             me.reserve / MAX_RESERVE,
             me.reload_left / _RELOAD_STEPS,
-            squash(med_d, DIST_SCALE),
-            med_ux,
-            med_uy,
-            squash(ammo_d, DIST_SCALE),
-            ammo_ux,
-            ammo_uy,
-            squash(cover_d, DIST_SCALE),
-            cover_ux,
-            cover_uy,
+            _TWO_OVER_PI * atan(med_d * k),
+            med_x,
+            med_y,
+            _TWO_OVER_PI * atan(ammo_d * k),
+            ammo_x,
+            ammo_y,
+            _TWO_OVER_PI * atan(cover_d * k),
+            s * cover_x,
+            s * cover_y,
             up / PROBE_RANGE,
             down / PROBE_RANGE,
             left / PROBE_RANGE,
             right / PROBE_RANGE,
-            unit(self.time_left, 0.0, self.time_limit),
+            (self.max_steps - self.step_count) / self.max_steps,
             # flags
             1.0 if los else 0.0,
-            1.0 if los and abs(aim_error) <= cone else 0.0,
-            1.0 if abs(rival_aim_error) <= FACING_CONE else 0.0,
+            1.0 if los and -cone <= aim_error <= cone else 0.0,
+            1.0 if -FACING_CONE <= rival_aim_error <= FACING_CONE else 0.0,
             1.0 if me.sprinting else 0.0,
             1.0 if me.reload_left else 0.0,
             1.0 if can_fire else 0.0,
@@ -559,18 +572,18 @@ class ShooterArena(Arena):
             1.0 if rival.health <= LOW_HEALTH else 0.0,
             1.0 if rival.reload_left else 0.0,
             1.0 if rival.sprinting else 0.0,
-            1.0 if med_any else 0.0,
-            1.0 if ammo_any else 0.0,
-            1.0 if me.since_hit < r else 0.0,
-            1.0 if me.since_hit_given < r else 0.0,
-            1.0 if rival.since_shot < r else 0.0,
+            1.0 if med_d < _INF else 0.0,
+            1.0 if ammo_d < _INF else 0.0,
+            1.0 if me.since_hit < recent else 0.0,
+            1.0 if me.since_hit_given < recent else 0.0,
+            1.0 if rival.since_shot < recent else 0.0,
             1.0 if up < blocked else 0.0,
             1.0 if down < blocked else 0.0,
             1.0 if left < blocked else 0.0,
             1.0 if right < blocked else 0.0,
         ]
         obs = np.array(out, dtype=np.float32)
-        np.clip(obs, FEATURES.low, FEATURES.high, out=obs)
+        obs.clip(_LOW, _HIGH, out=obs)  # a safety net: every entry is in bounds by construction
         return obs
 
     def _probes(self, px: float, py: float) -> tuple[float, float, float, float]:
@@ -614,18 +627,24 @@ class ShooterArena(Arena):
         lim = _INNER
         for cx, cy, hw, hh in self._cover_centres:
             ux, uy = cx - rx, cy - ry
-            n = math.hypot(ux, uy)
+            ax = ux if ux > 0.0 else -ux
+            ay = uy if uy > 0.0 else -uy
+            n = math.sqrt(ux * ux + uy * uy)
             if n < 1e-9:
                 continue
-            ux, uy = ux / n, uy / n
-            # distance from the box centre to its edge along (ux, uy), then a radius more
-            tx = hw / abs(ux) if ux != 0.0 else _INF
-            ty = hh / abs(uy) if uy != 0.0 else _INF
-            t = (tx if tx < ty else ty) + FIGHTER_RADIUS + 0.3
-            sx, sy = cx + ux * t, cy + uy * t
-            sx = lim if sx > lim else -lim if sx < -lim else sx
-            sy = lim if sy > lim else -lim if sy < -lim else sy
-            d2 = (sx - px) ** 2 + (sy - py) ** 2
+            # centre + (ux, uy) * k lies on the box's edge, then a radius and a margin more
+            k = hw / ax if hw * ay < hh * ax else hh / ay
+            k += _COVER_MARGIN / n
+            sx, sy = cx + ux * k, cy + uy * k
+            if sx > lim:
+                sx = lim
+            elif sx < -lim:
+                sx = -lim
+            if sy > lim:
+                sy = lim
+            elif sy < -lim:
+                sy = -lim
+            d2 = (sx - px) * (sx - px) + (sy - py) * (sy - py)
             if d2 < best_d2:
                 best_d2, bx, by = d2, sx, sy
         if best_d2 == _INF:
