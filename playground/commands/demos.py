@@ -1,0 +1,200 @@
+"""``playground demos``: list, show, export, delete and generate demonstration datasets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from agents.specs import valid_spec_help
+from envs.registry import ARENAS, arena_class
+from playground.errors import CliError
+from playground.recorder import RecorderError, resolve_root
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demos",
+        help="list, show, export, delete or generate recorded demonstrations (Minari datasets)",
+        description=(
+            "Demonstrations are Minari datasets (HDF5), one per arena and player, id "
+            "playground/<arena>/<player>-v<N>, under the datasets root (default "
+            "$XDG_DATA_HOME/arena-playground/datasets). Set MINARI_DATASETS_PATH to the root "
+            "to open them with minari.load_dataset(id)."
+        ),
+    )
+    p.set_defaults(func=lambda args: p.print_help() or 0)
+    actions = p.add_subparsers(dest="demos_command", metavar="ACTION", title="actions")
+
+    def add(name: str, help_: str, **kw) -> argparse.ArgumentParser:
+        a = actions.add_parser(name, help=help_, description=kw.pop("description", help_))
+        a.add_argument("--root", default=None, help="datasets root (default: $XDG_DATA_HOME/arena-playground/datasets)")
+        return a
+
+    a = add("list", "datasets with episodes, minutes and a per-opponent breakdown; broken ones with the reason")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=run_list)
+
+    a = add("show", "one dataset: metadata and a line per episode")
+    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=run_show)
+
+    a = add("export", "write a dataset as npz (flat arrays) or csv (a row per decision)")
+    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("--format", choices=("npz", "csv"), default="npz", help="output format (default: npz)")
+    a.add_argument("--out", required=True, help="output file")
+    a.set_defaults(func=run_export)
+
+    a = add("delete", "delete a dataset (broken ones too)")
+    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("--yes", action="store_true", help="do not ask for confirmation")
+    a.set_defaults(func=run_delete)
+
+    a = add(
+        "generate",
+        "record a scripted teacher playing headless, through the same recorder as live play",
+        description=(
+            "Play TEACHER against OPPONENT headless until MINUTES of game time are recorded "
+            "(whole rounds; the teacher's seat alternates; round i uses seed SEED+i) and record "
+            "the teacher's rounds into the player's dataset. With --dart, noise of that level is "
+            "added to the executed controls while the clean teacher controls are recorded."
+        ),
+    )
+    a.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena (default: tank)")
+    a.add_argument("--teacher", default="heuristic:5", help=f"teacher policy spec ({', '.join(valid_spec_help())})")
+    a.add_argument("--opponent", default="heuristic:3", help="opponent policy spec (default: heuristic:3)")
+    a.add_argument("--minutes", type=float, default=5.0, help="minutes of game time to record (default: 5)")
+    a.add_argument("--player", default=None, help="dataset player name (default: script-<teacher>)")
+    a.add_argument("--dart", type=float, default=0.0, help="DART noise level, 0..1 (default: 0)")
+    a.add_argument("--seed", type=int, default=0, help="seed of the first round (default: 0)")
+    a.add_argument("--time-limit", type=float, default=None, help="seconds per round (default: the arena's)")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=run_generate)
+
+
+def _guard(fn):
+    """Dataset and recorder errors are user-facing: one line naming the file."""
+
+    def wrapped(args: argparse.Namespace) -> int:
+        from playground.demos import DatasetError
+
+        try:
+            return fn(args)
+        except (DatasetError, RecorderError) as exc:
+            raise CliError(str(exc)) from None
+
+    wrapped.__name__ = fn.__name__
+    return wrapped
+
+
+def _breakdown(opponents: dict) -> str:
+    parts = []
+    for spec, o in sorted(opponents.items(), key=lambda kv: -kv[1]["episodes"]):
+        parts.append(f"{spec} {o['episodes']} ({o['minutes']:.1f} min, {o['win']}W {o['loss']}L {o['draw']}D)")
+    return ", ".join(parts)
+
+
+@_guard
+def run_list(args: argparse.Namespace) -> int:
+    from playground.demos import scan
+
+    root = resolve_root(args.root)
+    found = scan(root)
+    if args.json:
+        print(json.dumps({"root": str(root), "datasets": [s.as_dict() for s in found]}))
+        return 0
+    good = [s for s in found if s.ok]
+    bad = [s for s in found if not s.ok]
+    print(f"datasets in {root}  (for minari: MINARI_DATASETS_PATH={root})")
+    if not found:
+        print("  none yet: play with recording on, or run `playground demos generate`")
+    for s in good:
+        print(f"  {s.dataset_id:<40} {s.episodes:5d} episodes {s.seconds / 60:7.1f} min   {_breakdown(s.opponents)}")
+    if bad:
+        print(f"{len(bad)} could not be loaded:")
+        for s in bad:
+            print(f"  {s.error}")
+    return 0
+
+
+@_guard
+def run_show(args: argparse.Namespace) -> int:
+    from playground.demos import summary
+
+    s = summary(args.dataset_id, args.root)
+    if args.json:
+        d = s.as_dict()
+        d["info"] = s.info
+        d["episodes_meta"] = s.episode_meta
+        print(json.dumps(d, default=str))
+        return 0
+    info = s.info
+    print(f"{s.dataset_id}   {s.path / 'main_data.hdf5'}")
+    print(f"  arena {info.get('arena')} v{info.get('arena_version')}, player {s.player!r}, "
+          f"{s.episodes} episodes, {s.steps} decisions, {s.seconds / 60:.1f} min")
+    print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
+    print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
+    print(f"  opponents: {_breakdown(s.opponents)}")
+    print(f"  {'ep':>4} {'seconds':>8} {'steps':>6} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} {'takeover':>8}  tags")
+    for i, m in enumerate(s.episode_meta):
+        dart = m.get("dart_level", 0.0)
+        print(
+            f"  {i:>4} {m.get('duration_s', 0):8.1f} {m.get('total_steps', 0):6d} {m.get('seat', '?'):>4} "
+            f"{str(m.get('opponent', '?')):<14} {str(m.get('outcome', '?')):<10} {str(m.get('end_cause', '')):<9} "
+            f"{dart if not math.isnan(dart) else 0:5.2f} {m.get('takeover_steps', 0):8d}  {','.join(m.get('tags', []))}"
+        )
+    return 0
+
+
+@_guard
+def run_export(args: argparse.Namespace) -> int:
+    from playground.demos import export
+
+    path, rows = export(args.dataset_id, args.format, args.out, args.root)
+    print(f"wrote {rows} decisions of {args.dataset_id} to {path}")
+    return 0
+
+
+@_guard
+def run_delete(args: argparse.Namespace) -> int:
+    from playground.demos import delete
+
+    root = resolve_root(args.root)
+    if not args.yes:
+        if not sys.stdin.isatty():
+            raise CliError(f"refusing to delete {args.dataset_id} without confirmation; pass --yes")
+        answer = input(f"delete {root / args.dataset_id}? [y/N] ").strip().lower()
+        if answer not in ("y", "yes"):
+            print("kept")
+            return 1
+    folder = delete(args.dataset_id, root)
+    print(f"deleted {folder}")
+    return 0
+
+
+@_guard
+def run_generate(args: argparse.Namespace) -> int:
+    from playground.demos import generate
+
+    if not args.minutes > 0:
+        raise CliError(f"--minutes must be positive, got {args.minutes}")
+    if not 0 <= args.dart <= 1:
+        raise CliError(f"--dart must be between 0 and 1, got {args.dart}")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    arena_class(args.arena)
+    r = generate(
+        args.arena, args.teacher, args.opponent, args.minutes, root=args.root, player=args.player,
+        dart=args.dart, seed=args.seed, time_limit=args.time_limit,
+        progress=False if args.json else None,
+    )
+    if args.json:
+        print(json.dumps({k: str(v) if k == "path" else v for k, v in r.__dict__.items()}))
+        return 0
+    print(
+        f"{r.dataset_id}: recorded {r.rounds} rounds, {r.seconds / 60:.1f} min of play "
+        f"({r.wins}W {r.losses}L {r.draws}D for {args.teacher}) in {r.wall_seconds:.1f} s -> {r.path}"
+    )
+    return 0
