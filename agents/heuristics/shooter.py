@@ -9,8 +9,8 @@ The rules, in priority order, read the observation by feature name:
   while in sight, because walking widens the spread;
 - reload when the magazine is empty and the rival is out of sight (or top up a
   half-empty magazine behind cover); with an empty magazine in sight, take cover;
-- hurt and a med pack is up: go and get it; short of rounds and an ammo pack is
-  up: go and get it;
+- hurt and a med pack is up: go and get it; hurt, none up and the rival healthier
+  than me: take cover; short of rounds and an ammo pack is up: go and get it;
 - otherwise "turn to and approach the target": walk toward the rival until there
   is a line of sight, sprinting while far; now and then wait a moment in ambush
   instead (two identical chasers would circle a block forever);
@@ -92,6 +92,8 @@ class ShooterHeuristic(HeuristicPolicy):
             return (g(obs, "med_dx"), g(obs, "med_dy")), not in_sight
         if in_sight and (empty or reloading):
             return (g(obs, "cover_dx"), g(obs, "cover_dy")), False
+        if in_sight and g(obs, "low_health") > 0.5 and g(obs, "rival_low_health") < 0.5:
+            return (g(obs, "cover_dx"), g(obs, "cover_dy")), False  # hurt, no med pack up: hide
         if reserve < 0.2 and ammo < 0.5 and g(obs, "ammo_available") > 0.5:
             return (g(obs, "ammo_pack_dx"), g(obs, "ammo_pack_dy")), not in_sight
         if in_sight:
