@@ -453,24 +453,38 @@ class ShooterArena(Arena):
         return t
 
     def _pickups(self) -> None:
+        """Hand out available pickups to fighters in reach who need them; when both do, the
+        nearer one takes it (a seeded coin flip on an exact tie, so no seat is favoured)."""
         reach2 = PICKUP_RADIUS * PICKUP_RADIUS
+        f0, f1 = self.fighters
         for p in self.pickups:
             if p.respawn > 0:
                 p.respawn -= 1
                 if p.respawn > 0:
                     continue
-            for seat, f in enumerate(self.fighters):
-                if (f.x - p.x) ** 2 + (f.y - p.y) ** 2 > reach2:
-                    continue
-                if p.kind == "med" and f.health < MAX_HEALTH:
-                    f.health = min(MAX_HEALTH, f.health + MED_HEAL)
-                elif p.kind == "ammo" and f.reserve < MAX_RESERVE:
-                    f.reserve = min(MAX_RESERVE, f.reserve + AMMO_PACK)
-                else:
-                    continue  # a fighter who does not need it leaves it
-                p.respawn = _RESPAWN_STEPS
-                self.emit("pickup", seat, p.kind)
-                break
+            d0 = (f0.x - p.x) ** 2 + (f0.y - p.y) ** 2
+            d1 = (f1.x - p.x) ** 2 + (f1.y - p.y) ** 2
+            if d0 > reach2 and d1 > reach2:
+                continue
+            if p.kind == "med":
+                want0, want1 = f0.health < MAX_HEALTH, f1.health < MAX_HEALTH
+            else:
+                want0, want1 = f0.reserve < MAX_RESERVE, f1.reserve < MAX_RESERVE
+            want0 = want0 and d0 <= reach2
+            want1 = want1 and d1 <= reach2
+            if want0 and want1:
+                seat = 0 if d0 < d1 else 1 if d1 < d0 else int(self.np_random.integers(2))
+            elif want0 or want1:
+                seat = 0 if want0 else 1
+            else:
+                continue  # nobody in reach needs it: it stays
+            f = self.fighters[seat]
+            if p.kind == "med":
+                f.health = min(MAX_HEALTH, f.health + MED_HEAL)
+            else:
+                f.reserve = min(MAX_RESERVE, f.reserve + AMMO_PACK)
+            p.respawn = _RESPAWN_STEPS
+            self.emit("pickup", seat, p.kind)
 
     def _update_sight(self) -> None:
         """Line of sight between the fighters, shared by both seats' observations."""

@@ -298,3 +298,14 @@ def test_heuristic_goes_for_a_med_pack_when_hurt():
     med = min((p for p in a.pickups if p.kind == "med"), key=lambda p: math.hypot(p.x + 6, p.y + 8))
     want = np.array([med.x + 6.0, med.y + 8.0])
     assert np.dot(c[:2], want / np.linalg.norm(want)) > 0.9
+
+
+def test_contested_pickup_goes_to_the_nearer_fighter():
+    a = arena_with("bunkers")  # one med pack, at the centre
+    (med,) = [p for p in a.pickups if p.kind == "med"]
+    a.fighters[0].health = a.fighters[1].health = 50.0
+    a.place(0, med.x + 0.25, med.y)
+    a.place(1, med.x - 0.8, med.y)  # also in reach, but farther
+    events = a.step(IDLE, IDLE)
+    assert [(e.kind, e.seat) for e in events] == [("pickup", 0)]
+    assert (a.fighters[0].health, a.fighters[1].health) == (50.0 + S.MED_HEAL, 50.0)
