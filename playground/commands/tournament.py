@@ -11,7 +11,6 @@ from pathlib import Path
 
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
-from playground import stats
 from playground.commands.eval import check_backend_or_fail, check_workers, open_store, progress_bar
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
