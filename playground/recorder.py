@@ -64,10 +64,10 @@ tags (JSON list), outcome (win/loss/draw/unfinished), winner (-1: none), end_cau
 ``playground``: arena, arena_version, player, feature_names, controls, action_names,
 event_kinds, event_rows, decision_interval, format.
 
-Crash safety: a commit never modifies the live files. It copies ``main_data.hdf5`` and
-``metadata.json`` into a staging folder, appends the episode there with Minari's storage
-API (``MinariStorage.update_episodes``, then the episode's attributes), closes and fsyncs,
-then ``os.replace``-s the HDF5 file and then the metadata into place. A kill at any moment
+Crash safety: a commit never modifies the live files. It loads ``main_data.hdf5`` into
+memory (HDF5 core driver), appends the episode there with Minari's own HDF5 writer, writes
+the new image and the updated ``metadata.json`` into a staging folder, fsyncs, then
+``os.replace``-s the HDF5 file and then the metadata into place. A kill at any moment
 leaves either the old or the new pair (if it falls between the two renames, the HDF5 file
 has one more complete episode than the metadata counts: readers see the old count, and the
 next commit adopts the extra episode). The first episode creates the dataset in a hidden
@@ -616,8 +616,7 @@ class Recorder:
     def _commit(self, buffer, meta: dict[str, Any]) -> int:
         folder = self.path
         target = self.h5_path
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        with _file_lock(folder.parent / f".{folder.name}.lock"):
+        with _file_lock(_lock_path(folder)):
             staging = None
             try:
                 if not (folder / "data" / _META).exists():
@@ -635,16 +634,13 @@ class Recorder:
                     staging = folder / f".staging-{os.getpid()}"
                     _rmtree(staging)
                     staging.mkdir()
-                    data = folder / "data"
-                    shutil.copyfile(data / _H5, staging / _H5)
-                    shutil.copyfile(data / _META, staging / _META)
-                    episode_id = self._stage_append(staging, buffer, meta)
-                    os.replace(staging / _H5, data / _H5)
-                    os.replace(staging / _META, data / _META)
+                    episode_id = self._stage_append(folder / "data", staging, buffer, meta)
+                    os.replace(staging / _H5, target)
+                    os.replace(staging / _META, folder / "data" / _META)
                     # no directory fsync here: after a power cut the old pair is still consistent
             except RecorderError:
                 raise
-            except Exception as exc:  # OSError (disk full), h5py errors, a bad metadata.json
+            except Exception as exc:  # OSError (disk full), a bad metadata.json, ...
                 reason = os.strerror(exc.errno) if isinstance(exc, OSError) and exc.errno else str(exc) or type(exc).__name__
                 if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
                     reason += " (disk full?)"
@@ -679,36 +675,41 @@ class Recorder:
                 NAMESPACE: self.info,
             }
         )
-        return self._append(storage, buffer, meta)
-
-    def _stage_append(self, staging: Path, buffer, meta) -> int:
-        from minari.dataset.minari_storage import MinariStorage
-
-        storage = MinariStorage.read(staging)
-        problem = compatibility_problem(storage.metadata.get(NAMESPACE), self.arena_cls)
-        if problem:
-            raise RecorderError(f"{self.path / 'data' / _META}: cannot append: {problem}")
-        # adopt an episode left complete but uncounted by a kill between the two renames
-        with h5py.File(staging / _H5, "r") as f:
-            n_file = len(f.keys())
-            if n_file != storage.total_episodes:
-                steps = sum(int(f[k].attrs.get("total_steps", 0)) for k in f.keys())
-        if n_file < storage.total_episodes:
-            raise RecorderError(f"{self.h5_path}: holds {n_file} episodes but metadata counts {storage.total_episodes}")
-        if n_file != storage.total_episodes:
-            storage.update_metadata({"total_episodes": n_file, "total_steps": steps})
-        return self._append(storage, buffer, meta)
-
-    def _append(self, storage, buffer, meta) -> int:
-        episode_id = storage.total_episodes
-        storage.update_episodes([buffer])
-        # what HDF5Storage.update_episode_metadata does, minus its second metadata.json rewrite
-        with h5py.File(storage.data_path / _H5, "a") as f:
-            f[f"episode_{episode_id}"].attrs.update(meta)
+        image, n_before, _ = _episode_image(None, buffer, meta)
+        self._write(data / _H5, image)
+        steps = len(buffer.rewards)
+        storage.update_metadata({"total_episodes": 1, "total_steps": steps, "dataset_size": round(len(image) / 1e6, 1)})
         if self.durable:
-            for name in (_H5, _META):
-                _fsync_file(storage.data_path / name)
-        return episode_id
+            _fsync_file(data / _META)
+        return n_before
+
+    def _stage_append(self, data: Path, staging: Path, buffer, meta) -> int:
+        try:
+            saved = json.loads((data / _META).read_text())
+        except (OSError, ValueError) as exc:
+            raise RecorderError(f"{data / _META}: unreadable ({exc}); cannot append") from None
+        problem = compatibility_problem(saved.get(NAMESPACE), self.arena_cls)
+        if problem:
+            raise RecorderError(f"{data / _META}: cannot append: {problem}")
+        counted = int(saved.get("total_episodes", 0))
+        image, n_before, uncounted_steps = _episode_image(data / _H5, buffer, meta, counted)
+        self._write(staging / _H5, image)
+        saved["total_episodes"] = n_before + 1
+        saved["total_steps"] = int(saved.get("total_steps", 0)) + uncounted_steps + len(buffer.rewards)
+        saved["dataset_size"] = round(len(image) / 1e6, 1)
+        with open(staging / _META, "w") as f:
+            json.dump(saved, f)
+            f.flush()
+            if self.durable:
+                os.fsync(f.fileno())
+        return n_before
+
+    def _write(self, path: Path, image: bytes) -> None:
+        with open(path, "wb") as f:
+            f.write(image)
+            f.flush()
+            if self.durable:
+                os.fsync(f.fileno())
 
     def _fsync_dir(self, path: Path) -> None:
         if self.durable:
@@ -717,6 +718,58 @@ class Recorder:
                 os.fsync(fd)
             finally:
                 os.close(fd)
+
+
+def _episode_image(
+    source: Path | None, buffer, meta: dict[str, Any], counted: int = 0
+) -> tuple[bytes, int, int]:
+    """The dataset's HDF5 file with the episode appended, built in memory.
+
+    Returns (file image, the new episode's index, steps of episodes the metadata did not
+    count). HDF5 never touches the disk here (core driver, no backing store): a write
+    error inside HDF5 can leave its caches unflushable and crash the process at close
+    (we saw a segfault with a file-size limit), whereas a plain ``write`` of the image fails
+    with a clean OSError. The episode is written by Minari's own HDF5 writer
+    (``_add_episode_to_group``, what ``HDF5Storage.update_episodes`` calls), so the layout
+    is exactly Minari's.
+    """
+    from minari.dataset._storages.hdf5_storage import _add_episode_to_group
+
+    if source is None:
+        f = h5py.File(f"playground-new-{id(buffer)}.hdf5", "w", driver="core", backing_store=False, track_order=True)
+    else:
+        f = h5py.File(source, "a", driver="core", backing_store=False, track_order=True)
+    with f:
+        n = len(f.keys())
+        if n < counted:
+            raise RecorderError(f"{source}: holds {n} episodes but metadata.json counts {counted}")
+        # an episode left complete but uncounted by a kill between the two renames is adopted
+        uncounted = sum(int(f[f"episode_{i}"].attrs.get("total_steps", 0)) for i in range(counted, n))
+        group = f.create_group(f"episode_{n}")
+        group.attrs["id"] = n
+        if buffer.seed is not None:
+            group.attrs["seed"] = buffer.seed
+        group.attrs["total_steps"] = len(buffer.rewards)
+        _add_episode_to_group(
+            {
+                "observations": buffer.observations,
+                "actions": buffer.actions,
+                "rewards": buffer.rewards,
+                "terminations": buffer.terminations,
+                "truncations": buffer.truncations,
+                "infos": buffer.infos,
+            },
+            group,
+        )
+        group.attrs.update(meta)
+        f.flush()
+        image = f.id.get_file_image()
+    return image, n, uncounted
+
+
+def _lock_path(folder: Path) -> Path:
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    return folder.parent / f".{folder.name}.lock"
 
 
 def _fsync_file(path: Path) -> None:
