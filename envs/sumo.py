@@ -3,24 +3,29 @@
 Description
     A disc-shaped platform seen from above. Each seat drives a rolling ball by
     applying force along two axes; rolling resistance brings a ball to a stop when
-    no force is applied. A ``dash`` button gives a short burst of speed along the
-    force direction, then needs a cooldown. Balls bounce off each other. A ball
-    whose centre leaves the disc is out.
+    no force is applied. Balls bounce off each other. While touching the rival, the
+    ``shove`` button thrusts it away along the line between the two centres (the
+    shover braces and barely recoils), then needs a cooldown; pressed out of reach
+    it does nothing. A ball whose centre leaves the disc is out.
 
 Controller
     axes ``force_x``, ``force_y`` (in the seat's frame; the vector is clipped to
-    length 1); button ``dash``.
+    length 1); button ``shove``.
 
 Action table
-    the 8 compass force directions, idle, and the 8 directions with ``dash``.
+    the 8 compass force directions, idle, and shove.
 
 Observation
     ``FEATURES`` below, all egocentric (seat 1 sees the platform rotated by 180
     degrees). The seed's Eq. 3 quantities are ``time_left``, ``self_edge_distance``,
     ``rival_distance``, ``self_vx``, ``self_vy``, ``rival_vx`` and ``rival_vy``; the
     rest (positions, the rival's offset and edge distance, the way to the centre,
-    closing and outward speeds, push alignment, dash cooldowns) save a policy from
-    reconstructing geometry.
+    closing and outward speeds, push alignment, shove reach and cooldowns) save a
+    policy from reconstructing geometry.
+
+Events
+    ``hit`` (detail ``shove``) when a shove lands; ``ring_out`` (detail ``pushed``
+    if the balls touched within the last second, else ``fell``); ``timeout``.
 
 Starting state
     Seat 0 starts in the lower half of the disc at a seeded angle and radius; seat 1
@@ -42,28 +47,31 @@ import pymunk
 
 from envs.arena import PHYSICS_DT, Arena
 from envs.controls import ActionTable, Controller
-from envs.features import Feature, FeatureSpec, signed, unit
+from envs.features import Feature, FeatureSpec, flag
 
 PLATFORM_RADIUS = 5.0  # m, the ring a ball's centre must stay inside
 BALL_RADIUS = 0.5  # m
 BALL_MASS = 1.0  # kg
-DRIVE_FORCE = 9.0  # N at full stick (9 m/s^2 on a lone ball)
-ROLL_DAMPING = 3.0  # 1/s, linear velocity decay: top speed = force / (mass * damping)
+DRIVE_FORCE = 6.0  # N at full stick (6 m/s^2 on a lone ball)
+ROLL_DAMPING = 2.0  # 1/s, linear velocity decay: top speed = force / (mass * damping)
 TOP_SPEED = DRIVE_FORCE / (BALL_MASS * ROLL_DAMPING)  # m/s, 3 m/s at full stick
-DASH_SPEED = 3.0  # m/s added along the force direction by a dash
-DASH_COOLDOWN = 2.5  # s between dashes
+SHOVE_SPEED = 5.0  # m/s a shove adds to the rival, away from the shover
+SHOVE_RECOIL = 0.25  # fraction of the shove the shover feels, backwards
+SHOVE_REACH = 0.1  # m of gap between the balls within which a shove lands
+SHOVE_COOLDOWN = 1.0  # s between shoves
 BALL_ELASTICITY = 0.6  # restitution of ball-on-ball hits (pymunk multiplies the two shapes')
-SPEED_BOUND = TOP_SPEED + DASH_SPEED  # m/s, the velocity features' full scale
+SPEED_BOUND = TOP_SPEED + SHOVE_SPEED  # m/s, the velocity features' full scale
 START_RADIUS = (2.0, 3.0)  # m, seeded distance of seat 0 from the centre
 START_SPREAD = math.radians(35.0)  # seat 0 starts within this angle of straight down
 START_JITTER = 0.15  # m, seat 1's offset from the exact mirror image
 CONTACT_MEMORY = 1.0  # s, a ring out within this long after a touch counts as "pushed"
-_COOLDOWN_STEPS = int(round(DASH_COOLDOWN / PHYSICS_DT))
+_COOLDOWN_STEPS = int(round(SHOVE_COOLDOWN / PHYSICS_DT))
 _CONTACT_STEPS = int(round(CONTACT_MEMORY / PHYSICS_DT))
 _DAMPING_PER_SECOND = math.exp(-ROLL_DAMPING)  # pymunk's space.damping: velocity kept per second
-_CONTACT_DIST = 2.0 * BALL_RADIUS + 0.02
+_CONTACT_DIST = 2.0 * BALL_RADIUS + 0.02  # m centre to centre: touching
+_REACH_DIST = 2.0 * BALL_RADIUS + SHOVE_REACH  # m centre to centre: a shove lands
 
-CONTROLLER = Controller(axes=("force_x", "force_y"), buttons=("dash",))
+CONTROLLER = Controller(axes=("force_x", "force_y"), buttons=("shove",))
 _COMPASS = (
     ("n", 0.0, 1.0),
     ("ne", math.sqrt(0.5), math.sqrt(0.5)),
@@ -77,8 +85,7 @@ _COMPASS = (
 ACTIONS = ActionTable(
     CONTROLLER,
     [(f"push_{n}", {"force_x": x, "force_y": y}) for n, x, y in _COMPASS]
-    + [("idle", {})]
-    + [(f"dash_{n}", {"force_x": x, "force_y": y, "dash": 1.0}) for n, x, y in _COMPASS],
+    + [("idle", {}), ("shove", {"shove": 1.0})],
 )
 FEATURES = FeatureSpec(
     [
@@ -101,8 +108,9 @@ FEATURES = FeatureSpec(
         Feature("rival_outward_speed", "signed", "rival speed away from the centre / speed bound"),
         Feature("closing_speed", "signed", "rate the gap to the rival shrinks / twice the speed bound"),
         Feature("push_alignment", "signed", "cos of angle between me-to-rival and centre-to-rival (+1: I push it straight out)"),
-        Feature("self_dash_cooldown", "unit", "own dash cooldown left / cooldown"),
-        Feature("rival_dash_cooldown", "unit", "rival dash cooldown left / cooldown"),
+        Feature("in_reach", "flag", "the balls are close enough to shove"),
+        Feature("self_shove_cooldown", "unit", "own shove cooldown left / cooldown"),
+        Feature("rival_shove_cooldown", "unit", "rival shove cooldown left / cooldown"),
         Feature("time_left", "unit", "time left / time limit (Eq. 3)"),
     ]
 )
@@ -113,7 +121,7 @@ class Ball:
 
     def __init__(self, body: pymunk.Body):
         self.body = body
-        self.cooldown = 0  # physics steps until the next dash
+        self.cooldown = 0  # physics steps until the next shove
 
 
 class SumoArena(Arena):
@@ -146,22 +154,21 @@ class SumoArena(Arena):
         self.space = space
 
     def _step(self, c0: np.ndarray, c1: np.ndarray) -> None:
+        shoves = []
         for seat, c in ((0, c0), (1, c1)):
             ball = self.balls[seat]
             fx, fy = float(c[0]), float(c[1])
             norm = math.hypot(fx, fy)
             if norm > 1.0:
                 fx, fy = fx / norm, fy / norm
-                norm = 1.0
             wx, wy = self.to_world(seat, fx, fy)
-            body = ball.body
-            body.force = (wx * DRIVE_FORCE, wy * DRIVE_FORCE)
+            ball.body.force = (wx * DRIVE_FORCE, wy * DRIVE_FORCE)
             if ball.cooldown > 0:
                 ball.cooldown -= 1
-            elif c[2] > 0.5 and norm > 1e-6:
-                vx, vy = body.velocity
-                body.velocity = (vx + wx / norm * DASH_SPEED, vy + wy / norm * DASH_SPEED)
-                ball.cooldown = _COOLDOWN_STEPS
+            elif c[2] > 0.5:
+                shoves.append(seat)
+        if shoves:
+            self._shove(shoves)
         self.space.step(PHYSICS_DT)
         p0, p1 = self.balls[0].body.position, self.balls[1].body.position
         x0, y0, x1, y1 = p0.x, p0.y, p1.x, p1.y
@@ -180,6 +187,24 @@ class SumoArena(Arena):
             self.finish(None, "double_ring_out")
         else:
             self.finish(1 if out0 else 0, "ring_out")
+
+    def _shove(self, seats: list[int]) -> None:
+        """Shoves land only within reach; simultaneous shoves both land."""
+        b0, b1 = self.balls[0].body, self.balls[1].body
+        nx, ny = b1.position.x - b0.position.x, b1.position.y - b0.position.y
+        dist = math.hypot(nx, ny)
+        if dist > _REACH_DIST or dist < 1e-9:
+            return
+        nx, ny = nx / dist, ny / dist  # from seat 0 toward seat 1
+        for seat in seats:
+            sign = 1.0 if seat == 0 else -1.0  # the direction the rival is thrust
+            rival, me = (b1, b0) if seat == 0 else (b0, b1)
+            kick, recoil = sign * SHOVE_SPEED, -sign * SHOVE_SPEED * SHOVE_RECOIL
+            rival.velocity = (rival.velocity.x + nx * kick, rival.velocity.y + ny * kick)
+            me.velocity = (me.velocity.x + nx * recoil, me.velocity.y + ny * recoil)
+            self.balls[seat].cooldown = _COOLDOWN_STEPS
+            self.last_contact = self.step_count
+            self.emit("hit", seat, "shove")
 
     def _time_up(self) -> None:
         self.emit("timeout", -1)
@@ -225,7 +250,7 @@ class SumoArena(Arena):
             s_out / V, r_out / V,
             closing / (2.0 * V),
             align,
-            me.cooldown / _COOLDOWN_STEPS, rival.cooldown / _COOLDOWN_STEPS,
+            flag(dist <= _REACH_DIST), me.cooldown / _COOLDOWN_STEPS, rival.cooldown / _COOLDOWN_STEPS,
             (self.max_steps - self.step_count) / self.max_steps if self.step_count < self.max_steps else 0.0,
         ]
         return np.clip(np.array(out, dtype=np.float32), FEATURES.low, FEATURES.high)
@@ -244,7 +269,7 @@ class SumoArena(Arena):
         return {
             "edge_distance": self.edge_distance(seat),
             "speed": float(b.body.velocity.length),
-            "dash_cooldown": b.cooldown / _COOLDOWN_STEPS,
+            "shove_cooldown": b.cooldown / _COOLDOWN_STEPS,
         }
 
     def render_state(self) -> dict[str, Any]:
@@ -257,8 +282,7 @@ class SumoArena(Arena):
                     "y": float(b.body.position.y),
                     "vx": float(b.body.velocity.x),
                     "vy": float(b.body.velocity.y),
-                    "dash_cooldown": b.cooldown / _COOLDOWN_STEPS,
-                    "dash_ready": float(b.cooldown == 0),
+                    "shove_cooldown": b.cooldown / _COOLDOWN_STEPS,
                 }
                 for b in self.balls
             ],

@@ -1,4 +1,4 @@
-"""Sumo-specific rules: ring outs, the seed's Eq. 3 features, mirrored seats, dash."""
+"""Sumo-specific rules: ring outs, the seed's Eq. 3 features, mirrored seats, shoves."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from envs.arena import PHYSICS_DT
 from envs.sumo import (
     ACTIONS,
     CONTROLLER,
-    DASH_SPEED,
     PLATFORM_RADIUS,
+    SHOVE_RECOIL,
+    SHOVE_SPEED,
     SPEED_BOUND,
     START_JITTER,
     SumoArena,
@@ -22,8 +23,8 @@ from envs.sumo import (
 IDLE = CONTROLLER.neutral()
 
 
-def _controls(force_x: float = 0.0, force_y: float = 0.0, dash: float = 0.0) -> np.ndarray:
-    return np.array([force_x, force_y, dash], np.float32)
+def _controls(force_x: float = 0.0, force_y: float = 0.0, shove: float = 0.0) -> np.ndarray:
+    return np.array([force_x, force_y, shove], np.float32)
 
 
 def _place(a: SumoArena, p0, p1, v0=(0.0, 0.0), v1=(0.0, 0.0)) -> None:
@@ -48,7 +49,7 @@ def test_pushed_off_the_disc_is_a_ring_out_for_the_pusher():
     a.reset(0)
     # seat 0 just inside seat 1, on the line from the centre: shove it north, off the edge
     _place(a, (0.0, 2.0), (0.0, 3.05))
-    _run(a, _controls(force_y=1.0, dash=1.0), IDLE)
+    _run(a, _controls(force_y=1.0, shove=1.0), IDLE)
     assert a.done and a.winner == 0 and a.end_cause == "ring_out"
     outs = [e for e in a.events if e.kind == "ring_out"]
     assert len(outs) == 1 and outs[0].seat == 0 and outs[0].detail == "pushed"
@@ -157,35 +158,57 @@ def test_push_alignment_says_who_is_lined_up():
     assert _feature(a, 1, "push_alignment") == pytest.approx(-1.0)
 
 
-def test_dash_bursts_along_the_force_and_then_cools_down():
+def test_shove_thrusts_a_touching_rival_away_then_cools_down():
     a = SumoArena()
     a.reset(8)
-    _place(a, (0.0, -1.0), (0.0, 3.0))
-    a.step(_controls(force_x=-1.0, dash=1.0), IDLE)
-    vx = a.balls[0].body.velocity.x
-    assert vx < -0.9 * DASH_SPEED
-    assert a.seat_status(0)["dash_cooldown"] == pytest.approx(1.0)
-    assert a.seat_status(1)["dash_cooldown"] == 0.0
-    a.step(_controls(force_x=-1.0, dash=1.0), IDLE)  # still cooling down: no second burst
-    assert a.balls[0].body.velocity.x > vx - 1.0
-    # no force, no dash: the button needs a direction
-    a.step(IDLE, _controls(dash=1.0))
-    assert a.balls[1].body.velocity.length == 0.0
+    _place(a, (0.0, 0.0), (0.6, 0.8))  # 1 m apart: touching, the rival up and to the right
+    events = a.step(_controls(shove=1.0), IDLE)
+    v0, v1 = a.balls[0].body.velocity, a.balls[1].body.velocity
+    assert (v1.x, v1.y) == pytest.approx((0.6 * SHOVE_SPEED, 0.8 * SHOVE_SPEED), rel=0.05)
+    assert (v0.x, v0.y) == pytest.approx((-0.6 * SHOVE_SPEED * SHOVE_RECOIL, -0.8 * SHOVE_SPEED * SHOVE_RECOIL), rel=0.05)
+    assert [(e.kind, e.seat, e.detail) for e in events] == [("hit", 0, "shove")]
+    assert a.seat_status(0)["shove_cooldown"] == pytest.approx(1.0)
+    assert _feature(a, 0, "self_shove_cooldown") > 0.9 and _feature(a, 1, "rival_shove_cooldown") > 0.9
+    # still cooling down: a second press does nothing even back in reach
+    _place(a, (0.0, 0.0), (0.6, 0.8))
+    assert a.step(_controls(shove=1.0), IDLE) == []
+    assert a.balls[1].body.velocity.length < 0.1
 
 
-def test_action_table_is_compass_idle_and_dashes():
-    assert len(ACTIONS) == 17
-    forces = ACTIONS.table[:, :2]
-    norms = np.linalg.norm(forces, axis=1)
-    assert np.allclose(norms[ACTIONS.names.index("idle")], 0.0)
-    assert np.allclose(np.delete(norms, ACTIONS.names.index("idle")), 1.0)
-    angles = {round(math.degrees(math.atan2(y, x))) % 360 for x, y in forces if x or y}
+def test_shove_out_of_reach_does_nothing_and_keeps_the_shove_ready():
+    a = SumoArena()
+    a.reset(9)
+    _place(a, (0.0, 0.0), (0.0, 2.0))
+    assert _feature(a, 0, "in_reach") == 0.0
+    assert a.step(IDLE, _controls(shove=1.0)) == []
+    assert a.balls[0].body.velocity.length == a.balls[1].body.velocity.length == 0.0
+    assert a.seat_status(1)["shove_cooldown"] == 0.0
+
+
+def test_simultaneous_shoves_both_land():
+    a = SumoArena()
+    a.reset(10)
+    _place(a, (0.0, -0.5), (0.0, 0.5))
+    assert _feature(a, 0, "in_reach") == _feature(a, 1, "in_reach") == 1.0
+    events = a.step(_controls(shove=1.0), _controls(shove=1.0))
+    assert sorted(e.seat for e in events) == [0, 1]
+    v0, v1 = a.balls[0].body.velocity, a.balls[1].body.velocity
+    expected = SHOVE_SPEED * (1.0 + SHOVE_RECOIL)  # thrust away by the rival, plus my own recoil
+    assert v0.y == pytest.approx(-expected, rel=0.05) and v1.y == pytest.approx(expected, rel=0.05)
+
+
+def test_action_table_is_compass_idle_and_shove():
+    assert len(ACTIONS) == 10 and ACTIONS.names[-2:] == ("idle", "shove")
+    forces = ACTIONS.table[:8, :2]
+    assert np.allclose(np.linalg.norm(forces, axis=1), 1.0)
+    angles = {round(math.degrees(math.atan2(y, x))) % 360 for x, y in forces}
     assert angles == set(range(0, 360, 45))
+    assert np.all(ACTIONS.table[8] == 0.0) and ACTIONS.table[9].tolist() == [0.0, 0.0, 1.0]
 
 
 def test_balls_roll_to_a_stop():
     a = SumoArena()
-    a.reset(9)
+    a.reset(12)
     _place(a, (0.0, -1.0), (0.0, 3.0), v0=(2.0, 0.0))
     for _ in range(int(3.0 / PHYSICS_DT)):
         a.step(IDLE, IDLE)
@@ -201,7 +224,7 @@ def test_render_state_has_the_platform_and_both_balls():
     assert len(s["balls"]) == 2
     for b, ball in zip(s["balls"], a.balls):
         assert (b["x"], b["y"]) == tuple(ball.body.position)
-        assert set(b) >= {"x", "y", "vx", "vy", "dash_cooldown"}
+        assert set(b) >= {"x", "y", "vx", "vy", "shove_cooldown"}
         assert all(isinstance(v, float) for v in b.values())
 
 
