@@ -29,10 +29,11 @@ Observation (seed §State Space)
     and velocities in my frame, health, ammo, nearest med pack / ammo pack / cover
     spot, free-travel probes in four directions, time left), then 0/1 flags (line
     of sight, rival in the fire cone, sprinting, reloading, can fire, blocked
-    directions, ...). The rival's position is always known (a minimap), but line
-    of sight, and so hitting, depends on cover. Egocentric: seat 1 sees the arena
-    rotated by 180 degrees. Line of sight and probes are ray casts against the
-    axis-aligned boxes in plain Python (slab tests), computed once per step.
+    directions, ...). A top-down view shows a human the whole arena, so the
+    rival's position is always known; line of sight (and so whether shots can
+    land) depends on cover. Egocentric: seat 1 sees the arena rotated by 180
+    degrees. Line of sight and probes are ray casts against the axis-aligned
+    boxes in plain Python (slab tests); line of sight is computed once per step.
 
 Episode end
     A fighter's health reaches 0 (``kill``, won by the shooter; two fighters
