@@ -283,6 +283,7 @@ class SumoArena(Arena):
                     "vx": float(b.body.velocity.x),
                     "vy": float(b.body.velocity.y),
                     "shove_cooldown": b.cooldown / _COOLDOWN_STEPS,
+                    "shove_ready": float(b.cooldown == 0),
                 }
                 for b in self.balls
             ],

@@ -224,7 +224,7 @@ def test_render_state_has_the_platform_and_both_balls():
     assert len(s["balls"]) == 2
     for b, ball in zip(s["balls"], a.balls):
         assert (b["x"], b["y"]) == tuple(ball.body.position)
-        assert set(b) >= {"x", "y", "vx", "vy", "shove_cooldown"}
+        assert set(b) >= {"x", "y", "vx", "vy", "shove_cooldown", "shove_ready"}
         assert all(isinstance(v, float) for v in b.values())
 
 
