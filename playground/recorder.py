@@ -616,40 +616,41 @@ class Recorder:
     def _commit(self, buffer, meta: dict[str, Any]) -> int:
         folder = self.path
         target = self.h5_path
-        with _file_lock(_lock_path(folder)):
-            staging = None
-            try:
-                if not (folder / "data" / _META).exists():
-                    if folder.exists():
-                        raise RecorderError(
-                            f"{folder}: a folder without a Minari metadata.json is in the way; move it away"
-                        )
-                    staging = folder.parent / f".{folder.name}.new-{os.getpid()}"
-                    _rmtree(staging)
-                    episode_id = self._stage_new(staging / "data", buffer, meta)
-                    os.rename(staging, folder)
-                    staging = None
-                    self._fsync_dir(folder.parent)
-                else:
-                    staging = folder / f".staging-{os.getpid()}"
-                    _rmtree(staging)
-                    staging.mkdir()
-                    episode_id = self._stage_append(folder / "data", staging, buffer, meta)
-                    os.replace(staging / _H5, target)
-                    os.replace(staging / _META, folder / "data" / _META)
-                    # no directory fsync here: after a power cut the old pair is still consistent
-            except RecorderError:
-                raise
-            except Exception as exc:  # OSError (disk full), a bad metadata.json, ...
-                reason = os.strerror(exc.errno) if isinstance(exc, OSError) and exc.errno else str(exc) or type(exc).__name__
-                if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
-                    reason += " (disk full?)"
-                raise RecorderError(
-                    f"could not save the round to {target}: {reason}; earlier rounds are untouched"
-                ) from exc
-            finally:
-                if staging is not None:
-                    _rmtree(staging)
+        staging = None
+        try:
+            with _file_lock(_lock_path(folder)):
+                try:
+                    if not (folder / "data" / _META).exists():
+                        if folder.exists():
+                            raise RecorderError(
+                                f"{folder}: a folder without a Minari metadata.json is in the way; move it away"
+                            )
+                        staging = folder.parent / f".{folder.name}.new-{os.getpid()}"
+                        _rmtree(staging)
+                        episode_id = self._stage_new(staging / "data", buffer, meta)
+                        os.rename(staging, folder)
+                        staging = None
+                        self._fsync_dir(folder.parent)
+                    else:
+                        staging = folder / f".staging-{os.getpid()}"
+                        _rmtree(staging)
+                        staging.mkdir()
+                        episode_id = self._stage_append(folder / "data", staging, buffer, meta)
+                        os.replace(staging / _H5, target)
+                        os.replace(staging / _META, folder / "data" / _META)
+                        # no directory fsync: after a power cut the old pair is still consistent
+                finally:
+                    if staging is not None:
+                        _rmtree(staging)
+        except RecorderError:
+            raise
+        except Exception as exc:  # OSError (disk full, read-only), a bad metadata.json, ...
+            reason = os.strerror(exc.errno) if isinstance(exc, OSError) and exc.errno else str(exc) or type(exc).__name__
+            if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+                reason += " (disk full?)"
+            raise RecorderError(
+                f"could not save the round to {target}: {reason}; earlier rounds are untouched"
+            ) from exc
         return episode_id
 
     def _stage_new(self, data: Path, buffer, meta) -> int:

@@ -1,0 +1,389 @@
+"""The recorder end to end: real Minari datasets in tmp_path, real processes killed with SIGKILL."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import h5py
+import minari
+import numpy as np
+import pytest
+
+from agents.specs import make_policy
+from envs.arena import DECISION_INTERVAL, EVENT_KINDS
+from envs.registry import arena_class
+from playground.recorder import (
+    Recorder,
+    RecorderError,
+    dart_perturb,
+    dataset_id_for,
+    default_root,
+    load_dataset,
+    sanitize_player,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def play_round(rec: Recorder, arena: str, seed: int, seat: int, *, time_limit=3.0, dart=0.0, teacher="heuristic:5", max_decisions=None):
+    """One headless round recorded like the live loop does; returns what was sent."""
+    a = arena_class(arena)(time_limit=time_limit)
+    a.reset(seed)
+    me, rival = make_policy(teacher, arena), make_policy("random", arena)
+    me.reset(seed)
+    rival.reset(seed + 1)
+    rng = np.random.default_rng(seed)
+    rec.begin_round(seed=seed, seat=seat, opponent=rival.spec)
+    sent_obs, sent_controls, executed_all = [], [], []
+    while not a.done and (max_decisions is None or len(sent_controls) < max_decisions):
+        obs = a.observe(seat)
+        clean = np.asarray(me.act(obs), np.float32)
+        executed = dart_perturb(clean, dart, rng, a.controller)
+        theirs = np.asarray(rival.act(a.observe(1 - seat)), np.float32)
+        c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
+        events = []
+        for _ in range(DECISION_INTERVAL):
+            events += a.step(c0, c1)
+            if a.done:
+                break
+        reward = 0.0 if not a.done or a.winner is None else (1.0 if a.winner == seat else -1.0)
+        timeout = a.done and a.end_cause == "timeout"
+        rec.record(obs, clean, reward=reward, terminated=a.done and not timeout, truncated=timeout,
+                   info={"events": events, "step": a.step_count, "executed": executed, "input_latency_ms": 12.5})
+        sent_obs.append(obs)
+        sent_controls.append(clean)
+        executed_all.append(executed)
+    return a, np.array(sent_obs), np.array(sent_controls), np.array(executed_all)
+
+
+def test_two_rounds_load_with_minari_and_match_what_was_sent(tmp_path, monkeypatch, arena_name):
+    rec = Recorder(tmp_path, arena_name, "Ada Lovelace", input_device="gamepad")
+    sent = []
+    for i in range(2):
+        a, obs, controls, _ = play_round(rec, arena_name, seed=10 + i, seat=i % 2)
+        saved = rec.end_round(a.observe(i % 2), winner=a.winner, end_cause=a.end_cause, score=a.score())
+        assert saved.episode_id == i and saved.steps == len(controls)
+        sent.append((obs, controls, a))
+    assert rec.dataset_id == f"playground/{arena_name}/ada-lovelace-v0"
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    ds = minari.load_dataset(rec.dataset_id)
+    assert ds.total_episodes == 2
+    assert ds.total_steps == sum(len(c) for _, c, _ in sent)
+    cls = arena_class(arena_name)
+    meta = ds.storage.metadata["playground"]
+    assert meta["feature_names"] == list(cls.features.names)
+    assert meta["controls"] == list(cls.controller.names)
+    for ep, (obs, controls, a), ep_meta in zip(ds.iterate_episodes(), sent, ds.storage.get_episode_metadata([0, 1])):
+        n = len(controls)
+        assert len(ep) == n
+        np.testing.assert_array_equal(ep.actions, controls)
+        np.testing.assert_array_equal(ep.observations[:-1], obs)
+        assert ep.observations.shape == (n + 1, len(cls.features))
+        assert ep.terminations[-1] or ep.truncations[-1]
+        assert not (ep.terminations[:-1].any() or ep.truncations[:-1].any())
+        for key, shape in {"events": (3, len(EVENT_KINDS)), "dart_noise": (cls.controller.size,), "takeover": (),
+                           "action_index": (), "frame_time": (), "input_latency_ms": (), "step": (), "cut": ()}.items():
+            assert ep.infos[key].shape == (n + 1, *shape), key
+        assert ep.infos["step"][-1] == a.step_count
+        np.testing.assert_allclose(ep.infos["input_latency_ms"][1:], 12.5)
+        # table rows are recognised; the index points at the recorded controls
+        idx = ep.infos["action_index"][1:]
+        on_table = idx >= 0
+        np.testing.assert_allclose(cls.actions.table[idx[on_table]], controls[on_table], atol=0.05)
+        assert ep_meta["arena"] == arena_name and ep_meta["player"] == "Ada Lovelace"
+        assert ep_meta["input_device"] == "gamepad" and ep_meta["opponent"] == "random"
+        assert ep_meta["outcome"] in ("win", "loss", "draw")
+        assert ep_meta["arena_version"] == cls.version and "app_version" in ep_meta
+
+    env = ds.recover_environment(opponent="random")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == ds.observation_space.shape
+    env.step(env.action_space.sample())
+    assert env.action_space == ds.action_space
+
+
+def test_events_are_counted_by_who_caused_them(tmp_path):
+    rec = Recorder(tmp_path, "tank", "ev")
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec.begin_round(seed=0, seat=1, opponent="random")
+    rec.record(obs, cls.actions.table[0], info={"events": [("shot", 1), ("shot", 1), ("hit", 0), ("timeout", -1)]})
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    ep = load_dataset(rec.dataset_id, tmp_path)[0]
+    ev = ep.infos["events"][1]
+    k = EVENT_KINDS.index
+    assert ev[0, k("shot")] == 2 and ev[1, k("hit")] == 1 and ev[2, k("timeout")] == 1
+    assert ev.sum() == 4 and ep.infos["events"][0].sum() == 0
+
+
+def test_dart_noise_is_executed_but_the_clean_action_is_recorded(tmp_path):
+    rec = Recorder(tmp_path, "tank", "dart", dart_level=0.3)
+    a, _, controls, executed = play_round(rec, "tank", seed=3, seat=0, dart=0.3)
+    rec.end_round(a.observe(0), winner=a.winner, end_cause=a.end_cause)
+    ds = load_dataset(rec.dataset_id, tmp_path)
+    ep = ds[0]
+    np.testing.assert_array_equal(ep.actions, controls)
+    assert not np.allclose(executed, controls)
+    np.testing.assert_allclose(ep.infos["dart_noise"][1:], executed - controls, atol=1e-6)
+    assert next(iter(ds.storage.get_episode_metadata([0])))["dart_level"] == pytest.approx(0.3)
+
+
+def test_dart_perturb_stays_in_range_and_is_seeded():
+    c = arena_class("tank").controller
+    clean = np.array([1.0, -1.0, 0.0, 1.0], np.float32)
+    a = [dart_perturb(clean, 0.5, np.random.default_rng(1), c) for _ in range(2)]
+    np.testing.assert_array_equal(a[0], a[1])
+    many = np.array([dart_perturb(clean, 0.5, np.random.default_rng(i), c) for i in range(300)])
+    assert (many >= c.low).all() and (many <= c.high).all()
+    assert set(np.unique(many[:, 3])) <= {0.0, 1.0} and (many[:, 3] == 0).any()
+    assert many[:, 2].std() == pytest.approx(0.5, rel=0.2)
+    np.testing.assert_array_equal(dart_perturb(clean, 0.0, np.random.default_rng(0), c), clean)
+
+
+def test_discard_last_tags_abort_and_empty_rounds(tmp_path):
+    cls = arena_class("tank")
+    rec = Recorder(tmp_path, "tank", "curator")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec.begin_round(seed=1, seat=0, opponent="heuristic:2", tags=["warmup"])
+    for i in range(90):  # 3 s of decisions
+        rec.record(obs, cls.actions.table[i % 8], info={"step": 2 * (i + 1)})
+    assert rec.discard_last(1.0) == 30
+    assert rec.round_steps == 60
+    rec.record(obs, cls.actions.table[0], info={"step": 2 * 91})
+    rec.tag("comeback", "warmup")
+    saved = rec.end_round(obs, winner=None, end_cause=None, tags=["late"])
+    assert saved.steps == 61
+    rec.begin_round(seed=2, seat=0, opponent="x")
+    rec.record(obs, cls.actions.table[0])
+    rec.abort_round()
+    assert not rec.recording
+    rec.begin_round(seed=3, seat=0, opponent="x")
+    assert rec.end_round(obs, winner=None, end_cause=None) is None  # nothing recorded: nothing saved
+    ds = load_dataset(rec.dataset_id, tmp_path)
+    assert ds.total_episodes == 1
+    ep = ds[0]
+    assert ep.infos["cut"].sum() == 1 and ep.infos["cut"][61]
+    assert ep.truncations[-1]  # cut short: the episode still ends
+    np.testing.assert_array_equal(ep.infos["action_index"][1:61], np.arange(60) % 8)
+    m = next(iter(ds.storage.get_episode_metadata([0])))
+    assert json.loads(m["tags"]) == ["warmup", "comeback", "late"]
+    assert m["outcome"] == "unfinished" and m["discarded_s"] == pytest.approx(1.0)
+    with pytest.raises(RecorderError, match="begin_round"):
+        rec.record(obs, cls.actions.table[0])
+
+
+def test_off_table_controls_have_no_action_index(tmp_path):
+    cls = arena_class("tank")
+    rec = Recorder(tmp_path, "tank", "analog")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec.begin_round(seed=0, seat=0, opponent="x")
+    rec.record(obs, [0.5, 0.5, 0.0, 0.0])
+    rec.record(obs, [0.0, 0.98, 0.0, 0.0])  # within tolerance of "up"
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    idx = load_dataset(rec.dataset_id, tmp_path)[0].infos["action_index"]
+    assert list(idx) == [-1, -1, cls.actions.names.index("up")]
+
+
+def test_bad_input_is_rejected_with_the_reason(tmp_path):
+    rec = Recorder(tmp_path, "tank", "x")
+    rec.begin_round(seed=0, seat=0, opponent="x")
+    with pytest.raises(ValueError, match="controls"):
+        rec.record(np.zeros(25), [0.0, 0.0])
+    with pytest.raises(ValueError, match="unknown info keys"):
+        rec.record(np.zeros(25), np.zeros(4), info={"latency": 3})
+    with pytest.raises(ValueError, match="seat"):
+        rec.begin_round(seed=0, seat=2, opponent="x")
+
+
+def test_names_and_default_root(monkeypatch, tmp_path):
+    assert sanitize_player("  Ada Lovelace! ") == "ada-lovelace"
+    assert sanitize_player("bot-v2") == "bot" and sanitize_player("???") == "anonymous"
+    assert dataset_id_for("sumo", "Zoë") == "playground/sumo/zo-v0"
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    assert default_root() == tmp_path / "arena-playground" / "datasets"
+    monkeypatch.delenv("XDG_DATA_HOME")
+    assert default_root() == Path.home() / ".local" / "share" / "arena-playground" / "datasets"
+
+
+def test_two_recorders_share_a_dataset_and_an_incompatible_one_gets_a_new_version(tmp_path):
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    recs = [Recorder(tmp_path, "tank", "twin"), Recorder(tmp_path, "tank", "twin")]
+    for i in range(4):
+        r = recs[i % 2]
+        r.begin_round(seed=i, seat=0, opponent="x")
+        for _ in range(i + 1):
+            r.record(obs, cls.actions.table[0])
+        assert r.end_round(obs, winner=None, end_cause="timeout").episode_id == i
+    ds = load_dataset("playground/tank/twin-v0", tmp_path)
+    assert [len(e) for e in ds] == [1, 2, 3, 4]
+    # an arena whose features changed must not append to the old dataset
+    meta_file = tmp_path / "playground/tank/twin-v0/data/metadata.json"
+    meta = json.loads(meta_file.read_text())
+    meta["playground"]["feature_names"][0] = "renamed"
+    meta_file.write_text(json.dumps(meta))
+    assert Recorder(tmp_path, "tank", "twin").dataset_id == "playground/tank/twin-v1"
+
+
+# --------------------------------------------------------------------------- crashes
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    import numpy as np
+    from playground.recorder import Recorder
+    from envs.registry import arena_class
+    root, mode = sys.argv[1], sys.argv[2]
+    cls = arena_class("tank")
+    rec = Recorder(root, "tank", "crash", durable=False)
+    obs = np.zeros(len(cls.features), np.float32)
+    def round_(i, n):
+        rec.begin_round(seed=i, seat=i % 2, opponent="random")
+        for k in range(n):
+            rec.record(obs + k / 1000, cls.actions.table[k % 8], info={"step": 2 * (k + 1)})
+    if mode == "mid_round":
+        for i in range(2):
+            round_(i, 100 + i)
+            rec.end_round(obs, winner=0, end_cause="kill")
+            print("committed", i, flush=True)
+        round_(2, 50)
+        print("in round 3", flush=True)
+        time.sleep(60)
+    else:  # commit as fast as possible until killed
+        i = 0
+        while True:
+            round_(i, 300 + i)
+            rec.end_round(obs, winner=None, end_cause="timeout")
+            print("committed", i, flush=True)
+            i += 1
+    """
+)
+
+
+def _spawn(tmp_path: Path, mode: str) -> subprocess.Popen:
+    script = tmp_path / "child.py"
+    script.write_text(CHILD)
+    return subprocess.Popen(
+        [sys.executable, str(script), str(tmp_path / "root"), mode],
+        stdout=subprocess.PIPE, text=True, cwd=REPO,
+    )
+
+
+def _assert_intact(root: Path, first_steps: int, at_least: int) -> int:
+    ds = load_dataset("playground/tank/crash-v0", root)
+    assert ds.total_episodes >= at_least
+    for i, ep in enumerate(ds.iterate_episodes()):
+        assert len(ep) == first_steps + i
+        np.testing.assert_allclose(ep.observations[:-1, 0], np.arange(first_steps + i) / 1000, atol=1e-6)
+    with h5py.File(root / "playground/tank/crash-v0/data/main_data.hdf5", "r") as f:
+        assert len(f.keys()) in (ds.total_episodes, ds.total_episodes + 1)
+    return ds.total_episodes
+
+
+def test_sigkill_mid_round_loses_only_that_round(tmp_path):
+    proc = _spawn(tmp_path, "mid_round")
+    try:
+        lines = [proc.stdout.readline().strip() for _ in range(3)]
+        assert lines == ["committed 0", "committed 1", "in round 3"]
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    assert proc.returncode == -signal.SIGKILL
+    root = tmp_path / "root"
+    assert _assert_intact(root, 100, 2) == 2
+    # recording resumes into the same dataset afterwards
+    rec = Recorder(root, "tank", "crash")
+    assert rec.dataset_id == "playground/tank/crash-v0"
+    obs = np.zeros(25, np.float32)
+    rec.begin_round(seed=9, seat=0, opponent="random")
+    rec.record(obs, np.zeros(4, np.float32))
+    assert rec.end_round(obs, winner=None, end_cause="timeout").episode_id == 2
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.013, 0.029])
+def test_sigkill_during_commits_never_corrupts(tmp_path, delay):
+    """Killed at an arbitrary moment while committing back to back: every episode that
+    loads is complete, and the next recorder appends cleanly."""
+    proc = _spawn(tmp_path, "commit_loop")
+    try:
+        for _ in range(3):
+            assert proc.stdout.readline().startswith("committed")
+        time.sleep(delay)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    root = tmp_path / "root"
+    n = _assert_intact(root, 300, 3)
+    rec = Recorder(root, "tank", "crash")
+    obs = np.zeros(25, np.float32)
+    rec.begin_round(seed=0, seat=0, opponent="random")
+    for k in range(5):
+        rec.record(obs, np.zeros(4, np.float32))
+    saved = rec.end_round(obs, winner=None, end_cause="timeout")
+    assert saved.episode_id >= n
+    assert load_dataset("playground/tank/crash-v0", root).total_episodes == saved.episode_id + 1
+
+
+DISK_CHILD = textwrap.dedent(
+    """
+    import resource, signal, sys
+    import numpy as np
+    from playground.recorder import Recorder, RecorderError
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # over the limit: write() fails with EFBIG
+    rec = Recorder(sys.argv[1], "tank", "full")
+    obs, c = np.zeros(25, np.float32), np.zeros(4, np.float32)
+    def round_(n):
+        rec.begin_round(seed=1, seat=0, opponent="random")
+        for k in range(n):
+            rec.record(obs, c, info={"step": 2 * k + 2})
+    round_(200)
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    round_(1800)
+    limit = rec.h5_path.stat().st_size + 4096
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, resource.RLIM_INFINITY))
+    try:
+        rec.end_round(obs, winner=None, end_cause="timeout")
+        print("saved?!")
+    except RecorderError as exc:
+        print("ERROR", exc)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (resource.RLIM_INFINITY, resource.RLIM_INFINITY))
+    print("retry", rec.end_round(obs, winner=None, end_cause="timeout").episode_id)
+    """
+)
+
+
+def test_full_disk_is_a_clear_error_naming_the_file_and_keeps_earlier_rounds(tmp_path):
+    """A real failing write (file-size limit, EFBIG) in a child process: the error names
+    the file, the dataset still loads with the earlier round, and the kept round can be
+    saved once there is room again."""
+    script = tmp_path / "disk.py"
+    script.write_text(DISK_CHILD)
+    root = tmp_path / "root"
+    proc = subprocess.run([sys.executable, str(script), str(root)], capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("ERROR could not save the round to ")
+    assert str(root / "playground/tank/full-v0/data/main_data.hdf5") in lines[0]
+    assert "disk full" in lines[0] and "earlier rounds are untouched" in lines[0]
+    assert lines[1] == "retry 1"
+    assert [len(e) for e in load_dataset("playground/tank/full-v0", root)] == [200, 1800]
+    assert not list((root / "playground/tank/full-v0").glob(".staging*"))
+
+
+def test_unwritable_root_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    rec = Recorder(blocker, "tank", "x")
+    rec.begin_round(seed=0, seat=0, opponent="x")
+    rec.record(np.zeros(25), np.zeros(4))
+    with pytest.raises((RecorderError, OSError)) as exc:
+        rec.end_round(np.zeros(25), winner=None, end_cause=None)
+    assert str(blocker) in str(exc.value)
+    assert rec.recording  # the round is kept for a retry
