@@ -136,8 +136,7 @@ def test_steering_needs_speed_and_tyres_kill_sideways_slide():
     assert a.cars[0].body.angle < math.pi / 2 - 0.3, "steer +1 turns right (clockwise)"
     a.place_car(0, 0.0, -10.0, math.pi / 2, vx=8.0, vy=0.0)  # sliding sideways
     _run(a, 30)
-    vx, vy = a.cars[0].body.velocity
-    assert abs(vx) < 0.5
+    assert abs(a.cars[0].body.velocity.x) < 0.5  # the tyres ate the sideways slide
 
 
 def test_controls_are_car_relative_for_both_seats():
