@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from agents.specs import make_policy
 from envs.arena import PHYSICS_DT
 from envs.soccer import (
     BOOST_DRAIN,
@@ -240,3 +241,19 @@ def test_seed_artificial_rewards_favour_good_play():
     best = 0.1 * (3.0 + 0.3 + 0.1 + 0.2) + 0.2 * (0.6 + 0.6 + 0.1)
     shortfall = 0.1 * (3.0 * (1.0 - terms["near_ball"]) + 0.3 * (1.0 - terms["near_goal"]))
     assert good == pytest.approx(best - shortfall)
+
+
+@pytest.mark.parametrize("seat", [0, 1])
+def test_heuristic_scores_against_an_idle_rival_from_either_seat(seat):
+    """The tuning keeps goals reachable: the scripted bot scores within 20 s of kickoff."""
+    a = _arena(11)
+    bot = make_policy("heuristic:5", "soccer")
+    bot.reset(0)
+    c = IDLE
+    for _ in range(int(20.0 / PHYSICS_DT)):
+        if a.step_count % 2 == 0:
+            c = a.controller.validate(bot.act(a.observe(seat)))
+        events = a.step(c, IDLE) if seat == 0 else a.step(IDLE, c)
+        if any(e.kind == "goal" for e in events):
+            break
+    assert a.score()[seat] == 1.0 and a.score()[1 - seat] == 0.0
