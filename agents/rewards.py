@@ -22,7 +22,8 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
   time). The tables print a leading minus on the alignment term, but their note
   says it rewards ``x < 90``, so the sign here makes aiming at the rival positive.
   "Steps" in the win/loss terms are counted in seconds of play here.
-- tank ``default``: the same ideas at unit scale (what ``playground train`` uses).
+- tank ``default``: the same ideas at unit scale plus ``danger`` (a rival bullet on
+  course to hit me), what ``playground train`` uses.
 - sumo ``eq2``: seed 001_... Eq. 2 (win +1, loss -1, stalemate -1); dense sumo
   exploration terms and soccer's 002_... section 4.1 terms (state terms x 0.1,
   action terms x 0.2) plug in here when those arenas land; they read features by
@@ -51,6 +52,7 @@ class StepContext:
     winner: int | None  # seat, or None (draw / not over)
     feature_index: dict[str, int]
     elapsed: float  # fraction of the episode's time used, 0..1
+    arena: object = None  # the Arena itself: privileged state for shaping only, never for acting
 
     def feature(self, name: str, prev: bool = False) -> float:
         return float((self.prev_obs if prev else self.obs)[self.feature_index[name]])
@@ -115,6 +117,31 @@ def tank_shot_aim(ctx: StepContext) -> float:
     return shots * _alignment(ctx.feature("aim_error", prev=True)) if shots else 0.0
 
 
+def tank_danger(ctx: StepContext) -> float:
+    """1 while a rival bullet is on course to hit me if I stand still (privileged: bullets' velocities).
+
+    Not in the seed's tables: a dense hint that dodging pays before the hit lands.
+    """
+    from envs.tank import HIT_RADIUS
+
+    arena = ctx.arena
+    if arena is None or ctx.done:
+        return 0.0
+    px, py = arena.tanks[ctx.seat].body.position
+    for bx, by, vx, vy, owner in arena.bullets:
+        if owner == ctx.seat:
+            continue
+        rx, ry = px - bx, py - by
+        speed2 = vx * vx + vy * vy
+        along = (rx * vx + ry * vy) / speed2  # seconds until closest approach
+        if along <= 0.0:
+            continue
+        cx, cy = rx - along * vx, ry - along * vy
+        if cx * cx + cy * cy < (HIT_RADIUS + 0.25) ** 2:
+            return 1.0
+    return 0.0
+
+
 def tank_win_health(ctx: StepContext) -> float:
     """Own health left (in HP) when winning."""
     return 3.0 * ctx.feature("self_health") if ctx.won else 0.0
@@ -142,6 +169,7 @@ TERMS: dict[str, dict[str, Term]] = {
         "got_hit": tank_got_hit,
         "aim": tank_aim,
         "shot_aim": tank_shot_aim,
+        "danger": tank_danger,
         "win_health": tank_win_health,
         "lose_health": tank_lose_health,
         "win_time": tank_win_time,
@@ -155,7 +183,7 @@ TERMS: dict[str, dict[str, Term]] = {
 REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
     "tank": {
         "sparse": {"win": 1.0, "lose": -1.0},
-        "default": {"win": 1.0, "lose": -1.0, "hit": 0.3, "got_hit": -0.3, "aim": 0.002, "shot_aim": 0.02},
+        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim": 0.002, "shot_aim": 0.02, "danger": -0.01},
         "table9": {"hit": 50.0, "got_hit": -50.0, "win_health": 10.0, "lose_health": -10.0},
         "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
         "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
@@ -244,6 +272,7 @@ class ShapedReward(gym.Wrapper):
             winner=info.get("winner"),
             feature_index=self.feature_index,
             elapsed=arena.step_count / max(1, arena.max_steps),
+            arena=arena,
         )
         alpha = self.alpha
         reward, parts = 0.0, {}

@@ -1,0 +1,159 @@
+"""DQN family: tiny real training runs, the curriculum rule, replay, rewards and the train CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+import envs  # noqa: F401
+from agents.checkpoint import load_checkpoint
+from agents.dqn import PRESETS, VARIANTS, Curriculum, QNetwork, ReplayBuffer, make_args, train
+from agents.rewards import RewardError, ShapedReward, parse_reward
+from agents.gym_env import SingleSeatEnv
+from playground.cli import main
+
+TINY = dict(
+    total_steps=800, learning_starts=200, num_envs=2, train_frequency=2, batch_size=16, hidden=(16,),
+    eval_every=10**9, eval_games=2, eval_opponents=("random",), time_limit=3.0, buffer_size=1000,
+)
+
+
+def test_curriculum_raises_after_threshold_and_only_on_current_level():
+    c = Curriculum(("random", "heuristic:1", "heuristic:5"), threshold=0.7, window=10, mix=0.0, rng=np.random.default_rng(0))
+    assert c.current == "random"
+    stream = [True] * 6 + [False] * 4  # 60% < 70%: stays
+    assert not any(c.record("random", w) for w in stream)
+    assert c.current == "random"
+    # the oldest results leave the window first: six more wins keep it at 6/10, the seventh makes 7/10
+    raised = [c.record("random", True) for _ in range(7)]
+    assert raised == [False] * 6 + [True] and c.current == "heuristic:1"
+    # games against other levels do not count
+    for _ in range(20):
+        assert not c.record("random", True)
+    assert c.current == "heuristic:1" and len(c.recent) == 0
+    for _ in range(10):
+        c.record("heuristic:1", True)
+    assert c.current == "heuristic:5"
+    for _ in range(50):
+        c.record("heuristic:5", True)
+    assert c.current == "heuristic:5"  # top of the ladder
+
+
+def test_curriculum_mix_replays_easier_levels():
+    c = Curriculum(("random", "heuristic:1", "heuristic:5"), 0.7, 10, mix=0.3, rng=np.random.default_rng(0))
+    assert {c.sample() for _ in range(50)} == {"random"}
+    c.level = 2
+    draws = [c.sample() for _ in range(2000)]
+    share = sum(d != "heuristic:5" for d in draws) / len(draws)
+    assert 0.25 < share < 0.35 and "random" in draws and "heuristic:1" in draws
+
+
+def test_replay_buffer_wraps_and_samples_what_was_added():
+    rb = ReplayBuffer(5, 2, np.random.default_rng(0))
+    for i in range(7):
+        rb.add(np.full(2, i), i % 3, float(i), np.full(2, i + 1), 0.0, 0.99)
+    assert len(rb) == 5 and rb.full
+    assert sorted(rb.rewards.tolist()) == [2.0, 3.0, 4.0, 5.0, 6.0]
+    obs, act, ret, nxt, done, disc = rb.sample(64)
+    assert obs.shape == (64, 2) and torch.all(nxt[:, 0] == obs[:, 0] + 1) and torch.all(ret == obs[:, 0])
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_dueling_head_is_value_plus_centred_advantage(dueling):
+    net = QNetwork(4, 3, (8,), dueling)
+    x = torch.randn(5, 4)
+    q = net(x)
+    assert q.shape == (5, 3)
+    if dueling:
+        h = torch.relu(net.hidden[0](x))
+        a = net.advantage(h)
+        torch.testing.assert_close(q.mean(dim=1), net.value(h).squeeze(1) + 0 * a.mean(dim=1))
+
+
+@pytest.mark.parametrize("algo", list(VARIANTS))
+def test_variants_train_a_few_updates_and_save(tmp_path, algo):
+    out = tmp_path / f"{algo}.safetensors"
+    args = make_args(algo, out=str(out), log_dir=str(tmp_path / "tb"), tau=0.05 if algo == "dqn" else 1.0,
+                     target_network_frequency=100, **TINY)
+    result = train(args, progress=False, log=lambda *_: None)
+    assert result.steps >= 800 and out.exists() and out.with_suffix(".json").exists()
+    ckpt = load_checkpoint(out, "tank")
+    assert ckpt.metadata["algorithm"] == algo
+    assert ckpt.metadata["network"]["dueling"] == VARIANTS[algo]["dueling"]
+    assert ckpt.metadata["evaluation"]["random"]["games"] == 2
+    torch.manual_seed(args.seed)
+    fresh = QNetwork(25, 8, args.hidden, args.dueling).numpy_tensors()
+    assert any(not np.allclose(fresh[k], ckpt.tensors[k]) for k in fresh), "no gradient step changed the weights"
+
+
+def test_interrupt_keeps_the_best_checkpoint(tmp_path):
+    out = tmp_path / "int.safetensors"
+    args = make_args("dueling-dqn", out=str(out), log_dir=str(tmp_path / "tb"), **{**TINY, "eval_every": 400, "total_steps": 100_000})
+
+    def log(msg):
+        if msg.startswith("[eval"):
+            raise KeyboardInterrupt  # as if Ctrl-C arrived right after the first evaluation
+
+    result = train(args, progress=False, log=log)
+    assert result.interrupted and result.steps < 100_000
+    assert load_checkpoint(out, "tank").metadata["training"]["steps"] == result.best_step
+
+
+def test_presets_and_variants_resolve():
+    for preset in PRESETS:
+        for algo in VARIANTS:
+            a = make_args(algo, preset)
+            assert (a.double, a.dueling) == (VARIANTS[algo]["double"], VARIANTS[algo]["dueling"])
+    t8 = make_args("dueling-dqn", "seed-table8")
+    assert t8.hidden == (24, 24) and t8.learning_rate == 5e-3 and t8.exploration_steps == 10_000 and t8.curriculum
+    t3 = make_args("dueling-dqn", "seed-table3")
+    assert t3.hidden == (256,) and t3.optimizer == "rmsprop" and t3.tau == 0.01 and t3.loss == "mse"
+    with pytest.raises(ValueError, match="unknown preset"):
+        make_args("dqn", "nope")
+
+
+def test_shaped_reward_keeps_the_sparse_outcome():
+    env = ShapedReward(SingleSeatEnv("tank", opponent="heuristic:5", time_limit=20.0), parse_reward("tank", "default"))
+    env.reset(seed=0)
+    seen, sparse_total, done = set(), 0.0, False
+    while not done:
+        _, r, term, trunc, info = env.step(7)  # idle: the heuristic shoots us
+        seen |= set(info["reward_terms"])
+        sparse_total += info["sparse_reward"]
+        done = term or trunc
+    assert sparse_total == -1.0 and {"got_hit", "lose", "aim", "danger"} <= seen
+    assert parse_reward("tank", "default:aim=0.5")["aim"] == 0.5
+    for bad in ("nope", "default:aim", "default:zap=1", "default:aim=x"):
+        with pytest.raises(RewardError):
+            parse_reward("tank", bad)
+
+
+def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
+    cases = [
+        (["train", "tank", "ppo3"], "unknown ALGO"),
+        (["train", "tank", "dqn", "--preset", "x"], "unknown --preset"),
+        (["train", "tank", "dqn", "--out", str(tmp_path / "a.pt")], "must end in .safetensors"),
+        (["train", "tank", "dqn", "--reward", "zap"], "unknown reward"),
+        (["train", "tank", "dqn", "--opponent", "heuristic:9"], "heuristic"),
+        (["train", "tank", "dqn", "--steps", "0"], "--steps must be"),
+        (["train", "tank", "dqn", "--minutes", "-1"], "--minutes must be"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err and err.count("\n") == 1, err
+
+
+def test_cli_tiny_training_run_plays_a_match(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # runs/ goes here
+    out = tmp_path / "tiny.safetensors"
+    code = main(["train", "tank", "dqn", "--steps", "2000", "--out", str(out), "--eval-games", "4",
+                 "--eval-every", "1000", "--no-progress", "--seed", "3"])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert out.exists() and out.with_suffix(".png").stat().st_size > 1000
+    assert "best checkpoint" in text and "heuristic:5" in text
+    assert list((tmp_path / "runs").glob("tank_dqn_3_*/events.out.tfevents.*"))
+    assert main(["match", "--arena", "tank", "--p0", str(out), "--p1", "random", "--games", "2", "--time-limit", "5"]) == 0
+    assert main(["match", "--arena", "tank", "--p0", f"dqn:{out}", "--p1", "heuristic:1", "--games", "2", "--time-limit", "5"]) == 0
