@@ -119,6 +119,10 @@ def _decode_attrs(attrs) -> dict[str, Any]:
         elif isinstance(v, np.generic):
             v = v.item()
         out[k] = v
+    # "extra/teacher" -> {"extra": {"teacher": ...}}, as Minari's get_episode_metadata does
+    for key in [k for k in out if "/" in k]:
+        head, tail = key.split("/", 1)
+        out.setdefault(head, {})[tail] = out.pop(key)
     try:
         out["tags"] = json.loads(out.get("tags", "[]"))
     except (TypeError, ValueError):

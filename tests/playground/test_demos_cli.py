@@ -1,0 +1,211 @@
+"""``playground demos`` end to end through ``main``, on real datasets in tmp_path."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from playground.cli import main
+from playground.demos import DatasetError, load_demonstrations, scan
+from playground.recorder import load_dataset
+
+
+def run_json(capsys, *argv) -> dict:
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.fixture(scope="module")
+def seeded_root(tmp_path_factory) -> Path:
+    """A root with a tank dataset (two opponents, DART) and a sumo dataset."""
+    root = tmp_path_factory.mktemp("datasets")
+    common = ["--root", str(root), "--json", "--time-limit", "4"]
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.2", "--player", "Tess", "--dart", "0.2", "--seed", "5", *common]) == 0
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.1", "--player", "Tess", "--opponent", "random", *common]) == 0
+    assert main(["demos", "generate", "--arena", "sumo", "--minutes", "0.1", "--player", "Sam", *common]) == 0
+    return root
+
+
+def fresh(seeded_root: Path, tmp_path: Path) -> Path:
+    root = tmp_path / "root"
+    shutil.copytree(seeded_root, root)
+    return root
+
+
+def test_generate_records_whole_rounds_with_alternating_seats(seeded_root):
+    ds = load_dataset("playground/tank/tess-v0", seeded_root)
+    metas = list(ds.storage.get_episode_metadata(range(ds.total_episodes)))
+    seats = [m["seat"] for m in metas]
+    assert seats[:4] == [0, 1, 0, 1]
+    opponents = [m["opponent"] for m in metas]
+    assert "heuristic:3" in opponents and "random" in opponents
+    dart = [m["dart_level"] for m in metas if m["opponent"] == "heuristic:3"]
+    assert all(d == pytest.approx(0.2) for d in dart)
+    assert sum(m["duration_s"] for m in metas if m["opponent"] == "heuristic:3") >= 12.0
+    assert all(m["input_device"] == "script" and m["extra"]["teacher"] == "heuristic:5" for m in metas)
+    noisy = [ep for ep, m in zip(ds.iterate_episodes(), metas) if m["opponent"] == "heuristic:3"]
+    assert any(np.abs(ep.infos["dart_noise"]).sum() > 0 for ep in noisy)
+    assert ds.recover_environment(opponent="random").reset(seed=0)[0].shape == ds.observation_space.shape
+
+
+def test_generate_is_reproducible(tmp_path, capsys):
+    out = []
+    for name in ("a", "b"):
+        r = run_json(capsys, "demos", "generate", "--root", str(tmp_path), "--player", name, "--minutes", "0.05",
+                     "--dart", "0.3", "--seed", "2", "--json")
+        out.append([ep.actions for ep in load_dataset(r["dataset_id"], tmp_path)])
+    assert len(out[0]) == len(out[1])
+    for x, y in zip(*out):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_list_counts_minutes_and_opponents(seeded_root, capsys):
+    listing = run_json(capsys, "demos", "list", "--root", str(seeded_root), "--json")
+    by_id = {d["dataset_id"]: d for d in listing["datasets"]}
+    assert set(by_id) == {"playground/tank/tess-v0", "playground/sumo/sam-v0"}
+    tank = by_id["playground/tank/tess-v0"]
+    assert tank["error"] is None and tank["arena"] == "tank"
+    ds = load_dataset("playground/tank/tess-v0", seeded_root)
+    assert tank["episodes"] == ds.total_episodes and tank["steps"] == ds.total_steps
+    assert set(tank["opponents"]) == {"heuristic:3", "random"}
+    assert sum(o["episodes"] for o in tank["opponents"].values()) == tank["episodes"]
+    assert tank["minutes"] == pytest.approx(sum(o["minutes"] for o in tank["opponents"].values()))
+    assert tank["minutes"] >= 0.3
+    assert main(["demos", "list", "--root", str(seeded_root)]) == 0
+    text = capsys.readouterr().out
+    assert "playground/tank/tess-v0" in text and "heuristic:3" in text and "could not be loaded" not in text
+
+
+def test_show_prints_metadata_and_a_line_per_episode(seeded_root, capsys):
+    shown = run_json(capsys, "demos", "show", "playground/sumo/sam-v0", "--root", str(seeded_root), "--json")
+    assert shown["info"]["arena"] == "sumo" and len(shown["episodes_meta"]) == shown["episodes"]
+    assert main(["demos", "show", "playground/sumo/sam-v0", "--root", str(seeded_root)]) == 0
+    text = capsys.readouterr().out
+    assert "features (" in text and "heuristic:3" in text
+    assert len([ln for ln in text.splitlines() if " win " in ln or " loss " in ln or " draw " in ln]) == shown["episodes"]
+
+
+def test_export_npz_and_csv_hold_every_decision(seeded_root, tmp_path, capsys):
+    ds = load_dataset("playground/tank/tess-v0", seeded_root)
+    eps = list(ds.iterate_episodes())
+    npz_path = tmp_path / "out.npz"
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "npz", "--out", str(npz_path)]) == 0
+    z = np.load(npz_path)
+    np.testing.assert_array_equal(z["actions"], np.concatenate([e.actions for e in eps]))
+    np.testing.assert_array_equal(z["observations"], np.concatenate([e.observations[:-1] for e in eps]))
+    np.testing.assert_array_equal(z["next_observations"], np.concatenate([e.observations[1:] for e in eps]))
+    assert z["observations"].shape[1] == len(z["feature_names"])
+    assert z["info_events"].shape[1:] == eps[0].infos["events"].shape[1:]
+    assert list(np.bincount(z["episode"])) == [len(e) for e in eps]
+    csv_path = tmp_path / "out.csv"
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv", "--out", str(csv_path)]) == 0
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == ds.total_steps
+    assert float(rows[0]["move_x"]) == pytest.approx(float(eps[0].actions[0][0]), abs=1e-5)
+    assert "self_x" in rows[0] and "self_hit" in rows[0] and "action_index" in rows[0]
+
+
+def test_broken_datasets_are_reported_with_path_and_reason_while_others_load(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    good = root / "playground/tank/tess-v0"
+    # a truncated file
+    shutil.copytree(good, root / "playground/tank/cut-v0")
+    cut = root / "playground/tank/cut-v0/data/main_data.hdf5"
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size // 2])
+    # a foreign HDF5 file with Minari-looking metadata but nothing of ours
+    foreign = root / "playground/tank/foreign-v0/data"
+    foreign.mkdir(parents=True)
+    with h5py.File(foreign / "main_data.hdf5", "w") as f:
+        f.create_dataset("pixels", data=np.zeros((4, 4)))
+    (foreign / "metadata.json").write_text(json.dumps({"data_format": "hdf5", "total_episodes": 0, "dataset_id": "x"}))
+    # metadata gone
+    shutil.copytree(good, root / "playground/tank/nometa-v0")
+    (root / "playground/tank/nometa-v0/data/metadata.json").unlink()
+
+    listing = run_json(capsys, "demos", "list", "--root", str(root), "--json")
+    by_id = {d["dataset_id"]: d for d in listing["datasets"]}
+    assert by_id["playground/tank/tess-v0"]["error"] is None
+    assert by_id["playground/sumo/sam-v0"]["error"] is None
+    assert str(cut) in by_id["playground/tank/cut-v0"]["error"] and "truncated" in by_id["playground/tank/cut-v0"]["error"]
+    assert str(foreign / "metadata.json") in by_id["playground/tank/foreign-v0"]["error"]
+    assert "not an Arena Playground dataset" in by_id["playground/tank/foreign-v0"]["error"]
+    assert "metadata.json: missing" in by_id["playground/tank/nometa-v0"]["error"]
+    assert main(["demos", "list", "--root", str(root)]) == 0
+    text = capsys.readouterr().out
+    assert "3 could not be loaded" in text and str(cut) in text
+    # showing a broken one is a one-line error naming the file
+    assert main(["demos", "show", "playground/tank/cut-v0", "--root", str(root)]) == 2
+    err = capsys.readouterr().err
+    assert str(cut) in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    # the good dataset is untouched by all of this
+    assert (root / "playground/tank/tess-v0/data/main_data.hdf5").read_bytes() == (
+        seeded_root / "playground/tank/tess-v0/data/main_data.hdf5").read_bytes()
+
+
+def test_load_demonstrations_checks_the_arena_and_names_the_file(seeded_root, tmp_path):
+    demos = load_demonstrations(["playground/tank/tess-v0"], "tank", root=seeded_root)
+    ds = load_dataset("playground/tank/tess-v0", seeded_root)
+    assert len(demos) == ds.total_episodes
+    d = demos[0]
+    assert d.observations.shape == (len(d) + 1, 25) and d.step_infos["events"].shape[0] == len(d)
+    assert d.metadata["tags"] == [] and d.metadata["arena"] == "tank"
+    # by path too: the dataset folder and the HDF5 file itself
+    h5 = seeded_root / "playground/tank/tess-v0/data/main_data.hdf5"
+    assert len(load_demonstrations([h5.parent.parent, h5], "tank")) == 2 * len(demos)
+    sumo_h5 = seeded_root / "playground/sumo/sam-v0/data/main_data.hdf5"
+    with pytest.raises(DatasetError) as exc:
+        load_demonstrations(["playground/tank/tess-v0", "playground/sumo/sam-v0"], "tank", root=seeded_root)
+    assert str(sumo_h5) in str(exc.value) and "arena 'sumo'" in str(exc.value)
+    root = fresh(seeded_root, tmp_path)
+    cut = root / "playground/tank/tess-v0/data/main_data.hdf5"
+    cut.write_bytes(cut.read_bytes()[:2000])
+    with pytest.raises(DatasetError) as exc:
+        load_demonstrations(["playground/tank/tess-v0"], "tank", root=root)
+    assert str(cut) in str(exc.value)
+    stray = tmp_path / "lonely.hdf5"
+    with h5py.File(stray, "w"):
+        pass
+    with pytest.raises(DatasetError, match="lonely.hdf5: not a Minari dataset"):
+        load_demonstrations([stray], "tank")
+    with pytest.raises(DatasetError, match="no such dataset"):
+        load_demonstrations(["playground/tank/nobody-v0"], "tank", root=root)
+
+
+def test_delete_needs_yes_off_a_terminal(seeded_root, tmp_path, capsys, monkeypatch):
+    root = fresh(seeded_root, tmp_path)
+    monkeypatch.setattr("sys.stdin", open("/dev/null"))
+    assert main(["demos", "delete", "playground/sumo/sam-v0", "--root", str(root)]) == 2
+    assert "--yes" in capsys.readouterr().err
+    assert (root / "playground/sumo/sam-v0").is_dir()
+    assert main(["demos", "delete", "playground/sumo/sam-v0", "--root", str(root), "--yes"]) == 0
+    assert not (root / "playground/sumo/sam-v0").exists()
+    assert [s.dataset_id for s in scan(root)] == ["playground/tank/tess-v0"]
+    assert main(["demos", "delete", "playground/sumo/sam-v0", "--root", str(root), "--yes"]) == 2
+    assert "no such dataset" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["demos", "generate", "--minutes", "0"], "--minutes"),
+        (["demos", "generate", "--dart", "2"], "--dart"),
+        (["demos", "generate", "--teacher", "heuristic:9", "--minutes", "0.01"], "heuristic:1"),
+        (["demos", "show", "playground/tank/ghost-v0"], "no such dataset"),
+        (["demos", "export", "playground/tank/ghost-v0", "--out", "x.npz"], "no such dataset"),
+    ],
+)
+def test_user_errors_are_one_line(argv, needle, capsys, tmp_path):
+    assert main([*argv, "--root", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_empty_root_lists_nothing(tmp_path, capsys):
+    assert run_json(capsys, "demos", "list", "--root", str(tmp_path / "none"), "--json")["datasets"] == []
