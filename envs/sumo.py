@@ -25,7 +25,7 @@ Observation
 
 Events
     ``hit`` (detail ``shove``) when a shove lands; ``ring_out`` (detail ``pushed``
-    if the balls touched within the last second, else ``fell``); ``timeout``.
+    if the balls touched within the last 2 s, else ``fell``); ``timeout``.
 
 Starting state
     Seat 0 starts in the lower half of the disc at a seeded angle and radius; seat 1
@@ -47,7 +47,7 @@ import pymunk
 
 from envs.arena import PHYSICS_DT, Arena
 from envs.controls import ActionTable, Controller
-from envs.features import Feature, FeatureSpec, flag
+from envs.features import Feature, FeatureSpec, flag, unit
 
 PLATFORM_RADIUS = 5.0  # m, the ring a ball's centre must stay inside
 BALL_RADIUS = 0.5  # m
@@ -64,7 +64,7 @@ SPEED_BOUND = TOP_SPEED + SHOVE_SPEED  # m/s, the velocity features' full scale
 START_RADIUS = (2.0, 3.0)  # m, seeded distance of seat 0 from the centre
 START_SPREAD = math.radians(35.0)  # seat 0 starts within this angle of straight down
 START_JITTER = 0.15  # m, seat 1's offset from the exact mirror image
-CONTACT_MEMORY = 1.0  # s, a ring out within this long after a touch counts as "pushed"
+CONTACT_MEMORY = 2.0  # s, a ring out within this long after a touch or shove counts as "pushed"
 _COOLDOWN_STEPS = int(round(SHOVE_COOLDOWN / PHYSICS_DT))
 _CONTACT_STEPS = int(round(CONTACT_MEMORY / PHYSICS_DT))
 _DAMPING_PER_SECOND = math.exp(-ROLL_DAMPING)  # pymunk's space.damping: velocity kept per second
@@ -251,7 +251,7 @@ class SumoArena(Arena):
             closing / (2.0 * V),
             align,
             flag(dist <= _REACH_DIST), me.cooldown / _COOLDOWN_STEPS, rival.cooldown / _COOLDOWN_STEPS,
-            (self.max_steps - self.step_count) / self.max_steps if self.step_count < self.max_steps else 0.0,
+            unit(self.time_left, 0.0, self.time_limit),
         ]
         return np.clip(np.array(out, dtype=np.float32), FEATURES.low, FEATURES.high)
 
