@@ -49,6 +49,8 @@ DRAWERS: dict[str, type[Drawer]] = {
 TOP_MARGIN = 1.06
 #: top view: the camera leans this far (radians) off vertical so "up" on screen is defined
 TOP_TILT = 1e-3
+#: chase view: share of the gap to the entity's heading the camera turns per call
+CHASE_EASE = 0.2
 
 
 class ArenaScene:
@@ -76,6 +78,7 @@ class ArenaScene:
         state = probe.render_state()
         self._removed = False
         self._state: dict[str, Any] | None = None
+        self._heading: float | None = None  # eased entity heading of the chase view
         with self._atomic():
             self._root = scene.add_frame(self.prefix, show_axes=False)
             self._drawer = drawer_cls(scene, self.prefix, state)
@@ -122,9 +125,11 @@ class ArenaScene:
         arena in the tab's window; seat 1 sees it rotated by 180 degrees so its own
         side is at the bottom of the screen, like seat 0.
 
-        ``"chase"``: behind and above ``follow`` (default: the seat's own entity in
-        the last state drawn), looking along ``heading`` (radians, world frame) or,
-        without one, towards the arena centre. Call it every tick to keep following.
+        ``"chase"``: behind and above ``follow``, looking along ``heading`` (radians,
+        world frame) or, without one, towards the arena centre. Without ``follow`` it
+        follows the seat's own entity in the last state drawn, and an entity that has
+        a heading of its own (a soccer car) sets the heading, eased a little per call.
+        Call it every tick to keep following.
 
         A client that has not reported its camera yet (it does so before
         ``on_client_connect`` fires) is left alone.
@@ -153,7 +158,8 @@ class ArenaScene:
         ex, ey = self._drawer.extent()
         aspect = aspect if aspect > 0 else 16 / 9
         half_fov = 0.5 * (fov if 0.05 < fov < 3.0 else math.radians(75.0))
-        height = TOP_MARGIN * max(ey, ex / aspect) / math.tan(half_fov) + 1.0
+        # things of height z at the edge are nearer the lens: lift the camera by that much
+        height = TOP_MARGIN * max(ey, ex / aspect) / math.tan(half_fov) + self._drawer.tallest
         toward_far_side = 1.0 if seat == 0 else -1.0  # screen "up" is +y for seat 0, -y for seat 1
         position = np.array([0.0, -toward_far_side * TOP_TILT * height, height])
         return position, np.zeros(3)
@@ -165,6 +171,8 @@ class ArenaScene:
         if follow is None:
             if self._state is not None:
                 follow = self._drawer.entity_xy(self._state, seat)
+                if heading is None:
+                    heading = self._smoothed_heading(self._drawer.entity_heading(self._state, seat))
             else:  # nothing drawn yet: stand on the seat's own side of the arena
                 ey = self._drawer.extent()[1]
                 follow = (0.0, -0.6 * ey if seat == 0 else 0.6 * ey)
@@ -182,6 +190,18 @@ class ArenaScene:
         position = np.array([fx - dx * back, fy - dy * back, height])
         look_at = np.array([fx + dx * ahead, fy + dy * ahead, 0.3])
         return position, look_at
+
+    def _smoothed_heading(self, target: float | None) -> float | None:
+        """The entity's own heading, eased so a spinning car does not whip the camera round."""
+        if target is None:
+            self._heading = None
+            return None
+        if self._heading is None:
+            self._heading = target
+        else:
+            error = math.remainder(target - self._heading, math.tau)
+            self._heading = math.remainder(self._heading + CHASE_EASE * error, math.tau)
+        return self._heading
 
     # ------------------------------------------------------------------ teardown
     def remove(self) -> None:

@@ -21,6 +21,8 @@ class Drawer(ABC):
     arena: ClassVar[str]
     #: chase camera: distance behind the followed entity, height, look-ahead distance (m)
     chase: ClassVar[tuple[float, float, float]] = (6.0, 4.5, 4.0)
+    #: height (m) of the tallest thing near the arena's edge; the top view keeps it in frame
+    tallest: ClassVar[float] = 1.5
 
     def __init__(self, scene: viser.SceneApi, prefix: str, state: dict[str, Any]):
         self.scene = scene
@@ -62,3 +64,7 @@ class Drawer(ABC):
     @abstractmethod
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         """Where the seat's own entity (tank, ball, car, fighter) is."""
+
+    def entity_heading(self, state: dict[str, Any], seat: int) -> float | None:
+        """The way the seat's entity points, if a chase camera should follow it (cars do)."""
+        return None

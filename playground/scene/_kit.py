@@ -26,6 +26,17 @@ LINE_WHITE = (245, 245, 240)
 Color = tuple[int, int, int]
 
 
+def _srgb_to_linear_table() -> np.ndarray:
+    c = np.arange(256) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return np.round(lin * 255.0).astype(np.uint8)
+
+
+#: viser's client reads batched colours as linear RGB (three.js working colour space);
+#: the palette here is sRGB, as people pick colours. Batch converts through this table.
+SRGB_TO_LINEAR = _srgb_to_linear_table()
+
+
 def shade(color: Sequence[int], factor: float) -> Color:
     """Darker (factor < 1) or lighter towards white (factor > 1) version of a colour."""
     if factor <= 1.0:
@@ -172,6 +183,8 @@ def rect_outline_segments(cx: float, cy: float, hx: float, hy: float):
 class Batch:
     """One batched-mesh node for every instance of one entity type.
 
+    Colours are given in sRGB (0-255) and sent as the linear values viser expects.
+
     ``per_instance_colors`` / ``scaled``: whether each ``set`` call carries (N, 3)
     colours / scales. Without them the batch has one colour and unit scale, and a
     change of instance count needs only positions and orientations.
@@ -204,7 +217,7 @@ class Batch:
             batched_wxyzs=identity_quats(1),
             batched_positions=parked,
             batched_scales=np.ones((1, 3), np.float32) if scaled else None,
-            batched_colors=np.array([color], np.uint8) if per_instance_colors else color,
+            batched_colors=SRGB_TO_LINEAR[np.array([color] if per_instance_colors else color, np.uint8)],
             opacity=opacity,
             flat_shading=flat_shading,
             cast_shadow=cast_shadow,
@@ -241,7 +254,7 @@ class Batch:
         if self.per_instance_colors:
             if colors is None or colors.shape != (n, 3):
                 raise ValueError(f"{self.name}: needs (N, 3) colours per set(), N = {n}")
-            h.batched_colors = colors
+            h.batched_colors = SRGB_TO_LINEAR[np.asarray(colors, np.uint8)]
         h.batched_positions = positions
         h.batched_wxyzs = wxyzs
         if not self.count:

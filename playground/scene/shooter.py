@@ -62,6 +62,7 @@ def rect_blocks(rects, height: float) -> tuple[np.ndarray, np.ndarray]:
 class ShooterDrawer(Drawer):
     arena = "shooter"
     chase = (5.5, 4.5, 4.0)
+    tallest = COVER_HEIGHT
 
     def build(self, state: dict[str, Any]) -> None:
         h = float(state["arena_half"])

@@ -66,6 +66,7 @@ def pitch_outline(w: float, h: float, c: float, g: float, d: float) -> list[tupl
 class SoccerDrawer(Drawer):
     arena = "soccer"
     chase = (8.0, 5.0, 6.0)
+    tallest = GOAL_HEIGHT
 
     def build(self, state: dict[str, Any]) -> None:
         w = float(state["pitch_half_width"])
@@ -158,6 +159,9 @@ class SoccerDrawer(Drawer):
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         car = state["cars"][seat]
         return float(car["x"]), float(car["y"])
+
+    def entity_heading(self, state: dict[str, Any], seat: int) -> float | None:
+        return float(state["cars"][seat]["angle"])
 
     def update(self, state: dict[str, Any]) -> None:
         b = state["ball"]

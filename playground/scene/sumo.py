@@ -29,6 +29,7 @@ SINK_RATE = 2.0  # m of drop per m past the edge
 class SumoDrawer(Drawer):
     arena = "sumo"
     chase = (4.5, 3.5, 2.0)
+    tallest = 1.0
 
     def build(self, state: dict[str, Any]) -> None:
         r = float(state["platform_radius"])

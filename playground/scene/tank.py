@@ -41,6 +41,7 @@ PIP_Z = 1.35  # m
 class TankDrawer(Drawer):
     arena = "tank"
     chase = (7.0, 5.0, 4.0)
+    tallest = PIP_Z + PIP_SIZE
 
     def build(self, state: dict[str, Any]) -> None:
         h = float(state["arena_half"])
