@@ -1,10 +1,10 @@
-"""Sumo ring: a disc platform over a dark void, two balls, dash-ready halos.
+"""Sumo ring: a disc platform over a dark void, two balls, shove-ready halos.
 
 Looks: a straw-coloured disc (a flat cylinder) with a white edge ring just inside
 its rim marking the ring-out line (a ball is out when its centre crosses it), over
 a dark floor far below. The balls are seat-coloured spheres (seat 0 green, seat 1
 red); a ball whose centre is past the edge sinks as it goes. A light halo on the
-platform under a ball means its dash is ready.
+platform under a ball means its shove is ready (off cooldown).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ class SumoDrawer(Drawer):
         self.static("edge_ring", ring(r - EDGE_WIDTH, r, 0.01, z0=0.0, sections=72), [(0, 0, 0)], EDGE,
                     flat_shading=True, cast_shadow=False)
         self.balls = self.batch("balls", sphere(br, 3), per_instance_colors=True)
-        self.halos = self.batch("dash_halos", ring(br * 0.9, br * 1.3, 0.01, z0=0.012, sections=32),
+        self.halos = self.batch("ready_halos", ring(br * 0.9, br * 1.3, 0.01, z0=0.012, sections=32),
                                 per_instance_colors=True, flat_shading=True, cast_shadow=False)
         self._ball_colors = seat_colors([0, 1])
 
@@ -65,8 +65,13 @@ class SumoDrawer(Drawer):
             x, y = float(b["x"]), float(b["y"])
             past_edge = max(0.0, math.hypot(x, y) - self.radius)
             pos[seat] = (x, y, self.ball_radius - SINK_RATE * past_edge)
-            if b.get("dash_ready", 0.0) > 0.5 and past_edge == 0.0:
+            if _ready(b) and past_edge == 0.0:
                 halos.append((x, y, 0.0))
                 owners.append(seat)
         self.balls.set(pos, colors=self._ball_colors)
         self.halos.set(np.array(halos, np.float32).reshape(-1, 3), colors=seat_colors(owners, 1.5))
+
+
+def _ready(ball: dict[str, Any]) -> bool:
+    """Whether the ball's shove (``dash`` in early versions of the arena) is off cooldown."""
+    return float(ball.get("shove_ready", ball.get("dash_ready", 0.0))) > 0.5

@@ -1,0 +1,336 @@
+"""ArenaScene on a real viser server: nodes, instance counts and positions read back from the
+handles after real render states, zero and many bullets, layout changes, removal, and the
+camera views (one test drives a headless Chromium tab to check the camera really moves)."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+
+import numpy as np
+import pytest
+import viser
+
+from envs.registry import make_arena
+from playground.scene import DRAWERS, VIEWS, ArenaScene
+from playground.scene._kit import SEAT_COLORS, SRGB_TO_LINEAR, Batch, box, quat_z, shade
+from playground.scene.shooter import TRACER_LINGER
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server():
+    s = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    yield s
+    s.stop()
+
+
+def nodes_under(scene: viser.SceneApi, prefix: str) -> set[str]:
+    return {n for n in scene._handle_from_node_name if n == prefix or n.startswith(prefix + "/")}
+
+
+def play(name: str, steps: int, seed: int = 0, hold: dict[str, float] | None = None):
+    """A reset arena after ``steps`` of seeded random play (buttons in ``hold`` forced)."""
+    arena = make_arena(name)
+    arena.reset(seed)
+    rng = np.random.default_rng(seed)
+    c = arena.controller
+    names = list(c.axes) + list(c.buttons)
+    for i in range(steps):
+        if arena.done:
+            break
+        pair = []
+        for _ in range(2):
+            u = rng.uniform(c.low, c.high).astype(np.float32)
+            for key, value in (hold or {}).items():
+                u[names.index(key)] = value
+            pair.append(u)
+        arena.step(*pair)
+    return arena
+
+
+def positions(batch: Batch) -> np.ndarray:
+    """The instances a batch shows (none when hidden), read back from the viser handle."""
+    h = batch.handle
+    if not h.visible:
+        return np.zeros((0, 3), np.float32)
+    assert h.batched_positions.shape[0] == h.batched_wxyzs.shape[0] == batch.count
+    return np.asarray(h.batched_positions)
+
+
+def linear(color, factor: float = 1.0) -> np.ndarray:
+    return SRGB_TO_LINEAR[np.array(shade(color, factor), np.uint8)]
+
+
+# ---------------------------------------------------------------------- every arena
+def test_every_registered_arena_has_a_drawer():
+    from envs.registry import ARENAS
+
+    assert set(ARENAS) == set(DRAWERS)
+    assert VIEWS == ("top", "chase")
+
+
+def test_scene_builds_updates_and_removes(server, arena_name):
+    prefix = f"/t_{arena_name}"
+    scene = ArenaScene(server.scene, arena_name, prefix=prefix)
+    built = nodes_under(server.scene, prefix)
+    assert prefix in built and len(built) > 5
+    for steps in (0, 1, 90):
+        arena = play(arena_name, steps, seed=3)
+        with server.atomic():
+            scene.update(arena.render_state())
+    for key, batch in scene.batches.items():
+        assert batch.handle.name == f"{prefix}/{key}" and batch.handle.name in built
+        h = batch.handle
+        assert h.batched_positions.shape[0] == h.batched_wxyzs.shape[0]
+        if batch.scaled:
+            assert h.batched_scales.shape == (h.batched_positions.shape[0], 3)
+        if batch.per_instance_colors:
+            assert h.batched_colors.shape == (h.batched_positions.shape[0], 3)
+    ex, ey = scene._drawer.extent()
+    assert ex > 3 and ey > 3
+    scene.remove()
+    assert nodes_under(server.scene, prefix) == set()
+    scene.update(arena.render_state())  # harmless after removal
+    scene.remove()  # idempotent
+    assert nodes_under(server.scene, prefix) == set()
+
+
+def test_unknown_arena_is_refused(server):
+    with pytest.raises(ValueError, match="tank"):
+        ArenaScene(server.scene, "chess")
+
+
+# ---------------------------------------------------------------------- tank
+def test_tank_hulls_turrets_bullets_and_pips(server):
+    scene = ArenaScene(server.scene, "tank", prefix="/t_tank_detail")
+    b = scene.batches
+    arena = play("tank", 0)
+    state = arena.render_state()
+    assert len(state["bullets"]) == 0
+    scene.update(state)
+    assert len(positions(b["bullets"])) == 0 and not b["bullets"].handle.visible  # zero bullets: hidden
+    hulls = positions(b["hulls"])
+    for seat, t in enumerate(state["tanks"]):
+        assert hulls[seat][:2] == pytest.approx([t["x"], t["y"]], abs=1e-5)
+    np.testing.assert_allclose(b["turrets"].handle.batched_wxyzs, quat_z([t["turret"] for t in state["tanks"]]),
+                               atol=1e-6)
+    np.testing.assert_array_equal(b["hulls"].handle.batched_colors, [linear(SEAT_COLORS[0]), linear(SEAT_COLORS[1])])
+    assert len(positions(b["health_pips"])) == sum(t["health"] for t in state["tanks"])
+
+    arena = play("tank", 120, seed=1, hold={"fire": 1.0})  # real bullets in flight
+    state = arena.render_state()
+    assert len(state["bullets"]) > 0
+    scene.update(state)
+    shown = positions(b["bullets"])
+    np.testing.assert_allclose(shown[:, :2], state["bullets"][:, :2], atol=1e-5)
+
+    many = dict(state)
+    rng = np.random.default_rng(0)
+    many["bullets"] = np.column_stack(
+        [rng.uniform(-9, 9, (400, 2)), rng.integers(0, 2, 400)]
+    ).astype(np.float32)
+    scene.update(many)
+    shown = positions(b["bullets"])
+    assert shown.shape == (400, 3)
+    np.testing.assert_allclose(shown[:, :2], many["bullets"][:, :2], atol=1e-5)
+    owner1 = many["bullets"][:, 2] == 1
+    np.testing.assert_array_equal(b["bullets"].handle.batched_colors[owner1][0], linear(SEAT_COLORS[1], 1.35))
+
+    scene.update(play("tank", 0).render_state())  # back to none
+    assert b["bullets"].count == 0 and not b["bullets"].handle.visible
+    scene.remove()
+
+
+# ---------------------------------------------------------------------- sumo
+def test_sumo_balls_and_ready_halos(server):
+    scene = ArenaScene(server.scene, "sumo", prefix="/t_sumo_detail")
+    b = scene.batches
+    state = play("sumo", 30, seed=2).render_state()
+    scene.update(state)
+    balls = positions(b["balls"])
+    for seat, ball in enumerate(state["balls"]):
+        assert balls[seat] == pytest.approx([ball["x"], ball["y"], state["ball_radius"]], abs=1e-5)
+    assert len(positions(b["ready_halos"])) == 2  # nobody has shoved yet
+    cooling = dict(state, balls=[dict(state["balls"][0], shove_ready=0.0), state["balls"][1]])
+    scene.update(cooling)
+    halos = positions(b["ready_halos"])
+    assert len(halos) == 1 and halos[0][:2] == pytest.approx(balls[1][:2], abs=1e-5)
+    np.testing.assert_array_equal(b["ready_halos"].handle.batched_colors, [linear(SEAT_COLORS[1], 1.5)])
+    scene.remove()
+
+
+# ---------------------------------------------------------------------- soccer
+def test_soccer_cars_ball_and_boost_flames(server):
+    scene = ArenaScene(server.scene, "soccer", prefix="/t_soccer_detail")
+    b = scene.batches
+    assert len(positions(b["posts"])) == 4 and len(positions(b["nets"])) == 6
+    state = play("soccer", 40, seed=4, hold={"boost": 0.0}).render_state()
+    scene.update(state)
+    assert len(positions(b["boost_flames"])) == 0
+    cars = positions(b["car_bodies"])
+    for seat, car in enumerate(state["cars"]):
+        assert cars[seat][:2] == pytest.approx([car["x"], car["y"]], abs=1e-5)
+    np.testing.assert_allclose(b["car_bodies"].handle.batched_wxyzs, quat_z([c["angle"] for c in state["cars"]]),
+                               atol=1e-6)
+    assert positions(b["ball"])[0][:2] == pytest.approx([state["ball"]["x"], state["ball"]["y"]], abs=1e-5)
+    state = play("soccer", 10, seed=4, hold={"boost": 1.0, "throttle": 1.0}).render_state()
+    boosting = [c for c in state["cars"] if c["boosting"]]
+    assert boosting
+    scene.update(state)
+    flames = positions(b["boost_flames"])
+    assert len(flames) == len(boosting)
+    assert flames[0][:2] == pytest.approx([boosting[0]["x"], boosting[0]["y"]], abs=1e-5)
+    scene.remove()
+
+
+# ---------------------------------------------------------------------- shooter
+def test_shooter_fighters_pickups_tracers_and_cover(server):
+    scene = ArenaScene(server.scene, "shooter", prefix="/t_shooter_detail")
+    b = scene.batches
+    arena = play("shooter", 0, seed=0)
+    state = arena.render_state()
+    scene.update(state)
+    assert len(positions(b["cover"])) == len(state["cover"])
+    assert len(positions(b["tracers"])) == 0
+    meds = sum(p["available"] > 0.5 and p["kind"] == "med" for p in state["pickups"])
+    assert len(positions(b["med_packs"])) == len(positions(b["med_crosses"])) == meds
+    fighters = positions(b["fighters"])
+    for seat, f in enumerate(state["fighters"]):
+        assert fighters[seat][:2] == pytest.approx([f["x"], f["y"]], abs=1e-5)
+
+    # fire until a step has shots: tracers show, linger fading, then go
+    rng = np.random.default_rng(0)
+    c = arena.controller
+    fire = c.buttons.index("fire") + len(c.axes)
+    for _ in range(300):
+        u = [rng.uniform(c.low, c.high).astype(np.float32) for _ in range(2)]
+        u[0][fire] = u[1][fire] = 1.0
+        u[0][len(c.axes) + c.buttons.index("sprint")] = u[1][len(c.axes) + c.buttons.index("sprint")] = 0.0
+        arena.step(*u)
+        state = arena.render_state()
+        if state["shots"]:
+            break
+    assert state["shots"]
+    scene.update(state)
+    tracers = positions(b["tracers"])
+    assert len(tracers) == len(state["shots"])
+    x0, y0, x1, y1 = state["shots"][0][:4]
+    assert tracers[0][:2] == pytest.approx([(x0 + x1) / 2, (y0 + y1) / 2], abs=1e-4)
+    assert b["tracers"].handle.batched_scales[0][0] == pytest.approx(math.hypot(x1 - x0, y1 - y0), abs=1e-4)
+    quiet = dict(state, shots=[])
+    for _ in range(TRACER_LINGER - 1):
+        scene.update(quiet)
+        assert len(positions(b["tracers"])) == len(state["shots"])
+    scene.update(quiet)
+    assert len(positions(b["tracers"])) == 0
+
+    # taken pickups are hidden
+    gone = dict(quiet, pickups=[dict(p, available=0.0) for p in state["pickups"]])
+    scene.update(gone)
+    assert len(positions(b["med_packs"])) == len(positions(b["ammo_packs"])) == 0
+
+    # a new match on another seeded layout moves the cover
+    first = state["layout"]
+    for seed in range(1, 40):
+        other = play("shooter", 0, seed=seed).render_state()
+        if other["layout"] != first:
+            break
+    assert other["layout"] != first
+    scene.update(other)
+    cover = positions(b["cover"])
+    expected = np.array([((r[0] + r[2]) / 2, (r[1] + r[3]) / 2) for r in other["cover"]], np.float32)
+    np.testing.assert_allclose(cover[:, :2], expected, atol=1e-5)
+    scene.remove()
+
+
+# ---------------------------------------------------------------------- batches and views
+def test_batch_refuses_mismatched_arrays(server):
+    batch = Batch(server.scene, "/t_batch", box(1, 1, 1), per_instance_colors=True, scaled=True)
+    with pytest.raises(ValueError):
+        batch.set(np.zeros((3, 3)), scales=np.ones((3, 3), np.float32))  # no colours
+    with pytest.raises(ValueError):
+        batch.set(np.zeros((3, 3)), np.zeros((2, 4), np.float32), np.ones((3, 3), np.float32),
+                  np.zeros((3, 3), np.uint8))
+    batch.set(np.zeros((3, 3)), scales=np.ones((3, 3), np.float32), colors=np.zeros((3, 3), np.uint8))
+    assert batch.count == 3 and batch.handle.visible
+    batch.handle.remove()
+
+
+def test_view_poses(server):
+    scene = ArenaScene(server.scene, "soccer", prefix="/t_views")
+    fov, aspect = math.radians(75), 4 / 3
+    p0, look0 = scene.top_pose(fov, aspect, seat=0)
+    p1, _ = scene.top_pose(fov, aspect, seat=1)
+    assert look0 == pytest.approx([0, 0, 0])
+    assert p0[2] > 15 and p0[:2] == pytest.approx([0, 0], abs=0.1)
+    assert p0[1] < 0 < p1[1]  # the tilt sets which way is up on screen: seat 1 sees it turned
+    ex, ey = scene._drawer.extent()
+    half = math.atan(max(ey, ex / aspect) / (p0[2] - scene._drawer.tallest))
+    assert half < fov / 2  # the whole pitch fits
+    pos, look = scene.chase_pose((2.0, 3.0), 0.0, seat=0)
+    assert pos[0] < 2.0 < look[0] and pos[1] == pytest.approx(3.0) and pos[2] > 2
+    pos, look = scene.chase_pose((0.0, -10.0), None, seat=0)  # towards the centre
+    assert pos[1] < -10 < look[1]
+    state = play("soccer", 5, seed=1).render_state()
+    scene.update(state)
+    car = state["cars"][1]
+    pos, look = scene.chase_pose(None, None, seat=1)  # follows seat 1's car along its heading
+    direction = np.array([math.cos(car["angle"]), math.sin(car["angle"])])
+    assert np.dot(look[:2] - pos[:2], direction) > 0
+    with pytest.raises(ValueError):
+        scene.set_view(None, "side")  # type: ignore[arg-type]
+    scene.remove()
+
+
+@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Chromium at /usr/bin/chromium")
+def test_set_view_moves_a_real_tab_camera(server):
+    from playwright.sync_api import sync_playwright
+
+    connected: list[viser.ClientHandle] = []
+    server.on_client_connect(lambda client: connected.append(client))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        try:
+            page = browser.new_page(viewport={"width": 640, "height": 480})
+            page.goto(f"http://127.0.0.1:{server.get_port()}")
+            deadline = time.monotonic() + 20
+            while not connected and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert connected, "the tab never connected"
+            client = connected[0]
+            scene = ArenaScene(client.scene, "tank")  # the tab's own scene
+            assert "/arena" in client.scene._handle_from_node_name
+            assert "/arena" not in server.scene._handle_from_node_name
+            scene.update(play("tank", 10).render_state())
+
+            def camera_settles_at(position) -> bool:
+                end = time.monotonic() + 10
+                while time.monotonic() < end:
+                    if np.allclose(client.camera.position, position, atol=0.05):
+                        return True
+                    time.sleep(0.05)
+                return False
+
+            scene.set_view(client, "top", seat=1)
+            want, _ = scene.top_pose(client.camera.fov, client.camera.aspect, seat=1)
+            assert camera_settles_at(want), (client.camera.position, want)
+            assert np.allclose(client.camera.look_at, 0.0, atol=0.05)
+            scene.set_view(client, "chase", seat=0)
+            want, look = scene.chase_pose(None, None, seat=0)
+            assert camera_settles_at(want), (client.camera.position, want)
+            assert np.allclose(client.camera.look_at, look, atol=0.05)
+            scene.remove()
+        finally:
+            browser.close()
