@@ -157,11 +157,17 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                 if len(groups) < total:
                     raise DatasetError(h5, f"holds {len(groups)} episodes but metadata.json counts {total}")
                 for i in range(total):
-                    g = f[f"episode_{i}"]
-                    m = _decode_attrs(g.attrs)
+                    name = f"episode_{i}"
+                    link = f.get(name, getlink=True)
+                    where = data / link.filename if isinstance(link, h5py.ExternalLink) else h5
+                    try:
+                        g = f[name]
+                        m = _decode_attrs(g.attrs)
+                    except Exception as exc:
+                        raise DatasetError(where, f"{name} cannot be read ({exc})") from None
                     for key in ("observations", "actions", "rewards"):
                         if key not in g:
-                            raise DatasetError(h5, f"episode_{i} has no {key!r}")
+                            raise DatasetError(where, f"{name} has no {key!r}")
                     s.episode_meta.append(m)
         except DatasetError:
             raise

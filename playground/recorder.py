@@ -2,10 +2,17 @@
 
 One dataset per arena and player, id ``playground/<arena>/<player>-v<N>``, stored under
 the datasets root (default ``$XDG_DATA_HOME/arena-playground/datasets``, i.e.
-``~/.local/share/arena-playground/datasets``) in Minari's own layout::
+``~/.local/share/arena-playground/datasets``) in Minari's HDF5 layout::
 
-    <root>/playground/tank/alice-v0/data/main_data.hdf5
     <root>/playground/tank/alice-v0/data/metadata.json
+    <root>/playground/tank/alice-v0/data/main_data.hdf5      episode_<i> -> external link
+    <root>/playground/tank/alice-v0/data/episodes/episode_000000.hdf5   (one file per round)
+
+``main_data.hdf5`` holds one HDF5 external link per episode (h5py and Minari follow them
+transparently; links are relative, so the dataset folder can be moved or copied whole), and
+each episode file's root group is exactly the group Minari's ``HDF5Storage`` would write.
+That keeps a commit O(one round) however large the dataset grows, and a finished episode's
+file is never written again.
 
 so ``MINARI_DATASETS_PATH=<root>`` makes ``minari.load_dataset("playground/tank/alice-v0")``
 find it (``load_dataset(id, root)`` below does that for you), and
@@ -64,17 +71,20 @@ tags (JSON list), outcome (win/loss/draw/unfinished), winner (-1: none), end_cau
 ``playground``: arena, arena_version, player, feature_names, controls, action_names,
 event_kinds, event_rows, decision_interval, format.
 
-Crash safety: a commit never modifies the live files. It loads ``main_data.hdf5`` into
-memory (HDF5 core driver), appends the episode there with Minari's own HDF5 writer, writes
-the new image and the updated ``metadata.json`` into a staging folder, fsyncs, then
-``os.replace``-s the HDF5 file and then the metadata into place. A kill at any moment
-leaves either the old or the new pair (if it falls between the two renames, the HDF5 file
-has one more complete episode than the metadata counts: readers see the old count, and the
-next commit adopts the extra episode). The first episode creates the dataset in a hidden
-staging folder that is renamed into place. Commits to one dataset are serialised with a
-file lock, so two recorders (two browser tabs) of one player can share a dataset. A failed
-write (full disk) raises ``RecorderError`` naming the file; the live files are untouched and
-the round stays in memory, so ``end_round`` may be called again (or ``abort_round``).
+Crash safety: a commit never modifies a live file in place. It builds the episode file in
+memory (HDF5 core driver, written by Minari's own ``_add_episode_to_group``), writes it under
+a temporary name and renames it into ``episodes/``; then writes a new ``main_data.hdf5``
+(with one more link) and ``metadata.json`` (counts) into a staging folder and
+``os.replace``-s them into place, HDF5 first. A kill at any moment leaves a dataset that
+loads: an episode file not yet linked is invisible and overwritten by the next commit; a
+kill between the two final renames leaves one more linked episode than ``metadata.json``
+counts, so readers see the old count and the next commit adopts the complete extra
+episode. The first round creates the dataset in a hidden staging folder renamed into place.
+With ``durable=True`` (default) files and folders are fsynced before they are renamed.
+Commits to one dataset are serialised with a file lock, so two recorders (two browser tabs)
+of one player can share a dataset. A failed write (full disk) raises ``RecorderError``
+naming the file; the live files are untouched and the round stays in memory, so
+``end_round`` may be called again (or ``abort_round``).
 """
 
 from __future__ import annotations
@@ -111,6 +121,7 @@ EVENT_ROWS = ("self", "rival", "none")
 _EVENT_INDEX = {k: i for i, k in enumerate(EVENT_KINDS)}
 _H5 = "main_data.hdf5"
 _META = "metadata.json"
+_EPISODES = "episodes"  # one HDF5 file per episode, linked from main_data.hdf5
 _GYM_PASSTHROUGH = {"winner", "end_cause"}  # keys of the gym face's info that we ignore
 _INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "executed", "dart_noise"}
 
@@ -648,8 +659,9 @@ class Recorder:
             reason = os.strerror(exc.errno) if isinstance(exc, OSError) and exc.errno else str(exc) or type(exc).__name__
             if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
                 reason += " (disk full?)"
+            where = getattr(exc, "filename", None) or target
             raise RecorderError(
-                f"could not save the round to {target}: {reason}; earlier rounds are untouched"
+                f"could not save the round to {where}: {reason}; earlier rounds are untouched"
             ) from exc
         return episode_id
 
@@ -676,13 +688,13 @@ class Recorder:
                 NAMESPACE: self.info,
             }
         )
-        image, n_before, _ = _episode_image(None, buffer, meta)
-        self._write(data / _H5, image)
-        steps = len(buffer.rewards)
-        storage.update_metadata({"total_episodes": 1, "total_steps": steps, "dataset_size": round(len(image) / 1e6, 1)})
+        (data / _EPISODES).mkdir()
+        self._write_episode(data, 0, buffer, meta)
+        self._write(data / _H5, _links_image(None, 0))
+        storage.update_metadata({"total_episodes": 1, "total_steps": len(buffer.rewards)})
         if self.durable:
             _fsync_file(data / _META)
-        return n_before
+        return 0
 
     def _stage_append(self, data: Path, staging: Path, buffer, meta) -> int:
         try:
@@ -693,17 +705,35 @@ class Recorder:
         if problem:
             raise RecorderError(f"{data / _META}: cannot append: {problem}")
         counted = int(saved.get("total_episodes", 0))
-        image, n_before, uncounted_steps = _episode_image(data / _H5, buffer, meta, counted)
-        self._write(staging / _H5, image)
-        saved["total_episodes"] = n_before + 1
-        saved["total_steps"] = int(saved.get("total_steps", 0)) + uncounted_steps + len(buffer.rewards)
-        saved["dataset_size"] = round(len(image) / 1e6, 1)
+        with h5py.File(data / _H5, "r") as f:
+            n = len(f.keys())
+            if n < counted:
+                raise RecorderError(f"{data / _H5}: holds {n} episodes but metadata.json counts {counted}")
+            # an episode left complete but uncounted by a kill between the two renames is adopted
+            uncounted = sum(int(f[f"episode_{i}"].attrs.get("total_steps", 0)) for i in range(counted, n))
+        (data / _EPISODES).mkdir(exist_ok=True)
+        self._write_episode(data, n, buffer, meta)
+        self._write(staging / _H5, _links_image(data / _H5, n))
+        saved["total_episodes"] = n + 1
+        saved["total_steps"] = int(saved.get("total_steps", 0)) + uncounted + len(buffer.rewards)
         with open(staging / _META, "w") as f:
             json.dump(saved, f)
             f.flush()
             if self.durable:
                 os.fsync(f.fileno())
-        return n_before
+        return n
+
+    def _write_episode(self, data: Path, n: int, buffer, meta) -> None:
+        """Write episode ``n`` to its own file under a temporary name, then rename it into place.
+        Not yet linked from ``main_data.hdf5``, it is invisible until the commit completes."""
+        final = data / _episode_file(n)
+        tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+        try:
+            self._write(tmp, _episode_image(buffer, meta, n))
+            os.replace(tmp, final)
+        finally:
+            tmp.unlink(missing_ok=True)
+        self._fsync_dir(final.parent)
 
     def _write(self, path: Path, image: bytes) -> None:
         with open(path, "wb") as f:
@@ -721,36 +751,33 @@ class Recorder:
                 os.close(fd)
 
 
-def _episode_image(
-    source: Path | None, buffer, meta: dict[str, Any], counted: int = 0
-) -> tuple[bytes, int, int]:
-    """The dataset's HDF5 file with the episode appended, built in memory.
+def _episode_file(n: int) -> str:
+    return f"{_EPISODES}/episode_{n:06d}.hdf5"
 
-    Returns (file image, the new episode's index, steps of episodes the metadata did not
-    count). HDF5 never touches the disk here (core driver, no backing store): a write
-    error inside HDF5 can leave its caches unflushable and crash the process at close
-    (we saw a segfault with a file-size limit), whereas a plain ``write`` of the image fails
-    with a clean OSError. The episode is written by Minari's own HDF5 writer
-    (``_add_episode_to_group``, what ``HDF5Storage.update_episodes`` calls), so the layout
-    is exactly Minari's.
+
+def _core_file(source: Path | None, tag: str) -> h5py.File:
+    """An HDF5 file held in memory (core driver, no backing store): see ``_episode_image``."""
+    if source is None:
+        return h5py.File(f"playground-{tag}-{os.getpid()}.hdf5", "w", driver="core", backing_store=False, track_order=True)
+    return h5py.File(source, "a", driver="core", backing_store=False, track_order=True)
+
+
+def _episode_image(buffer, meta: dict[str, Any], n: int) -> bytes:
+    """One episode as an HDF5 file image whose root group is the episode, built in memory.
+
+    HDF5 never touches the disk here: a write error inside HDF5 can leave its caches
+    unflushable and crash the process at close (we saw a segfault under a file-size limit),
+    whereas a plain ``write`` of the image fails with a clean OSError. The episode is written
+    by Minari's own HDF5 writer (``_add_episode_to_group``, what ``HDF5Storage.update_episodes``
+    calls), so the group's layout is exactly Minari's.
     """
     from minari.dataset._storages.hdf5_storage import _add_episode_to_group
 
-    if source is None:
-        f = h5py.File(f"playground-new-{id(buffer)}.hdf5", "w", driver="core", backing_store=False, track_order=True)
-    else:
-        f = h5py.File(source, "a", driver="core", backing_store=False, track_order=True)
-    with f:
-        n = len(f.keys())
-        if n < counted:
-            raise RecorderError(f"{source}: holds {n} episodes but metadata.json counts {counted}")
-        # an episode left complete but uncounted by a kill between the two renames is adopted
-        uncounted = sum(int(f[f"episode_{i}"].attrs.get("total_steps", 0)) for i in range(counted, n))
-        group = f.create_group(f"episode_{n}")
-        group.attrs["id"] = n
+    with _core_file(None, "episode") as f:
+        f.attrs["id"] = n
         if buffer.seed is not None:
-            group.attrs["seed"] = buffer.seed
-        group.attrs["total_steps"] = len(buffer.rewards)
+            f.attrs["seed"] = buffer.seed
+        f.attrs["total_steps"] = len(buffer.rewards)
         _add_episode_to_group(
             {
                 "observations": buffer.observations,
@@ -760,12 +787,21 @@ def _episode_image(
                 "truncations": buffer.truncations,
                 "infos": buffer.infos,
             },
-            group,
+            f,
         )
-        group.attrs.update(meta)
+        f.attrs.update(meta)
         f.flush()
-        image = f.id.get_file_image()
-    return image, n, uncounted
+        return f.id.get_file_image()
+
+
+def _links_image(source: Path | None, n: int) -> bytes:
+    """``main_data.hdf5`` with ``episode_<n>`` added as an external link to its own file."""
+    with _core_file(source, "main") as f:
+        if f"episode_{n}" in f:
+            del f[f"episode_{n}"]
+        f[f"episode_{n}"] = h5py.ExternalLink(_episode_file(n), "/")
+        f.flush()
+        return f.id.get_file_image()
 
 
 def _lock_path(folder: Path) -> Path:

@@ -209,3 +209,15 @@ def test_user_errors_are_one_line(argv, needle, capsys, tmp_path):
 
 def test_empty_root_lists_nothing(tmp_path, capsys):
     assert run_json(capsys, "demos", "list", "--root", str(tmp_path / "none"), "--json")["datasets"] == []
+
+
+def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    ep = root / "playground/tank/tess-v0/data/episodes/episode_000001.hdf5"
+    ep.write_bytes(ep.read_bytes()[:3000])
+    by_id = {d["dataset_id"]: d for d in run_json(capsys, "demos", "list", "--root", str(root), "--json")["datasets"]}
+    assert by_id["playground/tank/tess-v0"]["error"].startswith(f"{ep}: episode_1 cannot be read")
+    assert by_id["playground/sumo/sam-v0"]["error"] is None
+    with pytest.raises(DatasetError) as exc:
+        load_demonstrations(["playground/tank/tess-v0"], "tank", root=root)
+    assert exc.value.path == ep

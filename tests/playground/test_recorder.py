@@ -387,3 +387,52 @@ def test_unwritable_root_is_a_clear_error(tmp_path):
         rec.end_round(np.zeros(25), winner=None, end_cause=None)
     assert str(blocker) in str(exc.value)
     assert rec.recording  # the round is kept for a retry
+
+
+def test_an_uncounted_episode_left_by_a_kill_between_renames_is_adopted(tmp_path):
+    """The state a kill between replacing main_data.hdf5 and metadata.json leaves behind:
+    readers see the old count; the next commit adopts the complete extra episode."""
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec = Recorder(tmp_path, "tank", "adopt")
+    for n in (3, 4):
+        rec.begin_round(seed=n, seat=0, opponent="x")
+        for _ in range(n):
+            rec.record(obs, cls.actions.table[1])
+        rec.end_round(obs, winner=None, end_cause="timeout")
+    meta_file = rec.h5_path.parent / "metadata.json"
+    meta = json.loads(meta_file.read_text())
+    meta["total_episodes"], meta["total_steps"] = 1, 3
+    meta_file.write_text(json.dumps(meta))
+    assert [len(e) for e in load_dataset(rec.dataset_id, tmp_path)] == [3]
+    rec.begin_round(seed=5, seat=0, opponent="x")
+    for _ in range(5):
+        rec.record(obs, cls.actions.table[1])
+    assert rec.end_round(obs, winner=None, end_cause="timeout").episode_id == 2
+    ds = load_dataset(rec.dataset_id, tmp_path)
+    assert [len(e) for e in ds] == [3, 4, 5] and ds.total_steps == 12
+
+
+def test_layout_is_one_linked_file_per_episode(tmp_path):
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec = Recorder(tmp_path, "tank", "layout")
+    for n in (2, 3):
+        rec.begin_round(seed=n, seat=0, opponent="x")
+        for _ in range(n):
+            rec.record(obs, cls.actions.table[1])
+        rec.end_round(obs, winner=None, end_cause="timeout")
+    data = rec.h5_path.parent
+    first = (data / "episodes/episode_000000.hdf5").read_bytes()
+    with h5py.File(rec.h5_path, "r") as f:
+        assert {k: f.get(k, getlink=True).filename for k in f} == {
+            "episode_0": "episodes/episode_000000.hdf5", "episode_1": "episodes/episode_000001.hdf5"}
+    rec.begin_round(seed=9, seat=0, opponent="x")
+    rec.record(obs, cls.actions.table[1])
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    assert (data / "episodes/episode_000000.hdf5").read_bytes() == first  # finished rounds are never rewritten
+    moved = tmp_path / "elsewhere"
+    rec.path.rename(moved)  # links are relative: the folder can move
+    from minari import MinariDataset
+
+    assert [len(e) for e in MinariDataset(moved / "data")] == [2, 3, 1]
