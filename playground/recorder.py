@@ -40,7 +40,10 @@ Using it from a match loop (the UI calls exactly this; so does ``demos generate`
 
 ``end_round`` commits the episode to disk before it returns (``saved.episode_id``,
 ``saved.path``); a round in progress lives only in memory, so killing the process loses
-at most that round.
+at most that round. Afterwards ``rec.retag(saved.episode_id, ["keeper"])`` replaces a
+committed round's tags, and ``rec.summary()`` gives the numbers for a demonstrations panel
+(episodes, minutes, per-opponent breakdown; see ``playground.demos``). ``rec.recording``,
+``rec.round_seconds`` and ``rec.dataset_id`` feed a REC indicator.
 
 What an episode holds (``N`` decisions; Minari's convention: ``infos`` rows pair with
 ``observations`` rows, row 0 belongs to the start, row ``t+1`` describes decision ``t``):
@@ -562,6 +565,44 @@ class Recorder:
             episode_id = self._commit(buffer, meta)
             self._round = None
             return SavedEpisode(self.dataset_id, episode_id, n, float(meta["duration_s"]), self.h5_path)
+
+    def retag(self, episode_id: int, tags: Iterable[str]) -> None:
+        """Replace the tags of a committed round (e.g. the one just finished).
+
+        The episode's file is rewritten as a whole under a temporary name and renamed, so a
+        crash leaves either the old or the new tags.
+        """
+        data = self.path / "data"
+        try:
+            with _file_lock(_lock_path(self.path)):
+                with h5py.File(data / _H5, "r") as f:
+                    link = f.get(f"episode_{int(episode_id)}", getlink=True)
+                if not isinstance(link, h5py.ExternalLink):
+                    raise RecorderError(f"{data / _H5}: no episode {episode_id} recorded by the playground")
+                final = data / link.filename
+                with _core_file(final, "retag") as f:
+                    f.attrs["tags"] = json.dumps([str(t) for t in tags])
+                    f.flush()
+                    image = f.id.get_file_image()
+                tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+                try:
+                    self._write(tmp, image)
+                    os.replace(tmp, final)
+                finally:
+                    tmp.unlink(missing_ok=True)
+        except RecorderError:
+            raise
+        except Exception as exc:
+            raise RecorderError(f"could not retag episode {episode_id} of {data / _H5}: {exc}") from exc
+
+    def summary(self):
+        """The dataset's ``playground.demos.DatasetSummary`` (episodes, minutes, per-opponent
+        breakdown) for a demonstrations panel, or None before the first commit."""
+        from playground.demos import summary
+
+        if not (self.path / "data" / _META).exists():
+            return None
+        return summary(self.dataset_id, self.root)
 
     # ------------------------------------------------------------------ building an episode
     def _episode(self, r: _Round, final_obs, winner, end_cause, score):

@@ -436,3 +436,23 @@ def test_layout_is_one_linked_file_per_episode(tmp_path):
     from minari import MinariDataset
 
     assert [len(e) for e in MinariDataset(moved / "data")] == [2, 3, 1]
+
+
+def test_retag_a_committed_round_and_summary(tmp_path):
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec = Recorder(tmp_path, "tank", "tagger")
+    assert rec.summary() is None
+    for n in (2, 3):
+        rec.begin_round(seed=n, seat=0, opponent="heuristic:1", tags=["raw"])
+        for _ in range(n):
+            rec.record(obs, cls.actions.table[1])
+        rec.end_round(obs, winner=0, end_cause="kill")
+    load_dataset(rec.dataset_id, tmp_path)[0]  # episodes read in this process before the rewrite
+    rec.retag(1, ["keeper", "clean"])
+    metas = list(load_dataset(rec.dataset_id, tmp_path).storage.get_episode_metadata([0, 1]))
+    assert [json.loads(m["tags"]) for m in metas] == [["raw"], ["keeper", "clean"]]
+    s = rec.summary()
+    assert s.episodes == 2 and s.opponents["heuristic:1"]["win"] == 2
+    with pytest.raises(RecorderError, match="no episode 7"):
+        rec.retag(7, ["x"])
