@@ -694,6 +694,7 @@ class ShooterArena(Arena):
         return {
             "arena_half": ARENA_HALF,
             "fighter_radius": FIGHTER_RADIUS,
+            "max_health": MAX_HEALTH,
             "layout": self.layout["name"],
             "walls": [[-h - w, -h - w, h + w, -h], [-h - w, h, h + w, h + w], [-h - w, -h, -h, h], [h, -h, h + w, h]],
             "cover": [list(b) for b in self.cover],
