@@ -12,9 +12,9 @@ the datasets root (default ``$XDG_DATA_HOME/arena-playground/datasets``, i.e.
 transparently; links are relative, so the dataset folder can be moved or copied whole), and
 each episode file's root group is exactly the group Minari's ``HDF5Storage`` would write.
 That keeps a commit O(one round) however large the dataset grows, and a finished episode's
-file is never written again.
+file is never written again (except by ``retag``, which replaces it whole).
 
-so ``MINARI_DATASETS_PATH=<root>`` makes ``minari.load_dataset("playground/tank/alice-v0")``
+``MINARI_DATASETS_PATH=<root>`` makes ``minari.load_dataset("playground/tank/alice-v0")``
 find it (``load_dataset(id, root)`` below does that for you), and
 ``recover_environment()`` gives ``playground/Tank-v0`` with ``action_mode="continuous"``
 (pass ``opponent=...`` to choose the bot; the arenas register on ``import envs``).
@@ -671,6 +671,7 @@ class Recorder:
         staging = None
         try:
             with _file_lock(_lock_path(folder)):
+                _remove_leftovers(folder)  # of a commit killed midway; we hold the lock
                 try:
                     if not (folder / "data" / _META).exists():
                         if folder.exists():
@@ -843,6 +844,15 @@ def _links_image(source: Path | None, n: int) -> bytes:
         f[f"episode_{n}"] = h5py.ExternalLink(_episode_file(n), "/")
         f.flush()
         return f.id.get_file_image()
+
+
+def _remove_leftovers(folder: Path) -> None:
+    for p in [*folder.parent.glob(f".{folder.name}.new-*"), *folder.glob(".staging-*"),
+              *(folder / "data" / _EPISODES).glob(".*.tmp-*")]:
+        if p.is_dir():
+            _rmtree(p)
+        else:
+            p.unlink(missing_ok=True)
 
 
 def _lock_path(folder: Path) -> Path:

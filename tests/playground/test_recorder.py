@@ -329,6 +329,8 @@ def test_sigkill_during_commits_never_corrupts(tmp_path, delay):
     saved = rec.end_round(obs, winner=None, end_cause="timeout")
     assert saved.episode_id >= n
     assert load_dataset("playground/tank/crash-v0", root).total_episodes == saved.episode_id + 1
+    leftovers = [p.name for p in (root / "playground/tank").rglob(".*") if not p.name.endswith(".lock")]
+    assert leftovers == []  # whatever the killed commit left behind was cleaned up
 
 
 DISK_CHILD = textwrap.dedent(
@@ -427,9 +429,14 @@ def test_layout_is_one_linked_file_per_episode(tmp_path):
     with h5py.File(rec.h5_path, "r") as f:
         assert {k: f.get(k, getlink=True).filename for k in f} == {
             "episode_0": "episodes/episode_000000.hdf5", "episode_1": "episodes/episode_000001.hdf5"}
+    # what a commit killed midway leaves behind is removed by the next one
+    (rec.path / ".staging-999").mkdir()
+    (data / "episodes/.episode_000002.hdf5.tmp-999").write_bytes(b"half")
     rec.begin_round(seed=9, seat=0, opponent="x")
     rec.record(obs, cls.actions.table[1])
     rec.end_round(obs, winner=None, end_cause="timeout")
+    assert not (rec.path / ".staging-999").exists()
+    assert sorted(p.name for p in (data / "episodes").iterdir()) == [f"episode_00000{i}.hdf5" for i in range(3)]
     assert (data / "episodes/episode_000000.hdf5").read_bytes() == first  # finished rounds are never rewritten
     moved = tmp_path / "elsewhere"
     rec.path.rename(moved)  # links are relative: the folder can move
@@ -456,3 +463,22 @@ def test_retag_a_committed_round_and_summary(tmp_path):
     assert s.episodes == 2 and s.opponents["heuristic:1"]["win"] == 2
     with pytest.raises(RecorderError, match="no episode 7"):
         rec.retag(7, ["x"])
+
+
+def test_a_fresh_process_recovers_the_environment_with_minari_alone(tmp_path):
+    rec = Recorder(tmp_path, "tank", "fresh")
+    a, _, _, _ = play_round(rec, "tank", seed=1, seat=0, max_decisions=20)
+    rec.end_round(a.observe(0), winner=a.winner, end_cause=a.end_cause)
+    code = (
+        "import sys, minari\n"
+        "ds = minari.load_dataset('playground/tank/fresh-v0')\n"
+        "assert 'envs' not in sys.modules\n"
+        "env = ds.recover_environment(opponent='heuristic:2')\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "assert env.observation_space == ds.observation_space and env.action_space == ds.action_space\n"
+        "print(env.spec.id, len(ds[0]))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=60,
+                          env={**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["playground/Tank-v0", "20"]
