@@ -552,6 +552,7 @@ class TabUI:
                 "latency_ms": self.pilot.latency_ms()[-500:],
             },
             "runner": self.runner.stats(),
+            "camera": _camera(self.client),
         }
 
 
@@ -565,6 +566,13 @@ def _status_text(st: dict[str, float]) -> str:
             v = st[key]
             parts.append(f"{icon} {v:.0%}" if key == "boost" and v <= 1.0 else f"{icon} {v:g}")
     return " ".join(parts) or "–"
+
+
+def _camera(client: viser.ClientHandle) -> list[float] | None:
+    try:
+        return [float(v) for v in client.camera.position] + [float(v) for v in client.camera.look_at]
+    except Exception:
+        return None
 
 
 def _jsonable(x):

@@ -345,8 +345,12 @@ class Session:
         wins = self.round_wins()
         need = self.best_of // 2 + 1
         if max(wins) >= need or len(self.round_results) >= self.best_of:
-            self.phase = "match_over"
             self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+            if self.pending_opponent is not None:  # a queued switch starts the next match by itself
+                self.phase = "round_over"
+                self.phase_ticks = self.result_ticks
+            else:
+                self.phase = "match_over"
             self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index)
             self._emit("match_end", winner=self.match_winner, wins=wins)
         else:

@@ -1,0 +1,134 @@
+"""Helpers for the browser tests: the server subprocess, bounded waits, viser GUI lookups."""
+
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+REPO = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
+    """Poll ``predicate`` until it returns something truthy; fail naming ``what`` after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        last = predicate()
+        if last:
+            return last
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what} (last: {last!r})")
+
+
+class ServerProc:
+    """``playground serve`` in a subprocess, with test hooks."""
+
+    def __init__(self, db: Path, *extra: str, port: int | None = None):
+        self.port = port or free_port()
+        self.db = db
+        cmd = [sys.executable, "-m", "playground", "serve", "--port", str(self.port), "--db", str(db),
+               "--test-hooks", *extra]
+        self.log_path = db.with_suffix(f".{self.port}.log")
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=self._log, text=True)
+        self.hooks = None
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if not line:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            if line.startswith("test hooks: "):
+                self.hooks = line.split(": ", 1)[1].strip().rsplit("/", 1)[0]
+                break
+        if self.hooks is None:
+            self.stop()
+            raise AssertionError(f"server did not start; log:\n{self.log_path.read_text()}")
+        self.url = f"http://127.0.0.1:{self.port}/"
+
+    def state(self) -> dict:
+        with urllib.request.urlopen(self.hooks + "/state", timeout=5) as r:
+            return json.loads(r.read())
+
+    def tab(self, client_id: int) -> dict | None:
+        return self.state()["tabs"].get(str(client_id))
+
+    def command(self, **q) -> dict:
+        from urllib.parse import urlencode
+
+        with urllib.request.urlopen(self.hooks + "/command?" + urlencode(q), timeout=5) as r:
+            return json.loads(r.read())
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._log.close()
+
+
+def open_tab(browser, server: ServerProc, timeout: float = 30.0):
+    """A new page on the server; returns (page, client_id) once pilot.js is connected."""
+    page = browser.new_page(viewport={"width": 900, "height": 600})
+    page.goto(server.url, timeout=timeout * 1000)
+    page.wait_for_function(
+        "window.__arenaPilot && window.__arenaPilot.connected === true", timeout=timeout * 1000
+    )
+    cid = page.evaluate("window.__arenaPilot.cfg.client_id")
+    wait_for(lambda: (server.tab(cid) or {}).get("pilot", {}).get("connected"), 10, "the server to see the pilot")
+    return page, cid
+
+
+_TAG_INPUT = """(label) => {
+  const inputs = [...document.querySelectorAll('input:not([type=hidden])')];
+  for (const inp of inputs) {
+    let el = inp.parentElement;
+    for (let depth = 0; el && depth < 6; depth++, el = el.parentElement) {
+      const n = el.querySelectorAll('input:not([type=hidden])').length;
+      if (n > 1) break;
+      const text = (el.innerText || '').trim();
+      if (text === label || text.startsWith(label + '\\n')) {
+        inp.setAttribute('data-pg-label', label);
+        return true;
+      }
+    }
+  }
+  return false;
+}"""
+
+
+def gui_input(page, label: str, timeout: float = 10.0):
+    """The viser GUI input whose row is labelled ``label`` (viser rows have no <label for>)."""
+    wait_for(lambda: page.evaluate(_TAG_INPUT, label), timeout, f"GUI input {label!r}", 0.2)
+    return page.locator(f'[data-pg-label="{label}"]')
+
+
+def choose(page, label: str, option: str) -> None:
+    """Pick ``option`` in the viser dropdown labelled ``label``."""
+    gui_input(page, label).click()
+    page.get_by_role("option", name=option, exact=True).click(timeout=10_000, no_wait_after=True)
+

@@ -1,0 +1,200 @@
+"""End to end: Debian Chromium drives the real playground server; assertions read the simulation.
+
+Everything waits with a bound (``wait_for``); nothing compares pixels.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from pgb import ServerProc, choose, gui_input, open_tab, wait_for
+
+pytestmark = pytest.mark.browser
+
+
+def _playing(server: ServerProc, cid: int, min_time_left: float = 2.5):
+    def ok():
+        t = server.tab(cid)
+        s = t["session"]
+        return t if s["phase"] == "playing" and not s["paused"] and s["time_left"] >= min_time_left else None
+
+    return wait_for(ok, 20, "a round in play with time left")
+
+
+def _tank(t: dict, seat: int = 0) -> tuple[float, float]:
+    tk = t["render"]["tanks"][seat]
+    return tk["x"], tk["y"]
+
+
+def test_page_loads_and_pilot_connects(tab, server):
+    page, cid = tab
+    t = server.tab(cid)
+    assert t["pilot"]["connected"]
+    assert t["session"]["arena"] == "tank"
+    assert t["session"]["seats"][0]["kind"] == "pilot"
+    page.get_by_text("Controls").first.wait_for(timeout=10_000)
+    # the loop runs at 60 Hz on the server
+    t0, ticks0 = time.monotonic(), server.tab(cid)["session"]["ticks"]
+    time.sleep(1.0)
+    ticks1, t1 = server.tab(cid)["session"]["ticks"], time.monotonic()
+    rate = (ticks1 - ticks0) / (t1 - t0)
+    assert 45 <= rate <= 75, f"{rate:.1f} ticks/s"
+
+
+def test_holding_w_moves_my_tank_and_release_stops_it(tab, server):
+    page, cid = tab
+    time.sleep(3.2)  # past the initial top-view aiming window, so the camera is settled
+    t = _playing(server, cid, 3.0)
+    x0, y0 = _tank(t)
+    cam0 = t["camera"]
+    rnd = t["session"]["round"]
+    page.keyboard.down("w")
+    try:
+        t = wait_for(lambda: (lambda t: t if _tank(t)[1] - y0 > 1.0 else None)(server.tab(cid)), 3, "my tank to move up")
+        assert t["pilot"]["held"] == ["KeyW"]
+        assert t["session"]["round"] == rnd
+        assert abs(_tank(t)[0] - x0) < 0.2  # straight up, no sideways drift
+        assert t["camera"] == pytest.approx(cam0, abs=1e-3), "pilot keys must not move viser's camera"
+    finally:
+        page.keyboard.up("w")
+    wait_for(lambda: server.tab(cid)["pilot"]["held"] == [], 3, "the release to arrive")
+    time.sleep(0.1)
+    a = server.tab(cid)
+    time.sleep(0.4)
+    b = server.tab(cid)
+    if a["session"]["round"] == b["session"]["round"] and b["session"]["phase"] == "playing":
+        assert math.dist(_tank(a), _tank(b)) < 1e-6, "the tank must stop when the key is released"
+    assert b["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0]
+
+
+def test_space_fires(tab, server):
+    page, cid = tab
+    t = _playing(server, cid, 2.0)
+    start_tick = t["session"]["ticks"]
+    page.keyboard.down("Space")
+    try:
+        wait_for(
+            lambda: any(k == "shot" and seat == 0 and tick > start_tick for tick, k, seat in server.tab(cid)["recent_events"]),
+            3, "a shot from my tank",
+        )
+    finally:
+        page.keyboard.up("Space")
+
+
+def test_typing_in_a_gui_field_does_not_drive(tab, server):
+    page, cid = tab
+    box = gui_input(page, "Player name")
+    box.fill("")
+    box.type("wasd q e")
+    box.press("Enter")
+    wait_for(lambda: server.tab(cid)["session"]["player"] == "wasd q e", 5, "the name to reach the session")
+    assert server.tab(cid)["pilot"]["events_received"] == 0
+
+
+def test_short_round_plays_to_the_end_and_tally_increments(tab, server):
+    from playground.store import Store
+
+    page, cid = tab
+    name = f"p{cid}x"
+    box = gui_input(page, "Player name")
+    box.fill(name)
+    box.press("Enter")
+    wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
+    # a round starting now is played under the new name; wait for one to end
+    # the name applies to the round in progress too: wait for the next one to be recorded
+    before = server.tab(cid)["session"]["rounds_recorded"]
+    wait_for(lambda: server.tab(cid)["session"]["rounds_recorded"] >= before + 1, 15, "a round to be recorded")
+    store = Store(server.db)
+    try:
+        tally = store.tally(name, "tank", "random")
+    finally:
+        store.close()
+    assert tally.games + tally.abandoned >= 1
+    assert tally.games >= 1
+    page.get_by_text(f"{name} in tank").first.wait_for(timeout=10_000)  # the tallies panel shows it
+
+
+def test_tally_survives_a_server_restart(browser, tmp_path):
+    from playground.store import Store
+
+    db = tmp_path / "restart.sqlite3"
+    args = ("--opponent", "random", "--round-seconds", "1.5", "--best-of", "1", "--countdown", "0", "--result-seconds", "0.3")
+    s1 = ServerProc(db, *args)
+    try:
+        page, cid = open_tab(browser, s1)
+        wait_for(lambda: s1.tab(cid)["session"]["rounds_recorded"] >= 1, 15, "a round to be recorded")
+        page.close()
+    finally:
+        s1.stop()
+    with Store(db) as store:
+        first = store.tally("guest", "tank", "random")
+    assert first.games >= 1
+    s2 = ServerProc(db, *args)
+    try:
+        page, cid = open_tab(browser, s2)
+        page.get_by_text("guest in tank").first.wait_for(timeout=10_000)
+        cell = page.locator("td", has_text="random").first
+        cell.wait_for(timeout=10_000)
+        row = cell.locator("xpath=..").inner_text()
+        wins, draws, losses = (int(v) for v in row.split("\t")[1:4] if v.strip().isdigit()) if row.count("\t") >= 3 else (None, None, None)
+        if wins is not None:
+            assert wins + draws + losses >= first.games
+        page.close()
+    finally:
+        s2.stop()
+
+
+def test_two_tabs_play_independent_matches(browser, server):
+    (pa, a), (pb, b) = open_tab(browser, server), open_tab(browser, server)
+    try:
+        assert a != b
+        ta = _playing(server, a, 2.5)
+        _playing(server, b, 0.5)
+        ya = _tank(ta)[1]
+        rb = server.tab(b)["session"]["round"]
+        yb = _tank(server.tab(b))[1]
+        pa.bring_to_front()
+        pa.keyboard.down("w")
+        try:
+            wait_for(lambda: _tank(server.tab(a))[1] - ya > 1.0, 3, "tab A's tank to move")
+            tb = server.tab(b)
+            assert tb["pilot"]["held"] == []
+            if tb["session"]["round"] == rb:
+                assert abs(_tank(tb)[1] - yb) < 1e-6, "tab B's tank must not move with tab A's keys"
+        finally:
+            pa.keyboard.up("w")
+        sa, sb = server.tab(a)["session"], server.tab(b)["session"]
+        assert sa["ticks"] > 0 and sb["ticks"] > 0
+        assert server.tab(a)["render"]["tanks"][1] != server.tab(b)["render"]["tanks"][1]  # different rounds/seeds
+    finally:
+        pa.close()
+        pb.close()
+
+
+def test_switching_opponent_takes_effect(tab, server):
+    page, cid = tab
+    assert server.tab(cid)["session"]["opponent"] == "random"
+    choose(page, "Opponent", "heuristic:5")
+    wait_for(lambda: server.tab(cid)["session"]["pending_opponent"] == "heuristic:5", 5, "the switch to be queued")
+    page.get_by_text("Opponent switch queued").first.wait_for(timeout=5_000)
+    wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:5", 15, "the next round to bring heuristic:5")
+    assert server.tab(cid)["session"]["seats"][1] == {"kind": "bot", "name": "heuristic:5"}
+    # and at once, when asked
+    gui_input(page, "Switch at once").check()
+    choose(page, "Opponent", "heuristic:1")
+    wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:1", 5, "the immediate switch")
+    assert server.tab(cid)["session"]["round"] == 1  # a new match against the new opponent
+
+
+def test_bad_opponent_shows_an_error_and_the_match_carries_on(tab, server):
+    page, cid = tab
+    r = server.command(client=cid, op="opponent", spec="/nonexistent/broken_tank.pt", now="1")
+    assert not r["ok"]
+    page.get_by_text("Problem").first.wait_for(timeout=5_000)
+    t0 = server.tab(cid)["session"]
+    assert t0["opponent"] == "random"
+    time.sleep(0.3)
+    assert server.tab(cid)["session"]["ticks"] > t0["ticks"]
