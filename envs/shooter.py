@@ -406,7 +406,8 @@ class ShooterArena(Arena):
             killer = 1 if dead[0] else 0
             self.emit("kill", killer)
             self.finish(killer, "kill")
-        self._pickups()
+        if not self.done:  # the dead pick nothing up
+            self._pickups()
         self._update_sight()
 
     def _fire(self, seat: int) -> bool:

@@ -116,6 +116,16 @@ def test_kill_ends_the_match_for_the_shooter():
     assert a.score() == (S.MAX_HEALTH, 0.0)
 
 
+def test_a_killed_fighter_picks_nothing_up():
+    a = arena_with("pillars")
+    med = next(p for p in a.pickups if p.kind == "med" and p.x > 0)
+    a.place(1, med.x, med.y, facing=math.pi)
+    a.place(0, med.x - 4.0, med.y, facing=0.0)
+    a.fighters[1].health = S.SHOT_DAMAGE
+    a.step(controls(fire=1.0), IDLE)
+    assert a.done and a.winner == 0 and a.fighters[1].health == 0.0 and med.respawn == 0
+
+
 def test_sprinting_blocks_fire():
     a = arena_with("pillars")
     a.place(0, 3.0, -4.0, facing=UP)
