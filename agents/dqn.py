@@ -62,7 +62,7 @@ class Args:
     """budget in decisions (env steps, summed over envs)"""
     minutes: float | None = None
     """wall-clock budget; training stops at whichever of steps and minutes runs out first"""
-    num_envs: int = 4
+    num_envs: int = 8
     """single-seat envs stepped in lockstep (batched action selection)"""
     opponent: str = "heuristic:5"
     """opponent spec when the curriculum is off"""
@@ -80,7 +80,7 @@ class Args:
     """reward set of agents.rewards (NAME or NAME:term=w,...)"""
     time_limit: float | None = None
     """seconds per training episode (arena default when None)"""
-    hidden: tuple[int, ...] = (256, 256)
+    hidden: tuple[int, ...] = (128, 128)
     """hidden layer sizes of the Q-network MLP"""
     double: bool = True
     """double DQN target"""
@@ -102,13 +102,13 @@ class Args:
     """target update rate: 1.0 = hard copy every target_network_frequency steps, < 1 = soft update"""
     target_network_frequency: int = 2000
     """steps between hard target copies (used when tau == 1)"""
-    batch_size: int = 128
+    batch_size: int = 64
     """replay minibatch size"""
     start_e: float = 1.0
     """initial exploration epsilon"""
     end_e: float = 0.05
     """final exploration epsilon"""
-    exploration_fraction: float = 0.3
+    exploration_fraction: float = 0.2
     """share of the budget over which epsilon anneals (ignored when exploration_steps is set)"""
     exploration_steps: int | None = None
     """anneal epsilon over this many steps instead of a share of the budget"""

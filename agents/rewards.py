@@ -111,6 +111,13 @@ def tank_aim(ctx: StepContext) -> float:
     return _alignment(ctx.feature("aim_error"))
 
 
+def tank_aim_gain(ctx: StepContext) -> float:
+    """Potential-based aiming hint: alignment now minus alignment before (telescopes, cannot be farmed)."""
+    if ctx.done:
+        return 0.0
+    return _alignment(ctx.feature("aim_error")) - _alignment(ctx.feature("aim_error", prev=True))
+
+
 def tank_shot_aim(ctx: StepContext) -> float:
     """Alignment at the moment of each own shot (the observation the shot was decided on)."""
     shots = ctx.count("shot", mine=True)
@@ -169,6 +176,7 @@ TERMS: dict[str, dict[str, Term]] = {
         "got_hit": tank_got_hit,
         "aim": tank_aim,
         "shot_aim": tank_shot_aim,
+        "aim_gain": tank_aim_gain,
         "danger": tank_danger,
         "win_health": tank_win_health,
         "lose_health": tank_lose_health,
@@ -183,7 +191,7 @@ TERMS: dict[str, dict[str, Term]] = {
 REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
     "tank": {
         "sparse": {"win": 1.0, "lose": -1.0},
-        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim": 0.002, "shot_aim": 0.02, "danger": -0.01},
+        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim_gain": 0.2, "shot_aim": 0.05, "danger": -0.02},
         "table9": {"hit": 50.0, "got_hit": -50.0, "win_health": 10.0, "lose_health": -10.0},
         "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
         "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},

@@ -122,7 +122,7 @@ def test_shaped_reward_keeps_the_sparse_outcome():
         seen |= set(info["reward_terms"])
         sparse_total += info["sparse_reward"]
         done = term or trunc
-    assert sparse_total == -1.0 and {"got_hit", "lose", "aim", "danger"} <= seen
+    assert sparse_total == -1.0 and {"got_hit", "lose", "aim_gain", "danger"} <= seen
     assert parse_reward("tank", "default:aim=0.5")["aim"] == 0.5
     for bad in ("nope", "default:aim", "default:zap=1", "default:aim=x"):
         with pytest.raises(RewardError):
