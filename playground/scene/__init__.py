@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 from typing import Any, Callable, ContextManager
 
 import numpy as np
@@ -77,6 +78,7 @@ class ArenaScene:
         probe.reset(seed=0)
         state = probe.render_state()
         self._removed = False
+        self._lock = threading.Lock()  # a tab closing (remove) may race the game loop (update)
         self._state: dict[str, Any] | None = None
         self._heading: float | None = None  # eased entity heading of the chase view
         with self._atomic():
@@ -88,16 +90,18 @@ class ArenaScene:
     def update(self, state: dict[str, Any]) -> None:
         """Move the dynamic things to ``state`` (an ``arena.render_state()``).
 
-        A no-op after ``remove()``, so a game loop racing a closing tab is harmless.
+        A no-op after ``remove()``; ``update`` and ``remove`` hold one lock, so a game
+        loop racing a closing tab is harmless.
         """
-        if self._removed:
-            return
-        with self._atomic():
-            layout = self._drawer.layout(state)
-            if layout != self._layout:
-                self._rebuild(state, layout)
-            self._drawer.update(state)
-        self._state = state
+        with self._lock:
+            if self._removed:
+                return
+            with self._atomic():
+                layout = self._drawer.layout(state)
+                if layout != self._layout:
+                    self._rebuild(state, layout)
+                self._drawer.update(state)
+            self._state = state
 
     def _rebuild(self, state: dict[str, Any], layout) -> None:
         for b in self._drawer.batches.values():
@@ -206,11 +210,12 @@ class ArenaScene:
     # ------------------------------------------------------------------ teardown
     def remove(self) -> None:
         """Remove every node this scene added. Idempotent."""
-        if self._removed:
-            return
-        self._removed = True
-        with self._atomic():
-            self._root.remove()
+        with self._lock:
+            if self._removed:
+                return
+            self._removed = True
+            with self._atomic():
+                self._root.remove()
 
 
 def _atomic_of(scene: viser.SceneApi) -> Callable[[], ContextManager[None]]:
