@@ -153,6 +153,22 @@ def test_tank_hulls_turrets_bullets_and_pips(server):
     scene.remove()
 
 
+def test_a_new_layout_rebuilds_the_static_geometry(server):
+    scene = ArenaScene(server.scene, "tank", prefix="/t_tank_layout")
+    state = play("tank", 0).render_state()
+    scene.update(state)
+    walls_before = positions(scene.batches["walls"]).copy()
+    bigger = dict(state, arena_half=15.0)
+    scene.update(bigger)
+    walls = positions(scene.batches["walls"])
+    assert np.abs(walls_before[:, :2]).max() == pytest.approx(10.0)
+    assert np.abs(walls[:, :2]).max() == pytest.approx(15.0)
+    assert scene._drawer.extent()[0] > 15.0
+    assert len(positions(scene.batches["hulls"])) == 2  # the dynamic batches came back too
+    scene.remove()
+    assert nodes_under(server.scene, "/t_tank_layout") == set()
+
+
 # ---------------------------------------------------------------------- sumo
 def test_sumo_balls_and_ready_halos(server):
     scene = ArenaScene(server.scene, "sumo", prefix="/t_sumo_detail")
