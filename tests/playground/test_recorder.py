@@ -482,3 +482,22 @@ def test_a_fresh_process_recovers_the_environment_with_minari_alone(tmp_path):
                           env={**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)})
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["playground/Tank-v0", "20"]
+
+
+def test_a_broken_dataset_is_not_appended_to(tmp_path):
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec = Recorder(tmp_path, "tank", "broken")
+    rec.begin_round(seed=0, seat=0, opponent="x")
+    rec.record(obs, cls.actions.table[0])
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    meta_file = rec.h5_path.parent / "metadata.json"
+    meta_file.write_text('{"total_episodes": 1, ')  # cut short
+    with pytest.raises(RecorderError) as exc:
+        Recorder(tmp_path, "tank", "broken")
+    assert str(meta_file) in str(exc.value) and "playground demos delete" in str(exc.value)
+    rec.begin_round(seed=1, seat=0, opponent="x")  # a recorder opened before the damage
+    rec.record(obs, cls.actions.table[0])
+    with pytest.raises(RecorderError, match="metadata.json: unreadable"):
+        rec.end_round(obs, winner=None, end_cause="timeout")
+    assert rec.recording
