@@ -77,6 +77,7 @@ KEY_BINDINGS: dict[str, list[Binding]] = {
         _b("KeyA ArrowLeft", "force_x", -1.0, "A / ←", "push left"),
         _b("KeyD ArrowRight", "force_x", 1.0, "D / →", "push right"),
         _b("Space ShiftLeft ShiftRight", "dash", 1.0, "Space / Shift", "dash"),
+        _b("Space ShiftLeft ShiftRight", "shove", 1.0, "Space / Shift", "shove"),
     ],
     "soccer": [
         _b("KeyW ArrowUp", "throttle", 1.0, "W / ↑", "throttle"),
@@ -103,7 +104,7 @@ KEY_BINDINGS: dict[str, list[Binding]] = {
 # Each entry: control -> list of (source, scale); source "a<i>" axis, "b<i>" button.
 PAD_BINDINGS: dict[str, dict[str, list[tuple[str, float]]]] = {
     "tank": {"move_x": [("a0", 1)], "move_y": [("a1", -1)], "turret": [("a2", -1)], "fire": [("b7", 1), ("b0", 1)]},
-    "sumo": {"force_x": [("a0", 1)], "force_y": [("a1", -1)], "dash": [("b7", 1), ("b0", 1)]},
+    "sumo": {"force_x": [("a0", 1)], "force_y": [("a1", -1)], "dash": [("b7", 1), ("b0", 1)], "shove": [("b7", 1), ("b0", 1)]},
     "soccer": {"steer": [("a0", 1)], "throttle": [("b7", 1), ("b6", -1)], "boost": [("b0", 1), ("b5", 1)]},
     "shooter": {
         "move_x": [("a0", 1)], "move_y": [("a1", -1)], "turn": [("a2", -1)],
@@ -136,6 +137,13 @@ class KeyMap:
             for i, btn in enumerate(controller.buttons[:2]):
                 generic.append(_b(("Space", "ShiftLeft")[i], btn, 1, ("Space", "Shift")[i], btn))
             self.bindings = generic
+        taken = {c for b in self.bindings for c in b.codes}
+        bound = {b.control for b in self.bindings}
+        spare = [c for c in ("Space", "ShiftLeft", "KeyF", "KeyR", "KeyG") if c not in taken]
+        for btn in controller.buttons:  # a button the curated map does not know still gets a key
+            if btn not in bound and spare:
+                code = spare.pop(0)
+                self.bindings.append(_b(code, btn, 1.0, code.replace("Key", "").replace("Left", ""), btn))
         self._index = {n: i for i, n in enumerate(names)}
         self._n_axes = len(controller.axes)
         self.by_code: dict[str, list[tuple[int, float]]] = {}

@@ -168,11 +168,9 @@ class Session:
         try:
             policy = self.policy_factory(spec, self.arena_name)
         except (PolicySpecError, UnknownArenaError, ValueError, OSError, RuntimeError) as exc:
-            self.submit(lambda: self._emit("error", message=f"cannot use opponent {spec!r}: {exc}"))
-            return str(exc)
+            return self._report(f"cannot use opponent {spec!r}: {exc}")
         except Exception as exc:  # a corrupt checkpoint can fail in many ways
-            self.submit(lambda: self._emit("error", message=f"cannot use opponent {spec!r}: {exc!r}"))
-            return repr(exc)
+            return self._report(f"cannot use opponent {spec!r}: {exc!r}")
 
         def apply() -> None:
             if at_once or self.phase == "match_over":
@@ -187,6 +185,11 @@ class Session:
 
         self.submit(apply)
         return None
+
+    def _report(self, message: str) -> str:
+        """Show an error on the session's viewers (from the loop thread) and return it."""
+        self.submit(lambda: self._emit("error", message=message))
+        return message
 
     def set_player(self, name: str) -> None:
         name = (name or "").strip()[:40] or "guest"
@@ -245,8 +248,7 @@ class Session:
             try:
                 policy = self.policy_factory(spec, self.arena_name)
             except Exception as exc:
-                self.submit(lambda: self._emit("error", message=f"cannot spectate {spec!r}: {exc}"))
-                return str(exc)
+                return self._report(f"cannot spectate {spec!r}: {exc}")
 
         def apply() -> None:
             self._abandon_round()

@@ -1,0 +1,130 @@
+"""Key maps, gamepad mapping, and the input websocket server (tokens, Origin check)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+
+import numpy as np
+import pytest
+import websockets
+
+from envs.registry import arena_class
+from playground.pilot import InputServer, KeyMap, PilotInput, pilot_script
+
+
+def km(name: str) -> KeyMap:
+    return KeyMap(name, arena_class(name).controller)
+
+
+def test_every_arena_has_a_complete_key_map(arena_name):
+    m = km(arena_name)
+    bound = {b.control for b in m.bindings}
+    assert bound == set(arena_class(arena_name).controller.names), "every control has a key"
+    assert "|" in m.markdown()
+
+
+def test_tank_keys_to_controls():
+    m = km("tank")
+    assert m.controls({"KeyW"}).tolist() == [0, 1, 0, 0]
+    assert m.controls({"ArrowLeft", "KeyQ", "Space"}).tolist() == [-1, 0, 1, 1]
+    assert m.controls({"KeyW", "KeyS"}).tolist() == [0, 0, 0, 0]  # opposite keys cancel
+    assert m.controls({"KeyW", "ArrowUp"}).tolist() == [0, 1, 0, 0]  # clipped, not 2
+    assert m.controls({"KeyZ"}).tolist() == [0, 0, 0, 0]
+
+
+def test_soccer_and_shooter_maps():
+    s = km("soccer")
+    names = s.controller.names
+    c = s.controls({"KeyW", "KeyA", "ShiftLeft"})
+    assert c[names.index("throttle")] == 1 and c[names.index("steer")] == -1 and c[names.index("boost")] == 1
+
+
+def test_gamepad_axes():
+    m = km("tank")
+    axes = [0.5, -1.0, 0.8, 0.0]
+    buttons = [0.0] * 8
+    buttons[7] = 1.0
+    c = m.pad_controls(axes, buttons)
+    assert c.tolist() == pytest.approx([0.5, 1.0, -0.8, 1.0])  # stick up is -y; right stick right turns cw
+    assert m.pad_controls([0.05, -0.1, 0, 0], [0] * 8) is None  # dead zone
+
+
+def test_pilot_input_tracks_held_keys_and_latency():
+    p = PilotInput(km("tank"))
+    p.key("KeyD", True, ts_ms=time.time() * 1000)
+    p.key("KeyD", True, ts_ms=time.time() * 1000)  # a repeat is ignored
+    assert p.controls().tolist() == [1, 0, 0, 0]
+    p.key("KeyD", False, ts_ms=time.time() * 1000)
+    assert p.controls().tolist() == [0, 0, 0, 0]
+    lat = p.latency_ms()
+    assert len(lat) == 2 and all(0 <= v < 50 for v in lat)
+    p.key("Space", True)
+    p.release_all()
+    assert p.controls().tolist() == [0, 0, 0, 0] and not p.held
+
+
+def test_touch_holds_briefly():
+    p = PilotInput(km("tank"))
+    p.touch("fire", 1.0, hold_seconds=0.05)
+    assert p.controls()[3] == 1
+    time.sleep(0.08)
+    assert p.controls()[3] == 0
+
+
+def test_pilot_script_carries_config():
+    src = pilot_script(1234, "tok", ["KeyW"], client_id=7)
+    assert '"port": 1234' in src and '"client_id": 7' in src and "__arenaPilot" in src
+
+
+@pytest.fixture
+def server():
+    s = InputServer("127.0.0.1", allowed_port=8080)
+    s.start()
+    yield s
+    s.stop()
+
+
+async def _talk(port, origin, frames, wait=0.2):
+    async with websockets.connect(f"ws://127.0.0.1:{port}/", origin=origin) as ws:
+        for f in frames:
+            await ws.send(json.dumps(f))
+        await asyncio.sleep(wait)
+        try:
+            return json.loads(await asyncio.wait_for(ws.recv(), 1.0))
+        except Exception:
+            return None
+
+
+def test_server_accepts_a_known_token(server):
+    p = PilotInput(km("tank"))
+    token = server.register(p)
+    hello = asyncio.run(_talk(server.port, "http://127.0.0.1:8080",
+                              [{"t": "hello", "token": token}, {"t": "k", "c": "KeyW", "d": 1, "ts": time.time() * 1000}]))
+    assert hello["t"] == "keys" and "KeyW" in hello["codes"]
+    # the stream closed: everything released
+    deadline = time.time() + 2
+    while p.connected and time.time() < deadline:
+        time.sleep(0.02)
+    assert p.events_received == 1 and not p.held
+
+
+def test_server_rejects_unknown_token_and_foreign_origin(server):
+    p = PilotInput(km("tank"))
+    server.register(p)
+    asyncio.run(_talk(server.port, "http://127.0.0.1:8080", [{"t": "hello", "token": "guess"}, {"t": "k", "c": "KeyW", "d": 1}]))
+    assert p.events_received == 0
+    with pytest.raises(Exception):
+        asyncio.run(_talk(server.port, "http://evil.example:8080", [{"t": "hello", "token": "x"}]))
+    with pytest.raises(Exception):
+        asyncio.run(_talk(server.port, "http://127.0.0.1:9999", [{"t": "hello", "token": "x"}]))
+    assert server.rejected >= 3
+
+
+def test_malformed_frames_are_ignored(server):
+    p = PilotInput(km("tank"))
+    token = server.register(p)
+    asyncio.run(_talk(server.port, "http://localhost:8080",
+                      [{"t": "hello", "token": token}, {"t": "k"}, {"t": "pad", "ax": "x"}, {"t": "k", "c": "Space", "d": 1}], wait=0.3))
+    assert p.events_received >= 1

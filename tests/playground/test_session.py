@@ -1,0 +1,246 @@
+"""Real sessions driven headless with ``tick()`` as fast as the CPU allows."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from envs.registry import arena_class
+from playground.pilot import KeyMap, PilotInput
+from playground.session import Session, SessionRunner
+from playground.store import Store
+
+
+class Recorder:
+    """A viewer that keeps the events it saw."""
+
+    def __init__(self):
+        self.events: list[tuple[str, dict]] = []
+        self.frames = 0
+
+    def on_frame(self, session, state):
+        self.frames += 1
+
+    def on_event(self, session, kind, data):
+        self.events.append((kind, data))
+
+    def kinds(self):
+        return [k for k, _ in self.events]
+
+
+def make(arena="tank", store=None, **kw):
+    pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
+    kw.setdefault("opponent", "random")
+    kw.setdefault("round_seconds", 2.0)
+    kw.setdefault("countdown", 0.1)
+    kw.setdefault("result_seconds", 0.1)
+    s = Session(arena, pilot=pilot, store=store, seed=0, **kw)
+    rec = Recorder()
+    s.viewers.append(rec)
+    return s, pilot, rec
+
+
+def run_until(s: Session, cond, limit=20000):
+    for _ in range(limit):
+        if cond():
+            return
+        s.tick()
+    raise AssertionError("condition not reached")
+
+
+@pytest.fixture
+def store(tmp_path):
+    st = Store(tmp_path / "t.sqlite3")
+    yield st
+    st.close()
+
+
+def test_best_of_three_plays_to_match_over_and_records_every_round(store):
+    s, _, rec = make(store=store, best_of=3)
+    run_until(s, lambda: s.phase == "match_over")
+    assert 2 <= len(s.round_results) <= 3
+    t = store.tally("guest", "tank", "random")
+    assert t.games == len(s.round_results)
+    assert rec.kinds().count("round_end") == len(s.round_results)
+    assert "match_end" in rec.kinds()
+    # rematch starts round 1 of a new match
+    s.rematch()
+    s.tick()
+    assert s.phase in ("countdown", "playing") and s.round_index == 1 and s.round_results == []
+
+
+def test_countdown_then_play(store):
+    s, _, _ = make(store=store, countdown=0.5)
+    assert s.phase == "countdown"
+    for _ in range(29):
+        s.tick()
+    assert s.phase == "countdown" and s.arena.step_count == 0
+    s.tick()
+    assert s.phase == "playing"
+
+
+def test_held_keys_drive_the_pilot_seat_every_tick():
+    s, pilot, _ = make(countdown=0.0, round_seconds=10)
+    y0 = s.arena.tanks[0].body.position.y
+    pilot.key("KeyW", True)
+    for _ in range(30):
+        s.tick()
+    y1 = s.arena.tanks[0].body.position.y
+    assert y1 - y0 == pytest.approx(4.0 * 30 / 60, rel=0.05)  # full speed up for half a second
+    pilot.key("KeyW", False)
+    s.tick()
+    y2 = s.arena.tanks[0].body.position.y
+    s.tick()
+    assert s.arena.tanks[0].body.position.y == pytest.approx(y2)
+
+
+def test_space_fires_a_shot():
+    s, pilot, _ = make(countdown=0.0, round_seconds=10)
+    pilot.key("Space", True)
+    s.tick()
+    assert any(e.kind == "shot" and e.seat == 0 for e in s.last_events)
+
+
+def test_bot_decides_every_second_tick():
+    calls = []
+
+    class Counting:
+        spec = "counting"
+
+        def reset(self, seed=None):
+            pass
+
+        def act(self, obs):
+            calls.append(1)
+            return np.zeros(4, np.float32)
+
+    s = Session("tank", opponent="random", pilot=PilotInput(KeyMap("tank", arena_class("tank").controller)),
+                countdown=0.0, round_seconds=10, policy_factory=lambda spec, arena: Counting())
+    for _ in range(20):
+        s.tick()
+    assert len(calls) == 10
+
+
+def test_opponent_switch_applies_next_round_and_says_so(store):
+    s, _, rec = make(store=store, best_of=9)
+    assert s.set_opponent("heuristic:2") is None
+    s.tick()
+    assert s.opponent == "random" and s.pending_opponent[0] == "heuristic:2"
+    assert ("opponent", {"spec": "heuristic:2", "when": "next_round"}) in rec.events
+    r = s.round_index
+    run_until(s, lambda: s.opponent == "heuristic:2")
+    assert s.round_index == 1 and s.round_results == []  # a new match against the new bot
+    assert store.tally("guest", "tank", "random").games >= 1
+    assert r == 1
+
+
+def test_opponent_switch_at_once_abandons_the_round(store):
+    s, _, rec = make(store=store)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
+    s.set_opponent("heuristic:4", at_once=True)
+    s.tick()
+    assert s.opponent == "heuristic:4"
+    t = store.tally("guest", "tank", "random")
+    assert t.abandoned == 1 and t.games == 0
+
+
+def test_bad_opponent_reports_and_carries_on():
+    s, _, rec = make()
+    err = s.set_opponent("heuristic:9")
+    assert err and "heuristic" in err
+    s.tick()
+    assert s.opponent == "random"
+    assert rec.kinds().count("error") == 1
+    err = s.set_opponent("/no/such/checkpoint.pt")
+    assert err
+    for _ in range(10):
+        s.tick()
+    assert s.opponent == "random"
+
+
+def test_closing_mid_round_records_abandoned_not_lost(store):
+    s, _, _ = make(store=store)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
+    s.close()
+    t = store.tally("guest", "tank", "random")
+    assert (t.abandoned, t.games, t.losses) == (1, 0, 0)
+    s.tick()  # a closed session does nothing
+    assert s.closed
+
+
+def test_closing_during_countdown_records_nothing(store):
+    s, _, _ = make(store=store, countdown=1.0)
+    s.tick()
+    s.close()
+    assert store.tallies("guest", "tank") == []
+
+
+def test_pause_stops_the_clock():
+    s, _, _ = make(countdown=0.0)
+    s.tick()
+    s.set_paused(True)
+    step = s.arena.step_count
+    for _ in range(50):
+        s.tick()
+    assert s.arena.step_count == step and s.paused
+    s.set_paused(False)
+    s.tick()
+    assert s.arena.step_count == step + 1
+
+
+def test_player_name_is_used_for_the_tally(store):
+    s, _, _ = make(store=store, best_of=1)
+    s.set_player("alice")
+    run_until(s, lambda: s.phase == "match_over")
+    assert store.tally("alice", "tank", "random").games == 1
+    assert store.tallies("guest", "tank") == []
+
+
+def test_spectate_bot_vs_bot_records_nothing(store):
+    s, _, rec = make(store=store, best_of=1)
+    assert s.spectate("heuristic:5", speed=4) is None
+    s.tick()
+    assert s.spectating and s.speed == 4 and s.seats[0].kind == "bot"
+    run_until(s, lambda: s.phase == "match_over")
+    assert store.tallies("guest", "tank") == []
+    s.spectate(None)
+    s.tick()
+    assert not s.spectating and s.speed == 1
+
+
+def test_human_vs_human_records_both_views(store):
+    s, _, _ = make(store=store, best_of=1)
+    friend = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(friend, "bob")
+    s.tick()
+    assert s.seats[1].kind == "pilot" and s.seats[1].name == "bob"
+    friend.key("Space", True)  # bob fires, guest idles
+    run_until(s, lambda: s.phase == "match_over")
+    a = store.tally("guest", "tank", "human:bob")
+    b = store.tally("bob", "tank", "human:guest")
+    assert a.games == b.games == 1
+    assert (a.wins, a.losses) == (b.losses, b.wins)
+
+
+def test_switching_arena_starts_a_new_match(arena_name):
+    s, pilot, rec = make()
+    s.set_arena(arena_name)
+    pilot.set_keymap(KeyMap(arena_name, arena_class(arena_name).controller))
+    for _ in range(40):
+        s.tick()
+    assert s.arena_name == arena_name and s.arena.name == arena_name
+    assert ("arena", {"name": arena_name}) in rec.events
+
+
+def test_runner_paces_at_60_hz():
+    s, _, rec = make(round_seconds=30)
+    r = SessionRunner(s)
+    r.start()
+    time.sleep(1.0)
+    r.stop()
+    st = r.stats()
+    assert 45 <= st["ticks"] <= 70
+    assert st["interval_mean_ms"] == pytest.approx(1000 / 60, rel=0.15)
+    assert rec.frames >= 45
