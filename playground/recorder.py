@@ -701,9 +701,11 @@ class Recorder:
             reason = os.strerror(exc.errno) if isinstance(exc, OSError) and exc.errno else str(exc) or type(exc).__name__
             if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
                 reason += " (disk full?)"
-            where = getattr(exc, "filename", None) or target
+            at = getattr(exc, "filename", None)
+            if at and Path(at) != target:
+                reason += f" (at {at})"
             raise RecorderError(
-                f"could not save the round to {where}: {reason}; earlier rounds are untouched"
+                f"could not save the round to {target}: {reason}; earlier rounds are untouched"
             ) from exc
         return episode_id
 

@@ -501,3 +501,29 @@ def test_a_broken_dataset_is_not_appended_to(tmp_path):
     with pytest.raises(RecorderError, match="metadata.json: unreadable"):
         rec.end_round(obs, winner=None, end_cause="timeout")
     assert rec.recording
+
+
+def test_no_space_left_is_named_and_the_round_can_be_saved_later(tmp_path, monkeypatch):
+    """ENOSPC from the operating system's write (raised where our recorder writes bytes;
+    minari and h5py themselves run for real)."""
+    cls = arena_class("tank")
+    obs = np.zeros(len(cls.features), np.float32)
+    rec = Recorder(tmp_path, "tank", "nospace")
+    for seed in (0, 1):
+        rec.begin_round(seed=seed, seat=0, opponent="x")
+        for _ in range(10 + seed):
+            rec.record(obs, cls.actions.table[0])
+        if seed == 1:
+            real_write = Recorder._write
+
+            def full(self, path, image):
+                raise OSError(28, os.strerror(28))
+
+            monkeypatch.setattr(Recorder, "_write", full)
+            with pytest.raises(RecorderError) as exc:
+                rec.end_round(obs, winner=None, end_cause="timeout")
+            assert str(rec.h5_path) in str(exc.value) and "No space left on device (disk full?)" in str(exc.value)
+            assert [len(e) for e in load_dataset(rec.dataset_id, tmp_path)] == [10]
+            monkeypatch.setattr(Recorder, "_write", real_write)
+        rec.end_round(obs, winner=None, end_cause="timeout")
+    assert [len(e) for e in load_dataset(rec.dataset_id, tmp_path)] == [10, 11]
