@@ -3,18 +3,22 @@
 Each decision picks a desired velocity and steers toward it (force = velocity
 error, so the ball also brakes):
 
-1. **Stage.** Aim for a point just behind the rival as seen from the centre; when
-   the rival is in the way, swing around it instead of pushing it inward.
+1. **Sidestep.** A rival charging at me from outside my line-up is dodged on the
+   side nearer the centre (the matador move).
 2. **Push.** Once lined up (``push_alignment`` high and close), drive through the
-   rival at full force and shove it when in reach. A rival near the centre is
-   pushed straight from wherever I am: any way out of the middle leads to an edge.
-3. **Stay on.** If my position a moment ahead would be near the edge, steer for
+   rival at full force. A rival near the centre is pushed straight from wherever
+   I am: any way out of the middle leads to an edge.
+3. **Stage.** Otherwise aim for a point just behind the rival as seen from the
+   centre; when the rival is in the way, swing around it instead of pushing it in.
+4. **Shove.** Hold the shove button whenever the rival is nearly in reach and my
+   shove is ready (pressing out of reach costs nothing), so it lands on the first
+   touch and a rival cannot shove first.
+5. **Stay on.** If my position a moment ahead would be near the edge, steer for
    the centre instead.
 
 Each episode draws a style (which way to swing round the rival, how well lined up
-a push must be, how central a rival counts as "in the middle"), and shoves are
-timed at random once ready, so two level-5 bots do not mirror each other into a
-stalemate.
+a push must be, how central a rival counts as "in the middle", how promptly it
+shoves), so two level-5 bots do not mirror each other into a stalemate every time.
 """
 
 from __future__ import annotations
@@ -31,8 +35,11 @@ STAGE_GAP = 2.0 * BALL_RADIUS + 0.35  # m behind the rival (from the centre) to 
 PUSH_RANGE = STAGE_GAP + 1.5  # m centre to centre within which a lined-up push starts
 PUSH_ALIGNMENT = (0.6, 0.85)  # per-episode range: cos of the line-up angle to start pushing
 MIDDLE_RADIUS = (0.5, 1.5)  # per-episode range: a rival this close to the centre is pushed head-on
-SHOVE_ALIGNMENT = 0.8  # cos of the line-up angle at which a shove is worth spending
-SHOVE_CHANCE = 0.2  # per decision once a shove is ready and lined up: keeps two bots out of step
+CONTACT = 2.0 * BALL_RADIUS  # m centre to centre
+MATADOR_SPEED = 1.5  # m/s of closing speed that counts as a charge
+MATADOR_RANGE = 2.0 * BALL_RADIUS + 1.2  # m centre to centre: sidestep a charge from this close
+ARM_RANGE = 2.0 * BALL_RADIUS + 0.5  # m centre to centre: hold shove from this close
+SHOVE_REFLEX = (0.6, 1.0)  # per-episode range: chance per decision of shoving once it would land
 LOOKAHEAD = 0.8  # s, how far ahead I predict my own position for the edge check
 EDGE_MARGIN = 1.0  # m, the predicted position must stay this far inside the edge
 STEER_GAIN = 1.5  # stick per m/s of velocity error
@@ -54,6 +61,7 @@ class SumoHeuristic(HeuristicPolicy):
         self.side = 1.0 if self.rng.random() < 0.5 else -1.0
         self.push_alignment = float(self.rng.uniform(*PUSH_ALIGNMENT))
         self.middle_radius = float(self.rng.uniform(*MIDDLE_RADIUS))
+        self.reflex = float(self.rng.uniform(*SHOVE_REFLEX))
 
     def rules(self, obs: np.ndarray) -> np.ndarray:
         R, V, D = PLATFORM_RADIUS, SPEED_BOUND, 2.0 * PLATFORM_RADIUS
@@ -67,18 +75,16 @@ class SumoHeuristic(HeuristicPolicy):
         align = g(obs, "push_alignment")
         if r_rad < self.middle_radius:
             ox, oy, align = ux, uy, 1.0
-        shove = 0.0
-        if align >= self.push_alignment and dist < PUSH_RANGE:
+        closing = g(obs, "closing_speed") * 2.0 * V
+        cx, cy, _ = _unit(-sx, -sy)  # toward the centre
+        if closing > MATADOR_SPEED and CONTACT < dist < MATADOR_RANGE and align < self.push_alignment:
+            # a charge is coming: step aside (on the side nearer the centre) and let it pass
+            side = 1.0 if (-uy * cx + ux * cy) >= 0.0 else -1.0
+            want_x, want_y = -side * uy * TOP_SPEED, side * ux * TOP_SPEED
+        elif align >= self.push_alignment and dist < PUSH_RANGE:
             # lined up: drive through the rival, bending slightly outward along its radius
             px, py, _ = _unit(ux + 0.3 * ox, uy + 0.3 * oy)
             want_x, want_y = px * TOP_SPEED, py * TOP_SPEED
-            if (
-                align >= SHOVE_ALIGNMENT
-                and g(obs, "in_reach") == 1.0
-                and g(obs, "self_shove_cooldown") == 0.0
-                and self.rng.random() < SHOVE_CHANCE
-            ):
-                shove = 1.0
         else:
             # stage behind the rival, kept well inside the disc
             tx, ty = rx - ox * STAGE_GAP, ry - oy * STAGE_GAP
@@ -93,11 +99,16 @@ class SumoHeuristic(HeuristicPolicy):
                 gx, gy, _ = _unit(gx - side * uy * 1.5, gy + side * ux * 1.5)
             speed = min(TOP_SPEED, 1.5 * gap + 0.5)
             want_x, want_y = gx * speed, gy * speed
+        # shove whenever it lands: outward it wins ground, inward it throws back a rival
+        # that would otherwise shove me first. Pressing out of reach costs nothing, so
+        # hold it while closing in and the shove lands on the first touch.
+        ready = dist < ARM_RANGE and g(obs, "self_shove_cooldown") == 0.0
+        shove = 1.0 if ready and self.rng.random() < self.reflex else 0.0
         # stay on: my position a moment ahead must stay inside the edge margin
         fx, fy = sx + vx * LOOKAHEAD, sy + vy * LOOKAHEAD
         if math.hypot(fx, fy) > R - EDGE_MARGIN:
-            cx, cy, _ = _unit(-fx, -fy)
-            want_x, want_y = cx * TOP_SPEED, cy * TOP_SPEED
+            bx, by, _ = _unit(-fx, -fy)
+            want_x, want_y = bx * TOP_SPEED, by * TOP_SPEED
         ax, ay = (want_x - vx) * STEER_GAIN, (want_y - vy) * STEER_GAIN
         n = math.hypot(ax, ay)
         if n > 1.0:
