@@ -5,8 +5,9 @@ Description
     applying force along two axes; rolling resistance brings a ball to a stop when
     no force is applied. Balls bounce off each other. While touching the rival, the
     ``shove`` button thrusts it away along the line between the two centres (the
-    shover braces and barely recoils), then needs a cooldown; pressed out of reach
-    it does nothing. A ball whose centre leaves the disc is out.
+    shover braces and barely recoils), then needs a cooldown. Pressed out of reach
+    it does nothing and costs nothing, so a pilot may hold it while closing in. A
+    ball whose centre leaves the disc is out.
 
 Controller
     axes ``force_x``, ``force_y`` (in the seat's frame; the vector is clipped to

@@ -185,6 +185,21 @@ def test_shove_out_of_reach_does_nothing_and_keeps_the_shove_ready():
     assert a.seat_status(1)["shove_cooldown"] == 0.0
 
 
+def test_a_held_shove_lands_on_the_first_touch():
+    a = SumoArena()
+    a.reset(13)
+    _place(a, (0.0, -1.5), (0.0, 1.5))
+    charge = _controls(force_y=1.0, shove=1.0)
+    for _ in range(300):
+        events = a.step(charge, IDLE)
+        if events:
+            break
+    gap = (a.balls[1].body.position - a.balls[0].body.position).length
+    assert [(e.kind, e.seat) for e in events] == [("hit", 0)]
+    assert a.balls[1].body.velocity.y > 0.9 * SHOVE_SPEED
+    assert gap < 1.2
+
+
 def test_simultaneous_shoves_both_land():
     a = SumoArena()
     a.reset(10)
