@@ -415,7 +415,8 @@ def generate(
         raise ValueError(f"minutes must be positive, got {minutes}")
     t_pol = make_policy(teacher, arena)
     o_pol = make_policy(opponent, arena)
-    rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart)
+    # scripted data can be regenerated: no fsync per round (a kill still loses at most one)
+    rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart, durable=False)
     a = arena_class(arena)(time_limit=time_limit)
     rng = np.random.default_rng(seed)
     target = minutes * 60.0

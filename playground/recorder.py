@@ -83,7 +83,10 @@ loads: an episode file not yet linked is invisible and overwritten by the next c
 kill between the two final renames leaves one more linked episode than ``metadata.json``
 counts, so readers see the old count and the next commit adopts the complete extra
 episode. The first round creates the dataset in a hidden staging folder renamed into place.
-With ``durable=True`` (default) files and folders are fsynced before they are renamed.
+With ``durable=True`` (default) each file is fsynced before it is renamed into place, so a
+power cut leaves the old or the new dataset, never a renamed but empty file; under heavy
+disk contention those fsyncs dominate the commit time (see the benchmark), and
+``durable=False`` keeps only the SIGKILL guarantee.
 Commits to one dataset are serialised with a file lock, so two recorders (two browser tabs)
 of one player can share a dataset. A failed write (full disk) raises ``RecorderError``
 naming the file; the live files are untouched and the round stays in memory, so
@@ -467,9 +470,8 @@ class Recorder:
         if unknown:
             raise ValueError(f"unknown info keys {sorted(unknown)}; known: {sorted(_INFO_KEYS)}")
         if action_index is None:
-            d = np.abs(self._table - c).max(axis=1)
-            i = int(np.argmin(d))
-            action_index = i if d[i] <= self.action_tolerance else -1
+            i = self.arena_cls.actions.nearest(c)
+            action_index = i if float(np.abs(self._table[i] - c).max()) <= self.action_tolerance else -1
         seat = r.seat
         with self._lock:
             if self._round is not r:
@@ -777,7 +779,8 @@ class Recorder:
             os.replace(tmp, final)
         finally:
             tmp.unlink(missing_ok=True)
-        self._fsync_dir(final.parent)
+        # no fsync of episodes/: journalling file systems persist this rename before the later
+        # rename of main_data.hdf5 that links it; one fsync fewer per commit
 
     def _write(self, path: Path, image: bytes) -> None:
         with open(path, "wb") as f:
