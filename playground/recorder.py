@@ -328,6 +328,9 @@ class Recorder:
         self.durable = durable
         self.info = arena_info(self.arena_cls, self.decision_interval)
         self.dataset_id = self._choose_dataset_id()
+        # import Minari now (a few hundred ms the first time), not in the first end_round
+        import minari.dataset._storages.hdf5_storage  # noqa: F401
+        import minari.dataset.minari_storage  # noqa: F401
         self._lock = threading.RLock()
         self._round: _Round | None = None
         c = self.arena_cls.controller
