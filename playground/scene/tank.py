@@ -24,8 +24,8 @@ from playground.scene._kit import (
     unit_box,
 )
 
-FLOOR = (190, 180, 150)
-TILE_LINE = (168, 158, 130)
+FLOOR = (178, 166, 132)
+TILE_LINE = (156, 145, 112)
 WALL = (122, 126, 134)
 GROUND = (70, 74, 80)
 WALL_THICKNESS = 0.4  # m, the pymunk wall segments have radius 0.2
