@@ -553,7 +553,12 @@ class Recorder:
 
         ``final_obs`` is the seat's observation after the last decision; ``winner`` the
         winning seat (None for a draw or an unfinished round); ``score`` in seat order.
-        On a storage error the round is kept: fix the cause and call again, or abort.
+        On a storage error the round is kept (unless a new one has begun meanwhile): fix the
+        cause and call again, or abort.
+
+        The commit (a few ms, more with fsync under disk contention) runs outside the
+        recorder's lock: a UI may call this from a worker thread and ``begin_round`` the next
+        round at once; commits are serialised by the dataset's file lock.
         """
         with self._lock:
             r = self._round
@@ -563,13 +568,22 @@ class Recorder:
                 if str(t) not in r.tags:
                     r.tags.append(str(t))
             n = r.cols.n
-            if n == 0:
-                self._round = None
-                return None
-            buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
-            episode_id = self._commit(buffer, meta)
             self._round = None
-            return SavedEpisode(self.dataset_id, episode_id, n, float(meta["duration_s"]), self.h5_path)
+            if n == 0:
+                return None
+            try:
+                buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
+            except Exception:
+                self._round = r
+                raise
+        try:
+            episode_id = self._commit(buffer, meta)
+        except Exception:
+            with self._lock:
+                if self._round is None:
+                    self._round = r
+            raise
+        return SavedEpisode(self.dataset_id, episode_id, n, float(meta["duration_s"]), self.h5_path)
 
     def retag(self, episode_id: int, tags: Iterable[str]) -> None:
         """Replace the tags of a committed round (e.g. the one just finished).

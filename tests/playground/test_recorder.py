@@ -527,3 +527,25 @@ def test_no_space_left_is_named_and_the_round_can_be_saved_later(tmp_path, monke
             monkeypatch.setattr(Recorder, "_write", real_write)
         rec.end_round(obs, winner=None, end_cause="timeout")
     assert [len(e) for e in load_dataset(rec.dataset_id, tmp_path)] == [10, 11]
+
+
+def test_commit_in_a_worker_thread_while_the_next_round_records(tmp_path):
+    import threading
+
+    cls = arena_class("tank")
+    rec = Recorder(tmp_path, "tank", "threads")
+    saved = []
+    for i in range(4):
+        rec.begin_round(seed=i, seat=0, opponent="x")
+        for k in range(200 + i):
+            rec.record(np.full(len(cls.features), i, np.float32), cls.actions.table[k % 8])
+        worker = threading.Thread(target=lambda: saved.append(rec.end_round(np.zeros(25), winner=None, end_cause="timeout")))
+        worker.start()
+        if i < 3:
+            rec.begin_round(seed=i + 1, seat=0, opponent="x")  # does not wait for the commit
+            rec.abort_round()
+        worker.join()
+    assert sorted(s.episode_id for s in saved) == [0, 1, 2, 3]
+    ds = load_dataset(rec.dataset_id, tmp_path)
+    assert [len(e) for e in ds] == [200, 201, 202, 203]
+    assert [e.observations[0, 0] for e in ds] == [0, 1, 2, 3]
