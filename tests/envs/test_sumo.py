@@ -256,3 +256,20 @@ def test_heuristic_pushes_a_still_rival_off(seat):
         a.step(*((c, IDLE) if seat == 0 else (IDLE, c)))
     assert a.winner == seat and a.end_cause == "ring_out"
     assert a.step_count < 10 / PHYSICS_DT
+
+
+def test_a_random_pilot_rarely_rolls_off_alone():
+    """Beating random must take pushing: alone, random rows seldom leave the disc in 20 s."""
+    falls = 0
+    for seed in range(20):
+        a = SumoArena()
+        a.reset(seed)
+        bot = make_policy("random", "sumo")
+        bot.reset(seed)
+        c = IDLE
+        while not a.done:
+            if a.step_count % 2 == 0:
+                c = bot.act(a.observe(0))
+            a.step_trusted(c, IDLE)
+        falls += a.winner == 1
+    assert falls <= 6, f"random rolled off alone in {falls}/20 matches"
