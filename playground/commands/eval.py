@@ -23,8 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="head-to-head evaluation of two bots: score interval, Elo, SPRT",
         description=(
             "Play A against B in seeded pairs of games with seats swapped (pair i uses seed "
-            "SEED+i) and report A's score with a Wilson 95%% interval, the Elo difference with "
-            "its 95%% margin, LOS, pentanomial pair counts and, with --sprt, a sequential test "
+            "SEED+i) and report A's score with a Wilson 95% interval, the Elo difference with "
+            "its 95% margin, LOS, pentanomial pair counts and, with --sprt, a sequential test "
             "that stops as soon as it is decided. Exit status with --sprt: 0 H1 accepted "
             "(A is at least ELO1 stronger), 1 H0 accepted, 2 inconclusive after --games. "
             "Results are recorded in the store (--db)."

@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "Play every SPEC against every other, GAMES games per pairing in seeded pairs with "
             "seats swapped (every pairing uses the same seeds). Prints the crosstable and "
-            "ratings: Bradley-Terry Elo (draws as half wins, mean 0) with bootstrap 95%% "
+            "ratings: Bradley-Terry Elo (draws as half wins, mean 0) with bootstrap 95% "
             "intervals over game pairs, and the openskill (Plackett-Luce) ordinal. Writes "
             "report.html, heatmap.png and results.json to --out, and records the games in the store."
         ),
