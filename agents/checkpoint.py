@@ -251,6 +251,8 @@ class QPolicy:
 
     Tensor names follow ``agents.dqn.QNetwork``: ``hidden.{i}.weight/bias`` (ReLU),
     then ``q.weight/bias`` or, for a dueling head, ``value.*`` and ``advantage.*``.
+    With ``network.inputs == "obs+delta"`` the net reads ``[obs, obs - previous obs]``
+    (zero change on the first decision after ``reset``): call ``act`` once per decision.
     """
 
     def __init__(self, ckpt: Checkpoint, spec: str | None = None):
@@ -279,15 +281,24 @@ class QPolicy:
             self.out = (np.ascontiguousarray(w.T), b.copy())
         except KeyError as exc:
             raise CheckpointError(f"{where}: missing tensor {exc.args[0]!r} for network {net}") from None
+        inputs = net.get("inputs", "obs")
+        if inputs not in ("obs", "obs+delta"):
+            raise CheckpointError(f"{where}: unknown network inputs {inputs!r}")
+        self.deltas = inputs == "obs+delta"
+        self.prev: np.ndarray | None = None
         n_in = self.layers[0][0].shape[0] if self.layers else self.out[0].shape[0]
-        if n_in != len(ckpt.metadata["features"]) or self.out[0].shape[1] != len(self.table):
+        if n_in != len(ckpt.metadata["features"]) * (2 if self.deltas else 1) or self.out[0].shape[1] != len(self.table):
             raise CheckpointError(f"{where}: tensor shapes do not match the features and actions in its metadata")
 
     def reset(self, seed: int | None = None) -> None:
-        pass
+        self.prev = None  # the greedy policy is deterministic; only the delta memory is per game
 
     def q_values(self, observation: np.ndarray) -> np.ndarray:
         h = np.asarray(observation, np.float32)
+        if self.deltas:
+            prev = h if self.prev is None else self.prev
+            self.prev = h.copy()
+            h = np.concatenate([h, h - prev])
         for w, b in self.layers:
             h = h @ w
             h += b

@@ -80,6 +80,8 @@ class Args:
     """reward set of agents.rewards (NAME or NAME:term=w,...)"""
     time_limit: float | None = None
     """seconds per training episode (arena default when None)"""
+    deltas: bool = True
+    """also feed each feature's change since the previous decision (bullet and rival motion); one step of memory"""
     hidden: tuple[int, ...] = (128, 128)
     """hidden layer sizes of the Q-network MLP"""
     double: bool = True
@@ -144,14 +146,14 @@ PRESETS: dict[str, dict] = {
     "seed-table3": {
         "hidden": (256,), "double": True, "dueling": True, "buffer_size": 1_000_000, "learning_starts": 2000,
         "tau": 0.01, "start_e": 1.0, "end_e": 0.1, "exploration_fraction": 0.1, "optimizer": "rmsprop",
-        "learning_rate": 1e-3, "loss": "mse", "n_step": 1, "reward": "table4", "curriculum": False,
+        "learning_rate": 1e-3, "loss": "mse", "n_step": 1, "reward": "table4", "curriculum": False, "deltas": False,
         "batch_size": 32, "train_frequency": 1,
     },
     # seed 003_... Table 8 (experiment 2): Dueling DQN [24, 24], Adam 5e-3, eps 1 -> 0.05 over 10k, curriculum
     "seed-table8": {
         "hidden": (24, 24), "double": True, "dueling": True, "buffer_size": 5_000_000, "learning_starts": 100,
         "tau": 0.01, "start_e": 1.0, "end_e": 0.05, "exploration_steps": 10_000, "optimizer": "adam",
-        "learning_rate": 5e-3, "loss": "mse", "n_step": 1, "reward": "table10", "curriculum": True,
+        "learning_rate": 5e-3, "loss": "mse", "n_step": 1, "reward": "table10", "curriculum": True, "deltas": False,
         "batch_size": 32, "train_frequency": 1,
     },
 }
@@ -160,8 +162,11 @@ PRESETS: dict[str, dict] = {
 class QNetwork(nn.Module):
     """MLP Q-network; tensor names are what ``agents.checkpoint.QPolicy`` reads."""
 
-    def __init__(self, n_features: int, n_actions: int, hidden: tuple[int, ...], dueling: bool):
+    def __init__(self, n_features: int, n_actions: int, hidden: tuple[int, ...], dueling: bool, deltas: bool = False):
         super().__init__()
+        self.deltas = deltas
+        if deltas:
+            n_features *= 2  # [obs, obs - previous obs]
         self.hidden = nn.ModuleList()
         prev = n_features
         for h in hidden:
@@ -183,7 +188,8 @@ class QNetwork(nn.Module):
         return self.q(x)
 
     def config(self) -> dict:
-        return {"type": "q_mlp", "hidden": [layer.out_features for layer in self.hidden], "dueling": self.dueling, "activation": "relu"}
+        return {"type": "q_mlp", "hidden": [layer.out_features for layer in self.hidden], "dueling": self.dueling,
+                "activation": "relu", "inputs": "obs+delta" if self.deltas else "obs"}
 
     def numpy_tensors(self) -> dict[str, np.ndarray]:
         return {k: v.detach().cpu().numpy().copy() for k, v in self.state_dict().items()}
@@ -343,8 +349,12 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
         return obs, spec
 
     # networks
-    q_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling)
-    target_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling)
+    q_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling, args.deltas)
+    target_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling, args.deltas)
+    n_inputs = q_network.hidden[0].in_features if args.hidden else n_features * (2 if args.deltas else 1)
+
+    def net_input(o: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        return np.concatenate([o, o - prev]) if args.deltas else o
     target_network.load_state_dict(q_network.state_dict())
     if args.optimizer == "adam":
         optimizer = torch.optim.Adam(q_network.parameters(), lr=args.learning_rate)
@@ -355,7 +365,7 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     if args.loss not in ("huber", "mse"):
         raise ValueError(f"loss must be huber or mse, got {args.loss!r}")
     loss_fn = F.smooth_l1_loss if args.loss == "huber" else F.mse_loss
-    rb = ReplayBuffer(min(args.buffer_size, max(args.total_steps, 1)), n_features, rng)
+    rb = ReplayBuffer(min(args.buffer_size, max(args.total_steps, 1)), n_inputs, rng)
 
     meta_base = dict(arena=args.arena, algorithm=args.algorithm, network=q_network.config(), name=args.name)
     history: list[dict] = []
@@ -395,10 +405,12 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
 
     # the loop
     episode = 0
-    obs = np.zeros((args.num_envs, n_features), np.float32)
+    raw = np.zeros((args.num_envs, n_features), np.float32)  # the arena's observations
+    obs = np.zeros((args.num_envs, n_inputs), np.float32)  # what the network reads
     specs = [""] * args.num_envs
     for i in range(args.num_envs):
-        obs[i], specs[i] = start_episode(i, episode)
+        raw[i], specs[i] = start_episode(i, episode)
+        obs[i] = net_input(raw[i], raw[i])
         episode += 1
     ep_return = np.zeros(args.num_envs)
     ep_length = np.zeros(args.num_envs, np.int64)
@@ -422,7 +434,8 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
             actions = np.where(explore, rng.integers(0, n_actions, args.num_envs), greedy)
 
             for i, env in enumerate(env_list):
-                next_obs, reward, terminated, truncated, info = env.step(int(actions[i]))
+                next_raw, reward, terminated, truncated, info = env.step(int(actions[i]))
+                next_obs = net_input(next_raw, raw[i])
                 done = terminated or truncated  # time running out is the real end of a game (time_left is observed)
                 ep_return[i] += reward
                 ep_length[i] += 1
@@ -445,9 +458,10 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                         log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
                         writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
                     ep_return[i], ep_length[i] = 0.0, 0
-                    next_obs, specs[i] = start_episode(i, episode)
+                    next_raw, specs[i] = start_episode(i, episode)
+                    next_obs = net_input(next_raw, next_raw)
                     episode += 1
-                obs[i] = next_obs
+                raw[i], obs[i] = next_raw, next_obs
             global_step += args.num_envs
             bar.update(args.num_envs)
 

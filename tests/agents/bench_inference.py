@@ -5,7 +5,7 @@
 Prints the median microseconds per ``QPolicy.act`` (numpy, what matches and the UI
 use) beside two peers: the bare numpy matmuls of the same MLP, and the torch
 module under ``torch.inference_mode``. Without a checkpoint it builds a fresh
-dueling [256, 256] network (the default preset's shape is no bigger).
+dueling [128, 128] network with delta inputs (the default preset).
 """
 
 from __future__ import annotations
@@ -39,17 +39,19 @@ def main(argv: list[str]) -> int:
     if argv:
         ckpt = load_checkpoint(argv[0], "tank")
     else:
-        net = QNetwork(len(TankArena.features), len(TankArena.actions), (256, 256), True)
+        net = QNetwork(len(TankArena.features), len(TankArena.actions), (128, 128), True, True)
         path = Path(tempfile.mkdtemp()) / "bench.safetensors"
         save_checkpoint(path, net.numpy_tensors(), checkpoint_metadata("tank", "dueling-dqn", net.config()))
         ckpt = load_checkpoint(path, "tank")
     policy = QPolicy(ckpt)
     net_cfg = ckpt.metadata["network"]
-    module = QNetwork(len(TankArena.features), len(TankArena.actions), tuple(net_cfg["hidden"]), net_cfg["dueling"])
+    module = QNetwork(len(TankArena.features), len(TankArena.actions), tuple(net_cfg["hidden"]), net_cfg["dueling"], net_cfg.get("inputs") == "obs+delta")
     module.load_state_dict({k: torch.from_numpy(v) for k, v in ckpt.tensors.items()})
     obs = np.random.default_rng(0).uniform(-1, 1, (256, len(TankArena.features))).astype(np.float32)
 
     layers = policy.layers + [policy.out]
+    # the peers read what the net reads: with delta inputs, [obs, obs - previous obs]
+    net_obs = np.concatenate([obs, obs - np.roll(obs, 1, axis=0)], axis=1) if policy.deltas else obs
 
     def bare_numpy(x):
         for w, b in layers[:-1]:
@@ -62,8 +64,8 @@ def main(argv: list[str]) -> int:
 
     rows = [
         ("QPolicy.act (numpy)", median_us(policy.act, obs)),
-        ("numpy matmul peer", median_us(bare_numpy, obs)),
-        ("torch inference_mode", median_us(torch_act, obs, number=500)),
+        ("numpy matmul peer", median_us(bare_numpy, net_obs)),
+        ("torch inference_mode", median_us(torch_act, net_obs, number=500)),
     ]
     print(f"network {net_cfg['hidden']} dueling={net_cfg['dueling']}, batch 1, median of 7 runs")
     for name, us in rows:

@@ -83,7 +83,7 @@ def test_variants_train_a_few_updates_and_save(tmp_path, algo):
     assert ckpt.metadata["network"]["dueling"] == VARIANTS[algo]["dueling"]
     assert ckpt.metadata["evaluation"]["random"]["games"] == 2
     torch.manual_seed(args.seed)
-    fresh = QNetwork(25, 8, args.hidden, args.dueling).numpy_tensors()
+    fresh = QNetwork(25, 8, args.hidden, args.dueling, args.deltas).numpy_tensors()
     assert any(not np.allclose(fresh[k], ckpt.tensors[k]) for k in fresh), "no gradient step changed the weights"
 
 
