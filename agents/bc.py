@@ -1,0 +1,382 @@
+"""Behavioural cloning and DAgger: a policy from (observation, controller values) pairs.
+
+Entry points (plain functions, numpy in, a usable policy out):
+
+- ``train_bc(arena, observations, actions, ...)`` -> ``BCResult``: the recorded controller
+  values are mapped to the nearest row of the arena's action table
+  (``ActionTable.nearest``) and an MLP (Linear -> BatchNorm -> ReLU per hidden layer)
+  is trained with cross-entropy on those row indices. On export the batch-norm
+  statistics are **folded into the linear layers**, so the checkpoint is a plain
+  ``q_mlp`` (``hidden.{i}.weight/bias`` + ``q.weight/bias``, argmax over the logits) that
+  ``agents.checkpoint.QPolicy`` / ``make_policy(path, arena)`` load everywhere.
+- ``dagger(arena, expert_spec, rounds, ...)`` -> ``BCResult``: the learner plays, the expert
+  (any policy spec, usually a heuristic) labels every state the learner visits, the
+  labelled states join the aggregate dataset and the learner is retrained.
+- ``collect(arena, actor, opponent, games, ...)``: play games and return the actor's
+  observations with the actions of a labeller (the actor itself by default), plus a
+  kill/death tally; the Markov bootstrap uses it too.
+- ``kill_death(arena, policy, opponent, pairs)``: kills, deaths and games against an opponent.
+
+Only discrete heads (the arena's action table) are trained: there are no continuous
+tanh/MSE heads yet.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, save_checkpoint
+from agents.policy import Policy
+from envs.arena import DECISION_INTERVAL
+from envs.registry import arena_class
+
+
+class BCDataError(ValueError):
+    """Training data that cannot be used (empty, wrong shape, another arena's features)."""
+
+
+@dataclass
+class BCResult:
+    """What a trainer returns: the greedy policy, its checkpoint parts, and training stats."""
+
+    policy: QPolicy
+    tensors: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+    path: Path | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------- data
+def action_indices(arena: str, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest action-table row of each controller vector (as ``ActionTable.nearest``).
+
+    Returns (indices int64[N], L1 distance to that row float32[N]); the distance says how
+    well the table expresses what was recorded (0 = exactly a table row).
+    """
+    cls = arena_class(arena)
+    a = np.asarray(actions, np.float32)
+    if a.ndim != 2 or a.shape[1] != cls.controller.size:
+        raise BCDataError(
+            f"actions must have shape (N, {cls.controller.size}) for {cls.name}'s controls "
+            f"{list(cls.controller.names)}, got {a.shape}"
+        )
+    d = np.abs(a[:, None, :] - cls.actions.table[None, :, :]).sum(axis=2)
+    idx = np.argmin(d, axis=1)
+    return idx.astype(np.int64), d[np.arange(len(a)), idx].astype(np.float32)
+
+
+def _check_data(arena: str, observations, actions) -> tuple[np.ndarray, np.ndarray]:
+    cls = arena_class(arena)
+    obs = np.asarray(observations, np.float32)
+    act = np.asarray(actions, np.float32)
+    if obs.ndim != 2 or len(obs) == 0:
+        raise BCDataError(f"no training data: observations have shape {obs.shape}, need (N > 0, {len(cls.features)})")
+    if obs.shape[1] != len(cls.features):
+        raise BCDataError(
+            f"observations have {obs.shape[1]} features, {cls.name} has {len(cls.features)} "
+            f"(data of another arena?)"
+        )
+    if len(act) != len(obs):
+        raise BCDataError(f"{len(obs)} observations but {len(act)} actions")
+    if not (np.all(np.isfinite(obs)) and np.all(np.isfinite(act))):
+        raise BCDataError("observations or actions contain NaN or infinity")
+    return obs, act
+
+
+# ---------------------------------------------------------------------- the network
+def _build_net(n_in: int, hidden: tuple[int, ...], n_out: int, batch_norm: bool):
+    import torch.nn as nn
+
+    layers: list[nn.Module] = []
+    prev = n_in
+    for h in hidden:
+        layers.append(nn.Linear(prev, h))
+        if batch_norm:
+            layers.append(nn.BatchNorm1d(h))
+        layers.append(nn.ReLU())
+        prev = h
+    layers.append(nn.Linear(prev, n_out))
+    return nn.Sequential(*layers)
+
+
+def export_tensors(net, hidden: tuple[int, ...], batch_norm: bool) -> dict[str, np.ndarray]:
+    """``q_mlp`` tensors of a trained net, batch norm (eval statistics) folded into the linears."""
+    import torch.nn as nn
+
+    mods = list(net)
+    out: dict[str, np.ndarray] = {}
+    i = 0
+    for h_i in range(len(hidden)):
+        lin = mods[i]
+        assert isinstance(lin, nn.Linear)
+        w = lin.weight.detach().double().numpy()
+        b = lin.bias.detach().double().numpy()
+        i += 1
+        if batch_norm:
+            bn = mods[i]
+            assert isinstance(bn, nn.BatchNorm1d)
+            s = bn.weight.detach().double().numpy() / np.sqrt(bn.running_var.detach().double().numpy() + bn.eps)
+            w = w * s[:, None]
+            b = (b - bn.running_mean.detach().double().numpy()) * s + bn.bias.detach().double().numpy()
+            i += 1
+        i += 1  # ReLU
+        out[f"hidden.{h_i}.weight"] = w.astype(np.float32)
+        out[f"hidden.{h_i}.bias"] = b.astype(np.float32)
+    last = mods[i]
+    out["q.weight"] = last.weight.detach().numpy().astype(np.float32)
+    out["q.bias"] = last.bias.detach().numpy().astype(np.float32)
+    return out
+
+
+def train_bc(
+    arena: str,
+    observations: np.ndarray,
+    actions: np.ndarray,
+    *,
+    hidden: tuple[int, ...] = (128, 128),
+    epochs: int = 30,
+    seed: int = 0,
+    batch_size: int = 256,
+    lr: float = 2e-3,
+    weight_decay: float = 1e-5,
+    batch_norm: bool = True,
+    class_balance: float = 0.5,
+    path: str | Path | None = None,
+    algorithm: str = "bc",
+    name: str | None = None,
+    training_info: dict[str, Any] | None = None,
+    threads: int | None = 1,
+) -> BCResult:
+    """Behavioural cloning: fit an MLP classifier of action-table rows to (obs, controls) pairs.
+
+    ``observations`` is float32 ``[N, F]`` (the arena's features), ``actions`` ``[N, C]``
+    controller values (recorded clean controls); each action becomes its nearest table
+    row. Training: Adam on cross-entropy weighted by ``(N / count(row)) ** class_balance``
+    (0 = plain, 1 = fully balanced: rare rows such as full turns matter), cosine-decayed learning rate, batch norm after
+    every hidden linear layer; the batch norm is folded into the weights on export.
+    With ``path`` (``*.safetensors``) the checkpoint is written atomically, algorithm
+    ``algorithm`` ("bc"), network ``{"type": "q_mlp", "hidden": [...]}``; it loads with
+    ``make_policy(path, arena)``. Raises ``BCDataError`` for empty or mismatched data.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    if threads:
+        torch.set_num_threads(threads)
+    obs, act = _check_data(arena, observations, actions)
+    cls = arena_class(arena)
+    labels, dist = action_indices(arena, act)
+    hidden = tuple(int(h) for h in hidden)
+    if epochs < 1:
+        raise ValueError(f"epochs must be at least 1, got {epochs}")
+    start = time.perf_counter()
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    net = _build_net(obs.shape[1], hidden, len(cls.actions), batch_norm)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=weight_decay)
+    n = len(obs)
+    bs = max(2, min(batch_size, n))  # batch norm needs two samples per batch
+    steps_per_epoch = max(1, n // bs)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch)
+    x_all = torch.from_numpy(obs)
+    y_all = torch.from_numpy(labels)
+    counts = np.bincount(labels, minlength=len(cls.actions)).astype(np.float64)
+    cw = np.where(counts > 0, (counts.sum() / np.maximum(counts, 1.0)) ** float(class_balance), 0.0)
+    cw = cw / (cw * counts).sum() * counts.sum()  # mean weight per sample stays 1
+    weight = torch.tensor(cw, dtype=torch.float32)
+    net.train()
+    losses = []
+    for _ in range(epochs):
+        perm = torch.from_numpy(rng.permutation(n))
+        total = 0.0
+        for s in range(steps_per_epoch):
+            b = perm[s * bs:(s + 1) * bs]
+            loss = F.cross_entropy(net(x_all[b]), y_all[b], weight=weight)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += float(loss.detach())
+        losses.append(total / steps_per_epoch)
+    net.eval()
+    with torch.no_grad():
+        pred = net(x_all).argmax(dim=1).numpy()
+    seconds = time.perf_counter() - start
+    tensors = export_tensors(net, hidden, batch_norm)
+    stats = {
+        "samples": int(n),
+        "epochs": int(epochs),
+        "seconds": round(seconds, 2),
+        "final_loss": round(losses[-1], 4),
+        "train_accuracy": round(float((pred == labels).mean()), 4),
+        "table_distance_mean": round(float(dist.mean()), 4),
+        "exact_table_rows": round(float((dist < 1e-4).mean()), 4),
+    }
+    training = {
+        **stats,
+        "args": {"hidden": list(hidden), "epochs": epochs, "seed": seed, "batch_size": batch_size, "lr": lr,
+                 "weight_decay": weight_decay, "batch_norm": batch_norm,
+                 "class_balance": class_balance},
+        **(training_info or {}),
+    }
+    network = {"type": "q_mlp", "hidden": list(hidden), "dueling": False, "inputs": "obs",
+               "head": "logits", "batch_norm": "folded" if batch_norm else "none"}
+    meta = checkpoint_metadata(cls.name, algorithm, network, training=training, name=name)
+    out_path = save_checkpoint(path, tensors, meta) if path is not None else None
+    ckpt = Checkpoint(out_path or Path(f"<{algorithm}>"), meta, tensors)
+    spec = str(out_path) if out_path else f"{algorithm}:<memory>"
+    return BCResult(QPolicy(ckpt, spec=spec), tensors, meta, out_path, stats)
+
+
+# ---------------------------------------------------------------------- playing
+def collect(
+    arena: str,
+    actor: Policy,
+    opponent: Policy,
+    games: int,
+    *,
+    labeller: Policy | None = None,
+    seed: int = 0,
+    beta: float = 0.0,
+    noise: float = 0.0,
+    time_limit: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+    """Play ``games`` games of ``actor`` against ``opponent`` (seats alternate, game i on
+    arena seed ``seed + i``); return the actor's observations ``[N, F]``, the labels
+    ``[N, C]`` (the ``labeller``'s controls for each visited state, or the actor's own when
+    no labeller is given) and ``{"kills", "deaths", "games"}`` of the actor.
+
+    With ``beta`` > 0 and a labeller, each decision executes the labeller's controls with
+    probability ``beta`` instead of the actor's (DAgger's mixture policy). With ``noise`` > 0
+    each decision executes a uniformly random action-table row with that probability while
+    the clean label is recorded (DART-style: the data then shows how to recover).
+    """
+    cls = arena_class(arena)
+    a = cls(time_limit=time_limit)
+    rng = np.random.default_rng(seed)
+    obs_out: list[np.ndarray] = []
+    lab_out: list[np.ndarray] = []
+    kills = deaths = 0
+    for g in range(games):
+        seat = g % 2
+        a.reset(seed + g)
+        ss = np.random.SeedSequence(seed + g)
+        s_a, s_o, s_l = (int(x.generate_state(1)[0]) for x in ss.spawn(3))
+        actor.reset(s_a)
+        opponent.reset(s_o)
+        if labeller is not None:
+            labeller.reset(s_l)
+        while not a.done:
+            o = a.observe(seat)
+            mine = np.asarray(actor.act(o), np.float32)
+            label = mine if labeller is None else np.asarray(labeller.act(o), np.float32)
+            if labeller is not None and beta > 0 and rng.random() < beta:
+                mine = label
+            if noise > 0 and rng.random() < noise:
+                mine = cls.actions.table[int(rng.integers(len(cls.actions)))]
+            obs_out.append(o)
+            lab_out.append(label)
+            theirs = np.asarray(opponent.act(a.observe(1 - seat)), np.float32)
+            c0, c1 = (mine, theirs) if seat == 0 else (theirs, mine)
+            for _ in range(DECISION_INTERVAL):
+                for e in a.step(c0, c1):
+                    if e.kind == "kill":
+                        if e.seat == seat:
+                            kills += 1
+                        else:
+                            deaths += 1
+                if a.done:
+                    break
+    n_f = len(cls.features)
+    obs_arr = np.asarray(obs_out, np.float32).reshape(-1, n_f)
+    lab_arr = np.asarray(lab_out, np.float32).reshape(-1, cls.controller.size)
+    return obs_arr, lab_arr, {"kills": kills, "deaths": deaths, "games": games}
+
+
+def kill_death(arena: str, policy: Policy, opponent: Policy | str, pairs: int, *, seed: int = 1_000_000) -> dict[str, Any]:
+    """Kills, deaths, wins/losses/draws of ``policy`` over ``pairs`` seeded pairs of games
+    (``agents.play.play_pair``: both seats on each seed) against ``opponent``.
+
+    ``kd`` is kills / max(deaths, 1) (so a deathless run still gets a finite ratio).
+    """
+    from agents.play import play_pair
+    from agents.specs import make_policy
+
+    opp = make_policy(opponent, arena) if isinstance(opponent, str) else opponent
+    k = d = w = lo = dr = 0
+    for i in range(pairs):
+        for r in play_pair(arena, policy, opp, seed + i):
+            k += r.events.get("kill:A", 0)
+            d += r.events.get("kill:B", 0)
+            if r.winner == "A":
+                w += 1
+            elif r.winner == "B":
+                lo += 1
+            else:
+                dr += 1
+    return {"games": 2 * pairs, "kills": k, "deaths": d, "kd": k / max(d, 1), "wins": w, "losses": lo, "draws": dr}
+
+
+def dagger(
+    arena: str,
+    expert_spec: str,
+    rounds: int,
+    *,
+    observations: np.ndarray | None = None,
+    actions: np.ndarray | None = None,
+    opponent: str = "heuristic:3",
+    games_per_round: int = 10,
+    initial_games: int = 10,
+    beta0: float = 0.5,
+    hidden: tuple[int, ...] = (128, 128),
+    epochs: int = 20,
+    seed: int = 0,
+    path: str | Path | None = None,
+    name: str | None = None,
+    log=None,
+) -> BCResult:
+    """DAgger: rounds of "the learner plays, the expert labels, retrain on the aggregate".
+
+    Starts from the given demonstrations (``observations``/``actions``), or, without them,
+    from ``initial_games`` games of the expert itself. Round ``r`` (1..rounds) plays
+    ``games_per_round`` games against ``opponent`` with the mixture policy that executes the
+    expert's controls with probability ``beta0 ** r`` and the learner's otherwise; every
+    visited state is labelled with the expert's controls. The final learner is returned
+    (and written to ``path`` if given, algorithm "dagger"). ``log(round, stats)`` is called
+    after each round when given.
+    """
+    from agents.specs import make_policy
+
+    expert = make_policy(expert_spec, arena)
+    opp = make_policy(opponent, arena)
+    if observations is None:
+        obs, act, _ = collect(arena, expert, opp, initial_games, seed=seed)
+    else:
+        obs, act = _check_data(arena, observations, actions)
+    history = []
+    result = train_bc(arena, obs, act, hidden=hidden, epochs=epochs, seed=seed, algorithm="dagger")
+    for r in range(1, rounds + 1):
+        new_obs, new_act, tally = collect(
+            arena, result.policy, opp, games_per_round, labeller=expert,
+            seed=seed + 10_000 * r, beta=beta0 ** r,
+        )
+        obs = np.concatenate([obs, new_obs])
+        act = np.concatenate([act, new_act])
+        last = r == rounds
+        result = train_bc(
+            arena, obs, act, hidden=hidden, epochs=epochs, seed=seed + r, algorithm="dagger",
+            path=path if last else None, name=name,
+            training_info={"dagger": {"expert": expert_spec, "rounds": rounds, "opponent": opponent,
+                                      "games_per_round": games_per_round, "history": history + [tally]}},
+        )
+        history.append(tally)
+        if log is not None:
+            log(r, {**tally, "samples": int(len(obs)), **result.stats})
+    if rounds == 0 and path is not None:
+        result = train_bc(arena, obs, act, hidden=hidden, epochs=epochs, seed=seed, algorithm="dagger", path=path, name=name)
+    return result

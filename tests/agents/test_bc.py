@@ -1,0 +1,117 @@
+"""Behavioural cloning and DAgger: the clone plays, the export round-trips, bad data is refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from agents.bc import BCDataError, action_indices, collect, dagger, kill_death, train_bc
+from agents.checkpoint import QPolicy, load_checkpoint
+from agents.specs import make_policy
+from envs.shooter import ShooterArena
+
+torch.set_num_threads(1)
+ARENA = "shooter"
+
+
+@pytest.fixture(scope="module")
+def teacher_data(tmp_path_factory):
+    """About 1.5 minutes of heuristic:5 vs heuristic:3, recorded and loaded like a real dataset."""
+    from playground.demos import generate, load_demonstrations
+
+    root = tmp_path_factory.mktemp("datasets")
+    res = generate(ARENA, "heuristic:5", "heuristic:3", 1.5, root=root, player="bc-test", progress=False)
+    eps = load_demonstrations([res.dataset_id], ARENA, root=root)
+    obs = np.concatenate([e.observations[:-1] for e in eps])
+    act = np.concatenate([e.actions for e in eps])
+    return obs, act
+
+
+@pytest.fixture(scope="module")
+def clone(teacher_data, tmp_path_factory):
+    obs, act = teacher_data
+    path = tmp_path_factory.mktemp("bc") / "clone.safetensors"
+    return train_bc(ARENA, obs, act, hidden=(64, 64), epochs=20, seed=0, class_balance=1.0, path=path)
+
+
+def test_nearest_row_labels_match_the_action_table():
+    table = ShooterArena.actions.table
+    noisy = table + np.random.default_rng(0).uniform(-0.2, 0.2, table.shape).astype(np.float32)
+    idx, dist = action_indices(ARENA, noisy)
+    assert idx.tolist() == [ShooterArena.actions.nearest(r) for r in noisy]
+    assert idx.tolist() == list(range(len(table)))
+    assert np.all(dist > 0)
+
+
+def test_clone_fits_the_teacher_and_beats_random(clone, teacher_data):
+    assert len(teacher_data[0]) >= 2000
+    assert clone.stats["train_accuracy"] > 0.8
+    r = kill_death(ARENA, clone.policy, "random", 10)
+    # random vs random: hardly any kills in 20 games of 60 s; the clone must hunt and win
+    assert r["wins"] >= 2 and r["wins"] > r["losses"], r
+
+
+def test_exported_checkpoint_round_trips_and_plays(clone):
+    ckpt = load_checkpoint(clone.path, ARENA)
+    assert ckpt.metadata["algorithm"] == "bc"
+    assert ckpt.metadata["network"]["type"] == "q_mlp"
+    assert set(ckpt.tensors) == {"hidden.0.weight", "hidden.0.bias", "hidden.1.weight", "hidden.1.bias", "q.weight", "q.bias"}
+    loaded = make_policy(str(clone.path), ARENA)
+    assert isinstance(loaded, QPolicy)
+    obs = np.random.default_rng(1).uniform(ShooterArena.features.low, ShooterArena.features.high, (50, len(ShooterArena.features))).astype(np.float32)
+    for o in obs:
+        np.testing.assert_allclose(loaded.q_values(o), clone.policy.q_values(o), rtol=1e-5, atol=1e-5)
+        assert np.array_equal(loaded.act(o), clone.policy.act(o))
+    r = kill_death(ARENA, loaded, "random", 1)
+    assert r["games"] == 2
+
+
+def test_folded_batch_norm_equals_the_torch_net_in_eval_mode():
+    from agents.bc import _build_net, export_tensors
+
+    torch.manual_seed(0)
+    net = _build_net(7, (5, 4), 3, batch_norm=True)
+    net.train()
+    for _ in range(5):  # give the running statistics non-trivial values
+        net(torch.randn(32, 7) * 3 + 1)
+    for m in net:
+        if isinstance(m, torch.nn.BatchNorm1d):
+            m.weight.data.uniform_(0.5, 2.0)
+            m.bias.data.uniform_(-1, 1)
+    net.eval()
+    t = export_tensors(net, (5, 4), batch_norm=True)
+    x = torch.randn(20, 7)
+    h = x.numpy()
+    for i in range(2):
+        h = np.maximum(h @ t[f"hidden.{i}.weight"].T + t[f"hidden.{i}.bias"], 0)
+    out = h @ t["q.weight"].T + t["q.bias"]
+    np.testing.assert_allclose(out, net(x).detach().numpy(), rtol=1e-4, atol=1e-5)
+
+
+def test_bad_data_is_refused_and_nothing_written(tmp_path):
+    path = tmp_path / "x.safetensors"
+    n_f, n_c = len(ShooterArena.features), ShooterArena.controller.size
+    with pytest.raises(BCDataError, match="no training data"):
+        train_bc(ARENA, np.zeros((0, n_f)), np.zeros((0, n_c)), epochs=1, path=path)
+    with pytest.raises(BCDataError, match="another arena"):
+        train_bc(ARENA, np.zeros((10, 25)), np.zeros((10, n_c)), epochs=1, path=path)
+    with pytest.raises(BCDataError, match="actions must have shape"):
+        train_bc(ARENA, np.zeros((10, n_f)), np.zeros((10, 2)), epochs=1, path=path)
+    assert not path.exists()
+
+
+def test_dagger_runs_tiny_rounds_and_labels_with_the_expert(tmp_path):
+    path = tmp_path / "dagger.safetensors"
+    rounds = []
+    res = dagger(ARENA, "heuristic:5", 2, games_per_round=2, initial_games=4, hidden=(32,), epochs=3,
+                 path=path, log=lambda r, s: rounds.append(s))
+    assert [s["games"] for s in rounds] == [2, 2]
+    assert rounds[1]["samples"] > rounds[0]["samples"] > 0
+    assert load_checkpoint(path, ARENA).metadata["algorithm"] == "dagger"
+    # collected labels are the expert's controls for the visited states
+    obs, lab, _ = collect(ARENA, res.policy, make_policy("heuristic:3", ARENA), 1, labeller=make_policy("heuristic:5", ARENA))
+    expert = make_policy("heuristic:5", ARENA)
+    ss = np.random.SeedSequence(0)
+    expert.reset(int(ss.spawn(3)[2].generate_state(1)[0]))
+    np.testing.assert_allclose(lab[:20], np.array([expert.act(o) for o in obs[:20]]))
