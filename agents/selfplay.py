@@ -1,0 +1,593 @@
+"""Competitive self-play PPO with an opponent pool of past snapshots (seed 001_…).
+
+The learner plays one seat of a ``SingleSeatEnv`` (env ``i`` plays seat ``i % 2``,
+so both seats are learnt); the other seat is an opponent drawn from a pool,
+following Bansal et al. as the seed does (and Unity ML-Agents' self-play
+settings, whose names we keep):
+
+- every ``save_steps`` learner steps the current policy is frozen into the pool;
+- every ``swap_steps`` each env's opponent is resampled (the swap takes effect at
+  that env's next episode): the latest snapshot with probability
+  ``play_against_latest_ratio``, otherwise a uniform pick among the last
+  ``window`` snapshots. With probability ``anchor_share`` a swap picks a scripted
+  anchor instead (``anchors`` plus the current rung of ``curriculum``), so the
+  pool never forgets how the fixed bots play;
+- ``curriculum`` is a ladder of scripted rungs (e.g. heuristic:3 → 4 → 5); the
+  learner climbs a rung once its recent training games against the current one
+  reach ``promote_at`` win rate;
+- rewards anneal from dense to sparse (Eq. 1): ``r_t = alpha_t * s_t + (1 - alpha_t) * R``
+  with the sparse Eq. 2 outcome ``R`` (win +1, loss -1, stalemate -1) and ``alpha``
+  falling linearly from 1 to 0 over ``anneal_fraction`` of training;
+- each snapshot's Elo is rated after training from games against its predecessor
+  and the anchors (Bradley–Terry fit, ``rate_snapshots``) and plotted (``plot_elo``).
+
+The trained actor is exported as a greedy MLP checkpoint (argmax over its logits,
+``network.type = "q_mlp"``), so it loads anywhere a policy spec is accepted. The
+export is the evaluated snapshot that scored best against ``target`` (greedy,
+on evaluation seeds away from the ones ``playground match`` uses).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from agents.policy import Policy
+from agents.specs import make_policy
+from envs.registry import arena_class
+
+REFERENCES = ("random", "heuristic:1", "heuristic:5")
+
+
+@dataclass
+class SelfPlayArgs:
+    arena: str = "sumo"
+    """arena to train on"""
+    total_steps: int = 4_000_000
+    """learner env steps (decisions) to train for"""
+    minutes: float | None = None
+    """wall-clock budget; training stops at whichever of steps / minutes comes first"""
+    seed: int = 0
+    """seed of the envs, the pool sampling and the network initialisation"""
+    n_envs: int = 8
+    """parallel envs (in-process) feeding PPO"""
+    save_steps: int = 100_000
+    """snapshot the learner into the opponent pool every this many steps"""
+    swap_steps: int = 10_000
+    """resample the opponents every this many steps"""
+    play_against_latest_ratio: float = 0.5
+    """probability that a snapshot pick is the newest snapshot"""
+    window: int = 10
+    """how many of the most recent snapshots stay in the pool"""
+    anchors: tuple[str, ...] = ("heuristic:5",)
+    """scripted opponents always in the pool"""
+    curriculum: tuple[str, ...] = ()
+    """scripted ladder whose current rung joins the anchors; climbed by win rate"""
+    promote_at: float = 0.5
+    """climb the ladder when the recent training win rate vs the current rung reaches this"""
+    promote_window: int = 200
+    """training games vs the current rung that the promotion rule looks at"""
+    anchor_share: float = 0.5
+    """probability that a swap picks a scripted anchor instead of a snapshot"""
+    dense: str = "sumo"
+    """dense (exploration) reward term, a key of DENSE_TERMS"""
+    anneal_fraction: float = 0.5
+    """dense-to-sparse: alpha falls from 1 to 0 over this share of training (Eq. 1)"""
+    stalemate: float = -1.0
+    """sparse reward of a draw (Eq. 2: -1)"""
+    hidden: tuple[int, ...] = (64, 64)
+    """actor and critic hidden layer sizes"""
+    learning_rate: float = 3e-4
+    n_steps: int = 512
+    """rollout length per env between PPO updates"""
+    batch_size: int = 512
+    n_epochs: int = 4
+    gamma: float = 0.995
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.01
+    target: str = "heuristic:5"
+    """the opponent the exported (best) snapshot is picked by"""
+    eval_games: int = 40
+    """games per reference opponent at each evaluation"""
+    eval_every: int = 200_000
+    """evaluate the greedy learner against the reference opponents every this many steps"""
+    elo_games: int = 0
+    """games per pairing for the snapshot Elo after training (0: skip)"""
+    out: str = "runs/sumo_selfplay.safetensors"
+    """where the checkpoint goes; the learning curve and Elo plots go beside it"""
+
+
+# ---------------------------------------------------------------------- the pool
+class SnapshotPolicy:
+    """A frozen copy of the learner's actor, run in numpy; samples its logits (or argmax)."""
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], table: np.ndarray, tag: str, greedy: bool = False, step: int = 0):
+        self.layers = layers
+        self.table = table
+        self.spec = tag
+        self.greedy = greedy
+        self.step = step
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def logits(self, observation: np.ndarray) -> np.ndarray:
+        h = np.asarray(observation, np.float32)
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w + b
+            if i < len(self.layers) - 1:
+                np.maximum(h, 0.0, out=h)
+        return h
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        z = self.logits(observation)
+        if self.greedy:
+            return self.table[int(np.argmax(z))]
+        p = np.exp(z - z.max())
+        p /= p.sum()
+        return self.table[int(self.rng.choice(len(p), p=p))]
+
+    def as_greedy(self, greedy: bool = True) -> SnapshotPolicy:
+        return SnapshotPolicy(self.layers, self.table, self.spec, greedy=greedy, step=self.step)
+
+
+def actor_layers(model) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(weight[in, out], bias) pairs of an SB3 MlpPolicy's actor: hidden layers then logits."""
+    import torch
+
+    layers = []
+    for module in list(model.policy.mlp_extractor.policy_net) + [model.policy.action_net]:
+        if isinstance(module, torch.nn.Linear):
+            layers.append(
+                (module.weight.detach().cpu().numpy().T.copy(), module.bias.detach().cpu().numpy().copy())
+            )
+    return layers
+
+
+@dataclass
+class OpponentPool:
+    args: SelfPlayArgs
+    table: np.ndarray
+    rng: np.random.Generator
+    snapshots: list[SnapshotPolicy] = field(default_factory=list)
+    anchors: list[Policy] = field(default_factory=list)
+    history: list[tuple[int, str]] = field(default_factory=list)  # (step, opponent tag)
+
+    def add(self, layers, step: int) -> SnapshotPolicy:
+        snap = SnapshotPolicy(layers, self.table, f"snapshot@{step}", step=step)
+        self.snapshots.append(snap)
+        return snap
+
+    def window_view(self) -> list[SnapshotPolicy]:
+        return self.snapshots[-self.args.window :] if self.args.window > 0 else []
+
+    def sample(self, step: int) -> Policy:
+        a = self.args
+        recent = self.window_view()
+        if self.anchors and (not recent or self.rng.random() < a.anchor_share):
+            pick = self.anchors[int(self.rng.integers(len(self.anchors)))]
+        elif self.rng.random() < a.play_against_latest_ratio:
+            pick = recent[-1]
+        else:
+            pick = recent[int(self.rng.integers(len(recent)))]
+        self.history.append((step, pick.spec))
+        return pick
+
+
+class Ladder:
+    """Scripted curriculum: the current rung is played until its recent win rate reaches ``promote_at``."""
+
+    def __init__(self, rungs: tuple[str, ...], promote_at: float, window: int):
+        self.rungs = tuple(rungs)
+        self.promote_at = promote_at
+        self.level = 0
+        self.recent: deque[float] = deque(maxlen=max(1, window))
+
+    @property
+    def current(self) -> str | None:
+        return self.rungs[self.level] if self.rungs else None
+
+    def record(self, opponent: str, won: bool) -> bool:
+        """Count a training game; return True when it promotes the learner to the next rung."""
+        if opponent != self.current or self.level >= len(self.rungs) - 1:
+            return False
+        self.recent.append(1.0 if won else 0.0)
+        if len(self.recent) == self.recent.maxlen and sum(self.recent) / len(self.recent) >= self.promote_at:
+            self.level += 1
+            self.recent.clear()
+            return True
+        return False
+
+
+# ---------------------------------------------------------------------- rewards (Eq. 1 and 2)
+def sumo_dense(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
+    """Exploration reward: push the rival toward the edge, keep away from your own, close in."""
+    e, r, d = index["self_edge_distance"], index["rival_edge_distance"], index["rival_distance"]
+    return 2.0 * (prev[r] - obs[r]) - 2.0 * (prev[e] - obs[e]) + 0.5 * (prev[d] - obs[d])
+
+
+def sumo_push(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
+    """``sumo_dense`` plus the rival's outward speed while in contact and a penalty for
+    heading outward near my own edge (both per decision, small)."""
+    base = sumo_dense(prev, obs, index)
+    contact = obs[index["in_reach"]] > 0.5 or prev[index["in_reach"]] > 0.5
+    push = 0.05 * max(0.0, float(obs[index["rival_outward_speed"]])) if contact else 0.0
+    near = max(0.0, 0.3 - float(obs[index["self_edge_distance"]])) / 0.3  # 0 inside 1.5 m of the edge
+    risk = 0.05 * near * max(0.0, float(obs[index["self_outward_speed"]]))
+    return base + push - risk
+
+
+DENSE_TERMS: dict[str, Callable[[np.ndarray, np.ndarray, dict[str, int]], float]] = {
+    "sumo": sumo_dense,
+    "sumo_push": sumo_push,
+}
+DENSE_ARENA = {"sumo": "sumo", "sumo_push": "sumo"}
+
+
+class AnnealedReward(gym.Wrapper):
+    """``r = alpha * dense + (1 - alpha) * R`` with R the Eq. 2 outcome (stalemate counts -1).
+
+    ``alpha`` is read from a shared schedule so every env anneals together. The
+    sparse outcome is kept in ``info["sparse_reward"]``.
+    """
+
+    def __init__(self, env: gym.Env, dense, schedule: Callable[[], float], stalemate: float = -1.0):
+        super().__init__(env)
+        self.dense = dense
+        self.schedule = schedule
+        self.stalemate = stalemate
+        self.index = env.unwrapped.arena_cls.features.index
+        self.prev: np.ndarray | None = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.prev = obs
+        return obs, info
+
+    def step(self, action):
+        obs, sparse, terminated, truncated, info = self.env.step(action)
+        if (terminated or truncated) and info.get("winner") is None:
+            sparse = self.stalemate
+        alpha = self.schedule()
+        dense = self.dense(self.prev, obs, self.index) if self.dense else 0.0
+        self.prev = obs
+        info["sparse_reward"] = sparse
+        return obs, alpha * dense + (1.0 - alpha) * sparse, terminated, truncated, info
+
+
+class PoolOpponent:
+    """The opponent seat of one env: plays whatever the pool picked, switching at episode starts."""
+
+    def __init__(self, first: Policy):
+        self.current = first
+        self.pending: Policy | None = None
+        self.spec = "pool"
+
+    def reset(self, seed: int | None = None) -> None:
+        if self.pending is not None:
+            self.current, self.pending = self.pending, None
+        self.current.reset(seed)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.current.act(observation)
+
+
+class _Outcome(gym.Wrapper):
+    """Tag each finished episode with the opponent it was played against (for the ladder)."""
+
+    def __init__(self, env: gym.Env, opponent: PoolOpponent):
+        super().__init__(env)
+        self.opponent = opponent
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated or truncated:
+            seat = self.env.unwrapped.seat
+            w = info.get("winner")
+            info["outcome"] = 0 if w is None else (1 if w == seat else -1)
+            info["opponent"] = self.opponent.current.spec
+        return obs, reward, terminated, truncated, info
+
+
+def export_tensors(layers: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+    """An actor's layers under ``QPolicy``'s tensor names (greedy argmax over the logits)."""
+    tensors = {}
+    for i, (w, b) in enumerate(layers[:-1]):
+        tensors[f"hidden.{i}.weight"] = w.T
+        tensors[f"hidden.{i}.bias"] = b
+    tensors["q.weight"], tensors["q.bias"] = layers[-1][0].T, layers[-1][1]
+    return tensors
+
+
+# ---------------------------------------------------------------------- training
+def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | None = None) -> dict:
+    """Train, export the checkpoint to ``args.out`` and return a summary dict.
+
+    Summary keys: ``checkpoint``, ``steps``, ``seconds``, ``pool`` (the OpponentPool,
+    snapshots included), ``evaluation`` (EvalResult per reference opponent of the
+    exported policy), ``history`` (periodic evaluations), ``best_step``, ``ladder``
+    (rung reached), ``promotions`` and, with ``elo_games``, ``elo``.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.checkpoint import checkpoint_metadata, save_checkpoint
+    from agents.evaluation import evaluate_many, overall_score, plot_learning_curve
+    from agents.gym_env import SingleSeatEnv
+
+    torch.set_num_threads(1)
+    cls = arena_class(args.arena)
+    if DENSE_ARENA.get(args.dense) != args.arena:
+        raise ValueError(f"no dense reward {args.dense!r} for {args.arena!r}; known: {sorted(DENSE_TERMS)}")
+    rng = np.random.default_rng(args.seed)
+    pool = OpponentPool(args, cls.actions.table, rng)
+    ladder = Ladder(args.curriculum, args.promote_at, args.promote_window)
+    cache: dict[str, Policy] = {}
+
+    def anchor(spec: str) -> Policy:
+        if spec not in cache:
+            cache[spec] = make_policy(spec, args.arena)
+        return cache[spec]
+
+    def refresh_anchors() -> None:
+        specs = list(dict.fromkeys(([ladder.current] if ladder.current else []) + list(args.anchors)))
+        pool.anchors = [anchor(s) for s in specs]
+
+    refresh_anchors()
+    state = {"steps": 0, "alpha": 1.0}
+    anneal_steps = max(1, int(args.anneal_fraction * args.total_steps))
+
+    def schedule() -> float:
+        return state["alpha"]
+
+    # every env gets its own opponent objects (heuristics keep per-episode state)
+    def first_opponent() -> Policy:
+        spec = ladder.current or (args.anchors[0] if args.anchors else "random")
+        return make_policy(spec, args.arena)
+
+    opponents = [PoolOpponent(first_opponent()) for _ in range(args.n_envs)]
+    own: list[dict[str, Policy]] = [{} for _ in range(args.n_envs)]
+
+    def private(i: int, pick: Policy) -> Policy:
+        """Each env plays its own instance of a scripted anchor (their rng and style are per episode)."""
+        if isinstance(pick, SnapshotPolicy):
+            return pick
+        if pick.spec not in own[i]:
+            own[i][pick.spec] = make_policy(pick.spec, args.arena)
+        return own[i][pick.spec]
+
+    def make_env(i: int):
+        def thunk():
+            env = SingleSeatEnv(args.arena, opponent=opponents[i], seat=i % 2)
+            return _Outcome(AnnealedReward(env, DENSE_TERMS[args.dense], schedule, args.stalemate), opponents[i])
+
+        return thunk
+
+    venv = DummyVecEnv([make_env(i) for i in range(args.n_envs)])
+    venv.seed(args.seed)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        learning_rate=args.learning_rate,
+        n_steps=args.n_steps,
+        batch_size=args.batch_size,
+        n_epochs=args.n_epochs,
+        gamma=args.gamma,
+        gae_lambda=args.gae_lambda,
+        ent_coef=args.ent_coef,
+        policy_kwargs={"net_arch": list(args.hidden), "activation_fn": torch.nn.ReLU},
+        seed=args.seed,
+        device="cpu",
+        tensorboard_log=log_dir,
+        verbose=0,
+    )
+    history: list[dict] = []
+    promotions: list[tuple[int, str]] = []
+    best = {"key": None, "layers": None, "step": 0, "results": None}
+    started = time.monotonic()
+    deadline = started + args.minutes * 60.0 if args.minutes else math.inf
+    table = cls.actions.table
+
+    def evaluate_now(t: int) -> None:
+        layers = actor_layers(model)
+        policy = SnapshotPolicy(layers, table, f"learner@{t}", greedy=True, step=t)
+        refs = list(dict.fromkeys([*REFERENCES, args.target]))
+        results = evaluate_many(args.arena, policy, tuple(refs), games=args.eval_games, seed=10_000)
+        row = {"step": t, "seconds": time.monotonic() - started, "alpha": state["alpha"],
+               "ladder": ladder.current, "results": {k: v.as_dict() for k, v in results.items()}}
+        history.append(row)
+        key = (results[args.target].win_rate, overall_score(results))
+        if best["key"] is None or key > best["key"]:
+            best.update(key=key, layers=layers, step=t, results=results)
+        return results
+
+    class PoolCallback(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.bar = None
+            self.next_save = args.save_steps
+            self.next_swap = args.swap_steps
+            self.next_eval = args.eval_every
+            self.games: deque[float] = deque(maxlen=400)
+
+        def _on_training_start(self) -> None:
+            if progress:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=args.total_steps, unit="step", desc=f"self-play {args.arena}")
+
+        def _on_step(self) -> bool:
+            t = self.num_timesteps
+            state["steps"] = t
+            state["alpha"] = max(0.0, 1.0 - t / anneal_steps)
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if done and "outcome" in info:
+                    self.games.append(float(info["outcome"] == 1))
+                    if ladder.record(info["opponent"], info["outcome"] == 1):
+                        promotions.append((t, ladder.current))
+                        refresh_anchors()
+                        if self.bar is not None:
+                            self.bar.write(f"step {t}: ladder -> {ladder.current}")
+            if self.bar is not None:
+                self.bar.update(t - self.bar.n)
+            if t >= self.next_save:
+                pool.add(actor_layers(model), t)
+                self.next_save += args.save_steps
+            if t >= self.next_swap:
+                for i, opp in enumerate(opponents):
+                    opp.pending = private(i, pool.sample(t))
+                self.next_swap += args.swap_steps
+            if t >= self.next_eval:
+                self.next_eval += args.eval_every
+                results = evaluate_now(t)
+                for k, v in results.items():
+                    self.logger.record(f"charts/win_rate_vs_{k}", v.win_rate)
+                self.logger.record("charts/alpha", state["alpha"])
+                self.logger.record("charts/ladder_level", ladder.level)
+                if self.games:
+                    self.logger.record("charts/train_win_rate", sum(self.games) / len(self.games))
+                if self.bar is not None:
+                    self.bar.write(f"step {t}: " + ", ".join(f"{k} {v.win_rate:.0%}" for k, v in results.items()))
+            return time.monotonic() < deadline
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    try:
+        model.learn(total_timesteps=args.total_steps, callback=PoolCallback(), progress_bar=False)
+    except KeyboardInterrupt:
+        pass  # keep what was learnt; the best checkpoint below is written either way
+    wall = time.monotonic() - started
+    last = state["steps"]
+    if not pool.snapshots or pool.snapshots[-1].step != last:
+        pool.add(actor_layers(model), last)
+    if not history or history[-1]["step"] != last:
+        evaluate_now(last)
+    layers, best_step = best["layers"], best["step"]
+    final = SnapshotPolicy(layers, table, f"snapshot@{best_step}", greedy=True, step=best_step)
+    results = evaluate_many(args.arena, final, REFERENCES, games=args.eval_games * 2, seed=20_000)
+    out = Path(args.out)
+    meta = checkpoint_metadata(
+        args.arena,
+        "ppo-selfplay",
+        # greedy argmax over the actor's logits acts exactly like a Q-network MLP
+        {"type": "q_mlp", "hidden": list(args.hidden), "dueling": False, "outputs": "policy_logits"},
+        training={
+            "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
+            "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
+        },
+        evaluation={k: v.as_dict() for k, v in results.items()},
+        name=f"{args.arena.capitalize()} self-play PPO",
+    )
+    save_checkpoint(out, export_tensors(layers), meta)
+    if history:
+        plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO")
+    summary = {
+        "checkpoint": str(out), "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
+        "history": history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions,
+    }
+    if args.elo_games:
+        ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)
+        plot_elo(ratings, out.with_name(out.stem + "_elo.png"), title=f"{args.arena} self-play PPO: snapshot Elo")
+        summary["elo"] = ratings
+    return summary
+
+
+def _jsonable(d: dict) -> dict:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+# ---------------------------------------------------------------------- Elo of the snapshots
+def rate_snapshots(arena: str, pool: OpponentPool, anchors: list[str], games: int = 20, seed: int = 30_000) -> list[tuple[str, int | None, float]]:
+    """Elo of each snapshot (played greedily, as shipped) from games against its
+    predecessor and the anchors; the ratings' geometric mean is 0.
+
+    Returns ``(tag, training step or None for an anchor, Elo)`` rows, snapshots first.
+    """
+    from agents.play import play_pair
+
+    snaps = [s.as_greedy() for s in pool.snapshots]
+    players: list[Policy] = [*snaps] + [make_policy(s, arena) for s in anchors]
+    n = len(players)
+    score = np.zeros((n, n))
+    played = np.zeros((n, n))
+    for i in range(n):
+        rivals = [j for j in range(n) if j != i and (j == i - 1 or (j >= len(snaps) and i < len(snaps)))]
+        for j in rivals:
+            for k in range(max(1, games // 2)):
+                for r in play_pair(arena, players[i], players[j], seed + k):
+                    s = 1.0 if r.winner == "A" else 0.5 if r.winner is None else 0.0
+                    score[i, j] += s
+                    score[j, i] += 1.0 - s
+                    played[i, j] += 1
+                    played[j, i] += 1
+    elo = bradley_terry(score, played)
+    return [(p.spec, getattr(p, "step", None) if i < len(snaps) else None, float(e)) for i, (p, e) in enumerate(zip(players, elo))]
+
+
+def bradley_terry(score: np.ndarray, played: np.ndarray, prior_games: float = 1.0, iters: int = 200) -> np.ndarray:
+    """Elo ratings from a matrix of points scored and games played (MM algorithm).
+
+    A prior of ``prior_games`` drawn games against a virtual average player keeps
+    unbeaten or winless players finite.
+    """
+    n = len(score)
+    gamma = np.ones(n)
+    wins = score.sum(axis=1) + 0.5 * prior_games
+    for _ in range(iters):
+        denom = np.zeros(n)
+        for i in range(n):
+            denom[i] = sum(played[i, j] / (gamma[i] + gamma[j]) for j in range(n) if played[i, j]) + prior_games / (gamma[i] + 1.0)
+        gamma = wins / denom
+        gamma /= np.exp(np.mean(np.log(gamma)))
+    return 400.0 * np.log10(gamma)
+
+
+def elo_trend(ratings: list[tuple[str, int | None, float]]) -> float:
+    """Least-squares slope of snapshot Elo against training step, in Elo per million steps."""
+    pts = [(s, e) for _, s, e in ratings if s is not None]
+    if len(pts) < 2:
+        return 0.0
+    x = np.array([p[0] for p in pts], float) / 1e6
+    y = np.array([p[1] for p in pts], float)
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = "") -> None:
+    """Snapshot Elo against training step (anchors as horizontal lines), to a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    pts = [(s, e) for _, s, e in ratings if s is not None]
+    if pts:
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, label="snapshots")
+        if len(pts) >= 2:
+            slope = elo_trend(ratings)
+            x = np.array([p[0] for p in pts], float)
+            y = np.array([p[1] for p in pts], float)
+            fit = np.polyfit(x / 1e6, y, 1)
+            ax.plot(x, np.polyval(fit, x / 1e6), ls=":", color="grey", label=f"trend {slope:+.0f} Elo / 1M steps")
+    for k, (tag, step, e) in enumerate(r for r in ratings if r[1] is None):
+        ax.axhline(e, ls="--", lw=1, color=f"C{k + 1}", label=tag)
+    ax.set_xlabel("training steps (decisions)")
+    ax.set_ylabel("Elo (Bradley-Terry, mean 0)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

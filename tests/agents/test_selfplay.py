@@ -1,0 +1,154 @@
+"""Self-play PPO (seed 001_…): a tiny real run, the pool sampling, Eq. 1 annealing, the ladder and Elo."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import envs  # noqa: F401
+from agents.checkpoint import load_checkpoint
+from agents.gym_env import SingleSeatEnv
+from agents.play import play_pair
+from agents.selfplay import (
+    AnnealedReward,
+    Ladder,
+    OpponentPool,
+    SelfPlayArgs,
+    SnapshotPolicy,
+    bradley_terry,
+    elo_trend,
+    sumo_dense,
+    train_selfplay,
+)
+from agents.specs import make_policy
+from envs.registry import arena_class
+
+
+def _pool(**kw) -> OpponentPool:
+    args = SelfPlayArgs(anchors=(), **kw)
+    table = arena_class("sumo").actions.table
+    pool = OpponentPool(args, table, np.random.default_rng(0))
+    layers = [(np.zeros((23, 10), np.float32), np.zeros(10, np.float32))]
+    for step in range(1, 21):
+        pool.add(layers, step * 100)
+    return pool
+
+
+def test_pool_respects_latest_ratio_and_window():
+    pool = _pool(play_against_latest_ratio=0.7, window=5)
+    picks = Counter(pool.sample(0).spec for _ in range(4000))
+    allowed = {f"snapshot@{s * 100}" for s in range(16, 21)}
+    assert set(picks) == allowed  # only the last `window` snapshots
+    # latest: 0.7 + 0.3 / 5; each older one: 0.3 / 5
+    assert abs(picks["snapshot@2000"] / 4000 - 0.76) < 0.03
+    for tag in allowed - {"snapshot@2000"}:
+        assert abs(picks[tag] / 4000 - 0.06) < 0.02
+    assert len(pool.history) == 4000
+
+
+def test_pool_anchor_share():
+    pool = _pool(play_against_latest_ratio=1.0, window=3, anchor_share=0.25)
+    pool.anchors = [make_policy("heuristic:5", "sumo")]
+    picks = Counter(pool.sample(0).spec for _ in range(4000))
+    assert set(picks) == {"heuristic:5", "snapshot@2000"}
+    assert abs(picks["heuristic:5"] / 4000 - 0.25) < 0.03
+
+
+def test_ladder_climbs_only_on_the_current_rung():
+    lad = Ladder(("heuristic:3", "heuristic:4", "heuristic:5"), promote_at=0.6, window=10)
+    assert lad.current == "heuristic:3"
+    assert not any(lad.record("heuristic:3", w) for w in [False] * 5 + [True] * 5)
+    assert not any(lad.record("heuristic:5", True) for _ in range(20))  # other opponents do not count
+    assert [lad.record("heuristic:3", True) for _ in range(1)] == [True]  # window now 6/10
+    assert lad.current == "heuristic:4"
+    for _ in range(10):
+        lad.record("heuristic:4", True)
+    assert lad.current == "heuristic:5"
+    assert not any(lad.record("heuristic:5", True) for _ in range(30))  # top rung
+    assert lad.current == "heuristic:5"
+
+
+def test_annealing_goes_from_dense_to_sparse():
+    env = SingleSeatEnv("sumo", opponent="heuristic:5", seat=0)
+    alpha = {"v": 1.0}
+    wrapped = AnnealedReward(env, sumo_dense, lambda: alpha["v"])
+    index = env.arena_cls.features.index
+    obs, _ = wrapped.reset(seed=3)
+    dense_seen = []
+    for t in range(4000):
+        alpha["v"] = max(0.0, 1.0 - t / 1000)  # 1 -> 0, like the trainer's schedule
+        prev = obs
+        obs, r, term, trunc, info = wrapped.step(4)  # push south, toward seat 0's edge
+        d = sumo_dense(prev, obs, index)
+        assert r == pytest.approx(alpha["v"] * d + (1 - alpha["v"]) * info["sparse_reward"], abs=1e-6)
+        dense_seen.append(d)
+        if term or trunc:
+            obs, _ = wrapped.reset()
+    assert alpha["v"] == 0.0 and any(abs(d) > 0 for d in dense_seen)
+    # alpha = 0: only the sparse outcome; a draw (stalemate) counts -1 (Eq. 2)
+    env2 = AnnealedReward(SingleSeatEnv("sumo", opponent="heuristic:5", time_limit=0.5), sumo_dense, lambda: 0.0)
+    env2.reset(seed=0)
+    total, done = 0.0, False
+    while not done:
+        _, r, term, trunc, info = env2.step(8)
+        total += r
+        done = term or trunc
+    assert info.get("winner") is None and total == -1.0
+
+
+def test_bradley_terry_ranks_the_stronger_player_higher():
+    # A beats B 80%, B beats C 80%, A beats C 95%
+    p = {(0, 1): 0.8, (1, 2): 0.8, (0, 2): 0.95}
+    score = np.zeros((3, 3))
+    played = np.zeros((3, 3))
+    for (i, j), w in p.items():
+        played[i, j] = played[j, i] = 100
+        score[i, j], score[j, i] = 100 * w, 100 * (1 - w)
+    elo = bradley_terry(score, played)
+    assert elo[0] > elo[1] > elo[2]
+    assert abs(elo.mean()) < 1e-6
+    assert 150 < elo[0] - elo[1] < 350  # 80% is about 240 Elo
+    assert elo_trend([("a", 0, 0.0), ("b", 1_000_000, 100.0), ("h", None, 5.0)]) == pytest.approx(100.0)
+
+
+def test_snapshot_greedy_is_argmax_of_logits():
+    table = arena_class("sumo").actions.table
+    w = np.zeros((23, 10), np.float32)
+    b = np.zeros(10, np.float32)
+    b[9] = 5.0
+    snap = SnapshotPolicy([(w, b)], table, "s", greedy=True)
+    assert np.array_equal(snap.act(np.zeros(23, np.float32)), table[9])
+
+
+def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
+    out = tmp_path / "sumo_ppo.safetensors"
+    args = SelfPlayArgs(
+        total_steps=5000, n_envs=4, n_steps=128, batch_size=128, n_epochs=2, hidden=(16, 16),
+        save_steps=1500, swap_steps=500, eval_every=2500, eval_games=2, elo_games=2,
+        anchors=("random",), curriculum=("heuristic:1", "heuristic:3"), promote_window=5, out=str(out),
+    )
+    summary = train_selfplay(args, progress=False)
+    assert summary["steps"] >= 5000 and out.exists()
+    assert out.with_suffix(".png").exists() and (tmp_path / "sumo_ppo_elo.png").exists()
+    assert len(summary["pool"].snapshots) >= 3
+    steps = [s for _, s, _ in summary["elo"] if s is not None]
+    assert steps == sorted(steps) and len(steps) == len(summary["pool"].snapshots)
+    ckpt = load_checkpoint(out, "sumo")
+    assert ckpt.metadata["algorithm"] == "ppo-selfplay" and ckpt.metadata["network"]["type"] == "q_mlp"
+    assert set(ckpt.metadata["evaluation"]) == {"random", "heuristic:1", "heuristic:5"}
+    policy = make_policy(str(out), "sumo")
+    games = play_pair("sumo", policy, make_policy("random", "sumo"), seed=0)
+    assert len(games) == 2 and all(g.steps > 0 for g in games)
+    # the exported checkpoint acts exactly like the greedy snapshot it came from
+    best = next(s for s in summary["pool"].snapshots if s.step == summary["best_step"]) if any(
+        s.step == summary["best_step"] for s in summary["pool"].snapshots
+    ) else None
+    if best is not None:
+        obs = np.random.default_rng(0).uniform(-1, 1, (20, 23)).astype(np.float32)
+        greedy = best.as_greedy()
+        for o in obs:
+            assert np.array_equal(policy.act(o), greedy.act(o))
