@@ -123,7 +123,7 @@ def _window(workers: int) -> int:
 
 
 def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
-    if workers == 1:
+    if workers == 1 or len(chunks) == 1:  # one chunk: starting processes could only slow it down
         for chunk in chunks:
             if on_chunk(chunk, play_chunk(chunk)):
                 return
