@@ -125,7 +125,7 @@ class Args:
     eval_opponents: tuple[str, ...] = REFERENCE_OPPONENTS
     """reference opponents of the periodic evaluation"""
     out: str = "runs/tank_dqn.safetensors"
-    """where the best checkpoint goes (a PNG learning curve and JSON history go beside it)"""
+    """where the best checkpoint goes (the learning curve goes beside it as .curve.csv and .png)"""
     log_dir: str | None = None
     """TensorBoard directory (default runs/<arena>_<algorithm>_<seed>_<time>)"""
     name: str | None = None
@@ -516,7 +516,13 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     seconds = time.time() - start
     writer.close()
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"args": _jsonable(args), "history": history, "seconds": seconds}, indent=1))
+    # the learning curve as CSV (not .json: the UI offers every .json in static/bots/ as an opponent)
+    lines = ["step,seconds,opponent,games,wins,losses,draws,win_rate,wilson_low,wilson_high"]
+    for row in history:
+        for opp, r in row["results"].items():
+            lines.append(f"{row['step']},{row['seconds']:.1f},{opp},{r['games']},{r['wins']},{r['losses']},{r['draws']},"
+                         f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
+    out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
     return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted, curriculum.current)
 
 

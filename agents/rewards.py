@@ -22,8 +22,9 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
   time). The tables print a leading minus on the alignment term, but their note
   says it rewards ``x < 90``, so the sign here makes aiming at the rival positive.
   "Steps" in the win/loss terms are counted in seconds of play here.
-- tank ``default``: the same ideas at unit scale plus ``danger`` (a rival bullet on
-  course to hit me), what ``playground train`` uses.
+- tank ``default``: the same ideas at unit scale, with a linear potential-based aiming
+  term (``aim_gain``), ``on_target`` (each shot: +1 if its line crosses the rival, else
+  -1) and ``danger`` (a rival bullet on course to hit me); what ``playground train`` uses.
 - sumo ``eq2``: seed 001_... Eq. 2 (win +1, loss -1, stalemate -1); dense sumo
   exploration terms and soccer's 002_... section 4.1 terms (state terms x 0.1,
   action terms x 0.2) plug in here when those arenas land; they read features by
@@ -112,10 +113,27 @@ def tank_aim(ctx: StepContext) -> float:
 
 
 def tank_aim_gain(ctx: StepContext) -> float:
-    """Potential-based aiming hint: alignment now minus alignment before (telescopes, cannot be farmed)."""
+    """Potential-based aiming hint: how much closer (in half-turns) the turret now points at the rival.
+
+    Linear in the angle, so the last few degrees count as much as the first (the seed's tanh
+    alignment is flat near zero, where hits are decided). Telescopes, so it cannot be farmed.
+    """
     if ctx.done:
         return 0.0
-    return _alignment(ctx.feature("aim_error")) - _alignment(ctx.feature("aim_error", prev=True))
+    return abs(ctx.feature("aim_error", prev=True)) - abs(ctx.feature("aim_error"))
+
+
+def tank_on_target(ctx: StepContext) -> float:
+    """Per own shot: +1 if the bullet's line passes within hit range of the rival where it stands, else -1."""
+    from envs.tank import HIT_RADIUS, MAX_DIST
+
+    shots = ctx.count("shot", mine=True)
+    if not shots:
+        return 0.0
+    err = abs(ctx.feature("aim_error", prev=True)) * math.pi
+    dist = ctx.feature("rival_distance", prev=True) * MAX_DIST
+    on = err < math.pi / 2 and dist * math.sin(err) < HIT_RADIUS
+    return shots * (1.0 if on else -1.0)
 
 
 def tank_shot_aim(ctx: StepContext) -> float:
@@ -177,6 +195,7 @@ TERMS: dict[str, dict[str, Term]] = {
         "aim": tank_aim,
         "shot_aim": tank_shot_aim,
         "aim_gain": tank_aim_gain,
+        "on_target": tank_on_target,
         "danger": tank_danger,
         "win_health": tank_win_health,
         "lose_health": tank_lose_health,
@@ -191,7 +210,7 @@ TERMS: dict[str, dict[str, Term]] = {
 REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
     "tank": {
         "sparse": {"win": 1.0, "lose": -1.0},
-        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim_gain": 0.2, "shot_aim": 0.05, "danger": -0.02},
+        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim_gain": 0.5, "on_target": 0.05, "danger": -0.02},
         "table9": {"hit": 50.0, "got_hit": -50.0, "win_health": 10.0, "lose_health": -10.0},
         "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
         "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},

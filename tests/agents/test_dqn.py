@@ -77,7 +77,7 @@ def test_variants_train_a_few_updates_and_save(tmp_path, algo):
     args = make_args(algo, out=str(out), log_dir=str(tmp_path / "tb"), tau=0.05 if algo == "dqn" else 1.0,
                      target_network_frequency=100, **TINY)
     result = train(args, progress=False, log=lambda *_: None)
-    assert result.steps >= 800 and out.exists() and out.with_suffix(".json").exists()
+    assert result.steps >= 800 and out.exists() and out.with_suffix(".curve.csv").exists()
     ckpt = load_checkpoint(out, "tank")
     assert ckpt.metadata["algorithm"] == algo
     assert ckpt.metadata["network"]["dueling"] == VARIANTS[algo]["dueling"]
