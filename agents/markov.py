@@ -1,0 +1,551 @@
+"""The Markov ensemble + rules + bootstrap + distillation pipeline (seed 000_…).
+
+A **Markov ensemble** is a back-off n-gram model of the demonstrated actions:
+
+- actions are rows of the arena's action table (``ActionTable.nearest`` of the recorded
+  controls);
+- a **context** at level ``(bits, h)`` is the state quantised at that resolution (each
+  selected, normalised feature cut into ``2 ** bits`` equal bins; flags stay 0/1) plus the
+  ``h`` most recent actions of the agent (``h`` decisions, well below a second at 30/s);
+- levels go from fine to coarse; the ensemble counts, for every level, which actions
+  followed each context in the demonstrations;
+- inference looks up the **finest** level whose context was seen (at least ``min_count``
+  times) and samples one of the actions recorded there, in proportion to their counts;
+- the coarsest levels can be trimmed (``trim``); what the trimmed ensemble cannot answer
+  goes to the **rules**: turn to and approach the rival, fire when the rival is in the
+  fire cone, reload an empty magazine, and never push into a blocked direction (shooter's
+  ``blocked_*`` flags; sampled actions that push into a blocked direction are re-drawn
+  among the context's other actions, or handed to a coarser level / the rules).
+
+Bins are nested: level ``bits`` is the finest quantisation shifted right, so one
+quantisation per decision serves every level.
+
+Entry points: ``fit_markov(arena, episodes, ...)`` -> ``MarkovEnsemble``;
+``MarkovPolicy(ensemble)`` (the Policy protocol); ``ensemble.save(path)`` /
+``load_markov(path, arena)`` (plain JSON, never pickle); ``bootstrap(arena, policy, ...)``
+(the ensemble + rules agent plays to generate more (obs, action) pairs);
+``distill(arena, episodes, ...)`` (an MLP trained on demonstrations + bootstrap, exported
+as a ``q_mlp`` checkpoint like ``agents.bc.train_bc``).
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.bc import BCDataError, BCResult, action_indices, collect, train_bc
+from agents.checkpoint import CheckpointError, validate_against_arena
+from agents.policy import Policy
+from envs.registry import arena_class
+
+FORMAT = 1
+KIND = "markov_ensemble"
+# fine -> coarse; the blind levels (1, 0) and (0, 0) exist but are trimmed by default (rules answer instead)
+DEFAULT_LEVELS: tuple[tuple[int, int], ...] = ((5, 3), (4, 2), (3, 2), (2, 1), (1, 1))
+NO_ACTION = -1  # history slot before the first decision
+
+
+class MarkovError(CheckpointError):
+    """A Markov ensemble file or input that cannot be used; the message says why."""
+
+
+# ---------------------------------------------------------------------- feature selection
+def select_features(
+    arena: str,
+    observations: np.ndarray,
+    labels: np.ndarray,
+    count: int = 8,
+    bins: int = 8,
+    previous: np.ndarray | None = None,
+) -> list[str]:
+    """The ``count`` features whose quantisation (``bins`` bins, flags 0/1) carries the most
+    information about the action row **beyond the previous action** (conditional mutual
+    information I(feature; action | previous action), with ``previous`` the preceding row
+    of each sample, -1 at an episode start). The history is in every context anyway, so
+    this skips features such as the own velocity that merely echo the last action.
+    Features that carry nothing are never chosen."""
+    cls = arena_class(arena)
+    obs = np.asarray(observations, np.float32)
+    labels = np.asarray(labels, np.int64)
+    n_a = len(cls.actions)
+    prev = np.zeros(len(labels), np.int64) if previous is None else np.asarray(previous, np.int64) + 1
+    n_p = n_a + 1
+    lo, hi = cls.features.low, cls.features.high
+    n = len(labels)
+
+    def cond_entropy(group: np.ndarray, n_groups: int) -> float:
+        joint = np.bincount(group * n_a + labels, minlength=n_groups * n_a).reshape(n_groups, n_a) / n
+        p_g = joint.sum(axis=1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(joint > 0, joint / p_g, 1.0)
+        return float(-np.sum(joint * np.log(ratio)))
+
+    h_given_prev = cond_entropy(prev, n_p)
+    scores = []
+    for j, f in enumerate(cls.features.features):
+        if f.kind == "flag":
+            q, nb = (obs[:, j] > 0.5).astype(np.int64), 2
+        else:
+            u = (obs[:, j] - lo[j]) / (hi[j] - lo[j])
+            q, nb = np.clip((u * bins).astype(np.int64), 0, bins - 1), bins
+        if len(np.unique(q)) < 2:
+            scores.append(-1.0)
+            continue
+        scores.append(h_given_prev - cond_entropy(prev * nb + q, n_p * nb))
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    return [cls.features.names[j] for j in order[:count] if scores[j] > 1e-9]
+
+
+# ---------------------------------------------------------------------- the ensemble
+class MarkovEnsemble:
+    """Counts of actions per context, for each level (fine -> coarse). See the module doc."""
+
+    def __init__(
+        self,
+        arena: str,
+        selected: Sequence[str],
+        levels: Sequence[tuple[int, int]] = DEFAULT_LEVELS,
+        min_count: int = 1,
+        tables: list[dict[tuple, dict[int, int]]] | None = None,
+        prior: dict[int, int] | None = None,
+        info: dict[str, Any] | None = None,
+    ):
+        cls = arena_class(arena)
+        self.arena = cls.name
+        self.cls = cls
+        unknown = [n for n in selected if n not in cls.features.index]
+        if unknown:
+            raise MarkovError(f"{cls.name} has no features {unknown}")
+        if not levels:
+            raise MarkovError("a Markov ensemble needs at least one level")
+        self.selected = list(selected)
+        self.levels = [(int(b), int(h)) for b, h in levels]
+        for b, h in self.levels:
+            if not (0 <= b <= 8 and 0 <= h <= 60):
+                raise MarkovError(f"bad level (bits={b}, history={h}): bits 0..8, history 0..60")
+        self.min_count = int(min_count)
+        self.max_bits = max(b for b, _ in self.levels)
+        self.history = max(h for _, h in self.levels)
+        idx = [cls.features.index[n] for n in self.selected]
+        self.idx = np.asarray(idx, np.int64)
+        self.flag = np.asarray([cls.features.features[i].kind == "flag" for i in idx], bool)
+        self.lo = cls.features.low[self.idx].astype(np.float64)
+        self.span = (cls.features.high[self.idx] - cls.features.low[self.idx]).astype(np.float64)
+        self.tables: list[dict[tuple, dict[int, int]]] = tables if tables is not None else [{} for _ in self.levels]
+        if len(self.tables) != len(self.levels):
+            raise MarkovError(f"{len(self.tables)} tables for {len(self.levels)} levels")
+        self.prior: dict[int, int] = dict(prior or {})  # all demonstrated actions (blind sampling)
+        self.info = dict(info or {})
+        self._compiled = None
+
+    # -------------------------------------------------------------- contexts
+    def quantise(self, obs: np.ndarray) -> np.ndarray:
+        """Bins at the finest level (``max_bits``) of the selected features; flags are 0 or max."""
+        top = (1 << self.max_bits) - 1
+        x = np.asarray(obs, np.float64)[..., self.idx]
+        u = (x - self.lo) / self.span
+        q = np.clip(np.floor(u * (top + 1)), 0, top).astype(np.int64)
+        return np.where(self.flag, np.where(x > 0.5, top, 0), q)
+
+    def context(self, level: int, q: Sequence[int], history: Sequence[int]) -> tuple:
+        bits, h = self.levels[level]
+        shift = self.max_bits - bits
+        state = tuple(int(v) >> shift for v in q) if bits > 0 else ()
+        hist = tuple(history[len(history) - h:]) if h > 0 else ()
+        return state + (None,) + hist if hist else state
+
+    # -------------------------------------------------------------- building
+    def add_episode(self, observations: np.ndarray, labels: np.ndarray) -> None:
+        """Count one episode: ``labels`` are action-row indices, one per observation."""
+        q_all = self.quantise(np.asarray(observations, np.float32))
+        hist = [NO_ACTION] * self.history
+        for q, a in zip(q_all.tolist(), np.asarray(labels, np.int64).tolist()):
+            for level, table in enumerate(self.tables):
+                counts = table.setdefault(self.context(level, q, hist), {})
+                counts[a] = counts.get(a, 0) + 1
+            self.prior[a] = self.prior.get(a, 0) + 1
+            if self.history:
+                hist.append(a)
+                del hist[0]
+        self._compiled = None  # rebuilt on the next lookup
+
+    def trim(self, keep: int) -> MarkovEnsemble:
+        """A copy with only the ``keep`` finest levels (the rules answer the rest)."""
+        if not 1 <= keep <= len(self.levels):
+            raise MarkovError(f"keep must be 1..{len(self.levels)}, got {keep}")
+        return MarkovEnsemble(self.arena, self.selected, self.levels[:keep], self.min_count,
+                              [dict(t) for t in self.tables[:keep]], self.prior, self.info)
+
+    @property
+    def compiled(self) -> list[dict[tuple, tuple[list[int], list[int]]]]:
+        """Per level and context: (actions, cumulative counts) for fast sampling."""
+        if self._compiled is None:
+            self._compile()
+        return self._compiled
+
+    def _compile(self) -> None:
+        self._compiled = []
+        for table in self.tables:
+            comp = {}
+            for ctx, counts in table.items():
+                acts = sorted(counts)
+                cum = list(np.cumsum([counts[a] for a in acts]).tolist())
+                if cum[-1] >= self.min_count:
+                    comp[ctx] = (acts, cum)
+            self._compiled.append(comp)
+
+    def size(self) -> list[int]:
+        """Number of contexts per level."""
+        return [len(t) for t in self.tables]
+
+    # -------------------------------------------------------------- persistence
+    def to_dict(self) -> dict[str, Any]:
+        def key(ctx: tuple) -> str:
+            if None in ctx:
+                i = ctx.index(None)
+                state, hist = ctx[:i], ctx[i + 1:]
+            else:
+                state, hist = ctx, ()
+            return ",".join(map(str, state)) + "|" + ",".join(map(str, hist))
+
+        return {
+            "format": FORMAT,
+            "kind": KIND,
+            "arena": self.arena,
+            "arena_version": self.cls.version,
+            "features": list(self.cls.features.names),
+            "actions": list(self.cls.actions.names),
+            "selected": self.selected,
+            "levels": [list(lv) for lv in self.levels],
+            "min_count": self.min_count,
+            "prior": {str(a): c for a, c in sorted(self.prior.items())},
+            "tables": [{key(c): {str(a): n for a, n in sorted(v.items())} for c, v in t.items()} for t in self.tables],
+            "info": self.info,
+        }
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the ensemble as JSON, atomically (temp file + rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), separators=(",", ":")))
+        os.replace(tmp, path)
+        return path
+
+
+def _parse_ints(s: str, where: str) -> tuple[int, ...]:
+    if not s:
+        return ()
+    try:
+        return tuple(int(x) for x in s.split(","))
+    except ValueError:
+        raise MarkovError(f"{where}: malformed context {s!r}") from None
+
+
+def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble") -> MarkovEnsemble:
+    """Rebuild an ensemble from ``to_dict`` output, checking it against ``arena``."""
+    if not isinstance(doc, dict) or doc.get("kind") != KIND:
+        raise MarkovError(f"{where} is not a Markov ensemble (no \"kind\": \"{KIND}\")")
+    if doc.get("format") != FORMAT:
+        raise MarkovError(f"{where}: format {doc.get('format')!r}, expected {FORMAT}")
+    missing = [k for k in ("arena", "features", "actions", "selected", "levels", "tables") if k not in doc]
+    if missing:
+        raise MarkovError(f"{where} lacks {', '.join(missing)}")
+    try:
+        validate_against_arena(doc, arena or doc["arena"], where)
+    except CheckpointError as exc:
+        raise MarkovError(str(exc)) from None
+    n_a = len(doc["actions"])
+    try:
+        levels = [(int(b), int(h)) for b, h in doc["levels"]]
+        if len(doc["tables"]) != len(levels):
+            raise ValueError("one table per level expected")
+        tables = []
+        for t in doc["tables"]:
+            table = {}
+            for k, counts in t.items():
+                state_s, sep, hist_s = k.partition("|")
+                if not sep:
+                    raise ValueError(f"context {k!r} has no '|'")
+                state, hist = _parse_ints(state_s, where), _parse_ints(hist_s, where)
+                ctx = state + (None,) + hist if hist else state
+                c = {int(a): int(n) for a, n in counts.items()}
+                if any(not (0 <= a < n_a) or n < 1 for a, n in c.items()):
+                    raise ValueError(f"context {k!r} has an action or count out of range")
+                table[ctx] = c
+            tables.append(table)
+        prior = {int(a): int(n) for a, n in (doc.get("prior") or {}).items()}
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise MarkovError(f"{where} is malformed ({exc})") from None
+    return MarkovEnsemble(doc["arena"], doc["selected"], levels, int(doc.get("min_count", 1)), tables, prior,
+                          doc.get("info") or {})
+
+
+def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnsemble:
+    """Read a Markov ensemble JSON file (checked against ``arena`` when given)."""
+    path = Path(path)
+    where = f"Markov ensemble {str(path)!r}"
+    if not path.is_file():
+        raise MarkovError(f"{where} does not exist or is not a file")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise MarkovError(f"{where} is not valid JSON ({exc})") from None
+    return from_dict(doc, arena, where)
+
+
+def fit_markov(
+    arena: str,
+    episodes: Sequence[tuple[np.ndarray, np.ndarray]],
+    *,
+    features: Sequence[str] | int = 8,
+    levels: Sequence[tuple[int, int]] = DEFAULT_LEVELS,
+    min_count: int = 1,
+) -> MarkovEnsemble:
+    """Build an ensemble from demonstration episodes ``[(observations[N, F], actions[N, C]), ...]``
+    (controller values; each becomes its nearest action-table row). ``features`` is a list
+    of feature names, or how many of the most informative ones to pick (``select_features``).
+    Raises ``BCDataError`` for empty or mismatched data."""
+    cls = arena_class(arena)
+    eps = []
+    for obs, act in episodes:
+        obs = np.asarray(obs, np.float32)
+        act = np.asarray(act, np.float32)
+        if obs.ndim != 2 or obs.shape[1] != len(cls.features):
+            raise BCDataError(f"observations have shape {obs.shape}, {cls.name} needs (N, {len(cls.features)}) (data of another arena?)")
+        if len(obs) != len(act):
+            raise BCDataError(f"an episode has {len(obs)} observations but {len(act)} actions")
+        if len(obs):
+            eps.append((obs, action_indices(arena, act)[0]))
+    if not eps:
+        raise BCDataError("no training data: no episode has any step")
+    if isinstance(features, int):
+        prev = np.concatenate([np.concatenate([[NO_ACTION], a[:-1]]) for _, a in eps])
+        selected = select_features(arena, np.concatenate([o for o, _ in eps]), np.concatenate([a for _, a in eps]),
+                                   features, previous=prev)
+    else:
+        selected = list(features)
+    ens = MarkovEnsemble(arena, selected, levels, min_count,
+                         info={"episodes": len(eps), "samples": int(sum(len(a) for _, a in eps))})
+    for obs, lab in eps:
+        ens.add_episode(obs, lab)
+    return ens
+
+
+# ---------------------------------------------------------------------- rules
+class Rules:
+    """The fallback when no level matches: plain goals a player would follow.
+
+    Works from feature names, so it serves every arena that has them: turn the aim toward
+    the rival (``aim_error``, axis ``turn``/``turret``), fire when the rival is in the fire
+    cone, reload an empty magazine, otherwise approach the rival (``rival_dx/dy``) along the
+    least blocked direction. Actions that push into a blocked direction (``blocked_*`` flags)
+    are never chosen. Arenas without these features get the most frequent demonstrated action.
+    """
+
+    AIM_DEADBAND = 0.04  # aim_error units (x pi rad): closer than this counts as aimed
+
+    def __init__(self, arena_cls, prior: dict[int, int] | None = None):
+        self.cls = arena_cls
+        f = arena_cls.features.index
+        c = arena_cls.controller.names
+        self.table = arena_cls.actions.table
+        self.f = f
+        self.c = {n: i for i, n in enumerate(c)}
+        self.turn_axis = next((n for n in ("turn", "turret") if n in self.c), None)
+        self.can_aim = "aim_error" in f and self.turn_axis is not None
+        self.can_move = {"rival_dx", "rival_dy"} <= set(f) and {"move_x", "move_y"} <= set(self.c)
+        self.default = max(prior, key=prior.get) if prior else 0
+        # which rows push into which blocked direction (up, down, left, right)
+        self.block_idx = [f.get(n) for n in ("blocked_up", "blocked_down", "blocked_left", "blocked_right")]
+        if all(i is not None for i in self.block_idx) and {"move_x", "move_y"} <= set(self.c):
+            mx, my = self.table[:, self.c["move_x"]], self.table[:, self.c["move_y"]]
+            self.pushes = np.stack([my > 0, my < 0, mx < 0, mx > 0], axis=1)
+        else:
+            self.pushes = None
+
+    def allowed(self, obs: np.ndarray) -> np.ndarray | None:
+        """Boolean mask of rows that do not push into a blocked direction (None: no flags)."""
+        if self.pushes is None:
+            return None
+        blocked = np.asarray([obs[i] > 0.5 for i in self.block_idx])
+        if not blocked.any():
+            return None
+        return ~(self.pushes & blocked[None, :]).any(axis=1)
+
+    def act_index(self, obs: np.ndarray) -> int:
+        if not (self.can_aim or self.can_move):
+            return self.default
+        want = np.zeros(len(self.c), np.float32)
+        g = lambda n: float(obs[self.f[n]]) if n in self.f else 0.0  # noqa: E731
+        aim = g("aim_error") if self.can_aim else 0.0
+        if self.can_aim and abs(aim) > self.AIM_DEADBAND:
+            want[self.c[self.turn_axis]] = 1.0 if aim > 0 else -1.0
+        elif "fire" in self.c:
+            in_cone = g("rival_in_fire_cone") > 0.5 if "rival_in_fire_cone" in self.f else True
+            ready = g("can_fire") > 0.5 if "can_fire" in self.f else True
+            if in_cone and ready:
+                want[self.c["fire"]] = 1.0
+        if "reload" in self.c and g("magazine_empty") > 0.5 and g("reserve_empty") < 0.5 and g("reloading") < 0.5:
+            want[:] = 0.0
+            want[self.c["reload"]] = 1.0
+        if self.can_move and not want.any():
+            dx, dy = g("rival_dx"), g("rival_dy")
+            if abs(dx) >= abs(dy):
+                want[self.c["move_x"]] = 1.0 if dx > 0 else -1.0
+            else:
+                want[self.c["move_y"]] = 1.0 if dy > 0 else -1.0
+        d = np.abs(self.table - want).sum(axis=1)
+        ok = self.allowed(obs)
+        if ok is not None:
+            d = np.where(ok, d, np.inf)
+        return int(np.argmin(d))
+
+
+# ---------------------------------------------------------------------- the policy
+class MarkovPolicy:
+    """The ensemble (finest matching level, sampled) + rules, as a ``Policy``.
+
+    ``hits`` counts the decisions answered by each level, and by the rules (last slot).
+    """
+
+    def __init__(self, ensemble: MarkovEnsemble, spec: str | None = None, rules: bool = True, seed: int | None = None):
+        self.ens = ensemble
+        self.spec = spec or "markov"
+        self.table = ensemble.cls.actions.table
+        self.rules = Rules(ensemble.cls, ensemble.prior)
+        self.use_rules = rules
+        self.rng = np.random.default_rng(seed)
+        self.hits = np.zeros(len(ensemble.levels) + 1, np.int64)
+        self.history = [NO_ACTION] * ensemble.history
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.history = [NO_ACTION] * self.ens.history
+
+    def choose(self, obs: np.ndarray) -> tuple[int, int]:
+        """(action row, level that answered; ``len(levels)`` = the rules)."""
+        ens = self.ens
+        q = ens.quantise(obs).tolist()
+        ok = self.rules.allowed(obs)
+        for level, comp in enumerate(ens.compiled):
+            hit = comp.get(ens.context(level, q, self.history))
+            if hit is None:
+                continue
+            acts, cum = hit
+            if ok is not None:
+                pairs = [(a, c - (cum[i - 1] if i else 0)) for i, (a, c) in enumerate(zip(acts, cum)) if ok[a]]
+                if not pairs:
+                    continue  # every recorded action pushes into a wall: ask a coarser level
+                acts = [a for a, _ in pairs]
+                cum = list(np.cumsum([n for _, n in pairs]))
+            if len(acts) == 1:
+                return acts[0], level
+            r = self.rng.random() * cum[-1]
+            return acts[bisect.bisect_right(cum, r)], level
+        if self.use_rules:
+            return self.rules.act_index(obs), len(ens.levels)
+        prior = ens.prior or {0: 1}
+        acts = sorted(prior)
+        cum = np.cumsum([prior[a] for a in acts])
+        return acts[int(np.searchsorted(cum, self.rng.random() * cum[-1], side="right"))], len(ens.levels)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        a, level = self.choose(observation)
+        self.hits[level] += 1
+        if self.history:
+            self.history.append(a)
+            del self.history[0]
+        return self.table[a]
+
+
+def markov_policy_from_spec(arena: str, arg: str | None, spec: str) -> MarkovPolicy:
+    """``SPEC_KINDS`` factory for ``markov:PATH.json``."""
+    if not arg:
+        raise MarkovError(f"{spec!r}: give an ensemble file, e.g. markov:bots/shooter_markov.json")
+    return MarkovPolicy(load_markov(arg, arena), spec=spec)
+
+
+# ---------------------------------------------------------------------- bootstrap + distillation
+def bootstrap(
+    arena: str,
+    policy: Policy,
+    *,
+    samples: int,
+    opponent: str | Policy = "heuristic:3",
+    seed: int = 0,
+    max_games: int = 10_000,
+    only_wins: bool = False,
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[str, int]]:
+    """Let ``policy`` (the ensemble + rules agent) play ``opponent`` until ``samples`` decisions
+    are gathered; return its episodes ``[(observations, controls), ...]`` and a tally
+    (games, kills, deaths, kept). With ``only_wins`` only games it won are kept."""
+    from agents.specs import make_policy
+
+    opp = make_policy(opponent, arena) if isinstance(opponent, str) else opponent
+    episodes: list[tuple[np.ndarray, np.ndarray]] = []
+    total = games = kills = deaths = 0
+    while total < samples and games < max_games:
+        o, a, t = collect(arena, policy, opp, 1, seed=seed + games)
+        games += 1
+        kills += t["kills"]
+        deaths += t["deaths"]
+        if only_wins and not (t["kills"] > 0 and t["deaths"] == 0):
+            continue
+        episodes.append((o, a))
+        total += len(o)
+    return episodes, {"games": games, "kills": kills, "deaths": deaths, "kept": len(episodes), "samples": total}
+
+
+def distill(
+    arena: str,
+    episodes: Sequence[tuple[np.ndarray, np.ndarray]],
+    *,
+    bootstrap_factor: float = 10.0,
+    opponent: str = "heuristic:3",
+    ensemble: MarkovEnsemble | None = None,
+    markov_kwargs: dict[str, Any] | None = None,
+    only_wins: bool = False,
+    hidden: tuple[int, ...] = (256,),
+    epochs: int = 15,
+    seed: int = 0,
+    path: str | Path | None = None,
+    name: str | None = None,
+    class_balance: float = 0.5,
+) -> tuple[BCResult, dict[str, Any]]:
+    """The whole 000_… pipeline: fit a Markov ensemble on the demonstration ``episodes``
+    (unless one is given), let ensemble + rules play ``opponent`` for ``bootstrap_factor``
+    times the demonstrated decisions, and train an MLP (``train_bc``; default one wide
+    hidden layer) on demonstrations + bootstrap. Returns the ``BCResult`` (algorithm
+    "distilled", a ``q_mlp`` checkpoint at ``path`` if given) and a report with the
+    ensemble, bootstrap tally and timings."""
+    t0 = time.perf_counter()
+    ens = ensemble or fit_markov(arena, episodes, **(markov_kwargs or {}))
+    t_fit = time.perf_counter() - t0
+    demo_obs = [np.asarray(o, np.float32) for o, _ in episodes]
+    demo_act = [np.asarray(a, np.float32) for _, a in episodes]
+    n_demo = sum(len(o) for o in demo_obs)
+    policy = MarkovPolicy(ens, seed=seed)
+    t1 = time.perf_counter()
+    boot, tally = bootstrap(arena, policy, samples=int(math.ceil(bootstrap_factor * n_demo)), opponent=opponent,
+                            seed=seed + 500_000, only_wins=only_wins) if bootstrap_factor > 0 else ([], {"games": 0})
+    t_boot = time.perf_counter() - t1
+    obs = np.concatenate(demo_obs + [o for o, _ in boot])
+    act = np.concatenate(demo_act + [a for _, a in boot])
+    report = {"demo_samples": n_demo, "bootstrap": tally, "levels": ens.levels, "contexts": ens.size(),
+              "selected": ens.selected, "rule_share": float(policy.hits[-1] / max(1, policy.hits.sum())),
+              "level_hits": policy.hits.tolist(), "markov_seconds": round(t_fit, 2), "bootstrap_seconds": round(t_boot, 2)}
+    res = train_bc(arena, obs, act, hidden=hidden, epochs=epochs, seed=seed, path=path, name=name,
+                   algorithm="distilled", class_balance=class_balance,
+                   training_info={"distill": {k: v for k, v in report.items() if k != "levels"}})
+    report["train_seconds"] = res.stats["seconds"]
+    report["total_seconds"] = round(time.perf_counter() - t0, 2)
+    return res, report

@@ -1,0 +1,167 @@
+"""Markov ensemble: back-off to the finest seen level, rules when unseen, safe JSON round trip."""
+
+from __future__ import annotations
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+import torch
+
+from agents.bc import BCDataError, collect, kill_death
+from agents.checkpoint import load_checkpoint
+from agents.markov import (
+    MarkovEnsemble,
+    MarkovError,
+    MarkovPolicy,
+    Rules,
+    distill,
+    fit_markov,
+    load_markov,
+    select_features,
+)
+from agents.specs import make_policy
+from envs.shooter import ShooterArena
+
+torch.set_num_threads(1)
+ARENA = "shooter"
+F = ShooterArena.features.index
+A = {n: i for i, n in enumerate(ShooterArena.actions.names)}
+N_F = len(ShooterArena.features)
+
+
+def obs_with(**values) -> np.ndarray:
+    o = np.zeros(N_F, np.float32)
+    o[F["rival_distance"]] = 0.5
+    for k, v in values.items():
+        o[F[k]] = v
+    return o
+
+
+@pytest.fixture
+def ensemble() -> MarkovEnsemble:
+    """Two levels: aim_error in 8 bins + the last action, then aim_error in 2 bins, no history."""
+    ens = MarkovEnsemble(ARENA, ["aim_error", "rival_in_sight"], levels=[(3, 1), (1, 0)])
+    # episode 1: aim 0.9 (fine bin 7, coarse bin 1), always "left"
+    ens.add_episode(np.stack([obs_with(aim_error=0.9, rival_in_sight=1)] * 5), np.full(5, A["left"]))
+    # episode 2: aim 0.6 (fine bin 6, coarse bin 1), always "right"
+    ens.add_episode(np.stack([obs_with(aim_error=0.6, rival_in_sight=1)] * 3), np.full(3, A["right"]))
+    return ens
+
+
+def test_backoff_answers_from_the_finest_level_that_saw_the_context(ensemble):
+    pol = MarkovPolicy(ensemble, seed=0)
+    pol.history = [A["left"]]
+    assert pol.choose(obs_with(aim_error=0.9, rival_in_sight=1)) == (A["left"], 0)  # seen at the fine level
+    # fine context (bin 6, last action "left") never seen -> the coarse level, which saw both actions
+    picks = [pol.choose(obs_with(aim_error=0.6, rival_in_sight=1)) for _ in range(400)]
+    assert {lv for _, lv in picks} == {1}
+    share_left = np.mean([a == A["left"] for a, _ in picks])
+    assert 0.5 < share_left < 0.75  # counts 5 : 3 -> 0.625
+    pol.history = [A["right"]]
+    assert pol.choose(obs_with(aim_error=0.6, rival_in_sight=1)) == (A["right"], 0)
+
+
+def test_unseen_context_falls_back_to_the_rules(ensemble):
+    pol = MarkovPolicy(ensemble, seed=0)
+    # aim -0.9 is coarse bin 0: nobody saw it -> rules: the rival is clockwise, turn right
+    assert pol.choose(obs_with(aim_error=-0.9, rival_in_sight=1)) == (A["turn_right"], 2)
+    # aimed, rival in the fire cone and a shot is ready -> fire
+    a, lv = pol.choose(obs_with(aim_error=-0.01, rival_in_sight=1, rival_in_fire_cone=1, can_fire=1))
+    assert (a, lv) == (A["fire"], 2)
+    # aimed, nothing to shoot: approach the rival (ahead = +y in my frame)
+    assert pol.choose(obs_with(aim_error=-0.01, rival_dy=0.5, rival_dx=0.1)) == (A["up"], 2)
+    assert pol.choose(obs_with(aim_error=-0.01, rival_dy=0.5, rival_dx=0.1, magazine_empty=1)) == (A["reload"], 2)
+    pol.act(obs_with(aim_error=-0.9))
+    assert pol.hits.tolist() == [0, 0, 1]
+    # without rules: blind sampling from all demonstrated actions
+    blind = MarkovPolicy(ensemble, rules=False, seed=0)
+    assert blind.choose(obs_with(aim_error=-0.9))[0] in (A["left"], A["right"])
+
+
+def test_never_pushes_into_a_blocked_direction(ensemble):
+    ens = MarkovEnsemble(ARENA, ["aim_error"], levels=[(3, 0), (1, 0)])
+    ens.add_episode(np.stack([obs_with(aim_error=0.9)] * 4), np.full(4, A["up"]))
+    ens.add_episode(np.stack([obs_with(aim_error=0.6)] * 2), np.full(2, A["left"]))
+    pol = MarkovPolicy(ens, seed=0)
+    assert pol.choose(obs_with(aim_error=0.9)) == (A["up"], 0)
+    # blocked up: the fine level only knows "up" -> the coarse level, minus "up" -> "left"
+    assert pol.choose(obs_with(aim_error=0.9, blocked_up=1)) == (A["left"], 1)
+    # blocked up and left: nothing left to sample -> rules, which avoid both
+    a, lv = pol.choose(obs_with(aim_error=0.01, rival_dy=0.5, blocked_up=1, blocked_left=1))
+    assert lv == 2 and a not in (A["up"], A["left"], A["sprint_up"], A["up_fire"], A["left_fire"])
+    rules = Rules(ShooterArena)
+    for _ in range(50):
+        o = np.random.default_rng().uniform(ShooterArena.features.low, ShooterArena.features.high).astype(np.float32)
+        o[F["blocked_up"]] = o[F["blocked_right"]] = 1.0
+        row = ShooterArena.actions.table[rules.act_index(o)]
+        assert row[1] <= 0 and row[0] <= 0
+
+
+@pytest.fixture(scope="module")
+def teacher_episodes():
+    teacher, opp = make_policy("heuristic:5", ARENA), make_policy("heuristic:3", ARENA)
+    eps = []
+    for g in range(12):
+        o, a, _ = collect(ARENA, teacher, opp, 1, seed=g)
+        eps.append((o, a))
+    return eps
+
+
+def test_save_load_round_trip_behaves_the_same(teacher_episodes, tmp_path):
+    ens = fit_markov(ARENA, teacher_episodes, features=6)
+    assert len(ens.selected) == 6 and ens.size()[0] > ens.size()[-1] > 0
+    path = ens.save(tmp_path / "m.json")
+    back = load_markov(path, ARENA)
+    assert back.tables == ens.tables and back.levels == ens.levels and back.selected == ens.selected
+    assert back.prior == ens.prior
+    p1, p2 = MarkovPolicy(ens, seed=3), MarkovPolicy(back, seed=3)
+    p1.reset(7)
+    p2.reset(7)
+    for o in teacher_episodes[0][0][:200]:
+        assert np.array_equal(p1.act(o), p2.act(o))
+    trimmed = back.trim(2)
+    assert trimmed.levels == back.levels[:2]
+
+
+def test_bad_files_and_data_are_refused(tmp_path, teacher_episodes):
+    p = tmp_path / "evil.json"
+    p.write_bytes(pickle.dumps({"kind": "markov_ensemble"}))
+    with pytest.raises(MarkovError, match="not valid JSON"):
+        load_markov(p, ARENA)
+    good = fit_markov(ARENA, teacher_episodes[:2], features=3)
+    doc = good.to_dict()
+    with pytest.raises(MarkovError, match="trained on shooter, not tank"):
+        load_markov(good.save(tmp_path / "m.json"), "tank")
+    doc["tables"][0] = {"1,2|": {"99": 1}}
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(MarkovError, match="out of range"):
+        load_markov(tmp_path / "bad.json", ARENA)
+    with pytest.raises(MarkovError, match="does not exist"):
+        load_markov(tmp_path / "missing.json", ARENA)
+    with pytest.raises(BCDataError, match="no training data"):
+        fit_markov(ARENA, [])
+    with pytest.raises(BCDataError, match="another arena"):
+        fit_markov(ARENA, [(np.zeros((5, 25)), np.zeros((5, 6)))])
+
+
+def test_select_features_skips_constants_and_finds_the_signal():
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(ShooterArena.features.low, ShooterArena.features.high, (2000, N_F)).astype(np.float32)
+    obs[:, F["time_left"]] = 1.0
+    labels = np.where(obs[:, F["aim_error"]] > 0, A["turn_left"], A["turn_right"])
+    chosen = select_features(ARENA, obs, labels, count=3)
+    assert chosen[0] == "aim_error" and "time_left" not in chosen
+
+
+def test_ensemble_plays_and_distils_into_a_checkpoint(teacher_episodes, tmp_path):
+    ens = fit_markov(ARENA, teacher_episodes)
+    r = kill_death(ARENA, MarkovPolicy(ens, seed=0), "random", 5)
+    assert r["wins"] >= 3 and r["wins"] > r["losses"], r
+    path = tmp_path / "distilled.safetensors"
+    res, report = distill(ARENA, teacher_episodes, ensemble=ens, bootstrap_factor=1.0, hidden=(64,), epochs=3, path=path)
+    assert report["bootstrap"]["samples"] >= report["demo_samples"] > 0
+    assert res.stats["samples"] == report["demo_samples"] + report["bootstrap"]["samples"]
+    assert load_checkpoint(path, ARENA).metadata["algorithm"] == "distilled"
+    assert kill_death(ARENA, make_policy(str(path), ARENA), "random", 1)["games"] == 2
