@@ -371,6 +371,16 @@ class Rules:
             self.pushes = np.stack([my > 0, my < 0, mx < 0, mx > 0], axis=1)
         else:
             self.pushes = None
+        # plain moves (only move_x / move_y set): the approach rule picks among them
+        self.movers = np.zeros(0, np.int64)
+        if self.can_move:
+            ix, iy = self.c["move_x"], self.c["move_y"]
+            others = np.delete(self.table, [ix, iy], axis=1)
+            moving = (np.abs(self.table[:, ix]) + np.abs(self.table[:, iy]) > 0) & ~np.any(others != 0, axis=1)
+            self.movers = np.flatnonzero(moving)
+            self.move_dirs = self.table[self.movers][:, [ix, iy]].astype(np.float64)
+            names = {(0, 1): "clear_up", (0, -1): "clear_down", (-1, 0): "clear_left", (1, 0): "clear_right"}
+            self.move_clear = [names.get((int(np.sign(x)), int(np.sign(y))), "") for x, y in self.move_dirs]
 
     def allowed(self, obs: np.ndarray) -> np.ndarray | None:
         """Boolean mask of rows that do not push into a blocked direction (None: no flags)."""
@@ -397,14 +407,18 @@ class Rules:
         if "reload" in self.c and g("magazine_empty") > 0.5 and g("reserve_empty") < 0.5 and g("reloading") < 0.5:
             want[:] = 0.0
             want[self.c["reload"]] = 1.0
-        if self.can_move and not want.any():
-            dx, dy = g("rival_dx"), g("rival_dy")
-            if abs(dx) >= abs(dy):
-                want[self.c["move_x"]] = 1.0 if dx > 0 else -1.0
-            else:
-                want[self.c["move_y"]] = 1.0 if dy > 0 else -1.0
-        d = np.abs(self.table - want).sum(axis=1)
         ok = self.allowed(obs)
+        if self.can_move and not want.any() and len(self.movers):
+            # approach: the plain move closest to the rival's direction that is not blocked;
+            # sideways (around cover) beats backwards, the side with more room wins a tie
+            dx, dy = g("rival_dx"), g("rival_dy")
+            n = math.hypot(dx, dy) or 1.0
+            score = self.move_dirs @ np.array([dx / n, dy / n]) + 0.1 * np.array([g(c) for c in self.move_clear])
+            if ok is not None:
+                score = np.where(ok[self.movers], score, -np.inf)
+            if np.isfinite(score).any():
+                return int(self.movers[int(np.argmax(score))])
+        d = np.abs(self.table - want).sum(axis=1)
         if ok is not None:
             d = np.where(ok, d, np.inf)
         return int(np.argmin(d))
