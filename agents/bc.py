@@ -16,6 +16,8 @@ Entry points (plain functions, numpy in, a usable policy out):
   observations with the actions of a labeller (the actor itself by default), plus a
   kill/death tally; the Markov bootstrap uses it too.
 - ``kill_death(arena, policy, opponent, pairs)``: kills, deaths and games against an opponent.
+- ``demo_arrays(demos)`` / ``demo_episodes(demos)``: training arrays from recorded episodes
+  (``playground.demos.load_demonstrations`` output, duck-typed: agents never import playground).
 
 Only discrete heads (the arena's action table) are trained: there are no continuous
 tanh/MSE heads yet.
@@ -85,7 +87,45 @@ def _check_data(arena: str, observations, actions) -> tuple[np.ndarray, np.ndarr
         raise BCDataError(f"{len(obs)} observations but {len(act)} actions")
     if not (np.all(np.isfinite(obs)) and np.all(np.isfinite(act))):
         raise BCDataError("observations or actions contain NaN or infinity")
+    if act.ndim != 2 or act.shape[1] != cls.controller.size:
+        raise BCDataError(
+            f"actions must have shape (N, {cls.controller.size}) for {cls.name}'s controls "
+            f"{list(cls.controller.names)}, got {act.shape}"
+        )
+    lo, hi = cls.controller.low, cls.controller.high
+    bad = (act < lo - 1e-4) | (act > hi + 1e-4)
+    if bad.any():
+        row, col = (int(v[0]) for v in np.nonzero(bad))
+        raise BCDataError(
+            f"{int(bad.any(axis=1).sum())} recorded actions lie outside {cls.name}'s controls, e.g. step {row}: "
+            f"{cls.controller.names[col]}={act[row, col]:g} not in [{lo[col]:g}, {hi[col]:g}]; "
+            f"the action table cannot express them"
+        )
     return obs, act
+
+
+def demo_arrays(demonstrations) -> tuple[np.ndarray, np.ndarray]:
+    """Flat (observations[N, F], actions[N, C]) of recorded episodes: anything with
+    ``observations`` (one more row than actions, Minari's convention) and ``actions``,
+    such as ``playground.demos.Demonstration``. The final observation of each episode
+    (after its last action) is dropped."""
+    eps = demo_episodes(demonstrations)
+    if not eps:
+        raise BCDataError("no training data: no demonstrations given")
+    return np.concatenate([o for o, _ in eps]), np.concatenate([a for _, a in eps])
+
+
+def demo_episodes(demonstrations) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per episode (observations[N, F], actions[N, C]), observations aligned with the actions."""
+    out = []
+    for d in demonstrations:
+        obs, act = np.asarray(d.observations, np.float32), np.asarray(d.actions, np.float32)
+        if len(obs) == len(act) + 1:
+            obs = obs[:-1]
+        if len(obs) != len(act):
+            raise BCDataError(f"an episode has {len(obs)} observations for {len(act)} actions")
+        out.append((obs, act))
+    return out
 
 
 # ---------------------------------------------------------------------- the network

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.bc import BCDataError, BCResult, action_indices, collect, train_bc
+from agents.bc import BCDataError, BCResult, _check_data, action_indices, collect, train_bc
 from agents.checkpoint import CheckpointError, validate_against_arena
 from agents.policy import Policy
 from envs.registry import arena_class
@@ -321,9 +321,8 @@ def fit_markov(
         act = np.asarray(act, np.float32)
         if obs.ndim != 2 or obs.shape[1] != len(cls.features):
             raise BCDataError(f"observations have shape {obs.shape}, {cls.name} needs (N, {len(cls.features)}) (data of another arena?)")
-        if len(obs) != len(act):
-            raise BCDataError(f"an episode has {len(obs)} observations but {len(act)} actions")
-        if len(obs):
+        if len(obs) or len(act):
+            obs, act = _check_data(arena, obs, act)
             eps.append((obs, action_indices(arena, act)[0]))
     if not eps:
         raise BCDataError("no training data: no episode has any step")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from agents.bc import BCDataError, action_indices, collect, dagger, kill_death, train_bc
+from agents.bc import BCDataError, action_indices, collect, dagger, demo_arrays, kill_death, train_bc
 from agents.checkpoint import QPolicy, load_checkpoint
 from agents.specs import make_policy
 from envs.shooter import ShooterArena
@@ -23,8 +23,8 @@ def teacher_data(tmp_path_factory):
     root = tmp_path_factory.mktemp("datasets")
     res = generate(ARENA, "heuristic:5", "heuristic:3", 1.5, root=root, player="bc-test", progress=False)
     eps = load_demonstrations([res.dataset_id], ARENA, root=root)
-    obs = np.concatenate([e.observations[:-1] for e in eps])
-    act = np.concatenate([e.actions for e in eps])
+    obs, act = demo_arrays(eps)
+    assert np.array_equal(obs[: len(eps[0].actions)], eps[0].observations[:-1])
     return obs, act
 
 
@@ -115,3 +115,23 @@ def test_dagger_runs_tiny_rounds_and_labels_with_the_expert(tmp_path):
     ss = np.random.SeedSequence(0)
     expert.reset(int(ss.spawn(3)[2].generate_state(1)[0]))
     np.testing.assert_allclose(lab[:20], np.array([expert.act(o) for o in obs[:20]]))
+
+
+def test_actions_outside_the_controls_are_refused_with_the_control_named():
+    n_f, n_c = len(ShooterArena.features), ShooterArena.controller.size
+    act = np.zeros((10, n_c), np.float32)
+    act[4, 3] = 2.0  # fire = 2
+    with pytest.raises(BCDataError, match=r"step 4: fire=2 not in \[0, 1\]"):
+        train_bc(ARENA, np.zeros((10, n_f)), act, epochs=1)
+
+
+def test_demo_arrays_align_observations_with_actions():
+    from types import SimpleNamespace
+
+    eps = [SimpleNamespace(observations=np.arange(12, dtype=np.float32).reshape(4, 3), actions=np.ones((3, 2))),
+           SimpleNamespace(observations=np.zeros((3, 3)), actions=np.zeros((2, 2)))]
+    obs, act = demo_arrays(eps)
+    assert obs.shape == (5, 3) and act.shape == (5, 2)
+    assert obs[2].tolist() == [6, 7, 8]
+    with pytest.raises(BCDataError, match="no training data"):
+        demo_arrays([])

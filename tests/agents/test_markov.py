@@ -165,3 +165,10 @@ def test_ensemble_plays_and_distils_into_a_checkpoint(teacher_episodes, tmp_path
     assert res.stats["samples"] == report["demo_samples"] + report["bootstrap"]["samples"]
     assert load_checkpoint(path, ARENA).metadata["algorithm"] == "distilled"
     assert kill_death(ARENA, make_policy(str(path), ARENA), "random", 1)["games"] == 2
+
+
+def test_fit_refuses_actions_outside_the_controls():
+    act = np.zeros((5, ShooterArena.controller.size), np.float32)
+    act[2, 0] = -3.0
+    with pytest.raises(BCDataError, match="move_x=-3"):
+        fit_markov(ARENA, [(np.zeros((5, N_F)), act)])
