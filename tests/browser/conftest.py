@@ -18,7 +18,9 @@ import pytest
 from pgb import CHROMIUM, CHROMIUM_ARGS, ServerProc, open_tab
 
 
-@pytest.fixture(scope="session")
+# module scope, not session: a live sync Playwright keeps an asyncio loop running in the
+# main thread, which breaks every later test that calls asyncio.run() or starts Playwright
+@pytest.fixture(scope="module")
 def browser():
     if not os.path.exists(CHROMIUM):
         pytest.fail(f"{CHROMIUM} is missing: install it with `apt-get install -y chromium` (as root)")
