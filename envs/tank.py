@@ -34,6 +34,7 @@ from envs.controls import ActionTable, Controller
 from envs.features import Feature, FeatureSpec, flag, signed, unit, wrap_angle
 
 ARENA_HALF = 10.0  # m, the arena is a 20 m square
+WALL_RADIUS = 0.2  # m, half thickness of the boundary walls
 TANK_HALF = 0.7  # m, half side of the square hull
 TANK_SPEED = 4.0  # m/s at full stick
 TURRET_RATE = 2.5  # rad/s at full turret axis
@@ -115,7 +116,7 @@ class TankArena(Arena):
         h = ARENA_HALF
         walls = [((-h, -h), (h, -h)), ((h, -h), (h, h)), ((h, h), (-h, h)), ((-h, h), (-h, -h))]
         for a, b in walls:
-            seg = pymunk.Segment(space.static_body, a, b, 0.2)
+            seg = pymunk.Segment(space.static_body, a, b, WALL_RADIUS)
             seg.friction = 0.0
             space.add(seg)
         rng = self.np_random
@@ -151,7 +152,17 @@ class TankArena(Arena):
             elif c[3] > 0.5:
                 self._fire(seat, tank)
         self.space.step(PHYSICS_DT)
+        self._keep_inside()
         self._move_bullets()
+
+    def _keep_inside(self) -> None:
+        """Velocity-driven bodies sink into static walls before pymunk pushes them out; clamp."""
+        lim = ARENA_HALF - WALL_RADIUS - TANK_HALF
+        for tank in self.tanks:
+            x, y = tank.body.position
+            cx, cy = min(max(x, -lim), lim), min(max(y, -lim), lim)
+            if cx != x or cy != y:
+                tank.body.position = (cx, cy)
 
     def _fire(self, seat: int, tank: Tank) -> None:
         tank.cooldown = _COOLDOWN_STEPS

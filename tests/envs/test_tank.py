@@ -1,0 +1,86 @@
+"""Tank-specific rules (seed 003_…): walls hold, bullets cost 1 HP, cooldown, mirrored seats."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from envs.tank import ARENA_HALF, FIRE_COOLDOWN, TANK_HALF, WALL_RADIUS, TankArena
+
+IDLE = np.zeros(4, np.float32)
+
+
+def _arena(seed: int = 0) -> TankArena:
+    a = TankArena()
+    a.reset(seed)
+    return a
+
+
+def test_driving_into_a_wall_stops_at_its_face():
+    a = _arena()
+    up = np.array([0.0, 1.0, 0.0, 0.0], np.float32)
+    for _ in range(240):
+        a.step(up, IDLE)
+    y = a.tanks[0].body.position.y
+    assert y <= ARENA_HALF - WALL_RADIUS - TANK_HALF + 1e-6
+    assert y > ARENA_HALF - WALL_RADIUS - TANK_HALF - 0.05
+
+
+def test_seat_one_controls_are_mirrored():
+    a = _arena()
+    up = np.array([0.0, 1.0, 0.0, 0.0], np.float32)
+    y0, y1 = a.tanks[0].body.position.y, a.tanks[1].body.position.y
+    for _ in range(10):
+        a.step(up, up)
+    assert a.tanks[0].body.position.y > y0  # seat 0's "up" is world +y
+    assert a.tanks[1].body.position.y < y1  # seat 1's "up" is world -y
+
+
+def test_aimed_shot_hits_costs_one_hp_and_respects_cooldown():
+    a = _arena(3)
+    me, rival = a.tanks
+    dx, dy = rival.body.position - me.body.position
+    me.turret = math.atan2(dy, dx)
+    fire = np.array([0.0, 0.0, 0.0, 1.0], np.float32)
+    kinds = []
+    for _ in range(int(FIRE_COOLDOWN * 60) + 80):
+        kinds += [e.kind for e in a.step(fire, IDLE)]
+        if a.done:
+            break
+    assert kinds.count("shot") >= 2
+    assert kinds.count("hit") >= 1 and rival.health == 3 - kinds.count("hit")
+    shots = [i for i, k in enumerate(kinds) if k == "shot"]
+    assert len(shots) <= 1 + (int(FIRE_COOLDOWN * 60) + 80) // int(FIRE_COOLDOWN * 60)
+
+
+def test_three_hits_kill():
+    a = _arena(5)
+    me, rival = a.tanks
+    fire = np.array([0.0, 0.0, 0.0, 1.0], np.float32)
+    for _ in range(60 * 10):
+        dx, dy = rival.body.position - me.body.position
+        me.turret = math.atan2(dy, dx)
+        a.step(fire, IDLE)
+        if a.done:
+            break
+    assert a.done and a.winner == 0 and a.end_cause == "kill" and rival.health == 0
+
+
+def test_observations_mirror_for_symmetric_positions():
+    a = _arena()
+    a.tanks[0].body.position = (2.0, -5.0)
+    a.tanks[1].body.position = (-2.0, 5.0)
+    a.tanks[0].turret = 0.3
+    a.tanks[1].turret = 0.3 + math.pi
+    o0, o1 = a.observe(0), a.observe(1)
+    assert np.allclose(o0, o1, atol=1e-6)
+
+
+def test_aim_error_points_at_the_rival():
+    a = _arena()
+    a.tanks[0].body.position = (0.0, 0.0)
+    a.tanks[1].body.position = (5.0, 5.0)
+    a.tanks[0].turret = 0.0
+    err = a.observe(0)[a.features.index["aim_error"]] * math.pi
+    assert math.isclose(err, math.pi / 4, abs_tol=1e-5)
