@@ -125,6 +125,9 @@ class PlaygroundApp:
         if op == "opponent":
             err = tab.session.set_opponent(q["spec"], at_once=q.get("now") == "1")
             return {"ok": err is None, "error": err}
+        if op == "pause":
+            tab.session.set_paused(q.get("on", "1") == "1")
+            return {"ok": True}
         if op == "reset_stats":
             tab.runner.reset_stats()
             tab.pilot.samples.clear()
@@ -165,6 +168,8 @@ class TabUI:
         self.scene_arena = None
         self._scene_lock = threading.Lock()
         self._last_hud = ""
+        self._injected_at = 0.0
+        self._last_state: dict[str, Any] | None = None
         self._opp_by_label: dict[str, str] = {}
         self._touch_buttons: list = []
         self._build_gui()
@@ -174,6 +179,7 @@ class TabUI:
 
     # -------------------------------------------------------------- setup
     def _inject(self) -> None:
+        self._injected_at = time.monotonic()
         src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id)
         self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
 
@@ -191,6 +197,7 @@ class TabUI:
                 self.scene.remove()
             self.scene = ArenaScene(self.client.scene, arena)
             self.scene_arena = arena
+            self._last_state = None
             self.top_until = time.monotonic() + 3.0
 
     def _build_gui(self) -> None:
@@ -409,8 +416,14 @@ class TabUI:
         scene = self.scene
         if scene is None:
             return
-        scene.update(state)
         self.frames += 1
+        if not self.pilot.connected and time.monotonic() - self._injected_at > 1.5:
+            # the script can be lost when a page's viser socket reconnects while loading: resend
+            # (pilot.js is idempotent); stops once its input stream is up
+            self._inject()
+        if not _same(state, self._last_state):  # a still scene sends nothing: the page idles
+            scene.update(state)
+            self._last_state = state
         if self.view == "chase":
             scene.set_view(self.client, "chase", seat=self.seat)
         elif time.monotonic() < self.top_until and self.frames % 15 == 0:
@@ -550,6 +563,7 @@ class TabUI:
                 "events_received": self.pilot.events_received,
                 "controls": self.pilot.controls().tolist(),
                 "latency_ms": self.pilot.latency_ms()[-500:],
+                "latency_split_ms": {k: v[-500:] for k, v in self.pilot.latency_split_ms().items()},
             },
             "runner": self.runner.stats(),
             "camera": _camera(self.client),
@@ -566,6 +580,21 @@ def _status_text(st: dict[str, float]) -> str:
             v = st[key]
             parts.append(f"{icon} {v:.0%}" if key == "boost" and v <= 1.0 else f"{icon} {v:g}")
     return " ".join(parts) or "–"
+
+
+def _same(a, b) -> bool:
+    """Deep equality of two render states (dicts, lists, floats, numpy arrays)."""
+    if a is b:
+        return True
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return a.shape == b.shape and bool(np.array_equal(a, b))
+    return a == b
 
 
 def _camera(client: viser.ClientHandle) -> list[float] | None:

@@ -215,9 +215,10 @@ def _pad_name(src: str) -> str:
 class LatencySample:
     """A key event and when the tick that applied it ran (both epoch seconds)."""
 
-    event_ts: float
-    received: float
-    applied: float = 0.0
+    event_ts: float  # the browser created the key event
+    handled: float  # pilot.js's listener ran (after any main-thread queueing in the page)
+    received: float  # the server read it off the websocket
+    applied: float = 0.0  # the physics tick that used it started
 
 
 class PilotInput:
@@ -255,7 +256,7 @@ class PilotInput:
             vec = np.clip(vec + self._pad, self.keymap.controller.low, self.keymap.controller.high).astype(np.float32)
         self._vector = vec
 
-    def key(self, code: str, down: bool, ts_ms: float | None = None) -> None:
+    def key(self, code: str, down: bool, ts_ms: float | None = None, handled_ms: float | None = None) -> None:
         with self._lock:
             self.events_received += 1
             self.last_event_at = time.time()
@@ -270,7 +271,9 @@ class PilotInput:
             if code in self.keymap.by_code:
                 self._recompute()
                 if ts_ms is not None and len(self._pending) < 256:
-                    self._pending.append(LatencySample(float(ts_ms) / 1000.0, time.time()))
+                    ts = float(ts_ms) / 1000.0
+                    handled = float(handled_ms) / 1000.0 if handled_ms is not None else ts
+                    self._pending.append(LatencySample(ts, handled, time.time()))
 
     def release_all(self) -> None:
         with self._lock:
@@ -309,8 +312,19 @@ class PilotInput:
         return self._vector
 
     def latency_ms(self) -> list[float]:
+        """Per applied key event: browser key event -> the tick that applied it, in ms."""
         with self._lock:
             return [1000.0 * (s.applied - s.event_ts) for s in self.samples]
+
+    def latency_split_ms(self) -> dict[str, list[float]]:
+        """Per applied key event, in ms: page queueing (event -> listener), websocket hop
+        (listener -> server), and wait for the tick (server -> applying tick)."""
+        with self._lock:
+            return {
+                "page": [1000.0 * (s.handled - s.event_ts) for s in self.samples],
+                "socket": [1000.0 * (s.received - s.handled) for s in self.samples],
+                "tick": [1000.0 * (s.applied - s.received) for s in self.samples],
+            }
 
 
 # ----------------------------------------------------------------------------- the websocket server
@@ -446,7 +460,7 @@ class InputServer:
                         msg = json.loads(raw)
                         kind = msg.get("t")
                         if kind == "k":
-                            client.pilot.key(str(msg["c"]), bool(msg["d"]), msg.get("ts"))
+                            client.pilot.key(str(msg["c"]), bool(msg["d"]), msg.get("ts"), msg.get("h"))
                         elif kind == "rel":
                             client.pilot.release_all()
                         elif kind == "pad":

@@ -291,7 +291,13 @@ class Session:
         """Advance one physics step of game time (countdown and result pauses included)."""
         with self.lock:
             self._drain()
-            if self.closed or self.paused:
+            if self.closed:
+                return
+            if self.paused or self.phase != "playing":
+                for seat in self.seats:  # input is read every tick, so its latency is one tick at most
+                    if seat.kind == "pilot":
+                        seat.pilot.controls()
+            if self.paused:
                 return
             self.ticks += 1
             if self.phase == "countdown":

@@ -32,6 +32,12 @@
     return performance.timeOrigin + performance.now();
   }
 
+  // When the browser created the event (before any main-thread queueing), as epoch ms.
+  function evTime(ev) {
+    var t = ev.timeStamp;
+    return t > 0 && t <= performance.now() + 1 ? performance.timeOrigin + t : now();
+  }
+
   function send(obj) {
     if (P.ws && P.ws.readyState === 1) {
       P.ws.send(JSON.stringify(obj));
@@ -108,7 +114,7 @@
     ev.preventDefault();
     if (ev.repeat || P.held[code]) return;
     P.held[code] = true;
-    send({ t: "k", c: code, d: 1, ts: now() });
+    send({ t: "k", c: code, d: 1, ts: evTime(ev), h: now() });
   }
 
   function onKeyUp(ev) {
@@ -116,7 +122,7 @@
     // A release is always reported, even into a text field, so no key stays stuck.
     if (P.held[code]) {
       delete P.held[code];
-      send({ t: "k", c: code, d: 0, ts: now() });
+      send({ t: "k", c: code, d: 0, ts: evTime(ev), h: now() });
     }
     if (P.codes[code] && !typing(ev.target)) {
       ev.stopImmediatePropagation();

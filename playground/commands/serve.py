@@ -77,6 +77,9 @@ def run(args: argparse.Namespace) -> int:
     from playground.app import PlaygroundApp
     from playground.pilot import InputServer
 
+    # 60 Hz loops share the GIL with viser's and the input server's threads: hand it over
+    # every 1 ms instead of every 5 ms so a tick is not kept waiting behind serialisation
+    sys.setswitchinterval(0.001)
     server = viser.ViserServer(host=args.host, port=args.port, label="Arena Playground", verbose=False)
     if server.get_port() != args.port:  # viser moves to the next free port on a race; we do not
         server.stop()
@@ -110,6 +113,9 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr, flush=True,
         )
     if args.test_hooks:
+        import faulthandler
+
+        faulthandler.register(signal.SIGUSR1)  # `kill -USR1 <pid>` dumps every thread's stack
         print(f"test hooks: http://127.0.0.1:{inputs.port}/state", flush=True)
 
     done = threading.Event()

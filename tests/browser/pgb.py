@@ -91,14 +91,24 @@ class ServerProc:
         self._log.close()
 
 
-def open_tab(browser, server: ServerProc, timeout: float = 30.0):
-    """A new page on the server; returns (page, client_id) once pilot.js is connected."""
-    page = browser.new_page(viewport={"width": 900, "height": 600})
+def open_tab(browser, server: ServerProc, timeout: float = 45.0, size: tuple[int, int] = (640, 400)):
+    """A new page on the server; returns (page, client_id) once pilot.js is connected.
+
+    Small pages: every one renders with software WebGL on the CPU the server also needs.
+    """
+    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
     page.goto(server.url, timeout=timeout * 1000)
-    page.wait_for_function(
-        "window.__arenaPilot && window.__arenaPilot.connected === true", timeout=timeout * 1000
-    )
-    cid = page.evaluate("window.__arenaPilot.cfg.client_id")
+    probe = "window.__arenaPilot ? [window.__arenaPilot.connected, window.__arenaPilot.cfg.client_id] : null"
+    deadline = time.monotonic() + timeout
+    got = None
+    while time.monotonic() < deadline:
+        got = page.evaluate(probe)
+        if got and got[0]:
+            break
+        time.sleep(0.1)
+    else:
+        raise AssertionError(f"pilot.js did not connect within {timeout:.0f} s (state: {got!r})")
+    cid = got[1]
     wait_for(lambda: (server.tab(cid) or {}).get("pilot", {}).get("connected"), 10, "the server to see the pilot")
     return page, cid
 
