@@ -370,6 +370,14 @@ class Rules:
             self.pushes = np.stack([my > 0, my < 0, mx < 0, mx > 0], axis=1)
         else:
             self.pushes = None
+        def nearest(**values) -> int:
+            want = np.zeros(len(self.c), np.float32)
+            for k, v in values.items():
+                want[self.c[k]] = v
+            return int(np.argmin(np.abs(self.table - want).sum(axis=1)))
+
+        self.reload_row = nearest(reload=1.0) if "reload" in self.c else None
+        self.turn_rows = (nearest(**{self.turn_axis: 1.0}), nearest(**{self.turn_axis: -1.0})) if self.can_aim else None
         # plain moves (only move_x / move_y set): the approach rule picks among them
         self.movers = np.zeros(0, np.int64)
         if self.can_move:
@@ -389,6 +397,28 @@ class Rules:
         if not blocked.any():
             return None
         return ~(self.pushes & blocked[None, :]).any(axis=1)
+
+    AIM_OVERRIDE = 0.08  # aim_error units: further off than this (14 degrees) with the rival in sight -> turn
+
+    def override(self, obs: np.ndarray, action: int) -> int | None:
+        """A rule that overrules the ensemble's ``action``, or None.
+
+        For what recorded table rows cannot show: a teacher who turns while moving (the turn
+        is lost when the controls snap to the nearest row) or reloads while moving. Turn toward
+        a visible rival more than ``AIM_OVERRIDE`` off the aim unless the action already turns
+        that way; reload an empty magazine when there is reserve and no reload is running.
+        """
+        g = lambda n: float(obs[self.f[n]]) if n in self.f else 0.0  # noqa: E731
+        row = self.table[action]
+        if "reload" in self.c and "magazine_empty" in self.f and g("magazine_empty") > 0.5 \
+                and g("reserve_empty") < 0.5 and g("reloading") < 0.5 and row[self.c["reload"]] < 0.5:
+            return self.reload_row
+        if self.can_aim:
+            aim = g("aim_error")
+            in_sight = g("rival_in_sight") > 0.5 if "rival_in_sight" in self.f else True
+            if in_sight and abs(aim) > self.AIM_OVERRIDE and row[self.c[self.turn_axis]] * aim <= 0:
+                return self.turn_rows[0 if aim > 0 else 1]
+        return None
 
     def act_index(self, obs: np.ndarray) -> int:
         if not (self.can_aim or self.can_move):
@@ -427,17 +457,22 @@ class Rules:
 class MarkovPolicy:
     """The ensemble (finest matching level, sampled) + rules, as a ``Policy``.
 
-    ``hits`` counts the decisions answered by each level, and by the rules (last slot).
+    ``rules``: answer unseen contexts with ``Rules.act_index`` (else blind sampling of all
+    demonstrated actions). ``overrides``: let ``Rules.override`` (aim at a visible rival,
+    reload an empty magazine) overrule the ensemble. ``hits`` counts the decisions answered
+    by each level, then by the fallback rules, then by overrides (last two slots).
     """
 
-    def __init__(self, ensemble: MarkovEnsemble, spec: str | None = None, rules: bool = True, seed: int | None = None):
+    def __init__(self, ensemble: MarkovEnsemble, spec: str | None = None, rules: bool = True, seed: int | None = None,
+                 overrides: bool = True):
         self.ens = ensemble
         self.spec = spec or "markov"
         self.table = ensemble.cls.actions.table
         self.rules = Rules(ensemble.cls, ensemble.prior)
         self.use_rules = rules
+        self.use_overrides = overrides
         self.rng = np.random.default_rng(seed)
-        self.hits = np.zeros(len(ensemble.levels) + 1, np.int64)
+        self.hits = np.zeros(len(ensemble.levels) + 2, np.int64)
         self.history = [NO_ACTION] * ensemble.history
 
     def reset(self, seed: int | None = None) -> None:
@@ -445,7 +480,16 @@ class MarkovPolicy:
         self.history = [NO_ACTION] * self.ens.history
 
     def choose(self, obs: np.ndarray) -> tuple[int, int]:
-        """(action row, level that answered; ``len(levels)`` = the rules)."""
+        """(action row, who answered: a level index, ``len(levels)`` = the fallback rules,
+        ``len(levels) + 1`` = an override rule)."""
+        a, level = self._lookup(obs)
+        if self.use_overrides:
+            o = self.rules.override(obs, a)
+            if o is not None:
+                return o, len(self.ens.levels) + 1
+        return a, level
+
+    def _lookup(self, obs: np.ndarray) -> tuple[int, int]:
         ens = self.ens
         q = ens.quantise(obs).tolist()
         ok = self.rules.allowed(obs)
@@ -533,13 +577,18 @@ def distill(
     path: str | Path | None = None,
     name: str | None = None,
     class_balance: float = 0.5,
+    dagger_rounds: int = 0,
+    dagger_games: int = 60,
 ) -> tuple[BCResult, dict[str, Any]]:
     """The whole 000_… pipeline: fit a Markov ensemble on the demonstration ``episodes``
     (unless one is given), let ensemble + rules play ``opponent`` for ``bootstrap_factor``
     times the demonstrated decisions, and train an MLP (``train_bc``; default one wide
-    hidden layer) on demonstrations + bootstrap. Returns the ``BCResult`` (algorithm
-    "distilled", a ``q_mlp`` checkpoint at ``path`` if given) and a report with the
-    ensemble, bootstrap tally and timings."""
+    hidden layer) on demonstrations + bootstrap. With ``dagger_rounds`` > 0, the net then
+    plays ``dagger_games`` games per round while the ensemble + rules agent labels the
+    states it visits (DAgger with the Markov agent as the expert), and is retrained on the
+    aggregate each round. Returns the ``BCResult`` (algorithm "distilled", a ``q_mlp``
+    checkpoint at ``path`` if given) and a report with the ensemble, bootstrap tally and
+    timings."""
     t0 = time.perf_counter()
     ens = ensemble or fit_markov(arena, episodes, **(markov_kwargs or {}))
     t_fit = time.perf_counter() - t0
@@ -554,11 +603,28 @@ def distill(
     obs = np.concatenate(demo_obs + [o for o, _ in boot])
     act = np.concatenate(demo_act + [a for _, a in boot])
     report = {"demo_samples": n_demo, "bootstrap": tally, "levels": ens.levels, "contexts": ens.size(),
-              "selected": ens.selected, "rule_share": float(policy.hits[-1] / max(1, policy.hits.sum())),
+              "selected": ens.selected, "rule_share": float(policy.hits[-2] / max(1, policy.hits.sum())),
+              "override_share": float(policy.hits[-1] / max(1, policy.hits.sum())),
               "level_hits": policy.hits.tolist(), "markov_seconds": round(t_fit, 2), "bootstrap_seconds": round(t_boot, 2)}
-    res = train_bc(arena, obs, act, hidden=hidden, epochs=epochs, seed=seed, path=path, name=name,
-                   algorithm="distilled", class_balance=class_balance,
-                   training_info={"distill": {k: v for k, v in report.items() if k != "levels"}})
-    report["train_seconds"] = res.stats["seconds"]
+    common = dict(hidden=hidden, epochs=epochs, algorithm="distilled", class_balance=class_balance)
+    res = train_bc(arena, obs, act, seed=seed, path=path if dagger_rounds <= 0 else None, name=name,
+                   training_info={"distill": {k: v for k, v in report.items() if k != "levels"}}, **common)
+    train_s = res.stats["seconds"]
+    rounds = []
+    if dagger_rounds > 0:
+        from agents.specs import make_policy
+
+        opp = make_policy(opponent, arena)
+        for r in range(1, dagger_rounds + 1):
+            o, a, t = collect(arena, res.policy, opp, dagger_games, labeller=MarkovPolicy(ens, seed=seed + r),
+                              seed=seed + 700_000 + 1000 * r)
+            obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
+            rounds.append({**t, "samples": int(len(obs))})
+            report["dagger"] = rounds
+            last = r == dagger_rounds
+            res = train_bc(arena, obs, act, seed=seed + r, path=path if last else None, name=name,
+                           training_info={"distill": {k: v for k, v in report.items() if k != "levels"}}, **common)
+            train_s += res.stats["seconds"]
+    report["train_seconds"] = round(train_s, 2)
     report["total_seconds"] = round(time.perf_counter() - t0, 2)
     return res, report

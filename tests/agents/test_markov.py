@@ -51,7 +51,7 @@ def ensemble() -> MarkovEnsemble:
 
 
 def test_backoff_answers_from_the_finest_level_that_saw_the_context(ensemble):
-    pol = MarkovPolicy(ensemble, seed=0)
+    pol = MarkovPolicy(ensemble, seed=0, overrides=False)
     pol.history = [A["left"]]
     assert pol.choose(obs_with(aim_error=0.9, rival_in_sight=1)) == (A["left"], 0)  # seen at the fine level
     # fine context (bin 6, last action "left") never seen -> the coarse level, which saw both actions
@@ -64,7 +64,7 @@ def test_backoff_answers_from_the_finest_level_that_saw_the_context(ensemble):
 
 
 def test_unseen_context_falls_back_to_the_rules(ensemble):
-    pol = MarkovPolicy(ensemble, seed=0)
+    pol = MarkovPolicy(ensemble, seed=0, overrides=False)
     # aim -0.9 is coarse bin 0: nobody saw it -> rules: the rival is clockwise, turn right
     assert pol.choose(obs_with(aim_error=-0.9, rival_in_sight=1)) == (A["turn_right"], 2)
     # aimed, rival in the fire cone and a shot is ready -> fire
@@ -74,9 +74,9 @@ def test_unseen_context_falls_back_to_the_rules(ensemble):
     assert pol.choose(obs_with(aim_error=-0.01, rival_dy=0.5, rival_dx=0.1)) == (A["up"], 2)
     assert pol.choose(obs_with(aim_error=-0.01, rival_dy=0.5, rival_dx=0.1, magazine_empty=1)) == (A["reload"], 2)
     pol.act(obs_with(aim_error=-0.9))
-    assert pol.hits.tolist() == [0, 0, 1]
+    assert pol.hits.tolist() == [0, 0, 1, 0]
     # without rules: blind sampling from all demonstrated actions
-    blind = MarkovPolicy(ensemble, rules=False, seed=0)
+    blind = MarkovPolicy(ensemble, rules=False, seed=0, overrides=False)
     assert blind.choose(obs_with(aim_error=-0.9))[0] in (A["left"], A["right"])
 
 
@@ -84,7 +84,7 @@ def test_never_pushes_into_a_blocked_direction(ensemble):
     ens = MarkovEnsemble(ARENA, ["aim_error"], levels=[(3, 0), (1, 0)])
     ens.add_episode(np.stack([obs_with(aim_error=0.9)] * 4), np.full(4, A["up"]))
     ens.add_episode(np.stack([obs_with(aim_error=0.6)] * 2), np.full(2, A["left"]))
-    pol = MarkovPolicy(ens, seed=0)
+    pol = MarkovPolicy(ens, seed=0, overrides=False)
     assert pol.choose(obs_with(aim_error=0.9)) == (A["up"], 0)
     # blocked up: the fine level only knows "up" -> the coarse level, minus "up" -> "left"
     assert pol.choose(obs_with(aim_error=0.9, blocked_up=1)) == (A["left"], 1)
@@ -97,6 +97,24 @@ def test_never_pushes_into_a_blocked_direction(ensemble):
         o[F["blocked_up"]] = o[F["blocked_right"]] = 1.0
         row = ShooterArena.actions.table[rules.act_index(o)]
         assert row[1] <= 0 and row[0] <= 0
+
+
+def test_override_rules_aim_and_reload_what_table_rows_cannot_show(ensemble):
+    pol = MarkovPolicy(ensemble, seed=0)
+    n = len(ensemble.levels)
+    pol.history = [A["left"]]
+    # the fine level says "left", but the rival is in sight 0.9 * pi off the aim: turn toward it
+    assert pol.choose(obs_with(aim_error=0.9, rival_in_sight=1)) == (A["turn_left"], n + 1)
+    # out of sight nothing overrules the demonstration
+    pol.history = [A["left"]]
+    assert pol.choose(obs_with(aim_error=0.9, rival_in_sight=0))[1] != n + 1
+    # an empty magazine with reserve left is reloaded, unless a reload is running or no reserve
+    pol.history = [A["left"]]
+    assert pol.choose(obs_with(aim_error=0.9, rival_in_sight=1, magazine_empty=1)) == (A["reload"], n + 1)
+    assert pol.choose(obs_with(aim_error=0.9, magazine_empty=1, reloading=1))[1] != n + 1
+    assert pol.choose(obs_with(aim_error=0.9, magazine_empty=1, reserve_empty=1))[1] != n + 1
+    pol.act(obs_with(aim_error=0.9, rival_in_sight=1))
+    assert pol.hits[-1] == 1
 
 
 @pytest.fixture(scope="module")
@@ -160,9 +178,11 @@ def test_ensemble_plays_and_distils_into_a_checkpoint(teacher_episodes, tmp_path
     r = kill_death(ARENA, MarkovPolicy(ens, seed=0), "random", 5)
     assert r["wins"] >= 3 and r["wins"] > r["losses"], r
     path = tmp_path / "distilled.safetensors"
-    res, report = distill(ARENA, teacher_episodes, ensemble=ens, bootstrap_factor=1.0, hidden=(64,), epochs=3, path=path)
+    res, report = distill(ARENA, teacher_episodes, ensemble=ens, bootstrap_factor=1.0, hidden=(64,), epochs=3, path=path,
+                          dagger_rounds=1, dagger_games=2)
     assert report["bootstrap"]["samples"] >= report["demo_samples"] > 0
-    assert res.stats["samples"] == report["demo_samples"] + report["bootstrap"]["samples"]
+    assert report["dagger"][0]["games"] == 2
+    assert res.stats["samples"] == report["dagger"][0]["samples"] > report["demo_samples"] + report["bootstrap"]["samples"]
     assert load_checkpoint(path, ARENA).metadata["algorithm"] == "distilled"
     assert kill_death(ARENA, make_policy(str(path), ARENA), "random", 1)["games"] == 2
 
