@@ -71,7 +71,7 @@ class PlaygroundApp:
         self.tabs: dict[int, TabUI] = {}
         self.codes: dict[str, TabUI] = {}
         self.lock = threading.Lock()
-        server.gui.configure_theme(control_width="large", dark_mode=True, show_logo=False)
+        server.gui.configure_theme(control_layout="fixed", control_width="large", dark_mode=True, show_logo=False)
         server.on_client_connect(self._connect)
         server.on_client_disconnect(self._disconnect)
 
