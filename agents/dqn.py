@@ -30,6 +30,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import json
+import math
 import random
 import time
 from dataclasses import dataclass, field
@@ -116,6 +117,20 @@ class Args:
     """anneal epsilon over this many steps instead of a share of the budget"""
     learning_starts: int = 5000
     """steps of pure exploration before learning"""
+    demos: str | None = None
+    """demonstrator for a DQfD-style start: 'strafe' (tank: TankStrafePilot below) or any policy spec"""
+    demo_steps: int = 40_000
+    """decisions of demonstration collected first (they count toward the budget)"""
+    demo_pretrain: int = 2000
+    """gradient steps on the demonstrations alone before the agent acts"""
+    demo_fraction: float = 0.25
+    """share of every later minibatch drawn from the demonstrations"""
+    demo_margin: float = 0.8
+    """large-margin loss: Q of the demonstrated action must beat the others by this much"""
+    demo_weight: float = 1.0
+    """weight of the large-margin loss"""
+    demo_start_e: float = 0.1
+    """initial epsilon after a demonstration start (instead of start_e)"""
     train_frequency: int = 4
     """env steps per gradient step"""
     eval_every: int = 50_000
@@ -232,6 +247,66 @@ class ReplayBuffer:
         )
 
 
+class TankStrafePilot:
+    """Scripted tank demonstrator speaking only the action table (so a Q-network can copy it).
+
+    Every other decision it moves sideways to the line of fire (reversing near walls); the
+    others turn the turret toward the rival, or fire when within 2.4 degrees and loaded.
+    A moving target is what heuristic:5, which aims where the target is, cannot hit.
+    """
+
+    spec = "strafe"
+    MOVES = ((0, 0.0, 1.0), (1, 0.0, -1.0), (2, -1.0, 0.0), (3, 1.0, 0.0))  # (action, x, y)
+
+    def __init__(self, arena_cls):
+        self.f = arena_cls.features.index
+        self.table = arena_cls.actions.table
+        self.k, self.sign = 0, 1.0
+
+    def reset(self, seed: int | None = None) -> None:
+        self.k, self.sign = 0, 1.0
+
+    def _sideways(self, sx: float, sy: float, dx: float, dy: float, d: float) -> int:
+        for _ in range(2):
+            px, py = -dy / d * self.sign, dx / d * self.sign
+            a, mx, my = max(self.MOVES, key=lambda m: m[1] * px + m[2] * py)
+            if abs(sx + 1.2 * mx) <= 9.0 and abs(sy + 1.2 * my) <= 9.0:
+                break
+            self.sign = -self.sign
+        return a
+
+    def act_index(self, obs: np.ndarray) -> int:
+        f = self.f
+        self.k += 1
+        sx, sy = obs[f["self_x"]] * 10.0, obs[f["self_y"]] * 10.0
+        dx, dy = obs[f["rival_dx"]] * 20.0, obs[f["rival_dy"]] * 20.0
+        d = math.hypot(dx, dy) + 1e-9
+        err = obs[f["aim_error"]] * 180.0
+        aimed = abs(err) <= 2.4
+        if self.k % 2 == 0 or (aimed and obs[f["self_cooldown"]] > 0):
+            return self._sideways(sx, sy, dx, dy, d)
+        if aimed:
+            return 6  # fire
+        return 4 if err > 0 else 5  # turret_ccw / turret_cw
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.table[self.act_index(obs)]
+
+
+def make_demonstrator(spec: str, arena: str):
+    """``(policy, obs -> action index)`` for a demonstration spec."""
+    from envs.registry import arena_class
+
+    cls = arena_class(arena)
+    if spec == "strafe":
+        if arena != "tank":
+            raise ValueError("the 'strafe' demonstrator plays tank only; give a policy spec instead")
+        pilot = TankStrafePilot(cls)
+        return pilot, pilot.act_index
+    policy = make_policy(spec, arena)
+    return policy, lambda obs: cls.actions.nearest(policy.act(obs))
+
+
 class Curriculum:
     """Opponent ladder raised by the rolling win rate against the current level."""
 
@@ -338,8 +413,17 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     curriculum = Curriculum(levels, args.curriculum_threshold, args.curriculum_window, args.curriculum_mix, rng)
     opponents: dict[tuple[int, str], object] = {}
 
+    demonstrators = [make_demonstrator(args.demos, args.arena) for _ in range(args.num_envs)] if args.demos else []
+
+    demo_episode = [False] * args.num_envs  # this env's current game is played by the demonstrator
+
     def start_episode(i: int, episode: int):
-        spec = curriculum.sample()
+        demo_episode[i] = demo_left > 0
+        if demo_episode[i]:  # demonstrations against every level; they do not move the curriculum
+            demonstrators[i][0].reset(int(rng.integers(2**31)))
+            spec = levels[int(rng.integers(len(levels)))]
+        else:
+            spec = curriculum.sample()
         if (i, spec) not in opponents:
             opponents[i, spec] = make_policy(spec, args.arena)
         env = env_list[i]
@@ -366,6 +450,37 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
         raise ValueError(f"loss must be huber or mse, got {args.loss!r}")
     loss_fn = F.smooth_l1_loss if args.loss == "huber" else F.mse_loss
     rb = ReplayBuffer(min(args.buffer_size, max(args.total_steps, 1)), n_inputs, rng)
+    db = ReplayBuffer(max(1, args.demo_steps), n_inputs, rng) if args.demos else None  # demonstrations, kept
+    demo_left = args.demo_steps if args.demos else 0
+
+    def learn(batch_size: int, demo_share: float):
+        """One gradient step: n-step (double) TD loss, plus the large-margin loss on demonstrations."""
+        n_demo = 0 if db is None else (batch_size if len(rb) == 0 else int(round(batch_size * demo_share)))
+        parts = ([rb.sample(batch_size - n_demo)] if n_demo < batch_size else []) + ([db.sample(n_demo)] if n_demo else [])
+        b_obs, b_act, b_ret, b_next, b_done, b_disc = (torch.cat(t) for t in zip(*parts))
+        with torch.no_grad():
+            if args.double:
+                next_a = q_network(b_next).argmax(dim=1, keepdim=True)
+                next_q = target_network(b_next).gather(1, next_a).squeeze(1)
+            else:
+                next_q = target_network(b_next).max(dim=1).values
+            td_target = b_ret + b_disc * next_q * (1.0 - b_done)
+        q_all = q_network(b_obs)
+        q = q_all.gather(1, b_act.unsqueeze(1)).squeeze(1)
+        loss = loss_fn(q, td_target)
+        if n_demo:
+            qd, ad = q_all[-n_demo:], b_act[-n_demo:]
+            margins = torch.full_like(qd, args.demo_margin).scatter_(1, ad.unsqueeze(1), 0.0)
+            loss = loss + args.demo_weight * ((qd + margins).max(dim=1).values - q[-n_demo:]).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(q_network.parameters(), 10.0)
+        optimizer.step()
+        if args.tau < 1.0:
+            with torch.no_grad():
+                for tp, p in zip(target_network.parameters(), q_network.parameters()):
+                    tp.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
+        return loss, q
 
     meta_base = dict(arena=args.arena, algorithm=args.algorithm, network=q_network.config(), name=args.name)
     history: list[dict] = []
@@ -425,13 +540,19 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     try:
         while global_step < args.total_steps and not (budget_seconds and time.time() - start >= budget_seconds):
             epsilon = linear_schedule(
-                args.start_e, args.end_e,
+                args.demo_start_e if args.demos else args.start_e, args.end_e,
                 global_step / args.exploration_steps if args.exploration_steps else elapsed_fraction(global_step) / args.exploration_fraction,
             )
-            with torch.inference_mode():
-                greedy = q_network(torch.from_numpy(obs)).argmax(dim=1).numpy()
-            explore = rng.random(args.num_envs) < epsilon
-            actions = np.where(explore, rng.integers(0, n_actions, args.num_envs), greedy)
+            demo_phase = demo_left > 0
+            if demo_phase:  # the demonstrator drives; its decisions fill the demonstration buffer
+                actions = np.array([demonstrators[i][1](raw[i]) for i in range(args.num_envs)])
+                demo_left -= args.num_envs
+            else:
+                with torch.inference_mode():
+                    greedy = q_network(torch.from_numpy(obs)).argmax(dim=1).numpy()
+                explore = rng.random(args.num_envs) < epsilon
+                actions = np.where(explore, rng.integers(0, n_actions, args.num_envs), greedy)
+            buffer = db if demo_phase else rb
 
             for i, env in enumerate(env_list):
                 next_raw, reward, terminated, truncated, info = env.step(int(actions[i]))
@@ -445,7 +566,7 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                 while window and (len(window) == args.n_step or done):
                     o0, a0, _ = window[0]
                     ret = sum(gammas[k] * window[k][2] for k in range(len(window)))
-                    rb.add(o0, a0, ret, next_obs, float(done), gammas[len(window)])
+                    buffer.add(o0, a0, ret, next_obs, float(done), gammas[len(window)])
                     window.popleft()
                     if not done:
                         break
@@ -454,7 +575,7 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                     recent_wins.append(float(won))
                     writer.add_scalar("charts/episodic_return", ep_return[i], global_step)
                     writer.add_scalar("charts/episodic_length", ep_length[i], global_step)
-                    if curriculum.record(specs[i], won):
+                    if not demo_episode[i] and curriculum.record(specs[i], won):
                         log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
                         writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
                     ep_return[i], ep_length[i] = 0.0, 0
@@ -466,28 +587,20 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
             bar.update(args.num_envs)
 
             # learning
-            if global_step > args.learning_starts:
+            if demo_phase and demo_left <= 0:  # demonstrations complete: learn from them alone first
+                for k in range(args.demo_pretrain):
+                    loss, q = learn(args.batch_size, 1.0)
+                    if args.tau >= 1.0 and (k + 1) % max(1, args.target_network_frequency // args.train_frequency) == 0:
+                        target_network.load_state_dict(q_network.state_dict())
+                target_network.load_state_dict(q_network.state_dict())
+                log(f"[demos @ {global_step:,} steps] {len(db):,} demonstrated transitions from {args.demos}, "
+                    f"{args.demo_pretrain} pretraining steps (loss {loss.item():.3f})")
+                evaluate_and_keep(global_step)
+            elif not demo_phase and global_step > args.learning_starts:
                 updates_due += args.num_envs / args.train_frequency
                 while updates_due >= 1.0:
                     updates_due -= 1.0
-                    b_obs, b_act, b_ret, b_next, b_done, b_disc = rb.sample(args.batch_size)
-                    with torch.no_grad():
-                        if args.double:
-                            next_a = q_network(b_next).argmax(dim=1, keepdim=True)
-                            next_q = target_network(b_next).gather(1, next_a).squeeze(1)
-                        else:
-                            next_q = target_network(b_next).max(dim=1).values
-                        td_target = b_ret + b_disc * next_q * (1.0 - b_done)
-                    q = q_network(b_obs).gather(1, b_act.unsqueeze(1)).squeeze(1)
-                    loss = loss_fn(q, td_target)
-                    optimizer.zero_grad()
-                    loss.backward()
-                    nn.utils.clip_grad_norm_(q_network.parameters(), 10.0)
-                    optimizer.step()
-                    if args.tau < 1.0:
-                        with torch.no_grad():
-                            for tp, p in zip(target_network.parameters(), q_network.parameters()):
-                                tp.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
+                    loss, q = learn(args.batch_size, args.demo_fraction)
                 if args.tau >= 1.0 and global_step % args.target_network_frequency < args.num_envs:
                     target_network.load_state_dict(q_network.state_dict())
                 if loss is not None and global_step % 1000 < args.num_envs:
@@ -502,7 +615,8 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
 
             if global_step >= next_eval:
                 next_eval += args.eval_every
-                evaluate_and_keep(global_step)
+                if not history or history[-1]["step"] != global_step:
+                    evaluate_and_keep(global_step)
     except KeyboardInterrupt:
         interrupted = True
         log(f"\ninterrupted at {global_step:,} steps; keeping the best checkpoint so far")

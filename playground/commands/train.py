@@ -40,6 +40,7 @@ def _dqn(args: argparse.Namespace):
             eval_every=args.eval_every,
             eval_games=args.eval_games,
             name=args.name,
+            demos=args.demos,
         )
     except ValueError as exc:
         raise CliError(str(exc)) from None
@@ -50,6 +51,7 @@ def _dqn(args: argparse.Namespace):
         + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
         + (f", curriculum {' > '.join(targs.curriculum_levels)}" if targs.curriculum else f", opponent {targs.opponent}")
         + f", reward {targs.reward}, seed {targs.seed}"
+        + (f", demonstrations from {targs.demos}" if targs.demos else "")
     )
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent if targs.log_dir else 'runs'}")
     return train(targs, progress=not args.no_progress)
@@ -86,6 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
+    p.add_argument("--demos", default=None, help="start from demonstrations (DQfD-style): 'strafe' (tank's scripted table pilot) or a policy spec")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
@@ -110,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
     cls = arena_class(args.arena)
     if args.opponent is not None:
         make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
+    if args.demos is not None and args.demos != "strafe":
+        make_policy(args.demos, args.arena)
+    if args.demos == "strafe" and args.arena != "tank":
+        raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
     if args.reward is not None:
         try:
             parse_reward(args.arena, args.reward)
