@@ -100,6 +100,13 @@ class SelfPlayArgs:
     """evaluate the greedy learner against the reference opponents every this many steps"""
     elo_games: int = 0
     """games per pairing for the snapshot Elo after training (0: skip)"""
+    warm_start: str = ""
+    """demonstrator spec (e.g. heuristic:5) whose table-discretised play the actor and
+    critic are pretrained on before PPO (learning from demonstration); "" for none"""
+    warm_games: int = 200
+    """demonstration games (both seats, against the anchors, ladder and random)"""
+    warm_epochs: int = 10
+    """passes over the demonstrations"""
     out: str = "runs/sumo_selfplay.safetensors"
     """where the checkpoint goes; the learning curve and Elo plots go beside it"""
 
@@ -307,13 +314,101 @@ def export_tensors(layers: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, np.
     return tensors
 
 
+# ---------------------------------------------------------------------- learning from demonstration
+class TableDemonstrator:
+    """A scripted policy played through the arena's action table (what the learner can do).
+
+    Sumo: the shove row when the script shoves and the shove would land, else the
+    compass row nearest the script's force (idle when it barely pushes). Other
+    arenas: ``ActionTable.nearest``.
+    """
+
+    def __init__(self, spec: str, arena: str):
+        self.inner = make_policy(spec, arena)
+        self.arena = arena
+        self.cls = arena_class(arena)
+        self.table = self.cls.actions.table
+        self.spec = f"table({spec})"
+
+    def reset(self, seed: int | None = None) -> None:
+        self.inner.reset(seed)
+
+    def index(self, obs: np.ndarray) -> int:
+        c = np.asarray(self.inner.act(obs), np.float32)
+        if self.arena != "sumo":
+            return self.cls.actions.nearest(c)
+        f = self.cls.features.index
+        if c[2] > 0.5 and obs[f["in_reach"]] > 0.5 and obs[f["self_shove_cooldown"]] == 0.0:
+            return 9
+        if math.hypot(float(c[0]), float(c[1])) < 0.3:
+            return 8
+        return int(np.argmax(self.table[:8, 0] * c[0] + self.table[:8, 1] * c[1]))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.table[self.index(obs)]
+
+
+def collect_demonstrations(args: SelfPlayArgs, opponents: list[str], seed: int = 50_000):
+    """(observations, action indices, discounted Eq. 1 returns at alpha = 1) from the demonstrator."""
+    from agents.gym_env import SingleSeatEnv
+
+    demo = TableDemonstrator(args.warm_start, args.arena)
+    obs_l, act_l, ret_l = [], [], []
+    for g in range(args.warm_games):
+        env = AnnealedReward(
+            SingleSeatEnv(args.arena, opponent=opponents[g % len(opponents)], seat=g % 2),
+            DENSE_TERMS[args.dense], lambda: 1.0, args.stalemate,
+        )
+        obs, _ = env.reset(seed=seed + g)
+        demo.reset(seed + g)
+        rewards = []
+        done = False
+        while not done:
+            a = demo.index(obs)
+            obs_l.append(obs)
+            act_l.append(a)
+            obs, r, term, trunc, _ = env.step(a)
+            rewards.append(r)
+            done = term or trunc
+        ret, out = 0.0, []
+        for r in reversed(rewards):
+            ret = r + args.gamma * ret
+            out.append(ret)
+        ret_l.extend(reversed(out))
+    return np.asarray(obs_l, np.float32), np.asarray(act_l, np.int64), np.asarray(ret_l, np.float32)
+
+
+def pretrain(model, obs: np.ndarray, act: np.ndarray, ret: np.ndarray, epochs: int, seed: int = 0) -> dict:
+    """Cross-entropy on the demonstrator's actions plus value regression on its returns."""
+    import torch
+
+    policy = model.policy
+    opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    o, a, r = torch.as_tensor(obs), torch.as_tensor(act), torch.as_tensor(ret)
+    gen = torch.Generator().manual_seed(seed)
+    n = len(o)
+    for _ in range(epochs):
+        perm = torch.randperm(n, generator=gen)
+        for k in range(0, n, 1024):
+            idx = perm[k : k + 1024]
+            values, logp, _ = policy.evaluate_actions(o[idx], a[idx])
+            loss = -logp.mean() + 0.5 * torch.nn.functional.mse_loss(values.flatten(), r[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    with torch.no_grad():
+        dist = policy.get_distribution(o)
+        acc = float((dist.distribution.probs.argmax(dim=1) == a).float().mean())
+    return {"samples": n, "accuracy": acc}
+
+
 # ---------------------------------------------------------------------- training
 def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | None = None) -> dict:
     """Train, export the checkpoint to ``args.out`` and return a summary dict.
 
-    Summary keys: ``checkpoint``, ``steps``, ``seconds``, ``pool`` (the OpponentPool,
-    snapshots included), ``evaluation`` (EvalResult per reference opponent of the
-    exported policy), ``history`` (periodic evaluations), ``best_step``, ``ladder``
+    Summary keys: ``checkpoint`` (and ``out``, a Path), ``steps``, ``seconds``, ``pool`` (the OpponentPool,
+    snapshots included), ``evaluation`` (= ``best_results``: EvalResult per reference
+    opponent of the exported policy), ``history`` (periodic evaluations), ``best_step``, ``ladder``
     (rung reached), ``promotions`` and, with ``elo_games``, ``elo``.
     """
     import torch
@@ -326,6 +421,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     from agents.gym_env import SingleSeatEnv
 
     torch.set_num_threads(1)
+    started = time.monotonic()  # the wall time includes the warm start
     cls = arena_class(args.arena)
     if DENSE_ARENA.get(args.dense) != args.arena:
         raise ValueError(f"no dense reward {args.dense!r} for {args.arena!r}; known: {sorted(DENSE_TERMS)}")
@@ -391,10 +487,15 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         tensorboard_log=log_dir,
         verbose=0,
     )
+    warm = None
+    if args.warm_start:
+        opps = list(dict.fromkeys([*(args.anchors or ()), *(args.curriculum or ()), "random"]))
+        warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
+        if progress:
+            print(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
     history: list[dict] = []
     promotions: list[tuple[int, str]] = []
     best = {"key": None, "layers": None, "step": 0, "results": None}
-    started = time.monotonic()
     deadline = started + args.minutes * 60.0 if args.minutes else math.inf
     table = cls.actions.table
 
@@ -486,6 +587,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         training={
             "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
             "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
+            "warm_start": warm,
         },
         evaluation={k: v.as_dict() for k, v in results.items()},
         name=f"{args.arena.capitalize()} self-play PPO",
@@ -494,8 +596,9 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     if history:
         plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO")
     summary = {
-        "checkpoint": str(out), "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
+        "checkpoint": str(out), "out": out, "best_results": results, "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
         "history": history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions,
+        "warm_start": warm,
     }
     if args.elo_games:
         ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)
@@ -591,3 +694,40 @@ def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = ""
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------- python -m agents.selfplay
+def _parse(argv: list[str] | None = None) -> SelfPlayArgs:
+    """Flags from the SelfPlayArgs fields (``--total-steps 4000000 --anchors heuristic:5 ...``)."""
+    import argparse
+    import dataclasses
+
+    p = argparse.ArgumentParser(prog="python -m agents.selfplay", description=__doc__.splitlines()[0])
+    for f in dataclasses.fields(SelfPlayArgs):
+        flag = "--" + f.name.replace("_", "-")
+        default = f.default
+        if isinstance(default, tuple):
+            kind = int if f.name == "hidden" else str
+            p.add_argument(flag, nargs="*", type=kind, default=default)
+        elif f.name == "minutes":
+            p.add_argument(flag, type=float, default=None)
+        else:
+            p.add_argument(flag, type=type(default), default=default)
+    ns = p.parse_args(argv)
+    return SelfPlayArgs(**{k: tuple(v) if isinstance(v, list) else v for k, v in vars(ns).items()})
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = _parse(argv)
+    summary = train_selfplay(args, progress=True)
+    print(f"{summary['steps']:,} steps in {summary['seconds'] / 60:.1f} min; exported snapshot @{summary['best_step']:,}")
+    for r in summary["evaluation"].values():
+        print(f"  {r}")
+    if "elo" in summary:
+        print(f"  snapshot Elo trend {elo_trend(summary['elo']):+.0f} per 1M steps")
+    print(f"checkpoint {summary['checkpoint']}")
+    return summary
+
+
+if __name__ == "__main__":
+    main()
