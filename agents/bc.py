@@ -12,6 +12,9 @@ Entry points (plain functions, numpy in, a usable policy out):
 - ``dagger(arena, expert_spec, rounds, ...)`` -> ``BCResult``: the learner plays, the expert
   (any policy spec, usually a heuristic) labels every state the learner visits, the
   labelled states join the aggregate dataset and the learner is retrained.
+- ``SamplingPolicy(checkpoint)`` / ``sampling_policy_from_spec``: the same checkpoint, acting by
+  sampling softmax(logits / T) instead of argmax (spec ``distilled:PATH`` or ``bc:PATH`` once
+  registered); ``make_policy(PATH)`` gives the greedy argmax policy.
 - ``collect(arena, actor, opponent, games, ...)``: play games and return the actor's
   observations with the actions of a labeller (the actor itself by default), plus a
   kill/death tally; the Markov bootstrap uses it too.
@@ -51,6 +54,12 @@ class BCResult:
     metadata: dict[str, Any]
     path: Path | None = None
     stats: dict[str, Any] = field(default_factory=dict)
+
+    def sampling_policy(self, temperature: float | None = None) -> SamplingPolicy:
+        """The same network acting by sampling softmax(logits / T) (see ``SamplingPolicy``)."""
+        ckpt = Checkpoint(self.path or Path("<memory>"), self.metadata, self.tensors)
+        return SamplingPolicy(ckpt, spec=f"distilled:{self.path}" if self.path else self.policy.spec,
+                              temperature=temperature)
 
 
 # ---------------------------------------------------------------------- data
@@ -265,12 +274,56 @@ def train_bc(
         **(training_info or {}),
     }
     network = {"type": "q_mlp", "hidden": list(hidden), "dueling": False, "inputs": "obs",
-               "head": "logits", "batch_norm": "folded" if batch_norm else "none"}
+               "head": "logits", "batch_norm": "folded" if batch_norm else "none", "temperature": 1.0}
     meta = checkpoint_metadata(cls.name, algorithm, network, training=training, name=name)
     out_path = save_checkpoint(path, tensors, meta) if path is not None else None
     ckpt = Checkpoint(out_path or Path(f"<{algorithm}>"), meta, tensors)
     spec = str(out_path) if out_path else f"{algorithm}:<memory>"
     return BCResult(QPolicy(ckpt, spec=spec), tensors, meta, out_path, stats)
+
+
+# ---------------------------------------------------------------------- acting
+class SamplingPolicy(QPolicy):
+    """A ``q_mlp`` classifier checkpoint that **samples** its action from softmax(logits / T)
+    instead of taking the argmax.
+
+    A clone trained on a stochastic teacher (the Markov ensemble, a human) models a
+    distribution; the argmax of it is a different, deterministic policy that can freeze in
+    a state forever (for instance idling out of sight, where the teacher only waits for a
+    while). Sampling reproduces the teacher's mix. ``temperature`` defaults to the
+    checkpoint's ``network.temperature`` (1.0 when absent).
+    """
+
+    def __init__(self, ckpt: Checkpoint, spec: str | None = None, temperature: float | None = None):
+        super().__init__(ckpt, spec=spec)
+        t = ckpt.metadata["network"].get("temperature", 1.0) if temperature is None else temperature
+        if not (isinstance(t, (int, float)) and t > 0 and np.isfinite(t)):
+            raise BCDataError(f"temperature must be a positive number, got {t!r}")
+        self.temperature = float(t)
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.rng = np.random.default_rng(seed)
+
+    def probabilities(self, observation: np.ndarray) -> np.ndarray:
+        z = self.q_values(observation) / self.temperature
+        p = np.exp(z - z.max())
+        return p / p.sum()
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        cum = np.cumsum(self.probabilities(observation))
+        i = int(np.searchsorted(cum, self.rng.random() * cum[-1], side="right"))
+        return self.table[min(i, len(self.table) - 1)]
+
+
+def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> SamplingPolicy:
+    """``SPEC_KINDS`` factory for ``distilled:PATH`` / ``bc:PATH`` (sampled ``q_mlp`` clones)."""
+    from agents.checkpoint import load_checkpoint
+
+    if not arg:
+        raise BCDataError(f"{spec!r}: give a checkpoint path, e.g. distilled:static/bots/shooter_distilled.safetensors")
+    return SamplingPolicy(load_checkpoint(arg, arena), spec=spec)
 
 
 # ---------------------------------------------------------------------- playing

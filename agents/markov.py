@@ -588,7 +588,8 @@ def distill(
     states it visits (DAgger with the Markov agent as the expert), and is retrained on the
     aggregate each round. Returns the ``BCResult`` (algorithm "distilled", a ``q_mlp``
     checkpoint at ``path`` if given) and a report with the ensemble, bootstrap tally and
-    timings."""
+    timings. Play the result with ``res.sampling_policy()`` (spec ``distilled:PATH``): the
+    net models the stochastic ensemble, and its argmax (``res.policy``) is weaker."""
     t0 = time.perf_counter()
     ens = ensemble or fit_markov(arena, episodes, **(markov_kwargs or {}))
     t_fit = time.perf_counter() - t0
@@ -616,7 +617,7 @@ def distill(
 
         opp = make_policy(opponent, arena)
         for r in range(1, dagger_rounds + 1):
-            o, a, t = collect(arena, res.policy, opp, dagger_games, labeller=MarkovPolicy(ens, seed=seed + r),
+            o, a, t = collect(arena, res.sampling_policy(), opp, dagger_games, labeller=MarkovPolicy(ens, seed=seed + r),
                               seed=seed + 700_000 + 1000 * r)
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
             rounds.append({**t, "samples": int(len(obs))})

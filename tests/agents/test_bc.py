@@ -135,3 +135,27 @@ def test_demo_arrays_align_observations_with_actions():
     assert obs[2].tolist() == [6, 7, 8]
     with pytest.raises(BCDataError, match="no training data"):
         demo_arrays([])
+
+
+def test_sampling_policy_draws_rows_in_proportion_to_the_softmax(clone):
+    from agents.bc import SamplingPolicy, sampling_policy_from_spec
+
+    pol = sampling_policy_from_spec(ARENA, str(clone.path), f"distilled:{clone.path}")
+    assert isinstance(pol, SamplingPolicy) and pol.temperature == 1.0
+    o = np.random.default_rng(2).uniform(ShooterArena.features.low, ShooterArena.features.high).astype(np.float32)
+    hot = SamplingPolicy(load_checkpoint(clone.path, ARENA), temperature=20.0)
+    p = hot.probabilities(o)
+    assert abs(p.sum() - 1) < 1e-6 and p.max() < 0.9  # a hot softmax spreads the choices
+    hot.reset(0)
+    rows = [ShooterArena.actions.nearest(hot.act(o)) for _ in range(3000)]
+    freq = np.bincount(rows, minlength=len(p)) / len(rows)
+    assert np.abs(freq - p).max() < 0.04
+    hot.reset(0)
+    assert [ShooterArena.actions.nearest(hot.act(o)) for _ in range(3000)] == rows  # seeded
+    cold = clone.sampling_policy(temperature=1e-3)
+    cold.reset(0)
+    assert np.array_equal(cold.act(o), clone.policy.act(o))  # T -> 0 is the argmax
+    with pytest.raises(BCDataError, match="temperature"):
+        clone.sampling_policy(temperature=0)
+    with pytest.raises(BCDataError, match="give a checkpoint path"):
+        sampling_policy_from_spec(ARENA, None, "distilled:")
