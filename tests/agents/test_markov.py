@@ -192,3 +192,20 @@ def test_fit_refuses_actions_outside_the_controls():
     act[2, 0] = -3.0
     with pytest.raises(BCDataError, match="move_x=-3"):
         fit_markov(ARENA, [(np.zeros((5, N_F)), act)])
+
+
+def test_every_arena_fits_plays_and_round_trips(arena_name, tmp_path):
+    """The pipeline is arena-agnostic: rules fall back to the commonest action where the
+    arena lacks aim / rival-direction features."""
+    teacher, opp = make_policy("heuristic:5", arena_name), make_policy("random", arena_name)
+    eps = []
+    for g in range(2):
+        o, a, _ = collect(arena_name, teacher, opp, 1, seed=g, time_limit=8.0)
+        eps.append((o, a))
+    ens = fit_markov(arena_name, eps, features=5)
+    back = load_markov(ens.save(tmp_path / "m.json"), arena_name)
+    pol = MarkovPolicy(back, seed=0)
+    o, a, tally = collect(arena_name, pol, opp, 1, seed=5, time_limit=8.0)
+    assert len(o) > 0 and tally["games"] == 1
+    table = pol.table
+    assert all(np.any(np.all(table == row, axis=1)) for row in a)  # every decision is a table row
