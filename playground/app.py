@@ -575,11 +575,15 @@ def _status_text(st: dict[str, float]) -> str:
     if "health" in st:
         mx = st.get("max_health", st["health"])
         parts.append(f"❤ {st['health']:g}/{mx:g}")
-    for key, icon in (("ammo", "🔫"), ("boost", "⚡")):
-        if key in st:
-            v = st[key]
-            parts.append(f"{icon} {v:.0%}" if key == "boost" and v <= 1.0 else f"{icon} {v:g}")
-    return " ".join(parts) or "–"
+    if "ammo" in st:
+        parts.append(f"ammo {st['ammo']:g}" + (f" (+{st['reserve']:g})" if "reserve" in st else ""))
+        if st.get("reloading"):
+            parts.append("reloading")
+    if "boost" in st:
+        parts.append(f"boost {st['boost']:.0%}")
+    if "edge_distance" in st:
+        parts.append(f"edge {st['edge_distance']:.1f} m")
+    return " · ".join(parts) or "–"
 
 
 def _same(a, b) -> bool:

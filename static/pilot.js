@@ -102,6 +102,9 @@
   function typing(target) {
     if (!target || !target.tagName) return false;
     var tag = target.tagName;
+    // A closed dropdown keeps focus after a pick; nobody types into it, so keys still drive.
+    if (tag === "INPUT" && target.getAttribute("role") === "combobox" && target.getAttribute("aria-expanded") !== "true")
+      return false;
     return (
       tag === "INPUT" || tag === "TEXTAREA" || tag === "SELECT" || tag === "BUTTON" || target.isContentEditable
     );

@@ -198,3 +198,62 @@ def test_bad_opponent_shows_an_error_and_the_match_carries_on(tab, server):
     assert t0["opponent"] == "random"
     time.sleep(0.3)
     assert server.tab(cid)["session"]["ticks"] > t0["ticks"]
+
+
+def test_arena_switch_brings_its_key_map(tab, server):
+    page, cid = tab
+    choose(page, "Arena", "sumo")
+    wait_for(lambda: server.tab(cid)["session"]["arena"] == "sumo", 10, "the sumo arena")
+    page.get_by_text("push right").first.wait_for(timeout=10_000)  # the controls panel follows
+    t = _playing(server, cid, 1.5)
+    x0 = t["render"]["balls"][0]["x"]
+    page.keyboard.down("d")
+    try:
+        wait_for(lambda: server.tab(cid)["render"]["balls"][0]["x"] - x0 > 0.3, 4, "my sumo ball to roll right")
+    finally:
+        page.keyboard.up("d")
+
+
+def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
+    (pa, a), (pb, b) = open_tab(browser, server), open_tab(browser, server)
+    pc = None
+    try:
+        code = server.tab(a)["code"]
+        pb.get_by_text("Play a friend").first.click(no_wait_after=True)  # open the folder
+        gui_input(pb, "Join code").fill(code)
+        pb.get_by_role("button", name="Join match").click(no_wait_after=True)
+        wait_for(lambda: server.tab(a)["session"]["seats"][1]["kind"] == "pilot", 10, "tab B in seat 1 of A's match")
+        assert server.tab(b)["seat"] == 1 and not server.tab(b)["watching_own"]
+        t = _playing(server, a, 2.0)
+        y0 = _tank(t, seat=1)[1]
+        pb.bring_to_front()
+        pb.keyboard.down("w")  # egocentric: "up" for seat 1 is world -y
+        try:
+            wait_for(lambda: y0 - _tank(server.tab(a), seat=1)[1] > 0.8, 4, "seat 1 to move toward seat 0")
+        finally:
+            pb.keyboard.up("w")
+        # a third tab is told the match is full, and nothing changes
+        pc, c = open_tab(browser, server)
+        pc.get_by_text("Play a friend").first.click(no_wait_after=True)
+        gui_input(pc, "Join code").fill(code)
+        pc.get_by_role("button", name="Join match").click(no_wait_after=True)
+        pc.get_by_text("That match is full").first.wait_for(timeout=10_000)
+        assert server.tab(c)["seat"] == 0
+        assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot"
+    finally:
+        for p in (pa, pb, pc):
+            if p is not None:
+                p.close()
+
+
+def test_spectate_bot_vs_bot_at_4x(tab, server):
+    page, cid = tab
+    page.get_by_text("Spectate").first.click(no_wait_after=True)  # open the folder
+    page.get_by_role("button", name="Watch bot vs bot").click(no_wait_after=True)
+    wait_for(lambda: server.tab(cid)["session"]["spectating"], 10, "spectating")
+    page.get_by_role("button", name="4×").click(no_wait_after=True)
+    wait_for(lambda: server.tab(cid)["session"]["speed"] == 4, 10, "4x speed")
+    s0, t0 = server.tab(cid)["session"]["ticks"], time.monotonic()
+    time.sleep(1.0)
+    rate = (server.tab(cid)["session"]["ticks"] - s0) / (time.monotonic() - t0)
+    assert rate > 150, f"{rate:.0f} physics ticks/s at 4x"
