@@ -112,6 +112,7 @@ def save_checkpoint(path: str | os.PathLike, tensors: dict[str, np.ndarray], met
     arrays = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in tensors.items()}
     tmp = path.with_name(path.name + ".tmp")
     save_file(arrays, str(tmp), metadata={METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+    os.chmod(tmp, 0o644)  # safetensors writes 0600; checkpoints are meant to be shared and shipped
     os.replace(tmp, path)
     return path
 

@@ -19,6 +19,12 @@ evaluates against reference opponents and keeps the best checkpoint.
   episodes replays the easier levels so they are not forgotten.
 - Rewards come from ``agents.rewards`` (named, weighted terms); evaluation counts
   only the sparse outcome (``agents.evaluation``).
+- Demonstrations (optional, DQfD-style, Hester et al. as cited by seed 001_...): a
+  demonstrator plays the first ``demo_steps`` decisions against every curriculum
+  level into a buffer of its own; the network pretrains on it (TD loss plus a
+  large-margin loss that ranks the demonstrated action first), then every minibatch
+  keeps ``demo_fraction`` of demonstrations. ``--demos strafe`` is the tank pilot
+  below. The demonstrator is scripted; what ships is the Q-network, greedy.
 
 TensorBoard: ``charts/episodic_return``, ``charts/episodic_length``,
 ``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level``, ``charts/SPS``,

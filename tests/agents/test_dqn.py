@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -157,3 +159,29 @@ def test_cli_tiny_training_run_plays_a_match(tmp_path, capsys, monkeypatch):
     assert list((tmp_path / "runs").glob("tank_dqn_3_*/events.out.tfevents.*"))
     assert main(["match", "--arena", "tank", "--p0", str(out), "--p1", "random", "--games", "2", "--time-limit", "5"]) == 0
     assert main(["match", "--arena", "tank", "--p0", f"dqn:{out}", "--p1", "heuristic:1", "--games", "2", "--time-limit", "5"]) == 0
+
+
+def test_strafe_demonstrator_beats_heuristic5_and_speaks_the_table():
+    from agents.dqn import TankStrafePilot
+    from agents.play import play_pair
+    from agents.specs import make_policy
+    from envs.tank import TankArena
+
+    pilot = TankStrafePilot(TankArena)
+    rows = {tuple(r) for r in TankArena.actions.table}
+    pilot.reset()
+    obs = np.zeros(len(TankArena.features), np.float32)
+    assert all(tuple(pilot.act(obs)) in rows for _ in range(4))
+    wins = sum(r.winner == "A" for s in range(5) for r in play_pair("tank", pilot, make_policy("heuristic:5", "tank"), 100 + s))
+    assert wins >= 7, f"the strafe pilot won only {wins}/10 against heuristic:5"
+
+
+def test_demonstration_start_fills_its_own_buffer_and_evaluates(tmp_path):
+    out = tmp_path / "demo.safetensors"
+    seen = []
+    args = make_args("dueling-dqn", out=str(out), log_dir=str(tmp_path / "tb"), demos="strafe", demo_steps=400,
+                     demo_pretrain=50, **{**TINY, "total_steps": 1000})
+    result = train(args, progress=False, log=seen.append)
+    assert any(re.match(r"\[demos @ 400 steps\] \d+ demonstrated transitions from strafe", m) for m in seen), seen
+    assert result.history[0]["step"] == 400  # evaluated right after pretraining on the demonstrations
+    assert load_checkpoint(out, "tank").metadata["training"]["args"]["demos"] == "strafe"
