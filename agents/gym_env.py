@@ -13,7 +13,8 @@ Arguments
     time_limit: seconds of play per episode (arena default when None).
 
 Rewards are the sparse outcome (+1 win, -1 loss, 0 otherwise); shaping lives in
-wrappers so evaluation always counts the real result.
+wrappers so evaluation always counts the real result. Every end of a match
+terminates, a draw on time included: the clock is observed as ``time_left``.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ class SingleSeatEnv(gym.Env):
         if seat not in (0, 1):
             raise ValueError(f"seat must be 0 or 1, got {seat!r}")
         self.seat = seat
-        self.opponent = make_policy(opponent, arena) if isinstance(opponent, str) else opponent
+        self.opponent = self._resolve(opponent)
         self.action_mode = action_mode
         self.action_space = action_space_for(self.arena_cls, action_mode)
         self.observation_space = observation_space_for(self.arena_cls)
@@ -54,9 +55,16 @@ class SingleSeatEnv(gym.Env):
             raise ValueError(f"decision_interval must be >= 1, got {decision_interval!r}")
         self.decision_interval = int(decision_interval)
 
+    def _resolve(self, opponent: str | Policy) -> Policy:
+        if isinstance(opponent, str):
+            return make_policy(opponent, self.arena_name)
+        if not isinstance(opponent, Policy):
+            raise TypeError(f"opponent must be a policy spec string or a Policy, got {opponent!r}")
+        return opponent
+
     def set_opponent(self, opponent: str | Policy) -> None:
-        """Swap the opponent; takes effect from the next reset."""
-        self.opponent = make_policy(opponent, self.arena_name) if isinstance(opponent, str) else opponent
+        """Swap the opponent. It acts from the next step; call reset() to reseed it too."""
+        self.opponent = self._resolve(opponent)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -81,7 +89,6 @@ class SingleSeatEnv(gym.Env):
         if a.done:
             if a.winner is not None:
                 reward = 1.0 if a.winner == self.seat else -1.0
-            truncated = a.end_cause == "timeout"
-            terminated = not truncated
+            terminated = True  # the clock is part of the game: a draw on time terminates too
             info.update(winner=a.winner, end_cause=a.end_cause)
         return a.observe(self.seat), reward, terminated, truncated, info

@@ -102,6 +102,8 @@ class Arena(ABC):
     def step_trusted(self, c0: np.ndarray, c1: np.ndarray) -> list[Event]:
         """``step`` without validation, for callers whose controls are known good."""
         if self.done:
+            if self.end_cause is None:
+                raise ArenaError(f"{self.name}: no match in progress; call reset() first")
             raise ArenaError(f"{self.name}: the match is over ({self.end_cause}); call reset()")
         self.events = []
         self.step_count += 1

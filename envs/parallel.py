@@ -4,7 +4,8 @@ Agents are ``player_0`` (seat 0) and ``player_1`` (seat 1). Each env step repeat
 the given actions for ``decision_interval`` physics steps. Actions are indices
 into the arena's action table (``action_mode="discrete"``, the default) or raw
 controller vectors (``"continuous"``). Rewards are the sparse outcome: +1 to the
-winner and -1 to the loser when the match is decided, 0 otherwise. Infos carry
+winner and -1 to the loser when the match is decided, 0 otherwise. Every end of a
+match terminates (the clock is part of the game and observed as ``time_left``). Infos carry
 the step's events and the outcome.
 """
 
@@ -17,6 +18,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from envs.arena import DECISION_INTERVAL, Arena
+from envs.controls import ControlError
 from envs.registry import arena_class
 
 AGENTS = ("player_0", "player_1")
@@ -39,11 +41,12 @@ def observation_space_for(arena_cls: type[Arena]) -> spaces.Box:
 def to_controls(arena_cls: type[Arena], action, action_mode: str, who: str) -> np.ndarray:
     """An env action (index or vector) as validated controller values."""
     if action_mode == "discrete":
-        try:
-            index = int(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"{who}: expected an action index, got {action!r}") from None
-        return arena_cls.actions.controls(index)
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            if not (isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer)):
+                raise ControlError(
+                    f"{who}: expected an integer action index 0..{len(arena_cls.actions) - 1}, got {action!r}"
+                )
+        return arena_cls.actions.controls(int(action))
     return arena_cls.controller.validate(action, who)
 
 
@@ -85,10 +88,11 @@ class ArenaParallelEnv(ParallelEnv):
 
     def step(self, actions: dict):
         if not self.agents:
-            raise RuntimeError("step() called on a finished episode; call reset()")
+            raise RuntimeError("step() called before reset() or after the episode ended; call reset()")
         missing = [a for a in AGENTS if a not in actions]
-        if missing:
-            raise ValueError(f"missing actions for {missing}; both seats act every step")
+        extra = [a for a in actions if a not in AGENTS]
+        if missing or extra:
+            raise ValueError(f"actions must have exactly {list(AGENTS)}; missing {missing}, unknown {extra}")
         c0 = to_controls(self.arena_cls, actions["player_0"], self.action_mode, "player_0")
         c1 = to_controls(self.arena_cls, actions["player_1"], self.action_mode, "player_1")
         events = []
@@ -104,11 +108,10 @@ class ArenaParallelEnv(ParallelEnv):
             if a.winner is not None:
                 rewards[AGENTS[a.winner]] = 1.0
                 rewards[AGENTS[1 - a.winner]] = -1.0
-            # time running out is a truncation; a decided match (or stalemate rule) terminates
-            timed_out = a.end_cause == "timeout"
+            # the match clock is part of the game (time_left is observed), so every end,
+            # a draw on time included, terminates; nothing here truncates
             for ag in AGENTS:
-                terminated[ag] = not timed_out
-                truncated[ag] = timed_out
+                terminated[ag] = True
         obs = {ag: a.observe(i) for i, ag in enumerate(AGENTS)}
         info = {"events": [(e.kind, e.seat) for e in events]}
         if a.done:

@@ -537,7 +537,8 @@ class ShooterArena(Arena):
             up, down, right, left = down, up, left, right
         blocked = BLOCKED_MARGIN
         ammo = me.ammo
-        can_fire = ammo > 0 and me.cooldown == 0 and me.reload_left == 0 and not me.sprinting
+        # counters tick down before the trigger is read, so 1 step left still fires this step
+        can_fire = ammo > 0 and me.cooldown <= 1 and me.reload_left <= 1 and not me.sprinting
         recent = _RECENT_STEPS
         v = _INV_SPRINT * s
         svx, svy, rvx, rvy = me.vx * v, me.vy * v, rival.vx * v, rival.vy * v

@@ -18,7 +18,8 @@ Observation
     nearest incoming bullet; time left. Egocentric: seat 1 sees the arena rotated.
 
 Episode end
-    A tank reaches 0 HP (``kill``), or the time limit (``timeout``, a draw).
+    A tank reaches 0 HP (``kill``); both in the same step is a draw (``double_kill``);
+    or the time limit (``timeout``, a draw).
 """
 
 from __future__ import annotations
@@ -120,7 +121,7 @@ class TankArena(Arena):
             seg.friction = 0.0
             space.add(seg)
         rng = self.np_random
-        # seat 0 starts in the lower half, seat 1 in the upper half, mirrored by default
+        # seat 0 starts somewhere in the lower half, seat 1 somewhere in the upper half
         x0 = float(rng.uniform(-h + 2, h - 2))
         y0 = float(rng.uniform(-h + 2, -2.0))
         x1 = float(rng.uniform(-h + 2, h - 2))
@@ -149,7 +150,7 @@ class TankArena(Arena):
             tank.turret = wrap_angle(tank.turret + float(c[2]) * TURRET_RATE * PHYSICS_DT)
             if tank.cooldown > 0:
                 tank.cooldown -= 1
-            elif c[3] > 0.5:
+            if tank.cooldown == 0 and c[3] > 0.5:
                 self._fire(seat, tank)
         self.space.step(PHYSICS_DT)
         self._keep_inside()
@@ -174,6 +175,7 @@ class TankArena(Arena):
         self.emit("shot", seat)
 
     def _move_bullets(self) -> None:
+        """Move bullets; resolve every hit of this step before deciding, so a trade is a draw."""
         kept = []
         limit = ARENA_HALF - BULLET_RADIUS
         for b in self.bullets:
@@ -182,16 +184,20 @@ class TankArena(Arena):
             owner = int(b[4])
             target = self.tanks[1 - owner]
             tx, ty = target.body.position
-            if (b[0] - tx) ** 2 + (b[1] - ty) ** 2 <= HIT_RADIUS * HIT_RADIUS and not self.done:
+            if target.health > 0 and (b[0] - tx) ** 2 + (b[1] - ty) ** 2 <= HIT_RADIUS * HIT_RADIUS:
                 target.health -= 1
                 self.emit("hit", owner)
                 if target.health <= 0:
                     self.emit("kill", owner)
-                    self.finish(owner, "kill")
                 continue
             if -limit < b[0] < limit and -limit < b[1] < limit:
                 kept.append(b)
         self.bullets = kept
+        dead = [t.health <= 0 for t in self.tanks]
+        if dead[0] and dead[1]:
+            self.finish(None, "double_kill")
+        elif dead[0] or dead[1]:
+            self.finish(1 if dead[0] else 0, "kill")
 
     # ------------------------------------------------------------------ observation
     def observe(self, seat: int) -> np.ndarray:

@@ -7,7 +7,7 @@ import importlib.util
 import json
 
 from envs.registry import ARENAS
-from playground.errors import CliError
+from playground import argtypes
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,8 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--arena", action="append", choices=list(ARENAS), help="arena to measure (repeatable; default: all)")
-    p.add_argument("--seconds", type=float, default=1.0, help="seconds per sample (default: 1)")
-    p.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the median is reported (default: 3)")
+    p.add_argument("--seconds", type=argtypes.seconds, default=1.0, help="seconds per sample (default: 1)")
+    p.add_argument("--repeats", type=argtypes.positive_int, default=3, help="interleaved repeats; the median is reported (default: 3)")
     p.add_argument("--json", action="store_true", help='print {"arenas": {...}, "reference": {...}} as JSON')
     p.set_defaults(func=run)
 
@@ -31,10 +31,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from playground.bench import run_bench
 
-    if not args.seconds > 0:
-        raise CliError(f"--seconds must be positive, got {args.seconds}")
-    if args.repeats < 1:
-        raise CliError(f"--repeats must be at least 1, got {args.repeats}")
     names = args.arena or [n for n, t in ARENAS.items() if importlib.util.find_spec(t.split(":")[0])]
     result = run_bench(names, args.seconds, args.repeats)
     if args.json:

@@ -10,7 +10,7 @@ import time
 from agents.play import play_pair
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
-from playground.errors import CliError
+from playground import argtypes
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,18 +26,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena to play (default: tank)")
     p.add_argument("--p0", default="heuristic:5", help=f"first policy spec ({', '.join(valid_spec_help())})")
     p.add_argument("--p1", default="random", help="second policy spec (default: random)")
-    p.add_argument("--games", type=int, default=20, help="number of games, rounded up to pairs (default: 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds per game (default: the arena's)")
+    p.add_argument("--games", type=argtypes.positive_int, default=20, help="number of games, rounded up to pairs (default: 20)")
+    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")
+    p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per game (default: the arena's)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.games < 1:
-        raise CliError(f"--games must be at least 1, got {args.games}")
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     arena_class(args.arena)
     a = make_policy(args.p0, args.arena)
     b = make_policy(args.p1, args.arena)

@@ -84,3 +84,30 @@ def test_aim_error_points_at_the_rival():
     a.tanks[0].turret = 0.0
     err = a.observe(0)[a.features.index["aim_error"]] * math.pi
     assert math.isclose(err, math.pi / 4, abs_tol=1e-5)
+
+
+def test_a_trade_of_last_hits_is_a_draw():
+    a = _arena()
+    a.tanks[0].body.position = (0.0, -5.0)
+    a.tanks[1].body.position = (0.0, 5.0)
+    a.tanks[0].turret = math.pi / 2
+    a.tanks[1].turret = -math.pi / 2
+    a.tanks[0].health = a.tanks[1].health = 1
+    fire = np.array([0.0, 0.0, 0.0, 1.0], np.float32)
+    for _ in range(120):
+        a.step(fire, fire)
+        if a.done:
+            break
+    assert a.done and a.winner is None and a.end_cause == "double_kill"
+
+
+def test_cooldown_spacing_is_exact():
+    a = _arena()
+    a.tanks[0].turret = -math.pi / 2  # aim at the wall, away from the rival
+    fire = np.array([0.0, 0.0, 0.0, 1.0], np.float32)
+    shots = []
+    for step in range(200):
+        if any(e.kind == "shot" and e.seat == 0 for e in a.step(fire, IDLE)):
+            shots.append(step)
+    gaps = set(np.diff(shots).tolist())
+    assert gaps == {int(round(FIRE_COOLDOWN * 60))}

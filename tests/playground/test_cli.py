@@ -44,10 +44,16 @@ def test_match_is_reproducible(capsys):
         (["match", "--p1", "heuristic:7"], "heuristic:1"),
         (["match", "--games", "0"], "--games"),
         (["bench", "--seconds", "0"], "--seconds"),
+        (["match", "--time-limit", "inf"], "--time-limit"),
+        (["match", "--seed", "-5"], "--seed"),
     ],
 )
 def test_user_errors_are_one_line(argv, needle, capsys):
-    assert main(argv) == 2
+    try:
+        code = main(argv)
+    except SystemExit as exit_:  # argparse usage errors
+        code = exit_.code
+    assert code == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
 

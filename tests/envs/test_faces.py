@@ -1,0 +1,65 @@
+"""The Gymnasium and PettingZoo faces: outcomes, termination and input checks."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import envs  # noqa: F401
+from envs.controls import ControlError
+from envs.parallel import parallel_env
+
+
+def test_a_draw_on_time_terminates_in_both_faces():
+    penv = parallel_env("tank", time_limit=0.5)
+    penv.reset(seed=0)
+    idle = 7  # "idle" row of the tank table
+    while penv.agents:
+        _, rewards, term, trunc, infos = penv.step({"player_0": idle, "player_1": idle})
+    assert term == {"player_0": True, "player_1": True} and not any(trunc.values())
+    assert rewards == {"player_0": 0.0, "player_1": 0.0} and infos["player_0"]["winner"] is None
+
+    env = gymnasium.make("playground/Tank-v0", opponent="random", time_limit=0.5)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, reward, terminated, truncated, info = env.step(idle)
+        done = terminated or truncated
+    assert terminated and not truncated and info["end_cause"] in ("timeout", "kill", "double_kill")
+
+
+def test_winner_gets_plus_one_in_the_parallel_face():
+    penv = parallel_env("tank")
+    penv.reset(seed=1)
+    a = penv.arena
+    a.tanks[1].health = 1
+    a.tanks[0].body.position = (0.0, -5.0)
+    a.tanks[1].body.position = (0.0, 5.0)
+    a.tanks[0].turret = np.pi / 2
+    rewards = {}
+    while penv.agents:
+        _, rewards, *_ = penv.step({"player_0": 6, "player_1": 7})  # fire / idle
+    assert rewards == {"player_0": 1.0, "player_1": -1.0}
+
+
+@pytest.mark.parametrize("bad", [2.7, "3", True, np.array([1, 2])])
+def test_discrete_actions_must_be_integers(bad):
+    penv = parallel_env("tank")
+    penv.reset(seed=0)
+    with pytest.raises(ControlError, match="integer action index"):
+        penv.step({"player_0": bad, "player_1": 0})
+
+
+def test_unknown_agent_keys_are_named():
+    penv = parallel_env("sumo")
+    penv.reset(seed=0)
+    with pytest.raises(ValueError, match="player_2"):
+        penv.step({"player_0": 0, "player_1": 0, "player_2": 0})
+
+
+def test_opponent_must_be_a_spec_or_policy():
+    with pytest.raises(TypeError, match="opponent"):
+        gymnasium.make("playground/Tank-v0", opponent=3)
+    with pytest.raises(ValueError, match="heuristic:1..5"):
+        gymnasium.make("playground/Tank-v0", opponent="nope")
