@@ -257,3 +257,53 @@ def test_spectate_bot_vs_bot_at_4x(tab, server):
     time.sleep(1.0)
     rate = (server.tab(cid)["session"]["ticks"] - s0) / (time.monotonic() - t0)
     assert rate > 150, f"{rate:.0f} physics ticks/s at 4x"
+
+
+def test_closing_a_tab_mid_round_records_abandoned(browser, server):
+    from playground.store import Store
+
+    page, cid = open_tab(browser, server)
+    name = f"leaver{cid}"
+    box = gui_input(page, "Player name")
+    box.fill(name)
+    box.press("Enter")
+    wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
+    wait_for(lambda: (lambda s: s["phase"] == "playing" and s["step"] > 20)(server.tab(cid)["session"]), 15, "a round under way")
+    page.close()
+    wait_for(lambda: server.tab(cid) is None, 10, "the server to see the tab go")
+    with Store(server.db) as store:
+        t = store.tally(name, "tank", "random")
+    assert t.abandoned == 1 and t.games + t.abandoned >= 1
+
+
+def test_pause_and_rematch_buttons(tab, server):
+    page, cid = tab
+    _playing(server, cid, 1.0)
+    page.get_by_role("button", name="Pause").click(no_wait_after=True)
+    wait_for(lambda: server.tab(cid)["session"]["paused"], 5, "the pause")
+    step = server.tab(cid)["session"]["step"]
+    time.sleep(0.3)
+    assert server.tab(cid)["session"]["step"] == step
+    page.get_by_role("button", name="Rematch").click(no_wait_after=True)
+    wait_for(lambda: not server.tab(cid)["session"]["paused"] and server.tab(cid)["session"]["round"] == 1, 5, "a rematch")
+
+
+def test_gamepad_left_stick_drives(tab, server):
+    page, cid = tab
+    t = _playing(server, cid, 2.5)
+    y0 = _tank(t)[1]
+    # a fake standard-mapping pad: left stick pushed up
+    page.evaluate(
+        """() => {
+          const pad = {connected: true, index: 0, id: 'fake', mapping: 'standard',
+                       axes: [0, -1, 0, 0], buttons: Array.from({length: 17}, () => ({pressed: false, value: 0}))};
+          navigator.getGamepads = () => [pad];
+          window.__fakePad = pad;
+          window.dispatchEvent(new Event('gamepadconnected'));
+        }"""
+    )
+    try:
+        wait_for(lambda: _tank(server.tab(cid))[1] - y0 > 0.8, 4, "the stick to drive my tank up")
+    finally:
+        page.evaluate("() => { window.__fakePad.axes = [0, 0, 0, 0]; }")
+    wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 3, "the stick released")

@@ -244,3 +244,34 @@ def test_runner_paces_at_60_hz():
     assert 45 <= st["ticks"] <= 70
     assert st["interval_mean_ms"] == pytest.approx(1000 / 60, rel=0.15)
     assert rec.frames >= 45
+
+
+# ---------------------------------------------------------------- `playground serve` argument errors
+def _serve(*args, timeout=60):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "playground", "serve", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_serve_refuses_a_taken_port_in_one_line(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = _serve("--port", str(port), "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2
+    assert "already in use" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_serve_names_the_valid_arenas(tmp_path):
+    r = _serve("--arena", "chess", "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2 and "tank" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_serve_rejects_a_bad_opponent(tmp_path):
+    r = _serve("--opponent", "heuristic:7", "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2 and "heuristic:1" in r.stderr
