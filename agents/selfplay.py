@@ -493,6 +493,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
         if progress:
             print(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
+    pool.add(actor_layers(model), 0)  # the starting policy (after any warm start) opens the pool
     history: list[dict] = []
     promotions: list[tuple[int, str]] = []
     best = {"key": None, "layers": None, "step": 0, "results": None}
@@ -723,7 +724,12 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"{summary['steps']:,} steps in {summary['seconds'] / 60:.1f} min; exported snapshot @{summary['best_step']:,}")
     for r in summary["evaluation"].values():
         print(f"  {r}")
+    for row in summary["history"]:
+        print(f"  eval @{row['step']:>9,} ({row['seconds'] / 60:4.1f} min, ladder {row['ladder']}): "
+              + ", ".join(f"{k} {v['win_rate']:.0%}" for k, v in row["results"].items()))
     if "elo" in summary:
+        for tag, step, e in summary["elo"]:
+            print(f"  Elo {tag:>18} {e:+7.0f}")
         print(f"  snapshot Elo trend {elo_trend(summary['elo']):+.0f} per 1M steps")
     print(f"checkpoint {summary['checkpoint']}")
     return summary

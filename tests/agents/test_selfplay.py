@@ -19,6 +19,7 @@ from agents.selfplay import (
     OpponentPool,
     SelfPlayArgs,
     SnapshotPolicy,
+    TableDemonstrator,
     bradley_terry,
     elo_trend,
     sumo_dense,
@@ -115,6 +116,24 @@ def test_bradley_terry_ranks_the_stronger_player_higher():
     assert elo_trend([("a", 0, 0.0), ("b", 1_000_000, 100.0), ("h", None, 5.0)]) == pytest.approx(100.0)
 
 
+def test_table_demonstrator_plays_rows_of_the_action_table():
+    demo = TableDemonstrator("heuristic:5", "sumo")
+    env = SingleSeatEnv("sumo", opponent="heuristic:5")
+    obs, _ = env.reset(seed=1)
+    demo.reset(1)
+    seen = set()
+    for _ in range(300):
+        i = demo.index(obs)
+        assert 0 <= i < 10
+        if i == 9:  # the shove row only when a shove would land
+            assert obs[env.arena_cls.features.index["in_reach"]] > 0.5
+        seen.add(i)
+        obs, _, term, trunc, _ = env.step(i)
+        if term or trunc:
+            obs, _ = env.reset()
+    assert len(seen) >= 3
+
+
 def test_snapshot_greedy_is_argmax_of_logits():
     table = arena_class("sumo").actions.table
     w = np.zeros((23, 10), np.float32)
@@ -130,9 +149,12 @@ def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
         total_steps=5000, n_envs=4, n_steps=128, batch_size=128, n_epochs=2, hidden=(16, 16),
         save_steps=1500, swap_steps=500, eval_every=2500, eval_games=2, elo_games=2,
         anchors=("random",), curriculum=("heuristic:1", "heuristic:3"), promote_window=5, out=str(out),
+        warm_start="heuristic:5", warm_games=4, warm_epochs=1,
     )
     summary = train_selfplay(args, progress=False)
     assert summary["steps"] >= 5000 and out.exists()
+    assert summary["warm_start"]["samples"] > 100
+    assert summary["pool"].snapshots[0].step == 0  # the starting policy opens the pool
     assert out.with_suffix(".png").exists() and (tmp_path / "sumo_ppo_elo.png").exists()
     assert len(summary["pool"].snapshots) >= 3
     steps = [s for _, s, _ in summary["elo"] if s is not None]
