@@ -14,7 +14,7 @@ from pathlib import Path
 from agents.specs import builtin_specs
 
 STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
-CHECKPOINT_SUFFIXES = (".pt", ".pth", ".ckpt", ".safetensors", ".zip", ".json", ".npz", ".onnx")
+CHECKPOINT_SUFFIXES = (".safetensors", ".pt", ".pth", ".ckpt", ".zip")
 
 
 def models_dir() -> Path:

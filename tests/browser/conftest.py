@@ -36,9 +36,14 @@ def browser():
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    db = tmp_path_factory.mktemp("pg") / "tallies.sqlite3"
+    root = tmp_path_factory.mktemp("pg")
+    db = root / "tallies.sqlite3"
+    # the user's models folder holds one corrupt checkpoint, which the UI must survive
+    models = root / "data" / "arena-playground" / "models"
+    models.mkdir(parents=True)
+    (models / "broken_tank.safetensors").write_bytes(b"this is not a checkpoint")
     s = ServerProc(db, "--opponent", "random", "--round-seconds", "5", "--best-of", "9",
-                   "--countdown", "0.3", "--result-seconds", "0.5")
+                   "--countdown", "0.3", "--result-seconds", "0.5", env={"XDG_DATA_HOME": str(root / "data")})
     yield s
     s.stop()
 

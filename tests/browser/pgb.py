@@ -43,14 +43,15 @@ def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
 class ServerProc:
     """``playground serve`` in a subprocess, with test hooks."""
 
-    def __init__(self, db: Path, *extra: str, port: int | None = None):
+    def __init__(self, db: Path, *extra: str, port: int | None = None, env: dict | None = None):
         self.port = port or free_port()
         self.db = db
         cmd = [sys.executable, "-m", "playground", "serve", "--port", str(self.port), "--db", str(db),
                "--test-hooks", *extra]
         self.log_path = db.with_suffix(f".{self.port}.log")
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=self._log, text=True)
+        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=self._log, text=True,
+                                     env={**os.environ, **(env or {})})
         self.hooks = None
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline:

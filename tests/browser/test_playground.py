@@ -189,15 +189,23 @@ def test_switching_opponent_takes_effect(tab, server):
     assert server.tab(cid)["session"]["round"] == 1  # a new match against the new opponent
 
 
-def test_bad_opponent_shows_an_error_and_the_match_carries_on(tab, server):
+def test_corrupt_checkpoint_shows_an_error_and_the_match_carries_on(tab, server):
     page, cid = tab
-    r = server.command(client=cid, op="opponent", spec="/nonexistent/broken_tank.pt", now="1")
-    assert not r["ok"]
-    page.get_by_text("Problem").first.wait_for(timeout=5_000)
+    gui_input(page, "Switch at once").check()
+    choose(page, "Opponent", "broken_tank.safetensors")
+    page.get_by_text("Problem").first.wait_for(timeout=10_000)
     t0 = server.tab(cid)["session"]
     assert t0["opponent"] == "random"
     time.sleep(0.3)
     assert server.tab(cid)["session"]["ticks"] > t0["ticks"]
+
+
+def test_shipped_checkpoint_is_an_opponent(tab, server):
+    page, cid = tab
+    gui_input(page, "Switch at once").check()
+    choose(page, "Opponent", "tank_dqn.safetensors")
+    wait_for(lambda: server.tab(cid)["session"]["opponent"].endswith("tank_dqn.safetensors"), 15, "the DQN bot in seat 1")
+    _playing(server, cid, 1.0)  # and the match goes on with it
 
 
 def test_arena_switch_brings_its_key_map(tab, server):
