@@ -85,6 +85,8 @@ class Args:
     """share of episodes played against an easier level than the current one"""
     reward: str = "default"
     """reward set of agents.rewards (NAME or NAME:term=w,...)"""
+    reward_anneal_steps: int | None = None
+    """anneal the dense reward terms linearly to zero over this many steps (seed 001_... Eq. 1); None keeps them"""
     time_limit: float | None = None
     """seconds per training episode (arena default when None)"""
     deltas: bool = True
@@ -408,7 +410,10 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     # envs: single seats with the opponent inside, shaped rewards outside
     weights = parse_reward(args.arena, args.reward)
     env_list = [
-        ShapedReward(gym.make(envs.GYM_IDS[args.arena], opponent="random", time_limit=args.time_limit).unwrapped, weights)
+        ShapedReward(
+            gym.make(envs.GYM_IDS[args.arena], opponent="random", time_limit=args.time_limit).unwrapped, weights,
+            anneal_steps=-(-args.reward_anneal_steps // args.num_envs) if args.reward_anneal_steps else None,  # per env
+        )
         for _ in range(args.num_envs)
     ]
     base = env_list[0].unwrapped
@@ -613,6 +618,7 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                     writer.add_scalar("losses/td_loss", loss.item(), global_step)
                     writer.add_scalar("losses/q_values", q.mean().item(), global_step)
                     writer.add_scalar("charts/epsilon", epsilon, global_step)
+                    writer.add_scalar("charts/dense_reward_alpha", env_list[0].alpha, global_step)
                     writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)) if recent_wins else 0.0, global_step)
                     now = time.time()
                     writer.add_scalar("charts/SPS", (global_step - sps_step) / max(1e-9, now - sps_clock), global_step)
@@ -643,7 +649,8 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
             lines.append(f"{row['step']},{row['seconds']:.1f},{opp},{r['games']},{r['wins']},{r['losses']},{r['draws']},"
                          f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
-    return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted, curriculum.current)
+    return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted,
+                       curriculum.current if args.curriculum else "")
 
 
 def _jsonable(args: Args) -> dict:

@@ -25,10 +25,14 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
 - tank ``default``: the same ideas at unit scale, with a linear potential-based aiming
   term (``aim_gain``), ``on_target`` (each shot: +1 if its line crosses the rival, else
   -1) and ``danger`` (a rival bullet on course to hit me); what ``playground train`` uses.
-- sumo ``eq2``: seed 001_... Eq. 2 (win +1, loss -1, stalemate -1); dense sumo
-  exploration terms and soccer's 002_... section 4.1 terms (state terms x 0.1,
-  action terms x 0.2) plug in here when those arenas land; they read features by
-  name through ``StepContext.feature``.
+- sumo ``eq2``: seed 001_... Eq. 2 (win +1, loss -1, stalemate -1); ``eq1`` adds
+  dense exploration terms (stay central, close in, push the rival outward) meant to
+  be annealed away (Eq. 1, ``anneal_steps``).
+- soccer ``sec4.1``: seed 002_... section 4.1 (near ball 3.0, near goal 0.3, has
+  boost 0.1, behind ball 0.2 as state terms x 0.1; forwards 0.6, straight 0.6, save
+  boost 0.1 as action terms x 0.2), plus goals for and against and the outcome.
+
+Terms read features by name (``StepContext.feature``), so a reordered arena keeps working.
 """
 
 from __future__ import annotations
@@ -54,6 +58,7 @@ class StepContext:
     feature_index: dict[str, int]
     elapsed: float  # fraction of the episode's time used, 0..1
     arena: object = None  # the Arena itself: privileged state for shaping only, never for acting
+    action: str = ""  # name of the action-table row taken ("" for continuous actions)
 
     def feature(self, name: str, prev: bool = False) -> float:
         return float((self.prev_obs if prev else self.obs)[self.feature_index[name]])
@@ -142,6 +147,17 @@ def tank_shot_aim(ctx: StepContext) -> float:
     return shots * _alignment(ctx.feature("aim_error", prev=True)) if shots else 0.0
 
 
+def tank_strafe(ctx: StepContext) -> float:
+    """Own speed across the line to the rival, 0..1 (1 = full speed sideways): a moving target
+    is hard to hit, and sideways motion keeps the range while spoiling the rival's aim."""
+    if ctx.done:
+        return 0.0
+    vx, vy = ctx.feature("self_vx"), ctx.feature("self_vy")
+    dx, dy = ctx.feature("rival_dx"), ctx.feature("rival_dy")
+    norm = math.hypot(dx, dy)
+    return abs(vx * dy - vy * dx) / norm if norm > 1e-6 else 0.0
+
+
 def tank_danger(ctx: StepContext) -> float:
     """1 while a rival bullet is on course to hit me if I stand still (privileged: bullets' velocities).
 
@@ -186,6 +202,61 @@ def tank_lose_time(ctx: StepContext) -> float:
     return 30.0 * ctx.feature("rival_health") - 60.0 * ctx.elapsed if ctx.lost else 0.0
 
 
+# ---------------------------------------------------------------------- sumo terms (001_...)
+def sumo_centre(ctx: StepContext) -> float:
+    """Own distance from the edge, 0 (on it) .. 1 (centre): stay on the platform."""
+    return ctx.feature("self_edge_distance")
+
+
+def sumo_approach(ctx: StepContext) -> float:
+    """Rate the gap to the rival shrinks (signed): go and meet it."""
+    return ctx.feature("closing_speed")
+
+
+def sumo_push(ctx: StepContext) -> float:
+    """Rival's outward speed while in reach: pushing it towards the edge."""
+    return max(0.0, ctx.feature("rival_outward_speed")) * ctx.feature("in_reach")
+
+
+# ---------------------------------------------------------------------- soccer terms (002_... section 4.1)
+def soccer_goal(ctx: StepContext) -> float:
+    return float(ctx.count("goal", mine=True))
+
+
+def soccer_conceded(ctx: StepContext) -> float:
+    return float(ctx.count("goal", mine=False))
+
+
+def soccer_near_ball(ctx: StepContext) -> float:
+    return 1.0 - ctx.feature("ball_distance")
+
+
+def soccer_near_goal(ctx: StepContext) -> float:
+    """+1 with the ball at the rival goal line, -1 at our own (ball_y points at the rival goal)."""
+    return ctx.feature("ball_y")
+
+
+def soccer_has_boost(ctx: StepContext) -> float:
+    return ctx.feature("self_boost")
+
+
+def soccer_behind_ball(ctx: StepContext) -> float:
+    return ctx.feature("behind_ball")
+
+
+def soccer_forwards(ctx: StepContext) -> float:
+    """Action term: 1 driving forwards, 0.5 coasting, 0 reversing."""
+    return {"fwd": 1.0, "coast": 0.5, "rev": 0.0}.get(ctx.action.split("_")[0], 0.0)
+
+
+def soccer_straight(ctx: StepContext) -> float:
+    return 1.0 if "straight" in ctx.action else 0.0
+
+
+def soccer_save_boost(ctx: StepContext) -> float:
+    return 0.0 if "boost" in ctx.action else 1.0
+
+
 TERMS: dict[str, dict[str, Term]] = {
     "tank": {
         "win": win,
@@ -197,20 +268,26 @@ TERMS: dict[str, dict[str, Term]] = {
         "aim_gain": tank_aim_gain,
         "on_target": tank_on_target,
         "danger": tank_danger,
+        "strafe": tank_strafe,
         "win_health": tank_win_health,
         "lose_health": tank_lose_health,
         "win_time": tank_win_time,
         "lose_time": tank_lose_time,
     },
-    "sumo": {"win": win, "lose": lose, "stalemate": stalemate},
-    "soccer": {"win": win, "lose": lose},
+    "sumo": {"win": win, "lose": lose, "stalemate": stalemate, "centre": sumo_centre, "approach": sumo_approach, "push": sumo_push},
+    "soccer": {
+        "win": win, "lose": lose, "goal": soccer_goal, "conceded": soccer_conceded,
+        "near_ball": soccer_near_ball, "near_goal": soccer_near_goal, "has_boost": soccer_has_boost,
+        "behind_ball": soccer_behind_ball, "forwards": soccer_forwards, "straight": soccer_straight,
+        "save_boost": soccer_save_boost,
+    },
     "shooter": {"win": win, "lose": lose},
 }
 
 REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
     "tank": {
         "sparse": {"win": 1.0, "lose": -1.0},
-        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim_gain": 0.5, "on_target": 0.05, "danger": -0.02},
+        "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim_gain": 0.5, "on_target": 0.05, "danger": -0.02, "strafe": 0.01},
         "table9": {"hit": 50.0, "got_hit": -50.0, "win_health": 10.0, "lose_health": -10.0},
         "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
         "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
@@ -219,8 +296,19 @@ REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
         "sparse": {"win": 1.0, "lose": -1.0},
         "default": {"win": 1.0, "lose": -1.0},
         "eq2": {"win": 1.0, "lose": -1.0, "stalemate": -1.0},
+        # Eq. 1: dense exploration terms (anneal them with anneal_steps) on top of Eq. 2
+        "eq1": {"win": 1.0, "lose": -1.0, "stalemate": -1.0, "centre": 0.005, "approach": 0.02, "push": 0.05},
     },
-    "soccer": {"sparse": {"win": 1.0, "lose": -1.0}, "default": {"win": 1.0, "lose": -1.0}},
+    "soccer": {
+        "sparse": {"win": 1.0, "lose": -1.0},
+        "default": {"win": 1.0, "lose": -1.0, "goal": 1.0, "conceded": -1.0},
+        # section 4.1: state terms x 0.1, action terms x 0.2, plus goals and the outcome
+        "sec4.1": {
+            "win": 1.0, "lose": -1.0, "goal": 1.0, "conceded": -1.0,
+            "near_ball": 3.0 * 0.1, "near_goal": 0.3 * 0.1, "has_boost": 0.1 * 0.1, "behind_ball": 0.2 * 0.1,
+            "forwards": 0.6 * 0.2, "straight": 0.6 * 0.2, "save_boost": 0.1 * 0.2,
+        },
+    },
     "shooter": {"sparse": {"win": 1.0, "lose": -1.0}, "default": {"win": 1.0, "lose": -1.0}},
 }
 
@@ -271,6 +359,7 @@ class ShapedReward(gym.Wrapper):
             raise RewardError(f"unknown reward terms {unknown} for {self.arena_name}")
         self.terms = [(k, terms[k], float(w), k in OUTCOME_TERMS) for k, w in weights.items() if w != 0.0]
         self.feature_index = base.arena_cls.features.index
+        self.action_names = base.arena_cls.actions.names if getattr(base, "action_mode", "discrete") == "discrete" else None
         self.anneal_steps = anneal_steps
         self.t = 0
         self._obs: np.ndarray | None = None
@@ -300,6 +389,7 @@ class ShapedReward(gym.Wrapper):
             feature_index=self.feature_index,
             elapsed=arena.step_count / max(1, arena.max_steps),
             arena=arena,
+            action=self.action_names[int(action)] if self.action_names is not None else "",
         )
         alpha = self.alpha
         reward, parts = 0.0, {}

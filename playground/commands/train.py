@@ -41,6 +41,7 @@ def _dqn(args: argparse.Namespace):
             eval_games=args.eval_games,
             name=args.name,
             demos=args.demos,
+            reward_anneal_steps=args.reward_anneal,
         )
     except ValueError as exc:
         raise CliError(str(exc)) from None
@@ -84,7 +85,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
     p.add_argument("--opponent", default=None, help="train against this policy spec only (turns the curriculum off unless --curriculum)")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (on in the default preset)")
-    p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4)")
+    p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; sumo: eq1, eq2; soccer: sec4.1)")
+    p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
@@ -106,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--minutes must be a positive number, got {args.minutes}")
     if args.steps is not None and args.steps < 1:
         raise CliError(f"--steps must be at least 1, got {args.steps}")
+    if args.reward_anneal is not None and args.reward_anneal < 1:
+        raise CliError(f"--reward-anneal must be at least 1 step, got {args.reward_anneal}")
     if args.eval_every is not None and args.eval_every < 1:
         raise CliError(f"--eval-every must be at least 1, got {args.eval_every}")
     if args.eval_games is not None and args.eval_games < 2:

@@ -185,3 +185,33 @@ def test_demonstration_start_fills_its_own_buffer_and_evaluates(tmp_path):
     assert any(re.match(r"\[demos @ 400 steps\] \d+ demonstrated transitions from strafe", m) for m in seen), seen
     assert result.history[0]["step"] == 400  # evaluated right after pretraining on the demonstrations
     assert load_checkpoint(out, "tank").metadata["training"]["args"]["demos"] == "strafe"
+
+
+def test_sumo_eq1_dense_terms_anneal_and_soccer_action_terms():
+    from agents.rewards import StepContext, soccer_forwards, soccer_save_boost, soccer_straight
+
+    env = ShapedReward(SingleSeatEnv("sumo", opponent="random", time_limit=2.0), parse_reward("sumo", "eq1"), anneal_steps=20)
+    env.reset(seed=1)
+    dense_early = dense_late = 0.0
+    for t in range(60):
+        _, r, term, trunc, info = env.step(8)  # idle
+        if term or trunc:
+            assert info["sparse_reward"] in (-1.0, 0.0, 1.0)
+            break
+        if t < 5:
+            dense_early += abs(r)
+        elif t >= 20:
+            dense_late += abs(r)
+    assert env.alpha == 0.0 and dense_early > 0.0 and dense_late == 0.0
+    ctx = StepContext(0, np.zeros(1), np.zeros(1), [], False, None, {}, 0.0, action="fwd_straight_boost")
+    assert (soccer_forwards(ctx), soccer_straight(ctx), soccer_save_boost(ctx)) == (1.0, 1.0, 0.0)
+
+
+@pytest.mark.parametrize("preset", ["seed-table3", "seed-table8"])
+def test_seed_presets_run_through_the_cli(tmp_path, preset, capsys):
+    out = tmp_path / f"{preset}.safetensors"
+    assert main(["train", "tank", "dueling-dqn", "--preset", preset, "--steps", "600", "--out", str(out),
+                 "--eval-games", "2", "--no-progress", "--log-dir", str(tmp_path / "tb")]) == 0
+    meta = load_checkpoint(out, "tank").metadata
+    assert meta["network"]["hidden"] == ([256] if preset == "seed-table3" else [24, 24])
+    assert meta["training"]["args"]["reward"] == ("table4" if preset == "seed-table3" else "table10")
