@@ -25,7 +25,16 @@ Entry points: ``fit_markov(arena, episodes, ...)`` -> ``MarkovEnsemble``;
 ``load_markov(path, arena)`` (plain JSON, never pickle); ``bootstrap(arena, policy, ...)``
 (the ensemble + rules agent plays to generate more (obs, action) pairs);
 ``distill(arena, episodes, ...)`` (an MLP trained on demonstrations + bootstrap, exported
-as a ``q_mlp`` checkpoint like ``agents.bc.train_bc``).
+as a ``q_mlp`` checkpoint like ``agents.bc.train_bc``). Play the distilled net with
+``agents.bc.SamplingPolicy`` (softmax sampling; spec ``distilled:PATH``): it models the
+stochastic ensemble, and its argmax freezes in states where the ensemble only pauses.
+
+Measured (issue 6 bars; 5 minutes of ``heuristic:5`` vs ``heuristic:3`` on shooter from
+``playground demos generate``, 9,101 decisions; evaluation on 50 seeded pairs vs heuristic:3):
+teacher 100 kills / 0 deaths; Markov ensemble + rules 99/1; distilled (bootstrap 10x, one
+hidden layer of 256) sampled 98/1 and 97/1 (two seeds; 496/4 and 496/3 over 500 games),
+argmax 86/6; about 15 s CPU for fit + bootstrap + training. Ensemble inference about 30 us
+per decision.
 """
 
 from __future__ import annotations
