@@ -79,7 +79,8 @@ class SelfPlayArgs:
     dense: str = "sumo"
     """dense (exploration) reward term, a key of DENSE_TERMS"""
     anneal_fraction: float = 0.5
-    """dense-to-sparse: alpha falls from 1 to 0 over this share of training (Eq. 1)"""
+    """dense-to-sparse: alpha falls from 1 to 0 over this share of training (Eq. 1): of
+    total_steps, or of minutes when that budget runs out first"""
     stalemate: float = -1.0
     """sparse reward of a draw (Eq. 2: -1)"""
     hidden: tuple[int, ...] = (64, 64)
@@ -531,7 +532,11 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         def _on_step(self) -> bool:
             t = self.num_timesteps
             state["steps"] = t
-            state["alpha"] = max(0.0, 1.0 - t / anneal_steps)
+            # Eq. 1's alpha anneals over a share of the budget: steps, or wall time when that ends first
+            done = t / anneal_steps
+            if args.minutes:
+                done = max(done, (time.monotonic() - started) / (args.anneal_fraction * args.minutes * 60.0 + 1e-9))
+            state["alpha"] = max(0.0, 1.0 - done)
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
                 if done and "outcome" in info:
                     self.games.append(float(info["outcome"] == 1))
