@@ -315,3 +315,19 @@ def test_gamepad_left_stick_drives(tab, server):
     finally:
         page.evaluate("() => { window.__fakePad.axes = [0, 0, 0, 0]; }")
     wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 3, "the stick released")
+
+
+def test_on_screen_button_held_drives(tab, server):
+    page, cid = tab
+    page.get_by_text("Touch buttons").first.click(no_wait_after=True)  # open the folder
+    btn = page.get_by_role("button", name="move up", exact=True)
+    btn.wait_for(timeout=10_000)
+    t = _playing(server, cid, 2.5)
+    y0 = _tank(t)[1]
+    btn.hover()
+    page.mouse.down()
+    try:
+        wait_for(lambda: _tank(server.tab(cid))[1] - y0 > 0.5, 5, "holding the on-screen button to drive")
+    finally:
+        page.mouse.up()
+    wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 3, "the button released")
