@@ -397,6 +397,8 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
+    if progress and log is print:
+        log = tqdm.write  # log lines above the progress bar instead of through it
     torch.set_num_threads(1)
     random.seed(args.seed)
     np.random.seed(args.seed)
@@ -425,7 +427,6 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     opponents: dict[tuple[int, str], object] = {}
 
     demonstrators = [make_demonstrator(args.demos, args.arena) for _ in range(args.num_envs)] if args.demos else []
-
     demo_episode = [False] * args.num_envs  # this env's current game is played by the demonstrator
 
     def start_episode(i: int, episode: int):
@@ -446,11 +447,13 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     # networks
     q_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling, args.deltas)
     target_network = QNetwork(n_features, n_actions, tuple(args.hidden), args.dueling, args.deltas)
-    n_inputs = q_network.hidden[0].in_features if args.hidden else n_features * (2 if args.deltas else 1)
+    target_network.load_state_dict(q_network.state_dict())
+    n_inputs = n_features * (2 if args.deltas else 1)
 
     def net_input(o: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        """What the network reads: the observation, and with ``deltas`` its change since the last decision."""
         return np.concatenate([o, o - prev]) if args.deltas else o
-    target_network.load_state_dict(q_network.state_dict())
+
     if args.optimizer == "adam":
         optimizer = torch.optim.Adam(q_network.parameters(), lr=args.learning_rate)
     elif args.optimizer == "rmsprop":
