@@ -28,7 +28,8 @@ evaluates against reference opponents and keeps the best checkpoint.
 
 TensorBoard: ``charts/episodic_return``, ``charts/episodic_length``,
 ``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level``, ``charts/SPS``,
-``charts/eval_win_rate/<opponent>``, ``losses/td_loss``, ``losses/q_values``.
+``charts/eval_win_rate/<opponent>`` (with ``charts/eval_wilson_low|high/<opponent>``),
+``charts/eval_score``, ``charts/dense_reward_alpha``, ``losses/td_loss``, ``losses/q_values``.
 """
 
 from __future__ import annotations
@@ -516,7 +517,10 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
         row = {"step": step, "seconds": time.time() - start, "score": score, "results": {k: r.as_dict() for k, r in results.items()}}
         history.append(row)
         for opp, r in results.items():
+            lo, hi = r.interval
             writer.add_scalar(f"charts/eval_win_rate/{opp}", r.win_rate, step)
+            writer.add_scalar(f"charts/eval_wilson_low/{opp}", lo, step)
+            writer.add_scalar(f"charts/eval_wilson_high/{opp}", hi, step)
         writer.add_scalar("charts/eval_score", score, step)
         kept = score > best["score"]
         if kept:

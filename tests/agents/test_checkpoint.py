@@ -6,6 +6,7 @@ import json
 import os
 import pickle
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,3 +178,18 @@ def test_shipped_bots_list_only_fitting_checkpoints(tmp_path):
     _save(tmp_path / "sumo.safetensors", arena="sumo")
     (tmp_path / "broken.safetensors").write_bytes(b"\x00" * 3)
     assert shipped_bots("tank", root=tmp_path) == [("Good Bot", str(tmp_path / "good.safetensors"))]
+
+
+SHIPPED = Path(__file__).resolve().parents[2] / "static" / "bots" / "tank_dqn.safetensors"
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped tank bot in this checkout")
+def test_shipped_tank_bot_fits_the_arena_and_beats_heuristic5():
+    for spec in (str(SHIPPED), f"dqn:{SHIPPED}"):
+        assert make_policy(spec, "tank").spec == spec
+    bot = make_policy(str(SHIPPED), "tank")
+    assert bot.metadata["name"] == "Tank DQN" and bot.metadata["training"]["steps"] > 0
+    wins = sum(r.winner == "A" for s in range(5) for r in play_pair("tank", bot, make_policy("heuristic:5", "tank"), 7000 + s))
+    assert wins >= 7, f"shipped bot won only {wins}/10 against heuristic:5"
+    assert ("Tank DQN", str(SHIPPED)) in shipped_bots("tank", root=SHIPPED.parent)
+    assert shipped_bots("sumo", root=SHIPPED.parent) == []
