@@ -47,6 +47,9 @@ def _dqn(args: argparse.Namespace):
         raise CliError(str(exc)) from None
     if args.opponent is not None and not args.curriculum:
         targs.curriculum = False  # an explicit opponent means: train against that one
+    elif args.opponent is not None:  # --curriculum --opponent X: climb the ladder up to X (X last if not on it)
+        ladder = tuple(targs.curriculum_levels)
+        targs.curriculum_levels = ladder[: ladder.index(args.opponent) + 1] if args.opponent in ladder else ladder + (args.opponent,)
     print(
         f"training {targs.algorithm} on {targs.arena} ({args.preset} preset): "
         + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
@@ -83,7 +86,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget in minutes")
     budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
-    p.add_argument("--opponent", default=None, help="train against this policy spec only (turns the curriculum off unless --curriculum)")
+    p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (on in the default preset)")
     p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; sumo: eq1, eq2; soccer: sec4.1)")
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
