@@ -24,7 +24,9 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
   "Steps" in the win/loss terms are counted in seconds of play here.
 - tank ``default``: the same ideas at unit scale, with a linear potential-based aiming
   term (``aim_gain``), ``on_target`` (each shot: +1 if its line crosses the rival, else
-  -1) and ``danger`` (a rival bullet on course to hit me); what ``playground train`` uses.
+  -1), ``danger`` (a rival bullet on course to hit me) and ``strafe`` (moving sideways
+  to the line of fire); what ``playground train`` uses. Everything but the outcome terms
+  counts as dense, hits included, and is annealed when ``anneal_steps`` is set.
 - sumo ``eq2``: seed 001_... Eq. 2 (win +1, loss -1, stalemate -1); ``eq1`` adds
   dense exploration terms (stay central, close in, push the rival outward) meant to
   be annealed away (Eq. 1, ``anneal_steps``).
