@@ -186,6 +186,20 @@ class TabUI:
     def start(self) -> None:
         self.runner.start()
         self.refresh_tallies()
+        threading.Thread(target=self._restore_name, daemon=True).start()
+
+    def _restore_name(self) -> None:
+        """The player name lives in the browser's localStorage, so a reload keeps it."""
+        try:
+            name = self.client.local_storage.get_item("arena-playground-player", timeout=20.0)
+        except Exception:
+            return
+        name = (name or "").strip()[:40]
+        if name and not self.closed and self.player == "guest":
+            self.player = name
+            self.name_box.value = name
+            self.session.set_player(name)
+            self.refresh_tallies()
 
     def _ensure_scene(self, arena: str) -> None:
         with self._scene_lock:
@@ -240,6 +254,10 @@ class TabUI:
         def _(_e) -> None:
             self.player = (self.name_box.value or "").strip()[:40] or "guest"
             self.session.set_player(self.player)
+            try:
+                self.client.local_storage.set_item("arena-playground-player", self.player)
+            except Exception:
+                pass
             threading.Thread(target=self.refresh_tallies, daemon=True).start()
 
         @self.arena_box.on_update

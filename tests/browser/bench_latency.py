@@ -119,13 +119,15 @@ def main() -> int:
         # during play the page redraws every server tick with software WebGL (3-20 fps here)
         out["latency_playing"] = measure_latency(server, page, cid, max(20, args.presses // 3))
         out["ticks_1_tab"] = collect(server, [cid], args.seconds)
-        pages = [(page, cid)] + [open_tab(browser, server, timeout=90) for _ in range(3)]
+        # the extra tabs are small: they render with software WebGL on the 2 cores the server uses
+        pages = [(page, cid)] + [open_tab(browser, server, timeout=90, size=(320, 240)) for _ in range(3)]
         time.sleep(2.0)
         out["ticks_4_tabs"] = collect(server, [c for _, c in pages], args.seconds)
     finally:
         browser.close()
         pw.stop()
         server.stop()
+    out["machine"] = {"cpus": os.cpu_count(), "load_avg_1m_at_end": round(os.getloadavg()[0], 2)}
     out["bars"] = {
         "latency_p95_idle_le_20ms": out["latency_idle_page"]["p95_ms"] <= 20.0,
         "late_share_4_tabs_le_1pct": out["ticks_4_tabs"]["late_share"] <= 0.01,

@@ -331,3 +331,22 @@ def test_on_screen_button_held_drives(tab, server):
     finally:
         page.mouse.up()
     wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 3, "the button released")
+
+
+def test_player_name_survives_a_reload(browser, server):
+    context = browser.new_context(viewport={"width": 640, "height": 400})
+    try:
+        page = context.new_page()
+        page.goto(server.url)
+        wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected ? window.__arenaPilot.cfg.client_id : null") is not None, 45, "pilot.js")
+        box = gui_input(page, "Player name")
+        box.fill("carol")
+        box.press("Enter")
+        cid = page.evaluate("window.__arenaPilot.cfg.client_id")
+        wait_for(lambda: server.tab(cid)["session"]["player"] == "carol", 5, "the name")
+        page.reload()
+        wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected && window.__arenaPilot.cfg.client_id !== %d ? window.__arenaPilot.cfg.client_id : null" % cid) is not None, 45, "pilot.js after reload")
+        cid2 = page.evaluate("window.__arenaPilot.cfg.client_id")
+        wait_for(lambda: server.tab(cid2)["session"]["player"] == "carol", 25, "the name restored from localStorage")
+    finally:
+        context.close()
