@@ -55,6 +55,11 @@ class BCResult:
     path: Path | None = None
     stats: dict[str, Any] = field(default_factory=dict)
 
+    def control_policy(self) -> ControlPolicy:
+        """The continuous heads' policy (only for ``train_bc(..., continuous=True)``)."""
+        ckpt = Checkpoint(self.path or Path("<memory>"), self.metadata, self.tensors)
+        return ControlPolicy(ckpt, spec=f"bc:{self.path}" if self.path else self.policy.spec)
+
     def sampling_policy(self, temperature: float | None = None) -> SamplingPolicy:
         """The same network acting by sampling softmax(logits / T) (see ``SamplingPolicy``)."""
         ckpt = Checkpoint(self.path or Path("<memory>"), self.metadata, self.tensors)
@@ -153,6 +158,15 @@ def _build_net(n_in: int, hidden: tuple[int, ...], n_out: int, batch_norm: bool)
     return nn.Sequential(*layers)
 
 
+STD_FLOOR = 0.05  # input standardisation never scales a feature up by more than 20x
+
+
+def _fold_input_scaling(w: np.ndarray, b: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weights acting on raw inputs x that equal (w, b) acting on (x - mu) / sd."""
+    w2 = w / sd[None, :]
+    return w2, b - w2 @ mu
+
+
 def export_tensors(net, hidden: tuple[int, ...], batch_norm: bool) -> dict[str, np.ndarray]:
     """``q_mlp`` tensors of a trained net, batch norm (eval statistics) folded into the linears."""
     import torch.nn as nn
@@ -195,6 +209,9 @@ def train_bc(
     weight_decay: float = 1e-5,
     batch_norm: bool = True,
     class_balance: float = 0.5,
+    continuous: bool = False,
+    control_weight: float = 10.0,
+    standardize: bool = True,
     path: str | Path | None = None,
     algorithm: str = "bc",
     name: str | None = None,
@@ -205,9 +222,17 @@ def train_bc(
 
     ``observations`` is float32 ``[N, F]`` (the arena's features), ``actions`` ``[N, C]``
     controller values (recorded clean controls); each action becomes its nearest table
-    row. Training: Adam on cross-entropy weighted by ``(N / count(row)) ** class_balance``
+    row. Inputs are standardised (z-scores, std floored at ``STD_FLOOR``; folded into the
+    first layer on export, so the checkpoint reads raw observations). Training: Adam on
+    cross-entropy weighted by ``(N / count(row)) ** class_balance``
     (0 = plain, 1 = fully balanced: rare rows such as full turns matter), cosine-decayed learning rate, batch norm after
     every hidden linear layer; the batch norm is folded into the weights on export.
+    With ``continuous``, two more heads share the hidden layers: the controller's axes
+    (tanh, MSE against the recorded values) and its buttons (sigmoid, binary cross-entropy);
+    the losses are summed, the two control losses weighted by ``control_weight``. Their tensors (``axes.*``, ``buttons.*``) ride along in the
+    same checkpoint: ``make_policy(path)`` still acts from the table head, ``ControlPolicy``
+    from the continuous heads (recorded controls that no table row expresses, such as a
+    proportional turn while moving, are imitated as recorded).
     With ``path`` (``*.safetensors``) the checkpoint is written atomically, algorithm
     ``algorithm`` ("bc"), network ``{"type": "q_mlp", "hidden": [...]}``; it loads with
     ``make_policy(path, arena)``. Raises ``BCDataError`` for empty or mismatched data.
@@ -227,12 +252,25 @@ def train_bc(
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     net = _build_net(obs.shape[1], hidden, len(cls.actions), batch_norm)
-    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=weight_decay)
+    n_axes, n_buttons = len(cls.controller.axes), len(cls.controller.buttons)
+    params = list(net.parameters())
+    if continuous:
+        extra = torch.nn.Linear(hidden[-1] if hidden else obs.shape[1], n_axes + n_buttons)
+        params += list(extra.parameters())
+        trunk = net[:-1]
+        ax_all = torch.from_numpy(act[:, :n_axes].copy())
+        bt_all = torch.from_numpy(np.clip(act[:, n_axes:], 0.0, 1.0).copy())
+    opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
     n = len(obs)
     bs = max(2, min(batch_size, n))  # batch norm needs two samples per batch
     steps_per_epoch = max(1, n // bs)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch)
-    x_all = torch.from_numpy(obs)
+    if standardize:  # z-scored inputs (folded into the first layer on export)
+        mu = obs.mean(axis=0).astype(np.float64)
+        sd = np.maximum(obs.std(axis=0).astype(np.float64), STD_FLOOR)
+    else:
+        mu, sd = np.zeros(obs.shape[1]), np.ones(obs.shape[1])
+    x_all = torch.from_numpy(((obs - mu) / sd).astype(np.float32))
     y_all = torch.from_numpy(labels)
     counts = np.bincount(labels, minlength=len(cls.actions)).astype(np.float64)
     cw = np.where(counts > 0, (counts.sum() / np.maximum(counts, 1.0)) ** float(class_balance), 0.0)
@@ -245,7 +283,14 @@ def train_bc(
         total = 0.0
         for s in range(steps_per_epoch):
             b = perm[s * bs:(s + 1) * bs]
-            loss = F.cross_entropy(net(x_all[b]), y_all[b], weight=weight)
+            if continuous:
+                h = trunk(x_all[b])
+                e = extra(h)
+                loss = (F.cross_entropy(net[-1](h), y_all[b], weight=weight)
+                        + control_weight * F.mse_loss(torch.tanh(e[:, :n_axes]), ax_all[b])
+                        + control_weight * F.binary_cross_entropy_with_logits(e[:, n_axes:], bt_all[b]))
+            else:
+                loss = F.cross_entropy(net(x_all[b]), y_all[b], weight=weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -255,8 +300,19 @@ def train_bc(
     net.eval()
     with torch.no_grad():
         pred = net(x_all).argmax(dim=1).numpy()
+    if continuous:
+        extra = extra.eval()
     seconds = time.perf_counter() - start
     tensors = export_tensors(net, hidden, batch_norm)
+    if continuous:
+        w, bias = extra.weight.detach().double().numpy(), extra.bias.detach().double().numpy()
+        if not hidden:
+            w, bias = _fold_input_scaling(w, bias, mu, sd)
+        tensors.update({"axes.weight": w[:n_axes].astype(np.float32), "axes.bias": bias[:n_axes].astype(np.float32),
+                        "buttons.weight": w[n_axes:].astype(np.float32), "buttons.bias": bias[n_axes:].astype(np.float32)})
+    first = "hidden.0" if hidden else "q"
+    w0, b0 = _fold_input_scaling(tensors[f"{first}.weight"].astype(np.float64), tensors[f"{first}.bias"].astype(np.float64), mu, sd)
+    tensors[f"{first}.weight"], tensors[f"{first}.bias"] = w0.astype(np.float32), b0.astype(np.float32)
     stats = {
         "samples": int(n),
         "epochs": int(epochs),
@@ -270,11 +326,13 @@ def train_bc(
         **stats,
         "args": {"hidden": list(hidden), "epochs": epochs, "seed": seed, "batch_size": batch_size, "lr": lr,
                  "weight_decay": weight_decay, "batch_norm": batch_norm,
-                 "class_balance": class_balance},
+                 "class_balance": class_balance, "continuous": continuous, "standardize": standardize,
+                 **({"control_weight": control_weight} if continuous else {})},
         **(training_info or {}),
     }
     network = {"type": "q_mlp", "hidden": list(hidden), "dueling": False, "inputs": "obs",
-               "head": "logits", "batch_norm": "folded" if batch_norm else "none", "temperature": 1.0}
+               "head": "logits", "batch_norm": "folded" if batch_norm else "none", "temperature": 1.0,
+               **({"control_heads": ["axes", "buttons"]} if continuous else {})}
     meta = checkpoint_metadata(cls.name, algorithm, network, training=training, name=name)
     out_path = save_checkpoint(path, tensors, meta) if path is not None else None
     ckpt = Checkpoint(out_path or Path(f"<{algorithm}>"), meta, tensors)
@@ -317,13 +375,46 @@ class SamplingPolicy(QPolicy):
         return self.table[min(i, len(self.table) - 1)]
 
 
-def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> SamplingPolicy:
-    """``SPEC_KINDS`` factory for ``distilled:PATH`` / ``bc:PATH`` (sampled ``q_mlp`` clones)."""
+class ControlPolicy(QPolicy):
+    """A clone with continuous heads (``train_bc(..., continuous=True)``): axes from tanh,
+    buttons pressed when their sigmoid exceeds 0.5 -- controller values as recorded, not
+    table rows. Deterministic."""
+
+    def __init__(self, ckpt: Checkpoint, spec: str | None = None):
+        super().__init__(ckpt, spec=spec)
+        t = ckpt.tensors
+        where = f"checkpoint {str(ckpt.path)!r}"
+        cls = arena_class(ckpt.arena)
+        try:
+            self.axes = (np.ascontiguousarray(t["axes.weight"].T), t["axes.bias"].copy())
+            self.buttons = (np.ascontiguousarray(t["buttons.weight"].T), t["buttons.bias"].copy())
+        except KeyError as exc:
+            raise BCDataError(f"{where} has no continuous heads (missing {exc.args[0]!r}); train with continuous=True") from None
+        if self.axes[0].shape[1] != len(cls.controller.axes) or self.buttons[0].shape[1] != len(cls.controller.buttons):
+            raise BCDataError(f"{where}: continuous heads do not match {cls.name}'s controls")
+        if self.deltas:
+            raise BCDataError(f"{where}: continuous heads need plain observation inputs")
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        h = np.asarray(observation, np.float32)
+        for w, b in self.layers:
+            h = np.maximum(h @ w + b, 0.0)
+        axes = np.tanh(h @ self.axes[0] + self.axes[1])
+        buttons = (h @ self.buttons[0] + self.buttons[1] > 0.0).astype(np.float32)
+        return np.concatenate([axes, buttons]).astype(np.float32)
+
+
+def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
+    """``SPEC_KINDS`` factory for ``distilled:PATH`` / ``bc:PATH``: a ``ControlPolicy`` when the
+    checkpoint has continuous heads, otherwise a ``SamplingPolicy`` (sampled table rows)."""
     from agents.checkpoint import load_checkpoint
 
     if not arg:
         raise BCDataError(f"{spec!r}: give a checkpoint path, e.g. distilled:static/bots/shooter_distilled.safetensors")
-    return SamplingPolicy(load_checkpoint(arg, arena), spec=spec)
+    ckpt = load_checkpoint(arg, arena)
+    if "axes.weight" in ckpt.tensors:
+        return ControlPolicy(ckpt, spec=spec)
+    return SamplingPolicy(ckpt, spec=spec)
 
 
 # ---------------------------------------------------------------------- playing

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from agents.bc import BCDataError, action_indices, collect, dagger, demo_arrays, kill_death, train_bc
-from agents.checkpoint import QPolicy, load_checkpoint
+from agents.checkpoint import Checkpoint, QPolicy, load_checkpoint
 from agents.specs import make_policy
 from envs.shooter import ShooterArena
 
@@ -159,3 +159,28 @@ def test_sampling_policy_draws_rows_in_proportion_to_the_softmax(clone):
         clone.sampling_policy(temperature=0)
     with pytest.raises(BCDataError, match="give a checkpoint path"):
         sampling_policy_from_spec(ARENA, None, "distilled:")
+
+
+def test_continuous_heads_imitate_the_recorded_controls_and_ride_in_the_checkpoint(teacher_data, tmp_path):
+    from agents.bc import ControlPolicy, sampling_policy_from_spec
+
+    obs, act = teacher_data
+    path = tmp_path / "cont.safetensors"
+    res = train_bc(ARENA, obs, act, hidden=(64, 64), epochs=30, seed=0, continuous=True, path=path)
+    pol = sampling_policy_from_spec(ARENA, str(path), f"bc:{path}")
+    assert isinstance(pol, ControlPolicy)
+    assert isinstance(make_policy(str(path), ARENA), QPolicy)  # the table head still loads everywhere
+    out = np.array([pol.act(o) for o in obs[:2000]])
+    ShooterArena.controller.validate(out[0])
+    n_axes = len(ShooterArena.controller.axes)
+    assert np.all(np.abs(out[:, :n_axes]) <= 1) and set(np.unique(out[:, n_axes:])) <= {0.0, 1.0}
+    # the heads follow what was recorded: far closer than doing nothing, and the proportional
+    # turn (which no table row expresses) correlates with the teacher's
+    head_err = np.abs(out[:, :n_axes] - act[:2000, :n_axes]).mean(axis=0)
+    assert np.all(head_err < 0.85 * np.abs(act[:2000, :n_axes]).mean(axis=0)), head_err
+    turn = ShooterArena.controller.names.index("turn")
+    assert np.corrcoef(out[:, turn], act[:2000, turn])[0, 1] > 0.6, np.corrcoef(out[:, turn], act[:2000, turn])
+    assert np.mean(out[:, n_axes:] == act[:2000, n_axes:]) > 0.9
+    with pytest.raises(BCDataError, match="no continuous heads"):
+        res_plain = train_bc(ARENA, obs[:500], act[:500], hidden=(8,), epochs=1)
+        ControlPolicy(Checkpoint(tmp_path / "x", res_plain.metadata, res_plain.tensors))
