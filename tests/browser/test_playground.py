@@ -42,6 +42,15 @@ def test_page_loads_and_pilot_connects(tab, server):
     ticks1, t1 = server.tab(cid)["session"]["ticks"], time.monotonic()
     rate = (ticks1 - ticks0) / (t1 - t0)
     assert 45 <= rate <= 75, f"{rate:.1f} ticks/s"
+    # the chase view puts the camera behind my tank, looking past it
+    choose(page, "View", "chase")
+
+    def chasing():
+        t = server.tab(cid)
+        cam, (x, y) = t["camera"], _tank(t)
+        return cam is not None and math.dist(cam[3:5], (x, y)) < 6.0 and cam[2] > 1.0
+
+    wait_for(chasing, 10, "the chase camera on my tank")
 
 
 def test_holding_w_moves_my_tank_and_release_stops_it(tab, server):
@@ -84,25 +93,17 @@ def test_space_fires(tab, server):
         page.keyboard.up("Space")
 
 
-def test_typing_in_a_gui_field_does_not_drive(tab, server):
-    page, cid = tab
-    box = gui_input(page, "Player name")
-    box.fill("")
-    box.type("wasd q e")
-    box.press("Enter")
-    wait_for(lambda: server.tab(cid)["session"]["player"] == "wasd q e", 5, "the name to reach the session")
-    assert server.tab(cid)["pilot"]["events_received"] == 0
-
-
 def test_short_round_plays_to_the_end_and_tally_increments(tab, server):
     from playground.store import Store
 
     page, cid = tab
-    name = f"p{cid}x"
+    name = f"wasd q e {cid}"  # pilot keys typed into a GUI field type, they do not drive
     box = gui_input(page, "Player name")
-    box.fill(name)
+    box.fill("")
+    box.type(name)
     box.press("Enter")
     wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
+    assert server.tab(cid)["pilot"]["events_received"] == 0
     # a round starting now is played under the new name; wait for one to end
     # the name applies to the round in progress too: wait for the next one to be recorded
     before = server.tab(cid)["session"]["rounds_recorded"]
