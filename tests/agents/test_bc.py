@@ -184,3 +184,14 @@ def test_continuous_heads_imitate_the_recorded_controls_and_ride_in_the_checkpoi
     with pytest.raises(BCDataError, match="no continuous heads"):
         res_plain = train_bc(ARENA, obs[:500], act[:500], hidden=(8,), epochs=1)
         ControlPolicy(Checkpoint(tmp_path / "x", res_plain.metadata, res_plain.tensors))
+
+
+def test_input_standardisation_folds_into_the_first_layer():
+    from agents.bc import _fold_input_scaling
+
+    rng = np.random.default_rng(0)
+    w, b = rng.normal(size=(4, 6)), rng.normal(size=4)
+    mu, sd = rng.normal(size=6), rng.uniform(0.05, 2, size=6)
+    x = rng.normal(size=(10, 6))
+    w2, b2 = _fold_input_scaling(w, b, mu, sd)
+    np.testing.assert_allclose(x @ w2.T + b2, ((x - mu) / sd) @ w.T + b, rtol=1e-10, atol=1e-10)
