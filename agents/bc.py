@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, save_checkpoint
+from agents.checkpoint import Checkpoint, CheckpointError, QPolicy, checkpoint_metadata, save_checkpoint
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
 from envs.registry import arena_class
@@ -356,7 +356,7 @@ class SamplingPolicy(QPolicy):
         super().__init__(ckpt, spec=spec)
         t = ckpt.metadata["network"].get("temperature", 1.0) if temperature is None else temperature
         if not (isinstance(t, (int, float)) and t > 0 and np.isfinite(t)):
-            raise BCDataError(f"temperature must be a positive number, got {t!r}")
+            raise CheckpointError(f"temperature must be a positive number, got {t!r}")
         self.temperature = float(t)
         self.rng = np.random.default_rng()
 
@@ -389,11 +389,11 @@ class ControlPolicy(QPolicy):
             self.axes = (np.ascontiguousarray(t["axes.weight"].T), t["axes.bias"].copy())
             self.buttons = (np.ascontiguousarray(t["buttons.weight"].T), t["buttons.bias"].copy())
         except KeyError as exc:
-            raise BCDataError(f"{where} has no continuous heads (missing {exc.args[0]!r}); train with continuous=True") from None
+            raise CheckpointError(f"{where} has no continuous heads (missing {exc.args[0]!r}); train with continuous=True") from None
         if self.axes[0].shape[1] != len(cls.controller.axes) or self.buttons[0].shape[1] != len(cls.controller.buttons):
-            raise BCDataError(f"{where}: continuous heads do not match {cls.name}'s controls")
+            raise CheckpointError(f"{where}: continuous heads do not match {cls.name}'s controls")
         if self.deltas:
-            raise BCDataError(f"{where}: continuous heads need plain observation inputs")
+            raise CheckpointError(f"{where}: continuous heads need plain observation inputs")
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         h = np.asarray(observation, np.float32)
@@ -410,7 +410,7 @@ def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy
     from agents.checkpoint import load_checkpoint
 
     if not arg:
-        raise BCDataError(f"{spec!r}: give a checkpoint path, e.g. distilled:static/bots/shooter_distilled.safetensors")
+        raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. distilled:static/bots/shooter_distilled.safetensors")
     ckpt = load_checkpoint(arg, arena)
     if "axes.weight" in ckpt.tensors:
         return ControlPolicy(ckpt, spec=spec)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from agents.bc import BCDataError, action_indices, collect, dagger, demo_arrays, kill_death, train_bc
-from agents.checkpoint import Checkpoint, QPolicy, load_checkpoint
+from agents.checkpoint import Checkpoint, CheckpointError, QPolicy, load_checkpoint
 from agents.specs import make_policy
 from envs.shooter import ShooterArena
 
@@ -155,9 +155,9 @@ def test_sampling_policy_draws_rows_in_proportion_to_the_softmax(clone):
     cold = clone.sampling_policy(temperature=1e-3)
     cold.reset(0)
     assert np.array_equal(cold.act(o), clone.policy.act(o))  # T -> 0 is the argmax
-    with pytest.raises(BCDataError, match="temperature"):
+    with pytest.raises(CheckpointError, match="temperature"):
         clone.sampling_policy(temperature=0)
-    with pytest.raises(BCDataError, match="give a checkpoint path"):
+    with pytest.raises(CheckpointError, match="give a checkpoint path"):
         sampling_policy_from_spec(ARENA, None, "distilled:")
 
 
@@ -181,7 +181,7 @@ def test_continuous_heads_imitate_the_recorded_controls_and_ride_in_the_checkpoi
     turn = ShooterArena.controller.names.index("turn")
     assert np.corrcoef(out[:, turn], act[:2000, turn])[0, 1] > 0.6, np.corrcoef(out[:, turn], act[:2000, turn])
     assert np.mean(out[:, n_axes:] == act[:2000, n_axes:]) > 0.9
-    with pytest.raises(BCDataError, match="no continuous heads"):
+    with pytest.raises(CheckpointError, match="no continuous heads"):
         res_plain = train_bc(ARENA, obs[:500], act[:500], hidden=(8,), epochs=1)
         ControlPolicy(Checkpoint(tmp_path / "x", res_plain.metadata, res_plain.tensors))
 
