@@ -363,7 +363,8 @@ class TabUI:
             self.notify("That match is full", f"Match {code} already has two players.", "red")
             return
         self.session.set_paused(True)
-        self.session.viewers.remove(self) if self in self.session.viewers else None
+        if self in self.session.viewers:
+            self.session.viewers.remove(self)
         host.guest = self
         self.host = host
         self.watching = host.session

@@ -32,7 +32,7 @@ import numpy as np
 
 from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
-from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
+from envs.arena import DECISION_INTERVAL, Arena
 from envs.registry import UnknownArenaError, arena_class
 
 TICK_HZ = 60
