@@ -31,10 +31,10 @@ stochastic ensemble, and its argmax freezes in states where the ensemble only pa
 
 Measured (issue 6 bars; 5 minutes of ``heuristic:5`` vs ``heuristic:3`` on shooter from
 ``playground demos generate``, 9,101 decisions; evaluation on 50 seeded pairs vs heuristic:3):
-teacher 100 kills / 0 deaths; Markov ensemble + rules 99/1; distilled (bootstrap 10x, one
-hidden layer of 256) sampled 98/1 and 97/1 (two seeds; 496/4 and 496/3 over 500 games),
-argmax 86/6; about 15 s CPU for fit + bootstrap + training. Ensemble inference about 30 us
-per decision.
+teacher 100 kills / 0 deaths (500/0 over 500 games); Markov ensemble + rules 99/1;
+distilled (bootstrap 10x, one hidden layer of 256) sampled 100/0 and 99/1 (two seeds;
+497/3 over 500 games), argmax 89/5 and 86/8; about 15 s CPU for fit + bootstrap +
+training. Ensemble inference about 20-30 us per decision.
 """
 
 from __future__ import annotations
