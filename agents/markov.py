@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.bc import BCDataError, BCResult, _check_data, action_indices, collect, train_bc
+from agents.bc import BCDataError, BCResult, _check_data, action_indices, collect, demo_episodes, train_bc
 from agents.checkpoint import CheckpointError, validate_against_arena
 from agents.policy import Policy
 from envs.registry import arena_class
@@ -311,6 +311,18 @@ def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnse
     return from_dict(doc, arena, where)
 
 
+def _as_episodes(episodes) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(obs, actions) pairs as given, or recorded episodes (``.observations``/``.actions``)."""
+    out = []
+    for e in episodes:
+        if hasattr(e, "actions") and hasattr(e, "observations"):
+            out.extend(demo_episodes([e]))
+        else:
+            obs, act = e
+            out.append((obs, act))
+    return out
+
+
 def fit_markov(
     arena: str,
     episodes: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -320,12 +332,13 @@ def fit_markov(
     min_count: int = 1,
 ) -> MarkovEnsemble:
     """Build an ensemble from demonstration episodes ``[(observations[N, F], actions[N, C]), ...]``
-    (controller values; each becomes its nearest action-table row). ``features`` is a list
+    (controller values; each becomes its nearest action-table row), or recorded episodes
+    such as ``playground.demos.Demonstration`` (anything with ``observations``/``actions``). ``features`` is a list
     of feature names, or how many of the most informative ones to pick (``select_features``).
     Raises ``BCDataError`` for empty or mismatched data."""
     cls = arena_class(arena)
     eps = []
-    for obs, act in episodes:
+    for obs, act in _as_episodes(episodes):
         obs = np.asarray(obs, np.float32)
         act = np.asarray(act, np.float32)
         if obs.ndim != 2 or obs.shape[1] != len(cls.features):
@@ -600,6 +613,7 @@ def distill(
     timings. Play the result with ``res.sampling_policy()`` (spec ``distilled:PATH``): the
     net models the stochastic ensemble, and its argmax (``res.policy``) is weaker."""
     t0 = time.perf_counter()
+    episodes = _as_episodes(episodes)
     ens = ensemble or fit_markov(arena, episodes, **(markov_kwargs or {}))
     t_fit = time.perf_counter() - t0
     demo_obs = [np.asarray(o, np.float32) for o, _ in episodes]

@@ -209,3 +209,11 @@ def test_every_arena_fits_plays_and_round_trips(arena_name, tmp_path):
     assert len(o) > 0 and tally["games"] == 1
     table = pol.table
     assert all(np.any(np.all(table == row, axis=1)) for row in a)  # every decision is a table row
+
+
+def test_fit_accepts_recorded_episodes_directly(teacher_episodes):
+    from types import SimpleNamespace
+
+    recs = [SimpleNamespace(observations=np.concatenate([o, o[-1:]]), actions=a) for o, a in teacher_episodes[:3]]
+    a, b = fit_markov(ARENA, recs, features=4), fit_markov(ARENA, teacher_episodes[:3], features=4)
+    assert a.tables == b.tables and a.selected == b.selected
