@@ -50,6 +50,9 @@ def test_clone_fits_the_teacher_and_beats_random(clone, teacher_data):
     r = kill_death(ARENA, clone.policy, "random", 10)
     # random vs random: hardly any kills in 20 games of 60 s; the clone must hunt and win
     assert r["wins"] >= 2 and r["wins"] > r["losses"], r
+    # sampling the clone's softmax unfreezes it (the argmax idles where the teacher only waited)
+    s = kill_death(ARENA, clone.sampling_policy(), "random", 10)
+    assert s["wins"] >= 4 and s["wins"] > s["losses"] + 2, s
 
 
 def test_exported_checkpoint_round_trips_and_plays(clone):
