@@ -463,6 +463,8 @@ class SessionRunner:
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.intervals: deque[float] = deque(maxlen=4000)  # seconds between tick starts
         self.cpu: deque[float] = deque(maxlen=4000)  # thread CPU seconds per paced tick
+        self.work: deque[float] = deque(maxlen=4000)  # wall seconds of tick + frame
+        self.wake_late: deque[float] = deque(maxlen=4000)  # seconds a tick started after its deadline
         self.resyncs = 0
         self.frames = 0
 
@@ -484,6 +486,7 @@ class SessionRunner:
         last_start = None
         while not self._stop.is_set():
             start = time.perf_counter()
+            self.wake_late.append(max(0.0, start - deadline))
             cpu0 = time.thread_time()
             if last_start is not None:
                 self.intervals.append(start - last_start)
@@ -500,6 +503,7 @@ class SessionRunner:
                 session._emit("error", message=f"match loop error: {exc!r}")
                 time.sleep(0.5)
             self.cpu.append(time.thread_time() - cpu0)
+            self.work.append(time.perf_counter() - start)
             self.frames += 1
             deadline += self.period
             delay = deadline - time.perf_counter()
@@ -521,9 +525,13 @@ class SessionRunner:
             "interval_p99_ms": 1000 * float(np.percentile(iv, 99)),
             "late_share": float((iv > 1.5 * self.period).mean()),
             "cpu_mean_ms": 1000 * float(cpu.mean()) if cpu.size else 0.0,
+            "work_p99_ms": 1000 * float(np.percentile(np.array(self.work, float), 99)) if self.work else 0.0,
+            "wake_late_p99_ms": 1000 * float(np.percentile(np.array(self.wake_late, float), 99)) if self.wake_late else 0.0,
             "resyncs": self.resyncs,
         }
 
     def reset_stats(self) -> None:
         self.intervals.clear()
         self.cpu.clear()
+        self.work.clear()
+        self.wake_late.clear()

@@ -15,7 +15,9 @@ through Playwright, and reports:
   and with 4 tabs connected (bar: <= 1 % late with 4 tabs);
 - server CPU per tick per tab: the loop thread's own CPU, and the whole server process's
   CPU (viser's serialisation and websocket threads included) divided by ticks x tabs
-  (bar: <= 2 ms for tank).
+  (bar: <= 2 ms for tank);
+- for comparison, four bare 60 Hz session loops (no viser) in the benchmark's own process
+  while the four tabs keep rendering: how late the machine's scheduler alone makes a tick.
 """
 
 from __future__ import annotations
@@ -62,8 +64,56 @@ def collect(server: ServerProc, cids: list[int], seconds: float) -> dict:
         "interval_std_ms": round(float(np.mean([r["interval_std_ms"] for r in runners])), 2),
         "interval_p99_ms": round(float(np.max([r["interval_p99_ms"] for r in runners])), 2),
         "late_share": round(late, 4),
+        "work_p99_ms": round(float(np.max([r["work_p99_ms"] for r in runners])), 2),
+        "wake_late_p99_ms": round(float(np.max([r["wake_late_p99_ms"] for r in runners])), 2),
         "loop_cpu_ms_per_tick": round(float(np.mean([r["cpu_mean_ms"] for r in runners])), 3),
         "process_cpu_ms_per_tick_per_tab": round(1000 * (cpu1 - cpu0) / max(ticks, 1), 3),
+    }
+
+
+def descendants(root: int) -> list[int]:
+    """PIDs of every process under ``root`` (here: Playwright's driver and its Chromium)."""
+    parent: dict[int, int] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    parent[int(entry)] = int(f.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+    out, frontier = [], [root]
+    while frontier:
+        p = frontier.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out.extend(kids)
+        frontier.extend(kids)
+    return out
+
+
+def loop_only(tabs: int, seconds: float) -> dict:
+    """The same 60 Hz session loops in this process with no viser and no browser: how much of
+    the lateness is the machine's scheduling rather than the playground or the browsers."""
+    from envs.tank import TankArena
+    from playground.pilot import KeyMap, PilotInput
+    from playground.session import Session, SessionRunner
+
+    sys.setswitchinterval(0.001)
+    runners = []
+    for _ in range(tabs):
+        s = Session("tank", opponent="heuristic:3", pilot=PilotInput(KeyMap("tank", TankArena.controller)),
+                    round_seconds=600, countdown=0)
+        runners.append(SessionRunner(s))
+    for r in runners:
+        r.start()
+    time.sleep(seconds)
+    for r in runners:
+        r.stop()
+    stats = [r.stats() for r in runners]
+    return {
+        "tabs": tabs,
+        "late_share": round(float(np.mean([st["late_share"] for st in stats])), 4),
+        "interval_std_ms": round(float(np.mean([st["interval_std_ms"] for st in stats])), 2),
+        "interval_p99_ms": round(float(np.max([st["interval_p99_ms"] for st in stats])), 2),
     }
 
 
@@ -95,6 +145,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--presses", type=int, default=120, help="key presses for the latency sample")
     ap.add_argument("--seconds", type=float, default=10.0, help="seconds per tick-jitter window")
+    ap.add_argument("--nice-browser", type=int, default=0,
+                    help="renice the benchmark's own Chromium by N (e.g. 10) to emulate browsers on other machines")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     if not os.path.exists(CHROMIUM):
@@ -107,6 +159,16 @@ def main() -> int:
     pw = sync_playwright().start()
     browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
     out = {}
+
+    def renice_browser() -> None:
+        if args.nice_browser:
+            for pid in descendants(os.getpid()):
+                if pid != server.proc.pid:
+                    try:
+                        os.setpriority(os.PRIO_PROCESS, pid, min(19, os.getpriority(os.PRIO_PROCESS, pid) + args.nice_browser))
+                    except OSError:
+                        pass
+
     try:
         page, cid = open_tab(browser, server)
         time.sleep(2.0)
@@ -121,13 +183,17 @@ def main() -> int:
         out["ticks_1_tab"] = collect(server, [cid], args.seconds)
         # the extra tabs are small: they render with software WebGL on the 2 cores the server uses
         pages = [(page, cid)] + [open_tab(browser, server, timeout=90, size=(320, 240)) for _ in range(3)]
+        renice_browser()
         time.sleep(2.0)
         out["ticks_4_tabs"] = collect(server, [c for _, c in pages], args.seconds)
+        # the same loops without viser, in this process, while the 4 tabs keep rendering
+        out["loop_only_4_beside_browsers"] = loop_only(4, args.seconds)
     finally:
         browser.close()
         pw.stop()
         server.stop()
-    out["machine"] = {"cpus": os.cpu_count(), "load_avg_1m_at_end": round(os.getloadavg()[0], 2)}
+    out["machine"] = {"cpus": os.cpu_count(), "load_avg_1m_at_end": round(os.getloadavg()[0], 2),
+                      "browser_nice": args.nice_browser}
     out["bars"] = {
         "latency_p95_idle_le_20ms": out["latency_idle_page"]["p95_ms"] <= 20.0,
         "late_share_4_tabs_le_1pct": out["ticks_4_tabs"]["late_share"] <= 0.01,
