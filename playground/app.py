@@ -58,8 +58,10 @@ class PlaygroundApp:
         round_seconds: float | None = None,
         countdown: float = 3.0,
         result_seconds: float = 2.5,
+        demos_root=None,
     ):
         self.server = server
+        self.demos_root = demos_root  # None: the recorder's default datasets folder
         self.inputs = inputs
         self.store = store
         self.arena = arena
@@ -156,8 +158,9 @@ class TabUI:
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
             round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
-            store=app.store,
+            store=app.store, recorder_factory=self._recorder_for,
         )
+        self._recorders: dict[tuple[str, str], Any] = {}
         self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")
         # which match this tab shows: its own, or a host's when joined by code
         self.watching: Session = self.session
@@ -225,6 +228,7 @@ class TabUI:
             self.opp_box = gui.add_dropdown("Opponent", self._opponent_labels(app.arena), initial_value=app.opponent)
             self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent plays from the next round")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
+            self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos) from the next round")
             row = gui.add_button_group("Round", ("Pause", "Rematch"))
         with gui.add_folder("Controls"):
             self.controls_md = gui.add_markdown(self.pilot.keymap.markdown())
@@ -270,6 +274,17 @@ class TabUI:
             if spec != self.session.opponent or self.at_once_box.value:
                 self.session.set_opponent(spec, at_once=self.at_once_box.value)
 
+        @self.rec_box.on_update
+        def _(_e) -> None:
+            on = bool(self.rec_box.value)
+            if on:  # build the recorder here, not in the 60 Hz loop (Minari imports take a while)
+                try:
+                    self._recorder_for(self.session.arena_name, self.player)
+                except Exception as exc:
+                    self.notify("Cannot record", str(exc), "red")
+                    return
+            self.session.set_recording(on)
+
         @self.view_box.on_update
         def _(_e) -> None:
             self.view = self.view_box.value
@@ -302,6 +317,15 @@ class TabUI:
         @self.leave_btn.on_click
         def _(_e) -> None:
             self.leave()
+
+    def _recorder_for(self, arena: str, player: str):
+        key = (arena, player)
+        rec = self._recorders.get(key)
+        if rec is None:
+            from playground.recorder import Recorder
+
+            rec = self._recorders[key] = Recorder(self.app.demos_root, arena, player, input_device="keyboard")
+        return rec
 
     def _opponent_labels(self, arena: str) -> list[str]:
         self._opp_by_label = {}
@@ -493,6 +517,9 @@ class TabUI:
             threading.Thread(target=self.refresh_tallies, daemon=True).start()
         elif kind == "arena" and self.seat == 1:
             self._apply_keymap(data["name"])
+        elif kind == "recording":
+            self.notify("Recording" if data["on"] else "Recording off",
+                        "Your rounds are saved as demonstrations from the next round." if data["on"] else "Rounds are no longer saved.", "blue")
         elif kind == "spectate":
             self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot seat 0 again.", "blue")
 
@@ -524,6 +551,8 @@ class TabUI:
             f"**You** ({names[me]}): {_status_text(st_me)} · score {snap['score'][me]:g}",
             f"**{short_name(names[other])}**: {_status_text(st_op)} · score {snap['score'][other]:g}",
         ]
+        if snap["recording"]:
+            lines[0] += " · ● REC"
         if snap["pending_opponent"]:
             lines.append(f"_next round: {short_name(snap['pending_opponent'])}_")
         if snap["spectating"]:

@@ -80,6 +80,7 @@ class Session:
         store=None,
         seed: int | None = None,
         policy_factory: Callable[[str, str], Policy] = make_policy,
+        recorder_factory: Callable[[str, str], Any] | None = None,
     ):
         if best_of < 1:
             raise ValueError(f"best_of must be at least 1, got {best_of}")
@@ -105,6 +106,12 @@ class Session:
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
+        # demonstrations (playground.recorder): off until ``set_recording(True)``
+        self.recorder_factory = recorder_factory
+        self.recording = False
+        self._recorder = None
+        self._rec_pending = None  # (obs, controls, events) of the decision in progress
+        self.episodes_saved = 0
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
@@ -148,6 +155,7 @@ class Session:
         self.phase = "countdown" if self.countdown_ticks else "playing"
         self.phase_ticks = self.countdown_ticks
         self.last_events = []
+        self._rec_begin()
         self._emit("round_start", round=self.round_index, of=self.best_of)
 
     def _emit(self, kind: str, **data) -> None:
@@ -190,6 +198,20 @@ class Session:
         """Show an error on the session's viewers (from the loop thread) and return it."""
         self.submit(lambda: self._emit("error", message=message))
         return message
+
+    def set_recording(self, on: bool) -> None:
+        """Record my rounds as demonstrations (from the next round on)."""
+
+        def apply() -> None:
+            if self.recorder_factory is None:
+                self._emit("error", message="recording is not available in this server")
+                return
+            self.recording = bool(on)
+            if not on:
+                self._rec_abort()
+            self._emit("recording", on=self.recording)
+
+        self.submit(apply)
 
     def set_player(self, name: str) -> None:
         name = (name or "").strip()[:40] or "guest"
@@ -338,8 +360,12 @@ class Session:
                     seat.last = arena.controller.validate(raw, f"{seat.name} controls")
                 c = seat.last
             controls.append(c)
+        if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
+            self._rec_decision(decide, controls[0])
         events = arena.step_trusted(controls[0], controls[1])
         self.last_events = events
+        if self._rec_pending is not None:
+            self._rec_pending[2].extend(events)
         for e in events:
             self.recent_events.append((self.ticks, e.kind, e.seat))
         if arena.done:
@@ -347,6 +373,7 @@ class Session:
 
     def _end_round(self) -> None:
         winner = self.arena.winner
+        self._rec_end()
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)
         self._record(outcome)
@@ -374,11 +401,72 @@ class Session:
             self._emit("opponent", spec=spec, when="applied")
 
     def _abandon_round(self) -> None:
+        self._rec_abort()
         if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done:
             self._record("abandoned")
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
             self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index)
+
+    # ------------------------------------------------------------------ demonstrations
+    def _rec_begin(self) -> None:
+        self._rec_pending = None
+        if not self.recording or self.recorder_factory is None or self.seats[0].kind != "pilot":
+            return
+        try:
+            rec = self._recorder
+            if rec is None or rec.arena != self.arena_name or rec.player != self.seats[0].name:
+                rec = self._recorder = self.recorder_factory(self.arena_name, self.seats[0].name)
+            other = self.seats[1]
+            rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}")
+        except Exception as exc:
+            self.recording = False
+            self._recorder = None
+            self._emit("error", message=f"recording stopped: {exc}")
+
+    def _rec_decision(self, decide: bool, controls: np.ndarray) -> None:
+        """At each decision boundary: close the previous decision, open the next one."""
+        if not decide:
+            return
+        rec = self._recorder
+        if self._rec_pending is not None:
+            obs, c, events = self._rec_pending
+            rec.record(obs, c, info={"events": events, "step": self.arena.step_count})
+        self._rec_pending = (self.arena.observe(0), np.array(controls, np.float32), [])
+
+    def _rec_end(self) -> None:
+        rec, pending = self._recorder, self._rec_pending
+        self._rec_pending = None
+        if rec is None or not rec.recording:
+            return
+        a = self.arena
+        try:
+            if pending is not None:
+                obs, c, events = pending
+                timeout = a.end_cause in ("timeout", "stalemate")
+                rec.record(obs, c, terminated=not timeout, truncated=timeout,
+                           info={"events": events, "step": a.step_count})
+            final = a.observe(0)
+            winner, cause, score = a.winner, a.end_cause, a.score()  # the arena resets before the commit runs
+        except Exception as exc:
+            self._emit("error", message=f"recording failed: {exc}")
+            rec.abort_round()
+            return
+
+        def commit() -> None:  # the recorder commits outside its lock: off the 60 Hz loop
+            try:
+                saved = rec.end_round(final, winner=winner, end_cause=cause, score=score)
+                if saved is not None:
+                    self.episodes_saved += 1
+            except Exception as exc:
+                self.submit(lambda: self._emit("error", message=f"could not save the demonstration: {exc}"))
+
+        threading.Thread(target=commit, name="demo-commit", daemon=True).start()
+
+    def _rec_abort(self) -> None:
+        self._rec_pending = None
+        if self._recorder is not None:
+            self._recorder.abort_round()
 
     def _record(self, outcome: str) -> None:
         """Store the round for every person in it (from their own seat's view)."""
@@ -435,6 +523,8 @@ class Session:
                 "speed": self.speed,
                 "ticks": self.ticks,
                 "rounds_recorded": self.rounds_recorded,
+                "recording": self.recording,
+                "episodes_saved": self.episodes_saved,
                 "winner": a.winner,
                 "end_cause": a.end_cause,
             }

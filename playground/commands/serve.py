@@ -32,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--round-seconds", type=float, default=None, help="length of a round in seconds (default: the arena's)")
     p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each round (default: 3)")
     p.add_argument("--result-seconds", type=float, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
+    p.add_argument("--demos-dir", type=Path, default=None, help="where recorded demonstrations go (default: the user's data folder)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
 
@@ -101,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     app = PlaygroundApp(
         server, inputs, store, arena=args.arena, opponent=args.opponent, best_of=args.best_of,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
+        demos_root=args.demos_dir,
     )
     app_ref["app"] = app
 

@@ -351,3 +351,19 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: server.tab(cid2)["session"]["player"] == "carol", 25, "the name restored from localStorage")
     finally:
         context.close()
+
+
+def test_record_demos_checkbox_saves_rounds(browser, tmp_path):
+    db = tmp_path / "rec.sqlite3"
+    demos = tmp_path / "demos"
+    s = ServerProc(db, "--opponent", "random", "--round-seconds", "1.5", "--countdown", "0", "--result-seconds", "0.3",
+                   "--demos-dir", str(demos))
+    try:
+        page, cid = open_tab(browser, s)
+        gui_input(page, "Record demos").check()
+        wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
+        wait_for(lambda: s.tab(cid)["session"]["episodes_saved"] >= 1, 20, "a round saved as an episode")
+        assert list(demos.rglob("episode_*.hdf5"))
+        page.close()
+    finally:
+        s.stop()

@@ -275,3 +275,37 @@ def test_serve_names_the_valid_arenas(tmp_path):
 def test_serve_rejects_a_bad_opponent(tmp_path):
     r = _serve("--opponent", "heuristic:7", "--db", str(tmp_path / "x.sqlite3"))
     assert r.returncode == 2 and "heuristic:1" in r.stderr
+
+
+def test_recording_writes_one_episode_per_finished_round(tmp_path):
+    from playground.recorder import Recorder, load_dataset
+
+    root = tmp_path / "datasets"
+    s, pilot, rec = make(best_of=3, recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s.set_recording(True)
+    s.rematch()  # recording starts with the next round
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "match_over")
+    deadline = time.time() + 20
+    while s.episodes_saved < len(s.round_results) and time.time() < deadline:
+        time.sleep(0.05)
+    assert s.episodes_saved == len(s.round_results) >= 2
+    ds = load_dataset(s._recorder.dataset_id, root)
+    assert ds.total_episodes == s.episodes_saved
+    ep = next(iter(ds.iterate_episodes()))
+    assert ep.actions.shape[1] == 4 and (ep.actions[:, 1] == 1.0).all()  # W held: move_y = 1 throughout
+
+
+def test_recording_is_off_by_default_and_an_abandoned_round_is_not_saved(tmp_path):
+    from playground.recorder import Recorder
+
+    root = tmp_path / "datasets"
+    s, _, _ = make(recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    run_until(s, lambda: s.rounds_recorded >= 0 and s.ticks > 200)
+    assert s._recorder is None
+    s.set_recording(True)
+    s.rematch()
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
+    s.close()
+    time.sleep(0.2)
+    assert s.episodes_saved == 0
