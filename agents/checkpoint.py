@@ -47,6 +47,7 @@ from agents.specs import PolicySpecError
 from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
+SAMPLED_ALGORITHMS = ("bc", "distilled")  # bare paths to these act by sampling their softmax
 FORMAT_VERSION = 1
 METADATA_KEY = "playground"
 MAX_HEADER_BYTES = 100 * 1024 * 1024  # the safetensors limit
@@ -319,6 +320,11 @@ def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     path = arg if spec.startswith("dqn:") else spec
     if not path:
         raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. dqn:static/bots/tank_dqn{SUFFIX}")
+    if not spec.startswith("dqn:") and read_metadata(path).get("algorithm") in SAMPLED_ALGORITHMS:
+        # imitation nets model a stochastic teacher: a bare path plays them as trained, sampled
+        from agents.bc import sampling_policy_from_spec
+
+        return sampling_policy_from_spec(arena, path, spec)
     return load_policy(path, arena, spec=spec)
 
 

@@ -4,6 +4,9 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
 
 - ``random``           uniformly random rows of the arena's action table
 - ``heuristic:L``      the arena's scripted bot at skill level L (1..5)
+- ``PATH.safetensors`` or ``dqn:PATH``   a trained checkpoint, acting greedily
+- ``bc:PATH`` / ``distilled:PATH``       an imitation checkpoint, sampling its softmax
+- ``markov:PATH.json``                   a Markov ensemble + rules (seed 000_…)
 
 Other kinds (checkpoints, Stable-Baselines3 files, Markov ensembles) register a
 factory in ``SPEC_KINDS`` under their prefix.
@@ -57,11 +60,23 @@ def _checkpoint(arena: str, arg: str | None, spec: str) -> Policy:
     return _load("agents.checkpoint:policy_from_spec")(arena, arg, spec)
 
 
+def _lazy(target: str) -> Callable[[str, str | None, str], Policy]:
+    """A factory that imports its module on first use (torch stays unloaded for plain specs)."""
+
+    def factory(arena: str, arg: str | None, spec: str) -> Policy:
+        return _load(target)(arena, arg, spec)
+
+    return factory
+
+
 # prefix -> factory(arena_name, argument_or_None, full_spec)
 SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "random": _random,
     "heuristic": _heuristic,
     "dqn": _checkpoint,  # dqn:PATH.safetensors (a bare PATH.safetensors works too)
+    "bc": _lazy("agents.bc:sampling_policy_from_spec"),  # bc:PATH, a behavioural clone, sampled
+    "distilled": _lazy("agents.bc:sampling_policy_from_spec"),  # distilled:PATH, the 000_ DNN, sampled
+    "markov": _lazy("agents.markov:markov_policy_from_spec"),  # markov:PATH.json, ensemble + rules
 }
 CHECKPOINT_SUFFIX = ".safetensors"
 
@@ -76,10 +91,10 @@ def make_policy(spec: str, arena: str) -> Policy:
     arena_class(arena)  # unknown arena -> error listing the valid ones
     if not isinstance(spec, str) or not spec.strip():
         raise PolicySpecError(f"empty policy spec; valid: {', '.join(valid_spec_help())}")
-    if spec.strip().endswith(CHECKPOINT_SUFFIX) and not spec.strip().startswith("dqn:"):
-        return _checkpoint(arena, None, spec.strip())
     kind, sep, arg = spec.strip().partition(":")
     factory = SPEC_KINDS.get(kind)
+    if factory is None and spec.strip().endswith(CHECKPOINT_SUFFIX):
+        return _checkpoint(arena, None, spec.strip())  # a bare checkpoint path
     if factory is None:
         raise PolicySpecError(f"unknown policy spec {spec!r}; valid: {', '.join(valid_spec_help())}")
     return factory(arena, arg if sep else None, spec.strip())

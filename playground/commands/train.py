@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.rewards import RewardError, parse_reward, reward_names
@@ -40,7 +41,7 @@ def _dqn(args: argparse.Namespace):
             eval_every=args.eval_every,
             eval_games=args.eval_games,
             name=args.name,
-            demos=args.demos,
+            demos=args.demos[0] if args.demos else None,
             reward_anneal_steps=args.reward_anneal,
         )
     except ValueError as exc:
@@ -61,11 +62,88 @@ def _dqn(args: argparse.Namespace):
     return train(targs, progress=not args.no_progress)
 
 
-# ALGO -> trainer; colleagues add ppo, bc, distill here
+@dataclass
+class ImitationResult:
+    """What ``run`` prints for trainers without a learning curve (bc, distill)."""
+
+    out: str
+    steps: int  # training samples
+    seconds: float
+    best_step: int
+    best_results: dict
+    history: list = field(default_factory=list)
+    interrupted: bool = False
+    spec: str = ""  # how to name the bot elsewhere
+
+
+def _recorded_demos(args: argparse.Namespace):
+    from playground.demos import DatasetError, load_demonstrations
+
+    if not args.demos:
+        raise CliError(f"{args.algo} learns from recordings: give --demos DATASET... "
+                       "(ids from `playground demos list`, or dataset folders)")
+    try:
+        demos = load_demonstrations(args.demos, args.arena, args.demos_root)
+    except DatasetError as exc:
+        raise CliError(str(exc)) from None
+    if not demos:
+        raise CliError(f"the datasets {args.demos} hold no episodes")
+    return demos
+
+
+def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, seconds: float, samples: int):
+    from agents.evaluation import evaluate_many
+
+    policy = make_policy(f"{spec_kind}:{out}", args.arena)
+    games = args.eval_games or 40
+    results = evaluate_many(args.arena, policy, ("random", "heuristic:1", "heuristic:5"), games=games)
+    return ImitationResult(str(out), samples, seconds, samples, {k: v.as_dict() for k, v in results.items()},
+                           spec=f"{spec_kind}:{out}")
+
+
+def _bc(args: argparse.Namespace):
+    """Behavioural cloning (seed 002_ §3) from recorded datasets."""
+    import time
+
+    from agents.bc import BCDataError, demo_arrays, train_bc
+
+    obs, act = demo_arrays(_recorded_demos(args))
+    print(f"behavioural cloning on {args.arena}: {len(obs):,} decisions from {', '.join(map(str, args.demos))}")
+    t0 = time.perf_counter()
+    try:
+        train_bc(args.arena, obs, act, seed=args.seed, path=args.out, name=args.name)
+    except BCDataError as exc:
+        raise CliError(str(exc)) from None
+    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, len(obs))
+
+
+def _distill(args: argparse.Namespace):
+    """The 000_ pipeline: Markov ensemble + rules, bootstrap, distilled DNN."""
+    import time
+
+    from agents.bc import BCDataError, demo_episodes
+    from agents.markov import distill
+
+    episodes = demo_episodes(_recorded_demos(args))
+    n = sum(len(o) for o, _ in episodes)
+    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, bootstrap x{args.bootstrap:g}")
+    t0 = time.perf_counter()
+    try:
+        res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed,
+                              path=args.out, name=args.name)
+    except BCDataError as exc:
+        raise CliError(str(exc)) from None
+    print(f"  ensemble: {report['contexts']} contexts; bootstrap games {report['bootstrap'].get('games', 0)}")
+    return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
+
+
+# ALGO -> trainer
 TRAINERS = {
     "dqn": _dqn,
     "double-dqn": _dqn,
     "dueling-dqn": _dqn,
+    "bc": _bc,
+    "distill": _distill,
 }
 PRESETS = ("default", "seed-table3", "seed-table8")
 
@@ -73,7 +151,7 @@ PRESETS = ("default", "seed-table3", "seed-table8")
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
-        help="train a bot (DQN family) with periodic evaluation; keeps the best checkpoint",
+        help="train a bot (DQN family, self-play PPO, BC, distilled Markov ensemble) and evaluate it",
         description=(
             "Train a learning bot on one seat of ARENA. Every --eval-every steps it plays seeded, "
             "side-swapped games against random, heuristic:1 and heuristic:5 and keeps the best "
@@ -93,7 +171,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
-    p.add_argument("--demos", default=None, help="start from demonstrations (DQfD-style): 'strafe' (tank's scripted table pilot) or a policy spec")
+    p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
+                   help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
+                        "bc / distill: the recorded datasets to learn from (ids from `playground demos list`)")
+    p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
+    p.add_argument("--bootstrap", type=float, default=10.0, help="distill: bootstrap episodes per demonstrated one (default: 10)")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
@@ -120,16 +202,21 @@ def run(args: argparse.Namespace) -> int:
     cls = arena_class(args.arena)
     if args.opponent is not None:
         make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
-    if args.demos is not None and args.demos != "strafe":
-        make_policy(args.demos, args.arena)
-    if args.demos == "strafe" and args.arena != "tank":
-        raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
+    if args.algo in ("dqn", "double-dqn", "dueling-dqn") and args.demos:
+        if len(args.demos) != 1:
+            raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec")
+        if args.demos[0] != "strafe":
+            make_policy(args.demos[0], args.arena)
+        elif args.arena != "tank":
+            raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
+    if not args.bootstrap >= 0 or not math.isfinite(args.bootstrap):
+        raise CliError(f"--bootstrap must be a finite number >= 0, got {args.bootstrap}")
     if args.reward is not None:
         try:
             parse_reward(args.arena, args.reward)
         except RewardError as exc:
             raise CliError(str(exc)) from None
-    elif "default" not in reward_names(args.arena):
+    elif args.algo in ("dqn", "double-dqn", "dueling-dqn") and "default" not in reward_names(args.arena):
         raise CliError(f"no reward sets for {args.arena} yet")
     args.out = args.out or Path("runs") / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
     if args.out.suffix != SUFFIX:
@@ -153,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
                   f"({r['wins']}W {r['losses']}L {r['draws']}D of {r['games']})")
         print(f"learning curve: {png}")
-        print(f"measure it: playground match --arena {args.arena} --p0 {result.out} --p1 heuristic:5 --games 200")
+        print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
     else:
         print("no evaluation finished; no checkpoint written")
     return 0
