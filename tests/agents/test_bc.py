@@ -60,8 +60,9 @@ def test_exported_checkpoint_round_trips_and_plays(clone):
     assert ckpt.metadata["algorithm"] == "bc"
     assert ckpt.metadata["network"]["type"] == "q_mlp"
     assert set(ckpt.tensors) == {"hidden.0.weight", "hidden.0.bias", "hidden.1.weight", "hidden.1.bias", "q.weight", "q.bias"}
-    loaded = make_policy(str(clone.path), ARENA)
+    loaded = make_policy(f"dqn:{clone.path}", ARENA)  # dqn: asks for the greedy argmax
     assert isinstance(loaded, QPolicy)
+    assert type(make_policy(str(clone.path), ARENA)).__name__ == "SamplingPolicy"  # a bare path samples
     obs = np.random.default_rng(1).uniform(ShooterArena.features.low, ShooterArena.features.high, (50, len(ShooterArena.features))).astype(np.float32)
     for o in obs:
         np.testing.assert_allclose(loaded.q_values(o), clone.policy.q_values(o), rtol=1e-5, atol=1e-5)

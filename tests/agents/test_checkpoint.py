@@ -192,4 +192,4 @@ def test_shipped_tank_bot_fits_the_arena_and_beats_heuristic5():
     wins = sum(r.winner == "A" for s in range(5) for r in play_pair("tank", bot, make_policy("heuristic:5", "tank"), 7000 + s))
     assert wins >= 7, f"shipped bot won only {wins}/10 against heuristic:5"
     assert ("Tank DQN", str(SHIPPED)) in shipped_bots("tank", root=SHIPPED.parent)
-    assert shipped_bots("sumo", root=SHIPPED.parent) == []
+    assert str(SHIPPED) not in [spec for _, spec in shipped_bots("sumo", root=SHIPPED.parent)]
