@@ -21,6 +21,7 @@ from pgb import CHROMIUM, CHROMIUM_ARGS, REPO, ServerProc, open_tab, wait_for  #
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--arena", default="tank")
+    ap.add_argument("--opponent", default="heuristic:1")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "screenshot.png")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=760)
@@ -28,7 +29,7 @@ def main() -> int:
     from playwright.sync_api import sync_playwright
 
     db = Path(tempfile.mkdtemp()) / "shot.sqlite3"
-    server = ServerProc(db, "--arena", args.arena, "--opponent", "heuristic:2", "--round-seconds", "60", "--countdown", "0.5")
+    server = ServerProc(db, "--arena", args.arena, "--opponent", args.opponent, "--round-seconds", "60", "--countdown", "0.5")
     pw = sync_playwright().start()
     browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
     try:
