@@ -225,7 +225,15 @@ class TabUI:
             self.name_box = gui.add_text("Player name", initial_value=self.player, hint="Tallies are kept per name")
             arenas = available_arenas()
             self.arena_box = gui.add_dropdown("Arena", arenas, initial_value=app.arena)
-            self.opp_box = gui.add_dropdown("Opponent", self._opponent_labels(app.arena), initial_value=app.opponent)
+            labels = self._opponent_labels(app.arena)
+            opp = self.session.opponent
+            opp_label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
+            if opp_label is None:  # e.g. --opponent names a checkpoint outside the listed folders
+                opp_label = short_name(opp)
+                self._opp_by_label[opp_label] = opp
+                labels.append(opp_label)
+            self._initial_labels = list(labels)
+            self.opp_box = gui.add_dropdown("Opponent", labels, initial_value=opp_label)
             self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent plays from the next round")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos) from the next round")
@@ -243,7 +251,7 @@ class TabUI:
                 aspect=2.0,
             )
         with gui.add_folder("Spectate", expand_by_default=False):
-            self.spec_box = gui.add_dropdown("Seat 0 bot", self._opponent_labels(app.arena), initial_value="heuristic:5")
+            self.spec_box = gui.add_dropdown("Seat 0 bot", self._initial_labels, initial_value="heuristic:5")
             self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPEEDS))
             self.watch_btn = gui.add_button("Watch bot vs bot")
             self.play_btn = gui.add_button("Take my seat back")
