@@ -233,11 +233,20 @@ def sumo_push(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float
     return base + push - risk
 
 
+def sumo_pin(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
+    """``sumo_push`` plus a small bonus per decision while the rival is within 1.5 m of its
+    edge and I am further in (pinning it is how games against a careful rival are won)."""
+    base = sumo_push(prev, obs, index)
+    r, e = float(obs[index["rival_edge_distance"]]), float(obs[index["self_edge_distance"]])
+    return base + (0.02 * (0.3 - r) / 0.3 if r < 0.3 and e > r else 0.0)
+
+
 DENSE_TERMS: dict[str, Callable[[np.ndarray, np.ndarray, dict[str, int]], float]] = {
     "sumo": sumo_dense,
     "sumo_push": sumo_push,
+    "sumo_pin": sumo_pin,
 }
-DENSE_ARENA = {"sumo": "sumo", "sumo_push": "sumo"}
+DENSE_ARENA = {"sumo": "sumo", "sumo_push": "sumo", "sumo_pin": "sumo"}
 
 
 class AnnealedReward(gym.Wrapper):
