@@ -36,3 +36,14 @@ def seconds(text: str) -> float:
     if not math.isfinite(value) or value < 1.0 / 60.0:
         raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 1/60, got {text}")
     return value
+
+
+def minutes(text: str) -> float:
+    """A finite, positive number of minutes."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of minutes, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of minutes > 0, got {text}")
+    return value

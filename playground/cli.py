@@ -6,6 +6,7 @@ import argparse
 import importlib
 import pkgutil
 import sys
+import traceback
 
 import playground.commands
 from playground.errors import CliError
@@ -17,7 +18,12 @@ DESCRIPTION = """\
 Arena Playground: pilot an agent in a physics arena against scripted or trained bots,
 record demonstrations, train bots, and evaluate them head to head.
 
-Run with no subcommand to start the web UI (same as `playground serve`)."""
+Run with no subcommand to start the web UI (same as `playground serve`).
+
+Exit codes: 0 success, 2 a usage error (the message says what to fix), 70 an internal
+error; `playground eval --sprt` also uses 1 for "H0 accepted" and 2 for "inconclusive"."""
+
+INTERNAL_ERROR = 70
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,6 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Exception:  # a bug, not a user mistake: keep the traceback, but don't exit 1 (SPRT's "H0")
+        traceback.print_exc()
+        print(f"playground {args.command}: internal error (exit 70); please report it with the traceback above",
+              file=sys.stderr)
+        return INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -68,7 +68,10 @@ def make_chunks(
     ]
 
 
-_POLICIES: dict[tuple[str, str], Policy] = {}  # per process: built once, reset before every game
+# per process: built once, reset before every game; keyed by side so A and B are separate
+# objects even when they are the same spec (one shared object would share its RNG and state),
+# and by file time so an overwritten checkpoint is reloaded
+_POLICIES: dict[tuple, Policy] = {}
 _TORCH_LIMITED = False
 
 
@@ -85,8 +88,10 @@ def _init_worker() -> None:
     _limit_torch_threads()
 
 
-def _policy(spec: str, arena: str) -> Policy:
-    key = (arena, spec)
+def _policy(spec: str, arena: str, side: str) -> Policy:
+    path = spec.partition(":")[2] if ":" in spec else spec
+    mtime = os.path.getmtime(path) if os.path.isfile(path) else None
+    key = (arena, spec, side, mtime)
     if key not in _POLICIES:
         _POLICIES[key] = make_policy(spec, arena)
         _limit_torch_threads()
@@ -95,8 +100,8 @@ def _policy(spec: str, arena: str) -> Policy:
 
 def play_chunk(chunk: Chunk) -> list[GameResult]:
     """Play a chunk's pairs (two games per seed, A in seat 0 then seat 1)."""
-    a = _policy(chunk.a_spec, chunk.arena)
-    b = _policy(chunk.b_spec, chunk.arena)
+    a = _policy(chunk.a_spec, chunk.arena, "A")
+    b = _policy(chunk.b_spec, chunk.arena, "B")
     out: list[GameResult] = []
     for seed in chunk.seeds:
         out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit))

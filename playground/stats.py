@@ -205,6 +205,8 @@ def sprt_bounds(alpha: float, beta: float) -> tuple[float, float]:
 
 def check_sprt_args(elo0: float, elo1: float, alpha: float, beta: float) -> None:
     """Raise ValueError with a fix-it message for parameters no test can use."""
+    if not (math.isfinite(elo0) and math.isfinite(elo1)) or max(abs(elo0), abs(elo1)) > 2000:
+        raise ValueError(f"SPRT Elo bounds must be finite and within +-2000, got {elo0:g},{elo1:g}")
     if not elo0 < elo1:
         raise ValueError(f"SPRT needs ELO0 < ELO1, got {elo0:g},{elo1:g}")
     for name, v in (("alpha", alpha), ("beta", beta)):

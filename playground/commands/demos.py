@@ -11,6 +11,7 @@ from agents.specs import valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground.errors import CliError
 from playground.recorder import RecorderError, resolve_root
+from playground import argtypes
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -65,11 +66,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena (default: tank)")
     a.add_argument("--teacher", default="heuristic:5", help=f"teacher policy spec ({', '.join(valid_spec_help())})")
     a.add_argument("--opponent", default="heuristic:3", help="opponent policy spec (default: heuristic:3)")
-    a.add_argument("--minutes", type=float, default=5.0, help="minutes of game time to record (default: 5)")
+    a.add_argument("--minutes", type=argtypes.minutes, default=5.0, help="minutes of game time to record (default: 5)")
     a.add_argument("--player", default=None, help="dataset player name (default: script-<teacher>)")
     a.add_argument("--dart", type=float, default=0.0, help="DART noise level, 0..1 (default: 0)")
-    a.add_argument("--seed", type=int, default=0, help="seed of the first round (default: 0)")
-    a.add_argument("--time-limit", type=float, default=None, help="seconds per round (default: the arena's)")
+    a.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first round (default: 0)")
+    a.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per round (default: the arena's)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=run_generate)
 

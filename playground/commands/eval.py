@@ -12,6 +12,7 @@ from envs.registry import ARENAS, arena_class
 from playground import stats
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, BackendUnavailable, EvalRun, SprtSpec, check_backend, evaluate, games_per_second
+from playground import argtypes
 
 MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
 SPRT_EXIT = {"H1": 0, "H0": 1, "inconclusive": 2}
@@ -41,8 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--beta", type=float, default=0.05, help="SPRT false-negative rate (default: 0.05)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first pair (default: 0)")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds of play per game (default: the arena's)")
+    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
+    p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
     p.add_argument("--no-db", action="store_true", help="do not record the games")

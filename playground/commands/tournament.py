@@ -14,6 +14,7 @@ from envs.registry import ARENAS, arena_class
 from playground.commands.eval import check_backend_or_fail, check_workers, open_store, progress_bar
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
+from playground import argtypes
 
 PRIOR_SD_ELO = 500.0  # Gaussian prior on each rating: keeps a 100 % score finite, barely moves the rest
 
@@ -36,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, help="report folder (default: ./tournament-ARENA-TIMESTAMP)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first pair (default: 0)")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds of play per game (default: the arena's)")
+    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
+    p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")

@@ -202,7 +202,11 @@ def test_delete_needs_yes_off_a_terminal(seeded_root, tmp_path, capsys, monkeypa
     ],
 )
 def test_user_errors_are_one_line(argv, needle, capsys, tmp_path):
-    assert main([*argv, "--root", str(tmp_path)]) == 2
+    try:
+        code = main([*argv, "--root", str(tmp_path)])
+    except SystemExit as exit_:  # argparse usage errors
+        code = exit_.code
+    assert code == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
 

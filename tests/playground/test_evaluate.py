@@ -188,3 +188,16 @@ def test_tournament_same_seeds_same_table_with_two_workers():
 def test_tournament_user_errors(capsys, tmp_path, argv, message):
     assert main(["tournament", *argv, "--no-db", "--out", str(tmp_path / "r")]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_same_spec_on_both_sides_is_two_independent_bots(capsys):
+    """One shared object would share its RNG and rule clock between the seats."""
+    import json
+
+    from playground.cli import main
+
+    assert main(["eval", "tank", "heuristic:3", "heuristic:3", "--games", "100", "--no-db", "--json"]) in (0, 2)
+    result = json.loads(capsys.readouterr().out)
+    seats = result["by_seat"]
+    shares = [v["score"] for v in (seats.values() if isinstance(seats, dict) else seats)]
+    assert all(0.2 < s < 0.8 for s in shares), seats
