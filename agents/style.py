@@ -18,6 +18,8 @@ recorded datasets come in duck-typed (anything with ``observations`` and ``actio
     3. **run_length**: distributions of how many decisions in a row an action is repeated
        (log-spaced length buckets);
   plus ``overall``, their mean. The marginal action distribution's JS is reported too.
+- ``policy_style(arena, reference, candidate, opponent, games, seed)``: roll the candidate
+  out, then ``style_distance`` (what ``playground eval ... --style DATASET`` needs).
 - ``skill_relative(arena, candidate, teacher, opponent, games, seed)`` -> ``SkillReport``:
   K/D (kills / max(deaths, 1) from ``kill`` events) and win rate of the candidate and the
   teacher against the same opponent on the same seeds, and their ratios.
@@ -382,6 +384,28 @@ def style_distance(
         reference_steps=int(len(r_idx)), candidate_steps=int(len(c_idx)),
         reference_mean_run=float(ru_r.mean()), candidate_mean_run=float(ru_c.mean()),
     )
+
+
+def policy_style(
+    arena: str,
+    reference_episodes,
+    candidate: Policy | str,
+    opponent: Policy | str = "heuristic:3",
+    games: int = 20,
+    seed: int = 10_000,
+    **kwargs: Any,
+) -> StyleReport:
+    """``style_distance`` of a policy (object or spec) to reference episodes (a recorded
+    dataset's ``Demonstration`` list, or ``rollout_episodes`` output): the policy plays
+    ``games`` seeded side-swapped games against ``opponent`` first. ``kwargs`` go to
+    ``style_distance`` (``bins``, ``features``, ``ngram``, ...)."""
+    ref = _check_episodes(arena, reference_episodes, "reference")
+    eps = rollout_episodes(arena, candidate, opponent, games, seed)
+    report = style_distance(arena, ref, eps, **kwargs)
+    report.extra.update({"candidate": candidate if isinstance(candidate, str) else getattr(candidate, "spec", "?"),
+                         "opponent": opponent if isinstance(opponent, str) else getattr(opponent, "spec", "?"),
+                         "games": games, "seed": seed})
+    return report
 
 
 # ---------------------------------------------------------------------- skill

@@ -15,6 +15,7 @@ from agents.style import (
     action_indices,
     episodes_from_demonstrations,
     js_divergence,
+    policy_style,
     rollout_episodes,
     skill_relative,
     style_distance,
@@ -129,6 +130,10 @@ def test_recorded_demonstrations_compare_like_rollouts(tmp_path):
     assert style_distance(ARENA, demos, cand).as_dict() == style_distance(ARENA, eps, cand).as_dict()
     assert style_distance(ARENA, demos, cand).overall < 0.2
     assert style_distance(ARENA, demos, rollout_episodes(ARENA, "random", OPP, 4, seed=500)).overall > 0.35
+    # the one call the CLI makes: roll a policy out, then compare
+    rep = policy_style(ARENA, demos, "heuristic:5", OPP, games=4, seed=500)
+    assert rep.as_dict()["overall"] == round(style_distance(ARENA, demos, cand).overall, 4)
+    assert rep.as_dict()["candidate"] == "heuristic:5" and rep.as_dict()["games"] == 4
 
 
 def test_skill_relative_to_the_teacher():
