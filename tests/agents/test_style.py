@@ -19,8 +19,10 @@ from agents.style import (
     rollout_episodes,
     skill_relative,
     style_distance,
+    style_features,
 )
 from envs.arena import DECISION_INTERVAL
+from envs.registry import ARENAS, arena_class
 from envs.shooter import ShooterArena
 
 ARENA = "shooter"
@@ -143,3 +145,16 @@ def test_skill_relative_to_the_teacher():
     assert worse.teacher == same.teacher
     assert worse.candidate["kd"] < worse.teacher["kd"] and worse.relative < 0.5, str(worse)
     assert worse.as_dict()["games"] == 4 and "of the teacher's" in str(worse)
+
+
+@pytest.mark.parametrize("arena", sorted(ARENAS))
+def test_every_arena_has_valid_default_style_features(arena):
+    names = style_features(arena)
+    assert len(names) == 3 and set(names) <= set(arena_class(arena).features.names)
+    assert style_features(arena, ["time_left"]) == ("time_left",)
+
+
+def test_arenas_without_kills_compare_win_rates():
+    rep = skill_relative("sumo", "random", "heuristic:5", OPP, 2, seed=5)
+    assert rep.metric == "win_rate" and rep.teacher["kills"] == 0
+    assert rep.teacher["win_rate"] > rep.candidate["win_rate"] and rep.relative < 1.0, str(rep)
