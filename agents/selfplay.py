@@ -18,8 +18,15 @@ settings, whose names we keep):
 - rewards anneal from dense to sparse (Eq. 1): ``r_t = alpha_t * s_t + (1 - alpha_t) * R``
   with the sparse Eq. 2 outcome ``R`` (win +1, loss -1, stalemate -1) and ``alpha``
   falling linearly from 1 to 0 over ``anneal_fraction`` of training;
+- with ``warm_start`` (e.g. ``heuristic:5``) the actor and critic are first trained on
+  that scripted bot's play through the action table (learning from demonstration,
+  the seed's §2.1 / §3.2 plan; ``TableDemonstrator``), and that policy is snapshot 0;
 - each snapshot's Elo is rated after training from games against its predecessor
   and the anchors (Bradley–Terry fit, ``rate_snapshots``) and plotted (``plot_elo``).
+
+``python -m agents.selfplay --help`` runs it from the shell (flags = the
+``SelfPlayArgs`` fields); ``static/bots/sumo_ppo.md`` has the shipped bot's command
+and measurements.
 
 The trained actor is exported as a greedy MLP checkpoint (argmax over its logits,
 ``network.type = "q_mlp"``), so it loads anywhere a policy spec is accepted. The
