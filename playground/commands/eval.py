@@ -47,7 +47,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
     p.add_argument("--no-db", action="store_true", help="do not record the games")
+    p.add_argument("--style", nargs="+", metavar="DATASET", default=None,
+                   help="also report A's style distance to these recorded datasets (Jensen-Shannon "
+                        "divergence of actions within state bins, of action n-grams, of hold lengths); "
+                        "A plays --style-games games against B for it")
+    p.add_argument("--style-games", type=argtypes.positive_int, default=20, help="games A plays for --style (default: 20)")
+    p.add_argument("--demos-root", default=None, help="folder of the --style datasets (default: the user data folder)")
     p.set_defaults(func=run)
+
+
+def style_report(args: argparse.Namespace) -> dict:
+    """A's style distance to the recorded datasets of --style (seed 000_'s human-likeness)."""
+    from agents.style import policy_style
+    from playground.demos import DatasetError, load_demonstrations
+
+    try:
+        reference = load_demonstrations(args.style, args.arena, args.demos_root)
+    except DatasetError as exc:
+        raise CliError(str(exc)) from None
+    if not reference:
+        raise CliError(f"the --style datasets {args.style} hold no episodes")
+    try:
+        report = policy_style(args.arena, reference, args.a, args.b, games=args.style_games, seed=args.seed + 10_000)
+    except ValueError as exc:
+        raise CliError(f"--style: {exc}") from None
+    return report
 
 
 def parse_sprt(text: str | None, alpha: float, beta: float) -> SprtSpec | None:
@@ -132,10 +156,16 @@ def run(args: argparse.Namespace) -> int:
             out.update(db=str(store.path), match_id=match_id)
         finally:
             store.close()
+    style = style_report(args) if args.style else None
+    if style is not None:
+        out["style"] = {"datasets": list(args.style), **style.as_dict()}
     if args.json:
         print(json.dumps(out))
     else:
         print(format_report(out, run_))
+        if style is not None:
+            print(f"style of {a} against {', '.join(args.style)} ({args.style_games} games vs {b}):")
+            print("  " + str(style).replace("\n", "\n  "))
     return SPRT_EXIT[out["sprt"]["verdict"]] if out["sprt"] else 0
 
 

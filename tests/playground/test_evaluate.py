@@ -201,3 +201,24 @@ def test_same_spec_on_both_sides_is_two_independent_bots(capsys):
     seats = result["by_seat"]
     shares = [v["score"] for v in (seats.values() if isinstance(seats, dict) else seats)]
     assert all(0.2 < s < 0.8 for s in shares), seats
+
+
+def test_style_flag_reports_distance_to_recorded_demos(tmp_path, capsys):
+    import json
+
+    from playground.cli import main
+
+    root = tmp_path / "demos"
+    assert main(["demos", "generate", "--root", str(root), "--arena", "tank", "--teacher", "heuristic:5",
+                 "--opponent", "heuristic:3", "--minutes", "1", "--player", "t5", "--json"]) == 0
+    capsys.readouterr()
+    overall = {}
+    for spec in ("heuristic:5", "random"):
+        assert main(["eval", "tank", spec, "heuristic:3", "--games", "4", "--no-db", "--json", "--style",
+                     "playground/tank/t5-v0", "--demos-root", str(root), "--style-games", "6"]) == 0
+        style = json.loads(capsys.readouterr().out)["style"]
+        assert style["datasets"] == ["playground/tank/t5-v0"] and 0.0 <= style["overall"] <= 1.0
+        overall[spec] = style["overall"]
+    assert overall["heuristic:5"] < overall["random"]
+    assert main(["eval", "tank", "random", "heuristic:3", "--games", "2", "--no-db", "--style", "playground/tank/none-v0",
+                 "--demos-root", str(root)]) == 2
