@@ -64,7 +64,7 @@ def _dqn(args: argparse.Namespace):
 
 @dataclass
 class ImitationResult:
-    """What ``run`` prints for trainers without a learning curve (bc, distill)."""
+    """What ``run`` prints for trainers other than the DQN family (ppo, bc, distill)."""
 
     out: str
     steps: int  # training samples
@@ -137,8 +137,44 @@ def _distill(args: argparse.Namespace):
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
 
 
+def _ppo(args: argparse.Namespace):
+    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward."""
+    from agents.selfplay import SelfPlayArgs, train_selfplay
+
+    targs = SelfPlayArgs(arena=args.arena, seed=args.seed, out=str(args.out))
+    if args.steps is not None:
+        targs.total_steps = args.steps
+    if args.minutes is not None:
+        targs.minutes = args.minutes
+        targs.total_steps = max(targs.total_steps, 10**9)  # the clock decides
+    if args.opponent is not None:
+        targs.anchors = (args.opponent,)  # the scripted anchor mixed into the snapshot pool
+    if args.demos:
+        if len(args.demos) != 1:
+            raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
+        targs.warm_start = args.demos[0]
+    if args.eval_every is not None:
+        targs.eval_every = args.eval_every
+    if args.eval_games is not None:
+        targs.eval_games = args.eval_games
+    print(f"self-play PPO on {args.arena}: " + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
+          + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'}, seed {targs.seed}")
+    try:
+        summary = train_selfplay(targs, progress=not args.no_progress, log_dir=args.log_dir)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    results = summary.get("best_results") or summary.get("evaluation") or {}
+    return ImitationResult(
+        str(summary.get("checkpoint", args.out)), int(summary["steps"]), float(summary["seconds"]),
+        int(summary.get("best_step", summary["steps"])),
+        {k: (v.as_dict() if hasattr(v, "as_dict") else v) for k, v in results.items()},
+        history=summary.get("history") or [],
+    )
+
+
 # ALGO -> trainer
 TRAINERS = {
+    "ppo": _ppo,
     "dqn": _dqn,
     "double-dqn": _dqn,
     "dueling-dqn": _dqn,
