@@ -12,7 +12,11 @@ How it runs
     worker count, so early stopping is reproducible). ``workers=1`` plays in this process;
     more workers use a ``ProcessPoolExecutor`` on the "forkserver" start method (or
     "spawn"), and each worker builds its own policies from their spec strings and keeps
-    torch to one thread. The optional Ray backend farms the same chunks out to a cluster.
+    torch to one thread. The optional Ray backend (``backend="ray"``) runs the same chunks as
+    Ray tasks: on a private local instance bound to 127.0.0.1 with ``workers`` CPUs (started
+    and shut down by the run), or on the cluster ``RAY_ADDRESS`` names. Either way the results
+    are reduced in chunk order, so they are identical to the local backend's. Checkpoint
+    specs are paths: on a cluster every node must see them at the same path.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from playground import stats
 CHUNK_PAIRS = 8  # pairs per unit of work: ~16 games, a few ms to a few s of CPU
 BACKENDS = ("local", "ray")
 RAY_INSTALL_HINT = 'pip install -c constraints.txt -e ".[ray]"'
+RAY_OBJECT_STORE_BYTES = 128 * 1024**2  # results are a few kB per chunk; keeps /dev/shm use small
 
 
 class BackendUnavailable(RuntimeError):
@@ -150,16 +155,53 @@ def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _ray_play_chunk(chunk: Chunk) -> list[GameResult]:
+    """The Ray task: a Ray worker is a long-lived process like a pool worker, so limit torch first."""
+    _init_worker()
+    return play_chunk(chunk)
+
+
+def _start_ray(ray, workers: int) -> bool:
+    """Connect to Ray; return True if this call started it (and so must shut it down).
+
+    With ``RAY_ADDRESS`` set, join that cluster. Otherwise start a private single-node
+    instance on loopback with ``workers`` CPUs, no dashboard and no usage reporting.
+    """
+    if ray.is_initialized():
+        return False
+    if os.environ.get("RAY_ADDRESS"):
+        ray.init(log_to_driver=False, logging_level="warning")
+        return True
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    ray.init(
+        address="local",
+        num_cpus=workers,
+        include_dashboard=False,
+        log_to_driver=False,
+        logging_level="warning",
+        _node_ip_address="127.0.0.1",
+        object_store_memory=RAY_OBJECT_STORE_BYTES,
+    )
+    return True
+
+
 def _run_ray(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
+    """Chunks as Ray tasks (one CPU each), reduced in chunk order like the local backend.
+
+    Tasks carry only the chunk's plain data (spec strings, seeds); every worker builds its
+    own policies, so the results are the same as the local backend's for the same seeds.
+    On a private instance ``workers`` tasks run at once; on a cluster as many as it has CPUs.
+    """
     ray = _import_ray()
-    if not ray.is_initialized():
-        ray.init(ignore_reinit_error=True, log_to_driver=False)  # honours RAY_ADDRESS for a cluster
-    remote = ray.remote(num_cpus=1)(play_chunk)
+    started = _start_ray(ray, workers)
     pending: dict[int, object] = {}
-    submitted = 0
     try:
+        cpus = int(ray.cluster_resources().get("CPU", workers))
+        window = _window(max(workers, cpus))
+        remote = ray.remote(num_cpus=1)(_ray_play_chunk)  # deterministic: a retried chunk gives the same games
+        submitted = 0
         for k in range(len(chunks)):
-            while submitted < len(chunks) and len(pending) < _window(workers):
+            while submitted < len(chunks) and len(pending) < window:
                 pending[submitted] = remote.remote(chunks[submitted])
                 submitted += 1
             if on_chunk(chunks[k], ray.get(pending.pop(k))):
@@ -167,6 +209,8 @@ def _run_ray(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
     finally:
         for ref in pending.values():
             ray.cancel(ref)
+        if started:
+            ray.shutdown()
 
 
 def _import_ray():
