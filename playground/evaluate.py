@@ -10,7 +10,8 @@ How it avoids bias
 How it runs
     Pairs are cut into chunks of ``CHUNK_PAIRS`` (a fixed size, never derived from the
     worker count, so early stopping is reproducible). ``workers=1`` plays in this process;
-    more workers use a ``ProcessPoolExecutor`` on the "forkserver" start method (or
+    more workers use a ``ProcessPoolExecutor`` that forks (when nothing fork-unsafe such
+    as torch or another thread is loaded) or else uses the "forkserver" start method (or
     "spawn"), and each worker builds its own policies from their spec strings and keeps
     torch to one thread. The optional Ray backend (``backend="ray"``) runs the same chunks as
     Ray tasks: on a private local instance bound to 127.0.0.1 with ``workers`` CPUs (started
@@ -25,6 +26,7 @@ import math
 import multiprocessing
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -120,6 +122,10 @@ OnChunk = Callable[[Chunk, list[GameResult]], bool]  # return True to stop early
 
 def _mp_context():
     methods = multiprocessing.get_all_start_methods()
+    if "fork" in methods and "torch" not in sys.modules and threading.active_count() == 1:
+        # nothing fork-unsafe loaded yet (no torch thread pools, no other threads): forking
+        # starts workers in milliseconds instead of the ~0.5 s a fresh interpreter needs
+        return multiprocessing.get_context("fork")
     if "forkserver" in methods:
         ctx = multiprocessing.get_context("forkserver")
         # workers fork from a server that already imported the game code: fast start-up
