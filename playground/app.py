@@ -26,7 +26,7 @@ from viser import _messages
 
 from envs.registry import ARENAS, arena_class
 from playground.opponents import opponent_specs, short_name
-from playground.pilot import InputServer, KeyMap, PilotInput, pilot_script
+from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.session import SPEEDS, Session, SessionRunner
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
@@ -154,6 +154,7 @@ class TabUI:
         self.player = "guest"
         arena = app.arena
         self.pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
+        self.pilot.on_press = self._ui_key
         self.token = app.inputs.register(self.pilot)
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
@@ -161,6 +162,11 @@ class TabUI:
             store=app.store, recorder_factory=self._recorder_for,
         )
         self._recorders: dict[tuple[str, str], Any] = {}
+        self._recorders_lock = threading.Lock()
+        self._demos_key: tuple | None = None  # (arena, player, episodes saved) the panel shows
+        self.demo_summary: dict[str, Any] | None = None
+        self.training = None  # the CloneTraining of "Train a bot from my recordings"
+        self._training_shown = None
         self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")
         # which match this tab shows: its own, or a host's when joined by code
         self.watching: Session = self.session
@@ -238,6 +244,15 @@ class TabUI:
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos) from the next round")
             row = gui.add_button_group("Round", ("Pause", "Rematch"))
+        with gui.add_folder("Demonstrations"):
+            self.demos_md = gui.add_markdown("_recording off_")
+            self.tag_box = gui.add_text("Round tag", initial_value="", hint="Tag the round being recorded (Enter); between rounds, the next one")
+            self.discard_btn = gui.add_button(f"Discard last {DISCARD_SECONDS:g} s", hint=f"Key {DISCARD_KEY.removeprefix('Key')}: drop the last seconds of this round from the recording")
+            self.assist_box = gui.add_dropdown("Bot drives me", ["off"] + self._initial_labels, initial_value="off",
+                                               hint="Takeover training: the bot drives your seat; hold T to take over, release to hand back")
+            self.train_btn = gui.add_button("Train a bot from my recordings", hint="Behavioural cloning from your dataset, in the background; the bot joins the opponent list")
+            self.train_bar = gui.add_progress_bar(0.0, visible=False)
+            self.train_md = gui.add_markdown("")
         with gui.add_folder("Controls"):
             self.controls_md = gui.add_markdown(self.pilot.keymap.markdown())
             self.touch_folder = gui.add_folder("Touch buttons", expand_by_default=False)
@@ -293,6 +308,26 @@ class TabUI:
                     return
             self.session.set_recording(on)
 
+        @self.tag_box.on_update
+        def _(_e) -> None:
+            tag = (self.tag_box.value or "").strip()
+            if tag:
+                self.session.tag_round(tag)
+                self.tag_box.value = ""
+
+        @self.discard_btn.on_click
+        def _(_e) -> None:
+            self.session.discard_last(DISCARD_SECONDS)
+
+        @self.assist_box.on_update
+        def _(_e) -> None:
+            label = self.assist_box.value
+            self.session.set_assist(None if label == "off" else self._opp_by_label.get(label, label))
+
+        @self.train_btn.on_click
+        def _(_e) -> None:
+            self.start_training()
+
         @self.view_box.on_update
         def _(_e) -> None:
             self.view = self.view_box.value
@@ -328,12 +363,136 @@ class TabUI:
 
     def _recorder_for(self, arena: str, player: str):
         key = (arena, player)
-        rec = self._recorders.get(key)
-        if rec is None:
-            from playground.recorder import Recorder
+        with self._recorders_lock:
+            rec = self._recorders.get(key)
+            if rec is None:
+                from playground.recorder import Recorder
 
-            rec = self._recorders[key] = Recorder(self.app.demos_root, arena, player, input_device="keyboard")
-        return rec
+                rec = self._recorders[key] = Recorder(self.app.demos_root, arena, player, input_device="keyboard")
+            return rec
+
+    # -------------------------------------------------------------- demonstrations
+    def _ui_key(self, code: str) -> None:
+        """A UI key went down (input thread)."""
+        if code == DISCARD_KEY and self.host is None:
+            self.session.discard_last(DISCARD_SECONDS)
+
+    def refresh_demos(self) -> None:
+        """Re-read this player's dataset for the panel (episodes, minutes, per opponent)."""
+        if self.closed:
+            return
+        arena, player = self.session.arena_name, self.player
+        try:
+            rec = self._recorder_for(arena, player)
+            summ = _locked_summary(rec)
+        except Exception as exc:
+            self.demo_summary = {"error": str(exc)}
+            self.demos_md.content = f"_demonstrations unavailable: {exc}_"
+            return
+        if summ is None:
+            self.demo_summary = {"dataset_id": rec.dataset_id, "episodes": 0, "minutes": 0.0, "opponents": {}}
+        elif not summ.ok:
+            self.demo_summary = {"dataset_id": rec.dataset_id, "error": summ.error}
+        else:
+            self.demo_summary = summ.as_dict()
+        self._render_demos()
+
+    def _render_demos(self) -> None:
+        snap_rec = self.session.recording
+        d = self.demo_summary or {}
+        head = "● **REC** — recording my rounds" if snap_rec else "○ recording off (tick *Record demos*)"
+        lines = [head]
+        if d.get("error"):
+            lines.append(f"_dataset problem: {d['error']}_")
+        elif d:
+            eps, mins = d.get("episodes", 0), d.get("minutes", 0.0)
+            lines.append(f"**{self.player}** in {self.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
+                         f"{mins:.1f} min recorded")
+            opps = d.get("opponents") or {}
+            if opps:
+                lines += ["", "| opponent | rounds | min | W-L-D |", "|---|---|---|---|"]
+                for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
+                    lines.append(f"| {short_name(opp)} | {int(v.get('episodes', 0))} | {float(v.get('minutes', 0.0)):.1f} | "
+                                 f"{v.get('win', 0)}-{v.get('loss', 0)}-{v.get('draw', 0)} |")
+            if d.get("dataset_id"):
+                lines.append(f"\n_dataset `{d['dataset_id']}`_")
+        text = "  \n".join(lines[:2]) + ("\n" + "\n".join(lines[2:]) if len(lines) > 2 else "")
+        if self.demos_md.content != text:
+            self.demos_md.content = text
+
+    def start_training(self) -> None:
+        from playground.clone_training import CloneTraining
+
+        if self.training is not None and self.training.running:
+            self.notify("Already training", "Wait for the current run to finish.", "yellow")
+            return
+        arena, player = self.session.arena_name, self.player
+        try:
+            rec = self._recorder_for(arena, player)
+            summ = _locked_summary(rec)
+        except Exception as exc:
+            self.notify("Cannot train", str(exc), "red")
+            return
+        if summ is None or not summ.ok or summ.episodes == 0:
+            why = summ.error if summ is not None and not summ.ok else "record a few rounds first (tick Record demos)"
+            self.notify("Nothing to learn from", why, "red")
+            return
+        self.training = CloneTraining(arena, player, rec.dataset_id, rec.root, on_done=self._training_done)
+        try:
+            self.training.start()
+        except Exception as exc:
+            self.training = None
+            self.notify("Cannot train", str(exc), "red")
+            return
+        self.train_bar.visible = True
+        self.train_bar.value = 0.0
+        self.notify("Training started", f"A bot learns from {summ.episodes} of your rounds; keep playing.", "blue")
+
+    def _training_done(self, run) -> None:
+        if self.closed:
+            return
+        if run.stage == "done":
+            self.refresh_opponents()
+            self.notify("Your clone is ready", f"{run.out.name} is in the opponent list.", "green")
+        else:
+            self.notify("Training failed", run.error or "see the server log", "red")
+        self._show_training()
+
+    def _show_training(self) -> None:
+        run = self.training
+        if run is None:
+            return
+        st = run.status()
+        key = (st["stage"], round(st["progress"], 2), int(st["elapsed"]))
+        if key == self._training_shown:
+            return
+        self._training_shown = key
+        self.train_bar.value = 100.0 * st["progress"]
+        if st["stage"] == "done":
+            text = f"✓ trained **{run.out.name}** in {st['elapsed']:.0f} s — pick it as your opponent"
+            self.train_bar.visible = False
+        elif st["stage"] == "failed":
+            text = f"✗ training failed: {st['error']}"
+            self.train_bar.visible = False
+        else:
+            text = f"training ({st['stage']}) · {st['elapsed']:.0f} s"
+        self.train_md.content = text
+
+    def refresh_opponents(self) -> None:
+        """Re-list the opponents (a new checkpoint in the models folder), keeping the choices."""
+        arena = self.session.arena_name
+        old = dict(self._opp_by_label)
+        current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.assist_box)]
+        labels = self._opponent_labels(arena)
+        for box, spec in current:
+            opts = (["off"] if box is self.assist_box else []) + labels
+            label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
+            if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
+                label = short_name(spec)
+                self._opp_by_label[label] = spec
+                opts.append(label)
+            box.options = opts
+            box.value = label if label is not None else spec
 
     def _opponent_labels(self, arena: str) -> list[str]:
         self._opp_by_label = {}
@@ -481,6 +640,19 @@ class TabUI:
             scene.set_view(self.client, "top", seat=self.seat)
         if self.frames % HUD_EVERY == 0:
             self._update_hud(session)
+            self._update_demos_panel()
+
+    def _update_demos_panel(self) -> None:
+        s = self.session
+        key = (s.arena_name, self.player, s.episodes_saved, s.recording)
+        if key != self._demos_key:
+            self._demos_key = key
+            if s.recording or s.episodes_saved or self.demo_summary is not None:
+                threading.Thread(target=self.refresh_demos, daemon=True).start()
+            else:
+                self._render_demos()
+        if self.training is not None:
+            self._show_training()
 
     def on_event(self, session: Session, kind: str, data: dict[str, Any]) -> None:
         if self.closed:
@@ -518,6 +690,10 @@ class TabUI:
             labels = self._opponent_labels(name)
             self.opp_box.options = labels
             self.spec_box.options = labels
+            self.assist_box.options = ["off"] + labels
+            assist = session.seats[0].policy.spec if session.seats[0].assisted else None
+            alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
+            self.assist_box.value = alabel or "off"
             opp = session.seats[1].name
             label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
             if label is not None:
@@ -525,7 +701,21 @@ class TabUI:
             threading.Thread(target=self.refresh_tallies, daemon=True).start()
         elif kind == "arena" and self.seat == 1:
             self._apply_keymap(data["name"])
+        elif kind == "discarded":
+            if data["decisions"]:
+                self.notify("Discarded", f"The last {data['seconds']:g} s of this round ({data['decisions']} decisions) will not be saved.", "yellow")
+            else:
+                self.notify("Nothing to discard", data.get("reason") or "no recorded decisions", "gray")
+        elif kind == "tagged":
+            when = "this round" if data["when"] == "now" else "the next round"
+            self.notify("Tagged", f"{data['tag']!r} on {when}.", "blue")
+        elif kind == "assist":
+            if data["spec"]:
+                self.notify("Bot drives you", f"{short_name(data['spec'])} drives your seat; hold T to take over.", "blue")
+            else:
+                self.notify("You drive", "Your keys drive your seat again.", "blue")
         elif kind == "recording":
+            self._demos_key = None  # the panel refreshes on the next HUD tick
             self.notify("Recording" if data["on"] else "Recording off",
                         "Your rounds are saved as demonstrations from the next round." if data["on"] else "Rounds are no longer saved.", "blue")
         elif kind == "spectate":
@@ -561,6 +751,8 @@ class TabUI:
         ]
         if snap["recording"]:
             lines[0] += " · ● REC"
+        if snap["assist"]:
+            lines[0] += " · ✋ TAKEOVER" if self.pilot.takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
         if snap["pending_opponent"]:
             lines.append(f"_next round: {short_name(snap['pending_opponent'])}_")
         if snap["spectating"]:
@@ -622,8 +814,21 @@ class TabUI:
                 "latency_split_ms": {k: v[-500:] for k, v in self.pilot.latency_split_ms().items()},
             },
             "runner": self.runner.stats(),
+            "demos": {"summary": self.demo_summary, "panel": self.demos_md.content},
+            "training": self.training.status() if self.training is not None else None,
+            "opponent_options": list(self.opp_box.options),
             "camera": _camera(self.client),
         }
+
+
+def _locked_summary(rec):
+    """``rec.summary()`` under the dataset's commit lock: HDF5 shares one open file between
+    threads of a process, so reading ``main_data.hdf5`` while this process's commit rebuilds
+    it can leave it with only the newest link (seen in the browser test)."""
+    from playground.recorder import _file_lock, _lock_path
+
+    with _file_lock(_lock_path(rec.path)):
+        return rec.summary()
 
 
 def _status_text(st: dict[str, float]) -> str:

@@ -112,6 +112,12 @@ PAD_BINDINGS: dict[str, dict[str, list[tuple[str, float]]]] = {
     },
 }
 PAD_DEADZONE = 0.15
+# Keys that drive no control but the UI: held / pressed in every arena (no binding uses them).
+TAKEOVER_KEY = "KeyT"  # hold: take my seat over from the bot that drives it ("bot drives me")
+DISCARD_KEY = "KeyX"  # press: discard the last DISCARD_SECONDS of the round being recorded
+DISCARD_SECONDS = 5.0
+UI_KEYS = {TAKEOVER_KEY: ("T (hold)", "take over from the bot driving my seat"),
+           DISCARD_KEY: ("X", f"discard the last {DISCARD_SECONDS:g} s of the recording")}
 # Touch buttons: (label, control, value) per arena; the GUI shows them as a grid.
 TOUCH_BINDINGS: dict[str, list[tuple[str, str, float]]] = {
     name: [(b.action, b.control, b.value) for b in bindings]
@@ -150,7 +156,8 @@ class KeyMap:
         for b in self.bindings:
             for code in b.codes:
                 self.by_code.setdefault(code, []).append((self._index[b.control], b.value))
-        self.codes: list[str] = sorted(self.by_code)
+        self.ui_keys = {c: v for c, v in UI_KEYS.items() if c not in self.by_code}
+        self.codes: list[str] = sorted(set(self.by_code) | set(self.ui_keys))
         self.pad = {c: srcs for c, srcs in PAD_BINDINGS.get(arena_name, {}).items() if c in names}
         self.touch = [t for t in TOUCH_BINDINGS.get(arena_name, []) if t[1] in names]
 
@@ -194,6 +201,7 @@ class KeyMap:
     def markdown(self) -> str:
         rows = ["| keys | action |", "|---|---|"]
         rows += [f"| {b.label} | {b.action} |" for b in self.bindings]
+        rows += [f"| {label} | {action} |" for label, action in self.ui_keys.values()]
         pad = ", ".join(f"{c}: " + "/".join(_pad_name(s) for s, _ in srcs) for c, srcs in self.pad.items())
         if pad:
             rows.append(f"\nGamepad — {pad}")
@@ -239,6 +247,12 @@ class PilotInput:
         self.connected = False
         self.events_received = 0
         self.last_event_at = 0.0
+        self.on_press: Callable[[str], None] | None = None  # UI keys (e.g. discard) pressed, called off the lock
+
+    @property
+    def takeover(self) -> bool:
+        """The takeover key is held: my keys drive my seat even while a bot is driving it."""
+        return TAKEOVER_KEY in self.held
 
     def set_keymap(self, keymap: KeyMap) -> None:
         with self._lock:
@@ -257,16 +271,25 @@ class PilotInput:
         self._vector = vec
 
     def key(self, code: str, down: bool, ts_ms: float | None = None, handled_ms: float | None = None) -> None:
+        pressed = self._key(code, down, ts_ms, handled_ms)
+        if pressed and code in self.keymap.ui_keys and self.on_press is not None:
+            try:
+                self.on_press(code)
+            except Exception as exc:  # a UI callback must not break the input stream
+                print(f"playground: key handler error for {code}: {exc!r}")
+
+    def _key(self, code: str, down: bool, ts_ms: float | None, handled_ms: float | None) -> bool:
+        """Update the held set; True when ``code`` went down just now."""
         with self._lock:
             self.events_received += 1
             self.last_event_at = time.time()
             if down:
                 if code in self.held:
-                    return
+                    return False
                 self.held.add(code)
             else:
                 if code not in self.held:
-                    return
+                    return False
                 self.held.discard(code)
             if code in self.keymap.by_code:
                 self._recompute()
@@ -274,6 +297,7 @@ class PilotInput:
                     ts = float(ts_ms) / 1000.0
                     handled = float(handled_ms) / 1000.0 if handled_ms is not None else ts
                     self._pending.append(LatencySample(ts, handled, time.time()))
+            return down
 
     def release_all(self) -> None:
         with self._lock:

@@ -59,8 +59,13 @@ class Seat:
     kind: str  # "pilot" or "bot"
     name: str  # player name (pilot) or policy spec (bot)
     pilot: Pilot | None = None
-    policy: Policy | None = None
+    policy: Policy | None = None  # a bot seat's policy, or the bot that drives a pilot seat ("bot drives me")
     last: np.ndarray | None = None  # a bot's repeated action
+    taking_over: bool = False  # a driven pilot seat: the person holds the takeover key this decision
+
+    @property
+    def assisted(self) -> bool:
+        return self.kind == "pilot" and self.policy is not None
 
 
 class Session:
@@ -110,7 +115,8 @@ class Session:
         self.recorder_factory = recorder_factory
         self.recording = False
         self._recorder = None
-        self._rec_pending = None  # (obs, controls, events) of the decision in progress
+        self._rec_pending = None  # (obs, controls, events, takeover) of the decision in progress
+        self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
         self.episodes_saved = 0
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
@@ -213,6 +219,64 @@ class Session:
 
         self.submit(apply)
 
+    def set_assist(self, spec: str | None) -> str | None:
+        """Takeover mode ("bot drives me"): the bot ``spec`` drives my seat while I watch;
+        holding the pilot's takeover key hands control to my keys, and releasing it gives it
+        back. Recorded decisions carry ``takeover=True`` while I hold it. ``None``: I drive."""
+        policy = None
+        if spec is not None:
+            try:
+                policy = self.policy_factory(spec, self.arena_name)
+            except Exception as exc:
+                return self._report(f"cannot let {spec!r} drive: {exc}")
+
+        def apply() -> None:
+            seat = self.seats[0]
+            if seat.kind != "pilot":
+                self._emit("error", message="take your seat back before letting a bot drive it")
+                return
+            if policy is not None:
+                policy.reset(self.round_seed + 1)
+            seat.policy, seat.last, seat.taking_over = policy, None, False
+            self._emit("assist", spec=policy.spec if policy is not None else None)
+
+        self.submit(apply)
+        return None
+
+    def discard_last(self, seconds: float) -> None:
+        """Curation: drop the last ``seconds`` of game time from the round being recorded."""
+
+        def apply() -> None:
+            rec = self._recorder
+            if not self.recording or rec is None or rec.round_steps == 0 and self._rec_pending is None:
+                self._emit("discarded", decisions=0, seconds=float(seconds), reason="nothing recorded in this round yet")
+                return
+            n = rec.discard_last(float(seconds))
+            if self._rec_pending is not None:  # the decision in progress is within the last seconds too
+                self._rec_pending = None
+                n += 1
+            self._emit("discarded", decisions=n, seconds=float(seconds), reason="")
+
+        self.submit(apply)
+
+    def tag_round(self, tag: str) -> None:
+        """Curation: tag the round being recorded (between rounds: the next one)."""
+        tag = (tag or "").strip()[:60]
+        if not tag:
+            return
+
+        def apply() -> None:
+            rec = self._recorder
+            if self.recording and rec is not None and rec.recording and self.phase in ("countdown", "playing"):
+                rec.tag(tag)
+                self._emit("tagged", tag=tag, round=self.round_index, when="now")
+            else:
+                if tag not in self._pending_tags:
+                    self._pending_tags.append(tag)
+                self._emit("tagged", tag=tag, round=self.round_index + 1, when="next_round")
+
+        self.submit(apply)
+
     def set_player(self, name: str) -> None:
         name = (name or "").strip()[:40] or "guest"
 
@@ -254,6 +318,14 @@ class Session:
                 except Exception as exc:
                     self._emit("error", message=f"{seat1.name} cannot play {name} ({exc}); using heuristic:3")
                     self.seats[1] = self._bot_seat("heuristic:3", name)
+            seat0 = self.seats[0]
+            if seat0.assisted:
+                try:
+                    seat0.policy = self.policy_factory(seat0.policy.spec, name)
+                except Exception as exc:
+                    seat0.policy = None
+                    self._emit("error", message=f"{seat0.name}'s driver cannot play {name} ({exc}); you drive")
+                seat0.last, seat0.taking_over = None, False
             if self.seats[0].kind == "bot":
                 self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else "heuristic:5", name)
             self._emit("arena", name=name)
@@ -354,6 +426,17 @@ class Session:
         for i, seat in enumerate(self.seats):
             if seat.kind == "pilot":
                 c = seat.pilot.controls()
+                if seat.policy is not None:  # bot drives me, unless I hold the takeover key
+                    human = bool(getattr(seat.pilot, "takeover", False))
+                    if decide:
+                        seat.taking_over = human
+                    if human:
+                        seat.last = None  # released: the bot decides afresh
+                    else:
+                        if decide or seat.last is None:
+                            raw = seat.policy.act(arena.observe(i))
+                            seat.last = arena.controller.validate(raw, f"{seat.policy.spec} controls")
+                        c = seat.last
             else:
                 if decide or seat.last is None:
                     raw = seat.policy.act(arena.observe(i))
@@ -361,7 +444,7 @@ class Session:
                 c = seat.last
             controls.append(c)
         if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
-            self._rec_decision(decide, controls[0])
+            self._rec_decision(decide, controls[0], self.seats[0].assisted and self.seats[0].taking_over)
         events = arena.step_trusted(controls[0], controls[1])
         self.last_events = events
         if self._rec_pending is not None:
@@ -418,21 +501,23 @@ class Session:
             if rec is None or rec.arena != self.arena_name or rec.player != self.seats[0].name:
                 rec = self._recorder = self.recorder_factory(self.arena_name, self.seats[0].name)
             other = self.seats[1]
-            rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}")
+            tags, self._pending_tags = self._pending_tags, []
+            rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}",
+                            tags=tags)
         except Exception as exc:
             self.recording = False
             self._recorder = None
             self._emit("error", message=f"recording stopped: {exc}")
 
-    def _rec_decision(self, decide: bool, controls: np.ndarray) -> None:
+    def _rec_decision(self, decide: bool, controls: np.ndarray, takeover: bool = False) -> None:
         """At each decision boundary: close the previous decision, open the next one."""
         if not decide:
             return
         rec = self._recorder
         if self._rec_pending is not None:
-            obs, c, events = self._rec_pending
-            rec.record(obs, c, info={"events": events, "step": self.arena.step_count})
-        self._rec_pending = (self.arena.observe(0), np.array(controls, np.float32), [])
+            obs, c, events, tk = self._rec_pending
+            rec.record(obs, c, info={"events": events, "step": self.arena.step_count, "takeover": tk})
+        self._rec_pending = (self.arena.observe(0), np.array(controls, np.float32), [], bool(takeover))
 
     def _rec_end(self) -> None:
         rec, pending = self._recorder, self._rec_pending
@@ -442,10 +527,10 @@ class Session:
         a = self.arena
         try:
             if pending is not None:
-                obs, c, events = pending
+                obs, c, events, tk = pending
                 timeout = a.end_cause in ("timeout", "stalemate")
                 rec.record(obs, c, terminated=not timeout, truncated=timeout,
-                           info={"events": events, "step": a.step_count})
+                           info={"events": events, "step": a.step_count, "takeover": tk})
             final = a.observe(0)
             winner, cause, score = a.winner, a.end_cause, a.score()  # the arena resets before the commit runs
         except Exception as exc:
@@ -525,6 +610,9 @@ class Session:
                 "rounds_recorded": self.rounds_recorded,
                 "recording": self.recording,
                 "episodes_saved": self.episodes_saved,
+                "assist": self.seats[0].policy.spec if self.seats[0].assisted else None,
+                "taking_over": bool(self.seats[0].assisted and self.seats[0].taking_over),
+                "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,
                 "winner": a.winner,
                 "end_cause": a.end_cause,
             }

@@ -138,8 +138,20 @@ def gui_input(page, label: str, timeout: float = 10.0):
     return page.locator(f'[data-pg-label="{label}"]')
 
 
-def choose(page, label: str, option: str) -> None:
-    """Pick ``option`` in the viser dropdown labelled ``label``."""
-    gui_input(page, label).click()
-    page.get_by_role("option", name=option, exact=True).click(timeout=10_000, no_wait_after=True)
+def choose(page, label: str, option: str, attempts: int = 3) -> None:
+    """Pick ``option`` in the viser dropdown labelled ``label``.
+
+    Checks that the dropdown shows the option afterwards and tries again if not: on a busy
+    machine a click can land while the option list is still opening and be lost."""
+    inp = gui_input(page, label)
+    for attempt in range(attempts):
+        inp.click()
+        page.get_by_role("option", name=option, exact=True).click(timeout=10_000, no_wait_after=True)
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            if inp.input_value() == option:
+                return
+            time.sleep(0.1)
+        page.keyboard.press("Escape")  # close a list left open before trying again
+    raise AssertionError(f"dropdown {label!r} does not show {option!r} after {attempts} tries (shows {inp.input_value()!r})")
 

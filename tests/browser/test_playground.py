@@ -179,14 +179,15 @@ def test_switching_opponent_takes_effect(tab, server):
     page, cid = tab
     assert server.tab(cid)["session"]["opponent"] == "random"
     choose(page, "Opponent", "heuristic:5")
-    wait_for(lambda: server.tab(cid)["session"]["pending_opponent"] == "heuristic:5", 5, "the switch to be queued")
-    page.get_by_text("Opponent switch queued").first.wait_for(timeout=5_000)
+    # queued, or already applied when the round ended meanwhile (a busy machine is slow to look)
+    wait_for(lambda: "heuristic:5" in (lambda x: (x["pending_opponent"], x["opponent"]))(server.tab(cid)["session"]), 15, "the switch to be queued")
+    page.get_by_text("Opponent switch queued").first.wait_for(timeout=15_000)
     wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:5", 15, "the next round to bring heuristic:5")
     assert server.tab(cid)["session"]["seats"][1] == {"kind": "bot", "name": "heuristic:5"}
     # and at once, when asked
     gui_input(page, "Switch at once").check()
     choose(page, "Opponent", "heuristic:1")
-    wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:1", 5, "the immediate switch")
+    wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:1", 15, "the immediate switch")
     assert server.tab(cid)["session"]["round"] == 1  # a new match against the new opponent
 
 
@@ -353,17 +354,93 @@ def test_player_name_survives_a_reload(browser, server):
         context.close()
 
 
-def test_record_demos_checkbox_saves_rounds(browser, tmp_path):
+def _blur(page) -> None:
+    """Move keyboard focus off a GUI field, so pilot keys drive again."""
+    page.evaluate("() => { if (document.activeElement) document.activeElement.blur(); }")
+
+
+def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(browser, tmp_path):
+    """Record with W held: the episodes' decisions and actions match; curate (tag, discard);
+    the demonstrations panel counts them; "Train a bot from my recordings" makes an opponent."""
+    import minari  # noqa: F401  (the dataset is a real Minari dataset)
+
+    from envs.arena import DECISION_INTERVAL
+    from playground.demos import DatasetError, load_demonstrations, summary
+    from playground.recorder import load_dataset
+    from playground.store import Store
+
     db = tmp_path / "rec.sqlite3"
     demos = tmp_path / "demos"
     s = ServerProc(db, "--opponent", "random", "--round-seconds", "1.5", "--countdown", "0", "--result-seconds", "0.3",
-                   "--demos-dir", str(demos))
+                   "--best-of", "99", "--demos-dir", str(demos), env={"XDG_DATA_HOME": str(tmp_path / "data")})
+    did = "playground/tank/guest-v0"
     try:
         page, cid = open_tab(browser, s)
-        gui_input(page, "Record demos").check()
-        wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
-        wait_for(lambda: s.tab(cid)["session"]["episodes_saved"] >= 1, 20, "a round saved as an episode")
-        assert list(demos.rglob("episode_*.hdf5"))
+        page.keyboard.down("w")  # held for every recorded round (recording starts with the next round)
+        try:
+            wait_for(lambda: s.tab(cid)["pilot"]["held"] == ["KeyW"], 5, "W held")
+            gui_input(page, "Record demos").check()
+            wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
+            page.get_by_text("REC — recording my rounds").first.wait_for(timeout=10_000)
+            wait_for(lambda: s.tab(cid)["session"]["episodes_saved"] >= 2, 30, "two rounds saved as episodes")
+            # curation: early in a round X discards the last 5 s (all of it so far; the rest of
+            # the round is still saved), then a tag goes on this round or the next
+            _blur(page)
+            wait_for(lambda: (lambda x: x["phase"] == "playing" and 4 <= x["step"] <= 20)(s.tab(cid)["session"]), 15, "a fresh round")
+            page.keyboard.press("x")
+            page.get_by_text("Discarded").first.wait_for(timeout=10_000)
+            box = gui_input(page, "Round tag")
+            box.fill("keeper")
+            box.press("Enter")
+            page.get_by_text("Tagged").first.wait_for(timeout=10_000)
+
+            def curated():
+                try:
+                    metas = summary(did, demos).episode_meta
+                except DatasetError:  # read while a commit swaps files in: look again
+                    return False
+                return any("keeper" in m.get("tags", []) for m in metas) and any(float(m.get("discarded_s", 0)) > 0 for m in metas)
+
+            wait_for(curated, 20, "a saved round with the tag and one with discarded seconds")
+            gui_input(page, "Record demos").uncheck()
+            wait_for(lambda: not s.tab(cid)["session"]["recording"], 10, "recording off")
+        finally:
+            page.keyboard.up("w")
+        n = s.tab(cid)["session"]["episodes_saved"]
+        eps = load_demonstrations([did], "tank", demos)
+        assert len(eps) == n >= 3
+        assert load_dataset(did, demos).total_episodes == n  # minari.load_dataset reads it too
+        with Store(db) as store:
+            steps_by_seed = {g["seed"]: g["steps"] for g in store.games(arena="tank", source="ui")}
+        for ep in eps[:2]:  # the two rounds played before any curation
+            steps = steps_by_seed[int(ep.metadata["seed"])]
+            assert len(ep) == math.ceil(steps / DECISION_INTERVAL), (len(ep), steps)
+            assert int(ep.step_infos["step"][-1]) == steps
+            assert (ep.actions[:, 1] == 1.0).all() and (ep.actions[:, [0, 2, 3]] == 0.0).all(), "W held: move_y = 1, nothing else"
+            assert ep.metadata["opponent"] == "random" and ep.metadata["player"] == "guest"
+        # the demonstrations panel counts them, per opponent
+        page.get_by_text(f"{n} rounds").first.wait_for(timeout=10_000)
+        assert s.tab(cid)["demos"]["summary"]["episodes"] == n
+        assert s.tab(cid)["demos"]["summary"]["opponents"]["random"]["episodes"] == n
+
+        # train a clone from them in the background; the game keeps running meanwhile
+        ticks0 = s.tab(cid)["session"]["ticks"]
+        page.get_by_role("button", name="Train a bot from my recordings").click(no_wait_after=True)
+        wait_for(lambda: s.tab(cid)["training"], 10, "training to start")
+        seen_running = s.tab(cid)["training"]["stage"] not in ("done", "failed")
+        t = wait_for(lambda: (lambda x: x if x["training"]["stage"] in ("done", "failed") else None)(s.tab(cid)), 120, "training to finish")
+        assert t["training"]["stage"] == "done", t["training"]
+        assert seen_running or t["training"]["elapsed"] < 3
+        assert t["session"]["ticks"] - ticks0 >= 0.6 * 60 * t["training"]["elapsed"], "the match loop kept running"
+        clone = "guest_tank_bc.safetensors"
+        assert (tmp_path / "data" / "arena-playground" / "models" / clone).exists()
+        wait_for(lambda: clone in s.tab(cid)["opponent_options"], 10, "the clone in the opponent list")
+        page.get_by_text("Your clone is ready").first.wait_for(timeout=10_000)
+        gui_input(page, "Switch at once").check()
+        choose(page, "Opponent", clone)
+        wait_for(lambda: s.tab(cid)["session"]["opponent"].endswith(clone), 15, "my clone in seat 1")
+        wait_for(lambda: (lambda x: x["phase"] == "playing" and x["step"] > 20 and x["opponent"].endswith(clone))(s.tab(cid)["session"]),
+                 15, "a round against my clone")
         page.close()
     finally:
         s.stop()

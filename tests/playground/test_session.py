@@ -309,3 +309,115 @@ def test_recording_is_off_by_default_and_an_abandoned_round_is_not_saved(tmp_pat
     s.close()
     time.sleep(0.2)
     assert s.episodes_saved == 0
+
+
+class _Backer:
+    """A bot that always reverses (move_y = -1): easy to tell from a pilot holding W."""
+
+    spec = "backer"
+
+    def __init__(self, arena_name):
+        self.controller = arena_class(arena_name).controller
+
+    def reset(self, seed=None):
+        pass
+
+    def act(self, obs):
+        c = self.controller.neutral()
+        c[self.controller.names.index("move_y")] = -1.0
+        return c
+
+
+def _factory(spec, arena_name):
+    from agents.specs import make_policy
+
+    return _Backer(arena_name) if spec == "backer" else make_policy(spec, arena_name)
+
+
+def _wait_saved(s, n, timeout=20):
+    deadline = time.time() + timeout
+    while s.episodes_saved < n and time.time() < deadline:
+        time.sleep(0.02)
+    assert s.episodes_saved >= n
+
+
+def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
+    from playground.pilot import TAKEOVER_KEY
+    from playground.recorder import Recorder, load_dataset
+
+    root = tmp_path / "datasets"
+    s, pilot, rec = make(best_of=1, round_seconds=3.0, policy_factory=_factory,
+                         recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    assert s.set_assist("backer") is None
+    s.set_recording(True)
+    s.rematch()
+    s.tick()
+    assert s.seats[0].kind == "pilot" and s.seats[0].assisted and s.snapshot()["assist"] == "backer"
+    assert not s.spectating
+    pilot.key("KeyW", True)  # W is held all round: it only counts while T is held too
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count >= 40)
+    y0 = s.arena.render_state()["tanks"][0]["y"]
+    run_until(s, lambda: s.arena.step_count >= 60)
+    assert s.arena.render_state()["tanks"][0]["y"] < y0, "the bot drives my tank backwards"
+    pilot.key(TAKEOVER_KEY, True)  # take over: my W drives
+    run_until(s, lambda: s.arena.step_count >= 80)
+    y1 = s.arena.render_state()["tanks"][0]["y"]
+    run_until(s, lambda: s.arena.step_count >= 120)
+    assert s.arena.render_state()["tanks"][0]["y"] > y1, "while T is held my keys drive"
+    assert s.snapshot()["taking_over"]
+    pilot.key(TAKEOVER_KEY, False)  # release: the bot resumes
+    run_until(s, lambda: s.arena.step_count >= 130)
+    y2 = s.arena.render_state()["tanks"][0]["y"]
+    run_until(s, lambda: s.arena.step_count >= 150)
+    assert s.arena.render_state()["tanks"][0]["y"] < y2, "released: the bot drives again"
+    run_until(s, lambda: s.phase == "match_over")
+    _wait_saved(s, 1)
+    ds = load_dataset(s._recorder.dataset_id, root)
+    ep = next(iter(ds.iterate_episodes()))
+    take = np.asarray(ep.infos["takeover"][1:], bool)  # row t+1 describes decision t
+    move_y = ep.actions[:, 1]
+    assert take.any() and not take.all()
+    assert (move_y[take] == 1.0).all(), "takeover decisions record my keys"
+    assert (move_y[~take] == -1.0).all(), "the other decisions record the bot's action"
+    steps = np.asarray(ep.infos["step"][1:])
+    assert steps[take].min() > 60 and steps[take].max() <= 122  # exactly the decisions while T was held (steps 60..120)
+    assert take.sum() == (120 - 60) // 2
+    meta = ds.storage.get_episode_metadata([0])
+    meta = next(iter(meta))
+    assert int(meta["takeover_steps"]) == int(take.sum())
+    # off again: my keys drive without T
+    s.set_assist(None)
+    s.tick()
+    assert not s.seats[0].assisted and s.snapshot()["assist"] is None
+    assert ("assist", {"spec": "backer"}) in rec.events and ("assist", {"spec": None}) in rec.events
+
+
+def test_discard_last_and_tags_curate_the_recorded_round(tmp_path):
+    from playground.recorder import Recorder, load_dataset
+
+    root = tmp_path / "datasets"
+    s, pilot, rec = make(best_of=3, round_seconds=8.0,
+                         recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s.discard_last(5.0)  # not recording: nothing to discard, said so
+    s.tick()
+    assert any(k == "discarded" and d["decisions"] == 0 for k, d in rec.events)
+    s.set_recording(True)
+    s.tag_round("warmup")  # between rounds / before recording: goes on the next round
+    s.rematch()
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count >= 6 * 60)
+    s.tag_round("comeback")
+    s.discard_last(5.0)
+    s.tick()
+    dropped = [d for k, d in rec.events if k == "discarded" and d["decisions"]]
+    assert dropped and dropped[0]["decisions"] >= 5 * 60 // 4 - 2
+    run_until(s, lambda: len(s.round_results) >= 1)
+    _wait_saved(s, 1)
+    ds = load_dataset(s._recorder.dataset_id, root)
+    ep = next(iter(ds.iterate_episodes()))
+    meta = next(iter(ds.storage.get_episode_metadata([0])))
+    import json
+
+    tags = meta["tags"] if isinstance(meta["tags"], list) else json.loads(meta["tags"])
+    assert "warmup" in tags and "comeback" in tags
+    assert float(meta["discarded_s"]) >= 4.5
+    assert np.asarray(ep.infos["cut"]).any()
