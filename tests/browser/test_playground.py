@@ -444,3 +444,26 @@ def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(brow
         page.close()
     finally:
         s.stop()
+
+
+def test_bot_drives_me_and_holding_t_takes_over(tab, server):
+    page, cid = tab
+    choose(page, "Bot drives me", "heuristic:5")
+    wait_for(lambda: server.tab(cid)["session"]["assist"] == "heuristic:5", 15, "heuristic:5 driving my seat")
+    assert server.tab(cid)["session"]["seats"][0]["kind"] == "pilot"
+    page.get_by_text("hold T to take over").first.wait_for(timeout=10_000)
+    _blur(page)
+    t = _playing(server, cid, 2.5)
+    y0 = _tank(t)[1]
+    page.keyboard.down("t")
+    page.keyboard.down("w")
+    try:
+        wait_for(lambda: (lambda x: x["session"]["taking_over"] and _tank(x)[1] - y0 > 0.8)(server.tab(cid)), 5,
+                 "T held: my W drives my tank up")
+        assert sorted(server.tab(cid)["pilot"]["held"]) == ["KeyT", "KeyW"]
+    finally:
+        page.keyboard.up("w")
+        page.keyboard.up("t")
+    wait_for(lambda: not server.tab(cid)["session"]["taking_over"], 5, "the bot to drive again")
+    choose(page, "Bot drives me", "off")
+    wait_for(lambda: server.tab(cid)["session"]["assist"] is None, 15, "my seat back")
