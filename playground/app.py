@@ -7,6 +7,15 @@ injected ``static/pilot.js``. GUI callbacks only queue session commands; the ses
 loop thread draws each tick (``ArenaScene.update`` enters the tab's ``atomic()`` block)
 and refreshes the HUD at 10 Hz.
 
+Demonstrations panel: a REC indicator, this player's recorded rounds and minutes per
+opponent (the recorder's dataset summary, re-read after each saved round), X (or the
+button) discards the last 5 s of the round being recorded, a tag field tags it, "Bot drives
+me" is takeover training (a bot drives my seat, hold T to take over; those decisions are
+recorded with ``takeover=True``), and "Train a bot from my recordings" runs
+``playground train ARENA bc`` in a background process (``playground.clone_training``) with
+a progress bar; the finished checkpoint lands in the models folder and the opponent
+dropdowns are re-listed.
+
 Human vs human: each tab shows a short join code. A second tab that enters it takes seat 1
 of the first tab's match; its keys drive seat 1 and it watches that match from seat 1's
 side. A third tab gets "that match is full".

@@ -12,6 +12,11 @@ spectating, a bot; seat 1 is a bot or another tab's pilot (human vs human). A pi
 controls are read every physics tick, so input latency stays under one tick; a bot decides
 every ``DECISION_INTERVAL`` ticks and its action repeats in between, as in headless play.
 
+Takeover ("bot drives me", ``set_assist``): a pilot seat can carry a bot that drives it;
+while the pilot holds its takeover key (``pilot.takeover``) the person's controls drive
+instead, and the recorded decisions are flagged ``takeover=True`` (corrective labels).
+Curation while recording: ``discard_last(seconds)`` and ``tag_round(tag)``.
+
 Everything that changes the match from outside (GUI callbacks, other threads) goes through
 the command queue and is applied at the start of the next tick under the session lock.
 """
