@@ -831,13 +831,9 @@ class TabUI:
 
 
 def _locked_summary(rec):
-    """``rec.summary()`` under the dataset's commit lock: HDF5 shares one open file between
-    threads of a process, so reading ``main_data.hdf5`` while this process's commit rebuilds
-    it can leave it with only the newest link (seen in the browser test)."""
-    from playground.recorder import _file_lock, _lock_path
-
-    with _file_lock(_lock_path(rec.path)):
-        return rec.summary()
+    """``rec.summary()``, which reads under the dataset's commit lock itself (a read racing
+    this process's commit once left ``main_data.hdf5`` with only the newest link)."""
+    return rec.summary()
 
 
 def _status_text(st: dict[str, float]) -> str:

@@ -621,7 +621,10 @@ class Recorder:
 
         if not (self.path / "data" / _META).exists():
             return None
-        return summary(self.dataset_id, self.root)
+        # under the commit lock: HDF5 shares one open file between the threads of a process,
+        # so reading main_data.hdf5 while this process's commit rebuilds it could lose links
+        with _file_lock(_lock_path(self.path)):
+            return summary(self.dataset_id, self.root)
 
     # ------------------------------------------------------------------ building an episode
     def _episode(self, r: _Round, final_obs, winner, end_cause, score):

@@ -549,3 +549,37 @@ def test_commit_in_a_worker_thread_while_the_next_round_records(tmp_path):
     ds = load_dataset(rec.dataset_id, tmp_path)
     assert [len(e) for e in ds] == [200, 201, 202, 203]
     assert [e.observations[0, 0] for e in ds] == [0, 1, 2, 3]
+
+
+def test_summary_while_this_process_commits_loses_nothing(tmp_path):
+    """A UI thread reading the panel while the loop commits once left main_data.hdf5 with one link."""
+    import threading
+
+    from envs.tank import TankArena
+    from playground.recorder import Recorder
+
+    rec = Recorder(tmp_path, "tank", "race", durable=False)
+    arena, stop, errors = TankArena(), threading.Event(), []
+
+    def reader():
+        while not stop.is_set():
+            try:
+                rec.summary()
+            except Exception as exc:  # noqa: BLE001 - any failure is the finding
+                errors.append(exc)
+
+    t = threading.Thread(target=reader)
+    t.start()
+    try:
+        for i in range(10):
+            arena.reset(i)
+            rec.begin_round(i, 0, "random")
+            for _ in range(20):
+                rec.record(arena.observe(0), np.zeros(4, np.float32))
+                arena.step(np.zeros(4), np.zeros(4))
+            rec.end_round(arena.observe(0), winner=None, end_cause="timeout", score=arena.score())
+    finally:
+        stop.set()
+        t.join(timeout=30)
+    assert errors == []
+    assert rec.summary().episodes == 10
