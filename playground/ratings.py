@@ -1,0 +1,129 @@
+"""One ladder for people and bots: openskill (Plackett-Luce) ratings from the store's games of an arena.
+
+Every counted game of the arena (UI rounds, ``eval`` and ``tournament`` games; abandoned
+rounds are skipped) rates both sides. A side is a *human* when the store's kind is
+``'player'`` (a ``human:NAME`` opponent is the person NAME) and a *bot* when it is
+``'policy'`` (named by its spec); a person and a bot with the same name stay apart.
+
+Anchoring (``anchor_bots=True``, the default): bot-vs-bot games are rated first, fed round
+by round across matches (game k of every match, then game k+1, as
+``Tournament.openskill`` does) so no matchup is rated entirely before another. Then the
+games involving people are fed oldest first; in a person-vs-bot game only the person's
+rating moves and the bot keeps its rating, so a few human games cannot drift the bot scale.
+Person-vs-person games move both people. With ``anchor_bots=False`` every game is fed
+oldest first and moves both sides.
+
+``win_probability`` is openskill's own ``PlackettLuce.predict_win`` for two one-player
+teams, which draws no distinction between sides and counts draws as half.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+from playground.store import HUMAN_PREFIX
+
+_RANKS = {"win": [0, 1], "loss": [1, 0], "draw": [0, 0]}
+
+
+@dataclass(frozen=True)
+class Rating:
+    name: str
+    kind: str  # 'human' | 'bot'
+    mu: float
+    sigma: float
+    ordinal: float  # mu - 3 sigma, the conservative estimate the ladder sorts by
+    games: int  # counted games (abandoned rounds excluded)
+
+
+def _model():
+    from openskill.models import PlackettLuce
+
+    return PlackettLuce()
+
+
+def _side(name: str, kind: str) -> tuple[str, str]:
+    if kind == "player":
+        return ("human", name[len(HUMAN_PREFIX):] if name.startswith(HUMAN_PREFIX) else name)
+    return ("bot", name)
+
+
+def _interleaved(games: list[dict]) -> list[dict]:
+    """Game k of every match (matches in order of first appearance), then game k+1, ..."""
+    groups: dict[object, list[dict]] = defaultdict(list)
+    for g in games:
+        key = g["match_id"] if g["match_id"] is not None else (g["a_name"], g["b_name"])
+        groups[key].append(g)
+    out, k, lists = [], 0, list(groups.values())
+    longest = max((len(v) for v in lists), default=0)
+    while k < longest:
+        out.extend(v[k] for v in lists if k < len(v))
+        k += 1
+    return out
+
+
+def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
+    """Ratings of every person and bot with a counted game in ``arena``, best ordinal first."""
+    rows = [g for g in store.games(arena=arena) if g["outcome"] in _RANKS]
+    if not rows:
+        return []
+    model = _model()
+    ratings: dict[tuple[str, str], object] = {}
+    games: dict[tuple[str, str], int] = defaultdict(int)
+
+    def get(side):
+        if side not in ratings:
+            ratings[side] = model.rating(name=side[1])
+        return ratings[side]
+
+    def play(g: dict, keep_bots: bool) -> None:
+        a, b = _side(g["a_name"], g["a_kind"]), _side(g["b_name"], g["b_kind"])
+        if a == b:
+            return
+        ra, rb = get(a), get(b)
+        [[na], [nb]] = model.rate([[ra], [rb]], ranks=_RANKS[g["outcome"]])
+        mixed = keep_bots and (a[0] != b[0])
+        if not (mixed and a[0] == "bot"):
+            ratings[a] = na
+        if not (mixed and b[0] == "bot"):
+            ratings[b] = nb
+        games[a] += 1
+        games[b] += 1
+
+    if anchor_bots:
+        bots = [g for g in rows if g["a_kind"] == "policy" and g["b_kind"] == "policy"]
+        people = [g for g in rows if not (g["a_kind"] == "policy" and g["b_kind"] == "policy")]
+        for g in _interleaved(bots):
+            play(g, keep_bots=False)
+        for g in people:
+            play(g, keep_bots=True)
+    else:
+        for g in rows:
+            play(g, keep_bots=False)
+
+    out = [
+        Rating(name, kind, float(r.mu), float(r.sigma), float(r.ordinal()), games[(kind, name)])
+        for (kind, name), r in ratings.items()
+    ]
+    out.sort(key=lambda r: (-r.ordinal, -r.games, r.kind, r.name))
+    return out
+
+
+def find(ratings: list[Rating], name: str, kind: str) -> Rating | None:
+    """The rating of ``name`` of ``kind`` ('human'|'bot'), or None when they have no games."""
+    return next((r for r in ratings if r.name == name and r.kind == kind), None)
+
+
+def win_probability(a: Rating, b: Rating) -> float:
+    """Chance that ``a`` beats ``b`` in the next game: openskill's ``PlackettLuce.predict_win``."""
+    model = _model()
+    ra = model.rating(mu=a.mu, sigma=a.sigma)
+    rb = model.rating(mu=b.mu, sigma=b.sigma)
+    return float(model.predict_win([[ra], [rb]])[0])
+
+
+def default_rating(name: str, kind: str) -> Rating:
+    """A newcomer's rating (openskill's prior), for a chance before any game is played."""
+    r = _model().rating(name=name)
+    return Rating(name, kind, float(r.mu), float(r.sigma), float(r.ordinal()), 0)

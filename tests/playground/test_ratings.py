@@ -1,0 +1,89 @@
+"""The people-and-bots ladder on a real SQLite store in tmp_path."""
+
+from __future__ import annotations
+
+import pytest
+
+from playground.ratings import Rating, default_rating, find, leaderboard, win_probability
+from playground.store import Store
+
+
+def _tournament(store: Store, arena: str = "tank") -> None:
+    """heuristic:5 beats random 9 of 10 (one draw); both beat a weaker 'noop' spec."""
+    for a, b, results in (
+        ("heuristic:5", "random", "WWWWDWWWWW"),
+        ("heuristic:5", "noop", "WWWWWWWWWW"),
+        ("random", "noop", "WWWWWLWWWW"),
+    ):
+        mid = store.new_match(arena=arena, a=a, b=b, source="tournament")
+        rows = [({"W": "win", "D": "draw", "L": "loss"}[c], i % 2, i // 2, 100, "") for i, c in enumerate(results)]
+        store.record_games(arena=arena, a_spec=a, b_spec=b, rows=rows, match_id=mid, source="tournament")
+
+
+def test_empty_store_gives_empty_ladder(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        assert leaderboard(store, "tank") == []
+        store.record_round(player="ada", arena="tank", opponent="random", outcome="abandoned")
+        assert leaderboard(store, "tank") == []
+
+
+def test_tournament_winner_ranks_above(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        _tournament(store)
+        store.record_game(arena="sumo", a_spec="random", b_spec="heuristic:5", outcome="win", source="eval")
+        ladder = leaderboard(store, "tank")
+        assert [r.name for r in ladder] == ["heuristic:5", "random", "noop"]
+        assert all(isinstance(r, Rating) and r.kind == "bot" for r in ladder)
+        h = find(ladder, "heuristic:5", "bot")
+        assert h.games == 20
+        assert h.ordinal == pytest.approx(h.mu - 3 * h.sigma)
+        assert win_probability(h, find(ladder, "random", "bot")) > 0.5
+
+
+def test_human_games_do_not_move_anchored_bots(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        _tournament(store)
+        before = find(leaderboard(store, "tank"), "heuristic:5", "bot")
+        for i in range(3):
+            store.record_round(player="ada", arena="tank", opponent="heuristic:5", outcome="win", seed=i)
+        ladder = leaderboard(store, "tank")
+        after = find(ladder, "heuristic:5", "bot")
+        assert after.mu == before.mu and after.sigma == before.sigma
+        assert after.games == before.games + 3
+        ada = find(ladder, "ada", "human")
+        assert ada is not None and ada.games == 3
+        assert ada.mu > default_rating("ada", "human").mu
+        chance = win_probability(ada, after)
+        assert win_probability(default_rating("ada", "human"), after) < chance
+        assert win_probability(after, ada) == pytest.approx(1 - chance)
+        # 3 wins from the newcomer prior do not yet lift ada past a bot anchored by 20 games
+        # (measured: 0.36); two more wins do
+        for i in range(2):
+            store.record_round(player="ada", arena="tank", opponent="heuristic:5", outcome="win", seed=3 + i)
+        ladder = leaderboard(store, "tank")
+        assert find(ladder, "heuristic:5", "bot").mu == before.mu
+        assert win_probability(find(ladder, "ada", "human"), before) > 0.5
+        # without anchoring the same human wins do pull the bot down
+        free = find(leaderboard(store, "tank", anchor_bots=False), "heuristic:5", "bot")
+        assert free.mu < before.mu
+
+
+def test_chance_against_a_beaten_weak_bot(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        _tournament(store)
+        for i in range(3):
+            store.record_round(player="ada", arena="tank", opponent="noop", outcome="win", seed=i)
+        ladder = leaderboard(store, "tank")
+        assert win_probability(find(ladder, "ada", "human"), find(ladder, "noop", "bot")) > 0.5
+
+
+def test_people_apart_from_bots_and_human_opponents(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        store.record_round(player="ada", arena="tank", opponent="human:bob", outcome="win")
+        store.record_round(player="bob", arena="tank", opponent="human:ada", outcome="loss")
+        store.record_round(player="random", arena="tank", opponent="random", outcome="draw")
+        ladder = leaderboard(store, "tank")
+        assert {(r.name, r.kind) for r in ladder} == {("ada", "human"), ("bob", "human"), ("random", "human"), ("random", "bot")}
+        assert ladder[0].name == "ada" and ladder[0].games == 2
+        # a person-vs-person game moves both people
+        assert find(ladder, "bob", "human").mu < default_rating("bob", "human").mu
