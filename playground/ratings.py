@@ -127,3 +127,37 @@ def default_rating(name: str, kind: str) -> Rating:
     """A newcomer's rating (openskill's prior), for a chance before any game is played."""
     r = _model().rating(name=name)
     return Rating(name, kind, float(r.mu), float(r.sigma), float(r.ordinal()), 0)
+
+
+def ladder_markdown(
+    ratings: list[Rating],
+    arena: str,
+    player: str,
+    opponent: str,
+    opponent_kind: str,
+    *,
+    top: int = 10,
+    label=lambda name: name,
+) -> str:
+    """The UI's Leaderboard panel: the top ``top`` ratings and ``player``'s chance against ``opponent``.
+
+    ``opponent_kind`` is 'bot' or 'human'; someone without games gets the newcomer prior
+    (and the line says so). ``label`` shortens bot specs (checkpoint paths) for display.
+    """
+    me = find(ratings, player, "human")
+    them = find(ratings, opponent, opponent_kind)
+    chance = win_probability(me or default_rating(player, "human"), them or default_rating(opponent, opponent_kind))
+    unrated = [n for n, r in ((player, me), (label(opponent), them)) if r is None]
+    note = f" _(no games yet for {', '.join(unrated)}: newcomer rating)_" if unrated else ""
+    lines = [f"Your chance to win the next game vs **{label(opponent)}**: **{100 * chance:.0f}%**{note}", ""]
+    if not ratings:
+        lines.append(f"_no rated games yet in {arena}_")
+        return "\n".join(lines)
+    lines += [f"Ladder of {arena} (openskill ordinal = μ − 3σ)", "",
+              "| # | name | kind | ordinal | games |", "|---|---|---|---|---|"]
+    for i, r in enumerate(ratings[:top], 1):
+        you = " (you)" if r.kind == "human" and r.name == player else ""
+        lines.append(f"| {i} | {label(r.name) if r.kind == 'bot' else r.name}{you} | {r.kind} | {r.ordinal:.1f} | {r.games} |")
+    if len(ratings) > top:
+        lines.append(f"\n_{len(ratings) - top} more not shown_")
+    return "\n".join(lines)

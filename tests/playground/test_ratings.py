@@ -87,3 +87,21 @@ def test_people_apart_from_bots_and_human_opponents(tmp_path):
         assert ladder[0].name == "ada" and ladder[0].games == 2
         # a person-vs-person game moves both people
         assert find(ladder, "bob", "human").mu < default_rating("bob", "human").mu
+
+
+def test_ladder_markdown(tmp_path):
+    from playground.ratings import ladder_markdown
+
+    with Store(tmp_path / "p.sqlite3") as store:
+        assert "no rated games yet in tank" in ladder_markdown(leaderboard(store, "tank"), "tank", "ada", "random", "bot")
+        _tournament(store)
+        for i in range(3):
+            store.record_round(player="ada", arena="tank", opponent="noop", outcome="win", seed=i)
+        ladder = leaderboard(store, "tank")
+        md = ladder_markdown(ladder, "tank", "ada", "noop", "bot", top=2)
+        chance = win_probability(find(ladder, "ada", "human"), find(ladder, "noop", "bot"))
+        assert f"vs **noop**: **{100 * chance:.0f}%**" in md
+        assert "| 1 | heuristic:5 | bot |" in md and "2 more not shown" in md
+        assert "newcomer" not in md
+        md = ladder_markdown(ladder, "tank", "zoe", "noop", "bot")
+        assert "no games yet for zoe" in md and "| ada (you)" not in md
