@@ -5,45 +5,29 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 
 
-def seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a seed is a whole number >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a seed must be >= 0, got {value}")
-    return value
+def _checked(cast: Callable[[str], float], what: str, ok: Callable[[float], bool], rule: str):
+    """A checker that parses with ``cast`` and accepts values for which ``ok`` holds."""
+
+    def check(text: str):
+        try:
+            value = cast(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text}")
+        return value
+
+    check.__name__ = what  # argparse names the type in some messages
+    return check
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def seconds(text: str) -> float:
-    """A finite, positive duration; at least one physics step (1/60 s)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not math.isfinite(value) or value < 1.0 / 60.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 1/60, got {text}")
-    return value
-
-
-def minutes(text: str) -> float:
-    """A finite, positive number of minutes."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of minutes, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number of minutes > 0, got {text}")
-    return value
+seed = _checked(int, "a whole-number seed", lambda v: v >= 0, "a seed must be >= 0")
+positive_int = _checked(int, "a whole number", lambda v: v >= 1, "must be at least 1")
+# a finite duration of at least one physics step (1/60 s)
+seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v) and v >= 1.0 / 60.0,
+                   "must be a finite number of seconds >= 1/60")
+minutes = _checked(float, "a number of minutes", lambda v: math.isfinite(v) and v > 0,
+                   "must be a finite number of minutes > 0")
