@@ -16,6 +16,11 @@ recorded with ``takeover=True``), and "Train a bot from my recordings" runs
 a progress bar; the finished checkpoint lands in the models folder and the opponent
 dropdowns are re-listed.
 
+Leaderboard panel: the arena's openskill ladder of people and bots (``playground.ratings``,
+bots anchored by their bot-vs-bot games), top 10, and my chance to win the next game against
+the current opponent; recomputed off the loop after each recorded round and on an arena or
+opponent change.
+
 Human vs human: each tab shows a short join code. A second tab that enters it takes seat 1
 of the first tab's match; its keys drive seat 1 and it watches that match from seat 1's
 side. A third tab gets "that match is full".
@@ -36,6 +41,7 @@ from viser import _messages
 from envs.registry import ARENAS, arena_class
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
+from playground.ratings import ladder_markdown, leaderboard
 from playground.session import SPEEDS, Session, SessionRunner
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
@@ -190,6 +196,7 @@ class TabUI:
         self._last_state: dict[str, Any] | None = None
         self._opp_by_label: dict[str, str] = {}
         self._touch_buttons: list = []
+        self._ladder_opp: str | None = None  # the opponent the Leaderboard's chance line is about
         self._build_gui()
         self._ensure_scene(arena)
         self.session.viewers.append(self)
@@ -274,6 +281,8 @@ class TabUI:
                 title="Running score vs opponent",
                 aspect=2.0,
             )
+        with gui.add_folder("Leaderboard"):
+            self.ladder_md = gui.add_markdown("_no rated games yet_")
         with gui.add_folder("Spectate", expand_by_default=False):
             self.spec_box = gui.add_dropdown("Seat 0 bot", self._initial_labels, initial_value="heuristic:5")
             self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPEEDS))
@@ -676,6 +685,9 @@ class TabUI:
                 self.notify(f"Round {data['round']}: {outcome.upper()}", cause.replace("_", " "),
                             {"win": "green", "loss": "red"}.get(outcome, "gray"))
             threading.Thread(target=self.refresh_tallies, daemon=True).start()
+        elif kind == "round_start":
+            if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
+                threading.Thread(target=self.refresh_leaderboard, daemon=True).start()
         elif kind == "match_end":
             w = data["winner"]
             wins = data["wins"]
@@ -801,6 +813,27 @@ class TabUI:
             self.plot.data = (np.arange(1, len(y) + 1, dtype=float), y)
         else:
             self.plot.data = (np.zeros(1), np.zeros(1))
+        self.refresh_leaderboard()
+
+    def refresh_leaderboard(self) -> None:
+        """The arena's people-and-bots ladder (``playground.ratings``) and my chance vs the current opponent.
+
+        Runs where ``refresh_tallies`` runs (tab start, worker threads after a round, an arena or
+        opponent change), never on the 60 Hz loop.
+        """
+        store = self.app.store
+        if store is None or self.closed:
+            return
+        session = self.watching
+        opp = session.seats[1 - self.seat]
+        self._ladder_opp = opp.name
+        try:
+            ratings = leaderboard(store, session.arena_name)
+            self.ladder_md.content = ladder_markdown(
+                ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=short_name
+            )
+        except Exception as exc:
+            self.ladder_md.content = f"_leaderboard unavailable: {exc}_"
 
     # -------------------------------------------------------------- test hooks
     def debug_state(self) -> dict[str, Any]:
