@@ -14,7 +14,8 @@ Person-vs-person games move both people. With ``anchor_bots=False`` every game i
 oldest first and moves both sides.
 
 ``win_probability`` is openskill's own ``PlackettLuce.predict_win`` for two one-player
-teams, which draws no distinction between sides and counts draws as half.
+teams: Φ((μa − μb) / sqrt(2β² + σa² + σb²)) with β = 25/6 (checked against openskill 6.2).
+It does not model draws: the two chances sum to 1.
 """
 
 from __future__ import annotations

@@ -37,7 +37,12 @@ def test_tournament_winner_ranks_above(tmp_path):
         h = find(ladder, "heuristic:5", "bot")
         assert h.games == 20
         assert h.ordinal == pytest.approx(h.mu - 3 * h.sigma)
-        assert win_probability(h, find(ladder, "random", "bot")) > 0.5
+        r = find(ladder, "random", "bot")
+        assert win_probability(h, r) > 0.5
+        from statistics import NormalDist
+
+        z = (h.mu - r.mu) / (2 * (25 / 6) ** 2 + h.sigma**2 + r.sigma**2) ** 0.5
+        assert win_probability(h, r) == pytest.approx(NormalDist().cdf(z))
 
 
 def test_human_games_do_not_move_anchored_bots(tmp_path):
