@@ -115,6 +115,9 @@ def open_store(path: str | None, no_db: bool):
 def progress_bar(total: int, enabled: bool, desc: str):
     from tqdm import tqdm
 
+    # no monitor thread: with a second thread alive the worker pool cannot simply fork and
+    # falls back to the slower forkserver start
+    tqdm.monitor_interval = 0
     return tqdm(total=total, unit="game", desc=desc, file=sys.stderr, disable=not enabled, leave=False)
 
 
