@@ -19,6 +19,8 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from agents.evaluation import wilson  # the one binomial Wilson interval; here on the score
+
 Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 MIN_GAMES_FOR_ELO = 2  # fewer games than this give no Elo at all
 
@@ -41,15 +43,7 @@ def wilson_interval(wins: int, draws: int, losses: int, z: float = Z95) -> tuple
     >>> [round(x, 3) for x in wilson_interval(7, 0, 3)]
     [0.397, 0.892]
     """
-    n = wins + draws + losses
-    if n == 0:
-        return 0.0, 1.0
-    p = (wins + 0.5 * draws) / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    centre = (p + z2 / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return wilson(wins + 0.5 * draws, wins + draws + losses, z)
 
 
 def elo_from_score(score: float) -> float | None:
