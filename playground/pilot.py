@@ -76,7 +76,6 @@ KEY_BINDINGS: dict[str, list[Binding]] = {
         _b("KeyS ArrowDown", "force_y", -1.0, "S / ↓", "push down"),
         _b("KeyA ArrowLeft", "force_x", -1.0, "A / ←", "push left"),
         _b("KeyD ArrowRight", "force_x", 1.0, "D / →", "push right"),
-        _b("Space ShiftLeft ShiftRight", "dash", 1.0, "Space / Shift", "dash"),
         _b("Space ShiftLeft ShiftRight", "shove", 1.0, "Space / Shift", "shove"),
     ],
     "soccer": [
@@ -87,10 +86,10 @@ KEY_BINDINGS: dict[str, list[Binding]] = {
         _b("ShiftLeft ShiftRight Space", "boost", 1.0, "Shift / Space", "boost"),
     ],
     "shooter": [
-        _b("KeyW", "move_y", 1.0, "W", "move forward"),
-        _b("KeyS", "move_y", -1.0, "S", "move back"),
-        _b("KeyA", "move_x", -1.0, "A", "strafe left"),
-        _b("KeyD", "move_x", 1.0, "D", "strafe right"),
+        _b("KeyW", "move_y", 1.0, "W", "move up"),
+        _b("KeyS", "move_y", -1.0, "S", "move down"),
+        _b("KeyA", "move_x", -1.0, "A", "move left"),
+        _b("KeyD", "move_x", 1.0, "D", "move right"),
         _b("KeyQ ArrowLeft", "turn", 1.0, "Q / ←", "turn left"),
         _b("KeyE ArrowRight", "turn", -1.0, "E / →", "turn right"),
         _b("Space", "fire", 1.0, "Space", "fire"),
@@ -104,7 +103,7 @@ KEY_BINDINGS: dict[str, list[Binding]] = {
 # Each entry: control -> list of (source, scale); source "a<i>" axis, "b<i>" button.
 PAD_BINDINGS: dict[str, dict[str, list[tuple[str, float]]]] = {
     "tank": {"move_x": [("a0", 1)], "move_y": [("a1", -1)], "turret": [("a2", -1)], "fire": [("b7", 1), ("b0", 1)]},
-    "sumo": {"force_x": [("a0", 1)], "force_y": [("a1", -1)], "dash": [("b7", 1), ("b0", 1)], "shove": [("b7", 1), ("b0", 1)]},
+    "sumo": {"force_x": [("a0", 1)], "force_y": [("a1", -1)], "shove": [("b7", 1), ("b0", 1)]},
     "soccer": {"steer": [("a0", 1)], "throttle": [("b7", 1), ("b6", -1)], "boost": [("b0", 1), ("b5", 1)]},
     "shooter": {
         "move_x": [("a0", 1)], "move_y": [("a1", -1)], "turn": [("a2", -1)],
