@@ -433,7 +433,7 @@ def generate(
             s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
             t_pol.reset(s_t)
             o_pol.reset(s_o)
-            rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec)
+            rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit)
             while not a.done:
                 tick = time.perf_counter()
                 obs = a.observe(seat)
@@ -442,8 +442,10 @@ def generate(
                 theirs = np.asarray(o_pol.act(a.observe(1 - seat)), np.float32)
                 c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
                 events = []
+                c0, c1 = a.controller.validate(c0), a.controller.validate(c1)
                 for _ in range(DECISION_INTERVAL):
-                    events.extend(a.step(c0, c1))
+                    rec.log_step(c0, c1)  # replay log: executed controls of both seats
+                    events.extend(a.step_trusted(c0, c1))
                     if a.done:
                         break
                 reward = 0.0

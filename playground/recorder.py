@@ -280,6 +280,28 @@ class _Columns:
         return self.cols[key][: self.n]
 
 
+class _StepLog:
+    """Growable (steps, 2, C) float32 array of the controls both seats executed, one row per
+    physics step. ``discard_last`` never shortens it: a cut removes decisions from the
+    training data, not from what happened in the match."""
+
+    def __init__(self, n_controls: int, capacity: int = 1024):
+        self.n = 0
+        self.a = np.zeros((capacity, 2, n_controls), np.float32)
+
+    def append(self, c0, c1) -> None:
+        if self.n == len(self.a):
+            grown = np.zeros((2 * len(self.a), *self.a.shape[1:]), np.float32)
+            grown[: self.n] = self.a
+            self.a = grown
+        self.a[self.n, 0] = c0
+        self.a[self.n, 1] = c1
+        self.n += 1
+
+    def array(self) -> np.ndarray:
+        return self.a[: self.n]
+
+
 @dataclasses.dataclass
 class _Round:
     seed: int | None
@@ -291,6 +313,8 @@ class _Round:
     extra: dict[str, Any]
     started_at: str
     cols: _Columns
+    log: _StepLog  # both seats' executed controls per physics step: the replay log
+    time_limit: float | None = None  # the arena's time limit in seconds (None: its default)
     clock: float = 0.0  # game seconds after the last decision
     discarded_s: float = 0.0
     cut_pending: bool = False
@@ -420,9 +444,14 @@ class Recorder:
         tags: Iterable[str] = (),
         input_device: str | None = None,
         dart_level: float | None = None,
+        time_limit: float | None = None,
         **extra: str | int | float | bool,
     ) -> None:
-        """Start recording a round; an unfinished previous round is dropped."""
+        """Start recording a round; an unfinished previous round is dropped.
+
+        ``time_limit`` is the arena's (None: the arena's default); the replay log needs it to
+        rebuild the same arena. Call ``log_step`` once per physics step for a replayable round.
+        """
         if seat not in (0, 1):
             raise ValueError(f"seat must be 0 or 1, got {seat!r}")
         for k, v in extra.items():
@@ -439,7 +468,17 @@ class Recorder:
                 extra=dict(extra),
                 started_at=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                 cols=_Columns(self._column_types),
+                log=_StepLog(self._n_controls),
+                time_limit=None if time_limit is None else float(time_limit),
             )
+
+    def log_step(self, controls_0, controls_1) -> None:
+        """The replay log: the controls both seats executed in one physics step (after DART
+        noise, the rival's too), in seat order. Call it for every step of the round, exactly
+        what went into ``Arena.step``; ``playground.replay`` re-simulates the round from it."""
+        r = self._round
+        if r is not None:
+            r.log.append(controls_0, controls_1)
 
     def record(
         self,
@@ -573,11 +612,12 @@ class Recorder:
                 return None
             try:
                 buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
+                replay = self._replay_image(r)
             except Exception:
                 self._round = r
                 raise
         try:
-            episode_id = self._commit(buffer, meta)
+            episode_id = self._commit(buffer, meta, replay)
         except Exception:
             with self._lock:
                 if self._round is None:
@@ -679,6 +719,16 @@ class Recorder:
             meta[f"extra/{k}"] = v
         return buffer, meta
 
+    def _replay_image(self, r: _Round) -> bytes | None:
+        """The round's replay log as ``.npz`` bytes, or None when nothing was logged."""
+        if r.log.n == 0 or r.seed is None:
+            return None
+        from playground.replay import ReplayLog, encode_log
+
+        limit = self.arena_cls.DEFAULT_TIME_LIMIT if r.time_limit is None else r.time_limit
+        return encode_log(ReplayLog(self.arena, int(self.arena_cls.version), r.seed, r.seat, limit,
+                                    self.decision_interval, r.log.array().copy()))
+
     # ------------------------------------------------------------------ committing
     def _spaces(self):
         return observation_space_for(self.arena_cls), action_space_for(self.arena_cls, "continuous")
@@ -687,7 +737,7 @@ class Recorder:
         spec = gym.spec(GYM_IDS[self.arena])
         return dataclasses.replace(spec, kwargs={**spec.kwargs, "arena": self.arena, "action_mode": "continuous"})
 
-    def _commit(self, buffer, meta: dict[str, Any]) -> int:
+    def _commit(self, buffer, meta: dict[str, Any], replay: bytes | None = None) -> int:
         folder = self.path
         target = self.h5_path
         staging = None
@@ -702,7 +752,7 @@ class Recorder:
                             )
                         staging = folder.parent / f".{folder.name}.new-{os.getpid()}"
                         _rmtree(staging)
-                        episode_id = self._stage_new(staging / "data", buffer, meta)
+                        episode_id = self._stage_new(staging / "data", buffer, meta, replay)
                         os.rename(staging, folder)
                         staging = None
                         self._fsync_dir(folder.parent)
@@ -710,7 +760,7 @@ class Recorder:
                         staging = folder / f".staging-{os.getpid()}"
                         _rmtree(staging)
                         staging.mkdir()
-                        episode_id = self._stage_append(folder / "data", staging, buffer, meta)
+                        episode_id = self._stage_append(folder / "data", staging, buffer, meta, replay)
                         os.replace(staging / _H5, target)
                         os.replace(staging / _META, folder / "data" / _META)
                         # no directory fsync: after a power cut the old pair is still consistent
@@ -731,7 +781,7 @@ class Recorder:
             ) from exc
         return episode_id
 
-    def _stage_new(self, data: Path, buffer, meta) -> int:
+    def _stage_new(self, data: Path, buffer, meta, replay: bytes | None) -> int:
         from minari.dataset.minari_storage import MinariStorage
 
         data.mkdir(parents=True)
@@ -755,14 +805,14 @@ class Recorder:
             }
         )
         (data / _EPISODES).mkdir()
-        self._write_episode(data, 0, buffer, meta)
+        self._write_episode(data, 0, buffer, meta, replay)
         self._write(data / _H5, _links_image(None, 0))
         storage.update_metadata({"total_episodes": 1, "total_steps": len(buffer.rewards)})
         if self.durable:
             _fsync_file(data / _META)
         return 0
 
-    def _stage_append(self, data: Path, staging: Path, buffer, meta) -> int:
+    def _stage_append(self, data: Path, staging: Path, buffer, meta, replay: bytes | None) -> int:
         try:
             saved = json.loads((data / _META).read_text())
         except (OSError, ValueError) as exc:
@@ -778,7 +828,7 @@ class Recorder:
             # an episode left complete but uncounted by a kill between the two renames is adopted
             uncounted = sum(int(f[f"episode_{i}"].attrs.get("total_steps", 0)) for i in range(counted, n))
         (data / _EPISODES).mkdir(exist_ok=True)
-        self._write_episode(data, n, buffer, meta)
+        self._write_episode(data, n, buffer, meta, replay)
         self._write(staging / _H5, _links_image(data / _H5, n))
         saved["total_episodes"] = n + 1
         saved["total_steps"] = int(saved.get("total_steps", 0)) + uncounted + len(buffer.rewards)
@@ -789,13 +839,24 @@ class Recorder:
                 os.fsync(f.fileno())
         return n
 
-    def _write_episode(self, data: Path, n: int, buffer, meta) -> None:
+    def _write_episode(self, data: Path, n: int, buffer, meta, replay: bytes | None = None) -> None:
         """Write episode ``n`` to its own file under a temporary name, then rename it into place.
-        Not yet linked from ``main_data.hdf5``, it is invisible until the commit completes."""
-        final = data / _episode_file(n)
+        Not yet linked from ``main_data.hdf5``, it is invisible until the commit completes.
+
+        The replay log goes beside it first (``episode_<n>.replay.npz``, same temporary-name
+        dance), so a linked episode always has its log; a log left by a commit killed before
+        the episode's rename belongs to an unlinked episode and is replaced (or removed, for a
+        round without a log) by the next commit of that number."""
+        self._replace_file(data / _replay_file(n), replay)
+        self._replace_file(data / _episode_file(n), _episode_image(buffer, meta, n))
+
+    def _replace_file(self, final: Path, image: bytes | None) -> None:
+        if image is None:
+            final.unlink(missing_ok=True)
+            return
         tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
         try:
-            self._write(tmp, _episode_image(buffer, meta, n))
+            self._write(tmp, image)
             os.replace(tmp, final)
         finally:
             tmp.unlink(missing_ok=True)
@@ -820,6 +881,11 @@ class Recorder:
 
 def _episode_file(n: int) -> str:
     return f"{_EPISODES}/episode_{n:06d}.hdf5"
+
+
+def _replay_file(n: int) -> str:
+    """The replay log beside episode ``n`` (``playground.replay``); Minari never reads it."""
+    return f"{_EPISODES}/episode_{n:06d}.replay.npz"
 
 
 def _core_file(source: Path | None, tag: str) -> h5py.File:

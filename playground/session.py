@@ -123,6 +123,7 @@ class Session:
         self._rec_pending = None  # (obs, controls, events, takeover) of the decision in progress
         self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
         self.episodes_saved = 0
+        self.branched: str | None = None  # "play from here": the replayed round this match continues
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
@@ -149,6 +150,9 @@ class Session:
         return self.seats[0].kind == "bot"
 
     def _new_match(self) -> None:
+        if self.branched:  # the replayed arena (its time limit) goes with the branch
+            self.branched = None
+            self.arena = self._new_arena(self.arena_name)
         self.match_id = uuid.uuid4().hex
         self.round_index = 0  # rounds started in this match
         self.round_results: list[int | None] = []  # winner seat per finished round
@@ -378,6 +382,49 @@ class Session:
 
         self.submit(apply)
 
+    # ------------------------------------------------------------------ replay branch ("play from here")
+    def branch(self, arena: Arena, opponent: str, origin: str = "") -> str | None:
+        """Continue a replayed round live (``playground.replay``): ``arena``, re-simulated to
+        the chosen frame with me in seat 0, becomes this match's arena; the bot ``opponent``
+        takes seat 1; after the countdown (the world stays frozen meanwhile) one round plays
+        out from exactly that state. Returns an error message if the bot cannot be built.
+
+        A branched round is neither tallied nor recorded as a demonstration: its start is a
+        replayed position, not a fresh round, so it would skew tallies and ratings, and its
+        episode would have no replayable start. The match is that one round; Rematch (or an
+        arena or opponent change) returns to ordinary rounds."""
+        if arena.name != self.arena_name:
+            return self._report(f"cannot branch a {arena.name} round into a {self.arena_name} match")
+        try:
+            policy = self.policy_factory(opponent, self.arena_name)
+        except Exception as exc:
+            return self._report(f"cannot play from here against {opponent!r}: {exc}")
+
+        def apply() -> None:
+            self._abandon_round()
+            self.paused = False
+            self.speed = 1
+            self.pending_opponent = None
+            if self.seats[0].kind != "pilot":
+                self.seats[0] = self._pilot_seat()
+            self.seats[0].policy, self.seats[0].last, self.seats[0].taking_over = None, None, False
+            self.seats[1] = Seat("bot", policy.spec, policy=policy)
+            policy.reset(int(self.rng.integers(2**31 - 1)))
+            self.arena = arena
+            self.match_id = uuid.uuid4().hex
+            self.round_index, self.round_results, self.match_winner = 1, [], None
+            self.round_seed = int(arena.seed) if isinstance(arena.seed, (int, np.integer)) else -1
+            self.branched = origin or "replay"
+            self.phase = "countdown" if self.countdown_ticks else "playing"
+            self.phase_ticks = self.countdown_ticks
+            self.last_events = []
+            self._rec_pending = None
+            self._emit("branch", origin=self.branched, step=arena.step_count, opponent=policy.spec)
+            self._emit("round_start", round=1, of=1)
+
+        self.submit(apply)
+        return None
+
     def close(self) -> None:
         """The tab went away: a round in progress is recorded as abandoned."""
         with self.lock:
@@ -450,7 +497,11 @@ class Session:
             controls.append(c)
         if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
             self._rec_decision(decide, controls[0], self.seats[0].assisted and self.seats[0].taking_over)
-        events = arena.step_trusted(controls[0], controls[1])
+        # float32, the controller's type: the replay log stores these exact values
+        c0, c1 = np.asarray(controls[0], np.float32), np.asarray(controls[1], np.float32)
+        if self._recorder is not None and self._recorder.recording:
+            self._recorder.log_step(c0, c1)  # replay log: what this physics step executed
+        events = arena.step_trusted(c0, c1)
         self.last_events = events
         if self._rec_pending is not None:
             self._rec_pending[2].extend(events)
@@ -464,10 +515,11 @@ class Session:
         self._rec_end()
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)
-        self._record(outcome)
+        if not self.branched:  # a branched round is not tallied (see ``branch``)
+            self._record(outcome)
         wins = self.round_wins()
         need = self.best_of // 2 + 1
-        if max(wins) >= need or len(self.round_results) >= self.best_of:
+        if self.branched or max(wins) >= need or len(self.round_results) >= self.best_of:
             self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
             if self.pending_opponent is not None:  # a queued switch starts the next match by itself
                 self.phase = "round_over"
@@ -490,7 +542,7 @@ class Session:
 
     def _abandon_round(self) -> None:
         self._rec_abort()
-        if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done:
+        if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched:
             self._record("abandoned")
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
@@ -499,7 +551,7 @@ class Session:
     # ------------------------------------------------------------------ demonstrations
     def _rec_begin(self) -> None:
         self._rec_pending = None
-        if not self.recording or self.recorder_factory is None or self.seats[0].kind != "pilot":
+        if not self.recording or self.recorder_factory is None or self.seats[0].kind != "pilot" or self.branched:
             return
         try:
             rec = self._recorder
@@ -508,7 +560,7 @@ class Session:
             other = self.seats[1]
             tags, self._pending_tags = self._pending_tags, []
             rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}",
-                            tags=tags)
+                            tags=tags, time_limit=self.arena.time_limit)
         except Exception as exc:
             self.recording = False
             self._recorder = None
@@ -620,6 +672,7 @@ class Session:
                 "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,
                 "winner": a.winner,
                 "end_cause": a.end_cause,
+                "branched": self.branched,
             }
 
 

@@ -1,0 +1,256 @@
+"""Replays: recorded rounds re-simulate row for row from their replay logs; bad logs fail
+clearly; "play from here" continues a live session from the replayed state."""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT
+from envs.registry import arena_class
+from playground.demos import DatasetError, generate
+from playground.pilot import TAKEOVER_KEY, KeyMap, PilotInput
+from playground.recorder import Recorder, load_dataset
+from playground.replay import (
+    LOG_SUFFIX,
+    Replayer,
+    ReplayError,
+    check,
+    encode_log,
+    list_rounds,
+    log_path_for,
+    open_round,
+    read_log,
+)
+from playground.session import Session
+
+
+def _all_checks(dataset_id, root, n):
+    reports = [check(open_round(dataset_id, i, root)) for i in range(n)]
+    for r in reports:
+        assert r.ok, r.problems
+        assert r.rows >= 2 and r.first_mismatch is None
+    return reports
+
+
+@pytest.mark.parametrize("arena,dart", [("tank", 0.3), ("sumo", 0.0), ("soccer", 0.1), ("shooter", 0.0)])
+def test_generated_rounds_resimulate_row_for_row_both_seats(tmp_path, arena, dart):
+    g = generate(arena, "heuristic:5", "heuristic:3", 0.12, root=tmp_path, dart=dart, time_limit=4.0, progress=False)
+    assert g.rounds >= 2  # the teacher's seat alternates: seat 0 and seat 1 are both checked
+    reports = _all_checks(g.dataset_id, tmp_path, g.rounds)
+    seats = {open_round(g.dataset_id, i, tmp_path).log.seat for i in range(g.rounds)}
+    assert seats == {0, 1}
+    assert all(r.winner == r.recorded_winner for r in reports)
+
+
+def _session(arena, root, **kw):
+    pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
+    kw.setdefault("opponent", "heuristic:3")
+    s = Session(arena, pilot=pilot, seed=3, best_of=1, countdown=0.05, result_seconds=0.05,
+                recorder_factory=lambda a, p: Recorder(root, a, p, durable=False), **kw)
+    return s, pilot
+
+
+def _run(s, cond, limit=20000):
+    for _ in range(limit):
+        if cond():
+            return
+        s.tick()
+    raise AssertionError("condition not reached")
+
+
+def _wait_saved(s, n, timeout=20):
+    deadline = time.time() + timeout
+    while s.episodes_saved < n and time.time() < deadline:
+        time.sleep(0.02)
+    assert s.episodes_saved >= n
+
+
+def test_live_round_with_keys_between_decisions_and_a_discard_cut_replays(tmp_path):
+    """Pilot keys are read every physics tick, so a key pressed on an odd tick changes the
+    executed controls mid-decision: the log must hold them, or the re-simulation diverges."""
+    s, pilot = _session("tank", tmp_path, round_seconds=4.0)
+    s.set_recording(True)
+    s.rematch()
+    _run(s, lambda: s.phase == "playing" and s.arena.step_count == 31)
+    assert s.arena.step_count % DECISION_INTERVAL == 1
+    pilot.key("KeyW", True)
+    _run(s, lambda: s.arena.step_count == 77)
+    pilot.key("KeyA", True)
+    pilot.key("Space", True)
+    _run(s, lambda: s.arena.step_count == 140)
+    s.discard_last(1.0)  # cut: those decisions leave the training data, not the replay
+    _run(s, lambda: s.arena.step_count == 161)
+    pilot.key("KeyW", False)
+    _run(s, lambda: s.phase == "match_over")
+    _wait_saved(s, 1)
+    did = s._recorder.dataset_id
+    rnd = open_round(did, 0, tmp_path)
+    assert rnd.meta["discarded_s"] >= 0.9
+    ep = next(iter(load_dataset(did, tmp_path).iterate_episodes()))
+    assert np.asarray(ep.infos["cut"]).any()
+    assert rnd.log.steps == s.arena.step_count  # every physics step, the cut ones too
+    assert len(rnd.observations) < rnd.log.steps // DECISION_INTERVAL  # the cut rows are gone
+    r = check(rnd)
+    assert r.ok, r.problems
+    # the log really holds the mid-decision change: step 31 (0-based 31) has W, step 30 not
+    move_y = arena_class("tank").controller.names.index("move_y")
+    assert rnd.log.controls[30, 0, move_y] == 0.0 and rnd.log.controls[31, 0, move_y] == 1.0
+
+
+def test_takeover_round_replays(tmp_path):
+    s, pilot = _session("sumo", tmp_path, round_seconds=3.0)
+    assert s.set_assist("heuristic:2") is None
+    s.set_recording(True)
+    s.rematch()
+    _run(s, lambda: s.phase == "playing" and s.arena.step_count == 45)
+    pilot.key(TAKEOVER_KEY, True)
+    pilot.key("KeyD", True)
+    _run(s, lambda: s.arena.step_count == 97)
+    pilot.key(TAKEOVER_KEY, False)
+    _run(s, lambda: s.phase == "match_over")
+    _wait_saved(s, 1)
+    rnd = open_round(s._recorder.dataset_id, 0, tmp_path)
+    assert int(rnd.meta["takeover_steps"]) > 0
+    r = check(rnd)
+    assert r.ok, r.problems
+
+
+def _generated(tmp_path, arena="tank", minutes=0.1):
+    g = generate(arena, "heuristic:5", "random", minutes, root=tmp_path, time_limit=3.0, progress=False)
+    return g, tmp_path / g.dataset_id / "data"
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_round_without_a_log_says_it_predates_replays_and_nothing_else_changes(tmp_path):
+    g, data = _generated(tmp_path)
+    log = log_path_for(data, 1)
+    assert log.name == "episode_000001" + LOG_SUFFIX and log.exists()
+    log.unlink()
+    before = _digest(data)
+    with pytest.raises(ReplayError) as e:
+        open_round(g.dataset_id, 1, tmp_path)
+    assert str(log) in str(e.value) and "before replays existed" in str(e.value)
+    assert _digest(data) == before
+    assert check(open_round(g.dataset_id, 0, tmp_path)).ok  # the others still replay
+    assert [r["replayable"] for r in list_rounds(g.dataset_id, tmp_path)][:2] == [True, False]
+    assert load_dataset(g.dataset_id, tmp_path).total_episodes == g.rounds  # Minari is unaffected
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "wrong_shape", "nan"])
+def test_a_corrupt_log_fails_naming_the_file_and_touches_nothing(tmp_path, damage):
+    g, data = _generated(tmp_path)
+    log = log_path_for(data, 0)
+    raw = log.read_bytes()
+    if damage == "truncate":
+        log.write_bytes(raw[: len(raw) // 2])
+    elif damage == "garbage":
+        log.write_bytes(b"not a zip at all" * 10)
+    else:
+        good = read_log(log)
+        bad = good.controls[:, :, :2] if damage == "wrong_shape" else np.where(good.controls == 0, np.nan, good.controls).astype(np.float32)
+        log.write_bytes(encode_log(type(good)(**{**good.__dict__, "controls": bad})))
+    before = _digest(data)
+    with pytest.raises(ReplayError) as e:
+        open_round(g.dataset_id, 0, tmp_path)
+    assert str(e.value).startswith(str(log))
+    assert _digest(data) == before
+    assert check(open_round(g.dataset_id, 1, tmp_path)).ok
+
+
+def test_unknown_episode_and_dataset_are_clear_errors(tmp_path):
+    g, _ = _generated(tmp_path)
+    with pytest.raises(DatasetError, match=f"no episode 99; it holds episodes 0..{g.rounds - 1}"):
+        open_round(g.dataset_id, 99, tmp_path)
+    with pytest.raises(DatasetError, match="no such dataset"):
+        open_round("playground/tank/nobody-v0", 0, tmp_path)
+
+
+def test_a_log_left_by_a_killed_commit_is_replaced_or_removed(tmp_path):
+    """A kill between the log's rename and the episode's leaves a log of an unlinked episode;
+    the next commit of that number must not leave it beside a different round."""
+    g, data = _generated(tmp_path, minutes=0.05)
+    n = g.rounds
+    stale = data / "episodes" / f"episode_{n:06d}{LOG_SUFFIX}"
+    stale.write_bytes(b"left by a killed commit")
+    rec = Recorder(tmp_path, "tank", g.dataset_id.split("/")[-1].rsplit("-v", 1)[0], durable=False)
+    assert rec.dataset_id == g.dataset_id
+    a = arena_class("tank")(time_limit=1.0)
+    a.reset(5)
+    rec.begin_round(seed=5, seat=0, opponent="random")  # a caller that logs nothing
+    while not a.done:
+        rec.record(a.observe(0), a.controller.neutral(), info={"step": a.step_count + 2})
+        a.step(a.controller.neutral(), a.controller.neutral())
+        a.step(a.controller.neutral(), a.controller.neutral())
+    rec.end_round(a.observe(0), winner=a.winner, end_cause=a.end_cause, score=a.score())
+    assert not stale.exists()
+    with pytest.raises(ReplayError, match="before replays existed"):
+        open_round(g.dataset_id, n, tmp_path)
+
+
+def test_frames_and_arena_at_agree_and_seeking_is_a_resimulation(tmp_path):
+    g, _ = _generated(tmp_path, arena="shooter")
+    rnd = open_round(g.dataset_id, 0, tmp_path)
+    rep = Replayer(rnd.log)
+    frames = rep.frames()
+    assert len(frames) == rnd.log.steps + 1
+    assert frames[-1]["done"] and frames[0]["time"] == 0.0
+    assert frames[-1]["time"] == pytest.approx(rnd.log.steps * PHYSICS_DT)
+    for k in (0, 1, rnd.log.steps // 2, rnd.log.steps):
+        a = rep.arena_at(k)
+        assert a.step_count == k
+        assert _same(a.render_state(), frames[k]["render"])
+    with pytest.raises(ValueError):
+        rep.arena_at(rnd.log.steps + 1)
+
+
+def _same(a, b) -> bool:
+    from playground.app import _same as same
+
+    return same(a, b)
+
+
+def test_play_from_here_continues_live_from_the_replayed_state_and_is_not_tallied(tmp_path):
+    from playground.store import Store
+
+    g, _ = _generated(tmp_path)
+    rnd = open_round(g.dataset_id, 0, tmp_path)  # seat 0
+    assert rnd.log.seat == 0
+    k = rnd.log.steps // 2
+    arena = Replayer(rnd.log).arena_at(k)
+    want = arena.render_state()
+    store = Store(tmp_path / "t.sqlite3")
+    try:
+        s, pilot = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
+        s.store = store
+        s.set_recording(True)
+        assert s.branch(arena, "heuristic:4", origin=rnd.label) is None
+        s.tick()
+        snap = s.snapshot()
+        assert snap["branched"] == rnd.label and snap["phase"] == "countdown" and snap["step"] == k
+        assert snap["seats"][1]["name"] == "heuristic:4"
+        assert _same(s.render_state(), want), "the branch starts at the replayed frame"
+        pilot.key("KeyW", True)
+        _run(s, lambda: s.phase == "playing" and s.arena.step_count > k + 10)
+        assert not _same(s.render_state(), want)
+        _run(s, lambda: s.phase == "match_over")
+        assert s.arena.done and len(s.round_results) == 1
+        assert store.games() == [] and s.rounds_recorded == 0  # not tallied
+        time.sleep(0.2)
+        assert s.episodes_saved == 0  # not recorded either
+        s.rematch()
+        s.tick()
+        assert s.snapshot()["branched"] is None and s.arena.step_count == 0  # ordinary rounds again
+        assert s.arena.time_limit == 5.0
+        assert s.branch(arena_class("sumo")(), "random") is not None  # another arena: refused
+        assert s.branch(arena, "heuristic:9") is not None  # a bad bot: refused, said why
+    finally:
+        store.close()
