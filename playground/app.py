@@ -21,6 +21,11 @@ bots anchored by their bot-vs-bot games), top 10, and my chance to win the next 
 the current opponent; recomputed off the loop after each recorded round and on an arena or
 opponent change.
 
+Replay folder (``playground.replay_ui``): a recorded round of this arena re-simulated from
+its replay log on a timeline (play, pause, scrub, 0.25x..4x); "Play from here" continues
+the match live from the shown frame against a chosen bot (``Session.branch``). While a
+replay shows, the tab's own match is paused and not drawn.
+
 Human vs human: each tab shows a short join code. A second tab that enters it takes seat 1
 of the first tab's match; its keys drive seat 1 and it watches that match from seat 1's
 side. A third tab gets "that match is full".
@@ -42,6 +47,7 @@ from envs.registry import ARENAS, arena_class
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
+from playground.replay_ui import ReplayPanel
 from playground.session import SPEEDS, Session, SessionRunner
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
@@ -74,8 +80,10 @@ class PlaygroundApp:
         countdown: float = 3.0,
         result_seconds: float = 2.5,
         demos_root=None,
+        initial_replay: tuple[str, int] | None = None,
     ):
         self.server = server
+        self.initial_replay = initial_replay  # (dataset id, episode): `playground demos replay` opens tabs at it
         self.demos_root = demos_root  # None: the recorder's default datasets folder
         self.inputs = inputs
         self.store = store
@@ -131,7 +139,8 @@ class PlaygroundApp:
         out = {}
         for cid, tab in tabs:
             out[str(cid)] = tab.debug_state()
-        return {"tabs": out, "time": time.time(), "rejected_input_connections": self.inputs.rejected}
+        return {"tabs": out, "time": time.time(), "rejected_input_connections": self.inputs.rejected,
+                "initial_replay": list(self.initial_replay) if self.initial_replay else None}
 
     def test_command(self, q: dict[str, str]) -> dict[str, Any]:
         with self.lock:
@@ -212,6 +221,8 @@ class TabUI:
         self.runner.start()
         self.refresh_tallies()
         threading.Thread(target=self._restore_name, daemon=True).start()
+        if self.app.initial_replay is not None:  # replay hook (playground.replay_ui)
+            threading.Thread(target=self.replay.open_initial, args=self.app.initial_replay, daemon=True).start()
 
     def _restore_name(self) -> None:
         """The player name lives in the browser's localStorage, so a reload keeps it."""
@@ -269,6 +280,7 @@ class TabUI:
             self.train_btn = gui.add_button("Train a bot from my recordings", hint="Behavioural cloning from your dataset, in the background; the bot joins the opponent list")
             self.train_bar = gui.add_progress_bar(0.0, visible=False)
             self.train_md = gui.add_markdown("")
+        self.replay = ReplayPanel(self)  # the "Replay" folder: timeline and play from here
         with gui.add_folder("Controls"):
             self.controls_md = gui.add_markdown(self.pilot.keymap.markdown())
             self.touch_folder = gui.add_folder("Touch buttons", expand_by_default=False)
@@ -625,6 +637,7 @@ class TabUI:
         if self.host is not None:
             self.leave()
         self.session.viewers.clear()
+        self.replay.close()
         self.runner.stop()
         self.session.close()  # records a round in progress as abandoned
         self.app.inputs.unregister(self.token)
@@ -637,7 +650,7 @@ class TabUI:
 
     # -------------------------------------------------------------- viewer protocol (loop thread)
     def on_frame(self, session: Session, state: dict[str, Any]) -> None:
-        if self.closed or session is not self.watching:
+        if self.closed or session is not self.watching or self.replay.showing:  # a replay draws itself
             return
         if session.arena_name != self.scene_arena:
             self._ensure_scene(session.arena_name)
@@ -774,6 +787,8 @@ class TabUI:
             lines[0] += " · ● REC"
         if snap["assist"]:
             lines[0] += " · ✋ TAKEOVER" if self.pilot.takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
+        if snap.get("branched"):
+            lines[0] += " · ⑂ from replay (not tallied)"
         if snap["pending_opponent"]:
             lines.append(f"_next round: {short_name(snap['pending_opponent'])}_")
         if snap["spectating"]:
@@ -860,6 +875,7 @@ class TabUI:
             "training": self.training.status() if self.training is not None else None,
             "opponent_options": list(self.opp_box.options),
             "camera": _camera(self.client),
+            "replay": _jsonable(self.replay.debug_state()),
         }
 
 

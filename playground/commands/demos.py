@@ -1,4 +1,4 @@
-"""``playground demos``: list, show, export, delete and generate demonstration datasets."""
+"""``playground demos``: list, show, export, delete, replay and generate demonstration datasets."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from agents.specs import valid_spec_help
 from envs.registry import ARENAS, arena_class
@@ -17,7 +18,7 @@ from playground import argtypes
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demos",
-        help="list, show, export, delete or generate recorded demonstrations (Minari datasets)",
+        help="list, show, export, delete, replay or generate recorded demonstrations (Minari datasets)",
         description=(
             "Demonstrations are Minari datasets (HDF5), one per arena and player, id "
             "playground/<arena>/<player>-v<N>, under the datasets root (default "
@@ -52,6 +53,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("dataset_id", metavar="ID")
     a.add_argument("--yes", action="store_true", help="do not ask for confirmation")
     a.set_defaults(func=run_delete)
+
+    a = add(
+        "replay",
+        "replay a recorded round in the browser (timeline, play from here), or --check it headless",
+        description=(
+            "Open the web UI at a recorded round's replay: a timeline to play, pause, scrub and "
+            "change speed, and 'Play from here' to continue the match live against a bot from "
+            "any frame. The round is re-simulated from its replay log (the seed and both seats' "
+            "executed controls, kept beside each episode). With --check, re-simulate headless "
+            "instead and compare every recorded observation row, the winner and the score with "
+            "the recording: exit 0 if they match, 1 if not. Rounds recorded before replays "
+            "existed have no log and are reported as such."
+        ),
+    )
+    a.add_argument("dataset_id", metavar="DATASET", help="dataset id (see `playground demos list`), folder or HDF5 file")
+    a.add_argument("--episode", default=None, metavar="N",
+                   help="episode to replay (default: the newest); with --check also 'all'")
+    a.add_argument("--check", action="store_true", help="re-simulate headless and report whether it matches the recording")
+    a.add_argument("--json", action="store_true", help="with --check: print one JSON object")
+    a.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
+    a.add_argument("--port", type=int, default=8080, help="HTTP port of the UI (default: 8080)")
+    a.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
+    a.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)
+    a.set_defaults(func=run_replay)
 
     a = add(
         "generate",
@@ -173,6 +198,61 @@ def run_delete(args: argparse.Namespace) -> int:
     folder = delete(args.dataset_id, root)
     print(f"deleted {folder}")
     return 0
+
+
+def _episodes(arg: str | None, n: int, allow_all: bool) -> list[int]:
+    if n == 0:
+        raise CliError("the dataset holds no episodes")
+    if arg is None:
+        return [n - 1]
+    if arg == "all":
+        if not allow_all:
+            raise CliError("--episode all works with --check only; the browser opens one round")
+        return list(range(n))
+    try:
+        ep = int(arg)
+    except ValueError:
+        raise CliError(f"--episode must be an episode number or 'all', got {arg!r}") from None
+    if not 0 <= ep < n:
+        raise CliError(f"--episode {ep}: the dataset holds episodes 0..{n - 1}")
+    return [ep]
+
+
+@_guard
+def run_replay(args: argparse.Namespace) -> int:
+    from playground.demos import summary
+    from playground.replay import ReplayError, check, open_round
+
+    s = summary(args.dataset_id, args.root)
+    episodes = _episodes(args.episode, s.episodes, args.check)
+    try:
+        rounds = [open_round(args.dataset_id, ep, args.root) for ep in episodes]
+    except ReplayError as exc:
+        raise CliError(str(exc)) from None
+    if not args.check:
+        from playground.commands import serve
+
+        rnd = rounds[0]
+        print(f"replay of {rnd.label} ({rnd.meta.get('opponent', '?')}, {rnd.meta.get('outcome', '?')}, "
+              f"{rnd.log.seconds:.1f} s): every tab opens at it", flush=True)
+        ns = argparse.Namespace(
+            host=args.host, port=args.port, arena=s.arena, opponent="heuristic:3", db=args.db, best_of=5,
+            round_seconds=None, countdown=3.0, result_seconds=2.5, demos_dir=args.root,
+            test_hooks=args.test_hooks, replay=(s.dataset_id, rnd.episode_id),
+        )
+        return serve.run(ns)
+    reports = [check(r) for r in rounds]
+    bad = [r for r in reports if not r.ok]
+    if args.json:
+        print(json.dumps({"dataset_id": s.dataset_id, "ok": not bad, "rounds": [r.as_dict() for r in reports]}))
+    else:
+        for r in reports:
+            verdict = "matches the recording" if r.ok else "DIFFERS: " + "; ".join(r.problems)
+            print(f"{r.label}: {r.steps} physics steps, {r.rows} observation rows, winner {r.winner}, "
+                  f"score {r.score[0]:g}-{r.score[1]:g}: {verdict}  ({r.steps / max(r.seconds, 1e-9):,.0f} steps/s)")
+        if len(reports) > 1:
+            print(f"{len(reports) - len(bad)} of {len(reports)} rounds match")
+    return 1 if bad else 0
 
 
 @_guard

@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     app = PlaygroundApp(
         server, inputs, store, arena=args.arena, opponent=args.opponent, best_of=args.best_of,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
-        demos_root=args.demos_dir,
+        demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
     )
     app_ref["app"] = app
 

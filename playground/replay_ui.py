@@ -1,0 +1,328 @@
+"""The "Replay" folder of a tab: watch a recorded round on a timeline, then play on from any frame.
+
+Choose a dataset (this arena's; this player's first) and a round (episode id, date,
+opponent, outcome, length), press *Open replay*: the round is re-simulated from its replay
+log (``playground.replay``) once, in a GUI worker thread, keeping every frame's render
+state, so the timeline is a lookup: *▶ Play* / *⏸ Pause*, the *Time (s)* slider scrubs, the
+speed buttons set 0.25x..4x, and the HUD shows ``REPLAY`` with current time / duration.
+While a replay shows, the tab's own match is paused and its frames are not drawn
+(``TabUI.on_frame`` asks ``showing``); *Back to my match* resumes it.
+
+*Play from here*: the arena is re-simulated to the current frame and handed to the tab's
+session (``Session.branch``) with me in seat 0 against the bot chosen in *Play from here
+vs* (the same entries as the Opponent dropdown); after the countdown the match goes on live
+from exactly that state. Branched rounds are neither tallied nor recorded (see
+``Session.branch``). Rounds recorded in seat 1 (``demos generate`` alternates seats) replay,
+but play from here needs a seat-0 round: the tab's pilot always sits in seat 0.
+
+Threads: GUI callbacks set fields under ``lock`` (and do the one-off re-simulation); one
+playback thread per open replay advances the frame at 60 Hz and draws it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import TYPE_CHECKING, Any
+
+from playground.opponents import short_name
+
+if TYPE_CHECKING:  # pragma: no cover
+    from playground.app import TabUI
+
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
+FPS = 60.0
+SLIDER_STEP = 0.05  # seconds
+NONE = "(none)"
+
+
+def _clock(t: float) -> str:
+    return f"{int(t // 60)}:{t % 60:04.1f}"
+
+
+def _speed_label(s: float) -> str:
+    return f"{s:g}×"
+
+
+class ReplayPanel:
+    def __init__(self, tab: TabUI):
+        self.tab = tab
+        self.lock = threading.Lock()
+        self.rnd = None  # playground.replay.RecordedRound
+        self.replayer = None
+        self.frames: list[dict[str, Any]] | None = None
+        self.pos = 0.0  # frame position (fractional while playing slower than 1x)
+        self.playing = False
+        self.speed = 1.0
+        self.showing = False
+        self.drawn: int | None = None  # frame index last sent to the scene
+        self.branch_step: int | None = None  # the frame the last "play from here" started at
+        self._redraw_until = 0.0
+        self._episodes: dict[str, int] = {}
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        gui = tab.client.gui
+        with gui.add_folder("Replay", expand_by_default=False):
+            self.dataset_box = gui.add_dropdown("Replay dataset", [NONE], hint="Recorded datasets of this arena")
+            self.round_box = gui.add_dropdown("Replay round", [NONE], hint="episode · date · opponent · outcome · length")
+            self.list_btn = gui.add_button("List recorded rounds")
+            self.open_btn = gui.add_button("Open replay")
+            self.info_md = gui.add_markdown("_list the recorded rounds, pick one and open it_")
+            self.play_box = gui.add_button_group("Playback", ("▶ Play", "⏸ Pause"))
+            self.slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=SLIDER_STEP, initial_value=0.0, disabled=True)
+            self.speed_box = gui.add_button_group("Replay speed", tuple(_speed_label(s) for s in SPEEDS))
+            labels = list(tab.opp_box.options)
+            self.branch_box = gui.add_dropdown("Play from here vs", labels, initial_value=tab.opp_box.value)
+            self.branch_btn = gui.add_button("Play from here", hint="Continue the match live from this frame, me in my recorded seat")
+            self.back_btn = gui.add_button("Back to my match")
+
+        @self.list_btn.on_click
+        def _(_e) -> None:
+            self.list_datasets()
+
+        @self.dataset_box.on_update
+        def _(_e) -> None:
+            self.list_rounds()
+
+        @self.open_btn.on_click
+        def _(_e) -> None:
+            ep = self._episodes.get(self.round_box.value)
+            if ep is None:
+                self.tab.notify("No round chosen", "List the recorded rounds and pick one.", "yellow")
+                return
+            self.open(self.dataset_box.value, ep)
+
+        @self.play_box.on_click
+        def _(e) -> None:
+            self.set_playing(e.target.value.startswith("▶"))
+
+        @self.speed_box.on_click
+        def _(e) -> None:
+            self.set_speed(float(e.target.value.rstrip("×")))
+
+        @self.slider.on_update
+        def _(e) -> None:
+            if e.client is None:  # our own playback moving the slider
+                return
+            self.seek(float(self.slider.value))
+
+        @self.branch_btn.on_click
+        def _(_e) -> None:
+            label = self.branch_box.value
+            self.play_from_here(self.tab._opp_by_label.get(label, label))
+
+        @self.back_btn.on_click
+        def _(_e) -> None:
+            self.back()
+
+    # -------------------------------------------------------------- choosing
+    def list_datasets(self) -> None:
+        from playground.demos import scan
+        from playground.recorder import dataset_id_for
+
+        tab = self.tab
+        arena = tab.session.arena_name
+        try:
+            found = [s for s in scan(tab.app.demos_root) if s.ok and s.arena == arena and s.episodes]
+        except Exception as exc:
+            self.info_md.content = f"_cannot list datasets: {exc}_"
+            return
+        ids = [s.dataset_id for s in found]
+        mine = dataset_id_for(arena, tab.player)
+        ids.sort(key=lambda d: (not d.startswith(mine.rsplit("-v", 1)[0] + "-v"), d))
+        self.branch_box.options = list(tab.opp_box.options)
+        if not ids:
+            self.dataset_box.options = [NONE]
+            self.round_box.options = [NONE]
+            self.info_md.content = f"_no recorded rounds in {arena} yet: tick *Record demos* and play_"
+            return
+        self.dataset_box.options = ids
+        self.dataset_box.value = ids[0]
+        self.list_rounds()
+
+    def list_rounds(self) -> None:
+        from playground.replay import describe, list_rounds
+
+        ds = self.dataset_box.value
+        if ds == NONE:
+            return
+        try:
+            rows = list_rounds(ds, self.tab.app.demos_root)
+        except Exception as exc:
+            self.info_md.content = f"_cannot read {ds}: {exc}_"
+            return
+        self._episodes = {describe(r): r["episode"] for r in reversed(rows)}
+        labels = list(self._episodes) or [NONE]
+        self.round_box.options = labels
+        self.round_box.value = labels[0]
+        self.info_md.content = f"{len(rows)} round{'s' if len(rows) != 1 else ''} in `{ds}`; pick one and open it"
+
+    # -------------------------------------------------------------- opening and playback
+    def open(self, dataset: str, episode: int) -> bool:
+        """Re-simulate the round and show it paused at its start. False (and a notification) if it cannot."""
+        from playground.replay import Replayer, open_round
+
+        tab = self.tab
+        if tab.host is not None:
+            tab.notify("In a friend's match", "Leave the joined match to watch a replay.", "yellow")
+            return False
+        try:
+            rnd = open_round(dataset, episode, tab.app.demos_root)
+            replayer = Replayer(rnd.log, rnd.log_path)
+            frames = replayer.frames()
+        except Exception as exc:
+            tab.notify("Cannot replay", str(exc), "red")
+            self.info_md.content = f"_cannot replay: {exc}_"
+            return False
+        if rnd.log.arena != tab.session.arena_name:
+            tab.change_arena(rnd.log.arena)  # the live match follows; the replay draws its own arena
+        tab.session.set_paused(True)
+        with self.lock:
+            self.rnd, self.replayer, self.frames = rnd, replayer, frames
+            self.pos, self.playing, self.drawn = 0.0, False, None
+            self.showing = True
+            self._redraw_until = time.monotonic() + 0.5  # outlast a live frame drawn meanwhile
+        tab._ensure_scene(rnd.log.arena)
+        duration = (len(frames) - 1) / FPS
+        self.slider.max = max(SLIDER_STEP, round(duration / SLIDER_STEP) * SLIDER_STEP)
+        self.slider.value = 0.0
+        self.slider.disabled = False
+        m = rnd.meta
+        seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1: play from here needs a seat-0 round"
+        self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
+                                f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
+        if self._thread is None or not self._thread.is_alive():
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name=f"replay-{tab.client.client_id}", daemon=True)
+            self._thread.start()
+        return True
+
+    def set_playing(self, on: bool) -> None:
+        with self.lock:
+            if self.frames is None:
+                return
+            if on and self.pos >= len(self.frames) - 1:
+                self.pos = 0.0  # play at the end starts over
+            self.playing = bool(on)
+
+    def set_speed(self, speed: float) -> None:
+        if speed in SPEEDS:
+            with self.lock:
+                self.speed = speed
+
+    def seek(self, seconds: float) -> None:
+        with self.lock:
+            if self.frames is None:
+                return
+            self.pos = float(min(max(0.0, seconds * FPS), len(self.frames) - 1))
+
+    def back(self) -> None:
+        """Close the replay; the tab's own match resumes."""
+        with self.lock:
+            was = self.showing
+            self.showing, self.playing = False, False
+        self.slider.disabled = True
+        if was:
+            self.tab._last_state = None  # redraw the live match
+            self.tab._last_hud = ""
+            self.tab.session.set_paused(False)
+
+    def play_from_here(self, spec: str) -> None:
+        tab = self.tab
+        with self.lock:
+            rnd, replayer, k = self.rnd, self.replayer, int(self.pos)
+            showing = self.showing
+        if not showing or rnd is None:
+            tab.notify("No replay open", "Open a replay first.", "yellow")
+            return
+        if rnd.log.seat != 0:
+            tab.notify("Seat 1 round", "Play from here needs a round recorded in seat 0 (your seat in this tab).", "yellow")
+            return
+        arena = replayer.arena_at(k)
+        if arena.done:
+            tab.notify("The round is over", "Scrub back to a frame before the end.", "yellow")
+            return
+        err = tab.session.branch(arena, spec, origin=f"{rnd.label} at {_clock(k / FPS)}")
+        if err:
+            tab.notify("Cannot play from here", err, "red")
+            return
+        with self.lock:
+            self.showing, self.playing = False, False
+            self.branch_step = k
+        self.slider.disabled = True
+        tab._last_state = None
+        tab._last_hud = ""
+        tab.notify("Playing from here", f"{short_name(spec)} takes the other seat at {_clock(k / FPS)}.", "green")
+
+    def open_initial(self, dataset: str, episode: int) -> None:
+        """``playground demos replay``: every tab opens at that round."""
+        self.list_datasets()
+        if dataset in self.dataset_box.options:
+            self.dataset_box.value = dataset
+            label = next((lb for lb, ep in self._episodes.items() if ep == episode), None)
+            if label is not None:
+                self.round_box.value = label
+        self.open(dataset, episode)
+
+    def close(self) -> None:
+        self._stop.set()
+
+    def _run(self) -> None:
+        period = 1.0 / FPS
+        deadline = time.perf_counter()
+        n = 0
+        while not self._stop.is_set() and not self.tab.closed:
+            with self.lock:
+                frames, showing = self.frames, self.showing
+                if showing and frames is not None and self.playing:
+                    self.pos = min(self.pos + self.speed, len(frames) - 1)
+                    if self.pos >= len(frames) - 1:
+                        self.playing = False
+                k = int(self.pos)
+                playing, speed = self.playing, self.speed
+                redraw = time.monotonic() < self._redraw_until
+            if showing and frames is not None:
+                try:
+                    self._draw(frames, k, playing, speed, redraw, n)
+                except Exception as exc:  # keep the thread alive; say what broke
+                    print(f"playground: replay draw error: {exc!r}")
+                n += 1
+            deadline += period
+            delay = deadline - time.perf_counter()
+            if delay < -5 * period:
+                deadline = time.perf_counter()
+            elif delay > 0:
+                self._stop.wait(delay)
+
+    def _draw(self, frames, k: int, playing: bool, speed: float, redraw: bool, n: int) -> None:
+        tab = self.tab
+        scene = tab.scene
+        if scene is not None and (k != self.drawn or redraw):
+            scene.update(frames[k]["render"])
+            self.drawn = k
+        if n % 6 == 0 or redraw:  # HUD and slider at 10 Hz
+            f = frames[k]
+            duration = (len(frames) - 1) / FPS
+            me = self.rnd.log.seat
+            text = (f"⏮ **REPLAY** {'▶' if playing else '⏸'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
+                    f"**{self.rnd.meta.get('player', 'me')}** (seat {me}): score {f['score'][me]:g} · "
+                    f"**{short_name(str(self.rnd.meta.get('opponent', '?')))}**: score {f['score'][1 - me]:g}")
+            if f["done"]:
+                w = f["winner"]
+                text += "  \n" + ("draw" if w is None else "won" if w == me else "lost")
+            if tab.hud.content != text:
+                tab.hud.content = text
+            if playing:
+                self.slider.value = round(f["time"] / SLIDER_STEP) * SLIDER_STEP
+
+    # -------------------------------------------------------------- test hooks
+    def debug_state(self) -> dict[str, Any]:
+        with self.lock:
+            frames, k = self.frames, int(self.pos)
+            out = {"showing": self.showing, "playing": self.playing, "speed": self.speed, "frame": k,
+                   "drawn": self.drawn, "episode": None, "dataset": None, "frames": 0}
+            if frames is not None:
+                out.update(episode=self.rnd.episode_id, dataset=self.rnd.dataset_id, frames=len(frames),
+                           time=frames[k]["time"], render=frames[self.drawn if self.drawn is not None else k]["render"],
+                           branch_step=self.branch_step, seat=self.rnd.log.seat)
+            return out

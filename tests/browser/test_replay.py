@@ -1,0 +1,101 @@
+"""Replay in the browser: record a short round, open its replay, scrub and play the timeline,
+then "Play from here" against a bot and check the live match starts from that frame."""
+
+from __future__ import annotations
+
+import time
+
+from pgb import ServerProc, gui_input, open_tab, wait_for
+
+
+def _replay(server, cid) -> dict:
+    return (server.tab(cid) or {}).get("replay") or {}
+
+
+def _tank0(render) -> tuple[float, float]:
+    t = render["tanks"][0]
+    return (round(float(t["x"]), 5), round(float(t["y"]), 5))
+
+
+def _scrub(page, server, cid, seconds: float) -> dict:
+    box = gui_input(page, "Time (s)")
+    box.fill(f"{seconds:g}")
+    box.press("Enter")
+    frame = int(round(seconds * 60))
+    return wait_for(lambda: (r := _replay(server, cid)).get("drawn") == frame and r, 15, f"frame {frame} drawn")
+
+
+def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
+    data = tmp_path / "data"
+    s = ServerProc(tmp_path / "t.sqlite3", "--opponent", "random", "--round-seconds", "3", "--best-of", "9",
+                   "--countdown", "1.5", "--result-seconds", "0.5", env={"XDG_DATA_HOME": str(data)})
+    try:
+        page, cid = open_tab(browser, s)
+        # record one round while driving (W held, a turn in the middle)
+        gui_input(page, "Record demos").check()
+        wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
+        page.evaluate("document.activeElement && document.activeElement.blur()")  # keys to the pilot, not the checkbox
+        start = s.tab(cid)["session"]["round"]
+        wait_for(lambda: s.tab(cid)["session"]["round"] > start and s.tab(cid)["session"]["phase"] == "countdown",
+                 20, "the next (recorded) round's countdown")
+        page.keyboard.down("w")
+        wait_for(lambda: s.tab(cid)["session"]["step"] > 60, 20, "a second of play")
+        page.keyboard.down("a")
+        wait_for(lambda: s.tab(cid)["session"]["step"] > 100, 20, "more play")
+        page.keyboard.up("a")
+        wait_for(lambda: s.tab(cid)["session"]["episodes_saved"] >= 1, 30, "the round to be saved")
+        page.keyboard.up("w")
+        gui_input(page, "Record demos").uncheck()
+
+        # open its replay
+        page.get_by_text("Replay", exact=True).first.click(no_wait_after=True)  # open the folder
+        page.get_by_role("button", name="List recorded rounds").click(no_wait_after=True)
+        wait_for(lambda: gui_input(page, "Replay round").input_value().startswith("#0 "), 15, "the round listed")
+        page.get_by_role("button", name="Open replay").click(no_wait_after=True)
+        r = wait_for(lambda: (r := _replay(s, cid)).get("showing") and r.get("drawn") == 0 and r, 20, "the replay open")
+        assert r["episode"] == 0 and r["frames"] > 60 and r["seat"] == 0
+        dur = (r["frames"] - 1) / 60  # the rival may end the round early: scrub within it
+        at = [round(f * dur / 0.05) * 0.05 for f in (0.9, 0.5, 0.25)]
+        wait_for(lambda: s.tab(cid)["session"]["paused"], 5, "the live match to pause under the replay")
+        page.get_by_text("REPLAY").first.wait_for(timeout=10_000)
+        start_pos = _tank0(r["render"])
+
+        # scrub: the drawn frame, the tank and the HUD clock follow
+        late = _scrub(page, s, cid, at[0])
+        assert _tank0(late["render"]) != start_pos
+        page.get_by_text(f"0:{at[0]:04.1f} /").first.wait_for(timeout=10_000)
+        mid = _scrub(page, s, cid, at[1])
+        assert _tank0(mid["render"]) not in (start_pos, _tank0(late["render"]))
+        page.get_by_text(f"0:{at[1]:04.1f} /").first.wait_for(timeout=10_000)
+
+        # play at 2x from the middle, then pause: the frame moved on
+        page.get_by_role("button", name="2×").click(no_wait_after=True)
+        page.get_by_role("button", name="▶ Play", exact=True).click(no_wait_after=True)
+        wait_for(lambda: _replay(s, cid).get("drawn", 0) > int(round(at[1] * 60)) + 10, 15, "playback to advance")
+        page.get_by_role("button", name="⏸ Pause", exact=True).click(no_wait_after=True)
+        wait_for(lambda: not _replay(s, cid).get("playing"), 10, "playback paused")
+        r = _scrub(page, s, cid, at[2])
+        want, k = _tank0(r["render"]), int(round(at[2] * 60))
+
+        # play from here against heuristic:2: the live match starts at that exact state
+        from pgb import choose
+
+        choose(page, "Play from here vs", "heuristic:2")
+        page.get_by_role("button", name="Play from here", exact=True).click(no_wait_after=True)
+        t = wait_for(lambda: (t := s.tab(cid))["session"]["branched"] and t, 15, "the branch")
+        assert t["replay"]["branch_step"] == k and not t["replay"]["showing"]
+        sess = t["session"]
+        assert sess["seats"][1]["name"] == "heuristic:2" and not sess["paused"]
+        assert sess["phase"] == "countdown"  # 1.5 s of it, with the world frozen
+        assert sess["step"] == k and _tank0(t["render"]) == want, "the live match starts at the replayed frame"
+        page.evaluate("document.activeElement && document.activeElement.blur()")
+        page.keyboard.down("w")
+        wait_for(lambda: s.tab(cid)["session"]["step"] > k + 30, 20, "the live match to go on from the branch")
+        page.keyboard.up("w")
+        after = s.tab(cid)
+        assert after["session"]["branched"] and after["session"]["time_left"] < 3.0 - (k + 30) / 60
+        assert _tank0(after["render"]) != want
+        page.get_by_text("from replay").first.wait_for(timeout=10_000)
+        page.close()
+    finally:
+        s.stop()
