@@ -22,12 +22,15 @@ find it (``load_dataset(id, root)`` below does that for you), and
 Using it from a match loop (the UI calls exactly this; so does ``demos generate``)::
 
     rec = Recorder(None, "tank", "alice", input_device="keyboard")
-    rec.begin_round(seed=7, seat=0, opponent="heuristic:3", tags=["warmup"])
+    rec.begin_round(seed=7, seat=0, opponent="heuristic:3", tags=["warmup"], time_limit=arena.time_limit)
     while not arena.done:                      # once per decision (DECISION_INTERVAL steps)
         obs = arena.observe(seat)              # what the pilot saw
         clean = pilot_controls()               # what the pilot asked for: this is recorded
         executed = dart_perturb(clean, 0.2, rng, arena.controller)   # optional DART noise
-        events = [e for _ in range(DECISION_INTERVAL) for e in arena.step(executed, bot)]
+        events = []
+        for _ in range(DECISION_INTERVAL):     # once per physics step: the replay log
+            rec.log_step(executed, bot)        # both seats' executed controls, seat order
+            events += arena.step(executed, bot)
         rec.record(obs, clean, reward=r, terminated=..., truncated=...,
                    info={"events": events, "step": arena.step_count, "executed": executed,
                          "frame_time": dt, "input_latency_ms": lat, "takeover": False})
@@ -66,6 +69,11 @@ infos/dart_noise  (N+1, C) f32    executed minus clean controls
 infos/cut         (N+1,) bool     the step after a ``discard_last`` cut (transition broken)
 ================  ==============  ==========================================================
 
+Replay log: beside each episode file, ``episodes/episode_<n>.replay.npz`` holds the seed,
+seat, time limit and, per physics step, both seats' executed controls (``log_step``; cut
+decisions included), so ``playground.replay`` can re-simulate and draw the round. Minari
+never reads it. A round whose caller never called ``log_step`` gets no log.
+
 Episode metadata (HDF5 attributes, read with ``dataset.storage.get_episode_metadata``):
 arena, arena_version, player, seat, opponent, seed, app_version, input_device, dart_level,
 tags (JSON list), outcome (win/loss/draw/unfinished), winner (-1: none), end_cause, score
@@ -75,8 +83,8 @@ tags (JSON list), outcome (win/loss/draw/unfinished), winner (-1: none), end_cau
 event_kinds, event_rows, decision_interval, format.
 
 Crash safety: a commit never modifies a live file in place. It builds the episode file in
-memory (HDF5 core driver, written by Minari's own ``_add_episode_to_group``), writes it under
-a temporary name and renames it into ``episodes/``; then writes a new ``main_data.hdf5``
+memory (HDF5 core driver, written by Minari's own ``_add_episode_to_group``), writes it (its
+replay log first) under a temporary name and renames it into ``episodes/``; then writes a new ``main_data.hdf5``
 (with one more link) and ``metadata.json`` (counts) into a staging folder and
 ``os.replace``-s them into place, HDF5 first. A kill at any moment leaves a dataset that
 loads: an episode file not yet linked is invisible and overwritten by the next commit; a

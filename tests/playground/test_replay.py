@@ -254,3 +254,87 @@ def test_play_from_here_continues_live_from_the_replayed_state_and_is_not_tallie
         assert s.branch(arena, "heuristic:9") is not None  # a bad bot: refused, said why
     finally:
         store.close()
+
+
+# --------------------------------------------------------------------------- playground demos replay
+def _cli(capsys, *argv):
+    from playground.cli import main
+
+    code = main(["demos", "replay", *argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_check_reports_match_mismatch_and_bad_input(tmp_path, capsys):
+    import json
+
+    g, data = _generated(tmp_path)
+    root = str(tmp_path)
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 0 and out.count("matches the recording") == g.rounds and f"{g.rounds} of {g.rounds} rounds match" in out
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--json")  # default: the newest
+    d = json.loads(out)
+    assert code == 0 and d["ok"] and [r["label"] for r in d["rounds"]] == [f"{g.dataset_id} episode {g.rounds - 1}"]
+    # a well-formed log whose controls were changed: the re-simulation differs, exit 1
+    log = log_path_for(data, 0)
+    good = read_log(log)
+    bent = good.controls.copy()
+    bent[10:, 0, 1] = -bent[10:, 0, 1]
+    log.write_bytes(encode_log(type(good)(**{**good.__dict__, "controls": bent})))
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "0")
+    assert code == 1 and "DIFFERS" in out and "observation row" in out
+    log.unlink()
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "0")
+    assert code == 2 and str(log) in err and "before replays existed" in err
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "99")
+    assert code == 2 and f"0..{g.rounds - 1}" in err
+    code, _, err = _cli(capsys, "playground/tank/nobody-v0", "--root", root, "--check")
+    assert code == 2 and "no such dataset" in err
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--episode", "all")
+    assert code == 2 and "--check only" in err
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "x")
+    assert code == 2 and "episode number" in err
+
+
+def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
+    import json
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import urllib.request
+
+    g, _ = _generated(tmp_path)
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    repo = Path(__file__).resolve().parents[2]
+    p = subprocess.Popen(
+        [sys.executable, "-m", "playground", "demos", "replay", g.dataset_id, "--episode", "1", "--root", str(tmp_path),
+         "--port", str(port), "--db", str(tmp_path / "t.sqlite3"), "--test-hooks"],
+        cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(repo), "XDG_DATA_HOME": str(tmp_path / "xdg")},
+    )
+    try:
+        lines, hooks = [], None
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline and hooks is None:
+            line = p.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("test hooks: "):
+                hooks = line.split(": ", 1)[1].strip().rsplit("/", 1)[0]
+        assert hooks, f"no test hooks line; stdout {lines}, stderr {p.stderr.read() if p.poll() is not None else ''}"
+        text = "".join(lines)
+        assert f"replay of {g.dataset_id} episode 1" in text and f"http://127.0.0.1:{port}/" in text
+        with urllib.request.urlopen(hooks + "/state", timeout=5) as r:
+            assert json.loads(r.read())["initial_replay"] == [g.dataset_id, 1]
+    finally:
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
