@@ -27,6 +27,7 @@ from playground.replay import (
     read_log,
 )
 from playground.session import Session
+from test_session import _wait_saved, run_until as _run  # the same headless-session helpers
 
 
 def _all_checks(dataset_id, root, n):
@@ -53,21 +54,6 @@ def _session(arena, root, **kw):
     s = Session(arena, pilot=pilot, seed=3, best_of=1, countdown=0.05, result_seconds=0.05,
                 recorder_factory=lambda a, p: Recorder(root, a, p, durable=False), **kw)
     return s, pilot
-
-
-def _run(s, cond, limit=20000):
-    for _ in range(limit):
-        if cond():
-            return
-        s.tick()
-    raise AssertionError("condition not reached")
-
-
-def _wait_saved(s, n, timeout=20):
-    deadline = time.time() + timeout
-    while s.episodes_saved < n and time.time() < deadline:
-        time.sleep(0.02)
-    assert s.episodes_saved >= n
 
 
 def test_live_round_with_keys_between_decisions_and_a_discard_cut_replays(tmp_path):
