@@ -698,7 +698,13 @@ class TabUI:
                 self.notify(f"Round {data['round']}: {outcome.upper()}", cause.replace("_", " "),
                             {"win": "green", "loss": "red"}.get(outcome, "gray"))
             threading.Thread(target=self.refresh_tallies, daemon=True).start()
+        elif kind == "branch":  # replay "play from here": I may sit in seat 1 for that round
+            self.seat = int(data["seat"])
+            self.top_until = time.monotonic() + 1.0  # re-aim the top view for that seat
         elif kind == "round_start":
+            if self.host is None and not session.branched and self.seat != 0:  # a branch in seat 1 is over
+                self.seat = 0
+                self.top_until = time.monotonic() + 1.0
             if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
                 threading.Thread(target=self.refresh_leaderboard, daemon=True).start()
         elif kind == "match_end":

@@ -9,11 +9,11 @@ While a replay shows, the tab's own match is paused and its frames are not drawn
 (``TabUI.on_frame`` asks ``showing``); *Back to my match* resumes it.
 
 *Play from here*: the arena is re-simulated to the current frame and handed to the tab's
-session (``Session.branch``) with me in seat 0 against the bot chosen in *Play from here
+session (``Session.branch``) with me against the bot chosen in *Play from here
 vs* (the same entries as the Opponent dropdown); after the countdown the match goes on live
-from exactly that state. Branched rounds are neither tallied nor recorded (see
-``Session.branch``). Rounds recorded in seat 1 (``demos generate`` alternates seats) replay,
-but play from here needs a seat-0 round: the tab's pilot always sits in seat 0.
+from exactly that state. I sit in the seat the round was recorded in (``demos generate``
+alternates seats; a seat-1 round puts me in seat 1 for that round, the view turned as for
+a friend's seat). Branched rounds are neither tallied nor recorded (see ``Session.branch``).
 
 Threads: GUI callbacks set fields under ``lock`` (and do the one-off re-simulation); one
 playback thread per open replay advances the frame at 60 Hz and draws it.
@@ -188,7 +188,7 @@ class ReplayPanel:
         self.slider.value = 0.0
         self.slider.disabled = False
         m = rnd.meta
-        seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1: play from here needs a seat-0 round"
+        seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
         if self._thread is None or not self._thread.is_alive():
@@ -235,14 +235,11 @@ class ReplayPanel:
         if not showing or rnd is None:
             tab.notify("No replay open", "Open a replay first.", "yellow")
             return
-        if rnd.log.seat != 0:
-            tab.notify("Seat 1 round", "Play from here needs a round recorded in seat 0 (your seat in this tab).", "yellow")
-            return
         arena = replayer.arena_at(k)
         if arena.done:
             tab.notify("The round is over", "Scrub back to a frame before the end.", "yellow")
             return
-        err = tab.session.branch(arena, spec, origin=f"{rnd.label} at {_clock(k / FPS)}")
+        err = tab.session.branch(arena, spec, origin=f"{rnd.label} at {_clock(k / FPS)}", seat=rnd.log.seat)
         if err:
             tab.notify("Cannot play from here", err, "red")
             return

@@ -147,12 +147,10 @@ class Session:
 
     @property
     def spectating(self) -> bool:
-        return self.seats[0].kind == "bot"
+        return self.seats[0].kind == "bot" and self.branch_seat != 1
 
     def _new_match(self) -> None:
-        if self.branched:  # the replayed arena (its time limit) goes with the branch
-            self.branched = None
-            self.arena = self._new_arena(self.arena_name)
+        self._unbranch()
         self.match_id = uuid.uuid4().hex
         self.round_index = 0  # rounds started in this match
         self.round_results: list[int | None] = []  # winner seat per finished round
@@ -383,18 +381,23 @@ class Session:
         self.submit(apply)
 
     # ------------------------------------------------------------------ replay branch ("play from here")
-    def branch(self, arena: Arena, opponent: str, origin: str = "") -> str | None:
+    def branch(self, arena: Arena, opponent: str, origin: str = "", seat: int = 0) -> str | None:
         """Continue a replayed round live (``playground.replay``): ``arena``, re-simulated to
-        the chosen frame with me in seat 0, becomes this match's arena; the bot ``opponent``
-        takes seat 1; after the countdown (the world stays frozen meanwhile) one round plays
-        out from exactly that state. Returns an error message if the bot cannot be built.
+        the chosen frame, becomes this match's arena with me (this session's pilot) in ``seat``,
+        the seat I was recorded in, and the bot ``opponent`` in the other; after the countdown
+        (the world stays frozen meanwhile) one round plays out from exactly that state.
+        Returns an error message if it cannot (a bad bot, another arena, a friend seated).
 
         A branched round is neither tallied nor recorded as a demonstration: its start is a
         replayed position, not a fresh round, so it would skew tallies and ratings, and its
         episode would have no replayable start. The match is that one round; Rematch (or an
-        arena or opponent change) returns to ordinary rounds."""
+        arena or opponent change) returns to ordinary rounds, me in seat 0 again."""
         if arena.name != self.arena_name:
             return self._report(f"cannot branch a {arena.name} round into a {self.arena_name} match")
+        if seat not in (0, 1) or self.pilot is None:
+            return self._report(f"cannot play from here in seat {seat!r} without a pilot")
+        if self.seats[1].kind == "pilot":
+            return self._report("a friend sits in seat 1: leave the joined match before playing from a replay")
         try:
             policy = self.policy_factory(opponent, self.arena_name)
         except Exception as exc:
@@ -405,10 +408,8 @@ class Session:
             self.paused = False
             self.speed = 1
             self.pending_opponent = None
-            if self.seats[0].kind != "pilot":
-                self.seats[0] = self._pilot_seat()
-            self.seats[0].policy, self.seats[0].last, self.seats[0].taking_over = None, None, False
-            self.seats[1] = Seat("bot", policy.spec, policy=policy)
+            bot = Seat("bot", policy.spec, policy=policy)
+            self.seats = [self._pilot_seat(), bot] if seat == 0 else [bot, self._pilot_seat()]
             policy.reset(int(self.rng.integers(2**31 - 1)))
             self.arena = arena
             self.match_id = uuid.uuid4().hex
@@ -419,11 +420,18 @@ class Session:
             self.phase_ticks = self.countdown_ticks
             self.last_events = []
             self._rec_pending = None
-            self._emit("branch", origin=self.branched, step=arena.step_count, opponent=policy.spec)
+            self._emit("branch", origin=self.branched, step=arena.step_count, opponent=policy.spec, seat=seat)
             self._emit("round_start", round=1, of=1)
 
         self.submit(apply)
         return None
+
+    @property
+    def branch_seat(self) -> int | None:
+        """My seat in a branched match (None when not branched)."""
+        if not self.branched:
+            return None
+        return 1 if self.seats[1].kind == "pilot" else 0
 
     def close(self) -> None:
         """The tab went away: a round in progress is recorded as abandoned."""
@@ -534,6 +542,7 @@ class Session:
             self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index)
 
     def _apply_pending_opponent(self) -> None:
+        self._unbranch()
         if self.pending_opponent is not None:
             spec, policy = self.pending_opponent
             self.seats[1] = Seat("bot", spec, policy=policy)
@@ -547,6 +556,15 @@ class Session:
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
             self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index)
+        self._unbranch()  # every command that changes the match starts here
+
+    def _unbranch(self) -> None:
+        """Leave a branched match: the replayed arena (and its time limit) goes, I am in seat 0 again."""
+        if self.branched:
+            if self.branch_seat == 1:
+                self.seats.reverse()
+            self.branched = None
+            self.arena = self._new_arena(self.arena_name)
 
     # ------------------------------------------------------------------ demonstrations
     def _rec_begin(self) -> None:
@@ -673,6 +691,7 @@ class Session:
                 "winner": a.winner,
                 "end_cause": a.end_cause,
                 "branched": self.branched,
+                "branch_seat": self.branch_seat,
             }
 
 

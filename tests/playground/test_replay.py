@@ -324,3 +324,26 @@ def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait(5)
+
+
+def test_play_from_here_in_seat_1_seats_me_there_and_rematch_gives_seat_0_back(tmp_path):
+    g, _ = _generated(tmp_path)
+    rnd = open_round(g.dataset_id, 1, tmp_path)  # generate alternates: episode 1 is seat 1
+    assert rnd.log.seat == 1
+    k = rnd.log.steps // 3
+    s, pilot = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
+    assert s.branch(Replayer(rnd.log).arena_at(k), "heuristic:1", seat=1) is None
+    s.tick()
+    snap = s.snapshot()
+    assert snap["branch_seat"] == 1 and [x["kind"] for x in snap["seats"]] == ["bot", "pilot"]
+    assert not snap["spectating"] and snap["step"] == k
+    pilot.key("KeyW", True)  # my keys drive seat 1 (egocentric: forward for seat 1 is -y in the world)
+    _run(s, lambda: s.phase == "playing")
+    y0 = s.arena.render_state()["tanks"][1]["y"]
+    _run(s, lambda: s.arena.step_count >= k + 20 or s.arena.done)
+    assert s.arena.render_state()["tanks"][1]["y"] != y0
+    s.rematch()
+    s.tick()
+    snap = s.snapshot()
+    assert snap["branch_seat"] is None and [x["kind"] for x in snap["seats"]] == ["pilot", "bot"]
+    assert snap["seats"][1]["name"] == "heuristic:1" and s.arena.step_count <= 1
