@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import math
 import time
 from pathlib import Path
@@ -348,7 +347,3 @@ def describe(r: dict[str, Any]) -> str:
     when = r["started_at"].replace("T", " ")[:16]
     extra = "" if r["replayable"] else " · no replay"
     return f"#{r['episode']} · {when} · {r['opponent']} · {r['outcome']} · {r['seconds']:.1f} s{extra}"
-
-
-def to_json(report: CheckReport) -> str:
-    return json.dumps(report.as_dict())

@@ -276,11 +276,11 @@ class ReplayPanel:
                     if self.pos >= len(frames) - 1:
                         self.playing = False
                 k = int(self.pos)
-                playing, speed = self.playing, self.speed
+                rnd, playing, speed = self.rnd, self.playing, self.speed
                 redraw = time.monotonic() < self._redraw_until
             if showing and frames is not None:
                 try:
-                    self._draw(frames, k, playing, speed, redraw, n)
+                    self._draw(rnd, frames, k, playing, speed, redraw, n)
                 except Exception as exc:  # keep the thread alive; say what broke
                     print(f"playground: replay draw error: {exc!r}")
                 n += 1
@@ -291,7 +291,7 @@ class ReplayPanel:
             elif delay > 0:
                 self._stop.wait(delay)
 
-    def _draw(self, frames, k: int, playing: bool, speed: float, redraw: bool, n: int) -> None:
+    def _draw(self, rnd, frames, k: int, playing: bool, speed: float, redraw: bool, n: int) -> None:
         tab = self.tab
         scene = tab.scene
         if scene is not None and (k != self.drawn or redraw):
@@ -300,10 +300,10 @@ class ReplayPanel:
         if n % 6 == 0 or redraw:  # HUD and slider at 10 Hz
             f = frames[k]
             duration = (len(frames) - 1) / FPS
-            me = self.rnd.log.seat
+            me = rnd.log.seat
             text = (f"⏮ **REPLAY** {'▶' if playing else '⏸'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
-                    f"**{self.rnd.meta.get('player', 'me')}** (seat {me}): score {f['score'][me]:g} · "
-                    f"**{short_name(str(self.rnd.meta.get('opponent', '?')))}**: score {f['score'][1 - me]:g}")
+                    f"**{rnd.meta.get('player', 'me')}** (seat {me}): score {f['score'][me]:g} · "
+                    f"**{short_name(str(rnd.meta.get('opponent', '?')))}**: score {f['score'][1 - me]:g}")
             if f["done"]:
                 w = f["winner"]
                 text += "  \n" + ("draw" if w is None else "won" if w == me else "lost")

@@ -15,7 +15,12 @@ every ``DECISION_INTERVAL`` ticks and its action repeats in between, as in headl
 Takeover ("bot drives me", ``set_assist``): a pilot seat can carry a bot that drives it;
 while the pilot holds its takeover key (``pilot.takeover``) the person's controls drive
 instead, and the recorded decisions are flagged ``takeover=True`` (corrective labels).
-Curation while recording: ``discard_last(seconds)`` and ``tag_round(tag)``.
+Curation while recording: ``discard_last(seconds)`` and ``tag_round(tag)``. While recording,
+every physics step's executed controls (both seats) go to the recorder's replay log.
+
+Replay branch ("play from here", ``branch``): a replayed arena re-simulated to some frame
+becomes the match's arena and one round plays on from it, me in my recorded seat against a
+chosen bot; such rounds are neither tallied nor recorded.
 
 Everything that changes the match from outside (GUI callbacks, other threads) goes through
 the command queue and is applied at the start of the next tick under the session lock.

@@ -3,9 +3,7 @@ then "Play from here" against a bot and check the live match starts from that fr
 
 from __future__ import annotations
 
-import time
-
-from pgb import ServerProc, gui_input, open_tab, wait_for
+from pgb import ServerProc, choose, gui_input, open_tab, wait_for
 
 
 def _replay(server, cid) -> dict:
@@ -78,8 +76,6 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         want, k = _tank0(r["render"]), int(round(at[2] * 60))
 
         # play from here against heuristic:2: the live match starts at that exact state
-        from pgb import choose
-
         choose(page, "Play from here vs", "heuristic:2")
         page.get_by_role("button", name="Play from here", exact=True).click(no_wait_after=True)
         t = wait_for(lambda: (t := s.tab(cid))["session"]["branched"] and t, 15, "the branch")
