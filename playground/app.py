@@ -665,13 +665,17 @@ class TabUI:
         if not _same(state, self._last_state):  # a still scene sends nothing: the page idles
             scene.update(state)
             self._last_state = state
-        if self.view == "chase":
-            scene.set_view(self.client, "chase", seat=self.seat)
-        elif time.monotonic() < self.top_until and self.frames % 15 == 0:
-            scene.set_view(self.client, "top", seat=self.seat)
+        self.aim_camera(scene, self.seat, self.frames)
         if self.frames % HUD_EVERY == 0:
             self._update_hud(session)
             self._update_demos_panel()
+
+    def aim_camera(self, scene, seat: int, frame: int) -> None:
+        """Chase: follow ``seat`` every frame; top: re-aim every 15 frames until the camera settles."""
+        if self.view == "chase":
+            scene.set_view(self.client, "chase", seat=seat)
+        elif time.monotonic() < self.top_until and frame % 15 == 0:
+            scene.set_view(self.client, "top", seat=seat)
 
     def _update_demos_panel(self) -> None:
         s = self.session

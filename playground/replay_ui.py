@@ -3,7 +3,7 @@
 Choose a dataset (this arena's; this player's first) and a round (episode id, date,
 opponent, outcome, length), press *Open replay*: the round is re-simulated from its replay
 log (``playground.replay``) once, in a GUI worker thread, keeping every frame's render
-state, so the timeline is a lookup: *▶ Play* / *⏸ Pause*, the *Time (s)* slider scrubs, the
+state, so the timeline is a lookup: *▶ Play* / *▮▮ Pause*, the *Time (s)* slider scrubs, the
 speed buttons set 0.25x..4x, and the HUD shows ``REPLAY`` with current time / duration.
 While a replay shows, the tab's own match is paused and its frames are not drawn
 (``TabUI.on_frame`` asks ``showing``); *Back to my match* resumes it.
@@ -68,7 +68,7 @@ class ReplayPanel:
             self.list_btn = gui.add_button("List recorded rounds")
             self.open_btn = gui.add_button("Open replay")
             self.info_md = gui.add_markdown("_list the recorded rounds, pick one and open it_")
-            self.play_box = gui.add_button_group("Playback", ("▶ Play", "⏸ Pause"))
+            self.play_box = gui.add_button_group("Playback", ("▶ Play", "▮▮ Pause"))
             self.slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=SLIDER_STEP, initial_value=0.0, disabled=True)
             self.speed_box = gui.add_button_group("Replay speed", tuple(_speed_label(s) for s in SPEEDS))
             labels = list(tab.opp_box.options)
@@ -183,6 +183,7 @@ class ReplayPanel:
             self.showing = True
             self._redraw_until = time.monotonic() + 0.5  # outlast a live frame drawn meanwhile
         tab._ensure_scene(rnd.log.arena)
+        tab.top_until = time.monotonic() + 2.0  # aim the top view at the replayed arena
         duration = (len(frames) - 1) / FPS
         self.slider.max = max(SLIDER_STEP, round(duration / SLIDER_STEP) * SLIDER_STEP)
         self.slider.value = 0.0
@@ -297,11 +298,13 @@ class ReplayPanel:
         if scene is not None and (k != self.drawn or redraw):
             scene.update(frames[k]["render"])
             self.drawn = k
+        if scene is not None:
+            tab.aim_camera(scene, rnd.log.seat, n)
         if n % 6 == 0 or redraw:  # HUD and slider at 10 Hz
             f = frames[k]
             duration = (len(frames) - 1) / FPS
             me = rnd.log.seat
-            text = (f"⏮ **REPLAY** {'▶' if playing else '⏸'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
+            text = (f"**REPLAY** {'▶' if playing else '▮▮'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
                     f"**{rnd.meta.get('player', 'me')}** (seat {me}): score {f['score'][me]:g} · "
                     f"**{short_name(str(rnd.meta.get('opponent', '?')))}**: score {f['score'][1 - me]:g}")
             if f["done"]:

@@ -70,7 +70,7 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         page.get_by_role("button", name="2×").click(no_wait_after=True)
         page.get_by_role("button", name="▶ Play", exact=True).click(no_wait_after=True)
         wait_for(lambda: _replay(s, cid).get("drawn", 0) > int(round(at[1] * 60)) + 10, 15, "playback to advance")
-        page.get_by_role("button", name="⏸ Pause", exact=True).click(no_wait_after=True)
+        page.get_by_role("button", name="▮▮ Pause", exact=True).click(no_wait_after=True)
         wait_for(lambda: not _replay(s, cid).get("playing"), 10, "playback paused")
         r = _scrub(page, s, cid, at[2])
         want, k = _tank0(r["render"]), int(round(at[2] * 60))
