@@ -36,8 +36,10 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoint import Checkpoint, CheckpointError, QPolicy, checkpoint_metadata, save_checkpoint
+from agents.demo_actions import history_features, label_actions, previous_actions, table_doc
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
+from envs.controls import ActionTable
 from envs.registry import arena_class
 
 
@@ -196,6 +198,31 @@ def export_tensors(net, hidden: tuple[int, ...], batch_norm: bool) -> dict[str, 
     return out
 
 
+def _class_weights(labels: np.ndarray, n_classes: int, class_balance: float):
+    """Per-class loss weights ``(N / count) ** class_balance``, normalised to mean 1 per sample."""
+    import torch
+
+    counts = np.bincount(labels, minlength=n_classes).astype(np.float64)
+    cw = np.where(counts > 0, (counts.sum() / np.maximum(counts, 1.0)) ** float(class_balance), 0.0)
+    cw = cw / (cw * counts).sum() * counts.sum()
+    return torch.tensor(cw, dtype=torch.float32)
+
+
+def _weighted_ce(logits, y, class_w, sample_w):
+    """Cross-entropy weighted per class and per sample (= ``F.cross_entropy(weight=...)`` when
+    every sample weight is 1)."""
+    import torch.nn.functional as F
+
+    per = F.cross_entropy(logits, y, weight=class_w, reduction="none")
+    return (per * sample_w).sum() / (class_w[y] * sample_w).sum()
+
+
+def _combos(part: np.ndarray) -> np.ndarray:
+    """Index of each row's distinct combination (first-seen order) in ``part`` ``[K, c]``."""
+    seen: dict[tuple, int] = {}
+    return np.asarray([seen.setdefault(tuple(r), len(seen)) for r in part.tolist()], np.int64)
+
+
 def train_bc(
     arena: str,
     observations: np.ndarray,
@@ -217,16 +244,34 @@ def train_bc(
     name: str | None = None,
     training_info: dict[str, Any] | None = None,
     threads: int | None = 1,
+    table: ActionTable | None = None,
+    table_source: str = "fixed",
+    history: int = 0,
+    starts: np.ndarray | None = None,
+    executed: np.ndarray | None = None,
+    sample_weight: np.ndarray | None = None,
+    heads: str = "single",
+    discrete_hidden: tuple[int, ...] = (32, 32),
 ) -> BCResult:
     """Behavioural cloning: fit an MLP classifier of action-table rows to (obs, controls) pairs.
 
     ``observations`` is float32 ``[N, F]`` (the arena's features), ``actions`` ``[N, C]``
-    controller values (recorded clean controls); each action becomes its nearest table
-    row. Inputs are standardised (z-scores, std floored at ``STD_FLOOR``; folded into the
+    controller values (recorded clean controls); each action becomes its nearest row of
+    ``table`` (default the arena's fixed table; ``agents.demo_actions.extract_table`` gives
+    the demonstrations' own, stored in the checkpoint with ``table_source``). Inputs are standardised (z-scores, std floored at ``STD_FLOOR``; folded into the
     first layer on export, so the checkpoint reads raw observations). Training: Adam on
     cross-entropy weighted by ``(N / count(row)) ** class_balance``
-    (0 = plain, 1 = fully balanced: rare rows such as full turns matter), cosine-decayed learning rate, batch norm after
+    (0 = plain, 1 = fully balanced: rare rows such as full turns matter) and by
+    ``sample_weight`` (e.g. takeover corrections counted more), cosine-decayed learning rate, batch norm after
     every hidden linear layer; the batch norm is folded into the weights on export.
+    With ``history`` = n > 0 the net also reads the one-hot rows of the n actions taken
+    before each decision (within its episode: ``starts`` marks episode starts; the rows
+    taken are those of ``executed`` controls when they differ from the labels, as in
+    DAgger); the policy keeps that history at play time.
+    ``heads="split"`` (seed 000_): the axes' combinations come from a net with one wide
+    hidden layer (``hidden``), the buttons' combinations from a small MLP
+    (``discrete_hidden``); a row's logit is the sum of both log-softmaxes (network
+    ``split_mlp``). ``heads="single"``: one MLP over the rows (``q_mlp``).
     With ``continuous``, two more heads share the hidden layers: the controller's axes
     (tanh, MSE against the recorded values) and its buttons (sigmoid, binary cross-entropy);
     the losses are summed, the two control losses weighted by ``control_weight``. Their tensors (``axes.*``, ``buttons.*``) ride along in the
@@ -244,39 +289,64 @@ def train_bc(
         torch.set_num_threads(threads)
     obs, act = _check_data(arena, observations, actions)
     cls = arena_class(arena)
-    labels, dist = action_indices(arena, act)
+    table = table or cls.actions
+    if heads not in ("single", "split"):
+        raise ValueError(f"heads must be 'single' or 'split', got {heads!r}")
+    if heads == "split" and continuous:
+        raise ValueError("continuous heads ride on the single MLP; use heads='single' with continuous=True")
+    if not 0 <= history <= 29:
+        raise ValueError(f"history must be 0..29 decisions (under a second at 30/s), got {history}")
+    labels, dist = label_actions(table, act)
+    n_rows = len(table)
     hidden = tuple(int(h) for h in hidden)
+    discrete_hidden = tuple(int(h) for h in discrete_hidden)
     if epochs < 1:
         raise ValueError(f"epochs must be at least 1, got {epochs}")
+    n = len(obs)
+    sw = np.ones(n, np.float32) if sample_weight is None else np.asarray(sample_weight, np.float32)
+    if sw.shape != (n,) or not np.all(np.isfinite(sw)) or sw.min() < 0 or sw.sum() <= 0:
+        raise BCDataError(f"sample_weight must be {n} finite non-negative numbers, not all zero")
     start = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = _build_net(obs.shape[1], hidden, len(cls.actions), batch_norm)
-    n_axes, n_buttons = len(cls.controller.axes), len(cls.controller.buttons)
-    params = list(net.parameters())
-    if continuous:
-        extra = torch.nn.Linear(hidden[-1] if hidden else obs.shape[1], n_axes + n_buttons)
-        params += list(extra.parameters())
-        trunk = net[:-1]
-        ax_all = torch.from_numpy(act[:, :n_axes].copy())
-        bt_all = torch.from_numpy(np.clip(act[:, n_axes:], 0.0, 1.0).copy())
-    opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
-    n = len(obs)
-    bs = max(2, min(batch_size, n))  # batch norm needs two samples per batch
-    steps_per_epoch = max(1, n // bs)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch)
     if standardize:  # z-scored inputs (folded into the first layer on export)
         mu = obs.mean(axis=0).astype(np.float64)
         sd = np.maximum(obs.std(axis=0).astype(np.float64), STD_FLOOR)
     else:
         mu, sd = np.zeros(obs.shape[1]), np.ones(obs.shape[1])
-    x_all = torch.from_numpy(((obs - mu) / sd).astype(np.float32))
-    y_all = torch.from_numpy(labels)
-    counts = np.bincount(labels, minlength=len(cls.actions)).astype(np.float64)
-    cw = np.where(counts > 0, (counts.sum() / np.maximum(counts, 1.0)) ** float(class_balance), 0.0)
-    cw = cw / (cw * counts).sum() * counts.sum()  # mean weight per sample stays 1
-    weight = torch.tensor(cw, dtype=torch.float32)
-    net.train()
+    x = ((obs - mu) / sd).astype(np.float32)
+    if history:
+        taken = labels if executed is None else label_actions(table, _check_data(arena, obs, executed)[1])[0]
+        x = np.concatenate([x, history_features(previous_actions(taken, starts, history), n_rows)], axis=1)
+        mu = np.concatenate([mu, np.zeros(history * n_rows)])  # one-hot inputs stay as they are
+        sd = np.concatenate([sd, np.ones(history * n_rows)])
+    n_in = x.shape[1]
+    x_all = torch.from_numpy(x)
+    sw_all = torch.from_numpy(sw)
+    n_axes, n_buttons = len(cls.controller.axes), len(cls.controller.buttons)
+    if heads == "split":
+        motion_of_row, buttons_of_row = _combos(table.table[:, :n_axes]), _combos(table.table[:, n_axes:])
+        nets = {"motion.": (_build_net(n_in, hidden, int(motion_of_row.max()) + 1, batch_norm), hidden, motion_of_row),
+                "discrete.": (_build_net(n_in, discrete_hidden, int(buttons_of_row.max()) + 1, batch_norm),
+                              discrete_hidden, buttons_of_row)}
+    else:
+        nets = {"": (_build_net(n_in, hidden, n_rows, batch_norm), hidden, np.arange(n_rows))}
+    targets = {k: torch.from_numpy(of_row[labels]) for k, (_, _, of_row) in nets.items()}
+    weights = {k: _class_weights(of_row[labels], int(of_row.max()) + 1, class_balance) for k, (_, _, of_row) in nets.items()}
+    params = [p for net, _, _ in nets.values() for p in net.parameters()]
+    net = nets[""][0] if heads == "single" else None
+    if continuous:
+        extra = torch.nn.Linear(hidden[-1] if hidden else n_in, n_axes + n_buttons)
+        params += list(extra.parameters())
+        trunk = net[:-1]
+        ax_all = torch.from_numpy(act[:, :n_axes].copy())
+        bt_all = torch.from_numpy(np.clip(act[:, n_axes:], 0.0, 1.0).copy())
+    opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
+    bs = max(2, min(batch_size, n))  # batch norm needs two samples per batch
+    steps_per_epoch = max(1, n // bs)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch)
+    for m, _, _ in nets.values():
+        m.train()
     losses = []
     for _ in range(epochs):
         perm = torch.from_numpy(rng.permutation(n))
@@ -286,33 +356,44 @@ def train_bc(
             if continuous:
                 h = trunk(x_all[b])
                 e = extra(h)
-                loss = (F.cross_entropy(net[-1](h), y_all[b], weight=weight)
+                loss = (_weighted_ce(net[-1](h), targets[""][b], weights[""], sw_all[b])
                         + control_weight * F.mse_loss(torch.tanh(e[:, :n_axes]), ax_all[b])
                         + control_weight * F.binary_cross_entropy_with_logits(e[:, n_axes:], bt_all[b]))
             else:
-                loss = F.cross_entropy(net(x_all[b]), y_all[b], weight=weight)
+                loss = sum(_weighted_ce(m(x_all[b]), targets[k][b], weights[k], sw_all[b]) for k, (m, _, _) in nets.items())
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             sched.step()
             total += float(loss.detach())
         losses.append(total / steps_per_epoch)
-    net.eval()
+    for m, _, _ in nets.values():
+        m.eval()
     with torch.no_grad():
-        pred = net(x_all).argmax(dim=1).numpy()
+        if heads == "split":
+            lm = torch.log_softmax(nets["motion."][0](x_all), dim=1)[:, torch.from_numpy(nets["motion."][2])]
+            ld = torch.log_softmax(nets["discrete."][0](x_all), dim=1)[:, torch.from_numpy(nets["discrete."][2])]
+            pred = (lm + ld).argmax(dim=1).numpy()
+        else:
+            pred = net(x_all).argmax(dim=1).numpy()
     if continuous:
         extra = extra.eval()
     seconds = time.perf_counter() - start
-    tensors = export_tensors(net, hidden, batch_norm)
+    tensors: dict[str, np.ndarray] = {}
+    for prefix, (m, hid, _) in nets.items():
+        part = export_tensors(m, hid, batch_norm)
+        first = "hidden.0" if hid else "q"
+        w0, b0 = _fold_input_scaling(part[f"{first}.weight"].astype(np.float64), part[f"{first}.bias"].astype(np.float64), mu, sd)
+        part[f"{first}.weight"], part[f"{first}.bias"] = w0.astype(np.float32), b0.astype(np.float32)
+        if prefix:  # split heads: motion.hidden.i / motion.out, discrete.hidden.i / discrete.out
+            part = {prefix + ("out" + k[1:] if k.startswith("q.") else k): v for k, v in part.items()}
+        tensors.update(part)
     if continuous:
         w, bias = extra.weight.detach().double().numpy(), extra.bias.detach().double().numpy()
         if not hidden:
             w, bias = _fold_input_scaling(w, bias, mu, sd)
         tensors.update({"axes.weight": w[:n_axes].astype(np.float32), "axes.bias": bias[:n_axes].astype(np.float32),
                         "buttons.weight": w[n_axes:].astype(np.float32), "buttons.bias": bias[n_axes:].astype(np.float32)})
-    first = "hidden.0" if hidden else "q"
-    w0, b0 = _fold_input_scaling(tensors[f"{first}.weight"].astype(np.float64), tensors[f"{first}.bias"].astype(np.float64), mu, sd)
-    tensors[f"{first}.weight"], tensors[f"{first}.bias"] = w0.astype(np.float32), b0.astype(np.float32)
     stats = {
         "samples": int(n),
         "epochs": int(epochs),
@@ -321,19 +402,29 @@ def train_bc(
         "train_accuracy": round(float((pred == labels).mean()), 4),
         "table_distance_mean": round(float(dist.mean()), 4),
         "exact_table_rows": round(float((dist < 1e-4).mean()), 4),
+        "actions": n_rows,
     }
     training = {
         **stats,
         "args": {"hidden": list(hidden), "epochs": epochs, "seed": seed, "batch_size": batch_size, "lr": lr,
                  "weight_decay": weight_decay, "batch_norm": batch_norm,
                  "class_balance": class_balance, "continuous": continuous, "standardize": standardize,
+                 "history": history, "heads": heads, "action_table": table_source,
+                 **({"discrete_hidden": list(discrete_hidden)} if heads == "split" else {}),
+                 **({"weighted_samples": int((sw != 1).sum())} if sample_weight is not None else {}),
                  **({"control_weight": control_weight} if continuous else {})},
         **(training_info or {}),
     }
-    network = {"type": "q_mlp", "hidden": list(hidden), "dueling": False, "inputs": "obs",
-               "head": "logits", "batch_norm": "folded" if batch_norm else "none", "temperature": 1.0,
-               **({"control_heads": ["axes", "buttons"]} if continuous else {})}
-    meta = checkpoint_metadata(cls.name, algorithm, network, training=training, name=name)
+    common = {"dueling": False, "inputs": "obs", "head": "logits", "batch_norm": "folded" if batch_norm else "none",
+              "temperature": 1.0, **({"history": history} if history else {})}
+    if heads == "split":
+        network = {"type": "split_mlp", "motion_hidden": list(hidden), "discrete_hidden": list(discrete_hidden),
+                   "motion_of_row": nets["motion."][2].tolist(), "buttons_of_row": nets["discrete."][2].tolist(), **common}
+    else:
+        network = {"type": "q_mlp", "hidden": list(hidden), **common,
+                   **({"control_heads": ["axes", "buttons"]} if continuous else {})}
+    stored = None if table is cls.actions else table_doc(table, table_source)
+    meta = checkpoint_metadata(cls.name, algorithm, network, training=training, name=name, action_table=stored)
     out_path = save_checkpoint(path, tensors, meta) if path is not None else None
     ckpt = Checkpoint(out_path or Path(f"<{algorithm}>"), meta, tensors)
     spec = str(out_path) if out_path else f"{algorithm}:<memory>"
@@ -371,8 +462,9 @@ class SamplingPolicy(QPolicy):
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         cum = np.cumsum(self.probabilities(observation))
-        i = int(np.searchsorted(cum, self.rng.random() * cum[-1], side="right"))
-        return self.table[min(i, len(self.table) - 1)]
+        i = min(int(np.searchsorted(cum, self.rng.random() * cum[-1], side="right")), len(self.table) - 1)
+        self.remember(i)
+        return self.table[i]
 
 
 class ControlPolicy(QPolicy):
@@ -396,12 +488,15 @@ class ControlPolicy(QPolicy):
             raise CheckpointError(f"{where}: continuous heads need plain observation inputs")
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        h = np.asarray(observation, np.float32)
+        h = self._inputs(observation)
         for w, b in self.layers:
             h = np.maximum(h @ w + b, 0.0)
         axes = np.tanh(h @ self.axes[0] + self.axes[1])
         buttons = (h @ self.buttons[0] + self.buttons[1] > 0.0).astype(np.float32)
-        return np.concatenate([axes, buttons]).astype(np.float32)
+        out = np.concatenate([axes, buttons]).astype(np.float32)
+        if self.history_len:  # the history holds table rows: the one nearest to what was played
+            self.remember(int(np.argmin(np.abs(self.table - out).sum(axis=1))))
+        return out
 
 
 def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:

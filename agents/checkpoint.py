@@ -84,15 +84,19 @@ def checkpoint_metadata(
     training: dict[str, Any] | None = None,
     evaluation: dict[str, Any] | None = None,
     name: str | None = None,
+    action_table: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The metadata document for a checkpoint trained on ``arena``."""
+    """The metadata document for a checkpoint trained on ``arena``; with ``action_table``
+    (``agents.demo_actions.table_doc``) the checkpoint acts over those rows instead of the
+    arena's fixed table."""
     cls = arena_class(arena)
     return {
         "format": FORMAT_VERSION,
         "arena": cls.name,
         "arena_version": cls.version,
         "features": list(cls.features.names),
-        "actions": list(cls.actions.names),
+        "actions": list(action_table["names"]) if action_table else list(cls.actions.names),
+        **({"action_table": action_table} if action_table else {}),
         "algorithm": algorithm,
         "network": network,
         "training": training or {},
@@ -200,7 +204,10 @@ def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "checkpoint") -> None:
-    """Raise CheckpointError unless the metadata fits the arena's current features and actions."""
+    """Raise CheckpointError unless the metadata fits the arena's current features and actions.
+
+    Actions: the arena's fixed table, or a stored ``action_table`` (the demonstrations' own
+    combinations, ``agents.demo_actions``) over the arena's controls."""
     cls = arena_class(arena)
     if meta["arena"] != cls.name:
         raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}")
@@ -222,6 +229,16 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
             first = next(i for i, (a, b) in enumerate(zip(want, got)) if a != b)
             parts.append(f"order differs from position {first} ({got[first]!r} where the arena has {want[first]!r})")
         raise CheckpointError(f"{where}: observation features differ from {cls.name}'s: " + "; ".join(parts))
+    if meta.get("action_table") is not None:  # the demonstrations' own table (agents.demo_actions)
+        from agents.demo_actions import ActionTableError, table_from_doc
+
+        try:
+            table = table_from_doc(cls.name, meta["action_table"], where)
+        except ActionTableError as exc:
+            raise CheckpointError(str(exc)) from None
+        if list(table.names) != list(meta["actions"]):
+            raise CheckpointError(f"{where}: its action names differ from its stored action table")
+        return
     if len(meta["actions"]) != len(cls.actions):
         raise CheckpointError(
             f"{where}: action count differs: checkpoint has {len(meta['actions'])} actions, "
@@ -255,32 +272,56 @@ class QPolicy:
     then ``q.weight/bias`` or, for a dueling head, ``value.*`` and ``advantage.*``.
     With ``network.inputs == "obs+delta"`` the net reads ``[obs, obs - previous obs]``
     (zero change on the first decision after ``reset``): call ``act`` once per decision.
+
+    Imitation nets (``agents.bc``) add: a stored ``action_table`` (the rows are the
+    demonstrations' own combinations, ``agents.demo_actions``); ``network.history = n``
+    (the input also holds the one-hot rows of the last ``n`` actions taken, newest first,
+    remembered here and cleared by ``reset``); and ``network.type == "split_mlp"``: a
+    motion net (``motion.hidden.{i}`` then ``motion.out``) scores the table's distinct axis
+    combinations, a discrete net (``discrete.*``) its distinct button combinations, and a
+    row's logit is the sum of the two log-softmaxes (``network.motion_of_row`` /
+    ``network.buttons_of_row`` map rows to combinations).
     """
 
+    NETWORK_TYPES = ("q_mlp", "split_mlp")
+
     def __init__(self, ckpt: Checkpoint, spec: str | None = None):
+        from agents.demo_actions import ActionTableError, table_of
+
         net = ckpt.metadata["network"]
         where = f"checkpoint {str(ckpt.path)!r}"
-        if net.get("type") != "q_mlp":
+        if net.get("type") not in self.NETWORK_TYPES:
             raise CheckpointError(f"{where}: network type {net.get('type')!r} cannot act as a Q policy")
         self.spec = spec or f"dqn:{ckpt.path}"
         self.name = ckpt.name
         self.metadata = ckpt.metadata
-        self.table = arena_class(ckpt.arena).actions.table
-        t = ckpt.tensors
         try:
-            self.layers = [
-                (t[f"hidden.{i}.weight"].T.copy(), t[f"hidden.{i}.bias"].copy()) for i in range(len(net["hidden"]))
-            ]
-            self.dueling = bool(net.get("dueling"))
-            if self.dueling:
-                # fold the dueling merge Q = V + A - mean(A) into one linear layer
-                wa, ba = t["advantage.weight"], t["advantage.bias"]
-                wv, bv = t["value.weight"], t["value.bias"]
-                w = wa - wa.mean(axis=0, keepdims=True) + wv
-                b = ba - ba.mean() + bv
+            self.table = table_of(ckpt.arena, ckpt.metadata, where).table
+        except ActionTableError as exc:
+            raise CheckpointError(str(exc)) from None
+        t = ckpt.tensors
+        self.split = net.get("type") == "split_mlp"
+        try:
+            if self.split:
+                self.motion = _mlp_layers(t, "motion.", len(net["motion_hidden"]))
+                self.discrete = _mlp_layers(t, "discrete.", len(net["discrete_hidden"]))
+                self.motion_of_row = np.asarray(net["motion_of_row"], np.int64)
+                self.buttons_of_row = np.asarray(net["buttons_of_row"], np.int64)
+                self.layers = []
             else:
-                w, b = t["q.weight"], t["q.bias"]
-            self.out = (np.ascontiguousarray(w.T), b.copy())
+                self.layers = [
+                    (t[f"hidden.{i}.weight"].T.copy(), t[f"hidden.{i}.bias"].copy()) for i in range(len(net["hidden"]))
+                ]
+                self.dueling = bool(net.get("dueling"))
+                if self.dueling:
+                    # fold the dueling merge Q = V + A - mean(A) into one linear layer
+                    wa, ba = t["advantage.weight"], t["advantage.bias"]
+                    wv, bv = t["value.weight"], t["value.bias"]
+                    w = wa - wa.mean(axis=0, keepdims=True) + wv
+                    b = ba - ba.mean() + bv
+                else:
+                    w, b = t["q.weight"], t["q.bias"]
+                self.out = (np.ascontiguousarray(w.T), b.copy())
         except KeyError as exc:
             raise CheckpointError(f"{where}: missing tensor {exc.args[0]!r} for network {net}") from None
         inputs = net.get("inputs", "obs")
@@ -288,27 +329,84 @@ class QPolicy:
             raise CheckpointError(f"{where}: unknown network inputs {inputs!r}")
         self.deltas = inputs == "obs+delta"
         self.prev: np.ndarray | None = None
-        n_in = self.layers[0][0].shape[0] if self.layers else self.out[0].shape[0]
-        if n_in != len(ckpt.metadata["features"]) * (2 if self.deltas else 1) or self.out[0].shape[1] != len(self.table):
+        self.history_len = int(net.get("history", 0))
+        if not 0 <= self.history_len <= 60:
+            raise CheckpointError(f"{where}: network history {self.history_len} out of range 0..60")
+        self.recent = [-1] * self.history_len
+        n_in = len(ckpt.metadata["features"]) * (2 if self.deltas else 1) + self.history_len * len(self.table)
+        if self.split:
+            ok = (self.motion[0][0].shape[0] == n_in and self.discrete[0][0].shape[0] == n_in
+                  and self.motion_of_row.shape == self.buttons_of_row.shape == (len(self.table),)
+                  and self.motion_of_row.min() >= 0 and self.motion_of_row.max() < self.motion[-1][0].shape[1]
+                  and self.buttons_of_row.min() >= 0 and self.buttons_of_row.max() < self.discrete[-1][0].shape[1])
+        else:
+            first = self.layers[0][0] if self.layers else self.out[0]
+            ok = first.shape[0] == n_in and self.out[0].shape[1] == len(self.table)
+        if not ok:
             raise CheckpointError(f"{where}: tensor shapes do not match the features and actions in its metadata")
 
     def reset(self, seed: int | None = None) -> None:
-        self.prev = None  # the greedy policy is deterministic; only the delta memory is per game
+        self.prev = None  # the greedy policy is deterministic; only the delta / action memory is per game
+        self.recent = [-1] * self.history_len
 
-    def q_values(self, observation: np.ndarray) -> np.ndarray:
+    def _inputs(self, observation: np.ndarray) -> np.ndarray:
         h = np.asarray(observation, np.float32)
         if self.deltas:
             prev = h if self.prev is None else self.prev
             self.prev = h.copy()
             h = np.concatenate([h, h - prev])
+        if self.history_len:
+            k = len(self.table)
+            onehot = np.zeros(self.history_len * k, np.float32)
+            for slot, a in enumerate(self.recent):
+                if a >= 0:
+                    onehot[slot * k + a] = 1.0
+            h = np.concatenate([h, onehot])
+        return h
+
+    def q_values(self, observation: np.ndarray) -> np.ndarray:
+        """Scores of the table's rows (logits for imitation nets). Reads the delta memory,
+        never the action memory's update: ``act`` records the row it chose (``remember``)."""
+        h = self._inputs(observation)
+        if self.split:
+            m = _log_softmax(_mlp_forward(h, self.motion))
+            d = _log_softmax(_mlp_forward(h, self.discrete))
+            return m[self.motion_of_row] + d[self.buttons_of_row]
         for w, b in self.layers:
             h = h @ w
             h += b
             np.maximum(h, 0.0, out=h)
         return h @ self.out[0] + self.out[1]
 
+    def remember(self, row: int) -> None:
+        """Push the row just taken into the action history (no-op without history inputs)."""
+        if self.history_len:
+            self.recent.insert(0, int(row))
+            self.recent.pop()
+
     def act(self, observation: np.ndarray) -> np.ndarray:
-        return self.table[int(np.argmax(self.q_values(observation)))]
+        i = int(np.argmax(self.q_values(observation)))
+        self.remember(i)
+        return self.table[i]
+
+
+def _mlp_layers(t: dict[str, np.ndarray], prefix: str, n_hidden: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(W^T, b) per layer of ``{prefix}hidden.{i}`` then ``{prefix}out``."""
+    names = [f"{prefix}hidden.{i}" for i in range(n_hidden)] + [f"{prefix}out"]
+    return [(np.ascontiguousarray(t[f"{n}.weight"].T), t[f"{n}.bias"].copy()) for n in names]
+
+
+def _mlp_forward(h: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    for i, (w, b) in enumerate(layers):
+        h = h @ w + b
+        if i < len(layers) - 1:
+            h = np.maximum(h, 0.0)
+    return h
+
+
+def _log_softmax(z: np.ndarray) -> np.ndarray:
+    z = z - z.max()
+    return z - np.log(np.exp(z).sum())
 
 
 def load_policy(path: str | os.PathLike, arena: str, spec: str | None = None) -> QPolicy:
