@@ -21,6 +21,13 @@ Entry points (plain functions, numpy in, a usable policy out):
 - ``kill_death(arena, policy, opponent, pairs)``: kills, deaths and games against an opponent.
 - ``demo_arrays(demos)`` / ``demo_episodes(demos)``: training arrays from recorded episodes
   (``playground.demos.load_demonstrations`` output, duck-typed: agents never import playground).
+- ``takeover_data(demos, correction_weight)`` -> ``TakeoverData``: DAgger from the UI's
+  takeover labels. In a "bot drives me" round the bot played the seat and the person's
+  decisions are the rows flagged ``infos/takeover`` (corrections in states the bot led to);
+  those rows are labels weighted ``correction_weight``, the bot's own rows are no labels
+  (weight 0; they still fill the action history), and ordinary rounds are demonstrations
+  (weight 1). ``train_bc(..., sample_weight=data.weights, starts=data.starts)`` trains on
+  the aggregate: the person's demonstrations plus their corrections.
 
 Only discrete heads (the arena's action table) are trained: there are no continuous
 tanh/MSE heads yet.
@@ -142,6 +149,67 @@ def demo_episodes(demonstrations) -> list[tuple[np.ndarray, np.ndarray]]:
             raise BCDataError(f"an episode has {len(obs)} observations for {len(act)} actions")
         out.append((obs, act))
     return out
+
+
+@dataclass
+class TakeoverData:
+    """Aggregated demonstrations + takeover corrections (see ``takeover_data``)."""
+
+    observations: np.ndarray  # [N, F]
+    actions: np.ndarray  # [N, C] the controls played (the person's, or the bot's in assisted rounds)
+    weights: np.ndarray  # [N] 1 demonstration, correction_weight takeover correction, 0 the bot's own
+    starts: np.ndarray  # [N] bool, first decision of each episode
+    summary: dict[str, int]
+
+
+def _is_assisted(demo, takeover: np.ndarray) -> bool:
+    """A "bot drives me" round: marked by the session (metadata ``extra.assist``), or, in
+    recordings made before that mark, any takeover row."""
+    meta = getattr(demo, "metadata", None) or {}
+    extra = meta.get("extra") if isinstance(meta.get("extra"), dict) else {}
+    return bool(extra.get("assist")) or bool(takeover.any())
+
+
+def takeover_data(demonstrations, correction_weight: float = 3.0, *, keep_bot_rows: bool = False) -> TakeoverData:
+    """Rows and weights for DAgger from takeover labels (module doc). ``keep_bot_rows``
+    counts the bot's own decisions in assisted rounds as labels (weight 1: the person let
+    them pass) instead of context only. Raises ``BCDataError`` when no row is a label."""
+    if not (correction_weight > 0 and np.isfinite(correction_weight)):
+        raise BCDataError(f"correction_weight must be a positive number, got {correction_weight}")
+    obs_l, act_l, w_l, st_l = [], [], [], []
+    summ = {"episodes": 0, "assisted_episodes": 0, "demonstration_rows": 0, "correction_rows": 0, "bot_rows": 0}
+    for d in demonstrations:
+        (obs, act), = demo_episodes([d])
+        if not len(act):
+            continue
+        infos = getattr(d, "infos", None) or {}
+        tk = np.asarray(infos.get("takeover", np.zeros(len(act) + 1, bool)), bool)
+        tk = tk[1:] if len(tk) == len(act) + 1 else tk  # Minari: infos row t+1 describes decision t
+        if len(tk) != len(act):
+            raise BCDataError(f"an episode has {len(tk)} takeover flags for {len(act)} actions")
+        summ["episodes"] += 1
+        if _is_assisted(d, tk):
+            summ["assisted_episodes"] += 1
+            w = np.where(tk, correction_weight, 1.0 if keep_bot_rows else 0.0)
+            summ["correction_rows"] += int(tk.sum())
+            summ["bot_rows"] += int((~tk).sum())
+        else:
+            w = np.ones(len(act))
+            summ["demonstration_rows"] += len(act)
+        st = np.zeros(len(act), bool)
+        st[0] = True
+        obs_l.append(obs)
+        act_l.append(act)
+        w_l.append(w.astype(np.float32))
+        st_l.append(st)
+    if not obs_l:
+        raise BCDataError("no training data: the recordings hold no decisions")
+    weights = np.concatenate(w_l)
+    if not (weights > 0).any():
+        raise BCDataError(
+            f"nothing to learn from: the {summ['assisted_episodes']} recorded rounds are all 'bot drives me' rounds "
+            f"without a takeover (hold the takeover key to correct the bot, or record rounds you drive yourself)")
+    return TakeoverData(np.concatenate(obs_l), np.concatenate(act_l), weights, np.concatenate(st_l), summ)
 
 
 # ---------------------------------------------------------------------- the network
@@ -305,7 +373,8 @@ def train_bc(
     n = len(obs)
     sw = np.ones(n, np.float32) if sample_weight is None else np.asarray(sample_weight, np.float32)
     if sw.shape != (n,) or not np.all(np.isfinite(sw)) or sw.min() < 0 or sw.sum() <= 0:
-        raise BCDataError(f"sample_weight must be {n} finite non-negative numbers, not all zero")
+        raise BCDataError(f"sample_weight must be {n} finite non-negative numbers, not all zero "
+                          f"(no row left to learn from)")
     start = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -320,6 +389,10 @@ def train_bc(
         x = np.concatenate([x, history_features(previous_actions(taken, starts, history), n_rows)], axis=1)
         mu = np.concatenate([mu, np.zeros(history * n_rows)])  # one-hot inputs stay as they are
         sd = np.concatenate([sd, np.ones(history * n_rows)])
+    if sample_weight is not None and (sw == 0).any():  # rows kept only as history context, never as labels
+        keep = sw > 0
+        x, labels, dist, act, sw = x[keep], labels[keep], dist[keep], act[keep], sw[keep]
+        n = len(x)
     n_in = x.shape[1]
     x_all = torch.from_numpy(x)
     sw_all = torch.from_numpy(sw)
@@ -524,6 +597,7 @@ def collect(
     beta: float = 0.0,
     noise: float = 0.0,
     time_limit: float | None = None,
+    trace: dict[str, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
     """Play ``games`` games of ``actor`` against ``opponent`` (seats alternate, game i on
     arena seed ``seed + i``); return the actor's observations ``[N, F]``, the labels
@@ -534,12 +608,16 @@ def collect(
     probability ``beta`` instead of the actor's (DAgger's mixture policy). With ``noise`` > 0
     each decision executes a uniformly random action-table row with that probability while
     the clean label is recorded (DART-style: the data then shows how to recover).
+    A ``trace`` dict is filled with ``executed`` (the controls played, ``[N, C]``) and
+    ``starts`` (True at each game's first decision), which a history-reading learner needs.
     """
     cls = arena_class(arena)
     a = cls(time_limit=time_limit)
     rng = np.random.default_rng(seed)
     obs_out: list[np.ndarray] = []
     lab_out: list[np.ndarray] = []
+    exe_out: list[np.ndarray] = []
+    starts: list[bool] = []
     kills = deaths = 0
     for g in range(games):
         seat = g % 2
@@ -550,6 +628,7 @@ def collect(
         opponent.reset(s_o)
         if labeller is not None:
             labeller.reset(s_l)
+        first = True
         while not a.done:
             o = a.observe(seat)
             mine = np.asarray(actor.act(o), np.float32)
@@ -560,6 +639,9 @@ def collect(
                 mine = cls.actions.table[int(rng.integers(len(cls.actions)))]
             obs_out.append(o)
             lab_out.append(label)
+            exe_out.append(mine)
+            starts.append(first)
+            first = False
             theirs = np.asarray(opponent.act(a.observe(1 - seat)), np.float32)
             c0, c1 = (mine, theirs) if seat == 0 else (theirs, mine)
             for _ in range(DECISION_INTERVAL):
@@ -574,6 +656,9 @@ def collect(
     n_f = len(cls.features)
     obs_arr = np.asarray(obs_out, np.float32).reshape(-1, n_f)
     lab_arr = np.asarray(lab_out, np.float32).reshape(-1, cls.controller.size)
+    if trace is not None:
+        trace["executed"] = np.asarray(exe_out, np.float32).reshape(-1, cls.controller.size)
+        trace["starts"] = np.asarray(starts, bool)
     return obs_arr, lab_arr, {"kills": kills, "deaths": deaths, "games": games}
 
 
@@ -608,6 +693,8 @@ def dagger(
     *,
     observations: np.ndarray | None = None,
     actions: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    starts: np.ndarray | None = None,
     opponent: str = "heuristic:3",
     games_per_round: int = 10,
     initial_games: int = 10,
@@ -618,44 +705,56 @@ def dagger(
     path: str | Path | None = None,
     name: str | None = None,
     log=None,
+    **train_kwargs: Any,
 ) -> BCResult:
     """DAgger: rounds of "the learner plays, the expert labels, retrain on the aggregate".
 
-    Starts from the given demonstrations (``observations``/``actions``), or, without them,
-    from ``initial_games`` games of the expert itself. Round ``r`` (1..rounds) plays
+    Starts from the given demonstrations (``observations``/``actions``, optionally with
+    per-row ``weights`` and episode ``starts``, e.g. ``takeover_data`` output), or, without
+    them, from ``initial_games`` games of the expert itself. Round ``r`` (1..rounds) plays
     ``games_per_round`` games against ``opponent`` with the mixture policy that executes the
     expert's controls with probability ``beta0 ** r`` and the learner's otherwise; every
-    visited state is labelled with the expert's controls. The final learner is returned
+    visited state is labelled with the expert's controls (weight 1). The final learner is returned
     (and written to ``path`` if given, algorithm "dagger"). ``log(round, stats)`` is called
-    after each round when given.
+    after each round when given. ``train_kwargs`` go to ``train_bc`` (``table``, ``history``, ``heads``...).
     """
     from agents.specs import make_policy
 
     expert = make_policy(expert_spec, arena)
     opp = make_policy(opponent, arena)
     if observations is None:
-        obs, act, _ = collect(arena, expert, opp, initial_games, seed=seed)
+        trace: dict[str, np.ndarray] = {}
+        obs, act, _ = collect(arena, expert, opp, initial_games, seed=seed, trace=trace)
+        starts = trace["starts"]
     else:
         obs, act = _check_data(arena, observations, actions)
+    w = np.ones(len(obs), np.float32) if weights is None else np.asarray(weights, np.float32)
+    st = np.zeros(len(obs), bool) if starts is None else np.asarray(starts, bool)
+    executed = act
+    train_kwargs = {"algorithm": "dagger", "hidden": hidden, "epochs": epochs, **train_kwargs}
     history = []
-    result = train_bc(arena, obs, act, hidden=hidden, epochs=epochs, seed=seed, algorithm="dagger")
+    result = train_bc(arena, obs, act, seed=seed, sample_weight=w, starts=st, **train_kwargs)
     for r in range(1, rounds + 1):
+        trace = {}
         new_obs, new_act, tally = collect(
             arena, result.policy, opp, games_per_round, labeller=expert,
-            seed=seed + 10_000 * r, beta=beta0 ** r,
+            seed=seed + 10_000 * r, beta=beta0 ** r, trace=trace,
         )
-        obs = np.concatenate([obs, new_obs])
-        act = np.concatenate([act, new_act])
+        obs, act = np.concatenate([obs, new_obs]), np.concatenate([act, new_act])
+        executed = np.concatenate([executed, trace["executed"]])
+        w = np.concatenate([w, np.ones(len(new_obs), np.float32)])
+        st = np.concatenate([st, trace["starts"]])
         last = r == rounds
         result = train_bc(
-            arena, obs, act, hidden=hidden, epochs=epochs, seed=seed + r, algorithm="dagger",
-            path=path if last else None, name=name,
+            arena, obs, act, seed=seed + r, path=path if last else None, name=name, sample_weight=w, starts=st,
+            executed=executed,
             training_info={"dagger": {"expert": expert_spec, "rounds": rounds, "opponent": opponent,
                                       "games_per_round": games_per_round, "history": history + [tally]}},
+            **train_kwargs,
         )
         history.append(tally)
         if log is not None:
             log(r, {**tally, "samples": int(len(obs)), **result.stats})
     if rounds == 0 and path is not None:
-        result = train_bc(arena, obs, act, hidden=hidden, epochs=epochs, seed=seed, algorithm="dagger", path=path, name=name)
+        result = train_bc(arena, obs, act, seed=seed, path=path, name=name, sample_weight=w, starts=st, **train_kwargs)
     return result

@@ -47,7 +47,7 @@ from agents.specs import PolicySpecError
 from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
-SAMPLED_ALGORITHMS = ("bc", "distilled")  # bare paths to these act by sampling their softmax
+SAMPLED_ALGORITHMS = ("bc", "dagger", "distilled")  # bare paths to these act by sampling their softmax
 FORMAT_VERSION = 1
 METADATA_KEY = "playground"
 MAX_HEADER_BYTES = 100 * 1024 * 1024  # the safetensors limit

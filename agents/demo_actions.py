@@ -10,7 +10,8 @@ its nearest row loses the turn or the sprint. Here:
   to ``axis_levels`` evenly spaced levels in [-1, 1], e.g. 3 -> -1, 0, 1; each button to
   0/1), count the distinct combinations, keep those seen at least ``min_count`` times and
   in at least ``min_share`` of the decisions (plus the neutral row, which the rules and a
-  fresh history need), and return them, most frequent first, as an ``envs.controls.ActionTable``.
+  fresh history need, and, for a button or axis direction used only in rare combinations,
+  its commonest one: a reload pressed once per magazine must stay playable), and return them, most frequent first, as an ``envs.controls.ActionTable``.
   Rare combinations are later labelled with their nearest kept row (``label_actions``).
 - ``table_doc(table, ...)`` / ``table_from_doc(arena, doc)``: the table as a JSON document,
   stored in checkpoint metadata (``"action_table"``) and Markov ensemble files, so a loaded
@@ -91,7 +92,14 @@ def extract_table(
     q = quantise_controls(cls.controller, a, axis_levels)
     counts = Counter(map(tuple, q.tolist()))
     need = max(int(min_count), int(np.ceil(float(min_share) * len(a))))
-    kept = [row for row, c in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])) if c >= need]
+    ranked = [row for row, _ in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))]
+    kept = [row for row in ranked if counts[row] >= need]
+    # a control used at all stays playable: a button pressed (or an axis pushed one way) only
+    # in rare combinations keeps its commonest one (a reload pressed once per magazine)
+    for j in range(cls.controller.size):
+        for sign in (1.0, -1.0) if j < len(cls.controller.axes) else (1.0,):
+            if not any(np.sign(r[j]) == sign for r in kept):
+                kept += [r for r in ranked if np.sign(r[j]) == sign][:1]
     neutral = tuple(cls.controller.neutral().tolist())
     if neutral not in kept:
         kept.append(neutral)
@@ -129,6 +137,30 @@ def check_expressible(
             f"(--max-unexpressed {min(1.0, np.ceil(share * 100) / 100):g})"
         )
     return share
+
+
+def resolve_table(
+    arena: str,
+    actions: np.ndarray,
+    choice: str | ActionTable = "fixed",
+    *,
+    axis_levels: int = DEFAULT_AXIS_LEVELS,
+    max_unexpressed: float = 1.0,
+    min_count: int = DEFAULT_MIN_COUNT,
+    min_share: float = DEFAULT_MIN_SHARE,
+) -> tuple[ActionTable, str]:
+    """(table, source) a trainer acts over: ``"fixed"`` (the arena's table; refused by
+    ``check_expressible`` when more than ``max_unexpressed`` of ``actions`` need another
+    row), ``"extracted"`` (``extract_table`` of ``actions``) or a given table."""
+    if isinstance(choice, ActionTable):
+        return choice, "given"
+    if choice == "fixed":
+        table = arena_class(arena).actions
+        check_expressible(arena, table, actions, max_unexpressed, axis_levels=axis_levels)
+        return table, "fixed"
+    if choice == "extracted":
+        return extract_table(arena, actions, axis_levels=axis_levels, min_count=min_count, min_share=min_share), "extracted"
+    raise ActionTableError(f"unknown action table {choice!r}; choose one of {', '.join(TABLE_SOURCES)}")
 
 
 # ---------------------------------------------------------------------- storing

@@ -50,9 +50,12 @@ from typing import Any
 
 import numpy as np
 
-from agents.bc import BCDataError, BCResult, _check_data, action_indices, collect, demo_episodes, train_bc
+from agents.bc import BCDataError, BCResult, _check_data, collect, demo_episodes, train_bc
 from agents.checkpoint import CheckpointError, validate_against_arena
+from agents.demo_actions import (DEFAULT_AXIS_LEVELS, ActionTableError, label_actions, resolve_table, table_doc,
+                                 table_of)
 from agents.policy import Policy
+from envs.controls import ActionTable
 from envs.registry import arena_class
 
 FORMAT = 1
@@ -74,17 +77,19 @@ def select_features(
     count: int = 8,
     bins: int = 8,
     previous: np.ndarray | None = None,
+    n_actions: int | None = None,
 ) -> list[str]:
     """The ``count`` features whose quantisation (``bins`` bins, flags 0/1) carries the most
     information about the action row **beyond the previous action** (conditional mutual
     information I(feature; action | previous action), with ``previous`` the preceding row
     of each sample, -1 at an episode start). The history is in every context anyway, so
     this skips features such as the own velocity that merely echo the last action.
-    Features that carry nothing are never chosen."""
+    Features that carry nothing are never chosen. ``n_actions``: rows of the table the
+    labels index (default the arena's fixed table)."""
     cls = arena_class(arena)
     obs = np.asarray(observations, np.float32)
     labels = np.asarray(labels, np.int64)
-    n_a = len(cls.actions)
+    n_a = len(cls.actions) if n_actions is None else int(n_actions)
     prev = np.zeros(len(labels), np.int64) if previous is None else np.asarray(previous, np.int64) + 1
     n_p = n_a + 1
     lo, hi = cls.features.low, cls.features.high
@@ -126,10 +131,14 @@ class MarkovEnsemble:
         tables: list[dict[tuple, dict[int, int]]] | None = None,
         prior: dict[int, int] | None = None,
         info: dict[str, Any] | None = None,
+        table: ActionTable | None = None,
+        table_source: str = "fixed",
     ):
         cls = arena_class(arena)
         self.arena = cls.name
         self.cls = cls
+        self.table = table or cls.actions  # the rows the action indices name
+        self.table_source = table_source if table is not None and table is not cls.actions else "fixed"
         unknown = [n for n in selected if n not in cls.features.index]
         if unknown:
             raise MarkovError(f"{cls.name} has no features {unknown}")
@@ -191,7 +200,7 @@ class MarkovEnsemble:
         if not 1 <= keep <= len(self.levels):
             raise MarkovError(f"keep must be 1..{len(self.levels)}, got {keep}")
         return MarkovEnsemble(self.arena, self.selected, self.levels[:keep], self.min_count,
-                              [dict(t) for t in self.tables[:keep]], self.prior, self.info)
+                              [dict(t) for t in self.tables[:keep]], self.prior, self.info, self.table, self.table_source)
 
     @property
     def compiled(self) -> list[dict[tuple, tuple[list[int], list[int]]]]:
@@ -231,7 +240,8 @@ class MarkovEnsemble:
             "arena": self.arena,
             "arena_version": self.cls.version,
             "features": list(self.cls.features.names),
-            "actions": list(self.cls.actions.names),
+            "actions": list(self.table.names),
+            **({"action_table": table_doc(self.table, self.table_source)} if self.table_source != "fixed" else {}),
             "selected": self.selected,
             "levels": [list(lv) for lv in self.levels],
             "min_count": self.min_count,
@@ -270,7 +280,8 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
         raise MarkovError(f"{where} lacks {', '.join(missing)}")
     try:
         validate_against_arena(doc, arena or doc["arena"], where)
-    except CheckpointError as exc:
+        table = table_of(doc["arena"], doc, where)
+    except (CheckpointError, ActionTableError) as exc:
         raise MarkovError(str(exc)) from None
     n_a = len(doc["actions"])
     try:
@@ -294,8 +305,9 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
         prior = {int(a): int(n) for a, n in (doc.get("prior") or {}).items()}
     except (TypeError, ValueError, AttributeError) as exc:
         raise MarkovError(f"{where} is malformed ({exc})") from None
+    source = (doc.get("action_table") or {}).get("source", "fixed")
     return MarkovEnsemble(doc["arena"], doc["selected"], levels, int(doc.get("min_count", 1)), tables, prior,
-                          doc.get("info") or {})
+                          doc.get("info") or {}, table if "action_table" in doc else None, source)
 
 
 def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnsemble:
@@ -330,32 +342,42 @@ def fit_markov(
     features: Sequence[str] | int = 8,
     levels: Sequence[tuple[int, int]] = DEFAULT_LEVELS,
     min_count: int = 1,
+    action_table: str | ActionTable = "fixed",
+    axis_levels: int = DEFAULT_AXIS_LEVELS,
+    max_unexpressed: float = 1.0,
 ) -> MarkovEnsemble:
     """Build an ensemble from demonstration episodes ``[(observations[N, F], actions[N, C]), ...]``
     (controller values; each becomes its nearest action-table row), or recorded episodes
     such as ``playground.demos.Demonstration`` (anything with ``observations``/``actions``). ``features`` is a list
     of feature names, or how many of the most informative ones to pick (``select_features``).
-    Raises ``BCDataError`` for empty or mismatched data."""
+    ``action_table``: ``"fixed"`` (the arena's), ``"extracted"`` (the demonstrations' own
+    combinations, ``agents.demo_actions.resolve_table`` with ``axis_levels`` /
+    ``max_unexpressed``) or a given ``ActionTable``; the ensemble file stores it.
+    Raises ``BCDataError`` for empty or mismatched data, ``ActionTableError`` for actions a
+    requested fixed table cannot express."""
     cls = arena_class(arena)
-    eps = []
+    raw = []
     for obs, act in _as_episodes(episodes):
         obs = np.asarray(obs, np.float32)
         act = np.asarray(act, np.float32)
         if obs.ndim != 2 or obs.shape[1] != len(cls.features):
             raise BCDataError(f"observations have shape {obs.shape}, {cls.name} needs (N, {len(cls.features)}) (data of another arena?)")
         if len(obs) or len(act):
-            obs, act = _check_data(arena, obs, act)
-            eps.append((obs, action_indices(arena, act)[0]))
-    if not eps:
+            raw.append(_check_data(arena, obs, act))
+    if not raw:
         raise BCDataError("no training data: no episode has any step")
+    table, source = resolve_table(arena, np.concatenate([a for _, a in raw]), action_table, axis_levels=axis_levels,
+                                  max_unexpressed=max_unexpressed)
+    eps = [(obs, label_actions(table, act)[0]) for obs, act in raw]
     if isinstance(features, int):
         prev = np.concatenate([np.concatenate([[NO_ACTION], a[:-1]]) for _, a in eps])
         selected = select_features(arena, np.concatenate([o for o, _ in eps]), np.concatenate([a for _, a in eps]),
-                                   features, previous=prev)
+                                   features, previous=prev, n_actions=len(table))
     else:
         selected = list(features)
     ens = MarkovEnsemble(arena, selected, levels, min_count,
-                         info={"episodes": len(eps), "samples": int(sum(len(a) for _, a in eps))})
+                         info={"episodes": len(eps), "samples": int(sum(len(a) for _, a in eps))},
+                         table=table if source != "fixed" else None, table_source=source)
     for obs, lab in eps:
         ens.add_episode(obs, lab)
     return ens
@@ -374,11 +396,11 @@ class Rules:
 
     AIM_DEADBAND = 0.04  # aim_error units (x pi rad): closer than this counts as aimed
 
-    def __init__(self, arena_cls, prior: dict[int, int] | None = None):
+    def __init__(self, arena_cls, prior: dict[int, int] | None = None, table: np.ndarray | None = None):
         self.cls = arena_cls
         f = arena_cls.features.index
         c = arena_cls.controller.names
-        self.table = arena_cls.actions.table
+        self.table = arena_cls.actions.table if table is None else np.asarray(table, np.float32)
         self.f = f
         self.c = {n: i for i, n in enumerate(c)}
         self.turn_axis = next((n for n in ("turn", "turret") if n in self.c), None)
@@ -392,14 +414,21 @@ class Rules:
             self.pushes = np.stack([my > 0, my < 0, mx < 0, mx > 0], axis=1)
         else:
             self.pushes = None
-        def nearest(**values) -> int:
+        def nearest(**values) -> int | None:
+            """The row closest to ``values`` among those that do what they ask (the same
+            button pressed, the same axis sign); None when the table has no such row (an
+            extracted table holds only the combinations that were demonstrated)."""
             want = np.zeros(len(self.c), np.float32)
             for k, v in values.items():
                 want[self.c[k]] = v
-            return int(np.argmin(np.abs(self.table - want).sum(axis=1)))
+            does = np.all([np.sign(self.table[:, self.c[k]]) == np.sign(v) for k, v in values.items()], axis=0)
+            if not does.any():
+                return None
+            return int(np.argmin(np.where(does, np.abs(self.table - want).sum(axis=1), np.inf)))
 
         self.reload_row = nearest(reload=1.0) if "reload" in self.c else None
-        self.turn_rows = (nearest(**{self.turn_axis: 1.0}), nearest(**{self.turn_axis: -1.0})) if self.can_aim else None
+        turns = (nearest(**{self.turn_axis: 1.0}), nearest(**{self.turn_axis: -1.0})) if self.can_aim else (None, None)
+        self.turn_rows = turns if None not in turns else None
         # plain moves (only move_x / move_y set): the approach rule picks among them
         self.movers = np.zeros(0, np.int64)
         if self.can_move:
@@ -432,10 +461,10 @@ class Rules:
         """
         g = lambda n: float(obs[self.f[n]]) if n in self.f else 0.0  # noqa: E731
         row = self.table[action]
-        if "reload" in self.c and "magazine_empty" in self.f and g("magazine_empty") > 0.5 \
+        if self.reload_row is not None and "magazine_empty" in self.f and g("magazine_empty") > 0.5 \
                 and g("reserve_empty") < 0.5 and g("reloading") < 0.5 and row[self.c["reload"]] < 0.5:
             return self.reload_row
-        if self.can_aim:
+        if self.turn_rows is not None:
             aim = g("aim_error")
             in_sight = g("rival_in_sight") > 0.5 if "rival_in_sight" in self.f else True
             if in_sight and abs(aim) > self.AIM_OVERRIDE and row[self.c[self.turn_axis]] * aim <= 0:
@@ -489,8 +518,8 @@ class MarkovPolicy:
                  overrides: bool = True):
         self.ens = ensemble
         self.spec = spec or "markov"
-        self.table = ensemble.cls.actions.table
-        self.rules = Rules(ensemble.cls, ensemble.prior)
+        self.table = ensemble.table.table
+        self.rules = Rules(ensemble.cls, ensemble.prior, self.table)
         self.use_rules = rules
         self.use_overrides = overrides
         self.rng = np.random.default_rng(seed)
@@ -601,38 +630,49 @@ def distill(
     class_balance: float = 0.5,
     dagger_rounds: int = 0,
     dagger_games: int = 60,
+    history: int = 0,
+    heads: str = "single",
+    discrete_hidden: tuple[int, ...] = (32, 32),
 ) -> tuple[BCResult, dict[str, Any]]:
     """The whole 000_… pipeline: fit a Markov ensemble on the demonstration ``episodes``
-    (unless one is given), let ensemble + rules play ``opponent`` for ``bootstrap_factor``
-    times the demonstrated decisions, and train an MLP (``train_bc``; default one wide
-    hidden layer) on demonstrations + bootstrap. With ``dagger_rounds`` > 0, the net then
+    (unless one is given; ``markov_kwargs`` go to ``fit_markov``, e.g.
+    ``{"action_table": "extracted"}`` for the demonstrations' own action table), let ensemble + rules play ``opponent`` for ``bootstrap_factor``
+    times the demonstrated decisions, and train a net (``train_bc`` over the ensemble's
+    table; default one wide hidden layer; ``heads="split"``: the wide layer for the axes,
+    a small MLP of ``discrete_hidden`` for the buttons; ``history``: the last n actions as
+    input) on demonstrations + bootstrap. With ``dagger_rounds`` > 0, the net then
     plays ``dagger_games`` games per round while the ensemble + rules agent labels the
     states it visits (DAgger with the Markov agent as the expert), and is retrained on the
-    aggregate each round. Returns the ``BCResult`` (algorithm "distilled", a ``q_mlp``
-    checkpoint at ``path`` if given) and a report with the ensemble, bootstrap tally and
+    aggregate each round. Returns the ``BCResult`` (algorithm "distilled", a checkpoint at
+    ``path`` if given) and a report with the ensemble, bootstrap tally and
     timings. Play the result with ``res.sampling_policy()`` (spec ``distilled:PATH``): the
     net models the stochastic ensemble, and its argmax (``res.policy``) is weaker."""
     t0 = time.perf_counter()
     episodes = _as_episodes(episodes)
     ens = ensemble or fit_markov(arena, episodes, **(markov_kwargs or {}))
     t_fit = time.perf_counter() - t0
-    demo_obs = [np.asarray(o, np.float32) for o, _ in episodes]
-    demo_act = [np.asarray(a, np.float32) for _, a in episodes]
-    n_demo = sum(len(o) for o in demo_obs)
+    parts = [(np.asarray(o, np.float32), np.asarray(a, np.float32)) for o, a in episodes if len(o)]
+    n_demo = sum(len(o) for o, _ in parts)
     policy = MarkovPolicy(ens, seed=seed)
     t1 = time.perf_counter()
     boot, tally = bootstrap(arena, policy, samples=int(math.ceil(bootstrap_factor * n_demo)), opponent=opponent,
                             seed=seed + 500_000, only_wins=only_wins) if bootstrap_factor > 0 else ([], {"games": 0})
     t_boot = time.perf_counter() - t1
-    obs = np.concatenate(demo_obs + [o for o, _ in boot])
-    act = np.concatenate(demo_act + [a for _, a in boot])
+    parts += boot
+    obs = np.concatenate([o for o, _ in parts])
+    act = np.concatenate([a for _, a in parts])
+    starts = _episode_starts([len(o) for o, _ in parts])
+    executed = act
     report = {"demo_samples": n_demo, "bootstrap": tally, "levels": ens.levels, "contexts": ens.size(),
               "selected": ens.selected, "rule_share": float(policy.hits[-2] / max(1, policy.hits.sum())),
               "override_share": float(policy.hits[-1] / max(1, policy.hits.sum())),
-              "level_hits": policy.hits.tolist(), "markov_seconds": round(t_fit, 2), "bootstrap_seconds": round(t_boot, 2)}
-    common = dict(hidden=hidden, epochs=epochs, algorithm="distilled", class_balance=class_balance)
+              "level_hits": policy.hits.tolist(), "markov_seconds": round(t_fit, 2), "bootstrap_seconds": round(t_boot, 2),
+              "actions": len(ens.table), "action_table": ens.table_source}
+    common = dict(hidden=hidden, epochs=epochs, algorithm="distilled", class_balance=class_balance,
+                  table=None if ens.table_source == "fixed" else ens.table, table_source=ens.table_source,
+                  history=history, heads=heads, discrete_hidden=discrete_hidden)
     res = train_bc(arena, obs, act, seed=seed, path=path if dagger_rounds <= 0 else None, name=name,
-                   training_info={"distill": {k: v for k, v in report.items() if k != "levels"}}, **common)
+                   starts=starts, training_info={"distill": {k: v for k, v in report.items() if k != "levels"}}, **common)
     train_s = res.stats["seconds"]
     rounds = []
     if dagger_rounds > 0:
@@ -640,15 +680,26 @@ def distill(
 
         opp = make_policy(opponent, arena)
         for r in range(1, dagger_rounds + 1):
+            trace: dict[str, np.ndarray] = {}
             o, a, t = collect(arena, res.sampling_policy(), opp, dagger_games, labeller=MarkovPolicy(ens, seed=seed + r),
-                              seed=seed + 700_000 + 1000 * r)
+                              seed=seed + 700_000 + 1000 * r, trace=trace)
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
+            executed = np.concatenate([executed, trace["executed"]])  # the history is what the net played
+            starts = np.concatenate([starts, trace["starts"]])
             rounds.append({**t, "samples": int(len(obs))})
             report["dagger"] = rounds
             last = r == dagger_rounds
-            res = train_bc(arena, obs, act, seed=seed + r, path=path if last else None, name=name,
+            res = train_bc(arena, obs, act, seed=seed + r, path=path if last else None, name=name, starts=starts,
+                           executed=executed if history else None,
                            training_info={"distill": {k: v for k, v in report.items() if k != "levels"}}, **common)
             train_s += res.stats["seconds"]
     report["train_seconds"] = round(train_s, 2)
     report["total_seconds"] = round(time.perf_counter() - t0, 2)
     return res, report
+
+
+def _episode_starts(lengths: Sequence[int]) -> np.ndarray:
+    """Bool ``[sum(lengths)]``: True at the first decision of each episode."""
+    starts = np.zeros(int(sum(lengths)), bool)
+    starts[np.cumsum([0] + list(lengths[:-1])).astype(np.int64)[np.asarray(lengths) > 0]] = True
+    return starts

@@ -1,9 +1,17 @@
-""""Train a bot from my recordings": ``playground train ARENA bc`` in a background process.
+""""Train a bot from my recordings": ``playground train ARENA dagger`` in a background process.
 
 The web UI starts one ``CloneTraining`` per click. It runs::
 
-    python -m playground train ARENA bc --demos DATASET --demos-root ROOT
+    python -m playground train ARENA dagger --demos DATASET --demos-root ROOT
         --out <models folder>/<player>_<arena>_bc.safetensors --no-progress --eval-games N
+
+``dagger`` over recordings is behavioural cloning on the aggregate of what the person did:
+the rounds they drove are demonstrations, and in "bot drives me" rounds the decisions where
+they held the takeover key are corrections (DAgger labels, weighted 3x), while the bot's own
+decisions there are not learnt from (``agents.bc.takeover_data``). Before this, the button ran
+``bc`` over every recorded row, so the bot's driving in takeover rounds was cloned as if the
+person had played it. The clone acts over the control combinations the person used
+(``--action-table extracted``, the command's default).
 
 in a subprocess (so the 60 Hz match loop never waits on it), reads its output line by
 line on a thread, and exposes ``status()``: the stage (``starting`` > ``loading`` >
@@ -32,6 +40,7 @@ REPO = Path(__file__).resolve().parent.parent
 STAGES = {"starting": 0.0, "loading": 0.05, "training": 0.15, "evaluating": 0.6, "done": 1.0, "failed": 1.0}
 STAGE_SECONDS = {"starting": 4.0, "loading": 3.0, "training": 10.0, "evaluating": 15.0}  # typical durations
 DEFAULT_EVAL_GAMES = 10
+TRAINING_STARTS = ("behavioural cloning on", "DAgger from takeover labels on")  # the command's first line
 
 
 def clone_path(player: str, arena: str, folder: Path | None = None) -> Path:
@@ -44,13 +53,13 @@ def clone_path(player: str, arena: str, folder: Path | None = None) -> Path:
 
 def train_command(arena: str, dataset_id: str, demos_root: Path | str | None, out: Path,
                   eval_games: int = DEFAULT_EVAL_GAMES) -> list[str]:
-    return [sys.executable, "-m", "playground", "train", arena, "bc", "--demos", dataset_id,
+    return [sys.executable, "-m", "playground", "train", arena, "dagger", "--demos", dataset_id,
             "--demos-root", str(resolve_root(demos_root)), "--out", str(out), "--no-progress",
             "--eval-games", str(int(eval_games)), "--name", out.stem]
 
 
 class CloneTraining:
-    """One background ``playground train ... bc`` run. Thread-safe ``status()``."""
+    """One background ``playground train ... dagger`` run. Thread-safe ``status()``."""
 
     def __init__(self, arena: str, player: str, dataset_id: str, demos_root: Path | str | None = None, *,
                  out: Path | None = None, eval_games: int = DEFAULT_EVAL_GAMES,
@@ -100,7 +109,7 @@ class CloneTraining:
                 continue
             with self._lock:
                 self.lines.append(line)
-            if line.startswith("behavioural cloning on"):
+            if line.startswith(TRAINING_STARTS):
                 self._set_stage("training")
             elif line.startswith("finished:"):
                 self._set_stage("evaluating")  # printed after the evaluation; the summary follows

@@ -508,7 +508,7 @@ class Session:
             other = self.seats[1]
             tags, self._pending_tags = self._pending_tags, []
             rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}",
-                            tags=tags)
+                            tags=tags, **({"assist": self.seats[0].policy.spec} if self.seats[0].assisted else {}))
         except Exception as exc:
             self.recording = False
             self._recorder = None

@@ -20,6 +20,10 @@ from envs.registry import ARENAS, arena_class
 from playground.errors import CliError
 
 SUFFIX = ".safetensors"
+TABLE_SOURCES = ("extracted", "fixed")
+DEFAULT_ACTION_TABLE = "extracted"
+DEFAULT_HISTORY = 0
+DEFAULT_HEADS = "single"
 
 
 def _dqn(args: argparse.Namespace):
@@ -101,20 +105,57 @@ def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, sec
                            spec=f"{spec_kind}:{out}")
 
 
-def _bc(args: argparse.Namespace):
-    """Behavioural cloning (seed 002_ §3) from recorded datasets."""
+def _table_options(args: argparse.Namespace) -> dict:
+    """The action-table flags, as ``agents.demo_actions.resolve_table`` keywords."""
+    return {"axis_levels": args.axis_levels, "max_unexpressed": args.max_unexpressed}
+
+
+def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
+    """bc / dagger from recordings: the person's rounds as demonstrations, their takeover
+    corrections in "bot drives me" rounds weighted ``correction_weight``, the bot's own
+    decisions there as history context only (``agents.bc.takeover_data``)."""
     import time
 
-    from agents.bc import BCDataError, demo_arrays, train_bc
+    from agents.bc import BCDataError, dagger, takeover_data, train_bc
+    from agents.demo_actions import ActionTableError, resolve_table
 
-    obs, act = demo_arrays(_recorded_demos(args))
-    print(f"behavioural cloning on {args.arena}: {len(obs):,} decisions from {', '.join(map(str, args.demos))}")
     t0 = time.perf_counter()
     try:
-        train_bc(args.arena, obs, act, seed=args.seed, path=args.out, name=args.name)
-    except BCDataError as exc:
+        data = takeover_data(_recorded_demos(args), correction_weight, keep_bot_rows=args.keep_bot_rows)
+        labelled = data.weights > 0
+        table, source = resolve_table(args.arena, data.actions[labelled], args.action_table, **_table_options(args))
+    except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
-    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, len(obs))
+    s = data.summary
+    what = "behavioural cloning" if algorithm == "bc" else "DAgger from takeover labels"
+    bot = "" if args.keep_bot_rows else f", {s['bot_rows']:,} bot decisions as context only"
+    print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
+          f"({s['demonstration_rows']:,} demonstrated, {s['correction_rows']:,} takeover corrections "
+          f"x{correction_weight:g}{bot}); {len(table)} actions ({source} table), history {args.history}, {args.heads} heads")
+    common = dict(seed=args.seed, name=args.name, table=table, table_source=source, history=args.history,
+                  heads=args.heads, algorithm=algorithm)
+    try:
+        if algorithm == "dagger" and args.expert:
+            dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
+                   weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
+                   **{k: v for k, v in common.items() if k != "algorithm"},
+                   log=lambda r, st: print(f"  round {r}: {st['samples']:,} samples, {st['kills']} kills / {st['deaths']} deaths"))
+        else:
+            train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
+                     path=args.out, training_info={"takeover": s, "correction_weight": correction_weight}, **common)
+    except (BCDataError, ActionTableError) as exc:
+        raise CliError(str(exc)) from None
+    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, int(labelled.sum()))
+
+
+def _bc(args: argparse.Namespace):
+    """Behavioural cloning (seed 002_ §3) from recorded datasets; takeover corrections count once."""
+    return _clone(args, "bc", args.correction_weight or 1.0)
+
+
+def _dagger(args: argparse.Namespace):
+    """DAgger from the takeover labels recorded in the UI (and, with --expert, rounds labelled by that policy)."""
+    return _clone(args, "dagger", args.correction_weight or 3.0)
 
 
 def _distill(args: argparse.Namespace):
@@ -122,18 +163,22 @@ def _distill(args: argparse.Namespace):
     import time
 
     from agents.bc import BCDataError, demo_episodes
+    from agents.demo_actions import ActionTableError
     from agents.markov import distill
 
     episodes = demo_episodes(_recorded_demos(args))
     n = sum(len(o) for o, _ in episodes)
-    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, bootstrap x{args.bootstrap:g}")
+    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, bootstrap x{args.bootstrap:g}, "
+          f"{args.action_table} action table, history {args.history}, {args.heads} heads")
     t0 = time.perf_counter()
     try:
         res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed,
-                              path=args.out, name=args.name)
-    except BCDataError as exc:
+                              path=args.out, name=args.name, history=args.history, heads=args.heads,
+                              markov_kwargs={"action_table": args.action_table, **_table_options(args)})
+    except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
-    print(f"  ensemble: {report['contexts']} contexts; bootstrap games {report['bootstrap'].get('games', 0)}")
+    print(f"  ensemble: {report['contexts']} contexts over {report['actions']} actions; "
+          f"bootstrap games {report['bootstrap'].get('games', 0)}; training {report['train_seconds']:g} s")
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
 
 
@@ -179,6 +224,7 @@ TRAINERS = {
     "double-dqn": _dqn,
     "dueling-dqn": _dqn,
     "bc": _bc,
+    "dagger": _dagger,
     "distill": _distill,
 }
 PRESETS = ("default", "seed-table3", "seed-table8")
@@ -212,6 +258,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "bc / distill: the recorded datasets to learn from (ids from `playground demos list`)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
     p.add_argument("--bootstrap", type=float, default=10.0, help="distill: bootstrap episodes per demonstrated one (default: 10)")
+    imit = p.add_argument_group("imitation (bc, dagger, distill)")
+    imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
+                      help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
+                           f"(seed 000_), 'fixed' = the arena's table (default: {DEFAULT_ACTION_TABLE})")
+    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table (default: 3: -1, 0, 1)")
+    imit.add_argument("--max-unexpressed", type=float, default=0.05, metavar="SHARE",
+                      help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
+                           "express exceeds SHARE (default: 0.05; 1 snaps them all to the nearest row)")
+    imit.add_argument("--history", type=int, default=DEFAULT_HISTORY, metavar="N",
+                      help=f"the net also reads the last N actions (0..29 decisions; default: {DEFAULT_HISTORY})")
+    imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,
+                      help="'split': axes from a wide single hidden layer, buttons from a small MLP (seed 000_); "
+                           f"'single': one MLP over the table rows (default: {DEFAULT_HEADS})")
+    imit.add_argument("--correction-weight", type=float, default=None, metavar="W",
+                      help="weight of takeover corrections (rows where you took over from 'bot drives me'); default: bc 1, dagger 3")
+    imit.add_argument("--keep-bot-rows", action="store_true",
+                      help="count the bot's own decisions in 'bot drives me' rounds as labels (default: history context only)")
+    imit.add_argument("--expert", default=None, help="dagger: also run --rounds rounds where the clone plays and this policy spec labels")
+    imit.add_argument("--rounds", type=int, default=3, help="dagger --expert: rounds (default: 3)")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
@@ -245,6 +310,20 @@ def run(args: argparse.Namespace) -> int:
             make_policy(args.demos[0], args.arena)
         elif args.arena != "tank":
             raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
+    if not 0 <= args.history <= 29:
+        raise CliError(f"--history must be 0..29 decisions (under a second of play), got {args.history}")
+    if args.axis_levels < 2:
+        raise CliError(f"--axis-levels must be at least 2, got {args.axis_levels}")
+    if not 0 <= args.max_unexpressed <= 1:
+        raise CliError(f"--max-unexpressed must be a share in 0..1, got {args.max_unexpressed}")
+    if args.correction_weight is not None and not (args.correction_weight > 0 and math.isfinite(args.correction_weight)):
+        raise CliError(f"--correction-weight must be a positive number, got {args.correction_weight}")
+    if args.expert is not None:
+        if args.algo != "dagger":
+            raise CliError("--expert is for dagger (rounds where the clone plays and the expert labels)")
+        make_policy(args.expert, args.arena)
+    if args.rounds < 0:
+        raise CliError(f"--rounds must be >= 0, got {args.rounds}")
     if not args.bootstrap >= 0 or not math.isfinite(args.bootstrap):
         raise CliError(f"--bootstrap must be a finite number >= 0, got {args.bootstrap}")
     if args.reward is not None:

@@ -199,3 +199,97 @@ def test_input_standardisation_folds_into_the_first_layer():
     x = rng.normal(size=(10, 6))
     w2, b2 = _fold_input_scaling(w, b, mu, sd)
     np.testing.assert_allclose(x @ w2.T + b2, ((x - mu) / sd) @ w.T + b, rtol=1e-10, atol=1e-10)
+
+
+# ---------------------------------------------------------------------- the demonstrations' own table, history, split heads
+def test_extracted_table_keeps_the_combinations_that_occur_and_maps_rare_ones_to_the_nearest():
+    from agents.demo_actions import extract_table, label_actions
+
+    c = ShooterArena.controller  # move_x, move_y, turn, fire, sprint, reload
+    diag_fire = [1.0, 0.9, 0.0, 1.0, 0.0, 0.0]  # a diagonal with fire: no row of the fixed table
+    turn_move = [0.0, 1.0, -0.7, 0.0, 0.0, 0.0]
+    rare = [1.0, 1.0, -1.0, 1.0, 0.0, 0.0]  # seen twice only
+    acts = np.asarray([diag_fire] * 50 + [turn_move] * 30 + [rare] * 2, np.float32)
+    table = extract_table(ARENA, acts, min_count=3, min_share=0.0)
+    rows = {tuple(r) for r in table.table.tolist()}
+    assert (1.0, 1.0, 0.0, 1.0, 0.0, 0.0) in rows and (0.0, 1.0, -1.0, 0.0, 0.0, 0.0) in rows
+    assert tuple(c.neutral().tolist()) in rows  # always there, for the rules and the first decision
+    assert len(table) == 3 and len(set(table.names)) == 3 and table.names[0] == "move_x+1 move_y+1 fire"
+    idx, _ = label_actions(table, np.asarray([rare], np.float32))
+    assert table.names[int(idx[0])] == "move_x+1 move_y+1 fire"  # the rare combination -> its nearest kept row
+    # a button pressed only in a rare combination (a reload once per magazine) stays playable
+    reload_once = [0.0, 1.0, 0.0, 0.0, 1.0, 1.0]
+    table = extract_table(ARENA, np.asarray([diag_fire] * 50 + [reload_once], np.float32), min_count=3, min_share=0.0)
+    assert "move_y+1 sprint reload" in table.names and len(table) == 3
+
+
+def test_a_fixed_table_refuses_recordings_it_cannot_express_by_name():
+    from agents.demo_actions import ActionTableError, resolve_table
+
+    acts = np.asarray([[1.0, 1.0, 0.0, 1.0, 0.0, 0.0]] * 40 + [[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]] * 60, np.float32)
+    with pytest.raises(ActionTableError, match=r"40.0% .*move_x\+1 move_y\+1 fire.*--action-table extracted"):
+        resolve_table(ARENA, acts, "fixed", max_unexpressed=0.05)
+    table, source = resolve_table(ARENA, acts, "fixed", max_unexpressed=0.5)  # snapping accepted
+    assert source == "fixed" and table is ShooterArena.actions
+
+
+def test_history_and_split_heads_round_trip_and_the_history_is_read(teacher_data, tmp_path):
+    from agents.bc import sampling_policy_from_spec
+    from agents.demo_actions import extract_table
+
+    obs, act = teacher_data
+    table = extract_table(ARENA, act)
+    path = tmp_path / "split.safetensors"
+    starts = np.zeros(len(obs), bool)
+    starts[::300] = True
+    res = train_bc(ARENA, obs, act, hidden=(64,), discrete_hidden=(16,), epochs=3, seed=0, table=table,
+                   table_source="extracted", history=3, heads="split", starts=starts, path=path)
+    meta = load_checkpoint(path, ARENA).metadata
+    assert meta["network"]["type"] == "split_mlp" and meta["network"]["history"] == 3
+    assert meta["actions"] == list(table.names) and meta["action_table"]["source"] == "extracted"
+    bot = sampling_policy_from_spec(ARENA, str(path), f"distilled:{path}")
+    assert np.array_equal(bot.table, table.table)
+    bot.reset(0)
+    q0 = bot.q_values(obs[10])
+    bot.remember(1)
+    bot.remember(2)
+    q1 = bot.q_values(obs[10])
+    assert not np.allclose(q0, q1), "the action history does not reach the net"
+    bot.reset(0)
+    assert np.allclose(bot.q_values(obs[10]), q0)  # reset clears it
+    # the numpy forward equals the in-memory result's (exported, batch norm folded)
+    mem = res.sampling_policy()
+    mem.reset(0)
+    assert np.allclose(mem.q_values(obs[10]), q0, atol=1e-4)
+    # split logits are log p(motion) + log p(buttons): the rows' mass is at most 1 (combinations
+    # of a motion and a button set that no row holds take the rest; sampling renormalises)
+    assert 0.2 < np.exp(q0).sum() <= 1.0 + 1e-5
+    bot.reset(3)
+    for o in obs[:5]:
+        a = bot.act(o)
+        assert any(np.array_equal(a, r) for r in table.table)
+
+
+def test_a_tampered_stored_table_is_refused(clone, tmp_path):
+    from agents.checkpoint import save_checkpoint
+    from agents.demo_actions import table_doc
+    from envs.tank import TankArena
+
+    meta = dict(clone.metadata)
+    meta["action_table"] = table_doc(TankArena.actions, "extracted")  # tank's controls in a shooter checkpoint
+    meta["actions"] = list(TankArena.actions.names)
+    p = save_checkpoint(tmp_path / "bad.safetensors", clone.tensors, meta)
+    with pytest.raises(CheckpointError, match="controls"):
+        load_checkpoint(p, ARENA)
+
+
+def test_zero_weight_rows_are_history_context_not_labels(teacher_data):
+    from agents.demo_actions import extract_table
+
+    obs, act = teacher_data
+    w = np.zeros(len(obs), np.float32)
+    w[:400] = 1.0
+    res = train_bc(ARENA, obs, act, hidden=(16,), epochs=1, table=extract_table(ARENA, act), sample_weight=w, history=2)
+    assert res.stats["samples"] == 400
+    with pytest.raises(BCDataError, match="no row left"):
+        train_bc(ARENA, obs, act, hidden=(16,), epochs=1, sample_weight=np.zeros(len(obs)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from agents.specs import make_policy
@@ -49,3 +50,96 @@ def test_demos_of_another_arena_are_refused_naming_the_file(demo_root, tmp_path,
 def test_bc_without_demos_says_how(tmp_path, capsys):
     assert main(["train", "tank", "bc", "--out", str(tmp_path / "x.safetensors")]) == 2
     assert "--demos" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- DAgger from takeover labels
+BOT_CONTROLS = np.asarray([-1.0, -1.0, -1.0, 1.0], np.float32)  # tank: reverse-left, turret right, fire: never the teacher's
+
+
+def _record_round(rec, seed, *, assist: str | None, takeover_every: int = 0):
+    """One real tank round: heuristic:5 is 'the person'. With ``assist`` a constant bot drives
+    the seat and the person takes over for 20 of every ``takeover_every`` decisions."""
+    from envs.arena import DECISION_INTERVAL
+    from envs.registry import arena_class
+
+    arena = arena_class("tank")(time_limit=6.0)
+    arena.reset(seed)
+    person, rival = make_policy("heuristic:5", "tank"), make_policy("random", "tank")
+    person.reset(seed)
+    rival.reset(seed + 1)
+    rec.begin_round(seed=seed, seat=0, opponent="random", **({"assist": assist} if assist else {}))
+    t = 0
+    while not arena.done:
+        o = arena.observe(0)
+        mine = np.asarray(person.act(o), np.float32)
+        takeover = bool(assist) and takeover_every > 0 and t % takeover_every < 20
+        played = mine if (assist is None or takeover) else BOT_CONTROLS
+        theirs = rival.act(arena.observe(1))
+        events = [e for _ in range(DECISION_INTERVAL) if not arena.done for e in arena.step(played, theirs)]
+        rec.record(o, played, info={"events": events, "step": arena.step_count, "takeover": takeover})
+        t += 1
+    return rec.end_round(arena.observe(0), winner=arena.winner, end_cause=arena.end_cause, score=arena.score())
+
+
+@pytest.fixture(scope="module")
+def takeover_root(tmp_path_factory):
+    """A dataset written through the real Recorder: 2 rounds the person drove, 3 'bot drives me'
+    rounds with takeover rows, and a second dataset of assisted rounds without any takeover."""
+    from playground.recorder import Recorder
+
+    root = tmp_path_factory.mktemp("takeover")
+    rec = Recorder(root, "tank", "pat", durable=False)
+    for s in range(2):
+        _record_round(rec, s, assist=None)
+    for s in range(2, 5):
+        saved = _record_round(rec, s, assist="bot:x", takeover_every=60)
+        assert saved is not None
+    idle = Recorder(root, "tank", "watcher", durable=False)
+    for s in range(2):
+        _record_round(idle, s, assist="bot:x")
+    return root
+
+
+def _has_bot_row(path) -> bool:
+    from agents.checkpoint import load_checkpoint
+
+    table = load_checkpoint(path, "tank").metadata["action_table"]["rows"]
+    return any(np.allclose(r, BOT_CONTROLS) for r in table)
+
+
+def test_dagger_learns_the_takeover_corrections_not_the_bots_driving(takeover_root, tmp_path, capsys):
+    from agents.checkpoint import load_checkpoint
+
+    out = tmp_path / "tank_dagger.safetensors"
+    code = main(["train", "tank", "dagger", "--demos", "playground/tank/pat-v0", "--demos-root", str(takeover_root),
+                 "--out", str(out), "--eval-games", "2", "--history", "2"])
+    printed = capsys.readouterr().out
+    assert code == 0 and out.exists(), printed
+    meta = load_checkpoint(out, "tank").metadata
+    info = meta["training"]["takeover"]
+    assert info["episodes"] == 5 and info["assisted_episodes"] == 3
+    assert info["correction_rows"] > 0 and info["bot_rows"] > info["correction_rows"]
+    assert meta["training"]["correction_weight"] == 3.0 and meta["algorithm"] == "dagger"
+    assert "takeover corrections x3" in printed and "context only" in printed
+    assert not _has_bot_row(out), "the bot's own driving was learnt as if the person had played it"
+    assert type(make_policy(str(out), "tank")).__name__ == "SamplingPolicy"  # a bare path samples
+    # the same data with the bot's rows counted as labels does learn the bot's combination: the check can fail
+    kept = tmp_path / "kept.safetensors"
+    assert main(["train", "tank", "dagger", "--demos", "playground/tank/pat-v0", "--demos-root", str(takeover_root),
+                 "--out", str(kept), "--eval-games", "2", "--keep-bot-rows"]) == 0
+    assert _has_bot_row(kept)
+
+
+def test_takeover_rounds_without_any_takeover_leave_nothing_to_learn(takeover_root, tmp_path, capsys):
+    out = tmp_path / "x.safetensors"
+    assert main(["train", "tank", "dagger", "--demos", "playground/tank/watcher-v0", "--demos-root", str(takeover_root),
+                 "--out", str(out)]) == 2
+    assert "nothing to learn from" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_fixed_table_that_cannot_express_the_recordings_is_refused(takeover_root, tmp_path, capsys):
+    out = tmp_path / "x.safetensors"
+    assert main(["train", "tank", "bc", "--demos", "playground/tank/pat-v0", "--demos-root", str(takeover_root),
+                 "--out", str(out), "--action-table", "fixed", "--keep-bot-rows"]) == 2
+    err = capsys.readouterr().err
+    assert "fixed action table cannot express" in err and "--action-table extracted" in err and not out.exists()
