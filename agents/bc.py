@@ -3,15 +3,19 @@
 Entry points (plain functions, numpy in, a usable policy out):
 
 - ``train_bc(arena, observations, actions, ...)`` -> ``BCResult``: the recorded controller
-  values are mapped to the nearest row of the arena's action table
-  (``ActionTable.nearest``) and an MLP (Linear -> BatchNorm -> ReLU per hidden layer)
-  is trained with cross-entropy on those row indices. On export the batch-norm
+  values are mapped to the nearest row of an action table (the arena's fixed one, or the
+  demonstrations' own combinations from ``agents.demo_actions.extract_table``, stored in
+  the checkpoint) and an MLP (Linear -> BatchNorm -> ReLU per hidden layer)
+  is trained with cross-entropy on those row indices. Options: the last n actions as
+  extra one-hot input (``history``), split heads (``heads="split"``: the axes' combinations
+  from one wide hidden layer, the buttons' from a small MLP, seed 000_), per-row weights. On export the batch-norm
   statistics are **folded into the linear layers**, so the checkpoint is a plain
   ``q_mlp`` (``hidden.{i}.weight/bias`` + ``q.weight/bias``, argmax over the logits) that
   ``agents.checkpoint.QPolicy`` / ``make_policy(path, arena)`` load everywhere.
 - ``dagger(arena, expert_spec, rounds, ...)`` -> ``BCResult``: the learner plays, the expert
   (any policy spec, usually a heuristic) labels every state the learner visits, the
-  labelled states join the aggregate dataset and the learner is retrained.
+  labelled states join the aggregate dataset and the learner is retrained. The other
+  expert, a person correcting the bot in the UI, comes in through ``takeover_data``.
 - ``SamplingPolicy(checkpoint)`` / ``sampling_policy_from_spec``: the same checkpoint, acting by
   sampling softmax(logits / T) instead of argmax (spec ``distilled:PATH`` or ``bc:PATH`` once
   registered); ``make_policy(PATH)`` gives the greedy argmax policy.
@@ -29,8 +33,8 @@ Entry points (plain functions, numpy in, a usable policy out):
   (weight 1). ``train_bc(..., sample_weight=data.weights, starts=data.starts)`` trains on
   the aggregate: the person's demonstrations plus their corrections.
 
-Only discrete heads (the arena's action table) are trained: there are no continuous
-tanh/MSE heads yet.
+The policies act over table rows; ``continuous=True`` adds tanh/sigmoid heads over the raw
+controls (``ControlPolicy``).
 """
 
 from __future__ import annotations

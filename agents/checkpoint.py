@@ -10,6 +10,8 @@ Format
           "arena": "tank", "arena_version": 1,
           "features": ["self_x", ...],             # observation feature names, in order
           "actions": ["up", ...],                  # the discrete action table, in order
+          "action_table": {"source": "extracted", "controls": [...], "names": [...], "rows": [[...]]},
+                                                   # optional: rows of their own (agents.demo_actions)
           "algorithm": "dueling-dqn",
           "network": {"type": "q_mlp", "hidden": [256, 256], "dueling": true},
           "training": {"steps": 123456, "seconds": 840.0, "args": {...}},
@@ -18,10 +20,14 @@ Format
           "name": "Tank DQN"                       # friendly name for menus (optional)
         }
 
+Imitation nets may add ``network.history`` (the last n actions as one-hot inputs) and
+``network.type == "split_mlp"`` (motion and discrete heads); see ``QPolicy``.
+
 Loading (``load_checkpoint``) parses the header itself before touching any tensor,
 so every bad file is refused with a message that says what is wrong: missing or
 unreadable, a pickle / ``torch.save`` file (refused, never unpickled), truncated,
-missing metadata, another arena, other observation features, another action table.
+missing metadata, another arena, other observation features, another action table (or a
+stored one over other controls or outside their ranges).
 Nothing in this module can execute code from a file.
 
 A loaded checkpoint becomes a greedy :class:`Policy` (``QPolicy``): argmax Q picks a

@@ -2,8 +2,10 @@
 
 A **Markov ensemble** is a back-off n-gram model of the demonstrated actions:
 
-- actions are rows of the arena's action table (``ActionTable.nearest`` of the recorded
-  controls);
+- actions are rows of an action table: the arena's fixed one, or (``action_table=
+  "extracted"``) the control combinations that occur in the demonstrations
+  (``agents.demo_actions.extract_table``, stored in the ensemble file); each recorded
+  control vector becomes its nearest row;
 - a **context** at level ``(bits, h)`` is the state quantised at that resolution (each
   selected, normalised feature cut into ``2 ** bits`` equal bins; flags stay 0/1) plus the
   ``h`` most recent actions of the agent (``h`` decisions, well below a second at 30/s);
@@ -280,7 +282,7 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
         raise MarkovError(f"{where} lacks {', '.join(missing)}")
     try:
         validate_against_arena(doc, arena or doc["arena"], where)
-        table = table_of(doc["arena"], doc, where)
+        actions = table_of(doc["arena"], doc, where)
     except (CheckpointError, ActionTableError) as exc:
         raise MarkovError(str(exc)) from None
     n_a = len(doc["actions"])
@@ -307,7 +309,7 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
         raise MarkovError(f"{where} is malformed ({exc})") from None
     source = (doc.get("action_table") or {}).get("source", "fixed")
     return MarkovEnsemble(doc["arena"], doc["selected"], levels, int(doc.get("min_count", 1)), tables, prior,
-                          doc.get("info") or {}, table if "action_table" in doc else None, source)
+                          doc.get("info") or {}, actions if "action_table" in doc else None, source)
 
 
 def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnsemble:

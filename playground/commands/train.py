@@ -4,6 +4,14 @@ ALGO dispatches through ``TRAINERS`` (name -> module:function); each trainer tak
 the parsed arguments and returns a ``TrainResult``-like object with ``out``,
 ``steps``, ``seconds``, ``best_step``, ``best_results`` and ``history``. New
 algorithms (ppo, bc, distill) add a row there.
+
+Imitation (bc, dagger, distill) shares the flags ``--action-table`` (``extracted``: the
+recordings' own control combinations, the default; ``fixed``: the arena's table, refused
+when more than ``--max-unexpressed`` of the recordings need other rows), ``--history N`` and
+``--heads single|split``. ``bc`` and ``dagger`` read "bot drives me" rounds the same way
+(``agents.bc.takeover_data``): the person's takeover rows are labels (weight
+``--correction-weight``: 1 for bc, 3 for dagger), the bot's own rows are context only.
+``dagger --expert SPEC --rounds R`` then runs R rounds where the clone plays and SPEC labels.
 """
 
 from __future__ import annotations
@@ -120,6 +128,14 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     from agents.demo_actions import ActionTableError, resolve_table
 
     t0 = time.perf_counter()
+    if algorithm == "dagger" and args.expert and not args.demos:  # the heuristic expert alone, from its own games
+        print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}")
+        try:
+            res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
+                         seed=args.seed, name=args.name, history=args.history, heads=args.heads)
+        except (BCDataError, ActionTableError) as exc:
+            raise CliError(str(exc)) from None
+        return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
     try:
         data = takeover_data(_recorded_demos(args), correction_weight, keep_bot_rows=args.keep_bot_rows)
         labelled = data.weights > 0
@@ -178,7 +194,8 @@ def _distill(args: argparse.Namespace):
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     print(f"  ensemble: {report['contexts']} contexts over {report['actions']} actions; "
-          f"bootstrap games {report['bootstrap'].get('games', 0)}; training {report['train_seconds']:g} s")
+          f"bootstrap games {report['bootstrap'].get('games', 0)}; training {report['train_seconds']:g} s, "
+          f"pipeline {report['total_seconds']:g} s")
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
 
 
@@ -255,7 +272,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
-                        "bc / distill: the recorded datasets to learn from (ids from `playground demos list`)")
+                        "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
     p.add_argument("--bootstrap", type=float, default=10.0, help="distill: bootstrap episodes per demonstrated one (default: 10)")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")

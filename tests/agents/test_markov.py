@@ -217,3 +217,33 @@ def test_fit_accepts_recorded_episodes_directly(teacher_episodes):
     recs = [SimpleNamespace(observations=np.concatenate([o, o[-1:]]), actions=a) for o, a in teacher_episodes[:3]]
     a, b = fit_markov(ARENA, recs, features=4), fit_markov(ARENA, teacher_episodes[:3], features=4)
     assert a.tables == b.tables and a.selected == b.selected
+
+
+def test_an_extracted_table_rides_in_the_file_and_the_rules_find_their_rows_in_it(teacher_episodes, tmp_path):
+    from agents.demo_actions import ActionTableError
+
+    ens = fit_markov(ARENA, teacher_episodes, features=6, action_table="extracted")
+    assert ens.table_source == "extracted" and list(ens.table.names) != list(ShooterArena.actions.names)
+    doc = json.loads(ens.save(tmp_path / "m.json").read_text())
+    assert doc["actions"] == list(ens.table.names) and doc["action_table"]["source"] == "extracted"
+    back = load_markov(tmp_path / "m.json", ARENA)
+    assert np.array_equal(back.table.table, ens.table.table)
+    pol = MarkovPolicy(back, seed=1)
+    assert np.array_equal(pol.table, ens.table.table)
+    rules = pol.rules
+    if rules.reload_row is not None:  # a rule row does what it is for, or the rule is off
+        assert rules.table[rules.reload_row][ShooterArena.controller.names.index("reload")] == 1.0
+    empty = obs_with(magazine_empty=1.0, aim_error=0.0)
+    o = rules.override(empty, 0)
+    assert o is None or rules.table[o][ShooterArena.controller.names.index("reload")] == 1.0
+    pol.reset(0)
+    for obs in teacher_episodes[0][0][:50]:
+        a = pol.act(obs)
+        assert any(np.array_equal(a, r) for r in ens.table.table)
+    doc["action_table"]["rows"][0] = [5.0] * 6  # outside the controls
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(MarkovError, match="outside"):
+        load_markov(tmp_path / "bad.json", ARENA)
+    with pytest.raises(ActionTableError, match="cannot express"):
+        fit_markov(ARENA, [(np.zeros((10, N_F), np.float32), np.tile([[1, 1, 0, 1, 1, 0]], (10, 1)).astype(np.float32))],
+                   features=["aim_error"], action_table="fixed", max_unexpressed=0.0)

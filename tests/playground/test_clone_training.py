@@ -1,4 +1,4 @@
-"""'Train a bot from my recordings': the real ``playground train ... bc`` subprocess on a tiny dataset."""
+"""'Train a bot from my recordings': the real ``playground train ... dagger`` subprocess on a tiny dataset."""
 
 from __future__ import annotations
 
@@ -33,9 +33,13 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
     assert out.exists()
     assert str(out) in opponent_specs("tank", [models])
     assert str(out) not in opponent_specs("sumo", [models])  # named for its arena
+    from agents.checkpoint import read_metadata
     from agents.specs import make_policy
 
     make_policy(str(out), "tank")  # a bare path plays it
+    meta = read_metadata(out)  # DAgger over the recordings: takeover corrections would count 3x
+    assert meta["algorithm"] == "dagger" and meta["training"]["correction_weight"] == 3.0
+    assert meta["training"]["takeover"]["demonstration_rows"] > 0 and "action_table" in meta
 
 
 def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):
