@@ -37,6 +37,32 @@ teacher 100 kills / 0 deaths (500/0 over 500 games); Markov ensemble + rules 99/
 distilled (bootstrap 10x, one hidden layer of 256) sampled 100/0 and 99/1 (two seeds;
 497/3 over 500 games), argmax 89/5 and 86/8; about 15 s CPU for fit + bootstrap +
 training. Ensemble inference about 20-30 us per decision.
+
+Action table, history and heads (same data; ``playground train shooter distill --demos D
+--bootstrap 10 --seed 1 --action-table T --history N --heads H`` then ``playground eval
+shooter distilled:PATH heuristic:3 --games 100 --style D``; CPU = user + sys of the whole
+train command, evaluation games included; 500-game K/D from ``kill_death`` over 250 pairs,
+training seed 0; style = overall Jensen-Shannon divergence, teacher 0.014, DQN 0.498):
+
+=====================  ==============  ===========  =====  =======  ==============
+table, heads, history  100 games W/L   s per game   style  CPU s    500 games K/D
+=====================  ==============  ===========  =====  =======  ==============
+fixed, single, 0       99 / 1          6.3          0.112  17.0     496 / 4
+extracted, single, 0   100 / 0         5.0          0.116  17.4     496 / 5
+extracted, split, 0    100 / 0         5.9          0.127  19.3     499 / 0
+fixed, split, 0        99 / 0          7.4          0.140  20.1     (not run)
+extracted, split, 4    99 / 1          5.2          0.138  21.8     497 / 3
+extracted, single, 4   97 / 2          6.2          0.119  18.3     (not run)
+fixed, split, 4        100 / 0         5.9          0.143  21.5     (not run)
+=====================  ==============  ===========  =====  =======  ==============
+
+(teacher: 5.1 s per game.) Every variant meets the bars (K/D at least 60 % of the teacher's
+on 50 pairs except extracted/single/4, whose 2 deaths in 100 games put its ratio at 49 %;
+CPU far under 2 minutes; style far below the DQN's). The extracted table (22 rows: diagonal
+and sprinting moves the fixed table lacks; 18 % of this teacher's decisions are no fixed
+row) is the CLI default: the same skill and style, kills at the teacher's pace, and a
+person's combinations survive. Split heads and the action history did not improve style
+here, so ``single`` and 0 stay the defaults.
 """
 
 from __future__ import annotations
