@@ -385,6 +385,7 @@ def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
     meta = ds.storage.get_episode_metadata([0])
     meta = next(iter(meta))
     assert int(meta["takeover_steps"]) == int(take.sum())
+    assert meta["extra"]["assist"] == "backer"  # the round is marked: its other rows are the bot's (agents.bc.takeover_data)
     # off again: my keys drive without T
     s.set_assist(None)
     s.tick()
