@@ -143,3 +143,17 @@ def test_a_fixed_table_that_cannot_express_the_recordings_is_refused(takeover_ro
                  "--out", str(out), "--action-table", "fixed", "--keep-bot-rows"]) == 2
     err = capsys.readouterr().err
     assert "fixed action table cannot express" in err and "--action-table extracted" in err and not out.exists()
+
+
+def test_dagger_with_an_expert_adds_rounds_it_labels_to_the_takeover_data(takeover_root, tmp_path, capsys):
+    from agents.checkpoint import read_metadata
+
+    out = tmp_path / "tank_dagger_expert.safetensors"
+    assert main(["train", "tank", "dagger", "--demos", "playground/tank/pat-v0", "--demos-root", str(takeover_root),
+                 "--expert", "heuristic:5", "--rounds", "1", "--opponent", "random", "--out", str(out),
+                 "--eval-games", "2"]) == 0
+    assert "round 1:" in capsys.readouterr().out
+    meta = read_metadata(out)
+    dag = meta["training"]["dagger"]
+    assert dag["expert"] == "heuristic:5" and dag["rounds"] == 1 and len(dag["history"]) == 1
+    assert meta["training"]["samples"] > meta["training"]["args"]["weighted_samples"] > 0  # corrections still count 3x
