@@ -93,7 +93,8 @@ def _recorded_demos(args: argparse.Namespace):
 
     if not args.demos:
         raise CliError(f"{args.algo} learns from recordings: give --demos DATASET... "
-                       "(ids from `playground demos list`, or dataset folders)")
+                       "(ids from `playground demos list`, or dataset folders)"
+                       + ("; or --expert SPEC to label the clone's own games" if args.algo == "dagger" else ""))
     try:
         demos = load_demonstrations(args.demos, args.arena, args.demos_root)
     except DatasetError as exc:
