@@ -62,7 +62,8 @@ CPU far under 2 minutes; style far below the DQN's). The extracted table (22 row
 and sprinting moves the fixed table lacks; 18 % of this teacher's decisions are no fixed
 row) is the CLI default: the same skill and style, kills at the teacher's pace, and a
 person's combinations survive. Split heads and the action history did not improve style
-here, so ``single`` and 0 stay the defaults.
+here, so ``single`` and 0 stay the defaults. (Training seed 1, 500 games: extracted/single/0
+497 / 3, fixed/single/0 496 / 4.)
 """
 
 from __future__ import annotations
