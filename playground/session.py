@@ -583,7 +583,8 @@ class Session:
             other = self.seats[1]
             tags, self._pending_tags = self._pending_tags, []
             rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}",
-                            tags=tags, time_limit=self.arena.time_limit)
+                            tags=tags, time_limit=self.arena.time_limit,
+                            **({"assist": self.seats[0].policy.spec} if self.seats[0].assisted else {}))
         except Exception as exc:
             self.recording = False
             self._recorder = None
