@@ -108,6 +108,8 @@ import dataclasses
 import datetime as _dt
 import errno
 import fcntl
+import io
+import itertools
 import json
 import math
 import os
@@ -647,10 +649,12 @@ class Recorder:
                 if not isinstance(link, h5py.ExternalLink):
                     raise RecorderError(f"{data / _H5}: no episode {episode_id} recorded by the playground")
                 final = data / link.filename
-                with _core_file(final, "retag") as f:
+                # edit a copy of the bytes, not the file: an open of the live path would share
+                # HDF5's file with any reader of it in this process (see ``_links_image``)
+                buf = io.BytesIO(final.read_bytes())
+                with h5py.File(buf, "r+") as f:
                     f.attrs["tags"] = json.dumps([str(t) for t in tags])
-                    f.flush()
-                    image = f.id.get_file_image()
+                image = buf.getvalue()
                 tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
                 try:
                     self._write(tmp, image)
@@ -896,11 +900,16 @@ def _replay_file(n: int) -> str:
     return f"{_EPISODES}/episode_{n:06d}.replay.npz"
 
 
-def _core_file(source: Path | None, tag: str) -> h5py.File:
-    """An HDF5 file held in memory (core driver, no backing store): see ``_episode_image``."""
-    if source is None:
-        return h5py.File(f"playground-{tag}-{os.getpid()}.hdf5", "w", driver="core", backing_store=False, track_order=True)
-    return h5py.File(source, "a", driver="core", backing_store=False, track_order=True)
+_CORE_NAMES = itertools.count()
+
+
+def _core_file(tag: str) -> h5py.File:
+    """A new HDF5 file held in memory (core driver, no backing store): see ``_episode_image``.
+
+    Each gets its own name: HDF5 treats two in-memory files of one name as one file, so two
+    tabs' commits building images at once would collide."""
+    name = f"playground-{tag}-{os.getpid()}-{next(_CORE_NAMES)}.hdf5"
+    return h5py.File(name, "w", driver="core", backing_store=False, track_order=True)
 
 
 def _episode_image(buffer, meta: dict[str, Any], n: int) -> bytes:
@@ -914,7 +923,7 @@ def _episode_image(buffer, meta: dict[str, Any], n: int) -> bytes:
     """
     from minari.dataset._storages.hdf5_storage import _add_episode_to_group
 
-    with _core_file(None, "episode") as f:
+    with _core_file("episode") as f:
         f.attrs["id"] = n
         if buffer.seed is not None:
             f.attrs["seed"] = buffer.seed
@@ -936,10 +945,24 @@ def _episode_image(buffer, meta: dict[str, Any], n: int) -> bytes:
 
 
 def _links_image(source: Path | None, n: int) -> bytes:
-    """``main_data.hdf5`` with ``episode_<n>`` added as an external link to its own file."""
-    with _core_file(source, "main") as f:
-        if f"episode_{n}" in f:
-            del f[f"episode_{n}"]
+    """``main_data.hdf5`` with ``episode_<n>`` added as an external link to its own file.
+
+    Built as a fresh in-memory file with the source's links copied in, never by opening the
+    live file with the core driver: HDF5 shares one open file between all opens of a path in
+    a process, so a core-driver "a" open while a reader (another thread) had it open wrote
+    into the live file and left it with only the newest link."""
+    links: list[tuple[str, str, str]] = []
+    if source is not None:
+        with h5py.File(source, "r") as src:
+            for name in src.keys():
+                link = src.get(name, getlink=True)
+                if not isinstance(link, h5py.ExternalLink):
+                    raise RecorderError(f"{source}: {name} is not a link to an episode file; cannot append")
+                links.append((name, link.filename, link.path))
+    with _core_file("main") as f:
+        for name, filename, path in links:
+            if name != f"episode_{n}":
+                f[name] = h5py.ExternalLink(filename, path)
         f[f"episode_{n}"] = h5py.ExternalLink(_episode_file(n), "/")
         f.flush()
         return f.id.get_file_image()

@@ -47,6 +47,7 @@ frame's render state, so scrubbing and playback are lookups.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import math
@@ -117,20 +118,31 @@ def read_log(path: Path | str) -> ReplayLog:
             missing = sorted((set(_SCALARS) | {"controls"}) - set(z.files))
             if missing:
                 raise ReplayError(path, f"not a replay log (missing {', '.join(missing)})")
-            v = {k: z[k] for k in [*_SCALARS, "controls"]}
+            v = {k: _scalar(path, k, z[k]) for k in _SCALARS}
+            controls = z["controls"]
     except ReplayError:
         raise
     except Exception as exc:  # OSError, BadZipFile, ValueError, EOFError, ...: the reason is the useful part
         raise ReplayError(path, f"replay log unreadable, truncated or corrupt ({type(exc).__name__}: {exc})") from None
-    if int(v["format"]) != LOG_FORMAT:
-        raise ReplayError(path, f"replay log format {int(v['format'])}, this version reads {LOG_FORMAT}")
-    controls = v["controls"]
+    if v["format"] != LOG_FORMAT:
+        raise ReplayError(path, f"replay log format {v['format']}, this version reads {LOG_FORMAT}")
     if controls.dtype != np.float32 or controls.ndim != 3 or controls.shape[1] != 2:
         raise ReplayError(path, f"controls must be (steps, 2, C) float32, got {controls.shape} {controls.dtype}")
     if not np.all(np.isfinite(controls)):
         raise ReplayError(path, "controls hold non-finite values")
-    return ReplayLog(str(v["arena"]), int(v["arena_version"]), int(v["seed"]), int(v["seat"]),
-                     float(v["time_limit"]), int(v["decision_interval"]), controls)
+    return ReplayLog(v["arena"], v["arena_version"], v["seed"], v["seat"], v["time_limit"], v["decision_interval"],
+                     controls)
+
+
+def _scalar(path: Path, key: str, a: np.ndarray):
+    """A log field as a Python scalar: a 0-d array of the right kind (ints for ints, a number
+    for floats, a string for strings), else ``ReplayError`` naming the field."""
+    want = _SCALARS[key]
+    kinds = {np.int64: "iu", np.float64: "iuf", str: "U"}[want]
+    if a.ndim != 0 or a.dtype.kind not in kinds:
+        kind = {"iu": "integer", "iuf": "number", "U": "string"}[kinds]
+        raise ReplayError(path, f"field {key!r} must be a single {kind}, got shape {a.shape} {a.dtype}")
+    return str(a) if want is str else int(a) if want is np.int64 else float(a)
 
 
 def _check_arena(log: ReplayLog, where: Path | str) -> type[Arena]:
@@ -166,13 +178,16 @@ class RecordedRound:
         return f"{self.dataset_id} episode {self.episode_id}"
 
 
-def log_path_for(data: Path, episode_id: int) -> Path:
-    """Where episode ``episode_id``'s replay log lives (beside the file ``main_data.hdf5`` links)."""
+def log_path_for(data: Path, episode_id: int, h5: h5py.File | None = None) -> Path:
+    """Where episode ``episode_id``'s replay log lives (beside the file ``main_data.hdf5`` links).
+
+    ``h5``: ``main_data.hdf5`` already open (under the dataset's lock, see ``_locked``)."""
     from playground.recorder import _H5, _episode_file
 
     name = _episode_file(int(episode_id))
     try:
-        with h5py.File(data / _H5, "r") as f:
+        with contextlib.ExitStack() as stack:
+            f = h5 if h5 is not None else stack.enter_context(_locked_h5(data))
             link = f.get(f"episode_{int(episode_id)}", getlink=True)
             if isinstance(link, h5py.ExternalLink):
                 name = link.filename
@@ -182,50 +197,122 @@ def log_path_for(data: Path, episode_id: int) -> Path:
     return p.with_name(p.name.removesuffix(".hdf5") + LOG_SUFFIX)
 
 
+@contextlib.contextmanager
+def _dataset_lock(folder: Path):
+    """The dataset's commit lock (the one ``Recorder._commit`` holds): in the server process,
+    HDF5 shares one open file between all opens of a path, so a read of ``main_data.hdf5``
+    must not overlap a tab's commit rebuilding it. Without write access to take the lock (a
+    read-only dataset) no commit can be running either, so it reads unlocked."""
+    from playground.recorder import _file_lock, _lock_path
+
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(_file_lock(_lock_path(folder)))
+        except OSError:
+            pass
+        yield
+
+
+@contextlib.contextmanager
+def _locked(dataset: str | Path, root: Path | str | None):
+    """The dataset's summary, read and held under its commit lock."""
+    from playground.demos import DatasetError, _check, resolve
+
+    did, data = resolve(str(dataset), root)
+    with _dataset_lock(data.parent):
+        s = _check(data, did)
+        if s.error:
+            raise DatasetError(s.error_path or data, s.error_reason)
+        yield s
+
+
+@contextlib.contextmanager
+def _locked_h5(data: Path):
+    from playground.recorder import _H5
+
+    with _dataset_lock(data.parent), h5py.File(data / _H5, "r") as f:
+        yield f
+
+
 def open_round(dataset: str | Path, episode: int, root: Path | str | None = None) -> RecordedRound:
     """Episode ``episode`` of a dataset (id, folder or file) with its replay log.
 
     Raises ``playground.demos.DatasetError`` for an unknown or broken dataset or episode and
-    ``ReplayError`` for a missing or bad log; nothing is written."""
-    from playground.demos import DatasetError, _decode_attrs, summary
+    ``ReplayError`` for a missing or bad log; nothing is written. Reads under the dataset's
+    commit lock (``_locked``)."""
+    from playground.demos import DatasetError, _decode_attrs
+    from playground.recorder import _H5
 
-    s = summary(str(dataset), root)
-    n = s.episodes
-    if not 0 <= int(episode) < n:
-        raise DatasetError(s.path / "main_data.hdf5", f"no episode {episode}; it holds episodes 0..{n - 1}" if n else "holds no episodes")
-    ep = int(episode)
-    with h5py.File(s.path / "main_data.hdf5", "r") as f:
-        g = f[f"episode_{ep}"]
-        meta = _decode_attrs(g.attrs)
-        obs = np.asarray(g["observations"])
-        steps = np.asarray(g["infos"]["step"]).astype(np.int64)
-    path = log_path_for(s.path, ep)
+    with _locked(dataset, root) as s:
+        n = s.episodes
+        if not 0 <= int(episode) < n:
+            raise DatasetError(s.path / _H5, f"no episode {episode}; it holds episodes 0..{n - 1}" if n else "holds no episodes")
+        ep = int(episode)
+        with h5py.File(s.path / _H5, "r") as f:
+            g = f[f"episode_{ep}"]
+            meta = _decode_attrs(g.attrs)
+            obs = np.asarray(g["observations"])
+            link = f.get(f"episode_{ep}", getlink=True)
+            where = s.path / link.filename if isinstance(link, h5py.ExternalLink) else s.path / _H5
+            if "infos" not in g or "step" not in g["infos"]:
+                raise ReplayError(where, f"episode_{ep} has no infos/step (not recorded by the playground?), "
+                                         "so its observations cannot be matched to the replay")
+            steps = np.asarray(g["infos"]["step"]).astype(np.int64)
+            path = log_path_for(s.path, ep, f)
     log = read_log(path)
     _check_arena(log, path)
     if log.arena != s.arena:
         raise ReplayError(path, f"log of arena {log.arena!r} beside an episode of {s.arena!r}")
+    if len(obs) < 2 or len(steps) != len(obs):
+        raise ReplayError(path, f"episode {ep} has {len(obs)} observation rows and {len(steps)} infos/step")
+    if int(steps[-1]) > log.steps:
+        raise ReplayError(path, f"the log holds {log.steps} physics steps but the episode ends at step {int(steps[-1])}")
     d = log.decision_interval
     obs_steps = np.empty(len(obs), np.int64)
     obs_steps[:-1] = ((steps[1:] - 1) // d) * d
-    obs_steps[-1] = steps[-1]
-    if len(obs) < 2 or int(steps[-1]) != log.steps:
-        raise ReplayError(path, f"the log holds {log.steps} physics steps but the episode ends at step {int(steps[-1])}")
+    # the final observation is taken when the round ends, after every logged step: a
+    # discard cut in the last decision leaves infos/step at the last kept decision's step
+    obs_steps[-1] = log.steps
     return RecordedRound(s.dataset_id, ep, path, meta, obs, obs_steps, log)
 
 
 def list_rounds(dataset: str | Path, root: Path | str | None = None) -> list[dict[str, Any]]:
-    """One line per episode for a chooser: id, date, opponent, outcome, seconds, seat, replayable."""
-    from playground.demos import summary
+    """One line per episode for a chooser: id, date, opponent, outcome, seconds, seat, replayable.
+    Reads under the dataset's commit lock, ``main_data.hdf5`` opened once."""
+    from playground.recorder import _H5
 
-    s = summary(str(dataset), root)
     out = []
-    for i, m in enumerate(s.episode_meta):
-        out.append({
-            "episode": i, "started_at": str(m.get("started_at", "")), "opponent": str(m.get("opponent", "?")),
-            "outcome": str(m.get("outcome", "?")), "seconds": float(m.get("duration_s", 0.0)),
-            "seat": int(m.get("seat", 0)), "tags": m.get("tags", []),
-            "replayable": log_path_for(s.path, i).exists(),
-        })
+    with _locked(dataset, root) as s, h5py.File(s.path / _H5, "r") as f:
+        for i, m in enumerate(s.episode_meta):
+            out.append({
+                "episode": i, "started_at": str(m.get("started_at", "")), "opponent": str(m.get("opponent", "?")),
+                "outcome": str(m.get("outcome", "?")), "seconds": float(m.get("duration_s", 0.0)),
+                "seat": int(m.get("seat", 0)), "tags": m.get("tags", []),
+                "replayable": log_path_for(s.path, i, f).exists(),
+            })
+    return out
+
+
+def scan_datasets(root: Path | str | None = None) -> list:
+    """The datasets under the root (``playground.demos.DatasetSummary``, loaded or with the
+    reason it failed), each read under its commit lock: ``demos.scan`` for the server process."""
+    from playground.demos import _check
+    from playground.recorder import resolve_root
+
+    base = resolve_root(root)
+    out = []
+
+    def walk(d: Path) -> None:
+        if (d / "data").is_dir():
+            with _dataset_lock(d):
+                out.append(_check(d / "data", d.relative_to(base).as_posix()))
+            return
+        for child in sorted(d.iterdir()):
+            if child.is_dir() and not child.name.startswith("."):
+                walk(child)
+
+    if base.is_dir():
+        walk(base)
     return out
 
 

@@ -117,13 +117,13 @@ class ReplayPanel:
 
     # -------------------------------------------------------------- choosing
     def list_datasets(self) -> None:
-        from playground.demos import scan
         from playground.recorder import dataset_id_for
+        from playground.replay import scan_datasets
 
         tab = self.tab
         arena = tab.session.arena_name
         try:
-            found = [s for s in scan(tab.app.demos_root) if s.ok and s.arena == arena and s.episodes]
+            found = [s for s in scan_datasets(tab.app.demos_root) if s.ok and s.arena == arena and s.episodes]
         except Exception as exc:
             self.info_md.content = f"_cannot list datasets: {exc}_"
             return

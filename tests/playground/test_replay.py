@@ -347,3 +347,125 @@ def test_play_from_here_in_seat_1_seats_me_there_and_rematch_gives_seat_0_back(t
     snap = s.snapshot()
     assert snap["branch_seat"] is None and [x["kind"] for x in snap["seats"]] == ["pilot", "bot"]
     assert snap["seats"][1]["name"] == "heuristic:1" and s.arena.step_count <= 1
+
+
+# --------------------------------------------------------------------------- reads racing commits
+def _record_round(rec: Recorder, seed: int, seconds: float = 0.3) -> None:
+    a = arena_class("tank")(time_limit=seconds)
+    a.reset(seed)
+    rec.begin_round(seed=seed, seat=0, opponent="random", time_limit=seconds)
+    while not a.done:
+        c = a.controller.neutral()
+        obs = a.observe(0)
+        for _ in range(DECISION_INTERVAL):
+            rec.log_step(c, c)
+            a.step(c, c)
+            if a.done:
+                break
+        rec.record(obs, c, info={"step": a.step_count})
+    rec.end_round(a.observe(0), winner=a.winner, end_cause=a.end_cause, score=a.score())
+
+
+def test_replay_reads_racing_commits_in_one_process_lose_no_episode(tmp_path):
+    """The server's Replay folder lists and opens rounds while a tab's commit thread rebuilds
+    main_data.hdf5: HDF5 shares one open file per path in a process, so unlocked reads once
+    left the dataset with only the newest link ("holds 1 episodes but metadata.json counts 5")."""
+    import threading
+
+    from playground.demos import summary
+    from playground.replay import scan_datasets
+
+    rec = Recorder(tmp_path, "tank", "race", durable=False)
+    _record_round(rec, 0)
+    did = rec.dataset_id
+    stop, reads, errors = threading.Event(), [0], []
+
+    def reader():
+        while not stop.is_set():
+            try:
+                assert list_rounds(did, tmp_path)
+                open_round(did, 0, tmp_path)
+                assert [s.dataset_id for s in scan_datasets(tmp_path) if s.ok] == [did]
+                reads[0] += 1
+            except Exception as exc:  # noqa: BLE001 (reported below)
+                errors.append(repr(exc))
+
+    t = threading.Thread(target=reader, daemon=True)
+    t.start()
+    try:
+        for seed in range(1, 13):
+            _record_round(rec, seed)
+            time.sleep(0.005)
+    finally:
+        stop.set()
+        t.join(30)
+    assert reads[0] > 0 and errors == []
+    assert summary(did, tmp_path).episodes == 13
+    assert [r["episode"] for r in list_rounds(did, tmp_path)] == list(range(13))
+    assert all(r["replayable"] for r in list_rounds(did, tmp_path))
+    assert load_dataset(did, tmp_path).total_episodes == 13
+    for i in (0, 6, 12):
+        assert check(open_round(did, i, tmp_path)).ok
+
+
+def test_a_commit_while_a_reader_holds_main_data_open_keeps_every_link(tmp_path):
+    """The commit builds the new main_data.hdf5 as a fresh in-memory file (never a core-driver
+    open of the live one, which HDF5 would share with this reader and write through)."""
+    import h5py
+
+    from playground.demos import summary
+
+    rec = Recorder(tmp_path, "tank", "held", durable=False)
+    for seed in range(3):
+        _record_round(rec, seed)
+    h5 = rec.h5_path
+    with h5py.File(h5, "r") as f:
+        assert len(f.keys()) == 3
+        _record_round(rec, 3)
+        rec.retag(1, ["kept"])
+    assert summary(rec.dataset_id, tmp_path).episodes == 4
+    with h5py.File(h5, "r") as f:
+        assert list(f.keys()) == [f"episode_{i}" for i in range(4)]
+        assert f["episode_1"].attrs["tags"] == '["kept"]'
+    assert load_dataset(rec.dataset_id, tmp_path).total_episodes == 4
+
+
+# --------------------------------------------------------------------------- edge-of-round cuts, bad fields
+def test_a_discard_cut_in_the_last_decision_still_replays(tmp_path):
+    s, _pilot = _session("tank", tmp_path, round_seconds=2.0, opponent="random")
+    s.set_recording(True)
+    s.rematch()
+    _run(s, lambda: s.phase == "playing" and s.arena.step_count == s.arena.max_steps - 1)
+    s.discard_last(0.5)  # the discard key in the round's last physics step (an odd one)
+    _run(s, lambda: s.phase == "match_over")
+    _wait_saved(s, 1)
+    rnd = open_round(s._recorder.dataset_id, 0, tmp_path)
+    assert rnd.obs_steps[-1] == rnd.log.steps == s.arena.max_steps
+    r = check(rnd)
+    assert r.ok, r.problems
+
+
+@pytest.mark.parametrize("field,bad", [("seed", np.array([1, 2])), ("time_limit", np.array("sixty")),
+                                       ("format", np.array([], np.int64)), ("arena", np.array(3)),
+                                       ("seat", np.array(0.5))])
+def test_a_log_field_of_the_wrong_shape_or_kind_is_a_clear_error(tmp_path, field, bad):
+    g, data = _generated(tmp_path, minutes=0.05)
+    log = log_path_for(data, 0)
+    with np.load(log) as z:
+        fields = {k: z[k] for k in z.files}
+    fields[field] = bad
+    np.savez(log, **fields)
+    with pytest.raises(ReplayError) as e:
+        open_round(g.dataset_id, 0, tmp_path)
+    assert str(e.value).startswith(str(log)) and repr(field) in str(e.value)
+
+
+def test_an_episode_without_infos_step_is_a_clear_error(tmp_path):
+    import h5py
+
+    g, data = _generated(tmp_path, minutes=0.05)
+    with h5py.File(data / "episodes" / "episode_000000.hdf5", "a") as f:
+        del f["infos"]["step"]
+    with pytest.raises(ReplayError, match="no infos/step") as e:
+        open_round(g.dataset_id, 0, tmp_path)
+    assert "episode_000000.hdf5" in str(e.value)
