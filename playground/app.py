@@ -83,7 +83,7 @@ class PlaygroundApp:
         initial_replay: tuple[str, int] | None = None,
     ):
         self.server = server
-        self.initial_replay = initial_replay  # (dataset id, episode): `playground demos replay` opens tabs at it
+        self.initial_replay = initial_replay  # (data folder or dataset id, episode): `playground demos replay` opens tabs at it
         self.demos_root = demos_root  # None: the recorder's default datasets folder
         self.inputs = inputs
         self.store = store
@@ -583,6 +583,7 @@ class TabUI:
         if host.guest is not None or host.host is not None or host.session.spectating:
             self.notify("That match is full", f"Match {code} already has two players.", "red")
             return
+        self.replay.hide()  # its Back / Play from here act on my own match, not the joined one
         self.session.set_paused(True)
         if self in self.session.viewers:
             self.session.viewers.remove(self)

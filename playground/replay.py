@@ -107,11 +107,16 @@ def encode_log(log: ReplayLog) -> bytes:
     return buf.getvalue()
 
 
+class MissingLogError(ReplayError):
+    """The round has no replay log (recorded before replays existed): not a broken one."""
+
+
 def read_log(path: Path | str) -> ReplayLog:
-    """Load and validate a replay log; ``ReplayError`` naming the file if it is missing or bad."""
+    """Load and validate a replay log; ``ReplayError`` naming the file if it is missing
+    (``MissingLogError``) or bad."""
     path = Path(path)
     if not path.exists():
-        raise ReplayError(path, "no replay log: this round was recorded before replays existed "
+        raise MissingLogError(path, "no replay log: this round was recorded before replays existed "
                                 "(or by a recorder that did not log controls), so it cannot be replayed")
     try:
         with np.load(path, allow_pickle=False) as z:

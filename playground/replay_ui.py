@@ -44,6 +44,15 @@ def _speed_label(s: float) -> str:
     return f"{s:g}×"
 
 
+def _same_dataset(data, dataset_id: str, root) -> bool:
+    from playground.recorder import resolve_root
+
+    try:
+        return (resolve_root(root) / dataset_id / "data").resolve() == data.resolve()
+    except OSError:
+        return False
+
+
 class ReplayPanel:
     def __init__(self, tab: TabUI):
         self.tab = tab
@@ -60,6 +69,7 @@ class ReplayPanel:
         self._redraw_until = 0.0
         self._episodes: dict[str, int] = {}
         self._thread: threading.Thread | None = None
+        self._paused_before = False  # the tab's own match was paused when the replay opened
         self._stop = threading.Event()
         gui = tab.client.gui
         with gui.add_folder("Replay", expand_by_default=False):
@@ -176,12 +186,18 @@ class ReplayPanel:
             return False
         if rnd.log.arena != tab.session.arena_name:
             tab.change_arena(rnd.log.arena)  # the live match follows; the replay draws its own arena
-        tab.session.set_paused(True)
         with self.lock:
+            if not self.showing:  # "Back to my match" restores this (a match I had paused stays paused)
+                self._paused_before = bool(tab.session.paused)
+            tab.session.set_paused(True)
             self.rnd, self.replayer, self.frames = rnd, replayer, frames
             self.pos, self.playing, self.drawn = 0.0, False, None
             self.showing = True
             self._redraw_until = time.monotonic() + 0.5  # outlast a live frame drawn meanwhile
+            if self._thread is None or not self._thread.is_alive():  # one playback thread, or speed doubles
+                self._stop.clear()
+                self._thread = threading.Thread(target=self._run, name=f"replay-{tab.client.client_id}", daemon=True)
+                self._thread.start()
         tab._ensure_scene(rnd.log.arena)
         tab.top_until = time.monotonic() + 2.0  # aim the top view at the replayed arena
         duration = (len(frames) - 1) / FPS
@@ -192,10 +208,6 @@ class ReplayPanel:
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
-        if self._thread is None or not self._thread.is_alive():
-            self._stop.clear()
-            self._thread = threading.Thread(target=self._run, name=f"replay-{tab.client.client_id}", daemon=True)
-            self._thread.start()
         return True
 
     def set_playing(self, on: bool) -> None:
@@ -218,18 +230,36 @@ class ReplayPanel:
             self.pos = float(min(max(0.0, seconds * FPS), len(self.frames) - 1))
 
     def back(self) -> None:
-        """Close the replay; the tab's own match resumes."""
-        with self.lock:
+        """Close the replay; the tab's own match goes on as it was when the replay opened
+        (running, or paused if I had paused it). Refused while the tab sits in a friend's
+        match: that is not "my match" (``hide`` closed the replay when I joined)."""
+        if self.tab.host is not None:
+            self.tab.notify("In a friend's match", "Leave the joined match to get back to yours.", "yellow")
+            return
+        if self._hide():
+            self.tab.session.set_paused(self._paused_before)
+
+    def hide(self) -> None:
+        """Close the replay and leave the tab's own match alone (``TabUI.join`` pauses it)."""
+        self._hide()
+
+    def _hide(self) -> bool:
+        """Stop showing the replay; True if it was showing. Under the scene lock, so a replay
+        frame being drawn lands before the live match's redraw, never after (see ``_run``)."""
+        with self.tab._scene_lock, self.lock:
             was = self.showing
             self.showing, self.playing = False, False
+            if was:
+                self.tab._last_state = None  # redraw the live match
+                self.tab._last_hud = ""
         self.slider.disabled = True
-        if was:
-            self.tab._last_state = None  # redraw the live match
-            self.tab._last_hud = ""
-            self.tab.session.set_paused(False)
+        return was
 
     def play_from_here(self, spec: str) -> None:
         tab = self.tab
+        if tab.host is not None:  # the branch would replace my own (paused) match, not the joined one
+            tab.notify("In a friend's match", "Leave the joined match to play from a replay.", "yellow")
+            return
         with self.lock:
             rnd, replayer, k = self.rnd, self.replayer, int(self.pos)
             showing = self.showing
@@ -244,19 +274,24 @@ class ReplayPanel:
         if err:
             tab.notify("Cannot play from here", err, "red")
             return
+        self._hide()
         with self.lock:
-            self.showing, self.playing = False, False
             self.branch_step = k
-        self.slider.disabled = True
-        tab._last_state = None
-        tab._last_hud = ""
         tab.notify("Playing from here", f"{short_name(spec)} takes the other seat at {_clock(k / FPS)}.", "green")
 
     def open_initial(self, dataset: str, episode: int) -> None:
-        """``playground demos replay``: every tab opens at that round."""
+        """``playground demos replay``: every tab opens at that round. ``dataset`` is its data
+        folder (the CLI accepts folders and files anywhere, not only ids under the root), so
+        it is opened by path; the chooser shows it when it is one of the root's datasets."""
+        from playground.demos import resolve
+
         self.list_datasets()
-        if dataset in self.dataset_box.options:
-            self.dataset_box.value = dataset
+        try:
+            did, data = resolve(dataset, self.tab.app.demos_root)
+        except Exception:
+            did, data = dataset, None
+        if did in self.dataset_box.options and data is not None and _same_dataset(data, did, self.tab.app.demos_root):
+            self.dataset_box.value = did
             label = next((lb for lb, ep in self._episodes.items() if ep == episode), None)
             if label is not None:
                 self.round_box.value = label
@@ -280,10 +315,16 @@ class ReplayPanel:
                 rnd, playing, speed = self.rnd, self.playing, self.speed
                 redraw = time.monotonic() < self._redraw_until
             if showing and frames is not None:
-                try:
-                    self._draw(rnd, frames, k, playing, speed, redraw, n)
-                except Exception as exc:  # keep the thread alive; say what broke
-                    print(f"playground: replay draw error: {exc!r}")
+                # under the scene lock, re-checked: "Back" (``_hide``) flips ``showing`` under it,
+                # so this frame cannot land after the live match's redraw
+                with self.tab._scene_lock:
+                    with self.lock:
+                        still = self.showing and self.frames is frames
+                    if still:
+                        try:
+                            self._draw(rnd, frames, k, playing, speed, redraw, n)
+                        except Exception as exc:  # keep the thread alive; say what broke
+                            print(f"playground: replay draw error: {exc!r}")
                 n += 1
             deadline += period
             delay = deadline - time.perf_counter()

@@ -63,8 +63,11 @@ def register(sub: argparse._SubParsersAction) -> None:
             "any frame. The round is re-simulated from its replay log (the seed and both seats' "
             "executed controls, kept beside each episode). With --check, re-simulate headless "
             "instead and compare every recorded observation row, the winner and the score with "
-            "the recording: exit 0 if they match, 1 if not. Rounds recorded before replays "
-            "existed have no log and are reported as such."
+            "the recording. Rounds recorded before replays existed have no log: with --episode "
+            "all they are reported as 'no replay log' and the others are checked. Exit codes "
+            "with --check: 0 every checked round matches; 1 a round differs or its log is "
+            "broken; 2 nothing could be checked (bad arguments, unknown or broken dataset or "
+            "episode, the round has no usable log). --json prints one JSON object, errors too."
         ),
     )
     a.add_argument("dataset_id", metavar="DATASET", help="dataset id (see `playground demos list`), folder or HDF5 file")
@@ -218,40 +221,72 @@ def _episodes(arg: str | None, n: int, allow_all: bool) -> list[int]:
     return [ep]
 
 
-@_guard
 def run_replay(args: argparse.Namespace) -> int:
+    if args.json and not args.check:
+        raise CliError("--json works with --check only (the browser replay prints no report)")
+    if not args.json:
+        return _replay(args)
+    try:
+        return _replay(args)
+    except CliError as exc:  # --json: the error is JSON too (and still the usual line and exit 2)
+        print(json.dumps({"dataset_id": args.dataset_id, "ok": False, "error": str(exc), "rounds": []}))
+        raise
+
+
+@_guard
+def _replay(args: argparse.Namespace) -> int:
     from playground.demos import summary
-    from playground.replay import ReplayError, check, open_round
+    from playground.replay import MissingLogError, ReplayError, check, open_round
 
     s = summary(args.dataset_id, args.root)
     episodes = _episodes(args.episode, s.episodes, args.check)
-    try:
-        rounds = [open_round(args.dataset_id, ep, args.root) for ep in episodes]
-    except ReplayError as exc:
-        raise CliError(str(exc)) from None
     if not args.check:
         from playground.commands import serve
 
-        rnd = rounds[0]
+        try:
+            rnd = open_round(s.path, episodes[0], args.root)
+        except ReplayError as exc:
+            raise CliError(str(exc)) from None
         print(f"replay of {rnd.label} ({rnd.meta.get('opponent', '?')}, {rnd.meta.get('outcome', '?')}, "
               f"{rnd.log.seconds:.1f} s): every tab opens at it", flush=True)
         ns = argparse.Namespace(
             host=args.host, port=args.port, arena=s.arena, opponent="heuristic:3", db=args.db, best_of=5,
             round_seconds=None, countdown=3.0, result_seconds=2.5, demos_dir=args.root,
-            test_hooks=args.test_hooks, replay=(s.dataset_id, rnd.episode_id),
+            test_hooks=args.test_hooks,
+            replay=(str(s.path.resolve()), rnd.episode_id),  # the data folder: tabs open it by path, not by id under the root
         )
         return serve.run(ns)
-    reports = [check(r) for r in rounds]
-    bad = [r for r in reports if not r.ok]
+    rows: list[dict] = []  # per episode: a check report, or why it could not be checked
+    for ep in episodes:
+        try:
+            r = check(open_round(s.path, ep, args.root))
+            rows.append({**r.as_dict(), "episode": ep, "status": "match" if r.ok else "differs"})
+        except MissingLogError as exc:
+            rows.append({"episode": ep, "label": f"{s.dataset_id} episode {ep}", "ok": None, "status": "no replay log",
+                         "error": str(exc)})
+        except ReplayError as exc:
+            rows.append({"episode": ep, "label": f"{s.dataset_id} episode {ep}", "ok": False, "status": "broken log",
+                         "error": str(exc)})
+    checked = [r for r in rows if r["ok"] is not None]
+    if len(rows) == 1 and rows[0]["status"] != "match" and rows[0]["status"] != "differs":
+        raise CliError(rows[0]["error"])  # the one round asked for cannot be checked
+    if not checked:
+        raise CliError(f"none of the {len(rows)} rounds of {s.dataset_id} has a replay log")
+    bad = [r for r in checked if not r["ok"]]
     if args.json:
-        print(json.dumps({"dataset_id": s.dataset_id, "ok": not bad, "rounds": [r.as_dict() for r in reports]}))
+        print(json.dumps({"dataset_id": s.dataset_id, "ok": not bad, "rounds": rows}))
     else:
-        for r in reports:
-            verdict = "matches the recording" if r.ok else "DIFFERS: " + "; ".join(r.problems)
-            print(f"{r.label}: {r.steps} physics steps, {r.rows} observation rows, winner {r.winner}, "
-                  f"score {r.score[0]:g}-{r.score[1]:g}: {verdict}  ({r.steps / max(r.seconds, 1e-9):,.0f} steps/s)")
-        if len(reports) > 1:
-            print(f"{len(reports) - len(bad)} of {len(reports)} rounds match")
+        for r in rows:
+            if r["status"] in ("no replay log", "broken log"):
+                print(f"{r['label']}: {r['status']}: {r['error']}")
+                continue
+            verdict = "matches the recording" if r["ok"] else "DIFFERS: " + "; ".join(r["problems"])
+            print(f"{r['label']}: {r['steps']} physics steps, {r['rows']} observation rows, winner {r['winner']}, "
+                  f"score {r['score'][0]:g}-{r['score'][1]:g}: {verdict}  ({r['steps'] / max(r['seconds'], 1e-9):,.0f} steps/s)")
+        if len(rows) > 1:
+            skipped = len(rows) - len(checked)
+            print(f"{len(checked) - len(bad)} of {len(checked)} rounds match"
+                  + (f"; {skipped} without a replay log not checked" if skipped else ""))
     return 1 if bad else 0
 
 

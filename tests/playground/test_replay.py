@@ -282,6 +282,54 @@ def test_cli_check_reports_match_mismatch_and_bad_input(tmp_path, capsys):
     assert code == 2 and "episode number" in err
 
 
+def test_cli_check_all_reports_rounds_without_a_log_and_checks_the_rest(tmp_path, capsys):
+    import json
+
+    g, data = _generated(tmp_path)
+    assert g.rounds >= 3
+    log_path_for(data, 0).unlink()  # as if recorded before replays existed
+    root = str(tmp_path)
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 0, out
+    assert "episode 0: no replay log" in out and out.count("matches the recording") == g.rounds - 1
+    assert f"{g.rounds - 1} of {g.rounds - 1} rounds match; 1 without a replay log not checked" in out
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["ok"] and [r["status"] for r in d["rounds"]] == ["no replay log"] + ["match"] * (g.rounds - 1)
+    # a broken log among them is a failure (exit 1), still with the others checked
+    log_path_for(data, 1).write_bytes(b"garbage")
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 1 and "episode 1: broken log" in out and out.count("matches the recording") == g.rounds - 2
+    # nothing checkable at all: exit 2
+    for i in range(2, g.rounds):
+        log_path_for(data, i).unlink()
+    log_path_for(data, 1).unlink()
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 2 and "has a replay log" in err
+
+
+def test_cli_json_needs_check_and_errors_are_json_too(tmp_path, capsys):
+    import json
+
+    g, _ = _generated(tmp_path, minutes=0.05)
+    code, _, err = _cli(capsys, g.dataset_id, "--root", str(tmp_path), "--json")
+    assert code == 2 and "--json works with --check only" in err
+    code, out, err = _cli(capsys, "playground/tank/nobody-v0", "--root", str(tmp_path), "--check", "--json")
+    d = json.loads(out)
+    assert code == 2 and d["ok"] is False and "no such dataset" in d["error"] and "no such dataset" in err
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", str(tmp_path), "--check", "--json", "--episode", "99")
+    assert code == 2 and "0.." in json.loads(out)["error"]
+
+
+def test_cli_help_documents_the_exit_codes(capsys):
+    from playground.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["demos", "replay", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "Exit codes with --check: 0" in text and "1 a round differs" in text and "2 nothing could be checked" in text
+
+
 def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
     import json
     import os
@@ -291,15 +339,17 @@ def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
     import sys
     import urllib.request
 
-    g, _ = _generated(tmp_path)
+    g, data = _generated(tmp_path)
     with socket.socket() as sk:
         sk.bind(("127.0.0.1", 0))
         port = sk.getsockname()[1]
     repo = Path(__file__).resolve().parents[2]
     p = subprocess.Popen(
-        [sys.executable, "-m", "playground", "demos", "replay", g.dataset_id, "--episode", "1", "--root", str(tmp_path),
+        # a relative dataset folder and no --root (the default root does not hold it): the
+        # tabs must open it by its path, not by id under the root
+        [sys.executable, "-m", "playground", "demos", "replay", g.dataset_id, "--episode", "1",
          "--port", str(port), "--db", str(tmp_path / "t.sqlite3"), "--test-hooks"],
-        cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(repo), "XDG_DATA_HOME": str(tmp_path / "xdg")},
     )
     try:
@@ -316,7 +366,7 @@ def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
         text = "".join(lines)
         assert f"replay of {g.dataset_id} episode 1" in text and f"http://127.0.0.1:{port}/" in text
         with urllib.request.urlopen(hooks + "/state", timeout=5) as r:
-            assert json.loads(r.read())["initial_replay"] == [g.dataset_id, 1]
+            assert json.loads(r.read())["initial_replay"] == [str(data.resolve()), 1]
     finally:
         p.send_signal(signal.SIGTERM)
         try:
@@ -469,3 +519,151 @@ def test_an_episode_without_infos_step_is_a_clear_error(tmp_path):
     with pytest.raises(ReplayError, match="no infos/step") as e:
         open_round(g.dataset_id, 0, tmp_path)
     assert "episode_000000.hdf5" in str(e.value)
+
+
+# --------------------------------------------------------------------------- the Replay folder (headless tab)
+class _Hud:
+    content = ""
+
+
+class _SlowScene:
+    """Records when each replay frame finished landing; slow, to widen any race with Back."""
+
+    def __init__(self):
+        self.landed: list[float] = []
+
+    def update(self, _state) -> None:
+        time.sleep(0.02)
+        self.landed.append(time.monotonic())
+
+    def set_view(self, *_a, **_k) -> None:
+        pass
+
+
+class _Tab:
+    """The parts of ``TabUI`` the Replay folder uses, around a real viser GUI and a real Session."""
+
+    def __init__(self, gui, session, root):
+        import threading
+        import types
+
+        from playground.replay_ui import ReplayPanel
+
+        self.client = types.SimpleNamespace(gui=gui, client_id=id(self))
+        self.app = types.SimpleNamespace(demos_root=root)
+        self.session, self.player, self.host, self.closed = session, "guest", None, False
+        self.scene, self.hud, self.top_until, self.view = None, _Hud(), 0.0, "top"
+        self._scene_lock = threading.Lock()
+        self._last_state, self._last_hud = None, ""
+        self.opp_box = types.SimpleNamespace(options=["random", "heuristic:3"], value="random")
+        self._opp_by_label = {"random": "random", "heuristic:3": "heuristic:3"}
+        self.notes: list[tuple] = []
+        self.replay = ReplayPanel(self)
+
+    def notify(self, *a) -> None:
+        self.notes.append(a)
+
+    def change_arena(self, name: str) -> None:
+        self.session.set_arena(name)
+
+    def _ensure_scene(self, _arena) -> None:
+        pass
+
+    def aim_camera(self, *_a) -> None:
+        pass
+
+
+@pytest.fixture(scope="module")
+def gui():
+    import socket
+
+    import viser
+
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    yield server.gui
+    server.stop()
+
+
+@pytest.fixture
+def tab(gui, tmp_path):
+    s, _pilot = _session("tank", tmp_path / "own", opponent="random")
+    t = _Tab(gui, s, tmp_path / "empty-root")
+    s.tick()
+    yield t
+    t.closed = True
+    t.replay.close()
+
+
+def test_demos_replay_of_a_folder_outside_the_root_opens_in_the_tab(tab, tmp_path):
+    g, data = _generated(tmp_path / "elsewhere", minutes=0.05)
+    tab.replay.open_initial(str(data.resolve()), 1)  # what `demos replay <folder>` hands the tabs
+    st = tab.replay.debug_state()
+    assert st["showing"] and st["episode"] == 1 and st["dataset"] == g.dataset_id, tab.notes
+
+
+def test_back_and_play_from_here_are_refused_in_a_friends_match(tab, tmp_path):
+    g, data = _generated(tmp_path / "r", minutes=0.05)
+    s = tab.session
+    assert tab.replay.open(str(data), 0)
+    s.tick()
+    assert s.paused
+    tab.replay.hide()  # TabUI.join does this, then pauses my match and seats me in the friend's
+    tab.host = object()
+    assert not tab.replay.debug_state()["showing"]
+    tab.replay.back()
+    tab.replay.play_from_here("heuristic:3")
+    s.tick()
+    assert s.paused and not s.branched, "my own match stays paused and unbranched while I am away"
+    assert [n[0] for n in tab.notes[-2:]] == ["In a friend's match"] * 2
+    tab.host = None  # TabUI.leave: back in my own match, which resumes
+    s.set_paused(False)
+    s.tick()
+    assert tab.replay.open(str(data), 0)
+    tab.replay.back()  # refused nothing now: my match resumes
+    s.tick()
+    assert not s.paused
+
+
+def test_back_restores_the_pause_state_the_replay_found(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    s = tab.session
+    s.set_paused(True)
+    s.tick()
+    assert tab.replay.open(str(data), 0) and tab.replay.open(str(data), 1)  # a second round: still "paused before"
+    tab.replay.back()
+    s.tick()
+    assert s.paused, "a match I had paused stays paused after Back"
+
+
+def test_no_replay_frame_lands_after_back_returns(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    scene = _SlowScene()
+    tab.scene = scene
+    for _ in range(6):
+        assert tab.replay.open(str(data), 0)
+        tab.replay.set_playing(True)
+        deadline = time.monotonic() + 5
+        while len(scene.landed) < 2 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        scene.landed.clear()
+        time.sleep(0.03)
+        tab.replay.back()
+        done = time.monotonic()
+        time.sleep(0.08)
+        assert all(t <= done for t in scene.landed), "a replay frame landed after Back (after the live redraw)"
+
+
+def test_concurrent_opens_start_one_playback_thread(tab, tmp_path):
+    import threading
+
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    opens = [threading.Thread(target=tab.replay.open, args=(str(data), i % 2)) for i in range(4)]
+    for t in opens:
+        t.start()
+    for t in opens:
+        t.join(30)
+    name = f"replay-{tab.client.client_id}"
+    assert sum(t.name == name and t.is_alive() for t in threading.enumerate()) == 1
