@@ -794,7 +794,7 @@ class TabUI:
             f"**You** ({names[me]}): {_status_text(st_me)} · score {snap['score'][me]:g}",
             f"**{short_name(names[other])}**: {_status_text(st_op)} · score {snap['score'][other]:g}",
         ]
-        if snap["recording"]:
+        if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
             lines[0] += " · ● REC"
         if snap["assist"]:
             lines[0] += " · ✋ TAKEOVER" if self.pilot.takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"

@@ -129,6 +129,7 @@ class Session:
         self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
         self.episodes_saved = 0
         self.branched: str | None = None  # "play from here": the replayed round this match continues
+        self._pre_branch: tuple[list[Seat], tuple[str, Policy] | None] = ([], None)  # seats, pending switch
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
@@ -250,6 +251,8 @@ class Session:
             if policy is not None:
                 policy.reset(self.round_seed + 1)
             seat.policy, seat.last, seat.taking_over = policy, None, False
+            if self.branched and self._pre_branch[0]:
+                self._pre_branch[0][0].policy = policy  # still my choice when the branch ends
             self._emit("assist", spec=policy.spec if policy is not None else None)
 
         self.submit(apply)
@@ -396,20 +399,27 @@ class Session:
         A branched round is neither tallied nor recorded as a demonstration: its start is a
         replayed position, not a fresh round, so it would skew tallies and ratings, and its
         episode would have no replayable start. The match is that one round; Rematch (or an
-        arena or opponent change) returns to ordinary rounds, me in seat 0 again."""
-        if arena.name != self.arena_name:
-            return self._report(f"cannot branch a {arena.name} round into a {self.arena_name} match")
-        if seat not in (0, 1) or self.pilot is None:
-            return self._report(f"cannot play from here in seat {seat!r} without a pilot")
-        if self.seats[1].kind == "pilot":
-            return self._report("a friend sits in seat 1: leave the joined match before playing from a replay")
+        arena or opponent change) returns to ordinary rounds, me in seat 0 again, with the
+        seats, takeover driver and queued opponent switch the match had before the branch.
+
+        Checked here (an immediate answer for the caller, who shows it) and again when the
+        command applies on the loop thread: an arena change or a friend's join queued before
+        it wins, and the branch is dropped with an "error" event."""
+        problem = self._branch_problem(arena, seat)
+        if problem:
+            return problem
         try:
             policy = self.policy_factory(opponent, self.arena_name)
         except Exception as exc:
-            return self._report(f"cannot play from here against {opponent!r}: {exc}")
+            return f"cannot play from here against {opponent!r}: {exc}"
 
         def apply() -> None:
+            problem = self._branch_problem(arena, seat)
+            if problem:
+                self._emit("error", message=f"cannot play from here: {problem}")
+                return
             self._abandon_round()
+            self._pre_branch = (list(self.seats), self.pending_opponent)  # _unbranch puts them back
             self.paused = False
             self.speed = 1
             self.pending_opponent = None
@@ -429,6 +439,15 @@ class Session:
             self._emit("round_start", round=1, of=1)
 
         self.submit(apply)
+        return None
+
+    def _branch_problem(self, arena: Arena, seat: int) -> str | None:
+        if arena.name != self.arena_name:
+            return f"cannot branch a {arena.name} round into a {self.arena_name} match"
+        if seat not in (0, 1) or self.pilot is None:
+            return f"cannot play from here in seat {seat!r} without a pilot"
+        if any(x.kind == "pilot" and x.pilot is not self.pilot for x in self.seats):
+            return "a friend sits in seat 1: leave the joined match before playing from a replay"
         return None
 
     @property
@@ -564,12 +583,26 @@ class Session:
         self._unbranch()  # every command that changes the match starts here
 
     def _unbranch(self) -> None:
-        """Leave a branched match: the replayed arena (and its time limit) goes, I am in seat 0 again."""
-        if self.branched:
-            if self.branch_seat == 1:
-                self.seats.reverse()
-            self.branched = None
-            self.arena = self._new_arena(self.arena_name)
+        """Leave a branched match: the replayed arena (and its time limit) goes; the seats (me in
+        seat 0, the opponent, my takeover driver) and a queued opponent switch are as before
+        the branch, and the events the tab's dropdowns and notices follow say so."""
+        if not self.branched:
+            return
+        branch_bot = self.seats[1 - (self.branch_seat or 0)].name
+        seats, pending = self._pre_branch
+        self.seats, self._pre_branch = seats, ([], None)
+        if self.pending_opponent is None:  # a switch queued during the branch is the newer choice
+            self.pending_opponent = pending
+        self.branched = None
+        self.arena = self._new_arena(self.arena_name)
+        for seat in self.seats:
+            seat.last, seat.taking_over = None, False
+            if seat.pilot is self.pilot:
+                seat.name = self.player  # renamed while branched
+        if self.seats[1].name != branch_bot:
+            self._emit("opponent", spec=self.seats[1].name, when="now")
+        if self.seats[0].assisted:
+            self._emit("assist", spec=self.seats[0].policy.spec)
 
     # ------------------------------------------------------------------ demonstrations
     def _rec_begin(self) -> None:

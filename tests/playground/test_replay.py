@@ -396,7 +396,7 @@ def test_play_from_here_in_seat_1_seats_me_there_and_rematch_gives_seat_0_back(t
     s.tick()
     snap = s.snapshot()
     assert snap["branch_seat"] is None and [x["kind"] for x in snap["seats"]] == ["pilot", "bot"]
-    assert snap["seats"][1]["name"] == "heuristic:1" and s.arena.step_count <= 1
+    assert snap["seats"][1]["name"] == "random" and s.arena.step_count <= 1  # the match's own opponent again
 
 
 # --------------------------------------------------------------------------- reads racing commits
@@ -667,3 +667,75 @@ def test_concurrent_opens_start_one_playback_thread(tab, tmp_path):
         t.join(30)
     name = f"replay-{tab.client.client_id}"
     assert sum(t.name == name and t.is_alive() for t in threading.enumerate()) == 1
+
+
+# --------------------------------------------------------------------------- Session.branch: checked when applied; restored after
+class _Events:
+    def __init__(self):
+        self.seen: list[tuple[str, dict]] = []
+
+    def on_event(self, _s, kind, data) -> None:
+        self.seen.append((kind, data))
+
+    def on_frame(self, *_a) -> None:
+        pass
+
+    def kinds(self) -> list[str]:
+        return [k for k, _ in self.seen]
+
+
+def test_a_branch_queued_behind_an_arena_change_or_a_friends_join_is_dropped_with_an_error(tmp_path):
+    g, _ = _generated(tmp_path)
+    arena = Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(50)
+    s, _pilot = _session("tank", tmp_path / "rec", opponent="random")
+    ev = _Events()
+    s.viewers.append(ev)
+    s.tick()
+    s.set_arena("sumo")  # the Arena dropdown, in the same tick as Play from here
+    assert s.branch(arena, "heuristic:1") is None  # still a tank match when asked
+    s.tick()
+    assert s.arena_name == "sumo" and type(s.arena).__name__ == "SumoArena" and not s.branched
+    assert any(k == "error" and "cannot play from here" in d["message"] for k, d in ev.seen)
+    s2, _ = _session("tank", tmp_path / "rec2", opponent="random")
+    s2.tick()
+    s2.seat_remote_pilot(PilotInput(KeyMap("tank", arena_class("tank").controller)), "bob")
+    assert s2.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(50), "heuristic:1") is None
+    s2.tick()
+    assert [(x.kind, x.name) for x in s2.seats][1] == ("pilot", "bob") and not s2.branched
+
+
+def test_a_refused_branch_is_said_once(tmp_path):
+    s, _ = _session("tank", tmp_path, opponent="random")
+    ev = _Events()
+    s.viewers.append(ev)
+    assert s.branch(arena_class("sumo")(), "random") is not None  # the caller shows this message
+    s.tick()
+    assert "error" not in ev.kinds()
+
+
+def test_rematch_after_a_branch_restores_opponent_takeover_driver_and_queued_switch(tmp_path):
+    g, _ = _generated(tmp_path)
+    s, _pilot = _session("tank", tmp_path / "rec", opponent="random")
+    ev = _Events()
+    s.viewers.append(ev)
+    assert s.set_assist("heuristic:2") is None
+    assert s.set_opponent("heuristic:3") is None  # queued for the next round
+    s.tick()
+    assert s.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(100), "heuristic:1") is None
+    s.tick()
+    assert s.branched and s.opponent == "heuristic:1" and not s.seats[0].assisted and s.pending_opponent is None
+    ev.seen.clear()
+    s.rematch()
+    s.tick()
+    assert not s.branched
+    assert s.opponent == "heuristic:3", "the switch queued before the branch applies at this new match"
+    assert s.seats[0].assisted and s.seats[0].policy.spec == "heuristic:2", "my takeover driver is back"
+    assert ("opponent", {"spec": "heuristic:3", "when": "applied"}) in ev.seen
+    assert ("assist", {"spec": "heuristic:2"}) in ev.seen
+    # without a queued switch: the opponent before the branch comes back, and the tab hears it
+    assert s.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(100), "heuristic:1") is None
+    s.tick()
+    ev.seen.clear()
+    s.rematch()
+    s.tick()
+    assert s.opponent == "heuristic:3" and ("opponent", {"spec": "heuristic:3", "when": "now"}) in ev.seen
