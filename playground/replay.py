@@ -37,12 +37,13 @@ Use::
     rnd = open_round("playground/tank/alice-v0", episode=3, root=None)
     report = check(rnd)                 # re-simulate; observations row by row, winner, score
     rep = Replayer(rnd.log)
-    frames = rep.frames()               # render state + HUD values for steps 0..S
+    frames = rep.cursor()               # frames[k]: render state + HUD values, k in 0..S
     arena = rep.arena_at(k)             # a live arena at step k: "play from here"
 
 Seeking re-simulates from the seed (an arena steps tens of thousands of physics steps per
-second, so a whole round is well under a second); ``frames()`` does it once and keeps every
-frame's render state, so scrubbing and playback are lookups.
+second, so a whole round is well under a second). ``cursor()`` keeps one live arena and
+steps it forward for playback, restarting from the seed for a frame before it, so its
+memory does not grow with the round; ``frames()`` keeps every frame (tests, tools).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ import contextlib
 import dataclasses
 import io
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -348,9 +350,14 @@ class Replayer:
             a.step_trusted(c[i, 0], c[i, 1])
         return a
 
+    def cursor(self) -> FrameCursor:
+        """Frames on demand, in constant memory (what the Replay folder plays from)."""
+        return FrameCursor(self)
+
     def frames(self) -> list[dict[str, Any]]:
-        """Frame ``k`` (0..S): ``render`` (the arena's render state), ``time`` (s), ``time_left``,
-        ``score`` and ``status`` in seat order, ``events`` of that step."""
+        """Every frame ``k`` (0..S) at once: ``render`` (the arena's render state), ``time``
+        (s), ``time_left``, ``score`` and ``status`` in seat order, ``events`` of that step.
+        2-5 KiB a frame (15-33 MiB for a 120 s round): for tests and tools; the UI uses ``cursor``."""
         a = self.start()
         c = self.log.controls
         out = [_frame(a, [])]
@@ -360,6 +367,54 @@ class Replayer:
             ev = a.step_trusted(c[i, 0], c[i, 1])
             out.append(_frame(a, ev))
         return out
+
+
+class FrameCursor:
+    """Frame ``k`` of a logged round (``Replayer.frames`` layout) without keeping the others:
+    one live arena re-simulated forward from the seed; a frame before it restarts from the
+    seed. Playback moves forward a few steps a frame and a seek back costs one re-simulation
+    (an arena steps ~100k physics steps per second: under 0.1 s for a 120 s round), so memory
+    stays one arena and a few frames however long the round. (Copies of the arena as
+    keyframes would make seeks back shorter, but a copied pymunk space does not continue
+    bit for bit in every arena: soccer diverged.) Thread-safe."""
+
+    def __init__(self, replayer: Replayer):
+        self.replayer = replayer
+        self._lock = threading.Lock()
+        self._arena: Arena | None = None
+        self._events: list = []  # of the arena's newest step
+        self._recent: dict[int, dict[str, Any]] = {}  # a few frames, for repeated draws
+        self.resimulated = 0  # physics steps stepped (a measure of seek cost)
+
+    def __len__(self) -> int:
+        return self.replayer.steps + 1
+
+    def __getitem__(self, k: int) -> dict[str, Any]:
+        k = int(k)
+        if not 0 <= k < len(self):
+            raise IndexError(f"frame {k} is outside the round (0..{len(self) - 1})")
+        with self._lock:
+            f = self._recent.get(k)
+            if f is not None:
+                return f
+            a = self._arena
+            if a is None or a.step_count > k:
+                a = self._arena = self.replayer.start()
+                self._events = []
+            c = self.replayer.log.controls
+            while a.step_count < k and not a.done:  # done early: never written by the recorder
+                self._events = a.step_trusted(c[a.step_count, 0], c[a.step_count, 1])
+                self.resimulated += 1
+            f = _frame(a, self._events)
+            if len(self._recent) >= 4:
+                self._recent.pop(next(iter(self._recent)))
+            self._recent[k] = f
+            return f
+
+    def release(self) -> None:
+        """Drop the live arena and cached frames (the next frame re-simulates)."""
+        with self._lock:
+            self._arena, self._events, self._recent = None, [], {}
 
 
 def _frame(a: Arena, events) -> dict[str, Any]:

@@ -2,8 +2,8 @@
 
 Choose a dataset (this arena's; this player's first) and a round (episode id, date,
 opponent, outcome, length), press *Open replay*: the round is re-simulated from its replay
-log (``playground.replay``) once, in a GUI worker thread, keeping every frame's render
-state, so the timeline is a lookup: *▶ Play* / *▮▮ Pause*, the *Time (s)* slider scrubs, the
+log (``playground.replay.FrameCursor``) as it plays, one live arena stepped forward and a
+seek back re-simulated from the seed, so memory stays small however long the round: *▶ Play* / *▮▮ Pause*, the *Time (s)* slider scrubs, the
 speed buttons set 0.25x..4x, and the HUD shows ``REPLAY`` with current time / duration.
 While a replay shows, the tab's own match is paused and its frames are not drawn
 (``TabUI.on_frame`` asks ``showing``); *Back to my match* resumes it.
@@ -25,6 +25,7 @@ import threading
 import time
 from typing import TYPE_CHECKING, Any
 
+from envs.arena import PHYSICS_DT
 from playground.opponents import short_name
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -59,7 +60,7 @@ class ReplayPanel:
         self.lock = threading.Lock()
         self.rnd = None  # playground.replay.RecordedRound
         self.replayer = None
-        self.frames: list[dict[str, Any]] | None = None
+        self.frames = None  # playground.replay.FrameCursor of the open round
         self.pos = 0.0  # frame position (fractional while playing slower than 1x)
         self.playing = False
         self.speed = 1.0
@@ -169,7 +170,7 @@ class ReplayPanel:
 
     # -------------------------------------------------------------- opening and playback
     def open(self, dataset: str, episode: int) -> bool:
-        """Re-simulate the round and show it paused at its start. False (and a notification) if it cannot."""
+        """Show the round paused at its start. False (and a notification) if it cannot."""
         from playground.replay import Replayer, open_round
 
         tab = self.tab
@@ -179,7 +180,7 @@ class ReplayPanel:
         try:
             rnd = open_round(dataset, episode, tab.app.demos_root)
             replayer = Replayer(rnd.log, rnd.log_path)
-            frames = replayer.frames()
+            frames = replayer.cursor()  # frames on demand: memory does not grow with the round
         except Exception as exc:
             tab.notify("Cannot replay", str(exc), "red")
             self.info_md.content = f"_cannot replay: {exc}_"
@@ -252,6 +253,8 @@ class ReplayPanel:
             if was:
                 self.tab._last_state = None  # redraw the live match
                 self.tab._last_hud = ""
+            if self.frames is not None:
+                self.frames.release()  # the re-simulated arena; reopening starts it again
         self.slider.disabled = True
         return was
 
@@ -315,6 +318,10 @@ class ReplayPanel:
                 rnd, playing, speed = self.rnd, self.playing, self.speed
                 redraw = time.monotonic() < self._redraw_until
             if showing and frames is not None:
+                try:
+                    frames[k]  # re-simulate to it (a seek back: a few ms) before taking the scene lock
+                except Exception as exc:
+                    print(f"playground: replay error: {exc!r}")
                 # under the scene lock, re-checked: "Back" (``_hide``) flips ``showing`` under it,
                 # so this frame cannot land after the live match's redraw
                 with self.tab._scene_lock:
@@ -364,6 +371,7 @@ class ReplayPanel:
                    "drawn": self.drawn, "episode": None, "dataset": None, "frames": 0}
             if frames is not None:
                 out.update(episode=self.rnd.episode_id, dataset=self.rnd.dataset_id, frames=len(frames),
-                           time=frames[k]["time"], render=frames[self.drawn if self.drawn is not None else k]["render"],
-                           branch_step=self.branch_step, seat=self.rnd.log.seat)
+                           time=k * PHYSICS_DT, branch_step=self.branch_step, seat=self.rnd.log.seat)
+                if self.showing:  # (a closed replay's arena is released: not re-simulated for a test hook)
+                    out["render"] = frames[self.drawn if self.drawn is not None else k]["render"]
             return out

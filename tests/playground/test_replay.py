@@ -739,3 +739,38 @@ def test_rematch_after_a_branch_restores_opponent_takeover_driver_and_queued_swi
     s.rematch()
     s.tick()
     assert s.opponent == "heuristic:3" and ("opponent", {"spec": "heuristic:3", "when": "now"}) in ev.seen
+
+
+# --------------------------------------------------------------------------- frames on demand
+def test_the_frame_cursor_gives_the_same_frames_in_any_order_in_constant_memory(tmp_path):
+    import tracemalloc
+
+    g, _ = _generated(tmp_path, arena="soccer", minutes=0.05)
+    rnd = open_round(g.dataset_id, 0, tmp_path)
+    rep = Replayer(rnd.log)
+    want = rep.frames()
+    cur = rep.cursor()
+    assert len(cur) == len(want)
+    rng = np.random.default_rng(1)
+    order = [0, 1, 2, len(want) - 1, len(want) // 2, 3, *rng.integers(0, len(want), 25).tolist(), len(want) - 1]
+    for k in order:
+        f = cur[k]
+        assert _same(f["render"], want[k]["render"]) and f["step"] == want[k]["step"] == k
+        assert (f["score"], f["done"], f["winner"], f["events"]) == (want[k]["score"], want[k]["done"], want[k]["winner"], want[k]["events"])
+    with pytest.raises(IndexError):
+        cur[len(want)]
+    # a long round (200 s of neutral controls): playing it all holds one arena, not 12,000 frames
+    cls = arena_class("tank")
+    long = type(rnd.log)("tank", cls.version, 1, 0, 200.0, DECISION_INTERVAL,
+                         np.zeros((12000, 2, cls.controller.size), np.float32))
+    tracemalloc.start()
+    try:
+        cur = Replayer(long).cursor()
+        for k in range(0, len(cur), 3):
+            cur[k]
+        held = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    assert held < 1 << 20, f"{held / 2**20:.1f} MiB held"  # frames() holds ~25 MiB for this round
+    cur.release()
+    assert cur[5]["step"] == 5
