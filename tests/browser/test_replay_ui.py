@@ -76,6 +76,8 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         want, k = _tank0(r["render"]), int(round(at[2] * 60))
 
         # play from here against heuristic:2: the live match starts at that exact state
+        gui_input(page, "Record demos").check()  # on, but a branched round is not recorded: no REC on the HUD
+        wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
         choose(page, "Play from here vs", "heuristic:2")
         page.get_by_role("button", name="Play from here", exact=True).click(no_wait_after=True)
         t = wait_for(lambda: (t := s.tab(cid))["session"]["branched"] and t, 15, "the branch")
@@ -91,7 +93,10 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         after = s.tab(cid)
         assert after["session"]["branched"] and after["session"]["time_left"] < 3.0 - (k + 30) / 60
         assert _tank0(after["render"]) != want
-        page.get_by_text("from replay").first.wait_for(timeout=10_000)
+        hud = page.get_by_text("from replay").first
+        hud.wait_for(timeout=10_000)
+        assert "REC" not in hud.text_content(), hud.text_content()
+        assert s.tab(cid)["session"]["episodes_saved"] == 1  # the branch was not recorded
         page.close()
     finally:
         s.stop()
