@@ -32,6 +32,10 @@ happened. Episode observation row ``i < N`` was taken at the start of its decisi
 multiples of the interval; the last one may be cut short by the end of the round); row
 ``N`` (the final observation) at step ``infos/step[N]``.
 
+Reading a dataset (``open_round``, ``list_rounds``, ``scan_datasets``) takes its commit lock
+(``Recorder._commit``'s): the Replay folder reads in the server process where tabs commit,
+and HDF5 shares one open file between all opens of a path in a process.
+
 Use::
 
     rnd = open_round("playground/tank/alice-v0", episode=3, root=None)
