@@ -32,24 +32,31 @@ happened. Episode observation row ``i < N`` was taken at the start of its decisi
 multiples of the interval; the last one may be cut short by the end of the round); row
 ``N`` (the final observation) at step ``infos/step[N]``.
 
+Reading a dataset (``open_round``, ``list_rounds``, ``scan_datasets``) takes its commit lock
+(``Recorder._commit``'s): the Replay folder reads in the server process where tabs commit,
+and HDF5 shares one open file between all opens of a path in a process.
+
 Use::
 
     rnd = open_round("playground/tank/alice-v0", episode=3, root=None)
     report = check(rnd)                 # re-simulate; observations row by row, winner, score
     rep = Replayer(rnd.log)
-    frames = rep.frames()               # render state + HUD values for steps 0..S
+    frames = rep.cursor()               # frames[k]: render state + HUD values, k in 0..S
     arena = rep.arena_at(k)             # a live arena at step k: "play from here"
 
 Seeking re-simulates from the seed (an arena steps tens of thousands of physics steps per
-second, so a whole round is well under a second); ``frames()`` does it once and keeps every
-frame's render state, so scrubbing and playback are lookups.
+second, so a whole round is well under a second). ``cursor()`` keeps one live arena and
+steps it forward for playback, restarting from the seed for a frame before it, so its
+memory does not grow with the round; ``frames()`` keeps every frame (tests, tools).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -106,31 +113,47 @@ def encode_log(log: ReplayLog) -> bytes:
     return buf.getvalue()
 
 
+class MissingLogError(ReplayError):
+    """The round has no replay log (recorded before replays existed): not a broken one."""
+
+
 def read_log(path: Path | str) -> ReplayLog:
-    """Load and validate a replay log; ``ReplayError`` naming the file if it is missing or bad."""
+    """Load and validate a replay log; ``ReplayError`` naming the file if it is missing
+    (``MissingLogError``) or bad."""
     path = Path(path)
     if not path.exists():
-        raise ReplayError(path, "no replay log: this round was recorded before replays existed "
+        raise MissingLogError(path, "no replay log: this round was recorded before replays existed "
                                 "(or by a recorder that did not log controls), so it cannot be replayed")
     try:
         with np.load(path, allow_pickle=False) as z:
             missing = sorted((set(_SCALARS) | {"controls"}) - set(z.files))
             if missing:
                 raise ReplayError(path, f"not a replay log (missing {', '.join(missing)})")
-            v = {k: z[k] for k in [*_SCALARS, "controls"]}
+            v = {k: _scalar(path, k, z[k]) for k in _SCALARS}
+            controls = z["controls"]
     except ReplayError:
         raise
     except Exception as exc:  # OSError, BadZipFile, ValueError, EOFError, ...: the reason is the useful part
         raise ReplayError(path, f"replay log unreadable, truncated or corrupt ({type(exc).__name__}: {exc})") from None
-    if int(v["format"]) != LOG_FORMAT:
-        raise ReplayError(path, f"replay log format {int(v['format'])}, this version reads {LOG_FORMAT}")
-    controls = v["controls"]
+    if v["format"] != LOG_FORMAT:
+        raise ReplayError(path, f"replay log format {v['format']}, this version reads {LOG_FORMAT}")
     if controls.dtype != np.float32 or controls.ndim != 3 or controls.shape[1] != 2:
         raise ReplayError(path, f"controls must be (steps, 2, C) float32, got {controls.shape} {controls.dtype}")
     if not np.all(np.isfinite(controls)):
         raise ReplayError(path, "controls hold non-finite values")
-    return ReplayLog(str(v["arena"]), int(v["arena_version"]), int(v["seed"]), int(v["seat"]),
-                     float(v["time_limit"]), int(v["decision_interval"]), controls)
+    return ReplayLog(v["arena"], v["arena_version"], v["seed"], v["seat"], v["time_limit"], v["decision_interval"],
+                     controls)
+
+
+def _scalar(path: Path, key: str, a: np.ndarray):
+    """A log field as a Python scalar: a 0-d array of the right kind (ints for ints, a number
+    for floats, a string for strings), else ``ReplayError`` naming the field."""
+    want = _SCALARS[key]
+    kinds = {np.int64: "iu", np.float64: "iuf", str: "U"}[want]
+    if a.ndim != 0 or a.dtype.kind not in kinds:
+        kind = {"iu": "integer", "iuf": "number", "U": "string"}[kinds]
+        raise ReplayError(path, f"field {key!r} must be a single {kind}, got shape {a.shape} {a.dtype}")
+    return str(a) if want is str else int(a) if want is np.int64 else float(a)
 
 
 def _check_arena(log: ReplayLog, where: Path | str) -> type[Arena]:
@@ -166,13 +189,16 @@ class RecordedRound:
         return f"{self.dataset_id} episode {self.episode_id}"
 
 
-def log_path_for(data: Path, episode_id: int) -> Path:
-    """Where episode ``episode_id``'s replay log lives (beside the file ``main_data.hdf5`` links)."""
+def log_path_for(data: Path, episode_id: int, h5: h5py.File | None = None) -> Path:
+    """Where episode ``episode_id``'s replay log lives (beside the file ``main_data.hdf5`` links).
+
+    ``h5``: ``main_data.hdf5`` already open (under the dataset's lock, see ``_locked``)."""
     from playground.recorder import _H5, _episode_file
 
     name = _episode_file(int(episode_id))
     try:
-        with h5py.File(data / _H5, "r") as f:
+        with contextlib.ExitStack() as stack:
+            f = h5 if h5 is not None else stack.enter_context(_locked_h5(data))
             link = f.get(f"episode_{int(episode_id)}", getlink=True)
             if isinstance(link, h5py.ExternalLink):
                 name = link.filename
@@ -182,50 +208,122 @@ def log_path_for(data: Path, episode_id: int) -> Path:
     return p.with_name(p.name.removesuffix(".hdf5") + LOG_SUFFIX)
 
 
+@contextlib.contextmanager
+def _dataset_lock(folder: Path):
+    """The dataset's commit lock (the one ``Recorder._commit`` holds): in the server process,
+    HDF5 shares one open file between all opens of a path, so a read of ``main_data.hdf5``
+    must not overlap a tab's commit rebuilding it. Without write access to take the lock (a
+    read-only dataset) no commit can be running either, so it reads unlocked."""
+    from playground.recorder import _file_lock, _lock_path
+
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(_file_lock(_lock_path(folder)))
+        except OSError:
+            pass
+        yield
+
+
+@contextlib.contextmanager
+def _locked(dataset: str | Path, root: Path | str | None):
+    """The dataset's summary, read and held under its commit lock."""
+    from playground.demos import DatasetError, _check, resolve
+
+    did, data = resolve(str(dataset), root)
+    with _dataset_lock(data.parent):
+        s = _check(data, did)
+        if s.error:
+            raise DatasetError(s.error_path or data, s.error_reason)
+        yield s
+
+
+@contextlib.contextmanager
+def _locked_h5(data: Path):
+    from playground.recorder import _H5
+
+    with _dataset_lock(data.parent), h5py.File(data / _H5, "r") as f:
+        yield f
+
+
 def open_round(dataset: str | Path, episode: int, root: Path | str | None = None) -> RecordedRound:
     """Episode ``episode`` of a dataset (id, folder or file) with its replay log.
 
     Raises ``playground.demos.DatasetError`` for an unknown or broken dataset or episode and
-    ``ReplayError`` for a missing or bad log; nothing is written."""
-    from playground.demos import DatasetError, _decode_attrs, summary
+    ``ReplayError`` for a missing or bad log; nothing is written. Reads under the dataset's
+    commit lock (``_locked``)."""
+    from playground.demos import DatasetError, _decode_attrs
+    from playground.recorder import _H5
 
-    s = summary(str(dataset), root)
-    n = s.episodes
-    if not 0 <= int(episode) < n:
-        raise DatasetError(s.path / "main_data.hdf5", f"no episode {episode}; it holds episodes 0..{n - 1}" if n else "holds no episodes")
-    ep = int(episode)
-    with h5py.File(s.path / "main_data.hdf5", "r") as f:
-        g = f[f"episode_{ep}"]
-        meta = _decode_attrs(g.attrs)
-        obs = np.asarray(g["observations"])
-        steps = np.asarray(g["infos"]["step"]).astype(np.int64)
-    path = log_path_for(s.path, ep)
+    with _locked(dataset, root) as s:
+        n = s.episodes
+        if not 0 <= int(episode) < n:
+            raise DatasetError(s.path / _H5, f"no episode {episode}; it holds episodes 0..{n - 1}" if n else "holds no episodes")
+        ep = int(episode)
+        with h5py.File(s.path / _H5, "r") as f:
+            g = f[f"episode_{ep}"]
+            meta = _decode_attrs(g.attrs)
+            obs = np.asarray(g["observations"])
+            link = f.get(f"episode_{ep}", getlink=True)
+            where = s.path / link.filename if isinstance(link, h5py.ExternalLink) else s.path / _H5
+            if "infos" not in g or "step" not in g["infos"]:
+                raise ReplayError(where, f"episode_{ep} has no infos/step (not recorded by the playground?), "
+                                         "so its observations cannot be matched to the replay")
+            steps = np.asarray(g["infos"]["step"]).astype(np.int64)
+            path = log_path_for(s.path, ep, f)
     log = read_log(path)
     _check_arena(log, path)
     if log.arena != s.arena:
         raise ReplayError(path, f"log of arena {log.arena!r} beside an episode of {s.arena!r}")
+    if len(obs) < 2 or len(steps) != len(obs):
+        raise ReplayError(path, f"episode {ep} has {len(obs)} observation rows and {len(steps)} infos/step")
+    if int(steps[-1]) > log.steps:
+        raise ReplayError(path, f"the log holds {log.steps} physics steps but the episode ends at step {int(steps[-1])}")
     d = log.decision_interval
     obs_steps = np.empty(len(obs), np.int64)
     obs_steps[:-1] = ((steps[1:] - 1) // d) * d
-    obs_steps[-1] = steps[-1]
-    if len(obs) < 2 or int(steps[-1]) != log.steps:
-        raise ReplayError(path, f"the log holds {log.steps} physics steps but the episode ends at step {int(steps[-1])}")
+    # the final observation is taken when the round ends, after every logged step: a
+    # discard cut in the last decision leaves infos/step at the last kept decision's step
+    obs_steps[-1] = log.steps
     return RecordedRound(s.dataset_id, ep, path, meta, obs, obs_steps, log)
 
 
 def list_rounds(dataset: str | Path, root: Path | str | None = None) -> list[dict[str, Any]]:
-    """One line per episode for a chooser: id, date, opponent, outcome, seconds, seat, replayable."""
-    from playground.demos import summary
+    """One line per episode for a chooser: id, date, opponent, outcome, seconds, seat, replayable.
+    Reads under the dataset's commit lock, ``main_data.hdf5`` opened once."""
+    from playground.recorder import _H5
 
-    s = summary(str(dataset), root)
     out = []
-    for i, m in enumerate(s.episode_meta):
-        out.append({
-            "episode": i, "started_at": str(m.get("started_at", "")), "opponent": str(m.get("opponent", "?")),
-            "outcome": str(m.get("outcome", "?")), "seconds": float(m.get("duration_s", 0.0)),
-            "seat": int(m.get("seat", 0)), "tags": m.get("tags", []),
-            "replayable": log_path_for(s.path, i).exists(),
-        })
+    with _locked(dataset, root) as s, h5py.File(s.path / _H5, "r") as f:
+        for i, m in enumerate(s.episode_meta):
+            out.append({
+                "episode": i, "started_at": str(m.get("started_at", "")), "opponent": str(m.get("opponent", "?")),
+                "outcome": str(m.get("outcome", "?")), "seconds": float(m.get("duration_s", 0.0)),
+                "seat": int(m.get("seat", 0)), "tags": m.get("tags", []),
+                "replayable": log_path_for(s.path, i, f).exists(),
+            })
+    return out
+
+
+def scan_datasets(root: Path | str | None = None) -> list:
+    """The datasets under the root (``playground.demos.DatasetSummary``, loaded or with the
+    reason it failed), each read under its commit lock: ``demos.scan`` for the server process."""
+    from playground.demos import _check
+    from playground.recorder import resolve_root
+
+    base = resolve_root(root)
+    out = []
+
+    def walk(d: Path) -> None:
+        if (d / "data").is_dir():
+            with _dataset_lock(d):
+                out.append(_check(d / "data", d.relative_to(base).as_posix()))
+            return
+        for child in sorted(d.iterdir()):
+            if child.is_dir() and not child.name.startswith("."):
+                walk(child)
+
+    if base.is_dir():
+        walk(base)
     return out
 
 
@@ -256,9 +354,14 @@ class Replayer:
             a.step_trusted(c[i, 0], c[i, 1])
         return a
 
+    def cursor(self) -> FrameCursor:
+        """Frames on demand, in constant memory (what the Replay folder plays from)."""
+        return FrameCursor(self)
+
     def frames(self) -> list[dict[str, Any]]:
-        """Frame ``k`` (0..S): ``render`` (the arena's render state), ``time`` (s), ``time_left``,
-        ``score`` and ``status`` in seat order, ``events`` of that step."""
+        """Every frame ``k`` (0..S) at once: ``render`` (the arena's render state), ``time``
+        (s), ``time_left``, ``score`` and ``status`` in seat order, ``events`` of that step.
+        2-5 KiB a frame (15-33 MiB for a 120 s round): for tests and tools; the UI uses ``cursor``."""
         a = self.start()
         c = self.log.controls
         out = [_frame(a, [])]
@@ -268,6 +371,54 @@ class Replayer:
             ev = a.step_trusted(c[i, 0], c[i, 1])
             out.append(_frame(a, ev))
         return out
+
+
+class FrameCursor:
+    """Frame ``k`` of a logged round (``Replayer.frames`` layout) without keeping the others:
+    one live arena re-simulated forward from the seed; a frame before it restarts from the
+    seed. Playback moves forward a few steps a frame and a seek back costs one re-simulation
+    (an arena steps ~100k physics steps per second: under 0.1 s for a 120 s round), so memory
+    stays one arena and a few frames however long the round. (Copies of the arena as
+    keyframes would make seeks back shorter, but a copied pymunk space does not continue
+    bit for bit in every arena: soccer diverged.) Thread-safe."""
+
+    def __init__(self, replayer: Replayer):
+        self.replayer = replayer
+        self._lock = threading.Lock()
+        self._arena: Arena | None = None
+        self._events: list = []  # of the arena's newest step
+        self._recent: dict[int, dict[str, Any]] = {}  # a few frames, for repeated draws
+        self.resimulated = 0  # physics steps stepped (a measure of seek cost)
+
+    def __len__(self) -> int:
+        return self.replayer.steps + 1
+
+    def __getitem__(self, k: int) -> dict[str, Any]:
+        k = int(k)
+        if not 0 <= k < len(self):
+            raise IndexError(f"frame {k} is outside the round (0..{len(self) - 1})")
+        with self._lock:
+            f = self._recent.get(k)
+            if f is not None:
+                return f
+            a = self._arena
+            if a is None or a.step_count > k:
+                a = self._arena = self.replayer.start()
+                self._events = []
+            c = self.replayer.log.controls
+            while a.step_count < k and not a.done:  # done early: never written by the recorder
+                self._events = a.step_trusted(c[a.step_count, 0], c[a.step_count, 1])
+                self.resimulated += 1
+            f = _frame(a, self._events)
+            if len(self._recent) >= 4:
+                self._recent.pop(next(iter(self._recent)))
+            self._recent[k] = f
+            return f
+
+    def release(self) -> None:
+        """Drop the live arena and cached frames (the next frame re-simulates)."""
+        with self._lock:
+            self._arena, self._events, self._recent = None, [], {}
 
 
 def _frame(a: Arena, events) -> dict[str, Any]:

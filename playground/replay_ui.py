@@ -2,8 +2,8 @@
 
 Choose a dataset (this arena's; this player's first) and a round (episode id, date,
 opponent, outcome, length), press *Open replay*: the round is re-simulated from its replay
-log (``playground.replay``) once, in a GUI worker thread, keeping every frame's render
-state, so the timeline is a lookup: *▶ Play* / *▮▮ Pause*, the *Time (s)* slider scrubs, the
+log (``playground.replay.FrameCursor``) as it plays, one live arena stepped forward and a
+seek back re-simulated from the seed, so memory stays small however long the round: *▶ Play* / *▮▮ Pause*, the *Time (s)* slider scrubs, the
 speed buttons set 0.25x..4x, and the HUD shows ``REPLAY`` with current time / duration.
 While a replay shows, the tab's own match is paused and its frames are not drawn
 (``TabUI.on_frame`` asks ``showing``); *Back to my match* resumes it.
@@ -25,6 +25,7 @@ import threading
 import time
 from typing import TYPE_CHECKING, Any
 
+from envs.arena import PHYSICS_DT
 from playground.opponents import short_name
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -44,13 +45,22 @@ def _speed_label(s: float) -> str:
     return f"{s:g}×"
 
 
+def _same_dataset(data, dataset_id: str, root) -> bool:
+    from playground.recorder import resolve_root
+
+    try:
+        return (resolve_root(root) / dataset_id / "data").resolve() == data.resolve()
+    except OSError:
+        return False
+
+
 class ReplayPanel:
     def __init__(self, tab: TabUI):
         self.tab = tab
         self.lock = threading.Lock()
         self.rnd = None  # playground.replay.RecordedRound
         self.replayer = None
-        self.frames: list[dict[str, Any]] | None = None
+        self.frames = None  # playground.replay.FrameCursor of the open round
         self.pos = 0.0  # frame position (fractional while playing slower than 1x)
         self.playing = False
         self.speed = 1.0
@@ -60,6 +70,7 @@ class ReplayPanel:
         self._redraw_until = 0.0
         self._episodes: dict[str, int] = {}
         self._thread: threading.Thread | None = None
+        self._paused_before = False  # the tab's own match was paused when the replay opened
         self._stop = threading.Event()
         gui = tab.client.gui
         with gui.add_folder("Replay", expand_by_default=False):
@@ -117,13 +128,13 @@ class ReplayPanel:
 
     # -------------------------------------------------------------- choosing
     def list_datasets(self) -> None:
-        from playground.demos import scan
         from playground.recorder import dataset_id_for
+        from playground.replay import scan_datasets
 
         tab = self.tab
         arena = tab.session.arena_name
         try:
-            found = [s for s in scan(tab.app.demos_root) if s.ok and s.arena == arena and s.episodes]
+            found = [s for s in scan_datasets(tab.app.demos_root) if s.ok and s.arena == arena and s.episodes]
         except Exception as exc:
             self.info_md.content = f"_cannot list datasets: {exc}_"
             return
@@ -159,7 +170,7 @@ class ReplayPanel:
 
     # -------------------------------------------------------------- opening and playback
     def open(self, dataset: str, episode: int) -> bool:
-        """Re-simulate the round and show it paused at its start. False (and a notification) if it cannot."""
+        """Show the round paused at its start. False (and a notification) if it cannot."""
         from playground.replay import Replayer, open_round
 
         tab = self.tab
@@ -169,19 +180,25 @@ class ReplayPanel:
         try:
             rnd = open_round(dataset, episode, tab.app.demos_root)
             replayer = Replayer(rnd.log, rnd.log_path)
-            frames = replayer.frames()
+            frames = replayer.cursor()  # frames on demand: memory does not grow with the round
         except Exception as exc:
             tab.notify("Cannot replay", str(exc), "red")
             self.info_md.content = f"_cannot replay: {exc}_"
             return False
         if rnd.log.arena != tab.session.arena_name:
             tab.change_arena(rnd.log.arena)  # the live match follows; the replay draws its own arena
-        tab.session.set_paused(True)
         with self.lock:
+            if not self.showing:  # "Back to my match" restores this (a match I had paused stays paused)
+                self._paused_before = bool(tab.session.paused)
+            tab.session.set_paused(True)
             self.rnd, self.replayer, self.frames = rnd, replayer, frames
             self.pos, self.playing, self.drawn = 0.0, False, None
             self.showing = True
             self._redraw_until = time.monotonic() + 0.5  # outlast a live frame drawn meanwhile
+            if self._thread is None or not self._thread.is_alive():  # one playback thread, or speed doubles
+                self._stop.clear()
+                self._thread = threading.Thread(target=self._run, name=f"replay-{tab.client.client_id}", daemon=True)
+                self._thread.start()
         tab._ensure_scene(rnd.log.arena)
         tab.top_until = time.monotonic() + 2.0  # aim the top view at the replayed arena
         duration = (len(frames) - 1) / FPS
@@ -192,10 +209,6 @@ class ReplayPanel:
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
-        if self._thread is None or not self._thread.is_alive():
-            self._stop.clear()
-            self._thread = threading.Thread(target=self._run, name=f"replay-{tab.client.client_id}", daemon=True)
-            self._thread.start()
         return True
 
     def set_playing(self, on: bool) -> None:
@@ -218,18 +231,38 @@ class ReplayPanel:
             self.pos = float(min(max(0.0, seconds * FPS), len(self.frames) - 1))
 
     def back(self) -> None:
-        """Close the replay; the tab's own match resumes."""
-        with self.lock:
+        """Close the replay; the tab's own match goes on as it was when the replay opened
+        (running, or paused if I had paused it). Refused while the tab sits in a friend's
+        match: that is not "my match" (``hide`` closed the replay when I joined)."""
+        if self.tab.host is not None:
+            self.tab.notify("In a friend's match", "Leave the joined match to get back to yours.", "yellow")
+            return
+        if self._hide():
+            self.tab.session.set_paused(self._paused_before)
+
+    def hide(self) -> None:
+        """Close the replay and leave the tab's own match alone (``TabUI.join`` pauses it)."""
+        self._hide()
+
+    def _hide(self) -> bool:
+        """Stop showing the replay; True if it was showing. Under the scene lock, so a replay
+        frame being drawn lands before the live match's redraw, never after (see ``_run``)."""
+        with self.tab._scene_lock, self.lock:
             was = self.showing
             self.showing, self.playing = False, False
+            if was:
+                self.tab._last_state = None  # redraw the live match
+                self.tab._last_hud = ""
+            if self.frames is not None:
+                self.frames.release()  # the re-simulated arena; reopening starts it again
         self.slider.disabled = True
-        if was:
-            self.tab._last_state = None  # redraw the live match
-            self.tab._last_hud = ""
-            self.tab.session.set_paused(False)
+        return was
 
     def play_from_here(self, spec: str) -> None:
         tab = self.tab
+        if tab.host is not None:  # the branch would replace my own (paused) match, not the joined one
+            tab.notify("In a friend's match", "Leave the joined match to play from a replay.", "yellow")
+            return
         with self.lock:
             rnd, replayer, k = self.rnd, self.replayer, int(self.pos)
             showing = self.showing
@@ -244,19 +277,24 @@ class ReplayPanel:
         if err:
             tab.notify("Cannot play from here", err, "red")
             return
+        self._hide()
         with self.lock:
-            self.showing, self.playing = False, False
             self.branch_step = k
-        self.slider.disabled = True
-        tab._last_state = None
-        tab._last_hud = ""
         tab.notify("Playing from here", f"{short_name(spec)} takes the other seat at {_clock(k / FPS)}.", "green")
 
     def open_initial(self, dataset: str, episode: int) -> None:
-        """``playground demos replay``: every tab opens at that round."""
+        """``playground demos replay``: every tab opens at that round. ``dataset`` is its data
+        folder (the CLI accepts folders and files anywhere, not only ids under the root), so
+        it is opened by path; the chooser shows it when it is one of the root's datasets."""
+        from playground.demos import resolve
+
         self.list_datasets()
-        if dataset in self.dataset_box.options:
-            self.dataset_box.value = dataset
+        try:
+            did, data = resolve(dataset, self.tab.app.demos_root)
+        except Exception:
+            did, data = dataset, None
+        if did in self.dataset_box.options and data is not None and _same_dataset(data, did, self.tab.app.demos_root):
+            self.dataset_box.value = did
             label = next((lb for lb, ep in self._episodes.items() if ep == episode), None)
             if label is not None:
                 self.round_box.value = label
@@ -281,9 +319,19 @@ class ReplayPanel:
                 redraw = time.monotonic() < self._redraw_until
             if showing and frames is not None:
                 try:
-                    self._draw(rnd, frames, k, playing, speed, redraw, n)
-                except Exception as exc:  # keep the thread alive; say what broke
-                    print(f"playground: replay draw error: {exc!r}")
+                    frames[k]  # re-simulate to it (a seek back: a few ms) before taking the scene lock
+                except Exception as exc:
+                    print(f"playground: replay error: {exc!r}")
+                # under the scene lock, re-checked: "Back" (``_hide``) flips ``showing`` under it,
+                # so this frame cannot land after the live match's redraw
+                with self.tab._scene_lock:
+                    with self.lock:
+                        still = self.showing and self.frames is frames
+                    if still:
+                        try:
+                            self._draw(rnd, frames, k, playing, speed, redraw, n)
+                        except Exception as exc:  # keep the thread alive; say what broke
+                            print(f"playground: replay draw error: {exc!r}")
                 n += 1
             deadline += period
             delay = deadline - time.perf_counter()
@@ -323,6 +371,7 @@ class ReplayPanel:
                    "drawn": self.drawn, "episode": None, "dataset": None, "frames": 0}
             if frames is not None:
                 out.update(episode=self.rnd.episode_id, dataset=self.rnd.dataset_id, frames=len(frames),
-                           time=frames[k]["time"], render=frames[self.drawn if self.drawn is not None else k]["render"],
-                           branch_step=self.branch_step, seat=self.rnd.log.seat)
+                           time=k * PHYSICS_DT, branch_step=self.branch_step, seat=self.rnd.log.seat)
+                if self.showing:  # (a closed replay's arena is released: not re-simulated for a test hook)
+                    out["render"] = frames[self.drawn if self.drawn is not None else k]["render"]
             return out

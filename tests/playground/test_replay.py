@@ -282,6 +282,54 @@ def test_cli_check_reports_match_mismatch_and_bad_input(tmp_path, capsys):
     assert code == 2 and "episode number" in err
 
 
+def test_cli_check_all_reports_rounds_without_a_log_and_checks_the_rest(tmp_path, capsys):
+    import json
+
+    g, data = _generated(tmp_path)
+    assert g.rounds >= 3
+    log_path_for(data, 0).unlink()  # as if recorded before replays existed
+    root = str(tmp_path)
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 0, out
+    assert "episode 0: no replay log" in out and out.count("matches the recording") == g.rounds - 1
+    assert f"{g.rounds - 1} of {g.rounds - 1} rounds match; 1 without a replay log not checked" in out
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["ok"] and [r["status"] for r in d["rounds"]] == ["no replay log"] + ["match"] * (g.rounds - 1)
+    # a broken log among them is a failure (exit 1), still with the others checked
+    log_path_for(data, 1).write_bytes(b"garbage")
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 1 and "episode 1: broken log" in out and out.count("matches the recording") == g.rounds - 2
+    # nothing checkable at all: exit 2
+    for i in range(2, g.rounds):
+        log_path_for(data, i).unlink()
+    log_path_for(data, 1).unlink()
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
+    assert code == 2 and "has a replay log" in err
+
+
+def test_cli_json_needs_check_and_errors_are_json_too(tmp_path, capsys):
+    import json
+
+    g, _ = _generated(tmp_path, minutes=0.05)
+    code, _, err = _cli(capsys, g.dataset_id, "--root", str(tmp_path), "--json")
+    assert code == 2 and "--json works with --check only" in err
+    code, out, err = _cli(capsys, "playground/tank/nobody-v0", "--root", str(tmp_path), "--check", "--json")
+    d = json.loads(out)
+    assert code == 2 and d["ok"] is False and "no such dataset" in d["error"] and "no such dataset" in err
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", str(tmp_path), "--check", "--json", "--episode", "99")
+    assert code == 2 and "0.." in json.loads(out)["error"]
+
+
+def test_cli_help_documents_the_exit_codes(capsys):
+    from playground.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["demos", "replay", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "Exit codes with --check: 0" in text and "1 a round differs" in text and "2 nothing could be checked" in text
+
+
 def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
     import json
     import os
@@ -291,15 +339,17 @@ def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
     import sys
     import urllib.request
 
-    g, _ = _generated(tmp_path)
+    g, data = _generated(tmp_path)
     with socket.socket() as sk:
         sk.bind(("127.0.0.1", 0))
         port = sk.getsockname()[1]
     repo = Path(__file__).resolve().parents[2]
     p = subprocess.Popen(
-        [sys.executable, "-m", "playground", "demos", "replay", g.dataset_id, "--episode", "1", "--root", str(tmp_path),
+        # a relative dataset folder and no --root (the default root does not hold it): the
+        # tabs must open it by its path, not by id under the root
+        [sys.executable, "-m", "playground", "demos", "replay", g.dataset_id, "--episode", "1",
          "--port", str(port), "--db", str(tmp_path / "t.sqlite3"), "--test-hooks"],
-        cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(repo), "XDG_DATA_HOME": str(tmp_path / "xdg")},
     )
     try:
@@ -316,7 +366,7 @@ def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
         text = "".join(lines)
         assert f"replay of {g.dataset_id} episode 1" in text and f"http://127.0.0.1:{port}/" in text
         with urllib.request.urlopen(hooks + "/state", timeout=5) as r:
-            assert json.loads(r.read())["initial_replay"] == [g.dataset_id, 1]
+            assert json.loads(r.read())["initial_replay"] == [str(data.resolve()), 1]
     finally:
         p.send_signal(signal.SIGTERM)
         try:
@@ -346,4 +396,381 @@ def test_play_from_here_in_seat_1_seats_me_there_and_rematch_gives_seat_0_back(t
     s.tick()
     snap = s.snapshot()
     assert snap["branch_seat"] is None and [x["kind"] for x in snap["seats"]] == ["pilot", "bot"]
-    assert snap["seats"][1]["name"] == "heuristic:1" and s.arena.step_count <= 1
+    assert snap["seats"][1]["name"] == "random" and s.arena.step_count <= 1  # the match's own opponent again
+
+
+# --------------------------------------------------------------------------- reads racing commits
+def _record_round(rec: Recorder, seed: int, seconds: float = 0.3) -> None:
+    a = arena_class("tank")(time_limit=seconds)
+    a.reset(seed)
+    rec.begin_round(seed=seed, seat=0, opponent="random", time_limit=seconds)
+    while not a.done:
+        c = a.controller.neutral()
+        obs = a.observe(0)
+        for _ in range(DECISION_INTERVAL):
+            rec.log_step(c, c)
+            a.step(c, c)
+            if a.done:
+                break
+        rec.record(obs, c, info={"step": a.step_count})
+    rec.end_round(a.observe(0), winner=a.winner, end_cause=a.end_cause, score=a.score())
+
+
+def test_replay_reads_racing_commits_in_one_process_lose_no_episode(tmp_path):
+    """The server's Replay folder lists and opens rounds while a tab's commit thread rebuilds
+    main_data.hdf5: HDF5 shares one open file per path in a process, so unlocked reads once
+    left the dataset with only the newest link ("holds 1 episodes but metadata.json counts 5")."""
+    import threading
+
+    from playground.demos import summary
+    from playground.replay import scan_datasets
+
+    rec = Recorder(tmp_path, "tank", "race", durable=False)
+    _record_round(rec, 0)
+    did = rec.dataset_id
+    stop, reads, errors = threading.Event(), [0], []
+
+    def reader():
+        while not stop.is_set():
+            try:
+                assert list_rounds(did, tmp_path)
+                open_round(did, 0, tmp_path)
+                assert [s.dataset_id for s in scan_datasets(tmp_path) if s.ok] == [did]
+                reads[0] += 1
+            except Exception as exc:  # noqa: BLE001 (reported below)
+                errors.append(repr(exc))
+
+    t = threading.Thread(target=reader, daemon=True)
+    t.start()
+    try:
+        for seed in range(1, 13):
+            _record_round(rec, seed)
+            time.sleep(0.005)
+    finally:
+        stop.set()
+        t.join(30)
+    assert reads[0] > 0 and errors == []
+    assert summary(did, tmp_path).episodes == 13
+    assert [r["episode"] for r in list_rounds(did, tmp_path)] == list(range(13))
+    assert all(r["replayable"] for r in list_rounds(did, tmp_path))
+    assert load_dataset(did, tmp_path).total_episodes == 13
+    for i in (0, 6, 12):
+        assert check(open_round(did, i, tmp_path)).ok
+
+
+def test_a_commit_while_a_reader_holds_main_data_open_keeps_every_link(tmp_path):
+    """The commit builds the new main_data.hdf5 as a fresh in-memory file (never a core-driver
+    open of the live one, which HDF5 would share with this reader and write through)."""
+    import h5py
+
+    from playground.demos import summary
+
+    rec = Recorder(tmp_path, "tank", "held", durable=False)
+    for seed in range(3):
+        _record_round(rec, seed)
+    h5 = rec.h5_path
+    with h5py.File(h5, "r") as f:
+        assert len(f.keys()) == 3
+        _record_round(rec, 3)
+        rec.retag(1, ["kept"])
+    assert summary(rec.dataset_id, tmp_path).episodes == 4
+    with h5py.File(h5, "r") as f:
+        assert list(f.keys()) == [f"episode_{i}" for i in range(4)]
+        assert f["episode_1"].attrs["tags"] == '["kept"]'
+    assert load_dataset(rec.dataset_id, tmp_path).total_episodes == 4
+
+
+# --------------------------------------------------------------------------- edge-of-round cuts, bad fields
+def test_a_discard_cut_in_the_last_decision_still_replays(tmp_path):
+    s, _pilot = _session("tank", tmp_path, round_seconds=2.0, opponent="random")
+    s.set_recording(True)
+    s.rematch()
+    _run(s, lambda: s.phase == "playing" and s.arena.step_count == s.arena.max_steps - 1)
+    s.discard_last(0.5)  # the discard key in the round's last physics step (an odd one)
+    _run(s, lambda: s.phase == "match_over")
+    _wait_saved(s, 1)
+    rnd = open_round(s._recorder.dataset_id, 0, tmp_path)
+    assert rnd.obs_steps[-1] == rnd.log.steps == s.arena.max_steps
+    r = check(rnd)
+    assert r.ok, r.problems
+
+
+@pytest.mark.parametrize("field,bad", [("seed", np.array([1, 2])), ("time_limit", np.array("sixty")),
+                                       ("format", np.array([], np.int64)), ("arena", np.array(3)),
+                                       ("seat", np.array(0.5))])
+def test_a_log_field_of_the_wrong_shape_or_kind_is_a_clear_error(tmp_path, field, bad):
+    g, data = _generated(tmp_path, minutes=0.05)
+    log = log_path_for(data, 0)
+    with np.load(log) as z:
+        fields = {k: z[k] for k in z.files}
+    fields[field] = bad
+    np.savez(log, **fields)
+    with pytest.raises(ReplayError) as e:
+        open_round(g.dataset_id, 0, tmp_path)
+    assert str(e.value).startswith(str(log)) and repr(field) in str(e.value)
+
+
+def test_an_episode_without_infos_step_is_a_clear_error(tmp_path):
+    import h5py
+
+    g, data = _generated(tmp_path, minutes=0.05)
+    with h5py.File(data / "episodes" / "episode_000000.hdf5", "a") as f:
+        del f["infos"]["step"]
+    with pytest.raises(ReplayError, match="no infos/step") as e:
+        open_round(g.dataset_id, 0, tmp_path)
+    assert "episode_000000.hdf5" in str(e.value)
+
+
+# --------------------------------------------------------------------------- the Replay folder (headless tab)
+class _Hud:
+    content = ""
+
+
+class _SlowScene:
+    """Records when each replay frame finished landing; slow, to widen any race with Back."""
+
+    def __init__(self):
+        self.landed: list[float] = []
+
+    def update(self, _state) -> None:
+        time.sleep(0.02)
+        self.landed.append(time.monotonic())
+
+    def set_view(self, *_a, **_k) -> None:
+        pass
+
+
+class _Tab:
+    """The parts of ``TabUI`` the Replay folder uses, around a real viser GUI and a real Session."""
+
+    def __init__(self, gui, session, root):
+        import threading
+        import types
+
+        from playground.replay_ui import ReplayPanel
+
+        self.client = types.SimpleNamespace(gui=gui, client_id=id(self))
+        self.app = types.SimpleNamespace(demos_root=root)
+        self.session, self.player, self.host, self.closed = session, "guest", None, False
+        self.scene, self.hud, self.top_until, self.view = None, _Hud(), 0.0, "top"
+        self._scene_lock = threading.Lock()
+        self._last_state, self._last_hud = None, ""
+        self.opp_box = types.SimpleNamespace(options=["random", "heuristic:3"], value="random")
+        self._opp_by_label = {"random": "random", "heuristic:3": "heuristic:3"}
+        self.notes: list[tuple] = []
+        self.replay = ReplayPanel(self)
+
+    def notify(self, *a) -> None:
+        self.notes.append(a)
+
+    def change_arena(self, name: str) -> None:
+        self.session.set_arena(name)
+
+    def _ensure_scene(self, _arena) -> None:
+        pass
+
+    def aim_camera(self, *_a) -> None:
+        pass
+
+
+@pytest.fixture(scope="module")
+def gui():
+    import socket
+
+    import viser
+
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    yield server.gui
+    server.stop()
+
+
+@pytest.fixture
+def tab(gui, tmp_path):
+    s, _pilot = _session("tank", tmp_path / "own", opponent="random")
+    t = _Tab(gui, s, tmp_path / "empty-root")
+    s.tick()
+    yield t
+    t.closed = True
+    t.replay.close()
+
+
+def test_demos_replay_of_a_folder_outside_the_root_opens_in_the_tab(tab, tmp_path):
+    g, data = _generated(tmp_path / "elsewhere", minutes=0.05)
+    tab.replay.open_initial(str(data.resolve()), 1)  # what `demos replay <folder>` hands the tabs
+    st = tab.replay.debug_state()
+    assert st["showing"] and st["episode"] == 1 and st["dataset"] == g.dataset_id, tab.notes
+
+
+def test_back_and_play_from_here_are_refused_in_a_friends_match(tab, tmp_path):
+    g, data = _generated(tmp_path / "r", minutes=0.05)
+    s = tab.session
+    assert tab.replay.open(str(data), 0)
+    s.tick()
+    assert s.paused
+    tab.replay.hide()  # TabUI.join does this, then pauses my match and seats me in the friend's
+    tab.host = object()
+    assert not tab.replay.debug_state()["showing"]
+    tab.replay.back()
+    tab.replay.play_from_here("heuristic:3")
+    s.tick()
+    assert s.paused and not s.branched, "my own match stays paused and unbranched while I am away"
+    assert [n[0] for n in tab.notes[-2:]] == ["In a friend's match"] * 2
+    tab.host = None  # TabUI.leave: back in my own match, which resumes
+    s.set_paused(False)
+    s.tick()
+    assert tab.replay.open(str(data), 0)
+    tab.replay.back()  # refused nothing now: my match resumes
+    s.tick()
+    assert not s.paused
+
+
+def test_back_restores_the_pause_state_the_replay_found(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    s = tab.session
+    s.set_paused(True)
+    s.tick()
+    assert tab.replay.open(str(data), 0) and tab.replay.open(str(data), 1)  # a second round: still "paused before"
+    tab.replay.back()
+    s.tick()
+    assert s.paused, "a match I had paused stays paused after Back"
+
+
+def test_no_replay_frame_lands_after_back_returns(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    scene = _SlowScene()
+    tab.scene = scene
+    for _ in range(6):
+        assert tab.replay.open(str(data), 0)
+        tab.replay.set_playing(True)
+        deadline = time.monotonic() + 5
+        while len(scene.landed) < 2 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        scene.landed.clear()
+        time.sleep(0.03)
+        tab.replay.back()
+        done = time.monotonic()
+        time.sleep(0.08)
+        assert all(t <= done for t in scene.landed), "a replay frame landed after Back (after the live redraw)"
+
+
+def test_concurrent_opens_start_one_playback_thread(tab, tmp_path):
+    import threading
+
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    opens = [threading.Thread(target=tab.replay.open, args=(str(data), i % 2)) for i in range(4)]
+    for t in opens:
+        t.start()
+    for t in opens:
+        t.join(30)
+    name = f"replay-{tab.client.client_id}"
+    assert sum(t.name == name and t.is_alive() for t in threading.enumerate()) == 1
+
+
+# --------------------------------------------------------------------------- Session.branch: checked when applied; restored after
+class _Events:
+    def __init__(self):
+        self.seen: list[tuple[str, dict]] = []
+
+    def on_event(self, _s, kind, data) -> None:
+        self.seen.append((kind, data))
+
+    def on_frame(self, *_a) -> None:
+        pass
+
+    def kinds(self) -> list[str]:
+        return [k for k, _ in self.seen]
+
+
+def test_a_branch_queued_behind_an_arena_change_or_a_friends_join_is_dropped_with_an_error(tmp_path):
+    g, _ = _generated(tmp_path)
+    arena = Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(50)
+    s, _pilot = _session("tank", tmp_path / "rec", opponent="random")
+    ev = _Events()
+    s.viewers.append(ev)
+    s.tick()
+    s.set_arena("sumo")  # the Arena dropdown, in the same tick as Play from here
+    assert s.branch(arena, "heuristic:1") is None  # still a tank match when asked
+    s.tick()
+    assert s.arena_name == "sumo" and type(s.arena).__name__ == "SumoArena" and not s.branched
+    assert any(k == "error" and "cannot play from here" in d["message"] for k, d in ev.seen)
+    s2, _ = _session("tank", tmp_path / "rec2", opponent="random")
+    s2.tick()
+    s2.seat_remote_pilot(PilotInput(KeyMap("tank", arena_class("tank").controller)), "bob")
+    assert s2.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(50), "heuristic:1") is None
+    s2.tick()
+    assert [(x.kind, x.name) for x in s2.seats][1] == ("pilot", "bob") and not s2.branched
+
+
+def test_a_refused_branch_is_said_once(tmp_path):
+    s, _ = _session("tank", tmp_path, opponent="random")
+    ev = _Events()
+    s.viewers.append(ev)
+    assert s.branch(arena_class("sumo")(), "random") is not None  # the caller shows this message
+    s.tick()
+    assert "error" not in ev.kinds()
+
+
+def test_rematch_after_a_branch_restores_opponent_takeover_driver_and_queued_switch(tmp_path):
+    g, _ = _generated(tmp_path)
+    s, _pilot = _session("tank", tmp_path / "rec", opponent="random")
+    ev = _Events()
+    s.viewers.append(ev)
+    assert s.set_assist("heuristic:2") is None
+    assert s.set_opponent("heuristic:3") is None  # queued for the next round
+    s.tick()
+    assert s.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(100), "heuristic:1") is None
+    s.tick()
+    assert s.branched and s.opponent == "heuristic:1" and not s.seats[0].assisted and s.pending_opponent is None
+    ev.seen.clear()
+    s.rematch()
+    s.tick()
+    assert not s.branched
+    assert s.opponent == "heuristic:3", "the switch queued before the branch applies at this new match"
+    assert s.seats[0].assisted and s.seats[0].policy.spec == "heuristic:2", "my takeover driver is back"
+    assert ("opponent", {"spec": "heuristic:3", "when": "applied"}) in ev.seen
+    assert ("assist", {"spec": "heuristic:2"}) in ev.seen
+    # without a queued switch: the opponent before the branch comes back, and the tab hears it
+    assert s.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(100), "heuristic:1") is None
+    s.tick()
+    ev.seen.clear()
+    s.rematch()
+    s.tick()
+    assert s.opponent == "heuristic:3" and ("opponent", {"spec": "heuristic:3", "when": "now"}) in ev.seen
+
+
+# --------------------------------------------------------------------------- frames on demand
+def test_the_frame_cursor_gives_the_same_frames_in_any_order_in_constant_memory(tmp_path):
+    import tracemalloc
+
+    g, _ = _generated(tmp_path, arena="soccer", minutes=0.05)
+    rnd = open_round(g.dataset_id, 0, tmp_path)
+    rep = Replayer(rnd.log)
+    want = rep.frames()
+    cur = rep.cursor()
+    assert len(cur) == len(want)
+    rng = np.random.default_rng(1)
+    order = [0, 1, 2, len(want) - 1, len(want) // 2, 3, *rng.integers(0, len(want), 25).tolist(), len(want) - 1]
+    for k in order:
+        f = cur[k]
+        assert _same(f["render"], want[k]["render"]) and f["step"] == want[k]["step"] == k
+        assert (f["score"], f["done"], f["winner"], f["events"]) == (want[k]["score"], want[k]["done"], want[k]["winner"], want[k]["events"])
+    with pytest.raises(IndexError):
+        cur[len(want)]
+    # a long round (200 s of neutral controls): playing it all holds one arena, not 12,000 frames
+    cls = arena_class("tank")
+    long = type(rnd.log)("tank", cls.version, 1, 0, 200.0, DECISION_INTERVAL,
+                         np.zeros((12000, 2, cls.controller.size), np.float32))
+    tracemalloc.start()
+    try:
+        cur = Replayer(long).cursor()
+        for k in range(0, len(cur), 3):
+            cur[k]
+        held = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    assert held < 1 << 20, f"{held / 2**20:.1f} MiB held"  # frames() holds ~25 MiB for this round
+    cur.release()
+    assert cur[5]["step"] == 5
