@@ -17,6 +17,14 @@ while the pilot holds its takeover key (``pilot.takeover``) the person's control
 instead, and the recorded decisions are flagged ``takeover=True`` (corrective labels).
 Curation while recording: ``discard_last(seconds)`` and ``tag_round(tag)``.
 
+Blind sessions (``start_blind``, ``playground.blind.BlindRun``): the run chooses seat 1
+before every round (a bot of its schedule, or the joined person's pilot), every scheduled
+round is played (no early end on a majority), the next round waits while the run says so
+(an unanswered "human or bot?", a person round with nobody joined), and events carry no
+opponent names. When the schedule is done the opponent from before comes back; a command
+that changes who plays (opponent, arena, spectating, a friend joining outside
+``blind_guest``) ends the blind session first.
+
 Everything that changes the match from outside (GUI callbacks, other threads) goes through
 the command queue and is applied at the start of the next tick under the session lock.
 """
@@ -116,6 +124,9 @@ class Session:
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
+        self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
+        self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
+        self.last_game_id: int | None = None  # store row of seat 0's newest recorded round
         # demonstrations (playground.recorder): off until ``set_recording(True)``
         self.recorder_factory = recorder_factory
         self.recording = False
@@ -156,6 +167,8 @@ class Session:
         self._start_round()
 
     def _start_round(self) -> None:
+        if self.blind is not None:  # blind: the schedule says who sits in seat 1 this round
+            self.seats[1], self.match_id = self.blind.seat()
         self.round_index += 1
         self.round_seed = int(self.rng.integers(2**31 - 1))
         self.arena.reset(self.round_seed)
@@ -192,6 +205,7 @@ class Session:
             return self._report(f"cannot use opponent {spec!r}: {exc!r}")
 
         def apply() -> None:
+            self._drop_blind()
             if at_once or self.phase == "match_over":
                 self._abandon_round()
                 self.seats[1] = Seat("bot", policy.spec, policy=policy)
@@ -301,6 +315,9 @@ class Session:
 
     def rematch(self) -> None:
         def apply() -> None:
+            if self.blind is not None:
+                self._emit("error", message="a blind session is on: stop it first to start a new match")
+                return
             self._abandon_round()
             self.paused = False
             self._apply_pending_opponent()
@@ -313,6 +330,7 @@ class Session:
 
         def apply() -> None:
             self._abandon_round()
+            self._drop_blind()
             self.arena_name = name
             self.arena = self._new_arena(name)
             self.pending_opponent = None
@@ -351,6 +369,7 @@ class Session:
 
         def apply() -> None:
             self._abandon_round()
+            self._drop_blind()
             self.seats[0] = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()
             self.speed = speed if policy is not None else 1
             self._emit("spectate", spec=policy.spec if policy else None, speed=self.speed)
@@ -368,6 +387,7 @@ class Session:
 
         def apply() -> None:
             self._abandon_round()
+            self._drop_blind()
             if pilot is not None:
                 self.seats[1] = Seat("pilot", name, pilot=pilot)
                 self._emit("opponent", spec=f"human:{name}", when="now")
@@ -377,6 +397,88 @@ class Session:
             self._new_match()
 
         self.submit(apply)
+
+    # ------------------------------------------------------------------ blind sessions (playground.blind)
+    def start_blind(self, run) -> None:
+        """Play the schedule of ``run`` (a ``BlindRun``) from the next tick; the round in progress is abandoned."""
+
+        def apply() -> None:
+            self._abandon_round()
+            if self.blind is None:
+                self._before_blind = (self.seats[1], self.best_of)
+            if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
+                run.guest = (self.seats[1].pilot, self.seats[1].name)
+            self.blind, self.pending_opponent, self.paused = run, None, False
+            self.best_of = run.rounds
+            self.match_id = uuid.uuid4().hex
+            self.round_index, self.round_results, self.match_winner = 0, [], None
+            self.phase, self.phase_ticks = "round_over", 1  # the first round starts once the run is ready
+            self._emit("blind", state="started", id=run.id, rounds=run.rounds)
+
+        self.submit(apply)
+
+    def stop_blind(self) -> None:
+        """End the blind session now (the round in progress is abandoned) and bring the old opponent back."""
+
+        def apply() -> None:
+            if self.blind is None:
+                return
+            self._drop_blind()
+            self._new_match()
+
+        self.submit(apply)
+
+    def blind_guest(self, pilot: Pilot | None, name: str = "friend") -> None:
+        """A tab joined (or left, ``None``) this match during a blind session: it is the person.
+
+        A person round in progress when they leave is abandoned and played again once
+        someone is back."""
+
+        def apply() -> None:
+            run = self.blind
+            if run is None:  # the run ended meanwhile: plain human vs human
+                self.seat_remote_pilot(pilot, name)
+                return
+            run.guest = (pilot, name) if pilot is not None else None
+            if pilot is None and self.seats[1].kind == "pilot":
+                self._abandon_round()
+                self.seats[1] = self._bot_seat("heuristic:3", self.arena_name)  # nobody drives it: a placeholder
+                self.phase, self.phase_ticks = "round_over", self.result_ticks
+
+        self.submit(apply)
+
+    def _end_blind_round(self, outcome: str, winner: int | None) -> None:
+        run = self.blind
+        try:
+            run.finish_round(outcome=outcome, player=self.seats[0].name, game_id=self.last_game_id)
+        except Exception as exc:  # the round itself is in the games table already
+            self._emit("error", message=f"could not store the blind round: {exc}")
+            run.position += 1
+        self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=run.position)
+        if run.complete:
+            wins = self.round_wins()
+            self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+            self._leave_blind()
+            self.phase = "match_over"
+            self._emit("blind", state="over", id=run.id)
+        else:
+            self.phase, self.phase_ticks = "round_over", self.result_ticks
+
+    def _drop_blind(self) -> None:
+        """A command that changes who plays (opponent, arena, spectating, a friend) ends a blind session."""
+        if self.blind is not None:
+            self._abandon_round()
+            self._emit("blind", state="stopped", id=self._leave_blind().id)
+
+    def _leave_blind(self):
+        run, self.blind = self.blind, None
+        seat, self.best_of = self._before_blind
+        self._before_blind = None
+        if run.guest is not None:  # the person is still joined: back to human vs human
+            self.seats[1] = Seat("pilot", run.guest[1], pilot=run.guest[0])
+        else:
+            self.seats[1] = seat if seat.kind == "bot" else self._bot_seat("heuristic:3", self.arena_name)
+        return run
 
     def close(self) -> None:
         """The tab went away: a round in progress is recorded as abandoned."""
@@ -407,6 +509,8 @@ class Session:
             elif self.phase == "playing":
                 self._step()
             elif self.phase == "round_over":
+                if self.blind is not None and not self.blind.ready():  # the answer, or the person, first
+                    return
                 self.phase_ticks -= 1
                 if self.phase_ticks <= 0:
                     if self.pending_opponent is not None:
@@ -465,6 +569,9 @@ class Session:
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)
         self._record(outcome)
+        if self.blind is not None:
+            self._end_blind_round(outcome, winner)
+            return
         wins = self.round_wins()
         need = self.best_of // 2 + 1
         if max(wins) >= need or len(self.round_results) >= self.best_of:
@@ -560,6 +667,7 @@ class Session:
 
     def _record(self, outcome: str) -> None:
         """Store the round for every person in it (from their own seat's view)."""
+        self.last_game_id = None
         if self.store is None:
             return
         cause = self.arena.end_cause or ("abandoned" if outcome == "abandoned" else "")
@@ -570,12 +678,14 @@ class Session:
             opponent = other.name if other.kind == "bot" else f"human:{other.name}"
             mine = outcome if i == 0 or outcome == "abandoned" else _outcome(self.arena.winner, 1)
             try:
-                self.store.record_round(
+                gid = self.store.record_round(
                     player=seat.name, arena=self.arena_name, opponent=opponent, outcome=mine, seat=i,
                     seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
                     match_id=self.match_id, source="ui",
                 )
                 self.rounds_recorded += 1
+                if i == 0:
+                    self.last_game_id = gid
             except Exception as exc:  # the match goes on even if the database is unhappy
                 self._emit("error", message=f"could not record the round: {exc}")
 
@@ -620,6 +730,7 @@ class Session:
                 "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,
                 "winner": a.winner,
                 "end_cause": a.end_cause,
+                "blind": self.blind.public() if self.blind is not None else None,
             }
 
 

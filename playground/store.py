@@ -11,6 +11,12 @@ Schema (``PRAGMA user_version`` = ``SCHEMA_VERSION``)
     ``games``     one row per round: arena, side A and side B (name + kind 'player'|'policy'),
                   the seat A sat in, outcome **from A's view** ('win'|'draw'|'loss'|'abandoned'),
                   seed, physics steps, end cause, source ('ui'|'eval'|'tournament'), time.
+    ``blind_sessions``  a blind session (``playground.blind``): player, arena, seed, rounds per
+                  opponent, the reveal (label -> true entry, JSON) and the schedule (JSON list)
+    ``blind_rounds``    one row per finished blind round: the label shown, the truth (kind
+                  'bot'|'human' and name), the ``games`` row of the round (which flags that
+                  game as blind), the outcome and the player's guess ('human'|'bot', NULL
+                  until answered)
 
 A tally for (X, arena, Y) counts games where X was side A against Y and, flipped, games
 where Y was side A against X. Names are matched as given, whatever their kind.
@@ -21,6 +27,7 @@ is in WAL mode with a busy timeout, so a CLI run and the UI can share it.
 
 from __future__ import annotations
 
+import json
 import os
 import sqlite3
 import threading
@@ -81,6 +88,31 @@ CREATE TABLE IF NOT EXISTS games (
 );
 CREATE INDEX IF NOT EXISTS games_by_a ON games (a_name, arena, b_name);
 CREATE INDEX IF NOT EXISTS games_by_b ON games (b_name, arena, a_name);
+CREATE TABLE IF NOT EXISTS blind_sessions (
+    id TEXT PRIMARY KEY,
+    player TEXT NOT NULL,
+    arena TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    rounds_per_opponent INTEGER NOT NULL,
+    reveal TEXT NOT NULL,
+    schedule TEXT NOT NULL,
+    created_at REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS blind_rounds (
+    id INTEGER PRIMARY KEY,
+    blind_id TEXT NOT NULL REFERENCES blind_sessions(id),
+    round INTEGER NOT NULL,
+    player TEXT NOT NULL,
+    label TEXT NOT NULL,
+    truth_kind TEXT NOT NULL CHECK (truth_kind IN ('bot', 'human')),
+    truth_name TEXT NOT NULL,
+    game_id INTEGER REFERENCES games(id),
+    outcome TEXT NOT NULL CHECK (outcome IN ('win', 'draw', 'loss')),
+    guess TEXT CHECK (guess IS NULL OR guess IN ('human', 'bot')),
+    created_at REAL NOT NULL,
+    answered_at REAL,
+    UNIQUE (blind_id, round)
+);
 """
 
 
@@ -379,8 +411,85 @@ class Store:
                 where.append(f"{col} = ?")
                 params.append(val)
         sql = "SELECT * FROM games" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY id"
+        return self._dicts(sql, tuple(params))
+
+    # ------------------------------------------------------------------ blind sessions
+
+    def new_blind_session(
+        self, *, blind_id: str, player: str, arena: str, seed: int, rounds_per_opponent: int,
+        labels: dict[str, str], plan: list[str],
+    ) -> None:
+        """Store a blind session's set-up; ``labels`` maps each true entry to the label shown."""
+        reveal = json.dumps({label: entry for entry, label in labels.items()}, sort_keys=True)
+        with self._tx():
+            self._conn.execute(
+                "INSERT INTO blind_sessions (id, player, arena, seed, rounds_per_opponent, reveal, schedule, created_at)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (blind_id, player, arena, int(seed), int(rounds_per_opponent), reveal, json.dumps(list(plan)), time.time()),
+            )
+
+    def record_blind_round(
+        self, *, blind_id: str, round: int, player: str, label: str, truth_kind: str, truth_name: str,
+        game_id: int | None, outcome: str,
+    ) -> int:
+        """Store one finished blind round (its guess comes later with ``answer_blind_round``)."""
+        if truth_kind not in ("bot", "human"):
+            raise ValueError(f"truth_kind must be 'bot' or 'human', got {truth_kind!r}")
+        if outcome not in ("win", "draw", "loss"):
+            raise ValueError(f"a blind round's outcome must be win, draw or loss; got {outcome!r}")
+        with self._tx():
+            cur = self._conn.execute(
+                "INSERT INTO blind_rounds (blind_id, round, player, label, truth_kind, truth_name, game_id, outcome,"
+                " created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (blind_id, int(round), player, label, truth_kind, truth_name, game_id, outcome, time.time()),
+            )
+            return int(cur.lastrowid)
+
+    def answer_blind_round(self, blind_id: str, round: int, guess: str) -> None:
+        """The player's guess for a stored blind round; a round is answered once."""
+        if guess not in ("human", "bot"):
+            raise ValueError(f"guess must be 'human' or 'bot', got {guess!r}")
+        with self._tx():
+            row = self._conn.execute(
+                "SELECT guess FROM blind_rounds WHERE blind_id = ? AND round = ?", (blind_id, int(round))
+            ).fetchone()
+            if row is None:
+                raise ValueError(f"no round {round} in blind session {blind_id}")
+            if row[0] is not None:
+                raise ValueError(f"round {round} of blind session {blind_id} is already answered ({row[0]})")
+            self._conn.execute(
+                "UPDATE blind_rounds SET guess = ?, answered_at = ? WHERE blind_id = ? AND round = ?",
+                (guess, time.time(), blind_id, int(round)),
+            )
+
+    def blind_rounds(self, blind_id: str | None = None, *, player: str | None = None) -> list[dict]:
+        """Stored blind rounds as dicts (with the truth), by session and round."""
+        where, params = [], []
+        for col, val in (("blind_id", blind_id), ("player", player)):
+            if val is not None:
+                where.append(f"{col} = ?")
+                params.append(val)
+        return self._dicts(
+            "SELECT * FROM blind_rounds" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY id", tuple(params)
+        )
+
+    def blind_sessions(self, *, player: str | None = None) -> list[dict]:
+        """Stored blind sessions, oldest first; ``reveal`` and ``schedule`` decoded."""
+        rows = self._dicts(
+            "SELECT * FROM blind_sessions" + (" WHERE player = ?" if player is not None else "") + " ORDER BY created_at, id",
+            (player,) if player is not None else (),
+        )
+        for r in rows:
+            r["reveal"], r["schedule"] = json.loads(r["reveal"]), json.loads(r["schedule"])
+        return rows
+
+    def blind_game_ids(self) -> set[int]:
+        """Ids of the ``games`` rows played in a blind session."""
+        return {g for (g,) in self._query("SELECT game_id FROM blind_rounds WHERE game_id IS NOT NULL")}
+
+    def _dicts(self, sql: str, params: tuple = ()) -> list[dict]:
         with self._lock:
-            cur = self._conn.execute(sql, tuple(params))
+            cur = self._conn.execute(sql, params)
             cols = [c[0] for c in cur.description]
             return [dict(zip(cols, row)) for row in cur.fetchall()]
 

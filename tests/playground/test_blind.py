@@ -1,0 +1,259 @@
+"""Blind sessions: the counterbalanced schedule, stored answers and their Wilson shares, and
+real sessions (headless ``tick()``) that hide the opponent and wait for the answer."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from collections import Counter
+
+import pytest
+
+from envs.registry import arena_class
+from playground.blind import PERSON, BlindError, BlindRun, neutral_labels, schedule, summarize, williams_square
+from playground.pilot import KeyMap, PilotInput
+from playground.session import Session
+from playground.store import Store
+
+
+@pytest.fixture
+def store(tmp_path):
+    st = Store(tmp_path / "blind.sqlite3")
+    yield st
+    st.close()
+
+
+# ---------------------------------------------------------------- schedule
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
+def test_williams_square_is_latin_and_carry_over_balanced(n):
+    rows = williams_square(n)
+    assert len(rows) == (n if n % 2 == 0 else 2 * n)
+    for r in rows:
+        assert sorted(r) == list(range(n))
+    for col in range(n):  # every symbol equally often in every position
+        assert Counter(r[col] for r in rows) == {s: len(rows) // n for s in range(n)}
+    pairs = Counter((r[i], r[i + 1]) for r in rows for i in range(n - 1))
+    expect = len(rows) * (n - 1) // (n * (n - 1))
+    assert pairs == {p: expect for p in itertools.permutations(range(n), 2)}  # each ordered pair as often
+
+
+def test_two_opponents_play_abba():
+    plan = schedule(["random", "heuristic:1"], 2, seed=3)
+    assert plan in (["random", "heuristic:1", "heuristic:1", "random"], ["heuristic:1", "random", "random", "heuristic:1"])
+
+
+@pytest.mark.parametrize("entries,k", [(["a", "b", "c"], 6), (["a", "b", "c", "d"], 4), (["a", "b", "c", "d"], 8), (["a", "b"], 3)])
+def test_schedule_balance(entries, k):
+    n = len(entries)
+    plan = schedule(entries, k, seed=11)
+    assert len(plan) == n * k
+    assert Counter(plan) == {e: k for e in entries}
+    blocks = [plan[i:i + n] for i in range(0, len(plan), n)]
+    assert all(sorted(b) == sorted(entries) for b in blocks)  # each block plays everyone once
+    square = len(williams_square(n))
+    if k % square == 0:  # whole passes over the square: every entry in every position equally often
+        for pos in range(n):
+            assert Counter(b[pos] for b in blocks) == {e: k // n for e in entries}
+
+
+def test_schedule_is_seeded():
+    entries = ["random", "heuristic:1", "heuristic:3", PERSON]
+    assert schedule(entries, 4, seed=7) == schedule(entries, 4, seed=7)
+    assert len({tuple(schedule(entries, 4, seed=s)) for s in range(10)}) > 1
+
+
+@pytest.mark.parametrize("entries,k,words", [
+    (["random"], 2, "at least 2"),
+    (["random", "random"], 2, "repeated: random"),
+    (["random", "heuristic:1"], 0, "rounds per opponent"),
+])
+def test_schedule_rejects_bad_setups(entries, k, words):
+    with pytest.raises(BlindError, match=words):
+        schedule(entries, k, seed=0)
+
+
+def test_labels_follow_first_appearance():
+    assert neutral_labels(["x", "y", "x", "z"]) == {"x": "Opponent A", "y": "Opponent B", "z": "Opponent C"}
+
+
+def test_bad_spec_fails_at_the_start_naming_it(store):
+    with pytest.raises(BlindError, match="no_such_bot"):
+        BlindRun(["random", "no_such_bot"], 1, arena="tank", player="ann", store=store)
+    assert store.blind_sessions() == []
+
+
+# ---------------------------------------------------------------- answers and summary (real SQLite)
+
+
+def _play_out(run: BlindRun, guesses: dict[str, list[str]]):
+    """Finish every scheduled round (a draw each) and answer from ``guesses[entry]`` in turn."""
+    left = {e: list(g) for e, g in guesses.items()}
+    while not run.complete:
+        e = run.entry
+        if e == PERSON and run.guest is None:
+            run.guest = (None, "bob")
+        run.finish_round(outcome="draw", player="ann", game_id=None)
+        run.answer(run.question, left[e].pop(0))
+
+
+def test_bot_taken_for_a_person_share_and_wilson_from_the_store(store):
+    run = BlindRun(["random", "heuristic:1"], 5, arena="tank", player="ann", store=store, seed=1)
+    # 7 of the 10 bot rounds are taken for a person: the issue's Wilson bar, [0.397, 0.892]
+    _play_out(run, {"random": ["human"] * 4 + ["bot"], "heuristic:1": ["human"] * 3 + ["bot"] * 2})
+    s = run.summary()
+    assert (s.rounds, s.answered) == (10, 10)
+    b = s.bot_taken_for_person
+    assert (b.k, b.n) == (7, 10)
+    assert (round(b.low, 3), round(b.high, 3)) == (0.397, 0.892)
+    assert s.human_accuracy is None
+    assert (s.accuracy.k, s.accuracy.n) == (3, 10)
+    per = {o.truth_name: o for o in s.opponents}
+    assert per["random"].bot_taken_for_person.k == 4 and per["random"].rounds == 5
+    assert per["heuristic:1"].said_human == 3 and per["heuristic:1"].draws == 5
+    # what is stored: truth, label, round, player, session id; the reveal maps labels back
+    rows = store.blind_rounds(run.id)
+    assert [r["round"] for r in rows] == list(range(1, 11))
+    assert [r["truth_name"] for r in rows] == run.plan
+    assert all(r["player"] == "ann" and r["guess"] in ("human", "bot") for r in rows)
+    (sess,) = store.blind_sessions()
+    assert sess["schedule"] == run.plan and sess["reveal"] == {v: k for k, v in run.labels.items()}
+    assert summarize(rows, blind_id=run.id, labels=run.labels) == s  # the CLI's path gives the same numbers
+
+
+def test_person_rounds_give_accuracy(store):
+    run = BlindRun(["random", PERSON], 2, arena="tank", player="ann", store=store, seed=2)
+    _play_out(run, {"random": ["human", "bot"], PERSON: ["human", "bot"]})
+    s = run.summary()
+    assert (s.human_accuracy.k, s.human_accuracy.n) == (1, 2)
+    assert (s.bot_taken_for_person.k, s.bot_taken_for_person.n) == (1, 2)
+    person = next(o for o in s.opponents if o.truth_kind == "human")
+    assert person.truth_name == "bob" and person.bot_taken_for_person is None
+
+
+def test_bad_answers_are_refused_and_lose_nothing(store):
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
+    run.finish_round(outcome="win", player="ann", game_id=None)
+    with pytest.raises(BlindError, match="one of human, bot"):
+        run.answer(1, "robot")
+    with pytest.raises(BlindError, match="round 2 .* not been played"):
+        run.answer(2, "bot")
+    run.answer(1, "bot")
+    with pytest.raises(BlindError, match="already answered"):
+        run.answer(1, "human")
+    assert [r["guess"] for r in store.blind_rounds(run.id)] == ["bot"]
+
+
+# ---------------------------------------------------------------- real sessions
+
+
+class Events:
+    def __init__(self):
+        self.seen: list[tuple[str, dict]] = []
+
+    def on_frame(self, session, state):
+        pass
+
+    def on_event(self, session, kind, data):
+        self.seen.append((kind, data))
+
+
+def _session(store, opponent="heuristic:2"):
+    pilot = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s = Session("tank", opponent=opponent, pilot=pilot, player="ann", store=store, seed=0,
+                round_seconds=1.0, countdown=0.05, result_seconds=0.05, best_of=3)
+    ev = Events()
+    s.viewers.append(ev)
+    return s, ev
+
+
+def _tick_until(s, cond, limit=20000):
+    for _ in range(limit):
+        if cond():
+            return
+        s.tick()
+    raise AssertionError("condition not reached")
+
+
+def test_session_hides_the_opponent_waits_for_answers_and_records_the_truth(store):
+    s, ev = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 2, arena="tank", player="ann", store=store, seed=5)
+    s.start_blind(run)
+    seen_seat1 = []
+    while not run.complete:
+        _tick_until(s, lambda: s.phase == "playing" or run.question is not None)
+        if run.question is None:
+            seen_seat1.append(s.seats[1].name)
+            _tick_until(s, lambda: run.question is not None)
+        q = run.question
+        for _ in range(120):  # two seconds of game time: the next round waits for the answer
+            s.tick()
+        assert s.phase in ("round_over", "match_over") and run.question == q
+        snap = s.snapshot()
+        if not run.complete:
+            assert snap["blind"]["question"] == q and "answer" in snap["blind"]["waiting"]
+        run.answer(q, "human" if q % 2 else "bot")
+    assert seen_seat1 == run.plan  # the schedule decided seat 1 each round
+    # every round recorded under the true opponent and linked to its blind row
+    rows = store.blind_rounds(run.id)
+    games = {g["id"]: g for g in store.games(arena="tank")}
+    assert [games[r["game_id"]]["b_name"] for r in rows] == run.plan
+    assert store.blind_game_ids() == {r["game_id"] for r in rows}
+    # nothing the session told its viewers named a hidden bot, until the end
+    text = json.dumps([d for _, d in ev.seen])
+    for name in ("random", "heuristic:1"):
+        assert name not in text
+    assert [d["state"] for k, d in ev.seen if k == "blind"] == ["started", "over"]
+    assert s.blind is None and s.phase == "match_over" and s.seats[1].name == "heuristic:2"  # back to the old opponent
+    assert run.summary().bot_taken_for_person.n == 4
+
+
+def test_public_state_names_no_opponent(store):
+    s, _ = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing")
+    pub = json.dumps(s.snapshot()["blind"])
+    assert "Opponent A" in pub and "random" not in pub and "heuristic" not in pub
+    a, b = run.labels["random"], run.labels["heuristic:1"]
+    assert run.scrub("random controls: heuristic:1 failed") == f"{a} controls: {b} failed"
+
+
+def test_person_round_waits_for_a_joined_tab_then_seats_it(store):
+    s, _ = _session(store)
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    person_first = run.plan[0] == PERSON
+    if not person_first:  # play the bot round first
+        _tick_until(s, lambda: run.question is not None)
+        run.answer(1, "bot")
+    for _ in range(300):
+        s.tick()
+    assert s.phase == "round_over" and "join code" in run.waiting()
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.blind_guest(guest, "bob")
+    _tick_until(s, lambda: s.phase == "playing")
+    assert s.seats[1].kind == "pilot" and s.seats[1].pilot is guest
+    _tick_until(s, lambda: run.question is not None)
+    run.answer(run.question, "human")
+    if person_first:
+        _tick_until(s, lambda: run.question is not None)
+        run.answer(2, "bot")
+    assert run.complete
+    person = next(r for r in store.blind_rounds(run.id) if r["truth_kind"] == "human")
+    assert person["truth_name"] == "bob" and person["guess"] == "human"
+    assert store.games()[person["game_id"] - 1]["b_name"] == "human:bob"
+    assert run.summary().human_accuracy.k == 1
+    assert s.seats[1].kind == "pilot"  # the person is still joined: human vs human afterwards
+
+
+def test_switching_opponent_ends_the_blind_session(store):
+    s, ev = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 2, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing")
+    assert s.set_opponent("heuristic:4") is None
+    s.tick()
+    assert s.blind is None and s.seats[1].name in ("heuristic:4", "heuristic:2")
+    assert ("blind", {"state": "stopped", "id": run.id}) in ev.seen
