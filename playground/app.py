@@ -21,6 +21,10 @@ bots anchored by their bot-vs-bot games), top 10, and my chance to win the next 
 the current opponent; recomputed off the loop after each recorded round and on an arena or
 opponent change.
 
+Blind session panel (``playground.blind_ui.BlindPanel``): hide which opponent plays, in a
+counterbalanced order, ask "human or bot?" after each round, reveal at the end; while it
+runs, the HUD, dropdown, notifications, Tallies and Leaderboard go through its hooks.
+
 Human vs human: each tab shows a short join code. A second tab that enters it takes seat 1
 of the first tab's match; its keys drive seat 1 and it watches that match from seat 1's
 side. A third tab gets "that match is full".
@@ -39,6 +43,7 @@ import viser.uplot
 from viser import _messages
 
 from envs.registry import ARENAS, arena_class
+from playground.blind_ui import BlindPanel
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -283,6 +288,7 @@ class TabUI:
             )
         with gui.add_folder("Leaderboard"):
             self.ladder_md = gui.add_markdown("_no rated games yet_")
+        self.blind_panel = BlindPanel(self, self._initial_labels)
         with gui.add_folder("Spectate", expand_by_default=False):
             self.spec_box = gui.add_dropdown("Seat 0 bot", self._initial_labels, initial_value="heuristic:5")
             self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPEEDS))
@@ -311,6 +317,8 @@ class TabUI:
 
         @self.opp_box.on_update
         def _(_e) -> None:
+            if self.blind_panel.locked:  # it shows "?" while a blind session hides the opponent
+                return
             spec = self._opp_by_label.get(self.opp_box.value, self.opp_box.value)
             if spec != self.session.opponent or self.at_once_box.value:
                 self.session.set_opponent(spec, at_once=self.at_once_box.value)
@@ -426,7 +434,7 @@ class TabUI:
             eps, mins = d.get("episodes", 0), d.get("minutes", 0.0)
             lines.append(f"**{self.player}** in {self.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
                          f"{mins:.1f} min recorded")
-            opps = d.get("opponents") or {}
+            opps = {} if self.blind_panel.active else d.get("opponents") or {}  # blind: it would name them
             if opps:
                 lines += ["", "| opponent | rounds | min | W-L-D |", "|---|---|---|---|"]
                 for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
@@ -579,12 +587,18 @@ class TabUI:
         self.watching = host.session
         self.seat = 1
         self._apply_keymap(host.session.arena_name)
-        host.session.seat_remote_pilot(self.pilot, self.player)
+        if host.session.blind is not None:  # a blind session: they play its person rounds
+            host.session.blind_guest(self.pilot, self.player)
+        else:
+            host.session.seat_remote_pilot(self.pilot, self.player)
         host.session.viewers.append(self)
         self.leave_btn.visible = True
         self.join_btn.visible = False
         self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
-        host.notify("A friend joined", f"{self.player} took seat 1.", "green")
+        if host.session.blind is not None:
+            host.notify("The person joined", "They play your blind session's person rounds.", "green")
+        else:
+            host.notify("A friend joined", f"{self.player} took seat 1.", "green")
 
     def leave(self, host_gone: bool = False) -> None:
         host = self.host
@@ -593,7 +607,10 @@ class TabUI:
         if self in host.session.viewers:
             host.session.viewers.remove(self)
         host.guest = None
-        if not host_gone:
+        if not host_gone and host.session.blind is not None:
+            host.session.blind_guest(None)
+            host.notify("The person left", "Person rounds wait until someone joins with your code.", "yellow")
+        elif not host_gone:
             host.session.seat_remote_pilot(None)
             host.notify("Your friend left", "A bot takes seat 1 again.", "yellow")
         self.host = None
@@ -610,6 +627,7 @@ class TabUI:
         if self.closed:
             return
         try:
+            title, body = self.blind_panel.scrub(title), self.blind_panel.scrub(body)
             self.client.add_notification(title, body, auto_close_seconds=4.0, color=color)
         except Exception:
             pass
@@ -675,6 +693,7 @@ class TabUI:
     def on_event(self, session: Session, kind: str, data: dict[str, Any]) -> None:
         if self.closed:
             return
+        self.blind_panel.on_event(session, kind, data)
         me = self.seat
         if kind == "round_end":
             outcome = data["outcome"]
@@ -712,6 +731,7 @@ class TabUI:
             self.opp_box.options = labels
             self.spec_box.options = labels
             self.assist_box.options = ["off"] + labels
+            self.blind_panel.set_options(labels)
             assist = session.seats[0].policy.spec if session.seats[0].assisted else None
             alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
             self.assist_box.value = alabel or "off"
@@ -743,7 +763,7 @@ class TabUI:
             self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot seat 0 again.", "blue")
 
     def _update_hud(self, session: Session) -> None:
-        snap = session.snapshot()
+        snap = self.blind_panel.mask(session.snapshot(), self.seat)
         me = self.seat
         other = 1 - me
         st_me, st_op = snap["status"][me], snap["status"][other]
@@ -776,6 +796,7 @@ class TabUI:
             lines[0] += " · ✋ TAKEOVER" if self.pilot.takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
         if snap["pending_opponent"]:
             lines.append(f"_next round: {short_name(snap['pending_opponent'])}_")
+        lines += self.blind_panel.hud_lines(snap, me)
         if snap["spectating"]:
             lines[2] = f"**{short_name(names[0])}** (seat 0): {_status_text(st_me)} · {snap['speed']}×"
         text = "  \n".join(lines)
@@ -785,7 +806,7 @@ class TabUI:
 
     def refresh_tallies(self) -> None:
         store = self.app.store
-        if store is None or self.closed:
+        if store is None or self.closed or self.blind_panel.tallies():
             return
         session = self.watching
         arena = session.arena_name
@@ -822,7 +843,7 @@ class TabUI:
         opponent change), never on the 60 Hz loop.
         """
         store = self.app.store
-        if store is None or self.closed:
+        if store is None or self.closed or self.blind_panel.ladder():
             return
         session = self.watching
         opp = session.seats[1 - self.seat]
@@ -859,6 +880,8 @@ class TabUI:
             "demos": {"summary": self.demo_summary, "panel": self.demos_md.content},
             "training": self.training.status() if self.training is not None else None,
             "opponent_options": list(self.opp_box.options),
+            "blind_panel": {"active": self.blind_panel.active, "locked": self.blind_panel.locked,
+                            "status": self.blind_panel.status_md.content},
             "camera": _camera(self.client),
         }
 

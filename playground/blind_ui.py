@@ -1,0 +1,273 @@
+"""The web UI side of blind sessions: the "Blind session" folder, the question, the reveal.
+
+``BlindPanel`` belongs to one ``TabUI`` (``playground.app``) and owns everything blind in
+that tab: picking the opponents to hide (checkboxes of the opponent list plus "A person (join
+code)"), rounds per opponent, start / stop, the "Human or bot?" dialog after each round and
+the summary with the reveal at the end. The tab calls a few thin hooks so that, while a blind
+session runs in its own match, nothing it shows names the opponent:
+
+* ``mask(snap)`` gives the HUD a snapshot whose seat-1 name is the neutral label and whose
+  round numbers are the blind ones; ``hud_lines`` adds the blind status line;
+* ``tallies()`` / ``ladder()`` replace the Tallies panel (by label, for this session only)
+  and the Leaderboard (hidden: its games column and chance line would tell who it is);
+* ``scrub(text)`` rewrites every notification, replacing any hidden name with its label;
+* ``locked`` makes the opponent dropdown show "?" and ignore changes; the arena, spectate and
+  "Bot drives me" controls are disabled until the session ends;
+* the Demonstrations panel drops its per-opponent table (``active``).
+
+The schedule, the storage and the statistics are ``playground.blind``'s; the session side
+(who sits in seat 1, waiting for the answer) is ``Session.start_blind``.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from playground.blind import PERSON, BlindError, BlindRun, summary_markdown
+from playground.opponents import short_name
+
+if TYPE_CHECKING:  # pragma: no cover
+    from playground.app import TabUI
+
+HIDDEN = "?"  # what the opponent dropdown shows during a blind session
+PERSON_LABEL = "A person (join code)"
+
+
+class BlindPanel:
+    def __init__(self, tab: TabUI, labels: list[str]):
+        self.tab = tab
+        self.run: BlindRun | None = None  # the run in play, or the last one (its reveal stays up)
+        self.locked = False
+        self._revealed = False
+        self._modal = None
+        self._asked: int | None = None  # the round the open question is about
+        self._lock = threading.Lock()
+        self._checks: dict[str, Any] = {}
+        gui = tab.client.gui
+        with gui.add_folder("Blind session", expand_by_default=False):
+            self.intro_md = gui.add_markdown(
+                "Face the opponents you tick without being told which one plays each round "
+                "(counterbalanced order), answer *human or bot?* after each round, see who was "
+                "who at the end."
+            )
+            self.pick_folder = gui.add_folder("Opponents to hide")
+            self.rounds_box = gui.add_number("Rounds per opponent", 2, min=1, max=50, step=1)
+            self.ask_box = gui.add_checkbox("Ask human or bot?", True, hint="After every round, before the next one starts")
+            self.start_btn = gui.add_button("Start blind session")
+            self.stop_btn = gui.add_button("Stop blind session", visible=False)
+            self.status_md = gui.add_markdown("")
+        self.set_options(labels)
+        self.start_btn.on_click(lambda _e: self.start())
+        self.stop_btn.on_click(lambda _e: self.tab.session.stop_blind())
+
+    # ------------------------------------------------------------ state
+    @property
+    def active(self) -> bool:
+        """A blind session of this tab's own match is on: running, or done with the last answer to give."""
+        run = self.run
+        return run is not None and not self._revealed and (self.tab.session.blind is run or run.complete)
+
+    def _hiding(self, session) -> bool:
+        return self.active and session is self.tab.session
+
+    def set_options(self, labels: list[str]) -> None:
+        """(Re)list the opponents that can be ticked (the arena's opponent list)."""
+        for box in self._checks.values():
+            box.remove()
+        self._checks = {}
+        with self.pick_folder:
+            for label in [*labels, PERSON_LABEL]:
+                self._checks[label] = self.tab.client.gui.add_checkbox(label, False)
+
+    # ------------------------------------------------------------ start
+    def start(self) -> None:
+        tab = self.tab
+        picked = [lb for lb, box in self._checks.items() if box.value]
+        entries = [PERSON if lb == PERSON_LABEL else tab._opp_by_label.get(lb, lb) for lb in picked]
+        if tab.host is not None:
+            return tab.notify("Cannot start", "Leave the joined match first: a blind session is played in your own match.", "red")
+        if tab.session.spectating:
+            return tab.notify("Cannot start", "Take your seat back first (Spectate).", "red")
+        if self.active:
+            return tab.notify("Already blind", "Stop the blind session first.", "yellow")
+        try:
+            rounds = int(self.rounds_box.value)
+            run = BlindRun(entries, rounds, arena=tab.session.arena_name, player=tab.player,
+                           store=tab.app.store, ask=bool(self.ask_box.value), policy_factory=tab.session.policy_factory)
+        except (BlindError, ValueError, TypeError) as exc:
+            return tab.notify("Cannot start a blind session", str(exc), "red")
+        if tab.guest is not None:  # a friend already sits in seat 1: they are the person
+            run.guest = (tab.guest.pilot, tab.guest.player)
+        self.run, self._revealed = run, False
+        self._lock_controls()
+        tab.session.start_blind(run)
+        need = " One opponent is a person: give them your join code (Play a friend)." if PERSON in entries else ""
+        tab.notify("Blind session", f"{run.rounds} rounds against {len(entries)} hidden opponents.{need}", "blue")
+
+    def _lock_controls(self) -> None:
+        tab = self.tab
+        self.locked = True
+        tab.opp_box.options = [HIDDEN]
+        tab.opp_box.value = HIDDEN
+        for box in (tab.opp_box, tab.arena_box, tab.watch_btn, tab.assist_box, self.start_btn):
+            box.disabled = True
+        self.pick_folder.visible = False
+        self.stop_btn.visible = True
+        self.status_md.content = "_blind session on: the opponent's name is hidden everywhere until the end_"
+        self._refresh_panels()
+
+    def _unlock_controls(self) -> None:
+        tab = self.tab
+        labels = tab._opponent_labels(tab.session.arena_name)
+        opp = tab.session.seats[1].name
+        current = next((lb for lb, sp in tab._opp_by_label.items() if sp == opp), None)
+        tab.opp_box.options = labels
+        if current is not None:
+            tab.opp_box.value = current
+        self.locked = False
+        for box in (tab.opp_box, tab.arena_box, tab.watch_btn, tab.assist_box, self.start_btn):
+            box.disabled = False
+        self.pick_folder.visible = True
+        self.stop_btn.visible = False
+
+    # ------------------------------------------------------------ hooks the tab calls
+    def mask(self, snap: dict, seat: int) -> dict:
+        """The HUD snapshot with the opponent hidden (only for the blind player's own view)."""
+        if seat != 0 or not self.active:
+            return snap
+        b = snap.get("blind") or self.run.public()  # the schedule is done, the last answer not given yet
+        snap = dict(snap)
+        seats = [dict(s) for s in snap["seats"]]
+        seats[1]["name"] = b["label"]
+        snap.update(seats=seats, opponent=b["label"], pending_opponent=None, round=b["round"], best_of=b["rounds"])
+        return snap
+
+    def hud_lines(self, snap: dict, seat: int) -> list[str]:
+        b = snap.get("blind")
+        if seat == 0 and self.active:
+            b = b or self.run.public()
+        if b is None:
+            return []
+        if seat != 0:
+            return ["_blind session of your host: you play their person rounds; in the others a bot plays seat 1_"]
+        line = f"🕶 **Blind session** · round {b['round']} of {b['rounds']} · {b['label']}"
+        if b["waiting"]:
+            line += f" · _{b['waiting']}_"
+        return [line]
+
+    def scrub(self, text: str) -> str:
+        run = self.run
+        return run.scrub(text) if run is not None and self.active else text
+
+    def tallies(self) -> bool:
+        """While blind: this session's tallies by label, its running score, the ladder hidden."""
+        if not self.active:
+            return False
+        tab, run = self.tab, self.run
+        results = run.public()["results"]
+        md = [f"**Blind session** ({tab.player}), opponents hidden until the end", "",
+              "| opponent | W | D | L |", "|---|---|---|---|"]
+        for label in run.labels.values():
+            outs = [r["outcome"] for r in results if r["label"] == label]
+            md.append(f"| {label} | {outs.count('win')} | {outs.count('draw')} | {outs.count('loss')} |")
+        tab.tally_md.content = "\n".join(md)
+        points = np.cumsum([{"win": 1.0, "draw": 0.5}.get(r["outcome"], 0.0) for r in results])
+        n = np.arange(1, len(points) + 1, dtype=float)
+        tab.plot.data = (n, 100.0 * points / n) if len(points) else (np.zeros(1), np.zeros(1))
+        self.ladder()
+        return True
+
+    def ladder(self) -> bool:
+        if not self.active:
+            return False
+        label = self.run.label
+        self.tab.ladder_md.content = (
+            f"Your chance vs **{label}**: hidden during the blind session  \n"
+            "_the ladder is hidden too (its game counts would tell who you are playing); it is back after the reveal_"
+        )
+        return True
+
+    def on_event(self, session, kind: str, data: dict) -> None:
+        """Loop thread: the question after a round, the reveal at the end."""
+        run = self.run
+        if run is None or session is not self.tab.session:
+            return
+        if kind == "round_end" and run.question is not None and data.get("outcome") != "abandoned":
+            self._ask(run.question)
+        elif kind == "blind" and data.get("id") == run.id and data["state"] in ("over", "stopped"):
+            if data["state"] == "stopped":
+                self._close_question()
+                self._reveal(stopped=True)
+            else:
+                self._maybe_reveal()
+
+    def _refresh_panels(self) -> None:
+        threading.Thread(target=self.tab.refresh_tallies, daemon=True).start()
+
+    # ------------------------------------------------------------ the question
+    def _ask(self, round_number: int) -> None:
+        gui = self.tab.client.gui
+        with self._lock:
+            self._close_question_locked()
+            self._asked = round_number
+            with gui.add_modal("Human or bot?") as modal:
+                gui.add_markdown(f"Round {round_number}: was your opponent a **human** or a **bot**?")
+                human = gui.add_button("Human")
+                bot = gui.add_button("Bot")
+            self._modal = modal
+        human.on_click(lambda _e: self.answer(round_number, "human"))
+        bot.on_click(lambda _e: self.answer(round_number, "bot"))
+
+    def answer(self, round_number: int, guess: str) -> None:
+        run = self.run
+        if run is None:
+            return
+        try:
+            run.answer(round_number, guess)
+        except (BlindError, ValueError) as exc:
+            self.tab.notify("Answer not taken", str(exc), "red")
+        self._close_question()
+        self._maybe_reveal()
+
+    def _close_question(self) -> None:
+        with self._lock:
+            self._close_question_locked()
+
+    def _close_question_locked(self) -> None:
+        if self._modal is not None and not self._modal.closed:
+            try:
+                self._modal.close()
+            except Exception:
+                pass
+        self._modal, self._asked = None, None
+
+    # ------------------------------------------------------------ the reveal
+    def _maybe_reveal(self) -> None:
+        run = self.run
+        if run is not None and run.complete and run.question is None:
+            self._reveal(stopped=False)
+
+    def _reveal(self, stopped: bool) -> None:
+        run = self.run
+        with self._lock:  # the last answer (GUI thread) and the end event (loop thread) can race here
+            if self._revealed:
+                return
+            self._revealed = True
+        self._unlock_controls()
+        try:
+            text = summary_markdown(run.summary(), label=short_name)
+        except Exception as exc:
+            text = f"_blind summary unavailable: {exc}_"
+        if stopped:
+            text = text.replace("**Blind session over**", "**Blind session stopped**", 1)
+        text += f"\n\n_session `{run.id[:8]}` · `playground blind report --session {run.id[:8]}`_"
+        self.status_md.content = text
+        gui = self.tab.client.gui
+        with gui.add_modal("Blind session: the reveal") as modal:
+            gui.add_markdown(text)
+            close = gui.add_button("Close")
+        close.on_click(lambda _e: modal.close())
+        self._refresh_panels()

@@ -1,0 +1,88 @@
+"""End to end: a blind session in Chromium against two hidden bots, answered by clicking.
+
+While the session runs, the page's text (every visible string, notifications included) and
+every input's value are scanned again and again for the hidden bots' names; at the end the
+reveal names them and the store holds the answers with the truth.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from agents.evaluation import wilson
+from pgb import ServerProc, gui_input, open_tab, wait_for
+
+pytestmark = pytest.mark.browser
+
+HIDDEN = ("random", "heuristic:1")
+_PAGE_TEXT = """() => document.body.innerText + '\\n' +
+  [...document.querySelectorAll('input, textarea')].map(e => e.value).join('\\n')"""
+
+
+@pytest.fixture(scope="module")
+def blind_server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("blind")
+    s = ServerProc(root / "blind.sqlite3", "--opponent", "heuristic:4", "--round-seconds", "1.5", "--best-of", "3",
+                   "--countdown", "0.2", "--result-seconds", "0.3", env={"XDG_DATA_HOME": str(root / "data")})
+    yield s
+    s.stop()
+
+
+def _leaks(page) -> list[str]:
+    """Each hidden name found in the page, with the text around it."""
+    text = page.evaluate(_PAGE_TEXT)
+    return [f"{name!r} in ...{text[max(0, i - 60):i + 40]!r}..." for name in HIDDEN if (i := text.find(name)) >= 0]
+
+
+def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blind_server):
+    from playground.store import Store
+
+    server = blind_server
+    page, cid = open_tab(browser, server)
+    try:
+        page.get_by_text("Blind session").first.click(no_wait_after=True)  # open the folder
+        for name in HIDDEN:
+            box = gui_input(page, name)
+            box.check()
+        page.get_by_role("button", name="Start blind session").click(no_wait_after=True)
+        wait_for(lambda: server.tab(cid)["session"]["blind"], 10, "the blind session to start")
+        run_id = server.tab(cid)["session"]["blind"]["id"]
+        # the page is in blind mode once its Stop button shows (GUI updates reach it shortly after the server)
+        page.get_by_role("button", name="Stop blind session").wait_for(timeout=10_000)
+        answers, scans, seen_labels = [], 0, set()
+        deadline = time.monotonic() + 120
+        while len(answers) < 4 and time.monotonic() < deadline:
+            leaks = _leaks(page)
+            scans += 1
+            assert not leaks, f"the page names a hidden opponent during the blind session: {leaks}"
+            text = page.evaluate("document.body.innerText")
+            seen_labels |= {lb for lb in ("Opponent A", "Opponent B") if lb in text}
+            q = page.get_by_text("was your opponent a human or a bot?")
+            if q.count() and q.first.is_visible():
+                guess = "Human" if not answers else "Bot"
+                page.get_by_role("button", name=guess, exact=True).click(no_wait_after=True)
+                answers.append(guess.lower())
+                wait_for(lambda: not page.get_by_text("was your opponent a human or a bot?").count(), 10, "the question to close")
+                continue
+            time.sleep(0.25)
+        assert len(answers) == 4, f"answered {len(answers)} of 4 questions in time"
+        assert seen_labels == {"Opponent A", "Opponent B"}  # the HUD / tallies name them neutrally
+        assert scans > 10
+        # the reveal: a dialog and the panel name both bots and give the share with its Wilson interval
+        page.get_by_text("Blind session over").first.wait_for(timeout=15_000)
+        lo, hi = wilson(1, 4)
+        reveal = page.evaluate("document.body.innerText")
+        assert f"1 of 4 (25%, 95% CI {100 * lo:.0f}–{100 * hi:.0f}%)" in reveal
+        for name in HIDDEN:
+            assert name in reveal
+        assert gui_input(page, "Opponent").input_value() == "heuristic:4"  # the old opponent is back
+    finally:
+        page.close()
+    with Store(server.db) as store:
+        rows = store.blind_rounds(run_id)
+        games = {g["id"]: g for g in store.games(arena="tank")}
+    assert [r["guess"] for r in rows] == answers
+    assert sorted(r["truth_name"] for r in rows) == sorted(HIDDEN * 2)
+    assert all(games[r["game_id"]]["b_name"] == r["truth_name"] for r in rows)  # tallied under the true bot
