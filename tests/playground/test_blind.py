@@ -257,3 +257,49 @@ def test_switching_opponent_ends_the_blind_session(store):
     s.tick()
     assert s.blind is None and s.seats[1].name in ("heuristic:4", "heuristic:2")
     assert ("blind", {"state": "stopped", "id": run.id}) in ev.seen
+
+
+# ---------------------------------------------------------------- the CLI view
+
+
+def _stored_run(path, seed=1):
+    with Store(path) as st:
+        run = BlindRun(["random", "heuristic:1"], 5, arena="tank", player="ann", store=st, seed=seed)
+        _play_out(run, {"random": ["human"] * 4 + ["bot"], "heuristic:1": ["human"] * 3 + ["bot"] * 2})
+        return run
+
+
+def test_cli_report_gives_the_reveal_and_wilson(tmp_path, capsys):
+    from playground.cli import main
+
+    db = tmp_path / "cli.sqlite3"
+    run = _stored_run(db)
+    assert main(["blind", "report", "--db", str(db), "--session", run.id[:8]]) == 0
+    out = capsys.readouterr().out
+    assert "bot taken for a person: 7 of 10 (70%, 95% CI 40–89%)" in out
+    assert f"{run.labels['random']:<11} was random" in out and "said human 4 of 5" in out
+    assert out.count("  round ") == 10
+    _stored_run(db, seed=2)
+    assert main(["blind", "report", "--db", str(db), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert len(data["sessions"]) == 2
+    overall = data["overall"]["bot_taken_for_person"]
+    assert (overall["k"], overall["n"]) == (14, 20) and overall["share"] == 0.7
+    per = {o["label"]: o["said_human"] for o in data["overall"]["opponents"]}
+    assert per == {"bot:random": 8, "bot:heuristic:1": 6}
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--db", "{missing}"], "no store at"),
+    (["--db", "{db}", "--session", "zzzz"], "no blind session id starts with 'zzzz'"),
+])
+def test_cli_report_errors_are_one_line(tmp_path, capsys, args, needle):
+    from playground.cli import main
+
+    db = tmp_path / "e.sqlite3"
+    _stored_run(db)
+    argv = [a.format(missing=tmp_path / "nope.sqlite3", db=db) for a in args]
+    assert main(["blind", "report", *argv]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+    assert not (tmp_path / "nope.sqlite3").exists()  # a report creates no store

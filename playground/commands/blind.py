@@ -1,0 +1,107 @@
+"""``playground blind report``: the stored answers of blind sessions, with the reveal and Wilson shares."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+from pathlib import Path
+
+from playground.blind import summarize
+from playground.errors import CliError
+from playground.opponents import short_name
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "blind",
+        help="blind sessions (played in the web UI): stored human-or-bot answers and their summary",
+        description=(
+            "Blind sessions are played in the web UI (the Blind session folder): opponents are hidden, "
+            "come in a counterbalanced order, and after each round the player says whether it was a "
+            "human or a bot. This command reads the answers back from the store."
+        ),
+    )
+    p.set_defaults(func=lambda args: p.print_help() or 0)
+    actions = p.add_subparsers(dest="blind_command", metavar="ACTION", title="actions")
+    r = actions.add_parser(
+        "report",
+        help="per session: who each opponent was, how often a bot was taken for a person (Wilson 95%)",
+        description=(
+            "One block per blind session (oldest first): the reveal, the share of answered bot rounds "
+            "in which the bot was taken for a person with its Wilson 95% interval, the accuracy on "
+            "person rounds, then the same over all the sessions shown, per true opponent."
+        ),
+    )
+    r.add_argument("--db", type=Path, default=None, help="the store (default: the user data folder's)")
+    r.add_argument("--session", default=None, help="only the session whose id starts with this; lists its rounds")
+    r.add_argument("--player", default=None, help="only this player's sessions")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.set_defaults(func=run_report)
+
+
+def _open(db: Path | None):
+    from playground.store import Store, default_db_path
+
+    path = db if db is not None else default_db_path()
+    if not Path(path).is_file():  # a report never creates an empty store
+        raise CliError(f"no store at {path}; pass the --db the UI used (playground serve --db)")
+    return Store(path)
+
+
+def run_report(args: argparse.Namespace) -> int:
+    with _open(args.db) as store:
+        sessions = store.blind_sessions(player=args.player)
+        if args.session:
+            sessions = [s for s in sessions if s["id"].startswith(args.session)]
+            if not sessions:
+                raise CliError(f"no blind session id starts with {args.session!r}; `playground blind report` lists them")
+            if len(sessions) > 1:
+                raise CliError(f"{args.session!r} matches {len(sessions)} sessions; give more of the id")
+        rows = {s["id"]: store.blind_rounds(s["id"]) for s in sessions}
+    out = []
+    for s in sessions:
+        labels = {entry: label for label, entry in sorted(s["reveal"].items())}
+        out.append({"session": s, "summary": summarize(rows[s["id"]], blind_id=s["id"], labels=labels), "rounds": rows[s["id"]]})
+    # over every session shown, per true opponent (labels differ between sessions)
+    everything = [{**r, "label": f"{r['truth_kind']}:{r['truth_name']}"} for rs in rows.values() for r in rs]
+    overall = summarize(everything)
+    if args.json:
+        print(json.dumps({
+            "sessions": [{**o["session"], "summary": o["summary"].as_dict(), "rounds": o["rounds"]} for o in out],
+            "overall": overall.as_dict(),
+        }))
+        return 0
+    if not sessions:
+        print("no blind sessions stored" + (f" for {args.player}" if args.player else "") + "; start one in the web UI (Blind session folder)")
+        return 0
+    for o in out:
+        s, summ = o["session"], o["summary"]
+        when = dt.datetime.fromtimestamp(s["created_at"]).strftime("%Y-%m-%d %H:%M")
+        print(f"blind session {s['id'][:8]}  {when}  {s['player']} in {s['arena']}, "
+              f"{summ.rounds}/{len(s['schedule'])} rounds played, {summ.answered} answered (seed {s['seed']})")
+        _print_shares(summ)
+        for op in summ.opponents:
+            was = f"person {op.truth_name}" if op.truth_kind == "human" else short_name(op.truth_name)
+            print(f"    {op.label:<11} was {was:<24} rounds {op.rounds:3d}  W-D-L {op.wins}-{op.draws}-{op.losses}"
+                  f"  said human {op.said_human} of {op.answered}")
+        if args.session:
+            for r in o["rounds"]:
+                print(f"    round {r['round']:3d}  {r['label']:<11} {r['truth_kind']:<5} {short_name(r['truth_name']):<24}"
+                      f" {r['outcome']:<5} guess {r['guess'] or '-'}")
+        print()
+    if len(sessions) > 1:
+        print(f"all {len(sessions)} sessions: {overall.rounds} rounds, {overall.answered} answered")
+        _print_shares(overall)
+        for op in overall.opponents:
+            share = f" ({op.bot_taken_for_person.text()})" if op.bot_taken_for_person is not None else ""
+            print(f"    {short_name(op.truth_name) if op.truth_kind == 'bot' else 'person ' + op.truth_name:<24}"
+                  f" rounds {op.rounds:3d}  said human {op.said_human} of {op.answered}{share}")
+    return 0
+
+
+def _print_shares(s) -> None:
+    print(f"  bot taken for a person: {s.bot_taken_for_person.text()}")
+    if s.human_accuracy is not None:
+        print(f"  person taken for a person: {s.human_accuracy.text()}")
+    print(f"  answers right: {s.accuracy.text()}")
