@@ -382,9 +382,10 @@ def summary_markdown(s: BlindSummary, label=short_name) -> str:
         f"**Blind session over** — {s.rounds} round{'s' if s.rounds != 1 else ''}, {s.answered} answered",
         "",
         f"Bot taken for a person: **{s.bot_taken_for_person.text()}**",
+        "",
     ]
     if s.human_accuracy is not None:
-        lines.append(f"Person recognised as a person: **{s.human_accuracy.text()}**")
+        lines += [f"Person taken for a person: **{s.human_accuracy.text()}**", ""]
     lines += [f"All answers right: {s.accuracy.text()}", "",
               "| opponent | was | rounds | W-D-L | said human |", "|---|---|---|---|---|"]
     for o in s.opponents:

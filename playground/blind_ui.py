@@ -214,7 +214,8 @@ class BlindPanel:
             self._close_question_locked()
             self._asked = round_number
             with gui.add_modal("Human or bot?") as modal:
-                gui.add_markdown(f"Round {round_number}: was your opponent a **human** or a **bot**?")
+                label = next((r["label"] for r in self.run.public()["results"] if r["round"] == round_number), "")
+                gui.add_markdown(f"Round {round_number} ({label}): was your opponent a **human** or a **bot**?")
                 human = gui.add_button("Human")
                 bot = gui.add_button("Bot")
             self._modal = modal

@@ -126,6 +126,7 @@ class Session:
         self.pending_opponent: tuple[str, Policy] | None = None
         self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
         self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
+        self._best_of_next: int | None = None  # best_of from before a blind session, for the next match
         self.last_game_id: int | None = None  # store row of seat 0's newest recorded round
         # demonstrations (playground.recorder): off until ``set_recording(True)``
         self.recorder_factory = recorder_factory
@@ -160,6 +161,8 @@ class Session:
         return self.seats[0].kind == "bot"
 
     def _new_match(self) -> None:
+        if self._best_of_next is not None:  # after a blind session (its result stays on screen until now)
+            self.best_of, self._best_of_next = self._best_of_next, None
         self.match_id = uuid.uuid4().hex
         self.round_index = 0  # rounds started in this match
         self.round_results: list[int | None] = []  # winner seat per finished round
@@ -405,7 +408,7 @@ class Session:
         def apply() -> None:
             self._abandon_round()
             if self.blind is None:
-                self._before_blind = (self.seats[1], self.best_of)
+                self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
             if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
                 run.guest = (self.seats[1].pilot, self.seats[1].name)
             self.blind, self.pending_opponent, self.paused = run, None, False
@@ -472,7 +475,7 @@ class Session:
 
     def _leave_blind(self):
         run, self.blind = self.blind, None
-        seat, self.best_of = self._before_blind
+        seat, self._best_of_next = self._before_blind
         self._before_blind = None
         if run.guest is not None:  # the person is still joined: back to human vs human
             self.seats[1] = Seat("pilot", run.guest[1], pilot=run.guest[0])

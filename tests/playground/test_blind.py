@@ -207,6 +207,10 @@ def test_session_hides_the_opponent_waits_for_answers_and_records_the_truth(stor
     assert [d["state"] for k, d in ev.seen if k == "blind"] == ["started", "over"]
     assert s.blind is None and s.phase == "match_over" and s.seats[1].name == "heuristic:2"  # back to the old opponent
     assert run.summary().bot_taken_for_person.n == 4
+    assert s.best_of == 4  # the HUD shows the blind result until the next match, which is best of 3 again
+    s.rematch()
+    s.tick()
+    assert s.best_of == 3 and s.round_index == 1 and s.opponent == "heuristic:2"
 
 
 def test_public_state_names_no_opponent(store):
