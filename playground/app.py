@@ -596,7 +596,8 @@ class TabUI:
         self.join_btn.visible = False
         self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
         if host.session.blind is not None:
-            host.notify("The person joined", "They play your blind session's person rounds.", "green")
+            host.notify("The person joined", "They play your blind session's person rounds." if host.session.blind.has_person
+                        else "Your blind session has no person rounds: they watch.", "green")
         else:
             host.notify("A friend joined", f"{self.player} took seat 1.", "green")
 
@@ -881,7 +882,8 @@ class TabUI:
             "training": self.training.status() if self.training is not None else None,
             "opponent_options": list(self.opp_box.options),
             "blind_panel": {"active": self.blind_panel.active, "locked": self.blind_panel.locked,
-                            "status": self.blind_panel.status_md.content},
+                            "picked": self.blind_panel.picked(),
+                            "rounds_per_opponent": self.blind_panel.rounds_box.value, "status": self.blind_panel.status_md.content},
             "camera": _camera(self.client),
         }
 

@@ -82,10 +82,14 @@ class BlindPanel:
             for label in [*labels, PERSON_LABEL]:
                 self._checks[label] = self.tab.client.gui.add_checkbox(label, False)
 
+    def picked(self) -> list[str]:
+        """The ticked labels, as the server has them."""
+        return [lb for lb, box in self._checks.items() if box.value]
+
     # ------------------------------------------------------------ start
     def start(self) -> None:
         tab = self.tab
-        picked = [lb for lb, box in self._checks.items() if box.value]
+        picked = self.picked()
         entries = [PERSON if lb == PERSON_LABEL else tab._opp_by_label.get(lb, lb) for lb in picked]
         if tab.host is not None:
             return tab.notify("Cannot start", "Leave the joined match first: a blind session is played in your own match.", "red")

@@ -44,8 +44,9 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
     try:
         page.get_by_text("Blind session").first.click(no_wait_after=True)  # open the folder
         for name in HIDDEN:
-            box = gui_input(page, name)
-            box.check()
+            gui_input(page, name).check()
+        # GUI updates reach the server on their own schedule: start once it has them all
+        wait_for(lambda: server.tab(cid)["blind_panel"]["picked"] == list(HIDDEN), 10, "the ticks")
         page.get_by_role("button", name="Start blind session").click(no_wait_after=True)
         wait_for(lambda: server.tab(cid)["session"]["blind"], 10, "the blind session to start")
         run_id = server.tab(cid)["session"]["blind"]["id"]
@@ -86,3 +87,72 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
     assert [r["guess"] for r in rows] == answers
     assert sorted(r["truth_name"] for r in rows) == sorted(HIDDEN * 2)
     assert all(games[r["game_id"]]["b_name"] == r["truth_name"] for r in rows)  # tallied under the true bot
+
+
+def _name(page, server, cid, name):
+    box = gui_input(page, "Player name")
+    box.fill(name)
+    box.press("Enter")
+    wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, f"the player name {name}")
+
+
+def _answer_when_asked(page, guess: str, timeout: float = 30):
+    q = page.get_by_text("was your opponent a human or a bot?")
+    q.first.wait_for(timeout=timeout * 1000)
+    page.get_by_role("button", name=guess, exact=True).click(no_wait_after=True)
+    wait_for(lambda: not page.get_by_text("was your opponent a human or a bot?").count(), 10, "the question to close")
+
+
+def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(browser, blind_server):
+    from playground.store import Store
+
+    server = blind_server
+    (host, a), (guest, b) = open_tab(browser, server), open_tab(browser, server)
+    try:
+        _name(host, server, a, "hostann")
+        _name(guest, server, b, "personbob")
+        host.get_by_text("Blind session").first.click(no_wait_after=True)
+        gui_input(host, "random").check()
+        gui_input(host, "A person (join code)").check()
+        rounds = gui_input(host, "Rounds per opponent")
+        rounds.fill("1")
+        rounds.press("Enter")
+        # GUI updates reach the server on their own schedule: start once it has them all
+        wait_for(lambda: (lambda p: p["picked"] == ["random", "A person (join code)"] and p["rounds_per_opponent"] == 1)(
+            server.tab(a)["blind_panel"]), 10, "the ticks and the round count")
+        host.get_by_role("button", name="Start blind session").click(no_wait_after=True)
+        blind = wait_for(lambda: server.tab(a)["session"]["blind"], 10, "the blind session to start")
+        assert blind["rounds"] == 2
+        if server.tab(a)["session"]["seats"][1]["kind"] == "bot" and blind["round"] == 1:
+            # the bot round may come first: play and answer it; the person round is next
+            wait_for(lambda: server.tab(a)["session"]["blind"]["round"] == 1 and server.tab(a)["session"]["phase"] == "playing"
+                     or "join code" in (server.tab(a)["session"]["blind"]["waiting"] or ""), 20, "round 1 or the wait")
+            if "join code" not in (server.tab(a)["session"]["blind"]["waiting"] or ""):
+                _answer_when_asked(host, "Bot")
+        # nobody joined: the person round waits and the HUD says what is needed
+        wait_for(lambda: "join code" in (server.tab(a)["session"]["blind"]["waiting"] or ""), 20, "the wait for a person")
+        host.get_by_text("waiting for the other person").first.wait_for(timeout=10_000)
+        assert server.tab(a)["session"]["phase"] == "round_over"
+        # the second tab joins with the code and plays seat 1 of that round
+        guest.get_by_text("Play a friend").first.click(no_wait_after=True)
+        gui_input(guest, "Join code").fill(server.tab(a)["code"])
+        guest.get_by_role("button", name="Join match").click(no_wait_after=True)
+        wait_for(lambda: server.tab(a)["session"]["seats"][1] == {"kind": "pilot", "name": "personbob"}, 15, "the person in seat 1")
+        assert "personbob" not in host.evaluate(_PAGE_TEXT)  # the host is not told who it is
+        _answer_when_asked(host, "Human")
+        if server.tab(a)["session"]["blind"] is not None:  # the bot round came second
+            _answer_when_asked(host, "Bot")
+        host.get_by_text("Blind session over").first.wait_for(timeout=15_000)
+        reveal = host.evaluate("document.body.innerText")
+        assert "person (personbob)" in reveal and "Person taken for a person: 1 of 1" in reveal
+        assert "Bot taken for a person: 0 of 1" in reveal
+        run_id = blind["id"]
+    finally:
+        guest.close()
+        host.close()
+    with Store(server.db) as store:
+        rows = {r["truth_kind"]: r for r in store.blind_rounds(run_id)}
+        games = {g["id"]: g for g in store.games(arena="tank")}
+    assert rows["human"]["truth_name"] == "personbob" and rows["human"]["guess"] == "human"
+    assert games[rows["human"]["game_id"]]["b_name"] == "human:personbob"
+    assert rows["bot"]["truth_name"] == "random" and rows["bot"]["guess"] == "bot"
