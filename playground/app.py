@@ -881,6 +881,7 @@ class TabUI:
             "demos": {"summary": self.demo_summary, "panel": self.demos_md.content},
             "training": self.training.status() if self.training is not None else None,
             "opponent_options": list(self.opp_box.options),
+            "switch_at_once": self.at_once_box.value,
             "blind_panel": {"active": self.blind_panel.active, "locked": self.blind_panel.locked,
                             "picked": self.blind_panel.picked(),
                             "rounds_per_opponent": self.blind_panel.rounds_box.value, "status": self.blind_panel.status_md.content},

@@ -30,6 +30,13 @@ def blind_server(tmp_path_factory):
     s.stop()
 
 
+def _pick(page, server, cid, label: str) -> None:
+    """Tick ``label`` and wait until the server has it: the viser client can drop an update
+    that a quicker one to another input follows, so each waits for the last to land."""
+    gui_input(page, label).check()
+    wait_for(lambda: label in server.tab(cid)["blind_panel"]["picked"], 10, f"the server to see {label!r} ticked")
+
+
 def _leaks(page) -> list[str]:
     """Each hidden name found in the page, with the text around it."""
     text = page.evaluate(_PAGE_TEXT)
@@ -44,9 +51,7 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
     try:
         page.get_by_text("Blind session").first.click(no_wait_after=True)  # open the folder
         for name in HIDDEN:
-            gui_input(page, name).check()
-        # GUI updates reach the server on their own schedule: start once it has them all
-        wait_for(lambda: server.tab(cid)["blind_panel"]["picked"] == list(HIDDEN), 10, "the ticks")
+            _pick(page, server, cid, name)
         page.get_by_role("button", name="Start blind session").click(no_wait_after=True)
         wait_for(lambda: server.tab(cid)["session"]["blind"], 10, "the blind session to start")
         run_id = server.tab(cid)["session"]["blind"]["id"]
@@ -109,17 +114,16 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
     server = blind_server
     (host, a), (guest, b) = open_tab(browser, server), open_tab(browser, server)
     try:
-        _name(host, server, a, "hostann")
         _name(guest, server, b, "personbob")
+        host.bring_to_front()
+        _name(host, server, a, "hostann")
         host.get_by_text("Blind session").first.click(no_wait_after=True)
-        gui_input(host, "random").check()
-        gui_input(host, "A person (join code)").check()
+        _pick(host, server, a, "random")
+        _pick(host, server, a, "A person (join code)")
         rounds = gui_input(host, "Rounds per opponent")
         rounds.fill("1")
         rounds.press("Enter")
-        # GUI updates reach the server on their own schedule: start once it has them all
-        wait_for(lambda: (lambda p: p["picked"] == ["random", "A person (join code)"] and p["rounds_per_opponent"] == 1)(
-            server.tab(a)["blind_panel"]), 10, "the ticks and the round count")
+        wait_for(lambda: server.tab(a)["blind_panel"]["rounds_per_opponent"] == 1, 10, "the round count")
         host.get_by_role("button", name="Start blind session").click(no_wait_after=True)
         blind = wait_for(lambda: server.tab(a)["session"]["blind"], 10, "the blind session to start")
         assert blind["rounds"] == 2
@@ -134,10 +138,12 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         host.get_by_text("waiting for the other person").first.wait_for(timeout=10_000)
         assert server.tab(a)["session"]["phase"] == "round_over"
         # the second tab joins with the code and plays seat 1 of that round
+        guest.bring_to_front()
         guest.get_by_text("Play a friend").first.click(no_wait_after=True)
         gui_input(guest, "Join code").fill(server.tab(a)["code"])
         guest.get_by_role("button", name="Join match").click(no_wait_after=True)
         wait_for(lambda: server.tab(a)["session"]["seats"][1] == {"kind": "pilot", "name": "personbob"}, 15, "the person in seat 1")
+        host.bring_to_front()
         assert "personbob" not in host.evaluate(_PAGE_TEXT)  # the host is not told who it is
         _answer_when_asked(host, "Human")
         if server.tab(a)["session"]["blind"] is not None:  # the bot round came second

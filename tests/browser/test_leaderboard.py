@@ -83,6 +83,7 @@ def test_leaderboard_ranks_tournament_bots_and_gives_my_chance(browser, tmp_path
         assert chance > 50  # random lost most of its games: a newcomer is favoured
         # switching the opponent moves the chance line to the new opponent
         gui_input(page, "Switch at once").check()
+        wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")  # before the next input
         choose(page, "Opponent", "heuristic:5")
         _, chance5 = _expected(db, player, "heuristic:5")
         wait_for(lambda: (_panel(page) or [None, None])[1] == ("heuristic:5", chance5), 15, "the chance vs heuristic:5")
