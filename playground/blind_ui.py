@@ -111,12 +111,17 @@ class BlindPanel:
         need = " One opponent is a person: give them your join code (Play a friend)." if PERSON in entries else ""
         tab.notify("Blind session", f"{run.rounds} rounds against {len(entries)} hidden opponents.{need}", "blue")
 
+    def _frozen(self) -> tuple:
+        """Controls that would end the session or tell who plays (opponent, arena, seat 0, joining)."""
+        t = self.tab
+        return (t.opp_box, t.arena_box, t.watch_btn, t.play_btn, t.assist_box, t.join_btn, self.start_btn)
+
     def _lock_controls(self) -> None:
         tab = self.tab
         self.locked = True
         tab.opp_box.options = [HIDDEN]
         tab.opp_box.value = HIDDEN
-        for box in (tab.opp_box, tab.arena_box, tab.watch_btn, tab.assist_box, self.start_btn):
+        for box in self._frozen():
             box.disabled = True
         self.pick_folder.visible = False
         self.stop_btn.visible = True
@@ -132,7 +137,7 @@ class BlindPanel:
         if current is not None:
             tab.opp_box.value = current
         self.locked = False
-        for box in (tab.opp_box, tab.arena_box, tab.watch_btn, tab.assist_box, self.start_btn):
+        for box in self._frozen():
             box.disabled = False
         self.pick_folder.visible = True
         self.stop_btn.visible = False
