@@ -11,9 +11,10 @@ Counterbalanced order (``schedule``)
     The rounds come in blocks; a block plays every entry once, in the order of one row of a
     **Williams design**: a Latin square whose row 0 is ``0, 1, n-1, 2, n-2, 3, ...`` and
     whose row ``i`` adds ``i`` (mod n) to it. For an even number of entries its ``n`` rows
-    put every entry in every block position once and let every entry directly follow every
-    other entry once (first-order carry-over balance); for an odd number the mirrored rows
-    are added (``2n`` rows) to get the same balance. With two entries the rows are AB, BA,
+    put every entry in every block position once and, within blocks, let every entry
+    directly follow every other entry once (first-order carry-over balance; the seam between
+    two blocks is not balanced); for an odd number the mirrored rows are added (``2n``
+    rows) to get the same balance. With two entries the rows are AB, BA,
     i.e. the classic ABBA order. ``rounds_per_opponent`` blocks are played: rows are taken
     in a seeded shuffled order, reshuffled after each full pass over the square, and the
     seed also decides which entry plays which symbol. So every entry plays exactly
