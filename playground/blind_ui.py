@@ -103,6 +103,8 @@ class BlindPanel:
                            store=tab.app.store, ask=bool(self.ask_box.value), policy_factory=tab.session.policy_factory)
         except (BlindError, ValueError, TypeError) as exc:
             return tab.notify("Cannot start a blind session", str(exc), "red")
+        except Exception as exc:  # e.g. the store is locked or unwritable: say so, play nothing blind
+            return tab.notify("Cannot start a blind session", f"{exc!r}", "red")
         if tab.guest is not None:  # a friend already sits in seat 1: they are the person
             run.guest = (tab.guest.pilot, tab.guest.player)
         self.run, self._revealed = run, False
