@@ -307,3 +307,23 @@ def test_cli_report_errors_are_one_line(tmp_path, capsys, args, needle):
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
     assert not (tmp_path / "nope.sqlite3").exists()  # a report creates no store
+
+
+def test_person_leaving_mid_round_abandons_it_and_the_round_is_played_again(store):
+    s, _ = _session(store)
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "bob")  # a friend had joined before: the run takes them as its person
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing" and s.seats[1].kind == "pilot" and s.arena.step_count > 5)
+    s.blind_guest(None)
+    s.tick()
+    assert s.phase == "round_over" and run.position == (0 if run.plan[0] == PERSON else 1)
+    assert [g["outcome"] for g in store.games() if g["b_name"] == "human:bob"] == ["abandoned"]
+    for _ in range(200):
+        s.tick()
+    assert s.phase == "round_over" and "join code" in run.waiting()  # the person round waits again
+    s.blind_guest(guest, "bob")
+    _tick_until(s, lambda: run.complete)
+    rows = store.blind_rounds(run.id)
+    assert sorted(r["truth_kind"] for r in rows) == ["bot", "human"]  # the abandoned try is not a blind round
