@@ -110,7 +110,10 @@ class BlindPanel:
         self.run, self._revealed = run, False
         self._lock_controls()
         tab.session.start_blind(run)
-        need = " One opponent is a person: give them your join code (Play a friend)." if PERSON in entries else ""
+        need = ""
+        if PERSON in entries and run.guest is None:  # waiting for them mid-run would say which round is theirs
+            need = (f" One opponent is a person: give them your join code {tab.code} (Play a friend) now; "
+                    "if they are not in when their round comes, the wait tells you it is theirs.")
         tab.notify("Blind session", f"{run.rounds} rounds against {len(entries)} hidden opponents.{need}", "blue")
 
     def _frozen(self) -> tuple:
