@@ -154,6 +154,8 @@ class ReplayPanel:
     def list_rounds(self) -> None:
         from playground.replay import describe, list_rounds
 
+        if self._blind():
+            return
         ds = self.dataset_box.value
         if ds == NONE:
             return
@@ -176,6 +178,8 @@ class ReplayPanel:
         tab = self.tab
         if tab.host is not None:
             tab.notify("In a friend's match", "Leave the joined match to watch a replay.", "yellow")
+            return False
+        if self._blind():
             return False
         try:
             rnd = open_round(dataset, episode, tab.app.demos_root)
@@ -209,6 +213,14 @@ class ReplayPanel:
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
+        return True
+
+    def _blind(self) -> bool:
+        """Recorded rounds name their opponents, so a running blind session keeps replays shut."""
+        panel = getattr(self.tab, "blind_panel", None)
+        if panel is None or not panel.active:
+            return False
+        self.tab.notify("Blind session running", "Replays name their opponents: stop the blind session to watch one.", "yellow")
         return True
 
     def set_playing(self, on: bool) -> None:

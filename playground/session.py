@@ -22,6 +22,14 @@ Replay branch ("play from here", ``branch``): a replayed arena re-simulated to s
 becomes the match's arena and one round plays on from it, me in my recorded seat against a
 chosen bot; such rounds are neither tallied nor recorded.
 
+Blind sessions (``start_blind``, ``playground.blind.BlindRun``): the run chooses seat 1
+before every round (a bot of its schedule, or the joined person's pilot), every scheduled
+round is played (no early end on a majority), the next round waits while the run says so
+(an unanswered "human or bot?", a person round with nobody joined), and events carry no
+opponent names. When the schedule is done the opponent from before comes back; a command
+that changes who plays (opponent, arena, spectating, a friend joining outside
+``blind_guest``) ends the blind session first.
+
 Everything that changes the match from outside (GUI callbacks, other threads) goes through
 the command queue and is applied at the start of the next tick under the session lock.
 """
@@ -121,6 +129,10 @@ class Session:
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
+        self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
+        self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
+        self._best_of_next: int | None = None  # best_of from before a blind session, for the next match
+        self.last_game_id: int | None = None  # store row of seat 0's newest recorded round
         # demonstrations (playground.recorder): off until ``set_recording(True)``
         self.recorder_factory = recorder_factory
         self.recording = False
@@ -157,6 +169,8 @@ class Session:
 
     def _new_match(self) -> None:
         self._unbranch()
+        if self._best_of_next is not None:  # after a blind session (its result stays on screen until now)
+            self.best_of, self._best_of_next = self._best_of_next, None
         self.match_id = uuid.uuid4().hex
         self.round_index = 0  # rounds started in this match
         self.round_results: list[int | None] = []  # winner seat per finished round
@@ -164,6 +178,8 @@ class Session:
         self._start_round()
 
     def _start_round(self) -> None:
+        if self.blind is not None:  # blind: the schedule says who sits in seat 1 this round
+            self.seats[1], self.match_id = self.blind.seat()
         self.round_index += 1
         self.round_seed = int(self.rng.integers(2**31 - 1))
         self.arena.reset(self.round_seed)
@@ -200,6 +216,7 @@ class Session:
             return self._report(f"cannot use opponent {spec!r}: {exc!r}")
 
         def apply() -> None:
+            self._drop_blind()
             if at_once or self.phase == "match_over":
                 self._abandon_round()
                 self.seats[1] = Seat("bot", policy.spec, policy=policy)
@@ -311,6 +328,9 @@ class Session:
 
     def rematch(self) -> None:
         def apply() -> None:
+            if self.blind is not None:
+                self._emit("error", message="a blind session is on: stop it first to start a new match")
+                return
             self._abandon_round()
             self.paused = False
             self._apply_pending_opponent()
@@ -323,6 +343,7 @@ class Session:
 
         def apply() -> None:
             self._abandon_round()
+            self._drop_blind()
             self.arena_name = name
             self.arena = self._new_arena(name)
             self.pending_opponent = None
@@ -361,6 +382,7 @@ class Session:
 
         def apply() -> None:
             self._abandon_round()
+            self._drop_blind()
             self.seats[0] = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()
             self.speed = speed if policy is not None else 1
             self._emit("spectate", spec=policy.spec if policy else None, speed=self.speed)
@@ -378,6 +400,7 @@ class Session:
 
         def apply() -> None:
             self._abandon_round()
+            self._drop_blind()
             if pilot is not None:
                 self.seats[1] = Seat("pilot", name, pilot=pilot)
                 self._emit("opponent", spec=f"human:{name}", when="now")
@@ -446,6 +469,8 @@ class Session:
             return f"cannot branch a {arena.name} round into a {self.arena_name} match"
         if seat not in (0, 1) or self.pilot is None:
             return f"cannot play from here in seat {seat!r} without a pilot"
+        if self.blind is not None:  # a branch would replace the hidden opponent and break the schedule
+            return "a blind session is running: stop it before playing from a replay"
         if any(x.kind == "pilot" and x.pilot is not self.pilot for x in self.seats):
             return "a friend sits in seat 1: leave the joined match before playing from a replay"
         return None
@@ -456,6 +481,87 @@ class Session:
         if not self.branched:
             return None
         return 1 if self.seats[1].kind == "pilot" else 0
+    # ------------------------------------------------------------------ blind sessions (playground.blind)
+    def start_blind(self, run) -> None:
+        """Play the schedule of ``run`` (a ``BlindRun``) from the next tick; the round in progress is abandoned."""
+
+        def apply() -> None:
+            self._abandon_round()
+            if self.blind is None:
+                self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
+            if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
+                run.guest = (self.seats[1].pilot, self.seats[1].name)
+            self.blind, self.pending_opponent, self.paused = run, None, False
+            self.best_of = run.rounds
+            self.match_id = uuid.uuid4().hex
+            self.round_index, self.round_results, self.match_winner = 0, [], None
+            self.phase, self.phase_ticks = "round_over", 1  # the first round starts once the run is ready
+            self._emit("blind", state="started", id=run.id, rounds=run.rounds)
+
+        self.submit(apply)
+
+    def stop_blind(self) -> None:
+        """End the blind session now (the round in progress is abandoned) and bring the old opponent back."""
+
+        def apply() -> None:
+            if self.blind is None:
+                return
+            self._drop_blind()
+            self._new_match()
+
+        self.submit(apply)
+
+    def blind_guest(self, pilot: Pilot | None, name: str = "friend") -> None:
+        """A tab joined (or left, ``None``) this match during a blind session: it is the person.
+
+        A person round in progress when they leave is abandoned and played again once
+        someone is back."""
+
+        def apply() -> None:
+            run = self.blind
+            if run is None:  # the run ended meanwhile: plain human vs human
+                self.seat_remote_pilot(pilot, name)
+                return
+            run.guest = (pilot, name) if pilot is not None else None
+            if pilot is None and self.seats[1].kind == "pilot":
+                self._abandon_round()
+                self.seats[1] = self._bot_seat("heuristic:3", self.arena_name)  # nobody drives it: a placeholder
+                self.phase, self.phase_ticks = "round_over", self.result_ticks
+
+        self.submit(apply)
+
+    def _end_blind_round(self, outcome: str, winner: int | None) -> None:
+        run = self.blind
+        try:
+            run.finish_round(outcome=outcome, player=self.seats[0].name, game_id=self.last_game_id)
+        except Exception as exc:  # the round itself is in the games table already
+            self._emit("error", message=f"could not store the blind round: {exc}")
+            run.position += 1
+        self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=run.position)
+        if run.complete:
+            wins = self.round_wins()
+            self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+            self._leave_blind()
+            self.phase = "match_over"
+            self._emit("blind", state="over", id=run.id)
+        else:
+            self.phase, self.phase_ticks = "round_over", self.result_ticks
+
+    def _drop_blind(self) -> None:
+        """A command that changes who plays (opponent, arena, spectating, a friend) ends a blind session."""
+        if self.blind is not None:
+            self._abandon_round()
+            self._emit("blind", state="stopped", id=self._leave_blind().id)
+
+    def _leave_blind(self):
+        run, self.blind = self.blind, None
+        seat, self._best_of_next = self._before_blind
+        self._before_blind = None
+        if run.guest is not None:  # the person is still joined: back to human vs human
+            self.seats[1] = Seat("pilot", run.guest[1], pilot=run.guest[0])
+        else:
+            self.seats[1] = seat if seat.kind == "bot" else self._bot_seat("heuristic:3", self.arena_name)
+        return run
 
     def close(self) -> None:
         """The tab went away: a round in progress is recorded as abandoned."""
@@ -486,6 +592,8 @@ class Session:
             elif self.phase == "playing":
                 self._step()
             elif self.phase == "round_over":
+                if self.blind is not None and not self.blind.ready():  # the answer, or the person, first
+                    return
                 self.phase_ticks -= 1
                 if self.phase_ticks <= 0:
                     if self.pending_opponent is not None:
@@ -549,6 +657,9 @@ class Session:
         outcome = _outcome(winner, 0)
         if not self.branched:  # a branched round is not tallied (see ``branch``)
             self._record(outcome)
+        if self.blind is not None:
+            self._end_blind_round(outcome, winner)
+            return
         wins = self.round_wins()
         need = self.best_of // 2 + 1
         if self.branched or max(wins) >= need or len(self.round_results) >= self.best_of:
@@ -669,6 +780,7 @@ class Session:
 
     def _record(self, outcome: str) -> None:
         """Store the round for every person in it (from their own seat's view)."""
+        self.last_game_id = None
         if self.store is None:
             return
         cause = self.arena.end_cause or ("abandoned" if outcome == "abandoned" else "")
@@ -679,12 +791,14 @@ class Session:
             opponent = other.name if other.kind == "bot" else f"human:{other.name}"
             mine = outcome if i == 0 or outcome == "abandoned" else _outcome(self.arena.winner, 1)
             try:
-                self.store.record_round(
+                gid = self.store.record_round(
                     player=seat.name, arena=self.arena_name, opponent=opponent, outcome=mine, seat=i,
                     seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
                     match_id=self.match_id, source="ui",
                 )
                 self.rounds_recorded += 1
+                if i == 0:
+                    self.last_game_id = gid
             except Exception as exc:  # the match goes on even if the database is unhappy
                 self._emit("error", message=f"could not record the round: {exc}")
 
@@ -731,6 +845,7 @@ class Session:
                 "end_cause": a.end_cause,
                 "branched": self.branched,
                 "branch_seat": self.branch_seat,
+                "blind": self.blind.public() if self.blind is not None else None,
             }
 
 
