@@ -3,6 +3,8 @@ then "Play from here" against a bot and check the live match starts from that fr
 
 from __future__ import annotations
 
+import re
+
 from pgb import ServerProc, choose, gui_input, open_tab, wait_for
 
 
@@ -36,22 +38,30 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         start = s.tab(cid)["session"]["round"]
         wait_for(lambda: s.tab(cid)["session"]["round"] > start and s.tab(cid)["session"]["phase"] == "countdown",
                  20, "the next (recorded) round's countdown")
+        # on a busy machine a round may have begun (and been recorded, keys up) between the
+        # check and reading ``start``: the round to replay is the one saved after this point
+        target = s.tab(cid)["session"]["episodes_saved"]
         page.keyboard.down("w")
         wait_for(lambda: s.tab(cid)["session"]["step"] > 60, 20, "a second of play")
         page.keyboard.down("a")
         wait_for(lambda: s.tab(cid)["session"]["step"] > 100, 20, "more play")
         page.keyboard.up("a")
-        wait_for(lambda: s.tab(cid)["session"]["episodes_saved"] >= 1, 30, "the round to be saved")
+        wait_for(lambda: s.tab(cid)["session"]["episodes_saved"] > target, 30, "the round to be saved")
         page.keyboard.up("w")
         gui_input(page, "Record demos").uncheck()
 
         # open its replay
         page.get_by_text("Replay", exact=True).first.click(no_wait_after=True)  # open the folder
         page.get_by_role("button", name="List recorded rounds").click(no_wait_after=True)
-        wait_for(lambda: gui_input(page, "Replay round").input_value().startswith("#0 "), 15, "the round listed")
+        rounds = gui_input(page, "Replay round")
+        wait_for(lambda: rounds.input_value().startswith("#0 "), 15, "the rounds listed")
+        if target:
+            rounds.click()
+            page.get_by_role("option", name=re.compile(rf"^#{target} ")).click(timeout=10_000, no_wait_after=True)
+            wait_for(lambda: rounds.input_value().startswith(f"#{target} "), 10, f"round #{target} chosen")
         page.get_by_role("button", name="Open replay").click(no_wait_after=True)
         r = wait_for(lambda: (r := _replay(s, cid)).get("showing") and r.get("drawn") == 0 and r, 20, "the replay open")
-        assert r["episode"] == 0 and r["frames"] > 60 and r["seat"] == 0
+        assert r["episode"] == target and r["frames"] > 60 and r["seat"] == 0
         dur = (r["frames"] - 1) / 60  # the rival may end the round early: scrub within it
         at = [round(f * dur / 0.05) * 0.05 for f in (0.9, 0.5, 0.25)]
         wait_for(lambda: s.tab(cid)["session"]["paused"], 5, "the live match to pause under the replay")
@@ -96,7 +106,7 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         hud = page.get_by_text("from replay").first
         hud.wait_for(timeout=10_000)
         assert "REC" not in hud.text_content(), hud.text_content()
-        assert s.tab(cid)["session"]["episodes_saved"] == 1  # the branch was not recorded
+        assert s.tab(cid)["session"]["episodes_saved"] == target + 1  # the branch was not recorded
         page.close()
     finally:
         s.stop()
