@@ -375,6 +375,8 @@ class TabUI:
         def _(e) -> None:
             if e.target.value == "Pause":
                 self.watching.set_paused(not self.watching.paused)
+            elif self.watching is self.session and self.blind_panel.active:  # the last answer is still to give
+                self.notify("Blind session", "Answer the last question (or Stop the blind session) first.", "yellow")
             else:
                 self.watching.rematch()
 
@@ -600,19 +602,19 @@ class TabUI:
         self.watching = host.session
         self.seat = 1
         self._apply_keymap(host.session.arena_name)
-        if host.session.blind is not None:  # a blind session: they play its person rounds
-            host.session.blind_guest(self.pilot, self.player)
-        else:
-            host.session.seat_remote_pilot(self.pilot, self.player)
+        def joined(blind: bool) -> None:  # loop thread: whether a blind session is on is decided there
+            if not blind:
+                host.notify("A friend joined", f"{self.player} took seat 1.", "green")
+            else:
+                host.notify("The person joined", "They play your blind session's person rounds." if host.session.blind.has_person
+                            else "Your blind session has no person rounds: they watch.", "green")
+
+        # in a blind session they play its person rounds; otherwise plain human vs human
+        host.session.blind_guest(self.pilot, self.player, then=joined)
         host.session.viewers.append(self)
         self.leave_btn.visible = True
         self.join_btn.visible = False
         self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
-        if host.session.blind is not None:
-            host.notify("The person joined", "They play your blind session's person rounds." if host.session.blind.has_person
-                        else "Your blind session has no person rounds: they watch.", "green")
-        else:
-            host.notify("A friend joined", f"{self.player} took seat 1.", "green")
 
     def leave(self, host_gone: bool = False) -> None:
         host = self.host
@@ -621,12 +623,14 @@ class TabUI:
         if self in host.session.viewers:
             host.session.viewers.remove(self)
         host.guest = None
-        if not host_gone and host.session.blind is not None:
-            host.session.blind_guest(None)
-            host.notify("The person left", "Person rounds wait until someone joins with your code.", "yellow")
-        elif not host_gone:
-            host.session.seat_remote_pilot(None)
-            host.notify("Your friend left", "A bot takes seat 1 again.", "yellow")
+        if not host_gone:
+            def left(blind: bool) -> None:
+                if blind:
+                    host.notify("The person left", "Person rounds wait until someone joins with your code.", "yellow")
+                else:
+                    host.notify("Your friend left", "A bot takes seat 1 again.", "yellow")
+
+            host.session.blind_guest(None, then=left)
         self.host = None
         self.watching = self.session
         self.seat = 0

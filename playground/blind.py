@@ -148,6 +148,8 @@ class BlindRun:
         self._match_ids = {e: uuid.uuid4().hex for e in self.labels}  # one store match per opponent
         self.position = 0  # finished rounds
         self.question: int | None = None  # the round whose "human or bot?" is unanswered
+        self.shown = 0  # index in ``plan`` of the round on screen: the last finished one until the next starts
+        self.closed = False  # stopped or dropped: no more answers (its reveal is up)
         self.guest = None  # (pilot, name) of the person who joined, for PERSON rounds
         self._rows: list[dict] = []  # per finished round, with the truth: never shown while the run is on
         self._lock = threading.Lock()
@@ -181,7 +183,7 @@ class BlindRun:
 
     def waiting(self) -> str | None:
         """Why the next round cannot start yet, or None."""
-        if self.complete:
+        if self.complete or self.closed:
             return None
         if self.ask and self.question is not None:
             return f"answer the question about round {self.question}"
@@ -215,9 +217,10 @@ class BlindRun:
 
     def public(self) -> dict:
         """What may be shown while the run is on: nothing that names the opponent."""
+        shown = min(self.shown, self.rounds - 1)  # round over: still the round just finished
         return {
-            "id": self.id, "round": min(self.position + 1, self.rounds), "rounds": self.rounds,
-            "label": self.label, "question": self.question if self.ask else None,
+            "id": self.id, "round": shown + 1, "rounds": self.rounds,
+            "label": self.labels[self.plan[shown]], "question": self.question if self.ask else None,
             "waiting": self.waiting(), "complete": self.complete,
             "results": [{k: r[k] for k in ("round", "label", "outcome", "guess")} for r in self._rows],
         }
@@ -228,6 +231,7 @@ class BlindRun:
         from playground.session import Seat  # here: the session imports nothing of this module
 
         e = self.entry
+        self.shown = self.position  # the new round is on screen from now
         if e == PERSON:
             pilot, name = self.guest
             return Seat("pilot", name, pilot=pilot), self._match_ids[e]
@@ -257,6 +261,8 @@ class BlindRun:
         if guess not in GUESSES:
             raise BlindError(f"the answer must be one of {', '.join(GUESSES)}; got {guess!r}")
         with self._lock:
+            if self.closed:
+                raise BlindError("this blind session was stopped: answers are no longer taken")
             row = next((r for r in self._rows if r["round"] == round_number), None)
             if row is None:
                 raise BlindError(f"round {round_number} of this blind session has not been played")
@@ -267,6 +273,11 @@ class BlindRun:
             row["guess"] = guess
             if self.question == round_number:
                 self.question = None
+
+    def close(self) -> None:
+        """Stopped (or dropped): the open question goes away and no answer is taken any more."""
+        with self._lock:
+            self.closed, self.question = True, None
 
     def summary(self) -> BlindSummary:
         """The summary with the reveal, from the store (or from memory without one)."""

@@ -44,6 +44,7 @@ class BlindPanel:
         self._revealed = False
         self._modal = None
         self._asked: int | None = None  # the round the open question is about
+        self._starting = False  # a Start click is being handled: a second one is ignored
         self._lock = threading.Lock()
         self._checks: dict[str, Any] = {}
         gui = tab.client.gui
@@ -61,7 +62,7 @@ class BlindPanel:
             self.status_md = gui.add_markdown("")
         self.set_options(labels)
         self.start_btn.on_click(lambda _e: self.start())
-        self.stop_btn.on_click(lambda _e: self.tab.session.stop_blind())
+        self.stop_btn.on_click(lambda _e: self.stop())
 
     # ------------------------------------------------------------ state
     @property
@@ -88,6 +89,19 @@ class BlindPanel:
 
     # ------------------------------------------------------------ start
     def start(self) -> None:
+        with self._lock:  # a double click: the second must not build (and store) a second run
+            if self._starting:
+                return
+            self._starting = True
+            self.start_btn.disabled = True
+        try:
+            self._start()
+        finally:
+            with self._lock:
+                self._starting = False
+                self.start_btn.disabled = self.locked
+
+    def _start(self) -> None:
         tab = self.tab
         picked = self.picked()
         entries = [PERSON if lb == PERSON_LABEL else tab._opp_by_label.get(lb, lb) for lb in picked]
@@ -97,6 +111,8 @@ class BlindPanel:
             return tab.notify("Cannot start", "Take your seat back first (Spectate).", "red")
         if self.active:
             return tab.notify("Already blind", "Stop the blind session first.", "yellow")
+        if tab.replay.showing or tab.session.branched:  # its rounds would be played unseen, or in a branch
+            return tab.notify("Cannot start", "Go back to your match first (Replay: Back to my match).", "red")
         try:
             rounds = int(self.rounds_box.value)
             run = BlindRun(entries, rounds, arena=tab.session.arena_name, player=tab.player,
@@ -115,6 +131,18 @@ class BlindPanel:
             need = (f" One opponent is a person: give them your join code {tab.code} (Play a friend) now; "
                     "if they are not in when their round comes, the wait tells you it is theirs.")
         tab.notify("Blind session", f"{run.rounds} rounds against {len(entries)} hidden opponents.{need}", "blue")
+
+    def stop(self) -> None:
+        """Stop: end the run in play, or (schedule done, last answer not given) reveal now."""
+        run = self.run
+        if run is None or self._revealed:
+            return
+        if self.tab.session.blind is run:
+            self.tab.session.stop_blind()  # the loop ends it; its "stopped" event brings the reveal
+            return
+        run.close()
+        self._close_question()
+        self._reveal(stopped=True)
 
     def _frozen(self) -> tuple:
         """Controls that would end the session or tell who plays (opponent, arena, seat 0, joining)."""
@@ -197,7 +225,7 @@ class BlindPanel:
     def ladder(self) -> bool:
         if not self.active:
             return False
-        label = self.run.label
+        label = self.run.public()["label"]
         self.tab.ladder_md.content = (
             f"Your chance vs **{label}**: hidden during the blind session  \n"
             "_the ladder is hidden too (its game counts would tell who you are playing); it is back after the reveal_"
@@ -209,7 +237,9 @@ class BlindPanel:
         run = self.run
         if run is None or session is not self.tab.session:
             return
-        if kind == "round_end" and run.question is not None and data.get("outcome") != "abandoned":
+        # ask only while this run is the session's (not after a stop: the late answer would land in a revealed run)
+        if (kind == "round_end" and session.blind is run and not run.closed and not self._revealed
+                and run.question is not None and data.get("outcome") != "abandoned"):
             self._ask(run.question)
         elif kind == "blind" and data.get("id") == run.id and data["state"] in ("over", "stopped"):
             if data["state"] == "stopped":
@@ -238,7 +268,8 @@ class BlindPanel:
 
     def answer(self, round_number: int, guess: str) -> None:
         run = self.run
-        if run is None:
+        if run is None or self._revealed or run.closed:
+            self._close_question()
             return
         try:
             run.answer(round_number, guess)

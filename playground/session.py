@@ -486,9 +486,13 @@ class Session:
         """Play the schedule of ``run`` (a ``BlindRun``) from the next tick; the round in progress is abandoned."""
 
         def apply() -> None:
+            if self.blind is not None:  # one run at a time: a second would orphan the first's schedule
+                if self.blind is not run:
+                    run.close()
+                    self._emit("error", message="a blind session is already running: stop it first")
+                return
             self._abandon_round()
-            if self.blind is None:
-                self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
+            self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
             if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
                 run.guest = (self.seats[1].pilot, self.seats[1].name)
             self.blind, self.pending_opponent, self.paused = run, None, False
@@ -511,15 +515,22 @@ class Session:
 
         self.submit(apply)
 
-    def blind_guest(self, pilot: Pilot | None, name: str = "friend") -> None:
-        """A tab joined (or left, ``None``) this match during a blind session: it is the person.
+    def blind_guest(self, pilot: Pilot | None, name: str = "friend", then: Callable[[bool], None] | None = None) -> None:
+        """A tab joined (or left, ``None``) this match: during a blind session it is the person.
 
-        A person round in progress when they leave is abandoned and played again once
-        someone is back."""
+        Whether a blind session is on is decided here, on the loop thread (a run can start or
+        end between the caller's look and this command): without one it is plain human vs
+        human (``seat_remote_pilot``). ``then(blind)`` is called with the outcome. A person
+        round in progress when they leave is abandoned and played again once someone is back."""
 
         def apply() -> None:
             run = self.blind
-            if run is None:  # the run ended meanwhile: plain human vs human
+            if then is not None:
+                try:
+                    then(run is not None)
+                except Exception as exc:  # a broken notification must not stop the seat change
+                    print(f"playground: blind_guest callback error: {exc!r}")
+            if run is None:  # no blind session (or it ended meanwhile): plain human vs human
                 self.seat_remote_pilot(pilot, name)
                 return
             run.guest = (pilot, name) if pilot is not None else None
@@ -551,7 +562,9 @@ class Session:
         """A command that changes who plays (opponent, arena, spectating, a friend) ends a blind session."""
         if self.blind is not None:
             self._abandon_round()
-            self._emit("blind", state="stopped", id=self._leave_blind().id)
+            run = self._leave_blind()
+            run.close()  # its open question goes away: a late answer must not land in a revealed session
+            self._emit("blind", state="stopped", id=run.id)
 
     def _leave_blind(self):
         run, self.blind = self.blind, None

@@ -327,3 +327,66 @@ def test_person_leaving_mid_round_abandons_it_and_the_round_is_played_again(stor
     _tick_until(s, lambda: run.complete)
     rows = store.blind_rounds(run.id)
     assert sorted(r["truth_kind"] for r in rows) == ["bot", "human"]  # the abandoned try is not a blind round
+
+
+# ---------------------------------------------------------------- review fixes (issue 7 item 4)
+
+
+def test_stopping_with_the_question_open_closes_it_and_refuses_a_late_answer(store):
+    s, _ = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 2, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    _tick_until(s, lambda: run.question is not None)
+    s.stop_blind()
+    s.tick()
+    assert s.blind is None and run.closed and run.question is None and run.waiting() is None
+    with pytest.raises(BlindError, match="stopped"):
+        run.answer(1, "human")
+    assert [r["guess"] for r in store.blind_rounds(run.id)] == [None]  # nothing landed in the stopped run
+
+
+def test_round_over_shows_the_round_just_played_until_the_next_one_starts(store):
+    s, _ = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 2, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing")
+    first = s.snapshot()["blind"]
+    assert first["round"] == 1 and first["label"] == run.labels[run.plan[0]]
+    _tick_until(s, lambda: run.question is not None)
+    for _ in range(30):
+        s.tick()
+    over = s.snapshot()["blind"]
+    assert (over["round"], over["label"]) == (1, first["label"])  # not round 2's number or label
+    run.answer(1, "bot")
+    _tick_until(s, lambda: s.phase == "playing")
+    nxt = s.snapshot()["blind"]
+    assert (nxt["round"], nxt["label"]) == (2, run.labels[run.plan[1]])
+
+
+def test_a_second_start_while_a_run_is_on_is_refused(store):
+    s, ev = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
+    other = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=1)
+    s.start_blind(run)
+    s.start_blind(other)
+    s.tick()
+    assert s.blind is run and other.closed
+    assert any(k == "error" and "already running" in d["message"] for k, d in ev.seen)
+    _tick_until(s, lambda: s.phase == "playing")
+    assert s.seats[1].name == run.plan[0]
+
+
+def test_a_friend_joining_when_no_run_is_on_sits_in_seat_1_and_the_outcome_is_reported(store):
+    s, _ = _session(store)
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    s.stop_blind()  # e.g. stopped in the same tick the friend joined: the loop thread decides
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    outcome = []
+    s.blind_guest(guest, "bob", then=outcome.append)
+    s.tick()
+    assert outcome == [False] and s.blind is None
+    assert s.seats[1].kind == "pilot" and s.seats[1].name == "bob"
+    s.blind_guest(None, then=outcome.append)
+    s.tick()
+    assert outcome == [False, False] and s.seats[1].kind == "bot"
