@@ -185,12 +185,7 @@ class Store:
             raise StoreError(f"cannot open the store {self.path}: {exc}") from None
         try:
             self._conn.execute("PRAGMA busy_timeout = 10000")
-            version = self._conn.execute("PRAGMA user_version").fetchone()[0]
-            if version > SCHEMA_VERSION:
-                raise StoreError(
-                    f"the store {self.path} was written by a newer Arena Playground "
-                    f"(schema {version}, this one reads {SCHEMA_VERSION}); upgrade, or pass another --db"
-                )
+            version = self._schema_version()
             self._conn.execute("PRAGMA journal_mode = WAL")
             self._conn.execute("PRAGMA foreign_keys = ON")
             with self._tx():
@@ -204,17 +199,60 @@ class Store:
             raise
         except sqlite3.DatabaseError as exc:
             self._conn.close()
-            msg = str(exc)
-            if "not a database" in msg or "malformed" in msg:
+            raise self._unusable(exc, writing=True) from None
+
+    @classmethod
+    def open_read_only(cls, path: str | Path, *, tables: Iterable[str] = ()) -> Store:
+        """The store at ``path`` for reading only: nothing is created, migrated or switched to WAL
+        (a report must not change the file it reports on). ``tables`` must exist in it, else
+        it is "not a playground store" (a foreign SQLite file, or one older than those tables)."""
+        self = cls.__new__(cls)
+        self.path = Path(path)
+        self._lock = threading.RLock()
+        try:
+            self._conn = sqlite3.connect(
+                f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=10.0,
+                check_same_thread=False, isolation_level=None,
+            )
+        except (sqlite3.Error, OSError) as exc:
+            raise StoreError(f"cannot open the store {self.path}: {exc}") from None
+        try:
+            self._conn.execute("PRAGMA busy_timeout = 10000")
+            self._schema_version()
+            have = {n for (n,) in self._conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            missing = [t for t in tables if t not in have]
+            if missing:
                 raise StoreError(
-                    f"{self.path} is not a playground SQLite database ({msg}); "
-                    "move it aside or pass another --db"
-                ) from None
-            if "readonly" in msg or "unable to open" in msg or "disk I/O" in msg:
-                raise StoreError(f"the store {self.path} is not writable ({msg})") from None
-            raise StoreError(f"cannot use the store {self.path}: {msg}") from None
+                    f"{self.path} is not a playground store (it has no {', '.join(missing)} table); "
+                    "pass the --db the UI used (playground serve --db)"
+                )
+        except StoreError:
+            self._conn.close()
+            raise
+        except sqlite3.DatabaseError as exc:
+            self._conn.close()
+            raise self._unusable(exc, writing=False) from None
+        return self
 
     # ------------------------------------------------------------------ plumbing
+
+    def _schema_version(self) -> int:
+        version = self._conn.execute("PRAGMA user_version").fetchone()[0]
+        if version > SCHEMA_VERSION:
+            raise StoreError(
+                f"the store {self.path} was written by a newer Arena Playground "
+                f"(schema {version}, this one reads {SCHEMA_VERSION}); upgrade, or pass another --db"
+            )
+        return version
+
+    def _unusable(self, exc: sqlite3.DatabaseError, *, writing: bool) -> StoreError:
+        """The one-line StoreError for a SQLite error met while opening the file."""
+        msg = str(exc)
+        if "not a database" in msg or "malformed" in msg:
+            return StoreError(f"{self.path} is not a playground SQLite database ({msg}); move it aside or pass another --db")
+        if writing and ("readonly" in msg or "unable to open" in msg or "disk I/O" in msg):
+            return StoreError(f"the store {self.path} is not writable ({msg})")
+        return StoreError(f"cannot use the store {self.path}: {msg}")
 
     def _tx(self):
         store = self

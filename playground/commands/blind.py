@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import sqlite3
 from pathlib import Path
 
 from playground.blind import summarize
@@ -26,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     actions = p.add_subparsers(dest="blind_command", metavar="ACTION", title="actions")
     r = actions.add_parser(
         "report",
-        help="per session: who each opponent was, how often a bot was taken for a person (Wilson 95%)",
+        help="per session: who each opponent was, how often a bot was taken for a person (Wilson 95%%)",
         description=(
             "One block per blind session (oldest first): the reveal, the share of answered bot rounds "
             "in which the bot was taken for a person with its Wilson 95% interval, the accuracy on "
@@ -41,24 +42,32 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _open(db: Path | None):
-    from playground.store import Store, default_db_path
+    """The store, read-only (a report changes nothing in it); StoreError becomes a one-line CLI error."""
+    from playground.store import Store, StoreError, default_db_path
 
     path = db if db is not None else default_db_path()
     if not Path(path).is_file():  # a report never creates an empty store
         raise CliError(f"no store at {path}; pass the --db the UI used (playground serve --db)")
-    return Store(path)
+    try:
+        return Store.open_read_only(path, tables=("blind_sessions", "blind_rounds"))
+    except StoreError as exc:
+        raise CliError(str(exc)) from None
 
 
 def run_report(args: argparse.Namespace) -> int:
     with _open(args.db) as store:
-        sessions = store.blind_sessions(player=args.player)
+        try:
+            sessions = store.blind_sessions(player=args.player)
+            rows = {s["id"]: store.blind_rounds(s["id"]) for s in sessions}
+        except sqlite3.DatabaseError as exc:  # damaged past its header, or tables of another shape
+            raise CliError(f"cannot read the blind sessions in {store.path}: {exc}") from None
         if args.session:
             sessions = [s for s in sessions if s["id"].startswith(args.session)]
             if not sessions:
                 raise CliError(f"no blind session id starts with {args.session!r}; `playground blind report` lists them")
             if len(sessions) > 1:
                 raise CliError(f"{args.session!r} matches {len(sessions)} sessions; give more of the id")
-        rows = {s["id"]: store.blind_rounds(s["id"]) for s in sessions}
+            rows = {s["id"]: rows[s["id"]] for s in sessions}
     out = []
     for s in sessions:
         labels = {entry: label for label, entry in sorted(s["reveal"].items())}

@@ -390,3 +390,64 @@ def test_a_friend_joining_when_no_run_is_on_sits_in_seat_1_and_the_outcome_is_re
     s.blind_guest(None, then=outcome.append)
     s.tick()
     assert outcome == [False, False] and s.seats[1].kind == "bot"
+
+
+def _foreign(path):
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    con.execute("CREATE TABLE t (x)")
+    con.commit()
+    con.close()
+
+
+def _newer(path):
+    import sqlite3
+
+    Store(path).close()
+    con = sqlite3.connect(path)
+    con.execute("PRAGMA user_version = 99")
+    con.close()
+
+
+@pytest.mark.parametrize("make,needle", [
+    (lambda p: p.write_bytes(bytes(range(256)) * 20), "not a playground SQLite database"),
+    (_foreign, "not a playground store (it has no blind_sessions, blind_rounds table)"),
+    (_newer, "written by a newer Arena Playground (schema 99"),
+])
+def test_cli_report_on_a_file_it_cannot_read_is_a_one_line_error_and_changes_nothing(tmp_path, capsys, make, needle):
+    import sqlite3
+
+    from playground.cli import main
+
+    db = tmp_path / "bad.sqlite3"
+    make(db)
+    before = db.read_bytes()
+    assert main(["blind", "report", "--db", str(db)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and err.count("\n") == 1
+    assert db.read_bytes() == before  # no schema written, no switch to WAL
+    if make is _foreign:
+        con = sqlite3.connect(db)
+        assert [n for (n,) in con.execute("SELECT name FROM sqlite_master")] == ["t"]
+        assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+        con.close()
+
+
+def test_cli_report_reads_without_writing(tmp_path, capsys):
+    import sqlite3
+
+    from playground.cli import main
+
+    db = tmp_path / "r.sqlite3"
+    _stored_run(db)
+    con = sqlite3.connect(db)
+    con.execute("PRAGMA journal_mode = DELETE")  # e.g. copied off a machine: opening it to write would switch it to WAL
+    con.close()
+    before = db.read_bytes()
+    assert main(["blind", "report", "--db", str(db)]) == 0
+    assert "bot taken for a person: 7 of 10" in capsys.readouterr().out
+    assert db.read_bytes() == before
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    con.close()

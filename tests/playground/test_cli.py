@@ -71,3 +71,32 @@ def test_bench_json_has_arenas_and_references(capsys):
     result = json.loads(capsys.readouterr().out)
     assert result["arenas"]["tank"] > 1000
     assert result["reference"]["raw_pymunk_two_body"] > 1000
+
+
+def _subcommands(parser, path=()):
+    """Every subcommand path of ``parser``, nested ones too, found by walking its subparsers."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield (*path, name)
+                yield from _subcommands(sub, (*path, name))
+
+
+def test_every_subcommand_has_a_working_help(capsys):
+    from playground.cli import build_parser
+
+    paths = list(_subcommands(build_parser()))
+    assert ("blind", "report") in paths and ("match",) in paths  # the walk finds nested ones
+    for path in paths:
+        with pytest.raises(SystemExit) as exit_:
+            main([*path, "--help"])
+        out = capsys.readouterr().out
+        assert exit_.value.code == 0, f"playground {' '.join(path)} --help exited {exit_.value.code}"
+        assert "usage: playground " + " ".join(path) in out
+
+
+def test_a_command_with_actions_alone_prints_its_help(capsys):
+    assert main(["blind"]) == 0
+    assert "report" in capsys.readouterr().out
