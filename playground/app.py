@@ -375,9 +375,7 @@ class TabUI:
         def _(e) -> None:
             if e.target.value == "Pause":
                 self.watching.set_paused(not self.watching.paused)
-            elif self.watching is self.session and self.blind_panel.active:  # the last answer is still to give
-                self.notify("Blind session", "Answer the last question (or Stop the blind session) first.", "yellow")
-            else:
+            elif self.watching is not self.session or not self.blind_panel.refuses_rematch():
                 self.watching.rematch()
 
         @self.speed_box.on_click
@@ -525,6 +523,8 @@ class TabUI:
         current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.assist_box)]
         labels = self._opponent_labels(arena)
         for box, spec in current:
+            if box is self.opp_box and self.blind_panel.locked:  # it shows "?" until the reveal re-lists it
+                continue
             opts = (["off"] if box is self.assist_box else []) + labels
             label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
             if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders

@@ -109,7 +109,7 @@ class BlindPanel:
             return tab.notify("Cannot start", "Leave the joined match first: a blind session is played in your own match.", "red")
         if tab.session.spectating:
             return tab.notify("Cannot start", "Take your seat back first (Spectate).", "red")
-        if self.active:
+        if self.active or self.locked:  # locked: a run was started, the loop may not have taken it yet
             return tab.notify("Already blind", "Stop the blind session first.", "yellow")
         if tab.replay.showing or tab.session.branched:  # its rounds would be played unseen, or in a branch
             return tab.notify("Cannot start", "Go back to your match first (Replay: Back to my match).", "red")
@@ -143,6 +143,14 @@ class BlindPanel:
         run.close()
         self._close_question()
         self._reveal(stopped=True)
+
+    def refuses_rematch(self) -> bool:
+        """Rematch while the schedule is done but its last answer is not given: refused (the
+        new match would still be masked and the reveal would come after ordinary rounds)."""
+        if not self.active or self.tab.session.blind is self.run:  # a running one: the session refuses
+            return False
+        self.tab.notify("Blind session", "Answer the last question (or Stop the blind session) first.", "yellow")
+        return True
 
     def _frozen(self) -> tuple:
         """Controls that would end the session or tell who plays (opponent, arena, seat 0, joining)."""

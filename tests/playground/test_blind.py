@@ -451,3 +451,122 @@ def test_cli_report_reads_without_writing(tmp_path, capsys):
     con = sqlite3.connect(db)
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
     con.close()
+
+
+# ---------------------------------------------------------------- the panel (real viser GUI, real Session)
+
+
+class _Tab:
+    """The parts of ``TabUI`` the Blind session folder uses, around a real viser GUI and a real Session."""
+
+    def __init__(self, gui, session, store):
+        import types
+
+        from playground.blind_ui import BlindPanel
+
+        self.client = types.SimpleNamespace(gui=gui)
+        self.app = types.SimpleNamespace(store=store)
+        self.session, self.player, self.host, self.guest, self.code = session, "ann", None, None, "CODE"
+        self.replay = types.SimpleNamespace(showing=False)
+        self._opp_by_label = {}
+        self.opp_box = gui.add_dropdown("Opponent", self._opponent_labels("tank"), initial_value="heuristic:2")
+        self.arena_box, self.watch_btn, self.play_btn, self.assist_box, self.join_btn = (
+            gui.add_button(n) for n in ("arena", "watch", "play", "assist", "join"))
+        self.tally_md, self.ladder_md = gui.add_markdown(""), gui.add_markdown("")
+        self.plot = types.SimpleNamespace(data=None)
+        self.notes: list[tuple] = []
+        self.blind_panel = BlindPanel(self, list(self._opp_by_label))
+        session.viewers.append(self)
+
+    def _opponent_labels(self, _arena):
+        self._opp_by_label = {s: s for s in ("random", "heuristic:1", "heuristic:2")}
+        return list(self._opp_by_label)
+
+    def notify(self, *a) -> None:
+        self.notes.append(a)
+
+    def refresh_tallies(self) -> None:
+        pass
+
+    def on_frame(self, session, state) -> None:
+        pass
+
+    def on_event(self, session, kind, data) -> None:
+        self.blind_panel.on_event(session, kind, data)
+
+
+@pytest.fixture(scope="module")
+def gui():
+    import socket
+
+    import viser
+
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    yield server.gui
+    server.stop()
+
+
+@pytest.fixture
+def tab(gui, store):
+    s = Session("tank", opponent="heuristic:2", pilot=PilotInput(KeyMap("tank", arena_class("tank").controller)),
+                player="ann", store=store, seed=0, round_seconds=1.0, countdown=0.05, result_seconds=0.05, best_of=3)
+    t = _Tab(gui, s, store)
+    for name in ("random", "heuristic:1"):
+        t.blind_panel._checks[name].value = True
+    return t
+
+
+def _question_open(panel) -> bool:
+    return panel._modal is not None and not panel._modal.closed
+
+
+def test_panel_stop_with_the_question_open_closes_it_and_ordinary_rounds_ask_nothing(tab, store):
+    p, s = tab.blind_panel, tab.session
+    p.rounds_box.value = 2
+    p.start()
+    _tick_until(s, lambda: _question_open(p))
+    run = p.run
+    s.stop_blind()  # what Stop does while the run is the session's
+    s.tick()
+    assert p._revealed and not _question_open(p) and not p.locked
+    rounds = len(s.round_results)
+    _tick_until(s, lambda: s.phase == "playing")
+    _tick_until(s, lambda: len(s.round_results) > rounds)  # an ordinary round against heuristic:2
+    s.tick()
+    assert s.seats[1].name == "heuristic:2" and not _question_open(p)
+    p.answer(1, "human")  # a click on the old dialog arriving late: ignored, nothing stored
+    assert [r["guess"] for r in store.blind_rounds(run.id)] == [None]
+
+
+def test_panel_stop_after_the_last_round_reveals_and_rematch_waits_for_it(tab, store):
+    p, s = tab.blind_panel, tab.session
+    p.rounds_box.value = 1
+    p.start()
+    _tick_until(s, lambda: _question_open(p))
+    p.answer(p.run.question, "bot")
+    _tick_until(s, lambda: s.phase == "match_over" and _question_open(p))  # the last question is open
+    assert s.blind is None and p.active
+    assert p.refuses_rematch() and "Answer the last question" in tab.notes[-1][1]
+    p.stop()
+    assert p._revealed and not p.active and not p.locked and not _question_open(p)
+    assert not p.refuses_rematch()
+    assert "Blind session stopped" in p.status_md.content and "random" in p.status_md.content
+
+
+def test_panel_double_start_stores_one_session(tab, store):
+    p = tab.blind_panel
+    p.start()
+    p.start()  # the second click, before the loop took the first run
+    tab.session.tick()
+    assert len(store.blind_sessions()) == 1 and tab.session.blind is p.run
+    assert tab.notes[-1][0] == "Already blind"
+
+
+def test_panel_start_is_refused_while_a_replay_is_open(tab, store):
+    tab.replay.showing = True
+    tab.blind_panel.start()
+    tab.session.tick()
+    assert tab.session.blind is None and store.blind_sessions() == [] and tab.notes[-1][0] == "Cannot start"
