@@ -254,6 +254,8 @@ class BlindRun:
                                "truth_name": truth_name, "outcome": outcome, "guess": None})
             self.position += 1
             self.question = number if self.ask else None
+        if self.complete:
+            self._end("complete")
 
     # ------------------------------------------------------------ the player's side
     def answer(self, round_number: int, guess: str) -> None:
@@ -274,10 +276,25 @@ class BlindRun:
             if self.question == round_number:
                 self.question = None
 
-    def close(self) -> None:
-        """Stopped (or dropped): the open question goes away and no answer is taken any more."""
+    def close(self, state: str = "stopped") -> None:
+        """Stopped, dropped or its tab gone ('abandoned'): the open question goes away, no answer
+        is taken any more, and the store says how it ended (a run already complete stays so)."""
         with self._lock:
             self.closed, self.question = True, None
+        self._end(state)
+
+    def _end(self, state: str) -> None:
+        if self.store is None:
+            return
+        try:
+            self.store.end_blind_session(self.id, state)
+        except Exception as exc:  # the rounds are stored already; only the end mark is missing
+            print(f"playground: could not mark blind session {self.id[:8]} {state}: {exc!r}")
+
+    def link_games(self, game_ids: Sequence[int]) -> None:
+        """Every ``games`` row written while this run is on (abandoned ones, each person's) is blind."""
+        if self.store is not None and game_ids:
+            self.store.link_blind_games(self.id, game_ids)
 
     def summary(self) -> BlindSummary:
         """The summary with the reveal, from the store (or from memory without one)."""
@@ -358,12 +375,19 @@ def summarize(rows: Sequence[dict], *, blind_id: str = "", labels: dict[str, str
     by_label: dict[str, list[dict]] = {}
     for r in rows:
         by_label.setdefault(r["label"], []).append(r)
-    order = sorted(by_label) if labels is None else [lb for lb in labels.values() if lb in by_label]
+    order = sorted(by_label) if labels is None else list(labels.values())
+    entry_of = {lb: e for e, lb in (labels or {}).items()}
     answered = [r for r in rows if r["guess"] is not None]
     bots = [r for r in answered if r["truth_kind"] == "bot"]
     people = [r for r in answered if r["truth_kind"] == "human"]
     opps = []
     for lb in order:
+        if lb not in by_label:  # scheduled but never played (stopped early): still revealed
+            e = entry_of[lb]
+            kind = "human" if e == PERSON else "bot"
+            opps.append(OpponentSummary(lb, kind, "" if e == PERSON else e, 0, 0, 0, 0, 0, 0,
+                                        share(0, 0) if kind == "bot" else None, share(0, 0)))
+            continue
         rs = by_label[lb]
         ans = [r for r in rs if r["guess"] is not None]
         kind = rs[0]["truth_kind"]
@@ -401,6 +425,6 @@ def summary_markdown(s: BlindSummary, label=short_name) -> str:
     lines += [f"All answers right: {s.accuracy.text()}", "",
               "| opponent | was | rounds | W-D-L | said human |", "|---|---|---|---|---|"]
     for o in s.opponents:
-        was = f"person ({o.truth_name})" if o.truth_kind == "human" else label(o.truth_name)
+        was = (f"person ({o.truth_name})" if o.truth_name else "person") if o.truth_kind == "human" else label(o.truth_name)
         lines.append(f"| {o.label} | {was} | {o.rounds} | {o.wins}-{o.draws}-{o.losses} | {o.said_human} of {o.answered} |")
     return "\n".join(lines)

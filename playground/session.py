@@ -581,6 +581,8 @@ class Session:
         with self.lock:
             self._drain()
             self._abandon_round()
+            if self.blind is not None:  # the tab went away mid-session: stored as abandoned
+                self.blind.close("abandoned")
             self.closed = True
 
     # ------------------------------------------------------------------ the tick
@@ -797,6 +799,7 @@ class Session:
         if self.store is None:
             return
         cause = self.arena.end_cause or ("abandoned" if outcome == "abandoned" else "")
+        gids = []
         for i, seat in enumerate(self.seats):
             if seat.kind != "pilot":
                 continue
@@ -810,10 +813,16 @@ class Session:
                     match_id=self.match_id, source="ui",
                 )
                 self.rounds_recorded += 1
+                gids.append(gid)
                 if i == 0:
                     self.last_game_id = gid
             except Exception as exc:  # the match goes on even if the database is unhappy
                 self._emit("error", message=f"could not record the round: {exc}")
+        if self.blind is not None:  # every row of a blind round is flagged, abandoned ones and the person's too
+            try:
+                self.blind.link_games(gids)
+            except Exception as exc:
+                self._emit("error", message=f"could not flag the round as blind: {exc}")
 
     # ------------------------------------------------------------------ reading
     def round_wins(self) -> tuple[int, int]:

@@ -96,7 +96,9 @@ CREATE TABLE IF NOT EXISTS blind_sessions (
     rounds_per_opponent INTEGER NOT NULL,
     reveal TEXT NOT NULL,
     schedule TEXT NOT NULL,
-    created_at REAL NOT NULL
+    created_at REAL NOT NULL,
+    ended_at REAL,
+    state TEXT CHECK (state IS NULL OR state IN ('complete', 'stopped', 'abandoned'))
 );
 CREATE TABLE IF NOT EXISTS blind_rounds (
     id INTEGER PRIMARY KEY,
@@ -113,7 +115,17 @@ CREATE TABLE IF NOT EXISTS blind_rounds (
     answered_at REAL,
     UNIQUE (blind_id, round)
 );
+CREATE TABLE IF NOT EXISTS blind_games (
+    blind_id TEXT NOT NULL REFERENCES blind_sessions(id),
+    game_id INTEGER NOT NULL REFERENCES games(id),
+    PRIMARY KEY (blind_id, game_id)
+);
 """
+# columns added after a table first shipped: (table, column, declaration), added to older files on open
+_ADDED_COLUMNS = (
+    ("blind_sessions", "ended_at", "REAL"),
+    ("blind_sessions", "state", "TEXT CHECK (state IS NULL OR state IN ('complete', 'stopped', 'abandoned'))"),
+)
 
 
 class StoreError(Exception):
@@ -192,6 +204,9 @@ class Store:
                 for stmt in _SCHEMA.split(";"):
                     if stmt.strip():
                         self._conn.execute(stmt)
+                for table, column, decl in _ADDED_COLUMNS:  # CREATE IF NOT EXISTS keeps an older table as it was
+                    if column not in {r[1] for r in self._conn.execute(f"PRAGMA table_info({table})")}:
+                        self._conn.execute(f"ALTER TABLE {table} ADD COLUMN {column} {decl}")
                 if version < SCHEMA_VERSION:
                     self._conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         except StoreError:
@@ -521,9 +536,25 @@ class Store:
             r["reveal"], r["schedule"] = json.loads(r["reveal"]), json.loads(r["schedule"])
         return rows
 
+    def link_blind_games(self, blind_id: str, game_ids: Iterable[int]) -> None:
+        """Flag ``games`` rows as played in a blind session: every row it writes (each person's,
+        abandoned rounds too), not only the finished rounds ``blind_rounds`` links."""
+        with self._tx():
+            self._conn.executemany("INSERT OR IGNORE INTO blind_games (blind_id, game_id) VALUES (?, ?)",
+                          [(blind_id, int(g)) for g in game_ids])
+
+    def end_blind_session(self, blind_id: str, state: str) -> None:
+        """How a blind session ended ('complete'|'stopped'|'abandoned'); the first end counts."""
+        if state not in ("complete", "stopped", "abandoned"):
+            raise ValueError(f"a blind session ends complete, stopped or abandoned; got {state!r}")
+        with self._tx():
+            self._conn.execute("UPDATE blind_sessions SET state = ?, ended_at = ? WHERE id = ? AND state IS NULL",
+                      (state, time.time(), blind_id))
+
     def blind_game_ids(self) -> set[int]:
         """Ids of the ``games`` rows played in a blind session."""
-        return {g for (g,) in self._query("SELECT game_id FROM blind_rounds WHERE game_id IS NOT NULL")}
+        return {g for (g,) in self._query(
+            "SELECT game_id FROM blind_rounds WHERE game_id IS NOT NULL UNION SELECT game_id FROM blind_games")}
 
     def _dicts(self, sql: str, params: tuple = ()) -> list[dict]:
         with self._lock:

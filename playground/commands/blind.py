@@ -88,10 +88,11 @@ def run_report(args: argparse.Namespace) -> int:
         s, summ = o["session"], o["summary"]
         when = dt.datetime.fromtimestamp(s["created_at"]).strftime("%Y-%m-%d %H:%M")
         print(f"blind session {s['id'][:8]}  {when}  {s['player']} in {s['arena']}, "
-              f"{summ.rounds}/{len(s['schedule'])} rounds played, {summ.answered} answered (seed {s['seed']})")
+              f"{summ.rounds}/{len(s['schedule'])} rounds played, {summ.answered} answered, "
+              f"{s.get('state') or 'not ended'} (seed {s['seed']})")
         _print_shares(summ)
         for op in summ.opponents:
-            was = f"person {op.truth_name}" if op.truth_kind == "human" else short_name(op.truth_name)
+            was = f"person {op.truth_name}".strip() if op.truth_kind == "human" else short_name(op.truth_name)
             print(f"    {op.label:<11} was {was:<24} rounds {op.rounds:3d}  W-D-L {op.wins}-{op.draws}-{op.losses}"
                   f"  said human {op.said_human} of {op.answered}")
         if args.session:

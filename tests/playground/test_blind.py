@@ -570,3 +570,80 @@ def test_panel_start_is_refused_while_a_replay_is_open(tab, store):
     tab.blind_panel.start()
     tab.session.tick()
     assert tab.session.blind is None and store.blind_sessions() == [] and tab.notes[-1][0] == "Cannot start"
+
+
+def _state(store, run):
+    return next((s["state"], s["ended_at"] is not None) for s in store.blind_sessions() if s["id"] == run.id)
+
+
+def test_every_games_row_of_a_blind_session_is_flagged_abandoned_and_the_persons_own_too(store):
+    s, _ = _session(store)
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "bob")
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
+    s.stop_blind()  # the round in play is abandoned
+    s.tick()
+    blind_rows = [g for g in store.games() if g["id"] in store.blind_game_ids()]
+    assert blind_rows and all(g["outcome"] == "abandoned" for g in blind_rows)
+    assert run.plan[0] == PERSON  # (seed 0) so bob's own row (seat 1) is flagged as well as ann's
+    assert sorted(g["a_name"] for g in blind_rows) == ["ann", "bob"]
+    assert _state(store, run) == ("stopped", True)
+    _tick_until(s, lambda: len(s.round_results) > 0)  # later ordinary rounds are not blind
+    assert len(store.games()) > len(blind_rows) and store.blind_game_ids() == {g["id"] for g in blind_rows}
+
+
+def test_a_session_ends_complete_stopped_or_abandoned(store):
+    s, _ = _session(store)
+    done = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    s.start_blind(done)
+    assert _state(store, done) == (None, False)
+    _tick_until(s, lambda: done.complete)
+    assert _state(store, done) == ("complete", True)
+    s.rematch()
+    gone = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=1)
+    s.start_blind(gone)
+    _tick_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
+    s.close()  # the tab went away
+    assert _state(store, gone) == ("abandoned", True)
+    assert any(g["outcome"] == "abandoned" for g in store.games() if g["id"] in store.blind_game_ids())
+
+
+def test_the_reveal_of_a_stopped_session_names_opponents_never_played(tmp_path, capsys):
+    from playground.cli import main
+
+    db = tmp_path / "stop.sqlite3"
+    with Store(db) as st:
+        run = BlindRun(["random", "heuristic:1", PERSON], 1, arena="tank", player="ann", store=st, seed=3)
+        if run.plan[0] == PERSON:
+            run.guest = (None, "bob")
+        run.finish_round(outcome="win", player="ann", game_id=None)
+        run.close()
+        first = run.plan[0]
+    assert main(["blind", "report", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "1/3 rounds played, 0 answered, stopped" in out
+    for e in ("random", "heuristic:1"):
+        assert f"was {e}" in out
+    assert "was person " in out
+    assert out.count("rounds   0") == 2 and first in out
+
+
+def test_an_older_store_gets_the_new_blind_columns_on_open(tmp_path):
+    import sqlite3
+
+    db = tmp_path / "old.sqlite3"
+    con = sqlite3.connect(db)  # blind_sessions as the first blind release wrote it
+    con.execute("CREATE TABLE blind_sessions (id TEXT PRIMARY KEY, player TEXT NOT NULL, arena TEXT NOT NULL,"
+                " seed INTEGER NOT NULL, rounds_per_opponent INTEGER NOT NULL, reveal TEXT NOT NULL,"
+                " schedule TEXT NOT NULL, created_at REAL NOT NULL)")
+    con.execute("INSERT INTO blind_sessions VALUES ('old', 'ann', 'tank', 1, 1, '{}', '[]', 0)")
+    con.execute("PRAGMA user_version = 1")
+    con.commit()
+    con.close()
+    with Store(db) as st:
+        st.end_blind_session("old", "stopped")
+        assert [(s["id"], s["state"]) for s in st.blind_sessions()] == [("old", "stopped")]
+        with pytest.raises(ValueError, match="complete, stopped or abandoned"):
+            st.end_blind_session("old", "finished")
