@@ -35,6 +35,7 @@ Answers and the summary
 from __future__ import annotations
 
 import random
+import re
 import secrets
 import threading
 import uuid
@@ -206,14 +207,30 @@ class BlindRun:
         return sorted({n for n in out if n}, key=len, reverse=True)
 
     def scrub(self, text: str) -> str:
-        """``text`` with every hidden opponent's name replaced by its label (for messages)."""
+        """``text`` with every hidden opponent's name replaced by its label (for messages).
+
+        Whole names only (``heuristic:1`` is not touched inside ``heuristic:12`` or a path); a
+        name two entries share (two checkpoints with one file name) becomes "a hidden
+        opponent"; the person's name is left alone when it is the player's own (every message
+        about the player would otherwise name them by the person's label)."""
+        owners: dict[str, set[str]] = {}
         for e in self.labels:
             if e != PERSON:
-                for n in sorted({e, short_name(e), self.policies[e].spec, short_name(self.policies[e].spec)}, key=len, reverse=True):
-                    text = text.replace(n, self.labels[e])
-        if self.guest is not None and self.guest[1] and PERSON in self.labels:
-            text = text.replace(self.guest[1], self.labels[PERSON])
-        return text
+                for n in {e, short_name(e), self.policies[e].spec, short_name(self.policies[e].spec)}:
+                    owners.setdefault(n, set()).add(self.labels[e])
+        if self.guest is not None and self.guest[1] and PERSON in self.labels and self.guest[1] != self.player:
+            owners.setdefault(self.guest[1], set()).add(self.labels[PERSON])
+        owners = {n: lbs for n, lbs in owners.items() if n}
+        if not owners:
+            return text
+        alternatives = "|".join(re.escape(n) for n in sorted(owners, key=len, reverse=True))
+        pattern = re.compile(rf"(?<![\w:/.])(?:{alternatives})(?![\w:/]|\.\w)")
+
+        def label(m: re.Match) -> str:
+            lbs = owners[m.group(0)]
+            return next(iter(lbs)) if len(lbs) == 1 else "a hidden opponent"
+
+        return pattern.sub(label, text)
 
     def public(self) -> dict:
         """What may be shown while the run is on: nothing that names the opponent."""

@@ -155,7 +155,9 @@ class BlindPanel:
     def _frozen(self) -> tuple:
         """Controls that would end the session or tell who plays (opponent, arena, seat 0, joining)."""
         t = self.tab
-        return (t.opp_box, t.arena_box, t.watch_btn, t.play_btn, t.assist_box, t.join_btn, self.start_btn)
+        boxes = (t.opp_box, t.arena_box, t.watch_btn, t.play_btn, t.assist_box, t.join_btn, self.start_btn)
+        name = getattr(t, "name_box", None)  # renaming mid-session would split its rounds between two players
+        return boxes + ((name,) if name is not None else ())
 
     def _lock_controls(self) -> None:
         tab = self.tab
@@ -250,11 +252,12 @@ class BlindPanel:
                 and run.question is not None and data.get("outcome") != "abandoned"):
             self._ask(run.question)
         elif kind == "blind" and data.get("id") == run.id and data["state"] in ("over", "stopped"):
+            # the reveal reads the store and redraws panels: not under the session lock the loop holds here
             if data["state"] == "stopped":
                 self._close_question()
-                self._reveal(stopped=True)
+                threading.Thread(target=self._reveal, args=(True,), daemon=True).start()
             else:
-                self._maybe_reveal()
+                threading.Thread(target=self._maybe_reveal, daemon=True).start()
 
     def _refresh_panels(self) -> None:
         threading.Thread(target=self.tab.refresh_tallies, daemon=True).start()
@@ -279,10 +282,15 @@ class BlindPanel:
         if run is None or self._revealed or run.closed:
             self._close_question()
             return
+        if run.question != round_number:  # a second click on the same dialog: already taken
+            return
         try:
             run.answer(round_number, guess)
         except (BlindError, ValueError) as exc:
             self.tab.notify("Answer not taken", str(exc), "red")
+        except Exception as exc:  # e.g. the store is locked: the question stays open, answer again
+            self.tab.notify("Answer not stored", f"{exc!r}; answer again", "red")
+            return
         self._close_question()
         self._maybe_reveal()
 
@@ -325,3 +333,6 @@ class BlindPanel:
             close = gui.add_button("Close")
         close.on_click(lambda _e: modal.close())
         self._refresh_panels()
+        render = getattr(self.tab, "_render_demos", None)
+        if render is not None:  # its per-opponent table was dropped while blind
+            render()

@@ -519,6 +519,15 @@ def tab(gui, store):
     return t
 
 
+def _wait(cond, seconds=10.0):
+    import time
+
+    end = time.monotonic() + seconds
+    while not cond():
+        assert time.monotonic() < end, "condition not reached in time"
+        time.sleep(0.01)
+
+
 def _question_open(panel) -> bool:
     return panel._modal is not None and not panel._modal.closed
 
@@ -531,6 +540,7 @@ def test_panel_stop_with_the_question_open_closes_it_and_ordinary_rounds_ask_not
     run = p.run
     s.stop_blind()  # what Stop does while the run is the session's
     s.tick()
+    _wait(lambda: p._revealed and not p.locked)  # the reveal runs off the loop thread
     assert p._revealed and not _question_open(p) and not p.locked
     rounds = len(s.round_results)
     _tick_until(s, lambda: s.phase == "playing")
@@ -647,3 +657,37 @@ def test_an_older_store_gets_the_new_blind_columns_on_open(tmp_path):
         assert [(s["id"], s["state"]) for s in st.blind_sessions()] == [("old", "stopped")]
         with pytest.raises(ValueError, match="complete, stopped or abandoned"):
             st.end_blind_session("old", "finished")
+
+
+def test_scrub_replaces_whole_names_only_and_never_guesses_between_two(store):
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="guest", store=store, seed=0)
+    a, b = run.labels["random"], run.labels["heuristic:1"]
+    assert run.scrub("heuristic:1 beat heuristic:12; random.") == f"{b} beat heuristic:12; {a}."
+    assert run.scrub("models/random.safetensors and randomly") == "models/random.safetensors and randomly"
+    person = BlindRun([PERSON, "random"], 1, arena="tank", player="guest", store=store, seed=0)
+    person.guest = (None, "guest")  # the default name on both tabs: the player's own name stays
+    assert person.scrub("guest: round 1 win") == "guest: round 1 win"
+    person.guest = (None, "bob")
+    assert person.scrub("bob took seat 1") == f"{person.labels[PERSON]} took seat 1"
+
+
+def test_scrub_of_a_name_two_hidden_checkpoints_share(store):
+    class P:
+        def __init__(self, spec):
+            self.spec = spec
+
+    run = BlindRun(["a/net.safetensors", "b/net.safetensors"], 1, arena="tank", player="ann", store=store,
+                   seed=0, policy_factory=lambda spec, arena: P(spec))
+    assert run.scrub("net.safetensors vs you") == "a hidden opponent vs you"  # the short name of both
+    assert run.scrub("a/net.safetensors") == run.labels["a/net.safetensors"]
+
+
+def test_a_second_click_on_an_answer_is_ignored_silently(tab, store):
+    p, s = tab.blind_panel, tab.session
+    p.start()
+    _tick_until(s, lambda: _question_open(p))
+    q = p.run.question
+    p.answer(q, "bot")
+    p.answer(q, "human")  # the double click's second half
+    assert not [n for n in tab.notes if n[0] == "Answer not taken"]
+    assert [r["guess"] for r in store.blind_rounds(p.run.id)] == ["bot"]
