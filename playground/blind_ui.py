@@ -45,6 +45,7 @@ class BlindPanel:
         self._modal = None
         self._asked: int | None = None  # the round the open question is about
         self._starting = False  # a Start click is being handled: a second one is ignored
+        self._opp_before: str | None = None  # the opponent dropdown's value when the session started
         self._lock = threading.Lock()
         self._checks: dict[str, Any] = {}
         gui = tab.client.gui
@@ -162,6 +163,7 @@ class BlindPanel:
     def _lock_controls(self) -> None:
         tab = self.tab
         self.locked = True
+        self._opp_before = tab.opp_box.value  # shown again after the reveal when seat 1 is not a listed bot
         tab.opp_box.options = [HIDDEN]
         tab.opp_box.value = HIDDEN
         for box in self._frozen():
@@ -174,11 +176,16 @@ class BlindPanel:
     def _unlock_controls(self) -> None:
         tab = self.tab
         labels = tab._opponent_labels(tab.session.arena_name)
-        opp = tab.session.seats[1].name
-        current = next((lb for lb, sp in tab._opp_by_label.items() if sp == opp), None)
+        seat = tab.session.seats[1]
+        current = next((lb for lb, sp in tab._opp_by_label.items() if sp == seat.name), None)
+        if current is None and seat.kind == "bot":  # e.g. a checkpoint outside the listed folders
+            current = short_name(seat.name)
+            tab._opp_by_label[current] = seat.name
+            labels = [*labels, current]
+        if current is None:  # a person is in seat 1: the dropdown shows the bot from before
+            current = self._opp_before if self._opp_before in labels else labels[0]
         tab.opp_box.options = labels
-        if current is not None:
-            tab.opp_box.value = current
+        tab.opp_box.value = current
         self.locked = False
         for box in self._frozen():
             box.disabled = False

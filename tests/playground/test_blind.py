@@ -691,3 +691,18 @@ def test_a_second_click_on_an_answer_is_ignored_silently(tab, store):
     p.answer(q, "human")  # the double click's second half
     assert not [n for n in tab.notes if n[0] == "Answer not taken"]
     assert [r["guess"] for r in store.blind_rounds(p.run.id)] == ["bot"]
+
+
+def test_after_the_reveal_with_a_friend_in_seat_1_the_dropdown_shows_the_bot_from_before(tab, store):
+    p, s = tab.blind_panel, tab.session
+    tab.opp_box.value = "heuristic:1"
+    s.seat_remote_pilot(PilotInput(KeyMap("tank", arena_class("tank").controller)), "bob")
+    s.tick()
+    p.start()
+    s.tick()
+    assert tab.opp_box.value == "?"
+    s.stop_blind()
+    s.tick()
+    _wait(lambda: not p.locked)
+    assert s.seats[1].kind == "pilot"  # the friend is still joined: human vs human again
+    assert tab.opp_box.value == "heuristic:1" and "?" not in tab.opp_box.options
