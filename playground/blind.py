@@ -26,8 +26,10 @@ Answers and the summary
     player is asked "Human or bot?". Every finished round is stored (``Store.record_blind_round``)
     with the truth, the label, the player, the round number and the ``games`` row of the
     round itself, which is recorded as usual under the true opponent, so tallies and the
-    ladder stay real; the link from ``blind_rounds`` to ``games`` is what flags a game as
-    blind. ``summarize`` reports the share of answered bot rounds in which the bot was taken
+    ladder stay real; ``blind_games`` (and the link from ``blind_rounds``) is what flags a
+    game as blind, abandoned ones included. A run ends ``complete`` (the schedule played),
+    ``stopped`` (``close``: the open question goes and no answer is taken any more) or
+    ``abandoned`` (the tab went away); the store keeps which. ``summarize`` reports the share of answered bot rounds in which the bot was taken
     for a person, with its Wilson 95 % interval (``agents.evaluation.wilson``), overall and
     per opponent, and the accuracy on person rounds when there were any.
 """

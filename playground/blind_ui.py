@@ -15,6 +15,11 @@ session runs in its own match, nothing it shows names the opponent:
   "Bot drives me" controls are disabled until the session ends;
 * the Demonstrations panel drops its per-opponent table (``active``).
 
+The question is asked only while the run is the session's own (a stopped run asks nothing
+and takes no late answer). When the schedule is done but its last answer is not given, Stop
+reveals at once and Rematch is refused (``refuses_rematch``), since the new match would still
+be masked. Start is refused while a replay is open and ignores a second click.
+
 The schedule, the storage and the statistics are ``playground.blind``'s; the session side
 (who sits in seat 1, waiting for the answer) is ``Session.start_blind``.
 """

@@ -27,8 +27,11 @@ before every round (a bot of its schedule, or the joined person's pilot), every 
 round is played (no early end on a majority), the next round waits while the run says so
 (an unanswered "human or bot?", a person round with nobody joined), and events carry no
 opponent names. When the schedule is done the opponent from before comes back; a command
-that changes who plays (opponent, arena, spectating, a friend joining outside
-``blind_guest``) ends the blind session first.
+that changes who plays (opponent, arena, spectating, ``seat_remote_pilot``) ends the blind
+session first. A tab joining or leaving goes through ``blind_guest``, which decides on the
+loop thread whether a run is on (it may start or end in the same tick). One run at a time:
+a second ``start_blind`` is refused. Every ``games`` row written while a run is on is
+flagged blind (``BlindRun.link_games``); a stop ends it "stopped", ``close`` "abandoned".
 
 Everything that changes the match from outside (GUI callbacks, other threads) goes through
 the command queue and is applied at the start of the next tick under the session lock.

@@ -12,11 +12,15 @@ Schema (``PRAGMA user_version`` = ``SCHEMA_VERSION``)
                   the seat A sat in, outcome **from A's view** ('win'|'draw'|'loss'|'abandoned'),
                   seed, physics steps, end cause, source ('ui'|'eval'|'tournament'), time.
     ``blind_sessions``  a blind session (``playground.blind``): player, arena, seed, rounds per
-                  opponent, the reveal (label -> true entry, JSON) and the schedule (JSON list)
+                  opponent, the reveal (label -> true entry, JSON), the schedule (JSON list) and
+                  how it ended: ``state`` 'complete'|'stopped'|'abandoned' and ``ended_at``
+                  (NULL while it runs, or if the process died; added to older files on open)
     ``blind_rounds``    one row per finished blind round: the label shown, the truth (kind
                   'bot'|'human' and name), the ``games`` row of the round (which flags that
                   game as blind), the outcome and the player's guess ('human'|'bot', NULL
                   until answered)
+    ``blind_games``     every ``games`` row written during a blind session (abandoned rounds and
+                  each person's own row too), so "played blind" is a join, whatever the outcome
 
 A tally for (X, arena, Y) counts games where X was side A against Y and, flipped, games
 where Y was side A against X. Names are matched as given, whatever their kind.
