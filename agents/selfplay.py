@@ -335,9 +335,9 @@ def export_tensors(layers: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, np.
 class TableDemonstrator:
     """A scripted policy played through the arena's action table (what the learner can do).
 
-    Sumo: the shove row when the script shoves and the shove would land, else the
-    compass row nearest the script's force (idle when it barely pushes). Other
-    arenas: ``ActionTable.nearest``.
+    Sumo: the compass row nearest the script's force (idle when it barely pushes),
+    in its shove-held variant (rows 10..17, or the bare shove row) whenever the
+    script holds shove. Other arenas: ``ActionTable.nearest``.
     """
 
     def __init__(self, spec: str, arena: str):
@@ -354,12 +354,11 @@ class TableDemonstrator:
         c = np.asarray(self.inner.act(obs), np.float32)
         if self.arena != "sumo":
             return self.cls.actions.nearest(c)
-        f = self.cls.features.index
-        if c[2] > 0.5 and obs[f["in_reach"]] > 0.5 and obs[f["self_shove_cooldown"]] == 0.0:
-            return 9
+        shove = c[2] > 0.5
         if math.hypot(float(c[0]), float(c[1])) < 0.3:
-            return 8
-        return int(np.argmax(self.table[:8, 0] * c[0] + self.table[:8, 1] * c[1]))
+            return 9 if shove else 8
+        row = int(np.argmax(self.table[:8, 0] * c[0] + self.table[:8, 1] * c[1]))
+        return row + 10 if shove else row
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         return self.table[self.index(obs)]

@@ -7,6 +7,8 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
 - ``PATH.safetensors`` or ``dqn:PATH``   a trained checkpoint, acting greedily
 - ``bc:PATH`` / ``distilled:PATH``       an imitation checkpoint, sampling its softmax
 - ``markov:PATH.json``                   a Markov ensemble + rules (seed 000_…)
+- ``sb3:PATH.zip``                       a Stable-Baselines3 PPO / DQN / RecurrentPPO file,
+  acting greedily; read without unpickling (``agents.sb3_policy``)
 
 Other kinds (checkpoints, Stable-Baselines3 files, Markov ensembles) register a
 factory in ``SPEC_KINDS`` under their prefix.
@@ -77,6 +79,7 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "bc": _lazy("agents.bc:sampling_policy_from_spec"),  # bc:PATH, a behavioural clone, sampled
     "distilled": _lazy("agents.bc:sampling_policy_from_spec"),  # distilled:PATH, the 000_ DNN, sampled
     "markov": _lazy("agents.markov:markov_policy_from_spec"),  # markov:PATH.json, ensemble + rules
+    "sb3": _lazy("agents.sb3_policy:sb3_policy_from_spec"),  # sb3:PATH.zip, a Stable-Baselines3 model file
 }
 CHECKPOINT_SUFFIX = ".safetensors"
 

@@ -14,7 +14,10 @@ Controller
     length 1); button ``shove``.
 
 Action table
-    the 8 compass force directions, idle, and shove.
+    the 8 compass force directions, idle, shove, then the 8 compass directions
+    with shove held (18 rows; version 2 added the last 8). A scripted pilot pushes
+    and holds shove at once while closing in, so its shove lands on the first
+    touch; a table pilot without those rows had to stop driving to shove.
 
 Observation
     ``FEATURES`` below, all egocentric (seat 1 sees the platform rotated by 180
@@ -86,7 +89,9 @@ _COMPASS = (
 ACTIONS = ActionTable(
     CONTROLLER,
     [(f"push_{n}", {"force_x": x, "force_y": y}) for n, x, y in _COMPASS]
-    + [("idle", {}), ("shove", {"shove": 1.0})],
+    + [("idle", {}), ("shove", {"shove": 1.0})]
+    # push and hold shove together (rows 10..17, version 2): rows 0..9 keep their indices
+    + [(f"push_{n}_shove", {"force_x": x, "force_y": y, "shove": 1.0}) for n, x, y in _COMPASS],
 )
 FEATURES = FeatureSpec(
     [
@@ -127,7 +132,7 @@ class Ball:
 
 class SumoArena(Arena):
     name = "sumo"
-    version = 1
+    version = 2  # 2: the action table grew the 8 push-and-shove rows
     controller = CONTROLLER
     actions = ACTIONS
     features = FEATURES

@@ -212,13 +212,30 @@ def test_simultaneous_shoves_both_land():
     assert v0.y == pytest.approx(-expected, rel=0.05) and v1.y == pytest.approx(expected, rel=0.05)
 
 
-def test_action_table_is_compass_idle_and_shove():
-    assert len(ACTIONS) == 10 and ACTIONS.names[-2:] == ("idle", "shove")
+def test_action_table_is_compass_idle_shove_and_compass_with_shove():
+    assert len(ACTIONS) == 18 and ACTIONS.names[8:10] == ("idle", "shove")
     forces = ACTIONS.table[:8, :2]
     assert np.allclose(np.linalg.norm(forces, axis=1), 1.0)
     angles = {round(math.degrees(math.atan2(y, x))) % 360 for x, y in forces}
     assert angles == set(range(0, 360, 45))
+    assert np.all(ACTIONS.table[:8, 2] == 0.0)
     assert np.all(ACTIONS.table[8] == 0.0) and ACTIONS.table[9].tolist() == [0.0, 0.0, 1.0]
+    # rows 10..17: the same compass pushes with shove held, in the same order
+    assert np.array_equal(ACTIONS.table[10:, :2], forces) and np.all(ACTIONS.table[10:, 2] == 1.0)
+    assert ACTIONS.names[10:] == tuple(n + "_shove" for n in ACTIONS.names[:8])
+
+
+def test_push_and_shove_row_lands_the_shove_while_driving():
+    recoil = {}
+    for row in (9, 10):  # shove alone, then push_n_shove: toward the rival with shove held
+        a = SumoArena()
+        a.reset(10)
+        _place(a, (0.0, -0.5), (0.0, 0.5))
+        events = a.step(ACTIONS.controls(row), IDLE)
+        assert [(e.kind, e.seat) for e in events] == [("hit", 0)]
+        recoil[row] = a.balls[0].body.velocity.y
+    # both recoil south, but the driving shover keeps pushing north through the shove
+    assert recoil[9] < recoil[10] < 0.0
 
 
 def test_balls_roll_to_a_stop():

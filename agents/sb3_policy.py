@@ -1,0 +1,258 @@
+"""``sb3:PATH.zip``: a Stable-Baselines3 model file as a policy, loaded without unpickling.
+
+An SB3 ``.zip`` (``model.save``) holds ``policy.pth`` (the network's state dict,
+plain tensors) and ``data``, a JSON document in which every value that JSON cannot
+hold (the policy class, the spaces, ``policy_kwargs`` with its activation class,
+the schedules) is a base64 cloudpickle blob. ``PPO.load`` unpickles those blobs,
+which can run any code the file's author chose. This loader never does:
+
+- ``policy.pth`` is read with ``torch.load(weights_only=True)`` (tensors only);
+- of ``data`` it reads only the readable descriptions SB3 writes beside each blob
+  (the policy class's name, ``net_arch``, the activation's class name, the spaces'
+  type, shape, bounds and size) and ignores the blobs;
+- the network is rebuilt from an allow-list of SB3 policy classes and torch
+  activations with the *arena's* own spaces, and the weights must fit it exactly.
+
+Accepted: ``MlpPolicy`` files of PPO / A2C (``ActorCriticPolicy``), DQN
+(``DQNPolicy``) and sb3-contrib's RecurrentPPO (``MlpLstmPolicy``,
+``RecurrentActorCriticPolicy``), trained on the arena's discrete action table.
+A file for other observations (another arena or feature set) or another action
+space is refused with a message that names the mismatch. The policy acts
+greedily (the most likely action / highest Q); a recurrent policy keeps its LSTM
+state in the policy object and clears it on ``reset``.
+"""
+
+from __future__ import annotations
+
+import ast
+import io
+import json
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from agents.specs import PolicySpecError
+from envs.registry import arena_class
+
+# SB3 policy class name -> (module, algorithm family)
+POLICY_CLASSES = {
+    "ActorCriticPolicy": ("stable_baselines3.common.policies", "actor-critic"),
+    "DQNPolicy": ("stable_baselines3.dqn.policies", "dqn"),
+    "RecurrentActorCriticPolicy": ("sb3_contrib.common.recurrent.policies", "recurrent"),
+}
+# the activations the numpy forward pass knows
+ACTIVATIONS = {"ReLU": lambda h: np.maximum(h, 0.0, out=h), "Tanh": lambda h: np.tanh(h, out=h)}
+# policy_kwargs keys rebuilt from their readable (literal) form
+LITERAL_KWARGS = (
+    "net_arch", "ortho_init", "lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm",
+    "share_features_extractor", "normalize_images", "log_std_init", "squash_output", "use_expln",
+    "full_std", "use_sde",
+)
+
+
+class SB3FileError(PolicySpecError):
+    """An ``sb3:`` file that cannot be played here (unreadable, other arena, unsupported)."""
+
+
+def _literal(text: str, where: str, key: str):
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        raise SB3FileError(f"{where}: cannot read {key} = {text!r} (only literal values are accepted)") from None
+
+
+def _class_name(entry: dict, where: str) -> str:
+    """The SB3 policy class named by the readable part of a serialized ``policy_class``."""
+    init = str(entry.get("__init__", ""))
+    m = re.match(r"<function (\w+)\.__init__", init)
+    if not m:
+        raise SB3FileError(f"{where}: policy class not recognised ({init[:60]!r})")
+    return m.group(1)
+
+
+def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
+    """(readable data, policy state dict) of an SB3 model file, refusing what is not one."""
+    import torch
+
+    p = Path(path)
+    where = f"sb3 file {str(p)!r}"
+    if not p.is_file():
+        raise SB3FileError(f"{where}: no such file")
+    if not zipfile.is_zipfile(p):
+        raise SB3FileError(f"{where}: not a zip archive (a Stable-Baselines3 model.save file is one)")
+    with zipfile.ZipFile(p) as z:
+        names = set(z.namelist())
+        missing = [n for n in ("data", "policy.pth") if n not in names]
+        if missing:
+            raise SB3FileError(f"{where}: not a Stable-Baselines3 model file (no {', '.join(missing)} inside)")
+        try:
+            data = json.loads(z.read("data"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise SB3FileError(f"{where}: its 'data' entry is not JSON ({exc})") from None
+        try:
+            # weights_only: tensors and plain containers, nothing that can run code
+            state = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu", weights_only=True)
+        except Exception as exc:  # noqa: BLE001 - any unreadable weights file is the same refusal
+            raise SB3FileError(f"{where}: cannot read policy.pth as plain tensors ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data, dict) or not isinstance(state, dict):
+        raise SB3FileError(f"{where}: unexpected layout of data / policy.pth")
+    return data, state
+
+
+def check_spaces(data: dict, arena: str, where: str) -> None:
+    """Refuse a file whose observation or action space is not the arena's."""
+    cls = arena_class(arena)
+    obs, act = data.get("observation_space") or {}, data.get("action_space") or {}
+    n_feat, n_act = len(cls.features), len(cls.actions)
+    if "Box" not in str(obs.get(":type:", "")):
+        raise SB3FileError(f"{where}: observation space {obs.get(':type:')!r} is not a Box of {arena}'s {n_feat} features")
+    shape = tuple(_literal(str(obs.get("_shape", "None")), where, "observation_space shape") or ())
+    if shape != (n_feat,):
+        raise SB3FileError(
+            f"{where}: observation shape {shape} does not match {arena}'s {n_feat} features "
+            f"(trained on another arena or feature set?)"
+        )
+    for bound, want in (("low", cls.features.low), ("high", cls.features.high)):
+        text = str(obs.get(bound, ""))
+        try:
+            got = np.array(text.strip("[]").split(), np.float32)
+        except ValueError:
+            got = None
+        if got is None or got.shape != want.shape or not np.allclose(got, want):
+            raise SB3FileError(f"{where}: observation {bound} bounds differ from {arena}'s features (another feature set?)")
+    if "Discrete" not in str(act.get(":type:", "")):
+        raise SB3FileError(
+            f"{where}: action space {act.get(':type:')!r} is not Discrete: only files trained on "
+            f"{arena}'s {n_act}-row action table can play"
+        )
+    n = _literal(str(act.get("n", "None")), where, "action_space n")
+    start = _literal(str(act.get("start", "0")), where, "action_space start")
+    if n != n_act or start != 0:
+        raise SB3FileError(f"{where}: action space Discrete({n}) does not match {arena}'s {n_act}-row action table")
+
+
+def _policy_kwargs(data: dict, where: str) -> dict:
+    import torch
+
+    raw = data.get("policy_kwargs") or {}
+    if not isinstance(raw, dict):
+        raise SB3FileError(f"{where}: unreadable policy_kwargs")
+    serialized = ":serialized:" in raw
+    kwargs = {}
+    for key, value in raw.items():
+        if key.startswith(":"):
+            continue
+        if key == "activation_fn":
+            name = str(value).rsplit(".", 1)[-1].rstrip("'>")
+            if name not in ACTIVATIONS:
+                raise SB3FileError(f"{where}: activation {value!r} not supported (known: {', '.join(ACTIVATIONS)})")
+            kwargs[key] = getattr(torch.nn, name)
+        elif key in LITERAL_KWARGS:
+            kwargs[key] = _literal(str(value), where, key) if serialized else value
+        elif key == "optimizer_class" and "Adam" in str(value):
+            continue  # not needed to act
+        else:
+            raise SB3FileError(f"{where}: policy_kwargs {key!r} is not supported by the safe loader")
+    return kwargs
+
+
+def _sigmoid(v: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-v))
+
+
+def _linear_stack(modules, where: str) -> list[tuple[np.ndarray, np.ndarray, str | None]]:
+    """(weight[in, out], bias, activation after it) of a run of Linear / activation modules."""
+    import torch
+
+    layers: list = []
+    for m in modules:
+        if isinstance(m, torch.nn.Linear):
+            layers.append([m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy(), None])
+        elif type(m).__name__ in ACTIVATIONS and layers:
+            layers[-1][2] = type(m).__name__
+        elif not isinstance(m, (torch.nn.Flatten, torch.nn.Identity)):
+            raise SB3FileError(f"{where}: layer {type(m).__name__} not supported")
+    return [tuple(layer) for layer in layers]
+
+
+class SB3Policy:
+    """A rebuilt SB3 policy's actor acting greedily on one seat's observation.
+
+    The weights are copied out of the rebuilt torch policy and run in numpy (a
+    batch-1 torch call costs ~50-70 us, the numpy pass a fraction of that). A
+    recurrent actor keeps its LSTM (h, c) here, zeroed by ``reset``.
+    """
+
+    def __init__(self, path: str | Path, arena: str, spec: str | None = None):
+        import importlib
+
+        from gymnasium import spaces
+
+        where = f"sb3 file {str(path)!r}"
+        data, state = read_sb3_zip(path)
+        check_spaces(data, arena, where)
+        name = _class_name(data.get("policy_class") or {}, where)
+        if name not in POLICY_CLASSES:
+            raise SB3FileError(f"{where}: policy class {name} not supported (known: {', '.join(POLICY_CLASSES)})")
+        module, self.family = POLICY_CLASSES[name]
+        policy_cls = getattr(importlib.import_module(module), name)
+        cls = arena_class(arena)
+        obs_space = spaces.Box(cls.features.low, cls.features.high, dtype=np.float32)
+        act_space = spaces.Discrete(len(cls.actions))
+        kwargs = _policy_kwargs(data, where)
+        try:
+            policy = policy_cls(obs_space, act_space, lambda _: 0.0, **kwargs)
+            policy.load_state_dict(state, strict=True)
+        except (RuntimeError, TypeError, ValueError) as exc:
+            first = str(exc).strip().splitlines()[0]
+            raise SB3FileError(f"{where}: the weights do not fit a {name} with {kwargs or 'default settings'} ({first})") from None
+        self.lstm: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (W_ih^T, W_hh^T, b) per layer
+        if self.family == "dqn":
+            self.layers = _linear_stack(policy.q_net.q_net, where)
+        else:
+            self.layers = _linear_stack([*policy.mlp_extractor.policy_net, policy.action_net], where)
+        if self.family == "recurrent":
+            lstm = policy.lstm_actor
+            for k in range(lstm.num_layers):
+                w_ih = getattr(lstm, f"weight_ih_l{k}").detach().numpy().T.copy()
+                w_hh = getattr(lstm, f"weight_hh_l{k}").detach().numpy().T.copy()
+                b = (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach().numpy().copy()
+                self.lstm.append((w_ih, w_hh, b))
+            self.hidden_size = lstm.hidden_size
+        self.spec = spec or f"sb3:{path}"
+        self.table = cls.actions.table
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        # a new episode starts from a zero LSTM state, as SB3 does on episode_start
+        self.h = [np.zeros(self.hidden_size, np.float32) for _ in self.lstm] if self.lstm else []
+        self.c = [np.zeros(self.hidden_size, np.float32) for _ in self.lstm] if self.lstm else []
+
+    def logits(self, observation: np.ndarray) -> np.ndarray:
+        x = np.asarray(observation, np.float32)
+        for k, (w_ih, w_hh, b) in enumerate(self.lstm):
+            g = x @ w_ih + self.h[k] @ w_hh + b  # torch's gate order: input, forget, cell, output
+            i, f, c, o = np.split(g, 4)
+            self.c[k] = _sigmoid(f) * self.c[k] + _sigmoid(i) * np.tanh(c)
+            self.h[k] = _sigmoid(o) * np.tanh(self.c[k])
+            x = self.h[k]
+        for w, b, act in self.layers:
+            x = x @ w + b
+            if act:
+                x = ACTIVATIONS[act](x)
+        return x
+
+    def index(self, observation: np.ndarray) -> int:
+        return int(np.argmax(self.logits(observation)))
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.table[self.index(observation)]
+
+
+def sb3_policy_from_spec(arena: str, arg: str | None, spec: str) -> SB3Policy:
+    """``SPEC_KINDS`` factory for ``sb3:PATH.zip``."""
+    if not arg:
+        raise SB3FileError(f"{spec!r}: give a Stable-Baselines3 model file, e.g. sb3:runs/sumo_lstm.zip")
+    return SB3Policy(arg, arena, spec=spec)

@@ -1,0 +1,134 @@
+"""``sb3:PATH.zip``: real SB3 files load without unpickling, act like SB3, and bad ones are refused."""
+
+from __future__ import annotations
+
+import base64
+import json
+import pickle
+import zipfile
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("sb3_contrib")
+
+import torch  # noqa: E402
+from sb3_contrib import RecurrentPPO  # noqa: E402
+from stable_baselines3 import DQN, PPO  # noqa: E402
+
+from agents.gym_env import SingleSeatEnv  # noqa: E402
+from agents.play import play_pair  # noqa: E402
+from agents.sb3_policy import SB3FileError  # noqa: E402
+from agents.specs import PolicySpecError, make_policy  # noqa: E402
+
+TINY = {"net_arch": [16, 16], "activation_fn": torch.nn.ReLU}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sb3")
+    env = SingleSeatEnv("sumo", "random")
+    out = {}
+    for name, model in {
+        "ppo": PPO("MlpPolicy", env, n_steps=32, batch_size=32, policy_kwargs=TINY, seed=0, device="cpu"),
+        "dqn": DQN("MlpPolicy", env, policy_kwargs=TINY, seed=0, device="cpu"),
+        "lstm": RecurrentPPO("MlpLstmPolicy", env, n_steps=32, batch_size=32, seed=0, device="cpu",
+                             policy_kwargs={"net_arch": [16], "lstm_hidden_size": 16}),
+        "tank": PPO("MlpPolicy", SingleSeatEnv("tank", "random"), n_steps=32, batch_size=32, policy_kwargs=TINY, device="cpu"),
+        "continuous": PPO("MlpPolicy", SingleSeatEnv("sumo", "random", action_mode="continuous"), n_steps=32,
+                          batch_size=32, policy_kwargs=TINY, device="cpu"),
+    }.items():
+        out[name] = d / f"{name}.zip"
+        model.save(out[name])
+    return out
+
+
+@pytest.mark.parametrize("kind, algo", [("ppo", PPO), ("dqn", DQN), ("lstm", RecurrentPPO)])
+def test_acts_like_sb3_own_greedy_predict(files, kind, algo):
+    ours = make_policy(f"sb3:{files[kind]}", "sumo")
+    model = algo.load(files[kind], device="cpu")  # SB3's own (pickle-reading) loader as the reference
+    obs = np.random.default_rng(1).uniform(-1, 1, (40, 23)).astype(np.float32)
+    for episode in range(2):  # the LSTM state must restart with the episode
+        ours.reset(episode)
+        state, start = None, np.ones(1, bool)
+        for o in obs:
+            if algo is RecurrentPPO:
+                want, state = model.predict(o[None], state=state, episode_start=start, deterministic=True)
+                start = np.zeros(1, bool)
+            else:
+                want, _ = model.predict(o[None], deterministic=True)
+            assert ours.index(o) == int(want[0])
+    games = play_pair("sumo", ours, make_policy("random", "sumo"), 0)
+    assert all(g.steps > 0 for g in games)
+
+
+def test_refuses_other_arena_and_continuous_files(files):
+    with pytest.raises(SB3FileError, match=r"observation shape \(25,\) does not match sumo's 23 features"):
+        make_policy(f"sb3:{files['tank']}", "sumo")
+    with pytest.raises(SB3FileError, match=r"observation shape \(23,\) does not match tank's"):
+        make_policy(f"sb3:{files['ppo']}", "tank")
+    with pytest.raises(SB3FileError, match="is not Discrete"):
+        make_policy(f"sb3:{files['continuous']}", "sumo")
+
+
+def test_refuses_what_is_not_an_sb3_file(tmp_path):
+    with pytest.raises(SB3FileError, match="no such file"):
+        make_policy(f"sb3:{tmp_path / 'missing.zip'}", "sumo")
+    text = tmp_path / "notes.zip"
+    text.write_text("hello")
+    with pytest.raises(SB3FileError, match="not a zip archive"):
+        make_policy(f"sb3:{text}", "sumo")
+    other = tmp_path / "other.zip"
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("readme.txt", "x")
+    with pytest.raises(SB3FileError, match="no data, policy.pth inside"):
+        make_policy(f"sb3:{other}", "sumo")
+    with pytest.raises(PolicySpecError, match="give a Stable-Baselines3 model file"):
+        make_policy("sb3:", "sumo")
+
+
+def _rewrite_data(src, dst, change) -> None:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.namelist():
+            blob = zin.read(item)
+            if item == "data":
+                data = json.loads(blob)
+                change(data)
+                blob = json.dumps(data).encode()
+            zout.writestr(item, blob)
+
+
+class _Planted:
+    """Unpickling this creates a file: the proof that a loader ran code from the archive."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_never_unpickles_the_archive(files, tmp_path):
+    marker = tmp_path / "pwned"
+    blob = base64.b64encode(pickle.dumps(_Planted(marker))).decode()
+
+    def plant(data):
+        for key in ("policy_kwargs", "observation_space", "action_space", "lr_schedule", "policy_class"):
+            data[key][":serialized:"] = blob
+
+    bad = tmp_path / "planted.zip"
+    _rewrite_data(files["ppo"], bad, plant)
+    policy = make_policy(f"sb3:{bad}", "sumo")  # the readable descriptions are all it needs
+    assert policy.index(np.zeros(23, np.float32)) in range(18)
+    assert not marker.exists()
+    with pytest.raises(Exception):  # noqa: B017 - the planted objects are no spaces; how it fails is SB3's
+        PPO.load(bad, device="cpu")  # the peer: SB3's own loader does run the planted code
+    assert marker.exists()
+
+
+def test_refuses_weights_that_do_not_fit(files, tmp_path):
+    bad = tmp_path / "lying.zip"
+    _rewrite_data(files["ppo"], bad, lambda d: d["policy_kwargs"].update(net_arch="[32, 32]"))
+    with pytest.raises(SB3FileError, match="weights do not fit a ActorCriticPolicy"):
+        make_policy(f"sb3:{bad}", "sumo")
