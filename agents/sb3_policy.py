@@ -177,13 +177,61 @@ def _linear_stack(modules, where: str) -> list[tuple[np.ndarray, np.ndarray, str
     return [tuple(layer) for layer in layers]
 
 
-class SB3Policy:
-    """A rebuilt SB3 policy's actor acting greedily on one seat's observation.
+class NumpyActor:
+    """The actor of a live SB3 policy, copied into numpy: logits of one observation.
 
-    The weights are copied out of the rebuilt torch policy and run in numpy (a
-    batch-1 torch call costs ~50-70 us, the numpy pass a fraction of that). A
-    recurrent actor keeps its LSTM (h, c) here, zeroed by ``reset``.
+    A batch-1 torch call costs ~50-70 us, this pass a fraction of that. A recurrent
+    actor (``lstm_actor`` then the policy MLP) keeps its LSTM (h, c) here, zeroed
+    by ``reset`` as SB3 zeroes it at an episode start. ``family`` is one of
+    ``POLICY_CLASSES``' second fields.
     """
+
+    def __init__(self, policy, family: str, where: str = "policy"):
+        self.family = family
+        self.lstm: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (W_ih^T, W_hh^T, b) per layer
+        self.hidden_size = 0
+        if family == "dqn":
+            self.layers = _linear_stack(policy.q_net.q_net, where)
+        else:
+            self.layers = _linear_stack([*policy.mlp_extractor.policy_net, policy.action_net], where)
+        if family == "recurrent":
+            lstm = policy.lstm_actor
+            for k in range(lstm.num_layers):
+                w_ih = getattr(lstm, f"weight_ih_l{k}").detach().numpy().T.copy()
+                w_hh = getattr(lstm, f"weight_hh_l{k}").detach().numpy().T.copy()
+                b = (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach().numpy().copy()
+                self.lstm.append((w_ih, w_hh, b))
+            self.hidden_size = lstm.hidden_size
+        self.reset()
+
+    def fork(self) -> NumpyActor:
+        """Same weights, own LSTM state (one per env that plays it)."""
+        twin = object.__new__(NumpyActor)
+        twin.family, twin.lstm, twin.layers, twin.hidden_size = self.family, self.lstm, self.layers, self.hidden_size
+        twin.reset()
+        return twin
+
+    def reset(self) -> None:
+        self.h = [np.zeros(self.hidden_size, np.float32) for _ in self.lstm]
+        self.c = [np.zeros(self.hidden_size, np.float32) for _ in self.lstm]
+
+    def logits(self, observation: np.ndarray) -> np.ndarray:
+        x = np.asarray(observation, np.float32)
+        for k, (w_ih, w_hh, b) in enumerate(self.lstm):
+            g = x @ w_ih + self.h[k] @ w_hh + b  # torch's gate order: input, forget, cell, output
+            i, f, c, o = np.split(g, 4)
+            self.c[k] = _sigmoid(f) * self.c[k] + _sigmoid(i) * np.tanh(c)
+            self.h[k] = _sigmoid(o) * np.tanh(self.c[k])
+            x = self.h[k]
+        for w, b, act in self.layers:
+            x = x @ w + b
+            if act:
+                x = ACTIVATIONS[act](x)
+        return x
+
+
+class SB3Policy:
+    """An SB3 model file rebuilt without unpickling, acting greedily (``NumpyActor`` inside)."""
 
     def __init__(self, path: str | Path, arena: str, spec: str | None = None):
         import importlib
@@ -208,44 +256,15 @@ class SB3Policy:
         except (RuntimeError, TypeError, ValueError) as exc:
             first = str(exc).strip().splitlines()[0]
             raise SB3FileError(f"{where}: the weights do not fit a {name} with {kwargs or 'default settings'} ({first})") from None
-        self.lstm: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (W_ih^T, W_hh^T, b) per layer
-        if self.family == "dqn":
-            self.layers = _linear_stack(policy.q_net.q_net, where)
-        else:
-            self.layers = _linear_stack([*policy.mlp_extractor.policy_net, policy.action_net], where)
-        if self.family == "recurrent":
-            lstm = policy.lstm_actor
-            for k in range(lstm.num_layers):
-                w_ih = getattr(lstm, f"weight_ih_l{k}").detach().numpy().T.copy()
-                w_hh = getattr(lstm, f"weight_hh_l{k}").detach().numpy().T.copy()
-                b = (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach().numpy().copy()
-                self.lstm.append((w_ih, w_hh, b))
-            self.hidden_size = lstm.hidden_size
+        self.actor = NumpyActor(policy, self.family, where)
         self.spec = spec or f"sb3:{path}"
         self.table = cls.actions.table
-        self.reset()
 
     def reset(self, seed: int | None = None) -> None:
-        # a new episode starts from a zero LSTM state, as SB3 does on episode_start
-        self.h = [np.zeros(self.hidden_size, np.float32) for _ in self.lstm] if self.lstm else []
-        self.c = [np.zeros(self.hidden_size, np.float32) for _ in self.lstm] if self.lstm else []
-
-    def logits(self, observation: np.ndarray) -> np.ndarray:
-        x = np.asarray(observation, np.float32)
-        for k, (w_ih, w_hh, b) in enumerate(self.lstm):
-            g = x @ w_ih + self.h[k] @ w_hh + b  # torch's gate order: input, forget, cell, output
-            i, f, c, o = np.split(g, 4)
-            self.c[k] = _sigmoid(f) * self.c[k] + _sigmoid(i) * np.tanh(c)
-            self.h[k] = _sigmoid(o) * np.tanh(self.c[k])
-            x = self.h[k]
-        for w, b, act in self.layers:
-            x = x @ w + b
-            if act:
-                x = ACTIVATIONS[act](x)
-        return x
+        self.actor.reset()
 
     def index(self, observation: np.ndarray) -> int:
-        return int(np.argmax(self.logits(observation)))
+        return int(np.argmax(self.actor.logits(observation)))
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         return self.table[self.index(observation)]

@@ -115,26 +115,46 @@ class SelfPlayArgs:
     """demonstration games (both seats, against the anchors, ladder and random)"""
     warm_epochs: int = 10
     """passes over the demonstrations"""
+    lstm: bool = False
+    """RecurrentPPO (sb3-contrib, MlpLstmPolicy): an LSTM before the actor and critic MLPs.
+    The export is then a Stable-Baselines3 file ``OUT.zip`` (play it as ``sb3:OUT.zip``;
+    the loader keeps the LSTM state in the policy object) plus ``OUT.json`` metadata"""
+    lstm_hidden: int = 64
+    """LSTM units with ``lstm``"""
     out: str = "runs/sumo_selfplay.safetensors"
     """where the checkpoint goes; the learning curve and Elo plots go beside it"""
 
 
 # ---------------------------------------------------------------------- the pool
 class SnapshotPolicy:
-    """A frozen copy of the learner's actor, run in numpy; samples its logits (or argmax)."""
+    """A frozen copy of the learner's actor, run in numpy; samples its logits (or argmax).
 
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], table: np.ndarray, tag: str, greedy: bool = False, step: int = 0):
-        self.layers = layers
+    ``net`` is the MLP's ``(weight, bias)`` layers or, for ``--lstm``, a
+    ``NumpyActor`` whose LSTM state lives in this object (``fork`` gives each env its
+    own copy; ``reset`` clears it at every episode start).
+    """
+
+    def __init__(self, net, table: np.ndarray, tag: str, greedy: bool = False, step: int = 0):
+        self.actor = None if isinstance(net, list) else net
+        self.layers = net if self.actor is None else None
         self.table = table
         self.spec = tag
         self.greedy = greedy
         self.step = step
         self.rng = np.random.default_rng()
 
+    @property
+    def recurrent(self) -> bool:
+        return self.actor is not None
+
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
+        if self.actor is not None:
+            self.actor.reset()
 
     def logits(self, observation: np.ndarray) -> np.ndarray:
+        if self.actor is not None:
+            return self.actor.logits(observation)
         h = np.asarray(observation, np.float32)
         for i, (w, b) in enumerate(self.layers):
             h = h @ w + b
@@ -151,7 +171,23 @@ class SnapshotPolicy:
         return self.table[int(self.rng.choice(len(p), p=p))]
 
     def as_greedy(self, greedy: bool = True) -> SnapshotPolicy:
-        return SnapshotPolicy(self.layers, self.table, self.spec, greedy=greedy, step=self.step)
+        return SnapshotPolicy(self.net_copy(), self.table, self.spec, greedy=greedy, step=self.step)
+
+    def net_copy(self):
+        return self.layers if self.actor is None else self.actor.fork()
+
+    def fork(self) -> SnapshotPolicy:
+        """A copy that one env can play: the same object for a stateless MLP."""
+        return self if self.actor is None else self.as_greedy(self.greedy)
+
+
+def freeze(model):
+    """The learner's actor as a snapshot ``net``: MLP layers, or a ``NumpyActor`` for RecurrentPPO."""
+    if hasattr(model.policy, "lstm_actor"):
+        from agents.sb3_policy import NumpyActor
+
+        return NumpyActor(model.policy, "recurrent")
+    return actor_layers(model)
 
 
 def actor_layers(model) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -176,8 +212,8 @@ class OpponentPool:
     anchors: list[Policy] = field(default_factory=list)
     history: list[tuple[int, str]] = field(default_factory=list)  # (step, opponent tag)
 
-    def add(self, layers, step: int) -> SnapshotPolicy:
-        snap = SnapshotPolicy(layers, self.table, f"snapshot@{step}", step=step)
+    def add(self, net, step: int) -> SnapshotPolicy:
+        snap = SnapshotPolicy(net, self.table, f"snapshot@{step}", step=step)
         self.snapshots.append(snap)
         return snap
 
@@ -437,6 +473,8 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     from agents.gym_env import SingleSeatEnv
 
     torch.set_num_threads(1)
+    if args.lstm and args.warm_start:
+        raise ValueError("--warm-start trains an MLP actor on single decisions; it is not available with --lstm")
     started = time.monotonic()  # the wall time includes the warm start
     cls = arena_class(args.arena)
     if DENSE_ARENA.get(args.dense) != args.arena:
@@ -471,9 +509,14 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     own: list[dict[str, Policy]] = [{} for _ in range(args.n_envs)]
 
     def private(i: int, pick: Policy) -> Policy:
-        """Each env plays its own instance of a scripted anchor (their rng and style are per episode)."""
+        """Each env plays its own instance of a scripted anchor (their rng and style are per
+        episode) or of a recurrent snapshot (its LSTM state); an MLP snapshot is shared."""
         if isinstance(pick, SnapshotPolicy):
-            return pick
+            if not pick.recurrent:
+                return pick
+            if pick.spec not in own[i]:
+                own[i][pick.spec] = pick.fork()
+            return own[i][pick.spec]
         if pick.spec not in own[i]:
             own[i][pick.spec] = make_policy(pick.spec, args.arena)
         return own[i][pick.spec]
@@ -487,8 +530,15 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
 
     venv = DummyVecEnv([make_env(i) for i in range(args.n_envs)])
     venv.seed(args.seed)
-    model = PPO(
-        "MlpPolicy",
+    policy_kwargs = {"net_arch": list(args.hidden), "activation_fn": torch.nn.ReLU}
+    if args.lstm:
+        from sb3_contrib import RecurrentPPO as algorithm
+
+        policy_kwargs["lstm_hidden_size"] = args.lstm_hidden
+    else:
+        algorithm = PPO
+    model = algorithm(
+        "MlpLstmPolicy" if args.lstm else "MlpPolicy",
         venv,
         learning_rate=args.learning_rate,
         n_steps=args.n_steps,
@@ -497,7 +547,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         gamma=args.gamma,
         gae_lambda=args.gae_lambda,
         ent_coef=args.ent_coef,
-        policy_kwargs={"net_arch": list(args.hidden), "activation_fn": torch.nn.ReLU},
+        policy_kwargs=policy_kwargs,
         seed=args.seed,
         device="cpu",
         tensorboard_log=log_dir,
@@ -509,15 +559,15 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
         if progress:
             print(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
-    pool.add(actor_layers(model), 0)  # the starting policy (after any warm start) opens the pool
+    pool.add(freeze(model), 0)  # the starting policy (after any warm start) opens the pool
     history: list[dict] = []
     promotions: list[tuple[int, str]] = []
-    best = {"key": None, "layers": None, "step": 0, "results": None}
+    best = {"key": None, "layers": None, "step": 0, "results": None, "weights": None}
     deadline = started + args.minutes * 60.0 if args.minutes else math.inf
     table = cls.actions.table
 
     def evaluate_now(t: int) -> None:
-        layers = actor_layers(model)
+        layers = freeze(model)
         policy = SnapshotPolicy(layers, table, f"learner@{t}", greedy=True, step=t)
         refs = list(dict.fromkeys([*REFERENCES, args.target]))
         results = evaluate_many(args.arena, policy, tuple(refs), games=args.eval_games, seed=10_000)
@@ -527,6 +577,8 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         key = (results[args.target].win_rate, overall_score(results))
         if best["key"] is None or key > best["key"]:
             best.update(key=key, layers=layers, step=t, results=results)
+            if args.lstm:  # the zip export saves the whole model, so keep the weights themselves
+                best["weights"] = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
         return results
 
     class PoolCallback(BaseCallback):
@@ -563,7 +615,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
             if self.bar is not None:
                 self.bar.update(t - self.bar.n)
             if t >= self.next_save:
-                pool.add(actor_layers(model), t)
+                pool.add(freeze(model), t)
                 self.next_save += args.save_steps
             if t >= self.next_swap:
                 for i, opp in enumerate(opponents):
@@ -593,18 +645,21 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     wall = time.monotonic() - started
     last = state["steps"]
     if not pool.snapshots or pool.snapshots[-1].step != last:
-        pool.add(actor_layers(model), last)
+        pool.add(freeze(model), last)
     if not history or history[-1]["step"] != last:
         evaluate_now(last)
     layers, best_step = best["layers"], best["step"]
     final = SnapshotPolicy(layers, table, f"snapshot@{best_step}", greedy=True, step=best_step)
     results = evaluate_many(args.arena, final, REFERENCES, games=args.eval_games * 2, seed=20_000)
     out = Path(args.out)
+    network = {"type": "q_mlp", "hidden": list(args.hidden), "dueling": False, "outputs": "policy_logits"}
+    if args.lstm:
+        network = {"type": "sb3_recurrent", "lstm_hidden": args.lstm_hidden, "hidden": list(args.hidden)}
     meta = checkpoint_metadata(
         args.arena,
-        "ppo-selfplay",
+        "recurrent-ppo-selfplay" if args.lstm else "ppo-selfplay",
         # greedy argmax over the actor's logits acts exactly like a Q-network MLP
-        {"type": "q_mlp", "hidden": list(args.hidden), "dueling": False, "outputs": "policy_logits"},
+        network,
         training={
             "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
             "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
@@ -613,7 +668,17 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         evaluation={k: v.as_dict() for k, v in results.items()},
         name=f"{args.arena.capitalize()} self-play PPO",
     )
-    save_checkpoint(out, export_tensors(layers), meta)
+    if args.lstm:
+        # an LSTM needs its state between decisions: ship the SB3 file (sb3:OUT.zip loads it
+        # without unpickling) and the metadata beside it
+        import json
+
+        model.policy.load_state_dict(best["weights"])
+        out = out.with_suffix(".zip")
+        model.save(out)
+        out.with_suffix(".json").write_text(json.dumps(meta, indent=1, default=str))
+    else:
+        save_checkpoint(out, export_tensors(layers), meta)
     if history:
         plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO")
     summary = {

@@ -187,3 +187,33 @@ def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
         greedy = best.as_greedy()
         for o in obs:
             assert np.array_equal(policy.act(o), greedy.act(o))
+
+
+def test_tiny_lstm_selfplay_run_exports_an_sb3_file_the_safe_loader_plays(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    out = tmp_path / "sumo_lstm.safetensors"
+    args = SelfPlayArgs(
+        total_steps=1024, n_envs=2, n_steps=128, batch_size=128, n_epochs=1, hidden=(16,), lstm=True,
+        lstm_hidden=8, save_steps=512, swap_steps=256, eval_every=512, eval_games=2, elo_games=2,
+        anchors=("random",), out=str(out),
+    )
+    summary = train_selfplay(args, progress=False)
+    zip_path = tmp_path / "sumo_lstm.zip"
+    assert summary["checkpoint"] == str(zip_path) and zip_path.exists() and not out.exists()
+    assert summary["pool"].snapshots[0].recurrent and len(summary["elo"]) >= 3
+    meta = __import__("json").loads((tmp_path / "sumo_lstm.json").read_text())
+    assert meta["algorithm"] == "recurrent-ppo-selfplay" and meta["network"]["lstm_hidden"] == 8
+    policy = make_policy(f"sb3:{zip_path}", "sumo")
+    # the exported file acts like the greedy snapshot it came from, LSTM state and all
+    best = next(s for s in summary["pool"].snapshots if s.step == summary["best_step"]).as_greedy()
+    policy.reset(0)
+    best.reset(0)
+    obs = np.random.default_rng(0).uniform(-1, 1, (30, 23)).astype(np.float32)
+    assert [policy.index(o) for o in obs] == [int(np.argmax(best.logits(o))) for o in obs]
+    games = play_pair("sumo", policy, make_policy("random", "sumo"), seed=0)
+    assert all(g.steps > 0 for g in games)
+
+
+def test_lstm_refuses_a_warm_start():
+    with pytest.raises(ValueError, match="not available with --lstm"):
+        train_selfplay(SelfPlayArgs(lstm=True, warm_start="heuristic:5"), progress=False)
