@@ -157,7 +157,10 @@ def _ppo(args: argparse.Namespace):
         targs.eval_every = args.eval_every
     if args.eval_games is not None:
         targs.eval_games = args.eval_games
-    print(f"self-play PPO on {args.arena}: " + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
+    targs.lstm = args.lstm
+    if args.lstm and args.demos:
+        raise CliError("--demos (a warm start of the MLP actor) is not available with --lstm")
+    print(f"self-play {'recurrent (LSTM) ' if args.lstm else ''}PPO on {args.arena}: " + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
           + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'}, seed {targs.seed}")
     try:
         summary = train_selfplay(targs, progress=not args.no_progress, log_dir=args.log_dir)
@@ -169,6 +172,7 @@ def _ppo(args: argparse.Namespace):
         int(summary.get("best_step", summary["steps"])),
         {k: (v.as_dict() if hasattr(v, "as_dict") else v) for k, v in results.items()},
         history=summary.get("history") or [],
+        spec=f"sb3:{summary['checkpoint']}" if args.lstm else "",
     )
 
 
@@ -215,6 +219,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
+    p.add_argument("--lstm", action="store_true",
+                   help="ppo: RecurrentPPO (sb3-contrib) with an LSTM policy; writes OUT.zip (play it as sb3:OUT.zip) and OUT.json")
     p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -238,6 +244,8 @@ def run(args: argparse.Namespace) -> int:
     cls = arena_class(args.arena)
     if args.opponent is not None:
         make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
+    if args.lstm and args.algo != "ppo":
+        raise CliError(f"--lstm is a ppo option (RecurrentPPO), not one of {args.algo}")
     if args.algo in ("dqn", "double-dqn", "dueling-dqn") and args.demos:
         if len(args.demos) != 1:
             raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec")

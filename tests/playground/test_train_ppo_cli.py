@@ -21,3 +21,22 @@ def test_ppo_refuses_several_demonstrators(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--steps", "10", "--demos", "heuristic:5", "random",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
     assert "one demonstrator" in capsys.readouterr().err
+
+
+def test_tiny_lstm_run_writes_an_sb3_file_that_plays(tmp_path, capsys):
+    out = tmp_path / "sumo_lstm.safetensors"
+    assert main(["train", "sumo", "ppo", "--lstm", "--steps", "1024", "--eval-every", "1024", "--eval-games", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    zip_path = tmp_path / "sumo_lstm.zip"
+    assert "recurrent (LSTM) PPO on sumo" in printed and f"--p0 sb3:{zip_path}" in printed
+    bot = make_policy(f"sb3:{zip_path}", "sumo")
+    assert all(r.steps > 0 for r in play_pair("sumo", bot, make_policy("random", "sumo"), 0))
+
+
+def test_lstm_is_refused_outside_ppo_and_with_demos(tmp_path, capsys):
+    assert main(["train", "sumo", "dqn", "--lstm", "--steps", "10", "--out", str(tmp_path / "x.safetensors")]) == 2
+    assert "--lstm is a ppo option" in capsys.readouterr().err
+    assert main(["train", "sumo", "ppo", "--lstm", "--demos", "heuristic:5", "--steps", "10",
+                 "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
+    assert "not available with --lstm" in capsys.readouterr().err
