@@ -188,7 +188,7 @@ class NumpyActor:
 
     def __init__(self, policy, family: str, where: str = "policy"):
         self.family = family
-        self.lstm: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (W_ih^T, W_hh^T, b) per layer
+        self.lstm: list[tuple[np.ndarray, np.ndarray]] = []  # ([W_ih, W_hh]^T stacked, b) per layer
         self.hidden_size = 0
         if family == "dqn":
             self.layers = _linear_stack(policy.q_net.q_net, where)
@@ -197,10 +197,11 @@ class NumpyActor:
         if family == "recurrent":
             lstm = policy.lstm_actor
             for k in range(lstm.num_layers):
-                w_ih = getattr(lstm, f"weight_ih_l{k}").detach().numpy().T.copy()
-                w_hh = getattr(lstm, f"weight_hh_l{k}").detach().numpy().T.copy()
+                w_ih = getattr(lstm, f"weight_ih_l{k}").detach().numpy().T
+                w_hh = getattr(lstm, f"weight_hh_l{k}").detach().numpy().T
                 b = (getattr(lstm, f"bias_ih_l{k}") + getattr(lstm, f"bias_hh_l{k}")).detach().numpy().copy()
-                self.lstm.append((w_ih, w_hh, b))
+                # one matmul on [x, h]; torch's gate order: input, forget, cell, output
+                self.lstm.append((np.ascontiguousarray(np.vstack([w_ih, w_hh])), b))
             self.hidden_size = lstm.hidden_size
         self.reset()
 
@@ -217,11 +218,12 @@ class NumpyActor:
 
     def logits(self, observation: np.ndarray) -> np.ndarray:
         x = np.asarray(observation, np.float32)
-        for k, (w_ih, w_hh, b) in enumerate(self.lstm):
-            g = x @ w_ih + self.h[k] @ w_hh + b  # torch's gate order: input, forget, cell, output
-            i, f, c, o = np.split(g, 4)
-            self.c[k] = _sigmoid(f) * self.c[k] + _sigmoid(i) * np.tanh(c)
-            self.h[k] = _sigmoid(o) * np.tanh(self.c[k])
+        n = self.hidden_size
+        for k, (w, b) in enumerate(self.lstm):
+            g = np.concatenate([x, self.h[k]]) @ w + b
+            sig = _sigmoid(g)  # the cell gate's sigmoid is computed too but unused: one call is cheaper
+            self.c[k] = sig[n : 2 * n] * self.c[k] + sig[:n] * np.tanh(g[2 * n : 3 * n])
+            self.h[k] = sig[3 * n :] * np.tanh(self.c[k])
             x = self.h[k]
         for w, b, act in self.layers:
             x = x @ w + b
