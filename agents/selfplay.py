@@ -32,6 +32,13 @@ The trained actor is exported as a greedy MLP checkpoint (argmax over its logits
 ``network.type = "q_mlp"``), so it loads anywhere a policy spec is accepted. The
 export is the evaluated snapshot that scored best against ``target`` (greedy,
 on evaluation seeds away from the ones ``playground match`` uses).
+
+With ``lstm`` the learner is sb3-contrib's RecurrentPPO (``MlpLstmPolicy``): pool
+snapshots are numpy copies of its LSTM actor (``agents.sb3_policy.NumpyActor``),
+each env playing its own copy so the hidden states never mix, and the export is
+the SB3 model file ``OUT.zip`` (with ``OUT.json`` holding the metadata), played
+as ``sb3:OUT.zip`` by the safe loader, which keeps the LSTM state in the policy
+object. The warm start (an MLP trained on single decisions) is refused there.
 """
 
 from __future__ import annotations
