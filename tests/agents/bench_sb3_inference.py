@@ -10,24 +10,13 @@ beside the peer measured in the same run: SB3's own ``model.predict`` at batch 1
 
 from __future__ import annotations
 
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
-
-
-def median_us(fn, obs: np.ndarray, repeats: int = 5, number: int = 1000) -> float:
-    samples = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for i in range(number):
-            fn(obs[i % len(obs)])
-        samples.append((time.perf_counter() - t) / number * 1e6)
-    return statistics.median(samples)
+from bench_inference import median_us  # the same timing loop as the checkpoint benchmark (this folder)
 
 
 def fresh_files(folder: Path) -> list[Path]:
