@@ -33,7 +33,7 @@ def _pool(**kw) -> OpponentPool:
     args = SelfPlayArgs(anchors=(), **kw)
     table = arena_class("sumo").actions.table
     pool = OpponentPool(args, table, np.random.default_rng(0))
-    layers = [(np.zeros((23, 10), np.float32), np.zeros(10, np.float32))]
+    layers = [(np.zeros((23, 18), np.float32), np.zeros(18, np.float32))]
     for step in range(1, 21):
         pool.add(layers, step * 100)
     return pool
@@ -118,26 +118,39 @@ def test_bradley_terry_ranks_the_stronger_player_higher():
 
 def test_table_demonstrator_plays_rows_of_the_action_table():
     demo = TableDemonstrator("heuristic:5", "sumo")
+    script = demo.inner
+    said = []
+
+    class Recorded:  # what the script itself decided, beside the row it became
+        def reset(self, seed=None):
+            script.reset(seed)
+
+        def act(self, o):
+            said.append(script.act(o))
+            return said[-1]
+
+    demo.inner = Recorded()
     env = SingleSeatEnv("sumo", opponent="heuristic:5")
     obs, _ = env.reset(seed=1)
     demo.reset(1)
     seen = set()
     for _ in range(300):
         i = demo.index(obs)
-        assert 0 <= i < 10
-        if i == 9:  # the shove row only when a shove would land
-            assert obs[env.arena_cls.features.index["in_reach"]] > 0.5
+        c = said[-1]
+        assert 0 <= i < 18
+        # a shove-held row (9, 10..17) exactly when the script holds shove
+        assert (i >= 9) == (c[2] > 0.5)
         seen.add(i)
         obs, _, term, trunc, _ = env.step(i)
         if term or trunc:
             obs, _ = env.reset()
-    assert len(seen) >= 3
+    assert len(seen) >= 3 and seen & set(range(10, 18))  # it pushes with shove held, too
 
 
 def test_snapshot_greedy_is_argmax_of_logits():
     table = arena_class("sumo").actions.table
-    w = np.zeros((23, 10), np.float32)
-    b = np.zeros(10, np.float32)
+    w = np.zeros((23, 18), np.float32)
+    b = np.zeros(18, np.float32)
     b[9] = 5.0
     snap = SnapshotPolicy([(w, b)], table, "s", greedy=True)
     assert np.array_equal(snap.act(np.zeros(23, np.float32)), table[9])
@@ -174,3 +187,33 @@ def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
         greedy = best.as_greedy()
         for o in obs:
             assert np.array_equal(policy.act(o), greedy.act(o))
+
+
+def test_tiny_lstm_selfplay_run_exports_an_sb3_file_the_safe_loader_plays(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    out = tmp_path / "sumo_lstm.safetensors"
+    args = SelfPlayArgs(
+        total_steps=1024, n_envs=2, n_steps=128, batch_size=128, n_epochs=1, hidden=(16,), lstm=True,
+        lstm_hidden=8, save_steps=512, swap_steps=256, eval_every=512, eval_games=2, elo_games=2,
+        anchors=("random",), out=str(out),
+    )
+    summary = train_selfplay(args, progress=False)
+    zip_path = tmp_path / "sumo_lstm.zip"
+    assert summary["checkpoint"] == str(zip_path) and zip_path.exists() and not out.exists()
+    assert summary["pool"].snapshots[0].recurrent and len(summary["elo"]) >= 3
+    meta = __import__("json").loads((tmp_path / "sumo_lstm.json").read_text())
+    assert meta["algorithm"] == "recurrent-ppo-selfplay" and meta["network"]["lstm_hidden"] == 8
+    policy = make_policy(f"sb3:{zip_path}", "sumo")
+    # the exported file acts like the greedy snapshot it came from, LSTM state and all
+    best = next(s for s in summary["pool"].snapshots if s.step == summary["best_step"]).as_greedy()
+    policy.reset(0)
+    best.reset(0)
+    obs = np.random.default_rng(0).uniform(-1, 1, (30, 23)).astype(np.float32)
+    assert [policy.index(o) for o in obs] == [int(np.argmax(best.logits(o))) for o in obs]
+    games = play_pair("sumo", policy, make_policy("random", "sumo"), seed=0)
+    assert all(g.steps > 0 for g in games)
+
+
+def test_lstm_refuses_a_warm_start():
+    with pytest.raises(ValueError, match="not available with --lstm"):
+        train_selfplay(SelfPlayArgs(lstm=True, warm_start="heuristic:5"), progress=False)
