@@ -26,11 +26,13 @@ Entry points (plain functions, numpy in, a usable policy out):
 - ``demo_arrays(demos)`` / ``demo_episodes(demos)``: training arrays from recorded episodes
   (``playground.demos.load_demonstrations`` output, duck-typed: agents never import playground).
 - ``takeover_data(demos, correction_weight)`` -> ``TakeoverData``: DAgger from the UI's
-  takeover labels. In a "bot drives me" round the bot played the seat and the person's
-  decisions are the rows flagged ``infos/takeover`` (corrections in states the bot led to);
+  takeover labels. While "bot drives me" is on (``infos/assisted``, per decision) the bot
+  played the seat and the person's decisions are the rows flagged ``infos/takeover``
+  (corrections in states the bot led to);
   those rows are labels weighted ``correction_weight``, the bot's own rows are no labels
   (weight 0; they still fill the action history), and ordinary rounds are demonstrations
-  (weight 1). ``train_bc(..., sample_weight=data.weights, starts=data.starts)`` trains on
+  (weight 1). A discard cut (``infos/cut``) starts the action history afresh, as an
+  episode start does. ``train_bc(..., sample_weight=data.weights, starts=data.starts)`` trains on
   the aggregate: the person's demonstrations plus their corrections.
 
 The policies act over table rows; ``continuous=True`` adds tanh/sigmoid heads over the raw
@@ -143,16 +145,39 @@ def demo_arrays(demonstrations) -> tuple[np.ndarray, np.ndarray]:
 
 
 def demo_episodes(demonstrations) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per episode (observations[N, F], actions[N, C]), observations aligned with the actions."""
+    """Per episode (observations[N, F], actions[N, C]), observations aligned with the actions.
+    An episode with discard cuts (``infos/cut``) is split there: the decisions before a
+    cut are not what came just before the decision after it, so each piece is its own
+    episode for anything that reads the action history."""
     out = []
     for d in demonstrations:
-        obs, act = np.asarray(d.observations, np.float32), np.asarray(d.actions, np.float32)
-        if len(obs) == len(act) + 1:
-            obs = obs[:-1]
-        if len(obs) != len(act):
-            raise BCDataError(f"an episode has {len(obs)} observations for {len(act)} actions")
-        out.append((obs, act))
+        obs, act = _episode_arrays(d)
+        cut = _step_flags(d, "cut", len(act))
+        bounds = [0, *np.flatnonzero(cut[1:]) + 1, len(act)] if cut is not None else [0, len(act)]
+        out.extend((obs[a:b], act[a:b]) for a, b in zip(bounds[:-1], bounds[1:]))
     return out
+
+
+def _episode_arrays(d) -> tuple[np.ndarray, np.ndarray]:
+    obs, act = np.asarray(d.observations, np.float32), np.asarray(d.actions, np.float32)
+    if len(obs) == len(act) + 1:
+        obs = obs[:-1]
+    if len(obs) != len(act):
+        raise BCDataError(f"an episode has {len(obs)} observations for {len(act)} actions")
+    return obs, act
+
+
+def _step_flags(demo, key: str, n: int) -> np.ndarray | None:
+    """The bool info column ``key`` of a recorded episode, one flag per decision (Minari's
+    infos row t+1 describes decision t), or None when the recording has no such column."""
+    infos = getattr(demo, "infos", None) or {}
+    if key not in infos:
+        return None
+    v = np.asarray(infos[key], bool)
+    v = v[1:] if len(v) == n + 1 else v
+    if v.shape != (n,):
+        raise BCDataError(f"an episode has {len(v)} {key} flags for {n} actions")
+    return v
 
 
 @dataclass
@@ -162,12 +187,13 @@ class TakeoverData:
     observations: np.ndarray  # [N, F]
     actions: np.ndarray  # [N, C] the controls played (the person's, or the bot's in assisted rounds)
     weights: np.ndarray  # [N] 1 demonstration, correction_weight takeover correction, 0 the bot's own
-    starts: np.ndarray  # [N] bool, first decision of each episode
+    starts: np.ndarray  # [N] bool, first decision of each episode and of each piece after a discard cut
     summary: dict[str, int]
 
 
 def _is_assisted(demo, takeover: np.ndarray) -> bool:
-    """A "bot drives me" round: marked by the session (metadata ``extra.assist``), or, in
+    """A "bot drives me" round in recordings without the per-decision ``infos/assisted``
+    column: marked by the session at the round's start (metadata ``extra.assist``), or, in
     recordings made before that mark, any takeover row."""
     meta = getattr(demo, "metadata", None) or {}
     extra = meta.get("extra") if isinstance(meta.get("extra"), dict) else {}
@@ -175,7 +201,9 @@ def _is_assisted(demo, takeover: np.ndarray) -> bool:
 
 
 def takeover_data(demonstrations, correction_weight: float = 3.0, *, keep_bot_rows: bool = False) -> TakeoverData:
-    """Rows and weights for DAgger from takeover labels (module doc). ``keep_bot_rows``
+    """Rows and weights for DAgger from takeover labels (module doc). Who drove is read per
+    decision (``infos/assisted``; older recordings: the whole round, ``_is_assisted``), so
+    switching "bot drives me" mid-round weighs each part right. ``keep_bot_rows``
     counts the bot's own decisions in assisted rounds as labels (weight 1: the person let
     them pass) instead of context only. Raises ``BCDataError`` when no row is a label."""
     if not (correction_weight > 0 and np.isfinite(correction_weight)):
@@ -183,24 +211,25 @@ def takeover_data(demonstrations, correction_weight: float = 3.0, *, keep_bot_ro
     obs_l, act_l, w_l, st_l = [], [], [], []
     summ = {"episodes": 0, "assisted_episodes": 0, "demonstration_rows": 0, "correction_rows": 0, "bot_rows": 0}
     for d in demonstrations:
-        (obs, act), = demo_episodes([d])
-        if not len(act):
+        obs, act = _episode_arrays(d)
+        n = len(act)
+        if not n:
             continue
-        infos = getattr(d, "infos", None) or {}
-        tk = np.asarray(infos.get("takeover", np.zeros(len(act) + 1, bool)), bool)
-        tk = tk[1:] if len(tk) == len(act) + 1 else tk  # Minari: infos row t+1 describes decision t
-        if len(tk) != len(act):
-            raise BCDataError(f"an episode has {len(tk)} takeover flags for {len(act)} actions")
+        tk = _step_flags(d, "takeover", n)
+        tk = np.zeros(n, bool) if tk is None else tk
+        assisted = _step_flags(d, "assisted", n)
+        if assisted is None:
+            assisted = np.full(n, _is_assisted(d, tk))
+        assisted = assisted | tk  # a takeover row is always the person correcting a bot
+        bot = assisted & ~tk
         summ["episodes"] += 1
-        if _is_assisted(d, tk):
-            summ["assisted_episodes"] += 1
-            w = np.where(tk, correction_weight, 1.0 if keep_bot_rows else 0.0)
-            summ["correction_rows"] += int(tk.sum())
-            summ["bot_rows"] += int((~tk).sum())
-        else:
-            w = np.ones(len(act))
-            summ["demonstration_rows"] += len(act)
-        st = np.zeros(len(act), bool)
+        summ["assisted_episodes"] += int(assisted.any())
+        summ["correction_rows"] += int(tk.sum())
+        summ["bot_rows"] += int(bot.sum())
+        summ["demonstration_rows"] += int((~assisted).sum())
+        w = np.where(tk, correction_weight, np.where(bot, 1.0 if keep_bot_rows else 0.0, 1.0))
+        cut = _step_flags(d, "cut", n)
+        st = np.zeros(n, bool) if cut is None else cut.copy()  # a cut breaks the action history
         st[0] = True
         obs_l.append(obs)
         act_l.append(act)

@@ -307,7 +307,9 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
     if not demos:
         raise DatasetError(s.path, "has no episodes to export")
     ep_index = np.concatenate([np.full(len(d), i, np.int32) for i, d in enumerate(demos)])
-    step_infos = {k: np.concatenate([d.step_infos[k] for d in demos]) for k in demos[0].infos}
+    # the columns every episode has (a dataset may mix rounds recorded before a column was added)
+    step_infos = {k: np.concatenate([d.step_infos[k] for d in demos]) for k in demos[0].infos
+                  if all(k in d.infos for d in demos)}
     obs = np.concatenate([d.observations[:-1] for d in demos])
     next_obs = np.concatenate([d.observations[1:] for d in demos])
     actions = np.concatenate([d.actions for d in demos])

@@ -65,6 +65,10 @@ infos/time        (N+1,) f32      game seconds after the decision
 infos/frame_time  (N+1,) f32      wall seconds of this decision tick (0 when unknown)
 infos/input_latency_ms (N+1,) f32 pilot input latency, NaN when unknown
 infos/takeover    (N+1,) bool     a human took over from the bot: corrective label
+infos/assisted    (N+1,) bool     "bot drives me" was on at this decision (the bot drove
+                                  unless ``takeover``; default: the round's ``extra/assist``
+                                  mark); older datasets lack the column (readers then take
+                                  the round's mark for all its decisions)
 infos/dart_noise  (N+1, C) f32    executed minus clean controls
 infos/cut         (N+1,) bool     the step after a ``discard_last`` cut (transition broken)
 ================  ==============  ==========================================================
@@ -139,7 +143,7 @@ _H5 = "main_data.hdf5"
 _META = "metadata.json"
 _EPISODES = "episodes"  # one HDF5 file per episode, linked from main_data.hdf5
 _GYM_PASSTHROUGH = {"winner", "end_cause"}  # keys of the gym face's info that we ignore
-_INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "executed", "dart_noise"}
+_INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "assisted", "executed", "dart_noise"}
 
 
 class RecorderError(RuntimeError):
@@ -385,6 +389,7 @@ class Recorder:
             "frame_time": ((), np.float32),
             "input_latency_ms": ((), np.float32),
             "takeover": ((), np.bool_),
+            "assisted": ((), np.bool_),
             "dart_noise": ((c.size,), np.float32),
             "cut": ((), np.bool_),
         }
@@ -505,7 +510,9 @@ class Recorder:
 
         ``info`` keys (all optional): ``events`` (Event objects or ``(kind, seat)`` pairs),
         ``step`` (physics step count afterwards), ``frame_time`` (s), ``input_latency_ms``,
-        ``takeover`` (bool), ``executed`` (the controls actually executed) or ``dart_noise``.
+        ``takeover`` (bool), ``assisted`` (bool: a bot drove the seat unless ``takeover``;
+        default: whether ``begin_round`` got an ``assist`` mark),
+        ``executed`` (the controls actually executed) or ``dart_noise``.
         ``action_index`` defaults to the nearest action-table row within the tolerance.
         """
         r = self._round
@@ -553,6 +560,8 @@ class Recorder:
             col["frame_time"][i] = info.get("frame_time", 0.0)
             col["input_latency_ms"][i] = info.get("input_latency_ms", math.nan)
             col["takeover"][i] = bool(info.get("takeover", False))
+            # a caller that does not say per decision: the round's own mark (begin_round(assist=...))
+            col["assisted"][i] = bool(info.get("assisted", bool(r.extra.get("assist"))))
             if "executed" in info:
                 col["dart_noise"][i] = np.asarray(info["executed"], np.float32) - c
             elif "dart_noise" in info:

@@ -14,7 +14,8 @@ every ``DECISION_INTERVAL`` ticks and its action repeats in between, as in headl
 
 Takeover ("bot drives me", ``set_assist``): a pilot seat can carry a bot that drives it;
 while the pilot holds its takeover key (``pilot.takeover``) the person's controls drive
-instead, and the recorded decisions are flagged ``takeover=True`` (corrective labels).
+instead, and the recorded decisions are flagged ``takeover=True`` (corrective labels);
+every decision also records ``assisted`` (a bot was driving then), since it can be switched mid-round.
 Curation while recording: ``discard_last(seconds)`` and ``tag_round(tag)``. While recording,
 every physics step's executed controls (both seats) go to the recorder's replay log.
 
@@ -137,7 +138,7 @@ class Session:
         self.recorder_factory = recorder_factory
         self.recording = False
         self._recorder = None
-        self._rec_pending = None  # (obs, controls, events, takeover) of the decision in progress
+        self._rec_pending = None  # (obs, controls, events, takeover, assisted) of the decision in progress
         self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
         self.episodes_saved = 0
         self.branched: str | None = None  # "play from here": the replayed round this match continues
@@ -636,7 +637,8 @@ class Session:
                 c = seat.last
             controls.append(c)
         if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
-            self._rec_decision(decide, controls[0], self.seats[0].assisted and self.seats[0].taking_over)
+            s0 = self.seats[0]
+            self._rec_decision(decide, controls[0], s0.assisted and s0.taking_over, s0.assisted)
         # float32, the controller's type: the replay log stores these exact values
         c0, c1 = np.asarray(controls[0], np.float32), np.asarray(controls[1], np.float32)
         if self._recorder is not None and self._recorder.recording:
@@ -734,15 +736,18 @@ class Session:
             self._recorder = None
             self._emit("error", message=f"recording stopped: {exc}")
 
-    def _rec_decision(self, decide: bool, controls: np.ndarray, takeover: bool = False) -> None:
-        """At each decision boundary: close the previous decision, open the next one."""
+    def _rec_decision(self, decide: bool, controls: np.ndarray, takeover: bool = False, assisted: bool = False) -> None:
+        """At each decision boundary: close the previous decision, open the next one.
+        ``assisted``: a bot drove this decision unless ``takeover`` (per decision, since
+        "bot drives me" can be switched mid-round)."""
         if not decide:
             return
         rec = self._recorder
         if self._rec_pending is not None:
-            obs, c, events, tk = self._rec_pending
-            rec.record(obs, c, info={"events": events, "step": self.arena.step_count, "takeover": tk})
-        self._rec_pending = (self.arena.observe(0), np.array(controls, np.float32), [], bool(takeover))
+            obs, c, events, tk, assisted_then = self._rec_pending
+            rec.record(obs, c, info={"events": events, "step": self.arena.step_count, "takeover": tk,
+                                     "assisted": assisted_then})
+        self._rec_pending = (self.arena.observe(0), np.array(controls, np.float32), [], bool(takeover), bool(assisted))
 
     def _rec_end(self) -> None:
         rec, pending = self._recorder, self._rec_pending
@@ -752,10 +757,10 @@ class Session:
         a = self.arena
         try:
             if pending is not None:
-                obs, c, events, tk = pending
+                obs, c, events, tk, assisted = pending
                 timeout = a.end_cause in ("timeout", "stalemate")
                 rec.record(obs, c, terminated=not timeout, truncated=timeout,
-                           info={"events": events, "step": a.step_count, "takeover": tk})
+                           info={"events": events, "step": a.step_count, "takeover": tk, "assisted": assisted})
             final = a.observe(0)
             winner, cause, score = a.winner, a.end_cause, a.score()  # the arena resets before the commit runs
         except Exception as exc:

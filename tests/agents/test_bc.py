@@ -293,3 +293,48 @@ def test_zero_weight_rows_are_history_context_not_labels(teacher_data):
     assert res.stats["samples"] == 400
     with pytest.raises(BCDataError, match="no row left"):
         train_bc(ARENA, obs, act, hidden=(16,), epochs=1, sample_weight=np.zeros(len(obs)))
+
+
+def _episode(n, **infos):
+    """A recorded-looking episode of ``n`` decisions; ``infos`` are per-decision flags (Minari's
+    row 0, the start, is prepended)."""
+    from types import SimpleNamespace
+
+    extra = infos.pop("extra", None)
+    return SimpleNamespace(observations=np.arange((n + 1) * 2, dtype=np.float32).reshape(n + 1, 2),
+                           actions=np.zeros((n, 2), np.float32),
+                           infos={k: np.concatenate([[False], np.asarray(v, bool)]) for k, v in infos.items()},
+                           metadata={"extra": extra} if extra else {})
+
+
+def test_who_drove_is_read_per_decision_when_bot_drives_me_is_switched_mid_round():
+    from agents.bc import takeover_data
+
+    on = np.r_[np.zeros(4, bool), np.ones(6, bool)]  # switched on after 4 decisions, no takeover
+    off = ~on  # begun assisted (extra.assist), switched off after 4: the person drives the rest
+    tk = np.zeros(10, bool)
+    data = takeover_data([_episode(10, assisted=on, takeover=tk), _episode(10, assisted=off, takeover=tk, extra={"assist": "b"})])
+    assert data.weights[:10].tolist() == [1.0] * 4 + [0.0] * 6, "the bot's decisions are no demonstration"
+    assert data.weights[10:].tolist() == [0.0] * 4 + [1.0] * 6, "the person's own driving after 'off' counts"
+    s = data.summary
+    assert s["bot_rows"] == 10 and s["demonstration_rows"] == 10 and s["assisted_episodes"] == 2
+    # a takeover while assisted is a correction
+    tk2 = np.zeros(10, bool)
+    tk2[7] = True
+    assert takeover_data([_episode(10, assisted=on, takeover=tk2)], 3.0).weights[7] == 3.0
+    # recordings without the column: the round's mark decides for all its decisions
+    old = takeover_data([_episode(10, takeover=tk, extra={"assist": "b"}), _episode(5, takeover=np.zeros(5))])
+    assert old.weights.tolist() == [0.0] * 10 + [1.0] * 5
+
+
+def test_a_discard_cut_starts_the_action_history_afresh():
+    from agents.bc import demo_episodes, takeover_data
+
+    cut = np.zeros(10, bool)
+    cut[6] = True
+    ep = _episode(10, cut=cut)
+    assert np.flatnonzero(takeover_data([ep]).starts).tolist() == [0, 6]
+    pieces = demo_episodes([ep])
+    assert [len(a) for _, a in pieces] == [6, 4]
+    assert pieces[1][0][0].tolist() == ep.observations[6].tolist()  # observations stay with their decisions
+    assert [len(a) for _, a in demo_episodes([_episode(10, cut=np.zeros(10))])] == [10]

@@ -247,3 +247,19 @@ def test_an_extracted_table_rides_in_the_file_and_the_rules_find_their_rows_in_i
     with pytest.raises(ActionTableError, match="cannot express"):
         fit_markov(ARENA, [(np.zeros((10, N_F), np.float32), np.tile([[1, 1, 0, 1, 1, 0]], (10, 1)).astype(np.float32))],
                    features=["aim_error"], action_table="fixed", max_unexpressed=0.0)
+
+
+def test_a_discard_cut_starts_the_context_history_afresh():
+    from types import SimpleNamespace
+
+    from agents.markov import NO_ACTION
+
+    T = ShooterArena.actions.table
+    acts = np.stack([T[A["left"]]] * 6 + [T[A["right"]]] * 4)
+    cut = np.zeros(11, bool)
+    cut[1 + 6] = True  # infos row t+1 describes decision t: decision 6 follows a discard cut
+    rec = SimpleNamespace(observations=np.stack([obs_with(aim_error=0.9)] * 11), actions=acts, infos={"cut": cut})
+    ens = fit_markov(ARENA, [rec], features=["aim_error"], levels=[(1, 1)], action_table="fixed")
+    first = {ctx: counts for ctx, counts in ens.tables[0].items() if ctx[-1] == NO_ACTION}
+    assert [c.get(A["right"], 0) for c in first.values()] == [1], "the decision after the cut has no history"
+    assert all(A["right"] not in c for ctx, c in ens.tables[0].items() if ctx[-1] == A["left"])

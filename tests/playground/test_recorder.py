@@ -90,7 +90,7 @@ def test_two_rounds_load_with_minari_and_match_what_was_sent(tmp_path, monkeypat
         assert ep.terminations[-1] or ep.truncations[-1]
         assert not (ep.terminations[:-1].any() or ep.truncations[:-1].any())
         for key, shape in {"events": (3, len(EVENT_KINDS)), "dart_noise": (cls.controller.size,), "takeover": (),
-                           "action_index": (), "frame_time": (), "input_latency_ms": (), "step": (), "cut": ()}.items():
+                           "assisted": (), "action_index": (), "frame_time": (), "input_latency_ms": (), "step": (), "cut": ()}.items():
             assert ep.infos[key].shape == (n + 1, *shape), key
         assert ep.infos["step"][-1] == a.step_count
         np.testing.assert_allclose(ep.infos["input_latency_ms"][1:], 12.5)
@@ -190,6 +190,22 @@ def test_off_table_controls_have_no_action_index(tmp_path):
     rec.end_round(obs, winner=None, end_cause="timeout")
     idx = load_dataset(rec.dataset_id, tmp_path)[0].infos["action_index"]
     assert list(idx) == [-1, -1, cls.actions.names.index("up")]
+
+
+def test_who_drove_each_decision_is_recorded_and_defaults_to_the_rounds_assist_mark(tmp_path):
+    cls = arena_class("tank")
+    rec = Recorder(tmp_path, "tank", "pat", durable=False)
+    obs = np.zeros(len(cls.features), np.float32)
+    rec.begin_round(seed=0, seat=0, opponent="x")
+    for flag in (False, True, True):  # "bot drives me" switched on after one decision
+        rec.record(obs, np.zeros(4), info={"assisted": flag})
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    rec.begin_round(seed=1, seat=0, opponent="x", assist="heuristic:5")
+    rec.record(obs, np.zeros(4))
+    rec.record(obs, np.zeros(4), info={"assisted": False})
+    rec.end_round(obs, winner=None, end_cause="timeout")
+    eps = load_dataset(rec.dataset_id, tmp_path)
+    assert [list(eps[i].infos["assisted"][1:]) for i in (0, 1)] == [[False, True, True], [True, False]]
 
 
 def test_bad_input_is_rejected_with_the_reason(tmp_path):

@@ -393,6 +393,32 @@ def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
     assert ("assist", {"spec": "backer"}) in rec.events and ("assist", {"spec": None}) in rec.events
 
 
+def test_bot_drives_me_switched_on_and_off_mid_round_is_recorded_per_decision(tmp_path):
+    from agents.bc import takeover_data
+    from playground.demos import load_demonstrations
+    from playground.recorder import Recorder
+
+    root = tmp_path / "datasets"
+    s, pilot, rec = make(best_of=1, round_seconds=3.0, policy_factory=_factory,
+                         recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s.set_recording(True)
+    s.rematch()
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count >= 40)
+    s.set_assist("backer")  # on mid-round, never taken over: the bot drives
+    run_until(s, lambda: s.arena.step_count >= 100)
+    s.set_assist(None)  # off again: the person drives (presses nothing)
+    run_until(s, lambda: s.phase == "match_over")
+    _wait_saved(s, 1)
+    d, = load_demonstrations([s._recorder.dataset_id], "tank", root)
+    assisted = d.step_infos["assisted"]
+    backing = d.actions[:, 1] == -1.0  # the bot's move_y
+    assert backing.any() and not backing.all()
+    assert (assisted == backing).all(), "each decision says who drove it"
+    assert not (d.metadata.get("extra") or {}).get("assist")  # the round began unassisted
+    w = takeover_data([d]).weights
+    assert (w[assisted] == 0).all() and (w[~assisted] == 1).all()
+
+
 def test_discard_last_and_tags_curate_the_recorded_round(tmp_path):
     from playground.recorder import Recorder, load_dataset
 
