@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.checkpoint import Checkpoint, CheckpointError, QPolicy, checkpoint_metadata, save_checkpoint
+from agents.checkpoint import MAX_HISTORY, Checkpoint, CheckpointError, QPolicy, checkpoint_metadata, save_checkpoint
 from agents.demo_actions import history_features, label_actions, previous_actions, table_doc
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
@@ -395,8 +395,11 @@ def train_bc(
         raise ValueError(f"heads must be 'single' or 'split', got {heads!r}")
     if heads == "split" and continuous:
         raise ValueError("continuous heads ride on the single MLP; use heads='single' with continuous=True")
-    if not 0 <= history <= 29:
-        raise ValueError(f"history must be 0..29 decisions (under a second at 30/s), got {history}")
+    if not 0 <= history <= MAX_HISTORY:
+        raise ValueError(f"history must be 0..{MAX_HISTORY} decisions (under a second at 30/s), got {history}")
+    if history and starts is None:
+        raise ValueError("history > 0 needs starts (True at each episode's first decision): "
+                         "without them the history would run on across episodes")
     labels, dist = label_actions(table, act)
     n_rows = len(table)
     hidden = tuple(int(h) for h in hidden)
@@ -762,6 +765,8 @@ def dagger(
     else:
         obs, act = _check_data(arena, observations, actions)
     w = np.ones(len(obs), np.float32) if weights is None else np.asarray(weights, np.float32)
+    if starts is None and train_kwargs.get("history"):
+        raise BCDataError("history > 0 needs the episode starts of the given demonstrations (starts=...)")
     st = np.zeros(len(obs), bool) if starts is None else np.asarray(starts, bool)
     executed = act
     train_kwargs = {"algorithm": "dagger", "hidden": hidden, "epochs": epochs, **train_kwargs}

@@ -23,6 +23,11 @@ Format
 Imitation nets may add ``network.history`` (the last n actions as one-hot inputs) and
 ``network.type == "split_mlp"`` (motion and discrete heads); see ``QPolicy``.
 
+Building a policy (``QPolicy``) checks the network description strictly: whole numbers
+that are not booleans, every layer's weight and bias shape against the one before it, and
+no stored tensor the description does not use; anything else that fails is still a
+``CheckpointError`` naming the file.
+
 Loading (``load_checkpoint``) parses the header itself before touching any tensor,
 so every bad file is refused with a message that says what is wrong: missing or
 unreadable, a pickle / ``torch.save`` file (refused, never unpickled), truncated,
@@ -54,6 +59,7 @@ from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
 SAMPLED_ALGORITHMS = ("bc", "dagger", "distilled")  # bare paths to these act by sampling their softmax
+MAX_HISTORY = 29  # network.history: the last n actions as input; trainers accept the same 0..29
 FORMAT_VERSION = 1
 METADATA_KEY = "playground"
 MAX_HEADER_BYTES = 100 * 1024 * 1024  # the safetensors limit
@@ -292,10 +298,21 @@ class QPolicy:
     NETWORK_TYPES = ("q_mlp", "split_mlp")
 
     def __init__(self, ckpt: Checkpoint, spec: str | None = None):
+        where = f"checkpoint {str(ckpt.path)!r}"
+        try:
+            self._load(ckpt, spec, where)
+        except CheckpointError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            # a description the checks below did not foresee: still one clear line, never a traceback
+            raise CheckpointError(f"{where}: its network cannot be built ({type(exc).__name__}: {exc})") from None
+
+    def _load(self, ckpt: Checkpoint, spec: str | None, where: str) -> None:
         from agents.demo_actions import ActionTableError, table_of
 
         net = ckpt.metadata["network"]
-        where = f"checkpoint {str(ckpt.path)!r}"
+        if not isinstance(net, dict):
+            raise CheckpointError(f"{where}: metadata field 'network' must be an object, got {net!r}")
         if net.get("type") not in self.NETWORK_TYPES:
             raise CheckpointError(f"{where}: network type {net.get('type')!r} cannot act as a Q policy")
         self.spec = spec or f"dqn:{ckpt.path}"
@@ -305,51 +322,53 @@ class QPolicy:
             self.table = table_of(ckpt.arena, ckpt.metadata, where).table
         except ActionTableError as exc:
             raise CheckpointError(str(exc)) from None
-        t = ckpt.tensors
-        self.split = net.get("type") == "split_mlp"
-        try:
-            if self.split:
-                self.motion = _mlp_layers(t, "motion.", len(net["motion_hidden"]))
-                self.discrete = _mlp_layers(t, "discrete.", len(net["discrete_hidden"]))
-                self.motion_of_row = np.asarray(net["motion_of_row"], np.int64)
-                self.buttons_of_row = np.asarray(net["buttons_of_row"], np.int64)
-                self.layers = []
-            else:
-                self.layers = [
-                    (t[f"hidden.{i}.weight"].T.copy(), t[f"hidden.{i}.bias"].copy()) for i in range(len(net["hidden"]))
-                ]
-                self.dueling = bool(net.get("dueling"))
-                if self.dueling:
-                    # fold the dueling merge Q = V + A - mean(A) into one linear layer
-                    wa, ba = t["advantage.weight"], t["advantage.bias"]
-                    wv, bv = t["value.weight"], t["value.bias"]
-                    w = wa - wa.mean(axis=0, keepdims=True) + wv
-                    b = ba - ba.mean() + bv
-                else:
-                    w, b = t["q.weight"], t["q.bias"]
-                self.out = (np.ascontiguousarray(w.T), b.copy())
-        except KeyError as exc:
-            raise CheckpointError(f"{where}: missing tensor {exc.args[0]!r} for network {net}") from None
+        if "temperature" in net and not _is_positive_number(net["temperature"]):
+            raise CheckpointError(f"{where}: network.temperature must be a positive number, got {net['temperature']!r}")
         inputs = net.get("inputs", "obs")
         if inputs not in ("obs", "obs+delta"):
             raise CheckpointError(f"{where}: unknown network inputs {inputs!r}")
         self.deltas = inputs == "obs+delta"
         self.prev: np.ndarray | None = None
-        self.history_len = int(net.get("history", 0))
-        if not 0 <= self.history_len <= 60:
-            raise CheckpointError(f"{where}: network history {self.history_len} out of range 0..60")
+        self.history_len = _int_field(net, "history", where, 0, MAX_HISTORY, default=0)
         self.recent = [-1] * self.history_len
         n_in = len(ckpt.metadata["features"]) * (2 if self.deltas else 1) + self.history_len * len(self.table)
+        t = ckpt.tensors
+        self.split = net["type"] == "split_mlp"
+        used: list[str] = []
         if self.split:
-            ok = (self.motion[0][0].shape[0] == n_in and self.discrete[0][0].shape[0] == n_in
-                  and self.motion_of_row.shape == self.buttons_of_row.shape == (len(self.table),)
-                  and self.motion_of_row.min() >= 0 and self.motion_of_row.max() < self.motion[-1][0].shape[1]
-                  and self.buttons_of_row.min() >= 0 and self.buttons_of_row.max() < self.discrete[-1][0].shape[1])
+            self.layers = []
+            self.motion = _mlp_chain(t, "motion.", _widths(net, "motion_hidden", where), n_in, None, where, used)
+            self.discrete = _mlp_chain(t, "discrete.", _widths(net, "discrete_hidden", where), n_in, None, where, used)
+            self.motion_of_row = _row_map(net, "motion_of_row", len(self.table), self.motion[-1][0].shape[1], where)
+            self.buttons_of_row = _row_map(net, "buttons_of_row", len(self.table), self.discrete[-1][0].shape[1], where)
         else:
-            first = self.layers[0][0] if self.layers else self.out[0]
-            ok = first.shape[0] == n_in and self.out[0].shape[1] == len(self.table)
-        if not ok:
-            raise CheckpointError(f"{where}: tensor shapes do not match the features and actions in its metadata")
+            hidden = _widths(net, "hidden", where)
+            self.dueling = net.get("dueling", False)
+            if not isinstance(self.dueling, bool):
+                raise CheckpointError(f"{where}: network.dueling must be true or false, got {self.dueling!r}")
+            body = _mlp_chain(t, "", hidden, n_in, None, where, used, out=None)
+            self.layers = body
+            prev = body[-1][0].shape[1] if body else n_in
+            if self.dueling:
+                # fold the dueling merge Q = V + A - mean(A) into one linear layer
+                (wa, ba), = _mlp_chain(t, "advantage", (), prev, len(self.table), where, used, out="")
+                (wv, bv), = _mlp_chain(t, "value", (), prev, 1, where, used, out="")
+                w = wa - wa.mean(axis=1, keepdims=True) + wv
+                b = ba - ba.mean() + bv
+                self.out = (np.ascontiguousarray(w), b.copy())
+            else:
+                self.out, = _mlp_chain(t, "q", (), prev, len(self.table), where, used, out="")
+            if net.get("control_heads") is not None:  # ControlPolicy's continuous heads (agents.bc)
+                if net["control_heads"] != ["axes", "buttons"]:
+                    raise CheckpointError(f"{where}: network.control_heads must be ['axes', 'buttons'], "
+                                          f"got {net['control_heads']!r}")
+                c = arena_class(ckpt.arena).controller
+                for head, n in (("axes", len(c.axes)), ("buttons", len(c.buttons))):
+                    _mlp_chain(t, head, (), prev, n, where, used, out="")
+        unused = sorted(set(t) - set(used))
+        if unused:
+            raise CheckpointError(f"{where}: tensors {unused} are not part of its network {net['type']!r} "
+                                  f"(metadata and weights disagree)")
 
     def reset(self, seed: int | None = None) -> None:
         self.prev = None  # the greedy policy is deterministic; only the delta / action memory is per game
@@ -396,10 +415,64 @@ class QPolicy:
         return self.table[i]
 
 
-def _mlp_layers(t: dict[str, np.ndarray], prefix: str, n_hidden: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(W^T, b) per layer of ``{prefix}hidden.{i}`` then ``{prefix}out``."""
-    names = [f"{prefix}hidden.{i}" for i in range(n_hidden)] + [f"{prefix}out"]
-    return [(np.ascontiguousarray(t[f"{n}.weight"].T), t[f"{n}.bias"].copy()) for n in names]
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_positive_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
+def _int_field(net: dict, key: str, where: str, lo: int, hi: int, default: int) -> int:
+    v = net.get(key, default)
+    if not _is_int(v) or not lo <= v <= hi:
+        raise CheckpointError(f"{where}: network.{key} must be a whole number in {lo}..{hi}, got {v!r}")
+    return int(v)
+
+
+def _widths(net: dict, key: str, where: str) -> tuple[int, ...]:
+    """A list of hidden-layer widths (positive whole numbers)."""
+    v = net.get(key)
+    if not isinstance(v, list) or not all(_is_int(h) and h > 0 for h in v):
+        raise CheckpointError(f"{where}: network.{key} must be a list of layer widths, got {v!r}")
+    return tuple(int(h) for h in v)
+
+
+def _row_map(net: dict, key: str, n_rows: int, n_combos: int, where: str) -> np.ndarray:
+    """A split net's table-row -> head-output index map: one whole number per row, in range."""
+    v = net.get(key)
+    if (not isinstance(v, list) or len(v) != n_rows or not all(_is_int(i) and 0 <= i < n_combos for i in v)):
+        raise CheckpointError(f"{where}: network.{key} must list, for each of the {n_rows} action rows, "
+                              f"an output index in 0..{n_combos - 1}")
+    return np.asarray(v, np.int64)
+
+
+def _mlp_chain(t: dict[str, np.ndarray], prefix: str, hidden: tuple[int, ...], n_in: int, n_out: int | None,
+               where: str, used: list[str], out: str | None = "out") -> list[tuple[np.ndarray, np.ndarray]]:
+    """(W^T, b) per layer of ``{prefix}hidden.{i}`` (widths ``hidden``) then ``{prefix}{out}``
+    (``out=None``: no output layer), every shape checked against the one before it: the
+    first layer reads ``n_in`` inputs, the output layer has ``n_out`` (None: any) outputs.
+    The names read are appended to ``used``."""
+    names = [f"{prefix}hidden.{i}" for i in range(len(hidden))] + ([prefix + out] if out is not None else [])
+    widths = list(hidden) + ([n_out] if out is not None else [])
+    layers = []
+    prev = n_in
+    for name, width in zip(names, widths):
+        w, b = (t.get(f"{name}.{part}") for part in ("weight", "bias"))
+        if w is None or b is None:
+            raise CheckpointError(f"{where}: missing tensor {name + ('.weight' if w is None else '.bias')!r} "
+                                  f"for its network description")
+        if w.ndim != 2 or w.shape[1] != prev or (width is not None and w.shape[0] != width):
+            raise CheckpointError(f"{where}: tensor {name}.weight has shape {tuple(w.shape)}, its network "
+                                  f"description needs ({'any' if width is None else width}, {prev})")
+        if b.shape != (w.shape[0],):
+            raise CheckpointError(f"{where}: tensor {name}.bias has shape {tuple(b.shape)}, needs ({w.shape[0]},)")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+            raise CheckpointError(f"{where}: tensor {name} holds NaN or infinity")
+        used += [f"{name}.weight", f"{name}.bias"]
+        layers.append((np.ascontiguousarray(w.T), b.copy()))
+        prev = w.shape[0]
+    return layers
 
 
 def _mlp_forward(h: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

@@ -176,7 +176,7 @@ def table_from_doc(arena: str, doc: Any, where: str = "action table") -> ActionT
     c = cls.controller
     if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list) or not isinstance(doc.get("names"), list):
         raise ActionTableError(f"{where}: the stored action table is malformed (needs names and rows)")
-    if list(doc.get("controls", [])) != list(c.names):
+    if not isinstance(doc.get("controls"), list) or list(doc["controls"]) != list(c.names):
         raise ActionTableError(f"{where}: its action table is over controls {doc.get('controls')}, "
                                f"{cls.name} has {list(c.names)}")
     try:
@@ -190,6 +190,11 @@ def table_from_doc(arena: str, doc: Any, where: str = "action table") -> ActionT
         raise ActionTableError(f"{where}: the stored action table repeats a row name")
     if not np.all(np.isfinite(rows)) or np.any(rows < c.low - 1e-6) or np.any(rows > c.high + 1e-6):
         raise ActionTableError(f"{where}: the stored action table has values outside {cls.name}'s control ranges")
+    n_ax = len(c.axes)
+    if not np.all((rows[:, n_ax:] == 0.0) | (rows[:, n_ax:] == 1.0)):
+        raise ActionTableError(f"{where}: the stored action table has button values other than 0 and 1")
+    if len({tuple(r) for r in rows.tolist()}) != len(rows):
+        raise ActionTableError(f"{where}: the stored action table repeats a row (two names for one action)")
     return ActionTable(c, [(n, _values(c, r)) for n, r in zip(names, rows.tolist())])
 
 

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from agents.checkpoint import MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
@@ -285,7 +286,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
                            "express exceeds SHARE (default: 0.05; 1 snaps them all to the nearest row)")
     imit.add_argument("--history", type=int, default=DEFAULT_HISTORY, metavar="N",
-                      help=f"the net also reads the last N actions (0..29 decisions; default: {DEFAULT_HISTORY})")
+                      help=f"the net also reads the last N actions (0..{MAX_HISTORY} decisions; default: {DEFAULT_HISTORY})")
     imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,
                       help="'split': axes from a wide single hidden layer, buttons from a small MLP (seed 000_); "
                            f"'single': one MLP over the table rows (default: {DEFAULT_HEADS})")
@@ -328,8 +329,8 @@ def run(args: argparse.Namespace) -> int:
             make_policy(args.demos[0], args.arena)
         elif args.arena != "tank":
             raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
-    if not 0 <= args.history <= 29:
-        raise CliError(f"--history must be 0..29 decisions (under a second of play), got {args.history}")
+    if not 0 <= args.history <= MAX_HISTORY:
+        raise CliError(f"--history must be 0..{MAX_HISTORY} decisions (under a second of play), got {args.history}")
     if args.axis_levels < 2:
         raise CliError(f"--axis-levels must be at least 2, got {args.axis_levels}")
     if not 0 <= args.max_unexpressed <= 1:

@@ -289,10 +289,14 @@ def test_zero_weight_rows_are_history_context_not_labels(teacher_data):
     obs, act = teacher_data
     w = np.zeros(len(obs), np.float32)
     w[:400] = 1.0
-    res = train_bc(ARENA, obs, act, hidden=(16,), epochs=1, table=extract_table(ARENA, act), sample_weight=w, history=2)
+    starts = np.zeros(len(obs), bool)
+    res = train_bc(ARENA, obs, act, hidden=(16,), epochs=1, table=extract_table(ARENA, act), sample_weight=w, history=2,
+                   starts=starts)
     assert res.stats["samples"] == 400
     with pytest.raises(BCDataError, match="no row left"):
         train_bc(ARENA, obs, act, hidden=(16,), epochs=1, sample_weight=np.zeros(len(obs)))
+    with pytest.raises(ValueError, match="needs starts"):
+        train_bc(ARENA, obs, act, hidden=(16,), epochs=1, history=2)
 
 
 def _episode(n, **infos):

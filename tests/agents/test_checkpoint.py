@@ -160,7 +160,7 @@ def test_mismatched_tensor_shapes_are_refused(tmp_path):
     net = QNetwork(N_FEATURES + 1, N_ACTIONS, (8,), False)
     meta = checkpoint_metadata("tank", "dqn", net.config())
     path = save_checkpoint(tmp_path / "shape.safetensors", net.numpy_tensors(), meta)
-    with pytest.raises(CheckpointError, match="tensor shapes do not match"):
+    with pytest.raises(CheckpointError, match=r"tensor hidden\.0\.weight has shape \(8, %d\).*needs \(8, %d\)" % (N_FEATURES + 1, N_FEATURES)):
         make_policy(str(path), "tank")
 
 
@@ -193,3 +193,88 @@ def test_shipped_tank_bot_fits_the_arena_and_beats_heuristic5():
     assert wins >= 7, f"shipped bot won only {wins}/10 against heuristic:5"
     assert ("Tank DQN", str(SHIPPED)) in shipped_bots("tank", root=SHIPPED.parent)
     assert str(SHIPPED) not in [spec for _, spec in shipped_bots("sumo", root=SHIPPED.parent)]
+
+
+# ---------------------------------------------------------------------- malformed imitation metadata
+@pytest.fixture(scope="module")
+def imitation_nets(tmp_path_factory):
+    """Two tiny shooter clones as the trainers write them: one MLP with history, one split net."""
+    from agents.bc import train_bc
+    from agents.demo_actions import extract_table
+    from envs.shooter import ShooterArena
+
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (300, len(ShooterArena.features))).astype(np.float32)
+    act = ShooterArena.actions.table[rng.integers(0, len(ShooterArena.actions), 300)]
+    table = extract_table("shooter", act, min_count=1, min_share=0.0)
+    root = tmp_path_factory.mktemp("imit")
+    out = {}
+    starts = np.arange(300) % 100 == 0
+    for kind, kw in {"single": {"history": 2}, "split": {"heads": "split", "history": 1, "discrete_hidden": (6, 6)}}.items():
+        res = train_bc("shooter", obs, act, hidden=(8, 8), epochs=1, table=table, table_source="extracted",
+                       starts=starts, path=root / f"{kind}.safetensors", **kw)
+        out[kind] = (res.tensors, res.metadata)
+    return out
+
+
+def _net(**kw):
+    return lambda t, m: m["network"].update(kw)
+
+
+def _tensor(name, shape):
+    return lambda t, m: t.__setitem__(name, np.zeros(shape, np.float32))
+
+
+MALFORMED = {  # name: (net kind, mutation(tensors, metadata), what the refusal names)
+    "history NaN": ("single", _net(history=float("nan")), "network.history"),
+    "history text": ("single", _net(history="abc"), "network.history"),
+    "history list": ("single", _net(history=[2]), "network.history"),
+    "history null": ("single", _net(history=None), "network.history"),
+    "history 2.9": ("single", _net(history=2.9), "network.history"),
+    "history true": ("split", _net(history=True), "network.history"),
+    "history beyond training's 0..29": ("single", _net(history=30), "network.history"),
+    "table controls a number": ("single", lambda t, m: m["action_table"].__setitem__("controls", 5), "controls"),
+    "table button 0.5": ("single", lambda t, m: m["action_table"]["rows"][0].__setitem__(-1, 0.5), "button values"),
+    "table duplicate rows": ("single", lambda t, m: m["action_table"]["rows"].__setitem__(1, list(m["action_table"]["rows"][0])),
+                             "repeats a row"),
+    "network a string": ("single", lambda t, m: m.__setitem__("network", "q_mlp"), "'network'"),
+    "hidden a number": ("single", _net(hidden=8), "network.hidden"),
+    "middle layer shape": ("single", lambda t, m: (_tensor("hidden.1.weight", (4, 8))(t, m), _tensor("hidden.1.bias", (4,))(t, m)),
+                           "hidden.1.weight"),
+    "bias shape": ("single", _tensor("q.bias", (3,)), "q.bias"),
+    "split middle layer shape": ("split", lambda t, m: (_tensor("motion.hidden.1.weight", (4, 8))(t, m),
+                                                        _tensor("motion.hidden.1.bias", (4,))(t, m)), "motion.hidden.1.weight"),
+    "split output reads the wrong width": ("split", _tensor("discrete.out.weight", (2, 5)), "discrete.out.weight"),
+    "motion_of_row strings": ("split", lambda t, m: m["network"].__setitem__("motion_of_row", ["a"] * len(m["actions"])),
+                              "network.motion_of_row"),
+    "motion_of_row NaN": ("split", lambda t, m: m["network"].__setitem__("motion_of_row", [float("nan")] * len(m["actions"])),
+                          "network.motion_of_row"),
+    "motion_of_row +0.7": ("split", lambda t, m: m["network"].__setitem__("motion_of_row", [i + 0.7 for i in m["network"]["motion_of_row"]]),
+                           "network.motion_of_row"),
+    "motion_hidden 2": ("split", _net(motion_hidden=2), "network.motion_hidden"),
+    "motion_hidden one layer of two stored": ("split", _net(motion_hidden=[8]), "not part of its network"),
+    "continuous heads on a split net": ("split", lambda t, m: (_tensor("axes.weight", (3, 8))(t, m), _tensor("axes.bias", (3,))(t, m)),
+                                        "not part of its network"),
+    "temperature NaN": ("single", _net(temperature=float("nan")), "network.temperature"),
+}
+
+
+@pytest.mark.parametrize("case", list(MALFORMED))
+def test_malformed_imitation_metadata_is_refused_naming_the_file_and_field(imitation_nets, tmp_path, case):
+    import copy
+
+    kind, mutate, field = MALFORMED[case]
+    tensors, meta = copy.deepcopy(imitation_nets[kind])
+    mutate(tensors, meta)
+    path = save_checkpoint(tmp_path / "bad.safetensors", tensors, meta)
+    for spec in (str(path), f"dqn:{path}"):  # sampled and greedy: both build the network
+        with pytest.raises(CheckpointError) as err:
+            make_policy(spec, "shooter").act(np.zeros(len(meta["features"]), np.float32))
+        assert str(path) in str(err.value) and field in str(err.value), str(err.value)
+
+
+def test_the_untampered_imitation_nets_load(imitation_nets, tmp_path):
+    for kind, (tensors, meta) in imitation_nets.items():
+        path = save_checkpoint(tmp_path / f"{kind}.safetensors", tensors, meta)
+        for spec in (str(path), f"dqn:{path}"):
+            assert make_policy(spec, "shooter").act(np.zeros(len(meta["features"]), np.float32)).shape == (6,)
