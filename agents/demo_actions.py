@@ -7,7 +7,7 @@ person who sprints diagonally, plays combinations it does not have, and snapping
 its nearest row loses the turn or the sprint. Here:
 
 - ``extract_table(arena, actions)``: quantise every recorded controller vector (each axis
-  to ``axis_levels`` evenly spaced levels in [-1, 1], e.g. 3 -> -1, 0, 1; each button to
+  to ``axis_levels`` evenly spaced levels in [-1, 1], odd so that 0 is one, e.g. 3 -> -1, 0, 1; each button to
   0/1), count the distinct combinations, keep those seen at least ``min_count`` times and
   in at least ``min_share`` of the decisions (plus the neutral row, which the rules and a
   fresh history need, and, for a button or axis direction used only in rare combinations,
@@ -52,8 +52,9 @@ class ActionTableError(ValueError):
 def quantise_controls(controller: Controller, actions: np.ndarray, axis_levels: int = DEFAULT_AXIS_LEVELS) -> np.ndarray:
     """Controller vectors on the grid: axes rounded to ``axis_levels`` levels over [-1, 1],
     buttons to 0/1 (pressed above 0.5). float32 ``[N, C]``."""
-    if axis_levels < 2:
-        raise ActionTableError(f"axis_levels must be at least 2, got {axis_levels}")
+    if not (isinstance(axis_levels, (int, np.integer)) and axis_levels >= 3 and axis_levels % 2 == 1):
+        # an even count has no level at 0: the neutral row (and every "axis at rest") would be off the grid
+        raise ActionTableError(f"axis_levels must be an odd whole number >= 3 (so 0 is a level), got {axis_levels!r}")
     a = np.asarray(actions, np.float32).reshape(-1, controller.size)
     n_ax = len(controller.axes)
     step = 2.0 / (axis_levels - 1)

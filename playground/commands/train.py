@@ -281,7 +281,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
                            f"(seed 000_), 'fixed' = the arena's table (default: {DEFAULT_ACTION_TABLE})")
-    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table (default: 3: -1, 0, 1)")
+    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
     imit.add_argument("--max-unexpressed", type=float, default=0.05, metavar="SHARE",
                       help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
                            "express exceeds SHARE (default: 0.05; 1 snaps them all to the nearest row)")
@@ -331,8 +331,8 @@ def run(args: argparse.Namespace) -> int:
             raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
     if not 0 <= args.history <= MAX_HISTORY:
         raise CliError(f"--history must be 0..{MAX_HISTORY} decisions (under a second of play), got {args.history}")
-    if args.axis_levels < 2:
-        raise CliError(f"--axis-levels must be at least 2, got {args.axis_levels}")
+    if args.axis_levels < 3 or args.axis_levels % 2 == 0:
+        raise CliError(f"--axis-levels must be odd and at least 3 (0 must be a level: an axis at rest), got {args.axis_levels}")
     if not 0 <= args.max_unexpressed <= 1:
         raise CliError(f"--max-unexpressed must be a share in 0..1, got {args.max_unexpressed}")
     if args.correction_weight is not None and not (args.correction_weight > 0 and math.isfinite(args.correction_weight)):

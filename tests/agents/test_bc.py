@@ -342,3 +342,13 @@ def test_a_discard_cut_starts_the_action_history_afresh():
     assert [len(a) for _, a in pieces] == [6, 4]
     assert pieces[1][0][0].tolist() == ep.observations[6].tolist()  # observations stay with their decisions
     assert [len(a) for _, a in demo_episodes([_episode(10, cut=np.zeros(10))])] == [10]
+
+
+@pytest.mark.parametrize("levels", [2, 4, 1, 0])
+def test_axis_levels_must_be_odd_so_an_axis_at_rest_is_a_level(levels):
+    from agents.demo_actions import ActionTableError, extract_table, quantise_controls
+
+    c = ShooterArena.controller
+    with pytest.raises(ActionTableError, match="odd"):
+        extract_table(ARENA, ShooterArena.actions.table, axis_levels=levels)
+    assert quantise_controls(c, c.neutral()[None], 5)[0].tolist() == c.neutral().tolist()

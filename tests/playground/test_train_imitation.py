@@ -157,3 +157,10 @@ def test_dagger_with_an_expert_adds_rounds_it_labels_to_the_takeover_data(takeov
     dag = meta["training"]["dagger"]
     assert dag["expert"] == "heuristic:5" and dag["rounds"] == 1 and len(dag["history"]) == 1
     assert meta["training"]["samples"] > meta["training"]["args"]["weighted_samples"] > 0  # corrections still count 3x
+
+
+@pytest.mark.parametrize("levels", ["2", "4"])
+def test_an_even_axis_level_count_is_refused_before_training(tmp_path, capsys, levels):
+    out = tmp_path / "x.safetensors"
+    assert main(["train", "tank", "bc", "--demos", "nowhere", "--axis-levels", levels, "--out", str(out)]) == 2
+    assert "--axis-levels must be odd" in capsys.readouterr().err and not out.exists()
