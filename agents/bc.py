@@ -49,7 +49,15 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoint import MAX_HISTORY, Checkpoint, CheckpointError, QPolicy, checkpoint_metadata, save_checkpoint
-from agents.demo_actions import history_features, label_actions, previous_actions, table_doc
+from agents.demo_actions import (
+    DEFAULT_AXIS_LEVELS,
+    check_expressible,
+    history_features,
+    label_actions,
+    previous_actions,
+    resolve_table,
+    table_doc,
+)
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
 from envs.controls import ActionTable
@@ -741,6 +749,9 @@ def dagger(
     path: str | Path | None = None,
     name: str | None = None,
     log=None,
+    action_table: str | None = None,
+    axis_levels: int = DEFAULT_AXIS_LEVELS,
+    max_unexpressed: float = 1.0,
     **train_kwargs: Any,
 ) -> BCResult:
     """DAgger: rounds of "the learner plays, the expert labels, retrain on the aggregate".
@@ -753,6 +764,16 @@ def dagger(
     visited state is labelled with the expert's controls (weight 1). The final learner is returned
     (and written to ``path`` if given, algorithm "dagger"). ``log(round, stats)`` is called
     after each round when given. ``train_kwargs`` go to ``train_bc`` (``table``, ``history``, ``heads``...).
+
+    The action table: with ``action_table`` (``"fixed"`` / ``"extracted"``) it is resolved
+    before every training from all labelled rows so far (``agents.demo_actions.resolve_table``
+    with ``axis_levels`` / ``max_unexpressed``; the expert's first games when no
+    demonstrations are given), so an extracted table takes in the expert's combinations
+    and a fixed one refuses them past ``max_unexpressed``. Otherwise it is
+    ``train_kwargs["table"]`` (default the arena's), and more than ``max_unexpressed`` of a
+    round's expert labels on combinations no row has raise ``ActionTableError``; up to that
+    share they snap to the nearest row (the default, 1.0, always snaps). The learner
+    collects with the sampling policy it is played with (``SamplingPolicy``).
     """
     from agents.specs import make_policy
 
@@ -768,16 +789,33 @@ def dagger(
     if starts is None and train_kwargs.get("history"):
         raise BCDataError("history > 0 needs the episode starts of the given demonstrations (starts=...)")
     st = np.zeros(len(obs), bool) if starts is None else np.asarray(starts, bool)
+    if action_table is not None and train_kwargs.get("table") is not None:
+        raise ValueError("give action_table (resolved here each round) or table, not both")
+    given = train_kwargs.get("table") or arena_class(arena).actions
+
+    def with_table(labels: np.ndarray) -> dict[str, Any]:
+        """train_bc keywords with the table this round's learner acts over."""
+        if action_table is None:
+            return train_kwargs
+        table, source = resolve_table(arena, labels, action_table, axis_levels=axis_levels, max_unexpressed=max_unexpressed)
+        return {**train_kwargs, "table": table, "table_source": source}
+
     executed = act
     train_kwargs = {"algorithm": "dagger", "hidden": hidden, "epochs": epochs, **train_kwargs}
     history = []
-    result = train_bc(arena, obs, act, seed=seed, sample_weight=w, starts=st, **train_kwargs)
+    result = train_bc(arena, obs, act, seed=seed, sample_weight=w, starts=st, **with_table(act[w > 0]))
     for r in range(1, rounds + 1):
         trace = {}
+        learner = result.control_policy() if "axes.weight" in result.tensors else result.sampling_policy()
         new_obs, new_act, tally = collect(
-            arena, result.policy, opp, games_per_round, labeller=expert,
+            arena, learner, opp, games_per_round, labeller=expert,
             seed=seed + 10_000 * r, beta=beta0 ** r, trace=trace,
         )
+        if action_table is None:  # a table fixed by the caller: the expert's labels must fit it
+            check_expressible(arena, given, new_act, max_unexpressed, axis_levels=axis_levels,
+                              what=f"the clone's given action table ({len(given)} rows)",
+                              subject=f"decisions {expert_spec} labelled in round {r}",
+                              remedy="resolve the table each round (action_table='extracted'), or snap them to the nearest row")
         obs, act = np.concatenate([obs, new_obs]), np.concatenate([act, new_act])
         executed = np.concatenate([executed, trace["executed"]])
         w = np.concatenate([w, np.ones(len(new_obs), np.float32)])
@@ -788,11 +826,12 @@ def dagger(
             executed=executed,
             training_info={"dagger": {"expert": expert_spec, "rounds": rounds, "opponent": opponent,
                                       "games_per_round": games_per_round, "history": history + [tally]}},
-            **train_kwargs,
+            **with_table(act[w > 0]),
         )
         history.append(tally)
         if log is not None:
             log(r, {**tally, "samples": int(len(obs)), **result.stats})
     if rounds == 0 and path is not None:
-        result = train_bc(arena, obs, act, seed=seed, path=path, name=name, sample_weight=w, starts=st, **train_kwargs)
+        result = train_bc(arena, obs, act, seed=seed, path=path, name=name, sample_weight=w, starts=st,
+                          **with_table(act[w > 0]))
     return result

@@ -120,22 +120,27 @@ def label_actions(table: ActionTable, actions: np.ndarray) -> tuple[np.ndarray, 
 
 
 def check_expressible(
-    arena: str, table: ActionTable, actions: np.ndarray, max_share: float, *, axis_levels: int = DEFAULT_AXIS_LEVELS
+    arena: str, table: ActionTable, actions: np.ndarray, max_share: float, *, axis_levels: int = DEFAULT_AXIS_LEVELS,
+    what: str | None = None, subject: str = "recorded decisions", remedy: str | None = None,
 ) -> float:
     """The share of decisions whose quantised combination is no row of ``table``; raise
-    ``ActionTableError`` (naming the commonest such combinations) when it exceeds ``max_share``."""
+    ``ActionTableError`` (naming the commonest such combinations) when it exceeds ``max_share``.
+    ``what`` names the table (default: the arena's fixed one), ``subject`` the decisions and
+    ``remedy`` what to do instead (default: the CLI's table flags)."""
     cls = arena_class(arena)
+    what = what or f"{cls.name}'s fixed action table"
     q = quantise_controls(cls.controller, actions, axis_levels)
     rows = {tuple(r) for r in quantise_controls(cls.controller, table.table, axis_levels).tolist()}
     missing = Counter(t for t in map(tuple, q.tolist()) if t not in rows)
     share = sum(missing.values()) / max(1, len(q))
     if share > max_share:
         top = ", ".join(f"{row_name(cls.controller, r)!r} x{c}" for r, c in missing.most_common(4))
+        snap = f"(--max-unexpressed {min(1.0, np.ceil(share * 100) / 100):g})"
         raise ActionTableError(
-            f"{100 * share:.1f}% of the {len(q)} recorded decisions play control combinations that "
-            f"{cls.name}'s fixed action table cannot express (e.g. {top}); use the demonstrations' own "
-            f"table (--action-table extracted) or accept snapping them to the nearest row "
-            f"(--max-unexpressed {min(1.0, np.ceil(share * 100) / 100):g})"
+            f"{100 * share:.1f}% of the {len(q)} {subject} play control combinations that "
+            f"{what} cannot express (e.g. {top}); "
+            + (f"{remedy} {snap}" if remedy else
+               f"use the demonstrations' own table (--action-table extracted) or accept snapping them to the nearest row {snap}")
         )
     return share
 

@@ -11,7 +11,10 @@ when more than ``--max-unexpressed`` of the recordings need other rows), ``--his
 ``--heads single|split``. ``bc`` and ``dagger`` read "bot drives me" rounds the same way
 (``agents.bc.takeover_data``): the person's takeover rows are labels (weight
 ``--correction-weight``: 1 for bc, 3 for dagger), the bot's own rows are context only.
-``dagger --expert SPEC --rounds R`` then runs R rounds where the clone plays and SPEC labels.
+``dagger --expert SPEC --rounds R`` then runs R rounds where the clone plays and SPEC labels;
+the action table is resolved again from all labels before each training (extracted: the
+expert's combinations join it; fixed: refused past ``--max-unexpressed``), with or
+without ``--demos``.
 """
 
 from __future__ import annotations
@@ -131,12 +134,15 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
 
     t0 = time.perf_counter()
     if algorithm == "dagger" and args.expert and not args.demos:  # the heuristic expert alone, from its own games
-        print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}")
+        print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}; "
+              f"{args.action_table} action table from its first games, history {args.history}, {args.heads} heads")
         try:
             res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
-                         seed=args.seed, name=args.name, history=args.history, heads=args.heads)
+                         seed=args.seed, name=args.name, history=args.history, heads=args.heads,
+                         action_table=args.action_table, **_table_options(args))
         except (BCDataError, ActionTableError) as exc:
             raise CliError(str(exc)) from None
+        print(f"  {res.stats['actions']} actions")
         return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
     try:
         data = takeover_data(_recorded_demos(args), correction_weight, keep_bot_rows=args.keep_bot_rows)
@@ -150,17 +156,18 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
           f"({s['demonstration_rows']:,} demonstrated, {s['correction_rows']:,} takeover corrections "
           f"x{correction_weight:g}{bot}); {len(table)} actions ({source} table), history {args.history}, {args.heads} heads")
-    common = dict(seed=args.seed, name=args.name, table=table, table_source=source, history=args.history,
-                  heads=args.heads, algorithm=algorithm)
+    common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads)
     try:
-        if algorithm == "dagger" and args.expert:
+        if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
             dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
                    weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
-                   **{k: v for k, v in common.items() if k != "algorithm"},
-                   log=lambda r, st: print(f"  round {r}: {st['samples']:,} samples, {st['kills']} kills / {st['deaths']} deaths"))
+                   action_table=args.action_table, **common, **_table_options(args),
+                   log=lambda r, st: print(f"  round {r}: {st['samples']:,} samples, {st['kills']} kills / "
+                                           f"{st['deaths']} deaths, {st['actions']} actions"))
         else:
             train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
-                     path=args.out, training_info={"takeover": s, "correction_weight": correction_weight}, **common)
+                     path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
+                     table=table, table_source=source, algorithm=algorithm, **common)
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, int(labelled.sum()))
@@ -284,7 +291,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
     imit.add_argument("--max-unexpressed", type=float, default=0.05, metavar="SHARE",
                       help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
-                           "express exceeds SHARE (default: 0.05; 1 snaps them all to the nearest row)")
+                           "express exceeds SHARE; dagger --expert: the same for each round's expert labels against "
+                           "the clone's table (default: 0.05; up to SHARE snap to the nearest row, 1 snaps them all)")
     imit.add_argument("--history", type=int, default=DEFAULT_HISTORY, metavar="N",
                       help=f"the net also reads the last N actions (0..{MAX_HISTORY} decisions; default: {DEFAULT_HISTORY})")
     imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,

@@ -121,6 +121,17 @@ def test_dagger_runs_tiny_rounds_and_labels_with_the_expert(tmp_path):
     np.testing.assert_allclose(lab[:20], np.array([expert.act(o) for o in obs[:20]]))
 
 
+def test_dagger_labels_a_given_table_cannot_express_are_refused_past_the_share():
+    from agents.demo_actions import ActionTableError
+    from envs.controls import ActionTable
+
+    idle = ActionTable(ShooterArena.controller, [("idle", {})])
+    kw = dict(games_per_round=1, initial_games=1, hidden=(8,), epochs=1, table=idle)
+    with pytest.raises(ActionTableError, match="labelled in round 1"):
+        dagger(ARENA, "heuristic:5", 1, max_unexpressed=0.05, **kw)
+    assert dagger(ARENA, "heuristic:5", 1, **kw).stats["actions"] == 1  # default: snapped to the one row
+
+
 def test_actions_outside_the_controls_are_refused_with_the_control_named():
     n_f, n_c = len(ShooterArena.features), ShooterArena.controller.size
     act = np.zeros((10, n_c), np.float32)

@@ -164,3 +164,42 @@ def test_an_even_axis_level_count_is_refused_before_training(tmp_path, capsys, l
     out = tmp_path / "x.safetensors"
     assert main(["train", "tank", "bc", "--demos", "nowhere", "--axis-levels", levels, "--out", str(out)]) == 2
     assert "--axis-levels must be odd" in capsys.readouterr().err and not out.exists()
+
+
+def test_dagger_from_an_expert_alone_uses_the_table_flags(tmp_path):
+    from agents.checkpoint import read_metadata
+
+    ext, fixed = tmp_path / "ext.safetensors", tmp_path / "fixed.safetensors"
+    base = ["train", "tank", "dagger", "--expert", "heuristic:5", "--rounds", "0", "--opponent", "random", "--eval-games", "2"]
+    assert main(base + ["--out", str(ext), "--axis-levels", "5"]) == 0
+    doc = read_metadata(ext)["action_table"]  # the expert's own combinations, on the 5-level grid
+    assert doc["source"] == "extracted"
+    assert read_metadata(ext)["training"]["args"]["action_table"] == "extracted"
+    assert main(base + ["--out", str(fixed), "--action-table", "fixed", "--max-unexpressed", "1"]) == 0
+    meta = read_metadata(fixed)
+    assert "action_table" not in meta and meta["training"]["args"]["action_table"] == "fixed"
+
+
+def test_expert_labels_join_an_extracted_table_and_a_fixed_one_refuses_or_snaps_them(tmp_path, capsys):
+    from agents.checkpoint import read_metadata
+    from envs.registry import arena_class
+    from playground.recorder import Recorder
+
+    cls = arena_class("tank")
+    rec = Recorder(tmp_path, "tank", "still", durable=False)  # a person who only ever sat still
+    a = cls()
+    a.reset(0)
+    rec.begin_round(seed=0, seat=0, opponent="random")
+    for _ in range(60):
+        rec.record(a.observe(0), cls.controller.neutral())
+    rec.end_round(a.observe(0), winner=None, end_cause="timeout")
+    out = tmp_path / "x.safetensors"
+    args = ["train", "tank", "dagger", "--demos", "playground/tank/still-v0", "--demos-root", str(tmp_path),
+            "--expert", "heuristic:5", "--rounds", "1", "--opponent", "random", "--out", str(out), "--eval-games", "2"]
+    assert main(args) == 0  # extracted: the expert's combinations join the person's one row
+    assert len(read_metadata(out)["action_table"]["rows"]) > 3
+    out.unlink()
+    assert main(args + ["--action-table", "fixed"]) == 2
+    err = capsys.readouterr().err
+    assert "fixed action table cannot express" in err and "--max-unexpressed" in err and not out.exists()
+    assert main(args + ["--action-table", "fixed", "--max-unexpressed", "1"]) == 0 and out.exists()  # snapped
