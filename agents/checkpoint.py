@@ -414,6 +414,14 @@ class QPolicy:
         self.remember(i)
         return self.table[i]
 
+    def observe_executed(self, observation: np.ndarray, controls: np.ndarray) -> None:
+        """A decision someone else drove instead of ``act`` (a person taking over from "bot
+        drives me"): the delta memory sees its observation and the action history its
+        nearest row, as training saw the recorded rows (optional ``Policy`` hook)."""
+        if self.deltas:
+            self.prev = np.asarray(observation, np.float32).copy()
+        self.remember(int(np.argmin(np.abs(self.table - np.asarray(controls, np.float32)).sum(axis=1))))
+
 
 def _is_int(v: Any) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))

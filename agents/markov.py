@@ -598,10 +598,18 @@ class MarkovPolicy:
     def act(self, observation: np.ndarray) -> np.ndarray:
         a, level = self.choose(observation)
         self.hits[level] += 1
+        self._push(a)
+        return self.table[a]
+
+    def observe_executed(self, observation: np.ndarray, controls: np.ndarray) -> None:
+        """A decision someone else drove (a person taking over from "bot drives me"): its
+        nearest row joins the context history, as the recorded rows do in training."""
+        self._push(int(np.argmin(np.abs(self.table - np.asarray(controls, np.float32)).sum(axis=1))))
+
+    def _push(self, a: int) -> None:
         if self.history:
             self.history.append(a)
             del self.history[0]
-        return self.table[a]
 
 
 def markov_policy_from_spec(arena: str, arg: str | None, spec: str) -> MarkovPolicy:

@@ -623,12 +623,16 @@ class Session:
                     human = bool(getattr(seat.pilot, "takeover", False))
                     if decide:
                         seat.taking_over = human
-                    if human:
-                        seat.last = None  # released: the bot decides afresh
-                    else:
-                        if decide or seat.last is None:
+                        if human:  # a history-reading bot remembers what I played, as in training
+                            observe = getattr(seat.policy, "observe_executed", None)
+                            if observe is not None:
+                                observe(arena.observe(i), c)
+                        else:
                             raw = seat.policy.act(arena.observe(i))
                             seat.last = arena.controller.validate(raw, f"{seat.policy.spec} controls")
+                    if human:
+                        seat.last = np.array(c, np.float32)  # released mid-decision: mine until the next one
+                    elif seat.last is not None:  # (None: switched on mid-decision, mine until the next one)
                         c = seat.last
             else:
                 if decide or seat.last is None:

@@ -278,3 +278,16 @@ def test_the_untampered_imitation_nets_load(imitation_nets, tmp_path):
         path = save_checkpoint(tmp_path / f"{kind}.safetensors", tensors, meta)
         for spec in (str(path), f"dqn:{path}"):
             assert make_policy(spec, "shooter").act(np.zeros(len(meta["features"]), np.float32)).shape == (6,)
+
+
+def test_decisions_someone_else_drove_join_the_action_history(imitation_nets, tmp_path):
+    tensors, meta = imitation_nets["single"]
+    path = save_checkpoint(tmp_path / "h.safetensors", tensors, meta)
+    policy = make_policy(f"dqn:{path}", "shooter")
+    obs = np.zeros(len(meta["features"]), np.float32)
+    policy.reset(0)
+    policy.observe_executed(obs, policy.table[3] + 0.01)  # a person's controls: their nearest row
+    assert policy.recent == [3, -1]
+    i = int(np.argmax(policy.q_values(obs)))
+    policy.act(obs)
+    assert policy.recent == [i, 3]

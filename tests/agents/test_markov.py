@@ -263,3 +263,10 @@ def test_a_discard_cut_starts_the_context_history_afresh():
     first = {ctx: counts for ctx, counts in ens.tables[0].items() if ctx[-1] == NO_ACTION}
     assert [c.get(A["right"], 0) for c in first.values()] == [1], "the decision after the cut has no history"
     assert all(A["right"] not in c for ctx, c in ens.tables[0].items() if ctx[-1] == A["left"])
+
+
+def test_decisions_someone_else_drove_join_the_context_history(ensemble):
+    pol = MarkovPolicy(ensemble, seed=0)
+    T = ensemble.table.table
+    pol.observe_executed(obs_with(aim_error=0.9), T[A["right"]])
+    assert pol.history == [A["right"]]

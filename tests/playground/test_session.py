@@ -393,6 +393,50 @@ def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
     assert ("assist", {"spec": "backer"}) in rec.events and ("assist", {"spec": None}) in rec.events
 
 
+class _Historian(_Backer):
+    """A backer that notes when it is asked to act and which of my decisions it is shown."""
+
+    spec = "historian"
+
+    def __init__(self, arena_name):
+        super().__init__(arena_name)
+        self.session = None
+        self.acts, self.shown = [], []
+
+    def act(self, obs):
+        self.acts.append(self.session.arena.step_count)
+        return super().act(obs)
+
+    def observe_executed(self, obs, controls):
+        self.shown.append((self.session.arena.step_count, np.asarray(controls).tolist()))
+
+
+def test_a_bot_driving_me_sees_my_takeover_decisions_and_acts_only_at_decisions():
+    from envs.arena import DECISION_INTERVAL
+    from playground.pilot import TAKEOVER_KEY
+
+    bot = _Historian("tank")
+    s, pilot, _ = make(best_of=1, round_seconds=3.0, policy_factory=lambda spec, arena: bot if spec == "historian" else _factory(spec, arena))
+    bot.session = s
+    assert s.set_assist("historian") is None
+    s.rematch()
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count >= 20)
+    pilot.key(TAKEOVER_KEY, True)
+    run_until(s, lambda: s.arena.step_count >= 40)
+    run_until(s, lambda: s.arena.step_count % DECISION_INTERVAL == 1)  # release between two decisions
+    released = s.arena.step_count
+    pilot.key(TAKEOVER_KEY, False)
+    run_until(s, lambda: s.arena.step_count >= 60)
+    assert all(step % DECISION_INTERVAL == 0 for step in bot.acts), "the bot acts on its decision schedule only"
+    assert len(bot.acts) == len(set(bot.acts))
+    held = [step for step, _ in bot.shown]
+    assert held and all(20 <= step < released for step in held) and all(step % DECISION_INTERVAL == 0 for step in held)
+    assert all(c[1] == 1.0 for _, c in bot.shown), "it is shown my controls (W held)"
+    assert not set(held) & set(bot.acts)  # each decision: either it acted or it was shown mine
+    assert min(a for a in bot.acts if a > released) == released + 1, "it takes back over at the next decision"
+
+
 def test_bot_drives_me_switched_on_and_off_mid_round_is_recorded_per_decision(tmp_path):
     from agents.bc import takeover_data
     from playground.demos import load_demonstrations
