@@ -3,7 +3,7 @@
 The web UI starts one ``CloneTraining`` per click. It runs::
 
     python -m playground train ARENA dagger --demos DATASET --demos-root ROOT
-        --out <models folder>/<player>_<arena>_bc.safetensors --no-progress --eval-games N
+        --out <models folder>/<player>_<arena>_clone.safetensors --no-progress --eval-games N
 
 ``dagger`` over recordings is behavioural cloning on the aggregate of what the person did:
 the rounds they drove are demonstrations, and in "bot drives me" rounds the decisions where
@@ -44,11 +44,12 @@ TRAINING_STARTS = ("behavioural cloning on", "DAgger from takeover labels on")  
 
 
 def clone_path(player: str, arena: str, folder: Path | None = None) -> Path:
-    """Where the clone of ``player`` in ``arena`` goes: ``<models>/<player>_<arena>_bc.safetensors``.
+    """Where the clone of ``player`` in ``arena`` goes: ``<models>/<player>_<arena>_clone.safetensors``
+    (``_clone``, not ``_bc``: it is trained with ``dagger``, and the file says what it is, a clone).
 
     The arena name stays in the file name so the opponent list offers it in that arena only."""
     name = sanitize_player(player).replace("-", "_")
-    return (folder or models_dir()) / f"{name}_{arena}_bc.safetensors"
+    return (folder or models_dir()) / f"{name}_{arena}_clone.safetensors"
 
 
 def train_command(arena: str, dataset_id: str, demos_root: Path | str | None, out: Path,

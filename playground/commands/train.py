@@ -36,6 +36,7 @@ TABLE_SOURCES = ("extracted", "fixed")
 DEFAULT_ACTION_TABLE = "extracted"
 DEFAULT_HISTORY = 0
 DEFAULT_HEADS = "single"
+DEFAULT_ROUNDS = 3  # dagger --expert
 
 
 def _dqn(args: argparse.Namespace):
@@ -303,7 +304,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--keep-bot-rows", action="store_true",
                       help="count the bot's own decisions in 'bot drives me' rounds as labels (default: history context only)")
     imit.add_argument("--expert", default=None, help="dagger: also run --rounds rounds where the clone plays and this policy spec labels")
-    imit.add_argument("--rounds", type=int, default=3, help="dagger --expert: rounds (default: 3)")
+    imit.add_argument("--rounds", type=int, default=None, help=f"dagger --expert: rounds (default: {DEFAULT_ROUNDS})")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
@@ -349,6 +350,9 @@ def run(args: argparse.Namespace) -> int:
         if args.algo != "dagger":
             raise CliError("--expert is for dagger (rounds where the clone plays and the expert labels)")
         make_policy(args.expert, args.arena)
+    if args.rounds is not None and args.expert is None:
+        raise CliError("--rounds counts the rounds an --expert labels: give dagger --expert SPEC, or leave --rounds out")
+    args.rounds = DEFAULT_ROUNDS if args.rounds is None else args.rounds
     if args.rounds < 0:
         raise CliError(f"--rounds must be >= 0, got {args.rounds}")
     if not args.bootstrap >= 0 or not math.isfinite(args.bootstrap):

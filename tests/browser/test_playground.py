@@ -432,7 +432,7 @@ def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(brow
         assert t["training"]["stage"] == "done", t["training"]
         assert seen_running or t["training"]["elapsed"] < 3
         assert t["session"]["ticks"] - ticks0 >= 0.6 * 60 * t["training"]["elapsed"], "the match loop kept running"
-        clone = "guest_tank_bc.safetensors"
+        clone = "guest_tank_clone.safetensors"
         assert (tmp_path / "data" / "arena-playground" / "models" / clone).exists()
         wait_for(lambda: clone in s.tab(cid)["opponent_options"], 10, "the clone in the opponent list")
         page.get_by_text("Your clone is ready").first.wait_for(timeout=10_000)

@@ -19,7 +19,7 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
                     "--teacher", "heuristic:3", "--opponent", "random", "--minutes", "0.5", "--player", "Bob Smith"],
                    cwd=REPO, check=True, capture_output=True, timeout=120)
     out = clone_path("Bob Smith", "tank", models)
-    assert out.name == "bob_smith_tank_bc.safetensors"
+    assert out.name == "bob_smith_tank_clone.safetensors"
     assert str(out) not in opponent_specs("tank", [models])
     done = []
     run = CloneTraining("tank", "Bob Smith", "playground/tank/bob-smith-v0", demos, out=out, eval_games=2,
@@ -44,9 +44,9 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
 
 def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):
     run = CloneTraining("tank", "nobody", "playground/tank/nobody-v0", tmp_path / "demos",
-                        out=tmp_path / "models" / "nobody_tank_bc.safetensors", eval_games=2).start()
+                        out=tmp_path / "models" / "nobody_tank_clone.safetensors", eval_games=2).start()
     assert run.wait(120)
     st = run.status()
     assert st["stage"] == "failed" and st["returncode"] != 0
     assert "nobody" in st["error"] or "error" in st["error"].lower(), st
-    assert not (tmp_path / "models" / "nobody_tank_bc.safetensors").exists()
+    assert not (tmp_path / "models" / "nobody_tank_clone.safetensors").exists()

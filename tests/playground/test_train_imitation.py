@@ -203,3 +203,10 @@ def test_expert_labels_join_an_extracted_table_and_a_fixed_one_refuses_or_snaps_
     err = capsys.readouterr().err
     assert "fixed action table cannot express" in err and "--max-unexpressed" in err and not out.exists()
     assert main(args + ["--action-table", "fixed", "--max-unexpressed", "1"]) == 0 and out.exists()  # snapped
+
+
+@pytest.mark.parametrize("algo", ["bc", "dagger"])
+def test_rounds_without_an_expert_is_refused_not_ignored(tmp_path, capsys, algo):
+    out = tmp_path / "x.safetensors"
+    assert main(["train", "tank", algo, "--demos", "nowhere", "--rounds", "5", "--out", str(out)]) == 2
+    assert "--rounds counts the rounds an --expert labels" in capsys.readouterr().err and not out.exists()
