@@ -112,6 +112,17 @@ def test_export_npz_and_csv_hold_every_decision(seeded_root, tmp_path, capsys):
     assert "self_x" in rows[0] and "self_hit" in rows[0] and "action_index" in rows[0]
 
 
+def test_a_dataset_mixing_rounds_with_and_without_a_new_info_column_still_exports(seeded_root, tmp_path):
+    root = fresh(seeded_root, tmp_path)
+    last = sorted((root / "playground" / "tank" / "tess-v0" / "data" / "episodes").glob("episode_*.hdf5"))[-1]
+    with h5py.File(last, "r+") as f:  # as an older recorder sharing the dataset wrote it: no infos/assisted
+        del f["infos"]["assisted"]
+    out = tmp_path / "out.npz"
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(root), "--format", "npz", "--out", str(out)]) == 0
+    z = np.load(out)
+    assert "info_assisted" not in z and "info_takeover" in z
+
+
 def test_broken_datasets_are_reported_with_path_and_reason_while_others_load(seeded_root, tmp_path, capsys):
     root = fresh(seeded_root, tmp_path)
     good = root / "playground/tank/tess-v0"
