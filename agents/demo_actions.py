@@ -7,7 +7,7 @@ person who sprints diagonally, plays combinations it does not have, and snapping
 its nearest row loses the turn or the sprint. Here:
 
 - ``extract_table(arena, actions)``: quantise every recorded controller vector (each axis
-  to ``axis_levels`` evenly spaced levels in [-1, 1], e.g. 3 -> -1, 0, 1; each button to
+  to ``axis_levels`` evenly spaced levels in [-1, 1], odd so that 0 is one, e.g. 3 -> -1, 0, 1; each button to
   0/1), count the distinct combinations, keep those seen at least ``min_count`` times and
   in at least ``min_share`` of the decisions (plus the neutral row, which the rules and a
   fresh history need, and, for a button or axis direction used only in rare combinations,
@@ -52,8 +52,9 @@ class ActionTableError(ValueError):
 def quantise_controls(controller: Controller, actions: np.ndarray, axis_levels: int = DEFAULT_AXIS_LEVELS) -> np.ndarray:
     """Controller vectors on the grid: axes rounded to ``axis_levels`` levels over [-1, 1],
     buttons to 0/1 (pressed above 0.5). float32 ``[N, C]``."""
-    if axis_levels < 2:
-        raise ActionTableError(f"axis_levels must be at least 2, got {axis_levels}")
+    if not (isinstance(axis_levels, (int, np.integer)) and axis_levels >= 3 and axis_levels % 2 == 1):
+        # an even count has no level at 0: the neutral row (and every "axis at rest") would be off the grid
+        raise ActionTableError(f"axis_levels must be an odd whole number >= 3 (so 0 is a level), got {axis_levels!r}")
     a = np.asarray(actions, np.float32).reshape(-1, controller.size)
     n_ax = len(controller.axes)
     step = 2.0 / (axis_levels - 1)
@@ -119,22 +120,27 @@ def label_actions(table: ActionTable, actions: np.ndarray) -> tuple[np.ndarray, 
 
 
 def check_expressible(
-    arena: str, table: ActionTable, actions: np.ndarray, max_share: float, *, axis_levels: int = DEFAULT_AXIS_LEVELS
+    arena: str, table: ActionTable, actions: np.ndarray, max_share: float, *, axis_levels: int = DEFAULT_AXIS_LEVELS,
+    what: str | None = None, subject: str = "recorded decisions", remedy: str | None = None,
 ) -> float:
     """The share of decisions whose quantised combination is no row of ``table``; raise
-    ``ActionTableError`` (naming the commonest such combinations) when it exceeds ``max_share``."""
+    ``ActionTableError`` (naming the commonest such combinations) when it exceeds ``max_share``.
+    ``what`` names the table (default: the arena's fixed one), ``subject`` the decisions and
+    ``remedy`` what to do instead (default: the CLI's table flags)."""
     cls = arena_class(arena)
+    what = what or f"{cls.name}'s fixed action table"
     q = quantise_controls(cls.controller, actions, axis_levels)
     rows = {tuple(r) for r in quantise_controls(cls.controller, table.table, axis_levels).tolist()}
     missing = Counter(t for t in map(tuple, q.tolist()) if t not in rows)
     share = sum(missing.values()) / max(1, len(q))
     if share > max_share:
         top = ", ".join(f"{row_name(cls.controller, r)!r} x{c}" for r, c in missing.most_common(4))
+        snap = f"(--max-unexpressed {min(1.0, np.ceil(share * 100) / 100):g})"
         raise ActionTableError(
-            f"{100 * share:.1f}% of the {len(q)} recorded decisions play control combinations that "
-            f"{cls.name}'s fixed action table cannot express (e.g. {top}); use the demonstrations' own "
-            f"table (--action-table extracted) or accept snapping them to the nearest row "
-            f"(--max-unexpressed {min(1.0, np.ceil(share * 100) / 100):g})"
+            f"{100 * share:.1f}% of the {len(q)} {subject} play control combinations that "
+            f"{what} cannot express (e.g. {top}); "
+            + (f"{remedy} {snap}" if remedy else
+               f"use the demonstrations' own table (--action-table extracted) or accept snapping them to the nearest row {snap}")
         )
     return share
 
@@ -176,7 +182,7 @@ def table_from_doc(arena: str, doc: Any, where: str = "action table") -> ActionT
     c = cls.controller
     if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list) or not isinstance(doc.get("names"), list):
         raise ActionTableError(f"{where}: the stored action table is malformed (needs names and rows)")
-    if list(doc.get("controls", [])) != list(c.names):
+    if not isinstance(doc.get("controls"), list) or list(doc["controls"]) != list(c.names):
         raise ActionTableError(f"{where}: its action table is over controls {doc.get('controls')}, "
                                f"{cls.name} has {list(c.names)}")
     try:
@@ -190,6 +196,11 @@ def table_from_doc(arena: str, doc: Any, where: str = "action table") -> ActionT
         raise ActionTableError(f"{where}: the stored action table repeats a row name")
     if not np.all(np.isfinite(rows)) or np.any(rows < c.low - 1e-6) or np.any(rows > c.high + 1e-6):
         raise ActionTableError(f"{where}: the stored action table has values outside {cls.name}'s control ranges")
+    n_ax = len(c.axes)
+    if not np.all((rows[:, n_ax:] == 0.0) | (rows[:, n_ax:] == 1.0)):
+        raise ActionTableError(f"{where}: the stored action table has button values other than 0 and 1")
+    if len({tuple(r) for r in rows.tolist()}) != len(rows):
+        raise ActionTableError(f"{where}: the stored action table repeats a row (two names for one action)")
     return ActionTable(c, [(n, _values(c, r)) for n, r in zip(names, rows.tolist())])
 
 

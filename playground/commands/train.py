@@ -11,7 +11,10 @@ when more than ``--max-unexpressed`` of the recordings need other rows), ``--his
 ``--heads single|split``. ``bc`` and ``dagger`` read "bot drives me" rounds the same way
 (``agents.bc.takeover_data``): the person's takeover rows are labels (weight
 ``--correction-weight``: 1 for bc, 3 for dagger), the bot's own rows are context only.
-``dagger --expert SPEC --rounds R`` then runs R rounds where the clone plays and SPEC labels.
+``dagger --expert SPEC --rounds R`` then runs R rounds where the clone plays and SPEC labels;
+the action table is resolved again from all labels before each training (extracted: the
+expert's combinations join it; fixed: refused past ``--max-unexpressed``), with or
+without ``--demos``.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from agents.checkpoint import MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
@@ -32,6 +36,7 @@ TABLE_SOURCES = ("extracted", "fixed")
 DEFAULT_ACTION_TABLE = "extracted"
 DEFAULT_HISTORY = 0
 DEFAULT_HEADS = "single"
+DEFAULT_ROUNDS = 3  # dagger --expert
 
 
 def _dqn(args: argparse.Namespace):
@@ -130,12 +135,15 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
 
     t0 = time.perf_counter()
     if algorithm == "dagger" and args.expert and not args.demos:  # the heuristic expert alone, from its own games
-        print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}")
+        print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}; "
+              f"{args.action_table} action table from its first games, history {args.history}, {args.heads} heads")
         try:
             res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
-                         seed=args.seed, name=args.name, history=args.history, heads=args.heads)
+                         seed=args.seed, name=args.name, history=args.history, heads=args.heads,
+                         action_table=args.action_table, **_table_options(args))
         except (BCDataError, ActionTableError) as exc:
             raise CliError(str(exc)) from None
+        print(f"  {res.stats['actions']} actions")
         return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
     try:
         data = takeover_data(_recorded_demos(args), correction_weight, keep_bot_rows=args.keep_bot_rows)
@@ -149,17 +157,18 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
           f"({s['demonstration_rows']:,} demonstrated, {s['correction_rows']:,} takeover corrections "
           f"x{correction_weight:g}{bot}); {len(table)} actions ({source} table), history {args.history}, {args.heads} heads")
-    common = dict(seed=args.seed, name=args.name, table=table, table_source=source, history=args.history,
-                  heads=args.heads, algorithm=algorithm)
+    common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads)
     try:
-        if algorithm == "dagger" and args.expert:
+        if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
             dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
                    weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
-                   **{k: v for k, v in common.items() if k != "algorithm"},
-                   log=lambda r, st: print(f"  round {r}: {st['samples']:,} samples, {st['kills']} kills / {st['deaths']} deaths"))
+                   action_table=args.action_table, **common, **_table_options(args),
+                   log=lambda r, st: print(f"  round {r}: {st['samples']:,} samples, {st['kills']} kills / "
+                                           f"{st['deaths']} deaths, {st['actions']} actions"))
         else:
             train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
-                     path=args.out, training_info={"takeover": s, "correction_weight": correction_weight}, **common)
+                     path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
+                     table=table, table_source=source, algorithm=algorithm, **common)
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, int(labelled.sum()))
@@ -284,12 +293,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
                            f"(seed 000_), 'fixed' = the arena's table (default: {DEFAULT_ACTION_TABLE})")
-    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table (default: 3: -1, 0, 1)")
+    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
     imit.add_argument("--max-unexpressed", type=float, default=0.05, metavar="SHARE",
                       help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
-                           "express exceeds SHARE (default: 0.05; 1 snaps them all to the nearest row)")
+                           "express exceeds SHARE; dagger --expert: the same for each round's expert labels against "
+                           "the clone's table (default: 0.05; up to SHARE snap to the nearest row, 1 snaps them all)")
     imit.add_argument("--history", type=int, default=DEFAULT_HISTORY, metavar="N",
-                      help=f"the net also reads the last N actions (0..29 decisions; default: {DEFAULT_HISTORY})")
+                      help=f"the net also reads the last N actions (0..{MAX_HISTORY} decisions; default: {DEFAULT_HISTORY})")
     imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,
                       help="'split': axes from a wide single hidden layer, buttons from a small MLP (seed 000_); "
                            f"'single': one MLP over the table rows (default: {DEFAULT_HEADS})")
@@ -298,7 +308,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--keep-bot-rows", action="store_true",
                       help="count the bot's own decisions in 'bot drives me' rounds as labels (default: history context only)")
     imit.add_argument("--expert", default=None, help="dagger: also run --rounds rounds where the clone plays and this policy spec labels")
-    imit.add_argument("--rounds", type=int, default=3, help="dagger --expert: rounds (default: 3)")
+    imit.add_argument("--rounds", type=int, default=None, help=f"dagger --expert: rounds (default: {DEFAULT_ROUNDS})")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
@@ -336,10 +346,10 @@ def run(args: argparse.Namespace) -> int:
             make_policy(args.demos[0], args.arena)
         elif args.arena != "tank":
             raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
-    if not 0 <= args.history <= 29:
-        raise CliError(f"--history must be 0..29 decisions (under a second of play), got {args.history}")
-    if args.axis_levels < 2:
-        raise CliError(f"--axis-levels must be at least 2, got {args.axis_levels}")
+    if not 0 <= args.history <= MAX_HISTORY:
+        raise CliError(f"--history must be 0..{MAX_HISTORY} decisions (under a second of play), got {args.history}")
+    if args.axis_levels < 3 or args.axis_levels % 2 == 0:
+        raise CliError(f"--axis-levels must be odd and at least 3 (0 must be a level: an axis at rest), got {args.axis_levels}")
     if not 0 <= args.max_unexpressed <= 1:
         raise CliError(f"--max-unexpressed must be a share in 0..1, got {args.max_unexpressed}")
     if args.correction_weight is not None and not (args.correction_weight > 0 and math.isfinite(args.correction_weight)):
@@ -348,6 +358,9 @@ def run(args: argparse.Namespace) -> int:
         if args.algo != "dagger":
             raise CliError("--expert is for dagger (rounds where the clone plays and the expert labels)")
         make_policy(args.expert, args.arena)
+    if args.rounds is not None and args.expert is None:
+        raise CliError("--rounds counts the rounds an --expert labels: give dagger --expert SPEC, or leave --rounds out")
+    args.rounds = DEFAULT_ROUNDS if args.rounds is None else args.rounds
     if args.rounds < 0:
         raise CliError(f"--rounds must be >= 0, got {args.rounds}")
     if not args.bootstrap >= 0 or not math.isfinite(args.bootstrap):
