@@ -495,20 +495,6 @@ class _Tab:
         self.blind_panel.on_event(session, kind, data)
 
 
-@pytest.fixture(scope="module")
-def gui():
-    import socket
-
-    import viser
-
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        port = sk.getsockname()[1]
-    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    yield server.gui
-    server.stop()
-
-
 @pytest.fixture
 def tab(gui, store):
     s = Session("tank", opponent="heuristic:2", pilot=PilotInput(KeyMap("tank", arena_class("tank").controller)),

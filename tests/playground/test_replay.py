@@ -573,20 +573,6 @@ class _Tab:
         pass
 
 
-@pytest.fixture(scope="module")
-def gui():
-    import socket
-
-    import viser
-
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        port = sk.getsockname()[1]
-    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    yield server.gui
-    server.stop()
-
-
 @pytest.fixture
 def tab(gui, tmp_path):
     s, _pilot = _session("tank", tmp_path / "own", opponent="random")
