@@ -199,7 +199,7 @@ class ReplayPanel:
             self.pos, self.playing, self.drawn = 0.0, False, None
             self.showing = True
             self._redraw_until = time.monotonic() + 0.5  # outlast a live frame drawn meanwhile
-            if self._thread is None or not self._thread.is_alive():  # one playback thread, or speed doubles
+            if self._thread is None:  # one playback thread, or speed doubles (it clears this as it ends)
                 self._stop.clear()
                 self._thread = threading.Thread(target=self._run, name=f"replay-{tab.client.client_id}", daemon=True)
                 self._thread.start()
@@ -322,14 +322,17 @@ class ReplayPanel:
         while not self._stop.is_set() and not self.tab.closed:
             with self.lock:
                 frames, showing = self.frames, self.showing
-                if showing and frames is not None and self.playing:
+                if not showing:  # hidden: end here rather than wake 60 times a second; ``open`` starts a new one
+                    self._thread = None
+                    return
+                if frames is not None and self.playing:
                     self.pos = min(self.pos + self.speed, len(frames) - 1)
                     if self.pos >= len(frames) - 1:
                         self.playing = False
                 k = int(self.pos)
                 rnd, playing, speed = self.rnd, self.playing, self.speed
                 redraw = time.monotonic() < self._redraw_until
-            if showing and frames is not None:
+            if frames is not None:
                 try:
                     frames[k]  # re-simulate to it (a seek back: a few ms) before taking the scene lock
                 except Exception as exc:
