@@ -54,8 +54,9 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         page.get_by_text("Replay", exact=True).first.click(no_wait_after=True)  # open the folder
         page.get_by_role("button", name="List recorded rounds").click(no_wait_after=True)
         rounds = gui_input(page, "Replay round")
-        wait_for(lambda: rounds.input_value().startswith("#0 "), 15, "the rounds listed")
-        if target:
+        # the newest round is preselected: that is #target unless a later round got saved too
+        wait_for(lambda: re.match(r"#\d+ ", rounds.input_value()), 15, "the rounds listed")
+        if not rounds.input_value().startswith(f"#{target} "):
             rounds.click()
             page.get_by_role("option", name=re.compile(rf"^#{target} ")).click(timeout=10_000, no_wait_after=True)
             wait_for(lambda: rounds.input_value().startswith(f"#{target} "), 10, f"round #{target} chosen")
