@@ -675,12 +675,21 @@ def collect(
         first = True
         while not a.done:
             o = a.observe(seat)
-            mine = np.asarray(actor.act(o), np.float32)
-            label = mine if labeller is None else np.asarray(labeller.act(o), np.float32)
-            if labeller is not None and beta > 0 and rng.random() < beta:
-                mine = label
-            if noise > 0 and rng.random() < noise:
-                mine = cls.actions.table[int(rng.integers(len(cls.actions)))]
+            # the coins first: when something else drives this decision, a history-reading
+            # actor must remember what was executed, not the pick it never played
+            expert_drives = labeller is not None and beta > 0 and rng.random() < beta
+            noisy = cls.actions.table[int(rng.integers(len(cls.actions)))] if noise > 0 and rng.random() < noise else None
+            label = None if labeller is None else np.asarray(labeller.act(o), np.float32)
+            overridden = expert_drives or noisy is not None
+            executed = noisy if noisy is not None else label if expert_drives else None
+            observe = getattr(actor, "observe_executed", None)
+            if label is not None and overridden and observe is not None:
+                observe(o, executed)
+                mine = executed
+            else:  # without a labeller the actor's own pick is the (clean) label
+                mine = np.asarray(actor.act(o), np.float32)
+                label = mine if label is None else label
+                mine = executed if overridden else mine
             obs_out.append(o)
             lab_out.append(label)
             exe_out.append(mine)

@@ -363,3 +363,37 @@ def test_axis_levels_must_be_odd_so_an_axis_at_rest_is_a_level(levels):
     with pytest.raises(ActionTableError, match="odd"):
         extract_table(ARENA, ShooterArena.actions.table, axis_levels=levels)
     assert quantise_controls(c, c.neutral()[None], 5)[0].tolist() == c.neutral().tolist()
+
+
+def test_dagger_mixture_decisions_the_expert_drove_enter_the_learners_history(teacher_data):
+    """With beta > 0 the expert executes some decisions; a history-reading learner must
+    remember the row that was played there, as its training data shows it, not its own pick."""
+    obs, act = teacher_data
+    starts = np.zeros(len(obs), bool)
+    starts[::300] = True
+    res = train_bc(ARENA, obs, act, hidden=(16,), epochs=1, seed=0, history=2, starts=starts)
+    bot = res.policy
+    seen: list[int] = []
+
+    class Watch:  # the learner, noting its newest history entry after every decision
+        spec = "watched"
+
+        def reset(self, seed=None):
+            bot.reset(seed)
+
+        def act(self, o):
+            out = bot.act(o)
+            seen.append(bot.recent[0])
+            return out
+
+        def observe_executed(self, o, controls):
+            bot.observe_executed(o, controls)
+            seen.append(bot.recent[0])
+
+    trace: dict = {}
+    collect(ARENA, Watch(), make_policy("heuristic:3", ARENA), 1, labeller=make_policy("heuristic:5", ARENA),
+            beta=0.5, seed=3, trace=trace)
+    executed = trace["executed"]
+    played = [int(np.argmin(np.abs(bot.table - e).sum(axis=1))) for e in executed]
+    assert len(seen) == len(played) > 50
+    assert seen == played
