@@ -100,13 +100,19 @@ class SelfPlayArgs:
     hidden: tuple[int, ...] = (64, 64)
     """actor and critic hidden layer sizes"""
     learning_rate: float = 3e-4
+    """Adam step size of the PPO updates"""
     n_steps: int = 512
     """rollout length per env between PPO updates"""
     batch_size: int = 512
+    """PPO minibatch size"""
     n_epochs: int = 4
+    """passes over each rollout per PPO update"""
     gamma: float = 0.995
+    """discount factor"""
     gae_lambda: float = 0.95
+    """GAE lambda of the advantage estimate"""
     ent_coef: float = 0.01
+    """entropy bonus weight (exploration)"""
     target: str = "heuristic:5"
     """the opponent the exported (best) snapshot is picked by"""
     eval_games: int = 40
@@ -790,22 +796,42 @@ def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = ""
 
 
 # ---------------------------------------------------------------------- python -m agents.selfplay
+def _field_docs(cls) -> dict[str, str]:
+    """The string literal under each dataclass field (how ``SelfPlayArgs`` documents its
+    fields), read from the source so ``--help`` can say what every flag does."""
+    import ast
+    import inspect
+
+    body = ast.parse(inspect.getsource(cls)).body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
 def _parse(argv: list[str] | None = None) -> SelfPlayArgs:
     """Flags from the SelfPlayArgs fields (``--total-steps 4000000 --anchors heuristic:5 ...``)."""
     import argparse
     import dataclasses
 
-    p = argparse.ArgumentParser(prog="python -m agents.selfplay", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m agents.selfplay", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    docs = _field_docs(SelfPlayArgs)
     for f in dataclasses.fields(SelfPlayArgs):
         flag = "--" + f.name.replace("_", "-")
         default = f.default
+        help_ = docs.get(f.name, " ")
         if isinstance(default, tuple):
             kind = int if f.name == "hidden" else str
-            p.add_argument(flag, nargs="*", type=kind, default=default)
+            p.add_argument(flag, nargs="*", type=kind, default=default, help=help_)
         elif f.name == "minutes":
-            p.add_argument(flag, type=float, default=None)
+            p.add_argument(flag, type=float, default=None, help=help_)
+        elif isinstance(default, bool):
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_)
         else:
-            p.add_argument(flag, type=type(default), default=default)
+            p.add_argument(flag, type=type(default), default=default, help=help_)
     ns = p.parse_args(argv)
     return SelfPlayArgs(**{k: tuple(v) if isinstance(v, list) else v for k, v in vars(ns).items()})
 

@@ -217,3 +217,17 @@ def test_tiny_lstm_selfplay_run_exports_an_sb3_file_the_safe_loader_plays(tmp_pa
 def test_lstm_refuses_a_warm_start():
     with pytest.raises(ValueError, match="not available with --lstm"):
         train_selfplay(SelfPlayArgs(lstm=True, warm_start="heuristic:5"), progress=False)
+
+
+def test_the_module_cli_explains_every_flag_and_parses_booleans(capsys):
+    from agents.selfplay import SelfPlayArgs, _parse
+
+    with pytest.raises(SystemExit):
+        _parse(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    # each field's docstring is the flag's help, with its default
+    assert "probability that a swap picks a scripted anchor instead of a snapshot (default: 0.5)" in out
+    assert "discount factor (default: 0.995)" in out
+    args = _parse(["--lstm", "--anchors", "heuristic:5", "random", "--hidden", "32", "32"])
+    assert args.lstm is True and args.anchors == ("heuristic:5", "random") and args.hidden == (32, 32)
+    assert _parse([]).lstm is False and isinstance(_parse([]), SelfPlayArgs)
