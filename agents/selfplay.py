@@ -47,6 +47,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
+from typing import Any
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -136,6 +137,33 @@ class SelfPlayArgs:
     """LSTM units with ``lstm``"""
     out: str = "runs/sumo_selfplay.safetensors"
     """where the checkpoint goes; the learning curve and Elo plots go beside it"""
+
+
+# The settings the shipped sumo bot (static/bots/sumo_ppo.safetensors) was trained with;
+# ``playground train sumo ppo`` starts from these (its "default" preset), so the documented
+# command reproduces the shipped file. The dataclass defaults above stay the seed's plain
+# self-play ("seed-001" preset): no warm start, half the swaps against the scripted anchor.
+RECIPES: dict[str, dict[str, Any]] = {
+    "sumo": {
+        "n_envs": 16, "n_steps": 256, "warm_start": "heuristic:5", "anchors": ("heuristic:5",),
+        "anchor_share": 0.8, "dense": "sumo_pin", "anneal_fraction": 1.0, "save_steps": 400_000,
+        "eval_every": 400_000, "eval_games": 60, "elo_games": 20,
+    },
+}
+
+
+def recipe_args(arena: str, preset: str = "default", **overrides: Any) -> SelfPlayArgs:
+    """``SelfPlayArgs`` of a preset: "default" is the arena's shipped recipe (``RECIPES``;
+    the plain defaults where it has none), "seed-001" the dataclass defaults. ``overrides``
+    (None values ignored) win over both."""
+    if preset not in PPO_PRESETS:
+        raise ValueError(f"unknown ppo preset {preset!r}; choose one of: {', '.join(PPO_PRESETS)}")
+    base = dict(RECIPES.get(arena, {})) if preset == "default" else {}
+    base.update({k: v for k, v in overrides.items() if v is not None})
+    return SelfPlayArgs(arena=arena, **base)
+
+
+PPO_PRESETS = ("default", "seed-001")
 
 
 # ---------------------------------------------------------------------- the pool

@@ -209,31 +209,39 @@ def _distill(args: argparse.Namespace):
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
 
 
-def _ppo(args: argparse.Namespace):
-    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward."""
-    from agents.selfplay import SelfPlayArgs, train_selfplay
+def ppo_args(args: argparse.Namespace):
+    """The ``SelfPlayArgs`` for ``train ARENA ppo``: the preset's (for sumo, "default" is the
+    shipped bot's recipe) with the command-line flags on top."""
+    from agents.selfplay import PPO_PRESETS, recipe_args
 
-    targs = SelfPlayArgs(arena=args.arena, seed=args.seed, out=str(args.out))
-    if args.steps is not None:
-        targs.total_steps = args.steps
-    if args.minutes is not None:
-        targs.minutes = args.minutes
-        targs.total_steps = max(targs.total_steps, 10**9)  # the clock decides
-    if args.opponent is not None:
-        targs.anchors = (args.opponent,)  # the scripted anchor mixed into the snapshot pool
-    if args.demos:
-        if len(args.demos) != 1:
-            raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
-        targs.warm_start = args.demos[0]
-    if args.eval_every is not None:
-        targs.eval_every = args.eval_every
-    if args.eval_games is not None:
-        targs.eval_games = args.eval_games
-    targs.lstm = args.lstm
+    if args.preset not in PPO_PRESETS:
+        raise CliError(f"unknown --preset {args.preset!r} for ppo; choose one of: {', '.join(PPO_PRESETS)}")
+    if args.demos and len(args.demos) != 1:
+        raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
     if args.lstm and args.demos:
         raise CliError("--demos (a warm start of the MLP actor) is not available with --lstm")
-    print(f"self-play {'recurrent (LSTM) ' if args.lstm else ''}PPO on {args.arena}: " + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
-          + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'}, seed {targs.seed}")
+    targs = recipe_args(
+        args.arena, args.preset, seed=args.seed, out=str(args.out),
+        total_steps=args.steps if args.steps is not None else (10**9 if args.minutes is not None else None),  # the clock decides
+        minutes=args.minutes,
+        anchors=(args.opponent,) if args.opponent is not None else None,  # the scripted anchor mixed into the pool
+        warm_start=args.demos[0] if args.demos else None,
+        eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
+    )
+    if args.lstm and not args.demos:
+        targs.warm_start = ""  # the recipe's warm start trains an MLP actor
+    return targs
+
+
+def _ppo(args: argparse.Namespace):
+    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward."""
+    from agents.selfplay import train_selfplay
+
+    targs = ppo_args(args)
+    print(f"self-play {'recurrent (LSTM) ' if args.lstm else ''}PPO on {args.arena} ({args.preset} preset): "
+          + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
+          + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'} (share {targs.anchor_share:g}), "
+          + f"warm start {targs.warm_start or 'none'}, dense reward {targs.dense}, seed {targs.seed}")
     try:
         summary = train_selfplay(targs, progress=not args.no_progress, log_dir=args.log_dir)
     except ValueError as exc:
@@ -281,7 +289,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (on in the default preset)")
     p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; sumo: eq1, eq2; soccer: sec4.1)")
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
-    p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)}")
+    p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
+                        "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
+                        "seed-001 (plain self-play, no warm start)")
     p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
@@ -322,7 +332,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.algo not in TRAINERS:
         raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}")
-    if args.preset not in PRESETS:
+    if args.preset not in PRESETS and args.algo != "ppo":  # ppo has its own (ppo_args)
         raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}")
     if args.minutes is not None and not (args.minutes > 0 and math.isfinite(args.minutes)):
         raise CliError(f"--minutes must be a positive number, got {args.minutes}")

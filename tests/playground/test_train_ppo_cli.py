@@ -40,3 +40,37 @@ def test_lstm_is_refused_outside_ppo_and_with_demos(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--lstm", "--demos", "heuristic:5", "--steps", "10",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
     assert "not available with --lstm" in capsys.readouterr().err
+
+
+def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
+    """`playground train sumo ppo --minutes 20 --seed 1` is the command static/bots/sumo_ppo.md documents."""
+    import argparse
+
+    from agents.checkpoint import load_checkpoint
+    from agents.selfplay import RECIPES
+    from playground.commands.train import ppo_args, register
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+
+    def resolved(*argv):
+        return ppo_args(parser.parse_args(["train", "sumo", "ppo", *argv]))
+
+    shipped = load_checkpoint("static/bots/sumo_ppo.safetensors", "sumo").metadata["training"]["args"]
+    a = resolved("--minutes", "20", "--seed", "1")
+    for key in RECIPES["sumo"]:
+        want = shipped[key]
+        assert getattr(a, key) == (tuple(want) if isinstance(want, list) else want), key
+    assert a.minutes == 20 and a.seed == 1 and a.total_steps >= 10**9
+    # flags on top of the recipe; the plain preset is the dataclass defaults
+    b = resolved("--steps", "5000", "--opponent", "heuristic:3", "--demos", "random", "--eval-games", "4")
+    assert (b.total_steps, b.anchors, b.warm_start, b.eval_games, b.n_envs) == (5000, ("heuristic:3",), "random", 4, 16)
+    plain = resolved("--preset", "seed-001", "--steps", "10")
+    assert plain.warm_start == "" and plain.anchor_share == 0.5 and plain.dense == "sumo"
+    assert resolved("--lstm", "--steps", "10").warm_start == ""  # the warm start trains an MLP actor
+
+
+def test_an_unknown_ppo_preset_is_refused(tmp_path, capsys):
+    assert main(["train", "sumo", "ppo", "--preset", "seed-table3", "--steps", "10",
+                 "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
+    assert "unknown --preset 'seed-table3' for ppo; choose one of: default, seed-001" in capsys.readouterr().err
