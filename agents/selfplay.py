@@ -54,6 +54,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from agents.evaluation import bradley_terry
 from agents.policy import Policy
 from agents.specs import make_policy
 from envs.registry import arena_class
@@ -762,26 +763,8 @@ def rate_snapshots(arena: str, pool: OpponentPool, anchors: list[str], games: in
                     score[j, i] += 1.0 - s
                     played[i, j] += 1
                     played[j, i] += 1
-    elo = bradley_terry(score, played)
+    elo = bradley_terry(score, played)  # agents.evaluation: Newton with a Gaussian prior
     return [(p.spec, getattr(p, "step", None) if i < len(snaps) else None, float(e)) for i, (p, e) in enumerate(zip(players, elo))]
-
-
-def bradley_terry(score: np.ndarray, played: np.ndarray, prior_games: float = 1.0, iters: int = 200) -> np.ndarray:
-    """Elo ratings from a matrix of points scored and games played (MM algorithm).
-
-    A prior of ``prior_games`` drawn games against a virtual average player keeps
-    unbeaten or winless players finite.
-    """
-    n = len(score)
-    gamma = np.ones(n)
-    wins = score.sum(axis=1) + 0.5 * prior_games
-    for _ in range(iters):
-        denom = np.zeros(n)
-        for i in range(n):
-            denom[i] = sum(played[i, j] / (gamma[i] + gamma[j]) for j in range(n) if played[i, j]) + prior_games / (gamma[i] + 1.0)
-        gamma = wins / denom
-        gamma /= np.exp(np.mean(np.log(gamma)))
-    return 400.0 * np.log10(gamma)
 
 
 def elo_trend(ratings: list[tuple[str, int | None, float]]) -> float:

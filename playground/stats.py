@@ -19,7 +19,9 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from agents.evaluation import wilson  # the one binomial Wilson interval; here on the score
+# the one binomial Wilson interval (here on the score) and the one Bradley-Terry fit live in
+# agents/, which may not import playground/
+from agents.evaluation import ELO_PER_NAT, bradley_terry, wilson  # noqa: F401
 
 Z95 = 1.959964  # two-sided 95 % quantile of the standard normal
 MIN_GAMES_FOR_ELO = 2  # fewer games than this give no Elo at all
@@ -234,41 +236,3 @@ def fmt_pct(x: float | None, digits: int = 1) -> str:
 
 # ---------------------------------------------------------------- ratings from a round robin
 
-ELO_PER_NAT = 400.0 / math.log(10.0)  # logistic Elo per unit of log-strength
-
-
-def bradley_terry(
-    points: Sequence[Sequence[float]],
-    games: Sequence[Sequence[float]],
-    prior_sd_elo: float = 500.0,
-    iterations: int = 100,
-) -> list[float]:
-    """Batch Bradley-Terry Elo ratings, mean 0, from a round robin.
-
-    ``points[i][j]`` is what i scored against j (wins + draws/2, so draws are half wins);
-    ``games[i][j]`` how many games they played. A Gaussian prior (sd ``prior_sd_elo``,
-    centred on 0) keeps ratings finite when a side won every game; the MAP estimate is
-    found by Newton's method, which converges because the prior makes the problem
-    strictly concave. Ratings are shifted to mean 0 afterwards.
-    """
-    import numpy as np
-
-    w = np.asarray(points, float)
-    n = np.asarray(games, float)
-    k = len(w)
-    if w.shape != (k, k) or n.shape != (k, k):
-        raise ValueError("points and games must be square matrices of the same size")
-    prec = (ELO_PER_NAT / prior_sd_elo) ** 2  # prior precision on log-strength
-    theta = np.zeros(k)
-    for _ in range(iterations):
-        diff = theta[:, None] - theta[None, :]
-        p = 1.0 / (1.0 + np.exp(-diff))
-        grad = (w - n * p).sum(axis=1) - prec * theta
-        h = n * p * (1.0 - p)
-        hess = h - np.diag(h.sum(axis=1)) - prec * np.eye(k)
-        step = np.linalg.solve(hess, grad)
-        theta = theta - step
-        if np.max(np.abs(step)) < 1e-10:
-            break
-    elo = theta * ELO_PER_NAT
-    return [float(x) for x in elo - elo.mean()]

@@ -111,7 +111,7 @@ def test_bradley_terry_ranks_the_stronger_player_higher():
         score[i, j], score[j, i] = 100 * w, 100 * (1 - w)
     elo = bradley_terry(score, played)
     assert elo[0] > elo[1] > elo[2]
-    assert abs(elo.mean()) < 1e-6
+    assert abs(np.mean(elo)) < 1e-6
     assert 150 < elo[0] - elo[1] < 350  # 80% is about 240 Elo
     assert elo_trend([("a", 0, 0.0), ("b", 1_000_000, 100.0), ("h", None, 5.0)]) == pytest.approx(100.0)
 
