@@ -121,6 +121,11 @@ class SelfPlayArgs:
     """games per reference opponent at each evaluation"""
     eval_every: int = 200_000
     """evaluate the greedy learner against the reference opponents every this many steps"""
+    finalists: int = 1
+    """replay the top this many evaluations against ``target`` on fresh seeds at the end and
+    export the best of them (1: export the best evaluation as it is)"""
+    final_games: int = 200
+    """games per finalist in that replay"""
     elo_games: int = 0
     """games per pairing for the snapshot Elo after training (0: skip)"""
     warm_start: str = ""
@@ -605,6 +610,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     history: list[dict] = []
     promotions: list[tuple[int, str]] = []
     best = {"key": None, "layers": None, "step": 0, "results": None, "weights": None}
+    finalists: list[tuple[tuple, int, list]] = []  # the top evaluations, replayed on fresh seeds at the end
     deadline = started + args.minutes * 60.0 if args.minutes else math.inf
     table = cls.actions.table
 
@@ -621,6 +627,10 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
             best.update(key=key, layers=layers, step=t, results=results)
             if args.lstm:  # the zip export saves the whole model, so keep the weights themselves
                 best["weights"] = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
+        if not args.lstm and args.finalists > 1:
+            finalists.append((key, t, layers))
+            finalists.sort(key=lambda f: f[0], reverse=True)
+            del finalists[args.finalists:]
         return results
 
     class PoolCallback(BaseCallback):
@@ -691,6 +701,21 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     if not history or history[-1]["step"] != last:
         evaluate_now(last)
     layers, best_step = best["layers"], best["step"]
+    replayed: list[dict] = []
+    if len(finalists) > 1:
+        # the best of many short, noisy evaluations flatters itself: replay the top few on
+        # fresh seeds and keep the one that wins most there
+        def final_rate(f) -> float:
+            pol = SnapshotPolicy(f[2], table, f"snapshot@{f[1]}", greedy=True, step=f[1])
+            return evaluate_many(args.arena, pol, (args.target,), games=args.final_games, seed=30_000)[args.target].win_rate
+
+        rates = [(final_rate(f), f[0], f) for f in finalists]
+        replayed = [{"step": f[1], "win_rate": r, "games": args.final_games} for r, _, f in rates]
+        top = max(rates, key=lambda r: (r[0], r[1]))[2]
+        layers, best_step = top[2], top[1]
+        if progress:
+            print("finalists vs " + args.target + f" ({args.final_games} games each): "
+                  + ", ".join(f"@{f[1]:,} {r:.0%}" for r, _, f in rates) + f"; exporting @{best_step:,}")
     final = SnapshotPolicy(layers, table, f"snapshot@{best_step}", greedy=True, step=best_step)
     results = evaluate_many(args.arena, final, REFERENCES, games=args.eval_games * 2, seed=20_000)
     out = Path(args.out)
@@ -705,7 +730,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         training={
             "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
             "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
-            "warm_start": warm,
+            "warm_start": warm, "finalists": replayed,
         },
         evaluation={k: v.as_dict() for k, v in results.items()},
         name=f"{args.arena.capitalize()} self-play PPO",
@@ -725,7 +750,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO")
     summary = {
         "checkpoint": str(out), "out": out, "best_results": results, "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
-        "history": history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions,
+        "history": history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions, "finalists": replayed,
         "warm_start": warm,
     }
     if args.elo_games:

@@ -162,10 +162,15 @@ def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
         total_steps=5000, n_envs=4, n_steps=128, batch_size=128, n_epochs=2, hidden=(16, 16),
         save_steps=1500, swap_steps=500, eval_every=2500, eval_games=2, elo_games=2,
         anchors=("random",), curriculum=("heuristic:1", "heuristic:3"), promote_window=5, out=str(out),
-        warm_start="heuristic:5", warm_games=4, warm_epochs=1,
+        warm_start="heuristic:5", warm_games=4, warm_epochs=1, finalists=2, final_games=4,
     )
     summary = train_selfplay(args, progress=False)
     assert summary["steps"] >= 5000 and out.exists()
+    # the two best evaluations were replayed on fresh seeds; the export is one of them
+    assert len(summary["finalists"]) == 2 and all(f["games"] == 4 for f in summary["finalists"])
+    assert summary["best_step"] in {f["step"] for f in summary["finalists"]}
+    top = max(summary["finalists"], key=lambda f: f["win_rate"])["win_rate"]
+    assert next(f for f in summary["finalists"] if f["step"] == summary["best_step"])["win_rate"] == top
     assert summary["warm_start"]["samples"] > 100
     assert summary["pool"].snapshots[0].step == 0  # the starting policy opens the pool
     assert out.with_suffix(".png").exists() and (tmp_path / "sumo_ppo_elo.png").exists()
