@@ -103,6 +103,9 @@ class SelfPlayArgs:
     """actor and critic hidden layer sizes"""
     learning_rate: float = 3e-4
     """Adam step size of the PPO updates"""
+    lr_decay: bool = False
+    """decay the step size linearly to 5% of ``learning_rate`` over the budget (steps, or
+    minutes when that runs out first)"""
     n_steps: int = 512
     """rollout length per env between PPO updates"""
     batch_size: int = 512
@@ -576,6 +579,16 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         return thunk
 
     venv = DummyVecEnv([make_env(i) for i in range(args.n_envs)])
+
+    def learning_rate(progress_remaining: float) -> float:
+        """SB3 asks before every update; with ``lr_decay`` the share of the budget used decides
+        (of the steps, or of the wall clock when ``minutes`` runs out first)."""
+        if not args.lr_decay:
+            return args.learning_rate
+        used = 1.0 - progress_remaining
+        if args.minutes:
+            used = max(used, (time.monotonic() - started) / (args.minutes * 60.0))
+        return args.learning_rate * max(0.05, 1.0 - used)
     venv.seed(args.seed)
     policy_kwargs = {"net_arch": list(args.hidden), "activation_fn": torch.nn.ReLU}
     if args.lstm:
@@ -587,7 +600,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     model = algorithm(
         "MlpLstmPolicy" if args.lstm else "MlpPolicy",
         venv,
-        learning_rate=args.learning_rate,
+        learning_rate=learning_rate,
         n_steps=args.n_steps,
         batch_size=args.batch_size,
         n_epochs=args.n_epochs,

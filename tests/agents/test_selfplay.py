@@ -236,3 +236,20 @@ def test_the_module_cli_explains_every_flag_and_parses_booleans(capsys):
     args = _parse(["--lstm", "--anchors", "heuristic:5", "random", "--hidden", "32", "32"])
     assert args.lstm is True and args.anchors == ("heuristic:5", "random") and args.hidden == (32, 32)
     assert _parse([]).lstm is False and isinstance(_parse([]), SelfPlayArgs)
+
+
+def test_lr_decay_lowers_the_step_size_over_the_budget(tmp_path, monkeypatch):
+    import stable_baselines3.ppo.ppo as sb3_ppo
+
+    seen: list[float] = []
+    update = sb3_ppo.PPO._update_learning_rate
+
+    def watch(self, optimizers):  # the real update, then read what the optimizer got
+        update(self, optimizers)
+        seen.append(optimizers.param_groups[0]["lr"])
+
+    monkeypatch.setattr(sb3_ppo.PPO, "_update_learning_rate", watch)
+    args = SelfPlayArgs(total_steps=4096, n_envs=4, n_steps=256, batch_size=256, n_epochs=1, hidden=(16,),
+                        eval_every=10**9, eval_games=2, lr_decay=True, out=str(tmp_path / "lr.safetensors"))
+    train_selfplay(args, progress=False)
+    assert seen == pytest.approx([3e-4 * f for f in (0.75, 0.5, 0.25, 0.05)])
