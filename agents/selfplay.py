@@ -49,6 +49,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -73,7 +74,10 @@ class SelfPlayArgs:
     seed: int = 0
     """seed of the envs, the pool sampling and the network initialisation"""
     n_envs: int = 8
-    """parallel envs (in-process) feeding PPO"""
+    """parallel envs feeding PPO"""
+    workers: int = 0
+    """processes the envs are stepped in, a share each (0: in the trainer's own process);
+    on a 2-core machine 2 lets the envs use the second core while PPO runs"""
     save_steps: int = 100_000
     """snapshot the learner into the opponent pool every this many steps"""
     swap_steps: int = 10_000
@@ -407,6 +411,63 @@ class _Outcome(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+def describe(pick) -> tuple:
+    """A pool pick as ``SelfPlayEnvs.set_opponent`` takes it (picklable for worker processes)."""
+    if isinstance(pick, SnapshotPolicy):
+        return ("snapshot", pick.layers if pick.actor is None else pick.actor, pick.spec, pick.step)
+    return ("policy", pick.spec)
+
+
+class SelfPlayEnvs:
+    """The learner's envs of one ``ChunkedVecEnv`` worker (or of the trainer's process).
+
+    ``config``: arena, dense term, stalemate reward and the first opponent's spec. Env
+    ``i`` plays seat ``i % 2``. The trainer reaches in with ``set_alpha`` (Eq. 1's weight,
+    shared by all envs) and ``set_opponent`` (the pool's pick, played from that env's next
+    episode).
+    """
+
+    def __init__(self, config: dict[str, Any], indices: list[int]):
+        from agents.gym_env import SingleSeatEnv
+
+        self.arena = config["arena"]
+        self.table = arena_class(self.arena).actions.table
+        self.alpha = 1.0
+        self.offset = {g: k for k, g in enumerate(indices)}
+        # every env gets its own opponent objects (heuristics keep per-episode state)
+        self.opponents = [PoolOpponent(make_policy(config["first_opponent"], self.arena)) for _ in indices]
+        self.own: list[dict[str, Policy]] = [{} for _ in indices]
+        self.envs = [
+            _Outcome(AnnealedReward(SingleSeatEnv(self.arena, opponent=opp, seat=i % 2), DENSE_TERMS[config["dense"]],
+                                    self.schedule, config["stalemate"]), opp)
+            for i, opp in zip(indices, self.opponents)
+        ]
+
+    def schedule(self) -> float:
+        return self.alpha
+
+    def set_alpha(self, alpha: float) -> None:
+        self.alpha = float(alpha)
+
+    def set_opponent(self, env: int, pick: tuple) -> None:
+        """Each env plays its own instance of the pick: a scripted policy's rng and style, and
+        a snapshot's sampling rng, are per episode, so envs must not reseed each other's."""
+        k = self.offset[env]
+        own = self.own[k]
+        if pick[0] == "policy":
+            spec = pick[1]
+            if spec not in own:
+                own[spec] = make_policy(spec, self.arena)
+            policy = own[spec]
+        else:  # a snapshot: the weights are shared, the sampling rng (and any LSTM state) is the env's
+            _, net, tag, step = pick
+            if tag not in own:
+                snap = SnapshotPolicy(net, self.table, tag, step=step)
+                own[tag] = snap if isinstance(net, list) else snap.fork()
+            policy = own[tag]
+        self.opponents[k].pending = policy
+
+
 def export_tensors(layers: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
     """An actor's layers under ``QPolicy``'s tensor names (greedy argmax over the logits)."""
     tensors = {}
@@ -516,11 +577,10 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from agents.checkpoint import checkpoint_metadata, save_checkpoint
     from agents.evaluation import evaluate_many, overall_score, plot_learning_curve
-    from agents.gym_env import SingleSeatEnv
+    from agents.vec_env import ChunkedVecEnv
 
     torch.set_num_threads(1)
     if args.lstm and args.warm_start:
@@ -547,38 +607,9 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     state = {"steps": 0, "alpha": 1.0}
     anneal_steps = max(1, int(args.anneal_fraction * args.total_steps))
 
-    def schedule() -> float:
-        return state["alpha"]
-
-    # every env gets its own opponent objects (heuristics keep per-episode state)
-    def first_opponent() -> Policy:
-        spec = ladder.current or (args.anchors[0] if args.anchors else "random")
-        return make_policy(spec, args.arena)
-
-    opponents = [PoolOpponent(first_opponent()) for _ in range(args.n_envs)]
-    own: list[dict[str, Policy]] = [{} for _ in range(args.n_envs)]
-
-    def private(i: int, pick: Policy) -> Policy:
-        """Each env plays its own instance of a scripted anchor (their rng and style are per
-        episode) or of a recurrent snapshot (its LSTM state); an MLP snapshot is shared."""
-        if isinstance(pick, SnapshotPolicy):
-            if not pick.recurrent:
-                return pick
-            if pick.spec not in own[i]:
-                own[i][pick.spec] = pick.fork()
-            return own[i][pick.spec]
-        if pick.spec not in own[i]:
-            own[i][pick.spec] = make_policy(pick.spec, args.arena)
-        return own[i][pick.spec]
-
-    def make_env(i: int):
-        def thunk():
-            env = SingleSeatEnv(args.arena, opponent=opponents[i], seat=i % 2)
-            return _Outcome(AnnealedReward(env, DENSE_TERMS[args.dense], schedule, args.stalemate), opponents[i])
-
-        return thunk
-
-    venv = DummyVecEnv([make_env(i) for i in range(args.n_envs)])
+    first = ladder.current or (args.anchors[0] if args.anchors else "random")
+    config = {"arena": args.arena, "dense": args.dense, "stalemate": args.stalemate, "first_opponent": first}
+    venv = ChunkedVecEnv(partial(SelfPlayEnvs, config), args.n_envs, workers=args.workers)
 
     def learning_rate(progress_remaining: float) -> float:
         """SB3 asks before every update; with ``lr_decay`` the share of the budget used decides
@@ -669,6 +700,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
             if args.minutes:
                 done = max(done, (time.monotonic() - started) / (args.anneal_fraction * args.minutes * 60.0 + 1e-9))
             state["alpha"] = max(0.0, 1.0 - done)
+            venv.call("set_alpha", state["alpha"])  # read by every env's reward from its next step
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
                 if done and "outcome" in info:
                     self.games.append(float(info["outcome"] == 1))
@@ -683,8 +715,8 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
                 pool.add(freeze(model), t)
                 self.next_save += args.save_steps
             if t >= self.next_swap:
-                for i, opp in enumerate(opponents):
-                    opp.pending = private(i, pool.sample(t))
+                for i in range(args.n_envs):
+                    venv.call("set_opponent", i, describe(pool.sample(t)), env=i)
                 self.next_swap += args.swap_steps
             if t >= self.next_eval:
                 self.next_eval += args.eval_every
@@ -707,6 +739,8 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         model.learn(total_timesteps=args.total_steps, callback=PoolCallback(), progress_bar=False)
     except KeyboardInterrupt:
         pass  # keep what was learnt; the best checkpoint below is written either way
+    finally:
+        venv.close()
     wall = time.monotonic() - started
     last = state["steps"]
     if not pool.snapshots or pool.snapshots[-1].step != last:
@@ -871,7 +905,7 @@ def _parse(argv: list[str] | None = None) -> SelfPlayArgs:
     for f in dataclasses.fields(SelfPlayArgs):
         flag = "--" + f.name.replace("_", "-")
         default = f.default
-        help_ = docs.get(f.name, " ")
+        help_ = docs.get(f.name, " ").replace("%", "%%")  # argparse formats help with %
         if isinstance(default, tuple):
             kind = int if f.name == "hidden" else str
             p.add_argument(flag, nargs="*", type=kind, default=default, help=help_)

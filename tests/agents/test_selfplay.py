@@ -253,3 +253,17 @@ def test_lr_decay_lowers_the_step_size_over_the_budget(tmp_path, monkeypatch):
                         eval_every=10**9, eval_games=2, lr_decay=True, out=str(tmp_path / "lr.safetensors"))
     train_selfplay(args, progress=False)
     assert seen == pytest.approx([3e-4 * f for f in (0.75, 0.5, 0.25, 0.05)])
+
+
+def test_env_worker_processes_train_the_same_bot_as_one_process(tmp_path):
+    """--workers only moves the envs to other cores: same seed, bit-identical checkpoint."""
+    tensors = []
+    for workers in (0, 2):
+        out = tmp_path / f"w{workers}.safetensors"
+        args = SelfPlayArgs(total_steps=6144, n_envs=4, n_steps=256, batch_size=256, n_epochs=1, hidden=(16,),
+                            save_steps=1024, swap_steps=512, eval_every=10**9, eval_games=2, workers=workers,
+                            anchor_share=0.5, out=str(out))
+        train_selfplay(args, progress=False)
+        tensors.append(load_checkpoint(out, "sumo").tensors)
+    assert tensors[0].keys() == tensors[1].keys()
+    assert all(np.array_equal(tensors[0][k], tensors[1][k]) for k in tensors[0])
