@@ -459,12 +459,12 @@ class SelfPlayEnvs:
             if spec not in own:
                 own[spec] = make_policy(spec, self.arena)
             policy = own[spec]
-        else:  # a snapshot: the weights are shared, the sampling rng (and any LSTM state) is the env's
+        else:  # a snapshot, built for this pick: the weights are shared (in one process) or a copy
+            # (in a worker), the sampling rng and any LSTM state are the env's own; nothing is
+            # cached, so memory does not grow with the snapshots played
             _, net, tag, step = pick
-            if tag not in own:
-                snap = SnapshotPolicy(net, self.table, tag, step=step)
-                own[tag] = snap if isinstance(net, list) else snap.fork()
-            policy = own[tag]
+            snap = SnapshotPolicy(net, self.table, tag, step=step)
+            policy = snap if isinstance(net, list) else snap.fork()
         self.opponents[k].pending = policy
 
 
@@ -575,16 +575,14 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     (rung reached), ``promotions`` and, with ``elo_games``, ``elo``.
     """
     import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
 
-    from agents.checkpoint import checkpoint_metadata, save_checkpoint
-    from agents.evaluation import evaluate_many, overall_score, plot_learning_curve
     from agents.vec_env import ChunkedVecEnv
 
     torch.set_num_threads(1)
     if args.lstm and args.warm_start:
         raise ValueError("--warm-start trains an MLP actor on single decisions; it is not available with --lstm")
+    if args.lstm and args.finalists > 1:
+        raise ValueError("--finalists replays MLP snapshots; it is not available with --lstm")
     started = time.monotonic()  # the wall time includes the warm start
     cls = arena_class(args.arena)
     if DENSE_ARENA.get(args.dense) != args.arena:
@@ -610,6 +608,24 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     first = ladder.current or (args.anchors[0] if args.anchors else "random")
     config = {"arena": args.arena, "dense": args.dense, "stalemate": args.stalemate, "first_opponent": first}
     venv = ChunkedVecEnv(partial(SelfPlayEnvs, config), args.n_envs, workers=args.workers)
+    try:
+        return _learn_and_export(args, venv, pool, ladder, refresh_anchors, state, started, anneal_steps,
+                                 progress, log_dir)
+    finally:  # the env workers must not outlive a failure (or Ctrl-C) in the set-up or the training
+        venv.close()
+
+
+def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladder, refresh_anchors, state: dict,
+                      started: float, anneal_steps: int, progress: bool, log_dir: str | None) -> dict:
+    """The PPO model, its warm start, the training loop with the pool, and the export."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.checkpoint import checkpoint_metadata, save_checkpoint
+    from agents.evaluation import evaluate_many, overall_score, plot_learning_curve
+
+    cls = arena_class(args.arena)
 
     def learning_rate(progress_remaining: float) -> float:
         """SB3 asks before every update; with ``lr_decay`` the share of the budget used decides
@@ -739,8 +755,6 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         model.learn(total_timesteps=args.total_steps, callback=PoolCallback(), progress_bar=False)
     except KeyboardInterrupt:
         pass  # keep what was learnt; the best checkpoint below is written either way
-    finally:
-        venv.close()
     wall = time.monotonic() - started
     last = state["steps"]
     if not pool.snapshots or pool.snapshots[-1].step != last:
@@ -756,11 +770,14 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
             pol = SnapshotPolicy(f[2], table, f"snapshot@{f[1]}", greedy=True, step=f[1])
             return evaluate_many(args.arena, pol, (args.target,), games=args.final_games, seed=30_000)[args.target].win_rate
 
-        rates = [(final_rate(f), f[0], f) for f in finalists]
+        try:
+            rates = [(final_rate(f), f[0], f) for f in finalists]
+        except KeyboardInterrupt:  # Ctrl-C here still writes the checkpoint: the best evaluation
+            rates = []
         replayed = [{"step": f[1], "win_rate": r, "games": args.final_games} for r, _, f in rates]
-        top = max(rates, key=lambda r: (r[0], r[1]))[2]
+        top = max(rates, key=lambda r: (r[0], r[1]))[2] if rates else (None, best_step, layers)
         layers, best_step = top[2], top[1]
-        if progress:
+        if progress and rates:
             print("finalists vs " + args.target + f" ({args.final_games} games each): "
                   + ", ".join(f"@{f[1]:,} {r:.0%}" for r, _, f in rates) + f"; exporting @{best_step:,}")
     final = SnapshotPolicy(layers, table, f"snapshot@{best_step}", greedy=True, step=best_step)
@@ -885,7 +902,10 @@ def _field_docs(cls) -> dict[str, str]:
     import ast
     import inspect
 
-    body = ast.parse(inspect.getsource(cls)).body[0].body
+    try:
+        body = ast.parse(inspect.getsource(cls)).body[0].body
+    except (OSError, TypeError):  # no source to read (a frozen or .pyc-only install): flags without help
+        return {}
     docs = {}
     for node, nxt in zip(body, body[1:]):
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)

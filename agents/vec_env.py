@@ -17,82 +17,18 @@ schedule value costs no extra round trip.
 from __future__ import annotations
 
 import multiprocessing as mp
-import signal
-import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+# the worker side lives apart so a spawned worker does not import torch (via SB3) to start
+from agents.vec_worker import Chunk, serve
+
 
 class WorkerError(RuntimeError):
     """An env or a call failed inside a worker process (the worker's traceback is attached)."""
-
-
-class _Chunk:
-    """The envs of one worker: stepping with auto-reset, in SB3's conventions."""
-
-    def __init__(self, factory: Callable[[list[int]], Any], indices: list[int]):
-        self.host = factory(indices)
-        self.envs = list(self.host.envs)
-        if len(self.envs) != len(indices):
-            raise ValueError(f"factory built {len(self.envs)} envs for {len(indices)} indices")
-        self.offset = {g: k for k, g in enumerate(indices)}
-
-    def run_calls(self, calls: Sequence[tuple[str, tuple]]) -> None:
-        for name, args in calls:
-            getattr(self.host, name)(*args)
-
-    def reset(self, seeds: Sequence[int | None]) -> np.ndarray:
-        return np.stack([env.reset(seed=s)[0] for env, s in zip(self.envs, seeds)])
-
-    def step(self, actions: np.ndarray):
-        obs, rews, dones, infos = [], [], [], []
-        for env, a in zip(self.envs, actions):
-            o, r, terminated, truncated, info = env.step(a)
-            done = terminated or truncated
-            info["TimeLimit.truncated"] = truncated and not terminated
-            if done:
-                info["terminal_observation"] = o
-                o, _ = env.reset()
-            obs.append(o)
-            rews.append(r)
-            dones.append(done)
-            infos.append(info)
-        return np.stack(obs), np.asarray(rews, np.float32), np.asarray(dones, bool), infos
-
-
-def _serve(conn, factory, indices: list[int]) -> None:
-    """Worker loop: build the chunk, then answer messages until "close"."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the trainer's to handle; it closes us
-    try:
-        chunk = _Chunk(factory, indices)
-        conn.send(("ok", (chunk.envs[0].observation_space, chunk.envs[0].action_space)))
-    except BaseException:  # report, then leave: the parent raises it
-        conn.send(("error", traceback.format_exc()))
-        return
-    while True:
-        try:
-            msg = conn.recv()
-        except EOFError:
-            return
-        try:
-            kind = msg[0]
-            if kind == "close":
-                conn.send(("ok", None))
-                return
-            chunk.run_calls(msg[1])
-            if kind == "step":
-                conn.send(("ok", chunk.step(msg[2])))
-            elif kind == "reset":
-                conn.send(("ok", chunk.reset(msg[2])))
-            elif kind == "getattr":
-                conn.send(("ok", [getattr(chunk.envs[k], msg[2]) for k in msg[3]]))
-            else:
-                raise ValueError(f"unknown message {kind!r}")
-        except BaseException:
-            conn.send(("error", traceback.format_exc()))
 
 
 class ChunkedVecEnv(VecEnv):
@@ -107,19 +43,20 @@ class ChunkedVecEnv(VecEnv):
         workers = min(workers, n_envs)
         self.chunks_of = [[int(i) for i in c] for c in np.array_split(np.arange(n_envs), max(1, workers)) if len(c)]
         self.pending: list[list[tuple[str, tuple]]] = [[] for _ in self.chunks_of]
-        self.local: _Chunk | None = None
+        self.local: Chunk | None = None
         self.conns = []
         self.procs = []
         self.closed = False
+        self.broken = False  # a worker failed: replies are out of step, only close() is safe
         self._actions: np.ndarray | None = None
         if workers == 0:
-            self.local = _Chunk(factory, self.chunks_of[0])
+            self.local = Chunk(factory, self.chunks_of[0])
             probe = self.local.envs[0]
         else:
             ctx = mp.get_context(start_method)
             for indices in self.chunks_of:
                 parent, child = ctx.Pipe()
-                p = ctx.Process(target=_serve, args=(child, factory, indices), daemon=True)
+                p = ctx.Process(target=serve, args=(child, factory, indices), daemon=True)
                 p.start()
                 child.close()
                 self.conns.append(parent)
@@ -133,21 +70,29 @@ class ChunkedVecEnv(VecEnv):
         super().__init__(n_envs, obs_space, act_space)
 
     # ------------------------------------------------------------------ messages
+    def _died(self, k: int) -> WorkerError:
+        self.broken = True
+        self.procs[k].join(timeout=1)
+        return WorkerError(f"worker {k} (envs {self.chunks_of[k]}) died; exit code {self.procs[k].exitcode}")
+
     def _receive(self, k: int):
         try:
             status, payload = self.conns[k].recv()
-        except EOFError:
-            raise WorkerError(f"worker {k} (envs {self.chunks_of[k]}) died; exit code {self.procs[k].exitcode}") from None
+        except (EOFError, OSError):
+            raise self._died(k) from None
         if status == "error":
+            # the other workers' replies to this message stay unread: nothing but close() from here
+            self.broken = True
             raise WorkerError(f"worker {k} (envs {self.chunks_of[k]}) failed:\n{payload}")
         return payload
 
     def _send(self, k: int, msg: tuple) -> None:
+        if self.broken:
+            raise WorkerError("a worker failed earlier; close this env and make a new one")
         try:
             self.conns[k].send(msg)
         except (BrokenPipeError, EOFError, OSError):
-            self.procs[k].join(timeout=1)
-            raise WorkerError(f"worker {k} (envs {self.chunks_of[k]}) died; exit code {self.procs[k].exitcode}") from None
+            raise self._died(k) from None
 
     def _chunk_of(self, i: int) -> tuple[int, int]:
         for k, indices in enumerate(self.chunks_of):
@@ -205,10 +150,11 @@ class ChunkedVecEnv(VecEnv):
             for env in self.local.envs:
                 env.close()
             return
-        for k, conn in enumerate(self.conns):
+        for conn in self.conns:
             try:
                 conn.send(("close", []))
-                conn.recv()
+                if conn.poll(5.0):  # a stuck worker is terminated below, not waited for
+                    conn.recv()
             except (BrokenPipeError, EOFError, OSError):
                 pass
         self._stop_workers()

@@ -286,7 +286,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget in minutes")
     budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level")
-    p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (on in the default preset)")
+    p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
     p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; sumo: eq1, eq2; soccer: sec4.1)")
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "

@@ -95,3 +95,41 @@ def test_bad_sizes_are_refused():
         ChunkedVecEnv(partial(SelfPlayEnvs, CONFIG), 0)
     with pytest.raises(ValueError, match="workers must be 0"):
         ChunkedVecEnv(partial(SelfPlayEnvs, CONFIG), 2, workers=-1)
+
+
+class _FailOnAction:
+    """Two envs of a toy host: env 0 raises when given action 1."""
+
+    def __init__(self, indices):
+        import gymnasium as gym
+
+        class Toy(gym.Env):
+            observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+            action_space = gym.spaces.Discrete(2)
+
+            def __init__(self, i):
+                self.i = i
+
+            def reset(self, *, seed=None, options=None):
+                return np.zeros(2, np.float32), {}
+
+            def step(self, a):
+                if self.i == 0 and a == 1:
+                    raise RuntimeError("env 0 cannot take action 1")
+                return np.full(2, 0.5, np.float32), 0.0, False, False, {}
+
+        self.envs = [Toy(i) for i in indices]
+
+
+def test_after_a_worker_error_only_close_is_allowed():
+    venv = ChunkedVecEnv(_FailOnAction, 2, workers=2)
+    try:
+        venv.reset()
+        with pytest.raises(WorkerError, match="env 0 cannot take action 1"):
+            venv.step(np.array([1, 0]))
+        # worker 1's reply to that step is unread: a reset now would read it as its own
+        with pytest.raises(WorkerError, match="a worker failed earlier; close this env"):
+            venv.reset()
+    finally:
+        venv.close()
+    assert not any(p.is_alive() for p in venv.procs)

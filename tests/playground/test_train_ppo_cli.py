@@ -43,7 +43,7 @@ def test_lstm_is_refused_outside_ppo_and_with_demos(tmp_path, capsys):
 
 
 def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
-    """`playground train sumo ppo --minutes 20 --seed 1` is the command static/bots/sumo_ppo.md documents."""
+    """`playground train sumo ppo --minutes 20 --seed 1` resolves to the settings the shipped bot was trained with."""
     import argparse
 
     from agents.checkpoint import load_checkpoint
