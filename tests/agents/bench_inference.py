@@ -21,6 +21,7 @@ import torch
 
 from agents.checkpoint import QPolicy, checkpoint_metadata, load_checkpoint, save_checkpoint
 from agents.dqn import QNetwork
+from envs.registry import arena_class
 from envs.tank import TankArena
 
 
@@ -37,7 +38,7 @@ def median_us(fn, obs: np.ndarray, repeats: int = 7, number: int = 2000) -> floa
 def main(argv: list[str]) -> int:
     torch.set_num_threads(1)
     if argv:
-        ckpt = load_checkpoint(argv[0], "tank")
+        ckpt = load_checkpoint(argv[0])  # any arena: the file's own metadata says which
     else:
         net = QNetwork(len(TankArena.features), len(TankArena.actions), (128, 128), True, True)
         path = Path(tempfile.mkdtemp()) / "bench.safetensors"
@@ -45,9 +46,10 @@ def main(argv: list[str]) -> int:
         ckpt = load_checkpoint(path, "tank")
     policy = QPolicy(ckpt)
     net_cfg = ckpt.metadata["network"]
-    module = QNetwork(len(TankArena.features), len(TankArena.actions), tuple(net_cfg["hidden"]), net_cfg["dueling"], net_cfg.get("inputs") == "obs+delta")
+    cls = arena_class(ckpt.arena)
+    module = QNetwork(len(cls.features), len(cls.actions), tuple(net_cfg["hidden"]), net_cfg["dueling"], net_cfg.get("inputs") == "obs+delta")
     module.load_state_dict({k: torch.from_numpy(v) for k, v in ckpt.tensors.items()})
-    obs = np.random.default_rng(0).uniform(-1, 1, (256, len(TankArena.features))).astype(np.float32)
+    obs = np.random.default_rng(0).uniform(-1, 1, (256, len(cls.features))).astype(np.float32)
 
     layers = policy.layers + [policy.out]
     # the peers read what the net reads: with delta inputs, [obs, obs - previous obs]
