@@ -220,6 +220,12 @@ def ppo_args(args: argparse.Namespace):
         raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
     if args.lstm and args.demos:
         raise CliError("--demos (a warm start of the MLP actor) is not available with --lstm")
+    if args.workers is not None and args.workers < 0:
+        raise CliError(f"--workers must be 0 (in process) or more, got {args.workers}")
+    if args.finalists is not None and args.finalists < 1:
+        raise CliError(f"--finalists must be at least 1, got {args.finalists}")
+    if args.lstm and args.finalists is not None and args.finalists > 1:
+        raise CliError("--finalists replays MLP snapshots; it is not available with --lstm")
     targs = recipe_args(
         args.arena, args.preset, seed=args.seed, out=str(args.out),
         total_steps=args.steps if args.steps is not None else (10**9 if args.minutes is not None else None),  # the clock decides
@@ -227,6 +233,7 @@ def ppo_args(args: argparse.Namespace):
         anchors=(args.opponent,) if args.opponent is not None else None,  # the scripted anchor mixed into the pool
         warm_start=args.demos[0] if args.demos else None,
         eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
+        workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None,
     )
     if args.lstm and not args.demos:
         targs.warm_start = ""  # the recipe's warm start trains an MLP actor
@@ -322,8 +329,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
     p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
-    p.add_argument("--lstm", action="store_true",
-                   help="ppo: RecurrentPPO (sb3-contrib) with an LSTM policy; writes OUT.zip (play it as sb3:OUT.zip) and OUT.json")
+    ppo = p.add_argument_group("self-play PPO (ppo)")
+    ppo.add_argument("--lstm", action="store_true",
+                     help="RecurrentPPO (sb3-contrib) with an LSTM policy; writes OUT.zip (play it as sb3:OUT.zip) and OUT.json")
+    ppo.add_argument("--workers", type=int, default=None, metavar="N",
+                     help="step the envs in N worker processes (default: 0, in the trainer's process; same results "
+                          "either way, see tests/agents/bench_vec_env.py for the speed on your machine)")
+    ppo.add_argument("--finalists", type=int, default=None, metavar="K",
+                     help="replay the top K evaluations on 200 fresh games each at the end and export the best (default: 1, off)")
+    ppo.add_argument("--lr-decay", action="store_true", help="decay the PPO step size linearly to 5%% over the budget")
     p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -347,6 +361,10 @@ def run(args: argparse.Namespace) -> int:
     cls = arena_class(args.arena)
     if args.opponent is not None:
         make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
+    extra = [f for f, on in (("--workers", args.workers is not None), ("--finalists", args.finalists is not None),
+                             ("--lr-decay", args.lr_decay)) if on]
+    if extra and args.algo != "ppo":
+        raise CliError(f"{', '.join(extra)}: self-play PPO options, not for {args.algo}")
     if args.lstm and args.algo != "ppo":
         raise CliError(f"--lstm is a ppo option (RecurrentPPO), not one of {args.algo}")
     if args.algo in ("dqn", "double-dqn", "dueling-dqn") and args.demos:

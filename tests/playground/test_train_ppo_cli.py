@@ -65,6 +65,10 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
     # flags on top of the recipe; the plain preset is the dataclass defaults
     b = resolved("--steps", "5000", "--opponent", "heuristic:3", "--demos", "random", "--eval-games", "4")
     assert (b.total_steps, b.anchors, b.warm_start, b.eval_games, b.n_envs) == (5000, ("heuristic:3",), "random", 4, 16)
+    c = resolved("--steps", "10", "--workers", "2", "--finalists", "3", "--lr-decay")
+    assert (c.workers, c.finalists, c.lr_decay) == (2, 3, True)
+    d = resolved("--steps", "10")
+    assert (d.workers, d.finalists, d.lr_decay) == (0, 1, False)
     plain = resolved("--preset", "seed-001", "--steps", "10")
     assert plain.warm_start == "" and plain.anchor_share == 0.5 and plain.dense == "sumo"
     assert resolved("--lstm", "--steps", "10").warm_start == ""  # the warm start trains an MLP actor
@@ -74,3 +78,13 @@ def test_an_unknown_ppo_preset_is_refused(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--preset", "seed-table3", "--steps", "10",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
     assert "unknown --preset 'seed-table3' for ppo; choose one of: default, seed-001" in capsys.readouterr().err
+
+
+def test_ppo_only_flags_are_refused_elsewhere_and_checked(tmp_path, capsys):
+    out = str(tmp_path / "x.safetensors")
+    assert main(["train", "tank", "dqn", "--workers", "2", "--lr-decay", "--steps", "10", "--out", out]) == 2
+    assert "--workers, --lr-decay: self-play PPO options, not for dqn" in capsys.readouterr().err
+    assert main(["train", "sumo", "ppo", "--workers", "-1", "--steps", "10", "--out", out, "--no-progress"]) == 2
+    assert "--workers must be 0 (in process) or more, got -1" in capsys.readouterr().err
+    assert main(["train", "sumo", "ppo", "--finalists", "0", "--steps", "10", "--out", out, "--no-progress"]) == 2
+    assert "--finalists must be at least 1" in capsys.readouterr().err
