@@ -680,16 +680,14 @@ def collect(
             expert_drives = labeller is not None and beta > 0 and rng.random() < beta
             noisy = cls.actions.table[int(rng.integers(len(cls.actions)))] if noise > 0 and rng.random() < noise else None
             label = None if labeller is None else np.asarray(labeller.act(o), np.float32)
-            overridden = expert_drives or noisy is not None
             executed = noisy if noisy is not None else label if expert_drives else None
-            observe = getattr(actor, "observe_executed", None)
-            if label is not None and overridden and observe is not None:
-                observe(o, executed)
-                mine = executed
+            if executed is not None and label is not None and hasattr(actor, "observe_executed"):
+                actor.observe_executed(o, executed)  # the actor did not drive this decision
             else:  # without a labeller the actor's own pick is the (clean) label
-                mine = np.asarray(actor.act(o), np.float32)
-                label = mine if label is None else label
-                mine = executed if overridden else mine
+                pick = np.asarray(actor.act(o), np.float32)
+                label = pick if label is None else label
+                executed = pick if executed is None else executed
+            mine = executed
             obs_out.append(o)
             lab_out.append(label)
             exe_out.append(mine)

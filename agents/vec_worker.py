@@ -19,7 +19,6 @@ class Chunk:
         self.envs = list(self.host.envs)
         if len(self.envs) != len(indices):
             raise ValueError(f"factory built {len(self.envs)} envs for {len(indices)} indices")
-        self.offset = {g: k for k, g in enumerate(indices)}
 
     def run_calls(self, calls: Sequence[tuple[str, tuple]]) -> None:
         for name, args in calls:

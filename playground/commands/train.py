@@ -224,8 +224,6 @@ def ppo_args(args: argparse.Namespace):
         raise CliError(f"--workers must be 0 (in process) or more, got {args.workers}")
     if args.finalists is not None and args.finalists < 1:
         raise CliError(f"--finalists must be at least 1, got {args.finalists}")
-    if args.lstm and args.finalists is not None and args.finalists > 1:
-        raise CliError("--finalists replays MLP snapshots; it is not available with --lstm")
     targs = recipe_args(
         args.arena, args.preset, seed=args.seed, out=str(args.out),
         total_steps=args.steps if args.steps is not None else (10**9 if args.minutes is not None else None),  # the clock decides
