@@ -775,8 +775,8 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         except KeyboardInterrupt:  # Ctrl-C here still writes the checkpoint: the best evaluation
             rates = []
         replayed = [{"step": f[1], "win_rate": r, "games": args.final_games} for r, _, f in rates]
-        top = max(rates, key=lambda r: (r[0], r[1]))[2] if rates else (None, best_step, layers)
-        layers, best_step = top[2], top[1]
+        if rates:
+            _, best_step, layers = max(rates, key=lambda r: (r[0], r[1]))[2]
         if progress and rates:
             print("finalists vs " + args.target + f" ({args.final_games} games each): "
                   + ", ".join(f"@{f[1]:,} {r:.0%}" for r, _, f in rates) + f"; exporting @{best_step:,}")
