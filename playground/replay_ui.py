@@ -69,6 +69,7 @@ class ReplayPanel:
         self.branch_step: int | None = None  # the frame the last "play from here" started at
         self._redraw_until = 0.0
         self._episodes: dict[str, int] = {}
+        self._listings = 0  # listings finished (a test hook tells a lost click from a slow one)
         self._thread: threading.Thread | None = None
         self._paused_before = False  # the tab's own match was paused when the replay opened
         self._stop = threading.Event()
@@ -128,6 +129,12 @@ class ReplayPanel:
 
     # -------------------------------------------------------------- choosing
     def list_datasets(self) -> None:
+        try:
+            self._list_datasets()
+        finally:
+            self._listings += 1
+
+    def _list_datasets(self) -> None:
         from playground.recorder import dataset_id_for
         from playground.replay import scan_datasets
 
@@ -383,7 +390,9 @@ class ReplayPanel:
         with self.lock:
             frames, k = self.frames, int(self.pos)
             out = {"showing": self.showing, "playing": self.playing, "speed": self.speed, "frame": k,
-                   "drawn": self.drawn, "episode": None, "dataset": None, "frames": 0}
+                   "drawn": self.drawn, "episode": None, "dataset": None, "frames": 0,
+                   "listed": {"times": self._listings, "dataset": self.dataset_box.value,
+                              "rounds": list(self._episodes), "info": self.info_md.content}}
             if frames is not None:
                 out.update(episode=self.rnd.episode_id, dataset=self.rnd.dataset_id, frames=len(frames),
                            time=k * PHYSICS_DT, branch_step=self.branch_step, seat=self.rnd.log.seat)

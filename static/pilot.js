@@ -94,8 +94,14 @@
   }
 
   P.configure = function (c) {
+    var prev = P.cfg;
     P.cfg = c || {};
     setCodes(P.cfg.codes);
+    // The server re-sends the script when the stream is slow to come up (a loaded machine):
+    // the same port and token with a socket open or opening keeps that socket, since a
+    // reconnect would drop the stream (and the keys held) for nothing.
+    var live = P.ws && (P.ws.readyState === 0 || P.ws.readyState === 1);
+    if (live && prev && prev.port === P.cfg.port && prev.token === P.cfg.token) return;
     connect();
   };
 

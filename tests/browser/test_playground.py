@@ -35,6 +35,16 @@ def test_page_loads_and_pilot_connects(tab, server):
     assert t["pilot"]["connected"]
     assert t["session"]["arena"] == "tank"
     assert t["session"]["seats"][0]["kind"] == "pilot"
+    # the server re-sends the script when the stream is slow to come up: the same config
+    # again keeps the open socket (a reconnect would drop the held keys for nothing)
+    page.evaluate("window.__pgWs = window.__arenaPilot.ws; window.__arenaPilot.configure(window.__arenaPilot.cfg)")
+    assert page.evaluate("window.__arenaPilot.ws === window.__pgWs && window.__pgWs.readyState === 1")
+    page.evaluate("window.__pgCfg = window.__arenaPilot.cfg;"
+                  "window.__arenaPilot.configure(Object.assign({}, window.__pgCfg, {token: 'stale'}))")
+    assert page.evaluate("window.__arenaPilot.ws !== window.__pgWs"), "another token opens another socket"
+    page.evaluate("window.__arenaPilot.configure(window.__pgCfg)")  # back to the real token
+    wait_for(lambda: page.evaluate("window.__arenaPilot.connected") and server.tab(cid)["pilot"]["connected"], 15,
+             "the pilot to reconnect with its own token")
     page.get_by_text("Controls").first.wait_for(timeout=10_000)
     # the loop runs at 60 Hz on the server
     t0, ticks0 = time.monotonic(), server.tab(cid)["session"]["ticks"]

@@ -25,6 +25,23 @@ def _scrub(page, server, cid, seconds: float) -> dict:
     return wait_for(lambda: (r := _replay(server, cid)).get("drawn") == frame and r, 15, f"frame {frame} drawn")
 
 
+def _list_rounds(page, server, cid, target: int, attempts: int = 3) -> None:
+    """Press *List recorded rounds* until the server has listed round #target: on a loaded
+    machine a click can land while the folder is still opening and be lost."""
+    button = page.get_by_role("button", name="List recorded rounds")
+    for _ in range(attempts):
+        before = _replay(server, cid)["listed"]["times"]
+        button.click(no_wait_after=True)
+        try:
+            listed = wait_for(lambda: (l := _replay(server, cid)["listed"])["times"] > before and l, 10, "the listing")
+        except AssertionError:
+            print("List recorded rounds: click lost, pressing again")  # shown with -s or on failure
+            continue  # the click never reached the server: press again
+        assert any(r.startswith(f"#{target} ") for r in listed["rounds"]), f"round #{target} not listed: {listed}"
+        return
+    raise AssertionError(f"the server never listed the rounds after {attempts} clicks: {_replay(server, cid)['listed']}")
+
+
 def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
     data = tmp_path / "data"
     s = ServerProc(tmp_path / "t.sqlite3", "--opponent", "random", "--round-seconds", "3", "--best-of", "9",
@@ -52,10 +69,11 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
 
         # open its replay
         page.get_by_text("Replay", exact=True).first.click(no_wait_after=True)  # open the folder
-        page.get_by_role("button", name="List recorded rounds").click(no_wait_after=True)
+        _list_rounds(page, s, cid, target)
         rounds = gui_input(page, "Replay round")
         # the newest round is preselected: that is #target unless a later round got saved too
-        wait_for(lambda: re.match(r"#\d+ ", rounds.input_value()), 15, "the rounds listed")
+        wait_for(lambda: re.match(r"#\d+ ", rounds.input_value()) or (rounds.input_value(), _replay(s, cid)["listed"]),
+                 15, "the browser to show the listed rounds")
         if not rounds.input_value().startswith(f"#{target} "):
             rounds.click()
             page.get_by_role("option", name=re.compile(rf"^#{target} ")).click(timeout=10_000, no_wait_after=True)
