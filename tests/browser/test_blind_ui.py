@@ -33,7 +33,11 @@ def blind_server(tmp_path_factory):
 def _pick(page, server, cid, label: str) -> None:
     """Tick ``label`` and wait until the server has it: the viser client can drop an update
     that a quicker one to another input follows, so each waits for the last to land."""
-    gui_input(page, label).check()
+    inp = gui_input(page, label)
+    # centred first: scrolled just into view, a box can sit under its folder's sticky header,
+    # which then takes the click (seen on a loaded machine as the leaderboard above grew)
+    inp.evaluate("e => e.scrollIntoView({block: 'center'})")
+    inp.check()
     wait_for(lambda: label in server.tab(cid)["blind_panel"]["picked"], 10, f"the server to see {label!r} ticked")
 
 
