@@ -328,12 +328,14 @@ class TabUI:
             self.change_arena(self.arena_box.value)
 
         @self.opp_box.on_update
-        def _(_e) -> None:
-            if self.blind_panel.locked:  # it shows "?" while a blind session hides the opponent
+        def _(e) -> None:
+            # e.client None: our own relisting (viser resets a value that left the options and
+            # calls back at once), never a pick; "?" shows while a blind session hides the bot
+            if e.client is None or self.blind_panel.locked:
                 return
             spec = self._opp_by_label.get(self.opp_box.value, self.opp_box.value)
-            if spec != self.session.opponent or self.at_once_box.value:
-                self.session.set_opponent(spec, at_once=self.at_once_box.value)
+            # the loop thread decides (a switch may be queued that this pick calls off)
+            self.session.set_opponent(spec, at_once=self.at_once_box.value)
 
         @self.rec_box.on_update
         def _(_e) -> None:
@@ -358,7 +360,9 @@ class TabUI:
             self.session.discard_last(DISCARD_SECONDS)
 
         @self.assist_box.on_update
-        def _(_e) -> None:
+        def _(e) -> None:
+            if e.client is None:  # our own relisting, not a pick (see the Opponent dropdown)
+                return
             label = self.assist_box.value
             self.session.set_assist(None if label == "off" else self._opp_by_label.get(label, label))
 
@@ -374,7 +378,7 @@ class TabUI:
         @row.on_click
         def _(e) -> None:
             if e.target.value == "Pause":
-                self.watching.set_paused(not self.watching.paused)
+                self.watching.toggle_paused()
             elif self.watching is not self.session or not self.blind_panel.refuses_rematch():
                 self.watching.rematch()
 
@@ -748,6 +752,8 @@ class TabUI:
             spec = short_name(data["spec"])
             if data["when"] == "next_round":
                 self.notify("Opponent switch queued", f"{spec} plays from the next round.", "blue")
+            elif data["when"] == "kept":
+                self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
                 self.notify("Opponent switched", f"Now playing {spec}.", "green")
                 threading.Thread(target=self.refresh_tallies, daemon=True).start()

@@ -614,34 +614,47 @@ class Recorder:
         On a storage error the round is kept (unless a new one has begun meanwhile): fix the
         cause and call again, or abort.
 
-        The commit (a few ms, more with fsync under disk contention) runs outside the
-        recorder's lock: a UI may call this from a worker thread and ``begin_round`` the next
-        round at once; commits are serialised by the dataset's file lock.
+        A match loop that must not wait for the disk calls ``detach_round`` at the round's
+        end and ``commit_round`` from a worker thread instead.
         """
-        with self._lock:
-            r = self._round
-            if r is None:
-                raise RecorderError("end_round() outside a round: call begin_round() first")
-            for t in tags:
-                if str(t) not in r.tags:
-                    r.tags.append(str(t))
-            n = r.cols.n
-            self._round = None
-            if n == 0:
-                return None
-            try:
-                buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
-                replay = self._replay_image(r)
-            except Exception:
-                self._round = r
-                raise
+        r = self.detach_round(tags)
+        if r is None:
+            raise RecorderError("end_round() outside a round: call begin_round() first")
         try:
-            episode_id = self._commit(buffer, meta, replay)
+            return self.commit_round(r, final_obs, winner=winner, end_cause=end_cause, score=score)
         except Exception:
             with self._lock:
                 if self._round is None:
                     self._round = r
             raise
+
+    def detach_round(self, tags: Iterable[str] = ()) -> _Round | None:
+        """Take the round in progress off the recorder (None if there is none), for
+        ``commit_round``. Called where the round ends (the match loop), so the round that is
+        committed is the one that ended, whenever the commit runs and whatever begins next."""
+        with self._lock:
+            r, self._round = self._round, None
+            if r is not None:
+                r.tags.extend(str(t) for t in tags if str(t) not in r.tags)
+            return r
+
+    def commit_round(
+        self,
+        r: _Round,
+        final_obs,
+        *,
+        winner: int | None,
+        end_cause: str | None,
+        score: tuple[float, float] | None = None,
+    ) -> SavedEpisode | None:
+        """Write a detached round as one episode (None if it holds no decision). Any thread:
+        commits to one dataset are serialised by its file lock, and the recorder may record
+        the next round meanwhile."""
+        n = r.cols.n
+        if n == 0:
+            return None
+        buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
+        episode_id = self._commit(buffer, meta, self._replay_image(r))
         return SavedEpisode(self.dataset_id, episode_id, n, float(meta["duration_s"]), self.h5_path)
 
     def retag(self, episode_id: int, tags: Iterable[str]) -> None:

@@ -56,6 +56,7 @@ from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, Arena
 from envs.registry import UnknownArenaError, arena_class
+from playground.serial_worker import SerialWorker
 
 TICK_HZ = 60
 DEFAULT_BEST_OF = 5
@@ -144,6 +145,7 @@ class Session:
         self._rec_pending = None  # (obs, controls, events, takeover, assisted) of the decision in progress
         self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
         self.episodes_saved = 0
+        self._commits = SerialWorker("demo-commit")  # finished rounds being written, in round order
         self.branched: str | None = None  # "play from here": the replayed round this match continues
         self._pre_branch: tuple[list[Seat], tuple[str, Policy] | None] = ([], None)  # seats, pending switch
         self.arena_name = arena_name
@@ -227,6 +229,11 @@ class Session:
                 self.pending_opponent = None
                 self._emit("opponent", spec=policy.spec, when="now")
                 self._new_match()
+            elif self.seats[1].kind == "bot" and policy.spec == self.seats[1].name:
+                # picked back the bot that plays: a queued switch is called off
+                if self.pending_opponent is not None:
+                    self.pending_opponent = None
+                    self._emit("opponent", spec=policy.spec, when="kept")
             else:
                 self.pending_opponent = (policy.spec, policy)
                 self._emit("opponent", spec=policy.spec, when="next_round")
@@ -326,6 +333,15 @@ class Session:
     def set_paused(self, paused: bool) -> None:
         def apply() -> None:
             self.paused = bool(paused)
+            self._emit("paused", paused=self.paused)
+
+        self.submit(apply)
+
+    def toggle_paused(self) -> None:
+        """Pause or resume, decided on the loop thread: two quick presses cancel out."""
+
+        def apply() -> None:
+            self.paused = not self.paused
             self._emit("paused", paused=self.paused)
 
         self.submit(apply)
@@ -580,14 +596,16 @@ class Session:
             self.seats[1] = seat if seat.kind == "bot" else self._bot_seat("heuristic:3", self.arena_name)
         return run
 
-    def close(self) -> None:
-        """The tab went away: a round in progress is recorded as abandoned."""
+    def close(self, commit_timeout: float = 10.0) -> None:
+        """The tab went away: a round in progress is recorded as abandoned, and finished
+        rounds still being written get ``commit_timeout`` seconds to reach the disk."""
         with self.lock:
             self._drain()
             self._abandon_round()
             if self.blind is not None:  # the tab went away mid-session: stored as abandoned
                 self.blind.close("abandoned")
             self.closed = True
+        self._commits.wait(commit_timeout)  # outside the lock: a failing commit submits its error
 
     # ------------------------------------------------------------------ the tick
     def tick(self) -> None:
@@ -789,16 +807,23 @@ class Session:
             self._emit("error", message=f"recording failed: {exc}")
             rec.abort_round()
             return
+        # taken off the recorder here, on the loop thread: the commit saves this round however
+        # late it runs, and the next round (begun meanwhile) records on untouched
+        rnd = rec.detach_round()
+        if rnd is None:
+            return
 
-        def commit() -> None:  # the recorder commits outside its lock: off the 60 Hz loop
+        def commit() -> None:  # off the 60 Hz loop, one at a time (self._commits)
             try:
-                saved = rec.end_round(final, winner=winner, end_cause=cause, score=score)
-                if saved is not None:
-                    self.episodes_saved += 1
+                saved = rec.commit_round(rnd, final, winner=winner, end_cause=cause, score=score)
             except Exception as exc:
-                self.submit(lambda: self._emit("error", message=f"could not save the demonstration: {exc}"))
+                message = f"could not save the demonstration: {exc}"  # (exc is unbound after the except)
+                self.submit(lambda: self._emit("error", message=message))
+                return
+            if saved is not None:
+                self.episodes_saved += 1  # this worker is its only writer
 
-        threading.Thread(target=commit, name="demo-commit", daemon=True).start()
+        self._commits.submit(commit)
 
     def _rec_abort(self) -> None:
         self._rec_pending = None
@@ -872,6 +897,7 @@ class Session:
                 "rounds_recorded": self.rounds_recorded,
                 "recording": self.recording,
                 "episodes_saved": self.episodes_saved,
+                "commits_pending": self._commits.pending,
                 "assist": self.seats[0].policy.spec if self.seats[0].assisted else None,
                 "taking_over": bool(self.seats[0].assisted and self.seats[0].taking_over),
                 "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,

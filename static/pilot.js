@@ -96,12 +96,13 @@
   P.configure = function (c) {
     var prev = P.cfg;
     P.cfg = c || {};
-    setCodes(P.cfg.codes);
     // The server re-sends the script when the stream is slow to come up (a loaded machine):
     // the same port and token with a socket open or opening keeps that socket, since a
-    // reconnect would drop the stream (and the keys held) for nothing.
+    // reconnect would drop the stream (and the keys held) for nothing; its key list stays
+    // the one the server sent over it, which may be newer than this config's.
     var live = P.ws && (P.ws.readyState === 0 || P.ws.readyState === 1);
     if (live && prev && prev.port === P.cfg.port && prev.token === P.cfg.token) return;
+    setCodes(P.cfg.codes);
     connect();
   };
 

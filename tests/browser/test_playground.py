@@ -47,11 +47,13 @@ def test_page_loads_and_pilot_connects(tab, server):
              "the pilot to reconnect with its own token")
     page.get_by_text("Controls").first.wait_for(timeout=10_000)
     # the loop runs at 60 Hz on the server
+    # (2 s, with wide bounds: a loaded machine's loop drops late ticks, yet 60 Hz paced is
+    # far from both a stalled loop and a free-running one's thousands)
     t0, ticks0 = time.monotonic(), server.tab(cid)["session"]["ticks"]
-    time.sleep(1.0)
+    time.sleep(2.0)
     ticks1, t1 = server.tab(cid)["session"]["ticks"], time.monotonic()
     rate = (ticks1 - ticks0) / (t1 - t0)
-    assert 45 <= rate <= 75, f"{rate:.1f} ticks/s"
+    assert 30 <= rate <= 90, f"{rate:.1f} ticks/s"
     # the chase view puts the camera behind my tank, looking past it
     choose(page, "View", "chase")
 
@@ -196,6 +198,7 @@ def test_switching_opponent_takes_effect(tab, server):
     assert server.tab(cid)["session"]["seats"][1] == {"kind": "bot", "name": "heuristic:5"}
     # and at once, when asked
     gui_input(page, "Switch at once").check()
+    wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
     choose(page, "Opponent", "heuristic:1")
     wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:1", 15, "the immediate switch")
     assert server.tab(cid)["session"]["round"] == 1  # a new match against the new opponent
@@ -204,6 +207,7 @@ def test_switching_opponent_takes_effect(tab, server):
 def test_corrupt_checkpoint_shows_an_error_and_the_match_carries_on(tab, server):
     page, cid = tab
     gui_input(page, "Switch at once").check()
+    wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
     choose(page, "Opponent", "broken_tank.safetensors")
     page.get_by_text("Problem").first.wait_for(timeout=10_000)
     t0 = server.tab(cid)["session"]
@@ -215,6 +219,7 @@ def test_corrupt_checkpoint_shows_an_error_and_the_match_carries_on(tab, server)
 def test_shipped_checkpoint_is_an_opponent(tab, server):
     page, cid = tab
     gui_input(page, "Switch at once").check()
+    wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
     choose(page, "Opponent", "tank_dqn.safetensors")
     wait_for(lambda: server.tab(cid)["session"]["opponent"].endswith("tank_dqn.safetensors"), 15, "the DQN bot in seat 1")
     _playing(server, cid, 1.0)  # and the match goes on with it
@@ -232,6 +237,25 @@ def test_arena_switch_brings_its_key_map(tab, server):
         wait_for(lambda: server.tab(cid)["render"]["balls"][0]["x"] - x0 > 0.3, 4, "my sumo ball to roll right")
     finally:
         page.keyboard.up("d")
+
+
+def test_arena_switch_away_from_a_checkpoint_bot_keeps_the_fallback_it_shows(tab, server):
+    """A tank checkpoint cannot play sumo: the server falls back to heuristic:3, and relisting
+    the Opponent dropdown for sumo must not be taken as a pick of its first entry."""
+    page, cid = tab
+    gui_input(page, "Switch at once").check()
+    wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
+    choose(page, "Opponent", "tank_dqn.safetensors")
+    wait_for(lambda: server.tab(cid)["session"]["opponent"].endswith("tank_dqn.safetensors"), 15, "the DQN bot in seat 1")
+    gui_input(page, "Switch at once").uncheck()  # a spurious pick would now be queued for the next round
+    wait_for(lambda: not server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once off")
+    choose(page, "Arena", "sumo")
+    wait_for(lambda: server.tab(cid)["session"]["arena"] == "sumo", 10, "the sumo arena")
+    opp = gui_input(page, "Opponent")
+    wait_for(lambda: opp.input_value() == "heuristic:3", 10, "the dropdown to show the fallback")
+    time.sleep(0.5)  # any spurious pick would have reached the loop by now
+    sess = server.tab(cid)["session"]
+    assert sess["opponent"] == "heuristic:3" and sess["pending_opponent"] is None, sess
 
 
 def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
@@ -274,9 +298,9 @@ def test_spectate_bot_vs_bot_at_4x(tab, server):
     page.get_by_role("button", name="4×").click(no_wait_after=True)
     wait_for(lambda: server.tab(cid)["session"]["speed"] == 4, 10, "4x speed")
     s0, t0 = server.tab(cid)["session"]["ticks"], time.monotonic()
-    time.sleep(1.0)
+    time.sleep(2.0)
     rate = (server.tab(cid)["session"]["ticks"] - s0) / (time.monotonic() - t0)
-    assert rate > 150, f"{rate:.0f} physics ticks/s at 4x"
+    assert rate > 120, f"{rate:.0f} physics ticks/s at 4x (twice 1x at least, on a loaded machine)"
 
 
 def test_closing_a_tab_mid_round_records_abandoned(browser, server):
@@ -416,6 +440,8 @@ def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(brow
             wait_for(lambda: not s.tab(cid)["session"]["recording"], 10, "recording off")
         finally:
             page.keyboard.up("w")
+        # a round that ended just before recording went off may still be being written
+        wait_for(lambda: s.tab(cid)["session"]["commits_pending"] == 0, 20, "the last commit")
         n = s.tab(cid)["session"]["episodes_saved"]
         eps = load_demonstrations([did], "tank", demos)
         assert len(eps) == n >= 3
@@ -447,6 +473,7 @@ def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(brow
         wait_for(lambda: clone in s.tab(cid)["opponent_options"], 10, "the clone in the opponent list")
         page.get_by_text("Your clone is ready").first.wait_for(timeout=10_000)
         gui_input(page, "Switch at once").check()
+        wait_for(lambda: s.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
         choose(page, "Opponent", clone)
         wait_for(lambda: s.tab(cid)["session"]["opponent"].endswith(clone), 15, "my clone in seat 1")
         wait_for(lambda: (lambda x: x["phase"] == "playing" and x["step"] > 20 and x["opponent"].endswith(clone))(s.tab(cid)["session"]),

@@ -53,11 +53,12 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
         page.evaluate("document.activeElement && document.activeElement.blur()")  # keys to the pilot, not the checkbox
         start = s.tab(cid)["session"]["round"]
-        wait_for(lambda: s.tab(cid)["session"]["round"] > start and s.tab(cid)["session"]["phase"] == "countdown",
-                 20, "the next (recorded) round's countdown")
         # on a busy machine a round may have begun (and been recorded, keys up) between the
-        # check and reading ``start``: the round to replay is the one saved after this point
-        target = s.tab(cid)["session"]["episodes_saved"]
+        # check and reading ``start``: the round to replay is the one saved after this point,
+        # counted once every earlier round is on disk
+        ready = wait_for(lambda: (x := s.tab(cid)["session"])["round"] > start and x["phase"] == "countdown"
+                         and x["commits_pending"] == 0 and x, 20, "the next (recorded) round's countdown")
+        target = ready["episodes_saved"]
         page.keyboard.down("w")
         wait_for(lambda: s.tab(cid)["session"]["step"] > 60, 20, "a second of play")
         page.keyboard.down("a")
@@ -109,7 +110,9 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         wait_for(lambda: s.tab(cid)["session"]["recording"], 15, "recording on")
         choose(page, "Play from here vs", "heuristic:2")
         page.get_by_role("button", name="Play from here", exact=True).click(no_wait_after=True)
-        t = wait_for(lambda: (t := s.tab(cid))["session"]["branched"] and t, 15, "the branch")
+        # the loop applies the branch within a tick; the panel hides the replay just after
+        t = wait_for(lambda: (t := s.tab(cid))["session"]["branched"] and t["replay"]["branch_step"] is not None
+                     and not t["replay"]["showing"] and t, 15, "the branch")
         assert t["replay"]["branch_step"] == k and not t["replay"]["showing"]
         sess = t["session"]
         assert sess["seats"][1]["name"] == "heuristic:2" and not sess["paused"]

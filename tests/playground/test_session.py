@@ -136,6 +136,17 @@ def test_opponent_switch_applies_next_round_and_says_so(store):
     assert r == 1
 
 
+def test_picking_back_the_playing_bot_calls_off_a_queued_switch(store):
+    s, _, rec = make(store=store, best_of=9)
+    s.set_opponent("heuristic:2")
+    s.set_opponent("random")  # changed my mind before the loop looked: random plays on
+    s.tick()
+    assert s.pending_opponent is None
+    assert ("opponent", {"spec": "random", "when": "kept"}) in rec.events
+    run_until(s, lambda: s.round_index >= 2)
+    assert s.opponent == "random"
+
+
 def test_opponent_switch_at_once_abandons_the_round(store):
     s, _, rec = make(store=store)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
@@ -188,6 +199,13 @@ def test_pause_stops_the_clock():
     s.set_paused(False)
     s.tick()
     assert s.arena.step_count == step + 1
+    s.toggle_paused()
+    s.toggle_paused()  # two presses within one tick cancel out
+    s.tick()
+    assert not s.paused and s.arena.step_count == step + 2
+    s.toggle_paused()
+    s.tick()
+    assert s.paused
 
 
 def test_player_name_is_used_for_the_tally(store):
@@ -294,6 +312,59 @@ def test_recording_writes_one_episode_per_finished_round(tmp_path):
     assert ds.total_episodes == s.episodes_saved
     ep = next(iter(ds.iterate_episodes()))
     assert ep.actions.shape[1] == 4 and (ep.actions[:, 1] == 1.0).all()  # W held: move_y = 1 throughout
+
+
+def test_a_slow_disk_saves_every_round_as_itself_in_order(tmp_path):
+    """Commits slower than the result pause: each round is still saved whole, as the round
+    that ended (its own seed), in round order, and the loop never errors."""
+    from playground.recorder import Recorder, load_dataset
+
+    class SlowDisk(Recorder):  # the real recorder, its writes delayed like a loaded disk's
+        def _commit(self, *a, **kw):
+            time.sleep(0.3)
+            return super()._commit(*a, **kw)
+
+    root = tmp_path / "datasets"
+    s, pilot, rec = make(best_of=9, round_seconds=0.5, recorder_factory=lambda a, p: SlowDisk(root, a, p, durable=False))
+    s.set_recording(True)
+    s.rematch()
+    seeds = []
+    pilot.key("KeyW", True)
+    for _ in range(4):  # four rounds back to back, far quicker than their commits
+        run_until(s, lambda: s.phase == "playing")
+        seeds.append(s.round_seed)
+        run_until(s, lambda: s.phase != "playing")
+    assert s.snapshot()["commits_pending"] >= 1  # still writing: the race the queue is for
+    s.close()  # waits for the queued commits
+    assert s.snapshot()["commits_pending"] == 0 and s.episodes_saved == 4
+    assert "error" not in rec.kinds(), [d for k, d in rec.events if k == "error"]
+    eps = list(load_dataset(s._recorder.dataset_id, root).iterate_episodes())
+    assert [int(e.id) for e in eps] == [0, 1, 2, 3]
+    from playground.demos import summary
+
+    meta = summary(s._recorder.dataset_id, root).episode_meta
+    assert [m["seed"] for m in meta] == seeds
+    assert all(len(e) >= 10 for e in eps)  # whole rounds, not the next one's first decisions
+
+
+def test_a_failed_commit_is_reported_with_its_reason_and_the_loop_goes_on(tmp_path):
+    from playground.recorder import Recorder, RecorderError
+
+    class FullDisk(Recorder):
+        def _commit(self, *a, **kw):
+            raise RecorderError("disk full (simulated)")
+
+    root = tmp_path / "datasets"
+    s, pilot, rec = make(best_of=9, round_seconds=0.3, recorder_factory=lambda a, p: FullDisk(root, a, p, durable=False))
+    s.set_recording(True)
+    s.rematch()
+    run_until(s, lambda: s.round_index >= 2)
+    assert s._commits.wait(10)
+    run_until(s, lambda: any(k == "error" for k in rec.kinds()), limit=200)
+    errors = [d["message"] for k, d in rec.events if k == "error"]
+    assert errors and all("could not save the demonstration: disk full (simulated)" in m for m in errors), errors
+    assert s.episodes_saved == 0
+    run_until(s, lambda: s.round_index >= 3)  # the match goes on
 
 
 def test_recording_is_off_by_default_and_an_abandoned_round_is_not_saved(tmp_path):
