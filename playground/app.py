@@ -594,15 +594,18 @@ class TabUI:
         if self.host is not None:
             self.notify("Already joined", "Leave the current match first.", "yellow")
             return
-        if host.guest is not None or host.host is not None or host.session.spectating:
+        with app.lock:  # check and claim seat 1 at once: two tabs joining together get one seat
+            full = host.guest is not None or host.host is not None or host.session.spectating
+            if not full:
+                host.guest = self
+                self.host = host
+        if full:
             self.notify("That match is full", f"Match {code} already has two players.", "red")
             return
         self.replay.hide()  # its Back / Play from here act on my own match, not the joined one
         self.session.set_paused(True)
         if self in self.session.viewers:
             self.session.viewers.remove(self)
-        host.guest = self
-        self.host = host
         self.watching = host.session
         self.seat = 1
         self._apply_keymap(host.session.arena_name)
@@ -909,7 +912,7 @@ class TabUI:
                 "connected": self.pilot.connected,
                 "held": sorted(self.pilot.held),
                 "events_received": self.pilot.events_received,
-                "controls": self.pilot.controls().tolist(),
+                "controls": self.pilot.peek().tolist(),
                 "latency_ms": self.pilot.latency_ms()[-500:],
                 "latency_split_ms": {k: v[-500:] for k, v in self.pilot.latency_split_ms().items()},
             },

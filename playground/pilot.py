@@ -334,6 +334,14 @@ class PilotInput:
                 self._pending.clear()
         return self._vector
 
+    def peek(self) -> np.ndarray:
+        """The controller vector as of now, without marking key events applied (test hooks:
+        a look must not stamp latencies that only the match loop's tick should)."""
+        if self._touch:
+            with self._lock:
+                self._recompute()
+        return self._vector.copy()
+
     def latency_ms(self) -> list[float]:
         """Per applied key event: browser key event -> the tick that applied it, in ms."""
         with self._lock:
@@ -455,11 +463,12 @@ class InputServer:
                     return connection.respond(http.HTTPStatus.FORBIDDEN, "bad origin\n")
                 return None
             if self.state_provider is not None and path.path == "/state":
-                body = json.dumps(self.state_provider()).encode()
+                # in a thread: the hook takes every session's lock, and key frames share this loop
+                body = json.dumps(await asyncio.to_thread(self.state_provider)).encode()
                 return Response(200, "OK", Headers({"Content-Type": "application/json", "Content-Length": str(len(body))}), body)
             if self.command_handler is not None and path.path == "/command":
                 query = {k: v[0] for k, v in parse_qs(path.query).items()}
-                body = json.dumps(self.command_handler(query)).encode()
+                body = json.dumps(await asyncio.to_thread(self.command_handler, query)).encode()
                 return Response(200, "OK", Headers({"Content-Type": "application/json", "Content-Length": str(len(body))}), body)
             return connection.respond(http.HTTPStatus.NOT_FOUND, "not found\n")
 

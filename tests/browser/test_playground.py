@@ -334,8 +334,7 @@ def test_pause_and_rematch_buttons(tab, server):
 
 def test_gamepad_left_stick_drives(tab, server):
     page, cid = tab
-    t = _playing(server, cid, 2.5)
-    y0 = _tank(t)[1]
+    page.bring_to_front()  # the pad is polled on a timer, which Chromium slows in a background tab
     # a fake standard-mapping pad: left stick pushed up
     page.evaluate(
         """() => {
@@ -347,10 +346,15 @@ def test_gamepad_left_stick_drives(tab, server):
         }"""
     )
     try:
+        # the stick reaches the server first (a loaded page polls late), then a round with time
+        # left shows it driving: a round ending mid-wait would put the tank back at its start
+        wait_for(lambda: server.tab(cid)["pilot"]["controls"][1] == 1.0, 10, "the stick at the server")
+        t = _playing(server, cid, 2.5)
+        y0 = _tank(t)[1]
         wait_for(lambda: _tank(server.tab(cid))[1] - y0 > 0.8, 4, "the stick to drive my tank up")
     finally:
         page.evaluate("() => { window.__fakePad.axes = [0, 0, 0, 0]; }")
-    wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 3, "the stick released")
+    wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 10, "the stick released")
 
 
 def test_on_screen_button_held_drives(tab, server):

@@ -65,6 +65,14 @@ def test_pilot_input_tracks_held_keys_and_latency():
     assert p.controls().tolist() == [0, 0, 0, 0] and not p.held
 
 
+def test_peek_reads_the_controls_without_stamping_latency():
+    p = PilotInput(km("tank"))
+    p.key("KeyD", True, ts_ms=time.time() * 1000)
+    assert p.peek().tolist() == [1, 0, 0, 0]
+    assert p.latency_ms() == []  # a look (a test hook) is not the tick that applies the key
+    assert p.controls().tolist() == [1, 0, 0, 0] and len(p.latency_ms()) == 1
+
+
 def test_touch_holds_briefly():
     p = PilotInput(km("tank"))
     p.touch("fire", 1.0, hold_seconds=0.05)
