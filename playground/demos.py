@@ -361,17 +361,25 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
     return path, len(actions)
 
 
+def _is_dataset(folder: Path) -> bool:
+    return (folder / "data" / _META).is_file() or (folder / "data" / _H5).is_file()
+
+
 def delete(dataset_id: str, root: Path | str | None = None) -> Path:
-    """Remove a dataset folder (broken ones too); return the folder removed."""
-    base = resolve_root(root)
-    folder = base / dataset_id
-    if not (folder / "data").is_dir() and not folder.is_file():
+    """Remove a dataset folder (broken ones too); return the folder removed. Only a dataset
+    folder inside the root: an absolute path or ``..`` in the id could name any file."""
+    base = resolve_root(root).resolve()
+    folder = (base / dataset_id).resolve()
+    if folder == base or not folder.is_relative_to(base):
+        raise DatasetError(folder, f"not inside the datasets root {base}; give a dataset id (see `playground demos list`)")
+    if not folder.exists():
         raise DatasetError(folder, "no such dataset")
+    if not _is_dataset(folder):
+        owner = next((d for d in folder.parents if d.is_relative_to(base) and d != base and _is_dataset(d)), None)
+        where = f"inside dataset {owner.relative_to(base).as_posix()}; " if owner else "not a dataset folder; "
+        raise DatasetError(folder, where + "give the dataset id (see `playground demos list`)")
     with _file_lock(folder.parent / f".{folder.name}.lock"):
-        if folder.is_file():
-            folder.unlink()
-        else:
-            shutil.rmtree(folder)
+        shutil.rmtree(folder)
     (folder.parent / f".{folder.name}.lock").unlink(missing_ok=True)
     return folder
 

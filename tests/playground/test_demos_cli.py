@@ -236,3 +236,25 @@ def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
     with pytest.raises(DatasetError) as exc:
         load_demonstrations(["playground/tank/tess-v0"], "tank", root=root)
     assert exc.value.path == ep
+
+
+def test_delete_refuses_anything_but_a_dataset_folder_inside_the_root(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    outside = tmp_path / "x"
+    (outside / "data").mkdir(parents=True)
+    precious = outside / "precious.txt"
+    precious.write_text("keep me")
+    h5 = root / "playground/tank/tess-v0/data/main_data.hdf5"
+    cases = [
+        (str(precious), "not inside the datasets root"),
+        (str(outside), "not inside the datasets root"),
+        ("../../..", "not inside the datasets root"),
+        ("playground/tank/tess-v0/data/main_data.hdf5", "inside dataset playground/tank/tess-v0"),
+        ("playground/tank", "not a dataset folder"),
+    ]
+    for target, needle in cases:
+        assert main(["demos", "delete", target, "--root", str(root), "--yes"]) == 2, target
+        err = capsys.readouterr().err
+        assert needle in err and "playground demos list" in err, err
+    assert precious.read_text() == "keep me" and (outside / "data").is_dir() and h5.is_file()
+    assert {s.dataset_id for s in scan(root)} == {"playground/tank/tess-v0", "playground/sumo/sam-v0"}
