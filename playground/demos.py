@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import os
 import shutil
 import time
 from collections.abc import Iterable
@@ -299,11 +300,15 @@ def load_demonstrations(
 def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None = None) -> tuple[Path, int]:
     """Write the dataset as ``npz`` (flat arrays, one row per decision) or ``csv``; return
     (path, rows)."""
+    if fmt not in ("npz", "csv"):
+        raise ValueError(f"unknown export format {fmt!r}; use npz or csv")
+    out = Path(out)
+    path = out if fmt == "csv" or out.suffix == ".npz" else out.with_name(out.name + ".npz")
+    if out.is_dir() or path.is_dir():
+        raise DatasetError(out if out.is_dir() else path, "is a folder; give --out a file name")
     s = summary(dataset_id, root)
     demos = load_demonstrations([s.path.parent], s.arena)
     info = s.info
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     if not demos:
         raise DatasetError(s.path, "has no episodes to export")
     ep_index = np.concatenate([np.full(len(d), i, np.int32) for i, d in enumerate(demos)])
@@ -316,9 +321,10 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
     rewards = np.concatenate([d.rewards for d in demos])
     terms = np.concatenate([d.terminations for d in demos])
     truncs = np.concatenate([d.truncations for d in demos])
-    if fmt == "npz":
+
+    def _write_npz(f) -> None:
         np.savez_compressed(
-            out,
+            f,
             observations=obs, next_observations=next_obs, actions=actions, rewards=rewards,
             terminations=terms, truncations=truncs, episode=ep_index,
             **{f"info_{k}": v for k, v in step_infos.items()},
@@ -332,8 +338,8 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
             episode_tags=np.array([json.dumps(d.metadata.get("tags", [])) for d in demos]),
             dataset_id=np.array(s.dataset_id),
         )
-        path = out if out.suffix == ".npz" else out.with_name(out.name + ".npz")
-    elif fmt == "csv":
+
+    def _write_csv(f) -> None:
         kinds = list(info.get("event_kinds", EVENT_KINDS))
         header = (
             ["episode", "seat", "opponent", "step", "time"] + list(info["feature_names"])
@@ -341,23 +347,36 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
             + ["action_index", "reward", "terminated", "truncated", "takeover", "input_latency_ms", "cut"]
             + [f"{row}_{k}" for row in EVENT_ROWS[:2] for k in kinds]
         )
-        with open(out, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            for i in range(len(actions)):
-                d = demos[ep_index[i]]
-                ev = step_infos["events"][i]
-                w.writerow(
-                    [d.episode_id, d.metadata.get("seat", ""), d.metadata.get("opponent", ""),
-                     int(step_infos["step"][i]), f"{step_infos['time'][i]:.4f}"]
-                    + [f"{v:.6g}" for v in obs[i]] + [f"{v:.6g}" for v in actions[i]]
-                    + [int(step_infos["action_index"][i]), f"{rewards[i]:g}", int(terms[i]), int(truncs[i]),
-                       int(step_infos["takeover"][i]), f"{step_infos['input_latency_ms'][i]:g}", int(step_infos["cut"][i])]
-                    + [int(x) for x in ev[:2].ravel()]
-                )
-        path = out
-    else:
-        raise ValueError(f"unknown export format {fmt!r}; use npz or csv")
+        w = csv.writer(f)
+        w.writerow(header)
+        for i in range(len(actions)):
+            d = demos[ep_index[i]]
+            ev = step_infos["events"][i]
+            w.writerow(
+                [d.episode_id, d.metadata.get("seat", ""), d.metadata.get("opponent", ""),
+                 int(step_infos["step"][i]), f"{step_infos['time'][i]:.4f}"]
+                + [f"{v:.6g}" for v in obs[i]] + [f"{v:.6g}" for v in actions[i]]
+                + [int(step_infos["action_index"][i]), f"{rewards[i]:g}", int(terms[i]), int(truncs[i]),
+                   int(step_infos["takeover"][i]), f"{step_infos['input_latency_ms'][i]:g}", int(step_infos["cut"][i])]
+                + [int(x) for x in ev[:2].ravel()]
+            )
+
+    # into a temporary file beside the output, renamed at the end: a failure leaves nothing half-written
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if fmt == "npz":
+            with open(tmp, "wb") as f:
+                _write_npz(f)
+        else:
+            with open(tmp, "w", newline="") as f:
+                _write_csv(f)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise DatasetError(path, f"cannot write the export ({exc.strerror or exc})") from None
+    finally:
+        if tmp.exists():  # only after a failure: a good write renamed it
+            tmp.unlink()
     return path, len(actions)
 
 

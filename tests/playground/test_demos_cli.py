@@ -112,6 +112,25 @@ def test_export_npz_and_csv_hold_every_decision(seeded_root, tmp_path, capsys):
     assert "self_x" in rows[0] and "self_hit" in rows[0] and "action_index" in rows[0]
 
 
+def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_root, tmp_path, capsys):
+    folder = tmp_path / "exports"
+    folder.mkdir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    for fmt, out, needle in [("npz", folder, "is a folder"), ("csv", folder, "is a folder"),
+                             ("npz", blocker / "x.npz", "cannot write the export"),
+                             ("csv", blocker / "x.csv", "cannot write the export")]:
+        assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", fmt,
+                     "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and str(out) in err and "Traceback" not in err
+    assert list(folder.iterdir()) == [] and blocker.read_text() == ""
+    # a good export leaves only the file: the temporary one beside it was renamed
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
+                 "--out", str(folder / "out.csv")]) == 0
+    assert [p.name for p in folder.iterdir()] == ["out.csv"]
+
+
 def test_a_dataset_mixing_rounds_with_and_without_a_new_info_column_still_exports(seeded_root, tmp_path):
     root = fresh(seeded_root, tmp_path)
     last = sorted((root / "playground" / "tank" / "tess-v0" / "data" / "episodes").glob("episode_*.hdf5"))[-1]
