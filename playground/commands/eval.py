@@ -56,9 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def style_report(args: argparse.Namespace) -> dict:
-    """A's style distance to the recorded datasets of --style (seed 000_'s human-likeness)."""
-    from agents.style import policy_style
+def style_reference(args: argparse.Namespace) -> list:
+    """The --style datasets' episodes, loaded before any game so a bad dataset wastes no run."""
     from playground.demos import DatasetError, load_demonstrations
 
     try:
@@ -67,6 +66,13 @@ def style_report(args: argparse.Namespace) -> dict:
         raise CliError(str(exc)) from None
     if not reference:
         raise CliError(f"the --style datasets {args.style} hold no episodes")
+    return reference
+
+
+def style_report(args: argparse.Namespace, reference: list) -> dict:
+    """A's style distance to the recorded datasets of --style (seed 000_'s human-likeness)."""
+    from agents.style import policy_style
+
     try:
         report = policy_style(args.arena, reference, args.a, args.b, games=args.style_games, seed=args.seed + 10_000)
     except ValueError as exc:
@@ -132,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
     arena_class(args.arena)  # unknown arena -> error listing the valid ones
     a = make_policy(args.a, args.arena).spec  # unknown spec -> error listing the valid ones
     b = make_policy(args.b, args.arena).spec
+    reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
     pairs = (args.games + 1) // 2
 
@@ -159,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
             out.update(db=str(store.path), match_id=match_id)
         finally:
             store.close()
-    style = style_report(args) if args.style else None
+    style = style_report(args, reference) if args.style else None
     if style is not None:
         out["style"] = {"datasets": list(args.style), **style.as_dict()}
     if args.json:

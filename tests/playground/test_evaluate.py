@@ -222,3 +222,14 @@ def test_style_flag_reports_distance_to_recorded_demos(tmp_path, capsys):
     assert overall["heuristic:5"] < overall["random"]
     assert main(["eval", "tank", "random", "heuristic:3", "--games", "2", "--no-db", "--style", "playground/tank/none-v0",
                  "--demos-root", str(root)]) == 2
+
+
+def test_a_bad_style_dataset_is_refused_before_any_game(tmp_path, capsys):
+    db = tmp_path / "p.sqlite3"
+    assert main(["eval", "tank", "heuristic:2", "random", "--games", "4", "--db", str(db), "--json",
+                 "--style", "playground/tank/typo-v0", "--demos-root", str(tmp_path / "demos")]) == 2
+    captured = capsys.readouterr()
+    assert "no such dataset" in captured.err and captured.out == ""
+    if db.exists():  # nothing played, so nothing recorded
+        with Store(db) as store:
+            assert store.games(arena="tank") == []
