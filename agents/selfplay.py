@@ -97,7 +97,7 @@ class SelfPlayArgs:
     anchor_share: float = 0.5
     """probability that a swap picks a scripted anchor instead of a snapshot"""
     dense: str = "sumo"
-    """dense (exploration) reward term, a key of DENSE_TERMS"""
+    """dense (exploration) reward term, a key of DENSE_TERMS ("none": the sparse outcome alone, any arena)"""
     anneal_fraction: float = 0.5
     """dense-to-sparse: alpha falls from 1 to 0 over this share of training (Eq. 1): of
     total_steps, or of minutes when that budget runs out first"""
@@ -338,10 +338,11 @@ def sumo_pin(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
     return base + (0.02 * (0.3 - r) / 0.3 if r < 0.3 and e > r else 0.0)
 
 
-DENSE_TERMS: dict[str, Callable[[np.ndarray, np.ndarray, dict[str, int]], float]] = {
+DENSE_TERMS: dict[str, Callable[[np.ndarray, np.ndarray, dict[str, int]], float] | None] = {
     "sumo": sumo_dense,
     "sumo_push": sumo_push,
     "sumo_pin": sumo_pin,
+    "none": None,  # no dense term: the sparse Eq. 2 outcome alone, for any arena
 }
 DENSE_ARENA = {"sumo": "sumo", "sumo_push": "sumo", "sumo_pin": "sumo"}
 
@@ -370,7 +371,7 @@ class AnnealedReward(gym.Wrapper):
         obs, sparse, terminated, truncated, info = self.env.step(action)
         if (terminated or truncated) and info.get("winner") is None:
             sparse = self.stalemate
-        alpha = self.schedule()
+        alpha = self.schedule() if self.dense else 0.0  # no dense term: the outcome at full weight from the start
         dense = self.dense(self.prev, obs, self.index) if self.dense else 0.0
         self.prev = obs
         info["sparse_reward"] = sparse
@@ -585,7 +586,7 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         raise ValueError("--finalists replays MLP snapshots; it is not available with --lstm")
     started = time.monotonic()  # the wall time includes the warm start
     cls = arena_class(args.arena)
-    if DENSE_ARENA.get(args.dense) != args.arena:
+    if args.dense != "none" and DENSE_ARENA.get(args.dense) != args.arena:
         raise ValueError(f"no dense reward {args.dense!r} for {args.arena!r}; known: {sorted(DENSE_TERMS)}")
     rng = np.random.default_rng(args.seed)
     pool = OpponentPool(args, cls.actions.table, rng)

@@ -212,7 +212,7 @@ def _distill(args: argparse.Namespace):
 def ppo_args(args: argparse.Namespace):
     """The ``SelfPlayArgs`` for ``train ARENA ppo``: the preset's (for sumo, "default" is the
     shipped bot's recipe) with the command-line flags on top."""
-    from agents.selfplay import PPO_PRESETS, recipe_args
+    from agents.selfplay import DENSE_ARENA, PPO_PRESETS, recipe_args
 
     if args.preset not in PPO_PRESETS:
         raise CliError(f"unknown --preset {args.preset!r} for ppo; choose one of: {', '.join(PPO_PRESETS)}")
@@ -232,6 +232,8 @@ def ppo_args(args: argparse.Namespace):
         warm_start=args.demos[0] if args.demos else None,
         eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
         workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None,
+        # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
+        dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
     if args.lstm and not args.demos:
         targs.warm_start = ""  # the recipe's warm start trains an MLP actor
@@ -239,14 +241,17 @@ def ppo_args(args: argparse.Namespace):
 
 
 def _ppo(args: argparse.Namespace):
-    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward."""
+    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward
+    (the sparse outcome alone in the other arenas)."""
     from agents.selfplay import train_selfplay
 
     targs = ppo_args(args)
     print(f"self-play {'recurrent (LSTM) ' if args.lstm else ''}PPO on {args.arena} ({args.preset} preset): "
           + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
           + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'} (share {targs.anchor_share:g}), "
-          + f"warm start {targs.warm_start or 'none'}, dense reward {targs.dense}, seed {targs.seed}")
+          + f"warm start {targs.warm_start or 'none'}, "
+          + ("sparse reward only (win/loss; the dense terms are sumo's)" if targs.dense == "none" else f"dense reward {targs.dense}")
+          + f", seed {targs.seed}")
     try:
         summary = train_selfplay(targs, progress=not args.no_progress, log_dir=args.log_dir)
     except ValueError as exc:

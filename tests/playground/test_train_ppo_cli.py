@@ -17,6 +17,16 @@ def test_tiny_selfplay_run_gives_a_playable_checkpoint(tmp_path, capsys):
     assert len(results) == 2 and all(r.steps > 0 for r in results)
 
 
+def test_ppo_trains_the_other_arenas_on_the_sparse_outcome(tmp_path, capsys):
+    """The dense terms are sumo's; tank (like soccer and shooter) trains on win/loss alone."""
+    out = tmp_path / "tank_ppo.safetensors"
+    assert main(["train", "tank", "ppo", "--steps", "2000", "--eval-every", "1000", "--eval-games", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert "sparse reward only" in capsys.readouterr().out
+    bot = make_policy(str(out), "tank")
+    assert all(r.steps > 0 for r in play_pair("tank", bot, make_policy("random", "tank"), 0))
+
+
 def test_ppo_refuses_several_demonstrators(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--steps", "10", "--demos", "heuristic:5", "random",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
