@@ -24,7 +24,8 @@ def _checked(cast: Callable[[str], float], what: str, ok: Callable[[float], bool
     return check
 
 
-seed = _checked(int, "a whole-number seed", lambda v: v >= 0, "a seed must be >= 0")
+MAX_SEED = 2**32 - 1  # numpy's legacy seeding (and torch's manual_seed via it) takes 32 bits
+seed = _checked(int, "a whole-number seed", lambda v: 0 <= v <= MAX_SEED, f"a seed must be 0..{MAX_SEED}")
 positive_int = _checked(int, "a whole number", lambda v: v >= 1, "must be at least 1")
 # a finite duration of at least one physics step (1/60 s)
 seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v) and v >= 1.0 / 60.0,

@@ -30,6 +30,7 @@ from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
 from playground.errors import CliError
+from playground import argtypes
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -302,7 +303,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
                         "seed-001 (plain self-play, no warm start)")
-    p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
+    p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "

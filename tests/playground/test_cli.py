@@ -100,3 +100,16 @@ def test_every_subcommand_has_a_working_help(capsys):
 def test_a_command_with_actions_alone_prints_its_help(capsys):
     assert main(["blind"]) == 0
     assert "report" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("seed", ["-1", "99999999999", "4294967296"])
+def test_train_seed_out_of_range_is_a_usage_error(seed, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", "tank", "dqn", "--steps", "10", "--seed", seed, "--out", str(tmp_path / "x.safetensors")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "--seed" in err and "0..4294967295" in err and "Traceback" not in err
+
+
+def test_the_largest_seed_still_plays(capsys):
+    assert main(["match", "--games", "2", "--seed", str(2**32 - 1), "--json"]) == 0
