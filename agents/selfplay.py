@@ -150,6 +150,8 @@ class SelfPlayArgs:
     """LSTM units with ``lstm``"""
     out: str = "runs/sumo_selfplay.safetensors"
     """where the checkpoint goes; the learning curve and Elo plots go beside it"""
+    name: str = ""
+    """friendly name stored in the checkpoint ("": "<Arena> self-play PPO")"""
 
 
 # The settings the shipped sumo bot (static/bots/sumo_ppo.safetensors) was trained with;
@@ -798,7 +800,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
             "warm_start": warm, "finalists": replayed,
         },
         evaluation={k: v.as_dict() for k, v in results.items()},
-        name=f"{args.arena.capitalize()} self-play PPO",
+        name=args.name or f"{args.arena.capitalize()} self-play PPO",
     )
     if args.lstm:
         # an LSTM needs its state between decisions: ship the SB3 file (sb3:OUT.zip loads it

@@ -232,7 +232,7 @@ def ppo_args(args: argparse.Namespace):
         anchors=(args.opponent,) if args.opponent is not None else None,  # the scripted anchor mixed into the pool
         warm_start=args.demos[0] if args.demos else None,
         eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
-        workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None,
+        workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None, name=args.name,
         # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
         dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
@@ -278,6 +278,43 @@ TRAINERS = {
     "distill": _distill,
 }
 PRESETS = ("default", "seed-table3", "seed-table8")
+DQN = ("dqn", "double-dqn", "dueling-dqn")
+IMITATION = ("bc", "dagger", "distill")
+DEFAULT_BOOTSTRAP = 10.0
+DEFAULT_AXIS_LEVELS = 3
+DEFAULT_MAX_UNEXPRESSED = 0.05
+
+
+def _ignored_flags(args: argparse.Namespace) -> None:
+    """Refuse flags the chosen algorithm would silently ignore. "Given" = not the parser's default."""
+    groups = [  # (who uses them, what to call them, [(flag, given)])
+        (("ppo",), "self-play PPO options",
+         [("--workers", args.workers is not None), ("--finalists", args.finalists is not None), ("--lr-decay", args.lr_decay)]),
+        (DQN, "DQN-family options",
+         [("--curriculum", args.curriculum), ("--reward", args.reward is not None),
+          ("--reward-anneal", args.reward_anneal is not None)]),
+        (IMITATION, "imitation options (bc, dagger, distill)",
+         [("--demos-root", args.demos_root is not None), ("--action-table", args.action_table != DEFAULT_ACTION_TABLE),
+          ("--axis-levels", args.axis_levels != DEFAULT_AXIS_LEVELS),
+          ("--max-unexpressed", args.max_unexpressed != DEFAULT_MAX_UNEXPRESSED),
+          ("--history", args.history != DEFAULT_HISTORY), ("--heads", args.heads != DEFAULT_HEADS)]),
+        (("bc", "dagger"), "options of bc and dagger (takeover rounds)",
+         [("--correction-weight", args.correction_weight is not None), ("--keep-bot-rows", args.keep_bot_rows)]),
+        (("distill",), "a distill option", [("--bootstrap", args.bootstrap != DEFAULT_BOOTSTRAP)]),
+        # imitation trains on its data to the end and evaluates once: no budget, schedule or TensorBoard
+        (DQN + ("ppo",), "options of the DQN family and ppo",
+         [("--steps", args.steps is not None), ("--minutes", args.minutes is not None),
+          ("--eval-every", args.eval_every is not None), ("--log-dir", args.log_dir is not None),
+          ("--preset", args.preset != "default")]),
+        (DQN + ("ppo", "dagger"), "options of the DQN family, ppo and dagger --expert",
+         [("--opponent", args.opponent is not None)]),
+    ]
+    for users, what, flags in groups:
+        given = [f for f, on in flags if on]
+        if given and args.algo not in users:
+            raise CliError(f"{', '.join(given)}: {what}, not for {args.algo}")
+    if args.algo == "dagger" and args.opponent is not None and args.expert is None:  # only --expert rounds play one
+        raise CliError("--opponent is who the clone plays in --expert rounds: give dagger --expert SPEC, or leave --opponent out")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -309,13 +346,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
-    p.add_argument("--bootstrap", type=float, default=10.0, help="distill: bootstrap episodes per demonstrated one (default: 10)")
+    p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: bootstrap episodes per demonstrated one (default: {DEFAULT_BOOTSTRAP:g})")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
                            f"(seed 000_), 'fixed' = the arena's table (default: {DEFAULT_ACTION_TABLE})")
-    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
-    imit.add_argument("--max-unexpressed", type=float, default=0.05, metavar="SHARE",
+    imit.add_argument("--axis-levels", type=int, default=DEFAULT_AXIS_LEVELS, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
+    imit.add_argument("--max-unexpressed", type=float, default=DEFAULT_MAX_UNEXPRESSED, metavar="SHARE",
                       help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
                            "express exceeds SHARE; dagger --expert: the same for each round's expert labels against "
                            "the clone's table (default: 0.05; up to SHARE snap to the nearest row, 1 snaps them all)")
@@ -350,7 +387,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.algo not in TRAINERS:
         raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}")
-    if args.preset not in PRESETS and args.algo != "ppo":  # ppo has its own (ppo_args)
+    if args.preset not in PRESETS and args.algo in DQN:  # ppo has its own (ppo_args); imitation none (_ignored_flags)
         raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}")
     if args.minutes is not None and not (args.minutes > 0 and math.isfinite(args.minutes)):
         raise CliError(f"--minutes must be a positive number, got {args.minutes}")
@@ -365,13 +402,10 @@ def run(args: argparse.Namespace) -> int:
     cls = arena_class(args.arena)
     if args.opponent is not None:
         make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
-    extra = [f for f, on in (("--workers", args.workers is not None), ("--finalists", args.finalists is not None),
-                             ("--lr-decay", args.lr_decay)) if on]
-    if extra and args.algo != "ppo":
-        raise CliError(f"{', '.join(extra)}: self-play PPO options, not for {args.algo}")
     if args.lstm and args.algo != "ppo":
         raise CliError(f"--lstm is a ppo option (RecurrentPPO), not one of {args.algo}")
-    if args.algo in ("dqn", "double-dqn", "dueling-dqn") and args.demos:
+    _ignored_flags(args)
+    if args.algo in DQN and args.demos:
         if len(args.demos) != 1:
             raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec")
         if args.demos[0] != "strafe":
@@ -402,7 +436,7 @@ def run(args: argparse.Namespace) -> int:
             parse_reward(args.arena, args.reward)
         except RewardError as exc:
             raise CliError(str(exc)) from None
-    elif args.algo in ("dqn", "double-dqn", "dueling-dqn") and "default" not in reward_names(args.arena):
+    elif args.algo in DQN and "default" not in reward_names(args.arena):
         raise CliError(f"no reward sets for {args.arena} yet")
     args.out = args.out or Path("runs") / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
     if args.out.suffix != SUFFIX:

@@ -210,3 +210,39 @@ def test_rounds_without_an_expert_is_refused_not_ignored(tmp_path, capsys, algo)
     out = tmp_path / "x.safetensors"
     assert main(["train", "tank", algo, "--demos", "nowhere", "--rounds", "5", "--out", str(out)]) == 2
     assert "--rounds counts the rounds an --expert labels" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["tank", "ppo", "--reward", "sparse"], "--reward: DQN-family options, not for ppo"),
+        (["tank", "bc", "--curriculum", "--reward-anneal", "100"], "--curriculum, --reward-anneal: DQN-family options, not for bc"),
+        (["tank", "dqn", "--history", "2", "--heads", "split", "--action-table", "fixed"],
+         "--action-table, --history, --heads: imitation options (bc, dagger, distill), not for dqn"),
+        (["tank", "ppo", "--demos-root", "/tmp", "--axis-levels", "5", "--max-unexpressed", "0.5"],
+         "--demos-root, --axis-levels, --max-unexpressed: imitation options (bc, dagger, distill), not for ppo"),
+        (["tank", "distill", "--keep-bot-rows", "--correction-weight", "2"],
+         "--correction-weight, --keep-bot-rows: options of bc and dagger (takeover rounds), not for distill"),
+        (["tank", "bc", "--bootstrap", "3"], "--bootstrap: a distill option, not for bc"),
+        (["tank", "dqn", "--bootstrap", "3"], "--bootstrap: a distill option, not for dqn"),
+        (["tank", "bc", "--steps", "100", "--eval-every", "10"], "--steps, --eval-every: options of the DQN family and ppo, not for bc"),
+        (["tank", "distill", "--minutes", "1", "--log-dir", "tb"], "--minutes, --log-dir: options of the DQN family and ppo, not for distill"),
+        (["tank", "dagger", "--preset", "seed-table3"], "--preset: options of the DQN family and ppo, not for dagger"),
+        (["tank", "bc", "--opponent", "random"], "--opponent: options of the DQN family, ppo and dagger --expert, not for bc"),
+        (["tank", "dagger", "--opponent", "random"], "--opponent is who the clone plays in --expert rounds"),
+    ],
+)
+def test_flags_the_algorithm_would_ignore_are_refused(tmp_path, capsys, argv, message):
+    out = tmp_path / "x.safetensors"
+    extra = ["--steps", "10"] if argv[1] in ("dqn", "ppo") else ["--demos", "nowhere"]
+    assert main(["train", *argv, *extra, "--out", str(out), "--no-progress"]) == 2
+    assert message in capsys.readouterr().err and not out.exists()
+
+
+def test_ppo_keeps_its_name(tmp_path):
+    from agents.checkpoint import read_metadata
+
+    out = tmp_path / "p.safetensors"
+    assert main(["train", "tank", "ppo", "--steps", "1000", "--eval-every", "1000", "--eval-games", "2",
+                 "--name", "Tiny PPO", "--out", str(out), "--no-progress"]) == 0
+    assert read_metadata(out)["name"] == "Tiny PPO"
