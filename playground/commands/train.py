@@ -285,6 +285,18 @@ DEFAULT_AXIS_LEVELS = 3
 DEFAULT_MAX_UNEXPRESSED = 0.05
 
 
+def _writable_folder(folder: Path, flag: str) -> None:
+    """Create ``folder`` and a scratch file in it now: a bad path fails before training, not after it."""
+    import tempfile
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise CliError(f"{flag}: cannot write in {folder} ({exc.strerror or exc})") from None
+
+
 def _ignored_flags(args: argparse.Namespace) -> None:
     """Refuse flags the chosen algorithm would silently ignore. "Given" = not the parser's default."""
     groups = [  # (who uses them, what to call them, [(flag, given)])
@@ -443,6 +455,9 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
     if args.out.exists() and args.out.is_dir():
         raise CliError(f"--out {str(args.out)!r} is a directory; give a file name ending in {SUFFIX}")
+    _writable_folder(args.out.parent, "--out")
+    if args.log_dir is not None:
+        _writable_folder(Path(args.log_dir), "--log-dir")
 
     result = TRAINERS[args.algo](args)
 

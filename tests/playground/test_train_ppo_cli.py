@@ -98,3 +98,17 @@ def test_ppo_only_flags_are_refused_elsewhere_and_checked(tmp_path, capsys):
     assert "--workers must be 0 (in process) or more, got -1" in capsys.readouterr().err
     assert main(["train", "sumo", "ppo", "--finalists", "0", "--steps", "10", "--out", out, "--no-progress"]) == 2
     assert "--finalists must be at least 1" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_or_log_dir_fails_before_training(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    tiny = ["--steps", "1000", "--eval-every", "1000", "--eval-games", "2", "--no-progress"]
+    for algo in ("dqn", "ppo"):
+        assert main(["train", "tank", algo, *tiny, "--out", str(blocker / "x.safetensors")]) == 2
+        err = capsys.readouterr().err
+        assert f"--out: cannot write in {blocker}" in err and "Traceback" not in err
+        assert main(["train", "tank", algo, *tiny, "--out", str(tmp_path / "x.safetensors"), "--log-dir", str(blocker / "tb")]) == 2
+        err = capsys.readouterr().err
+        assert f"--log-dir: cannot write in {blocker / 'tb'}" in err and "Traceback" not in err
+    assert not (tmp_path / "x.safetensors").exists() and blocker.read_text() == ""
