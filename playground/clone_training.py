@@ -3,7 +3,7 @@
 The web UI starts one ``CloneTraining`` per click. It runs::
 
     python -m playground train ARENA dagger --demos DATASET --demos-root ROOT
-        --out <models folder>/<player>_<arena>_clone.safetensors --no-progress --eval-games N
+        --out <models folder>/<player>_<arena>_clone.safetensors --no-progress --eval-games N --force
 
 ``dagger`` over recordings is behavioural cloning on the aggregate of what the person did:
 the rounds they drove are demonstrations, and in "bot drives me" rounds the decisions where
@@ -56,7 +56,8 @@ def train_command(arena: str, dataset_id: str, demos_root: Path | str | None, ou
                   eval_games: int = DEFAULT_EVAL_GAMES) -> list[str]:
     return [sys.executable, "-m", "playground", "train", arena, "dagger", "--demos", dataset_id,
             "--demos-root", str(resolve_root(demos_root)), "--out", str(out), "--no-progress",
-            "--eval-games", str(int(eval_games)), "--name", out.stem]
+            "--eval-games", str(int(eval_games)), "--name", out.stem,
+            "--force"]  # training the clone again replaces the last one
 
 
 class CloneTraining:

@@ -354,6 +354,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "seed-001 (plain self-play, no warm start)")
     p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
@@ -455,6 +456,9 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
     if args.out.exists() and args.out.is_dir():
         raise CliError(f"--out {str(args.out)!r} is a directory; give a file name ending in {SUFFIX}")
+    written = args.out.with_suffix(".zip") if args.lstm else args.out  # --lstm writes OUT.zip
+    if written.exists() and not args.force:  # a trained bot is hours of work: never replace one silently
+        raise CliError(f"{written} exists; give --out NEWPATH, or --force to overwrite it")
     _writable_folder(args.out.parent, "--out")
     if args.log_dir is not None:
         _writable_folder(Path(args.log_dir), "--log-dir")

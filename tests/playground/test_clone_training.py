@@ -40,6 +40,8 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
     meta = read_metadata(out)  # DAgger over the recordings: takeover corrections would count 3x
     assert meta["algorithm"] == "dagger" and meta["training"]["correction_weight"] == 3.0
     assert meta["training"]["takeover"]["demonstration_rows"] > 0 and "action_table" in meta
+    again = CloneTraining("tank", "Bob Smith", "playground/tank/bob-smith-v0", demos, out=out, eval_games=2).start()
+    assert again.wait(180) and again.status()["returncode"] == 0, again.status()  # training again replaces the clone
 
 
 def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):

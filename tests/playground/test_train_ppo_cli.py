@@ -112,3 +112,21 @@ def test_an_unwritable_out_or_log_dir_fails_before_training(tmp_path, capsys):
         err = capsys.readouterr().err
         assert f"--log-dir: cannot write in {blocker / 'tb'}" in err and "Traceback" not in err
     assert not (tmp_path / "x.safetensors").exists() and blocker.read_text() == ""
+
+
+def test_an_existing_checkpoint_is_kept_unless_forced(tmp_path, capsys, monkeypatch):
+    tiny = ["--steps", "500", "--eval-every", "500", "--eval-games", "2", "--no-progress"]
+    out = tmp_path / "bot.safetensors"
+    out.write_bytes(b"precious")
+    assert main(["train", "tank", "dqn", *tiny, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out} exists; give --out NEWPATH, or --force to overwrite it" in err
+    assert out.read_bytes() == b"precious"
+    monkeypatch.chdir(tmp_path)  # the default --out, runs/tank_dqn.safetensors, is kept the same way
+    default = tmp_path / "runs" / "tank_dqn.safetensors"
+    default.parent.mkdir()
+    default.write_bytes(b"precious")
+    assert main(["train", "tank", "dqn", *tiny]) == 2
+    assert "--force to overwrite it" in capsys.readouterr().err and default.read_bytes() == b"precious"
+    assert main(["train", "tank", "dqn", *tiny, "--out", str(out), "--force"]) == 0
+    assert out.read_bytes() != b"precious"
