@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import signal
 import socket
 import sys
@@ -37,15 +38,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _port_free(host: str, port: int) -> bool:
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+def _check_address(host: str, port: int) -> None:
+    """Bind to host:port once now; a failure is a one-line error with its real reason."""
+    try:  # the same lookup a server does: an unknown name fails here, not as a "port in use"
+        infos = socket.getaddrinfo(host, port, socket.AF_INET6 if ":" in host else socket.AF_UNSPEC,
+                                   socket.SOCK_STREAM, 0, socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise CliError(f"--host {host}: unknown host ({exc.strerror})") from None
+    family, _, _, _, addr = next((i for i in infos if i[0] == socket.AF_INET), infos[0])
     with socket.socket(family, socket.SOCK_STREAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
+            s.bind(addr)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise CliError(f"port {port} on {host} is already in use; pick another with --port") from None
+            if exc.errno == errno.EADDRNOTAVAIL:
+                raise CliError(f"--host {host}: not an address of this machine; use 127.0.0.1, 0.0.0.0 "
+                               "or one of its own addresses") from None
+            raise CliError(f"cannot listen on {host} port {port}: {exc.strerror or exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,8 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from agents.specs import make_policy
 
     make_policy(args.opponent, args.arena)  # bad spec: one-line error
-    if not _port_free(args.host, args.port):
-        raise CliError(f"port {args.port} on {args.host} is already in use; pick another with --port")
+    _check_address(args.host, args.port)
 
     from playground.store import Store, default_db_path
 

@@ -267,6 +267,14 @@ def test_serve_refuses_a_taken_port_in_one_line(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("host, needle", [("foo.invalid", "--host foo.invalid: unknown host"),
+                                           ("192.0.2.1", "--host 192.0.2.1: not an address of this machine")])
+def test_serve_reports_a_bad_host_as_such_not_as_a_taken_port(tmp_path, host, needle):
+    r = _serve("--host", host, "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2 and needle in r.stderr and "already in use" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
 def test_serve_names_the_valid_arenas(tmp_path):
     r = _serve("--arena", "chess", "--db", str(tmp_path / "x.sqlite3"))
     assert r.returncode == 2 and "tank" in r.stderr and "Traceback" not in r.stderr
