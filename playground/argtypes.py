@@ -30,5 +30,8 @@ positive_int = _checked(int, "a whole number", lambda v: v >= 1, "must be at lea
 # a finite duration of at least one physics step (1/60 s)
 seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v) and v >= 1.0 / 60.0,
                    "must be a finite number of seconds >= 1/60")
+# a pause that may be zero (a countdown, a result screen), but not negative, inf or nan
+pause_seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v) and v >= 0,
+                         "must be a finite number of seconds >= 0")
 minutes = _checked(float, "a number of minutes", lambda v: math.isfinite(v) and v > 0,
                    "must be a finite number of minutes > 0")

@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 
 from envs.registry import ARENAS, arena_class
+from playground import argtypes
 from playground.errors import CliError
 
 
@@ -30,9 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--opponent", default="heuristic:3", help="opponent new tabs start against (default: heuristic:3)")
     p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
     p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
-    p.add_argument("--round-seconds", type=float, default=None, help="length of a round in seconds (default: the arena's)")
-    p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each round (default: 3)")
-    p.add_argument("--result-seconds", type=float, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
+    p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
+    p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
+    p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
     p.add_argument("--demos-dir", type=Path, default=None, help="where recorded demonstrations go (default: the user's data folder)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
@@ -64,10 +65,6 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--port must be between 1 and 65535, got {args.port}")
     if args.best_of < 1:
         raise CliError(f"--best-of must be at least 1, got {args.best_of}")
-    if args.round_seconds is not None and not args.round_seconds > 0:
-        raise CliError(f"--round-seconds must be positive, got {args.round_seconds}")
-    if args.countdown < 0 or args.result_seconds < 0:
-        raise CliError("--countdown and --result-seconds must not be negative")
     arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
     from agents.specs import make_policy
 

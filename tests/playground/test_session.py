@@ -500,3 +500,10 @@ def test_discard_last_and_tags_curate_the_recorded_round(tmp_path):
     assert "warmup" in tags and "comeback" in tags
     assert float(meta["discarded_s"]) >= 4.5
     assert np.asarray(ep.infos["cut"]).any()
+
+
+@pytest.mark.parametrize("flag, value", [("--countdown", "nan"), ("--countdown", "-1"), ("--result-seconds", "inf"),
+                                         ("--round-seconds", "inf"), ("--round-seconds", "0")])
+def test_serve_refuses_a_duration_that_is_not_finite_or_out_of_range(tmp_path, flag, value):
+    r = _serve(flag, value, "--db", str(tmp_path / "x.sqlite3"), timeout=20)
+    assert r.returncode == 2 and f"argument {flag}" in r.stderr and "Traceback" not in r.stderr
