@@ -26,6 +26,7 @@ def test_bc_from_recordings_gives_a_playable_sampled_bot(demo_root, tmp_path, ca
     assert code == 0 and out.exists()
     printed = capsys.readouterr().out
     assert "vs random" in printed and f"bc:{out}" in printed
+    assert "learning curve" not in printed and not out.with_suffix(".png").exists()  # no curve is plotted
     bot = make_policy(str(out), "tank")  # a bare path to an imitation net samples
     assert type(bot).__name__ in ("SamplingPolicy", "ControlPolicy")
     wins = sum(r.winner == "A" for seed in range(5) for r in play_pair("tank", bot, make_policy("random", "tank"), seed))
