@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from agents.specs import make_policy, valid_spec_help
+from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground.commands.eval import check_backend_or_fail, check_workers, open_store, progress_bar
 from playground.errors import CliError
@@ -46,6 +46,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _identity(spec: str, policy) -> tuple:
+    """What makes two specs the same bot: a built-in's own spec, or the policy class and the
+    resolved file of a file-backed one (``kind:PATH`` or a bare ``PATH.safetensors``)."""
+    kind, sep, arg = spec.partition(":")
+    if kind in ("random", "heuristic"):
+        return (spec,)
+    path = arg if sep and kind in SPEC_KINDS else spec
+    return (type(policy).__name__, str(Path(path).expanduser().resolve()))
+
+
 def run(args: argparse.Namespace) -> int:
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")
@@ -56,10 +66,14 @@ def run(args: argparse.Namespace) -> int:
     check_workers(args.workers)
     check_backend_or_fail(args.backend)
     arena_class(args.arena)
-    specs = [make_policy(s, args.arena).spec for s in args.specs]
+    policies = [make_policy(s, args.arena) for s in args.specs]
+    specs = [p.spec for p in policies]
     if len(specs) < 2:
         raise CliError("a tournament needs at least two specs")
-    dupes = sorted({s for s in specs if specs.count(s) > 1})
+    same: dict[tuple, list[str]] = {}  # one bot under two spellings (PATH, dqn:PATH, ./PATH) is still one bot
+    for spec, policy in zip(specs, policies):
+        same.setdefault(_identity(spec, policy), []).append(spec)
+    dupes = [" = ".join(dict.fromkeys(group)) for group in same.values() if len(group) > 1]
     if dupes:
         raise CliError(f"each spec may enter once; repeated: {', '.join(dupes)}")
     out_dir = Path(args.out) if args.out else Path(f"tournament-{args.arena}-{dt.datetime.now():%Y%m%d-%H%M%S}")

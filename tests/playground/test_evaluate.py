@@ -181,6 +181,9 @@ def test_tournament_same_seeds_same_table_with_two_workers():
     [
         (["tank", "random"], "at least two specs"),
         (["tank", "random", "random"], "repeated: random"),
+        (["tank", "static/bots/tank_dqn.safetensors", "dqn:static/bots/tank_dqn.safetensors", "random"],
+         "repeated: static/bots/tank_dqn.safetensors = dqn:static/bots/tank_dqn.safetensors"),
+        (["tank", "static/bots/tank_dqn.safetensors", "./static/bots/../bots/tank_dqn.safetensors"], "repeated: "),
         (["tank", "random", "heuristic:7"], "heuristic:1 .. heuristic:5"),
         (["tank", "random", "heuristic:1", "--games", "0"], "--games"),
     ],
