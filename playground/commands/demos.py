@@ -130,6 +130,10 @@ def run_list(args: argparse.Namespace) -> int:
     from playground.demos import scan
 
     root = resolve_root(args.root)
+    if root.exists() and not root.is_dir():
+        raise CliError(f"the datasets root {root} is not a folder")
+    if args.root is not None and not root.exists():  # a missing default root is just a fresh machine
+        raise CliError(f"--root {root} does not exist")
     found = scan(root)
     if args.json:
         print(json.dumps({"root": str(root), "datasets": [s.as_dict() for s in found]}))

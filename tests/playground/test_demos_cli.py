@@ -241,8 +241,20 @@ def test_user_errors_are_one_line(argv, needle, capsys, tmp_path):
     assert needle in err and "Traceback" not in err
 
 
-def test_empty_root_lists_nothing(tmp_path, capsys):
-    assert run_json(capsys, "demos", "list", "--root", str(tmp_path / "none"), "--json")["datasets"] == []
+def test_empty_root_lists_nothing(tmp_path, capsys, monkeypatch):
+    assert run_json(capsys, "demos", "list", "--root", str(tmp_path), "--json")["datasets"] == []
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "fresh"))  # a fresh machine: no default root yet
+    assert run_json(capsys, "demos", "list", "--json")["datasets"] == []
+    assert main(["demos", "list"]) == 0 and "none yet" in capsys.readouterr().out
+
+
+def test_list_refuses_a_root_that_is_missing_or_a_file(tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    for root, needle in [(tmp_path / "none", "does not exist"), (a_file, "is not a folder")]:
+        assert main(["demos", "list", "--root", str(root)]) == 2
+        err = capsys.readouterr().err
+        assert str(root) in err and needle in err
 
 
 def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
