@@ -622,7 +622,8 @@ def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy
     from agents.checkpoint import load_checkpoint
 
     if not arg:
-        raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. distilled:static/bots/shooter_distilled.safetensors")
+        kind = spec.partition(":")[0]  # bc or distilled; the example is a shipped file
+        raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. {kind}:static/bots/soccer_bc.safetensors")
     ckpt = load_checkpoint(arg, arena)
     if "axes.weight" in ckpt.tensors:
         return ControlPolicy(ckpt, spec=spec)

@@ -615,7 +615,7 @@ class MarkovPolicy:
 def markov_policy_from_spec(arena: str, arg: str | None, spec: str) -> MarkovPolicy:
     """``SPEC_KINDS`` factory for ``markov:PATH.json``."""
     if not arg:
-        raise MarkovError(f"{spec!r}: give an ensemble file, e.g. markov:bots/shooter_markov.json")
+        raise MarkovError(f"{spec!r}: give an ensemble file, markov:PATH.json")  # none is shipped to name
     return MarkovPolicy(load_markov(arg, arena), spec=spec)
 
 

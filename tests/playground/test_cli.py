@@ -113,3 +113,15 @@ def test_train_seed_out_of_range_is_a_usage_error(seed, tmp_path, capsys):
 
 def test_the_largest_seed_still_plays(capsys):
     assert main(["match", "--games", "2", "--seed", str(2**32 - 1), "--json"]) == 0
+
+
+@pytest.mark.parametrize("spec, example", [("bc:", "bc:static/bots/soccer_bc.safetensors"),
+                                           ("distilled:", "distilled:static/bots/soccer_bc.safetensors"),
+                                           ("markov:", "markov:PATH.json")])
+def test_a_spec_without_its_path_names_an_example_that_exists(spec, example, capsys):
+    from pathlib import Path
+
+    assert main(["match", "--arena", "soccer", "--p0", spec, "--games", "2"]) == 2
+    assert example in capsys.readouterr().err
+    path = example.partition(":")[2]
+    assert path == "PATH.json" or (Path(__file__).resolve().parents[2] / path).is_file()
