@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import signal
 import socket
 import sys
@@ -10,6 +11,7 @@ import threading
 from pathlib import Path
 
 from envs.registry import ARENAS, arena_class
+from playground import argtypes
 from playground.errors import CliError
 
 
@@ -29,23 +31,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--opponent", default="heuristic:3", help="opponent new tabs start against (default: heuristic:3)")
     p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
     p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
-    p.add_argument("--round-seconds", type=float, default=None, help="length of a round in seconds (default: the arena's)")
-    p.add_argument("--countdown", type=float, default=3.0, help="seconds of countdown before each round (default: 3)")
-    p.add_argument("--result-seconds", type=float, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
+    p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
+    p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
+    p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
     p.add_argument("--demos-dir", type=Path, default=None, help="where recorded demonstrations go (default: the user's data folder)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
 
 
-def _port_free(host: str, port: int) -> bool:
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+def _check_address(host: str, port: int) -> None:
+    """Bind to host:port once now; a failure is a one-line error with its real reason."""
+    try:  # the same lookup a server does: an unknown name fails here, not as a "port in use"
+        infos = socket.getaddrinfo(host, port, socket.AF_INET6 if ":" in host else socket.AF_UNSPEC,
+                                   socket.SOCK_STREAM, 0, socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise CliError(f"--host {host}: unknown host ({exc.strerror})") from None
+    family, _, _, _, addr = next((i for i in infos if i[0] == socket.AF_INET), infos[0])
     with socket.socket(family, socket.SOCK_STREAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
+            s.bind(addr)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise CliError(f"port {port} on {host} is already in use; pick another with --port") from None
+            if exc.errno == errno.EADDRNOTAVAIL:
+                raise CliError(f"--host {host}: not an address of this machine; use 127.0.0.1, 0.0.0.0 "
+                               "or one of its own addresses") from None
+            raise CliError(f"cannot listen on {host} port {port}: {exc.strerror or exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,16 +65,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--port must be between 1 and 65535, got {args.port}")
     if args.best_of < 1:
         raise CliError(f"--best-of must be at least 1, got {args.best_of}")
-    if args.round_seconds is not None and not args.round_seconds > 0:
-        raise CliError(f"--round-seconds must be positive, got {args.round_seconds}")
-    if args.countdown < 0 or args.result_seconds < 0:
-        raise CliError("--countdown and --result-seconds must not be negative")
     arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
     from agents.specs import make_policy
 
     make_policy(args.opponent, args.arena)  # bad spec: one-line error
-    if not _port_free(args.host, args.port):
-        raise CliError(f"port {args.port} on {args.host} is already in use; pick another with --port")
+    _check_address(args.host, args.port)
 
     from playground.store import Store, default_db_path
 

@@ -30,6 +30,7 @@ from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
 from playground.errors import CliError
+from playground import argtypes
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -212,7 +213,7 @@ def _distill(args: argparse.Namespace):
 def ppo_args(args: argparse.Namespace):
     """The ``SelfPlayArgs`` for ``train ARENA ppo``: the preset's (for sumo, "default" is the
     shipped bot's recipe) with the command-line flags on top."""
-    from agents.selfplay import PPO_PRESETS, recipe_args
+    from agents.selfplay import DENSE_ARENA, PPO_PRESETS, recipe_args
 
     if args.preset not in PPO_PRESETS:
         raise CliError(f"unknown --preset {args.preset!r} for ppo; choose one of: {', '.join(PPO_PRESETS)}")
@@ -231,7 +232,9 @@ def ppo_args(args: argparse.Namespace):
         anchors=(args.opponent,) if args.opponent is not None else None,  # the scripted anchor mixed into the pool
         warm_start=args.demos[0] if args.demos else None,
         eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
-        workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None,
+        workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None, name=args.name,
+        # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
+        dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
     if args.lstm and not args.demos:
         targs.warm_start = ""  # the recipe's warm start trains an MLP actor
@@ -239,14 +242,17 @@ def ppo_args(args: argparse.Namespace):
 
 
 def _ppo(args: argparse.Namespace):
-    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward."""
+    """Self-play PPO with an opponent pool of past snapshots (seed 001_), sumo's dense-to-sparse reward
+    (the sparse outcome alone in the other arenas)."""
     from agents.selfplay import train_selfplay
 
     targs = ppo_args(args)
     print(f"self-play {'recurrent (LSTM) ' if args.lstm else ''}PPO on {args.arena} ({args.preset} preset): "
           + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
           + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'} (share {targs.anchor_share:g}), "
-          + f"warm start {targs.warm_start or 'none'}, dense reward {targs.dense}, seed {targs.seed}")
+          + f"warm start {targs.warm_start or 'none'}, "
+          + ("sparse reward only (win/loss; the dense terms are sumo's)" if targs.dense == "none" else f"dense reward {targs.dense}")
+          + f", seed {targs.seed}")
     try:
         summary = train_selfplay(targs, progress=not args.no_progress, log_dir=args.log_dir)
     except ValueError as exc:
@@ -272,6 +278,55 @@ TRAINERS = {
     "distill": _distill,
 }
 PRESETS = ("default", "seed-table3", "seed-table8")
+DQN = ("dqn", "double-dqn", "dueling-dqn")
+IMITATION = ("bc", "dagger", "distill")
+DEFAULT_BOOTSTRAP = 10.0
+DEFAULT_AXIS_LEVELS = 3
+DEFAULT_MAX_UNEXPRESSED = 0.05
+
+
+def _writable_folder(folder: Path, flag: str) -> None:
+    """Create ``folder`` and a scratch file in it now: a bad path fails before training, not after it."""
+    import tempfile
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise CliError(f"{flag}: cannot write in {folder} ({exc.strerror or exc})") from None
+
+
+def _ignored_flags(args: argparse.Namespace) -> None:
+    """Refuse flags the chosen algorithm would silently ignore. "Given" = not the parser's default."""
+    groups = [  # (who uses them, what to call them, [(flag, given)])
+        (("ppo",), "self-play PPO options",
+         [("--workers", args.workers is not None), ("--finalists", args.finalists is not None), ("--lr-decay", args.lr_decay)]),
+        (DQN, "DQN-family options",
+         [("--curriculum", args.curriculum), ("--reward", args.reward is not None),
+          ("--reward-anneal", args.reward_anneal is not None)]),
+        (IMITATION, "imitation options (bc, dagger, distill)",
+         [("--demos-root", args.demos_root is not None), ("--action-table", args.action_table != DEFAULT_ACTION_TABLE),
+          ("--axis-levels", args.axis_levels != DEFAULT_AXIS_LEVELS),
+          ("--max-unexpressed", args.max_unexpressed != DEFAULT_MAX_UNEXPRESSED),
+          ("--history", args.history != DEFAULT_HISTORY), ("--heads", args.heads != DEFAULT_HEADS)]),
+        (("bc", "dagger"), "options of bc and dagger (takeover rounds)",
+         [("--correction-weight", args.correction_weight is not None), ("--keep-bot-rows", args.keep_bot_rows)]),
+        (("distill",), "a distill option", [("--bootstrap", args.bootstrap != DEFAULT_BOOTSTRAP)]),
+        # imitation trains on its data to the end and evaluates once: no budget, schedule or TensorBoard
+        (DQN + ("ppo",), "options of the DQN family and ppo",
+         [("--steps", args.steps is not None), ("--minutes", args.minutes is not None),
+          ("--eval-every", args.eval_every is not None), ("--log-dir", args.log_dir is not None),
+          ("--preset", args.preset != "default")]),
+        (DQN + ("ppo", "dagger"), "options of the DQN family, ppo and dagger --expert",
+         [("--opponent", args.opponent is not None)]),
+    ]
+    for users, what, flags in groups:
+        given = [f for f, on in flags if on]
+        if given and args.algo not in users:
+            raise CliError(f"{', '.join(given)}: {what}, not for {args.algo}")
+    if args.algo == "dagger" and args.opponent is not None and args.expert is None:  # only --expert rounds play one
+        raise CliError("--opponent is who the clone plays in --expert rounds: give dagger --expert SPEC, or leave --opponent out")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -297,19 +352,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
                         "seed-001 (plain self-play, no warm start)")
-    p.add_argument("--seed", type=int, default=1, help="seed (default: 1)")
+    p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
-    p.add_argument("--bootstrap", type=float, default=10.0, help="distill: bootstrap episodes per demonstrated one (default: 10)")
+    p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: bootstrap episodes per demonstrated one (default: {DEFAULT_BOOTSTRAP:g})")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
                            f"(seed 000_), 'fixed' = the arena's table (default: {DEFAULT_ACTION_TABLE})")
-    imit.add_argument("--axis-levels", type=int, default=3, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
-    imit.add_argument("--max-unexpressed", type=float, default=0.05, metavar="SHARE",
+    imit.add_argument("--axis-levels", type=int, default=DEFAULT_AXIS_LEVELS, help="levels each axis is quantised to for the action table, odd (default: 3: -1, 0, 1; 5 adds -0.5, 0.5)")
+    imit.add_argument("--max-unexpressed", type=float, default=DEFAULT_MAX_UNEXPRESSED, metavar="SHARE",
                       help="with --action-table fixed: refuse recordings whose share of combinations the table cannot "
                            "express exceeds SHARE; dagger --expert: the same for each round's expert labels against "
                            "the clone's table (default: 0.05; up to SHARE snap to the nearest row, 1 snaps them all)")
@@ -344,7 +400,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.algo not in TRAINERS:
         raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}")
-    if args.preset not in PRESETS and args.algo != "ppo":  # ppo has its own (ppo_args)
+    if args.preset not in PRESETS and args.algo in DQN:  # ppo has its own (ppo_args); imitation none (_ignored_flags)
         raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}")
     if args.minutes is not None and not (args.minutes > 0 and math.isfinite(args.minutes)):
         raise CliError(f"--minutes must be a positive number, got {args.minutes}")
@@ -359,13 +415,10 @@ def run(args: argparse.Namespace) -> int:
     cls = arena_class(args.arena)
     if args.opponent is not None:
         make_policy(args.opponent, args.arena)  # bad spec -> one-line error listing the valid ones
-    extra = [f for f, on in (("--workers", args.workers is not None), ("--finalists", args.finalists is not None),
-                             ("--lr-decay", args.lr_decay)) if on]
-    if extra and args.algo != "ppo":
-        raise CliError(f"{', '.join(extra)}: self-play PPO options, not for {args.algo}")
     if args.lstm and args.algo != "ppo":
         raise CliError(f"--lstm is a ppo option (RecurrentPPO), not one of {args.algo}")
-    if args.algo in ("dqn", "double-dqn", "dueling-dqn") and args.demos:
+    _ignored_flags(args)
+    if args.algo in DQN and args.demos:
         if len(args.demos) != 1:
             raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec")
         if args.demos[0] != "strafe":
@@ -396,13 +449,19 @@ def run(args: argparse.Namespace) -> int:
             parse_reward(args.arena, args.reward)
         except RewardError as exc:
             raise CliError(str(exc)) from None
-    elif args.algo in ("dqn", "double-dqn", "dueling-dqn") and "default" not in reward_names(args.arena):
+    elif args.algo in DQN and "default" not in reward_names(args.arena):
         raise CliError(f"no reward sets for {args.arena} yet")
     args.out = args.out or Path("runs") / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
     if args.out.suffix != SUFFIX:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
     if args.out.exists() and args.out.is_dir():
         raise CliError(f"--out {str(args.out)!r} is a directory; give a file name ending in {SUFFIX}")
+    written = args.out.with_suffix(".zip") if args.lstm else args.out  # --lstm writes OUT.zip
+    if written.exists() and not args.force:  # a trained bot is hours of work: never replace one silently
+        raise CliError(f"{written} exists; give --out NEWPATH, or --force to overwrite it")
+    _writable_folder(args.out.parent, "--out")
+    if args.log_dir is not None:
+        _writable_folder(Path(args.log_dir), "--log-dir")
 
     result = TRAINERS[args.algo](args)
 
@@ -419,7 +478,8 @@ def run(args: argparse.Namespace) -> int:
         for opp, r in result.best_results.items():
             print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
                   f"({r['wins']}W {r['losses']}L {r['draws']}D of {r['games']})")
-        print(f"learning curve: {png}")
+        if result.history:  # imitation evaluates once at the end: no curve is plotted
+            print(f"learning curve: {png}")
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
     else:
         print("no evaluation finished; no checkpoint written")

@@ -112,6 +112,25 @@ def test_export_npz_and_csv_hold_every_decision(seeded_root, tmp_path, capsys):
     assert "self_x" in rows[0] and "self_hit" in rows[0] and "action_index" in rows[0]
 
 
+def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_root, tmp_path, capsys):
+    folder = tmp_path / "exports"
+    folder.mkdir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    for fmt, out, needle in [("npz", folder, "is a folder"), ("csv", folder, "is a folder"),
+                             ("npz", blocker / "x.npz", "cannot write the export"),
+                             ("csv", blocker / "x.csv", "cannot write the export")]:
+        assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", fmt,
+                     "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and str(out) in err and "Traceback" not in err
+    assert list(folder.iterdir()) == [] and blocker.read_text() == ""
+    # a good export leaves only the file: the temporary one beside it was renamed
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
+                 "--out", str(folder / "out.csv")]) == 0
+    assert [p.name for p in folder.iterdir()] == ["out.csv"]
+
+
 def test_a_dataset_mixing_rounds_with_and_without_a_new_info_column_still_exports(seeded_root, tmp_path):
     root = fresh(seeded_root, tmp_path)
     last = sorted((root / "playground" / "tank" / "tess-v0" / "data" / "episodes").glob("episode_*.hdf5"))[-1]
@@ -222,8 +241,20 @@ def test_user_errors_are_one_line(argv, needle, capsys, tmp_path):
     assert needle in err and "Traceback" not in err
 
 
-def test_empty_root_lists_nothing(tmp_path, capsys):
-    assert run_json(capsys, "demos", "list", "--root", str(tmp_path / "none"), "--json")["datasets"] == []
+def test_empty_root_lists_nothing(tmp_path, capsys, monkeypatch):
+    assert run_json(capsys, "demos", "list", "--root", str(tmp_path), "--json")["datasets"] == []
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "fresh"))  # a fresh machine: no default root yet
+    assert run_json(capsys, "demos", "list", "--json")["datasets"] == []
+    assert main(["demos", "list"]) == 0 and "none yet" in capsys.readouterr().out
+
+
+def test_list_refuses_a_root_that_is_missing_or_a_file(tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    for root, needle in [(tmp_path / "none", "does not exist"), (a_file, "is not a folder")]:
+        assert main(["demos", "list", "--root", str(root)]) == 2
+        err = capsys.readouterr().err
+        assert str(root) in err and needle in err
 
 
 def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
@@ -236,3 +267,25 @@ def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
     with pytest.raises(DatasetError) as exc:
         load_demonstrations(["playground/tank/tess-v0"], "tank", root=root)
     assert exc.value.path == ep
+
+
+def test_delete_refuses_anything_but_a_dataset_folder_inside_the_root(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    outside = tmp_path / "x"
+    (outside / "data").mkdir(parents=True)
+    precious = outside / "precious.txt"
+    precious.write_text("keep me")
+    h5 = root / "playground/tank/tess-v0/data/main_data.hdf5"
+    cases = [
+        (str(precious), "not inside the datasets root"),
+        (str(outside), "not inside the datasets root"),
+        ("../../..", "not inside the datasets root"),
+        ("playground/tank/tess-v0/data/main_data.hdf5", "inside dataset playground/tank/tess-v0"),
+        ("playground/tank", "not a dataset folder"),
+    ]
+    for target, needle in cases:
+        assert main(["demos", "delete", target, "--root", str(root), "--yes"]) == 2, target
+        err = capsys.readouterr().err
+        assert needle in err and "playground demos list" in err, err
+    assert precious.read_text() == "keep me" and (outside / "data").is_dir() and h5.is_file()
+    assert {s.dataset_id for s in scan(root)} == {"playground/tank/tess-v0", "playground/sumo/sam-v0"}

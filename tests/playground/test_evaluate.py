@@ -181,6 +181,9 @@ def test_tournament_same_seeds_same_table_with_two_workers():
     [
         (["tank", "random"], "at least two specs"),
         (["tank", "random", "random"], "repeated: random"),
+        (["tank", "static/bots/tank_dqn.safetensors", "dqn:static/bots/tank_dqn.safetensors", "random"],
+         "repeated: static/bots/tank_dqn.safetensors = dqn:static/bots/tank_dqn.safetensors"),
+        (["tank", "static/bots/tank_dqn.safetensors", "./static/bots/../bots/tank_dqn.safetensors"], "repeated: "),
         (["tank", "random", "heuristic:7"], "heuristic:1 .. heuristic:5"),
         (["tank", "random", "heuristic:1", "--games", "0"], "--games"),
     ],
@@ -222,3 +225,14 @@ def test_style_flag_reports_distance_to_recorded_demos(tmp_path, capsys):
     assert overall["heuristic:5"] < overall["random"]
     assert main(["eval", "tank", "random", "heuristic:3", "--games", "2", "--no-db", "--style", "playground/tank/none-v0",
                  "--demos-root", str(root)]) == 2
+
+
+def test_a_bad_style_dataset_is_refused_before_any_game(tmp_path, capsys):
+    db = tmp_path / "p.sqlite3"
+    assert main(["eval", "tank", "heuristic:2", "random", "--games", "4", "--db", str(db), "--json",
+                 "--style", "playground/tank/typo-v0", "--demos-root", str(tmp_path / "demos")]) == 2
+    captured = capsys.readouterr()
+    assert "no such dataset" in captured.err and captured.out == ""
+    if db.exists():  # nothing played, so nothing recorded
+        with Store(db) as store:
+            assert store.games(arena="tank") == []

@@ -17,6 +17,16 @@ def test_tiny_selfplay_run_gives_a_playable_checkpoint(tmp_path, capsys):
     assert len(results) == 2 and all(r.steps > 0 for r in results)
 
 
+def test_ppo_trains_the_other_arenas_on_the_sparse_outcome(tmp_path, capsys):
+    """The dense terms are sumo's; tank (like soccer and shooter) trains on win/loss alone."""
+    out = tmp_path / "tank_ppo.safetensors"
+    assert main(["train", "tank", "ppo", "--steps", "2000", "--eval-every", "1000", "--eval-games", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert "sparse reward only" in capsys.readouterr().out
+    bot = make_policy(str(out), "tank")
+    assert all(r.steps > 0 for r in play_pair("tank", bot, make_policy("random", "tank"), 0))
+
+
 def test_ppo_refuses_several_demonstrators(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--steps", "10", "--demos", "heuristic:5", "random",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
@@ -88,3 +98,35 @@ def test_ppo_only_flags_are_refused_elsewhere_and_checked(tmp_path, capsys):
     assert "--workers must be 0 (in process) or more, got -1" in capsys.readouterr().err
     assert main(["train", "sumo", "ppo", "--finalists", "0", "--steps", "10", "--out", out, "--no-progress"]) == 2
     assert "--finalists must be at least 1" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_or_log_dir_fails_before_training(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    tiny = ["--steps", "1000", "--eval-every", "1000", "--eval-games", "2", "--no-progress"]
+    for algo in ("dqn", "ppo"):
+        assert main(["train", "tank", algo, *tiny, "--out", str(blocker / "x.safetensors")]) == 2
+        err = capsys.readouterr().err
+        assert f"--out: cannot write in {blocker}" in err and "Traceback" not in err
+        assert main(["train", "tank", algo, *tiny, "--out", str(tmp_path / "x.safetensors"), "--log-dir", str(blocker / "tb")]) == 2
+        err = capsys.readouterr().err
+        assert f"--log-dir: cannot write in {blocker / 'tb'}" in err and "Traceback" not in err
+    assert not (tmp_path / "x.safetensors").exists() and blocker.read_text() == ""
+
+
+def test_an_existing_checkpoint_is_kept_unless_forced(tmp_path, capsys, monkeypatch):
+    tiny = ["--steps", "500", "--eval-every", "500", "--eval-games", "2", "--no-progress"]
+    out = tmp_path / "bot.safetensors"
+    out.write_bytes(b"precious")
+    assert main(["train", "tank", "dqn", *tiny, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out} exists; give --out NEWPATH, or --force to overwrite it" in err
+    assert out.read_bytes() == b"precious"
+    monkeypatch.chdir(tmp_path)  # the default --out, runs/tank_dqn.safetensors, is kept the same way
+    default = tmp_path / "runs" / "tank_dqn.safetensors"
+    default.parent.mkdir()
+    default.write_bytes(b"precious")
+    assert main(["train", "tank", "dqn", *tiny]) == 2
+    assert "--force to overwrite it" in capsys.readouterr().err and default.read_bytes() == b"precious"
+    assert main(["train", "tank", "dqn", *tiny, "--out", str(out), "--force"]) == 0
+    assert out.read_bytes() != b"precious"
