@@ -60,7 +60,9 @@ class BlindPanel:
                 "(counterbalanced order), answer *human or bot?* after each round, see who was "
                 "who at the end."
             )
-            self.pick_folder = gui.add_folder("Opponents to hide")
+            # a heading, not a nested folder: a folder inside a collapsed one could open with
+            # zero height on a loaded page (its boxes hidden, yet there to click)
+            self.pick_md = gui.add_markdown("**Opponents to hide**")
             self.rounds_box = gui.add_number("Rounds per opponent", 2, min=1, max=50, step=1)
             self.ask_box = gui.add_checkbox("Ask human or bot?", True, hint="After every round, before the next one starts")
             self.start_btn = gui.add_button("Start blind session")
@@ -85,9 +87,15 @@ class BlindPanel:
         for box in self._checks.values():
             box.remove()
         self._checks = {}
-        with self.pick_folder:
-            for label in [*labels, PERSON_LABEL]:
-                self._checks[label] = self.tab.client.gui.add_checkbox(label, False)
+        names = [*labels, PERSON_LABEL]
+        for i, label in enumerate(names):  # right under the heading: orders between it and the next row
+            self._checks[label] = self.tab.client.gui.add_checkbox(
+                label, False, order=self.pick_md.order + (i + 1) / (len(names) + 1), visible=self.pick_md.visible)
+
+    def _show_picks(self, on: bool) -> None:
+        self.pick_md.visible = on
+        for box in self._checks.values():
+            box.visible = on
 
     def picked(self) -> list[str]:
         """The ticked labels, as the server has them."""
@@ -173,7 +181,7 @@ class BlindPanel:
         tab.opp_box.value = HIDDEN
         for box in self._frozen():
             box.disabled = True
-        self.pick_folder.visible = False
+        self._show_picks(False)
         self.stop_btn.visible = True
         self.status_md.content = "_blind session on: the opponent's name is hidden everywhere until the end_"
         self._refresh_panels()
@@ -194,7 +202,7 @@ class BlindPanel:
         self.locked = False
         for box in self._frozen():
             box.disabled = False
-        self.pick_folder.visible = True
+        self._show_picks(True)
         self.stop_btn.visible = False
 
     # ------------------------------------------------------------ hooks the tab calls

@@ -138,6 +138,13 @@ def gui_input(page, label: str, timeout: float = 10.0):
     return page.locator(f'[data-pg-label="{label}"]')
 
 
+def centred(locator):
+    """``locator`` (its first match) scrolled to the middle of its scroll box: scrolled just
+    into view, an item can sit under its folder's sticky header, which then takes the click."""
+    locator.first.evaluate("e => e.scrollIntoView({block: 'center'})")
+    return locator.first
+
+
 def choose(page, label: str, option: str, attempts: int = 3) -> None:
     """Pick ``option`` in the viser dropdown labelled ``label``.
 

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from agents.evaluation import wilson
-from pgb import ServerProc, gui_input, open_tab, wait_for
+from pgb import ServerProc, centred, gui_input, open_tab, wait_for
 
 pytestmark = pytest.mark.browser
 
@@ -33,11 +33,7 @@ def blind_server(tmp_path_factory):
 def _pick(page, server, cid, label: str) -> None:
     """Tick ``label`` and wait until the server has it: the viser client can drop an update
     that a quicker one to another input follows, so each waits for the last to land."""
-    inp = gui_input(page, label)
-    # centred first: scrolled just into view, a box can sit under its folder's sticky header,
-    # which then takes the click (seen on a loaded machine as the leaderboard above grew)
-    inp.evaluate("e => e.scrollIntoView({block: 'center'})")
-    inp.check()
+    centred(gui_input(page, label)).check()
     wait_for(lambda: label in server.tab(cid)["blind_panel"]["picked"], 10, f"the server to see {label!r} ticked")
 
 
@@ -53,10 +49,10 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
     server = blind_server
     page, cid = open_tab(browser, server)
     try:
-        page.get_by_text("Blind session").first.click(no_wait_after=True)  # open the folder
+        centred(page.get_by_text("Blind session")).click(no_wait_after=True)  # open the folder
         for name in HIDDEN:
             _pick(page, server, cid, name)
-        page.get_by_role("button", name="Start blind session").click(no_wait_after=True)
+        centred(page.get_by_role("button", name="Start blind session")).click(no_wait_after=True)
         wait_for(lambda: server.tab(cid)["session"]["blind"], 10, "the blind session to start")
         run_id = server.tab(cid)["session"]["blind"]["id"]
         # the page is in blind mode once its Stop button shows (GUI updates reach it shortly after the server)
@@ -72,7 +68,7 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
             q = page.get_by_text("was your opponent a human or a bot?")
             if q.count() and q.first.is_visible():
                 guess = "Human" if not answers else "Bot"
-                page.get_by_role("button", name=guess, exact=True).click(no_wait_after=True)
+                centred(page.get_by_role("button", name=guess, exact=True)).click(no_wait_after=True)
                 answers.append(guess.lower())
                 wait_for(lambda: not page.get_by_text("was your opponent a human or a bot?").count(), 10, "the question to close")
                 continue
@@ -108,7 +104,7 @@ def _name(page, server, cid, name):
 def _answer_when_asked(page, guess: str, timeout: float = 30):
     q = page.get_by_text("was your opponent a human or a bot?")
     q.first.wait_for(timeout=timeout * 1000)
-    page.get_by_role("button", name=guess, exact=True).click(no_wait_after=True)
+    centred(page.get_by_role("button", name=guess, exact=True)).click(no_wait_after=True)
     wait_for(lambda: not page.get_by_text("was your opponent a human or a bot?").count(), 10, "the question to close")
 
 
@@ -121,14 +117,14 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         _name(guest, server, b, "personbob")
         host.bring_to_front()
         _name(host, server, a, "hostann")
-        host.get_by_text("Blind session").first.click(no_wait_after=True)
+        centred(host.get_by_text("Blind session")).click(no_wait_after=True)
         _pick(host, server, a, "random")
         _pick(host, server, a, "A person (join code)")
         rounds = gui_input(host, "Rounds per opponent")
         rounds.fill("1")
         rounds.press("Enter")
         wait_for(lambda: server.tab(a)["blind_panel"]["rounds_per_opponent"] == 1, 10, "the round count")
-        host.get_by_role("button", name="Start blind session").click(no_wait_after=True)
+        centred(host.get_by_role("button", name="Start blind session")).click(no_wait_after=True)
         blind = wait_for(lambda: server.tab(a)["session"]["blind"], 10, "the blind session to start")
         assert blind["rounds"] == 2
         if server.tab(a)["session"]["seats"][1]["kind"] == "bot" and blind["round"] == 1:
@@ -145,7 +141,7 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         guest.bring_to_front()
         guest.get_by_text("Play a friend").first.click(no_wait_after=True)
         gui_input(guest, "Join code").fill(server.tab(a)["code"])
-        guest.get_by_role("button", name="Join match").click(no_wait_after=True)
+        centred(guest.get_by_role("button", name="Join match")).click(no_wait_after=True)
         wait_for(lambda: server.tab(a)["session"]["seats"][1] == {"kind": "pilot", "name": "personbob"}, 15, "the person in seat 1")
         host.bring_to_front()
         assert "personbob" not in host.evaluate(_PAGE_TEXT)  # the host is not told who it is
