@@ -53,6 +53,7 @@ from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
+from playground.serial_worker import SerialWorker
 from playground.session import SPEEDS, Session, SessionRunner
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
@@ -211,6 +212,7 @@ class TabUI:
         self._opp_by_label: dict[str, str] = {}
         self._touch_buttons: list = []
         self._ladder_opp: str | None = None  # the opponent the Leaderboard's chance line is about
+        self.panels = SerialWorker(f"tab-{client.client_id}-panels")  # tallies/leaderboard/demos refreshes, in order
         self._build_gui()
         self._ensure_scene(arena)
         self.session.viewers.append(self)
@@ -224,7 +226,7 @@ class TabUI:
 
     def start(self) -> None:
         self.runner.start()
-        self.refresh_tallies()
+        self.panels.submit(self.refresh_tallies)
         threading.Thread(target=self._restore_name, daemon=True).start()
         if self.app.initial_replay is not None:  # replay hook (playground.replay_ui)
             threading.Thread(target=self.replay.open_initial, args=self.app.initial_replay, daemon=True).start()
@@ -240,7 +242,7 @@ class TabUI:
             self.player = name
             self.name_box.value = name
             self.session.set_player(name)
-            self.refresh_tallies()
+            self.panels.submit(self.refresh_tallies)
 
     def _ensure_scene(self, arena: str) -> None:
         with self._scene_lock:
@@ -321,7 +323,7 @@ class TabUI:
                 self.client.local_storage.set_item("arena-playground-player", self.player)
             except Exception:
                 pass
-            threading.Thread(target=self.refresh_tallies, daemon=True).start()
+            self.panels.submit(self.refresh_tallies)
 
         @self.arena_box.on_update
         def _(_e) -> None:
@@ -671,6 +673,7 @@ class TabUI:
         self.replay.close()
         self.runner.stop()
         self.session.close()  # records a round in progress as abandoned
+        self.panels.close()
         self.app.inputs.unregister(self.token)
         with self._scene_lock:
             if self.scene is not None:
@@ -714,7 +717,7 @@ class TabUI:
         if key != self._demos_key:
             self._demos_key = key
             if s.recording or s.episodes_saved or self.demo_summary is not None:
-                threading.Thread(target=self.refresh_demos, daemon=True).start()
+                self.panels.submit(self.refresh_demos)
             else:
                 self._render_demos()
         if self.training is not None:
@@ -733,7 +736,7 @@ class TabUI:
                 cause = data.get("cause") or ""
                 self.notify(f"Round {data['round']}: {outcome.upper()}", cause.replace("_", " "),
                             {"win": "green", "loss": "red"}.get(outcome, "gray"))
-            threading.Thread(target=self.refresh_tallies, daemon=True).start()
+            self.panels.submit(self.refresh_tallies)
         elif kind == "branch":  # replay "play from here": I may sit in seat 1 for that round
             self.seat = int(data["seat"])
             self.top_until = time.monotonic() + 1.0  # re-aim the top view for that seat
@@ -742,7 +745,7 @@ class TabUI:
                 self.seat = 0
                 self.top_until = time.monotonic() + 1.0
             if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
-                threading.Thread(target=self.refresh_leaderboard, daemon=True).start()
+                self.panels.submit(self.refresh_leaderboard)
         elif kind == "match_end":
             w = data["winner"]
             wins = data["wins"]
@@ -759,7 +762,7 @@ class TabUI:
                 self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
                 self.notify("Opponent switched", f"Now playing {spec}.", "green")
-                threading.Thread(target=self.refresh_tallies, daemon=True).start()
+                self.panels.submit(self.refresh_tallies)
         elif kind == "error":
             self.notify("Problem", data["message"], "red")
         elif kind == "arena" and session is self.session and self.host is None:
@@ -777,7 +780,7 @@ class TabUI:
             label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
             if label is not None:
                 self.opp_box.value = label
-            threading.Thread(target=self.refresh_tallies, daemon=True).start()
+            self.panels.submit(self.refresh_tallies)
         elif kind == "arena" and self.seat == 1:
             self._apply_keymap(data["name"])
         elif kind == "discarded":
@@ -879,8 +882,8 @@ class TabUI:
     def refresh_leaderboard(self) -> None:
         """The arena's people-and-bots ladder (``playground.ratings``) and my chance vs the current opponent.
 
-        Runs where ``refresh_tallies`` runs (tab start, worker threads after a round, an arena or
-        opponent change), never on the 60 Hz loop.
+        Runs where ``refresh_tallies`` runs (on the tab's ``panels`` worker after tab start, a
+        round, an arena or opponent change), never on the 60 Hz loop.
         """
         store = self.app.store
         if store is None or self.closed or self.blind_panel.ladder():

@@ -280,7 +280,7 @@ class BlindPanel:
                 threading.Thread(target=self._maybe_reveal, daemon=True).start()
 
     def _refresh_panels(self) -> None:
-        threading.Thread(target=self.tab.refresh_tallies, daemon=True).start()
+        self.tab.panels.submit(self.tab.refresh_tallies)
 
     # ------------------------------------------------------------ the question
     def _ask(self, round_number: int) -> None:

@@ -606,6 +606,7 @@ class Session:
                 self.blind.close("abandoned")
             self.closed = True
         self._commits.wait(commit_timeout)  # outside the lock: a failing commit submits its error
+        self._commits.close()
 
     # ------------------------------------------------------------------ the tick
     def tick(self) -> None:

@@ -463,8 +463,10 @@ class _Tab:
         import types
 
         from playground.blind_ui import BlindPanel
+        from playground.serial_worker import SerialWorker
 
         self.client = types.SimpleNamespace(gui=gui)
+        self.panels = SerialWorker("test-panels")
         self.app = types.SimpleNamespace(store=store)
         self.session, self.player, self.host, self.guest, self.code = session, "ann", None, None, "CODE"
         self.replay = types.SimpleNamespace(showing=False)
