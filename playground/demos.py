@@ -38,6 +38,7 @@ from playground.recorder import (
     NAMESPACE,
     Recorder,
     _file_lock,
+    _lock_path,
     compatibility_problem,
     dart_perturb,
     resolve_root,
@@ -397,9 +398,9 @@ def delete(dataset_id: str, root: Path | str | None = None) -> Path:
         owner = next((d for d in folder.parents if d.is_relative_to(base) and d != base and _is_dataset(d)), None)
         where = f"inside dataset {owner.relative_to(base).as_posix()}; " if owner else "not a dataset folder; "
         raise DatasetError(folder, where + "give the dataset id (see `playground demos list`)")
-    with _file_lock(folder.parent / f".{folder.name}.lock"):
+    with _file_lock(_lock_path(folder)):
         shutil.rmtree(folder)
-    (folder.parent / f".{folder.name}.lock").unlink(missing_ok=True)
+    _lock_path(folder).unlink(missing_ok=True)
     return folder
 
 

@@ -321,9 +321,7 @@ class PilotInput:
 
     def controls(self) -> np.ndarray:
         """The controller vector to apply this tick (marks pending key events as applied)."""
-        if self._touch:
-            with self._lock:
-                self._recompute()
+        vec = self.peek()
         if self._pending:
             with self._lock:
                 now = time.time()
@@ -332,15 +330,15 @@ class PilotInput:
                 self.samples.extend(self._pending)
                 del self.samples[:-2000]
                 self._pending.clear()
-        return self._vector
+        return vec
 
     def peek(self) -> np.ndarray:
         """The controller vector as of now, without marking key events applied (test hooks:
         a look must not stamp latencies that only the match loop's tick should)."""
-        if self._touch:
+        if self._touch:  # held on-screen buttons expire with time
             with self._lock:
                 self._recompute()
-        return self._vector.copy()
+        return self._vector
 
     def latency_ms(self) -> list[float]:
         """Per applied key event: browser key event -> the tick that applied it, in ms."""
