@@ -184,7 +184,6 @@ class BlindPanel:
         self._show_picks(False)
         self.stop_btn.visible = True
         self.status_md.content = "_blind session on: the opponent's name is hidden everywhere until the end_"
-        self._refresh_panels()
 
     def _unlock_controls(self) -> None:
         tab = self.tab
@@ -271,6 +270,10 @@ class BlindPanel:
         if (kind == "round_end" and session.blind is run and not run.closed and not self._revealed
                 and run.question is not None and data.get("outcome") != "abandoned"):
             self._ask(run.question)
+        elif kind == "blind" and data.get("id") == run.id and data["state"] == "started":
+            # the panels hide the opponent from here: redrawn once the loop has taken the run,
+            # since a refresh before that (at the Start click) still sees no blind session
+            self._refresh_panels()
         elif kind == "blind" and data.get("id") == run.id and data["state"] in ("over", "stopped"):
             # the reveal reads the store and redraws panels: not under the session lock the loop holds here
             if data["state"] == "stopped":

@@ -477,6 +477,7 @@ class _Tab:
         self.tally_md, self.ladder_md = gui.add_markdown(""), gui.add_markdown("")
         self.plot = types.SimpleNamespace(data=None)
         self.notes: list[tuple] = []
+        self.refreshed_blind: list[bool] = []
         self.blind_panel = BlindPanel(self, list(self._opp_by_label))
         session.viewers.append(self)
 
@@ -488,7 +489,7 @@ class _Tab:
         self.notes.append(a)
 
     def refresh_tallies(self) -> None:
-        pass
+        self.refreshed_blind.append(self.blind_panel.active)  # what a real refresh would hide or show
 
     def on_frame(self, session, state) -> None:
         pass
@@ -561,6 +562,16 @@ def test_panel_double_start_stores_one_session(tab, store):
     tab.session.tick()
     assert len(store.blind_sessions()) == 1 and tab.session.blind is p.run
     assert tab.notes[-1][0] == "Already blind"
+
+
+def test_panels_are_redrawn_hidden_once_the_loop_has_taken_the_run(tab, store):
+    """A refresh at the Start click still sees no blind session (the loop takes the run on
+    its next tick), so the tallies and ladder would keep naming who plays: one must follow."""
+    tab.blind_panel.start()
+    _wait(lambda: tab.panels.pending == 0)  # whatever the click asked for has been drawn
+    tab.session.tick()
+    _wait(lambda: tab.panels.pending == 0 and tab.refreshed_blind)
+    assert tab.refreshed_blind[-1] is True, tab.refreshed_blind
 
 
 def test_panel_start_is_refused_while_a_replay_is_open(tab, store):
