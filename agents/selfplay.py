@@ -486,7 +486,7 @@ class TableDemonstrator:
     """A scripted policy played through the arena's action table (what the learner can do).
 
     Sumo: the compass row nearest the script's force (idle when it barely pushes),
-    in its shove-held variant (rows 10..17, or the bare shove row) whenever the
+    in its shove-held variant (the ``push_*_shove`` rows, or the bare shove row) whenever the
     script holds shove. Other arenas: ``ActionTable.nearest``.
     """
 
@@ -496,6 +496,11 @@ class TableDemonstrator:
         self.cls = arena_class(arena)
         self.table = self.cls.actions.table
         self.spec = f"table({spec})"
+        if arena == "sumo":
+            names = self.cls.actions.names
+            self.pushes = [i for i, n in enumerate(names) if n.startswith("push_") and not n.endswith("_shove")]
+            self.with_shove = [names.index(names[i] + "_shove") for i in self.pushes]
+            self.idle, self.shove = names.index("idle"), names.index("shove")
 
     def reset(self, seed: int | None = None) -> None:
         self.inner.reset(seed)
@@ -506,9 +511,10 @@ class TableDemonstrator:
             return self.cls.actions.nearest(c)
         shove = c[2] > 0.5
         if math.hypot(float(c[0]), float(c[1])) < 0.3:
-            return 9 if shove else 8
-        row = int(np.argmax(self.table[:8, 0] * c[0] + self.table[:8, 1] * c[1]))
-        return row + 10 if shove else row
+            return self.shove if shove else self.idle
+        push = self.table[self.pushes]
+        k = int(np.argmax(push[:, 0] * c[0] + push[:, 1] * c[1]))
+        return self.with_shove[k] if shove else self.pushes[k]
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         return self.table[self.index(obs)]

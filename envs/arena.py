@@ -64,6 +64,9 @@ class Arena(ABC):
 
     name: ClassVar[str]
     version: ClassVar[int]
+    # earlier versions with this version's physics (only the action table changed): their
+    # recorded rounds, which log controller values, still replay
+    replays_from: ClassVar[tuple[int, ...]] = ()
     controller: ClassVar[Controller]
     actions: ClassVar[ActionTable]
     features: ClassVar[FeatureSpec]

@@ -14,10 +14,13 @@ Controller
     length 1); button ``shove``.
 
 Action table
-    the 8 compass force directions, idle, shove, then the 8 compass directions
-    with shove held (18 rows; version 2 added the last 8). A scripted pilot pushes
-    and holds shove at once while closing in, so its shove lands on the first
-    touch; a table pilot without those rows had to stop driving to shove.
+    the 16 compass force directions (22.5 degrees apart, full force), idle, shove,
+    then the 16 directions with shove held (34 rows). A scripted pilot pushes and
+    holds shove at once while closing in, so its shove lands on the first touch
+    (version 2 added those rows; without them a table pilot had to stop driving to
+    shove). Version 3 went from 8 directions to 16: heuristic:5 played through the
+    8-direction table lost 29 and won 4 of 200 games against itself, through the
+    16-direction one 7 and 7, as the script itself does.
 
 Observation
     ``FEATURES`` below, all egocentric (seat 1 sees the platform rotated by 180
@@ -76,21 +79,16 @@ _CONTACT_DIST = 2.0 * BALL_RADIUS + 0.02  # m centre to centre: touching
 _REACH_DIST = 2.0 * BALL_RADIUS + SHOVE_REACH  # m centre to centre: a shove lands
 
 CONTROLLER = Controller(axes=("force_x", "force_y"), buttons=("shove",))
-_COMPASS = (
-    ("n", 0.0, 1.0),
-    ("ne", math.sqrt(0.5), math.sqrt(0.5)),
-    ("e", 1.0, 0.0),
-    ("se", math.sqrt(0.5), -math.sqrt(0.5)),
-    ("s", 0.0, -1.0),
-    ("sw", -math.sqrt(0.5), -math.sqrt(0.5)),
-    ("w", -1.0, 0.0),
-    ("nw", -math.sqrt(0.5), math.sqrt(0.5)),
+# the 16 points of the compass rose, clockwise from north, 22.5 degrees apart
+_POINTS = ("n", "nne", "ne", "ene", "e", "ese", "se", "sse", "s", "ssw", "sw", "wsw", "w", "wnw", "nw", "nnw")
+_COMPASS = tuple(
+    (name, round(math.sin(math.radians(22.5 * k)), 12), round(math.cos(math.radians(22.5 * k)), 12)) for k, name in enumerate(_POINTS)
 )
 ACTIONS = ActionTable(
     CONTROLLER,
     [(f"push_{n}", {"force_x": x, "force_y": y}) for n, x, y in _COMPASS]
     + [("idle", {}), ("shove", {"shove": 1.0})]
-    # push and hold shove together (rows 10..17, version 2): rows 0..9 keep their indices
+    # push and hold shove together (rows 18..33): the same directions, in the same order
     + [(f"push_{n}_shove", {"force_x": x, "force_y": y, "shove": 1.0}) for n, x, y in _COMPASS],
 )
 FEATURES = FeatureSpec(
@@ -132,7 +130,8 @@ class Ball:
 
 class SumoArena(Arena):
     name = "sumo"
-    version = 2  # 2: the action table grew the 8 push-and-shove rows
+    version = 3  # 2: the push-and-shove rows; 3: 16 directions instead of 8
+    replays_from = (1, 2)  # the physics has not changed since version 1
     controller = CONTROLLER
     actions = ACTIONS
     features = FEATURES

@@ -161,7 +161,7 @@ def _check_arena(log: ReplayLog, where: Path | str) -> type[Arena]:
         cls = arena_class(log.arena)
     except UnknownArenaError as exc:
         raise ReplayError(where, str(exc)) from None
-    if int(cls.version) != log.arena_version:
+    if int(cls.version) != log.arena_version and log.arena_version not in cls.replays_from:
         raise ReplayError(where, f"recorded with {log.arena} v{log.arena_version}, this is v{cls.version}: "
                                  "the physics may differ, so it cannot be replayed")
     if log.controls.shape[2] != cls.controller.size:

@@ -21,6 +21,7 @@ from agents.gym_env import SingleSeatEnv  # noqa: E402
 from agents.play import play_pair  # noqa: E402
 from agents.sb3_policy import SB3FileError  # noqa: E402
 from agents.specs import PolicySpecError, make_policy  # noqa: E402
+from envs.registry import arena_class  # noqa: E402
 
 TINY = {"net_arch": [16, 16], "activation_fn": torch.nn.ReLU}
 
@@ -120,7 +121,7 @@ def test_never_unpickles_the_archive(files, tmp_path):
     bad = tmp_path / "planted.zip"
     _rewrite_data(files["ppo"], bad, plant)
     policy = make_policy(f"sb3:{bad}", "sumo")  # the readable descriptions are all it needs
-    assert policy.index(np.zeros(23, np.float32)) in range(18)
+    assert policy.index(np.zeros(23, np.float32)) in range(len(arena_class("sumo").actions))
     assert not marker.exists()
     with pytest.raises(Exception):  # noqa: B017 - the planted objects are no spaces; how it fails is SB3's
         PPO.load(bad, device="cpu")  # the peer: SB3's own loader does run the planted code

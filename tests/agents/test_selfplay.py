@@ -33,7 +33,7 @@ def _pool(**kw) -> OpponentPool:
     args = SelfPlayArgs(anchors=(), **kw)
     table = arena_class("sumo").actions.table
     pool = OpponentPool(args, table, np.random.default_rng(0))
-    layers = [(np.zeros((23, 18), np.float32), np.zeros(18, np.float32))]
+    layers = [(np.zeros((23, len(table)), np.float32), np.zeros(len(table), np.float32))]
     for step in range(1, 21):
         pool.add(layers, step * 100)
     return pool
@@ -133,24 +133,25 @@ def test_table_demonstrator_plays_rows_of_the_action_table():
     env = SingleSeatEnv("sumo", opponent="heuristic:5")
     obs, _ = env.reset(seed=1)
     demo.reset(1)
+    names = arena_class("sumo").actions.names
     seen = set()
     for _ in range(300):
         i = demo.index(obs)
         c = said[-1]
-        assert 0 <= i < 18
-        # a shove-held row (9, 10..17) exactly when the script holds shove
-        assert (i >= 9) == (c[2] > 0.5)
+        assert 0 <= i < len(names)
+        # a shove-held row (shove, push_*_shove) exactly when the script holds shove
+        assert names[i].endswith("shove") == (c[2] > 0.5)
         seen.add(i)
         obs, _, term, trunc, _ = env.step(i)
         if term or trunc:
             obs, _ = env.reset()
-    assert len(seen) >= 3 and seen & set(range(10, 18))  # it pushes with shove held, too
+    assert len(seen) >= 3 and any(names[i].startswith("push_") and names[i].endswith("_shove") for i in seen)  # it pushes with shove held, too
 
 
 def test_snapshot_greedy_is_argmax_of_logits():
     table = arena_class("sumo").actions.table
-    w = np.zeros((23, 18), np.float32)
-    b = np.zeros(18, np.float32)
+    w = np.zeros((23, len(table)), np.float32)
+    b = np.zeros(len(table), np.float32)
     b[9] = 5.0
     snap = SnapshotPolicy([(w, b)], table, "s", greedy=True)
     assert np.array_equal(snap.act(np.zeros(23, np.float32)), table[9])

@@ -20,8 +20,9 @@ CONFIG = {"arena": "sumo", "dense": "sumo_pin", "stalemate": -1.0, "first_oppone
 
 def _trajectory(workers: int, steps: int = 1500) -> list:
     rng = np.random.default_rng(0)
-    w = rng.normal(size=(23, 18)).astype(np.float32)
-    snap = SnapshotPolicy([(w, np.zeros(18, np.float32))], SumoArena.actions.table, "snapshot@7", step=7)
+    n = len(SumoArena.actions)
+    w = rng.normal(size=(23, n)).astype(np.float32)
+    snap = SnapshotPolicy([(w, np.zeros(n, np.float32))], SumoArena.actions.table, "snapshot@7", step=7)
     venv = ChunkedVecEnv(partial(SelfPlayEnvs, CONFIG), 5, workers=workers)
     try:
         venv.seed(3)

@@ -119,7 +119,7 @@ def test_bad_controls_are_named(arena_name):
 def test_action_table_rows_are_valid_controls(arena_name):
     a = make_arena(arena_name)
     t = a.actions
-    assert 4 <= len(t) <= 20
+    assert 4 <= len(t) <= 64  # small enough for a DQN head and a readable table
     for row in t.table:
         a.controller.validate(row)
     assert len(set(map(tuple, t.table.tolist()))) == len(t), "duplicate rows in the action table"

@@ -213,21 +213,24 @@ def test_simultaneous_shoves_both_land():
 
 
 def test_action_table_is_compass_idle_shove_and_compass_with_shove():
-    assert len(ACTIONS) == 18 and ACTIONS.names[8:10] == ("idle", "shove")
-    forces = ACTIONS.table[:8, :2]
+    assert len(ACTIONS) == 34 and ACTIONS.names[16:18] == ("idle", "shove")
+    forces = ACTIONS.table[:16, :2]
     assert np.allclose(np.linalg.norm(forces, axis=1), 1.0)
-    angles = {round(math.degrees(math.atan2(y, x))) % 360 for x, y in forces}
-    assert angles == set(range(0, 360, 45))
-    assert np.all(ACTIONS.table[:8, 2] == 0.0)
-    assert np.all(ACTIONS.table[8] == 0.0) and ACTIONS.table[9].tolist() == [0.0, 0.0, 1.0]
-    # rows 10..17: the same compass pushes with shove held, in the same order
-    assert np.array_equal(ACTIONS.table[10:, :2], forces) and np.all(ACTIONS.table[10:, 2] == 1.0)
-    assert ACTIONS.names[10:] == tuple(n + "_shove" for n in ACTIONS.names[:8])
+    angles = {round(math.degrees(math.atan2(y, x)) * 2) / 2 % 360 for x, y in forces}
+    assert angles == {22.5 * k for k in range(16)}
+    assert ACTIONS.names[0] == "push_n" and ACTIONS.table[0, :2].tolist() == [0.0, 1.0]
+    assert ACTIONS.names[4] == "push_e" and ACTIONS.table[4, :2].tolist() == [1.0, 0.0]
+    assert np.all(ACTIONS.table[:16, 2] == 0.0)
+    assert np.all(ACTIONS.table[16] == 0.0) and ACTIONS.table[17].tolist() == [0.0, 0.0, 1.0]
+    # rows 18..33: the same compass pushes with shove held, in the same order
+    assert np.array_equal(ACTIONS.table[18:, :2], forces) and np.all(ACTIONS.table[18:, 2] == 1.0)
+    assert ACTIONS.names[18:] == tuple(n + "_shove" for n in ACTIONS.names[:16])
 
 
 def test_push_and_shove_row_lands_the_shove_while_driving():
     recoil = {}
-    for row in (9, 10):  # shove alone, then push_n_shove: toward the rival with shove held
+    shove, push_n_shove = ACTIONS.names.index("shove"), ACTIONS.names.index("push_n_shove")
+    for row in (shove, push_n_shove):  # shove alone, then toward the rival with shove held
         a = SumoArena()
         a.reset(10)
         _place(a, (0.0, -0.5), (0.0, 0.5))
@@ -235,7 +238,7 @@ def test_push_and_shove_row_lands_the_shove_while_driving():
         assert [(e.kind, e.seat) for e in events] == [("hit", 0)]
         recoil[row] = a.balls[0].body.velocity.y
     # both recoil south, but the driving shover keeps pushing north through the shove
-    assert recoil[9] < recoil[10] < 0.0
+    assert recoil[shove] < recoil[push_n_shove] < 0.0
 
 
 def test_balls_roll_to_a_stop():

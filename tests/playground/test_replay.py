@@ -152,6 +152,19 @@ def test_a_corrupt_log_fails_naming_the_file_and_touches_nothing(tmp_path, damag
     assert check(open_round(g.dataset_id, 1, tmp_path)).ok
 
 
+def test_a_round_from_an_older_arena_version_replays_only_when_the_physics_is_the_same(tmp_path):
+    g, data = _generated(tmp_path, "sumo")
+    log = log_path_for(data, 0)
+    good = read_log(log)
+    cls = arena_class("sumo")
+    assert 2 in cls.replays_from and 2 != cls.version  # sumo v3 changed the action table only
+    log.write_bytes(encode_log(type(good)(**{**good.__dict__, "arena_version": 2})))
+    assert check(open_round(g.dataset_id, 0, tmp_path)).ok
+    log.write_bytes(encode_log(type(good)(**{**good.__dict__, "arena_version": cls.version + 1})))
+    with pytest.raises(ReplayError, match="the physics may differ"):
+        open_round(g.dataset_id, 0, tmp_path)
+
+
 def test_unknown_episode_and_dataset_are_clear_errors(tmp_path):
     g, _ = _generated(tmp_path)
     with pytest.raises(DatasetError, match=f"no episode 99; it holds episodes 0..{g.rounds - 1}"):
