@@ -19,8 +19,9 @@ Action table
     holds shove at once while closing in, so its shove lands on the first touch
     (version 2 added those rows; without them a table pilot had to stop driving to
     shove). Version 3 went from 8 directions to 16: heuristic:5 played through the
-    8-direction table lost 29 and won 4 of 200 games against itself, through the
-    16-direction one 7 and 7, as the script itself does.
+    8-direction table lost 27 and won 4 of 200 games against heuristic:5; through the
+    16 directions it loses 6 and wins 6, the script itself 14 and 14
+    (``tests/agents/test_selfplay.py``).
 
 Observation
     ``FEATURES`` below, all egocentric (seat 1 sees the platform rotated by 180

@@ -148,6 +148,22 @@ def test_table_demonstrator_plays_rows_of_the_action_table():
     assert len(seen) >= 3 and any(names[i].startswith("push_") and names[i].endswith("_shove") for i in seen)  # it pushes with shove held, too
 
 
+def test_the_action_table_costs_heuristic5_little_as_a_defender():
+    """The warm start and the learner act through the table, so it must not cripple a pilot:
+    heuristic:5 played through it loses about as often to heuristic:5 as the script itself.
+    (Through sumo v2's 8 directions it lost 27 of these 200 games, the script 14, v3's 6.)"""
+
+    def losses(pilot) -> int:
+        out = 0
+        for seed in range(100):
+            for g in play_pair("sumo", pilot, make_policy("heuristic:5", "sumo"), seed):
+                out += g.winner == "B"
+        return out
+
+    script, table = losses(make_policy("heuristic:5", "sumo")), losses(TableDemonstrator("heuristic:5", "sumo"))
+    assert table <= script + 7, (table, script)
+
+
 def test_snapshot_greedy_is_argmax_of_logits():
     table = arena_class("sumo").actions.table
     w = np.zeros((23, len(table)), np.float32)
