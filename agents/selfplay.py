@@ -163,6 +163,7 @@ RECIPES: dict[str, dict[str, Any]] = {
         "n_envs": 16, "n_steps": 256, "warm_start": "heuristic:5", "anchors": ("heuristic:5",),
         "anchor_share": 0.8, "dense": "sumo_pin", "anneal_fraction": 1.0, "save_steps": 400_000,
         "eval_every": 400_000, "eval_games": 60, "elo_games": 20, "ent_coef": 0.003, "hidden": (128, 128),
+        "finalists": 4,
     },
 }
 

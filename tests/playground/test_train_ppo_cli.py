@@ -53,7 +53,7 @@ def test_lstm_is_refused_outside_ppo_and_with_demos(tmp_path, capsys):
 
 
 def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
-    """`playground train sumo ppo --minutes 20 --seed 1` resolves to the settings the shipped bot was trained with."""
+    """`playground train sumo ppo --minutes 20 --seed 2` resolves to the settings the shipped bot was trained with."""
     import argparse
 
     from agents.checkpoint import load_checkpoint
@@ -67,11 +67,11 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
         return ppo_args(parser.parse_args(["train", "sumo", "ppo", *argv]))
 
     shipped = load_checkpoint("static/bots/sumo_ppo.safetensors", "sumo").metadata["training"]["args"]
-    a = resolved("--minutes", "20", "--seed", "1")
+    a = resolved("--minutes", "20", "--seed", "2")
     for key in RECIPES["sumo"]:
         want = shipped[key]
         assert getattr(a, key) == (tuple(want) if isinstance(want, list) else want), key
-    assert a.minutes == 20 and a.seed == 1 and a.total_steps >= 10**9
+    assert a.minutes == 20 and a.seed == shipped["seed"] == 2 and a.total_steps >= 10**9
     # flags on top of the recipe; the plain preset is the dataclass defaults
     b = resolved("--steps", "5000", "--opponent", "heuristic:3", "--demos", "random", "--eval-games", "4")
     assert (b.total_steps, b.anchors, b.warm_start, b.eval_games, b.n_envs) == (5000, ("heuristic:3",), "random", 4, 16)
