@@ -221,6 +221,8 @@ def ppo_args(args: argparse.Namespace):
         raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
     if args.lstm and args.demos:
         raise CliError("--demos (a warm start of the MLP actor) is not available with --lstm")
+    if args.lstm and args.finalists is not None and args.finalists > 1:
+        raise CliError("--finalists replays MLP snapshots; it is not available with --lstm")
     if args.workers is not None and args.workers < 0:
         raise CliError(f"--workers must be 0 (in process) or more, got {args.workers}")
     if args.finalists is not None and args.finalists < 1:
@@ -236,8 +238,10 @@ def ppo_args(args: argparse.Namespace):
         # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
         dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
-    if args.lstm and not args.demos:
-        targs.warm_start = ""  # the recipe's warm start trains an MLP actor
+    if args.lstm:
+        # the recipe's warm start trains an MLP actor, and its finalists replay MLP snapshots
+        targs.warm_start = ""
+        targs.finalists = 1
     return targs
 
 

@@ -50,6 +50,9 @@ def test_lstm_is_refused_outside_ppo_and_with_demos(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--lstm", "--demos", "heuristic:5", "--steps", "10",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
     assert "not available with --lstm" in capsys.readouterr().err
+    assert main(["train", "sumo", "ppo", "--lstm", "--finalists", "3", "--steps", "10",
+                 "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
+    assert "--finalists replays MLP snapshots; it is not available with --lstm" in capsys.readouterr().err
 
 
 def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
@@ -78,10 +81,11 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
     c = resolved("--steps", "10", "--workers", "2", "--finalists", "3", "--lr-decay")
     assert (c.workers, c.finalists, c.lr_decay) == (2, 3, True)
     d = resolved("--steps", "10")
-    assert (d.workers, d.finalists, d.lr_decay) == (0, 1, False)
+    assert (d.workers, d.finalists, d.lr_decay) == (0, 4, False)  # the recipe replays 4 finalists
     plain = resolved("--preset", "seed-001", "--steps", "10")
     assert plain.warm_start == "" and plain.anchor_share == 0.5 and plain.dense == "sumo"
-    assert resolved("--lstm", "--steps", "10").warm_start == ""  # the warm start trains an MLP actor
+    lstm = resolved("--lstm", "--steps", "10")
+    assert (lstm.warm_start, lstm.finalists) == ("", 1)  # the recipe's warm start and finalists are MLP-only
 
 
 def test_an_unknown_ppo_preset_is_refused(tmp_path, capsys):
