@@ -251,13 +251,16 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
         if list(table.names) != list(meta["actions"]):
             raise CheckpointError(f"{where}: its action names differ from its stored action table")
         return
+    # an older arena version explains a changed table, and says what to do about it
+    older = (f" ({cls.name} version {meta.get('arena_version')}'s table; this is version {cls.version}: "
+             f"retrain it with this version)") if meta.get("arena_version") != cls.version else ""
     if len(meta["actions"]) != len(cls.actions):
         raise CheckpointError(
             f"{where}: action count differs: checkpoint has {len(meta['actions'])} actions, "
-            f"{cls.name} has {len(cls.actions)}"
+            f"{cls.name} has {len(cls.actions)}{older}"
         )
     if list(meta["actions"]) != list(cls.actions.names):
-        raise CheckpointError(f"{where}: action table differs: {meta['actions']} vs {list(cls.actions.names)}")
+        raise CheckpointError(f"{where}: action table differs{older}: {meta['actions']} vs {list(cls.actions.names)}")
 
 
 def load_checkpoint(path: str | os.PathLike, arena: str | None = None) -> Checkpoint:

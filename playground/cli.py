@@ -7,6 +7,7 @@ import importlib
 import pkgutil
 import sys
 import traceback
+import warnings
 
 import playground.commands
 from playground.errors import CliError
@@ -46,8 +47,14 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    def one_line(message, category, filename, lineno, file=None, line=None):
+        # a warning is for the user: say it in a line, without the library source line under it
+        print(f"playground {args.command}: warning: {message}", file=sys.stderr if file is None else file)
+
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line
+            return int(args.func(args) or 0)
     except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:
         print(f"playground {args.command}: error: {exc}", file=sys.stderr)
         return 2

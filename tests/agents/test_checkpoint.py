@@ -91,6 +91,14 @@ def test_other_action_count_is_refused(tmp_path):
         load_checkpoint(path, "tank")
 
 
+def test_an_older_arena_versions_table_is_refused_naming_the_versions(tmp_path):
+    old = TankArena.version - 1
+    _, path = _save(tmp_path / "old.safetensors", actions=list(TankArena.actions.names)[:4], arena_version=old)
+    with pytest.warns(UserWarning, match=f"trained on tank version {old}"), pytest.raises(
+            CheckpointError, match=f"tank has 8 \\(tank version {old}'s table; this is version {TankArena.version}: retrain it"):
+        load_checkpoint(path, "tank")
+
+
 def test_truncated_file_is_refused(tmp_path):
     _, path = _save(tmp_path / "bot.safetensors")
     data = path.read_bytes()

@@ -125,3 +125,21 @@ def test_a_spec_without_its_path_names_an_example_that_exists(spec, example, cap
     assert example in capsys.readouterr().err
     path = example.partition(":")[2]
     assert path == "PATH.json" or (Path(__file__).resolve().parents[2] / path).is_file()
+
+
+def test_a_checkpoint_from_an_older_sumo_says_so_in_one_line_each(tmp_path, capsys):
+    """A version-2 sumo bot (18 rows) on version 3 (34 rows): a one-line warning, then an error
+    naming both versions and what to do; no library source line in between."""
+    from agents.checkpoint import checkpoint_metadata, save_checkpoint
+    from agents.dqn import QNetwork
+    from envs.sumo import SumoArena
+
+    net = QNetwork(len(SumoArena.features), 18, (8,), False)
+    meta = checkpoint_metadata("sumo", "dqn", net.config(), training={"steps": 1})
+    meta.update(arena_version=2, actions=[f"row{i}" for i in range(18)])
+    path = save_checkpoint(tmp_path / "old.safetensors", net.numpy_tensors(), meta)
+    assert main(["match", "--arena", "sumo", "--p0", str(path), "--games", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0] == f"playground match: warning: checkpoint '{path}' was trained on sumo version 2, this is version 3"
+    assert err[1].startswith("playground match: error: ") and "(sumo version 2's table; this is version 3: retrain it" in err[1]
+    assert len(err) == 2
