@@ -502,6 +502,7 @@ class TableDemonstrator:
             self.pushes = [i for i, n in enumerate(names) if n.startswith("push_") and not n.endswith("_shove")]
             self.with_shove = [names.index(names[i] + "_shove") for i in self.pushes]
             self.idle, self.shove = names.index("idle"), names.index("shove")
+            self.push_dirs = self.table[self.pushes, :2]  # each push row's force direction
 
     def reset(self, seed: int | None = None) -> None:
         self.inner.reset(seed)
@@ -513,8 +514,7 @@ class TableDemonstrator:
         shove = c[2] > 0.5
         if math.hypot(float(c[0]), float(c[1])) < 0.3:
             return self.shove if shove else self.idle
-        push = self.table[self.pushes]
-        k = int(np.argmax(push[:, 0] * c[0] + push[:, 1] * c[1]))
+        k = int(np.argmax(self.push_dirs @ c[:2]))
         return self.with_shove[k] if shove else self.pushes[k]
 
     def act(self, obs: np.ndarray) -> np.ndarray:

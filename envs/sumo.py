@@ -83,7 +83,8 @@ CONTROLLER = Controller(axes=("force_x", "force_y"), buttons=("shove",))
 # the 16 points of the compass rose, clockwise from north, 22.5 degrees apart
 _POINTS = ("n", "nne", "ne", "ene", "e", "ese", "se", "sse", "s", "ssw", "sw", "wsw", "w", "wnw", "nw", "nnw")
 _COMPASS = tuple(
-    (name, round(math.sin(math.radians(22.5 * k)), 12), round(math.cos(math.radians(22.5 * k)), 12)) for k, name in enumerate(_POINTS)
+    (name, round(math.sin(math.radians(22.5 * k)), 12), round(math.cos(math.radians(22.5 * k)), 12))
+    for k, name in enumerate(_POINTS)
 )
 ACTIONS = ActionTable(
     CONTROLLER,

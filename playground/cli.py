@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+
     def one_line(message, category, filename, lineno, file=None, line=None):
         # a warning is for the user: say it in a line, without the library source line under it
         print(f"playground {args.command}: warning: {message}", file=sys.stderr if file is None else file)

@@ -29,8 +29,8 @@ from agents.checkpoint import MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
-from playground.errors import CliError
 from playground import argtypes
+from playground.errors import CliError
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -221,8 +221,6 @@ def ppo_args(args: argparse.Namespace):
         raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
     if args.lstm and args.demos:
         raise CliError("--demos (a warm start of the MLP actor) is not available with --lstm")
-    if args.lstm and args.finalists is not None and args.finalists > 1:
-        raise CliError("--finalists replays MLP snapshots; it is not available with --lstm")
     if args.workers is not None and args.workers < 0:
         raise CliError(f"--workers must be 0 (in process) or more, got {args.workers}")
     if args.finalists is not None and args.finalists < 1:
@@ -240,8 +238,10 @@ def ppo_args(args: argparse.Namespace):
     )
     if args.lstm:
         # the recipe's warm start trains an MLP actor, and its finalists replay MLP snapshots
+        # (an explicit --finalists K stays, for train_selfplay to refuse)
         targs.warm_start = ""
-        targs.finalists = 1
+        if args.finalists is None:
+            targs.finalists = 1
     return targs
 
 
