@@ -4,6 +4,8 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
 
 - ``random``           uniformly random rows of the arena's action table
 - ``heuristic:L``      the arena's scripted bot at skill level L (1..5)
+- ``heuristic:L:NAME=LO-HI,...``  the same bot with its per-episode style drawn from
+  narrower ranges (sumo: ``push_alignment``, ``middle_radius``, ``reflex``)
 - ``PATH.safetensors`` or ``dqn:PATH``   a trained checkpoint, acting greedily
 - ``bc:PATH`` / ``distilled:PATH``       an imitation checkpoint, sampling its softmax
 - ``markov:PATH.json``                   a Markov ensemble + rules (seed 000_…)
@@ -19,7 +21,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 
-from agents.heuristics.base import LEVELS
+from agents.heuristics.base import LEVELS, StyleError
 from agents.policy import Policy, RandomPolicy
 from envs.registry import arena_class
 
@@ -47,15 +49,39 @@ def _random(arena: str, arg: str | None, spec: str) -> Policy:
 
 
 def _heuristic(arena: str, arg: str | None, spec: str) -> Policy:
+    level_text, _, style = arg.partition(":") if arg is not None else ("5", "", "")
     try:
-        level = int(arg) if arg is not None else 5
+        level = int(level_text)
     except ValueError:
         level = -1
     if level not in LEVELS:
         raise PolicySpecError(
             f"bad heuristic level in {spec!r}: use heuristic:1 .. heuristic:5 (5 is strongest)"
         )
-    return _load(HEURISTICS[arena])(arena_class(arena), level)
+    policy = _load(HEURISTICS[arena])(arena_class(arena), level)
+    if style:
+        try:
+            policy.pin_style(_style_ranges(style, spec))
+        except StyleError as exc:
+            raise PolicySpecError(f"{spec!r}: {exc}") from None
+        policy.spec = spec
+    return policy
+
+
+def _style_ranges(text: str, spec: str) -> dict[str, tuple[float, float]]:
+    """``reflex=0.85-1,middle_radius=1.2`` -> {"reflex": (0.85, 1.0), "middle_radius": (1.2, 1.2)}."""
+    ranges = {}
+    for item in text.split(","):
+        name, eq, span = item.strip().partition("=")
+        lo, _, hi = span.partition("-")
+        try:
+            ranges[name] = (float(lo), float(hi or lo))
+        except ValueError:
+            raise PolicySpecError(f"bad style {item!r} in {spec!r}: use NAME=LOW-HIGH or NAME=VALUE, "
+                                  f"e.g. heuristic:5:reflex=0.85-1") from None
+        if not eq or not name:
+            raise PolicySpecError(f"bad style {item!r} in {spec!r}: use NAME=LOW-HIGH, e.g. heuristic:5:reflex=0.85-1")
+    return ranges
 
 
 def _checkpoint(arena: str, arg: str | None, spec: str) -> Policy:

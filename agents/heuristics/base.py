@@ -18,8 +18,15 @@ RULE_PERIOD = {1: 100, 2: 30, 3: 10, 4: 3, 5: 1}
 LEVELS = tuple(RULE_PERIOD)
 
 
+class StyleError(ValueError):
+    """A pinned style range the heuristic cannot play."""
+
+
 class HeuristicPolicy(ABC):
     arena_name: str  # set by subclasses; checked by the spec parser
+    # per-episode style draws (name -> (low, high), uniform), for heuristics that have a style;
+    # ``pin_style`` narrows them, e.g. to train on the styles a learner loses to
+    STYLE_RANGES: dict[str, tuple[float, float]] = {}
 
     def __init__(self, arena_cls: type[Arena], level: int = 5):
         if level not in RULE_PERIOD:
@@ -32,6 +39,7 @@ class HeuristicPolicy(ABC):
         self.f = arena_cls.features.index  # feature name -> position
         self.rng = np.random.default_rng()
         self.decision = 0
+        self.style_ranges = dict(self.STYLE_RANGES)
 
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
@@ -46,6 +54,25 @@ class HeuristicPolicy(ABC):
 
     def reset_rules(self) -> None:
         """Clear rule state at the start of an episode (override when there is any)."""
+
+    def pin_style(self, ranges: dict[str, tuple[float, float]]) -> None:
+        """Draw these style entries from narrower ranges, each inside the heuristic's own
+        (so it is still a style this level could draw); the others keep their ranges."""
+        if not self.STYLE_RANGES:
+            raise StyleError(f"the {self.arena_name} heuristic has no per-episode style to pin")
+        for name, (lo, hi) in ranges.items():
+            if name not in self.STYLE_RANGES:
+                raise StyleError(f"the {self.arena_name} heuristic has no style {name!r}; "
+                                 f"its styles: {', '.join(self.STYLE_RANGES)}")
+            own_lo, own_hi = self.STYLE_RANGES[name]
+            if not own_lo <= lo <= hi <= own_hi:
+                asked = f"{name}={lo:g}" if lo == hi else f"{name}={lo:g}-{hi:g}"
+                raise StyleError(f"{asked} is not inside the heuristic's own range {own_lo:g}-{own_hi:g} (low first)")
+        self.style_ranges.update(ranges)
+        self.reset_rules()
+
+    def draw_style(self, name: str) -> float:
+        return float(self.rng.uniform(*self.style_ranges[name]))
 
     @abstractmethod
     def rules(self, obs: np.ndarray) -> np.ndarray:

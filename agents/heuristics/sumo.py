@@ -19,6 +19,8 @@ error, so the ball also brakes):
 Each episode draws a style (which way to swing round the rival, how well lined up
 a push must be, how central a rival counts as "in the middle", how promptly it
 shoves), so two level-5 bots do not mirror each other into a stalemate every time.
+A spec can narrow the style, e.g. ``heuristic:5:reflex=0.85-1,middle_radius=1.2-1.5``
+(the styles the shipped PPO bot found hardest; ``agents.selfplay`` trains on them).
 """
 
 from __future__ import annotations
@@ -57,11 +59,13 @@ class SumoHeuristic(HeuristicPolicy):
         super().__init__(arena_cls, level)
         self.reset_rules()
 
+    STYLE_RANGES = {"push_alignment": PUSH_ALIGNMENT, "middle_radius": MIDDLE_RADIUS, "reflex": SHOVE_REFLEX}
+
     def reset_rules(self) -> None:
         self.side = 1.0 if self.rng.random() < 0.5 else -1.0
-        self.push_alignment = float(self.rng.uniform(*PUSH_ALIGNMENT))
-        self.middle_radius = float(self.rng.uniform(*MIDDLE_RADIUS))
-        self.reflex = float(self.rng.uniform(*SHOVE_REFLEX))
+        self.push_alignment = self.draw_style("push_alignment")
+        self.middle_radius = self.draw_style("middle_radius")
+        self.reflex = self.draw_style("reflex")
 
     def rules(self, obs: np.ndarray) -> np.ndarray:
         R, V, D = PLATFORM_RADIUS, SPEED_BOUND, 2.0 * PLATFORM_RADIUS

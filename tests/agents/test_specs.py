@@ -1,3 +1,5 @@
+import re
+
 import pytest
 
 from agents.specs import PolicySpecError, builtin_specs, make_policy
@@ -13,3 +15,35 @@ def test_bad_specs_list_the_valid_ones(bad):
     with pytest.raises(PolicySpecError) as err:
         make_policy(bad, "tank")
     assert "heuristic" in str(err.value)
+
+
+def test_a_pinned_style_draws_only_from_its_ranges():
+    bot = make_policy("heuristic:5:reflex=0.85-1,middle_radius=1.2", "sumo")
+    assert bot.spec == "heuristic:5:reflex=0.85-1,middle_radius=1.2" and bot.level == 5
+    full = make_policy("heuristic:5", "sumo")
+    reflexes = []
+    for seed in range(40):
+        bot.reset(seed)
+        full.reset(seed)
+        assert 0.85 <= bot.reflex <= 1.0 and bot.middle_radius == 1.2
+        assert bot.push_alignment == full.push_alignment  # the unpinned entry keeps its own range
+        reflexes.append(full.reflex)
+    assert min(reflexes) < 0.85  # the unpinned bot does draw outside the pinned range
+
+
+@pytest.mark.parametrize("bad, says", [
+    ("heuristic:5:foo=1", "no style 'foo'; its styles: push_alignment, middle_radius, reflex"),
+    ("heuristic:5:reflex=0.5-1", "reflex=0.5-1 is not inside the heuristic's own range 0.6-1"),
+    ("heuristic:5:reflex=2", "reflex=2 is not inside"),
+    ("heuristic:5:reflex=1-0.9", "not inside the heuristic's own range 0.6-1 (low first)"),
+    ("heuristic:5:reflex=fast", "use NAME=LOW-HIGH"),
+    ("heuristic:5:=0.9", "use NAME=LOW-HIGH"),
+])
+def test_a_bad_style_says_what_is_wrong(bad, says):
+    with pytest.raises(PolicySpecError, match=re.escape(says)):
+        make_policy(bad, "sumo")
+
+
+def test_an_arena_without_styles_refuses_a_pinned_style():
+    with pytest.raises(PolicySpecError, match="the tank heuristic has no per-episode style"):
+        make_policy("heuristic:5:reflex=1", "tank")
