@@ -230,6 +230,7 @@ def ppo_args(args: argparse.Namespace):
         total_steps=args.steps if args.steps is not None else (10**9 if args.minutes is not None else None),  # the clock decides
         minutes=args.minutes,
         anchors=(args.opponent,) if args.opponent is not None else None,  # the scripted anchor mixed into the pool
+        curriculum=() if args.opponent is not None else None,  # ... and no recipe ladder beside it
         warm_start=args.demos[0] if args.demos else None,
         eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
         workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None, name=args.name,
@@ -254,6 +255,7 @@ def _ppo(args: argparse.Namespace):
     print(f"self-play {'recurrent (LSTM) ' if args.lstm else ''}PPO on {args.arena} ({args.preset} preset): "
           + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
           + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'} (share {targs.anchor_share:g}), "
+          + (f"ladder {' > '.join(targs.curriculum)} (climbed at {targs.promote_at:.0%} wins), " if targs.curriculum else "")
           + f"warm start {targs.warm_start or 'none'}, "
           + ("sparse reward only (win/loss; the dense terms are sumo's)" if targs.dense == "none" else f"dense reward {targs.dense}")
           + f", seed {targs.seed}")

@@ -78,6 +78,7 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
     # flags on top of the recipe; the plain preset is the dataclass defaults
     b = resolved("--steps", "5000", "--opponent", "heuristic:3", "--demos", "random", "--eval-games", "4")
     assert (b.total_steps, b.anchors, b.warm_start, b.eval_games, b.n_envs) == (5000, ("heuristic:3",), "random", 4, 16)
+    assert b.curriculum == ()  # an explicit opponent is trained against alone: no recipe ladder beside it
     c = resolved("--steps", "10", "--workers", "2", "--finalists", "3", "--lr-decay")
     assert (c.workers, c.finalists, c.lr_decay) == (2, 3, True)
     d = resolved("--steps", "10")
