@@ -160,7 +160,10 @@ class SelfPlayArgs:
 # self-play ("seed-001" preset): no warm start, half the swaps against the scripted anchor.
 RECIPES: dict[str, dict[str, Any]] = {
     "sumo": {
-        "n_envs": 16, "n_steps": 256, "warm_start": "heuristic:5", "anchors": ("heuristic:5",),
+        # the second anchor is heuristic:5 with its middle radius held to 0.75-1.25 m: styles a bot
+        # trained on plain heuristic:5 seldom beat, though they can be beaten (sumo_ppo.md, "Where it wins")
+        "n_envs": 16, "n_steps": 256, "warm_start": "heuristic:5",
+        "anchors": ("heuristic:5", "heuristic:5:middle_radius=0.75-1.25"),
         "anchor_share": 0.8, "dense": "sumo_pin", "anneal_fraction": 1.0, "save_steps": 400_000,
         "eval_every": 400_000, "eval_games": 60, "elo_games": 20, "ent_coef": 0.003, "hidden": (128, 128),
         "finalists": 4,
