@@ -19,8 +19,8 @@ error, so the ball also brakes):
 Each episode draws a style (which way to swing round the rival, how well lined up
 a push must be, how central a rival counts as "in the middle", how promptly it
 shoves), so two level-5 bots do not mirror each other into a stalemate every time.
-A spec can narrow the style, e.g. ``heuristic:5:reflex=0.85-1,middle_radius=1.2-1.5``
-(the styles the shipped PPO bot found hardest; ``agents.selfplay`` trains on them).
+A spec can narrow the style: ``heuristic:5:middle_radius=0.75-1.25`` is the shipped
+sumo PPO bot's second training anchor (``agents.selfplay.RECIPES``).
 """
 
 from __future__ import annotations
@@ -54,12 +54,11 @@ def _unit(x: float, y: float) -> tuple[float, float, float]:
 
 class SumoHeuristic(HeuristicPolicy):
     arena_name = "sumo"
+    STYLE_RANGES = {"push_alignment": PUSH_ALIGNMENT, "middle_radius": MIDDLE_RADIUS, "reflex": SHOVE_REFLEX}
 
     def __init__(self, arena_cls: type[Arena], level: int = 5):
         super().__init__(arena_cls, level)
         self.reset_rules()
-
-    STYLE_RANGES = {"push_alignment": PUSH_ALIGNMENT, "middle_radius": MIDDLE_RADIUS, "reflex": SHOVE_REFLEX}
 
     def reset_rules(self) -> None:
         self.side = 1.0 if self.rng.random() < 0.5 else -1.0
