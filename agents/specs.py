@@ -75,12 +75,12 @@ def _style_ranges(text: str, spec: str) -> dict[str, tuple[float, float]]:
         name, eq, span = item.strip().partition("=")
         lo, _, hi = span.partition("-")
         try:
+            if not (eq and name):
+                raise ValueError(item)
             ranges[name] = (float(lo), float(hi or lo))
         except ValueError:
             raise PolicySpecError(f"bad style {item!r} in {spec!r}: use NAME=LOW-HIGH or NAME=VALUE, "
                                   f"e.g. heuristic:5:reflex=0.85-1") from None
-        if not eq or not name:
-            raise PolicySpecError(f"bad style {item!r} in {spec!r}: use NAME=LOW-HIGH, e.g. heuristic:5:reflex=0.85-1")
     return ranges
 
 
