@@ -51,6 +51,20 @@ def play_for(game, bot, rival, choice: int, decisions: int) -> None:
                 return
 
 
+def rollout_wins(game, bot, rival, choice: int, segment: int, lookahead: int, dice: list) -> int:
+    """Seat 0's wins over roll-outs of ``choice``, each on a copy of the game: with the rival's
+    own random generator (a ``None`` in ``dice``) or re-seeded from the entry."""
+    wins = 0
+    for d in dice:
+        g, b, r = copy.deepcopy((game, bot, rival))
+        if d is not None:
+            r.rng = np.random.default_rng(d)
+        play_for(g, b, r, choice, segment)
+        play_for(g, b, r, FOLLOW, lookahead)
+        wins += g.done and g.winner == 0
+    return wins
+
+
 def play(seed: int, bot_spec: str, rival_spec: str, horizon: float, segment: int,
          fresh_dice: int = 0) -> tuple[int | None, object]:
     """One game from arena seed ``seed``; horizon 0 is the bot alone. Returns (winner, rival).
@@ -67,25 +81,12 @@ def play(seed: int, bot_spec: str, rival_spec: str, horizon: float, segment: int
     lookahead = int(round(horizon / (DECISION_INTERVAL * PHYSICS_DT)))  # decisions
     while not game.done:
         pick = FOLLOW
-        if lookahead and not fresh_dice:
-            for choice in [FOLLOW, *range(len(ROWS))]:
-                g, b, r = copy.deepcopy((game, bot, rival))
-                play_for(g, b, r, choice, segment)
-                play_for(g, b, r, FOLLOW, lookahead)
-                if g.done and g.winner == 0:
-                    pick = choice
-                    break
-        elif lookahead:
-            dice = [int(d) for d in np.random.default_rng([seed, game.step_count]).integers(2**31, size=fresh_dice)]
+        if lookahead:
+            # the same re-seeds for every choice, so choices are compared on the same dice
+            dice = np.random.default_rng([seed, game.step_count]).integers(2**31, size=fresh_dice).tolist() or [None]
             best = 0
             for choice in [FOLLOW, *range(len(ROWS))]:
-                wins = 0
-                for d in dice:
-                    g, b, r = copy.deepcopy((game, bot, rival))
-                    r.rng = np.random.default_rng(d)
-                    play_for(g, b, r, choice, segment)
-                    play_for(g, b, r, FOLLOW, lookahead)
-                    wins += g.done and g.winner == 0
+                wins = rollout_wins(game, bot, rival, choice, segment, lookahead, dice)
                 if wins > best:
                     pick, best = choice, wins
                 if best == len(dice):
