@@ -222,7 +222,8 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
     combinations, ``agents.demo_actions``) over the arena's controls."""
     cls = arena_class(arena)
     if meta["arena"] != cls.name:
-        raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}")
+        raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}: "
+                              f"play it in the {meta['arena']} arena (--arena {meta['arena']})")
     if meta.get("arena_version") != cls.version:
         warnings.warn(
             f"{where} was trained on {cls.name} version {meta.get('arena_version')}, this is version {cls.version}",
@@ -508,6 +509,7 @@ def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     path = arg if spec.startswith("dqn:") else spec
     if not path:
         raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. dqn:static/bots/tank_dqn{SUFFIX}")
+    path = shipped_path(path)
     if not spec.startswith("dqn:") and read_metadata(path).get("algorithm") in SAMPLED_ALGORITHMS:
         # imitation nets model a stochastic teacher: a bare path plays them as trained, sampled
         from agents.bc import sampling_policy_from_spec
@@ -516,9 +518,21 @@ def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     return load_policy(path, arena, spec=spec)
 
 
+SHIPPED_DIR = Path(__file__).resolve().parent.parent / "static" / "bots"
+
+
+def shipped_path(path: str) -> str:
+    """``path`` itself, or for a bare file name that is not here but is a shipped bot (the
+    names the UI lists, e.g. ``sumo_ppo.safetensors``), that bot's path in ``static/bots/``."""
+    p = Path(path)
+    if p.exists() or p.parent != Path(".") or not (SHIPPED_DIR / p).is_file():
+        return path
+    return str(SHIPPED_DIR / p)
+
+
 def shipped_bots(arena: str | None = None, root: str | os.PathLike | None = None) -> list[tuple[str, str]]:
     """(friendly name, spec) of the checkpoints in ``static/bots/`` that fit ``arena``."""
-    root = Path(root) if root else Path(__file__).resolve().parent.parent / "static" / "bots"
+    root = Path(root) if root else SHIPPED_DIR
     out = []
     for p in sorted(root.glob(f"*{SUFFIX}")):
         try:

@@ -47,6 +47,7 @@ import viser
 import viser.uplot
 from viser import _messages
 
+from envs.arena import PHYSICS_DT
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
 from playground.opponents import opponent_specs, short_name
@@ -59,6 +60,7 @@ from playground.session import SPEEDS, Session, SessionRunner
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
 DEFAULT_OPPONENT = "heuristic:3"
+GO_SECONDS = 1.0  # the HUD says GO! this long into a round
 
 
 def available_arenas() -> list[str]:
@@ -274,7 +276,7 @@ class TabUI:
                 labels.append(opp_label)
             self._initial_labels = list(labels)
             self.opp_box = gui.add_dropdown("Opponent", labels, initial_value=opp_label)
-            self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent plays from the next round")
+            self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent starts a new match at the next round")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos) from the next round")
             row = gui.add_button_group("Round", ("Pause", "Rematch"))
@@ -296,7 +298,8 @@ class TabUI:
             self.plot = gui.add_uplot(
                 data=(np.zeros(1), np.zeros(1)),
                 series=(viser.uplot.Series(label="round"), viser.uplot.Series(label="score", stroke="#4dabf7", width=2)),
-                scales={"y": viser.uplot.Scale(range=(0, 1))},
+                # x is the round number: without time=False uPlot reads it as a Unix time
+                scales={"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(0, 1))},
                 title="Running score vs opponent",
                 aspect=2.0,
             )
@@ -757,7 +760,8 @@ class TabUI:
         elif kind == "opponent":
             spec = short_name(data["spec"])
             if data["when"] == "next_round":
-                self.notify("Opponent switch queued", f"{spec} plays from the next round.", "blue")
+                self.notify("Opponent switch queued", f"{spec} plays from the next round, which starts a new match "
+                            "(a match is against one opponent; every round still counts in the tallies).", "blue")
             elif data["when"] == "kept":
                 self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
@@ -816,7 +820,7 @@ class TabUI:
         elif phase == "countdown":
             banner = f"## {int(np.ceil(snap['countdown']))}…"
         elif phase == "playing":
-            banner = "**GO!**"
+            banner = "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
         elif phase == "round_over":
             w = snap["winner"]
             banner = "Round draw" if w is None else ("**Round won**" if w == me else "Round lost")
@@ -827,9 +831,11 @@ class TabUI:
         clock = snap["time_left"]
         lines = [
             f"{banner}",
-            f"Round **{snap['round']}** of {snap['best_of']} · rounds {wins[me]}–{wins[other]} · clock {int(clock // 60)}:{clock % 60:04.1f}",
-            f"**You** ({names[me]}): {_status_text(st_me)} · score {snap['score'][me]:g}",
-            f"**{short_name(names[other])}**: {_status_text(st_op)} · score {snap['score'][other]:g}",
+            f"Round **{snap['round']}** of {snap['best_of']} · rounds won: you {wins[me]}, them {wins[other]}"
+            f" · clock {int(clock // 60)}:{clock % 60:04.1f}",
+            # each arena's score is already in its status (health, goals, edge distance)
+            f"**You** ({names[me]}): {_status_text(st_me)}",
+            f"**{short_name(names[other])}**: {_status_text(st_op)}",
         ]
         if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
             lines[0] += " · ● REC"
@@ -838,7 +844,7 @@ class TabUI:
         if snap.get("branched"):
             lines[0] += " · ⑂ from replay (not tallied)"
         if snap["pending_opponent"]:
-            lines.append(f"_next round: {short_name(snap['pending_opponent'])}_")
+            lines.append(f"_next round: {short_name(snap['pending_opponent'])}, in a new match_")
         lines += self.blind_panel.hud_lines(snap, me)
         if snap["spectating"]:
             lines[2] = f"**{short_name(names[0])}** (seat 0): {_status_text(st_me)} · {snap['speed']}×"
@@ -947,10 +953,13 @@ def _status_text(st: dict[str, float]) -> str:
         parts.append(f"ammo {st['ammo']:g}" + (f" (+{st['reserve']:g})" if "reserve" in st else ""))
         if st.get("reloading"):
             parts.append("reloading")
+    if "goals" in st:
+        parts.append(f"⚽ {st['goals']:g}")
     if "boost" in st:
         parts.append(f"boost {st['boost']:.0%}")
     if "edge_distance" in st:
-        parts.append(f"edge {st['edge_distance']:.1f} m")
+        d = st["edge_distance"]
+        parts.append(f"edge {d:.1f} m" if d >= 0.0 else "out")  # not "-0.0 m" for a ball just over
     return " · ".join(parts) or "–"
 
 

@@ -54,7 +54,8 @@ class BlindPanel:
         self._lock = threading.Lock()
         self._checks: dict[str, Any] = {}
         gui = tab.client.gui
-        with gui.add_folder("Blind session", expand_by_default=False):
+        self.folder = gui.add_folder("Blind session", expand_by_default=False)
+        with self.folder:
             self.intro_md = gui.add_markdown(
                 "Face the opponents you tick without being told which one plays each round "
                 "(counterbalanced order), answer *human or bot?* after each round, see who was "
@@ -88,9 +89,10 @@ class BlindPanel:
             box.remove()
         self._checks = {}
         names = [*labels, PERSON_LABEL]
-        for i, label in enumerate(names):  # right under the heading: orders between it and the next row
-            self._checks[label] = self.tab.client.gui.add_checkbox(
-                label, False, order=self.pick_md.order + (i + 1) / (len(names) + 1), visible=self.pick_md.visible)
+        with self.folder:  # inside the folder, also when the arena's list changes later
+            for i, label in enumerate(names):  # right under the heading: orders between it and the next row
+                self._checks[label] = self.tab.client.gui.add_checkbox(
+                    label, False, order=self.pick_md.order + (i + 1) / (len(names) + 1), visible=self.pick_md.visible)
 
     def _show_picks(self, on: bool) -> None:
         self.pick_md.visible = on

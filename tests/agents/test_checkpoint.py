@@ -69,8 +69,21 @@ def test_spec_kinds_and_bare_path_play_a_match(tmp_path):
 
 def test_other_arena_is_refused(tmp_path):
     _, path = _save(tmp_path / "bot.safetensors", arena="sumo")
-    with pytest.raises(CheckpointError, match="trained on sumo, not tank"):
+    with pytest.raises(CheckpointError, match=r"trained on sumo, not tank: play it in the sumo arena \(--arena sumo\)"):
         load_checkpoint(path, "tank")
+
+
+def test_a_shipped_bots_bare_name_finds_it_from_anywhere(tmp_path, monkeypatch):
+    """The UI lists shipped bots by file name; the same name works on the command line."""
+    monkeypatch.chdir(tmp_path)
+    p = make_policy("sumo_ppo.safetensors", "sumo")
+    assert p.spec == "sumo_ppo.safetensors"
+    a, _ = play_pair("sumo", p, make_policy("random", "sumo"), seed=1, time_limit=2.0)
+    assert a.steps > 0
+    _save(tmp_path / "sumo_ppo.safetensors", arena="tank")  # a file of that name here comes first
+    assert make_policy("sumo_ppo.safetensors", "tank").spec == "sumo_ppo.safetensors"
+    with pytest.raises(CheckpointError, match="'nowhere.safetensors' does not exist"):
+        make_policy("nowhere.safetensors", "sumo")
 
 
 def test_other_features_are_refused(tmp_path):

@@ -49,7 +49,10 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
     server = blind_server
     page, cid = open_tab(browser, server)
     try:
+        # the opponents' boxes live in the folder: hidden until it opens
+        assert not gui_input(page, HIDDEN[0]).is_visible(), "a blind-session box shows outside its closed folder"
         centred(page.get_by_text("Blind session")).click(no_wait_after=True)  # open the folder
+        gui_input(page, HIDDEN[0]).wait_for(state="visible", timeout=10_000)
         for name in HIDDEN:
             _pick(page, server, cid, name)
         centred(page.get_by_role("button", name="Start blind session")).click(no_wait_after=True)
