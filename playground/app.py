@@ -89,8 +89,10 @@ class PlaygroundApp:
         result_seconds: float = 2.5,
         demos_root=None,
         initial_replay: tuple[str, int] | None = None,
+        wait_for_input: bool = True,
     ):
         self.server = server
+        self.wait_for_input = wait_for_input  # a tab's first round starts on its pilot's first input
         self.initial_replay = initial_replay  # (data folder or dataset id, episode): `playground demos replay` opens tabs at it
         self.demos_root = demos_root  # None: the recorder's default datasets folder
         self.inputs = inputs
@@ -191,7 +193,7 @@ class TabUI:
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
             round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
-            store=app.store, recorder_factory=self._recorder_for,
+            store=app.store, recorder_factory=self._recorder_for, wait_for_pilot=app.wait_for_input,
         )
         self._recorders: dict[tuple[str, str], Any] = {}
         self._recorders_lock = threading.Lock()
@@ -815,7 +817,9 @@ class TabUI:
         names = [s["name"] for s in snap["seats"]]
         wins = snap["round_wins"]
         phase = snap["phase"]
-        if snap["paused"]:
+        if snap["waiting"]:
+            banner = "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
+        elif snap["paused"]:
             banner = "⏸ **PAUSED**"
         elif phase == "countdown":
             banner = f"## {int(np.ceil(snap['countdown']))}…"

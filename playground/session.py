@@ -109,6 +109,7 @@ class Session:
         seed: int | None = None,
         policy_factory: Callable[[str, str], Policy] = make_policy,
         recorder_factory: Callable[[str, str], Any] | None = None,
+        wait_for_pilot: bool = False,
     ):
         if best_of < 1:
             raise ValueError(f"best_of must be at least 1, got {best_of}")
@@ -152,6 +153,9 @@ class Session:
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
         self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat("heuristic:5", arena_name), Seat("bot", opp.spec, policy=opp)]
+        # the first round waits for the person's first key, stick or touch: a tab left open while
+        # its pilot reads the controls must not lose rounds that then count in the tallies
+        self.waiting = bool(wait_for_pilot and pilot is not None)
         self._new_match()
 
     # ------------------------------------------------------------------ building blocks
@@ -351,6 +355,7 @@ class Session:
             if self.blind is not None:
                 self._emit("error", message="a blind session is on: stop it first to start a new match")
                 return
+            self.waiting = False  # a click on Rematch is the person's go too
             self._abandon_round()
             self.paused = False
             self._apply_pending_opponent()
@@ -615,6 +620,11 @@ class Session:
             self._drain()
             if self.closed:
                 return
+            if self.waiting:
+                if not self._pilot_moved():
+                    return
+                self.waiting = False
+                self._emit("started")
             if self.paused or self.phase != "playing":
                 for seat in self.seats:  # input is read every tick, so its latency is one tick at most
                     if seat.kind == "pilot":
@@ -640,6 +650,13 @@ class Session:
                     else:
                         self._start_round()
             # "match_over": wait for rematch (or an opponent switch)
+
+    def _pilot_moved(self) -> bool:
+        """Some seat's person gives a control other than neutral (True when no person sits)."""
+        neutral = self.arena.controller.neutral()
+        pilots = [seat.pilot for seat in self.seats if seat.kind == "pilot"]
+        moved = [not np.array_equal(p.controls(), neutral) for p in pilots]  # read all: one tick of latency
+        return not pilots or any(moved)
 
     def _drain(self) -> None:
         while True:
@@ -878,6 +895,7 @@ class Session:
                 "arena": self.arena_name,
                 "phase": self.phase,
                 "paused": self.paused,
+                "waiting": self.waiting,
                 "countdown": self.phase_ticks / TICK_HZ if self.phase == "countdown" else 0.0,
                 "round": self.round_index,
                 "best_of": self.best_of,

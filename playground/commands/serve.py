@@ -34,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
     p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
     p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
+    p.add_argument("--start-at-once", action="store_true",
+                   help="start a new tab's first round right away; by default it waits for the player's first "
+                        "key, stick or touch, so rounds nobody played stay out of the tallies")
     p.add_argument("--demos-dir", type=Path, default=None, help="where recorded demonstrations go (default: the user's data folder)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
@@ -110,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         server, inputs, store, arena=args.arena, opponent=args.opponent, best_of=args.best_of,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
+        wait_for_input=not getattr(args, "start_at_once", False),
     )
     app_ref["app"] = app
 

@@ -43,11 +43,14 @@ def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
 class ServerProc:
     """``playground serve`` in a subprocess, with test hooks."""
 
-    def __init__(self, db: Path, *extra: str, port: int | None = None, env: dict | None = None):
+    def __init__(self, db: Path, *extra: str, port: int | None = None, env: dict | None = None,
+                 wait_for_input: bool = False):
         self.port = port or free_port()
         self.db = db
+        # most tests want rounds to run by themselves; the product's default waits for a first input
+        start = [] if wait_for_input else ["--start-at-once"]
         cmd = [sys.executable, "-m", "playground", "serve", "--port", str(self.port), "--db", str(db),
-               "--test-hooks", *extra]
+               "--test-hooks", *start, *extra]
         self.log_path = db.with_suffix(f".{self.port}.log")
         self._log = open(self.log_path, "w")
         self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=self._log, text=True,

@@ -130,6 +130,27 @@ def test_short_round_plays_to_the_end_and_tally_increments(tab, server):
     page.get_by_text(f"{name} in tank").first.wait_for(timeout=10_000)  # the tallies panel shows it
 
 
+def test_by_default_the_first_round_waits_for_my_first_key(browser, tmp_path):
+    s = ServerProc(tmp_path / "wait.sqlite3", "--opponent", "heuristic:5", "--countdown", "0.3", wait_for_input=True)
+    try:
+        page, cid = open_tab(browser, s)
+        page.get_by_text("Press a key to start").first.wait_for(timeout=10_000)
+        ticks = s.tab(cid)["session"]["ticks"]
+        time.sleep(2.0)  # heuristic:5 would have had time to hit an idle tank
+        snap = s.tab(cid)["session"]
+        assert snap["waiting"] and snap["step"] == 0 and snap["ticks"] == ticks and snap["rounds_recorded"] == 0
+        page.keyboard.down("w")
+        try:
+            wait_for(lambda: s.tab(cid)["session"]["phase"] == "playing" and s.tab(cid)["session"]["step"] > 30, 15,
+                     "the round to start on my key")
+        finally:
+            page.keyboard.up("w")
+        assert not s.tab(cid)["session"]["waiting"]
+        page.close()
+    finally:
+        s.stop()
+
+
 def test_tally_survives_a_server_restart(browser, tmp_path):
     from playground.store import Store
 

@@ -578,3 +578,26 @@ def test_discard_last_and_tags_curate_the_recorded_round(tmp_path):
 def test_serve_refuses_a_duration_that_is_not_finite_or_out_of_range(tmp_path, flag, value):
     r = _serve(flag, value, "--db", str(tmp_path / "x.sqlite3"), timeout=20)
     assert r.returncode == 2 and f"argument {flag}" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_waiting_first_round_starts_on_the_pilots_first_input_only(store):
+    s, pilot, rec = make(store=store, wait_for_pilot=True)
+    for _ in range(600):  # ten seconds of an untouched tab: no countdown, no round, no tally
+        s.tick()
+    snap = s.snapshot()
+    assert snap["waiting"] and snap["phase"] == "countdown" and snap["step"] == 0
+    assert store.tally("guest", "tank", "random").games == 0
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10, limit=600)
+    assert not s.snapshot()["waiting"] and "started" in rec.kinds()
+    pilot.key("KeyW", False)
+    run_until(s, lambda: s.round_index == 2, limit=2000)  # later rounds start by themselves
+    assert store.tally("guest", "tank", "random").games == 1
+
+
+def test_rematch_or_no_person_in_a_seat_does_not_wait():
+    s, _, _ = make(wait_for_pilot=True)
+    s.rematch()
+    run_until(s, lambda: s.phase == "playing", limit=600)
+    bots_only = Session("tank", pilot=None, opponent="random", seed=0, countdown=0.1, wait_for_pilot=True)
+    run_until(bots_only, lambda: bots_only.phase == "playing", limit=600)
