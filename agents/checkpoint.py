@@ -223,7 +223,7 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
     cls = arena_class(arena)
     if meta["arena"] != cls.name:
         raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}: "
-                              f"play it in the {meta['arena']} arena (--arena {meta['arena']})")
+                              f"play it in the {meta['arena']} arena")
     if meta.get("arena_version") != cls.version:
         warnings.warn(
             f"{where} was trained on {cls.name} version {meta.get('arena_version')}, this is version {cls.version}",
@@ -509,7 +509,9 @@ def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     path = arg if spec.startswith("dqn:") else spec
     if not path:
         raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. dqn:static/bots/tank_dqn{SUFFIX}")
-    path = shipped_path(path)
+    found = shipped_path(path)
+    if found != path:  # named as the UI's dropdown shows it: record it under the UI's spec (its path)
+        path, spec = found, (f"dqn:{found}" if spec.startswith("dqn:") else found)
     if not spec.startswith("dqn:") and read_metadata(path).get("algorithm") in SAMPLED_ALGORITHMS:
         # imitation nets model a stochastic teacher: a bare path plays them as trained, sampled
         from agents.bc import sampling_policy_from_spec
@@ -523,7 +525,8 @@ SHIPPED_DIR = Path(__file__).resolve().parent.parent / "static" / "bots"
 
 def shipped_path(path: str) -> str:
     """``path`` itself, or for a bare file name that is not here but is a shipped bot (the
-    names the UI lists, e.g. ``sumo_ppo.safetensors``), that bot's path in ``static/bots/``."""
+    names the UI lists, e.g. ``sumo_ppo.safetensors``), that bot's path in ``static/bots/``:
+    the spec the UI itself plays and tallies it under."""
     p = Path(path)
     if p.exists() or p.parent != Path(".") or not (SHIPPED_DIR / p).is_file():
         return path

@@ -48,7 +48,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
@@ -596,6 +596,13 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
         raise ValueError("--warm-start trains an MLP actor on single decisions; it is not available with --lstm")
     if args.lstm and args.finalists > 1:
         raise ValueError("--finalists replays MLP snapshots; it is not available with --lstm")
+    rollout = args.n_envs * args.n_steps
+    if args.total_steps % rollout:  # PPO learns in whole rollouts: say what will really run
+        rounded = -(-args.total_steps // rollout) * rollout
+        if progress and not args.minutes:
+            print(f"steps rounded up from {args.total_steps:,} to {rounded:,}: PPO learns in whole rollouts "
+                  f"of {args.n_envs} envs x {args.n_steps} steps", flush=True)
+        args = replace(args, total_steps=rounded)
     started = time.monotonic()  # the wall time includes the warm start
     cls = arena_class(args.arena)
     if args.dense != "none" and DENSE_ARENA.get(args.dense) != args.arena:
@@ -676,7 +683,11 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     warm = None
     if args.warm_start:
         opps = list(dict.fromkeys([*(args.anchors or ()), *(args.curriculum or ()), "random"]))
-        warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
+        try:
+            warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
+        except KeyboardInterrupt:  # nothing learnt yet that is worth a file: say so, then stop
+            print("\ninterrupted during the warm start, before any training: no checkpoint written", flush=True)
+            raise
         if progress:
             print(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
     pool.add(freeze(model), 0)  # the starting policy (after any warm start) opens the pool
@@ -764,10 +775,13 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
             if self.bar is not None:
                 self.bar.close()
 
+    interrupted = False
     try:
         model.learn(total_timesteps=args.total_steps, callback=PoolCallback(), progress_bar=False)
-    except KeyboardInterrupt:
-        pass  # keep what was learnt; the best checkpoint below is written either way
+    except KeyboardInterrupt:  # keep what was learnt; the best checkpoint below is written either way
+        interrupted = True
+        if progress:
+            print(f"\ninterrupted at {state['steps']:,} steps; evaluating and keeping the best snapshot so far", flush=True)
     wall = time.monotonic() - started
     last = state["steps"]
     if not pool.snapshots or pool.snapshots[-1].step != last:
@@ -828,7 +842,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     summary = {
         "checkpoint": str(out), "out": out, "best_results": results, "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
         "history": history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions, "finalists": replayed,
-        "warm_start": warm,
+        "warm_start": warm, "interrupted": interrupted,
     }
     if args.elo_games:
         ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)

@@ -225,8 +225,10 @@ def sprt(counts: Sequence[float], elo0: float, elo1: float, alpha: float = 0.05,
 def fmt_elo(est: EloEstimate | None) -> str:
     if est is None:
         return "n/a"
-    if est.margin is None:
-        return f"{est.elo:+.1f} +/- n/a"
+    if est.margin is None:  # one end is unbounded: give the other, the interval is one-sided
+        low = "-inf" if est.low is None else f"{est.low:+.1f}"
+        high = "+inf" if est.high is None else f"{est.high:+.1f}"
+        return f"{est.elo:+.1f} [{low}, {high}]"
     return f"{est.elo:+.1f} +/- {est.margin:.1f}"
 
 

@@ -35,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("specs", metavar="SPEC", nargs="+", help=f"two or more policy specs ({', '.join(valid_spec_help())})")
     p.add_argument("--games", type=int, default=20, help="games per pairing, rounded up to pairs (default: 20)")
     p.add_argument("--out", default=None, help="report folder (default: ./tournament-ARENA-TIMESTAMP)")
+    p.add_argument("--force", action="store_true", help="write into an --out folder that already holds a report")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
@@ -77,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     if dupes:
         raise CliError(f"each spec may enter once; repeated: {', '.join(dupes)}")
     out_dir = Path(args.out) if args.out else Path(f"tournament-{args.arena}-{dt.datetime.now():%Y%m%d-%H%M%S}")
+    if (out_dir / "results.json").exists() and not args.force:  # before the games: nothing is lost either way
+        raise CliError(f"{out_dir} already holds a tournament report; pick another --out or pass --force to replace it")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -219,6 +219,14 @@ def ppo_args(args: argparse.Namespace):
         raise CliError(f"unknown --preset {args.preset!r} for ppo; choose one of: {', '.join(PPO_PRESETS)}")
     if args.demos and len(args.demos) != 1:
         raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
+    if args.demos:
+        from agents.specs import PolicySpecError, make_policy
+
+        try:  # now, not after the banner and the environment set-up
+            make_policy(args.demos[0], args.arena)
+        except (PolicySpecError, ValueError) as exc:
+            raise CliError(f"--demos for ppo is the warm start's demonstrator, a policy spec such as heuristic:5 "
+                           f"(recorded datasets are for bc / dagger / distill): {exc}") from None
     if args.lstm and args.demos:
         raise CliError("--demos (a warm start of the MLP actor) is not available with --lstm")
     if args.workers is not None and args.workers < 0:
@@ -269,6 +277,7 @@ def _ppo(args: argparse.Namespace):
         int(summary.get("best_step", summary["steps"])),
         {k: (v.as_dict() if hasattr(v, "as_dict") else v) for k, v in results.items()},
         history=summary.get("history") or [],
+        interrupted=bool(summary.get("interrupted")),
         spec=f"sb3:{summary['checkpoint']}" if args.lstm else "",
     )
 
@@ -353,8 +362,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
-    p.add_argument("--reward", default=None, help="reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; sumo: eq1, eq2; soccer: sec4.1)")
-    p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
+    p.add_argument("--reward", default=None, help="DQN family: reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; "
+                        "sumo: eq1, eq2; soccer: sec4.1); ppo on sumo uses its recipe's dense term, annealed to the sparse outcome")
+    p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="DQN family: fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
                         "seed-001 (plain self-play, no warm start)")
@@ -363,9 +373,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
+                        "ppo: the warm start's demonstrator, one policy spec (default: the recipe's, sumo heuristic:5); "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
-    p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: bootstrap episodes per demonstrated one (default: {DEFAULT_BOOTSTRAP:g})")
+    p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: self-play decisions of the Markov ensemble + rules per demonstrated decision, "
+                        f"0 for none (seed 000's bootstrap; default: {DEFAULT_BOOTSTRAP:g})")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
@@ -388,7 +400,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--rounds", type=int, default=None, help=f"dagger --expert: rounds (default: {DEFAULT_ROUNDS})")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
-    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per evaluation (default: 40)")
+    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per periodic evaluation (default: 40); "
+                        "ppo's final evaluation of the exported snapshot plays twice as many")
     ppo = p.add_argument_group("self-play PPO (ppo)")
     ppo.add_argument("--lstm", action="store_true",
                      help="RecurrentPPO (sb3-contrib) with an LSTM policy; writes OUT.zip (play it as sb3:OUT.zip) and OUT.json")

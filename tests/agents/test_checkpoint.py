@@ -69,15 +69,18 @@ def test_spec_kinds_and_bare_path_play_a_match(tmp_path):
 
 def test_other_arena_is_refused(tmp_path):
     _, path = _save(tmp_path / "bot.safetensors", arena="sumo")
-    with pytest.raises(CheckpointError, match=r"trained on sumo, not tank: play it in the sumo arena \(--arena sumo\)"):
+    with pytest.raises(CheckpointError, match="trained on sumo, not tank: play it in the sumo arena"):
         load_checkpoint(path, "tank")
 
 
 def test_a_shipped_bots_bare_name_finds_it_from_anywhere(tmp_path, monkeypatch):
     """The UI lists shipped bots by file name; the same name works on the command line."""
     monkeypatch.chdir(tmp_path)
+    shipped = str(SHIPPED.parent / "sumo_ppo.safetensors")
     p = make_policy("sumo_ppo.safetensors", "sumo")
-    assert p.spec == "sumo_ppo.safetensors"
+    assert p.spec == shipped  # the spec the UI tallies it under: one bot, one name in the store
+    assert make_policy("dqn:sumo_ppo.safetensors", "sumo").spec == f"dqn:{shipped}"
+    assert make_policy("bc:soccer_bc.safetensors", "soccer").spec == f"bc:{SHIPPED.parent / 'soccer_bc.safetensors'}"
     a, _ = play_pair("sumo", p, make_policy("random", "sumo"), seed=1, time_limit=2.0)
     assert a.steps > 0
     _save(tmp_path / "sumo_ppo.safetensors", arena="tank")  # a file of that name here comes first

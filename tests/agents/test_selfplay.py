@@ -284,3 +284,26 @@ def test_env_worker_processes_train_the_same_bot_as_one_process(tmp_path):
         tensors.append(load_checkpoint(out, "sumo").tensors)
     assert tensors[0].keys() == tensors[1].keys()
     assert all(np.array_equal(tensors[0][k], tensors[1][k]) for k in tensors[0])
+
+
+def test_ctrl_c_mid_training_keeps_a_checkpoint_and_says_interrupted(tmp_path, monkeypatch):
+    import agents.evaluation as evaluation
+
+    real, calls = evaluation.evaluate_many, []
+
+    def ctrl_c_after_the_first_evaluation(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:  # the first evaluation inside training is done: Ctrl-C arrives now
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(evaluation, "evaluate_many", ctrl_c_after_the_first_evaluation)
+    out = tmp_path / "int.safetensors"
+    args = SelfPlayArgs(
+        total_steps=100_000, n_envs=4, n_steps=128, batch_size=128, n_epochs=1, hidden=(16, 16),
+        save_steps=1024, swap_steps=512, eval_every=1024, eval_games=2, elo_games=0, anchors=("random",),
+        out=str(out), warm_start="", finalists=1,
+    )
+    summary = train_selfplay(args, progress=False)
+    assert summary["interrupted"] and summary["steps"] < 100_000
+    assert load_checkpoint(out, "sumo").metadata["training"]["steps"] == summary["steps"]

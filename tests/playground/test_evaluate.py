@@ -168,6 +168,14 @@ def test_tournament_end_to_end(capsys, tmp_path):
     with Store(db) as store:
         assert len(store.games(source="tournament")) == 24
         assert store.tally("heuristic:5", "tank", "random").games == 8
+    # the same --out again: refused before any game, the report kept, unless --force
+    before = (out / "results.json").read_text()
+    again = ["tournament", "tank", "random", "heuristic:1", "--games", "2", "--out", str(out), "--no-db", "--json"]
+    assert main(again) == 2
+    assert "already holds a tournament report" in capsys.readouterr().err
+    assert (out / "results.json").read_text() == before
+    assert main([*again, "--force"]) == 0
+    assert json.loads((out / "results.json").read_text())["specs"] != rep["specs"]
 
 
 def test_tournament_same_seeds_same_table_with_two_workers():

@@ -55,7 +55,7 @@ def test_elo_is_none_when_it_is_infinite_or_unknown():
     # 9-1: the high end of the score interval passes 100 %, so no margin
     est = stats.elo_estimate(9, 0, 1)
     assert est is not None and est.high is None and est.margin is None
-    assert stats.fmt_elo(est).endswith("n/a")
+    assert stats.fmt_elo(est) == f"{est.elo:+.1f} [{est.low:+.1f}, +inf]"  # the bound that exists is shown
 
 
 def test_los():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from agents.play import play_pair
+from agents.selfplay import recipe_args
 from agents.specs import make_policy
 from playground.cli import main
 
@@ -22,7 +23,12 @@ def test_ppo_trains_the_other_arenas_on_the_sparse_outcome(tmp_path, capsys):
     out = tmp_path / "tank_ppo.safetensors"
     assert main(["train", "tank", "ppo", "--steps", "2000", "--eval-every", "1000", "--eval-games", "2",
                  "--out", str(out), "--no-progress"]) == 0
-    assert "sparse reward only" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "sparse reward only" in printed
+    # PPO learns in whole rollouts: 2,000 asked-for steps run as the next whole number of them
+    targs = recipe_args("tank")
+    rollout = targs.n_envs * targs.n_steps
+    assert f"finished: {-(-2000 // rollout) * rollout:,} steps" in printed
     bot = make_policy(str(out), "tank")
     assert all(r.steps > 0 for r in play_pair("tank", bot, make_policy("random", "tank"), 0))
 
@@ -31,6 +37,13 @@ def test_ppo_refuses_several_demonstrators(tmp_path, capsys):
     assert main(["train", "sumo", "ppo", "--steps", "10", "--demos", "heuristic:5", "random",
                  "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
     assert "one demonstrator" in capsys.readouterr().err
+
+
+def test_ppo_refuses_a_dataset_as_its_demonstrator_before_the_banner(tmp_path, capsys):
+    assert main(["train", "soccer", "ppo", "--steps", "10", "--demos", "playground/soccer/teach-v0",
+                 "--out", str(tmp_path / "x.safetensors"), "--no-progress"]) == 2
+    out, err = capsys.readouterr()
+    assert "a policy spec such as heuristic:5" in err and "self-play" not in out
 
 
 def test_tiny_lstm_run_writes_an_sb3_file_that_plays(tmp_path, capsys):
