@@ -597,9 +597,9 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     if args.lstm and args.finalists > 1:
         raise ValueError("--finalists replays MLP snapshots; it is not available with --lstm")
     rollout = args.n_envs * args.n_steps
-    if args.total_steps % rollout:  # PPO learns in whole rollouts: say what will really run
+    if args.total_steps % rollout and not args.minutes:  # PPO learns in whole rollouts: say what will run
         rounded = -(-args.total_steps // rollout) * rollout
-        if progress and not args.minutes:
+        if progress:
             print(f"steps rounded up from {args.total_steps:,} to {rounded:,}: PPO learns in whole rollouts "
                   f"of {args.n_envs} envs x {args.n_steps} steps", flush=True)
         args = replace(args, total_steps=rounded)
