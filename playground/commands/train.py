@@ -376,7 +376,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "ppo: the warm start's demonstrator, one policy spec (default: the recipe's, sumo heuristic:5); "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
-    p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: self-play decisions of the Markov ensemble + rules per demonstrated decision, "
+    p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: decisions the Markov ensemble + rules play against the opponent, per demonstrated decision; "
                         f"0 for none (seed 000's bootstrap; default: {DEFAULT_BOOTSTRAP:g})")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
