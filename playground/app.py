@@ -842,7 +842,7 @@ class TabUI:
             f"**{short_name(names[other])}**: {_status_text(st_op)}",
         ]
         if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
-            lines[0] += " · ● REC"
+            lines[0] += " · ● REC" if snap["rec_this_round"] else " · ○ REC from the next round"
         if snap["assist"]:
             lines[0] += " · ✋ TAKEOVER" if self.pilot.takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
         if snap.get("branched"):

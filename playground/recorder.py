@@ -593,10 +593,12 @@ class Recorder:
                 raise RecorderError("tag() outside a round")
             self._round.tags.extend(str(t) for t in tags if str(t) not in self._round.tags)
 
-    def abort_round(self) -> None:
-        """Forget the round in progress; nothing is written."""
+    def abort_round(self) -> list[str]:
+        """Forget the round in progress; nothing is written. Returns its tags (none if no round)."""
         with self._lock:
+            tags = list(self._round.tags) if self._round is not None else []
             self._round = None
+            return tags
 
     def end_round(
         self,

@@ -257,9 +257,11 @@ class Session:
             if self.recorder_factory is None:
                 self._emit("error", message="recording is not available in this server")
                 return
-            self.recording = bool(on)
+            was, self.recording = self.recording, bool(on)
             if not on:
                 self._rec_abort()
+            elif not was and self.phase == "countdown" and self.arena.step_count == 0:
+                self._rec_begin()  # this round has not started yet: it is the "next round"
             self._emit("recording", on=self.recording)
 
         self.submit(apply)
@@ -620,17 +622,18 @@ class Session:
             self._drain()
             if self.closed:
                 return
+            moved = False
+            if self.paused or self.waiting or self.phase != "playing":
+                for seat in self.seats:  # input is read every tick, so its latency is one tick at most
+                    if seat.kind == "pilot":
+                        moved |= not np.array_equal(seat.pilot.controls(), self.arena.controller.neutral())
+            if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
+                return
             if self.waiting:
-                if not self._pilot_moved():
+                if not moved and any(seat.kind == "pilot" for seat in self.seats):
                     return
                 self.waiting = False
                 self._emit("started")
-            if self.paused or self.phase != "playing":
-                for seat in self.seats:  # input is read every tick, so its latency is one tick at most
-                    if seat.kind == "pilot":
-                        seat.pilot.controls()
-            if self.paused:
-                return
             self.ticks += 1
             if self.phase == "countdown":
                 self.phase_ticks -= 1
@@ -651,13 +654,18 @@ class Session:
                         self._start_round()
             # "match_over": wait for rematch (or an opponent switch)
 
-    def _pilot_moved(self) -> bool:
-        """Some seat's person gives a control other than neutral (True when no person sits)."""
-        neutral = self.arena.controller.neutral()
-        pilots = [seat.pilot for seat in self.seats if seat.kind == "pilot"]
-        moved = [not np.array_equal(p.controls(), neutral) for p in pilots]  # read all: one tick of latency
-        return not pilots or any(moved)
-
+            moved = False
+            if self.paused or self.phase != "playing":
+                for seat in self.seats:  # input is read every tick, so its latency is one tick at most
+                    if seat.kind == "pilot":
+                        moved |= not np.array_equal(seat.pilot.controls(), self.arena.controller.neutral())
+            if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
+                return
+            if self.waiting:
+                if not moved and any(seat.kind == "pilot" for seat in self.seats):
+                    return
+                self.waiting = False
+                self._emit("started")
     def _drain(self) -> None:
         while True:
             try:
@@ -846,7 +854,9 @@ class Session:
     def _rec_abort(self) -> None:
         self._rec_pending = None
         if self._recorder is not None:
-            self._recorder.abort_round()
+            tags = self._recorder.abort_round()
+            if self.arena.step_count == 0:  # a round that never started: its tags go on the next one
+                self._pending_tags = list(dict.fromkeys([*tags, *self._pending_tags]))
 
     def _record(self, outcome: str) -> None:
         """Store the round for every person in it (from their own seat's view)."""
@@ -920,6 +930,8 @@ class Session:
                 "assist": self.seats[0].policy.spec if self.seats[0].assisted else None,
                 "taking_over": bool(self.seats[0].assisted and self.seats[0].taking_over),
                 "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,
+                # this round is being recorded (recording switched on mid-round starts with the next one)
+                "rec_this_round": bool(self.recording and self._recorder is not None and self._recorder.recording),
                 "winner": a.winner,
                 "end_cause": a.end_cause,
                 "branched": self.branched,

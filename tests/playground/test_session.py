@@ -595,9 +595,57 @@ def test_a_waiting_first_round_starts_on_the_pilots_first_input_only(store):
     assert store.tally("guest", "tank", "random").games == 1
 
 
+def test_with_no_countdown_the_waiting_round_still_starts_on_the_first_key():
+    s, pilot, _ = make(wait_for_pilot=True, countdown=0.0)
+    for _ in range(120):
+        s.tick()
+    assert s.waiting and s.arena.step_count == 0
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.arena.step_count > 10, limit=300)
+
+
+def test_a_paused_tab_does_not_start_on_keys_given_elsewhere():
+    """A tab away in a friend's match is paused, and its pilot's keys drive the friend's match."""
+    s, pilot, _ = make(wait_for_pilot=True)
+    s.set_paused(True)
+    pilot.key("KeyW", True)
+    for _ in range(120):
+        s.tick()
+    assert s.waiting and s.arena.step_count == 0
+    s.set_paused(False)
+    pilot.key("KeyW", False)
+    for _ in range(120):
+        s.tick()
+    assert s.waiting  # back home with no key held: still waiting for my go
+
+
 def test_rematch_or_no_person_in_a_seat_does_not_wait():
     s, _, _ = make(wait_for_pilot=True)
     s.rematch()
     run_until(s, lambda: s.phase == "playing", limit=600)
     bots_only = Session("tank", pilot=None, opponent="random", seed=0, countdown=0.1, wait_for_pilot=True)
     run_until(bots_only, lambda: bots_only.phase == "playing", limit=600)
+
+
+def test_recording_switched_on_before_a_round_starts_records_that_round(tmp_path):
+    from playground.recorder import Recorder
+
+    root = tmp_path / "datasets"
+    s, pilot, _ = make(best_of=3, wait_for_pilot=True,
+                       recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s.set_recording(True)  # the first round waits for my key: it has not started, so it is recorded
+    s.tick()
+    assert s.snapshot()["rec_this_round"]
+    first_seed = s.round_seed
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.round_index == 2)
+    deadline = time.time() + 20
+    while s.episodes_saved < 1 and time.time() < deadline:
+        time.sleep(0.05)
+    assert s.episodes_saved == 1 and s.snapshot()["rec_this_round"]
+    s.set_recording(False)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
+    s.set_recording(True)  # mid-round: from the next round on, and the HUD's flag says not this one
+    s.tick()
+    assert s.recording and not s.snapshot()["rec_this_round"]
+    assert first_seed != s.round_seed
