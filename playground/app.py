@@ -211,6 +211,7 @@ class TabUI:
         self.scene_arena = None
         self._scene_lock = threading.Lock()
         self._last_hud = ""
+        self.watch_speed = 1  # the Spectate folder's speed pick
         self._injected_at = 0.0
         self._last_state: dict[str, Any] | None = None
         self._opp_by_label: dict[str, str] = {}
@@ -391,12 +392,13 @@ class TabUI:
 
         @self.speed_box.on_click
         def _(e) -> None:
-            self.session.set_speed(int(e.target.value.rstrip("×")))
+            self.watch_speed = int(e.target.value.rstrip("×"))  # also picked before watching: Watch uses it
+            self.session.set_speed(self.watch_speed)
 
         @self.watch_btn.on_click
         def _(_e) -> None:
             spec = self._opp_by_label.get(self.spec_box.value, self.spec_box.value)
-            self.session.spectate(spec, speed=self.session.speed if self.session.speed in SPEEDS else 1)
+            self.session.spectate(spec, speed=self.watch_speed)
 
         @self.play_btn.on_click
         def _(_e) -> None:

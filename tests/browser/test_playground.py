@@ -322,6 +322,13 @@ def test_spectate_bot_vs_bot_at_4x(tab, server):
     time.sleep(2.0)
     rate = (server.tab(cid)["session"]["ticks"] - s0) / (time.monotonic() - t0)
     assert rate > 120, f"{rate:.0f} physics ticks/s at 4x (twice 1x at least, on a loaded machine)"
+    page.get_by_role("button", name="Take my seat back").click(no_wait_after=True)
+    wait_for(lambda: not server.tab(cid)["session"]["spectating"], 10, "my seat back")
+    page.get_by_role("button", name="2×").click(no_wait_after=True)  # picked before watching: Watch uses it
+    time.sleep(0.5)
+    page.get_by_role("button", name="Watch bot vs bot").click(no_wait_after=True)
+    wait_for(lambda: server.tab(cid)["session"]["spectating"] and server.tab(cid)["session"]["speed"] == 2, 10,
+             "watching at the 2x picked before")
 
 
 def test_closing_a_tab_mid_round_records_abandoned(browser, server):
