@@ -26,6 +26,12 @@ class GameResult:
     events: dict[str, int] = field(default_factory=dict)  # event counts, "kind:A|B"
 
 
+def policy_seeds(seed: int) -> tuple[int, int]:
+    """The seeds the two seats' policies are reset with on arena seed ``seed``."""
+    s0, s1 = (int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(2))
+    return s0, s1
+
+
 def play_game(
     arena: str,
     p0: Policy,
@@ -37,8 +43,7 @@ def play_game(
     """Play one game, p0 in seat 0; return (winner seat, cause, steps, score, events)."""
     a = arena_class(arena)(time_limit=time_limit)
     a.reset(seed)
-    ss = np.random.SeedSequence(seed)
-    s0, s1 = (int(s.generate_state(1)[0]) for s in ss.spawn(2))
+    s0, s1 = policy_seeds(seed)
     p0.reset(s0)
     p1.reset(s1)
     events = []

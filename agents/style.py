@@ -36,6 +36,7 @@ import numpy as np
 
 from agents.bc import action_indices as _bc_action_indices
 from agents.bc import demo_episodes, kill_death
+from agents.play import policy_seeds
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
 from envs.registry import arena_class
@@ -102,7 +103,7 @@ def rollout_episodes(
     for g in range(games):
         game_seed, seat = seed + g // 2, g % 2
         a.reset(game_seed)
-        s0, s1 = (int(s.generate_state(1)[0]) for s in np.random.SeedSequence(game_seed).spawn(2))
+        s0, s1 = policy_seeds(game_seed)  # as in headless matches
         p0, p1 = (me, opp) if seat == 0 else (opp, me)
         p0.reset(s0)
         p1.reset(s1)

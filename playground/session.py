@@ -624,9 +624,10 @@ class Session:
                 return
             moved = False
             if self.paused or self.waiting or self.phase != "playing":
+                neutral = self.arena.controller.neutral()
                 for seat in self.seats:  # input is read every tick, so its latency is one tick at most
                     if seat.kind == "pilot":
-                        moved |= not np.array_equal(seat.pilot.controls(), self.arena.controller.neutral())
+                        moved |= not np.array_equal(seat.pilot.controls(), neutral)
             if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
                 return
             if self.waiting:
@@ -654,18 +655,6 @@ class Session:
                         self._start_round()
             # "match_over": wait for rematch (or an opponent switch)
 
-            moved = False
-            if self.paused or self.phase != "playing":
-                for seat in self.seats:  # input is read every tick, so its latency is one tick at most
-                    if seat.kind == "pilot":
-                        moved |= not np.array_equal(seat.pilot.controls(), self.arena.controller.neutral())
-            if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
-                return
-            if self.waiting:
-                if not moved and any(seat.kind == "pilot" for seat in self.seats):
-                    return
-                self.waiting = False
-                self._emit("started")
     def _drain(self) -> None:
         while True:
             try:

@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from agents.evaluation import wilson
+from agents.play import policy_seeds
 from agents.specs import make_policy
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import arena_class
@@ -30,12 +31,6 @@ from envs.registry import arena_class
 SumoArena = arena_class("sumo")
 ROWS = SumoArena.actions.table
 FOLLOW = len(ROWS)  # choice index meaning "what the bot would do"
-
-
-def seat_seeds(seed: int) -> tuple[int, int]:
-    """The policy seeds ``agents.play.play_game`` gives seats 0 and 1 on this arena seed."""
-    s0, s1 = (int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(2))
-    return s0, s1
 
 
 def play_for(game, bot, rival, choice: int, decisions: int) -> None:
@@ -74,7 +69,7 @@ def play(seed: int, bot_spec: str, rival_spec: str, horizon: float, segment: int
     rival's style but not its dice; the choice with the most wins is kept."""
     game = SumoArena()
     game.reset(seed)
-    s0, s1 = seat_seeds(seed)
+    s0, s1 = policy_seeds(seed)  # the match runner's, so the bot-alone games are its games
     bot, rival = make_policy(bot_spec, "sumo"), make_policy(rival_spec, "sumo")
     bot.reset(s0)
     rival.reset(s1)

@@ -7,9 +7,9 @@ import argparse
 import copy
 
 import pytest
-from probe_sumo_oracle import FOLLOW, SumoArena, play, play_for, seat_seeds, seed_list  # this folder
+from probe_sumo_oracle import FOLLOW, SumoArena, play, play_for, seed_list  # this folder
 
-from agents.play import play_game
+from agents.play import play_game, policy_seeds
 from agents.specs import make_policy
 
 BOT = "static/bots/sumo_ppo.safetensors"
@@ -26,7 +26,7 @@ def test_a_copied_game_plays_out_like_the_original():
     game = SumoArena()
     game.reset(7)
     bot, rival = make_policy(BOT, "sumo"), make_policy("heuristic:5:reflex=0.6-0.8", "sumo")
-    s0, s1 = seat_seeds(7)
+    s0, s1 = policy_seeds(7)
     bot.reset(s0)
     rival.reset(s1)
     play_for(game, bot, rival, FOLLOW, 60)  # two seconds in: contact and shoves have happened
