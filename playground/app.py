@@ -47,9 +47,9 @@ import viser
 import viser.uplot
 from viser import _messages
 
-from envs.arena import PHYSICS_DT
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
+from playground.hud import hud_markdown
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -60,7 +60,6 @@ from playground.session import SPEEDS, Session, SessionRunner
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
 DEFAULT_OPPONENT = "heuristic:3"
-GO_SECONDS = 1.0  # the HUD says GO! this long into a round
 
 
 def available_arenas() -> list[str]:
@@ -315,7 +314,7 @@ class TabUI:
             self.watch_btn = gui.add_button("Watch bot vs bot")
             self.play_btn = gui.add_button("Take my seat back")
         with gui.add_folder("Play a friend", expand_by_default=False):
-            self.code_md = gui.add_markdown(f"Your join code: **{self.code}** — a friend enters it in their tab to take seat 1.")
+            self.code_md = gui.add_markdown(self._own_code_text())
             self.join_box = gui.add_text("Join code", initial_value="")
             self.join_btn = gui.add_button("Join match")
             self.leave_btn = gui.add_button("Leave match", visible=False)
@@ -590,6 +589,9 @@ class TabUI:
         self.controls_md.content = self.pilot.keymap.markdown()
         self._build_touch()
 
+    def _own_code_text(self) -> str:
+        return f"Your join code: **{self.code}** — a friend enters it in their tab to take seat 1."
+
     def join(self, code: str) -> None:
         app = self.app
         with app.lock:
@@ -630,6 +632,9 @@ class TabUI:
         host.session.viewers.append(self)
         self.leave_btn.visible = True
         self.join_btn.visible = False
+        # my own code leads nowhere while I sit in another match (it counts as full)
+        self.code_md.content = f"You are in seat 1 of match **{code}**. *Leave match* to go back to your own."
+        host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
         self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
 
     def leave(self, host_gone: bool = False) -> None:
@@ -639,6 +644,7 @@ class TabUI:
         if self in host.session.viewers:
             host.session.viewers.remove(self)
         host.guest = None
+        host.code_md.content = host._own_code_text()
         if not host_gone:
             def left(blind: bool) -> None:
                 if blind:
@@ -656,6 +662,7 @@ class TabUI:
         self.session.set_paused(False)
         self.leave_btn.visible = False
         self.join_btn.visible = True
+        self.code_md.content = self._own_code_text()
 
     def notify(self, title: str, body: str, color: str | None = None) -> None:
         if self.closed:
@@ -813,48 +820,7 @@ class TabUI:
 
     def _update_hud(self, session: Session) -> None:
         snap = self.blind_panel.mask(session.snapshot(), self.seat)
-        me = self.seat
-        other = 1 - me
-        st_me, st_op = snap["status"][me], snap["status"][other]
-        names = [s["name"] for s in snap["seats"]]
-        wins = snap["round_wins"]
-        phase = snap["phase"]
-        if snap["waiting"]:
-            banner = "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
-        elif snap["paused"]:
-            banner = "⏸ **PAUSED**"
-        elif phase == "countdown":
-            banner = f"## {int(np.ceil(snap['countdown']))}…"
-        elif phase == "playing":
-            banner = "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
-        elif phase == "round_over":
-            w = snap["winner"]
-            banner = "Round draw" if w is None else ("**Round won**" if w == me else "Round lost")
-        else:
-            w = snap["match_winner"]
-            banner = "**Match drawn**" if w is None else ("🏆 **Match won!**" if w == me else "**Match lost**") 
-            banner += " — press Rematch"
-        clock = snap["time_left"]
-        lines = [
-            f"{banner}",
-            f"Round **{snap['round']}** of {snap['best_of']} · rounds won: you {wins[me]}, them {wins[other]}"
-            f" · clock {int(clock // 60)}:{clock % 60:04.1f}",
-            # each arena's score is already in its status (health, goals, edge distance)
-            f"**You** ({names[me]}): {_status_text(st_me)}",
-            f"**{short_name(names[other])}**: {_status_text(st_op)}",
-        ]
-        if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
-            lines[0] += " · ● REC" if snap["rec_this_round"] else " · ○ REC from the next round"
-        if snap["assist"]:
-            lines[0] += " · ✋ TAKEOVER" if self.pilot.takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
-        if snap.get("branched"):
-            lines[0] += " · ⑂ from replay (not tallied)"
-        if snap["pending_opponent"]:
-            lines.append(f"_next round: {short_name(snap['pending_opponent'])}, in a new match_")
-        lines += self.blind_panel.hud_lines(snap, me)
-        if snap["spectating"]:
-            lines[2] = f"**{short_name(names[0])}** (seat 0): {_status_text(st_me)} · {snap['speed']}×"
-        text = "  \n".join(lines)
+        text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, self.seat))
         if text != self._last_hud:
             self._last_hud = text
             self.hud.content = text
@@ -948,25 +914,6 @@ def _locked_summary(rec):
     """``rec.summary()``, which reads under the dataset's commit lock itself (a read racing
     this process's commit once left ``main_data.hdf5`` with only the newest link)."""
     return rec.summary()
-
-
-def _status_text(st: dict[str, float]) -> str:
-    parts = []
-    if "health" in st:
-        mx = st.get("max_health", st["health"])
-        parts.append(f"❤ {st['health']:g}/{mx:g}")
-    if "ammo" in st:
-        parts.append(f"ammo {st['ammo']:g}" + (f" (+{st['reserve']:g})" if "reserve" in st else ""))
-        if st.get("reloading"):
-            parts.append("reloading")
-    if "goals" in st:
-        parts.append(f"⚽ {st['goals']:g}")
-    if "boost" in st:
-        parts.append(f"boost {st['boost']:.0%}")
-    if "edge_distance" in st:
-        d = st["edge_distance"]
-        parts.append(f"edge {d:.1f} m" if d >= 0.0 else "out")  # not "-0.0 m" for a ball just over
-    return " · ".join(parts) or "–"
 
 
 def _same(a, b) -> bool:

@@ -289,6 +289,11 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         pb.get_by_role("button", name="Join match").click(no_wait_after=True)
         wait_for(lambda: server.tab(a)["session"]["seats"][1]["kind"] == "pilot", 10, "tab B in seat 1 of A's match")
         assert server.tab(b)["seat"] == 1 and not server.tab(b)["watching_own"]
+        # the joined tab no longer offers its own code (it leads nowhere while away); the host sees who joined
+        pb.get_by_text(f"You are in seat 1 of match {code}").first.wait_for(timeout=10_000)
+        assert pb.get_by_text(f"Your join code: {server.tab(b)['code']}").count() == 0
+        pa.get_by_text("Play a friend").first.click(no_wait_after=True)
+        pa.get_by_text("A friend (guest) is in seat 1").first.wait_for(timeout=10_000)
         t = _playing(server, a, 2.0)
         y0 = _tank(t, seat=1)[1]
         pb.bring_to_front()

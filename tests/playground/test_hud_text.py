@@ -1,24 +1,71 @@
-"""The HUD's per-seat status line: each arena's numbers, readable."""
+"""The HUD's words, read off real sessions' snapshots (``playground.hud``)."""
 
 from __future__ import annotations
 
 import pytest
 
 from envs.registry import arena_class
-from playground.app import _status_text
+from playground.hud import hud_markdown, status_text
+from playground.pilot import KeyMap, PilotInput
+from playground.session import Session
+
+
+def session(arena="tank", **kw) -> Session:
+    pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
+    kw.setdefault("opponent", "random")
+    return Session(arena, pilot=pilot, seed=0, round_seconds=1.0, countdown=0.1, result_seconds=5.0,
+                   wait_for_pilot=False, **kw)
+
+
+def tick_until(s: Session, cond, limit=20000) -> None:
+    for _ in range(limit):
+        if cond():
+            return
+        s.tick()
+    raise AssertionError("condition not reached")
 
 
 @pytest.mark.parametrize("arena,expect", [("tank", "❤ 3/3"), ("soccer", "⚽ 0"), ("sumo", "edge "), ("shooter", "❤ ")])
 def test_every_arenas_status_reads_at_the_start(arena, expect):
     a = arena_class(arena)()
     a.reset(0)
-    assert expect in _status_text(a.seat_status(0))
+    assert expect in status_text(a.seat_status(0))
 
 
 def test_sumo_edge_reads_in_tenths_and_a_ball_over_the_edge_is_out():
-    assert _status_text({"edge_distance": 1.73238}) == "edge 1.7 m"
-    assert _status_text({"edge_distance": -0.00427}) == "out"
+    assert status_text({"edge_distance": 1.73238}) == "edge 1.7 m"
+    assert status_text({"edge_distance": -0.00427}) == "out"
 
 
 def test_soccer_goals_show():
-    assert _status_text({"boost": 0.5, "goals": 2.0}) == "⚽ 2 · boost 50%"
+    assert status_text({"boost": 0.5, "goals": 2.0}) == "⚽ 2 · boost 50%"
+
+
+def test_a_player_reads_you_and_them_and_their_own_round_result():
+    s = session()
+    tick_until(s, lambda: s.phase == "playing")
+    text = hud_markdown(s.snapshot(), 0)
+    assert "**GO!**" in text and "rounds won: you 0, them 0" in text and "**You** (" in text
+    tick_until(s, lambda: s.phase in ("round_over", "match_over"))
+    snap = s.snapshot()
+    text = hud_markdown(snap, 0)
+    if snap["winner"] is None:
+        assert "Round draw" in text
+    else:
+        assert ("**Round won**" if snap["winner"] == 0 else "Round lost") in text
+
+
+def test_spectating_names_the_bots_instead_of_you():
+    s = session(opponent="heuristic:1")
+    assert s.spectate("heuristic:5") is None
+    tick_until(s, lambda: s.spectating and s.phase == "playing")
+    text = hud_markdown(s.snapshot(), 0)
+    assert "you" not in text.lower() and "them" not in text
+    assert "rounds won: heuristic:5 0, heuristic:1 0" in text
+    assert "**heuristic:5** (seat 0)" in text
+    tick_until(s, lambda: s.phase in ("round_over", "match_over"))
+    snap = s.snapshot()
+    text = hud_markdown(snap, 0)
+    assert "won" not in text.split("  \n")[0] and "lost" not in text.lower()
+    if snap["winner"] is not None:
+        assert f"Round to **heuristic:{5 if snap['winner'] == 0 else 1}**" in text

@@ -1,0 +1,93 @@
+"""The HUD's text: one session snapshot, seen from one seat, as a few lines of markdown.
+
+Kept apart from the viser wiring (``playground.app``) so the words a player reads can be
+tested on a real ``Session.snapshot()`` without a browser.
+"""
+
+from __future__ import annotations
+
+import math
+
+from envs.arena import PHYSICS_DT
+from playground.opponents import short_name
+
+GO_SECONDS = 1.0  # the HUD says GO! this long into a round
+
+
+def status_text(st: dict[str, float]) -> str:
+    """One seat's arena numbers (health, ammo, goals, boost, edge distance), readable."""
+    parts = []
+    if "health" in st:
+        mx = st.get("max_health", st["health"])
+        parts.append(f"❤ {st['health']:g}/{mx:g}")
+    if "ammo" in st:
+        parts.append(f"ammo {st['ammo']:g}" + (f" (+{st['reserve']:g})" if "reserve" in st else ""))
+        if st.get("reloading"):
+            parts.append("reloading")
+    if "goals" in st:
+        parts.append(f"⚽ {st['goals']:g}")
+    if "boost" in st:
+        parts.append(f"boost {st['boost']:.0%}")
+    if "edge_distance" in st:
+        d = st["edge_distance"]
+        parts.append(f"edge {d:.1f} m" if d >= 0.0 else "out")  # not "-0.0 m" for a ball just over
+    return " · ".join(parts) or "–"
+
+
+def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
+    phase = snap["phase"]
+    if snap["waiting"]:
+        return "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
+    if snap["paused"]:
+        return "⏸ **PAUSED**"
+    if phase == "countdown":
+        return f"## {math.ceil(snap['countdown'])}…"
+    if phase == "playing":
+        return "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
+    if phase == "round_over":
+        w = snap["winner"]
+        if w is None:
+            return "Round draw"
+        if spectating:  # two bots play: name the winner, nobody here won or lost
+            return f"Round to **{short_name(names[w])}**"
+        return "**Round won**" if w == me else "Round lost"
+    w = snap["match_winner"]
+    if w is None:
+        banner = "**Match drawn**"
+    elif spectating:
+        banner = f"🏆 Match to **{short_name(names[w])}**"
+    else:
+        banner = "🏆 **Match won!**" if w == me else "**Match lost**"
+    return banner + " — press Rematch"
+
+
+def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = ()) -> str:
+    """The HUD for the player in seat ``me``; ``takeover``: they hold T while a bot drives
+    their seat; ``extra``: lines another panel adds (the blind session's)."""
+    other = 1 - me
+    names = [s["name"] for s in snap["seats"]]
+    wins = snap["round_wins"]
+    spectating = bool(snap["spectating"])  # a bot drives my seat, so "you" would be wrong
+    mine, theirs = (short_name(names[me]), short_name(names[other])) if spectating else ("you", "them")
+    clock = snap["time_left"]
+    head = _banner(snap, me, names, spectating)
+    if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
+        head += " · ● REC" if snap["rec_this_round"] else " · ○ REC from the next round"
+    if snap["assist"]:
+        head += " · ✋ TAKEOVER" if takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
+    if snap.get("branched"):
+        head += " · ⑂ from replay (not tallied)"
+    me_line = (f"**{mine}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
+               else f"**You** ({names[me]}): {status_text(snap['status'][me])}")
+    lines = [
+        head,
+        f"Round **{snap['round']}** of {snap['best_of']} · rounds won: {mine} {wins[me]}, {theirs} {wins[other]}"
+        f" · clock {int(clock // 60)}:{clock % 60:04.1f}",
+        # each arena's score is already in its status (health, goals, edge distance)
+        me_line,
+        f"**{short_name(names[other])}**: {status_text(snap['status'][other])}",
+    ]
+    if snap["pending_opponent"]:
+        lines.append(f"_next round: {short_name(snap['pending_opponent'])}, in a new match_")
+    lines += list(extra)
+    return "  \n".join(lines)
