@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import pkgutil
+import re
 import sys
 import traceback
 import warnings
@@ -27,8 +29,21 @@ error; `playground eval --sprt` also uses 1 for "H0 accepted" and 2 for "inconcl
 INTERNAL_ERROR = 70
 
 
+class Parser(argparse.ArgumentParser):
+    """Usage errors in two lines (what is wrong, where the help is), not the whole usage block:
+    ``playground train``'s usage alone runs to forty lines and buries the one that matters."""
+
+    def error(self, message: str):
+        choices = re.match(r"argument \S+: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if choices:  # a mistyped command: suggest the nearest
+            names = [c.strip(" '") for c in choices.group(2).split(",")]
+            near = difflib.get_close_matches(choices.group(1), names, n=1)
+            message += f"; did you mean {near[0]!r}?" if near else ""
+        self.exit(2, f"{self.prog}: error: {message}\n  (`{self.prog} --help` lists every option)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="playground", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")

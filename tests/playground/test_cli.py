@@ -58,6 +58,20 @@ def test_user_errors_are_one_line(argv, needle, capsys):
     assert needle in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("argv,needle,help_", [
+    (["train", "tank", "dqn", "--steps", "many"], "argument --steps", "playground train --help"),
+    (["trian"], "did you mean 'train'?", "playground --help"),
+    (["demos", "lst"], "did you mean 'list'?", "playground demos --help"),
+])
+def test_usage_errors_are_short_and_point_to_the_help(argv, needle, help_, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and f"`{help_}`" in err, err
+    assert "usage:" not in err and len(err.splitlines()) == 2, err  # train's whole usage would bury the line
+
+
 def test_bad_flag_names_valid_choices():
     proc = subprocess.run(
         [sys.executable, "-m", "playground", "match", "--arena", "chess"], capture_output=True, text=True
