@@ -428,18 +428,27 @@ class Tournament:
         return stats.bradley_terry(points, games, prior_sd_elo)
 
     def elo_bootstrap(self, samples: int = 200, seed: int = 0, prior_sd_elo: float = 500.0) -> list[tuple[float, float]]:
-        """95 % percentile intervals of the Bradley-Terry Elo, resampling game pairs within each matchup."""
+        """95 % percentile intervals of the Bradley-Terry Elo, resampling game pairs within each matchup.
+
+        Each matchup's pool also holds one even pseudo pair (1 point of 2): where every pair came
+        out alike (a bot that sweeps random), plain resampling gives the same table every time and
+        the interval shrinks to a point, as if 20 pairs had settled the gap exactly. The pseudo
+        pair pulls resamples toward even, so each interval is stretched to hold the estimate.
+        """
         import numpy as np
 
         rng = np.random.default_rng(seed)
-        observed = {key: np.asarray(pair_scores(rs)) for key, rs in self.results.items()}
+        pools = {key: np.asarray([*pair_scores(rs), 1.0]) for key, rs in self.results.items()}
         draws = []
         for _ in range(samples):
-            sample = {key: ps[rng.integers(0, len(ps), len(ps))] for key, ps in observed.items()}
+            # as many pairs as were played, drawn from the played ones and the pseudo pair
+            sample = {key: ps[rng.integers(0, len(ps), len(ps) - 1)] for key, ps in pools.items()}
             points, games = self.points_and_games(sample)
             draws.append(stats.bradley_terry(points, games, prior_sd_elo))
         arr = np.asarray(draws)
-        return [(float(np.percentile(arr[:, i], 2.5)), float(np.percentile(arr[:, i], 97.5))) for i in range(len(self.specs))]
+        elo = self.elo(prior_sd_elo)
+        return [(min(float(np.percentile(arr[:, i], 2.5)), elo[i]), max(float(np.percentile(arr[:, i], 97.5)), elo[i]))
+                for i in range(len(self.specs))]
 
     def openskill(self) -> list[dict]:
         """Plackett-Luce (openskill) mu, sigma and ordinal (mu - 3 sigma) per spec.

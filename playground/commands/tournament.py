@@ -144,7 +144,8 @@ def build_report(t: Tournament, *, bootstrap: int = 200, seed: int = 0) -> dict:
         # crosstable[r][c]: the r-th ranked spec's result against the c-th (None on the diagonal)
         "crosstable": [[cross[i][j] for j in order] for i in order],
         "elo_method": f"Bradley-Terry MAP, draws as half wins, Gaussian prior sd {PRIOR_SD_ELO:g} Elo, mean 0; "
-                      f"95% intervals from {bootstrap} bootstrap resamples of game pairs",
+                      f"95% intervals from {bootstrap} bootstrap resamples of game pairs "
+                      "(each pairing's pool holds one even pseudo pair, so a sweep keeps some doubt)",
         "wall_seconds": t.wall_seconds,
         "games_per_second": games_per_second(games, t.wall_seconds),
     }

@@ -184,6 +184,16 @@ def test_tournament_same_seeds_same_table_with_two_workers():
     assert one.results == two.results
 
 
+def test_a_sweep_still_gets_an_elo_interval_that_holds_its_estimate():
+    """Every pair alike (the sumo bot sweeps random): resampling the pairs alone would give a
+    zero-width interval; the even pseudo pair keeps some doubt about the size of the gap."""
+    t = run_tournament("sumo", ["random", "static/bots/sumo_ppo.safetensors"], pairs=5, seed=0)
+    assert set(pair_scores(t.results[(0, 1)])) == {0.0}, "the premise: the bot wins every game"
+    elo = t.elo(500.0)
+    for (low, high), e in zip(t.elo_bootstrap(200, seed=0, prior_sd_elo=500.0), elo):
+        assert high - low > 50.0 and low - 1e-6 <= e <= high + 1e-6, (low, e, high)
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
