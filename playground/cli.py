@@ -24,7 +24,7 @@ record demonstrations, train bots, and evaluate them head to head.
 Run with no subcommand to start the web UI (same as `playground serve`).
 
 Exit codes: 0 success, 2 a usage error (the message says what to fix), 70 an internal
-error; `playground eval --sprt` also uses 1 for "H0 accepted" and 2 for "inconclusive"."""
+error; `playground eval --sprt` also uses 1 for "H0 accepted" and 3 for "inconclusive"."""
 
 INTERNAL_ERROR = 70
 

@@ -15,7 +15,7 @@ from playground.evaluate import BACKENDS, BackendUnavailable, EvalRun, SprtSpec,
 from playground import argtypes
 
 MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
-SPRT_EXIT = {"H1": 0, "H0": 1, "inconclusive": 2}
+SPRT_EXIT = {"H1": 0, "H0": 1, "inconclusive": 3}  # 2 stays the usage error
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "SEED+i) and report A's score with a Wilson 95% interval, the Elo difference with "
             "its 95% margin, LOS, pentanomial pair counts and, with --sprt, a sequential test "
             "that stops as soon as it is decided. Exit status with --sprt: 0 H1 accepted "
-            "(A is at least ELO1 stronger), 1 H0 accepted, 2 inconclusive after --games. "
+            "(A is at least ELO1 stronger), 1 H0 accepted, 3 inconclusive after --games. "
             "Results are recorded in the store (--db)."
         ),
     )

@@ -73,7 +73,7 @@ def test_sprt_exit_codes(capsys):
     code, o = _eval(capsys, "tank", "random", "heuristic:5", "--games", "100", "--sprt", "0,100", "--no-db")
     assert (code, o["sprt"]["verdict"]) == (1, "H0") and o["stopped_early"]
     code, o = _eval(capsys, "tank", "heuristic:5", "random", "--games", "2", "--sprt", "0,100", "--no-db")
-    assert (code, o["sprt"]["verdict"]) == (2, "inconclusive")
+    assert (code, o["sprt"]["verdict"]) == (3, "inconclusive")
     assert o["sprt"]["lower"] == pytest.approx(-2.944, abs=1e-3)
 
 
