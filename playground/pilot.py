@@ -245,6 +245,7 @@ class PilotInput:
         self.samples: list[LatencySample] = []  # applied key events (bounded)
         self.connected = False
         self.events_received = 0
+        self.presses = 0  # key downs, touches and stick moves: a tap shorter than a tick still counts
         self.last_event_at = 0.0
         self.on_press: Callable[[str], None] | None = None  # UI keys (e.g. discard) pressed, called off the lock
 
@@ -291,6 +292,7 @@ class PilotInput:
                     return False
                 self.held.discard(code)
             if code in self.keymap.by_code:
+                self.presses += down
                 self._recompute()
                 if ts_ms is not None and len(self._pending) < 256:
                     ts = float(ts_ms) / 1000.0
@@ -308,6 +310,7 @@ class PilotInput:
     def gamepad(self, axes: list[float] | None, buttons: list[float] | None) -> None:
         with self._lock:
             self._pad = None if axes is None else self.keymap.pad_controls(list(axes), list(buttons or []))
+            self.presses += self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
             self._recompute()
 
     def touch(self, control: str, value: float, hold_seconds: float = 0.2) -> None:
@@ -317,6 +320,7 @@ class PilotInput:
             if control not in names:
                 return
             self._touch[names.index(control)] = (float(value), time.monotonic() + hold_seconds)
+            self.presses += 1
             self._recompute()
 
     def controls(self) -> np.ndarray:

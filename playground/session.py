@@ -156,6 +156,8 @@ class Session:
         # the first round waits for the person's first key, stick or touch: a tab left open while
         # its pilot reads the controls must not lose rounds that then count in the tallies
         self.waiting = bool(wait_for_pilot and pilot is not None)
+        self._presses_seen: dict[int, int] = {}  # id(PilotInput) -> its presses at the last look
+        self._pressed_since_last_look()  # keys before this session do not start it
         self._new_match()
 
     # ------------------------------------------------------------------ building blocks
@@ -628,6 +630,7 @@ class Session:
                 for seat in self.seats:  # input is read every tick, so its latency is one tick at most
                     if seat.kind == "pilot":
                         moved |= not np.array_equal(seat.pilot.controls(), neutral)
+                moved |= self._pressed_since_last_look()
             if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
                 return
             if self.waiting:
@@ -654,6 +657,17 @@ class Session:
                     else:
                         self._start_round()
             # "match_over": wait for rematch (or an opponent switch)
+
+    def _pressed_since_last_look(self) -> bool:
+        """A pilot pressed a key, touched or moved a stick since the last tick: a tap that
+        is down and up again within one tick holds nothing now, yet it is a first input."""
+        fresh = False
+        for seat in self.seats:
+            if seat.kind == "pilot":
+                p = seat.pilot
+                fresh |= p.presses > self._presses_seen.get(id(p), p.presses)
+                self._presses_seen[id(p)] = p.presses
+        return fresh
 
     def _drain(self) -> None:
         while True:

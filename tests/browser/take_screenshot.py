@@ -29,21 +29,24 @@ def main() -> int:
     from playwright.sync_api import sync_playwright
 
     db = Path(tempfile.mkdtemp()) / "shot.sqlite3"
-    server = ServerProc(db, "--arena", args.arena, "--opponent", args.opponent, "--round-seconds", "60", "--countdown", "0.5")
+    server = ServerProc(db, "--arena", args.arena, "--opponent", args.opponent, "--round-seconds", "60", "--countdown", "0.5",
+                        wait_for_input=True)  # the first round waits for the keys below, not the page load
     pw = sync_playwright().start()
     browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
     try:
         page, cid = open_tab(browser, server, timeout=60, size=(args.width, args.height))
+        page.keyboard.press("a")  # the first key starts the first round
         wait_for(lambda: server.tab(cid)["session"]["phase"] == "playing", 20, "the round to start")
         # drive a little so the shot shows a match in motion: move, turn the turret, fire
         for key, hold in (("a", 0.5), ("w", 0.5), ("q", 0.3)):
             page.keyboard.down(key)
             time.sleep(hold)
             page.keyboard.up(key)
-        # close notifications (viser's software-WebGL warning, round results)
-        page.evaluate("document.querySelectorAll('.mantine-Notification-closeButton').forEach(b => b.click())")
         page.keyboard.down("Space")  # bullets in flight while the frame is taken
         time.sleep(1.2)
+        # close notifications (viser's software-WebGL warning, round results)
+        page.evaluate("document.querySelectorAll('.mantine-Notification-closeButton').forEach(b => b.click())")
+        time.sleep(0.4)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(args.out))
         page.keyboard.up("Space")

@@ -595,6 +595,16 @@ def test_a_waiting_first_round_starts_on_the_pilots_first_input_only(store):
     assert store.tally("guest", "tank", "random").games == 1
 
 
+def test_a_tap_shorter_than_a_tick_starts_the_waiting_round():
+    s, pilot, _ = make(wait_for_pilot=True)
+    for _ in range(60):
+        s.tick()
+    pilot.key("KeyA", True)  # down and up again between two ticks: nothing is held at the next one
+    pilot.key("KeyA", False)
+    run_until(s, lambda: s.phase == "playing", limit=600)
+    assert not s.waiting
+
+
 def test_with_no_countdown_the_waiting_round_still_starts_on_the_first_key():
     s, pilot, _ = make(wait_for_pilot=True, countdown=0.0)
     for _ in range(120):
