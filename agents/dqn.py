@@ -393,6 +393,27 @@ def policy_from_network(net: QNetwork, meta: dict, out: Path) -> QPolicy:
     return QPolicy(Checkpoint(out, meta, net.numpy_tensors()), spec=f"dqn:{out}")
 
 
+def fit_to_budget(args: Args) -> tuple[Args, list[str]]:
+    """Shrink the warm-up phases to fit a small step budget, and say so.
+
+    With the defaults, a run of fewer than ``learning_starts`` steps (or ``demo_steps`` with
+    demonstrations) would end before its first gradient step and save an untrained net as its
+    "best checkpoint". A timed run's budget is unknown up front, so it is left alone.
+    """
+    if args.minutes is not None:
+        return args, []
+    notes, changes = [], {}
+    if args.demos and args.demo_steps > args.total_steps // 2:  # keep at least half for learning
+        changes["demo_steps"] = max(args.num_envs, args.total_steps // 4)
+        notes.append(f"demonstrations: {changes['demo_steps']:,} decisions (not {args.demo_steps:,})")
+    if args.learning_starts > args.total_steps // 2:
+        changes["learning_starts"] = args.total_steps // 5
+        notes.append(f"learning starts after {changes['learning_starts']:,} steps (not {args.learning_starts:,})")
+    if not changes:
+        return args, []
+    return dataclasses.replace(args, **changes), [f"a {args.total_steps:,}-step budget: " + ", ".join(notes)]
+
+
 def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     """Train, evaluate periodically, keep the best checkpoint at ``args.out``; Ctrl-C stops cleanly."""
     from torch.utils.tensorboard import SummaryWriter
@@ -400,6 +421,9 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
 
     if progress and log is print:
         log = tqdm.write  # log lines above the progress bar instead of through it
+    args, notes = fit_to_budget(args)
+    for note in notes:
+        log(note)
     torch.set_num_threads(1)
     random.seed(args.seed)
     np.random.seed(args.seed)

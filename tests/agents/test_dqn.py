@@ -161,6 +161,23 @@ def test_cli_tiny_training_run_plays_a_match(tmp_path, capsys, monkeypatch):
     assert main(["match", "--arena", "tank", "--p0", f"dqn:{out}", "--p1", "heuristic:1", "--games", "2", "--time-limit", "5"]) == 0
 
 
+def test_a_budget_below_the_warm_up_still_learns_and_says_how(tmp_path):
+    """Default learning_starts (5,000) and demo_steps (40,000) would leave a 3,000-step run
+    untrained; the phases shrink to fit, and the log line says so."""
+    out = tmp_path / "small.safetensors"
+    seen = []
+    args = make_args("dueling-dqn", out=str(out), log_dir=str(tmp_path / "tb"), demos="strafe",
+                     **{**TINY, "total_steps": 3000, "learning_starts": 5000, "eval_every": 10**9})
+    assert args.demo_steps == 40_000
+    train(args, progress=False, log=seen.append)
+    assert "a 3,000-step budget: demonstrations: 750 decisions (not 40,000), learning starts after 600 steps (not 5,000)" in seen
+    assert any(m.startswith("[demos @ 750 steps]") for m in seen), seen
+    torch.manual_seed(args.seed)
+    fresh = QNetwork(25, 8, args.hidden, args.dueling, args.deltas).numpy_tensors()
+    ckpt = load_checkpoint(out, "tank")
+    assert any(not np.allclose(fresh[k], ckpt.tensors[k]) for k in fresh), "no gradient step changed the weights"
+
+
 def test_strafe_demonstrator_beats_heuristic5_and_speaks_the_table():
     from agents.dqn import TankStrafePilot
     from agents.play import play_pair
