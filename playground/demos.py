@@ -45,6 +45,9 @@ from playground.recorder import (
 )
 
 
+REPAIR_HINT = "`playground demos repair {}` sets unreadable rounds aside and keeps the rest"
+
+
 class DatasetError(RuntimeError):
     """A dataset that cannot be used; the message starts with the file it is about."""
 
@@ -157,7 +160,8 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
             with h5py.File(h5, "r") as f:
                 groups = [k for k in f.keys() if k.startswith("episode_")]
                 if len(groups) < total:
-                    raise DatasetError(h5, f"holds {len(groups)} episodes but metadata.json counts {total}")
+                    raise DatasetError(h5, f"holds {len(groups)} episodes but metadata.json counts {total}; "
+                                           + REPAIR_HINT.format(dataset_id))
                 for i in range(total):
                     name = f"episode_{i}"
                     link = f.get(name, getlink=True)
@@ -166,7 +170,7 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                         g = f[name]
                         m = _decode_attrs(g.attrs)
                     except Exception as exc:
-                        raise DatasetError(where, f"{name} cannot be read ({exc})") from None
+                        raise DatasetError(where, f"{name} cannot be read ({exc}); {REPAIR_HINT.format(dataset_id)}") from None
                     for key in ("observations", "actions", "rewards"):
                         if key not in g:
                             raise DatasetError(where, f"{name} has no {key!r}")
@@ -174,7 +178,7 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
         except DatasetError:
             raise
         except Exception as exc:  # truncated or foreign file: h5py's reason is the useful part
-            raise DatasetError(h5, f"cannot read HDF5 ({exc})") from None
+            raise DatasetError(h5, f"cannot read HDF5 ({exc}); {REPAIR_HINT.format(dataset_id)}") from None
         try:
             from minari import MinariDataset
 

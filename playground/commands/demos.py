@@ -18,7 +18,7 @@ from playground import argtypes
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demos",
-        help="list, show, export, delete, replay or generate recorded demonstrations (Minari datasets)",
+        help="list, show, export, delete, repair, replay or generate recorded demonstrations (Minari datasets)",
         description=(
             "Demonstrations are Minari datasets (HDF5), one per arena and player, id "
             "playground/<arena>/<player>-v<N>, under the datasets root (default "
@@ -53,6 +53,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("dataset_id", metavar="ID")
     a.add_argument("--yes", action="store_true", help="do not ask for confirmation")
     a.set_defaults(func=run_delete)
+
+    a = add(
+        "repair",
+        "set unreadable rounds of a dataset aside (into data/broken/) and keep every readable one",
+        description=(
+            "Read every round's file of the dataset in full. Unreadable ones (a truncated copy, a "
+            "disk error) are moved, never deleted, to <dataset>/data/broken/ with their replay logs; "
+            "the readable ones are renumbered 0, 1, 2, ... in their recorded order, and the "
+            "dataset's links and counts are rewritten, so it loads again. A dataset that loads "
+            "fine is left as it is. Runs under the dataset's commit lock."
+        ),
+    )
+    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=run_repair)
 
     a = add(
         "replay",
@@ -207,6 +222,32 @@ def run_delete(args: argparse.Namespace) -> int:
     return 0
 
 
+@_guard
+def run_repair(args: argparse.Namespace) -> int:
+    from playground.dataset_repair import BROKEN, RepairError, repair
+    from playground.demos import resolve
+
+    dataset_id, data = resolve(args.dataset_id, args.root)
+    try:
+        r = repair(data.parent)
+    except RepairError as exc:
+        raise CliError(str(exc)) from None
+    if args.json:
+        print(json.dumps({"dataset_id": dataset_id, "changed": r.changed, "kept": r.kept, "steps": r.steps,
+                          "renumbered": r.renumbered, "moved": [{"file": f, "reason": why} for f, why in r.moved]}))
+        return 0
+    if not r.changed:
+        print(f"{dataset_id}: all {r.kept} rounds read back whole; nothing to repair")
+        return 0
+    for name, why in r.moved:
+        print(f"  moved aside: {name} ({why})")
+    print(f"{dataset_id}: kept {r.kept} rounds ({r.steps:,} decisions)"
+          + (f", renumbered {r.renumbered}" if r.renumbered else "")
+          + (f"; {len(r.moved)} unreadable moved to {data / BROKEN}" if r.moved else "")
+          + "; links and counts rewritten")
+    return 0
+
+
 def _episodes(arg: str | None, n: int, allow_all: bool) -> list[int]:
     if n == 0:
         raise CliError("the dataset holds no episodes")
@@ -296,7 +337,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 @_guard
 def run_generate(args: argparse.Namespace) -> int:
-    from playground.demos import generate
+    from playground.demos import DatasetError, generate, summary
 
     if not args.minutes > 0:
         raise CliError(f"--minutes must be positive, got {args.minutes}")
@@ -310,6 +351,10 @@ def run_generate(args: argparse.Namespace) -> int:
         dart=args.dart, seed=args.seed, time_limit=args.time_limit,
         progress=False if args.json else None,
     )
+    try:  # the new rounds are safe in their own files, but an older damaged one blocks loading
+        summary(r.dataset_id, args.root)
+    except DatasetError as exc:
+        print(f"playground demos generate: warning: the dataset does not load: {exc}", file=sys.stderr)
     if args.json:
         print(json.dumps({k: str(v) if k == "path" else v for k, v in r.__dict__.items()}))
         return 0

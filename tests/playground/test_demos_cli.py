@@ -269,6 +269,61 @@ def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
     assert exc.value.path == ep
 
 
+def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/tank/tess-v0"
+    data = root / did / "data"
+    before = load_demonstrations([did], "tank", root=root)
+    ep = data / "episodes/episode_000001.hdf5"
+    ep.write_bytes(ep.read_bytes()[:3000])
+    assert main(["demos", "show", did, "--root", str(root)]) == 2
+    assert f"`playground demos repair {did}`" in capsys.readouterr().err  # the error says the way out
+    r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert r["changed"] and r["kept"] == len(before) - 1 and r["renumbered"] == len(before) - 2
+    assert [m["file"] for m in r["moved"]] == ["episode_000001.hdf5"] and "truncated" in r["moved"][0]["reason"]
+    assert (data / "broken/episode_000001.hdf5").stat().st_size == 3000  # moved, not deleted
+    assert (data / "broken/episode_000001.replay.npz").exists()
+    after = load_demonstrations([did], "tank", root=root)  # loads again, every other round intact and in order
+    kept = [before[0], *before[2:]]
+    assert len(after) == len(kept)
+    for a, b in zip(after, kept):
+        assert np.array_equal(a.actions, b.actions) and a.metadata["seed"] == b.metadata["seed"]
+    assert [d.episode_id for d in after] == list(range(len(after)))
+    assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0  # logs moved too
+    capsys.readouterr()
+    assert run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")["changed"] is False
+    # and the dataset takes new rounds after them
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--player", "Tess", "--root", str(root),
+                 "--json", "--time-limit", "4"]) == 0
+    capsys.readouterr()
+    assert len(load_demonstrations([did], "tank", root=root)) > len(after)
+
+
+def test_generate_into_a_dataset_with_a_damaged_round_records_and_warns(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    ep = root / "playground/tank/tess-v0/data/episodes/episode_000000.hdf5"
+    ep.write_bytes(ep.read_bytes()[:3000])
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.02", "--player", "Tess", "--root", str(root),
+                 "--json", "--time-limit", "2"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["rounds"] >= 1
+    assert "warning: the dataset does not load" in err and "demos repair playground/tank/tess-v0" in err
+
+
+def test_repair_rebuilds_lost_links_and_refuses_a_lost_metadata_file(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/sumo/sam-v0"
+    data = root / did / "data"
+    n = len(load_demonstrations([did], "sumo", root=root))
+    (data / "main_data.hdf5").write_bytes(b"not hdf5")
+    assert main(["demos", "repair", did, "--root", str(root)]) == 0
+    assert f"kept {n} rounds" in capsys.readouterr().out
+    assert len(load_demonstrations([did], "sumo", root=root)) == n
+    (data / "metadata.json").write_text("{")
+    assert main(["demos", "repair", did, "--root", str(root)]) == 2
+    assert "restore it from a copy" in capsys.readouterr().err
+
+
 def test_delete_refuses_anything_but_a_dataset_folder_inside_the_root(seeded_root, tmp_path, capsys):
     root = fresh(seeded_root, tmp_path)
     outside = tmp_path / "x"
