@@ -122,8 +122,9 @@ def read_log(path: Path | str) -> ReplayLog:
     (``MissingLogError``) or bad."""
     path = Path(path)
     if not path.exists():
-        raise MissingLogError(path, "no replay log: this round was recorded before replays existed "
-                                "(or by a recorder that did not log controls), so it cannot be replayed")
+        raise MissingLogError(path, "missing: the round was recorded before replays existed (or by a "
+                                "recorder that did not log controls), or its log was moved or deleted; "
+                                "it cannot be replayed")
     try:
         with np.load(path, allow_pickle=False) as z:
             missing = sorted((set(_SCALARS) | {"controls"}) - set(z.files))
@@ -436,7 +437,8 @@ class CheckReport:
     rows: int  # observation rows compared
     first_mismatch: int | None  # observation row, or None
     steps: int
-    winner: int | None  # re-simulated
+    seat: int  # the recorded player's seat
+    winner: int | None  # re-simulated, a seat
     recorded_winner: int | None
     score: tuple[float, float]  # re-simulated, the recorded seat's view (own, rival)
     recorded_score: tuple[float, float]
@@ -489,7 +491,7 @@ def check(rnd: RecordedRound) -> CheckReport:
     rec_sc = tuple(float(x) for x in m.get("score", (math.nan, math.nan)))
     if not all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(sc, rec_sc)):
         problems.append(f"re-simulated score {sc}, recorded {rec_sc}")
-    return CheckReport(rnd.label, not problems, rows, mismatch, rep.steps, a.winner, rec_winner, sc, rec_sc,
+    return CheckReport(rnd.label, not problems, rows, mismatch, rep.steps, seat, a.winner, rec_winner, sc, rec_sc,
                        tuple(problems), wall)
 
 

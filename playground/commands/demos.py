@@ -313,8 +313,8 @@ def _replay(args: argparse.Namespace) -> int:
             rows.append({"episode": ep, "label": f"{s.dataset_id} episode {ep}", "ok": False, "status": "broken log",
                          "error": str(exc)})
     checked = [r for r in rows if r["ok"] is not None]
-    if len(rows) == 1 and rows[0]["status"] != "match" and rows[0]["status"] != "differs":
-        raise CliError(rows[0]["error"])  # the one round asked for cannot be checked
+    if len(rows) == 1 and rows[0]["status"] == "no replay log":
+        raise CliError(rows[0]["error"])  # the one round asked for cannot be checked (a broken log is a 1)
     if not checked:
         raise CliError(f"none of the {len(rows)} rounds of {s.dataset_id} has a replay log")
     bad = [r for r in checked if not r["ok"]]
@@ -326,8 +326,10 @@ def _replay(args: argparse.Namespace) -> int:
                 print(f"{r['label']}: {r['status']}: {r['error']}")
                 continue
             verdict = "matches the recording" if r["ok"] else "DIFFERS: " + "; ".join(r["problems"])
-            print(f"{r['label']}: {r['steps']} physics steps, {r['rows']} observation rows, winner {r['winner']}, "
-                  f"score {r['score'][0]:g}-{r['score'][1]:g}: {verdict}  ({r['steps'] / max(r['seconds'], 1e-9):,.0f} steps/s)")
+            # the score is kept from the recorded player's side, so say the result from there too
+            result = "drew" if r["winner"] is None else ("won" if r["winner"] == r["seat"] else "lost")
+            print(f"{r['label']}: {r['steps']} physics steps, {r['rows']} observation rows, the player (seat {r['seat']}) "
+                  f"{result} {r['score'][0]:g}-{r['score'][1]:g}: {verdict}  ({r['steps'] / max(r['seconds'], 1e-9):,.0f} steps/s)")
         if len(rows) > 1:
             skipped = len(rows) - len(checked)
             print(f"{len(checked) - len(bad)} of {len(checked)} rounds match"

@@ -305,6 +305,7 @@ def test_cli_check_all_reports_rounds_without_a_log_and_checks_the_rest(tmp_path
     code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
     assert code == 0, out
     assert "episode 0: no replay log" in out and out.count("matches the recording") == g.rounds - 1
+    assert "the player (seat 1) " in out and "the player (seat 0) " in out  # seats alternate; results from their side
     assert f"{g.rounds - 1} of {g.rounds - 1} rounds match; 1 without a replay log not checked" in out
     code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all", "--json")
     d = json.loads(out)
@@ -313,6 +314,10 @@ def test_cli_check_all_reports_rounds_without_a_log_and_checks_the_rest(tmp_path
     log_path_for(data, 1).write_bytes(b"garbage")
     code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "all")
     assert code == 1 and "episode 1: broken log" in out and out.count("matches the recording") == g.rounds - 2
+    code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "1")  # alone: the same exit 1
+    assert code == 1 and "episode 1: broken log" in out
+    code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "0")  # no log: nothing checked
+    assert code == 2 and err.count("no replay log") <= 1 and "moved or deleted" in err
     # nothing checkable at all: exit 2
     for i in range(2, g.rounds):
         log_path_for(data, i).unlink()
