@@ -339,6 +339,7 @@ class EvalRun:
     results: list[GameResult]
     stopped_early: bool
     wall_seconds: float
+    interrupted: bool = False  # Ctrl-C: ``results`` are the whole pairs played before it
 
 
 def evaluate(
@@ -374,10 +375,14 @@ def evaluate(
         return stopped
 
     start = time.perf_counter()
-    run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit), on_chunk, workers=workers, backend=backend)
+    interrupted = False
+    try:
+        run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit), on_chunk, workers=workers, backend=backend)
+    except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
+        interrupted = True
     wall = time.perf_counter() - start
     summary = summarize(results, arena=arena, a=a_spec, b=b_spec, sprt=sprt)
-    return EvalRun(summary, results, stopped, wall)
+    return EvalRun(summary, results, stopped, wall, interrupted)
 
 
 # ---------------------------------------------------------------- round robin
@@ -390,6 +395,7 @@ class Tournament:
     matchups: list[tuple[int, int]]  # (i, j), i < j: spec i is side A
     results: dict[tuple[int, int], list[GameResult]]  # pairs in seed order, from A's view
     wall_seconds: float = 0.0
+    interrupted: bool = False  # Ctrl-C: later matchups hold fewer games, or none
 
     def points_and_games(self, pair_sample: dict[tuple[int, int], Sequence[float]] | None = None):
         """Matrices points[i][j] (what i scored against j) and games[i][j]."""
@@ -504,8 +510,12 @@ def run_tournament(
         return False
 
     start = time.perf_counter()
-    run_chunks(chunks, on_chunk, workers=workers, backend=backend)
-    return Tournament(arena, specs, matchups, results, time.perf_counter() - start)
+    interrupted = False
+    try:
+        run_chunks(chunks, on_chunk, workers=workers, backend=backend)
+    except KeyboardInterrupt:  # keep the games played; the caller decides what a partial table is worth
+        interrupted = True
+    return Tournament(arena, specs, matchups, results, time.perf_counter() - start, interrupted)
 
 
 def format_seconds(s: float) -> str:

@@ -154,18 +154,26 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         backend=args.backend,
         stopped_early=run_.stopped_early,
+        interrupted=run_.interrupted,
         wall_seconds=run_.wall_seconds,
         games_per_second=games_per_second(out["games"], run_.wall_seconds),
         db=None,
         match_id=None,
     )
-    if store is not None:
+    if store is not None and run_.results:
         try:
             match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
             store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval")
             out.update(db=str(store.path), match_id=match_id)
         finally:
             store.close()
+    if store is not None and not run_.results:
+        store.close()
+    if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C
+        if not run_.results:
+            raise KeyboardInterrupt
+        print(json.dumps(out) if args.json else format_report(out, run_))
+        return 130
     style = style_report(args, reference) if args.style else None
     if style is not None:
         out["style"] = {"datasets": list(args.style), **style.as_dict()}
@@ -188,7 +196,8 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
     lines = [
         f"{o['arena']}: {o['a']} (A) vs {o['b']} (B), {o['games']} games = {o['pairs']} pairs on seeds "
         f"{o['seeds'][0]}..{o['seeds'][1]}, sides swapped"
-        + (" (SPRT stopped early)" if o["stopped_early"] else ""),
+        + (" (SPRT stopped early)" if o["stopped_early"] else "")
+        + (" (interrupted: the pairs played before Ctrl-C)" if o.get("interrupted") else ""),
         f"  W / D / L    {_wdl(o)}  (A's view)",
         f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",

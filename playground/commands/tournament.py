@@ -80,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else Path(f"tournament-{args.arena}-{dt.datetime.now():%Y%m%d-%H%M%S}")
     if (out_dir / "results.json").exists() and not args.force:  # before the games: nothing is lost either way
         raise CliError(f"{out_dir} already holds a tournament report; pick another --out or pass --force to replace it")
+    created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -91,17 +92,27 @@ def run(args: argparse.Namespace) -> int:
     with progress_bar(2 * pairs * n_matchups, not args.json, f"{args.arena} round robin") as bar:
         t = run_tournament(args.arena, specs, pairs=pairs, seed=args.seed, workers=args.workers,
                            backend=args.backend, time_limit=args.time_limit, progress=bar.update)
-    report = build_report(t, bootstrap=args.bootstrap, seed=args.seed)
-    report.update(seeds=[args.seed, args.seed + pairs - 1], workers=args.workers, out=str(out_dir), db=None)
-    if store is not None:
+    if store is not None:  # the games first: a Ctrl-C must not lose those played
         try:
             for (i, j), rs in t.results.items():
+                if not rs:
+                    continue
                 mid = store.new_match(arena=args.arena, a=specs[i], b=specs[j], source="tournament")
                 store.record_games(arena=args.arena, a_spec=specs[i], b_spec=specs[j], results=rs,
                                    match_id=mid, source="tournament")
-            report["db"] = str(store.path)
         finally:
             store.close()
+    if t.interrupted:
+        played = sum(len(rs) for rs in t.results.values())
+        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        kept = f"; they are recorded in {store.path}" if store is not None and played else ""
+        print(f"playground tournament: interrupted after {played} of {2 * pairs * n_matchups} games{kept}. "
+              "No report: the pairings played unequal numbers of games, so the table would mislead.", file=sys.stderr)
+        return 130
+    report = build_report(t, bootstrap=args.bootstrap, seed=args.seed)
+    report.update(seeds=[args.seed, args.seed + pairs - 1], workers=args.workers, out=str(out_dir),
+                  db=None if store is None else str(store.path))
     write_report(report, out_dir)
     if args.json:
         print(json.dumps(report))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -254,3 +255,53 @@ def test_a_bad_style_dataset_is_refused_before_any_game(tmp_path, capsys):
     if db.exists():  # nothing played, so nothing recorded
         with Store(db) as store:
             assert store.games(arena="tank") == []
+
+
+def _interrupt_after_some_games(argv: list[str], tmp_path) -> tuple[int, str, str]:
+    """Run ``playground ARGV`` in its own process group, Ctrl-C it once its progress bar shows
+    games played, and return (exit code, stdout, stderr)."""
+    import os
+    import re
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "playground", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True, cwd=tmp_path)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not re.search(r"\b([1-9]\d*)/\d+ \[", "".join(err)):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, pool workers too
+    out = proc.stdout.read()
+    code = proc.wait(30)
+    reader.join(5)
+    return code, out, "".join(err)
+
+
+def test_ctrl_c_in_eval_reports_and_records_the_pairs_played(tmp_path):
+    db = tmp_path / "e.sqlite3"
+    code, out, err = _interrupt_after_some_games(
+        ["eval", "tank", "random", "heuristic:1", "--games", "200000", "--time-limit", "3", "--db", str(db)], tmp_path)
+    assert code == 130, err
+    games, pairs = map(int, re.search(r"(\d+) games = (\d+) pairs", out).groups())
+    assert "(interrupted: the pairs played before Ctrl-C)" in out
+    assert 0 < games < 200000 and games == 2 * pairs
+    with Store(db) as store:
+        assert len(store.games(source="eval")) == games
+
+
+def test_ctrl_c_in_a_tournament_records_the_games_and_writes_no_report(tmp_path):
+    db, out_dir = tmp_path / "t.sqlite3", tmp_path / "report"
+    code, _, err = _interrupt_after_some_games(
+        ["tournament", "tank", "random", "heuristic:1", "heuristic:2", "--games", "200000", "--time-limit", "3",
+         "--db", str(db), "--out", str(out_dir)], tmp_path)
+    assert code == 130, err
+    played = int(re.search(r"interrupted after (\d+) of 600000 games; they are recorded in", err).group(1))
+    assert played > 0 and not out_dir.exists()  # no half report, no empty folder left behind
+    with Store(db) as store:
+        assert len(store.games(source="tournament")) == played
