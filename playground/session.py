@@ -229,7 +229,10 @@ class Session:
 
         def apply() -> None:
             self._drop_blind()
-            if at_once or self.phase == "match_over":
+            # nothing of this match played yet (a fresh tab waiting for its first key, or round
+            # 1's countdown): switching now costs nothing, and queueing would play round 1 first
+            untouched = self.waiting or (self.phase == "countdown" and not self.round_results)
+            if at_once or untouched or self.phase == "match_over":
                 self._abandon_round()
                 self.seats[1] = Seat("bot", policy.spec, policy=policy)
                 self.pending_opponent = None
@@ -375,14 +378,18 @@ class Session:
             self._drop_blind()
             self.arena_name = name
             self.arena = self._new_arena(name)
+            # a queued switch was promised for the next round, and the new arena's match is it
+            queued = self.pending_opponent[0] if self.pending_opponent is not None else None
             self.pending_opponent = None
             seat1 = self.seats[1]
             if seat1.kind == "bot":
-                try:
-                    self.seats[1] = self._bot_seat(seat1.name, name)
-                except Exception as exc:
-                    self._emit("error", message=f"{seat1.name} cannot play {name} ({exc}); using heuristic:3")
-                    self.seats[1] = self._bot_seat("heuristic:3", name)
+                for spec in dict.fromkeys(s for s in (queued, seat1.name, "heuristic:3") if s is not None):
+                    try:
+                        self.seats[1] = self._bot_seat(spec, name)
+                        break
+                    except Exception as exc:
+                        fallback = "the current opponent" if spec == queued and spec != seat1.name else "heuristic:3"
+                        self._emit("error", message=f"{spec} cannot play {name} ({exc}); using {fallback}")
             seat0 = self.seats[0]
             if seat0.assisted:
                 try:

@@ -211,6 +211,7 @@ def test_two_tabs_play_independent_matches(browser, server):
 def test_switching_opponent_takes_effect(tab, server):
     page, cid = tab
     assert server.tab(cid)["session"]["opponent"] == "random"
+    _playing(server, cid, 2.0)  # in round 1's countdown nothing is played yet, and a pick takes the seat at once
     choose(page, "Opponent", "heuristic:5")
     # queued, or already applied when the round ended meanwhile (a busy machine is slow to look)
     wait_for(lambda: "heuristic:5" in (lambda x: (x["pending_opponent"], x["opponent"]))(server.tab(cid)["session"]), 15, "the switch to be queued")

@@ -125,6 +125,7 @@ def test_bot_decides_every_second_tick():
 
 def test_opponent_switch_applies_next_round_and_says_so(store):
     s, _, rec = make(store=store, best_of=9)
+    run_until(s, lambda: s.phase == "playing")  # round 1 under way: the switch waits for the next
     assert s.set_opponent("heuristic:2") is None
     s.tick()
     assert s.opponent == "random" and s.pending_opponent[0] == "heuristic:2"
@@ -138,6 +139,7 @@ def test_opponent_switch_applies_next_round_and_says_so(store):
 
 def test_picking_back_the_playing_bot_calls_off_a_queued_switch(store):
     s, _, rec = make(store=store, best_of=9)
+    run_until(s, lambda: s.phase == "playing")
     s.set_opponent("heuristic:2")
     s.set_opponent("random")  # changed my mind before the loop looked: random plays on
     s.tick()
@@ -145,6 +147,43 @@ def test_picking_back_the_playing_bot_calls_off_a_queued_switch(store):
     assert ("opponent", {"spec": "random", "when": "kept"}) in rec.events
     run_until(s, lambda: s.round_index >= 2)
     assert s.opponent == "random"
+
+
+def test_an_opponent_picked_before_anything_is_played_takes_the_seat_at_once(store):
+    """A fresh tab waits for its first key; a bot picked meanwhile must play round 1, not round 2."""
+    s, pilot, rec = make(store=store, wait_for_pilot=True)
+    s.tick()
+    s.set_opponent("heuristic:2")
+    s.tick()
+    assert s.opponent == "heuristic:2" and s.pending_opponent is None and s.waiting
+    assert ("opponent", {"spec": "heuristic:2", "when": "now"}) in rec.events
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.round_index == 2)
+    assert store.tally("guest", "tank", "heuristic:2").games == 1 and store.tally("guest", "tank", "random").games == 0
+
+
+def test_a_queued_switch_survives_an_arena_change(store):
+    s, _, rec = make(store=store, best_of=9)
+    run_until(s, lambda: s.phase == "playing")
+    s.set_opponent("heuristic:1")
+    s.tick()
+    assert s.pending_opponent[0] == "heuristic:1"
+    s.set_arena("soccer")  # the new arena's match is the "next round" the switch was promised for
+    s.tick()
+    assert s.arena_name == "soccer" and s.opponent == "heuristic:1" and s.pending_opponent is None
+
+
+def test_a_queued_bot_that_cannot_play_the_new_arena_leaves_the_current_one_and_says_so(store):
+    s, _, rec = make(store=store, best_of=9, opponent="heuristic:1")
+    run_until(s, lambda: s.phase == "playing")
+    s.set_opponent("static/bots/tank_dqn.safetensors")
+    s.tick()
+    assert s.pending_opponent is not None
+    s.set_arena("sumo")
+    s.tick()
+    assert s.arena_name == "sumo" and s.opponent == "heuristic:1" and s.pending_opponent is None
+    errors = [d["message"] for k, d in rec.events if k == "error"]
+    assert any("tank_dqn.safetensors cannot play sumo" in m and "using the current opponent" in m for m in errors), errors
 
 
 def test_opponent_switch_at_once_abandons_the_round(store):
