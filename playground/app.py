@@ -280,7 +280,7 @@ class TabUI:
             self.opp_box = gui.add_dropdown("Opponent", labels, initial_value=opp_label)
             self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent starts a new match at the next round")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
-            self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos) from the next round")
+            self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos): from this round if it has not started, else the next")
             row = gui.add_button_group("Round", ("Pause", "Rematch"))
         with gui.add_folder("Demonstrations"):
             self.demos_md = gui.add_markdown("_recording off_")
@@ -783,6 +783,7 @@ class TabUI:
         elif kind == "arena" and session is self.session and self.host is None:
             name = data["name"]
             self._apply_keymap(name)
+            self.replay.arena_changed(name)
             labels = self._opponent_labels(name)
             self.opp_box.options = labels
             self.spec_box.options = labels
@@ -813,8 +814,9 @@ class TabUI:
                 self.notify("You drive", "Your keys drive your seat again.", "blue")
         elif kind == "recording":
             self._demos_key = None  # the panel refreshes on the next HUD tick
+            when = "from this round" if data.get("this_round") else "from the next round"
             self.notify("Recording" if data["on"] else "Recording off",
-                        "Your rounds are saved as demonstrations from the next round." if data["on"] else "Rounds are no longer saved.", "blue")
+                        f"Your rounds are saved as demonstrations {when}." if data["on"] else "Rounds are no longer saved.", "blue")
         elif kind == "spectate":
             self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot seat 0 again.", "blue")
 

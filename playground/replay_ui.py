@@ -258,6 +258,21 @@ class ReplayPanel:
             return
         if self._hide():
             self.tab.session.set_paused(self._paused_before)
+        elif self.tab.session.branched:  # played on from a replay: back to ordinary, tallied rounds
+            self.tab.session.rematch()
+            self.tab.notify("Back to your match", "A new match starts, tallied as usual.", "green")
+        else:
+            self.tab.notify("Already in your match", "No replay is open and no round plays from one.", "gray")
+
+    def arena_changed(self, arena: str) -> None:
+        """The live match moved to ``arena``: a listing of another arena's rounds is stale (and
+        opening one would move the match back). A replay being shown keeps its own arena."""
+        if self.showing:
+            return
+        self._episodes = {}
+        self.dataset_box.options = [NONE]
+        self.round_box.options = [NONE]
+        self.info_md.content = f"_list the recorded rounds of {arena}, pick one and open it_"
 
     def hide(self) -> None:
         """Close the replay and leave the tab's own match alone (``TabUI.join`` pauses it)."""

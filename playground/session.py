@@ -255,8 +255,14 @@ class Session:
         self.submit(lambda: self._emit("error", message=message))
         return message
 
+    @property
+    def recording_this_round(self) -> bool:
+        """The round on screen is being recorded (recording switched on mid-round starts with the next)."""
+        return bool(self.recording and self._recorder is not None and self._recorder.recording)
+
     def set_recording(self, on: bool) -> None:
-        """Record my rounds as demonstrations (from the next round on)."""
+        """Record my rounds as demonstrations: from this round if it has not started yet
+        (its countdown, or waiting for my first key), else from the next one."""
 
         def apply() -> None:
             if self.recorder_factory is None:
@@ -267,7 +273,7 @@ class Session:
                 self._rec_abort()
             elif not was and self.phase == "countdown" and self.arena.step_count == 0:
                 self._rec_begin()  # this round has not started yet: it is the "next round"
-            self._emit("recording", on=self.recording)
+            self._emit("recording", on=self.recording, this_round=self.recording_this_round)
 
         self.submit(apply)
 
@@ -941,7 +947,7 @@ class Session:
                 "taking_over": bool(self.seats[0].assisted and self.seats[0].taking_over),
                 "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,
                 # this round is being recorded (recording switched on mid-round starts with the next one)
-                "rec_this_round": bool(self.recording and self._recorder is not None and self._recorder.recording),
+                "rec_this_round": self.recording_this_round,
                 "winner": a.winner,
                 "end_cause": a.end_cause,
                 "branched": self.branched,

@@ -129,6 +129,14 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         hud.wait_for(timeout=10_000)
         assert "REC" not in hud.text_content(), hud.text_content()
         assert s.tab(cid)["session"]["episodes_saved"] == target + 1  # the branch was not recorded
+        # "Back to my match" leaves the branch for ordinary, tallied rounds against my own opponent
+        page.get_by_role("button", name="Back to my match").click(no_wait_after=True)
+        wait_for(lambda: not (x := s.tab(cid)["session"])["branched"] and x["opponent"] == "random", 15, "my match back")
+        page.get_by_text("Back to your match").first.wait_for(timeout=10_000)
+        # another arena: the tank listing is stale, so it goes (opening it would move the match back)
+        choose(page, "Arena", "sumo")
+        wait_for(lambda: s.tab(cid)["session"]["arena"] == "sumo", 15, "the sumo arena")
+        wait_for(lambda: gui_input(page, "Replay round").input_value() == "(none)", 10, "the listing cleared")
         page.close()
     finally:
         s.stop()

@@ -680,11 +680,12 @@ def test_recording_switched_on_before_a_round_starts_records_that_round(tmp_path
     from playground.recorder import Recorder
 
     root = tmp_path / "datasets"
-    s, pilot, _ = make(best_of=3, wait_for_pilot=True,
-                       recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s, pilot, rec = make(best_of=3, wait_for_pilot=True,
+                         recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
     s.set_recording(True)  # the first round waits for my key: it has not started, so it is recorded
     s.tick()
     assert s.snapshot()["rec_this_round"]
+    assert ("recording", {"on": True, "this_round": True}) in rec.events  # the notice says so too
     first_seed = s.round_seed
     pilot.key("KeyW", True)
     run_until(s, lambda: s.round_index == 2)
@@ -697,4 +698,5 @@ def test_recording_switched_on_before_a_round_starts_records_that_round(tmp_path
     s.set_recording(True)  # mid-round: from the next round on, and the HUD's flag says not this one
     s.tick()
     assert s.recording and not s.snapshot()["rec_this_round"]
+    assert rec.events[-1] == ("recording", {"on": True, "this_round": False})
     assert first_seed != s.round_seed
