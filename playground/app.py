@@ -60,6 +60,10 @@ from playground.session import SPEEDS, Session, SessionRunner
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
 DEFAULT_OPPONENT = "heuristic:3"
+# a held on-screen button repeats at TOUCH_REPEAT_HZ and each repeat holds its control this
+# long: 0.12 s (about two repeats) drove in fits on a phone whose page stalls now and then
+TOUCH_REPEAT_HZ = 20.0
+TOUCH_HOLD_SECONDS = 0.25
 
 
 def available_arenas() -> list[str]:
@@ -281,7 +285,7 @@ class TabUI:
             self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent starts a new match at the next round")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos): from this round if it has not started, else the next")
-            row = gui.add_button_group("Round", ("Pause", "Rematch"))
+            row = self.round_row = gui.add_button_group("Round", ("Pause", "Rematch"))
         with gui.add_folder("Demonstrations"):
             self.demos_md = gui.add_markdown("_recording off_")
             self.tag_box = gui.add_text("Round tag", initial_value="", hint="Tag the round being recorded (Enter); between rounds, the next one")
@@ -384,7 +388,7 @@ class TabUI:
 
         @row.on_click
         def _(e) -> None:
-            if e.target.value == "Pause":
+            if e.target.value in ("Pause", "Resume"):
                 self.watching.toggle_paused()
             elif self.watching is not self.session or not self.blind_panel.refuses_rematch():
                 self.watching.rematch()
@@ -566,9 +570,9 @@ class TabUI:
                 btn = self.client.gui.add_button(label)
 
                 def hold(_e, control=control, value=value) -> None:
-                    self.pilot.touch(control, value, hold_seconds=0.12)
+                    self.pilot.touch(control, value, hold_seconds=TOUCH_HOLD_SECONDS)
 
-                btn.on_hold(hold, callback_hz=20.0)
+                btn.on_hold(hold, callback_hz=TOUCH_REPEAT_HZ)
                 self._touch_buttons.append(btn)
 
     # -------------------------------------------------------------- actions
@@ -823,6 +827,9 @@ class TabUI:
     def _update_hud(self, session: Session) -> None:
         snap = self.blind_panel.mask(session.snapshot(), self.seat)
         text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, self.seat))
+        pause_label = "Resume" if snap["paused"] else "Pause"
+        if self.round_row.options[0] != pause_label:
+            self.round_row.options = (pause_label, "Rematch")
         if text != self._last_hud:
             self._last_hud = text
             self.hud.content = text

@@ -39,7 +39,7 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if snap["waiting"]:
         return "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
     if snap["paused"]:
-        return "⏸ **PAUSED**"
+        return "⏸ **PAUSED** — press Resume"
     if phase == "countdown":
         return f"## {math.ceil(snap['countdown'])}…"
     if phase == "playing":

@@ -89,7 +89,7 @@ def test_leaderboard_ranks_tournament_bots_and_gives_my_chance(browser, tmp_path
         wait_for(lambda: (_panel(page) or [None, None])[1] == ("heuristic:5", chance5), 15, "the chance vs heuristic:5")
         assert chance5 < 50
         # rounds played in the page rate me too: I join the ladder and my chance follows the store
-        page.get_by_role("button", name="Pause").click(no_wait_after=True)
+        page.get_by_role("button", name="Resume").click(no_wait_after=True)  # the paused tab's Pause reads Resume
         wait_for(lambda: not server.tab(cid)["session"]["paused"], 10, "play to resume")
 
         def my_games():

@@ -368,6 +368,12 @@ def test_pause_and_rematch_buttons(tab, server):
     step = server.tab(cid)["session"]["step"]
     time.sleep(0.3)
     assert server.tab(cid)["session"]["step"] == step
+    page.get_by_text("PAUSED — press Resume").first.wait_for(timeout=10_000)
+    page.get_by_role("button", name="Resume").click(no_wait_after=True)  # the same button, relabelled
+    wait_for(lambda: not server.tab(cid)["session"]["paused"], 5, "play to resume")
+    page.get_by_role("button", name="Pause").wait_for(timeout=10_000)
+    page.get_by_role("button", name="Pause").click(no_wait_after=True)
+    wait_for(lambda: server.tab(cid)["session"]["paused"], 5, "the pause again")
     page.get_by_role("button", name="Rematch").click(no_wait_after=True)
     wait_for(lambda: not server.tab(cid)["session"]["paused"] and server.tab(cid)["session"]["round"] == 1, 5, "a rematch")
 
