@@ -64,6 +64,10 @@ DEFAULT_OPPONENT = "heuristic:3"
 # long: 0.12 s (about two repeats) drove in fits on a phone whose page stalls now and then
 TOUCH_REPEAT_HZ = 20.0
 TOUCH_HOLD_SECONDS = 0.25
+# localStorage keys: what a reload (or the next visit from this browser) keeps
+STORE_PLAYER = "arena-playground-player"
+STORE_ARENA = "arena-playground-arena"
+STORE_OPPONENT = "arena-playground-opponent"
 
 
 def available_arenas() -> list[str]:
@@ -93,8 +97,10 @@ class PlaygroundApp:
         demos_root=None,
         initial_replay: tuple[str, int] | None = None,
         wait_for_input: bool = True,
+        restore_choices: bool = False,
     ):
         self.server = server
+        self.restore_choices = restore_choices  # a tab reopens the arena and bot its browser last picked
         self.wait_for_input = wait_for_input  # a tab's first round starts on its pilot's first input
         self.initial_replay = initial_replay  # (data folder or dataset id, episode): `playground demos replay` opens tabs at it
         self.demos_root = demos_root  # None: the recorder's default datasets folder
@@ -235,14 +241,19 @@ class TabUI:
     def start(self) -> None:
         self.runner.start()
         self.panels.submit(self.refresh_tallies)
-        threading.Thread(target=self._restore_name, daemon=True).start()
+        threading.Thread(target=self._restore_choices, daemon=True).start()
         if self.app.initial_replay is not None:  # replay hook (playground.replay_ui)
             threading.Thread(target=self.replay.open_initial, args=self.app.initial_replay, daemon=True).start()
 
-    def _restore_name(self) -> None:
-        """The player name lives in the browser's localStorage, so a reload keeps it."""
+    def _restore_choices(self) -> None:
+        """The player name, and (unless the server named them) the arena and bot last picked,
+        live in the browser's localStorage, so a reload keeps them. The arena and bot are
+        restored only while nothing of the tab's first match has been played."""
+        storage = self.client.local_storage
         try:
-            name = self.client.local_storage.get_item("arena-playground-player", timeout=20.0)
+            name = storage.get_item(STORE_PLAYER, timeout=20.0)
+            arena = storage.get_item(STORE_ARENA, timeout=5.0) if self.app.restore_choices else None
+            opponent = storage.get_item(STORE_OPPONENT, timeout=5.0) if self.app.restore_choices else None
         except Exception:
             return
         name = (name or "").strip()[:40]
@@ -251,6 +262,23 @@ class TabUI:
             self.name_box.value = name
             self.session.set_player(name)
             self.panels.submit(self.refresh_tallies)
+        session = self.session
+        if self.closed or not session.untouched or self.host is not None or self.replay.showing:
+            return
+        if arena in ARENAS and arena != session.arena_name:
+            self.change_arena(arena)
+            deadline = time.monotonic() + 5.0  # the loop applies it within a tick
+            while session.arena_name != arena and time.monotonic() < deadline and not self.closed:
+                time.sleep(0.02)
+        if opponent and opponent != session.opponent and session.arena_name == (arena or session.arena_name):
+            if opponent in opponent_specs(session.arena_name):  # a bot deleted since is not an error to show
+                session.set_opponent(opponent)
+
+    def _remember(self, key: str, value: str) -> None:
+        try:
+            self.client.local_storage.set_item(key, value)
+        except Exception:  # a closed tab or an old browser: the choice is just not kept
+            pass
 
     def _ensure_scene(self, arena: str) -> None:
         with self._scene_lock:
@@ -329,14 +357,17 @@ class TabUI:
             self.player = (self.name_box.value or "").strip()[:40] or "guest"
             self.session.set_player(self.player)
             try:
-                self.client.local_storage.set_item("arena-playground-player", self.player)
+                self.client.local_storage.set_item(STORE_PLAYER, self.player)
             except Exception:
                 pass
             self.panels.submit(self.refresh_tallies)
 
         @self.arena_box.on_update
-        def _(_e) -> None:
+        def _(e) -> None:
+            if e.client is None or self.arena_box.value == self.session.arena_name:
+                return  # our own update, following the match (a replay or a restore moved it)
             self.change_arena(self.arena_box.value)
+            self._remember(STORE_ARENA, self.arena_box.value)
 
         @self.opp_box.on_update
         def _(e) -> None:
@@ -347,6 +378,7 @@ class TabUI:
             spec = self._opp_by_label.get(self.opp_box.value, self.opp_box.value)
             # the loop thread decides (a switch may be queued that this pick calls off)
             self.session.set_opponent(spec, at_once=self.at_once_box.value)
+            self._remember(STORE_OPPONENT, spec)
 
         @self.rec_box.on_update
         def _(_e) -> None:
@@ -786,6 +818,8 @@ class TabUI:
             self.notify("Problem", data["message"], "red")
         elif kind == "arena" and session is self.session and self.host is None:
             name = data["name"]
+            if self.arena_box.value != name:
+                self.arena_box.value = name
             self._apply_keymap(name)
             self.replay.arena_changed(name)
             labels = self._opponent_labels(name)

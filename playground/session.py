@@ -229,10 +229,9 @@ class Session:
 
         def apply() -> None:
             self._drop_blind()
-            # nothing of this match played yet (a fresh tab waiting for its first key, or round
-            # 1's countdown): switching now costs nothing, and queueing would play round 1 first
-            untouched = self.waiting or (self.phase == "countdown" and not self.round_results)
-            if at_once or untouched or self.phase == "match_over":
+            # nothing of this match played yet: switching now costs nothing, and queueing would
+            # play round 1 against the bot just replaced
+            if at_once or self.untouched or self.phase == "match_over":
                 self._abandon_round()
                 self.seats[1] = Seat("bot", policy.spec, policy=policy)
                 self.pending_opponent = None
@@ -254,6 +253,12 @@ class Session:
         """Show an error on the session's viewers (from the loop thread) and return it."""
         self.submit(lambda: self._emit("error", message=message))
         return message
+
+    @property
+    def untouched(self) -> bool:
+        """Nothing of this match has been played: a fresh tab waiting for its first key, or
+        round 1's countdown."""
+        return self.waiting or (self.phase == "countdown" and not self.round_results)
 
     @property
     def recording_this_round(self) -> bool:

@@ -27,8 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1, this machine only)")
     p.add_argument("--port", type=int, default=8080, help="HTTP port of the UI (default: 8080)")
-    p.add_argument("--arena", default="tank", help=f"arena new tabs start in: {', '.join(ARENAS)} (default: tank)")
-    p.add_argument("--opponent", default="heuristic:3", help="opponent new tabs start against (default: heuristic:3)")
+    p.add_argument("--arena", default=None, help=f"arena new tabs start in: {', '.join(ARENAS)} (default: the one "
+                   "this browser last picked, else tank)")
+    p.add_argument("--opponent", default=None, help="opponent new tabs start against (default: the one this browser "
+                   "last picked, else heuristic:3)")
     p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
     p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
@@ -68,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--port must be between 1 and 65535, got {args.port}")
     if args.best_of < 1:
         raise CliError(f"--best-of must be at least 1, got {args.best_of}")
+    # with neither given, a tab reopens the arena and bot its browser last picked (a reload keeps them)
+    restore_choices = args.arena is None and args.opponent is None
+    args.arena = args.arena or "tank"
+    args.opponent = args.opponent or "heuristic:3"
     arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
     from agents.specs import make_policy
 
@@ -113,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         server, inputs, store, arena=args.arena, opponent=args.opponent, best_of=args.best_of,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
-        wait_for_input=not getattr(args, "start_at_once", False),
+        wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,
     )
     app_ref["app"] = app
 

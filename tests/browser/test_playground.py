@@ -438,6 +438,35 @@ def test_player_name_survives_a_reload(browser, server):
         context.close()
 
 
+def test_a_reload_reopens_the_arena_and_bot_last_picked(browser, tmp_path):
+    """Without --arena / --opponent the browser's last picks come back (a reload mid-study
+    must not drop a researcher back into tank); the server's own choice wins when it names one."""
+    s = ServerProc(tmp_path / "r.sqlite3", "--countdown", "0.3", wait_for_input=True)
+    context = browser.new_context(viewport={"width": 640, "height": 400})
+    connected = "window.__arenaPilot && window.__arenaPilot.connected ? window.__arenaPilot.cfg.client_id : null"
+    try:
+        page = context.new_page()
+        page.goto(s.url)
+        cid = wait_for(lambda: (c := page.evaluate(connected)) is not None and [c], 45, "pilot.js")[0]  # ids start at 0
+        assert s.tab(cid)["session"]["arena"] == "tank"
+        choose(page, "Arena", "sumo")
+        wait_for(lambda: s.tab(cid)["session"]["arena"] == "sumo", 15, "the sumo arena")
+        choose(page, "Opponent", "heuristic:2")  # nothing played yet: it takes the seat at once
+        wait_for(lambda: s.tab(cid)["session"]["opponent"] == "heuristic:2", 15, "heuristic:2 seated")
+        stored = "JSON.stringify(window.localStorage)"
+        wait_for(lambda: '"heuristic:2"' in page.evaluate(stored) and '"sumo"' in page.evaluate(stored), 10,
+                 "the picks to reach the browser's localStorage")
+        page.reload()
+        cid2 = wait_for(lambda: (c := page.evaluate(connected)) not in (None, cid) and [c], 45, "pilot.js after reload")[0]
+        wait_for(lambda: (x := s.tab(cid2)["session"])["arena"] == "sumo" and x["opponent"] == "heuristic:2", 25,
+                 "the arena and bot restored from localStorage")
+        assert gui_input(page, "Arena").input_value() == "sumo"
+        assert s.tab(cid2)["session"]["waiting"] and s.tab(cid2)["session"]["rounds_recorded"] == 0
+    finally:
+        context.close()
+        s.stop()
+
+
 def _blur(page) -> None:
     """Move keyboard focus off a GUI field, so pilot keys drive again."""
     page.evaluate("() => { if (document.activeElement) document.activeElement.blur(); }")

@@ -723,8 +723,13 @@ def test_rematch_after_a_branch_restores_opponent_takeover_driver_and_queued_swi
     ev = _Events()
     s.viewers.append(ev)
     assert s.set_assist("heuristic:2") is None
+    for _ in range(2000):  # into round 1: a pick before anything is played would take the seat at once
+        if s.phase == "playing":
+            break
+        s.tick()
     assert s.set_opponent("heuristic:3") is None  # queued for the next round
     s.tick()
+    assert s.pending_opponent is not None
     assert s.branch(Replayer(open_round(g.dataset_id, 0, tmp_path).log).arena_at(100), "heuristic:1") is None
     s.tick()
     assert s.branched and s.opponent == "heuristic:1" and not s.seats[0].assisted and s.pending_opponent is None
