@@ -650,7 +650,7 @@ def collect(
     """Play ``games`` games of ``actor`` against ``opponent`` (seats alternate, game i on
     arena seed ``seed + i``); return the actor's observations ``[N, F]``, the labels
     ``[N, C]`` (the ``labeller``'s controls for each visited state, or the actor's own when
-    no labeller is given) and ``{"kills", "deaths", "games"}`` of the actor.
+    no labeller is given) and ``{"kills", "deaths", "games", "wins", "losses", "draws"}`` of the actor.
 
     With ``beta`` > 0 and a labeller, each decision executes the labeller's controls with
     probability ``beta`` instead of the actor's (DAgger's mixture policy). With ``noise`` > 0
@@ -666,7 +666,7 @@ def collect(
     lab_out: list[np.ndarray] = []
     exe_out: list[np.ndarray] = []
     starts: list[bool] = []
-    kills = deaths = 0
+    kills = deaths = wins = losses = 0
     for g in range(games):
         seat = g % 2
         a.reset(seed + g)
@@ -708,13 +708,16 @@ def collect(
                             deaths += 1
                 if a.done:
                     break
+        wins += a.winner == seat
+        losses += a.winner == 1 - seat
     n_f = len(cls.features)
     obs_arr = np.asarray(obs_out, np.float32).reshape(-1, n_f)
     lab_arr = np.asarray(lab_out, np.float32).reshape(-1, cls.controller.size)
     if trace is not None:
         trace["executed"] = np.asarray(exe_out, np.float32).reshape(-1, cls.controller.size)
         trace["starts"] = np.asarray(starts, bool)
-    return obs_arr, lab_arr, {"kills": kills, "deaths": deaths, "games": games}
+    return obs_arr, lab_arr, {"kills": kills, "deaths": deaths, "games": games, "wins": int(wins), "losses": int(losses),
+                              "draws": games - int(wins) - int(losses)}
 
 
 def kill_death(arena: str, policy: Policy, opponent: Policy | str, pairs: int, *, seed: int = 1_000_000) -> dict[str, Any]:

@@ -266,7 +266,8 @@ def summary(dataset_id: str, root: Path | str | None = None) -> DatasetSummary:
 
 
 def load_demonstrations(
-    paths_or_ids: Iterable[str | Path] | str | Path, arena: str, root: Path | str | None = None
+    paths_or_ids: Iterable[str | Path] | str | Path, arena: str, root: Path | str | None = None,
+    purpose: str = "to train for",
 ) -> list[Demonstration]:
     """All episodes of the given datasets, checked against ``arena`` (name, features, controls).
 
@@ -285,7 +286,7 @@ def load_demonstrations(
             raise DatasetError(s.error_path or data, s.error_reason)
         problem = compatibility_problem(s.info, arena_cls)
         if problem:
-            raise DatasetError(data / _H5, f"{problem}; it cannot be used to train for {arena}")
+            raise DatasetError(data / _H5, f"{problem}; it cannot be used {purpose} {arena}")
         try:
             ds = MinariDataset(data)
             for ep, meta in zip(ds.iterate_episodes(), s.episode_meta):

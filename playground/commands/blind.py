@@ -104,9 +104,10 @@ def run_report(args: argparse.Namespace) -> int:
         print(f"all {len(sessions)} sessions: {overall.rounds} rounds, {overall.answered} answered")
         _print_shares(overall)
         for op in overall.opponents:
-            share = f" ({op.bot_taken_for_person.text()})" if op.bot_taken_for_person is not None else ""
+            said = (op.bot_taken_for_person.text() if op.bot_taken_for_person is not None  # k of n, %, interval
+                    else f"{op.said_human} of {op.answered}")
             print(f"    {short_name(op.truth_name) if op.truth_kind == 'bot' else 'person ' + op.truth_name:<24}"
-                  f" rounds {op.rounds:3d}  said human {op.said_human} of {op.answered}{share}")
+                  f" rounds {op.rounds:3d}  said human {said}")
     return 0
 
 

@@ -38,8 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sprt", metavar="ELO0,ELO1", default=None,
                    help="run an SPRT of H0: elo=ELO0 against H1: elo=ELO1 (logistic Elo), e.g. 0,50; "
                         "write --sprt=-10,10 for a negative ELO0")
-    p.add_argument("--alpha", type=float, default=0.05, help="SPRT false-positive rate (default: 0.05)")
-    p.add_argument("--beta", type=float, default=0.05, help="SPRT false-negative rate (default: 0.05)")
+    p.add_argument("--alpha", type=float, default=None, help="with --sprt: false-positive rate (default: 0.05)")
+    p.add_argument("--beta", type=float, default=None, help="with --sprt: false-negative rate (default: 0.05)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
@@ -51,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also report A's style distance to these recorded datasets (Jensen-Shannon "
                         "divergence of actions within state bins, of action n-grams, of hold lengths); "
                         "A plays --style-games games against B for it")
-    p.add_argument("--style-games", type=argtypes.positive_int, default=20, help="games A plays for --style (default: 20)")
+    p.add_argument("--style-games", type=argtypes.positive_int, default=None, help="games A plays for --style (default: 20)")
     p.add_argument("--demos-root", default=None, help="folder of the --style datasets (default: the user data folder)")
     p.set_defaults(func=run)
 
@@ -61,7 +61,7 @@ def style_reference(args: argparse.Namespace) -> list:
     from playground.demos import DatasetError, load_demonstrations
 
     try:
-        reference = load_demonstrations(args.style, args.arena, args.demos_root)
+        reference = load_demonstrations(args.style, args.arena, args.demos_root, purpose="as the style reference in")
     except DatasetError as exc:
         raise CliError(str(exc)) from None
     if not reference:
@@ -127,7 +127,22 @@ def progress_bar(total: int, enabled: bool, desc: str):
     return tqdm(total=total, unit="game", desc=desc, file=sys.stderr, disable=not enabled, leave=False)
 
 
+def _refuse_idle_flags(args: argparse.Namespace) -> None:
+    """A flag that would do nothing is a mistake worth hearing about (as ``train`` says too)."""
+    idle = [f"--{name}: an --sprt option" for name in ("alpha", "beta") if getattr(args, name) is not None and args.sprt is None]
+    idle += [f"--{name.replace('_', '-')}: a --style option" for name in ("style_games", "demos_root")
+             if getattr(args, name) is not None and not args.style]
+    if args.no_db and args.db is not None:
+        idle.append("--db with --no-db: the games are recorded nowhere")
+    if idle:
+        raise CliError("; ".join(idle) + " (drop it, or add what it goes with)")
+    args.alpha = 0.05 if args.alpha is None else args.alpha
+    args.beta = 0.05 if args.beta is None else args.beta
+    args.style_games = 20 if args.style_games is None else args.style_games
+
+
 def run(args: argparse.Namespace) -> int:
+    _refuse_idle_flags(args)
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")
     if args.time_limit is not None and not args.time_limit > 0:
@@ -201,7 +216,8 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         f"  W / D / L    {_wdl(o)}  (A's view)",
         f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",
-        f"  Elo          {stats.fmt_elo(elo)} (95%)    LOS {stats.fmt_pct(o['los'])}",
+        f"  Elo          {stats.fmt_elo(elo)}{' (95%)' if elo is not None else ' (a 0% or 100% score, or too few games: no finite Elo)'}"
+        f"    LOS {stats.fmt_pct(o['los'])}",
         "  pairs        " + "  ".join(f"{k} {v}" for k, v in zip(("LL", "LD", "DD/WL", "WD", "WW"), o["pentanomial"])),
     ]
     if o["sprt"]:
@@ -209,7 +225,7 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         verdict = {"H1": "H1 accepted", "H0": "H0 accepted", "inconclusive": "inconclusive"}[s["verdict"]]
         lines.append(
             f"  SPRT         elo0 {s['elo0']:g}, elo1 {s['elo1']:g}, alpha {s['alpha']:g}, beta {s['beta']:g}: "
-            f"llr {s['llr']:.2f} in [{s['lower']:.2f}, {s['upper']:.2f}] -> {verdict}"
+            f"llr {s['llr']:.2f}, bounds [{s['lower']:.2f}, {s['upper']:.2f}] -> {verdict}"
         )
     for seat in (0, 1):
         d = o["by_seat"][f"seat{seat}"]

@@ -155,8 +155,10 @@ def build_report(t: Tournament, *, bootstrap: int = 200, seed: int = 0) -> dict:
         # crosstable[r][c]: the r-th ranked spec's result against the c-th (None on the diagonal)
         "crosstable": [[cross[i][j] for j in order] for i in order],
         "elo_method": f"Bradley-Terry MAP, draws as half wins, Gaussian prior sd {PRIOR_SD_ELO:g} Elo, mean 0; "
-                      f"95% intervals from {bootstrap} bootstrap resamples of game pairs "
-                      "(each pairing's pool holds one even pseudo pair, so a sweep keeps some doubt)",
+                      + (f"95% intervals from {bootstrap} bootstrap resamples of game pairs "
+                         "(each pairing's pool holds one even pseudo pair, so a sweep keeps some doubt)"
+                         if bootstrap else "no intervals (--bootstrap 0)"),
+        "written": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
         "wall_seconds": t.wall_seconds,
         "games_per_second": games_per_second(games, t.wall_seconds),
     }
@@ -168,7 +170,7 @@ def _cell_text(c: dict | None) -> str:
 
 def _interval(p: dict) -> str:
     if p["elo_low"] is None:
-        return ""
+        return "-"  # --bootstrap 0
     return f"[{p['elo_low']:+.0f}, {p['elo_high']:+.0f}]" + ("*" if p["prior_bound"] else "")
 
 
@@ -228,7 +230,9 @@ def write_heatmap(rep: dict, path: Path) -> None:
     for i in range(k):
         for j in range(k):
             if not np.isnan(m[i, j]):
-                ax.text(j, i, f"{m[i, j]:.0f}", ha="center", va="center", fontsize=9)
+                # white on the dark ends of the colour map (near 0% and 100%), black in between
+                dark = m[i, j] < 20 or m[i, j] > 80
+                ax.text(j, i, f"{m[i, j]:.0f}", ha="center", va="center", fontsize=9, color="white" if dark else "black")
     fig.colorbar(im, ax=ax, label="score %")
     ax.set_title(f"{rep['arena']}: pairwise score, {rep['games_per_pairing']} games per pairing")
     fig.tight_layout()
@@ -258,7 +262,7 @@ th,td{{border:1px solid #ccc;padding:.3em .6em;text-align:right;}} th{{backgroun
 <body>
 <h1>{e(rep['arena'])} round robin</h1>
 <p>{len(rep['specs'])} specs, {rep['games_per_pairing']} games per pairing in seeded pairs with seats swapped
-(seeds {rep['seeds'][0]}..{rep['seeds'][1]}), {rep['games']} games in all.</p>
+(seeds {rep['seeds'][0]}..{rep['seeds'][1]}), {rep['games']} games in all. Written {e(rep.get('written', '?'))}.</p>
 <h2>Ratings</h2>
 <table><tr><th>#</th><th>spec</th><th>Elo</th><th>95% (bootstrap)</th><th>openskill ordinal</th><th>mu &plusmn; sigma</th><th>W-D-L</th><th>score</th></tr>
 {rating_rows}</table>

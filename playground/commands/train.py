@@ -141,10 +141,9 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
         try:
             res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
                          seed=args.seed, name=args.name, history=args.history, heads=args.heads,
-                         action_table=args.action_table, **_table_options(args))
+                         action_table=args.action_table, log=_dagger_round, **_table_options(args))
         except (BCDataError, ActionTableError) as exc:
             raise CliError(str(exc)) from None
-        print(f"  {res.stats['actions']} actions")
         return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
     try:
         data = takeover_data(_recorded_demos(args), correction_weight, keep_bot_rows=args.keep_bot_rows)
@@ -161,18 +160,24 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads)
     try:
         if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
-            dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
-                   weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
-                   action_table=args.action_table, **common, **_table_options(args),
-                   log=lambda r, st: print(f"  round {r}: {st['samples']:,} samples, {st['kills']} kills / "
-                                           f"{st['deaths']} deaths, {st['actions']} actions"))
+            res = dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
+                         weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
+                         action_table=args.action_table, **common, **_table_options(args), log=_dagger_round)
+            samples = res.stats["samples"]  # the recordings and every round's expert labels
         else:
             train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
                      path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
                      table=table, table_source=source, algorithm=algorithm, **common)
+            samples = int(labelled.sum())
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
-    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, int(labelled.sum()))
+    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, samples)
+
+
+def _dagger_round(r: int, st: dict) -> None:
+    kd = f", {st['kills']} kills / {st['deaths']} deaths" if st["kills"] or st["deaths"] else ""
+    print(f"  round {r}: {st['samples']:,} samples, the clone's games W-D-L {st['wins']}-{st['draws']}-{st['losses']}"
+          f"{kd}, {st['actions']} actions")
 
 
 def _bc(args: argparse.Namespace):

@@ -88,6 +88,9 @@ def test_sprt_exit_codes(capsys):
         (["tank", "heuristic:5", "random", "--workers", "0"], "--workers"),
         (["tank", "heuristic:5", "random", "--alpha", "0.9", "--sprt", "0,10"], "alpha"),
         (["nosucharena", "heuristic:5", "random"], "unknown arena"),
+        (["tank", "heuristic:5", "random", "--alpha", "0.1"], "--alpha: an --sprt option"),
+        (["tank", "heuristic:5", "random", "--style-games", "5"], "--style-games: a --style option"),
+        (["tank", "heuristic:5", "random", "--db", "x.sqlite3"], "--db with --no-db"),
     ],
 )
 def test_eval_user_errors_are_one_line_exit_2(capsys, argv, message):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -153,8 +155,11 @@ def test_dagger_with_an_expert_adds_rounds_it_labels_to_the_takeover_data(takeov
     assert main(["train", "tank", "dagger", "--demos", "playground/tank/pat-v0", "--demos-root", str(takeover_root),
                  "--expert", "heuristic:5", "--rounds", "1", "--opponent", "random", "--out", str(out),
                  "--eval-games", "2"]) == 0
-    assert "round 1:" in capsys.readouterr().out
+    text = capsys.readouterr().out
     meta = read_metadata(out)
+    samples = meta["training"]["samples"]
+    assert f"round 1: {samples:,} samples, the clone's games W-D-L " in text
+    assert re.search(rf"finished: {samples:,} ", text), text  # the summary counts what the net was trained on
     dag = meta["training"]["dagger"]
     assert dag["expert"] == "heuristic:5" and dag["rounds"] == 1 and len(dag["history"]) == 1
     assert meta["training"]["samples"] > meta["training"]["args"]["weighted_samples"] > 0  # corrections still count 3x
