@@ -143,6 +143,15 @@ class PlaygroundApp:
         if tab is not None:
             tab.close()
 
+    def tallies_changed(self, player: str, arena: str, origin: "TabUI") -> None:
+        """A round of ``player`` in ``arena`` was recorded: their other tabs (one browser shares
+        the name across tabs) show the new tallies too, not the ones from when they last looked."""
+        with self.lock:
+            others = [t for t in self.tabs.values() if t is not origin and t.player == player]
+        for tab in others:
+            if not tab.closed and tab.watching.arena_name == arena:
+                tab.panels.submit(tab.refresh_tallies)
+
     def close(self) -> None:
         with self.lock:
             tabs = list(self.tabs.values())
@@ -492,14 +501,15 @@ class TabUI:
             lines.append(f"_dataset problem: {d['error']}_")
         elif d:
             eps, mins = d.get("episodes", 0), d.get("minutes", 0.0)
+            length = f"{mins:.1f} min" if mins >= 0.1 or not eps else f"{60 * mins:.0f} s"  # not "0.0 min" for a short round
             lines.append(f"**{self.player}** in {self.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
-                         f"{mins:.1f} min recorded")
+                         f"{length} recorded")
             opps = {} if self.blind_panel.active else d.get("opponents") or {}  # blind: it would name them
             if opps:
-                lines += ["", "| opponent | rounds | min | W-L-D |", "|---|---|---|---|"]
+                lines += ["", "| opponent | rounds | min | W-D-L |", "|---|---|---|---|"]  # the Tallies' order
                 for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
                     lines.append(f"| {short_name(opp)} | {int(v.get('episodes', 0))} | {float(v.get('minutes', 0.0)):.1f} | "
-                                 f"{v.get('win', 0)}-{v.get('loss', 0)}-{v.get('draw', 0)} |")
+                                 f"{v.get('win', 0)}-{v.get('draw', 0)}-{v.get('loss', 0)} |")
             if d.get("dataset_id"):
                 lines.append(f"\n_dataset `{d['dataset_id']}`_")
         text = "  \n".join(lines[:2]) + ("\n" + "\n".join(lines[2:]) if len(lines) > 2 else "")
@@ -700,12 +710,12 @@ class TabUI:
         self.join_btn.visible = True
         self.code_md.content = self._own_code_text()
 
-    def notify(self, title: str, body: str, color: str | None = None) -> None:
+    def notify(self, title: str, body: str, color: str | None = None, seconds: float = 4.0) -> None:
         if self.closed:
             return
         try:
             title, body = self.blind_panel.scrub(title), self.blind_panel.scrub(body)
-            self.client.add_notification(title, body, auto_close_seconds=4.0, color=color)
+            self.client.add_notification(title, body, auto_close_seconds=seconds, color=color)
         except Exception:
             pass
 
@@ -783,10 +793,17 @@ class TabUI:
             if me == 1 and outcome in ("win", "loss"):
                 outcome = "loss" if outcome == "win" else "win"
             if outcome != "abandoned":
-                cause = data.get("cause") or ""
-                self.notify(f"Round {data['round']}: {outcome.upper()}", cause.replace("_", " "),
-                            {"win": "green", "loss": "red"}.get(outcome, "gray"))
+                cause = (data.get("cause") or "").replace("_", " ")
+                if session.spectating:  # two bots: name the winner (the seat-0 "WIN" would be nobody's)
+                    w = data.get("winner")
+                    title = "draw" if w is None else f"{short_name(session.seats[w].name)} wins"
+                    self.notify(f"Round {data['round']}: {title}", cause, "gray", seconds=2.5)
+                else:  # short-lived: the HUD keeps the result, and toasts stack over the arena
+                    self.notify(f"Round {data['round']}: {outcome.upper()}", cause,
+                                {"win": "green", "loss": "red"}.get(outcome, "gray"), seconds=2.5)
             self.panels.submit(self.refresh_tallies)
+            if session is self.session:
+                self.app.tallies_changed(self.player, session.arena_name, self)
         elif kind == "branch":  # replay "play from here": I may sit in seat 1 for that round
             self.seat = int(data["seat"])
             self.top_until = time.monotonic() + 1.0  # re-aim the top view for that seat
@@ -801,6 +818,8 @@ class TabUI:
             wins = data["wins"]
             if w is None:
                 text = "Match drawn"
+            elif session.spectating:
+                text = f"{short_name(session.seats[w].name)} won the match"
             else:
                 text = "You won the match" if w == me else "You lost the match"
             self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. Press Rematch to play again.", "blue")
@@ -884,14 +903,19 @@ class TabUI:
         if not rows:
             self.tally_md.content = f"_no rounds yet for **{self.player}** in {arena}_"
         else:
-            md = [f"**{self.player}** in {arena}", "", "| opponent | W | D | L | score | 95% CI | last 10 |", "|---|---|---|---|---|---|---|"]
+            # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
+            md = [f"**{self.player}** in {arena}", "", "| opponent | W-D-L | score | 95% CI | last 10 |", "|---|---|---|---|---|"]
+            abandoned = []
             for t in rows:
                 badge = " ⚠ few games" if t.few_games else ""
-                ab = f" (+{t.abandoned} abandoned)" if t.abandoned else ""
+                if t.abandoned:
+                    abandoned.append(f"{short_name(t.opponent)} {t.abandoned}")
                 md.append(
-                    f"| {short_name(t.opponent)}{badge} | {t.wins} | {t.draws} | {t.losses}{ab} | {100 * t.score:.0f}% | "
+                    f"| {short_name(t.opponent)}{badge} | {t.wins}-{t.draws}-{t.losses} | {100 * t.score:.0f}% | "
                     f"{100 * t.wilson_low:.0f}–{100 * t.wilson_high:.0f}% | {t.last10 or '–'} |"
                 )
+            if abandoned:  # left mid-round: not in the counts, but not hidden either
+                md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
             self.tally_md.content = "\n".join(md)
         if curve:
             y = np.asarray(curve, float)

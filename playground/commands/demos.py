@@ -136,7 +136,7 @@ def _guard(fn):
 def _breakdown(opponents: dict) -> str:
     parts = []
     for spec, o in sorted(opponents.items(), key=lambda kv: -kv[1]["episodes"]):
-        parts.append(f"{spec} {o['episodes']} ({o['minutes']:.1f} min, {o['win']}W {o['loss']}L {o['draw']}D)")
+        parts.append(f"{spec} {o['episodes']} ({o['minutes']:.1f} min, {o['win']}W {o['draw']}D {o['loss']}L)")
     return ", ".join(parts)
 
 

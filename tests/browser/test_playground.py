@@ -438,6 +438,34 @@ def test_player_name_survives_a_reload(browser, server):
         context.close()
 
 
+def test_a_second_tab_of_the_same_player_sees_the_first_tabs_rounds_in_its_tallies(browser, server):
+    context = browser.new_context(viewport={"width": 640, "height": 400})  # one browser: one stored name
+    connected = "window.__arenaPilot && window.__arenaPilot.connected ? window.__arenaPilot.cfg.client_id : null"
+    try:
+        pa = context.new_page()
+        pa.goto(server.url)
+        a = wait_for(lambda: (c := pa.evaluate(connected)) is not None and [c], 45, "tab A")[0]
+        pa.get_by_role("button", name="Pause").click(no_wait_after=True)
+        name = f"dora{a}"
+        box = gui_input(pa, "Player name")
+        box.fill(name)
+        box.press("Enter")
+        wait_for(lambda: server.tab(a)["session"]["player"] == name, 5, "the name")
+        pb = context.new_page()
+        pb.goto(server.url)
+        b = wait_for(lambda: (c := pb.evaluate(connected)) is not None and [c], 45, "tab B")[0]
+        wait_for(lambda: server.tab(b)["session"]["player"] == name, 25, "tab B to take the stored name")
+        pb.get_by_role("button", name="Pause").click(no_wait_after=True)  # B plays nothing itself
+        wait_for(lambda: server.tab(b)["session"]["paused"], 10, "tab B paused")
+        pb.get_by_text(f"no rounds yet for {name}").first.wait_for(timeout=10_000)
+        done = server.tab(a)["session"]["rounds_recorded"]
+        pa.get_by_role("button", name="Resume").click(no_wait_after=True)  # A plays its rounds
+        wait_for(lambda: server.tab(a)["session"]["rounds_recorded"] > done, 30, "a round of tab A recorded")
+        pb.get_by_role("cell", name="random").first.wait_for(timeout=15_000)  # B's Tallies table lists it
+    finally:
+        context.close()
+
+
 def test_a_reload_reopens_the_arena_and_bot_last_picked(browser, tmp_path):
     """Without --arena / --opponent the browser's last picks come back (a reload mid-study
     must not drop a researcher back into tank); the server's own choice wins when it names one."""
