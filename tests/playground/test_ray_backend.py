@@ -23,7 +23,7 @@ from playground.store import Store
 
 needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
 
-TIMING = ("wall_seconds", "games_per_second")
+TIMING = ("wall_seconds", "games_per_second", "written")  # when and how fast, not what
 GAME_FIELDS = ("seed", "a_seat", "outcome", "steps", "end_cause", "a_name", "b_name")
 # the reference plays in-process; Ray runs two tasks at once on a private two-CPU instance
 WORKERS = {"local": ("--workers", "1"), "ray": ("--workers", "2")}
