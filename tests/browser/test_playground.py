@@ -172,10 +172,9 @@ def test_tally_survives_a_server_restart(browser, tmp_path):
         page.get_by_text("guest in tank").first.wait_for(timeout=10_000)
         cell = page.locator("td", has_text="random").first
         cell.wait_for(timeout=10_000)
-        row = cell.locator("xpath=..").inner_text()
-        wins, draws, losses = (int(v) for v in row.split("\t")[1:4] if v.strip().isdigit()) if row.count("\t") >= 3 else (None, None, None)
-        if wins is not None:
-            assert wins + draws + losses >= first.games
+        row = cell.locator("xpath=..").inner_text().split("\t")  # opponent, W-D-L, score, 95% CI, last 10
+        wins, draws, losses = (int(v) for v in row[1].strip().split("-"))
+        assert wins + draws + losses >= first.games, row
         page.close()
     finally:
         s2.stop()
