@@ -24,7 +24,9 @@ record demonstrations, train bots, and evaluate them head to head.
 Run with no subcommand to start the web UI (same as `playground serve`).
 
 Exit codes: 0 success, 2 a usage error (the message says what to fix), 70 an internal
-error; `playground eval --sprt` also uses 1 for "H0 accepted" and 3 for "inconclusive"."""
+error, 130 interrupted by Ctrl-C (what was finished is kept: a training run's best checkpoint,
+an evaluation's games); `playground eval --sprt` also uses 1 for "H0 accepted" and 3 for
+"inconclusive", `playground demos delete` 1 when you answer no."""
 
 INTERNAL_ERROR = 70
 

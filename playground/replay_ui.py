@@ -26,6 +26,7 @@ import time
 from typing import TYPE_CHECKING, Any
 
 from envs.arena import PHYSICS_DT
+from playground.hud import status_text
 from playground.opponents import short_name
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -390,8 +391,8 @@ class ReplayPanel:
             duration = (len(frames) - 1) / FPS
             me = rnd.log.seat
             text = (f"**REPLAY** {'▶' if playing else '▮▮'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
-                    f"**{rnd.meta.get('player', 'me')}** (seat {me}): score {f['score'][me]:g} · "
-                    f"**{short_name(str(rnd.meta.get('opponent', '?')))}**: score {f['score'][1 - me]:g}")
+                    f"**{rnd.meta.get('player', 'me')}** (seat {me}): {status_text(f['status'][me])} · "  # as the live HUD
+                    f"**{short_name(str(rnd.meta.get('opponent', '?')))}**: {status_text(f['status'][1 - me])}")
             if f["done"]:
                 w = f["winner"]
                 text += "  \n" + ("draw" if w is None else "won" if w == me else "lost")

@@ -288,6 +288,8 @@ def _replay(args: argparse.Namespace) -> int:
     if not args.check:
         from playground.commands import serve
 
+        if not 0 < args.port < 65536:  # before the "every tab opens at it" line, which would mislead
+            raise CliError(f"--port must be between 1 and 65535, got {args.port}")
         try:
             rnd = open_round(s.path, episodes[0], args.root)
         except ReplayError as exc:

@@ -501,10 +501,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"best checkpoint (step {result.best_step:,}): {result.out}")
         for opp, r in result.best_results.items():
             print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
-                  f"({r['wins']}W {r['losses']}L {r['draws']}D of {r['games']})")
+                  f"({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
     else:
         print("no evaluation finished; no checkpoint written")
-    return 0
+    return 130 if result.interrupted else 0  # a script can tell a Ctrl-C'd run (its best checkpoint is kept)

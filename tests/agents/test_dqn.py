@@ -232,3 +232,24 @@ def test_seed_presets_run_through_the_cli(tmp_path, preset, capsys):
     meta = load_checkpoint(out, "tank").metadata
     assert meta["network"]["hidden"] == ([256] if preset == "seed-table3" else [24, 24])
     assert meta["training"]["args"]["reward"] == ("table4" if preset == "seed-table3" else "table10")
+
+
+def test_cli_ctrl_c_exits_130_with_the_best_checkpoint_kept(tmp_path, capsys, monkeypatch):
+    import agents.dqn as dqn
+
+    real, calls = dqn.evaluate_many, []
+
+    def ctrl_c_at_the_second_evaluation(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(dqn, "evaluate_many", ctrl_c_at_the_second_evaluation)
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "int.safetensors"
+    code = main(["train", "tank", "dqn", "--steps", "100000", "--out", str(out), "--eval-games", "2",
+                 "--eval-every", "1000", "--no-progress"])
+    text = capsys.readouterr().out
+    assert code == 130, text  # a script can tell it from a finished run
+    assert "interrupted: " in text and "best checkpoint" in text and out.exists()
