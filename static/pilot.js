@@ -190,11 +190,5 @@
     pollPad();
   });
 
-  // Notifications at the bottom-left of the arena view, not viser's top-left: there they
-  // covered the tank arena's seat-0 spawn, where the player starts every round.
-  var css = document.createElement("style");
-  css.textContent = ".mantine-Notifications-root{top:auto !important;bottom:1em !important;}";
-  document.head.appendChild(css);
-
   P.configure(cfg);
 })();

@@ -214,13 +214,7 @@ def test_switching_opponent_takes_effect(tab, server):
     choose(page, "Opponent", "heuristic:5")
     # queued, or already applied when the round ended meanwhile (a busy machine is slow to look)
     wait_for(lambda: "heuristic:5" in (lambda x: (x["pending_opponent"], x["opponent"]))(server.tab(cid)["session"]), 15, "the switch to be queued")
-    toast = page.get_by_text("Opponent switch queued").first
-    toast.wait_for(timeout=15_000)
-    # toasts stack up from the bottom of the view: at the top-left they covered the tank's seat-0 spawn
-    stack = page.evaluate("""() => { const r = document.querySelector('.mantine-Notifications-root')
-                                       .getBoundingClientRect(); return [r.top, r.bottom]; }""")
-    height = page.viewport_size["height"]
-    assert height - 30 <= stack[1] <= height and stack[0] > 30, (stack, height)
+    page.get_by_text("Opponent switch queued").first.wait_for(timeout=15_000)
     wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:5", 15, "the next round to bring heuristic:5")
     assert server.tab(cid)["session"]["seats"][1] == {"kind": "bot", "name": "heuristic:5"}
     # and at once, when asked
