@@ -2,23 +2,32 @@
 
 One damaged episode file (a truncated copy, a disk error) makes the whole dataset fail to
 load, and deleting the dataset would throw away every good round with it. ``repair``
-rebuilds the dataset from its episode files, which are the ground truth of the layout
-``playground.recorder`` writes:
+rebuilds a dataset that ``playground.recorder`` wrote (one file per round under
+``episodes/``, linked from ``main_data.hdf5``) from its episode files:
 
 1. every ``episodes/episode_<n>.hdf5`` is read in full (its arrays, not just its header);
-2. the unreadable ones, with their replay logs, are moved (never deleted) to ``data/broken/``;
-3. the readable ones are renumbered 0, 1, 2, ... in their recorded order (an episode's
-   file carries its number, so a moved one is rewritten whole, then the old file removed);
-4. ``main_data.hdf5`` (the links) and ``metadata.json`` (the counts) are written anew,
-   each under a temporary name and renamed into place.
+2. the unreadable ones, the replay logs of rounds whose file is gone, and the old
+   ``main_data.hdf5`` and ``metadata.json`` are moved (never deleted) to a folder of their
+   own, ``data/broken/<time>/``, which no later repair writes into;
+3. the readable rounds are renumbered 0, 1, 2, ... in their recorded order;
+4. ``main_data.hdf5`` (the links) and ``metadata.json`` (the counts) are written anew.
 
-It runs under the dataset's commit lock, so a recorder of the same dataset waits for it.
+Crash safety: every rename of step 3 is planned first and written to ``data/repair.json``;
+each rename is idempotent (done when its source is gone and its target is there), so a
+repair killed midway finishes the plan on its next run before looking at anything else.
+A renumbered round is moved by ``os.rename``, never copied, so no round is ever in two files.
+
+It runs under the dataset's commit lock, so a recorder of the same dataset waits for it;
+but a running ``playground serve`` keeps the old episode numbers in its Replay listing, so
+stop it first.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import datetime as dt
 import io
+import itertools
 import json
 import os
 import re
@@ -30,6 +39,7 @@ from playground.recorder import (
     _EPISODES,
     _H5,
     _META,
+    NAMESPACE,
     _core_file,
     _episode_file,
     _file_lock,
@@ -37,8 +47,10 @@ from playground.recorder import (
     _replay_file,
 )
 
-BROKEN = "broken"  # under data/: where unreadable rounds are moved to
-_EPISODE_NAME = re.compile(r"episode_(\d{6})\.hdf5$")
+BROKEN = "broken"  # under data/: one folder per repair that set something aside
+JOURNAL = "repair.json"  # under data/: the renames of a repair under way
+_EPISODE = re.compile(r"^episode_(\d{6,})\.hdf5$")
+_LOG = re.compile(r"^episode_(\d{6,})\.replay\.npz$")
 _ARRAYS = ("observations", "actions", "rewards", "terminations", "truncations")
 
 
@@ -47,9 +59,12 @@ class RepairResult:
     folder: Path
     kept: int  # readable rounds, now episodes 0..kept-1
     steps: int  # their decisions
-    moved: list[tuple[str, str]]  # (file name, why it could not be read), now in data/broken/
+    moved: list[tuple[str, str]]  # (file name, why), now in ``aside``
+    missing: list[int]  # episode numbers linked before whose file was gone
+    adopted: list[int]  # complete round files a killed commit never linked, now kept
     renumbered: int  # kept rounds whose number changed
     relinked: bool  # main_data.hdf5 or metadata.json did not match the readable rounds
+    aside: Path | None  # the folder this repair set files aside in (None: nothing set aside)
 
     @property
     def changed(self) -> bool:
@@ -62,25 +77,26 @@ class RepairError(RuntimeError):
 
 def _read_problem(path: Path) -> tuple[str | None, int]:
     """Why the episode file cannot be read (None: it can), and its decision count."""
+
+    def read_all(group) -> None:
+        group.visititems(lambda _name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)
+
     try:
         with h5py.File(path, "r") as f:
             for key in _ARRAYS:
                 if key not in f:
                     return f"no {key!r} in it", 0
                 node = f[key]
-                if isinstance(node, h5py.Dataset):
-                    node[()]  # read the data itself: a truncated file often has a good header
-                else:
-                    node.visititems(lambda _name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)
+                node[()] if isinstance(node, h5py.Dataset) else read_all(node)  # a truncated file often has a good header
             if "infos" in f:
-                f["infos"].visititems(lambda _name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)
+                read_all(f["infos"])
             dict(f.attrs)
             return None, int(f["rewards"].shape[0])
     except Exception as exc:  # h5py's reason (truncated file, bad signature, ...) is the useful part
         return str(exc) or type(exc).__name__, 0
 
 
-def _replace(path: Path, data: bytes) -> None:
+def _write_atomically(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
@@ -92,12 +108,14 @@ def _replace(path: Path, data: bytes) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _renumbered_image(path: Path, n: int) -> bytes:
-    """The episode file's bytes with its ``id`` attribute set to ``n`` (edited in memory)."""
+def _set_id(path: Path, n: int) -> None:
+    """Give the episode file at ``path`` the ``id`` attribute ``n`` (whole-file rewrite)."""
     buf = io.BytesIO(path.read_bytes())
     with h5py.File(buf, "r+") as f:
+        if int(f.attrs.get("id", -1)) == n:
+            return
         f.attrs["id"] = n
-    return buf.getvalue()
+    _write_atomically(path, buf.getvalue())
 
 
 def _links_image(count: int) -> bytes:
@@ -108,64 +126,125 @@ def _links_image(count: int) -> bytes:
         return f.id.get_file_image()
 
 
-def _links_match(data: Path, count: int, meta: dict, steps: int) -> bool:
-    if int(meta.get("total_episodes", -1)) != count or int(meta.get("total_steps", -1)) != steps:
-        return False
+def _old_links(data: Path) -> tuple[dict[int, str] | None, str | None]:
+    """main_data.hdf5's links, episode number -> file; None if it is unreadable. A second
+    value names a layout repair must not touch (episodes stored inside the file)."""
     try:
         with h5py.File(data / _H5, "r") as f:
-            names = set(f.keys())
-            links = [f.get(f"episode_{n}", getlink=True) for n in range(count)]
-    except Exception:
-        return False
-    return names == {f"episode_{n}" for n in range(count)} and all(
-        isinstance(link, h5py.ExternalLink) and link.filename == _episode_file(n) for n, link in enumerate(links))
+            links = {}
+            for name in f.keys():
+                link = f.get(name, getlink=True)
+                if not isinstance(link, h5py.ExternalLink) or not link.filename.startswith(f"{_EPISODES}/"):
+                    return None, f"{name} is stored in {_H5} itself, not as a link to a round's own file"
+                links[int(name.removeprefix("episode_"))] = link.filename
+            return links, None
+    except FileNotFoundError:
+        return None, None
+    except (OSError, ValueError):  # unreadable: rebuilt from the round files
+        return None, None
+
+
+def _finish_journal(data: Path) -> None:
+    """Carry out the renames of a repair that was killed midway (each one idempotent)."""
+    path = data / JOURNAL
+    if not path.exists():
+        return
+    plan = json.loads(path.read_text())
+    for src, dst in plan["renames"]:
+        s, d = data / src, data / dst
+        if s.exists() and not d.exists():
+            d.parent.mkdir(parents=True, exist_ok=True)
+            os.rename(s, d)
+        elif s.exists() and d.exists():
+            raise RepairError(f"{data}: both {src} and {dst} exist after an interrupted repair; "
+                              f"move one of them away by hand, then run repair again")
+    for name, n in plan["ids"]:
+        _set_id(data / name, n)
 
 
 def repair(folder: Path) -> RepairResult:
     """Repair the dataset in ``folder`` (its id's folder, holding ``data/``) in place."""
     data = folder / "data"
     meta_file = data / _META
-    try:
-        meta = json.loads(meta_file.read_text())
-    except FileNotFoundError:
-        raise RepairError(f"{meta_file}: missing, so this is not a recorded dataset") from None
-    except (OSError, ValueError) as exc:
-        raise RepairError(f"{meta_file}: unreadable ({exc}); it holds the arena and feature names, which "
-                          "repair cannot guess: restore it from a copy of the dataset") from None
-    episodes = data / _EPISODES
     with _file_lock(_lock_path(folder)):
-        files = sorted((p for p in episodes.glob("episode_*.hdf5") if _EPISODE_NAME.search(p.name)),
-                       key=lambda p: int(_EPISODE_NAME.search(p.name).group(1)))
-        good: list[tuple[Path, int]] = []
+        try:
+            meta = json.loads(meta_file.read_text())
+        except FileNotFoundError:
+            raise RepairError(f"{meta_file}: missing, so this is not a recorded dataset") from None
+        except (OSError, ValueError) as exc:
+            raise RepairError(f"{meta_file}: unreadable ({exc}); it holds the arena and feature names, which "
+                              "repair cannot guess: restore it from a copy of the dataset") from None
+        if not isinstance(meta.get(NAMESPACE), dict):
+            raise RepairError(f"{meta_file}: not a dataset the playground recorded (no {NAMESPACE!r} section); "
+                              "repair only rebuilds the playground's own layout")
+        _finish_journal(data)
+        links, foreign = _old_links(data)
+        if foreign:
+            raise RepairError(f"{data / _H5}: {foreign}; repair only rebuilds datasets whose rounds have their own "
+                              f"files under {_EPISODES}/, so it leaves this one alone")
+        episodes = data / _EPISODES
+        files = {int(m.group(1)): p for p in episodes.glob("episode_*") if (m := _EPISODE.match(p.name))}
+        logs = {int(m.group(1)): p for p in episodes.glob("episode_*") if (m := _LOG.match(p.name))}
+        counted = int(meta.get("total_episodes", 0))
+        if not files and counted:
+            raise RepairError(f"{episodes}: no round files, though {_META} counts {counted}; nothing to rebuild from")
+        linked = set(links) if links is not None else set(range(counted))
+        missing = sorted(n for n in linked if n not in files)
+        adopted = sorted(n for n in files if n not in linked)
+
+        aside: Path | None = None
         moved: list[tuple[str, str]] = []
-        for path in files:
-            problem, steps = _read_problem(path)
+
+        def aside_folder() -> Path:
+            nonlocal aside
+            if aside is None:  # a folder of this repair's own: nothing set aside before is overwritten
+                stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
+                (data / BROKEN).mkdir(exist_ok=True)
+                for k in itertools.count(1):
+                    try:
+                        (candidate := data / BROKEN / (stamp if k == 1 else f"{stamp}-{k}")).mkdir()
+                        aside = candidate
+                        break
+                    except FileExistsError:  # two repairs in one second
+                        continue
+            return aside
+
+        def set_aside(path: Path, why: str) -> None:
+            os.rename(path, aside_folder() / path.name)
+            moved.append((path.name, why))
+
+        good: list[tuple[int, int]] = []  # (old number, decisions)
+        for n in sorted(files):
+            problem, steps = _read_problem(files[n])
             if problem is None:
-                good.append((path, steps))
-                continue
-            (data / BROKEN).mkdir(exist_ok=True)
-            for p in (path, path.with_name(path.name.replace(".hdf5", ".replay.npz"))):
-                if p.exists():
-                    os.replace(p, data / BROKEN / p.name)
-            moved.append((path.name, problem))
-        total_steps = sum(s for _, s in good)
-        renumbered = 0
-        for n, (path, _) in enumerate(good):  # in recorded order: a target number is always free
-            target = data / _episode_file(n)
-            if path == target:
-                continue
-            _replace(target, _renumbered_image(path, n))
-            log = path.with_name(path.name.replace(".hdf5", ".replay.npz"))
-            new_log = data / _replay_file(n)
-            if log.exists():
-                os.replace(log, new_log)
+                good.append((n, steps))
             else:
-                new_log.unlink(missing_ok=True)
-            path.unlink()
-            renumbered += 1
-        relinked = not _links_match(data, len(good), meta, total_steps)
-        if relinked or moved or renumbered:
-            _replace(data / _H5, _links_image(len(good)))
-            meta.update(total_episodes=len(good), total_steps=total_steps)
-            _replace(meta_file, json.dumps(meta).encode())
-    return RepairResult(folder, len(good), total_steps, moved, renumbered, relinked)
+                set_aside(files[n], problem)
+                if n in logs:
+                    set_aside(logs.pop(n), f"the replay log of episode {n}, set aside with it")
+        for n in sorted(set(logs) - set(files)):  # its round is gone: keep the log, out of the renumbering's way
+            set_aside(logs.pop(n), f"a replay log whose round file episode_{n:06d}.hdf5 is missing")
+        total_steps = sum(s for _, s in good)
+
+        renames, ids = [], []
+        for new, (old, _) in enumerate(good):  # in recorded order: a target number is always free by then
+            ids.append((_episode_file(new), new))
+            if old != new:
+                if old in logs:  # the log first: a round file without its log reads as "no replay log" at worst
+                    renames.append((str(logs[old].relative_to(data)), _replay_file(new)))
+                renames.append((str(files[old].relative_to(data)), _episode_file(new)))
+        renumbered = sum(1 for new, (old, _) in enumerate(good) if old != new)
+        relinked = (links is None or set(links) != set(range(len(good))) or missing or adopted or renumbered
+                    or int(meta.get("total_episodes", -1)) != len(good) or int(meta.get("total_steps", -1)) != total_steps)
+        if not (relinked or moved):
+            return RepairResult(folder, len(good), total_steps, [], [], [], 0, False, None)
+        for name in (_H5, _META):  # a copy of the old index too: what it said stays readable
+            if (data / name).exists():
+                (aside_folder() / name).write_bytes((data / name).read_bytes())
+        _write_atomically(data / JOURNAL, json.dumps({"renames": renames, "ids": ids}).encode())
+        _finish_journal(data)
+        _write_atomically(data / _H5, _links_image(len(good)))
+        meta.update(total_episodes=len(good), total_steps=total_steps)
+        _write_atomically(meta_file, json.dumps(meta).encode())
+        (data / JOURNAL).unlink()
+    return RepairResult(folder, len(good), total_steps, moved, missing, adopted, renumbered, bool(relinked), aside)

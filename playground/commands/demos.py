@@ -59,10 +59,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "set unreadable rounds of a dataset aside (into data/broken/) and keep every readable one",
         description=(
             "Read every round's file of the dataset in full. Unreadable ones (a truncated copy, a "
-            "disk error) are moved, never deleted, to <dataset>/data/broken/ with their replay logs; "
-            "the readable ones are renumbered 0, 1, 2, ... in their recorded order, and the "
-            "dataset's links and counts are rewritten, so it loads again. A dataset that loads "
-            "fine is left as it is. Runs under the dataset's commit lock."
+            "disk error) are moved, never deleted, with their replay logs to a folder of this "
+            "repair's own, <dataset>/data/broken/<time>/, beside a copy of the old index; the "
+            "readable ones are renumbered 0, 1, 2, ... in their recorded order, and the dataset's "
+            "links and counts are rewritten, so it loads again. A dataset that loads fine is left "
+            "as it is; one the playground did not record is refused. A repair killed midway "
+            "finishes on its next run. Stop `playground serve` first: its Replay listing would "
+            "keep the old episode numbers."
         ),
     )
     a.add_argument("dataset_id", metavar="ID")
@@ -224,7 +227,7 @@ def run_delete(args: argparse.Namespace) -> int:
 
 @_guard
 def run_repair(args: argparse.Namespace) -> int:
-    from playground.dataset_repair import BROKEN, RepairError, repair
+    from playground.dataset_repair import RepairError, repair
     from playground.demos import resolve
 
     dataset_id, data = resolve(args.dataset_id, args.root)
@@ -234,17 +237,23 @@ def run_repair(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
     if args.json:
         print(json.dumps({"dataset_id": dataset_id, "changed": r.changed, "kept": r.kept, "steps": r.steps,
-                          "renumbered": r.renumbered, "moved": [{"file": f, "reason": why} for f, why in r.moved]}))
+                          "renumbered": r.renumbered, "missing": r.missing, "adopted": r.adopted,
+                          "aside": None if r.aside is None else str(r.aside),
+                          "moved": [{"file": f, "reason": why} for f, why in r.moved]}))
         return 0
     if not r.changed:
         print(f"{dataset_id}: all {r.kept} rounds read back whole; nothing to repair")
         return 0
     for name, why in r.moved:
-        print(f"  moved aside: {name} ({why})")
+        print(f"  set aside: {name} ({why})")
+    for n in r.missing:
+        print(f"  episode {n}: its round file was already gone")
+    for n in r.adopted:
+        print(f"  episode {n}: a complete round a killed recording never linked; kept")
     print(f"{dataset_id}: kept {r.kept} rounds ({r.steps:,} decisions)"
           + (f", renumbered {r.renumbered}" if r.renumbered else "")
-          + (f"; {len(r.moved)} unreadable moved to {data / BROKEN}" if r.moved else "")
-          + "; links and counts rewritten")
+          + "; links and counts rewritten"
+          + (f"; the old index and anything set aside are in {r.aside}" if r.aside else ""))
     return 0
 
 

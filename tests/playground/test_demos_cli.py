@@ -269,6 +269,13 @@ def test_a_truncated_episode_file_is_named(seeded_root, tmp_path, capsys):
     assert exc.value.path == ep
 
 
+def _same_rounds(after, expected) -> None:
+    assert len(after) == len(expected)
+    for a, b in zip(after, expected):
+        assert np.array_equal(a.actions, b.actions) and a.metadata["seed"] == b.metadata["seed"]
+    assert [d.episode_id for d in after] == list(range(len(after)))
+
+
 def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, tmp_path, capsys):
     root = fresh(seeded_root, tmp_path)
     did = "playground/tank/tess-v0"
@@ -280,23 +287,79 @@ def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, 
     assert f"`playground demos repair {did}`" in capsys.readouterr().err  # the error says the way out
     r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
     assert r["changed"] and r["kept"] == len(before) - 1 and r["renumbered"] == len(before) - 2
-    assert [m["file"] for m in r["moved"]] == ["episode_000001.hdf5"] and "truncated" in r["moved"][0]["reason"]
-    assert (data / "broken/episode_000001.hdf5").stat().st_size == 3000  # moved, not deleted
-    assert (data / "broken/episode_000001.replay.npz").exists()
-    after = load_demonstrations([did], "tank", root=root)  # loads again, every other round intact and in order
-    kept = [before[0], *before[2:]]
-    assert len(after) == len(kept)
-    for a, b in zip(after, kept):
-        assert np.array_equal(a.actions, b.actions) and a.metadata["seed"] == b.metadata["seed"]
-    assert [d.episode_id for d in after] == list(range(len(after)))
-    assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0  # logs moved too
+    assert [m["file"] for m in r["moved"]] == ["episode_000001.hdf5", "episode_000001.replay.npz"]
+    assert "truncated" in r["moved"][0]["reason"]
+    aside = Path(r["aside"])
+    assert aside.parent == data / "broken" and (aside / "episode_000001.hdf5").stat().st_size == 3000  # moved, not deleted
+    assert (aside / "episode_000001.replay.npz").exists() and (aside / "metadata.json").exists()  # and the old index
+    _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
+    assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0  # logs moved along
     capsys.readouterr()
     assert run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")["changed"] is False
+    # a second damaged round, repaired again: the first one set aside stays as it was
+    ep.write_bytes(ep.read_bytes()[:2000])
+    r2 = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert Path(r2["aside"]) != aside and (aside / "episode_000001.hdf5").stat().st_size == 3000
     # and the dataset takes new rounds after them
     assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--player", "Tess", "--root", str(root),
                  "--json", "--time-limit", "4"]) == 0
     capsys.readouterr()
-    assert len(load_demonstrations([did], "tank", root=root)) > len(after)
+    assert len(load_demonstrations([did], "tank", root=root)) > len(before) - 2
+
+
+def test_repair_reports_a_round_file_already_gone_and_keeps_its_log_apart(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/tank/tess-v0"
+    data = root / did / "data"
+    before = load_demonstrations([did], "tank", root=root)
+    (data / "episodes/episode_000002.hdf5").unlink()
+    r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert r["missing"] == [2] and r["kept"] == len(before) - 1
+    assert [m["file"] for m in r["moved"]] == ["episode_000002.replay.npz"]  # not overwritten by a renumbered log
+    _same_rounds(load_demonstrations([did], "tank", root=root), [*before[:2], *before[3:]])
+    assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0  # every log its round's
+
+
+def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, capsys, monkeypatch):
+    import playground.dataset_repair as dr
+
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/tank/tess-v0"
+    data = root / did / "data"
+    before = load_demonstrations([did], "tank", root=root)
+    ep = data / "episodes/episode_000001.hdf5"
+    ep.write_bytes(ep.read_bytes()[:3000])
+    real, calls = dr.os.rename, []
+
+    def killed_at_the_fourth_rename(src, dst):  # two set-asides, one log renumbered, then the kill
+        calls.append(src)
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        real(src, dst)
+
+    monkeypatch.setattr(dr.os, "rename", killed_at_the_fourth_rename)
+    with pytest.raises(KeyboardInterrupt):
+        dr.repair(root / did)
+    monkeypatch.setattr(dr.os, "rename", real)
+    assert (data / dr.JOURNAL).exists()  # the plan is on disk
+    r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert not (data / dr.JOURNAL).exists() and r["kept"] == len(before) - 1
+    _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
+    assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0
+    capsys.readouterr()
+
+
+def test_repair_refuses_a_layout_it_did_not_write(seeded_root, tmp_path, capsys):
+    """Episodes stored inside main_data.hdf5 (how Minari's own collector writes) load fine;
+    rebuilding links from episodes/ would drop them all, so repair leaves such a dataset alone."""
+    root = fresh(seeded_root, tmp_path)
+    data = root / "playground/sumo/sam-v0/data"
+    with h5py.File(data / "main_data.hdf5", "w") as f:
+        f.create_group("episode_0")
+    image = (data / "main_data.hdf5").read_bytes()
+    assert main(["demos", "repair", "playground/sumo/sam-v0", "--root", str(root)]) == 2
+    assert "stored in main_data.hdf5 itself" in capsys.readouterr().err
+    assert (data / "main_data.hdf5").read_bytes() == image and not (data / "broken").exists()
 
 
 def test_generate_into_a_dataset_with_a_damaged_round_records_and_warns(seeded_root, tmp_path, capsys):
