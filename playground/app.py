@@ -271,17 +271,21 @@ class TabUI:
             self.name_box.value = name
             self.session.set_player(name)
             self.panels.submit(self.refresh_tallies)
-        session = self.session
-        if self.closed or not session.untouched or self.host is not None or self.replay.showing:
+        if self.closed or self.host is not None or self.replay.showing:
             return
-        if arena in ARENAS and arena != session.arena_name:
-            self.change_arena(arena)
-            deadline = time.monotonic() + 5.0  # the loop applies it within a tick
-            while session.arena_name != arena and time.monotonic() < deadline and not self.closed:
-                time.sleep(0.02)
-        if opponent and opponent != session.opponent and session.arena_name == (arena or session.arena_name):
-            if opponent in opponent_specs(session.arena_name):  # a bot deleted since is not an error to show
-                session.set_opponent(opponent)
+        arena = arena if arena in ARENAS else self.session.arena_name
+        if arena != self.session.arena_name or (opponent and opponent != self.session.opponent):
+            # the loop applies them only if nothing has been played by then (a key meanwhile wins)
+            self.session.restore(arena, opponent if opponent in opponent_specs(arena) else None)
+
+    def _show_opponent(self, spec: str) -> None:
+        """The Opponent dropdown shows the bot in seat 1 (set here: a pick made elsewhere, a
+        restore or an arena change moved it; viser calls back with no client, which is ignored)."""
+        if self.host is not None or self.blind_panel.locked:
+            return
+        label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
+        if label is not None and self.opp_box.value != label:
+            self.opp_box.value = label
 
     def _remember(self, key: str, value: str) -> None:
         try:
@@ -373,7 +377,7 @@ class TabUI:
 
         @self.arena_box.on_update
         def _(e) -> None:
-            if e.client is None or self.arena_box.value == self.session.arena_name:
+            if e.client is None:
                 return  # our own update, following the match (a replay or a restore moved it)
             self.change_arena(self.arena_box.value)
             self._remember(STORE_ARENA, self.arena_box.value)
@@ -832,6 +836,7 @@ class TabUI:
                 self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
                 self.notify("Opponent switched", f"Now playing {spec}.", "green")
+                self._show_opponent(session.seats[1].name)
                 self.panels.submit(self.refresh_tallies)
         elif kind == "error":
             self.notify("Problem", data["message"], "red")
@@ -849,10 +854,7 @@ class TabUI:
             assist = session.seats[0].policy.spec if session.seats[0].assisted else None
             alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
             self.assist_box.value = alabel or "off"
-            opp = session.seats[1].name
-            label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
-            if label is not None:
-                self.opp_box.value = label
+            self._show_opponent(session.seats[1].name)
             self.panels.submit(self.refresh_tallies)
         elif kind == "arena" and self.seat == 1:
             self._apply_keymap(data["name"])

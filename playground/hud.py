@@ -34,6 +34,14 @@ def status_text(st: dict[str, float]) -> str:
     return " · ".join(parts) or "–"
 
 
+def _labels(snap: dict) -> list[str]:
+    """The seats' names as the HUD shows them; one bot against itself gets its seat numbers."""
+    names = [short_name(s["name"]) for s in snap["seats"]]
+    if snap["spectating"] and names[0] == names[1]:
+        names = [f"{n} (seat {i})" for i, n in enumerate(names)]
+    return names
+
+
 def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     phase = snap["phase"]
     if snap["waiting"]:
@@ -49,13 +57,13 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         if w is None:
             return "Round draw"
         if spectating:  # two bots play: name the winner, nobody here won or lost
-            return f"Round to **{short_name(names[w])}**"
+            return f"Round to **{names[w]}**"
         return "**Round won**" if w == me else "Round lost"
     w = snap["match_winner"]
     if w is None:
         banner = "**Match drawn**"
     elif spectating:
-        banner = f"🏆 Match to **{short_name(names[w])}**"
+        banner = f"🏆 Match to **{names[w]}**"
     else:
         banner = "🏆 **Match won!**" if w == me else "**Match lost**"
     return banner + " — press Rematch"
@@ -65,10 +73,11 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     """The HUD for the player in seat ``me``; ``takeover``: they hold T while a bot drives
     their seat; ``extra``: lines another panel adds (the blind session's)."""
     other = 1 - me
-    names = [s["name"] for s in snap["seats"]]
+    full = [s["name"] for s in snap["seats"]]
+    names = _labels(snap)
     wins = snap["round_wins"]
     spectating = bool(snap["spectating"])  # a bot drives my seat, so "you" would be wrong
-    mine, theirs = (short_name(names[me]), short_name(names[other])) if spectating else ("you", "them")
+    mine, theirs = (names[me], names[other]) if spectating else ("you", "them")
     clock = snap["time_left"]
     head = _banner(snap, me, names, spectating)
     if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
@@ -77,15 +86,15 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         head += " · ✋ TAKEOVER" if takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
-    me_line = (f"**{mine}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
-               else f"**You** ({names[me]}): {status_text(snap['status'][me])}")
+    me_line = (f"**{short_name(full[me])}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
+               else f"**You** ({full[me]}): {status_text(snap['status'][me])}")
     lines = [
         head,
         f"Round **{snap['round']}** of {snap['best_of']} · rounds won: {mine} {wins[me]}, {theirs} {wins[other]}"
         f" · clock {int(clock // 60)}:{clock % 60:04.1f}",
         # each arena's score is already in its status (health, goals, edge distance)
         me_line,
-        f"**{short_name(names[other])}**: {status_text(snap['status'][other])}",
+        f"**{names[other]}**: {status_text(snap['status'][other])}",
     ]
     if snap["pending_opponent"]:
         lines.append(f"_next round: {short_name(snap['pending_opponent'])}, in a new match_")

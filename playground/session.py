@@ -257,8 +257,8 @@ class Session:
     @property
     def untouched(self) -> bool:
         """Nothing of this match has been played: a fresh tab waiting for its first key, or
-        round 1's countdown."""
-        return self.waiting or (self.phase == "countdown" and not self.round_results)
+        round 1's countdown (not a "play from here" countdown: its replayed position is the point)."""
+        return not self.branched and (self.waiting or (self.phase == "countdown" and not self.round_results))
 
     @property
     def recording_this_round(self) -> bool:
@@ -383,38 +383,66 @@ class Session:
 
     def set_arena(self, name: str) -> None:
         arena_class(name)  # raises UnknownArenaError in the caller's thread
+        self.submit(lambda: self._switch_arena(name))
+
+    def restore(self, arena: str, opponent: str | None) -> None:
+        """A reloaded tab's last picks: ``arena`` and the bot ``opponent``. They apply only if
+        nothing of this match has been played when the loop gets to them, so a key pressed
+        meanwhile wins; a bot that cannot be built (deleted since) is left out silently."""
+        arena_class(arena)
+        try:
+            policy = self.policy_factory(opponent, arena) if opponent else None
+        except Exception:
+            policy = None
 
         def apply() -> None:
-            self._abandon_round()
-            self._drop_blind()
-            self.arena_name = name
-            self.arena = self._new_arena(name)
-            # a queued switch was promised for the next round, and the new arena's match is it
-            queued = self.pending_opponent[0] if self.pending_opponent is not None else None
-            self.pending_opponent = None
-            seat1 = self.seats[1]
-            if seat1.kind == "bot":
-                for spec in dict.fromkeys(s for s in (queued, seat1.name, "heuristic:3") if s is not None):
-                    try:
-                        self.seats[1] = self._bot_seat(spec, name)
-                        break
-                    except Exception as exc:
-                        fallback = "the current opponent" if spec == queued and spec != seat1.name else "heuristic:3"
-                        self._emit("error", message=f"{spec} cannot play {name} ({exc}); using {fallback}")
-            seat0 = self.seats[0]
-            if seat0.assisted:
-                try:
-                    seat0.policy = self.policy_factory(seat0.policy.spec, name)
-                except Exception as exc:
-                    seat0.policy = None
-                    self._emit("error", message=f"{seat0.name}'s driver cannot play {name} ({exc}); you drive")
-                seat0.last, seat0.taking_over = None, False
-            if self.seats[0].kind == "bot":
-                self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else "heuristic:5", name)
-            self._emit("arena", name=name)
-            self._new_match()
+            if not self.untouched or self.blind is not None or self.seats[1].kind != "bot":
+                return
+            take = policy is not None and policy.spec != self.seats[1].name
+            if arena != self.arena_name:
+                if take:
+                    self.pending_opponent = (policy.spec, policy)  # the new arena's match brings it
+                self._switch_arena(arena)
+            elif take:
+                self.seats[1] = Seat("bot", policy.spec, policy=policy)
+                self._emit("opponent", spec=policy.spec, when="now")
+                self._new_match()
 
         self.submit(apply)
+
+    def _switch_arena(self, name: str) -> None:
+        self._abandon_round()
+        self._drop_blind()
+        self.arena_name = name
+        self.arena = self._new_arena(name)
+        # a queued switch was promised for the next round, and the new arena's match is it
+        queued = self.pending_opponent[0] if self.pending_opponent is not None else None
+        self.pending_opponent = None
+        seat1 = self.seats[1]
+        if seat1.kind == "bot":
+            refused = []
+            for spec in dict.fromkeys(s for s in (queued, seat1.name, "heuristic:3") if s is not None):
+                try:
+                    self.seats[1] = self._bot_seat(spec, name)
+                    break
+                except Exception as exc:
+                    refused.append(f"{spec} cannot play {name} ({exc})")
+            if refused:
+                self._emit("error", message="; ".join(refused) + f"; using {self.seats[1].name}")
+            if self.seats[1].name != seat1.name:
+                self._emit("opponent", spec=self.seats[1].name, when="now")
+        seat0 = self.seats[0]
+        if seat0.assisted:
+            try:
+                seat0.policy = self.policy_factory(seat0.policy.spec, name)
+            except Exception as exc:
+                seat0.policy = None
+                self._emit("error", message=f"{seat0.name}'s driver cannot play {name} ({exc}); you drive")
+            seat0.last, seat0.taking_over = None, False
+        if self.seats[0].kind == "bot":
+            self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else "heuristic:5", name)
+        self._emit("arena", name=name)
+        self._new_match()
 
     def spectate(self, spec: str | None, speed: int = 1) -> str | None:
         """Put the bot ``spec`` in seat 0 and watch (``None``: take the seat back)."""

@@ -132,10 +132,10 @@ def _refuse_idle_flags(args: argparse.Namespace) -> None:
     idle = [f"--{name}: an --sprt option" for name in ("alpha", "beta") if getattr(args, name) is not None and args.sprt is None]
     idle += [f"--{name.replace('_', '-')}: a --style option" for name in ("style_games", "demos_root")
              if getattr(args, name) is not None and not args.style]
-    if args.no_db and args.db is not None:
-        idle.append("--db with --no-db: the games are recorded nowhere")
     if idle:
         raise CliError("; ".join(idle) + " (drop it, or add what it goes with)")
+    if args.no_db and args.db is not None:
+        raise CliError("--db and --no-db contradict each other: give one (--no-db records the games nowhere)")
     args.alpha = 0.05 if args.alpha is None else args.alpha
     args.beta = 0.05 if args.beta is None else args.beta
     args.style_games = 20 if args.style_games is None else args.style_games

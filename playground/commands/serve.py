@@ -27,10 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1, this machine only)")
     p.add_argument("--port", type=int, default=8080, help="HTTP port of the UI (default: 8080)")
-    p.add_argument("--arena", default=None, help=f"arena new tabs start in: {', '.join(ARENAS)} (default: the one "
-                   "this browser last picked, else tank)")
-    p.add_argument("--opponent", default=None, help="opponent new tabs start against (default: the one this browser "
-                   "last picked, else heuristic:3)")
+    p.add_argument("--arena", default=None, help=f"arena new tabs start in: {', '.join(ARENAS)} (default: tank; "
+                   "with neither --arena nor --opponent given, a tab reopens the arena and bot its browser last picked)")
+    p.add_argument("--opponent", default=None, help="opponent new tabs start against (default: heuristic:3, or the "
+                   "browser's last pick as for --arena)")
     p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
     p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")

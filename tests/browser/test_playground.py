@@ -482,6 +482,7 @@ def test_a_reload_reopens_the_arena_and_bot_last_picked(browser, tmp_path):
         wait_for(lambda: (x := s.tab(cid2)["session"])["arena"] == "sumo" and x["opponent"] == "heuristic:2", 25,
                  "the arena and bot restored from localStorage")
         assert gui_input(page, "Arena").input_value() == "sumo"
+        wait_for(lambda: gui_input(page, "Opponent").input_value() == "heuristic:2", 10, "the Opponent dropdown to follow")
         assert s.tab(cid2)["session"]["waiting"] and s.tab(cid2)["session"]["rounds_recorded"] == 0
     finally:
         context.close()

@@ -90,7 +90,7 @@ def test_sprt_exit_codes(capsys):
         (["nosucharena", "heuristic:5", "random"], "unknown arena"),
         (["tank", "heuristic:5", "random", "--alpha", "0.1"], "--alpha: an --sprt option"),
         (["tank", "heuristic:5", "random", "--style-games", "5"], "--style-games: a --style option"),
-        (["tank", "heuristic:5", "random", "--db", "x.sqlite3"], "--db with --no-db"),
+        (["tank", "heuristic:5", "random", "--db", "x.sqlite3"], "--db and --no-db contradict each other"),
     ],
 )
 def test_eval_user_errors_are_one_line_exit_2(capsys, argv, message):

@@ -69,3 +69,11 @@ def test_spectating_names_the_bots_instead_of_you():
     assert "won" not in text.split("  \n")[0] and "lost" not in text.lower()
     if snap["winner"] is not None:
         assert f"Round to **heuristic:{5 if snap['winner'] == 0 else 1}**" in text
+
+
+def test_a_bot_watched_against_itself_gets_its_seat_numbers():
+    s = session(opponent="heuristic:2")
+    assert s.spectate("heuristic:2") is None
+    tick_until(s, lambda: s.spectating and s.phase == "playing")
+    text = hud_markdown(s.snapshot(), 0)
+    assert "rounds won: heuristic:2 (seat 0) 0, heuristic:2 (seat 1) 0" in text and "**heuristic:2** (seat 0)" in text

@@ -317,7 +317,7 @@ def test_cli_check_all_reports_rounds_without_a_log_and_checks_the_rest(tmp_path
     code, out, _ = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "1")  # alone: the same exit 1
     assert code == 1 and "episode 1: broken log" in out
     code, _, err = _cli(capsys, g.dataset_id, "--root", root, "--check", "--episode", "0")  # no log: nothing checked
-    assert code == 2 and err.count("no replay log") <= 1 and "moved or deleted" in err
+    assert code == 2 and err.count("moved or deleted") == 1 and "no replay log: " not in err
     # nothing checkable at all: exit 2
     for i in range(2, g.rounds):
         log_path_for(data, i).unlink()

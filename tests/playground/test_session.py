@@ -183,7 +183,7 @@ def test_a_queued_bot_that_cannot_play_the_new_arena_leaves_the_current_one_and_
     s.tick()
     assert s.arena_name == "sumo" and s.opponent == "heuristic:1" and s.pending_opponent is None
     errors = [d["message"] for k, d in rec.events if k == "error"]
-    assert any("tank_dqn.safetensors cannot play sumo" in m and "using the current opponent" in m for m in errors), errors
+    assert any("tank_dqn.safetensors cannot play sumo" in m and m.endswith("; using heuristic:1") for m in errors), errors
 
 
 def test_opponent_switch_at_once_abandons_the_round(store):
