@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import importlib
+import os
 import pkgutil
 import re
 import sys
@@ -79,11 +80,24 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `playground demos show ID | head`: the reader left, which is no error
+        _quiet_stdout()
+        return 0
     except Exception:  # a bug, not a user mistake: keep the traceback, but don't exit 1 (SPRT's "H0")
         traceback.print_exc()
         print(f"playground {args.command}: internal error (exit 70); please report it with the traceback above",
               file=sys.stderr)
         return INTERNAL_ERROR
+    finally:
+        try:  # what is still buffered goes now, where a closed pipe can be caught (not at exit)
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _quiet_stdout()
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null: the interpreter's exit flush must not fail on a closed pipe again."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 if __name__ == "__main__":

@@ -50,7 +50,8 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None) 
             others = [a for a in ARENAS if a != arena and a in stem]
             if others and arena not in stem:
                 continue
-        specs.append(str(path))
+        # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader
+        specs.append(f"sb3:{path}" if path.suffix.lower() == ".zip" else str(path))
     return specs
 
 

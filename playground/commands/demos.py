@@ -372,7 +372,7 @@ def run_generate(args: argparse.Namespace) -> int:
         print(json.dumps({k: str(v) if k == "path" else v for k, v in r.__dict__.items()}))
         return 0
     print(
-        f"{r.dataset_id}: recorded {r.rounds} rounds, {r.seconds / 60:.1f} min of play "
+        f"{r.dataset_id}: recorded {r.rounds} round{'s' if r.rounds != 1 else ''}, {r.seconds / 60:.1f} min of play "
         f"({r.wins}W {r.losses}L {r.draws}D for {args.teacher}) in {r.wall_seconds:.1f} s -> {r.path}"
     )
     return 0

@@ -31,6 +31,7 @@ from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError
+from playground.opponents import models_dir
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -172,6 +173,16 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, samples)
+
+
+def _where_the_ui_finds_it(out: Path) -> str:
+    from playground.opponents import STATIC_BOTS
+
+    listed = [d for d in (models_dir(), STATIC_BOTS) if out.resolve().is_relative_to(d.resolve())]
+    if listed:
+        return f"play it in the web UI: `playground`, then pick {out.name} in the Opponent list"
+    return (f"play it in the web UI: `playground serve --opponent {out}`, or copy it into {models_dir()} "
+            "so every tab lists it")
 
 
 def _dagger_round(r: int, st: dict) -> None:
@@ -374,7 +385,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
                         "seed-001 (plain self-play, no warm start)")
     p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
-    p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: runs/ARENA_ALGO.safetensors)")
+    p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: "
+                   f"ARENA_ALGO{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as opponents)")
     p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
@@ -405,8 +417,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--rounds", type=int, default=None, help=f"dagger --expert: rounds (default: {DEFAULT_ROUNDS})")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
-    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per periodic evaluation (default: 40); "
-                        "ppo's final evaluation of the exported snapshot plays twice as many")
+    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per periodic evaluation (default: the preset's; 40, "
+                        "60 for the sumo ppo recipe); ppo's final evaluation of the exported snapshot plays twice as many")
     ppo = p.add_argument_group("self-play PPO (ppo)")
     ppo.add_argument("--lstm", action="store_true",
                      help="RecurrentPPO (sb3-contrib) with an LSTM policy; writes OUT.zip (play it as sb3:OUT.zip) and OUT.json")
@@ -414,7 +426,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="step the envs in N worker processes (default: 0, in the trainer's process; same results "
                           "either way, see tests/agents/bench_vec_env.py for the speed on your machine)")
     ppo.add_argument("--finalists", type=int, default=None, metavar="K",
-                     help="replay the top K evaluations on 200 fresh games each at the end and export the best (default: 1, off)")
+                     help="replay the top K evaluations on 200 fresh games each at the end and export the best "
+                          "(default: the preset's; 4 for the sumo recipe, else 1: off)")
     ppo.add_argument("--lr-decay", action="store_true", help="decay the PPO step size linearly to 5%% over the budget")
     p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -475,7 +488,8 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(str(exc)) from None
     elif args.algo in DQN and "default" not in reward_names(args.arena):
         raise CliError(f"no reward sets for {args.arena} yet")
-    args.out = args.out or Path("runs") / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
+    # by default where the web UI lists opponents from, so the bot is there to play at once
+    args.out = args.out or models_dir() / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
     if args.out.suffix != SUFFIX:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
     if args.out.exists() and args.out.is_dir():
@@ -505,6 +519,7 @@ def run(args: argparse.Namespace) -> int:
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
+        print(_where_the_ui_finds_it(Path(result.out)))
     else:
         print("no evaluation finished; no checkpoint written")
     return 130 if result.interrupted else 0  # a script can tell a Ctrl-C'd run (its best checkpoint is kept)

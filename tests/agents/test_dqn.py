@@ -147,6 +147,21 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
         assert message in err and "Traceback" not in err and err.count("\n") == 1, err
 
 
+def test_cli_default_out_is_the_models_folder_the_ui_lists(tmp_path, capsys, monkeypatch):
+    from playground.opponents import opponent_specs
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    assert main(["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress"]) == 0
+    out = tmp_path / "data" / "arena-playground" / "models" / "tank_dqn.safetensors"
+    assert out.exists() and str(out) in opponent_specs("tank")
+    assert "pick tank_dqn.safetensors in the Opponent list" in capsys.readouterr().out
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress",
+                 "--out", str(tmp_path / "elsewhere.safetensors")]) == 0
+    assert "playground serve --opponent " in capsys.readouterr().out  # how to play a bot kept elsewhere
+
+
 def test_cli_tiny_training_run_plays_a_match(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # runs/ goes here
     out = tmp_path / "tiny.safetensors"

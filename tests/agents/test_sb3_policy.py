@@ -133,3 +133,15 @@ def test_refuses_weights_that_do_not_fit(files, tmp_path):
     _rewrite_data(files["ppo"], bad, lambda d: d["policy_kwargs"].update(net_arch="[32, 32]"))
     with pytest.raises(SB3FileError, match="weights do not fit a ActorCriticPolicy"):
         make_policy(f"sb3:{bad}", "sumo")
+
+
+def test_an_sb3_file_in_the_models_folder_is_listed_as_a_spec_that_plays(files, tmp_path):
+    """The UI's Opponent list passes its entries to make_policy: a .zip must come as sb3:PATH."""
+    import shutil
+
+    from playground.opponents import opponent_specs
+
+    shutil.copy(files["lstm"], tmp_path / "sumo_lstm.zip")
+    specs = [s for s in opponent_specs("sumo", [tmp_path]) if s.endswith(".zip")]
+    assert specs == [f"sb3:{tmp_path / 'sumo_lstm.zip'}"]
+    assert make_policy(specs[0], "sumo").spec.endswith("sumo_lstm.zip")

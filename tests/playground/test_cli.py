@@ -157,3 +157,18 @@ def test_a_checkpoint_from_an_older_sumo_says_so_in_one_line_each(tmp_path, caps
     assert err[0] == f"playground match: warning: checkpoint '{path}' was trained on sumo version 2, this is version 3"
     assert err[1].startswith("playground match: error: ") and "(sumo version 2's table; this is version 3: retrain it" in err[1]
     assert len(err) == 2
+
+
+def test_a_reader_that_leaves_early_is_no_error(tmp_path):
+    """`playground demos show ID | head`: the pipe closes under the writer; that is not a bug to report."""
+    import fcntl
+
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "1", "--time-limit", "0.1", "--root", str(tmp_path),
+                 "--player", "many", "--json"]) == 0  # 600 rounds, a line each: ~50 KB, more than the pipe holds
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "demos", "show", "playground/tank/many-v0",
+                             "--root", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    fcntl.fcntl(proc.stdout.fileno(), 1031, 4096)  # F_SETPIPE_SZ: a one-page pipe, so the writer must wait for us
+    proc.stdout.readline()
+    proc.stdout.close()  # as `head -1` does after its line
+    err = proc.stderr.read()
+    assert proc.wait(60) == 0 and "Traceback" not in err and "internal error" not in err, err
