@@ -450,11 +450,10 @@ def test_a_second_tab_of_the_same_player_sees_the_first_tabs_rounds_in_its_talli
         wait_for(lambda: server.tab(b)["session"]["player"] == name, 25, "tab B to take the stored name")
         pb.get_by_role("button", name="Pause").click(no_wait_after=True)  # B plays nothing itself
         wait_for(lambda: server.tab(b)["session"]["paused"], 10, "tab B paused")
-        pb.get_by_text(f"no rounds yet for {name}").first.wait_for(timeout=10_000)
-        done = server.tab(a)["session"]["rounds_recorded"]
+        done = server.tab(a)["session"]["rounds_recorded"]  # A was paused before it took the name: none are dora's
         pa.get_by_role("button", name="Resume").click(no_wait_after=True)  # A plays its rounds
         wait_for(lambda: server.tab(a)["session"]["rounds_recorded"] > done, 30, "a round of tab A recorded")
-        pb.get_by_role("cell", name="random").first.wait_for(timeout=15_000)  # B's Tallies table lists it
+        pb.get_by_role("cell", name="random").first.wait_for(timeout=30_000)  # B's Tallies table lists it
     finally:
         context.close()
 

@@ -140,9 +140,9 @@ def test_an_existing_checkpoint_is_kept_unless_forced(tmp_path, capsys, monkeypa
     err = capsys.readouterr().err
     assert f"{out} exists; give --out NEWPATH, or --force to overwrite it" in err
     assert out.read_bytes() == b"precious"
-    monkeypatch.chdir(tmp_path)  # the default --out, runs/tank_dqn.safetensors, is kept the same way
-    default = tmp_path / "runs" / "tank_dqn.safetensors"
-    default.parent.mkdir()
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))  # the default --out, in the models folder, is kept too
+    default = tmp_path / "data" / "arena-playground" / "models" / "tank_dqn.safetensors"
+    default.parent.mkdir(parents=True)
     default.write_bytes(b"precious")
     assert main(["train", "tank", "dqn", *tiny]) == 2
     assert "--force to overwrite it" in capsys.readouterr().err and default.read_bytes() == b"precious"
