@@ -20,7 +20,6 @@ without ``--demos``.
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
