@@ -71,6 +71,7 @@ class Arena(ABC):
     actions: ClassVar[ActionTable]
     features: ClassVar[FeatureSpec]
     DEFAULT_TIME_LIMIT: ClassVar[float]  # seconds of play before the match ends
+    score_name: ClassVar[str] = "score"  # what ``score()`` counts, for reports ("goals", "health left")
 
     def __init__(self, time_limit: float | None = None):
         limit = self.DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)

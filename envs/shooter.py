@@ -294,6 +294,7 @@ class Pickup:
 
 class ShooterArena(Arena):
     name = "shooter"
+    score_name = "health left"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS

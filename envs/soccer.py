@@ -229,6 +229,7 @@ def seed_shaped_reward(obs: np.ndarray, controls: np.ndarray) -> float:
 
 class SoccerArena(Arena):
     name = "soccer"
+    score_name = "goals"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS

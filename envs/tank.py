@@ -105,6 +105,7 @@ class Tank:
 
 class TankArena(Arena):
     name = "tank"
+    score_name = "health left"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS

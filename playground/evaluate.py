@@ -36,6 +36,7 @@ from agents.play import GameResult, play_pair
 from agents.policy import Policy
 from agents.specs import make_policy
 from envs.arena import PHYSICS_DT
+from envs.registry import arena_class
 from playground import stats
 
 CHUNK_PAIRS = 8  # pairs per unit of work: ~16 games, a few ms to a few s of CPU
@@ -304,6 +305,7 @@ def summarize(
         if r.winner is None:
             draw_causes[r.end_cause] = draw_causes.get(r.end_cause, 0) + 1
     steps = sum(r.steps for r in results) / n if n else 0.0
+    totals = [sum(r.score[k] for r in results) for k in (0, 1)]  # the arenas' scoreboards, A's then B's
     return {
         "arena": arena,
         "a": a,
@@ -328,6 +330,9 @@ def summarize(
         "by_seat": by_seat,
         "end_causes": dict(sorted(causes.items())),
         "draws_by_cause": dict(sorted(draw_causes.items())),
+        "score_name": arena_class(arena).score_name,
+        "score_totals": totals,
+        "score_means": [t / n if n else None for t in totals],
         "mean_game_steps": steps,
         "mean_game_seconds": steps * PHYSICS_DT,
     }

@@ -234,6 +234,8 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
     draws = ", ".join(f"{k or '?'} {v}" for k, v in o["draws_by_cause"].items()) or "none"
     lines += [
         f"  ends         {ends}; draws by cause: {draws}",
+        f"  scoreboard   {o['score_name']} at the end: A {o['score_means'][0]:.2f} : B {o['score_means'][1]:.2f} per game, "
+        f"{o['score_totals'][0]:g} : {o['score_totals'][1]:g} in all",
         f"  length       mean {o['mean_game_seconds']:.1f} s of play ({o['mean_game_steps']:.0f} steps)",
         f"  speed        {o['games_per_second']:.1f} games/s, {o['wall_seconds']:.2f} s wall, {o['workers']} worker(s), {o['backend']}",
     ]

@@ -308,3 +308,18 @@ def test_ctrl_c_in_a_tournament_records_the_games_and_writes_no_report(tmp_path)
     assert played > 0 and not out_dir.exists()  # no half report, no empty folder left behind
     with Store(db) as store:
         assert len(store.games(source="tournament")) == played
+
+
+def test_eval_reports_the_scoreboard_soccer_goals_for_and_against(capsys):
+    """`match` counts games; the goals of a soccer evaluation come with it (static/bots/README.md quotes them)."""
+    from agents.play import play_pair
+    from agents.specs import make_policy
+
+    assert main(["eval", "soccer", "heuristic:5", "random", "--games", "4", "--no-db", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    a, b = make_policy("heuristic:5", "soccer"), make_policy("random", "soccer")
+    goals = [r.score for seed in (0, 1) for r in play_pair("soccer", a, b, seed)]
+    assert rep["score_name"] == "goals" and rep["score_totals"] == [sum(g[0] for g in goals), sum(g[1] for g in goals)]
+    assert rep["score_totals"][0] > rep["score_totals"][1]
+    assert main(["eval", "soccer", "heuristic:5", "random", "--games", "4", "--no-db"]) == 0
+    assert "scoreboard   goals at the end: A " in capsys.readouterr().out
