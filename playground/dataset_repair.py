@@ -144,11 +144,12 @@ def _old_links(data: Path) -> tuple[dict[int, str] | None, str | None]:
         return None, None
 
 
-def _finish_journal(data: Path) -> None:
-    """Carry out the renames of a repair that was killed midway (each one idempotent)."""
+def _finish_journal(data: Path) -> int | None:
+    """Carry out the renames of a repair that was killed midway (each one idempotent); the
+    number of rounds it kept, or None when no repair was under way."""
     path = data / JOURNAL
     if not path.exists():
-        return
+        return None
     plan = json.loads(path.read_text())
     for src, dst in plan["renames"]:
         s, d = data / src, data / dst
@@ -160,6 +161,7 @@ def _finish_journal(data: Path) -> None:
                               f"move one of them away by hand, then run repair again")
     for name, n in plan["ids"]:
         _set_id(data / name, n)
+    return len(plan["ids"])
 
 
 def repair(folder: Path) -> RepairResult:
@@ -177,8 +179,10 @@ def repair(folder: Path) -> RepairResult:
         if not isinstance(meta.get(NAMESPACE), dict):
             raise RepairError(f"{meta_file}: not a dataset the playground recorded (no {NAMESPACE!r} section); "
                               "repair only rebuilds the playground's own layout")
-        _finish_journal(data)
+        resumed = _finish_journal(data)
         links, foreign = _old_links(data)
+        if resumed is not None:  # the old links predate the killed repair's renumbering: it decided these
+            links = {n: _episode_file(n) for n in range(resumed)}
         if foreign:
             raise RepairError(f"{data / _H5}: {foreign}; repair only rebuilds datasets whose rounds have their own "
                               f"files under {_EPISODES}/, so it leaves this one alone")

@@ -344,6 +344,7 @@ def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, 
     assert (data / dr.JOURNAL).exists()  # the plan is on disk
     r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
     assert not (data / dr.JOURNAL).exists() and r["kept"] == len(before) - 1
+    assert r["missing"] == [] and r["adopted"] == []  # the killed run's plan, not the old links, is the reference
     _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
     assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0
     capsys.readouterr()
