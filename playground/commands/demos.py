@@ -31,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     def add(name: str, help_: str, **kw) -> argparse.ArgumentParser:
         a = actions.add_parser(name, help=help_, description=kw.pop("description", help_))
-        a.add_argument("--root", default=None, help="datasets root (default: $XDG_DATA_HOME/arena-playground/datasets)")
+        a.add_argument("--root", "--demos-root", dest="root", default=None,
+                       help="datasets root (default: $XDG_DATA_HOME/arena-playground/datasets); "
+                            "--demos-root is the same flag, as train and eval spell it")
         return a
 
     a = add("list", "datasets with episodes, minutes and a per-opponent breakdown; broken ones with the reason")

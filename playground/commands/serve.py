@@ -39,7 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start-at-once", action="store_true",
                    help="start a new tab's first round right away; by default it waits for the player's first "
                         "key, stick or touch, so rounds nobody played stay out of the tallies")
-    p.add_argument("--demos-dir", type=Path, default=None, help="where recorded demonstrations go (default: the user's data folder)")
+    p.add_argument("--demos-root", "--demos-dir", dest="demos_dir", metavar="DIR", type=Path, default=None,
+                   help="datasets root recorded demonstrations go to, as train, eval and demos --root take it "
+                        "(default: $XDG_DATA_HOME/arena-playground/datasets)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
 
