@@ -35,3 +35,13 @@ pause_seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v
                          "must be a finite number of seconds >= 0")
 minutes = _checked(float, "a number of minutes", lambda v: math.isfinite(v) and v > 0,
                    "must be a finite number of minutes > 0")
+
+
+def check_seed_range(first: int, pairs: int) -> None:
+    """Pair i plays on seed ``first + i``: the last one must be a seed too."""
+    from playground.errors import CliError
+
+    last = first + pairs - 1
+    if last > MAX_SEED:
+        raise CliError(f"--seed {first} with {pairs} pairs of games reaches seed {last}, past {MAX_SEED}; "
+                       f"start at --seed {MAX_SEED - pairs + 1} or lower")

@@ -156,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
     reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
     pairs = (args.games + 1) // 2
+    argtypes.check_seed_range(args.seed, pairs)
 
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
         run_ = evaluate(

@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     a = make_policy(args.p0, args.arena)
     b = make_policy(args.p1, args.arena)
     pairs = (args.games + 1) // 2
+    argtypes.check_seed_range(args.seed, pairs)
     results = []
     start = time.perf_counter()
     show_progress = not args.json and sys.stderr.isatty()

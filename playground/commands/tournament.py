@@ -80,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else Path(f"tournament-{args.arena}-{dt.datetime.now():%Y%m%d-%H%M%S}")
     if (out_dir / "results.json").exists() and not args.force:  # before the games: nothing is lost either way
         raise CliError(f"{out_dir} already holds a tournament report; pick another --out or pass --force to replace it")
+    argtypes.check_seed_range(args.seed, (args.games + 1) // 2)  # before the report folder is made
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -46,6 +46,9 @@ def test_match_is_reproducible(capsys):
         (["bench", "--seconds", "0"], "--seconds"),
         (["match", "--time-limit", "inf"], "--time-limit"),
         (["match", "--seed", "-5"], "--seed"),
+        (["match", "--seed", str(2**32 - 1), "--games", "4"], "reaches seed 4294967296"),  # pair i plays seed+i
+        (["tournament", "tank", "random", "heuristic:1", "--seed", str(2**32 - 2), "--games", "8", "--no-db"],
+         "start at --seed 4294967292"),
     ],
 )
 def test_user_errors_are_one_line(argv, needle, capsys):
