@@ -65,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
         "draws": draws,
         "p0_score": (wins_a + 0.5 * draws) / len(results),
         "end_causes": causes,
+        "score_name": arena_class(args.arena).score_name,  # the arena's scoreboard at the end (goals, ...)
+        "score_totals": [sum(r.score[k] for r in results) for k in (0, 1)],
         "mean_game_seconds": sum(r.steps for r in results) / len(results) / 60.0,
         "seed": args.seed,
         "wall_seconds": elapsed,
@@ -75,5 +77,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.arena}: {a.spec} vs {b.spec}, {len(results)} games (seeds {args.seed}..{args.seed + pairs - 1}, sides swapped)")
         print(f"  {a.spec:>14} wins {wins_a:4d}   {b.spec} wins {wins_b:4d}   draws {draws:4d}")
         print(f"  score {100 * summary['p0_score']:.1f}% for {a.spec}; ends: " + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
+        tot = summary["score_totals"]
+        print(f"  {summary['score_name']} at the end, in all: {a.spec} {tot[0]:g}, {b.spec} {tot[1]:g}")
         print(f"  mean game {summary['mean_game_seconds']:.1f} s of play; {len(results) / elapsed:.1f} games/s")
     return 0

@@ -26,6 +26,9 @@ def test_match_json_counts_add_up(capsys):
     assert result["arena"] == "tank" and result["games"] == 6
     assert result["p0_wins"] + result["p1_wins"] + result["draws"] == 6
     assert result["p0_wins"] >= 5
+    # the scoreboard: health left at the end; heuristic:5 keeps more of its own than random does
+    assert result["score_name"] == "health left" and result["score_totals"][0] > result["score_totals"][1]
+    assert 0 <= result["score_totals"][1] <= 3 * 6
 
 
 def test_match_is_reproducible(capsys):
