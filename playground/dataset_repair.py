@@ -86,8 +86,11 @@ def _read_problem(path: Path) -> tuple[str | None, int]:
             for key in _ARRAYS:
                 if key not in f:
                     return f"no {key!r} in it", 0
-                node = f[key]
-                node[()] if isinstance(node, h5py.Dataset) else read_all(node)  # a truncated file often has a good header
+                node = f[key]  # read the data itself: a truncated file often has a good header
+                if isinstance(node, h5py.Dataset):
+                    node[()]
+                else:
+                    read_all(node)
             if "infos" in f:
                 read_all(f["infos"])
             dict(f.attrs)
@@ -138,9 +141,7 @@ def _old_links(data: Path) -> tuple[dict[int, str] | None, str | None]:
                     return None, f"{name} is stored in {_H5} itself, not as a link to a round's own file"
                 links[int(name.removeprefix("episode_"))] = link.filename
             return links, None
-    except FileNotFoundError:
-        return None, None
-    except (OSError, ValueError):  # unreadable: rebuilt from the round files
+    except (OSError, ValueError):  # missing or unreadable: rebuilt from the round files
         return None, None
 
 
@@ -161,7 +162,7 @@ def _finish_journal(data: Path) -> int | None:
                               f"move one of them away by hand, then run repair again")
     for name, n in plan["ids"]:
         _set_id(data / name, n)
-    return len(plan["ids"])
+    return int(plan["kept"])
 
 
 def repair(folder: Path) -> RepairResult:
@@ -230,25 +231,27 @@ def repair(folder: Path) -> RepairResult:
             set_aside(logs.pop(n), f"a replay log whose round file episode_{n:06d}.hdf5 is missing")
         total_steps = sum(s for _, s in good)
 
-        renames, ids = [], []
+        renames, ids = [], []  # ids: the renumbered rounds' files, whose id attribute follows their number
         for new, (old, _) in enumerate(good):  # in recorded order: a target number is always free by then
-            ids.append((_episode_file(new), new))
             if old != new:
                 if old in logs:  # the log first: a round file without its log reads as "no replay log" at worst
                     renames.append((str(logs[old].relative_to(data)), _replay_file(new)))
                 renames.append((str(files[old].relative_to(data)), _episode_file(new)))
-        renumbered = sum(1 for new, (old, _) in enumerate(good) if old != new)
-        relinked = (links is None or set(links) != set(range(len(good))) or missing or adopted or renumbered
-                    or int(meta.get("total_episodes", -1)) != len(good) or int(meta.get("total_steps", -1)) != total_steps)
+                ids.append((_episode_file(new), new))
+        renumbered = len(ids)
+        # a missing or adopted round leaves the links and the files' numbers apart, so this covers them
+        relinked = not (links is not None and set(links) == set(range(len(good))) and not renumbered
+                        and int(meta.get("total_episodes", -1)) == len(good)
+                        and int(meta.get("total_steps", -1)) == total_steps)
         if not (relinked or moved):
             return RepairResult(folder, len(good), total_steps, [], [], [], 0, False, None)
         for name in (_H5, _META):  # a copy of the old index too: what it said stays readable
             if (data / name).exists():
                 (aside_folder() / name).write_bytes((data / name).read_bytes())
-        _write_atomically(data / JOURNAL, json.dumps({"renames": renames, "ids": ids}).encode())
+        _write_atomically(data / JOURNAL, json.dumps({"renames": renames, "ids": ids, "kept": len(good)}).encode())
         _finish_journal(data)
         _write_atomically(data / _H5, _links_image(len(good)))
         meta.update(total_episodes=len(good), total_steps=total_steps)
         _write_atomically(meta_file, json.dumps(meta).encode())
         (data / JOURNAL).unlink()
-    return RepairResult(folder, len(good), total_steps, moved, missing, adopted, renumbered, bool(relinked), aside)
+    return RepairResult(folder, len(good), total_steps, moved, missing, adopted, renumbered, relinked, aside)

@@ -276,13 +276,19 @@ def _same_rounds(after, expected) -> None:
     assert [d.episode_id for d in after] == list(range(len(after)))
 
 
-def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, tmp_path, capsys):
+def _tess_with_round_1_truncated(seeded_root, tmp_path):
+    """A copy of the tank dataset, its rounds as loaded before, and round 1 cut to 3000 bytes."""
     root = fresh(seeded_root, tmp_path)
     did = "playground/tank/tess-v0"
     data = root / did / "data"
     before = load_demonstrations([did], "tank", root=root)
     ep = data / "episodes/episode_000001.hdf5"
     ep.write_bytes(ep.read_bytes()[:3000])
+    return root, did, data, before, ep
+
+
+def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, tmp_path, capsys):
+    root, did, data, before, ep = _tess_with_round_1_truncated(seeded_root, tmp_path)
     assert main(["demos", "show", did, "--root", str(root)]) == 2
     assert f"`playground demos repair {did}`" in capsys.readouterr().err  # the error says the way out
     r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
@@ -323,12 +329,7 @@ def test_repair_reports_a_round_file_already_gone_and_keeps_its_log_apart(seeded
 def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, capsys, monkeypatch):
     import playground.dataset_repair as dr
 
-    root = fresh(seeded_root, tmp_path)
-    did = "playground/tank/tess-v0"
-    data = root / did / "data"
-    before = load_demonstrations([did], "tank", root=root)
-    ep = data / "episodes/episode_000001.hdf5"
-    ep.write_bytes(ep.read_bytes()[:3000])
+    root, did, data, before, _ = _tess_with_round_1_truncated(seeded_root, tmp_path)
     real, calls = dr.os.rename, []
 
     def killed_at_the_fourth_rename(src, dst):  # two set-asides, one log renumbered, then the kill
