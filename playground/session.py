@@ -400,9 +400,7 @@ class Session:
                 return
             take = policy is not None and policy.spec != self.seats[1].name
             if arena != self.arena_name:
-                if take:
-                    self.pending_opponent = (policy.spec, policy)  # the new arena's match brings it
-                self._switch_arena(arena)
+                self._switch_arena(arena, built=policy if take else None)
             elif take:
                 self.seats[1] = Seat("bot", policy.spec, policy=policy)
                 self._emit("opponent", spec=policy.spec, when="now")
@@ -410,7 +408,8 @@ class Session:
 
         self.submit(apply)
 
-    def _switch_arena(self, name: str) -> None:
+    def _switch_arena(self, name: str, built: Policy | None = None) -> None:
+        """``built``: seat 1's bot, already built for ``name`` (a restore), so none is built here."""
         self._abandon_round()
         self._drop_blind()
         self.arena_name = name
@@ -419,7 +418,9 @@ class Session:
         queued = self.pending_opponent[0] if self.pending_opponent is not None else None
         self.pending_opponent = None
         seat1 = self.seats[1]
-        if seat1.kind == "bot":
+        if seat1.kind == "bot" and built is not None:
+            self.seats[1] = Seat("bot", built.spec, policy=built)
+        elif seat1.kind == "bot":
             refused = []
             for spec in dict.fromkeys(s for s in (queued, seat1.name, "heuristic:3") if s is not None):
                 try:
@@ -429,8 +430,8 @@ class Session:
                     refused.append(f"{spec} cannot play {name} ({exc})")
             if refused:
                 self._emit("error", message="; ".join(refused) + f"; using {self.seats[1].name}")
-            if self.seats[1].name != seat1.name:
-                self._emit("opponent", spec=self.seats[1].name, when="now")
+        if self.seats[1].name != seat1.name:
+            self._emit("opponent", spec=self.seats[1].name, when="now")
         seat0 = self.seats[0]
         if seat0.assisted:
             try:

@@ -30,7 +30,7 @@ from agents.specs import make_policy
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError
-from playground.opponents import models_dir
+from playground.opponents import STATIC_BOTS, models_dir
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -175,8 +175,6 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
 
 
 def _where_the_ui_finds_it(out: Path) -> str:
-    from playground.opponents import STATIC_BOTS
-
     listed = [d for d in (models_dir(), STATIC_BOTS) if out.resolve().is_relative_to(d.resolve())]
     if listed:
         return f"play it in the web UI: `playground`, then pick {out.name} in the Opponent list"
