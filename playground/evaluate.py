@@ -264,6 +264,11 @@ def pair_scores(results: Sequence[GameResult]) -> list[float]:
     return [game_score(results[i]) + game_score(results[i + 1]) for i in range(0, len(results), 2)]
 
 
+def score_totals(results: Sequence[GameResult]) -> list[float]:
+    """The arena's final scoreboard (goals, health left, ...) summed over the games, A's then B's."""
+    return [sum(r.score[k] for r in results) for k in (0, 1)]
+
+
 def _wdl(results: Sequence[GameResult]) -> tuple[int, int, int]:
     w = sum(r.winner == "A" for r in results)
     l = sum(r.winner == "B" for r in results)
@@ -305,7 +310,7 @@ def summarize(
         if r.winner is None:
             draw_causes[r.end_cause] = draw_causes.get(r.end_cause, 0) + 1
     steps = sum(r.steps for r in results) / n if n else 0.0
-    totals = [sum(r.score[k] for r in results) for k in (0, 1)]  # the arenas' scoreboards, A's then B's
+    totals = score_totals(results)
     return {
         "arena": arena,
         "a": a,

@@ -11,6 +11,7 @@ from agents.play import play_pair
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
+from playground.evaluate import score_totals
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         "p0_score": (wins_a + 0.5 * draws) / len(results),
         "end_causes": causes,
         "score_name": arena_class(args.arena).score_name,  # the arena's scoreboard at the end (goals, ...)
-        "score_totals": [sum(r.score[k] for r in results) for k in (0, 1)],
+        "score_totals": score_totals(results),
         "mean_game_seconds": sum(r.steps for r in results) / len(results) / 60.0,
         "seed": args.seed,
         "wall_seconds": elapsed,
