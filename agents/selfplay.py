@@ -152,6 +152,8 @@ class SelfPlayArgs:
     """where the checkpoint goes; the learning curve and Elo plots go beside it"""
     name: str = ""
     """friendly name stored in the checkpoint ("": "<Arena> self-play PPO")"""
+    log_dir: str | None = None
+    """TensorBoard directory (None: no TensorBoard logs; the CLIs default to runs/<arena>_ppo_<seed>_<time>)"""
 
 
 # The settings the shipped sumo bot (static/bots/sumo_ppo.safetensors) was trained with;
@@ -579,7 +581,7 @@ def pretrain(model, obs: np.ndarray, act: np.ndarray, ret: np.ndarray, epochs: i
 
 
 # ---------------------------------------------------------------------- training
-def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | None = None) -> dict:
+def train_selfplay(args: SelfPlayArgs, progress: bool = True) -> dict:
     """Train, export the checkpoint to ``args.out`` and return a summary dict.
 
     Summary keys: ``checkpoint`` (and ``out``, a Path), ``steps``, ``seconds``, ``pool`` (the OpponentPool,
@@ -630,13 +632,13 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log_dir: str | Non
     venv = ChunkedVecEnv(partial(SelfPlayEnvs, config), args.n_envs, workers=args.workers)
     try:
         return _learn_and_export(args, venv, pool, ladder, refresh_anchors, state, started, anneal_steps,
-                                 progress, log_dir)
+                                 progress)
     finally:  # the env workers must not outlive a failure (or Ctrl-C) in the set-up or the training
         venv.close()
 
 
 def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladder, refresh_anchors, state: dict,
-                      started: float, anneal_steps: int, progress: bool, log_dir: str | None) -> dict:
+                      started: float, anneal_steps: int, progress: bool) -> dict:
     """The PPO model, its warm start, the training loop with the pool, and the export."""
     import torch
     from stable_baselines3 import PPO
@@ -677,9 +679,9 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         policy_kwargs=policy_kwargs,
         seed=args.seed,
         device="cpu",
-        tensorboard_log=log_dir,
         verbose=0,
     )
+    model.set_logger(tensorboard_logger(args.log_dir))
     warm = None
     if args.warm_start:
         opps = list(dict.fromkeys([*(args.anchors or ()), *(args.curriculum or ()), "random"]))
@@ -762,8 +764,11 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
                 self.next_eval += args.eval_every
                 results = evaluate_now(t)
                 for k, v in results.items():
-                    self.logger.record(f"charts/win_rate_vs_{k}", v.win_rate)
-                self.logger.record("charts/alpha", state["alpha"])
+                    lo, hi = v.interval
+                    self.logger.record(f"charts/eval_win_rate/{k}", v.win_rate)
+                    self.logger.record(f"charts/eval_wilson_low/{k}", lo)
+                    self.logger.record(f"charts/eval_wilson_high/{k}", hi)
+                self.logger.record("charts/dense_reward_alpha", state["alpha"])
                 self.logger.record("charts/ladder_level", ladder.level)
                 if self.games:
                     self.logger.record("charts/train_win_rate", sum(self.games) / len(self.games))
@@ -782,6 +787,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         interrupted = True
         if progress:
             print(f"\ninterrupted at {state['steps']:,} steps; evaluating and keeping the best snapshot so far", flush=True)
+    model.logger.close()  # the TensorBoard events so far are on disk, whatever happens next
     wall = time.monotonic() - started
     last = state["steps"]
     if not pool.snapshots or pool.snapshots[-1].step != last:
@@ -848,7 +854,57 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)
         plot_elo(ratings, out.with_name(out.stem + "_elo.png"), title=f"{args.arena} self-play PPO: snapshot Elo")
         summary["elo"] = ratings
+        if args.log_dir:
+            log_snapshot_elo(args.log_dir, ratings)
     return summary
+
+
+# SB3's names for its training statistics -> the layout the DQN trainer logs (charts/..., losses/...)
+SB3_TAGS = {
+    "train/loss": "losses/loss",
+    "train/value_loss": "losses/value_loss",
+    "train/policy_gradient_loss": "losses/policy_loss",
+    "train/entropy_loss": "losses/entropy",
+    "train/approx_kl": "losses/approx_kl",
+    "train/clip_fraction": "losses/clipfrac",
+    "train/explained_variance": "losses/explained_variance",
+    "train/learning_rate": "charts/learning_rate",
+    "time/fps": "charts/SPS",
+}
+
+
+def default_log_dir(args: SelfPlayArgs) -> str:
+    """Where the CLIs put TensorBoard logs unless told: beside the DQN trainer's."""
+    return f"runs/{args.arena}_ppo_{args.seed}_{int(time.time())}"
+
+
+def tensorboard_logger(log_dir: str | None):
+    """An SB3 logger writing TensorBoard events to ``log_dir`` under the DQN trainer's tag names,
+    or nothing at all when ``log_dir`` is None (SB3's own default makes an empty /tmp/SB3-* folder
+    on every run)."""
+    from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
+
+    class TaggedLogger(Logger):
+        def record(self, key, value, exclude=None):
+            super().record(SB3_TAGS.get(key, key), value, exclude)
+
+        def record_mean(self, key, value, exclude=None):
+            super().record_mean(SB3_TAGS.get(key, key), value, exclude)
+
+    return TaggedLogger(folder=log_dir, output_formats=[TensorBoardOutputFormat(log_dir)] if log_dir else [])
+
+
+def log_snapshot_elo(log_dir: str, ratings: list[tuple[str, int | None, float]]) -> None:
+    """Each pool snapshot's Elo at its training step (``charts/snapshot_elo``), the TensorBoard
+    twin of the ``_elo.png`` plot."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(log_dir)
+    try:
+        for _, step, elo in sorted((r for r in ratings if r[1] is not None), key=lambda r: r[1]):
+            writer.add_scalar("charts/snapshot_elo", elo, step)
+    finally:
+        writer.close()
 
 
 def _jsonable(d: dict) -> dict:
@@ -956,8 +1012,8 @@ def _parse(argv: list[str] | None = None) -> SelfPlayArgs:
         if isinstance(default, tuple):
             kind = int if f.name == "hidden" else str
             p.add_argument(flag, nargs="*", type=kind, default=default, help=help_)
-        elif f.name == "minutes":
-            p.add_argument(flag, type=float, default=None, help=help_)
+        elif default is None:  # optional values: minutes, log_dir
+            p.add_argument(flag, type=float if f.name == "minutes" else str, default=None, help=help_)
         elif isinstance(default, bool):
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_)
         else:
@@ -968,6 +1024,8 @@ def _parse(argv: list[str] | None = None) -> SelfPlayArgs:
 
 def main(argv: list[str] | None = None) -> dict:
     args = _parse(argv)
+    if args.log_dir is None:
+        args = replace(args, log_dir=default_log_dir(args))
     summary = train_selfplay(args, progress=True)
     print(f"{summary['steps']:,} steps in {summary['seconds'] / 60:.1f} min; exported snapshot @{summary['best_step']:,}")
     for r in summary["evaluation"].values():

@@ -226,7 +226,7 @@ def _distill(args: argparse.Namespace):
 def ppo_args(args: argparse.Namespace):
     """The ``SelfPlayArgs`` for ``train ARENA ppo``: the preset's (for sumo, "default" is the
     shipped bot's recipe) with the command-line flags on top."""
-    from agents.selfplay import DENSE_ARENA, PPO_PRESETS, recipe_args
+    from agents.selfplay import DENSE_ARENA, PPO_PRESETS, default_log_dir, recipe_args
 
     if args.preset not in PPO_PRESETS:
         raise CliError(f"unknown --preset {args.preset!r} for ppo; choose one of: {', '.join(PPO_PRESETS)}")
@@ -258,6 +258,7 @@ def ppo_args(args: argparse.Namespace):
         # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
         dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
+    targs.log_dir = args.log_dir or default_log_dir(targs)
     if args.lstm:
         # the recipe's warm start trains an MLP actor, and its finalists replay MLP snapshots
         # (an explicit --finalists K stays, for train_selfplay to refuse)
@@ -280,8 +281,9 @@ def _ppo(args: argparse.Namespace):
           + f"warm start {targs.warm_start or 'none'}, "
           + ("sparse reward only (win/loss; the dense terms are sumo's)" if targs.dense == "none" else f"dense reward {targs.dense}")
           + f", seed {targs.seed}")
+    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent}")
     try:
-        summary = train_selfplay(targs, progress=not args.no_progress, log_dir=args.log_dir)
+        summary = train_selfplay(targs, progress=not args.no_progress)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     results = summary.get("best_results") or summary.get("evaluation") or {}

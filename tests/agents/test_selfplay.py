@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import tempfile
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -209,6 +211,32 @@ def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
         greedy = best.as_greedy()
         for o in obs:
             assert np.array_equal(policy.act(o), greedy.act(o))
+
+
+def test_tensorboard_logs_use_the_charts_and_losses_layout_and_nothing_lands_in_tmp(tmp_path, monkeypatch):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where SB3's default logger makes its folders
+    args = SelfPlayArgs(
+        total_steps=1024, n_envs=2, n_steps=128, batch_size=128, n_epochs=1, hidden=(8,), save_steps=512,
+        swap_steps=256, eval_every=512, eval_games=2, elo_games=2, anchors=("random",),
+        out=str(tmp_path / "sumo.safetensors"), log_dir=str(tmp_path / "tb"),
+    )
+    train_selfplay(args, progress=False)
+    tags = set()
+    for events in (tmp_path / "tb").glob("events.out.tfevents.*"):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        tags |= set(acc.Tags()["scalars"])
+    for tag in ("losses/policy_loss", "losses/value_loss", "losses/entropy", "charts/SPS",
+                "charts/eval_win_rate/heuristic:5", "charts/eval_wilson_low/heuristic:5", "charts/snapshot_elo"):
+        assert tag in tags, sorted(tags)
+    assert not any(t.startswith("train/") and "loss" in t for t in tags)
+    # and without a log_dir, no TensorBoard at all: no empty SB3-* folder per run in the temp dir
+    train_selfplay(replace(args, log_dir=None, out=str(tmp_path / "b.safetensors")), progress=False)
+    assert list(scratch.iterdir()) == []
 
 
 def test_tiny_lstm_selfplay_run_exports_an_sb3_file_the_safe_loader_plays(tmp_path):
