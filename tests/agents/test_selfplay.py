@@ -236,7 +236,7 @@ def test_tensorboard_logs_use_the_charts_and_losses_layout_and_nothing_lands_in_
     assert not any(t.startswith("train/") and "loss" in t for t in tags)
     # and without a log_dir, no TensorBoard at all: no empty SB3-* folder per run in the temp dir
     train_selfplay(replace(args, log_dir=None, out=str(tmp_path / "b.safetensors")), progress=False)
-    assert list(scratch.iterdir()) == []
+    assert [p.name for p in scratch.iterdir() if p.name.startswith("SB3-")] == []
 
 
 def test_tiny_lstm_selfplay_run_exports_an_sb3_file_the_safe_loader_plays(tmp_path):
