@@ -37,11 +37,13 @@ minutes = _checked(float, "a number of minutes", lambda v: math.isfinite(v) and 
                    "must be a finite number of minutes > 0")
 
 
-def check_seed_range(first: int, pairs: int) -> None:
-    """Pair i plays on seed ``first + i``: the last one must be a seed too."""
+def check_seed_range(first: int, pairs: int, offset: int = 0, what: str = "pairs of games") -> None:
+    """Pair i plays on seed ``first + offset + i``: the last one must be a seed too (``offset``:
+    games that play on seeds of their own, such as eval's --style games)."""
     from playground.errors import CliError
 
-    last = first + pairs - 1
+    last = first + offset + pairs - 1
     if last > MAX_SEED:
-        raise CliError(f"--seed {first} with {pairs} pairs of games reaches seed {last}, past {MAX_SEED}; "
-                       f"start at --seed {MAX_SEED - pairs + 1} or lower")
+        via = f" (from seed {first + offset}: --seed + {offset:,})" if offset else ""
+        raise CliError(f"--seed {first} with {pairs} {what}{via} reaches seed {last}, past {MAX_SEED}; "
+                       f"start at --seed {MAX_SEED - pairs + 1 - offset} or lower")

@@ -16,6 +16,7 @@ from playground import argtypes
 
 MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
 SPRT_EXIT = {"H1": 0, "H0": 1, "inconclusive": 3}  # 2 stays the usage error
+STYLE_SEED_OFFSET = 10_000  # --style games play on seeds of their own, clear of the scored pairs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -74,7 +75,7 @@ def style_report(args: argparse.Namespace, reference: list) -> dict:
     from agents.style import policy_style
 
     try:
-        report = policy_style(args.arena, reference, args.a, args.b, games=args.style_games, seed=args.seed + 10_000)
+        report = policy_style(args.arena, reference, args.a, args.b, games=args.style_games, seed=args.seed + STYLE_SEED_OFFSET)
     except ValueError as exc:
         raise CliError(f"--style: {exc}") from None
     return report
@@ -153,10 +154,12 @@ def run(args: argparse.Namespace) -> int:
     arena_class(args.arena)  # unknown arena -> error listing the valid ones
     a = make_policy(args.a, args.arena).spec  # unknown spec -> error listing the valid ones
     b = make_policy(args.b, args.arena).spec
-    reference = style_reference(args) if args.style else None
-    store = open_store(args.db, args.no_db)
     pairs = (args.games + 1) // 2
     argtypes.check_seed_range(args.seed, pairs)
+    if args.style:  # the style games play on their own seeds, from --seed + STYLE_SEED_OFFSET
+        argtypes.check_seed_range(args.seed, (args.style_games + 1) // 2, STYLE_SEED_OFFSET, "pairs of --style games")
+    reference = style_reference(args) if args.style else None
+    store = open_store(args.db, args.no_db)
 
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
         run_ = evaluate(

@@ -52,6 +52,9 @@ def test_match_is_reproducible(capsys):
         (["match", "--seed", str(2**32 - 1), "--games", "4"], "reaches seed 4294967296"),  # pair i plays seed+i
         (["tournament", "tank", "random", "heuristic:1", "--seed", str(2**32 - 2), "--games", "8", "--no-db"],
          "start at --seed 4294967292"),
+        # eval's --style games play from --seed + 10,000: refused before the dataset is even looked for
+        (["eval", "sumo", "random", "heuristic:1", "--games", "4", "--seed", str(2**32 - 10_005), "--style", "nowhere",
+          "--no-db"], "pairs of --style games (from seed 4294967291: --seed + 10,000) reaches seed 4294967300"),
     ],
 )
 def test_user_errors_are_one_line(argv, needle, capsys):
