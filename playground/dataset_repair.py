@@ -14,7 +14,8 @@ rebuilds a dataset that ``playground.recorder`` wrote (one file per round under
 
 Crash safety: every rename of step 3 is planned first and written to ``data/repair.json``;
 each rename is idempotent (done when its source is gone and its target is there), so a
-repair killed midway finishes the plan on its next run before looking at anything else.
+repair killed midway finishes the plan on its next run before looking at anything else,
+and reports what the killed run had set aside (the plan lists it).
 A renumbered round is moved by ``os.rename``, never copied, so no round is ever in two files.
 
 It runs under the dataset's commit lock, so a recorder of the same dataset waits for it;
@@ -65,10 +66,11 @@ class RepairResult:
     renumbered: int  # kept rounds whose number changed
     relinked: bool  # main_data.hdf5 or metadata.json did not match the readable rounds
     aside: Path | None  # the folder this repair set files aside in (None: nothing set aside)
+    resumed: bool = False  # it finished a repair that was killed midway (whose set-asides ``moved`` lists)
 
     @property
     def changed(self) -> bool:
-        return bool(self.moved or self.renumbered or self.relinked)
+        return bool(self.moved or self.renumbered or self.relinked or self.resumed)
 
 
 class RepairError(RuntimeError):
@@ -145,9 +147,10 @@ def _old_links(data: Path) -> tuple[dict[int, str] | None, str | None]:
         return None, None
 
 
-def _finish_journal(data: Path) -> int | None:
-    """Carry out the renames of a repair that was killed midway (each one idempotent); the
-    number of rounds it kept, or None when no repair was under way."""
+def _finish_journal(data: Path) -> dict | None:
+    """Carry out the renames of a repair that was killed midway (each one idempotent); its
+    plan (``kept``: rounds it kept; ``aside``, ``moved``: what it set aside where), or None
+    when no repair was under way."""
     path = data / JOURNAL
     if not path.exists():
         return None
@@ -162,7 +165,7 @@ def _finish_journal(data: Path) -> int | None:
                               f"move one of them away by hand, then run repair again")
     for name, n in plan["ids"]:
         _set_id(data / name, n)
-    return int(plan["kept"])
+    return plan
 
 
 def repair(folder: Path) -> RepairResult:
@@ -183,7 +186,7 @@ def repair(folder: Path) -> RepairResult:
         resumed = _finish_journal(data)
         links, foreign = _old_links(data)
         if resumed is not None:  # the old links predate the killed repair's renumbering: it decided these
-            links = {n: _episode_file(n) for n in range(resumed)}
+            links = {n: _episode_file(n) for n in range(int(resumed["kept"]))}
         if foreign:
             raise RepairError(f"{data / _H5}: {foreign}; repair only rebuilds datasets whose rounds have their own "
                               f"files under {_EPISODES}/, so it leaves this one alone")
@@ -197,7 +200,9 @@ def repair(folder: Path) -> RepairResult:
         missing = sorted(n for n in linked if n not in files)
         adopted = sorted(n for n in files if n not in linked)
 
-        aside: Path | None = None
+        # a killed repair's set-asides are reported with this run's, and anything more joins its folder
+        earlier = [tuple(m) for m in resumed.get("moved", [])] if resumed else []
+        aside: Path | None = data / resumed["aside"] if resumed and resumed.get("aside") else None
         moved: list[tuple[str, str]] = []
 
         def aside_folder() -> Path:
@@ -243,15 +248,19 @@ def repair(folder: Path) -> RepairResult:
         relinked = not (links is not None and set(links) == set(range(len(good))) and not renumbered
                         and int(meta.get("total_episodes", -1)) == len(good)
                         and int(meta.get("total_steps", -1)) == total_steps)
-        if not (relinked or moved):
-            return RepairResult(folder, len(good), total_steps, [], [], [], 0, False, None)
-        for name in (_H5, _META):  # a copy of the old index too: what it said stays readable
-            if (data / name).exists():
+        if not (relinked or moved):  # (a killed repair may have got as far as the counts)
+            (data / JOURNAL).unlink(missing_ok=True)
+            return RepairResult(folder, len(good), total_steps, earlier, [], [], 0, False, aside, resumed is not None)
+        for name in (_H5, _META):  # a copy of the old index too (the first one: a killed repair's stays)
+            if (data / name).exists() and not (aside_folder() / name).exists():
                 (aside_folder() / name).write_bytes((data / name).read_bytes())
-        _write_atomically(data / JOURNAL, json.dumps({"renames": renames, "ids": ids, "kept": len(good)}).encode())
+        plan = {"renames": renames, "ids": ids, "kept": len(good), "moved": earlier + moved,
+                "aside": str(aside.relative_to(data))}  # set by the index copies above
+        _write_atomically(data / JOURNAL, json.dumps(plan).encode())
         _finish_journal(data)
         _write_atomically(data / _H5, _links_image(len(good)))
         meta.update(total_episodes=len(good), total_steps=total_steps)
         _write_atomically(meta_file, json.dumps(meta).encode())
         (data / JOURNAL).unlink()
-    return RepairResult(folder, len(good), total_steps, moved, missing, adopted, renumbered, relinked, aside)
+    return RepairResult(folder, len(good), total_steps, earlier + moved, missing, adopted, renumbered, relinked,
+                        aside, resumed is not None)

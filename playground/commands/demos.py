@@ -240,12 +240,14 @@ def run_repair(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"dataset_id": dataset_id, "changed": r.changed, "kept": r.kept, "steps": r.steps,
                           "renumbered": r.renumbered, "missing": r.missing, "adopted": r.adopted,
-                          "aside": None if r.aside is None else str(r.aside),
+                          "aside": None if r.aside is None else str(r.aside), "resumed": r.resumed,
                           "moved": [{"file": f, "reason": why} for f, why in r.moved]}))
         return 0
     if not r.changed:
         print(f"{dataset_id}: all {r.kept} rounds read back whole; nothing to repair")
         return 0
+    if r.resumed:
+        print(f"{dataset_id}: finished a repair that was stopped midway")
     for name, why in r.moved:
         print(f"  set aside: {name} ({why})")
     for n in r.missing:

@@ -346,6 +346,16 @@ def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, 
     r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
     assert not (data / dr.JOURNAL).exists() and r["kept"] == len(before) - 1
     assert r["missing"] == [] and r["adopted"] == []  # the killed run's plan, not the old links, is the reference
+    # what the killed run set aside is reported, with the folder it is in (and the old index beside it)
+    assert r["resumed"] and [m["file"] for m in r["moved"]] == ["episode_000001.hdf5", "episode_000001.replay.npz"]
+    aside = Path(r["aside"])
+    assert sorted(p.name for p in aside.iterdir()) == sorted(["episode_000001.hdf5", "episode_000001.replay.npz",
+                                                               "main_data.hdf5", "metadata.json"])
+    assert list((data / dr.BROKEN).iterdir()) == [aside]  # one folder for the repair, killed or not
+    # killed after it wrote the counts, before it removed its plan: the next run just clears the plan
+    (data / dr.JOURNAL).write_text(json.dumps({"renames": [], "ids": [], "kept": r["kept"], "moved": [], "aside": None}))
+    again = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert again["resumed"] and again["kept"] == r["kept"] and not (data / dr.JOURNAL).exists()
     _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
     assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0
     capsys.readouterr()
