@@ -16,7 +16,10 @@ alternates seats; a seat-1 round puts me in seat 1 for that round, the view turn
 a friend's seat). Branched rounds are neither tallied nor recorded (see ``Session.branch``).
 
 Threads: GUI callbacks set fields under ``lock`` (and do the one-off re-simulation); one
-playback thread per open replay advances the frame at 60 Hz and draws it.
+playback thread per open replay advances the frame at 60 Hz, draws it, and while playing moves
+the *Time (s)* slider. That write is made under ``lock`` and only while still playing: viser
+stores a typed time before the slider's callback reads it, and a playback write landing between
+the two (a draw begun before a Pause) would turn the user's seek into a seek to the playback time.
 """
 
 from __future__ import annotations
@@ -248,7 +251,8 @@ class ReplayPanel:
         with self.lock:
             if self.frames is None:
                 return
-            self.pos = float(min(max(0.0, seconds * FPS), len(self.frames) - 1))
+            # round, not truncate: 2.05 s is frame 123, not 122.999... (drawn as 122)
+            self.pos = float(min(max(0.0, round(seconds * FPS)), len(self.frames) - 1))
 
     def back(self) -> None:
         """Close the replay; the tab's own match goes on as it was when the replay opened
@@ -398,8 +402,9 @@ class ReplayPanel:
                 text += "  \n" + ("draw" if w is None else "won" if w == me else "lost")
             if tab.hud.content != text:
                 tab.hud.content = text
-            if playing:
-                self.slider.value = round(f["time"] / SLIDER_STEP) * SLIDER_STEP
+            with self.lock:  # still playing now, not just when this frame was taken (see the module doc)
+                if self.playing:
+                    self.slider.value = round(f["time"] / SLIDER_STEP) * SLIDER_STEP
 
     # -------------------------------------------------------------- test hooks
     def debug_state(self) -> dict[str, Any]:

@@ -17,19 +17,13 @@ def _tank0(render) -> tuple[float, float]:
     return (round(float(t["x"]), 5), round(float(t["y"]), 5))
 
 
-def _scrub(page, server, cid, seconds: float, attempts: int = 3) -> dict:
-    """Type a time into the slider's box: on a loaded machine an edit can land while the
-    playback thread is still moving the slider (a pause just sent) and be lost, so retry."""
+def _scrub(page, server, cid, seconds: float) -> dict:
+    """Type a time into the slider's box and wait for its frame to be drawn."""
     frame = int(round(seconds * 60))
-    for _ in range(attempts):
-        box = gui_input(page, "Time (s)")
-        box.fill(f"{seconds:g}")
-        box.press("Enter")
-        try:
-            return wait_for(lambda: (r := _replay(server, cid)).get("drawn") == frame and r, 8, f"frame {frame} drawn")
-        except AssertionError:
-            print(f"scrub to {seconds:g} s lost, typing it again")  # shown with -s or on failure
-    raise AssertionError(f"frame {frame} never drawn after {attempts} tries: {_replay(server, cid)}")
+    box = gui_input(page, "Time (s)")
+    box.fill(f"{seconds:g}")
+    box.press("Enter")
+    return wait_for(lambda: (r := _replay(server, cid)).get("drawn") == frame and r, 20, f"frame {frame} drawn")
 
 
 def _list_rounds(page, server, cid, target: int, attempts: int = 3) -> None:

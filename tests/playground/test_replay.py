@@ -660,6 +660,53 @@ def test_no_replay_frame_lands_after_back_returns(tab, tmp_path):
         assert all(t <= done for t in scene.landed), "a replay frame landed after Back (after the live redraw)"
 
 
+class _GateScene:
+    """Holds the playback thread inside its next draw until told to go on."""
+
+    def __init__(self):
+        import threading
+
+        self.hold, self.entered, self.go = False, threading.Event(), threading.Event()
+
+    def update(self, _state) -> None:
+        if self.hold:
+            self.hold = False
+            self.entered.set()
+            self.go.wait(5)
+
+    def set_view(self, *_a, **_k) -> None:
+        pass
+
+
+def test_a_time_typed_after_pause_is_not_overwritten_by_a_draw_begun_before_it(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    scene = _GateScene()
+    tab.scene = scene
+    assert tab.replay.open(str(data), 0)
+    tab.replay.seek(0.5)
+    tab.replay.set_playing(True)
+    time.sleep(0.1)
+    scene.hold = True
+    assert scene.entered.wait(5)  # a frame is being drawn while playing: the slider not yet moved
+    tab.replay.set_playing(False)  # Pause
+    tab.replay.slider._impl.value = 0.75  # viser stores the typed time first...
+    scene.go.set()  # ...the draw begun before the pause finishes...
+    time.sleep(0.1)
+    tab.replay.seek(float(tab.replay.slider.value))  # ...then the slider's callback reads it
+    deadline = time.monotonic() + 5
+    while tab.replay.debug_state()["drawn"] != 45 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    st = tab.replay.debug_state()
+    assert (st["frame"], st["drawn"], st["playing"]) == (45, 45, False), st
+
+
+def test_a_typed_time_is_the_nearest_frame(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)
+    assert tab.replay.open(str(data), 0)
+    tab.replay.seek(2.05)  # 2.05 * 60 is 122.99999999999999 in floating point
+    assert tab.replay.debug_state()["frame"] == 123
+
+
 def test_concurrent_opens_start_one_playback_thread(tab, tmp_path):
     import threading
 
