@@ -53,22 +53,23 @@ class ServerProc:
                "--test-hooks", *start, *extra]
         self.log_path = db.with_suffix(f".{self.port}.log")
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=self._log, text=True,
+        # stdout goes to a file, not a pipe: a pipe nobody reads after the hooks line would
+        # freeze the server once its prints filled the pipe's buffer
+        self.out_path = db.with_suffix(f".{self.port}.out")
+        self._out = open(self.out_path, "w")
+        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=self._out, stderr=self._log, text=True,
                                      env={**os.environ, **(env or {})})
         self.hooks = None
         deadline = time.monotonic() + 40
-        while time.monotonic() < deadline:
-            line = self.proc.stdout.readline()
-            if not line:
-                if self.proc.poll() is not None:
-                    break
-                continue
-            if line.startswith("test hooks: "):
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            line = next((ln for ln in self.out_path.read_text().splitlines() if ln.startswith("test hooks: ")), None)
+            if line is not None:
                 self.hooks = line.split(": ", 1)[1].strip().rsplit("/", 1)[0]
                 break
+            time.sleep(0.1)
         if self.hooks is None:
             self.stop()
-            raise AssertionError(f"server did not start; log:\n{self.log_path.read_text()}")
+            raise AssertionError(f"server did not start; output:\n{self.out_path.read_text()}\nlog:\n{self.log_path.read_text()}")
         self.url = f"http://127.0.0.1:{self.port}/"
 
     def state(self) -> dict:
@@ -93,6 +94,7 @@ class ServerProc:
                 self.proc.kill()
                 self.proc.wait(5)
         self._log.close()
+        self._out.close()
 
 
 def open_tab(browser, server: ServerProc, timeout: float = 45.0, size: tuple[int, int] = (640, 400)):

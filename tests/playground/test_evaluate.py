@@ -273,17 +273,20 @@ def _interrupt_after_some_games(argv: list[str], tmp_path) -> tuple[int, str, st
 
     proc = subprocess.Popen([sys.executable, "-m", "playground", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True, cwd=tmp_path)
+    out: list[str] = []
     err: list[str] = []
-    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
-    reader.start()
+    readers = [threading.Thread(target=lambda f=f, into=into: into.extend(iter(lambda: f.read(1), "")), daemon=True)
+               for f, into in ((proc.stdout, out), (proc.stderr, err))]
+    for r in readers:
+        r.start()
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not re.search(r"\b([1-9]\d*)/\d+ \[", "".join(err)):
         time.sleep(0.1)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, pool workers too
-    out = proc.stdout.read()
-    code = proc.wait(30)
-    reader.join(5)
-    return code, out, "".join(err)
+    code = proc.wait(30)  # bounded: the pipes are drained by the readers meanwhile
+    for r in readers:
+        r.join(5)
+    return code, "".join(out), "".join(err)
 
 
 def test_ctrl_c_in_eval_reports_and_records_the_pairs_played(tmp_path):

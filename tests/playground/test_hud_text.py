@@ -77,3 +77,24 @@ def test_a_bot_watched_against_itself_gets_its_seat_numbers():
     tick_until(s, lambda: s.spectating and s.phase == "playing")
     text = hud_markdown(s.snapshot(), 0)
     assert "rounds won: heuristic:2 (seat 0) 0, heuristic:2 (seat 1) 0" in text and "**heuristic:2** (seat 0)" in text
+
+
+@pytest.mark.parametrize("spectator", [False, True])
+def test_every_round_result_reads_right_from_a_real_round_over_snapshot(spectator):
+    # these seeded one-second rounds end in a draw, so the won / lost wording is read off
+    # the same real snapshot with its winner set
+    s = session(opponent="heuristic:1")
+    if spectator:
+        assert s.spectate("heuristic:5") is None
+    tick_until(s, lambda: s.phase == "round_over" and (s.spectating or not spectator))
+    snap = s.snapshot()
+    if spectator:
+        wanted = {0: "Round to **heuristic:5**", 1: "Round to **heuristic:1**", None: "Round draw"}
+    else:
+        wanted = {0: "**Round won**", 1: "Round lost", None: "Round draw"}
+    for winner, words in wanted.items():
+        text = hud_markdown({**snap, "winner": winner}, 0)
+        banner = text.split("  \n")[0]
+        assert words in banner, (winner, text)
+        others = [w for k, w in wanted.items() if k != winner]
+        assert not any(w in banner for w in others), (winner, text)

@@ -243,8 +243,7 @@ def test_play_from_here_continues_live_from_the_replayed_state_and_is_not_tallie
         _run(s, lambda: s.phase == "match_over")
         assert s.arena.done and len(s.round_results) == 1
         assert store.games() == [] and s.rounds_recorded == 0  # not tallied
-        time.sleep(0.2)
-        assert s.episodes_saved == 0  # not recorded either
+        assert s._commits.wait(10) and s.episodes_saved == 0  # not recorded either
         s.rematch()
         s.tick()
         assert s.snapshot()["branched"] is None and s.arena.step_count == 0  # ordinary rounds again

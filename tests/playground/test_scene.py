@@ -310,8 +310,9 @@ def test_view_poses(server):
     scene.remove()
 
 
-@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Chromium at /usr/bin/chromium")
 def test_set_view_moves_a_real_tab_camera(server):
+    if not os.path.exists(CHROMIUM):  # as every browser test: fail, never skip (tests/browser/conftest.py)
+        pytest.fail(f"{CHROMIUM} is missing: install it with `apt-get install -y chromium` (as root)")
     from playwright.sync_api import sync_playwright
 
     connected: list[viser.ClientHandle] = []

@@ -419,14 +419,13 @@ def test_recording_is_off_by_default_and_an_abandoned_round_is_not_saved(tmp_pat
 
     root = tmp_path / "datasets"
     s, _, _ = make(recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
-    run_until(s, lambda: s.rounds_recorded >= 0 and s.ticks > 200)
-    assert s._recorder is None
+    run_until(s, lambda: len(s.round_results) >= 1)  # a whole round played with recording off
+    assert s._recorder is None and s._commits.wait(10) and s.episodes_saved == 0
     s.set_recording(True)
     s.rematch()
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
-    s.close()
-    time.sleep(0.2)
-    assert s.episodes_saved == 0
+    s.close()  # waits for any commit under way
+    assert s._commits.pending == 0 and s.episodes_saved == 0
 
 
 class _Backer:
