@@ -4,11 +4,15 @@ A **term** is a small function of one env step (the observation before and after
 the step's events, the outcome) that returns a number; a **reward set** names
 terms with weights. ``ShapedReward`` replaces the env's reward by
 
-    r_t = alpha_t * sum(w_i * dense_i) + sum(w_j * outcome_j)       (seed 001_..., Eq. 1)
+    r_t = alpha_t * sum(w_i * dense_i) + sum(w_j * outcome_j)
 
 where outcome terms (``win``, ``lose``, ``stalemate``, ...) only fire on the last
 step and ``alpha_t`` anneals linearly from 1 to 0 over ``anneal_steps`` (no
-annealing when it is None). The sparse outcome the env reported is kept in
+annealing when it is None). This is seed 001_...'s Eq. 1 with one change: the seed
+weights the outcome by ``(1 - alpha_t)``, which at ``alpha = 1`` (every run without
+annealing, the tank tables among them) would drop the outcome altogether, so here it
+keeps its full weight throughout. Self-play PPO uses the seed's exact form
+(``agents.selfplay.AnnealedReward``). The sparse outcome the env reported is kept in
 ``info["sparse_reward"]`` and the per-term values in ``info["reward_terms"]``:
 evaluation never looks at shaped rewards.
 

@@ -356,7 +356,9 @@ DENSE_ARENA = {"sumo": "sumo", "sumo_push": "sumo", "sumo_pin": "sumo"}
 
 
 class AnnealedReward(gym.Wrapper):
-    """``r = alpha * dense + (1 - alpha) * R`` with R the Eq. 2 outcome (stalemate counts -1).
+    """Seed 001_...'s Eq. 1 as written, ``r = alpha * dense + (1 - alpha) * R``, with R the Eq. 2
+    outcome (stalemate counts -1). (``agents.rewards.ShapedReward``, for the DQN family, keeps
+    the outcome at full weight instead: see its module docstring.)
 
     ``alpha`` is read from a shared schedule so every env anneals together. The
     sparse outcome is kept in ``info["sparse_reward"]``.

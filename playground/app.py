@@ -3,8 +3,9 @@
 ``PlaygroundApp`` wires one viser server, one pilot ``InputServer`` and one ``Store``.
 Every tab that connects gets a ``TabUI``: a ``Session`` with its own 60 Hz
 ``SessionRunner`` thread, an ``ArenaScene`` in the tab's own scene, a pilot token and the
-injected ``static/pilot.js``. GUI callbacks only queue session commands; the session's
-loop thread draws each tick (``ArenaScene.update`` enters the tab's ``atomic()`` block)
+injected ``static/pilot.js``. GUI callbacks queue session commands (the few that do more,
+such as opening a dataset to record into or starting a training process, do it off the
+loop thread, on viser's); the session's loop thread draws each tick (``ArenaScene.update`` enters the tab's ``atomic()`` block)
 and refreshes the HUD at 10 Hz.
 
 Demonstrations panel: a REC indicator, this player's recorded rounds and minutes per
@@ -55,11 +56,10 @@ from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, 
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
-from playground.session import SPEEDS, Session, SessionRunner
+from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session, SessionRunner
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
-DEFAULT_OPPONENT = "heuristic:3"
 # a held on-screen button repeats at TOUCH_REPEAT_HZ and each repeat holds its control this
 # long: 0.12 s (about two repeats) drove in fits on a phone whose page stalls now and then
 TOUCH_REPEAT_HZ = 20.0
@@ -354,8 +354,8 @@ class TabUI:
             self.ladder_md = gui.add_markdown("_no rated games yet_")
         self.blind_panel = BlindPanel(self, self._initial_labels)
         with gui.add_folder("Spectate", expand_by_default=False):
-            self.spec_box = gui.add_dropdown("Seat 0 bot", self._initial_labels, initial_value="heuristic:5")
-            self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPEEDS))
+            self.spec_box = gui.add_dropdown("Seat 0 bot", self._initial_labels, initial_value=SPECTATOR_BOT)
+            self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPECTATE_SPEEDS))
             self.watch_btn = gui.add_button("Watch bot vs bot")
             self.play_btn = gui.add_button("Take my seat back")
         with gui.add_folder("Play a friend", expand_by_default=False):

@@ -35,7 +35,7 @@ from playground.opponents import short_name
 if TYPE_CHECKING:  # pragma: no cover
     from playground.app import TabUI
 
-SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
+REPLAY_SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
 FPS = 60.0
 SLIDER_STEP = 0.05  # seconds
 NONE = "(none)"
@@ -86,7 +86,7 @@ class ReplayPanel:
             self.info_md = gui.add_markdown("_list the recorded rounds, pick one and open it_")
             self.play_box = gui.add_button_group("Playback", ("▶ Play", "▮▮ Pause"))
             self.slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=SLIDER_STEP, initial_value=0.0, disabled=True)
-            self.speed_box = gui.add_button_group("Replay speed", tuple(_speed_label(s) for s in SPEEDS))
+            self.speed_box = gui.add_button_group("Replay speed", tuple(_speed_label(s) for s in REPLAY_SPEEDS))
             labels = list(tab.opp_box.options)
             self.branch_box = gui.add_dropdown("Play from here vs", labels, initial_value=tab.opp_box.value)
             self.branch_btn = gui.add_button("Play from here", hint="Continue the match live from this frame, me in my recorded seat")
@@ -243,7 +243,7 @@ class ReplayPanel:
             self.playing = bool(on)
 
     def set_speed(self, speed: float) -> None:
-        if speed in SPEEDS:
+        if speed in REPLAY_SPEEDS:
             with self.lock:
                 self.speed = speed
 

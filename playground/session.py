@@ -5,7 +5,9 @@ A ``Session`` is plain Python with no UI in it. ``tick()`` advances it by one ph
 can drive a whole match by calling ``tick()`` in a loop as fast as the CPU allows, and
 what it sees is exactly what a person plays. ``SessionRunner`` is the paced loop a browser
 tab uses: a thread that calls ``tick()`` at 60 Hz on a drift-free schedule (the next
-deadline is always the previous one plus 1/60 s) and hands every frame to the viewers.
+deadline is the previous one plus 1/60 s, so short stalls are caught up; after a stall of
+more than ``MAX_BEHIND`` ticks it starts afresh from now rather than race through the
+backlog) and hands every frame to the viewers.
 
 Seats: seat 0 is the person at this tab (a ``pilot``, anything with ``controls()``) or, when
 spectating, a bot; seat 1 is a bot or another tab's pilot (human vs human). A pilot's
@@ -62,7 +64,9 @@ TICK_HZ = 60
 DEFAULT_BEST_OF = 5
 COUNTDOWN_SECONDS = 3.0
 RESULT_SECONDS = 2.5  # the round result stays on screen this long before the next countdown
-SPEEDS = (1, 2, 4)  # spectate speeds: physics ticks per paced tick
+SPECTATE_SPEEDS = (1, 2, 4)  # physics ticks per paced tick
+DEFAULT_OPPONENT = "heuristic:3"  # the bot a new tab meets, and the placeholder when a seat needs one
+SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates without naming one
 
 
 class Pilot(Protocol):
@@ -98,7 +102,7 @@ class Session:
         self,
         arena_name: str = "tank",
         *,
-        opponent: str = "heuristic:3",
+        opponent: str = DEFAULT_OPPONENT,
         pilot: Pilot | None = None,
         player: str = "guest",
         best_of: int = DEFAULT_BEST_OF,
@@ -152,7 +156,7 @@ class Session:
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
-        self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat("heuristic:5", arena_name), Seat("bot", opp.spec, policy=opp)]
+        self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name), Seat("bot", opp.spec, policy=opp)]
         # the first round waits for the person's first key, stick or touch: a tab left open while
         # its pilot reads the controls must not lose rounds that then count in the tallies
         self.waiting = bool(wait_for_pilot and pilot is not None)
@@ -422,7 +426,7 @@ class Session:
             self.seats[1] = Seat("bot", built.spec, policy=built)
         elif seat1.kind == "bot":
             refused = []
-            for spec in dict.fromkeys(s for s in (queued, seat1.name, "heuristic:3") if s is not None):
+            for spec in dict.fromkeys(s for s in (queued, seat1.name, DEFAULT_OPPONENT) if s is not None):
                 try:
                     self.seats[1] = self._bot_seat(spec, name)
                     break
@@ -441,14 +445,14 @@ class Session:
                 self._emit("error", message=f"{seat0.name}'s driver cannot play {name} ({exc}); you drive")
             seat0.last, seat0.taking_over = None, False
         if self.seats[0].kind == "bot":
-            self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else "heuristic:5", name)
+            self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else SPECTATOR_BOT, name)
         self._emit("arena", name=name)
         self._new_match()
 
     def spectate(self, spec: str | None, speed: int = 1) -> str | None:
         """Put the bot ``spec`` in seat 0 and watch (``None``: take the seat back)."""
-        if speed not in SPEEDS:
-            return f"speed must be one of {SPEEDS}"
+        if speed not in SPECTATE_SPEEDS:
+            return f"speed must be one of {SPECTATE_SPEEDS}"
         policy = None
         if spec is not None:
             try:
@@ -468,7 +472,7 @@ class Session:
         return None
 
     def set_speed(self, speed: int) -> None:
-        if speed in SPEEDS:
+        if speed in SPECTATE_SPEEDS:
             self.submit(lambda: setattr(self, "speed", speed if self.spectating else 1))
 
     def seat_remote_pilot(self, pilot: Pilot | None, name: str = "friend") -> None:
@@ -481,7 +485,7 @@ class Session:
                 self.seats[1] = Seat("pilot", name, pilot=pilot)
                 self._emit("opponent", spec=f"human:{name}", when="now")
             else:
-                self.seats[1] = self._bot_seat("heuristic:3", self.arena_name)
+                self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
                 self._emit("opponent", spec=self.seats[1].name, when="now")
             self._new_match()
 
@@ -612,7 +616,7 @@ class Session:
             run.guest = (pilot, name) if pilot is not None else None
             if pilot is None and self.seats[1].kind == "pilot":
                 self._abandon_round()
-                self.seats[1] = self._bot_seat("heuristic:3", self.arena_name)  # nobody drives it: a placeholder
+                self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)  # nobody drives it: a placeholder
                 self.phase, self.phase_ticks = "round_over", self.result_ticks
 
         self.submit(apply)
@@ -649,7 +653,7 @@ class Session:
         if run.guest is not None:  # the person is still joined: back to human vs human
             self.seats[1] = Seat("pilot", run.guest[1], pilot=run.guest[0])
         else:
-            self.seats[1] = seat if seat.kind == "bot" else self._bot_seat("heuristic:3", self.arena_name)
+            self.seats[1] = seat if seat.kind == "bot" else self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
         return run
 
     def close(self, commit_timeout: float = 10.0) -> None:
