@@ -36,17 +36,17 @@ from pathlib import Path
 
 import h5py
 
-from playground.recorder import (
-    _EPISODES,
-    _H5,
-    _META,
-    NAMESPACE,
-    _core_file,
-    _episode_file,
-    _file_lock,
-    _lock_path,
-    _replay_file,
+from playground.dataset_files import (
+    EPISODES_DIR,
+    MAIN_DATA,
+    METADATA,
+    core_file,
+    episode_file,
+    file_lock,
+    lock_path,
+    replay_file,
 )
+from playground.recorder import NAMESPACE
 
 BROKEN = "broken"  # under data/: one folder per repair that set something aside
 JOURNAL = "repair.json"  # under data/: the renames of a repair under way
@@ -124,9 +124,9 @@ def _set_id(path: Path, n: int) -> None:
 
 
 def _links_image(count: int) -> bytes:
-    with _core_file("repair") as f:
+    with core_file("repair") as f:
         for n in range(count):
-            f[f"episode_{n}"] = h5py.ExternalLink(_episode_file(n), "/")
+            f[f"episode_{n}"] = h5py.ExternalLink(episode_file(n), "/")
         f.flush()
         return f.id.get_file_image()
 
@@ -135,12 +135,12 @@ def _old_links(data: Path) -> tuple[dict[int, str] | None, str | None]:
     """main_data.hdf5's links, episode number -> file; None if it is unreadable. A second
     value names a layout repair must not touch (episodes stored inside the file)."""
     try:
-        with h5py.File(data / _H5, "r") as f:
+        with h5py.File(data / MAIN_DATA, "r") as f:
             links = {}
             for name in f.keys():
                 link = f.get(name, getlink=True)
-                if not isinstance(link, h5py.ExternalLink) or not link.filename.startswith(f"{_EPISODES}/"):
-                    return None, f"{name} is stored in {_H5} itself, not as a link to a round's own file"
+                if not isinstance(link, h5py.ExternalLink) or not link.filename.startswith(f"{EPISODES_DIR}/"):
+                    return None, f"{name} is stored in {MAIN_DATA} itself, not as a link to a round's own file"
                 links[int(name.removeprefix("episode_"))] = link.filename
             return links, None
     except (OSError, ValueError):  # missing or unreadable: rebuilt from the round files
@@ -171,8 +171,8 @@ def _finish_journal(data: Path) -> dict | None:
 def repair(folder: Path) -> RepairResult:
     """Repair the dataset in ``folder`` (its id's folder, holding ``data/``) in place."""
     data = folder / "data"
-    meta_file = data / _META
-    with _file_lock(_lock_path(folder)):
+    meta_file = data / METADATA
+    with file_lock(lock_path(folder)):
         try:
             meta = json.loads(meta_file.read_text())
         except FileNotFoundError:
@@ -186,16 +186,16 @@ def repair(folder: Path) -> RepairResult:
         resumed = _finish_journal(data)
         links, foreign = _old_links(data)
         if resumed is not None:  # the old links predate the killed repair's renumbering: it decided these
-            links = {n: _episode_file(n) for n in range(int(resumed["kept"]))}
+            links = {n: episode_file(n) for n in range(int(resumed["kept"]))}
         if foreign:
-            raise RepairError(f"{data / _H5}: {foreign}; repair only rebuilds datasets whose rounds have their own "
-                              f"files under {_EPISODES}/, so it leaves this one alone")
-        episodes = data / _EPISODES
+            raise RepairError(f"{data / MAIN_DATA}: {foreign}; repair only rebuilds datasets whose rounds have their own "
+                              f"files under {EPISODES_DIR}/, so it leaves this one alone")
+        episodes = data / EPISODES_DIR
         files = {int(m.group(1)): p for p in episodes.glob("episode_*") if (m := _EPISODE.match(p.name))}
         logs = {int(m.group(1)): p for p in episodes.glob("episode_*") if (m := _LOG.match(p.name))}
         counted = int(meta.get("total_episodes", 0))
         if not files and counted:
-            raise RepairError(f"{episodes}: no round files, though {_META} counts {counted}; nothing to rebuild from")
+            raise RepairError(f"{episodes}: no round files, though {METADATA} counts {counted}; nothing to rebuild from")
         linked = set(links) if links is not None else set(range(counted))
         missing = sorted(n for n in linked if n not in files)
         adopted = sorted(n for n in files if n not in linked)
@@ -240,9 +240,9 @@ def repair(folder: Path) -> RepairResult:
         for new, (old, _) in enumerate(good):  # in recorded order: a target number is always free by then
             if old != new:
                 if old in logs:  # the log first: a round file without its log reads as "no replay log" at worst
-                    renames.append((str(logs[old].relative_to(data)), _replay_file(new)))
-                renames.append((str(files[old].relative_to(data)), _episode_file(new)))
-                ids.append((_episode_file(new), new))
+                    renames.append((str(logs[old].relative_to(data)), replay_file(new)))
+                renames.append((str(files[old].relative_to(data)), episode_file(new)))
+                ids.append((episode_file(new), new))
         renumbered = len(ids)
         # a missing or adopted round leaves the links and the files' numbers apart, so this covers them
         relinked = not (links is not None and set(links) == set(range(len(good))) and not renumbered
@@ -251,14 +251,14 @@ def repair(folder: Path) -> RepairResult:
         if not (relinked or moved):  # (a killed repair may have got as far as the counts)
             (data / JOURNAL).unlink(missing_ok=True)
             return RepairResult(folder, len(good), total_steps, earlier, [], [], 0, False, aside, resumed is not None)
-        for name in (_H5, _META):  # a copy of the old index too (the first one: a killed repair's stays)
+        for name in (MAIN_DATA, METADATA):  # a copy of the old index too (the first one: a killed repair's stays)
             if (data / name).exists() and not (aside_folder() / name).exists():
                 (aside_folder() / name).write_bytes((data / name).read_bytes())
         plan = {"renames": renames, "ids": ids, "kept": len(good), "moved": earlier + moved,
                 "aside": str(aside.relative_to(data))}  # set by the index copies above
         _write_atomically(data / JOURNAL, json.dumps(plan).encode())
         _finish_journal(data)
-        _write_atomically(data / _H5, _links_image(len(good)))
+        _write_atomically(data / MAIN_DATA, _links_image(len(good)))
         meta.update(total_episodes=len(good), total_steps=total_steps)
         _write_atomically(meta_file, json.dumps(meta).encode())
         (data / JOURNAL).unlink()

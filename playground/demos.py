@@ -31,18 +31,8 @@ import numpy as np
 
 from envs.arena import DECISION_INTERVAL, EVENT_KINDS
 from envs.registry import arena_class
-from playground.recorder import (
-    _H5,
-    _META,
-    EVENT_ROWS,
-    NAMESPACE,
-    Recorder,
-    _file_lock,
-    _lock_path,
-    compatibility_problem,
-    dart_perturb,
-    resolve_root,
-)
+from playground.dataset_files import MAIN_DATA, METADATA, file_lock, lock_path
+from playground.recorder import EVENT_ROWS, NAMESPACE, Recorder, compatibility_problem, dart_perturb, resolve_root
 
 
 REPAIR_HINT = "`playground demos repair {}` sets unreadable rounds aside and keeps the rest"
@@ -138,8 +128,8 @@ def _decode_attrs(attrs) -> dict[str, Any]:
 def _check(data: Path, dataset_id: str) -> DatasetSummary:
     """Load one dataset's metadata and episode attributes; never raises."""
     s = DatasetSummary(dataset_id, data)
-    h5 = data / _H5
-    meta_file = data / _META
+    h5 = data / MAIN_DATA
+    meta_file = data / METADATA
     try:
         if not meta_file.exists():
             raise DatasetError(meta_file, "missing (not a Minari dataset)")
@@ -223,7 +213,7 @@ def scan(root: Path | str | None = None) -> list[DatasetSummary]:
             if child.is_dir():
                 walk(child)
             elif child.suffix in (".hdf5", ".h5"):
-                reason = f"not inside a dataset folder (<id>/data/{_H5}); not loaded"
+                reason = f"not inside a dataset folder (<id>/data/{MAIN_DATA}); not loaded"
                 out.append(
                     DatasetSummary(child.relative_to(base).as_posix(), child, f"{child}: {reason}", child, reason)
                 )
@@ -240,17 +230,17 @@ def resolve(item: str | Path, root: Path | str | None = None) -> tuple[str, Path
         return item, base / item / "data"
     p = Path(item).expanduser()
     if p.is_file():
-        if not (p.parent / _META).exists():
-            raise DatasetError(p, f"not a Minari dataset (no {_META} beside it)")
+        if not (p.parent / METADATA).exists():
+            raise DatasetError(p, f"not a Minari dataset (no {METADATA} beside it)")
         data = p.parent
     elif (p / "data").is_dir():
         data = p / "data"
-    elif (p / _META).exists():
+    elif (p / METADATA).exists():
         data = p
     else:
         raise DatasetError(p, f"no such dataset (looked for an id under {base}, a folder, or an HDF5 file)")
     try:
-        dataset_id = json.loads((data / _META).read_text()).get("dataset_id") or data.parent.name
+        dataset_id = json.loads((data / METADATA).read_text()).get("dataset_id") or data.parent.name
     except (OSError, ValueError):
         dataset_id = data.parent.name
     return str(dataset_id), data
@@ -286,7 +276,7 @@ def load_demonstrations(
             raise DatasetError(s.error_path or data, s.error_reason)
         problem = compatibility_problem(s.info, arena_cls)
         if problem:
-            raise DatasetError(data / _H5, f"{problem}; it cannot be used {purpose} {arena}")
+            raise DatasetError(data / MAIN_DATA, f"{problem}; it cannot be used {purpose} {arena}")
         try:
             ds = MinariDataset(data)
             for ep, meta in zip(ds.iterate_episodes(), s.episode_meta):
@@ -298,7 +288,7 @@ def load_demonstrations(
                     )
                 )
         except Exception as exc:
-            raise DatasetError(data / _H5, f"cannot read episodes ({exc})") from None
+            raise DatasetError(data / MAIN_DATA, f"cannot read episodes ({exc})") from None
     return out
 
 
@@ -387,7 +377,7 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
 
 
 def _is_dataset(folder: Path) -> bool:
-    return (folder / "data" / _META).is_file() or (folder / "data" / _H5).is_file()
+    return (folder / "data" / METADATA).is_file() or (folder / "data" / MAIN_DATA).is_file()
 
 
 def delete(dataset_id: str, root: Path | str | None = None) -> Path:
@@ -403,9 +393,9 @@ def delete(dataset_id: str, root: Path | str | None = None) -> Path:
         owner = next((d for d in folder.parents if d.is_relative_to(base) and d != base and _is_dataset(d)), None)
         where = f"inside dataset {owner.relative_to(base).as_posix()}; " if owner else "not a dataset folder; "
         raise DatasetError(folder, where + "give the dataset id (see `playground demos list`)")
-    with _file_lock(_lock_path(folder)):
+    with file_lock(lock_path(folder)):
         shutil.rmtree(folder)
-    _lock_path(folder).unlink(missing_ok=True)
+    lock_path(folder).unlink(missing_ok=True)
     return folder
 
 

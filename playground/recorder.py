@@ -111,9 +111,7 @@ import contextlib
 import dataclasses
 import datetime as _dt
 import errno
-import fcntl
 import io
-import itertools
 import json
 import math
 import os
@@ -134,14 +132,22 @@ from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT, Arena, Event
 from envs.controls import Controller
 from envs.parallel import action_space_for, observation_space_for
 from envs.registry import arena_class
+from playground.dataset_files import (
+    EPISODES_DIR,
+    MAIN_DATA,
+    METADATA,
+    core_file,
+    episode_file,
+    file_lock,
+    fsync_file,
+    lock_path,
+    replay_file,
+)
 
 NAMESPACE = "playground"
 FORMAT = 1  # bump when the episode layout changes
 EVENT_ROWS = ("self", "rival", "none")
 _EVENT_INDEX = {k: i for i, k in enumerate(EVENT_KINDS)}
-_H5 = "main_data.hdf5"
-_META = "metadata.json"
-_EPISODES = "episodes"  # one HDF5 file per episode, linked from main_data.hdf5
 _GYM_PASSTHROUGH = {"winner", "end_cause"}  # keys of the gym face's info that we ignore
 _INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "assisted", "executed", "dart_noise"}
 
@@ -408,7 +414,7 @@ class Recorder:
 
     @property
     def h5_path(self) -> Path:
-        return self.path / "data" / _H5
+        return self.path / "data" / MAIN_DATA
 
     @property
     def recording(self) -> bool:
@@ -437,7 +443,7 @@ class Recorder:
         if not versions:
             return dataset_id_for(self.arena, name, 0)
         latest = max(versions)
-        meta_file = folder / f"{name}-v{latest}" / "data" / _META
+        meta_file = folder / f"{name}-v{latest}" / "data" / METADATA
         try:
             meta = json.loads(meta_file.read_text())
         except (OSError, ValueError) as exc:
@@ -667,11 +673,11 @@ class Recorder:
         """
         data = self.path / "data"
         try:
-            with _file_lock(_lock_path(self.path)):
-                with h5py.File(data / _H5, "r") as f:
+            with file_lock(lock_path(self.path)):
+                with h5py.File(data / MAIN_DATA, "r") as f:
                     link = f.get(f"episode_{int(episode_id)}", getlink=True)
                 if not isinstance(link, h5py.ExternalLink):
-                    raise RecorderError(f"{data / _H5}: no episode {episode_id} recorded by the playground")
+                    raise RecorderError(f"{data / MAIN_DATA}: no episode {episode_id} recorded by the playground")
                 final = data / link.filename
                 # edit a copy of the bytes, not the file: an open of the live path would share
                 # HDF5's file with any reader of it in this process (see ``_links_image``)
@@ -688,18 +694,18 @@ class Recorder:
         except RecorderError:
             raise
         except Exception as exc:
-            raise RecorderError(f"could not retag episode {episode_id} of {data / _H5}: {exc}") from exc
+            raise RecorderError(f"could not retag episode {episode_id} of {data / MAIN_DATA}: {exc}") from exc
 
     def summary(self):
         """The dataset's ``playground.demos.DatasetSummary`` (episodes, minutes, per-opponent
         breakdown) for a demonstrations panel, or None before the first commit."""
         from playground.demos import summary
 
-        if not (self.path / "data" / _META).exists():
+        if not (self.path / "data" / METADATA).exists():
             return None
         # under the commit lock: HDF5 shares one open file between the threads of a process,
         # so reading main_data.hdf5 while this process's commit rebuilds it could lose links
-        with _file_lock(_lock_path(self.path)):
+        with file_lock(lock_path(self.path)):
             return summary(self.dataset_id, self.root)
 
     # ------------------------------------------------------------------ building an episode
@@ -778,10 +784,10 @@ class Recorder:
         target = self.h5_path
         staging = None
         try:
-            with _file_lock(_lock_path(folder)):
+            with file_lock(lock_path(folder)):
                 _remove_leftovers(folder)  # of a commit killed midway; we hold the lock
                 try:
-                    if not (folder / "data" / _META).exists():
+                    if not (folder / "data" / METADATA).exists():
                         if folder.exists():
                             raise RecorderError(
                                 f"{folder}: a folder without a Minari metadata.json is in the way; move it away"
@@ -797,8 +803,8 @@ class Recorder:
                         _rmtree(staging)
                         staging.mkdir()
                         episode_id = self._stage_append(folder / "data", staging, buffer, meta, replay)
-                        os.replace(staging / _H5, target)
-                        os.replace(staging / _META, folder / "data" / _META)
+                        os.replace(staging / MAIN_DATA, target)
+                        os.replace(staging / METADATA, folder / "data" / METADATA)
                         # no directory fsync: after a power cut the old pair is still consistent
                 finally:
                     if staging is not None:
@@ -840,35 +846,35 @@ class Recorder:
                 NAMESPACE: self.info,
             }
         )
-        (data / _EPISODES).mkdir()
+        (data / EPISODES_DIR).mkdir()
         self._write_episode(data, 0, buffer, meta, replay)
-        self._write(data / _H5, _links_image(None, 0))
+        self._write(data / MAIN_DATA, _links_image(None, 0))
         storage.update_metadata({"total_episodes": 1, "total_steps": len(buffer.rewards)})
         if self.durable:
-            _fsync_file(data / _META)
+            fsync_file(data / METADATA)
         return 0
 
     def _stage_append(self, data: Path, staging: Path, buffer, meta, replay: bytes | None) -> int:
         try:
-            saved = json.loads((data / _META).read_text())
+            saved = json.loads((data / METADATA).read_text())
         except (OSError, ValueError) as exc:
-            raise RecorderError(f"{data / _META}: unreadable ({exc}); cannot append") from None
+            raise RecorderError(f"{data / METADATA}: unreadable ({exc}); cannot append") from None
         problem = compatibility_problem(saved.get(NAMESPACE), self.arena_cls)
         if problem:
-            raise RecorderError(f"{data / _META}: cannot append: {problem}")
+            raise RecorderError(f"{data / METADATA}: cannot append: {problem}")
         counted = int(saved.get("total_episodes", 0))
-        with h5py.File(data / _H5, "r") as f:
+        with h5py.File(data / MAIN_DATA, "r") as f:
             n = len(f.keys())
             if n < counted:
-                raise RecorderError(f"{data / _H5}: holds {n} episodes but metadata.json counts {counted}")
+                raise RecorderError(f"{data / MAIN_DATA}: holds {n} episodes but metadata.json counts {counted}")
             # an episode left complete but uncounted by a kill between the two renames is adopted
             uncounted = sum(int(f[f"episode_{i}"].attrs.get("total_steps", 0)) for i in range(counted, n))
-        (data / _EPISODES).mkdir(exist_ok=True)
+        (data / EPISODES_DIR).mkdir(exist_ok=True)
         self._write_episode(data, n, buffer, meta, replay)
-        self._write(staging / _H5, _links_image(data / _H5, n))
+        self._write(staging / MAIN_DATA, _links_image(data / MAIN_DATA, n))
         saved["total_episodes"] = n + 1
         saved["total_steps"] = int(saved.get("total_steps", 0)) + uncounted + len(buffer.rewards)
-        with open(staging / _META, "w") as f:
+        with open(staging / METADATA, "w") as f:
             json.dump(saved, f)
             f.flush()
             if self.durable:
@@ -883,8 +889,8 @@ class Recorder:
         dance), so a linked episode always has its log; a log left by a commit killed before
         the episode's rename belongs to an unlinked episode and is replaced (or removed, for a
         round without a log) by the next commit of that number."""
-        self._replace_file(data / _replay_file(n), replay)
-        self._replace_file(data / _episode_file(n), _episode_image(buffer, meta, n))
+        self._replace_file(data / replay_file(n), replay)
+        self._replace_file(data / episode_file(n), _episode_image(buffer, meta, n))
 
     def _replace_file(self, final: Path, image: bytes | None) -> None:
         if image is None:
@@ -915,27 +921,6 @@ class Recorder:
                 os.close(fd)
 
 
-def _episode_file(n: int) -> str:
-    return f"{_EPISODES}/episode_{n:06d}.hdf5"
-
-
-def _replay_file(n: int) -> str:
-    """The replay log beside episode ``n`` (``playground.replay``); Minari never reads it."""
-    return f"{_EPISODES}/episode_{n:06d}.replay.npz"
-
-
-_CORE_NAMES = itertools.count()
-
-
-def _core_file(tag: str) -> h5py.File:
-    """A new HDF5 file held in memory (core driver, no backing store): see ``_episode_image``.
-
-    Each gets its own name: HDF5 treats two in-memory files of one name as one file, so two
-    tabs' commits building images at once would collide."""
-    name = f"playground-{tag}-{os.getpid()}-{next(_CORE_NAMES)}.hdf5"
-    return h5py.File(name, "w", driver="core", backing_store=False, track_order=True)
-
-
 def _episode_image(buffer, meta: dict[str, Any], n: int) -> bytes:
     """One episode as an HDF5 file image whose root group is the episode, built in memory.
 
@@ -947,7 +932,7 @@ def _episode_image(buffer, meta: dict[str, Any], n: int) -> bytes:
     """
     from minari.dataset._storages.hdf5_storage import _add_episode_to_group
 
-    with _core_file("episode") as f:
+    with core_file("episode") as f:
         f.attrs["id"] = n
         if buffer.seed is not None:
             f.attrs["seed"] = buffer.seed
@@ -983,35 +968,22 @@ def _links_image(source: Path | None, n: int) -> bytes:
                 if not isinstance(link, h5py.ExternalLink):
                     raise RecorderError(f"{source}: {name} is not a link to an episode file; cannot append")
                 links.append((name, link.filename, link.path))
-    with _core_file("main") as f:
+    with core_file("main") as f:
         for name, filename, path in links:
             if name != f"episode_{n}":
                 f[name] = h5py.ExternalLink(filename, path)
-        f[f"episode_{n}"] = h5py.ExternalLink(_episode_file(n), "/")
+        f[f"episode_{n}"] = h5py.ExternalLink(episode_file(n), "/")
         f.flush()
         return f.id.get_file_image()
 
 
 def _remove_leftovers(folder: Path) -> None:
     for p in [*folder.parent.glob(f".{folder.name}.new-*"), *folder.glob(".staging-*"),
-              *(folder / "data" / _EPISODES).glob(".*.tmp-*")]:
+              *(folder / "data" / EPISODES_DIR).glob(".*.tmp-*")]:
         if p.is_dir():
             _rmtree(p)
         else:
             p.unlink(missing_ok=True)
-
-
-def _lock_path(folder: Path) -> Path:
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    return folder.parent / f".{folder.name}.lock"
-
-
-def _fsync_file(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _rmtree(path: Path) -> None:
@@ -1023,13 +995,3 @@ def _minari_version() -> str:
     import minari
 
     return minari.__version__
-
-
-@contextlib.contextmanager
-def _file_lock(path: Path) -> Iterator[None]:
-    with open(path, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)

@@ -194,9 +194,9 @@ def log_path_for(data: Path, episode_id: int, h5: h5py.File | None = None) -> Pa
     """Where episode ``episode_id``'s replay log lives (beside the file ``main_data.hdf5`` links).
 
     ``h5``: ``main_data.hdf5`` already open (under the dataset's lock, see ``_locked``)."""
-    from playground.recorder import _H5, _episode_file
+    from playground.dataset_files import MAIN_DATA, episode_file
 
-    name = _episode_file(int(episode_id))
+    name = episode_file(int(episode_id))
     try:
         with contextlib.ExitStack() as stack:
             f = h5 if h5 is not None else stack.enter_context(_locked_h5(data))
@@ -215,11 +215,11 @@ def _dataset_lock(folder: Path):
     HDF5 shares one open file between all opens of a path, so a read of ``main_data.hdf5``
     must not overlap a tab's commit rebuilding it. Without write access to take the lock (a
     read-only dataset) no commit can be running either, so it reads unlocked."""
-    from playground.recorder import _file_lock, _lock_path
+    from playground.dataset_files import file_lock, lock_path
 
     with contextlib.ExitStack() as stack:
         try:
-            stack.enter_context(_file_lock(_lock_path(folder)))
+            stack.enter_context(file_lock(lock_path(folder)))
         except OSError:
             pass
         yield
@@ -240,9 +240,9 @@ def _locked(dataset: str | Path, root: Path | str | None):
 
 @contextlib.contextmanager
 def _locked_h5(data: Path):
-    from playground.recorder import _H5
+    from playground.dataset_files import MAIN_DATA
 
-    with _dataset_lock(data.parent), h5py.File(data / _H5, "r") as f:
+    with _dataset_lock(data.parent), h5py.File(data / MAIN_DATA, "r") as f:
         yield f
 
 
@@ -253,19 +253,19 @@ def open_round(dataset: str | Path, episode: int, root: Path | str | None = None
     ``ReplayError`` for a missing or bad log; nothing is written. Reads under the dataset's
     commit lock (``_locked``)."""
     from playground.demos import DatasetError, _decode_attrs
-    from playground.recorder import _H5
+    from playground.dataset_files import MAIN_DATA
 
     with _locked(dataset, root) as s:
         n = s.episodes
         if not 0 <= int(episode) < n:
-            raise DatasetError(s.path / _H5, f"no episode {episode}; it holds episodes 0..{n - 1}" if n else "holds no episodes")
+            raise DatasetError(s.path / MAIN_DATA, f"no episode {episode}; it holds episodes 0..{n - 1}" if n else "holds no episodes")
         ep = int(episode)
-        with h5py.File(s.path / _H5, "r") as f:
+        with h5py.File(s.path / MAIN_DATA, "r") as f:
             g = f[f"episode_{ep}"]
             meta = _decode_attrs(g.attrs)
             obs = np.asarray(g["observations"])
             link = f.get(f"episode_{ep}", getlink=True)
-            where = s.path / link.filename if isinstance(link, h5py.ExternalLink) else s.path / _H5
+            where = s.path / link.filename if isinstance(link, h5py.ExternalLink) else s.path / MAIN_DATA
             if "infos" not in g or "step" not in g["infos"]:
                 raise ReplayError(where, f"episode_{ep} has no infos/step (not recorded by the playground?), "
                                          "so its observations cannot be matched to the replay")
@@ -291,10 +291,10 @@ def open_round(dataset: str | Path, episode: int, root: Path | str | None = None
 def list_rounds(dataset: str | Path, root: Path | str | None = None) -> list[dict[str, Any]]:
     """One line per episode for a chooser: id, date, opponent, outcome, seconds, seat, replayable.
     Reads under the dataset's commit lock, ``main_data.hdf5`` opened once."""
-    from playground.recorder import _H5
+    from playground.dataset_files import MAIN_DATA
 
     out = []
-    with _locked(dataset, root) as s, h5py.File(s.path / _H5, "r") as f:
+    with _locked(dataset, root) as s, h5py.File(s.path / MAIN_DATA, "r") as f:
         for i, m in enumerate(s.episode_meta):
             out.append({
                 "episode": i, "started_at": str(m.get("started_at", "")), "opponent": str(m.get("opponent", "?")),

@@ -1,0 +1,71 @@
+"""Where a recorded dataset keeps its files, and the lock its writers share.
+
+A dataset's folder holds ``data/``: ``main_data.hdf5`` (one external link per round),
+``metadata.json`` (Minari's counts and our ``playground`` section) and ``episodes/``, one
+HDF5 file per round with its replay log beside it. The recorder writes this layout; the
+dataset listing, the replay reader and ``demos repair`` read it, all under the folder's
+commit lock (a file beside the folder, so it outlives a replaced folder).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import itertools
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import h5py
+
+MAIN_DATA = "main_data.hdf5"
+METADATA = "metadata.json"
+EPISODES_DIR = "episodes"  # one HDF5 file per episode, linked from main_data.hdf5
+
+
+def episode_file(n: int) -> str:
+    """Episode ``n``'s file, relative to ``data/``."""
+    return f"{EPISODES_DIR}/episode_{n:06d}.hdf5"
+
+
+def replay_file(n: int) -> str:
+    """The replay log beside episode ``n`` (``playground.replay``); Minari never reads it."""
+    return f"{EPISODES_DIR}/episode_{n:06d}.replay.npz"
+
+
+_CORE_NAMES = itertools.count()
+
+
+def core_file(tag: str) -> h5py.File:
+    """A new HDF5 file held in memory (core driver, no backing store), written to disk as
+    one image by the caller.
+
+    Each gets its own name: HDF5 treats two in-memory files of one name as one file, so two
+    tabs' commits building images at once would collide."""
+    name = f"playground-{tag}-{os.getpid()}-{next(_CORE_NAMES)}.hdf5"
+    return h5py.File(name, "w", driver="core", backing_store=False, track_order=True)
+
+
+def lock_path(folder: Path) -> Path:
+    """The commit lock of the dataset in ``folder``: beside it, not in it."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    return folder.parent / f".{folder.name}.lock"
+
+
+@contextlib.contextmanager
+def file_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``path`` (created if need be) for the block."""
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
