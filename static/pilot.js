@@ -106,15 +106,29 @@
     connect();
   };
 
+  // Controls nobody types into keep focus after a click (a button, a checkbox, a slider, a
+  // closed dropdown): keys still drive then, and a game key never reaches the control, so
+  // Space fires instead of pressing Rematch or Pause again.
+  var UNTYPED = { checkbox: 1, radio: 1, range: 1, button: 1, submit: 1, reset: 1 };
+
   function typing(target) {
     if (!target || !target.tagName) return false;
     var tag = target.tagName;
-    // A closed dropdown keeps focus after a pick; nobody types into it, so keys still drive.
+    if (tag === "BUTTON") return false;
+    if (tag === "INPUT" && UNTYPED[(target.getAttribute("type") || "text").toLowerCase()]) return false;
     if (tag === "INPUT" && target.getAttribute("role") === "combobox" && target.getAttribute("aria-expanded") !== "true")
       return false;
-    return (
-      tag === "INPUT" || tag === "TEXTAREA" || tag === "SELECT" || tag === "BUTTON" || target.isContentEditable
-    );
+    return tag === "INPUT" || tag === "TEXTAREA" || tag === "SELECT" || target.isContentEditable;
+  }
+
+  // Enter in a text field (the player name, a replay time) is done typing: once the GUI has
+  // taken it, the field lets go of the keyboard so the keys drive again.
+  function onEnter(ev) {
+    var t = ev.target;
+    if (ev.key !== "Enter" || !t || t.tagName !== "INPUT" || !typing(t) || t.getAttribute("role") === "combobox") return;
+    setTimeout(function () {
+      if (document.activeElement === t) t.blur();
+    }, 0);
   }
 
   function onKeyDown(ev) {
@@ -150,6 +164,7 @@
   }
 
   window.addEventListener("keydown", onKeyDown, true);
+  window.addEventListener("keydown", onEnter, true);
   window.addEventListener("keyup", onKeyUp, true);
   window.addEventListener("blur", releaseAll);
   document.addEventListener("visibilitychange", function () {

@@ -371,6 +371,42 @@ def test_pause_and_rematch_buttons(tab, server):
     wait_for(lambda: not server.tab(cid)["session"]["paused"] and server.tab(cid)["session"]["round"] == 1, 5, "a rematch")
 
 
+def test_keys_drive_after_a_click_on_a_button_or_an_enter_in_a_text_field(tab, server):
+    page, cid = tab
+    _playing(server, cid, 1.0)
+    page.get_by_role("button", name="Pause").click(no_wait_after=True)
+    wait_for(lambda: server.tab(cid)["session"]["paused"], 5, "the pause")
+    page.get_by_role("button", name="Resume").click(no_wait_after=True)  # focus stays on the button
+    wait_for(lambda: not server.tab(cid)["session"]["paused"], 5, "play to resume")
+    assert page.evaluate("document.activeElement.tagName") == "BUTTON"
+    t = _playing(server, cid, 2.0)
+    ticks = t["session"]["ticks"]
+    page.keyboard.down("Space")  # fires; it must not press the focused Pause button again
+    try:
+        wait_for(lambda: any(k == "shot" and seat == 0 and tick > ticks for tick, k, seat in server.tab(cid)["recent_events"]),
+                 3, "a shot from my tank")
+    finally:
+        page.keyboard.up("Space")
+    time.sleep(0.3)
+    assert not server.tab(cid)["session"]["paused"], "Space pressed the Pause button"
+    # a name typed and entered: the field lets go, so W drives and the name stays as entered
+    name = f"enter {cid}"
+    box = gui_input(page, "Player name")
+    box.fill(name)
+    box.press("Enter")
+    wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
+    wait_for(lambda: page.evaluate("document.activeElement.tagName") != "INPUT", 5, "the field to let go")
+    t = _playing(server, cid, 2.0)
+    y0 = _tank(t)[1]
+    page.keyboard.down("w")
+    try:
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == ["KeyW"], 3, "W held")
+    finally:
+        page.keyboard.up("w")
+    assert server.tab(cid)["session"]["player"] == name and box.input_value() == name
+    assert _tank(server.tab(cid))[1] != y0 or server.tab(cid)["session"]["phase"] != "playing"
+
+
 def test_gamepad_left_stick_drives(tab, server):
     page, cid = tab
     page.bring_to_front()  # the pad is polled on a timer, which Chromium slows in a background tab
