@@ -59,6 +59,7 @@ from playground.serial_worker import SerialWorker
 from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session, SessionRunner
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
+SCORE_AXIS = (0.0, 100.0)  # the running-score plot's y axis: Store.running_score is in percent
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
 # a held on-screen button repeats at TOUCH_REPEAT_HZ and each repeat holds its control this
 # long: 0.12 s (about two repeats) drove in fits on a phone whose page stalls now and then
@@ -344,10 +345,10 @@ class TabUI:
             self.tally_md = gui.add_markdown("_no rounds yet_")
             self.plot = gui.add_uplot(
                 data=(np.zeros(1), np.zeros(1)),
-                series=(viser.uplot.Series(label="round"), viser.uplot.Series(label="score", stroke="#4dabf7", width=2)),
+                series=(viser.uplot.Series(label="round"), viser.uplot.Series(label="score %", stroke="#4dabf7", width=2)),
                 # x is the round number: without time=False uPlot reads it as a Unix time
-                scales={"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(0, 1))},
-                title="Running score vs opponent",
+                scales={"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=SCORE_AXIS)},
+                title="Running score (%)",
                 aspect=2.0,
             )
         with gui.add_folder("Leaderboard"):
@@ -919,6 +920,9 @@ class TabUI:
             if abandoned:  # left mid-round: not in the counts, but not hidden either
                 md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
             self.tally_md.content = "\n".join(md)
+        title = f"Running score (%) vs {short_name(opponent)}"
+        if self.plot.title != title:
+            self.plot.title = title
         if curve:
             y = np.asarray(curve, float)
             self.plot.data = (np.arange(1, len(y) + 1, dtype=float), y)
@@ -970,6 +974,9 @@ class TabUI:
             "demos": {"summary": self.demo_summary, "panel": self.demos_md.content},
             "training": self.training.status() if self.training is not None else None,
             "opponent_options": list(self.opp_box.options),
+            "score_plot": {"title": self.plot.title, "x": [float(v) for v in self.plot.data[0]],
+                           "y": [float(v) for v in self.plot.data[1]],
+                           "y_range": list(self.plot.scales["y"]["range"])},
             "switch_at_once": self.at_once_box.value,
             "blind_panel": {"active": self.blind_panel.active, "locked": self.blind_panel.locked,
                             "picked": self.blind_panel.picked(),

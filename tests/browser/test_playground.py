@@ -128,6 +128,10 @@ def test_short_round_plays_to_the_end_and_tally_increments(tab, server):
     assert tally.games + tally.abandoned >= 1
     assert tally.games >= 1
     page.get_by_text(f"{name} in tank").first.wait_for(timeout=10_000)  # the tallies panel shows it
+    # and the running-score plot draws inside its axis, for the opponent it names
+    plot = wait_for(lambda: (p := server.tab(cid)["score_plot"])["x"][0] >= 1 and p, 10, "the score plot")  # x: game 1, 2, ...
+    lo, hi = plot["y_range"]
+    assert all(lo <= v <= hi for v in plot["y"]) and plot["title"].endswith("vs random"), plot
 
 
 def test_by_default_the_first_round_waits_for_my_first_key(browser, tmp_path):
