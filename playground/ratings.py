@@ -10,8 +10,14 @@ by round across matches (game k of every match, then game k+1, as
 ``Tournament.openskill`` does) so no matchup is rated entirely before another. Then the
 games involving people are fed oldest first; in a person-vs-bot game only the person's
 rating moves and the bot keeps its rating, so a few human games cannot drift the bot scale.
-Person-vs-person games move both people. With ``anchor_bots=False`` every game is fed
+Person-vs-person games move both people. A bot with no bot-vs-bot game has nothing to
+anchor it, so its games against people move it too (else it would sit at the prior,
+ordinal 0, below anyone who ever won a game). With ``anchor_bots=False`` every game is fed
 oldest first and moves both sides.
+
+A round between two people is stored once per person, each from their own seat; it is
+rated once (the first of the pair, matched by match, seed, length and the two names; rows
+without a match are each rated).
 
 ``win_probability`` is openskill's own ``PlackettLuce.predict_win`` for two one-player
 teams: Φ((μa − μb) / sqrt(2β² + σa² + σb²)) with β = 25/6 (checked against openskill 6.2).
@@ -64,9 +70,23 @@ def _interleaved(games: list[dict]) -> list[dict]:
     return out
 
 
+def _one_row_per_round(rows: list[dict]) -> list[dict]:
+    """Drop the second row of each person-vs-person round (each person's seat stores one)."""
+    seen, out = set(), []
+    for g in rows:
+        if g["a_kind"] == "player" and g["b_kind"] == "player" and g["match_id"] is not None:
+            names = frozenset((_side(g["a_name"], "player")[1], _side(g["b_name"], "player")[1]))
+            key = (g["match_id"], g["seed"], g["steps"], names)
+            if key in seen:
+                continue
+            seen.add(key)
+        out.append(g)
+    return out
+
+
 def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
     """Ratings of every person and bot with a counted game in ``arena``, best ordinal first."""
-    rows = [g for g in store.games(arena=arena) if g["outcome"] in _RANKS]
+    rows = _one_row_per_round([g for g in store.games(arena=arena) if g["outcome"] in _RANKS])
     if not rows:
         return []
     model = _model()
@@ -85,16 +105,18 @@ def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
         ra, rb = get(a), get(b)
         [[na], [nb]] = model.rate([[ra], [rb]], ranks=_RANKS[g["outcome"]])
         mixed = keep_bots and (a[0] != b[0])
-        if not (mixed and a[0] == "bot"):
+        if not (mixed and a in anchored):
             ratings[a] = na
-        if not (mixed and b[0] == "bot"):
+        if not (mixed and b in anchored):
             ratings[b] = nb
         games[a] += 1
         games[b] += 1
 
+    anchored: set[tuple[str, str]] = set()  # bots rated by bot-vs-bot games, kept still in games with people
     if anchor_bots:
         bots = [g for g in rows if g["a_kind"] == "policy" and g["b_kind"] == "policy"]
         people = [g for g in rows if not (g["a_kind"] == "policy" and g["b_kind"] == "policy")]
+        anchored = {_side(g[k + "_name"], "policy") for g in bots for k in ("a", "b")}
         for g in _interleaved(bots):
             play(g, keep_bots=False)
         for g in people:

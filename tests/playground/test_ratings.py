@@ -110,3 +110,32 @@ def test_ladder_markdown(tmp_path):
         assert "newcomer" not in md
         md = ladder_markdown(ladder, "tank", "zoe", "noop", "bot")
         assert "no games yet for zoe" in md and "| ada (you)" not in md
+
+
+def test_a_round_between_two_people_is_rated_once(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        mid = store.new_match(arena="tank", a="ada", b="human:bob", source="ui")
+        for seed in (11, 12):  # two rounds, each stored from both seats as the UI does
+            store.record_round(player="ada", arena="tank", opponent="human:bob", outcome="win", seat=0,
+                               seed=seed, steps=300, match_id=mid, source="ui")
+            store.record_round(player="bob", arena="tank", opponent="human:ada", outcome="loss", seat=1,
+                               seed=seed, steps=300, match_id=mid, source="ui")
+        ladder = leaderboard(store, "tank")
+        assert find(ladder, "ada", "human").games == 2 and find(ladder, "bob", "human").games == 2
+        # rated once each: the same as two single rows
+    with Store(tmp_path / "q.sqlite3") as once:
+        for seed in (11, 12):
+            once.record_round(player="ada", arena="tank", opponent="human:bob", outcome="win", seed=seed)
+        assert find(leaderboard(once, "tank"), "ada", "human").mu == pytest.approx(find(ladder, "ada", "human").mu)
+
+
+def test_a_bot_with_no_bot_games_is_rated_by_the_people_it_beats(tmp_path):
+    with Store(tmp_path / "p.sqlite3") as store:
+        for i in range(6):
+            store.record_round(player="ada", arena="tank", opponent="heuristic:3", outcome="loss", seed=i)
+        store.record_round(player="ada", arena="tank", opponent="heuristic:3", outcome="win", seed=6)
+        ladder = leaderboard(store, "tank")
+        bot, ada = find(ladder, "heuristic:3", "bot"), find(ladder, "ada", "human")
+        assert bot.mu > default_rating("heuristic:3", "bot").mu  # it moved: nothing anchors it
+        assert [r.name for r in ladder] == ["heuristic:3", "ada"] and win_probability(ada, bot) < 0.5
+
