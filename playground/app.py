@@ -818,6 +818,10 @@ class TabUI:
                 self.top_until = time.monotonic() + 1.0
             if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
                 self.panels.submit(self.refresh_leaderboard)
+        elif kind == "match_end" and session.branched:  # the one round played on from a replay
+            w = data["winner"]
+            result = "a draw" if w is None else ("won" if w == me else "lost")
+            self.notify(f"Round from the replay: {result}", "Not tallied. Press Rematch or Back to my match for a new match.", "blue")
         elif kind == "match_end":
             w = data["winner"]
             wins = data["wins"]

@@ -59,6 +59,12 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         if spectating:  # two bots play: name the winner, nobody here won or lost
             return f"Round to **{names[w]}**"
         return "**Round won**" if w == me else "Round lost"
+    if snap.get("branched"):  # one round played on from a replay: no match was won or lost
+        w = snap["winner"]
+        if w is None:
+            return "Round draw — press Rematch for a new match"
+        result = f"Round to **{names[w]}**" if spectating else ("**Round won**" if w == me else "Round lost")
+        return result + " — press Rematch for a new match"
     w = snap["match_winner"]
     if w is None:
         banner = "**Match drawn**"
@@ -88,10 +94,11 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         head += " · ⑂ from replay (not tallied)"
     me_line = (f"**{short_name(full[me])}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
                else f"**You** ({full[me]}): {status_text(snap['status'][me])}")
+    clock_text = f"clock {int(clock // 60)}:{clock % 60:04.1f}"
     lines = [
         head,
-        f"Round **{snap['round']}** of {snap['best_of']} · rounds won: {mine} {wins[me]}, {theirs} {wins[other]}"
-        f" · clock {int(clock // 60)}:{clock % 60:04.1f}",
+        f"One round from a replay · {clock_text}" if snap.get("branched") else
+        f"Round **{snap['round']}** of {snap['best_of']} · rounds won: {mine} {wins[me]}, {theirs} {wins[other]} · {clock_text}",
         # each arena's score is already in its status (health, goals, edge distance)
         me_line,
         f"**{names[other]}**: {status_text(snap['status'][other])}",

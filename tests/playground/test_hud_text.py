@@ -98,3 +98,14 @@ def test_every_round_result_reads_right_from_a_real_round_over_snapshot(spectato
         assert words in banner, (winner, text)
         others = [w for k, w in wanted.items() if k != winner]
         assert not any(w in banner for w in others), (winner, text)
+
+
+def test_a_round_played_on_from_a_replay_is_not_called_a_match():
+    s = session()
+    tick_until(s, lambda: s.phase == "round_over")
+    snap = {**s.snapshot(), "phase": "match_over", "branched": "round #3 at 0:04.2", "round_wins": [1, 0],
+            "match_winner": 0}
+    for winner, words in ((0, "**Round won**"), (1, "Round lost"), (None, "Round draw")):
+        text = hud_markdown({**snap, "winner": winner}, 0)
+        assert text.startswith(words) and "press Rematch for a new match" in text, text
+        assert "Match" not in text and "of 5" not in text and "One round from a replay" in text, text
