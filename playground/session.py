@@ -152,6 +152,7 @@ class Session:
         self.episodes_saved = 0
         self._commits = SerialWorker("demo-commit")  # finished rounds being written, in round order
         self.branched: str | None = None  # "play from here": the replayed round this match continues
+        self._bot_before_friend = DEFAULT_OPPONENT  # the bot a joining friend took seat 1 from
         self._pre_branch: tuple[list[Seat], tuple[str, Policy] | None] = ([], None)  # seats, pending switch
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
@@ -482,10 +483,15 @@ class Session:
             self._abandon_round()
             self._drop_blind()
             if pilot is not None:
+                if self.seats[1].kind == "bot":  # the friend leaving gives this bot its seat back
+                    self._bot_before_friend = self.seats[1].name
                 self.seats[1] = Seat("pilot", name, pilot=pilot)
                 self._emit("opponent", spec=f"human:{name}", when="now")
             else:
-                self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
+                try:  # (the arena may have changed meanwhile, to one this bot cannot play)
+                    self.seats[1] = self._bot_seat(self._bot_before_friend, self.arena_name)
+                except Exception:
+                    self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
                 self._emit("opponent", spec=self.seats[1].name, when="now")
             self._new_match()
 

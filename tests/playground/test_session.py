@@ -281,6 +281,17 @@ def test_human_vs_human_records_both_views(store):
     assert (a.wins, a.losses) == (b.losses, b.wins)
 
 
+def test_a_friend_leaving_gives_seat_1_back_to_the_bot_it_took_it_from():
+    s, _, _ = make(opponent="random")
+    friend = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(friend, "bob")
+    s.tick()
+    assert s.seats[1].name == "bob"
+    s.seat_remote_pilot(None)
+    s.tick()
+    assert (s.seats[1].kind, s.seats[1].name) == ("bot", "random")
+
+
 def test_switching_arena_starts_a_new_match(arena_name):
     s, pilot, rec = make()
     s.set_arena(arena_name)
