@@ -687,6 +687,7 @@ class TabUI:
         self.code_md.content = f"You are in seat 1 of match **{code}**. *Leave match* to go back to your own."
         host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
         self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
+        self.panels.submit(self.refresh_tallies)
 
     def leave(self, host_gone: bool = False) -> None:
         host = self.host
@@ -714,6 +715,8 @@ class TabUI:
         self.leave_btn.visible = False
         self.join_btn.visible = True
         self.code_md.content = self._own_code_text()
+        self.panels.submit(self.refresh_tallies)  # my own match's tallies and ladder, not the friend's
+        host.panels.submit(host.refresh_tallies)
 
     def notify(self, title: str, body: str, color: str | None = None, seconds: float = 4.0) -> None:
         if self.closed:
@@ -832,6 +835,8 @@ class TabUI:
             else:
                 text = "You won the match" if w == me else "You lost the match"
             self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. Press Rematch to play again.", "blue")
+        elif kind == "opponent" and self.host is not None:
+            pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
         elif kind == "opponent":
             spec = short_name(data["spec"])
             if data["when"] == "next_round":

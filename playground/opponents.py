@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 from agents.specs import builtin_specs
+from playground.store import HUMAN_PREFIX
 
 STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
 CHECKPOINT_SUFFIXES = (".safetensors", ".pt", ".pth", ".ckpt", ".zip")
@@ -56,7 +57,10 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None) 
 
 
 def short_name(spec: str) -> str:
-    """What the dropdown shows for a spec: checkpoint paths by their file name."""
+    """What the dropdown shows for a spec: checkpoint paths by their file name; a person
+    opponent (the store's ``human:NAME``) as ``NAME (person)``."""
+    if spec.startswith(HUMAN_PREFIX):
+        return f"{spec[len(HUMAN_PREFIX):]} (person)"
     if os.sep in spec or spec.endswith(CHECKPOINT_SUFFIXES):
         return Path(spec).name
     return spec

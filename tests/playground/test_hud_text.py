@@ -109,3 +109,11 @@ def test_a_round_played_on_from_a_replay_is_not_called_a_match():
         text = hud_markdown({**snap, "winner": winner}, 0)
         assert text.startswith(words) and "press Rematch for a new match" in text, text
         assert "Match" not in text and "of 5" not in text and "One round from a replay" in text, text
+
+
+def test_short_names_read_a_person_as_a_person_and_a_checkpoint_by_its_file():
+    from playground.opponents import short_name
+
+    assert short_name("human:Bob") == "Bob (person)"
+    assert short_name("/some/where/tank_dqn.safetensors") == "tank_dqn.safetensors"
+    assert short_name("heuristic:5") == "heuristic:5"
