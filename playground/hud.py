@@ -90,6 +90,8 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         head += " · ● REC" if snap["rec_this_round"] else " · ○ REC from the next round"
     if snap["assist"]:
         head += " · ✋ TAKEOVER" if takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
+    if snap.get("bot_drove") and not snap.get("branched"):
+        head += " · not tallied (a bot drove)"
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
     me_line = (f"**{short_name(full[me])}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating

@@ -18,6 +18,8 @@ Takeover ("bot drives me", ``set_assist``): a pilot seat can carry a bot that dr
 while the pilot holds its takeover key (``pilot.takeover``) the person's controls drive
 instead, and the recorded decisions are flagged ``takeover=True`` (corrective labels);
 every decision also records ``assisted`` (a bot was driving then), since it can be switched mid-round.
+A round the bot drove any part of is recorded for training but not tallied: its result is
+not the person's alone.
 Curation while recording: ``discard_last(seconds)`` and ``tag_round(tag)``. While recording,
 every physics step's executed controls (both seats) go to the recorder's replay log.
 
@@ -198,6 +200,7 @@ class Session:
         if self.blind is not None:  # blind: the schedule says who sits in seat 1 this round
             self.seats[1], self.match_id = self.blind.seat()
         self.round_index += 1
+        self.bot_drove = False  # a takeover bot drove my seat at some point of this round
         self.round_seed = int(self.rng.integers(2**31 - 1))
         self.arena.reset(self.round_seed)
         for i, seat in enumerate(self.seats):
@@ -540,6 +543,7 @@ class Session:
             self.round_index, self.round_results, self.match_winner = 1, [], None
             self.round_seed = int(arena.seed) if isinstance(arena.seed, (int, np.integer)) else -1
             self.branched = origin or "replay"
+            self.bot_drove = False
             self.phase = "countdown" if self.countdown_ticks else "playing"
             self.phase_ticks = self.countdown_ticks
             self.last_events = []
@@ -762,6 +766,8 @@ class Session:
                     seat.last = arena.controller.validate(raw, f"{seat.name} controls")
                 c = seat.last
             controls.append(c)
+        if self.seats[0].assisted and not self.seats[0].taking_over:
+            self.bot_drove = True
         if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
             s0 = self.seats[0]
             self._rec_decision(decide, controls[0], s0.assisted and s0.taking_over, s0.assisted)
@@ -783,7 +789,7 @@ class Session:
         self._rec_end()
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)
-        if not self.branched:  # a branched round is not tallied (see ``branch``)
+        if not (self.branched or self.bot_drove):  # neither a branched round (see ``branch``) nor a bot's is tallied
             self._record(outcome)
         if self.blind is not None:
             self._end_blind_round(outcome, winner)
@@ -815,7 +821,8 @@ class Session:
     def _abandon_round(self) -> None:
         self._rec_abort()
         if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched:
-            self._record("abandoned")
+            if not self.bot_drove:
+                self._record("abandoned")
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
             self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index)
@@ -995,6 +1002,7 @@ class Session:
                 "winner": a.winner,
                 "end_cause": a.end_cause,
                 "branched": self.branched,
+                "bot_drove": self.bot_drove,
                 "branch_seat": self.branch_seat,
                 "blind": self.blind.public() if self.blind is not None else None,
             }

@@ -521,6 +521,24 @@ def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
     assert ("assist", {"spec": "backer"}) in rec.events and ("assist", {"spec": None}) in rec.events
 
 
+def test_a_round_a_bot_drove_is_not_tallied_and_the_hud_says_so(store):
+    from playground.hud import hud_markdown
+
+    s, _, _ = make(store=store, best_of=1, round_seconds=0.5, opponent="random", policy_factory=_factory)
+    assert s.set_assist("backer") is None
+    s.rematch()
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
+    assert s.snapshot()["bot_drove"] and "not tallied (a bot drove)" in hud_markdown(s.snapshot(), 0)
+    run_until(s, lambda: s.phase == "match_over")
+    assert store.tally("guest", "tank", "random").games == 0 and s.rounds_recorded == 0
+    s.set_assist(None)  # my own round again: tallied
+    s.rematch()
+    run_until(s, lambda: s.phase == "playing")
+    assert not s.snapshot()["bot_drove"]
+    run_until(s, lambda: s.phase == "match_over")
+    assert store.tally("guest", "tank", "random").games == 1
+
+
 class _Historian(_Backer):
     """A backer that notes when it is asked to act and which of my decisions it is shown."""
 
