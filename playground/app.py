@@ -50,7 +50,7 @@ from viser import _messages
 
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
-from playground.hud import hud_markdown
+from playground.hud import hud_markdown, tallies_markdown
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -912,23 +912,7 @@ class TabUI:
         except Exception as exc:
             self.tally_md.content = f"_tallies unavailable: {exc}_"
             return
-        if not rows:
-            self.tally_md.content = f"_no rounds yet for **{self.player}** in {arena}_"
-        else:
-            # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
-            md = [f"**{self.player}** in {arena}", "", "| opponent | W-D-L | score | 95% CI | last 10 |", "|---|---|---|---|---|"]
-            abandoned = []
-            for t in rows:
-                badge = " ⚠ few games" if t.few_games else ""
-                if t.abandoned:
-                    abandoned.append(f"{short_name(t.opponent)} {t.abandoned}")
-                md.append(
-                    f"| {short_name(t.opponent)}{badge} | {t.wins}-{t.draws}-{t.losses} | {100 * t.score:.0f}% | "
-                    f"{100 * t.wilson_low:.0f}–{100 * t.wilson_high:.0f}% | {t.last10 or '–'} |"
-                )
-            if abandoned:  # left mid-round: not in the counts, but not hidden either
-                md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
-            self.tally_md.content = "\n".join(md)
+        self.tally_md.content = tallies_markdown(self.player, arena, rows)
         title = f"Running score (%) vs {short_name(opponent)}"
         if self.plot.title != title:
             self.plot.title = title

@@ -1,7 +1,8 @@
-"""The HUD's text: one session snapshot, seen from one seat, as a few lines of markdown.
+"""The words a player reads: the HUD (one session snapshot, seen from one seat, as a few
+lines of markdown) and the Tallies table.
 
-Kept apart from the viser wiring (``playground.app``) so the words a player reads can be
-tested on a real ``Session.snapshot()`` without a browser.
+Kept apart from the viser wiring (``playground.app``) so they can be tested on a real
+``Session.snapshot()`` and real store tallies without a browser.
 """
 
 from __future__ import annotations
@@ -109,3 +110,29 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         lines.append(f"_next round: {short_name(snap['pending_opponent'])}, in a new match_")
     lines += list(extra)
     return "  \n".join(lines)
+
+
+NB_HYPHEN = "\u2011"  # a hyphen the narrow side panel will not break a W-D-L line at
+
+
+def tallies_markdown(player: str, arena: str, rows: list) -> str:
+    """The Tallies table: ``rows`` are ``Store.tallies(player, arena)``'s per-opponent tallies."""
+    if not rows:
+        return f"_no rounds yet for **{player}** in {arena}_"
+    # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
+    wdl = NB_HYPHEN.join("WDL")
+    md = [f"**{player}** in {arena}", "", f"| opponent | {wdl} | score | 95% CI | last 10 |", "|---|---|---|---|---|"]
+    abandoned = []
+    for t in rows:
+        badge = " ⚠ few games" if t.few_games else ""
+        if t.abandoned:
+            abandoned.append(f"{short_name(t.opponent)} {t.abandoned}")
+        # only abandoned rounds: no counted game, so no score to show (not "0%")
+        score = f"{100 * t.score:.0f}%" if t.games else "–"
+        interval = f"{100 * t.wilson_low:.0f}–{100 * t.wilson_high:.0f}%" if t.games else "–"
+        counts = NB_HYPHEN.join(str(n) for n in (t.wins, t.draws, t.losses))
+        md.append(f"| {short_name(t.opponent)}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
+    if abandoned:  # left mid-round: not in the counts, but not hidden either
+        md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
+    return "\n".join(md)
+

@@ -177,7 +177,7 @@ def test_tally_survives_a_server_restart(browser, tmp_path):
         cell = page.locator("td", has_text="random").first
         cell.wait_for(timeout=10_000)
         row = cell.locator("xpath=..").inner_text().split("\t")  # opponent, W-D-L, score, 95% CI, last 10
-        wins, draws, losses = (int(v) for v in row[1].strip().split("-"))
+        wins, draws, losses = (int(v) for v in row[1].strip().split("\u2011"))  # non-breaking hyphens
         assert wins + draws + losses >= first.games, row
         page.close()
     finally:

@@ -117,3 +117,20 @@ def test_short_names_read_a_person_as_a_person_and_a_checkpoint_by_its_file():
     assert short_name("human:Bob") == "Bob (person)"
     assert short_name("/some/where/tank_dqn.safetensors") == "tank_dqn.safetensors"
     assert short_name("heuristic:5") == "heuristic:5"
+
+
+def test_the_tallies_table_from_a_real_store(tmp_path):
+    from playground.hud import NB_HYPHEN, tallies_markdown
+    from playground.store import Store
+
+    with Store(tmp_path / "t.sqlite3") as store:
+        assert "no rounds yet for **ada** in tank" in tallies_markdown("ada", "tank", store.tallies("ada", "tank"))
+        for outcome in ("win", "win", "draw", "loss"):
+            store.record_round(player="ada", arena="tank", opponent="random", outcome=outcome)
+        store.record_round(player="ada", arena="tank", opponent="heuristic:5", outcome="abandoned")
+        md = tallies_markdown("ada", "tank", store.tallies("ada", "tank"))
+    rows = {line.split("|")[1].strip().split(" ")[0]: [c.strip() for c in line.split("|")[1:-1]]
+            for line in md.splitlines() if line.startswith("| ") and "opponent" not in line}
+    assert rows["random"][1] == NB_HYPHEN.join("211") and rows["random"][2] == "62%"  # (2 + 0.5) / 4
+    assert rows["heuristic:5"][1:4] == [NB_HYPHEN.join("000"), "–", "–"]  # abandoned only: no score to show
+    assert "_abandoned rounds (not counted): heuristic:5 1_" in md
