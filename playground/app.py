@@ -51,6 +51,7 @@ from viser import _messages
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
 from playground.hud import hud_markdown, tallies_markdown
+from playground.hud_view import HudView
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -310,7 +311,7 @@ class TabUI:
     def _build_gui(self) -> None:
         gui = self.client.gui
         app = self.app
-        self.hud = gui.add_markdown("**Arena Playground** — connecting…")
+        self.hud = HudView(gui.add_markdown("**Arena Playground** — connecting…"), app.inputs, self.token, self.pilot)
         with gui.add_folder("Match"):
             self.name_box = gui.add_text("Player name", initial_value=self.player, hint="Tallies are kept per name")
             arenas = available_arenas()
@@ -898,6 +899,8 @@ class TabUI:
         if text != self._last_hud:
             self._last_hud = text
             self.hud.content = text
+        else:
+            self.hud.sync()
 
     def refresh_tallies(self) -> None:
         store = self.app.store

@@ -368,6 +368,7 @@ class _Client:
     token: str
     pilot: PilotInput
     conns: set = field(default_factory=set)
+    kept: dict = field(default_factory=dict)  # message type -> the last such message, re-sent on (re)connect
 
 
 class InputServer:
@@ -412,14 +413,17 @@ class InputServer:
             for ws in list(c.conns):
                 asyncio.run_coroutine_threadsafe(ws.close(4000, "tab closed"), self._loop)
 
-    def send(self, token: str, message: dict) -> None:
-        """Send a message to the tab's pilot script (if connected)."""
+    def send(self, token: str, message: dict, keep: bool = False) -> None:
+        """Send a message to the tab's pilot script (if connected). ``keep``: the latest
+        message of its type is also sent to a script that connects later (the HUD's text)."""
+        text = json.dumps(message)
         with self._lock:
             c = self._clients.get(token)
             conns = list(c.conns) if c else []
+            if keep and c is not None:
+                c.kept[message["t"]] = text
         if self._loop is None:
             return
-        text = json.dumps(message)
         for ws in conns:
             asyncio.run_coroutine_threadsafe(_safe_send(ws, text), self._loop)
 
@@ -489,6 +493,10 @@ class InputServer:
                     return
                 client.pilot.connected = True
                 await ws.send(json.dumps({"t": "keys", "codes": client.pilot.keymap.codes}))
+                with self._lock:
+                    kept = list(client.kept.values())
+                for text in kept:
+                    await ws.send(text)
                 async for raw in ws:
                     try:
                         msg = json.loads(raw)

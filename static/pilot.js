@@ -82,6 +82,7 @@
       try {
         var m = JSON.parse(ev.data);
         if (m.t === "keys") setCodes(m.codes);
+        else if (m.t === "hud") showHud(m.md);
       } catch (e) {}
     };
     ws.onclose = function (ev) {
@@ -91,6 +92,61 @@
       if (ev.code === 4001 || ev.code === 4000) return;
       P.reconnectTimer = setTimeout(connect, 1000);
     };
+  }
+
+  // The HUD floats over the arena, top right (viser's toasts take the top left), so it never
+  // scrolls away with the panel (on a laptop the panel's folders push it off screen; on a
+  // phone the panel covers the arena's lower part). The server sends its text (the few
+  // markdown forms playground/hud.py writes).
+  function escapeHtml(t) {
+    return t.replace(/&/g, "&amp;").replace(/</g, "&lt;").replace(/>/g, "&gt;");
+  }
+
+  function hudHtml(md) {
+    return md
+      .split(/ {2}\n|\n/)
+      .map(function (line) {
+        var h = /^## /.test(line);
+        var html = escapeHtml(h ? line.slice(3) : line).replace(/\*\*(.+?)\*\*/g, "<b>$1</b>");
+        if (/^_.*_$/.test(html)) html = "<i>" + html.slice(1, -1) + "</i>";
+        return h ? '<div style="font-size:1.7em;font-weight:700">' + html + "</div>" : "<div>" + html + "</div>";
+      })
+      .join("");
+  }
+
+  function placeHud() {
+    var el = P.hudEl;
+    if (!el) return;
+    // over the 3D view: centred on the widest canvas (the panel sits beside or over it)
+    var best = null;
+    var canvases = document.querySelectorAll("canvas");
+    for (var i = 0; i < canvases.length; i++) {
+      var r = canvases[i].getBoundingClientRect();
+      if (!best || r.width * r.height > best.width * best.height) best = r;
+    }
+    var left = best ? best.left : 0;
+    var width = best && best.width > 0 ? best.width : window.innerWidth;
+    el.style.right = Math.max(0, window.innerWidth - (left + width)) + 8 + "px";
+    el.style.top = (best ? Math.max(best.top, 0) : 0) + 8 + "px";
+    // beside the toasts (about 330 px wide) when the view is wide enough for both
+    el.style.maxWidth = Math.max(200, Math.min(560, width > 700 ? width - 350 : width - 16)) + "px";
+  }
+
+  function showHud(md) {
+    if (!P.hudEl) {
+      var el = document.createElement("div");
+      el.id = "arena-hud";
+      el.setAttribute("role", "status");
+      el.style.cssText =
+        "position:fixed;z-index:150;pointer-events:none;" +
+        "background:rgba(16,18,24,0.72);color:#f1f3f5;border-radius:8px;padding:6px 12px;" +
+        "font:13px/1.4 system-ui,-apple-system,'Segoe UI',sans-serif;text-align:center;white-space:normal";
+      document.body.appendChild(el);
+      P.hudEl = el;
+      window.addEventListener("resize", placeHud);
+    }
+    P.hudEl.innerHTML = hudHtml(md || "");
+    placeHud();
   }
 
   P.configure = function (c) {

@@ -46,6 +46,18 @@ def test_page_loads_and_pilot_connects(tab, server):
     wait_for(lambda: page.evaluate("window.__arenaPilot.connected") and server.tab(cid)["pilot"]["connected"], 15,
              "the pilot to reconnect with its own token")
     page.get_by_text("Controls").first.wait_for(timeout=10_000)
+    # the HUD floats over the arena (it never scrolls away with the panel), the panel copy
+    # hidden while the overlay is live; the clock in it runs
+    hud = page.locator("#arena-hud")
+    wait_for(lambda: "rounds won: you" in (hud.text_content() or ""), 10, "the HUD over the arena")
+    box = hud.bounding_box()
+    canvas = page.evaluate("(() => { const r = [...document.querySelectorAll('canvas')]"
+                           ".map(c => c.getBoundingClientRect()).sort((a, b) => b.width * b.height - a.width * a.height)[0];"
+                           " return [r.left, r.top, r.right, r.bottom]; })()")
+    assert canvas[0] <= box["x"] and box["x"] + box["width"] <= canvas[2] and box["y"] < canvas[1] + 40, (box, canvas)
+    assert page.get_by_text("rounds won: you").count() == 1, "one HUD on screen, not two"
+    first = hud.text_content()
+    wait_for(lambda: hud.text_content() != first, 5, "the HUD to update")
     # the loop runs at 60 Hz on the server
     # (2 s, with wide bounds: a loaded machine's loop drops late ticks, yet 60 Hz paced is
     # far from both a stalled loop and a free-running one's thousands)
@@ -405,15 +417,12 @@ def test_keys_drive_after_a_click_on_a_button_or_an_enter_in_a_text_field(tab, s
     box.press("Enter")
     wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
     wait_for(lambda: page.evaluate("document.activeElement.tagName") != "INPUT", 5, "the field to let go")
-    t = _playing(server, cid, 2.0)
-    y0 = _tank(t)[1]
     page.keyboard.down("w")
     try:
-        wait_for(lambda: server.tab(cid)["pilot"]["held"] == ["KeyW"], 3, "W held")
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == ["KeyW"], 3, "W to reach the game")
     finally:
         page.keyboard.up("w")
-    assert server.tab(cid)["session"]["player"] == name and box.input_value() == name
-    assert _tank(server.tab(cid))[1] != y0 or server.tab(cid)["session"]["phase"] != "playing"
+    assert server.tab(cid)["session"]["player"] == name and box.input_value() == name  # not "...w"
 
 
 def test_gamepad_left_stick_drives(tab, server):

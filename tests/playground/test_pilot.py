@@ -136,3 +136,47 @@ def test_malformed_frames_are_ignored(server):
     asyncio.run(_talk(server.port, "http://localhost:8080",
                       [{"t": "hello", "token": token}, {"t": "k"}, {"t": "pad", "ax": "x"}, {"t": "k", "c": "Space", "d": 1}], wait=0.3))
     assert p.events_received >= 1
+
+
+def test_a_kept_message_reaches_a_page_that_connects_later_and_only_the_latest(server):
+    p = PilotInput(km("tank"))
+    token = server.register(p)
+    server.send(token, {"t": "hud", "md": "old"}, keep=True)
+    server.send(token, {"t": "hud", "md": "**Round 1** of 5"}, keep=True)  # replaces the first
+    server.send(token, {"t": "note", "md": "not kept"})
+
+    async def first_two():
+        async with websockets.connect(f"ws://127.0.0.1:{server.port}/", origin="http://127.0.0.1:8080") as ws:
+            await ws.send(json.dumps({"t": "hello", "token": token}))
+            got = [json.loads(await asyncio.wait_for(ws.recv(), 2.0)) for _ in range(2)]
+            try:
+                got.append(json.loads(await asyncio.wait_for(ws.recv(), 0.3)))
+            except asyncio.TimeoutError:
+                pass
+            return got
+
+    got = asyncio.run(first_two())
+    assert [m["t"] for m in got] == ["keys", "hud"] and got[1]["md"] == "**Round 1** of 5"
+
+
+def test_the_hud_shows_in_the_panel_only_while_the_pilot_stream_is_down(server):
+    import viser
+
+    from playground.hud_view import HudView
+
+    gui_server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        p = PilotInput(km("tank"))
+        token = server.register(p)
+        panel = gui_server.gui.add_markdown("connecting…")
+        hud = HudView(panel, server, token, p)
+        hud.content = "**Round 1** of 5"
+        assert panel.visible and panel.content == "**Round 1** of 5"  # no stream yet: the panel shows it
+        p.connected = True
+        hud.content = "**Round 1** of 5 · clock 0:59.0"
+        assert not panel.visible  # the overlay has it now
+        p.connected = False  # the stream dropped: the panel again, with the current text
+        hud.sync()
+        assert panel.visible and panel.content == "**Round 1** of 5 · clock 0:59.0"
+    finally:
+        gui_server.stop()
