@@ -50,7 +50,7 @@ from viser import _messages
 
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
-from playground.hud import hud_markdown, tallies_markdown
+from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.opponents import opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
@@ -802,7 +802,7 @@ class TabUI:
             if me == 1 and outcome in ("win", "loss"):
                 outcome = "loss" if outcome == "win" else "win"
             if outcome != "abandoned":
-                cause = (data.get("cause") or "").replace("_", " ")
+                cause = cause_text(data.get("cause") or "")
                 if session.spectating:  # two bots: name the winner (the seat-0 "WIN" would be nobody's)
                     w = data.get("winner")
                     title = "draw" if w is None else f"{short_name(session.seats[w].name)} wins"

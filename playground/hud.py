@@ -15,6 +15,22 @@ from playground.opponents import short_name
 GO_SECONDS = 1.0  # the HUD says GO! this long into a round
 
 
+# how a round ended (the arenas' end causes), in words for the round's toast
+CAUSE_TEXT = {
+    "kill": "knocked out: no health left",
+    "double_kill": "both knocked out at once",
+    "ring_out": "pushed off the ring",
+    "double_ring_out": "both off the ring at once",
+    "goals": "time up, more goals wins",
+    "stalemate": "time up, both still on the ring",
+    "timeout": "time up",
+}
+
+
+def cause_text(cause: str) -> str:
+    return CAUSE_TEXT.get(cause, cause.replace("_", " "))
+
+
 def status_text(st: dict[str, float]) -> str:
     """One seat's arena numbers (health, ammo, goals, boost, edge distance), readable."""
     parts = []

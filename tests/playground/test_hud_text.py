@@ -134,3 +134,15 @@ def test_the_tallies_table_from_a_real_store(tmp_path):
     assert rows["random"][1] == NB_HYPHEN.join("211") and rows["random"][2] == "62%"  # (2 + 0.5) / 4
     assert rows["heuristic:5"][1:4] == [NB_HYPHEN.join("000"), "–", "–"]  # abandoned only: no score to show
     assert "_abandoned rounds (not counted): heuristic:5 1_" in md
+
+
+def test_every_end_cause_an_arena_reports_has_words(arena_name):
+    import inspect
+    import re
+
+    from envs.arena import Arena
+    from playground.hud import CAUSE_TEXT
+
+    source = inspect.getsource(arena_class(arena_name)) + inspect.getsource(Arena)
+    causes = set(re.findall(r'finish\([^,]+, "(\w+)"\)', source))
+    assert causes and causes <= set(CAUSE_TEXT), causes - set(CAUSE_TEXT)
