@@ -81,7 +81,11 @@ def _read_problem(path: Path) -> tuple[str | None, int]:
     """Why the episode file cannot be read (None: it can), and its decision count."""
 
     def read_all(group) -> None:
-        group.visititems(lambda _name, obj: obj[()] if isinstance(obj, h5py.Dataset) else None)
+        def read(_name, obj) -> None:  # returns None: h5py stops visiting at a callback's first other value
+            if isinstance(obj, h5py.Dataset):
+                obj[()]
+
+        group.visititems(read)
 
     try:
         with h5py.File(path, "r") as f:
@@ -147,22 +151,34 @@ def _old_links(data: Path) -> tuple[dict[int, str] | None, str | None]:
         return None, None
 
 
+def _renames_done(data: Path, renames: list) -> int:
+    """How many of the plan's renames a killed repair carried out. They ran in order and
+    chain (5 -> 4 runs after 4 -> 3, so a name can be a source and then a target), so
+    "source gone, target there" is the test, read from the end: the last rename that passes
+    it ran, and so did every one before it. A source is only ever gone once its rename ran."""
+    for i in range(len(renames) - 1, -1, -1):
+        src, dst = renames[i]
+        if not (data / src).exists() and (data / dst).exists():
+            return i + 1
+    return 0
+
+
 def _finish_journal(data: Path) -> dict | None:
-    """Carry out the renames of a repair that was killed midway (each one idempotent); its
-    plan (``kept``: rounds it kept; ``aside``, ``moved``: what it set aside where), or None
-    when no repair was under way."""
+    """Carry out the renames a killed repair had not yet done; its plan (``kept``: rounds it
+    kept; ``aside``, ``moved``: what it set aside where), or None when no repair was under way."""
     path = data / JOURNAL
     if not path.exists():
         return None
     plan = json.loads(path.read_text())
-    for src, dst in plan["renames"]:
+    renames = plan["renames"]
+    for src, dst in renames[_renames_done(data, renames):]:
         s, d = data / src, data / dst
-        if s.exists() and not d.exists():
-            d.parent.mkdir(parents=True, exist_ok=True)
-            os.rename(s, d)
-        elif s.exists() and d.exists():
-            raise RepairError(f"{data}: both {src} and {dst} exist after an interrupted repair; "
-                              f"move one of them away by hand, then run repair again")
+        if d.exists() or not s.exists():  # the plan's order rules both out: something else moved files
+            why = f"{dst} already exists" if d.exists() else f"{src} is missing"
+            raise RepairError(f"{data}: after an interrupted repair, {src} -> {dst} cannot be done ({why}); "
+                              f"{JOURNAL} lists every rename it planned, for finishing by hand")
+        d.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(s, d)
     for name, n in plan["ids"]:
         _set_id(data / name, n)
     return plan

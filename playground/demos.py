@@ -35,7 +35,15 @@ from playground.dataset_files import MAIN_DATA, METADATA, file_lock, lock_path
 from playground.recorder import EVENT_ROWS, NAMESPACE, Recorder, compatibility_problem, dart_perturb, resolve_root
 
 
-REPAIR_HINT = "`playground demos repair {}` sets unreadable rounds aside and keeps the rest"
+def repair_hint(dataset_id: str, data: Path) -> str:
+    """How to repair the dataset in ``data``: by its id when it lies under the default root,
+    else by its folder (an id alone would look in the default root, at another dataset)."""
+    try:
+        default = (resolve_root(None) / dataset_id / "data").resolve() == data.resolve()
+    except (OSError, ValueError):
+        default = False
+    target = dataset_id if default else str(data.parent)
+    return f"`playground demos repair {target}` sets unreadable rounds aside and keeps the rest"
 
 
 class DatasetError(RuntimeError):
@@ -151,7 +159,7 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                 groups = [k for k in f.keys() if k.startswith("episode_")]
                 if len(groups) < total:
                     raise DatasetError(h5, f"holds {len(groups)} episodes but metadata.json counts {total}; "
-                                           + REPAIR_HINT.format(dataset_id))
+                                           + repair_hint(dataset_id, data))
                 for i in range(total):
                     name = f"episode_{i}"
                     link = f.get(name, getlink=True)
@@ -160,7 +168,7 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                         g = f[name]
                         m = _decode_attrs(g.attrs)
                     except Exception as exc:
-                        raise DatasetError(where, f"{name} cannot be read ({exc}); {REPAIR_HINT.format(dataset_id)}") from None
+                        raise DatasetError(where, f"{name} cannot be read ({exc}); {repair_hint(dataset_id, data)}") from None
                     for key in ("observations", "actions", "rewards"):
                         if key not in g:
                             raise DatasetError(where, f"{name} has no {key!r}")
@@ -168,7 +176,7 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
         except DatasetError:
             raise
         except Exception as exc:  # truncated or foreign file: h5py's reason is the useful part
-            raise DatasetError(h5, f"cannot read HDF5 ({exc}); {REPAIR_HINT.format(dataset_id)}") from None
+            raise DatasetError(h5, f"cannot read HDF5 ({exc}); {repair_hint(dataset_id, data)}") from None
         try:
             from minari import MinariDataset
 
@@ -277,6 +285,7 @@ def load_demonstrations(
         problem = compatibility_problem(s.info, arena_cls)
         if problem:
             raise DatasetError(data / MAIN_DATA, f"{problem}; it cannot be used {purpose} {arena}")
+        first = len(out)  # the episode that fails is the one after those read
         try:
             ds = MinariDataset(data)
             for ep, meta in zip(ds.iterate_episodes(), s.episode_meta):
@@ -288,7 +297,8 @@ def load_demonstrations(
                     )
                 )
         except Exception as exc:
-            raise DatasetError(data / MAIN_DATA, f"cannot read episodes ({exc})") from None
+            raise DatasetError(data / MAIN_DATA, f"episode {len(out) - first} cannot be read ({exc}); "
+                               f"{repair_hint(did, data)}") from None
     return out
 
 

@@ -290,7 +290,9 @@ def _tess_with_round_1_truncated(seeded_root, tmp_path):
 def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, tmp_path, capsys):
     root, did, data, before, ep = _tess_with_round_1_truncated(seeded_root, tmp_path)
     assert main(["demos", "show", did, "--root", str(root)]) == 2
-    assert f"`playground demos repair {did}`" in capsys.readouterr().err  # the error says the way out
+    # the error says the way out; under a --root of its own the dataset is named by its folder, since
+    # the id alone would send repair to the default root
+    assert f"`playground demos repair {root / did}`" in capsys.readouterr().err
     r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
     assert r["changed"] and r["kept"] == len(before) - 1 and r["renumbered"] == len(before) - 2
     assert [m["file"] for m in r["moved"]] == ["episode_000001.hdf5", "episode_000001.replay.npz"]
@@ -326,19 +328,22 @@ def test_repair_reports_a_round_file_already_gone_and_keeps_its_log_apart(seeded
     assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0  # every log its round's
 
 
-def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, capsys, monkeypatch):
+# two set-asides, then the renumbering: 2 -> 1 (log, round), 3 -> 2, ...; a kill after 3 -> 2's
+# log (6) or round (7) leaves names that were a target and then a source again
+@pytest.mark.parametrize("kill_at", [4, 6, 7])
+def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, capsys, monkeypatch, kill_at):
     import playground.dataset_repair as dr
 
     root, did, data, before, _ = _tess_with_round_1_truncated(seeded_root, tmp_path)
     real, calls = dr.os.rename, []
 
-    def killed_at_the_fourth_rename(src, dst):  # two set-asides, one log renumbered, then the kill
+    def killed_at_a_rename(src, dst):
         calls.append(src)
-        if len(calls) == 4:
+        if len(calls) == kill_at:
             raise KeyboardInterrupt
         real(src, dst)
 
-    monkeypatch.setattr(dr.os, "rename", killed_at_the_fourth_rename)
+    monkeypatch.setattr(dr.os, "rename", killed_at_a_rename)
     with pytest.raises(KeyboardInterrupt):
         dr.repair(root / did)
     monkeypatch.setattr(dr.os, "rename", real)
@@ -359,6 +364,21 @@ def test_a_repair_killed_midway_finishes_on_the_next_run(seeded_root, tmp_path, 
     _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
     assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "all"]) == 0
     capsys.readouterr()
+
+
+def test_repair_reads_every_array_of_a_round_not_just_the_first(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/tank/tess-v0"
+    ep = root / did / "data" / "episodes" / "episode_000002.hdf5"
+    with h5py.File(ep, "r") as f:  # the object header of the last array in infos/
+        names = []
+        f["infos"].visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+        addr = h5py.h5o.get_info(f["infos"][names[-1]].id).addr
+    raw = bytearray(ep.read_bytes())
+    raw[addr:addr + 64] = b"\xa5" * 64
+    ep.write_bytes(bytes(raw))
+    r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert [m["file"] for m in r["moved"]][:1] == ["episode_000002.hdf5"], r
 
 
 def test_repair_refuses_a_layout_it_did_not_write(seeded_root, tmp_path, capsys):
@@ -382,7 +402,7 @@ def test_generate_into_a_dataset_with_a_damaged_round_records_and_warns(seeded_r
                  "--json", "--time-limit", "2"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["rounds"] >= 1
-    assert "warning: the dataset does not load" in err and "demos repair playground/tank/tess-v0" in err
+    assert "warning: the dataset does not load" in err and f"demos repair {root / 'playground/tank/tess-v0'}`" in err
 
 
 def test_repair_rebuilds_lost_links_and_refuses_a_lost_metadata_file(seeded_root, tmp_path, capsys):
@@ -419,3 +439,12 @@ def test_delete_refuses_anything_but_a_dataset_folder_inside_the_root(seeded_roo
         assert needle in err and "playground demos list" in err, err
     assert precious.read_text() == "keep me" and (outside / "data").is_dir() and h5.is_file()
     assert {s.dataset_id for s in scan(root)} == {"playground/tank/tess-v0", "playground/sumo/sam-v0"}
+
+
+def test_the_repair_hint_names_a_dataset_by_id_only_under_the_default_root(tmp_path):
+    from playground.demos import repair_hint
+    from playground.recorder import resolve_root
+
+    did = "playground/tank/tess-v0"
+    assert f"`playground demos repair {did}`" in repair_hint(did, resolve_root(None) / did / "data")
+    assert f"`playground demos repair {tmp_path / did}`" in repair_hint(did, tmp_path / did / "data")
