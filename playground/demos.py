@@ -303,15 +303,21 @@ def load_demonstrations(
 
 
 # --------------------------------------------------------------------------- export / delete
-def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None = None) -> tuple[Path, int]:
+def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None = None,
+           force: bool = False) -> tuple[Path, int]:
     """Write the dataset as ``npz`` (flat arrays, one row per decision) or ``csv``; return
-    (path, rows)."""
+    (path, rows). An existing file is replaced only with ``force``, and never one that is not a
+    regular file (a device, a link's target is not written through)."""
     if fmt not in ("npz", "csv"):
         raise ValueError(f"unknown export format {fmt!r}; use npz or csv")
     out = Path(out)
     path = out if fmt == "csv" or out.suffix == ".npz" else out.with_name(out.name + ".npz")
     if out.is_dir() or path.is_dir():
         raise DatasetError(out if out.is_dir() else path, "is a folder; give --out a file name")
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise DatasetError(path, "is not a regular file (a link or a device); give --out a new file name")
+    if path.exists() and not force:
+        raise DatasetError(path, "already exists; give --force to replace it, or another --out")
     s = summary(dataset_id, root)
     demos = load_demonstrations([s.path.parent], s.arena)
     info = s.info

@@ -48,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     a = add("export", "write a dataset as npz (flat arrays) or csv (a row per decision)")
     a.add_argument("dataset_id", metavar="ID")
     a.add_argument("--format", choices=("npz", "csv"), default="npz", help="output format (default: npz)")
-    a.add_argument("--out", required=True, help="output file")
+    a.add_argument("--out", required=True, help="output file (.npz is added for npz when missing)")
+    a.add_argument("--force", action="store_true", help="replace --out if it exists")
     a.set_defaults(func=run_export)
 
     a = add("delete", "delete a dataset (broken ones too)")
@@ -205,7 +206,7 @@ def run_show(args: argparse.Namespace) -> int:
 def run_export(args: argparse.Namespace) -> int:
     from playground.demos import export
 
-    path, rows = export(args.dataset_id, args.format, args.out, args.root)
+    path, rows = export(args.dataset_id, args.format, args.out, args.root, force=args.force)
     print(f"wrote {rows} decisions of {args.dataset_id} to {path}")
     return 0
 

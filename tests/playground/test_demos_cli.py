@@ -129,6 +129,19 @@ def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_ro
     assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
                  "--out", str(folder / "out.csv")]) == 0
     assert [p.name for p in folder.iterdir()] == ["out.csv"]
+    # an existing file is kept unless --force; a link or a device is never written over
+    notes = folder / "notes.csv"
+    notes.write_text("my notes")
+    (folder / "link.csv").symlink_to(notes)
+    for out, needle in ((notes, "already exists; give --force"), (folder / "link.csv", "is not a regular file"),
+                        (Path("/dev/null"), "is not a regular file")):
+        assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
+                     "--out", str(out), *(["--force"] if out.name != "notes.csv" else [])]) == 2
+        assert needle in capsys.readouterr().err
+    assert notes.read_text() == "my notes" and (folder / "link.csv").is_symlink()
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
+                 "--out", str(notes), "--force"]) == 0
+    assert notes.read_text().startswith("episode")
 
 
 def test_a_dataset_mixing_rounds_with_and_without_a_new_info_column_still_exports(seeded_root, tmp_path):
