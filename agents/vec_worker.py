@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.child_process import die_with_parent
+
 
 class Chunk:
     """The envs of one worker: stepping with auto-reset, in SB3's conventions."""
@@ -45,6 +47,7 @@ class Chunk:
 
 def serve(conn, factory, indices: list[int]) -> None:
     """Worker loop: build the chunk, then answer messages until "close"."""
+    die_with_parent()  # a trainer killed with -9 cannot close us: the kernel does
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the trainer's to handle; it closes us
     try:
         chunk = Chunk(factory, indices)

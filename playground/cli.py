@@ -8,7 +8,9 @@ import importlib
 import os
 import pkgutil
 import re
+import signal
 import sys
+import threading
 import traceback
 import warnings
 
@@ -25,11 +27,18 @@ record demonstrations, train bots, and evaluate them head to head.
 Run with no subcommand to start the web UI (same as `playground serve`).
 
 Exit codes: 0 success, 2 a usage error (the message says what to fix), 70 an internal
-error, 130 interrupted by Ctrl-C (what was finished is kept: a training run's best checkpoint,
-an evaluation's games); `playground eval --sprt` also uses 1 for "H0 accepted" and 3 for
+error, 130 interrupted by Ctrl-C and 143 stopped by SIGTERM (`kill`, `timeout`, `docker stop`;
+either way what was finished is kept: a training run's best checkpoint, an evaluation's or a
+tournament's games); `playground eval --sprt` also uses 1 for "H0 accepted" and 3 for
 "inconclusive", `playground demos delete` 1 when you answer no."""
 
 INTERNAL_ERROR = 70
+INTERRUPTED, TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C's KeyboardInterrupt would be: every command already stops
+    cleanly on Ctrl-C (keeping what it finished), and ``kill`` deserves the same."""
 
 
 class Parser(argparse.ArgumentParser):
@@ -70,16 +79,29 @@ def main(argv: list[str] | None = None) -> int:
         # a warning is for the user: say it in a line, without the library source line under it
         print(f"playground {args.command}: warning: {message}", file=sys.stderr if file is None else file)
 
+    stopped_by: list[type] = []  # the interrupt a command caught and returned 130 for
+
+    def stop_on_sigterm(_signum, _frame):
+        stopped_by.append(Terminated)
+        raise Terminated()
+
+    # (``serve`` installs its own stop instead; a caller off the main thread keeps its own handling)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, stop_on_sigterm) if main_thread else None
     try:
         with warnings.catch_warnings():
             warnings.showwarning = one_line
-            return int(args.func(args) or 0)
+            code = int(args.func(args) or 0)
+            return TERMINATED if code == INTERRUPTED and stopped_by else code
     except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:
         print(f"playground {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return TERMINATED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except BrokenPipeError:  # `playground demos show ID | head`: the reader left, which is no error
         _quiet_stdout()
         return 0
@@ -89,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return INTERNAL_ERROR
     finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
         try:  # what is still buffered goes now, where a closed pipe can be caught (not at exit)
             sys.stdout.flush()
         except BrokenPipeError:

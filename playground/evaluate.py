@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 
+from agents.child_process import die_with_parent
 from agents.play import GameResult, play_pair
 from agents.policy import Policy
 from agents.specs import make_policy
@@ -92,6 +93,7 @@ def _limit_torch_threads() -> None:
 
 
 def _init_worker() -> None:
+    die_with_parent()  # a parent killed with -9 runs no shutdown: the kernel ends the workers
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _limit_torch_threads()
 

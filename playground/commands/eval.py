@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
             store.close()
     if store is not None and not run_.results:
         store.close()
-    if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C
+    if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C or SIGTERM
         if not run_.results:
             raise KeyboardInterrupt
         print(json.dumps(out) if args.json else format_report(out, run_))
@@ -216,7 +216,7 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         f"{o['arena']}: {o['a']} (A) vs {o['b']} (B), {o['games']} games = {o['pairs']} pairs on seeds "
         f"{o['seeds'][0]}..{o['seeds'][1]}, sides swapped"
         + (" (SPRT stopped early)" if o["stopped_early"] else "")
-        + (" (interrupted: the pairs played before Ctrl-C)" if o.get("interrupted") else ""),
+        + (" (interrupted: the pairs played before the stop)" if o.get("interrupted") else ""),
         f"  W / D / L    {_wdl(o)}  (A's view)",
         f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",

@@ -260,9 +260,10 @@ def test_a_bad_style_dataset_is_refused_before_any_game(tmp_path, capsys):
             assert store.games(arena="tank") == []
 
 
-def _interrupt_after_some_games(argv: list[str], tmp_path) -> tuple[int, str, str]:
+def _interrupt_after_some_games(argv: list[str], tmp_path, sig=None) -> tuple[int, str, str]:
     """Run ``playground ARGV`` in its own process group, Ctrl-C it once its progress bar shows
-    games played, and return (exit code, stdout, stderr)."""
+    games played (or send ``sig`` to the command's own process, as ``kill PID`` does), and
+    return (exit code, stdout, stderr)."""
     import os
     import re
     import signal
@@ -282,7 +283,10 @@ def _interrupt_after_some_games(argv: list[str], tmp_path) -> tuple[int, str, st
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not re.search(r"\b([1-9]\d*)/\d+ \[", "".join(err)):
         time.sleep(0.1)
-    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, pool workers too
+    if sig is None:
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, pool workers too
+    else:
+        os.kill(proc.pid, sig)
     code = proc.wait(30)  # bounded: the pipes are drained by the readers meanwhile
     for r in readers:
         r.join(5)
@@ -295,10 +299,55 @@ def test_ctrl_c_in_eval_reports_and_records_the_pairs_played(tmp_path):
         ["eval", "tank", "random", "heuristic:1", "--games", "200000", "--time-limit", "3", "--db", str(db)], tmp_path)
     assert code == 130, err
     games, pairs = map(int, re.search(r"(\d+) games = (\d+) pairs", out).groups())
-    assert "(interrupted: the pairs played before Ctrl-C)" in out
+    assert "(interrupted: the pairs played before the stop)" in out
     assert 0 < games < 200000 and games == 2 * pairs
     with Store(db) as store:
         assert len(store.games(source="eval")) == games
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_sigterm_stops_eval_like_ctrl_c_and_keeps_the_games_played(tmp_path, workers):
+    import signal
+
+    db = tmp_path / "e.sqlite3"
+    code, out, err = _interrupt_after_some_games(
+        ["eval", "tank", "random", "heuristic:1", "--games", "200000", "--time-limit", "3", "--db", str(db),
+         "--workers", workers], tmp_path, sig=signal.SIGTERM)
+    assert code == 143, err
+    games = int(re.search(r"(\d+) games = \d+ pairs", out).group(1))
+    assert "(interrupted: the pairs played before the stop)" in out and games > 0
+    with Store(db) as store:
+        assert len(store.games(source="eval")) == games
+
+
+def test_eval_workers_do_not_outlive_a_parent_killed_with_sigkill(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", "random", "heuristic:1", "--games",
+                             "200000", "--time-limit", "3", "--no-db", "--workers", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            cwd=tmp_path)
+    err = ""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not re.search(r"\b[1-9]\d*/\d+ \[", err):
+        err += proc.stderr.read(1)  # the progress bar shows games: the workers are busy
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    deadline = time.monotonic() + 20
+    alive = True
+    while alive and time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)  # anyone left in the command's process group?
+            time.sleep(0.1)
+        except ProcessLookupError:
+            alive = False
+    if alive:
+        os.killpg(proc.pid, signal.SIGKILL)
+    assert not alive, "pool workers outlived their parent"
 
 
 def test_ctrl_c_in_a_tournament_records_the_games_and_writes_no_report(tmp_path):
