@@ -494,7 +494,10 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
 
     def learn(batch_size: int, demo_share: float):
         """One gradient step: n-step (double) TD loss, plus the large-margin loss on demonstrations."""
-        n_demo = 0 if db is None else (batch_size if len(rb) == 0 else int(round(batch_size * demo_share)))
+        have_rb, have_db = len(rb) > 0, db is not None and len(db) > 0
+        if not (have_rb or have_db):  # nothing stored yet: a budget of a few dozen steps ends before the n-step windows fill
+            return None, None
+        n_demo = 0 if not have_db else (batch_size if not have_rb else int(round(batch_size * demo_share)))
         parts = ([rb.sample(batch_size - n_demo)] if n_demo < batch_size else []) + ([db.sample(n_demo)] if n_demo else [])
         b_obs, b_act, b_ret, b_next, b_done, b_disc = (torch.cat(t) for t in zip(*parts))
         with torch.no_grad():
@@ -636,7 +639,8 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                         target_network.load_state_dict(q_network.state_dict())
                 target_network.load_state_dict(q_network.state_dict())
                 log(f"[demos @ {global_step:,} steps] {len(db):,} demonstrated transitions from {args.demos}, "
-                    f"{args.demo_pretrain} pretraining steps (loss {loss.item():.3f})")
+                    + (f"{args.demo_pretrain} pretraining steps (loss {loss.item():.3f})" if loss is not None
+                       else "too few to pretrain on"))
                 evaluate_and_keep(global_step)
             elif not demo_phase and global_step > args.learning_starts:
                 updates_due += args.num_envs / args.train_frequency

@@ -162,6 +162,16 @@ def test_cli_default_out_is_the_models_folder_the_ui_lists(tmp_path, capsys, mon
     assert "playground serve --opponent " in capsys.readouterr().out  # how to play a bot kept elsewhere
 
 
+@pytest.mark.parametrize("steps", ["1", "50"])
+def test_cli_a_budget_too_small_to_fill_the_buffer_still_ends_with_a_checkpoint(tmp_path, capsys, steps):
+    # n-step windows and the demonstrations' first transitions need a few decisions: before
+    # them there is nothing to learn from, which must not be an internal error
+    out = tmp_path / "q.safetensors"
+    assert main(["train", "tank", "dqn", "--steps", steps, "--eval-games", "2", "--no-progress", "--out", str(out),
+                 "--log-dir", str(tmp_path / "tb")]) == 0, capsys.readouterr().err
+    assert load_checkpoint(out, "tank").metadata["algorithm"] == "dqn"
+
+
 def test_cli_tiny_training_run_plays_a_match(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # runs/ goes here
     out = tmp_path / "tiny.safetensors"
