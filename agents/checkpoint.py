@@ -149,7 +149,12 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
         with open(path, "rb") as fh:
             head = fh.read(8)
             size = os.fstat(fh.fileno()).st_size
-            if head.startswith(_PICKLE_MAGIC) or head.startswith(_ZIP_MAGIC):
+            # a safetensors header length can begin with pickle's bytes too (640 is b"\x80\x02"):
+            # a length that fits the file followed by the JSON header's "{" is safetensors
+            claimed = struct.unpack("<Q", head)[0] if len(head) == 8 else None
+            safetensors_like = claimed is not None and 8 + claimed <= size and fh.read(1) == b"{"
+            fh.seek(8)
+            if not safetensors_like and (head.startswith(_PICKLE_MAGIC) or head.startswith(_ZIP_MAGIC)):
                 kind = "a zip / torch.save archive" if head.startswith(_ZIP_MAGIC) else "a Python pickle"
                 raise CheckpointError(
                     f"checkpoint {str(path)!r} is {kind}, which can run arbitrary code when loaded; "
@@ -212,6 +217,12 @@ def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint {str(path)!r}: metadata lacks {', '.join(missing)}")
     if meta["format"] != FORMAT_VERSION:
         raise CheckpointError(f"checkpoint {str(path)!r}: metadata format {meta['format']!r}, expected {FORMAT_VERSION}")
+    for key, kind, what in (("arena", str, "an arena name"), ("features", list, "a list of feature names"),
+                            ("actions", list, "a list of action names"), ("algorithm", str, "a name"),
+                            ("network", dict, "an object")):
+        value = meta[key]
+        if not isinstance(value, kind) or (kind is list and not all(isinstance(v, str) for v in value)):
+            raise CheckpointError(f"checkpoint {str(path)!r}: metadata {key!r} must be {what}, got {str(value)[:60]!r}")
     return meta
 
 
@@ -220,7 +231,12 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
 
     Actions: the arena's fixed table, or a stored ``action_table`` (the demonstrations' own
     combinations, ``agents.demo_actions``) over the arena's controls."""
+    from envs.registry import ARENAS
+
     cls = arena_class(arena)
+    if meta["arena"] != cls.name and meta["arena"] not in ARENAS:
+        raise CheckpointError(f"{where} was trained on an arena this playground does not have ({meta['arena']!r}; "
+                              f"it has {', '.join(ARENAS)})")
     if meta["arena"] != cls.name:
         raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}: "
                               f"play it in the {meta['arena']} arena")

@@ -27,7 +27,9 @@ from __future__ import annotations
 import ast
 import io
 import json
+import pickle
 import re
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -93,9 +95,17 @@ def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
             raise SB3FileError(f"{where}: its 'data' entry is not JSON ({exc})") from None
         try:
             # weights_only: tensors and plain containers, nothing that can run code
-            state = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu", weights_only=True)
+            with warnings.catch_warnings():  # torch's notes on pickle protocols are not the user's business
+                warnings.simplefilter("ignore")
+                state = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu", weights_only=True)
         except Exception as exc:  # noqa: BLE001 - any unreadable weights file is the same refusal
-            raise SB3FileError(f"{where}: cannot read policy.pth as plain tensors ({type(exc).__name__}: {exc})") from None
+            # not torch's own text: it advises loading with weights_only=False, the very load
+            # (one that can run code) this loader exists to refuse
+            if isinstance(exc, pickle.UnpicklingError):
+                reason = "it holds objects other than tensors, which could run code when loaded: refused"
+            else:
+                reason = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ''}"
+            raise SB3FileError(f"{where}: cannot read policy.pth as plain tensors ({reason})") from None
     if not isinstance(data, dict) or not isinstance(state, dict):
         raise SB3FileError(f"{where}: unexpected layout of data / policy.pth")
     return data, state
@@ -105,6 +115,9 @@ def check_spaces(data: dict, arena: str, where: str) -> None:
     """Refuse a file whose observation or action space is not the arena's."""
     cls = arena_class(arena)
     obs, act = data.get("observation_space") or {}, data.get("action_space") or {}
+    for name, space in (("observation_space", obs), ("action_space", act)):
+        if not isinstance(space, dict):  # SB3 writes each space as an object of readable fields
+            raise SB3FileError(f"{where}: {name} is {str(space)[:40]!r}, not a space SB3 wrote")
     n_feat, n_act = len(cls.features), len(cls.actions)
     if "Box" not in str(obs.get(":type:", "")):
         raise SB3FileError(f"{where}: observation space {obs.get(':type:')!r} is not a Box of {arena}'s {n_feat} features")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import re
 import struct
 from pathlib import Path
 
@@ -152,6 +153,44 @@ def test_plain_safetensors_without_metadata_is_refused(tmp_path):
     save_file({"w": np.zeros(3, np.float32)}, str(path2), metadata={"playground": "{not json"})
     with pytest.raises(CheckpointError, match="metadata is not valid JSON"):
         read_metadata(path2)
+
+
+def test_a_safetensors_file_whose_header_length_reads_like_a_pickle_is_not_called_one(tmp_path):
+    from safetensors.numpy import save_file
+
+    path = tmp_path / "foreign.safetensors"
+    # pad the metadata until the 8-byte header length is 640: its first bytes are b"\x80\x02",
+    # a pickle's opening
+    for pad in range(700):
+        save_file({"w": np.zeros(3, np.float32)}, str(path), metadata={"x": "y" * pad})
+        if path.read_bytes()[:2] == b"\x80\x02":
+            break
+    assert path.read_bytes()[:2] == b"\x80\x02"
+    with pytest.raises(CheckpointError, match="no 'playground' metadata") as e:
+        load_checkpoint(path, "tank")
+    assert "pickle" not in str(e.value)
+
+
+@pytest.mark.parametrize("field,value,needle", [
+    ("actions", 5, "metadata 'actions' must be a list of action names"),
+    ("features", None, "metadata 'features' must be a list of feature names"),
+    ("features", ["self_x", 3], "metadata 'features' must be a list of feature names"),
+    ("arena", ["tank"], "metadata 'arena' must be an arena name"),
+    ("network", "q_mlp", "metadata 'network' must be an object"),
+    ("arena", "nosuch", "trained on an arena this playground does not have ('nosuch'"),
+])
+def test_metadata_of_the_wrong_kind_is_refused_naming_the_field(tmp_path, field, value, needle):
+    from safetensors.numpy import save_file
+
+    _, good = _save(tmp_path / "good.safetensors")
+    meta = read_metadata(good)
+    meta[field] = value
+    path = tmp_path / "bad.safetensors"
+    from safetensors.numpy import load_file
+
+    save_file(load_file(str(good)), str(path), metadata={"playground": json.dumps(meta)})
+    with pytest.raises(CheckpointError, match=re.escape(needle)):
+        load_checkpoint(path, "tank")
 
 
 class _Evil:

@@ -135,6 +135,25 @@ def test_refuses_weights_that_do_not_fit(files, tmp_path):
         make_policy(f"sb3:{bad}", "sumo")
 
 
+def test_refuses_spaces_that_are_not_objects_and_pickled_weights_without_advising_an_unsafe_load(files, tmp_path):
+    bad = tmp_path / "strs.zip"
+    _rewrite_data(files["ppo"], bad, lambda d: d.update(observation_space="x", action_space="y"))
+    with pytest.raises(SB3FileError, match="observation_space is 'x', not a space SB3 wrote"):
+        make_policy(f"sb3:{bad}", "sumo")
+    pickled = tmp_path / "pickled_pth.zip"
+    with zipfile.ZipFile(files["ppo"]) as zin, zipfile.ZipFile(pickled, "w") as zout:
+        for item in zin.namelist():
+            blob = zin.read(item)
+            if item == "policy.pth":
+                buf = __import__("io").BytesIO()
+                torch.save({"w": _Planted(tmp_path / "pwned")}, buf)  # not plain tensors
+                blob = buf.getvalue()
+            zout.writestr(item, blob)
+    with pytest.raises(SB3FileError, match="holds objects other than tensors") as e:
+        make_policy(f"sb3:{pickled}", "sumo")
+    assert "weights_only" not in str(e.value) and not (tmp_path / "pwned").exists()
+
+
 def test_an_sb3_file_in_the_models_folder_is_listed_as_a_spec_that_plays(files, tmp_path):
     """The UI's Opponent list passes its entries to make_policy: a .zip must come as sb3:PATH."""
     import shutil
