@@ -150,8 +150,16 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
         info = meta.get(NAMESPACE)
         if not isinstance(info, dict) or "arena" not in info:
             raise DatasetError(meta_file, "not an Arena Playground dataset (no 'playground' metadata)")
+        for key in ("feature_names", "controls"):  # what every reader checks the arena against
+            value = info.get(key)
+            if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+                raise DatasetError(meta_file, f"its playground.{key} is {str(value)[:40]!r}, not a list of names "
+                                              "(the file was edited or damaged; restore it from a copy)")
         s.info, s.arena, s.player = info, str(info["arena"]), ""
-        total = int(meta.get("total_episodes", -1))
+        try:
+            total = int(meta.get("total_episodes", -1))
+        except (TypeError, ValueError):
+            raise DatasetError(meta_file, f"total_episodes is {meta.get('total_episodes')!r}, not a number") from None
         if not h5.exists():
             raise DatasetError(h5, "missing")
         try:
@@ -172,6 +180,12 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                     for key in ("observations", "actions", "rewards"):
                         if key not in g:
                             raise DatasetError(where, f"{name} has no {key!r}")
+                    for key in ("total_steps", "duration_s"):  # summed for every listing
+                        try:
+                            float(m.get(key, 0))
+                        except (TypeError, ValueError):
+                            raise DatasetError(where, f"{name}'s {key} is {m.get(key)!r}, not a number "
+                                                      "(the file was edited or damaged)") from None
                     s.episode_meta.append(m)
         except DatasetError:
             raise
@@ -211,14 +225,28 @@ def scan(root: Path | str | None = None) -> list[DatasetSummary]:
     if not base.is_dir():
         return out
 
+    seen: set[Path] = set()  # real folders walked: a link back up the tree is walked once
+
     def walk(d: Path) -> None:
-        if (d / "data").is_dir():
-            out.append(_check(d / "data", d.relative_to(base).as_posix()))
+        try:
+            real = d.resolve()
+            if real in seen:
+                return
+            seen.add(real)
+            if (d / "data").is_dir():
+                out.append(_check(d / "data", d.relative_to(base).as_posix()))
+                return
+            children = sorted(d.iterdir())
+        except OSError:  # a folder we may not read (or that vanished): nothing of ours is in it
             return
-        for child in sorted(d.iterdir()):
+        for child in children:
             if child.name.startswith("."):
                 continue
-            if child.is_dir():
+            try:
+                is_dir = child.is_dir()
+            except OSError:
+                continue
+            if is_dir:
                 walk(child)
             elif child.suffix in (".hdf5", ".h5"):
                 reason = f"not inside a dataset folder (<id>/data/{MAIN_DATA}); not loaded"

@@ -461,3 +461,32 @@ def test_the_repair_hint_names_a_dataset_by_id_only_under_the_default_root(tmp_p
     did = "playground/tank/tess-v0"
     assert f"`playground demos repair {did}`" in repair_hint(did, resolve_root(None) / did / "data")
     assert f"`playground demos repair {tmp_path / did}`" in repair_hint(did, tmp_path / did / "data")
+
+
+def test_hand_edited_metadata_is_reported_not_an_internal_error(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/tank/tess-v0"
+    ep = root / did / "data" / "episodes" / "episode_000002.hdf5"
+    with h5py.File(ep, "r+") as f:
+        f.attrs["duration_s"] = "abc"
+    meta_file = root / "playground/sumo/sam-v0/data/metadata.json"
+    meta = json.loads(meta_file.read_text())
+    meta["playground"]["feature_names"] = None
+    meta_file.write_text(json.dumps(meta))
+    listing = run_json(capsys, "demos", "list", "--root", str(root), "--json")
+    errors = {d["dataset_id"]: d["error"] for d in listing["datasets"]}
+    assert "episode_2's duration_s is 'abc', not a number" in errors[did]
+    assert "its playground.feature_names is 'None', not a list of names" in errors["playground/sumo/sam-v0"]
+    for argv in (["show", did], ["export", did, "--out", str(tmp_path / "x.csv"), "--format", "csv"],
+                 ["show", "playground/sumo/sam-v0"]):
+        assert main(["demos", *argv, "--root", str(root)]) == 2
+        err = capsys.readouterr().err
+        assert "not a" in err and "Traceback" not in err
+
+
+def test_a_link_back_up_the_tree_lists_each_dataset_once(seeded_root, tmp_path, capsys):
+    root = fresh(seeded_root, tmp_path)
+    (root / "playground" / "loop").symlink_to(root, target_is_directory=True)
+    listing = run_json(capsys, "demos", "list", "--root", str(root), "--json")
+    ids = [d["dataset_id"] for d in listing["datasets"]]
+    assert sorted(ids) == ["playground/sumo/sam-v0", "playground/tank/tess-v0"], ids
