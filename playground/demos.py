@@ -455,6 +455,15 @@ class GenerateResult:
     wins: int
     losses: int
     draws: int
+    first_seed: int = 0  # round i played arena seed first_seed + i
+
+
+def _is_int(v) -> bool:
+    try:
+        int(v)
+        return True
+    except (TypeError, ValueError):
+        return False
 
 
 def generate(
@@ -466,7 +475,7 @@ def generate(
     root: Path | str | None = None,
     player: str | None = None,
     dart: float = 0.0,
-    seed: int = 0,
+    seed: int | None = None,
     time_limit: float | None = None,
     progress: bool | None = None,
 ) -> GenerateResult:
@@ -474,7 +483,9 @@ def generate(
     recorded (whole rounds), the teacher's seat alternating; record through ``Recorder``.
 
     With ``dart`` > 0 the teacher's controls are perturbed by ``dart_perturb`` before they
-    are executed, and the clean controls are recorded. Round ``i`` uses arena seed ``seed + i``.
+    are executed, and the clean controls are recorded. Round ``i`` uses arena seed ``seed + i``;
+    ``seed`` None starts after the highest seed the dataset already holds, so a second run into
+    the same dataset records new rounds, not copies of the first run's.
     """
     from tqdm import tqdm
 
@@ -486,6 +497,13 @@ def generate(
     o_pol = make_policy(opponent, arena)
     # scripted data can be regenerated: no fsync per round (a kill still loses at most one)
     rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart, durable=False)
+    if seed is None:
+        try:
+            held = rec.summary()
+        except DatasetError:  # a damaged dataset (its new rounds still go in): count from 0
+            held = None
+        seeds = [int(m["seed"]) for m in (held.episode_meta if held is not None else []) if _is_int(m.get("seed"))]
+        seed = max(seeds, default=-1) + 1
     a = arena_class(arena)(time_limit=time_limit)
     rng = np.random.default_rng(seed)
     target = minutes * 60.0
@@ -540,4 +558,5 @@ def generate(
                 losses += 1
     finally:
         bar.close()
-    return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws)
+    return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws,
+                          first_seed=seed)

@@ -118,7 +118,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--minutes", type=argtypes.minutes, default=5.0, help="minutes of game time to record (default: 5)")
     a.add_argument("--player", default=None, help="dataset player name (default: script-<teacher>)")
     a.add_argument("--dart", type=float, default=0.0, help="DART noise level, 0..1 (default: 0)")
-    a.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first round (default: 0)")
+    a.add_argument("--seed", type=argtypes.seed, default=None,
+                   help="seed of the first round (default: one past the highest seed the dataset already holds, "
+                        "so running generate again records new rounds rather than copies)")
     a.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per round (default: the arena's)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=run_generate)
@@ -378,6 +380,7 @@ def run_generate(args: argparse.Namespace) -> int:
         return 0
     print(
         f"{r.dataset_id}: recorded {r.rounds} round{'s' if r.rounds != 1 else ''}, {r.seconds / 60:.1f} min of play "
-        f"({r.wins}W {r.losses}L {r.draws}D for {args.teacher}) in {r.wall_seconds:.1f} s -> {r.path}"
+        f"({r.wins}W {r.losses}L {r.draws}D for {args.teacher}, seeds {r.first_seed}..{r.first_seed + r.rounds - 1}) "
+        f"in {r.wall_seconds:.1f} s -> {r.path}"
     )
     return 0

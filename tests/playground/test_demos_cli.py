@@ -41,6 +41,8 @@ def fresh(seeded_root: Path, tmp_path: Path) -> Path:
 def test_generate_records_whole_rounds_with_alternating_seats(seeded_root):
     ds = load_dataset("playground/tank/tess-v0", seeded_root)
     metas = list(ds.storage.get_episode_metadata(range(ds.total_episodes)))
+    seeds = [int(m["seed"]) for m in metas]  # two runs into it, the second without --seed: no round twice
+    assert len(set(seeds)) == len(seeds) and seeds[0] == 5
     seats = [m["seat"] for m in metas]
     assert seats[:4] == [0, 1, 0, 1]
     opponents = [m["opponent"] for m in metas]
