@@ -42,6 +42,9 @@ def check_seed_range(first: int, pairs: int, offset: int = 0, what: str = "pairs
     games that play on seeds of their own, such as eval's --style games)."""
     from playground.errors import CliError
 
+    if pairs > MAX_SEED + 1 - offset:  # no --seed could fit them: the games are the mistake
+        raise CliError(f"{pairs:,} {what} need more seeds than there are ({MAX_SEED + 1 - offset:,} from seed "
+                       f"{offset:,}); ask for fewer --games")
     last = first + offset + pairs - 1
     if last > MAX_SEED:
         via = f" (from seed {first + offset}: --seed + {offset:,})" if offset else ""

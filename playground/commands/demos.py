@@ -15,6 +15,8 @@ from playground.recorder import RecorderError, resolve_root
 from playground import argtypes
 
 
+ID_HELP = "a dataset id as `playground demos list` shows it (e.g. playground/tank/guest-v0), or a dataset folder"
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demos",
@@ -41,19 +43,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.set_defaults(func=run_list)
 
     a = add("show", "one dataset: metadata and a line per episode")
-    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=run_show)
 
     a = add("export", "write a dataset as npz (flat arrays) or csv (a row per decision)")
-    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
     a.add_argument("--format", choices=("npz", "csv"), default="npz", help="output format (default: npz)")
     a.add_argument("--out", required=True, help="output file (.npz is added for npz when missing)")
     a.add_argument("--force", action="store_true", help="replace --out if it exists")
     a.set_defaults(func=run_export)
 
     a = add("delete", "delete a dataset (broken ones too)")
-    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
     a.add_argument("--yes", action="store_true", help="do not ask for confirmation")
     a.set_defaults(func=run_delete)
 
@@ -71,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "keep the old episode numbers."
         ),
     )
-    a.add_argument("dataset_id", metavar="ID")
+    a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=run_repair)
 

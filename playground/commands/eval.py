@@ -109,6 +109,8 @@ def check_backend_or_fail(backend: str) -> None:
 
 def open_store(path: str | None, no_db: bool):
     """The store to record into, or None with --no-db; StoreError becomes a one-line CLI error."""
+    if no_db and path is not None:
+        raise CliError("--db and --no-db contradict each other: give one (--no-db records the games nowhere)")
     if no_db:
         return None
     from playground.store import Store, StoreError, default_db_path
@@ -135,8 +137,6 @@ def _refuse_idle_flags(args: argparse.Namespace) -> None:
              if getattr(args, name) is not None and not args.style]
     if idle:
         raise CliError("; ".join(idle) + " (drop it, or add what it goes with)")
-    if args.no_db and args.db is not None:
-        raise CliError("--db and --no-db contradict each other: give one (--no-db records the games nowhere)")
     args.alpha = 0.05 if args.alpha is None else args.alpha
     args.beta = 0.05 if args.beta is None else args.beta
     args.style_games = 20 if args.style_games is None else args.style_games

@@ -81,12 +81,14 @@ def run(args: argparse.Namespace) -> int:
     if (out_dir / "results.json").exists() and not args.force:  # before the games: nothing is lost either way
         raise CliError(f"{out_dir} already holds a tournament report; pick another --out or pass --force to replace it")
     argtypes.check_seed_range(args.seed, (args.games + 1) // 2)  # before the report folder is made
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CliError(f"--out {out_dir} is a file; the report is a folder (results, heatmap, ratings): pick another --out")
+    store = open_store(args.db, args.no_db)
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CliError(f"cannot create the report folder {out_dir}: {exc.strerror}") from None
-    store = open_store(args.db, args.no_db)
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
 

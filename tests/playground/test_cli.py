@@ -50,6 +50,11 @@ def test_match_is_reproducible(capsys):
         (["match", "--time-limit", "inf"], "--time-limit"),
         (["match", "--seed", "-5"], "--seed"),
         (["match", "--seed", str(2**32 - 1), "--games", "4"], "reaches seed 4294967296"),  # pair i plays seed+i
+        (["match", "--games", "99999999999999999999999"], "need more seeds than there are"),
+        (["tournament", "tank", "random", "heuristic:1", "--games", "99999999999999999999", "--no-db", "--db", "x"],
+         "need more seeds than there are"),
+        (["tournament", "tank", "random", "heuristic:1", "--games", "2", "--no-db", "--db", "x"],
+         "--db and --no-db contradict each other"),
         (["tournament", "tank", "random", "heuristic:1", "--seed", str(2**32 - 2), "--games", "8", "--no-db"],
          "start at --seed 4294967292"),
         # eval's --style games play from --seed + 10,000: refused before the dataset is even looked for
