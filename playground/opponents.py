@@ -15,7 +15,9 @@ from agents.specs import builtin_specs
 from playground.store import HUMAN_PREFIX
 
 STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
-CHECKPOINT_SUFFIXES = (".safetensors", ".pt", ".pth", ".ckpt", ".zip")
+# what the loaders play: safetensors checkpoints and Stable-Baselines3 zips (read without
+# unpickling); torch's .pt / .pth / .ckpt pickles can run code when loaded, so they are not listed
+CHECKPOINT_SUFFIXES = (".safetensors", ".zip")
 
 
 def models_dir() -> Path:
@@ -36,21 +38,33 @@ def checkpoint_files(folders: list[Path] | None = None) -> list[Path]:
     return out
 
 
+def _trained_on(path: Path, arenas) -> str | None:
+    """The arena a checkpoint was trained on, as far as can be told cheaply (None: unknown)."""
+    if path.suffix.lower() == ".safetensors":
+        from agents.checkpoint import CheckpointError, read_metadata
+
+        try:
+            return read_metadata(path)["arena"]  # the JSON header only, not the tensors
+        except (CheckpointError, OSError):
+            return None
+    stem = path.stem.lower()
+    named = [a for a in arenas if a in stem]
+    return named[0] if len(named) == 1 else None
+
+
 def opponent_specs(arena: str | None = None, folders: list[Path] | None = None) -> list[str]:
     """Dropdown entries: ``random``, ``heuristic:1..5``, then checkpoint paths.
 
-    When ``arena`` is given, checkpoints whose file name names another arena (for example
-    ``sumo_ppo.pt`` while playing tank) are left out; files naming no arena are kept.
+    When ``arena`` is given, checkpoints of another arena are left out: a safetensors file by
+    the arena its metadata names, a zip by its file name (``sumo_lstm.zip`` while playing tank).
+    A file whose metadata cannot be read stays, so picking it says what is wrong with it.
     """
     from envs.registry import ARENAS
 
     specs = list(builtin_specs())
     for path in checkpoint_files(folders):
-        if arena is not None:
-            stem = path.stem.lower()
-            others = [a for a in ARENAS if a != arena and a in stem]
-            if others and arena not in stem:
-                continue
+        if arena is not None and _trained_on(path, ARENAS) not in (None, arena):
+            continue
         # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader
         specs.append(f"sb3:{path}" if path.suffix.lower() == ".zip" else str(path))
     return specs

@@ -243,6 +243,18 @@ def test_shipped_bots_list_only_fitting_checkpoints(tmp_path):
     assert shipped_bots("tank", root=tmp_path) == [("Good Bot", str(tmp_path / "good.safetensors"))]
 
 
+def test_the_opponent_list_leaves_out_other_arenas_checkpoints_and_pickles(tmp_path):
+    from playground.opponents import opponent_specs
+
+    _save(tmp_path / "mine.safetensors")
+    _save(tmp_path / "their_bot.safetensors", arena="sumo")  # no arena in its name: its metadata says
+    (tmp_path / "broken.safetensors").write_bytes(b"\x00" * 3)  # kept: picking it says what is wrong
+    (tmp_path / "old.pt").write_bytes(pickle.dumps({"w": 1}))
+    listed = [s for s in opponent_specs("tank", [tmp_path]) if str(tmp_path) in s]
+    assert listed == [str(tmp_path / "broken.safetensors"), str(tmp_path / "mine.safetensors")]
+    assert str(tmp_path / "their_bot.safetensors") in opponent_specs("sumo", [tmp_path])
+
+
 SHIPPED = Path(__file__).resolve().parents[2] / "static" / "bots" / "tank_dqn.safetensors"
 
 
