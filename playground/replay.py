@@ -135,7 +135,9 @@ def read_log(path: Path | str) -> ReplayLog:
     except ReplayError:
         raise
     except Exception as exc:  # OSError, BadZipFile, ValueError, EOFError, ...: the reason is the useful part
-        raise ReplayError(path, f"replay log unreadable, truncated or corrupt ({type(exc).__name__}: {exc})") from None
+        # (not numpy's advice to load a pickle "unsafely": a replay log is plain arrays, never pickles)
+        reason = "it holds pickled objects, which are never loaded" if "allow_pickle" in str(exc) else f"{type(exc).__name__}: {exc}"
+        raise ReplayError(path, f"replay log unreadable, truncated or corrupt ({reason})") from None
     if v["format"] != LOG_FORMAT:
         raise ReplayError(path, f"replay log format {v['format']}, this version reads {LOG_FORMAT}")
     if controls.dtype != np.float32 or controls.ndim != 3 or controls.shape[1] != 2:

@@ -527,6 +527,18 @@ def test_a_log_field_of_the_wrong_shape_or_kind_is_a_clear_error(tmp_path, field
     assert str(e.value).startswith(str(log)) and repr(field) in str(e.value)
 
 
+def test_a_log_holding_pickled_objects_is_refused_without_numpys_advice_to_load_it_unsafely(tmp_path):
+    g, data = _generated(tmp_path, minutes=0.05)
+    log = log_path_for(data, 0)
+    with np.load(log) as z:
+        fields = {k: z[k] for k in z.files}
+    fields["controls"] = np.array([{"x": 1}], dtype=object)
+    np.savez(log, **fields)
+    with pytest.raises(ReplayError, match="holds pickled objects, which are never loaded") as e:
+        open_round(g.dataset_id, 0, tmp_path)
+    assert "unsafely" not in str(e.value)
+
+
 def test_an_episode_without_infos_step_is_a_clear_error(tmp_path):
     import h5py
 
