@@ -8,14 +8,8 @@ such as opening a dataset to record into or starting a training process, do it o
 loop thread, on viser's); the session's loop thread draws each tick (``ArenaScene.update`` enters the tab's ``atomic()`` block)
 and refreshes the HUD at 10 Hz.
 
-Demonstrations panel: a REC indicator, this player's recorded rounds and minutes per
-opponent (the recorder's dataset summary, re-read after each saved round), X (or the
-button) discards the last 5 s of the round being recorded, a tag field tags it, "Bot drives
-me" is takeover training (a bot drives my seat, hold T to take over; those decisions are
-recorded with ``takeover=True``), and "Train a bot from my recordings" runs
-``playground train ARENA bc`` in a background process (``playground.clone_training``) with
-a progress bar; the finished checkpoint lands in the models folder and the opponent
-dropdowns are re-listed.
+Demonstrations folder (``playground.demos_ui.DemosPanel``): what is recorded, discard and
+tag, takeover training ("Bot drives me") and "Train a bot from my recordings".
 
 Leaderboard panel: the arena's openskill ladder of people and bots (``playground.ratings``,
 bots anchored by their bot-vs-bot games), top 10, and my chance to win the next game against
@@ -50,6 +44,7 @@ from viser import _messages
 
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
+from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.opponents import opponent_specs, short_name
@@ -213,14 +208,9 @@ class TabUI:
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
             round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
-            store=app.store, recorder_factory=self._recorder_for, wait_for_pilot=app.wait_for_input,
+            store=app.store, recorder_factory=lambda arena, player: self.demos.recorder_for(arena, player),
+            wait_for_pilot=app.wait_for_input,
         )
-        self._recorders: dict[tuple[str, str], Any] = {}
-        self._recorders_lock = threading.Lock()
-        self._demos_key: tuple | None = None  # (arena, player, episodes saved) the panel shows
-        self.demo_summary: dict[str, Any] | None = None
-        self.training = None  # the CloneTraining of "Train a bot from my recordings"
-        self._training_shown = None
         self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")
         # which match this tab shows: its own, or a host's when joined by code
         self.watching: Session = self.session
@@ -329,15 +319,7 @@ class TabUI:
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos): from this round if it has not started, else the next")
             row = self.round_row = gui.add_button_group("Round", ("Pause", "Rematch"))
-        with gui.add_folder("Demonstrations"):
-            self.demos_md = gui.add_markdown("_recording off_")
-            self.tag_box = gui.add_text("Round tag", initial_value="", hint="Tag the round being recorded (Enter); between rounds, the next one")
-            self.discard_btn = gui.add_button(f"Discard last {DISCARD_SECONDS:g} s", hint=f"Key {DISCARD_KEY.removeprefix('Key')}: drop the last seconds of this round from the recording")
-            self.assist_box = gui.add_dropdown("Bot drives me", ["off"] + self._initial_labels, initial_value="off",
-                                               hint="Takeover training: the bot drives your seat; hold T to take over, release to hand back")
-            self.train_btn = gui.add_button("Train a bot from my recordings", hint="Behavioural cloning from your dataset, in the background; the bot joins the opponent list")
-            self.train_bar = gui.add_progress_bar(0.0, visible=False)
-            self.train_md = gui.add_markdown("")
+        self.demos = DemosPanel(self, self._initial_labels)  # the "Demonstrations" folder
         self.replay = ReplayPanel(self)  # the "Replay" folder: timeline and play from here
         with gui.add_folder("Controls"):
             self.controls_md = gui.add_markdown(self.pilot.keymap.markdown())
@@ -400,33 +382,11 @@ class TabUI:
             on = bool(self.rec_box.value)
             if on:  # build the recorder here, not in the 60 Hz loop (Minari imports take a while)
                 try:
-                    self._recorder_for(self.session.arena_name, self.player)
+                    self.demos.recorder_for(self.session.arena_name, self.player)
                 except Exception as exc:
                     self.notify("Cannot record", str(exc), "red")
                     return
             self.session.set_recording(on)
-
-        @self.tag_box.on_update
-        def _(_e) -> None:
-            tag = (self.tag_box.value or "").strip()
-            if tag:
-                self.session.tag_round(tag)
-                self.tag_box.value = ""
-
-        @self.discard_btn.on_click
-        def _(_e) -> None:
-            self.session.discard_last(DISCARD_SECONDS)
-
-        @self.assist_box.on_update
-        def _(e) -> None:
-            if e.client is None:  # our own relisting, not a pick (see the Opponent dropdown)
-                return
-            label = self.assist_box.value
-            self.session.set_assist(None if label == "off" else self._opp_by_label.get(label, label))
-
-        @self.train_btn.on_click
-        def _(_e) -> None:
-            self.start_training()
 
         @self.view_box.on_update
         def _(_e) -> None:
@@ -462,134 +422,22 @@ class TabUI:
         def _(_e) -> None:
             self.leave()
 
-    def _recorder_for(self, arena: str, player: str):
-        key = (arena, player)
-        with self._recorders_lock:
-            rec = self._recorders.get(key)
-            if rec is None:
-                from playground.recorder import Recorder
-
-                rec = self._recorders[key] = Recorder(self.app.demos_root, arena, player, input_device="keyboard")
-            return rec
-
     # -------------------------------------------------------------- demonstrations
     def _ui_key(self, code: str) -> None:
         """A UI key went down (input thread)."""
         if code == DISCARD_KEY and self.host is None:
             self.session.discard_last(DISCARD_SECONDS)
 
-    def refresh_demos(self) -> None:
-        """Re-read this player's dataset for the panel (episodes, minutes, per opponent)."""
-        if self.closed:
-            return
-        arena, player = self.session.arena_name, self.player
-        try:
-            rec = self._recorder_for(arena, player)
-            summ = _locked_summary(rec)
-        except Exception as exc:
-            self.demo_summary = {"error": str(exc)}
-            self.demos_md.content = f"_demonstrations unavailable: {exc}_"
-            return
-        if summ is None:
-            self.demo_summary = {"dataset_id": rec.dataset_id, "episodes": 0, "minutes": 0.0, "opponents": {}}
-        elif not summ.ok:
-            self.demo_summary = {"dataset_id": rec.dataset_id, "error": summ.error}
-        else:
-            self.demo_summary = summ.as_dict()
-        self._render_demos()
-
-    def _render_demos(self) -> None:
-        snap_rec = self.session.recording
-        d = self.demo_summary or {}
-        head = "● **REC** — recording my rounds" if snap_rec else "○ recording off (tick *Record demos*)"
-        lines = [head]
-        if d.get("error"):
-            lines.append(f"_dataset problem: {d['error']}_")
-        elif d:
-            eps, mins = d.get("episodes", 0), d.get("minutes", 0.0)
-            length = f"{mins:.1f} min" if mins >= 0.1 or not eps else f"{60 * mins:.0f} s"  # not "0.0 min" for a short round
-            lines.append(f"**{self.player}** in {self.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
-                         f"{length} recorded")
-            opps = {} if self.blind_panel.active else d.get("opponents") or {}  # blind: it would name them
-            if opps:
-                lines += ["", "| opponent | rounds | min | W-D-L |", "|---|---|---|---|"]  # the Tallies' order
-                for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
-                    lines.append(f"| {short_name(opp)} | {int(v.get('episodes', 0))} | {float(v.get('minutes', 0.0)):.1f} | "
-                                 f"{v.get('win', 0)}-{v.get('draw', 0)}-{v.get('loss', 0)} |")
-            if d.get("dataset_id"):
-                lines.append(f"\n_dataset `{d['dataset_id']}`_")
-        text = "  \n".join(lines[:2]) + ("\n" + "\n".join(lines[2:]) if len(lines) > 2 else "")
-        if self.demos_md.content != text:
-            self.demos_md.content = text
-
-    def start_training(self) -> None:
-        from playground.clone_training import CloneTraining
-
-        if self.training is not None and self.training.running:
-            self.notify("Already training", "Wait for the current run to finish.", "yellow")
-            return
-        arena, player = self.session.arena_name, self.player
-        try:
-            rec = self._recorder_for(arena, player)
-            summ = _locked_summary(rec)
-        except Exception as exc:
-            self.notify("Cannot train", str(exc), "red")
-            return
-        if summ is None or not summ.ok or summ.episodes == 0:
-            why = summ.error if summ is not None and not summ.ok else "record a few rounds first (tick Record demos)"
-            self.notify("Nothing to learn from", why, "red")
-            return
-        self.training = CloneTraining(arena, player, rec.dataset_id, rec.root, on_done=self._training_done)
-        try:
-            self.training.start()
-        except Exception as exc:
-            self.training = None
-            self.notify("Cannot train", str(exc), "red")
-            return
-        self.train_bar.visible = True
-        self.train_bar.value = 0.0
-        self.notify("Training started", f"A bot learns from {summ.episodes} of your rounds; keep playing.", "blue")
-
-    def _training_done(self, run) -> None:
-        if self.closed:
-            return
-        if run.stage == "done":
-            self.refresh_opponents()
-            self.notify("Your clone is ready", f"{run.out.name} is in the opponent list.", "green")
-        else:
-            self.notify("Training failed", run.error or "see the server log", "red")
-        self._show_training()
-
-    def _show_training(self) -> None:
-        run = self.training
-        if run is None:
-            return
-        st = run.status()
-        key = (st["stage"], round(st["progress"], 2), int(st["elapsed"]))
-        if key == self._training_shown:
-            return
-        self._training_shown = key
-        self.train_bar.value = 100.0 * st["progress"]
-        if st["stage"] == "done":
-            text = f"✓ trained **{run.out.name}** in {st['elapsed']:.0f} s — pick it as your opponent"
-            self.train_bar.visible = False
-        elif st["stage"] == "failed":
-            text = f"✗ training failed: {st['error']}"
-            self.train_bar.visible = False
-        else:
-            text = f"training ({st['stage']}) · {st['elapsed']:.0f} s"
-        self.train_md.content = text
-
     def refresh_opponents(self) -> None:
         """Re-list the opponents (a new checkpoint in the models folder), keeping the choices."""
         arena = self.session.arena_name
         old = dict(self._opp_by_label)
-        current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.assist_box)]
+        current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.demos.assist_box)]
         labels = self._opponent_labels(arena)
         for box, spec in current:
             if box is self.opp_box and self.blind_panel.locked:  # it shows "?" until the reveal re-lists it
                 continue
-            opts = (["off"] if box is self.assist_box else []) + labels
+            opts = (["off"] if box is self.demos.assist_box else []) + labels
             label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
             if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
                 label = short_name(spec)
@@ -771,7 +619,7 @@ class TabUI:
         self.aim_camera(scene, self.seat, self.frames)
         if self.frames % HUD_EVERY == 0:
             self._update_hud(session)
-            self._update_demos_panel()
+            self.demos.update()
 
     def aim_camera(self, scene, seat: int, frame: int) -> None:
         """Chase: follow ``seat`` every frame; top: re-aim every 15 frames until the camera settles."""
@@ -779,18 +627,6 @@ class TabUI:
             scene.set_view(self.client, "chase", seat=seat)
         elif time.monotonic() < self.top_until and frame % 15 == 0:
             scene.set_view(self.client, "top", seat=seat)
-
-    def _update_demos_panel(self) -> None:
-        s = self.session
-        key = (s.arena_name, self.player, s.episodes_saved, s.recording)
-        if key != self._demos_key:
-            self._demos_key = key
-            if s.recording or s.episodes_saved or self.demo_summary is not None:
-                self.panels.submit(self.refresh_demos)
-            else:
-                self._render_demos()
-        if self.training is not None:
-            self._show_training()
 
     def on_event(self, session: Session, kind: str, data: dict[str, Any]) -> None:
         if self.closed:
@@ -860,11 +696,11 @@ class TabUI:
             labels = self._opponent_labels(name)
             self.opp_box.options = labels
             self.spec_box.options = labels
-            self.assist_box.options = ["off"] + labels
+            self.demos.assist_box.options = ["off"] + labels
             self.blind_panel.set_options(labels)
             assist = session.seats[0].policy.spec if session.seats[0].assisted else None
             alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
-            self.assist_box.value = alabel or "off"
+            self.demos.assist_box.value = alabel or "off"
             self._show_opponent(session.seats[1].name)
             self.panels.submit(self.refresh_tallies)
         elif kind == "arena" and self.seat == 1:
@@ -883,7 +719,7 @@ class TabUI:
             else:
                 self.notify("You drive", "Your keys drive your seat again.", "blue")
         elif kind == "recording":
-            self._demos_key = None  # the panel refreshes on the next HUD tick
+            self.demos.invalidate()  # the panel refreshes on the next HUD tick
             when = "from this round" if data.get("this_round") else "from the next round"
             self.notify("Recording" if data["on"] else "Recording off",
                         f"Your rounds are saved as demonstrations {when}." if data["on"] else "Rounds are no longer saved.", "blue")
@@ -967,8 +803,8 @@ class TabUI:
                 "latency_split_ms": {k: v[-500:] for k, v in self.pilot.latency_split_ms().items()},
             },
             "runner": self.runner.stats(),
-            "demos": {"summary": self.demo_summary, "panel": self.demos_md.content},
-            "training": self.training.status() if self.training is not None else None,
+            "demos": {"summary": self.demos.summary, "panel": self.demos.md.content},
+            "training": self.demos.training.status() if self.demos.training is not None else None,
             "opponent_options": list(self.opp_box.options),
             "score_plot": {"title": self.plot.title, "x": [float(v) for v in self.plot.data[0]],
                            "y": [float(v) for v in self.plot.data[1]],
@@ -980,12 +816,6 @@ class TabUI:
             "camera": _camera(self.client),
             "replay": _jsonable(self.replay.debug_state()),
         }
-
-
-def _locked_summary(rec):
-    """``rec.summary()``, which reads under the dataset's commit lock itself (a read racing
-    this process's commit once left ``main_data.hdf5`` with only the newest link)."""
-    return rec.summary()
 
 
 def _same(a, b) -> bool:

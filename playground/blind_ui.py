@@ -171,7 +171,7 @@ class BlindPanel:
     def _frozen(self) -> tuple:
         """Controls that would end the session or tell who plays (opponent, arena, seat 0, joining)."""
         t = self.tab
-        boxes = (t.opp_box, t.arena_box, t.watch_btn, t.play_btn, t.assist_box, t.join_btn, self.start_btn)
+        boxes = (t.opp_box, t.arena_box, t.watch_btn, t.play_btn, t.demos.assist_box, t.join_btn, self.start_btn)
         name = getattr(t, "name_box", None)  # renaming mid-session would split its rounds between two players
         return boxes + ((name,) if name is not None else ())
 
@@ -358,6 +358,4 @@ class BlindPanel:
             close = gui.add_button("Close")
         close.on_click(lambda _e: modal.close())
         self._refresh_panels()
-        render = getattr(self.tab, "_render_demos", None)
-        if render is not None:  # its per-opponent table was dropped while blind
-            render()
+        self.tab.demos.render()  # its per-opponent table was dropped while blind

@@ -472,8 +472,10 @@ class _Tab:
         self.replay = types.SimpleNamespace(showing=False)
         self._opp_by_label = {}
         self.opp_box = gui.add_dropdown("Opponent", self._opponent_labels("tank"), initial_value="heuristic:2")
-        self.arena_box, self.watch_btn, self.play_btn, self.assist_box, self.join_btn = (
+        self.arena_box, self.watch_btn, self.play_btn, assist_box, self.join_btn = (
             gui.add_button(n) for n in ("arena", "watch", "play", "assist", "join"))
+        self.demos = types.SimpleNamespace(assist_box=assist_box, rendered=0)  # the Demonstrations folder's part in it
+        self.demos.render = lambda: setattr(self.demos, "rendered", self.demos.rendered + 1)
         self.tally_md, self.ladder_md = gui.add_markdown(""), gui.add_markdown("")
         self.plot = types.SimpleNamespace(data=None)
         self.notes: list[tuple] = []
@@ -549,8 +551,10 @@ def test_panel_stop_after_the_last_round_reveals_and_rematch_waits_for_it(tab, s
     _tick_until(s, lambda: s.phase == "match_over" and _question_open(p))  # the last question is open
     assert s.blind is None and p.active
     assert p.refuses_rematch() and "Answer the last question" in tab.notes[-1][1]
+    rendered = tab.demos.rendered
     p.stop()
     assert p._revealed and not p.active and not p.locked and not _question_open(p)
+    assert tab.demos.rendered > rendered  # the demonstrations table, opponents hidden while blind, is drawn again
     assert not p.refuses_rematch()
     assert "Blind session stopped" in p.status_md.content and "random" in p.status_md.content
 
