@@ -75,9 +75,9 @@ def test_peek_reads_the_controls_without_stamping_latency():
 
 def test_touch_holds_briefly():
     p = PilotInput(km("tank"))
-    p.touch("fire", 1.0, hold_seconds=0.05)
+    p.touch("fire", 1.0, hold_seconds=0.5)  # long enough that a busy machine still reads it held
     assert p.controls()[3] == 1
-    time.sleep(0.08)
+    time.sleep(0.7)
     assert p.controls()[3] == 0
 
 

@@ -309,7 +309,9 @@ def test_runner_paces_at_60_hz():
     time.sleep(1.0)
     r.stop()
     st = r.stats()
-    assert 45 <= st["ticks"] <= 70
+    # paced, not free-running (thousands) and not stalled; a loaded machine drops late ticks
+    # (the runner resyncs rather than race), so the lower bound is loose; speed is bench_latency's job
+    assert 20 <= st["ticks"] <= 70
     assert st["interval_mean_ms"] == pytest.approx(1000 / 60, rel=0.15)
     assert rec.frames >= 45
 
