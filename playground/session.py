@@ -582,6 +582,9 @@ class Session:
                     self._emit("error", message="a blind session is already running: stop it first")
                 return
             self._abandon_round()
+            if self.seats[0].assisted:  # a blind round is the person's own play: no bot drives it
+                self.seats[0].policy, self.seats[0].last, self.seats[0].taking_over = None, None, False
+                self._emit("assist", spec=None)
             self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
             if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
                 run.guest = (self.seats[1].pilot, self.seats[1].name)
@@ -661,6 +664,8 @@ class Session:
         seat, self._best_of_next = self._before_blind
         self._before_blind = None
         if run.guest is not None:  # the person is still joined: back to human vs human
+            if seat.kind == "bot":  # and when they leave, the bot from before the session comes back
+                self._bot_before_friend = seat.name
             self.seats[1] = Seat("pilot", run.guest[1], pilot=run.guest[0])
         else:
             self.seats[1] = seat if seat.kind == "bot" else self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
@@ -789,6 +794,7 @@ class Session:
         self._rec_end()
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)
+        self.last_game_id = None  # (an untallied round has no game row for a blind session to link)
         if not (self.branched or self.bot_drove):  # neither a branched round (see ``branch``) nor a bot's is tallied
             self._record(outcome)
         if self.blind is not None:

@@ -176,6 +176,36 @@ def _tick_until(s, cond, limit=20000):
     raise AssertionError("condition not reached")
 
 
+def test_a_blind_session_turns_takeover_off_and_links_its_own_rounds_game_rows(store):
+    s, ev = _session(store)
+    _tick_until(s, lambda: len(s.round_results) >= 1)  # one ordinary round: game 1
+    assert s.set_assist("heuristic:1") is None  # "Bot drives me" left on when the session starts
+    s.tick()
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=5)
+    s.start_blind(run)
+    _tick_until(s, lambda: run.question is not None)
+    assert not s.seats[0].assisted and ("assist", {"spec": None}) in ev.seen
+    linked = [r["game_id"] for r in store.blind_rounds(run.id)]
+    games = {g["id"]: g for g in store.games(arena="tank")}
+    assert linked and all(games[g]["b_name"] in ("random", "heuristic:1") and g != 1 for g in linked), (linked, games)
+
+
+def test_a_friend_who_joined_during_a_blind_session_leaves_to_the_bot_from_before(store):
+    s, _ = _session(store, opponent="random")
+    run = BlindRun([PERSON, "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
+    s.start_blind(run)
+    s.tick()
+    s.blind_guest(PilotInput(KeyMap("tank", arena_class("tank").controller)), "bob")
+    s.tick()
+    s.stop_blind()  # bob stays: human vs human
+    s.tick()
+    assert (s.seats[1].kind, s.seats[1].name) == ("pilot", "bob")
+    s.blind_guest(None)
+    s.tick()
+    s.tick()
+    assert (s.seats[1].kind, s.seats[1].name) == ("bot", "random")
+
+
 def test_session_hides_the_opponent_waits_for_answers_and_records_the_truth(store):
     s, ev = _session(store)
     run = BlindRun(["random", "heuristic:1"], 2, arena="tank", player="ann", store=store, seed=5)
