@@ -203,9 +203,14 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
 def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
     """The checkpoint's metadata document (validated only as far as parsing goes)."""
     header, _, _ = read_header(path)
-    raw = (header.get("__metadata__") or {}).get(METADATA_KEY)
+    block = header.get("__metadata__") or {}
+    if not isinstance(block, dict):  # safetensors keeps string -> string metadata
+        raise CheckpointError(f"checkpoint {str(path)!r}: its __metadata__ is not a table of strings")
+    raw = block.get(METADATA_KEY)
     if raw is None:
         raise CheckpointError(f"checkpoint {str(path)!r} has no {METADATA_KEY!r} metadata (not an Arena Playground checkpoint)")
+    if not isinstance(raw, str):
+        raise CheckpointError(f"checkpoint {str(path)!r}: its {METADATA_KEY!r} metadata is not a JSON string")
     try:
         meta = json.loads(raw)
         if not isinstance(meta, dict):

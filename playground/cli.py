@@ -96,12 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:
         print(f"playground {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except Terminated:
-        print("terminated", file=sys.stderr)
-        return TERMINATED
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return INTERRUPTED
+    except KeyboardInterrupt:  # a command may catch the Terminated and raise a plain one of its own
+        print("terminated" if stopped_by else "interrupted", file=sys.stderr)
+        return TERMINATED if stopped_by else INTERRUPTED
     except BrokenPipeError:  # `playground demos show ID | head`: the reader left, which is no error
         _quiet_stdout()
         return 0

@@ -41,11 +41,11 @@ def checkpoint_files(folders: list[Path] | None = None) -> list[Path]:
 def _trained_on(path: Path, arenas) -> str | None:
     """The arena a checkpoint was trained on, as far as can be told cheaply (None: unknown)."""
     if path.suffix.lower() == ".safetensors":
-        from agents.checkpoint import CheckpointError, read_metadata
+        from agents.checkpoint import read_metadata
 
         try:
             return read_metadata(path)["arena"]  # the JSON header only, not the tensors
-        except (CheckpointError, OSError):
+        except Exception:  # noqa: BLE001 - whatever is wrong with it, it stays listed and says so when picked
             return None
     stem = path.stem.lower()
     named = [a for a in arenas if a in stem]

@@ -116,7 +116,8 @@ def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
     if anchor_bots:
         bots = [g for g in rows if g["a_kind"] == "policy" and g["b_kind"] == "policy"]
         people = [g for g in rows if not (g["a_kind"] == "policy" and g["b_kind"] == "policy")]
-        anchored = {_side(g[k + "_name"], "policy") for g in bots for k in ("a", "b")}
+        # (a bot against itself rates nobody, so it anchors nobody either)
+        anchored = {_side(g[k + "_name"], "policy") for g in bots for k in ("a", "b") if g["a_name"] != g["b_name"]}
         for g in _interleaved(bots):
             play(g, keep_bots=False)
         for g in people:

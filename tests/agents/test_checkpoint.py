@@ -250,8 +250,12 @@ def test_the_opponent_list_leaves_out_other_arenas_checkpoints_and_pickles(tmp_p
     _save(tmp_path / "their_bot.safetensors", arena="sumo")  # no arena in its name: its metadata says
     (tmp_path / "broken.safetensors").write_bytes(b"\x00" * 3)  # kept: picking it says what is wrong
     (tmp_path / "old.pt").write_bytes(pickle.dumps({"w": 1}))
+    odd = json.dumps({"__metadata__": ["not", "a", "table"]}).encode()  # parses, but is no safetensors metadata
+    (tmp_path / "odd.safetensors").write_bytes(struct.pack("<Q", len(odd)) + odd)
     listed = [s for s in opponent_specs("tank", [tmp_path]) if str(tmp_path) in s]
-    assert listed == [str(tmp_path / "broken.safetensors"), str(tmp_path / "mine.safetensors")]
+    assert listed == [str(tmp_path / n) for n in ("broken.safetensors", "mine.safetensors", "odd.safetensors")]
+    with pytest.raises(CheckpointError, match="__metadata__ is not a table of strings"):
+        load_checkpoint(tmp_path / "odd.safetensors", "tank")
     assert str(tmp_path / "their_bot.safetensors") in opponent_specs("sumo", [tmp_path])
 
 

@@ -320,6 +320,45 @@ def test_sigterm_stops_eval_like_ctrl_c_and_keeps_the_games_played(tmp_path, wor
         assert len(store.games(source="eval")) == games
 
 
+def test_sigterm_before_the_first_game_ends_still_exits_143(monkeypatch, capsys):
+    import os
+    import signal
+
+    import playground.evaluate as evaluate
+
+    def terminated_mid_chunk(_chunk):
+        os.kill(os.getpid(), signal.SIGTERM)  # main() turns it into an interrupt, here in the main thread
+        raise AssertionError("SIGTERM did not interrupt")
+
+    monkeypatch.setattr(evaluate, "play_chunk", terminated_mid_chunk)
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "20", "--no-db", "--workers", "1"]) == 143
+    assert "terminated" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is before  # main() gives the handler back
+
+
+def _sigterm_handler_now():
+    import signal
+
+    return signal.getsignal(signal.SIGTERM)
+
+
+def test_a_forked_pool_worker_does_not_keep_the_clis_sigterm_handler():
+    import multiprocessing
+    import signal
+    from concurrent.futures import ProcessPoolExecutor
+
+    import playground.evaluate as evaluate
+
+    before = signal.signal(signal.SIGTERM, lambda *_: None)  # as main() installs one
+    try:
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"), initializer=evaluate._init_worker) as pool:
+            # the worker takes SIGTERM's default again, so terminating a broken pool ends it
+            assert pool.submit(_sigterm_handler_now).result(30) == signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 def test_eval_workers_do_not_outlive_a_parent_killed_with_sigkill(tmp_path):
     import os
     import signal

@@ -131,6 +131,8 @@ def test_a_round_between_two_people_is_rated_once(tmp_path):
 
 def test_a_bot_with_no_bot_games_is_rated_by_the_people_it_beats(tmp_path):
     with Store(tmp_path / "p.sqlite3") as store:
+        # a mirror game (the bot against itself) rates nobody, so it does not anchor the bot either
+        store.record_games(arena="tank", a_spec="heuristic:3", b_spec="heuristic:3", rows=[("draw", 0, 1, 100, "timeout")])
         for i in range(6):
             store.record_round(player="ada", arena="tank", opponent="heuristic:3", outcome="loss", seed=i)
         store.record_round(player="ada", arena="tank", opponent="heuristic:3", outcome="win", seed=6)
