@@ -236,8 +236,15 @@ def repair(folder: Path) -> RepairResult:
             return aside
 
         def set_aside(path: Path, why: str) -> None:
-            os.rename(path, aside_folder() / path.name)
-            moved.append((path.name, why))
+            folder = aside_folder()
+            folder.mkdir(parents=True, exist_ok=True)  # (a killed repair's folder may have been removed since)
+            target = folder / path.name
+            for k in itertools.count(2):  # rename would replace a file of that name: never do that here
+                if not target.exists():
+                    break
+                target = folder / f"{path.stem}.{k}{path.suffix}"
+            os.rename(path, target)
+            moved.append((target.name, why))
 
         good: list[tuple[int, int]] = []  # (old number, decisions)
         for n in sorted(files):

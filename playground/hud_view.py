@@ -1,13 +1,15 @@
 """Where a tab's HUD text is shown: over the arena, and in the panel while that cannot be.
 
 The text itself comes from ``playground.hud`` (or the replay panel). ``static/pilot.js``
-draws it over the 3D view, top centre, from a message on the pilot stream, so it stays in
+draws it over the 3D view, top right, from a message on the pilot stream, so it stays in
 sight however far the panel is scrolled or, on a phone, however much of the arena the panel
 covers. While the pilot stream is not connected (the page is still starting, or the stream
 dropped) the same text shows at the top of the panel instead.
 """
 
 from __future__ import annotations
+
+import threading
 
 
 class HudView:
@@ -18,6 +20,9 @@ class HudView:
         self.panel = panel_markdown
         self.inputs, self.token, self.pilot = inputs, token, pilot
         self._text = panel_markdown.content
+        # the loop thread and a replay's playback thread both set it (around a replay opening):
+        # the text kept for a page that connects later must be the one sent last
+        self._lock = threading.Lock()
 
     @property
     def content(self) -> str:
@@ -25,16 +30,21 @@ class HudView:
 
     @content.setter
     def content(self, text: str) -> None:
-        if text != self._text:
-            self._text = text
-            # kept: a page that connects (or reconnects) later is sent the current HUD at once
-            self.inputs.send(self.token, {"t": "hud", "md": text}, keep=True)
-            if self.panel.visible:
-                self.panel.content = text
-        self.sync()
+        with self._lock:
+            if text != self._text:
+                self._text = text
+                # kept: a page that connects (or reconnects) later is sent the current HUD at once
+                self.inputs.send(self.token, {"t": "hud", "md": text}, keep=True)
+                if self.panel.visible:
+                    self.panel.content = text
+            self._sync()
 
     def sync(self) -> None:
         """The panel copy shows only while the overlay cannot (no pilot stream)."""
+        with self._lock:
+            self._sync()
+
+    def _sync(self) -> None:
         fallback = not self.pilot.connected
         if self.panel.visible != fallback:
             if fallback:

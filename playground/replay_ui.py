@@ -17,9 +17,10 @@ a friend's seat). Branched rounds are neither tallied nor recorded (see ``Sessio
 
 Threads: GUI callbacks set fields under ``lock`` (and do the one-off re-simulation); one
 playback thread per open replay advances the frame at 60 Hz, draws it, and while playing moves
-the *Time (s)* slider. That write is made under ``lock`` and only while still playing: viser
-stores a typed time before the slider's callback reads it, and a playback write landing between
-the two (a draw begun before a Pause) would turn the user's seek into a seek to the playback time.
+the *Time (s)* slider. That write is made under ``lock``, only while still playing and only if
+no seek came since its frame was taken: viser stores a typed time before the slider's callback
+reads it, and a playback write landing between the two (a draw begun before a Pause, or a
+scrub while playing) would turn the user's seek into a seek to the playback time.
 """
 
 from __future__ import annotations
@@ -77,6 +78,7 @@ class ReplayPanel:
         self._thread: threading.Thread | None = None
         self._paused_before = False  # the tab's own match was paused when the replay opened
         self._stop = threading.Event()
+        self._seeks = 0  # seeks so far: a draw writes the slider only if none came since its frame
         gui = tab.client.gui
         with gui.add_folder("Replay", expand_by_default=False):
             self.dataset_box = gui.add_dropdown("Replay dataset", [NONE], hint="Recorded datasets of this arena")
@@ -253,6 +255,7 @@ class ReplayPanel:
                 return
             # round, not truncate: 2.05 s is frame 123, not 122.999... (drawn as 122)
             self.pos = float(min(max(0.0, round(seconds * FPS)), len(self.frames) - 1))
+            self._seeks += 1  # a frame taken before this must not move the slider back
 
     def back(self) -> None:
         """Close the replay; the tab's own match goes on as it was when the replay opened
@@ -357,7 +360,7 @@ class ReplayPanel:
                     if self.pos >= len(frames) - 1:
                         self.playing = False
                 k = int(self.pos)
-                rnd, playing, speed = self.rnd, self.playing, self.speed
+                rnd, playing, speed, seeks = self.rnd, self.playing, self.speed, self._seeks
                 redraw = time.monotonic() < self._redraw_until
             if frames is not None:
                 try:
@@ -371,7 +374,7 @@ class ReplayPanel:
                         still = self.showing and self.frames is frames
                     if still:
                         try:
-                            self._draw(rnd, frames, k, playing, speed, redraw, n)
+                            self._draw(rnd, frames, k, playing, speed, redraw, n, seeks)
                         except Exception as exc:  # keep the thread alive; say what broke
                             print(f"playground: replay draw error: {exc!r}")
                 n += 1
@@ -382,7 +385,7 @@ class ReplayPanel:
             elif delay > 0:
                 self._stop.wait(delay)
 
-    def _draw(self, rnd, frames, k: int, playing: bool, speed: float, redraw: bool, n: int) -> None:
+    def _draw(self, rnd, frames, k: int, playing: bool, speed: float, redraw: bool, n: int, seeks: int = 0) -> None:
         tab = self.tab
         scene = tab.scene
         if scene is not None and (k != self.drawn or redraw):
@@ -400,10 +403,9 @@ class ReplayPanel:
             if f["done"]:
                 w = f["winner"]
                 text += "  \n" + ("draw" if w is None else "won" if w == me else "lost")
-            if tab.hud.content != text:
-                tab.hud.content = text
-            with self.lock:  # still playing now, not just when this frame was taken (see the module doc)
-                if self.playing:
+            tab.hud.content = text  # (it skips an unchanged text, and shows the panel copy if the stream dropped)
+            with self.lock:  # still playing, and no seek since this frame was taken (see the module doc)
+                if self.playing and self._seeks == seeks:
                     self.slider.value = round(f["time"] / SLIDER_STEP) * SLIDER_STEP
 
     # -------------------------------------------------------------- test hooks

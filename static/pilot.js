@@ -87,6 +87,8 @@
     };
     ws.onclose = function (ev) {
       P.connected = false;
+      // a frozen clock and health would mislead: the panel shows the HUD until the stream is back
+      if (P.hudEl) P.hudEl.style.display = "none";
       if (P.ws !== ws) return;
       // 4000: tab closed by the server, 4001: stale token (a newer injection will come).
       if (ev.code === 4001 || ev.code === 4000) return;
@@ -146,6 +148,7 @@
       window.addEventListener("resize", placeHud);
     }
     P.hudEl.innerHTML = hudHtml(md || "");
+    P.hudEl.style.display = "";
     placeHud();
   }
 
