@@ -58,7 +58,7 @@ class EvalResult:
 
     def __str__(self) -> str:
         lo, hi = self.interval
-        return f"{self.opponent}: {100 * self.win_rate:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}] ({self.wins}W {self.losses}L {self.draws}D)"
+        return f"{self.opponent}: {100 * self.win_rate:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}] ({self.wins}W {self.draws}D {self.losses}L)"
 
 
 # ---------------------------------------------------------------- ratings from a round robin

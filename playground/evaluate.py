@@ -451,7 +451,9 @@ class Tournament:
         Each matchup's pool also holds one even pseudo pair (1 point of 2): where every pair came
         out alike (a bot that sweeps random), plain resampling gives the same table every time and
         the interval shrinks to a point, as if 20 pairs had settled the gap exactly. The pseudo
-        pair pulls resamples toward even, so each interval is stretched to hold the estimate.
+        pair also pulls every resample toward even, which would leave a strong or weak player's
+        estimate at one end of its interval (or outside it); so the interval is the resamples'
+        spread around their median, placed around the estimate.
         """
         import numpy as np
 
@@ -465,8 +467,8 @@ class Tournament:
             draws.append(stats.bradley_terry(points, games, prior_sd_elo))
         arr = np.asarray(draws)
         elo = self.elo(prior_sd_elo)
-        return [(min(float(np.percentile(arr[:, i], 2.5)), elo[i]), max(float(np.percentile(arr[:, i], 97.5)), elo[i]))
-                for i in range(len(self.specs))]
+        lo, mid, hi = (np.percentile(arr, q, axis=0) for q in (2.5, 50.0, 97.5))
+        return [(elo[i] - float(mid[i] - lo[i]), elo[i] + float(hi[i] - mid[i])) for i in range(len(self.specs))]
 
     def openskill(self) -> list[dict]:
         """Plackett-Luce (openskill) mu, sigma and ordinal (mu - 3 sigma) per spec.

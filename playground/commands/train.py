@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -129,8 +130,6 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     """bc / dagger from recordings: the person's rounds as demonstrations, their takeover
     corrections in "bot drives me" rounds weighted ``correction_weight``, the bot's own
     decisions there as history context only (``agents.bc.takeover_data``)."""
-    import time
-
     from agents.bc import BCDataError, dagger, takeover_data, train_bc
     from agents.demo_actions import ActionTableError, resolve_table
 
@@ -174,11 +173,12 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, samples)
 
 
-def _where_the_ui_finds_it(out: Path) -> str:
+def _where_the_ui_finds_it(out: Path, spec: str = "") -> str:
+    """How to play the new bot in the web UI (``spec``: the spec it plays as, when not its path)."""
     listed = [d for d in (models_dir(), STATIC_BOTS) if out.resolve().is_relative_to(d.resolve())]
     if listed:
         return f"play it in the web UI: `playground`, then pick {out.name} in the Opponent list"
-    return (f"play it in the web UI: `playground serve --opponent {out}`, or copy it into {models_dir()} "
+    return (f"play it in the web UI: `playground serve --opponent {spec or out}`, or copy it into {models_dir()} "
             "so every tab lists it")
 
 
@@ -200,8 +200,6 @@ def _dagger(args: argparse.Namespace):
 
 def _distill(args: argparse.Namespace):
     """The 000_ pipeline: Markov ensemble + rules, bootstrap, distilled DNN."""
-    import time
-
     from agents.bc import BCDataError, demo_episodes
     from agents.demo_actions import ActionTableError
     from agents.markov import distill
@@ -385,7 +383,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "seed-001 (plain self-play, no warm start)")
     p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: "
-                   f"ARENA_ALGO{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as opponents)")
+                   f"ARENA_ALGO_DATE-TIME{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as opponents)")
     p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
@@ -488,7 +486,10 @@ def run(args: argparse.Namespace) -> int:
     elif args.algo in DQN and "default" not in reward_names(args.arena):
         raise CliError(f"no reward sets for {args.arena} yet")
     # by default where the web UI lists opponents from, so the bot is there to play at once
-    args.out = args.out or models_dir() / f"{cls.name}_{args.algo.replace('-', '_')}{SUFFIX}"
+    # named for the run's time: never the shipped bots' names (tank_dqn.safetensors is one), and a
+    # second run does not collide with the first
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    args.out = args.out or models_dir() / f"{cls.name}_{args.algo.replace('-', '_')}_{stamp}{SUFFIX}"
     if args.out.suffix != SUFFIX:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
     if args.out.exists() and args.out.is_dir():
@@ -508,7 +509,8 @@ def run(args: argparse.Namespace) -> int:
 
         plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})")
     print()
-    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} steps in {result.seconds / 60:.1f} min"
+    took = f"{result.seconds / 60:.1f} min" if result.seconds >= 60 else f"{result.seconds:.0f} s"
+    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} steps in {took}"
           + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
     if result.best_results:
         print(f"best checkpoint (step {result.best_step:,}): {result.out}")
@@ -518,7 +520,7 @@ def run(args: argparse.Namespace) -> int:
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
-        print(_where_the_ui_finds_it(Path(result.out)))
+        print(_where_the_ui_finds_it(Path(result.out), getattr(result, "spec", "")))
     else:
         print("no evaluation finished; no checkpoint written")
     return 130 if result.interrupted else 0  # a script can tell a Ctrl-C'd run (its best checkpoint is kept)

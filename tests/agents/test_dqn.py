@@ -153,9 +153,10 @@ def test_cli_default_out_is_the_models_folder_the_ui_lists(tmp_path, capsys, mon
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
     assert main(["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress"]) == 0
-    out = tmp_path / "data" / "arena-playground" / "models" / "tank_dqn.safetensors"
-    assert out.exists() and str(out) in opponent_specs("tank")
-    assert "pick tank_dqn.safetensors in the Opponent list" in capsys.readouterr().out
+    [out] = (tmp_path / "data" / "arena-playground" / "models").glob("tank_dqn_*.safetensors")
+    # named for the run's time: not the shipped bot's tank_dqn.safetensors, which the list also holds
+    assert re.fullmatch(r"tank_dqn_\d{8}-\d{6}\.safetensors", out.name) and str(out) in opponent_specs("tank")
+    assert f"pick {out.name} in the Opponent list" in capsys.readouterr().out
     monkeypatch.chdir(tmp_path)
     assert main(["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress",
                  "--out", str(tmp_path / "elsewhere.safetensors")]) == 0

@@ -140,11 +140,11 @@ def test_an_existing_checkpoint_is_kept_unless_forced(tmp_path, capsys, monkeypa
     err = capsys.readouterr().err
     assert f"{out} exists; give --out NEWPATH, or --force to overwrite it" in err
     assert out.read_bytes() == b"precious"
-    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))  # the default --out, in the models folder, is kept too
-    default = tmp_path / "data" / "arena-playground" / "models" / "tank_dqn.safetensors"
-    default.parent.mkdir(parents=True)
-    default.write_bytes(b"precious")
-    assert main(["train", "tank", "dqn", *tiny]) == 2
-    assert "--force to overwrite it" in capsys.readouterr().err and default.read_bytes() == b"precious"
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))  # the default --out is a new name: nothing is replaced
+    earlier = tmp_path / "data" / "arena-playground" / "models" / "tank_dqn.safetensors"
+    earlier.parent.mkdir(parents=True)
+    earlier.write_bytes(b"precious")
+    assert main(["train", "tank", "dqn", *tiny]) == 0
+    assert earlier.read_bytes() == b"precious" and len(list(earlier.parent.glob("tank_dqn_*.safetensors"))) == 1
     assert main(["train", "tank", "dqn", *tiny, "--out", str(out), "--force"]) == 0
     assert out.read_bytes() != b"precious"
