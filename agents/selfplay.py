@@ -583,14 +583,19 @@ def pretrain(model, obs: np.ndarray, act: np.ndarray, ret: np.ndarray, epochs: i
 
 
 # ---------------------------------------------------------------------- training
-def train_selfplay(args: SelfPlayArgs, progress: bool = True) -> dict:
+def train_selfplay(args: SelfPlayArgs, progress: bool = True, log=None) -> dict:
     """Train, export the checkpoint to ``args.out`` and return a summary dict.
 
     Summary keys: ``checkpoint`` (and ``out``, a Path), ``steps``, ``seconds``, ``pool`` (the OpponentPool,
     snapshots included), ``evaluation`` (= ``best_results``: EvalResult per reference
     opponent of the exported policy), ``history`` (periodic evaluations), ``best_step``, ``ladder``
     (rung reached), ``promotions`` and, with ``elo_games``, ``elo``.
+
+    ``progress``: a progress bar; ``log``: where the run's lines go (each evaluation with its
+    Wilson intervals, the warm start, the finalists), by default ``print`` with the bar and
+    nowhere without it.
     """
+    log = log if log is not None else (print if progress else None)
     import torch
 
     from agents.vec_env import ChunkedVecEnv
@@ -603,8 +608,8 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True) -> dict:
     rollout = args.n_envs * args.n_steps
     if args.total_steps % rollout and not args.minutes:  # PPO learns in whole rollouts: say what will run
         rounded = -(-args.total_steps // rollout) * rollout
-        if progress:
-            print(f"steps rounded up from {args.total_steps:,} to {rounded:,}: PPO learns in whole rollouts "
+        if log:
+            log(f"steps rounded up from {args.total_steps:,} to {rounded:,}: PPO learns in whole rollouts "
                   f"of {args.n_envs} envs x {args.n_steps} steps", flush=True)
         args = replace(args, total_steps=rounded)
     started = time.monotonic()  # the wall time includes the warm start
@@ -634,13 +639,13 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True) -> dict:
     venv = ChunkedVecEnv(partial(SelfPlayEnvs, config), args.n_envs, workers=args.workers)
     try:
         return _learn_and_export(args, venv, pool, ladder, refresh_anchors, state, started, anneal_steps,
-                                 progress)
+                                 progress, log)
     finally:  # the env workers must not outlive a failure (or Ctrl-C) in the set-up or the training
         venv.close()
 
 
 def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladder, refresh_anchors, state: dict,
-                      started: float, anneal_steps: int, progress: bool) -> dict:
+                      started: float, anneal_steps: int, progress: bool, log) -> dict:
     """The PPO model, its warm start, the training loop with the pool, and the export."""
     import torch
     from stable_baselines3 import PPO
@@ -692,8 +697,8 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         except KeyboardInterrupt:  # nothing learnt yet that is worth a file: say so, then stop
             print("\ninterrupted during the warm start, before any training: no checkpoint written", flush=True)
             raise
-        if progress:
-            print(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
+        if log:
+            log(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
     pool.add(freeze(model), 0)  # the starting policy (after any warm start) opens the pool
     history: list[dict] = []
     promotions: list[tuple[int, str]] = []
@@ -702,11 +707,28 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     deadline = started + args.minutes * 60.0 if args.minutes else math.inf
     table = cls.actions.table
 
-    def evaluate_now(t: int) -> None:
+    bar_ref: list = [None]  # the progress bar while it runs: lines go above it
+
+    def say(line: str) -> None:
+        if bar_ref[0] is not None:
+            bar_ref[0].write(line)
+        elif log:
+            log(line)
+
+    def evaluate_now(t: int, final: bool = False) -> None:
+        """Greedy games against the references: the learning curve, TensorBoard, the best so far."""
         layers = freeze(model)
         policy = SnapshotPolicy(layers, table, f"learner@{t}", greedy=True, step=t)
         refs = list(dict.fromkeys([*REFERENCES, args.target]))
         results = evaluate_many(args.arena, policy, tuple(refs), games=args.eval_games, seed=10_000)
+        for k, v in results.items():
+            lo, hi = v.interval
+            model.logger.record(f"charts/eval_win_rate/{k}", v.win_rate)
+            model.logger.record(f"charts/eval_wilson_low/{k}", lo)
+            model.logger.record(f"charts/eval_wilson_high/{k}", hi)
+        if final:  # after learn(): nothing else dumps these
+            model.logger.dump(t)
+        say(f"{'final ' if final else ''}evaluation @ {t:,} steps: " + "; ".join(str(v) for v in results.values()))
         row = {"step": t, "seconds": time.monotonic() - started, "alpha": state["alpha"],
                "ladder": ladder.current, "results": {k: v.as_dict() for k, v in results.items()}}
         history.append(row)
@@ -734,7 +756,9 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
             if progress:
                 from tqdm import tqdm
 
-                self.bar = tqdm(total=args.total_steps, unit="step", desc=f"self-play {args.arena}")
+                # a timed run's step budget is a placeholder: no total, so no made-up ETA
+                self.bar = tqdm(total=None if args.minutes else args.total_steps, unit="step", desc=f"self-play {args.arena}")
+                bar_ref[0] = self.bar
 
         def _on_step(self) -> bool:
             t = self.num_timesteps
@@ -751,8 +775,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
                     if ladder.record(info["opponent"], info["outcome"] == 1):
                         promotions.append((t, ladder.current))
                         refresh_anchors()
-                        if self.bar is not None:
-                            self.bar.write(f"step {t}: ladder -> {ladder.current}")
+                        say(f"step {t:,}: ladder -> {ladder.current}")
             if self.bar is not None:
                 self.bar.update(t - self.bar.n)
             if t >= self.next_save:
@@ -764,38 +787,36 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
                 self.next_swap += args.swap_steps
             if t >= self.next_eval:
                 self.next_eval += args.eval_every
-                results = evaluate_now(t)
-                for k, v in results.items():
-                    lo, hi = v.interval
-                    self.logger.record(f"charts/eval_win_rate/{k}", v.win_rate)
-                    self.logger.record(f"charts/eval_wilson_low/{k}", lo)
-                    self.logger.record(f"charts/eval_wilson_high/{k}", hi)
+                evaluate_now(t)
                 self.logger.record("charts/dense_reward_alpha", state["alpha"])
                 self.logger.record("charts/ladder_level", ladder.level)
                 if self.games:
                     self.logger.record("charts/train_win_rate", sum(self.games) / len(self.games))
-                if self.bar is not None:
-                    self.bar.write(f"step {t}: " + ", ".join(f"{k} {v.win_rate:.0%}" for k, v in results.items()))
             return time.monotonic() < deadline
 
         def _on_training_end(self) -> None:
             if self.bar is not None:
                 self.bar.close()
+                bar_ref[0] = None
 
     interrupted = False
     try:
         model.learn(total_timesteps=args.total_steps, callback=PoolCallback(), progress_bar=False)
     except KeyboardInterrupt:  # keep what was learnt; the best checkpoint below is written either way
         interrupted = True
-        if progress:
-            print(f"\ninterrupted at {state['steps']:,} steps; evaluating and keeping the best snapshot so far", flush=True)
-    model.logger.close()  # the TensorBoard events so far are on disk, whatever happens next
+        if bar_ref[0] is not None:
+            bar_ref[0].close()
+            bar_ref[0] = None
+        say(f"\ninterrupted at {state['steps']:,} steps; evaluating and keeping the best snapshot so far")
     wall = time.monotonic() - started
     last = state["steps"]
     if not pool.snapshots or pool.snapshots[-1].step != last:
         pool.add(freeze(model), last)
-    if not history or history[-1]["step"] != last:
-        evaluate_now(last)
+    try:
+        if not history or history[-1]["step"] != last:
+            evaluate_now(last, final=True)
+    finally:
+        model.logger.close()  # the TensorBoard events so far are on disk, whatever happens next
     layers, best_step = best["layers"], best["step"]
     replayed: list[dict] = []
     if len(finalists) > 1:
@@ -812,8 +833,8 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         replayed = [{"step": f[1], "win_rate": r, "games": args.final_games} for r, _, f in rates]
         if rates:
             _, best_step, layers = max(rates, key=lambda r: (r[0], r[1]))[2]
-        if progress and rates:
-            print("finalists vs " + args.target + f" ({args.final_games} games each): "
+        if log and rates:
+            log("finalists vs " + args.target + f" ({args.final_games} games each): "
                   + ", ".join(f"@{f[1]:,} {r:.0%}" for r, _, f in rates) + f"; exporting @{best_step:,}")
     final = SnapshotPolicy(layers, table, f"snapshot@{best_step}", greedy=True, step=best_step)
     results = evaluate_many(args.arena, final, REFERENCES, games=args.eval_games * 2, seed=20_000)
@@ -866,7 +887,7 @@ SB3_TAGS = {
     "train/loss": "losses/loss",
     "train/value_loss": "losses/value_loss",
     "train/policy_gradient_loss": "losses/policy_loss",
-    "train/entropy_loss": "losses/entropy",
+    "train/entropy_loss": "losses/entropy_loss",  # minus the policy entropy, as SB3 logs it
     "train/approx_kl": "losses/approx_kl",
     "train/clip_fraction": "losses/clipfrac",
     "train/explained_variance": "losses/explained_variance",

@@ -281,7 +281,7 @@ def _ppo(args: argparse.Namespace):
           + f", seed {targs.seed}")
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent}")
     try:
-        summary = train_selfplay(targs, progress=not args.no_progress)
+        summary = train_selfplay(targs, progress=not args.no_progress, log=print)  # lines even without the bar
     except ValueError as exc:
         raise CliError(str(exc)) from None
     results = summary.get("best_results") or summary.get("evaluation") or {}

@@ -230,7 +230,7 @@ def test_tensorboard_logs_use_the_charts_and_losses_layout_and_nothing_lands_in_
         acc = EventAccumulator(str(events))
         acc.Reload()
         tags |= set(acc.Tags()["scalars"])
-    for tag in ("losses/policy_loss", "losses/value_loss", "losses/entropy", "charts/SPS",
+    for tag in ("losses/policy_loss", "losses/value_loss", "losses/entropy_loss", "charts/SPS",
                 "charts/eval_win_rate/heuristic:5", "charts/eval_wilson_low/heuristic:5", "charts/snapshot_elo"):
         assert tag in tags, sorted(tags)
     assert not any(t.startswith("train/") and "loss" in t for t in tags)
