@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -151,6 +152,10 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     s = data.summary
+    if algorithm == "dagger" and not args.expert and not s["correction_rows"]:
+        print(f"playground train: warning: {', '.join(map(str, args.demos))} holds no takeover corrections (rounds "
+              "played with 'Bot drives me', holding T) and no --expert labels them, so this is plain behavioural "
+              "cloning; record corrections or give --expert heuristic:5", file=sys.stderr)
     what = "behavioural cloning" if algorithm == "bc" else "DAgger from takeover labels"
     bot = "" if args.keep_bot_rows else f", {s['bot_rows']:,} bot decisions as context only"
     print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
@@ -362,10 +367,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train a bot (DQN family, self-play PPO, BC, distilled Markov ensemble) and evaluate it",
         description=(
-            "Train a learning bot on one seat of ARENA. Every --eval-every steps it plays seeded, "
-            "side-swapped games against random, heuristic:1 and heuristic:5 and keeps the best "
-            "checkpoint (by mean win rate) at --out. Ctrl-C stops cleanly and keeps the best so far. "
-            "TensorBoard logs go under runs/; a PNG learning curve goes next to the checkpoint."
+            "Train a learning bot on one seat of ARENA. The DQN family and ppo train for a budget "
+            "(--steps or --minutes): every --eval-every steps they play seeded, side-swapped games "
+            "against random, heuristic:1 and heuristic:5, keep the best checkpoint (by win rate) at "
+            "--out, log to TensorBoard under runs/ and draw a PNG learning curve beside the "
+            "checkpoint. bc, dagger and distill learn from recorded demonstrations (--demos) to the "
+            "end of their data and are evaluated once, against the same three. Ctrl-C (or SIGTERM) "
+            "stops cleanly and keeps the best so far."
         ),
     )
     p.add_argument("arena", choices=list(ARENAS), help="arena to train on")

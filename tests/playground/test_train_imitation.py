@@ -35,6 +35,14 @@ def test_bc_from_recordings_gives_a_playable_sampled_bot(demo_root, tmp_path, ca
     assert wins >= 3, f"the tank clone won only {wins}/10 vs random"
 
 
+def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(demo_root, tmp_path, capsys):
+    out = tmp_path / "tank_dagger.safetensors"
+    assert main(["train", "tank", "dagger", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--out", str(out), "--eval-games", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "holds no takeover corrections" in err and "this is plain behavioural cloning" in err
+
+
 def test_distill_runs_the_whole_pipeline(demo_root, tmp_path):
     out = tmp_path / "tank_distilled.safetensors"
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
