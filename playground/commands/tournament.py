@@ -223,13 +223,17 @@ def write_heatmap(rep: dict, path: Path) -> None:
         for j, c in enumerate(row):
             if c is not None:
                 m[i, j] = 100 * c["score"]
-    size = 1.6 + 0.9 * k
-    fig, ax = plt.subplots(figsize=(size + 1.5, size))
+    from playground.opponents import short_name
+
+    # checkpoints by file name (the report's tables give the full specs), numbered like the tables
+    labels = [f"{n}. {short_name(spec)}" for n, spec in enumerate(specs, 1)]
+    size = 2.0 + 0.9 * k
+    fig, ax = plt.subplots(figsize=(size + 2.0, size + 0.5))
     im = ax.imshow(m, cmap="RdYlGn", vmin=0, vmax=100)
-    ax.set_xticks(range(k), specs, rotation=35, ha="right")
-    ax.set_yticks(range(k), specs)
+    ax.set_xticks(range(k), labels, rotation=35, ha="right")
+    ax.set_yticks(range(k), labels)
     ax.set_xlabel("opponent")
-    ax.set_ylabel("player (row scores against column)")
+    ax.set_ylabel("player (row's score\nagainst column)")
     for i in range(k):
         for j in range(k):
             if not np.isnan(m[i, j]):
@@ -237,9 +241,9 @@ def write_heatmap(rep: dict, path: Path) -> None:
                 dark = m[i, j] < 20 or m[i, j] > 80
                 ax.text(j, i, f"{m[i, j]:.0f}", ha="center", va="center", fontsize=9, color="white" if dark else "black")
     fig.colorbar(im, ax=ax, label="score %")
-    ax.set_title(f"{rep['arena']}: pairwise score, {rep['games_per_pairing']} games per pairing")
+    ax.set_title(f"{rep['arena']}: pairwise score\n{rep['games_per_pairing']} games per pairing")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # long labels and the colour bar's stay inside
     plt.close(fig)
 
 
