@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
     else:
         print(f"{args.arena}: {a.spec} vs {b.spec}, {len(results)} games (seeds {args.seed}..{args.seed + pairs - 1}, sides swapped)")
-        print(f"  {a.spec:>14} wins {wins_a:4d}   {b.spec} wins {wins_b:4d}   draws {draws:4d}")
+        na, nb = (f"P0 {a.spec}", f"P1 {b.spec}") if a.spec == b.spec else (a.spec, b.spec)  # a bot against itself
+        print(f"  {na:>14} wins {wins_a:4d}   {nb} wins {wins_b:4d}   draws {draws:4d}")
         print(f"  score {100 * summary['p0_score']:.1f}% for {a.spec}; ends: " + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
         tot = summary["score_totals"]
         print(f"  {summary['score_name']} at the end, in all: {a.spec} {tot[0]:g}, {b.spec} {tot[1]:g}")
