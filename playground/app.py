@@ -47,7 +47,7 @@ from playground.blind_ui import BlindPanel
 from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
-from playground.opponents import opponent_specs, short_name
+from playground.opponents import canonical_spec, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
@@ -104,7 +104,7 @@ class PlaygroundApp:
         self.inputs = inputs
         self.store = store
         self.arena = arena
-        self.opponent = opponent
+        self.opponent = canonical_spec(opponent)  # a relative path must match its Opponent-list entry
         self.best_of = best_of
         self.round_seconds = round_seconds
         self.countdown = countdown
@@ -310,7 +310,7 @@ class TabUI:
             opp = self.session.opponent
             opp_label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
             if opp_label is None:  # e.g. --opponent names a checkpoint outside the listed folders
-                opp_label = short_name(opp)
+                opp_label = _unused_label(short_name(opp), self._opp_by_label)
                 self._opp_by_label[opp_label] = opp
                 labels.append(opp_label)
             self._initial_labels = list(labels)
@@ -440,7 +440,7 @@ class TabUI:
             opts = (["off"] if box is self.demos.assist_box else []) + labels
             label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
             if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
-                label = short_name(spec)
+                label = _unused_label(short_name(spec), self._opp_by_label)
                 self._opp_by_label[label] = spec
                 opts.append(label)
             box.options = opts
@@ -450,9 +450,7 @@ class TabUI:
         self._opp_by_label = {}
         labels = []
         for spec in opponent_specs(arena):
-            label = short_name(spec)
-            while label in self._opp_by_label:
-                label += "'"
+            label = _unused_label(short_name(spec), self._opp_by_label)
             self._opp_by_label[label] = spec
             labels.append(label)
         return labels
@@ -816,6 +814,14 @@ class TabUI:
             "camera": _camera(self.client),
             "replay": _jsonable(self.replay.debug_state()),
         }
+
+
+def _unused_label(label: str, taken) -> str:
+    """``label``, primed until no entry has it: the browser's dropdown refuses duplicate options
+    (and draws a blank page instead)."""
+    while label in taken:
+        label += "'"
+    return label
 
 
 def _same(a, b) -> bool:

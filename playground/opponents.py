@@ -70,6 +70,19 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None) 
     return specs
 
 
+def canonical_spec(spec: str) -> str:
+    """A spec naming a checkpoint file, with the file as an absolute path (the Opponent list's
+    form): ``static/bots/tank_dqn.safetensors`` from the repository and the listed entry are then
+    one bot, not two entries with one label (which the browser's dropdown refuses to draw)."""
+    kind, sep, rest = spec.partition(":")
+    path, prefix = (rest, kind + sep) if sep and kind in ("dqn", "bc", "distilled", "markov", "sb3") else (spec, "")
+    if prefix or spec.endswith(CHECKPOINT_SUFFIXES):
+        p = Path(path).expanduser()
+        if p.is_file():
+            return prefix + str(p.resolve())
+    return spec
+
+
 def short_name(spec: str) -> str:
     """What the dropdown shows for a spec: checkpoint paths by their file name; a person
     opponent (the store's ``human:NAME``) as ``NAME (person)``."""

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from pgb import ServerProc, choose, gui_input, open_tab, wait_for
+from pgb import REPO, ServerProc, choose, gui_input, open_tab, wait_for
 
 pytestmark = pytest.mark.browser
 
@@ -260,6 +260,21 @@ def test_shipped_checkpoint_is_an_opponent(tab, server):
     choose(page, "Opponent", "tank_dqn.safetensors")
     wait_for(lambda: server.tab(cid)["session"]["opponent"].endswith("tank_dqn.safetensors"), 15, "the DQN bot in seat 1")
     _playing(server, cid, 1.0)  # and the match goes on with it
+
+
+def test_a_relative_opponent_path_opens_the_page_with_one_entry_for_that_bot(browser, tmp_path):
+    # the Opponent list holds the absolute path: the same bot under a second label broke the page
+    s = ServerProc(tmp_path / "rel.sqlite3", "--opponent", "static/bots/tank_dqn.safetensors",
+                   env={"XDG_DATA_HOME": str(tmp_path / "data")})
+    try:
+        page, cid = open_tab(browser, s)
+        t = s.tab(cid)
+        assert t["session"]["opponent"] == str(REPO / "static/bots/tank_dqn.safetensors")
+        options = t["opponent_options"]
+        assert options.count("tank_dqn.safetensors") == 1 and len(options) == len(set(options)), options
+        page.close()
+    finally:
+        s.stop()
 
 
 def test_arena_switch_brings_its_key_map(tab, server):
