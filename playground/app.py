@@ -363,6 +363,10 @@ class TabUI:
         def _(e) -> None:
             if e.client is None:
                 return  # our own update, following the match (a replay or a restore moved it)
+            if self.host is not None:  # in a friend's match: their arena (and not remembered for a reload)
+                self.notify("Arena is the host's choice", "Leave the joined match to change arenas.", "yellow")
+                self.arena_box.value = self.watching.arena_name
+                return
             self.change_arena(self.arena_box.value)
             self._remember(STORE_ARENA, self.arena_box.value)
 
@@ -373,6 +377,11 @@ class TabUI:
             if e.client is None or self.blind_panel.locked:
                 return
             spec = self._opp_by_label.get(self.opp_box.value, self.opp_box.value)
+            guest = self.guest
+            if guest is not None:  # a friend sits in seat 1: a bot would silently unseat them
+                self.notify("A friend is in seat 1", f"{guest.player} plays you; when they leave, your bot comes back.", "yellow")
+                self._show_opponent(self.session._bot_before_friend)
+                return
             # the loop thread decides (a switch may be queued that this pick calls off)
             self.session.set_opponent(spec, at_once=self.at_once_box.value)
             self._remember(STORE_OPPONENT, spec)
@@ -517,6 +526,9 @@ class TabUI:
             self.session.viewers.remove(self)
         self.watching = host.session
         self.seat = 1
+        self.top_until = time.monotonic() + 1.0  # re-aim the top view: seat 1 sees the arena turned round
+        if self.arena_box.value != host.session.arena_name:  # the match I am in is the host's arena
+            self.arena_box.value = host.session.arena_name
         self._apply_keymap(host.session.arena_name)
         def joined(blind: bool) -> None:  # loop thread: whether a blind session is on is decided there
             if not blind:
@@ -555,6 +567,9 @@ class TabUI:
         self.host = None
         self.watching = self.session
         self.seat = 0
+        self.top_until = time.monotonic() + 1.0  # back to seat 0's view
+        if self.arena_box.value != self.session.arena_name:
+            self.arena_box.value = self.session.arena_name
         self._apply_keymap(self.session.arena_name)
         if self not in self.session.viewers:
             self.session.viewers.append(self)

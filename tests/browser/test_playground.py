@@ -341,7 +341,12 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         pc.get_by_text("That match is full").first.wait_for(timeout=10_000)
         assert server.tab(c)["seat"] == 0
         assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot"
-        # B leaves: A's own bot takes seat 1 back, and B is back in its own match
+        # while B sits there, A picking a bot is refused (it would unseat B without a word)
+        choose(pa, "Opponent", "heuristic:2")
+        pa.get_by_text("A friend is in seat 1").first.wait_for(timeout=10_000)
+        time.sleep(0.5)
+        assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot" and server.tab(a)["session"]["pending_opponent"] is None
+                # B leaves: A's own bot takes seat 1 back, and B is back in its own match
         pb.get_by_role("button", name="Leave match").click(no_wait_after=True)
         wait_for(lambda: server.tab(a)["session"]["seats"][1]["kind"] == "bot", 10, "a bot back in A's seat 1")
         assert server.tab(a)["session"]["seats"][1]["name"] == "random"  # the bot A played before
