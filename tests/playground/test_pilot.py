@@ -178,5 +178,9 @@ def test_the_hud_shows_in_the_panel_only_while_the_pilot_stream_is_down(server):
         p.connected = False  # the stream dropped: the panel again, with the current text
         hud.sync()
         assert panel.visible and panel.content == "**Round 1** of 5 · clock 0:59.0"
+        hud._down_since -= 10  # still down after the grace: the panel says why no key works
+        hud.sync()
+        assert panel.content.startswith("⚠ **Keys cannot reach the game**") and panel.content.endswith("clock 0:59.0")
+        assert f"port {server.port}" in panel.content
     finally:
         gui_server.stop()
