@@ -773,6 +773,8 @@ class TabUI:
             self.plot.data = (np.arange(1, len(y) + 1, dtype=float), y)
         else:
             self.plot.data = (np.zeros(1), np.zeros(1))
+        if self.plot.visible != bool(curve):  # no games yet: no plot, rather than a made-up point at 0%
+            self.plot.visible = bool(curve)
         self.refresh_leaderboard()
 
     def refresh_leaderboard(self) -> None:
