@@ -29,13 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.set_defaults(func=lambda args: p.print_help() or 0)
+    root_help = ("datasets root (default: $XDG_DATA_HOME/arena-playground/datasets); "
+                 "--demos-root is the same flag, as train and eval spell it")
+    # before the action too (`demos --root X list`); given after it, the action's own wins (its
+    # default is SUPPRESS, so an action given none keeps what came before)
+    p.add_argument("--root", "--demos-root", dest="root", default=None, help=root_help)
     actions = p.add_subparsers(dest="demos_command", metavar="ACTION", title="actions")
 
     def add(name: str, help_: str, **kw) -> argparse.ArgumentParser:
         a = actions.add_parser(name, help=help_, description=kw.pop("description", help_))
-        a.add_argument("--root", "--demos-root", dest="root", default=None,
-                       help="datasets root (default: $XDG_DATA_HOME/arena-playground/datasets); "
-                            "--demos-root is the same flag, as train and eval spell it")
+        a.add_argument("--root", "--demos-root", dest="root", default=argparse.SUPPRESS, help=root_help)
         return a
 
     a = add("list", "datasets with episodes, minutes and a per-opponent breakdown; broken ones with the reason")

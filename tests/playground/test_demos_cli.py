@@ -492,3 +492,10 @@ def test_a_link_back_up_the_tree_lists_each_dataset_once(seeded_root, tmp_path, 
     listing = run_json(capsys, "demos", "list", "--root", str(root), "--json")
     ids = [d["dataset_id"] for d in listing["datasets"]]
     assert sorted(ids) == ["playground/sumo/sam-v0", "playground/tank/tess-v0"], ids
+
+
+def test_the_root_may_come_before_the_action_or_after_it(seeded_root, capsys):
+    before = run_json(capsys, "demos", "--root", str(seeded_root), "list", "--json")
+    after = run_json(capsys, "demos", "list", "--root", str(seeded_root), "--json")
+    assert before == after and before["root"] == str(seeded_root) and len(before["datasets"]) == 2
+
