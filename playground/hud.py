@@ -82,6 +82,8 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
             return "Round draw — press Rematch for a new match"
         result = f"Round to **{names[w]}**" if spectating else ("**Round won**" if w == me else "Round lost")
         return result + " — press Rematch for a new match"
+    if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
+        return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]} again"
     w = snap["match_winner"]
     if w is None:
         banner = "**Match drawn**"

@@ -1008,6 +1008,8 @@ class Session:
                 "winner": a.winner,
                 "end_cause": a.end_cause,
                 "branched": self.branched,
+                # a blind session's last match is on screen; its seats are back to the bot from before it
+                "blind_over": self._best_of_next is not None and self.phase == "match_over",
                 "bot_drove": self.bot_drove,
                 "branch_seat": self.branch_seat,
                 "blind": self.blind.public() if self.blind is not None else None,

@@ -146,3 +146,20 @@ def test_every_end_cause_an_arena_reports_has_words(arena_name):
     source = inspect.getsource(arena_class(arena_name)) + inspect.getsource(Arena)
     causes = set(re.findall(r'finish\([^,]+, "(\w+)"\)', source))
     assert causes and causes <= set(CAUSE_TEXT), causes - set(CAUSE_TEXT)
+
+
+def test_after_a_blind_session_the_hud_says_it_is_over_not_who_won_the_hidden_match():
+    from playground.blind import BlindRun
+
+    s = session(opponent="heuristic:4")
+    run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="guest", seed=0)
+    s.start_blind(run)
+    for _ in range(20000):
+        if run.question is not None:
+            break
+        s.tick()
+    run.answer(run.question, "bot")
+    tick_until(s, lambda: s.phase == "match_over" and s.blind is None)
+    text = hud_markdown(s.snapshot(), 0)
+    assert text.startswith("**Blind session over**") and "play heuristic:4 again" in text, text
+    assert "Match drawn" not in text and "Match won" not in text
