@@ -458,14 +458,6 @@ class GenerateResult:
     first_seed: int = 0  # round i played arena seed first_seed + i
 
 
-def _is_int(v) -> bool:
-    try:
-        int(v)
-        return True
-    except (TypeError, ValueError):
-        return False
-
-
 def generate(
     arena: str,
     teacher: str,
@@ -502,7 +494,7 @@ def generate(
             held = rec.summary()
         except DatasetError:  # a damaged dataset (its new rounds still go in): count from 0
             held = None
-        seeds = [int(m["seed"]) for m in (held.episode_meta if held is not None else []) if _is_int(m.get("seed"))]
+        seeds = [int(m["seed"]) for m in (held.episode_meta if held is not None else []) if isinstance(m.get("seed"), (int, np.integer))]
         seed = max(seeds, default=-1) + 1
     a = arena_class(arena)(time_limit=time_limit)
     rng = np.random.default_rng(seed)

@@ -59,6 +59,14 @@ def _labels(snap: dict) -> list[str]:
     return names
 
 
+def _round_result(w: int | None, me: int, names: list[str], spectating: bool) -> str:
+    if w is None:
+        return "Round draw"
+    if spectating:  # two bots play: name the winner, nobody here won or lost
+        return f"Round to **{names[w]}**"
+    return "**Round won**" if w == me else "Round lost"
+
+
 def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     phase = snap["phase"]
     if snap["waiting"]:
@@ -70,18 +78,9 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if phase == "playing":
         return "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
     if phase == "round_over":
-        w = snap["winner"]
-        if w is None:
-            return "Round draw"
-        if spectating:  # two bots play: name the winner, nobody here won or lost
-            return f"Round to **{names[w]}**"
-        return "**Round won**" if w == me else "Round lost"
+        return _round_result(snap["winner"], me, names, spectating)
     if snap.get("branched"):  # one round played on from a replay: no match was won or lost
-        w = snap["winner"]
-        if w is None:
-            return "Round draw — press Rematch for a new match"
-        result = f"Round to **{names[w]}**" if spectating else ("**Round won**" if w == me else "Round lost")
-        return result + " — press Rematch for a new match"
+        return _round_result(snap["winner"], me, names, spectating) + " — press Rematch for a new match"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
         return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]} again"
     w = snap["match_winner"]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from agents.specs import builtin_specs
+from agents.specs import SPEC_KINDS, builtin_specs
 from playground.store import HUMAN_PREFIX
 
 STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
@@ -75,7 +75,8 @@ def canonical_spec(spec: str) -> str:
     form): ``static/bots/tank_dqn.safetensors`` from the repository and the listed entry are then
     one bot, not two entries with one label (which the browser's dropdown refuses to draw)."""
     kind, sep, rest = spec.partition(":")
-    path, prefix = (rest, kind + sep) if sep and kind in ("dqn", "bc", "distilled", "markov", "sb3") else (spec, "")
+    names_a_file = sep and kind in SPEC_KINDS and kind not in ("random", "heuristic")  # the file-backed kinds
+    path, prefix = (rest, kind + sep) if names_a_file else (spec, "")
     if prefix or spec.endswith(CHECKPOINT_SUFFIXES):
         p = Path(path).expanduser()
         if p.is_file():
