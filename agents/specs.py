@@ -11,6 +11,8 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
 - ``markov:PATH.json``                   a Markov ensemble + rules (seed 000_…)
 - ``sb3:PATH.zip``                       a Stable-Baselines3 PPO / DQN / RecurrentPPO file,
   acting greedily; read without unpickling (``agents.sb3_policy``)
+- ``py:FILE.py[:NAME]`` / ``py:module:NAME``  a bot written in Python (``agents.user_bot``);
+  this one runs the file's code, so the web UI offers it only when started with it
 
 Other kinds (checkpoints, Stable-Baselines3 files, Markov ensembles) register a
 factory in ``SPEC_KINDS`` under their prefix.
@@ -106,6 +108,7 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "distilled": _lazy("agents.bc:sampling_policy_from_spec"),  # distilled:PATH, the 000_ DNN, sampled
     "markov": _lazy("agents.markov:markov_policy_from_spec"),  # markov:PATH.json, ensemble + rules
     "sb3": _lazy("agents.sb3_policy:sb3_policy_from_spec"),  # sb3:PATH.zip, a Stable-Baselines3 model file
+    "py": _lazy("agents.user_bot:user_bot_from_spec"),  # py:FILE.py[:NAME], a bot written in Python
 }
 CHECKPOINT_SUFFIX = ".safetensors"
 

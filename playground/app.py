@@ -87,6 +87,7 @@ class PlaygroundApp:
         *,
         arena: str = "tank",
         opponent: str = DEFAULT_OPPONENT,
+        extra_opponents: tuple[str, ...] = (),
         best_of: int = 5,
         round_seconds: float | None = None,
         countdown: float = 3.0,
@@ -105,6 +106,8 @@ class PlaygroundApp:
         self.store = store
         self.arena = arena
         self.opponent = canonical_spec(opponent)  # a relative path must match its Opponent-list entry
+        # the bots `serve --opponent` named, listed in every tab beside the found ones
+        self.extra_opponents = tuple(dict.fromkeys(canonical_spec(s) for s in (opponent, *extra_opponents)))
         self.best_of = best_of
         self.round_seconds = round_seconds
         self.countdown = countdown
@@ -376,7 +379,9 @@ class TabUI:
             # calls back at once), never a pick; "?" shows while a blind session hides the bot
             if e.client is None or self.blind_panel.locked:
                 return
-            spec = self._opp_by_label.get(self.opp_box.value, self.opp_box.value)
+            spec = self.offered_spec(self.opp_box.value)
+            if spec is None:
+                return
             guest = self.guest
             if guest is not None:  # a friend sits in seat 1: a bot would silently unseat them
                 self.notify("A friend is in seat 1", f"{guest.player} plays you; when they leave, your bot comes back.", "yellow")
@@ -416,8 +421,9 @@ class TabUI:
 
         @self.watch_btn.on_click
         def _(_e) -> None:
-            spec = self._opp_by_label.get(self.spec_box.value, self.spec_box.value)
-            self.session.spectate(spec, speed=self.watch_speed)
+            spec = self.offered_spec(self.spec_box.value)
+            if spec is not None:
+                self.session.spectate(spec, speed=self.watch_speed)
 
         @self.play_btn.on_click
         def _(_e) -> None:
@@ -455,10 +461,19 @@ class TabUI:
             box.options = opts
             box.value = label if label is not None else spec
 
+    def offered_spec(self, label: str) -> str | None:
+        """The bot behind a dropdown label this tab was offered, or None (said in a notice).
+        A browser can send any value, and a spec may name code to run (``py:``), so only
+        what the server listed is ever built."""
+        spec = self._opp_by_label.get(label)
+        if spec is None:
+            self.notify("Not on the list", f"{label!r} is not one of the bots this server offers.", "red")
+        return spec
+
     def _opponent_labels(self, arena: str) -> list[str]:
         self._opp_by_label = {}
         labels = []
-        for spec in opponent_specs(arena):
+        for spec in opponent_specs(arena, extra=self.app.extra_opponents):
             label = _unused_label(short_name(spec), self._opp_by_label)
             self._opp_by_label[label] = spec
             labels.append(label)
@@ -700,6 +715,16 @@ class TabUI:
                 self.panels.submit(self.refresh_tallies)
         elif kind == "error":
             self.notify("Problem", data["message"], "red")
+        elif kind == "notice":
+            self.notify(data["title"], data["message"], data.get("color"), seconds=6.0)
+        elif kind == "bot_failed":
+            if self.host is None:  # the whole message, with the bot's traceback, where its author looks
+                print(f"playground: bot {data['spec']} failed: {data['message']}", flush=True)
+            first = data["message"].splitlines()[0]
+            after = (f"The round was abandoned; {short_name(data['replaced_by'])} plays from a new match."
+                     if data["replaced_by"] else "It no longer drives your seat; your keys do.")
+            self.notify(f"Bot {short_name(data['spec'])} failed", f"{first}. {after} Fix it and pick it "
+                        "again (the terminal running playground shows the traceback).", "red", seconds=12.0)
         elif kind == "arena" and session is self.session and self.host is None:
             name = data["name"]
             if self.arena_box.value != name:

@@ -61,7 +61,9 @@ class DemosPanel:
             if e.client is None:  # our own relisting, not a pick (see the Opponent dropdown)
                 return
             label = self.assist_box.value
-            self.tab.session.set_assist(None if label == "off" else self.tab._opp_by_label.get(label, label))
+            spec = None if label == "off" else self.tab.offered_spec(label)
+            if label == "off" or spec is not None:
+                self.tab.session.set_assist(spec)
 
         @self.train_btn.on_click
         def _(_e) -> None:

@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 from agents.specs import SPEC_KINDS, builtin_specs
+from agents.user_bot import KIND as USER_BOT_KIND
 from playground.store import HUMAN_PREFIX
 
 STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
@@ -52,12 +53,14 @@ def _trained_on(path: Path, arenas) -> str | None:
     return named[0] if len(named) == 1 else None
 
 
-def opponent_specs(arena: str | None = None, folders: list[Path] | None = None) -> list[str]:
-    """Dropdown entries: ``random``, ``heuristic:1..5``, then checkpoint paths.
+def opponent_specs(arena: str | None = None, folders: list[Path] | None = None, extra: tuple[str, ...] = ()) -> list[str]:
+    """Dropdown entries: ``random``, ``heuristic:1..5``, then checkpoint paths, then ``extra``
+    (the bots ``serve --opponent`` named: a checkpoint kept elsewhere, a ``py:`` bot).
 
     When ``arena`` is given, checkpoints of another arena are left out: a safetensors file by
     the arena its metadata names, a zip by its file name (``sumo_lstm.zip`` while playing tank).
-    A file whose metadata cannot be read stays, so picking it says what is wrong with it.
+    A file whose metadata cannot be read stays, so picking it says what is wrong with it; so
+    does a ``py:`` bot, whose arenas only running its code would tell.
     """
     from envs.registry import ARENAS
 
@@ -67,7 +70,19 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None) 
             continue
         # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader
         specs.append(f"sb3:{path}" if path.suffix.lower() == ".zip" else str(path))
+    for spec in extra:
+        path = _checkpoint_path(spec)
+        if spec in specs or (arena is not None and path is not None and _trained_on(path, ARENAS) not in (None, arena)):
+            continue
+        specs.append(spec)
     return specs
+
+
+def _checkpoint_path(spec: str) -> Path | None:
+    """The file a checkpoint spec (``PATH.safetensors``, ``dqn:``/``sb3:``… PATH) names, else None."""
+    kind, sep, rest = spec.partition(":")
+    path = rest if sep and kind in SPEC_KINDS and kind not in ("random", "heuristic", USER_BOT_KIND) else spec
+    return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) else None
 
 
 def canonical_spec(spec: str) -> str:
@@ -75,6 +90,12 @@ def canonical_spec(spec: str) -> str:
     form): ``static/bots/tank_dqn.safetensors`` from the repository and the listed entry are then
     one bot, not two entries with one label (which the browser's dropdown refuses to draw)."""
     kind, sep, rest = spec.partition(":")
+    if kind == USER_BOT_KIND and sep:  # py:FILE.py[:NAME]; a module name stays as it is
+        target, _, name = rest.rpartition(":") if rest.rpartition(":")[2].isidentifier() else (rest, "", "")
+        p = Path(target).expanduser()
+        if target.endswith(".py") and p.is_file():
+            return f"{kind}:{p.resolve()}" + (f":{name}" if name else "")
+        return spec
     names_a_file = sep and kind in SPEC_KINDS and kind not in ("random", "heuristic")  # the file-backed kinds
     path, prefix = (rest, kind + sep) if names_a_file else (spec, "")
     if prefix or spec.endswith(CHECKPOINT_SUFFIXES):
@@ -89,6 +110,8 @@ def short_name(spec: str) -> str:
     opponent (the store's ``human:NAME``) as ``NAME (person)``."""
     if spec.startswith(HUMAN_PREFIX):
         return f"{spec[len(HUMAN_PREFIX):]} (person)"
+    if spec.startswith(USER_BOT_KIND + ":") and os.sep in spec:  # py:/abs/dir/mybot.py:Charger -> mybot.py:Charger
+        return spec[spec.rindex(os.sep) + 1:]
     if os.sep in spec or spec.endswith(CHECKPOINT_SUFFIXES):
         return Path(spec).name
     return spec

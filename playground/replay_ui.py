@@ -126,8 +126,9 @@ class ReplayPanel:
 
         @self.branch_btn.on_click
         def _(_e) -> None:
-            label = self.branch_box.value
-            self.play_from_here(self.tab._opp_by_label.get(label, label))
+            spec = self.tab.offered_spec(self.branch_box.value)
+            if spec is not None:
+                self.play_from_here(spec)
 
         @self.back_btn.on_click
         def _(_e) -> None:

@@ -71,6 +71,14 @@ DEFAULT_OPPONENT = "heuristic:3"  # the bot a new tab meets, and the placeholder
 SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates without naming one
 
 
+class _BotRaised(Exception):
+    """A seat's bot raised while deciding (carried out of the seat loop to ``_bot_failed``)."""
+
+    def __init__(self, index: int, error: Exception):
+        super().__init__(index, error)
+        self.index, self.error = index, error
+
+
 class Pilot(Protocol):
     def controls(self) -> np.ndarray: ...
 
@@ -206,12 +214,55 @@ class Session:
         for i, seat in enumerate(self.seats):
             seat.last = None
             if seat.policy is not None:
-                seat.policy.reset(self.round_seed + 1 + i)
+                self._reload_if_changed(seat.policy)
+                try:
+                    seat.policy.reset(self.round_seed + 1 + i)
+                except Exception as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
+                    self._bot_failed(i, exc)
+                    return  # (``_bot_failed`` started a new match, and with it this round afresh)
         self.phase = "countdown" if self.countdown_ticks else "playing"
         self.phase_ticks = self.countdown_ticks
         self.last_events = []
         self._rec_begin()
         self._emit("round_start", round=self.round_index, of=self.best_of)
+
+    def _reload_if_changed(self, policy: Policy) -> None:
+        """A bot written in Python (``py:``) whose file changed plays its new version from this
+        round on; one that no longer loads keeps the old one. Either way the tab is told."""
+        reload = getattr(policy, "reload_if_changed", None)
+        outcome = reload() if reload is not None else None
+        if outcome is not None:
+            reloaded, message = outcome
+            self._emit("notice", title="Bot reloaded" if reloaded else "Bot not reloaded", message=message,
+                       color="blue" if reloaded else "yellow")
+
+    def _bot_failed(self, index: int, exc: Exception) -> None:
+        """The bot in seat ``index`` (or driving it) raised: a user's ``py:`` bot with a bug, a
+        checkpoint that misbehaves. The round is abandoned, not tallied: it was not played out.
+        A seat-1 or spectated bot is replaced by a built-in one in a new match; a takeover
+        driver is switched off. The event carries the whole message (the user's traceback)."""
+        seat = self.seats[index]
+        spec = seat.policy.spec if seat.policy is not None else seat.name
+        message = str(exc) if isinstance(exc, (PolicySpecError, ValueError)) else f"{type(exc).__name__}: {exc}"
+        if seat.kind == "pilot":  # my takeover driver: my keys drive again, the round goes on
+            seat.policy, seat.last, seat.taking_over = None, None, False
+            self._emit("bot_failed", spec=spec, message=message, replaced_by=None)
+            self._emit("assist", spec=None)
+            return
+        self._abandon_round()
+        self._drop_blind()
+        fallback = SPECTATOR_BOT if index == 0 else DEFAULT_OPPONENT
+        if fallback == spec:
+            fallback = "random"
+        if self.pending_opponent is not None and self.pending_opponent[0] == spec:
+            self.pending_opponent = None
+        self.seats[index] = self._bot_seat(fallback, self.arena_name)
+        self._emit("bot_failed", spec=spec, message=message, replaced_by=fallback)
+        if index == 0:
+            self._emit("spectate", spec=fallback, speed=self.speed)
+        else:
+            self._emit("opponent", spec=fallback, when="now")
+        self._new_match()
 
     def _emit(self, kind: str, **data) -> None:
         for v in list(self.viewers):
@@ -746,31 +797,11 @@ class Session:
     def _step(self) -> None:
         arena = self.arena
         decide = arena.step_count % DECISION_INTERVAL == 0
-        controls = []
-        for i, seat in enumerate(self.seats):
-            if seat.kind == "pilot":
-                c = seat.pilot.controls()
-                if seat.policy is not None:  # bot drives me, unless I hold the takeover key
-                    human = bool(getattr(seat.pilot, "takeover", False))
-                    if decide:
-                        seat.taking_over = human
-                        if human:  # a history-reading bot remembers what I played, as in training
-                            observe = getattr(seat.policy, "observe_executed", None)
-                            if observe is not None:
-                                observe(arena.observe(i), c)
-                        else:
-                            raw = seat.policy.act(arena.observe(i))
-                            seat.last = arena.controller.validate(raw, f"{seat.policy.spec} controls")
-                    if human:
-                        seat.last = np.array(c, np.float32)  # released mid-decision: mine until the next one
-                    elif seat.last is not None:  # (None: switched on mid-decision, mine until the next one)
-                        c = seat.last
-            else:
-                if decide or seat.last is None:
-                    raw = seat.policy.act(arena.observe(i))
-                    seat.last = arena.controller.validate(raw, f"{seat.name} controls")
-                c = seat.last
-            controls.append(c)
+        try:
+            controls = self._seat_controls(decide)
+        except _BotRaised as failure:
+            self._bot_failed(failure.index, failure.error)
+            return
         if self.seats[0].assisted and not self.seats[0].taking_over:
             self.bot_drove = True
         if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
@@ -788,6 +819,41 @@ class Session:
             self.recent_events.append((self.ticks, e.kind, e.seat))
         if arena.done:
             self._end_round()
+
+    def _seat_controls(self, decide: bool) -> list:
+        """Both seats' controls for this physics step: a pilot's keys (or the bot driving it),
+        a bot's decision every ``DECISION_INTERVAL`` steps, repeated in between."""
+        controls = []
+        for i, seat in enumerate(self.seats):
+            if seat.kind == "pilot":
+                c = seat.pilot.controls()
+                if seat.policy is not None:  # bot drives me, unless I hold the takeover key
+                    human = bool(getattr(seat.pilot, "takeover", False))
+                    if decide:
+                        seat.taking_over = human
+                        if human:  # a history-reading bot remembers what I played, as in training
+                            observe = getattr(seat.policy, "observe_executed", None)
+                            if observe is not None:
+                                observe(self.arena.observe(i), c)
+                        else:
+                            seat.last = self._decide(i, seat.policy, f"{seat.policy.spec} controls")
+                    if human:
+                        seat.last = np.array(c, np.float32)  # released mid-decision: mine until the next one
+                    elif seat.last is not None:  # (None: switched on mid-decision, mine until the next one)
+                        c = seat.last
+            else:
+                if decide or seat.last is None:
+                    seat.last = self._decide(i, seat.policy, f"{seat.name} controls")
+                c = seat.last
+            controls.append(c)
+        return controls
+
+    def _decide(self, index: int, policy: Policy, who: str) -> np.ndarray:
+        """One decision of a bot, validated; whatever it raises comes out as ``_BotRaised``."""
+        try:
+            return self.arena.controller.validate(policy.act(self.arena.observe(index)), who)
+        except Exception as exc:  # noqa: BLE001
+            raise _BotRaised(index, exc) from exc
 
     def _end_round(self) -> None:
         winner = self.arena.winner

@@ -318,7 +318,7 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"replay of {rnd.label} ({rnd.meta.get('opponent', '?')}, {rnd.meta.get('outcome', '?')}, "
               f"{rnd.log.seconds:.1f} s): every tab opens at it", flush=True)
         ns = argparse.Namespace(
-            host=args.host, port=args.port, arena=s.arena, opponent="heuristic:3", db=args.db, best_of=5,
+            host=args.host, port=args.port, arena=s.arena, opponent=["heuristic:3"], db=args.db, best_of=5,
             round_seconds=None, countdown=3.0, result_seconds=2.5, demos_dir=args.root,
             test_hooks=args.test_hooks,
             replay=(str(s.path.resolve()), rnd.episode_id),  # the data folder: tabs open it by path, not by id under the root

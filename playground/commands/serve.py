@@ -29,8 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="HTTP port of the UI (default: 8080)")
     p.add_argument("--arena", default=None, help=f"arena new tabs start in: {', '.join(ARENAS)} (default: tank; "
                    "with neither --arena nor --opponent given, a tab reopens the arena and bot its browser last picked)")
-    p.add_argument("--opponent", default=None, help="opponent new tabs start against (default: heuristic:3, or the "
-                   "browser's last pick as for --arena)")
+    p.add_argument("--opponent", action="append", default=None, metavar="SPEC",
+                   help="opponent new tabs start against (default: heuristic:3, or the browser's last pick as for "
+                        "--arena); give it again to list more bots: every one named is in each tab's Opponent list, "
+                        "e.g. a checkpoint kept elsewhere or a bot written in Python (py:mybot.py, which "
+                        "reloads when the file changes: the next round plays the new version)")
     p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
     p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
@@ -75,11 +78,12 @@ def run(args: argparse.Namespace) -> int:
     # with neither given, a tab reopens the arena and bot its browser last picked (a reload keeps them)
     restore_choices = args.arena is None and args.opponent is None
     args.arena = args.arena or "tank"
-    args.opponent = args.opponent or "heuristic:3"
+    opponents = args.opponent or ["heuristic:3"]
     arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
     from agents.specs import make_policy
 
-    make_policy(args.opponent, args.arena)  # bad spec: one-line error
+    for spec in opponents:
+        make_policy(spec, args.arena)  # bad spec: one-line error
     _check_address(args.host, args.port)
 
     from playground.store import Store, default_db_path
@@ -118,7 +122,8 @@ def run(args: argparse.Namespace) -> int:
         store.close()
         raise CliError(f"cannot start the pilot input server on {args.host}: {exc}") from None
     app = PlaygroundApp(
-        server, inputs, store, arena=args.arena, opponent=args.opponent, best_of=args.best_of,
+        server, inputs, store, arena=args.arena, opponent=opponents[0], extra_opponents=tuple(opponents[1:]),
+        best_of=args.best_of,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,

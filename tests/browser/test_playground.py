@@ -277,6 +277,32 @@ def test_a_relative_opponent_path_opens_the_page_with_one_entry_for_that_bot(bro
         s.stop()
 
 
+def test_python_bots_named_at_serve_are_listed_and_a_failing_one_is_replaced_with_a_notice(browser, tmp_path):
+    # a bot written in Python: the example plays from the start; a broken one, picked from the
+    # list, fails in its third decision, and the page says so while a built-in bot takes over
+    broken = tmp_path / "broken_bot.py"
+    broken.write_text("class Bot:\n    def __init__(self, arena):\n        self.n = 0\n"
+                      "    def act(self, obs):\n        self.n += 1\n        return 0 if self.n < 3 else 1 / 0\n"
+                      "make_bot = Bot\n")
+    s = ServerProc(tmp_path / "py.sqlite3", "--arena", "sumo", "--opponent", "py:docs/examples/sumo_bot.py",
+                   "--opponent", f"py:{broken}", env={"XDG_DATA_HOME": str(tmp_path / "data")})
+    try:
+        page, cid = open_tab(browser, s)
+        t = s.tab(cid)
+        assert t["session"]["opponent"] == f"py:{REPO / 'docs/examples/sumo_bot.py'}"
+        assert {"sumo_bot.py", "broken_bot.py"} <= set(t["opponent_options"]), t["opponent_options"]
+        gui_input(page, "Switch at once").check()
+        wait_for(lambda: s.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
+        choose(page, "Opponent", "broken_bot.py")
+        page.get_by_text("Bot broken_bot.py failed").first.wait_for(timeout=15_000)
+        assert page.get_by_text("act raised ZeroDivisionError").count() >= 1
+        wait_for(lambda: s.tab(cid)["session"]["opponent"] == "heuristic:3", 10, "heuristic:3 in seat 1")
+        wait_for(lambda: "broken_bot.py\", line 6, in act" in s.out_path.read_text(), 10, "the traceback in the terminal")
+        page.close()
+    finally:
+        s.stop()
+
+
 def test_arena_switch_brings_its_key_map(tab, server):
     page, cid = tab
     choose(page, "Arena", "sumo")

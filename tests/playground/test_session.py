@@ -730,3 +730,84 @@ def test_recording_switched_on_before_a_round_starts_records_that_round(tmp_path
     assert s.recording and not s.snapshot()["rec_this_round"]
     assert rec.events[-1] == ("recording", {"on": True, "this_round": False})
     assert first_seed != s.round_seed
+
+
+# ---------------------------------------------------------------- bots that fail while playing
+BROKEN_BOT = """
+class Bot:
+    def __init__(self, arena):
+        self.n = 0
+    def reset(self, seed=None):
+        if {fail_reset}:
+            raise RuntimeError("reset went wrong")
+    def act(self, obs):
+        self.n += 1
+        if self.n > {after}:
+            return 1 / 0
+        return [0.0, 0.0, 0.0, 0.0]
+make_bot = Bot
+"""
+
+
+def _broken_bot(folder, after=30, fail_reset=False):
+    path = folder / "broken.py"
+    path.write_text(BROKEN_BOT.format(after=after, fail_reset=fail_reset))
+    return f"py:{path}"
+
+
+def test_an_opponent_that_raises_mid_round_is_replaced_and_the_round_abandoned(store, tmp_path):
+    spec = _broken_bot(tmp_path)
+    s, _, rec = make(store=store, opponent=spec, round_seconds=5.0)
+    run_until(s, lambda: "bot_failed" in rec.kinds(), limit=600)
+    failed = dict(rec.events)["bot_failed"]
+    assert failed["spec"] == spec and failed["replaced_by"] == "heuristic:3"
+    assert "act raised ZeroDivisionError" in failed["message"] and "broken.py line 11" in failed["message"]
+    assert s.opponent == "heuristic:3" and s.round_index == 1  # a new match against the built-in bot
+    t = store.tally("guest", "tank", spec)
+    assert (t.abandoned, t.games) == (1, 0)
+    for _ in range(200):  # and it plays on
+        s.tick()
+    assert s.phase in ("countdown", "playing") and rec.kinds().count("bot_failed") == 1
+
+
+def test_an_opponent_whose_reset_raises_is_replaced_before_the_round(tmp_path):
+    spec = _broken_bot(tmp_path, fail_reset=True)
+    s, _, rec = make()
+    assert s.set_opponent(spec) is None
+    s.tick()
+    failed = dict(rec.events)["bot_failed"]
+    assert "reset raised RuntimeError: reset went wrong" in failed["message"]
+    assert s.opponent == "heuristic:3"
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
+
+
+def test_a_takeover_driver_that_raises_hands_my_seat_back_and_the_round_goes_on(tmp_path):
+    spec = _broken_bot(tmp_path, after=5)
+    s, _, rec = make(round_seconds=5.0)
+    assert s.set_assist(spec) is None
+    run_until(s, lambda: "bot_failed" in rec.kinds(), limit=600)
+    assert dict(rec.events)["bot_failed"]["replaced_by"] is None
+    assert not s.seats[0].assisted and s.phase == "playing" and s.opponent == "random"
+    steps = s.arena.step_count
+    s.tick()
+    assert s.arena.step_count == steps + 1
+
+
+def test_a_python_bot_reloads_between_rounds_when_its_file_changed(tmp_path):
+    import os
+
+    path = tmp_path / "live.py"
+    path.write_text("def make_bot(arena):\n    class B:\n        def act(self, obs):\n            return 7\n    return B()\n")
+    s, _, rec = make(opponent=f"py:{path}", round_seconds=0.5, best_of=3)
+    run_until(s, lambda: s.phase == "playing")
+    table = arena_class("tank").actions.table
+    s.tick()
+    assert np.array_equal(s.seats[1].last, table[7])  # idle
+    before = path.stat().st_mtime_ns
+    path.write_text("def make_bot(arena):\n    class B:\n        def act(self, obs):\n            return 0\n    return B()\n")
+    os.utime(path, ns=(before + 10**9, before + 10**9))
+    assert s.seats[1].last is not None and np.array_equal(s.seats[1].last, table[7])  # not mid-round
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing" and s.arena.step_count > 2)
+    notice = dict(rec.events)["notice"]
+    assert notice["title"] == "Bot reloaded" and "live.py changed" in notice["message"]
+    assert np.array_equal(s.seats[1].last, table[0])  # up

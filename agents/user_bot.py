@@ -1,0 +1,245 @@
+"""``py:``: a bot written in Python by the user, played like any other policy.
+
+Spec forms:
+
+- ``py:FILE.py``           the file's ``make_bot``
+- ``py:FILE.py:NAME``      the file's ``NAME``
+- ``py:package.module:NAME``  an importable module's ``NAME`` (``make_bot`` if left out)
+
+``NAME`` is called with the arena's name (``"sumo"``) and returns the bot: any object with
+``act(observation) -> controls`` and, optionally, ``reset(seed)``. A class is such a callable,
+so ``class Bot: def __init__(self, arena): ...`` works as it stands. ``act`` gets the seat's
+egocentric observation (``playground arenas ARENA`` lists its features) and returns either the
+arena's controller vector or an ``int``, a row of its action table.
+
+This runs the file's code, as ``python FILE.py`` would: that is the point, and why the web
+UI offers a ``py:`` bot only when the server was started with it (``serve --opponent``).
+Every mistake surfaces as a :class:`UserBotError` that names the spec and points at the
+user's own line, never at ours.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import inspect
+import sys
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from agents.specs import PolicySpecError
+from envs.controls import ControlError
+from envs.registry import arena_class
+
+DEFAULT_NAME = "make_bot"
+KIND = "py"
+
+
+class UserBotError(PolicySpecError):
+    """A ``py:`` bot that could not be loaded or that failed while playing; the message names
+    the spec, says what went wrong and where in the user's file. (A PolicySpecError, so every
+    place that reports a bad spec in a line reports this one too.)"""
+
+
+# our own packages: their frames are never "the user's line", even for a bot kept in the repository
+_OURS = tuple(str(Path(__file__).resolve().parent.parent / d) + "/" for d in ("agents", "envs", "playground"))
+
+
+def _user_frame_list(exc: BaseException, roots: tuple[str, ...]) -> list[traceback.FrameSummary]:
+    return [f for f in traceback.extract_tb(exc.__traceback__)
+            if f.filename.startswith(roots) and not f.filename.startswith(_OURS)]
+
+
+def _user_frames(exc: BaseException, roots: tuple[str, ...]) -> str:
+    """The traceback lines that lie in the user's own files (``roots``), most recent last."""
+    frames = _user_frame_list(exc, roots)
+    return "".join(traceback.format_list(frames[-4:])).rstrip() if frames else ""
+
+
+def _where(exc: BaseException, roots: tuple[str, ...]) -> str:
+    """`` (mybot.py line 12)``: the user's innermost frame, or nothing."""
+    frames = _user_frame_list(exc, roots)
+    return f" ({Path(frames[-1].filename).name} line {frames[-1].lineno})" if frames else ""
+
+
+def parse_spec(arg: str | None, spec: str) -> tuple[str, str]:
+    """``FILE.py[:NAME]`` or ``module[:NAME]`` -> (target, NAME)."""
+    if not arg:
+        raise PolicySpecError(f"{spec!r}: name a Python file or module, e.g. py:mybot.py or py:mybot.py:ChargeBot")
+    target, sep, name = arg.rpartition(":")
+    if not sep or not name.isidentifier():  # no NAME given (or the colon is part of the path)
+        target, name = arg, DEFAULT_NAME
+    if not target:
+        raise PolicySpecError(f"{spec!r}: name a Python file or module before ':{name}'")
+    return target, name
+
+
+class UserBot:
+    """A user's Python bot behind the Policy protocol: validates what it returns, turns its
+    exceptions into :class:`UserBotError`, and can reload its file when it changed."""
+
+    def __init__(self, arena: str, target: str, name: str, spec: str):
+        self.arena = arena
+        self.spec = spec
+        self.target = target
+        self.name = name
+        self._cls = arena_class(arena)
+        self._controller = self._cls.controller
+        self._table = self._cls.actions.table
+        self.path = self._file_path()
+        self._roots = (str(self.path.parent) + "/",) if self.path is not None else ()
+        self._stamp = self._file_stamp()
+        self.bot = self._build(self._load_factory())
+
+    # -------------------------------------------------------------- loading
+    def _file_path(self) -> Path | None:
+        if not self.target.endswith(".py"):
+            return None  # a module name
+        path = Path(self.target).expanduser().resolve()
+        if not path.is_file():
+            raise UserBotError(f"{self.spec!r}: no such file {path}")
+        return path
+
+    def _file_stamp(self) -> tuple[int, int] | None:
+        if self.path is None:
+            return None
+        try:
+            st = self.path.stat()
+        except OSError:
+            return None
+        return st.st_mtime_ns, st.st_size
+
+    def _load_factory(self):
+        if self.path is None:
+            module = self._import_module()
+        else:
+            module = self._exec_file()
+        factory = getattr(module, self.name, None)
+        if not callable(factory):
+            mine = sorted(n for n, v in vars(module).items()
+                          if callable(v) and not n.startswith("_") and getattr(v, "__module__", None) == module.__name__)
+            where = self.path.name if self.path is not None else self.target
+            what = "defines no" if factory is None else "has a non-callable"
+            hint = (f"; name one of its callables: {', '.join(f'{KIND}:{self.target}:{n}' for n in mine[:4])}"
+                    if mine else f"; add `def {self.name}(arena): ...` returning an object with act(observation)")
+            raise UserBotError(f"{self.spec!r}: {where} {what} {self.name!r}{hint}")
+        return factory
+
+    def _import_module(self):
+        try:
+            module = importlib.import_module(self.target)
+        except ModuleNotFoundError as exc:
+            if exc.name and self.target.startswith(exc.name):
+                raise UserBotError(f"{self.spec!r}: no module named {exc.name!r} "
+                                   f"(a file needs its .py suffix: py:{self.target}.py)") from None
+            raise UserBotError(f"{self.spec!r}: importing {self.target} failed: {exc}") from None
+        except Exception as exc:  # noqa: BLE001 - the user's import-time code can raise anything
+            raise UserBotError(f"{self.spec!r}: importing {self.target} raised {type(exc).__name__}: {exc}") from None
+        file = getattr(module, "__file__", None)
+        if file:
+            self._roots = (str(Path(file).resolve().parent) + "/",)
+        return module
+
+    def _exec_file(self):
+        path = self.path
+        # a fresh module per load: a reload must not see the previous version's globals
+        digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
+        module_name = f"playground_user_bot_{digest}_{path.stem}"
+        folder = str(path.parent)
+        if folder not in sys.path:  # its helpers next to it import, as with `python FILE.py`
+            sys.path.insert(0, folder)
+        try:
+            loader_spec = importlib.util.spec_from_file_location(module_name, path)
+            module = importlib.util.module_from_spec(loader_spec)
+            sys.modules[module_name] = module  # dataclasses and pickling look the module up by name
+            loader_spec.loader.exec_module(module)
+        except SyntaxError as exc:
+            sys.modules.pop(module_name, None)
+            raise UserBotError(f"{self.spec!r}: {path.name} line {exc.lineno}: {exc.msg}") from None
+        except Exception as exc:  # noqa: BLE001 - the file's top-level code can raise anything
+            sys.modules.pop(module_name, None)
+            raise UserBotError(f"{self.spec!r}: running {path.name} raised {type(exc).__name__}: {exc}"
+                               f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
+        return module
+
+    def _build(self, factory):
+        try:
+            bot = factory(self.arena)
+        except Exception as exc:  # noqa: BLE001
+            raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) raised {type(exc).__name__}: {exc}"
+                               f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
+        if not callable(getattr(bot, "act", None)):
+            raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) returned {type(bot).__name__}, which has "
+                               f"no act(observation) method; return an object that has one")
+        reset = getattr(bot, "reset", None)
+        if reset is not None and not callable(reset):
+            raise UserBotError(f"{self.spec!r}: the bot's reset is not a method")
+        return bot
+
+    def reload_if_changed(self) -> tuple[bool, str] | None:
+        """Re-run the file if it changed since it was loaded (the web UI calls this before
+        each round; headless play never does, so a tournament plays one version). Returns
+        None when nothing changed, else (reloaded, a line saying so or why the previous
+        version plays on)."""
+        if self.path is None:
+            return None
+        stamp = self._file_stamp()
+        if stamp is None or stamp == self._stamp:
+            return None
+        self._stamp = stamp
+        try:
+            self.bot = self._build(self._load_factory())
+        except UserBotError as exc:
+            first = str(exc).splitlines()[0]
+            return False, f"{self.path.name} changed but did not load, so its previous version plays on: {first}"
+        return True, f"{self.path.name} changed: reloaded, the new version plays this round"
+
+    # -------------------------------------------------------------- playing
+    def reset(self, seed: int | None = None) -> None:
+        reset = getattr(self.bot, "reset", None)
+        if reset is None:
+            return
+        try:
+            if _takes_an_argument(reset):
+                reset(seed)
+            else:
+                reset()
+        except Exception as exc:  # noqa: BLE001
+            raise UserBotError(self._failed("reset", exc)) from None
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        try:
+            out = self.bot.act(observation)
+        except Exception as exc:  # noqa: BLE001
+            raise UserBotError(self._failed("act", exc)) from None
+        if isinstance(out, (int, np.integer)) and not isinstance(out, bool):
+            if not 0 <= int(out) < len(self._table):
+                raise UserBotError(f"{self.spec!r}: act returned action row {int(out)}, but {self.arena}'s action "
+                                   f"table has rows 0..{len(self._table) - 1} (`playground arenas {self.arena}` lists them)")
+            return self._table[int(out)]
+        try:
+            return self._controller.validate(out, f"{self.spec!r}: act's controls")
+        except ControlError as exc:
+            raise UserBotError(f"{exc}; return {self._controller.size} numbers "
+                               f"({', '.join(self._controller.names)}) or an int row of the action table") from None
+
+    def _failed(self, method: str, exc: BaseException) -> str:
+        return (f"{self.spec!r}: {method} raised {type(exc).__name__}: {exc}{_where(exc, self._roots)}\n"
+                f"{_user_frames(exc, self._roots)}").rstrip()
+
+
+def _takes_an_argument(fn) -> bool:
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return True
+    return any(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD, p.VAR_POSITIONAL) for p in params)
+
+
+def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:
+    """``SPEC_KINDS`` factory for ``py:FILE.py[:NAME]`` and ``py:module[:NAME]``."""
+    target, name = parse_spec(arg, spec)
+    return UserBot(arena, target, name, spec)

@@ -1,0 +1,109 @@
+"""``playground arenas [ARENA]``: what a bot sees and how it answers, per arena.
+
+The reference a bot writer (``py:`` bots) or a learner's author needs: the observation's
+named features in order with their ranges and meaning, the controller's axes and buttons,
+the discrete action table, the round length and decision rate, and the styles the
+arena's scripted bot can be pinned to.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+
+from agents.specs import HEURISTICS
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT
+from envs.registry import ARENAS, arena_class
+
+RANGES = {"unit": "[0, 1]", "signed": "[-1, 1]", "squash": "(-1, 1)", "flag": "0 or 1"}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "arenas",
+        help="list the arenas, or one arena's observation features, controls and action table",
+        description=(
+            "Without ARENA: one line per arena. With ARENA: what a policy sees and how it answers "
+            "there. The observation is egocentric (each seat sees the arena from its own side) and "
+            "every feature is normalised (range column). A policy returns the controller vector "
+            "or, for a discrete learner, a row of the action table. Writing a bot in Python: "
+            "see `py:` in the README; this listing is its reference."
+        ),
+    )
+    p.add_argument("arena", nargs="?", choices=list(ARENAS), metavar="ARENA",
+                   help=f"one of: {', '.join(ARENAS)} (default: list them all)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.set_defaults(func=run)
+
+
+def _summary(name: str) -> str:
+    module = importlib.import_module(arena_class(name).__module__)
+    return (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
+
+
+def describe(name: str) -> dict:
+    """The arena's interface as plain data (what ``--json`` prints)."""
+    cls = arena_class(name)
+    ctl = cls.controller
+    heuristic_module, _, heuristic_cls = HEURISTICS[name].partition(":")
+    styles = getattr(getattr(importlib.import_module(heuristic_module), heuristic_cls), "STYLE_RANGES", {})
+    return {
+        "arena": name,
+        "version": cls.version,
+        "summary": _summary(name),
+        "round_seconds": cls.DEFAULT_TIME_LIMIT,
+        "decisions_per_second": round(1.0 / (PHYSICS_DT * DECISION_INTERVAL), 6),
+        "score": cls.score_name,
+        "features": [{"index": i, "name": f.name, "kind": f.kind, "range": RANGES[f.kind], "doc": f.doc}
+                     for i, f in enumerate(cls.features.features)],
+        "controls": [{"index": i, "name": n, "kind": "axis" if i < len(ctl.axes) else "button",
+                      "range": "[-1, 1]" if i < len(ctl.axes) else "0 or 1"} for i, n in enumerate(ctl.names)],
+        "actions": [{"index": i, "name": n, "controls": [float(v) for v in cls.actions.table[i]]}
+                    for i, n in enumerate(cls.actions.names)],
+        "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},
+    }
+
+
+def _table(rows: list[list[str]], header: list[str]) -> list[str]:
+    widths = [max(len(str(r[c])) for r in [header, *rows]) for c in range(len(header))]
+    return ["  " + "  ".join(str(v).ljust(w) for v, w in zip(r, widths)).rstrip() for r in [header, *rows]]
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.arena is None:
+        if args.json:
+            print(json.dumps([{"arena": n, "summary": _summary(n)} for n in ARENAS], indent=2))
+        else:
+            for line in _table([[n, _summary(n)] for n in ARENAS], ["arena", "what it is"]):
+                print(line)
+            print("\n`playground arenas ARENA` lists one arena's features, controls and actions.")
+        return 0
+    d = describe(args.arena)
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"{d['arena']} (version {d['version']}): {d['summary']}")
+    print(f"{d['round_seconds']:g} s rounds (a draw when time runs out), {d['decisions_per_second']:g} decisions/s; "
+          f"reports score it as {d['score']}\n")
+    print(f"Observation: {len(d['features'])} float32 features, egocentric (seat 1 sees the arena rotated)")
+    for line in _table([[f["index"], f["name"], f["range"], f["doc"]] for f in d["features"]],
+                       ["#", "feature", "range", "meaning"]):
+        print(line)
+    print(f"\nControls: a float32 vector of {len(d['controls'])}")
+    for line in _table([[c["index"], c["name"], c["kind"], c["range"]] for c in d["controls"]],
+                       ["#", "control", "kind", "range"]):
+        print(line)
+    names = [c["name"] for c in d["controls"]]
+    print(f"\nAction table: {len(d['actions'])} rows (a discrete policy returns a row's index)")
+
+    def nonzero(values: list[float]) -> str:
+        return ", ".join(f"{n}={v:g}" for n, v in zip(names, values) if v) or "(all zero)"
+
+    for line in _table([[a["index"], a["name"], nonzero(a["controls"])] for a in d["actions"]],
+                       ["#", "action", "controls"]):
+        print(line)
+    if d["heuristic_styles"]:
+        styles = ", ".join(f"{k}={lo:g}-{hi:g}" for k, (lo, hi) in d["heuristic_styles"].items())
+        print(f"\nScripted bot styles (drawn per round; pin with heuristic:5:NAME=LO-HI): {styles}")
+    return 0

@@ -1,0 +1,177 @@
+"""``py:`` bots: a user's Python file played like any policy, with errors that point at their line."""
+
+from __future__ import annotations
+
+import os
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.play import play_pair
+from agents.specs import PolicySpecError, make_policy
+from agents.user_bot import UserBotError
+from envs.registry import arena_class
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE = REPO / "docs" / "examples" / "sumo_bot.py"
+
+
+def write(folder: Path, name: str, text: str) -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def test_the_example_bot_beats_random_from_both_seats():
+    bot = make_policy(f"py:{EXAMPLE}", "sumo")
+    rival = make_policy("random", "sumo")
+    results = [r for seed in range(5) for r in play_pair("sumo", bot, rival, seed)]
+    assert [r.winner for r in results] == ["A"] * 10
+
+
+def test_named_class_and_default_make_bot_are_the_same_bot():
+    a = make_policy(f"py:{EXAMPLE}", "sumo")
+    b = make_policy(f"py:{EXAMPLE}:Charger", "sumo")
+    obs = np.zeros(len(arena_class("sumo").features), np.float32)
+    obs[arena_class("sumo").features.index["rival_dx"]] = 0.5
+    assert np.array_equal(a.act(obs), b.act(obs))
+    assert b.spec == f"py:{EXAMPLE}:Charger"
+
+
+def test_an_int_is_a_row_of_the_action_table_and_reset_may_take_no_seed(tmp_path):
+    write(tmp_path, "rows.py", """
+        class Bot:
+            def __init__(self, arena):
+                self.resets = 0
+            def reset(self):
+                self.resets += 1
+            def act(self, obs):
+                return 4
+        make_bot = Bot
+    """)
+    bot = make_policy(f"py:{tmp_path / 'rows.py'}", "tank")
+    bot.reset(7)
+    assert bot.bot.resets == 1
+    table = arena_class("tank").actions.table
+    assert np.array_equal(bot.act(np.zeros(25, np.float32)), table[4])
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("def make_bot(arena)\n    pass\n", "bad.py line 1"),
+    ("class ChargeBot:\n    pass\ndef helper():\n    pass\n", "name one of its callables: py:"),
+    ("import no_such_module_here\n", "ModuleNotFoundError"),
+    ("def make_bot(arena):\n    return 3\n", "no act(observation) method"),
+    ("def make_bot(arena):\n    raise ValueError('sumo only')\n", "sumo only (bad.py line 2)"),
+    ("make_bot = 5\n", "non-callable 'make_bot'"),
+])
+def test_a_file_that_does_not_give_a_bot_is_refused_saying_why(tmp_path, text, expected):
+    path = write(tmp_path, "bad.py", text)
+    with pytest.raises(UserBotError) as info:
+        make_policy(f"py:{path}", "sumo")
+    assert expected in str(info.value)
+    assert isinstance(info.value, PolicySpecError)  # reported in a line wherever a bad spec is
+
+
+def test_a_missing_file_or_module_is_named(tmp_path):
+    with pytest.raises(UserBotError, match="no such file"):
+        make_policy(f"py:{tmp_path / 'nope.py'}", "sumo")
+    with pytest.raises(UserBotError, match=r"no module named 'nosuchmod' \(a file needs its \.py suffix"):
+        make_policy("py:nosuchmod:Bot", "sumo")
+    with pytest.raises(PolicySpecError, match="name a Python file"):
+        make_policy("py:", "sumo")
+
+
+def test_an_error_while_playing_points_at_the_users_line_and_not_at_ours(tmp_path):
+    write(tmp_path, "boom.py", """
+        def helper(x):
+            return 1 / x
+
+        class Bot:
+            def __init__(self, arena):
+                self.n = 0
+            def act(self, obs):
+                self.n += 1
+                return [0, 0, helper(3 - self.n)]
+        make_bot = Bot
+    """)
+    bot = make_policy(f"py:{tmp_path / 'boom.py'}", "sumo")
+    with pytest.raises(UserBotError) as info:
+        play_pair("sumo", bot, make_policy("random", "sumo"), 0)
+    message = str(info.value)
+    assert "act raised ZeroDivisionError: division by zero (boom.py line 3)" in message
+    assert 'boom.py", line 10, in act' in message  # the user's frames, innermost last
+    assert "agents/" not in message and "user_bot.py" not in message
+
+
+@pytest.mark.parametrize("returned, expected", [
+    ("[0.0, 2.0]", "expected shape (3,)"),
+    ("[0.0, 2.0, 0.0]", "force_y=2 is out of range"),
+    ("34", "action row 34, but sumo's action table has rows 0..33"),
+    ("'left'", "cannot read 'left' as numbers"),
+])
+def test_controls_of_the_wrong_shape_or_range_are_refused_naming_the_bot(tmp_path, returned, expected):
+    path = write(tmp_path, "shape.py", f"""
+        class Bot:
+            def __init__(self, arena):
+                pass
+            def act(self, obs):
+                return {returned}
+        make_bot = Bot
+    """)
+    bot = make_policy(f"py:{path}", "sumo")
+    with pytest.raises(UserBotError) as info:
+        bot.act(np.zeros(23, np.float32))
+    assert expected in str(info.value) and f"py:{path}" in str(info.value)
+
+
+def _touch_newer(path: Path, text: str) -> None:
+    before = path.stat().st_mtime_ns
+    path.write_text(textwrap.dedent(text))
+    if path.stat().st_mtime_ns == before:  # a coarse clock: make the change visible
+        os.utime(path, ns=(time.time_ns(), before + 1_000_000))
+
+
+def test_reload_plays_the_new_version_and_keeps_the_old_one_when_the_new_one_breaks(tmp_path):
+    path = write(tmp_path, "live.py", """
+        def make_bot(arena):
+            class B:
+                def act(self, obs):
+                    return 0
+            return B()
+    """)
+    bot = make_policy(f"py:{path}", "sumo")
+    table = arena_class("sumo").actions.table
+    obs = np.zeros(23, np.float32)
+    assert bot.reload_if_changed() is None  # unchanged: nothing happens
+    _touch_newer(path, """
+        def make_bot(arena):
+            class B:
+                def act(self, obs):
+                    return 4
+            return B()
+    """)
+    reloaded, message = bot.reload_if_changed()
+    assert reloaded and "reloaded" in message
+    assert np.array_equal(bot.act(obs), table[4])
+    _touch_newer(path, "def make_bot(arena)\n    oops\n")
+    reloaded, message = bot.reload_if_changed()
+    assert not reloaded and "previous version plays on" in message and "line 1" in message
+    assert np.array_equal(bot.act(obs), table[4])
+
+
+def test_a_module_on_the_path_works_as_a_bot(tmp_path, monkeypatch):
+    write(tmp_path, "my_team_bots.py", """
+        class Idle:
+            def __init__(self, arena):
+                self.arena = arena
+            def act(self, obs):
+                return [0.0, 0.0, 0.0]
+    """)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    bot = make_policy("py:my_team_bots:Idle", "sumo")
+    assert bot.bot.arena == "sumo"
+    assert bot.act(np.zeros(23, np.float32)).tolist() == [0.0, 0.0, 0.0]
+    assert bot.reload_if_changed() is None  # only files reload
