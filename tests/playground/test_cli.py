@@ -186,3 +186,31 @@ def test_a_reader_that_leaves_early_is_no_error(tmp_path):
     proc.stdout.close()  # as `head -1` does after its line
     err = proc.stderr.read()
     assert proc.wait(60) == 0 and "Traceback" not in err and "internal error" not in err, err
+
+
+@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter"])
+def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys, arena):
+    from envs.registry import arena_class
+
+    cls = arena_class(arena)
+    assert main(["arenas", arena, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [f["name"] for f in d["features"]] == list(cls.features.names)
+    assert [c["name"] for c in d["controls"]] == list(cls.controller.names)
+    assert [a["name"] for a in d["actions"]] == list(cls.actions.names)
+    assert [a["controls"] for a in d["actions"]] == cls.actions.table.tolist()
+    assert d["round_seconds"] == cls.DEFAULT_TIME_LIMIT and d["decisions_per_second"] == 30
+    assert main(["arenas", arena]) == 0
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    for i, name in enumerate(cls.features.names):  # the table's rows in observation order
+        assert any(ln.split()[:2] == [str(i), name] for ln in lines), name
+
+
+def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys):
+    assert main(["arenas"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {a} " in out for a in ("tank", "sumo", "soccer", "shooter"))
+    with pytest.raises(SystemExit) as exit_:
+        main(["arenas", "golf"])
+    assert exit_.value.code == 2 and "invalid choice: 'golf'" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from envs.registry import arena_class
 from playground.pilot import KeyMap, PilotInput
 from playground.session import Session, SessionRunner
 from playground.store import Store
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 class Recorder:
@@ -353,6 +356,26 @@ def test_serve_names_the_valid_arenas(tmp_path):
 def test_serve_rejects_a_bad_opponent(tmp_path):
     r = _serve("--opponent", "heuristic:7", "--db", str(tmp_path / "x.sqlite3"))
     assert r.returncode == 2 and "heuristic:1" in r.stderr
+    bad = tmp_path / "bad_bot.py"
+    bad.write_text("def make_bot(arena)\n")
+    r = _serve("--opponent", "random", "--opponent", f"py:{bad}", "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2 and "bad_bot.py line 1" in r.stderr  # every bot named is checked, not just the first
+
+
+def test_the_bots_serve_names_are_listed_in_their_arena_by_absolute_path(tmp_path, monkeypatch):
+    from playground.opponents import canonical_spec, opponent_specs, short_name
+
+    bot = tmp_path / "bots" / "mine.py"
+    bot.parent.mkdir()
+    bot.write_text("")
+    monkeypatch.chdir(tmp_path)
+    spec = canonical_spec("py:bots/mine.py:Charger")
+    assert spec == f"py:{bot}:Charger" and short_name(spec) == "mine.py:Charger"
+    assert canonical_spec("py:bots/mine.py") == f"py:{bot}" and canonical_spec("py:team.bots:A") == "py:team.bots:A"
+    sumo_ckpt = str(REPO / "static" / "bots" / "sumo_ppo.safetensors")
+    extra = (spec, sumo_ckpt)
+    assert opponent_specs("tank", folders=[], extra=extra)[-1:] == [spec]  # a sumo checkpoint stays out of tank
+    assert opponent_specs("sumo", folders=[], extra=extra)[-2:] == [spec, sumo_ckpt]
 
 
 def test_recording_writes_one_episode_per_finished_round(tmp_path):
