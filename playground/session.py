@@ -69,6 +69,9 @@ RESULT_SECONDS = 2.5  # the round result stays on screen this long before the ne
 SPECTATE_SPEEDS = (1, 2, 4)  # physics ticks per paced tick
 DEFAULT_OPPONENT = "heuristic:3"  # the bot a new tab meets, and the placeholder when a seat needs one
 SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates without naming one
+# a decision every 2 ticks of 16.7 ms, which also step physics and draw: a bot slower than this
+# per decision (median) makes the game fall behind real time
+SLOW_DECISION_SECONDS = 0.008
 
 
 class _BotRaised(Exception):
@@ -172,6 +175,8 @@ class Session:
         # its pilot reads the controls must not lose rounds that then count in the tallies
         self.waiting = bool(wait_for_pilot and pilot is not None)
         self._presses_seen: dict[int, int] = {}  # id(PilotInput) -> its presses at the last look
+        self._decision_seconds: tuple[list[float], list[float]] = ([], [])  # per seat, this round's bot decisions
+        self._slow_said: set[str] = set()  # bots already reported slow
         self._pressed_since_last_look()  # keys before this session do not start it
         self._new_match()
 
@@ -223,6 +228,8 @@ class Session:
         self.phase = "countdown" if self.countdown_ticks else "playing"
         self.phase_ticks = self.countdown_ticks
         self.last_events = []
+        for times in self._decision_seconds:
+            times.clear()
         self._rec_begin()
         self._emit("round_start", round=self.round_index, of=self.best_of)
 
@@ -849,14 +856,34 @@ class Session:
         return controls
 
     def _decide(self, index: int, policy: Policy, who: str) -> np.ndarray:
-        """One decision of a bot, validated; whatever it raises comes out as ``_BotRaised``."""
+        """One decision of a bot, validated and timed; whatever it raises comes out as ``_BotRaised``."""
+        start = time.perf_counter()
         try:
-            return self.arena.controller.validate(policy.act(self.arena.observe(index)), who)
+            controls = self.arena.controller.validate(policy.act(self.arena.observe(index)), who)
         except Exception as exc:  # noqa: BLE001
             raise _BotRaised(index, exc) from exc
+        self._decision_seconds[index].append(time.perf_counter() - start)
+        return controls
+
+    def _warn_if_slow(self) -> None:
+        """At a round's end: a bot whose median decision took longer than ``SLOW_DECISION_SECONDS``
+        makes the 60 Hz game fall behind real time; say so once per bot (a user's ``py:`` bot
+        doing a search, typically), with the number."""
+        for index, times in enumerate(self._decision_seconds):
+            seat = self.seats[index]
+            if len(times) >= 10 and seat.policy is not None and seat.policy.spec not in self._slow_said:
+                median = float(np.median(times))
+                if median > SLOW_DECISION_SECONDS:
+                    self._slow_said.add(seat.policy.spec)
+                    self._emit("notice", title="Slow bot", color="yellow",
+                               message=f"{seat.policy.spec} took {median * 1e3:.1f} ms per decision (median of "
+                                       f"this round); above {SLOW_DECISION_SECONDS * 1e3:.0f} ms the game falls "
+                                       "behind real time. Profile its act(), e.g. with python -m cProfile.")
+            times.clear()
 
     def _end_round(self) -> None:
         winner = self.arena.winner
+        self._warn_if_slow()
         self._rec_end()
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)

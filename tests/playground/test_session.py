@@ -834,3 +834,18 @@ def test_a_python_bot_reloads_between_rounds_when_its_file_changed(tmp_path):
     notice = dict(rec.events)["notice"]
     assert notice["title"] == "Bot reloaded" and "live.py changed" in notice["message"]
     assert np.array_equal(s.seats[1].last, table[0])  # up
+
+
+def test_a_bot_slower_than_the_game_is_reported_once_with_its_time(tmp_path):
+    path = tmp_path / "thinker.py"
+    path.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        pass\n"
+                    "    def act(self, obs):\n        time.sleep(0.012)\n        return 7\nmake_bot = Bot\n")
+    s, _, rec = make(opponent=f"py:{path}", round_seconds=0.5, best_of=3)
+    run_until(s, lambda: s.round_index == 3 and s.phase == "playing")
+    slow = [d for k, d in rec.events if k == "notice" and d["title"] == "Slow bot"]
+    assert len(slow) == 1, slow  # once, not every round
+    ms = float(slow[0]["message"].split(" took ")[1].split(" ms")[0])
+    assert 12.0 <= ms < 100.0 and "thinker.py" in slow[0]["message"]
+    fast, _, rec2 = make(opponent="heuristic:5", round_seconds=0.5, best_of=3)
+    run_until(fast, lambda: fast.round_index == 3 and fast.phase == "playing")
+    assert not [d for k, d in rec2.events if k == "notice"]
