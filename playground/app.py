@@ -57,6 +57,7 @@ from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT,
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 SCORE_AXIS = (0.0, 100.0)  # the running-score plot's y axis: Store.running_score is in percent
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
+JOIN_CODE_LENGTH = 4  # typing the last character of a code joins (viser sends no Enter of its own)
 # a held on-screen button repeats at TOUCH_REPEAT_HZ and each repeat holds its control this
 # long: 0.12 s (about two repeats) drove in fits on a phone whose page stalls now and then
 TOUCH_REPEAT_HZ = 20.0
@@ -121,9 +122,9 @@ class PlaygroundApp:
 
     def _connect(self, client: viser.ClientHandle) -> None:
         with self.lock:
-            code = "".join(secrets.choice(JOIN_ALPHABET) for _ in range(4))
+            code = "".join(secrets.choice(JOIN_ALPHABET) for _ in range(JOIN_CODE_LENGTH))
             while code in self.codes:
-                code = "".join(secrets.choice(JOIN_ALPHABET) for _ in range(4))
+                code = "".join(secrets.choice(JOIN_ALPHABET) for _ in range(JOIN_CODE_LENGTH))
         try:
             tab = TabUI(self, client, code)
         except Exception as exc:
@@ -432,6 +433,15 @@ class TabUI:
         @self.join_btn.on_click
         def _(_e) -> None:
             self.join((self.join_box.value or "").strip().upper())
+
+        @self.join_box.on_update
+        def _(e) -> None:
+            # viser sends the box on every keystroke, Enter included, so Enter cannot be told
+            # apart: a complete code joins as it is typed (a phone keyboard needs no Enter then)
+            code = (self.join_box.value or "").strip().upper()
+            if e.client is not None and len(code) == JOIN_CODE_LENGTH and self.host is None:
+                self.app.inputs.send(self.token, {"t": "done_typing"})  # the keys drive again, not type the code
+                self.join(code)
 
         @self.leave_btn.on_click
         def _(_e) -> None:

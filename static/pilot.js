@@ -83,6 +83,8 @@
         var m = JSON.parse(ev.data);
         if (m.t === "keys") setCodes(m.codes);
         else if (m.t === "hud") showHud(m.md);
+        // the server acted on a text field (a complete join code): it lets go of the keyboard
+        else if (m.t === "done_typing" && typing(document.activeElement)) document.activeElement.blur();
       } catch (e) {}
     };
     ws.onclose = function (ev) {

@@ -143,8 +143,7 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         # the second tab joins with the code and plays seat 1 of that round
         guest.bring_to_front()
         centred(guest.get_by_text("Play a friend")).click(no_wait_after=True)
-        gui_input(guest, "Join code").fill(server.tab(a)["code"])
-        centred(guest.get_by_role("button", name="Join match")).click(no_wait_after=True)
+        gui_input(guest, "Join code").fill(server.tab(a)["code"])  # a whole code joins as it is entered
         wait_for(lambda: server.tab(a)["session"]["seats"][1] == {"kind": "pilot", "name": "personbob"}, 15, "the person in seat 1")
         host.bring_to_front()
         assert "personbob" not in host.evaluate(_PAGE_TEXT)  # the host is not told who it is

@@ -342,8 +342,8 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
     try:
         code = server.tab(a)["code"]
         pb.get_by_text("Play a friend").first.click(no_wait_after=True)  # open the folder
-        gui_input(pb, "Join code").fill(code)
-        pb.get_by_role("button", name="Join match").click(no_wait_after=True)
+        # typing the code's last character joins (no Enter, no button: viser sends no Enter)
+        gui_input(pb, "Join code").press_sequentially(code.lower(), delay=50)
         wait_for(lambda: server.tab(a)["session"]["seats"][1]["kind"] == "pilot", 10, "tab B in seat 1 of A's match")
         assert server.tab(b)["seat"] == 1 and not server.tab(b)["watching_own"]
         # the joined tab no longer offers its own code (it leads nowhere while away); the host sees who joined
@@ -363,8 +363,9 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         pc, c = open_tab(browser, server)
         pc.get_by_text("Play a friend").first.click(no_wait_after=True)
         gui_input(pc, "Join code").fill(code)
-        pc.get_by_role("button", name="Join match").click(no_wait_after=True)
         pc.get_by_text("That match is full").first.wait_for(timeout=10_000)
+        pc.get_by_role("button", name="Join match").click(no_wait_after=True)  # the button tries again
+        wait_for(lambda: pc.get_by_text("That match is full").count() >= 2, 10, "a second 'full' notice")
         assert server.tab(c)["seat"] == 0
         assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot"
         # while B sits there, A picking a bot is refused (it would unseat B without a word)
