@@ -60,7 +60,7 @@ from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, Arena
 from envs.registry import UnknownArenaError, arena_class
-from playground.serial_worker import SerialWorker
+from playground.round_recording import RoundRecording
 
 TICK_HZ = 60
 DEFAULT_BEST_OF = 5
@@ -157,13 +157,7 @@ class Session:
         self._best_of_next: int | None = None  # best_of from before a blind session, for the next match
         self.last_game_id: int | None = None  # store row of seat 0's newest recorded round
         # demonstrations (playground.recorder): off until ``set_recording(True)``
-        self.recorder_factory = recorder_factory
-        self.recording = False
-        self._recorder = None
-        self._rec_pending = None  # (obs, controls, events, takeover, assisted) of the decision in progress
-        self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
-        self.episodes_saved = 0
-        self._commits = SerialWorker("demo-commit")  # finished rounds being written, in round order
+        self.rec = RoundRecording(recorder_factory, self._emit, self.submit)
         self.branched: str | None = None  # "play from here": the replayed round this match continues
         self._bot_before_friend = DEFAULT_OPPONENT  # the bot a joining friend took seat 1 from
         self._pre_branch: tuple[list[Seat], tuple[str, Policy] | None] = ([], None)  # seats, pending switch
@@ -327,19 +321,28 @@ class Session:
         return not self.branched and (self.waiting or (self.phase == "countdown" and not self.round_results))
 
     @property
+    def recording(self) -> bool:
+        """The person asked to record their rounds (``set_recording``)."""
+        return self.rec.on
+
+    @property
     def recording_this_round(self) -> bool:
         """The round on screen is being recorded (recording switched on mid-round starts with the next)."""
-        return bool(self.recording and self._recorder is not None and self._recorder.recording)
+        return self.rec.this_round
+
+    @property
+    def episodes_saved(self) -> int:
+        return self.rec.episodes_saved
 
     def set_recording(self, on: bool) -> None:
         """Record my rounds as demonstrations: from this round if it has not started yet
         (its countdown, or waiting for my first key), else from the next one."""
 
         def apply() -> None:
-            if self.recorder_factory is None:
+            if self.rec.factory is None:
                 self._emit("error", message="recording is not available in this server")
                 return
-            was, self.recording = self.recording, bool(on)
+            was, self.rec.on = self.rec.on, bool(on)
             if not on:
                 self._rec_abort()
             elif not was and self.phase == "countdown" and self.arena.step_count == 0:
@@ -378,15 +381,8 @@ class Session:
         """Curation: drop the last ``seconds`` of game time from the round being recorded."""
 
         def apply() -> None:
-            rec = self._recorder
-            if not self.recording or rec is None or rec.round_steps == 0 and self._rec_pending is None:
-                self._emit("discarded", decisions=0, seconds=float(seconds), reason="nothing recorded in this round yet")
-                return
-            n = rec.discard_last(float(seconds))
-            if self._rec_pending is not None:  # the decision in progress is within the last seconds too
-                self._rec_pending = None
-                n += 1
-            self._emit("discarded", decisions=n, seconds=float(seconds), reason="")
+            n, reason = self.rec.discard_last(float(seconds))
+            self._emit("discarded", decisions=n, seconds=float(seconds), reason=reason)
 
         self.submit(apply)
 
@@ -397,13 +393,9 @@ class Session:
             return
 
         def apply() -> None:
-            rec = self._recorder
-            if self.recording and rec is not None and rec.recording and self.phase in ("countdown", "playing"):
-                rec.tag(tag)
+            if self.rec.tag(tag, round_live=self.phase in ("countdown", "playing")):
                 self._emit("tagged", tag=tag, round=self.round_index, when="now")
             else:
-                if tag not in self._pending_tags:
-                    self._pending_tags.append(tag)
                 self._emit("tagged", tag=tag, round=self.round_index + 1, when="next_round")
 
         self.submit(apply)
@@ -605,7 +597,7 @@ class Session:
             self.phase = "countdown" if self.countdown_ticks else "playing"
             self.phase_ticks = self.countdown_ticks
             self.last_events = []
-            self._rec_pending = None
+            self.rec.forget_decision()
             self._emit("branch", origin=self.branched, step=arena.step_count, opponent=policy.spec, seat=seat)
             self._emit("round_start", round=1, of=1)
 
@@ -738,8 +730,7 @@ class Session:
             if self.blind is not None:  # the tab went away mid-session: stored as abandoned
                 self.blind.close("abandoned")
             self.closed = True
-        self._commits.wait(commit_timeout)  # outside the lock: a failing commit submits its error
-        self._commits.close()
+        self.rec.close(commit_timeout)  # outside the lock: a failing commit submits its error
 
     # ------------------------------------------------------------------ the tick
     def tick(self) -> None:
@@ -811,17 +802,15 @@ class Session:
             return
         if self.seats[0].assisted and not self.seats[0].taking_over:
             self.bot_drove = True
-        if self._rec_pending is not None or (decide and self._recorder is not None and self._recorder.recording):
+        if decide and self.rec.wants_decision():
             s0 = self.seats[0]
-            self._rec_decision(decide, controls[0], s0.assisted and s0.taking_over, s0.assisted)
+            self.rec.decision(arena, controls[0], s0.assisted and s0.taking_over, s0.assisted)
         # float32, the controller's type: the replay log stores these exact values
         c0, c1 = np.asarray(controls[0], np.float32), np.asarray(controls[1], np.float32)
-        if self._recorder is not None and self._recorder.recording:
-            self._recorder.log_step(c0, c1)  # replay log: what this physics step executed
+        self.rec.log_step(c0, c1)  # replay log: what this physics step executed
         events = arena.step_trusted(c0, c1)
         self.last_events = events
-        if self._rec_pending is not None:
-            self._rec_pending[2].extend(events)
+        self.rec.add_events(events)
         for e in events:
             self.recent_events.append((self.ticks, e.kind, e.seat))
         if arena.done:
@@ -951,78 +940,20 @@ class Session:
 
     # ------------------------------------------------------------------ demonstrations
     def _rec_begin(self) -> None:
-        self._rec_pending = None
-        if not self.recording or self.recorder_factory is None or self.seats[0].kind != "pilot" or self.branched:
+        """Record this round if it is the person's own (seat 0 theirs, not a replay branch)."""
+        s0, other = self.seats
+        if s0.kind != "pilot" or self.branched:
+            self.rec.forget_decision()
             return
-        try:
-            rec = self._recorder
-            if rec is None or rec.arena != self.arena_name or rec.player != self.seats[0].name:
-                rec = self._recorder = self.recorder_factory(self.arena_name, self.seats[0].name)
-            other = self.seats[1]
-            tags, self._pending_tags = self._pending_tags, []
-            rec.begin_round(seed=self.round_seed, seat=0, opponent=other.name if other.kind == "bot" else f"human:{other.name}",
-                            tags=tags, time_limit=self.arena.time_limit,
-                            **({"assist": self.seats[0].policy.spec} if self.seats[0].assisted else {}))
-        except Exception as exc:
-            self.recording = False
-            self._recorder = None
-            self._emit("error", message=f"recording stopped: {exc}")
-
-    def _rec_decision(self, decide: bool, controls: np.ndarray, takeover: bool = False, assisted: bool = False) -> None:
-        """At each decision boundary: close the previous decision, open the next one.
-        ``assisted``: a bot drove this decision unless ``takeover`` (per decision, since
-        "bot drives me" can be switched mid-round)."""
-        if not decide:
-            return
-        rec = self._recorder
-        if self._rec_pending is not None:
-            obs, c, events, tk, assisted_then = self._rec_pending
-            rec.record(obs, c, info={"events": events, "step": self.arena.step_count, "takeover": tk,
-                                     "assisted": assisted_then})
-        self._rec_pending = (self.arena.observe(0), np.array(controls, np.float32), [], bool(takeover), bool(assisted))
+        self.rec.begin(self.arena, self.arena_name, s0.name, self.round_seed,
+                       opponent=other.name if other.kind == "bot" else f"human:{other.name}",
+                       assist=s0.policy.spec if s0.assisted else None)
 
     def _rec_end(self) -> None:
-        rec, pending = self._recorder, self._rec_pending
-        self._rec_pending = None
-        if rec is None or not rec.recording:
-            return
-        a = self.arena
-        try:
-            if pending is not None:
-                obs, c, events, tk, assisted = pending
-                timeout = a.end_cause in ("timeout", "stalemate")
-                rec.record(obs, c, terminated=not timeout, truncated=timeout,
-                           info={"events": events, "step": a.step_count, "takeover": tk, "assisted": assisted})
-            final = a.observe(0)
-            winner, cause, score = a.winner, a.end_cause, a.score()  # the arena resets before the commit runs
-        except Exception as exc:
-            self._emit("error", message=f"recording failed: {exc}")
-            rec.abort_round()
-            return
-        # taken off the recorder here, on the loop thread: the commit saves this round however
-        # late it runs, and the next round (begun meanwhile) records on untouched
-        rnd = rec.detach_round()
-        if rnd is None:
-            return
-
-        def commit() -> None:  # off the 60 Hz loop, one at a time (self._commits)
-            try:
-                saved = rec.commit_round(rnd, final, winner=winner, end_cause=cause, score=score)
-            except Exception as exc:
-                message = f"could not save the demonstration: {exc}"  # (exc is unbound after the except)
-                self.submit(lambda: self._emit("error", message=message))
-                return
-            if saved is not None:
-                self.episodes_saved += 1  # this worker is its only writer
-
-        self._commits.submit(commit)
+        self.rec.end(self.arena)
 
     def _rec_abort(self) -> None:
-        self._rec_pending = None
-        if self._recorder is not None:
-            tags = self._recorder.abort_round()
-            if self.arena.step_count == 0:  # a round that never started: its tags go on the next one
-                self._pending_tags = list(dict.fromkeys([*tags, *self._pending_tags]))
+        self.rec.abort(started=self.arena.step_count > 0)
 
     def _record(self, outcome: str) -> None:
         """Store the round for every person in it (from their own seat's view)."""
@@ -1092,10 +1023,10 @@ class Session:
                 "rounds_recorded": self.rounds_recorded,
                 "recording": self.recording,
                 "episodes_saved": self.episodes_saved,
-                "commits_pending": self._commits.pending,
+                "commits_pending": self.rec.commits_pending,
                 "assist": self.seats[0].policy.spec if self.seats[0].assisted else None,
                 "taking_over": bool(self.seats[0].assisted and self.seats[0].taking_over),
-                "rec_round_steps": self._recorder.round_steps if self._recorder is not None and self.recording else 0,
+                "rec_round_steps": self.rec.round_steps,
                 # this round is being recorded (recording switched on mid-round starts with the next one)
                 "rec_this_round": self.recording_this_round,
                 "winner": a.winner,

@@ -74,7 +74,7 @@ def test_live_round_with_keys_between_decisions_and_a_discard_cut_replays(tmp_pa
     pilot.key("KeyW", False)
     _run(s, lambda: s.phase == "match_over")
     _wait_saved(s, 1)
-    did = s._recorder.dataset_id
+    did = s.rec.recorder.dataset_id
     rnd = open_round(did, 0, tmp_path)
     assert rnd.meta["discarded_s"] >= 0.9
     ep = next(iter(load_dataset(did, tmp_path).iterate_episodes()))
@@ -100,7 +100,7 @@ def test_takeover_round_replays(tmp_path):
     pilot.key(TAKEOVER_KEY, False)
     _run(s, lambda: s.phase == "match_over")
     _wait_saved(s, 1)
-    rnd = open_round(s._recorder.dataset_id, 0, tmp_path)
+    rnd = open_round(s.rec.recorder.dataset_id, 0, tmp_path)
     assert int(rnd.meta["takeover_steps"]) > 0
     r = check(rnd)
     assert r.ok, r.problems
@@ -243,7 +243,7 @@ def test_play_from_here_continues_live_from_the_replayed_state_and_is_not_tallie
         _run(s, lambda: s.phase == "match_over")
         assert s.arena.done and len(s.round_results) == 1
         assert store.games() == [] and s.rounds_recorded == 0  # not tallied
-        assert s._commits.wait(10) and s.episodes_saved == 0  # not recorded either
+        assert s.rec.wait(10) and s.episodes_saved == 0  # not recorded either
         s.rematch()
         s.tick()
         assert s.snapshot()["branched"] is None and s.arena.step_count == 0  # ordinary rounds again
@@ -506,7 +506,7 @@ def test_a_discard_cut_in_the_last_decision_still_replays(tmp_path):
     s.discard_last(0.5)  # the discard key in the round's last physics step (an odd one)
     _run(s, lambda: s.phase == "match_over")
     _wait_saved(s, 1)
-    rnd = open_round(s._recorder.dataset_id, 0, tmp_path)
+    rnd = open_round(s.rec.recorder.dataset_id, 0, tmp_path)
     assert rnd.obs_steps[-1] == rnd.log.steps == s.arena.max_steps
     r = check(rnd)
     assert r.ok, r.problems

@@ -391,7 +391,7 @@ def test_recording_writes_one_episode_per_finished_round(tmp_path):
     while s.episodes_saved < len(s.round_results) and time.time() < deadline:
         time.sleep(0.05)
     assert s.episodes_saved == len(s.round_results) >= 2
-    ds = load_dataset(s._recorder.dataset_id, root)
+    ds = load_dataset(s.rec.recorder.dataset_id, root)
     assert ds.total_episodes == s.episodes_saved
     ep = next(iter(ds.iterate_episodes()))
     assert ep.actions.shape[1] == 4 and (ep.actions[:, 1] == 1.0).all()  # W held: move_y = 1 throughout
@@ -421,11 +421,11 @@ def test_a_slow_disk_saves_every_round_as_itself_in_order(tmp_path):
     s.close()  # waits for the queued commits
     assert s.snapshot()["commits_pending"] == 0 and s.episodes_saved == 4
     assert "error" not in rec.kinds(), [d for k, d in rec.events if k == "error"]
-    eps = list(load_dataset(s._recorder.dataset_id, root).iterate_episodes())
+    eps = list(load_dataset(s.rec.recorder.dataset_id, root).iterate_episodes())
     assert [int(e.id) for e in eps] == [0, 1, 2, 3]
     from playground.demos import summary
 
-    meta = summary(s._recorder.dataset_id, root).episode_meta
+    meta = summary(s.rec.recorder.dataset_id, root).episode_meta
     assert [m["seed"] for m in meta] == seeds
     assert all(len(e) >= 10 for e in eps)  # whole rounds, not the next one's first decisions
 
@@ -442,7 +442,7 @@ def test_a_failed_commit_is_reported_with_its_reason_and_the_loop_goes_on(tmp_pa
     s.set_recording(True)
     s.rematch()
     run_until(s, lambda: s.round_index >= 2)
-    assert s._commits.wait(10)
+    assert s.rec.wait(10)
     run_until(s, lambda: any(k == "error" for k in rec.kinds()), limit=200)
     errors = [d["message"] for k, d in rec.events if k == "error"]
     assert errors and all("could not save the demonstration: disk full (simulated)" in m for m in errors), errors
@@ -456,12 +456,12 @@ def test_recording_is_off_by_default_and_an_abandoned_round_is_not_saved(tmp_pat
     root = tmp_path / "datasets"
     s, _, _ = make(recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
     run_until(s, lambda: len(s.round_results) >= 1)  # a whole round played with recording off
-    assert s._recorder is None and s._commits.wait(10) and s.episodes_saved == 0
+    assert s.rec.recorder is None and s.rec.wait(10) and s.episodes_saved == 0
     s.set_recording(True)
     s.rematch()
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
     s.close()  # waits for any commit under way
-    assert s._commits.pending == 0 and s.episodes_saved == 0
+    assert s.rec.commits_pending == 0 and s.episodes_saved == 0
 
 
 class _Backer:
@@ -525,7 +525,7 @@ def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
     assert s.arena.render_state()["tanks"][0]["y"] < y2, "released: the bot drives again"
     run_until(s, lambda: s.phase == "match_over")
     _wait_saved(s, 1)
-    ds = load_dataset(s._recorder.dataset_id, root)
+    ds = load_dataset(s.rec.recorder.dataset_id, root)
     ep = next(iter(ds.iterate_episodes()))
     take = np.asarray(ep.infos["takeover"][1:], bool)  # row t+1 describes decision t
     move_y = ep.actions[:, 1]
@@ -624,7 +624,7 @@ def test_bot_drives_me_switched_on_and_off_mid_round_is_recorded_per_decision(tm
     s.set_assist(None)  # off again: the person drives (presses nothing)
     run_until(s, lambda: s.phase == "match_over")
     _wait_saved(s, 1)
-    d, = load_demonstrations([s._recorder.dataset_id], "tank", root)
+    d, = load_demonstrations([s.rec.recorder.dataset_id], "tank", root)
     assisted = d.step_infos["assisted"]
     backing = d.actions[:, 1] == -1.0  # the bot's move_y
     assert backing.any() and not backing.all()
@@ -654,7 +654,7 @@ def test_discard_last_and_tags_curate_the_recorded_round(tmp_path):
     assert dropped and dropped[0]["decisions"] >= 5 * 60 // 4 - 2
     run_until(s, lambda: len(s.round_results) >= 1)
     _wait_saved(s, 1)
-    ds = load_dataset(s._recorder.dataset_id, root)
+    ds = load_dataset(s.rec.recorder.dataset_id, root)
     ep = next(iter(ds.iterate_episodes()))
     meta = next(iter(ds.storage.get_episode_metadata([0])))
     import json
