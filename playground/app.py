@@ -724,7 +724,12 @@ class TabUI:
                 self._show_opponent(session.seats[1].name)
                 self.panels.submit(self.refresh_tallies)
         elif kind == "error":
-            self.notify("Problem", data["message"], "red")
+            first, _, rest = data["message"].partition("\n")
+            if rest:  # a traceback (a py: bot's file that does not load): the terminal gets it whole
+                if self.host is None:
+                    print(f"playground: {data['message']}", flush=True)
+                first += " (the terminal running playground shows the traceback)"
+            self.notify("Problem", first, "red")
         elif kind == "notice":
             self.notify(data["title"], data["message"], data.get("color"), seconds=6.0)
         elif kind == "bot_failed":

@@ -74,6 +74,13 @@ SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates 
 SLOW_DECISION_SECONDS = 0.008
 
 
+def _without_spec(exc: Exception, spec: str) -> str:
+    """An error's text without the spec it starts with (``py:`` errors name theirs), since
+    the line that reports it names the spec already."""
+    text = str(exc)
+    return text[len(repr(spec)) + 2:] if text.startswith(f"{spec!r}: ") else text
+
+
 class _BotRaised(Exception):
     """A seat's bot raised while deciding (carried out of the seat loop to ``_bot_failed``)."""
 
@@ -283,7 +290,7 @@ class Session:
         try:
             policy = self.policy_factory(spec, self.arena_name)
         except (PolicySpecError, UnknownArenaError, ValueError, OSError, RuntimeError) as exc:
-            return self._report(f"cannot use opponent {spec!r}: {exc}")
+            return self._report(f"cannot use opponent {spec!r}: {_without_spec(exc, spec)}")
         except Exception as exc:  # a corrupt checkpoint can fail in many ways
             return self._report(f"cannot use opponent {spec!r}: {exc!r}")
 
@@ -360,7 +367,7 @@ class Session:
             try:
                 policy = self.policy_factory(spec, self.arena_name)
             except Exception as exc:
-                return self._report(f"cannot let {spec!r} drive: {exc}")
+                return self._report(f"cannot let {spec!r} drive: {_without_spec(exc, spec)}")
 
         def apply() -> None:
             seat = self.seats[0]
@@ -512,7 +519,7 @@ class Session:
             try:
                 policy = self.policy_factory(spec, self.arena_name)
             except Exception as exc:
-                return self._report(f"cannot spectate {spec!r}: {exc}")
+                return self._report(f"cannot spectate {spec!r}: {_without_spec(exc, spec)}")
 
         def apply() -> None:
             self._abandon_round()

@@ -849,3 +849,15 @@ def test_a_bot_slower_than_the_game_is_reported_once_with_its_time(tmp_path):
     fast, _, rec2 = make(opponent="heuristic:5", round_seconds=0.5, best_of=3)
     run_until(fast, lambda: fast.round_index == 3 and fast.phase == "playing")
     assert not [d for k, d in rec2.events if k == "notice"]
+
+
+def test_a_python_bot_that_does_not_load_is_refused_naming_it_once_and_the_match_goes_on(tmp_path):
+    path = tmp_path / "halfway.py"
+    path.write_text("import math\nraise RuntimeError('not finished')\n")
+    s, _, rec = make()
+    err = s.set_opponent(f"py:{path}")
+    assert err.startswith(f"cannot use opponent 'py:{path}': running halfway.py raised RuntimeError: not finished "
+                          "(halfway.py line 2)")
+    assert err.count(str(path)) == 2  # the spec once, and the traceback's file line; not the spec twice
+    s.tick()
+    assert s.opponent == "random" and [k for k in rec.kinds() if k == "error"] == ["error"]
