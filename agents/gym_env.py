@@ -6,27 +6,47 @@ and ``playground/Shooter-v0`` when ``envs`` is imported::
     env = gymnasium.make("playground/Tank-v0", opponent="heuristic:3")
 
 Arguments
-    opponent: a policy spec (``random``, ``heuristic:3``, ...) or a Policy object.
+    opponent: a policy spec (``random``, ``heuristic:3``, ...) or a Policy object. An
+        object already playing in another live env (``gymnasium.make_vec`` hands every
+        sub-env the same one) is copied (``agents.play.own_copy``), so envs never share an
+        opponent's rng or memory; the first env plays the object itself.
     seat: which seat the learner plays (0 or 1); observations are egocentric either way.
     action_mode: ``"discrete"`` (action table index) or ``"continuous"`` (controller vector).
     decision_interval: physics steps per env step (action repeat), default 2.
     time_limit: seconds of play per episode (arena default when None).
+    render_mode: None only; the arenas render in the web UI.
 
 Rewards are the sparse outcome (+1 win, -1 loss, 0 otherwise); shaping lives in
 wrappers so evaluation always counts the real result. Every end of a match
 terminates, a draw on time included: the clock is observed as ``time_left``.
+
+Seeding: ``reset(seed=s)`` starts the match that ``agents.play.play_game`` (so
+``playground match`` / ``eval``) and the PettingZoo face play on seed ``s``: the arena
+starts with ``Arena.reset(s)`` and the opponent is reset with ``policy_seeds(s)`` of its
+seat. Each reset also draws two numbers from the env's ``np_random``; a reset without a
+seed plays those (arena seed, opponent seed), so the episodes after a seeded one follow
+from it as they always did.
+
+The opponent's controls are checked every step like the learner's (shape and range): a
+policy for another arena or one out of range fails with a ControlError naming it.
 """
 
 from __future__ import annotations
 
+import weakref
+
 import gymnasium as gym
 import numpy as np
 
+from agents.play import checked_controls, control_bounds, own_copy, policy_seeds
 from agents.policy import Policy
 from agents.specs import make_policy
 from envs.arena import DECISION_INTERVAL
-from envs.parallel import action_space_for, observation_space_for, to_controls
+from envs.parallel import action_space_for, check_render_mode, observation_space_for, to_controls
 from envs.registry import arena_class
+
+# id(policy object) -> the live env it is the opponent of: a second env given that object plays a copy
+_PLAYING: dict[int, weakref.ref] = {}
 
 
 class SingleSeatEnv(gym.Env):
@@ -40,10 +60,14 @@ class SingleSeatEnv(gym.Env):
         action_mode: str = "discrete",
         decision_interval: int = DECISION_INTERVAL,
         time_limit: float | None = None,
+        render_mode: str | None = None,
     ):
+        check_render_mode(render_mode)
+        self.render_mode = None
         self.arena_name = arena
         self.arena_cls = arena_class(arena)
         self.arena = self.arena_cls(time_limit=time_limit)
+        self._opponent_bounds = control_bounds(self.arena_cls.controller)
         if seat not in (0, 1):
             raise ValueError(f"seat must be 0 or 1, got {seat!r}")
         self.seat = seat
@@ -60,6 +84,13 @@ class SingleSeatEnv(gym.Env):
             return make_policy(opponent, self.arena_name)
         if not isinstance(opponent, Policy):
             raise TypeError(f"opponent must be a policy spec string or a Policy, got {opponent!r}")
+        holder = _PLAYING.get(id(opponent))
+        other = holder() if holder is not None else None
+        if other is not None and other is not self and getattr(other, "opponent", None) is opponent:
+            opponent = own_copy(opponent, self.arena_name)
+        for key in [k for k, ref in _PLAYING.items() if ref() is None]:
+            del _PLAYING[key]
+        _PLAYING[id(opponent)] = weakref.ref(self)
         return opponent
 
     def set_opponent(self, opponent: str | Policy) -> None:
@@ -68,14 +99,20 @@ class SingleSeatEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        # drawn even when a seed is given, so the unseeded episodes after it are what they were
         arena_seed = int(self.np_random.integers(2**31))
+        opponent_seed = int(self.np_random.integers(2**31))
+        if seed is not None:  # the seed's own match, as play_game and the PettingZoo face play it
+            arena_seed, opponent_seed = int(seed), policy_seeds(int(seed))[1 - self.seat]
         self.arena.reset(arena_seed)
-        self.opponent.reset(int(self.np_random.integers(2**31)))
+        self.opponent.reset(opponent_seed)
         return self.arena.observe(self.seat), {}
 
     def step(self, action):
         mine = to_controls(self.arena_cls, action, self.action_mode, "action")
-        theirs = np.asarray(self.opponent.act(self.arena.observe(1 - self.seat)), np.float32)
+        opp = self.opponent
+        theirs = checked_controls(opp.act(self.arena.observe(1 - self.seat)), self.arena_cls.controller,
+                                  self._opponent_bounds, opp, role="opponent ")
         c0, c1 = (mine, theirs) if self.seat == 0 else (theirs, mine)
         events = []
         a = self.arena

@@ -2,16 +2,23 @@
 
 Games come in **pairs**: both games of a pair use the same arena seed, with the
 two policies swapping seats, so neither side profits from a lucky start.
+
+A policy's controls are checked every decision (shape and range, as ``Controller.validate``
+does, at a tenth of its cost): a bot out of its controller's range would otherwise play a
+faster game than the rules allow. One policy object in both seats plays against its own copy
+(``own_copy``), so the seats do not share an rng or memory.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
+from envs.controls import Controller
 from envs.registry import arena_class
 
 
@@ -32,6 +39,56 @@ def policy_seeds(seed: int) -> tuple[int, int]:
     return s0, s1
 
 
+def own_copy(policy: Policy, arena: str) -> Policy:
+    """An independent twin of ``policy`` for a second seat or env: the same weights and
+    settings, its own per-episode state (rng, memory, LSTM state).
+
+    ``copy.deepcopy`` does it for every built-in kind; an object it cannot copy (a ``py:``
+    bot holding a module or a generator, say) is rebuilt from its spec, and failing that
+    the error says to pass two objects.
+    """
+    try:
+        return copy.deepcopy(policy)
+    except Exception as exc:  # noqa: BLE001 - whatever a user's object holds
+        reason = f"{type(exc).__name__}: {exc}"
+    from agents.specs import make_policy
+
+    spec = getattr(policy, "spec", None)
+    try:
+        twin = make_policy(spec, arena)
+    except Exception:  # noqa: BLE001 - not a spec that rebuilds it: the error below says what to do
+        twin = None
+    if type(twin) is type(policy):
+        return twin
+    raise TypeError(
+        f"policy {spec!r} plays in two places at once (both seats, or several envs) and cannot be copied "
+        f"({reason}); give each place its own object, e.g. make_policy(spec, arena) twice"
+    )
+
+
+def control_bounds(controller: Controller) -> list[tuple[float, float]]:
+    """Per control, ``Controller.validate``'s (low, high) with its tolerance, as Python floats."""
+    return list(zip((controller.low - 1e-6).tolist(), (controller.high + 1e-6).tolist()))
+
+
+def checked_controls(controls, controller: Controller, bounds: list[tuple[float, float]], policy: Policy,
+                     role: str = "") -> np.ndarray:
+    """A policy's controls as float32; a wrong shape, a NaN or a value out of range raises
+    ``Controller.validate``'s ControlError naming the policy (``role`` prefixes it).
+
+    The pure-Python bounds test costs ~0.7 us per call against ~6 us for ``validate`` (one
+    decision's two physics steps take 8-15 us); ``validate`` runs only to word the error.
+    """
+    try:
+        c = np.asarray(controls, np.float32)
+    except (TypeError, ValueError):
+        c = controls
+    else:
+        if c.shape == (len(bounds),) and all(lo <= x <= hi for x, (lo, hi) in zip(c.tolist(), bounds)):
+            return c
+    return controller.validate(c, f"{role}{getattr(policy, 'spec', policy)} controls")
+
+
 def play_game(
     arena: str,
     p0: Policy,
@@ -40,8 +97,15 @@ def play_game(
     time_limit: float | None = None,
     decision_interval: int = DECISION_INTERVAL,
 ) -> tuple[int | None, str, int, tuple[float, float], list]:
-    """Play one game, p0 in seat 0; return (winner seat, cause, steps, score, events)."""
+    """Play one game, p0 in seat 0; return (winner seat, cause, steps, score, events).
+
+    The same object as both ``p0`` and ``p1`` plays against its own copy (``own_copy``).
+    """
     a = arena_class(arena)(time_limit=time_limit)
+    if p1 is p0:  # one object in both seats would share its rng and memory across them
+        p1 = own_copy(p0, arena)
+    ctl = a.controller
+    bounds = control_bounds(ctl)
     a.reset(seed)
     s0, s1 = policy_seeds(seed)
     p0.reset(s0)
@@ -50,18 +114,14 @@ def play_game(
     c0 = c1 = None
     while not a.done:
         if a.step_count % decision_interval == 0 or c0 is None:
-            c0 = np.asarray(p0.act(a.observe(0)), np.float32)
-            c1 = np.asarray(p1.act(a.observe(1)), np.float32)
-            if c0.shape != (a.controller.size,) or c1.shape != (a.controller.size,):
-                # policies are trusted for speed, but a wrong shape must still be named
-                a.controller.validate(c0, f"{p0.spec} controls")
-                a.controller.validate(c1, f"{p1.spec} controls")
+            c0 = checked_controls(p0.act(a.observe(0)), ctl, bounds, p0)
+            c1 = checked_controls(p1.act(a.observe(1)), ctl, bounds, p1)
         events.extend(a.step_trusted(c0, c1))
     return a.winner, a.end_cause or "", a.step_count, a.score(), events
 
 
 def play_pair(arena: str, a: Policy, b: Policy, seed: int, **kwargs) -> tuple[GameResult, GameResult]:
-    """Two games on one seed: A in seat 0, then A in seat 1."""
+    """Two games on one seed: A in seat 0, then A in seat 1 (``a is b``: against its own copy)."""
     out = []
     for a_seat in (0, 1):
         p0, p1 = (a, b) if a_seat == 0 else (b, a)

@@ -13,8 +13,10 @@ weights the outcome by ``(1 - alpha_t)``, which at ``alpha = 1`` (every run with
 annealing, the tank tables among them) would drop the outcome altogether, so here it
 keeps its full weight throughout. Self-play PPO uses the seed's exact form
 (``agents.selfplay.AnnealedReward``). The sparse outcome the env reported is kept in
-``info["sparse_reward"]`` and the per-term values in ``info["reward_terms"]``:
-evaluation never looks at shaped rewards.
+``info["sparse_reward"]`` and each term's share of the reward (weighted, annealed: they sum
+to it) in ``info["reward_terms"]``: evaluation never looks at shaped rewards. Outcome terms
+fire on the match's own end (``arena.done``), never on a truncation by an outer wrapper
+such as ``TimeLimit``: a cut-off episode is not a drawn match.
 
 Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
 ``:term=weight,...`` to override weights (``default:aim=0.01``).
@@ -390,7 +392,8 @@ class ShapedReward(gym.Wrapper):
             prev_obs=self._obs if self._obs is not None else obs,
             obs=obs,
             events=info.get("events", []),
-            done=bool(terminated or truncated),
+            # the match's own end: a truncation from outside (a TimeLimit wrapper) is no result
+            done=bool(arena.done),
             winner=info.get("winner"),
             feature_index=self.feature_index,
             elapsed=arena.step_count / max(1, arena.max_steps),
@@ -398,14 +401,14 @@ class ShapedReward(gym.Wrapper):
             action=self.action_names[int(action)] if self.action_names is not None else "",
         )
         alpha = self.alpha
-        reward, parts = 0.0, {}
+        parts = {}  # each term's share of this step's reward, annealing applied
         for name, fn, w, outcome in self.terms:
             v = fn(ctx)
-            if v:
-                parts[name] = w * v
-                reward += w * v * (1.0 if outcome else alpha)
+            share = w * v * (1.0 if outcome else alpha)
+            if share:
+                parts[name] = share
         self._obs = obs
         self.t += 1
         info["sparse_reward"] = sparse
         info["reward_terms"] = parts
-        return obs, reward, terminated, truncated, info
+        return obs, sum(parts.values(), 0.0), terminated, truncated, info

@@ -13,7 +13,7 @@ which can run any code the file's author chose. This loader never does:
 - the network is rebuilt from an allow-list of SB3 policy classes and torch
   activations with the *arena's* own spaces, and the weights must fit it exactly.
 
-Accepted: ``MlpPolicy`` files of PPO / A2C (``ActorCriticPolicy``), DQN
+Accepted: ``MlpPolicy`` files of PPO / A2C (``ActorCriticPolicy``, any optimizer settings), DQN
 (``DQNPolicy``) and sb3-contrib's RecurrentPPO (``MlpLstmPolicy``,
 ``RecurrentActorCriticPolicy``), trained on the arena's discrete action table.
 A file for other observations (another arena or feature set) or another action
@@ -46,6 +46,9 @@ POLICY_CLASSES = {
 }
 # the activations the numpy forward pass knows
 ACTIVATIONS = {"ReLU": lambda h: np.maximum(h, 0.0, out=h), "Tanh": lambda h: np.tanh(h, out=h)}
+# policy_kwargs keys that only configure training (the optimizer, e.g. A2C's default RMSprop):
+# acting never builds an optimizer, so they are skipped whatever their value
+TRAINING_ONLY_KWARGS = ("optimizer_class", "optimizer_kwargs")
 # policy_kwargs keys rebuilt from their readable (literal) form
 LITERAL_KWARGS = (
     "net_arch", "ortho_init", "lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm",
@@ -155,7 +158,7 @@ def _policy_kwargs(data: dict, where: str) -> dict:
     serialized = ":serialized:" in raw
     kwargs = {}
     for key, value in raw.items():
-        if key.startswith(":"):
+        if key.startswith(":") or key in TRAINING_ONLY_KWARGS:
             continue
         if key == "activation_fn":
             name = str(value).rsplit(".", 1)[-1].rstrip("'>")
@@ -164,8 +167,6 @@ def _policy_kwargs(data: dict, where: str) -> dict:
             kwargs[key] = getattr(torch.nn, name)
         elif key in LITERAL_KWARGS:
             kwargs[key] = _literal(str(value), where, key) if serialized else value
-        elif key == "optimizer_class" and "Adam" in str(value):
-            continue  # not needed to act
         else:
             raise SB3FileError(f"{where}: policy_kwargs {key!r} is not supported by the safe loader")
     return kwargs

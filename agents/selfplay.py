@@ -379,7 +379,8 @@ class AnnealedReward(gym.Wrapper):
 
     def step(self, action):
         obs, sparse, terminated, truncated, info = self.env.step(action)
-        if (terminated or truncated) and info.get("winner") is None:
+        # the match's own end: a truncation from an outer wrapper (TimeLimit) is no stalemate
+        if self.env.unwrapped.arena.done and info.get("winner") is None:
             sparse = self.stalemate
         alpha = self.schedule() if self.dense else 0.0  # no dense term: the outcome at full weight from the start
         dense = self.dense(self.prev, obs, self.index) if self.dense else 0.0

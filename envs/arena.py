@@ -77,6 +77,10 @@ class Arena(ABC):
         limit = self.DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)
         if not (limit > 0 and math.isfinite(limit)):
             raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+        if limit < PHYSICS_DT:  # a match needs one physics step (and observations divide by max_steps)
+            raise ValueError(
+                f"time_limit must be at least one physics step, {PHYSICS_DT:.4g} s (1/60), got {time_limit!r}"
+            )
         self.time_limit = limit
         self.max_steps = int(round(limit / PHYSICS_DT))
         self.np_random, self.seed = seeding.np_random(None)

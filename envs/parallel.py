@@ -7,11 +7,16 @@ controller vectors (``"continuous"``). Rewards are the sparse outcome: +1 to the
 winner and -1 to the loser when the match is decided, 0 otherwise. Every end of a
 match terminates (the clock is part of the game and observed as ``time_left``). Infos carry
 the step's events and the outcome.
+
+Seeding: ``reset(seed=s)`` starts the arena with ``Arena.reset(s)``, the very match
+``agents.play.play_game(..., seed=s)`` and ``playground match`` / ``eval`` play on seed
+``s`` (and the Gymnasium face's ``reset(seed=s)``); ``reset()`` without a seed draws a
+fresh arena seed from OS entropy.
+
+Nothing renders here (``render_mode`` must be None): matches are drawn by the web UI.
 """
 
 from __future__ import annotations
-
-import functools
 
 import numpy as np
 from gymnasium import spaces
@@ -31,6 +36,16 @@ def action_space_for(arena_cls: type[Arena], action_mode: str) -> spaces.Space:
         c = arena_cls.controller
         return spaces.Box(c.low, c.high, dtype=np.float32)
     raise ValueError(f"action_mode must be 'discrete' or 'continuous', got {action_mode!r}")
+
+
+def check_render_mode(render_mode) -> None:
+    """Only ``None``: the arenas hand numbers to the web UI's scene and draw nothing here."""
+    if render_mode is not None:
+        raise ValueError(
+            f"render_mode={render_mode!r} is not supported: the arenas render only in the web UI "
+            f"(`playground` to play or spectate, `playground demos replay ID` for a recorded round); "
+            f"pass render_mode=None"
+        )
 
 
 def observation_space_for(arena_cls: type[Arena]) -> spaces.Box:
@@ -59,12 +74,16 @@ class ArenaParallelEnv(ParallelEnv):
         action_mode: str = "discrete",
         decision_interval: int = DECISION_INTERVAL,
         time_limit: float | None = None,
+        render_mode: str | None = None,
     ):
+        check_render_mode(render_mode)
+        self.render_mode = None
         self.arena_cls = arena_class(arena)
         self.arena: Arena = self.arena_cls(time_limit=time_limit)
         self.action_mode = action_mode
-        self._action_space = action_space_for(self.arena_cls, action_mode)
-        self._observation_space = observation_space_for(self.arena_cls)
+        # one space object per agent: seeding one agent's sampler must not reseed the other's
+        self._action_spaces = {a: action_space_for(self.arena_cls, action_mode) for a in AGENTS}
+        self._observation_spaces = {a: observation_space_for(self.arena_cls) for a in AGENTS}
         if int(decision_interval) < 1:
             raise ValueError(f"decision_interval must be >= 1, got {decision_interval!r}")
         self.decision_interval = int(decision_interval)
@@ -72,13 +91,19 @@ class ArenaParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.metadata = {"name": f"playground_{arena}_v0", "render_modes": []}
 
-    @functools.lru_cache(maxsize=None)
+    # plain per-instance dicts, not lru_cache: a cache on the method would keep every env alive
     def observation_space(self, agent: str) -> spaces.Space:
-        return self._observation_space
+        return self._space(self._observation_spaces, agent)
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Space:
-        return self._action_space
+        return self._space(self._action_spaces, agent)
+
+    @staticmethod
+    def _space(by_agent: dict, agent: str) -> spaces.Space:
+        try:
+            return by_agent[agent]
+        except (KeyError, TypeError):
+            raise ValueError(f"unknown agent {agent!r}; agents are {list(AGENTS)}") from None
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self.arena.reset(seed)

@@ -15,7 +15,7 @@ pytest.importorskip("sb3_contrib")
 
 import torch  # noqa: E402
 from sb3_contrib import RecurrentPPO  # noqa: E402
-from stable_baselines3 import DQN, PPO  # noqa: E402
+from stable_baselines3 import A2C, DQN, PPO  # noqa: E402
 
 from agents.gym_env import SingleSeatEnv  # noqa: E402
 from agents.play import play_pair  # noqa: E402
@@ -39,13 +39,27 @@ def files(tmp_path_factory):
         "tank": PPO("MlpPolicy", SingleSeatEnv("tank", "random"), n_steps=32, batch_size=32, policy_kwargs=TINY, device="cpu"),
         "continuous": PPO("MlpPolicy", SingleSeatEnv("sumo", "random", action_mode="continuous"), n_steps=32,
                           batch_size=32, policy_kwargs=TINY, device="cpu"),
+        # optimizer settings land in policy_kwargs: A2C's default RMSprop, a PPO's Adam eps
+        "a2c": A2C("MlpPolicy", env, n_steps=8, policy_kwargs=dict(TINY), seed=0, device="cpu"),
+        "ppo_eps": PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu",
+                       policy_kwargs={**TINY, "optimizer_kwargs": {"eps": 1e-5}}),
     }.items():
+        if name in ("a2c", "ppo_eps"):
+            model.learn(256)  # trained weights, not the initial ones
         out[name] = d / f"{name}.zip"
         model.save(out[name])
     return out
 
 
-@pytest.mark.parametrize("kind, algo", [("ppo", PPO), ("dqn", DQN), ("lstm", RecurrentPPO)])
+def test_files_with_optimizer_settings_are_the_ones_under_test(files):
+    """The two files below carry optimizer_class / optimizer_kwargs (which acting ignores)."""
+    for kind, keys in (("a2c", {"optimizer_class", "optimizer_kwargs"}), ("ppo_eps", {"optimizer_kwargs"})):
+        with zipfile.ZipFile(files[kind]) as z:
+            assert keys <= set(json.loads(z.read("data"))["policy_kwargs"])
+
+
+@pytest.mark.parametrize("kind, algo", [("ppo", PPO), ("dqn", DQN), ("lstm", RecurrentPPO), ("a2c", A2C),
+                                        ("ppo_eps", PPO)])
 def test_acts_like_sb3_own_greedy_predict(files, kind, algo):
     ours = make_policy(f"sb3:{files[kind]}", "sumo")
     model = algo.load(files[kind], device="cpu")  # SB3's own (pickle-reading) loader as the reference

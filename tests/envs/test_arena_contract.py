@@ -102,6 +102,16 @@ def test_time_limit_ends_in_draw_when_nobody_acts(arena_name):
         a.step(idle, idle)
 
 
+def test_time_limit_below_one_physics_step_is_refused(arena_name):
+    with pytest.raises(ValueError, match=r"at least one physics step, 0.01667 s"):
+        make_arena(arena_name, time_limit=0.005)
+    a = make_arena(arena_name, time_limit=1 / 60)  # the shortest match: one step
+    a.reset(0)
+    a.observe(0)
+    a.step(a.controller.neutral(), a.controller.neutral())
+    assert a.done and a.max_steps == 1
+
+
 def test_bad_controls_are_named(arena_name):
     a = make_arena(arena_name)
     a.reset(0)

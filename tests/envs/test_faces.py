@@ -63,3 +63,40 @@ def test_opponent_must_be_a_spec_or_policy():
         gymnasium.make("playground/Tank-v0", opponent=3)
     with pytest.raises(ValueError, match="heuristic:1..5"):
         gymnasium.make("playground/Tank-v0", opponent="nope")
+
+
+def test_each_agent_has_its_own_spaces_so_seeding_one_leaves_the_other():
+    penv = parallel_env("tank")
+    assert penv.action_space("player_0") is not penv.action_space("player_1")
+    assert penv.observation_space("player_0") is not penv.observation_space("player_1")
+    assert penv.action_space("player_0") is penv.action_space("player_0")  # stable per agent
+    penv.action_space("player_0").seed(1)
+    penv.action_space("player_1").seed(2)
+    reference = gymnasium.spaces.Discrete(penv.action_space("player_0").n)
+    reference.seed(1)
+    samples = [int(penv.action_space("player_0").sample()) for _ in range(8)]
+    assert samples == [int(reference.sample()) for _ in range(8)]
+    with pytest.raises(ValueError, match="player_2"):
+        penv.action_space("player_2")
+
+
+def test_asking_for_spaces_does_not_keep_an_env_alive():
+    import gc
+    import weakref
+
+    refs = []
+    for _ in range(5):
+        penv = parallel_env("tank")
+        penv.observation_space("player_0")
+        penv.action_space("player_1")
+        refs.append(weakref.ref(penv))
+        del penv
+    gc.collect()
+    assert [r() for r in refs] == [None] * 5
+
+
+def test_render_mode_none_is_accepted_and_any_other_points_at_the_web_ui():
+    penv = parallel_env("sumo", render_mode=None)
+    assert penv.render_mode is None and penv.metadata["render_modes"] == []
+    with pytest.raises(ValueError, match=r"render only in the web UI .*playground demos replay"):
+        parallel_env("sumo", render_mode="human")
