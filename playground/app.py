@@ -32,6 +32,7 @@ side. A third tab gets "that match is full".
 
 from __future__ import annotations
 
+import json
 import secrets
 import threading
 import time
@@ -116,7 +117,10 @@ class PlaygroundApp:
         self.tabs: dict[int, TabUI] = {}
         self.codes: dict[str, TabUI] = {}
         self.lock = threading.Lock()
-        server.gui.configure_theme(control_layout="fixed", control_width="large", dark_mode=True, show_logo=False)
+        # the panel docked right (what the deprecated control_layout="fixed" did); below
+        # viser's mobile breakpoint (576 px) it is a bottom sheet instead, whatever this says
+        server.gui.configure_theme(control_width="large", dark_mode=True, show_logo=False)
+        server.gui.main_panel.dock_right()
         server.on_client_connect(self._connect)
         server.on_client_disconnect(self._disconnect)
 
@@ -230,6 +234,8 @@ class TabUI:
         self._last_state: dict[str, Any] | None = None
         self._opp_by_label: dict[str, str] = {}
         self._touch_buttons: list = []
+        self._aimed: tuple | None = None  # (aspect, page layout) the top view was last fitted to
+        self._panel_folded = False  # a phone's docked panel was minimized once
         self._ladder_opp: str | None = None  # the opponent the Leaderboard's chance line is about
         self.panels = SerialWorker(f"tab-{client.client_id}-panels")  # tallies/leaderboard/demos refreshes, in order
         self._build_gui()
@@ -240,7 +246,8 @@ class TabUI:
     # -------------------------------------------------------------- setup
     def _inject(self) -> None:
         self._injected_at = time.monotonic()
-        src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id)
+        src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id,
+                           pad=self.pilot.keymap.pad_buttons())
         self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
 
     def start(self) -> None:
@@ -517,7 +524,7 @@ class TabUI:
 
     def _apply_keymap(self, arena: str) -> None:
         self.pilot.set_keymap(KeyMap(arena, arena_class(arena).controller))
-        self.app.inputs.send(self.token, {"t": "keys", "codes": self.pilot.keymap.codes})
+        self.app.inputs.send(self.token, {"t": "keys", "codes": self.pilot.keymap.codes, "pad": self.pilot.keymap.pad_buttons()})
         self.controls_md.content = self.pilot.keymap.markdown()
         self._build_touch()
 
@@ -660,11 +667,22 @@ class TabUI:
             self.demos.update()
 
     def aim_camera(self, scene, seat: int, frame: int) -> None:
-        """Chase: follow ``seat`` every frame; top: re-aim every 15 frames until the camera settles."""
+        """Chase: follow ``seat`` every frame; top: re-aim every 15 frames until the camera
+        settles, and again whenever the window's shape or the page's layout changes (a
+        resized window, a panel opened, the HUD grown: pilot.js reports where the arena fits)."""
+        if self.pilot.small_screen and not self._panel_folded:
+            # a phone: the docked panel (landscape; in portrait viser shows a bottom sheet,
+            # which pilot.js folds) would take half the screen; its rail opens it again
+            self._panel_folded = True
+            self.client.gui.main_panel.minimize()
         if self.view == "chase":
             scene.set_view(self.client, "chase", seat=seat)
-        elif time.monotonic() < self.top_until and frame % 15 == 0:
-            scene.set_view(self.client, "top", seat=seat)
+            return
+        cam = self.client.camera._state
+        layout = (round(cam.image_width / max(cam.image_height, 1), 3), json.dumps(self.pilot.view))
+        if layout != self._aimed or (time.monotonic() < self.top_until and frame % 15 == 0):
+            self._aimed = layout
+            scene.set_view(self.client, "top", seat=seat, frame=self.pilot.view)
 
     def on_event(self, session: Session, kind: str, data: dict[str, Any]) -> None:
         if self.closed:
@@ -854,6 +872,8 @@ class TabUI:
                 "held": sorted(self.pilot.held),
                 "events_received": self.pilot.events_received,
                 "controls": self.pilot.peek().tolist(),
+                "small_screen": self.pilot.small_screen,
+                "view": self.pilot.view,  # the layout pilot.js reported (where the top view fits the arena)
                 "latency_ms": self.pilot.latency_ms()[-500:],
                 "latency_split_ms": {k: v[-500:] for k, v in self.pilot.latency_split_ms().items()},
             },

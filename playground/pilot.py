@@ -197,6 +197,11 @@ class KeyMap:
         np.clip(out, self.controller.low, self.controller.high, out=out)
         return out if active else None
 
+    def pad_buttons(self) -> list[list[str]]:
+        """The on-screen touch pad pilot.js draws on a touch screen: [key code, action] per
+        binding; a button press is sent as that key, so touches take the keys' path."""
+        return [[b.codes[0], b.action] for b in self.bindings]
+
     def markdown(self) -> str:
         rows = ["| keys | action |", "|---|---|"]
         rows += [f"| {b.label} | {b.action} |" for b in self.bindings]
@@ -248,6 +253,22 @@ class PilotInput:
         self.presses = 0  # key downs, touches and stick moves: a tap shorter than a tick still counts
         self.last_event_at = 0.0
         self.on_press: Callable[[str], None] | None = None  # UI keys (e.g. discard) pressed, called off the lock
+        # what pilot.js reports of the page's layout: where the top view may put the arena
+        # ({"fit": [...], "avoid": [...]}, see ArenaScene.top_pose) and whether it is a phone
+        self.view: dict | None = None
+        self.small_screen = False
+
+    def set_view(self, fit, avoid, small) -> None:
+        def rects(v) -> list[list[float]]:
+            out = []
+            for r in list(v or [])[:6]:
+                x0, y0, x1, y1 = (min(max(float(c), 0.0), 1.0) for c in r)
+                if x1 > x0 and y1 > y0:
+                    out.append([x0, y0, x1, y1])
+            return out
+
+        self.view = {"fit": rects(fit), "avoid": rects(avoid)}  # one assignment: readers see old or new
+        self.small_screen = bool(small)
 
     @property
     def takeover(self) -> bool:
@@ -492,7 +513,7 @@ class InputServer:
                     await ws.close(4001, "unknown token")
                     return
                 client.pilot.connected = True
-                await ws.send(json.dumps({"t": "keys", "codes": client.pilot.keymap.codes}))
+                await ws.send(json.dumps({"t": "keys", "codes": client.pilot.keymap.codes, "pad": client.pilot.keymap.pad_buttons()}))
                 with self._lock:
                     kept = list(client.kept.values())
                 for text in kept:
@@ -507,6 +528,8 @@ class InputServer:
                             client.pilot.release_all()
                         elif kind == "pad":
                             client.pilot.gamepad(msg.get("ax"), msg.get("bt"))
+                        elif kind == "view":
+                            client.pilot.set_view(msg.get("fit"), msg.get("avoid"), msg.get("small"))
                     except (ValueError, KeyError, TypeError, AttributeError):
                         continue  # a malformed frame is ignored, the stream stays up
             except (asyncio.TimeoutError, ValueError, AttributeError):

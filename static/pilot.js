@@ -73,6 +73,7 @@
     ws.onopen = function () {
       ws.send(JSON.stringify({ t: "hello", token: c.token }));
       P.connected = true;
+      P.lastView = ""; // the server hears the layout again
       // Keys held while (re)connecting are re-announced so the server's view is complete.
       Object.keys(P.held).forEach(function (code) {
         send({ t: "k", c: code, d: 1, ts: now() });
@@ -81,7 +82,10 @@
     ws.onmessage = function (ev) {
       try {
         var m = JSON.parse(ev.data);
-        if (m.t === "keys") setCodes(m.codes);
+        if (m.t === "keys") {
+          setCodes(m.codes);
+          buildPad(m.pad);
+        }
         else if (m.t === "hud") showHud(m.md);
         // the server acted on a text field (a complete join code): it lets go of the keyboard
         else if (m.t === "done_typing" && typing(document.activeElement)) document.activeElement.blur();
@@ -119,22 +123,211 @@
       .join("");
   }
 
-  function placeHud() {
-    var el = P.hudEl;
-    if (!el) return;
-    // over the 3D view: centred on the widest canvas (the panel sits beside or over it)
+  function canvasRect() {
+    // the 3D view: the widest canvas (the panel sits beside or over it)
     var best = null;
     var canvases = document.querySelectorAll("canvas");
     for (var i = 0; i < canvases.length; i++) {
       var r = canvases[i].getBoundingClientRect();
       if (!best || r.width * r.height > best.width * best.height) best = r;
     }
-    var left = best ? best.left : 0;
-    var width = best && best.width > 0 ? best.width : window.innerWidth;
-    el.style.right = Math.max(0, window.innerWidth - (left + width)) + 8 + "px";
-    el.style.top = (best ? Math.max(best.top, 0) : 0) + 8 + "px";
-    // beside the toasts (about 330 px wide) when the view is wide enough for both
-    el.style.maxWidth = Math.max(200, Math.min(560, width > 700 ? width - 350 : width - 16)) + "px";
+    return best && best.width > 0 ? best : { left: 0, top: 0, width: window.innerWidth, height: window.innerHeight };
+  }
+
+  // Phones. The pointer is coarse: pilot.js draws a touch pad over the canvas's bottom
+  // corners (direction keys as a cross, the other controls beside it), each button sent as
+  // its key. Below viser's mobile breakpoint the panel is a bottom sheet that opens
+  // expanded over most of the arena: it is folded once (a tap on its bar opens it) and
+  // the pad hides while it is open. The page reports where the arena may go so the top
+  // view fits it clear of the HUD, the pad and the sheet (ArenaScene.top_pose).
+  function touchUI() {
+    return !!(window.matchMedia && window.matchMedia("(pointer: coarse)").matches);
+  }
+
+  // viser's mobile bottom sheet: a fixed Mantine Paper on the window's bottom edge (it has
+  // no id or class of its own); its bar is the first element in it that takes clicks
+  function findSheet() {
+    var papers = document.querySelectorAll(".mantine-Paper-root");
+    for (var i = 0; i < papers.length; i++) {
+      if (getComputedStyle(papers[i]).position !== "fixed") continue;
+      if (Math.abs(papers[i].getBoundingClientRect().bottom - window.innerHeight) < 2) return papers[i];
+    }
+    return null;
+  }
+
+  function foldSheet(sheet) {
+    if (!sheet || P.sheetSeen === sheet) return; // once per sheet: a sheet the player opened stays open
+    P.sheetSeen = sheet;
+    if (sheet.getBoundingClientRect().height < 80) return;
+    var divs = sheet.querySelectorAll("div");
+    for (var i = 0; i < divs.length; i++) {
+      if (getComputedStyle(divs[i]).cursor === "pointer") {
+        divs[i].click();
+        return;
+      }
+    }
+  }
+
+  var DPAD = { KeyW: "1 / 2", ArrowUp: "1 / 2", KeyA: "2 / 1", ArrowLeft: "2 / 1", KeyD: "2 / 3", ArrowRight: "2 / 3", KeyS: "3 / 2", ArrowDown: "3 / 2" };
+  var ARROWS = { "1 / 2": "\u25B2", "2 / 1": "\u25C0", "2 / 3": "\u25B6", "3 / 2": "\u25BC" };
+  var PAD_IDLE = "rgba(16,18,24,0.55)";
+  var PAD_HELD = "rgba(77,171,247,0.75)";
+
+  function padKey(btn, down, ev) {
+    if (btn.__held === down) return;
+    btn.__held = down;
+    btn.style.background = down ? PAD_HELD : PAD_IDLE;
+    if (!P.held[btn.__code]) send({ t: "k", c: btn.__code, d: down ? 1 : 0, ts: evTime(ev), h: now() });
+  }
+
+  function buildPad(spec) {
+    var key = JSON.stringify(spec || []) + touchUI();
+    if (P.padKey === key) return;
+    P.padKey = key;
+    (P.padEls || []).forEach(function (box) {
+      box.querySelectorAll("button").forEach(function (b) {
+        if (b.__held) padKey(b, false, {});
+      });
+      box.remove();
+    });
+    P.padEls = null;
+    if (!spec || !spec.length || !touchUI()) return;
+    var box = "position:fixed;z-index:140;display:grid;gap:6px;touch-action:none;user-select:none;-webkit-user-select:none;";
+    var cross = document.createElement("div");
+    cross.id = "arena-pad-move";
+    cross.style.cssText = box + "grid-template-columns:repeat(3,54px);grid-template-rows:repeat(3,54px)";
+    var rest = document.createElement("div");
+    rest.id = "arena-pad-act";
+    rest.style.cssText = box + "grid-template-columns:repeat(2,68px);grid-auto-rows:54px;align-content:end";
+    spec.forEach(function (b) {
+      var btn = document.createElement("button");
+      btn.type = "button";
+      btn.__code = b[0];
+      btn.setAttribute("aria-label", b[1]);
+      btn.setAttribute("data-code", b[0]);
+      btn.style.cssText =
+        "border:1px solid rgba(241,243,245,0.35);border-radius:10px;color:#f1f3f5;padding:2px;touch-action:none;" +
+        "font:600 12px/1.1 system-ui,sans-serif;background:" + PAD_IDLE;
+      var cell = DPAD[b[0]];
+      if (cell && !cross.querySelector('[data-cell="' + cell + '"]')) {
+        btn.setAttribute("data-cell", cell);
+        btn.style.gridArea = cell;
+        btn.style.fontSize = "20px";
+        btn.textContent = ARROWS[cell];
+        cross.appendChild(btn);
+      } else {
+        btn.textContent = b[1].replace(/\s*\(.*?\)/g, ""); // "turret left (ccw)" -> "turret left"
+        rest.appendChild(btn);
+      }
+      btn.addEventListener("pointerdown", function (ev) {
+        ev.preventDefault();
+        padKey(btn, true, ev);
+      });
+      ["pointerup", "pointercancel", "pointerleave", "lostpointercapture"].forEach(function (t) {
+        btn.addEventListener(t, function (ev) {
+          padKey(btn, false, ev);
+        });
+      });
+    });
+    P.padEls = [cross, rest].filter(function (el) {
+      if (!el.children.length) return false;
+      // a touch that misses a button must not orbit the camera underneath
+      el.addEventListener("pointerdown", function (ev) {
+        ev.preventDefault();
+        ev.stopPropagation();
+      });
+      el.addEventListener("contextmenu", function (ev) {
+        ev.preventDefault();
+      });
+      document.body.appendChild(el);
+      return true;
+    });
+    layout();
+  }
+
+  function frac(r, c) {
+    return [
+      +((r.left - c.left) / c.width).toFixed(3),
+      +((r.top - c.top) / c.height).toFixed(3),
+      +((r.right - c.left) / c.width).toFixed(3),
+      +((r.bottom - c.top) / c.height).toFixed(3),
+    ];
+  }
+
+  function layout() {
+    var el = P.hudEl;
+    var c = canvasRect();
+    var touch = touchUI();
+    var sheet = findSheet();
+    if (touch) foldSheet(sheet);
+    var sr = sheet ? sheet.getBoundingClientRect() : null;
+    var sheetOpen = !!sr && sr.height > 80;
+    var pads = P.padEls || [];
+    // the pad: the canvas's bottom corners, above a folded sheet's bar; hidden while the sheet is open
+    var lift = sr && !sheetOpen ? window.innerHeight - sr.top + 8 : 12;
+    pads.forEach(function (pad, i) {
+      pad.style.display = sheetOpen ? "none" : "grid";
+      pad.style.bottom = Math.max(lift, window.innerHeight - (c.top + c.height) + 12) + "px";
+      if (i === 0) pad.style.left = c.left + 12 + "px";
+      else pad.style.right = Math.max(0, window.innerWidth - (c.left + c.width)) + 12 + "px";
+    });
+    var sides = touch && pads.length && c.width > 1.2 * c.height; // a phone held sideways: the HUD takes the right column
+    if (el) {
+      el.style.right = Math.max(0, window.innerWidth - (c.left + c.width)) + 8 + "px";
+      el.style.top = Math.max(c.top, 0) + 8 + "px";
+      // beside the toasts (about 330 px wide) when the view is wide enough for both
+      el.style.maxWidth =
+        (sides
+          ? Math.max(150, Math.min(260, 0.27 * c.width))
+          : Math.max(200, Math.min(560, c.width > 700 ? c.width - 350 : c.width - 16))) + "px";
+    }
+    var hud = el && el.style.display !== "none" && el.innerHTML ? el.getBoundingClientRect() : null;
+    if (hud) {
+      // the HUD's box as reserved for it in this window: the largest it has been, and a
+      // line more, so the arena is not refitted (and does not wobble) whenever the clock's
+      // digits or a status line change the HUD's size a little
+      var dims = [c.width, c.height, el.style.maxWidth, P.padKey].join();
+      if (!P.hudMax || P.hudMax.dims !== dims) P.hudMax = { dims: dims, w: 0, h: 0 };
+      if (hud.width > P.hudMax.w) P.hudMax.w = hud.width + 24;
+      if (hud.height > P.hudMax.h) P.hudMax.h = hud.height + 18;
+      hud = { left: hud.right - P.hudMax.w, top: hud.top, right: hud.right, bottom: hud.top + P.hudMax.h };
+    }
+    // toasts (viser: top left, 20em wide) go below a HUD that spans the view's width
+    var toasts = document.querySelector('.mantine-Notifications-root[data-position="top-left"]');
+    if (toasts) {
+      var tr = toasts.getBoundingClientRect();
+      var parent = toasts.offsetParent ? toasts.offsetParent.getBoundingClientRect().top : 0;
+      var below = hud && hud.left < tr.left + Math.max(tr.width, 300);
+      document.documentElement.style.setProperty("--arena-toast-top", below ? hud.bottom - parent + 6 + "px" : "1em");
+    }
+    // where the top view may put the arena: clear of the HUD, the pad and an open sheet
+    var avoid = [], fit = [];
+    var box = { left: c.left, top: c.top, right: c.left + c.width, bottom: c.top + c.height };
+    var top = box.top, bottom = box.bottom, left = box.left, right = box.right;
+    if (hud) {
+      avoid.push(frac(hud, c));
+      top = hud.bottom + 6;
+    }
+    pads.forEach(function (pad, i) {
+      if (pad.style.display === "none") return;
+      var r = pad.getBoundingClientRect();
+      avoid.push(frac(r, c));
+      bottom = Math.min(bottom, r.top - 6);
+      if (i === 0) left = Math.max(left, r.right + 6);
+      else right = Math.min(right, r.left - 6);
+    });
+    if (sheetOpen && sr.top < box.bottom) {
+      avoid.push(frac(sr, c));
+      bottom = Math.min(bottom, sr.top - 6);
+      fit.push(frac({ left: box.left, top: top, right: sr.left - 6, bottom: box.bottom }, c));
+    }
+    var colRight = hud ? Math.min(right, hud.left - 6) : right;
+    fit.push(frac({ left: box.left, top: top, right: box.right, bottom: bottom }, c)); // below the HUD, above the pad
+    fit.push(frac({ left: left, top: box.top, right: colRight, bottom: box.bottom }, c)); // between the pad's columns
+    fit.push(frac({ left: left, top: top, right: right, bottom: box.bottom }, c));
+    var small = touch && Math.min(window.innerWidth, window.innerHeight) < 600;
+    var msg = JSON.stringify({ t: "view", fit: fit, avoid: avoid, small: small });
+    if (msg !== P.lastView && send(JSON.parse(msg))) P.lastView = msg;
   }
 
   function showHud(md) {
@@ -148,11 +341,10 @@
         "font:13px/1.4 system-ui,-apple-system,'Segoe UI',sans-serif;text-align:center;white-space:normal";
       document.body.appendChild(el);
       P.hudEl = el;
-      window.addEventListener("resize", placeHud);
     }
     P.hudEl.innerHTML = hudHtml(md || "");
     P.hudEl.style.display = "";
-    placeHud();
+    layout();
   }
 
   P.configure = function (c) {
@@ -165,6 +357,7 @@
     var live = P.ws && (P.ws.readyState === 0 || P.ws.readyState === 1);
     if (live && prev && prev.port === P.cfg.port && prev.token === P.cfg.token) return;
     setCodes(P.cfg.codes);
+    buildPad(P.cfg.pad);
     connect();
   };
 
@@ -218,12 +411,24 @@
 
   function releaseAll() {
     P.held = {};
+    (P.padEls || []).forEach(function (box) {
+      box.querySelectorAll("button").forEach(function (b) {
+        b.__held = false;
+        b.style.background = PAD_IDLE;
+      });
+    });
     send({ t: "rel", ts: now() });
     if (P.lastPad) {
       P.lastPad = "";
       send({ t: "pad", ax: null, bt: null, ts: now() });
     }
   }
+
+  window.addEventListener("resize", layout);
+  setInterval(layout, 500); // a sheet opened, a panel minimized: the canvas moves without a resize event
+  var toastCss = document.createElement("style");
+  toastCss.textContent = '.mantine-Notifications-root[data-position="top-left"]{top:var(--arena-toast-top,1em)!important}';
+  document.head.appendChild(toastCss);
 
   window.addEventListener("keydown", onKeyDown, true);
   window.addEventListener("keydown", onEnter, true);

@@ -122,12 +122,15 @@ class ArenaScene:
         follow: tuple[float, float] | None = None,
         heading: float | None = None,
         seat: int = 0,
+        frame: dict[str, Any] | None = None,
     ) -> None:
         """Point ``client``'s camera.
 
         ``"top"``: straight above the arena centre, far enough up to fit the whole
         arena in the tab's window; seat 1 sees it rotated by 180 degrees so its own
-        side is at the bottom of the screen, like seat 0.
+        side is at the bottom of the screen, like seat 0. ``frame`` (what the page's
+        pilot.js reports, see ``top_pose``) keeps the arena clear of the HUD, the touch
+        pad and a phone's panel.
 
         ``"chase"``: behind and above ``follow``, looking along ``heading`` (radians,
         world frame) or, without one, towards the arena centre. Without ``follow`` it
@@ -148,7 +151,7 @@ class ArenaScene:
         if camera._state.update_timestamp == 0.0:  # no camera message from the browser yet
             return
         position, look_at = (
-            self.top_pose(camera.fov, camera.aspect, seat)
+            self.top_pose(camera.fov, camera.aspect, seat, frame)
             if view == "top"
             else self.chase_pose(follow, heading, seat)
         )
@@ -157,16 +160,43 @@ class ArenaScene:
             camera.position = position  # moves look_at along with it ...
             camera.look_at = look_at  # ... so set look_at second
 
-    def top_pose(self, fov: float, aspect: float, seat: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Camera position and look-at point of the top view for a window of this fov/aspect."""
+    def top_pose(self, fov: float, aspect: float, seat: int = 0,
+                 frame: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position and look-at point of the top view for a window of this fov/aspect.
+
+        ``frame``: ``{"fit": [rect, ...], "avoid": [rect, ...]}``, rects ``[x0, y0, x1, y1]``
+        as fractions of the canvas (y down). The arena goes in the whole canvas or in one
+        of the ``fit`` rects, whichever shows it largest without any ``avoid`` rect (the
+        HUD, the touch pad, a phone's panel) over it; the whole canvas wins ties.
+        """
         ex, ey = self._drawer.extent()
         aspect = aspect if aspect > 0 else 16 / 9
-        half_fov = 0.5 * (fov if 0.05 < fov < 3.0 else math.radians(75.0))
-        # things of height z at the edge are nearer the lens: lift the camera by that much
-        height = TOP_MARGIN * max(ey, ex / aspect) / math.tan(half_fov) + self._drawer.tallest
+        tan_half = math.tan(0.5 * (fov if 0.05 < fov < 3.0 else math.radians(75.0)))
+        avoid = (frame or {}).get("avoid") or ()
+        best = None
+        for x0, y0, x1, y1 in [(0.0, 0.0, 1.0, 1.0), *((frame or {}).get("fit") or ())]:
+            rw, rh = x1 - x0, y1 - y0
+            if rw < 0.2 or rh < 0.2:
+                continue
+            # things of height z at the edge are nearer the lens: lift the camera by that much
+            height = TOP_MARGIN * max(ey / rh, ex / (aspect * rw)) / tan_half + self._drawer.tallest
+            hw, hh = 0.5 * ex / (height * tan_half * aspect), 0.5 * ey / (height * tan_half)  # arena half size, canvas fractions
+            # as near the canvas centre as the rect allows: a small HUD moves the arena a little
+            mx, my = min(max(0.5, x0 + hw), x1 - hw), min(max(0.5, y0 + hh), y1 - hh)
+            if any(mx - hw < a[2] and a[0] < mx + hw and my - hh < a[3] and a[1] < my + hh for a in avoid):
+                continue
+            if best is None or height < best[0] * 0.97:  # a rect must show it clearly larger to win
+                best = (height, 2.0 * mx - 1.0, 1.0 - 2.0 * my)  # where its centre goes, in device coordinates
+        if best is None:  # nothing fits clear of everything: the whole canvas, as before
+            best = (TOP_MARGIN * max(ey, ex / aspect) / tan_half + self._drawer.tallest, 0.0, 0.0)
+        height, cx, cy = best
         toward_far_side = 1.0 if seat == 0 else -1.0  # screen "up" is +y for seat 0, -y for seat 1
-        position = np.array([0.0, -toward_far_side * TOP_TILT * height, height])
-        return position, np.zeros(3)
+        # a camera looking straight down moves the picture with it: shift so the arena
+        # centre lands on the rect's centre (seat 1 sees the world turned by 180 degrees)
+        shift = -toward_far_side * np.array([cx * height * tan_half * aspect, cy * height * tan_half, 0.0])
+        look_at = shift
+        position = shift + np.array([0.0, -toward_far_side * TOP_TILT * height, height])
+        return position, look_at
 
     def chase_pose(
         self, follow: tuple[float, float] | None, heading: float | None, seat: int = 0

@@ -303,6 +303,35 @@ def test_python_bots_named_at_serve_are_listed_and_a_failing_one_is_replaced_wit
         s.stop()
 
 
+def test_a_phone_gets_a_touch_pad_that_drives_and_the_arena_clear_of_hud_and_pad(browser, server):
+    ctx = browser.new_context(viewport={"width": 390, "height": 844}, is_mobile=True, has_touch=True)
+    page = ctx.new_page()
+    try:
+        page.goto(server.url, timeout=45_000)
+        cid, = wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected"
+                                              " ? [window.__arenaPilot.cfg.client_id] : null"), 45, "pilot.js to connect")
+        wait_for(lambda: (server.tab(cid) or {}).get("pilot", {}).get("small_screen"), 15, "the page to report a phone")
+        view = wait_for(lambda: (server.tab(cid)["pilot"]["view"] or {}).get("avoid"), 15, "the HUD and pad as areas to avoid")
+        assert len(view) >= 2, view  # the HUD and the pad at least
+        up = page.locator('#arena-pad-move button[aria-label="move up"]')
+        up.wait_for(timeout=10_000)
+        assert page.locator("#arena-pad-act button").count() >= 1  # turret and fire buttons beside the cross
+        up.dispatch_event("pointerdown")
+        wait_for(lambda: "KeyW" in server.tab(cid)["pilot"]["held"], 5, "the pad's up button held as W")
+        assert server.tab(cid)["pilot"]["controls"][1] == 1.0  # tank move_y
+        up.dispatch_event("pointerup")
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == [], 5, "the pad's up button released")
+        # viser's bottom sheet starts expanded over the arena: pilot.js folds it once
+        sheet_height = wait_for(lambda: page.evaluate("""() => {
+            const p = [...document.querySelectorAll('.mantine-Paper-root')].find(e =>
+                getComputedStyle(e).position === 'fixed' && Math.abs(e.getBoundingClientRect().bottom - innerHeight) < 2);
+            return p && p.getBoundingClientRect().height < 80 ? p.getBoundingClientRect().height : null; }"""),
+            15, "the bottom sheet folded")
+        assert sheet_height > 0
+    finally:
+        ctx.close()
+
+
 def test_arena_switch_brings_its_key_map(tab, server):
     page, cid = tab
     choose(page, "Arena", "sumo")

@@ -351,3 +351,23 @@ def test_set_view_moves_a_real_tab_camera(server):
             scene.remove()
         finally:
             browser.close()
+
+
+def test_top_view_fits_the_arena_clear_of_the_page_overlays(server):
+    """pilot.js reports where the arena may go: the top view keeps it off the HUD and pad."""
+    scene = ArenaScene(server.scene, "soccer", prefix="/t_frame")
+    fov, aspect = math.radians(75), 892 / 720  # a 1280x720 window beside the docked panel
+    hud = [0.55, 0.01, 0.99, 0.13]
+    frame = {"fit": [[0, 0.14, 1, 1], [0, 0, 0.54, 1]], "avoid": [hud]}
+    p_free, _ = scene.top_pose(fov, aspect)
+    for seat in (0, 1):
+        pos, look = scene.top_pose(fov, aspect, seat, frame)
+        h, t = pos[2], math.tan(fov / 2)
+        ex, ey = scene._drawer.extent()
+        # the pitch's right edge on screen (seat 1 sees the world turned) stays left of the HUD
+        right = 0.5 + 0.5 * ((ex - look[0]) if seat == 0 else (ex + look[0])) / (h * t * aspect)
+        assert right <= hud[0] + 1e-6
+        assert pos[2] == pytest.approx(p_free[2])  # moved aside, not shrunk
+        assert pos[:2] - look[:2] == pytest.approx(p_free[:2] * (1 if seat == 0 else -1), abs=1e-6)
+    assert scene.top_pose(fov, aspect, 0, {"fit": [], "avoid": []})[0] == pytest.approx(p_free)
+    scene.remove()
