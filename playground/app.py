@@ -67,6 +67,7 @@ TOUCH_HOLD_SECONDS = 0.25
 STORE_PLAYER = "arena-playground-player"
 STORE_ARENA = "arena-playground-arena"
 STORE_OPPONENT = "arena-playground-opponent"
+STORE_RECORD = "arena-playground-record"  # "1": the player ticked Record demos (a reload keeps it)
 
 
 def available_arenas() -> list[str]:
@@ -266,6 +267,7 @@ class TabUI:
             name = storage.get_item(STORE_PLAYER, timeout=20.0)
             arena = storage.get_item(STORE_ARENA, timeout=5.0) if self.app.restore_choices else None
             opponent = storage.get_item(STORE_OPPONENT, timeout=5.0) if self.app.restore_choices else None
+            record = storage.get_item(STORE_RECORD, timeout=5.0)
         except Exception:
             return
         name = (name or "").strip()[:40]
@@ -274,6 +276,8 @@ class TabUI:
             self.name_box.value = name
             self.session.set_player(name)
             self.panels.submit(self.refresh_tallies)
+        if record == "1" and not self.closed and not self.rec_box.value:
+            self.rec_box.value = True  # its callback builds the recorder, and the toast says it records
         if self.closed or self.host is not None or self.replay.showing:
             return
         arena = arena if arena in ARENAS else self.session.arena_name
@@ -407,8 +411,10 @@ class TabUI:
                     self.demos.recorder_for(self.session.arena_name, self.player)
                 except Exception as exc:
                     self.notify("Cannot record", str(exc), "red")
+                    self.rec_box.value = False  # the box says what happens: nothing is recorded
                     return
             self.session.set_recording(on)
+            self._remember(STORE_RECORD, "1" if on else "0")
 
         @self.view_box.on_update
         def _(_e) -> None:

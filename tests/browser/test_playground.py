@@ -553,10 +553,16 @@ def test_player_name_survives_a_reload(browser, server):
         box.press("Enter")
         cid = page.evaluate("window.__arenaPilot.cfg.client_id")
         wait_for(lambda: server.tab(cid)["session"]["player"] == "carol", 5, "the name")
+        gui_input(page, "Record demos").check()  # ticked Record demos stays ticked after a reload too
+        wait_for(lambda: server.tab(cid)["session"]["recording"], 15, "recording on")
+        wait_for(lambda: 'arena-playground-record":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
+                 "the choice in localStorage")
         page.reload()
         wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected && window.__arenaPilot.cfg.client_id !== %d ? window.__arenaPilot.cfg.client_id : null" % cid) is not None, 45, "pilot.js after reload")
         cid2 = page.evaluate("window.__arenaPilot.cfg.client_id")
         wait_for(lambda: server.tab(cid2)["session"]["player"] == "carol", 25, "the name restored from localStorage")
+        wait_for(lambda: server.tab(cid2)["session"]["recording"], 25, "recording restored")
+        assert gui_input(page, "Record demos").is_checked()
     finally:
         context.close()
 
