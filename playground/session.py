@@ -246,7 +246,8 @@ class Session:
 
     def _bot_failed(self, index: int, exc: Exception) -> None:
         """The bot in seat ``index`` (or driving it) raised: a user's ``py:`` bot with a bug, a
-        checkpoint that misbehaves. The round is abandoned, not tallied: it was not played out.
+        checkpoint that misbehaves. The round is abandoned (stored as such: no win, loss or
+        draw for anyone), since it was not played out.
         A seat-1 or spectated bot is replaced by a built-in one in a new match; a takeover
         driver is switched off. The event carries the whole message (the user's traceback)."""
         seat = self.seats[index]
