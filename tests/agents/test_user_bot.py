@@ -175,3 +175,13 @@ def test_a_module_on_the_path_works_as_a_bot(tmp_path, monkeypatch):
     assert bot.bot.arena == "sumo"
     assert bot.act(np.zeros(23, np.float32)).tolist() == [0.0, 0.0, 0.0]
     assert bot.reload_if_changed() is None  # only files reload
+
+
+def test_the_tank_example_is_seeded_so_headless_games_repeat_and_it_beats_heuristic_1():
+    spec = f"py:{REPO / 'docs' / 'examples' / 'tank_bot.py'}"
+    runs = []
+    for _ in range(2):
+        bot, rival = make_policy(spec, "tank"), make_policy("heuristic:1", "tank")
+        runs.append([(r.winner, r.steps) for seed in range(3) for r in play_pair("tank", bot, rival, seed)])
+    assert runs[0] == runs[1]
+    assert [w for w, _ in runs[0]].count("A") >= 5
