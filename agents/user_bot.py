@@ -79,19 +79,27 @@ def parse_spec(arg: str | None, spec: str) -> tuple[str, str]:
 
 class UserBot:
     """A user's Python bot behind the Policy protocol: validates what it returns, turns its
-    exceptions into :class:`UserBotError`, and can reload its file when it changed."""
+    exceptions into :class:`UserBotError`, and can reload its code when it changed.
 
-    def __init__(self, arena: str, target: str, name: str, spec: str):
+    A bot file's helpers (modules it imports from its own folder) belong to it: each load
+    imports them afresh from that folder, so two bot folders with a ``helpers.py`` each get
+    their own, and an edit to a helper reloads the bot like an edit to the file itself.
+    """
+
+    def __init__(self, arena: str, target: str, name: str, spec: str, explicit_name: bool = True):
         self.arena = arena
-        self.spec = spec
         self.target = target
         self.name = name
         self._cls = arena_class(arena)
         self._controller = self._cls.controller
         self._table = self._cls.actions.table
+        self.spec = spec
         self.path = self._file_path()
+        if self.path is not None:  # one name for one file wherever it was named from (tallies, ladder)
+            self.spec = f"{KIND}:{self.path}" + (f":{name}" if explicit_name else "")
         self._roots = (str(self.path.parent) + "/",) if self.path is not None else ()
-        self._stamp = self._file_stamp()
+        self._sources: list[Path] = []  # the files the last load read: the bot file (or module) and its helpers
+        self._stamp = None
         self.bot = self._build(self._load_factory())
 
     # -------------------------------------------------------------- loading
@@ -103,20 +111,25 @@ class UserBot:
             raise UserBotError(f"{self.spec!r}: no such file {path}")
         return path
 
-    def _file_stamp(self) -> tuple[int, int] | None:
-        if self.path is None:
-            return None
-        try:
-            st = self.path.stat()
-        except OSError:
-            return None
-        return st.st_mtime_ns, st.st_size
+    def _stamps(self) -> tuple:
+        out = []
+        for path in self._sources:
+            try:
+                st = path.stat()
+                out.append((str(path), st.st_mtime_ns, st.st_size))
+            except OSError:
+                out.append((str(path), None, None))
+        return tuple(out)
 
     def _load_factory(self):
-        if self.path is None:
-            module = self._import_module()
-        else:
-            module = self._exec_file()
+        before = set(sys.modules)
+        module = self._import_module() if self.path is None else self._exec_file()
+        own = Path(module.__file__).resolve() if getattr(module, "__file__", None) else None
+        helpers = [] if self.path is None else [
+            f for f in (_module_file(sys.modules.get(n)) for n in set(sys.modules) - before)
+            if f is not None and _is_local(f, self.path.parent) and f != own]
+        self._sources = ([own] if own is not None else []) + sorted(set(helpers))
+        self._stamp = self._stamps()
         factory = getattr(module, self.name, None)
         if not callable(factory):
             mine = sorted(n for n, v in vars(module).items()
@@ -129,6 +142,9 @@ class UserBot:
         return factory
 
     def _import_module(self):
+        # a module imported before (an earlier load, a reload) is imported afresh
+        for name in [n for n in sys.modules if n == self.target or n.startswith(self.target + ".")]:
+            del sys.modules[name]
         try:
             module = importlib.import_module(self.target)
         except ModuleNotFoundError as exc:
@@ -148,9 +164,12 @@ class UserBot:
         # a fresh module per load: a reload must not see the previous version's globals
         digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
         module_name = f"playground_user_bot_{digest}_{path.stem}"
-        folder = str(path.parent)
-        if folder not in sys.path:  # its helpers next to it import, as with `python FILE.py`
-            sys.path.insert(0, folder)
+        folder = path.parent
+        _forget_helpers(folder)  # its helpers import afresh, from its own folder (not another bot's)
+        if str(folder) in sys.path:
+            sys.path.remove(str(folder))
+        sys.path.insert(0, str(folder))  # first: its helpers next to it import, as with `python FILE.py`
+        _BOT_FOLDERS.add(folder)
         try:
             loader_spec = importlib.util.spec_from_file_location(module_name, path)
             module = importlib.util.module_from_spec(loader_spec)
@@ -158,7 +177,8 @@ class UserBot:
             loader_spec.loader.exec_module(module)
         except SyntaxError as exc:
             sys.modules.pop(module_name, None)
-            raise UserBotError(f"{self.spec!r}: {path.name} line {exc.lineno}: {exc.msg}") from None
+            where = Path(exc.filename).name if exc.filename else path.name
+            raise UserBotError(f"{self.spec!r}: {where} line {exc.lineno}: {exc.msg}") from None
         except Exception as exc:  # noqa: BLE001 - the file's top-level code can raise anything
             sys.modules.pop(module_name, None)
             raise UserBotError(f"{self.spec!r}: running {path.name} raised {type(exc).__name__}: {exc}"
@@ -172,30 +192,35 @@ class UserBot:
             raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) raised {type(exc).__name__}: {exc}"
                                f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
         if not callable(getattr(bot, "act", None)):
+            if callable(bot) and not isinstance(bot, type):  # a plain function of the observation is a bot too
+                return _FunctionBot(bot)
             raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) returned {type(bot).__name__}, which has "
-                               f"no act(observation) method; return an object that has one")
+                               f"no act(observation) method; return an object that has one (or a function of the "
+                               f"observation)")
         reset = getattr(bot, "reset", None)
         if reset is not None and not callable(reset):
             raise UserBotError(f"{self.spec!r}: the bot's reset is not a method")
         return bot
 
     def reload_if_changed(self) -> tuple[bool, str] | None:
-        """Re-run the file if it changed since it was loaded (the web UI calls this before
-        each round; headless play never does, so a tournament plays one version). Returns
-        None when nothing changed, else (reloaded, a line saying so or why the previous
-        version plays on)."""
-        if self.path is None:
+        """Load the code again if the bot's file, a helper it imports from its folder, or (for
+        ``py:module:NAME``) its module's file changed since the last load. The web UI calls
+        this before each round; headless play never does, so a tournament plays one version.
+        Returns None when nothing changed, else (reloaded, a line saying so or why the
+        previous version plays on)."""
+        stamp = self._stamps()
+        if not self._sources or stamp == self._stamp:
             return None
-        stamp = self._file_stamp()
-        if stamp is None or stamp == self._stamp:
-            return None
-        self._stamp = stamp
+        changed = [Path(a[0]).name for a, b in zip(stamp, self._stamp) if a != b] or [self._sources[0].name]
+        what = ", ".join(changed[:3]) + (" changed" if len(changed) > 1 else " changed")
+        previous = (self._sources, self._stamp)
         try:
             self.bot = self._build(self._load_factory())
         except UserBotError as exc:
+            self._sources, self._stamp = previous[0], stamp  # said once; the next edit tries again
             first = str(exc).splitlines()[0]
-            return False, f"{self.path.name} changed but did not load, so its previous version plays on: {first}"
-        return True, f"{self.path.name} changed: reloaded, the new version plays this round"
+            return False, f"{what} but did not load, so its previous version plays on: {first}"
+        return True, f"{what}: reloaded, the new version plays this round"
 
     # -------------------------------------------------------------- playing
     def reset(self, seed: int | None = None) -> None:
@@ -215,20 +240,59 @@ class UserBot:
             out = self.bot.act(observation)
         except Exception as exc:  # noqa: BLE001
             raise UserBotError(self._failed("act", exc)) from None
-        if isinstance(out, (int, np.integer)) and not isinstance(out, bool):
+        if isinstance(out, np.ndarray) and out.ndim == 0:  # np.argmax(...) and friends: a 0-d array
+            out = out.item()
+        if isinstance(out, (int, np.integer)) and not isinstance(out, (bool, np.bool_)):
             if not 0 <= int(out) < len(self._table):
                 raise UserBotError(f"{self.spec!r}: act returned action row {int(out)}, but {self.arena}'s action "
                                    f"table has rows 0..{len(self._table) - 1} (`playground arenas {self.arena}` lists them)")
             return self._table[int(out)]
+        expected = (f"return {self._controller.size} numbers ({', '.join(self._controller.names)}) "
+                    "or an int row of the action table")
+        if out is None or isinstance(out, (bool, np.bool_, float, np.floating, str)):
+            hint = "; an action row must be an int, e.g. int(...)" if isinstance(out, (float, np.floating)) else ""
+            raise UserBotError(f"{self.spec!r}: act returned {type(out).__name__} {out!r}{hint}; {expected}")
         try:
             return self._controller.validate(out, f"{self.spec!r}: act's controls")
         except ControlError as exc:
-            raise UserBotError(f"{exc}; return {self._controller.size} numbers "
-                               f"({', '.join(self._controller.names)}) or an int row of the action table") from None
+            raise UserBotError(f"{exc}; {expected}") from None
 
     def _failed(self, method: str, exc: BaseException) -> str:
         return (f"{self.spec!r}: {method} raised {type(exc).__name__}: {exc}{_where(exc, self._roots)}\n"
                 f"{_user_frames(exc, self._roots)}").rstrip()
+
+
+class _FunctionBot:
+    """``make_bot`` returned a plain function of the observation: that function is ``act``."""
+
+    def __init__(self, fn):
+        self.act = fn
+
+
+_BOT_FOLDERS: set[Path] = set()  # the folders bot files were loaded from
+
+
+def _module_file(module) -> Path | None:
+    file = getattr(module, "__file__", None)
+    return Path(file).resolve() if file else None
+
+
+def _is_local(file: Path, folder: Path) -> bool:
+    """A file in a bot's folder (or below it) that is the user's code: not ours, not installed."""
+    text = str(file)
+    installed = ("site-packages" in file.parts or "dist-packages" in file.parts
+                 or text.startswith((sys.base_prefix + "/lib", sys.prefix + "/lib")))
+    return file.is_relative_to(folder) and not text.startswith(_OURS) and not installed
+
+
+def _forget_helpers(folder: Path) -> None:
+    """Drop from ``sys.modules`` the helpers a bot file imported from any bot folder, so the
+    next import finds this bot's own (bots already loaded keep the module objects they hold)."""
+    folders = _BOT_FOLDERS | {folder}
+    for name, module in list(sys.modules.items()):
+        file = _module_file(module)
+        if file is not None and not name.startswith("playground_user_bot_") and any(_is_local(file, f) for f in folders):
+            del sys.modules[name]
 
 
 def _takes_an_argument(fn) -> bool:
@@ -242,4 +306,4 @@ def _takes_an_argument(fn) -> bool:
 def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:
     """``SPEC_KINDS`` factory for ``py:FILE.py[:NAME]`` and ``py:module[:NAME]``."""
     target, name = parse_spec(arg, spec)
-    return UserBot(arena, target, name, spec)
+    return UserBot(arena, target, name, spec, explicit_name=not (arg or "").endswith(target))

@@ -110,7 +110,10 @@ def test_an_error_while_playing_points_at_the_users_line_and_not_at_ours(tmp_pat
     ("[0.0, 2.0]", "expected shape (3,)"),
     ("[0.0, 2.0, 0.0]", "force_y=2 is out of range"),
     ("34", "action row 34, but sumo's action table has rows 0..33"),
-    ("'left'", "cannot read 'left' as numbers"),
+    ("'left'", "act returned str 'left'"),
+    ("None", "act returned NoneType None; return 3 numbers (force_x, force_y, shove)"),
+    ("True", "act returned bool True"),
+    ("3.0", "act returned float 3.0; an action row must be an int"),
 ])
 def test_controls_of_the_wrong_shape_or_range_are_refused_naming_the_bot(tmp_path, returned, expected):
     path = write(tmp_path, "shape.py", f"""
@@ -174,7 +177,7 @@ def test_a_module_on_the_path_works_as_a_bot(tmp_path, monkeypatch):
     bot = make_policy("py:my_team_bots:Idle", "sumo")
     assert bot.bot.arena == "sumo"
     assert bot.act(np.zeros(23, np.float32)).tolist() == [0.0, 0.0, 0.0]
-    assert bot.reload_if_changed() is None  # only files reload
+    assert bot.reload_if_changed() is None  # nothing changed
 
 
 def test_the_tank_example_is_seeded_so_headless_games_repeat_and_it_beats_heuristic_1():
@@ -185,3 +188,74 @@ def test_the_tank_example_is_seeded_so_headless_games_repeat_and_it_beats_heuris
         runs.append([(r.winner, r.steps) for seed in range(3) for r in play_pair("tank", bot, rival, seed)])
     assert runs[0] == runs[1]
     assert [w for w, _ in runs[0]].count("A") >= 5
+
+
+def test_a_0d_integer_array_is_a_row_and_a_function_of_the_observation_is_a_bot(tmp_path):
+    path = write(tmp_path, "fn.py", """
+        import numpy as np
+        def make_bot(arena):
+            return lambda obs: np.argmax([0, 0, 5])
+    """)
+    bot = make_policy(f"py:{path}", "tank")
+    assert np.array_equal(bot.act(np.zeros(25, np.float32)), arena_class("tank").actions.table[2])
+    bot.reset(3)  # a function keeps no state: reset is a no-op
+
+
+def test_two_bot_folders_with_a_helper_of_the_same_name_each_get_their_own(tmp_path):
+    for folder, row in (("v1", 6), ("v2", 0)):
+        (tmp_path / folder).mkdir()
+        write(tmp_path / folder, "helpers.py", f"def pick():\n    return {row}\n")
+        write(tmp_path / folder, "bot.py", """
+            from helpers import pick
+            def make_bot(arena):
+                class B:
+                    def act(self, obs):
+                        return pick()
+                return B()
+        """)
+    obs = np.zeros(25, np.float32)
+    table = arena_class("tank").actions.table
+    v1 = make_policy(f"py:{tmp_path / 'v1' / 'bot.py'}", "tank")
+    v2 = make_policy(f"py:{tmp_path / 'v2' / 'bot.py'}", "tank")
+    assert np.array_equal(v1.act(obs), table[6]) and np.array_equal(v2.act(obs), table[0])
+    assert v1.spec != v2.spec
+
+
+def test_an_edit_to_a_helper_reloads_the_bot_and_says_which_file(tmp_path):
+    write(tmp_path, "helpers2.py", "ROW = 1\n")
+    path = write(tmp_path, "uses_helper.py", """
+        import helpers2
+        def make_bot(arena):
+            class B:
+                def act(self, obs):
+                    return helpers2.ROW
+            return B()
+    """)
+    bot = make_policy(f"py:{path}", "tank")
+    obs = np.zeros(25, np.float32)
+    table = arena_class("tank").actions.table
+    assert np.array_equal(bot.act(obs), table[1])
+    _touch_newer(tmp_path / "helpers2.py", "ROW = 5\n")
+    reloaded, message = bot.reload_if_changed()
+    assert reloaded and message.startswith("helpers2.py changed")
+    assert np.array_equal(bot.act(obs), table[5])
+
+
+def test_a_module_bot_reloads_when_its_file_changes(tmp_path, monkeypatch):
+    path = write(tmp_path, "team_bot_live.py", "class Bot:\n    def __init__(self, arena):\n        pass\n"
+                                               "    def act(self, obs):\n        return 2\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    bot = make_policy("py:team_bot_live:Bot", "tank")
+    table = arena_class("tank").actions.table
+    obs = np.zeros(25, np.float32)
+    assert np.array_equal(bot.act(obs), table[2]) and bot.reload_if_changed() is None
+    _touch_newer(path, "class Bot:\n    def __init__(self, arena):\n        pass\n    def act(self, obs):\n        return 3\n")
+    reloaded, _ = bot.reload_if_changed()
+    assert reloaded and np.array_equal(bot.act(obs), table[3])
+
+
+def test_a_file_named_relatively_is_recorded_under_its_absolute_path(tmp_path, monkeypatch):
+    write(tmp_path, "rel_bot.py", "def make_bot(arena):\n    return lambda obs: 0\n")
+    monkeypatch.chdir(tmp_path)
+    assert make_policy("py:rel_bot.py", "tank").spec == f"py:{tmp_path / 'rel_bot.py'}"
+    assert make_policy("py:./rel_bot.py:make_bot", "tank").spec == f"py:{tmp_path / 'rel_bot.py'}:make_bot"
