@@ -90,7 +90,7 @@ class PlaygroundApp:
         *,
         arena: str = "tank",
         opponent: str = DEFAULT_OPPONENT,
-        extra_opponents: tuple[str, ...] = (),
+        extra_opponents: dict[str, tuple[str, ...]] | None = None,
         best_of: int = 5,
         round_seconds: float | None = None,
         countdown: float = 3.0,
@@ -109,8 +109,9 @@ class PlaygroundApp:
         self.store = store
         self.arena = arena
         self.opponent = canonical_spec(opponent)  # a relative path must match its Opponent-list entry
-        # the bots `serve --opponent` named, listed in every tab beside the found ones
-        self.extra_opponents = tuple(dict.fromkeys(canonical_spec(s) for s in (opponent, *extra_opponents)))
+        # the bots `serve --opponent` named -> the arenas they play: listed there beside the found ones
+        self.extra_opponents = {canonical_spec(s): tuple(arenas) for s, arenas in (extra_opponents or {}).items()}
+        self.extra_opponents.setdefault(self.opponent, (arena,))
         self.best_of = best_of
         self.round_seconds = round_seconds
         self.countdown = countdown
@@ -496,7 +497,8 @@ class TabUI:
     def _opponent_labels(self, arena: str) -> list[str]:
         self._opp_by_label = {}
         labels = []
-        for spec in opponent_specs(arena, extra=self.app.extra_opponents):
+        extra = tuple(s for s, arenas in self.app.extra_opponents.items() if arena in arenas)
+        for spec in opponent_specs(arena, extra=extra):
             label = _unused_label(short_name(spec), self._opp_by_label)
             self._opp_by_label[label] = spec
             labels.append(label)

@@ -70,6 +70,22 @@ def _check_address(host: str, port: int) -> None:
             raise CliError(f"cannot listen on {host} port {port}: {exc.strerror or exc}") from None
 
 
+def _arenas_it_plays(spec: str, start_arena: str) -> tuple[str, ...]:
+    """The arenas the bot ``spec`` builds for; none is an error with the start arena's reason."""
+    from agents.specs import make_policy
+
+    plays, reasons = [], {}
+    for arena in ARENAS:
+        try:
+            make_policy(spec, arena)
+            plays.append(arena)
+        except Exception as exc:  # noqa: BLE001 - whatever it is, it is the reason it cannot play there
+            reasons[arena] = exc
+    if not plays:
+        raise CliError(f"--opponent {spec}: plays no arena; in {start_arena}: {reasons[start_arena]}")
+    return tuple(plays)
+
+
 def run(args: argparse.Namespace) -> int:
     if not 0 < args.port < 65536:
         raise CliError(f"--port must be between 1 and 65535, got {args.port}")
@@ -82,8 +98,9 @@ def run(args: argparse.Namespace) -> int:
     arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
     from agents.specs import make_policy
 
-    for spec in opponents:
-        make_policy(spec, args.arena)  # bad spec: one-line error
+    make_policy(opponents[0], args.arena)  # the bot new tabs meet must play the start arena; else a one-line error
+    # every bot named is listed in the arenas it can play (a sumo-only py: bot not under tank)
+    listed = {spec: _arenas_it_plays(spec, args.arena) for spec in opponents}
     _check_address(args.host, args.port)
 
     from playground.store import Store, default_db_path
@@ -122,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         store.close()
         raise CliError(f"cannot start the pilot input server on {args.host}: {exc}") from None
     app = PlaygroundApp(
-        server, inputs, store, arena=args.arena, opponent=opponents[0], extra_opponents=tuple(opponents[1:]),
+        server, inputs, store, arena=args.arena, opponent=opponents[0], extra_opponents=listed,
         best_of=args.best_of,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),

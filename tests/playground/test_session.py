@@ -861,3 +861,16 @@ def test_a_python_bot_that_does_not_load_is_refused_naming_it_once_and_the_match
     assert err.count(str(path)) == 2  # the spec once, and the traceback's file line; not the spec twice
     s.tick()
     assert s.opponent == "random" and [k for k in rec.kinds() if k == "error"] == ["error"]
+
+
+def test_serve_lists_each_named_bot_in_the_arenas_it_plays_and_refuses_one_that_plays_none(tmp_path):
+    from playground.commands.serve import _arenas_it_plays
+    from playground.errors import CliError
+
+    assert _arenas_it_plays(f"py:{REPO / 'docs/examples/sumo_bot.py'}", "tank") == ("sumo",)
+    assert _arenas_it_plays(str(REPO / "static/bots/tank_dqn.safetensors"), "sumo") == ("tank",)
+    assert _arenas_it_plays("heuristic:2", "tank") == ("tank", "sumo", "soccer", "shooter")
+    nowhere = tmp_path / "nowhere.py"
+    nowhere.write_text("def make_bot(arena):\n    raise ValueError(f'not {arena} either')\n")
+    with pytest.raises(CliError, match=r"plays no arena; in soccer: .*not soccer either"):
+        _arenas_it_plays(f"py:{nowhere}", "soccer")
