@@ -48,7 +48,7 @@ from playground.blind_ui import BlindPanel
 from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
-from playground.opponents import canonical_spec, opponent_specs, short_name
+from playground.opponents import canonical_spec, folder_and_name, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
@@ -196,6 +196,9 @@ class PlaygroundApp:
         if op == "arena":
             tab.change_arena(q["name"])
             return {"ok": True}
+        if op == "assist":  # "bot drives me" without opening the panel (folded on a phone)
+            err = tab.session.set_assist(q.get("spec") or None)
+            return {"ok": err is None, "error": err}
         return {"ok": False, "error": f"unknown op {op!r}"}
 
 
@@ -249,7 +252,7 @@ class TabUI:
     def _inject(self) -> None:
         self._injected_at = time.monotonic()
         src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id,
-                           pad=self.pilot.keymap.pad_buttons())
+                           pad=self.pilot.pad_buttons())
         self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
 
     def start(self) -> None:
@@ -326,7 +329,7 @@ class TabUI:
             opp = self.session.opponent
             opp_label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
             if opp_label is None:  # e.g. --opponent names a checkpoint outside the listed folders
-                opp_label = _unused_label(short_name(opp), self._opp_by_label)
+                opp_label = _unused_label(opp, self._opp_by_label)
                 self._opp_by_label[opp_label] = opp
                 labels.append(opp_label)
             self._initial_labels = list(labels)
@@ -479,7 +482,7 @@ class TabUI:
             opts = (["off"] if box is self.demos.assist_box else []) + labels
             label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
             if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
-                label = _unused_label(short_name(spec), self._opp_by_label)
+                label = _unused_label(spec, self._opp_by_label)
                 self._opp_by_label[label] = spec
                 opts.append(label)
             box.options = opts
@@ -499,7 +502,7 @@ class TabUI:
         labels = []
         extra = tuple(s for s, arenas in self.app.extra_opponents.items() if arena in arenas)
         for spec in opponent_specs(arena, extra=extra):
-            label = _unused_label(short_name(spec), self._opp_by_label)
+            label = _unused_label(spec, self._opp_by_label)
             self._opp_by_label[label] = spec
             labels.append(label)
         return labels
@@ -530,9 +533,13 @@ class TabUI:
             return
         # Keymap, controls panel, opponents follow on the "arena" event (loop thread).
 
+    def _send_keys(self) -> None:
+        """Tell pilot.js which keys to capture and which buttons its touch pad draws."""
+        self.app.inputs.send(self.token, {"t": "keys", "codes": self.pilot.keymap.codes, "pad": self.pilot.pad_buttons()})
+
     def _apply_keymap(self, arena: str) -> None:
         self.pilot.set_keymap(KeyMap(arena, arena_class(arena).controller))
-        self.app.inputs.send(self.token, {"t": "keys", "codes": self.pilot.keymap.codes, "pad": self.pilot.keymap.pad_buttons()})
+        self._send_keys()
         self.controls_md.content = self.pilot.keymap.markdown()
         self._build_touch()
 
@@ -793,8 +800,11 @@ class TabUI:
             when = "this round" if data["when"] == "now" else "the next round"
             self.notify("Tagged", f"{data['tag']!r} on {when}.", "blue")
         elif kind == "assist":
+            if self.host is None and self.pilot.takeover_pad != bool(data["spec"]):  # a phone needs a button to hold instead of T
+                self.pilot.takeover_pad = bool(data["spec"])
+                self._send_keys()
             if data["spec"]:
-                self.notify("Bot drives you", f"{short_name(data['spec'])} drives your seat; hold T to take over.", "blue")
+                self.notify("Bot drives you", f"{short_name(data['spec'])} drives your seat; hold T (on a touch screen: the pad's take over) to take over.", "blue")
             else:
                 self.notify("You drive", "Your keys drive your seat again.", "blue")
         elif kind == "recording":
@@ -901,9 +911,13 @@ class TabUI:
         }
 
 
-def _unused_label(label: str, taken) -> str:
-    """``label``, primed until no entry has it: the browser's dropdown refuses duplicate options
-    (and draws a blank page instead)."""
+def _unused_label(spec: str, taken) -> str:
+    """The dropdown label of ``spec`` that no entry has yet: its short name, or for a second
+    file of that name its folder too (``v2/bot.py``), primed as a last resort. The browser's
+    dropdown refuses duplicate options (and draws a blank page instead)."""
+    label = short_name(spec)
+    if label in taken:
+        label = folder_and_name(spec)
     while label in taken:
         label += "'"
     return label

@@ -115,3 +115,13 @@ def short_name(spec: str) -> str:
     if os.sep in spec or spec.endswith(CHECKPOINT_SUFFIXES):
         return Path(spec).name
     return spec
+
+
+def folder_and_name(spec: str) -> str:
+    """``short_name`` with the file's folder in front (``v2/bot.py``): two files of one name told apart."""
+    name = short_name(spec)
+    if os.sep not in spec:
+        return name
+    head = spec[: len(spec) - len(name)].rstrip(os.sep)  # everything before the short name
+    folder = head.rsplit(os.sep, 1)[-1]
+    return f"{folder}/{name}" if folder and ":" not in folder else name

@@ -253,10 +253,16 @@ class PilotInput:
         self.presses = 0  # key downs, touches and stick moves: a tap shorter than a tick still counts
         self.last_event_at = 0.0
         self.on_press: Callable[[str], None] | None = None  # UI keys (e.g. discard) pressed, called off the lock
+        self.takeover_pad = False  # a bot drives this seat: the touch pad gets a hold-to-take-over button
         # what pilot.js reports of the page's layout: where the top view may put the arena
         # ({"fit": [...], "avoid": [...]}, see ArenaScene.top_pose) and whether it is a phone
         self.view: dict | None = None
         self.small_screen = False
+
+    def pad_buttons(self) -> list[list[str]]:
+        """The touch pad's buttons: the arena's bindings, and the takeover key while a bot drives."""
+        extra = [[TAKEOVER_KEY, "take over (hold)"]] if self.takeover_pad else []
+        return self.keymap.pad_buttons() + extra
 
     def set_view(self, fit, avoid, small) -> None:
         def rects(v) -> list[list[float]]:
@@ -513,7 +519,7 @@ class InputServer:
                     await ws.close(4001, "unknown token")
                     return
                 client.pilot.connected = True
-                await ws.send(json.dumps({"t": "keys", "codes": client.pilot.keymap.codes, "pad": client.pilot.keymap.pad_buttons()}))
+                await ws.send(json.dumps({"t": "keys", "codes": client.pilot.keymap.codes, "pad": client.pilot.pad_buttons()}))
                 with self._lock:
                     kept = list(client.kept.values())
                 for text in kept:

@@ -170,14 +170,52 @@
 
   var DPAD = { KeyW: "1 / 2", ArrowUp: "1 / 2", KeyA: "2 / 1", ArrowLeft: "2 / 1", KeyD: "2 / 3", ArrowRight: "2 / 3", KeyS: "3 / 2", ArrowDown: "3 / 2" };
   var ARROWS = { "1 / 2": "\u25B2", "2 / 1": "\u25C0", "2 / 3": "\u25B6", "3 / 2": "\u25BC" };
+  // the cross's corners hold two directions at once (one thumb goes diagonal)
+  var CORNERS = [["1 / 1", "1 / 2", "2 / 1", "\u25E4"], ["1 / 3", "1 / 2", "2 / 3", "\u25E5"],
+                 ["3 / 1", "3 / 2", "2 / 1", "\u25E3"], ["3 / 3", "3 / 2", "2 / 3", "\u25E2"]];
   var PAD_IDLE = "rgba(16,18,24,0.55)";
   var PAD_HELD = "rgba(77,171,247,0.75)";
 
+  // A key is down while any pad button holding it is (a corner and an arrow share one):
+  // counted per code, and never sent while the keyboard holds the same key.
   function padKey(btn, down, ev) {
     if (btn.__held === down) return;
     btn.__held = down;
     btn.style.background = down ? PAD_HELD : PAD_IDLE;
-    if (!P.held[btn.__code]) send({ t: "k", c: btn.__code, d: down ? 1 : 0, ts: evTime(ev), h: now() });
+    P.padCount = P.padCount || {};
+    btn.__codes.forEach(function (code) {
+      var n = (P.padCount[code] || 0) + (down ? 1 : -1);
+      P.padCount[code] = Math.max(0, n);
+      if ((down ? n === 1 : n === 0) && !P.held[code]) send({ t: "k", c: code, d: down ? 1 : 0, ts: evTime(ev), h: now() });
+    });
+  }
+
+  function padButton(codes, label, aria) {
+    var btn = document.createElement("button");
+    btn.type = "button";
+    btn.__codes = codes;
+    btn.setAttribute("aria-label", aria);
+    btn.setAttribute("data-code", codes.join(" "));
+    btn.style.cssText =
+      "border:1px solid rgba(241,243,245,0.35);border-radius:10px;color:#f1f3f5;padding:2px;touch-action:none;" +
+      "font:600 12px/1.1 system-ui,sans-serif;background:" + PAD_IDLE;
+    btn.textContent = label;
+    btn.addEventListener("pointerdown", function (ev) {
+      ev.preventDefault();
+      // a touch is captured by the button it lands on; let go, so sliding the thumb onto
+      // the next button (rolling the cross) leaves this one and enters that one
+      if (btn.hasPointerCapture && btn.hasPointerCapture(ev.pointerId)) btn.releasePointerCapture(ev.pointerId);
+      padKey(btn, true, ev);
+    });
+    btn.addEventListener("pointerenter", function (ev) {
+      if (ev.pointerType !== "mouse" || ev.buttons) padKey(btn, true, ev); // a finger slid onto it
+    });
+    ["pointerup", "pointercancel", "pointerleave", "lostpointercapture"].forEach(function (t) {
+      btn.addEventListener(t, function (ev) {
+        padKey(btn, false, ev);
+      });
+    });
+    return btn;
   }
 
   function buildPad(spec) {
@@ -199,35 +237,28 @@
     var rest = document.createElement("div");
     rest.id = "arena-pad-act";
     rest.style.cssText = box + "grid-template-columns:repeat(2,68px);grid-auto-rows:54px;align-content:end";
+    var byCell = {};
     spec.forEach(function (b) {
-      var btn = document.createElement("button");
-      btn.type = "button";
-      btn.__code = b[0];
-      btn.setAttribute("aria-label", b[1]);
-      btn.setAttribute("data-code", b[0]);
-      btn.style.cssText =
-        "border:1px solid rgba(241,243,245,0.35);border-radius:10px;color:#f1f3f5;padding:2px;touch-action:none;" +
-        "font:600 12px/1.1 system-ui,sans-serif;background:" + PAD_IDLE;
       var cell = DPAD[b[0]];
-      if (cell && !cross.querySelector('[data-cell="' + cell + '"]')) {
+      if (cell && !byCell[cell]) {
+        var btn = padButton([b[0]], ARROWS[cell], b[1]);
         btn.setAttribute("data-cell", cell);
         btn.style.gridArea = cell;
         btn.style.fontSize = "20px";
-        btn.textContent = ARROWS[cell];
+        byCell[cell] = btn;
         cross.appendChild(btn);
       } else {
-        btn.textContent = b[1].replace(/\s*\(.*?\)/g, ""); // "turret left (ccw)" -> "turret left"
-        rest.appendChild(btn);
+        rest.appendChild(padButton([b[0]], b[1].replace(/\s*\(.*?\)/g, ""), b[1])); // "turret left (ccw)" -> "turret left"
       }
-      btn.addEventListener("pointerdown", function (ev) {
-        ev.preventDefault();
-        padKey(btn, true, ev);
-      });
-      ["pointerup", "pointercancel", "pointerleave", "lostpointercapture"].forEach(function (t) {
-        btn.addEventListener(t, function (ev) {
-          padKey(btn, false, ev);
-        });
-      });
+    });
+    CORNERS.forEach(function (c) {
+      var a = byCell[c[1]], b = byCell[c[2]];
+      if (!a || !b) return;
+      var btn = padButton(a.__codes.concat(b.__codes), c[3], a.getAttribute("aria-label") + " + " + b.getAttribute("aria-label"));
+      btn.style.gridArea = c[0];
+      btn.style.fontSize = "16px";
+      btn.style.opacity = "0.75";
+      cross.appendChild(btn);
     });
     P.padEls = [cross, rest].filter(function (el) {
       if (!el.children.length) return false;
@@ -259,7 +290,7 @@
     var c = canvasRect();
     var touch = touchUI();
     var sheet = findSheet();
-    if (touch) foldSheet(sheet);
+    foldSheet(sheet); // a phone's, or a narrow desktop window's: it opens expanded over the arena
     var sr = sheet ? sheet.getBoundingClientRect() : null;
     var sheetOpen = !!sr && sr.height > 80;
     var pads = P.padEls || [];
@@ -325,7 +356,8 @@
     fit.push(frac({ left: box.left, top: top, right: box.right, bottom: bottom }, c)); // below the HUD, above the pad
     fit.push(frac({ left: left, top: box.top, right: colRight, bottom: box.bottom }, c)); // between the pad's columns
     fit.push(frac({ left: left, top: top, right: right, bottom: box.bottom }, c));
-    var small = touch && Math.min(window.innerWidth, window.innerHeight) < 600;
+    // phones and tablets: the docked panel (beside the arena, half a tablet's width) starts minimized
+    var small = touch && Math.min(window.innerWidth, window.innerHeight) < 900;
     var msg = JSON.stringify({ t: "view", fit: fit, avoid: avoid, small: small });
     if (msg !== P.lastView && send(JSON.parse(msg))) P.lastView = msg;
   }

@@ -324,8 +324,28 @@ def test_a_phone_gets_a_touch_pad_that_drives_and_the_arena_clear_of_hud_and_pad
         up.dispatch_event("pointerdown")
         wait_for(lambda: "KeyW" in server.tab(cid)["pilot"]["held"], 5, "the pad's up button held as W")
         assert server.tab(cid)["pilot"]["controls"][1] == 1.0  # tank move_y
-        up.dispatch_event("pointerup")
-        wait_for(lambda: server.tab(cid)["pilot"]["held"] == [], 5, "the pad's up button released")
+        # rolling the thumb from up onto right: up lets go, right takes over
+        right = page.locator('#arena-pad-move button[aria-label="move right"]')
+        up.dispatch_event("pointerleave", {"pointerType": "touch"})
+        right.dispatch_event("pointerenter", {"pointerType": "touch"})
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == ["KeyD"], 5, "the roll to right")
+        right.dispatch_event("pointerup", {"pointerType": "touch"})
+        # a corner holds two directions: up and left at once
+        corner = page.locator('#arena-pad-move button[aria-label="move up + move left"]')
+        corner.dispatch_event("pointerdown", {"pointerType": "touch"})
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == ["KeyA", "KeyW"], 5, "the diagonal")
+        up.dispatch_event("pointerdown", {"pointerType": "touch"})  # a second finger on up, then the corner lifts
+        corner.dispatch_event("pointerup", {"pointerType": "touch"})
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == ["KeyW"], 5, "up still held by the other finger")
+        up.dispatch_event("pointerup", {"pointerType": "touch"})
+        wait_for(lambda: server.tab(cid)["pilot"]["held"] == [], 5, "every pad button released")
+        # a bot driving my seat adds a button to hold for the takeover (T on a keyboard)
+        assert server.command(client=cid, op="assist", spec="heuristic:1")["ok"]  # (the panel is folded on a phone)
+        take = page.locator('#arena-pad-act button[aria-label="take over (hold)"]')
+        take.wait_for(timeout=15_000)
+        take.dispatch_event("pointerdown", {"pointerType": "touch"})
+        wait_for(lambda: "KeyT" in server.tab(cid)["pilot"]["held"], 5, "the takeover key held")
+        take.dispatch_event("pointerup", {"pointerType": "touch"})
         # viser's bottom sheet starts expanded over the arena: pilot.js folds it once
         sheet_height = wait_for(lambda: page.evaluate("""() => {
             const p = [...document.querySelectorAll('.mantine-Paper-root')].find(e =>

@@ -874,3 +874,12 @@ def test_serve_lists_each_named_bot_in_the_arenas_it_plays_and_refuses_one_that_
     nowhere.write_text("def make_bot(arena):\n    raise ValueError(f'not {arena} either')\n")
     with pytest.raises(CliError, match=r"plays no arena; in soccer: .*not soccer either"):
         _arenas_it_plays(f"py:{nowhere}", "soccer")
+
+
+def test_two_bots_of_one_file_name_are_told_apart_by_folder_in_the_opponent_list():
+    from playground.app import _unused_label
+
+    taken: dict[str, str] = {}
+    for spec in ("py:/bots/v1/bot.py", "py:/bots/v2/bot.py", "py:/other/v2/bot.py", "heuristic:3"):
+        taken[_unused_label(spec, taken)] = spec
+    assert list(taken) == ["bot.py", "v2/bot.py", "v2/bot.py'", "heuristic:3"]
