@@ -72,6 +72,7 @@ SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates 
 # a decision every 2 ticks of 16.7 ms, which also step physics and draw: a bot slower than this
 # per decision (median) makes the game fall behind real time
 SLOW_DECISION_SECONDS = 0.008
+SLOW_CHECK_DECISIONS = 30  # a second of decisions: enough for a median, soon enough to be useful
 
 
 def _without_spec(exc: Exception, spec: str) -> str:
@@ -859,13 +860,16 @@ class Session:
             controls = self.arena.controller.validate(policy.act(self.arena.observe(index)), who)
         except Exception as exc:  # noqa: BLE001
             raise _BotRaised(index, exc) from exc
-        self._decision_seconds[index].append(time.perf_counter() - start)
+        times = self._decision_seconds[index]
+        times.append(time.perf_counter() - start)
+        if len(times) == SLOW_CHECK_DECISIONS:  # a second into the round: say it now, not at its end
+            self._warn_if_slow(clear=False)
         return controls
 
-    def _warn_if_slow(self) -> None:
-        """At a round's end: a bot whose median decision took longer than ``SLOW_DECISION_SECONDS``
-        makes the 60 Hz game fall behind real time; say so once per bot (a user's ``py:`` bot
-        doing a search, typically), with the number."""
+    def _warn_if_slow(self, clear: bool = True) -> None:
+        """A second into a round and at its end: a bot whose median decision took longer than
+        ``SLOW_DECISION_SECONDS`` makes the 60 Hz game fall behind real time; say so once per
+        bot (a user's ``py:`` bot doing a search, typically), with the number."""
         for index, times in enumerate(self._decision_seconds):
             seat = self.seats[index]
             if len(times) >= 10 and seat.policy is not None and seat.policy.spec not in self._slow_said:
@@ -874,9 +878,10 @@ class Session:
                     self._slow_said.add(seat.policy.spec)
                     self._emit("notice", title="Slow bot", color="yellow",
                                message=f"{seat.policy.spec} took {median * 1e3:.1f} ms per decision (median of "
-                                       f"this round); above {SLOW_DECISION_SECONDS * 1e3:.0f} ms the game falls "
+                                       f"{len(times)}); above {SLOW_DECISION_SECONDS * 1e3:.0f} ms the game falls "
                                        "behind real time. Profile its act(), e.g. with python -m cProfile.")
-            times.clear()
+            if clear:
+                times.clear()
 
     def _end_round(self) -> None:
         winner = self.arena.winner

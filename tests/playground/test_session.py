@@ -840,7 +840,9 @@ def test_a_bot_slower_than_the_game_is_reported_once_with_its_time(tmp_path):
     path = tmp_path / "thinker.py"
     path.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        pass\n"
                     "    def act(self, obs):\n        time.sleep(0.012)\n        return 7\nmake_bot = Bot\n")
-    s, _, rec = make(opponent=f"py:{path}", round_seconds=0.5, best_of=3)
+    s, _, rec = make(opponent=f"py:{path}", round_seconds=2.0, best_of=3)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count >= 61)  # 31 decisions: a second in
+    assert [d for k, d in rec.events if k == "notice" and d["title"] == "Slow bot"], "said during the round"
     run_until(s, lambda: s.round_index == 3 and s.phase == "playing")
     slow = [d for k, d in rec.events if k == "notice" and d["title"] == "Slow bot"]
     assert len(slow) == 1, slow  # once, not every round
