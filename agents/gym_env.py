@@ -39,7 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.play import checked_controls, control_bounds, own_copy, policy_seeds
-from agents.policy import Policy
+from agents.policy import Policy, as_policy
 from agents.specs import make_policy
 from envs.arena import DECISION_INTERVAL
 from envs.parallel import action_space_for, check_render_mode, observation_space_for, to_controls
@@ -83,7 +83,10 @@ class SingleSeatEnv(gym.Env):
         if isinstance(opponent, str):
             return make_policy(opponent, self.arena_name)
         if not isinstance(opponent, Policy):
-            raise TypeError(f"opponent must be a policy spec string or a Policy, got {opponent!r}")
+            if not callable(getattr(opponent, "act", None)):
+                raise TypeError(f"opponent must be a policy spec string or an object with act(observation), "
+                                f"got {opponent!r}")
+            opponent = as_policy(opponent)  # a notebook's bot with just act (and maybe reset)
         holder = _PLAYING.get(id(opponent))
         other = holder() if holder is not None else None
         if other is not None and other is not self and getattr(other, "opponent", None) is opponent:

@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.policy import Policy
-from envs.arena import DECISION_INTERVAL
-from envs.controls import Controller
+from agents.specs import PolicySpecError
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT
+from envs.controls import ControlError, Controller
 from envs.registry import arena_class
 
 
@@ -114,10 +115,25 @@ def play_game(
     c0 = c1 = None
     while not a.done:
         if a.step_count % decision_interval == 0 or c0 is None:
-            c0 = checked_controls(p0.act(a.observe(0)), ctl, bounds, p0)
-            c1 = checked_controls(p1.act(a.observe(1)), ctl, bounds, p1)
+            c0 = _decision(p0, 0, a, ctl, bounds, seed)
+            c1 = _decision(p1, 1, a, ctl, bounds, seed)
         events.extend(a.step_trusted(c0, c1))
     return a.winner, a.end_cause or "", a.step_count, a.score(), events
+
+
+def _decision(policy: Policy, seat: int, a, ctl: Controller, bounds, seed: int) -> np.ndarray:
+    """One seat's checked controls; a policy's own error (a ``py:`` bot's bug, controls out of
+    range) says which game it happened in, so that game can be played again to look at it."""
+    try:
+        return checked_controls(policy.act(a.observe(seat)), ctl, bounds, policy)
+    except (PolicySpecError, ControlError) as exc:
+        where = f"in the game on seed {seed}, seat {seat}, {a.step_count * PHYSICS_DT:.2f} s in"
+        first, sep, rest = str(exc).partition("\n")  # (after the first line: the bot's traceback)
+        try:
+            placed = type(exc)(f"{first} ({where}){sep}{rest}")
+        except Exception:  # noqa: BLE001 - an error class that takes other arguments: as it was
+            raise exc from None
+        raise placed from None
 
 
 def play_pair(arena: str, a: Policy, b: Policy, seed: int, **kwargs) -> tuple[GameResult, GameResult]:

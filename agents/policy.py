@@ -37,3 +37,29 @@ class RandomPolicy:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         return self.table[int(self.rng.integers(len(self.table)))]
+
+
+class _Adapted:
+    """An object with just ``act`` (a notebook's bot class) behind the full protocol."""
+
+    def __init__(self, bot):
+        self.bot = bot
+        self.spec = getattr(bot, "spec", None) or type(bot).__name__
+
+    def reset(self, seed: int | None = None) -> None:
+        reset = getattr(self.bot, "reset", None)
+        if reset is not None:
+            reset(seed)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.bot.act(observation)
+
+
+def as_policy(bot) -> Policy:
+    """``bot`` as a Policy: itself if it is one; an object with only ``act`` (and perhaps
+    ``reset``) wrapped with a spec named after its class; anything else a TypeError."""
+    if isinstance(bot, Policy):
+        return bot
+    if callable(getattr(bot, "act", None)):
+        return _Adapted(bot)
+    raise TypeError(f"a bot needs an act(observation) method; got {type(bot).__name__} {bot!r}")

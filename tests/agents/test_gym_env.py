@@ -236,3 +236,16 @@ def test_render_mode_none_is_accepted_and_any_other_points_at_the_web_ui():
     assert env.unwrapped.render_mode is None and env.metadata["render_modes"] == []
     with pytest.warns(UserWarning, match="render_mode"), pytest.raises(ValueError, match=r"web UI .*demos replay"):
         gymnasium.make("playground/Tank-v0", render_mode="rgb_array")
+
+
+def test_an_object_with_just_act_is_an_opponent():
+    class Lefty:  # no spec, no reset: what a notebook user writes first
+        def act(self, obs):
+            return np.array([-1.0, 0.0, 0.0, 0.0], np.float32)
+
+    env = SingleSeatEnv("tank", opponent=Lefty())
+    env.reset(seed=1)
+    env.step(0)
+    assert env.opponent.spec == "Lefty"
+    with pytest.raises(TypeError, match="act\\(observation\\)"):
+        SingleSeatEnv("tank", opponent=object())

@@ -259,3 +259,19 @@ def test_a_file_named_relatively_is_recorded_under_its_absolute_path(tmp_path, m
     monkeypatch.chdir(tmp_path)
     assert make_policy("py:rel_bot.py", "tank").spec == f"py:{tmp_path / 'rel_bot.py'}"
     assert make_policy("py:./rel_bot.py:make_bot", "tank").spec == f"py:{tmp_path / 'rel_bot.py'}:make_bot"
+
+
+def test_a_bot_failing_in_a_headless_game_says_which_game(tmp_path):
+    path = write(tmp_path, "late.py", """
+        class Bot:
+            def __init__(self, arena):
+                self.n = 0
+            def reset(self, seed=None):
+                self.n = 0
+            def act(self, obs):
+                self.n += 1
+                return 0 if self.n < 15 else [9, 9, 9, 9]
+        make_bot = Bot
+    """)
+    with pytest.raises(UserBotError, match=r"move_x=9 is out of range.*\(in the game on seed 4, seat 1, 0\.47 s in\)"):
+        play_pair("tank", make_policy("random", "tank"), make_policy(f"py:{path}", "tank"), 4)
