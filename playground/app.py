@@ -54,6 +54,7 @@ from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
 from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session, SessionRunner
+from playground.stall_watch import StallWatch
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 SCORE_AXIS = (0.0, 100.0)  # the running-score plot's y axis: Store.running_score is in percent
@@ -125,6 +126,12 @@ class PlaygroundApp:
         server.gui.main_panel.dock_right()
         server.on_client_connect(self._connect)
         server.on_client_disconnect(self._disconnect)
+        self.stall_watch = StallWatch(self._live_tabs)  # a tick that never ends (a bot's endless loop) is named
+        self.stall_watch.start()
+
+    def _live_tabs(self) -> list:
+        with self.lock:
+            return [t for t in self.tabs.values() if not t.closed]
 
     def _connect(self, client: viser.ClientHandle) -> None:
         with self.lock:
@@ -160,6 +167,7 @@ class PlaygroundApp:
                 tab.panels.submit(tab.refresh_tallies)
 
     def close(self) -> None:
+        self.stall_watch.stop()
         with self.lock:
             tabs = list(self.tabs.values())
             self.tabs.clear()

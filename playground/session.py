@@ -46,8 +46,10 @@ from __future__ import annotations
 
 import math
 import queue
+import sys
 import threading
 import time
+import traceback
 import uuid
 from collections import deque
 from collections.abc import Callable
@@ -1080,9 +1082,16 @@ class SessionRunner:
         self.wake_late: deque[float] = deque(maxlen=4000)  # seconds a tick started after its deadline
         self.resyncs = 0
         self.frames = 0
+        self.busy_since: float | None = None  # time.monotonic() the tick under way began (None: between ticks)
 
     def start(self) -> None:
         self._thread.start()
+
+    def current_stack(self) -> list:
+        """Where the loop thread is right now (``traceback.FrameSummary`` list, innermost last):
+        for telling what a tick that does not end is stuck in."""
+        frame = sys._current_frames().get(self._thread.ident)
+        return traceback.extract_stack(frame) if frame is not None else []
 
     def stop(self, join: bool = True) -> None:
         self._stop.set()
@@ -1104,6 +1113,7 @@ class SessionRunner:
             if last_start is not None:
                 self.intervals.append(start - last_start)
             last_start = start
+            self.busy_since = time.monotonic()
             try:
                 for _ in range(session.speed if session.spectating else 1):
                     session.tick()
@@ -1115,6 +1125,7 @@ class SessionRunner:
                 print(f"playground: session loop error: {exc!r}")
                 session._emit("error", message=f"match loop error: {exc!r}")
                 time.sleep(0.5)
+            self.busy_since = None
             self.cpu.append(time.thread_time() - cpu0)
             self.work.append(time.perf_counter() - start)
             self.frames += 1

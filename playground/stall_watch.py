@@ -1,0 +1,83 @@
+"""A tab whose game loop is stuck in one tick (a ``py:`` bot's endless loop, say) is told where.
+
+Python cannot stop a thread from outside, so a bot that never returns from ``act`` freezes its
+tab's game for good, silently. ``StallWatch`` looks at every tab's loop once a second; when one
+tick has run for ``STALL_SECONDS`` it names the line it is stuck on (the innermost frame of
+code that is not ours or installed: the user's), prints the whole stack to the terminal and
+notifies the tab, once per stall. When the tick ends after all, the tab is told that too.
+"""
+
+from __future__ import annotations
+
+import sysconfig
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+STALL_SECONDS = 3.0
+_OURS = tuple(str(Path(__file__).resolve().parent.parent / d) + "/" for d in ("agents", "envs", "playground"))
+
+
+_INSTALLED = tuple({p for key in ("stdlib", "platstdlib", "purelib", "platlib")
+                    if (p := sysconfig.get_paths().get(key))})
+
+
+def _is_users(frame: traceback.FrameSummary) -> bool:
+    """Not ours, not the standard library, not an installed package: the user's own code."""
+    name = frame.filename
+    installed = (name.startswith(_INSTALLED) or "site-packages" in name or "dist-packages" in name
+                 or "/lib/python3." in name)
+    return not name.startswith(_OURS) and not installed and not name.startswith("<")
+
+
+def stuck_at(stack: list[traceback.FrameSummary]) -> str:
+    """``mybot.py line 12 (act)``: the user's innermost frame, else the innermost of all."""
+    users = [f for f in stack if _is_users(f)]
+    f = (users or stack or [None])[-1]
+    return "an unknown place" if f is None else f"{Path(f.filename).name} line {f.lineno} ({f.name})"
+
+
+class StallWatch:
+    def __init__(self, tabs: Callable[[], list], stall_seconds: float = STALL_SECONDS, period: float = 1.0):
+        self._tabs = tabs  # () -> the live TabUIs (each has .runner and .notify)
+        self.stall_seconds = stall_seconds
+        self.period = period
+        self._stuck: dict[int, float] = {}  # id(runner) -> busy_since of the stall already reported
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="stall-watch", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period):
+            try:
+                self.check()
+            except Exception as exc:  # noqa: BLE001 - a watcher must never take the server down
+                print(f"playground: stall watch error: {exc!r}", flush=True)
+
+    def check(self) -> None:
+        now = time.monotonic()
+        for tab in self._tabs():
+            runner = tab.runner
+            since = runner.busy_since
+            key = id(runner)
+            if key in self._stuck and since != self._stuck[key]:  # that tick ended at last
+                lasted = now - self._stuck.pop(key)
+                tab.notify("The game runs again", f"A tick took about {lasted:.0f} s.", "blue")
+            if since is None or now - since < self.stall_seconds or self._stuck.get(key) == since:
+                continue
+            self._stuck[key] = since
+            stack = runner.current_stack()
+            where = stuck_at(stack)
+            print(f"playground: tab {getattr(getattr(tab, 'client', None), 'client_id', '?')}: the game loop has been stuck for "
+                  f"{now - since:.0f} s in {where}; its stack:\n{''.join(traceback.format_list(stack)).rstrip()}",
+                  flush=True)
+            tab.notify("The game is stuck", f"One tick has run for {now - since:.0f} s, in {where} (a bot's act "
+                       "that does not return?). Python cannot stop it from outside: fix it and restart playground "
+                       "(the terminal shows the stack).", "red", seconds=20.0)

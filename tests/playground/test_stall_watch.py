@@ -1,0 +1,58 @@
+"""StallWatch: a tab's game loop stuck in one tick is named, once, where the user's code is."""
+
+from __future__ import annotations
+
+import time
+
+from playground.pilot import KeyMap, PilotInput
+from playground.session import Session, SessionRunner
+from playground.stall_watch import StallWatch, stuck_at
+from envs.registry import arena_class
+
+
+class Tab:
+    """What StallWatch reads of a TabUI: its runner, and notify."""
+
+    def __init__(self, runner):
+        self.runner = runner
+        self.notes: list[tuple[str, str]] = []
+
+    def notify(self, title, body, color=None, seconds=4.0):
+        self.notes.append((title, body))
+
+
+def test_a_bot_stuck_in_act_is_named_by_its_line_once_and_the_recovery_is_said(tmp_path, capsys):
+    bot = tmp_path / "spinner.py"
+    bot.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        self.n = 0\n"
+                   "    def act(self, obs):\n        self.n += 1\n        if self.n == 5:\n"
+                   "            deadline = time.monotonic() + 2.5\n            while time.monotonic() < deadline:\n"
+                   "                pass\n        return 0\nmake_bot = Bot\n")
+    pilot = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    session = Session("tank", pilot=pilot, opponent=f"py:{bot}", countdown=0.0, seed=0)
+    runner = SessionRunner(session, name="stall-test")
+    tab = Tab(runner)
+    watch = StallWatch(lambda: [tab], stall_seconds=1.0, period=0.2)
+    runner.start()
+    watch.start()
+    try:
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and len(tab.notes) < 2:
+            time.sleep(0.1)
+    finally:
+        watch.stop()
+        runner.stop()
+        session.close()
+    titles = [t for t, _ in tab.notes]
+    assert titles == ["The game is stuck", "The game runs again"], tab.notes
+    assert "spinner.py line 10 (act)" in tab.notes[0][1] or "spinner.py line 9 (act)" in tab.notes[0][1]
+    assert "spinner.py" in capsys.readouterr().out  # the whole stack in the terminal
+
+
+def test_stuck_at_prefers_the_users_frame_and_copes_with_an_empty_stack():
+    import traceback
+
+    frames = [traceback.FrameSummary("/usr/lib/python3.11/threading.py", 1, "run"),
+              traceback.FrameSummary("/home/me/bots/mine.py", 12, "act"),
+              traceback.FrameSummary("/usr/lib/python3.11/random.py", 3, "random")]
+    assert stuck_at(frames) == "mine.py line 12 (act)"
+    assert stuck_at([]) == "an unknown place"
