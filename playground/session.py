@@ -84,6 +84,11 @@ def _without_spec(exc: Exception, spec: str) -> str:
     return text[len(repr(spec)) + 2:] if text.startswith(f"{spec!r}: ") else text
 
 
+def _message(exc: Exception) -> str:
+    """A bot's error as the user reads it: our own errors say it all; others get their type."""
+    return str(exc) if isinstance(exc, (PolicySpecError, ValueError)) else f"{type(exc).__name__}: {exc}"
+
+
 class _BotRaised(Exception):
     """A seat's bot raised while deciding (carried out of the seat loop to ``_bot_failed``)."""
 
@@ -227,8 +232,8 @@ class Session:
                 try:
                     seat.policy.reset(self.round_seed + 1 + i)
                 except Exception as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
-                    self._bot_failed(i, exc)
-                    return  # (``_bot_failed`` started a new match, and with it this round afresh)
+                    if self._bot_failed(i, exc):
+                        return  # (a new match started, and with it this round afresh)
         self.phase = "countdown" if self.countdown_ticks else "playing"
         self.phase_ticks = self.countdown_ticks
         self.last_events = []
@@ -247,34 +252,44 @@ class Session:
             self._emit("notice", title="Bot reloaded" if reloaded else "Bot not reloaded", message=message,
                        color="blue" if reloaded else "yellow")
 
-    def _bot_failed(self, index: int, exc: Exception) -> None:
+    def _bot_failed(self, index: int, exc: Exception) -> bool:
         """The bot in seat ``index`` (or driving it) raised: a user's ``py:`` bot with a bug, a
         checkpoint that misbehaves. The round is abandoned (stored as such: no win, loss or
         draw for anyone), since it was not played out.
         A seat-1 or spectated bot is replaced by a built-in one in a new match; a takeover
-        driver is switched off. The event carries the whole message (the user's traceback)."""
+        driver is switched off. The event carries the whole message (the user's traceback).
+        Returns whether a new match was started."""
         seat = self.seats[index]
-        spec = seat.policy.spec if seat.policy is not None else seat.name
-        message = str(exc) if isinstance(exc, (PolicySpecError, ValueError)) else f"{type(exc).__name__}: {exc}"
+        failing = seat.policy
+        spec = failing.spec if failing is not None else seat.name
+        message = _message(exc)
         if seat.kind == "pilot":  # my takeover driver: my keys drive again, the round goes on
             seat.policy, seat.last, seat.taking_over = None, None, False
+            if self.branched and self._pre_branch[0]:
+                self._pre_branch[0][0].policy = None  # nor after the branch
             self._emit("bot_failed", spec=spec, message=message, replaced_by=None)
             self._emit("assist", spec=None)
-            return
-        self._abandon_round()
-        self._drop_blind()
-        fallback = SPECTATOR_BOT if index == 0 else DEFAULT_OPPONENT
-        if fallback == spec:
-            fallback = "random"
+            return False
+        self._abandon_round()  # (leaves a branch: the seats from before it are back)
+        self._drop_blind()  # (ends a blind session: its seats from before, a joined friend, are back)
         if self.pending_opponent is not None and self.pending_opponent[0] == spec:
             self.pending_opponent = None
-        self.seats[index] = self._bot_seat(fallback, self.arena_name)
-        self._emit("bot_failed", spec=spec, message=message, replaced_by=fallback)
-        if index == 0:
+        # the failing bot may sit elsewhere now, or nowhere (it was the branch's or the blind
+        # session's): only a seat it still holds gets a built-in bot; a person keeps theirs
+        where = next((i for i, st in enumerate(self.seats) if st.kind == "bot" and st.policy is failing), None)
+        fallback = None
+        if where is not None:
+            fallback = SPECTATOR_BOT if where == 0 else DEFAULT_OPPONENT
+            if fallback == spec:
+                fallback = "random"
+            self.seats[where] = self._bot_seat(fallback, self.arena_name)
+        self._emit("bot_failed", spec=spec, message=message, replaced_by=fallback or self.seats[1].name)
+        if where == 0:
             self._emit("spectate", spec=fallback, speed=self.speed)
-        else:
+        elif where == 1:
             self._emit("opponent", spec=fallback, when="now")
         self._new_match()
+        return True
 
     def _emit(self, kind: str, **data) -> None:
         for v in list(self.viewers):
@@ -379,7 +394,11 @@ class Session:
                 self._emit("error", message="take your seat back before letting a bot drive it")
                 return
             if policy is not None:
-                policy.reset(self.round_seed + 1)
+                try:
+                    policy.reset(self.round_seed + 1)
+                except Exception as exc:  # noqa: BLE001 - its own bug: it does not drive, and the tab is told
+                    self._emit("bot_failed", spec=policy.spec, message=_message(exc), replaced_by=None)
+                    return
             seat.policy, seat.last, seat.taking_over = policy, None, False
             if self.branched and self._pre_branch[0]:
                 self._pre_branch[0][0].policy = policy  # still my choice when the branch ends
@@ -591,6 +610,11 @@ class Session:
             if problem:
                 self._emit("error", message=f"cannot play from here: {problem}")
                 return
+            try:  # before anything changes: a bot that cannot start leaves the match as it was
+                policy.reset(int(self.rng.integers(2**31 - 1)))
+            except Exception as exc:  # noqa: BLE001
+                self._emit("bot_failed", spec=policy.spec, message=_message(exc), replaced_by=None)
+                return
             self._abandon_round()
             self._pre_branch = (list(self.seats), self.pending_opponent)  # _unbranch puts them back
             self.paused = False
@@ -598,7 +622,6 @@ class Session:
             self.pending_opponent = None
             bot = Seat("bot", policy.spec, policy=policy)
             self.seats = [self._pilot_seat(), bot] if seat == 0 else [bot, self._pilot_seat()]
-            policy.reset(int(self.rng.integers(2**31 - 1)))
             self.arena = arena
             self.match_id = uuid.uuid4().hex
             self.round_index, self.round_results, self.match_winner = 1, [], None
@@ -857,9 +880,10 @@ class Session:
 
     def _decide(self, index: int, policy: Policy, who: str) -> np.ndarray:
         """One decision of a bot, validated and timed; whatever it raises comes out as ``_BotRaised``."""
+        observation = self.arena.observe(index)  # (ours: an error here is no bot's fault)
         start = time.perf_counter()
         try:
-            controls = self.arena.controller.validate(policy.act(self.arena.observe(index)), who)
+            controls = self.arena.controller.validate(policy.act(observation), who)
         except Exception as exc:  # noqa: BLE001
             raise _BotRaised(index, exc) from exc
         times = self._decision_seconds[index]

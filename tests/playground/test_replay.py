@@ -841,3 +841,50 @@ def test_the_frame_cursor_gives_the_same_frames_in_any_order_in_constant_memory(
     assert held < 1 << 20, f"{held / 2**20:.1f} MiB held"  # frames() holds ~25 MiB for this round
     cur.release()
     assert cur[5]["step"] == 5
+
+
+def _bot_file(folder: Path, fail_reset: bool = False) -> str:
+    path = folder / ("bad_reset.py" if fail_reset else "bad_act.py")
+    path.write_text("class Bot:\n    def __init__(self, arena):\n        self.n = 0\n"
+                    f"    def reset(self, seed=None):\n        if {fail_reset}:\n            raise RuntimeError('no')\n"
+                    "    def act(self, obs):\n        self.n += 1\n        return 0 if self.n < 3 else 1 / 0\n"
+                    "make_bot = Bot\n")
+    return f"py:{path}"
+
+
+class _Events:
+    def __init__(self):
+        self.kinds: list[str] = []
+
+    def on_frame(self, session, state):
+        pass
+
+    def on_event(self, session, kind, data):
+        self.kinds.append(kind)
+
+
+def test_a_bot_failing_in_a_branch_where_i_sit_in_seat_1_gives_me_my_seat_and_opponent_back(tmp_path):
+    g, _ = _generated(tmp_path)
+    rnd = open_round(g.dataset_id, 1, tmp_path)
+    s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
+    seen = _Events()
+    s.viewers.append(seen)
+    assert s.branch(Replayer(rnd.log).arena_at(rnd.log.steps // 3), _bot_file(tmp_path), seat=1) is None
+    _run(s, lambda: "bot_failed" in seen.kinds)
+    snap = s.snapshot()
+    assert [x["kind"] for x in snap["seats"]] == ["pilot", "bot"] and snap["seats"][1]["name"] == "random"
+    assert not snap["spectating"] and snap["branch_seat"] is None
+
+
+def test_a_branch_bot_whose_reset_fails_leaves_the_match_as_it_was(tmp_path):
+    g, _ = _generated(tmp_path)
+    rnd = open_round(g.dataset_id, 0, tmp_path)
+    s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
+    seen = _Events()
+    s.viewers.append(seen)
+    s.tick()
+    before = [(x.kind, x.name) for x in s.seats]
+    assert s.branch(Replayer(rnd.log).arena_at(10), _bot_file(tmp_path, fail_reset=True)) is None
+    s.tick()
+    assert "bot_failed" in seen.kinds and "branch" not in seen.kinds
+    assert s.branched is None and [(x.kind, x.name) for x in s.seats] == before

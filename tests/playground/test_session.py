@@ -885,3 +885,29 @@ def test_two_bots_of_one_file_name_are_told_apart_by_folder_in_the_opponent_list
     for spec in ("py:/bots/v1/bot.py", "py:/bots/v2/bot.py", "py:/other/v2/bot.py", "heuristic:3"):
         taken[_unused_label(spec, taken)] = spec
     assert list(taken) == ["bot.py", "v2/bot.py", "v2/bot.py'", "heuristic:3"]
+
+
+def test_a_takeover_driver_whose_reset_fails_at_a_round_start_lets_that_round_start_normally(tmp_path):
+    path = tmp_path / "flaky_reset.py"
+    path.write_text("class Bot:\n    def __init__(self, arena):\n        self.resets = 0\n"
+                    "    def reset(self, seed=None):\n        self.resets += 1\n"
+                    "        if self.resets == 2:\n            raise RuntimeError('second reset')\n"
+                    "    def act(self, obs):\n        return 0\nmake_bot = Bot\n")
+    s, _, rec = make(round_seconds=0.3, best_of=3)
+    assert s.set_assist(f"py:{path}") is None  # its first reset: when it takes the seat
+    run_until(s, lambda: "bot_failed" in rec.kinds(), limit=2000)  # its second: round 2's start
+    assert not s.seats[0].assisted and s.round_index == 2 and s.phase in ("countdown", "playing")
+    run_until(s, lambda: len(s.round_results) == 2)
+    assert s.round_index == 2  # round 2 was played, not skipped
+
+
+def test_a_takeover_driver_whose_first_reset_fails_never_takes_the_seat(tmp_path):
+    path = tmp_path / "no_start.py"
+    path.write_text("class Bot:\n    def __init__(self, arena):\n        pass\n"
+                    "    def reset(self, seed=None):\n        raise RuntimeError('cannot start')\n"
+                    "    def act(self, obs):\n        return 0\nmake_bot = Bot\n")
+    s, _, rec = make()
+    assert s.set_assist(f"py:{path}") is None
+    s.tick()
+    failed = dict(rec.events)["bot_failed"]
+    assert "cannot start" in failed["message"] and not s.seats[0].assisted
