@@ -6,6 +6,7 @@ and returns controller values for that seat, once per decision.
 
 from __future__ import annotations
 
+import inspect
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -49,7 +50,7 @@ class _Adapted:
     def reset(self, seed: int | None = None) -> None:
         reset = getattr(self.bot, "reset", None)
         if reset is not None:
-            reset(seed)
+            reset(seed) if takes_an_argument(reset) else reset()
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         return self.bot.act(observation)
@@ -63,3 +64,12 @@ def as_policy(bot) -> Policy:
     if callable(getattr(bot, "act", None)):
         return _Adapted(bot)
     raise TypeError(f"a bot needs an act(observation) method; got {type(bot).__name__} {bot!r}")
+
+
+def takes_an_argument(fn) -> bool:
+    """Whether ``fn`` can be called with one positional argument (``reset(seed)`` or ``reset()``)."""
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return True
+    return any(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD, p.VAR_POSITIONAL) for p in params)

@@ -23,18 +23,23 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
-import inspect
 import sys
+import threading
 import traceback
 from pathlib import Path
 
 import numpy as np
 
+from agents.policy import takes_an_argument
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
 from envs.registry import arena_class
 
 DEFAULT_NAME = "make_bot"
+# what a user's code may raise that is theirs to fix: anything but Ctrl-C (and SIGTERM's
+# KeyboardInterrupt subclass); a sys.exit() in a bot must not end the server or a tab's loop
+_USER_ERRORS = (Exception, SystemExit, GeneratorExit)
+_LOADING = threading.RLock()  # one load at a time: loads share sys.path and sys.modules
 KIND = "py"
 
 
@@ -121,16 +126,22 @@ class UserBot:
                 out.append((str(path), None, None))
         return tuple(out)
 
-    def _load_factory(self):
-        before = set(sys.modules)
-        module = self._import_module() if self.path is None else self._exec_file()
-        own = Path(module.__file__).resolve() if getattr(module, "__file__", None) else None
-        helpers = [] if self.path is None else [
-            f for f in (_module_file(sys.modules.get(n)) for n in set(sys.modules) - before)
-            if f is not None and _is_local(f, self.path.parent) and f != own]
-        self._sources = ([own] if own is not None else []) + sorted(set(helpers))
+    def _load_factory(self, reload: bool = False):
+        with _LOADING:
+            before = set(sys.modules)
+            module = self._import_module(reload) if self.path is None else self._exec_file()
+            own = _module_file(module)
+            helpers = {} if self.path is None else {
+                n: f for n in set(sys.modules) - before
+                if (f := _module_file(sys.modules.get(n))) is not None and _is_local(f, self.path.parent) and f != own}
+            _HELPERS.update(helpers)
+        self._sources = ([own] if own is not None else []) + sorted(set(helpers.values()))
         self._stamp = self._stamps()
         factory = getattr(module, self.name, None)
+        if self.path is None and callable(factory) and getattr(factory, "__module__", None) != module.__name__:
+            # py:module:NAME builds the module's own bots, not whatever it imported (py:shutil:rmtree)
+            raise UserBotError(f"{self.spec!r}: {self.name} is not defined in {self.target} (it comes from "
+                               f"{getattr(factory, '__module__', '?')}); name a bot class or factory defined there")
         if not callable(factory):
             mine = sorted(n for n, v in vars(module).items()
                           if callable(v) and not n.startswith("_") and getattr(v, "__module__", None) == module.__name__)
@@ -141,10 +152,17 @@ class UserBot:
             raise UserBotError(f"{self.spec!r}: {where} {what} {self.name!r}{hint}")
         return factory
 
-    def _import_module(self):
-        # a module imported before (an earlier load, a reload) is imported afresh
-        for name in [n for n in sys.modules if n == self.target or n.startswith(self.target + ".")]:
-            del sys.modules[name]
+    def _import_module(self, reload: bool):
+        try:
+            spec = importlib.util.find_spec(self.target)
+        except (ImportError, ValueError):
+            spec = None
+        origin = Path(spec.origin).resolve() if spec is not None and spec.origin not in (None, "built-in", "frozen") else None
+        if spec is not None and (origin is None or _installed_or_ours(origin)):
+            raise UserBotError(f"{self.spec!r}: {self.target} is part of Python, an installed package or the "
+                               "playground itself, not a bot; name your own module (or a file: py:mybot.py)")
+        if reload:  # the module's file changed: import it afresh (an earlier import is left alone otherwise)
+            sys.modules.pop(self.target, None)
         try:
             module = importlib.import_module(self.target)
         except ModuleNotFoundError as exc:
@@ -152,7 +170,7 @@ class UserBot:
                 raise UserBotError(f"{self.spec!r}: no module named {exc.name!r} "
                                    f"(a file needs its .py suffix: py:{self.target}.py)") from None
             raise UserBotError(f"{self.spec!r}: importing {self.target} failed: {exc}") from None
-        except Exception as exc:  # noqa: BLE001 - the user's import-time code can raise anything
+        except _USER_ERRORS as exc:  # the user's import-time code can raise anything, sys.exit too
             raise UserBotError(f"{self.spec!r}: importing {self.target} raised {type(exc).__name__}: {exc}") from None
         file = getattr(module, "__file__", None)
         if file:
@@ -165,11 +183,10 @@ class UserBot:
         digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
         module_name = f"playground_user_bot_{digest}_{path.stem}"
         folder = path.parent
-        _forget_helpers(folder)  # its helpers import afresh, from its own folder (not another bot's)
+        _forget_helpers()  # its helpers import afresh, from its own folder (not another bot's)
         if str(folder) in sys.path:
             sys.path.remove(str(folder))
         sys.path.insert(0, str(folder))  # first: its helpers next to it import, as with `python FILE.py`
-        _BOT_FOLDERS.add(folder)
         try:
             loader_spec = importlib.util.spec_from_file_location(module_name, path)
             module = importlib.util.module_from_spec(loader_spec)
@@ -179,7 +196,7 @@ class UserBot:
             sys.modules.pop(module_name, None)
             where = Path(exc.filename).name if exc.filename else path.name
             raise UserBotError(f"{self.spec!r}: {where} line {exc.lineno}: {exc.msg}") from None
-        except Exception as exc:  # noqa: BLE001 - the file's top-level code can raise anything
+        except _USER_ERRORS as exc:  # the file's top-level code can raise anything (argparse's sys.exit too)
             sys.modules.pop(module_name, None)
             raise UserBotError(f"{self.spec!r}: running {path.name} raised {type(exc).__name__}: {exc}"
                                f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
@@ -188,7 +205,7 @@ class UserBot:
     def _build(self, factory):
         try:
             bot = factory(self.arena)
-        except Exception as exc:  # noqa: BLE001
+        except _USER_ERRORS as exc:
             raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) raised {type(exc).__name__}: {exc}"
                                f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
         if not callable(getattr(bot, "act", None)):
@@ -212,10 +229,10 @@ class UserBot:
         if not self._sources or stamp == self._stamp:
             return None
         changed = [Path(a[0]).name for a, b in zip(stamp, self._stamp) if a != b] or [self._sources[0].name]
-        what = ", ".join(changed[:3]) + (" changed" if len(changed) > 1 else " changed")
+        what = ", ".join(changed[:3]) + " changed"
         previous = (self._sources, self._stamp)
         try:
-            self.bot = self._build(self._load_factory())
+            self.bot = self._build(self._load_factory(reload=True))
         except UserBotError as exc:
             self._sources, self._stamp = previous[0], stamp  # said once; the next edit tries again
             first = str(exc).splitlines()[0]
@@ -228,17 +245,17 @@ class UserBot:
         if reset is None:
             return
         try:
-            if _takes_an_argument(reset):
+            if takes_an_argument(reset):
                 reset(seed)
             else:
                 reset()
-        except Exception as exc:  # noqa: BLE001
+        except _USER_ERRORS as exc:
             raise UserBotError(self._failed("reset", exc)) from None
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         try:
             out = self.bot.act(observation)
-        except Exception as exc:  # noqa: BLE001
+        except _USER_ERRORS as exc:
             raise UserBotError(self._failed("act", exc)) from None
         if isinstance(out, np.ndarray) and out.ndim == 0:  # np.argmax(...) and friends: a 0-d array
             out = out.item()
@@ -269,7 +286,7 @@ class _FunctionBot:
         self.act = fn
 
 
-_BOT_FOLDERS: set[Path] = set()  # the folders bot files were loaded from
+_HELPERS: dict[str, Path] = {}  # module name -> file, of the helpers bot files imported from their folders
 
 
 def _module_file(module) -> Path | None:
@@ -277,30 +294,25 @@ def _module_file(module) -> Path | None:
     return Path(file).resolve() if file else None
 
 
-def _is_local(file: Path, folder: Path) -> bool:
-    """A file in a bot's folder (or below it) that is the user's code: not ours, not installed."""
+def _installed_or_ours(file: Path) -> bool:
+    """Python's own library, an installed package, or the playground: never a user's bot code."""
     text = str(file)
-    installed = ("site-packages" in file.parts or "dist-packages" in file.parts
-                 or text.startswith((sys.base_prefix + "/lib", sys.prefix + "/lib")))
-    return file.is_relative_to(folder) and not text.startswith(_OURS) and not installed
+    return ("site-packages" in file.parts or "dist-packages" in file.parts or text.startswith(_OURS)
+            or text.startswith((sys.base_prefix + "/lib", sys.prefix + "/lib")))
 
 
-def _forget_helpers(folder: Path) -> None:
-    """Drop from ``sys.modules`` the helpers a bot file imported from any bot folder, so the
-    next import finds this bot's own (bots already loaded keep the module objects they hold)."""
-    folders = _BOT_FOLDERS | {folder}
-    for name, module in list(sys.modules.items()):
-        file = _module_file(module)
-        if file is not None and not name.startswith("playground_user_bot_") and any(_is_local(file, f) for f in folders):
+def _is_local(file: Path, folder: Path) -> bool:
+    """A file in a bot's folder (or below it) that is the user's code."""
+    return file.is_relative_to(folder) and not _installed_or_ours(file)
+
+
+def _forget_helpers() -> None:
+    """Drop from ``sys.modules`` the helpers bot files imported (only those: a module the host
+    program imported itself stays), so the next import finds this bot's own; bots already
+    loaded keep the module objects they hold."""
+    for name in list(_HELPERS):
+        if _module_file(sys.modules.get(name)) == _HELPERS[name]:
             del sys.modules[name]
-
-
-def _takes_an_argument(fn) -> bool:
-    try:
-        params = inspect.signature(fn).parameters.values()
-    except (TypeError, ValueError):
-        return True
-    return any(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD, p.VAR_POSITIONAL) for p in params)
 
 
 def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:

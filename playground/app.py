@@ -191,6 +191,9 @@ class PlaygroundApp:
         if tab is None:
             return {"ok": False, "error": "no such client"}
         op = q.get("op")
+        if op in ("opponent", "assist") and q.get("spec") and q["spec"] not in tab._opp_by_label.values():
+            # any web page can send this GET to loopback: it builds only what the tab offers
+            return {"ok": False, "error": f"{q['spec']!r} is not one of the bots this tab offers"}
         if op == "opponent":
             err = tab.session.set_opponent(q["spec"], at_once=q.get("now") == "1")
             return {"ok": err is None, "error": err}
@@ -657,7 +660,10 @@ class TabUI:
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()
-        self.session.close()  # records a round in progress as abandoned
+        if self.runner.alive:  # stuck in a tick (a bot's endless act) that holds the session's lock
+            print(f"playground: tab {self.client.client_id} closed while its game loop is stuck; its round stays unrecorded")
+        else:
+            self.session.close()  # records a round in progress as abandoned
         self.panels.close()
         self.app.inputs.unregister(self.token)
         with self._scene_lock:

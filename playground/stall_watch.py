@@ -63,7 +63,11 @@ class StallWatch:
 
     def check(self) -> None:
         now = time.monotonic()
-        for tab in self._tabs():
+        tabs = self._tabs()
+        live = {id(tab.runner) for tab in tabs}
+        for key in [k for k in self._stuck if k not in live]:  # a closed tab's (its id may be reused)
+            del self._stuck[key]
+        for tab in tabs:
             runner = tab.runner
             since = runner.busy_since
             key = id(runner)
@@ -78,6 +82,9 @@ class StallWatch:
             print(f"playground: tab {getattr(getattr(tab, 'client', None), 'client_id', '?')}: the game loop has been stuck for "
                   f"{now - since:.0f} s in {where}; its stack:\n{''.join(traceback.format_list(stack)).rstrip()}",
                   flush=True)
-            tab.notify("The game is stuck", f"One tick has run for {now - since:.0f} s, in {where} (a bot's act "
-                       "that does not return?). Python cannot stop it from outside: fix it and restart playground "
-                       "(the terminal shows the stack).", "red", seconds=20.0)
+            if any(_is_users(f) for f in stack):  # a bot's own code: it may never return
+                tab.notify("The game is stuck", f"One tick has run for {now - since:.0f} s, in {where} (a bot's act "
+                           "that does not return?). Python cannot stop it from outside: fix it and restart "
+                           "playground (the terminal shows the stack).", "red", seconds=20.0)
+            else:  # ours or a library's: loading something big, most likely; it should end
+                tab.notify("The game is waiting", f"One tick has run for {now - since:.0f} s, in {where}.", "yellow")

@@ -443,6 +443,8 @@
 
   function releaseAll() {
     P.held = {};
+    // the pad's buttons too: a count left at 1 would swallow that key's next press and release
+    P.padCount = {};
     (P.padEls || []).forEach(function (box) {
       box.querySelectorAll("button").forEach(function (b) {
         b.__held = false;

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import textwrap
 import time
 from pathlib import Path
@@ -17,6 +18,23 @@ from envs.registry import arena_class
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "docs" / "examples" / "sumo_bot.py"
+
+
+@pytest.fixture(autouse=True)
+def _leave_the_import_system_as_found(tmp_path):
+    """Loading a bot puts its folder on sys.path and its modules in sys.modules: undo both
+    (only the test's own: a library imported meanwhile stays, or later tests would re-import it)."""
+    from agents import user_bot
+
+    path, helpers = list(sys.path), dict(user_bot._HELPERS)
+    yield
+    sys.path[:] = path
+    for name, module in list(sys.modules.items()):
+        file = getattr(module, "__file__", None) or ""
+        if name.startswith("playground_user_bot_") or file.startswith(str(tmp_path)):
+            del sys.modules[name]
+    user_bot._HELPERS.clear()
+    user_bot._HELPERS.update(helpers)
 
 
 def write(folder: Path, name: str, text: str) -> Path:
@@ -275,3 +293,44 @@ def test_a_bot_failing_in_a_headless_game_says_which_game(tmp_path):
     """)
     with pytest.raises(UserBotError, match=r"move_x=9 is out of range.*\(in the game on seed 4, seat 1, 0\.47 s in\)"):
         play_pair("tank", make_policy("random", "tank"), make_policy(f"py:{path}", "tank"), 4)
+
+
+@pytest.mark.parametrize("spec", ["py:shutil:rmtree", "py:os:getcwd", "py:json", "py:agents.policy:RandomPolicy"])
+def test_pythons_own_installed_and_our_modules_are_no_bots_and_nothing_of_theirs_is_called(spec, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tank").mkdir()  # what py:shutil:rmtree would have removed
+    with pytest.raises(UserBotError, match="part of Python, an installed package or the playground"):
+        make_policy(spec, "tank")
+    assert (tmp_path / "tank").is_dir()
+
+
+def test_a_module_bot_must_be_defined_in_that_module(tmp_path, monkeypatch):
+    write(tmp_path, "real_bots.py", "class Bot:\n    def __init__(self, arena):\n        pass\n"
+                                    "    def act(self, obs):\n        return 0\n")
+    write(tmp_path, "reexports.py", "from real_bots import Bot\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(UserBotError, match="Bot is not defined in reexports \\(it comes from real_bots\\)"):
+        make_policy("py:reexports:Bot", "tank")
+    assert make_policy("py:real_bots:Bot", "tank").act(np.zeros(25, np.float32)) is not None
+
+
+@pytest.mark.parametrize("where, text", [
+    ("act", "import sys\ndef make_bot(arena):\n    return lambda obs: sys.exit(3)\n"),
+    ("top", "import argparse\nargparse.ArgumentParser().parse_args(['--nope'])\n"),
+])
+def test_a_sys_exit_in_a_bot_is_its_error_not_the_end_of_the_program(tmp_path, where, text, capsys):
+    path = write(tmp_path, "exits.py", text)
+    with pytest.raises(UserBotError, match="SystemExit"):
+        bot = make_policy(f"py:{path}", "tank")
+        bot.act(np.zeros(25, np.float32))
+
+
+def test_a_module_the_host_imported_itself_is_not_replaced_by_loading_a_bot_beside_it(tmp_path, monkeypatch):
+    write(tmp_path, "hostlib.py", "class Features:\n    pass\n")
+    write(tmp_path, "beside.py", "import hostlib\ndef make_bot(arena):\n    return lambda obs: 0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import hostlib  # the host program's own import, before any bot
+
+    make_policy(f"py:{tmp_path / 'beside.py'}", "tank")
+    make_policy(f"py:{tmp_path / 'beside.py'}", "sumo")  # a second load purges helpers: not this one
+    assert sys.modules["hostlib"] is hostlib
