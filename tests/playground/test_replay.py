@@ -852,7 +852,7 @@ def _bot_file(folder: Path, fail_reset: bool = False) -> str:
     return f"py:{path}"
 
 
-class _Events:
+class _EventKinds:
     def __init__(self):
         self.kinds: list[str] = []
 
@@ -867,7 +867,7 @@ def test_a_bot_failing_in_a_branch_where_i_sit_in_seat_1_gives_me_my_seat_and_op
     g, _ = _generated(tmp_path)
     rnd = open_round(g.dataset_id, 1, tmp_path)
     s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
-    seen = _Events()
+    seen = _EventKinds()
     s.viewers.append(seen)
     assert s.branch(Replayer(rnd.log).arena_at(rnd.log.steps // 3), _bot_file(tmp_path), seat=1) is None
     _run(s, lambda: "bot_failed" in seen.kinds)
@@ -880,7 +880,7 @@ def test_a_branch_bot_whose_reset_fails_leaves_the_match_as_it_was(tmp_path):
     g, _ = _generated(tmp_path)
     rnd = open_round(g.dataset_id, 0, tmp_path)
     s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
-    seen = _Events()
+    seen = _EventKinds()
     s.viewers.append(seen)
     s.tick()
     before = [(x.kind, x.name) for x in s.seats]
