@@ -818,7 +818,7 @@ class TabUI:
                 self.pilot.takeover_pad = bool(data["spec"])
                 self._send_keys()
             if data["spec"]:
-                self.notify("Bot drives you", f"{short_name(data['spec'])} drives your seat; hold T (on a touch screen: the pad's take over) to take over.", "blue")
+                self.notify("Bot drives you", f"{short_name(data['spec'])} drives your seat; hold T to take over (on a touch screen: the pad's take over button).", "blue")
             else:
                 self.notify("You drive", "Your keys drive your seat again.", "blue")
         elif kind == "recording":
