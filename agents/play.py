@@ -46,7 +46,9 @@ def own_copy(policy: Policy, arena: str) -> Policy:
 
     ``copy.deepcopy`` does it for every built-in kind; an object it cannot copy (a ``py:``
     bot holding a module or a generator, say) is rebuilt from its spec, and failing that
-    the error says to pass two objects.
+    the error says to pass two objects. A copy is a snapshot: weights updated in place on
+    the original later (hand-rolled self-play) do not reach it, and state kept outside the
+    object (module globals) stays shared; pass one object per place for either.
     """
     try:
         return copy.deepcopy(policy)
