@@ -24,6 +24,7 @@ import hashlib
 import importlib
 import importlib.util
 import sys
+import sysconfig
 import threading
 import traceback
 from pathlib import Path
@@ -70,16 +71,21 @@ def _where(exc: BaseException, roots: tuple[str, ...]) -> str:
     return f" ({Path(frames[-1].filename).name} line {frames[-1].lineno})" if frames else ""
 
 
-def parse_spec(arg: str | None, spec: str) -> tuple[str, str]:
-    """``FILE.py[:NAME]`` or ``module[:NAME]`` -> (target, NAME)."""
+def parse_spec(arg: str | None, spec: str) -> tuple[str, str, bool]:
+    """``FILE.py[:NAME]`` or ``module[:NAME]`` -> (target, NAME, whether NAME was given)."""
     if not arg:
         raise PolicySpecError(f"{spec!r}: name a Python file or module, e.g. py:mybot.py or py:mybot.py:ChargeBot")
     target, sep, name = arg.rpartition(":")
     if not sep or not name.isidentifier():  # no NAME given (or the colon is part of the path)
-        target, name = arg, DEFAULT_NAME
+        return arg, DEFAULT_NAME, False
     if not target:
         raise PolicySpecError(f"{spec!r}: name a Python file or module before ':{name}'")
-    return target, name
+    return target, name, True
+
+
+def file_spec(path: Path, name: str, named: bool) -> str:
+    """The one spec of a bot file (absolute path), however it was named: one entry in tallies and ladder."""
+    return f"{KIND}:{path}" + (f":{name}" if named else "")
 
 
 class UserBot:
@@ -101,7 +107,7 @@ class UserBot:
         self.spec = spec
         self.path = self._file_path()
         if self.path is not None:  # one name for one file wherever it was named from (tallies, ladder)
-            self.spec = f"{KIND}:{self.path}" + (f":{name}" if explicit_name else "")
+            self.spec = file_spec(self.path, name, explicit_name)
         self._roots = (str(self.path.parent) + "/",) if self.path is not None else ()
         self._sources: list[Path] = []  # the files the last load read: the bot file (or module) and its helpers
         self._stamp = None
@@ -294,11 +300,20 @@ def _module_file(module) -> Path | None:
     return Path(file).resolve() if file else None
 
 
-def _installed_or_ours(file: Path) -> bool:
+_INSTALLED = tuple({p for key in ("stdlib", "platstdlib", "purelib", "platlib")
+                    if (p := sysconfig.get_paths().get(key))} | {sys.base_prefix + "/lib", sys.prefix + "/lib"})
+
+
+def _installed_or_ours(file: Path | str) -> bool:
     """Python's own library, an installed package, or the playground: never a user's bot code."""
     text = str(file)
-    return ("site-packages" in file.parts or "dist-packages" in file.parts or text.startswith(_OURS)
-            or text.startswith((sys.base_prefix + "/lib", sys.prefix + "/lib")))
+    return ("site-packages" in text or "dist-packages" in text or "/lib/python3." in text
+            or text.startswith(_OURS) or text.startswith(_INSTALLED))
+
+
+def is_users_code(filename: str) -> bool:
+    """A traceback frame's file that the user wrote (not ours, not installed, not ``<string>``)."""
+    return not filename.startswith("<") and not _installed_or_ours(filename)
 
 
 def _is_local(file: Path, folder: Path) -> bool:
@@ -317,5 +332,5 @@ def _forget_helpers() -> None:
 
 def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:
     """``SPEC_KINDS`` factory for ``py:FILE.py[:NAME]`` and ``py:module[:NAME]``."""
-    target, name = parse_spec(arg, spec)
-    return UserBot(arena, target, name, spec, explicit_name=not (arg or "").endswith(target))
+    target, name, named = parse_spec(arg, spec)
+    return UserBot(arena, target, name, spec, explicit_name=named)

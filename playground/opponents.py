@@ -11,8 +11,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from agents.specs import SPEC_KINDS, builtin_specs
+from agents.specs import SPEC_KINDS, PolicySpecError, builtin_specs
 from agents.user_bot import KIND as USER_BOT_KIND
+from agents.user_bot import file_spec, parse_spec
 from playground.store import HUMAN_PREFIX
 
 STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
@@ -90,12 +91,13 @@ def canonical_spec(spec: str) -> str:
     form): ``static/bots/tank_dqn.safetensors`` from the repository and the listed entry are then
     one bot, not two entries with one label (which the browser's dropdown refuses to draw)."""
     kind, sep, rest = spec.partition(":")
-    if kind == USER_BOT_KIND and sep:  # py:FILE.py[:NAME]; a module name stays as it is
-        target, _, name = rest.rpartition(":") if rest.rpartition(":")[2].isidentifier() else (rest, "", "")
+    if kind == USER_BOT_KIND and sep:  # py:FILE.py[:NAME] as the bot names itself; a module name stays
+        try:
+            target, name, named = parse_spec(rest, spec)
+        except PolicySpecError:
+            return spec
         p = Path(target).expanduser()
-        if target.endswith(".py") and p.is_file():
-            return f"{kind}:{p.resolve()}" + (f":{name}" if name else "")
-        return spec
+        return file_spec(p.resolve(), name, named) if target.endswith(".py") and p.is_file() else spec
     names_a_file = sep and kind in SPEC_KINDS and kind not in ("random", "heuristic")  # the file-backed kinds
     path, prefix = (rest, kind + sep) if names_a_file else (spec, "")
     if prefix or spec.endswith(CHECKPOINT_SUFFIXES):

@@ -9,32 +9,20 @@ notifies the tab, once per stall. When the tick ends after all, the tab is told 
 
 from __future__ import annotations
 
-import sysconfig
 import threading
 import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
 
+from agents.user_bot import is_users_code
+
 STALL_SECONDS = 3.0
-_OURS = tuple(str(Path(__file__).resolve().parent.parent / d) + "/" for d in ("agents", "envs", "playground"))
-
-
-_INSTALLED = tuple({p for key in ("stdlib", "platstdlib", "purelib", "platlib")
-                    if (p := sysconfig.get_paths().get(key))})
-
-
-def _is_users(frame: traceback.FrameSummary) -> bool:
-    """Not ours, not the standard library, not an installed package: the user's own code."""
-    name = frame.filename
-    installed = (name.startswith(_INSTALLED) or "site-packages" in name or "dist-packages" in name
-                 or "/lib/python3." in name)
-    return not name.startswith(_OURS) and not installed and not name.startswith("<")
 
 
 def stuck_at(stack: list[traceback.FrameSummary]) -> str:
     """``mybot.py line 12 (act)``: the user's innermost frame, else the innermost of all."""
-    users = [f for f in stack if _is_users(f)]
+    users = [f for f in stack if is_users_code(f.filename)]
     f = (users or stack or [None])[-1]
     return "an unknown place" if f is None else f"{Path(f.filename).name} line {f.lineno} ({f.name})"
 
@@ -82,7 +70,7 @@ class StallWatch:
             print(f"playground: tab {getattr(getattr(tab, 'client', None), 'client_id', '?')}: the game loop has been stuck for "
                   f"{now - since:.0f} s in {where}; its stack:\n{''.join(traceback.format_list(stack)).rstrip()}",
                   flush=True)
-            if any(_is_users(f) for f in stack):  # a bot's own code: it may never return
+            if any(is_users_code(f.filename) for f in stack):  # a bot's own code: it may never return
                 tab.notify("The game is stuck", f"One tick has run for {now - since:.0f} s, in {where} (a bot's act "
                            "that does not return?). Python cannot stop it from outside: fix it and restart "
                            "playground (the terminal shows the stack).", "red", seconds=20.0)

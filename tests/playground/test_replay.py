@@ -852,39 +852,30 @@ def _bot_file(folder: Path, fail_reset: bool = False) -> str:
     return f"py:{path}"
 
 
-class _EventKinds:
-    def __init__(self):
-        self.kinds: list[str] = []
-
-    def on_frame(self, session, state):
-        pass
-
-    def on_event(self, session, kind, data):
-        self.kinds.append(kind)
+def _branch_session(tmp_path, episode: int):
+    """A tank match against random, its event recorder, and a recorded round to branch from."""
+    g, _ = _generated(tmp_path)
+    rnd = open_round(g.dataset_id, episode, tmp_path)
+    s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
+    seen = _Events()
+    s.viewers.append(seen)
+    return s, seen, rnd
 
 
 def test_a_bot_failing_in_a_branch_where_i_sit_in_seat_1_gives_me_my_seat_and_opponent_back(tmp_path):
-    g, _ = _generated(tmp_path)
-    rnd = open_round(g.dataset_id, 1, tmp_path)
-    s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
-    seen = _EventKinds()
-    s.viewers.append(seen)
+    s, seen, rnd = _branch_session(tmp_path, 1)
     assert s.branch(Replayer(rnd.log).arena_at(rnd.log.steps // 3), _bot_file(tmp_path), seat=1) is None
-    _run(s, lambda: "bot_failed" in seen.kinds)
+    _run(s, lambda: "bot_failed" in seen.kinds())
     snap = s.snapshot()
     assert [x["kind"] for x in snap["seats"]] == ["pilot", "bot"] and snap["seats"][1]["name"] == "random"
     assert not snap["spectating"] and snap["branch_seat"] is None
 
 
 def test_a_branch_bot_whose_reset_fails_leaves_the_match_as_it_was(tmp_path):
-    g, _ = _generated(tmp_path)
-    rnd = open_round(g.dataset_id, 0, tmp_path)
-    s, _ = _session("tank", tmp_path / "rec", round_seconds=5.0, opponent="random")
-    seen = _EventKinds()
-    s.viewers.append(seen)
+    s, seen, rnd = _branch_session(tmp_path, 0)
     s.tick()
     before = [(x.kind, x.name) for x in s.seats]
     assert s.branch(Replayer(rnd.log).arena_at(10), _bot_file(tmp_path, fail_reset=True)) is None
     s.tick()
-    assert "bot_failed" in seen.kinds and "branch" not in seen.kinds
+    assert "bot_failed" in seen.kinds() and "branch" not in seen.kinds()
     assert s.branched is None and [(x.kind, x.name) for x in s.seats] == before
