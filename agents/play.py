@@ -7,6 +7,11 @@ A policy's controls are checked every decision (shape and range, as ``Controller
 does, at a tenth of its cost): a bot out of its controller's range would otherwise play a
 faster game than the rules allow. One policy object in both seats plays against its own copy
 (``own_copy``), so the seats do not share an rng or memory.
+
+A bot's own error (a ``py:`` bot's bug, controls out of range) ends the game by default with
+the error, named with the game it happened in. With ``forfeit=True`` (tournaments) it ends
+only that game instead: the failing seat loses with cause ``"forfeit"``, as a chess engine
+that crashes loses its game, and the error travels in the result.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import numpy as np
 
 from agents.policy import Policy
 from agents.specs import PolicySpecError
-from envs.arena import DECISION_INTERVAL, PHYSICS_DT
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Event
 from envs.controls import ControlError, Controller
 from envs.registry import arena_class
 
@@ -32,6 +37,7 @@ class GameResult:
     steps: int  # physics steps
     score: tuple[float, float]  # A's then B's
     events: dict[str, int] = field(default_factory=dict)  # event counts, "kind:A|B"
+    error: str = ""  # a forfeit: the losing bot's error, with the game it happened in
 
 
 def policy_seeds(seed: int) -> tuple[int, int]:
@@ -99,10 +105,13 @@ def play_game(
     seed: int,
     time_limit: float | None = None,
     decision_interval: int = DECISION_INTERVAL,
+    forfeit: bool = False,
 ) -> tuple[int | None, str, int, tuple[float, float], list]:
     """Play one game, p0 in seat 0; return (winner seat, cause, steps, score, events).
 
     The same object as both ``p0`` and ``p1`` plays against its own copy (``own_copy``).
+    With ``forfeit``, a bot's error loses it the game (cause ``"forfeit"``); the last event
+    is then a ``forfeit`` event of its seat whose detail is the error.
     """
     a = arena_class(arena)(time_limit=time_limit)
     if p1 is p0:  # one object in both seats would share its rng and memory across them
@@ -110,32 +119,49 @@ def play_game(
     ctl = a.controller
     bounds = control_bounds(ctl)
     a.reset(seed)
-    s0, s1 = policy_seeds(seed)
-    p0.reset(s0)
-    p1.reset(s1)
     events = []
-    c0 = c1 = None
-    while not a.done:
-        if a.step_count % decision_interval == 0 or c0 is None:
-            c0 = _decision(p0, 0, a, ctl, bounds, seed)
-            c1 = _decision(p1, 1, a, ctl, bounds, seed)
-        events.extend(a.step_trusted(c0, c1))
+    try:
+        for seat, (policy, policy_seed) in enumerate(zip((p0, p1), policy_seeds(seed))):
+            try:
+                policy.reset(policy_seed)
+            except BOT_ERRORS as exc:
+                raise _placed(exc, seat, a, seed) from None
+        c0 = c1 = None
+        while not a.done:
+            if a.step_count % decision_interval == 0 or c0 is None:
+                c0 = _decision(p0, 0, a, ctl, bounds, seed)
+                c1 = _decision(p1, 1, a, ctl, bounds, seed)
+            events.extend(a.step_trusted(c0, c1))
+    except BOT_ERRORS as exc:
+        if not forfeit:
+            raise
+        events.append(Event("forfeit", exc.seat, a.step_count, str(exc)))
+        return 1 - exc.seat, "forfeit", a.step_count, a.score(), events
     return a.winner, a.end_cause or "", a.step_count, a.score(), events
 
 
+BOT_ERRORS = (PolicySpecError, ControlError)  # a bot's own failure, as opposed to ours
+
+
 def _decision(policy: Policy, seat: int, a, ctl: Controller, bounds, seed: int) -> np.ndarray:
-    """One seat's checked controls; a policy's own error (a ``py:`` bot's bug, controls out of
-    range) says which game it happened in, so that game can be played again to look at it."""
+    """One seat's checked controls."""
     try:
         return checked_controls(policy.act(a.observe(seat)), ctl, bounds, policy)
-    except (PolicySpecError, ControlError) as exc:
-        where = f"in the game on seed {seed}, seat {seat}, {a.step_count * PHYSICS_DT:.2f} s in"
-        first, sep, rest = str(exc).partition("\n")  # (after the first line: the bot's traceback)
-        try:
-            placed = type(exc)(f"{first} ({where}){sep}{rest}")
-        except Exception:  # noqa: BLE001 - an error class that takes other arguments: as it was
-            raise exc from None
-        raise placed from None
+    except BOT_ERRORS as exc:
+        raise _placed(exc, seat, a, seed) from None
+
+
+def _placed(exc: Exception, seat: int, a, seed: int) -> Exception:
+    """``exc`` saying which game it happened in, so that game can be played again to look at
+    it; its ``seat`` attribute is the failing seat."""
+    where = f"in the game on seed {seed}, seat {seat}, {a.step_count * PHYSICS_DT:.2f} s in"
+    first, sep, rest = str(exc).partition("\n")  # (after the first line: the bot's traceback)
+    try:
+        placed = type(exc)(f"{first} ({where}){sep}{rest}")
+    except Exception:  # noqa: BLE001 - an error class that takes other arguments: as it was
+        placed = exc
+    placed.seat = seat
+    return placed
 
 
 def play_pair(arena: str, a: Policy, b: Policy, seed: int, **kwargs) -> tuple[GameResult, GameResult]:
@@ -151,5 +177,6 @@ def play_pair(arena: str, a: Policy, b: Policy, seed: int, **kwargs) -> tuple[Ga
             key = f"{e.kind}:{who}"
             counts[key] = counts.get(key, 0) + 1
         sc = score if a_seat == 0 else (score[1], score[0])
-        out.append(GameResult(seed, a_seat, label, cause, steps, sc, counts))
+        error = events[-1].detail if cause == "forfeit" else ""
+        out.append(GameResult(seed, a_seat, label, cause, steps, sc, counts, error))
     return out[0], out[1]

@@ -64,15 +64,17 @@ class Chunk:
     seeds: tuple[int, ...]  # one per pair
     time_limit: float | None = None
     matchup: int = 0  # which pairing of a tournament this chunk belongs to
+    forfeit: bool = False  # a bot's error loses it the game instead of ending the run
 
 
 def make_chunks(
     arena: str, a_spec: str, b_spec: str, seed: int, pairs: int, *,
     time_limit: float | None = None, matchup: int = 0, start_index: int = 0, chunk_pairs: int = CHUNK_PAIRS,
+    forfeit: bool = False,
 ) -> list[Chunk]:
     seeds = list(range(seed, seed + pairs))
     return [
-        Chunk(start_index + k, arena, a_spec, b_spec, tuple(seeds[i : i + chunk_pairs]), time_limit, matchup)
+        Chunk(start_index + k, arena, a_spec, b_spec, tuple(seeds[i : i + chunk_pairs]), time_limit, matchup, forfeit)
         for k, i in enumerate(range(0, pairs, chunk_pairs))
     ]
 
@@ -114,7 +116,7 @@ def play_chunk(chunk: Chunk) -> list[GameResult]:
     b = _policy(chunk.b_spec, chunk.arena, "B")
     out: list[GameResult] = []
     for seed in chunk.seeds:
-        out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit))
+        out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit))
     return out
 
 
@@ -409,6 +411,18 @@ class Tournament:
     wall_seconds: float = 0.0
     interrupted: bool = False  # Ctrl-C: later matchups hold fewer games, or none
 
+    def forfeits(self) -> list[dict]:
+        """Per spec that lost games by its own error: how many, and the first such game."""
+        out: dict[int, dict] = {}
+        for (i, j), rs in self.results.items():
+            for r in rs:
+                if r.end_cause == "forfeit":
+                    loser = j if r.winner == "A" else i
+                    entry = out.setdefault(loser, {"spec": self.specs[loser], "games": 0, "first_seed": r.seed,
+                                                   "opponent": self.specs[i + j - loser], "error": r.error})
+                    entry["games"] += 1
+        return [out[k] for k in sorted(out)]
+
     def points_and_games(self, pair_sample: dict[tuple[int, int], Sequence[float]] | None = None):
         """Matrices points[i][j] (what i scored against j) and games[i][j]."""
         k = len(self.specs)
@@ -502,8 +516,15 @@ def run_tournament(
     backend: str = "local",
     time_limit: float | None = None,
     progress: Callable[[int], None] | None = None,
+    forfeit: bool = True,
+    on_forfeit: Callable[[str, GameResult], None] | None = None,
 ) -> Tournament:
-    """Every spec against every other, ``pairs`` seeded side-swapped pairs per matchup (same seeds for all)."""
+    """Every spec against every other, ``pairs`` seeded side-swapped pairs per matchup (same seeds for all).
+
+    A bot's error loses it that game (``forfeit``; cause ``"forfeit"``, as a crashing chess
+    engine loses its game) and the round robin goes on; ``on_forfeit(spec, result)`` hears
+    of each such game as its chunk comes in. ``forfeit=False`` ends the run with the error.
+    """
     specs = list(specs)
     if len(specs) < 2:
         raise ValueError("a tournament needs at least two specs")
@@ -514,11 +535,15 @@ def run_tournament(
     matchups = [(i, j) for i in range(len(specs)) for j in range(i + 1, len(specs))]
     chunks: list[Chunk] = []
     for m, (i, j) in enumerate(matchups):
-        chunks += make_chunks(arena, specs[i], specs[j], seed, pairs, time_limit=time_limit, matchup=m, start_index=len(chunks))
+        chunks += make_chunks(arena, specs[i], specs[j], seed, pairs, time_limit=time_limit, matchup=m,
+                              start_index=len(chunks), forfeit=forfeit)
     results: dict[tuple[int, int], list[GameResult]] = {key: [] for key in matchups}
 
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
         results[matchups[chunk.matchup]].extend(rs)
+        for r in rs:
+            if on_forfeit and r.end_cause == "forfeit":
+                on_forfeit(chunk.b_spec if r.winner == "A" else chunk.a_spec, r)
         if progress:
             progress(len(rs))
         return False

@@ -6,6 +6,7 @@ import argparse
 import datetime as dt
 import html
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -28,7 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "seats swapped (every pairing uses the same seeds). Prints the crosstable and "
             "ratings: Bradley-Terry Elo (draws as half wins, mean 0) with bootstrap 95% "
             "intervals over game pairs, and the openskill (Plackett-Luce) ordinal. Writes "
-            "report.html, heatmap.png and results.json to --out, and records the games in the store."
+            "report.html, heatmap.png and results.json to --out, and records the games in the store. "
+            "A bot that raises (or returns controls out of range) loses that game by forfeit and "
+            "the round robin goes on; the report lists each bot's forfeits with its first error."
         ),
     )
     p.add_argument("arena", help=f"arena to play ({', '.join(ARENAS)})")
@@ -93,8 +96,17 @@ def run(args: argparse.Namespace) -> int:
     n_matchups = len(specs) * (len(specs) - 1) // 2
 
     with progress_bar(2 * pairs * n_matchups, not args.json, f"{args.arena} round robin") as bar:
+        warned: set[str] = set()
+
+        def on_forfeit(spec: str, r) -> None:  # the first one at once: a long run can be stopped and the bot fixed
+            if spec not in warned:
+                warned.add(spec)
+                bar.write(f"playground tournament: {spec} lost a game by its own error; it forfeits every game "
+                          f"it fails and the round robin goes on.\n{r.error}", file=sys.stderr)
+
         t = run_tournament(args.arena, specs, pairs=pairs, seed=args.seed, workers=args.workers,
-                           backend=args.backend, time_limit=args.time_limit, progress=bar.update)
+                           backend=args.backend, time_limit=args.time_limit, progress=bar.update,
+                           on_forfeit=on_forfeit)
     if store is not None:  # the games first: a Ctrl-C must not lose those played
         try:
             for (i, j), rs in t.results.items():
@@ -122,6 +134,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_text(report))
     return 0
+
+
+def replay_command(arena: str, f: dict) -> str:
+    """The ``playground match`` that plays a forfeit's pair again, and stops at the error with its traceback."""
+    return (f"playground match --arena {arena} --p0 {shlex.quote(f['spec'])} --p1 {shlex.quote(f['opponent'])} "
+            f"--games 2 --seed {f['first_seed']}")
+
+
+def forfeit_lines(rep: dict) -> list[str]:
+    """One line per bot that forfeited: how many games, its first error, how to replay it."""
+    return [f"{f['spec']}: forfeited {f['games']} game{'s' * (f['games'] != 1)} by its own error, first "
+            f"{f['error'].partition(chr(10))[0]}; replay: {replay_command(rep['arena'], f)}"
+            for f in rep["forfeits"]]
 
 
 def build_report(t: Tournament, *, bootstrap: int = 200, seed: int = 0) -> dict:
@@ -164,6 +189,8 @@ def build_report(t: Tournament, *, bootstrap: int = 200, seed: int = 0) -> dict:
         "written": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
         "wall_seconds": t.wall_seconds,
         "games_per_second": games_per_second(games, t.wall_seconds),
+        # games a bot lost by raising (counted as losses above), with its first error in full
+        "forfeits": t.forfeits(),
     }
 
 
@@ -203,6 +230,7 @@ def format_text(rep: dict) -> str:
         "",
         f"Elo: {rep['elo_method']}. openskill: Plackett-Luce ordinal (mu - 3 sigma).",
         *([PRIOR_NOTE] if any(p["prior_bound"] for p in rep["players"]) else []),
+        *(["", "Forfeits (each counted as a loss above):", *forfeit_lines(rep), ""] if rep["forfeits"] else []),
         f"{rep['games_per_second']:.1f} games/s, {rep['wall_seconds']:.2f} s wall; report in {rep['out']}/report.html"
         + (f"; recorded in {rep['db']}" if rep["db"] else ""),
     ]
@@ -275,7 +303,7 @@ th,td{{border:1px solid #ccc;padding:.3em .6em;text-align:right;}} th{{backgroun
 {rating_rows}</table>
 <p>{e(rep['elo_method'])}. openskill: Plackett-Luce, ordinal = mu &minus; 3 sigma.</p>
 {f"<p>{e(PRIOR_NOTE)}</p>" if any(p["prior_bound"] for p in rep["players"]) else ""}
-<h2>Crosstable</h2>
+{_forfeits_html(rep)}<h2>Crosstable</h2>
 <p>Each cell: the row's score against the column, then its wins-draws-losses.</p>
 <table><tr><th></th>{head}<th>score</th></tr>
 {cross_rows}</table>
@@ -284,6 +312,18 @@ th,td{{border:1px solid #ccc;padding:.3em .6em;text-align:right;}} th{{backgroun
 </body></html>
 """
     path.write_text(page, encoding="utf-8")
+
+
+def _forfeits_html(rep: dict) -> str:
+    if not rep["forfeits"]:
+        return ""
+    e = html.escape
+    items = "".join(
+        f"<li><b>{e(f['spec'])}</b>: {f['games']} game{'s' * (f['games'] != 1)}, first against {e(f['opponent'])} "
+        f"on seed {f['first_seed']}. Replay: <code>{e(replay_command(rep['arena'], f))}</code><pre>{e(f['error'])}</pre></li>"
+        for f in rep["forfeits"]
+    )
+    return f"<h2>Forfeits</h2>\n<p>Games a bot lost by its own error; each counts as a loss above.</p><ul>{items}</ul>\n"
 
 
 def write_report(rep: dict, out_dir: Path) -> None:

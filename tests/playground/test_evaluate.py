@@ -188,6 +188,67 @@ def test_tournament_same_seeds_same_table_with_two_workers():
     assert one.results == two.results
 
 
+# a bot that fails on some of its own seeds: late in the game, so the failing games are partly played
+FLAKY_BOT = """
+class Flaky:
+    def reset(self, seed=None):
+        self.n, self.fails = 0, seed % 3 == 0
+    def act(self, obs):
+        self.n += 1
+        if self.fails and self.n > 20:
+            raise RuntimeError("flaky bot gave up")
+        return 0
+make_bot = lambda arena: Flaky()
+"""
+
+
+def test_a_bot_that_raises_forfeits_those_games_and_the_round_robin_goes_on(capsys, tmp_path):
+    bot = tmp_path / "flaky.py"
+    bot.write_text(FLAKY_BOT)
+    out, db = tmp_path / "report", tmp_path / "p.sqlite3"
+    code = main(["tournament", "tank", f"py:{bot}", "random", "heuristic:1", "--games", "8",
+                 "--out", str(out), "--db", str(db), "--bootstrap", "0", "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    rep = json.loads(captured.out)
+    assert rep["games"] == 3 * 8  # every pairing played out in full
+    [f] = rep["forfeits"]
+    assert f["spec"] == f"py:{bot}" and 0 < f["games"] < 16, f  # some of its games, not all
+    assert "act raised RuntimeError: flaky bot gave up" in f["error"] and "flaky.py\", line 8" in f["error"]
+    assert re.search(r"in the game on seed \d+, seat [01], (?!0\.00 )\d+\.\d\d s in", f["error"])
+    flaky = next(p for p in rep["players"] if p["spec"] == f"py:{bot}")
+    assert flaky["losses"] >= f["games"]  # each forfeit counts as its loss
+    # the first error is said once, as it happens, with the bot's traceback
+    assert captured.err.count("lost a game by its own error") == 1 and "raise RuntimeError" in captured.err
+    html = (out / "report.html").read_text()
+    assert "Forfeits" in html and "flaky bot gave up" in html and f"--seed {f['first_seed']}" in html
+    with Store(db) as store:
+        causes = [g["end_cause"] for g in store.games(source="tournament")]
+    assert causes.count("forfeit") == f["games"] and len(causes) == 24
+    # the replay command the report gives stops at that error
+    replay = ["match", "--arena", "tank", "--p0", f"py:{bot}", "--p1", f["opponent"], "--games", "2",
+              "--seed", str(f["first_seed"])]
+    assert main(replay) == 2
+    assert "flaky bot gave up" in capsys.readouterr().err
+
+
+def test_forfeits_are_the_same_with_two_workers_and_a_failing_reset_forfeits_too(tmp_path):
+    bot = tmp_path / "flaky.py"
+    bot.write_text(FLAKY_BOT)
+    specs = [f"py:{bot}", "random", "heuristic:2"]
+    one = run_tournament("tank", specs, pairs=4, seed=1, workers=1)
+    two = run_tournament("tank", specs, pairs=4, seed=1, workers=2)
+    assert one.results == two.results and one.forfeits() and one.forfeits() == two.forfeits()
+    broken = tmp_path / "broken_reset.py"
+    broken.write_text("class B:\n    def reset(self, seed=None):\n        raise ValueError('no reset')\n"
+                      "    def act(self, obs):\n        return 0\nmake_bot = lambda arena: B()\n")
+    t = run_tournament("tank", [f"py:{broken}", "random"], pairs=2, seed=0)
+    assert [(r.winner, r.end_cause, r.steps) for r in t.results[(0, 1)]] == [("B", "forfeit", 0)] * 4
+    assert "reset raised ValueError: no reset" in t.forfeits()[0]["error"]
+    with pytest.raises(Exception, match="reset raised ValueError"):  # outside a tournament: the error ends the run
+        run_tournament("tank", [f"py:{broken}", "random"], pairs=1, seed=0, forfeit=False)
+
+
 def test_a_sweep_still_gets_an_elo_interval_that_holds_its_estimate():
     """Every pair alike (the sumo bot sweeps random): resampling the pairs alone would give a
     zero-width interval; the even pseudo pair keeps some doubt about the size of the gap."""
