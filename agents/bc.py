@@ -619,14 +619,11 @@ class ControlPolicy(QPolicy):
 def sampling_policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     """``SPEC_KINDS`` factory for ``distilled:PATH`` / ``bc:PATH``: a ``ControlPolicy`` when the
     checkpoint has continuous heads, otherwise a ``SamplingPolicy`` (sampled table rows)."""
-    from agents.checkpoint import load_checkpoint, shipped_path
+    from agents.checkpoint import load_checkpoint
 
     if not arg:
         kind = spec.partition(":")[0]  # bc or distilled; the example is a shipped file
         raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. {kind}:static/bots/soccer_bc.safetensors")
-    found = shipped_path(arg)
-    if found != arg:  # a shipped bot by its file name: tallied under its path, as the UI does
-        arg, spec = found, f"{spec.partition(':')[0]}:{found}"
     ckpt = load_checkpoint(arg, arena)
     if "axes.weight" in ckpt.tensors:
         return ControlPolicy(ckpt, spec=spec)

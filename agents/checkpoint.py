@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.specs import PolicySpecError
+from agents.specs import SHIPPED_BOTS, PolicySpecError
 from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
@@ -530,9 +530,6 @@ def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     path = arg if spec.startswith("dqn:") else spec
     if not path:
         raise CheckpointError(f"{spec!r}: give a checkpoint path, e.g. dqn:static/bots/tank_dqn{SUFFIX}")
-    found = shipped_path(path)
-    if found != path:  # named as the UI's dropdown shows it: record it under the UI's spec (its path)
-        path, spec = found, (f"dqn:{found}" if spec.startswith("dqn:") else found)
     if not spec.startswith("dqn:") and read_metadata(path).get("algorithm") in SAMPLED_ALGORITHMS:
         # imitation nets model a stochastic teacher: a bare path plays them as trained, sampled
         from agents.bc import sampling_policy_from_spec
@@ -541,22 +538,9 @@ def policy_from_spec(arena: str, arg: str | None, spec: str) -> QPolicy:
     return load_policy(path, arena, spec=spec)
 
 
-SHIPPED_DIR = Path(__file__).resolve().parent.parent / "static" / "bots"
-
-
-def shipped_path(path: str) -> str:
-    """``path`` itself, or for a bare file name that is not here but is a shipped bot (the
-    names the UI lists, e.g. ``sumo_ppo.safetensors``), that bot's path in ``static/bots/``:
-    the spec the UI itself plays and tallies it under."""
-    p = Path(path)
-    if p.exists() or p.parent != Path(".") or not (SHIPPED_DIR / p).is_file():
-        return path
-    return str(SHIPPED_DIR / p)
-
-
 def shipped_bots(arena: str | None = None, root: str | os.PathLike | None = None) -> list[tuple[str, str]]:
     """(friendly name, spec) of the checkpoints in ``static/bots/`` that fit ``arena``."""
-    root = Path(root) if root else SHIPPED_DIR
+    root = Path(root) if root else SHIPPED_BOTS
     out = []
     for p in sorted(root.glob(f"*{SUFFIX}")):
         try:

@@ -16,12 +16,18 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
 
 Other kinds (checkpoints, Stable-Baselines3 files, Markov ensembles) register a
 factory in ``SPEC_KINDS`` under their prefix.
+
+A bot has one name, its **canonical spec**, whatever spelling built it: tallies, the ladder
+and the Opponent list know it by that. A file is named by its absolute path, except the
+shipped bots, which are ``static/bots/NAME`` wherever the checkout lives; a shipped bot's
+``static/bots/NAME`` (or bare ``NAME``) finds it from any working folder.
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
+from pathlib import Path
 
 from agents.heuristics.base import LEVELS, StyleError
 from agents.policy import Policy, RandomPolicy
@@ -111,6 +117,10 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "py": _lazy("agents.user_bot:user_bot_from_spec"),  # py:FILE.py[:NAME], a bot written in Python
 }
 CHECKPOINT_SUFFIX = ".safetensors"
+FILE_KINDS = ("dqn", "bc", "distilled", "markov", "sb3")  # kinds whose argument is a file path
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SHIPPED_BOTS = REPO_ROOT / "static" / "bots"
+SHIPPED_PREFIX = "static/bots/"  # a shipped bot's name, the same for every checkout
 
 
 def builtin_specs() -> list[str]:
@@ -119,17 +129,78 @@ def builtin_specs() -> list[str]:
 
 
 def make_policy(spec: str, arena: str) -> Policy:
-    """Build the policy a spec names, for the given arena; raise PolicySpecError if none."""
+    """Build the policy a spec names, for the given arena; raise PolicySpecError if none.
+
+    The policy's ``spec`` is the canonical one (``canonical_spec``) for a file-backed kind.
+    """
     arena_class(arena)  # unknown arena -> error listing the valid ones
     if not isinstance(spec, str) or not spec.strip():
         raise PolicySpecError(f"empty policy spec; valid: {', '.join(valid_spec_help())}")
-    kind, sep, arg = spec.strip().partition(":")
+    spec = spec.strip()
+    kind, sep, arg = spec.partition(":")
     factory = SPEC_KINDS.get(kind)
-    if factory is None and spec.strip().endswith(CHECKPOINT_SUFFIX):
-        return _checkpoint(arena, None, spec.strip())  # a bare checkpoint path
+    if factory is None and spec.endswith(CHECKPOINT_SUFFIX):  # a bare checkpoint path
+        found = locate_file(spec)
+        if found is None:
+            return _checkpoint(arena, None, spec)  # (which says what is missing)
+        policy = _checkpoint(arena, None, str(found))
+        policy.spec = file_name(found)
+        return policy
     if factory is None:
         raise PolicySpecError(f"unknown policy spec {spec!r}; valid: {', '.join(valid_spec_help())}")
-    return factory(arena, arg if sep else None, spec.strip())
+    found = locate_file(arg) if kind in FILE_KINDS and arg else None
+    if found is None:
+        return factory(arena, arg if sep else None, spec)
+    policy = factory(arena, str(found), f"{kind}:{found}")
+    policy.spec = f"{kind}:{file_name(found)}"
+    return policy
+
+
+def locate_file(path: str) -> Path | None:
+    """The file (resolved) a spec's path names: from the working folder, else a shipped bot
+    named ``static/bots/NAME`` or by its bare ``NAME``; None if there is none."""
+    p = Path(path).expanduser()
+    if p.is_file():
+        return p.resolve()
+    if p.is_absolute():
+        return None
+    for shipped in (REPO_ROOT / p, SHIPPED_BOTS / p):
+        if shipped.is_file() and shipped.resolve().is_relative_to(SHIPPED_BOTS):
+            return shipped.resolve()
+    return None
+
+
+def file_name(path: Path) -> str:
+    """How a resolved file is named in a canonical spec: ``static/bots/NAME`` for a shipped
+    bot (the same in every checkout, so its tallies survive a move), else its absolute path."""
+    if path.is_relative_to(SHIPPED_BOTS):
+        return SHIPPED_PREFIX + path.relative_to(SHIPPED_BOTS).as_posix()
+    return str(path)
+
+
+def canonical_spec(spec: str) -> str:
+    """The one name of the bot ``spec`` builds, without building it: ``./static/bots/x``,
+    ``/any/checkout/static/bots/x`` and ``x`` (a shipped bot) are all ``static/bots/x``;
+    another file is its absolute path; a ``py:`` file is its absolute path (and ``:NAME`` if
+    named); a spec naming no existing file, and every other kind, is itself."""
+    spec = spec.strip()
+    kind, sep, rest = spec.partition(":")
+    if kind == "py" and sep:
+        from agents.user_bot import file_spec, parse_spec  # (user_bot imports this module)
+
+        try:
+            target, name, named = parse_spec(rest, spec)
+        except PolicySpecError:
+            return spec
+        p = Path(target).expanduser()
+        return file_spec(p.resolve(), name, named) if target.endswith(".py") and p.is_file() else spec
+    if sep and kind in FILE_KINDS:
+        found = locate_file(rest)
+        return f"{kind}:{file_name(found)}" if found is not None else spec
+    if not sep and spec.endswith(CHECKPOINT_SUFFIX):
+        found = locate_file(spec)
+        return file_name(found) if found is not None else spec
+    return spec
 
 
 def valid_spec_help() -> list[str]:

@@ -43,12 +43,13 @@ import viser
 import viser.uplot
 from viser import _messages
 
+from agents.specs import canonical_spec
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
 from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
-from playground.opponents import canonical_spec, folder_and_name, opponent_specs, short_name
+from playground.opponents import folder_and_name, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from agents.child_process import die_with_parent
 from agents.play import GameResult, play_pair
 from agents.policy import Policy
-from agents.specs import make_policy
+from agents.specs import locate_file, make_policy
 from envs.arena import PHYSICS_DT
 from envs.registry import arena_class
 from playground import stats
@@ -101,8 +101,8 @@ def _init_worker() -> None:
 
 
 def _policy(spec: str, arena: str, side: str) -> Policy:
-    path = spec.partition(":")[2] if ":" in spec else spec
-    mtime = os.path.getmtime(path) if os.path.isfile(path) else None
+    found = locate_file(spec.partition(":")[2] if ":" in spec else spec)
+    mtime = found.stat().st_mtime_ns if found is not None else None
     key = (arena, spec, side, mtime)
     if key not in _POLICIES:
         _POLICIES[key] = make_policy(spec, arena)

@@ -11,12 +11,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from agents.specs import SPEC_KINDS, PolicySpecError, builtin_specs
+from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, file_name
 from agents.user_bot import KIND as USER_BOT_KIND
-from agents.user_bot import file_spec, parse_spec
 from playground.store import HUMAN_PREFIX
 
-STATIC_BOTS = Path(__file__).resolve().parent.parent / "static" / "bots"
 # what the loaders play: safetensors checkpoints and Stable-Baselines3 zips (read without
 # unpickling); torch's .pt / .pth / .ckpt pickles can run code when loaded, so they are not listed
 CHECKPOINT_SUFFIXES = (".safetensors", ".zip")
@@ -29,7 +27,7 @@ def models_dir() -> Path:
 
 def checkpoint_files(folders: list[Path] | None = None) -> list[Path]:
     """Checkpoint-looking files in the folders (shipped bots first), sorted by name."""
-    folders = [STATIC_BOTS, models_dir()] if folders is None else folders
+    folders = [SHIPPED_BOTS, models_dir()] if folders is None else folders
     out: list[Path] = []
     for folder in folders:
         try:
@@ -69,8 +67,10 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None, 
     for path in checkpoint_files(folders):
         if arena is not None and _trained_on(path, ARENAS) not in (None, arena):
             continue
-        # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader
-        specs.append(f"sb3:{path}" if path.suffix.lower() == ".zip" else str(path))
+        # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader;
+        # a shipped bot as static/bots/NAME, the name its tallies have in every checkout
+        name = file_name(path.resolve())
+        specs.append(f"sb3:{name}" if path.suffix.lower() == ".zip" else name)
     for spec in extra:
         path = _checkpoint_path(spec)
         if spec in specs or (arena is not None and path is not None and _trained_on(path, ARENAS) not in (None, arena)):
@@ -84,27 +84,6 @@ def _checkpoint_path(spec: str) -> Path | None:
     kind, sep, rest = spec.partition(":")
     path = rest if sep and kind in SPEC_KINDS and kind not in ("random", "heuristic", USER_BOT_KIND) else spec
     return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) else None
-
-
-def canonical_spec(spec: str) -> str:
-    """A spec naming a checkpoint file, with the file as an absolute path (the Opponent list's
-    form): ``static/bots/tank_dqn.safetensors`` from the repository and the listed entry are then
-    one bot, not two entries with one label (which the browser's dropdown refuses to draw)."""
-    kind, sep, rest = spec.partition(":")
-    if kind == USER_BOT_KIND and sep:  # py:FILE.py[:NAME] as the bot names itself; a module name stays
-        try:
-            target, name, named = parse_spec(rest, spec)
-        except PolicySpecError:
-            return spec
-        p = Path(target).expanduser()
-        return file_spec(p.resolve(), name, named) if target.endswith(".py") and p.is_file() else spec
-    names_a_file = sep and kind in SPEC_KINDS and kind not in ("random", "heuristic")  # the file-backed kinds
-    path, prefix = (rest, kind + sep) if names_a_file else (spec, "")
-    if prefix or spec.endswith(CHECKPOINT_SUFFIXES):
-        p = Path(path).expanduser()
-        if p.is_file():
-            return prefix + str(p.resolve())
-    return spec
 
 
 def short_name(spec: str) -> str:

@@ -4,7 +4,8 @@ Rounds from the web UI (``record_round``), head-to-head evaluations and tourname
 (``record_game`` / ``record_games``) land in the same ``games`` table, so a tally reads the
 same way whoever played.
 
-Schema (``PRAGMA user_version`` = ``SCHEMA_VERSION``)
+Schema (``PRAGMA user_version`` = ``SCHEMA_VERSION``; 2 renamed the shipped bots, stored by
+their absolute path before, to ``static/bots/NAME``: one name in every checkout)
     ``players``   people who pilot in the UI, by name
     ``policies``  policy specs that have played (``random``, ``heuristic:3``, checkpoints)
     ``matches``   a session of rounds or one eval / tournament run: arena, both sides, source
@@ -47,7 +48,7 @@ from playground.stats import wilson_interval
 if TYPE_CHECKING:  # pragma: no cover
     from agents.play import GameResult
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 OUTCOMES = ("win", "draw", "loss", "abandoned")
 SOURCES = ("ui", "eval", "tournament")
 HUMAN_PREFIX = "human:"  # an opponent named "human:NAME" is the person NAME, not a policy
@@ -132,6 +133,52 @@ _ADDED_COLUMNS = (
 )
 
 
+def shipped_bot_name(name: str, shipped: set[str]) -> str:
+    """A stored name of one of the ``shipped`` bots (``static/bots/``-relative file names) in any
+    checkout, absolute (``/old/checkout/static/bots/x``) or as typed (``./static/bots/x``), as
+    ``static/bots/x`` with its kind prefix kept; any other name as it is."""
+    from agents.specs import FILE_KINDS, SHIPPED_PREFIX
+
+    kind, sep, rest = name.partition(":")
+    prefix, path = (kind + sep, rest) if sep and kind in FILE_KINDS else ("", name)
+    if SHIPPED_PREFIX not in path:
+        return name
+    head, _, tail = path.rpartition(SHIPPED_PREFIX)
+    if tail in shipped and (head in ("", "./") or head.endswith("/")):
+        return prefix + SHIPPED_PREFIX + tail
+    return name
+
+
+def _rename_shipped_bots(conn: sqlite3.Connection) -> None:
+    """Schema 1 -> 2: each shipped bot under its one name, so a checkout's games and a moved
+    checkout's (or the CLI's relative spelling) are tallied and rated as one bot."""
+    from agents.specs import SHIPPED_BOTS
+
+    shipped = {p.relative_to(SHIPPED_BOTS).as_posix() for p in SHIPPED_BOTS.rglob("*") if p.is_file()}
+    names: set[str] = set()
+    for sql in ("SELECT spec FROM policies", "SELECT a_name FROM games WHERE a_kind = 'policy'",
+                "SELECT b_name FROM games WHERE b_kind = 'policy'", "SELECT a_name FROM matches",
+                "SELECT b_name FROM matches", "SELECT truth_name FROM blind_rounds WHERE truth_kind = 'bot'"):
+        names.update(n for (n,) in conn.execute(sql))
+    renames = {n: new for n in names if (new := shipped_bot_name(n, shipped)) != n}
+    for old, new in renames.items():
+        for sql in ("UPDATE games SET a_name = ? WHERE a_name = ? AND a_kind = 'policy'",
+                    "UPDATE games SET b_name = ? WHERE b_name = ? AND b_kind = 'policy'",
+                    "UPDATE matches SET a_name = ? WHERE a_name = ?", "UPDATE matches SET b_name = ? WHERE b_name = ?",
+                    "UPDATE blind_rounds SET truth_name = ? WHERE truth_name = ? AND truth_kind = 'bot'"):
+            conn.execute(sql, (new, old))
+        if conn.execute("SELECT 1 FROM policies WHERE spec = ?", (new,)).fetchone():
+            conn.execute("DELETE FROM policies WHERE spec = ?", (old,))
+        else:
+            conn.execute("UPDATE policies SET spec = ? WHERE spec = ?", (new, old))
+    if renames:
+        for blind_id, reveal in conn.execute("SELECT id, reveal FROM blind_sessions").fetchall():
+            entries = json.loads(reveal)
+            renamed = {label: renames.get(entry, entry) for label, entry in entries.items()}
+            if renamed != entries:
+                conn.execute("UPDATE blind_sessions SET reveal = ? WHERE id = ?", (json.dumps(renamed, sort_keys=True), blind_id))
+
+
 class StoreError(Exception):
     """The store file cannot be used; the message names the file and what to do."""
 
@@ -211,6 +258,8 @@ class Store:
                 for table, column, decl in _ADDED_COLUMNS:  # CREATE IF NOT EXISTS keeps an older table as it was
                     if column not in {r[1] for r in self._conn.execute(f"PRAGMA table_info({table})")}:
                         self._conn.execute(f"ALTER TABLE {table} ADD COLUMN {column} {decl}")
+                if version < 2:
+                    _rename_shipped_bots(self._conn)
                 if version < SCHEMA_VERSION:
                     self._conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         except StoreError:

@@ -28,11 +28,11 @@ from pathlib import Path
 
 from agents.checkpoint import MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
-from agents.specs import make_policy
+from agents.specs import SHIPPED_BOTS, make_policy
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError
-from playground.opponents import STATIC_BOTS, models_dir
+from playground.opponents import models_dir
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -180,7 +180,7 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
 
 def _where_the_ui_finds_it(out: Path, spec: str = "") -> str:
     """How to play the new bot in the web UI (``spec``: the spec it plays as, when not its path)."""
-    listed = [d for d in (models_dir(), STATIC_BOTS) if out.resolve().is_relative_to(d.resolve())]
+    listed = [d for d in (models_dir(), SHIPPED_BOTS) if out.resolve().is_relative_to(d.resolve())]
     if listed:
         return f"play it in the web UI: `playground`, then pick {out.name} in the Opponent list"
     return (f"play it in the web UI: `playground serve --opponent {spec or out}`, or copy it into {models_dir()} "

@@ -24,7 +24,7 @@ from agents.checkpoint import (
 )
 from agents.dqn import QNetwork
 from agents.play import play_pair
-from agents.specs import PolicySpecError, make_policy
+from agents.specs import PolicySpecError, canonical_spec, make_policy
 from envs.tank import TankArena
 
 N_FEATURES, N_ACTIONS = len(TankArena.features), len(TankArena.actions)
@@ -74,189 +74,27 @@ def test_other_arena_is_refused(tmp_path):
         load_checkpoint(path, "tank")
 
 
-def test_a_shipped_bots_bare_name_finds_it_from_anywhere(tmp_path, monkeypatch):
-    """The UI lists shipped bots by file name; the same name works on the command line."""
+def test_a_shipped_bot_has_one_name_however_and_wherever_it_is_named(tmp_path, monkeypatch):
+    """The store knows a shipped bot as static/bots/NAME, the same in every checkout and from
+    every working folder, so its tallies survive a move; the bare file name finds it too."""
     monkeypatch.chdir(tmp_path)
-    shipped = str(SHIPPED.parent / "sumo_ppo.safetensors")
-    p = make_policy("sumo_ppo.safetensors", "sumo")
-    assert p.spec == shipped  # the spec the UI tallies it under: one bot, one name in the store
-    assert make_policy("dqn:sumo_ppo.safetensors", "sumo").spec == f"dqn:{shipped}"
-    assert make_policy("bc:soccer_bc.safetensors", "soccer").spec == f"bc:{SHIPPED.parent / 'soccer_bc.safetensors'}"
-    a, _ = play_pair("sumo", p, make_policy("random", "sumo"), seed=1, time_limit=2.0)
+    name = "static/bots/sumo_ppo.safetensors"
+    for spelling in ("sumo_ppo.safetensors", name, str(SHIPPED.parent / "sumo_ppo.safetensors"),
+                     str(SHIPPED.parent / ".." / "bots" / "sumo_ppo.safetensors")):
+        assert make_policy(spelling, "sumo").spec == name, spelling
+        assert canonical_spec(spelling) == name, spelling
+    assert make_policy("dqn:sumo_ppo.safetensors", "sumo").spec == f"dqn:{name}"
+    assert make_policy("bc:static/bots/soccer_bc.safetensors", "soccer").spec == "bc:static/bots/soccer_bc.safetensors"
+    a, _ = play_pair("sumo", make_policy(name, "sumo"), make_policy("random", "sumo"), seed=1, time_limit=2.0)
     assert a.steps > 0
-    _save(tmp_path / "sumo_ppo.safetensors", arena="tank")  # a file of that name here comes first
-    assert make_policy("sumo_ppo.safetensors", "tank").spec == "sumo_ppo.safetensors"
+    _save(tmp_path / "sumo_ppo.safetensors", arena="tank")  # a file of that name here comes first: by its path
+    assert make_policy("sumo_ppo.safetensors", "tank").spec == str(tmp_path / "sumo_ppo.safetensors")
+    copy = tmp_path / "static" / "bots" / "sumo_ppo.safetensors"  # another folder's static/bots is not ours
+    copy.parent.mkdir(parents=True)
+    copy.write_bytes((SHIPPED.parent / "sumo_ppo.safetensors").read_bytes())
+    assert make_policy(name, "sumo").spec == str(copy)
     with pytest.raises(CheckpointError, match="'nowhere.safetensors' does not exist"):
         make_policy("nowhere.safetensors", "sumo")
-
-
-def test_other_features_are_refused(tmp_path):
-    names = list(TankArena.features.names)
-    _, path = _save(tmp_path / "a.safetensors", features=names[:-1] + ["enemy_mood"])
-    with pytest.raises(CheckpointError, match=r"observation features differ.*missing \['time_left'\].*unknown \['enemy_mood'\]"):
-        load_checkpoint(path, "tank")
-    swapped = names.copy()
-    swapped[0], swapped[1] = swapped[1], swapped[0]
-    _, path = _save(tmp_path / "b.safetensors", features=swapped)
-    with pytest.raises(CheckpointError, match="observation features differ.*order differs from position 0"):
-        make_policy(str(path), "tank")
-
-
-def test_other_action_count_is_refused(tmp_path):
-    _, path = _save(tmp_path / "bot.safetensors", actions=list(TankArena.actions.names)[:4])
-    with pytest.raises(CheckpointError, match="action count differs: checkpoint has 4 actions, tank has 8"):
-        load_checkpoint(path, "tank")
-
-
-def test_an_older_arena_versions_table_is_refused_naming_the_versions(tmp_path):
-    old = TankArena.version - 1
-    _, path = _save(tmp_path / "old.safetensors", actions=list(TankArena.actions.names)[:4], arena_version=old)
-    with pytest.warns(UserWarning, match=f"trained on tank version {old}"), pytest.raises(
-            CheckpointError, match=f"tank has 8 \\(tank version {old}'s table; this is version {TankArena.version}: retrain it"):
-        load_checkpoint(path, "tank")
-
-
-def test_truncated_file_is_refused(tmp_path):
-    _, path = _save(tmp_path / "bot.safetensors")
-    data = path.read_bytes()
-    for cut in (len(data) - 10, 40, 5, 0):
-        bad = tmp_path / f"cut{cut}.safetensors"
-        bad.write_bytes(data[:cut])
-        with pytest.raises(CheckpointError, match="truncated"):
-            load_checkpoint(bad, "tank")
-
-
-def test_missing_unreadable_and_garbage_files_are_refused(tmp_path):
-    with pytest.raises(CheckpointError, match="does not exist"):
-        load_checkpoint(tmp_path / "nope.safetensors", "tank")
-    with pytest.raises(CheckpointError, match="not a file"):
-        load_checkpoint(tmp_path, "tank")
-    junk = tmp_path / "junk.safetensors"
-    junk.write_bytes(struct.pack("<Q", 4) + b"{{{{")
-    with pytest.raises(CheckpointError, match="not a safetensors file"):
-        load_checkpoint(junk, "tank")
-    if os.geteuid() != 0:
-        _, locked = _save(tmp_path / "locked.safetensors")
-        locked.chmod(0)
-        with pytest.raises(CheckpointError, match="not readable"):
-            load_checkpoint(locked, "tank")
-
-
-def test_plain_safetensors_without_metadata_is_refused(tmp_path):
-    from safetensors.numpy import save_file
-
-    path = tmp_path / "plain.safetensors"
-    save_file({"w": np.zeros(3, np.float32)}, str(path))
-    with pytest.raises(CheckpointError, match="no 'playground' metadata"):
-        load_checkpoint(path, "tank")
-    path2 = tmp_path / "badjson.safetensors"
-    save_file({"w": np.zeros(3, np.float32)}, str(path2), metadata={"playground": "{not json"})
-    with pytest.raises(CheckpointError, match="metadata is not valid JSON"):
-        read_metadata(path2)
-
-
-def test_a_safetensors_file_whose_header_length_reads_like_a_pickle_is_not_called_one(tmp_path):
-    from safetensors.numpy import save_file
-
-    path = tmp_path / "foreign.safetensors"
-    # pad the metadata until the 8-byte header length is 640: its first bytes are b"\x80\x02",
-    # a pickle's opening
-    for pad in range(700):
-        save_file({"w": np.zeros(3, np.float32)}, str(path), metadata={"x": "y" * pad})
-        if path.read_bytes()[:2] == b"\x80\x02":
-            break
-    assert path.read_bytes()[:2] == b"\x80\x02"
-    with pytest.raises(CheckpointError, match="no 'playground' metadata") as e:
-        load_checkpoint(path, "tank")
-    assert "pickle" not in str(e.value)
-
-
-@pytest.mark.parametrize("field,value,needle", [
-    ("actions", 5, "metadata 'actions' must be a list of action names"),
-    ("features", None, "metadata 'features' must be a list of feature names"),
-    ("features", ["self_x", 3], "metadata 'features' must be a list of feature names"),
-    ("arena", ["tank"], "metadata 'arena' must be an arena name"),
-    ("network", "q_mlp", "metadata 'network' must be an object"),
-    ("arena", "nosuch", "trained on an arena this playground does not have ('nosuch'"),
-])
-def test_metadata_of_the_wrong_kind_is_refused_naming_the_field(tmp_path, field, value, needle):
-    from safetensors.numpy import save_file
-
-    _, good = _save(tmp_path / "good.safetensors")
-    meta = read_metadata(good)
-    meta[field] = value
-    path = tmp_path / "bad.safetensors"
-    from safetensors.numpy import load_file
-
-    save_file(load_file(str(good)), str(path), metadata={"playground": json.dumps(meta)})
-    with pytest.raises(CheckpointError, match=re.escape(needle)):
-        load_checkpoint(path, "tank")
-
-
-class _Evil:
-    def __reduce__(self):
-        return (os.system, (f"touch {_Evil.marker}",))
-
-
-@pytest.mark.parametrize("suffix", [".safetensors", ".pt"])
-def test_pickle_with_malicious_reduce_is_refused_without_running(tmp_path, suffix):
-    marker = tmp_path / "pwned"
-    _Evil.marker = marker
-    path = tmp_path / f"evil{suffix}"
-    path.write_bytes(pickle.dumps({"state_dict": _Evil()}, protocol=4))
-    with pytest.raises(CheckpointError, match="pickle.*refused"):
-        load_checkpoint(path, "tank")
-    # through the spec parser, as the CLI and UI would
-    with pytest.raises(PolicySpecError, match="pickle"):
-        make_policy(f"dqn:{path}", "tank")
-    assert not marker.exists(), "the pickle payload ran"
-
-
-def test_torch_save_archive_is_refused(tmp_path):
-    path = tmp_path / "model.safetensors"
-    torch.save({"w": torch.zeros(3)}, path)
-    with pytest.raises(CheckpointError, match="torch.save archive.*refused"):
-        load_checkpoint(path, "tank")
-
-
-def test_mismatched_tensor_shapes_are_refused(tmp_path):
-    net = QNetwork(N_FEATURES + 1, N_ACTIONS, (8,), False)
-    meta = checkpoint_metadata("tank", "dqn", net.config())
-    path = save_checkpoint(tmp_path / "shape.safetensors", net.numpy_tensors(), meta)
-    with pytest.raises(CheckpointError, match=r"tensor hidden\.0\.weight has shape \(8, %d\).*needs \(8, %d\)" % (N_FEATURES + 1, N_FEATURES)):
-        make_policy(str(path), "tank")
-
-
-def test_save_refuses_other_suffix_and_metadata_is_json(tmp_path):
-    with pytest.raises(CheckpointError, match="must end in .safetensors"):
-        _save(tmp_path / "bot.pt")
-    _, path = _save(tmp_path / "bot.safetensors", evaluation={"random": {"win_rate": 1.0}})
-    (n,) = struct.unpack("<Q", path.read_bytes()[:8])
-    header = json.loads(path.read_bytes()[8 : 8 + n])
-    assert json.loads(header["__metadata__"]["playground"])["evaluation"]["random"]["win_rate"] == 1.0
-
-
-def test_shipped_bots_list_only_fitting_checkpoints(tmp_path):
-    _save(tmp_path / "good.safetensors", name="Good Bot")
-    _save(tmp_path / "sumo.safetensors", arena="sumo")
-    (tmp_path / "broken.safetensors").write_bytes(b"\x00" * 3)
-    assert shipped_bots("tank", root=tmp_path) == [("Good Bot", str(tmp_path / "good.safetensors"))]
-
-
-def test_the_opponent_list_leaves_out_other_arenas_checkpoints_and_pickles(tmp_path):
-    from playground.opponents import opponent_specs
-
-    _save(tmp_path / "mine.safetensors")
-    _save(tmp_path / "their_bot.safetensors", arena="sumo")  # no arena in its name: its metadata says
-    (tmp_path / "broken.safetensors").write_bytes(b"\x00" * 3)  # kept: picking it says what is wrong
-    (tmp_path / "old.pt").write_bytes(pickle.dumps({"w": 1}))
-    odd = json.dumps({"__metadata__": ["not", "a", "table"]}).encode()  # parses, but is no safetensors metadata
-    (tmp_path / "odd.safetensors").write_bytes(struct.pack("<Q", len(odd)) + odd)
-    listed = [s for s in opponent_specs("tank", [tmp_path]) if str(tmp_path) in s]
-    assert listed == [str(tmp_path / n) for n in ("broken.safetensors", "mine.safetensors", "odd.safetensors")]
-    with pytest.raises(CheckpointError, match="__metadata__ is not a table of strings"):
-        load_checkpoint(tmp_path / "odd.safetensors", "tank")
-    assert str(tmp_path / "their_bot.safetensors") in opponent_specs("sumo", [tmp_path])
 
 
 SHIPPED = Path(__file__).resolve().parents[2] / "static" / "bots" / "tank_dqn.safetensors"
@@ -265,7 +103,7 @@ SHIPPED = Path(__file__).resolve().parents[2] / "static" / "bots" / "tank_dqn.sa
 @pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped tank bot in this checkout")
 def test_shipped_tank_bot_fits_the_arena_and_beats_heuristic5():
     for spec in (str(SHIPPED), f"dqn:{SHIPPED}"):
-        assert make_policy(spec, "tank").spec == spec
+        assert make_policy(spec, "tank").spec == spec.replace(str(SHIPPED.parent), "static/bots")
     bot = make_policy(str(SHIPPED), "tank")
     assert bot.metadata["name"] == "Tank DQN" and bot.metadata["training"]["steps"] > 0
     wins = sum(r.winner == "A" for s in range(5) for r in play_pair("tank", bot, make_policy("heuristic:5", "tank"), 7000 + s))

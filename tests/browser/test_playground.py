@@ -263,13 +263,14 @@ def test_shipped_checkpoint_is_an_opponent(tab, server):
 
 
 def test_a_relative_opponent_path_opens_the_page_with_one_entry_for_that_bot(browser, tmp_path):
-    # the Opponent list holds the absolute path: the same bot under a second label broke the page
-    s = ServerProc(tmp_path / "rel.sqlite3", "--opponent", "static/bots/tank_dqn.safetensors",
+    # the Opponent list names a shipped bot static/bots/NAME, however it was spelled (here by its
+    # absolute path): the same bot under a second label broke the page
+    s = ServerProc(tmp_path / "rel.sqlite3", "--opponent", str(REPO / "static/bots/../bots/tank_dqn.safetensors"),
                    env={"XDG_DATA_HOME": str(tmp_path / "data")})
     try:
         page, cid = open_tab(browser, s)
         t = s.tab(cid)
-        assert t["session"]["opponent"] == str(REPO / "static/bots/tank_dqn.safetensors")
+        assert t["session"]["opponent"] == "static/bots/tank_dqn.safetensors"
         options = t["opponent_options"]
         assert options.count("tank_dqn.safetensors") == 1 and len(options) == len(set(options)), options
         page.close()

@@ -363,7 +363,8 @@ def test_serve_rejects_a_bad_opponent(tmp_path):
 
 
 def test_the_bots_serve_names_are_listed_in_their_arena_by_absolute_path(tmp_path, monkeypatch):
-    from playground.opponents import canonical_spec, opponent_specs, short_name
+    from agents.specs import canonical_spec
+    from playground.opponents import opponent_specs, short_name
 
     bot = tmp_path / "bots" / "mine.py"
     bot.parent.mkdir()

@@ -170,3 +170,39 @@ def test_a_human_opponent_is_a_player_not_a_policy(tmp_path):
     assert store.players() == ["ada", "bob"] and store.policies() == []
     assert store.tally("ada", "tank", "human:bob").wins == 1
     assert store.games()[0]["b_kind"] == "player"
+
+
+def test_a_schema_1_store_renames_the_shipped_bots_to_one_name_and_keeps_every_game(tmp_path):
+    """Before schema 2 the UI stored a shipped bot by its absolute path (which a moved checkout
+    changes) and the CLI as typed: one bot under several names in tallies and the ladder."""
+    path = tmp_path / "old.sqlite3"
+    spellings = ["/old/checkout/static/bots/tank_dqn.safetensors", "/tmp/x/static/bots/tank_dqn.safetensors",
+                 "./static/bots/tank_dqn.safetensors", "static/bots/tank_dqn.safetensors"]
+    mine = "/home/u/static/bots/mine.safetensors"  # no shipped bot of that name: the user's own, kept
+    with Store(path) as store:
+        for k, name in enumerate(spellings):
+            _play(store, "WL"[k % 2] * (k + 1), opponent=name)
+        _play(store, "WW", opponent=mine)
+        mid = store.new_match(arena="tank", a="dqn:/tmp/x/static/bots/tank_dqn.safetensors", b="random", source="eval")
+        store.record_games(arena="tank", a_spec="dqn:/tmp/x/static/bots/tank_dqn.safetensors", b_spec="random",
+                           rows=[("win", 0, 1, 10, "")], match_id=mid)
+        store.new_blind_session(blind_id="b1", player="ada", arena="tank", seed=0, rounds_per_opponent=1,
+                                labels={spellings[0]: "A", "__person__": "B"}, plan=["A", "B"])
+        store.record_blind_round(blind_id="b1", round=0, player="ada", label="A", truth_kind="bot",
+                                 truth_name=spellings[0], game_id=None, outcome="win")
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA user_version = 1")  # as the previous version left it
+    conn.close()
+
+    with Store(path) as store:
+        name = "static/bots/tank_dqn.safetensors"
+        t = store.tally("ada", "tank", name)
+        assert t.games == 1 + 2 + 3 + 4 and (t.wins, t.losses) == (1 + 3, 2 + 4)  # every game, under one name
+        assert store.tally("ada", "tank", mine).games == 2
+        assert sorted(store.policies()) == sorted([name, mine, f"dqn:{name}", "random"])
+        assert [g["a_name"] for g in store.games(source="eval")] == [f"dqn:{name}"]
+        assert store.blind_rounds("b1")[0]["truth_name"] == name
+        assert store.blind_sessions()[0]["reveal"] == {"A": name, "B": "__person__"}
+    conn = sqlite3.connect(path)
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == 2
+    conn.close()
