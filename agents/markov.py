@@ -348,6 +348,9 @@ def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnse
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, ValueError) as exc:
+        if path.suffix.lower() == ".safetensors":  # what `train ... distill` writes: the distilled net
+            raise MarkovError(f"{where} is a checkpoint, not an ensemble's JSON: play it as distilled:{path} "
+                              f"(or just {path}); markov: reads what MarkovEnsemble.save writes") from None
         raise MarkovError(f"{where} is not valid JSON ({exc})") from None
     return from_dict(doc, arena, where)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import difflib
 import importlib
 import os
 import pkgutil
@@ -15,7 +14,7 @@ import traceback
 import warnings
 
 import playground.commands
-from playground.errors import CliError
+from playground.errors import CliError, did_you_mean
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
 from envs.registry import UnknownArenaError
@@ -48,9 +47,7 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str):
         choices = re.match(r"argument \S+: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
         if choices:  # a mistyped command: suggest the nearest
-            names = [c.strip(" '") for c in choices.group(2).split(",")]
-            near = difflib.get_close_matches(choices.group(1), names, n=1)
-            message += f"; did you mean {near[0]!r}?" if near else ""
+            message += did_you_mean(choices.group(1), [c.strip(" '") for c in choices.group(2).split(",")])
         self.exit(2, f"{self.prog}: error: {message}\n  (`{self.prog} --help` lists every option)\n")
 
 

@@ -40,6 +40,7 @@ class HeuristicPolicy(ABC):
         self.rng = np.random.default_rng()
         self.decision = 0
         self.style_ranges = dict(self.STYLE_RANGES)
+        self.reset_rules()  # so it can act before its first reset (its episode state exists)
 
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)

@@ -30,7 +30,6 @@ import math
 import numpy as np
 
 from agents.heuristics.base import HeuristicPolicy
-from envs.arena import Arena
 from envs.sumo import BALL_RADIUS, PLATFORM_RADIUS, SPEED_BOUND, TOP_SPEED
 
 STAGE_GAP = 2.0 * BALL_RADIUS + 0.35  # m behind the rival (from the centre) to line up at
@@ -55,10 +54,6 @@ def _unit(x: float, y: float) -> tuple[float, float, float]:
 class SumoHeuristic(HeuristicPolicy):
     arena_name = "sumo"
     STYLE_RANGES = {"push_alignment": PUSH_ALIGNMENT, "middle_radius": MIDDLE_RADIUS, "reflex": SHOVE_REFLEX}
-
-    def __init__(self, arena_cls: type[Arena], level: int = 5):
-        super().__init__(arena_cls, level)
-        self.reset_rules()
 
     def reset_rules(self) -> None:
         self.side = 1.0 if self.rng.random() < 0.5 else -1.0

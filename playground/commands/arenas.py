@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{d['arena']} (version {d['version']}): {d['summary']}")
     print(f"{d['round_seconds']:g} s rounds (a draw when time runs out), {d['decisions_per_second']:g} decisions/s; "
-          f"reports score it as {d['score']}\n")
+          f"the score is {d['score']}\n")
     print(f"Observation: {len(d['features'])} float32 features, egocentric (seat 1 sees the arena rotated)")
     for line in _table([[f["index"], f["name"], f["range"], f["doc"]] for f in d["features"]],
                        ["#", "feature", "range", "meaning"]):

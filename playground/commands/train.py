@@ -31,7 +31,7 @@ from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import SHIPPED_BOTS, make_policy
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
-from playground.errors import CliError
+from playground.errors import CliError, did_you_mean
 from playground.opponents import models_dir
 
 SUFFIX = ".safetensors"
@@ -441,9 +441,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.algo not in TRAINERS:
-        raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}")
+        raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}{did_you_mean(args.algo, TRAINERS)}")
     if args.preset not in PRESETS and args.algo in DQN:  # ppo has its own (ppo_args); imitation none (_ignored_flags)
-        raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}")
+        raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}"
+                       f"{did_you_mean(args.preset, PRESETS)}")
     if args.minutes is not None and not (args.minutes > 0 and math.isfinite(args.minutes)):
         raise CliError(f"--minutes must be a positive number, got {args.minutes}")
     if args.steps is not None and args.steps < 1:

@@ -134,7 +134,9 @@ def test_shaped_reward_keeps_the_sparse_outcome():
 def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
     cases = [
         (["train", "tank", "ppo3"], "unknown ALGO"),
+        (["train", "shooter", "distil"], "did you mean 'distill'?"),
         (["train", "tank", "dqn", "--preset", "x"], "unknown --preset"),
+        (["train", "tank", "dqn", "--preset", "seed_table8"], "did you mean 'seed-table8'?"),
         (["train", "tank", "dqn", "--out", str(tmp_path / "a.pt")], "must end in .safetensors"),
         (["train", "tank", "dqn", "--reward", "zap"], "unknown reward"),
         (["train", "tank", "dqn", "--opponent", "heuristic:9"], "heuristic"),

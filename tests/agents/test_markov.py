@@ -158,6 +158,8 @@ def test_bad_files_and_data_are_refused(tmp_path, teacher_episodes):
         load_markov(tmp_path / "bad.json", ARENA)
     with pytest.raises(MarkovError, match="does not exist"):
         load_markov(tmp_path / "missing.json", ARENA)
+    with pytest.raises(MarkovError, match="is a checkpoint, not an ensemble's JSON: play it as distilled:"):
+        make_policy("markov:static/bots/soccer_bc.safetensors", "soccer")  # what train ... distill writes
     with pytest.raises(BCDataError, match="no training data"):
         fit_markov(ARENA, [])
     with pytest.raises(BCDataError, match="another arena"):

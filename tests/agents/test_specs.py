@@ -47,3 +47,16 @@ def test_a_bad_style_says_what_is_wrong(bad, says):
 def test_an_arena_without_styles_refuses_a_pinned_style():
     with pytest.raises(PolicySpecError, match="the tank heuristic has no per-episode style"):
         make_policy("heuristic:5:reflex=1", "tank")
+
+
+@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter"])
+def test_every_built_in_bot_acts_before_its_first_reset(arena):
+    """A Python user calls act on a fresh bot; the shooter and soccer bots' episode state used to
+    exist only after reset (AttributeError)."""
+    from envs.registry import arena_class
+
+    a = arena_class(arena)()
+    a.reset(0)
+    for spec in ("random", "heuristic:1", "heuristic:5"):
+        out = make_policy(spec, arena).act(a.observe(0))
+        assert a.controller.validate(out).shape == (a.controller.size,), spec
