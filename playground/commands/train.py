@@ -94,6 +94,7 @@ class ImitationResult:
     history: list = field(default_factory=list)
     interrupted: bool = False
     spec: str = ""  # how to name the bot elsewhere
+    unevaluated: bool = False  # interrupted in the final evaluation: the checkpoint is written, not measured
 
 
 def _recorded_demos(args: argparse.Namespace):
@@ -117,9 +118,30 @@ def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, sec
 
     policy = make_policy(f"{spec_kind}:{out}", args.arena)
     games = args.eval_games or 40
-    results = evaluate_many(args.arena, policy, ("random", "heuristic:1", "heuristic:5"), games=games)
+    try:
+        results = evaluate_many(args.arena, policy, ("random", "heuristic:1", "heuristic:5"), games=games)
+    except KeyboardInterrupt:  # the net is trained and saved: only its measurement is lost
+        return ImitationResult(str(out), samples, seconds, samples, {}, interrupted=True, spec=f"{spec_kind}:{out}",
+                               unevaluated=True)
     return ImitationResult(str(out), samples, seconds, samples, {k: v.as_dict() for k, v in results.items()},
                            spec=f"{spec_kind}:{out}")
+
+
+class _NothingWritten:
+    """Around one pass of imitation training: a Ctrl-C in it says that no checkpoint was written
+    (imitation trains to the end in one go; there is no best-so-far to keep), then stops as usual."""
+
+    def __init__(self, what: str):
+        self.what = what
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            print(f"playground train: stopped during {self.what}, before the checkpoint was written: "
+                  "nothing is saved (imitation trains in one pass; run it again to finish)", file=sys.stderr)
+        return False
 
 
 def _table_options(args: argparse.Namespace) -> dict:
@@ -139,9 +161,10 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
         print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}; "
               f"{args.action_table} action table from its first games, history {args.history}, {args.heads} heads")
         try:
-            res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
-                         seed=args.seed, name=args.name, history=args.history, heads=args.heads,
-                         action_table=args.action_table, log=_dagger_round, **_table_options(args))
+            with _NothingWritten("the DAgger rounds"):
+                res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
+                             seed=args.seed, name=args.name, history=args.history, heads=args.heads,
+                             action_table=args.action_table, log=_dagger_round, **_table_options(args))
         except (BCDataError, ActionTableError) as exc:
             raise CliError(str(exc)) from None
         return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
@@ -163,16 +186,17 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
           f"x{correction_weight:g}{bot}); {len(table)} actions ({source} table), history {args.history}, {args.heads} heads")
     common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads)
     try:
-        if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
-            res = dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
-                         weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
-                         action_table=args.action_table, **common, **_table_options(args), log=_dagger_round)
-            samples = res.stats["samples"]  # the recordings and every round's expert labels
-        else:
-            train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
-                     path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
-                     table=table, table_source=source, algorithm=algorithm, **common)
-            samples = int(labelled.sum())
+        with _NothingWritten("training"):
+            if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
+                res = dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
+                             weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
+                             action_table=args.action_table, **common, **_table_options(args), log=_dagger_round)
+                samples = res.stats["samples"]  # the recordings and every round's expert labels
+            else:
+                train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
+                         path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
+                         table=table, table_source=source, algorithm=algorithm, **common)
+                samples = int(labelled.sum())
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, samples)
@@ -211,18 +235,28 @@ def _distill(args: argparse.Namespace):
 
     episodes = demo_episodes(_recorded_demos(args))
     n = sum(len(o) for o, _ in episodes)
-    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, bootstrap x{args.bootstrap:g}, "
+    opponent = args.opponent or DEFAULT_BOOTSTRAP_OPPONENT
+    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, bootstrap x{args.bootstrap:g} against {opponent}, "
           f"{args.action_table} action table, history {args.history}, {args.heads} heads")
+    if n < FEW_DEMONSTRATED:
+        print(f"playground train: warning: {n:,} demonstrated decisions is little for a Markov ensemble (its contexts "
+              f"come from them; the measured bot learnt from 9,101, 5 minutes of play): record more, e.g. "
+              f"`playground demos generate --arena {args.arena} --minutes 5`", file=sys.stderr)
     t0 = time.perf_counter()
     try:
-        res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed,
-                              path=args.out, name=args.name, history=args.history, heads=args.heads,
-                              markov_kwargs={"action_table": args.action_table, **_table_options(args)})
+        with _NothingWritten("the ensemble fit, bootstrap or training"):
+            res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed, opponent=opponent,
+                                  path=args.out, name=args.name, history=args.history, heads=args.heads,
+                                  markov_kwargs={"action_table": args.action_table, **_table_options(args)})
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
-    print(f"  ensemble: {report['contexts']} contexts over {report['actions']} actions; "
-          f"bootstrap games {report['bootstrap'].get('games', 0)}; training {report['train_seconds']:g} s, "
+    boot = report["bootstrap"]
+    print(f"  ensemble: {report['contexts']} contexts over {report['actions']} actions; training {report['train_seconds']:g} s, "
           f"pipeline {report['total_seconds']:g} s")
+    if boot.get("games"):
+        print(f"  bootstrap: {boot['games']} games against {opponent}, {boot['kills']} kills / {boot['deaths']} deaths; "
+              f"the rules answered {100 * report['rule_share']:.1f}% of its decisions and overrode "
+              f"{100 * report['override_share']:.1f}%, the ensemble the rest")
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
 
 
@@ -314,6 +348,8 @@ PRESETS = ("default", "seed-table3", "seed-table8")
 DQN = ("dqn", "double-dqn", "dueling-dqn")
 IMITATION = ("bc", "dagger", "distill")
 DEFAULT_BOOTSTRAP = 10.0
+DEFAULT_BOOTSTRAP_OPPONENT = "heuristic:3"  # the seed's bootstrap plays real games; distill's measured recipe
+FEW_DEMONSTRATED = 1000  # decisions (about 33 s of play) below which distill warns
 DEFAULT_AXIS_LEVELS = 3
 DEFAULT_MAX_UNEXPRESSED = 0.05
 
@@ -351,7 +387,7 @@ def _ignored_flags(args: argparse.Namespace) -> None:
          [("--steps", args.steps is not None), ("--minutes", args.minutes is not None),
           ("--eval-every", args.eval_every is not None), ("--log-dir", args.log_dir is not None),
           ("--preset", args.preset != "default")]),
-        (DQN + ("ppo", "dagger"), "options of the DQN family, ppo and dagger --expert",
+        (DQN + ("ppo", "dagger", "distill"), "options of the DQN family, ppo, dagger --expert and distill",
          [("--opponent", args.opponent is not None)]),
     ]
     for users, what, flags in groups:
@@ -381,7 +417,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget in minutes")
     budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
-    p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level")
+    p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
+                   f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
     p.add_argument("--reward", default=None, help="DQN family: reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; "
                         "sumo: eq1, eq2; soccer: sec4.1); ppo on sumo uses its recipe's dense term, annealed to the sparse outcome")
@@ -530,6 +567,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"learning curve: {png}")
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
         print(_where_the_ui_finds_it(Path(result.out), getattr(result, "spec", "")))
+    elif getattr(result, "unevaluated", False):
+        print(f"stopped in the final evaluation: the checkpoint {result.out} is written but not measured; "
+              f"measure it: playground eval {args.arena} {result.spec or result.out} heuristic:5 --games 200")
     else:
         print("no evaluation finished; no checkpoint written")
     return 130 if result.interrupted else 0  # a script can tell a Ctrl-C'd run (its best checkpoint is kept)

@@ -43,11 +43,38 @@ def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(de
     assert "holds no takeover corrections" in err and "this is plain behavioural cloning" in err
 
 
-def test_distill_runs_the_whole_pipeline(demo_root, tmp_path):
+def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_for(demo_root, tmp_path, capsys):
     out = tmp_path / "tank_distilled.safetensors"
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
-                 "--bootstrap", "0.5", "--out", str(out), "--eval-games", "2"]) == 0
+                 "--bootstrap", "0.5", "--opponent", "heuristic:1", "--out", str(out), "--eval-games", "2"]) == 0
     assert make_policy(f"distilled:{out}", "tank").spec == f"distilled:{out}"
+    printed = capsys.readouterr()
+    games = re.search(r"bootstrap: (\d+) games against heuristic:1, \d+ kills / \d+ deaths; the rules answered "
+                      r"[\d.]+% of its decisions", printed.out)
+    assert games and int(games.group(1)) > 0, printed.out
+    assert "is little for a Markov ensemble" not in printed.err  # 1.5 minutes of play is enough not to warn
+
+
+def test_distill_warns_that_a_few_seconds_of_demonstrations_are_too_little(tmp_path, capsys):
+    root = tmp_path / "demos"
+    assert main(["demos", "generate", "--root", str(root), "--arena", "tank", "--teacher", "heuristic:5",
+                 "--opponent", "random", "--minutes", "0.1", "--player", "tiny", "--json"]) == 0
+    capsys.readouterr()
+    out = tmp_path / "tiny.safetensors"
+    assert main(["train", "tank", "distill", "--demos", "playground/tank/tiny-v0", "--demos-root", str(root),
+                 "--bootstrap", "0", "--out", str(out), "--eval-games", "2"]) == 0
+    assert "is little for a Markov ensemble" in capsys.readouterr().err and out.exists()
+
+
+def test_a_ctrl_c_in_imitation_training_says_nothing_was_saved(capsys):
+    from playground.commands.train import _NothingWritten
+
+    with pytest.raises(KeyboardInterrupt), _NothingWritten("the bootstrap"):
+        raise KeyboardInterrupt
+    assert "stopped during the bootstrap, before the checkpoint was written: nothing is saved" in capsys.readouterr().err
+    with _NothingWritten("training"):  # no stop: not a word
+        pass
+    assert capsys.readouterr().err == ""
 
 
 def test_demos_of_another_arena_are_refused_naming_the_file(demo_root, tmp_path, capsys):
@@ -242,7 +269,7 @@ def test_rounds_without_an_expert_is_refused_not_ignored(tmp_path, capsys, algo)
         (["tank", "bc", "--steps", "100", "--eval-every", "10"], "--steps, --eval-every: options of the DQN family and ppo, not for bc"),
         (["tank", "distill", "--minutes", "1", "--log-dir", "tb"], "--minutes, --log-dir: options of the DQN family and ppo, not for distill"),
         (["tank", "dagger", "--preset", "seed-table3"], "--preset: options of the DQN family and ppo, not for dagger"),
-        (["tank", "bc", "--opponent", "random"], "--opponent: options of the DQN family, ppo and dagger --expert, not for bc"),
+        (["tank", "bc", "--opponent", "random"], "--opponent: options of the DQN family, ppo, dagger --expert and distill, not for bc"),
         (["tank", "dagger", "--opponent", "random"], "--opponent is who the clone plays in --expert rounds"),
     ],
 )
