@@ -135,6 +135,15 @@ def save_checkpoint(path: str | os.PathLike, tensors: dict[str, np.ndarray], met
 
 
 # ---------------------------------------------------------------------- reading
+def update_metadata(path: str | os.PathLike, changes: dict[str, Any]) -> Path:
+    """Rewrite a checkpoint with these top-level metadata fields replaced and its weights as
+    they were, atomically (an imitation net is measured after it is written)."""
+    from safetensors.numpy import load_file
+
+    meta = read_metadata(path)
+    return save_checkpoint(path, load_file(str(path)), {**meta, **changes})
+
+
 def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
     """Parse and sanity-check a safetensors header without loading tensors.
 

@@ -123,8 +123,19 @@ def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, sec
     except KeyboardInterrupt:  # the net is trained and saved: only its measurement is lost
         return ImitationResult(str(out), samples, seconds, samples, {}, interrupted=True, spec=f"{spec_kind}:{out}",
                                unevaluated=True)
-    return ImitationResult(str(out), samples, seconds, samples, {k: v.as_dict() for k, v in results.items()},
-                           spec=f"{spec_kind}:{out}")
+    evaluation = {k: v.as_dict() for k, v in results.items()}
+    _record_provenance(out, args, evaluation)
+    return ImitationResult(str(out), samples, seconds, samples, evaluation, spec=f"{spec_kind}:{out}")
+
+
+def _record_provenance(out: Path, args: argparse.Namespace, evaluation: dict) -> None:
+    """The imitation checkpoint's metadata gets what the DQN family's and PPO's hold: the
+    command's arguments (the datasets, the bootstrap and its opponent...) and its evaluation."""
+    from agents.checkpoint import read_metadata, update_metadata
+
+    command = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
+    training = {**read_metadata(out).get("training", {}), "command": command}
+    update_metadata(out, {"training": training, "evaluation": evaluation})
 
 
 class _NothingWritten:

@@ -7,6 +7,7 @@ import re
 import numpy as np
 import pytest
 
+from agents.checkpoint import read_metadata
 from agents.specs import make_policy
 from agents.play import play_pair
 from playground.cli import main
@@ -53,6 +54,10 @@ def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_fo
                       r"[\d.]+% of its decisions", printed.out)
     assert games and int(games.group(1)) > 0, printed.out
     assert "is little for a Markov ensemble" not in printed.err  # 1.5 minutes of play is enough not to warn
+    meta = read_metadata(out)  # the provenance the DQN family's checkpoints hold too
+    assert meta["training"]["command"]["opponent"] == "heuristic:1" and meta["training"]["command"]["bootstrap"] == 0.5
+    assert meta["training"]["command"]["demos"] == ["playground/tank/teach-v0"] and "distill" in meta["training"]
+    assert set(meta["evaluation"]) == {"random", "heuristic:1", "heuristic:5"} and meta["evaluation"]["random"]["games"] == 2
 
 
 def test_distill_warns_that_a_few_seconds_of_demonstrations_are_too_little(tmp_path, capsys):
