@@ -33,7 +33,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 
 from agents.child_process import die_with_parent
-from agents.play import GameResult, play_pair
+from agents.play import BOT_ERRORS, GameResult, play_pair
 from agents.policy import Policy
 from agents.specs import locate_file, make_policy
 from envs.arena import PHYSICS_DT
@@ -354,6 +354,7 @@ class EvalRun:
     stopped_early: bool
     wall_seconds: float
     interrupted: bool = False  # Ctrl-C: ``results`` are the whole pairs played before it
+    error: Exception | None = None  # a bot's own error stopped the run: ``results`` are the pairs before it
 
 
 def evaluate(
@@ -389,14 +390,16 @@ def evaluate(
         return stopped
 
     start = time.perf_counter()
-    interrupted = False
+    interrupted, error = False, None
     try:
         run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit), on_chunk, workers=workers, backend=backend)
     except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
         interrupted = True
+    except BOT_ERRORS as exc:  # the same prefix, and the error for the caller to report after keeping it
+        error = exc
     wall = time.perf_counter() - start
     summary = summarize(results, arena=arena, a=a_spec, b=b_spec, sprt=sprt)
-    return EvalRun(summary, results, stopped, wall, interrupted)
+    return EvalRun(summary, results, stopped, wall, interrupted, error)
 
 
 # ---------------------------------------------------------------- round robin

@@ -188,6 +188,12 @@ def run(args: argparse.Namespace) -> int:
             store.close()
     if store is not None and not run_.results:
         store.close()
+    if run_.error is not None:  # the games before it are kept (and recorded); then the error, as it would be
+        if run_.results:
+            where = f" and recorded in {out['db']}" if out["db"] else ""
+            print(f"playground eval: a bot's error stopped the run after {len(run_.results)} games; they are kept{where}",
+                  file=sys.stderr)
+        raise run_.error
     if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C or SIGTERM
         if not run_.results:
             raise KeyboardInterrupt

@@ -232,6 +232,21 @@ def test_a_bot_that_raises_forfeits_those_games_and_the_round_robin_goes_on(caps
     assert "flaky bot gave up" in capsys.readouterr().err
 
 
+def test_a_bot_failing_mid_eval_ends_it_with_its_error_and_the_games_before_are_recorded(capsys, tmp_path):
+    bot = tmp_path / "late.py"  # fails in its 20th game: the first chunk of 8 pairs is played out before it
+    bot.write_text("class Late:\n    games = 0\n    def reset(self, seed=None):\n        self.n = 0\n"
+                   "        Late.games += 1\n    def act(self, obs):\n        self.n += 1\n"
+                   "        if Late.games == 20 and self.n > 40:\n            raise ValueError('late failure')\n"
+                   "        return 0\nmake_bot = lambda arena: Late()\n")
+    db = tmp_path / "e.sqlite3"
+    assert main(["eval", "tank", f"py:{bot}", "random", "--games", "40", "--db", str(db)]) == 2
+    err = capsys.readouterr().err
+    assert f"stopped the run after 16 games; they are kept and recorded in {db}" in err
+    assert "act raised ValueError: late failure" in err and "in the game on seed 9" in err
+    with Store(db) as store:
+        assert len(store.games(source="eval")) == 16
+
+
 def test_forfeits_are_the_same_with_two_workers_and_a_failing_reset_forfeits_too(tmp_path):
     bot = tmp_path / "flaky.py"
     bot.write_text(FLAKY_BOT)
