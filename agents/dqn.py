@@ -52,7 +52,7 @@ import torch.nn.functional as F
 import envs  # registers playground/<Arena>-v0; GYM_IDS
 from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, save_checkpoint
 from agents.evaluation import EVAL_SEED_BASE, REFERENCE_OPPONENTS, EvalResult, evaluate_many, overall_score
-from agents.rewards import ShapedReward, parse_reward
+from agents.rewards import ShapedReward, parse_reward, reward_names
 from agents.specs import make_policy
 
 HEURISTIC_LADDER = ("random", "heuristic:1", "heuristic:2", "heuristic:3", "heuristic:4", "heuristic:5")
@@ -380,7 +380,13 @@ def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrid
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
     values = {**PRESETS[preset], **VARIANTS[algorithm], "algorithm": algorithm}
-    values.update({k: v for k, v in overrides.items() if v is not None})
+    given = {k: v for k, v in overrides.items() if v is not None}
+    arena = given.get("arena", Args.arena)
+    if "reward" in PRESETS[preset] and "reward" not in given and PRESETS[preset]["reward"] not in reward_names(arena):
+        raise ValueError(f"the {preset} preset is the tank paper's (seed 003_), and its reward "
+                         f"{PRESETS[preset]['reward']} is tank's; for {arena} give --reward too (one of "
+                         f"{', '.join(reward_names(arena))}) to train with its other settings, or use the default preset")
+    values.update(given)
     return Args(**values)
 
 

@@ -152,8 +152,24 @@ def make_policy(spec: str, arena: str) -> Policy:
     if found is None:
         return factory(arena, arg if sep else None, spec)
     policy = factory(arena, str(found), f"{kind}:{found}")
-    policy.spec = f"{kind}:{file_name(found)}"
+    policy.spec = _kind_prefix(kind, found) + file_name(found)
     return policy
+
+
+def _kind_prefix(kind: str, found: Path) -> str:
+    """The ``kind:`` a canonical spec keeps: none where the bare path plays the same way
+    (``dqn:`` on a greedy net, ``bc:`` / ``distilled:`` on an imitation net), so one bot is
+    not two in the store."""
+    if kind in ("dqn", "bc", "distilled") and found.suffix == CHECKPOINT_SUFFIX:
+        from agents.checkpoint import SAMPLED_ALGORITHMS, read_metadata  # (checkpoint imports this module)
+
+        try:
+            sampled = read_metadata(found).get("algorithm") in SAMPLED_ALGORITHMS
+        except Exception:  # noqa: BLE001 - an unreadable file keeps its spelling; loading it says what is wrong
+            return f"{kind}:"
+        if sampled != (kind == "dqn"):
+            return ""
+    return f"{kind}:"
 
 
 def locate_file(path: str) -> Path | None:
@@ -196,7 +212,7 @@ def canonical_spec(spec: str) -> str:
         return file_spec(p.resolve(), name, named) if target.endswith(".py") and p.is_file() else spec
     if sep and kind in FILE_KINDS:
         found = locate_file(rest)
-        return f"{kind}:{file_name(found)}" if found is not None else spec
+        return _kind_prefix(kind, found) + file_name(found) if found is not None else spec
     if not sep and spec.endswith(CHECKPOINT_SUFFIX):
         found = locate_file(spec)
         return file_name(found) if found is not None else spec

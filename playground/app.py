@@ -49,7 +49,7 @@ from playground.blind_ui import BlindPanel
 from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
-from playground.opponents import folder_and_name, opponent_specs, short_name
+from playground.opponents import display_labels, folder_and_name, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
@@ -855,8 +855,9 @@ class TabUI:
         except Exception as exc:
             self.tally_md.content = f"_tallies unavailable: {exc}_"
             return
-        self.tally_md.content = tallies_markdown(self.player, arena, rows)
-        title = f"Running score (%) vs {short_name(opponent)}"
+        labels = self._table_labels([t.opponent for t in rows] + [opponent])
+        self.tally_md.content = tallies_markdown(self.player, arena, rows, label=labels.get)
+        title = f"Running score (%) vs {labels[opponent]}"
         if self.plot.title != title:
             self.plot.title = title
         if curve:
@@ -882,11 +883,18 @@ class TabUI:
         self._ladder_opp = opp.name
         try:
             ratings = leaderboard(store, session.arena_name)
+            labels = self._table_labels([r.name for r in ratings if r.kind == "bot"] + [opp.name])
             self.ladder_md.content = ladder_markdown(
-                ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=short_name
+                ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=labels.get
             )
         except Exception as exc:
             self.ladder_md.content = f"_leaderboard unavailable: {exc}_"
+
+    def _table_labels(self, specs: list[str]) -> dict[str, str]:
+        """Bot labels for the Tallies and ladder tables: as the Opponent list shows them, and
+        two files of one name told apart (``models/tank_dqn.safetensors``)."""
+        listed = {spec: label for label, spec in dict(self._opp_by_label).items()}
+        return display_labels(specs, listed)
 
     # -------------------------------------------------------------- test hooks
     def debug_state(self) -> dict[str, Any]:

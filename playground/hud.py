@@ -132,8 +132,9 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
 NB_HYPHEN = "\u2011"  # a hyphen the narrow side panel will not break a W-D-L line at
 
 
-def tallies_markdown(player: str, arena: str, rows: list) -> str:
-    """The Tallies table: ``rows`` are ``Store.tallies(player, arena)``'s per-opponent tallies."""
+def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> str:
+    """The Tallies table: ``rows`` are ``Store.tallies(player, arena)``'s per-opponent tallies;
+    ``label`` names an opponent (``opponents.display_labels`` tells same-named files apart)."""
     if not rows:
         return f"_no rounds yet for **{player}** in {arena}_"
     # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
@@ -143,12 +144,12 @@ def tallies_markdown(player: str, arena: str, rows: list) -> str:
     for t in rows:
         badge = " ⚠ few games" if t.few_games else ""
         if t.abandoned:
-            abandoned.append(f"{short_name(t.opponent)} {t.abandoned}")
+            abandoned.append(f"{label(t.opponent)} {t.abandoned}")
         # only abandoned rounds: no counted game, so no score to show (not "0%")
         score = f"{100 * t.score:.0f}%" if t.games else "–"
         interval = f"{100 * t.wilson_low:.0f}–{100 * t.wilson_high:.0f}%" if t.games else "–"
         counts = NB_HYPHEN.join(str(n) for n in (t.wins, t.draws, t.losses))
-        md.append(f"| {short_name(t.opponent)}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
+        md.append(f"| {label(t.opponent)}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
     if abandoned:  # left mid-round: not in the counts, but not hidden either
         md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
     return "\n".join(md)

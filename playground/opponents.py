@@ -106,3 +106,25 @@ def folder_and_name(spec: str) -> str:
     head = spec[: len(spec) - len(name)].rstrip(os.sep)  # everything before the short name
     folder = head.rsplit(os.sep, 1)[-1]
     return f"{folder}/{name}" if folder and ":" not in folder else name
+
+
+def display_labels(specs, listed: dict[str, str] | None = None) -> dict[str, str]:
+    """A label for each spec in a table (Tallies, the ladder): the Opponent list's own label
+    where it lists the spec (``listed``: spec -> label), else its short name, with its folder
+    in front where two specs would read alike (a models-folder ``tank_dqn.safetensors`` beside
+    the shipped one)."""
+    listed = listed or {}
+    specs = list(dict.fromkeys(specs))
+    out = {spec: listed[spec] for spec in specs if spec in listed}
+    taken = set(listed.values())
+    shorts = [short_name(s) for s in specs]
+    for spec, label in zip(specs, shorts):
+        if spec in out:
+            continue
+        if label in taken or shorts.count(label) > 1:
+            label = folder_and_name(spec)
+        while label in taken:
+            label += "'"
+        out[spec] = label
+        taken.add(label)
+    return out

@@ -136,22 +136,33 @@ _ADDED_COLUMNS = (
 def shipped_bot_name(name: str, shipped: set[str]) -> str:
     """A stored name of one of the ``shipped`` bots (``static/bots/``-relative file names) in any
     checkout, absolute (``/old/checkout/static/bots/x``) or as typed (``./static/bots/x``), as
-    ``static/bots/x`` with its kind prefix kept; any other name as it is."""
-    from agents.specs import FILE_KINDS, SHIPPED_PREFIX
+    its canonical spec (``static/bots/x``, a kind prefix only where it changes how it plays);
+    any other name as it is. A file still on disk there that differs from ours (a retrained
+    bot in another checkout, a project's own ``static/bots``) is another bot and keeps its name."""
+    from agents.specs import FILE_KINDS, SHIPPED_BOTS, SHIPPED_PREFIX, canonical_spec
 
     kind, sep, rest = name.partition(":")
     prefix, path = (kind + sep, rest) if sep and kind in FILE_KINDS else ("", name)
     if SHIPPED_PREFIX not in path:
         return name
     head, _, tail = path.rpartition(SHIPPED_PREFIX)
-    if tail in shipped and (head in ("", "./") or head.endswith("/")):
-        return prefix + SHIPPED_PREFIX + tail
-    return name
+    if tail not in shipped or not (head in ("", "./") or head.endswith("/")):
+        return name
+    there = Path(path)
+    if there.is_absolute() and there.is_file() and not _same_bytes(there, SHIPPED_BOTS / tail):
+        return name
+    return canonical_spec(prefix + SHIPPED_PREFIX + tail)
 
 
-def _rename_shipped_bots(conn: sqlite3.Connection) -> None:
-    """Schema 1 -> 2: each shipped bot under its one name, so a checkout's games and a moved
-    checkout's (or the CLI's relative spelling) are tallied and rated as one bot."""
+def _same_bytes(a: Path, b: Path) -> bool:
+    try:
+        return a.stat().st_size == b.stat().st_size and a.read_bytes() == b.read_bytes()
+    except OSError:
+        return False
+
+
+def _shipped_renames(conn: sqlite3.Connection) -> dict[str, str]:
+    """Old name -> canonical name of each shipped bot a schema-1 store names otherwise."""
     from agents.specs import SHIPPED_BOTS
 
     shipped = {p.relative_to(SHIPPED_BOTS).as_posix() for p in SHIPPED_BOTS.rglob("*") if p.is_file()}
@@ -159,8 +170,17 @@ def _rename_shipped_bots(conn: sqlite3.Connection) -> None:
     for sql in ("SELECT spec FROM policies", "SELECT a_name FROM games WHERE a_kind = 'policy'",
                 "SELECT b_name FROM games WHERE b_kind = 'policy'", "SELECT a_name FROM matches",
                 "SELECT b_name FROM matches", "SELECT truth_name FROM blind_rounds WHERE truth_kind = 'bot'"):
-        names.update(n for (n,) in conn.execute(sql))
-    renames = {n: new for n in names if (new := shipped_bot_name(n, shipped)) != n}
+        try:
+            names.update(n for (n,) in conn.execute(sql))
+        except sqlite3.OperationalError:  # an older file without that table (read-only opens take it as it is)
+            continue
+    return {n: new for n in names if (new := shipped_bot_name(n, shipped)) != n}
+
+
+def _rename_shipped_bots(conn: sqlite3.Connection) -> None:
+    """Schema 1 -> 2: each shipped bot under its one name, so a checkout's games and a moved
+    checkout's (or the CLI's relative spelling) are tallied and rated as one bot."""
+    renames = _shipped_renames(conn)
     for old, new in renames.items():
         for sql in ("UPDATE games SET a_name = ? WHERE a_name = ? AND a_kind = 'policy'",
                     "UPDATE games SET b_name = ? WHERE b_name = ? AND b_kind = 'policy'",
@@ -238,6 +258,7 @@ class Store:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self._lock = threading.RLock()
+        self._renames: dict[str, str] = {}  # names as read: only a read-only schema-1 file has any
         try:
             if self.path.parent and not self.path.parent.exists():
                 self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -286,7 +307,8 @@ class Store:
             raise StoreError(f"cannot open the store {self.path}: {exc}") from None
         try:
             self._conn.execute("PRAGMA busy_timeout = 10000")
-            self._schema_version()
+            # a schema-1 file is not migrated here (a report changes nothing): its names are, as read
+            self._renames = _shipped_renames(self._conn) if self._schema_version() < 2 else {}
             have = {n for (n,) in self._conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             missing = [t for t in tables if t not in have]
             if missing:
@@ -587,6 +609,7 @@ class Store:
         )
         for r in rows:
             r["reveal"], r["schedule"] = json.loads(r["reveal"]), json.loads(r["schedule"])
+            r["reveal"] = {label: self._renames.get(entry, entry) for label, entry in r["reveal"].items()}
         return rows
 
     def link_blind_games(self, blind_id: str, game_ids: Iterable[int]) -> None:
@@ -613,7 +636,12 @@ class Store:
         with self._lock:
             cur = self._conn.execute(sql, params)
             cols = [c[0] for c in cur.description]
-            return [dict(zip(cols, row)) for row in cur.fetchall()]
+            rows = [dict(zip(cols, row)) for row in cur.fetchall()]
+        for r in rows if self._renames else ():
+            for key in ("a_name", "b_name", "truth_name", "spec"):
+                if r.get(key) in self._renames:
+                    r[key] = self._renames[r[key]]
+        return rows
 
     def players(self) -> list[str]:
         return [n for (n,) in self._query("SELECT name FROM players ORDER BY name")]

@@ -219,7 +219,7 @@ def _wdl(d: dict) -> str:
 def format_report(o: dict, run_: EvalRun | None = None) -> str:
     elo = None if o["elo"] is None else stats.EloEstimate(o["elo"], o["elo_margin"], o["elo_low"], o["elo_high"])
     lines = [
-        f"{o['arena']}: {o['a']} (A) vs {o['b']} (B), {o['games']} games = {o['pairs']} pairs on seeds "
+        f"{o['arena']}: {o['a']} (A) vs {o['b']} (B), {o['games']} games = {o['pairs']} pair{'s' * (o['pairs'] != 1)} on seeds "
         f"{o['seeds'][0]}..{o['seeds'][1]}, sides swapped"
         + (" (SPRT stopped early)" if o["stopped_early"] else "")
         + (" (interrupted: the pairs played before the stop)" if o.get("interrupted") else ""),

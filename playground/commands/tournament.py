@@ -145,7 +145,7 @@ def replay_command(arena: str, f: dict) -> str:
 def forfeit_lines(rep: dict) -> list[str]:
     """One line per bot that forfeited: how many games, its first error, how to replay it."""
     return [f"{f['spec']}: forfeited {f['games']} game{'s' * (f['games'] != 1)} by its own error, first "
-            f"{f['error'].partition(chr(10))[0]}; replay: {replay_command(rep['arena'], f)}"
+            f"{f['error'].partition(chr(10))[0]}; replay that pair with a fresh bot: {replay_command(rep['arena'], f)}"
             for f in rep["forfeits"]]
 
 
@@ -320,7 +320,7 @@ def _forfeits_html(rep: dict) -> str:
     e = html.escape
     items = "".join(
         f"<li><b>{e(f['spec'])}</b>: {f['games']} game{'s' * (f['games'] != 1)}, first against {e(f['opponent'])} "
-        f"on seed {f['first_seed']}. Replay: <code>{e(replay_command(rep['arena'], f))}</code><pre>{e(f['error'])}</pre></li>"
+        f"on seed {f['first_seed']}. Replay that pair with a fresh bot (what it keeps across games starts empty): <code>{e(replay_command(rep['arena'], f))}</code><pre>{e(f['error'])}</pre></li>"
         for f in rep["forfeits"]
     )
     return f"<h2>Forfeits</h2>\n<p>Games a bot lost by its own error; each counts as a loss above.</p><ul>{items}</ul>\n"

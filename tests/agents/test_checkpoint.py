@@ -63,7 +63,7 @@ def test_spec_kinds_and_bare_path_play_a_match(tmp_path):
     _, path = _save(tmp_path / "bot.safetensors")
     for spec in (f"dqn:{path}", str(path)):
         p = make_policy(spec, "tank")
-        assert p.spec == spec
+        assert p.spec == str(path)  # a DQN net plays greedy either way: one bot, one name
         a, b = play_pair("tank", p, make_policy("random", "tank"), seed=3, time_limit=3.0)
         assert a.steps > 0 and b.steps > 0
 
@@ -83,8 +83,11 @@ def test_a_shipped_bot_has_one_name_however_and_wherever_it_is_named(tmp_path, m
                      str(SHIPPED.parent / ".." / "bots" / "sumo_ppo.safetensors")):
         assert make_policy(spelling, "sumo").spec == name, spelling
         assert canonical_spec(spelling) == name, spelling
-    assert make_policy("dqn:sumo_ppo.safetensors", "sumo").spec == f"dqn:{name}"
-    assert make_policy("bc:static/bots/soccer_bc.safetensors", "soccer").spec == "bc:static/bots/soccer_bc.safetensors"
+    # a kind prefix stays only where it changes how the bot plays
+    assert make_policy("dqn:sumo_ppo.safetensors", "sumo").spec == name  # greedy either way
+    assert make_policy("bc:static/bots/soccer_bc.safetensors", "soccer").spec == "static/bots/soccer_bc.safetensors"
+    assert make_policy("dqn:soccer_bc.safetensors", "soccer").spec == "dqn:static/bots/soccer_bc.safetensors"  # argmax
+    assert canonical_spec("distilled:soccer_bc.safetensors") == "static/bots/soccer_bc.safetensors"
     a, _ = play_pair("sumo", make_policy(name, "sumo"), make_policy("random", "sumo"), seed=1, time_limit=2.0)
     assert a.steps > 0
     _save(tmp_path / "sumo_ppo.safetensors", arena="tank")  # a file of that name here comes first: by its path
@@ -103,7 +106,7 @@ SHIPPED = Path(__file__).resolve().parents[2] / "static" / "bots" / "tank_dqn.sa
 @pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped tank bot in this checkout")
 def test_shipped_tank_bot_fits_the_arena_and_beats_heuristic5():
     for spec in (str(SHIPPED), f"dqn:{SHIPPED}"):
-        assert make_policy(spec, "tank").spec == spec.replace(str(SHIPPED.parent), "static/bots")
+        assert make_policy(spec, "tank").spec == "static/bots/tank_dqn.safetensors"
     bot = make_policy(str(SHIPPED), "tank")
     assert bot.metadata["name"] == "Tank DQN" and bot.metadata["training"]["steps"] > 0
     wins = sum(r.winner == "A" for s in range(5) for r in play_pair("tank", bot, make_policy("heuristic:5", "tank"), 7000 + s))

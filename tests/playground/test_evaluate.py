@@ -280,7 +280,7 @@ def test_a_sweep_still_gets_an_elo_interval_that_holds_its_estimate():
         (["tank", "random"], "at least two specs"),
         (["tank", "random", "random"], "repeated: random"),
         (["tank", "static/bots/tank_dqn.safetensors", "dqn:static/bots/tank_dqn.safetensors", "random"],
-         "repeated: static/bots/tank_dqn.safetensors = dqn:static/bots/tank_dqn.safetensors"),
+         "repeated: static/bots/tank_dqn.safetensors"),
         (["tank", "static/bots/tank_dqn.safetensors", "./static/bots/../bots/tank_dqn.safetensors"], "repeated: "),
         (["tank", "random", "heuristic:7"], "heuristic:1 .. heuristic:5"),
         (["tank", "random", "heuristic:1", "--games", "0"], "--games"),

@@ -163,3 +163,17 @@ def test_after_a_blind_session_the_hud_says_it_is_over_not_who_won_the_hidden_ma
     text = hud_markdown(s.snapshot(), 0)
     assert text.startswith("**Blind session over**") and "play heuristic:4 again" in text, text
     assert "Match drawn" not in text and "Match won" not in text
+
+
+def test_two_files_of_one_name_are_told_apart_in_the_tables_and_listed_ones_keep_their_list_label():
+    from playground.opponents import display_labels
+
+    shipped, mine = "static/bots/tank_dqn.safetensors", "/home/u/models/tank_dqn.safetensors"
+    labels = display_labels([shipped, mine, "heuristic:3", "human:bob"])
+    assert labels == {shipped: "bots/tank_dqn.safetensors", mine: "models/tank_dqn.safetensors",
+                      "heuristic:3": "heuristic:3", "human:bob": "bob (person)"}
+    # the Opponent list named the shipped one first: the tables say what the list says
+    listed = {shipped: "tank_dqn.safetensors", mine: "models/tank_dqn.safetensors"}
+    assert display_labels([mine, shipped], listed) == listed
+    old = "/gone/checkout/models/tank_dqn.safetensors"  # not listed, but reads like a listed one
+    assert display_labels([old], listed)[old] == "models/tank_dqn.safetensors'"

@@ -179,7 +179,17 @@ def test_a_schema_1_store_renames_the_shipped_bots_to_one_name_and_keeps_every_g
     spellings = ["/old/checkout/static/bots/tank_dqn.safetensors", "/tmp/x/static/bots/tank_dqn.safetensors",
                  "./static/bots/tank_dqn.safetensors", "static/bots/tank_dqn.safetensors"]
     mine = "/home/u/static/bots/mine.safetensors"  # no shipped bot of that name: the user's own, kept
+    from agents.specs import SHIPPED_BOTS
+
+    other = tmp_path / "project" / "static" / "bots" / "tank_dqn.safetensors"  # a file of that name, not ours
+    other.parent.mkdir(parents=True)
+    other.write_bytes(b"another bot")
+    clone = tmp_path / "clone" / "static" / "bots" / "tank_dqn.safetensors"  # another checkout's copy of ours
+    clone.parent.mkdir(parents=True)
+    clone.write_bytes((SHIPPED_BOTS / "tank_dqn.safetensors").read_bytes())
+    spellings.append(str(clone))
     with Store(path) as store:
+        _play(store, "D", opponent=str(other))
         for k, name in enumerate(spellings):
             _play(store, "WL"[k % 2] * (k + 1), opponent=name)
         _play(store, "WW", opponent=mine)
@@ -197,12 +207,34 @@ def test_a_schema_1_store_renames_the_shipped_bots_to_one_name_and_keeps_every_g
     with Store(path) as store:
         name = "static/bots/tank_dqn.safetensors"
         t = store.tally("ada", "tank", name)
-        assert t.games == 1 + 2 + 3 + 4 and (t.wins, t.losses) == (1 + 3, 2 + 4)  # every game, under one name
+        assert t.games == 1 + 2 + 3 + 4 + 5 and (t.wins, t.losses) == (1 + 3 + 5, 2 + 4)  # every game, under one name
         assert store.tally("ada", "tank", mine).games == 2
-        assert sorted(store.policies()) == sorted([name, mine, f"dqn:{name}", "random"])
-        assert [g["a_name"] for g in store.games(source="eval")] == [f"dqn:{name}"]
+        assert store.tally("ada", "tank", str(other)).draws == 1  # another bot that shares the name keeps its own
+        assert sorted(store.policies()) == sorted([name, mine, str(other), "random"])  # dqn: on a DQN net: the bare bot
+        assert [g["a_name"] for g in store.games(source="eval")] == [name]
         assert store.blind_rounds("b1")[0]["truth_name"] == name
         assert store.blind_sessions()[0]["reveal"] == {"A": name, "B": "__person__"}
     conn = sqlite3.connect(path)
     assert conn.execute("PRAGMA user_version").fetchone()[0] == 2
     conn.close()
+
+
+def test_a_read_only_open_of_a_schema_1_store_reads_the_shipped_bots_new_names_and_changes_nothing(tmp_path):
+    path = tmp_path / "old.sqlite3"
+    old = "/old/checkout/static/bots/tank_dqn.safetensors"
+    with Store(path) as store:
+        store.new_blind_session(blind_id="b1", player="ada", arena="tank", seed=0, rounds_per_opponent=1,
+                                labels={old: "A"}, plan=["A"])
+        store.record_blind_round(blind_id="b1", round=0, player="ada", label="A", truth_kind="bot",
+                                 truth_name=old, game_id=None, outcome="win")
+        _play(store, "W", opponent=old)
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA user_version = 1")
+    conn.close()
+    before = path.read_bytes()
+    name = "static/bots/tank_dqn.safetensors"
+    with Store.open_read_only(path, tables=("blind_sessions", "blind_rounds")) as store:
+        assert store.blind_rounds("b1")[0]["truth_name"] == name
+        assert store.blind_sessions()[0]["reveal"] == {"A": name}
+        assert [g["b_name"] for g in store.games()] == [name]
+    assert path.read_bytes() == before
