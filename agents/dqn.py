@@ -371,6 +371,7 @@ class TrainResult:
     history: list[dict] = field(default_factory=list)
     interrupted: bool = False
     curriculum_level: str = ""
+    unevaluated: bool = False  # stopped before any evaluation: ``out`` holds the net as it was, unmeasured
 
 
 def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrides) -> Args:
@@ -670,16 +671,23 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                 next_eval += args.eval_every
                 if not history or history[-1]["step"] != global_step:
                     evaluate_and_keep(global_step)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # stop now: no final evaluation (a minute of games a second Ctrl-C would lose)
         interrupted = True
-        log(f"\ninterrupted at {global_step:,} steps; keeping the best checkpoint so far")
+        log(f"\ninterrupted at {global_step:,} steps; "
+            + (f"keeping the best checkpoint so far (step {best['step']:,})" if history
+               else "no evaluation had finished: saving the net as it is, unevaluated"))
     finally:
         bar.close()
-    if not history or history[-1]["step"] != global_step:
+    if not interrupted and (not history or history[-1]["step"] != global_step):
         try:
             evaluate_and_keep(global_step)
         except KeyboardInterrupt:
             interrupted = True
+    unevaluated = interrupted and not history
+    if unevaluated:  # hours of training are not thrown away for want of a measurement
+        save_checkpoint(out, q_network.numpy_tensors(), checkpoint_metadata(
+            **meta_base, training={"steps": global_step, "seconds": round(time.time() - start, 1),
+                                   "args": _jsonable(args), "curriculum_level": curriculum.current, "unevaluated": True}))
     seconds = time.time() - start
     writer.close()
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -691,7 +699,7 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                          f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
     return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted,
-                       curriculum.current if args.curriculum else "")
+                       curriculum.current if args.curriculum else "", unevaluated)
 
 
 def _jsonable(args: Args) -> dict:

@@ -579,8 +579,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
         print(_where_the_ui_finds_it(Path(result.out), getattr(result, "spec", "")))
     elif getattr(result, "unevaluated", False):
-        print(f"stopped in the final evaluation: the checkpoint {result.out} is written but not measured; "
-              f"measure it: playground eval {args.arena} {result.spec or result.out} heuristic:5 --games 200")
+        print(f"stopped before an evaluation finished: the checkpoint {result.out} holds the net as it was, not measured; "
+              f"measure it: playground eval {args.arena} {getattr(result, 'spec', '') or result.out} heuristic:5 --games 200")
     else:
         print("no evaluation finished; no checkpoint written")
     return 130 if result.interrupted else 0  # a script can tell a Ctrl-C'd run (its best checkpoint is kept)

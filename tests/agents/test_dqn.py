@@ -102,6 +102,32 @@ def test_interrupt_keeps_the_best_checkpoint(tmp_path):
     assert load_checkpoint(out, "tank").metadata["training"]["steps"] == result.best_step
 
 
+def test_an_interrupt_before_any_evaluation_saves_the_net_unevaluated_at_once(tmp_path, monkeypatch):
+    """No best checkpoint yet: the net is kept as it is, with no final evaluation to sit
+    through (a second, impatient Ctrl-C used to lose the run)."""
+    import agents.dqn as dqn
+
+    out = tmp_path / "early.safetensors"
+    args = make_args("dueling-dqn", out=str(out), log_dir=str(tmp_path / "tb"), **{**TINY, "eval_every": 10**6, "total_steps": 100_000})
+    real_schedule, steps, evaluations = dqn.linear_schedule, [], []
+
+    def ctrl_c_after_300_steps(*a):  # called once per step of the loop: Ctrl-C arrives mid-training
+        steps.append(1)
+        if len(steps) > 300:
+            raise KeyboardInterrupt
+        return real_schedule(*a)
+
+    monkeypatch.setattr(dqn, "linear_schedule", ctrl_c_after_300_steps)
+    real_eval = dqn.evaluate_many
+    monkeypatch.setattr(dqn, "evaluate_many", lambda *a, **kw: evaluations.append(1) or real_eval(*a, **kw))
+    lines = []
+    result = train(args, progress=False, log=lines.append)
+    assert result.interrupted and result.unevaluated and not result.best_results and not evaluations, lines
+    meta = load_checkpoint(out, "tank").metadata
+    assert meta["training"]["unevaluated"] and meta["training"]["steps"] == result.steps == 600 and meta["evaluation"] == {}
+    assert any("saving the net as it is, unevaluated" in m for m in lines)
+
+
 def test_presets_and_variants_resolve():
     for preset in PRESETS:
         for algo in VARIANTS:
