@@ -67,6 +67,11 @@ class StepContext:
     elapsed: float  # fraction of the episode's time used, 0..1
     arena: object = None  # the Arena itself: privileged state for shaping only, never for acting
     action: str = ""  # name of the action-table row taken ("" for continuous actions)
+    controls: np.ndarray | None = None  # the controller vector played (a discrete action's table row)
+
+    def control(self, name: str) -> float:
+        """One control's value this step (``throttle``, ``boost``...), discrete or continuous."""
+        return float(self.controls[self.arena.controller.names.index(name)])
 
     def feature(self, name: str, prev: bool = False) -> float:
         return float((self.prev_obs if prev else self.obs)[self.feature_index[name]])
@@ -252,17 +257,20 @@ def soccer_behind_ball(ctx: StepContext) -> float:
     return ctx.feature("behind_ball")
 
 
+# The action terms read the controls, not the row's name, so continuous actions (002_'s own
+# action space) get them too; on the 18 rows they are the table's 1 / 0.5 / 0 steps.
 def soccer_forwards(ctx: StepContext) -> float:
-    """Action term: 1 driving forwards, 0.5 coasting, 0 reversing."""
-    return {"fwd": 1.0, "coast": 0.5, "rev": 0.0}.get(ctx.action.split("_")[0], 0.0)
+    """Action term: 1 driving forwards, 0.5 coasting, 0 reversing (full throttle either way)."""
+    return (ctx.control("throttle") + 1.0) / 2.0
 
 
 def soccer_straight(ctx: StepContext) -> float:
-    return 1.0 if "straight" in ctx.action else 0.0
+    """Action term: 1 steering straight, 0 at full lock."""
+    return 1.0 - abs(ctx.control("steer"))
 
 
 def soccer_save_boost(ctx: StepContext) -> float:
-    return 0.0 if "boost" in ctx.action else 1.0
+    return 1.0 - ctx.control("boost")
 
 
 TERMS: dict[str, dict[str, Term]] = {
@@ -367,7 +375,9 @@ class ShapedReward(gym.Wrapper):
             raise RewardError(f"unknown reward terms {unknown} for {self.arena_name}")
         self.terms = [(k, terms[k], float(w), k in OUTCOME_TERMS) for k, w in weights.items() if w != 0.0]
         self.feature_index = base.arena_cls.features.index
-        self.action_names = base.arena_cls.actions.names if getattr(base, "action_mode", "discrete") == "discrete" else None
+        discrete = getattr(base, "action_mode", "discrete") == "discrete"
+        self.action_names = base.arena_cls.actions.names if discrete else None
+        self.action_table = base.arena_cls.actions.table if discrete else None
         self.anneal_steps = anneal_steps
         self.t = 0
         self._obs: np.ndarray | None = None
@@ -399,6 +409,7 @@ class ShapedReward(gym.Wrapper):
             elapsed=arena.step_count / max(1, arena.max_steps),
             arena=arena,
             action=self.action_names[int(action)] if self.action_names is not None else "",
+            controls=self.action_table[int(action)] if self.action_table is not None else np.asarray(action, np.float32),
         )
         alpha = self.alpha
         parts = {}  # each term's share of this step's reward, annealing applied

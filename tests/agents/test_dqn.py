@@ -274,7 +274,12 @@ def test_sumo_eq1_dense_terms_anneal_and_soccer_action_terms():
         elif t >= 20:
             dense_late += abs(r)
     assert env.alpha == 0.0 and dense_early > 0.0 and dense_late == 0.0
-    ctx = StepContext(0, np.zeros(1), np.zeros(1), [], False, None, {}, 0.0, action="fwd_straight_boost")
+    from envs.registry import arena_class
+
+    soccer = arena_class("soccer")
+    row = soccer.actions.table[soccer.actions.names.index("fwd_straight_boost")]
+    ctx = StepContext(0, np.zeros(1), np.zeros(1), [], False, None, {}, 0.0, arena=soccer, action="fwd_straight_boost",
+                      controls=row)
     assert (soccer_forwards(ctx), soccer_straight(ctx), soccer_save_boost(ctx)) == (1.0, 1.0, 0.0)
 
 

@@ -73,3 +73,25 @@ def test_self_plays_eq1_reward_gives_no_stalemate_for_a_truncation_either():
     drawn = AnnealedReward(SingleSeatEnv("sumo", opponent=IdleBot(), time_limit=0.5), None, lambda: 0.0)
     r, term, trunc, info = _run(drawn)
     assert term and info["winner"] is None and r == -1.0  # Eq. 2's stalemate on the match's own draw
+
+
+def test_soccer_action_terms_read_the_controls_so_continuous_actions_get_them_too():
+    """002_'s own action space is continuous; the terms used to read the table row's name and
+    gave a continuous learner no forwards / straight and a save_boost every step."""
+    soccer = arena_class("soccer")
+    row = soccer.actions.names.index("fwd_straight_boost")
+    w = parse_reward("soccer", "sec4.1")
+
+    def first_step_terms(mode, action):
+        env = ShapedReward(SingleSeatEnv("soccer", opponent="random", action_mode=mode), w)
+        env.reset(seed=0)
+        return env.step(action)[4]["reward_terms"]
+
+    discrete = first_step_terms("discrete", row)
+    continuous = first_step_terms("continuous", soccer.actions.table[row])
+    for terms in (discrete, continuous):
+        assert terms["forwards"] == pytest.approx(w["forwards"]) and terms["straight"] == pytest.approx(w["straight"])
+        assert "save_boost" not in terms  # boosting: nothing saved
+    between = first_step_terms("continuous", np.array([0.0, 0.5, 0.0], np.float32))  # coasting, half lock, no boost
+    assert between["forwards"] == pytest.approx(0.5 * w["forwards"]) and between["straight"] == pytest.approx(0.5 * w["straight"])
+    assert between["save_boost"] == pytest.approx(w["save_boost"])
