@@ -2,8 +2,8 @@
 
 The reference a bot writer (``py:`` bots) or a learner's author needs: the observation's
 named features in order with their ranges and meaning, the controller's axes and buttons,
-the discrete action table, the round length and decision rate, and the styles the
-arena's scripted bot can be pinned to.
+the discrete action table, the round length and decision rate, the styles the
+arena's scripted bot can be pinned to, and the reward sets ``train --reward`` names.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import argparse
 import importlib
 import json
 
+from agents.rewards import REWARD_SETS
 from agents.specs import HEURISTICS
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import ARENAS, arena_class
@@ -62,6 +63,7 @@ def describe(name: str) -> dict:
         "actions": [{"index": i, "name": n, "controls": [float(v) for v in cls.actions.table[i]]}
                     for i, n in enumerate(cls.actions.names)],
         "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},
+        "reward_sets": {k: dict(v) for k, v in REWARD_SETS.get(name, {}).items()},
     }
 
 
@@ -106,4 +108,10 @@ def run(args: argparse.Namespace) -> int:
     if d["heuristic_styles"]:
         styles = ", ".join(f"{k}={lo:g}-{hi:g}" for k, (lo, hi) in d["heuristic_styles"].items())
         print(f"\nScripted bot styles (drawn per round; pin with heuristic:5:NAME=LO-HI): {styles}")
+    if d["reward_sets"]:
+        print(f"\nReward sets (train {args.arena} dqn --reward NAME, or NAME:term=w,... to reweigh; "
+              "'default' when left out; the evaluation counts only the game's outcome):")
+        for line in _table([[k, ", ".join(f"{t}={w:g}" for t, w in v.items())] for k, v in d["reward_sets"].items()],
+                           ["set", "terms"]):
+            print(line)
     return 0

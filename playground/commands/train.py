@@ -431,8 +431,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
                    f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
-    p.add_argument("--reward", default=None, help="DQN family: reward set, NAME or NAME:term=w,... (tank: default, sparse, table9, table10, table4; "
-                        "sumo: eq1, eq2; soccer: sec4.1); ppo on sumo uses its recipe's dense term, annealed to the sparse outcome")
+    p.add_argument("--reward", default=None, help="DQN family: reward set, NAME or NAME:term=w,... ("
+                   + "; ".join(f"{a}: {', '.join(reward_names(a))}" for a in ARENAS)
+                   + "; left out: 'default', which for soccer is the result and the goals alone, sec4.1 is seed 002's shaping; "
+                   "`playground arenas ARENA` lists each set's terms); ppo on sumo uses its recipe's dense term, "
+                   "annealed to the sparse outcome")
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="DQN family: fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "

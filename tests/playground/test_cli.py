@@ -205,6 +205,12 @@ def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys,
     lines = text.splitlines()
     for i, name in enumerate(cls.features.names):  # the table's rows in observation order
         assert any(ln.split()[:2] == [str(i), name] for ln in lines), name
+    from agents.rewards import parse_reward, reward_names
+
+    assert list(d["reward_sets"]) == reward_names(arena) and "default" in d["reward_sets"]
+    for name, weights in d["reward_sets"].items():  # what --reward NAME trains with, listed in the text too
+        assert weights == parse_reward(arena, name)
+        assert any(ln.split()[:1] == [name] and all(f"{t}=" in ln for t in weights) for ln in lines), name
 
 
 def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys):
