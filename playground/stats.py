@@ -229,7 +229,9 @@ def fmt_elo(est: EloEstimate | None) -> str:
         low = "-inf" if est.low is None else f"{est.low:+.1f}"
         high = "+inf" if est.high is None else f"{est.high:+.1f}"
         return f"{est.elo:+.1f} [{low}, {high}]"
-    return f"{est.elo:+.1f} +/- {est.margin:.1f}"
+    # the interval itself: the score's interval mapped through the Elo curve is lopsided, so a
+    # cutechess-style "+/- margin" (its half width) would put both ends in the wrong place
+    return f"{est.elo:+.1f} [{est.low:+.1f}, {est.high:+.1f}]"
 
 
 def fmt_pct(x: float | None, digits: int = 1) -> str:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from agents.checkpoint import MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
-from agents.specs import SHIPPED_BOTS, make_policy
+from agents.specs import SHIPPED_BOTS, PolicySpecError, make_policy
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError, did_you_mean
@@ -281,8 +281,6 @@ def ppo_args(args: argparse.Namespace):
     if args.demos and len(args.demos) != 1:
         raise CliError("--demos for ppo takes one demonstrator policy spec (a warm start), e.g. heuristic:5")
     if args.demos:
-        from agents.specs import PolicySpecError, make_policy
-
         try:  # now, not after the banner and the environment set-up
             make_policy(args.demos[0], args.arena)
         except (PolicySpecError, ValueError) as exc:
@@ -516,7 +514,11 @@ def run(args: argparse.Namespace) -> int:
         if len(args.demos) != 1:
             raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec")
         if args.demos[0] != "strafe":
-            make_policy(args.demos[0], args.arena)
+            try:
+                make_policy(args.demos[0], args.arena)
+            except PolicySpecError as exc:
+                raise CliError(f"--demos for the DQN family is a demonstrator that plays: 'strafe' (tank) or a policy "
+                               f"spec such as heuristic:5 (recorded datasets are for bc / dagger / distill): {exc}") from None
         elif args.arena != "tank":
             raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
     if not 0 <= args.history <= MAX_HISTORY:
@@ -570,10 +572,11 @@ def run(args: argparse.Namespace) -> int:
         plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})")
     print()
     took = f"{result.seconds / 60:.1f} min" if result.seconds >= 60 else f"{result.seconds:.0f} s"
-    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} steps in {took}"
-          + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
+    imitation = args.algo in IMITATION  # trained once on its data: samples, and one checkpoint, not a best of many
+    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} {'training samples' if imitation else 'steps'} "
+          f"in {took}" + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
     if result.best_results:
-        print(f"best checkpoint (step {result.best_step:,}): {result.out}")
+        print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}")
         for opp, r in result.best_results.items():
             print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
                   f"({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")

@@ -165,6 +165,8 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
         (["train", "tank", "dqn", "--preset", "seed_table8"], "did you mean 'seed-table8'?"),
         (["train", "tank", "dqn", "--out", str(tmp_path / "a.pt")], "must end in .safetensors"),
         (["train", "tank", "dqn", "--reward", "zap"], "unknown reward"),
+        (["train", "tank", "dqn", "--demos", "playground/tank/teach-v0"], "recorded datasets are for bc / dagger / distill"),
+        (["train", "soccer", "dqn", "--preset", "seed-table8"], "its reward table10 is tank's; for soccer give --reward"),
         (["train", "tank", "dqn", "--opponent", "heuristic:9"], "heuristic"),
         (["train", "tank", "dqn", "--steps", "0"], "--steps must be"),
         (["train", "tank", "dqn", "--minutes", "-1"], "--minutes must be"),

@@ -76,6 +76,9 @@ def test_user_errors_are_one_line(argv, needle, capsys):
     (["train", "tank", "dqn", "--steps", "many"], "argument --steps", "playground train --help"),
     (["trian"], "did you mean 'train'?", "playground --help"),
     (["demos", "lst"], "did you mean 'list'?", "playground demos --help"),
+    # an option the command does not have: its own help lists the ones it has, not the top level's
+    (["tournament", "tank", "random", "heuristic:1", "--no-progress"], "unrecognized arguments: --no-progress",
+     "playground tournament --help"),
 ])
 def test_usage_errors_are_short_and_point_to_the_help(argv, needle, help_, capsys):
     with pytest.raises(SystemExit) as exit_:

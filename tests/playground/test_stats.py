@@ -56,6 +56,9 @@ def test_elo_is_none_when_it_is_infinite_or_unknown():
     est = stats.elo_estimate(9, 0, 1)
     assert est is not None and est.high is None and est.margin is None
     assert stats.fmt_elo(est) == f"{est.elo:+.1f} [{est.low:+.1f}, +inf]"  # the bound that exists is shown
+    lopsided = stats.elo_estimate(30, 5, 5)  # the Elo curve stretches the upper end: the interval as it is
+    assert lopsided.high - lopsided.elo > lopsided.elo - lopsided.low
+    assert stats.fmt_elo(lopsided) == f"{lopsided.elo:+.1f} [{lopsided.low:+.1f}, {lopsided.high:+.1f}]"
 
 
 def test_los():
