@@ -29,7 +29,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from envs.arena import DECISION_INTERVAL, EVENT_KINDS
+from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT
 from envs.registry import arena_class
 from playground.dataset_files import MAIN_DATA, METADATA, file_lock, lock_path
 from playground.recorder import EVENT_ROWS, NAMESPACE, Recorder, compatibility_problem, dart_perturb, resolve_root
@@ -467,6 +467,7 @@ def generate(
     root: Path | str | None = None,
     player: str | None = None,
     dart: float = 0.0,
+    dart_switch: float = 0.0,
     seed: int | None = None,
     time_limit: float | None = None,
     progress: bool | None = None,
@@ -475,7 +476,11 @@ def generate(
     recorded (whole rounds), the teacher's seat alternating; record through ``Recorder``.
 
     With ``dart`` > 0 the teacher's controls are perturbed by ``dart_perturb`` before they
-    are executed, and the clean controls are recorded. Round ``i`` uses arena seed ``seed + i``;
+    are executed, and the clean controls are recorded. With ``dart_switch`` > 0 (seed 002_'s
+    variant) control swaps every ``dart_switch`` seconds between the teacher and random
+    action-table rows, starting with the teacher: the random spells put it in unusual states,
+    and its recoveries after them are the examples; the teacher's clean controls are recorded
+    throughout (what it would have done), and the executed ones in the replay log. Round ``i`` uses arena seed ``seed + i``;
     ``seed`` None starts after the highest seed the dataset already holds, so a second run into
     the same dataset records new rounds, not copies of the first run's.
     """
@@ -485,6 +490,8 @@ def generate(
 
     if not minutes > 0:
         raise ValueError(f"minutes must be positive, got {minutes}")
+    if not dart_switch >= 0:
+        raise ValueError(f"dart_switch must be 0 (off) or a positive number of seconds, got {dart_switch}")
     t_pol = make_policy(teacher, arena)
     o_pol = make_policy(opponent, arena)
     # scripted data can be regenerated: no fsync per round (a kill still loses at most one)
@@ -512,12 +519,15 @@ def generate(
             s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
             t_pol.reset(s_t)
             o_pol.reset(s_o)
-            rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit)
+            rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit,
+                            **({"dart_switch": float(dart_switch)} if dart_switch else {}))
             while not a.done:
                 tick = time.perf_counter()
                 obs = a.observe(seat)
                 clean = np.asarray(t_pol.act(obs), np.float32)
                 executed = dart_perturb(clean, dart, rng, a.controller) if dart > 0 else clean
+                if dart_switch and int(a.step_count * PHYSICS_DT / dart_switch) % 2 == 1:  # a random spell
+                    executed = a.actions.table[int(rng.integers(len(a.actions.table)))]
                 theirs = np.asarray(o_pol.act(a.observe(1 - seat)), np.float32)
                 c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
                 events = []

@@ -114,7 +114,10 @@ def register(sub: argparse._SubParsersAction) -> None:
             "Play TEACHER against OPPONENT headless until MINUTES of game time are recorded "
             "(whole rounds; the teacher's seat alternates; round i uses seed SEED+i) and record "
             "the teacher's rounds into the player's dataset. With --dart, noise of that level is "
-            "added to the executed controls while the clean teacher controls are recorded."
+            "added to the executed controls while the clean teacher controls are recorded (DART, "
+            "Laskey et al. 2017); with --dart-switch S, control swaps every S seconds between the "
+            "teacher and random actions (seed 002's variant), the teacher's own controls recorded "
+            "throughout, so its recoveries from unusual states are in the data."
         ),
     )
     a.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena (default: tank)")
@@ -123,6 +126,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--minutes", type=argtypes.minutes, default=5.0, help="minutes of game time to record (default: 5)")
     a.add_argument("--player", default=None, help="dataset player name (default: script-<teacher>)")
     a.add_argument("--dart", type=float, default=0.0, help="DART noise level, 0..1 (default: 0)")
+    a.add_argument("--dart-switch", type=float, default=0.0, metavar="SECONDS",
+                   help="swap control between the teacher and random actions every SECONDS (seed 002 uses 5; default: 0, off)")
     a.add_argument("--seed", type=argtypes.seed, default=None,
                    help="seed of the first round (default: one past the highest seed the dataset already holds, "
                         "so running generate again records new rounds rather than copies)")
@@ -368,12 +373,14 @@ def run_generate(args: argparse.Namespace) -> int:
         raise CliError(f"--minutes must be positive, got {args.minutes}")
     if not 0 <= args.dart <= 1:
         raise CliError(f"--dart must be between 0 and 1, got {args.dart}")
+    if not (args.dart_switch >= 0 and math.isfinite(args.dart_switch)):
+        raise CliError(f"--dart-switch must be 0 (off) or a positive number of seconds, got {args.dart_switch}")
     if args.time_limit is not None and not args.time_limit > 0:
         raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     arena_class(args.arena)
     r = generate(
         args.arena, args.teacher, args.opponent, args.minutes, root=args.root, player=args.player,
-        dart=args.dart, seed=args.seed, time_limit=args.time_limit,
+        dart=args.dart, dart_switch=args.dart_switch, seed=args.seed, time_limit=args.time_limit,
         progress=False if args.json else None,
     )
     try:  # the new rounds are safe in their own files, but an older damaged one blocks loading

@@ -241,6 +241,7 @@ def test_delete_needs_yes_off_a_terminal(seeded_root, tmp_path, capsys, monkeypa
     [
         (["demos", "generate", "--minutes", "0"], "--minutes"),
         (["demos", "generate", "--dart", "2"], "--dart"),
+        (["demos", "generate", "--dart-switch", "-5"], "--dart-switch must be 0 (off) or a positive number"),
         (["demos", "generate", "--teacher", "heuristic:9", "--minutes", "0.01"], "heuristic:1"),
         (["demos", "show", "playground/tank/ghost-v0"], "no such dataset"),
         (["demos", "export", "playground/tank/ghost-v0", "--out", "x.npz"], "no such dataset"),
@@ -499,3 +500,19 @@ def test_the_root_may_come_before_the_action_or_after_it(seeded_root, capsys):
     after = run_json(capsys, "demos", "list", "--root", str(seeded_root), "--json")
     assert before == after and before["root"] == str(seeded_root) and len(before["datasets"]) == 2
 
+
+
+def test_dart_switch_swaps_control_to_random_actions_and_back_while_the_teacher_is_recorded(tmp_path, capsys):
+    """Seed 002_'s DART variant: the teacher drives for S seconds, random actions for the next
+    S; the recording holds the teacher's own controls throughout, the replay log what ran."""
+    r = run_json(capsys, "demos", "generate", "--root", str(tmp_path), "--arena", "soccer", "--player", "sw",
+                 "--minutes", "0.1", "--time-limit", "6", "--dart-switch", "1", "--seed", "3", "--json")
+    ds = load_dataset(r["dataset_id"], tmp_path)
+    [meta] = list(ds.storage.get_episode_metadata([0]))
+    assert meta["extra"]["dart_switch"] == 1.0
+    [ep] = list(ds.iterate_episodes())
+    noise = np.abs(ep.infos["dart_noise"][1:]).sum(axis=1)  # (the first info is the reset's)
+    spell = (np.arange(len(noise)) * 2 // 60) % 2 == 1  # a decision every 2 physics steps at 60 Hz: 30 a second
+    assert noise[~spell].max() == 0.0  # the teacher's spells run its own controls
+    assert (noise[spell] > 0).mean() > 0.5  # random rows mostly differ from what it would do
+    assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--check", "--episode", "all"]) == 0
