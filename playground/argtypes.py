@@ -35,6 +35,18 @@ pause_seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v
                          "must be a finite number of seconds >= 0")
 minutes = _checked(float, "a number of minutes", lambda v: math.isfinite(v) and v > 0,
                    "must be a finite number of minutes > 0")
+discount = _checked(float, "a discount factor", lambda v: 0 < v <= 1, "must be in (0, 1]")
+
+
+def layer_widths(text: str) -> tuple[int, ...]:
+    """``"32,8"`` -> (32, 8): hidden layer widths, each 1..4096."""
+    try:
+        widths = tuple(int(w) for w in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected layer widths like 128,128, got {text!r}") from None
+    if not widths or not all(1 <= w <= 4096 for w in widths):
+        raise argparse.ArgumentTypeError(f"each layer width must be 1..4096, got {text}")
+    return widths
 
 
 def check_seed_range(first: int, pairs: int, offset: int = 0, what: str = "pairs of games") -> None:

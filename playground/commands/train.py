@@ -63,6 +63,8 @@ def _dqn(args: argparse.Namespace):
             name=args.name,
             demos=args.demos[0] if args.demos else None,
             reward_anneal_steps=args.reward_anneal,
+            gamma=args.gamma,
+            hidden=args.hidden,
         )
     except ValueError as exc:
         raise CliError(str(exc)) from None
@@ -155,6 +157,12 @@ class _NothingWritten:
         return False
 
 
+def _net_options(args: argparse.Namespace) -> dict:
+    """The imitation net's flags that were given (``train_bc`` keywords); the rest keep their defaults."""
+    given = {"hidden": args.hidden, "epochs": args.epochs, "batch_size": args.batch_size}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def _table_options(args: argparse.Namespace) -> dict:
     """The action-table flags, as ``agents.demo_actions.resolve_table`` keywords."""
     return {"axis_levels": args.axis_levels, "max_unexpressed": args.max_unexpressed}
@@ -175,7 +183,7 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
             with _NothingWritten("the DAgger rounds"):
                 res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
                              seed=args.seed, name=args.name, history=args.history, heads=args.heads,
-                             action_table=args.action_table, log=_dagger_round, **_table_options(args))
+                             action_table=args.action_table, log=_dagger_round, **_table_options(args), **_net_options(args))
         except (BCDataError, ActionTableError) as exc:
             raise CliError(str(exc)) from None
         return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
@@ -195,7 +203,7 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
           f"({s['demonstration_rows']:,} demonstrated, {s['correction_rows']:,} takeover corrections "
           f"x{correction_weight:g}{bot}); {len(table)} actions ({source} table), history {args.history}, {args.heads} heads")
-    common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads)
+    common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads, **_net_options(args))
     try:
         with _NothingWritten("training"):
             if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
@@ -257,7 +265,7 @@ def _distill(args: argparse.Namespace):
     try:
         with _NothingWritten("the ensemble fit, bootstrap or training"):
             res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed, opponent=opponent,
-                                  path=args.out, name=args.name, history=args.history, heads=args.heads,
+                                  path=args.out, name=args.name, history=args.history, heads=args.heads, **_net_options(args),
                                   markov_kwargs={"action_table": args.action_table, **_table_options(args)})
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
@@ -390,6 +398,11 @@ def _ignored_flags(args: argparse.Namespace) -> None:
           ("--history", args.history != DEFAULT_HISTORY), ("--heads", args.heads != DEFAULT_HEADS)]),
         (("bc", "dagger"), "options of bc and dagger (takeover rounds)",
          [("--correction-weight", args.correction_weight is not None), ("--keep-bot-rows", args.keep_bot_rows)]),
+        (("bc", "dagger"), "options of bc and dagger", [("--batch-size", args.batch_size is not None)]),
+        (IMITATION, "imitation options (bc, dagger, distill)", [("--epochs", args.epochs is not None)]),
+        (DQN, "DQN-family options", [("--gamma", args.gamma is not None)]),
+        (DQN + IMITATION, "options of the DQN family and imitation (bc, dagger, distill)",
+         [("--hidden", args.hidden is not None)]),
         (("distill",), "a distill option", [("--bootstrap", args.bootstrap != DEFAULT_BOOTSTRAP)]),
         # imitation trains on its data to the end and evaluates once: no budget, schedule or TensorBoard
         (DQN + ("ppo",), "options of the DQN family and ppo",
@@ -434,6 +447,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    + "; left out: 'default', which for soccer is the result and the goals alone, sec4.1 is seed 002's shaping; "
                    "`playground arenas ARENA` lists each set's terms); ppo on sumo uses its recipe's dense term, "
                    "annealed to the sparse outcome")
+    p.add_argument("--gamma", type=argtypes.discount, default=None,
+                   help="DQN family: discount factor (default: the preset's, 0.99; seed 002 used 0.7)")
+    p.add_argument("--hidden", type=argtypes.layer_widths, default=None, metavar="W,W,...",
+                   help="hidden layer widths of the net, e.g. 32,8 (seed 002's BC net; default: the preset's or 128,128; "
+                        "distill: one wide layer, 256)")
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="DQN family: fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
@@ -463,6 +481,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,
                       help="'split': axes from a wide single hidden layer, buttons from a small MLP (seed 000_); "
                            f"'single': one MLP over the table rows (default: {DEFAULT_HEADS})")
+    imit.add_argument("--epochs", type=argtypes.positive_int, default=None, metavar="N",
+                      help="passes over the data (default: bc 30, dagger 20 per round, distill 15)")
+    imit.add_argument("--batch-size", type=argtypes.positive_int, default=None, metavar="N",
+                      help="bc / dagger: samples per gradient step (default: 256; seed 002 used 100)")
     imit.add_argument("--correction-weight", type=float, default=None, metavar="W",
                       help="weight of takeover corrections (rows where you took over from 'bot drives me'); default: bc 1, dagger 3")
     imit.add_argument("--keep-bot-rows", action="store_true",

@@ -285,6 +285,14 @@ def test_sumo_eq1_dense_terms_anneal_and_soccer_action_terms():
     assert (soccer_forwards(ctx), soccer_straight(ctx), soccer_save_boost(ctx)) == (1.0, 1.0, 0.0)
 
 
+def test_gamma_and_hidden_reach_the_dqn_from_the_command_line(tmp_path):
+    out = tmp_path / "g.safetensors"
+    assert main(["train", "soccer", "dqn", "--reward", "sec4.1", "--gamma", "0.7", "--hidden", "32,8", "--steps", "300",
+                 "--out", str(out), "--eval-games", "2", "--no-progress", "--log-dir", str(tmp_path / "tb")]) == 0
+    meta = load_checkpoint(out, "soccer").metadata
+    assert meta["network"]["hidden"] == [32, 8] and meta["training"]["args"]["gamma"] == 0.7
+
+
 @pytest.mark.parametrize("preset", ["seed-table3", "seed-table8"])
 def test_seed_presets_run_through_the_cli(tmp_path, preset, capsys):
     out = tmp_path / f"{preset}.safetensors"

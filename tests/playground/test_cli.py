@@ -60,6 +60,8 @@ def test_match_is_reproducible(capsys):
         # eval's --style games play from --seed + 10,000: refused before the dataset is even looked for
         (["eval", "sumo", "random", "heuristic:1", "--games", "4", "--seed", str(2**32 - 10_005), "--style", "nowhere",
           "--no-db"], "pairs of --style games (from seed 4294967291: --seed + 10,000) reaches seed 4294967300"),
+        (["train", "tank", "dqn", "--gamma", "1.5"], "argument --gamma: must be in (0, 1]"),
+        (["train", "tank", "dqn", "--hidden", "32,x"], "expected layer widths like 128,128"),
     ],
 )
 def test_user_errors_are_one_line(argv, needle, capsys):

@@ -36,6 +36,15 @@ def test_bc_from_recordings_gives_a_playable_sampled_bot(demo_root, tmp_path, ca
     assert wins >= 3, f"the tank clone won only {wins}/10 vs random"
 
 
+def test_bc_takes_seed_002s_net_settings_from_the_command_line(demo_root, tmp_path):
+    out = tmp_path / "small_bc.safetensors"
+    assert main(["train", "tank", "bc", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--hidden", "32,8", "--epochs", "2", "--batch-size", "100", "--out", str(out), "--eval-games", "2"]) == 0
+    meta = read_metadata(out)
+    assert meta["network"]["hidden"] == [32, 8]
+    assert meta["training"]["args"]["epochs"] == 2 and meta["training"]["args"]["batch_size"] == 100
+
+
 def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(demo_root, tmp_path, capsys):
     out = tmp_path / "tank_dagger.safetensors"
     assert main(["train", "tank", "dagger", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
@@ -48,7 +57,7 @@ def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_fo
     out = tmp_path / "tank_distilled.safetensors"
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
                  "--bootstrap", "0.5", "--opponent", "heuristic:1", "--out", str(out), "--eval-games", "2"]) == 0
-    assert make_policy(f"distilled:{out}", "tank").spec == f"distilled:{out}"
+    assert make_policy(f"distilled:{out}", "tank").spec == str(out)  # it samples either way: one name
     printed = capsys.readouterr()
     games = re.search(r"bootstrap: (\d+) games against heuristic:1, \d+ kills / \d+ deaths; the rules answered "
                       r"[\d.]+% of its decisions", printed.out)
@@ -274,6 +283,10 @@ def test_rounds_without_an_expert_is_refused_not_ignored(tmp_path, capsys, algo)
         (["tank", "bc", "--steps", "100", "--eval-every", "10"], "--steps, --eval-every: options of the DQN family and ppo, not for bc"),
         (["tank", "distill", "--minutes", "1", "--log-dir", "tb"], "--minutes, --log-dir: options of the DQN family and ppo, not for distill"),
         (["tank", "dagger", "--preset", "seed-table3"], "--preset: options of the DQN family and ppo, not for dagger"),
+        (["tank", "ppo", "--gamma", "0.7"], "--gamma: DQN-family options, not for ppo"),
+        (["tank", "ppo", "--hidden", "32,8"], "--hidden: options of the DQN family and imitation"),
+        (["tank", "distill", "--batch-size", "100"], "--batch-size: options of bc and dagger, not for distill"),
+        (["tank", "dqn", "--epochs", "3"], "--epochs: imitation options (bc, dagger, distill), not for dqn"),
         (["tank", "bc", "--opponent", "random"], "--opponent: options of the DQN family, ppo, dagger --expert and distill, not for bc"),
         (["tank", "dagger", "--opponent", "random"], "--opponent is who the clone plays in --expert rounds"),
     ],
