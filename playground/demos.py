@@ -32,6 +32,7 @@ import numpy as np
 from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT
 from envs.registry import arena_class
 from playground.dataset_files import MAIN_DATA, METADATA, file_lock, lock_path
+from playground.errors import did_you_mean
 from playground.recorder import EVENT_ROWS, NAMESPACE, Recorder, compatibility_problem, dart_perturb, resolve_root
 
 
@@ -274,7 +275,9 @@ def resolve(item: str | Path, root: Path | str | None = None) -> tuple[str, Path
     elif (p / METADATA).exists():
         data = p
     else:
-        raise DatasetError(p, f"no such dataset (looked for an id under {base}, a folder, or an HDF5 file)")
+        known = [str(d.parent.relative_to(base)) for d in base.glob("*/*/*/data") if d.is_dir()] if base.is_dir() else []
+        near = did_you_mean(str(item), known) if isinstance(item, str) else ""
+        raise DatasetError(p, f"no such dataset (looked for an id under {base}, a folder, or an HDF5 file){near}")
     try:
         dataset_id = json.loads((data / METADATA).read_text()).get("dataset_id") or data.parent.name
     except (OSError, ValueError):

@@ -383,6 +383,9 @@ def run_generate(args: argparse.Namespace) -> int:
         dart=args.dart, dart_switch=args.dart_switch, seed=args.seed, time_limit=args.time_limit,
         progress=False if args.json else None,
     )
+    if args.player is not None and r.dataset_id.rsplit("/", 1)[-1] != f"{args.player}-v{r.dataset_id.rsplit('-v', 1)[-1]}":
+        print(f"playground demos generate: note: --player {args.player!r} is stored as {r.dataset_id!r} (dataset names "
+              "keep lower-case letters, digits, - and _): name it that way in --demos", file=sys.stderr)
     try:  # the new rounds are safe in their own files, but an older damaged one blocks loading
         summary(r.dataset_id, args.root)
     except DatasetError as exc:

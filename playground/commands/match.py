@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena to play (default: tank)")
-    p.add_argument("--p0", default="heuristic:5", help=f"first policy spec ({', '.join(valid_spec_help())})")
+    p.add_argument("--p0", default="heuristic:5", help=f"first policy spec ({', '.join(valid_spec_help())}; default: heuristic:5)")
     p.add_argument("--p1", default="random", help="second policy spec (default: random)")
     p.add_argument("--games", type=argtypes.positive_int, default=20, help="number of games, rounded up to pairs (default: 20)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")

@@ -516,3 +516,12 @@ def test_dart_switch_swaps_control_to_random_actions_and_back_while_the_teacher_
     assert noise[~spell].max() == 0.0  # the teacher's spells run its own controls
     assert (noise[spell] > 0).mean() > 0.5  # random rows mostly differ from what it would do
     assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--check", "--episode", "all"]) == 0
+
+
+def test_a_player_name_the_dataset_cannot_keep_is_said_and_a_near_miss_is_suggested(tmp_path, capsys):
+    assert main(["demos", "generate", "--root", str(tmp_path), "--arena", "tank", "--player", "d0.5",
+                 "--minutes", "0.02"]) == 0
+    assert "--player 'd0.5' is stored as 'playground/tank/d0-5-v0'" in capsys.readouterr().err
+    assert main(["train", "tank", "bc", "--demos", "playground/tank/d0.5-v0", "--demos-root", str(tmp_path),
+                 "--out", str(tmp_path / "x.safetensors")]) == 2
+    assert "did you mean 'playground/tank/d0-5-v0'?" in capsys.readouterr().err
