@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "intervals over game pairs, and the openskill (Plackett-Luce) ordinal. Writes "
             "report.html, heatmap.png and results.json to --out, and records the games in the store. "
             "A bot that raises (or returns controls out of range) loses that game by forfeit and "
-            "the round robin goes on; the report lists each bot's forfeits with its first error."
+            "the round robin goes on; the report lists each bot's forfeits with its first error "
+            "(the exit status stays 0: a forfeit is a result; results.json's forfeits lists them)."
         ),
     )
     p.add_argument("arena", help=f"arena to play ({', '.join(ARENAS)})")
