@@ -195,10 +195,12 @@ def file_name(path: Path) -> str:
 
 
 def canonical_spec(spec: str) -> str:
-    """The one name of the bot ``spec`` builds, without building it: ``./static/bots/x``,
-    ``/any/checkout/static/bots/x`` and ``x`` (a shipped bot) are all ``static/bots/x``;
+    """The one name of the bot ``spec`` builds, without building it: ``./static/bots/x``, this
+    checkout's ``/.../static/bots/x`` and a bare ``x`` (a shipped bot) are all ``static/bots/x``;
     another file is its absolute path; a ``py:`` file is its absolute path (and ``:NAME`` if
-    named); a spec naming no existing file, and every other kind, is itself."""
+    named); a kind prefix stays where it changes how the bot plays; a spec naming no existing
+    file, and every other kind, is itself. (A store's names from other checkouts are mapped
+    once, by ``playground.store``'s schema-2 migration.)"""
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
     if kind == "py" and sep:
