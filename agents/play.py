@@ -8,7 +8,8 @@ does, at a tenth of its cost): a bot out of its controller's range would otherwi
 faster game than the rules allow. One policy object in both seats plays against its own copy
 (``own_copy``), so the seats do not share an rng or memory.
 
-A bot's own error (a ``py:`` bot's bug, controls out of range) ends the game by default with
+A bot's own error (``BOT_ERRORS``: a ``py:`` bot's bug, any bot's controls out of range;
+not an error in our own loaders, which still ends the run) ends the game by default with
 the error, named with the game it happened in. With ``forfeit=True`` (tournaments) it ends
 only that game instead: the failing seat loses with cause ``"forfeit"``, as a chess engine
 that crashes loses its game, and the error travels in the result.

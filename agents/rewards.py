@@ -270,7 +270,7 @@ def soccer_straight(ctx: StepContext) -> float:
 
 
 def soccer_save_boost(ctx: StepContext) -> float:
-    return 1.0 - ctx.control("boost")
+    return 0.0 if ctx.control("boost") > 0.5 else 1.0  # the car boosts above half, as the game reads the button
 
 
 TERMS: dict[str, dict[str, Term]] = {

@@ -152,11 +152,11 @@ def make_policy(spec: str, arena: str) -> Policy:
     if found is None:
         return factory(arena, arg if sep else None, spec)
     policy = factory(arena, str(found), f"{kind}:{found}")
-    policy.spec = _kind_prefix(kind, found) + file_name(found)
+    policy.spec = kind_prefix(kind, found) + file_name(found)
     return policy
 
 
-def _kind_prefix(kind: str, found: Path) -> str:
+def kind_prefix(kind: str, found: Path) -> str:
     """The ``kind:`` a canonical spec keeps: none where the bare path plays the same way
     (``dqn:`` on a greedy net, ``bc:`` / ``distilled:`` on an imitation net), so one bot is
     not two in the store."""
@@ -173,17 +173,24 @@ def _kind_prefix(kind: str, found: Path) -> str:
 
 
 def locate_file(path: str) -> Path | None:
-    """The file (resolved) a spec's path names: from the working folder, else a shipped bot
-    named ``static/bots/NAME`` or by its bare ``NAME``; None if there is none."""
-    p = Path(path).expanduser()
-    if p.is_file():
-        return p.resolve()
-    if p.is_absolute():
+    """The file (resolved) a spec's path names, None if there is none. ``static/bots/NAME`` is
+    a shipped bot's name, ours whatever the working folder holds (a folder's own copy is
+    ``./static/bots/NAME``); any other path is read from the working folder, and a bare
+    ``NAME`` found nowhere there is a shipped bot's."""
+    try:
+        if path.startswith(SHIPPED_PREFIX) and (SHIPPED_BOTS.parent.parent / path).is_file():
+            shipped = (SHIPPED_BOTS.parent.parent / path).resolve()
+            if shipped.is_relative_to(SHIPPED_BOTS):
+                return shipped
+        p = Path(path).expanduser()
+        if p.is_file():
+            return p.resolve()
+        if p.is_absolute() or p.parent != Path("."):
+            return None
+        shipped = SHIPPED_BOTS / p
+        return shipped.resolve() if shipped.is_file() else None
+    except (OSError, RuntimeError):  # a name too long, a ~user with no home: no such file, said by the loader
         return None
-    for shipped in (REPO_ROOT / p, SHIPPED_BOTS / p):
-        if shipped.is_file() and shipped.resolve().is_relative_to(SHIPPED_BOTS):
-            return shipped.resolve()
-    return None
 
 
 def file_name(path: Path) -> str:
@@ -214,7 +221,7 @@ def canonical_spec(spec: str) -> str:
         return file_spec(p.resolve(), name, named) if target.endswith(".py") and p.is_file() else spec
     if sep and kind in FILE_KINDS:
         found = locate_file(rest)
-        return _kind_prefix(kind, found) + file_name(found) if found is not None else spec
+        return kind_prefix(kind, found) + file_name(found) if found is not None else spec
     if not sep and spec.endswith(CHECKPOINT_SUFFIX):
         found = locate_file(spec)
         return file_name(found) if found is not None else spec

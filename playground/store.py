@@ -134,24 +134,28 @@ _ADDED_COLUMNS = (
 
 
 def shipped_bot_name(name: str, shipped: set[str]) -> str:
-    """A stored name of one of the ``shipped`` bots (``static/bots/``-relative file names) in any
-    checkout, absolute (``/old/checkout/static/bots/x``) or as typed (``./static/bots/x``), as
-    its canonical spec (``static/bots/x``, a kind prefix only where it changes how it plays);
-    any other name as it is. A file still on disk there that differs from ours (a retrained
-    bot in another checkout, a project's own ``static/bots``) is another bot and keeps its name."""
-    from agents.specs import FILE_KINDS, SHIPPED_BOTS, SHIPPED_PREFIX, canonical_spec
+    """A stored schema-1 name as its canonical spec, whatever the working folder:
+    - one of the ``shipped`` bots (``static/bots/``-relative file names) in any checkout,
+      absolute (``/old/checkout/static/bots/x``) or as the CLI stored it (``./static/bots/x``),
+      is ``static/bots/x``; a file still at that absolute path that differs from ours (a
+      retrained bot in another checkout, a project's own ``static/bots``) is another bot;
+    - another absolute path to a file that exists is that file's canonical spec;
+    - a kind prefix stays only where it changes how the bot plays (``dqn:`` on a greedy net goes);
+    - anything else (a relative path from an unknown folder, a built-in) as it is."""
+    from agents.specs import FILE_KINDS, SHIPPED_BOTS, SHIPPED_PREFIX, canonical_spec, kind_prefix
 
     kind, sep, rest = name.partition(":")
     prefix, path = (kind + sep, rest) if sep and kind in FILE_KINDS else ("", name)
-    if SHIPPED_PREFIX not in path:
-        return name
-    head, _, tail = path.rpartition(SHIPPED_PREFIX)
-    if tail not in shipped or not (head in ("", "./") or head.endswith("/")):
-        return name
     there = Path(path)
-    if there.is_absolute() and there.is_file() and not _same_bytes(there, SHIPPED_BOTS / tail):
-        return name
-    return canonical_spec(prefix + SHIPPED_PREFIX + tail)
+    if SHIPPED_PREFIX in path:
+        head, _, tail = path.rpartition(SHIPPED_PREFIX)
+        ours = SHIPPED_BOTS / tail
+        if tail in shipped and (head in ("", "./") or (there.is_absolute() and head.endswith("/"))):
+            if not (there.is_absolute() and there.is_file() and not _same_bytes(there, ours)):
+                return (kind_prefix(kind, ours) if prefix else "") + SHIPPED_PREFIX + tail
+    if there.is_absolute() and there.is_file():
+        return canonical_spec(name)  # an absolute path: the same whatever the working folder
+    return name
 
 
 def _same_bytes(a: Path, b: Path) -> bool:

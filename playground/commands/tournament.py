@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "ratings: Bradley-Terry Elo (draws as half wins, mean 0) with bootstrap 95% "
             "intervals over game pairs, and the openskill (Plackett-Luce) ordinal. Writes "
             "report.html, heatmap.png and results.json to --out, and records the games in the store. "
-            "A bot that raises (or returns controls out of range) loses that game by forfeit and "
+            "A bot's own error (a py: bot that raises, any bot's controls out of range) loses that game by forfeit and "
             "the round robin goes on; the report lists each bot's forfeits with its first error "
             "(the exit status stays 0: a forfeit is a result; results.json's forfeits lists them)."
         ),

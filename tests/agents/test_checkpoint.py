@@ -92,10 +92,13 @@ def test_a_shipped_bot_has_one_name_however_and_wherever_it_is_named(tmp_path, m
     assert a.steps > 0
     _save(tmp_path / "sumo_ppo.safetensors", arena="tank")  # a file of that name here comes first: by its path
     assert make_policy("sumo_ppo.safetensors", "tank").spec == str(tmp_path / "sumo_ppo.safetensors")
-    copy = tmp_path / "static" / "bots" / "sumo_ppo.safetensors"  # another folder's static/bots is not ours
+    copy = tmp_path / "static" / "bots" / "sumo_ppo.safetensors"  # a folder's own static/bots
     copy.parent.mkdir(parents=True)
     copy.write_bytes((SHIPPED.parent / "sumo_ppo.safetensors").read_bytes())
-    assert make_policy(name, "sumo").spec == str(copy)
+    assert make_policy(name, "sumo").spec == name  # static/bots/NAME is ours, whatever the folder holds
+    assert make_policy("./static/bots/sumo_ppo.safetensors", "sumo").spec == str(copy)  # the folder's own
+    with pytest.raises(CheckpointError, match="does not exist"):  # not a RuntimeError from pathlib
+        make_policy("dqn:~no_such_user_here/x.safetensors", "sumo")
     with pytest.raises(CheckpointError, match="'nowhere.safetensors' does not exist"):
         make_policy("nowhere.safetensors", "sumo")
 

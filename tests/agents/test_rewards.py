@@ -95,3 +95,6 @@ def test_soccer_action_terms_read_the_controls_so_continuous_actions_get_them_to
     between = first_step_terms("continuous", np.array([0.0, 0.5, 0.0], np.float32))  # coasting, half lock, no boost
     assert between["forwards"] == pytest.approx(0.5 * w["forwards"]) and between["straight"] == pytest.approx(0.5 * w["straight"])
     assert between["save_boost"] == pytest.approx(w["save_boost"])
+    for boost, saved in ((0.4, True), (0.6, False)):  # the car boosts above half a press, as the game reads it
+        terms = first_step_terms("continuous", np.array([1.0, 0.0, boost], np.float32))
+        assert ("save_boost" in terms) == saved, boost

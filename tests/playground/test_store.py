@@ -172,7 +172,7 @@ def test_a_human_opponent_is_a_player_not_a_policy(tmp_path):
     assert store.games()[0]["b_kind"] == "player"
 
 
-def test_a_schema_1_store_renames_the_shipped_bots_to_one_name_and_keeps_every_game(tmp_path):
+def test_a_schema_1_store_renames_the_shipped_bots_to_one_name_and_keeps_every_game(tmp_path, monkeypatch):
     """Before schema 2 the UI stored a shipped bot by its absolute path (which a moved checkout
     changes) and the CLI as typed: one bot under several names in tallies and the ladder."""
     path = tmp_path / "old.sqlite3"
@@ -200,17 +200,26 @@ def test_a_schema_1_store_renames_the_shipped_bots_to_one_name_and_keeps_every_g
                                 labels={spellings[0]: "A", "__person__": "B"}, plan=["A", "B"])
         store.record_blind_round(blind_id="b1", round=0, player="ada", label="A", truth_kind="bot",
                                  truth_name=spellings[0], game_id=None, outcome="win")
+        greedy = tmp_path / "runs" / "greedy.safetensors"  # a user's DQN, stored by the old CLI as dqn:PATH
+        greedy.parent.mkdir()
+        greedy.write_bytes((SHIPPED_BOTS / "tank_dqn.safetensors").read_bytes())
+        _play(store, "L", opponent=f"dqn:{greedy}")
+        _play(store, "W", opponent="../elsewhere/static/bots/tank_dqn.safetensors")  # relative to an unknown folder
     conn = sqlite3.connect(path)
     conn.execute("PRAGMA user_version = 1")  # as the previous version left it
     conn.close()
+    monkeypatch.chdir(other.parent.parent.parent)  # a folder with its own static/bots: the names do not depend on it
 
     with Store(path) as store:
         name = "static/bots/tank_dqn.safetensors"
+        assert store.tally("ada", "tank", str(greedy)).losses == 1  # dqn: on a greedy net is the bare file
+        assert store.tally("ada", "tank", "../elsewhere/static/bots/tank_dqn.safetensors").wins == 1
         t = store.tally("ada", "tank", name)
         assert t.games == 1 + 2 + 3 + 4 + 5 and (t.wins, t.losses) == (1 + 3 + 5, 2 + 4)  # every game, under one name
         assert store.tally("ada", "tank", mine).games == 2
         assert store.tally("ada", "tank", str(other)).draws == 1  # another bot that shares the name keeps its own
-        assert sorted(store.policies()) == sorted([name, mine, str(other), "random"])  # dqn: on a DQN net: the bare bot
+        assert sorted(store.policies()) == sorted([name, mine, str(other), "random", str(greedy),
+                                                   "../elsewhere/static/bots/tank_dqn.safetensors"])
         assert [g["a_name"] for g in store.games(source="eval")] == [name]
         assert store.blind_rounds("b1")[0]["truth_name"] == name
         assert store.blind_sessions()[0]["reveal"] == {"A": name, "B": "__person__"}
