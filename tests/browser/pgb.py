@@ -150,20 +150,24 @@ def centred(locator):
     return locator.first
 
 
-def choose(page, label: str, option: str, attempts: int = 3) -> None:
+def choose(page, label: str, option: str, attempts: int = 3, done=None) -> None:
     """Pick ``option`` in the viser dropdown labelled ``label``.
 
-    Checks that the dropdown shows the option afterwards and tries again if not: on a busy
-    machine a click can land while the option list is still opening and be lost."""
+    Checks that the pick took (``done()``; by default, that the dropdown shows the option) and
+    tries again if not: on a busy machine a click can land while the option list is still
+    opening and be lost. A pick the server refuses puts the old value back, so a test of a
+    refusal passes a ``done`` that looks for the refusal instead."""
     inp = gui_input(page, label)
+    done = done or (lambda: inp.input_value() == option)
     for attempt in range(attempts):
         inp.click()
         page.get_by_role("option", name=option, exact=True).click(timeout=10_000, no_wait_after=True)
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:
-            if inp.input_value() == option:
+            if done():
                 return
             time.sleep(0.1)
         page.keyboard.press("Escape")  # close a list left open before trying again
-    raise AssertionError(f"dropdown {label!r} does not show {option!r} after {attempts} tries (shows {inp.input_value()!r})")
+    raise AssertionError(f"dropdown {label!r}: picking {option!r} did not take after {attempts} tries "
+                         f"(shows {inp.input_value()!r})")
 

@@ -433,8 +433,7 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         assert server.tab(c)["seat"] == 0
         assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot"
         # while B sits there, A picking a bot is refused (it would unseat B without a word)
-        choose(pa, "Opponent", "heuristic:2")
-        pa.get_by_text("A friend is in seat 1").first.wait_for(timeout=10_000)
+        choose(pa, "Opponent", "heuristic:2", done=lambda: pa.get_by_text("A friend is in seat 1").count() > 0)
         time.sleep(0.5)
         assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot" and server.tab(a)["session"]["pending_opponent"] is None
                 # B leaves: A's own bot takes seat 1 back, and B is back in its own match
