@@ -178,10 +178,9 @@ def locate_file(path: str) -> Path | None:
     ``./static/bots/NAME``); any other path is read from the working folder, and a bare
     ``NAME`` found nowhere there is a shipped bot's."""
     try:
-        if path.startswith(SHIPPED_PREFIX) and (SHIPPED_BOTS.parent.parent / path).is_file():
-            shipped = (SHIPPED_BOTS.parent.parent / path).resolve()
-            if shipped.is_relative_to(SHIPPED_BOTS):
-                return shipped
+        shipped = REPO_ROOT / path
+        if path.startswith(SHIPPED_PREFIX) and shipped.is_file() and shipped.resolve().is_relative_to(SHIPPED_BOTS):
+            return shipped.resolve()
         p = Path(path).expanduser()
         if p.is_file():
             return p.resolve()
