@@ -49,6 +49,7 @@ from playground.blind_ui import BlindPanel
 from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
+from playground.lighting import apply_lighting, lighting_for
 from playground.opponents import display_labels, folder_and_name, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -101,8 +102,11 @@ class PlaygroundApp:
         initial_replay: tuple[str, int] | None = None,
         wait_for_input: bool = True,
         restore_choices: bool = False,
+        lighting: str = "auto",
     ):
         self.server = server
+        lighting_for(lighting, None)  # an unknown mode fails here, not in the first tab
+        self.lighting = lighting  # playground.lighting: "auto" picks by each page's WebGL renderer
         self.restore_choices = restore_choices  # a tab reopens the arena and bot its browser last picked
         self.wait_for_input = wait_for_input  # a tab's first round starts on its pilot's first input
         self.initial_replay = initial_replay  # (data folder or dataset id, episode): `playground demos replay` opens tabs at it
@@ -229,6 +233,8 @@ class TabUI:
         arena = app.arena
         self.pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
         self.pilot.on_press = self._ui_key
+        self.pilot.on_renderer = self._renderer_reported
+        self.lighting: str | None = None  # "full" or "simple" once known (playground.lighting)
         self.token = app.inputs.register(self.pilot)
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
@@ -257,6 +263,7 @@ class TabUI:
         self.panels = SerialWorker(f"tab-{client.client_id}-panels")  # tallies/leaderboard/demos refreshes, in order
         self._build_gui()
         self._ensure_scene(arena)
+        self._set_lighting(lighting_for(app.lighting, None))
         self.session.viewers.append(self)
         self._inject()
 
@@ -266,6 +273,16 @@ class TabUI:
         src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id,
                            pad=self.pilot.pad_buttons())
         self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
+
+    def _renderer_reported(self, renderer: str) -> None:
+        # on the input server's event loop: the scene messages go from the panels' worker
+        self.panels.submit(lambda: self._set_lighting(lighting_for(self.app.lighting, renderer)))
+
+    def _set_lighting(self, lighting: str | None) -> None:
+        if lighting is None or lighting == self.lighting or self.closed:
+            return
+        self.lighting = lighting
+        apply_lighting(self.client.scene, lighting)
 
     def start(self) -> None:
         self.runner.start()
@@ -915,6 +932,7 @@ class TabUI:
                 "controls": self.pilot.peek().tolist(),
                 "small_screen": self.pilot.small_screen,
                 "view": self.pilot.view,  # the layout pilot.js reported (where the top view fits the arena)
+                "renderer": self.pilot.renderer,
                 "latency_ms": self.pilot.latency_ms()[-500:],
                 "latency_split_ms": {k: v[-500:] for k, v in self.pilot.latency_split_ms().items()},
             },
@@ -930,6 +948,7 @@ class TabUI:
                             "picked": self.blind_panel.picked(),
                             "rounds_per_opponent": self.blind_panel.rounds_box.value, "status": self.blind_panel.status_md.content},
             "camera": _camera(self.client),
+            "lighting": self.lighting,
             "replay": _jsonable(self.replay.debug_state()),
         }
 

@@ -18,6 +18,7 @@ Wire format (JSON text frames, browser -> server):
 - ``{"t": "rel", "ts": ms}``                          release everything (window blur)
 - ``{"t": "pad", "ax": [...], "bt": [...], "ts": ms}`` gamepad axes and button values, or
   ``"ax": null`` when the pad went away
+- ``{"t": "gl", "r": "SwiftShader ..."}``              the page's WebGL renderer, after hello
 
 Server -> browser: ``{"t": "keys", "codes": [...]}`` (which keys to capture) after hello and
 whenever the arena changes.
@@ -258,6 +259,8 @@ class PilotInput:
         # ({"fit": [...], "avoid": [...]}, see ArenaScene.top_pose) and whether it is a phone
         self.view: dict | None = None
         self.small_screen = False
+        self.renderer: str | None = None  # the page's WebGL renderer, once pilot.js reports it
+        self.on_renderer: Callable[[str], None] | None = None  # called (off the lock) with each report
 
     def pad_buttons(self) -> list[list[str]]:
         """The touch pad's buttons: the arena's bindings, and the takeover key while a bot drives."""
@@ -275,6 +278,11 @@ class PilotInput:
 
         self.view = {"fit": rects(fit), "avoid": rects(avoid)}  # one assignment: readers see old or new
         self.small_screen = bool(small)
+
+    def set_renderer(self, renderer) -> None:
+        self.renderer = str(renderer)[:200]
+        if self.on_renderer is not None:
+            self.on_renderer(self.renderer)
 
     @property
     def takeover(self) -> bool:
@@ -536,6 +544,8 @@ class InputServer:
                             client.pilot.gamepad(msg.get("ax"), msg.get("bt"))
                         elif kind == "view":
                             client.pilot.set_view(msg.get("fit"), msg.get("avoid"), msg.get("small"))
+                        elif kind == "gl":
+                            client.pilot.set_renderer(msg.get("r"))
                     except (ValueError, KeyError, TypeError, AttributeError):
                         continue  # a malformed frame is ignored, the stream stays up
             except (asyncio.TimeoutError, ValueError, AttributeError):

@@ -47,6 +47,23 @@
     return false;
   }
 
+  // The page's WebGL renderer (e.g. "SwiftShader ..." for software WebGL): the server
+  // lights the arena more cheaply for a CPU rasteriser (playground/lighting.py).
+  function glRenderer() {
+    try {
+      var gl = document.createElement("canvas").getContext("webgl");
+      if (!gl) return "none";
+      var info = gl.getExtension("WEBGL_debug_renderer_info");
+      var name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+      var lose = gl.getExtension("WEBGL_lose_context");
+      if (lose) lose.loseContext(); // a probe only: give the context back at once
+      return name;
+    } catch (e) {
+      return "";
+    }
+  }
+  P.glRenderer = glRenderer();
+
   function setCodes(list) {
     P.codes = {};
     (list || []).forEach(function (c) {
@@ -72,6 +89,7 @@
     P.ws = ws;
     ws.onopen = function () {
       ws.send(JSON.stringify({ t: "hello", token: c.token }));
+      ws.send(JSON.stringify({ t: "gl", r: P.glRenderer }));
       P.connected = true;
       P.lastView = ""; // the server hears the layout again
       // Keys held while (re)connecting are re-announced so the server's view is complete.

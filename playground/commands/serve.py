@@ -13,6 +13,7 @@ from pathlib import Path
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError
+from playground.lighting import LIGHTING_MODES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,6 +46,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--demos-root", "--demos-dir", dest="demos_dir", metavar="DIR", type=Path, default=None,
                    help="datasets root recorded demonstrations go to, as train, eval and demos --root take it "
                         "(default: $XDG_DATA_HOME/arena-playground/datasets)")
+    p.add_argument("--lighting", choices=LIGHTING_MODES, default="auto",
+                   help="how the arena is lit: full (viser's environment map and shadows), simple (flat lights: "
+                        "three times the frame rate on software WebGL), or auto (default: simple where the "
+                        "browser renders WebGL on the CPU, full on a GPU)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
 
@@ -144,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,
+        lighting=getattr(args, "lighting", "auto"),
     )
     app_ref["app"] = app
 

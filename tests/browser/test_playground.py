@@ -35,6 +35,9 @@ def test_page_loads_and_pilot_connects(tab, server):
     assert t["pilot"]["connected"]
     assert t["session"]["arena"] == "tank"
     assert t["session"]["seats"][0]["kind"] == "pilot"
+    # this Chromium renders WebGL with SwiftShader: --lighting auto gives the tab simple lighting
+    t = wait_for(lambda: (lambda t: t["lighting"] and t)(server.tab(cid)), 10, "the tab's lighting")
+    assert "SwiftShader" in t["pilot"]["renderer"] and t["lighting"] == "simple", (t["pilot"]["renderer"], t["lighting"])
     # the server re-sends the script when the stream is slow to come up: the same config
     # again keeps the open socket (a reconnect would drop the held keys for nothing)
     page.evaluate("window.__pgWs = window.__arenaPilot.ws; window.__arenaPilot.configure(window.__arenaPilot.cfg)")
@@ -45,7 +48,7 @@ def test_page_loads_and_pilot_connects(tab, server):
     page.evaluate("window.__arenaPilot.configure(window.__pgCfg)")  # back to the real token
     wait_for(lambda: page.evaluate("window.__arenaPilot.connected") and server.tab(cid)["pilot"]["connected"], 15,
              "the pilot to reconnect with its own token")
-    page.get_by_text("Controls").first.wait_for(timeout=10_000)
+    page.get_by_text("Controls").first.wait_for(timeout=30_000)  # the first page of a run waits on a cold server
     # the HUD floats over the arena (it never scrolls away with the panel), the panel copy
     # hidden while the overlay is live; the clock in it runs
     hud = page.locator("#arena-hud")
@@ -317,8 +320,9 @@ def test_a_phone_gets_a_touch_pad_that_drives_and_the_arena_clear_of_hud_and_pad
         cid, = wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected"
                                               " ? [window.__arenaPilot.cfg.client_id] : null"), 45, "pilot.js to connect")
         wait_for(lambda: (server.tab(cid) or {}).get("pilot", {}).get("small_screen"), 15, "the page to report a phone")
-        view = wait_for(lambda: (server.tab(cid)["pilot"]["view"] or {}).get("avoid"), 15, "the HUD and pad as areas to avoid")
-        assert len(view) >= 2, view  # the HUD and the pad at least
+        # the HUD and the pad at least (the first report can come before the pad is laid out)
+        wait_for(lambda: len((server.tab(cid)["pilot"]["view"] or {}).get("avoid") or []) >= 2, 15,
+                 "the HUD and the pad as areas to avoid")
         up = page.locator('#arena-pad-move button[aria-label="move up"]')
         up.wait_for(timeout=10_000)
         assert page.locator("#arena-pad-act button").count() >= 1  # turret and fire buttons beside the cross
@@ -477,11 +481,18 @@ def test_closing_a_tab_mid_round_records_abandoned(browser, server):
     box.press("Enter")
     wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
     wait_for(lambda: (lambda s: s["phase"] == "playing" and s["step"] > 20)(server.tab(cid)["session"]), 15, "a round under way")
+    # paused, the round is still under way however long the close takes (5 s rounds here)
+    server.command(client=cid, op="pause", on="1")
+    wait_for(lambda: (lambda s: s["phase"] == "playing" and s["paused"])(server.tab(cid)["session"]), 5, "the pause")
     page.close()
     wait_for(lambda: server.tab(cid) is None, 10, "the server to see the tab go")
-    with Store(server.db) as store:
-        t = store.tally(name, "tank", "random")
-    assert t.abandoned == 1 and t.games + t.abandoned >= 1
+
+    def tally():  # the tab leaves the list before its session writes the abandoned round
+        with Store(server.db) as store:
+            return store.tally(name, "tank", "random")
+
+    t = wait_for(lambda: (lambda t: t.abandoned and t)(tally()), 15, "the abandoned round in the store")
+    assert t.abandoned == 1
 
 
 def test_pause_and_rematch_buttons(tab, server):

@@ -118,6 +118,16 @@ def test_server_accepts_a_known_token(server):
     assert p.events_received == 1 and not p.held
 
 
+def test_the_page_reports_its_webgl_renderer_to_the_tab(server):
+    p = PilotInput(km("tank"))
+    seen = []
+    p.on_renderer = seen.append
+    token = server.register(p)
+    renderer = "ANGLE (Google, Vulkan 1.3.0 (SwiftShader Device (Subzero)), SwiftShader driver)"
+    asyncio.run(_talk(server.port, "http://127.0.0.1:8080", [{"t": "hello", "token": token}, {"t": "gl", "r": renderer}]))
+    assert p.renderer == renderer and seen == [renderer]
+
+
 def test_server_rejects_unknown_token_and_foreign_origin(server):
     p = PilotInput(km("tank"))
     server.register(p)
