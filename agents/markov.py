@@ -622,6 +622,42 @@ def markov_policy_from_spec(arena: str, arg: str | None, spec: str) -> MarkovPol
     return MarkovPolicy(load_markov(arg, arena), spec=spec)
 
 
+class RulesPolicy:
+    """The rules alone, with no ensemble (spec ``rules``): 000_'s agent with nothing learned,
+    the baseline an ablation measures the ensemble against. It plays ``Rules.act_index`` on
+    every decision, so it is deterministic."""
+
+    def __init__(self, arena_cls, spec: str = "rules"):
+        self.spec = spec
+        self.rules = Rules(arena_cls)
+        self.table = self.rules.table
+
+    def reset(self, seed: int | None = None) -> None:
+        pass  # no state and no randomness
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.table[self.rules.act_index(observation)]
+
+
+def rules_arenas() -> list[str]:
+    """The arenas with the features the rules read (an aim error or the rival's offset)."""
+    from envs.registry import ARENAS
+
+    return [a for a in ARENAS if (lambda r: r.can_aim or r.can_move)(Rules(arena_class(a)))]
+
+
+def rules_policy_from_spec(arena: str, arg: str | None, spec: str) -> RulesPolicy:
+    """``SPEC_KINDS`` factory for ``rules``."""
+    from agents.specs import PolicySpecError  # (specs loads this module lazily)
+
+    if arg is not None:
+        raise PolicySpecError(f"'rules' takes no argument, got {spec!r}")
+    if arena not in rules_arenas():
+        raise PolicySpecError(f"'rules' plays {' and '.join(rules_arenas())}: {arena} has none of the features "
+                              "the rules read (aim_error, rival_dx / rival_dy)")
+    return RulesPolicy(arena_class(arena))
+
+
 # ---------------------------------------------------------------------- bootstrap + distillation
 def bootstrap(
     arena: str,

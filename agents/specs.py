@@ -9,6 +9,7 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
 - ``PATH.safetensors`` or ``dqn:PATH``   a trained checkpoint, acting greedily
 - ``bc:PATH`` / ``distilled:PATH``       an imitation checkpoint, sampling its softmax
 - ``markov:PATH.json``                   a Markov ensemble + rules (seed 000_…)
+- ``rules``                              those rules alone, no ensemble (tank, shooter)
 - ``sb3:PATH.zip``                       a Stable-Baselines3 PPO / DQN / RecurrentPPO file,
   acting greedily; read without unpickling (``agents.sb3_policy``)
 - ``py:FILE.py[:NAME]`` / ``py:module:NAME``  a bot written in Python (``agents.user_bot``);
@@ -113,6 +114,7 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "bc": _lazy("agents.bc:sampling_policy_from_spec"),  # bc:PATH, a behavioural clone, sampled
     "distilled": _lazy("agents.bc:sampling_policy_from_spec"),  # distilled:PATH, the 000_ DNN, sampled
     "markov": _lazy("agents.markov:markov_policy_from_spec"),  # markov:PATH.json, ensemble + rules
+    "rules": _lazy("agents.markov:rules_policy_from_spec"),  # the ensemble's rules alone
     "sb3": _lazy("agents.sb3_policy:sb3_policy_from_spec"),  # sb3:PATH.zip, a Stable-Baselines3 model file
     "py": _lazy("agents.user_bot:user_bot_from_spec"),  # py:FILE.py[:NAME], a bot written in Python
 }
@@ -228,4 +230,5 @@ def canonical_spec(spec: str) -> str:
 
 
 def valid_spec_help() -> list[str]:
-    return ["random", "heuristic:1..5"] + [f"{k}:..." for k in SPEC_KINDS if k not in ("random", "heuristic")]
+    bare = ("random", "rules")  # kinds that take no argument
+    return ["random", "heuristic:1..5", "rules"] + [f"{k}:..." for k in SPEC_KINDS if k not in (*bare, "heuristic")]

@@ -280,7 +280,7 @@ class PilotInput:
         self.small_screen = bool(small)
 
     def set_renderer(self, renderer) -> None:
-        self.renderer = str(renderer)[:200]
+        self.renderer = str(renderer or "")[:200]
         if self.on_renderer is not None:
             self.on_renderer(self.renderer)
 

@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default: $XDG_DATA_HOME/arena-playground/datasets)")
     p.add_argument("--lighting", choices=LIGHTING_MODES, default="auto",
                    help="how the arena is lit: full (viser's environment map and shadows), simple (flat lights: "
-                        "three times the frame rate on software WebGL), or auto (default: simple where the "
+                        "about 2.5 times the frame rate on software WebGL), or auto (default: simple where the "
                         "browser renders WebGL on the CPU, full on a GPU)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
