@@ -99,6 +99,19 @@ class MarkovError(CheckpointError):
 
 
 # ---------------------------------------------------------------------- feature selection
+def binning_low(cls, observations: np.ndarray) -> np.ndarray:
+    """Where each feature's bins start: its declared low, or 0 for a squashed feature the
+    data never shows below 0. Shooter's distances are squashed into (-1, 1) but are never
+    negative; binned from -1, half of every level's bins would stay empty, and a 1-bit level
+    would put every distance in one bin."""
+    low = cls.features.low.astype(np.float64)
+    obs = np.asarray(observations, np.float64)
+    if obs.ndim == 2 and len(obs):
+        squash = np.asarray([f.kind == "squash" for f in cls.features.features])
+        low = np.where(squash & (obs.min(axis=0) >= 0.0), 0.0, low)
+    return low
+
+
 def select_features(
     arena: str,
     observations: np.ndarray,
@@ -107,6 +120,7 @@ def select_features(
     bins: int = 8,
     previous: np.ndarray | None = None,
     n_actions: int | None = None,
+    low: np.ndarray | None = None,
 ) -> list[str]:
     """The ``count`` features whose quantisation (``bins`` bins, flags 0/1) carries the most
     information about the action row **beyond the previous action** (conditional mutual
@@ -114,14 +128,15 @@ def select_features(
     of each sample, -1 at an episode start). The history is in every context anyway, so
     this skips features such as the own velocity that merely echo the last action.
     Features that carry nothing are never chosen. ``n_actions``: rows of the table the
-    labels index (default the arena's fixed table)."""
+    labels index (default the arena's fixed table). ``low``: where each feature's bins start
+    (default ``binning_low`` of the observations)."""
     cls = arena_class(arena)
     obs = np.asarray(observations, np.float32)
     labels = np.asarray(labels, np.int64)
     n_a = len(cls.actions) if n_actions is None else int(n_actions)
     prev = np.zeros(len(labels), np.int64) if previous is None else np.asarray(previous, np.int64) + 1
     n_p = n_a + 1
-    lo, hi = cls.features.low, cls.features.high
+    lo, hi = binning_low(cls, obs) if low is None else np.asarray(low, np.float64), cls.features.high
     n = len(labels)
 
     def cond_entropy(group: np.ndarray, n_groups: int) -> float:
@@ -162,6 +177,7 @@ class MarkovEnsemble:
         info: dict[str, Any] | None = None,
         table: ActionTable | None = None,
         table_source: str = "fixed",
+        low: Sequence[float] | None = None,
     ):
         cls = arena_class(arena)
         self.arena = cls.name
@@ -184,8 +200,11 @@ class MarkovEnsemble:
         idx = [cls.features.index[n] for n in self.selected]
         self.idx = np.asarray(idx, np.int64)
         self.flag = np.asarray([cls.features.features[i].kind == "flag" for i in idx], bool)
-        self.lo = cls.features.low[self.idx].astype(np.float64)
-        self.span = (cls.features.high[self.idx] - cls.features.low[self.idx]).astype(np.float64)
+        # where the selected features' bins start (binning_low); the declared lows by default
+        self.lo = cls.features.low[self.idx].astype(np.float64) if low is None else np.asarray(low, np.float64)
+        if self.lo.shape != (len(idx),) or not np.all(self.lo < cls.features.high[self.idx]):
+            raise MarkovError(f"bin lows {self.lo.tolist()} do not fit the {len(idx)} selected features' ranges")
+        self.span = cls.features.high[self.idx].astype(np.float64) - self.lo
         self.tables: list[dict[tuple, dict[int, int]]] = tables if tables is not None else [{} for _ in self.levels]
         if len(self.tables) != len(self.levels):
             raise MarkovError(f"{len(self.tables)} tables for {len(self.levels)} levels")
@@ -229,7 +248,8 @@ class MarkovEnsemble:
         if not 1 <= keep <= len(self.levels):
             raise MarkovError(f"keep must be 1..{len(self.levels)}, got {keep}")
         return MarkovEnsemble(self.arena, self.selected, self.levels[:keep], self.min_count,
-                              [dict(t) for t in self.tables[:keep]], self.prior, self.info, self.table, self.table_source)
+                              [dict(t) for t in self.tables[:keep]], self.prior, self.info, self.table, self.table_source,
+                              self.lo)
 
     @property
     def compiled(self) -> list[dict[tuple, tuple[list[int], list[int]]]]:
@@ -272,6 +292,7 @@ class MarkovEnsemble:
             "actions": list(self.table.names),
             **({"action_table": table_doc(self.table, self.table_source)} if self.table_source != "fixed" else {}),
             "selected": self.selected,
+            "low": self.lo.tolist(),
             "levels": [list(lv) for lv in self.levels],
             "min_count": self.min_count,
             "prior": {str(a): c for a, c in sorted(self.prior.items())},
@@ -332,11 +353,15 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
                 table[ctx] = c
             tables.append(table)
         prior = {int(a): int(n) for a, n in (doc.get("prior") or {}).items()}
+        low = None if doc.get("low") is None else [float(v) for v in doc["low"]]  # (files from before: declared lows)
     except (TypeError, ValueError, AttributeError) as exc:
         raise MarkovError(f"{where} is malformed ({exc})") from None
     source = (doc.get("action_table") or {}).get("source", "fixed")
-    return MarkovEnsemble(doc["arena"], doc["selected"], levels, int(doc.get("min_count", 1)), tables, prior,
-                          doc.get("info") or {}, actions if "action_table" in doc else None, source)
+    try:
+        return MarkovEnsemble(doc["arena"], doc["selected"], levels, int(doc.get("min_count", 1)), tables, prior,
+                              doc.get("info") or {}, actions if "action_table" in doc else None, source, low)
+    except MarkovError as exc:
+        raise MarkovError(f"{where}: {exc}") from None
 
 
 def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnsemble:
@@ -401,15 +426,17 @@ def fit_markov(
     table, source = resolve_table(arena, np.concatenate([a for _, a in raw]), action_table, axis_levels=axis_levels,
                                   max_unexpressed=max_unexpressed)
     eps = [(obs, label_actions(table, act)[0]) for obs, act in raw]
+    low = binning_low(cls, np.concatenate([o for o, _ in eps]))
     if isinstance(features, int):
         prev = np.concatenate([np.concatenate([[NO_ACTION], a[:-1]]) for _, a in eps])
         selected = select_features(arena, np.concatenate([o for o, _ in eps]), np.concatenate([a for _, a in eps]),
-                                   features, previous=prev, n_actions=len(table))
+                                   features, previous=prev, n_actions=len(table), low=low)
     else:
         selected = list(features)
     ens = MarkovEnsemble(arena, selected, levels, min_count,
                          info={"episodes": len(eps), "samples": int(sum(len(a) for _, a in eps))},
-                         table=table if source != "fixed" else None, table_source=source)
+                         table=table if source != "fixed" else None, table_source=source,
+                         low=low[[cls.features.index[n] for n in selected]])
     for obs, lab in eps:
         ens.add_episode(obs, lab)
     return ens

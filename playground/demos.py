@@ -309,6 +309,11 @@ def load_demonstrations(
     items = [paths_or_ids] if isinstance(paths_or_ids, (str, Path)) else list(paths_or_ids)
     out: list[Demonstration] = []
     for item in items:
+        if str(item).endswith(".npz"):  # what `demos export --format npz` wrote (perhaps filtered since)
+            from playground.demos_npz import read_npz_export
+
+            out.extend(read_npz_export(item, arena_cls, purpose))
+            continue
         did, data = resolve(item, root)
         s = _check(data, did)
         if s.error:

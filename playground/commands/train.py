@@ -104,7 +104,7 @@ def _recorded_demos(args: argparse.Namespace):
 
     if not args.demos:
         raise CliError(f"{args.algo} learns from recordings: give --demos DATASET... "
-                       "(ids from `playground demos list`, or dataset folders)"
+                       "(ids from `playground demos list`, dataset folders, or exported .npz files)"
                        + ("; or --expert SPEC to label the clone's own games" if args.algo == "dagger" else ""))
     try:
         demos = load_demonstrations(args.demos, args.arena, args.demos_root)
@@ -463,7 +463,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
                         "ppo: the warm start's demonstrator, one policy spec (default: the recipe's, sumo heuristic:5); "
-                        "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`)")
+                        "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`, "
+                        "dataset folders, or FILE.npz as `playground demos export` writes it)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
     p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: decisions the Markov ensemble + rules play against the opponent, per demonstrated decision; "
                         f"0 for none (seed 000's bootstrap; default: {DEFAULT_BOOTSTRAP:g})")

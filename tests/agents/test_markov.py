@@ -291,3 +291,30 @@ def test_rules_alone_play_tank_and_shooter_deterministically_and_beat_random():
     with pytest.raises(PolicySpecError, match="takes no argument"):
         make_policy("rules:x", "tank")
     assert "rules" in valid_spec_help() and "rules:..." not in valid_spec_help()
+
+
+def test_distances_are_binned_from_zero_and_the_file_keeps_where_bins_start(teacher_episodes, tmp_path):
+    from agents.markov import binning_low
+
+    obs = np.concatenate([o for o, _ in teacher_episodes])
+    low = binning_low(ShooterArena, obs)
+    for name in ("rival_distance", "cover_distance"):  # squashed into (-1, 1), never below 0
+        assert ShooterArena.features.low[F[name]] == -1.0 and low[F[name]] == 0.0
+    assert low[F["aim_error"]] == -1.0  # a signed feature keeps its declared range
+    shifted = obs.copy()
+    shifted[0, F["rival_distance"]] = -0.2  # a squashed value below 0 in the data: the declared range
+    assert binning_low(ShooterArena, shifted)[F["rival_distance"]] == -1.0
+    ens = fit_markov(ARENA, teacher_episodes, features=["rival_distance", "aim_error"], levels=[(1, 0)])
+    assert ens.lo.tolist() == [0.0, -1.0]
+    near, far = obs_with(rival_distance=0.3), obs_with(rival_distance=0.7)
+    assert ens.quantise(near)[0] == 0 and ens.quantise(far)[0] == 1  # from -1 both were in the upper bin
+    doc = ens.to_dict()
+    assert doc["low"] == [0.0, -1.0]
+    assert load_markov(ens.save(tmp_path / "m.json"), ARENA).lo.tolist() == [0.0, -1.0]
+    del doc["low"]  # a file from before: the declared lows, so it plays as it always did
+    (tmp_path / "old.json").write_text(json.dumps(doc))
+    assert load_markov(tmp_path / "old.json", ARENA).lo.tolist() == [-1.0, -1.0]
+    doc["low"] = [0.0]
+    (tmp_path / "short.json").write_text(json.dumps(doc))
+    with pytest.raises(MarkovError, match="short.json.*bin lows \\[0.0\\] do not fit the 2 selected"):
+        load_markov(tmp_path / "short.json", ARENA)

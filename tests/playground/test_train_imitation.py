@@ -305,3 +305,61 @@ def test_ppo_keeps_its_name(tmp_path):
     assert main(["train", "tank", "ppo", "--steps", "1000", "--eval-every", "1000", "--eval-games", "2",
                  "--name", "Tiny PPO", "--out", str(out), "--no-progress"]) == 0
     assert read_metadata(out)["name"] == "Tiny PPO"
+
+
+def test_an_exported_npz_trains_like_its_dataset_and_can_be_filtered_first(takeover_root, tmp_path, capsys):
+    from agents.checkpoint import load_checkpoint
+    from playground.demos import load_demonstrations
+
+    npz = tmp_path / "pat.npz"
+    assert main(["demos", "export", "playground/tank/pat-v0", "--root", str(takeover_root), "--out", str(npz)]) == 0
+    want = load_demonstrations(["playground/tank/pat-v0"], "tank", takeover_root)
+    got = load_demonstrations([str(npz)], "tank")
+    assert [len(d) for d in got] == [len(d) for d in want]
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g.observations, w.observations)
+        np.testing.assert_array_equal(g.actions, w.actions)
+        for k in ("takeover", "cut", "action_index"):  # what dagger and the context history read
+            np.testing.assert_array_equal(g.step_infos[k], w.step_infos[k])
+    out = tmp_path / "from_npz.safetensors"
+    capsys.readouterr()
+    assert main(["train", "tank", "dagger", "--demos", str(npz), "--out", str(out), "--eval-games", "2"]) == 0, capsys.readouterr()
+    info = load_checkpoint(out, "tank").metadata["training"]["takeover"]
+    assert info["episodes"] == 5 and info["assisted_episodes"] == 3 and info["correction_rows"] > 0
+    # a researcher drops the first episode with numpy and trains on the rest
+    with np.load(npz) as z:
+        cols = {k: z[k] for k in z.files}
+    keep = cols["episode"] != 0
+    per_row = [k for k, v in cols.items() if v.ndim and len(v) == len(keep) and not k.startswith("episode_")]
+    filtered = {k: (v[keep] if k in per_row else v) for k, v in cols.items()}
+    np.savez(tmp_path / "rest.npz", **filtered)
+    rest = load_demonstrations([str(tmp_path / "rest.npz")], "tank")
+    assert [len(d) for d in rest] == [len(d) for d in want[1:]]
+    assert [d.episode_id for d in rest] == [d.episode_id for d in want[1:]]
+
+
+def test_a_bad_npz_is_refused_naming_the_file_and_what_is_wrong(demo_root, tmp_path, capsys):
+    from playground.demos import DatasetError, load_demonstrations
+
+    sumo = tmp_path / "sumo.npz"
+    assert main(["demos", "export", "playground/sumo/teach-v0", "--root", str(demo_root), "--out", str(sumo)]) == 0
+    with pytest.raises(DatasetError, match="sumo.npz.*observation features differ from tank"):
+        load_demonstrations([str(sumo)], "tank")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(sumo.read_bytes()[:2000])
+    with pytest.raises(DatasetError, match="cut.npz.*not a readable npz"):
+        load_demonstrations([str(cut)], "sumo")
+    with np.load(sumo) as z:
+        cols = {k: z[k] for k in z.files}
+    np.savez(tmp_path / "uneven.npz", **{**cols, "actions": cols["actions"][:-3]})
+    with pytest.raises(DatasetError, match="uneven.npz.*column 'observations' has .* rows, the actions"):
+        load_demonstrations([str(tmp_path / "uneven.npz")], "sumo")
+    np.savez(tmp_path / "evil.npz", **{**cols, "episode_opponent": np.array([{"x": 1}], dtype=object)})
+    with pytest.raises(DatasetError, match="evil.npz.*not a readable npz"):  # object arrays need pickle: refused
+        load_demonstrations([str(tmp_path / "evil.npz")], "sumo")
+    shuffled = {**cols, "episode": cols["episode"][::-1].copy()}
+    np.savez(tmp_path / "shuffled.npz", **shuffled)
+    with pytest.raises(DatasetError, match="not grouped by episode"):
+        load_demonstrations([str(tmp_path / "shuffled.npz")], "sumo")
+    assert main(["train", "tank", "bc", "--demos", str(tmp_path / "nope.npz"), "--out", str(tmp_path / "x.safetensors")]) == 2
+    assert "nope.npz" in capsys.readouterr().err and not (tmp_path / "x.safetensors").exists()
