@@ -182,8 +182,8 @@ def test_a_reader_that_leaves_early_is_no_error(tmp_path):
     """`playground demos show ID | head`: the pipe closes under the writer; that is not a bug to report."""
     import fcntl
 
-    assert main(["demos", "generate", "--arena", "tank", "--minutes", "1", "--time-limit", "0.1", "--root", str(tmp_path),
-                 "--player", "many", "--json"]) == 0  # 600 rounds, a line each: ~50 KB, more than the pipe holds
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.2", "--time-limit", "0.1", "--root", str(tmp_path),
+                 "--player", "many", "--json"]) == 0  # 120 rounds, a line each: ~10 KB, more than the one-page pipe holds
     proc = subprocess.Popen([sys.executable, "-m", "playground", "demos", "show", "playground/tank/many-v0",
                              "--root", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     fcntl.fcntl(proc.stdout.fileno(), 1031, 4096)  # F_SETPIPE_SZ: a one-page pipe, so the writer must wait for us
