@@ -29,8 +29,9 @@ def main() -> int:
     from playwright.sync_api import sync_playwright
 
     db = Path(tempfile.mkdtemp()) / "shot.sqlite3"
+    # full lighting, as a browser with a GPU shows it (this Chromium renders in software, where auto is simple)
     server = ServerProc(db, "--arena", args.arena, "--opponent", args.opponent, "--round-seconds", "60", "--countdown", "0.5",
-                        wait_for_input=True)  # the first round waits for the keys below, not the page load
+                        "--lighting", "full", wait_for_input=True)  # the first round waits for the keys below, not the page load
     pw = sync_playwright().start()
     browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
     try:
