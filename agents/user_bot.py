@@ -8,7 +8,9 @@ Spec forms:
 
 ``NAME`` is called with the arena's name (``"sumo"``) and returns the bot: any object with
 ``act(observation) -> controls`` and, optionally, ``reset(seed)``. A class is such a callable,
-so ``class Bot: def __init__(self, arena): ...`` works as it stands. ``act`` gets the seat's
+so ``class Bot: def __init__(self, arena): ...`` works as it stands. A file with no
+``make_bot`` but a top-level ``act(observation)`` (and optionally ``reset(seed)``) is a bot too.
+What a bot prints goes to stderr, so it never mixes into a command's output (``--json``). ``act`` gets the seat's
 egocentric observation (``playground arenas ARENA`` lists its features) and returns either the
 arena's controller vector or an ``int``, a row of its action table.
 
@@ -144,17 +146,21 @@ class UserBot:
         self._sources = ([own] if own is not None else []) + sorted(set(helpers.values()))
         self._stamp = self._stamps()
         factory = getattr(module, self.name, None)
+        if factory is None and self.name == DEFAULT_NAME and _own_function(module, "act"):
+            return lambda arena: _FunctionBot(module.act, getattr(module, "reset", None))  # the file is the bot
         if self.path is None and callable(factory) and getattr(factory, "__module__", None) != module.__name__:
             # py:module:NAME builds the module's own bots, not whatever it imported (py:shutil:rmtree)
             raise UserBotError(f"{self.spec!r}: {self.name} is not defined in {self.target} (it comes from "
                                f"{getattr(factory, '__module__', '?')}); name a bot class or factory defined there")
         if not callable(factory):
-            mine = sorted(n for n, v in vars(module).items()
-                          if callable(v) and not n.startswith("_") and getattr(v, "__module__", None) == module.__name__)
+            # the callables that could build a bot (act and reset are a bot's methods, not factories)
+            mine = sorted(n for n, v in vars(module).items() if n not in ("act", "reset") and _own_function(module, n))
             where = self.path.name if self.path is not None else self.target
             what = "defines no" if factory is None else "has a non-callable"
-            hint = (f"; name one of its callables: {', '.join(f'{KIND}:{self.target}:{n}' for n in mine[:4])}"
-                    if mine else f"; add `def {self.name}(arena): ...` returning an object with act(observation)")
+            hint = (f"; name one of its callables that takes the arena's name "
+                    f"({', '.join(f'{KIND}:{self.target}:{n}' for n in mine[:4])}), " if mine else
+                    f"; add `def {self.name}(arena): ...` returning an object with act(observation), ")
+            hint += "or a top-level `def act(observation): ...`"
             raise UserBotError(f"{self.spec!r}: {where} {what} {self.name!r}{hint}")
         return factory
 
@@ -170,11 +176,13 @@ class UserBot:
         if reload:  # the module's file changed: import it afresh (an earlier import is left alone otherwise)
             sys.modules.pop(self.target, None)
         try:
-            module = importlib.import_module(self.target)
+            with prints_to_stderr():
+                module = importlib.import_module(self.target)
         except ModuleNotFoundError as exc:
             if exc.name and self.target.startswith(exc.name):
-                raise UserBotError(f"{self.spec!r}: no module named {exc.name!r} "
-                                   f"(a file needs its .py suffix: py:{self.target}.py)") from None
+                raise UserBotError(f"{self.spec!r}: no module named {exc.name!r} (a file needs its .py suffix: "
+                                   f"py:{self.target.replace('.', '/')}.py; a module must be importable: its folder "
+                                   "on PYTHONPATH)") from None
             raise UserBotError(f"{self.spec!r}: importing {self.target} failed: {exc}") from None
         except _USER_ERRORS as exc:  # the user's import-time code can raise anything, sys.exit too
             raise UserBotError(f"{self.spec!r}: importing {self.target} raised {type(exc).__name__}: {exc}") from None
@@ -197,7 +205,8 @@ class UserBot:
             loader_spec = importlib.util.spec_from_file_location(module_name, path)
             module = importlib.util.module_from_spec(loader_spec)
             sys.modules[module_name] = module  # dataclasses and pickling look the module up by name
-            loader_spec.loader.exec_module(module)
+            with prints_to_stderr():  # its top-level code's prints too
+                loader_spec.loader.exec_module(module)
         except SyntaxError as exc:
             sys.modules.pop(module_name, None)
             where = Path(exc.filename).name if exc.filename else path.name
@@ -210,7 +219,8 @@ class UserBot:
 
     def _build(self, factory):
         try:
-            bot = factory(self.arena)
+            with prints_to_stderr():
+                bot = factory(self.arena)
         except _USER_ERRORS as exc:
             raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) raised {type(exc).__name__}: {exc}"
                                f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
@@ -251,16 +261,18 @@ class UserBot:
         if reset is None:
             return
         try:
-            if takes_an_argument(reset):
-                reset(seed)
-            else:
-                reset()
+            with prints_to_stderr():
+                if takes_an_argument(reset):
+                    reset(seed)
+                else:
+                    reset()
         except _USER_ERRORS as exc:
             raise UserBotError(self._failed("reset", exc)) from None
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         try:
-            out = self.bot.act(observation)
+            with prints_to_stderr():
+                out = self.bot.act(observation)
         except _USER_ERRORS as exc:
             raise UserBotError(self._failed("act", exc)) from None
         if isinstance(out, np.ndarray) and out.ndim == 0:  # np.argmax(...) and friends: a 0-d array
@@ -286,10 +298,62 @@ class UserBot:
 
 
 class _FunctionBot:
-    """``make_bot`` returned a plain function of the observation: that function is ``act``."""
+    """A plain function of the observation (what ``make_bot`` returned, or the file's own
+    top-level ``act``) is ``act``; a top-level ``reset`` comes along."""
 
-    def __init__(self, fn):
+    def __init__(self, fn, reset=None):
         self.act = fn
+        if callable(reset):
+            self.reset = reset
+
+
+def _own_function(module, name: str) -> bool:
+    v = getattr(module, name, None)
+    return callable(v) and not name.startswith("_") and getattr(v, "__module__", None) == module.__name__
+
+
+# ---------------------------------------------------------------------- a bot's prints
+class _StdoutRouter:
+    """Stands in for sys.stdout while bots run: what a bot's own call writes (its thread is
+    inside ``prints_to_stderr``) goes to stderr, anything else to the stream it replaced."""
+
+    def __init__(self, real):
+        self.real = real
+
+    def write(self, text):
+        return (sys.stderr if getattr(_IN_BOT, "depth", 0) else self.real).write(text)
+
+    def __getattr__(self, name):  # flush, fileno, encoding, isatty...: the real stream's
+        return getattr(self.real, name)
+
+
+_IN_BOT = threading.local()
+_ROUTING = threading.Lock()
+_routed = 0  # bot calls under way in every thread: the router stays while any is
+
+
+class prints_to_stderr:
+    """``with prints_to_stderr():`` a bot's call, so its print() does not land in stdout.
+    Thread-safe: the router is installed around the first call under way and removed after
+    the last (never when someone else has replaced sys.stdout meanwhile)."""
+
+    def __enter__(self):
+        global _routed
+        with _ROUTING:
+            if _routed == 0 and not isinstance(sys.stdout, _StdoutRouter):
+                sys.stdout = _StdoutRouter(sys.stdout)
+            _routed += 1
+        _IN_BOT.depth = getattr(_IN_BOT, "depth", 0) + 1
+        return self
+
+    def __exit__(self, *exc):
+        global _routed
+        _IN_BOT.depth -= 1
+        with _ROUTING:
+            _routed -= 1
+            if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
+                sys.stdout = sys.stdout.real
+        return False
 
 
 _HELPERS: dict[str, Path] = {}  # module name -> file, of the helpers bot files imported from their folders

@@ -79,7 +79,8 @@ def test_an_int_is_a_row_of_the_action_table_and_reset_may_take_no_seed(tmp_path
 
 @pytest.mark.parametrize("text, expected", [
     ("def make_bot(arena)\n    pass\n", "bad.py line 1"),
-    ("class ChargeBot:\n    pass\ndef helper():\n    pass\n", "name one of its callables: py:"),
+    ("class ChargeBot:\n    pass\ndef helper():\n    pass\n", "name one of its callables that takes the arena's name (py:"),
+    ("def helper(obs):\n    return 0\n", "or a top-level `def act(observation): ...`"),
     ("import no_such_module_here\n", "ModuleNotFoundError"),
     ("def make_bot(arena):\n    return 3\n", "no act(observation) method"),
     ("def make_bot(arena):\n    raise ValueError('sumo only')\n", "sumo only (bad.py line 2)"),
@@ -334,3 +335,64 @@ def test_a_module_the_host_imported_itself_is_not_replaced_by_loading_a_bot_besi
     make_policy(f"py:{tmp_path / 'beside.py'}", "tank")
     make_policy(f"py:{tmp_path / 'beside.py'}", "sumo")  # a second load purges helpers: not this one
     assert sys.modules["hostlib"] is hostlib
+
+
+def test_a_file_with_a_top_level_act_is_a_bot_and_its_reset_is_called(tmp_path):
+    path = write(tmp_path, "plain.py", """
+        calls = []
+        def act(observation):
+            return 4
+        def reset(seed):
+            calls.append(seed)
+        def helper():  # not offered as a factory, and not called
+            raise AssertionError
+    """)
+    bot = make_policy(f"py:{path}", "tank")
+    bot.reset(9)
+    assert np.array_equal(bot.act(np.zeros(25, np.float32)), arena_class("tank").actions.table[4])
+    assert sys.modules[next(n for n in sys.modules if n.startswith("playground_user_bot_") and n.endswith("plain"))].calls == [9]
+
+
+def test_what_a_bot_prints_goes_to_stderr_so_json_output_stays_json(tmp_path, capsys):
+    import json
+
+    from playground.cli import main
+
+    path = write(tmp_path, "chatty.py", """
+        print("loading chatty")
+        def make_bot(arena):
+            print("building for", arena)
+            def act(observation):
+                print("acting on", observation[:2])
+                return 0
+            return act
+    """)
+    before = sys.stdout
+    assert main(["match", "--arena", "tank", "--p0", f"py:{path}", "--p1", "random", "--games", "2", "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["games"] == 2  # stdout is the JSON alone
+    assert "loading chatty" in err and "building for tank" in err and "acting on" in err
+    assert sys.stdout is before  # the bot's calls are over: stdout is what it was
+
+
+def test_prints_of_code_beside_a_bot_in_another_thread_stay_on_stdout(capsys):
+    import threading
+
+    from agents.user_bot import prints_to_stderr
+
+    inside, outside = threading.Event(), threading.Event()
+
+    def bot_call():
+        with prints_to_stderr():
+            print("from the bot")
+            inside.set()
+            outside.wait(5)
+
+    t = threading.Thread(target=bot_call)
+    t.start()
+    inside.wait(5)
+    print("from the host")  # while the bot's call is under way in its thread
+    outside.set()
+    t.join(5)
+    out, err = capsys.readouterr()
+    assert out == "from the host\n" and err == "from the bot\n"
