@@ -110,13 +110,26 @@ def _policy(spec: str, arena: str, side: str) -> Policy:
     return _POLICIES[key]
 
 
+class ChunkError(Exception):
+    """A bot's own error stopped a chunk (no forfeits asked for): ``error`` is it, ``partial``
+    the chunk's whole pairs played before it, ``seed`` the pair it happened in. Pickles with
+    its arguments, so a worker process hands back what it played."""
+
+    def __init__(self, error: Exception, partial: list[GameResult], seed: int):
+        super().__init__(error, partial, seed)
+        self.error, self.partial, self.seed = error, partial, seed
+
+
 def play_chunk(chunk: Chunk) -> list[GameResult]:
     """Play a chunk's pairs (two games per seed, A in seat 0 then seat 1)."""
     a = _policy(chunk.a_spec, chunk.arena, "A")
     b = _policy(chunk.b_spec, chunk.arena, "B")
     out: list[GameResult] = []
     for seed in chunk.seeds:
-        out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit))
+        try:
+            out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit))
+        except BOT_ERRORS as exc:
+            raise ChunkError(exc, out, seed) from None
     return out
 
 
@@ -355,6 +368,7 @@ class EvalRun:
     wall_seconds: float
     interrupted: bool = False  # Ctrl-C: ``results`` are the whole pairs played before it
     error: Exception | None = None  # a bot's own error stopped the run: ``results`` are the pairs before it
+    error_seed: int | None = None  # the seed of the pair the error happened in
 
 
 def evaluate(
@@ -380,7 +394,7 @@ def evaluate(
     results: list[GameResult] = []
     stopped = False
 
-    def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
+    def on_chunk(chunk: Chunk | None, rs: list[GameResult]) -> bool:
         nonlocal stopped
         results.extend(rs)
         if progress:
@@ -390,16 +404,19 @@ def evaluate(
         return stopped
 
     start = time.perf_counter()
-    interrupted, error = False, None
+    interrupted, error, error_seed = False, None, None
     try:
         run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit), on_chunk, workers=workers, backend=backend)
     except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
         interrupted = True
-    except BOT_ERRORS as exc:  # the same prefix, and the error for the caller to report after keeping it
+    except ChunkError as exc:  # the same prefix, with the failing chunk's pairs before the error
+        on_chunk(None, exc.partial)
+        error, error_seed = exc.error, exc.seed
+    except BOT_ERRORS as exc:  # (one raised outside a game)
         error = exc
     wall = time.perf_counter() - start
     summary = summarize(results, arena=arena, a=a_spec, b=b_spec, sprt=sprt)
-    return EvalRun(summary, results, stopped, wall, interrupted, error)
+    return EvalRun(summary, results, stopped, wall, interrupted, error, error_seed)
 
 
 # ---------------------------------------------------------------- round robin
@@ -557,6 +574,8 @@ def run_tournament(
         run_chunks(chunks, on_chunk, workers=workers, backend=backend)
     except KeyboardInterrupt:  # keep the games played; the caller decides what a partial table is worth
         interrupted = True
+    except ChunkError as exc:  # forfeit=False: the bot's own error ends the run
+        raise exc.error from None
     return Tournament(arena, specs, matchups, results, time.perf_counter() - start, interrupted)
 
 

@@ -188,11 +188,18 @@ def run(args: argparse.Namespace) -> int:
             store.close()
     if store is not None and not run_.results:
         store.close()
-    if run_.error is not None:  # the games before it are kept (and recorded); then the error, as it would be
+    if run_.error is not None:  # the games before it are reported (and recorded), as after a stop; then the error
+        out["error"] = {"message": str(run_.error).splitlines()[0], "seed": run_.error_seed}
         if run_.results:
-            where = f" and recorded in {out['db']}" if out["db"] else ""
-            print(f"playground eval: a bot's error stopped the run after {len(run_.results)} games; they are kept{where}",
-                  file=sys.stderr)
+            print(json.dumps(out) if args.json else format_report(out, run_))
+            where = f"recorded in {out['db']}" if out["db"] else "not recorded (--no-db)"
+            print(f"playground eval: a bot's error stopped the run after {len(run_.results)} games; the report above "
+                  f"is of those, {where}", file=sys.stderr)
+        elif args.json:
+            print(json.dumps(out))
+        if run_.error_seed is not None:
+            print(f"playground eval: replay the failing pair: playground match --arena {args.arena} --p0 {a} --p1 {b} "
+                  f"--seed {run_.error_seed} --games 2", file=sys.stderr)
         raise run_.error
     if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C or SIGTERM
         if not run_.results:
@@ -222,7 +229,8 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         f"{o['arena']}: {o['a']} (A) vs {o['b']} (B), {o['games']} games = {o['pairs']} pair{'s' * (o['pairs'] != 1)} on seeds "
         f"{o['seeds'][0]}..{o['seeds'][1]}, sides swapped"
         + (" (SPRT stopped early)" if o["stopped_early"] else "")
-        + (" (interrupted: the pairs played before the stop)" if o.get("interrupted") else ""),
+        + (" (interrupted: the pairs played before the stop)" if o.get("interrupted") else "")
+        + (" (stopped by a bot's error: the pairs played before it)" if o.get("error") else ""),
         f"  W / D / L    {_wdl(o)}  (A's view)",
         f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",

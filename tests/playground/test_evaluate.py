@@ -232,19 +232,31 @@ def test_a_bot_that_raises_forfeits_those_games_and_the_round_robin_goes_on(caps
     assert "flaky bot gave up" in capsys.readouterr().err
 
 
-def test_a_bot_failing_mid_eval_ends_it_with_its_error_and_the_games_before_are_recorded(capsys, tmp_path):
-    bot = tmp_path / "late.py"  # fails in its 20th game: the first chunk of 8 pairs is played out before it
-    bot.write_text("class Late:\n    games = 0\n    def reset(self, seed=None):\n        self.n = 0\n"
-                   "        Late.games += 1\n    def act(self, obs):\n        self.n += 1\n"
-                   "        if Late.games == 20 and self.n > 40:\n            raise ValueError('late failure')\n"
-                   "        return 0\nmake_bot = lambda arena: Late()\n")
+def test_a_bot_failing_mid_eval_ends_it_with_its_error_and_every_pair_before_it_is_reported_and_recorded(capsys, tmp_path):
+    from agents.play import policy_seeds
+
+    # fails in its 20th game, the second of pair 10 (seed 9, A in seat 1), inside the second chunk;
+    # told by its reset seed, so in whichever worker process plays it
+    bot = tmp_path / "late.py"
+    bot.write_text(f"class Late:\n    def reset(self, seed=None):\n        self.n, self.seed = 0, seed\n"
+                   f"    def act(self, obs):\n        self.n += 1\n"
+                   f"        if self.seed == {policy_seeds(9)[1]} and self.n > 40:\n            raise ValueError('late failure')\n"
+                   f"        return 0\nmake_bot = lambda arena: Late()\n")
     db = tmp_path / "e.sqlite3"
     assert main(["eval", "tank", f"py:{bot}", "random", "--games", "40", "--db", str(db)]) == 2
-    err = capsys.readouterr().err
-    assert f"stopped the run after 16 games; they are kept and recorded in {db}" in err
+    out, err = capsys.readouterr()
+    assert "18 games = 9 pairs on seeds 0..8" in out and "stopped by a bot's error" in out  # the report of those
+    assert f"stopped the run after 18 games; the report above is of those, recorded in {db}" in err
     assert "act raised ValueError: late failure" in err and "in the game on seed 9" in err
+    assert f"playground match --arena tank --p0 py:{bot} --p1 random --seed 9 --games 2" in err
     with Store(db) as store:
-        assert len(store.games(source="eval")) == 16
+        assert len(store.games(source="eval")) == 18
+    # two workers (the failing chunk in a worker process) keep the same pairs; --json says what stopped it
+    assert main(["eval", "tank", f"py:{bot}", "random", "--games", "40", "--no-db", "--workers", "2", "--json"]) == 2
+    out, err = capsys.readouterr()
+    rep = json.loads(out)
+    assert rep["games"] == 18 and rep["error"]["seed"] == 9 and "late failure" in rep["error"]["message"]
+    assert "not recorded (--no-db)" in err
 
 
 def test_forfeits_are_the_same_with_two_workers_and_a_failing_reset_forfeits_too(tmp_path):
