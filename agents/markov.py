@@ -798,6 +798,8 @@ def distill(
             train_s += res.stats["seconds"]
     report["train_seconds"] = round(train_s, 2)
     report["total_seconds"] = round(time.perf_counter() - t0, 2)
+    report["samples"] = int(len(obs))  # demonstrated + bootstrap (+ DAgger) decisions the net learnt from
+    report["ensemble"] = ens  # (not in the checkpoint's metadata: MarkovEnsemble.save writes it)
     return res, report
 
 

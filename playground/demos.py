@@ -309,7 +309,10 @@ def load_demonstrations(
     items = [paths_or_ids] if isinstance(paths_or_ids, (str, Path)) else list(paths_or_ids)
     out: list[Demonstration] = []
     for item in items:
-        if str(item).endswith(".npz"):  # what `demos export --format npz` wrote (perhaps filtered since)
+        if str(item).lower().endswith(".csv"):
+            raise DatasetError(Path(item), "is a csv; training reads Minari datasets and npz files (export the "
+                                           "dataset with `playground demos export ID --format npz`)")
+        if str(item).lower().endswith(".npz"):  # what `demos export --format npz` wrote (perhaps filtered since)
             from playground.demos_npz import read_npz_export
 
             out.extend(read_npz_export(item, arena_cls, purpose))

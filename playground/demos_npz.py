@@ -26,6 +26,28 @@ def _column(data, name: str, path: Path, rows: int | None = None) -> np.ndarray:
     return v
 
 
+def _episode_slots(arrays: dict, episodes: np.ndarray, path: Path):
+    """Which entry of the per-episode columns (``episode_id``, ``episode_seat``...) belongs to
+    the k-th episode left in the file, whose ``episode`` value is e: the k-th entry when those
+    columns were filtered along with the rows (one entry per episode left), entry e when they
+    were left whole (export numbers episodes 0, 1, ...). Anything else is refused: matched up
+    wrongly, the rounds would train with another round's seat and outcome."""
+    lengths = {len(v) for k, v in arrays.items() if k.startswith("episode_") and np.ndim(v)}
+    if not lengths:
+        return lambda k, e: k
+    if len(lengths) > 1:
+        raise DatasetError(path, f"the per-episode columns (episode_*) have different lengths {sorted(lengths)}; "
+                                 "filter them all alike")
+    (size,) = lengths
+    if size == len(episodes):
+        return lambda k, e: k
+    if len(episodes) and 0 <= episodes.min() and episodes.max() < size:
+        return lambda k, e: e
+    raise DatasetError(path, f"the per-episode columns (episode_*) have {size} entries for {len(episodes)} episodes "
+                             f"numbered {int(episodes.min())}..{int(episodes.max())}; keep them whole, or keep one entry "
+                             "per episode left, in the rows' order")
+
+
 def read_npz_export(path: str | Path, arena_cls: type[Arena], purpose: str = "to train for") -> list[Demonstration]:
     """The rounds of an exported npz, checked against ``arena_cls`` (features and controls).
     Raises DatasetError naming the file and what is wrong."""
@@ -45,7 +67,10 @@ def read_npz_export(path: str | Path, arena_cls: type[Arena], purpose: str = "to
     features = [str(n) for n in arrays["feature_names"]]
     controls = [str(n) for n in arrays["control_names"]]
     if features != list(arena_cls.features.names):
-        raise DatasetError(path, f"observation features differ from {arena_cls.name} v{arena_cls.version}'s; "
+        # the dataset id (playground/ARENA/NAME-v0) says which arena it was recorded in
+        parts = str(arrays["dataset_id"]).split("/") if "dataset_id" in arrays else []
+        recorded = f" (recorded in {parts[1]})" if len(parts) == 3 and parts[1] != arena_cls.name else ""
+        raise DatasetError(path, f"observation features differ from {arena_cls.name} v{arena_cls.version}'s{recorded}; "
                                  f"it cannot be used {purpose} {arena_cls.name}")
     if controls != list(arena_cls.controller.names):
         raise DatasetError(path, f"controls {controls} differ from {list(arena_cls.controller.names)}; "
@@ -60,23 +85,29 @@ def read_npz_export(path: str | Path, arena_cls: type[Arena], purpose: str = "to
     per_step = {k: _column(arrays, k, path, n) if k in arrays else np.zeros(n, np.float32)
                 for k in ("rewards", "terminations", "truncations")}
     infos = {k[len("info_"):]: _column(arrays, k, path, n) for k in arrays if k.startswith("info_")}
+    if not np.issubdtype(episode.dtype, np.integer):
+        raise DatasetError(path, f"column 'episode' holds {episode.dtype} values, not integers (numpy turned it to "
+                                 "floats? write it back with .astype(int))")
     if n and np.any(np.diff(episode) < 0):
         raise DatasetError(path, "its rows are not grouped by episode (the 'episode' column goes back); "
                                  "keep each episode's rows together and in order")
     source = f"{path} (npz)"
+    episodes = np.unique(episode)
+    slot = _episode_slots(arrays, episodes, path)
     ids = arrays.get("episode_id")
     out = []
-    for e in np.unique(episode):
+    for k, e in enumerate(episodes):
         rows = np.flatnonzero(episode == e)
         a, b = int(rows[0]), int(rows[-1]) + 1
         if len(rows) != b - a:
             raise DatasetError(path, f"episode {int(e)}'s rows are not contiguous")
+        i = slot(k, int(e))
         meta = {}
         for key in ("seat", "seed", "opponent", "outcome"):
             col = arrays.get(f"episode_{key}")
-            if col is not None and 0 <= e < len(col):
-                meta[key] = col[e].item()
-        eid = int(ids[e]) if ids is not None and 0 <= e < len(ids) else int(e)
+            if col is not None:
+                meta[key] = col[i].item()
+        eid = int(ids[i]) if ids is not None else int(e)
         out.append(Demonstration(
             source, eid, np.concatenate([obs[a:b], next_obs[b - 1:b]]), actions[a:b],
             per_step["rewards"][a:b], per_step["terminations"][a:b], per_step["truncations"][a:b],

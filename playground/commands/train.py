@@ -270,13 +270,15 @@ def _distill(args: argparse.Namespace):
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
     boot = report["bootstrap"]
+    ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
+    report["ensemble"].save(ensemble_file)
     print(f"  ensemble: {report['contexts']} contexts over {report['actions']} actions; training {report['train_seconds']:g} s, "
-          f"pipeline {report['total_seconds']:g} s")
+          f"pipeline {report['total_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file})")
     if boot.get("games"):
         print(f"  bootstrap: {boot['games']} games against {opponent}, {boot['kills']} kills / {boot['deaths']} deaths; "
               f"the rules answered {100 * report['rule_share']:.1f}% of its decisions and overrode "
               f"{100 * report['override_share']:.1f}%, the ensemble the rest")
-    return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, n)
+    return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"])
 
 
 def ppo_args(args: argparse.Namespace):

@@ -67,6 +67,14 @@ def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_fo
     assert meta["training"]["command"]["opponent"] == "heuristic:1" and meta["training"]["command"]["bootstrap"] == 0.5
     assert meta["training"]["command"]["demos"] == ["playground/tank/teach-v0"] and "distill" in meta["training"]
     assert set(meta["evaluation"]) == {"random", "heuristic:1", "heuristic:5"} and meta["evaluation"]["random"]["games"] == 2
+    # the summary counts what the net learnt from: demonstrations and bootstrap
+    assert f"{meta['training']['samples']:,} training samples" in printed.out
+    # the ensemble + rules agent is kept beside the net, for an ablation against it
+    ensemble = out.with_suffix(".markov.json")
+    assert f"saved as {ensemble} (play it as markov:{ensemble})" in printed.out
+    wins = sum(r.winner == "A" for seed in range(2) for r in
+               play_pair("tank", make_policy(f"markov:{ensemble}", "tank"), make_policy("random", "tank"), seed))
+    assert wins >= 2
 
 
 def test_distill_warns_that_a_few_seconds_of_demonstrations_are_too_little(tmp_path, capsys):
@@ -309,7 +317,7 @@ def test_ppo_keeps_its_name(tmp_path):
 
 def test_an_exported_npz_trains_like_its_dataset_and_can_be_filtered_first(takeover_root, tmp_path, capsys):
     from agents.checkpoint import load_checkpoint
-    from playground.demos import load_demonstrations
+    from playground.demos import DatasetError, load_demonstrations
 
     npz = tmp_path / "pat.npz"
     assert main(["demos", "export", "playground/tank/pat-v0", "--root", str(takeover_root), "--out", str(npz)]) == 0
@@ -335,7 +343,27 @@ def test_an_exported_npz_trains_like_its_dataset_and_can_be_filtered_first(takeo
     np.savez(tmp_path / "rest.npz", **filtered)
     rest = load_demonstrations([str(tmp_path / "rest.npz")], "tank")
     assert [len(d) for d in rest] == [len(d) for d in want[1:]]
-    assert [d.episode_id for d in rest] == [d.episode_id for d in want[1:]]
+    meta = lambda ds: [(d.episode_id, d.metadata["seed"], d.metadata["seat"]) for d in ds]  # noqa: E731
+    assert meta(rest) == meta(want[1:])
+    # ... or filters the per-episode columns too (one entry per episode left): the same rounds
+    both = {k: (v[1:] if k.startswith("episode_") else v) for k, v in filtered.items()}
+    np.savez(tmp_path / "both.npz", **both)
+    assert meta(load_demonstrations([str(tmp_path / "both.npz")], "tank")) == meta(want[1:])
+    # ... or renumbers the episodes: the per-episode entries follow the rows' order
+    np.savez(tmp_path / "renumbered.npz", **{**both, "episode": both["episode"] - 5})
+    assert meta(load_demonstrations([str(tmp_path / "renumbered.npz")], "tank")) == meta(want[1:])
+    # per-episode columns that fit neither way are refused, not matched up wrongly
+    np.savez(tmp_path / "odd.npz", **{**both, "episode_seat": both["episode_seat"][1:]})
+    with pytest.raises(DatasetError, match="odd.npz.*different lengths"):
+        load_demonstrations([str(tmp_path / "odd.npz")], "tank")
+    np.savez(tmp_path / "short.npz", **{**filtered, **{k: v[2:] for k, v in filtered.items() if k.startswith("episode_")}})
+    with pytest.raises(DatasetError, match="short.npz.*entries for 4 episodes numbered 1..4"):
+        load_demonstrations([str(tmp_path / "short.npz")], "tank")
+    np.savez(tmp_path / "floats.npz", **{**filtered, "episode": filtered["episode"].astype(float)})
+    with pytest.raises(DatasetError, match="floats.npz.*'episode' holds float64 values, not integers"):
+        load_demonstrations([str(tmp_path / "floats.npz")], "tank")
+    with pytest.raises(DatasetError, match="is a csv; training reads Minari datasets and npz files"):
+        load_demonstrations([str(tmp_path / "x.csv")], "tank")
 
 
 def test_a_bad_npz_is_refused_naming_the_file_and_what_is_wrong(demo_root, tmp_path, capsys):
@@ -343,7 +371,7 @@ def test_a_bad_npz_is_refused_naming_the_file_and_what_is_wrong(demo_root, tmp_p
 
     sumo = tmp_path / "sumo.npz"
     assert main(["demos", "export", "playground/sumo/teach-v0", "--root", str(demo_root), "--out", str(sumo)]) == 0
-    with pytest.raises(DatasetError, match="sumo.npz.*observation features differ from tank"):
+    with pytest.raises(DatasetError, match=r"sumo.npz.*observation features differ from tank v\d+'s \(recorded in sumo\)"):
         load_demonstrations([str(sumo)], "tank")
     cut = tmp_path / "cut.npz"
     cut.write_bytes(sumo.read_bytes()[:2000])
