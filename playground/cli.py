@@ -28,8 +28,9 @@ Run with no subcommand to start the web UI (same as `playground serve`).
 Exit codes: 0 success, 2 a usage error (the message says what to fix), 70 an internal
 error, 130 interrupted by Ctrl-C and 143 stopped by SIGTERM (`kill`, `timeout`, `docker stop`;
 either way what was finished is kept: a training run's best checkpoint, an evaluation's or a
-tournament's games); `playground eval --sprt` also uses 1 for "H0 accepted" and 3 for
-"inconclusive", `playground demos delete` 1 when you answer no."""
+tournament's games), except `serve`, for which Ctrl-C and SIGTERM are the way to stop and
+exit 0 (as service managers expect); `playground eval --sprt` also uses 1 for "H0 accepted"
+and 3 for "inconclusive", `playground demos delete` 1 when you answer no."""
 
 INTERNAL_ERROR = 70
 INTERRUPTED, TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM

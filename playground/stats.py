@@ -83,11 +83,15 @@ def elo_estimate(wins: int, draws: int, losses: int, z: float = Z95) -> EloEstim
     if elo is None:
         return None
     var = (wins * (1 - mu) ** 2 + draws * (0.5 - mu) ** 2 + losses * mu**2) / n
-    sd = math.sqrt(var / n)
-    low = elo_from_score(mu - z * sd)
-    high = elo_from_score(mu + z * sd)
+    if var > 0:
+        sd = math.sqrt(var / n)
+        lo_score, hi_score = mu - z * sd, mu + z * sd
+    else:  # every game the same result (all draws): no spread to measure, so the score's Wilson interval
+        lo_score, hi_score = wilson_interval(wins, draws, losses, z)
+    low = elo_from_score(lo_score)
+    high = elo_from_score(hi_score)
     margin = (high - low) / 2 if low is not None and high is not None else None
-    return EloEstimate(elo, margin, low, high)
+    return EloEstimate(elo + 0.0, margin, low, high)  # (+ 0.0: an even score is 0, not -0)
 
 
 def los(wins: int, losses: int) -> float | None:

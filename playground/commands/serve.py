@@ -98,12 +98,22 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--best-of must be at least 1, got {args.best_of}")
     # with neither given, a tab reopens the arena and bot its browser last picked (a reload keeps them)
     restore_choices = args.arena is None and args.opponent is None
-    args.arena = args.arena or "tank"
     opponents = args.opponent or ["heuristic:3"]
+    if args.arena is None:  # tank, unless the first bot named plays only other arenas: then its first
+        plays = _arenas_it_plays(opponents[0], "tank")
+        args.arena = "tank" if "tank" in plays else plays[0]
+        if args.arena != "tank":
+            print(f"playground serve: starting in {args.arena}, the arena {opponents[0]} plays (--arena picks another)",
+                  flush=True)
     arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
     from agents.specs import make_policy
 
-    make_policy(opponents[0], args.arena)  # the bot new tabs meet must play the start arena; else a one-line error
+    try:  # the bot new tabs meet must play the start arena
+        make_policy(opponents[0], args.arena)
+    except Exception as exc:  # noqa: BLE001 - any reason it cannot: said in a line, with the arenas it plays
+        plays = _arenas_it_plays(opponents[0], args.arena)
+        raise CliError(f"--opponent {opponents[0]} cannot play {args.arena}: {str(exc).splitlines()[0]}; it plays "
+                       f"{', '.join(plays)}: start there with --arena {plays[0]}") from None
     # every bot named is listed in the arenas it can play (a sumo-only py: bot not under tank)
     listed = {spec: _arenas_it_plays(spec, args.arena) for spec in opponents}
     _check_address(args.host, args.port)

@@ -141,3 +141,12 @@ def test_sprt_rejects_bad_parameters():
         stats.sprt([1, 1, 1], 10, 0)
     with pytest.raises(ValueError, match="alpha"):
         stats.sprt([1, 1, 1], 0, 10, alpha=0.7)
+
+
+def test_an_all_drawn_match_gets_the_scores_interval_not_a_point():
+    est = stats.elo_estimate(0, 40, 0)  # no spread in the results: the sample variance is 0
+    low, high = stats.wilson_interval(0, 40, 0)
+    assert est.elo == 0.0 and str(est.elo) == "0.0"  # not -0.0
+    assert est.low == pytest.approx(stats.elo_from_score(low)) and est.high == pytest.approx(stats.elo_from_score(high))
+    assert est.low < -100 < 100 < est.high
+    assert stats.fmt_elo(est) == "+0.0 [-106.0, +106.0]"
