@@ -149,13 +149,26 @@ def make_policy(spec: str, arena: str) -> Policy:
         policy.spec = file_name(found)
         return policy
     if factory is None:
-        raise PolicySpecError(f"unknown policy spec {spec!r}; valid: {', '.join(valid_spec_help())}")
+        raise PolicySpecError(f"unknown policy spec {spec!r}{_spec_hint(spec, kind, arg)}; valid: {', '.join(valid_spec_help())}")
     found = locate_file(arg) if kind in FILE_KINDS and arg else None
     if found is None:
         return factory(arena, arg if sep else None, spec)
     policy = factory(arena, str(found), f"{kind}:{found}")
     policy.spec = kind_prefix(kind, found) + file_name(found)
     return policy
+
+
+def _spec_hint(spec: str, kind: str, arg: str) -> str:
+    """What an unknown spec was likely meant to be: a Python file without its ``py:``, or the
+    nearest kind to a mistyped one (``heurstic:3``)."""
+    import difflib
+
+    if spec.endswith(".py") and Path(spec).expanduser().is_file():
+        return f" (a Python bot: did you mean 'py:{spec}'?)"
+    near = difflib.get_close_matches(kind.lower(), list(SPEC_KINDS), n=1)
+    if near:
+        return f" (did you mean {near[0] + (':' + arg if arg else '')!r}?)"
+    return ""
 
 
 def kind_prefix(kind: str, found: Path) -> str:

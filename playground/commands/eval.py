@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
@@ -114,6 +115,10 @@ def open_store(path: str | None, no_db: bool):
     if no_db:
         return None
     from playground.store import Store, StoreError, default_db_path
+
+    folder = Path(path).expanduser().parent if path is not None else None
+    if folder is not None and not folder.is_dir():  # a mistyped folder is a mistake, not a place to create
+        raise CliError(f"--db {path}: the folder {folder} does not exist; create it first or give another path")
 
     try:
         return Store(path if path is not None else default_db_path())

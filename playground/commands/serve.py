@@ -121,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
     from playground.store import Store, default_db_path
 
     db = args.db if args.db is not None else default_db_path()
+    if args.db is not None and not args.db.expanduser().parent.is_dir():  # a mistyped folder, not one to create
+        raise CliError(f"--db {args.db}: the folder {args.db.expanduser().parent} does not exist; create it first "
+                       "or give another path")
     try:
         db.parent.mkdir(parents=True, exist_ok=True)
         store = Store(db)

@@ -60,3 +60,16 @@ def test_every_built_in_bot_acts_before_its_first_reset(arena):
     for spec in ("random", "heuristic:1", "heuristic:5"):
         out = make_policy(spec, arena).act(a.observe(0))
         assert a.controller.validate(out).shape == (a.controller.size,), spec
+
+
+def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mybot.py").write_text("def act(observation):\n    return 0\n")
+    with pytest.raises(PolicySpecError, match=r"'mybot.py' \(a Python bot: did you mean 'py:mybot.py'\?\)"):
+        make_policy("mybot.py", "tank")
+    with pytest.raises(PolicySpecError, match=r"'heurstic:3' \(did you mean 'heuristic:3'\?\)"):
+        make_policy("heurstic:3", "tank")
+    with pytest.raises(PolicySpecError, match=r"'Random' \(did you mean 'random'\?\)"):
+        make_policy("Random", "tank")
+    with pytest.raises(PolicySpecError, match=r"unknown policy spec 'zzz'; valid"):  # nothing near: no guess
+        make_policy("zzz", "tank")

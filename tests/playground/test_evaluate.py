@@ -502,3 +502,13 @@ def test_eval_reports_the_scoreboard_soccer_goals_for_and_against(capsys):
     assert rep["score_totals"][0] > rep["score_totals"][1]
     assert main(["eval", "soccer", "heuristic:5", "random", "--games", "4", "--no-db"]) == 0
     assert "scoreboard   goals at the end: A " in capsys.readouterr().out
+
+
+def test_a_db_in_a_folder_that_does_not_exist_is_refused_not_created(tmp_path, capsys):
+    db = tmp_path / "no" / "such" / "x.sqlite3"
+    assert main(["eval", "tank", "random", "heuristic:3", "--games", "2", "--db", str(db)]) == 2
+    assert f"the folder {db.parent} does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "no").exists()
+    assert main(["tournament", "tank", "random", "heuristic:3", "--games", "2", "--db", str(db),
+                 "--out", str(tmp_path / "t")]) == 2
+    assert not (tmp_path / "no").exists()

@@ -912,3 +912,32 @@ def test_a_takeover_driver_whose_first_reset_fails_never_takes_the_seat(tmp_path
     s.tick()
     failed = dict(rec.events)["bot_failed"]
     assert "cannot start" in failed["message"] and not s.seats[0].assisted
+
+
+def test_serve_with_a_sumo_bot_alone_starts_in_sumo_and_with_tank_asked_says_where_it_plays(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sumo_bot = "static/bots/sumo_ppo.safetensors"
+    r = _serve("--arena", "tank", "--opponent", sumo_bot, "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2 and "cannot play tank" in r.stderr and "start there with --arena sumo" in r.stderr
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "serve", "--port", str(port), "--opponent", sumo_bot,
+                             "--db", str(tmp_path / "x.sqlite3")], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = proc.stdout.readline()  # (bounded: the process ends, and its pipe with it, if it fails)
+        assert "starting in sumo, the arena static/bots/sumo_ppo.safetensors plays" in first, (first, proc.poll())
+        deadline = time.monotonic() + 30
+        line = ""
+        while "open http://" not in line and time.monotonic() < deadline and proc.poll() is None:
+            line = proc.stdout.readline()
+        assert "open http://" in line, line
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(20)
