@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.policy import Policy
-from agents.specs import PolicySpecError
+from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Event
 from envs.controls import ControlError, Controller
 from envs.registry import arena_class
@@ -114,6 +114,7 @@ def play_game(
     With ``forfeit``, a bot's error loses it the game (cause ``"forfeit"``); the last event
     is then a ``forfeit`` event of its seat whose detail is the error.
     """
+    p0, p1 = as_policy(p0, arena, "p0"), as_policy(p1, arena, "p1")
     a = arena_class(arena)(time_limit=time_limit)
     if p1 is p0:  # one object in both seats would share its rng and memory across them
         p1 = own_copy(p0, arena)
@@ -165,8 +166,20 @@ def _placed(exc: Exception, seat: int, a, seed: int) -> Exception:
     return placed
 
 
-def play_pair(arena: str, a: Policy, b: Policy, seed: int, **kwargs) -> tuple[GameResult, GameResult]:
-    """Two games on one seed: A in seat 0, then A in seat 1 (``a is b``: against its own copy)."""
+def as_policy(p: Policy | str, arena: str, name: str) -> Policy:
+    """``p`` itself, or the policy a spec string names (``"heuristic:5"``)."""
+    if isinstance(p, str):
+        return make_policy(p, arena)
+    if not callable(getattr(p, "act", None)):
+        raise TypeError(f"{name} must be a policy (an object with act(observation)) or a spec string such as "
+                        f"'heuristic:5', not {type(p).__name__}")
+    return p
+
+
+def play_pair(arena: str, a: Policy | str, b: Policy | str, seed: int, **kwargs) -> tuple[GameResult, GameResult]:
+    """Two games on one seed: A in seat 0, then A in seat 1 (``a is b``: against its own copy).
+    ``a`` and ``b`` are policies or spec strings."""
+    a, b = as_policy(a, arena, "a"), as_policy(b, arena, "b")
     out = []
     for a_seat in (0, 1):
         p0, p1 = (a, b) if a_seat == 0 else (b, a)

@@ -71,7 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
     if extra:  # said by the command's own parser, so the hint names the help that lists its options
         commands = parser._subparsers._group_actions[0].choices
-        (commands.get(getattr(args, "command", None)) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
+        hint = ""
+        if getattr(args, "command", None) == "match" and not extra[0].startswith("-"):  # eval's positional habit
+            hint = " (match takes its arena and players as options: --arena ARENA --p0 SPEC --p1 SPEC)"
+        (commands.get(getattr(args, "command", None)) or parser).error(f"unrecognized arguments: {' '.join(extra)}{hint}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

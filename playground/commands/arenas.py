@@ -18,6 +18,7 @@ from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import ARENAS, arena_class
 
 RANGES = {"unit": "[0, 1]", "signed": "[-1, 1]", "squash": "(-1, 1)", "flag": "0 or 1"}
+BUTTON_RANGE = "[0, 1], pressed above 0.5"  # every arena reads a button as pressed when > 0.5
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,7 +60,7 @@ def describe(name: str) -> dict:
         "features": [{"index": i, "name": f.name, "kind": f.kind, "range": RANGES[f.kind], "doc": f.doc}
                      for i, f in enumerate(cls.features.features)],
         "controls": [{"index": i, "name": n, "kind": "axis" if i < len(ctl.axes) else "button",
-                      "range": "[-1, 1]" if i < len(ctl.axes) else "0 or 1"} for i, n in enumerate(ctl.names)],
+                      "range": "[-1, 1]" if i < len(ctl.axes) else BUTTON_RANGE} for i, n in enumerate(ctl.names)],
         "actions": [{"index": i, "name": n, "controls": [float(v) for v in cls.actions.table[i]]}
                     for i, n in enumerate(cls.actions.names)],
         "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},

@@ -73,3 +73,13 @@ def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
         make_policy("Random", "tank")
     with pytest.raises(PolicySpecError, match=r"unknown policy spec 'zzz'; valid"):  # nothing near: no guess
         make_policy("zzz", "tank")
+
+
+def test_play_pair_takes_spec_strings_as_well_as_policies():
+    from agents.play import play_pair
+
+    by_spec = play_pair("sumo", "heuristic:5", "random", seed=1)
+    by_policy = play_pair("sumo", make_policy("heuristic:5", "sumo"), make_policy("random", "sumo"), seed=1)
+    assert by_spec == by_policy
+    with pytest.raises(TypeError, match="b must be a policy .* not int"):
+        play_pair("sumo", "random", 3, seed=1)

@@ -111,3 +111,19 @@ def test_cooldown_spacing_is_exact():
             shots.append(step)
     gaps = set(np.diff(shots).tolist())
     assert gaps == {int(round(FIRE_COOLDOWN * 60))}
+
+
+def test_fire_is_pressed_above_a_half_as_the_arenas_listing_says():
+    from playground.commands.arenas import describe
+
+    assert describe("tank")["controls"][3]["range"] == "[0, 1], pressed above 0.5"
+
+    def shots(fire: float) -> int:
+        arena = TankArena()
+        arena.reset(0)
+        n = 0
+        for _ in range(120):
+            n += sum(e.kind == "shot" for e in arena.step(np.array([0, 0, 0, fire], np.float32), np.zeros(4, np.float32)))
+        return n
+
+    assert shots(0.5) == 0 and shots(0.51) > 0

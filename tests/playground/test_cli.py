@@ -81,6 +81,9 @@ def test_user_errors_are_one_line(argv, needle, capsys):
     # an option the command does not have: its own help lists the ones it has, not the top level's
     (["tournament", "tank", "random", "heuristic:1", "--no-progress"], "unrecognized arguments: --no-progress",
      "playground tournament --help"),
+    # eval's positional habit in match: how match takes them
+    (["match", "tank", "random", "heuristic:3"], "match takes its arena and players as options: --arena ARENA --p0",
+     "playground match --help"),
 ])
 def test_usage_errors_are_short_and_point_to_the_help(argv, needle, help_, capsys):
     with pytest.raises(SystemExit) as exit_:
