@@ -24,10 +24,12 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import os
 import importlib.util
 import sys
 import sysconfig
 import threading
+import time
 import traceback
 from pathlib import Path
 
@@ -261,7 +263,7 @@ class UserBot:
         if reset is None:
             return
         try:
-            with prints_to_stderr():
+            with prints_to_stderr(), _watched(self.spec, "reset"):
                 if takes_an_argument(reset):
                     reset(seed)
                 else:
@@ -271,7 +273,7 @@ class UserBot:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         try:
-            with prints_to_stderr():
+            with prints_to_stderr(), _watched(self.spec, "act"):
                 out = self.bot.act(observation)
         except _USER_ERRORS as exc:
             raise UserBotError(self._failed("act", exc)) from None
@@ -398,3 +400,52 @@ def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:
     """``SPEC_KINDS`` factory for ``py:FILE.py[:NAME]`` and ``py:module[:NAME]``."""
     target, name, named = parse_spec(arg, spec)
     return UserBot(arena, target, name, spec, explicit_name=named)
+
+
+# ---------------------------------------------------------------------- a bot that does not return
+_BUSY: dict[int, tuple[str, str, float]] = {}  # thread id -> (spec, method, since) of a bot call under way
+_watching_pid: int | None = None  # the process whose watch runs (a forked worker starts its own)
+
+
+class _watched:
+    """Marks a bot's call as under way in this thread, for ``watch_stuck_bots``."""
+
+    def __init__(self, spec: str, method: str):
+        self.spec, self.method = spec, method
+
+    def __enter__(self):
+        _BUSY[threading.get_ident()] = (self.spec, self.method, time.monotonic())
+
+    def __exit__(self, *exc):
+        _BUSY.pop(threading.get_ident(), None)
+        return False
+
+
+def watch_stuck_bots(seconds: float = 3.0, period: float = 0.5) -> None:
+    """Say on stderr (once per call) when a ``py:`` bot's act or reset has run for ``seconds``,
+    naming the line of the bot's file it is on: Python cannot stop it from outside, so a
+    headless run would otherwise just hang. For the command line and its worker processes
+    (the web UI has its own watch, ``playground.stall_watch``). Starts once per process."""
+    global _watching_pid
+    if _watching_pid == os.getpid():
+        return
+    _watching_pid = os.getpid()
+
+    def run():
+        told: set[tuple[int, float]] = set()
+        while True:
+            time.sleep(period)
+            now = time.monotonic()
+            for tid, (spec, method, since) in list(_BUSY.items()):
+                if now - since < seconds or (tid, since) in told:
+                    continue
+                told.add((tid, since))
+                frame = sys._current_frames().get(tid)
+                stack = traceback.extract_stack(frame) if frame is not None else []
+                users = [f for f in stack if is_users_code(f.filename)]
+                where = f" at {Path(users[-1].filename).name} line {users[-1].lineno}" if users else ""
+                print(f"playground: {spec}: {method} has run for {now - since:.0f} s{where} and may never return "
+                      "(an endless loop?); Ctrl-C stops the run and keeps the games already finished",
+                      file=sys.stderr, flush=True)
+
+    threading.Thread(target=run, name="stuck-bot-watch", daemon=True).start()

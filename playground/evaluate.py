@@ -95,9 +95,12 @@ def _limit_torch_threads() -> None:
 
 
 def _init_worker() -> None:
+    from agents.user_bot import watch_stuck_bots
+
     die_with_parent()  # a parent killed with -9 runs no shutdown: the kernel ends the workers
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _limit_torch_threads()
+    watch_stuck_bots()  # a py: bot stuck in act is named here, not just a frozen progress bar
 
 
 def _policy(spec: str, arena: str, side: str) -> Policy:
@@ -173,10 +176,23 @@ def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None
             results = pending.pop(k).result()
             if on_chunk(chunks[k], results):
                 return
+    except BaseException:  # Ctrl-C, SIGTERM, a bot's error: the workers' chunks still under way are not wanted
+        _end_workers(pool)
+        raise
     finally:
         for fut in pending.values():
             fut.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's processes: a worker stuck in a bot's endless loop would otherwise
+    keep ``shutdown`` waiting for ever. (``terminate_workers`` comes only in Python 3.14.)"""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.terminate()
+        except (OSError, AttributeError):
+            pass
 
 
 def _ray_play_chunk(chunk: Chunk) -> list[GameResult]:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from agents.specs import make_policy, valid_spec_help
+from agents.user_bot import watch_stuck_bots
 from envs.registry import ARENAS, arena_class
 from playground import stats
 from playground.errors import CliError
@@ -166,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
     reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
 
+    if args.workers == 1:  # the games run here (with workers, each worker watches its own)
+        watch_stuck_bots()
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
         run_ = evaluate(
             args.arena, a, b, pairs=pairs, seed=args.seed, workers=args.workers, backend=args.backend,

@@ -9,6 +9,7 @@ import time
 
 from agents.play import play_pair
 from agents.specs import make_policy, valid_spec_help
+from agents.user_bot import watch_stuck_bots
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.evaluate import score_totals
@@ -41,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
     pairs = (args.games + 1) // 2
     argtypes.check_seed_range(args.seed, pairs)
     results = []
+    watch_stuck_bots()  # a py: bot stuck in act is named, not just a silent hang
     start = time.perf_counter()
     show_progress = not args.json and sys.stderr.isatty()
     for i in range(pairs):

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
+from agents.user_bot import watch_stuck_bots
 from envs.registry import ARENAS, arena_class
 from playground.commands.eval import check_backend_or_fail, check_workers, open_store, progress_bar
 from playground.errors import CliError
@@ -96,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
 
+    if args.workers == 1:  # the games run here (with workers, each worker watches its own)
+        watch_stuck_bots()
     with progress_bar(2 * pairs * n_matchups, not args.json, f"{args.arena} round robin") as bar:
         warned: set[str] = set()
 

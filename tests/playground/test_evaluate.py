@@ -512,3 +512,38 @@ def test_a_db_in_a_folder_that_does_not_exist_is_refused_not_created(tmp_path, c
     assert main(["tournament", "tank", "random", "heuristic:3", "--games", "2", "--db", str(db),
                  "--out", str(tmp_path / "t")]) == 2
     assert not (tmp_path / "no").exists()
+
+
+def test_a_bot_stuck_in_act_is_named_and_a_stop_ends_the_run_even_with_its_worker_stuck(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    slow = tmp_path / "slow.py"  # its first decision takes 4 s, then it plays on
+    slow.write_text("import time\nfirst = [True]\ndef act(obs):\n    if first[0]:\n        first[0] = False\n"
+                    "        time.sleep(4)\n    return 0\n")
+    r = subprocess.run([sys.executable, "-m", "playground", "match", "--arena", "tank", "--p0", f"py:{slow}",
+                        "--p1", "random", "--games", "2"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "act has run for 3 s at slow.py line 6 and may never return" in r.stderr, r.stderr
+    hang = tmp_path / "hang.py"  # never returns from its 200th decision
+    hang.write_text("n = [0]\ndef act(obs):\n    n[0] += 1\n    while n[0] > 200:\n        pass\n    return 0\n")
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", f"py:{hang}", "random", "--games", "40",
+                             "--no-db", "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    import threading
+
+    chunks: list[str] = []
+    reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    try:
+        # the watch's line comes from a worker, 3 s into the stall
+        wait_for = time.monotonic() + 60
+        while "may never return" not in "".join(chunks) and time.monotonic() < wait_for and proc.poll() is None:
+            time.sleep(0.1)
+        err = "".join(chunks)
+        assert "hang.py: act has run for 3 s at hang.py line 4" in err, (proc.poll(), err)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(30) == 143  # not kept waiting by the stuck worker
+    finally:
+        if proc.poll() is None:
+            proc.kill()
