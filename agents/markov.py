@@ -63,7 +63,9 @@ and sprinting moves the fixed table lacks; 18 % of this teacher's decisions are 
 row) is the CLI default: the same skill and style, kills at the teacher's pace, and a
 person's combinations survive. Split heads and the action history did not improve style
 here, so ``single`` and 0 stay the defaults. (Training seed 1, 500 games: extracted/single/0
-497 / 3, fixed/single/0 496 / 4.)
+497 / 3, fixed/single/0 496 / 4.) The CPU column is from the day it was measured: on
+2026-12-14 a review measured 51 s of user CPU for the extracted/single/0 command on a
+machine of the same kind that ran everything about 2.5 times slower that day.
 """
 
 from __future__ import annotations
