@@ -112,7 +112,31 @@ def _recorded_demos(args: argparse.Namespace):
         raise CliError(str(exc)) from None
     if not demos:
         raise CliError(f"the datasets {args.demos} hold no episodes")
+    _check_values(demos, args.arena)
     return demos
+
+
+def _check_values(demos, arena: str) -> None:
+    """A NaN or an action out of the controls' range is named where it is: dataset, episode,
+    step and column (the trainers' own checks see only the concatenated arrays)."""
+    import numpy as np
+
+    cls = arena_class(arena)
+    lo, hi = cls.controller.low - 1e-4, cls.controller.high + 1e-4
+    for d in demos:
+        obs, act = np.asarray(d.observations, np.float64), np.asarray(d.actions, np.float64)
+        where = f"{d.dataset_id} episode {d.episode_id}"
+        bad = ~np.isfinite(obs)
+        if bad.any():
+            step, col = (int(v[0]) for v in np.nonzero(bad))
+            raise CliError(f"{where}: observation {step} has {cls.features.names[col]}={obs[step, col]:g}; "
+                           "drop that episode (or fix the value) and train again")
+        bad = ~np.isfinite(act) | (act < lo) | (act > hi)
+        if bad.any():
+            step, col = (int(v[0]) for v in np.nonzero(bad))
+            raise CliError(f"{where}: action {step} has {cls.controller.names[col]}={act[step, col]:g}, outside "
+                           f"[{cls.controller.low[col]:g}, {cls.controller.high[col]:g}]; drop that episode (or fix "
+                           "the value) and train again")
 
 
 def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, seconds: float, samples: int):

@@ -391,3 +391,27 @@ def test_a_bad_npz_is_refused_naming_the_file_and_what_is_wrong(demo_root, tmp_p
         load_demonstrations([str(tmp_path / "shuffled.npz")], "sumo")
     assert main(["train", "tank", "bc", "--demos", str(tmp_path / "nope.npz"), "--out", str(tmp_path / "x.safetensors")]) == 2
     assert "nope.npz" in capsys.readouterr().err and not (tmp_path / "x.safetensors").exists()
+
+
+def test_a_nan_or_an_action_out_of_range_is_named_with_its_episode_step_and_column(demo_root, tmp_path, capsys):
+    from envs.registry import arena_class
+
+    npz = tmp_path / "tank.npz"
+    assert main(["demos", "export", "playground/tank/teach-v0", "--root", str(demo_root), "--out", str(npz)]) == 0
+    with np.load(npz) as z:
+        cols = {k: z[k] for k in z.files}
+    second = int(np.flatnonzero(cols["episode"] == 1)[0])  # the first row of the second episode
+    obs = cols["observations"].copy()
+    obs[second + 3, 2] = np.nan
+    np.savez(tmp_path / "nan.npz", **{**cols, "observations": obs})
+    out = tmp_path / "x.safetensors"
+    assert main(["train", "tank", "bc", "--demos", str(tmp_path / "nan.npz"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    episode = int(cols["episode_id"][1])
+    feature = arena_class("tank").features.names[2]
+    assert f"nan.npz (npz) episode {episode}: observation 3 has {feature}=nan" in err and not out.exists()
+    act = cols["actions"].copy()
+    act[second + 5, 0] = 3.0
+    np.savez(tmp_path / "wide.npz", **{**cols, "actions": act})
+    assert main(["train", "tank", "bc", "--demos", str(tmp_path / "wide.npz"), "--out", str(out)]) == 2
+    assert f"episode {episode}: action 5 has move_x=3, outside [-1, 1]" in capsys.readouterr().err
