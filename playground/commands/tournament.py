@@ -127,7 +127,17 @@ def run(args: argparse.Namespace) -> int:
             out_dir.rmdir()
         kept = f"; they are recorded in {store.path}" if store is not None and played else ""
         print(f"playground tournament: interrupted after {played} of {2 * pairs * n_matchups} games{kept}. "
-              "No report: the pairings played unequal numbers of games, so the table would mislead.", file=sys.stderr)
+              "No table or ratings: the pairings played unequal numbers of games, so they would mislead; "
+              "each pairing's own results follow.", file=sys.stderr)
+        rows = partial_pairings(t, 2 * pairs)
+        if args.json:
+            print(json.dumps({"arena": args.arena, "interrupted": True, "pairings": rows}))
+        elif rows:
+            print(f"{args.arena} round robin, stopped: each pairing's games so far (W-D-L from the first's view)")
+            width = max(len(f"{r['a']} vs {r['b']}") for r in rows)
+            for r in rows:
+                done = "complete" if r["complete"] else f"{r['games']} of {r['of']} games"
+                print(f"  {(r['a'] + ' vs ' + r['b']).ljust(width)}  {r['wins']}-{r['draws']}-{r['losses']}  ({done})")
         return 130
     report = build_report(t, bootstrap=args.bootstrap, seed=args.seed)
     report.update(seeds=[args.seed, args.seed + pairs - 1], workers=args.workers, out=str(out_dir),
@@ -144,6 +154,18 @@ def replay_command(arena: str, f: dict) -> str:
     """The ``playground match`` that plays a forfeit's pair again, and stops at the error with its traceback."""
     return (f"playground match --arena {arena} --p0 {shlex.quote(f['spec'])} --p1 {shlex.quote(f['opponent'])} "
             f"--games 2 --seed {f['first_seed']}")
+
+
+def partial_pairings(t: Tournament, games_each: int) -> list[dict]:
+    """Each pairing that played a game: its W-D-L from the first spec's view (what a stopped
+    round robin can still say without ranking bots on unequal numbers of games)."""
+    rows = []
+    for (i, j), rs in t.results.items():
+        if rs:
+            wins, losses = sum(r.winner == "A" for r in rs), sum(r.winner == "B" for r in rs)
+            rows.append({"a": t.specs[i], "b": t.specs[j], "wins": wins, "draws": len(rs) - wins - losses,
+                         "losses": losses, "games": len(rs), "of": games_each, "complete": len(rs) == games_each})
+    return rows
 
 
 def forfeit_lines(rep: dict) -> list[str]:

@@ -479,7 +479,7 @@ def test_eval_workers_do_not_outlive_a_parent_killed_with_sigkill(tmp_path):
 
 def test_ctrl_c_in_a_tournament_records_the_games_and_writes_no_report(tmp_path):
     db, out_dir = tmp_path / "t.sqlite3", tmp_path / "report"
-    code, _, err = _interrupt_after_some_games(
+    code, out, err = _interrupt_after_some_games(
         ["tournament", "tank", "random", "heuristic:1", "heuristic:2", "--games", "200000", "--time-limit", "3",
          "--db", str(db), "--out", str(out_dir)], tmp_path)
     assert code == 130, err
@@ -487,6 +487,9 @@ def test_ctrl_c_in_a_tournament_records_the_games_and_writes_no_report(tmp_path)
     assert played > 0 and not out_dir.exists()  # no half report, no empty folder left behind
     with Store(db) as store:
         assert len(store.games(source="tournament")) == played
+    # what it can still say: each pairing's own results so far
+    line = re.search(r"random vs heuristic:1\s+(\d+)-(\d+)-(\d+)\s+\((\d+) of 200000 games\)", out)
+    assert line and sum(map(int, line.groups()[:3])) == int(line.group(4)) == played, out
 
 
 def test_eval_reports_the_scoreboard_soccer_goals_for_and_against(capsys):
