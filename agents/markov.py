@@ -101,6 +101,12 @@ class MarkovError(CheckpointError):
 
 
 # ---------------------------------------------------------------------- feature selection
+def _check_feature_names(cls, names: Sequence[str]) -> None:
+    unknown = [n for n in names if n not in cls.features.index]
+    if unknown:
+        raise MarkovError(f"{cls.name} has no features {unknown} (`playground arenas {cls.name}` lists them)")
+
+
 def binning_low(cls, observations: np.ndarray) -> np.ndarray:
     """Where each feature's bins start: its declared low, or 0 for a squashed feature the
     data never shows below 0. Shooter's distances are squashed into (-1, 1) but are never
@@ -186,9 +192,7 @@ class MarkovEnsemble:
         self.cls = cls
         self.table = table or cls.actions  # the rows the action indices name
         self.table_source = table_source if table is not None and table is not cls.actions else "fixed"
-        unknown = [n for n in selected if n not in cls.features.index]
-        if unknown:
-            raise MarkovError(f"{cls.name} has no features {unknown}")
+        _check_feature_names(cls, selected)
         if not levels:
             raise MarkovError("a Markov ensemble needs at least one level")
         self.selected = list(selected)
@@ -435,6 +439,7 @@ def fit_markov(
                                    features, previous=prev, n_actions=len(table), low=low)
     else:
         selected = list(features)
+        _check_feature_names(cls, selected)
     ens = MarkovEnsemble(arena, selected, levels, min_count,
                          info={"episodes": len(eps), "samples": int(sum(len(a) for _, a in eps))},
                          table=table if source != "fixed" else None, table_source=source,

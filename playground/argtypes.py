@@ -49,6 +49,31 @@ def layer_widths(text: str) -> tuple[int, ...]:
     return widths
 
 
+def markov_levels(text: str) -> tuple[tuple[int, int], ...]:
+    """``"5:3,4:2,1:0"`` -> ((5, 3), (4, 2), (1, 0)): a Markov ensemble's levels, fine to coarse,
+    each BITS:HISTORY (bits per feature 0..8, history 0..60 decisions)."""
+    try:
+        levels = tuple((int(b), int(h)) for b, h in (item.split(":") for item in text.split(",")))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected levels like 5:3,4:2,1:0 (BITS:HISTORY, fine to coarse), "
+                                         f"got {text!r}") from None
+    if not all(0 <= b <= 8 and 0 <= h <= 60 for b, h in levels):
+        raise argparse.ArgumentTypeError(f"each level is BITS:HISTORY with bits 0..8 and history 0..60, got {text}")
+    return levels
+
+
+def feature_choice(text: str) -> int | tuple[str, ...]:
+    """``"8"`` -> 8 (that many, picked by information), ``"aim_error,rival_dx"`` -> those names."""
+    if text.isdigit():
+        if int(text) < 1:
+            raise argparse.ArgumentTypeError("at least 1 feature")
+        return int(text)
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected a count or feature names, got {text!r}")
+    return names
+
+
 def check_seed_range(first: int, pairs: int, offset: int = 0, what: str = "pairs of games") -> None:
     """Pair i plays on seed ``first + offset + i``: the last one must be a seed too (``offset``:
     games that play on seeds of their own, such as eval's --style games)."""

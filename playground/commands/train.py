@@ -274,7 +274,7 @@ def _distill(args: argparse.Namespace):
     """The 000_ pipeline: Markov ensemble + rules, bootstrap, distilled DNN."""
     from agents.bc import BCDataError, demo_episodes
     from agents.demo_actions import ActionTableError
-    from agents.markov import distill
+    from agents.markov import MarkovError, distill
 
     episodes = demo_episodes(_recorded_demos(args))
     n = sum(len(o) for o, _ in episodes)
@@ -290,8 +290,10 @@ def _distill(args: argparse.Namespace):
         with _NothingWritten("the ensemble fit, bootstrap or training"):
             res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed, opponent=opponent,
                                   path=args.out, name=args.name, history=args.history, heads=args.heads, **_net_options(args),
-                                  markov_kwargs={"action_table": args.action_table, **_table_options(args)})
-    except (BCDataError, ActionTableError) as exc:
+                                  markov_kwargs={"action_table": args.action_table, **_table_options(args),
+                                                 **({"levels": args.levels} if args.levels else {}),
+                                                 **({"features": args.features} if args.features else {})})
+    except (BCDataError, ActionTableError, MarkovError) as exc:
         raise CliError(str(exc)) from None
     boot = report["bootstrap"]
     ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
@@ -391,6 +393,8 @@ PRESETS = ("default", "seed-table3", "seed-table8")
 DQN = ("dqn", "double-dqn", "dueling-dqn")
 IMITATION = ("bc", "dagger", "distill")
 DEFAULT_BOOTSTRAP = 10.0
+# agents.markov.DEFAULT_LEVELS, which --help cannot import (it loads torch); a test checks they agree
+DEFAULT_MARKOV_LEVELS = ((5, 3), (4, 2), (3, 2), (2, 1), (1, 1))
 DEFAULT_BOOTSTRAP_OPPONENT = "heuristic:3"  # the seed's bootstrap plays real games; distill's measured recipe
 FEW_DEMONSTRATED = 1000  # decisions (about 33 s of play) below which distill warns
 DEFAULT_AXIS_LEVELS = 3
@@ -429,7 +433,8 @@ def _ignored_flags(args: argparse.Namespace) -> None:
         (DQN, "DQN-family options", [("--gamma", args.gamma is not None)]),
         (DQN + IMITATION, "options of the DQN family and imitation (bc, dagger, distill)",
          [("--hidden", args.hidden is not None)]),
-        (("distill",), "a distill option", [("--bootstrap", args.bootstrap != DEFAULT_BOOTSTRAP)]),
+        (("distill",), "options of distill", [("--bootstrap", args.bootstrap != DEFAULT_BOOTSTRAP),
+                                          ("--levels", args.levels is not None), ("--features", args.features is not None)]),
         # imitation trains on its data to the end and evaluates once: no budget, schedule or TensorBoard
         (DQN + ("ppo",), "options of the DQN family and ppo",
          [("--steps", args.steps is not None), ("--minutes", args.minutes is not None),
@@ -494,6 +499,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
     p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: decisions the Markov ensemble + rules play against the opponent, per demonstrated decision; "
                         f"0 for none (seed 000's bootstrap; default: {DEFAULT_BOOTSTRAP:g})")
+    p.add_argument("--levels", type=argtypes.markov_levels, default=None, metavar="B:H,...",
+                   help="distill: the Markov ensemble's levels, fine to coarse, each BITS:HISTORY (bits per feature, "
+                        "decisions of action history; seed 000_ goes up to a history of 60; default: "
+                        f"{','.join(f'{b}:{h}' for b, h in DEFAULT_MARKOV_LEVELS)})")
+    p.add_argument("--features", type=argtypes.feature_choice, default=None, metavar="N|NAME,...",
+                   help="distill: the ensemble's context features, a count (the most informative, default: 8) or "
+                        "names from `playground arenas ARENA`")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "

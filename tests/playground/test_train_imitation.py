@@ -286,8 +286,8 @@ def test_rounds_without_an_expert_is_refused_not_ignored(tmp_path, capsys, algo)
          "--demos-root, --axis-levels, --max-unexpressed: imitation options (bc, dagger, distill), not for ppo"),
         (["tank", "distill", "--keep-bot-rows", "--correction-weight", "2"],
          "--correction-weight, --keep-bot-rows: options of bc and dagger (takeover rounds), not for distill"),
-        (["tank", "bc", "--bootstrap", "3"], "--bootstrap: a distill option, not for bc"),
-        (["tank", "dqn", "--bootstrap", "3"], "--bootstrap: a distill option, not for dqn"),
+        (["tank", "bc", "--bootstrap", "3"], "--bootstrap: options of distill, not for bc"),
+        (["tank", "dqn", "--bootstrap", "3"], "--bootstrap: options of distill, not for dqn"),
         (["tank", "bc", "--steps", "100", "--eval-every", "10"], "--steps, --eval-every: options of the DQN family and ppo, not for bc"),
         (["tank", "distill", "--minutes", "1", "--log-dir", "tb"], "--minutes, --log-dir: options of the DQN family and ppo, not for distill"),
         (["tank", "dagger", "--preset", "seed-table3"], "--preset: options of the DQN family and ppo, not for dagger"),
@@ -415,3 +415,26 @@ def test_a_nan_or_an_action_out_of_range_is_named_with_its_episode_step_and_colu
     np.savez(tmp_path / "wide.npz", **{**cols, "actions": act})
     assert main(["train", "tank", "bc", "--demos", str(tmp_path / "wide.npz"), "--out", str(out)]) == 2
     assert f"episode {episode}: action 5 has move_x=3, outside [-1, 1]" in capsys.readouterr().err
+
+
+def test_distill_takes_the_ensembles_levels_and_features_from_the_command_line(demo_root, tmp_path, capsys):
+    from agents.markov import DEFAULT_LEVELS, load_markov
+    from playground.commands.train import DEFAULT_MARKOV_LEVELS
+
+    assert DEFAULT_MARKOV_LEVELS == DEFAULT_LEVELS  # what --help says is the default
+    out = tmp_path / "d.safetensors"
+    assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--bootstrap", "0", "--levels", "4:12,2:0", "--features", "aim_error,rival_dx,rival_dy",
+                 "--out", str(out), "--eval-games", "2"]) == 0
+    ens = load_markov(out.with_suffix(".markov.json"), "tank")
+    assert ens.levels == [(4, 12), (2, 0)] and ens.selected == ["aim_error", "rival_dx", "rival_dy"]
+    capsys.readouterr()
+    assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--features", "aim_eror", "--out", str(tmp_path / "e.safetensors")]) == 2
+    assert "tank has no features ['aim_eror'] (`playground arenas tank` lists them)" in capsys.readouterr().err
+    for bad in ("5:3,9:0", "5-3"):
+        with pytest.raises(SystemExit):
+            main(["train", "tank", "distill", "--demos", "x", "--levels", bad])
+        assert "--levels" in capsys.readouterr().err
+    assert main(["train", "tank", "bc", "--demos", "x", "--levels", "5:3"]) == 2
+    assert "--levels: options of distill, not for bc" in capsys.readouterr().err
