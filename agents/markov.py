@@ -107,15 +107,15 @@ def _check_feature_names(cls, names: Sequence[str]) -> None:
         raise MarkovError(f"{cls.name} has no features {unknown} (`playground arenas {cls.name}` lists them)")
 
 
-def binning_low(cls, observations: np.ndarray) -> np.ndarray:
+def binning_low(arena_cls, observations: np.ndarray) -> np.ndarray:
     """Where each feature's bins start: its declared low, or 0 for a squashed feature the
     data never shows below 0. Shooter's distances are squashed into (-1, 1) but are never
     negative; binned from -1, half of every level's bins would stay empty, and a 1-bit level
     would put every distance in one bin."""
-    low = cls.features.low.astype(np.float64)
+    low = arena_cls.features.low.astype(np.float64)
     obs = np.asarray(observations, np.float64)
     if obs.ndim == 2 and len(obs):
-        squash = np.asarray([f.kind == "squash" for f in cls.features.features])
+        squash = np.asarray([f.kind == "squash" for f in arena_cls.features.features])
         low = np.where(squash & (obs.min(axis=0) >= 0.0), 0.0, low)
     return low
 

@@ -24,17 +24,16 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import os
 import importlib.util
 import sys
 import sysconfig
 import threading
-import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
+from agents.bot_calls import OURS, installed_or_ours, is_users_code, prints_to_stderr, watched
 from agents.policy import takes_an_argument
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
@@ -54,13 +53,11 @@ class UserBotError(PolicySpecError):
     place that reports a bad spec in a line reports this one too.)"""
 
 
-# our own packages: their frames are never "the user's line", even for a bot kept in the repository
-_OURS = tuple(str(Path(__file__).resolve().parent.parent / d) + "/" for d in ("agents", "envs", "playground"))
 
 
 def _user_frame_list(exc: BaseException, roots: tuple[str, ...]) -> list[traceback.FrameSummary]:
     return [f for f in traceback.extract_tb(exc.__traceback__)
-            if f.filename.startswith(roots) and not f.filename.startswith(_OURS)]
+            if f.filename.startswith(roots) and not f.filename.startswith(OURS)]
 
 
 def _user_frames(exc: BaseException, roots: tuple[str, ...]) -> str:
@@ -162,7 +159,10 @@ class UserBot:
             hint = (f"; name one of its callables that takes the arena's name "
                     f"({', '.join(f'{KIND}:{self.target}:{n}' for n in mine[:4])}), " if mine else
                     f"; add `def {self.name}(arena): ...` returning an object with act(observation), ")
-            hint += "or a top-level `def act(observation): ...`"
+            if self.name == DEFAULT_NAME:  # (a name given is what is called: a top-level act is not looked for)
+                hint += "or a top-level `def act(observation): ...`"
+            else:
+                hint = hint.rstrip(", ")
             raise UserBotError(f"{self.spec!r}: {where} {what} {self.name!r}{hint}")
         return factory
 
@@ -172,7 +172,7 @@ class UserBot:
         except (ImportError, ValueError):
             spec = None
         origin = Path(spec.origin).resolve() if spec is not None and spec.origin not in (None, "built-in", "frozen") else None
-        if spec is not None and (origin is None or _installed_or_ours(origin)):
+        if spec is not None and (origin is None or installed_or_ours(origin)):
             raise UserBotError(f"{self.spec!r}: {self.target} is part of Python, an installed package or the "
                                "playground itself, not a bot; name your own module (or a file: py:mybot.py)")
         if reload:  # the module's file changed: import it afresh (an earlier import is left alone otherwise)
@@ -263,7 +263,7 @@ class UserBot:
         if reset is None:
             return
         try:
-            with prints_to_stderr(), _watched(self.spec, "reset"):
+            with prints_to_stderr(), watched(self.spec, "reset"):
                 if takes_an_argument(reset):
                     reset(seed)
                 else:
@@ -273,7 +273,7 @@ class UserBot:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         try:
-            with prints_to_stderr(), _watched(self.spec, "act"):
+            with prints_to_stderr(), watched(self.spec, "act"):
                 out = self.bot.act(observation)
         except _USER_ERRORS as exc:
             raise UserBotError(self._failed("act", exc)) from None
@@ -314,50 +314,6 @@ def _own_function(module, name: str) -> bool:
     return callable(v) and not name.startswith("_") and getattr(v, "__module__", None) == module.__name__
 
 
-# ---------------------------------------------------------------------- a bot's prints
-class _StdoutRouter:
-    """Stands in for sys.stdout while bots run: what a bot's own call writes (its thread is
-    inside ``prints_to_stderr``) goes to stderr, anything else to the stream it replaced."""
-
-    def __init__(self, real):
-        self.real = real
-
-    def write(self, text):
-        return (sys.stderr if getattr(_IN_BOT, "depth", 0) else self.real).write(text)
-
-    def __getattr__(self, name):  # flush, fileno, encoding, isatty...: the real stream's
-        return getattr(self.real, name)
-
-
-_IN_BOT = threading.local()
-_ROUTING = threading.Lock()
-_routed = 0  # bot calls under way in every thread: the router stays while any is
-
-
-class prints_to_stderr:
-    """``with prints_to_stderr():`` a bot's call, so its print() does not land in stdout.
-    Thread-safe: the router is installed around the first call under way and removed after
-    the last (never when someone else has replaced sys.stdout meanwhile)."""
-
-    def __enter__(self):
-        global _routed
-        with _ROUTING:
-            if _routed == 0 and not isinstance(sys.stdout, _StdoutRouter):
-                sys.stdout = _StdoutRouter(sys.stdout)
-            _routed += 1
-        _IN_BOT.depth = getattr(_IN_BOT, "depth", 0) + 1
-        return self
-
-    def __exit__(self, *exc):
-        global _routed
-        _IN_BOT.depth -= 1
-        with _ROUTING:
-            _routed -= 1
-            if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
-                sys.stdout = sys.stdout.real
-        return False
-
-
 _HELPERS: dict[str, Path] = {}  # module name -> file, of the helpers bot files imported from their folders
 
 
@@ -366,25 +322,9 @@ def _module_file(module) -> Path | None:
     return Path(file).resolve() if file else None
 
 
-_INSTALLED = tuple({p for key in ("stdlib", "platstdlib", "purelib", "platlib")
-                    if (p := sysconfig.get_paths().get(key))} | {sys.base_prefix + "/lib", sys.prefix + "/lib"})
-
-
-def _installed_or_ours(file: Path | str) -> bool:
-    """Python's own library, an installed package, or the playground: never a user's bot code."""
-    text = str(file)
-    return ("site-packages" in text or "dist-packages" in text or "/lib/python3." in text
-            or text.startswith(_OURS) or text.startswith(_INSTALLED))
-
-
-def is_users_code(filename: str) -> bool:
-    """A traceback frame's file that the user wrote (not ours, not installed, not ``<string>``)."""
-    return not filename.startswith("<") and not _installed_or_ours(filename)
-
-
 def _is_local(file: Path, folder: Path) -> bool:
     """A file in a bot's folder (or below it) that is the user's code."""
-    return file.is_relative_to(folder) and not _installed_or_ours(file)
+    return file.is_relative_to(folder) and not installed_or_ours(file)
 
 
 def _forget_helpers() -> None:
@@ -401,51 +341,3 @@ def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:
     target, name, named = parse_spec(arg, spec)
     return UserBot(arena, target, name, spec, explicit_name=named)
 
-
-# ---------------------------------------------------------------------- a bot that does not return
-_BUSY: dict[int, tuple[str, str, float]] = {}  # thread id -> (spec, method, since) of a bot call under way
-_watching_pid: int | None = None  # the process whose watch runs (a forked worker starts its own)
-
-
-class _watched:
-    """Marks a bot's call as under way in this thread, for ``watch_stuck_bots``."""
-
-    def __init__(self, spec: str, method: str):
-        self.spec, self.method = spec, method
-
-    def __enter__(self):
-        _BUSY[threading.get_ident()] = (self.spec, self.method, time.monotonic())
-
-    def __exit__(self, *exc):
-        _BUSY.pop(threading.get_ident(), None)
-        return False
-
-
-def watch_stuck_bots(seconds: float = 3.0, period: float = 0.5) -> None:
-    """Say on stderr (once per call) when a ``py:`` bot's act or reset has run for ``seconds``,
-    naming the line of the bot's file it is on: Python cannot stop it from outside, so a
-    headless run would otherwise just hang. For the command line and its worker processes
-    (the web UI has its own watch, ``playground.stall_watch``). Starts once per process."""
-    global _watching_pid
-    if _watching_pid == os.getpid():
-        return
-    _watching_pid = os.getpid()
-
-    def run():
-        told: set[tuple[int, float]] = set()
-        while True:
-            time.sleep(period)
-            now = time.monotonic()
-            for tid, (spec, method, since) in list(_BUSY.items()):
-                if now - since < seconds or (tid, since) in told:
-                    continue
-                told.add((tid, since))
-                frame = sys._current_frames().get(tid)
-                stack = traceback.extract_stack(frame) if frame is not None else []
-                users = [f for f in stack if is_users_code(f.filename)]
-                where = f" at {Path(users[-1].filename).name} line {users[-1].lineno}" if users else ""
-                print(f"playground: {spec}: {method} has run for {now - since:.0f} s{where} and may never return "
-                      "(an endless loop?); Ctrl-C stops the run and keeps the games already finished",
-                      file=sys.stderr, flush=True)
-
-    threading.Thread(target=run, name="stuck-bot-watch", daemon=True).start()

@@ -41,7 +41,11 @@ def _episode_slots(arrays: dict, episodes: np.ndarray, path: Path):
     (size,) = lengths
     if size == len(episodes):
         return lambda k, e: k
-    if len(episodes) and 0 <= episodes.min() and episodes.max() < size:
+    if np.array_equal(episodes, np.arange(len(episodes))):  # the first episodes kept, or all renumbered?
+        raise DatasetError(path, f"its {len(episodes)} episodes are numbered 0..{len(episodes) - 1} but the "
+                                 f"per-episode columns (episode_*) have {size} entries, so which entry is whose is "
+                                 "unclear; filter the episode_* columns alike (one entry per episode kept)")
+    if 0 <= episodes.min() and episodes.max() < size:
         return lambda k, e: e
     raise DatasetError(path, f"the per-episode columns (episode_*) have {size} entries for {len(episodes)} episodes "
                              f"numbered {int(episodes.min())}..{int(episodes.max())}; keep them whole, or keep one entry "
@@ -77,6 +81,8 @@ def read_npz_export(path: str | Path, arena_cls: type[Arena], purpose: str = "to
                                  f"it cannot be used {purpose} {arena_cls.name}")
     actions = arrays["actions"]
     n = len(actions)
+    if n == 0:
+        raise DatasetError(path, "holds no rows (every decision filtered out?)")
     obs, next_obs, episode = (_column(arrays, k, path, n) for k in ("observations", "next_observations", "episode"))
     if obs.ndim != 2 or obs.shape[1] != len(features) or actions.ndim != 2 or actions.shape[1] != len(controls):
         raise DatasetError(path, f"observations {obs.shape} / actions {actions.shape} do not have "

@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 
+from agents.bot_calls import WATCH_THREAD, watch_stuck_bots
 from agents.child_process import die_with_parent
 from agents.play import BOT_ERRORS, GameResult, play_pair
 from agents.policy import Policy
@@ -95,12 +96,10 @@ def _limit_torch_threads() -> None:
 
 
 def _init_worker() -> None:
-    from agents.user_bot import watch_stuck_bots
-
     die_with_parent()  # a parent killed with -9 runs no shutdown: the kernel ends the workers
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _limit_torch_threads()
-    watch_stuck_bots()  # a py: bot stuck in act is named here, not just a frozen progress bar
+    watch_stuck_bots()  # a py: bot stuck in act is named, not just a frozen progress bar
 
 
 def _policy(spec: str, arena: str, side: str) -> Policy:
@@ -143,7 +142,9 @@ OnChunk = Callable[[Chunk, list[GameResult]], bool]  # return True to stop early
 
 def _mp_context():
     methods = multiprocessing.get_all_start_methods()
-    if "fork" in methods and "torch" not in sys.modules and threading.active_count() == 1:
+    # the stuck-bot watch only sleeps and prints: it does not make forking unsafe
+    others = [t for t in threading.enumerate() if t is not threading.current_thread() and t.name != WATCH_THREAD]
+    if "fork" in methods and "torch" not in sys.modules and not others:
         # nothing fork-unsafe loaded yet (no torch thread pools, no other threads): forking
         # starts workers in milliseconds instead of the ~0.5 s a fresh interpreter needs
         return multiprocessing.get_context("fork")
@@ -161,6 +162,7 @@ def _window(workers: int) -> int:
 
 def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
     if workers == 1 or len(chunks) == 1:  # one chunk: starting processes could only slow it down
+        watch_stuck_bots()  # the games run here (a worker watches its own)
         for chunk in chunks:
             if on_chunk(chunk, play_chunk(chunk)):
                 return
@@ -176,12 +178,11 @@ def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None
             results = pending.pop(k).result()
             if on_chunk(chunks[k], results):
                 return
-    except BaseException:  # Ctrl-C, SIGTERM, a bot's error: the workers' chunks still under way are not wanted
-        _end_workers(pool)
-        raise
-    finally:
+    finally:  # an early stop, Ctrl-C, SIGTERM, a bot's error: the chunks still under way are not wanted
         for fut in pending.values():
             fut.cancel()
+        if pending:
+            _end_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -410,7 +411,7 @@ def evaluate(
     results: list[GameResult] = []
     stopped = False
 
-    def on_chunk(chunk: Chunk | None, rs: list[GameResult]) -> bool:
+    def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
         nonlocal stopped
         results.extend(rs)
         if progress:
@@ -426,7 +427,9 @@ def evaluate(
     except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
         interrupted = True
     except ChunkError as exc:  # the same prefix, with the failing chunk's pairs before the error
-        on_chunk(None, exc.partial)
+        results.extend(exc.partial)  # (no SPRT verdict on them: the error is what ended the run)
+        if progress:
+            progress(len(exc.partial))
         error, error_seed = exc.error, exc.seed
     except BOT_ERRORS as exc:  # (one raised outside a game)
         error = exc

@@ -13,18 +13,10 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
-from pathlib import Path
 
-from agents.user_bot import is_users_code
+from agents.bot_calls import is_users_code, stuck_at
 
 STALL_SECONDS = 3.0
-
-
-def stuck_at(stack: list[traceback.FrameSummary]) -> str:
-    """``mybot.py line 12 (act)``: the user's innermost frame, else the innermost of all."""
-    users = [f for f in stack if is_users_code(f.filename)]
-    f = (users or stack or [None])[-1]
-    return "an unknown place" if f is None else f"{Path(f.filename).name} line {f.lineno} ({f.name})"
 
 
 class StallWatch:

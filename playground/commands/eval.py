@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 from pathlib import Path
 
 from agents.specs import make_policy, valid_spec_help
-from agents.user_bot import watch_stuck_bots
 from envs.registry import ARENAS, arena_class
 from playground import stats
 from playground.errors import CliError
@@ -117,14 +117,26 @@ def open_store(path: str | None, no_db: bool):
         return None
     from playground.store import Store, StoreError, default_db_path
 
-    folder = Path(path).expanduser().parent if path is not None else None
-    if folder is not None and not folder.is_dir():  # a mistyped folder is a mistake, not a place to create
-        raise CliError(f"--db {path}: the folder {folder} does not exist; create it first or give another path")
-
     try:
-        return Store(path if path is not None else default_db_path())
+        return Store(db_path(path) if path is not None else default_db_path())
     except StoreError as exc:
         raise CliError(str(exc)) from None
+
+
+def db_path(path: str | Path) -> Path:
+    """``--db PATH`` with ``~`` expanded; its folder must exist (a mistyped folder is a
+    mistake, not a place to create)."""
+    p = Path(path).expanduser()
+    if not p.parent.is_dir():
+        raise CliError(f"--db {path}: the folder {p.parent} does not exist; create it first or give another path")
+    return p
+
+
+def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | None = None) -> str:
+    """The ``playground match`` that plays the pair on ``seed`` again (quoted for a shell)."""
+    limit = f" --time-limit {time_limit:g}" if time_limit is not None else ""
+    return (f"playground match --arena {arena} --p0 {shlex.quote(a)} --p1 {shlex.quote(b)} --games 2 "
+            f"--seed {seed}{limit}")
 
 
 def progress_bar(total: int, enabled: bool, desc: str):
@@ -167,8 +179,6 @@ def run(args: argparse.Namespace) -> int:
     reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
 
-    if args.workers == 1:  # the games run here (with workers, each worker watches its own)
-        watch_stuck_bots()
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
         run_ = evaluate(
             args.arena, a, b, pairs=pairs, seed=args.seed, workers=args.workers, backend=args.backend,
@@ -206,8 +216,8 @@ def run(args: argparse.Namespace) -> int:
         elif args.json:
             print(json.dumps(out))
         if run_.error_seed is not None:
-            print(f"playground eval: replay the failing pair: playground match --arena {args.arena} --p0 {a} --p1 {b} "
-                  f"--seed {run_.error_seed} --games 2", file=sys.stderr)
+            print(f"playground eval: replay the failing pair: "
+                  f"{match_command(args.arena, a, b, run_.error_seed, args.time_limit)}", file=sys.stderr)
         raise run_.error
     if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C or SIGTERM
         if not run_.results:

@@ -7,9 +7,9 @@ import json
 import sys
 import time
 
+from agents.bot_calls import watch_stuck_bots
 from agents.play import play_pair
 from agents.specs import make_policy, valid_spec_help
-from agents.user_bot import watch_stuck_bots
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.evaluate import score_totals

@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default: $XDG_DATA_HOME/arena-playground/datasets)")
     p.add_argument("--lighting", choices=LIGHTING_MODES, default="auto",
                    help="how the arena is lit: full (viser's environment map and shadows), simple (flat lights: "
-                        "about 2.5 times the frame rate on software WebGL), or auto (default: simple where the "
+                        "2.6 times the frame rate measured on software WebGL), or auto (default: simple where the "
                         "browser renders WebGL on the CPU, full on a GPU)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
@@ -120,10 +120,9 @@ def run(args: argparse.Namespace) -> int:
 
     from playground.store import Store, default_db_path
 
-    db = args.db if args.db is not None else default_db_path()
-    if args.db is not None and not args.db.expanduser().parent.is_dir():  # a mistyped folder, not one to create
-        raise CliError(f"--db {args.db}: the folder {args.db.expanduser().parent} does not exist; create it first "
-                       "or give another path")
+    from playground.commands.eval import db_path
+
+    db = db_path(args.db) if args.db is not None else default_db_path()
     try:
         db.parent.mkdir(parents=True, exist_ok=True)
         store = Store(db)

@@ -6,14 +6,12 @@ import argparse
 import datetime as dt
 import html
 import json
-import shlex
 import sys
 from pathlib import Path
 
 from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
-from agents.user_bot import watch_stuck_bots
 from envs.registry import ARENAS, arena_class
-from playground.commands.eval import check_backend_or_fail, check_workers, open_store, progress_bar
+from playground.commands.eval import check_backend_or_fail, check_workers, match_command, open_store, progress_bar
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
@@ -97,8 +95,6 @@ def run(args: argparse.Namespace) -> int:
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
 
-    if args.workers == 1:  # the games run here (with workers, each worker watches its own)
-        watch_stuck_bots()
     with progress_bar(2 * pairs * n_matchups, not args.json, f"{args.arena} round robin") as bar:
         warned: set[str] = set()
 
@@ -152,8 +148,7 @@ def run(args: argparse.Namespace) -> int:
 
 def replay_command(arena: str, f: dict) -> str:
     """The ``playground match`` that plays a forfeit's pair again, and stops at the error with its traceback."""
-    return (f"playground match --arena {arena} --p0 {shlex.quote(f['spec'])} --p1 {shlex.quote(f['opponent'])} "
-            f"--games 2 --seed {f['first_seed']}")
+    return match_command(arena, f["spec"], f["opponent"], f["first_seed"])
 
 
 def partial_pairings(t: Tournament, games_each: int) -> list[dict]:

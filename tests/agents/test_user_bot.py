@@ -359,11 +359,13 @@ def test_what_a_bot_prints_goes_to_stderr_so_json_output_stays_json(tmp_path, ca
     from playground.cli import main
 
     path = write(tmp_path, "chatty.py", """
+        import sys
         print("loading chatty")
         def make_bot(arena):
             print("building for", arena)
             def act(observation):
                 print("acting on", observation[:2])
+                sys.stdout.writelines(["and writelines too\\n"])
                 return 0
             return act
     """)
@@ -371,14 +373,14 @@ def test_what_a_bot_prints_goes_to_stderr_so_json_output_stays_json(tmp_path, ca
     assert main(["match", "--arena", "tank", "--p0", f"py:{path}", "--p1", "random", "--games", "2", "--json"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["games"] == 2  # stdout is the JSON alone
-    assert "loading chatty" in err and "building for tank" in err and "acting on" in err
+    assert "loading chatty" in err and "building for tank" in err and "acting on" in err and "writelines" in err
     assert sys.stdout is before  # the bot's calls are over: stdout is what it was
 
 
 def test_prints_of_code_beside_a_bot_in_another_thread_stay_on_stdout(capsys):
     import threading
 
-    from agents.user_bot import prints_to_stderr
+    from agents.bot_calls import prints_to_stderr
 
     inside, outside = threading.Event(), threading.Event()
 

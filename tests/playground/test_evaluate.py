@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import pytest
 
@@ -248,7 +249,7 @@ def test_a_bot_failing_mid_eval_ends_it_with_its_error_and_every_pair_before_it_
     assert "18 games = 9 pairs on seeds 0..8" in out and "stopped by a bot's error" in out  # the report of those
     assert f"stopped the run after 18 games; the report above is of those, recorded in {db}" in err
     assert "act raised ValueError: late failure" in err and "in the game on seed 9" in err
-    assert f"playground match --arena tank --p0 py:{bot} --p1 random --seed 9 --games 2" in err
+    assert f"playground match --arena tank --p0 py:{bot} --p1 random --games 2 --seed 9" in err
     with Store(db) as store:
         assert len(store.games(source="eval")) == 18
     # two workers (the failing chunk in a worker process) keep the same pairs; --json says what stopped it
@@ -507,7 +508,7 @@ def test_eval_reports_the_scoreboard_soccer_goals_for_and_against(capsys):
     assert "scoreboard   goals at the end: A " in capsys.readouterr().out
 
 
-def test_a_db_in_a_folder_that_does_not_exist_is_refused_not_created(tmp_path, capsys):
+def test_a_db_in_a_folder_that_does_not_exist_is_refused_not_created(tmp_path, capsys, monkeypatch):
     db = tmp_path / "no" / "such" / "x.sqlite3"
     assert main(["eval", "tank", "random", "heuristic:3", "--games", "2", "--db", str(db)]) == 2
     assert f"the folder {db.parent} does not exist" in capsys.readouterr().err
@@ -515,6 +516,11 @@ def test_a_db_in_a_folder_that_does_not_exist_is_refused_not_created(tmp_path, c
     assert main(["tournament", "tank", "random", "heuristic:3", "--games", "2", "--db", str(db),
                  "--out", str(tmp_path / "t")]) == 2
     assert not (tmp_path / "no").exists()
+    # ~ is the home folder, for the check and for the store alike (not a folder named "~")
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    assert main(["eval", "tank", "random", "heuristic:3", "--games", "2", "--db", "~/home.sqlite3"]) == 0
+    assert (tmp_path / "home.sqlite3").is_file() and not (tmp_path / "~").exists()
 
 
 def test_a_bot_stuck_in_act_is_named_and_a_stop_ends_the_run_even_with_its_worker_stuck(tmp_path):
@@ -523,12 +529,12 @@ def test_a_bot_stuck_in_act_is_named_and_a_stop_ends_the_run_even_with_its_worke
     import sys
     import time
 
-    slow = tmp_path / "slow.py"  # its first decision takes 4 s, then it plays on
+    slow = tmp_path / "slow.py"  # its first decision takes 7 s (the watch looks every 0.5 s from 3 s), then it plays on
     slow.write_text("import time\nfirst = [True]\ndef act(obs):\n    if first[0]:\n        first[0] = False\n"
-                    "        time.sleep(4)\n    return 0\n")
+                    "        time.sleep(7)\n    return 0\n")
     r = subprocess.run([sys.executable, "-m", "playground", "match", "--arena", "tank", "--p0", f"py:{slow}",
                         "--p1", "random", "--games", "2"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and "act has run for 3 s at slow.py line 6 and may never return" in r.stderr, r.stderr
+    assert r.returncode == 0 and "act has run for more than 3 s, in slow.py line 6 (act), and may never" in r.stderr, r.stderr
     hang = tmp_path / "hang.py"  # never returns from its 200th decision
     hang.write_text("n = [0]\ndef act(obs):\n    n[0] += 1\n    while n[0] > 200:\n        pass\n    return 0\n")
     proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", f"py:{hang}", "random", "--games", "40",
@@ -544,9 +550,28 @@ def test_a_bot_stuck_in_act_is_named_and_a_stop_ends_the_run_even_with_its_worke
         while "may never return" not in "".join(chunks) and time.monotonic() < wait_for and proc.poll() is None:
             time.sleep(0.1)
         err = "".join(chunks)
-        assert "hang.py: act has run for 3 s at hang.py line 4" in err, (proc.poll(), err)
+        assert "hang.py: act has run for more than 3 s, in hang.py line 4 (act)" in err, (proc.poll(), err)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(30) == 143  # not kept waiting by the stuck worker
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_an_sprt_stop_does_not_wait_on_a_worker_stuck_in_a_later_chunk(tmp_path):
+    import subprocess
+    import sys
+
+    from agents.play import policy_seeds
+
+    bot = tmp_path / "sprt_hang.py"  # heuristic:5, stuck for ever on pair 12 (the second chunk)
+    bot.write_text("from agents.specs import make_policy\nclass Bot:\n    def __init__(self, arena):\n"
+                   "        self.inner = make_policy('heuristic:5', arena)\n    def reset(self, seed=None):\n"
+                   "        self.seed = seed\n        self.inner.reset(seed)\n    def act(self, obs):\n"
+                   f"        while self.seed in {tuple(policy_seeds(12))}:\n            pass\n"
+                   "        return self.inner.act(obs)\nmake_bot = Bot\n")
+    r = subprocess.run([sys.executable, "-m", "playground", "eval", "tank", f"py:{bot}", "random", "--games", "200",
+                        "--sprt", "0,200", "--workers", "2", "--no-db", "--json"], capture_output=True, text=True,
+                       timeout=120, cwd=Path(__file__).resolve().parents[2])
+    rep = json.loads(r.stdout)
+    assert rep["stopped_early"] and rep["games"] == 16 and rep["sprt"]["verdict"] == "H1", r.stderr

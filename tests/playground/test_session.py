@@ -930,14 +930,17 @@ def test_serve_with_a_sumo_bot_alone_starts_in_sumo_and_with_tank_asked_says_whe
         port = sock.getsockname()[1]
     proc = subprocess.Popen([sys.executable, "-m", "playground", "serve", "--port", str(port), "--opponent", sumo_bot,
                              "--db", str(tmp_path / "x.sqlite3")], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    import threading
+
+    out: list[str] = []
+    threading.Thread(target=lambda: out.extend(iter(lambda: proc.stdout.read(1), "")), daemon=True).start()
     try:
-        first = proc.stdout.readline()  # (bounded: the process ends, and its pipe with it, if it fails)
-        assert "starting in sumo, the arena static/bots/sumo_ppo.safetensors plays" in first, (first, proc.poll())
         deadline = time.monotonic() + 30
-        line = ""
-        while "open http://" not in line and time.monotonic() < deadline and proc.poll() is None:
-            line = proc.stdout.readline()
-        assert "open http://" in line, line
+        while "open http://" not in "".join(out) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        text = "".join(out)
+        assert text.startswith("playground serve: starting in sumo, the arena static/bots/sumo_ppo.safetensors plays"), text
+        assert "open http://" in text, (proc.poll(), text)
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(20)

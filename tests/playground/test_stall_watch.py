@@ -6,7 +6,8 @@ import time
 
 from playground.pilot import KeyMap, PilotInput
 from playground.session import Session, SessionRunner
-from playground.stall_watch import StallWatch, stuck_at
+from agents.bot_calls import stuck_at
+from playground.stall_watch import StallWatch
 from envs.registry import arena_class
 
 

@@ -359,6 +359,13 @@ def test_an_exported_npz_trains_like_its_dataset_and_can_be_filtered_first(takeo
     np.savez(tmp_path / "short.npz", **{**filtered, **{k: v[2:] for k, v in filtered.items() if k.startswith("episode_")}})
     with pytest.raises(DatasetError, match="short.npz.*entries for 4 episodes numbered 1..4"):
         load_demonstrations([str(tmp_path / "short.npz")], "tank")
+    # the first episodes kept or every episode renumbered, with whole per-episode columns: unclear, so refused
+    np.savez(tmp_path / "ambiguous.npz", **{**filtered, "episode": filtered["episode"] - 1})
+    with pytest.raises(DatasetError, match="ambiguous.npz.*numbered 0..3 but the per-episode columns .* have 5 entries"):
+        load_demonstrations([str(tmp_path / "ambiguous.npz")], "tank")
+    np.savez(tmp_path / "empty.npz", **{k: (v[:0] if k in per_row else v) for k, v in cols.items()})
+    with pytest.raises(DatasetError, match="empty.npz.*holds no rows"):
+        load_demonstrations([str(tmp_path / "empty.npz")], "tank")
     np.savez(tmp_path / "floats.npz", **{**filtered, "episode": filtered["episode"].astype(float)})
     with pytest.raises(DatasetError, match="floats.npz.*'episode' holds float64 values, not integers"):
         load_demonstrations([str(tmp_path / "floats.npz")], "tank")

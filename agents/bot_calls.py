@@ -1,0 +1,142 @@
+"""Around each call into a user's ``py:`` bot: whose code a frame is, where its prints go,
+and a watch that names a call that does not return.
+
+- ``is_users_code`` / ``stuck_at``: a traceback frame is the user's when it is neither ours
+  nor Python's or an installed package's; the line a stuck call is on is the user's innermost.
+- ``prints_to_stderr``: what a bot prints goes to stderr, so a command's output (``--json``)
+  stays what it promises. Thread-safe: other threads' prints stay on stdout.
+- ``watched`` / ``watch_stuck_bots``: Python cannot stop a call from outside; the command
+  line (and its worker processes) says which bot is stuck where, as the web UI's
+  ``playground.stall_watch`` does for a tab.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import sysconfig
+import threading
+import time
+import traceback
+from pathlib import Path
+
+# our own packages: their frames are never "the user's line", even for a bot kept in the repository
+OURS = tuple(str(Path(__file__).resolve().parent.parent / d) + "/" for d in ("agents", "envs", "playground"))
+_INSTALLED = tuple({p for key in ("stdlib", "platstdlib", "purelib", "platlib")
+                    if (p := sysconfig.get_paths().get(key))} | {sys.base_prefix + "/lib", sys.prefix + "/lib"})
+WATCH_THREAD = "stuck-bot-watch"  # (playground.evaluate's fork check does not count it)
+
+
+def installed_or_ours(file: Path | str) -> bool:
+    """Python's own library, an installed package, or the playground: never a user's bot code."""
+    text = str(file)
+    return ("site-packages" in text or "dist-packages" in text or "/lib/python3." in text
+            or text.startswith(OURS) or text.startswith(_INSTALLED))
+
+
+def is_users_code(filename: str) -> bool:
+    """A traceback frame's file that the user wrote (not ours, not installed, not ``<string>``)."""
+    return not filename.startswith("<") and not installed_or_ours(filename)
+
+
+def stuck_at(stack: list[traceback.FrameSummary]) -> str:
+    """``mybot.py line 12 (act)``: the user's innermost frame, else the innermost of all."""
+    users = [f for f in stack if is_users_code(f.filename)]
+    f = (users or stack or [None])[-1]
+    return "an unknown place" if f is None else f"{Path(f.filename).name} line {f.lineno} ({f.name})"
+
+
+# ---------------------------------------------------------------------- a bot's prints
+class _StdoutRouter:
+    """Stands in for sys.stdout while bots run: what a bot's own call writes (its thread is
+    inside ``prints_to_stderr``) goes to stderr, anything else to the stream it replaced."""
+
+    def __init__(self, real):
+        self.real = real
+
+    def _target(self):
+        return sys.stderr if getattr(_IN_BOT, "depth", 0) else self.real
+
+    def write(self, text):
+        return self._target().write(text)
+
+    def writelines(self, lines):
+        return self._target().writelines(lines)
+
+    def __getattr__(self, name):  # flush, fileno, encoding, isatty...: the real stream's
+        return getattr(self.real, name)
+
+
+_IN_BOT = threading.local()
+_ROUTING = threading.Lock()
+_routed = 0  # bot calls under way in every thread: the router stays while any is
+
+
+class prints_to_stderr:
+    """``with prints_to_stderr():`` a bot's call, so its print() does not land in stdout.
+    The router is installed around the first call under way and removed after the last
+    (never when someone else has replaced sys.stdout meanwhile)."""
+
+    def __enter__(self):
+        global _routed
+        with _ROUTING:
+            if _routed == 0 and not isinstance(sys.stdout, _StdoutRouter):
+                sys.stdout = _StdoutRouter(sys.stdout)
+            _routed += 1
+        _IN_BOT.depth = getattr(_IN_BOT, "depth", 0) + 1
+        return self
+
+    def __exit__(self, *exc):
+        global _routed
+        _IN_BOT.depth -= 1
+        with _ROUTING:
+            _routed -= 1
+            if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
+                sys.stdout = sys.stdout.real
+        return False
+
+
+# ---------------------------------------------------------------------- a call that does not return
+_BUSY: dict[int, tuple[str, str, float]] = {}  # thread id -> (spec, method, since) of a bot call under way
+_watching_pid: int | None = None  # the process whose watch runs (a forked worker starts its own)
+
+
+class watched:
+    """Marks a bot's call as under way in this thread, for ``watch_stuck_bots``."""
+
+    def __init__(self, spec: str, method: str):
+        self.spec, self.method = spec, method
+
+    def __enter__(self):
+        _BUSY[threading.get_ident()] = (self.spec, self.method, time.monotonic())
+
+    def __exit__(self, *exc):
+        _BUSY.pop(threading.get_ident(), None)
+        return False
+
+
+def watch_stuck_bots(seconds: float = 3.0, period: float = 0.5) -> None:
+    """Say on stderr, once per call, when a ``py:`` bot's act or reset has run for more than
+    ``seconds``, naming the line of the bot's file it is on. Starts once per process."""
+    global _watching_pid
+    if _watching_pid == os.getpid():
+        return
+    _watching_pid = os.getpid()
+
+    def run():
+        told: set[tuple[int, float]] = set()
+        while True:
+            time.sleep(period)
+            now = time.monotonic()
+            for tid, (spec, method, since) in list(_BUSY.items()):
+                if now - since < seconds or (tid, since) in told:
+                    continue
+                told.add((tid, since))
+                frame = sys._current_frames().get(tid)
+                where = stuck_at(traceback.extract_stack(frame)) if frame is not None else "an unknown place"
+                # (a new line first: a progress bar may be on this one)
+                print(f"\nplayground: {spec}: {method} has run for more than {seconds:g} s, in {where}, and may "
+                      "never return (an endless loop?); Python cannot stop it: Ctrl-C ends the run",
+                      file=sys.stderr, flush=True)
+
+    threading.Thread(target=run, name=WATCH_THREAD, daemon=True).start()
