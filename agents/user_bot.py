@@ -26,14 +26,13 @@ import hashlib
 import importlib
 import importlib.util
 import sys
-import sysconfig
 import threading
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-from agents.bot_calls import OURS, installed_or_ours, is_users_code, prints_to_stderr, watched
+from agents.bot_calls import OURS, installed_or_ours, prints_to_stderr, watched
 from agents.policy import takes_an_argument
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
@@ -156,13 +155,12 @@ class UserBot:
             mine = sorted(n for n, v in vars(module).items() if n not in ("act", "reset") and _own_function(module, n))
             where = self.path.name if self.path is not None else self.target
             what = "defines no" if factory is None else "has a non-callable"
-            hint = (f"; name one of its callables that takes the arena's name "
-                    f"({', '.join(f'{KIND}:{self.target}:{n}' for n in mine[:4])}), " if mine else
-                    f"; add `def {self.name}(arena): ...` returning an object with act(observation), ")
+            fixes = [f"name one of its callables that takes the arena's name "
+                     f"({', '.join(f'{KIND}:{self.target}:{n}' for n in mine[:4])})" if mine else
+                     f"add `def {self.name}(arena): ...` returning an object with act(observation)"]
             if self.name == DEFAULT_NAME:  # (a name given is what is called: a top-level act is not looked for)
-                hint += "or a top-level `def act(observation): ...`"
-            else:
-                hint = hint.rstrip(", ")
+                fixes.append("a top-level `def act(observation): ...`")
+            hint = "; " + ", or ".join(fixes)
             raise UserBotError(f"{self.spec!r}: {where} {what} {self.name!r}{hint}")
         return factory
 
@@ -340,4 +338,3 @@ def user_bot_from_spec(arena: str, arg: str | None, spec: str) -> UserBot:
     """``SPEC_KINDS`` factory for ``py:FILE.py[:NAME]`` and ``py:module[:NAME]``."""
     target, name, named = parse_spec(arg, spec)
     return UserBot(arena, target, name, spec, explicit_name=named)
-

@@ -99,23 +99,24 @@ def run(args: argparse.Namespace) -> int:
     # with neither given, a tab reopens the arena and bot its browser last picked (a reload keeps them)
     restore_choices = args.arena is None and args.opponent is None
     opponents = args.opponent or ["heuristic:3"]
+    if args.arena is not None:
+        arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
+    # every bot named is listed in the arenas it can play (a sumo-only py: bot not under tank)
+    listed = {spec: _arenas_it_plays(spec, args.arena or "tank") for spec in opponents}
+    first = listed[opponents[0]]  # the bot new tabs meet must play the start arena
     if args.arena is None:  # tank, unless the first bot named plays only other arenas: then its first
-        plays = _arenas_it_plays(opponents[0], "tank")
-        args.arena = "tank" if "tank" in plays else plays[0]
+        args.arena = "tank" if "tank" in first else first[0]
         if args.arena != "tank":
             print(f"playground serve: starting in {args.arena}, the arena {opponents[0]} plays (--arena picks another)",
                   flush=True)
-    arena_class(args.arena)  # unknown arena: one-line error listing the valid ones
-    from agents.specs import make_policy
+    elif args.arena not in first:
+        from agents.specs import make_policy
 
-    try:  # the bot new tabs meet must play the start arena
-        make_policy(opponents[0], args.arena)
-    except Exception as exc:  # noqa: BLE001 - any reason it cannot: said in a line, with the arenas it plays
-        plays = _arenas_it_plays(opponents[0], args.arena)
-        raise CliError(f"--opponent {opponents[0]} cannot play {args.arena}: {str(exc).splitlines()[0]}; it plays "
-                       f"{', '.join(plays)}: start there with --arena {plays[0]}") from None
-    # every bot named is listed in the arenas it can play (a sumo-only py: bot not under tank)
-    listed = {spec: _arenas_it_plays(spec, args.arena) for spec in opponents}
+        try:  # (only for its reason)
+            make_policy(opponents[0], args.arena)
+        except Exception as exc:  # noqa: BLE001 - any reason it cannot: said in a line, with the arenas it plays
+            raise CliError(f"--opponent {opponents[0]} cannot play {args.arena}: {str(exc).splitlines()[0]}; it "
+                           f"plays {', '.join(first)}: start there with --arena {first[0]}") from None
     _check_address(args.host, args.port)
 
     from playground.store import Store, default_db_path
