@@ -6,7 +6,8 @@ and ``playground/Shooter-v0`` when ``envs`` is imported::
     env = gymnasium.make("playground/Tank-v0", opponent="heuristic:3")
 
 Arguments
-    opponent: a policy spec (``random``, ``heuristic:3``, ...) or a Policy object. An
+    opponent: a policy spec (``random``, ``heuristic:3``, ...), a Policy object, an object
+        with ``act(observation)`` or a plain function of the observation. An
         object already playing in another live env (``gymnasium.make_vec`` hands every
         sub-env the same one) is copied (``agents.play.own_copy``), so envs never share an
         opponent's rng or memory; the first env plays the object itself.
@@ -14,7 +15,8 @@ Arguments
     action_mode: ``"discrete"`` (action table index) or ``"continuous"`` (controller vector).
     decision_interval: physics steps per env step (action repeat), default 2.
     time_limit: seconds of play per episode (arena default when None).
-    render_mode: None only; the arenas render in the web UI.
+    render_mode: None or ``"rgb_array"``: ``render()`` returns a top-down picture
+        (``envs.drawing``; the web UI draws the arenas in 3-D).
 
 Rewards are the sparse outcome (+1 win, -1 loss, 0 otherwise); shaping lives in
 wrappers so evaluation always counts the real result. Every end of a match
@@ -42,7 +44,14 @@ from agents.play import checked_controls, control_bounds, own_copy, policy_seeds
 from agents.policy import Policy, as_policy
 from agents.specs import make_policy
 from envs.arena import DECISION_INTERVAL
-from envs.parallel import action_space_for, check_render_mode, observation_space_for, to_controls
+from envs.parallel import (
+    action_space_for,
+    check_render_mode,
+    observation_space_for,
+    render_metadata,
+    render_picture,
+    to_controls,
+)
 from envs.registry import arena_class
 
 # id(policy object) -> the live env it is the opponent of: a second env given that object plays a copy
@@ -50,7 +59,7 @@ _PLAYING: dict[int, weakref.ref] = {}
 
 
 class SingleSeatEnv(gym.Env):
-    metadata = {"render_modes": []}
+    metadata = render_metadata(DECISION_INTERVAL)
 
     def __init__(
         self,
@@ -63,7 +72,7 @@ class SingleSeatEnv(gym.Env):
         render_mode: str | None = None,
     ):
         check_render_mode(render_mode)
-        self.render_mode = None
+        self.render_mode = render_mode
         self.arena_name = arena
         self.arena_cls = arena_class(arena)
         self.arena = self.arena_cls(time_limit=time_limit)
@@ -78,15 +87,16 @@ class SingleSeatEnv(gym.Env):
         if int(decision_interval) < 1:
             raise ValueError(f"decision_interval must be >= 1, got {decision_interval!r}")
         self.decision_interval = int(decision_interval)
+        self.metadata = render_metadata(self.decision_interval)
 
     def _resolve(self, opponent: str | Policy) -> Policy:
         if isinstance(opponent, str):
             return make_policy(opponent, self.arena_name)
         if not isinstance(opponent, Policy):
-            if not callable(getattr(opponent, "act", None)):
-                raise TypeError(f"opponent must be a policy spec string or an object with act(observation), "
-                                f"got {opponent!r}")
-            opponent = as_policy(opponent)  # a notebook's bot with just act (and maybe reset)
+            if not callable(getattr(opponent, "act", None)) and not callable(opponent):
+                raise TypeError(f"opponent must be a policy spec string, an object with act(observation) "
+                                f"or a function of the observation, got {opponent!r}")
+            opponent = as_policy(opponent)  # a notebook's bot: just act (and maybe reset), or a function
         holder = _PLAYING.get(id(opponent))
         other = holder() if holder is not None else None
         if other is not None and other is not self and getattr(other, "opponent", None) is opponent:
@@ -132,3 +142,6 @@ class SingleSeatEnv(gym.Env):
             terminated = True  # the clock is part of the game: a draw on time terminates too
             info.update(winner=a.winner, end_cause=a.end_cause)
         return a.observe(self.seat), reward, terminated, truncated, info
+
+    def render(self):
+        return render_picture(self, self.arena)

@@ -40,6 +40,14 @@ class RandomPolicy:
         return self.table[int(self.rng.integers(len(self.table)))]
 
 
+class _Function:
+    """A plain function of the observation, with ``act`` and a spec: its name."""
+
+    def __init__(self, fn):
+        self.act = fn
+        self.spec = getattr(fn, "__name__", None) or type(fn).__name__
+
+
 class _Adapted:
     """An object with just ``act`` (a notebook's bot class) behind the full protocol."""
 
@@ -58,12 +66,16 @@ class _Adapted:
 
 def as_policy(bot) -> Policy:
     """``bot`` as a Policy: itself if it is one; an object with only ``act`` (and perhaps
-    ``reset``) wrapped with a spec named after its class; anything else a TypeError."""
+    ``reset``) wrapped with a spec named after its class; a plain function of the
+    observation (as a ``py:`` file may give) named after the function; anything else a TypeError."""
     if isinstance(bot, Policy):
         return bot
     if callable(getattr(bot, "act", None)):
         return _Adapted(bot)
-    raise TypeError(f"a bot needs an act(observation) method; got {type(bot).__name__} {bot!r}")
+    if callable(bot) and not isinstance(bot, type):
+        return _Adapted(_Function(bot))
+    raise TypeError(f"a bot needs an act(observation) method, or is a function of the observation; "
+                    f"got {type(bot).__name__} {bot!r}")
 
 
 def takes_an_argument(fn) -> bool:

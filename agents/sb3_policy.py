@@ -15,11 +15,15 @@ which can run any code the file's author chose. This loader never does:
 
 Accepted: ``MlpPolicy`` files of PPO / A2C (``ActorCriticPolicy``, any optimizer settings), DQN
 (``DQNPolicy``) and sb3-contrib's RecurrentPPO (``MlpLstmPolicy``,
-``RecurrentActorCriticPolicy``), trained on the arena's discrete action table.
+``RecurrentActorCriticPolicy``), trained on the arena's discrete action table, and the
+actor-critic ones trained on its controller vector (``action_mode="continuous"``, a Box).
 A file for other observations (another arena or feature set) or another action
 space is refused with a message that names the mismatch. The policy acts
-greedily (the most likely action / highest Q); a recurrent policy keeps its LSTM
-state in the policy object and clears it on ``reset``.
+greedily (the most likely action / highest Q; in a Box the Gaussian's mean, clipped to
+the controller's bounds as SB3's ``predict`` clips it); a recurrent policy keeps its LSTM
+state in the policy object and clears it on ``reset``. A model trained behind
+``VecNormalize`` plays unnormalised observations here (its statistics are a separate file):
+train without it, or fold the normalisation into the env.
 """
 
 from __future__ import annotations
@@ -114,8 +118,9 @@ def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
     return data, state
 
 
-def check_spaces(data: dict, arena: str, where: str) -> None:
-    """Refuse a file whose observation or action space is not the arena's."""
+def check_spaces(data: dict, arena: str, where: str) -> str:
+    """Refuse a file whose observation or action space is not the arena's; return its
+    action mode, ``"discrete"`` (the action table) or ``"continuous"`` (the controller)."""
     cls = arena_class(arena)
     obs, act = data.get("observation_space") or {}, data.get("action_space") or {}
     for name, space in (("observation_space", obs), ("action_space", act)):
@@ -138,15 +143,35 @@ def check_spaces(data: dict, arena: str, where: str) -> None:
             got = None
         if got is None or got.shape != want.shape or not np.allclose(got, want):
             raise SB3FileError(f"{where}: observation {bound} bounds differ from {arena}'s features (another feature set?)")
-    if "Discrete" not in str(act.get(":type:", "")):
+    kind = str(act.get(":type:", "")).rsplit(".", 1)[-1].strip("'>")
+    if kind == "Box":
+        _check_controller_box(act, cls, arena, where)
+        return "continuous"
+    if kind != "Discrete":
         raise SB3FileError(
-            f"{where}: action space {act.get(':type:')!r} is not Discrete: only files trained on "
-            f"{arena}'s {n_act}-row action table can play"
+            f"{where}: action space {kind or act.get(':type:')!r} is neither Discrete ({arena}'s {n_act}-row action "
+            f"table) nor a Box of its {len(cls.controller.low)} controls, so it cannot play {arena}"
         )
     n = _literal(str(act.get("n", "None")), where, "action_space n")
     start = _literal(str(act.get("start", "0")), where, "action_space start")
     if n != n_act or start != 0:
         raise SB3FileError(f"{where}: action space Discrete({n}) does not match {arena}'s {n_act}-row action table")
+    return "discrete"
+
+
+def _check_controller_box(act: dict, cls, arena: str, where: str) -> None:
+    ctl = cls.controller
+    shape = tuple(_literal(str(act.get("_shape", "None")), where, "action_space shape") or ())
+    if shape != ctl.low.shape:
+        raise SB3FileError(f"{where}: action Box of shape {shape} does not match {arena}'s {len(ctl.low)} controls "
+                           f"(trained on another arena?)")
+    for bound, want in (("low", ctl.low), ("high", ctl.high)):
+        try:
+            got = np.array(str(act.get(bound, "")).strip("[]").split(), np.float32)
+        except ValueError:
+            got = None
+        if got is None or got.shape != want.shape or not np.allclose(got, want):
+            raise SB3FileError(f"{where}: action {bound} bounds differ from {arena}'s controller ({want.tolist()})")
 
 
 def _policy_kwargs(data: dict, where: str) -> dict:
@@ -256,15 +281,20 @@ class SB3Policy:
 
         where = f"sb3 file {str(path)!r}"
         data, state = read_sb3_zip(path)
-        check_spaces(data, arena, where)
+        self.action_mode = check_spaces(data, arena, where)
         name = _class_name(data.get("policy_class") or {}, where)
         if name not in POLICY_CLASSES:
             raise SB3FileError(f"{where}: policy class {name} not supported (known: {', '.join(POLICY_CLASSES)})")
         module, self.family = POLICY_CLASSES[name]
+        if self.action_mode == "continuous" and self.family == "dqn":
+            raise SB3FileError(f"{where}: a DQN file with a Box action space is not an SB3 model")
         policy_cls = getattr(importlib.import_module(module), name)
         cls = arena_class(arena)
         obs_space = spaces.Box(cls.features.low, cls.features.high, dtype=np.float32)
-        act_space = spaces.Discrete(len(cls.actions))
+        if self.action_mode == "continuous":
+            act_space = spaces.Box(cls.controller.low, cls.controller.high, dtype=np.float32)
+        else:
+            act_space = spaces.Discrete(len(cls.actions))
         kwargs = _policy_kwargs(data, where)
         try:
             policy = policy_cls(obs_space, act_space, lambda _: 0.0, **kwargs)
@@ -275,14 +305,20 @@ class SB3Policy:
         self.actor = NumpyActor(policy, self.family, where)
         self.spec = spec or f"sb3:{path}"
         self.table = cls.actions.table
+        self.low, self.high = cls.controller.low, cls.controller.high
 
     def reset(self, seed: int | None = None) -> None:
         self.actor.reset()
 
     def index(self, observation: np.ndarray) -> int:
+        """The action table row it picks (a file trained on the table)."""
+        if self.action_mode != "discrete":
+            raise TypeError(f"{self.spec}: trained on the controller vector, it picks no table row; use act()")
         return int(np.argmax(self.actor.logits(observation)))
 
     def act(self, observation: np.ndarray) -> np.ndarray:
+        if self.action_mode == "continuous":  # the Gaussian's mean is the action_net's output
+            return np.clip(self.actor.logits(observation), self.low, self.high).astype(np.float32)
         return self.table[self.index(observation)]
 
 

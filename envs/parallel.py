@@ -10,10 +10,16 @@ the step's events and the outcome.
 
 Seeding: ``reset(seed=s)`` starts the arena with ``Arena.reset(s)``, the very match
 ``agents.play.play_game(..., seed=s)`` and ``playground match`` / ``eval`` play on seed
-``s`` (and the Gymnasium face's ``reset(seed=s)``); ``reset()`` without a seed draws a
-fresh arena seed from OS entropy.
+``s`` (and the Gymnasium face's ``reset(seed=s)``). A ``reset()`` without a seed takes the
+next arena seed from a generator that the last seeded reset started (OS entropy before any),
+so a run seeded once is reproducible, as in Gymnasium.
 
-Nothing renders here (``render_mode`` must be None): matches are drawn by the web UI.
+``action_mode`` may also be a dict per agent, e.g. ``{"player_0": "discrete", "player_1":
+"continuous"}``: a table-index learner against one of the project's bots, which return
+controller vectors.
+
+``render_mode="rgb_array"``: ``render()`` returns a top-down picture of the match
+(``envs.drawing``); the web UI draws it in 3-D.
 """
 
 from __future__ import annotations
@@ -22,11 +28,13 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from envs.arena import DECISION_INTERVAL, Arena
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
 from envs.controls import ControlError
 from envs.registry import arena_class
 
 AGENTS = ("player_0", "player_1")
+RENDER_MODES = ("rgb_array",)
+ACTION_MODES = ("discrete", "continuous")
 
 
 def action_space_for(arena_cls: type[Arena], action_mode: str) -> spaces.Space:
@@ -39,13 +47,30 @@ def action_space_for(arena_cls: type[Arena], action_mode: str) -> spaces.Space:
 
 
 def check_render_mode(render_mode) -> None:
-    """Only ``None``: the arenas hand numbers to the web UI's scene and draw nothing here."""
-    if render_mode is not None:
+    """``None`` or ``"rgb_array"`` (a top-down picture); the 3-D view is the web UI's."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(
-            f"render_mode={render_mode!r} is not supported: the arenas render only in the web UI "
-            f"(`playground` to play or spectate, `playground demos replay ID` for a recorded round); "
-            f"pass render_mode=None"
+            f"render_mode={render_mode!r} is not supported: use None or 'rgb_array' (a top-down picture "
+            f"from render()); the arenas' 3-D view is the web UI's (`playground` to play or spectate, "
+            f"`playground demos replay ID` for a recorded round)"
         )
+
+
+def render_metadata(decision_interval: int) -> dict:
+    """The faces' ``metadata`` entries for rendering: one picture per env step."""
+    return {"render_modes": list(RENDER_MODES), "render_fps": round(1.0 / (PHYSICS_DT * decision_interval))}
+
+
+def render_picture(env, arena: Arena):
+    """What ``render()`` returns: the picture in ``rgb_array`` mode, else None (with Gymnasium's warning)."""
+    if env.render_mode is None:
+        from gymnasium import logger
+
+        logger.warn("render() was called with render_mode=None; make the env with render_mode='rgb_array'")
+        return None
+    from envs.drawing import draw
+
+    return draw(arena)
 
 
 def observation_space_for(arena_cls: type[Arena]) -> spaces.Box:
@@ -66,30 +91,32 @@ def to_controls(arena_cls: type[Arena], action, action_mode: str, who: str) -> n
 
 
 class ArenaParallelEnv(ParallelEnv):
-    metadata = {"name": "playground_arena_v0", "render_modes": []}
+    metadata = {"name": "playground_arena_v0", "render_modes": list(RENDER_MODES)}
 
     def __init__(
         self,
         arena: str = "tank",
-        action_mode: str = "discrete",
+        action_mode: str | dict[str, str] = "discrete",
         decision_interval: int = DECISION_INTERVAL,
         time_limit: float | None = None,
         render_mode: str | None = None,
     ):
         check_render_mode(render_mode)
-        self.render_mode = None
+        self.render_mode = render_mode
         self.arena_cls = arena_class(arena)
         self.arena: Arena = self.arena_cls(time_limit=time_limit)
         self.action_mode = action_mode
+        self._modes = _modes_by_agent(action_mode)
         # one space object per agent: seeding one agent's sampler must not reseed the other's
-        self._action_spaces = {a: action_space_for(self.arena_cls, action_mode) for a in AGENTS}
+        self._action_spaces = {a: action_space_for(self.arena_cls, self._modes[a]) for a in AGENTS}
         self._observation_spaces = {a: observation_space_for(self.arena_cls) for a in AGENTS}
         if int(decision_interval) < 1:
             raise ValueError(f"decision_interval must be >= 1, got {decision_interval!r}")
         self.decision_interval = int(decision_interval)
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
-        self.metadata = {"name": f"playground_{arena}_v0", "render_modes": []}
+        self._seeds: np.random.Generator | None = None  # the unseeded resets' arena seeds
+        self.metadata = {"name": f"playground_{arena}_v0", **render_metadata(self.decision_interval)}
 
     # plain per-instance dicts, not lru_cache: a cache on the method would keep every env alive
     def observation_space(self, agent: str) -> spaces.Space:
@@ -106,7 +133,11 @@ class ArenaParallelEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; agents are {list(AGENTS)}") from None
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        self.arena.reset(seed)
+        if seed is not None:
+            self._seeds = np.random.default_rng(int(seed))
+        elif self._seeds is None:
+            self._seeds = np.random.default_rng()
+        self.arena.reset(int(seed) if seed is not None else int(self._seeds.integers(2**31)))
         self.agents = list(AGENTS)
         obs = {a: self.arena.observe(i) for i, a in enumerate(AGENTS)}
         return obs, {a: {} for a in AGENTS}
@@ -118,8 +149,8 @@ class ArenaParallelEnv(ParallelEnv):
         extra = [a for a in actions if a not in AGENTS]
         if missing or extra:
             raise ValueError(f"actions must have exactly {list(AGENTS)}; missing {missing}, unknown {extra}")
-        c0 = to_controls(self.arena_cls, actions["player_0"], self.action_mode, "player_0")
-        c1 = to_controls(self.arena_cls, actions["player_1"], self.action_mode, "player_1")
+        c0 = to_controls(self.arena_cls, actions["player_0"], self._modes["player_0"], "player_0")
+        c1 = to_controls(self.arena_cls, actions["player_1"], self._modes["player_1"], "player_1")
         events = []
         for _ in range(self.decision_interval):
             events.extend(self.arena.step_trusted(c0, c1))
@@ -145,6 +176,24 @@ class ArenaParallelEnv(ParallelEnv):
         if a.done:
             self.agents = []
         return obs, rewards, terminated, truncated, infos
+
+
+    def render(self):
+        return render_picture(self, self.arena)
+
+
+def _modes_by_agent(action_mode) -> dict[str, str]:
+    if isinstance(action_mode, dict):
+        if sorted(action_mode) != sorted(AGENTS):
+            raise ValueError(f"action_mode as a dict needs exactly the agents {list(AGENTS)}, got {sorted(action_mode)}")
+        modes = dict(action_mode)
+    else:
+        modes = {a: action_mode for a in AGENTS}
+    for a, m in modes.items():
+        if m not in ACTION_MODES:
+            raise ValueError(f"action_mode must be 'discrete' or 'continuous' (or a dict of them per agent), "
+                             f"got {m!r}" + ("" if isinstance(action_mode, str) else f" for {a}"))
+    return modes
 
 
 def parallel_env(arena: str = "tank", **kwargs) -> ArenaParallelEnv:

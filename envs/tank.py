@@ -260,6 +260,7 @@ class TankArena(Arena):
             "arena_half": ARENA_HALF,
             "tank_half": TANK_HALF,
             "turret_length": TURRET_LENGTH,
+            "max_health": MAX_HEALTH,
             "tanks": [
                 {
                     "x": float(t.body.position.x),

@@ -231,11 +231,41 @@ def test_unseeded_resets_after_a_seeded_one_repeat_and_differ_from_it():
     assert not np.array_equal(runs[0][0], env.reset(seed=5)[0])
 
 
-def test_render_mode_none_is_accepted_and_any_other_points_at_the_web_ui():
-    env = gymnasium.make("playground/Tank-v0", render_mode=None)
-    assert env.unwrapped.render_mode is None and env.metadata["render_modes"] == []
-    with pytest.warns(UserWarning, match="render_mode"), pytest.raises(ValueError, match=r"web UI .*demos replay"):
-        gymnasium.make("playground/Tank-v0", render_mode="rgb_array")
+def test_rgb_array_renders_the_match_and_other_modes_point_at_the_web_ui():
+    env = gymnasium.make("playground/Tank-v0", render_mode="rgb_array")
+    assert env.metadata["render_modes"] == ["rgb_array"] and env.metadata["render_fps"] == 30
+    env.reset(seed=1)
+    first = env.render()
+    for _ in range(30):
+        env.step(0)  # the table's first row drives, so the green tank moves
+    later = env.render()
+    assert first.shape == later.shape == (400, 400, 3) and first.dtype == np.uint8
+    assert not np.array_equal(first, later)
+    quiet = gymnasium.make("playground/Tank-v0", render_mode=None)
+    quiet.reset(seed=1)
+    assert quiet.unwrapped.render_mode is None and quiet.render() is None
+    with pytest.warns(UserWarning, match="render_mode"), pytest.raises(ValueError, match=r"rgb_array.*web UI"):
+        gymnasium.make("playground/Tank-v0", render_mode="ansi")
+
+
+def test_stable_baselines_make_vec_env_builds_the_env_with_its_default_render_mode():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    venv = make_vec_env("playground/Soccer-v0", n_envs=2, seed=3, env_kwargs={"opponent": "heuristic:1"})
+    obs = venv.reset()
+    assert obs.shape == (2, venv.observation_space.shape[0])
+    assert venv.get_images()[0].ndim == 3  # SB3 asks for rgb_array: each sub-env draws
+    venv.close()
+
+
+def test_a_plain_function_is_an_opponent():
+    def still(obs):
+        return np.zeros(4, np.float32)
+
+    env = SingleSeatEnv("tank", opponent=still)
+    env.reset(seed=1)
+    env.step(0)
+    assert env.opponent.spec == "still"
 
 
 def test_an_object_with_just_act_is_an_opponent():

@@ -44,7 +44,7 @@ def files(tmp_path_factory):
         "ppo_eps": PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu",
                        policy_kwargs={**TINY, "optimizer_kwargs": {"eps": 1e-5}}),
     }.items():
-        if name in ("a2c", "ppo_eps"):
+        if name in ("a2c", "ppo_eps", "continuous"):
             model.learn(256)  # trained weights, not the initial ones
         out[name] = d / f"{name}.zip"
         model.save(out[name])
@@ -78,13 +78,35 @@ def test_acts_like_sb3_own_greedy_predict(files, kind, algo):
     assert all(g.steps > 0 for g in games)
 
 
-def test_refuses_other_arena_and_continuous_files(files):
+def test_refuses_other_arena_files(files):
     with pytest.raises(SB3FileError, match=r"observation shape \(25,\) does not match sumo's 23 features"):
         make_policy(f"sb3:{files['tank']}", "sumo")
     with pytest.raises(SB3FileError, match=r"observation shape \(23,\) does not match tank's"):
         make_policy(f"sb3:{files['ppo']}", "tank")
-    with pytest.raises(SB3FileError, match="is not Discrete"):
-        make_policy(f"sb3:{files['continuous']}", "sumo")
+
+
+def test_a_file_trained_on_the_controller_vector_plays_the_clipped_gaussian_mean(files, tmp_path):
+    ours = make_policy(f"sb3:{files['continuous']}", "sumo")
+    model = PPO.load(files["continuous"], device="cpu")
+    obs = np.random.default_rng(2).uniform(-1, 1, (40, 23)).astype(np.float32)
+    got = np.array([ours.act(o) for o in obs])
+    want = np.array([model.predict(o[None], deterministic=True)[0][0] for o in obs])
+    assert np.allclose(got, want, atol=1e-5) and np.ptp(got) > 0  # a trained net: not one constant action
+    with pytest.raises(TypeError, match="picks no table row"):
+        ours.index(obs[0])
+    assert all(g.steps > 0 for g in play_pair("sumo", ours, make_policy("random", "sumo"), 0))
+    # a Box whose bounds are not the controller's (a rescaled action space) is refused
+    with zipfile.ZipFile(files["continuous"]) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    data = json.loads(members["data"])
+    data["action_space"]["low"] = data["action_space"]["low"].replace("-1.", "-2.")
+    members["data"] = json.dumps(data).encode()
+    rescaled = tmp_path / "rescaled.zip"
+    with zipfile.ZipFile(rescaled, "w") as z:
+        for n, b in members.items():
+            z.writestr(n, b)
+    with pytest.raises(SB3FileError, match="action low bounds differ from sumo's controller"):
+        make_policy(f"sb3:{rescaled}", "sumo")
 
 
 def test_refuses_what_is_not_an_sb3_file(tmp_path):

@@ -95,8 +95,45 @@ def test_asking_for_spaces_does_not_keep_an_env_alive():
     assert [r() for r in refs] == [None] * 5
 
 
-def test_render_mode_none_is_accepted_and_any_other_points_at_the_web_ui():
-    penv = parallel_env("sumo", render_mode=None)
-    assert penv.render_mode is None and penv.metadata["render_modes"] == []
-    with pytest.raises(ValueError, match=r"render only in the web UI .*playground demos replay"):
+def test_render_modes_of_the_parallel_face():
+    penv = parallel_env("sumo", render_mode="rgb_array")
+    assert penv.metadata["render_modes"] == ["rgb_array"] and penv.metadata["render_fps"] == 30
+    penv.reset(seed=2)
+    assert penv.render().shape == (400, 400, 3)
+    quiet = parallel_env("sumo", render_mode=None)
+    quiet.reset(seed=2)
+    with pytest.warns(UserWarning, match="render_mode=None"):
+        assert quiet.render() is None
+    with pytest.raises(ValueError, match=r"use None or 'rgb_array'.*playground demos replay"):
         parallel_env("sumo", render_mode="human")
+
+
+def test_unseeded_resets_follow_the_last_seeded_one_as_in_gymnasium():
+    runs = []
+    for _ in range(2):
+        penv = parallel_env("soccer")
+        penv.reset(seed=5)
+        runs.append([penv.reset()[0]["player_0"] for _ in range(3)])
+    assert all(np.array_equal(a, b) for a, b in zip(*runs))
+    assert not np.array_equal(runs[0][0], runs[0][1])  # each unseeded reset a new match
+    fresh = [parallel_env("soccer").reset()[0]["player_0"] for _ in range(2)]
+    assert not np.array_equal(*fresh)  # no seed ever: OS entropy
+
+
+def test_action_mode_per_agent_seats_a_table_learner_against_a_controller_bot():
+    from agents.specs import make_policy
+
+    penv = parallel_env("sumo", action_mode={"player_0": "discrete", "player_1": "continuous"})
+    assert penv.action_space("player_0").n == len(penv.arena_cls.actions)
+    assert penv.action_space("player_1").shape == (len(penv.arena_cls.controller.low),)
+    bot = make_policy("heuristic:5", "sumo")
+    obs, _ = penv.reset(seed=1)
+    bot.reset(0)
+    penv.step({"player_0": 3, "player_1": bot.act(obs["player_1"])})
+    with pytest.raises(ControlError, match="player_0: expected an integer action index"):
+        penv.step({"player_0": bot.act(obs["player_0"]), "player_1": bot.act(obs["player_1"])})
+    with pytest.raises(ValueError, match="exactly the agents"):
+        parallel_env("sumo", action_mode={"player_0": "discrete"})
+    with pytest.raises(ValueError, match="'tabular' for player_1"):
+        parallel_env("sumo", action_mode={"player_0": "discrete", "player_1": "tabular"})
+
