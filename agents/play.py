@@ -18,13 +18,14 @@ that crashes loses its game, and the error travels in the result.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
-from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Event
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena, Event
 from envs.controls import ControlError, Controller
 from envs.registry import arena_class
 
@@ -107,8 +108,12 @@ def play_game(
     time_limit: float | None = None,
     decision_interval: int = DECISION_INTERVAL,
     forfeit: bool = False,
+    observer: Callable[[Arena], None] | None = None,
 ) -> tuple[int | None, str, int, tuple[float, float], list]:
     """Play one game, p0 in seat 0; return (winner seat, cause, steps, score, events).
+
+    ``observer(arena)``, if given, sees the arena after the reset and after every physics
+    step (``playground match --gif`` films a game with it).
 
     The same object as both ``p0`` and ``p1`` plays against its own copy (``own_copy``).
     With ``forfeit``, a bot's error loses it the game (cause ``"forfeit"``); the last event
@@ -129,11 +134,15 @@ def play_game(
             except BOT_ERRORS as exc:
                 raise _placed(exc, seat, a, seed) from None
         c0 = c1 = None
+        if observer is not None:
+            observer(a)
         while not a.done:
             if a.step_count % decision_interval == 0 or c0 is None:
                 c0 = _decision(p0, 0, a, ctl, bounds, seed)
                 c1 = _decision(p1, 1, a, ctl, bounds, seed)
             events.extend(a.step_trusted(c0, c1))
+            if observer is not None:
+                observer(a)
     except BOT_ERRORS as exc:
         if not forfeit:
             raise

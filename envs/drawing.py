@@ -175,3 +175,42 @@ def draw(arena: Arena, size: int = DEFAULT_SIZE) -> np.ndarray:
         text += f"   {who} ({arena.end_cause})"
     cv.caption(text)
     return np.asarray(cv.image, dtype=np.uint8)
+
+
+class Filmstrip:
+    """Pictures of a match every ``every`` physics steps, saved as an animated GIF.
+
+    Pass it as ``play_game``'s ``observer``: it films the first match it sees, to its end,
+    and ignores later ones. The default, every 4th step of 1/60 s, is 15 pictures a
+    second, played back in real time.
+    """
+
+    def __init__(self, size: int = 320, every: int = 4):
+        if int(every) < 1:
+            raise ValueError(f"every must be at least 1 physics step, got {every!r}")
+        self.size, self.every = size, int(every)
+        self.frames: list[Image.Image] = []
+        self.finished = False  # the filmed match ended
+
+    def __call__(self, arena: Arena) -> None:
+        if self.finished:
+            return
+        if arena.step_count % self.every == 0 or arena.done:
+            self.frames.append(Image.fromarray(draw(arena, self.size)))
+        self.finished = arena.done
+
+    def save(self, path) -> None:
+        """Write the GIF; the last picture (the outcome) stays up for two seconds."""
+        if not self.frames:
+            raise ValueError("no pictures to save: the filmstrip saw no match")
+        ms = round(1000 * self.every * PHYSICS_DT)
+        durations = [ms] * (len(self.frames) - 1) + [2000]
+        # one palette for the whole film (the arena's few flat colours), from up to 8 of its pictures
+        sample = self.frames[:: max(1, len(self.frames) // 8)][:8] + [self.frames[-1]]
+        w, h = sample[0].size
+        montage = Image.new("RGB", (w, h * len(sample)))
+        for k, frame in enumerate(sample):
+            montage.paste(frame, (0, k * h))
+        palette = montage.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+        first, *rest = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in self.frames]
+        first.save(path, save_all=True, append_images=rest, duration=durations, loop=0, optimize=False)

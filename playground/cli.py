@@ -25,7 +25,8 @@ record demonstrations, train bots, and evaluate them head to head.
 
 Run with no subcommand to start the web UI (same as `playground serve`).
 
-Exit codes: 0 success, 2 a usage error (the message says what to fix), 70 an internal
+Exit codes: 0 success, 2 a usage error or a bot's own error (the message says what to fix),
+70 an internal
 error, 130 interrupted by Ctrl-C and 143 stopped by SIGTERM (`kill`, `timeout`, `docker stop`;
 either way what was finished is kept: a training run's best checkpoint, an evaluation's or a
 tournament's games), except `serve`, for which Ctrl-C and SIGTERM are the way to stop and

@@ -7,11 +7,14 @@ import json
 import sys
 import time
 
+from pathlib import Path
+
 from agents.bot_calls import watch_stuck_bots
-from agents.play import play_pair
+from agents.play import BOT_ERRORS, play_pair
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
-from playground import argtypes
+from playground import argtypes, stats
+from playground.errors import CliError
 from playground.evaluate import score_totals
 
 
@@ -32,6 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per game (default: the arena's)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--gif", type=Path, default=None, metavar="FILE.gif",
+                   help="also film the first game (P0 in seat 0, the first seed) as an animated top-down GIF, "
+                        "15 pictures a second in real time; for a README, a paper or a bug report")
+    p.add_argument("--gif-size", type=argtypes.positive_int, default=320, metavar="PX",
+                   help="the GIF's longer side in pixels, 32..4096 (default: 320)")
     p.set_defaults(func=run)
 
 
@@ -41,17 +49,29 @@ def run(args: argparse.Namespace) -> int:
     b = make_policy(args.p1, args.arena)
     pairs = (args.games + 1) // 2
     argtypes.check_seed_range(args.seed, pairs)
+    film = _filmstrip(args)
     results = []
     watch_stuck_bots()  # a py: bot stuck in act is named, not just a silent hang
     start = time.perf_counter()
     show_progress = not args.json and sys.stderr.isatty()
+    error = None
     for i in range(pairs):
-        results.extend(play_pair(args.arena, a, b, args.seed + i, time_limit=args.time_limit))
+        try:
+            filming = {"observer": film} if film is not None and i == 0 else {}  # it keeps the first game only
+            results.extend(play_pair(args.arena, a, b, args.seed + i, time_limit=args.time_limit, **filming))
+        except BOT_ERRORS as exc:  # the games before it are reported, then the error
+            error = exc
+            break
         if show_progress:
             print(f"\r{len(results)}/{2 * pairs} games", end="", file=sys.stderr, flush=True)
     if show_progress:
         print(file=sys.stderr)
     elapsed = time.perf_counter() - start
+    if error is not None and not results:
+        if args.json:
+            print(json.dumps({"arena": args.arena, "p0": a.spec, "p1": b.spec, "games": 0, "seed": args.seed,
+                              "error": {"message": str(error).splitlines()[0], "seed": args.seed}}))
+        raise error
     wins_a = sum(r.winner == "A" for r in results)
     wins_b = sum(r.winner == "B" for r in results)
     draws = len(results) - wins_a - wins_b
@@ -67,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         "p1_wins": wins_b,
         "draws": draws,
         "p0_score": (wins_a + 0.5 * draws) / len(results),
+        "p0_score_interval": list(stats.wilson_interval(wins_a, draws, wins_b)),  # 95%, as eval's
         "end_causes": causes,
         "score_name": arena_class(args.arena).score_name,  # the arena's scoreboard at the end (goals, ...)
         "score_totals": score_totals(results),
@@ -74,14 +95,42 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "wall_seconds": elapsed,
     }
+    if film is not None and results:
+        film.save(args.gif)
+        summary["gif"] = str(args.gif)
+    if error is not None:
+        summary["error"] = {"message": str(error).splitlines()[0], "seed": args.seed + len(results) // 2}
     if args.json:
         print(json.dumps(summary))
     else:
         print(f"{args.arena}: {a.spec} vs {b.spec}, {len(results)} games (seeds {args.seed}..{args.seed + pairs - 1}, sides swapped)")
         na, nb = (f"P0 {a.spec}", f"P1 {b.spec}") if a.spec == b.spec else (a.spec, b.spec)  # a bot against itself
         print(f"  {na:>14} wins {wins_a:4d}   {nb} wins {wins_b:4d}   draws {draws:4d}")
-        print(f"  score {100 * summary['p0_score']:.1f}% for {a.spec}; ends: " + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
+        lo, hi = summary["p0_score_interval"]
+        print(f"  score {100 * summary['p0_score']:.1f}% [{100 * lo:.1f}%, {100 * hi:.1f}%] for {a.spec}; ends: "
+              + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
         tot = summary["score_totals"]
         print(f"  {summary['score_name']} at the end, in all: {a.spec} {tot[0]:g}, {b.spec} {tot[1]:g}")
         print(f"  mean game {summary['mean_game_seconds']:.1f} s of play; {len(results) / elapsed:.1f} games/s")
+        if film is not None:
+            print(f"  the first game filmed: {args.gif}")
+    if error is not None:
+        print(f"playground match: a bot's error stopped the match after {len(results)} games; "
+              f"the result above is of those", file=sys.stderr)
+        raise error
     return 0
+
+
+def _filmstrip(args: argparse.Namespace):
+    if args.gif is None:
+        return None
+    from envs.drawing import Filmstrip
+
+    if args.gif.suffix.lower() != ".gif":
+        raise CliError(f"--gif {args.gif}: give a file name ending in .gif")
+    if not args.gif.parent.is_dir():
+        raise CliError(f"--gif {args.gif}: the folder {args.gif.parent} does not exist; create it first")
+    if not 32 <= args.gif_size <= 4096:
+        raise CliError(f"--gif-size {args.gif_size}: must be 32..4096 pixels")
+    return Filmstrip(size=args.gif_size)
+

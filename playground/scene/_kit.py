@@ -18,7 +18,7 @@ import trimesh
 import viser
 
 # ---------------------------------------------------------------------- colours
-SEAT_COLORS = ((46, 164, 79), (218, 54, 51))  # seat 0 green, seat 1 red
+from envs.drawing import SEAT_COLORS  # seat 0 green, seat 1 red (the flat pictures share them)
 NEUTRAL = (236, 236, 230)
 DARK = (52, 56, 62)
 LINE_WHITE = (245, 245, 240)

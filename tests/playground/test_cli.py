@@ -228,3 +228,44 @@ def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys
     with pytest.raises(SystemExit) as exit_:
         main(["arenas", "golf"])
     assert exit_.value.code == 2 and "invalid choice: 'golf'" in capsys.readouterr().err
+
+
+def test_match_gif_films_the_first_game_to_its_end(capsys, tmp_path):
+    from PIL import Image
+
+    gif = tmp_path / "first.gif"
+    assert main(["match", "--arena", "tank", "--p0", "heuristic:5", "--p1", "random", "--games", "4", "--seed", "2",
+                 "--gif", str(gif), "--gif-size", "120", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["gif"] == str(gif)
+    main(["match", "--arena", "tank", "--p0", "heuristic:5", "--p1", "random", "--games", "4", "--seed", "2", "--json"])
+    unfilmed = json.loads(capsys.readouterr().out)
+    assert {k: v for k, v in out.items() if k not in ("gif", "wall_seconds")} == {
+        k: v for k, v in unfilmed.items() if k != "wall_seconds"}  # filming changes no game
+    from agents.play import play_game
+
+    steps = play_game("tank", "heuristic:5", "random", 2)[2]  # the filmed game: P0 in seat 0 on the first seed
+    with Image.open(gif) as im:
+        assert max(im.size) == 120 and im.n_frames == steps // 4 + 1 + (steps % 4 != 0)
+        im.seek(im.n_frames - 1)
+        assert im.info["duration"] == 2000  # the outcome stays up
+
+
+def test_match_reports_the_games_before_a_bots_error_and_the_error_in_json(capsys, tmp_path):
+    bot = tmp_path / "late.py"
+    bot.write_text(
+        "import numpy as np\n"
+        "class Bot:\n"
+        "    def __init__(self):\n        self.games = 0\n"
+        "    def reset(self, seed=None):\n        self.games += 1\n"
+        "    def act(self, obs):\n"
+        "        if self.games > 2:\n            raise RuntimeError('tired')\n"
+        "        return np.zeros(4, np.float32)\n"
+        "def make_bot(arena):\n    return Bot()\n"
+    )
+    assert main(["match", "--arena", "tank", "--p0", f"py:{bot}", "--p1", "random", "--games", "6", "--json"]) == 2
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["games"] == 2 and "tired" in out["error"]["message"] and out["error"]["seed"] == 1
+    assert "stopped the match after 2 games" in captured.err and "tired" in captured.err
+    assert out["p0_score_interval"][0] <= out["p0_score"] <= out["p0_score_interval"][1]
