@@ -44,7 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object instead of tables (specs, players and crosstable in rank order, "
+                        "best first; entered_as lists the specs as given)")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
     p.add_argument("--no-db", action="store_true", help="do not record the games")
     p.set_defaults(func=run)
@@ -197,7 +199,8 @@ def build_report(t: Tournament, *, bootstrap: int = 200, seed: int = 0) -> dict:
     ]
     return {
         "arena": t.arena,
-        "specs": [t.specs[i] for i in order],
+        "specs": [t.specs[i] for i in order],  # ranked, best first; entered_as keeps the command line's order
+        "entered_as": list(t.specs),
         "games": games,
         "games_per_pairing": len(next(iter(t.results.values()))),
         "players": players,

@@ -153,11 +153,12 @@ def test_bradley_terry_solves_the_score_equations():
 
 def test_tournament_end_to_end(capsys, tmp_path):
     out, db = tmp_path / "report", tmp_path / "p.sqlite3"
-    code = main(["tournament", "tank", "heuristic:5", "heuristic:2", "random", "--games", "8",
+    code = main(["tournament", "tank", "random", "heuristic:5", "heuristic:2", "--games", "8",
                  "--out", str(out), "--db", str(db), "--bootstrap", "50", "--json"])
     assert code == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["specs"][0] == "heuristic:5"  # ranked first
+    assert rep["entered_as"] == ["random", "heuristic:5", "heuristic:2"] and rep["specs"][-1] == "random"
     assert [p["rank"] for p in rep["players"]] == [1, 2, 3]
     assert rep["games"] == 3 * 8 and rep["games_per_pairing"] == 8
     assert sum(p["elo"] for p in rep["players"]) == pytest.approx(0.0, abs=1e-6)
