@@ -13,16 +13,22 @@ not an error in our own loaders, which still ends the run) ends the game by defa
 the error, named with the game it happened in. With ``forfeit=True`` (tournaments) it ends
 only that game instead: the failing seat loses with cause ``"forfeit"``, as a chess engine
 that crashes loses its game, and the error travels in the result.
+
+With a ``move_time`` (seconds per decision, ``agents.move_clock``) a bot whose ``act`` takes
+longer loses the game on time, whether or not ``forfeit`` is set: overrunning the clock is
+a result, as in chess, not a crash.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.move_clock import MoveClock, OutOfTime
 from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena, Event
@@ -109,6 +115,7 @@ def play_game(
     decision_interval: int = DECISION_INTERVAL,
     forfeit: bool = False,
     observer: Callable[[Arena], None] | None = None,
+    move_time: float | None = None,
 ) -> tuple[int | None, str, int, tuple[float, float], list]:
     """Play one game, p0 in seat 0; return (winner seat, cause, steps, score, events).
 
@@ -127,6 +134,7 @@ def play_game(
     bounds = control_bounds(ctl)
     a.reset(seed)
     events = []
+    clock = MoveClock(move_time) if move_time is not None else None
     try:
         for seat, (policy, policy_seed) in enumerate(zip((p0, p1), policy_seeds(seed))):
             try:
@@ -136,15 +144,16 @@ def play_game(
         c0 = c1 = None
         if observer is not None:
             observer(a)
-        while not a.done:
-            if a.step_count % decision_interval == 0 or c0 is None:
-                c0 = _decision(p0, 0, a, ctl, bounds, seed)
-                c1 = _decision(p1, 1, a, ctl, bounds, seed)
-            events.extend(a.step_trusted(c0, c1))
-            if observer is not None:
-                observer(a)
-    except BOT_ERRORS as exc:
-        if not forfeit:
+        with clock or contextlib.nullcontext():
+            while not a.done:
+                if a.step_count % decision_interval == 0 or c0 is None:
+                    c0 = _decision(p0, 0, a, ctl, bounds, seed, clock)
+                    c1 = _decision(p1, 1, a, ctl, bounds, seed, clock)
+                events.extend(a.step_trusted(c0, c1))
+                if observer is not None:
+                    observer(a)
+    except (*BOT_ERRORS, OutOfTime) as exc:
+        if not forfeit and not isinstance(exc, OutOfTime):
             raise
         events.append(Event("forfeit", exc.seat, a.step_count, str(exc)))
         return 1 - exc.seat, "forfeit", a.step_count, a.score(), events
@@ -154,10 +163,14 @@ def play_game(
 BOT_ERRORS = (PolicySpecError, ControlError)  # a bot's own failure, as opposed to ours
 
 
-def _decision(policy: Policy, seat: int, a, ctl: Controller, bounds, seed: int) -> np.ndarray:
-    """One seat's checked controls."""
+def _decision(policy: Policy, seat: int, a, ctl: Controller, bounds, seed: int, clock: MoveClock | None = None):
+    """One seat's checked controls (timed against the move clock, if there is one)."""
     try:
-        return checked_controls(policy.act(a.observe(seat)), ctl, bounds, policy)
+        obs = a.observe(seat)
+        raw = policy.act(obs) if clock is None else clock.timed(policy.act, obs)
+        return checked_controls(raw, ctl, bounds, policy)
+    except OutOfTime as exc:
+        raise _placed(OutOfTime(f"{policy.spec}: {exc}"), seat, a, seed) from None
     except BOT_ERRORS as exc:
         raise _placed(exc, seat, a, seed) from None
 

@@ -66,16 +66,18 @@ class Chunk:
     time_limit: float | None = None
     matchup: int = 0  # which pairing of a tournament this chunk belongs to
     forfeit: bool = False  # a bot's error loses it the game instead of ending the run
+    move_time: float | None = None  # seconds per decision; a bot over it loses that game on time
 
 
 def make_chunks(
     arena: str, a_spec: str, b_spec: str, seed: int, pairs: int, *,
     time_limit: float | None = None, matchup: int = 0, start_index: int = 0, chunk_pairs: int = CHUNK_PAIRS,
-    forfeit: bool = False,
+    forfeit: bool = False, move_time: float | None = None,
 ) -> list[Chunk]:
     seeds = list(range(seed, seed + pairs))
     return [
-        Chunk(start_index + k, arena, a_spec, b_spec, tuple(seeds[i : i + chunk_pairs]), time_limit, matchup, forfeit)
+        Chunk(start_index + k, arena, a_spec, b_spec, tuple(seeds[i : i + chunk_pairs]), time_limit, matchup, forfeit,
+              move_time)
         for k, i in enumerate(range(0, pairs, chunk_pairs))
     ]
 
@@ -129,7 +131,8 @@ def play_chunk(chunk: Chunk) -> list[GameResult]:
     out: list[GameResult] = []
     for seed in chunk.seeds:
         try:
-            out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit))
+            out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit,
+                                 move_time=chunk.move_time))
         except BOT_ERRORS as exc:
             raise ChunkError(exc, out, seed) from None
     return out
@@ -399,6 +402,7 @@ def evaluate(
     backend: str = "local",
     sprt: SprtSpec | None = None,
     time_limit: float | None = None,
+    move_time: float | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> EvalRun:
     """Play up to ``pairs`` seeded pairs of A against B; with ``sprt`` stop once a bound is crossed.
@@ -423,7 +427,8 @@ def evaluate(
     start = time.perf_counter()
     interrupted, error, error_seed = False, None, None
     try:
-        run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit), on_chunk, workers=workers, backend=backend)
+        run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit, move_time=move_time),
+                   on_chunk, workers=workers, backend=backend)
     except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
         interrupted = True
     except ChunkError as exc:  # the same prefix, with the failing chunk's pairs before the error
@@ -554,6 +559,7 @@ def run_tournament(
     workers: int = 1,
     backend: str = "local",
     time_limit: float | None = None,
+    move_time: float | None = None,
     progress: Callable[[int], None] | None = None,
     forfeit: bool = True,
     on_forfeit: Callable[[str, GameResult], None] | None = None,
@@ -574,7 +580,7 @@ def run_tournament(
     matchups = [(i, j) for i in range(len(specs)) for j in range(i + 1, len(specs))]
     chunks: list[Chunk] = []
     for m, (i, j) in enumerate(matchups):
-        chunks += make_chunks(arena, specs[i], specs[j], seed, pairs, time_limit=time_limit, matchup=m,
+        chunks += make_chunks(arena, specs[i], specs[j], seed, pairs, time_limit=time_limit, move_time=move_time, matchup=m,
                               start_index=len(chunks), forfeit=forfeit)
     results: dict[tuple[int, int], list[GameResult]] = {key: [] for key in matchups}
 

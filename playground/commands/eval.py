@@ -47,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
+    p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
     p.add_argument("--no-db", action="store_true", help="do not record the games")
@@ -132,9 +133,11 @@ def db_path(path: str | Path) -> Path:
     return p
 
 
-def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | None = None) -> str:
+def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | None = None,
+                  move_time: float | None = None) -> str:
     """The ``playground match`` that plays the pair on ``seed`` again (quoted for a shell)."""
     limit = f" --time-limit {time_limit:g}" if time_limit is not None else ""
+    limit += f" --move-time {move_time:g}" if move_time is not None else ""
     return (f"playground match --arena {arena} --p0 {shlex.quote(a)} --p1 {shlex.quote(b)} --games 2 "
             f"--seed {seed}{limit}")
 
@@ -182,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
         run_ = evaluate(
             args.arena, a, b, pairs=pairs, seed=args.seed, workers=args.workers, backend=args.backend,
-            sprt=sprt, time_limit=args.time_limit, progress=bar.update,
+            sprt=sprt, time_limit=args.time_limit, move_time=args.move_time, progress=bar.update,
         )
     out = dict(run_.summary)
     out.update(
@@ -217,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(out))
         if run_.error_seed is not None:
             print(f"playground eval: replay the failing pair: "
-                  f"{match_command(args.arena, a, b, run_.error_seed, args.time_limit)}", file=sys.stderr)
+                  f"{match_command(args.arena, a, b, run_.error_seed, args.time_limit, args.move_time)}", file=sys.stderr)
         raise run_.error
     if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C or SIGTERM
         if not run_.results:

@@ -34,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--games", type=argtypes.positive_int, default=20, help="number of games, rounded up to pairs (default: 20)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per game (default: the arena's)")
+    p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--gif", type=Path, default=None, metavar="FILE.gif",
                    help="also film the first game (P0 in seat 0, the first seed) as an animated top-down GIF, "
@@ -58,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     for i in range(pairs):
         try:
             filming = {"observer": film} if film is not None and i == 0 else {}  # it keeps the first game only
-            results.extend(play_pair(args.arena, a, b, args.seed + i, time_limit=args.time_limit, **filming))
+            results.extend(play_pair(args.arena, a, b, args.seed + i, time_limit=args.time_limit,
+                                     move_time=args.move_time, **filming))
         except BOT_ERRORS as exc:  # the games before it are reported, then the error
             error = exc
             break

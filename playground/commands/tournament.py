@@ -43,6 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
+    p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of tables (specs, players and crosstable in rank order, "
@@ -103,11 +104,11 @@ def run(args: argparse.Namespace) -> int:
         def on_forfeit(spec: str, r) -> None:  # the first one at once: a long run can be stopped and the bot fixed
             if spec not in warned:
                 warned.add(spec)
-                bar.write(f"playground tournament: {spec} lost a game by its own error; it forfeits every game "
-                          f"it fails and the round robin goes on.\n{r.error}", file=sys.stderr)
+                bar.write(f"playground tournament: {spec} lost a game by its own error{' or on time' * bool(args.move_time)}; "
+                          f"it forfeits every game it fails and the round robin goes on.\n{r.error}", file=sys.stderr)
 
         t = run_tournament(args.arena, specs, pairs=pairs, seed=args.seed, workers=args.workers,
-                           backend=args.backend, time_limit=args.time_limit, progress=bar.update,
+                           backend=args.backend, time_limit=args.time_limit, move_time=args.move_time, progress=bar.update,
                            on_forfeit=on_forfeit)
     if store is not None:  # the games first: a Ctrl-C must not lose those played
         try:
@@ -139,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
         return 130
     report = build_report(t, bootstrap=args.bootstrap, seed=args.seed)
     report.update(seeds=[args.seed, args.seed + pairs - 1], workers=args.workers, out=str(out_dir),
+                  time_limit=args.time_limit, move_time=args.move_time,
                   db=None if store is None else str(store.path))
     write_report(report, out_dir)
     if args.json:
@@ -148,9 +150,11 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def replay_command(arena: str, f: dict) -> str:
-    """The ``playground match`` that plays a forfeit's pair again, and stops at the error with its traceback."""
-    return match_command(arena, f["spec"], f["opponent"], f["first_seed"])
+def replay_command(rep: dict, f: dict) -> str:
+    """The ``playground match`` that plays a forfeit's pair again, and stops at the error with its traceback
+    (one lost on time loses it again there, as the clock is a result, not an error)."""
+    return match_command(rep["arena"], f["spec"], f["opponent"], f["first_seed"], rep.get("time_limit"),
+                         rep.get("move_time"))
 
 
 def partial_pairings(t: Tournament, games_each: int) -> list[dict]:
@@ -167,8 +171,9 @@ def partial_pairings(t: Tournament, games_each: int) -> list[dict]:
 
 def forfeit_lines(rep: dict) -> list[str]:
     """One line per bot that forfeited: how many games, its first error, how to replay it."""
-    return [f"{f['spec']}: forfeited {f['games']} game{'s' * (f['games'] != 1)} by its own error, first "
-            f"{f['error'].partition(chr(10))[0]}; replay that pair with a fresh bot: {replay_command(rep['arena'], f)}"
+    how = "by its own error or on time (--move-time)" if rep.get("move_time") else "by its own error"
+    return [f"{f['spec']}: forfeited {f['games']} game{'s' * (f['games'] != 1)} {how}, first "
+            f"{f['error'].partition(chr(10))[0]}; replay that pair with a fresh bot: {replay_command(rep, f)}"
             for f in rep["forfeits"]]
 
 
@@ -344,7 +349,7 @@ def _forfeits_html(rep: dict) -> str:
     e = html.escape
     items = "".join(
         f"<li><b>{e(f['spec'])}</b>: {f['games']} game{'s' * (f['games'] != 1)}, first against {e(f['opponent'])} "
-        f"on seed {f['first_seed']}. Replay that pair with a fresh bot (what it keeps across games starts empty): <code>{e(replay_command(rep['arena'], f))}</code><pre>{e(f['error'])}</pre></li>"
+        f"on seed {f['first_seed']}. Replay that pair with a fresh bot (what it keeps across games starts empty): <code>{e(replay_command(rep, f))}</code><pre>{e(f['error'])}</pre></li>"
         for f in rep["forfeits"]
     )
     return f"<h2>Forfeits</h2>\n<p>Games a bot lost by its own error; each counts as a loss above.</p><ul>{items}</ul>\n"
