@@ -4,7 +4,9 @@ that name the flag and the rule, never a traceback from deep inside."""
 from __future__ import annotations
 
 import argparse
+import datetime as dt
 import math
+import re
 from collections.abc import Callable
 
 
@@ -87,3 +89,13 @@ def check_seed_range(first: int, pairs: int, offset: int = 0, what: str = "pairs
         via = f" (from seed {first + offset}: --seed + {offset:,})" if offset else ""
         raise CliError(f"--seed {first} with {pairs} {what}{via} reaches seed {last}, past {MAX_SEED}; "
                        f"start at --seed {MAX_SEED - pairs + 1 - offset} or lower")
+
+
+def day(text: str) -> dt.date:
+    """``"2025-03-01"`` -> that date: YYYY-MM-DD only, and a day the calendar has."""
+    if not re.fullmatch(r"\d{4}-\d{2}-\d{2}", text):
+        raise argparse.ArgumentTypeError(f"expected a date as YYYY-MM-DD such as 2025-03-01, got {text!r}")
+    try:
+        return dt.date.fromisoformat(text)
+    except ValueError as exc:  # "month must be in 1..12", "day is out of range for month"
+        raise argparse.ArgumentTypeError(f"{text} is no date: {exc}") from None

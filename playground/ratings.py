@@ -173,15 +173,23 @@ def ladder_markdown(
     chance = win_probability(me or default_rating(player, "human"), them or default_rating(opponent, opponent_kind))
     unrated = [n for n, r in ((player, me), (label(opponent), them)) if r is None]
     note = f" _(no games yet for {', '.join(unrated)}: newcomer rating)_" if unrated else ""
-    lines = [f"Your chance to win the next game vs **{label(opponent)}**: **{100 * chance:.0f}%**{note}", ""]
+    return "\n".join([f"Your chance to win the next game vs **{label(opponent)}**: **{100 * chance:.0f}%**{note}", "",
+                      ladder_table_markdown(ratings, arena, player=player, top=top, label=label)])
+
+
+def ladder_table_markdown(
+    ratings: list[Rating], arena: str, *, player: str | None = None, top: int | None = None, label=lambda name: name,
+) -> str:
+    """The ladder as a markdown table (the top ``top``, or all), ``player`` marked "(you)";
+    a line saying so when nobody is rated yet. ``label`` shortens bot specs for display."""
     if not ratings:
-        lines.append(f"_no rated games yet in {arena}_")
-        return "\n".join(lines)
-    lines += [f"Ladder of {arena} (openskill ordinal = μ − 3σ)", "",
-              "| # | name | kind | ordinal | games |", "|---|---|---|---|---|"]
-    for i, r in enumerate(ratings[:top], 1):
+        return f"_no rated games yet in {arena}_"
+    shown = ratings if top is None else ratings[:top]
+    lines = [f"Ladder of {arena} (openskill ordinal = μ − 3σ)", "",
+             "| # | name | kind | ordinal | games |", "|---|---|---|---|---|"]
+    for i, r in enumerate(shown, 1):
         you = " (you)" if r.kind == "human" and r.name == player else ""
         lines.append(f"| {i} | {label(r.name) if r.kind == 'bot' else r.name}{you} | {r.kind} | {r.ordinal:.1f} | {r.games} |")
-    if len(ratings) > top:
-        lines.append(f"\n_{len(ratings) - top} more not shown_")
+    if len(ratings) > len(shown):
+        lines.append(f"\n_{len(ratings) - len(shown)} more not shown_")
     return "\n".join(lines)

@@ -207,11 +207,13 @@ class StoreError(Exception):
     """The store file cannot be used; the message names the file and what to do."""
 
 
-def default_db_path() -> Path:
-    """``$XDG_DATA_HOME/arena-playground/playground.sqlite3`` (``~/.local/share`` by default); makes the folder."""
+def default_db_path(*, make_folder: bool = True) -> Path:
+    """``$XDG_DATA_HOME/arena-playground/playground.sqlite3`` (``~/.local/share`` by default); makes
+    the folder unless ``make_folder`` is False (a command that only reads leaves the disk as it is)."""
     base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
     folder = Path(base) / "arena-playground"
-    folder.mkdir(parents=True, exist_ok=True)
+    if make_folder:
+        folder.mkdir(parents=True, exist_ok=True)
     return folder / "playground.sqlite3"
 
 
@@ -500,28 +502,64 @@ class Store:
 
     # ------------------------------------------------------------------ reading
 
-    def _outcomes(self, player: str, arena: str, opponent: str) -> list[str]:
-        """Outcomes from ``player``'s view, oldest first."""
+    def _spellings(self, name: str) -> list[str]:
+        """``name`` and, in a read-only schema-1 file, the older names it is read as (see ``_renames``)."""
+        return [name, *(old for old, new in self._renames.items() if new == name)]
+
+    def _outcomes(self, player: str, arena: str, opponent: str, since: float | None = None) -> list[str]:
+        """Outcomes from ``player``'s view, oldest first; ``since``: only games stored at or after that time."""
+        ps, os_ = self._spellings(player), self._spellings(opponent)
+        p_in, o_in = ", ".join("?" * len(ps)), ", ".join("?" * len(os_))
         rows = self._query(
-            "SELECT id, outcome, a_name = ? FROM games WHERE arena = ? AND "
-            "((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?)) ORDER BY id",
-            (player, arena, player, opponent, opponent, player),
+            f"SELECT id, outcome, a_name IN ({p_in}) FROM games WHERE arena = ? AND "
+            f"((a_name IN ({p_in}) AND b_name IN ({o_in})) OR (a_name IN ({o_in}) AND b_name IN ({p_in})))"
+            + (" AND created_at >= ?" if since is not None else "") + " ORDER BY id",
+            (*ps, arena, *ps, *os_, *os_, *ps, *(() if since is None else (since,))),
         )
         return [o if is_a else _FLIP[o] for _, o, is_a in rows]
 
-    def tally(self, player: str, arena: str, opponent: str) -> Tally:
-        """Wins, draws, losses and the score interval of ``player`` against ``opponent``."""
-        return _tally(player, arena, opponent, self._outcomes(player, arena, opponent))
+    def tally(self, player: str, arena: str, opponent: str, *, since: float | None = None) -> Tally:
+        """Wins, draws, losses and the score interval of ``player`` against ``opponent``
+        (``since``: only games stored at or after that ``time.time()``)."""
+        return _tally(player, arena, opponent, self._outcomes(player, arena, opponent, since))
 
-    def tallies(self, player: str, arena: str) -> list[Tally]:
+    def tallies(self, player: str, arena: str, *, since: float | None = None) -> list[Tally]:
         """One tally per opponent ``player`` has met in ``arena``, most games first."""
-        rows = self._query(
-            "SELECT b_name FROM games WHERE a_name = ? AND arena = ? "
-            "UNION SELECT a_name FROM games WHERE b_name = ? AND arena = ?",
-            (player, arena, player, arena),
-        )
-        out = [self.tally(player, arena, name) for (name,) in rows if name != player]
+        out = [self.tally(player, arena, name, since=since)
+               for name in self.opponents(player, arena, since=since) if name != player]
         out.sort(key=lambda t: (-t.games, -t.abandoned, t.opponent))
+        return out
+
+    def opponents(self, player: str, arena: str, *, since: float | None = None) -> list[str]:
+        """Everyone ``player`` has a game with in ``arena`` (as read: see ``_renames``), by name."""
+        ps = self._spellings(player)
+        p_in, when = ", ".join("?" * len(ps)), " AND created_at >= ?" if since is not None else ""
+        after = () if since is None else (since,)
+        rows = self._query(
+            f"SELECT b_name FROM games WHERE a_name IN ({p_in}) AND arena = ?{when} "
+            f"UNION SELECT a_name FROM games WHERE b_name IN ({p_in}) AND arena = ?{when}",
+            (*ps, arena, *after, *ps, arena, *after),
+        )
+        return sorted({self._renames.get(n, n) for (n,) in rows})
+
+    def matchups(self, *, arena: str | None = None, since: float | None = None) -> list[tuple[str, str, str]]:
+        """``(arena, A, B)`` for each pair with a stored game, side A as stored first (a person's
+        rounds have the person as A, an eval its A), in order of their first game; a pair stored
+        both ways round is listed once, and a side against itself not at all."""
+        where = [w for w, v in (("arena = ?", arena), ("created_at >= ?", since)) if v is not None]
+        rows = self._query(
+            "SELECT arena, a_name, b_name, MIN(id) AS first FROM games"
+            + (" WHERE " + " AND ".join(where) if where else "")
+            + " GROUP BY arena, a_name, b_name ORDER BY first",
+            tuple(v for v in (arena, since) if v is not None),
+        )
+        seen, out = set(), []
+        for arena_, a, b, _ in rows:
+            a, b = self._renames.get(a, a), self._renames.get(b, b)
+            key = (arena_, frozenset((a, b)))
+            if a != b and key not in seen:
+                seen.add(key)
+                out.append((arena_, a, b))
         return out
 
     def running_score(self, player: str, arena: str, opponent: str) -> list[float]:

@@ -1,0 +1,74 @@
+"""``playground leaderboard ARENA``: the people-and-bots ladder of an arena, as the web UI's Leaderboard panel rates it."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sqlite3
+
+from envs.registry import ARENAS
+from playground.commands.tallies import check_arena, nothing_yet, open_to_read
+from playground.errors import CliError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "leaderboard",
+        help="the arena's ladder of people and bots (openskill ratings from the stored games)",
+        description=(
+            "Every person and bot with a counted game in ARENA, best first, rated as the web UI's "
+            "Leaderboard panel rates them (playground.ratings.leaderboard): openskill Plackett-Luce, "
+            "bots anchored by their games against bots, people's games then moving only the people. "
+            "Sorted by the ordinal mu - 3 sigma (a conservative rating); sigma is the rating's "
+            "uncertainty (there is no other interval). Abandoned rounds are not rated. Reads the "
+            "store without changing it; no store there is an error (exit 2), one with nothing "
+            "recorded says so (exit 0)."
+        ),
+    )
+    p.add_argument("arena", metavar="ARENA", help=f"arena whose games to rate ({', '.join(ARENAS)})")
+    p.add_argument("--db", default=None, metavar="PATH", help="the store (default: the user data folder's, as serve/eval use)")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print one JSON object")
+    out.add_argument("--markdown", action="store_true", help="print the ladder as the UI's markdown table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from playground.ratings import ladder_table_markdown, leaderboard
+
+    check_arena(args.arena)
+    with open_to_read(args.db) as store:
+        try:
+            ratings = leaderboard(store, args.arena)
+            recorded = {a for a, _, _ in store.matchups()}
+        except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
+            raise CliError(f"cannot read the games in {store.path}: {exc}") from None
+        path = store.path
+    if args.json:
+        print(json.dumps({"db": str(path), "arena": args.arena, "ratings": [dataclasses.asdict(r) for r in ratings]}))
+        return 0
+    if args.markdown:
+        print(ladder_table_markdown(ratings, args.arena))
+        return 0
+    if not recorded:
+        print(nothing_yet(path))
+        return 0
+    if not ratings:
+        why = ("its rounds there were all abandoned" if args.arena in recorded
+               else f"games are stored in {', '.join(sorted(recorded))}")
+        print(f"no rated games in {args.arena} in {path}: {why}")
+        return 0
+    print(f"ladder of {args.arena} from {path} (openskill; sorted by ordinal = mu - 3 sigma)")
+    print(format_table(ratings))
+    return 0
+
+
+def format_table(ratings: list) -> str:
+    head = ("#", "name", "kind", "ordinal", "mu", "sigma", "games")
+    body = [(str(i), r.name, r.kind, f"{r.ordinal:.1f}", f"{r.mu:.1f}", f"{r.sigma:.1f}", str(r.games))
+            for i, r in enumerate(ratings, 1)]
+    widths = [max(len(r[i]) for r in (head, *body)) for i in range(len(head))]
+    left = {1, 2}
+    return "\n".join("  ".join(c.ljust(w) if i in left else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
+                     for r in (head, *body))

@@ -1,0 +1,150 @@
+"""``playground tallies``: the stored W-D-L of every person and bot against each opponent, with Wilson intervals."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as dt
+import json
+import sqlite3
+from pathlib import Path
+
+from playground import argtypes
+from playground.errors import CliError, did_you_mean
+
+COUNTING = (
+    "Counted as the web UI's Tallies panel counts them (Store.tallies): wins, draws and losses are the "
+    "games, score = (W + D/2) / games with its Wilson 95% interval; abandoned rounds (left mid-round) "
+    "are listed in their own column and not counted; rounds a bot drove any part of (Bot drives me) "
+    "and rounds played on from a replay are never stored, so never counted. Blind-session rounds count "
+    "under the true opponent; a round between two people is each person's own row, from their seat."
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "tallies",
+        help="stored W-D-L, score %% and Wilson 95%% interval per player (or bot), opponent and arena",
+        description=(
+            "One row per player (a person, or a bot's spec) against each opponent in each arena, from the "
+            "store the web UI, eval and tournament record into. A pair of bots is listed once, from the side "
+            "that was A in its first game; a person's rounds from the person's side. " + COUNTING
+            + " Reads the store without changing it; no store there is an error (exit 2), "
+            "one with nothing recorded says so (exit 0)."
+        ),
+    )
+    p.add_argument("--db", default=None, metavar="PATH", help="the store (default: the user data folder's, as serve/eval use)")
+    p.add_argument("--arena", default=None, help="only this arena")
+    p.add_argument("--player", default=None, metavar="NAME",
+                   help="only this person's (or bot spec's) rows, from their side")
+    p.add_argument("--opponent", default=None, metavar="SPEC",
+                   help="only rows against this bot spec (or human:NAME for a person), from the other side")
+    p.add_argument("--since", type=argtypes.day, default=None, metavar="YYYY-MM-DD",
+                   help="only games recorded on or after that day (from local midnight)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def open_to_read(db: str | None):
+    """The store at ``--db`` (or the default one), read-only: a read creates no file and no
+    folder, migrates nothing; a missing store is a one-line error saying where it looked."""
+    from playground.commands.eval import db_path
+    from playground.store import Store, StoreError, default_db_path
+
+    path = db_path(db) if db is not None else default_db_path(make_folder=False)
+    if not path.is_file():
+        raise CliError(f"nothing recorded yet: no store at {path} (the web UI, eval and tournament create it "
+                       "when they record); pass the --db they used")
+    try:
+        return Store.open_read_only(path, tables=("games",))
+    except StoreError as exc:
+        raise CliError(str(exc)) from None
+
+
+def nothing_yet(path: Path) -> str:
+    return (f"nothing recorded yet in {path}: the web UI's rounds and eval / tournament games land there "
+            "(--db picks another store)")
+
+
+def check_arena(arena: str | None) -> None:
+    from envs.registry import ARENAS
+
+    if arena is not None and arena not in ARENAS:
+        raise CliError(f"unknown arena {arena!r}; choose one of: {', '.join(ARENAS)}{did_you_mean(arena, ARENAS)}")
+
+
+def _stored_name(name: str | None) -> str | None:
+    """A bot spec as the store names it (``./static/bots/x`` is ``static/bots/x``, a checkpoint its
+    absolute path); a person's name, a built-in and ``human:NAME`` as given."""
+    if name is None:
+        return None
+    from agents.specs import canonical_spec
+
+    return canonical_spec(name)
+
+
+def _since_time(day: dt.date | None) -> float | None:
+    return None if day is None else dt.datetime.combine(day, dt.time()).timestamp()
+
+
+def _asked_for(pairs, player: str | None, opponent: str | None):
+    """The ``(arena, A, B)`` pairs ``--player`` / ``--opponent`` ask for, the asked-for player as A
+    and the asked-for opponent as B (a pair is stored from either side)."""
+    for arena, a, b in pairs:
+        if player == b or opponent == a:
+            a, b = b, a
+        if player in (None, a) and opponent in (None, b):
+            yield arena, a, b
+
+
+def run(args: argparse.Namespace) -> int:
+    check_arena(args.arena)
+    player, opponent = _stored_name(args.player), _stored_name(args.opponent)
+    since = _since_time(args.since)
+    with open_to_read(args.db) as store:
+        try:
+            everything = store.matchups()
+            pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
+            rows = [store.tally(a, arena, b, since=since) for arena, a, b in _asked_for(pairs, player, opponent)]
+        except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
+            raise CliError(f"cannot read the games in {store.path}: {exc}") from None
+        path = store.path
+    rows.sort(key=lambda t: (t.arena, t.player, -t.games, -t.abandoned, t.opponent))
+    filters = {"arena": args.arena, "player": player, "opponent": opponent,
+               "since": None if args.since is None else args.since.isoformat()}
+    if args.json:
+        print(json.dumps({"db": str(path), "filters": filters, "tallies": [dataclasses.asdict(t) for t in rows]}))
+        return 0
+    if not everything:
+        print(nothing_yet(path))
+        return 0
+    if not rows:
+        asked = " ".join(f"--{k} {v}" for k, v in filters.items() if v is not None)
+        names = {n for _, a, b in everything for n in (a, b)}
+        hints = "".join(did_you_mean(n, names) for n in (player, opponent) if n is not None and n not in names)
+        print(f"no games in {path} match {asked}{hints}")
+        return 0
+    print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score)")
+    print(format_table(rows))
+    return 0
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def format_table(rows: list) -> str:
+    """The tallies as aligned columns; a matchup with only abandoned rounds has no score ("–")."""
+    head = ("arena", "player", "opponent", "W-D-L", "games", "score", "95% CI", "abandoned", "")
+    body = [
+        (t.arena, t.player, t.opponent, f"{t.wins}-{t.draws}-{t.losses}", str(t.games),
+         _pct(t.score) if t.games else "–",
+         f"{_pct(t.wilson_low)}–{_pct(t.wilson_high)}" if t.games else "–",
+         str(t.abandoned), "few games" if t.few_games else "")
+        for t in rows
+    ]
+    widths = [max(len(r[i]) for r in (head, *body)) for i in range(len(head))]
+    right = {3, 4, 5, 6, 7}  # the numbers line up on the right
+    lines = ["  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
+             for r in (head, *body)]
+    return "\n".join(lines)
