@@ -33,7 +33,15 @@ from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT
 from envs.registry import arena_class
 from playground.dataset_files import MAIN_DATA, METADATA, file_lock, lock_path
 from playground.errors import did_you_mean
-from playground.recorder import EVENT_ROWS, NAMESPACE, Recorder, compatibility_problem, dart_perturb, resolve_root
+from playground.recorder import (
+    EVENT_ROWS,
+    NAMESPACE,
+    Recorder,
+    compatibility_problem,
+    dart_perturb,
+    outcome_reward,
+    resolve_root,
+)
 
 
 def repair_hint(dataset_id: str, data: Path) -> str:
@@ -469,6 +477,12 @@ class GenerateResult:
     first_seed: int = 0  # round i played arena seed first_seed + i
 
 
+# a random spell's rows are held this long: a fresh row every decision (30 a second) only
+# dithers the car in place, which reaches no unusual state to recover from
+RANDOM_HOLD_SECONDS = 0.5
+NOISE_STREAM = 1  # (the second word of each round's noise seed: apart from the policies' seeds)
+
+
 def generate(
     arena: str,
     teacher: str,
@@ -489,9 +503,11 @@ def generate(
     With ``dart`` > 0 the teacher's controls are perturbed by ``dart_perturb`` before they
     are executed, and the clean controls are recorded. With ``dart_switch`` > 0 (seed 002_'s
     variant) control swaps every ``dart_switch`` seconds between the teacher and random
-    action-table rows, starting with the teacher: the random spells put it in unusual states,
+    action-table rows, each held for ``RANDOM_HOLD_SECONDS``, starting with the teacher: the
+    random spells put it in unusual states,
     and its recoveries after them are the examples; the teacher's clean controls are recorded
-    throughout (what it would have done), and the executed ones in the replay log. Round ``i`` uses arena seed ``seed + i``;
+    throughout (what it would have done), and the executed ones in the replay log. Round ``i`` uses arena seed ``seed + i``,
+    and its noise follows from that seed alone (a round can be generated again by itself);
     ``seed`` None starts after the highest seed the dataset already holds, so a second run into
     the same dataset records new rounds, not copies of the first run's.
     """
@@ -515,7 +531,6 @@ def generate(
         seeds = [int(m["seed"]) for m in (held.episode_meta if held is not None else []) if isinstance(m.get("seed"), (int, np.integer))]
         seed = max(seeds, default=-1) + 1
     a = arena_class(arena)(time_limit=time_limit)
-    rng = np.random.default_rng(seed)
     target = minutes * 60.0
     done_s = 0.0
     rounds = steps = wins = losses = draws = 0
@@ -528,6 +543,8 @@ def generate(
             a.reset(round_seed)
             ss = np.random.SeedSequence(round_seed)
             s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
+            rng = np.random.default_rng([round_seed, NOISE_STREAM])  # this round's DART noise and random spells
+            held_row, held_until = None, -1
             t_pol.reset(s_t)
             o_pol.reset(s_o)
             rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit,
@@ -538,7 +555,10 @@ def generate(
                 clean = np.asarray(t_pol.act(obs), np.float32)
                 executed = dart_perturb(clean, dart, rng, a.controller) if dart > 0 else clean
                 if dart_switch and int(a.step_count * PHYSICS_DT / dart_switch) % 2 == 1:  # a random spell
-                    executed = a.actions.table[int(rng.integers(len(a.actions.table)))]
+                    if a.step_count >= held_until:
+                        held_row = a.actions.table[int(rng.integers(len(a.actions.table)))]
+                        held_until = a.step_count + round(RANDOM_HOLD_SECONDS / PHYSICS_DT)
+                    executed = held_row
                 theirs = np.asarray(o_pol.act(a.observe(1 - seat)), np.float32)
                 c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
                 events = []
@@ -548,12 +568,8 @@ def generate(
                     events.extend(a.step_trusted(c0, c1))
                     if a.done:
                         break
-                reward = 0.0
-                if a.done and a.winner is not None:
-                    reward = 1.0 if a.winner == seat else -1.0
-                timeout = a.done and a.end_cause == "timeout"
-                rec.record(
-                    obs, clean, reward=reward, terminated=a.done and not timeout, truncated=timeout,
+                rec.record(  # every end terminates, a draw on time too (time_left is observed)
+                    obs, clean, reward=outcome_reward(a, seat), terminated=a.done, truncated=False,
                     info={"events": events, "step": a.step_count, "executed": executed,
                           "frame_time": time.perf_counter() - tick},
                 )

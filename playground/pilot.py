@@ -252,6 +252,8 @@ class PilotInput:
         self.connected = False
         self.events_received = 0
         self.presses = 0  # key downs, touches and stick moves: a tap shorter than a tick still counts
+        self._by_device: dict[str, int] = {}  # presses per input device since take_devices()
+        self._last_device: str | None = None
         self.last_event_at = 0.0
         self.on_press: Callable[[str], None] | None = None  # UI keys (e.g. discard) pressed, called off the lock
         self.takeover_pad = False  # a bot drives this seat: the touch pad gets a hold-to-take-over button
@@ -305,15 +307,17 @@ class PilotInput:
             vec = np.clip(vec + self._pad, self.keymap.controller.low, self.keymap.controller.high).astype(np.float32)
         self._vector = vec
 
-    def key(self, code: str, down: bool, ts_ms: float | None = None, handled_ms: float | None = None) -> None:
-        pressed = self._key(code, down, ts_ms, handled_ms)
+    def key(self, code: str, down: bool, ts_ms: float | None = None, handled_ms: float | None = None,
+            device: str = "keyboard") -> None:
+        """A key went down or up; ``device`` "touch" for the touch pad's buttons (sent as keys)."""
+        pressed = self._key(code, down, ts_ms, handled_ms, device)
         if pressed and code in self.keymap.ui_keys and self.on_press is not None:
             try:
                 self.on_press(code)
             except Exception as exc:  # a UI callback must not break the input stream
                 print(f"playground: key handler error for {code}: {exc!r}")
 
-    def _key(self, code: str, down: bool, ts_ms: float | None, handled_ms: float | None) -> bool:
+    def _key(self, code: str, down: bool, ts_ms: float | None, handled_ms: float | None, device: str) -> bool:
         """Update the held set; True when ``code`` went down just now."""
         with self._lock:
             self.events_received += 1
@@ -328,6 +332,8 @@ class PilotInput:
                 self.held.discard(code)
             if code in self.keymap.by_code:
                 self.presses += down
+                if down:
+                    self._used(device)
                 self._recompute()
                 if ts_ms is not None and len(self._pending) < 256:
                     ts = float(ts_ms) / 1000.0
@@ -345,7 +351,10 @@ class PilotInput:
     def gamepad(self, axes: list[float] | None, buttons: list[float] | None) -> None:
         with self._lock:
             self._pad = None if axes is None else self.keymap.pad_controls(list(axes), list(buttons or []))
-            self.presses += self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
+            moved = self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
+            self.presses += moved
+            if moved:
+                self._used("gamepad")
             self._recompute()
 
     def touch(self, control: str, value: float, hold_seconds: float = 0.2) -> None:
@@ -356,7 +365,21 @@ class PilotInput:
                 return
             self._touch[names.index(control)] = (float(value), time.monotonic() + hold_seconds)
             self.presses += 1
+            self._used("touch")
             self._recompute()
+
+    def _used(self, device: str) -> None:  # (under the lock)
+        self._by_device[device] = self._by_device.get(device, 0) + 1
+        self._last_device = device
+
+    def take_devices(self) -> str | None:
+        """The input devices pressed since the last call, most used first ("keyboard", "gamepad+keyboard",
+        "touch"); with no press since (a button held from before), the last one pressed; None if
+        none ever was. Starts the count again: a recorded round's ``input_device``."""
+        with self._lock:
+            counts, self._by_device = self._by_device, {}
+            last = self._last_device
+        return "+".join(sorted(counts, key=lambda d: (-counts[d], d))) or last
 
     def controls(self) -> np.ndarray:
         """The controller vector to apply this tick (marks pending key events as applied)."""
@@ -537,7 +560,8 @@ class InputServer:
                         msg = json.loads(raw)
                         kind = msg.get("t")
                         if kind == "k":
-                            client.pilot.key(str(msg["c"]), bool(msg["d"]), msg.get("ts"), msg.get("h"))
+                            client.pilot.key(str(msg["c"]), bool(msg["d"]), msg.get("ts"), msg.get("h"),
+                                             "touch" if msg.get("s") == "touch" else "keyboard")
                         elif kind == "rel":
                             client.pilot.release_all()
                         elif kind == "pad":

@@ -55,8 +55,9 @@ What an episode holds (``N`` decisions; Minari's convention: ``infos`` rows pair
 observations      (N+1, F) f32    the seat's named features (names in dataset metadata)
 actions           (N, C) f32      the pilot's clean controller values (before DART noise)
 rewards           (N,) f64        sparse outcome: +1 win, -1 loss on the last decision
-terminations      (N,) bool       the round was decided (kill, ring-out, goals)
-truncations       (N,) bool       time ran out, or the round was cut short
+terminations      (N,) bool       the match ended: decided (kill, ring-out, goals) or drawn on time
+                                  (the clock is observed as time_left, as in the Gym env)
+truncations       (N,) bool       the round was cut short (left, or cut) before the match ended
 infos/action_index (N+1,) i16     nearest action-table row within ``action_tolerance``, -1 if none
 infos/events      (N+1, 3, K) i16  event counts per kind (``EVENT_KINDS``); rows: caused by
                                   me, by the rival, by nobody
@@ -995,3 +996,10 @@ def _minari_version() -> str:
     import minari
 
     return minari.__version__
+
+
+def outcome_reward(arena, seat: int) -> float:
+    """The sparse reward of a finished match for ``seat``: +1 won, -1 lost, 0 a draw (or not over)."""
+    if not arena.done or arena.winner is None:
+        return 0.0
+    return 1.0 if arena.winner == seat else -1.0

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from envs.arena import Arena
+from playground.recorder import outcome_reward
 from playground.serial_worker import SerialWorker
 
 
@@ -99,8 +100,11 @@ class RoundRecording:
         """The arena on screen changed under the open decision (a replay branch): drop it."""
         self._pending = None
 
-    def end(self, arena: Arena) -> None:
-        """The round ended: its last decision is recorded and the round goes to the writer."""
+    def end(self, arena: Arena, input_device: str | None = None) -> None:
+        """The round ended: its last decision is recorded, with the outcome as its reward (+1 a
+        win, -1 a loss of seat 0, the person's), and the round goes to the writer. Every end of
+        the match terminates the episode, a draw on time too: the clock is observed
+        (``time_left``), as in the Gym env. ``input_device``: what the person drove with."""
         rec, pending = self.recorder, self._pending
         self._pending = None
         if rec is None or not rec.recording:
@@ -108,8 +112,7 @@ class RoundRecording:
         try:
             if pending is not None:
                 obs, c, events, tk, assisted = pending
-                timeout = arena.end_cause in ("timeout", "stalemate")
-                rec.record(obs, c, terminated=not timeout, truncated=timeout,
+                rec.record(obs, c, reward=outcome_reward(arena, seat=0), terminated=True, truncated=False,
                            info={"events": events, "step": arena.step_count, "takeover": tk, "assisted": assisted})
             final = arena.observe(0)
             winner, cause, score = arena.winner, arena.end_cause, arena.score()  # the arena resets before the commit runs
@@ -122,6 +125,8 @@ class RoundRecording:
         rnd = rec.detach_round()
         if rnd is None:
             return
+        if input_device:
+            rnd.input_device = input_device
 
         def commit() -> None:  # off the 60 Hz loop, one at a time
             try:
@@ -164,3 +169,4 @@ class RoundRecording:
         if tag not in self._pending_tags:
             self._pending_tags.append(tag)
         return False
+

@@ -984,12 +984,17 @@ class Session:
         if s0.kind != "pilot" or self.branched:
             self.rec.forget_decision()
             return
+        if callable(getattr(s0.pilot, "take_devices", None)):
+            s0.pilot.take_devices()  # count this round's input devices from here
         self.rec.begin(self.arena, self.arena_name, s0.name, self.round_seed,
                        opponent=other.name if other.kind == "bot" else f"human:{other.name}",
                        assist=s0.policy.spec if s0.assisted else None)
 
     def _rec_end(self) -> None:
-        self.rec.end(self.arena)
+        s0 = self.seats[0]
+        take = getattr(s0.pilot, "take_devices", None) if s0.kind == "pilot" else None
+        device = take() if callable(take) else None
+        self.rec.end(self.arena, input_device=device)
 
     def _rec_abort(self) -> None:
         self.rec.abort(started=self.arena.step_count > 0)

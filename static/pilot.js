@@ -204,7 +204,7 @@
     btn.__codes.forEach(function (code) {
       var n = (P.padCount[code] || 0) + (down ? 1 : -1);
       P.padCount[code] = Math.max(0, n);
-      if ((down ? n === 1 : n === 0) && !P.held[code]) send({ t: "k", c: code, d: down ? 1 : 0, ts: evTime(ev), h: now() });
+      if ((down ? n === 1 : n === 0) && !P.held[code]) send({ t: "k", c: code, d: down ? 1 : 0, ts: evTime(ev), h: now(), s: "touch" });
     });
   }
 

@@ -515,6 +515,10 @@ def test_dart_switch_swaps_control_to_random_actions_and_back_while_the_teacher_
     spell = (np.arange(len(noise)) * 2 // 60) % 2 == 1  # a decision every 2 physics steps at 60 Hz: 30 a second
     assert noise[~spell].max() == 0.0  # the teacher's spells run its own controls
     assert (noise[spell] > 0).mean() > 0.5  # random rows mostly differ from what it would do
+    executed = ep.actions[: len(noise)] + ep.infos["dart_noise"][1:]  # (recorded clean + noise = what ran)
+    spell_rows = executed[spell]
+    changes = (np.abs(np.diff(spell_rows, axis=0)).sum(axis=1) > 0).sum()
+    assert changes <= 2 * spell.sum() / 15 + 4  # each random row held 0.5 s (15 decisions), not redrawn each one
     assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--check", "--episode", "all"]) == 0
 
 

@@ -194,3 +194,18 @@ def test_the_hud_shows_in_the_panel_only_while_the_pilot_stream_is_down(server):
         assert f"port {server.port}" in panel.content
     finally:
         gui_server.stop()
+
+
+def test_take_devices_names_what_drove_since_the_last_look_most_used_first():
+    p = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    assert p.take_devices() is None  # nothing pressed yet
+    p.key("KeyW", True)
+    p.key("KeyW", False)
+    p.key("KeyA", True)
+    p.gamepad([0.9, 0.0, 0.0, 0.0], [])
+    assert p.take_devices() == "keyboard+gamepad"
+    p.key("KeyZ", True)  # not a control key: no press
+    assert p.take_devices() == "gamepad"  # nothing since: the last device pressed
+    p.touch("fire", 1.0)
+    p.key("Space", True, device="touch")  # the touch pad's buttons come as keys, marked
+    assert p.take_devices() == "touch"

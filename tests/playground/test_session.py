@@ -398,6 +398,30 @@ def test_recording_writes_one_episode_per_finished_round(tmp_path):
     assert ep.actions.shape[1] == 4 and (ep.actions[:, 1] == 1.0).all()  # W held: move_y = 1 throughout
 
 
+def test_a_recorded_round_carries_its_outcome_as_reward_terminates_and_names_the_input_device(tmp_path):
+    from playground.recorder import Recorder, load_dataset
+
+    root = tmp_path / "datasets"
+    s, pilot, _ = make(best_of=3, opponent="heuristic:5", round_seconds=30.0,
+                       recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s.set_recording(True)
+    s.rematch()
+    pilot.touch("move_x", 1.0, hold_seconds=600)  # a phone's pad: drive right into the wall and sit there
+    run_until(s, lambda: s.phase == "match_over", limit=200000)
+    deadline = time.time() + 20
+    while s.episodes_saved < len(s.round_results) and time.time() < deadline:
+        time.sleep(0.05)
+    ds = load_dataset(s.rec.recorder.dataset_id, root)
+    metas = list(ds.storage.get_episode_metadata(list(range(ds.total_episodes))))
+    assert len(metas) == len(s.round_results) >= 2
+    for ep, meta in zip(ds.iterate_episodes(), metas):
+        want = {"win": 1.0, "loss": -1.0, "draw": 0.0}[meta["outcome"]]
+        assert ep.rewards.sum() == want and ep.rewards[-1] == want  # the sparse outcome, on the last decision
+        assert ep.terminations[-1] and not ep.truncations.any()  # every end of the match terminates
+        assert meta["input_device"] == "touch"
+    assert any(m["outcome"] == "loss" for m in metas)  # heuristic:5 against a parked tank: a reward of -1 is seen
+
+
 def test_a_slow_disk_saves_every_round_as_itself_in_order(tmp_path):
     """Commits slower than the result pause: each round is still saved whole, as the round
     that ended (its own seed), in round order, and the loop never errors."""
