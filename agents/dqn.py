@@ -27,9 +27,15 @@ evaluates against reference opponents and keeps the best checkpoint.
   below. The demonstrator is scripted; what ships is the Q-network, greedy.
 
 TensorBoard: ``charts/episodic_return``, ``charts/episodic_length``,
-``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level``, ``charts/SPS``,
+``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level`` (the curriculum's level,
+0 = its first; at the start, at every evaluation and when it rises), ``charts/SPS``,
 ``charts/eval_win_rate/<opponent>`` (with ``charts/eval_wilson_low|high/<opponent>``),
-``charts/eval_score``, ``charts/dense_reward_alpha``, ``losses/td_loss``, ``losses/q_values``.
+``charts/eval_score``, ``charts/dense_reward_alpha``, ``losses/td_loss``, ``losses/q_values``,
+and ``rewards/<term>``: each reward term's sum over a finished episode (weighted, annealed,
+so they add up to ``charts/episodic_return``).
+
+Presets name the seed's tables (``seed-table3``, ``seed-table8``) and record the paper's
+budget (``paper_steps``) without running it: ``total_steps`` stays the budget.
 """
 
 from __future__ import annotations
@@ -68,6 +74,10 @@ class Args:
     """seed of torch, numpy and the envs"""
     total_steps: int = 1_000_000
     """budget in decisions (env steps, summed over envs)"""
+    paper_steps: int | None = None
+    """the budget of the paper a preset follows, in decisions: recorded and printed, not run (total_steps is)"""
+    preset: str = "default"
+    """the preset these settings started from (recorded in the checkpoint)"""
     minutes: float | None = None
     """wall-clock budget; training stops at whichever of steps and minutes runs out first"""
     num_envs: int = 8
@@ -163,22 +173,32 @@ VARIANTS: dict[str, dict] = {
     "dueling-dqn": {"double": True, "dueling": True},
 }
 
+# seed 003_... section 4.3: 10 games each against a random bot and the heuristic that "takes one heuristic step
+# for every 100 random steps", which is heuristic:1 here (agents.heuristics.base)
+PAPER_EVALUATION = {"eval_opponents": ("random", "heuristic:1"), "eval_games": 10}
+SWITCH_NAMES = {"double": "double DQN", "dueling": "dueling head"}
+
 PRESETS: dict[str, dict] = {
     # what works here: dueling double DQN, 3-step returns, curriculum up the heuristic ladder
     "default": {},
-    # seed 003_... Table 3 (experiment 1): Dueling DQN [256], soft tau 0.01, RMSprop 1e-3, MSE
+    # seed 003_... Table 3 (experiment 1): Dueling DQN [256], soft tau 0.01, RMSprop 1e-3, MSE, 10,000,000
+    # (the table says "Episodes"; read as steps, keras-rl's budget, as epsilon's "10% of training steps" is).
+    # Its rival stands still; no bot here does, so random (section 3.1: "the opponent follows a random policy").
     "seed-table3": {
         "hidden": (256,), "double": True, "dueling": True, "buffer_size": 1_000_000, "learning_starts": 2000,
         "tau": 0.01, "start_e": 1.0, "end_e": 0.1, "exploration_fraction": 0.1, "optimizer": "rmsprop",
-        "learning_rate": 1e-3, "loss": "mse", "n_step": 1, "reward": "table4", "curriculum": False, "deltas": False,
-        "batch_size": 32, "train_frequency": 1,
+        "learning_rate": 1e-3, "loss": "mse", "n_step": 1, "reward": "table4", "deltas": False,
+        "batch_size": 32, "train_frequency": 1, "paper_steps": 10_000_000,
+        "curriculum": False, "opponent": "random", **PAPER_EVALUATION,
     },
     # seed 003_... Table 8 (experiment 2): Dueling DQN [24, 24], Adam 5e-3, eps 1 -> 0.05 over 10k, curriculum
+    # from random up the heuristic's skill, 5,000,000 steps
     "seed-table8": {
         "hidden": (24, 24), "double": True, "dueling": True, "buffer_size": 5_000_000, "learning_starts": 100,
         "tau": 0.01, "start_e": 1.0, "end_e": 0.05, "exploration_steps": 10_000, "optimizer": "adam",
-        "learning_rate": 5e-3, "loss": "mse", "n_step": 1, "reward": "table10", "curriculum": True, "deltas": False,
-        "batch_size": 32, "train_frequency": 1,
+        "learning_rate": 5e-3, "loss": "mse", "n_step": 1, "reward": "table10", "deltas": False,
+        "batch_size": 32, "train_frequency": 1, "paper_steps": 5_000_000,
+        "curriculum": True, **PAPER_EVALUATION,
     },
 }
 
@@ -380,7 +400,7 @@ def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrid
         raise ValueError(f"unknown DQN variant {algorithm!r}; choose one of: {', '.join(VARIANTS)}")
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
-    values = {**PRESETS[preset], **VARIANTS[algorithm], "algorithm": algorithm}
+    values = {**PRESETS[preset], **VARIANTS[algorithm], "algorithm": algorithm, "preset": preset}
     given = {k: v for k, v in overrides.items() if v is not None}
     arena = given.get("arena", Args.arena)
     if "reward" in PRESETS[preset] and "reward" not in given and PRESETS[preset]["reward"] not in reward_names(arena):
@@ -389,6 +409,13 @@ def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrid
                          f"{', '.join(reward_names(arena))}) to train with its other settings, or use the default preset")
     values.update(given)
     return Args(**values)
+
+
+def variant_overrides(algorithm: str, preset: str) -> list[str]:
+    """What ALGO's switches change of the preset's, as "dueling head off (the preset's: on)"."""
+    mine = PRESETS[preset]
+    return [f"{SWITCH_NAMES[k]} {'on' if v else 'off'} (the preset's: {'on' if mine[k] else 'off'})"
+            for k, v in VARIANTS[algorithm].items() if k in mine and mine[k] != v]
 
 
 def linear_schedule(start: float, end: float, fraction_done: float) -> float:
@@ -421,8 +448,11 @@ def fit_to_budget(args: Args) -> tuple[Args, list[str]]:
     return dataclasses.replace(args, **changes), [f"a {args.total_steps:,}-step budget: " + ", ".join(notes)]
 
 
-def train(args: Args, progress: bool = True, log=print) -> TrainResult:
-    """Train, evaluate periodically, keep the best checkpoint at ``args.out``; Ctrl-C stops cleanly."""
+def train(args: Args, progress: bool = True, log=print, command: dict | None = None) -> TrainResult:
+    """Train, evaluate periodically, keep the best checkpoint at ``args.out``; Ctrl-C stops cleanly.
+
+    ``command``: the command line's arguments, recorded in the checkpoint's ``training`` section.
+    """
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
@@ -537,6 +567,11 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     start = time.time()
     budget_seconds = args.minutes * 60.0 if args.minutes else None
 
+    def training_info(step: int) -> dict:
+        """The checkpoint's ``training`` section at ``step``."""
+        return {"steps": step, "seconds": round(time.time() - start, 1), "preset": args.preset, "args": _jsonable(args),
+                "curriculum_level": curriculum.current, **({"command": command} if command is not None else {})}
+
     def elapsed_fraction(step: int) -> float:
         f = step / max(1, args.total_steps)
         if budget_seconds:
@@ -556,13 +591,13 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
             writer.add_scalar(f"charts/eval_wilson_low/{opp}", lo, step)
             writer.add_scalar(f"charts/eval_wilson_high/{opp}", hi, step)
         writer.add_scalar("charts/eval_score", score, step)
+        writer.add_scalar("charts/opponent_level", curriculum.level, step)
         kept = score > best["score"]
         if kept:
             best.update(score=score, step=step, results=row["results"])
             meta = checkpoint_metadata(
                 **meta_base,
-                training={"steps": step, "seconds": round(time.time() - start, 1), "args": _jsonable(args),
-                          "curriculum_level": curriculum.current},
+                training=training_info(step),
                 evaluation={"step": step, "seed": EVAL_SEED_BASE, **row["results"]},
             )
             save_checkpoint(out, q_network.numpy_tensors(), meta)
@@ -581,6 +616,9 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
         episode += 1
     ep_return = np.zeros(args.num_envs)
     ep_length = np.zeros(args.num_envs, np.int64)
+    term_names = [name for name, *_ in env_list[0].terms]
+    ep_terms = [dict.fromkeys(term_names, 0.0) for _ in range(args.num_envs)]  # each reward term's sum this episode
+    writer.add_scalar("charts/opponent_level", curriculum.level, 0)
     pending = [collections.deque() for _ in range(args.num_envs)]  # n-step windows per env
     gammas = args.gamma ** np.arange(args.n_step + 1)
     recent_wins: collections.deque[float] = collections.deque(maxlen=100)
@@ -612,6 +650,8 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                 done = terminated or truncated  # time running out is the real end of a game (time_left is observed)
                 ep_return[i] += reward
                 ep_length[i] += 1
+                for name, share in info["reward_terms"].items():
+                    ep_terms[i][name] += share
                 # n-step return: the window's first transition is complete when it holds n steps or the game ends
                 window = pending[i]
                 window.append((obs[i].copy(), int(actions[i]), float(reward)))
@@ -627,6 +667,9 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
                     recent_wins.append(float(won))
                     writer.add_scalar("charts/episodic_return", ep_return[i], global_step)
                     writer.add_scalar("charts/episodic_length", ep_length[i], global_step)
+                    for name, total in ep_terms[i].items():
+                        writer.add_scalar(f"rewards/{name}", total, global_step)
+                    ep_terms[i] = dict.fromkeys(term_names, 0.0)
                     if not demo_episode[i] and curriculum.record(specs[i], won):
                         log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
                         writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
@@ -686,8 +729,7 @@ def train(args: Args, progress: bool = True, log=print) -> TrainResult:
     unevaluated = interrupted and not history
     if unevaluated:  # hours of training are not thrown away for want of a measurement
         save_checkpoint(out, q_network.numpy_tensors(), checkpoint_metadata(
-            **meta_base, training={"steps": global_step, "seconds": round(time.time() - start, 1),
-                                   "args": _jsonable(args), "curriculum_level": curriculum.current, "unevaluated": True}))
+            **meta_base, training={**training_info(global_step), "unevaluated": True}))
     seconds = time.time() - start
     writer.close()
     out.parent.mkdir(parents=True, exist_ok=True)

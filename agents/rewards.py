@@ -22,12 +22,33 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
 ``:term=weight,...`` to override weights (``default:aim=0.01``).
 
 - tank ``table9``: seed 003_... Table 9 (hit +50, hit taken -50, win +10 x health,
-  loss -(10 x rival health + 10 x (1 - time used))).
-- tank ``table10`` / ``table4``: Tables 10 / 4 (hit +-5000, turret alignment
-  ``tanh(5 (0.5 - x/180))`` each step, the same on each shot, win/loss scaled by
-  time). The tables print a leading minus on the alignment term, but their note
-  says it rewards ``x < 90``, so the sign here makes aiming at the rival positive.
-  "Steps" in the win/loss terms are counted in seconds of play here.
+  loss -(10 x rival health + 10 x (1 - train_time factor))). The train_time factor is
+  read as the share of the match's own time limit used, 0..1 (``StepContext.elapsed``):
+  a loss late in the match costs up to 10 less than an early one.
+- tank ``table4`` / ``table10``: Tables 4 / 10 (experiments 1 / 2). Hit +-5000; the
+  barrel term ``tanh(5 (0.5 - x/180))`` each decision, x the degrees the turret is off
+  the rival (``aim``); a fixed amount per own shot (``shot``); win ``100 (10 x own HP -
+  Steps)``, loss ``-100 (10 x rival HP - Steps)``. What the code has to read into them:
+
+  * sign: the tables print a leading minus on both angle rows, but their note says the
+    term is positive for ``x < 90`` ("to encourage aiming and discourage missing"), so the
+    minus is dropped on both: on target is +0.99, opposite -0.99.
+  * the shot row prints a number where x would go: 130 in Table 4, 100 in Table 10, so
+    every own shot counts ``tanh(5 (0.5 - 130/180)) = -0.80`` (Table 4) or
+    ``tanh(5 (0.5 - 100/180)) = -0.27`` (Table 10) whatever its aim, a cost per shot that
+    a hit (+5000) repays. Table 10's prose speaks of shots rewarded "proportionally to
+    the closeness"; that reading is the ``shot_aim`` term (the alignment when firing):
+    ``table10:shot=0,shot_aim=1``. Taking the printed minus at its word instead is
+    ``table4:shot=0.80`` (a bonus per shot).
+  * "Steps" in the win/loss terms is the share of the match's time limit used, 0..1, the
+    same clock as Table 9's train_time factor. Counted in seconds (or physics steps), a win
+    after 10 x own HP seconds would score below zero and a loss after 10 x rival HP seconds
+    above it; read as a share, a win always pays 900..3000 and a loss always costs
+    900..3000, a little less the later it comes (the paper: time wasted is "not
+    sufficiently punished").
+
+  Experiment 1's tanks stand still and turn only their turrets (Table 1); here the tank
+  moves too (the arena's eight actions, Table 5).
 - tank ``default``: the same ideas at unit scale, with a linear potential-based aiming
   term (``aim_gain``), ``on_target`` (each shot: +1 if its line crosses the rival, else
   -1), ``danger`` (a rival bullet on course to hit me) and ``strafe`` (moving sideways
@@ -112,10 +133,14 @@ OUTCOME_TERMS = {"win", "lose", "stalemate", "win_health", "lose_health", "win_t
 
 
 # ---------------------------------------------------------------------- tank terms (003_...)
-def _alignment(aim_error_feature: float) -> float:
-    """tanh(5 (0.5 - x/180)) for the turret x degrees off the rival: +0.99 on target, -0.99 opposite."""
-    x = abs(aim_error_feature) * 180.0
+def _alignment_at(x: float) -> float:
+    """tanh(5 (0.5 - x/180)) for x degrees off the rival: +0.99 on target, 0 at 90, -0.99 opposite."""
     return math.tanh(5.0 * (0.5 - x / 180.0))
+
+
+def _alignment(aim_error_feature: float) -> float:
+    """The alignment of a turret ``aim_error`` (a share of half a turn, signed) off the rival."""
+    return _alignment_at(abs(aim_error_feature) * 180.0)
 
 
 def tank_hit(ctx: StepContext) -> float:
@@ -160,6 +185,11 @@ def tank_shot_aim(ctx: StepContext) -> float:
     return shots * _alignment(ctx.feature("aim_error", prev=True)) if shots else 0.0
 
 
+def tank_shot(ctx: StepContext) -> float:
+    """Own shots fired this step (Tables 4 / 10 weigh each by a fixed amount)."""
+    return float(ctx.count("shot", mine=True))
+
+
 def tank_strafe(ctx: StepContext) -> float:
     """Own speed across the line to the rival, 0..1 (1 = full speed sideways): a moving target
     is hard to hit, and sideways motion keeps the range while spoiling the rival's aim."""
@@ -198,21 +228,32 @@ def tank_danger(ctx: StepContext) -> float:
 
 def tank_win_health(ctx: StepContext) -> float:
     """Own health left (in HP) when winning."""
-    return 3.0 * ctx.feature("self_health") if ctx.won else 0.0
+    from envs.tank import MAX_HEALTH
+
+    return MAX_HEALTH * ctx.feature("self_health") if ctx.won else 0.0
 
 
 def tank_lose_health(ctx: StepContext) -> float:
-    """Rival health left (in HP) plus the unused share of time when losing (Table 9)."""
-    return 3.0 * ctx.feature("rival_health") + (1.0 - ctx.elapsed) if ctx.lost else 0.0
+    """Table 9: rival health left (in HP) plus 1 - the share of the time limit used, when losing."""
+    from envs.tank import MAX_HEALTH
+
+    return MAX_HEALTH * ctx.feature("rival_health") + (1.0 - ctx.elapsed) if ctx.lost else 0.0
 
 
 def tank_win_time(ctx: StepContext) -> float:
-    """Tables 4/10: own HP x 10 minus time used (seconds) when winning."""
-    return 30.0 * ctx.feature("self_health") - 60.0 * ctx.elapsed if ctx.won else 0.0
+    """Tables 4 / 10: own HP x 10 minus "Steps" when winning, Steps read as the share of the
+    match's time limit used (0..1; see the module docstring): 9..30, more for a quicker win."""
+    from envs.tank import MAX_HEALTH
+
+    return 10.0 * MAX_HEALTH * ctx.feature("self_health") - ctx.elapsed if ctx.won else 0.0
 
 
 def tank_lose_time(ctx: StepContext) -> float:
-    return 30.0 * ctx.feature("rival_health") - 60.0 * ctx.elapsed if ctx.lost else 0.0
+    """Tables 4 / 10: rival HP x 10 minus Steps (as in ``tank_win_time``) when losing: 9..30,
+    weighted negative, so a later loss costs a little less."""
+    from envs.tank import MAX_HEALTH
+
+    return 10.0 * MAX_HEALTH * ctx.feature("rival_health") - ctx.elapsed if ctx.lost else 0.0
 
 
 # ---------------------------------------------------------------------- sumo terms (001_...)
@@ -281,6 +322,7 @@ TERMS: dict[str, dict[str, Term]] = {
         "got_hit": tank_got_hit,
         "aim": tank_aim,
         "shot_aim": tank_shot_aim,
+        "shot": tank_shot,
         "aim_gain": tank_aim_gain,
         "on_target": tank_on_target,
         "danger": tank_danger,
@@ -305,8 +347,9 @@ REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
         "sparse": {"win": 1.0, "lose": -1.0},
         "default": {"win": 1.0, "lose": -1.0, "hit": 0.5, "got_hit": -0.5, "aim_gain": 0.5, "on_target": 0.05, "danger": -0.02, "strafe": 0.01},
         "table9": {"hit": 50.0, "got_hit": -50.0, "win_health": 10.0, "lose_health": -10.0},
-        "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
-        "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot_aim": 1.0, "win_time": 100.0, "lose_time": -100.0},
+        # the shot rows print x = 100 (Table 10) and x = 130 (Table 4): a fixed amount per shot
+        "table10": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot": _alignment_at(100.0), "win_time": 100.0, "lose_time": -100.0},
+        "table4": {"hit": 5000.0, "got_hit": -5000.0, "aim": 1.0, "shot": _alignment_at(130.0), "win_time": 100.0, "lose_time": -100.0},
     },
     "sumo": {
         "sparse": {"win": 1.0, "lose": -1.0},
@@ -326,6 +369,19 @@ REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
         },
     },
     "shooter": {"sparse": {"win": 1.0, "lose": -1.0}, "default": {"win": 1.0, "lose": -1.0}},
+}
+
+# what a set's terms mean where its source leaves room for reading (``playground arenas`` prints these)
+REWARD_NOTES: dict[str, dict[str, str]] = {
+    "tank": {
+        "table9": "seed 003_ Table 9; its train_time factor = share of the match's time limit used (0..1)",
+        "table4": "seed 003_ Table 4: aim = tanh(5(0.5 - x/180)) per decision, x = degrees the turret is off the rival, "
+                  "+ for x < 90 as the table's note says (the formula's leading minus dropped); shot = each own shot a "
+                  "fixed tanh(5(0.5 - 130/180)) = -0.80, the table printing 130 for x; Steps in win_time / lose_time "
+                  "= share of the time limit used (0..1), so a win always pays, a loss always costs",
+        "table10": "seed 003_ Table 10: as table4, with 100 for x in the shot row: each own shot "
+                   "tanh(5(0.5 - 100/180)) = -0.27 (table10:shot=0,shot_aim=1 scores a shot by its actual aim)",
+    },
 }
 
 

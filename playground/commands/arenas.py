@@ -3,7 +3,8 @@
 The reference a bot writer (``py:`` bots) or a learner's author needs: the observation's
 named features in order with their ranges and meaning, the controller's axes and buttons,
 the discrete action table, the round length and decision rate, the styles the
-arena's scripted bot can be pinned to, and the reward sets ``train --reward`` names.
+arena's scripted bot can be pinned to, and the reward sets ``train --reward`` names (with
+how a set reads its paper where that needs saying: ``agents.rewards.REWARD_NOTES``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import argparse
 import importlib
 import json
 
-from agents.rewards import REWARD_SETS
+from agents.rewards import REWARD_NOTES, REWARD_SETS
 from agents.specs import HEURISTICS
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import ARENAS, arena_class
@@ -65,6 +66,7 @@ def describe(name: str) -> dict:
                     for i, n in enumerate(cls.actions.names)],
         "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},
         "reward_sets": {k: dict(v) for k, v in REWARD_SETS.get(name, {}).items()},
+        "reward_notes": dict(REWARD_NOTES.get(name, {})),  # how a set reads its source, where that needs saying
     }
 
 
@@ -115,4 +117,8 @@ def run(args: argparse.Namespace) -> int:
         for line in _table([[k, ", ".join(f"{t}={w:g}" for t, w in v.items())] for k, v in d["reward_sets"].items()],
                            ["set", "terms"]):
             print(line)
+        if d["reward_notes"]:
+            print("How the sets read their papers:")
+        for k, note in d["reward_notes"].items():
+            print(f"  {k}: {note}")
     return 0

@@ -43,7 +43,7 @@ DEFAULT_ROUNDS = 3  # dagger --expert
 
 
 def _dqn(args: argparse.Namespace):
-    from agents.dqn import make_args, train
+    from agents.dqn import make_args, train, variant_overrides
 
     try:
         targs = make_args(
@@ -73,15 +73,21 @@ def _dqn(args: argparse.Namespace):
     elif args.opponent is not None:  # --curriculum --opponent X: climb the ladder up to X (X last if not on it)
         ladder = tuple(targs.curriculum_levels)
         targs.curriculum_levels = ladder[: ladder.index(args.opponent) + 1] if args.opponent in ladder else ladder + (args.opponent,)
+    paper = targs.paper_steps
     print(
         f"training {targs.algorithm} on {targs.arena} ({args.preset} preset): "
         + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
+        + (f" (the paper's budget: {paper:,}{'' if args.steps else f'; --steps {paper} to run it'})" if paper else "")
         + (f", curriculum {' > '.join(targs.curriculum_levels)}" if targs.curriculum else f", opponent {targs.opponent}")
         + f", reward {targs.reward}, seed {targs.seed}"
         + (f", demonstrations from {targs.demos}" if targs.demos else "")
     )
+    print(f"  evaluated on {targs.eval_games} games against each of {', '.join(targs.eval_opponents)}")
+    overrides = variant_overrides(args.algo, args.preset)
+    if overrides:
+        print(f"  {args.algo} overrides the {args.preset} preset: {', '.join(overrides)}")
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent if targs.log_dir else 'runs'}")
-    return train(targs, progress=not args.no_progress)
+    return train(targs, progress=not args.no_progress, command=_command(args))
 
 
 @dataclass
@@ -159,9 +165,13 @@ def _record_provenance(out: Path, args: argparse.Namespace, evaluation: dict) ->
     command's arguments (the datasets, the bootstrap and its opponent...) and its evaluation."""
     from agents.checkpoint import read_metadata, update_metadata
 
-    command = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
-    training = {**read_metadata(out).get("training", {}), "command": command}
+    training = {**read_metadata(out).get("training", {}), "command": _command(args)}
     update_metadata(out, {"training": training, "evaluation": evaluation})
+
+
+def _command(args: argparse.Namespace) -> dict:
+    """The command line's arguments as the checkpoint's ``training.command`` records them."""
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
 
 
 class _NothingWritten:
@@ -390,6 +400,10 @@ TRAINERS = {
     "distill": _distill,
 }
 PRESETS = ("default", "seed-table3", "seed-table8")
+# agents.dqn.Args.total_steps and agents.selfplay.SelfPlayArgs.total_steps, which --help cannot import (torch);
+# a test checks they agree
+DQN_DEFAULT_STEPS = 1_000_000
+PPO_DEFAULT_STEPS = 4_000_000
 DQN = ("dqn", "double-dqn", "dueling-dqn")
 IMITATION = ("bc", "dagger", "distill")
 DEFAULT_BOOTSTRAP = 10.0
@@ -458,7 +472,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "Train a learning bot on one seat of ARENA. The DQN family and ppo train for a budget "
             "(--steps or --minutes): every --eval-every steps they play seeded, side-swapped games "
-            "against random, heuristic:1 and heuristic:5, keep the best checkpoint (by win rate) at "
+            "against random, heuristic:1 and heuristic:5 (the seed-table presets: random and heuristic:1, "
+            "10 games each, as the paper), keep the best checkpoint (by win rate) at "
             "--out, log to TensorBoard under runs/ and draw a PNG learning curve beside the "
             "checkpoint. bc, dagger and distill learn from recorded demonstrations (--demos) to the "
             "end of their data and are evaluated once, against the same three. Ctrl-C (or SIGTERM) "
@@ -469,7 +484,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("algo", metavar="ALGO", help=f"algorithm: {', '.join(TRAINERS)}")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget in minutes")
-    budget.add_argument("--steps", type=int, default=None, help="budget in decisions (env steps); default: the preset's")
+    budget.add_argument("--steps", type=int, default=None,
+                        help=f"budget in decisions (env steps); default: {DQN_DEFAULT_STEPS:,} for the DQN family "
+                             "whatever the preset (seed-table3 / seed-table8 print the paper's budget beside it: give "
+                             f"that here to run it), {PPO_DEFAULT_STEPS:,} for ppo")
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
                    f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")

@@ -293,14 +293,71 @@ def test_gamma_and_hidden_reach_the_dqn_from_the_command_line(tmp_path):
     assert meta["network"]["hidden"] == [32, 8] and meta["training"]["args"]["gamma"] == 0.7
 
 
-@pytest.mark.parametrize("preset", ["seed-table3", "seed-table8"])
-def test_seed_presets_run_through_the_cli(tmp_path, preset, capsys):
+@pytest.mark.parametrize("preset, algo", [("seed-table3", "dqn"), ("seed-table8", "dueling-dqn")])
+def test_seed_presets_run_through_the_cli(tmp_path, preset, algo, capsys):
     out = tmp_path / f"{preset}.safetensors"
-    assert main(["train", "tank", "dueling-dqn", "--preset", preset, "--steps", "600", "--out", str(out),
+    assert main(["train", "tank", algo, "--preset", preset, "--steps", "600", "--out", str(out),
                  "--eval-games", "2", "--no-progress", "--log-dir", str(tmp_path / "tb")]) == 0
+    banner = capsys.readouterr().out
     meta = load_checkpoint(out, "tank").metadata
     assert meta["network"]["hidden"] == ([256] if preset == "seed-table3" else [24, 24])
     assert meta["training"]["args"]["reward"] == ("table4" if preset == "seed-table3" else "table10")
+    # the preset and the command line are in the checkpoint, as an imitation run's command is
+    assert meta["training"]["preset"] == preset and meta["training"]["args"]["preset"] == preset
+    command = meta["training"]["command"]
+    assert (command["algo"], command["preset"], command["steps"], command["out"]) == (algo, preset, 600, str(out))
+    # the banner: the budget that runs beside the paper's, the paper's evaluation, and ALGO overriding the preset
+    paper = "10,000,000" if preset == "seed-table3" else "5,000,000"
+    assert f"600 steps (the paper's budget: {paper})" in banner
+    assert "evaluated on 2 games against each of random, heuristic:1\n" in banner
+    assert set(meta["evaluation"]) >= {"random", "heuristic:1"} and "heuristic:5" not in meta["evaluation"]
+    if algo == "dqn":
+        assert ("dqn overrides the seed-table3 preset: double DQN off (the preset's: on), "
+                "dueling head off (the preset's: on)") in banner
+        assert not meta["network"]["dueling"] and not meta["training"]["args"]["double"]
+    else:
+        assert "overrides" not in banner
+        assert "curriculum random > heuristic:1" in banner
+
+
+def test_seed_presets_record_the_papers_budget_opponent_and_evaluation():
+    """Table 3 / 8's budgets are recorded, not run; Table 3 trains against random (its rival stands
+    still, none here does), Table 8 climbs the curriculum; both are measured as section 4.3 was."""
+    from agents.dqn import Args
+    from agents.heuristics.base import RULE_PERIOD
+    from agents.selfplay import SelfPlayArgs
+    from playground.commands.train import DQN_DEFAULT_STEPS, PPO_DEFAULT_STEPS
+
+    assert RULE_PERIOD[1] == 100  # heuristic:1 plays its rules once every 100 decisions: the paper's evaluation bot
+    t3, t8 = make_args("dueling-dqn", "seed-table3"), make_args("dueling-dqn", "seed-table8")
+    assert (t3.paper_steps, t8.paper_steps) == (10_000_000, 5_000_000)
+    assert t3.total_steps == t8.total_steps == Args.total_steps == DQN_DEFAULT_STEPS  # what --steps' help says
+    assert SelfPlayArgs.total_steps == PPO_DEFAULT_STEPS
+    assert (t3.curriculum, t3.opponent) == (False, "random") and t8.curriculum and t8.curriculum_levels[0] == "random"
+    for a in (t3, t8):
+        assert a.eval_opponents == ("random", "heuristic:1") and a.eval_games == 10
+    assert make_args("dqn", "seed-table3", opponent="heuristic:3").opponent == "heuristic:3"
+    assert make_args("dqn").paper_steps is None and make_args("dqn").preset == "default"
+    assert make_args("dqn", "seed-table8").preset == "seed-table8"
+
+
+def test_tensorboard_has_the_opponent_level_from_the_start_and_each_reward_terms_episode_sum(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    args = make_args("dqn", out=str(tmp_path / "tb.safetensors"), log_dir=str(tmp_path / "tb"), reward="table10",
+                     curriculum=True, **{**TINY, "eval_every": 400})
+    train(args, progress=False, log=lambda *_: None)
+    acc = EventAccumulator(str(tmp_path / "tb"))
+    acc.Reload()
+    scalars = {tag: [(e.step, e.value) for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]}
+    # no level was raised in 800 steps, yet the series is there: at the start and at each evaluation
+    assert scalars["charts/opponent_level"] == [(0, 0.0), (400, 0.0), (800, 0.0)]
+    terms = [t for t in scalars if t.startswith("rewards/")]
+    assert set(terms) == {f"rewards/{k}" for k in parse_reward("tank", "table10")}
+    returns = scalars["charts/episodic_return"]
+    assert all(len(scalars[t]) == len(returns) for t in terms) and returns
+    for k, (step, total) in enumerate(returns):  # the terms' sums add up to the episode's return
+        assert sum(scalars[t][k][1] for t in terms) == pytest.approx(total, rel=1e-4, abs=1e-2)
 
 
 def test_cli_ctrl_c_exits_130_with_the_best_checkpoint_kept(tmp_path, capsys, monkeypatch):

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from gymnasium.wrappers import TimeLimit
 
 from agents.gym_env import SingleSeatEnv
-from agents.rewards import OUTCOME_TERMS, ShapedReward, parse_reward
+from agents.rewards import OUTCOME_TERMS, TERMS, ShapedReward, StepContext, parse_reward
 from envs.registry import arena_class
 
 IDLE = arena_class("sumo").actions.names.index("idle")
@@ -98,3 +100,64 @@ def test_soccer_action_terms_read_the_controls_so_continuous_actions_get_them_to
     for boost, saved in ((0.4, True), (0.6, False)):  # the car boosts above half a press, as the game reads it
         terms = first_step_terms("continuous", np.array([1.0, 0.0, boost], np.float32))
         assert ("save_boost" in terms) == saved, boost
+
+
+def _tank_ctx(events=(), aim_error=0.0, won=False, lost=False, elapsed=0.5, self_hp=3, rival_hp=3):
+    """One tank step from seat 0's side, with the features the tank tables read."""
+    tank = arena_class("tank")
+    obs = np.zeros(len(tank.features), np.float32)
+    f = tank.features.index
+    obs[f["aim_error"]], obs[f["self_health"]], obs[f["rival_health"]] = aim_error, self_hp / 3, rival_hp / 3
+    winner = 0 if won else 1 if lost else None
+    return StepContext(0, obs, obs, list(events), won or lost, winner, f, elapsed)
+
+
+def _shares(reward: str, ctx: StepContext) -> dict[str, float]:
+    return {k: w * TERMS["tank"][k](ctx) for k, w in parse_reward("tank", reward).items()}
+
+
+def test_tables_4_and_10_score_each_shot_by_the_angle_their_shot_rows_print():
+    """Table 4's shot row prints x = 130, Table 10's x = 100: a fixed amount per shot whatever
+    the aim, signed as the tables' note reads the barrel term (+ for x < 90)."""
+    assert parse_reward("tank", "table4") != parse_reward("tank", "table10")
+    for reward, x in (("table4", 130), ("table10", 100)):
+        fixed = math.tanh(5 * (0.5 - x / 180))
+        for aim_error in (0.0, 0.3, -0.9):  # on target, 54 degrees off, 162 degrees off
+            shot = _shares(reward, _tank_ctx(events=[("shot", 0)], aim_error=aim_error))
+            assert shot["shot"] == pytest.approx(fixed)
+            assert shot["aim"] == pytest.approx(math.tanh(5 * (0.5 - abs(aim_error))))  # the barrel term does follow x
+        assert _shares(reward, _tank_ctx(events=[("shot", 1)]))["shot"] == 0.0  # the rival's shot is not mine
+    assert (round(parse_reward("tank", "table4")["shot"], 2), round(parse_reward("tank", "table10")["shot"], 2)) == (-0.80, -0.27)
+
+
+@pytest.mark.parametrize("reward", ["table4", "table10"])
+def test_time_scaled_outcomes_count_the_share_of_the_time_limit_so_a_win_pays_and_a_loss_costs(reward):
+    """100 (10 x HP - Steps), Steps = the share of the match's time limit used (0..1): never
+    seconds of a 60 s round, which made a late loss pay and a late win cost."""
+    for elapsed in (0.0, 0.3, 0.72, 1.0):
+        for hp in (1, 2, 3):
+            win = _shares(reward, _tank_ctx(won=True, elapsed=elapsed, self_hp=hp, rival_hp=0))["win_time"]
+            loss = _shares(reward, _tank_ctx(lost=True, elapsed=elapsed, self_hp=0, rival_hp=hp))["lose_time"]
+            assert win == pytest.approx(100 * (10 * hp - elapsed)) and win > 0
+            assert loss == pytest.approx(-100 * (10 * hp - elapsed)) and loss < 0
+    # a real loss in a 20 s match, which is where "60 s" was wrong: the term reads that match's own clock
+    env = ShapedReward(SingleSeatEnv("tank", opponent="heuristic:5", time_limit=20.0), parse_reward("tank", reward))
+    env.reset(seed=0)
+    while True:
+        obs, _, term, trunc, info = env.step(arena_class("tank").actions.names.index("idle"))
+        if term or trunc:
+            break
+    arena = env.unwrapped.arena
+    assert info["winner"] == 1 and info["reward_terms"]["got_hit"] == -5000
+    rival_hp = 3 * obs[arena.features.index["rival_health"]]
+    share = arena.step_count / arena.max_steps
+    assert info["reward_terms"]["lose_time"] == pytest.approx(-100 * (10 * rival_hp - share))
+    assert info["reward_terms"]["lose_time"] < 0
+
+
+def test_table9_loss_counts_the_unused_share_of_the_time_limit():
+    """-(10 x rival HP + 10 x (1 - train_time factor)), the factor being the share of the time limit used."""
+    for elapsed in (0.1, 0.9):
+        loss = _shares("table9", _tank_ctx(lost=True, elapsed=elapsed, self_hp=0, rival_hp=2))
+        assert loss["lose_health"] == pytest.approx(-(10 * 2 + 10 * (1 - elapsed)))
+    assert _shares("table9", _tank_ctx(won=True, self_hp=2, rival_hp=0))["win_health"] == pytest.approx(20)

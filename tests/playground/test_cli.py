@@ -228,3 +228,15 @@ def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys
     with pytest.raises(SystemExit) as exit_:
         main(["arenas", "golf"])
     assert exit_.value.code == 2 and "invalid choice: 'golf'" in capsys.readouterr().err
+
+
+def test_arenas_tank_says_how_the_reward_sets_read_the_paper(capsys):
+    """Tables 4 / 10 leave the sign, the shot row's angle and the unit of "Steps" to read: the listing says how."""
+    assert main(["arenas", "tank", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["reward_notes"]) == {"table4", "table9", "table10"} <= set(d["reward_sets"])
+    assert main(["arenas", "tank"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    notes = {ln.split(":")[0].strip(): ln for ln in lines[lines.index("How the sets read their papers:") + 1:]}
+    assert "130/180" in notes["table4"] and "x < 90" in notes["table4"] and "share of the time limit" in notes["table4"]
+    assert "100/180" in notes["table10"] and "share of the match's time limit" in notes["table9"]
