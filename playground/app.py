@@ -95,6 +95,7 @@ class PlaygroundApp:
         opponent: str = DEFAULT_OPPONENT,
         extra_opponents: dict[str, tuple[str, ...]] | None = None,
         best_of: int = 5,
+        play_all: bool = False,
         round_seconds: float | None = None,
         countdown: float = 3.0,
         result_seconds: float = 2.5,
@@ -119,6 +120,7 @@ class PlaygroundApp:
         self.extra_opponents = {canonical_spec(s): tuple(arenas) for s, arenas in (extra_opponents or {}).items()}
         self.extra_opponents.setdefault(self.opponent, (arena,))
         self.best_of = best_of
+        self.play_all = play_all
         self.round_seconds = round_seconds
         self.countdown = countdown
         self.result_seconds = result_seconds
@@ -238,7 +240,7 @@ class TabUI:
         self.token = app.inputs.register(self.pilot)
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
-            round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
+            play_all=app.play_all, round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
             store=app.store, recorder_factory=lambda arena, player: self.demos.recorder_for(arena, player),
             wait_for_pilot=app.wait_for_input,
         )

@@ -134,6 +134,7 @@ class Session:
         pilot: Pilot | None = None,
         player: str = "guest",
         best_of: int = DEFAULT_BEST_OF,
+        play_all: bool = False,
         round_seconds: float | None = None,
         countdown: float = COUNTDOWN_SECONDS,
         result_seconds: float = RESULT_SECONDS,
@@ -152,6 +153,7 @@ class Session:
         self.policy_factory = policy_factory
         self.store = store
         self.best_of = int(best_of)
+        self.play_all = bool(play_all)  # play every one of the best_of rounds, even once the match is decided
         self.round_seconds = round_seconds
         self.countdown_ticks = max(0, int(round(countdown * TICK_HZ)))
         self.result_ticks = max(1, int(round(result_seconds * TICK_HZ)))
@@ -922,7 +924,7 @@ class Session:
             self._end_blind_round(outcome, winner)
             return
         wins = self.round_wins()
-        need = self.best_of // 2 + 1
+        need = self.best_of + 1 if self.play_all else self.best_of // 2 + 1  # (play_all: only the count ends it)
         if self.branched or max(wins) >= need or len(self.round_results) >= self.best_of:
             self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
             if self.pending_opponent is not None:  # a queued switch starts the next match by itself

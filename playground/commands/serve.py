@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "reloads when the file changes: the next round plays the new version)")
     p.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
     p.add_argument("--best-of", type=int, default=5, help="rounds per match (default: 5)")
+    p.add_argument("--play-all", action="store_true",
+                   help="play all --best-of rounds even once one side has won the match, as a fixed series "
+                        "(003_'s 10-game human matchups: --best-of 10 --play-all)")
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
     p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
     p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
@@ -158,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"cannot start the pilot input server on {args.host}: {exc}") from None
     app = PlaygroundApp(
         server, inputs, store, arena=args.arena, opponent=opponents[0], extra_opponents=listed,
-        best_of=args.best_of,
+        best_of=args.best_of, play_all=args.play_all,
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,

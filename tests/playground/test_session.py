@@ -74,6 +74,14 @@ def test_best_of_three_plays_to_match_over_and_records_every_round(store):
     assert s.phase in ("countdown", "playing") and s.round_index == 1 and s.round_results == []
 
 
+def test_play_all_plays_every_round_of_a_decided_match(store):
+    s, _, rec = make(store=store, best_of=3, play_all=True, opponent="heuristic:5", round_seconds=30.0)
+    run_until(s, lambda: s.phase == "match_over", limit=200000)
+    assert s.round_wins()[1] >= 2  # decided after two rounds: a best-of-3 would have stopped there
+    assert len(s.round_results) == 3 and rec.kinds().count("round_end") == 3
+    assert store.tally("guest", "tank", "heuristic:5").games == 3
+
+
 def test_countdown_then_play(store):
     s, _, _ = make(store=store, countdown=0.5)
     assert s.phase == "countdown"
