@@ -382,6 +382,11 @@ REWARD_NOTES: dict[str, dict[str, str]] = {
         "table10": "seed 003_ Table 10: as table4, with 100 for x in the shot row: each own shot "
                    "tanh(5(0.5 - 100/180)) = -0.27 (table10:shot=0,shot_aim=1 scores a shot by its actual aim)",
     },
+    "soccer": {
+        "sec4.1": "seed 002_ section 4.1: the weights listed are the table's times its mix (state terms x 0.1, action "
+                  "terms x 0.2: near_ball 3.0 x 0.1 = 0.3), and an override sets the final weight, so the paper's "
+                  "NearBall is sec4.1:near_ball=0.3; win, lose, goal and conceded are ours (the paper lists none)",
+    },
 }
 
 

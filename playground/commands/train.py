@@ -248,7 +248,8 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
             else:
                 train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
                          path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
-                         table=table, table_source=source, algorithm=algorithm, **common)
+                         table=table, table_source=source, algorithm=algorithm,
+                         **({"continuous": True} if getattr(args, "continuous", False) else {}), **common)
                 samples = int(labelled.sum())
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
@@ -443,6 +444,7 @@ def _ignored_flags(args: argparse.Namespace) -> None:
         (("bc", "dagger"), "options of bc and dagger (takeover rounds)",
          [("--correction-weight", args.correction_weight is not None), ("--keep-bot-rows", args.keep_bot_rows)]),
         (("bc", "dagger"), "options of bc and dagger", [("--batch-size", args.batch_size is not None)]),
+        (("bc",), "options of bc", [("--continuous", args.continuous)]),
         (IMITATION, "imitation options (bc, dagger, distill)", [("--epochs", args.epochs is not None)]),
         (DQN, "DQN-family options", [("--gamma", args.gamma is not None)]),
         (DQN + IMITATION, "options of the DQN family and imitation (bc, dagger, distill)",
@@ -544,6 +546,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="bc / dagger: samples per gradient step (default: 256; seed 002 used 100)")
     imit.add_argument("--correction-weight", type=float, default=None, metavar="W",
                       help="weight of takeover corrections (rows where you took over from 'bot drives me'); default: bc 1, dagger 3")
+    imit.add_argument("--continuous", action="store_true",
+                      help="bc: also fit heads over the raw controls, tanh axes by mean squared error and sigmoid "
+                           "buttons by binary cross-entropy (seed 002_ section 3.2's loss); the bot then plays "
+                           "those, so a proportional turn is imitated as recorded, not snapped to a table row")
     imit.add_argument("--keep-bot-rows", action="store_true",
                       help="count the bot's own decisions in 'bot drives me' rounds as labels (default: history context only)")
     imit.add_argument("--expert", default=None, help="dagger: also run --rounds rounds where the clone plays and this policy spec labels")

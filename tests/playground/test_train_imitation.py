@@ -45,6 +45,19 @@ def test_bc_takes_seed_002s_net_settings_from_the_command_line(demo_root, tmp_pa
     assert meta["training"]["args"]["epochs"] == 2 and meta["training"]["args"]["batch_size"] == 100
 
 
+def test_bc_continuous_fits_control_heads_and_the_bot_plays_them(demo_root, tmp_path, capsys):
+    out = tmp_path / "cont_bc.safetensors"
+    assert main(["train", "tank", "bc", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--continuous", "--epochs", "3", "--out", str(out), "--eval-games", "2"]) == 0
+    meta = read_metadata(out)
+    assert meta["training"]["args"]["continuous"] is True and meta["network"]["control_heads"] == ["axes", "buttons"]
+    bot = make_policy(str(out), "tank")
+    assert type(bot).__name__ == "ControlPolicy"
+    assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--continuous", "--out", str(tmp_path / "d.safetensors")]) == 2
+    assert "--continuous" in capsys.readouterr().err
+
+
 def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(demo_root, tmp_path, capsys):
     out = tmp_path / "tank_dagger.safetensors"
     assert main(["train", "tank", "dagger", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
