@@ -562,6 +562,19 @@ class Store:
                 out.append((arena_, a, b))
         return out
 
+    def stored_seeds(self, arena: str, a: str, b: str, first: int, last: int) -> tuple[int, int | None]:
+        """Bot games between ``a`` and ``b`` (either side A) already stored on seeds ``first..last``:
+        ``(how many, the highest seed stored for the pair)``, so an eval about to replay seeds can
+        say that deterministic bots would play those games again and the tallies count them twice."""
+        rows = self._query(
+            "SELECT COUNT(CASE WHEN seed BETWEEN ? AND ? THEN 1 END), MAX(seed) FROM games "
+            "WHERE arena = ? AND a_kind = 'policy' AND b_kind = 'policy' "
+            "AND ((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))",
+            (first, last, arena, a, b, b, a),
+        )
+        count, top = rows[0] if rows else (0, None)
+        return int(count or 0), (None if top is None else int(top))
+
     def running_score(self, player: str, arena: str, opponent: str) -> list[float]:
         """Score in percent (0..100) after each counted game, oldest first, for a plot."""
         out, points, n = [], 0.0, 0

@@ -142,6 +142,18 @@ def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | Non
             f"--seed {seed}{limit}")
 
 
+def _warn_repeated(store, arena: str, a: str, b: str, seeds: list[int]) -> int:
+    """Say when the store already holds games of this pair on these seeds: bots that play the
+    same seed alike play those games again, and the tallies (and ladder) would count them twice."""
+    held, top = store.stored_seeds(arena, a, b, seeds[0], seeds[1])
+    if held:
+        print(f"playground eval: the store already held {held} games of {a} against {b} on seeds "
+              f"{seeds[0]}..{seeds[1]}; these games are recorded too, so a deterministic pair counts them twice "
+              f"in the tallies. For new games give --seed {max(top, seeds[1]) + 1} (after every seed stored now), or --no-db.",
+              file=sys.stderr)
+    return held
+
+
 def progress_bar(total: int, enabled: bool, desc: str):
     from tqdm import tqdm
 
@@ -202,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if store is not None and run_.results:
         try:
+            out["repeated_games"] = _warn_repeated(store, args.arena, a, b, out["seeds"])
             match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
             store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval")
             out.update(db=str(store.path), match_id=match_id)

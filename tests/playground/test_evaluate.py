@@ -44,6 +44,20 @@ def test_eval_json_fields_and_store(capsys, tmp_path):
         assert {r["source"] for r in rows} == {"eval"}
 
 
+def test_eval_says_when_the_store_already_holds_the_pairs_games_on_these_seeds(capsys, tmp_path):
+    db = str(tmp_path / "p.sqlite3")
+    code, first = _eval(capsys, "tank", "heuristic:2", "random", "--games", "4", "--seed", "3", "--db", db)
+    assert code == 0 and first["repeated_games"] == 0
+    assert main(["eval", "tank", "random", "heuristic:2", "--games", "6", "--seed", "4", "--db", db, "--json"]) == 0
+    captured = capsys.readouterr()
+    again = json.loads(captured.out)
+    assert again["repeated_games"] == 2  # seed 4's pair, stored by the first run (the pair either way round)
+    assert "already held 2 games of random against heuristic:2 on seeds 4..6" in captured.err
+    assert "--seed 7" in captured.err  # after the highest seed stored for the pair
+    code, fresh = _eval(capsys, "tank", "heuristic:2", "random", "--games", "2", "--seed", "7", "--db", db)
+    assert fresh["repeated_games"] == 0
+
+
 def test_eval_text_report(capsys, tmp_path):
     code = main(["eval", "tank", "heuristic:5", "random", "--games", "4", "--no-db"])
     out = capsys.readouterr().out
