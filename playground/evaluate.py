@@ -334,7 +334,9 @@ def summarize(
     w, d, l = _wdl(results)
     n = len(results)
     low, high = stats.wilson_interval(w, d, l)
-    elo = stats.elo_estimate(w, d, l)
+    penta = stats.pentanomial(pair_scores(results))
+    # games come in seeded pairs, not independent: the Elo interval is taken over the pairs (as fishtest)
+    elo = stats.elo_estimate_pairs(penta)
     by_seat = {}
     for seat in (0, 1):
         rs = [r for r in results if r.a_seat == seat]
@@ -366,8 +368,9 @@ def summarize(
         "elo_margin": None if elo is None else elo.margin,
         "elo_low": None if elo is None else elo.low,
         "elo_high": None if elo is None else elo.high,
+        "elo_method": "pentanomial: the 95% interval's variance is taken over the game pairs",
         "los": stats.los(w, l),
-        "pentanomial": stats.pentanomial(pair_scores(results)),
+        "pentanomial": penta,
         "sprt": None if sprt is None else sprt.test(results).as_dict(),
         "by_seat": by_seat,
         "end_causes": dict(sorted(causes.items())),

@@ -94,6 +94,34 @@ def elo_estimate(wins: int, draws: int, losses: int, z: float = Z95) -> EloEstim
     return EloEstimate(elo + 0.0, margin, low, high)  # (+ 0.0: an even score is 0, not -0)
 
 
+def elo_estimate_pairs(counts: Sequence[int], z: float = Z95) -> EloEstimate | None:
+    """Elo difference with a 95 % interval from the pentanomial pair counts (as fishtest).
+
+    Games come in seeded pairs with seats swapped, and the two games of a pair are not
+    independent (one seed favours a side in both), so the variance is taken over pairs: each
+    pair's mean score ``k / 4`` (``counts[k]``, k = 0..4 half points), ``var / pairs`` for the
+    mean. Pairs that cancel (a win and a loss) then count as the even results they are, and the
+    interval is narrower than the per-game (trinomial) one when seeds decide much. None as
+    ``elo_estimate``; with no spread at all, the score's Wilson interval over the games.
+    """
+    pairs = sum(counts)
+    if 2 * pairs < MIN_GAMES_FOR_ELO:
+        return None
+    mu = sum(k * c for k, c in enumerate(counts)) / (4 * pairs)
+    elo = elo_from_score(mu)
+    if elo is None:
+        return None
+    var = sum(c * (k / 4 - mu) ** 2 for k, c in enumerate(counts)) / pairs
+    if var > 0:
+        sd = math.sqrt(var / pairs)
+        lo_score, hi_score = mu - z * sd, mu + z * sd
+    else:  # every pair the same result: no spread to measure, so the score's Wilson interval over the games
+        lo_score, hi_score = wilson(mu * 2 * pairs, 2 * pairs, z)
+    low, high = elo_from_score(lo_score), elo_from_score(hi_score)
+    margin = (high - low) / 2 if low is not None and high is not None else None
+    return EloEstimate(elo + 0.0, margin, low, high)
+
+
 def los(wins: int, losses: int) -> float | None:
     """Likelihood of superiority, ``(1 + erf((W - L) / sqrt(2 (W + L)))) / 2``; draws don't count.
 

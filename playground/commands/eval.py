@@ -268,7 +268,7 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         f"  W / D / L    {_wdl(o)}  (A's view)",
         f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",
-        f"  Elo          {stats.fmt_elo(elo)}{' (95%)' if elo is not None else ' (a 0% or 100% score, or too few games: no finite Elo)'}"
+        f"  Elo          {stats.fmt_elo(elo)}{' (95%, over the pairs)' if elo is not None else ' (a 0% or 100% score, or too few games: no finite Elo)'}"
         f"    LOS {stats.fmt_pct(o['los'])}",
         "  pairs        " + "  ".join(f"{k} {v}" for k, v in zip(("LL", "LD", "DD/WL", "WD", "WW"), o["pentanomial"])),
     ]

@@ -46,6 +46,26 @@ def test_elo_interval_from_the_trinomial_variance():
     assert est.margin == pytest.approx(66.0, abs=0.05)
 
 
+def test_elo_interval_from_the_pentanomial_pair_variance():
+    # 50 pairs [LL 5, LD 5, even 20, WD 10, WW 10]: pair means k/4, mu = (0*5 + 1*5 + 2*20 + 3*10 + 4*10)/200
+    counts = [5, 5, 20, 10, 10]
+    mu = (5 + 40 + 30 + 40) / 200  # 0.575
+    var = sum(c * (k / 4 - mu) ** 2 for k, c in enumerate(counts)) / 50
+    lo_s, hi_s = mu - 1.959964 * math.sqrt(var / 50), mu + 1.959964 * math.sqrt(var / 50)
+    est = stats.elo_estimate_pairs(counts)
+    assert est.elo == pytest.approx(-400 * math.log10(1 / mu - 1))
+    assert (est.low, est.high) == pytest.approx((-400 * math.log10(1 / lo_s - 1), -400 * math.log10(1 / hi_s - 1)))
+    # pairs that cancel (each a win and a loss: seeds that favour one seat) are even results, not coin
+    # flips: the pair interval is the narrower, where the per-game one sees 50 wins and 50 losses
+    seat_bias = stats.elo_estimate_pairs([10, 0, 30, 0, 10])
+    per_game = stats.elo_estimate(40, 0, 40)
+    assert seat_bias.elo == per_game.elo == 0.0 and seat_bias.margin < per_game.margin
+    # every pair alike: no spread to measure, so the score's Wilson interval, not a zero width
+    alike = stats.elo_estimate_pairs([0, 0, 20, 0, 0])
+    assert alike.elo == 0.0 and alike.margin > 50
+    assert stats.elo_estimate_pairs([0, 0, 0, 0, 9]) is None  # a sweep: no finite Elo
+
+
 def test_elo_is_none_when_it_is_infinite_or_unknown():
     assert stats.elo_estimate(10, 0, 0) is None
     assert stats.elo_estimate(0, 0, 7) is None
