@@ -72,6 +72,8 @@ class Arena(ABC):
     features: ClassVar[FeatureSpec]
     DEFAULT_TIME_LIMIT: ClassVar[float]  # seconds of play before the match ends
     score_name: ClassVar[str] = "score"  # what ``score()`` counts, for reports ("goals", "health left")
+    end_causes: ClassVar[dict[str, str]] = {"timeout": "time ran out: a draw"}  # every end_cause here: its meaning
+    control_docs: ClassVar[dict[str, str]] = {}  # control name -> what it does, signs included
 
     def __init__(self, time_limit: float | None = None):
         limit = self.DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)

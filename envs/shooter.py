@@ -300,6 +300,16 @@ class ShooterArena(Arena):
     actions = ACTIONS
     features = FEATURES
     DEFAULT_TIME_LIMIT = 60.0
+    end_causes = {"kill": "a fighter at 0 health loses", "double_kill": "both at 0 in one step: a draw",
+                  "timeout": "time ran out: a draw"}
+    control_docs = {
+        "move_x": "+1 moves right, -1 left (the seat's own frame)",
+        "move_y": "+1 moves towards the rival's side, -1 back",
+        "turn": "facing turn rate: +1 counter-clockwise, -1 clockwise",
+        "fire": "fire along the facing (hitscan) when loaded",
+        "sprint": "move faster; no firing while sprinting",
+        "reload": "reload the magazine from the reserve",
+    }
 
     # ------------------------------------------------------------------ building
     def _build(self) -> None:

@@ -235,6 +235,12 @@ class SoccerArena(Arena):
     actions = ACTIONS
     features = FEATURES
     DEFAULT_TIME_LIMIT = 60.0
+    end_causes = {"goals": "time ran out: more goals wins", "timeout": "time ran out, goals level: a draw"}
+    control_docs = {
+        "throttle": "+1 drives forward, -1 brakes, then reverses",
+        "steer": "+1 turns right (clockwise), -1 left; turning needs speed",
+        "boost": "burns the boost tank for extra speed",
+    }
 
     def _build(self) -> None:
         space = pymunk.Space()

@@ -139,6 +139,13 @@ class SumoArena(Arena):
     actions = ACTIONS
     features = FEATURES
     DEFAULT_TIME_LIMIT = 20.0
+    end_causes = {"ring_out": "a ball left the ring and loses", "double_ring_out": "both left in one step: a draw",
+                  "stalemate": "time ran out: a draw (seed 001_'s stalemate)"}
+    control_docs = {
+        "force_x": "push force: +1 to the right, -1 left (the seat's own frame)",
+        "force_y": "push force: +1 towards the rival's side, -1 back",
+        "shove": "a short strong impulse when its cooldown allows",
+    }
 
     def _build(self) -> None:
         space = pymunk.Space()

@@ -111,6 +111,14 @@ class TankArena(Arena):
     actions = ACTIONS
     features = FEATURES
     DEFAULT_TIME_LIMIT = 60.0
+    end_causes = {"kill": "a tank at 0 HP loses", "double_kill": "both at 0 HP in one step: a draw",
+                  "timeout": "time ran out: a draw"}
+    control_docs = {
+        "move_x": "+1 moves right, -1 left (in the seat's own frame: seat 1's right is the world's left)",
+        "move_y": "+1 moves towards the rival's side, -1 back",
+        "turret": "turret turn rate: +1 counter-clockwise, -1 clockwise",
+        "fire": "fire when the cooldown allows",
+    }
 
     def _build(self) -> None:
         space = pymunk.Space()

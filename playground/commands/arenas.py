@@ -58,10 +58,14 @@ def describe(name: str) -> dict:
         "round_seconds": cls.DEFAULT_TIME_LIMIT,
         "decisions_per_second": round(1.0 / (PHYSICS_DT * DECISION_INTERVAL), 6),
         "score": cls.score_name,
-        "features": [{"index": i, "name": f.name, "kind": f.kind, "range": RANGES[f.kind], "doc": f.doc}
+        "end_causes": dict(cls.end_causes),
+        "features": [{"index": i, "name": f.name, "kind": f.kind, "range": RANGES[f.kind],
+                      "low": float(cls.features.low[i]), "high": float(cls.features.high[i]), "doc": f.doc}
                      for i, f in enumerate(cls.features.features)],
         "controls": [{"index": i, "name": n, "kind": "axis" if i < len(ctl.axes) else "button",
-                      "range": "[-1, 1]" if i < len(ctl.axes) else BUTTON_RANGE} for i, n in enumerate(ctl.names)],
+                      "range": "[-1, 1]" if i < len(ctl.axes) else BUTTON_RANGE,
+                      "low": float(ctl.low[i]), "high": float(ctl.high[i]), "doc": cls.control_docs.get(n, "")}
+                     for i, n in enumerate(ctl.names)],
         "actions": [{"index": i, "name": n, "controls": [float(v) for v in cls.actions.table[i]]}
                     for i, n in enumerate(cls.actions.names)],
         "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},
@@ -89,15 +93,16 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(d, indent=2))
         return 0
     print(f"{d['arena']} (version {d['version']}): {d['summary']}")
-    print(f"{d['round_seconds']:g} s rounds (a draw when time runs out), {d['decisions_per_second']:g} decisions/s; "
-          f"the score is {d['score']}\n")
+    print(f"{d['round_seconds']:g} s rounds, {d['decisions_per_second']:g} decisions/s; the score is {d['score']}; "
+          "a match ends (its end_cause) by\n" + "\n".join(f"  {k:<16} {v}" for k, v in d["end_causes"].items())
+          + "\n  forfeit          (headless games) a bot's own error, or over --move-time\n")
     print(f"Observation: {len(d['features'])} float32 features, egocentric (seat 1 sees the arena rotated)")
     for line in _table([[f["index"], f["name"], f["range"], f["doc"]] for f in d["features"]],
                        ["#", "feature", "range", "meaning"]):
         print(line)
     print(f"\nControls: a float32 vector of {len(d['controls'])}")
-    for line in _table([[c["index"], c["name"], c["kind"], c["range"]] for c in d["controls"]],
-                       ["#", "control", "kind", "range"]):
+    for line in _table([[c["index"], c["name"], c["kind"], c["range"], c["doc"]] for c in d["controls"]],
+                       ["#", "control", "kind", "range", "meaning"]):
         print(line)
     names = [c["name"] for c in d["controls"]]
     print(f"\nAction table: {len(d['actions'])} rows (a discrete policy returns a row's index)")

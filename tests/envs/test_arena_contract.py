@@ -161,3 +161,32 @@ def test_policies_emit_valid_controls(arena_name, spec):
             break
         c0 = a.controller.validate(p.act(a.observe(0)))
         a.step(c0, a.controller.neutral())
+
+
+def test_every_end_cause_and_control_is_declared_with_its_meaning(arena_name):
+    import inspect
+    import re
+
+    from agents.play import play_game
+    from envs.registry import arena_class
+
+    cls = arena_class(arena_name)
+    from envs.arena import Arena
+
+    source = inspect.getsource(inspect.getmodule(cls))
+    if "_time_up" not in vars(cls):  # the base class's draw on time applies
+        source += inspect.getsource(Arena._time_up)
+    finished = set(re.findall(r'finish\([^)]*?"(\w+)"\)', source))
+    assert finished and finished <= set(cls.end_causes), (finished, cls.end_causes)
+    seen = {play_game(arena_name, "heuristic:3", spec, seed, time_limit=8.0)[1]
+            for seed in range(3) for spec in ("random", "heuristic:3")}
+    assert seen <= set(cls.end_causes)
+    assert set(cls.control_docs) == set(cls.controller.names) and all(cls.control_docs.values())
+
+
+def test_render_modes_draw_every_arena_through_both_faces(arena_name):
+    env = gymnasium.make(GYM_IDS[arena_name], opponent="random", render_mode="rgb_array")
+    env.reset(seed=0)
+    penv = parallel_env(arena_name, render_mode="rgb_array")
+    penv.reset(seed=0)
+    assert env.render().shape == penv.render().shape and env.render().dtype == np.uint8
