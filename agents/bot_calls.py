@@ -99,6 +99,12 @@ class prints_to_stderr:
 # ---------------------------------------------------------------------- a call that does not return
 _BUSY: dict[int, tuple[str, str, float]] = {}  # thread id -> (spec, method, since) of a bot call under way
 _watching_pid: int | None = None  # the process whose watch runs (a forked worker starts its own)
+_clock_limit: float | None = None  # a move clock's limit while one runs (agents.move_clock): it stops the call
+
+
+def set_clock_limit(seconds: float | None) -> None:
+    global _clock_limit
+    _clock_limit = seconds
 
 
 class watched:
@@ -135,8 +141,10 @@ def watch_stuck_bots(seconds: float = 3.0, period: float = 0.5) -> None:
                 frame = sys._current_frames().get(tid)
                 where = stuck_at(traceback.extract_stack(frame)) if frame is not None else "an unknown place"
                 # (a new line first: a progress bar may be on this one)
+                limit = _clock_limit
+                stop = (f"the move clock stops it at {limit:g} s (--move-time)" if limit is not None
+                        else "Python cannot stop it: Ctrl-C ends the run")
                 print(f"\nplayground: {spec}: {method} has run for more than {seconds:g} s, in {where}, and may "
-                      "never return (an endless loop?); Python cannot stop it: Ctrl-C ends the run",
-                      file=sys.stderr, flush=True)
+                      f"never return (an endless loop?); {stop}", file=sys.stderr, flush=True)
 
     threading.Thread(target=run, name=WATCH_THREAD, daemon=True).start()

@@ -14,8 +14,8 @@ the error, named with the game it happened in. With ``forfeit=True`` (tournament
 only that game instead: the failing seat loses with cause ``"forfeit"``, as a chess engine
 that crashes loses its game, and the error travels in the result.
 
-With a ``move_time`` (seconds per decision, ``agents.move_clock``) a bot whose ``act`` takes
-longer loses the game on time, whether or not ``forfeit`` is set: overrunning the clock is
+With a ``move_time`` (seconds per decision, ``agents.move_clock``) a bot whose ``act`` (or
+``reset``) takes longer loses the game on time, whether or not ``forfeit`` is set: overrunning the clock is
 a result, as in chess, not a crash.
 """
 
@@ -136,15 +136,20 @@ def play_game(
     events = []
     clock = MoveClock(move_time) if move_time is not None else None
     try:
-        for seat, (policy, policy_seed) in enumerate(zip((p0, p1), policy_seeds(seed))):
-            try:
-                policy.reset(policy_seed)
-            except BOT_ERRORS as exc:
-                raise _placed(exc, seat, a, seed) from None
-        c0 = c1 = None
-        if observer is not None:
-            observer(a)
         with clock or contextlib.nullcontext():
+            for seat, (policy, policy_seed) in enumerate(zip((p0, p1), policy_seeds(seed))):
+                try:
+                    if clock is None:
+                        policy.reset(policy_seed)
+                    else:
+                        clock.timed(policy.reset, policy_seed, what="reset")
+                except OutOfTime as exc:
+                    raise _placed(OutOfTime(f"{policy.spec}: {exc}"), seat, a, seed) from None
+                except BOT_ERRORS as exc:
+                    raise _placed(exc, seat, a, seed) from None
+            c0 = c1 = None
+            if observer is not None:
+                observer(a)
             while not a.done:
                 if a.step_count % decision_interval == 0 or c0 is None:
                     c0 = _decision(p0, 0, a, ctl, bounds, seed, clock)
@@ -189,13 +194,17 @@ def _placed(exc: Exception, seat: int, a, seed: int) -> Exception:
 
 
 def as_policy(p: Policy | str, arena: str, name: str) -> Policy:
-    """``p`` itself, or the policy a spec string names (``"heuristic:5"``)."""
+    """``p`` itself, the policy a spec string names (``"heuristic:5"``), or a plain function as one."""
     if isinstance(p, str):
         return make_policy(p, arena)
-    if not callable(getattr(p, "act", None)):
-        raise TypeError(f"{name} must be a policy (an object with act(observation)) or a spec string such as "
-                        f"'heuristic:5', not {type(p).__name__}")
-    return p
+    if callable(getattr(p, "act", None)):
+        return p  # as it is: one object in both seats must stay one (play_game copies it for the other)
+    if callable(p) and not isinstance(p, type):
+        from agents.policy import as_policy as wrap
+
+        return wrap(p)  # a plain function of the observation, as the Gym env takes one
+    raise TypeError(f"{name} must be a policy (an object with act(observation)), a function of the observation "
+                    f"or a spec string such as 'heuristic:5', not {type(p).__name__}")
 
 
 def play_pair(arena: str, a: Policy | str, b: Policy | str, seed: int, **kwargs) -> tuple[GameResult, GameResult]:

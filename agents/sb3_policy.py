@@ -136,12 +136,7 @@ def check_spaces(data: dict, arena: str, where: str) -> str:
             f"(trained on another arena or feature set?)"
         )
     for bound, want in (("low", cls.features.low), ("high", cls.features.high)):
-        text = str(obs.get(bound, ""))
-        try:
-            got = np.array(text.strip("[]").split(), np.float32)
-        except ValueError:
-            got = None
-        if got is None or got.shape != want.shape or not np.allclose(got, want):
+        if not _bounds_match(obs, bound, want):
             raise SB3FileError(f"{where}: observation {bound} bounds differ from {arena}'s features (another feature set?)")
     kind = str(act.get(":type:", "")).rsplit(".", 1)[-1].strip("'>")
     if kind == "Box":
@@ -166,12 +161,17 @@ def _check_controller_box(act: dict, cls, arena: str, where: str) -> None:
         raise SB3FileError(f"{where}: action Box of shape {shape} does not match {arena}'s {len(ctl.low)} controls "
                            f"(trained on another arena?)")
     for bound, want in (("low", ctl.low), ("high", ctl.high)):
-        try:
-            got = np.array(str(act.get(bound, "")).strip("[]").split(), np.float32)
-        except ValueError:
-            got = None
-        if got is None or got.shape != want.shape or not np.allclose(got, want):
+        if not _bounds_match(act, bound, want):
             raise SB3FileError(f"{where}: action {bound} bounds differ from {arena}'s controller ({want.tolist()})")
+
+
+def _bounds_match(space: dict, bound: str, want: np.ndarray) -> bool:
+    """Whether a Box's readable ``low`` / ``high`` (numpy's print, "[-1. -1. ...]") equals ``want``."""
+    try:
+        got = np.array(str(space.get(bound, "")).strip("[]").split(), np.float32)
+    except ValueError:
+        return False
+    return got.shape == want.shape and bool(np.allclose(got, want))
 
 
 def _policy_kwargs(data: dict, where: str) -> dict:
@@ -192,6 +192,9 @@ def _policy_kwargs(data: dict, where: str) -> dict:
             kwargs[key] = getattr(torch.nn, name)
         elif key in LITERAL_KWARGS:
             kwargs[key] = _literal(str(value), where, key) if serialized else value
+            if key in ("squash_output", "use_sde") and kwargs[key]:
+                raise SB3FileError(f"{where}: policy_kwargs {key}=True (gSDE) is not supported by the safe loader; "
+                                   f"train without it to play the file here")
         else:
             raise SB3FileError(f"{where}: policy_kwargs {key!r} is not supported by the safe loader")
     return kwargs
@@ -282,6 +285,9 @@ class SB3Policy:
         where = f"sb3 file {str(path)!r}"
         data, state = read_sb3_zip(path)
         self.action_mode = check_spaces(data, arena, where)
+        if str(data.get("use_sde", False)).lower() == "true":  # SB3 writes it beside the policy, not in its kwargs
+            raise SB3FileError(f"{where}: trained with gSDE (use_sde=True), which the safe loader does not rebuild; "
+                               f"train with use_sde=False to play it here")
         name = _class_name(data.get("policy_class") or {}, where)
         if name not in POLICY_CLASSES:
             raise SB3FileError(f"{where}: policy class {name} not supported (known: {', '.join(POLICY_CLASSES)})")

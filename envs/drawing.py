@@ -9,6 +9,7 @@ scripts, notebooks and papers. World +y is up in the picture; seat 0 is green, s
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Callable
 
 import numpy as np
@@ -21,6 +22,18 @@ FLOOR = (226, 226, 220)
 WALL = (90, 90, 96)
 INK = (30, 30, 34)
 WHITE = (250, 250, 250)
+CAPTION = (255, 255, 255)
+NIGHT = (40, 44, 52)  # around the sumo disc
+SAND = (214, 196, 160)
+RING = (170, 60, 40)
+GRASS = (86, 150, 86)
+LINES = (120, 180, 120)
+BOOST = (255, 200, 40)
+COVER = (140, 140, 150)
+MED = (240, 240, 240)
+AMMO = (230, 190, 40)
+# every colour a picture uses, so a film's one palette holds them all (the text's grey ramp joins from a picture)
+PALETTE_COLORS = (*SEAT_COLORS, FLOOR, WALL, INK, WHITE, CAPTION, NIGHT, SAND, RING, GRASS, LINES, BOOST, COVER, MED, AMMO)
 DEFAULT_SIZE = 400  # px along the picture's longer side
 
 
@@ -69,7 +82,7 @@ class Canvas:
         except TypeError:  # Pillow built without FreeType: the fixed bitmap font
             font = ImageFont.load_default()
         box = self.draw.textbbox((6, 4), text, font=font)
-        self.draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=(255, 255, 255))
+        self.draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=CAPTION)
         self.draw.text((6, 4), text, fill=INK, font=font)
 
 
@@ -98,9 +111,9 @@ def _tank(st: dict, size: int) -> Canvas:
 def _sumo(st: dict, size: int) -> Canvas:
     r, br = st["platform_radius"], st["ball_radius"]
     m = r + br + 0.5
-    cv = Canvas(-m, m, -m, m, size, background=(40, 44, 52))
-    cv.circle(0.0, 0.0, r + br, fill=(214, 196, 160))  # the disc; a centre past r is out
-    cv.circle(0.0, 0.0, r, outline=(170, 60, 40), width=0.08)
+    cv = Canvas(-m, m, -m, m, size, background=NIGHT)
+    cv.circle(0.0, 0.0, r + br, fill=SAND)  # the disc; a centre past r is out
+    cv.circle(0.0, 0.0, r, outline=RING, width=0.08)
     for seat, b in enumerate(st["balls"]):
         ready = b["shove_ready"] > 0.5
         cv.circle(b["x"], b["y"], br, fill=SEAT_COLORS[seat], outline=WHITE if ready else INK, width=0.08)
@@ -110,18 +123,18 @@ def _sumo(st: dict, size: int) -> Canvas:
 def _soccer(st: dict, size: int) -> Canvas:
     w, h, d = st["pitch_half_width"], st["pitch_half_length"], st["goal_depth"]
     cv = Canvas(-w - 0.5, w + 0.5, -h - d - 0.5, h + d + 0.5, size, background=WALL)
-    cv.polygon(st["outline"], fill=(86, 150, 86))
+    cv.polygon(st["outline"], fill=GRASS)
     g = st["goal_half_width"]
     # seat 0 attacks +y, so the goal at -y is seat 0's own
     cv.rect(-g, -h - d, g, -h, fill=SEAT_COLORS[0])
     cv.rect(-g, h, g, h + d, fill=SEAT_COLORS[1])
-    cv.line(-w, 0.0, w, 0.0, fill=(120, 180, 120), width=0.1)
-    cv.circle(0.0, 0.0, 3.0, outline=(120, 180, 120), width=0.1)
+    cv.line(-w, 0.0, w, 0.0, fill=LINES, width=0.1)
+    cv.circle(0.0, 0.0, 3.0, outline=LINES, width=0.1)
     hl, hw = st["car_length"] / 2, st["car_width"] / 2
     for seat, c in enumerate(st["cars"]):
         cv.polygon(_rotated_box(c["x"], c["y"], hl, hw, c["angle"]), fill=SEAT_COLORS[seat], outline=INK)
         nose = _rotated_box(c["x"], c["y"], hl, hw, c["angle"])[0]
-        cv.circle(nose[0], nose[1], 0.18, fill=(255, 200, 40) if c["boosting"] else INK)
+        cv.circle(nose[0], nose[1], 0.18, fill=BOOST if c["boosting"] else INK)
     b = st["ball"]
     cv.circle(b["x"], b["y"], b["radius"], fill=WHITE, outline=INK, width=0.06)
     return cv
@@ -132,10 +145,10 @@ def _shooter(st: dict, size: int) -> Canvas:
     cv = Canvas(-h - 1.0, h + 1.0, -h - 1.0, h + 1.0, size, background=WALL)
     cv.rect(-h, -h, h, h, fill=FLOOR)
     for box in st["cover"]:
-        cv.rect(*box, fill=(140, 140, 150))
+        cv.rect(*box, fill=COVER)
     for p in st["pickups"]:
         if p["available"] > 0.5:
-            cv.circle(p["x"], p["y"], 0.35, fill=(240, 240, 240) if p["kind"] == "med" else (230, 190, 40), outline=INK,
+            cv.circle(p["x"], p["y"], 0.35, fill=MED if p["kind"] == "med" else AMMO, outline=INK,
                       width=0.05)
     for x0, y0, x1, y1, seat, _hit in st["shots"]:
         cv.line(x0, y0, x1, y1, fill=SEAT_COLORS[int(seat)], width=0.08)
@@ -180,37 +193,58 @@ def draw(arena: Arena, size: int = DEFAULT_SIZE) -> np.ndarray:
 class Filmstrip:
     """Pictures of a match every ``every`` physics steps, saved as an animated GIF.
 
-    Pass it as ``play_game``'s ``observer``: it films the first match it sees, to its end,
-    and ignores later ones. The default, every 4th step of 1/60 s, is 15 pictures a
-    second, played back in real time.
+    Pass it as ``play_game``'s ``observer``: it films the first match it sees, to its end
+    (or to its last picture, when a bot's forfeit ends it), and ignores later ones. The
+    default, every 4th step of 1/60 s, is 15 pictures a second, played back in real time.
+    Pictures are kept as compressed palette images (a few KB each), not as RGB.
     """
 
     def __init__(self, size: int = 320, every: int = 4):
         if int(every) < 1:
             raise ValueError(f"every must be at least 1 physics step, got {every!r}")
         self.size, self.every = size, int(every)
-        self.frames: list[Image.Image] = []
-        self.finished = False  # the filmed match ended
+        self.frames: list[bytes] = []  # zlib-compressed palette indices, one per picture
+        self._palette: Image.Image | None = None
+        self._shape: tuple[int, int] = (0, 0)
+        self.finished = False  # the filmed match ended (or another began)
 
     def __call__(self, arena: Arena) -> None:
         if self.finished:
             return
+        if self.frames and arena.step_count == 0:  # a new match: the filmed one ended by a forfeit
+            self.finished = True
+            return
         if arena.step_count % self.every == 0 or arena.done:
-            self.frames.append(Image.fromarray(draw(arena, self.size)))
+            self._keep(Image.fromarray(draw(arena, self.size)))
         self.finished = arena.done
 
+    def _keep(self, picture: Image.Image) -> None:
+        if self._palette is None:  # the film's palette: the first picture with every colour drawn
+            swatch = Image.new("RGB", (len(PALETTE_COLORS), 1))
+            swatch.putdata(list(PALETTE_COLORS))
+            montage = Image.new("RGB", (picture.width, picture.height + 1))
+            montage.paste(picture, (0, 0))
+            montage.paste(swatch, (0, picture.height))
+            self._palette = montage.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+            self._shape = picture.size
+        indexed = picture.quantize(palette=self._palette, dither=Image.Dither.NONE)
+        self.frames.append(zlib.compress(indexed.tobytes(), 1))
+
+    def durations(self) -> list[int]:
+        """Milliseconds per picture in the GIF's 10 ms steps, rounded so that they add up to
+        real time (15 pictures a second: 70, 70, 60, ...); the last (the outcome) stays 2 s."""
+        step_ms = 1000.0 * self.every * PHYSICS_DT
+        ends = [10 * round(k * step_ms / 10) for k in range(len(self.frames))]
+        return [b - a for a, b in zip(ends, ends[1:])] + [2000]
+
     def save(self, path) -> None:
-        """Write the GIF; the last picture (the outcome) stays up for two seconds."""
+        """Write the GIF."""
         if not self.frames:
             raise ValueError("no pictures to save: the filmstrip saw no match")
-        ms = round(1000 * self.every * PHYSICS_DT)
-        durations = [ms] * (len(self.frames) - 1) + [2000]
-        # one palette for the whole film (the arena's few flat colours), from up to 8 of its pictures
-        sample = self.frames[:: max(1, len(self.frames) // 8)][:8] + [self.frames[-1]]
-        w, h = sample[0].size
-        montage = Image.new("RGB", (w, h * len(sample)))
-        for k, frame in enumerate(sample):
-            montage.paste(frame, (0, k * h))
-        palette = montage.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
-        first, *rest = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in self.frames]
-        first.save(path, save_all=True, append_images=rest, duration=durations, loop=0, optimize=False)
+        images = []
+        for data in self.frames:
+            im = Image.frombytes("P", self._shape, zlib.decompress(data))
+            im.putpalette(self._palette.getpalette())
+            images.append(im)
+        first, *rest = images
+        first.save(path, save_all=True, append_images=rest, duration=self.durations(), loop=0, optimize=False)

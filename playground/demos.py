@@ -544,7 +544,7 @@ def generate(
             ss = np.random.SeedSequence(round_seed)
             s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
             rng = np.random.default_rng([round_seed, NOISE_STREAM])  # this round's DART noise and random spells
-            held_row, held_until = None, -1
+            held_row, held_until, held_spell = None, -1, -1
             t_pol.reset(s_t)
             o_pol.reset(s_o)
             rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit,
@@ -554,8 +554,10 @@ def generate(
                 obs = a.observe(seat)
                 clean = np.asarray(t_pol.act(obs), np.float32)
                 executed = dart_perturb(clean, dart, rng, a.controller) if dart > 0 else clean
-                if dart_switch and int(a.step_count * PHYSICS_DT / dart_switch) % 2 == 1:  # a random spell
-                    if a.step_count >= held_until:
+                spell = int(a.step_count * PHYSICS_DT / dart_switch) if dart_switch else 0
+                if spell % 2 == 1:  # a random spell
+                    if a.step_count >= held_until or spell != held_spell:  # (each spell draws its own first row)
+                        held_spell = spell
                         held_row = a.actions.table[int(rng.integers(len(a.actions.table)))]
                         held_until = a.step_count + round(RANDOM_HOLD_SECONDS / PHYSICS_DT)
                     executed = held_row

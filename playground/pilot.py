@@ -350,10 +350,11 @@ class PilotInput:
 
     def gamepad(self, axes: list[float] | None, buttons: list[float] | None) -> None:
         with self._lock:
+            was_moved = self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
             self._pad = None if axes is None else self.keymap.pad_controls(list(axes), list(buttons or []))
             moved = self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
             self.presses += moved
-            if moved:
+            if moved and not was_moved:  # a press is the stick leaving neutral, not every report while held
                 self._used("gamepad")
             self._recompute()
 

@@ -298,17 +298,26 @@ class Store:
 
     @classmethod
     def open_read_only(cls, path: str | Path, *, tables: Iterable[str] = ()) -> Store:
-        """The store at ``path`` for reading only: nothing is created, migrated or switched to WAL
-        (a report must not change the file it reports on). ``tables`` must exist in it, else
+        """The store at ``path`` for reading only: nothing is written, created, migrated or switched to
+        WAL (a report must not change the file it reports on), and no side file is left behind. ``tables`` must exist in it, else
         it is "not a playground store" (a foreign SQLite file, or one older than those tables)."""
         self = cls.__new__(cls)
         self.path = Path(path)
         self._lock = threading.RLock()
         try:
-            self._conn = sqlite3.connect(
-                f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=10.0,
-                check_same_thread=False, isolation_level=None,
-            )
+            # read-write where the file allows, and nothing written: a read-only connection to a WAL
+            # store leaves its -wal / -shm side files behind, which the last writable one removes
+            self._conn = None
+            for mode in (("rw", "ro") if os.access(self.path, os.W_OK) else ("ro",)):
+                try:
+                    self._conn = sqlite3.connect(
+                        f"{self.path.resolve().as_uri()}?mode={mode}", uri=True, timeout=10.0,
+                        check_same_thread=False, isolation_level=None,
+                    )
+                    break
+                except sqlite3.OperationalError:
+                    if mode == "ro":
+                        raise
         except (sqlite3.Error, OSError) as exc:
             raise StoreError(f"cannot open the store {self.path}: {exc}") from None
         try:

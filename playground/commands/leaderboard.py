@@ -8,7 +8,7 @@ import json
 import sqlite3
 
 from envs.registry import ARENAS
-from playground.commands.tallies import check_arena, nothing_yet, open_to_read
+from playground.commands.tallies import aligned, check_arena, nothing_yet, open_to_read
 from playground.errors import CliError
 
 
@@ -68,7 +68,4 @@ def format_table(ratings: list) -> str:
     head = ("#", "name", "kind", "ordinal", "mu", "sigma", "games")
     body = [(str(i), r.name, r.kind, f"{r.ordinal:.1f}", f"{r.mu:.1f}", f"{r.sigma:.1f}", str(r.games))
             for i, r in enumerate(ratings, 1)]
-    widths = [max(len(r[i]) for r in (head, *body)) for i in range(len(head))]
-    left = {1, 2}
-    return "\n".join("  ".join(c.ljust(w) if i in left else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
-                     for r in (head, *body))
+    return aligned(head, body, right={0, 3, 4, 5, 6})

@@ -40,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also film the first game (P0 in seat 0, the first seed) as an animated top-down GIF, "
                         "15 pictures a second in real time; for a README, a paper or a bug report")
     p.add_argument("--gif-size", type=argtypes.positive_int, default=320, metavar="PX",
-                   help="the GIF's longer side in pixels, 32..4096 (default: 320)")
+                   help="the GIF's longer side in pixels, 32..800 (default: 320; a minute of play at 800 px holds about "
+                        "600 MB while the GIF is written)")
     p.set_defaults(func=run)
 
 
@@ -132,7 +133,7 @@ def _filmstrip(args: argparse.Namespace):
         raise CliError(f"--gif {args.gif}: give a file name ending in .gif")
     if not args.gif.parent.is_dir():
         raise CliError(f"--gif {args.gif}: the folder {args.gif.parent} does not exist; create it first")
-    if not 32 <= args.gif_size <= 4096:
-        raise CliError(f"--gif-size {args.gif_size}: must be 32..4096 pixels")
+    if not 32 <= args.gif_size <= 800:
+        raise CliError(f"--gif-size {args.gif_size}: must be 32..800 pixels")
     return Filmstrip(size=args.gif_size)
 

@@ -143,8 +143,11 @@ def format_table(rows: list) -> str:
          str(t.abandoned), "few games" if t.few_games else "")
         for t in rows
     ]
+    return aligned(head, body, right={3, 4, 5, 6, 7})  # the numbers line up on the right
+
+
+def aligned(head: tuple[str, ...], body: list[tuple[str, ...]], right: set[int]) -> str:
+    """Rows of text cells as columns two spaces apart; the columns in ``right`` flush right."""
     widths = [max(len(r[i]) for r in (head, *body)) for i in range(len(head))]
-    right = {3, 4, 5, 6, 7}  # the numbers line up on the right
-    lines = ["  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
-             for r in (head, *body)]
-    return "\n".join(lines)
+    return "\n".join("  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))).rstrip()
+                     for r in (head, *body))

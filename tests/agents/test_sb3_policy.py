@@ -107,6 +107,11 @@ def test_a_file_trained_on_the_controller_vector_plays_the_clipped_gaussian_mean
             z.writestr(n, b)
     with pytest.raises(SB3FileError, match="action low bounds differ from sumo's controller"):
         make_policy(f"sb3:{rescaled}", "sumo")
+    sde = PPO("MlpPolicy", SingleSeatEnv("sumo", "random", action_mode="continuous"), n_steps=32, batch_size=32,
+              use_sde=True, policy_kwargs=TINY, device="cpu")
+    sde.save(tmp_path / "sde.zip")
+    with pytest.raises(SB3FileError, match=r"gSDE \(use_sde=True\).*train with use_sde=False"):
+        make_policy(f"sb3:{tmp_path / 'sde.zip'}", "sumo")
 
 
 def test_refuses_what_is_not_an_sb3_file(tmp_path):

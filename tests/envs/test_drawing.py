@@ -47,3 +47,30 @@ def test_size_sets_the_longer_side_and_a_bad_size_or_an_unstarted_arena_is_refus
         draw(a, size=5)
     with pytest.raises(RuntimeError, match="call reset"):
         draw(arena_class("tank")())
+
+
+def test_a_filmstrip_keeps_the_first_game_only_even_when_a_forfeit_ends_it_and_plays_in_real_time():
+    from agents.play import play_pair
+    from envs.drawing import Filmstrip
+
+    class Broken:  # its first decision has the wrong shape: the game is forfeited at step 0
+        spec = "broken"
+
+        def reset(self, seed=None):
+            pass
+
+        def act(self, obs):
+            return np.zeros(9, np.float32)
+
+    film = Filmstrip(size=64)
+    first, second = play_pair("tank", Broken(), "random", 0, forfeit=True, observer=film)
+    assert first.end_cause == second.end_cause == "forfeit"
+    assert len(film.frames) == 1 and film.finished  # the reset's picture; the second game is not spliced on
+    film = Filmstrip(size=64)
+    from agents.play import play_game
+
+    steps = play_game("tank", "heuristic:5", "random", 1, observer=film)[2]
+    d = film.durations()
+    assert d[-1] == 2000 and all(x % 10 == 0 for x in d)  # GIF delays are in 10 ms steps
+    assert abs(sum(d[:-1]) - (len(d) - 1) * 4000 / 60) <= 10  # 15 pictures a second add up to real time
+    assert len(film.frames) == steps // 4 + 1 + (steps % 4 != 0)

@@ -26,6 +26,7 @@ from playground.recorder import (
     dataset_id_for,
     default_root,
     load_dataset,
+    outcome_reward,
     sanitize_player,
 )
 
@@ -53,9 +54,8 @@ def play_round(rec: Recorder, arena: str, seed: int, seat: int, *, time_limit=3.
             events += a.step(c0, c1)
             if a.done:
                 break
-        reward = 0.0 if not a.done or a.winner is None else (1.0 if a.winner == seat else -1.0)
-        timeout = a.done and a.end_cause == "timeout"
-        rec.record(obs, clean, reward=reward, terminated=a.done and not timeout, truncated=timeout,
+        reward = outcome_reward(a, seat)
+        rec.record(obs, clean, reward=reward, terminated=a.done, truncated=False,  # every end terminates
                    info={"events": events, "step": a.step_count, "executed": executed, "input_latency_ms": 12.5})
         sent_obs.append(obs)
         sent_controls.append(clean)

@@ -166,15 +166,22 @@ def test_an_unknown_arena_is_a_one_line_error(db, capsys):
         assert "unknown arena 'tnak'; choose one of: tank" in capsys.readouterr().err
 
 
-def test_reading_changes_nothing_in_the_file(db, capsys):
+@pytest.mark.parametrize("journal", ["WAL", "DELETE"])  # WAL: what the UI and eval leave; DELETE: an older file
+def test_reading_changes_nothing_in_the_file_and_leaves_no_side_files(db, capsys, journal):
     con = sqlite3.connect(db)
-    con.execute("PRAGMA journal_mode = DELETE")  # opening it to write would switch it to WAL
+    assert con.execute("PRAGMA journal_mode").fetchone()[0].upper() == "WAL"  # as the Store wrote it
+    con.execute(f"PRAGMA journal_mode = {journal}")
     con.close()
     before = db.read_bytes()
     assert main(["tallies", "--db", str(db)]) == 0
     assert main(["leaderboard", "tank", "--db", str(db)]) == 0
     assert db.read_bytes() == before
-    assert sorted(p.name for p in db.parent.iterdir()) == [db.name]
+    assert sorted(p.name for p in db.parent.iterdir()) == [db.name]  # no -wal / -shm left behind
+    db.chmod(0o444)  # a store the reader may not write: read-only, and still no traceback
+    try:
+        assert main(["tallies", "--db", str(db)]) == 0
+    finally:
+        db.chmod(0o644)
 
 
 def test_a_schema_1_store_is_read_under_the_shipped_bots_one_name_without_migrating(tmp_path, capsys):
