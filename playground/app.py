@@ -60,6 +60,7 @@ from playground.stall_watch import StallWatch
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 SCORE_AXIS = (0.0, 100.0)  # the running-score plot's y axis: Store.running_score is in percent
+ROUND_TICKS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # tick steps of its x axis, in rounds
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
 JOIN_CODE_LENGTH = 4  # typing the last character of a code joins (viser sends no Enter of its own)
 # a held on-screen button repeats at TOUCH_REPEAT_HZ and each repeat holds its control this
@@ -381,6 +382,10 @@ class TabUI:
                 series=(viser.uplot.Series(label="round"), viser.uplot.Series(label="score %", stroke="#4dabf7", width=2)),
                 # x is the round number: without time=False uPlot reads it as a Unix time
                 scales={"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=SCORE_AXIS)},
+                # whole rounds on x (never "1.5"), quarters on y; the legend would only say "--" until hovered
+                axes=(viser.uplot.Axis(incrs=ROUND_TICKS), viser.uplot.Axis(incrs=(25.0,))),
+                legend=viser.uplot.Legend(show=False),
+                padding=(12, 12, 0, 0),  # (top: the "100" label is not cut off)
                 title="Running score (%)",
                 aspect=2.0,
             )
@@ -776,7 +781,7 @@ class TabUI:
                 text = f"{short_name(session.seats[w].name)} won the match"
             else:
                 text = "You won the match" if w == me else "You lost the match"
-            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. Press Rematch to play again.", "blue")
+            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. Press Rematch, or any key or button, to play again.", "blue")
         elif kind == "opponent" and self.host is not None:
             pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
         elif kind == "opponent":

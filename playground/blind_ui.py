@@ -226,7 +226,7 @@ class BlindPanel:
             return []
         if seat != 0:
             return ["_blind session of your host: you play their person rounds; in the others a bot plays seat 1_"]
-        line = f"🕶 **Blind session** · round {b['round']} of {b['rounds']} · {b['label']}"
+        line = f"**Blind session** · round {b['round']} of {b['rounds']} · {b['label']}"
         if b["waiting"]:
             line += f" · _{b['waiting']}_"
         return [line]

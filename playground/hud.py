@@ -1,5 +1,6 @@
 """The words a player reads: the HUD (one session snapshot, seen from one seat, as a few
-lines of markdown) and the Tallies table.
+lines of markdown) and the Tallies table. Only symbols that plain text fonts carry (no colour
+emoji: a browser without an emoji font shows those as empty boxes).
 
 Kept apart from the viser wiring (``playground.app``) so they can be tested on a real
 ``Session.snapshot()`` and real store tallies without a browser.
@@ -42,7 +43,7 @@ def status_text(st: dict[str, float]) -> str:
         if st.get("reloading"):
             parts.append("reloading")
     if "goals" in st:
-        parts.append(f"⚽ {st['goals']:g}")
+        parts.append(f"goals {st['goals']:g}")
     if "boost" in st:
         parts.append(f"boost {st['boost']:.0%}")
     if "edge_distance" in st:
@@ -72,7 +73,7 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if snap["waiting"]:
         return "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
     if snap["paused"]:
-        return "⏸ **PAUSED** — press Resume"
+        return "❚❚ **PAUSED** — press Resume"
     if phase == "countdown":
         return f"## {math.ceil(snap['countdown'])}…"
     if phase == "playing":
@@ -80,17 +81,17 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if phase == "round_over":
         return _round_result(snap["winner"], me, names, spectating)
     if snap.get("branched"):  # one round played on from a replay: no match was won or lost
-        return _round_result(snap["winner"], me, names, spectating) + " — press Rematch for a new match"
+        return _round_result(snap["winner"], me, names, spectating) + " — press Rematch (or any key) for a new match"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
         return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]} again"
     w = snap["match_winner"]
     if w is None:
         banner = "**Match drawn**"
     elif spectating:
-        banner = f"🏆 Match to **{names[w]}**"
+        banner = f"★ Match to **{names[w]}**"
     else:
-        banner = "🏆 **Match won!**" if w == me else "**Match lost**"
-    return banner + " — press Rematch"
+        banner = "★ **Match won!**" if w == me else "**Match lost**"
+    return banner + (" — press Rematch" if spectating else " — press Rematch, or any key or button, to play again")
 
 
 def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = ()) -> str:
@@ -105,9 +106,9 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     clock = snap["time_left"]
     head = _banner(snap, me, names, spectating)
     if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
-        head += " · ● REC" if snap["rec_this_round"] else " · ○ REC from the next round"
+        head += " · ● REC" if snap["rec_this_round"] else " · ● REC on: records from the next round"
     if snap["assist"]:
-        head += " · ✋ TAKEOVER" if takeover else f" · 🤖 {short_name(snap['assist'])} drives (hold T)"
+        head += " · TAKEOVER (you drive)" if takeover else f" · bot {short_name(snap['assist'])} drives (hold T)"
     if snap.get("bot_drove") and not snap.get("branched"):
         head += " · not tallied (a bot drove)"
     if snap.get("branched"):

@@ -184,6 +184,7 @@ class Session:
         self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name), Seat("bot", opp.spec, policy=opp)]
         # the first round waits for the person's first key, stick or touch: a tab left open while
         # its pilot reads the controls must not lose rounds that then count in the tallies
+        self.wait_for_pilot = bool(wait_for_pilot)
         self.waiting = bool(wait_for_pilot and pilot is not None)
         self._presses_seen: dict[int, int] = {}  # id(PilotInput) -> its presses at the last look
         self._decision_seconds: tuple[list[float], list[float]] = ([], [])  # per seat, this round's bot decisions
@@ -553,6 +554,10 @@ class Session:
             self.speed = speed if policy is not None else 1
             self._emit("spectate", spec=policy.spec if policy else None, speed=self.speed)
             self._new_match()
+            if policy is None and self.wait_for_pilot and self.pilot is not None:
+                # taking the seat back is a click, not play: as on a page load, the round waits for a key
+                self.waiting = True
+                self._pressed_since_last_look()
 
         self.submit(apply)
         return None
@@ -775,13 +780,14 @@ class Session:
             self._drain()
             if self.closed:
                 return
-            moved = False
+            moved = fresh = False
             if self.paused or self.waiting or self.phase != "playing":
                 neutral = self.arena.controller.neutral()
                 for seat in self.seats:  # input is read every tick, so its latency is one tick at most
                     if seat.kind == "pilot":
                         moved |= not np.array_equal(seat.pilot.controls(), neutral)
-                moved |= self._pressed_since_last_look()
+                fresh = self._pressed_since_last_look()
+                moved |= fresh
             if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
                 return
             if self.waiting:
@@ -807,7 +813,14 @@ class Session:
                         self._new_match()
                     else:
                         self._start_round()
-            # "match_over": wait for rematch (or an opponent switch)
+            elif self.phase == "match_over" and self.blind is None and self._best_of_next is None:
+                # wait for Rematch (or an opponent switch); once the result has shown, a fresh press
+                # is a rematch too: a phone's touch pad has no panel button to reach
+                if self.phase_ticks > 0:
+                    self.phase_ticks -= 1
+                elif fresh:
+                    self._apply_pending_opponent()
+                    self._new_match()
 
     def _pressed_since_last_look(self) -> bool:
         """A pilot pressed a key, touched or moved a stick since the last tick: a tap that
@@ -932,6 +945,7 @@ class Session:
                 self.phase_ticks = self.result_ticks
             else:
                 self.phase = "match_over"
+                self.phase_ticks = self.result_ticks  # then a fresh key, touch or stick starts a rematch
             self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index)
             self._emit("match_end", winner=self.match_winner, wins=wins)
         else:

@@ -25,7 +25,7 @@ def tick_until(s: Session, cond, limit=20000) -> None:
     raise AssertionError("condition not reached")
 
 
-@pytest.mark.parametrize("arena,expect", [("tank", "❤ 3/3"), ("soccer", "⚽ 0"), ("sumo", "edge "), ("shooter", "❤ ")])
+@pytest.mark.parametrize("arena,expect", [("tank", "❤ 3/3"), ("soccer", "goals 0"), ("sumo", "edge "), ("shooter", "❤ ")])
 def test_every_arenas_status_reads_at_the_start(arena, expect):
     a = arena_class(arena)()
     a.reset(0)
@@ -38,7 +38,7 @@ def test_sumo_edge_reads_in_tenths_and_a_ball_over_the_edge_is_out():
 
 
 def test_soccer_goals_show():
-    assert status_text({"boost": 0.5, "goals": 2.0}) == "⚽ 2 · boost 50%"
+    assert status_text({"boost": 0.5, "goals": 2.0}) == "goals 2 · boost 50%"
 
 
 def test_a_player_reads_you_and_them_and_their_own_round_result():
@@ -107,7 +107,7 @@ def test_a_round_played_on_from_a_replay_is_not_called_a_match():
             "match_winner": 0}
     for winner, words in ((0, "**Round won**"), (1, "Round lost"), (None, "Round draw")):
         text = hud_markdown({**snap, "winner": winner}, 0)
-        assert text.startswith(words) and "press Rematch for a new match" in text, text
+        assert text.startswith(words) and "press Rematch (or any key) for a new match" in text, text
         assert "Match" not in text and "of 5" not in text and "One round from a replay" in text, text
 
 
@@ -177,3 +177,15 @@ def test_two_files_of_one_name_are_told_apart_in_the_tables_and_listed_ones_keep
     assert display_labels([mine, shipped], listed) == listed
     old = "/gone/checkout/models/tank_dqn.safetensors"  # not listed, but reads like a listed one
     assert display_labels([old], listed)[old] == "models/tank_dqn.safetensors'"
+
+
+def test_the_ui_text_uses_no_colour_emoji_that_a_browser_without_an_emoji_font_shows_as_boxes():
+    import re
+    from pathlib import Path
+
+    emoji = re.compile("[\U0001F000-\U0001FAFF\u23E9-\u23FA\uFE0F]")  # pictographs, media keys, emoji style
+    root = Path(__file__).resolve().parents[2]
+    found = [f"{p.relative_to(root)}:{i}: {line.strip()[:60]}"
+             for p in sorted((root / "playground").rglob("*.py")) + sorted((root / "static").rglob("*.js"))
+             for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if emoji.search(line)]
+    assert not found, found

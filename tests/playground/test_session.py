@@ -278,6 +278,37 @@ def test_spectate_bot_vs_bot_records_nothing(store):
     assert not s.spectating and s.speed == 1
 
 
+def test_taking_the_seat_back_waits_for_the_pilots_first_input_as_a_page_load_does(store):
+    s, pilot, _ = make(store=store, best_of=1, wait_for_pilot=True, opponent="heuristic:5", round_seconds=5.0)
+    pilot.key("KeyW", True)  # the person plays a little, then watches bots
+    pilot.key("KeyW", False)
+    s.spectate("heuristic:3", speed=4)
+    for _ in range(30):
+        s.tick()
+    s.spectate(None)  # "Take my seat back": a click in the panel, no key
+    for _ in range(2000):
+        s.tick()
+    assert s.waiting and s.phase == "countdown" and s.arena.step_count == 0  # nothing played in my name
+    assert store.tallies("guest", "tank") == []
+    pilot.key("KeyD", True)
+    run_until(s, lambda: s.phase == "match_over", limit=200000)
+    assert store.tally("guest", "tank", "heuristic:5").games == 1
+
+
+def test_a_fresh_press_after_the_result_has_shown_starts_a_rematch(store):
+    s, pilot, _ = make(store=store, best_of=1, result_seconds=0.5)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "match_over")
+    first = s.match_id
+    for _ in range(120):  # W still held, no new press: the result stays
+        s.tick()
+    assert s.phase == "match_over" and s.match_id == first
+    pilot.key("KeyW", False)
+    pilot.key("KeyW", True)  # a fresh press (a phone's pad button comes as one)
+    s.tick()
+    assert s.phase in ("countdown", "playing") and s.match_id != first and s.round_results == []
+
+
 def test_human_vs_human_records_both_views(store):
     s, _, _ = make(store=store, best_of=1)
     friend = PilotInput(KeyMap("tank", arena_class("tank").controller))
