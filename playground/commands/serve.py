@@ -161,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"cannot start the pilot input server on {args.host}: {exc}") from None
     app = PlaygroundApp(
         server, inputs, store, arena=args.arena, opponent=opponents[0], extra_opponents=listed,
-        best_of=args.best_of, play_all=args.play_all,
+        best_of=args.best_of, play_all=getattr(args, "play_all", False),
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,
