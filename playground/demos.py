@@ -95,6 +95,8 @@ class DatasetSummary:
             "steps": self.steps,
             "minutes": self.seconds / 60.0,
             "opponents": self.opponents,
+            # rounds "bot drives me" drove any part of (the bot's own decisions train nothing by default)
+            "bot_drove": sum(1 for m in self.episode_meta if m.get("assisted_steps", 0) or (m.get("extra") or {}).get("assist")),
         }
         return d
 

@@ -38,10 +38,10 @@ class DemosPanel:
         with gui.add_folder("Demonstrations"):
             self.md = gui.add_markdown("_recording off_")
             self.tag_box = gui.add_text("Round tag", initial_value="", hint="Tag the round being recorded (Enter); between rounds, the next one")
-            self.discard_btn = gui.add_button(f"Discard last {DISCARD_SECONDS:g} s", hint=f"Key {DISCARD_KEY.removeprefix('Key')}: drop the last seconds of this round from the recording")
+            self.discard_btn = gui.add_button(f"Discard last {DISCARD_SECONDS:g} s", disabled=True, hint=f"Key {DISCARD_KEY.removeprefix('Key')}: drop the last seconds of this round from the recording")
             self.assist_box = gui.add_dropdown("Bot drives me", ["off"] + bot_labels, initial_value="off",
                                                hint="Takeover training: the bot drives your seat; hold T to take over, release to hand back")
-            self.train_btn = gui.add_button("Train a bot from my recordings", hint="Behavioural cloning from your dataset, in the background; the bot joins the opponent list")
+            self.train_btn = gui.add_button("Train a bot from my recordings", disabled=True, hint="Behavioural cloning from your dataset, in the background; the bot joins the opponent list")
             self.train_bar = gui.add_progress_bar(0.0, visible=False)
             self.train_md = gui.add_markdown("")
 
@@ -96,6 +96,7 @@ class DemosPanel:
                 self.render()
         if self.training is not None:
             self.show_training()
+        self.update_buttons()
 
     def refresh(self) -> None:
         """Re-read this player's dataset for the panel (episodes, minutes, per opponent)."""
@@ -127,8 +128,10 @@ class DemosPanel:
         elif d:
             eps, mins = d.get("episodes", 0), d.get("minutes", 0.0)
             length = f"{mins:.1f} min" if mins >= 0.1 or not eps else f"{60 * mins:.0f} s"  # not "0.0 min" for a short round
+            driven = d.get("bot_drove", 0)
             lines.append(f"**{tab.player}** in {tab.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
-                         f"{length} recorded")
+                         f"{length} recorded" + (f"; a bot drove {driven} of them (*Bot drives me*: its own decisions "
+                                                 f"are context, not what a clone learns)" if driven else ""))
             opps = {} if tab.blind_panel.active else d.get("opponents") or {}  # blind: it would name them
             if opps:
                 lines += ["", "| opponent | rounds | min | W-D-L |", "|---|---|---|---|"]  # the Tallies' order
@@ -140,6 +143,17 @@ class DemosPanel:
         text = "  \n".join(lines[:2]) + ("\n" + "\n".join(lines[2:]) if len(lines) > 2 else "")
         if self.md.content != text:
             self.md.content = text
+        self.update_buttons()
+
+    def update_buttons(self) -> None:
+        """Buttons that could do nothing now look it: nothing to discard unless recording, nothing
+        to train on before a round is saved (or while a training runs)."""
+        tab, d = self.tab, self.summary or {}
+        busy = self.training is not None and self.training.running
+        for button, idle in ((self.discard_btn, not tab.session.recording),
+                             (self.train_btn, busy or not (d.get("episodes") or tab.session.episodes_saved))):
+            if button.disabled != idle:
+                button.disabled = idle
 
     def start_training(self) -> None:
         from playground.clone_training import CloneTraining

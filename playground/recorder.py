@@ -82,7 +82,8 @@ never reads it. A round whose caller never called ``log_step`` gets no log.
 Episode metadata (HDF5 attributes, read with ``dataset.storage.get_episode_metadata``):
 arena, arena_version, player, seat, opponent, seed, app_version, input_device, dart_level,
 tags (JSON list), outcome (win/loss/draw/unfinished), winner (-1: none), end_cause, score
-(own, rival), duration_s, started_at (UTC ISO), discarded_s, takeover_steps, and any
+(own, rival), duration_s, started_at (UTC ISO), discarded_s, takeover_steps, assisted_steps
+(decisions a bot drove), and any
 ``extra/<key>`` given to ``begin_round``. Dataset metadata (``metadata.json``) holds
 ``playground``: arena, arena_version, player, feature_names, controls, action_names,
 event_kinds, event_rows, decision_interval, format.
@@ -756,6 +757,8 @@ class Recorder:
             "started_at": r.started_at,
             "discarded_s": round(r.discarded_s, 6),
             "takeover_steps": int(infos["takeover"].sum()),
+            # decisions a bot drove ("bot drives me" on, no takeover): the round is partly the bot's play
+            "assisted_steps": int((infos["assisted"][1:] & ~infos["takeover"][1:]).sum()),
             "format": FORMAT,
         }
         for k, v in r.extra.items():

@@ -203,14 +203,22 @@ def run_show(args: argparse.Namespace) -> int:
     print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
     print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
     print(f"  opponents: {_breakdown(s.opponents)}")
-    print(f"  {'ep':>4} {'seconds':>8} {'steps':>6} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} {'takeover':>8}  tags")
+    print(f"  {'ep':>4} {'seconds':>8} {'steps':>6} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} "
+          f"{'takeover':>8} {'bot':>5} {'device':<9} tags")
     for i, m in enumerate(s.episode_meta):
         dart = m.get("dart_level", 0.0)
+        if (m.get("extra") or {}).get("dart_switch"):  # seed 002_'s variant: random spells, no per-step noise
+            dart_text = f"sw{float(m['extra']['dart_switch']):g}"
+        else:
+            dart_text = f"{dart if not math.isnan(dart) else 0:.2f}"
         print(
             f"  {i:>4} {m.get('duration_s', 0):8.1f} {m.get('total_steps', 0):6d} {m.get('seat', '?'):>4} "
             f"{str(m.get('opponent', '?')):<14} {str(m.get('outcome', '?')):<10} {str(m.get('end_cause', '')):<9} "
-            f"{dart if not math.isnan(dart) else 0:5.2f} {m.get('takeover_steps', 0):8d}  {','.join(m.get('tags', []))}"
+            f"{dart_text:>5} {m.get('takeover_steps', 0):8d} {m.get('assisted_steps', 0):5d} "
+            f"{str(m.get('input_device', '')):<9} {','.join(m.get('tags', []))}"
         )
+    print("  (dart: noise level, or swN: --dart-switch N s; takeover: decisions you took over; bot: decisions a bot "
+          "drove for you)")
     return 0
 
 

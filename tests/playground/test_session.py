@@ -696,6 +696,10 @@ def test_bot_drives_me_switched_on_and_off_mid_round_is_recorded_per_decision(tm
     assert not (d.metadata.get("extra") or {}).get("assist")  # the round began unassisted
     w = takeover_data([d]).weights
     assert (w[assisted] == 0).all() and (w[~assisted] == 1).all()
+    assert d.metadata["assisted_steps"] == int(assisted.sum()) > 0  # what the panel and `demos show` count
+    from playground.demos import summary
+
+    assert summary(s.rec.recorder.dataset_id, root).as_dict()["bot_drove"] == 1
 
 
 def test_discard_last_and_tags_curate_the_recorded_round(tmp_path):
