@@ -131,6 +131,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
 
 
 NB_HYPHEN = "\u2011"  # a hyphen the narrow side panel will not break a W-D-L line at
+NBSP = "\u00a0"  # a space the narrow side panel will not break a header at
 
 
 def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> str:
@@ -140,7 +141,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
         return f"_no rounds yet for **{player}** in {arena}_"
     # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
     wdl = NB_HYPHEN.join("WDL")
-    md = [f"**{player}** in {arena}", "", f"| opponent | {wdl} | score | 95% CI | last 10 |", "|---|---|---|---|---|"]
+    md = [f"**{player}** in {arena}", "", f"| opponent | {wdl} | score | 95%{NBSP}CI | last{NBSP}10 |", "|---|---|---|---|---|"]
     abandoned = []
     for t in rows:
         badge = " ⚠ few games" if t.few_games else ""
@@ -148,7 +149,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
             abandoned.append(f"{label(t.opponent)} {t.abandoned}")
         # only abandoned rounds: no counted game, so no score to show (not "0%")
         score = f"{100 * t.score:.0f}%" if t.games else "–"
-        interval = f"{100 * t.wilson_low:.0f}–{100 * t.wilson_high:.0f}%" if t.games else "–"
+        interval = f"{100 * t.wilson_low:.0f}{NB_HYPHEN}{100 * t.wilson_high:.0f}%" if t.games else "–"  # never split
         counts = NB_HYPHEN.join(str(n) for n in (t.wins, t.draws, t.losses))
         md.append(f"| {label(t.opponent)}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
     if abandoned:  # left mid-round: not in the counts, but not hidden either
