@@ -383,7 +383,7 @@ class TabUI:
                 # x is the round number: without time=False uPlot reads it as a Unix time
                 scales={"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=SCORE_AXIS)},
                 # whole rounds on x (never "1.5"), quarters on y; the legend would only say "--" until hovered
-                axes=(viser.uplot.Axis(incrs=ROUND_TICKS), viser.uplot.Axis(incrs=(25.0,))),
+                axes=(viser.uplot.Axis(incrs=ROUND_TICKS), viser.uplot.Axis(incrs=(10.0, 25.0, 50.0, 100.0))),
                 legend=viser.uplot.Legend(show=False),
                 padding=(12, 12, 0, 0),  # (top: the "100" label is not cut off)
                 title="Running score (%)",
