@@ -25,6 +25,13 @@ evaluates against reference opponents and keeps the best checkpoint.
   large-margin loss that ranks the demonstrated action first), then every minibatch
   keeps ``demo_fraction`` of demonstrations. ``--demos strafe`` is the tank pilot
   below. The demonstrator is scripted; what ships is the Q-network, greedy.
+- Recorded demonstrations (seed 002_ section 4: a Q-network from human replays with
+  artificial rewards at every decision): ``train(recorded=...)`` takes the transitions
+  ``playground.recorded_transitions`` rebuilt from recorded rounds (each round replayed
+  in a real arena, the run's reward terms scored per decision, the same n-step returns
+  and ``net_input`` as online); they fill the demonstration buffer for the whole run and
+  no demonstrator plays. ``offline`` trains on them alone: ``total_steps`` gradient
+  steps, no env step, evaluated and checkpointed as usual.
 
 TensorBoard: ``charts/episodic_return``, ``charts/episodic_length``,
 ``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level`` (the curriculum's level,
@@ -48,6 +55,7 @@ import random
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -138,6 +146,10 @@ class Args:
     """steps of pure exploration before learning"""
     demos: str | None = None
     """demonstrator for a DQfD-style start: 'strafe' (tank: TankStrafePilot below) or any policy spec"""
+    demo_datasets: tuple[str, ...] = ()
+    """recorded datasets whose replayed rounds fill the demonstration buffer instead (``train(recorded=...)``)"""
+    offline: bool = False
+    """train on the recorded transitions alone: total_steps gradient steps and no env step (seed 002_ section 4)"""
     demo_steps: int = 40_000
     """decisions of demonstration collected first (they count toward the budget)"""
     demo_pretrain: int = 2000
@@ -237,6 +249,75 @@ class QNetwork(nn.Module):
 
     def numpy_tensors(self) -> dict[str, np.ndarray]:
         return {k: v.detach().cpu().numpy().copy() for k, v in self.state_dict().items()}
+
+
+def net_input(o: np.ndarray, prev: np.ndarray, deltas: bool) -> np.ndarray:
+    """What the network reads: the observation, and with ``deltas`` its change since the last
+    decision (``prev`` is the observation itself at the start of a game: no change)."""
+    return np.concatenate([o, o - prev]) if deltas else o
+
+
+class NStepWindow:
+    """n-step returns of one stream of decisions (one env, or one recorded round).
+
+    ``push`` a decision and get the transitions it completes: the window's first decision is
+    complete when the window holds ``n`` decisions or the game ends (then all are).
+    A transition is ``(obs, action, return, next_obs, done, discount)``, the discount being
+    ``gamma ** decisions to next_obs``. A decision pushed with ``action`` None starts no
+    transition (a recording's decision the table cannot express), but its reward counts in
+    the returns of the decisions before it. ``cut`` ends the stream without an end of game
+    (a recording cut or left unfinished): the rest bootstrap from ``next_obs``.
+    """
+
+    def __init__(self, n: int, gamma: float):
+        self.n = n
+        self.gammas = gamma ** np.arange(n + 1)
+        self.pending: collections.deque = collections.deque()
+
+    def _emit(self, next_obs: np.ndarray, done: bool) -> tuple | None:
+        w, g = self.pending, self.gammas
+        o0, a0, _ = w[0]
+        ret = sum(g[k] * w[k][2] for k in range(len(w)))
+        out = (o0, a0, ret, next_obs, float(done), g[len(w)]) if a0 is not None else None
+        w.popleft()
+        return out
+
+    def push(self, obs: np.ndarray, action: int | None, reward: float, next_obs: np.ndarray, done: bool) -> list[tuple]:
+        self.pending.append((obs, action, reward))
+        out = []
+        while self.pending and (len(self.pending) == self.n or done):
+            t = self._emit(next_obs, done)
+            if t is not None:
+                out.append(t)
+            if not done:
+                break
+        return out
+
+    def cut(self, next_obs: np.ndarray) -> list[tuple]:
+        out = []
+        while self.pending:
+            t = self._emit(next_obs, False)
+            if t is not None:
+                out.append(t)
+        return out
+
+
+class DemoTransitions(NamedTuple):
+    """Demonstration transitions built outside the trainer (``playground.recorded_transitions``),
+    already in ``net_input`` form with n-step returns; ``sources`` goes into the checkpoint."""
+
+    obs: np.ndarray  # (T, n_inputs) float32
+    actions: np.ndarray  # (T,) int64, action-table rows
+    returns: np.ndarray  # (T,) float32
+    next_obs: np.ndarray  # (T, n_inputs) float32
+    dones: np.ndarray  # (T,) float32
+    discounts: np.ndarray  # (T,) float32
+    sources: dict  # datasets (ids, episodes used / skipped, transitions), decisions skipped, table tolerance, n_step, gamma
+
+    @property
+    def size(self) -> int:
+        """Transitions held (``len`` of a NamedTuple is its field count)."""
+        return len(self.actions)
 
 
 class ReplayBuffer:
@@ -432,15 +513,16 @@ def fit_to_budget(args: Args) -> tuple[Args, list[str]]:
 
     With the defaults, a run of fewer than ``learning_starts`` steps (or ``demo_steps`` with
     demonstrations) would end before its first gradient step and save an untrained net as its
-    "best checkpoint". A timed run's budget is unknown up front, so it is left alone.
+    "best checkpoint". A timed run's budget is unknown up front, so it is left alone, and so is
+    an offline run (no warm-up) or one with recorded demonstrations (it learns from the start).
     """
-    if args.minutes is not None:
+    if args.minutes is not None or args.offline:
         return args, []
     notes, changes = [], {}
     if args.demos and args.demo_steps > args.total_steps // 2:  # keep at least half for learning
         changes["demo_steps"] = max(args.num_envs, args.total_steps // 4)
         notes.append(f"demonstrations: {changes['demo_steps']:,} decisions (not {args.demo_steps:,})")
-    if args.learning_starts > args.total_steps // 2:
+    if args.learning_starts > args.total_steps // 2 and not args.demo_datasets:
         changes["learning_starts"] = args.total_steps // 5
         notes.append(f"learning starts after {changes['learning_starts']:,} steps (not {args.learning_starts:,})")
     if not changes:
@@ -448,16 +530,28 @@ def fit_to_budget(args: Args) -> tuple[Args, list[str]]:
     return dataclasses.replace(args, **changes), [f"a {args.total_steps:,}-step budget: " + ", ".join(notes)]
 
 
-def train(args: Args, progress: bool = True, log=print, command: dict | None = None) -> TrainResult:
+def train(args: Args, progress: bool = True, log=print, command: dict | None = None,
+          recorded: DemoTransitions | None = None) -> TrainResult:
     """Train, evaluate periodically, keep the best checkpoint at ``args.out``; Ctrl-C stops cleanly.
 
     ``command``: the command line's arguments, recorded in the checkpoint's ``training`` section.
+    ``recorded``: demonstration transitions rebuilt from recordings (``playground.recorded_transitions``),
+    for ``args.demo_datasets``: the demonstration buffer holds them all run long and no
+    demonstrator plays; the net pretrains on them, then acts (or, ``args.offline``, only learns).
     """
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
     if progress and log is print:
         log = tqdm.write  # log lines above the progress bar instead of through it
+    if (recorded is not None) != bool(args.demo_datasets):
+        raise ValueError("args.demo_datasets and recorded= go together: the transitions rebuilt from those datasets")
+    if args.offline and recorded is None:
+        raise ValueError("offline training learns from recorded demonstrations alone: give demo_datasets and recorded=")
+    if recorded is not None and args.demos:
+        raise ValueError(f"demonstrations come from a demonstrator ({args.demos}) or from recordings, not both")
+    if recorded is not None and not recorded.size:
+        raise ValueError("the recorded demonstrations hold no transitions")
     args, notes = fit_to_budget(args)
     for note in notes:
         log(note)
@@ -478,7 +572,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
             gym.make(envs.GYM_IDS[args.arena], opponent="random", time_limit=args.time_limit).unwrapped, weights,
             anneal_steps=-(-args.reward_anneal_steps // args.num_envs) if args.reward_anneal_steps else None,  # per env
         )
-        for _ in range(args.num_envs)
+        for _ in range(1 if args.offline else args.num_envs)  # offline: one, never stepped (sizes, term names)
     ]
     base = env_list[0].unwrapped
     n_features, n_actions = len(base.arena_cls.features), len(base.arena_cls.actions)
@@ -512,10 +606,6 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     target_network.load_state_dict(q_network.state_dict())
     n_inputs = n_features * (2 if args.deltas else 1)
 
-    def net_input(o: np.ndarray, prev: np.ndarray) -> np.ndarray:
-        """What the network reads: the observation, and with ``deltas`` its change since the last decision."""
-        return np.concatenate([o, o - prev]) if args.deltas else o
-
     if args.optimizer == "adam":
         optimizer = torch.optim.Adam(q_network.parameters(), lr=args.learning_rate)
     elif args.optimizer == "rmsprop":
@@ -525,8 +615,17 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     if args.loss not in ("huber", "mse"):
         raise ValueError(f"loss must be huber or mse, got {args.loss!r}")
     loss_fn = F.smooth_l1_loss if args.loss == "huber" else F.mse_loss
-    rb = ReplayBuffer(min(args.buffer_size, max(args.total_steps, 1)), n_inputs, rng)
-    db = ReplayBuffer(max(1, args.demo_steps), n_inputs, rng) if args.demos else None  # demonstrations, kept
+    rb = ReplayBuffer(1 if args.offline else min(args.buffer_size, max(args.total_steps, 1)), n_inputs, rng)
+    db = None  # demonstrations, kept all run
+    if args.demos:
+        db = ReplayBuffer(max(1, args.demo_steps), n_inputs, rng)
+    elif recorded is not None:
+        if recorded.obs.shape[1:] != (n_inputs,) or int(recorded.actions.max()) >= n_actions:
+            raise ValueError(f"recorded transitions of {recorded.obs.shape[1:]} inputs and actions up to "
+                             f"{int(recorded.actions.max())}: this net reads {n_inputs} and has {n_actions} actions")
+        db = ReplayBuffer(recorded.size, n_inputs, rng)
+        for t in zip(recorded.obs, recorded.actions, recorded.returns, recorded.next_obs, recorded.dones, recorded.discounts):
+            db.add(*t)
     demo_left = args.demo_steps if args.demos else 0
 
     def learn(batch_size: int, demo_share: float):
@@ -566,11 +665,15 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     best = {"score": -1.0, "step": 0, "results": {}}
     start = time.time()
     budget_seconds = args.minutes * 60.0 if args.minutes else None
+    unit = "updates" if args.offline else "steps"  # what a step of the budget is
 
     def training_info(step: int) -> dict:
-        """The checkpoint's ``training`` section at ``step``."""
+        """The checkpoint's ``training`` section at ``step`` (offline: gradient steps)."""
         return {"steps": step, "seconds": round(time.time() - start, 1), "preset": args.preset, "args": _jsonable(args),
-                "curriculum_level": curriculum.current, **({"command": command} if command is not None else {})}
+                **({} if args.offline else {"curriculum_level": curriculum.current}),
+                "reward": {"set": args.reward, "weights": weights},
+                **({"demonstrations": recorded.sources} if recorded is not None else {}),
+                **({"command": command} if command is not None else {})}
 
     def elapsed_fraction(step: int) -> float:
         f = step / max(1, args.total_steps)
@@ -601,122 +704,142 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                 evaluation={"step": step, "seed": EVAL_SEED_BASE, **row["results"]},
             )
             save_checkpoint(out, q_network.numpy_tensors(), meta)
-        log(f"[eval @ {step:,} steps, {time.time() - start:.0f}s] " + "; ".join(str(r) for r in results.values())
+        log(f"[eval @ {step:,} {unit}, {time.time() - start:.0f}s] " + "; ".join(str(r) for r in results.values())
             + (f"  -> best, saved {out}" if kept else ""))
         return results
 
+    def pretrain(step: int, source: str) -> None:
+        """Learn from the demonstrations alone before the agent acts, then evaluate."""
+        loss = None
+        for k in range(args.demo_pretrain):
+            loss, _ = learn(args.batch_size, 1.0)
+            if args.tau >= 1.0 and (k + 1) % copy_every == 0:
+                target_network.load_state_dict(q_network.state_dict())
+        target_network.load_state_dict(q_network.state_dict())
+        log(f"[demos @ {step:,} steps] {len(db):,} demonstrated transitions from {source}, "
+            + (f"{args.demo_pretrain} pretraining steps (loss {loss.item():.3f})" if loss is not None
+               else "too few to pretrain on"))
+        evaluate_and_keep(step)
+
     # the loop
+    num_envs = len(env_list)
+    copy_every = max(1, args.target_network_frequency // args.train_frequency)  # gradient steps between hard target copies
+    learning_starts = 0 if recorded is not None else args.learning_starts  # recordings: the pretraining was the warm-up
     episode = 0
-    raw = np.zeros((args.num_envs, n_features), np.float32)  # the arena's observations
-    obs = np.zeros((args.num_envs, n_inputs), np.float32)  # what the network reads
-    specs = [""] * args.num_envs
-    for i in range(args.num_envs):
+    raw = np.zeros((num_envs, n_features), np.float32)  # the arena's observations
+    obs = np.zeros((num_envs, n_inputs), np.float32)  # what the network reads
+    specs = [""] * num_envs
+    for i in range(0 if args.offline else num_envs):
         raw[i], specs[i] = start_episode(i, episode)
-        obs[i] = net_input(raw[i], raw[i])
+        obs[i] = net_input(raw[i], raw[i], args.deltas)
         episode += 1
-    ep_return = np.zeros(args.num_envs)
-    ep_length = np.zeros(args.num_envs, np.int64)
+    ep_return = np.zeros(num_envs)
+    ep_length = np.zeros(num_envs, np.int64)
     term_names = [name for name, *_ in env_list[0].terms]
-    ep_terms = [dict.fromkeys(term_names, 0.0) for _ in range(args.num_envs)]  # each reward term's sum this episode
+    ep_terms = [dict.fromkeys(term_names, 0.0) for _ in range(num_envs)]  # each reward term's sum this episode
     writer.add_scalar("charts/opponent_level", curriculum.level, 0)
-    pending = [collections.deque() for _ in range(args.num_envs)]  # n-step windows per env
-    gammas = args.gamma ** np.arange(args.n_step + 1)
+    windows = [NStepWindow(args.n_step, args.gamma) for _ in range(num_envs)]  # n-step returns per env
     recent_wins: collections.deque[float] = collections.deque(maxlen=100)
     global_step, updates_due, next_eval = 0, 0.0, args.eval_every
     loss = q = None
     interrupted = False
-    bar = tqdm(total=None if budget_seconds and args.total_steps >= 10**9 else args.total_steps, disable=not progress, unit="step", dynamic_ncols=True, smoothing=0.05)
+    bar = tqdm(total=None if budget_seconds and args.total_steps >= 10**9 else args.total_steps, disable=not progress,
+               unit="update" if args.offline else "step", dynamic_ncols=True, smoothing=0.05)
     sps_clock, sps_step = time.time(), 0
     try:
-        while global_step < args.total_steps and not (budget_seconds and time.time() - start >= budget_seconds):
-            epsilon = linear_schedule(
-                args.demo_start_e if args.demos else args.start_e, args.end_e,
-                global_step / args.exploration_steps if args.exploration_steps else elapsed_fraction(global_step) / args.exploration_fraction,
-            )
-            demo_phase = demo_left > 0
-            if demo_phase:  # the demonstrator drives; its decisions fill the demonstration buffer
-                actions = np.array([demonstrators[i][1](raw[i]) for i in range(args.num_envs)])
-                demo_left -= args.num_envs
-            else:
-                with torch.inference_mode():
-                    greedy = q_network(torch.from_numpy(obs)).argmax(dim=1).numpy()
-                explore = rng.random(args.num_envs) < epsilon
-                actions = np.where(explore, rng.integers(0, n_actions, args.num_envs), greedy)
-            buffer = db if demo_phase else rb
-
-            for i, env in enumerate(env_list):
-                next_raw, reward, terminated, truncated, info = env.step(int(actions[i]))
-                next_obs = net_input(next_raw, raw[i])
-                done = terminated or truncated  # time running out is the real end of a game (time_left is observed)
-                ep_return[i] += reward
-                ep_length[i] += 1
-                for name, share in info["reward_terms"].items():
-                    ep_terms[i][name] += share
-                # n-step return: the window's first transition is complete when it holds n steps or the game ends
-                window = pending[i]
-                window.append((obs[i].copy(), int(actions[i]), float(reward)))
-                while window and (len(window) == args.n_step or done):
-                    o0, a0, _ = window[0]
-                    ret = sum(gammas[k] * window[k][2] for k in range(len(window)))
-                    buffer.add(o0, a0, ret, next_obs, float(done), gammas[len(window)])
-                    window.popleft()
-                    if not done:
-                        break
-                if done:
-                    won = info.get("winner") == env.unwrapped.seat
-                    recent_wins.append(float(won))
-                    writer.add_scalar("charts/episodic_return", ep_return[i], global_step)
-                    writer.add_scalar("charts/episodic_length", ep_length[i], global_step)
-                    for name, total in ep_terms[i].items():
-                        writer.add_scalar(f"rewards/{name}", total, global_step)
-                    ep_terms[i] = dict.fromkeys(term_names, 0.0)
-                    if not demo_episode[i] and curriculum.record(specs[i], won):
-                        log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
-                        writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
-                    ep_return[i], ep_length[i] = 0.0, 0
-                    next_raw, specs[i] = start_episode(i, episode)
-                    next_obs = net_input(next_raw, next_raw)
-                    episode += 1
-                raw[i], obs[i] = next_raw, next_obs
-            global_step += args.num_envs
-            bar.update(args.num_envs)
-
-            # learning
-            if demo_phase and demo_left <= 0:  # demonstrations complete: learn from them alone first
-                for k in range(args.demo_pretrain):
-                    loss, q = learn(args.batch_size, 1.0)
-                    if args.tau >= 1.0 and (k + 1) % max(1, args.target_network_frequency // args.train_frequency) == 0:
-                        target_network.load_state_dict(q_network.state_dict())
-                target_network.load_state_dict(q_network.state_dict())
-                log(f"[demos @ {global_step:,} steps] {len(db):,} demonstrated transitions from {args.demos}, "
-                    + (f"{args.demo_pretrain} pretraining steps (loss {loss.item():.3f})" if loss is not None
-                       else "too few to pretrain on"))
-                evaluate_and_keep(global_step)
-            elif not demo_phase and global_step > args.learning_starts:
-                updates_due += args.num_envs / args.train_frequency
-                while updates_due >= 1.0:
-                    updates_due -= 1.0
-                    loss, q = learn(args.batch_size, args.demo_fraction)
-                if args.tau >= 1.0 and global_step % args.target_network_frequency < args.num_envs:
+        if args.offline:  # seed 002_ section 4: the recorded transitions alone, one gradient step per step
+            while global_step < args.total_steps and not (budget_seconds and time.time() - start >= budget_seconds):
+                loss, q = learn(args.batch_size, 1.0)
+                global_step += 1
+                bar.update(1)
+                if args.tau >= 1.0 and global_step % copy_every == 0:
                     target_network.load_state_dict(q_network.state_dict())
-                if loss is not None and global_step % 1000 < args.num_envs:
+                if global_step % 1000 == 0:
                     writer.add_scalar("losses/td_loss", loss.item(), global_step)
                     writer.add_scalar("losses/q_values", q.mean().item(), global_step)
-                    writer.add_scalar("charts/epsilon", epsilon, global_step)
-                    writer.add_scalar("charts/dense_reward_alpha", env_list[0].alpha, global_step)
-                    writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)) if recent_wins else 0.0, global_step)
                     now = time.time()
                     writer.add_scalar("charts/SPS", (global_step - sps_step) / max(1e-9, now - sps_clock), global_step)
                     sps_clock, sps_step = now, global_step
-                    bar.set_postfix(eps=f"{epsilon:.2f}", opp=curriculum.current, win=f"{np.mean(recent_wins) if recent_wins else 0:.2f}")
-
-            if global_step >= next_eval:
-                next_eval += args.eval_every
-                if not history or history[-1]["step"] != global_step:
+                    bar.set_postfix(loss=f"{loss.item():.3f}", q=f"{q.mean().item():.2f}")
+                if global_step >= next_eval:
+                    next_eval += args.eval_every
                     evaluate_and_keep(global_step)
+        else:
+            if recorded is not None:  # DQfD-style: learn from the recordings alone first
+                pretrain(0, ", ".join(args.demo_datasets))
+            while global_step < args.total_steps and not (budget_seconds and time.time() - start >= budget_seconds):
+                epsilon = linear_schedule(
+                    args.demo_start_e if db is not None else args.start_e, args.end_e,
+                    global_step / args.exploration_steps if args.exploration_steps else elapsed_fraction(global_step) / args.exploration_fraction,
+                )
+                demo_phase = demo_left > 0
+                if demo_phase:  # the demonstrator drives; its decisions fill the demonstration buffer
+                    actions = np.array([demonstrators[i][1](raw[i]) for i in range(num_envs)])
+                    demo_left -= num_envs
+                else:
+                    with torch.inference_mode():
+                        greedy = q_network(torch.from_numpy(obs)).argmax(dim=1).numpy()
+                    explore = rng.random(num_envs) < epsilon
+                    actions = np.where(explore, rng.integers(0, n_actions, num_envs), greedy)
+                buffer = db if demo_phase else rb
+
+                for i, env in enumerate(env_list):
+                    next_raw, reward, terminated, truncated, info = env.step(int(actions[i]))
+                    next_obs = net_input(next_raw, raw[i], args.deltas)
+                    done = terminated or truncated  # time running out is the real end of a game (time_left is observed)
+                    ep_return[i] += reward
+                    ep_length[i] += 1
+                    for name, share in info["reward_terms"].items():
+                        ep_terms[i][name] += share
+                    for t in windows[i].push(obs[i].copy(), int(actions[i]), float(reward), next_obs, done):  # n-step returns
+                        buffer.add(*t)
+                    if done:
+                        won = info.get("winner") == env.unwrapped.seat
+                        recent_wins.append(float(won))
+                        writer.add_scalar("charts/episodic_return", ep_return[i], global_step)
+                        writer.add_scalar("charts/episodic_length", ep_length[i], global_step)
+                        for name, total in ep_terms[i].items():
+                            writer.add_scalar(f"rewards/{name}", total, global_step)
+                        ep_terms[i] = dict.fromkeys(term_names, 0.0)
+                        if not demo_episode[i] and curriculum.record(specs[i], won):
+                            log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
+                            writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
+                        ep_return[i], ep_length[i] = 0.0, 0
+                        next_raw, specs[i] = start_episode(i, episode)
+                        next_obs = net_input(next_raw, next_raw, args.deltas)
+                        episode += 1
+                    raw[i], obs[i] = next_raw, next_obs
+                global_step += num_envs
+                bar.update(num_envs)
+
+                # learning
+                if demo_phase and demo_left <= 0:  # demonstrations complete: learn from them alone first
+                    pretrain(global_step, args.demos)
+                elif not demo_phase and global_step > learning_starts:
+                    updates_due += num_envs / args.train_frequency
+                    while updates_due >= 1.0:
+                        updates_due -= 1.0
+                        loss, q = learn(args.batch_size, args.demo_fraction)
+                    if args.tau >= 1.0 and global_step % args.target_network_frequency < num_envs:
+                        target_network.load_state_dict(q_network.state_dict())
+                    if loss is not None and global_step % 1000 < num_envs:
+                        writer.add_scalar("losses/td_loss", loss.item(), global_step)
+                        writer.add_scalar("losses/q_values", q.mean().item(), global_step)
+                        writer.add_scalar("charts/epsilon", epsilon, global_step)
+                        writer.add_scalar("charts/dense_reward_alpha", env_list[0].alpha, global_step)
+                        writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)) if recent_wins else 0.0, global_step)
+                        now = time.time()
+                        writer.add_scalar("charts/SPS", (global_step - sps_step) / max(1e-9, now - sps_clock), global_step)
+                        sps_clock, sps_step = now, global_step
+                        bar.set_postfix(eps=f"{epsilon:.2f}", opp=curriculum.current, win=f"{np.mean(recent_wins) if recent_wins else 0:.2f}")
+
+                if global_step >= next_eval:
+                    next_eval += args.eval_every
+                    if not history or history[-1]["step"] != global_step:
+                        evaluate_and_keep(global_step)
     except KeyboardInterrupt:  # stop now: no final evaluation (a minute of games a second Ctrl-C would lose)
         interrupted = True
-        log(f"\ninterrupted at {global_step:,} steps; "
+        log(f"\ninterrupted at {global_step:,} {unit}; "
             + (f"keeping the best checkpoint so far (step {best['step']:,})" if history
                else "no evaluation had finished: saving the net as it is, unevaluated"))
     finally:
@@ -741,7 +864,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                          f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
     return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted,
-                       curriculum.current if args.curriculum else "", unevaluated)
+                       curriculum.current if args.curriculum and not args.offline else "", unevaluated)
 
 
 def _jsonable(args: Args) -> dict:

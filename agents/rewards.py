@@ -419,6 +419,50 @@ def parse_reward(arena: str, name: str) -> dict[str, float]:
     return weights
 
 
+Scored = list[tuple[str, Term, float, bool]]  # (name, term, weight, is an outcome term), weight != 0
+
+
+def weighted_terms(arena: str, weights: dict[str, float]) -> Scored:
+    """A reward set's terms with their weights (zero weights left out), for ``score``."""
+    terms = TERMS.get(arena, {})
+    unknown = [k for k in weights if k not in terms]
+    if unknown:
+        raise RewardError(f"unknown reward terms {unknown} for {arena}")
+    return [(k, terms[k], float(w), k in OUTCOME_TERMS) for k, w in weights.items() if w != 0.0]
+
+
+def step_context(arena, seat: int, prev_obs: np.ndarray, obs: np.ndarray, events: list[tuple[str, int]],
+                 action: str = "", controls: np.ndarray | None = None) -> StepContext:
+    """The context of one decision just played in the live ``arena`` (its state after the
+    decision's physics steps): what ``ShapedReward`` scores online and
+    ``playground.recorded_transitions`` scores for a replayed recording."""
+    return StepContext(
+        seat=seat,
+        prev_obs=prev_obs,
+        obs=obs,
+        events=events,
+        # the match's own end: a truncation from outside (a TimeLimit wrapper) is no result
+        done=bool(arena.done),
+        winner=arena.winner if arena.done else None,
+        feature_index=type(arena).features.index,
+        elapsed=arena.step_count / max(1, arena.max_steps),
+        arena=arena,
+        action=action,
+        controls=controls,
+    )
+
+
+def score(terms: Scored, ctx: StepContext, alpha: float = 1.0) -> dict[str, float]:
+    """Each term's share of one step's reward (weighted, dense ones times ``alpha``); zero
+    shares are left out, so the values sum to the reward."""
+    parts = {}
+    for name, fn, w, outcome in terms:
+        share = w * fn(ctx) * (1.0 if outcome else alpha)
+        if share:
+            parts[name] = share
+    return parts
+
+
 class ShapedReward(gym.Wrapper):
     """Replace a SingleSeatEnv's sparse reward by a weighted sum of named terms.
 
@@ -430,12 +474,7 @@ class ShapedReward(gym.Wrapper):
         super().__init__(env)
         base = env.unwrapped
         self.arena_name = base.arena_name
-        terms = TERMS.get(self.arena_name, {})
-        unknown = [k for k in weights if k not in terms]
-        if unknown:
-            raise RewardError(f"unknown reward terms {unknown} for {self.arena_name}")
-        self.terms = [(k, terms[k], float(w), k in OUTCOME_TERMS) for k, w in weights.items() if w != 0.0]
-        self.feature_index = base.arena_cls.features.index
+        self.terms = weighted_terms(self.arena_name, weights)
         discrete = getattr(base, "action_mode", "discrete") == "discrete"
         self.action_names = base.arena_cls.actions.names if discrete else None
         self.action_table = base.arena_cls.actions.table if discrete else None
@@ -457,28 +496,12 @@ class ShapedReward(gym.Wrapper):
     def step(self, action):
         obs, sparse, terminated, truncated, info = self.env.step(action)
         base = self.env.unwrapped
-        arena = base.arena
-        ctx = StepContext(
-            seat=base.seat,
-            prev_obs=self._obs if self._obs is not None else obs,
-            obs=obs,
-            events=info.get("events", []),
-            # the match's own end: a truncation from outside (a TimeLimit wrapper) is no result
-            done=bool(arena.done),
-            winner=info.get("winner"),
-            feature_index=self.feature_index,
-            elapsed=arena.step_count / max(1, arena.max_steps),
-            arena=arena,
+        ctx = step_context(
+            base.arena, base.seat, self._obs if self._obs is not None else obs, obs, info.get("events", []),
             action=self.action_names[int(action)] if self.action_names is not None else "",
             controls=self.action_table[int(action)] if self.action_table is not None else np.asarray(action, np.float32),
         )
-        alpha = self.alpha
-        parts = {}  # each term's share of this step's reward, annealing applied
-        for name, fn, w, outcome in self.terms:
-            v = fn(ctx)
-            share = w * v * (1.0 if outcome else alpha)
-            if share:
-                parts[name] = share
+        parts = score(self.terms, ctx, self.alpha)  # each term's share of this step's reward, annealing applied
         self._obs = obs
         self.t += 1
         info["sparse_reward"] = sparse

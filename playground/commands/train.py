@@ -42,9 +42,74 @@ DEFAULT_HEADS = "single"
 DEFAULT_ROUNDS = 3  # dagger --expert
 
 
+def _names_a_dataset(item: str) -> bool:
+    """Whether ``--demos ITEM`` for the DQN family is a recorded dataset rather than a demonstrator
+    that plays, by its spelling alone: a demonstrator is 'strafe' or a policy spec (a known
+    ``KIND:`` prefix, ``random``, ``rules``, a ``.safetensors`` path); anything else (an id such as
+    ``playground/soccer/alice-v0``, a dataset folder, its HDF5 file, an npz) names a dataset."""
+    from agents.specs import CHECKPOINT_SUFFIX, SPEC_KINDS
+
+    item = item.strip()
+    return not (item == "strafe" or item.partition(":")[0] in SPEC_KINDS or item.endswith(CHECKPOINT_SUFFIX))
+
+
+def _check_dqn_demos(args: argparse.Namespace) -> None:
+    """``--demos`` for the DQN family: one demonstrator that plays, or recorded datasets (several)."""
+    datasets = [d for d in args.demos or () if _names_a_dataset(d)]
+    players = [d for d in args.demos or () if not _names_a_dataset(d)]
+    if players and datasets:
+        raise CliError(f"--demos for a DQN is one demonstrator that plays ({', '.join(players)}) or recorded datasets "
+                       f"({', '.join(datasets)}), not both")
+    if len(players) > 1:
+        raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec (or recorded datasets, "
+                       "several allowed)")
+    if players and players[0] != "strafe":
+        try:
+            make_policy(players[0], args.arena)
+        except PolicySpecError as exc:
+            raise CliError(f"--demos for the DQN family is a demonstrator that plays ('strafe' on tank, or a policy "
+                           f"spec such as heuristic:5) or recorded datasets: {exc}") from None
+    elif players and args.arena != "tank":
+        raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec or recorded datasets")
+    if args.offline and not datasets:
+        raise CliError("--offline trains on recorded rounds alone: give --demos DATASET... (ids from `playground demos "
+                       "list` or dataset folders)" + (f"; {players[0]} is a demonstrator that plays online" if players else ""))
+    if args.demos_root is not None and not datasets:
+        raise CliError("--demos-root is the folder of recorded datasets; --demos names none")
+    if args.offline:
+        given = [f for f, on in (("--opponent", args.opponent is not None), ("--curriculum", args.curriculum),
+                                 ("--reward-anneal", args.reward_anneal is not None)) if on]
+        if given:
+            raise CliError(f"{', '.join(given)}: about the training games, and --offline plays none (it is evaluated "
+                           "against the usual opponents)")
+
+
+def _recorded_transitions(args: argparse.Namespace, targs, datasets: list[str]):
+    """The datasets' rounds replayed into transitions with the run's reward, n-step and inputs."""
+    from agents.rewards import parse_reward
+    from agents.specs import valid_spec_help
+    from playground.demos import DatasetError
+    from playground.recorded_transitions import RecordedDemosError, recorded_transitions
+
+    print(f"replaying the rounds of {', '.join(datasets)} to score reward {targs.reward} at every decision")
+    try:
+        return recorded_transitions(datasets, args.arena, args.demos_root, parse_reward(args.arena, targs.reward),
+                                    n_step=targs.n_step, gamma=targs.gamma, deltas=targs.deltas,
+                                    log=lambda line: print(f"  {line}"))
+    except DatasetError as exc:
+        hint = ""
+        if exc.reason.startswith("no such dataset"):
+            hint = (f"; read as a recorded dataset, as --demos ITEM is unless it is 'strafe' or a policy spec "
+                    f"({', '.join(valid_spec_help())})")
+        raise CliError(f"--demos: {exc}{hint}") from None
+    except RecordedDemosError as exc:
+        raise CliError(f"--demos: {exc}") from None
+
+
 def _dqn(args: argparse.Namespace):
     from agents.dqn import make_args, train, variant_overrides
 
+    datasets = [d for d in args.demos or () if _names_a_dataset(d)]
     try:
         targs = make_args(
             args.algo,
@@ -61,7 +126,9 @@ def _dqn(args: argparse.Namespace):
             eval_every=args.eval_every,
             eval_games=args.eval_games,
             name=args.name,
-            demos=args.demos[0] if args.demos else None,
+            demos=args.demos[0] if args.demos and not datasets else None,
+            demo_datasets=tuple(datasets) or None,
+            offline=args.offline or None,
             reward_anneal_steps=args.reward_anneal,
             gamma=args.gamma,
             hidden=args.hidden,
@@ -73,21 +140,33 @@ def _dqn(args: argparse.Namespace):
     elif args.opponent is not None:  # --curriculum --opponent X: climb the ladder up to X (X last if not on it)
         ladder = tuple(targs.curriculum_levels)
         targs.curriculum_levels = ladder[: ladder.index(args.opponent) + 1] if args.opponent in ladder else ladder + (args.opponent,)
+    recorded = _recorded_transitions(args, targs, datasets) if datasets else None
     paper = targs.paper_steps
     print(
-        f"training {targs.algorithm} on {targs.arena} ({args.preset} preset): "
-        + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
+        f"training {targs.algorithm} on {targs.arena} ({args.preset} preset)"
+        + (" offline, on the recordings alone: " if targs.offline else ": ")
+        + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} {'gradient steps' if targs.offline else 'steps'}")
         + (f" (the paper's budget: {paper:,}{'' if args.steps else f'; --steps {paper} to run it'})" if paper else "")
-        + (f", curriculum {' > '.join(targs.curriculum_levels)}" if targs.curriculum else f", opponent {targs.opponent}")
+        + ("" if targs.offline else f", curriculum {' > '.join(targs.curriculum_levels)}" if targs.curriculum
+           else f", opponent {targs.opponent}")
         + f", reward {targs.reward}, seed {targs.seed}"
         + (f", demonstrations from {targs.demos}" if targs.demos else "")
     )
+    if recorded is not None:
+        src, skip = recorded.sources, recorded.sources["skipped_decisions"]
+        rounds = sum(d["episodes"] for d in src["datasets"])
+        print(f"  demonstrations: {recorded.size:,} transitions from {rounds} recorded rounds of "
+              f"{', '.join(d['id'] for d in src['datasets'])}"
+              + (f" (skipped: {skip['off_table']:,} decisions off the action table, {skip['not_as_recorded']:,} executed "
+                 f"otherwise, {skip['bot']:,} the bot's)" if sum(skip.values()) else "")
+              + ("" if targs.offline else f"; {targs.demo_pretrain:,} pretraining steps, then {targs.demo_fraction:g} "
+                 "of every minibatch"))
     print(f"  evaluated on {targs.eval_games} games against each of {', '.join(targs.eval_opponents)}")
     overrides = variant_overrides(args.algo, args.preset)
     if overrides:
         print(f"  {args.algo} overrides the {args.preset} preset: {', '.join(overrides)}")
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent if targs.log_dir else 'runs'}")
-    return train(targs, progress=not args.no_progress, command=_command(args))
+    return train(targs, progress=not args.no_progress, command=_command(args), recorded=recorded)
 
 
 @dataclass
@@ -436,8 +515,10 @@ def _ignored_flags(args: argparse.Namespace) -> None:
         (DQN, "DQN-family options",
          [("--curriculum", args.curriculum), ("--reward", args.reward is not None),
           ("--reward-anneal", args.reward_anneal is not None)]),
-        (IMITATION, "imitation options (bc, dagger, distill)",
-         [("--demos-root", args.demos_root is not None), ("--action-table", args.action_table != DEFAULT_ACTION_TABLE),
+        (DQN, "DQN-family options", [("--offline", args.offline)]),
+        (IMITATION, "imitation options (bc, dagger, distill)",  # --demos-root: the DQN family's recorded datasets too
+         [("--demos-root", args.demos_root is not None and args.algo not in DQN),
+          ("--action-table", args.action_table != DEFAULT_ACTION_TABLE),
           ("--axis-levels", args.axis_levels != DEFAULT_AXIS_LEVELS),
           ("--max-unexpressed", args.max_unexpressed != DEFAULT_MAX_UNEXPRESSED),
           ("--history", args.history != DEFAULT_HISTORY), ("--heads", args.heads != DEFAULT_HEADS)]),
@@ -512,11 +593,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    f"ARENA_ALGO_DATE-TIME{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as opponents)")
     p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
-                   help="dqn: start from demonstrations (DQfD-style) of 'strafe' (tank's scripted table pilot) or a policy spec; "
+                   help="DQN family: start from demonstrations (DQfD-style) of one demonstrator that plays, 'strafe' "
+                        "(tank's scripted table pilot) or a policy spec, or of recorded datasets (anything else: ids, "
+                        "folders; several allowed), each round replayed from its replay log to score --reward at every "
+                        "decision (decisions farther than 0.05 from every action-table row start no transition); "
                         "ppo: the warm start's demonstrator, one policy spec (default: the recipe's, sumo heuristic:5); "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`, "
                         "dataset folders, or FILE.npz as `playground demos export` writes it)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
+    p.add_argument("--offline", action="store_true",
+                   help="DQN family with recorded --demos: train on their transitions alone, --steps gradient steps "
+                        "and no game played but the evaluations (seed 002_ section 4); without it the recordings "
+                        "pretrain the net, which then plays online with them kept in every minibatch")
     p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: decisions the Markov ensemble + rules play against the opponent, per demonstrated decision; "
                         f"0 for none (seed 000's bootstrap; default: {DEFAULT_BOOTSTRAP:g})")
     p.add_argument("--levels", type=argtypes.markov_levels, default=None, metavar="B:H,...",
@@ -595,17 +683,8 @@ def run(args: argparse.Namespace) -> int:
     if args.lstm and args.algo != "ppo":
         raise CliError(f"--lstm is a ppo option (RecurrentPPO), not one of {args.algo}")
     _ignored_flags(args)
-    if args.algo in DQN and args.demos:
-        if len(args.demos) != 1:
-            raise CliError("--demos for a DQN takes one demonstrator: 'strafe' or a policy spec")
-        if args.demos[0] != "strafe":
-            try:
-                make_policy(args.demos[0], args.arena)
-            except PolicySpecError as exc:
-                raise CliError(f"--demos for the DQN family is a demonstrator that plays: 'strafe' (tank) or a policy "
-                               f"spec such as heuristic:5 (recorded datasets are for bc / dagger / distill): {exc}") from None
-        elif args.arena != "tank":
-            raise CliError("--demos strafe is the tank demonstrator; for other arenas give a policy spec")
+    if args.algo in DQN:
+        _check_dqn_demos(args)
     if not 0 <= args.history <= MAX_HISTORY:
         raise CliError(f"--history must be 0..{MAX_HISTORY} decisions (under a second of play), got {args.history}")
     if args.axis_levels < 3 or args.axis_levels % 2 == 0:
@@ -658,7 +737,8 @@ def run(args: argparse.Namespace) -> int:
     print()
     took = f"{result.seconds / 60:.1f} min" if result.seconds >= 60 else f"{result.seconds:.0f} s"
     imitation = args.algo in IMITATION  # trained once on its data: samples, and one checkpoint, not a best of many
-    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} {'training samples' if imitation else 'steps'} "
+    unit = "training samples" if imitation else "gradient steps" if args.offline else "steps"
+    print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} {unit} "
           f"in {took}" + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
     if result.best_results:
         print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}")

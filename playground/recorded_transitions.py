@@ -1,0 +1,222 @@
+"""Recorded rounds as DQN transitions: each round replayed in a real arena, scored as online.
+
+Seed 002_ section 4 trains a Q-network on the collected human replays, with expert-defined
+artificial rewards computed at every (state, action) timepoint. A recorded episode holds the
+pilot's observations and clean controls, not the rewards of a reward set chosen at training
+time, and some terms read privileged arena state (tank's ``danger``: the bullets' velocities).
+So every round is re-simulated from its replay log (``playground.replay``: the seed and both
+seats' executed controls per physics step), and at each recorded decision:
+
+- the state is the arena's observation for the recorded seat, checked bit for bit against the
+  recording's row (a round that does not replay is skipped);
+- the action is the action-table row nearest the recorded clean controls;
+- the reward is the run's reward set scored (``agents.rewards.score``) on the context
+  ``agents.rewards.step_context`` builds from the live arena after the decision's physics
+  steps: their events, done and winner, the share of the time limit used, the action's row
+  for the action terms. That is what ``ShapedReward`` gives online for the same game, with
+  the dense terms at full weight (annealing, ``--reward-anneal``, is the online steps');
+- n-step returns (``agents.dqn.NStepWindow``) and the network's input (``agents.dqn.net_input``,
+  with its deltas) are the online transitions'.
+
+A decision starts a transition (is *demonstrated*) when:
+
+- its clean controls are within ``ACTION_TOLERANCE`` of a row in every control (the recorder's
+  own tolerance for ``infos/action_index``): a keyboard's values, or a bot's table rows.
+  One farther from every row (an analog stick half turned, a heuristic's proportional
+  steering) is skipped, not snapped: the next state followed controls that no row holds, and
+  the large-margin loss would rank first a row the pilot did not choose;
+- it was executed as recorded: the log's executed controls are within the tolerance of that
+  row too (DART noise or a random spell of ``demos generate --dart-switch`` drove the arena
+  with other controls);
+- the pilot drove: in "bot drives me" rounds the bot's own decisions are context, as for
+  bc (``agents.bc.takeover_data``).
+
+A skipped decision still happened: its reward counts in the n-step returns of the decisions
+before it. A cut (``discard_last``) or a round left unfinished ends the chain without an end
+of game: the decisions before it bootstrap from the state after the last one kept.
+
+Rounds without a replay log, or whose log does not replay (another arena version, an
+observation that differs, another decision interval), are skipped with a note naming them;
+when none is usable, ``RecordedDemosError``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+
+from agents.bc import BCDataError, _is_assisted, _step_flags
+from agents.dqn import DemoTransitions, NStepWindow, net_input
+from agents.rewards import score, step_context, weighted_terms
+from envs.arena import DECISION_INTERVAL
+from envs.registry import arena_class
+from playground.demos import DatasetError, Demonstration, load_demonstrations
+from playground.replay import RecordedRound, ReplayError, Replayer, open_round
+
+ACTION_TOLERANCE = 0.05  # per control, as ``Recorder(action_tolerance=...)`` marks a decision's table row
+
+
+class RecordedDemosError(ValueError):
+    """Recordings that give no transitions (no round replays, or none has a demonstrated decision)."""
+
+
+@dataclasses.dataclass
+class Skipped:
+    """Decisions that start no transition, by reason (see the module doc)."""
+
+    off_table: int = 0
+    not_as_recorded: int = 0
+    bot: int = 0
+
+
+def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: int, gamma: float, deltas: bool,
+                      skipped: Skipped) -> list[tuple]:
+    """One recorded round's transitions (``NStepWindow`` tuples); ``ReplayError`` when it does not replay."""
+    log = rnd.log
+    if log.decision_interval != DECISION_INTERVAL:
+        raise ReplayError(rnd.log_path, f"recorded at {log.decision_interval} physics steps per decision; "
+                                        f"the env decides every {DECISION_INTERVAL}")
+    cls = arena_class(log.arena)
+    table, names = cls.actions.table, cls.actions.names
+    actions = np.asarray(demo.actions, np.float32)
+    n = len(actions)
+    if len(rnd.observations) != n + 1:
+        raise ReplayError(rnd.log_path, f"{len(rnd.observations)} observation rows for {n} decisions")
+    takeover = _step_flags(demo, "takeover", n)
+    takeover = np.zeros(n, bool) if takeover is None else takeover
+    assisted = _step_flags(demo, "assisted", n)
+    assisted = np.full(n, _is_assisted(demo, takeover)) if assisted is None else assisted
+    pilot = ~assisted | takeover
+    arena = Replayer(log, rnd.log_path).start()
+    seat, controls, steps = log.seat, log.controls, rnd.obs_steps
+
+    def advance_to(k: int, what: str) -> None:
+        while arena.step_count < k:
+            if arena.done:
+                raise ReplayError(rnd.log_path, f"the re-simulated round ended at step {arena.step_count}, before {what}")
+            arena.step_trusted(controls[arena.step_count, 0], controls[arena.step_count, 1])
+
+    def replayed(i: int, o: np.ndarray) -> np.ndarray:
+        if not np.array_equal(o, rnd.observations[i]):
+            raise ReplayError(rnd.log_path, f"observation row {i} (step {int(steps[i])}) differs from the recording: "
+                                            "the round does not replay")
+        return o
+
+    window = NStepWindow(n_step, gamma)
+    out: list[tuple] = []
+    raw = prev = None  # this decision's observation and the previous one's; None at the start of a chain
+    done = False
+    for i in range(n):
+        if raw is None:
+            advance_to(int(steps[i]), f"observation row {i}")
+            raw = replayed(i, arena.observe(seat))
+        x = net_input(raw, raw if prev is None else prev, deltas)
+        row = cls.actions.nearest(actions[i])
+        executed = controls[int(steps[i]), seat]
+        if float(np.abs(table[row] - actions[i]).max()) > ACTION_TOLERANCE:
+            skipped.off_table += 1
+            action = None
+        elif float(np.abs(table[row] - executed).max()) > ACTION_TOLERANCE:
+            skipped.not_as_recorded += 1
+            action = None
+        elif not pilot[i]:
+            skipped.bot += 1
+            action = None
+        else:
+            action = row
+        events = []
+        end = min(int(steps[i]) + DECISION_INTERVAL, log.steps)
+        while arena.step_count < end and not arena.done:
+            events.extend(arena.step_trusted(controls[arena.step_count, 0], controls[arena.step_count, 1]))
+        next_raw = arena.observe(seat)
+        ctx = step_context(arena, seat, raw, next_raw, [(e.kind, e.seat) for e in events],
+                           action=names[row] if action is not None else "",
+                           controls=table[row] if action is not None else executed)
+        reward = sum(score(terms, ctx).values(), 0.0)
+        next_x = net_input(next_raw, raw, deltas)
+        done = bool(arena.done)
+        out.extend(window.push(x, action, float(reward), next_x, done))
+        if done:
+            if i != n - 1:
+                raise ReplayError(rnd.log_path, f"the re-simulated round ended at decision {i} of {n}")
+            break
+        if i + 1 < n and int(steps[i + 1]) != arena.step_count:  # a discard_last cut: the chain breaks here
+            out.extend(window.cut(next_x))
+            raw = prev = None
+        elif i + 1 < n:
+            raw, prev = replayed(i + 1, next_raw), raw
+    if not done:  # left unfinished, or cut at its end
+        out.extend(window.cut(next_x))
+    advance_to(int(steps[n]), "the final observation")
+    replayed(n, arena.observe(seat))
+    return out
+
+
+def recorded_transitions(
+    items: Iterable[str | Path], arena: str, root: Path | str | None, weights: dict[str, float], *,
+    n_step: int, gamma: float, deltas: bool, log: Callable[[str], None] = print,
+) -> DemoTransitions:
+    """The transitions of every usable round of the datasets ``items`` (ids, folders) for the
+    run's reward ``weights``; notes for skipped rounds go to ``log``. Raises
+    ``playground.demos.DatasetError`` for a dataset that cannot be read or is another arena's,
+    ``RecordedDemosError`` for an npz export (it holds no replay logs) or when nothing is usable."""
+    terms = weighted_terms(arena, weights)
+    items = [str(i) for i in items]
+    for item in items:
+        if item.lower().endswith(".npz"):
+            raise RecordedDemosError(f"{item}: an npz export holds no replay logs, so its rounds cannot be replayed "
+                                     "to score each decision's reward; give the dataset it was exported from (its id "
+                                     "or folder)")
+    rows: list[tuple] = []
+    datasets = []
+    skipped = Skipped()
+    for item in items:
+        demos = load_demonstrations([item], arena, root, purpose="to train a Q-network for")
+        used, failed = 0, {}  # failed: reason -> episodes
+        before = len(rows)
+        for d in demos:
+            try:
+                rnd = open_round(item, d.episode_id, root)
+                rows.extend(round_transitions(rnd, d, terms, n_step, gamma, deltas, skipped))
+                used += 1
+            except (ReplayError, DatasetError) as exc:
+                failed.setdefault(exc.reason, []).append(d.episode_id)
+            except BCDataError as exc:  # its info columns do not match its decisions
+                failed.setdefault(str(exc), []).append(d.episode_id)
+        dataset_id = demos[0].dataset_id if demos else item
+        for reason, episodes in failed.items():
+            which = f"episode {episodes[0]}" if len(episodes) == 1 else f"episodes {_ranges(episodes)}"
+            log(f"skipped {dataset_id} {which}: {reason}")
+        datasets.append({"id": dataset_id, "episodes": used, "skipped_episodes": sum(len(e) for e in failed.values()),
+                         "transitions": len(rows) - before})
+    n_rounds = sum(d["episodes"] for d in datasets)
+    if not n_rounds:
+        held = sum(d["skipped_episodes"] for d in datasets)
+        raise RecordedDemosError(f"no round of {', '.join(items)} can be replayed ({held} skipped"
+                                 + (", see above" if held else ": the datasets hold no episodes") + "); the DQN family "
+                                 "scores each decision's reward in the round's replay, from its replay log")
+    if not rows:
+        raise RecordedDemosError(f"the {n_rounds} replayed rounds of {', '.join(items)} hold no demonstrated decision: "
+                                 f"{skipped.off_table:,} are farther than {ACTION_TOLERANCE:g} from every action-table row, "
+                                 f"{skipped.not_as_recorded:,} were executed otherwise (DART noise, random spells), "
+                                 f"{skipped.bot:,} were the bot's ('bot drives me')")
+    obs, act, ret, nxt, done, disc = zip(*rows)
+    sources = {"datasets": datasets, "transitions": len(rows), "skipped_decisions": dataclasses.asdict(skipped),
+               "action_tolerance": ACTION_TOLERANCE, "n_step": n_step, "gamma": gamma}
+    return DemoTransitions(np.asarray(obs, np.float32), np.asarray(act, np.int64), np.asarray(ret, np.float32),
+                           np.asarray(nxt, np.float32), np.asarray(done, np.float32), np.asarray(disc, np.float32), sources)
+
+
+def _ranges(episodes: list[int]) -> str:
+    """[0, 1, 2, 5] -> '0-2, 5'."""
+    out, start = [], None
+    for k, e in enumerate(episodes):
+        if start is None:
+            start = e
+        if k + 1 == len(episodes) or episodes[k + 1] != e + 1:
+            out.append(f"{start}" if start == e else f"{start}-{e}")
+            start = None
+    return ", ".join(out)
