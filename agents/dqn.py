@@ -212,6 +212,15 @@ PRESETS: dict[str, dict] = {
         "batch_size": 32, "train_frequency": 1, "paper_steps": 5_000_000,
         "curriculum": True, **PAPER_EVALUATION,
     },
+    # seed 002_... section 4: the BC net's shape (32, 8) and batches of 100, one mean-squared-error loss, Adam,
+    # double Q with the target network switched now and then (hard updates), gamma 0.7 (section 4.2: higher
+    # gammas converged too slowly or blew up), the section 4.1 rewards, and no margin loss: a Q-network fitted
+    # to the recordings (use it with --demos DATASET --offline, as the paper trained on its replays)
+    "seed-002": {
+        "hidden": (32, 8), "double": True, "dueling": False, "gamma": 0.7, "batch_size": 100, "loss": "mse",
+        "optimizer": "adam", "learning_rate": 1e-3, "n_step": 1, "tau": 1.0, "target_network_frequency": 2000,
+        "reward": "sec4.1", "deltas": False, "demo_weight": 0.0, "curriculum": False, "opponent": "heuristic:1",
+    },
 }
 
 
@@ -485,9 +494,13 @@ def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrid
     given = {k: v for k, v in overrides.items() if v is not None}
     arena = given.get("arena", Args.arena)
     if "reward" in PRESETS[preset] and "reward" not in given and PRESETS[preset]["reward"] not in reward_names(arena):
-        raise ValueError(f"the {preset} preset is the tank paper's (seed 003_), and its reward "
-                         f"{PRESETS[preset]['reward']} is tank's; for {arena} give --reward too (one of "
-                         f"{', '.join(reward_names(arena))}) to train with its other settings, or use the default preset")
+        from agents.rewards import REWARD_SETS
+
+        reward = PRESETS[preset]["reward"]
+        owners = [a for a, sets in REWARD_SETS.items() if reward in sets]
+        raise ValueError(f"the {preset} preset's reward {reward} is {' and '.join(owners)}'s; for {arena} give --reward "
+                         f"too (one of {', '.join(reward_names(arena))}) to train with its other settings, or use the "
+                         f"default preset")
     values.update(given)
     return Args(**values)
 

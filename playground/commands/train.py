@@ -479,7 +479,7 @@ TRAINERS = {
     "dagger": _dagger,
     "distill": _distill,
 }
-PRESETS = ("default", "seed-table3", "seed-table8")
+PRESETS = ("default", "seed-table3", "seed-table8", "seed-002")
 # agents.dqn.Args.total_steps and agents.selfplay.SelfPlayArgs.total_steps, which --help cannot import (torch);
 # a test checks they agree
 DQN_DEFAULT_STEPS = 1_000_000

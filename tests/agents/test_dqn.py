@@ -131,7 +131,7 @@ def test_an_interrupt_before_any_evaluation_saves_the_net_unevaluated_at_once(tm
 def test_presets_and_variants_resolve():
     for preset in PRESETS:
         for algo in VARIANTS:
-            a = make_args(algo, preset)
+            a = make_args(algo, preset, arena="soccer" if preset == "seed-002" else "tank")  # (its reward set's arena)
             assert (a.double, a.dueling) == (VARIANTS[algo]["double"], VARIANTS[algo]["dueling"])
     t8 = make_args("dueling-dqn", "seed-table8")
     assert t8.hidden == (24, 24) and t8.learning_rate == 5e-3 and t8.exploration_steps == 10_000 and t8.curriculum

@@ -134,6 +134,20 @@ def test_offline_trains_on_the_recordings_and_writes_a_playable_checkpoint(root,
     assert len(play_pair("soccer", bot, make_policy("random", "soccer"), 0)) == 2
 
 
+def test_the_seed_002_preset_fits_002s_q_network_to_the_recordings(root, tmp_path, capsys):
+    out = tmp_path / "seed002.safetensors"
+    assert main(["train", "soccer", "double-dqn", "--preset", "seed-002", "--demos", SOCCER, "--demos-root", str(root),
+                 "--offline", "--steps", "200", "--eval-every", "200", "--eval-games", "2", "--out", str(out),
+                 "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
+    meta = read_metadata(out)
+    args = meta["training"]["args"]
+    assert meta["network"]["hidden"] == [32, 8] and not meta["network"]["dueling"]
+    assert (args["gamma"], args["batch_size"], args["loss"], args["demo_weight"], args["reward"]) == (
+        0.7, 100, "mse", 0.0, "sec4.1")
+    assert main(["train", "tank", "dqn", "--preset", "seed-002", "--steps", "10", "--out", str(tmp_path / "t.safetensors")]) == 2
+    assert "sec4.1" in capsys.readouterr().err  # the preset's reward is soccer's: another arena is told so
+
+
 def test_offline_learns_002s_backwards_reward_from_random_driving(root, tmp_path):
     """Seed 002_ section 4.3: Forwards weighted -1 and everything else 0; the net learns to
     reverse though the recordings drive forwards as often as backwards. With 002_'s loss, TD
