@@ -106,6 +106,12 @@ def _recorded_transitions(args: argparse.Namespace, targs, datasets: list[str]):
         raise CliError(f"--demos: {exc}") from None
 
 
+def _share(value: float | None, flag: str) -> float | None:
+    if value is not None and not 0.0 <= value <= 1.0:
+        raise CliError(f"{flag} is a share from 0 to 1, got {value:g}")
+    return value
+
+
 def _dqn(args: argparse.Namespace):
     from agents.dqn import make_args, train, variant_overrides
 
@@ -132,6 +138,9 @@ def _dqn(args: argparse.Namespace):
             reward_anneal_steps=args.reward_anneal,
             gamma=args.gamma,
             hidden=args.hidden,
+            curriculum_threshold=_share(args.curriculum_threshold, "--curriculum-threshold"),
+            curriculum_window=args.curriculum_window,
+            curriculum_mix=_share(args.curriculum_mix, "--curriculum-mix"),
         )
     except ValueError as exc:
         raise CliError(str(exc)) from None
@@ -514,6 +523,9 @@ def _ignored_flags(args: argparse.Namespace) -> None:
          [("--workers", args.workers is not None), ("--finalists", args.finalists is not None), ("--lr-decay", args.lr_decay)]),
         (DQN, "DQN-family options",
          [("--curriculum", args.curriculum), ("--reward", args.reward is not None),
+          ("--curriculum-threshold", args.curriculum_threshold is not None),
+          ("--curriculum-window", args.curriculum_window is not None),
+          ("--curriculum-mix", args.curriculum_mix is not None),
           ("--reward-anneal", args.reward_anneal is not None)]),
         (DQN, "DQN-family options", [("--offline", args.offline)]),
         (IMITATION, "imitation options (bc, dagger, distill)",  # --demos-root: the DQN family's recorded datasets too
@@ -574,6 +586,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
                    f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
+    p.add_argument("--curriculum-threshold", type=float, default=None, metavar="RATE",
+                   help="DQN curriculum: the win rate (0..1, over the window's games at the current level) that moves "
+                        "the opponent up a level (default: 0.7)")
+    p.add_argument("--curriculum-window", type=argtypes.positive_int, default=None, metavar="GAMES",
+                   help="DQN curriculum: games the threshold is judged over (default: 100)")
+    p.add_argument("--curriculum-mix", type=float, default=None, metavar="SHARE",
+                   help="DQN curriculum: share of games replayed against easier levels already passed (0..1, default: 0.2)")
     p.add_argument("--reward", default=None, help="DQN family: reward set, NAME or NAME:term=w,... ("
                    + "; ".join(f"{a}: {', '.join(reward_names(a))}" for a in ARENAS)
                    + "; left out: 'default', which for soccer is the result and the goals alone, sec4.1 is seed 002's shaping; "

@@ -380,3 +380,17 @@ def test_cli_ctrl_c_exits_130_with_the_best_checkpoint_kept(tmp_path, capsys, mo
     text = capsys.readouterr().out
     assert code == 130, text  # a script can tell it from a finished run
     assert "interrupted: " in text and "best checkpoint" in text and out.exists()
+
+
+def test_curriculum_settings_reach_the_trainer_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "c.safetensors"
+    assert main(["train", "tank", "dqn", "--steps", "300", "--curriculum-threshold", "0.55", "--curriculum-window", "20",
+                 "--curriculum-mix", "0", "--out", str(out), "--eval-games", "2", "--no-progress",
+                 "--log-dir", str(tmp_path / "tb")]) == 0
+    args = load_checkpoint(out, "tank").metadata["training"]["args"]
+    assert (args["curriculum_threshold"], args["curriculum_window"], args["curriculum_mix"]) == (0.55, 20, 0.0)
+    capsys.readouterr()
+    assert main(["train", "tank", "dqn", "--curriculum-mix", "1.5", "--out", str(tmp_path / "d.safetensors")]) == 2
+    assert "--curriculum-mix is a share from 0 to 1, got 1.5" in capsys.readouterr().err
+    assert main(["train", "tank", "bc", "--curriculum-window", "5", "--out", str(tmp_path / "e.safetensors")]) == 2
+    assert "--curriculum-window" in capsys.readouterr().err
