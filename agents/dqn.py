@@ -563,6 +563,11 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
         raise ValueError("offline training learns from recorded demonstrations alone: give demo_datasets and recorded=")
     if recorded is not None and args.demos:
         raise ValueError(f"demonstrations come from a demonstrator ({args.demos}) or from recordings, not both")
+    if recorded is not None:
+        built = {k: recorded.sources.get(k) for k in ("n_step", "gamma")}
+        if built != {"n_step": args.n_step, "gamma": args.gamma}:
+            raise ValueError(f"recorded transitions built with {built}, but this run has n_step {args.n_step} and gamma "
+                             f"{args.gamma}: build them with the run's settings (recorded_transitions(..., n_step=, gamma=))")
     if recorded is not None and not recorded.size:
         raise ValueError("the recorded demonstrations hold no transitions")
     args, notes = fit_to_budget(args)

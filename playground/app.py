@@ -382,7 +382,7 @@ class TabUI:
                 series=(viser.uplot.Series(label="round"), viser.uplot.Series(label="score %", stroke="#4dabf7", width=2)),
                 # x is the round number: without time=False uPlot reads it as a Unix time
                 scales={"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=SCORE_AXIS)},
-                # whole rounds on x (never "1.5"), quarters on y; the legend would only say "--" until hovered
+                # whole rounds on x (never "1.5"), 0/50/100 on y; the legend would only say "--" until hovered
                 axes=(viser.uplot.Axis(incrs=ROUND_TICKS), viser.uplot.Axis(incrs=(10.0, 25.0, 50.0, 100.0))),
                 legend=viser.uplot.Legend(show=False),
                 padding=(12, 12, 0, 0),  # (top: the "100" label is not cut off)
@@ -781,7 +781,8 @@ class TabUI:
                 text = f"{short_name(session.seats[w].name)} won the match"
             else:
                 text = "You won the match" if w == me else "You lost the match"
-            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. Press Rematch, or any key or button, to play again.", "blue")
+            again = "Press Rematch to watch again." if session.spectating else "Press Rematch, or any key or button, to play again."
+            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. {again}", "blue")
         elif kind == "opponent" and self.host is not None:
             pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
         elif kind == "opponent":

@@ -353,8 +353,8 @@ class PilotInput:
             was_moved = self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
             self._pad = None if axes is None else self.keymap.pad_controls(list(axes), list(buttons or []))
             moved = self._pad is not None and not np.array_equal(self._pad, self.keymap.controller.neutral())
-            self.presses += moved
             if moved and not was_moved:  # a press is the stick leaving neutral, not every report while held
+                self.presses += 1
                 self._used("gamepad")
             self._recompute()
 
@@ -364,9 +364,12 @@ class PilotInput:
             names = self.keymap.controller.names
             if control not in names:
                 return
-            self._touch[names.index(control)] = (float(value), time.monotonic() + hold_seconds)
-            self.presses += 1
-            self._used("touch")
+            i, now = names.index(control), time.monotonic()
+            held = i in self._touch and self._touch[i][1] > now  # a held button repeats: one press, not many
+            self._touch[i] = (float(value), now + hold_seconds)
+            if not held:
+                self.presses += 1
+                self._used("touch")
             self._recompute()
 
     def _used(self, device: str) -> None:  # (under the lock)

@@ -25,9 +25,10 @@ A decision starts a transition (is *demonstrated*) when:
   One farther from every row (an analog stick half turned, a heuristic's proportional
   steering) is skipped, not snapped: the next state followed controls that no row holds, and
   the large-margin loss would rank first a row the pilot did not choose;
-- it was executed as recorded: the log's executed controls are within the tolerance of that
-  row too (DART noise or a random spell of ``demos generate --dart-switch`` drove the arena
-  with other controls);
+- it was executed as recorded: the log's executed controls, at every physics step of the
+  decision, are within the tolerance of that row too (DART noise or a random spell of
+  ``demos generate --dart-switch`` drove the arena with other controls, or the pilot's keys
+  changed mid-decision);
 - the pilot drove: in "bot drives me" rounds the bot's own decisions are context, as for
   bc (``agents.bc.takeover_data``).
 
@@ -54,9 +55,8 @@ from agents.rewards import score, step_context, weighted_terms
 from envs.arena import DECISION_INTERVAL
 from envs.registry import arena_class
 from playground.demos import DatasetError, Demonstration, load_demonstrations
+from playground.recorder import DEFAULT_ACTION_TOLERANCE as ACTION_TOLERANCE  # the recorder's table-row marks
 from playground.replay import RecordedRound, ReplayError, Replayer, open_round
-
-ACTION_TOLERANCE = 0.05  # per control, as ``Recorder(action_tolerance=...)`` marks a decision's table row
 
 
 class RecordedDemosError(ValueError):
@@ -116,10 +116,12 @@ def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: in
         x = net_input(raw, raw if prev is None else prev, deltas)
         row = cls.actions.nearest(actions[i])
         executed = controls[int(steps[i]), seat]
+        # every physics step of the decision (a pilot's keys are read each step, so they can change mid-decision)
+        ran = controls[int(steps[i]):min(int(steps[i]) + DECISION_INTERVAL, log.steps), seat]
         if float(np.abs(table[row] - actions[i]).max()) > ACTION_TOLERANCE:
             skipped.off_table += 1
             action = None
-        elif float(np.abs(table[row] - executed).max()) > ACTION_TOLERANCE:
+        elif float(np.abs(table[row] - ran).max()) > ACTION_TOLERANCE:
             skipped.not_as_recorded += 1
             action = None
         elif not pilot[i]:
@@ -164,7 +166,7 @@ def recorded_transitions(
     ``playground.demos.DatasetError`` for a dataset that cannot be read or is another arena's,
     ``RecordedDemosError`` for an npz export (it holds no replay logs) or when nothing is usable."""
     terms = weighted_terms(arena, weights)
-    items = [str(i) for i in items]
+    items = list(dict.fromkeys(str(i) for i in items))  # one dataset named twice counts once, not double
     for item in items:
         if item.lower().endswith(".npz"):
             raise RecordedDemosError(f"{item}: an npz export holds no replay logs, so its rounds cannot be replayed "

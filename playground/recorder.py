@@ -151,6 +151,7 @@ FORMAT = 1  # bump when the episode layout changes
 EVENT_ROWS = ("self", "rival", "none")
 _EVENT_INDEX = {k: i for i, k in enumerate(EVENT_KINDS)}
 _GYM_PASSTHROUGH = {"winner", "end_cause"}  # keys of the gym face's info that we ignore
+DEFAULT_ACTION_TOLERANCE = 0.05  # per control: how near a row the clean controls must be to be marked as it
 _INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "assisted", "executed", "dart_noise"}
 
 
@@ -359,7 +360,7 @@ class Recorder:
         app_version: str | None = None,
         dart_level: float = 0.0,
         decision_interval: int = DECISION_INTERVAL,
-        action_tolerance: float = 0.05,
+        action_tolerance: float = DEFAULT_ACTION_TOLERANCE,
         durable: bool = True,
     ):
         self.arena_cls = arena_class(arena)

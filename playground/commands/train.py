@@ -53,10 +53,15 @@ def _names_a_dataset(item: str) -> bool:
     return not (item == "strafe" or item.partition(":")[0] in SPEC_KINDS or item.endswith(CHECKPOINT_SUFFIX))
 
 
+def _split_demos(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    """``--demos`` items as (recorded datasets, demonstrators that play), decided by spelling alone."""
+    items = args.demos or ()
+    return [d for d in items if _names_a_dataset(d)], [d for d in items if not _names_a_dataset(d)]
+
+
 def _check_dqn_demos(args: argparse.Namespace) -> None:
     """``--demos`` for the DQN family: one demonstrator that plays, or recorded datasets (several)."""
-    datasets = [d for d in args.demos or () if _names_a_dataset(d)]
-    players = [d for d in args.demos or () if not _names_a_dataset(d)]
+    datasets, players = _split_demos(args)
     if players and datasets:
         raise CliError(f"--demos for a DQN is one demonstrator that plays ({', '.join(players)}) or recorded datasets "
                        f"({', '.join(datasets)}), not both")
@@ -115,7 +120,7 @@ def _share(value: float | None, flag: str) -> float | None:
 def _dqn(args: argparse.Namespace):
     from agents.dqn import make_args, train, variant_overrides
 
-    datasets = [d for d in args.demos or () if _names_a_dataset(d)]
+    datasets = _split_demos(args)[0]
     try:
         targs = make_args(
             args.algo,
@@ -155,7 +160,8 @@ def _dqn(args: argparse.Namespace):
         f"training {targs.algorithm} on {targs.arena} ({args.preset} preset)"
         + (" offline, on the recordings alone: " if targs.offline else ": ")
         + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} {'gradient steps' if targs.offline else 'steps'}")
-        + (f" (the paper's budget: {paper:,}{'' if args.steps else f'; --steps {paper} to run it'})" if paper else "")
+        + (f" (the paper's budget: {paper:,}{'' if args.steps else f'; --steps {paper} to run it'})"
+           if paper and not targs.offline else "")  # (the paper's are env steps, offline's gradient steps)
         + ("" if targs.offline else f", curriculum {' > '.join(targs.curriculum_levels)}" if targs.curriculum
            else f", opponent {targs.opponent}")
         + f", reward {targs.reward}, seed {targs.seed}"

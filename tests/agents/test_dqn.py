@@ -167,7 +167,7 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
         (["train", "tank", "dqn", "--reward", "zap"], "unknown reward"),
         (["train", "tank", "dqn", "--demos", "playground/tank/nobody-v0"], "no such dataset"),
         (["train", "tank", "dqn", "--demos", "heuristic:9"], "is a demonstrator that plays ('strafe' on tank, or a policy spec"),
-        (["train", "soccer", "dqn", "--preset", "seed-table8"], "its reward table10 is tank's; for soccer give --reward"),
+        (["train", "soccer", "dqn", "--preset", "seed-table8"], "preset's reward table10 is tank's; for soccer give --reward"),
         (["train", "tank", "dqn", "--opponent", "heuristic:9"], "heuristic"),
         (["train", "tank", "dqn", "--steps", "0"], "--steps must be"),
         (["train", "tank", "dqn", "--minutes", "-1"], "--minutes must be"),

@@ -183,9 +183,13 @@ def test_the_ui_text_uses_no_colour_emoji_that_a_browser_without_an_emoji_font_s
     import re
     from pathlib import Path
 
-    emoji = re.compile("[\U0001F000-\U0001FAFF\u23E9-\u23FA\uFE0F]")  # pictographs, media keys, emoji style
+    # pictographs, media keys, the emoji style selector, and the older symbols that draw as colour emoji
+    emoji = re.compile("[\U0001F000-\U0001FAFF\u23E9-\u23FA\uFE0F\u231A\u231B\u26BD\u26BE\u26C4\u26C5\u26D4"
+                       "\u26EA\u26F2\u26F3\u26F5\u26FA\u26FD\u2705\u270A\u270B\u2728\u274C\u274E\u2753-\u2755"
+                       "\u2757\u2795-\u2797\u27B0\u27BF\u2B1B\u2B1C\u2B50\u2B55]")
     root = Path(__file__).resolve().parents[2]
     found = [f"{p.relative_to(root)}:{i}: {line.strip()[:60]}"
              for p in sorted((root / "playground").rglob("*.py")) + sorted((root / "static").rglob("*.js"))
              for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if emoji.search(line)]
     assert not found, found
+    assert emoji.search("⚽ 0") and emoji.search("✋ TAKEOVER") and not emoji.search("❤ 3/3 ❚❚ ★ ⚠")

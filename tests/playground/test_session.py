@@ -297,12 +297,22 @@ def test_taking_the_seat_back_waits_for_the_pilots_first_input_as_a_page_load_do
 
 def test_a_fresh_press_after_the_result_has_shown_starts_a_rematch(store):
     s, pilot, _ = make(store=store, best_of=1, result_seconds=0.5)
+
+    def hold() -> None:  # W, a stick and a touch button held through the match, reported every frame
+        pilot.gamepad([0.0, -1.0, 0.0, 0.0], [])
+        pilot.touch("fire", 1.0)
+
     pilot.key("KeyW", True)
-    run_until(s, lambda: s.phase == "match_over")
-    first = s.match_id
-    for _ in range(120):  # W still held, no new press: the result stays
+    for _ in range(20000):
+        hold()
         s.tick()
-    assert s.phase == "match_over" and s.match_id == first
+        if s.phase == "match_over":
+            break
+    first = s.match_id
+    for _ in range(120):  # still held, no new press: the result stays
+        hold()
+        s.tick()
+    assert s.phase == "match_over" and s.match_id == first, "held input is no fresh press"
     pilot.key("KeyW", False)
     pilot.key("KeyW", True)  # a fresh press (a phone's pad button comes as one)
     s.tick()

@@ -267,3 +267,44 @@ def test_a_discard_cut_ends_the_n_step_chain_without_an_end_of_game(tmp_path):
     assert odd[:2].tolist() == [19, 20] and got.dones[odd].tolist() == [0, 0, 1, 1]  # bootstrapped at the cut
     half = got.obs.shape[1] // 2
     assert np.all(got.obs[21, half:] == 0) and np.any(got.obs[20, half:] != 0)  # deltas start again after it
+
+
+def test_a_decision_whose_keys_changed_mid_decision_starts_no_transition_and_a_dataset_counts_once(tmp_path):
+    from envs.arena import DECISION_INTERVAL
+    from envs.registry import arena_class
+    from playground.recorder import Recorder
+
+    cls = arena_class("soccer")
+    table = cls.actions.table
+    arena = cls(time_limit=2.0)
+    arena.reset(3)
+    rec = Recorder(tmp_path, "soccer", "human", input_device="script", durable=False)
+    rival = make_policy("heuristic:5", "soccer")
+    rival.reset(0)
+    rec.begin_round(seed=3, seat=0, opponent=rival.spec, time_limit=arena.time_limit)
+    rng = np.random.default_rng(0)
+    decisions = changed = 0
+    while not arena.done:  # a pilot's keys are read every physics step: some change on a decision's second
+        obs = arena.observe(0)
+        first = table[rng.integers(len(table))]
+        second = table[rng.integers(len(table))] if decisions % 2 else first
+        changed += not np.array_equal(first, second)
+        theirs = np.asarray(rival.act(arena.observe(1)), np.float32)
+        events = []
+        for k in range(DECISION_INTERVAL):
+            mine = np.asarray(first if k == 0 else second, np.float32)
+            rec.log_step(mine, theirs)
+            events += arena.step_trusted(mine, theirs)
+            if arena.done:
+                break
+        rec.record(obs, first, terminated=arena.done, info={"events": events, "step": arena.step_count, "executed": first})
+        decisions += 1
+    rec.end_round(arena.observe(0), winner=arena.winner, end_cause=arena.end_cause, score=arena.score())
+    weights = parse_reward("soccer", "sec4.1")
+    got = recorded_transitions([rec.dataset_id], "soccer", tmp_path, weights, n_step=1, gamma=0.9, deltas=False,
+                               log=lambda line: None)
+    assert changed > 10 and got.sources["skipped_decisions"]["not_as_recorded"] == changed
+    assert got.size == decisions - changed
+    twice = recorded_transitions([rec.dataset_id, rec.dataset_id], "soccer", tmp_path, weights, n_step=1, gamma=0.9,
+                                 deltas=False, log=lambda line: None)
+    assert twice.size == got.size  # named twice, counted once
