@@ -199,7 +199,7 @@ def run_show(args: argparse.Namespace) -> int:
     info = s.info
     print(f"{s.dataset_id}   {s.path / 'main_data.hdf5'}")
     print(f"  arena {info.get('arena')} v{info.get('arena_version')}, player {s.player!r}, "
-          f"{s.episodes} episodes, {s.steps} decisions, {s.seconds / 60:.1f} min")
+          f"{s.episodes} episode{'s' * (s.episodes != 1)}, {s.steps} decisions, {s.seconds / 60:.1f} min")
     print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
     print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
     print(f"  opponents: {_breakdown(s.opponents)}")

@@ -120,6 +120,9 @@ def _share(value: float | None, flag: str) -> float | None:
 def _dqn(args: argparse.Namespace):
     from agents.dqn import make_args, train, variant_overrides
 
+    if args.curriculum and args.no_curriculum:
+        raise CliError("--curriculum and --no-curriculum contradict each other: give one")
+
     datasets = _split_demos(args)[0]
     try:
         targs = make_args(
@@ -130,7 +133,7 @@ def _dqn(args: argparse.Namespace):
             total_steps=args.steps if args.steps is not None else (10**12 if args.minutes else None),
             minutes=args.minutes,
             opponent=args.opponent,
-            curriculum=True if args.curriculum else None,
+            curriculum=True if args.curriculum else (False if args.no_curriculum else None),
             reward=args.reward,
             out=str(args.out),
             log_dir=args.log_dir,
@@ -529,6 +532,7 @@ def _ignored_flags(args: argparse.Namespace) -> None:
          [("--workers", args.workers is not None), ("--finalists", args.finalists is not None), ("--lr-decay", args.lr_decay)]),
         (DQN, "DQN-family options",
          [("--curriculum", args.curriculum), ("--reward", args.reward is not None),
+          ("--no-curriculum", args.no_curriculum),
           ("--curriculum-threshold", args.curriculum_threshold is not None),
           ("--curriculum-window", args.curriculum_window is not None),
           ("--curriculum-mix", args.curriculum_mix is not None),
@@ -584,7 +588,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("arena", choices=list(ARENAS), help="arena to train on")
     p.add_argument("algo", metavar="ALGO", help=f"algorithm: {', '.join(TRAINERS)}")
     budget = p.add_mutually_exclusive_group()
-    budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget in minutes")
+    budget.add_argument("--minutes", type=float, default=None,
+                        help="wall-clock budget in minutes for the training itself; the final evaluation of the kept "
+                             "checkpoint plays after it (a few seconds to a minute, by --eval-games)")
     budget.add_argument("--steps", type=int, default=None,
                         help=f"budget in decisions (env steps); default: {DQN_DEFAULT_STEPS:,} for the DQN family "
                              "whatever the preset (seed-table3 / seed-table8 print the paper's budget beside it: give "
@@ -592,6 +598,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
                    f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
+    p.add_argument("--no-curriculum", action="store_true",
+                   help="DQN family: no ladder, every game against --opponent (default: heuristic:5; the default "
+                        "preset climbs the ladder)")
     p.add_argument("--curriculum-threshold", type=float, default=None, metavar="RATE",
                    help="DQN curriculum: the win rate (0..1, over the window's games at the current level) that moves "
                         "the opponent up a level (default: 0.7)")

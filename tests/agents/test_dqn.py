@@ -394,3 +394,10 @@ def test_curriculum_settings_reach_the_trainer_from_the_command_line(tmp_path, c
     assert "--curriculum-mix is a share from 0 to 1, got 1.5" in capsys.readouterr().err
     assert main(["train", "tank", "bc", "--curriculum-window", "5", "--out", str(tmp_path / "e.safetensors")]) == 2
     assert "--curriculum-window" in capsys.readouterr().err
+    assert main(["train", "tank", "dqn", "--curriculum", "--no-curriculum", "--out", str(tmp_path / "f.safetensors")]) == 2
+    assert "contradict" in capsys.readouterr().err
+    flat = tmp_path / "flat.safetensors"
+    assert main(["train", "tank", "dqn", "--steps", "300", "--no-curriculum", "--out", str(flat), "--eval-games", "2",
+                 "--no-progress", "--log-dir", str(tmp_path / "tb2")]) == 0
+    assert "opponent heuristic:5" in capsys.readouterr().out
+    assert load_checkpoint(flat, "tank").metadata["training"]["args"]["curriculum"] is False
