@@ -451,8 +451,10 @@ class Recorder:
             meta = json.loads(meta_file.read_text())
         except (OSError, ValueError) as exc:
             raise RecorderError(
-                f"{meta_file}: cannot append to this dataset ({exc}); move it away or "
-                f"run `playground demos delete {dataset_id_for(self.arena, name, latest)}`"
+                f"{meta_file}: cannot append to this dataset ({exc}). Its rounds are still on disk, one file each "
+                f"under {folder / f'{name}-v{latest}' / 'data'}/: to keep them, move that dataset's folder away (a "
+                f"new one is then started), or record under another player name; `playground demos delete "
+                f"{dataset_id_for(self.arena, name, latest)}` removes them for good"
             ) from None
         if compatibility_problem(meta.get("playground"), self.arena_cls) is None:
             return dataset_id_for(self.arena, name, latest)

@@ -599,3 +599,21 @@ def test_summary_while_this_process_commits_loses_nothing(tmp_path):
         t.join(timeout=30)
     assert errors == []
     assert rec.summary().episodes == 10
+
+
+def test_a_dataset_whose_index_is_unreadable_is_not_appended_to_and_the_message_keeps_its_rounds(tmp_path):
+    arena = arena_class("tank")()
+    arena.reset(1)
+    rec = Recorder(tmp_path, "tank", "ada", durable=False)
+    rec.begin_round(seed=1, seat=0, opponent="random")
+    rec.record(arena.observe(0), np.zeros(4, np.float32), terminated=True)
+    rec.end_round(arena.observe(0), winner=None, end_cause="timeout", score=(3.0, 3.0))
+    meta = tmp_path / rec.dataset_id / "data" / "metadata.json"
+    meta.write_text(meta.read_text()[:40])  # cut short: a crash while it was rewritten
+    with pytest.raises(RecorderError) as err:
+        fresh = Recorder(tmp_path, "tank", "ada", durable=False)
+        fresh.begin_round(seed=2, seat=0, opponent="random")
+    text = str(err.value)
+    assert "Its rounds are still on disk" in text and "move that dataset's folder away" in text
+    assert text.index("move that dataset's folder away") < text.index("demos delete")  # keeping them is offered first
+    assert (tmp_path / rec.dataset_id / "data").is_dir()  # nothing was removed
