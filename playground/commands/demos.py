@@ -101,6 +101,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="episode to replay (default: the newest); with --check also 'all'")
     a.add_argument("--check", action="store_true", help="re-simulate headless and report whether it matches the recording")
     a.add_argument("--json", action="store_true", help="with --check: print one JSON object")
+    a.add_argument("--gif", type=Path, default=None, metavar="FILE.gif",
+                   help="write the round as an animated top-down GIF (15 pictures a second, in real time) instead of "
+                        "opening the browser: a person's round for a paper, a README or a bug report")
+    a.add_argument("--gif-size", type=argtypes.positive_int, default=320, metavar="PX",
+                   help="with --gif: the GIF's longer side in pixels, 32..800 (default: 320)")
     a.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
     a.add_argument("--port", type=int, default=8080, help="HTTP port of the UI (default: 8080)")
     a.add_argument("--db", type=Path, default=None, help="tallies database file (default: in the user's data folder)")
@@ -301,6 +306,8 @@ def _episodes(arg: str | None, n: int, allow_all: bool) -> list[int]:
 
 
 def run_replay(args: argparse.Namespace) -> int:
+    if args.gif is not None and args.check:
+        raise CliError("--gif and --check are two ways to use the round: give one")
     if args.json and not args.check:
         raise CliError("--json works with --check only (the browser replay prints no report)")
     if not args.json:
@@ -312,6 +319,31 @@ def run_replay(args: argparse.Namespace) -> int:
         raise
 
 
+def _replay_gif(args: argparse.Namespace, s, episode: int) -> int:
+    """The round re-simulated from its replay log, filmed as ``match --gif`` films a game."""
+    from playground.commands.match import filmstrip_for
+    from playground.replay import ReplayError, Replayer, open_round
+
+    film = filmstrip_for(args.gif, args.gif_size)
+    try:
+        rnd = open_round(s.path, episode, args.root)
+        replayer = Replayer(rnd.log, rnd.log_path)
+    except ReplayError as exc:
+        raise CliError(str(exc)) from None
+    a = replayer.start()
+    film(a)
+    c = replayer.log.controls
+    for i in range(replayer.steps):
+        if a.done:
+            break
+        a.step_trusted(c[i, 0], c[i, 1])
+        film(a)
+    film.save(args.gif)
+    print(f"{rnd.label} ({rnd.meta.get('opponent', '?')}, {rnd.meta.get('outcome', '?')}, {rnd.log.seconds:.1f} s): "
+          f"{len(film.frames)} pictures written to {args.gif}")
+    return 0
+
+
 @_guard
 def _replay(args: argparse.Namespace) -> int:
     from playground.demos import summary
@@ -319,6 +351,8 @@ def _replay(args: argparse.Namespace) -> int:
 
     s = summary(args.dataset_id, args.root)
     episodes = _episodes(args.episode, s.episodes, args.check)
+    if args.gif is not None:
+        return _replay_gif(args, s, episodes[0])
     if not args.check:
         from playground.commands import serve
 

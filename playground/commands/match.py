@@ -125,15 +125,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _filmstrip(args: argparse.Namespace):
-    if args.gif is None:
-        return None
+    return None if args.gif is None else filmstrip_for(args.gif, args.gif_size)
+
+
+def filmstrip_for(path: Path, size: int):
+    """A ``Filmstrip`` for ``--gif PATH --gif-size PX`` (match, demos replay), the flags checked first."""
     from envs.drawing import Filmstrip
 
-    if args.gif.suffix.lower() != ".gif":
-        raise CliError(f"--gif {args.gif}: give a file name ending in .gif")
-    if not args.gif.parent.is_dir():
-        raise CliError(f"--gif {args.gif}: the folder {args.gif.parent} does not exist; create it first")
-    if not 32 <= args.gif_size <= 800:
-        raise CliError(f"--gif-size {args.gif_size}: must be 32..800 pixels")
-    return Filmstrip(size=args.gif_size)
+    if path.suffix.lower() != ".gif":
+        raise CliError(f"--gif {path}: give a file name ending in .gif")
+    if not path.parent.is_dir():
+        raise CliError(f"--gif {path}: the folder {path.parent} does not exist; create it first")
+    if not 32 <= size <= 800:
+        raise CliError(f"--gif-size {size}: must be 32..800 pixels")
+    return Filmstrip(size=size)
 

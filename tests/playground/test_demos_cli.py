@@ -529,3 +529,23 @@ def test_a_player_name_the_dataset_cannot_keep_is_said_and_a_near_miss_is_sugges
     assert main(["train", "tank", "bc", "--demos", "playground/tank/d0.5-v0", "--demos-root", str(tmp_path),
                  "--out", str(tmp_path / "x.safetensors")]) == 2
     assert "did you mean 'playground/tank/d0-5-v0'?" in capsys.readouterr().err
+
+
+def test_replay_gif_films_a_recorded_round_from_its_log(tmp_path, capsys):
+    from PIL import Image
+
+    from playground.replay import open_round
+
+    r = run_json(capsys, "demos", "generate", "--root", str(tmp_path), "--arena", "tank", "--player", "film",
+                 "--minutes", "0.05", "--time-limit", "3", "--seed", "4", "--json")
+    gif = tmp_path / "round.gif"
+    assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--episode", "0", "--gif", str(gif),
+                 "--gif-size", "96"]) == 0
+    assert f"pictures written to {gif}" in capsys.readouterr().out
+    steps = open_round(r["dataset_id"], 0, tmp_path).log.steps
+    with Image.open(gif) as im:
+        assert max(im.size) == 96 and im.n_frames == steps // 4 + 1 + (steps % 4 != 0)
+    assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--gif", str(gif), "--check"]) == 2
+    assert "--gif and --check" in capsys.readouterr().err
+    assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--gif", str(tmp_path / "x.png")]) == 2
+    assert "ending in .gif" in capsys.readouterr().err
