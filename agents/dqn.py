@@ -764,6 +764,16 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     bar = tqdm(total=None if budget_seconds and args.total_steps >= 10**9 else args.total_steps, disable=not progress,
                unit="update" if args.offline else "step", dynamic_ncols=True, smoothing=0.05)
     sps_clock, sps_step = time.time(), 0
+
+    def log_learning(step: int, loss, q) -> None:
+        """The learner's TensorBoard scalars at ``step``: TD loss, mean Q and steps per second since the last."""
+        nonlocal sps_clock, sps_step
+        writer.add_scalar("losses/td_loss", loss.item(), step)
+        writer.add_scalar("losses/q_values", q.mean().item(), step)
+        now = time.time()
+        writer.add_scalar("charts/SPS", (step - sps_step) / max(1e-9, now - sps_clock), step)
+        sps_clock, sps_step = now, step
+
     try:
         if args.offline:  # seed 002_ section 4: the recorded transitions alone, one gradient step per step
             while global_step < args.total_steps and not (budget_seconds and time.time() - start >= budget_seconds):
@@ -773,11 +783,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                 if args.tau >= 1.0 and global_step % copy_every == 0:
                     target_network.load_state_dict(q_network.state_dict())
                 if global_step % 1000 == 0:
-                    writer.add_scalar("losses/td_loss", loss.item(), global_step)
-                    writer.add_scalar("losses/q_values", q.mean().item(), global_step)
-                    now = time.time()
-                    writer.add_scalar("charts/SPS", (global_step - sps_step) / max(1e-9, now - sps_clock), global_step)
-                    sps_clock, sps_step = now, global_step
+                    log_learning(global_step, loss, q)
                     bar.set_postfix(loss=f"{loss.item():.3f}", q=f"{q.mean().item():.2f}")
                 if global_step >= next_eval:
                     next_eval += args.eval_every
@@ -841,14 +847,10 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                     if args.tau >= 1.0 and global_step % args.target_network_frequency < num_envs:
                         target_network.load_state_dict(q_network.state_dict())
                     if loss is not None and global_step % 1000 < num_envs:
-                        writer.add_scalar("losses/td_loss", loss.item(), global_step)
-                        writer.add_scalar("losses/q_values", q.mean().item(), global_step)
+                        log_learning(global_step, loss, q)
                         writer.add_scalar("charts/epsilon", epsilon, global_step)
                         writer.add_scalar("charts/dense_reward_alpha", env_list[0].alpha, global_step)
                         writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)) if recent_wins else 0.0, global_step)
-                        now = time.time()
-                        writer.add_scalar("charts/SPS", (global_step - sps_step) / max(1e-9, now - sps_clock), global_step)
-                        sps_clock, sps_step = now, global_step
                         bar.set_postfix(eps=f"{epsilon:.2f}", opp=curriculum.current, win=f"{np.mean(recent_wins) if recent_wins else 0:.2f}")
 
                 if global_step >= next_eval:

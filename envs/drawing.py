@@ -132,8 +132,9 @@ def _soccer(st: dict, size: int) -> Canvas:
     cv.circle(0.0, 0.0, 3.0, outline=LINES, width=0.1)
     hl, hw = st["car_length"] / 2, st["car_width"] / 2
     for seat, c in enumerate(st["cars"]):
-        cv.polygon(_rotated_box(c["x"], c["y"], hl, hw, c["angle"]), fill=SEAT_COLORS[seat], outline=INK)
-        nose = _rotated_box(c["x"], c["y"], hl, hw, c["angle"])[0]
+        body = _rotated_box(c["x"], c["y"], hl, hw, c["angle"])
+        cv.polygon(body, fill=SEAT_COLORS[seat], outline=INK)
+        nose = body[0]  # (the front right corner)
         cv.circle(nose[0], nose[1], 0.18, fill=BOOST if c["boosting"] else INK)
     b = st["ball"]
     cv.circle(b["x"], b["y"], b["radius"], fill=WHITE, outline=INK, width=0.06)

@@ -235,30 +235,48 @@ def test_the_strafe_demonstrator_still_plays_online(tmp_path, capsys):
     assert training["args"]["demos"] == "strafe" and "demonstrations" not in training
 
 
-def test_a_discard_cut_ends_the_n_step_chain_without_an_end_of_game(tmp_path):
+def _hand_recorded_round(tmp_path, player: str, pilot, after=None):
+    """A 2 s soccer round against heuristic:5 recorded as the session records one: ``pilot(decision, obs)``
+    gives the controls of each physics step of the decision (the first is the recorded clean one);
+    ``after(decision, rec)`` runs once each decision is recorded. Returns (recorder, decisions)."""
     from envs.arena import DECISION_INTERVAL
     from playground.recorder import Recorder
 
     arena = arena_class("soccer")(time_limit=2.0)
     arena.reset(3)
-    rec = Recorder(tmp_path, "soccer", "cutter", input_device="script", durable=False)
-    me, rival = make_policy("random", "soccer"), make_policy("heuristic:5", "soccer")
+    rec = Recorder(tmp_path, "soccer", player, input_device="script", durable=False)
+    rival = make_policy("heuristic:5", "soccer")
+    rival.reset(0)
     rec.begin_round(seed=3, seat=0, opponent=rival.spec, time_limit=arena.time_limit)
     decisions = 0
     while not arena.done:
         obs = arena.observe(0)
-        c0, c1 = np.asarray(me.act(obs), np.float32), np.asarray(rival.act(arena.observe(1)), np.float32)
+        steps = [np.asarray(c, np.float32) for c in pilot(decisions, obs)]
+        theirs = np.asarray(rival.act(arena.observe(1)), np.float32)
         events = []
-        for _ in range(DECISION_INTERVAL):
-            rec.log_step(c0, c1)
-            events += arena.step_trusted(c0, c1)
+        for k in range(DECISION_INTERVAL):
+            mine = steps[min(k, len(steps) - 1)]
+            rec.log_step(mine, theirs)
+            events += arena.step_trusted(mine, theirs)
             if arena.done:
                 break
-        rec.record(obs, c0, terminated=arena.done, info={"events": events, "step": arena.step_count, "executed": c0})
+        rec.record(obs, steps[0], terminated=arena.done, info={"events": events, "step": arena.step_count,
+                                                                "executed": steps[0]})
         decisions += 1
+        if after is not None:
+            after(decisions, rec)
+    rec.end_round(arena.observe(0), winner=arena.winner, end_cause=arena.end_cause, score=arena.score())
+    return rec, decisions
+
+
+def test_a_discard_cut_ends_the_n_step_chain_without_an_end_of_game(tmp_path):
+    me = make_policy("random", "soccer")
+
+    def cut(decisions, rec):
         if decisions == 30:
             assert rec.discard_last(0.3) == 9  # decisions 21..29 go; the log keeps their physics steps
-    rec.end_round(arena.observe(0), winner=arena.winner, end_cause=arena.end_cause, score=arena.score())
+
+    rec, decisions = _hand_recorded_round(tmp_path, "cutter", lambda d, obs: [me.act(obs)], after=cut)
     got = recorded_transitions([rec.dataset_id], "soccer", tmp_path, parse_reward("soccer", "sec4.1"), n_step=3,
                                gamma=0.9, deltas=True, log=print)
     assert got.size == decisions - 9
@@ -270,36 +288,18 @@ def test_a_discard_cut_ends_the_n_step_chain_without_an_end_of_game(tmp_path):
 
 
 def test_a_decision_whose_keys_changed_mid_decision_starts_no_transition_and_a_dataset_counts_once(tmp_path):
-    from envs.arena import DECISION_INTERVAL
-    from envs.registry import arena_class
-    from playground.recorder import Recorder
-
-    cls = arena_class("soccer")
-    table = cls.actions.table
-    arena = cls(time_limit=2.0)
-    arena.reset(3)
-    rec = Recorder(tmp_path, "soccer", "human", input_device="script", durable=False)
-    rival = make_policy("heuristic:5", "soccer")
-    rival.reset(0)
-    rec.begin_round(seed=3, seat=0, opponent=rival.spec, time_limit=arena.time_limit)
+    table = arena_class("soccer").actions.table
     rng = np.random.default_rng(0)
-    decisions = changed = 0
-    while not arena.done:  # a pilot's keys are read every physics step: some change on a decision's second
-        obs = arena.observe(0)
+    changed = 0
+
+    def pilot(decision, obs):  # a pilot's keys are read every physics step: some change on a decision's second
+        nonlocal changed
         first = table[rng.integers(len(table))]
-        second = table[rng.integers(len(table))] if decisions % 2 else first
+        second = table[rng.integers(len(table))] if decision % 2 else first
         changed += not np.array_equal(first, second)
-        theirs = np.asarray(rival.act(arena.observe(1)), np.float32)
-        events = []
-        for k in range(DECISION_INTERVAL):
-            mine = np.asarray(first if k == 0 else second, np.float32)
-            rec.log_step(mine, theirs)
-            events += arena.step_trusted(mine, theirs)
-            if arena.done:
-                break
-        rec.record(obs, first, terminated=arena.done, info={"events": events, "step": arena.step_count, "executed": first})
-        decisions += 1
-    rec.end_round(arena.observe(0), winner=arena.winner, end_cause=arena.end_cause, score=arena.score())
+        return [first, second]
+
+    rec, decisions = _hand_recorded_round(tmp_path, "human", pilot)
     weights = parse_reward("soccer", "sec4.1")
     got = recorded_transitions([rec.dataset_id], "soccer", tmp_path, weights, n_step=1, gamma=0.9, deltas=False,
                                log=lambda line: None)
