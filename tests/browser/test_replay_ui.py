@@ -84,7 +84,8 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         r = wait_for(lambda: (r := _replay(s, cid)).get("showing") and r.get("drawn") == 0 and r, 20, "the replay open")
         assert r["episode"] == target and r["frames"] > 60 and r["seat"] == 0
         dur = (r["frames"] - 1) / 60  # the rival may end the round early: scrub within it
-        at = [round(f * dur / 0.05) * 0.05 for f in (0.9, 0.5, 0.25)]
+        # whole tenths: a time such as 1.85 s is drawn at frame 111, which the HUD may print as 1.8
+        at = [round(f * dur, 1) for f in (0.9, 0.5, 0.25)]
         wait_for(lambda: s.tab(cid)["session"]["paused"], 5, "the live match to pause under the replay")
         page.get_by_text("REPLAY").first.wait_for(timeout=10_000)
         start_pos = _tank0(r["render"])
