@@ -142,11 +142,13 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
     # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
     wdl = NB_HYPHEN.join("WDL")
     md = [f"**{player}** in {arena}", "", f"| opponent | {wdl} | score | 95%{NBSP}CI | last{NBSP}10 |", "|---|---|---|---|---|"]
-    abandoned = []
+    abandoned, earlier = [], []
     for t in rows:
         badge = " ⚠ few games" if t.few_games else ""
         if t.abandoned:
             abandoned.append(f"{label(t.opponent)} {t.abandoned}")
+        if t.earlier_versions:
+            earlier.append(f"{label(t.opponent)} {t.earlier_versions}")
         # only abandoned rounds: no counted game, so no score to show (not "0%")
         score = f"{100 * t.score:.0f}%" if t.games else "–"
         interval = f"{100 * t.wilson_low:.0f}{NB_HYPHEN}{100 * t.wilson_high:.0f}%" if t.games else "–"  # never split
@@ -154,5 +156,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
         md.append(f"| {label(t.opponent)}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
     if abandoned:  # left mid-round: not in the counts, but not hidden either
         md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
+    if earlier:  # the bot's file was retrained or edited since: those rounds rate another bot
+        md += ["", f"_rounds against an earlier version of the file (not counted): {', '.join(earlier)}_"]
     return "\n".join(md)
 

@@ -85,8 +85,9 @@ def _one_row_per_round(rows: list[dict]) -> list[dict]:
 
 
 def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
-    """Ratings of every person and bot with a counted game in ``arena``, best ordinal first."""
-    rows = _one_row_per_round([g for g in store.games(arena=arena) if g["outcome"] in _RANKS])
+    """Ratings of every person and bot with a counted game in ``arena``, best ordinal first (a
+    file bot's games from an earlier version of its file are not counted: it is another bot)."""
+    rows = _one_row_per_round([g for g in store.games(arena=arena, current_versions=True) if g["outcome"] in _RANKS])
     if not rows:
         return []
     model = _model()

@@ -11,7 +11,11 @@ their absolute path before, to ``static/bots/NAME``: one name in every checkout)
     ``matches``   a session of rounds or one eval / tournament run: arena, both sides, source
     ``games``     one row per round: arena, side A and side B (name + kind 'player'|'policy'),
                   the seat A sat in, outcome **from A's view** ('win'|'draw'|'loss'|'abandoned'),
-                  seed, physics steps, end cause, source ('ui'|'eval'|'tournament'), time.
+                  seed, physics steps, end cause, source ('ui'|'eval'|'tournament'), time,
+                  and ``a_version`` / ``b_version``: the digest of a file-backed bot's file as it
+                  played (``playground.bot_versions``; NULL for people, built-ins and older rows).
+                  A tally counts a file bot's games of the file as it is now; those of an earlier
+                  version are listed, not counted, as abandoned rounds are.
     ``blind_sessions``  a blind session (``playground.blind``): player, arena, seed, rounds per
                   opponent, the reveal (label -> true entry, JSON), the schedule (JSON list) and
                   how it ended: ``state`` 'complete'|'stopped'|'abandoned' and ``ended_at``
@@ -43,6 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from playground.bot_versions import file_version
 from playground.stats import wilson_interval
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -54,6 +59,7 @@ SOURCES = ("ui", "eval", "tournament")
 HUMAN_PREFIX = "human:"  # an opponent named "human:NAME" is the person NAME, not a policy
 FEW_GAMES = 10  # below this a tally is flagged as thin
 _FLIP = {"win": "loss", "loss": "win", "draw": "draw", "abandoned": "abandoned"}
+EARLIER_VERSION = "earlier version"  # as read: a game of a file bot whose file has changed since
 _LETTER = {"win": "W", "draw": "D", "loss": "L"}
 
 _SCHEMA = """
@@ -130,6 +136,8 @@ CREATE TABLE IF NOT EXISTS blind_games (
 _ADDED_COLUMNS = (
     ("blind_sessions", "ended_at", "REAL"),
     ("blind_sessions", "state", "TEXT CHECK (state IS NULL OR state IN ('complete', 'stopped', 'abandoned'))"),
+    ("games", "a_version", "TEXT"),
+    ("games", "b_version", "TEXT"),
 )
 
 
@@ -232,6 +240,8 @@ class Tally:
     wilson_high: float
     last10: str  # e.g. "WWDLW", newest last, counted games only
     few_games: bool  # games < 10
+    # games against (or by) an earlier version of a file bot's file, not counted (see ``bot_versions``)
+    earlier_versions: int = 0
 
 
 def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally:
@@ -241,11 +251,18 @@ def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally
     ab = outcomes.count("abandoned")
     n = w + d + l
     low, high = wilson_interval(w, d, l)
-    counted = [_LETTER[o] for o in outcomes if o != "abandoned"]
+    counted = [_LETTER[o] for o in outcomes if o in _LETTER]
     return Tally(
         player, arena, opponent, w, d, l, ab, n,
         (w + 0.5 * d) / n if n else 0.0, low, high, "".join(counted[-10:]), n < FEW_GAMES,
+        outcomes.count(EARLIER_VERSION),
     )
+
+
+def _earlier(stored: str | None, now: str | None) -> bool:
+    """Whether a game's stored file version is not the file's version now (a row from before
+    versions were kept, a built-in bot and a file that is gone compare as the same)."""
+    return stored is not None and now is not None and stored != now
 
 
 def _check_outcome(outcome: str) -> None:
@@ -265,6 +282,7 @@ class Store:
         self.path = Path(path)
         self._lock = threading.RLock()
         self._renames: dict[str, str] = {}  # names as read: only a read-only schema-1 file has any
+        self._versioned = True  # games keep the bots' file versions (added to older files on open)
         try:
             if self.path.parent and not self.path.parent.exists():
                 self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -325,6 +343,7 @@ class Store:
             # a schema-1 file is not migrated here (a report changes nothing): its names are, as read
             self._renames = _shipped_renames(self._conn) if self._schema_version() < 2 else {}
             have = {n for (n,) in self._conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            self._versioned = "a_version" in {r[1] for r in self._conn.execute("PRAGMA table_info(games)")}
             missing = [t for t in tables if t not in have]
             if missing:
                 raise StoreError(
@@ -397,7 +416,7 @@ class Store:
     def _insert_game(self, row: tuple) -> int:
         cur = self._conn.execute(
             "INSERT INTO games (match_id, arena, a_name, a_kind, b_name, b_kind, a_seat, outcome, seed, steps,"
-            " end_cause, source, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " end_cause, source, created_at, a_version, b_version) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             row,
         )
         return int(cur.lastrowid)
@@ -447,7 +466,7 @@ class Store:
                 self._ensure_match(match_id, arena, player, opponent, source, now)
             return self._insert_game(
                 (match_id, arena, player, "player", opponent, opp_kind, seat, outcome, seed,
-                 int(steps), end_cause or "", source, now)
+                 int(steps), end_cause or "", source, now, None, file_version(opponent) if opp_kind == "policy" else None)
             )
 
     def record_game(
@@ -496,7 +515,7 @@ class Store:
             if a_seat not in (0, 1):
                 raise ValueError(f"a_seat must be 0 or 1, got {a_seat!r}")
         now = time.time()
-        ids = []
+        ids, a_version, b_version = [], file_version(a_spec), file_version(b_spec)
         with self._tx():
             self._ensure_side(a_spec, "policy", now)
             self._ensure_side(b_spec, "policy", now)
@@ -505,7 +524,7 @@ class Store:
             for outcome, a_seat, seed, steps, end_cause in all_rows:
                 ids.append(self._insert_game(
                     (match_id, arena, a_spec, "policy", b_spec, "policy", int(a_seat), outcome,
-                     None if seed is None else int(seed), int(steps), end_cause or "", source, now)
+                     None if seed is None else int(seed), int(steps), end_cause or "", source, now, a_version, b_version)
                 ))
         return ids
 
@@ -516,16 +535,27 @@ class Store:
         return [name, *(old for old, new in self._renames.items() if new == name)]
 
     def _outcomes(self, player: str, arena: str, opponent: str, since: float | None = None) -> list[str]:
-        """Outcomes from ``player``'s view, oldest first; ``since``: only games stored at or after that time."""
+        """Outcomes from ``player``'s view, oldest first, ``EARLIER_VERSION`` for a game that a
+        file bot played from an earlier version of its file; ``since``: only games stored at or
+        after that time."""
         ps, os_ = self._spellings(player), self._spellings(opponent)
         p_in, o_in = ", ".join("?" * len(ps)), ", ".join("?" * len(os_))
+        versions = "a_version, b_version" if self._versioned else "NULL, NULL"
         rows = self._query(
-            f"SELECT id, outcome, a_name IN ({p_in}) FROM games WHERE arena = ? AND "
+            f"SELECT outcome, a_name IN ({p_in}), {versions} FROM games WHERE arena = ? AND "
             f"((a_name IN ({p_in}) AND b_name IN ({o_in})) OR (a_name IN ({o_in}) AND b_name IN ({p_in})))"
             + (" AND created_at >= ?" if since is not None else "") + " ORDER BY id",
             (*ps, arena, *ps, *os_, *os_, *ps, *(() if since is None else (since,))),
         )
-        return [o if is_a else _FLIP[o] for _, o, is_a in rows]
+        now = {player: file_version(player), opponent: file_version(opponent)}
+        out = []
+        for o, is_a, a_version, b_version in rows:
+            mine, theirs = (a_version, b_version) if is_a else (b_version, a_version)
+            if _earlier(mine, now[player]) or _earlier(theirs, now[opponent]):
+                out.append(EARLIER_VERSION)
+            else:
+                out.append(o if is_a else _FLIP[o])
+        return out
 
     def tally(self, player: str, arena: str, opponent: str, *, since: float | None = None) -> Tally:
         """Wins, draws, losses and the score interval of ``player`` against ``opponent``
@@ -576,34 +606,50 @@ class Store:
         ``(how many, the highest seed stored for the pair)``, so an eval about to replay seeds can
         say that deterministic bots would play those games again and the tallies count them twice."""
         rows = self._query(
-            "SELECT COUNT(CASE WHEN seed BETWEEN ? AND ? THEN 1 END), MAX(seed) FROM games "
-            "WHERE arena = ? AND a_kind = 'policy' AND b_kind = 'policy' "
+            f"SELECT seed, a_name = ?, {'a_version, b_version' if self._versioned else 'NULL, NULL'} FROM games "
+            "WHERE arena = ? AND a_kind = 'policy' AND b_kind = 'policy' AND seed IS NOT NULL "
             "AND ((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))",
-            (first, last, arena, a, b, b, a),
+            (a, arena, a, b, b, a),
         )
-        count, top = rows[0] if rows else (0, None)
-        return int(count or 0), (None if top is None else int(top))
+        now_a, now_b = file_version(a), file_version(b)
+        # another version of a bot's file plays other games on the same seeds: those do not repeat
+        seeds = [seed for seed, a_first, va, vb in rows
+                 if not (_earlier(va if a_first else vb, now_a) or _earlier(vb if a_first else va, now_b))]
+        return sum(first <= s <= last for s in seeds), max(seeds, default=None)
 
     def running_score(self, player: str, arena: str, opponent: str) -> list[float]:
         """Score in percent (0..100) after each counted game, oldest first, for a plot."""
         out, points, n = [], 0.0, 0
         for o in self._outcomes(player, arena, opponent):
-            if o == "abandoned":
+            if o not in _LETTER:  # abandoned, or an earlier version's
                 continue
             n += 1
             points += 1.0 if o == "win" else 0.5 if o == "draw" else 0.0
             out.append(100.0 * points / n)
         return out
 
-    def games(self, *, match_id: str | None = None, arena: str | None = None, source: str | None = None) -> list[dict]:
-        """Raw game rows as dicts, oldest first, optionally filtered."""
+    def games(self, *, match_id: str | None = None, arena: str | None = None, source: str | None = None,
+              current_versions: bool = False) -> list[dict]:
+        """Raw game rows as dicts, oldest first, optionally filtered; ``current_versions``: only
+        games whose file bots played from their files as they are now (what a rating counts)."""
         where, params = [], []
         for col, val in (("match_id", match_id), ("arena", arena), ("source", source)):
             if val is not None:
                 where.append(f"{col} = ?")
                 params.append(val)
         sql = "SELECT * FROM games" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY id"
-        return self._dicts(sql, tuple(params))
+        rows = self._dicts(sql, tuple(params))
+        if current_versions:
+            now: dict[str, str | None] = {}  # each name's file looked at once per call, not per row
+
+            def earlier(g: dict, side: str) -> bool:
+                name = g[f"{side}_name"]
+                if name not in now:
+                    now[name] = file_version(name) if g[f"{side}_kind"] == "policy" else None
+                return _earlier(g.get(f"{side}_version"), now[name])
+
+            rows = [g for g in rows if not (earlier(g, "a") or earlier(g, "b"))]
+        return rows
 
     # ------------------------------------------------------------------ blind sessions
 

@@ -15,7 +15,8 @@ from playground.errors import CliError, did_you_mean
 COUNTING = (
     "Counted as the web UI's Tallies panel counts them (Store.tallies): wins, draws and losses are the "
     "games, score = (W + D/2) / games with its Wilson 95% interval; abandoned rounds (left mid-round) "
-    "are listed in their own column and not counted; rounds a bot drove any part of (Bot drives me) "
+    "are listed in their own column and not counted, as are games a file bot played from an earlier "
+    "version of its file (retrained with --force, or a py: bot edited since); rounds a bot drove any part of (Bot drives me) "
     "and rounds played on from a replay are never stored, so never counted. Blind-session rounds count "
     "under the true opponent; a round between two people is each person's own row, from their seat."
 )
@@ -126,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score)")
     print(format_table(rows))
+    earlier = [t for t in rows if t.earlier_versions]
+    if earlier:  # said below the table, not as a column: it is rare and the table is wide already
+        print("not counted either, as the bot's file has changed since they were played: "
+              + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
     return 0
 
 

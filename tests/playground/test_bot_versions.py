@@ -1,0 +1,125 @@
+"""A file bot retrained (or edited) under the same name is another bot: the store keeps each
+game's file version, and tallies, the leaderboard and eval's repeated-seed check count only the
+games of the file as it is now, saying how many they left out."""
+
+from __future__ import annotations
+
+import sqlite3
+
+from playground.bot_versions import file_version, spec_file
+from playground.cli import main
+from playground.hud import tallies_markdown
+from playground.ratings import leaderboard
+from playground.store import Store
+
+
+def _eval(store: Store, a: str, b: str, outcomes: list[str], first_seed: int = 0) -> None:
+    rows = [(o, i % 2, first_seed + i // 2, 100, "") for i, o in enumerate(outcomes)]
+    store.record_games(arena="tank", a_spec=a, b_spec=b, rows=rows, match_id=store.new_match(arena="tank", a=a, b=b))
+
+
+def test_versions_are_file_digests_and_built_ins_have_none(tmp_path):
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"first weights")
+    bot = tmp_path / "bot.py"
+    bot.write_text("def act(obs):\n    return 0\n")
+    first = file_version(str(net))
+    assert first and len(first) == 12 and file_version(f"dqn:{net}") == first
+    assert spec_file(f"py:{bot}:act") == bot and file_version(f"py:{bot}")
+    for spec in ("random", "heuristic:3", "alice", f"{tmp_path}/missing.safetensors", "py:some_module"):
+        assert file_version(spec) is None, spec
+    net.write_bytes(b"second, longer weights")
+    assert file_version(str(net)) not in (None, first)
+
+
+def test_a_retrained_file_starts_a_new_tally_and_lists_the_old_games(tmp_path):
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"v1")
+    spec = str(net)
+    with Store(tmp_path / "s.sqlite3") as store:
+        _eval(store, spec, "random", ["win"] * 6)
+        store.record_round(player="ada", arena="tank", opponent=spec, outcome="loss")
+        before = store.tally(spec, "tank", "random")
+        assert (before.wins, before.games, before.earlier_versions) == (6, 6, 0)
+
+        net.write_bytes(b"v2, retrained")  # train --force into the same file
+        after = store.tally(spec, "tank", "random")
+        assert (after.games, after.earlier_versions, after.last10) == (0, 6, "")
+        _eval(store, spec, "random", ["loss", "draw"], first_seed=100)
+        now = store.tally(spec, "tank", "random")
+        assert (now.wins, now.draws, now.losses, now.earlier_versions) == (0, 1, 1, 6)
+        assert store.running_score(spec, "tank", "random") == [0.0, 25.0]
+        # a person's rounds against it too, and from either side
+        ada = store.tally("ada", "tank", spec)
+        assert (ada.games, ada.earlier_versions) == (0, 1)
+        assert store.tally("random", "tank", spec).earlier_versions == 6
+
+        # the leaderboard rates the new file only: its one loss and draw, not the six old wins
+        rated = {r.name: r for r in leaderboard(store, "tank")}
+        assert rated[spec].games == 2 and "ada" not in rated
+        # eval's repeated-seed check: the old version's seeds 0..2 are not games to repeat
+        assert store.stored_seeds("tank", spec, "random", 0, 2) == (0, 100)
+        assert store.stored_seeds("tank", spec, "random", 100, 100) == (2, 100)
+
+        md = tallies_markdown("ada", "tank", store.tallies("ada", "tank"), label=lambda s: "net")
+        assert "earlier version of the file (not counted): net 1" in md
+
+
+def test_rows_from_before_versions_and_a_deleted_file_still_count(tmp_path):
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"v1")
+    path = tmp_path / "s.sqlite3"
+    with Store(path) as store:
+        _eval(store, str(net), "random", ["win", "loss"])
+    conn = sqlite3.connect(path)
+    conn.execute("UPDATE games SET a_version = NULL")  # as an older store's rows are
+    conn.commit()
+    conn.close()
+    net.write_bytes(b"v2, another net")
+    with Store(path) as store:
+        t = store.tally(str(net), "tank", "random")
+        assert (t.games, t.earlier_versions) == (2, 0)  # no version kept: nothing to tell them apart by
+        _eval(store, str(net), "random", ["win"])
+        net.unlink()
+        assert store.tally(str(net), "tank", "random").games == 3  # gone: no version to compare with
+
+
+def test_a_store_without_version_columns_reads_and_gains_them_on_open(tmp_path):
+    path = tmp_path / "old.sqlite3"
+    with Store(path) as store:
+        _eval(store, "heuristic:3", "random", ["win", "draw"])
+    conn = sqlite3.connect(path)
+    conn.execute("ALTER TABLE games DROP COLUMN a_version")
+    conn.execute("ALTER TABLE games DROP COLUMN b_version")
+    conn.commit()
+    conn.close()
+    reader = Store.open_read_only(path, tables=("games",))
+    try:
+        assert reader.tally("heuristic:3", "tank", "random").games == 2
+        assert reader.stored_seeds("tank", "heuristic:3", "random", 0, 5) == (2, 0)
+        assert len(reader.games(arena="tank", current_versions=True)) == 2
+    finally:
+        reader.close()
+    with Store(path) as store:  # a writable open adds them, and old rows read as unversioned
+        cols = {r[1] for r in store._conn.execute("PRAGMA table_info(games)")}
+        assert {"a_version", "b_version"} <= cols
+        assert store.tally("heuristic:3", "tank", "random").games == 2
+
+
+def test_tallies_cli_says_which_games_an_earlier_version_played(tmp_path, capsys):
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"v1")
+    db = tmp_path / "s.sqlite3"
+    with Store(db) as store:
+        _eval(store, str(net), "random", ["win"] * 4)
+        net.write_bytes(b"v2, retrained")
+        _eval(store, str(net), "random", ["loss"], first_seed=50)
+    assert main(["tallies", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "0-0-1" in out and "4 games" in out and "earlier version" not in out.split("\n")[0]
+    assert "the bot's file has changed since they were played" in out
+    assert main(["tallies", "--db", str(db), "--json"]) == 0
+    import json
+
+    (row,) = json.loads(capsys.readouterr().out)["tallies"]
+    assert (row["games"], row["earlier_versions"]) == (1, 4)
