@@ -42,6 +42,7 @@ move_seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v)
 MOVE_TIME_HELP = ("seconds a bot may take per decision: one whose act takes longer loses that game on time (a forfeit), "
                   "as a chess engine does, and one that never returns is stopped there (default: no limit)")
 discount = _checked(float, "a discount factor", lambda v: 0 < v <= 1, "must be in (0, 1]")
+weight = _checked(float, "a weight", lambda v: math.isfinite(v) and v >= 0, "must be a finite number >= 0")
 
 
 def layer_widths(text: str) -> tuple[int, ...]:

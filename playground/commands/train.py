@@ -81,6 +81,9 @@ def _check_dqn_demos(args: argparse.Namespace) -> None:
                        "list` or dataset folders)" + (f"; {players[0]} is a demonstrator that plays online" if players else ""))
     if args.demos_root is not None and not datasets:
         raise CliError("--demos-root is the folder of recorded datasets; --demos names none")
+    if args.margin_weight is not None and not args.demos:
+        raise CliError("--margin-weight weighs the loss on demonstrated actions: give --demos (a demonstrator or "
+                       "recorded datasets) too, or leave it out")
     if args.offline:
         given = [f for f, on in (("--opponent", args.opponent is not None), ("--curriculum", args.curriculum),
                                  ("--reward-anneal", args.reward_anneal is not None)) if on]
@@ -145,6 +148,7 @@ def _dqn(args: argparse.Namespace):
             offline=args.offline or None,
             reward_anneal_steps=args.reward_anneal,
             gamma=args.gamma,
+            demo_weight=args.margin_weight,
             hidden=args.hidden,
             curriculum_threshold=_share(args.curriculum_threshold, "--curriculum-threshold"),
             curriculum_window=args.curriculum_window,
@@ -549,7 +553,7 @@ def _ignored_flags(args: argparse.Namespace) -> None:
         (("bc", "dagger"), "options of bc and dagger", [("--batch-size", args.batch_size is not None)]),
         (("bc",), "options of bc", [("--continuous", args.continuous)]),
         (IMITATION, "imitation options (bc, dagger, distill)", [("--epochs", args.epochs is not None)]),
-        (DQN, "DQN-family options", [("--gamma", args.gamma is not None)]),
+        (DQN, "DQN-family options", [("--gamma", args.gamma is not None), ("--margin-weight", args.margin_weight is not None)]),
         (DQN + IMITATION, "options of the DQN family and imitation (bc, dagger, distill)",
          [("--hidden", args.hidden is not None)]),
         (("distill",), "options of distill", [("--bootstrap", args.bootstrap != DEFAULT_BOOTSTRAP),
@@ -634,6 +638,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "ppo: the warm start's demonstrator, one policy spec (default: the recipe's, sumo heuristic:5); "
                         "bc / dagger / distill: the recorded datasets to learn from (ids from `playground demos list`, "
                         "dataset folders, or FILE.npz as `playground demos export` writes it)")
+    p.add_argument("--margin-weight", type=argtypes.weight, default=None, metavar="W",
+                   help="DQN family with --demos: weight of the large-margin loss that ranks each demonstrated action "
+                        "first (DQfD; default: the preset's, 1; seed-002: 0, a plain Q fit to the recordings as 002_ had)")
     p.add_argument("--demos-root", default=None, help="folder of the datasets (default: the user data folder)")
     p.add_argument("--offline", action="store_true",
                    help="DQN family with recorded --demos: train on their transitions alone, --steps gradient steps "

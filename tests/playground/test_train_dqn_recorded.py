@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import re
 import shutil
 
@@ -146,6 +148,22 @@ def test_the_seed_002_preset_fits_002s_q_network_to_the_recordings(root, tmp_pat
         0.7, 100, "mse", 0.0, "sec4.1")
     assert main(["train", "tank", "dqn", "--preset", "seed-002", "--steps", "10", "--out", str(tmp_path / "t.safetensors")]) == 2
     assert "sec4.1" in capsys.readouterr().err  # the preset's reward is soccer's: another arena is told so
+
+
+def test_margin_weight_sets_the_large_margin_loss_and_needs_demonstrations(root, tmp_path, capsys):
+    out = tmp_path / "m.safetensors"
+    assert main(["train", "soccer", "double-dqn", "--preset", "seed-002", "--demos", SOCCER, "--demos-root", str(root),
+                 "--offline", "--margin-weight", "0.5", "--steps", "20", "--eval-every", "20", "--eval-games", "2",
+                 "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
+    assert read_metadata(out)["training"]["args"]["demo_weight"] == 0.5  # over the preset's 0
+    capsys.readouterr()
+    for argv, said in ((["train", "soccer", "dqn", "--margin-weight", "1", "--steps", "10"], "give --demos"),
+                       (["train", "soccer", "dqn", "--demos", "heuristic:1", "--margin-weight", "-1"], "must be a finite number >= 0"),
+                       (["train", "soccer", "bc", "--demos", SOCCER, "--margin-weight", "1"], "DQN-family options, not for bc")):
+        with pytest.raises(SystemExit) if "finite" in said else contextlib.nullcontext():
+            assert main(argv + ["--out", str(tmp_path / "x.safetensors")]) == 2
+        assert said in capsys.readouterr().err, argv
+    assert not (tmp_path / "x.safetensors").exists()
 
 
 def test_offline_learns_002s_backwards_reward_from_random_driving(root, tmp_path):
