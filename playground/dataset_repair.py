@@ -12,6 +12,12 @@ rebuilds a dataset that ``playground.recorder`` wrote (one file per round under
 3. the readable rounds are renumbered 0, 1, 2, ... in their recorded order;
 4. ``main_data.hdf5`` (the links) and ``metadata.json`` (the counts) are written anew.
 
+A ``metadata.json`` that is unreadable (truncated, overwritten) or gone is written anew too,
+from what every round file carries: its arena and arena version, player and input device, and
+the decision interval its step column shows. That works while this playground's arena is the
+version the rounds were recorded with (the feature and control names come from it); otherwise
+it is refused, and the old file stays.
+
 Crash safety: every rename of step 3 is planned first and written to ``data/repair.json``;
 each rename is idempotent (done when its source is gone and its target is there), so a
 repair killed midway finishes the plan on its next run before looking at anything else,
@@ -35,6 +41,7 @@ import re
 from pathlib import Path
 
 import h5py
+import numpy as np
 
 from playground.dataset_files import (
     EPISODES_DIR,
@@ -67,10 +74,11 @@ class RepairResult:
     relinked: bool  # main_data.hdf5 or metadata.json did not match the readable rounds
     aside: Path | None  # the folder this repair set files aside in (None: nothing set aside)
     resumed: bool = False  # it finished a repair that was killed midway (whose set-asides ``moved`` lists)
+    rebuilt_metadata: bool = False  # metadata.json was unreadable or gone, and was written anew from the rounds
 
     @property
     def changed(self) -> bool:
-        return bool(self.moved or self.renumbered or self.relinked or self.resumed)
+        return bool(self.moved or self.renumbered or self.relinked or self.resumed or self.rebuilt_metadata)
 
 
 class RepairError(RuntimeError):
@@ -184,18 +192,64 @@ def _finish_journal(data: Path) -> dict | None:
     return plan
 
 
+def _metadata_from_rounds(folder: Path, why: str) -> dict:
+    """A ``metadata.json`` for the dataset in ``folder`` as the recorder wrote it, from its
+    first readable round file (``why``: what was wrong with the old one, for the errors)."""
+    from envs.registry import UnknownArenaError, arena_class
+    from playground.recorder import DECISION_INTERVAL, new_dataset_storage
+
+    data = folder / "data"
+    meta_file = data / METADATA
+    first = next((p for p in sorted((data / EPISODES_DIR).glob("episode_*.hdf5")) if _EPISODE.match(p.name)
+                  and _read_problem(p)[0] is None), None)
+    if first is None:
+        raise RepairError(f"{meta_file}: {why}, and no round file under {data / EPISODES_DIR} reads back whole to "
+                          "rebuild it from; restore it from a copy of the dataset")
+    with h5py.File(first, "r") as f:
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        steps = f["infos/step"][()] if "infos/step" in f else ()
+    arena = str(attrs.get("arena", ""))
+    try:
+        cls = arena_class(arena)
+    except UnknownArenaError:
+        raise RepairError(f"{meta_file}: {why}, and {first.name} names no arena of this playground ({arena!r}); "
+                          "restore it from a copy of the dataset") from None
+    if int(attrs.get("arena_version", -1)) != int(cls.version):
+        raise RepairError(f"{meta_file}: {why}; its rounds were recorded with {arena} v{attrs.get('arena_version')}, "
+                          f"this playground's is v{cls.version}, so their feature names cannot be taken from it: "
+                          "restore metadata.json from a copy of the dataset")
+    gaps = [int(d) for d in np.diff(np.asarray(steps, dtype=np.int64)) if d > 0]
+    interval = max(set(gaps), key=gaps.count) if gaps else DECISION_INTERVAL  # the last decision may be shorter
+    dataset_id = "/".join(folder.parts[-3:]) if folder.parent.parent.name == NAMESPACE else folder.name
+    scratch = data / f".metadata-{os.getpid()}"
+    try:
+        new_dataset_storage(scratch, arena, dataset_id, str(attrs.get("player", "anonymous")),
+                            input_device=str(attrs.get("input_device", "keyboard")),
+                            app_version=str(attrs.get("app_version", "0+unknown")), decision_interval=interval)
+        return json.loads((scratch / METADATA).read_text())
+    finally:
+        for p in scratch.glob("*"):
+            p.unlink()
+        scratch.rmdir()
+
+
 def repair(folder: Path) -> RepairResult:
     """Repair the dataset in ``folder`` (its id's folder, holding ``data/``) in place."""
     data = folder / "data"
     meta_file = data / METADATA
     with file_lock(lock_path(folder)):
+        lost = None  # what is wrong with metadata.json, if it cannot be read
         try:
             meta = json.loads(meta_file.read_text())
         except FileNotFoundError:
-            raise RepairError(f"{meta_file}: missing, so this is not a recorded dataset") from None
+            if not any(_EPISODE.match(p.name) for p in (data / EPISODES_DIR).glob("episode_*.hdf5")):
+                raise RepairError(f"{meta_file}: missing, and no round files beside it, so this is not a recorded "
+                                  "dataset") from None
+            lost = "missing"
         except (OSError, ValueError) as exc:
-            raise RepairError(f"{meta_file}: unreadable ({exc}); it holds the arena and feature names, which "
-                              "repair cannot guess: restore it from a copy of the dataset") from None
+            lost = f"unreadable ({exc})"
+        if lost is not None:
+            meta = _metadata_from_rounds(folder, lost)
         if not isinstance(meta.get(NAMESPACE), dict):
             raise RepairError(f"{meta_file}: not a dataset the playground recorded (no {NAMESPACE!r} section); "
                               "repair only rebuilds the playground's own layout")
@@ -258,6 +312,8 @@ def repair(folder: Path) -> RepairResult:
         for n in sorted(set(logs) - set(files)):  # its round is gone: keep the log, out of the renumbering's way
             set_aside(logs.pop(n), f"a replay log whose round file episode_{n:06d}.hdf5 is missing")
         total_steps = sum(s for _, s in good)
+        if lost is not None and meta_file.exists():  # kept, not overwritten: the new one is written below
+            set_aside(meta_file, f"metadata.json, {lost}; written anew from the round files")
 
         renames, ids = [], []  # ids: the renumbered rounds' files, whose id attribute follows their number
         for new, (old, _) in enumerate(good):  # in recorded order: a target number is always free by then
@@ -268,7 +324,7 @@ def repair(folder: Path) -> RepairResult:
                 ids.append((episode_file(new), new))
         renumbered = len(ids)
         # a missing or adopted round leaves the links and the files' numbers apart, so this covers them
-        relinked = not (links is not None and set(links) == set(range(len(good))) and not renumbered
+        relinked = lost is not None or not (links is not None and set(links) == set(range(len(good))) and not renumbered
                         and int(meta.get("total_episodes", -1)) == len(good)
                         and int(meta.get("total_steps", -1)) == total_steps)
         if not (relinked or moved):  # (a killed repair may have got as far as the counts)
@@ -286,4 +342,4 @@ def repair(folder: Path) -> RepairResult:
         _write_atomically(meta_file, json.dumps(meta).encode())
         (data / JOURNAL).unlink()
     return RepairResult(folder, len(good), total_steps, earlier + moved, missing, adopted, renumbered, relinked,
-                        aside, resumed is not None)
+                        aside, resumed is not None, lost is not None)

@@ -233,6 +233,36 @@ def arena_info(arena_cls: type[Arena], decision_interval: int = DECISION_INTERVA
     }
 
 
+def new_dataset_storage(data: Path, arena: str, dataset_id: str, player: str, *, input_device: str,
+                        app_version: str, decision_interval: int):
+    """Minari's storage of a new, empty dataset in ``data``: its ``metadata.json`` says what the
+    recorder records (spaces, env spec, our ``playground`` section). ``playground.dataset_repair``
+    writes a lost one anew with it."""
+    from minari.dataset.minari_storage import MinariStorage
+
+    arena_cls = arena_class(arena)
+    spec = gym.spec(GYM_IDS[arena])
+    spec = dataclasses.replace(spec, kwargs={**spec.kwargs, "arena": arena, "action_mode": "continuous"})
+    storage = MinariStorage.new(data, observation_space_for(arena_cls), action_space_for(arena_cls, "continuous"),
+                                env_spec=spec, data_format="hdf5", jpeg_encoding=False)
+    storage.update_metadata(
+        {
+            "dataset_id": dataset_id,
+            "minari_version": _minari_version(),
+            "author": {player},
+            "algorithm_name": "human demonstrations" if input_device != "script" else "scripted demonstrator",
+            "description": (
+                f"Arena Playground demonstrations: {player} playing {arena}, one episode per round. "
+                "Observations are the arena's named features (playground.feature_names); actions are the "
+                "pilot's clean controller values (playground.controls)."
+            ),
+            "requirements": [f"arena-playground>={app_version}"] if "unknown" not in app_version else [],
+            NAMESPACE: arena_info(arena_cls, decision_interval),
+        }
+    )
+    return storage
+
+
 def compatibility_problem(info: dict[str, Any] | None, arena_cls: type[Arena]) -> str | None:
     """Why a dataset's ``playground`` metadata does not fit the arena, or None if it does."""
     if not isinstance(info, dict):
@@ -452,9 +482,9 @@ class Recorder:
         except (OSError, ValueError) as exc:
             raise RecorderError(
                 f"{meta_file}: cannot append to this dataset ({exc}). Its rounds are still on disk, one file each "
-                f"under {folder / f'{name}-v{latest}' / 'data'}/: to keep them, move that dataset's folder away (a "
-                f"new one is then started), or record under another player name; `playground demos delete "
-                f"{dataset_id_for(self.arena, name, latest)}` removes them for good"
+                f"under {folder / f'{name}-v{latest}' / 'data'}/: `playground demos repair "
+                f"{folder / f'{name}-v{latest}'}` writes metadata.json anew from them; or move that dataset's "
+                f"folder away (a new one is then started), or record under another player name"
             ) from None
         if compatibility_problem(meta.get("playground"), self.arena_cls) is None:
             return dataset_id_for(self.arena, name, latest)
@@ -779,13 +809,6 @@ class Recorder:
                                     self.decision_interval, r.log.array().copy()))
 
     # ------------------------------------------------------------------ committing
-    def _spaces(self):
-        return observation_space_for(self.arena_cls), action_space_for(self.arena_cls, "continuous")
-
-    def _env_spec(self):
-        spec = gym.spec(GYM_IDS[self.arena])
-        return dataclasses.replace(spec, kwargs={**spec.kwargs, "arena": self.arena, "action_mode": "continuous"})
-
     def _commit(self, buffer, meta: dict[str, Any], replay: bytes | None = None) -> int:
         folder = self.path
         target = self.h5_path
@@ -831,28 +854,9 @@ class Recorder:
         return episode_id
 
     def _stage_new(self, data: Path, buffer, meta, replay: bytes | None) -> int:
-        from minari.dataset.minari_storage import MinariStorage
-
         data.mkdir(parents=True)
-        obs_space, act_space = self._spaces()
-        storage = MinariStorage.new(
-            data, obs_space, act_space, env_spec=self._env_spec(), data_format="hdf5", jpeg_encoding=False
-        )
-        storage.update_metadata(
-            {
-                "dataset_id": self.dataset_id,
-                "minari_version": _minari_version(),
-                "author": {self.player},
-                "algorithm_name": "human demonstrations" if self.input_device != "script" else "scripted demonstrator",
-                "description": (
-                    f"Arena Playground demonstrations: {self.player} playing {self.arena}, one episode per round. "
-                    "Observations are the arena's named features (playground.feature_names); actions are the "
-                    "pilot's clean controller values (playground.controls)."
-                ),
-                "requirements": [f"arena-playground>={self.app_version}"] if "unknown" not in self.app_version else [],
-                NAMESPACE: self.info,
-            }
-        )
+        storage = new_dataset_storage(data, self.arena, self.dataset_id, self.player, input_device=self.input_device,
+                                      app_version=self.app_version, decision_interval=self.decision_interval)
         (data / EPISODES_DIR).mkdir()
         self._write_episode(data, 0, buffer, meta, replay)
         self._write(data / MAIN_DATA, _links_image(None, 0))

@@ -70,7 +70,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "disk error) are moved, never deleted, with their replay logs to a folder of this "
             "repair's own, <dataset>/data/broken/<time>/, beside a copy of the old index; the "
             "readable ones are renumbered 0, 1, 2, ... in their recorded order, and the dataset's "
-            "links and counts are rewritten, so it loads again. A dataset that loads fine is left "
+            "links and counts are rewritten, so it loads again. An unreadable or missing metadata.json "
+            "is set aside and written anew from the round files (their arena, version and player), "
+            "as long as this playground's arena is the version they were recorded with. A dataset that loads fine is left "
             "as it is; one the playground did not record is refused. A repair killed midway "
             "finishes on its next run. Stop `playground serve` first: its Replay listing would "
             "keep the old episode numbers."
@@ -267,6 +269,7 @@ def run_repair(args: argparse.Namespace) -> int:
         print(json.dumps({"dataset_id": dataset_id, "changed": r.changed, "kept": r.kept, "steps": r.steps,
                           "renumbered": r.renumbered, "missing": r.missing, "adopted": r.adopted,
                           "aside": None if r.aside is None else str(r.aside), "resumed": r.resumed,
+                          "rebuilt_metadata": r.rebuilt_metadata,
                           "moved": [{"file": f, "reason": why} for f, why in r.moved]}))
         return 0
     if not r.changed:

@@ -421,7 +421,7 @@ def test_generate_into_a_dataset_with_a_damaged_round_records_and_warns(seeded_r
     assert "warning: the dataset does not load" in err and f"demos repair {root / 'playground/tank/tess-v0'}`" in err
 
 
-def test_repair_rebuilds_lost_links_and_refuses_a_lost_metadata_file(seeded_root, tmp_path, capsys):
+def test_repair_rebuilds_lost_links_and_a_lost_metadata_file(seeded_root, tmp_path, capsys):
     root = fresh(seeded_root, tmp_path)
     did = "playground/sumo/sam-v0"
     data = root / did / "data"
@@ -430,9 +430,28 @@ def test_repair_rebuilds_lost_links_and_refuses_a_lost_metadata_file(seeded_root
     assert main(["demos", "repair", did, "--root", str(root)]) == 0
     assert f"kept {n} rounds" in capsys.readouterr().out
     assert len(load_demonstrations([did], "sumo", root=root)) == n
+    original = json.loads((data / "metadata.json").read_text())
+    (data / "metadata.json").write_text(json.dumps(original)[:50])  # cut short
+    r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert r["rebuilt_metadata"] and r["kept"] == n
+    assert json.loads((data / "metadata.json").read_text()) == original  # as the recorder wrote it
+    assert (Path(r["aside"]) / "metadata.json").read_text() == json.dumps(original)[:50]  # the damaged one kept
+    assert len(load_demonstrations([did], "sumo", root=root)) == n
+    (data / "metadata.json").unlink()  # gone altogether: the same from the rounds
+    assert run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")["rebuilt_metadata"]
+    assert json.loads((data / "metadata.json").read_text()) == original
+
+    # rounds of another arena version: the feature names cannot come from this one, so it is refused
+    import h5py
+
     (data / "metadata.json").write_text("{")
+    for f in sorted((data / "episodes").glob("episode_*.hdf5")):
+        with h5py.File(f, "r+") as h5:
+            h5.attrs["arena_version"] = 99
     assert main(["demos", "repair", did, "--root", str(root)]) == 2
-    assert "restore it from a copy" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "recorded with sumo v99" in err and "restore metadata.json from a copy" in err
+    assert (data / "metadata.json").read_text() == "{"  # left as it was
 
 
 def test_delete_refuses_anything_but_a_dataset_folder_inside_the_root(seeded_root, tmp_path, capsys):

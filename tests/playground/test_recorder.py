@@ -511,7 +511,7 @@ def test_a_broken_dataset_is_not_appended_to(tmp_path):
     meta_file.write_text('{"total_episodes": 1, ')  # cut short
     with pytest.raises(RecorderError) as exc:
         Recorder(tmp_path, "tank", "broken")
-    assert str(meta_file) in str(exc.value) and "playground demos delete" in str(exc.value)
+    assert str(meta_file) in str(exc.value) and "playground demos repair" in str(exc.value)
     rec.begin_round(seed=1, seat=0, opponent="x")  # a recorder opened before the damage
     rec.record(obs, cls.actions.table[0])
     with pytest.raises(RecorderError, match="metadata.json: unreadable"):
@@ -615,5 +615,17 @@ def test_a_dataset_whose_index_is_unreadable_is_not_appended_to_and_the_message_
         fresh.begin_round(seed=2, seat=0, opponent="random")
     text = str(err.value)
     assert "Its rounds are still on disk" in text and "move that dataset's folder away" in text
-    assert text.index("move that dataset's folder away") < text.index("demos delete")  # keeping them is offered first
+    assert "demos repair" in text and "demos delete" not in text  # keeping them is what is offered
     assert (tmp_path / rec.dataset_id / "data").is_dir()  # nothing was removed
+
+    # the repair it names writes the index anew from the round, and recording goes on into the same dataset
+    from playground.dataset_repair import repair
+
+    r = repair(tmp_path / rec.dataset_id)
+    assert r.rebuilt_metadata and r.kept == 1 and any(name == "metadata.json" for name, _ in r.moved)
+    fresh = Recorder(tmp_path, "tank", "ada", durable=False)
+    assert fresh.dataset_id == rec.dataset_id
+    fresh.begin_round(seed=2, seat=0, opponent="random")
+    fresh.record(arena.observe(0), np.zeros(4, np.float32), terminated=True)
+    fresh.end_round(arena.observe(0), winner=None, end_cause="timeout", score=(3.0, 3.0))
+    assert fresh.summary().episodes == 2
