@@ -31,7 +31,7 @@ import numpy as np
 
 from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT
 from envs.registry import arena_class
-from playground.dataset_files import MAIN_DATA, METADATA, file_lock, lock_path
+from playground.dataset_files import EPISODES_DIR, MAIN_DATA, METADATA, file_lock, lock_path
 from playground.errors import did_you_mean
 from playground.recorder import (
     EVENT_ROWS,
@@ -44,15 +44,18 @@ from playground.recorder import (
 )
 
 
-def repair_hint(dataset_id: str, data: Path) -> str:
-    """How to repair the dataset in ``data``: by its id when it lies under the default root,
+def repair_command(dataset_id: str, data: Path) -> str:
+    """The repair of the dataset in ``data``: by its id when it lies under the default root,
     else by its folder (an id alone would look in the default root, at another dataset)."""
     try:
         default = (resolve_root(None) / dataset_id / "data").resolve() == data.resolve()
     except (OSError, ValueError):
         default = False
-    target = dataset_id if default else str(data.parent)
-    return f"`playground demos repair {target}` sets unreadable rounds aside and keeps the rest"
+    return f"`playground demos repair {dataset_id if default else data.parent}`"
+
+
+def repair_hint(dataset_id: str, data: Path) -> str:
+    return f"{repair_command(dataset_id, data)} sets unreadable rounds aside and keeps the rest"
 
 
 class DatasetError(RuntimeError):
@@ -150,12 +153,14 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
     h5 = data / MAIN_DATA
     meta_file = data / METADATA
     try:
+        rounds = any((data / EPISODES_DIR).glob("episode_*.hdf5"))  # then repair can write the index anew
+        rebuild = f"; its round files are still there, and {repair_command(dataset_id, data)} writes it anew from them" if rounds else ""
         if not meta_file.exists():
-            raise DatasetError(meta_file, "missing (not a Minari dataset)")
+            raise DatasetError(meta_file, ("missing" if rounds else "missing (not a Minari dataset)") + rebuild)
         try:
             meta = json.loads(meta_file.read_text())
         except (OSError, ValueError) as exc:
-            raise DatasetError(meta_file, f"unreadable ({exc})") from None
+            raise DatasetError(meta_file, f"unreadable ({exc}){rebuild}") from None
         if meta.get("data_format") != "hdf5":
             raise DatasetError(meta_file, f"data format {meta.get('data_format')!r}, expected 'hdf5'")
         info = meta.get(NAMESPACE)

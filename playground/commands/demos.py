@@ -279,6 +279,8 @@ def run_repair(args: argparse.Namespace) -> int:
         print(f"{dataset_id}: finished a repair that was stopped midway")
     for name, why in r.moved:
         print(f"  set aside: {name} ({why})")
+    if r.rebuilt_metadata:
+        print("  metadata.json: written anew from the round files")
     for n in r.missing:
         print(f"  episode {n}: its round file was already gone")
     for n in r.adopted:

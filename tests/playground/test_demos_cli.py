@@ -182,6 +182,7 @@ def test_broken_datasets_are_reported_with_path_and_reason_while_others_load(see
     assert str(foreign / "metadata.json") in by_id["playground/tank/foreign-v0"]["error"]
     assert "not an Arena Playground dataset" in by_id["playground/tank/foreign-v0"]["error"]
     assert "metadata.json: missing" in by_id["playground/tank/nometa-v0"]["error"]
+    assert "demos repair" in by_id["playground/tank/nometa-v0"]["error"]  # its rounds are there: the index can be rebuilt
     assert main(["demos", "list", "--root", str(root)]) == 0
     text = capsys.readouterr().out
     assert "3 could not be loaded" in text and str(cut) in text
