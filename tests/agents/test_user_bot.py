@@ -152,8 +152,9 @@ def test_controls_of_the_wrong_shape_or_range_are_refused_naming_the_bot(tmp_pat
 def _touch_newer(path: Path, text: str) -> None:
     before = path.stat().st_mtime_ns
     path.write_text(textwrap.dedent(text))
-    if path.stat().st_mtime_ns == before:  # a coarse clock: make the change visible
-        os.utime(path, ns=(time.time_ns(), before + 1_000_000))
+    # two seconds on: Python's bytecode cache trusts a .pyc while the source's mtime in whole seconds
+    # and its size match, and these edits keep the size, so a same-second edit would run the old code
+    os.utime(path, ns=(time.time_ns(), before + 2_000_000_000))
 
 
 def test_reload_plays_the_new_version_and_keeps_the_old_one_when_the_new_one_breaks(tmp_path):

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import signal
@@ -13,6 +14,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
@@ -33,9 +35,13 @@ def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
     deadline = time.monotonic() + timeout
     last = None
     while time.monotonic() < deadline:
-        last = predicate()
-        if last:
-            return last
+        try:
+            last = predicate()
+        except (OSError, ValueError, http.client.HTTPException) as exc:  # a slow or cut-off /state: ask again
+            last = exc
+        else:
+            if last:
+                return last
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what} (last: {last!r})")
 
@@ -161,7 +167,11 @@ def choose(page, label: str, option: str, attempts: int = 3, done=None) -> None:
     done = done or (lambda: inp.input_value() == option)
     for attempt in range(attempts):
         inp.click()
-        page.get_by_role("option", name=option, exact=True).click(timeout=10_000, no_wait_after=True)
+        try:
+            page.get_by_role("option", name=option, exact=True).click(timeout=5_000, no_wait_after=True)
+        except PlaywrightTimeout:  # the list never opened (the click on the box was lost): try again
+            page.keyboard.press("Escape")
+            continue
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:
             if done():

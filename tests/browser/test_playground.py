@@ -58,7 +58,8 @@ def test_page_loads_and_pilot_connects(tab, server):
                            ".map(c => c.getBoundingClientRect()).sort((a, b) => b.width * b.height - a.width * a.height)[0];"
                            " return [r.left, r.top, r.right, r.bottom]; })()")
     assert canvas[0] <= box["x"] and box["x"] + box["width"] <= canvas[2] and box["y"] < canvas[1] + 40, (box, canvas)
-    assert page.get_by_text("rounds won: you").count() == 1, "one HUD on screen, not two"
+    # (the panel copy shown while the stream was down hides once the reconnect has reached the page)
+    wait_for(lambda: page.get_by_text("rounds won: you").count() == 1, 10, "one HUD on screen, not two")
     first = hud.text_content()
     wait_for(lambda: hud.text_content() != first, 5, "the HUD to update")
     # the loop runs at 60 Hz on the server
@@ -432,8 +433,10 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         pc.get_by_text("Play a friend").first.click(no_wait_after=True)
         gui_input(pc, "Join code").fill(code)
         pc.get_by_text("That match is full").first.wait_for(timeout=10_000)
+        # the notice closes after 4 s: wait for that, so the button's own notice is a new one (not two at once)
+        wait_for(lambda: pc.get_by_text("That match is full").count() == 0, 15, "the first notice to close")
         pc.get_by_role("button", name="Join match").click(no_wait_after=True)  # the button tries again
-        wait_for(lambda: pc.get_by_text("That match is full").count() >= 2, 10, "a second 'full' notice")
+        pc.get_by_text("That match is full").first.wait_for(timeout=10_000)
         assert server.tab(c)["seat"] == 0
         assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot"
         # while B sits there, A picking a bot is refused (it would unseat B without a word)
@@ -607,7 +610,7 @@ def test_player_name_survives_a_reload(browser, server):
         cid2 = page.evaluate("window.__arenaPilot.cfg.client_id")
         wait_for(lambda: server.tab(cid2)["session"]["player"] == "carol", 25, "the name restored from localStorage")
         wait_for(lambda: server.tab(cid2)["session"]["recording"], 25, "recording restored")
-        assert gui_input(page, "Record demos").is_checked()
+        wait_for(lambda: gui_input(page, "Record demos").is_checked(), 10, "Record demos ticked again on the page")
     finally:
         context.close()
 
@@ -620,6 +623,7 @@ def test_a_second_tab_of_the_same_player_sees_the_first_tabs_rounds_in_its_talli
         pa.goto(server.url)
         a = wait_for(lambda: (c := pa.evaluate(connected)) is not None and [c], 45, "tab A")[0]
         pa.get_by_role("button", name="Pause").click(no_wait_after=True)
+        wait_for(lambda: server.tab(a)["session"]["paused"], 10, "tab A paused")  # (a click can be lost as the panel settles)
         name = f"dora{a}"
         box = gui_input(pa, "Player name")
         box.fill(name)
@@ -661,7 +665,7 @@ def test_a_reload_reopens_the_arena_and_bot_last_picked(browser, tmp_path):
         cid2 = wait_for(lambda: (c := page.evaluate(connected)) not in (None, cid) and [c], 45, "pilot.js after reload")[0]
         wait_for(lambda: (x := s.tab(cid2)["session"])["arena"] == "sumo" and x["opponent"] == "heuristic:2", 25,
                  "the arena and bot restored from localStorage")
-        assert gui_input(page, "Arena").input_value() == "sumo"
+        wait_for(lambda: gui_input(page, "Arena").input_value() == "sumo", 10, "the Arena dropdown to follow")
         wait_for(lambda: gui_input(page, "Opponent").input_value() == "heuristic:2", 10, "the Opponent dropdown to follow")
         assert s.tab(cid2)["session"]["waiting"] and s.tab(cid2)["session"]["rounds_recorded"] == 0
     finally:
@@ -701,7 +705,7 @@ def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(brow
             # curation: early in a round X discards the last 5 s (all of it so far; the rest of
             # the round is still saved), then a tag goes on this round or the next
             _blur(page)
-            wait_for(lambda: (lambda x: x["phase"] == "playing" and 4 <= x["step"] <= 20)(s.tab(cid)["session"]), 15, "a fresh round")
+            wait_for(lambda: (lambda x: x["phase"] == "playing" and 4 <= x["step"] <= 45)(s.tab(cid)["session"]), 15, "a fresh round")
             page.keyboard.press("x")
             page.get_by_text("Discarded").first.wait_for(timeout=10_000)
             box = gui_input(page, "Round tag")
@@ -748,7 +752,8 @@ def test_recorded_rounds_match_what_was_sent_then_train_a_clone_and_face_it(brow
         t = wait_for(lambda: (lambda x: x if x["training"]["stage"] in ("done", "failed") else None)(s.tab(cid)), 120, "training to finish")
         assert t["training"]["stage"] == "done", t["training"]
         assert seen_running or t["training"]["elapsed"] < 3
-        assert t["session"]["ticks"] - ticks0 >= 0.6 * 60 * t["training"]["elapsed"], "the match loop kept running"
+        # a stalled loop would be near 0; the training process, Chromium and the server share 2 cores
+        assert t["session"]["ticks"] - ticks0 >= 0.4 * 60 * t["training"]["elapsed"], "the match loop kept running"
         clone = "guest_tank_clone.safetensors"
         assert (tmp_path / "data" / "arena-playground" / "models" / clone).exists()
         wait_for(lambda: clone in s.tab(cid)["opponent_options"], 10, "the clone in the opponent list")

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from pgb import ServerProc, choose, gui_input, open_tab, wait_for
+
+pytestmark = pytest.mark.browser
 
 
 def _replay(server, cid) -> dict:

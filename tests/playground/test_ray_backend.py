@@ -34,7 +34,7 @@ def _playground(*argv: str, cwd) -> dict:
     env.update(OMP_NUM_THREADS="1", RAY_USAGE_STATS_ENABLED="0")
     proc = subprocess.run(
         [sys.executable, "-m", "playground", *argv, "--json"],
-        cwd=cwd, env=env, capture_output=True, text=True, timeout=50,
+        cwd=cwd, env=env, capture_output=True, text=True, timeout=110,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout)
@@ -53,7 +53,7 @@ def _without(d: dict, keys) -> dict:
 
 
 @needs_ray
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(240)  # two runs, one starting a private Ray cluster on a loaded box
 def test_ray_tournament_matches_local(tmp_path):
     specs = ["random", "heuristic:1", "heuristic:5"]
     out = {}
@@ -73,7 +73,7 @@ def test_ray_tournament_matches_local(tmp_path):
 
 
 @needs_ray
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(240)  # two runs, one starting a private Ray cluster on a loaded box
 def test_ray_eval_matches_local_and_stops_at_the_same_pair(tmp_path):
     out = {}
     for backend in ("local", "ray"):

@@ -11,7 +11,7 @@ from playground.cli import main
 def test_tiny_selfplay_run_gives_a_playable_checkpoint(tmp_path, capsys):
     out = tmp_path / "sumo_ppo.safetensors"
     assert main(["train", "sumo", "ppo", "--steps", "4096", "--eval-every", "2048", "--eval-games", "2",
-                 "--out", str(out), "--no-progress"]) == 0
+                 "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
     assert out.exists() and "self-play PPO on sumo" in capsys.readouterr().out
     bot = make_policy(str(out), "sumo")
     results = play_pair("sumo", bot, make_policy("random", "sumo"), 0)
@@ -22,7 +22,7 @@ def test_ppo_trains_the_other_arenas_on_the_sparse_outcome(tmp_path, capsys):
     """The dense terms are sumo's; tank (like soccer and shooter) trains on win/loss alone."""
     out = tmp_path / "tank_ppo.safetensors"
     assert main(["train", "tank", "ppo", "--steps", "2000", "--eval-every", "1000", "--eval-games", "2",
-                 "--out", str(out), "--no-progress"]) == 0
+                 "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
     printed = capsys.readouterr().out
     assert "sparse reward only" in printed
     # PPO learns in whole rollouts: 2,000 asked-for steps run as the next whole number of them
@@ -49,7 +49,7 @@ def test_ppo_refuses_a_dataset_as_its_demonstrator_before_the_banner(tmp_path, c
 def test_tiny_lstm_run_writes_an_sb3_file_that_plays(tmp_path, capsys):
     out = tmp_path / "sumo_lstm.safetensors"
     assert main(["train", "sumo", "ppo", "--lstm", "--steps", "1024", "--eval-every", "1024", "--eval-games", "2",
-                 "--out", str(out), "--no-progress"]) == 0
+                 "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
     printed = capsys.readouterr().out
     zip_path = tmp_path / "sumo_lstm.zip"
     assert "recurrent (LSTM) PPO on sumo" in printed and f"--p0 sb3:{zip_path}" in printed
