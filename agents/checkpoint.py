@@ -169,6 +169,13 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
                     f"checkpoint {str(path)!r} is {kind}, which can run arbitrary code when loaded; "
                     f"refused (checkpoints must be {SUFFIX} files)"
                 )
+            if not safetensors_like and head.lstrip().startswith(b"{"):  # JSON: a Markov ensemble, most likely
+                fh.seek(0)
+                start = fh.read(4096)
+                if b'"markov_ensemble"' in start:
+                    raise CheckpointError(f"{str(path)!r} is a Markov ensemble (JSON), not a network checkpoint: "
+                                          f"play it as markov:{path}")
+                raise CheckpointError(f"checkpoint {str(path)!r} is a JSON file, not a {SUFFIX} checkpoint")
             if len(head) < 8:
                 raise CheckpointError(f"checkpoint {str(path)!r} is truncated or not a safetensors file ({size} bytes)")
             (n,) = struct.unpack("<Q", head)

@@ -274,16 +274,18 @@ class StyleReport:
         }
 
     def __str__(self) -> str:
+        def row(name: str, value: float, note: str = "") -> str:  # the values in one column
+            return f"  {name:<26}{value:.3f}" + (f"  {note}" if note else "") + "\n"
+
         return (
             f"style distance {self.overall:.3f} (JS, 0 = same style, 1 = disjoint)\n"
-            f"  actions within state bins {self.state_action:.3f}  "
-            f"({self.bins_used} bins of {', '.join(self.features)} x{self.bins}, "
-            f"{self.coverage:.0%} of reference visits)\n"
-            f"  action {self.ngram_n}-grams            {self.ngram:.3f}\n"
-            f"  action-repeat lengths       {self.run_length:.3f}  "
-            f"(mean run {self.reference_mean_run:.2f} vs {self.candidate_mean_run:.2f} decisions)\n"
-            f"  marginal actions            {self.action:.3f}\n"
-            f"  decisions: reference {self.reference_steps}, candidate {self.candidate_steps}"
+            + row("actions within state bins", self.state_action,
+                  f"({self.bins_used} bins of {', '.join(self.features)} x{self.bins}, {self.coverage:.0%} of reference visits)")
+            + row(f"action {self.ngram_n}-grams", self.ngram)
+            + row("action-repeat lengths", self.run_length,
+                  f"(mean run {self.reference_mean_run:.2f} vs {self.candidate_mean_run:.2f} decisions)")
+            + row("marginal actions", self.action)
+            + f"  decisions: reference {self.reference_steps}, candidate {self.candidate_steps}"
         )
 
 

@@ -482,6 +482,7 @@ class GenerateResult:
     losses: int
     draws: int
     first_seed: int = 0  # round i played arena seed first_seed + i
+    rounds_before: int = 0  # rounds the dataset held already (the new ones were appended to them)
 
 
 # a random spell's rows are held this long: a fresh row every decision (30 a second) only
@@ -530,12 +531,13 @@ def generate(
     o_pol = make_policy(opponent, arena)
     # scripted data can be regenerated: no fsync per round (a kill still loses at most one)
     rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart, durable=False)
+    try:
+        held = rec.summary()
+    except DatasetError:  # a damaged dataset (its new rounds still go in): count from 0
+        held = None
+    before = list(held.episode_meta) if held is not None else []
     if seed is None:
-        try:
-            held = rec.summary()
-        except DatasetError:  # a damaged dataset (its new rounds still go in): count from 0
-            held = None
-        seeds = [int(m["seed"]) for m in (held.episode_meta if held is not None else []) if isinstance(m.get("seed"), (int, np.integer))]
+        seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
         seed = max(seeds, default=-1) + 1
     a = arena_class(arena)(time_limit=time_limit)
     target = minutes * 60.0
@@ -597,4 +599,4 @@ def generate(
     finally:
         bar.close()
     return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws,
-                          first_seed=seed)
+                          first_seed=seed, rounds_before=len(before))

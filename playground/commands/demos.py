@@ -128,7 +128,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     a.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena (default: tank)")
-    a.add_argument("--teacher", default="heuristic:5", help=f"teacher policy spec ({', '.join(valid_spec_help())})")
+    a.add_argument("--teacher", default="heuristic:5",
+                   help=f"teacher policy spec (default: heuristic:5; {', '.join(valid_spec_help())})")
     a.add_argument("--opponent", default="heuristic:3", help="opponent policy spec (default: heuristic:3)")
     a.add_argument("--minutes", type=argtypes.minutes, default=5.0, help="minutes of game time to record (default: 5)")
     a.add_argument("--player", default=None, help="dataset player name (default: script-<teacher>)")
@@ -445,4 +446,7 @@ def run_generate(args: argparse.Namespace) -> int:
         f"({r.wins}W {r.draws}D {r.losses}L for {args.teacher}, seeds {r.first_seed}..{r.first_seed + r.rounds - 1}) "
         f"in {r.wall_seconds:.1f} s -> {r.path}"
     )
+    if r.rounds_before:  # the same player name: a model trained on it before saw fewer rounds
+        print(f"  appended to the {r.rounds_before} rounds it held ({r.rounds_before} -> {r.rounds_before + r.rounds}); "
+              "--player NAME starts a dataset of its own")
     return 0

@@ -73,6 +73,22 @@ def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
         make_policy("Random", "tank")
     with pytest.raises(PolicySpecError, match=r"unknown policy spec 'zzz'; valid"):  # nothing near: no guess
         make_policy("zzz", "tank")
+    (tmp_path / "ens.json").write_text('{"format": 1, "kind": "markov_ensemble"}')
+    with pytest.raises(PolicySpecError, match=r"did you mean 'markov:ens.json'\?"):
+        make_policy("ens.json", "tank")
+
+
+def test_a_markov_ensemble_given_as_a_network_says_to_play_it_as_markov(tmp_path):
+    from agents.checkpoint import CheckpointError
+
+    ens = tmp_path / "ens.markov.json"
+    ens.write_text('{"format": 1, "kind": "markov_ensemble", "arena": "shooter"}')
+    with pytest.raises((PolicySpecError, CheckpointError), match=rf"is a Markov ensemble \(JSON\), not a network checkpoint: play it as markov:{ens}"):
+        make_policy(f"distilled:{ens}", "shooter")
+    other = tmp_path / "notes.json"
+    other.write_text('{"a": 1}')
+    with pytest.raises((PolicySpecError, CheckpointError), match=r"is a JSON file, not a .safetensors checkpoint"):
+        make_policy(f"dqn:{other}", "shooter")
 
 
 def test_play_pair_takes_spec_strings_as_well_as_policies():

@@ -65,6 +65,10 @@ def test_generate_is_reproducible(tmp_path, capsys):
     assert len(out[0]) == len(out[1])
     for x, y in zip(*out):
         np.testing.assert_array_equal(x, y)
+    # a second run under the same name appends, and says so (a bot trained on it saw fewer rounds)
+    assert main(["demos", "generate", "--root", str(tmp_path), "--player", "a", "--minutes", "0.05", "--seed", "9"]) == 0
+    n = len(out[0])
+    assert f"appended to the {n} rounds it held ({n} -> " in capsys.readouterr().out
 
 
 def test_list_counts_minutes_and_opponents(seeded_root, capsys):
