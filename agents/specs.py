@@ -32,8 +32,9 @@ from pathlib import Path
 
 from agents.heuristics.base import LEVELS, StyleError
 from agents.policy import Policy, RandomPolicy
-from envs.registry import arena_class
+from envs.registry import arena_class, arena_family
 
+# per arena family: a variant (tank-stationary) plays its family's scripted bot
 HEURISTICS: dict[str, str] = {
     "tank": "agents.heuristics.tank:TankHeuristic",
     "sumo": "agents.heuristics.sumo:SumoHeuristic",
@@ -67,7 +68,7 @@ def _heuristic(arena: str, arg: str | None, spec: str) -> Policy:
         raise PolicySpecError(
             f"bad heuristic level in {spec!r}: use heuristic:1 .. heuristic:5 (5 is strongest)"
         )
-    policy = _load(HEURISTICS[arena])(arena_class(arena), level)
+    policy = _load(HEURISTICS[arena_family(arena)])(arena_class(arena), level)
     if style:
         try:
             policy.pin_style(_style_ranges(style, spec))

@@ -8,6 +8,8 @@ GYM_IDS = {
     "sumo": "playground/Sumo-v0",
     "soccer": "playground/Soccer-v0",
     "shooter": "playground/Shooter-v0",
+    "tank-stationary": "playground/TankStationary-v0",
+    "soccer-sudden-death": "playground/SoccerSuddenDeath-v0",
 }
 
 for _arena, _env_id in GYM_IDS.items():

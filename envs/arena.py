@@ -60,9 +60,17 @@ class ArenaError(RuntimeError):
 
 
 class Arena(ABC):
-    """Base class of the four duels. Subclasses fill in the class variables and hooks."""
+    """Base class of the duels. Subclasses fill in the class variables and hooks.
+
+    A **variant** (``tank-stationary``, ``soccer-sudden-death``) is a subclass registered
+    under its own ``name``: match logs, the store, datasets and checkpoints know it by that
+    name. Its ``family`` names the arena it varies, where what is written per kind of arena
+    is shared: the scripted bots, reward terms and sets, drawings, key bindings. An arena
+    that does not declare a family is its own.
+    """
 
     name: ClassVar[str]
+    family: ClassVar[str]  # the arena this one is a variant of; its own name unless declared
     version: ClassVar[int]
     # earlier versions with this version's physics (only the action table changed): their
     # recorded rounds, which log controller values, still replay
@@ -74,6 +82,13 @@ class Arena(ABC):
     score_name: ClassVar[str] = "score"  # what ``score()`` counts, for reports ("goals", "health left")
     end_causes: ClassVar[dict[str, str]] = {"timeout": "time ran out: a draw"}  # every end_cause here: its meaning
     control_docs: ClassVar[dict[str, str]] = {}  # control name -> what it does, signs included
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # a family is declared, never inherited: a subclass with a name of its own and no family
+        # of its own is a new arena, not silently its parent's variant
+        if "name" in vars(cls) and "family" not in vars(cls):
+            cls.family = cls.name
 
     def __init__(self, time_limit: float | None = None):
         limit = self.DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)
@@ -138,7 +153,14 @@ class Arena(ABC):
 
     @property
     def time_left(self) -> float:
+        """Seconds of regular time left; 0 once the clock has run out (overtime included)."""
         return max(0.0, (self.max_steps - self.step_count) * PHYSICS_DT)
+
+    @property
+    def overtime_left(self) -> float | None:
+        """Seconds of overtime left while play goes on past the clock (soccer's sudden death),
+        else None. The HUD and the pictures show it; arenas without overtime never have any."""
+        return None
 
     @staticmethod
     def to_world(seat: int, x: float, y: float) -> tuple[float, float]:

@@ -12,6 +12,9 @@ ARENAS: dict[str, str] = {
     "sumo": "envs.sumo:SumoArena",
     "soccer": "envs.soccer:SoccerArena",
     "shooter": "envs.shooter:ShooterArena",
+    # variants: the same module as the arena they vary (their family)
+    "tank-stationary": "envs.tank:TankStationaryArena",
+    "soccer-sudden-death": "envs.soccer:SoccerSuddenDeathArena",
 }
 
 
@@ -29,6 +32,12 @@ def arena_class(name: str) -> type[Arena]:
         ) from None
     module, cls = target.split(":")
     return getattr(importlib.import_module(module), cls)
+
+
+def arena_family(name: str) -> str:
+    """The arena ``name`` is a variant of (``tank`` for ``tank-stationary``), or ``name`` itself:
+    the key of whatever is written once per kind of arena (scripted bots, reward sets)."""
+    return arena_class(name).family
 
 
 def make_arena(name: str, **kwargs) -> Arena:

@@ -20,6 +20,12 @@ Observation
 Episode end
     A tank reaches 0 HP (``kill``); both in the same step is a draw (``double_kill``);
     or the time limit (``timeout``, a draw).
+
+Variant ``tank-stationary`` (seed §3.4, Experiment 1)
+    ``TankStationaryArena``: both tanks stand on fixed spots with seeded turret angles and
+    cannot drive; the controller is ``turret`` and ``fire`` alone and the action table is
+    Table 1's four rows (turret_ccw, turret_cw, fire, idle). Same features (the velocities
+    stay 0), bullets, health and endings as the tank duel.
 """
 
 from __future__ import annotations
@@ -62,6 +68,18 @@ ACTIONS = ActionTable(
         ("idle", {}),
     ],
 )
+# seed Table 1 (Experiment 1): the tanks stand still, so only the turret and the trigger remain
+STATIONARY_CONTROLLER = Controller(axes=("turret",), buttons=("fire",))
+STATIONARY_ACTIONS = ActionTable(
+    STATIONARY_CONTROLLER,
+    [
+        ("turret_ccw", {"turret": 1.0}),
+        ("turret_cw", {"turret": -1.0}),
+        ("fire", {"fire": 1.0}),
+        ("idle", {}),
+    ],
+)
+STATIONARY_SPOTS = ((0.0, -6.0), (0.0, 6.0))  # m, world; point-symmetric, so both seats see the same spot
 FEATURES = FeatureSpec(
     [
         Feature("self_x", "signed", "own x / half arena"),
@@ -129,23 +147,31 @@ class TankArena(Arena):
             seg = pymunk.Segment(space.static_body, a, b, WALL_RADIUS)
             seg.friction = 0.0
             space.add(seg)
-        rng = self.np_random
-        # seat 0 starts somewhere in the lower half, seat 1 somewhere in the upper half
-        x0 = float(rng.uniform(-h + 2, h - 2))
-        y0 = float(rng.uniform(-h + 2, -2.0))
-        x1 = float(rng.uniform(-h + 2, h - 2))
-        y1 = float(rng.uniform(2.0, h - 2))
         self.tanks = []
-        for (x, y), turret in (((x0, y0), math.pi / 2), ((x1, y1), -math.pi / 2)):
+        for (x, y), turret in self._starts():
             body = pymunk.Body(10.0, math.inf)  # no spin: tanks translate, turrets turn
             body.position = (x, y)
             hull = pymunk.Poly.create_box(body, (2 * TANK_HALF, 2 * TANK_HALF))
             hull.friction = 0.0
             space.add(body, hull)
-            self.tanks.append(Tank(body, turret + float(rng.uniform(-0.5, 0.5))))
+            self.tanks.append(Tank(body, turret))
         # bullets are simple kinematics, not bodies: [x, y, vx, vy, owner]
         self.bullets: list[list[float]] = []
         self.space = space
+
+    def _starts(self) -> list[tuple[tuple[float, float], float]]:
+        """Each seat's ((x, y), turret angle) at the start, in world coordinates, from ``np_random``."""
+        rng = self.np_random
+        h = ARENA_HALF
+        # seat 0 starts somewhere in the lower half, seat 1 somewhere in the upper half
+        x0 = float(rng.uniform(-h + 2, h - 2))
+        y0 = float(rng.uniform(-h + 2, -2.0))
+        x1 = float(rng.uniform(-h + 2, h - 2))
+        y1 = float(rng.uniform(2.0, h - 2))
+        # turrets roughly at the rival's side (drawn after the positions, as they always were)
+        t0 = math.pi / 2 + float(rng.uniform(-0.5, 0.5))
+        t1 = -math.pi / 2 + float(rng.uniform(-0.5, 0.5))
+        return [((x0, y0), t0), ((x1, y1), t1)]
 
     def _step(self, c0: np.ndarray, c1: np.ndarray) -> None:
         for seat, c in ((0, c0), (1, c1)):
@@ -156,14 +182,17 @@ class TankArena(Arena):
                 mx, my = mx / norm, my / norm
             wx, wy = self.to_world(seat, mx * TANK_SPEED, my * TANK_SPEED)
             tank.body.velocity = (wx, wy)
-            tank.turret = wrap_angle(tank.turret + float(c[2]) * TURRET_RATE * PHYSICS_DT)
-            if tank.cooldown > 0:
-                tank.cooldown -= 1
-            if tank.cooldown == 0 and c[3] > 0.5:
-                self._fire(seat, tank)
+            self._turn_and_fire(seat, tank, float(c[2]), c[3] > 0.5)
         self.space.step(PHYSICS_DT)
         self._keep_inside()
         self._move_bullets()
+
+    def _turn_and_fire(self, seat: int, tank: Tank, turret: float, fire: bool) -> None:
+        tank.turret = wrap_angle(tank.turret + turret * TURRET_RATE * PHYSICS_DT)
+        if tank.cooldown > 0:
+            tank.cooldown -= 1
+        if tank.cooldown == 0 and fire:
+            self._fire(seat, tank)
 
     def _keep_inside(self) -> None:
         """Velocity-driven bodies sink into static walls before pymunk pushes them out; clamp."""
@@ -281,3 +310,34 @@ class TankArena(Arena):
             "bullets": np.array([[b[0], b[1], b[4]] for b in self.bullets], np.float32).reshape(-1, 3),
             "bullet_radius": BULLET_RADIUS,
         }
+
+
+class TankStationaryArena(TankArena):
+    """Stationary tanks (seed 003_… Experiment 1): fixed in place, turrets turn, aiming is the task.
+
+    Both tanks stand on ``STATIONARY_SPOTS`` (12 m apart, facing each other's side) with turrets
+    at seeded angles anywhere round the circle; nothing drives. The controller and the action
+    table are Table 1's: turn the turret either way, fire, or idle. Everything else (bullets,
+    cooldown, 3 HP, the features, the endings) is the tank duel's, so the tank family's scripted
+    bots and reward sets (Table 4's ``table4`` among them) play here unchanged.
+    """
+
+    name = "tank-stationary"
+    family = "tank"
+    version = 1
+    controller = STATIONARY_CONTROLLER
+    actions = STATIONARY_ACTIONS
+    control_docs = {
+        "turret": "turret turn rate: +1 counter-clockwise, -1 clockwise (the tank itself never moves)",
+        "fire": "fire when the cooldown allows",
+    }
+
+    def _starts(self) -> list[tuple[tuple[float, float], float]]:
+        rng = self.np_random
+        return [(spot, float(rng.uniform(-math.pi, math.pi))) for spot in STATIONARY_SPOTS]
+
+    def _step(self, c0: np.ndarray, c1: np.ndarray) -> None:
+        # no velocities and no physics step: the hulls never move, so pymunk has nothing to do
+        for seat, c in ((0, c0), (1, c1)):
+            self._turn_and_fire(seat, self.tanks[seat], float(c[0]), c[1] > 0.5)
+        self._move_bullets()
