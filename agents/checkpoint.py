@@ -252,8 +252,13 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
         raise CheckpointError(f"{where} was trained on an arena this playground does not have ({meta['arena']!r}; "
                               f"it has {', '.join(ARENAS)})")
     if meta["arena"] != cls.name:
+        # a variant is refused too, even one with the same features and actions (soccer-sudden-death):
+        # its games differ (overtime a soccer bot never saw), and a bot's tallies stay in the arena it learnt
+        trained = arena_class(meta["arena"])
+        kin = (f" ({cls.name} and {trained.name} are both {cls.family} arenas, with other rules; a bot plays the "
+               f"arena it was trained on)" if trained.family == cls.family else "")
         raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}: "
-                              f"play it in the {meta['arena']} arena")
+                              f"play it in the {meta['arena']} arena{kin}")
     if meta.get("arena_version") != cls.version:
         warnings.warn(
             f"{where} was trained on {cls.name} version {meta.get('arena_version')}, this is version {cls.version}",

@@ -195,7 +195,8 @@ PRESETS: dict[str, dict] = {
     "default": {},
     # seed 003_... Table 3 (experiment 1): Dueling DQN [256], soft tau 0.01, RMSprop 1e-3, MSE, 10,000,000
     # (the table says "Episodes"; read as steps, keras-rl's budget, as epsilon's "10% of training steps" is).
-    # Its rival stands still; no bot here does, so random (section 3.1: "the opponent follows a random policy").
+    # Experiment 1's arena is tank-stationary (both tanks fixed, Table 1's four actions); its rival there is
+    # random (section 3.1: "the opponent follows a random policy"), turning and firing on the spot.
     "seed-table3": {
         "hidden": (256,), "double": True, "dueling": True, "buffer_size": 1_000_000, "learning_starts": 2000,
         "tau": 0.01, "start_e": 1.0, "end_e": 0.1, "exploration_fraction": 0.1, "optimizer": "rmsprop",
@@ -222,6 +223,22 @@ PRESETS: dict[str, dict] = {
         "reward": "sec4.1", "deltas": False, "demo_weight": 0.0, "curriculum": False, "opponent": "heuristic:1",
     },
 }
+
+
+# the arena each seed preset's experiment played: a run of the preset elsewhere says so (PRESET_ARENAS)
+PRESET_ARENAS: dict[str, tuple[str, str]] = {
+    "seed-table3": ("tank-stationary", "Table 3 was seed 003_'s Experiment 1, stationary tanks that only aim and fire"),
+    "seed-table8": ("tank", "Table 8 was seed 003_'s Experiment 2, tanks that drive, aim and dodge"),
+}
+
+
+def preset_arena_note(preset: str, arena: str, algorithm: str = "dueling-dqn") -> str | None:
+    """A line for a seed preset trained outside its experiment's arena, else None."""
+    if preset not in PRESET_ARENAS or PRESET_ARENAS[preset][0] == arena:
+        return None
+    home, what = PRESET_ARENAS[preset]
+    return (f"{what}: that arena is {home} (playground train {home} {algorithm} --preset {preset}); "
+            f"this run trains on {arena}")
 
 
 class QNetwork(nn.Module):

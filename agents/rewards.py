@@ -47,8 +47,8 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
     900..3000, a little less the later it comes (the paper: time wasted is "not
     sufficiently punished").
 
-  Experiment 1's tanks stand still and turn only their turrets (Table 1); here the tank
-  moves too (the arena's eight actions, Table 5).
+  Experiment 1's tanks stand still and turn only their turrets (Table 1): that is the
+  ``tank-stationary`` arena; on ``tank`` the tanks move too (the eight actions, Table 5).
 - tank ``default``: the same ideas at unit scale, with a linear potential-based aiming
   term (``aim_gain``), ``on_target`` (each shot: +1 if its line crosses the rival, else
   -1), ``danger`` (a rival bullet on course to hit me) and ``strafe`` (moving sideways
@@ -62,6 +62,8 @@ Sets per arena (``REWARD_SETS``), chosen by name with ``--reward NAME``; append
   boost 0.1 as action terms x 0.2), plus goals for and against and the outcome.
 
 Terms read features by name (``StepContext.feature``), so a reordered arena keeps working.
+Terms, sets and notes are written per arena family: a variant (``tank-stationary``,
+``soccer-sudden-death``) has its family's, as its features are the family's.
 """
 
 from __future__ import annotations
@@ -85,7 +87,7 @@ class StepContext:
     done: bool
     winner: int | None  # seat, or None (draw / not over)
     feature_index: dict[str, int]
-    elapsed: float  # fraction of the episode's time used, 0..1
+    elapsed: float  # fraction of the episode's time limit used, 0..1 (1 through any overtime)
     arena: object = None  # the Arena itself: privileged state for shaping only, never for acting
     action: str = ""  # name of the action-table row taken ("" for continuous actions)
     controls: np.ndarray | None = None  # the controller vector played (a discrete action's table row)
@@ -375,7 +377,7 @@ REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
 REWARD_NOTES: dict[str, dict[str, str]] = {
     "tank": {
         "table9": "seed 003_ Table 9; its train_time factor = share of the match's time limit used (0..1)",
-        "table4": "seed 003_ Table 4: aim = tanh(5(0.5 - x/180)) per decision, x = degrees the turret is off the rival, "
+        "table4": "seed 003_ Table 4 (Experiment 1, stationary tanks: the tank-stationary arena): aim = tanh(5(0.5 - x/180)) per decision, x = degrees the turret is off the rival, "
                   "+ for x < 90 as the table's note says (the formula's leading minus dropped); shot = each own shot a "
                   "fixed tanh(5(0.5 - 130/180)) = -0.80, the table printing 130 for x; Steps in win_time / lose_time "
                   "= share of the time limit used (0..1), so a win always pays, a loss always costs",
@@ -394,18 +396,33 @@ class RewardError(ValueError):
     """An unknown reward set or term, or a malformed weight override."""
 
 
+def family(arena: str) -> str:
+    """The key of ``TERMS`` / ``REWARD_SETS`` / ``REWARD_NOTES`` for an arena: its family."""
+    from envs.registry import ARENAS, arena_family
+
+    return arena_family(arena) if arena in ARENAS else arena
+
+
 def reward_names(arena: str) -> list[str]:
-    return list(REWARD_SETS.get(arena, {}))
+    return list(REWARD_SETS.get(family(arena), {}))
+
+
+def reward_notes(arena: str) -> dict[str, str]:
+    return dict(REWARD_NOTES.get(family(arena), {}))
+
+
+def reward_sets(arena: str) -> dict[str, dict[str, float]]:
+    return {k: dict(v) for k, v in REWARD_SETS.get(family(arena), {}).items()}
 
 
 def parse_reward(arena: str, name: str) -> dict[str, float]:
     """``NAME`` or ``NAME:term=w,term=w`` to the weights of a reward set for ``arena``."""
     base, _, overrides = name.partition(":")
-    sets = REWARD_SETS.get(arena, {})
+    sets = REWARD_SETS.get(family(arena), {})
     if base not in sets:
         raise RewardError(f"unknown reward {base!r} for {arena}; choose one of: {', '.join(sets) or '(none)'}")
     weights = dict(sets[base])
-    terms = TERMS.get(arena, {})
+    terms = TERMS.get(family(arena), {})
     for item in filter(None, (s.strip() for s in overrides.split(","))):
         key, eq, value = item.partition("=")
         if not eq:
@@ -424,7 +441,7 @@ Scored = list[tuple[str, Term, float, bool]]  # (name, term, weight, is an outco
 
 def weighted_terms(arena: str, weights: dict[str, float]) -> Scored:
     """A reward set's terms with their weights (zero weights left out), for ``score``."""
-    terms = TERMS.get(arena, {})
+    terms = TERMS.get(family(arena), {})
     unknown = [k for k in weights if k not in terms]
     if unknown:
         raise RewardError(f"unknown reward terms {unknown} for {arena}")
@@ -445,7 +462,7 @@ def step_context(arena, seat: int, prev_obs: np.ndarray, obs: np.ndarray, events
         done=bool(arena.done),
         winner=arena.winner if arena.done else None,
         feature_index=type(arena).features.index,
-        elapsed=arena.step_count / max(1, arena.max_steps),
+        elapsed=min(1.0, arena.step_count / max(1, arena.max_steps)),
         arena=arena,
         action=action,
         controls=controls,

@@ -41,7 +41,7 @@ from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
 from envs.registry import arena_class
 
-# informative, coarse features per arena for the state bins (names from each arena's FeatureSpec)
+# informative, coarse features per arena family for the state bins (names from each arena's FeatureSpec)
 DEFAULT_STYLE_FEATURES: dict[str, tuple[str, ...]] = {
     "shooter": ("rival_distance", "aim_error", "rival_in_sight"),
     "sumo": ("rival_distance", "self_edge_distance", "push_alignment"),
@@ -163,7 +163,7 @@ def style_features(arena: str, features: list[str] | tuple[str, ...] | None = No
     cls = arena_class(arena)
     names = cls.features.names
     chosen = tuple(features) if features is not None else tuple(
-        f for f in DEFAULT_STYLE_FEATURES.get(cls.name, ()) if f in cls.features.index
+        f for f in DEFAULT_STYLE_FEATURES.get(cls.family, ()) if f in cls.features.index
     ) or names[:DEFAULT_K]
     if not chosen:
         raise ValueError("style_distance needs at least one state feature")

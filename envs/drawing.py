@@ -162,6 +162,7 @@ def _shooter(st: dict, size: int) -> Canvas:
     return cv
 
 
+# per arena family: a variant is drawn as the arena it varies
 DRAWERS: dict[str, Callable[[dict, int], Canvas]] = {
     "tank": _tank, "sumo": _sumo, "soccer": _soccer, "shooter": _shooter,
 }
@@ -174,16 +175,17 @@ def _number(v: float) -> str:
 def draw(arena: Arena, size: int = DEFAULT_SIZE) -> np.ndarray:
     """The arena's current state as an (H, W, 3) uint8 picture, ``size`` px along its longer side.
 
-    The top-left caption gives the clock and the score (seat 0 first).
+    The top-left caption gives the clock and the score (seat 0 first), and says when the
+    match is in overtime (soccer's sudden death).
     """
-    if arena.name not in DRAWERS:
+    if arena.family not in DRAWERS:
         raise ValueError(f"no drawing for arena {arena.name!r}; arenas with one: {sorted(DRAWERS)}")
     if arena.end_cause is None and arena.done:
         raise RuntimeError(f"{arena.name}: nothing to draw before the first reset(); call reset() first")
-    cv = DRAWERS[arena.name](arena.render_state(), size)
+    cv = DRAWERS[arena.family](arena.render_state(), size)
     s0, s1 = arena.score()
     clock = arena.step_count * PHYSICS_DT
-    text = f"{clock:.1f} s   {arena.score_name} {_number(s0)} : {_number(s1)}"
+    text = f"{clock:.1f} s{' overtime' if arena.overtime_left is not None else ''}   {arena.score_name} {_number(s0)} : {_number(s1)}"
     if arena.done:
         who = "draw" if arena.winner is None else f"seat {arena.winner} wins"
         text += f"   {who} ({arena.end_cause})"

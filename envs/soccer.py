@@ -45,7 +45,13 @@ Rewards
 
 Episode end
     At the time limit (default 60 s) the side with more goals wins (``goals``);
-    equal goals are a draw (``timeout``). There is no sudden death.
+    equal goals are a draw (``timeout``). There is no sudden death here: that is the
+    ``soccer-sudden-death`` variant below.
+
+Variant ``soccer-sudden-death`` (seed §2.1.4)
+    ``SoccerSuddenDeathArena``: goals level at the time limit send the match into
+    overtime, where the next goal wins (``sudden_death``). Overtime lasts at most as long
+    again as the regular time; still level then, it is a draw (``overtime_draw``).
 """
 
 from __future__ import annotations
@@ -466,3 +472,66 @@ class SoccerArena(Arena):
             ],
             "goals": [float(c.goals) for c in self.cars],
         }
+
+
+OVERTIME_SHARE = 1.0  # sudden death lasts at most this share of the regular time (as long again)
+
+
+class SoccerSuddenDeathArena(SoccerArena):
+    """Car soccer with sudden death (seed 002_… §2.1.4): level at full time, the next goal wins.
+
+    Goals level when the clock runs out: play goes on without a kickoff into overtime and the
+    next goal wins the match (``sudden_death``). Overtime is capped at ``OVERTIME_SHARE`` of
+    the time limit, so a match always ends: no goal by then is a draw (``overtime_draw``).
+    A lead at full time wins as in soccer (``goals``).
+
+    Clock: ``time_left`` (and the ``time_left`` feature) reads regular time, so it stays 0
+    through overtime: the observation is soccer's, feature for feature, and a policy sees
+    overtime as "no time left, goals level" (``score_diff`` 0). ``overtime_left`` gives the
+    seconds left before the cap, for the HUD and the pictures.
+    """
+
+    name = "soccer-sudden-death"
+    family = "soccer"
+    version = 1
+    end_causes = {
+        "goals": "time ran out: more goals wins",
+        "sudden_death": "goals level at full time, then the next goal won, in overtime",
+        "overtime_draw": "goals level at full time and no goal in overtime: a draw",
+    }
+
+    def __init__(self, time_limit: float | None = None):
+        super().__init__(time_limit)
+        self.overtime_steps = max(1, int(round(OVERTIME_SHARE * self.max_steps)))
+        self._overtime = False
+
+    def _build(self) -> None:
+        super()._build()
+        self._overtime = False
+
+    @property
+    def overtime_left(self) -> float | None:
+        if not self._overtime:
+            return None
+        return max(0.0, (self.max_steps + self.overtime_steps - self.step_count) * PHYSICS_DT)
+
+    def _goal(self, scorer: int) -> None:
+        if not self._overtime:
+            super()._goal(scorer)
+            return
+        self.cars[scorer].goals += 1
+        self.emit("goal", scorer)
+        self.finish(scorer, "sudden_death")  # no kickoff: the match is over, the ball stays in the net
+
+    def _time_up(self) -> None:
+        # the base calls this at every step from the end of regular time until the match is decided
+        if not self._overtime:
+            g0, g1 = self.cars[0].goals, self.cars[1].goals
+            if g0 != g1:
+                self.emit("timeout", -1)
+                self.finish(0 if g0 > g1 else 1, "goals")
+                return
+            self._overtime = True
+        if self.step_count >= self.max_steps + self.overtime_steps:
+            self.emit("timeout", -1)
+            self.finish(None, "overtime_draw")

@@ -40,6 +40,7 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 
 from envs.controls import Controller
+from envs.registry import arena_family
 
 PILOT_JS = Path(__file__).resolve().parent.parent / "static" / "pilot.js"
 
@@ -61,7 +62,8 @@ def _b(codes: str, control: str, value: float, label: str, action: str) -> Bindi
     return Binding(tuple(codes.split()), control, value, label, action)
 
 
-# Key maps per arena. Egocentric: "up" is away from the seat's own side; the arena mirrors.
+# Key maps per arena family (a variant's controls are its family's, or fewer: the bindings of
+# controls it lacks are dropped). Egocentric: "up" is away from the seat's own side; the arena mirrors.
 KEY_BINDINGS: dict[str, list[Binding]] = {
     "tank": [
         _b("KeyW ArrowUp", "move_y", 1.0, "W / ↑", "move up"),
@@ -132,7 +134,8 @@ class KeyMap:
         self.arena_name = arena_name
         self.controller = controller
         names = controller.names
-        self.bindings = [b for b in KEY_BINDINGS.get(arena_name, []) if b.control in names]
+        family = arena_family(arena_name)
+        self.bindings = [b for b in KEY_BINDINGS.get(family, []) if b.control in names]
         if not self.bindings:  # an arena without a curated map: WASD on the first two axes
             axes = controller.axes
             generic = []
@@ -158,8 +161,8 @@ class KeyMap:
                 self.by_code.setdefault(code, []).append((self._index[b.control], b.value))
         self.ui_keys = {c: v for c, v in UI_KEYS.items() if c not in self.by_code}
         self.codes: list[str] = sorted(set(self.by_code) | set(self.ui_keys))
-        self.pad = {c: srcs for c, srcs in PAD_BINDINGS.get(arena_name, {}).items() if c in names}
-        self.touch = [t for t in TOUCH_BINDINGS.get(arena_name, []) if t[1] in names]
+        self.pad = {c: srcs for c, srcs in PAD_BINDINGS.get(family, {}).items() if c in names}
+        self.touch = [t for t in TOUCH_BINDINGS.get(family, []) if t[1] in names]
 
     def controls(self, held: Iterable[str], extra: dict[int, float] | None = None) -> np.ndarray:
         """Controller vector for a set of held key codes (plus touch values by index)."""

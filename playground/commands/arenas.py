@@ -5,6 +5,8 @@ named features in order with their ranges and meaning, the controller's axes and
 the discrete action table, the round length and decision rate, the styles the
 arena's scripted bot can be pinned to, and the reward sets ``train --reward`` names (with
 how a set reads its paper where that needs saying: ``agents.rewards.REWARD_NOTES``).
+A variant (``tank-stationary``) says which arena it varies; its scripted bot and reward
+sets are that family's.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import argparse
 import importlib
 import json
 
-from agents.rewards import REWARD_NOTES, REWARD_SETS
+from agents.rewards import reward_notes, reward_sets
 from agents.specs import HEURISTICS
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import ARENAS, arena_class
@@ -41,18 +43,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _summary(name: str) -> str:
-    module = importlib.import_module(arena_class(name).__module__)
-    return (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
+    """The first line of the arena class's own docstring (a variant has one), else its module's."""
+    cls = arena_class(name)
+    doc = vars(cls).get("__doc__") or importlib.import_module(cls.__module__).__doc__ or ""
+    return doc.strip().splitlines()[0] if doc.strip() else ""
 
 
 def describe(name: str) -> dict:
     """The arena's interface as plain data (what ``--json`` prints)."""
     cls = arena_class(name)
     ctl = cls.controller
-    heuristic_module, _, heuristic_cls = HEURISTICS[name].partition(":")
+    heuristic_module, _, heuristic_cls = HEURISTICS[cls.family].partition(":")
     styles = getattr(getattr(importlib.import_module(heuristic_module), heuristic_cls), "STYLE_RANGES", {})
     return {
         "arena": name,
+        "family": cls.family,  # the arena this one is a variant of (itself when it is none)
         "version": cls.version,
         "summary": _summary(name),
         "round_seconds": cls.DEFAULT_TIME_LIMIT,
@@ -69,8 +74,8 @@ def describe(name: str) -> dict:
         "actions": [{"index": i, "name": n, "controls": [float(v) for v in cls.actions.table[i]]}
                     for i, n in enumerate(cls.actions.names)],
         "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},
-        "reward_sets": {k: dict(v) for k, v in REWARD_SETS.get(name, {}).items()},
-        "reward_notes": dict(REWARD_NOTES.get(name, {})),  # how a set reads its source, where that needs saying
+        "reward_sets": reward_sets(name),
+        "reward_notes": reward_notes(name),  # how a set reads its source, where that needs saying
     }
 
 
@@ -92,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(d, indent=2))
         return 0
-    print(f"{d['arena']} (version {d['version']}): {d['summary']}")
+    variant = f", a variant of {d['family']}" if d["family"] != d["arena"] else ""
+    print(f"{d['arena']} (version {d['version']}{variant}): {d['summary']}")
     print(f"{d['round_seconds']:g} s rounds, {d['decisions_per_second']:g} decisions/s; the score is {d['score']}; "
           "a match ends (its end_cause) by\n" + "\n".join(f"  {k:<16} {v}" for k, v in d["end_causes"].items())
           + "\n  forfeit          (headless games) a bot's own error, or over --move-time\n")

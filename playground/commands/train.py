@@ -118,7 +118,7 @@ def _share(value: float | None, flag: str) -> float | None:
 
 
 def _dqn(args: argparse.Namespace):
-    from agents.dqn import make_args, train, variant_overrides
+    from agents.dqn import make_args, preset_arena_note, train, variant_overrides
 
     if args.curriculum and args.no_curriculum:
         raise CliError("--curriculum and --no-curriculum contradict each other: give one")
@@ -179,6 +179,9 @@ def _dqn(args: argparse.Namespace):
                  f"otherwise, {skip['bot']:,} the bot's)" if sum(skip.values()) else "")
               + ("" if targs.offline else f"; {targs.demo_pretrain:,} pretraining steps, then {targs.demo_fraction:g} "
                  "of every minibatch"))
+    note = preset_arena_note(args.preset, targs.arena, args.algo)
+    if note:
+        print(f"  note: {note}")
     print(f"  evaluated on {targs.eval_games} games against each of {', '.join(targs.eval_opponents)}")
     overrides = variant_overrides(args.algo, args.preset)
     if overrides:

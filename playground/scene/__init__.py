@@ -33,7 +33,7 @@ from typing import Any, Callable, ContextManager
 import numpy as np
 import viser
 
-from envs.registry import make_arena
+from envs.registry import arena_class, make_arena
 from playground.scene._base import Drawer
 from playground.scene.shooter import ShooterDrawer
 from playground.scene.soccer import SoccerDrawer
@@ -42,6 +42,7 @@ from playground.scene.tank import TankDrawer
 
 VIEWS = ("top", "chase")
 
+# per arena family: a variant (tank-stationary) is drawn as the arena it varies
 DRAWERS: dict[str, type[Drawer]] = {
     d.arena: d for d in (TankDrawer, SumoDrawer, SoccerDrawer, ShooterDrawer)
 }
@@ -65,7 +66,7 @@ class ArenaScene:
 
     def __init__(self, scene: viser.SceneApi, arena_name: str, prefix: str = "/arena"):
         try:
-            drawer_cls = DRAWERS[arena_name]
+            drawer_cls = DRAWERS[arena_class(arena_name).family]
         except KeyError:
             raise ValueError(
                 f"no scene drawer for arena {arena_name!r}; drawers exist for: {', '.join(DRAWERS)}"
