@@ -25,6 +25,8 @@ CAUSE_TEXT = {
     "goals": "time up, more goals wins",
     "stalemate": "time up, both still on the ring",
     "timeout": "time up",
+    "sudden_death": "level at full time, then the next goal won",
+    "overtime_draw": "level at full time, no goal in overtime",
 }
 
 
@@ -115,7 +117,11 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         head += " · ⑂ from replay (not tallied)"
     me_line = (f"**{short_name(full[me])}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
                else f"**You** ({full[me]}): {status_text(snap['status'][me])}")
-    clock_text = f"clock {int(clock // 60)}:{clock % 60:04.1f}"
+    overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
+    if overtime is not None:
+        clock_text = f"**OVERTIME**, next goal wins · {int(overtime // 60)}:{overtime % 60:04.1f} left"
+    else:
+        clock_text = f"clock {int(clock // 60)}:{clock % 60:04.1f}"
     lines = [
         head,
         f"One round from a replay · {clock_text}" if snap.get("branched") else

@@ -1070,6 +1070,7 @@ class Session:
                 "round_results": list(self.round_results),
                 "match_winner": self.match_winner,
                 "time_left": a.time_left,
+                "overtime_left": a.overtime_left,  # None unless the round plays on past its clock
                 "step": a.step_count,
                 "score": list(a.score()),
                 "status": [a.seat_status(0), a.seat_status(1)],

@@ -95,7 +95,10 @@ def test_time_limit_ends_in_draw_when_nobody_acts(arena_name):
     while not a.done:
         a.step(idle, idle)
         steps += 1
-    assert steps == a.max_steps == 120
+    assert a.max_steps == 120
+    # soccer-sudden-death plays its capped overtime first (as long again); nobody else plays on
+    assert steps == a.max_steps + getattr(a, "overtime_steps", 0)
+    assert (a.overtime_left is None) == (steps == a.max_steps)
     assert a.winner is None
     assert any(e.kind == "timeout" for e in a.events)
     with pytest.raises(ArenaError, match="reset"):
@@ -108,7 +111,8 @@ def test_time_limit_below_one_physics_step_is_refused(arena_name):
     a = make_arena(arena_name, time_limit=1 / 60)  # the shortest match: one step
     a.reset(0)
     a.observe(0)
-    a.step(a.controller.neutral(), a.controller.neutral())
+    for _ in range(1 + getattr(a, "overtime_steps", 0)):  # (and a level game's step of sudden death)
+        a.step(a.controller.neutral(), a.controller.neutral())
     assert a.done and a.max_steps == 1
 
 
@@ -171,11 +175,13 @@ def test_every_end_cause_and_control_is_declared_with_its_meaning(arena_name):
     from envs.registry import arena_class
 
     cls = arena_class(arena_name)
-    from envs.arena import Arena
-
-    source = inspect.getsource(inspect.getmodule(cls))
-    if "_time_up" not in vars(cls):  # the base class's draw on time applies
-        source += inspect.getsource(Arena._time_up)
+    # the methods the arena plays with: each name's most derived definition, so a variant's
+    # endings are its own (soccer-sudden-death replaces soccer's draw on time) and the base's
+    # draw on time counts where nobody overrides it
+    methods = {}
+    for klass in reversed(cls.__mro__):
+        methods.update({k: v for k, v in vars(klass).items() if inspect.isfunction(v)})
+    source = "".join(inspect.getsource(f) for f in methods.values())
     finished = set(re.findall(r'finish\([^)]*?"(\w+)"\)', source))
     assert finished and finished <= set(cls.end_causes), (finished, cls.end_causes)
     seen = {play_game(arena_name, "heuristic:3", spec, seed, time_limit=8.0)[1]

@@ -137,3 +137,30 @@ def test_action_mode_per_agent_seats_a_table_learner_against_a_controller_bot():
     with pytest.raises(ValueError, match="'tabular' for player_1"):
         parallel_env("sumo", action_mode={"player_0": "discrete", "player_1": "tabular"})
 
+
+
+def test_both_faces_build_the_variants_with_their_own_spaces():
+    from envs.registry import arena_family, make_arena
+
+    assert (arena_family("tank-stationary"), arena_family("soccer-sudden-death"), arena_family("sumo")) == (
+        "tank", "soccer", "sumo")
+    assert make_arena("tank-stationary").name == "tank-stationary"
+    env = gymnasium.make("playground/TankStationary-v0", opponent="heuristic:3")
+    assert env.action_space.n == 4 and env.observation_space.shape == (25,)  # Table 1, the tank's features
+    cont = gymnasium.make("playground/TankStationary-v0", opponent="random", action_mode="continuous")
+    assert cont.action_space.shape == (2,)  # turret, fire
+    obs, _ = env.reset(seed=0)
+    done = False
+    while not done:
+        obs, reward, done, _, info = env.step(2)  # fire, never aimed: heuristic:3 aims and wins
+    assert info["end_cause"] == "kill" and reward == -1.0
+
+    penv = parallel_env("soccer-sudden-death", time_limit=0.5)
+    penv.reset(seed=0)
+    coast = 8  # coast_straight: nobody scores, so overtime runs to its cap
+    steps = 0
+    while penv.agents:
+        _, rewards, term, _, infos = penv.step({"player_0": coast, "player_1": coast})
+        steps += 1
+    assert infos["player_0"]["end_cause"] == "overtime_draw" and all(term.values())
+    assert steps == 30  # 0.5 s of regular time and 0.5 s of overtime, 2 physics steps a decision

@@ -1,4 +1,5 @@
-"""Soccer-specific rules: goals and kickoffs, boost, car handling, mirroring, the final whistle."""
+"""Soccer-specific rules: goals and kickoffs, boost, car handling, mirroring, the final whistle; and
+the sudden-death variant's overtime."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from envs.soccer import (
     PITCH_HALF_LENGTH,
     REVERSE_SPEED,
     SoccerArena,
+    SoccerSuddenDeathArena,
     seed_reward_terms,
     seed_shaped_reward,
 )
@@ -257,3 +259,53 @@ def test_heuristic_scores_against_an_idle_rival_from_either_seat(seat):
         if any(e.kind == "goal" for e in events):
             break
     assert a.score()[seat] == 1.0 and a.score()[1 - seat] == 0.0
+
+
+# ---------------------------------------------------------------------- soccer-sudden-death (seed 002_ sec. 2.1.4)
+def _sudden(seed: int = 0, time_limit: float = 2.0) -> SoccerSuddenDeathArena:
+    a = SoccerSuddenDeathArena(time_limit=time_limit)
+    a.reset(seed)
+    return a
+
+
+def test_sudden_death_is_soccer_until_the_clock_ends_level():
+    a = _sudden()
+    assert a.family == "soccer" and a.features.names == SoccerArena.features.names
+    assert a.actions.names == SoccerArena.actions.names and a.overtime_steps == a.max_steps == 120
+    _park_cars(a)
+    _score(a, 0)  # a goal in regular time kicks off as in soccer
+    assert a.score() == (1.0, 0.0) and not a.done and a.overtime_left is None
+
+
+def test_a_level_game_goes_to_overtime_and_the_next_goal_wins_it():
+    a = _sudden()
+    _park_cars(a)
+    events = _run(a, 125)
+    assert not a.done and a.step_count == 125 and a.score() == (0.0, 0.0)
+    assert not any(e.kind == "timeout" for e in events)  # the clock ran out, the match did not
+    assert a.overtime_left == pytest.approx((240 - 125) * PHYSICS_DT)
+    i = a.features.index["time_left"]
+    assert a.time_left == 0.0 and a.observe(0)[i] == a.observe(1)[i] == 0.0  # regular time left: none
+    _score(a, 1)
+    assert a.done and a.winner == 1 and a.end_cause == "sudden_death" and a.score() == (0.0, 1.0)
+    assert [e.kind for e in a.events] == ["goal"]  # no kickoff after the winning goal
+    assert a.step_count < 240
+
+
+def test_a_goalless_overtime_ends_at_the_cap_in_a_draw():
+    a = _sudden(1)
+    _park_cars(a)
+    _run(a, 1000)
+    assert a.done and a.winner is None and a.end_cause == "overtime_draw"
+    assert a.step_count == 240 and a.overtime_left == 0.0
+    assert any(e.kind == "timeout" for e in a.events)
+    assert set(a.end_causes) == {"goals", "sudden_death", "overtime_draw"}
+
+
+def test_a_lead_at_full_time_wins_on_goals_without_overtime():
+    a = _sudden()
+    _park_cars(a)
+    _score(a, 1)
+    _run(a, 1000)
+    assert a.done and a.winner == 1 and a.end_cause == "goals" and a.step_count == 120
+    assert a.overtime_left is None

@@ -1,12 +1,24 @@
-"""Tank-specific rules (seed 003_…): walls hold, bullets cost 1 HP, cooldown, mirrored seats."""
+"""Tank-specific rules (seed 003_…): walls hold, bullets cost 1 HP, cooldown, mirrored seats; and the
+stationary variant (Experiment 1): nothing drives, turrets turn, shots still hit."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 
-from envs.tank import ARENA_HALF, FIRE_COOLDOWN, TANK_HALF, WALL_RADIUS, TankArena
+from envs.controls import ControlError
+from envs.tank import (
+    ARENA_HALF,
+    FIRE_COOLDOWN,
+    STATIONARY_SPOTS,
+    TANK_HALF,
+    TURRET_RATE,
+    WALL_RADIUS,
+    TankArena,
+    TankStationaryArena,
+)
 
 IDLE = np.zeros(4, np.float32)
 
@@ -127,3 +139,66 @@ def test_fire_is_pressed_above_a_half_as_the_arenas_listing_says():
         return n
 
     assert shots(0.5) == 0 and shots(0.51) > 0
+
+
+# ---------------------------------------------------------------------- tank-stationary (seed 003_ Experiment 1)
+def _stationary(seed: int = 0) -> TankStationaryArena:
+    a = TankStationaryArena()
+    a.reset(seed)
+    return a
+
+
+def test_stationary_is_table_1_a_turret_and_a_trigger():
+    a = _stationary()
+    assert a.family == "tank" and TankArena.family == "tank"
+    assert a.controller.names == ("turret", "fire")
+    assert a.actions.names == ("turret_ccw", "turret_cw", "fire", "idle")
+    assert a.features.names == TankArena.features.names  # the tank's observation, velocities always 0
+    with pytest.raises(ControlError, match="shape"):
+        a.step(IDLE, np.zeros(2, np.float32))  # a tank's 4 controls: no move axes here
+
+
+def test_stationary_tanks_never_move_whatever_the_controls():
+    a = _stationary(4)
+    rng = np.random.default_rng(4)
+    f = a.features.index
+    turrets = [t.turret for t in a.tanks]
+    for _ in range(300):
+        if a.done:
+            break
+        a.step(rng.uniform(a.controller.low, a.controller.high), rng.uniform(a.controller.low, a.controller.high))
+        assert [tuple(t.body.position) for t in a.tanks] == list(STATIONARY_SPOTS)
+        for seat in (0, 1):
+            o = a.observe(seat)
+            assert o[f["self_vx"]] == o[f["self_vy"]] == o[f["rival_vx"]] == o[f["rival_vy"]] == 0.0
+    assert [t.turret for t in a.tanks] != turrets  # the turrets did turn
+
+
+def test_stationary_turrets_start_at_seeded_angles_on_fixed_spots():
+    starts = {seed: [t.turret for t in _stationary(seed).tanks] for seed in range(6)}
+    assert starts[3] == [t.turret for t in _stationary(3).tanks]  # same seed, same angles
+    flat = [x for angles in starts.values() for x in angles]
+    assert len(set(flat)) == len(flat) and max(flat) - min(flat) > math.pi  # anywhere round the circle
+    assert [tuple(t.body.position) for t in _stationary(5).tanks] == list(STATIONARY_SPOTS)
+
+
+def test_stationary_turret_turns_and_an_aimed_shot_hits():
+    a = _stationary(2)
+    me, rival = a.tanks
+    before = me.turret
+    a.step(np.array([1.0, 0.0], np.float32), np.zeros(2, np.float32))  # turret_ccw
+    assert me.turret == pytest.approx(before + TURRET_RATE / 60.0)
+    dx, dy = rival.body.position - me.body.position
+    me.turret = math.atan2(dy, dx)
+    kinds = []
+    for _ in range(90):
+        kinds += [e.kind for e in a.step(np.array([0.0, 1.0], np.float32), np.zeros(2, np.float32))]
+    assert kinds.count("shot") >= 2 and "hit" in kinds and rival.health < 3
+
+
+def test_the_tank_heuristic_plays_stationary_and_wins_by_aiming():
+    from agents.play import play_game
+
+    for seed in range(2):
+        winner, cause, steps = play_game("tank-stationary", "heuristic:5", "random", seed)[:3]
+        assert (winner, cause) == (0, "kill") and steps < 60 * 20
