@@ -70,8 +70,20 @@ def test_spec_kinds_and_bare_path_play_a_match(tmp_path):
 
 def test_other_arena_is_refused(tmp_path):
     _, path = _save(tmp_path / "bot.safetensors", arena="sumo")
-    with pytest.raises(CheckpointError, match="trained on sumo, not tank: play it in the sumo arena"):
+    with pytest.raises(CheckpointError, match="trained on sumo, not tank: play it in the sumo arena$"):
         load_checkpoint(path, "tank")
+
+
+def test_a_variant_refuses_its_familys_checkpoint_and_says_they_are_kin(tmp_path):
+    """Even soccer-sudden-death, whose features and actions are soccer's: its overtime is new to a soccer bot."""
+    _, path = _save(tmp_path / "bot.safetensors")
+    says = ("trained on tank, not tank-stationary: play it in the tank arena (tank-stationary and tank are both "
+            "tank arenas, with other rules; a bot plays the arena it was trained on)")
+    with pytest.raises(CheckpointError, match=re.escape(says)):
+        load_checkpoint(path, "tank-stationary")
+    with pytest.raises(CheckpointError, match="not tank-stationary"):
+        make_policy(str(path), "tank-stationary")
+    assert not [spec for _, spec in shipped_bots("soccer-sudden-death")]  # the shipped soccer bots stay soccer's
 
 
 def test_a_shipped_bot_has_one_name_however_and_wherever_it_is_named(tmp_path, monkeypatch):

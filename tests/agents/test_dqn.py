@@ -294,13 +294,19 @@ def test_gamma_and_hidden_reach_the_dqn_from_the_command_line(tmp_path):
     assert meta["network"]["hidden"] == [32, 8] and meta["training"]["args"]["gamma"] == 0.7
 
 
-@pytest.mark.parametrize("preset, algo", [("seed-table3", "dqn"), ("seed-table8", "dueling-dqn")])
-def test_seed_presets_run_through_the_cli(tmp_path, preset, algo, capsys):
+@pytest.mark.parametrize("preset, algo, arena", [("seed-table3", "dqn", "tank"), ("seed-table8", "dueling-dqn", "tank"),
+                                                 ("seed-table3", "dqn", "tank-stationary")])
+def test_seed_presets_run_through_the_cli(tmp_path, preset, algo, arena, capsys):
     out = tmp_path / f"{preset}.safetensors"
-    assert main(["train", "tank", algo, "--preset", preset, "--steps", "600", "--out", str(out),
+    assert main(["train", arena, algo, "--preset", preset, "--steps", "600", "--out", str(out),
                  "--eval-games", "2", "--no-progress", "--log-dir", str(tmp_path / "tb")]) == 0
     banner = capsys.readouterr().out
-    meta = load_checkpoint(out, "tank").metadata
+    meta = load_checkpoint(out, arena).metadata
+    # Table 3 was Experiment 1's, on stationary tanks: trained elsewhere, the banner says where its arena is
+    note = ("  note: Table 3 was seed 003_'s Experiment 1, stationary tanks that only aim and fire: that arena is "
+            "tank-stationary (playground train tank-stationary dqn --preset seed-table3); this run trains on tank\n")
+    assert (note in banner) == (preset == "seed-table3" and arena == "tank")
+    assert "note:" not in banner or preset == "seed-table3"
     assert meta["network"]["hidden"] == ([256] if preset == "seed-table3" else [24, 24])
     assert meta["training"]["args"]["reward"] == ("table4" if preset == "seed-table3" else "table10")
     # the preset and the command line are in the checkpoint, as an imitation run's command is
@@ -322,8 +328,9 @@ def test_seed_presets_run_through_the_cli(tmp_path, preset, algo, capsys):
 
 
 def test_seed_presets_record_the_papers_budget_opponent_and_evaluation():
-    """Table 3 / 8's budgets are recorded, not run; Table 3 trains against random (its rival stands
-    still, none here does), Table 8 climbs the curriculum; both are measured as section 4.3 was."""
+    """Table 3 / 8's budgets are recorded, not run; Table 3 trains against random (on tank-stationary,
+    Experiment 1's arena, a rival that stands still), Table 8 climbs the curriculum; both are measured
+    as section 4.3 was."""
     from agents.dqn import Args
     from agents.heuristics.base import RULE_PERIOD
     from agents.selfplay import SelfPlayArgs
@@ -340,6 +347,13 @@ def test_seed_presets_record_the_papers_budget_opponent_and_evaluation():
     assert make_args("dqn", "seed-table3", opponent="heuristic:3").opponent == "heuristic:3"
     assert make_args("dqn").paper_steps is None and make_args("dqn").preset == "default"
     assert make_args("dqn", "seed-table8").preset == "seed-table8"
+    # Table 3's home is Experiment 1's arena, whose reward (Table 4) is the tank family's
+    assert make_args("dqn", "seed-table3", arena="tank-stationary").reward == "table4"
+    from agents.dqn import preset_arena_note
+
+    assert preset_arena_note("seed-table3", "tank-stationary") is None and preset_arena_note("default", "tank") is None
+    assert "that arena is tank (playground train tank dqn --preset seed-table8)" in preset_arena_note(
+        "seed-table8", "tank-stationary", "dqn")
 
 
 def test_tensorboard_has_the_opponent_level_from_the_start_and_each_reward_terms_episode_sum(tmp_path):

@@ -161,3 +161,31 @@ def test_table9_loss_counts_the_unused_share_of_the_time_limit():
         loss = _shares("table9", _tank_ctx(lost=True, elapsed=elapsed, self_hp=0, rival_hp=2))
         assert loss["lose_health"] == pytest.approx(-(10 * 2 + 10 * (1 - elapsed)))
     assert _shares("table9", _tank_ctx(won=True, self_hp=2, rival_hp=0))["win_health"] == pytest.approx(20)
+
+
+def test_a_variant_has_its_familys_reward_sets_and_table4_scores_on_stationary_tanks():
+    """Table 4 was Experiment 1's (stationary tanks): it trains on tank-stationary as on tank."""
+    from agents.rewards import reward_names
+
+    assert reward_names("tank-stationary") == reward_names("tank") and "table4" in reward_names("tank-stationary")
+    assert reward_names("soccer-sudden-death") == reward_names("soccer")
+    assert parse_reward("tank-stationary", "table4:shot=0") == {**parse_reward("tank", "table4"), "shot": 0.0}
+    env = ShapedReward(SingleSeatEnv("tank-stationary", opponent="random"), parse_reward("tank-stationary", "table4"))
+    env.reset(seed=0)
+    fire = arena_class("tank-stationary").actions.names.index("fire")
+    _, reward, *_, info = env.step(fire)
+    assert "shot" in info["reward_terms"] and "aim" in info["reward_terms"]
+    assert reward == pytest.approx(sum(info["reward_terms"].values()))
+
+
+def test_the_share_of_time_used_stays_1_through_sudden_deaths_overtime():
+    from agents.rewards import step_context
+
+    a = arena_class("soccer-sudden-death")(time_limit=0.5)
+    a.reset(0)
+    idle = a.controller.neutral()
+    for _ in range(a.max_steps + 5):  # level at full time: 5 steps into overtime
+        a.step(idle, idle)
+    assert a.overtime_left is not None
+    obs = a.observe(0)
+    assert step_context(a, 0, obs, obs, []).elapsed == 1.0

@@ -49,7 +49,7 @@ def test_an_arena_without_styles_refuses_a_pinned_style():
         make_policy("heuristic:5:reflex=1", "tank")
 
 
-@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter"])
+@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"])
 def test_every_built_in_bot_acts_before_its_first_reset(arena):
     """A Python user calls act on a fresh bot; the shooter and soccer bots' episode state used to
     exist only after reset (AttributeError)."""
@@ -60,6 +60,18 @@ def test_every_built_in_bot_acts_before_its_first_reset(arena):
     for spec in ("random", "heuristic:1", "heuristic:5"):
         out = make_policy(spec, arena).act(a.observe(0))
         assert a.controller.validate(out).shape == (a.controller.size,), spec
+
+
+def test_a_variant_plays_its_familys_heuristic_with_its_own_controls():
+    from agents.heuristics.tank import TankHeuristic
+    from envs.registry import arena_class
+
+    a = arena_class("tank-stationary")()
+    a.reset(0)
+    bot = make_policy("heuristic:5", "tank-stationary")
+    assert isinstance(bot, TankHeuristic) and bot.arena_cls is arena_class("tank-stationary")
+    assert bot.act(a.observe(0)).shape == (2,)  # turret, fire: the move it picks has nowhere to go
+    assert make_policy("heuristic:5", "tank").act(a.observe(0)).shape == (4,)  # same features, the tank's 4 controls
 
 
 def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):

@@ -196,7 +196,7 @@ def test_a_reader_that_leaves_early_is_no_error(tmp_path):
     assert proc.wait(60) == 0 and "Traceback" not in err and "internal error" not in err, err
 
 
-@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter"])
+@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"])
 def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys, arena):
     from envs.registry import arena_class
 
@@ -224,10 +224,27 @@ def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys,
 def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys):
     assert main(["arenas"]) == 0
     out = capsys.readouterr().out
-    assert all(f"  {a} " in out for a in ("tank", "sumo", "soccer", "shooter"))
+    assert all(f"  {a} " in out for a in ("tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"))
+    # a variant is summed up by its own docstring, not its family module's
+    assert "  tank-stationary      Stationary tanks (seed 003_… Experiment 1)" in out
     with pytest.raises(SystemExit) as exit_:
         main(["arenas", "golf"])
     assert exit_.value.code == 2 and "invalid choice: 'golf'" in capsys.readouterr().err
+
+
+def test_a_variant_says_whose_variant_it_is_and_plays_a_match(capsys):
+    assert main(["arenas", "soccer-sudden-death"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("soccer-sudden-death (version 1, a variant of soccer): Car soccer with sudden death")
+    assert "  overtime_draw    goals level at full time and no goal in overtime: a draw" in out
+    assert main(["arenas", "tank-stationary", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["family"] == "tank" and [a["name"] for a in d["actions"]] == ["turret_ccw", "turret_cw", "fire", "idle"]
+    assert main(["match", "--arena", "tank-stationary", "--p0", "heuristic:3", "--p1", "random", "--games", "4",
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["arena"] == "tank-stationary" and result["games"] == 4
+    assert result["p0_wins"] >= 3 and set(result["end_causes"]) <= {"kill", "double_kill", "timeout"}
 
 
 def test_match_gif_films_the_first_game_to_its_end(capsys, tmp_path):

@@ -193,3 +193,14 @@ def test_the_ui_text_uses_no_colour_emoji_that_a_browser_without_an_emoji_font_s
              for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if emoji.search(line)]
     assert not found, found
     assert emoji.search("⚽ 0") and emoji.search("✋ TAKEOVER") and not emoji.search("❤ 3/3 ❚❚ ★ ⚠")
+
+
+def test_sudden_death_overtime_shows_on_the_hud_instead_of_a_stopped_clock():
+    s = session("soccer-sudden-death")  # 1 s rounds: nobody scores from the kickoff spots that fast
+    tick_until(s, lambda: s.phase == "playing")
+    assert s.snapshot()["overtime_left"] is None and "clock 0:0" in hud_markdown(s.snapshot(), 0)
+    tick_until(s, lambda: s.arena.overtime_left is not None)
+    snap = s.snapshot()
+    assert snap["time_left"] == 0.0 and 0.0 < snap["overtime_left"] <= 1.0
+    text = hud_markdown(snap, 0)
+    assert "**OVERTIME**, next goal wins · 0:0" in text and "clock" not in text

@@ -75,9 +75,9 @@ def linear(color, factor: float = 1.0) -> np.ndarray:
 
 # ---------------------------------------------------------------------- every arena
 def test_every_registered_arena_has_a_drawer():
-    from envs.registry import ARENAS
+    from envs.registry import ARENAS, arena_family
 
-    assert set(ARENAS) == set(DRAWERS)
+    assert {arena_family(name) for name in ARENAS} == set(DRAWERS)  # a variant is drawn as its family
     assert VIEWS == ("top", "chase")
 
 
