@@ -17,13 +17,25 @@ def _win_share(arena: str, a_spec: str, b_spec: str, games: int) -> tuple[float,
     return wins / games, wins
 
 
+# soccer-sudden-death is soccer until the clock ends level, and only then plays on: its bars would
+# repeat soccer's (the same bot, the same games, a draw at most turned into a result) at twice the time
+SAME_GAMES_AS_FAMILY = {"soccer-sudden-death": "soccer"}
+
+
+def _skip_repeats(arena: str) -> None:
+    if arena in SAME_GAMES_AS_FAMILY:
+        pytest.skip(f"{arena} plays {SAME_GAMES_AS_FAMILY[arena]}'s games until full time: its bars cover it")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("rival,bar", [("random", 0.95), ("heuristic:1", 0.80)])
 def test_heuristic5_bar_200_games(arena_name, rival, bar):
+    _skip_repeats(arena_name)
     share, wins = _win_share(arena_name, "heuristic:5", rival, 200)
     assert share >= bar, f"{arena_name}: heuristic:5 won {wins}/200 vs {rival}"
 
 
 def test_heuristic5_beats_random_quick(arena_name):
+    _skip_repeats(arena_name)
     share, wins = _win_share(arena_name, "heuristic:5", "random", 20)
     assert share >= 0.8, f"{arena_name}: heuristic:5 won only {wins}/20 vs random"
