@@ -687,7 +687,8 @@ def rules_policy_from_spec(arena: str, arg: str | None, spec: str) -> RulesPolic
     if arg is not None:
         raise PolicySpecError(f"'rules' takes no argument, got {spec!r}")
     if arena not in rules_arenas():
-        raise PolicySpecError(f"'rules' plays {' and '.join(rules_arenas())}: {arena} has none of the features "
+        *most, last = rules_arenas()
+        raise PolicySpecError(f"'rules' plays {', '.join(most)} and {last}: {arena} has none of the features "
                               "the rules read (aim_error, rival_dx / rival_dy)")
     return RulesPolicy(arena_class(arena))
 

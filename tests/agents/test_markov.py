@@ -278,7 +278,7 @@ def test_rules_alone_play_tank_and_shooter_deterministically_and_beat_random():
     from agents.play import play_pair
     from agents.specs import PolicySpecError, valid_spec_help
 
-    for arena in ("tank", "shooter"):
+    for arena in ("tank", "shooter", "tank-stationary"):  # (the stationary tanks: aiming alone)
         bot = make_policy("rules", arena)
         assert bot.spec == "rules"
         games = [g for seed in range(3) for g in play_pair(arena, bot, make_policy("random", arena), seed)]
@@ -286,7 +286,7 @@ def test_rules_alone_play_tank_and_shooter_deterministically_and_beat_random():
         assert wins >= 4 and not any(g.winner == "B" for g in games), (arena, [g.winner for g in games])
         again = [g for seed in range(3) for g in play_pair(arena, make_policy("rules", arena), make_policy("random", arena), seed)]
         assert [(g.winner, g.steps) for g in again] == [(g.winner, g.steps) for g in games]  # nothing random in it
-    with pytest.raises(PolicySpecError, match="'rules' plays tank and shooter: sumo has none"):
+    with pytest.raises(PolicySpecError, match="'rules' plays tank, shooter and tank-stationary: sumo has none"):
         make_policy("rules", "sumo")
     with pytest.raises(PolicySpecError, match="takes no argument"):
         make_policy("rules:x", "tank")
