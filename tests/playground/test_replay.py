@@ -38,7 +38,8 @@ def _all_checks(dataset_id, root, n):
     return reports
 
 
-@pytest.mark.parametrize("arena,dart", [("tank", 0.3), ("sumo", 0.0), ("soccer", 0.1), ("shooter", 0.0)])
+@pytest.mark.parametrize("arena,dart", [("tank", 0.3), ("sumo", 0.0), ("soccer", 0.1), ("shooter", 0.0),
+                                        ("tank-stationary", 0.3), ("soccer-sudden-death", 0.0)])
 def test_generated_rounds_resimulate_row_for_row_both_seats(tmp_path, arena, dart):
     g = generate(arena, "heuristic:5", "heuristic:3", 0.12, root=tmp_path, dart=dart, time_limit=4.0, progress=False)
     assert g.rounds >= 2  # the teacher's seat alternates: seat 0 and seat 1 are both checked
