@@ -1,7 +1,8 @@
 """Gymnasium face: one seat of an arena, with the opponent policy inside.
 
 Registered as ``playground/Tank-v0``, ``playground/Sumo-v0``, ``playground/Soccer-v0``
-and ``playground/Shooter-v0`` when ``envs`` is imported::
+and ``playground/Shooter-v0``, and the variants ``playground/TankStationary-v0`` and
+``playground/SoccerSuddenDeath-v0``, when ``envs`` is imported (``envs.GYM_IDS``)::
 
     env = gymnasium.make("playground/Tank-v0", opponent="heuristic:3")
 

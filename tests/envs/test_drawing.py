@@ -74,3 +74,18 @@ def test_a_filmstrip_keeps_the_first_game_only_even_when_a_forfeit_ends_it_and_p
     assert d[-1] == 2000 and all(x % 10 == 0 for x in d)  # GIF delays are in 10 ms steps
     assert abs(sum(d[:-1]) - (len(d) - 1) * 4000 / 60) <= 10  # 15 pictures a second add up to real time
     assert len(film.frames) == steps // 4 + 1 + (steps % 4 != 0)
+
+
+def test_the_caption_says_when_a_match_is_in_overtime(monkeypatch):
+    from envs import drawing
+
+    captions = []
+    monkeypatch.setattr(drawing.Canvas, "caption", lambda self, text: captions.append(text))
+    a = arena_class("soccer-sudden-death")(time_limit=0.5)
+    a.reset(0)
+    idle = a.controller.neutral()
+    for _ in range(40):  # 30 steps of regular time, 10 of overtime (nobody scores standing still)
+        a.step(idle, idle)
+        if a.step_count in (20, 40):
+            drawing.draw(a, 64)
+    assert captions == ["0.3 s   goals 0 : 0", "0.7 s overtime   goals 0 : 0"]
