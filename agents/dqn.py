@@ -225,7 +225,7 @@ PRESETS: dict[str, dict] = {
 }
 
 
-# the arena each seed preset's experiment played: a run of the preset elsewhere says so (PRESET_ARENAS)
+# the arena each seed preset's experiment played in: a run of the preset elsewhere says where (preset_arena_note)
 PRESET_ARENAS: dict[str, tuple[str, str]] = {
     "seed-table3": ("tank-stationary", "Table 3 was seed 003_'s Experiment 1, stationary tanks that only aim and fire"),
     "seed-table8": ("tank", "Table 8 was seed 003_'s Experiment 2, tanks that drive, aim and dodge"),

@@ -377,7 +377,8 @@ REWARD_SETS: dict[str, dict[str, dict[str, float]]] = {
 REWARD_NOTES: dict[str, dict[str, str]] = {
     "tank": {
         "table9": "seed 003_ Table 9; its train_time factor = share of the match's time limit used (0..1)",
-        "table4": "seed 003_ Table 4 (Experiment 1, stationary tanks: the tank-stationary arena): aim = tanh(5(0.5 - x/180)) per decision, x = degrees the turret is off the rival, "
+        "table4": "seed 003_ Table 4 (Experiment 1, stationary tanks: the tank-stationary arena): "
+                  "aim = tanh(5(0.5 - x/180)) per decision, x = degrees the turret is off the rival, "
                   "+ for x < 90 as the table's note says (the formula's leading minus dropped); shot = each own shot a "
                   "fixed tanh(5(0.5 - 130/180)) = -0.80, the table printing 130 for x; Steps in win_time / lose_time "
                   "= share of the time limit used (0..1), so a win always pays, a loss always costs",

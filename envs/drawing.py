@@ -185,7 +185,8 @@ def draw(arena: Arena, size: int = DEFAULT_SIZE) -> np.ndarray:
     cv = DRAWERS[arena.family](arena.render_state(), size)
     s0, s1 = arena.score()
     clock = arena.step_count * PHYSICS_DT
-    text = f"{clock:.1f} s{' overtime' if arena.overtime_left is not None else ''}   {arena.score_name} {_number(s0)} : {_number(s1)}"
+    overtime = " overtime" if arena.overtime_left is not None else ""
+    text = f"{clock:.1f} s{overtime}   {arena.score_name} {_number(s0)} : {_number(s1)}"
     if arena.done:
         who = "draw" if arena.winner is None else f"seat {arena.winner} wins"
         text += f"   {who} ({arena.end_cause})"

@@ -315,8 +315,8 @@ class TankArena(Arena):
 class TankStationaryArena(TankArena):
     """Stationary tanks (seed 003_… Experiment 1): fixed in place, turrets turn, aiming is the task.
 
-    Both tanks stand on ``STATIONARY_SPOTS`` (12 m apart, facing each other's side) with turrets
-    at seeded angles anywhere round the circle; nothing drives. The controller and the action
+    Both tanks stand on ``STATIONARY_SPOTS`` (12 m apart) with turrets at seeded angles anywhere
+    round the circle; nothing drives. The controller and the action
     table are Table 1's: turn the turret either way, fire, or idle. Everything else (bullets,
     cooldown, 3 HP, the features, the endings) is the tank duel's, so the tank family's scripted
     bots and reward sets (Table 4's ``table4`` among them) play here unchanged.
