@@ -6,6 +6,7 @@ import pytest
 
 from agents.play import play_pair
 from agents.specs import make_policy
+from envs.registry import ARENAS
 
 
 def _win_share(arena: str, a_spec: str, b_spec: str, games: int) -> tuple[float, int]:
@@ -22,20 +23,19 @@ def _win_share(arena: str, a_spec: str, b_spec: str, games: int) -> tuple[float,
 SAME_GAMES_AS_FAMILY = {"soccer-sudden-death": "soccer"}
 
 
-def _skip_repeats(arena: str) -> None:
-    if arena in SAME_GAMES_AS_FAMILY:
-        pytest.skip(f"{arena} plays {SAME_GAMES_AS_FAMILY[arena]}'s games until full time: its bars cover it")
+# (a parametrize of the conftest's arena_name: the left-out arena is not collected, rather than skipped)
+BAR_ARENAS = pytest.mark.parametrize("arena_name", [a for a in ARENAS if a not in SAME_GAMES_AS_FAMILY])
 
 
 @pytest.mark.slow
+@BAR_ARENAS
 @pytest.mark.parametrize("rival,bar", [("random", 0.95), ("heuristic:1", 0.80)])
 def test_heuristic5_bar_200_games(arena_name, rival, bar):
-    _skip_repeats(arena_name)
     share, wins = _win_share(arena_name, "heuristic:5", rival, 200)
     assert share >= bar, f"{arena_name}: heuristic:5 won {wins}/200 vs {rival}"
 
 
+@BAR_ARENAS
 def test_heuristic5_beats_random_quick(arena_name):
-    _skip_repeats(arena_name)
     share, wins = _win_share(arena_name, "heuristic:5", "random", 20)
     assert share >= 0.8, f"{arena_name}: heuristic:5 won only {wins}/20 vs random"
