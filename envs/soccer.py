@@ -474,14 +474,11 @@ class SoccerArena(Arena):
         }
 
 
-OVERTIME_SHARE = 1.0  # sudden death lasts at most this share of the regular time (as long again)
-
-
 class SoccerSuddenDeathArena(SoccerArena):
     """Car soccer with sudden death (seed 002_… §2.1.4): level at full time, the next goal wins.
 
     Goals level when the clock runs out: play goes on without a kickoff into overtime and the
-    next goal wins the match (``sudden_death``). Overtime is capped at ``OVERTIME_SHARE`` of
+    next goal wins the match (``sudden_death``). Overtime is capped at ``overtime_share`` of
     the time limit, so a match always ends: no goal by then is a draw (``overtime_draw``).
     A lead at full time wins as in soccer (``goals``).
 
@@ -499,10 +496,11 @@ class SoccerSuddenDeathArena(SoccerArena):
         "sudden_death": "goals level at full time, then the next goal won, in overtime",
         "overtime_draw": "goals level at full time and no goal in overtime: a draw",
     }
+    overtime_share = 1.0  # sudden death lasts at most this share of the regular time (as long again)
 
     def __init__(self, time_limit: float | None = None):
         super().__init__(time_limit)
-        self.overtime_steps = max(1, int(round(OVERTIME_SHARE * self.max_steps)))
+        self.overtime_steps = max(1, int(round(self.overtime_share * self.max_steps)))
         self._overtime = False
 
     def _build(self) -> None:

@@ -61,6 +61,8 @@ def describe(name: str) -> dict:
         "version": cls.version,
         "summary": _summary(name),
         "round_seconds": cls.DEFAULT_TIME_LIMIT,
+        # sudden death's cap on play after a level full time (None: the clock ends the match)
+        "overtime_seconds": cls.DEFAULT_TIME_LIMIT * cls.overtime_share if hasattr(cls, "overtime_share") else None,
         "decisions_per_second": round(1.0 / (PHYSICS_DT * DECISION_INTERVAL), 6),
         "score": cls.score_name,
         "end_causes": dict(cls.end_causes),
@@ -99,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     variant = f", a variant of {d['family']}" if d["family"] != d["arena"] else ""
     print(f"{d['arena']} (version {d['version']}{variant}): {d['summary']}")
-    print(f"{d['round_seconds']:g} s rounds, {d['decisions_per_second']:g} decisions/s; the score is {d['score']}; "
+    overtime = f" (and up to {d['overtime_seconds']:g} s of sudden death when level)" if d["overtime_seconds"] else ""
+    print(f"{d['round_seconds']:g} s rounds{overtime}, {d['decisions_per_second']:g} decisions/s; the score is {d['score']}; "
           "a match ends (its end_cause) by\n" + "\n".join(f"  {k:<16} {v}" for k, v in d["end_causes"].items())
           + "\n  forfeit          (headless games) a bot's own error, or over --move-time\n")
     print(f"Observation: {len(d['features'])} float32 features, egocentric (seat 1 sees the arena rotated)")
