@@ -42,6 +42,7 @@ controls (``ControlPolicy``).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -91,6 +92,24 @@ class BCResult:
 
 
 # ---------------------------------------------------------------------- data
+SMALL_AXIS = 0.05  # |axis| under this is a stick at rest (pad noise), not movement a table row could lose
+
+
+def axes_snapped_to_zero(table: ActionTable, actions: np.ndarray) -> dict[str, Any]:
+    """How much stick movement the action table drops: the share of decisions with an axis
+    at |value| >= ``SMALL_AXIS`` whose row (``label_actions``, what a clone learns) plays that
+    axis at 0 -- ``share`` over any axis, ``axes`` per axis. With 3 axis levels every value
+    under 0.5 goes: a teacher's small aim corrections vanish from the clone's repertoire."""
+    a = np.asarray(actions, np.float32).reshape(-1, table.table.shape[1])
+    names = table.controller.axes
+    if not len(a) or not names:
+        return {"share": 0.0, "axes": {}, "threshold": SMALL_AXIS}
+    rows = table.table[label_actions(table, a)[0]][:, :len(names)]
+    lost = (np.abs(a[:, :len(names)]) >= SMALL_AXIS) & (rows == 0.0)
+    return {"share": round(float(lost.any(axis=1).mean()), 4),
+            "axes": {n: round(float(v), 4) for n, v in zip(names, lost.mean(axis=0))}, "threshold": SMALL_AXIS}
+
+
 def action_indices(arena: str, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nearest action-table row of each controller vector (as ``ActionTable.nearest``).
 
@@ -361,6 +380,7 @@ def train_bc(
     sample_weight: np.ndarray | None = None,
     heads: str = "single",
     discrete_hidden: tuple[int, ...] = (32, 32),
+    progress: Callable[[int, int, float], None] | None = None,
 ) -> BCResult:
     """Behavioural cloning: fit an MLP classifier of action-table rows to (obs, controls) pairs.
 
@@ -390,6 +410,8 @@ def train_bc(
     With ``path`` (``*.safetensors``) the checkpoint is written atomically, algorithm
     ``algorithm`` ("bc"), network ``{"type": "q_mlp", "hidden": [...]}``; it loads with
     ``make_policy(path, arena)``. Raises ``BCDataError`` for empty or mismatched data.
+    ``progress(epochs_done, epochs, mean_loss_of_that_epoch)`` is called after every epoch
+    (for a progress bar).
     """
     import torch
     import torch.nn.functional as F
@@ -484,6 +506,8 @@ def train_bc(
             sched.step()
             total += float(loss.detach())
         losses.append(total / steps_per_epoch)
+        if progress is not None:
+            progress(len(losses), epochs, losses[-1])
     for m, _, _ in nets.values():
         m.eval()
     with torch.no_grad():

@@ -12,7 +12,7 @@ How it avoids bias
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -106,8 +106,11 @@ def evaluate(
     opponent: str | Policy,
     games: int = 40,
     seed: int = EVAL_SEED_BASE,
+    progress: Callable[[int], None] | None = None,
 ) -> EvalResult:
-    """Play ``games`` (rounded up to pairs) between ``policy`` and ``opponent``; count A's wins."""
+    """Play ``games`` (rounded up to pairs, pair i on seed ``seed + i``) between ``policy`` and
+    ``opponent``; count A's wins. ``progress(2)`` is called after every pair (a progress bar's
+    ``update``, as ``playground.evaluate.evaluate`` takes it)."""
     rival = make_policy(opponent, arena) if isinstance(opponent, str) else opponent
     wins = losses = n = 0
     for i in range((games + 1) // 2):
@@ -115,6 +118,8 @@ def evaluate(
             n += 1
             wins += r.winner == "A"
             losses += r.winner == "B"
+        if progress is not None:
+            progress(2)
     return EvalResult(rival.spec, n, wins, losses, n - wins - losses)
 
 
@@ -124,8 +129,10 @@ def evaluate_many(
     opponents: tuple[str, ...] = REFERENCE_OPPONENTS,
     games: int = 40,
     seed: int = EVAL_SEED_BASE,
+    progress: Callable[[int], None] | None = None,
 ) -> dict[str, EvalResult]:
-    return {opp: evaluate(arena, policy, opp, games, seed) for opp in opponents}
+    """``evaluate`` against each opponent, on the same seeds."""
+    return {opp: evaluate(arena, policy, opp, games, seed, progress) for opp in opponents}
 
 
 def overall_score(results: dict[str, EvalResult]) -> float:

@@ -75,7 +75,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -171,6 +171,32 @@ def select_features(
 
 
 # ---------------------------------------------------------------------- the ensemble
+def _out_of_order(levels: Sequence[tuple[int, int]]) -> tuple[tuple[int, int], tuple[int, int], str] | None:
+    """The first neighbouring pair that is not fine to coarse, and why; None when in order."""
+    for (b0, h0), (b1, h1) in zip(levels, levels[1:]):
+        grown = [what for what, a, b in (("bits", b0, b1), ("history", h0, h1)) if b > a]
+        if grown or (b0, h0) == (b1, h1):
+            return (b0, h0), (b1, h1), (f"has more {' and more '.join(grown)}: the first level that has seen a context "
+                                         "answers, so a finer level after a coarser one hardly ever would" if grown
+                                         else "repeats it: the second one could never answer")
+    return None
+
+
+def _check_fine_to_coarse(levels: Sequence[tuple[int, int]]) -> None:
+    """Refuse levels out of order: lookup answers from the first level that has seen the
+    context, so a coarse level before a finer one answers nearly everything the finer one
+    would (``1:1,5:3`` left 5:3 without a single hit). Neither bits nor history may grow
+    from one level to the next, and no level may repeat."""
+    bad = _out_of_order(levels)
+    if bad is None:
+        return
+    (b0, h0), (b1, h1), why = bad
+    ordered = sorted(set(levels), key=lambda lv: (-lv[0], -lv[1]))
+    hint = f", e.g. {','.join(f'{b}:{h}' for b, h in ordered)}" if _out_of_order(ordered) is None else ""
+    raise MarkovError(f"levels go from fine to coarse, and {b1}:{h1} after {b0}:{h0} {why}; order them with bits and "
+                      f"history never increasing and no level twice{hint}")
+
+
 class MarkovEnsemble:
     """Counts of actions per context, for each level (fine -> coarse). See the module doc."""
 
@@ -199,7 +225,8 @@ class MarkovEnsemble:
         self.levels = [(int(b), int(h)) for b, h in levels]
         for b, h in self.levels:
             if not (0 <= b <= 8 and 0 <= h <= 60):
-                raise MarkovError(f"bad level (bits={b}, history={h}): bits 0..8, history 0..60")
+                raise MarkovError(f"bad level (bits={b}, history={h}): bits 0..8, history 0..60 decisions")
+        _check_fine_to_coarse(self.levels)
         self.min_count = int(min_count)
         self.max_bits = max(b for b, _ in self.levels)
         self.history = max(h for _, h in self.levels)
@@ -702,10 +729,12 @@ def bootstrap(
     seed: int = 0,
     max_games: int = 10_000,
     only_wins: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[str, int]]:
     """Let ``policy`` (the ensemble + rules agent) play ``opponent`` until ``samples`` decisions
     are gathered; return its episodes ``[(observations, controls), ...]`` and a tally
-    (games, kills, deaths, kept). With ``only_wins`` only games it won are kept."""
+    (games, kills, deaths, kept). With ``only_wins`` only games it won are kept.
+    ``progress(gathered, samples)`` is called after every game (for a progress bar)."""
     from agents.specs import make_policy
 
     opp = make_policy(opponent, arena) if isinstance(opponent, str) else opponent
@@ -720,6 +749,8 @@ def bootstrap(
             continue
         episodes.append((o, a))
         total += len(o)
+        if progress is not None:
+            progress(min(total, samples), samples)
     return episodes, {"games": games, "kills": kills, "deaths": deaths, "kept": len(episodes), "samples": total}
 
 
@@ -743,6 +774,8 @@ def distill(
     history: int = 0,
     heads: str = "single",
     discrete_hidden: tuple[int, ...] = (32, 32),
+    bootstrap_progress: Callable[[int, int], None] | None = None,
+    train_progress: Callable[[int, int, float], None] | None = None,
 ) -> tuple[BCResult, dict[str, Any]]:
     """The whole 000_… pipeline: fit a Markov ensemble on the demonstration ``episodes``
     (unless one is given; ``markov_kwargs`` go to ``fit_markov``, e.g.
@@ -756,7 +789,9 @@ def distill(
     aggregate each round. Returns the ``BCResult`` (algorithm "distilled", a checkpoint at
     ``path`` if given) and a report with the ensemble, bootstrap tally and
     timings. Play the result with ``res.sampling_policy()`` (spec ``distilled:PATH``): the
-    net models the stochastic ensemble, and its argmax (``res.policy``) is weaker."""
+    net models the stochastic ensemble, and its argmax (``res.policy``) is weaker.
+    ``bootstrap_progress`` goes to ``bootstrap`` as its ``progress``, ``train_progress`` to
+    every ``train_bc`` (progress bars; nothing is printed here)."""
     t0 = time.perf_counter()
     episodes = _as_episodes(episodes)
     ens = ensemble or fit_markov(arena, episodes, **(markov_kwargs or {}))
@@ -766,7 +801,7 @@ def distill(
     policy = MarkovPolicy(ens, seed=seed)
     t1 = time.perf_counter()
     boot, tally = bootstrap(arena, policy, samples=int(math.ceil(bootstrap_factor * n_demo)), opponent=opponent,
-                            seed=seed + 500_000, only_wins=only_wins) if bootstrap_factor > 0 else ([], {"games": 0})
+                            seed=seed + 500_000, only_wins=only_wins, progress=bootstrap_progress) if bootstrap_factor > 0 else ([], {"games": 0})
     t_boot = time.perf_counter() - t1
     parts += boot
     obs = np.concatenate([o for o, _ in parts])
@@ -776,11 +811,13 @@ def distill(
     report = {"demo_samples": n_demo, "bootstrap": tally, "levels": ens.levels, "contexts": ens.size(),
               "selected": ens.selected, "rule_share": float(policy.hits[-2] / max(1, policy.hits.sum())),
               "override_share": float(policy.hits[-1] / max(1, policy.hits.sum())),
-              "level_hits": policy.hits.tolist(), "markov_seconds": round(t_fit, 2), "bootstrap_seconds": round(t_boot, 2),
+              "level_hits": policy.hits.tolist(),  # per level, then the fallback rules, then overrides:
+              "level_names": [f"{b}:{h}" for b, h in ens.levels] + ["rules", "overrides"],  # (what each count is)
+              "markov_seconds": round(t_fit, 2), "bootstrap_seconds": round(t_boot, 2),
               "actions": len(ens.table), "action_table": ens.table_source}
     common = dict(hidden=hidden, epochs=epochs, algorithm="distilled", class_balance=class_balance,
                   table=None if ens.table_source == "fixed" else ens.table, table_source=ens.table_source,
-                  history=history, heads=heads, discrete_hidden=discrete_hidden)
+                  history=history, heads=heads, discrete_hidden=discrete_hidden, progress=train_progress)
     res = train_bc(arena, obs, act, seed=seed, path=path if dagger_rounds <= 0 else None, name=name,
                    starts=starts, training_info={"distill": {k: v for k, v in report.items() if k != "levels"}}, **common)
     train_s = res.stats["seconds"]

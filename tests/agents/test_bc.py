@@ -397,3 +397,26 @@ def test_dagger_mixture_decisions_the_expert_drove_enter_the_learners_history(te
     played = [int(np.argmin(np.abs(bot.table - e).sum(axis=1))) for e in executed]
     assert len(seen) == len(played) > 50
     assert seen == played
+
+
+def test_training_reports_each_epochs_loss_and_the_last_is_the_final_loss(teacher_data):
+    obs, act = teacher_data
+    calls = []
+    res = train_bc(ARENA, obs[:600], act[:600], hidden=(8,), epochs=3, progress=lambda *c: calls.append(c))
+    assert [(d, t) for d, t, _ in calls] == [(1, 3), (2, 3), (3, 3)]
+    assert round(calls[-1][2], 4) == res.stats["final_loss"]
+
+
+def test_the_share_of_stick_movement_a_table_plays_at_zero_is_counted_per_axis():
+    from agents.bc import axes_snapped_to_zero
+    from agents.demo_actions import extract_table
+
+    # move_x, move_y, turn, fire, sprint, reload: small turns while moving, a full turn, and pad noise
+    small = [[0.0, 1.0, 0.3, 0.0, 0.0, 0.0]] * 36
+    full = [[0.0, 1.0, -1.0, 0.0, 0.0, 0.0]] * 14
+    noise = [[0.0, 1.0, 0.02, 0.0, 0.0, 0.0]] * 50
+    acts = np.asarray(small + full + noise, np.float32)
+    three = axes_snapped_to_zero(extract_table(ARENA, acts, axis_levels=3), acts)
+    assert three["share"] == 0.36 and three["axes"] == {"move_x": 0.0, "move_y": 0.0, "turn": 0.36}
+    five = axes_snapped_to_zero(extract_table(ARENA, acts, axis_levels=5), acts)  # 0.3 -> 0.5: kept
+    assert five["share"] == 0.0

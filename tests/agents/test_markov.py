@@ -16,6 +16,7 @@ from agents.markov import (
     MarkovError,
     MarkovPolicy,
     Rules,
+    bootstrap,
     distill,
     fit_markov,
     load_markov,
@@ -318,3 +319,24 @@ def test_distances_are_binned_from_zero_and_the_file_keeps_where_bins_start(teac
     (tmp_path / "short.json").write_text(json.dumps(doc))
     with pytest.raises(MarkovError, match="short.json.*bin lows \\[0.0\\] do not fit the 2 selected"):
         load_markov(tmp_path / "short.json", ARENA)
+
+
+@pytest.mark.parametrize("levels, message", [
+    ([(1, 1), (5, 3)], "5:3 after 1:1 has more bits and more history"),  # gave level_hits [7271, 0, ...]
+    ([(5, 1), (4, 3)], "4:3 after 5:1 has more history"),
+    ([(5, 3), (4, 2), (4, 2)], "4:2 after 4:2 repeats it"),
+])
+def test_levels_out_of_fine_to_coarse_order_are_refused_naming_the_pair(levels, message):
+    # lookup answers from the first level that saw the context: a coarse one first silences the finer ones
+    with pytest.raises(ValueError, match=message):
+        MarkovEnsemble(ARENA, ["aim_error"], levels=levels)
+    for ok in ([(5, 3), (4, 2), (3, 2), (2, 1), (1, 1)], [(5, 3), (5, 2), (5, 0)], [(4, 12), (2, 0)]):
+        assert MarkovEnsemble(ARENA, ["aim_error"], levels=ok).levels == ok
+
+
+def test_the_bootstrap_reports_its_progress_up_to_the_samples_asked(ensemble):
+    calls = []
+    eps, tally = bootstrap(ARENA, MarkovPolicy(ensemble, seed=0), samples=300, opponent="random",
+                           progress=lambda done, total: calls.append((done, total)))
+    assert len(calls) == tally["games"] and {t for _, t in calls} == {300}
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls) and calls[-1][0] == 300 <= tally["samples"]
