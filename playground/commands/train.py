@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
 import sys
 import time
 from dataclasses import dataclass, field
@@ -29,6 +30,7 @@ from pathlib import Path
 from agents.checkpoint import MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import SHIPPED_BOTS, PolicySpecError, make_policy
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError, did_you_mean
@@ -204,6 +206,8 @@ class ImitationResult:
     interrupted: bool = False
     spec: str = ""  # how to name the bot elsewhere
     unevaluated: bool = False  # interrupted in the final evaluation: the checkpoint is written, not measured
+    summary: list = field(default_factory=list)  # lines about the training, printed after "finished:"
+    replay: list = field(default_factory=list)  # lines naming the final evaluation's seeds and how to replay them
 
 
 def _recorded_demos(args: argparse.Namespace):
@@ -246,33 +250,130 @@ def _check_values(demos, arena: str) -> None:
                            "the value) and train again")
 
 
-def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, seconds: float, samples: int):
-    from agents.evaluation import evaluate_many
+def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, seconds: float, samples: int,
+                        summary: list[str] | None = None, extra: dict | None = None):
+    """The final evaluation (with a bar), and the lines that name its seeds and replay it.
+    ``summary``: the trainer's lines for the end; ``extra``: more ``training`` metadata."""
+    from agents.evaluation import EVAL_SEED_BASE, REFERENCE_OPPONENTS, evaluate_many
 
-    policy = make_policy(f"{spec_kind}:{out}", args.arena)
-    games = args.eval_games or 40
+    spec = f"{spec_kind}:{out}"
+    policy = make_policy(spec, args.arena)
+    pairs = ((args.eval_games or 40) + 1) // 2  # evaluate_many rounds up to whole pairs
+    seeds = f"{EVAL_SEED_BASE}..{EVAL_SEED_BASE + pairs - 1}"
+    print(f"  evaluating: {2 * pairs} games against each of {', '.join(REFERENCE_OPPONENTS)} (pairs on seeds {seeds})")
+    replay = [f"  the evaluation played {pairs} pair{'s' * (pairs != 1)} per opponent on seeds {seeds}, sides swapped; "
+              "replay it:"]
+    replay += [f"    playground eval {args.arena} {shlex.quote(spec)} {opp} --games {2 * pairs} --seed {EVAL_SEED_BASE}"
+               for opp in REFERENCE_OPPONENTS]
+    done = dict(spec=spec, summary=summary or [], replay=replay)
     try:
-        results = evaluate_many(args.arena, policy, ("random", "heuristic:1", "heuristic:5"), games=games)
+        with _Stages(_progress_on(args)) as bars:
+            results = evaluate_many(args.arena, policy, REFERENCE_OPPONENTS, games=2 * pairs, seed=EVAL_SEED_BASE,
+                                    progress=bars.counter("final evaluation", "game", 2 * pairs * len(REFERENCE_OPPONENTS)))
     except KeyboardInterrupt:  # the net is trained and saved: only its measurement is lost
-        return ImitationResult(str(out), samples, seconds, samples, {}, interrupted=True, spec=f"{spec_kind}:{out}",
-                               unevaluated=True)
+        return ImitationResult(str(out), samples, seconds, samples, {}, interrupted=True, unevaluated=True, **done)
     evaluation = {k: v.as_dict() for k, v in results.items()}
-    _record_provenance(out, args, evaluation)
-    return ImitationResult(str(out), samples, seconds, samples, evaluation, spec=f"{spec_kind}:{out}")
+    _record_provenance(out, args, evaluation, {**(extra or {}), "evaluation_seeds": [EVAL_SEED_BASE, EVAL_SEED_BASE + pairs - 1]})
+    return ImitationResult(str(out), samples, seconds, samples, evaluation, **done)
 
 
-def _record_provenance(out: Path, args: argparse.Namespace, evaluation: dict) -> None:
+def _record_provenance(out: Path, args: argparse.Namespace, evaluation: dict, extra: dict | None = None) -> None:
     """The imitation checkpoint's metadata gets what the DQN family's and PPO's hold: the
-    command's arguments (the datasets, the bootstrap and its opponent...) and its evaluation."""
+    command's arguments (the datasets, the bootstrap and its opponent...) and its evaluation
+    (``extra``: more of ``training``, such as the evaluation's seeds)."""
     from agents.checkpoint import read_metadata, update_metadata
 
-    training = {**read_metadata(out).get("training", {}), "command": _command(args)}
+    training = {**read_metadata(out).get("training", {}), **(extra or {}), "command": _command(args)}
     update_metadata(out, {"training": training, "evaluation": evaluation})
 
 
 def _command(args: argparse.Namespace) -> dict:
     """The command line's arguments as the checkpoint's ``training.command`` records them."""
     return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
+
+
+def _progress_on(args: argparse.Namespace) -> bool:
+    """Progress bars on a terminal unless --no-progress (a log or a pipe gets the lines alone)."""
+    return not args.no_progress and sys.stderr.isatty()
+
+
+class _Stages:
+    """One progress bar at a time (``playground.commands.eval.progress_bar``: stderr, gone when
+    done) fed by the library's callbacks: ``stage(...)`` gives a ``(done, total, *info)``
+    callback whose first call closes the bar before it and opens its own; ``counter(...)`` an
+    ``update(n)`` one. Off: the callbacks are None, so the library skips them."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.bar = None
+        self.desc = None
+
+    def _open(self, desc: str, unit: str, total: int):
+        from playground.commands.eval import progress_bar
+
+        self.close()
+        self.bar, self.desc = progress_bar(total, True, desc), desc
+        self.bar.unit = unit  # (the helper counts games)
+        self.bar.refresh()
+        return self.bar
+
+    def stage(self, desc: str, unit: str, postfix=None):
+        """``postfix(*info)``: the text beside the bar (e.g. the epoch's loss)."""
+        if not self.enabled:
+            return None
+
+        def update(done: int, total: int, *info) -> None:
+            if self.desc != desc or done < self.bar.n:  # another stage, or this one again (a DAgger round's training)
+                self._open(desc, unit, total)
+            if postfix is not None and info:
+                self.bar.set_postfix_str(postfix(*info), refresh=False)
+            self.bar.update(done - self.bar.n)
+
+        return update
+
+    def counter(self, desc: str, unit: str, total: int):
+        return self._open(desc, unit, total).update if self.enabled else None
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = self.desc = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _loss(loss: float) -> str:
+    return f"loss {loss:.3f}"
+
+
+def _net_line(stats: dict) -> str:
+    """The trained net's fit, for the summary (the checkpoint's ``training`` holds the same numbers)."""
+    return (f"  net: training accuracy {100 * stats['train_accuracy']:.1f}%, final loss {stats['final_loss']:g} "
+            f"({stats['epochs']} epochs over {stats['samples']:,} samples, {stats['seconds']:g} s)")
+
+
+SNAP_HINT_SHARE = 0.1  # a tenth of the decisions losing an axis is a visible change of style
+
+
+def _snap_line(args: argparse.Namespace, snap: dict) -> str:
+    """How many demonstrated decisions moved a stick axis that their action row plays at 0, with
+    what to try when that is a large share."""
+    axes = ", ".join(f"{n} {100 * v:.1f}%" for n, v in snap["axes"].items() if v > 0)
+    line = (f"  stick axes: {100 * snap['share']:.1f}% of the demonstrated decisions moved an axis (|value| >= "
+            f"{snap['threshold']:g}) that their action row plays at 0" + (f" ({axes})" if axes else ""))
+    if snap["share"] >= SNAP_HINT_SHARE:
+        if args.action_table == "fixed":
+            line += "; the fixed table has no half-way values: try --action-table extracted --axis-levels 5"
+        else:
+            n = args.axis_levels  # levels 2 / (n - 1) apart: 0 takes every |value| under half of that
+            line += (f"; --axis-levels {n} snaps every |value| under {1 / (n - 1):g} to 0: try --axis-levels {n + 2} "
+                     f"(under {1 / (n + 1):g})")
+    return line
 
 
 class _NothingWritten:
@@ -307,21 +408,23 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     """bc / dagger from recordings: the person's rounds as demonstrations, their takeover
     corrections in "bot drives me" rounds weighted ``correction_weight``, the bot's own
     decisions there as history context only (``agents.bc.takeover_data``)."""
-    from agents.bc import BCDataError, dagger, takeover_data, train_bc
-    from agents.demo_actions import ActionTableError, resolve_table
+    from agents.bc import BCDataError, axes_snapped_to_zero, dagger, takeover_data, train_bc
+    from agents.demo_actions import ActionTableError, resolve_table, table_of
 
     t0 = time.perf_counter()
     if algorithm == "dagger" and args.expert and not args.demos:  # the heuristic expert alone, from its own games
         print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}; "
               f"{args.action_table} action table from its first games, history {args.history}, {args.heads} heads")
         try:
-            with _NothingWritten("the DAgger rounds"):
+            with _NothingWritten("the DAgger rounds"), _Stages(_progress_on(args)) as bars:
                 res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
                              seed=args.seed, name=args.name, history=args.history, heads=args.heads,
-                             action_table=args.action_table, log=_dagger_round, **_table_options(args), **_net_options(args))
+                             action_table=args.action_table, log=_round_logger(bars), **_table_options(args),
+                             progress=bars.stage("training", "epoch", _loss), **_net_options(args))
         except (BCDataError, ActionTableError) as exc:
             raise CliError(str(exc)) from None
-        return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"])
+        return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, res.stats["samples"],
+                                   [_net_line(res.stats)])
     try:
         data = takeover_data(_recorded_demos(args), correction_weight, keep_bot_rows=args.keep_bot_rows)
         labelled = data.weights > 0
@@ -340,21 +443,28 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
           f"x{correction_weight:g}{bot}); {len(table)} actions ({source} table), history {args.history}, {args.heads} heads")
     common = dict(seed=args.seed, name=args.name, history=args.history, heads=args.heads, **_net_options(args))
     try:
-        with _NothingWritten("training"):
+        with _NothingWritten("training"), _Stages(_progress_on(args)) as bars:
+            common["progress"] = bars.stage("training", "epoch", _loss)
             if algorithm == "dagger" and args.expert:  # the table is resolved again as the expert's labels join
                 res = dagger(args.arena, args.expert, args.rounds, observations=data.observations, actions=data.actions,
                              weights=data.weights, starts=data.starts, opponent=args.opponent or "heuristic:3", path=args.out,
-                             action_table=args.action_table, **common, **_table_options(args), log=_dagger_round)
+                             action_table=args.action_table, **common, **_table_options(args), log=_round_logger(bars))
                 samples = res.stats["samples"]  # the recordings and every round's expert labels
             else:
-                train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
-                         path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
-                         table=table, table_source=source, algorithm=algorithm,
-                         **({"continuous": True} if getattr(args, "continuous", False) else {}), **common)
+                res = train_bc(args.arena, data.observations, data.actions, sample_weight=data.weights, starts=data.starts,
+                               path=args.out, training_info={"takeover": s, "correction_weight": correction_weight},
+                               table=table, table_source=source, algorithm=algorithm,
+                               **({"continuous": True} if getattr(args, "continuous", False) else {}), **common)
                 samples = int(labelled.sum())
     except (BCDataError, ActionTableError) as exc:
         raise CliError(str(exc)) from None
-    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, samples)
+    summary, extra = [_net_line(res.stats)], {}
+    if not getattr(args, "continuous", False):  # (continuous heads play the controls as recorded, off the table)
+        # the recordings against the table the clone plays (an expert's rounds may have grown it)
+        extra["axes_snapped_to_zero"] = snap = axes_snapped_to_zero(table_of(args.arena, res.metadata),
+                                                                    data.actions[labelled])
+        summary.append(_snap_line(args, snap))
+    return _evaluate_imitation(args, args.out, "bc", time.perf_counter() - t0, samples, summary, extra)
 
 
 def _where_the_ui_finds_it(out: Path, spec: str = "") -> str:
@@ -364,6 +474,14 @@ def _where_the_ui_finds_it(out: Path, spec: str = "") -> str:
         return f"play it in the web UI: `playground`, then pick {out.name} in the Opponent list"
     return (f"play it in the web UI: `playground serve --opponent {spec or out}`, or copy it into {models_dir()} "
             "so every tab lists it")
+
+
+def _round_logger(bars: _Stages):
+    """``dagger``'s ``log``: the round's line, the finished training's bar out of its way first."""
+    def log(r: int, st: dict) -> None:
+        bars.close()
+        _dagger_round(r, st)
+    return log
 
 
 def _dagger_round(r: int, st: dict) -> None:
@@ -384,14 +502,21 @@ def _dagger(args: argparse.Namespace):
 
 def _distill(args: argparse.Namespace):
     """The 000_ pipeline: Markov ensemble + rules, bootstrap, distilled DNN."""
-    from agents.bc import BCDataError, demo_episodes
-    from agents.demo_actions import ActionTableError
-    from agents.markov import MarkovError, distill
+    import numpy as np
 
+    from agents.bc import BCDataError, axes_snapped_to_zero, demo_episodes
+    from agents.demo_actions import ActionTableError
+    from agents.markov import MarkovError, distill  # (MarkovError: levels out of order, unknown features...)
+
+    n_features = len(arena_class(args.arena).features)
+    if isinstance(args.features, int) and args.features > n_features:  # (names are checked by the ensemble)
+        raise CliError(f"--features {args.features}: {args.arena} has {n_features} features (`playground arenas "
+                       f"{args.arena}` lists them); give a count up to {n_features}, or their names")
     episodes = demo_episodes(_recorded_demos(args))
     n = sum(len(o) for o, _ in episodes)
     opponent = args.opponent or DEFAULT_BOOTSTRAP_OPPONENT
-    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, bootstrap x{args.bootstrap:g} against {opponent}, "
+    boot = f"bootstrap x{args.bootstrap:g} against {opponent}" if args.bootstrap > 0 else "no bootstrap"
+    print(f"distilling on {args.arena}: {n:,} demonstrated decisions, {boot}, "
           f"{args.action_table} action table, history {args.history}, {args.heads} heads")
     if n < FEW_DEMONSTRATED:
         print(f"playground train: warning: {n:,} demonstrated decisions is little for a Markov ensemble (its contexts "
@@ -399,24 +524,54 @@ def _distill(args: argparse.Namespace):
               f"`playground demos generate --arena {args.arena} --minutes 5`", file=sys.stderr)
     t0 = time.perf_counter()
     try:
-        with _NothingWritten("the ensemble fit, bootstrap or training"):
+        with _NothingWritten("the ensemble fit, bootstrap or training"), _Stages(_progress_on(args)) as bars:
             res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed, opponent=opponent,
                                   path=args.out, name=args.name, history=args.history, heads=args.heads, **_net_options(args),
                                   markov_kwargs={"action_table": args.action_table, **_table_options(args),
                                                  **({"levels": args.levels} if args.levels else {}),
-                                                 **({"features": args.features} if args.features else {})})
+                                                 **({"features": args.features} if args.features else {})},
+                                  bootstrap_progress=bars.stage("bootstrap", "decision"),
+                                  train_progress=bars.stage("training", "epoch", _loss))
     except (BCDataError, ActionTableError, MarkovError) as exc:
         raise CliError(str(exc)) from None
-    boot = report["bootstrap"]
+    ens = report["ensemble"]
     ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
-    report["ensemble"].save(ensemble_file)
-    print(f"  ensemble: {report['contexts']} contexts over {report['actions']} actions; training {report['train_seconds']:g} s, "
-          f"pipeline {report['total_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file})")
-    if boot.get("games"):
-        print(f"  bootstrap: {boot['games']} games against {opponent}, {boot['kills']} kills / {boot['deaths']} deaths; "
-              f"the rules answered {100 * report['rule_share']:.1f}% of its decisions and overrode "
-              f"{100 * report['override_share']:.1f}%, the ensemble the rest")
-    return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"])
+    ens.save(ensemble_file)
+    snap = axes_snapped_to_zero(ens.table, np.concatenate([a for _, a in episodes]))
+    summary = [_net_line(res.stats),
+               f"  ensemble: {report['contexts']} contexts at levels {_levels(ens.levels)} over {report['actions']} "
+               f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file})",
+               _features_line(args, ens.selected), _bootstrap_line(report, opponent), _snap_line(args, snap),
+               f"  pipeline {report['total_seconds']:g} s (training {report['train_seconds']:g} s)"]
+    return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"], summary,
+                               {"axes_snapped_to_zero": snap})
+
+
+def _levels(levels) -> str:
+    return ",".join(f"{b}:{h}" for b, h in levels)
+
+
+def _features_line(args: argparse.Namespace, selected: list[str]) -> str:
+    """The ensemble's context features, and whether they were given or picked (this tool's choice, not 000_'s)."""
+    if not isinstance(args.features, int) and args.features:
+        return f"  features (given): {', '.join(selected)}"
+    asked = args.features or DEFAULT_FEATURES
+    short = f"; only {len(selected)} of the {asked} asked for tell anything" if len(selected) < asked else ""
+    return (f"  features kept (--features {asked}: the most informative about the next action, beyond the previous "
+            f"one{short}): {', '.join(selected)}")
+
+
+def _bootstrap_line(report: dict, opponent: str) -> str:
+    """What the ensemble + rules played in the bootstrap, and who answered its decisions."""
+    boot = report["bootstrap"]
+    if not boot.get("games"):
+        return "  no bootstrap (--bootstrap 0): the net learnt from the demonstrations alone"
+    hits = report["level_hits"]
+    total = max(1, sum(hits))
+    who = ", ".join(f"{'' if name in ('rules', 'overrides') else 'level '}{name} {100 * h / total:.0f}% ({h:,})"
+                    for name, h in zip(report["level_names"], hits))
+    return (f"  bootstrap: {boot['games']} games against {opponent} in {report['bootstrap_seconds']:g} s, "
+            f"{boot['kills']} kills / {boot['deaths']} deaths; its {sum(hits):,} decisions were answered by {who}")
 
 
 def ppo_args(args: argparse.Namespace):
@@ -511,6 +666,8 @@ IMITATION = ("bc", "dagger", "distill")
 DEFAULT_BOOTSTRAP = 10.0
 # agents.markov.DEFAULT_LEVELS, which --help cannot import (it loads torch); a test checks they agree
 DEFAULT_MARKOV_LEVELS = ((5, 3), (4, 2), (3, 2), (2, 1), (1, 1))
+DEFAULT_FEATURES = 8  # agents.markov.fit_markov's features, likewise
+DECISIONS_PER_SECOND = round(1 / (DECISION_INTERVAL * PHYSICS_DT))
 DEFAULT_BOOTSTRAP_OPPONENT = "heuristic:3"  # the seed's bootstrap plays real games; distill's measured recipe
 FEW_DEMONSTRATED = 1000  # decisions (about 33 s of play) below which distill warns
 DEFAULT_AXIS_LEVELS = 3
@@ -649,12 +806,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bootstrap", type=float, default=DEFAULT_BOOTSTRAP, help=f"distill: decisions the Markov ensemble + rules play against the opponent, per demonstrated decision; "
                         f"0 for none (seed 000's bootstrap; default: {DEFAULT_BOOTSTRAP:g})")
     p.add_argument("--levels", type=argtypes.markov_levels, default=None, metavar="B:H,...",
-                   help="distill: the Markov ensemble's levels, fine to coarse, each BITS:HISTORY (bits per feature, "
-                        "decisions of action history; seed 000_ goes up to a history of 60; default: "
-                        f"{','.join(f'{b}:{h}' for b, h in DEFAULT_MARKOV_LEVELS)})")
+                   help="distill: the Markov ensemble's levels, fine to coarse (neither number growing from one level "
+                        "to the next), each BITS:HISTORY: bits per feature, and the last HISTORY decisions of action "
+                        f"history ({DECISIONS_PER_SECOND} decisions a second; up to 60, 2 s). Seed 000_ keeps its "
+                        "history under a second of play (N < 60 of its per-frame records), which is under "
+                        f"{DECISIONS_PER_SECOND} decisions here, as is the net's --history (at most {MAX_HISTORY}). "
+                        f"Default: {','.join(f'{b}:{h}' for b, h in DEFAULT_MARKOV_LEVELS)}")
     p.add_argument("--features", type=argtypes.feature_choice, default=None, metavar="N|NAME,...",
-                   help="distill: the ensemble's context features, a count (the most informative, default: 8) or "
-                        "names from `playground arenas ARENA`")
+                   help="distill: the ensemble's context features: names from `playground arenas ARENA`, or a count "
+                        "up to the arena's number of features, the N that tell most about the next action beyond "
+                        f"the previous one (default: {DEFAULT_FEATURES}). That automatic choice is this tool's addition, "
+                        "not 000_'s, which quantises the engineered state it designed")
     imit = p.add_argument_group("imitation (bc, dagger, distill)")
     imit.add_argument("--action-table", choices=TABLE_SOURCES, default=DEFAULT_ACTION_TABLE,
                       help="the discrete actions: 'extracted' = the control combinations that occur in the recordings "
@@ -665,7 +827,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "express exceeds SHARE; dagger --expert: the same for each round's expert labels against "
                            "the clone's table (default: 0.05; up to SHARE snap to the nearest row, 1 snaps them all)")
     imit.add_argument("--history", type=int, default=DEFAULT_HISTORY, metavar="N",
-                      help=f"the net also reads the last N actions (0..{MAX_HISTORY} decisions; default: {DEFAULT_HISTORY})")
+                      help=f"the net also reads the last N actions (0..{MAX_HISTORY} decisions, under a second at "
+                           f"{DECISIONS_PER_SECOND} a second, as seed 000_'s history; default: {DEFAULT_HISTORY})")
     imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,
                       help="'split': axes from a wide single hidden layer, buttons from a small MLP (seed 000_); "
                            f"'single': one MLP over the table rows (default: {DEFAULT_HEADS})")
@@ -781,11 +944,15 @@ def run(args: argparse.Namespace) -> int:
     unit = "training samples" if imitation else "gradient steps" if args.offline else "steps"
     print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} {unit} "
           f"in {took}" + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
+    for line in getattr(result, "summary", ()):  # imitation: the net's fit, the ensemble, the bootstrap...
+        print(line)
     if result.best_results:
         print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}")
         for opp, r in result.best_results.items():
             print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
                   f"({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
+        for line in getattr(result, "replay", ()):  # the seeds, and the eval commands that play those games again
+            print(line)
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
         print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")

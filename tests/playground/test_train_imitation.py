@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ import pytest
 from agents.checkpoint import read_metadata
 from agents.specs import make_policy
 from agents.play import play_pair
+from envs.registry import arena_class
 from playground.cli import main
 
 
@@ -36,13 +39,39 @@ def test_bc_from_recordings_gives_a_playable_sampled_bot(demo_root, tmp_path, ca
     assert wins >= 3, f"the tank clone won only {wins}/10 vs random"
 
 
-def test_bc_takes_seed_002s_net_settings_from_the_command_line(demo_root, tmp_path):
+def test_bc_takes_seed_002s_net_settings_from_the_command_line(demo_root, tmp_path, capsys, monkeypatch):
     out = tmp_path / "small_bc.safetensors"
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # a terminal, but --no-progress: no bar
     assert main(["train", "tank", "bc", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
-                 "--hidden", "32,8", "--epochs", "2", "--batch-size", "100", "--out", str(out), "--eval-games", "2"]) == 0
+                 "--hidden", "32,8", "--epochs", "2", "--batch-size", "100", "--out", str(out), "--eval-games", "3",
+                 "--no-progress"]) == 0
     meta = read_metadata(out)
     assert meta["network"]["hidden"] == [32, 8]
-    assert meta["training"]["args"]["epochs"] == 2 and meta["training"]["args"]["batch_size"] == 100
+    training = meta["training"]
+    assert training["args"]["epochs"] == 2 and training["args"]["batch_size"] == 100
+    printed = capsys.readouterr()
+    assert "training:" not in printed.err and "final evaluation:" not in printed.err
+    # the summary holds the metadata's numbers; 3 games are rounded up to 2 pairs, and the replay says so
+    assert (f"net: training accuracy {100 * training['train_accuracy']:.1f}%, final loss {training['final_loss']:g} "
+            f"(2 epochs over {training['samples']:,} samples") in printed.out
+    assert f"stick axes: {100 * training['axes_snapped_to_zero']['share']:.1f}% of the demonstrated" in printed.out
+    assert training["evaluation_seeds"] == [1_000_000, 1_000_001] and meta["evaluation"]["random"]["games"] == 4
+    assert f"playground eval tank bc:{out} heuristic:5 --games 4 --seed 1000000\n" in printed.out
+
+
+def test_a_large_share_of_axes_snapped_to_zero_says_which_axis_levels_to_try():
+    from argparse import Namespace
+
+    from playground.commands.train import _snap_line
+
+    snap = {"share": 0.36, "axes": {"move_x": 0.0, "turn": 0.36}, "threshold": 0.05}
+    line = _snap_line(Namespace(action_table="extracted", axis_levels=3), snap)
+    assert line.startswith("  stick axes: 36.0% of the demonstrated decisions moved an axis (|value| >= 0.05) that "
+                           "their action row plays at 0 (turn 36.0%)")
+    assert line.endswith("--axis-levels 3 snaps every |value| under 0.5 to 0: try --axis-levels 5 (under 0.25)")
+    assert "fixed table has no half-way values: try --action-table extracted --axis-levels 5" in \
+        _snap_line(Namespace(action_table="fixed", axis_levels=3), snap)
+    assert "try" not in _snap_line(Namespace(action_table="extracted", axis_levels=3), {**snap, "share": 0.02})
 
 
 def test_bc_continuous_fits_control_heads_and_the_bot_plays_them(demo_root, tmp_path, capsys):
@@ -66,28 +95,63 @@ def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(de
     assert "holds no takeover corrections" in err and "this is plain behavioural cloning" in err
 
 
-def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_for(demo_root, tmp_path, capsys):
+def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_for(demo_root, tmp_path, capsys,
+                                                                                   monkeypatch):
     out = tmp_path / "tank_distilled.safetensors"
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # (capsys's stderr) a terminal: progress bars
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
                  "--bootstrap", "0.5", "--opponent", "heuristic:1", "--out", str(out), "--eval-games", "2"]) == 0
     assert make_policy(f"distilled:{out}", "tank").spec == str(out)  # it samples either way: one name
     printed = capsys.readouterr()
-    games = re.search(r"bootstrap: (\d+) games against heuristic:1, \d+ kills / \d+ deaths; the rules answered "
-                      r"[\d.]+% of its decisions", printed.out)
-    assert games and int(games.group(1)) > 0, printed.out
+    # a bar for each long stage, on stderr
+    for bar in ("bootstrap:", "decision/s", "training:", "epoch/s", "loss", "final evaluation:", "game/s"):
+        assert bar in printed.err, bar
     assert "is little for a Markov ensemble" not in printed.err  # 1.5 minutes of play is enough not to warn
     meta = read_metadata(out)  # the provenance the DQN family's checkpoints hold too
-    assert meta["training"]["command"]["opponent"] == "heuristic:1" and meta["training"]["command"]["bootstrap"] == 0.5
-    assert meta["training"]["command"]["demos"] == ["playground/tank/teach-v0"] and "distill" in meta["training"]
+    training, report = meta["training"], meta["training"]["distill"]
+    assert training["command"]["opponent"] == "heuristic:1" and training["command"]["bootstrap"] == 0.5
+    assert training["command"]["demos"] == ["playground/tank/teach-v0"]
     assert set(meta["evaluation"]) == {"random", "heuristic:1", "heuristic:5"} and meta["evaluation"]["random"]["games"] == 2
     # the summary counts what the net learnt from: demonstrations and bootstrap
-    assert f"{meta['training']['samples']:,} training samples" in printed.out
+    assert f"{training['samples']:,} training samples" in printed.out
+    # ... and says what the checkpoint's metadata holds: the net's fit
+    assert (f"net: training accuracy {100 * training['train_accuracy']:.1f}%, final loss {training['final_loss']:g} "
+            f"({training['epochs']} epochs over {training['samples']:,} samples") in printed.out
+    # the bootstrap: its games and time, and who answered its decisions, level by level
+    boot = re.search(r"bootstrap: (\d+) games against heuristic:1 in ([\d.]+) s, \d+ kills / \d+ deaths; its ([\d,]+) "
+                     r"decisions were answered by (.*)", printed.out)
+    assert boot and int(boot.group(1)) == report["bootstrap"]["games"] > 0, printed.out
+    assert float(boot.group(2)) == report["bootstrap_seconds"]
+    hits = report["level_hits"]
+    assert int(boot.group(3).replace(",", "")) == sum(hits) == report["bootstrap"]["samples"]
+    shares = re.findall(r"(level \d:\d|rules|overrides) (\d+)% \(([\d,]+)\)", boot.group(4))
+    assert [n.removeprefix("level ") for n, _, _ in shares] == report["level_names"] == \
+        ["5:3", "4:2", "3:2", "2:1", "1:1", "rules", "overrides"]
+    assert [int(c.replace(",", "")) for _, _, c in shares] == hits
+    assert [int(p) for _, p, _ in shares] == [round(100 * h / sum(hits)) for h in hits]
+    assert f"{100 * report['rule_share']:.0f}% ({hits[-2]:,})" in boot.group(4)
+    # the features the ensemble kept, picked by this tool (--features' default)
+    assert f"features kept (--features 8: the most informative about the next action, beyond the previous one" \
+           in printed.out and f": {', '.join(report['selected'])}\n" in printed.out
+    snap = training["axes_snapped_to_zero"]
+    assert f"stick axes: {100 * snap['share']:.1f}% of the demonstrated decisions moved an axis" in printed.out
     # the ensemble + rules agent is kept beside the net, for an ablation against it
     ensemble = out.with_suffix(".markov.json")
     assert f"saved as {ensemble} (play it as markov:{ensemble})" in printed.out
     wins = sum(r.winner == "A" for seed in range(2) for r in
                play_pair("tank", make_policy(f"markov:{ensemble}", "tank"), make_policy("random", "tank"), seed))
     assert wins >= 2
+    # the final evaluation names its seeds, and the eval command it prints plays the same games
+    assert training["evaluation_seeds"] == [1_000_000, 1_000_000]
+    assert "the evaluation played 1 pair per opponent on seeds 1000000..1000000, sides swapped; replay it:" in printed.out
+    for opp in ("random", "heuristic:5"):
+        command = next(line.split() for line in printed.out.splitlines()
+                       if line.strip().startswith("playground eval") and f" {opp} " in line)
+        assert command[1:] == ["eval", "tank", f"distilled:{out}", opp, "--games", "2", "--seed", "1000000"]
+        assert main([*command[1:], "--no-db", "--json"]) == 0
+        replayed, measured = json.loads(capsys.readouterr().out), meta["evaluation"][opp]
+        assert (replayed["wins"], replayed["draws"], replayed["losses"]) == \
+            (measured["wins"], measured["draws"], measured["losses"])
 
 
 def test_distill_warns_that_a_few_seconds_of_demonstrations_are_too_little(tmp_path, capsys):
@@ -448,7 +512,24 @@ def test_distill_takes_the_ensembles_levels_and_features_from_the_command_line(d
                  "--out", str(out), "--eval-games", "2"]) == 0
     ens = load_markov(out.with_suffix(".markov.json"), "tank")
     assert ens.levels == [(4, 12), (2, 0)] and ens.selected == ["aim_error", "rival_dx", "rival_dy"]
-    capsys.readouterr()
+    printed = capsys.readouterr().out
+    assert "decisions, no bootstrap, extracted action table" in printed and " x0 " not in printed
+    assert "no bootstrap (--bootstrap 0): the net learnt from the demonstrations alone" in printed
+    assert "features (given): aim_error, rival_dx, rival_dy" in printed
+    # a coarse level before a finer one would answer for it: refused (by the parser, or by the ensemble)
+    try:
+        code = main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                     "--levels", "1:1,5:3", "--out", str(tmp_path / "o.safetensors")])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and "5:3 after 1:1" in err and not (tmp_path / "o.safetensors").exists()
+    # more features than the arena has: refused with the count, before anything is loaded
+    n = len(arena_class("shooter").features)
+    assert main(["train", "shooter", "distill", "--demos", "x", "--features", "100",
+                 "--out", str(tmp_path / "f.safetensors")]) == 2
+    assert f"--features 100: shooter has {n} features (`playground arenas shooter` lists them); give a count up to {n}" \
+        in capsys.readouterr().err
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
                  "--features", "aim_eror", "--out", str(tmp_path / "e.safetensors")]) == 2
     assert "tank has no features ['aim_eror'] (`playground arenas tank` lists them)" in capsys.readouterr().err
