@@ -9,7 +9,9 @@ A **Markov ensemble** is a back-off n-gram model of the demonstrated actions:
 - a **context** at level ``(bits, h)`` is the state quantised at that resolution (each
   selected, normalised feature cut into ``2 ** bits`` equal bins; flags stay 0/1) plus the
   ``h`` most recent actions of the agent (``h`` decisions, well below a second at 30/s);
-- levels go from fine to coarse; the ensemble counts, for every level, which actions
+- levels go from fine to coarse (neither bits nor history grows from one level to the next;
+  ``MarkovEnsemble`` refuses any other order, in which a coarse level would answer for the
+  finer ones after it); the ensemble counts, for every level, which actions
   followed each context in the demonstrations;
 - inference looks up the **finest** level whose context was seen (at least ``min_count``
   times) and samples one of the actions recorded there, in proportion to their counts;

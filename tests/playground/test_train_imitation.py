@@ -59,6 +59,22 @@ def test_bc_takes_seed_002s_net_settings_from_the_command_line(demo_root, tmp_pa
     assert f"playground eval tank bc:{out} heuristic:5 --games 4 --seed 1000000\n" in printed.out
 
 
+def test_a_ctrl_c_in_the_final_evaluation_keeps_the_net_and_still_prints_the_summary(demo_root, tmp_path, capsys,
+                                                                                     monkeypatch):
+    import agents.evaluation
+
+    def ctrl_c(*a, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(agents.evaluation, "evaluate_many", ctrl_c)
+    out = tmp_path / "stopped_bc.safetensors"
+    assert main(["train", "tank", "bc", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--hidden", "8", "--epochs", "1", "--out", str(out), "--eval-games", "2"]) == 130
+    printed = capsys.readouterr().out
+    assert "net: training accuracy" in printed and "stopped before an evaluation finished" in printed and out.exists()
+    assert "replay it:" not in printed  # no evaluation to replay
+
+
 def test_a_large_share_of_axes_snapped_to_zero_says_which_axis_levels_to_try():
     from argparse import Namespace
 
