@@ -371,8 +371,8 @@ def _snap_line(args: argparse.Namespace, snap: dict) -> str:
             line += "; the fixed table has no half-way values: try --action-table extracted --axis-levels 5"
         else:
             n = args.axis_levels  # levels 2 / (n - 1) apart: 0 takes every |value| under half of that
-            line += (f"; --axis-levels {n} snaps every |value| under {1 / (n - 1):g} to 0: try --axis-levels {n + 2} "
-                     f"(under {1 / (n + 1):g})")
+            line += (f"; --axis-levels {n} snaps every |value| under {1 / (n - 1):.2g} to 0: try --axis-levels {n + 2} "
+                     f"(under {1 / (n + 1):.2g})")
     return line
 
 
