@@ -169,7 +169,8 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
                     f"checkpoint {str(path)!r} is {kind}, which can run arbitrary code when loaded; "
                     f"refused (checkpoints must be {SUFFIX} files)"
                 )
-            if not safetensors_like and head.lstrip().startswith(b"{"):  # JSON: a Markov ensemble, most likely
+            # JSON (a Markov ensemble, most likely): its first 8 bytes read as a length far past any header
+            if not safetensors_like and head.lstrip().startswith(b"{") and (claimed or 0) > MAX_HEADER_BYTES:
                 fh.seek(0)
                 start = fh.read(4096)
                 if b'"markov_ensemble"' in start:

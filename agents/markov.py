@@ -228,7 +228,8 @@ class MarkovEnsemble:
         for b, h in self.levels:
             if not (0 <= b <= 8 and 0 <= h <= 60):
                 raise MarkovError(f"bad level (bits={b}, history={h}): bits 0..8, history 0..60 decisions")
-        _check_fine_to_coarse(self.levels)
+        if tables is None:  # a new ensemble; a saved one loads as it was fitted (files from before the check too)
+            _check_fine_to_coarse(self.levels)
         self.min_count = int(min_count)
         self.max_bits = max(b for b, _ in self.levels)
         self.history = max(h for _, h in self.levels)

@@ -167,7 +167,12 @@ def _spec_hint(spec: str, kind: str, arg: str) -> str:
     if spec.endswith(".py") and Path(spec).expanduser().is_file():
         return f" (a Python bot: did you mean 'py:{spec}'?)"
     if spec.endswith(".json") and Path(spec).expanduser().is_file():
-        return f" (a Markov ensemble that `train ... distill` wrote: did you mean 'markov:{spec}'?)"
+        try:
+            ensemble = b'"markov_ensemble"' in Path(spec).expanduser().read_bytes()[:4096]
+        except OSError:
+            ensemble = False
+        if ensemble:
+            return f" (a Markov ensemble that `train ... distill` wrote: did you mean 'markov:{spec}'?)"
     near = difflib.get_close_matches(kind.lower(), list(SPEC_KINDS), n=1)
     if near:
         return f" (did you mean {near[0] + (':' + arg if arg else '')!r}?)"

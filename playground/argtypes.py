@@ -67,12 +67,12 @@ def markov_levels(text: str) -> tuple[tuple[int, int], ...]:
     if not all(0 <= b <= 8 and 0 <= h <= 60 for b, h in levels):
         raise argparse.ArgumentTypeError(f"each level is BITS:HISTORY with bits 0..8 and history 0..60, got {text}")
     # a decision is answered by the first level that has seen its context, and a coarser level has
-    # seen every context a finer one has: a finer (or the same) level after it would never answer
+    # seen every context a finer one has: a finer (or the same) level after it would hardly answer
     for (b0, h0), (b1, h1) in zip(levels, levels[1:]):
         if b1 > b0 or h1 > h0 or (b1, h1) == (b0, h0):
             raise argparse.ArgumentTypeError(
-                f"levels go fine to coarse, bits and history never rising and no level twice: {b1}:{h1} after "
-                f"{b0}:{h0} would never answer a decision (the earlier level answers first); got {text}")
+                f"levels go fine to coarse, bits and history never rising and no level twice (the first level "
+                f"that has seen a context answers): {b1}:{h1} after {b0}:{h0} breaks that; got {text}")
     return levels
 
 

@@ -5,6 +5,14 @@ The store names a bot by its spec (``static/bots/tank_dqn.safetensors``, ``/abs/
 bot keeps the name. Each stored game also keeps the digest of the file as it was, so the
 tallies and the leaderboard count only the games of the file as it is now, and say how many
 they left out. Built-in bots (``random``, ``heuristic:N``) and people have no version.
+
+A game is stamped with the version that played it: the commands and the web UI take the digest
+when they load the bot (``eval`` and ``tournament`` before the first game, a UI seat when its bot
+is built or reloaded), not when the game is stored. A ``py:`` bot's version is its own file's:
+an edit to a helper module it imports reloads it in the UI but is not a new version here.
+The digest is read again only when the file's inode, size or times change, so a same-size
+rewrite within the file system's timestamp step (a few ms) would go unseen; retraining and
+editing take longer than that.
 """
 
 from __future__ import annotations
@@ -42,9 +50,8 @@ def spec_file(spec: str) -> Path | None:
 
 
 def file_version(spec: str) -> str | None:
-    """The digest of the file behind ``spec`` now, None if it names no file. Read again only
-    when the file's inode, size or times change (a retrained checkpoint is written anew), so
-    asking for every stored row is cheap."""
+    """The digest of the file behind ``spec`` now, None if it names no file (cached: see the
+    module's note), so asking for every stored row is cheap."""
     path = spec_file(spec)
     if path is None:
         return None
@@ -54,7 +61,8 @@ def file_version(spec: str) -> str | None:
         with _lock:
             if key in _cache:
                 return _cache[key]
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:DIGEST_CHARS]
+        with open(path, "rb") as f:  # in chunks: a large model file is not read into memory at once
+            digest = hashlib.file_digest(f, "sha256").hexdigest()[:DIGEST_CHARS]
     except OSError:  # gone or unreadable since: no version to compare with
         return None
     with _lock:

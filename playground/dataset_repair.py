@@ -38,6 +38,8 @@ import itertools
 import json
 import os
 import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import h5py
@@ -200,37 +202,40 @@ def _metadata_from_rounds(folder: Path, why: str) -> dict:
 
     data = folder / "data"
     meta_file = data / METADATA
-    first = next((p for p in sorted((data / EPISODES_DIR).glob("episode_*.hdf5")) if _EPISODE.match(p.name)
-                  and _read_problem(p)[0] is None), None)
-    if first is None:
+    rounds = []  # (file, its attributes, the decision gaps of its step column), of each readable round
+    for p in sorted((data / EPISODES_DIR).glob("episode_*.hdf5")):
+        if _EPISODE.match(p.name) and _read_problem(p)[0] is None:
+            with h5py.File(p, "r") as f:
+                attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+                steps = f["infos/step"][()] if "infos/step" in f else ()
+            rounds.append((p, attrs, [int(d) for d in np.diff(np.asarray(steps, dtype=np.int64)) if d > 0]))
+    if not rounds:
         raise RepairError(f"{meta_file}: {why}, and no round file under {data / EPISODES_DIR} reads back whole to "
                           "rebuild it from; restore it from a copy of the dataset")
-    with h5py.File(first, "r") as f:
-        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-        steps = f["infos/step"][()] if "infos/step" in f else ()
-    arena = str(attrs.get("arena", ""))
+    arena = str(rounds[-1][1].get("arena", ""))  # the newest round: what the dataset was appended to last
     try:
         cls = arena_class(arena)
     except UnknownArenaError:
-        raise RepairError(f"{meta_file}: {why}, and {first.name} names no arena of this playground ({arena!r}); "
+        raise RepairError(f"{meta_file}: {why}, and {rounds[-1][0].name} names no arena of this playground ({arena!r}); "
                           "restore it from a copy of the dataset") from None
-    if int(attrs.get("arena_version", -1)) != int(cls.version):
-        raise RepairError(f"{meta_file}: {why}; its rounds were recorded with {arena} v{attrs.get('arena_version')}, "
+    current = [r for r in rounds if r[1].get("arena") == arena and int(r[1].get("arena_version", -1)) == int(cls.version)]
+    if not current:
+        versions = sorted({str(r[1].get("arena_version")) for r in rounds})
+        raise RepairError(f"{meta_file}: {why}; its rounds were recorded with {arena} v{', v'.join(versions)}, "
                           f"this playground's is v{cls.version}, so their feature names cannot be taken from it: "
                           "restore metadata.json from a copy of the dataset")
-    gaps = [int(d) for d in np.diff(np.asarray(steps, dtype=np.int64)) if d > 0]
+    attrs = current[-1][1]
+    gaps = [g for _, _, gs in current for g in gs]
     interval = max(set(gaps), key=gaps.count) if gaps else DECISION_INTERVAL  # the last decision may be shorter
     dataset_id = "/".join(folder.parts[-3:]) if folder.parent.parent.name == NAMESPACE else folder.name
-    scratch = data / f".metadata-{os.getpid()}"
+    scratch = Path(tempfile.mkdtemp(prefix="arena-playground-metadata-"))  # outside the dataset: a kill leaves nothing in it
     try:
-        new_dataset_storage(scratch, arena, dataset_id, str(attrs.get("player", "anonymous")),
+        new_dataset_storage(scratch / "data", arena, dataset_id, str(attrs.get("player", "anonymous")),
                             input_device=str(attrs.get("input_device", "keyboard")),
                             app_version=str(attrs.get("app_version", "0+unknown")), decision_interval=interval)
-        return json.loads((scratch / METADATA).read_text())
+        return json.loads((scratch / "data" / METADATA).read_text())
     finally:
-        for p in scratch.glob("*"):
-            p.unlink()
-        scratch.rmdir()
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def repair(folder: Path) -> RepairResult:

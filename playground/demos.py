@@ -153,14 +153,18 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
     h5 = data / MAIN_DATA
     meta_file = data / METADATA
     try:
-        rounds = any((data / EPISODES_DIR).glob("episode_*.hdf5"))  # then repair can write the index anew
-        rebuild = f"; its round files are still there, and {repair_command(dataset_id, data)} writes it anew from them" if rounds else ""
+        def rebuild() -> str:  # (only on these errors: a healthy dataset's folder is not listed)
+            if any((data / EPISODES_DIR).glob("episode_*.hdf5")):
+                return f"; its round files are still there, and {repair_command(dataset_id, data)} writes it anew from them"
+            return ""
+
         if not meta_file.exists():
-            raise DatasetError(meta_file, ("missing" if rounds else "missing (not a Minari dataset)") + rebuild)
+            hint = rebuild()
+            raise DatasetError(meta_file, f"missing{hint}" if hint else "missing (not a Minari dataset)")
         try:
             meta = json.loads(meta_file.read_text())
         except (OSError, ValueError) as exc:
-            raise DatasetError(meta_file, f"unreadable ({exc}){rebuild}") from None
+            raise DatasetError(meta_file, f"unreadable ({exc}){rebuild()}") from None
         if meta.get("data_format") != "hdf5":
             raise DatasetError(meta_file, f"data format {meta.get('data_format')!r}, expected 'hdf5'")
         info = meta.get(NAMESPACE)

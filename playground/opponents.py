@@ -49,7 +49,9 @@ def _trained_on(path: Path, arenas) -> str | None:
             return None
     stem = path.stem.lower()
     named = [a for a in arenas if a in stem]
-    return named[0] if len(named) == 1 else None
+    # a variant's name holds its family's (tank-stationary_ppo.zip names tank too): the longest, if it holds the rest
+    longest = max(named, key=len, default=None)
+    return longest if named and all(a in longest for a in named) else None
 
 
 def opponent_specs(arena: str | None = None, folders: list[Path] | None = None, extra: tuple[str, ...] = ()) -> list[str]:

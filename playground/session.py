@@ -62,6 +62,7 @@ from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, Arena
 from envs.registry import UnknownArenaError, arena_class
+from playground.bot_versions import file_version
 from playground.round_recording import RoundRecording
 
 TICK_HZ = 60
@@ -117,6 +118,11 @@ class Seat:
     policy: Policy | None = None  # a bot seat's policy, or the bot that drives a pilot seat ("bot drives me")
     last: np.ndarray | None = None  # a bot's repeated action
     taking_over: bool = False  # a driven pilot seat: the person holds the takeover key this decision
+    version: str | None = None  # a bot seat's file digest as loaded (``bot_versions``): what its rounds are stamped with
+
+    def __post_init__(self) -> None:
+        if self.kind == "bot":
+            self.version = file_version(self.name)
 
     @property
     def assisted(self) -> bool:
@@ -231,7 +237,8 @@ class Session:
         for i, seat in enumerate(self.seats):
             seat.last = None
             if seat.policy is not None:
-                self._reload_if_changed(seat.policy)
+                if self._reload_if_changed(seat.policy) and seat.kind == "bot":
+                    seat.version = file_version(seat.name)  # the new code plays from here
                 try:
                     seat.policy.reset(self.round_seed + 1 + i)
                 except Exception as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
@@ -245,15 +252,18 @@ class Session:
         self._rec_begin()
         self._emit("round_start", round=self.round_index, of=self.best_of)
 
-    def _reload_if_changed(self, policy: Policy) -> None:
+    def _reload_if_changed(self, policy: Policy) -> bool:
         """A bot written in Python (``py:``) whose file changed plays its new version from this
-        round on; one that no longer loads keeps the old one. Either way the tab is told."""
+        round on; one that no longer loads keeps the old one. Either way the tab is told.
+        Returns whether the new version was loaded."""
         reload = getattr(policy, "reload_if_changed", None)
         outcome = reload() if reload is not None else None
-        if outcome is not None:
-            reloaded, message = outcome
-            self._emit("notice", title="Bot reloaded" if reloaded else "Bot not reloaded", message=message,
-                       color="blue" if reloaded else "yellow")
+        if outcome is None:
+            return False
+        reloaded, message = outcome
+        self._emit("notice", title="Bot reloaded" if reloaded else "Bot not reloaded", message=message,
+                   color="blue" if reloaded else "yellow")
+        return reloaded
 
     def _bot_failed(self, index: int, exc: Exception) -> bool:
         """The bot in seat ``index`` (or driving it) raised: a user's ``py:`` bot with a bug, a
@@ -1032,7 +1042,7 @@ class Session:
                 gid = self.store.record_round(
                     player=seat.name, arena=self.arena_name, opponent=opponent, outcome=mine, seat=i,
                     seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
-                    match_id=self.match_id, source="ui",
+                    match_id=self.match_id, source="ui", opponent_version=other.version,
                 )
                 self.rounds_recorded += 1
                 gids.append(gid)

@@ -59,6 +59,7 @@ SOURCES = ("ui", "eval", "tournament")
 HUMAN_PREFIX = "human:"  # an opponent named "human:NAME" is the person NAME, not a policy
 FEW_GAMES = 10  # below this a tally is flagged as thin
 _FLIP = {"win": "loss", "loss": "win", "draw": "draw", "abandoned": "abandoned"}
+NOW = object()  # a version argument left out: the file's digest as it is now
 EARLIER_VERSION = "earlier version"  # as read: a game of a file bot whose file has changed since
 _LETTER = {"win": "W", "draw": "D", "loss": "L"}
 
@@ -444,8 +445,12 @@ class Store:
         end_cause: str = "",
         match_id: str | None = None,
         source: str = "ui",
+        opponent_version: str | None | object = NOW,
     ) -> int:
         """Record one round a person played, outcome from the player's view; return the row id.
+
+        ``opponent_version``: the digest of a file bot's file as it played (``bot_versions``);
+        by default the file's now, which a caller that loaded the bot earlier should not rely on.
 
         ``opponent`` is the policy spec the player faced, or ``human:NAME`` for a person. Raises ValueError for an outcome
         outside ``OUTCOMES``, a seat other than 0/1, or an unknown source.
@@ -459,6 +464,10 @@ class Store:
         now = time.time()
         # the UI names a human opponent "human:NAME"; anything else is a policy spec
         opp_kind = "player" if opponent.startswith(HUMAN_PREFIX) else "policy"
+        if opp_kind == "player":
+            opponent_version = None
+        elif opponent_version is NOW:  # (outside the write transaction: it may read the file)
+            opponent_version = file_version(opponent)
         with self._tx():
             self._ensure_side(player, "player", now)
             self._ensure_side(opponent[len(HUMAN_PREFIX):] if opp_kind == "player" else opponent, opp_kind, now)
@@ -466,7 +475,7 @@ class Store:
                 self._ensure_match(match_id, arena, player, opponent, source, now)
             return self._insert_game(
                 (match_id, arena, player, "player", opponent, opp_kind, seat, outcome, seed,
-                 int(steps), end_cause or "", source, now, None, file_version(opponent) if opp_kind == "policy" else None)
+                 int(steps), end_cause or "", source, now, None, opponent_version)
             )
 
     def record_game(
@@ -499,11 +508,13 @@ class Store:
         results: Iterable[GameResult] = (),
         match_id: str | None = None,
         source: str = "eval",
+        versions: tuple[str | None, str | None] | None = None,
     ) -> list[int]:
         """Record many headless games in one transaction; return their row ids.
 
         Pass ``rows`` of ``(outcome, a_seat, seed, steps, end_cause)`` and/or ``results``
-        (``agents.play.GameResult``, whose ``winner`` is "A", "B" or None).
+        (``agents.play.GameResult``, whose ``winner`` is "A", "B" or None). ``versions``: A's
+        and B's file digests as they played (``bot_versions``; by default the files' now).
         """
         _check_source(source)
         all_rows = [tuple(r) for r in rows]
@@ -515,7 +526,8 @@ class Store:
             if a_seat not in (0, 1):
                 raise ValueError(f"a_seat must be 0 or 1, got {a_seat!r}")
         now = time.time()
-        ids, a_version, b_version = [], file_version(a_spec), file_version(b_spec)
+        ids = []
+        a_version, b_version = versions if versions is not None else (file_version(a_spec), file_version(b_spec))
         with self._tx():
             self._ensure_side(a_spec, "policy", now)
             self._ensure_side(b_spec, "policy", now)
@@ -640,12 +652,14 @@ class Store:
         sql = "SELECT * FROM games" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY id"
         rows = self._dicts(sql, tuple(params))
         if current_versions:
-            now: dict[str, str | None] = {}  # each name's file looked at once per call, not per row
+            now: dict[str, str | None] = {}  # each bot's file looked at once per call, not per row
 
             def earlier(g: dict, side: str) -> bool:
+                if g[f"{side}_kind"] != "policy":  # a person: no version (whatever the name)
+                    return False
                 name = g[f"{side}_name"]
                 if name not in now:
-                    now[name] = file_version(name) if g[f"{side}_kind"] == "policy" else None
+                    now[name] = file_version(name)
                 return _earlier(g.get(f"{side}_version"), now[name])
 
             rows = [g for g in rows if not (earlier(g, "a") or earlier(g, "b"))]

@@ -12,6 +12,7 @@ from pathlib import Path
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import stats
+from playground.bot_versions import file_version
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, BackendUnavailable, EvalRun, SprtSpec, check_backend, evaluate, games_per_second
 from playground import argtypes
@@ -154,6 +155,16 @@ def _warn_repeated(store, arena: str, a: str, b: str, seeds: list[int]) -> int:
     return held
 
 
+def warn_changed_files(specs: list[str], versions, command: str) -> None:
+    """Say when a bot's file changed while its games were played: they are stored as the version
+    it had at the start, which worker processes that loaded it later may not have played."""
+    for spec, version in zip(specs, versions):
+        if version is not None and file_version(spec) != version:
+            print(f"playground {command}: {spec} changed while its games were played; they are recorded as the "
+                  "file it was at the start (games the workers played after the change may be the new one's)",
+                  file=sys.stderr)
+
+
 def progress_bar(total: int, enabled: bool, desc: str):
     from tqdm import tqdm
 
@@ -193,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
         argtypes.check_seed_range(args.seed, (args.style_games + 1) // 2, STYLE_SEED_OFFSET, "pairs of --style games")
     reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
+    versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
 
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
         run_ = evaluate(
@@ -216,7 +228,9 @@ def run(args: argparse.Namespace) -> int:
         try:
             out["repeated_games"] = _warn_repeated(store, args.arena, a, b, out["seeds"])
             match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
-            store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval")
+            store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval",
+                               versions=versions)
+            warn_changed_files([a, b], versions, "eval")
             out.update(db=str(store.path), match_id=match_id)
         finally:
             store.close()

@@ -11,7 +11,9 @@ from pathlib import Path
 
 from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
-from playground.commands.eval import check_backend_or_fail, check_workers, match_command, open_store, progress_bar
+from playground.bot_versions import file_version
+from playground.commands.eval import (check_backend_or_fail, check_workers, match_command, open_store, progress_bar,
+                                      warn_changed_files)
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
@@ -90,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     if out_dir.exists() and not out_dir.is_dir():
         raise CliError(f"--out {out_dir} is a file; the report is a folder (results, heatmap, ratings): pick another --out")
     store = open_store(args.db, args.no_db)
+    versions = [file_version(s) for s in specs]  # as the bots play, before a retrain can rewrite a file
     created = not out_dir.exists()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -117,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
                     continue
                 mid = store.new_match(arena=args.arena, a=specs[i], b=specs[j], source="tournament")
                 store.record_games(arena=args.arena, a_spec=specs[i], b_spec=specs[j], results=rs,
-                                   match_id=mid, source="tournament")
+                                   match_id=mid, source="tournament", versions=(versions[i], versions[j]))
+            warn_changed_files(specs, versions, "tournament")
         finally:
             store.close()
     if t.interrupted:

@@ -265,8 +265,8 @@ def _evaluate_imitation(args: argparse.Namespace, out: Path, spec_kind: str, sec
     seeds = f"{EVAL_SEED_BASE}..{EVAL_SEED_BASE + pairs - 1}"
     print(f"  evaluating: {2 * pairs} games against each of {', '.join(REFERENCE_OPPONENTS)} (pairs on seeds {seeds})")
     replay = [f"  the evaluation played {pairs} pair{'s' * (pairs != 1)} per opponent on seeds {seeds}, sides swapped; "
-              "replay it:"]
-    replay += [f"    playground eval {args.arena} {shlex.quote(spec)} {opp} --games {2 * pairs} --seed {EVAL_SEED_BASE}"
+              "replay it (--no-db: without adding them to the store's tallies):"]
+    replay += [f"    playground eval {args.arena} {shlex.quote(spec)} {opp} --games {2 * pairs} --seed {EVAL_SEED_BASE} --no-db"
                for opp in REFERENCE_OPPONENTS]
     done = dict(spec=spec, summary=summary or [], replay=replay)
     try:

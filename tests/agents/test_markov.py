@@ -334,6 +334,15 @@ def test_levels_out_of_fine_to_coarse_order_are_refused_naming_the_pair(levels, 
         assert MarkovEnsemble(ARENA, ["aim_error"], levels=ok).levels == ok
 
 
+def test_an_ensemble_saved_with_levels_out_of_order_still_loads(ensemble, tmp_path):
+    """Files fitted before the order was checked play as they were fitted."""
+    doc = ensemble.to_dict()
+    doc["levels"], doc["tables"] = doc["levels"][::-1], doc["tables"][::-1]  # coarse first
+    (tmp_path / "old.json").write_text(json.dumps(doc))
+    old = load_markov(tmp_path / "old.json", ARENA)
+    assert [tuple(lv) for lv in old.levels] == [(1, 0), (3, 1)]
+
+
 def test_the_bootstrap_reports_its_progress_up_to_the_samples_asked(ensemble):
     calls = []
     eps, tally = bootstrap(ARENA, MarkovPolicy(ensemble, seed=0), samples=300, opponent="random",

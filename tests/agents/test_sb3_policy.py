@@ -205,3 +205,16 @@ def test_an_sb3_file_in_the_models_folder_is_listed_as_a_spec_that_plays(files, 
     specs = [s for s in opponent_specs("sumo", [tmp_path]) if s.endswith(".zip")]
     assert specs == [f"sb3:{tmp_path / 'sumo_lstm.zip'}"]
     assert make_policy(specs[0], "sumo").spec.endswith("sumo_lstm.zip")
+
+
+def test_a_zip_named_for_a_variant_is_listed_in_that_arena_alone(tmp_path):
+    """A variant's name holds its family's: tank-stationary_ppo.zip is tank-stationary's, not
+    'unknown' (which every arena's list would show, and which fails when picked)."""
+    from playground.opponents import opponent_specs
+
+    for name in ("tank-stationary_ppo_1.zip", "soccer-sudden-death_ppo_1.zip", "tank_ppo_1.zip"):
+        (tmp_path / name).write_bytes(b"PK")  # listing reads the name only
+    listed = {arena: {s.rsplit("/", 1)[-1] for s in opponent_specs(arena, [tmp_path]) if s.endswith(".zip")}
+              for arena in ("tank", "tank-stationary", "soccer", "soccer-sudden-death", "sumo")}
+    assert listed == {"tank": {"tank_ppo_1.zip"}, "tank-stationary": {"tank-stationary_ppo_1.zip"}, "soccer": set(),
+                      "soccer-sudden-death": {"soccer-sudden-death_ppo_1.zip"}, "sumo": set()}

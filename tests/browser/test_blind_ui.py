@@ -82,11 +82,12 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
         # the reveal: a dialog and the panel name both bots and give the share with its Wilson interval
         page.get_by_text("Blind session over").first.wait_for(timeout=15_000)
         lo, hi = wilson(1, 4)
-        reveal = page.evaluate("document.body.innerText")
-        assert f"1 of 4 (25%, 95% CI {100 * lo:.0f}–{100 * hi:.0f}%)" in reveal
+        share = f"1 of 4 (25%, 95% CI {100 * lo:.0f}–{100 * hi:.0f}%)"
+        # the notice can show before the panel's reveal reaches the page: wait for the text itself
+        reveal = wait_for(lambda: (t := page.evaluate("document.body.innerText")) and share in t and t, 15, "the reveal")
         for name in HIDDEN:
             assert name in reveal
-        assert gui_input(page, "Opponent").input_value() == "heuristic:4"  # the old opponent is back
+        wait_for(lambda: gui_input(page, "Opponent").input_value() == "heuristic:4", 10, "the old opponent back")
     finally:
         page.close()
     with Store(server.db) as store:
@@ -151,8 +152,9 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         if server.tab(a)["session"]["blind"] is not None:  # the bot round came second
             _answer_when_asked(host, "Bot")
         host.get_by_text("Blind session over").first.wait_for(timeout=15_000)
-        reveal = host.evaluate("document.body.innerText")
-        assert "person (personbob)" in reveal and "Person taken for a person: 1 of 1" in reveal
+        # the notice can show before the panel's reveal reaches the page: wait for the text itself
+        reveal = wait_for(lambda: (t := host.evaluate("document.body.innerText")) and "person (personbob)" in t
+                          and "Person taken for a person: 1 of 1" in t and t, 15, "the reveal")
         assert "Bot taken for a person: 0 of 1" in reveal
         run_id = blind["id"]
     finally:

@@ -12,7 +12,7 @@ from playground import argtypes
 def test_markov_levels_go_fine_to_coarse():
     assert argtypes.markov_levels("5:3,4:2,1:0") == ((5, 3), (4, 2), (1, 0))
     assert argtypes.markov_levels("3:2,3:1,2:1") == ((3, 2), (3, 1), (2, 1))  # one of the two may stay
-    for text, said in (("1:1,5:3", "5:3 after 1:1 would never answer"), ("3:2,3:2", "no level twice"),
+    for text, said in (("1:1,5:3", "5:3 after 1:1 breaks that"), ("3:2,3:2", "no level twice"),
                        ("4:1,3:2", "3:2 after 4:1"), ("9:1", "bits 0..8"), ("3-2", "BITS:HISTORY")):
         with pytest.raises(argparse.ArgumentTypeError, match=said):
             argtypes.markov_levels(text)

@@ -123,3 +123,44 @@ def test_tallies_cli_says_which_games_an_earlier_version_played(tmp_path, capsys
 
     (row,) = json.loads(capsys.readouterr().out)["tallies"]
     assert (row["games"], row["earlier_versions"]) == (1, 4)
+
+
+def test_eval_stamps_the_version_that_played_not_the_file_at_the_end(tmp_path, capsys, monkeypatch):
+    """A bot whose file changes mid-run (here it rewrites itself, as a retrain would) has its games
+    stored as the version it started with: they are not the new file's."""
+    monkeypatch.chdir(tmp_path)
+    bot = tmp_path / "selfedit.py"
+    bot.write_text(
+        "from pathlib import Path\n"
+        "def act(observation):\n"
+        "    p = Path(__file__)\n"
+        "    mark = '#' + ' edited'  # (spelt apart: the file's own text holds it only once it is added)\n"
+        "    if mark not in p.read_text():\n"
+        "        p.write_text(p.read_text() + mark + '\\n')\n"
+        "    return [0.0, 0.0, 0.0, 0.0]\n"
+    )
+    spec, db = f"py:{bot}", tmp_path / "s.sqlite3"
+    first = file_version(spec)
+    assert main(["eval", "tank", spec, "random", "--games", "2", "--workers", "1", "--db", str(db),
+                 "--time-limit", "1", "--json"]) == 0
+    assert "changed while its games were played" in capsys.readouterr().err
+    assert file_version(spec) != first
+    with Store(db) as store:
+        assert {g["a_version"] for g in store.games()} == {first}
+        t = store.tally(spec, "tank", "random")
+        assert (t.games, t.earlier_versions) == (0, 2)
+
+
+def test_a_ui_seat_keeps_the_version_it_loaded(tmp_path):
+    from playground.session import Seat
+
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"v1")
+    seat = Seat("bot", str(net))
+    loaded = seat.version
+    assert loaded == file_version(str(net)) and Seat("pilot", "ada").version is None
+    net.write_bytes(b"v2, retrained while the tab plays on")
+    with Store(tmp_path / "s.sqlite3") as store:
+        store.record_round(player="ada", arena="tank", opponent=str(net), outcome="win", opponent_version=seat.version)
+        assert store.games()[0]["b_version"] == loaded
+        assert store.tally("ada", "tank", str(net)).earlier_versions == 1

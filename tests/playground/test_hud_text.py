@@ -204,3 +204,6 @@ def test_sudden_death_overtime_shows_on_the_hud_instead_of_a_stopped_clock():
     assert snap["time_left"] == 0.0 and 0.0 < snap["overtime_left"] <= 1.0
     text = hud_markdown(snap, 0)
     assert "**OVERTIME**, next goal wins · 0:0" in text and "clock" not in text
+    tick_until(s, lambda: s.phase == "round_over")  # a goal or the cap ended it: nothing is left to win
+    text = hud_markdown(s.snapshot(), 0)
+    assert "after overtime" in text and "next goal wins" not in text

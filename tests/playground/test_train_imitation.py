@@ -56,7 +56,7 @@ def test_bc_takes_seed_002s_net_settings_from_the_command_line(demo_root, tmp_pa
             f"(2 epochs over {training['samples']:,} samples") in printed.out
     assert f"stick axes: {100 * training['axes_snapped_to_zero']['share']:.1f}% of the demonstrated" in printed.out
     assert training["evaluation_seeds"] == [1_000_000, 1_000_001] and meta["evaluation"]["random"]["games"] == 4
-    assert f"playground eval tank bc:{out} heuristic:5 --games 4 --seed 1000000\n" in printed.out
+    assert f"playground eval tank bc:{out} heuristic:5 --games 4 --seed 1000000 --no-db\n" in printed.out
 
 
 def test_a_ctrl_c_in_the_final_evaluation_keeps_the_net_and_still_prints_the_summary(demo_root, tmp_path, capsys,
@@ -72,7 +72,7 @@ def test_a_ctrl_c_in_the_final_evaluation_keeps_the_net_and_still_prints_the_sum
                  "--hidden", "8", "--epochs", "1", "--out", str(out), "--eval-games", "2"]) == 130
     printed = capsys.readouterr().out
     assert "net: training accuracy" in printed and "stopped before an evaluation finished" in printed and out.exists()
-    assert "replay it:" not in printed  # no evaluation to replay
+    assert "replay it" not in printed  # no evaluation to replay
 
 
 def test_a_large_share_of_axes_snapped_to_zero_says_which_axis_levels_to_try():
@@ -159,12 +159,12 @@ def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_fo
     assert wins >= 2
     # the final evaluation names its seeds, and the eval command it prints plays the same games
     assert training["evaluation_seeds"] == [1_000_000, 1_000_000]
-    assert "the evaluation played 1 pair per opponent on seeds 1000000..1000000, sides swapped; replay it:" in printed.out
+    assert "the evaluation played 1 pair per opponent on seeds 1000000..1000000, sides swapped; replay it (--no-db" in printed.out
     for opp in ("random", "heuristic:5"):
         command = next(line.split() for line in printed.out.splitlines()
                        if line.strip().startswith("playground eval") and f" {opp} " in line)
-        assert command[1:] == ["eval", "tank", f"distilled:{out}", opp, "--games", "2", "--seed", "1000000"]
-        assert main([*command[1:], "--no-db", "--json"]) == 0
+        assert command[1:] == ["eval", "tank", f"distilled:{out}", opp, "--games", "2", "--seed", "1000000", "--no-db"]
+        assert main([*command[1:], "--json"]) == 0
         replayed, measured = json.loads(capsys.readouterr().out), meta["evaluation"][opp]
         assert (replayed["wins"], replayed["draws"], replayed["losses"]) == \
             (measured["wins"], measured["draws"], measured["losses"])
