@@ -834,7 +834,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                            f"{DECISIONS_PER_SECOND} a second, as seed 000_'s history; default: {DEFAULT_HISTORY})")
     imit.add_argument("--heads", choices=("single", "split"), default=DEFAULT_HEADS,
                       help="'split': axes from a wide single hidden layer, buttons from a small MLP (seed 000_); "
-                           f"'single': one MLP over the table rows (default: {DEFAULT_HEADS})")
+                           f"'single': one MLP over the table rows (default: {DEFAULT_HEADS}, which departs from 000_: "
+                           "here split heads and a history gained no style; for 000_'s net give --heads split --history 29)")
     imit.add_argument("--epochs", type=argtypes.positive_int, default=None, metavar="N",
                       help="passes over the data (default: bc 30, dagger 20 per round, distill 15)")
     imit.add_argument("--batch-size", type=argtypes.positive_int, default=None, metavar="N",
