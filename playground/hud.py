@@ -118,7 +118,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     me_line = (f"**{short_name(full[me])}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
                else f"**You** ({full[me]}): {status_text(snap['status'][me])}")
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
-    if overtime is not None and snap["phase"] == "round_over":  # decided: the banner says how, not "next goal wins"
+    if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how
         clock_text = "after overtime"
     elif overtime is not None:
         clock_text = f"**OVERTIME**, next goal wins · {int(overtime // 60)}:{overtime % 60:04.1f} left"

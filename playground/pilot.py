@@ -160,7 +160,10 @@ class KeyMap:
             for code in b.codes:
                 self.by_code.setdefault(code, []).append((self._index[b.control], b.value))
         self.ui_keys = {c: v for c, v in UI_KEYS.items() if c not in self.by_code}
-        self.codes: list[str] = sorted(set(self.by_code) | set(self.ui_keys))
+        # the family's keys for controls this variant lacks (tank-stationary's W/A/S/D): captured and
+        # driving nothing, so W neither types into the focused dropdown nor fails to start a round
+        self.inert = {c for b in KEY_BINDINGS.get(family, []) for c in b.codes} - set(self.by_code) - set(self.ui_keys)
+        self.codes: list[str] = sorted(set(self.by_code) | set(self.ui_keys) | self.inert)
         self.pad = {c: srcs for c, srcs in PAD_BINDINGS.get(family, {}).items() if c in names}
         self.touch = [t for t in TOUCH_BINDINGS.get(family, []) if t[1] in names]
 
@@ -333,7 +336,7 @@ class PilotInput:
                 if code not in self.held:
                     return False
                 self.held.discard(code)
-            if code in self.keymap.by_code:
+            if code in self.keymap.by_code or code in self.keymap.inert:  # (an inert key starts a round too)
                 self.presses += down
                 if down:
                     self._used(device)

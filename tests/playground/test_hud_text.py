@@ -207,3 +207,5 @@ def test_sudden_death_overtime_shows_on_the_hud_instead_of_a_stopped_clock():
     tick_until(s, lambda: s.phase == "round_over")  # a goal or the cap ended it: nothing is left to win
     text = hud_markdown(s.snapshot(), 0)
     assert "after overtime" in text and "next goal wins" not in text
+    last = {**s.snapshot(), "phase": "match_over"}  # the overtime round was the match's last
+    assert "after overtime" in hud_markdown(last, 0) and "next goal wins" not in hud_markdown(last, 0)

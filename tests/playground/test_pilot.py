@@ -209,3 +209,16 @@ def test_take_devices_names_what_drove_since_the_last_look_most_used_first():
     p.touch("fire", 1.0)
     p.key("Space", True, device="touch")  # the touch pad's buttons come as keys, marked
     assert p.take_devices() == "touch"
+
+
+def test_a_variant_captures_its_familys_keys_for_controls_it_lacks_and_they_drive_nothing():
+    """tank-stationary has no hull: W/A/S/D must still be captured (not typed into a focused
+    dropdown) and still count as a first key, but move nothing."""
+    km = KeyMap("tank-stationary", arena_class("tank-stationary").controller)
+    assert {"KeyW", "KeyA", "ArrowUp"} <= km.inert and {"KeyW", "KeyQ", "Space"} <= set(km.codes)
+    assert "KeyQ" not in km.inert and KeyMap("tank", arena_class("tank").controller).inert == set()
+    p = PilotInput(km)
+    p.key("KeyW", True)
+    assert p.presses == 1 and not np.any(p.controls())  # a press that starts a round, and no control moves
+    p.key("KeyQ", True)
+    assert p.controls()[km.controller.names.index("turret")] == 1.0
