@@ -10,7 +10,8 @@ from playground.cli import main
 
 def test_tiny_selfplay_run_gives_a_playable_checkpoint(tmp_path, capsys):
     out = tmp_path / "sumo_ppo.safetensors"
-    assert main(["train", "sumo", "ppo", "--steps", "4096", "--eval-every", "2048", "--eval-games", "2",
+    # --finalists 1: the recipe's replay of 4 finalists x 200 games (20 s here) is tested in test_selfplay, smaller
+    assert main(["train", "sumo", "ppo", "--steps", "4096", "--eval-every", "2048", "--eval-games", "2", "--finalists", "1",
                  "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
     assert out.exists() and "self-play PPO on sumo" in capsys.readouterr().out
     bot = make_policy(str(out), "sumo")
