@@ -9,7 +9,15 @@ from agents.specs import make_policy
 from envs.registry import ARENAS
 
 
-def _win_share(arena: str, a_spec: str, b_spec: str, games: int) -> tuple[float, int]:
+def _win_share(arena: str, a_spec: str, b_spec: str, games: int, workers: int = 1) -> tuple[float, int]:
+    """A's share of ``games`` seeded, side-swapped games (pairs on seeds 0, 1, ...); ``workers``
+    processes play them, as ``playground eval --workers`` does (the same games either way)."""
+    if workers > 1:
+        from playground.evaluate import evaluate
+
+        run = evaluate(arena, a_spec, b_spec, pairs=games // 2, seed=0, workers=workers)
+        wins = sum(r.winner == "A" for r in run.results)
+        return wins / games, wins
     a, b = make_policy(a_spec, arena), make_policy(b_spec, arena)
     wins = 0
     for seed in range(games // 2):
@@ -31,7 +39,7 @@ BAR_ARENAS = pytest.mark.parametrize("arena_name", [a for a in ARENAS if a not i
 @BAR_ARENAS
 @pytest.mark.parametrize("rival,bar", [("random", 0.95), ("heuristic:1", 0.80)])
 def test_heuristic5_bar_200_games(arena_name, rival, bar):
-    share, wins = _win_share(arena_name, "heuristic:5", rival, 200)
+    share, wins = _win_share(arena_name, "heuristic:5", rival, 200, workers=2)  # the suite runs on one core: use both
     assert share >= bar, f"{arena_name}: heuristic:5 won {wins}/200 vs {rival}"
 
 
@@ -39,3 +47,7 @@ def test_heuristic5_bar_200_games(arena_name, rival, bar):
 def test_heuristic5_beats_random_quick(arena_name):
     share, wins = _win_share(arena_name, "heuristic:5", "random", 20)
     assert share >= 0.8, f"{arena_name}: heuristic:5 won only {wins}/20 vs random"
+
+
+def test_workers_play_the_same_games():
+    assert _win_share("sumo", "heuristic:3", "random", 8, workers=2) == _win_share("sumo", "heuristic:3", "random", 8)
