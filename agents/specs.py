@@ -233,21 +233,42 @@ def canonical_spec(spec: str) -> str:
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
     if kind == "py" and sep:
-        from agents.user_bot import file_spec, parse_spec  # (user_bot imports this module)
+        from agents.user_bot import file_spec  # (user_bot imports this module)
 
-        try:
-            target, name, named = parse_spec(rest, spec)
-        except PolicySpecError:
-            return spec
-        p = Path(target).expanduser()
-        return file_spec(p.resolve(), name, named) if target.endswith(".py") and p.is_file() else spec
+        found = _py_file(rest, spec)
+        return spec if found is None else file_spec(found[0].resolve(), found[1], found[2])
+    found = spec_file(spec)
+    if found is None:
+        return spec
+    return (kind_prefix(kind, found) if sep else "") + file_name(found)
+
+
+def _py_file(rest: str, spec: str) -> tuple[Path, str, bool] | None:
+    """A ``py:`` spec's bot file, its NAME and whether NAME was given; None for a module named
+    by import path (no one file) or a file that is not there."""
+    from agents.user_bot import parse_spec  # (user_bot imports this module)
+
+    try:
+        target, name, named = parse_spec(rest, spec)
+    except PolicySpecError:
+        return None
+    path = Path(target).expanduser()
+    return (path, name, named) if target.endswith(".py") and path.is_file() else None
+
+
+def spec_file(spec: str) -> Path | None:
+    """The file a bot spec plays from (as ``locate_file`` finds it), None for a built-in bot,
+    a module, or a file that is not there."""
+    spec = spec.strip()
+    kind, sep, rest = spec.partition(":")
+    if kind == "py" and sep:
+        found = _py_file(rest, spec)
+        return None if found is None else found[0]
     if sep and kind in FILE_KINDS:
-        found = locate_file(rest)
-        return kind_prefix(kind, found) + file_name(found) if found is not None else spec
+        return locate_file(rest)
     if not sep and spec.endswith(CHECKPOINT_SUFFIX):
-        found = locate_file(spec)
-        return file_name(found) if found is not None else spec
-    return spec
+        return locate_file(spec)
+    return None
 
 
 def valid_spec_help() -> list[str]:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import os
 import threading
-from pathlib import Path
 
 DIGEST_CHARS = 12  # 48 bits: two versions of one file colliding is not a worry
 
@@ -28,30 +27,11 @@ _cache: dict[tuple, str] = {}  # (path, inode, size, mtime_ns, ctime_ns) -> dige
 _lock = threading.Lock()
 
 
-def spec_file(spec: str) -> Path | None:
-    """The file a bot spec plays from, None for a built-in bot or a file that is not there."""
-    from agents.specs import CHECKPOINT_SUFFIX, FILE_KINDS, PolicySpecError, locate_file
-
-    kind, sep, rest = spec.strip().partition(":")
-    if kind == "py" and sep:
-        from agents.user_bot import parse_spec
-
-        try:
-            target, _, _ = parse_spec(rest, spec)
-        except PolicySpecError:
-            return None
-        path = Path(target).expanduser()
-        return path if target.endswith(".py") and path.is_file() else None  # a module by name has no one file
-    if sep and kind in FILE_KINDS:
-        return locate_file(rest)
-    if not sep and spec.endswith(CHECKPOINT_SUFFIX):
-        return locate_file(spec)
-    return None
-
-
 def file_version(spec: str) -> str | None:
     """The digest of the file behind ``spec`` now, None if it names no file (cached: see the
     module's note), so asking for every stored row is cheap."""
+    from agents.specs import spec_file  # (the spec parser's own reading of which file a spec names)
+
     path = spec_file(spec)
     if path is None:
         return None

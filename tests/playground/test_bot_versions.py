@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import sqlite3
 
-from playground.bot_versions import file_version, spec_file
+from agents.specs import spec_file
+from playground.bot_versions import file_version
 from playground.cli import main
 from playground.hud import tallies_markdown
 from playground.ratings import leaderboard
