@@ -30,6 +30,20 @@ def blind_server(tmp_path_factory):
     s.stop()
 
 
+def _open_blind_folder(page, attempts: int = 3) -> None:
+    """Open the Blind session folder, clicking again until its first box shows: on a loaded
+    machine a click on a folder's title can be lost, and the boxes inside then never appear."""
+    box = gui_input(page, "random")
+    for _ in range(attempts):
+        centred(page.get_by_text("Blind session")).click(no_wait_after=True)
+        try:
+            wait_for(lambda: box.is_visible(), 5, "the Blind session folder to open")
+            return
+        except AssertionError:
+            continue
+    raise AssertionError(f"the Blind session folder did not open after {attempts} clicks")
+
+
 def _pick(page, server, cid, label: str) -> None:
     """Tick ``label`` and wait until the server has it: the viser client can drop an update
     that a quicker one to another input follows, so each waits for the last to land."""
@@ -51,7 +65,7 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
     try:
         # the opponents' boxes live in the folder: hidden until it opens
         assert not gui_input(page, HIDDEN[0]).is_visible(), "a blind-session box shows outside its closed folder"
-        centred(page.get_by_text("Blind session")).click(no_wait_after=True)  # open the folder
+        _open_blind_folder(page)
         gui_input(page, HIDDEN[0]).wait_for(state="visible", timeout=10_000)
         for name in HIDDEN:
             _pick(page, server, cid, name)
@@ -121,7 +135,7 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         _name(guest, server, b, "personbob")
         host.bring_to_front()
         _name(host, server, a, "hostann")
-        centred(host.get_by_text("Blind session")).click(no_wait_after=True)
+        _open_blind_folder(host)
         _pick(host, server, a, "random")
         _pick(host, server, a, "A person (join code)")
         rounds = gui_input(host, "Rounds per opponent")
