@@ -950,6 +950,11 @@ def run(args: argparse.Namespace) -> int:
           f"in {took}" + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
     for line in getattr(result, "summary", ()):  # imitation: the net's fit, the ensemble, the bootstrap...
         print(line)
+    if args.minutes is not None and args.steps is None and not imitation and not result.interrupted and result.steps:
+        # a clock budget buys fewer steps on a slower or busier machine: name the budget that travels
+        print(f"the {args.minutes:g}-minute clock stopped it at {result.steps:,} {unit} "
+              f"({result.steps / max(result.seconds, 1e-9):,.0f} per second in all); --steps {result.steps} "
+              f"instead of --minutes trains as long on any machine")
     if result.best_results:
         print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}")
         for opp, r in result.best_results.items():

@@ -194,6 +194,19 @@ def test_cli_default_out_is_the_models_folder_the_ui_lists(tmp_path, capsys, mon
     assert "playground serve --opponent " in capsys.readouterr().out  # how to play a bot kept elsewhere
 
 
+def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):
+    # --minutes buys fewer steps on a slower machine; the summary names the --steps that repeat the budget
+    out = tmp_path / "q.safetensors"
+    assert main(["train", "tank", "dqn", "--minutes", "0.05", "--eval-games", "2", "--no-progress", "--out", str(out),
+                 "--log-dir", str(tmp_path / "tb")]) == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    steps = load_checkpoint(out, "tank").metadata["training"]["steps"]
+    assert f"the 0.05-minute clock stopped it at {steps:,} steps" in text and f"--steps {steps} instead" in text
+    assert main(["train", "tank", "dqn", "--steps", "300", "--eval-games", "2", "--no-progress", "--out", str(out),
+                 "--force", "--log-dir", str(tmp_path / "tb")]) == 0
+    assert "clock stopped it" not in capsys.readouterr().out  # a step budget needs no such line
+
+
 @pytest.mark.parametrize("steps", ["1", "50"])
 def test_cli_a_budget_too_small_to_fill_the_buffer_still_ends_with_a_checkpoint(tmp_path, capsys, steps):
     # n-step windows and the demonstrations' first transitions need a few decisions: before
