@@ -7,8 +7,10 @@ and ``playground/Shooter-v0``, and the variants ``playground/TankStationary-v0``
     env = gymnasium.make("playground/Tank-v0", opponent="heuristic:3")
 
 Arguments
-    opponent: a policy spec (``random``, ``heuristic:3``, ...), a Policy object, an object
-        with ``act(observation)`` or a plain function of the observation. An
+    opponent: a policy spec (``random``, ``heuristic:3``, ``sb3:model.zip``, ...), a Policy
+        object, an object with ``act(observation)`` or a plain function of the observation;
+        either returns the controller vector or an int, a row of the action table (so
+        ``lambda obs: model.predict(obs, deterministic=True)[0]`` plays an SB3 model). An
         object already playing in another live env (``gymnasium.make_vec`` hands every
         sub-env the same one) is copied (``agents.play.own_copy``), so envs never share an
         opponent's rng or memory; the first env plays the object itself.
@@ -22,6 +24,12 @@ Arguments
 Rewards are the sparse outcome (+1 win, -1 loss, 0 otherwise); shaping lives in
 wrappers so evaluation always counts the real result. Every end of a match
 terminates, a draw on time included: the clock is observed as ``time_left``.
+
+``info`` of a step: ``events``, the step's ``(kind, seat)`` pairs (kinds per arena:
+``playground arenas ARENA``); the seat is the absolute one (0 or 1, not "me"), and it is
+the seat the arena credits: a sumo ``ring_out`` names the seat that stayed in, a tank
+``hit`` the shooter. At the end also ``winner`` (a seat, or None for a draw) and
+``end_cause`` (the arena's ``end_causes``). ``reset`` returns an empty info.
 
 Seeding: ``reset(seed=s)`` starts the match that ``agents.play.play_game`` (so
 ``playground match`` / ``eval``) and the PettingZoo face play on seed ``s``: the arena
@@ -42,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.play import checked_controls, control_bounds, own_copy, policy_seeds
-from agents.policy import Policy, as_policy
+from agents.policy import Policy, as_policy, model_hint
 from agents.specs import make_policy
 from envs.arena import DECISION_INTERVAL
 from envs.parallel import (
@@ -96,7 +104,7 @@ class SingleSeatEnv(gym.Env):
         if not isinstance(opponent, Policy):
             if not callable(getattr(opponent, "act", None)) and not callable(opponent):
                 raise TypeError(f"opponent must be a policy spec string, an object with act(observation) "
-                                f"or a function of the observation, got {opponent!r}")
+                                f"or a function of the observation, got {opponent!r}{model_hint(opponent)}")
             opponent = as_policy(opponent)  # a notebook's bot: just act (and maybe reset), or a function
         holder = _PLAYING.get(id(opponent))
         other = holder() if holder is not None else None
@@ -126,7 +134,7 @@ class SingleSeatEnv(gym.Env):
         mine = to_controls(self.arena_cls, action, self.action_mode, "action")
         opp = self.opponent
         theirs = checked_controls(opp.act(self.arena.observe(1 - self.seat)), self.arena_cls.controller,
-                                  self._opponent_bounds, opp, role="opponent ")
+                                  self._opponent_bounds, opp, role="opponent ", table=self.arena_cls.actions.table)
         c0, c1 = (mine, theirs) if self.seat == 0 else (theirs, mine)
         events = []
         a = self.arena

@@ -89,9 +89,11 @@ def control_bounds(controller: Controller) -> list[tuple[float, float]]:
 
 
 def checked_controls(controls, controller: Controller, bounds: list[tuple[float, float]], policy: Policy,
-                     role: str = "") -> np.ndarray:
+                     role: str = "", table: np.ndarray | None = None) -> np.ndarray:
     """A policy's controls as float32; a wrong shape, a NaN or a value out of range raises
-    ``Controller.validate``'s ControlError naming the policy (``role`` prefixes it).
+    ``Controller.validate``'s ControlError naming the policy (``role`` prefixes it). With the
+    arena's action ``table``, an int (or a one-element integer array, as a Stable-Baselines3
+    ``predict`` returns) is that row of the table, as a ``py:`` bot's may be.
 
     The pure-Python bounds test costs ~0.7 us per call against ~6 us for ``validate`` (one
     decision's two physics steps take 8-15 us); ``validate`` runs only to word the error.
@@ -103,7 +105,24 @@ def checked_controls(controls, controller: Controller, bounds: list[tuple[float,
     else:
         if c.shape == (len(bounds),) and all(lo <= x <= hi for x, (lo, hi) in zip(c.tolist(), bounds)):
             return c
-    return controller.validate(c, f"{role}{getattr(policy, 'spec', policy)} controls")
+    who = f"{role}{getattr(policy, 'spec', policy)} controls"
+    row = _row_index(controls)
+    if table is not None and row is not None:
+        if not 0 <= row < len(table):
+            raise ControlError(f"{who}: action row {row} is not a row of the action table (0..{len(table) - 1})")
+        return table[row]
+    return controller.validate(c, who)
+
+
+def _row_index(controls) -> int | None:
+    """``controls`` as an action-table row if it is one integer (not a bool), else None."""
+    if isinstance(controls, (bool, np.bool_)):
+        return None
+    if isinstance(controls, (int, np.integer)):
+        return int(controls)
+    if isinstance(controls, np.ndarray) and controls.size == 1 and controls.dtype.kind in "iu":
+        return int(controls.reshape(()))
+    return None
 
 
 def play_game(
@@ -173,7 +192,7 @@ def _decision(policy: Policy, seat: int, a, ctl: Controller, bounds, seed: int, 
     try:
         obs = a.observe(seat)
         raw = policy.act(obs) if clock is None else clock.timed(policy.act, obs)
-        return checked_controls(raw, ctl, bounds, policy)
+        return checked_controls(raw, ctl, bounds, policy, table=a.actions.table)
     except OutOfTime as exc:
         raise _placed(OutOfTime(f"{policy.spec}: {exc}"), seat, a, seed) from None
     except BOT_ERRORS as exc:
@@ -203,8 +222,10 @@ def as_policy(p: Policy | str, arena: str, name: str) -> Policy:
         from agents.policy import as_policy as wrap
 
         return wrap(p)  # a plain function of the observation, as the Gym env takes one
+    from agents.policy import model_hint
+
     raise TypeError(f"{name} must be a policy (an object with act(observation)), a function of the observation "
-                    f"or a spec string such as 'heuristic:5', not {type(p).__name__}")
+                    f"or a spec string such as 'heuristic:5', not {type(p).__name__}{model_hint(p)}")
 
 
 def play_pair(arena: str, a: Policy | str, b: Policy | str, seed: int, **kwargs) -> tuple[GameResult, GameResult]:

@@ -75,7 +75,16 @@ def as_policy(bot) -> Policy:
     if callable(bot) and not isinstance(bot, type):
         return _Adapted(_Function(bot))
     raise TypeError(f"a bot needs an act(observation) method, or is a function of the observation; "
-                    f"got {type(bot).__name__} {bot!r}")
+                    f"got {type(bot).__name__} {bot!r}{model_hint(bot)}")
+
+
+def model_hint(obj) -> str:
+    """What to pass instead of a model object that predicts but does not act (a Stable-Baselines3
+    model): "" for anything else."""
+    if not callable(getattr(obj, "predict", None)):
+        return ""
+    return ("; a Stable-Baselines3 model plays as the spec 'sb3:PATH.zip' once saved (model.save(PATH)), "
+            "or wrap it: lambda obs: model.predict(obs, deterministic=True)[0]")
 
 
 def takes_an_argument(fn) -> bool:

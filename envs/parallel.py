@@ -6,7 +6,10 @@ into the arena's action table (``action_mode="discrete"``, the default) or raw
 controller vectors (``"continuous"``). Rewards are the sparse outcome: +1 to the
 winner and -1 to the loser when the match is decided, 0 otherwise. Every end of a
 match terminates (the clock is part of the game and observed as ``time_left``). Infos carry
-the step's events and the outcome.
+the step's events and the outcome, the same for both agents: ``events``, ``(kind, seat)``
+pairs with the absolute seat the arena credits (a sumo ``ring_out`` names the seat that
+stayed in, a tank ``hit`` the shooter), and at the end ``winner`` (a seat or None) and
+``end_cause``.
 
 Seeding: ``reset(seed=s)`` starts the arena with ``Arena.reset(s)``, the very match
 ``agents.play.play_game(..., seed=s)`` and ``playground match`` / ``eval`` play on seed

@@ -279,3 +279,50 @@ def test_an_object_with_just_act_is_an_opponent():
     assert env.opponent.spec == "Lefty"
     with pytest.raises(TypeError, match="act\\(observation\\)"):
         SingleSeatEnv("tank", opponent=object())
+
+
+def test_an_opponent_may_return_a_row_of_the_action_table():
+    # what a notebook user writes for an SB3 model: predict() gives a 0-d integer array
+    table = SingleSeatEnv("sumo").arena_cls.actions.table
+    east = list(SingleSeatEnv("sumo").arena_cls.actions.names).index("push_e")
+    for returns in (east, np.int64(east), np.array(east), np.array([east])):
+        env = SingleSeatEnv("sumo", opponent=lambda obs, r=returns: r, seat=0)
+        env.reset(seed=3)
+        before = env.arena.balls[1].body.position
+        for _ in range(10):
+            env.step(16)  # idle: only the opponent moves
+        after = env.arena.balls[1].body.position
+        # seat 1 sees the platform rotated by 180 degrees: its east is the world's west
+        assert after.x < before.x - 0.05 and abs(after.y - before.y) < 0.05, returns
+        assert np.array_equal(table[east], checked_row(returns))
+    env = SingleSeatEnv("sumo", opponent=lambda obs: 34)
+    env.reset(seed=3)
+    with pytest.raises(ControlError, match=r"opponent <lambda> controls: action row 34 is not a row of the action table \(0\.\.33\)"):
+        env.step(0)
+    for bad in (True, 2.0):  # a bool or a float is no row: the shape error, as before
+        env = SingleSeatEnv("sumo", opponent=lambda obs, b=bad: b)
+        env.reset(seed=3)
+        with pytest.raises(ControlError, match=r"expected shape \(3,\)"):
+            env.step(0)
+    # the headless games take a row too
+    winner, cause, *_ = play_game("sumo", lambda obs: east, make_policy("random", "sumo"), seed=0)
+    assert cause in SingleSeatEnv("sumo").arena_cls.end_causes
+
+
+def checked_row(returns):
+    from agents.play import checked_controls, control_bounds
+    from envs.sumo import SumoArena
+
+    return checked_controls(returns, SumoArena.controller, control_bounds(SumoArena.controller), "bot",
+                            table=SumoArena.actions.table)
+
+
+def test_a_model_object_as_opponent_is_pointed_at_sb3_specs():
+    class Model:  # a Stable-Baselines3 model predicts; it has no act
+        def predict(self, obs, deterministic=False):
+            return 0, None
+
+    with pytest.raises(TypeError, match=r"sb3:PATH\.zip.*model\.predict\(obs, deterministic=True\)\[0\]"):
+        SingleSeatEnv("sumo", opponent=Model())
+    with pytest.raises(TypeError, match=r"sb3:PATH\.zip"):
+        play_game("sumo", Model(), "random", seed=0)
