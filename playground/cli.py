@@ -14,6 +14,7 @@ import traceback
 import warnings
 
 import playground.commands
+from playground import usage_hints
 from playground.errors import CliError, did_you_mean
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
@@ -46,10 +47,17 @@ class Parser(argparse.ArgumentParser):
     """Usage errors in two lines (what is wrong, where the help is), not the whole usage block:
     ``playground train``'s usage alone runs to forty lines and buries the one that matters."""
 
+    tokens: list[str] = []  # what this parser was last given: the hints rebuild the line from it
+
+    def parse_known_args(self, args=None, namespace=None):
+        self.tokens = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
     def error(self, message: str):
         choices = re.match(r"argument \S+: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
         if choices:  # a mistyped command: suggest the nearest
             message += did_you_mean(choices.group(1), [c.strip(" '") for c in choices.group(2).split(",")])
+        message += usage_hints.arena_form_hint(self, self.tokens)  # eval's arena form in match, or back
         self.exit(2, f"{self.prog}: error: {message}\n  (`{self.prog} --help` lists every option)\n")
 
 
@@ -67,15 +75,18 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
     if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
-        argv = ["serve", *argv] if "serve" in parser._subparsers._group_actions[0].choices else argv
+        # options alone run serve; options before a command were meant for that command
+        at = usage_hints.command_after_options(parser, commands.get("serve", parser), argv)
+        if at is not None:
+            command = usage_hints.subcommand(parser, argv[at:])
+            command.error(usage_hints.options_go_after(command, argv, at))
+        argv = ["serve", *argv] if "serve" in commands else argv
     args, extra = parser.parse_known_args(argv)
+    used = usage_hints.command_parser(parser, args)  # demos generate's parser, not demos'
     if extra:  # said by the command's own parser, so the hint names the help that lists its options
-        commands = parser._subparsers._group_actions[0].choices
-        hint = ""
-        if getattr(args, "command", None) == "match" and not extra[0].startswith("-"):  # eval's positional habit
-            hint = " (match takes its arena and players as options: --arena ARENA --p0 SPEC --p1 SPEC)"
-        (commands.get(getattr(args, "command", None)) or parser).error(f"unrecognized arguments: {' '.join(extra)}{hint}")
+        used.error(f"unrecognized arguments: {' '.join(extra)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
@@ -96,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = one_line
+            usage_hints.check_arenas(used, used.tokens, args)  # one wording for every command, before any work
             code = int(args.func(args) or 0)
             return TERMINATED if code == INTERRUPTED and stopped_by else code
     except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:

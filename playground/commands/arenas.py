@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "see `py:` in the README; this listing is its reference."
         ),
     )
-    p.add_argument("arena", nargs="?", choices=list(ARENAS), metavar="ARENA",
+    p.add_argument("arena", nargs="?", metavar="ARENA",
                    help=f"one of: {', '.join(ARENAS)} (default: list them all)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=run)

@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "interleaved repeats and each arena's ratio to the raw pymunk loop."
         ),
     )
-    p.add_argument("--arena", action="append", choices=list(ARENAS), help="arena to measure (repeatable; default: all)")
+    p.add_argument("--arena", action="append", help=f"arena to measure: {', '.join(ARENAS)} (repeatable; default: all)")
     p.add_argument("--seconds", type=argtypes.seconds, default=1.0, help="seconds per sample (default: 1)")
     p.add_argument("--repeats", type=argtypes.positive_int, default=3, help="interleaved repeats; the median is reported (default: 3)")
     p.add_argument("--json", action="store_true", help='print {"arenas": {...}, "reference": {...}} as JSON')

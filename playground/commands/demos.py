@@ -127,7 +127,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "throughout, so its recoveries from unusual states are in the data."
         ),
     )
-    a.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena (default: tank)")
+    a.add_argument("--arena", default="tank", help=f"arena: {', '.join(ARENAS)} (default: tank)")
     a.add_argument("--teacher", default="heuristic:5",
                    help=f"teacher policy spec (default: heuristic:5; {', '.join(valid_spec_help())})")
     a.add_argument("--opponent", default="heuristic:3", help="opponent policy spec (default: heuristic:3)")

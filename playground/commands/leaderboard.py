@@ -8,7 +8,7 @@ import json
 import sqlite3
 
 from envs.registry import ARENAS
-from playground.commands.tallies import aligned, check_arena, nothing_yet, open_to_read
+from playground.commands.tallies import aligned, nothing_yet, open_to_read
 from playground.errors import CliError
 
 
@@ -37,7 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from playground.ratings import ladder_table_markdown, leaderboard
 
-    check_arena(args.arena)
     with open_to_read(args.db) as store:
         try:
             ratings = leaderboard(store, args.arena)

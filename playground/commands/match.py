@@ -13,7 +13,7 @@ from agents.bot_calls import watch_stuck_bots
 from agents.play import BOT_ERRORS, play_pair
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
-from playground import argtypes, stats
+from playground import argtypes, stats, usage_hints
 from playground.errors import CliError
 from playground.evaluate import score_totals
 
@@ -28,9 +28,11 @@ def register(sub: argparse._SubParsersAction) -> None:
             "policy, not per seat: p0_wins are games P0 won from either seat."
         ),
     )
-    p.add_argument("--arena", default="tank", choices=list(ARENAS), help="arena to play (default: tank)")
-    p.add_argument("--p0", default="heuristic:5", help=f"first policy spec ({', '.join(valid_spec_help())}; default: heuristic:5)")
-    p.add_argument("--p1", default="random", help="second policy spec (default: random)")
+    p.add_argument("--arena", default="tank", help=f"arena to play: {', '.join(ARENAS)} (default: tank)")
+    p.add_argument("--p0", default="heuristic:5", metavar="SPEC",
+                   help=f"first policy spec ({', '.join(valid_spec_help())}; default: heuristic:5)")
+    p.add_argument("--p1", default="random", metavar="SPEC", help="second policy spec (default: random)")
+    usage_hints.takes_as_options(p, "its arena and players", "--arena", "--p0", "--p1")  # eval's ARENA A B
     p.add_argument("--games", type=argtypes.positive_int, default=20, help="number of games, rounded up to pairs (default: 20)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair; pair i uses seed+i (default: 0)")
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per game (default: the arena's)")

@@ -67,13 +67,6 @@ def nothing_yet(path: Path) -> str:
             "(--db picks another store)")
 
 
-def check_arena(arena: str | None) -> None:
-    from envs.registry import ARENAS
-
-    if arena is not None and arena not in ARENAS:
-        raise CliError(f"unknown arena {arena!r}; choose one of: {', '.join(ARENAS)}{did_you_mean(arena, ARENAS)}")
-
-
 def _stored_name(name: str | None) -> str | None:
     """A bot spec as the store names it (``./static/bots/x`` is ``static/bots/x``, a checkpoint its
     absolute path); a person's name, a built-in and ``human:NAME`` as given."""
@@ -99,7 +92,6 @@ def _asked_for(pairs, player: str | None, opponent: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    check_arena(args.arena)
     player, opponent = _stored_name(args.player), _stored_name(args.opponent)
     since = _since_time(args.since)
     with open_to_read(args.db) as store:

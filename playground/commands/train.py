@@ -749,7 +749,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "stops cleanly and keeps the best so far."
         ),
     )
-    p.add_argument("arena", choices=list(ARENAS), help="arena to train on")
+    p.add_argument("arena", metavar="ARENA", help=f"arena to train on: {', '.join(ARENAS)}")
     p.add_argument("algo", metavar="ALGO", help=f"algorithm: {', '.join(TRAINERS)}")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None,

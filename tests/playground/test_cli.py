@@ -82,8 +82,14 @@ def test_user_errors_are_one_line(argv, needle, capsys):
     (["tournament", "tank", "random", "heuristic:1", "--no-progress"], "unrecognized arguments: --no-progress",
      "playground tournament --help"),
     # eval's positional habit in match: how match takes them
-    (["match", "tank", "random", "heuristic:3"], "match takes its arena and players as options: --arena ARENA --p0",
+    (["match", "tank", "random", "heuristic:3"],
+     "match takes its arena and players as options: playground match --arena tank --p0 random --p1 heuristic:3",
      "playground match --help"),
+    (["match", "random", "heuristic:3"], "match takes its arena and players as options: --arena ARENA --p0 SPEC --p1 SPEC",
+     "playground match --help"),
+    # a nested command's stray word is said by its own parser
+    (["demos", "generate", "sumo"], "demos generate takes the arena as an option: playground demos generate --arena sumo",
+     "playground demos generate --help"),
 ])
 def test_usage_errors_are_short_and_point_to_the_help(argv, needle, help_, capsys):
     with pytest.raises(SystemExit) as exit_:
@@ -94,12 +100,89 @@ def test_usage_errors_are_short_and_point_to_the_help(argv, needle, help_, capsy
     assert "usage:" not in err and len(err.splitlines()) == 2, err  # train's whole usage would bury the line
 
 
+BOT = "static/bots/sumo_ppo.safetensors"
+
+
+@pytest.mark.parametrize("argv,line", [
+    # the arena as an option where the command takes it as its first argument
+    (["eval", "--arena", "sumo", BOT, "heuristic:5"],
+     f"playground eval: error: unrecognized arguments: --arena (eval takes the arena as its first argument, not as "
+     f"--arena: playground eval sumo {BOT} heuristic:5)"),
+    (["eval", "--arena=sumo", "random", "heuristic:5"],  # the missing B is the same slip
+     "playground eval: error: the following arguments are required: B (eval takes the arena as its first argument, "
+     "not as --arena: playground eval sumo random heuristic:5)"),
+    (["tournament", "random", "heuristic:1", "--arena", "sumo"],
+     "playground tournament: error: unrecognized arguments: --arena sumo (tournament takes the arena as its first argument, "
+     "not as --arena: playground tournament sumo random heuristic:1)"),
+    (["leaderboard", "--arena", "sumo"], "playground leaderboard: error: unrecognized arguments: --arena (leaderboard "
+     "takes the arena as its first argument, not as --arena: playground leaderboard sumo)"),
+    (["train", "--arena", "sumo", "ppo"], "playground train: error: unrecognized arguments: --arena (train takes the "
+     "arena as its first argument, not as --arena: playground train sumo ppo)"),
+    (["arenas", "--arena", "sumo"], "playground arenas: error: unrecognized arguments: --arena (arenas takes the arena "
+     "as its first argument, not as --arena: playground arenas sumo)"),
+    # the arena as an argument where the command takes it as --arena
+    (["tallies", "sumo", "--json"], "playground tallies: error: unrecognized arguments: sumo (tallies takes the arena "
+     "as an option: playground tallies --arena sumo --json)"),
+    (["bench", "sumo"], "playground bench: error: unrecognized arguments: sumo (bench takes the arena as an option: "
+     "playground bench --arena sumo)"),
+    (["serve", "sumo"], "playground serve: error: unrecognized arguments: sumo (serve takes the arena as an option: "
+     "playground serve --arena sumo)"),
+    (["match", "--games", "2", "sumo", "random"], "playground match: error: unrecognized arguments: sumo random (match "
+     "takes its arena and players as options: playground match --arena sumo --p0 random --games 2)"),
+    # an option before the command: serve, which a line of options alone runs, is not the command meant
+    (["--db", "X", "tallies"], "playground tallies: error: --db goes after the command: playground tallies --db X"),
+    (["--json", "--db=X", "tallies", "--since", "2024-01-01"], "playground tallies: error: --json and --db go after "
+     "the command: playground tallies --since 2024-01-01 --json --db=X"),
+    (["--arena", "sumo", "match"], "playground match: error: --arena goes after the command: playground match --arena sumo"),
+    (["--db", "X", "blind", "report"],
+     "playground blind report: error: --db goes after the command: playground blind report --db X"),
+    (["--db", "X", "demos", "generate"],
+     "playground demos generate: error: --db goes after the command, and demos generate has no --db"),
+])
+def test_an_arena_or_option_in_another_commands_place_shows_the_line_that_works(argv, line, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err.splitlines()[0] == line
+
+
+def test_a_word_that_is_no_arena_gets_no_arena_hint(capsys):
+    with pytest.raises(SystemExit):
+        main(["tallies", "ada"])  # (--player ada, perhaps: nothing says it was an arena)
+    assert capsys.readouterr().err.splitlines()[0] == "playground tallies: error: unrecognized arguments: ada"
+
+
+ONE_OF = "choose one of: tank, sumo, soccer, shooter, tank-stationary, soccer-sudden-death"
+
+
+@pytest.mark.parametrize("argv,line", [
+    # one wording of an unknown arena, whether the command takes it as an argument or an option
+    *[(argv, f"playground {argv[0]}: error: unknown arena 'sumos'; {ONE_OF}; did you mean 'sumo'?")
+      for argv in (["eval", "sumos", "random", "heuristic:1"], ["tournament", "sumos", "random", "heuristic:1"],
+                   ["train", "sumos", "ppo"], ["arenas", "sumos"], ["leaderboard", "sumos"], ["match", "--arena", "sumos"],
+                   ["tallies", "--arena", "sumos"], ["bench", "--arena", "tank", "--arena", "sumos"],
+                   ["serve", "--arena", "sumos"])],
+    # the arguments in the wrong order: the arena comes first
+    (["eval", "random", "heuristic:1", "sumo"],
+     "playground eval: error: 'random' is not an arena; the arena comes first: playground eval sumo random heuristic:1"),
+    (["eval", "--games", "4", "random", "sumo", "heuristic:1"], "playground eval: error: 'random' is not an arena; the "
+     "arena comes first: playground eval --games 4 sumo random heuristic:1"),
+    (["tournament", "random", "heuristic:1", "sumo"], "playground tournament: error: 'random' is not an arena; the "
+     "arena comes first: playground tournament sumo random heuristic:1"),
+    (["train", "ppo", "sumo"], "playground train: error: 'ppo' is not an arena; the arena comes first: "
+     "playground train sumo ppo"),
+])
+def test_an_unknown_or_misplaced_arena_is_one_line(argv, line, capsys):
+    assert main(argv) == 2
+    assert capsys.readouterr().err == line + "\n"
+
+
 def test_bad_flag_names_valid_choices():
     proc = subprocess.run(
         [sys.executable, "-m", "playground", "match", "--arena", "chess"], capture_output=True, text=True
     )
     assert proc.returncode == 2
-    assert "invalid choice" in proc.stderr and "tank" in proc.stderr
+    assert "unknown arena 'chess'; choose one of: tank" in proc.stderr
 
 
 def test_bench_json_has_arenas_and_references(capsys):
@@ -227,9 +310,8 @@ def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys
     assert all(f"  {a} " in out for a in ("tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"))
     # a variant is summed up by its own docstring, not its family module's
     assert "  tank-stationary      Stationary tanks (seed 003_… Experiment 1)" in out
-    with pytest.raises(SystemExit) as exit_:
-        main(["arenas", "golf"])
-    assert exit_.value.code == 2 and "invalid choice: 'golf'" in capsys.readouterr().err
+    assert main(["arenas", "golf"]) == 2
+    assert "playground arenas: error: unknown arena 'golf'; choose one of: tank" in capsys.readouterr().err
 
 
 def test_a_variant_says_whose_variant_it_is_and_plays_a_match(capsys):
