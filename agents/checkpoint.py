@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.specs import SHIPPED_BOTS, PolicySpecError
+from agents.specs import SHIPPED_BOTS, PolicySpecError, sb3_hint
 from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
@@ -164,10 +164,12 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
             safetensors_like = claimed is not None and 8 + claimed <= size and fh.read(1) == b"{"
             fh.seek(8)
             if not safetensors_like and (head.startswith(_PICKLE_MAGIC) or head.startswith(_ZIP_MAGIC)):
-                kind = "a zip / torch.save archive" if head.startswith(_ZIP_MAGIC) else "a Python pickle"
+                is_zip = head.startswith(_ZIP_MAGIC)
+                kind = "a zip / torch.save archive" if is_zip else "a Python pickle"
+                also = f"; {sb3_hint(str(path))}" if is_zip else ""  # SB3's model.save writes a zip too
                 raise CheckpointError(
                     f"checkpoint {str(path)!r} is {kind}, which can run arbitrary code when loaded; "
-                    f"refused (checkpoints must be {SUFFIX} files)"
+                    f"refused (checkpoints must be {SUFFIX} files{also})"
                 )
             # JSON (a Markov ensemble, most likely): its first 8 bytes read as a length far past any header
             if not safetensors_like and head.lstrip().startswith(b"{") and (claimed or 0) > MAX_HEADER_BYTES:

@@ -412,6 +412,10 @@ def load_markov(path: str | os.PathLike, arena: str | None = None) -> MarkovEnse
         if path.suffix.lower() == ".safetensors":  # what `train ... distill` writes: the distilled net
             raise MarkovError(f"{where} is a checkpoint, not an ensemble's JSON: play it as distilled:{path} "
                               f"(or just {path}); markov: reads what MarkovEnsemble.save writes") from None
+        if path.suffix.lower() == ".zip":
+            from agents.specs import sb3_hint
+
+            raise MarkovError(f"{where} is a zip archive, not an ensemble's JSON; {sb3_hint(str(path))}") from None
         raise MarkovError(f"{where} is not valid JSON ({exc})") from None
     return from_dict(doc, arena, where)
 

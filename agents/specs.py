@@ -120,6 +120,10 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "py": _lazy("agents.user_bot:user_bot_from_spec"),  # py:FILE.py[:NAME], a bot written in Python
 }
 CHECKPOINT_SUFFIX = ".safetensors"
+SB3_SUFFIX = ".zip"  # what Stable-Baselines3's model.save writes
+# prefixes a user might guess for an SB3 file (algorithm names, lowercased without - and _): all mean sb3:
+SB3_GUESSES = ("ppo", "a2c", "sac", "td3", "ddpg", "trpo", "ars", "tqc", "crossq", "qrdqn", "recurrentppo",
+               "maskableppo", "lstm", "sb", "sb3contrib", "stablebaselines", "stablebaselines3", "zip")
 FILE_KINDS = ("dqn", "bc", "distilled", "markov", "sb3")  # kinds whose argument is a file path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_BOTS = REPO_ROOT / "static" / "bots"
@@ -144,6 +148,8 @@ def make_policy(spec: str, arena: str) -> Policy:
     factory = SPEC_KINDS.get(kind)
     if factory is None and spec.endswith(CHECKPOINT_SUFFIX):  # a bare checkpoint path
         found = locate_file(spec)
+        if found is None and sep and _sb3_guess(kind):  # ppo:PATH.safetensors: a prefix, not a path
+            raise PolicySpecError(f"unknown policy spec {spec!r}{_spec_hint(spec, kind, arg)}")
         if found is None:
             return _checkpoint(arena, None, spec)  # (which says what is missing)
         policy = _checkpoint(arena, None, str(found))
@@ -159,13 +165,32 @@ def make_policy(spec: str, arena: str) -> Policy:
     return policy
 
 
+def sb3_hint(path: str) -> str:
+    """How a Stable-Baselines3 file is played, the one wording every refusal of one under
+    another name (a bare ``PATH.zip``, ``ppo:PATH``, ``dqn:PATH.zip``) gives."""
+    return f"a Stable-Baselines3 model file is played as sb3:{path}"
+
+
+def _sb3_guess(kind: str) -> bool:
+    """Whether a prefix that is no kind is an algorithm's name, ``ppo`` or ``RecurrentPPO``: a guess at ``sb3``."""
+    return kind.lower().replace("-", "").replace("_", "") in SB3_GUESSES
+
+
 def _spec_hint(spec: str, kind: str, arg: str) -> str:
-    """What an unknown spec was likely meant to be: a Python file without its ``py:``, or the
-    nearest kind to a mistyped one (``heurstic:3``)."""
+    """What an unknown spec was likely meant to be: a Python file without its ``py:``, an SB3
+    ``.zip`` without its ``sb3:`` (or under an algorithm's name, ``ppo:PATH``), or the nearest
+    kind to a mistyped one (``heurstic:3``)."""
     import difflib
 
     if spec.endswith(".py") and Path(spec).expanduser().is_file():
         return f" (a Python bot: did you mean 'py:{spec}'?)"
+    guessed = arg and _sb3_guess(kind)  # ppo:PATH, RecurrentPPO:PATH
+    path = arg if guessed else spec  # else a bare PATH.zip (the whole spec: a path may hold a ':')
+    if guessed or spec.lower().endswith(SB3_SUFFIX):
+        missing = "" if locate_file(path) else "no such file; "
+        if guessed and arg.lower().endswith(CHECKPOINT_SUFFIX):  # `train ... ppo` writes one, played by its path
+            return f" ({missing}a {CHECKPOINT_SUFFIX} checkpoint is played by its path alone: {arg})"
+        return f" ({missing}{sb3_hint(path)})"
     if spec.endswith(".json") and Path(spec).expanduser().is_file():
         try:
             ensemble = b'"markov_ensemble"' in Path(spec).expanduser().read_bytes()[:4096]

@@ -90,6 +90,40 @@ def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
         make_policy("ens.json", "tank")
 
 
+def test_a_stable_baselines3_zip_under_another_name_says_to_play_it_as_sb3(tmp_path, monkeypatch):
+    """A bare PATH.zip (a .safetensors path needs no prefix, so the slip is natural), an algorithm's
+    name as the prefix, or dqn: / markov: on a zip: each says how an SB3 file is played."""
+    import zipfile
+
+    from agents.checkpoint import CheckpointError
+
+    monkeypatch.chdir(tmp_path)
+    model = tmp_path / "sumo_ppo.zip"
+    with zipfile.ZipFile(model, "w") as z:  # SB3's model.save writes a zip (its contents do not matter here)
+        z.writestr("data", "{}")
+    hint = "a Stable-Baselines3 model file is played as sb3:"
+    m, gone = re.escape(str(model)), re.escape(str(tmp_path / "gone.zip"))
+    for spec, says in [
+        (str(model), rf"unknown policy spec '{m}' \({hint}{m}\); valid: "),
+        ("sumo_ppo.zip", rf"unknown policy spec 'sumo_ppo.zip' \({hint}sumo_ppo.zip\); valid: "),
+        (str(tmp_path / "gone.zip"), rf"'{gone}' \(no such file; {hint}{gone}\)"),
+        (f"ppo:{model}", rf"unknown policy spec 'ppo:{m}' \({hint}{m}\)"),
+        ("RecurrentPPO:sumo_ppo.zip", rf"'RecurrentPPO:sumo_ppo.zip' \({hint}sumo_ppo.zip\)"),
+        ("qrdqn:sumo_ppo.zip", rf"\({hint}sumo_ppo.zip\)"),  # not difflib's 'dqn:'
+        ("sac:gone.zip", rf"\(no such file; {hint}gone.zip\)"),
+        ("ppo:static/bots/sumo_ppo.safetensors",  # `train sumo ppo` writes a checkpoint: its path plays it
+         r"'ppo:static/bots/sumo_ppo.safetensors' \(a .safetensors checkpoint is played by its path alone: "
+         r"static/bots/sumo_ppo.safetensors\)"),
+        (f"dqn:{model}", rf"is a zip / torch.save archive, .*refused \(checkpoints must be .safetensors files; "
+                         rf"{hint}{m}\)"),
+        (f"bc:{model}", rf"\(checkpoints must be .safetensors files; {hint}{m}\)"),
+        (f"markov:{model}", rf"is a zip archive, not an ensemble's JSON; {hint}{m}$"),
+    ]:
+        with pytest.raises((PolicySpecError, CheckpointError), match=says) as err:
+            make_policy(spec, "sumo")
+        assert "\n" not in str(err.value), spec
+
+
 def test_a_markov_ensemble_given_as_a_network_says_to_play_it_as_markov(tmp_path):
     from agents.checkpoint import CheckpointError
 
