@@ -20,7 +20,10 @@ actor-critic ones trained on its controller vector (``action_mode="continuous"``
 A file for other observations (another arena or feature set) or another action
 space is refused with a message that names the mismatch. The policy acts
 greedily (the most likely action / highest Q; in a Box the Gaussian's mean, clipped to
-the controller's bounds as SB3's ``predict`` clips it); a recurrent policy keeps its LSTM
+the controller's bounds as SB3's ``predict`` clips it; a file trained behind
+``gymnasium.wrappers.RescaleAction``, whose Box is any finite rescaling of the controller's,
+is clipped to its own Box and mapped back onto the controller's as the wrapper mapped it;
+another Box, with an infinite bound or a low not below its high, is refused); a recurrent policy keeps its LSTM
 state in the policy object and clears it on ``reset``. A model trained behind
 ``VecNormalize`` plays unnormalised observations here (its statistics are a separate file):
 train without it, or fold the normalisation into the env.
@@ -33,8 +36,10 @@ import io
 import json
 import pickle
 import re
+import struct
 import warnings
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +86,35 @@ def _class_name(entry: dict, where: str) -> str:
     return m.group(1)
 
 
+_ZIP_START = b"PK\x03\x04"  # a zip's first local file header
+_END, _END64, _LOCATOR64 = b"PK\x05\x06", b"PK\x06\x06", b"PK\x06\x07"  # its end records
+
+
+def whole_zip(fh, size: int) -> bool:
+    """Whether an open file is one whole zip archive: its end record closes the file and its
+    central directory ends where that record (or the zip64 one) begins, with nothing before
+    the archive. A file cut short fails this even where ``zipfile`` opens it: it finds the end
+    record of an archive stored *inside* (``policy.pth`` is a torch zip) and reads that one."""
+    tail_len = min(size, 22 + 0xFFFF)  # the end record and the longest comment
+    fh.seek(size - tail_len)
+    tail = fh.read(tail_len)
+    at = tail.rfind(_END)
+    if at < 0 or len(tail) - at < 22:
+        return False
+    *_, cd_size, cd_offset, comment = struct.unpack("<4s4H2LH", tail[at : at + 22])
+    end = size - tail_len + at
+    if end + 22 + comment != size:
+        return False
+    if at >= 20 and tail[at - 20 : at - 16] == _LOCATOR64:  # a zip64 archive: its sizes are in the zip64 record
+        end = struct.unpack("<Q", tail[at - 12 : at - 4])[0]
+        fh.seek(end)
+        record = fh.read(56)
+        if len(record) < 56 or not record.startswith(_END64):
+            return False
+        cd_size, cd_offset = struct.unpack("<QQ", record[40:56])
+    return cd_offset + cd_size == end
+
+
 def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
     """(readable data, policy state dict) of an SB3 model file, refusing what is not one."""
     import torch
@@ -88,31 +122,48 @@ def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
     p = Path(path)
     where = f"sb3 file {str(p)!r}"
     if not p.is_file():
-        raise SB3FileError(f"{where}: no such file")
-    if not zipfile.is_zipfile(p):
+        saved = p.with_name(p.name + ".zip")  # model.save("runs/x") writes runs/x.zip
+        also = f" (model.save added .zip: sb3:{saved})" if p.suffix.lower() != ".zip" and saved.is_file() else ""
+        raise SB3FileError(f"{where}: no such file{also}")
+    try:
+        with open(p, "rb") as fh:
+            size = p.stat().st_size
+            head, whole = fh.read(4), whole_zip(fh, size)
+    except OSError as exc:
+        raise SB3FileError(f"{where}: cannot read it ({exc.strerror or exc})") from None
+    truncated = f"{where}: truncated or corrupt ({size} bytes; re-save or re-download it)"
+    if not whole:
+        if head == _ZIP_START or zipfile.is_zipfile(p):  # begins like an archive, or holds one, but is not one
+            raise SB3FileError(f"{truncated}: not a whole zip archive")
         raise SB3FileError(f"{where}: not a zip archive (a Stable-Baselines3 model.save file is one)")
-    with zipfile.ZipFile(p) as z:
-        names = set(z.namelist())
-        missing = [n for n in ("data", "policy.pth") if n not in names]
-        if missing:
-            raise SB3FileError(f"{where}: not a Stable-Baselines3 model file (no {', '.join(missing)} inside)")
-        try:
-            data = json.loads(z.read("data"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise SB3FileError(f"{where}: its 'data' entry is not JSON ({exc})") from None
-        try:
-            # weights_only: tensors and plain containers, nothing that can run code
-            with warnings.catch_warnings():  # torch's notes on pickle protocols are not the user's business
-                warnings.simplefilter("ignore")
-                state = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu", weights_only=True)
-        except Exception as exc:  # noqa: BLE001 - any unreadable weights file is the same refusal
-            # not torch's own text: it advises loading with weights_only=False, the very load
-            # (one that can run code) this loader exists to refuse
-            if isinstance(exc, pickle.UnpicklingError):
-                reason = "it holds objects other than tensors, which could run code when loaded: refused"
-            else:
-                reason = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ''}"
-            raise SB3FileError(f"{where}: cannot read policy.pth as plain tensors ({reason})") from None
+    try:
+        with zipfile.ZipFile(p) as z:
+            names = set(z.namelist())
+            missing = [n for n in ("data", "policy.pth") if n not in names]
+            if missing:
+                raise SB3FileError(f"{where}: not a Stable-Baselines3 model file (no {', '.join(missing)} inside)")
+            blob, weights = z.read("data"), z.read("policy.pth")  # (each checked against its CRC)
+    # a bad CRC, a cut deflate stream, a member header that is not one
+    except (zipfile.BadZipFile, EOFError, OSError, zlib.error, NotImplementedError) as exc:
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else type(exc).__name__
+        raise SB3FileError(f"{truncated}: {first}") from None
+    try:
+        data = json.loads(blob)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SB3FileError(f"{where}: its 'data' entry is not JSON ({exc})") from None
+    try:
+        # weights_only: tensors and plain containers, nothing that can run code
+        with warnings.catch_warnings():  # torch's notes on pickle protocols are not the user's business
+            warnings.simplefilter("ignore")
+            state = torch.load(io.BytesIO(weights), map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unreadable weights file is the same refusal
+        # not torch's own text: it advises loading with weights_only=False, the very load
+        # (one that can run code) this loader exists to refuse
+        if isinstance(exc, pickle.UnpicklingError):
+            reason = "it holds objects other than tensors, which could run code when loaded: refused"
+        else:
+            reason = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ''}"
+        raise SB3FileError(f"{where}: cannot read policy.pth as plain tensors ({reason})") from None
     if not isinstance(data, dict) or not isinstance(state, dict):
         raise SB3FileError(f"{where}: unexpected layout of data / policy.pth")
     return data, state
@@ -140,7 +191,7 @@ def check_spaces(data: dict, arena: str, where: str) -> str:
             raise SB3FileError(f"{where}: observation {bound} bounds differ from {arena}'s features (another feature set?)")
     kind = str(act.get(":type:", "")).rsplit(".", 1)[-1].strip("'>")
     if kind == "Box":
-        _check_controller_box(act, cls, arena, where)
+        action_rescaling(act, cls, arena, where)  # (refuses a Box that is not the controller's nor a rescaling)
         return "continuous"
     if kind != "Discrete":
         raise SB3FileError(
@@ -154,24 +205,50 @@ def check_spaces(data: dict, arena: str, where: str) -> str:
     return "discrete"
 
 
-def _check_controller_box(act: dict, cls, arena: str, where: str) -> None:
+def action_rescaling(act: dict, cls, arena: str, where: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The bounds of a file's action Box where they are not the controller's but a rescaling of
+    it (every bound finite, low below high: ``gymnasium.wrappers.RescaleAction``, which SB3's
+    ``check_env`` invites for the controller's asymmetric Box, makes one); None where they are
+    the controller's. Refuse any other Box, naming both."""
     ctl = cls.controller
     shape = tuple(_literal(str(act.get("_shape", "None")), where, "action_space shape") or ())
     if shape != ctl.low.shape:
         raise SB3FileError(f"{where}: action Box of shape {shape} does not match {arena}'s {len(ctl.low)} controls "
                            f"(trained on another arena?)")
-    for bound, want in (("low", ctl.low), ("high", ctl.high)):
-        if not _bounds_match(act, bound, want):
-            raise SB3FileError(f"{where}: action {bound} bounds differ from {arena}'s controller ({want.tolist()})")
+    low, high = _bounds(act, "low"), _bounds(act, "high")
+    if low is not None and high is not None and low.shape == high.shape == ctl.low.shape:
+        if np.allclose(low, ctl.low) and np.allclose(high, ctl.high):
+            return None
+        if np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high):
+            return low, high
+        why = "a bound is infinite" if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))) else \
+            "a low bound is not below its high one"
+        got = f"low {_show(low)} high {_show(high)}"
+    else:
+        why = "its bounds are unreadable"
+        got = f"low {str(act.get('low'))[:40]!r} high {str(act.get('high'))[:40]!r}"
+    raise SB3FileError(
+        f"{where}: action Box {got} is neither {arena}'s controller (low {_show(ctl.low)} high {_show(ctl.high)}) "
+        f"nor a rescaling of it ({why}); train on the env's own action Box, with no action wrapper"
+    )
+
+
+def _show(bounds: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in bounds.tolist()) + "]"
+
+
+def _bounds(space: dict, bound: str) -> np.ndarray | None:
+    """A Box's readable ``low`` / ``high`` (numpy's print, "[-1. -1. ...]"), None if unreadable."""
+    try:
+        return np.array(str(space.get(bound, "")).strip("[]").split(), np.float64)
+    except ValueError:
+        return None
 
 
 def _bounds_match(space: dict, bound: str, want: np.ndarray) -> bool:
-    """Whether a Box's readable ``low`` / ``high`` (numpy's print, "[-1. -1. ...]") equals ``want``."""
-    try:
-        got = np.array(str(space.get(bound, "")).strip("[]").split(), np.float32)
-    except ValueError:
-        return False
-    return got.shape == want.shape and bool(np.allclose(got, want))
+    """Whether a Box's readable ``low`` / ``high`` equals ``want``."""
+    got = _bounds(space, bound)
+    return got is not None and got.shape == want.shape and bool(np.allclose(got, want))
 
 
 def _policy_kwargs(data: dict, where: str) -> dict:
@@ -312,6 +389,14 @@ class SB3Policy:
         self.spec = spec or f"sb3:{path}"
         self.table = cls.actions.table
         self.low, self.high = cls.controller.low, cls.controller.high
+        # a file trained behind RescaleAction: its Box's bounds (None: the controller's own), and the
+        # map of that Box onto the controller's, as the wrapper mapped each action it was given
+        self.rescaled = None
+        if self.action_mode == "continuous":
+            self.rescaled = action_rescaling(data["action_space"], cls, arena, where)
+        if self.rescaled is not None:
+            box_low, box_high = self.rescaled
+            self._scale = (self.high.astype(np.float64) - self.low) / (box_high - box_low)
 
     def reset(self, seed: int | None = None) -> None:
         self.actor.reset()
@@ -324,7 +409,11 @@ class SB3Policy:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         if self.action_mode == "continuous":  # the Gaussian's mean is the action_net's output
-            return np.clip(self.actor.logits(observation), self.low, self.high).astype(np.float32)
+            if self.rescaled is None:
+                return np.clip(self.actor.logits(observation), self.low, self.high).astype(np.float32)
+            box_low, box_high = self.rescaled  # clipped to the file's Box as SB3 clips it, then mapped
+            mean = np.clip(self.actor.logits(observation).astype(np.float64), box_low, box_high)
+            return np.clip(self.low + (mean - box_low) * self._scale, self.low, self.high).astype(np.float32)
         return self.table[self.index(observation)]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import json
 import pickle
+import re
 import zipfile
 
 import numpy as np
@@ -95,18 +96,16 @@ def test_a_file_trained_on_the_controller_vector_plays_the_clipped_gaussian_mean
     with pytest.raises(TypeError, match="picks no table row"):
         ours.index(obs[0])
     assert all(g.steps > 0 for g in play_pair("sumo", ours, make_policy("random", "sumo"), 0))
-    # a Box whose bounds are not the controller's (a rescaled action space) is refused
-    with zipfile.ZipFile(files["continuous"]) as z:
-        members = {n: z.read(n) for n in z.namelist()}
-    data = json.loads(members["data"])
-    data["action_space"]["low"] = data["action_space"]["low"].replace("-1.", "-2.")
-    members["data"] = json.dumps(data).encode()
-    rescaled = tmp_path / "rescaled.zip"
-    with zipfile.ZipFile(rescaled, "w") as z:
-        for n, b in members.items():
-            z.writestr(n, b)
-    with pytest.raises(SB3FileError, match="action low bounds differ from sumo's controller"):
-        make_policy(f"sb3:{rescaled}", "sumo")
+    # a Box that is no rescaling of the controller's is refused, naming both Boxes and the fix
+    for low, why in (("[-inf -inf  0.]", "a bound is infinite"),
+                     ("[-1. -1.  1.]", "a low bound is not below its high one")):
+        bad = tmp_path / "bad_box.zip"
+        _rewrite_data(files["continuous"], bad, lambda d: d["action_space"].update(low=low))
+        with pytest.raises(SB3FileError, match=re.escape(
+                f"sb3 file {str(bad)!r}: action Box low {low.replace('.', '').replace('  ', ' ').replace(' ', ', ')} "
+                f"high [1, 1, 1] is neither sumo's controller (low [-1, -1, 0] high [1, 1, 1]) nor a rescaling of it "
+                f"({why}); train on the env's own action Box, with no action wrapper")):
+            make_policy(f"sb3:{bad}", "sumo")
     sde = PPO("MlpPolicy", SingleSeatEnv("sumo", "random", action_mode="continuous"), n_steps=32, batch_size=32,
               use_sde=True, policy_kwargs=TINY, device="cpu")
     sde.save(tmp_path / "sde.zip")
@@ -114,9 +113,77 @@ def test_a_file_trained_on_the_controller_vector_plays_the_clipped_gaussian_mean
         make_policy(f"sb3:{tmp_path / 'sde.zip'}", "sumo")
 
 
+@pytest.mark.parametrize("bounds", [(np.float32(-1), np.float32(1)),
+                                    (np.array([0, -3, -1, -2], np.float32), np.array([1, 3, 2, 5], np.float32))])
+def test_a_file_trained_behind_rescale_action_plays_its_actions_mapped_back(tmp_path, bounds):
+    """SB3's check_env warns that tank's controller Box ([-1, -1, -1, 0] .. 1) is not symmetric and
+    points at RescaleAction; a file trained behind it plays here as it played there: SB3's action
+    (clipped to the file's Box) mapped onto the controller by the wrapper's own map."""
+    from gymnasium.wrappers import RescaleAction
+
+    env = RescaleAction(SingleSeatEnv("tank", "random", action_mode="continuous"), *bounds)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, policy_kwargs=TINY, seed=0, device="cpu")
+    model.learn(128)
+    model.save(tmp_path / "tank_rescaled.zip")
+    ours = make_policy(f"sb3:{tmp_path / 'tank_rescaled.zip'}", "tank")
+    ctl = arena_class("tank").controller
+    assert np.allclose(ours.rescaled[0], env.action_space.low) and np.allclose(ours.rescaled[1], env.action_space.high)
+    obs = np.random.default_rng(3).uniform(-1, 1, (60, len(arena_class("tank").features))).astype(np.float32)
+    said = np.array([model.predict(o[None], deterministic=True)[0][0] for o in obs])  # in the file's Box
+    want = np.array([env.action(a) for a in said])  # what the wrapper handed the arena
+    got = np.array([ours.act(o) for o in obs])
+    assert np.allclose(got, want, atol=1e-5)
+    assert np.all(got >= ctl.low) and np.all(got <= ctl.high) and np.ptp(got) > 0
+    assert not np.allclose(got, np.clip(said, ctl.low, ctl.high), atol=1e-3)  # the map is not the identity
+    assert all(g.steps > 0 for g in play_pair("tank", ours, make_policy("random", "tank"), 0))
+
+
+def test_a_truncated_or_corrupt_file_says_so(files, tmp_path):
+    """A file cut short: zipfile finds the end record of the torch zip inside (policy.pth,
+    pytorch_variables.pth) and lists *its* members, so 'no data, policy.pth inside' named the wrong
+    trouble; one cut at its tail, a bit flipped, or bytes before the archive are the same trouble."""
+    whole = files["ppo"].read_bytes()
+    with zipfile.ZipFile(files["ppo"]) as z:
+        policy_at = z.getinfo("policy.pth").header_offset
+        after_policy = min(i.header_offset for i in z.infolist() if i.header_offset > policy_at)
+        data = z.getinfo("data")
+        data_at = data.header_offset + 30 + len(data.filename) + len(data.extra)
+    flipped = bytearray(whole)
+    flipped[data_at + 5] ^= 0x01  # inside 'data': its CRC no longer holds
+    for name, blob, says in [
+        ("half", whole[: len(whole) // 2], "not a whole zip archive"),
+        ("after_policy", whole[:after_policy], "not a whole zip archive"),  # ends on policy.pth's own end record
+        ("tail", whole[:-1], "not a whole zip archive"),
+        ("tail_record", whole[:-22], "not a whole zip archive"),
+        ("prefixed", b"junk" + whole, "not a whole zip archive"),
+        ("flipped", bytes(flipped), "Bad CRC-32 for file 'data'"),
+    ]:
+        path = tmp_path / f"{name}.zip"
+        path.write_bytes(blob)
+        with pytest.raises(SB3FileError, match=re.escape(
+                f"sb3 file {str(path)!r}: truncated or corrupt ({len(blob)} bytes; re-save or re-download it): {says}")):
+            make_policy(f"sb3:{path}", "sumo")
+    for name in ("half", "after_policy"):  # the embedded archive zipfile reads in place of the file
+        assert zipfile.is_zipfile(tmp_path / f"{name}.zip")
+        assert "policy.pth" not in zipfile.ZipFile(tmp_path / f"{name}.zip").namelist()
+
+
+def test_a_whole_zip64_archive_still_loads(files, tmp_path, monkeypatch):
+    """zipfile writes zip64 end records past 65535 members or 2 GiB; forced here on a small file."""
+    monkeypatch.setattr(zipfile, "ZIP_FILECOUNT_LIMIT", 1)
+    big = tmp_path / "zip64.zip"
+    _rewrite_data(files["ppo"], big, lambda d: None)
+    assert b"PK\x06\x06" in big.read_bytes()[-200:]
+    obs = np.zeros(23, np.float32)
+    assert make_policy(f"sb3:{big}", "sumo").index(obs) == make_policy(f"sb3:{files['ppo']}", "sumo").index(obs)
+
+
 def test_refuses_what_is_not_an_sb3_file(tmp_path):
-    with pytest.raises(SB3FileError, match="no such file"):
+    with pytest.raises(SB3FileError, match="no such file$"):
         make_policy(f"sb3:{tmp_path / 'missing.zip'}", "sumo")
+    (tmp_path / "saved.zip").write_bytes(b"PK")  # model.save("saved") wrote saved.zip
+    with pytest.raises(SB3FileError, match=re.escape(f"no such file (model.save added .zip: sb3:{tmp_path / 'saved.zip'})")):
+        make_policy(f"sb3:{tmp_path / 'saved'}", "sumo")
     text = tmp_path / "notes.zip"
     text.write_text("hello")
     with pytest.raises(SB3FileError, match="not a zip archive"):
