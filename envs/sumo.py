@@ -55,7 +55,7 @@ import pymunk
 
 from envs.arena import PHYSICS_DT, Arena
 from envs.controls import ActionTable, Controller
-from envs.features import Feature, FeatureSpec, flag, unit
+from envs.features import Feature, FeatureSpec, flag, signed, unit
 
 PLATFORM_RADIUS = 5.0  # m, the ring a ball's centre must stay inside
 BALL_RADIUS = 0.5  # m
@@ -172,21 +172,22 @@ class SumoArena(Arena):
         shoves = []
         for seat, c in ((0, c0), (1, c1)):
             ball = self.balls[seat]
-            fx, fy = float(c[0]), float(c[1])
+            fx, fy, shove = c.tolist()  # one conversion to Python floats, not three numpy scalars
             norm = math.hypot(fx, fy)
             if norm > 1.0:
                 fx, fy = fx / norm, fy / norm
-            wx, wy = self.to_world(seat, fx, fy)
-            ball.body.force = (wx * DRIVE_FORCE, wy * DRIVE_FORCE)
+            if seat == 1:  # to_world's 180-degree rotation, inlined for speed
+                fx, fy = -fx, -fy
+            ball.body.force = (fx * DRIVE_FORCE, fy * DRIVE_FORCE)
             if ball.cooldown > 0:
                 ball.cooldown -= 1
-            elif c[2] > 0.5:
+            elif shove > 0.5:
                 shoves.append(seat)
         if shoves:
             self._shove(shoves)
         self.space.step(PHYSICS_DT)
-        p0, p1 = self.balls[0].body.position, self.balls[1].body.position
-        x0, y0, x1, y1 = p0.x, p0.y, p1.x, p1.y
+        # each pymunk vector read builds a Vec2d (~1 us): read each once and unpack it
+        (x0, y0), (x1, y1) = self.balls[0].body.position, self.balls[1].body.position
         if (x1 - x0) ** 2 + (y1 - y0) ** 2 <= _CONTACT_DIST * _CONTACT_DIST:
             self.last_contact = self.step_count
         r2 = PLATFORM_RADIUS * PLATFORM_RADIUS
@@ -206,20 +207,24 @@ class SumoArena(Arena):
     def _shove(self, seats: list[int]) -> None:
         """Shoves land only within reach; simultaneous shoves both land."""
         b0, b1 = self.balls[0].body, self.balls[1].body
-        nx, ny = b1.position.x - b0.position.x, b1.position.y - b0.position.y
+        (x0, y0), (x1, y1) = b0.position, b1.position  # each read once (a Vec2d per read)
+        nx, ny = x1 - x0, y1 - y0
         dist = math.hypot(nx, ny)
         if dist > _REACH_DIST or dist < 1e-9:
             return
         nx, ny = nx / dist, ny / dist  # from seat 0 toward seat 1
+        # the velocities, read once and written once: shoves add up in seat order as before
+        v = [list(b0.velocity), list(b1.velocity)]
         for seat in seats:
             sign = 1.0 if seat == 0 else -1.0  # the direction the rival is thrust
-            rival, me = (b1, b0) if seat == 0 else (b0, b1)
+            rival, me = v[1 - seat], v[seat]
             kick, recoil = sign * SHOVE_SPEED, -sign * SHOVE_SPEED * SHOVE_RECOIL
-            rival.velocity = (rival.velocity.x + nx * kick, rival.velocity.y + ny * kick)
-            me.velocity = (me.velocity.x + nx * recoil, me.velocity.y + ny * recoil)
+            rival[0], rival[1] = rival[0] + nx * kick, rival[1] + ny * kick
+            me[0], me[1] = me[0] + nx * recoil, me[1] + ny * recoil
             self.balls[seat].cooldown = _COOLDOWN_STEPS
             self.last_contact = self.step_count
             self.emit("hit", seat, "shove")
+        b0.velocity, b1.velocity = tuple(v[0]), tuple(v[1])
 
     def _time_up(self) -> None:
         self.emit("timeout", -1)
@@ -228,14 +233,12 @@ class SumoArena(Arena):
     # ------------------------------------------------------------------ observation
     def observe(self, seat: int) -> np.ndarray:
         me, rival = self.balls[seat], self.balls[1 - seat]
-        mp, rp = me.body.position, rival.body.position
-        mv, rv = me.body.velocity, rival.body.velocity
-        if seat == 0:
-            sx, sy, rx, ry = mp.x, mp.y, rp.x, rp.y
-            svx, svy, rvx, rvy = mv.x, mv.y, rv.x, rv.y
-        else:  # the 180-degree rotation, inlined for speed
-            sx, sy, rx, ry = -mp.x, -mp.y, -rp.x, -rp.y
-            svx, svy, rvx, rvy = -mv.x, -mv.y, -rv.x, -rv.y
+        # each pymunk vector read builds a Vec2d (~1 us): read each once and unpack it
+        (sx, sy), (rx, ry) = me.body.position, rival.body.position
+        (svx, svy), (rvx, rvy) = me.body.velocity, rival.body.velocity
+        if seat == 1:  # the 180-degree rotation, inlined for speed
+            sx, sy, rx, ry = -sx, -sy, -rx, -ry
+            svx, svy, rvx, rvy = -svx, -svy, -rvx, -rvy
         R = PLATFORM_RADIUS
         dx, dy = rx - sx, ry - sy
         dist = math.sqrt(dx * dx + dy * dy)
@@ -256,19 +259,23 @@ class SumoArena(Arena):
             closing = align = 0.0
         D = 2.0 * R
         V = SPEED_BOUND
-        out = [
-            sx / R, sy / R, rx / R, ry / R,
-            dx / D, dy / D, dist / D,
-            (R - s_r) / R, (R - r_r) / R,
-            cx, cy,
-            svx / V, svy / V, rvx / V, rvy / V,
-            s_out / V, r_out / V,
-            closing / (2.0 * V),
-            align,
+        # signed() and unit() divide and clip each value to its feature's bounds in Python, before
+        # the float32 conversion: the same numbers np.clip gave on the float32 array (the bounds
+        # are exact in float32 and rounding is monotonic; the one input where unit() and np.clip
+        # differ, -0.0, cannot come out of a sqrt or R - r) at about half its cost. The flag and
+        # the cooldowns are in bounds by construction.
+        return np.array([
+            signed(sx, R), signed(sy, R), signed(rx, R), signed(ry, R),
+            signed(dx, D), signed(dy, D), unit(dist, 0.0, D),
+            unit(R - s_r, 0.0, R), unit(R - r_r, 0.0, R),
+            signed(cx, 1.0), signed(cy, 1.0),
+            signed(svx, V), signed(svy, V), signed(rvx, V), signed(rvy, V),
+            signed(s_out, V), signed(r_out, V),
+            signed(closing, 2.0 * V),
+            signed(align, 1.0),
             flag(dist <= _REACH_DIST), me.cooldown / _COOLDOWN_STEPS, rival.cooldown / _COOLDOWN_STEPS,
             unit(self.time_left, 0.0, self.time_limit),
-        ]
-        return np.clip(np.array(out, dtype=np.float32), FEATURES.low, FEATURES.high)
+        ], np.float32)
 
     # ------------------------------------------------------------------ HUD and drawing
     def edge_distance(self, seat: int) -> float:
