@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from agents.heuristics.base import HeuristicPolicy
-from envs.sumo import BALL_RADIUS, PLATFORM_RADIUS, SPEED_BOUND, TOP_SPEED
+from envs.sumo import BALL_RADIUS, FEATURES, PLATFORM_RADIUS, SPEED_BOUND, TOP_SPEED
 
 STAGE_GAP = 2.0 * BALL_RADIUS + 0.35  # m behind the rival (from the centre) to line up at
 PUSH_RANGE = STAGE_GAP + 1.5  # m centre to centre within which a lined-up push starts
@@ -44,6 +44,11 @@ SHOVE_REFLEX = (0.6, 1.0)  # per-episode range: chance per decision of shoving o
 LOOKAHEAD = 0.8  # s, how far ahead I predict my own position for the edge check
 EDGE_MARGIN = 1.0  # m, the predicted position must stay this far inside the edge
 STEER_GAIN = 1.5  # stick per m/s of velocity error
+# the positions of the features the rules read, looked up once
+_F = FEATURES.index
+(_SELF_X, _SELF_Y, _RIVAL_X, _RIVAL_Y, _RIVAL_DX, _RIVAL_DY, _SELF_VX, _SELF_VY, _ALIGN, _CLOSING, _COOLDOWN) = (
+    _F[n] for n in ("self_x", "self_y", "rival_x", "rival_y", "rival_dx", "rival_dy", "self_vx", "self_vy",
+                    "push_alignment", "closing_speed", "self_shove_cooldown"))
 
 
 def _unit(x: float, y: float) -> tuple[float, float, float]:
@@ -63,17 +68,18 @@ class SumoHeuristic(HeuristicPolicy):
 
     def rules(self, obs: np.ndarray) -> np.ndarray:
         R, V, D = PLATFORM_RADIUS, SPEED_BOUND, 2.0 * PLATFORM_RADIUS
-        g = self.get
-        sx, sy = g(obs, "self_x") * R, g(obs, "self_y") * R
-        rx, ry = g(obs, "rival_x") * R, g(obs, "rival_y") * R
-        dx, dy = g(obs, "rival_dx") * D, g(obs, "rival_dy") * D
-        vx, vy = g(obs, "self_vx") * V, g(obs, "self_vy") * V
+        # one conversion to Python floats (the values self.get's float(obs[i]) gives), then plain indexing
+        o = np.asarray(obs).tolist()
+        sx, sy = o[_SELF_X] * R, o[_SELF_Y] * R
+        rx, ry = o[_RIVAL_X] * R, o[_RIVAL_Y] * R
+        dx, dy = o[_RIVAL_DX] * D, o[_RIVAL_DY] * D
+        vx, vy = o[_SELF_VX] * V, o[_SELF_VY] * V
         ux, uy, dist = _unit(dx, dy)  # toward the rival
         ox, oy, r_rad = _unit(rx, ry)  # the rival's way out, from the centre
-        align = g(obs, "push_alignment")
+        align = o[_ALIGN]
         if r_rad < self.middle_radius:
             ox, oy, align = ux, uy, 1.0
-        closing = g(obs, "closing_speed") * 2.0 * V
+        closing = o[_CLOSING] * 2.0 * V
         cx, cy, _ = _unit(-sx, -sy)  # toward the centre
         if closing > MATADOR_SPEED and CONTACT < dist < MATADOR_RANGE and align < self.push_alignment:
             # a charge is coming: step aside (on the side nearer the centre) and let it pass
@@ -100,7 +106,7 @@ class SumoHeuristic(HeuristicPolicy):
         # shove whenever it lands: outward it wins ground, inward it throws back a rival
         # that would otherwise shove me first. Pressing out of reach costs nothing, so
         # hold it while closing in and the shove lands on the first touch.
-        ready = dist < ARM_RANGE and g(obs, "self_shove_cooldown") == 0.0
+        ready = dist < ARM_RANGE and o[_COOLDOWN] == 0.0
         shove = 1.0 if ready and self.rng.random() < self.reflex else 0.0
         # stay on: my position a moment ahead must stay inside the edge margin
         fx, fy = sx + vx * LOOKAHEAD, sy + vy * LOOKAHEAD
