@@ -93,7 +93,7 @@ def checked_controls(controls, controller: Controller, bounds: list[tuple[float,
     """A policy's controls as float32; a wrong shape, a NaN or a value out of range raises
     ``Controller.validate``'s ControlError naming the policy (``role`` prefixes it).
 
-    The pure-Python bounds test costs ~0.7 us per call against ~6 us for ``validate`` (one
+    The pure-Python bounds test costs under 1 us per call against ~6 us for ``validate`` (one
     decision's two physics steps take 8-15 us); ``validate`` runs only to word the error.
     """
     try:
@@ -101,8 +101,13 @@ def checked_controls(controls, controller: Controller, bounds: list[tuple[float,
     except (TypeError, ValueError):
         c = controls
     else:
-        if c.shape == (len(bounds),) and all(lo <= x <= hi for x, (lo, hi) in zip(c.tolist(), bounds)):
-            return c
+        if c.shape == (len(bounds),):
+            # a plain loop: all() over a generator costs about twice as much per call
+            for x, (lo, hi) in zip(c.tolist(), bounds):
+                if not lo <= x <= hi:
+                    break
+            else:
+                return c
     return controller.validate(c, f"{role}{getattr(policy, 'spec', policy)} controls")
 
 

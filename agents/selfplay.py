@@ -369,7 +369,8 @@ class AnnealedReward(gym.Wrapper):
         self.dense = dense
         self.schedule = schedule
         self.stalemate = stalemate
-        self.index = env.unwrapped.arena_cls.features.index
+        self.base_env = env.unwrapped  # looked up once: ``unwrapped`` walks the wrapper chain
+        self.index = self.base_env.arena_cls.features.index
         self.prev: np.ndarray | None = None
 
     def reset(self, **kwargs):
@@ -380,7 +381,7 @@ class AnnealedReward(gym.Wrapper):
     def step(self, action):
         obs, sparse, terminated, truncated, info = self.env.step(action)
         # the match's own end: a truncation from an outer wrapper (TimeLimit) is no stalemate
-        if self.env.unwrapped.arena.done and info.get("winner") is None:
+        if self.base_env.arena.done and info.get("winner") is None:
             sparse = self.stalemate
         alpha = self.schedule() if self.dense else 0.0  # no dense term: the outcome at full weight from the start
         dense = self.dense(self.prev, obs, self.index) if self.dense else 0.0
