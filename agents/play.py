@@ -95,7 +95,7 @@ def checked_controls(controls, controller: Controller, bounds: list[tuple[float,
     arena's action ``table``, an int (or a one-element integer array, as a Stable-Baselines3
     ``predict`` returns) is that row of the table, as a ``py:`` bot's may be.
 
-    The pure-Python bounds test costs ~0.7 us per call against ~6 us for ``validate`` (one
+    The pure-Python bounds test costs under 1 us per call against ~6 us for ``validate`` (one
     decision's two physics steps take 8-15 us); ``validate`` runs only to word the error.
     """
     try:
@@ -103,8 +103,13 @@ def checked_controls(controls, controller: Controller, bounds: list[tuple[float,
     except (TypeError, ValueError):
         c = controls
     else:
-        if c.shape == (len(bounds),) and all(lo <= x <= hi for x, (lo, hi) in zip(c.tolist(), bounds)):
-            return c
+        if c.shape == (len(bounds),):
+            # a plain loop: all() over a generator costs about twice as much per call
+            for x, (lo, hi) in zip(c.tolist(), bounds):
+                if not lo <= x <= hi:
+                    break
+            else:
+                return c
     who = f"{role}{getattr(policy, 'spec', policy)} controls"
     row = _row_index(controls)
     if table is not None and row is not None:
