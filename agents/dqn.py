@@ -64,7 +64,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 import envs  # registers playground/<Arena>-v0; GYM_IDS
-from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, save_checkpoint
+from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, load_policy, save_checkpoint, update_metadata
 from agents.evaluation import EVAL_SEED_BASE, REFERENCE_OPPONENTS, EvalResult, evaluate_many, overall_score
 from agents.rewards import ShapedReward, parse_reward, reward_names
 from agents.specs import make_policy
@@ -499,6 +499,9 @@ class TrainResult:
     interrupted: bool = False
     curriculum_level: str = ""
     unevaluated: bool = False  # stopped before any evaluation: ``out`` holds the net as it was, unmeasured
+    # the kept checkpoint replayed on seeds no evaluation used ({} when nothing was picked):
+    # picking the best of several evaluations flatters it on their own games
+    fresh_results: dict[str, dict] = field(default_factory=dict)
 
 
 def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrides) -> Args:
@@ -886,6 +889,12 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
             evaluate_and_keep(global_step)
         except KeyboardInterrupt:
             interrupted = True
+    fresh: dict[str, dict] = {}
+    if not interrupted and len(history) > 1:
+        try:
+            fresh = fresh_check(args, out)
+        except KeyboardInterrupt:
+            interrupted = True
     unevaluated = interrupted and not history
     if unevaluated:  # hours of training are not thrown away for want of a measurement
         save_checkpoint(out, q_network.numpy_tensors(), checkpoint_metadata(
@@ -901,7 +910,21 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                          f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
     return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted,
-                       curriculum.current if args.curriculum and not args.offline else "", unevaluated)
+                       curriculum.current if args.curriculum and not args.offline else "", unevaluated, fresh)
+
+
+FRESH_SEED_BASE = 2_000_000  # far from EVAL_SEED_BASE's games, which picked the checkpoint
+
+
+def fresh_check(args: Args, out: Path) -> dict[str, dict]:
+    """The kept checkpoint against the evaluation opponents on seeds no evaluation played, written
+    into its metadata (``fresh_check``): the best of several evaluations is picked on their games,
+    so their numbers flatter it."""
+    policy = load_policy(out, args.arena)
+    results = evaluate_many(args.arena, policy, tuple(args.eval_opponents), args.eval_games, FRESH_SEED_BASE)
+    rows = {k: r.as_dict() for k, r in results.items()}
+    update_metadata(out, {"fresh_check": {"seed": FRESH_SEED_BASE, **rows}})
+    return rows
 
 
 def _jsonable(args: Args) -> dict:

@@ -677,6 +677,12 @@ DEFAULT_AXIS_LEVELS = 3
 DEFAULT_MAX_UNEXPRESSED = 0.05
 
 
+def _print_results(results: dict[str, dict], indent: str) -> None:
+    for opp, r in results.items():
+        print(f"{indent}vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
+              f"({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
+
+
 def _writable_folder(folder: Path, flag: str) -> None:
     """Create ``folder`` and a scratch file in it now: a bad path fails before training, not after it."""
     import tempfile
@@ -754,7 +760,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None,
                         help="wall-clock budget in minutes for the training itself; the final evaluation of the kept "
-                             "checkpoint plays after it (a few seconds to a minute, by --eval-games)")
+                             "checkpoint plays after it (a few seconds to a minute, by --eval-games). The schedules "
+                             "(epsilon, the dense-to-sparse annealing) then follow the clock, so a rerun with the same "
+                             "--seed differs; --steps repeats a run exactly on one machine")
     budget.add_argument("--steps", type=int, default=None,
                         help=f"budget in decisions (env steps); default: {DQN_DEFAULT_STEPS:,} for the DQN family "
                              "whatever the preset (seed-table3 / seed-table8 print the paper's budget beside it: give "
@@ -852,8 +860,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     imit.add_argument("--rounds", type=int, default=None, help=f"dagger --expert: rounds (default: {DEFAULT_ROUNDS})")
     p.add_argument("--name", default=None, help="friendly name stored in the checkpoint (shown in menus)")
     p.add_argument("--eval-every", type=int, default=None, help="steps between evaluations (default: the preset's)")
-    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per periodic evaluation (default: the preset's; 40, "
-                        "60 for the sumo ppo recipe); ppo's final evaluation of the exported snapshot plays twice as many")
+    p.add_argument("--eval-games", type=int, default=None, help="games per reference opponent per periodic evaluation, rounded up to pairs (sides swapped; "
+                        "default: the preset's; 40, 60 for the sumo ppo recipe); ppo's final evaluation of the exported "
+                        "snapshot plays twice as many, and a DQN run that evaluated more than once replays its kept "
+                        "checkpoint on fresh seeds")
     ppo = p.add_argument_group("self-play PPO (ppo)")
     ppo.add_argument("--lstm", action="store_true",
                      help="RecurrentPPO (sb3-contrib) with an LSTM policy; writes OUT.zip (play it as sb3:OUT.zip) and OUT.json")
@@ -954,12 +964,19 @@ def run(args: argparse.Namespace) -> int:
         # a clock budget buys fewer steps on a slower or busier machine: name the budget that travels
         print(f"the {args.minutes:g}-minute clock stopped it at {result.steps:,} {unit} "
               f"({result.steps / max(result.seconds, 1e-9):,.0f} per second in all); --steps {result.steps} "
-              f"instead of --minutes trains as long on any machine")
+              f"instead of --minutes trains as long on any machine, its schedules over steps rather than the clock")
     if result.best_results:
-        print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}")
-        for opp, r in result.best_results.items():
-            print(f"  vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
-                  f"({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
+        fresh = getattr(result, "fresh_results", {})
+        print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}"
+              + (f", picked as the best of {len(result.history)} evaluations on their own games, which flatters it:"
+                 if fresh else ""))
+        _print_results(result.best_results, "  ")
+        if fresh:
+            from agents.dqn import FRESH_SEED_BASE
+
+            print(f"  the same checkpoint on fresh seeds ({FRESH_SEED_BASE:,}+, which picked nothing; "
+                  f"in its metadata as fresh_check):")
+            _print_results(fresh, "    ")
         for line in getattr(result, "replay", ()):  # the seeds, and the eval commands that play those games again
             print(line)
         if result.history:  # imitation evaluates once at the end: no curve is plotted

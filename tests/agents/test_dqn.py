@@ -194,6 +194,34 @@ def test_cli_default_out_is_the_models_folder_the_ui_lists(tmp_path, capsys, mon
     assert "playground serve --opponent " in capsys.readouterr().out  # how to play a bot kept elsewhere
 
 
+def test_cli_replays_the_picked_checkpoint_on_fresh_seeds(tmp_path, capsys):
+    # the best of several evaluations is picked on their games; the summary and the metadata add
+    # the same file on seeds no evaluation played
+    from agents.dqn import FRESH_SEED_BASE
+    from agents.evaluation import evaluate_many
+    from agents.checkpoint import load_policy
+
+    out = tmp_path / "q.safetensors"
+    assert main(["train", "tank", "dqn", "--steps", "1500", "--eval-every", "500", "--eval-games", "4", "--no-progress",
+                 "--out", str(out), "--log-dir", str(tmp_path / "tb")]) == 0
+    text = capsys.readouterr().out
+    meta = load_checkpoint(out, "tank").metadata
+    fresh = meta["fresh_check"]
+    evaluations = text.count("[eval @")
+    assert fresh["seed"] == FRESH_SEED_BASE and f"picked as the best of {evaluations} evaluations" in text
+    assert evaluations >= 2
+    opponents = tuple(k for k in fresh if k != "seed")
+    assert set(opponents) == {"random", "heuristic:1", "heuristic:5"}  # (the metadata sorts its keys)
+    again = evaluate_many("tank", load_policy(out, "tank"), opponents, 4, FRESH_SEED_BASE)
+    for opp, r in again.items():
+        assert (fresh[opp]["wins"], fresh[opp]["losses"]) == (r.wins, r.losses)
+        assert f"    vs {opp:<12} {100 * r.win_rate:5.1f}%" in text.split("on fresh seeds")[1]
+    assert main(["train", "tank", "dqn", "--steps", "300", "--eval-games", "2", "--no-progress", "--out", str(out),
+                 "--force", "--log-dir", str(tmp_path / "tb")]) == 0
+    assert "fresh seeds" not in capsys.readouterr().out  # one evaluation picked nothing
+    assert "fresh_check" not in load_checkpoint(out, "tank").metadata
+
+
 def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):
     # --minutes buys fewer steps on a slower machine; the summary names the --steps that repeat the budget
     out = tmp_path / "q.safetensors"
