@@ -127,6 +127,13 @@ def _dqn(args: argparse.Namespace):
 
     if args.curriculum and args.no_curriculum:
         raise CliError("--curriculum and --no-curriculum contradict each other: give one")
+    shaping = [flag for flag, given in (("--curriculum-threshold", args.curriculum_threshold),
+                                        ("--curriculum-window", args.curriculum_window),
+                                        ("--curriculum-mix", args.curriculum_mix)) if given is not None]
+    off = "--no-curriculum" if args.no_curriculum else "--opponent without --curriculum" if args.opponent and not args.curriculum else ""
+    if shaping and off:  # they would shape a ladder that is not climbed
+        raise CliError(f"{' and '.join(shaping)} {'shape' if len(shaping) > 1 else 'shapes'} the curriculum, which {off} turns off: drop "
+                       f"{'them' if len(shaping) > 1 else 'it'}, or train with --curriculum")
 
     datasets = _split_demos(args)[0]
     try:
@@ -188,12 +195,44 @@ def _dqn(args: argparse.Namespace):
     note = preset_arena_note(args.preset, targs.arena, args.algo)
     if note:
         print(f"  note: {note}")
-    print(f"  evaluated on {targs.eval_games} games against each of {', '.join(targs.eval_opponents)}")
+    games = targs.eval_games + targs.eval_games % 2  # whole pairs, sides swapped
+    print(f"  evaluated on {games} games against each of {', '.join(targs.eval_opponents)}"
+          + (f" ({targs.eval_games} rounded up to pairs)" if games != targs.eval_games else ""))
     overrides = variant_overrides(args.algo, args.preset)
     if overrides:
         print(f"  {args.algo} overrides the {args.preset} preset: {', '.join(overrides)}")
+    flags = _flags_over_preset(args, targs)
+    if flags:
+        print(f"  flags that override the {args.preset} preset: {', '.join(flags)}")
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent if targs.log_dir else 'runs'}")
     return train(targs, progress=not args.no_progress, command=_command(args), recorded=recorded)
+
+
+# flags whose value a preset also sets: (flag, field of agents.dqn.Args)
+_PRESET_FIELDS = (("--reward", "reward"), ("--gamma", "gamma"), ("--hidden", "hidden"), ("--eval-every", "eval_every"),
+                  ("--eval-games", "eval_games"), ("--curriculum", "curriculum"), ("--no-curriculum", "curriculum"),
+                  ("--margin-weight", "demo_weight"))
+
+
+def _flags_over_preset(args: argparse.Namespace, targs) -> list[str]:
+    """The flags given that change a value the preset chose, as "--gamma 0.9 (the preset's: 0.99)";
+    nothing for the default preset, whose values are the plain defaults."""
+    from agents.dqn import make_args
+
+    if args.preset == "default":
+        return []
+    preset = make_args(args.algo, args.preset, arena=args.arena)
+    given = {"--reward": args.reward, "--gamma": args.gamma, "--hidden": args.hidden, "--eval-every": args.eval_every,
+             "--eval-games": args.eval_games, "--curriculum": args.curriculum or None,
+             "--no-curriculum": args.no_curriculum or None, "--margin-weight": args.margin_weight}
+    out = []
+    for flag, name in _PRESET_FIELDS:
+        mine, theirs = getattr(targs, name), getattr(preset, name)
+        if given[flag] is not None and mine != theirs:
+            show = (lambda v: ",".join(map(str, v)) if isinstance(v, tuple) else "on" if v is True
+                    else "off" if v is False else f"{v:g}" if isinstance(v, float) else str(v))
+            out.append(f"{flag if isinstance(mine, bool) else f'{flag} {show(mine)}'} (the preset's: {show(theirs)})")
+    return out
 
 
 @dataclass

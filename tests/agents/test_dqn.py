@@ -171,6 +171,10 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
         (["train", "tank", "dqn", "--opponent", "heuristic:9"], "heuristic"),
         (["train", "tank", "dqn", "--steps", "0"], "--steps must be"),
         (["train", "tank", "dqn", "--minutes", "-1"], "--minutes must be"),
+        (["train", "tank", "dqn", "--no-curriculum", "--curriculum-threshold", "0.5"],
+         "--curriculum-threshold shapes the curriculum, which --no-curriculum turns off"),
+        (["train", "tank", "dqn", "--opponent", "random", "--curriculum-window", "20", "--curriculum-mix", "0.1"],
+         "--curriculum-window and --curriculum-mix shape the curriculum, which --opponent without --curriculum turns off"),
     ]
     for argv, message in cases:
         assert main(argv) == 2, argv
@@ -220,6 +224,22 @@ def test_cli_replays_the_picked_checkpoint_on_fresh_seeds(tmp_path, capsys):
                  "--force", "--log-dir", str(tmp_path / "tb")]) == 0
     assert "fresh seeds" not in capsys.readouterr().out  # one evaluation picked nothing
     assert "fresh_check" not in load_checkpoint(out, "tank").metadata
+
+
+def test_cli_names_the_flags_that_override_a_preset(tmp_path, capsys):
+    out = tmp_path / "q.safetensors"
+    assert main(["train", "tank", "dueling-dqn", "--preset", "seed-table8", "--reward", "table9", "--hidden", "64",
+                 "--gamma", "0.9", "--steps", "10", "--eval-games", "3", "--no-progress", "--out", str(out),
+                 "--log-dir", str(tmp_path / "tb")]) == 0
+    text = capsys.readouterr().out
+    assert ("flags that override the seed-table8 preset: --reward table9 (the preset's: table10), --gamma 0.9 "
+            "(the preset's: 0.99), --hidden 64 (the preset's: 24,24), --eval-games 3 (the preset's: 10)") in text
+    assert "evaluated on 4 games against each of random, heuristic:1 (3 rounded up to pairs)" in text
+    assert "dueling-dqn overrides" not in text  # the preset's own variant
+    # a flag given at the preset's own value changes nothing, and says nothing
+    assert main(["train", "tank", "dueling-dqn", "--preset", "seed-table8", "--reward", "table10", "--steps", "10",
+                 "--no-progress", "--out", str(out), "--force", "--log-dir", str(tmp_path / "tb")]) == 0
+    assert "flags that override" not in capsys.readouterr().out
 
 
 def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):
