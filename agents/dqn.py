@@ -870,8 +870,10 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                         log_learning(global_step, loss, q)
                         writer.add_scalar("charts/epsilon", epsilon, global_step)
                         writer.add_scalar("charts/dense_reward_alpha", env_list[0].alpha, global_step)
-                        writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)) if recent_wins else 0.0, global_step)
-                        bar.set_postfix(eps=f"{epsilon:.2f}", opp=curriculum.current, win=f"{np.mean(recent_wins) if recent_wins else 0:.2f}")
+                        if recent_wins:  # (no game has ended yet: no rate, rather than a 0)
+                            writer.add_scalar("charts/win_rate", float(np.mean(recent_wins)), global_step)
+                        bar.set_postfix(eps=f"{epsilon:.2f}", opp=curriculum.current,
+                                        wins_last_100=f"{np.mean(recent_wins):.2f}" if recent_wins else "-")
 
                 if global_step >= next_eval:
                     next_eval += args.eval_every

@@ -204,7 +204,7 @@ def _dqn(args: argparse.Namespace):
     flags = _flags_over_preset(args, targs)
     if flags:
         print(f"  flags that override the {args.preset} preset: {', '.join(flags)}")
-    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent if targs.log_dir else 'runs'}")
+    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {_tensorboard_dir(args, targs.log_dir)}")
     return train(targs, progress=not args.no_progress, command=_command(args), recorded=recorded)
 
 
@@ -672,7 +672,7 @@ def _ppo(args: argparse.Namespace):
           + f"warm start {targs.warm_start or 'none'}, "
           + ("sparse reward only (win/loss; the dense terms are sumo's)" if targs.dense == "none" else f"dense reward {targs.dense}")
           + f", seed {targs.seed}")
-    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {Path(targs.log_dir).parent}")
+    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {_tensorboard_dir(args, targs.log_dir)}")
     try:
         summary = train_selfplay(targs, progress=not args.no_progress, log=print)  # lines even without the bar
     except ValueError as exc:
@@ -714,6 +714,14 @@ DEFAULT_BOOTSTRAP_OPPONENT = "heuristic:3"  # the seed's bootstrap plays real ga
 FEW_DEMONSTRATED = 1000  # decisions (about 33 s of play) below which distill warns
 DEFAULT_AXIS_LEVELS = 3
 DEFAULT_MAX_UNEXPRESSED = 0.05
+
+
+def _tensorboard_dir(args: argparse.Namespace, log_dir: str | None) -> str:
+    """The folder to point TensorBoard at: the --log-dir given, else the runs folder that holds
+    this run beside the earlier ones (so they can be compared)."""
+    if args.log_dir is not None:
+        return str(args.log_dir)
+    return str(Path(log_dir).parent) if log_dir else "runs"
 
 
 def _print_results(results: dict[str, dict], indent: str) -> None:
