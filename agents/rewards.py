@@ -12,7 +12,7 @@ annealing when it is None). This is seed 001_...'s Eq. 1 with one change: the se
 weights the outcome by ``(1 - alpha_t)``, which at ``alpha = 1`` (every run without
 annealing, the tank tables among them) would drop the outcome altogether, so here it
 keeps its full weight throughout. Self-play PPO uses the seed's exact form
-(``agents.selfplay.AnnealedReward``). The sparse outcome the env reported is kept in
+(``agents.selfplay_rewards.AnnealedReward``). The sparse outcome the env reported is kept in
 ``info["sparse_reward"]`` and each term's share of the reward (weighted, annealed: they sum
 to it) in ``info["reward_terms"]``: evaluation never looks at shaped rewards. Outcome terms
 fire on the match's own end (``arena.done``), never on a truncation by an outer wrapper

@@ -20,9 +20,20 @@ settings, whose names we keep):
   falling linearly from 1 to 0 over ``anneal_fraction`` of training;
 - with ``warm_start`` (e.g. ``heuristic:5``) the actor and critic are first trained on
   that scripted bot's play through the action table (learning from demonstration,
-  the seed's §2.1 / §3.2 plan; ``TableDemonstrator``), and that policy is snapshot 0;
+  the seed's §2.1 / §3.2 plan; ``agents.selfplay_warm_start.TableDemonstrator``), and that
+  policy is snapshot 0;
 - each snapshot's Elo is rated after training from games against its predecessor
-  and the anchors (Bradley–Terry fit, ``rate_snapshots``) and plotted (``plot_elo``).
+  and the anchors (Bradley–Terry fit, ``agents.snapshot_elo.rate_snapshots``) and plotted
+  (``plot_elo``).
+
+This module is the trainer: ``SelfPlayArgs`` and the ``RECIPES`` presets, the env plumbing
+(``SelfPlayEnvs``, which the env workers build), the training loop (``train_selfplay``: build the
+model, warm start, ``learn`` with the pool's callback, choose the export, export and rate),
+the export, the TensorBoard logger and the CLI. Its parts live beside it:
+``agents.snapshot_pool`` (``SnapshotPolicy``, ``OpponentPool``, ``Ladder``),
+``agents.selfplay_rewards`` (the dense terms and ``AnnealedReward``, Eq. 1),
+``agents.selfplay_warm_start`` (the demonstrations and the pretraining) and
+``agents.snapshot_elo`` (the snapshots' Elo).
 
 ``python -m agents.selfplay --help`` runs it from the shell (flags = the
 ``SelfPlayArgs`` fields); ``static/bots/sumo_ppo.md`` has the shipped bot's command
@@ -46,17 +57,19 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Callable
 from typing import Any
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
-from agents.evaluation import bradley_terry
 from agents.policy import Policy
+from agents.selfplay_rewards import DENSE_ARENA, DENSE_TERMS, AnnealedReward
+from agents.selfplay_warm_start import collect_demonstrations, pretrain
+from agents.snapshot_elo import elo_trend, log_snapshot_elo, plot_elo, rate_snapshots
+from agents.snapshot_pool import Ladder, OpponentPool, SnapshotPolicy, freeze
 from agents.specs import make_policy
 from envs.registry import arena_class
 
@@ -187,209 +200,7 @@ def recipe_args(arena: str, preset: str = "default", **overrides: Any) -> SelfPl
 PPO_PRESETS = ("default", "seed-001")
 
 
-# ---------------------------------------------------------------------- the pool
-class SnapshotPolicy:
-    """A frozen copy of the learner's actor, run in numpy; samples its logits (or argmax).
-
-    ``net`` is the MLP's ``(weight, bias)`` layers or, for ``--lstm``, a
-    ``NumpyActor`` whose LSTM state lives in this object (``fork`` gives each env its
-    own copy; ``reset`` clears it at every episode start).
-    """
-
-    def __init__(self, net, table: np.ndarray, tag: str, greedy: bool = False, step: int = 0):
-        self.actor = None if isinstance(net, list) else net
-        self.layers = net if self.actor is None else None
-        self.table = table
-        self.spec = tag
-        self.greedy = greedy
-        self.step = step
-        self.rng = np.random.default_rng()
-
-    @property
-    def recurrent(self) -> bool:
-        return self.actor is not None
-
-    def reset(self, seed: int | None = None) -> None:
-        self.rng = np.random.default_rng(seed)
-        if self.actor is not None:
-            self.actor.reset()
-
-    def logits(self, observation: np.ndarray) -> np.ndarray:
-        if self.actor is not None:
-            return self.actor.logits(observation)
-        h = np.asarray(observation, np.float32)
-        for i, (w, b) in enumerate(self.layers):
-            h = h @ w + b
-            if i < len(self.layers) - 1:
-                np.maximum(h, 0.0, out=h)
-        return h
-
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        z = self.logits(observation)
-        if self.greedy:
-            return self.table[int(np.argmax(z))]
-        p = np.exp(z - z.max())
-        p /= p.sum()
-        return self.table[int(self.rng.choice(len(p), p=p))]
-
-    def as_greedy(self, greedy: bool = True) -> SnapshotPolicy:
-        return SnapshotPolicy(self.net_copy(), self.table, self.spec, greedy=greedy, step=self.step)
-
-    def net_copy(self):
-        return self.layers if self.actor is None else self.actor.fork()
-
-    def fork(self) -> SnapshotPolicy:
-        """A copy that one env can play: the same object for a stateless MLP."""
-        return self if self.actor is None else self.as_greedy(self.greedy)
-
-
-def freeze(model):
-    """The learner's actor as a snapshot ``net``: MLP layers, or a ``NumpyActor`` for RecurrentPPO."""
-    if hasattr(model.policy, "lstm_actor"):
-        from agents.sb3_policy import NumpyActor
-
-        return NumpyActor(model.policy, "recurrent")
-    return actor_layers(model)
-
-
-def actor_layers(model) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(weight[in, out], bias) pairs of an SB3 MlpPolicy's actor: hidden layers then logits."""
-    import torch
-
-    layers = []
-    for module in list(model.policy.mlp_extractor.policy_net) + [model.policy.action_net]:
-        if isinstance(module, torch.nn.Linear):
-            layers.append(
-                (module.weight.detach().cpu().numpy().T.copy(), module.bias.detach().cpu().numpy().copy())
-            )
-    return layers
-
-
-@dataclass
-class OpponentPool:
-    args: SelfPlayArgs
-    table: np.ndarray
-    rng: np.random.Generator
-    snapshots: list[SnapshotPolicy] = field(default_factory=list)
-    anchors: list[Policy] = field(default_factory=list)
-    history: list[tuple[int, str]] = field(default_factory=list)  # (step, opponent tag)
-
-    def add(self, net, step: int) -> SnapshotPolicy:
-        snap = SnapshotPolicy(net, self.table, f"snapshot@{step}", step=step)
-        self.snapshots.append(snap)
-        return snap
-
-    def window_view(self) -> list[SnapshotPolicy]:
-        return self.snapshots[-self.args.window :] if self.args.window > 0 else []
-
-    def sample(self, step: int) -> Policy:
-        a = self.args
-        recent = self.window_view()
-        if self.anchors and (not recent or self.rng.random() < a.anchor_share):
-            pick = self.anchors[int(self.rng.integers(len(self.anchors)))]
-        elif self.rng.random() < a.play_against_latest_ratio:
-            pick = recent[-1]
-        else:
-            pick = recent[int(self.rng.integers(len(recent)))]
-        self.history.append((step, pick.spec))
-        return pick
-
-
-class Ladder:
-    """Scripted curriculum: the current rung is played until its recent win rate reaches ``promote_at``."""
-
-    def __init__(self, rungs: tuple[str, ...], promote_at: float, window: int):
-        self.rungs = tuple(rungs)
-        self.promote_at = promote_at
-        self.level = 0
-        self.recent: deque[float] = deque(maxlen=max(1, window))
-
-    @property
-    def current(self) -> str | None:
-        return self.rungs[self.level] if self.rungs else None
-
-    def record(self, opponent: str, won: bool) -> bool:
-        """Count a training game; return True when it promotes the learner to the next rung."""
-        if opponent != self.current or self.level >= len(self.rungs) - 1:
-            return False
-        self.recent.append(1.0 if won else 0.0)
-        if len(self.recent) == self.recent.maxlen and sum(self.recent) / len(self.recent) >= self.promote_at:
-            self.level += 1
-            self.recent.clear()
-            return True
-        return False
-
-
-# ---------------------------------------------------------------------- rewards (Eq. 1 and 2)
-def sumo_dense(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
-    """Exploration reward: push the rival toward the edge, keep away from your own, close in."""
-    e, r, d = index["self_edge_distance"], index["rival_edge_distance"], index["rival_distance"]
-    return 2.0 * (prev[r] - obs[r]) - 2.0 * (prev[e] - obs[e]) + 0.5 * (prev[d] - obs[d])
-
-
-def sumo_push(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
-    """``sumo_dense`` plus the rival's outward speed while in contact and a penalty for
-    heading outward near my own edge (both per decision, small)."""
-    base = sumo_dense(prev, obs, index)
-    contact = obs[index["in_reach"]] > 0.5 or prev[index["in_reach"]] > 0.5
-    push = 0.05 * max(0.0, float(obs[index["rival_outward_speed"]])) if contact else 0.0
-    near = max(0.0, 0.3 - float(obs[index["self_edge_distance"]])) / 0.3  # 0 inside 1.5 m of the edge
-    risk = 0.05 * near * max(0.0, float(obs[index["self_outward_speed"]]))
-    return base + push - risk
-
-
-def sumo_pin(prev: np.ndarray, obs: np.ndarray, index: dict[str, int]) -> float:
-    """``sumo_push`` plus a small bonus per decision while the rival is within 1.5 m of its
-    edge and I am further in (pinning it is how games against a careful rival are won)."""
-    base = sumo_push(prev, obs, index)
-    r, e = float(obs[index["rival_edge_distance"]]), float(obs[index["self_edge_distance"]])
-    return base + (0.02 * (0.3 - r) / 0.3 if r < 0.3 and e > r else 0.0)
-
-
-DENSE_TERMS: dict[str, Callable[[np.ndarray, np.ndarray, dict[str, int]], float] | None] = {
-    "sumo": sumo_dense,
-    "sumo_push": sumo_push,
-    "sumo_pin": sumo_pin,
-    "none": None,  # no dense term: the sparse Eq. 2 outcome alone, for any arena
-}
-DENSE_ARENA = {"sumo": "sumo", "sumo_push": "sumo", "sumo_pin": "sumo"}
-
-
-class AnnealedReward(gym.Wrapper):
-    """Seed 001_...'s Eq. 1 as written, ``r = alpha * dense + (1 - alpha) * R``, with R the Eq. 2
-    outcome (stalemate counts -1). (``agents.rewards.ShapedReward``, for the DQN family, keeps
-    the outcome at full weight instead: see its module docstring.)
-
-    ``alpha`` is read from a shared schedule so every env anneals together. The
-    sparse outcome is kept in ``info["sparse_reward"]``.
-    """
-
-    def __init__(self, env: gym.Env, dense, schedule: Callable[[], float], stalemate: float = -1.0):
-        super().__init__(env)
-        self.dense = dense
-        self.schedule = schedule
-        self.stalemate = stalemate
-        self.base_env = env.unwrapped  # looked up once: ``unwrapped`` walks the wrapper chain
-        self.index = self.base_env.arena_cls.features.index
-        self.prev: np.ndarray | None = None
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        self.prev = obs
-        return obs, info
-
-    def step(self, action):
-        obs, sparse, terminated, truncated, info = self.env.step(action)
-        # the match's own end: a truncation from an outer wrapper (TimeLimit) is no stalemate
-        if self.base_env.arena.done and info.get("winner") is None:
-            sparse = self.stalemate
-        alpha = self.schedule() if self.dense else 0.0  # no dense term: the outcome at full weight from the start
-        dense = self.dense(self.prev, obs, self.index) if self.dense else 0.0
-        self.prev = obs
-        info["sparse_reward"] = sparse
-        return obs, alpha * dense + (1.0 - alpha) * sparse, terminated, truncated, info
-
-
+# ---------------------------------------------------------------------- the envs
 class PoolOpponent:
     """The opponent seat of one env: plays whatever the pool picked, switching at episode starts."""
 
@@ -489,99 +300,6 @@ def export_tensors(layers: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, np.
         tensors[f"hidden.{i}.bias"] = b
     tensors["q.weight"], tensors["q.bias"] = layers[-1][0].T, layers[-1][1]
     return tensors
-
-
-# ---------------------------------------------------------------------- learning from demonstration
-class TableDemonstrator:
-    """A scripted policy played through the arena's action table (what the learner can do).
-
-    Sumo: the compass row nearest the script's force (idle when it barely pushes),
-    in its shove-held variant (the ``push_*_shove`` rows, or the bare shove row) whenever the
-    script holds shove. Other arenas: ``ActionTable.nearest``.
-    """
-
-    def __init__(self, spec: str, arena: str):
-        self.inner = make_policy(spec, arena)
-        self.arena = arena
-        self.cls = arena_class(arena)
-        self.table = self.cls.actions.table
-        self.spec = f"table({spec})"
-        if arena == "sumo":
-            names = self.cls.actions.names
-            self.pushes = [i for i, n in enumerate(names) if n.startswith("push_") and not n.endswith("_shove")]
-            self.with_shove = [names.index(names[i] + "_shove") for i in self.pushes]
-            self.idle, self.shove = names.index("idle"), names.index("shove")
-            self.push_dirs = self.table[self.pushes, :2]  # each push row's force direction
-
-    def reset(self, seed: int | None = None) -> None:
-        self.inner.reset(seed)
-
-    def index(self, obs: np.ndarray) -> int:
-        c = np.asarray(self.inner.act(obs), np.float32)
-        if self.arena != "sumo":
-            return self.cls.actions.nearest(c)
-        shove = c[2] > 0.5
-        if math.hypot(float(c[0]), float(c[1])) < 0.3:
-            return self.shove if shove else self.idle
-        k = int(np.argmax(self.push_dirs @ c[:2]))
-        return self.with_shove[k] if shove else self.pushes[k]
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.table[self.index(obs)]
-
-
-def collect_demonstrations(args: SelfPlayArgs, opponents: list[str], seed: int = 50_000):
-    """(observations, action indices, discounted Eq. 1 returns at alpha = 1) from the demonstrator."""
-    from agents.gym_env import SingleSeatEnv
-
-    demo = TableDemonstrator(args.warm_start, args.arena)
-    obs_l, act_l, ret_l = [], [], []
-    for g in range(args.warm_games):
-        env = AnnealedReward(
-            SingleSeatEnv(args.arena, opponent=opponents[g % len(opponents)], seat=g % 2),
-            DENSE_TERMS[args.dense], lambda: 1.0, args.stalemate,
-        )
-        obs, _ = env.reset(seed=seed + g)
-        demo.reset(seed + g)
-        rewards = []
-        done = False
-        while not done:
-            a = demo.index(obs)
-            obs_l.append(obs)
-            act_l.append(a)
-            obs, r, term, trunc, _ = env.step(a)
-            rewards.append(r)
-            done = term or trunc
-        ret, out = 0.0, []
-        for r in reversed(rewards):
-            ret = r + args.gamma * ret
-            out.append(ret)
-        ret_l.extend(reversed(out))
-    return np.asarray(obs_l, np.float32), np.asarray(act_l, np.int64), np.asarray(ret_l, np.float32)
-
-
-def pretrain(model, obs: np.ndarray, act: np.ndarray, ret: np.ndarray, epochs: int, seed: int = 0) -> dict:
-    """Cross-entropy on the demonstrator's actions plus value regression on its returns."""
-    import torch
-
-    policy = model.policy
-    opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
-    o, a, r = torch.as_tensor(obs), torch.as_tensor(act), torch.as_tensor(ret)
-    gen = torch.Generator().manual_seed(seed)
-    n = len(o)
-    for _ in range(epochs):
-        perm = torch.randperm(n, generator=gen)
-        for k in range(0, n, 1024):
-            idx = perm[k : k + 1024]
-            values, logp, _ = policy.evaluate_actions(o[idx], a[idx])
-            loss = -logp.mean() + 0.5 * torch.nn.functional.mse_loss(values.flatten(), r[idx])
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-    with torch.no_grad():
-        dist = policy.get_distribution(o)
-        acc = float((dist.distribution.probs.argmax(dim=1) == a).float().mean())
-    return {"samples": n, "accuracy": acc}
 
 
 # ---------------------------------------------------------------------- training
@@ -919,88 +637,8 @@ def tensorboard_logger(log_dir: str | None):
     return TaggedLogger(folder=log_dir, output_formats=[TensorBoardOutputFormat(log_dir)] if log_dir else [])
 
 
-def log_snapshot_elo(log_dir: str, ratings: list[tuple[str, int | None, float]]) -> None:
-    """Each pool snapshot's Elo at its training step (``charts/snapshot_elo``), the TensorBoard
-    twin of the ``_elo.png`` plot."""
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(log_dir)
-    try:
-        for _, step, elo in sorted((r for r in ratings if r[1] is not None), key=lambda r: r[1]):
-            writer.add_scalar("charts/snapshot_elo", elo, step)
-    finally:
-        writer.close()
-
-
 def _jsonable(d: dict) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-
-# ---------------------------------------------------------------------- Elo of the snapshots
-def rate_snapshots(arena: str, pool: OpponentPool, anchors: list[str], games: int = 20, seed: int = 30_000) -> list[tuple[str, int | None, float]]:
-    """Elo of each snapshot (played greedily, as shipped) from games against its
-    predecessor and the anchors; the ratings' geometric mean is 0.
-
-    Returns ``(tag, training step or None for an anchor, Elo)`` rows, snapshots first.
-    """
-    from agents.play import play_pair
-
-    snaps = [s.as_greedy() for s in pool.snapshots]
-    players: list[Policy] = [*snaps] + [make_policy(s, arena) for s in anchors]
-    n = len(players)
-    score = np.zeros((n, n))
-    played = np.zeros((n, n))
-    for i in range(n):
-        rivals = [j for j in range(n) if j != i and (j == i - 1 or (j >= len(snaps) and i < len(snaps)))]
-        for j in rivals:
-            for k in range(max(1, games // 2)):
-                for r in play_pair(arena, players[i], players[j], seed + k):
-                    s = 1.0 if r.winner == "A" else 0.5 if r.winner is None else 0.0
-                    score[i, j] += s
-                    score[j, i] += 1.0 - s
-                    played[i, j] += 1
-                    played[j, i] += 1
-    elo = bradley_terry(score, played)  # agents.evaluation: Newton with a Gaussian prior
-    return [(p.spec, getattr(p, "step", None) if i < len(snaps) else None, float(e)) for i, (p, e) in enumerate(zip(players, elo))]
-
-
-def elo_trend(ratings: list[tuple[str, int | None, float]]) -> float:
-    """Least-squares slope of snapshot Elo against training step, in Elo per million steps."""
-    pts = [(s, e) for _, s, e in ratings if s is not None]
-    if len(pts) < 2:
-        return 0.0
-    x = np.array([p[0] for p in pts], float) / 1e6
-    y = np.array([p[1] for p in pts], float)
-    return float(np.polyfit(x, y, 1)[0])
-
-
-def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = "") -> None:
-    """Snapshot Elo against training step (anchors as horizontal lines), to a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
-    pts = [(s, e) for _, s, e in ratings if s is not None]
-    if pts:
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, label="snapshots")
-        if len(pts) >= 2:
-            slope = elo_trend(ratings)
-            x = np.array([p[0] for p in pts], float)
-            y = np.array([p[1] for p in pts], float)
-            fit = np.polyfit(x / 1e6, y, 1)
-            ax.plot(x, np.polyval(fit, x / 1e6), ls=":", color="grey", label=f"trend {slope:+.0f} Elo / 1M steps")
-    for k, (tag, step, e) in enumerate(r for r in ratings if r[1] is None):
-        ax.axhline(e, ls="--", lw=1, color=f"C{k + 1}", label=tag)
-    ax.set_xlabel("training steps (decisions)")
-    ax.set_ylabel("Elo (Bradley-Terry, mean 0)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
 
 
 # ---------------------------------------------------------------------- python -m agents.selfplay

@@ -580,7 +580,8 @@ def _bootstrap_line(report: dict, opponent: str) -> str:
 def ppo_args(args: argparse.Namespace):
     """The ``SelfPlayArgs`` for ``train ARENA ppo``: the preset's (for sumo, "default" is the
     shipped bot's recipe) with the command-line flags on top."""
-    from agents.selfplay import DENSE_ARENA, PPO_PRESETS, default_log_dir, recipe_args
+    from agents.selfplay import PPO_PRESETS, default_log_dir, recipe_args
+    from agents.selfplay_rewards import DENSE_ARENA
 
     if args.preset not in PPO_PRESETS:
         raise CliError(f"unknown --preset {args.preset!r} for ppo; choose one of: {', '.join(PPO_PRESETS)}")

@@ -67,7 +67,7 @@ def test_reward_terms_are_the_annealed_shares_that_sum_to_the_reward():
 
 
 def test_self_plays_eq1_reward_gives_no_stalemate_for_a_truncation_either():
-    from agents.selfplay import AnnealedReward
+    from agents.selfplay_rewards import AnnealedReward
 
     cut = AnnealedReward(TimeLimit(SingleSeatEnv("sumo", opponent=IdleBot()), max_episode_steps=20), None, lambda: 0.0)
     r, term, trunc, info = _run(cut)

@@ -13,20 +13,14 @@ pytest.importorskip("stable_baselines3")
 
 import envs  # noqa: F401
 from agents.checkpoint import load_checkpoint
+from agents.evaluation import bradley_terry
 from agents.gym_env import SingleSeatEnv
 from agents.play import play_pair
-from agents.selfplay import (
-    AnnealedReward,
-    Ladder,
-    OpponentPool,
-    SelfPlayArgs,
-    SnapshotPolicy,
-    TableDemonstrator,
-    bradley_terry,
-    elo_trend,
-    sumo_dense,
-    train_selfplay,
-)
+from agents.selfplay import SelfPlayArgs, train_selfplay
+from agents.selfplay_rewards import AnnealedReward, sumo_dense
+from agents.selfplay_warm_start import TableDemonstrator
+from agents.snapshot_elo import elo_trend
+from agents.snapshot_pool import Ladder, OpponentPool, SnapshotPolicy
 from agents.specs import make_policy
 from envs.registry import arena_class
 

@@ -10,7 +10,8 @@ from functools import partial
 import numpy as np
 import pytest
 
-from agents.selfplay import SelfPlayEnvs, SnapshotPolicy, describe
+from agents.selfplay import SelfPlayEnvs, describe
+from agents.snapshot_pool import SnapshotPolicy
 from agents.specs import make_policy
 from agents.vec_env import ChunkedVecEnv, WorkerError
 from envs.sumo import SumoArena
