@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 from dataclasses import asdict, dataclass, replace
 from functools import partial
@@ -366,25 +367,56 @@ def train_selfplay(args: SelfPlayArgs, progress: bool = True, log=None) -> dict:
 
 def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladder, refresh_anchors, state: dict,
                       started: float, anneal_steps: int, progress: bool, log) -> dict:
-    """The PPO model, its warm start, the training loop with the pool, and the export."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+    """The PPO model, its warm start, the training loop with the pool, and the export, as the
+    named steps below (each takes what it needs and returns what the next ones use)."""
+    model = _build_model(args, venv, started)
+    warm = _warm_start(args, model, log)
+    pool.add(freeze(model), 0)  # the starting policy (after any warm start) opens the pool
+    say = _Lines(log)
+    evaluate = _Evaluator(args, model, ladder, state, started, say)
+    promotions: list[tuple[int, str]] = []
+    interrupted = _train_against_pool(args, model, venv, pool, ladder, refresh_anchors, state, started, anneal_steps,
+                                      evaluate, promotions, say, progress)
+    wall = time.monotonic() - started
+    last = state["steps"]
+    _finish_training(model, pool, evaluate, last)
+    layers, best_step, replayed = _choose_export(args, evaluate, log)
+    training = {
+        "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
+        "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
+        "warm_start": warm, "finalists": replayed,
+    }
+    out, results = _export(args, model, layers, best_step, evaluate.best["weights"], evaluate.history, training)
+    summary = {
+        "checkpoint": str(out), "out": out, "best_results": results, "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
+        "history": evaluate.history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions, "finalists": replayed,
+        "warm_start": warm, "interrupted": interrupted,
+    }
+    if args.elo_games:
+        summary["elo"] = _rate_the_pool(args, pool, out)
+    return summary
 
-    from agents.checkpoint import checkpoint_metadata, save_checkpoint
-    from agents.evaluation import evaluate_many, overall_score, plot_learning_curve
 
-    cls = arena_class(args.arena)
+def _learning_rate(args: SelfPlayArgs, started: float) -> Callable[[float], float]:
+    """The step size SB3 asks for before every update; with ``lr_decay`` the share of the budget
+    used decides (of the steps, or of the wall clock when ``minutes`` runs out first)."""
 
     def learning_rate(progress_remaining: float) -> float:
-        """SB3 asks before every update; with ``lr_decay`` the share of the budget used decides
-        (of the steps, or of the wall clock when ``minutes`` runs out first)."""
         if not args.lr_decay:
             return args.learning_rate
         used = 1.0 - progress_remaining
         if args.minutes:
             used = max(used, (time.monotonic() - started) / (args.minutes * 60.0))
         return args.learning_rate * max(0.05, 1.0 - used)
+
+    return learning_rate
+
+
+def _build_model(args: SelfPlayArgs, venv, started: float):
+    """Seed the envs and make the SB3 learner (PPO, or RecurrentPPO with ``lstm``) logging to TensorBoard."""
+    import torch
+    from stable_baselines3 import PPO
+
     venv.seed(args.seed)
     policy_kwargs = {"net_arch": list(args.hidden), "activation_fn": torch.nn.ReLU}
     if args.lstm:
@@ -396,7 +428,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     model = algorithm(
         "MlpLstmPolicy" if args.lstm else "MlpPolicy",
         venv,
-        learning_rate=learning_rate,
+        learning_rate=_learning_rate(args, started),
         n_steps=args.n_steps,
         batch_size=args.batch_size,
         n_epochs=args.n_epochs,
@@ -409,36 +441,58 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         verbose=0,
     )
     model.set_logger(tensorboard_logger(args.log_dir))
-    warm = None
-    if args.warm_start:
-        opps = list(dict.fromkeys([*(args.anchors or ()), *(args.curriculum or ()), "random"]))
-        try:
-            warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
-        except KeyboardInterrupt:  # nothing learnt yet that is worth a file: say so, then stop
-            print("\ninterrupted during the warm start, before any training: no checkpoint written", flush=True)
-            raise
-        if log:
-            log(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
-    pool.add(freeze(model), 0)  # the starting policy (after any warm start) opens the pool
-    history: list[dict] = []
-    promotions: list[tuple[int, str]] = []
-    best = {"key": None, "layers": None, "step": 0, "results": None, "weights": None}
-    finalists: list[tuple[tuple, int, list]] = []  # the top evaluations, replayed on fresh seeds at the end
-    deadline = started + args.minutes * 60.0 if args.minutes else math.inf
-    table = cls.actions.table
+    return model
 
-    bar_ref: list = [None]  # the progress bar while it runs: lines go above it
 
-    def say(line: str) -> None:
-        if bar_ref[0] is not None:
-            bar_ref[0].write(line)
-        elif log:
-            log(line)
+def _warm_start(args: SelfPlayArgs, model, log) -> dict | None:
+    """With ``warm_start``, pretrain the actor and critic on the demonstrator's table play
+    (``agents.selfplay_warm_start``); its sample count and accuracy, or None."""
+    if not args.warm_start:
+        return None
+    opps = list(dict.fromkeys([*(args.anchors or ()), *(args.curriculum or ()), "random"]))
+    try:
+        warm = pretrain(model, *collect_demonstrations(args, opps), epochs=args.warm_epochs, seed=args.seed)
+    except KeyboardInterrupt:  # nothing learnt yet that is worth a file: say so, then stop
+        print("\ninterrupted during the warm start, before any training: no checkpoint written", flush=True)
+        raise
+    if log:
+        log(f"warm start from {args.warm_start}: {warm['samples']} samples, accuracy {warm['accuracy']:.0%}")
+    return warm
 
-    def evaluate_now(t: int, final: bool = False) -> None:
-        """Greedy games against the references: the learning curve, TensorBoard, the best so far."""
+
+class _Lines:
+    """Where the run's lines go: above the progress bar while it runs (``bar``), else to ``log``."""
+
+    def __init__(self, log):
+        self.log = log
+        self.bar = None
+
+    def __call__(self, line: str) -> None:
+        if self.bar is not None:
+            self.bar.write(line)
+        elif self.log:
+            self.log(line)
+
+
+class _Evaluator:
+    """Greedy games of the learner against the references, and their record: the learning
+    curve (``history``), the best evaluation so far (``best``, the export unless finalists are
+    replayed) and, with ``finalists`` > 1, the top few (``finalists``)."""
+
+    def __init__(self, args: SelfPlayArgs, model, ladder: Ladder, state: dict, started: float, say: _Lines):
+        self.args, self.model, self.ladder, self.state, self.started, self.say = args, model, ladder, state, started, say
+        self.table = arena_class(args.arena).actions.table
+        self.history: list[dict] = []
+        self.best = {"key": None, "layers": None, "step": 0, "results": None, "weights": None}
+        self.finalists: list[tuple[tuple, int, list]] = []  # the top evaluations, replayed on fresh seeds at the end
+
+    def __call__(self, t: int, final: bool = False) -> dict:
+        """Evaluate at step ``t``: the learning curve, TensorBoard, the best so far."""
+        from agents.evaluation import evaluate_many, overall_score
+
+        args, model, best, finalists = self.args, self.model, self.best, self.finalists
         layers = freeze(model)
-        policy = SnapshotPolicy(layers, table, f"learner@{t}", greedy=True, step=t)
+        policy = SnapshotPolicy(layers, self.table, f"learner@{t}", greedy=True, step=t)
         refs = list(dict.fromkeys([*REFERENCES, args.target]))
         results = evaluate_many(args.arena, policy, tuple(refs), games=args.eval_games, seed=10_000)
         for k, v in results.items():
@@ -448,10 +502,10 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
             model.logger.record(f"charts/eval_wilson_high/{k}", hi)
         if final:  # after learn(): nothing else dumps these
             model.logger.dump(t)
-        say(f"{'final ' if final else ''}evaluation @ {t:,} steps: " + "; ".join(str(v) for v in results.values()))
-        row = {"step": t, "seconds": time.monotonic() - started, "alpha": state["alpha"],
-               "ladder": ladder.current, "results": {k: v.as_dict() for k, v in results.items()}}
-        history.append(row)
+        self.say(f"{'final ' if final else ''}evaluation @ {t:,} steps: " + "; ".join(str(v) for v in results.values()))
+        row = {"step": t, "seconds": time.monotonic() - self.started, "alpha": self.state["alpha"],
+               "ladder": self.ladder.current, "results": {k: v.as_dict() for k, v in results.items()}}
+        self.history.append(row)
         key = (results[args.target].win_rate, overall_score(results))
         if best["key"] is None or key > best["key"]:
             best.update(key=key, layers=layers, step=t, results=results)
@@ -462,6 +516,17 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
             finalists.sort(key=lambda f: f[0], reverse=True)
             del finalists[args.finalists:]
         return results
+
+
+def _train_against_pool(args: SelfPlayArgs, model, venv, pool: OpponentPool, ladder: Ladder, refresh_anchors,
+                        state: dict, started: float, anneal_steps: int, evaluate: _Evaluator,
+                        promotions: list[tuple[int, str]], say: _Lines, progress: bool) -> bool:
+    """PPO's ``learn`` with the pool run from its callback after every step: Eq. 1's alpha, the
+    ladder, snapshots every ``save_steps``, opponent swaps every ``swap_steps``, evaluations
+    every ``eval_every``, the wall-clock deadline. True when Ctrl-C stopped it (what was learnt is kept)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    deadline = started + args.minutes * 60.0 if args.minutes else math.inf
 
     class PoolCallback(BaseCallback):
         def __init__(self):
@@ -478,24 +543,14 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
 
                 # a timed run's step budget is a placeholder: no total, so no made-up ETA
                 self.bar = tqdm(total=None if args.minutes else args.total_steps, unit="step", desc=f"self-play {args.arena}")
-                bar_ref[0] = self.bar
+                say.bar = self.bar
 
         def _on_step(self) -> bool:
             t = self.num_timesteps
             state["steps"] = t
-            # Eq. 1's alpha anneals over a share of the budget: steps, or wall time when that ends first
-            done = t / anneal_steps
-            if args.minutes:
-                done = max(done, (time.monotonic() - started) / (args.anneal_fraction * args.minutes * 60.0 + 1e-9))
-            state["alpha"] = max(0.0, 1.0 - done)
+            state["alpha"] = _eq1_alpha(args, t, started, anneal_steps)
             venv.call("set_alpha", state["alpha"])  # read by every env's reward from its next step
-            for info, done in zip(self.locals["infos"], self.locals["dones"]):
-                if done and "outcome" in info:
-                    self.games.append(float(info["outcome"] == 1))
-                    if ladder.record(info["opponent"], info["outcome"] == 1):
-                        promotions.append((t, ladder.current))
-                        refresh_anchors()
-                        say(f"step {t:,}: ladder -> {ladder.current}")
+            self._count_games(t)
             if self.bar is not None:
                 self.bar.update(t - self.bar.n)
             if t >= self.next_save:
@@ -507,55 +562,97 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
                 self.next_swap += args.swap_steps
             if t >= self.next_eval:
                 self.next_eval += args.eval_every
-                evaluate_now(t)
+                evaluate(t)
                 self.logger.record("charts/dense_reward_alpha", state["alpha"])
                 self.logger.record("charts/ladder_level", ladder.level)
                 if self.games:
                     self.logger.record("charts/train_win_rate", sum(self.games) / len(self.games))
             return time.monotonic() < deadline
 
+        def _count_games(self, t: int) -> None:
+            """The training win rate, and the ladder's promotions, from the games that just ended."""
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if done and "outcome" in info:
+                    self.games.append(float(info["outcome"] == 1))
+                    if ladder.record(info["opponent"], info["outcome"] == 1):
+                        promotions.append((t, ladder.current))
+                        refresh_anchors()
+                        say(f"step {t:,}: ladder -> {ladder.current}")
+
         def _on_training_end(self) -> None:
             if self.bar is not None:
                 self.bar.close()
-                bar_ref[0] = None
+                say.bar = None
 
-    interrupted = False
     try:
         model.learn(total_timesteps=args.total_steps, callback=PoolCallback(), progress_bar=False)
-    except KeyboardInterrupt:  # keep what was learnt; the best checkpoint below is written either way
-        interrupted = True
-        if bar_ref[0] is not None:
-            bar_ref[0].close()
-            bar_ref[0] = None
+    except KeyboardInterrupt:  # keep what was learnt; the best checkpoint is written either way
+        if say.bar is not None:
+            say.bar.close()
+            say.bar = None
         say(f"\ninterrupted at {state['steps']:,} steps; evaluating and keeping the best snapshot so far")
-    wall = time.monotonic() - started
-    last = state["steps"]
+        return True
+    return False
+
+
+def _eq1_alpha(args: SelfPlayArgs, t: int, started: float, anneal_steps: int) -> float:
+    """Eq. 1's alpha at step ``t``: it anneals from 1 to 0 over a share of the budget, of the
+    steps or of the wall time when that ends first."""
+    done = t / anneal_steps
+    if args.minutes:
+        done = max(done, (time.monotonic() - started) / (args.anneal_fraction * args.minutes * 60.0 + 1e-9))
+    return max(0.0, 1.0 - done)
+
+
+def _finish_training(model, pool: OpponentPool, evaluate: _Evaluator, last: int) -> None:
+    """The last policy joins the pool and is evaluated (unless that just happened at ``last``);
+    the TensorBoard events so far are then on disk, whatever happens next."""
     if not pool.snapshots or pool.snapshots[-1].step != last:
         pool.add(freeze(model), last)
     try:
-        if not history or history[-1]["step"] != last:
-            evaluate_now(last, final=True)
+        if not evaluate.history or evaluate.history[-1]["step"] != last:
+            evaluate(last, final=True)
     finally:
-        model.logger.close()  # the TensorBoard events so far are on disk, whatever happens next
-    layers, best_step = best["layers"], best["step"]
-    replayed: list[dict] = []
-    if len(finalists) > 1:
-        # the best of many short, noisy evaluations flatters itself: replay the top few on
-        # fresh seeds and keep the one that wins most there
-        def final_rate(f) -> float:
-            pol = SnapshotPolicy(f[2], table, f"snapshot@{f[1]}", greedy=True, step=f[1])
-            return evaluate_many(args.arena, pol, (args.target,), games=args.final_games, seed=30_000)[args.target].win_rate
+        model.logger.close()
 
-        try:
-            rates = [(final_rate(f), f[0], f) for f in finalists]
-        except KeyboardInterrupt:  # Ctrl-C here still writes the checkpoint: the best evaluation
-            rates = []
-        replayed = [{"step": f[1], "win_rate": r, "games": args.final_games} for r, _, f in rates]
-        if rates:
-            _, best_step, layers = max(rates, key=lambda r: (r[0], r[1]))[2]
-        if log and rates:
-            log("finalists vs " + args.target + f" ({args.final_games} games each): "
-                  + ", ".join(f"@{f[1]:,} {r:.0%}" for r, _, f in rates) + f"; exporting @{best_step:,}")
+
+def _choose_export(args: SelfPlayArgs, evaluate: _Evaluator, log) -> tuple[Any, int, list[dict]]:
+    """The snapshot to export, as ``(layers, step, finalists replayed)``: the best evaluation or,
+    with ``finalists`` > 1, whichever of the top few wins most when replayed against ``target``
+    on fresh seeds (the best of many short, noisy evaluations flatters itself)."""
+    from agents.evaluation import evaluate_many
+
+    layers, best_step = evaluate.best["layers"], evaluate.best["step"]
+    if len(evaluate.finalists) <= 1:
+        return layers, best_step, []
+
+    def final_rate(f) -> float:
+        pol = SnapshotPolicy(f[2], evaluate.table, f"snapshot@{f[1]}", greedy=True, step=f[1])
+        return evaluate_many(args.arena, pol, (args.target,), games=args.final_games, seed=30_000)[args.target].win_rate
+
+    try:
+        rates = [(final_rate(f), f[0], f) for f in evaluate.finalists]
+    except KeyboardInterrupt:  # Ctrl-C here still writes the checkpoint: the best evaluation
+        rates = []
+    replayed = [{"step": f[1], "win_rate": r, "games": args.final_games} for r, _, f in rates]
+    if rates:
+        _, best_step, layers = max(rates, key=lambda r: (r[0], r[1]))[2]
+    if log and rates:
+        log("finalists vs " + args.target + f" ({args.final_games} games each): "
+              + ", ".join(f"@{f[1]:,} {r:.0%}" for r, _, f in rates) + f"; exporting @{best_step:,}")
+    return layers, best_step, replayed
+
+
+def _export(args: SelfPlayArgs, model, layers, best_step: int, best_weights: dict | None, history: list[dict],
+            training: dict) -> tuple[Path, dict]:
+    """Measure the chosen snapshot against the references and write it with that measurement
+    and ``training`` in its metadata (a greedy ``q_mlp`` checkpoint, or with ``lstm`` the SB3
+    file ``OUT.zip`` plus ``OUT.json``), and the learning curve beside it. Returns the file
+    written and the measurement."""
+    from agents.checkpoint import checkpoint_metadata, save_checkpoint
+    from agents.evaluation import evaluate_many, plot_learning_curve
+
+    table = arena_class(args.arena).actions.table
     final = SnapshotPolicy(layers, table, f"snapshot@{best_step}", greedy=True, step=best_step)
     results = evaluate_many(args.arena, final, REFERENCES, games=args.eval_games * 2, seed=20_000)
     out = Path(args.out)
@@ -567,11 +664,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         "recurrent-ppo-selfplay" if args.lstm else "ppo-selfplay",
         # greedy argmax over the actor's logits acts exactly like a Q-network MLP
         network,
-        training={
-            "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
-            "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
-            "warm_start": warm, "finalists": replayed,
-        },
+        training=training,
         evaluation={k: v.as_dict() for k, v in results.items()},
         name=args.name or f"{args.arena.capitalize()} self-play PPO",
     )
@@ -580,7 +673,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         # without unpickling) and the metadata beside it
         import json
 
-        model.policy.load_state_dict(best["weights"])
+        model.policy.load_state_dict(best_weights)
         out = out.with_suffix(".zip")
         model.save(out)
         out.with_suffix(".json").write_text(json.dumps(meta, indent=1, default=str))
@@ -588,18 +681,16 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         save_checkpoint(out, export_tensors(layers), meta)
     if history:
         plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO")
-    summary = {
-        "checkpoint": str(out), "out": out, "best_results": results, "steps": last, "seconds": wall, "pool": pool, "evaluation": results,
-        "history": history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions, "finalists": replayed,
-        "warm_start": warm, "interrupted": interrupted,
-    }
-    if args.elo_games:
-        ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)
-        plot_elo(ratings, out.with_name(out.stem + "_elo.png"), title=f"{args.arena} self-play PPO: snapshot Elo")
-        summary["elo"] = ratings
-        if args.log_dir:
-            log_snapshot_elo(args.log_dir, ratings)
-    return summary
+    return out, results
+
+
+def _rate_the_pool(args: SelfPlayArgs, pool: OpponentPool, out: Path) -> list[tuple[str, int | None, float]]:
+    """Every snapshot's Elo (``agents.snapshot_elo``), plotted beside the checkpoint and logged to TensorBoard."""
+    ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)
+    plot_elo(ratings, out.with_name(out.stem + "_elo.png"), title=f"{args.arena} self-play PPO: snapshot Elo")
+    if args.log_dir:
+        log_snapshot_elo(args.log_dir, ratings)
+    return ratings
 
 
 # SB3's names for its training statistics -> the layout the DQN trainer logs (charts/..., losses/...)
