@@ -740,6 +740,11 @@ def _writable_folder(folder: Path, flag: str) -> None:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
             pass
     except OSError as exc:
+        # a file where a folder should be (or above it) fails with "File exists" or "Not a directory"
+        blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+        if blocker is not None:
+            raise CliError(f"{flag}: {blocker} is a file, so {folder} cannot be a folder to write in; "
+                           f"give a path in a folder") from None
         raise CliError(f"{flag}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 

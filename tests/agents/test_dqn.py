@@ -171,11 +171,14 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
         (["train", "tank", "dqn", "--opponent", "heuristic:9"], "heuristic"),
         (["train", "tank", "dqn", "--steps", "0"], "--steps must be"),
         (["train", "tank", "dqn", "--minutes", "-1"], "--minutes must be"),
+        (["train", "tank", "dqn", "--out", str(tmp_path / "a_file" / "q.safetensors")],
+         f"--out: {tmp_path / 'a_file'} is a file, so {tmp_path / 'a_file'} cannot be a folder"),
         (["train", "tank", "dqn", "--no-curriculum", "--curriculum-threshold", "0.5"],
          "--curriculum-threshold shapes the curriculum, which --no-curriculum turns off"),
         (["train", "tank", "dqn", "--opponent", "random", "--curriculum-window", "20", "--curriculum-mix", "0.1"],
          "--curriculum-window and --curriculum-mix shape the curriculum, which --opponent without --curriculum turns off"),
     ]
+    (tmp_path / "a_file").write_text("not a folder")
     for argv, message in cases:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
