@@ -152,17 +152,27 @@ def plot_learning_curve(history: list[dict], path, title: str = "") -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     opponents = sorted({o for row in history for o in row["results"]})
-    for opp in opponents:
+    # each opponent its own marker and dash, so lines that coincide (all 100%, all 0%) still show
+    styles = [("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1, 1, 1)))]
+    for i, opp in enumerate(opponents):
         rows = [(row["step"], row["results"][opp]) for row in history if opp in row["results"]]
         steps = [s for s, _ in rows]
-        ax.plot(steps, [100 * r["win_rate"] for _, r in rows], marker="o", ms=3, label=opp)
-        ax.fill_between(steps, [100 * r["wilson_low"] for _, r in rows], [100 * r["wilson_high"] for _, r in rows], alpha=0.15)
+        marker, dash = styles[i % len(styles)]
+        wins, low, high = ([100 * r[k] for _, r in rows] for k in ("win_rate", "wilson_low", "wilson_high"))
+        last = i == len(opponents) - 1  # later markers are smaller, the earlier ones hollow: nested, all seen
+        line, = ax.plot(steps, wins, marker=marker, ms=4 + 2.5 * (len(opponents) - 1 - i), linestyle=dash, label=opp,
+                        markerfacecolor=None if last else "none", markeredgewidth=1.5)
+        if len(rows) > 1:
+            ax.fill_between(steps, low, high, alpha=0.15, color=line.get_color())
+        else:  # one evaluation: its interval as an error bar (a band needs two points)
+            ax.errorbar(steps, wins, yerr=[[w - lo for w, lo in zip(wins, low)], [hi - w for w, hi in zip(wins, high)]],
+                        fmt="none", capsize=4, color=line.get_color())
     ax.set_xlabel("training steps (decisions)")
     ax.set_ylabel("win rate % (95% Wilson)")
-    ax.set_ylim(0, 100)
+    ax.set_ylim(-3, 103)  # a line at 0% or 100% clear of the frame
     ax.grid(alpha=0.3)
     if opponents:
-        ax.legend(loc="lower right")
+        ax.legend(loc="best")
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)

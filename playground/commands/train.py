@@ -743,8 +743,8 @@ def _writable_folder(folder: Path, flag: str) -> None:
         # a file where a folder should be (or above it) fails with "File exists" or "Not a directory"
         blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
         if blocker is not None:
-            raise CliError(f"{flag}: {blocker} is a file, so {folder} cannot be a folder to write in; "
-                           f"give a path in a folder") from None
+            where = "" if blocker == folder else f", so there can be no folder {folder}"
+            raise CliError(f"{flag}: {blocker} is a file, not a folder{where}; give a path in a folder") from None
         raise CliError(f"{flag}: cannot write in {folder} ({exc.strerror or exc})") from None
 
 
@@ -997,6 +997,9 @@ def run(args: argparse.Namespace) -> int:
     _writable_folder(args.out.parent, "--out")
     if args.log_dir is not None:
         _writable_folder(Path(args.log_dir), "--log-dir")
+        if any(Path(args.log_dir).glob("events.out.tfevents.*")):
+            print(f"note: --log-dir {args.log_dir} already holds a TensorBoard run; this one's events go beside it "
+                  f"and TensorBoard draws both as one run (give a new folder to keep them apart)", file=sys.stderr)
 
     result = TRAINERS[args.algo](args)
 

@@ -172,7 +172,7 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
         (["train", "tank", "dqn", "--steps", "0"], "--steps must be"),
         (["train", "tank", "dqn", "--minutes", "-1"], "--minutes must be"),
         (["train", "tank", "dqn", "--out", str(tmp_path / "a_file" / "q.safetensors")],
-         f"--out: {tmp_path / 'a_file'} is a file, so {tmp_path / 'a_file'} cannot be a folder"),
+         f"--out: {tmp_path / 'a_file'} is a file, not a folder; give a path in a folder"),
         (["train", "tank", "dqn", "--no-curriculum", "--curriculum-threshold", "0.5"],
          "--curriculum-threshold shapes the curriculum, which --no-curriculum turns off"),
         (["train", "tank", "dqn", "--opponent", "random", "--curriculum-window", "20", "--curriculum-mix", "0.1"],
@@ -242,7 +242,10 @@ def test_cli_names_the_flags_that_override_a_preset(tmp_path, capsys):
     # a flag given at the preset's own value changes nothing, and says nothing
     assert main(["train", "tank", "dueling-dqn", "--preset", "seed-table8", "--reward", "table10", "--steps", "10",
                  "--no-progress", "--out", str(out), "--force", "--log-dir", str(tmp_path / "tb")]) == 0
-    assert "flags that override" not in capsys.readouterr().out
+    said = capsys.readouterr()
+    assert "flags that override" not in said.out
+    # the second run into the same --log-dir: TensorBoard would draw both as one run
+    assert f"--log-dir {tmp_path / 'tb'} already holds a TensorBoard run" in said.err
 
 
 def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):

@@ -126,10 +126,11 @@ def test_an_unwritable_out_or_log_dir_fails_before_training(tmp_path, capsys):
     for algo in ("dqn", "ppo"):
         assert main(["train", "tank", algo, *tiny, "--out", str(blocker / "x.safetensors")]) == 2
         err = capsys.readouterr().err
-        assert f"--out: cannot write in {blocker}" in err and "Traceback" not in err
+        assert f"--out: {blocker} is a file, not a folder; give a path in a folder" in err and "Traceback" not in err
         assert main(["train", "tank", algo, *tiny, "--out", str(tmp_path / "x.safetensors"), "--log-dir", str(blocker / "tb")]) == 2
         err = capsys.readouterr().err
-        assert f"--log-dir: cannot write in {blocker / 'tb'}" in err and "Traceback" not in err
+        assert (f"--log-dir: {blocker} is a file, not a folder, so there can be no folder {blocker / 'tb'}" in err
+                and "Traceback" not in err)
     assert not (tmp_path / "x.safetensors").exists() and blocker.read_text() == ""
 
 
