@@ -166,7 +166,7 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
             if not safetensors_like and (head.startswith(_PICKLE_MAGIC) or head.startswith(_ZIP_MAGIC)):
                 is_zip = head.startswith(_ZIP_MAGIC)
                 kind = "a zip / torch.save archive" if is_zip else "a Python pickle"
-                also = f"; {sb3_hint(str(path))}" if is_zip else ""  # SB3's model.save writes a zip too
+                also = f"; {sb3_hint(str(path))}" if is_zip and _holds_sb3_model(path) else ""  # SB3's model.save writes a zip too
                 raise CheckpointError(
                     f"checkpoint {str(path)!r} is {kind}, which can run arbitrary code when loaded; "
                     f"refused (checkpoints must be {SUFFIX} files{also})"
@@ -217,6 +217,17 @@ def read_header(path: str | os.PathLike) -> tuple[dict[str, Any], int, int]:
         if dtype not in _DTYPES or _DTYPES[dtype][1] * math.prod(shape) != end - begin:
             raise CheckpointError(f"checkpoint {str(path)!r}: tensor {key!r} has unsupported dtype or size")
     return header, data_start, size
+
+
+def _holds_sb3_model(path: str | os.PathLike) -> bool:
+    """Whether a zip has a Stable-Baselines3 model's entries (a plain torch.save archive has not)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return {"data", "policy.pth"} <= set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, Any]:

@@ -895,8 +895,8 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     if not interrupted and len(history) > 1:
         try:
             fresh = fresh_check(args, out)
-        except KeyboardInterrupt:
-            interrupted = True
+        except KeyboardInterrupt:  # the training finished and its checkpoint is written: only the check is lost
+            log("\nstopped during the fresh-seed check: the kept checkpoint stands, unchecked")
     unevaluated = interrupted and not history
     if unevaluated:  # hours of training are not thrown away for want of a measurement
         save_checkpoint(out, q_network.numpy_tensors(), checkpoint_metadata(

@@ -165,7 +165,9 @@ def plot_learning_curve(history: list[dict], path, title: str = "") -> None:
         if len(rows) > 1:
             ax.fill_between(steps, low, high, alpha=0.15, color=line.get_color())
         else:  # one evaluation: its interval as an error bar (a band needs two points)
-            ax.errorbar(steps, wins, yerr=[[w - lo for w, lo in zip(wins, low)], [hi - w for w, hi in zip(wins, high)]],
+            # (wilson()'s ends are 1 - 1e-16, not 1: a negative length would be refused)
+            ax.errorbar(steps, wins, yerr=[[max(0.0, w - lo) for w, lo in zip(wins, low)],
+                                           [max(0.0, hi - w) for w, hi in zip(wins, high)]],
                         fmt="none", capsize=4, color=line.get_color())
     ax.set_xlabel("training steps (decisions)")
     ax.set_ylabel("win rate % (95% Wilson)")

@@ -122,8 +122,9 @@ def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
     p = Path(path)
     where = f"sb3 file {str(p)!r}"
     if not p.is_file():
-        saved = p.with_name(p.name + ".zip")  # model.save("runs/x") writes runs/x.zip
-        also = f" (model.save added .zip: sb3:{saved})" if p.suffix.lower() != ".zip" and saved.is_file() else ""
+        saved = p.with_name(p.name + ".zip") if p.name else None  # model.save("runs/x") writes runs/x.zip
+        also = (f" (model.save added .zip: sb3:{saved})"
+                if saved is not None and p.suffix.lower() != ".zip" and saved.is_file() else "")
         raise SB3FileError(f"{where}: no such file{also}")
     try:
         with open(p, "rb") as fh:

@@ -221,7 +221,10 @@ def _flags_over_preset(args: argparse.Namespace, targs) -> list[str]:
 
     if args.preset == "default":
         return []
-    preset = make_args(args.algo, args.preset, arena=args.arena)
+    try:
+        preset = make_args(args.algo, args.preset, arena=args.arena)
+    except ValueError:  # the preset's reward is another arena's (which --reward fixed): compare the rest
+        preset = make_args(args.algo, args.preset, arena=args.arena, reward=args.reward)
     given = {"--reward": args.reward, "--gamma": args.gamma, "--hidden": args.hidden, "--eval-every": args.eval_every,
              "--eval-games": args.eval_games, "--curriculum": args.curriculum or None,
              "--no-curriculum": args.no_curriculum or None, "--margin-weight": args.margin_weight}

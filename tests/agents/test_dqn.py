@@ -248,6 +248,23 @@ def test_cli_names_the_flags_that_override_a_preset(tmp_path, capsys):
     assert f"--log-dir {tmp_path / 'tb'} already holds a TensorBoard run" in said.err
 
 
+def test_a_preset_whose_reward_is_another_arenas_still_names_its_overrides(tmp_path, capsys):
+    # seed-table3's reward is tank's: on sumo --reward is required, and the banner must not trip on it
+    assert main(["train", "sumo", "dqn", "--preset", "seed-table3", "--reward", "eq1", "--gamma", "0.9", "--steps", "10",
+                 "--no-progress", "--out", str(tmp_path / "q.safetensors"), "--log-dir", str(tmp_path / "tb")]) == 0
+    assert "flags that override the seed-table3 preset: --gamma 0.9 (the preset's: 0.99)" in capsys.readouterr().out
+
+
+def test_a_learning_curve_of_one_perfect_evaluation_plots(tmp_path):
+    # wilson()'s upper end for 60 of 60 is 1 - 1e-16: the single point's error bar must not go negative
+    from agents.evaluation import EvalResult, plot_learning_curve
+
+    row = {"step": 100, "results": {"random": EvalResult("random", 60, 60, 0, 0).as_dict(),
+                                    "heuristic:5": EvalResult("heuristic:5", 22, 0, 22, 0).as_dict()}}
+    plot_learning_curve([row], tmp_path / "one.png")
+    assert (tmp_path / "one.png").stat().st_size > 1000
+
+
 def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):
     # --minutes buys fewer steps on a slower machine; the summary names the --steps that repeat the budget
     out = tmp_path / "q.safetensors"

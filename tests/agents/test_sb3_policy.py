@@ -184,6 +184,8 @@ def test_refuses_what_is_not_an_sb3_file(tmp_path):
     (tmp_path / "saved.zip").write_bytes(b"PK")  # model.save("saved") wrote saved.zip
     with pytest.raises(SB3FileError, match=re.escape(f"no such file (model.save added .zip: sb3:{tmp_path / 'saved.zip'})")):
         make_policy(f"sb3:{tmp_path / 'saved'}", "sumo")
+    with pytest.raises(SB3FileError, match="'/': no such file$"):  # a path with no name: no .zip to look for
+        make_policy("sb3:/", "sumo")
     text = tmp_path / "notes.zip"
     text.write_text("hello")
     with pytest.raises(SB3FileError, match="not a zip archive"):

@@ -99,8 +99,14 @@ def test_a_stable_baselines3_zip_under_another_name_says_to_play_it_as_sb3(tmp_p
 
     monkeypatch.chdir(tmp_path)
     model = tmp_path / "sumo_ppo.zip"
-    with zipfile.ZipFile(model, "w") as z:  # SB3's model.save writes a zip (its contents do not matter here)
+    with zipfile.ZipFile(model, "w") as z:  # SB3's model.save writes a zip with these two entries
         z.writestr("data", "{}")
+        z.writestr("policy.pth", b"")
+    plain = tmp_path / "net.pt"
+    with zipfile.ZipFile(plain, "w") as z:  # torch.save's zip: no SB3 entries, so no sb3: hint
+        z.writestr("archive/data.pkl", b"")
+    with pytest.raises(CheckpointError, match=r"refused \(checkpoints must be .safetensors files\)$"):
+        make_policy(f"dqn:{plain}", "sumo")
     hint = "a Stable-Baselines3 model file is played as sb3:"
     m, gone = re.escape(str(model)), re.escape(str(tmp_path / "gone.zip"))
     for spec, says in [
