@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.specs import SHIPPED_BOTS, PolicySpecError, sb3_hint
+from agents.specs import SB3_ENTRIES, SHIPPED_BOTS, PolicySpecError, sb3_hint
 from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
@@ -225,7 +225,7 @@ def _holds_sb3_model(path: str | os.PathLike) -> bool:
 
     try:
         with zipfile.ZipFile(path) as z:
-            return {"data", "policy.pth"} <= set(z.namelist())
+            return set(SB3_ENTRIES) <= set(z.namelist())
     except (OSError, zipfile.BadZipFile):
         return False
 

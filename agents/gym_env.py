@@ -86,6 +86,7 @@ class SingleSeatEnv(gym.Env):
         self.arena_cls = arena_class(arena)
         self.arena = self.arena_cls(time_limit=time_limit)
         self._opponent_bounds = control_bounds(self.arena_cls.controller)
+        self._opponent_table = self.arena_cls.actions.table  # (an opponent may answer with a row of it)
         if seat not in (0, 1):
             raise ValueError(f"seat must be 0 or 1, got {seat!r}")
         self.seat = seat
@@ -134,7 +135,7 @@ class SingleSeatEnv(gym.Env):
         mine = to_controls(self.arena_cls, action, self.action_mode, "action")
         opp = self.opponent
         theirs = checked_controls(opp.act(self.arena.observe(1 - self.seat)), self.arena_cls.controller,
-                                  self._opponent_bounds, opp, role="opponent ", table=self.arena_cls.actions.table)
+                                  self._opponent_bounds, opp, role="opponent ", table=self._opponent_table)
         c0, c1 = (mine, theirs) if self.seat == 0 else (theirs, mine)
         events = []
         a = self.arena

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.specs import PolicySpecError
+from agents.specs import SB3_ENTRIES, PolicySpecError
 from envs.registry import arena_class
 
 # SB3 policy class name -> (module, algorithm family)
@@ -140,7 +140,7 @@ def read_sb3_zip(path: str | Path) -> tuple[dict, dict]:
     try:
         with zipfile.ZipFile(p) as z:
             names = set(z.namelist())
-            missing = [n for n in ("data", "policy.pth") if n not in names]
+            missing = [n for n in SB3_ENTRIES if n not in names]
             if missing:
                 raise SB3FileError(f"{where}: not a Stable-Baselines3 model file (no {', '.join(missing)} inside)")
             blob, weights = z.read("data"), z.read("policy.pth")  # (each checked against its CRC)

@@ -121,6 +121,7 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
 }
 CHECKPOINT_SUFFIX = ".safetensors"
 SB3_SUFFIX = ".zip"  # what Stable-Baselines3's model.save writes
+SB3_ENTRIES = ("data", "policy.pth")  # the entries of its zip that the sb3: loader reads
 # prefixes a user might guess for an SB3 file (algorithm names, lowercased without - and _): all mean sb3:
 SB3_GUESSES = ("ppo", "a2c", "sac", "td3", "ddpg", "trpo", "ars", "tqc", "crossq", "qrdqn", "recurrentppo",
                "maskableppo", "lstm", "sb", "sb3contrib", "stablebaselines", "stablebaselines3", "zip")

@@ -208,7 +208,8 @@ def _dqn(args: argparse.Namespace):
     return train(targs, progress=not args.no_progress, command=_command(args), recorded=recorded)
 
 
-# flags whose value a preset also sets: (flag, field of agents.dqn.Args)
+# flags whose value a preset also sets: (flag, field of agents.dqn.Args); the flag's own value is
+# the argparse attribute of its name (--no-curriculum: args.no_curriculum), None or False when not given
 _PRESET_FIELDS = (("--reward", "reward"), ("--gamma", "gamma"), ("--hidden", "hidden"), ("--eval-every", "eval_every"),
                   ("--eval-games", "eval_games"), ("--curriculum", "curriculum"), ("--no-curriculum", "curriculum"),
                   ("--margin-weight", "demo_weight"))
@@ -225,17 +226,21 @@ def _flags_over_preset(args: argparse.Namespace, targs) -> list[str]:
         preset = make_args(args.algo, args.preset, arena=args.arena)
     except ValueError:  # the preset's reward is another arena's (which --reward fixed): compare the rest
         preset = make_args(args.algo, args.preset, arena=args.arena, reward=args.reward)
-    given = {"--reward": args.reward, "--gamma": args.gamma, "--hidden": args.hidden, "--eval-every": args.eval_every,
-             "--eval-games": args.eval_games, "--curriculum": args.curriculum or None,
-             "--no-curriculum": args.no_curriculum or None, "--margin-weight": args.margin_weight}
     out = []
     for flag, name in _PRESET_FIELDS:
         mine, theirs = getattr(targs, name), getattr(preset, name)
-        if given[flag] is not None and mine != theirs:
-            show = (lambda v: ",".join(map(str, v)) if isinstance(v, tuple) else "on" if v is True
-                    else "off" if v is False else f"{v:g}" if isinstance(v, float) else str(v))
-            out.append(f"{flag if isinstance(mine, bool) else f'{flag} {show(mine)}'} (the preset's: {show(theirs)})")
+        if getattr(args, flag[2:].replace("-", "_")) not in (None, False) and mine != theirs:
+            out.append(f"{flag if isinstance(mine, bool) else f'{flag} {_shown(mine)}'} (the preset's: {_shown(theirs)})")
     return out
+
+
+def _shown(value) -> str:
+    """A setting as the banner prints it: 24,24 / on / 0.99 / table10."""
+    if isinstance(value, tuple):
+        return ",".join(map(str, value))
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 @dataclass
