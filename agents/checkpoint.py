@@ -58,6 +58,15 @@ from agents.specs import SB3_ENTRIES, SHIPPED_BOTS, PolicySpecError, sb3_hint
 from envs.registry import arena_class
 
 SUFFIX = ".safetensors"
+
+CLOCK_ONLY_STEPS = 10**12
+"""the step budget of a run given only a clock (``playground train ARENA ALGO --minutes M``): no run
+reaches it, so the clock stops the run; its metadata records ``total_steps`` as null, not this"""
+
+
+def recorded_args(args: dict[str, Any]) -> dict[str, Any]:
+    """A trainer's arguments as its checkpoint's ``training.args`` records them."""
+    return {**args, "total_steps": None} if args.get("total_steps") == CLOCK_ONLY_STEPS else args
 SAMPLED_ALGORITHMS = ("bc", "dagger", "distilled")  # bare paths to these act by sampling their softmax
 MAX_HISTORY = 29  # network.history: the last n actions as input; trainers accept the same 0..29
 FORMAT_VERSION = 1

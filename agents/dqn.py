@@ -64,7 +64,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 import envs  # registers playground/<Arena>-v0; GYM_IDS
-from agents.checkpoint import Checkpoint, QPolicy, checkpoint_metadata, load_policy, save_checkpoint, update_metadata
+from agents.checkpoint import (CLOCK_ONLY_STEPS, Checkpoint, QPolicy, checkpoint_metadata, load_policy, recorded_args,
+                               save_checkpoint, update_metadata)
 from agents.evaluation import EVAL_SEED_BASE, REFERENCE_OPPONENTS, EvalResult, evaluate_many, overall_score
 from agents.rewards import ShapedReward, parse_reward, reward_names
 from agents.specs import make_policy
@@ -781,7 +782,8 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     global_step, updates_due, next_eval = 0, 0.0, args.eval_every
     loss = q = None
     interrupted = False
-    bar = tqdm(total=None if budget_seconds and args.total_steps >= 10**9 else args.total_steps, disable=not progress,
+    planned = args.total_steps if args.offline else -(-args.total_steps // num_envs) * num_envs  # (whole env steps)
+    bar = tqdm(total=None if budget_seconds and args.total_steps >= CLOCK_ONLY_STEPS else planned, disable=not progress,
                unit="update" if args.offline else "step", dynamic_ncols=True, smoothing=0.05)
     sps_clock, sps_step = time.time(), 0
 
@@ -930,4 +932,4 @@ def fresh_check(args: Args, out: Path) -> dict[str, dict]:
 
 
 def _jsonable(args: Args) -> dict:
-    return json.loads(json.dumps(dataclasses.asdict(args), default=list))
+    return recorded_args(json.loads(json.dumps(dataclasses.asdict(args), default=list)))

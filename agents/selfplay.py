@@ -66,6 +66,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from agents.checkpoint import recorded_args
 from agents.policy import Policy
 from agents.selfplay_rewards import DENSE_ARENA, DENSE_TERMS, AnnealedReward
 from agents.selfplay_warm_start import collect_demonstrations, pretrain
@@ -382,7 +383,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     _finish_training(model, pool, evaluate, last)
     layers, best_step, replayed = _choose_export(args, evaluate, log)
     training = {
-        "steps": last, "exported_step": best_step, "seconds": wall, "args": _jsonable(asdict(args)),
+        "steps": last, "exported_step": best_step, "seconds": wall, "args": recorded_args(_jsonable(asdict(args))),
         "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
         "warm_start": warm, "finalists": replayed,
     }

@@ -18,7 +18,7 @@ from playground import usage_hints
 from playground.errors import CliError, did_you_mean
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
-from envs.registry import UnknownArenaError
+from envs.registry import ARENAS, UnknownArenaError
 
 DESCRIPTION = """\
 Arena Playground: pilot an agent in a physics arena against scripted or trained bots,
@@ -55,7 +55,9 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         choices = re.match(r"argument \S+: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
-        if choices:  # a mistyped command: suggest the nearest
+        if choices and choices.group(1) in ARENAS and self.prog == "playground":  # `playground sumo`
+            message += usage_hints.arena_as_command(self.tokens)
+        elif choices:  # a mistyped command: suggest the nearest
             message += did_you_mean(choices.group(1), [c.strip(" '") for c in choices.group(2).split(",")])
         message += usage_hints.arena_form_hint(self, self.tokens)  # eval's arena form in match, or back
         self.exit(2, f"{self.prog}: error: {message}\n  (`{self.prog} --help` lists every option)\n")

@@ -141,6 +141,15 @@ def _arena_first(tokens: list[str], arguments: list[int]) -> list[str] | None:
     return rest[:arguments[0]] + [tokens[later]] + rest[arguments[0]:]
 
 
+def arena_as_command(tokens: list[str]) -> str:
+    """``playground sumo`` names an arena where the command goes: say it is one, and give the line
+    that plays it in the browser (serve, the command that options alone run)."""
+    at = next(i for i, t in enumerate(tokens) if t in ARENAS)
+    rest = tokens[:at] + tokens[at + 1:]
+    return (f"; {tokens[at]!r} is an arena, not a command: to play it in the browser, "
+            f"playground {shlex.join(['serve', '--arena', tokens[at], *rest])}")
+
+
 def subcommand(parser: argparse.ArgumentParser, names: list[str]) -> argparse.ArgumentParser:
     """The parser of the (nested) command ``names`` begins with: ``blind report``'s for
     ``["blind", "report", "--db", "X"]``."""

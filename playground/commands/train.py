@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from agents.checkpoint import MAX_HISTORY
+from agents.checkpoint import CLOCK_ONLY_STEPS, MAX_HISTORY
 from agents.rewards import RewardError, parse_reward, reward_names
 from agents.specs import SHIPPED_BOTS, PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
@@ -142,7 +142,7 @@ def _dqn(args: argparse.Namespace):
             args.preset,
             arena=args.arena,
             seed=args.seed,
-            total_steps=args.steps if args.steps is not None else (10**12 if args.minutes else None),
+            total_steps=args.steps if args.steps is not None else (CLOCK_ONLY_STEPS if args.minutes else None),
             minutes=args.minutes,
             opponent=args.opponent,
             curriculum=True if args.curriculum else (False if args.no_curriculum else None),
@@ -205,7 +205,7 @@ def _dqn(args: argparse.Namespace):
     if flags:
         print(f"  flags that override the {args.preset} preset: {', '.join(flags)}")
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {_tensorboard_dir(args, targs.log_dir)}")
-    return train(targs, progress=not args.no_progress, command=_command(args), recorded=recorded)
+    return train(targs, progress=_progress_on(args), command=_command(args), recorded=recorded)
 
 
 # flags whose value a preset also sets: (flag, field of agents.dqn.Args); the flag's own value is
@@ -648,7 +648,7 @@ def ppo_args(args: argparse.Namespace):
         raise CliError(f"--finalists must be at least 1, got {args.finalists}")
     targs = recipe_args(
         args.arena, args.preset, seed=args.seed, out=str(args.out),
-        total_steps=args.steps if args.steps is not None else (10**9 if args.minutes is not None else None),  # the clock decides
+        total_steps=args.steps if args.steps is not None else (CLOCK_ONLY_STEPS if args.minutes is not None else None),
         minutes=args.minutes,
         anchors=(args.opponent,) if args.opponent is not None else None,  # the scripted anchor mixed into the pool
         curriculum=() if args.opponent is not None else None,  # ... and no recipe ladder beside it
@@ -683,7 +683,7 @@ def _ppo(args: argparse.Namespace):
           + f", seed {targs.seed}")
     print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {_tensorboard_dir(args, targs.log_dir)}")
     try:
-        summary = train_selfplay(targs, progress=not args.no_progress, log=print)  # lines even without the bar
+        summary = train_selfplay(targs, progress=_progress_on(args), log=print)  # lines even without the bar
     except ValueError as exc:
         raise CliError(str(exc)) from None
     results = summary.get("best_results") or summary.get("evaluation") or {}
@@ -936,7 +936,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "(default: the preset's; 4 for the sumo recipe, else 1: off)")
     ppo.add_argument("--lr-decay", action="store_true", help="decay the PPO step size linearly to 5%% over the budget")
     p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (there is one only on a terminal: a log or a pipe gets the lines alone)")
     p.set_defaults(func=run)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -271,11 +272,26 @@ def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):
     assert main(["train", "tank", "dqn", "--minutes", "0.05", "--eval-games", "2", "--no-progress", "--out", str(out),
                  "--log-dir", str(tmp_path / "tb")]) == 0, capsys.readouterr().err
     text = capsys.readouterr().out
-    steps = load_checkpoint(out, "tank").metadata["training"]["steps"]
+    training = load_checkpoint(out, "tank").metadata["training"]
+    steps = training["steps"]
     assert f"the 0.05-minute clock stopped it at {steps:,} steps" in text and f"--steps {steps} instead" in text
+    assert training["args"]["total_steps"] is None and training["args"]["minutes"] == 0.05  # no made-up step budget
     assert main(["train", "tank", "dqn", "--steps", "300", "--eval-games", "2", "--no-progress", "--out", str(out),
                  "--force", "--log-dir", str(tmp_path / "tb")]) == 0
     assert "clock stopped it" not in capsys.readouterr().out  # a step budget needs no such line
+    assert load_checkpoint(out, "tank").metadata["training"]["args"]["total_steps"] == 300
+
+
+def test_cli_the_progress_bar_is_drawn_on_a_terminal_only(tmp_path, capsys, monkeypatch):
+    # into a log or a pipe its redraws would pile up as text: the lines say the progress there
+    argv = ["train", "tank", "dqn", "--steps", "300", "--eval-games", "2", "--out", str(tmp_path / "q.safetensors"),
+            "--force", "--log-dir", str(tmp_path / "tb")]
+    assert main(argv) == 0
+    piped = capsys.readouterr()
+    assert "step/s" not in piped.err and "best checkpoint" in piped.out
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # (capsys's stderr) a terminal
+    assert main(argv) == 0
+    assert "304/304" in capsys.readouterr().err  # the whole steps of its 8 envs: the bar ends full
 
 
 @pytest.mark.parametrize("steps", ["1", "50"])

@@ -129,6 +129,13 @@ BOT = "static/bots/sumo_ppo.safetensors"
      "playground serve --arena sumo)"),
     (["match", "--games", "2", "sumo", "random"], "playground match: error: unrecognized arguments: sumo random (match "
      "takes its arena and players as options: playground match --arena sumo --p0 random --games 2)"),
+    # an arena where the command goes: no "did you mean 'train'" for tank, but the line that plays it
+    (["sumo"], "playground: error: argument COMMAND: invalid choice: 'sumo' (choose from 'arenas', 'bench', 'blind', "
+     "'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'sumo' is an arena, not a "
+     "command: to play it in the browser, playground serve --arena sumo"),
+    (["tank", "--port", "9000"], "playground: error: argument COMMAND: invalid choice: 'tank' (choose from 'arenas', "
+     "'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'tank' is "
+     "an arena, not a command: to play it in the browser, playground serve --arena tank --port 9000"),
     # an option before the command: serve, which a line of options alone runs, is not the command meant
     (["--db", "X", "tallies"], "playground tallies: error: --db goes after the command: playground tallies --db X"),
     (["--json", "--db=X", "tallies", "--since", "2024-01-01"], "playground tallies: error: --json and --db go after "

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
+from agents.checkpoint import recorded_args
 from agents.play import play_pair
 from agents.selfplay import recipe_args
 from agents.specs import make_policy
@@ -89,6 +92,7 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
         want = shipped[key]
         assert getattr(a, key) == (tuple(want) if isinstance(want, list) else want), key
     assert a.minutes == 20 and a.seed == shipped["seed"] == 2 and a.total_steps >= 10**9
+    assert recorded_args(asdict(a))["total_steps"] is None  # the clock alone stops it: no step budget recorded
     # flags on top of the recipe; the plain preset is the dataclass defaults
     b = resolved("--steps", "5000", "--opponent", "heuristic:3", "--demos", "random", "--eval-games", "4")
     assert (b.total_steps, b.anchors, b.warm_start, b.eval_games, b.n_envs) == (5000, ("heuristic:3",), "random", 4, 16)
