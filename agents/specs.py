@@ -199,6 +199,11 @@ def _spec_hint(spec: str, kind: str, arg: str) -> str:
             ensemble = False
         if ensemble:
             return f" (a Markov ensemble that `train ... distill` wrote: did you mean 'markov:{spec}'?)"
+    if ":" not in spec and Path(spec).suffix.lower() != CHECKPOINT_SUFFIX:  # tank_dqn.safetensor, or no suffix
+        meant = Path(spec).with_suffix(CHECKPOINT_SUFFIX) if Path(spec).suffix else Path(spec + CHECKPOINT_SUFFIX)
+        found = locate_file(str(meant))
+        if found is not None and locate_file(spec) is None:
+            return f" (no such file; did you mean {str(meant)!r}?)"
     near = difflib.get_close_matches(kind.lower(), list(SPEC_KINDS), n=1)
     if near:
         return f" (did you mean {near[0] + (':' + arg if arg else '')!r}?)"

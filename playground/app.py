@@ -110,7 +110,7 @@ class PlaygroundApp:
         lighting_for(lighting, None)  # an unknown mode fails here, not in the first tab
         self.lighting = lighting  # playground.lighting: "auto" picks by each page's WebGL renderer
         self.restore_choices = restore_choices  # a tab reopens the arena and bot its browser last picked
-        self.wait_for_input = wait_for_input  # a tab's first round starts on its pilot's first input
+        self.wait_for_input = wait_for_input  # a tab's first round, and one after an idle round, waits for input
         self.initial_replay = initial_replay  # (data folder or dataset id, episode): `playground demos replay` opens tabs at it
         self.demos_root = demos_root  # None: the recorder's default datasets folder
         self.inputs = inputs

@@ -72,6 +72,8 @@ def _round_result(w: int | None, me: int, names: list[str], spectating: bool) ->
 
 def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     phase = snap["phase"]
+    if snap["waiting"] and snap.get("idle_paused"):
+        return "**Paused: nobody played that round**, so it does not count — press a key to play it again"
     if snap["waiting"]:
         return "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
     if snap["paused"]:
@@ -108,7 +110,9 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     clock = snap["time_left"]
     head = _banner(snap, me, names, spectating)
     if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
-        head += " · ● REC" if snap["rec_this_round"] else " · ● REC on: records from the next round"
+        # (between rounds the next one records: "from the next round" would read as "that one was not")
+        between = snap["phase"] in ("round_over", "match_over")
+        head += " · ● REC" if snap["rec_this_round"] or between else " · ● REC on: records from the next round"
     if snap["assist"]:
         head += " · TAKEOVER (you drive)" if takeover else f" · bot {short_name(snap['assist'])} drives (hold T)"
     if snap.get("bot_drove") and not snap.get("branched"):

@@ -190,8 +190,13 @@ class Session:
         self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name), Seat("bot", opp.spec, policy=opp)]
         # the first round waits for the person's first key, stick or touch: a tab left open while
         # its pilot reads the controls must not lose rounds that then count in the tallies
+        # ... and so does every round after one that nobody played (no key, stick or touch at all):
+        # that round is not counted, tallied or recorded, and is played again (``_nobody_played``)
         self.wait_for_pilot = bool(wait_for_pilot)
         self.waiting = bool(wait_for_pilot and pilot is not None)
+        self.idle_paused = False  # waiting again after a round nobody played
+        self.input_this_round = False  # a pilot pressed, touched or held a control since the round began
+        self._round_presses = 0
         self._presses_seen: dict[int, int] = {}  # id(PilotInput) -> its presses at the last look
         self._decision_seconds: tuple[list[float], list[float]] = ([], [])  # per seat, this round's bot decisions
         self._slow_said: set[str] = set()  # bots already reported slow
@@ -232,6 +237,7 @@ class Session:
             self.seats[1], self.match_id = self.blind.seat()
         self.round_index += 1
         self.bot_drove = False  # a takeover bot drove my seat at some point of this round
+        self.input_this_round, self._round_presses = False, self._pilot_presses()
         self.round_seed = int(self.rng.integers(2**31 - 1))
         self.arena.reset(self.round_seed)
         for i, seat in enumerate(self.seats):
@@ -474,7 +480,7 @@ class Session:
             if self.blind is not None:
                 self._emit("error", message="a blind session is on: stop it first to start a new match")
                 return
-            self.waiting = False  # a click on Rematch is the person's go too
+            self.waiting = self.idle_paused = False  # a click on Rematch is the person's go too
             self._abandon_round()
             self.paused = False
             self._apply_pending_opponent()
@@ -803,7 +809,8 @@ class Session:
             if self.waiting:
                 if not moved and any(seat.kind == "pilot" for seat in self.seats):
                     return
-                self.waiting = False
+                self.waiting = self.idle_paused = False
+                self.input_this_round = True  # (the key that started it)
                 self._emit("started")
             self.ticks += 1
             if self.phase == "countdown":
@@ -831,6 +838,34 @@ class Session:
                 elif fresh:
                     self._apply_pending_opponent()
                     self._new_match()
+
+    def _pilot_presses(self) -> int:
+        return sum(seat.pilot.presses for seat in self.seats if seat.kind == "pilot")
+
+    def _pilot_gave_input(self) -> bool:
+        """Some pilot pressed, touched or moved anything this round, or holds a control now."""
+        if self._pilot_presses() != self._round_presses:
+            return True
+        neutral = self.arena.controller.neutral()
+        return any(seat.kind == "pilot" and not np.array_equal(seat.pilot.controls(), neutral) for seat in self.seats)
+
+    def _nobody_played(self) -> bool:
+        """The round just over had pilots and none of them gave any input (a tab left open with
+        the person away). Only with ``wait_for_pilot`` (the web UI's sessions); a round a bot drove,
+        a branched round or a blind one is left to its own rules."""
+        return (self.wait_for_pilot and not self.input_this_round and not self.bot_drove and not self.branched
+                and self.blind is None and any(seat.kind == "pilot" for seat in self.seats))
+
+    def _void_idle_round(self) -> None:
+        """Nobody played the round just over: drop it (no result, tally or demonstration) and
+        wait for a key before playing it again."""
+        self._rec_abort()
+        self.round_index -= 1  # (it is played again under its number)
+        self.waiting = self.idle_paused = True
+        self._emit("notice", title="Nobody played that round", color="yellow",
+                   message="No key, stick or touch all round, so it does not count: not in the match, the tallies "
+                           "or the recording. Press a key to play it again.")
+        self._start_round()
 
     def _pressed_since_last_look(self) -> bool:
         """A pilot pressed a key, touched or moved a stick since the last tick: a tap that
@@ -867,6 +902,8 @@ class Session:
         # float32, the controller's type: the replay log stores these exact values
         c0, c1 = np.asarray(controls[0], np.float32), np.asarray(controls[1], np.float32)
         self.rec.log_step(c0, c1)  # replay log: what this physics step executed
+        if not self.input_this_round:
+            self.input_this_round = self._pilot_gave_input()
         events = arena.step_trusted(c0, c1)
         self.last_events = events
         self.rec.add_events(events)
@@ -937,6 +974,9 @@ class Session:
     def _end_round(self) -> None:
         winner = self.arena.winner
         self._warn_if_slow()
+        if self._nobody_played():
+            self._void_idle_round()
+            return
         self._rec_end()
         self.round_results.append(winner)
         outcome = _outcome(winner, 0)
@@ -1073,6 +1113,7 @@ class Session:
                 "phase": self.phase,
                 "paused": self.paused,
                 "waiting": self.waiting,
+                "idle_paused": self.idle_paused,
                 "countdown": self.phase_ticks / TICK_HZ if self.phase == "countdown" else 0.0,
                 "round": self.round_index,
                 "best_of": self.best_of,

@@ -185,7 +185,7 @@ def run_list(args: argparse.Namespace) -> int:
     if not found:
         print("  none yet: play with recording on, or run `playground demos generate`")
     for s in good:
-        print(f"  {s.dataset_id:<40} {s.episodes:5d} episodes {s.seconds / 60:7.1f} min   {_breakdown(s.opponents)}")
+        print(f"  {s.dataset_id:<40} {s.episodes:5d} {'episode ' if s.episodes == 1 else 'episodes'} {s.seconds / 60:7.1f} min   {_breakdown(s.opponents)}")
     if bad:
         print(f"{len(bad)} could not be loaded:")
         for s in bad:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 import signal
 import socket
 import sys
@@ -44,8 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
     p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
     p.add_argument("--start-at-once", action="store_true",
-                   help="start a new tab's first round right away; by default it waits for the player's first "
-                        "key, stick or touch, so rounds nobody played stay out of the tallies")
+                   help="start a new tab's first round right away, and count rounds nobody played; by default "
+                        "the first round waits for the player's first key, stick or touch, and a round with no input "
+                        "at all is left out of the match, tallies and recording and waits for a key to be played "
+                        "again, so rounds nobody played stay out of the tallies")
     p.add_argument("--demos-root", "--demos-dir", dest="demos_dir", metavar="DIR", type=Path, default=None,
                    help="datasets root recorded demonstrations go to, as train, eval and demos --root take it "
                         "(default: $XDG_DATA_HOME/arena-playground/datasets)")
@@ -55,6 +58,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "browser renders WebGL on the CPU, full on a GPU)")
     p.add_argument("--test-hooks", action="store_true", help=argparse.SUPPRESS)  # /state and /command on the input port
     p.set_defaults(func=run)
+
+
+def _check_demos_root(root: Path) -> None:
+    """A --demos-root that recording could never write to is refused now, not at the end of the
+    first recorded round: its nearest existing folder must be a folder, and writable."""
+    at = root
+    while not at.exists() and at != at.parent:
+        at = at.parent
+    if not at.is_dir():
+        raise CliError(f"--demos-root {root}: {at} is a file, not a folder; give a folder (it is created if missing)")
+    if not os.access(at, os.W_OK | os.X_OK):
+        raise CliError(f"--demos-root {root}: cannot write in {at}; give a folder you can write to")
 
 
 def _check_address(host: str, port: int) -> None:
@@ -120,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
         except Exception as exc:  # noqa: BLE001 - any reason it cannot: said in a line, with the arenas it plays
             raise CliError(f"--opponent {opponents[0]} cannot play {args.arena}: {str(exc).splitlines()[0]}; it "
                            f"plays {', '.join(first)}: start there with --arena {first[0]}") from None
+    if args.demos_dir is not None:
+        _check_demos_root(args.demos_dir)
     _check_address(args.host, args.port)
 
     from playground.store import Store, default_db_path

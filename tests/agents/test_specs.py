@@ -88,6 +88,14 @@ def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
     (tmp_path / "ens.json").write_text('{"format": 1, "kind": "markov_ensemble"}')
     with pytest.raises(PolicySpecError, match=r"did you mean 'markov:ens.json'\?"):
         make_policy("ens.json", "tank")
+    # a checkpoint's name with its suffix mistyped or left off: the file that is there
+    for typed, meant in (("static/bots/tank_dqn.safetensor", "static/bots/tank_dqn.safetensors"),
+                         ("static/bots/tank_dqn", "static/bots/tank_dqn.safetensors"), ("tank_dqn", "tank_dqn.safetensors")):
+        with pytest.raises(PolicySpecError) as refused:
+            make_policy(typed, "tank")
+        assert f"'{typed}' (no such file; did you mean '{meant}'?)" in str(refused.value)
+    with pytest.raises(PolicySpecError, match=r"unknown policy spec 'tank_dqm'; valid"):  # no such file either way
+        make_policy("tank_dqm", "tank")
 
 
 def test_a_stable_baselines3_zip_under_another_name_says_to_play_it_as_sb3(tmp_path, monkeypatch):

@@ -13,8 +13,8 @@ from playground.session import Session
 def session(arena="tank", **kw) -> Session:
     pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))
     kw.setdefault("opponent", "random")
-    return Session(arena, pilot=pilot, seed=0, round_seconds=1.0, countdown=0.1, result_seconds=5.0,
-                   wait_for_pilot=False, **kw)
+    kw.setdefault("wait_for_pilot", False)
+    return Session(arena, pilot=pilot, seed=0, round_seconds=1.0, countdown=0.1, result_seconds=5.0, **kw)
 
 
 def tick_until(s: Session, cond, limit=20000) -> None:
@@ -98,6 +98,30 @@ def test_every_round_result_reads_right_from_a_real_round_over_snapshot(spectato
         assert words in banner, (winner, text)
         others = [w for k, w in wanted.items() if k != winner]
         assert not any(w in banner for w in others), (winner, text)
+
+
+def test_the_hud_says_a_round_nobody_played_is_paused_and_the_recording_goes_on_between_rounds(tmp_path):
+    from playground.recorder import Recorder
+
+    s = session(wait_for_pilot=True, recorder_factory=lambda arena, player: Recorder(tmp_path, arena, player, durable=False))
+    s.set_recording(True)
+    s.tick()
+    assert hud_markdown(s.snapshot(), 0).startswith("**Press a key to start**")
+    s.pilot.key("KeyW", True)
+    tick_until(s, lambda: s.phase == "round_over")
+    # the round just recorded, between rounds: not "records from the next round", as if it were not
+    text = hud_markdown(s.snapshot(), 0)
+    assert "● REC" in text and "from the next round" not in text, text
+    s.pilot.key("KeyW", False)
+    tick_until(s, lambda: s.waiting)  # round 2, nobody at the keys
+    text = hud_markdown(s.snapshot(), 0)
+    assert text.startswith("**Paused: nobody played that round**") and "press a key to play it again" in text, text
+    s.set_recording(False)
+    s.pilot.key("KeyW", True)
+    tick_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
+    s.set_recording(True)  # mid-round: this round is not recorded, and the HUD says from when it is
+    s.tick()
+    assert "● REC on: records from the next round" in hud_markdown(s.snapshot(), 0)
 
 
 def test_a_round_played_on_from_a_replay_is_not_called_a_match():

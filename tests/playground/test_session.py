@@ -397,6 +397,14 @@ def test_serve_reports_a_bad_host_as_such_not_as_a_taken_port(tmp_path, host, ne
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+def test_serve_refuses_a_demos_root_that_recording_could_never_write_to(tmp_path):
+    # (else every recorded round fails to save, and only a toast says so)
+    (tmp_path / "afile").write_text("x")
+    r = _serve("--demos-root", str(tmp_path / "afile" / "demos"), "--db", str(tmp_path / "x.sqlite3"))
+    assert r.returncode == 2 and f"{tmp_path / 'afile'} is a file, not a folder" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.sqlite3").exists()
+
+
 def test_serve_names_the_valid_arenas(tmp_path):
     r = _serve("--arena", "chess", "--db", str(tmp_path / "x.sqlite3"))
     assert r.returncode == 2 and "tank" in r.stderr and "Traceback" not in r.stderr
@@ -763,6 +771,44 @@ def test_a_waiting_first_round_starts_on_the_pilots_first_input_only(store):
     pilot.key("KeyW", False)
     run_until(s, lambda: s.round_index == 2, limit=2000)  # later rounds start by themselves
     assert store.tally("guest", "tank", "random").games == 1
+
+
+def test_a_round_nobody_plays_is_not_counted_tallied_or_recorded_and_waits_for_a_key(store, tmp_path):
+    """The person looked away: in a 10-game human matchup those rounds would count as losses."""
+    from playground.recorder import Recorder
+
+    s, pilot, rec = make(store=store, best_of=3, wait_for_pilot=True, recorder_factory=lambda arena, player: Recorder(
+        tmp_path / "datasets", arena, player, durable=False))
+    s.set_recording(True)
+    pilot.key("KeyW", True)  # round 1: played
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    pilot.key("KeyW", False)
+    run_until(s, lambda: s.round_index == 2)
+    run_until(s, lambda: s.waiting, limit=2000)  # round 2: no key, stick or touch all round
+    snap = s.snapshot()
+    assert snap["idle_paused"] and s.round_index == 2 and len(s.round_results) == 1 and s.arena.step_count == 0
+    assert store.tally("guest", "tank", "random").games == 1
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["Nobody played that round"]
+    assert [d["round"] for k, d in rec.events if k == "round_end"] == [1]  # the idle one ended nothing
+    for _ in range(600):  # and it stays paused, whatever the time
+        s.tick()
+    assert s.waiting and s.arena.step_count == 0 and store.tally("guest", "tank", "random").games == 1
+    pilot.key("KeyD", True)  # back: round 2 is played, and counts
+    run_until(s, lambda: len(s.round_results) == 2, limit=2000)
+    assert not s.snapshot()["idle_paused"] and store.tally("guest", "tank", "random").games == 2
+    deadline = time.time() + 20
+    while s.episodes_saved < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    assert s.episodes_saved == 2  # rounds 1 and 2 as played; the idle one was dropped
+    time.sleep(0.3)
+    assert s.episodes_saved == 2
+
+
+def test_without_waiting_for_a_pilot_a_round_nobody_plays_still_counts(store):
+    # (a library session, a test's or a script's: only the web UI's tabs wait for their person)
+    s, _, _ = make(store=store, best_of=3)
+    run_until(s, lambda: s.round_index == 2)
+    assert not s.waiting and store.tally("guest", "tank", "random").games == 1
 
 
 def test_a_tap_shorter_than_a_tick_starts_the_waiting_round():
