@@ -91,6 +91,7 @@
       ws.send(JSON.stringify({ t: "hello", token: c.token }));
       ws.send(JSON.stringify({ t: "gl", r: P.glRenderer }));
       P.connected = true;
+      showOffline(false);
       P.lastView = ""; // the server hears the layout again
       // Keys held while (re)connecting are re-announced so the server's view is complete.
       Object.keys(P.held).forEach(function (code) {
@@ -114,6 +115,9 @@
       // a frozen clock and health would mislead: the panel shows the HUD until the stream is back
       if (P.hudEl) P.hudEl.style.display = "none";
       if (P.ws !== ws) return;
+      // lost for more than a moment (not a config swap's reconnect): a stopped server would
+      // otherwise look like a blank page
+      if (!P.offlineTimer) P.offlineTimer = setTimeout(function () { showOffline(!P.connected); }, 2000);
       // 4000: tab closed by the server, 4001: stale token (a newer injection will come).
       if (ev.code === 4001 || ev.code === 4000) return;
       P.reconnectTimer = setTimeout(connect, 1000);
@@ -378,6 +382,29 @@
     var small = touch && Math.min(window.innerWidth, window.innerHeight) < 900;
     var msg = JSON.stringify({ t: "view", fit: fit, avoid: avoid, small: small });
     if (msg !== P.lastView && send(JSON.parse(msg))) P.lastView = msg;
+  }
+
+  function showOffline(on) {
+    if (P.offlineTimer) {
+      clearTimeout(P.offlineTimer);
+      P.offlineTimer = null;
+    }
+    if (!on && !P.offlineEl) return;
+    if (!P.offlineEl) {
+      var el = document.createElement("div");
+      el.id = "arena-offline";
+      el.setAttribute("role", "alert");
+      el.style.cssText =
+        "position:fixed;z-index:160;left:50%;top:40%;transform:translate(-50%,-50%);max-width:80vw;" +
+        "background:rgba(120,20,20,0.9);color:#fff;border-radius:8px;padding:10px 16px;" +
+        "font:14px/1.4 system-ui,-apple-system,'Segoe UI',sans-serif;text-align:center";
+      el.textContent =
+        "Lost the connection to the playground server: it may have stopped. This page reconnects by " +
+        "itself once the server runs again; the rounds already played are kept.";
+      document.body.appendChild(el);
+      P.offlineEl = el;
+    }
+    P.offlineEl.style.display = on ? "" : "none";
   }
 
   function showHud(md) {

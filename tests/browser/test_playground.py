@@ -178,16 +178,20 @@ def test_tally_survives_a_server_restart(browser, tmp_path):
     args = ("--opponent", "random", "--round-seconds", "1.5", "--best-of", "1", "--countdown", "0", "--result-seconds", "0.3")
     s1 = ServerProc(db, *args)
     try:
-        page, cid = open_tab(browser, s1)
+        old_page, cid = open_tab(browser, s1)
         wait_for(lambda: s1.tab(cid)["session"]["rounds_recorded"] >= 1, 15, "a round to be recorded")
-        page.close()
     finally:
         s1.stop()
+    offline = "(() => { const e = document.getElementById('arena-offline'); return !!e && e.style.display !== 'none'; })()"
+    wait_for(lambda: old_page.evaluate(offline), 15, "the open page to say the server is gone")  # not a blank page
     with Store(db) as store:
         first = store.tally("guest", "tank", "random")
     assert first.games >= 1
-    s2 = ServerProc(db, *args)
+    s2 = ServerProc(db, *args, port=s1.port)  # the same address: the open page finds it again
     try:
+        wait_for(lambda: not old_page.evaluate(offline) and old_page.evaluate("window.__arenaPilot.connected"), 45,
+                 "the open page to reconnect and drop the notice")
+        old_page.close()
         page, cid = open_tab(browser, s2)
         page.get_by_text("guest in tank").first.wait_for(timeout=10_000)
         cell = page.locator("td", has_text="random").first
