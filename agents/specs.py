@@ -199,11 +199,13 @@ def _spec_hint(spec: str, kind: str, arg: str) -> str:
             ensemble = False
         if ensemble:
             return f" (a Markov ensemble that `train ... distill` wrote: did you mean 'markov:{spec}'?)"
-    if ":" not in spec and Path(spec).suffix.lower() != CHECKPOINT_SUFFIX:  # tank_dqn.safetensor, or no suffix
-        meant = Path(spec).with_suffix(CHECKPOINT_SUFFIX) if Path(spec).suffix else Path(spec + CHECKPOINT_SUFFIX)
-        found = locate_file(str(meant))
-        if found is not None and locate_file(spec) is None:
-            return f" (no such file; did you mean {str(meant)!r}?)"
+    if ":" not in spec and Path(spec).suffix.lower() != CHECKPOINT_SUFFIX and locate_file(spec) is None:
+        # the suffix left off (tank_dqn, run.v2) or mistyped (tank_dqn.safetensor): the file that is there
+        typed = Path(spec).suffix.lower()
+        mistyped = difflib.SequenceMatcher(None, typed, CHECKPOINT_SUFFIX).ratio() >= 0.7
+        for meant in [spec + CHECKPOINT_SUFFIX] + ([str(Path(spec).with_suffix(CHECKPOINT_SUFFIX))] if mistyped else []):
+            if locate_file(meant) is not None:
+                return f" (no such file; did you mean {meant!r}?)"
     near = difflib.get_close_matches(kind.lower(), list(SPEC_KINDS), n=1)
     if near:
         return f" (did you mean {near[0] + (':' + arg if arg else '')!r}?)"

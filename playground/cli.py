@@ -56,7 +56,7 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str):
         choices = re.match(r"argument \S+: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
         if choices and choices.group(1) in ARENAS and self.prog == "playground":  # `playground sumo`
-            message += usage_hints.arena_as_command(self.tokens)
+            message += usage_hints.arena_as_command(self, self.tokens)
         elif choices:  # a mistyped command: suggest the nearest
             message += did_you_mean(choices.group(1), [c.strip(" '") for c in choices.group(2).split(",")])
         message += usage_hints.arena_form_hint(self, self.tokens)  # eval's arena form in match, or back

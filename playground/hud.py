@@ -111,7 +111,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     head = _banner(snap, me, names, spectating)
     if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
         # (between rounds the next one records: "from the next round" would read as "that one was not")
-        between = snap["phase"] in ("round_over", "match_over")
+        between = snap["phase"] in ("round_over", "match_over") and not snap["spectating"]
         head += " · ● REC" if snap["rec_this_round"] or between else " · ● REC on: records from the next round"
     if snap["assist"]:
         head += " · TAKEOVER (you drive)" if takeover else f" · bot {short_name(snap['assist'])} drives (hold T)"

@@ -227,6 +227,7 @@ class Session:
         if self._best_of_next is not None:  # after a blind session (its result stays on screen until now)
             self.best_of, self._best_of_next = self._best_of_next, None
         self.match_id = uuid.uuid4().hex
+        self.idle_paused = False  # (a pause for a round nobody played is the old match's)
         self.round_index = 0  # rounds started in this match
         self.round_results: list[int | None] = []  # winner seat per finished round
         self.match_winner: int | None = None
@@ -363,7 +364,8 @@ class Session:
     def untouched(self) -> bool:
         """Nothing of this match has been played: a fresh tab waiting for its first key, or
         round 1's countdown (not a "play from here" countdown: its replayed position is the point)."""
-        return not self.branched and (self.waiting or (self.phase == "countdown" and not self.round_results))
+        return not self.branched and ((self.waiting and not (self.idle_paused and self.round_results))
+                                      or (self.phase == "countdown" and not self.round_results))
 
     @property
     def recording(self) -> bool:
@@ -639,6 +641,7 @@ class Session:
                 self._emit("bot_failed", spec=policy.spec, message=_message(exc), replaced_by=None)
                 return
             self._abandon_round()
+            self.idle_paused = False
             self._pre_branch = (list(self.seats), self.pending_opponent)  # _unbranch puts them back
             self.paused = False
             self.speed = 1
@@ -695,7 +698,7 @@ class Session:
             self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
             if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
                 run.guest = (self.seats[1].pilot, self.seats[1].name)
-            self.blind, self.pending_opponent, self.paused = run, None, False
+            self.blind, self.pending_opponent, self.paused, self.idle_paused = run, None, False, False
             self.best_of = run.rounds
             self.match_id = uuid.uuid4().hex
             self.round_index, self.round_results, self.match_winner = 0, [], None
@@ -859,13 +862,18 @@ class Session:
     def _void_idle_round(self) -> None:
         """Nobody played the round just over: drop it (no result, tally or demonstration) and
         wait for a key before playing it again."""
-        self._rec_abort()
-        self.round_index -= 1  # (it is played again under its number)
-        self.waiting = self.idle_paused = True
+        self.rec.abort(started=False)  # (tags given for it go to the round played instead)
         self._emit("notice", title="Nobody played that round", color="yellow",
                    message="No key, stick or touch all round, so it does not count: not in the match, the tallies "
                            "or the recording. Press a key to play it again.")
+        if self.pending_opponent is not None:  # a switch queued for the next round starts its match, as a round end does
+            self._apply_pending_opponent()
+            self._new_match()
+            self.waiting = True
+            return
+        self.round_index -= 1  # (it is played again under its number)
         self._start_round()
+        self.waiting = self.idle_paused = True
 
     def _pressed_since_last_look(self) -> bool:
         """A pilot pressed a key, touched or moved a stick since the last tick: a tap that

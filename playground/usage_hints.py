@@ -141,13 +141,23 @@ def _arena_first(tokens: list[str], arguments: list[int]) -> list[str] | None:
     return rest[:arguments[0]] + [tokens[later]] + rest[arguments[0]:]
 
 
-def arena_as_command(tokens: list[str]) -> str:
-    """``playground sumo`` names an arena where the command goes: say it is one, and give the line
-    that plays it in the browser (serve, the command that options alone run)."""
+def arena_as_command(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
+    """``playground sumo`` names an arena where the command goes: say it is one, with the line
+    that plays it in the browser when the rest are serve's options, else where the command goes
+    (``playground tank dqn`` is ``playground train tank dqn``)."""
     at = next(i for i, t in enumerate(tokens) if t in ARENAS)
-    rest = tokens[:at] + tokens[at + 1:]
-    return (f"; {tokens[at]!r} is an arena, not a command: to play it in the browser, "
-            f"playground {shlex.join(['serve', '--arena', tokens[at], *rest])}")
+    arena, rest = tokens[at], tokens[:at] + tokens[at + 1:]
+    said = f"; {arena!r} is an arena, not a command"
+    serve = subcommand(parser, ["serve"])
+    if serve is not parser and not argument_indices(serve, rest):
+        return f"{said}: to play it in the browser, playground {shlex.join(['serve', '--arena', arena, *rest])}"
+    from playground.commands.train import TRAINERS
+
+    words = [rest[i] for i in argument_indices(serve, rest)]
+    if words and words[0] in TRAINERS:
+        return f"{said}: to train a bot there, playground {shlex.join(['train', arena, *rest])}"
+    return (f"{said}: the command comes first (eval, tournament, leaderboard, train and arenas then take the arena, "
+            f"e.g. playground eval {arena} A B; serve, match, tallies and bench take --arena {arena})")
 
 
 def subcommand(parser: argparse.ArgumentParser, names: list[str]) -> argparse.ArgumentParser:

@@ -63,9 +63,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _check_demos_root(root: Path) -> None:
     """A --demos-root that recording could never write to is refused now, not at the end of the
     first recorded round: its nearest existing folder must be a folder, and writable."""
+    root = root.expanduser()  # (as the recorder reads it)
     at = root
-    while not at.exists() and at != at.parent:
-        at = at.parent
+    try:
+        while not at.exists() and at != at.parent:
+            at = at.parent
+    except OSError as exc:  # a folder on the way that cannot be entered
+        raise CliError(f"--demos-root {root}: cannot reach {at}: {exc.strerror}; give a folder you can write to") from None
     if not at.is_dir():
         raise CliError(f"--demos-root {root}: {at} is a file, not a folder; give a folder (it is created if missing)")
     if not os.access(at, os.W_OK | os.X_OK):

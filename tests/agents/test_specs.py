@@ -1,8 +1,11 @@
 import re
+from pathlib import Path
 
 import pytest
 
 from agents.specs import PolicySpecError, builtin_specs, make_policy
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_builtin_specs_parse():
@@ -96,6 +99,14 @@ def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
         assert f"'{typed}' (no such file; did you mean '{meant}'?)" in str(refused.value)
     with pytest.raises(PolicySpecError, match=r"unknown policy spec 'tank_dqm'; valid"):  # no such file either way
         make_policy("tank_dqm", "tank")
+    shipped = (REPO / "static/bots/tank_dqn.safetensors").read_bytes()
+    for name in ("run.v2", "run", "model.2024-05-01"):  # dots in a name are no suffix to replace
+        (tmp_path / f"{name}.safetensors").write_bytes(shipped)
+    for typed, meant in (("run.v2", "run.v2.safetensors"), ("model.2024-05-01", "model.2024-05-01.safetensors"),
+                         ("run.safetensr", "run.safetensors")):
+        with pytest.raises(PolicySpecError) as refused:
+            make_policy(typed, "tank")
+        assert f"(no such file; did you mean '{meant}'?)" in str(refused.value), typed
 
 
 def test_a_stable_baselines3_zip_under_another_name_says_to_play_it_as_sb3(tmp_path, monkeypatch):

@@ -136,6 +136,13 @@ BOT = "static/bots/sumo_ppo.safetensors"
     (["tank", "--port", "9000"], "playground: error: argument COMMAND: invalid choice: 'tank' (choose from 'arenas', "
      "'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'tank' is "
      "an arena, not a command: to play it in the browser, playground serve --arena tank --port 9000"),
+    (["tank", "dqn", "--steps", "100"], "playground: error: argument COMMAND: invalid choice: 'tank' (choose from "
+     "'arenas', 'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); "
+     "'tank' is an arena, not a command: to train a bot there, playground train tank dqn --steps 100"),
+    (["sumo", "random", "heuristic:1"], "playground: error: argument COMMAND: invalid choice: 'sumo' (choose from "
+     "'arenas', 'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); "
+     "'sumo' is an arena, not a command: the command comes first (eval, tournament, leaderboard, train and arenas then "
+     "take the arena, e.g. playground eval sumo A B; serve, match, tallies and bench take --arena sumo)"),
     # an option before the command: serve, which a line of options alone runs, is not the command meant
     (["--db", "X", "tallies"], "playground tallies: error: --db goes after the command: playground tallies --db X"),
     (["--json", "--db=X", "tallies", "--since", "2024-01-01"], "playground tallies: error: --json and --db go after "

@@ -122,6 +122,9 @@ def test_the_hud_says_a_round_nobody_played_is_paused_and_the_recording_goes_on_
     s.set_recording(True)  # mid-round: this round is not recorded, and the HUD says from when it is
     s.tick()
     assert "● REC on: records from the next round" in hud_markdown(s.snapshot(), 0)
+    assert s.spectate("heuristic:3") is None  # two bots play: none of their rounds is recorded
+    tick_until(s, lambda: s.spectating and s.phase == "round_over")
+    assert "● REC on: records from the next round" in hud_markdown(s.snapshot(), 0)
 
 
 def test_a_round_played_on_from_a_replay_is_not_called_a_match():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -397,12 +398,18 @@ def test_serve_reports_a_bad_host_as_such_not_as_a_taken_port(tmp_path, host, ne
     assert len(r.stderr.strip().splitlines()) == 1
 
 
-def test_serve_refuses_a_demos_root_that_recording_could_never_write_to(tmp_path):
+def test_serve_refuses_a_demos_root_that_recording_could_never_write_to(tmp_path, monkeypatch, capsys):
     # (else every recorded round fails to save, and only a toast says so)
     (tmp_path / "afile").write_text("x")
     r = _serve("--demos-root", str(tmp_path / "afile" / "demos"), "--db", str(tmp_path / "x.sqlite3"))
     assert r.returncode == 2 and f"{tmp_path / 'afile'} is a file, not a folder" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.sqlite3").exists()
+
+    from playground.cli import main
+
+    monkeypatch.setenv("HOME", str(tmp_path))  # ~ as the recorder reads it, not a folder named "~"
+    assert main(["serve", "--demos-root", "~/afile/demos", "--db", str(tmp_path / "x.sqlite3")]) == 2
+    assert f"{tmp_path / 'afile'} is a file, not a folder" in capsys.readouterr().err
 
 
 def test_serve_names_the_valid_arenas(tmp_path):
@@ -784,6 +791,7 @@ def test_a_round_nobody_plays_is_not_counted_tallied_or_recorded_and_waits_for_a
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
     pilot.key("KeyW", False)
     run_until(s, lambda: s.round_index == 2)
+    s.tag_round("ambush")  # round 2's tag: it goes on the round 2 that is played
     run_until(s, lambda: s.waiting, limit=2000)  # round 2: no key, stick or touch all round
     snap = s.snapshot()
     assert snap["idle_paused"] and s.round_index == 2 and len(s.round_results) == 1 and s.arena.step_count == 0
@@ -802,6 +810,34 @@ def test_a_round_nobody_plays_is_not_counted_tallied_or_recorded_and_waits_for_a
     assert s.episodes_saved == 2  # rounds 1 and 2 as played; the idle one was dropped
     time.sleep(0.3)
     assert s.episodes_saved == 2
+    from playground.recorder import load_dataset
+
+    ds = load_dataset(s.rec.recorder.dataset_id, tmp_path / "datasets")
+    tags = [m["tags"] for m in ds.storage.get_episode_metadata([0, 1])]
+    assert ["ambush" in (t if isinstance(t, list) else json.loads(t)) for t in tags] == [False, True]
+
+
+def test_after_a_round_nobody_played_a_queued_switch_starts_its_match_and_a_pick_waits_for_the_next(store):
+    s, pilot, rec = make(store=store, best_of=5, wait_for_pilot=True)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.round_index == 2)
+    pilot.key("KeyW", False)
+    run_until(s, lambda: s.phase == "playing")
+    s.set_opponent("heuristic:2")  # queued: "plays from the next round, which starts a new match"
+    run_until(s, lambda: s.waiting, limit=2000)
+    assert s.opponent == "heuristic:2" and s.round_index == 1 and s.round_results == [] and not s.idle_paused
+    pilot.key("KeyW", True)  # a new match against heuristic:2; then its round 2 goes unplayed
+    run_until(s, lambda: s.round_index == 2)
+    pilot.key("KeyW", False)
+    run_until(s, lambda: s.waiting, limit=2000)
+    assert s.idle_paused and len(s.round_results) == 1
+    s.set_opponent("heuristic:1")  # picked during the pause of a match under way: queued, the match is kept
+    s.tick()
+    assert s.opponent == "heuristic:2" and s.pending_opponent[0] == "heuristic:1" and len(s.round_results) == 1
+    assert store.tally("guest", "tank", "random").games == 1 and store.tally("guest", "tank", "heuristic:2").games == 1
+    s.rematch()  # a new match leaves the pause behind
+    s.tick()
+    assert not s.idle_paused
 
 
 def test_without_waiting_for_a_pilot_a_round_nobody_plays_still_counts(store):
