@@ -850,7 +850,9 @@ class Session:
         if self._pilot_presses() != self._round_presses:
             return True
         neutral = self.arena.controller.neutral()
-        return any(seat.kind == "pilot" and not np.array_equal(seat.pilot.controls(), neutral) for seat in self.seats)
+        # (peek: a look that stamps no key latencies, which only the tick's own read should)
+        return any(seat.kind == "pilot" and not np.array_equal(getattr(seat.pilot, "peek", seat.pilot.controls)(), neutral)
+                   for seat in self.seats)
 
     def _nobody_played(self) -> bool:
         """The round just over had pilots and none of them gave any input (a tab left open with
