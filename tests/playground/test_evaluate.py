@@ -376,8 +376,11 @@ def _interrupt_after_some_games(argv: list[str], tmp_path, sig=None) -> tuple[in
     import threading
     import time
 
+    # SIGINT as a terminal gives it, even when the tests run in a background job (`cmd &` without
+    # job control), whose children inherit SIGINT ignored and would play on through a Ctrl-C
     proc = subprocess.Popen([sys.executable, "-m", "playground", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True, cwd=tmp_path)
+                            text=True, start_new_session=True, cwd=tmp_path,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     out: list[str] = []
     err: list[str] = []
     readers = [threading.Thread(target=lambda f=f, into=into: into.extend(iter(lambda: f.read(1), "")), daemon=True)
