@@ -912,7 +912,7 @@ class Session:
         # float32, the controller's type: the replay log stores these exact values
         c0, c1 = np.asarray(controls[0], np.float32), np.asarray(controls[1], np.float32)
         self.rec.log_step(c0, c1)  # replay log: what this physics step executed
-        if not self.input_this_round:
+        if self.wait_for_pilot and not self.input_this_round:  # (only a waiting session voids idle rounds)
             self.input_this_round = self._pilot_gave_input()
         events = arena.step_trusted(c0, c1)
         self.last_events = events

@@ -149,11 +149,11 @@ def arena_as_command(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
     arena, rest = tokens[at], tokens[:at] + tokens[at + 1:]
     said = f"; {arena!r} is an arena, not a command"
     serve = subcommand(parser, ["serve"])
-    if serve is not parser and not argument_indices(serve, rest):
+    words = [rest[i] for i in argument_indices(serve, rest)]  # what serve would not take as its options
+    if serve is not parser and not words:
         return f"{said}: to play it in the browser, playground {shlex.join(['serve', '--arena', arena, *rest])}"
     from playground.commands.train import TRAINERS
 
-    words = [rest[i] for i in argument_indices(serve, rest)]
     if words and words[0] in TRAINERS:
         return f"{said}: to train a bot there, playground {shlex.join(['train', arena, *rest])}"
     return (f"{said}: the command comes first (eval, tournament, leaderboard, train and arenas then take the arena, "

@@ -384,6 +384,18 @@
     if (msg !== P.lastView && send(JSON.parse(msg))) P.lastView = msg;
   }
 
+  // A fixed box of text over the page (the HUD, the lost-connection notice), in the HUD's type.
+  function overlay(id, role, css) {
+    var el = document.createElement("div");
+    el.id = id;
+    el.setAttribute("role", role);
+    el.style.cssText =
+      "position:fixed;border-radius:8px;font-family:system-ui,-apple-system,'Segoe UI',sans-serif;" +
+      "text-align:center;" + css;
+    document.body.appendChild(el);
+    return el;
+  }
+
   function showOffline(on) {
     if (P.offlineTimer) {
       clearTimeout(P.offlineTimer);
@@ -391,33 +403,21 @@
     }
     if (!on && !P.offlineEl) return;
     if (!P.offlineEl) {
-      var el = document.createElement("div");
-      el.id = "arena-offline";
-      el.setAttribute("role", "alert");
-      el.style.cssText =
-        "position:fixed;z-index:160;left:50%;top:40%;transform:translate(-50%,-50%);max-width:80vw;" +
-        "background:rgba(120,20,20,0.9);color:#fff;border-radius:8px;padding:10px 16px;" +
-        "font:14px/1.4 system-ui,-apple-system,'Segoe UI',sans-serif;text-align:center";
-      el.textContent =
+      P.offlineEl = overlay("arena-offline", "alert",
+        "z-index:160;left:50%;top:40%;transform:translate(-50%,-50%);max-width:80vw;" +
+        "background:rgba(120,20,20,0.9);color:#fff;padding:10px 16px;font-size:14px;line-height:1.4");
+      P.offlineEl.textContent =
         "Lost the connection to the playground server: it may have stopped. This page reconnects by " +
         "itself once the server runs again; the rounds already played are kept.";
-      document.body.appendChild(el);
-      P.offlineEl = el;
     }
     P.offlineEl.style.display = on ? "" : "none";
   }
 
   function showHud(md) {
     if (!P.hudEl) {
-      var el = document.createElement("div");
-      el.id = "arena-hud";
-      el.setAttribute("role", "status");
-      el.style.cssText =
-        "position:fixed;z-index:150;pointer-events:none;" +
-        "background:rgba(16,18,24,0.72);color:#f1f3f5;border-radius:8px;padding:6px 12px;" +
-        "font:13px/1.4 system-ui,-apple-system,'Segoe UI',sans-serif;text-align:center;white-space:normal";
-      document.body.appendChild(el);
-      P.hudEl = el;
+      P.hudEl = overlay("arena-hud", "status",
+        "z-index:150;pointer-events:none;background:rgba(16,18,24,0.72);color:#f1f3f5;padding:6px 12px;" +
+        "font-size:13px;line-height:1.4;white-space:normal");
     }
     P.hudEl.innerHTML = hudHtml(md || "");
     P.hudEl.style.display = "";
