@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
     used = usage_hints.command_parser(parser, args)  # demos generate's parser, not demos'
     if extra:  # said by the command's own parser, so the hint names the help that lists its options
-        used.error(f"unrecognized arguments: {' '.join(extra)}")
+        used.error(f"unrecognized arguments: {' '.join(extra)}{usage_hints.unknown_options(used, extra)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

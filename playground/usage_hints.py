@@ -10,6 +10,7 @@ that failed, an arena that is not one), so a line argparse accepts is never refu
 from __future__ import annotations
 
 import argparse
+import difflib
 import shlex
 
 from envs.registry import ARENAS
@@ -38,7 +39,8 @@ def argument_indices(parser: argparse.ArgumentParser, tokens: list[str]) -> list
         token = tokens[i]
         if token == "--":
             return indices + list(range(i + 1, len(tokens)))
-        action = parser._option_string_actions.get(token)
+        # (a mistyped option likely takes what the one it meant takes; --opt=value carries its own)
+        action = parser._option_string_actions.get(token) or ("=" not in token and _nearest_option(parser, token) or None)
         if not token.startswith("-") or token == "-":
             indices.append(i)
         elif action is not None and action.nargs in ("+", "*"):
@@ -81,6 +83,30 @@ def arena_form_hint(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
     return ""
 
 
+def _nearest_option(parser: argparse.ArgumentParser, token: str) -> argparse.Action | None:
+    """The option a mistyped ``--gmes`` (or ``--gmes=10``) most likely meant, if one is near."""
+    if not token.startswith("--"):
+        return None
+    near = difflib.get_close_matches(token.partition("=")[0], [o for o in parser._option_string_actions
+                                                               if o.startswith("--")], n=1, cutoff=0.7)
+    return parser._option_string_actions[near[0]] if near else None
+
+
+def unknown_options(parser: argparse.ArgumentParser, extra: list[str]) -> str:
+    """``unrecognized arguments: --gmes 10; did you mean --games?``: the nearest option this
+    command has for each mistyped one, since argparse names none."""
+    pairs = []
+    for token in extra:
+        name = token.partition("=")[0]
+        action = None if name in parser._option_string_actions else _nearest_option(parser, name)
+        if action is not None:
+            meant = difflib.get_close_matches(name, action.option_strings, n=1, cutoff=0) or action.option_strings
+            pairs.append((name, meant[0]))
+    if len(pairs) == 1:
+        return f"; did you mean {pairs[0][1]}?"
+    return f"; did you mean {', '.join(f'{meant} for {name}' for name, meant in pairs)}?" if pairs else ""
+
+
 def _arena_option_for_argument(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
     """eval's hint for ``eval --arena sumo A B``: the arena is its first argument."""
     at = next((i for i, t in enumerate(tokens) if t == "--arena" or t.startswith("--arena=")), None)
@@ -103,6 +129,8 @@ def _arguments_for_options(parser: argparse.ArgumentParser, tokens: list[str]) -
     if declared is None and tokens[strays[0]] not in ARENAS:  # a stray word that is no arena: some other slip
         return ""
     what, options = declared or ("the arena", ("--arena",))
+    if all(o in tokens for o in options):  # the form is right: the stray word is some other slip
+        return ""
     said = f"{_name(parser)} takes {what} as {'options' if len(options) > 1 else 'an option'}"
     if tokens[strays[0]] not in ARENAS or len(strays) > len(options):  # no line to build: the form alone
         return f" ({said}: {_usage(parser, options)})"

@@ -397,6 +397,7 @@ def _replay(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"dataset_id": s.dataset_id, "ok": not bad, "rounds": rows}))
     else:
+        score_name = arena_class(s.arena).score_name
         for r in rows:
             if r["status"] in ("no replay log", "broken log"):
                 print(f"{r['label']}: {r['status']}: {r['error']}")
@@ -404,8 +405,10 @@ def _replay(args: argparse.Namespace) -> int:
             verdict = "matches the recording" if r["ok"] else "DIFFERS: " + "; ".join(r["problems"])
             # the score is kept from the recorded player's side, so say the result from there too
             result = "drew" if r["winner"] is None else ("won" if r["winner"] == r["seat"] else "lost")
+            # (the arena names what its score counts: "3-0" in tank is health left, not hits)
             print(f"{r['label']}: {r['steps']} physics steps, {r['rows']} observation rows, the player (seat {r['seat']}) "
-                  f"{result} {r['score'][0]:g}-{r['score'][1]:g}: {verdict}  ({r['steps'] / max(r['seconds'], 1e-9):,.0f} steps/s)")
+                  f"{result} ({score_name} {r['score'][0]:g} : {r['score'][1]:g}): {verdict}  "
+                  f"({r['steps'] / max(r['seconds'], 1e-9):,.0f} steps/s)")
         if len(rows) > 1:
             skipped = len(rows) - len(checked)
             print(f"{len(checked) - len(bad)} of {len(checked)} rounds match"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -573,3 +574,13 @@ def test_replay_gif_films_a_recorded_round_from_its_log(tmp_path, capsys):
     assert "--gif and --check" in capsys.readouterr().err
     assert main(["demos", "replay", r["dataset_id"], "--root", str(tmp_path), "--gif", str(tmp_path / "x.png")]) == 2
     assert "ending in .gif" in capsys.readouterr().err
+
+
+def test_replay_check_names_what_the_arenas_score_counts(tmp_path, capsys):
+    """Tank's score is health left: "won 3-0" read as three hits to none, so the line says so."""
+    assert main(["demos", "generate", "--root", str(tmp_path), "--arena", "tank", "--player", "hc",
+                 "--minutes", "0.05", "--seed", "1"]) == 0
+    capsys.readouterr()
+    assert main(["demos", "replay", "playground/tank/hc-v0", "--root", str(tmp_path), "--check"]) == 0
+    line = capsys.readouterr().out
+    assert re.search(r"the player \(seat \d\) (won|lost|drew) \(health left \d : \d\): matches the recording", line), line
