@@ -26,13 +26,16 @@ record demonstrations, train bots, and evaluate them head to head.
 
 Run with no subcommand to start the web UI (same as `playground serve`).
 
-Exit codes: 0 success, 2 a usage error or a bot's own error (the message says what to fix),
-70 an internal
-error, 130 interrupted by Ctrl-C and 143 stopped by SIGTERM (`kill`, `timeout`, `docker stop`;
-either way what was finished is kept: a training run's best checkpoint, an evaluation's or a
-tournament's games), except `serve`, for which Ctrl-C and SIGTERM are the way to stop and
-exit 0 (as service managers expect); `playground eval --sprt` also uses 1 for "H0 accepted"
-and 3 for "inconclusive", `playground demos delete` 1 when you answer no."""
+Exit codes:
+  0    success
+  2    a usage error or a bot's own error (the message says what to fix)
+  70   an internal error
+  130  interrupted by Ctrl-C, 143 stopped by SIGTERM (`kill`, `timeout`, `docker stop`); either
+       way what was finished is kept: a training run's best checkpoint, an evaluation's or a
+       tournament's games. `serve` exits 0 instead: Ctrl-C and SIGTERM are how it is stopped,
+       and service managers expect 0.
+  1, 3 `playground eval --sprt`: H0 accepted, inconclusive; `playground demos delete`: 1 when
+       you answer no."""
 
 INTERNAL_ERROR = 70
 INTERRUPTED, TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
