@@ -187,10 +187,14 @@ def ladder_table_markdown(
         return f"_no rated games yet in {arena}_"
     shown = ratings if top is None else ratings[:top]
     lines = [f"Ladder of {arena} (openskill ordinal = μ − 3σ)", "",
-             "| # | name | kind | ordinal | games |", "|---|---|---|---|---|"]
+             "| # | name | kind | ordinal | games | μ ± σ |", "|---|---|---|---|---|---|"]
     for i, r in enumerate(shown, 1):
         you = " (you)" if r.kind == "human" and r.name == player else ""
-        lines.append(f"| {i} | {label(r.name) if r.kind == 'bot' else r.name}{you} | {r.kind} | {r.ordinal:.1f} | {r.games} |")
+        lines.append(f"| {i} | {label(r.name) if r.kind == 'bot' else r.name}{you} | {r.kind} | {r.ordinal:.1f} | {r.games} "
+                     f"| {r.mu:.1f} ± {r.sigma:.1f} |")
     if len(ratings) > len(shown):
         lines.append(f"\n_{len(ratings) - len(shown)} more not shown_")
+    # (the order surprises without this: one lucky win over a strong bot can rank above many games)
+    lines.append("\n_μ − 3σ is a cautious rating: σ narrows as games add up, so a name with few games can still "
+                 "move far, up or down._")
     return "\n".join(lines)
