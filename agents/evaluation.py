@@ -49,16 +49,23 @@ class EvalResult:
         return self.wins / self.games if self.games else 0.0
 
     @property
+    def score(self) -> float:
+        """Points per game, a draw half a point: what ``playground eval`` and the tallies call score."""
+        return (self.wins + 0.5 * self.draws) / self.games if self.games else 0.0
+
+    @property
     def interval(self) -> tuple[float, float]:
         return wilson(self.wins, self.games)
 
     def as_dict(self) -> dict:
         lo, hi = self.interval
-        return {**asdict(self), "win_rate": self.win_rate, "wilson_low": lo, "wilson_high": hi}
+        return {**asdict(self), "win_rate": self.win_rate, "wilson_low": lo, "wilson_high": hi, "score": self.score}
 
     def __str__(self) -> str:
+        # both named: in draw-heavy sumo a 2% win rate can be a 48% score, which eval and the tallies print
         lo, hi = self.interval
-        return f"{self.opponent}: {100 * self.win_rate:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}] ({self.wins}W {self.draws}D {self.losses}L)"
+        return (f"{self.opponent}: won {100 * self.win_rate:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}], score {100 * self.score:.0f}% "
+                f"({self.wins}W {self.draws}D {self.losses}L)")
 
 
 # ---------------------------------------------------------------- ratings from a round robin

@@ -70,7 +70,7 @@ from agents.checkpoint import recorded_args
 from agents.policy import Policy
 from agents.selfplay_rewards import DENSE_ARENA, DENSE_TERMS, AnnealedReward
 from agents.selfplay_warm_start import collect_demonstrations, pretrain
-from agents.snapshot_elo import elo_trend, log_snapshot_elo, plot_elo, rate_snapshots
+from agents.snapshot_elo import MIN_TREND_SNAPSHOTS, elo_trend, log_snapshot_elo, plot_elo, rate_snapshots
 from agents.snapshot_pool import Ladder, OpponentPool, SnapshotPolicy, freeze
 from agents.specs import make_policy
 from envs.registry import arena_class
@@ -503,7 +503,8 @@ class _Evaluator:
             model.logger.record(f"charts/eval_wilson_high/{k}", hi)
         if final:  # after learn(): nothing else dumps these
             model.logger.dump(t)
-        self.say(f"{'final ' if final else ''}evaluation @ {t:,} steps: " + "; ".join(str(v) for v in results.values()))
+        self.say(f"{'last ' if final else ''}evaluation @ {t:,} steps ({args.eval_games} games each): "
+                 + "; ".join(str(v) for v in results.values()))
         row = {"step": t, "seconds": time.monotonic() - self.started, "alpha": self.state["alpha"],
                "ladder": self.ladder.current, "results": {k: v.as_dict() for k, v in results.items()}}
         self.history.append(row)
@@ -791,7 +792,9 @@ def main(argv: list[str] | None = None) -> dict:
     if "elo" in summary:
         for tag, step, e in summary["elo"]:
             print(f"  Elo {tag:>18} {e:+7.0f}")
-        print(f"  snapshot Elo trend {elo_trend(summary['elo']):+.0f} per 1M steps")
+        snapshots = sum(step is not None for _, step, _ in summary["elo"])
+        print(f"  snapshot Elo trend {elo_trend(summary['elo']):+.0f} per 1M steps" if snapshots >= MIN_TREND_SNAPSHOTS
+              else f"  snapshot Elo: {snapshots} snapshots, too few for a trend")
     print(f"checkpoint {summary['checkpoint']}")
     return summary
 

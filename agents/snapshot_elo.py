@@ -50,6 +50,9 @@ def rate_snapshots(arena: str, pool: OpponentPool, anchors: list[str], games: in
     return [(p.spec, getattr(p, "step", None) if i < len(snaps) else None, float(e)) for i, (p, e) in enumerate(zip(players, elo))]
 
 
+MIN_TREND_SNAPSHOTS = 4  # the plot draws a trend through this many snapshots or more
+
+
 def elo_trend(ratings: list[tuple[str, int | None, float]]) -> float:
     """Least-squares slope of snapshot Elo against training step, in Elo per million steps."""
     pts = [(s, e) for _, s, e in ratings if s is not None]
@@ -60,8 +63,9 @@ def elo_trend(ratings: list[tuple[str, int | None, float]]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
-def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = "") -> None:
-    """Snapshot Elo against training step (anchors as horizontal lines), to a PNG."""
+def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = "") -> list[str]:
+    """Snapshot Elo against training step (anchors as horizontal lines), to a PNG. Returns the
+    legend's lines (what the plot claims, for a test to read)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -71,22 +75,27 @@ def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = ""
     pts = [(s, e) for _, s, e in ratings if s is not None]
     if pts:
         ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, label="snapshots")
-        if len(pts) >= 2:
+        if len(pts) >= MIN_TREND_SNAPSHOTS:
             slope = elo_trend(ratings)
             x = np.array([p[0] for p in pts], float)
             y = np.array([p[1] for p in pts], float)
             fit = np.polyfit(x / 1e6, y, 1)
-            ax.plot(x, np.polyval(fit, x / 1e6), ls=":", color="grey", label=f"trend {slope:+.0f} Elo / 1M steps")
+            ax.plot(x, np.polyval(fit, x / 1e6), ls=":", lw=1.5, color="black", zorder=3,  # (over the anchor lines)
+                    label=f"trend {slope:+.0f} Elo / 1M steps")
+        else:  # a line through two or three points is no trend, and its slope extrapolates wildly
+            ax.plot([], [], ls="", label=f"no trend: {len(pts)} snapshot{'s' if len(pts) != 1 else ''}, "
+                                          f"fewer than {MIN_TREND_SNAPSHOTS}")
     for k, (tag, step, e) in enumerate(r for r in ratings if r[1] is None):
         ax.axhline(e, ls="--", lw=1, color=f"C{k + 1}", label=tag)
     ax.set_xlabel("training steps (decisions)")
     ax.set_ylabel("Elo (Bradley-Terry, mean 0)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    legend = ax.legend(loc="best", fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+    return [text.get_text() for text in legend.get_texts()]
 
 
 def log_snapshot_elo(log_dir: str, ratings: list[tuple[str, int | None, float]]) -> None:

@@ -34,11 +34,14 @@ Exit codes:
        way what was finished is kept: a training run's best checkpoint, an evaluation's or a
        tournament's games. `serve` exits 0 instead: Ctrl-C and SIGTERM are how it is stopped,
        and service managers expect 0.
+  141  its output pipe closed (`| head`) before it finished; commands that only print what is
+       stored (arenas, tallies, leaderboard, demos list / show, blind report) exit 0 then
   1, 3 `playground eval --sprt`: H0 accepted, inconclusive; `playground demos delete`: 1 when
        you answer no."""
 
 INTERNAL_ERROR = 70
 INTERRUPTED, TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
+BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a program whose reader left
 
 
 class Terminated(KeyboardInterrupt):
@@ -119,11 +122,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"playground {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # a command may catch the Terminated and raise a plain one of its own
-        print("terminated" if stopped_by else "interrupted", file=sys.stderr)
+        print(f"playground {args.command}: {'terminated' if stopped_by else 'interrupted'}", file=sys.stderr)
         return TERMINATED if stopped_by else INTERRUPTED
-    except BrokenPipeError:  # `playground demos show ID | head`: the reader left, which is no error
+    except BrokenPipeError:
         _quiet_stdout()
-        return 0
+        if _only_reads(args):  # `playground demos show ID | head`: the reader left, which is no error
+            return 0
+        # a training run or evaluation cut off by its reader stopped half done: no success to report
+        print(f"playground {args.command}: stopped: the program reading its output (| head?) closed the pipe, so "
+              f"it did not finish", file=sys.stderr)
+        return BROKEN_PIPE
     except Exception:  # a bug, not a user mistake: keep the traceback, but don't exit 1 (SPRT's "H0")
         traceback.print_exc()
         print(f"playground {args.command}: internal error (exit 70); please report it with the traceback above",
@@ -136,6 +144,14 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.flush()
         except BrokenPipeError:
             _quiet_stdout()
+
+
+def _only_reads(args: argparse.Namespace) -> bool:
+    """The command prints what is stored and changes nothing, so a reader may stop it early."""
+    if args.command in ("arenas", "tallies", "leaderboard"):
+        return True
+    return (args.command, getattr(args, "demos_command", None) or getattr(args, "blind_command", None)) in (
+        ("demos", "list"), ("demos", "show"), ("blind", "report"))
 
 
 def _quiet_stdout() -> None:

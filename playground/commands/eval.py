@@ -204,6 +204,11 @@ def run(args: argparse.Namespace) -> int:
         argtypes.check_seed_range(args.seed, (args.style_games + 1) // 2, STYLE_SEED_OFFSET, "pairs of --style games")
     reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
+    if a == b and store is not None:  # (a sanity check of the seats, say; the tallies list no side against itself)
+        store.close()
+        store = None
+        print(f"playground eval: A and B are the same bot ({a}): its games are played and reported, not recorded "
+              f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
 
     with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
@@ -251,6 +256,8 @@ def run(args: argparse.Namespace) -> int:
         raise run_.error
     if run_.interrupted:  # the pairs played are reported (and recorded); no style games after a Ctrl-C or SIGTERM
         if not run_.results:
+            print("playground eval: stopped before a pair of games had finished; nothing played, nothing recorded",
+                  file=sys.stderr)
             raise KeyboardInterrupt
         print(json.dumps(out) if args.json else format_report(out, run_))
         return 130

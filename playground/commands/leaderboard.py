@@ -41,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             ratings = leaderboard(store, args.arena)
             recorded = {a for a, _, _ in store.matchups()}
+            # what the unrated games were, for the line that says why nothing is rated
+            unrated = [store.tally(a, args.arena, b) for _, a, b in store.matchups(arena=args.arena)] if not ratings else []
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -54,8 +56,17 @@ def run(args: argparse.Namespace) -> int:
         print(nothing_yet(path))
         return 0
     if not ratings:
-        why = ("its rounds there were all abandoned" if args.arena in recorded
-               else f"games are stored in {', '.join(sorted(recorded))}")
+        earlier, abandoned = sum(t.earlier_versions for t in unrated), sum(t.abandoned for t in unrated)
+        if args.arena not in recorded:
+            why = f"games are stored in {', '.join(sorted(recorded))}"
+        elif earlier and abandoned:
+            why = (f"the bots' files have changed since their {earlier} games there were played (a retrained bot "
+                   f"counts afresh), and {abandoned} rounds were abandoned")
+        elif earlier:
+            why = (f"the bots' files have changed since their {earlier} games there were played (a retrained bot "
+                   f"counts afresh)")
+        else:
+            why = "its rounds there were all abandoned"
         print(f"no rated games in {args.arena} in {path}: {why}")
         return 0
     print(f"ladder of {args.arena} from {path} (openskill; sorted by ordinal = mu - 3 sigma)")

@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(rows))
     earlier = [t for t in rows if t.earlier_versions]
     if earlier:  # said below the table, not as a column: it is rare and the table is wide already
-        print("not counted either, as the bot's file has changed since they were played: "
+        print("not counted above, as the bot's file has changed since they were played: "
               + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
     return 0
 

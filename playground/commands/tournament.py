@@ -129,10 +129,15 @@ def run(args: argparse.Namespace) -> int:
         if created and out_dir.is_dir() and not any(out_dir.iterdir()):
             out_dir.rmdir()
         kept = f"; they are recorded in {store.path}" if store is not None and played else ""
-        print(f"playground tournament: interrupted after {played} of {2 * pairs * n_matchups} games{kept}. "
-              "No table or ratings: the pairings played unequal numbers of games, so they would mislead; "
-              "each pairing's own results follow.", file=sys.stderr)
         rows = partial_pairings(t, 2 * pairs)
+        if not rows:
+            why = "nothing to report."
+        elif n_matchups == 1 or len({r["games"] for r in rows}) == 1 and len(rows) == n_matchups:
+            why = "no table or ratings for a round robin cut short; the games played follow."
+        else:  # ranking bots on unequal numbers of games would mislead
+            why = "no table or ratings: the pairings played unequal numbers of games; each pairing's own results follow."
+        print(f"playground tournament: interrupted after {played} of {2 * pairs * n_matchups} games{kept}; {why}",
+              file=sys.stderr)
         if args.json:
             print(json.dumps({"arena": args.arena, "interrupted": True, "pairings": rows}))
         elif rows:

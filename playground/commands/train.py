@@ -258,6 +258,7 @@ class ImitationResult:
     unevaluated: bool = False  # interrupted in the final evaluation: the checkpoint is written, not measured
     summary: list = field(default_factory=list)  # lines about the training, printed after "finished:"
     replay: list = field(default_factory=list)  # lines naming the final evaluation's seeds and how to replay them
+    measured_on: str = ""  # which games the printed results are, when not the evaluations' own
 
 
 def _recorded_demos(args: argparse.Namespace):
@@ -694,6 +695,8 @@ def _ppo(args: argparse.Namespace):
         history=summary.get("history") or [],
         interrupted=bool(summary.get("interrupted")),
         spec=f"sb3:{summary['checkpoint']}" if args.lstm else "",
+        # (the export's own check, not the periodic evaluations that picked it)
+        measured_on=f"its own check, {2 * targs.eval_games} fresh games per opponent (seeds 20,000+)",
     )
 
 
@@ -734,9 +737,12 @@ def _tensorboard_dir(args: argparse.Namespace, log_dir: str | None) -> str:
 
 
 def _print_results(results: dict[str, dict], indent: str) -> None:
+    """Win rate with its Wilson interval (what the bars count), and the score (draws half) that
+    ``eval`` and the tallies print, so the same games read the same in every command."""
     for opp, r in results.items():
-        print(f"{indent}vs {opp:<12} {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
-              f"({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
+        score = (r["wins"] + 0.5 * r["draws"]) / r["games"] if r["games"] else 0.0
+        print(f"{indent}vs {opp:<12} won {100 * r['win_rate']:5.1f}%  [{100 * r['wilson_low']:.0f}-{100 * r['wilson_high']:.0f}]  "
+              f"score {100 * score:5.1f}%  ({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
 
 
 def _writable_folder(folder: Path, flag: str) -> None:
@@ -1033,7 +1039,7 @@ def run(args: argparse.Namespace) -> int:
         fresh = getattr(result, "fresh_results", {})
         print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}"
               + (f", picked as the best of {len(result.history)} evaluations on their own games, which flatters it:"
-                 if fresh else ""))
+                 if fresh else f"; {result.measured_on}:" if getattr(result, "measured_on", "") else ""))
         _print_results(result.best_results, "  ")
         if fresh:
             from agents.dqn import FRESH_SEED_BASE

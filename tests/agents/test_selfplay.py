@@ -112,6 +112,19 @@ def test_bradley_terry_ranks_the_stronger_player_higher():
     assert elo_trend([("a", 0, 0.0), ("b", 1_000_000, 100.0), ("h", None, 5.0)]) == pytest.approx(100.0)
 
 
+def test_the_elo_plot_draws_a_trend_only_through_enough_snapshots(tmp_path):
+    from agents.snapshot_elo import MIN_TREND_SNAPSHOTS, plot_elo
+
+    anchor = ("heuristic:5", None, 40.0)
+    two = [("s0", 0, -20.0), ("s1", 127_000, 37.0), anchor]  # a 1-minute run: +445 Elo / 1M from two points
+    legend = plot_elo(two, tmp_path / "two.png")
+    assert not any(line.startswith("trend") for line in legend) and f"fewer than {MIN_TREND_SNAPSHOTS}" in " ".join(legend)
+    many = [(f"s{i}", i * 400_000, 10.0 * i) for i in range(MIN_TREND_SNAPSHOTS)] + [anchor]
+    legend = plot_elo(many, tmp_path / "many.png")
+    assert "trend +25 Elo / 1M steps" in legend and "heuristic:5" in legend
+    assert (tmp_path / "two.png").stat().st_size > 0 and (tmp_path / "many.png").stat().st_size > 0
+
+
 def test_table_demonstrator_plays_rows_of_the_action_table():
     demo = TableDemonstrator("heuristic:5", "sumo")
     script = demo.inner

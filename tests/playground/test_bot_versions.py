@@ -126,6 +126,19 @@ def test_tallies_cli_says_which_games_an_earlier_version_played(tmp_path, capsys
     assert (row["games"], row["earlier_versions"]) == (1, 4)
 
 
+def test_leaderboard_says_the_bots_file_changed_when_that_left_nothing_to_rate(tmp_path, capsys):
+    """Not "its rounds there were all abandoned": none were; the bot was retrained into its file."""
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"v1")
+    db = tmp_path / "s.sqlite3"
+    with Store(db) as store:
+        _eval(store, str(net), "random", ["win"] * 4)
+    net.write_bytes(b"v2, retrained")
+    assert main(["leaderboard", "tank", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "the bots' files have changed since their 4 games there were played" in out and "abandoned" not in out, out
+
+
 def test_eval_stamps_the_version_that_played_not_the_file_at_the_end(tmp_path, capsys, monkeypatch):
     """A bot whose file changes mid-run (here it rewrites itself, as a retrain would) has its games
     stored as the version it started with: they are not the new file's."""

@@ -313,6 +313,36 @@ def test_a_reader_that_leaves_early_is_no_error(tmp_path):
     assert proc.wait(60) == 0 and "Traceback" not in err and "internal error" not in err, err
 
 
+def test_a_reader_that_leaves_a_run_that_writes_stops_it_with_141_not_success(tmp_path):
+    """`playground train ... | head -1` kills the run (no checkpoint): exiting 0 would call that success."""
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "match", "--arena", "tank", "--p0", "random",
+                             "--p1", "heuristic:1", "--games", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader is gone before the first line
+    err = proc.stderr.read()
+    assert proc.wait(120) == 141, err
+    assert "playground match: stopped: the program reading its output (| head?) closed the pipe" in err
+    assert "Traceback" not in err
+
+
+def test_eval_of_a_bot_against_itself_plays_but_records_nothing(tmp_path, capsys):
+    """The tallies list no side against itself, so such games stored would be there yet never shown."""
+    db = tmp_path / "self.sqlite3"
+    assert main(["eval", "tank", "heuristic:5", "heuristic:5", "--games", "2", "--db", str(db)]) == 0
+    out, err = capsys.readouterr()
+    assert "A and B are the same bot (heuristic:5): its games are played and reported, not recorded" in err
+    assert "W / D / L" in out and "recorded in" not in out
+    assert not db.exists() or sqlite_games(db) == 0
+
+
+def sqlite_games(db) -> int:
+    import sqlite3
+
+    with sqlite3.connect(db) as con:
+        tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        return con.execute("SELECT COUNT(*) FROM games").fetchone()[0] if "games" in tables else 0
+
+
 @pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"])
 def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys, arena):
     from envs.registry import arena_class
