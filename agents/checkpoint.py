@@ -82,6 +82,14 @@ class CheckpointError(PolicySpecError):
     """A checkpoint that cannot be used: the message says which check failed."""
 
 
+class OtherArenaError(CheckpointError):
+    """A sound checkpoint of another arena: nothing is wrong with it, it only plays ``trained_on``."""
+
+    def __init__(self, message: str, trained_on: str):
+        super().__init__(message)
+        self.trained_on = trained_on
+
+
 @dataclass
 class Checkpoint:
     path: Path
@@ -287,8 +295,8 @@ def validate_against_arena(meta: dict[str, Any], arena: str, where: str = "check
         trained = arena_class(meta["arena"])
         kin = (f" ({cls.name} and {trained.name} are both {cls.family} arenas, with other rules; a bot plays the "
                f"arena it was trained on)" if trained.family == cls.family else "")
-        raise CheckpointError(f"{where} was trained on {meta['arena']}, not {cls.name}: "
-                              f"play it in the {meta['arena']} arena{kin}")
+        raise OtherArenaError(f"{where} was trained on {meta['arena']}, not {cls.name}: "
+                              f"play it in the {meta['arena']} arena{kin}", meta["arena"])
     if meta.get("arena_version") != cls.version:
         warnings.warn(
             f"{where} was trained on {cls.name} version {meta.get('arena_version')}, this is version {cls.version}",

@@ -58,11 +58,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from agents.checkpoint import OtherArenaError
 from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, Arena
 from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
+from playground.opponents import short_name
 from playground.round_recording import RoundRecording
 
 TICK_HZ = 60
@@ -175,6 +177,7 @@ class Session:
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
+        self.pending_player: str | None = None  # a new name given mid-round, for the next round
         self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
         self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
         self._best_of_next: int | None = None  # best_of from before a blind session, for the next match
@@ -234,6 +237,7 @@ class Session:
         self._start_round()
 
     def _start_round(self) -> None:
+        self._apply_pending_player()  # (renamed during the last round)
         if self.blind is not None:  # blind: the schedule says who sits in seat 1 this round
             self.seats[1], self.match_id = self.blind.seat()
         self.round_index += 1
@@ -452,14 +456,39 @@ class Session:
         self.submit(apply)
 
     def set_player(self, name: str) -> None:
+        """A new name takes over at once between rounds; a round under way stays whole under the
+        name it began with (its tally and its recording, which is already that name's dataset),
+        and the new name plays from the next round."""
         name = (name or "").strip()[:40] or "guest"
 
         def apply() -> None:
-            self.player = name
-            if self.seats[0].kind == "pilot":
-                self.seats[0].name = name
+            if name == self.player:  # (the box sent the same name again, or took back a queued one)
+                self.pending_player = None
+                return
+            live = self.phase in ("countdown", "playing") and not self.branched and self.seats[0].kind == "pilot"
+            if live and self.arena.step_count > 0:
+                self.pending_player = name
+                self._emit("notice", title="New name from the next round", color="blue",
+                           message=f"This round stays {self.player}'s, in the tallies and the recording; "
+                                   f"{name} plays from the next round.")
+                return
+            self.pending_player = None
+            self._rename(name)
+            if live:  # nothing played yet (a countdown, a wait for the first key): record the round under it
+                self.rec.abort(started=False)
+                self._rec_begin()
 
         self.submit(apply)
+
+    def _rename(self, name: str) -> None:
+        self.player = name
+        if self.seats[0].kind == "pilot":
+            self.seats[0].name = name
+
+    def _apply_pending_player(self) -> None:
+        if self.pending_player is not None:
+            self._rename(self.pending_player)
+            self.pending_player = None
 
     def set_paused(self, paused: bool) -> None:
         def apply() -> None:
@@ -530,15 +559,20 @@ class Session:
         if seat1.kind == "bot" and built is not None:
             self.seats[1] = Seat("bot", built.spec, policy=built)
         elif seat1.kind == "bot":
-            refused = []
+            refused, elsewhere = [], []
             for spec in dict.fromkeys(s for s in (queued, seat1.name, DEFAULT_OPPONENT) if s is not None):
                 try:
                     self.seats[1] = self._bot_seat(spec, name)
                     break
+                except OtherArenaError as exc:  # a bot of the arena left behind: expected, not a fault
+                    elsewhere.append(f"{short_name(spec)} plays {exc.trained_on} only")
                 except Exception as exc:
                     refused.append(f"{spec} cannot play {name} ({exc})")
             if refused:
                 self._emit("error", message="; ".join(refused) + f"; using {self.seats[1].name}")
+            elif elsewhere:
+                self._emit("notice", title=f"{short_name(self.seats[1].name)} plays {name}", color="blue",
+                           message="; ".join(elsewhere) + f", so {name} starts against {short_name(self.seats[1].name)}.")
         if self.seats[1].name != seat1.name:
             self._emit("opponent", spec=self.seats[1].name, when="now")
         seat0 = self.seats[0]
@@ -1139,6 +1173,7 @@ class Session:
                 "opponent": self.opponent,
                 "pending_opponent": self.pending_opponent[0] if self.pending_opponent else None,
                 "player": self.player,
+                "pending_player": self.pending_player,
                 "spectating": self.spectating,
                 "speed": self.speed,
                 "ticks": self.ticks,

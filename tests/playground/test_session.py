@@ -194,8 +194,24 @@ def test_a_queued_bot_that_cannot_play_the_new_arena_leaves_the_current_one_and_
     s.set_arena("sumo")
     s.tick()
     assert s.arena_name == "sumo" and s.opponent == "heuristic:1" and s.pending_opponent is None
+    # a bot of the arena left behind is no fault: a notice says so, not an error
+    assert not [d for k, d in rec.events if k == "error"]
+    notes = [d for k, d in rec.events if k == "notice"]
+    assert [n["title"] for n in notes] == ["heuristic:1 plays sumo"], notes
+    assert notes[0]["message"] == "tank_dqn.safetensors plays tank only, so sumo starts against heuristic:1.", notes
+    assert notes[0]["color"] == "blue"
+
+
+def test_a_bot_that_fails_to_build_in_the_new_arena_is_still_an_error(store, tmp_path):
+    bot = tmp_path / "tank_only.py"
+    bot.write_text("def make_bot(arena):\n    if arena != 'tank':\n        raise RuntimeError('my bug')\n"
+                   "    return lambda obs: 0\n")
+    s, _, rec = make(store=store, best_of=9, opponent=f"py:{bot}")
+    run_until(s, lambda: s.phase == "playing")
+    s.set_arena("sumo")
+    s.tick()
     errors = [d["message"] for k, d in rec.events if k == "error"]
-    assert any("tank_dqn.safetensors cannot play sumo" in m and m.endswith("; using heuristic:1") for m in errors), errors
+    assert any("cannot play sumo" in m and "my bug" in m and m.endswith("; using heuristic:3") for m in errors), errors
 
 
 def test_opponent_switch_at_once_abandons_the_round(store):
@@ -1104,3 +1120,52 @@ def test_serve_with_a_sumo_bot_alone_starts_in_sumo_and_with_tank_asked_says_whe
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(20)
+
+
+def test_a_name_given_mid_round_takes_over_from_the_next_round_so_the_round_stays_whole(store, tmp_path):
+    """Renamed 8 s into a round: its tally went to the new name, its recording to the old one's dataset."""
+    from playground.recorder import Recorder, load_dataset
+
+    s, pilot, rec = make(store=store, best_of=3, recorder_factory=lambda arena, player: Recorder(
+        tmp_path / "datasets", arena, player, durable=False))
+    s.set_recording(True)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    s.set_player("gamedev2")
+    s.tick()
+    assert s.player == "guest" and s.snapshot()["pending_player"] == "gamedev2"
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["New name from the next round"]
+    run_until(s, lambda: s.round_index == 2)  # round 1 over: stored as guest's; round 2 is gamedev2's
+    assert s.player == "gamedev2" and s.seats[0].name == "gamedev2"
+    assert store.tally("guest", "tank", "random").games == 1 and store.tally("gamedev2", "tank", "random").games == 0
+    run_until(s, lambda: len(s.round_results) == 2)
+    assert store.tally("gamedev2", "tank", "random").games == 1
+    deadline = time.time() + 20
+    while s.episodes_saved < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    root = tmp_path / "datasets"
+    assert load_dataset("playground/tank/guest-v0", root).total_episodes == 1
+    assert load_dataset("playground/tank/gamedev2-v0", root).total_episodes == 1
+    s.set_player("ada")  # between rounds (the result showing): at once
+    s.tick()
+    assert s.player == "ada" and s.snapshot()["pending_player"] is None
+
+
+def test_a_name_given_before_the_first_key_records_that_round_under_it(store, tmp_path):
+    from playground.recorder import Recorder, load_dataset
+
+    s, pilot, rec = make(store=store, best_of=1, wait_for_pilot=True, recorder_factory=lambda arena, player: Recorder(
+        tmp_path / "datasets", arena, player, durable=False))
+    s.set_recording(True)
+    s.tick()
+    assert s.waiting
+    s.set_player("zoe")  # the restored name arrives while the tab waits for its first key
+    s.tick()
+    assert s.player == "zoe" and s.snapshot()["pending_player"] is None
+    pilot.key("KeyW", True)
+    run_until(s, lambda: len(s.round_results) == 1)
+    deadline = time.time() + 20
+    while s.episodes_saved < 1 and time.time() < deadline:
+        time.sleep(0.05)
+    assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
+    assert store.tally("zoe", "tank", "random").games == 1 and store.tally("guest", "tank", "random").games == 0
