@@ -50,6 +50,7 @@ from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
+from playground.checkpoint_watch import CheckpointWatch
 from playground.opponents import display_labels, folder_and_name, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -136,6 +137,8 @@ class PlaygroundApp:
         server.on_client_disconnect(self._disconnect)
         self.stall_watch = StallWatch(self._live_tabs)  # a tick that never ends (a bot's endless loop) is named
         self.stall_watch.start()
+        self.checkpoint_watch = CheckpointWatch(self._checkpoints_changed)  # a bot trained meanwhile is listed
+        self.checkpoint_watch.start()
 
     def _live_tabs(self) -> list:
         with self.lock:
@@ -174,8 +177,13 @@ class PlaygroundApp:
             if not tab.closed and tab.watching.arena_name == arena:
                 tab.panels.submit(tab.refresh_tallies)
 
+    def _checkpoints_changed(self, added: list) -> None:
+        for tab in self._live_tabs():
+            tab.panels.submit(lambda tab=tab: tab.checkpoints_changed(added))
+
     def close(self) -> None:
         self.stall_watch.stop()
+        self.checkpoint_watch.stop()
         with self.lock:
             tabs = list(self.tabs.values())
             self.tabs.clear()
@@ -523,6 +531,17 @@ class TabUI:
                 opts.append(label)
             box.options = opts
             box.value = label if label is not None else spec
+
+    def checkpoints_changed(self, added: list) -> None:
+        """Checkpoint files came or went: re-list them, and name the new ones this arena can play."""
+        if self.closed:
+            return
+        before = set(self._opp_by_label)
+        self.refresh_opponents()
+        new = [label for label, spec in self._opp_by_label.items() if label not in before
+               and any(spec.endswith(path.name) for path in added)]
+        if new:
+            self.notify("New in the Opponent list", ", ".join(new), "blue")
 
     def offered_spec(self, label: str) -> str | None:
         """The bot behind a dropdown label this tab was offered, or None (said in a notice).

@@ -522,7 +522,8 @@ def _where_the_ui_finds_it(out: Path, spec: str = "") -> str:
     """How to play the new bot in the web UI (``spec``: the spec it plays as, when not its path)."""
     listed = [d for d in (models_dir(), SHIPPED_BOTS) if out.resolve().is_relative_to(d.resolve())]
     if listed:
-        return f"play it in the web UI: `playground`, then pick {out.name} in the Opponent list"
+        return (f"play it in the web UI: pick {out.name} in the Opponent list (an open tab lists it within seconds; "
+                f"`playground` starts one)")
     return (f"play it in the web UI: `playground serve --opponent {spec or out}`, or copy it into {models_dir()} "
             "so every tab lists it")
 

@@ -286,6 +286,31 @@ def test_a_relative_opponent_path_opens_the_page_with_one_entry_for_that_bot(bro
         s.stop()
 
 
+def test_a_checkpoint_written_while_a_tab_is_open_joins_its_opponent_list(browser, tmp_path):
+    """`playground train ... ` finishing in a terminal beside the page: the bot is listed there,
+    named in a notice, without a reload; a sumo bot is not offered in a tank tab."""
+    import shutil
+
+    models = tmp_path / "data" / "arena-playground" / "models"
+    models.mkdir(parents=True)
+    s = ServerProc(tmp_path / "watch.sqlite3", env={"XDG_DATA_HOME": str(tmp_path / "data")})
+    try:
+        page, cid = open_tab(browser, s)
+        assert "fresh_tank.safetensors" not in s.tab(cid)["opponent_options"]
+        shutil.copy(REPO / "static/bots/sumo_ppo.safetensors", models / "fresh_sumo.safetensors")
+        shutil.copy(REPO / "static/bots/tank_dqn.safetensors", models / "fresh_tank.safetensors")
+        wait_for(lambda: "fresh_tank.safetensors" in s.tab(cid)["opponent_options"], 20, "the new bot in the list")
+        page.get_by_text("New in the Opponent list").first.wait_for(timeout=10_000)
+        assert "fresh_sumo.safetensors" not in s.tab(cid)["opponent_options"]
+        gui_input(page, "Switch at once").check()
+        wait_for(lambda: s.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
+        choose(page, "Opponent", "fresh_tank.safetensors")
+        wait_for(lambda: s.tab(cid)["session"]["opponent"].endswith("fresh_tank.safetensors"), 15, "the new bot in seat 1")
+        page.close()
+    finally:
+        s.stop()
+
+
 def test_python_bots_named_at_serve_are_listed_and_a_failing_one_is_replaced_with_a_notice(browser, tmp_path):
     # a bot written in Python: the example plays from the start; a broken one, picked from the
     # list, fails in its third decision, and the page says so while a built-in bot takes over
