@@ -51,7 +51,7 @@ from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
 from playground.checkpoint_watch import CheckpointWatch
-from playground.opponents import display_labels, folder_and_name, opponent_specs, short_name
+from playground.opponents import display_labels, folder_and_name, menu_label, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
@@ -318,7 +318,7 @@ class TabUI:
         if name and not self.closed and self.player == "guest":
             self.player = name
             self.name_box.value = name
-            self.session.set_player(name)
+            self.session.set_player(name, at_once=True)
             self.panels.submit(self.refresh_tallies)
         if record == "1" and not self.closed and not self.rec_box.value:
             self.rec_box.value = True  # its callback builds the recorder, and the toast says it records
@@ -984,7 +984,7 @@ def _unused_label(spec: str, taken) -> str:
     """The dropdown label of ``spec`` that no entry has yet: its short name, or for a second
     file of that name its folder too (``v2/bot.py``), primed as a last resort. The browser's
     dropdown refuses duplicate options (and draws a blank page instead)."""
-    label = short_name(spec)
+    label = menu_label(spec)
     if label in taken:
         label = folder_and_name(spec)
     while label in taken:

@@ -46,7 +46,7 @@ from dataclasses import asdict, dataclass, field
 
 from agents.evaluation import wilson
 from agents.specs import make_policy
-from playground.opponents import short_name
+from playground.opponents import menu_label, short_name
 
 PERSON = "person"  # schedule entry: the person who joined this tab's match with its join code
 GUESSES = ("human", "bot")
@@ -205,7 +205,7 @@ class BlindRun:
                 if self.guest is not None:
                     out.append(self.guest[1])
                 continue
-            out += [e, short_name(e), self.policies[e].spec, short_name(self.policies[e].spec)]
+            out += [n for s in (e, self.policies[e].spec) for n in (s, short_name(s), menu_label(s))]
         return sorted({n for n in out if n}, key=len, reverse=True)
 
     def scrub(self, text: str) -> str:
@@ -218,7 +218,7 @@ class BlindRun:
         owners: dict[str, set[str]] = {}
         for e in self.labels:
             if e != PERSON:
-                for n in {e, short_name(e), self.policies[e].spec, short_name(self.policies[e].spec)}:
+                for n in {n for s in (e, self.policies[e].spec) for n in (s, short_name(s), menu_label(s))}:
                     owners.setdefault(n, set()).add(self.labels[e])
         if self.guest is not None and self.guest[1] and PERSON in self.labels and self.guest[1] != self.player:
             owners.setdefault(self.guest[1], set()).add(self.labels[PERSON])

@@ -100,6 +100,28 @@ def short_name(spec: str) -> str:
     return spec
 
 
+def menu_label(spec: str) -> str:
+    """The Opponent list's entry: a checkpoint with a friendly name in its metadata (``train
+    --name``, the shipped bots') as ``Tank DQN (tank_dqn.safetensors)``, the file name kept so
+    two runs of one recipe stay apart; anything else by its ``short_name``."""
+    label = short_name(spec)
+    path = _checkpoint_path(spec)
+    if path is None or path.suffix.lower() != ".safetensors":
+        return label
+    name = _friendly_name(path)
+    return f"{name} ({label})" if name and name != path.stem else label
+
+
+def _friendly_name(path: Path) -> str | None:
+    from agents.checkpoint import read_metadata
+
+    try:
+        name = read_metadata(path).get("name")  # the JSON header only, not the tensors
+    except Exception:  # noqa: BLE001 - a file it cannot read is listed by its file name, and says why when picked
+        return None
+    return " ".join(str(name).split())[:60] if name else None  # (one line, short: it is a menu entry)
+
+
 def folder_and_name(spec: str) -> str:
     """``short_name`` with the file's folder in front (``v2/bot.py``): two files of one name told apart."""
     name = short_name(spec)

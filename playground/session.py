@@ -455,10 +455,12 @@ class Session:
 
         self.submit(apply)
 
-    def set_player(self, name: str) -> None:
+    def set_player(self, name: str, at_once: bool = False) -> None:
         """A new name takes over at once between rounds; a round under way stays whole under the
         name it began with (its tally and its recording, which is already that name's dataset),
-        and the new name plays from the next round."""
+        and the new name plays from the next round. ``at_once``: the name the browser kept from
+        an earlier visit, which was the person's all along: it takes this round too, whose
+        recording (if any) is then dropped rather than split between two names."""
         name = (name or "").strip()[:40] or "guest"
 
         def apply() -> None:
@@ -466,7 +468,7 @@ class Session:
                 self.pending_player = None
                 return
             live = self.phase in ("countdown", "playing") and not self.branched and self.seats[0].kind == "pilot"
-            if live and self.arena.step_count > 0:
+            if live and self.arena.step_count > 0 and not at_once:
                 self.pending_player = name
                 self._emit("notice", title="New name from the next round", color="blue",
                            message=f"This round stays {self.player}'s, in the tallies and the recording; "
@@ -474,9 +476,10 @@ class Session:
                 return
             self.pending_player = None
             self._rename(name)
-            if live:  # nothing played yet (a countdown, a wait for the first key): record the round under it
+            if live:
                 self.rec.abort(started=False)
-                self._rec_begin()
+                if self.arena.step_count == 0:  # nothing played yet (a countdown, a wait for the first key)
+                    self._rec_begin()  # record the round under the new name; else it goes unrecorded
 
         self.submit(apply)
 

@@ -265,7 +265,7 @@ def test_shipped_checkpoint_is_an_opponent(tab, server):
     page, cid = tab
     gui_input(page, "Switch at once").check()
     wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
-    choose(page, "Opponent", "tank_dqn.safetensors")
+    choose(page, "Opponent", "Tank DQN (tank_dqn.safetensors)")  # (its friendly name, then its file)
     wait_for(lambda: server.tab(cid)["session"]["opponent"].endswith("tank_dqn.safetensors"), 15, "the DQN bot in seat 1")
     _playing(server, cid, 1.0)  # and the match goes on with it
 
@@ -280,7 +280,7 @@ def test_a_relative_opponent_path_opens_the_page_with_one_entry_for_that_bot(bro
         t = s.tab(cid)
         assert t["session"]["opponent"] == "static/bots/tank_dqn.safetensors"
         options = t["opponent_options"]
-        assert options.count("tank_dqn.safetensors") == 1 and len(options) == len(set(options)), options
+        assert options.count("Tank DQN (tank_dqn.safetensors)") == 1 and len(options) == len(set(options)), options
         page.close()
     finally:
         s.stop()
@@ -296,15 +296,16 @@ def test_a_checkpoint_written_while_a_tab_is_open_joins_its_opponent_list(browse
     s = ServerProc(tmp_path / "watch.sqlite3", env={"XDG_DATA_HOME": str(tmp_path / "data")})
     try:
         page, cid = open_tab(browser, s)
-        assert "fresh_tank.safetensors" not in s.tab(cid)["opponent_options"]
+        label = "Tank DQN (fresh_tank.safetensors)"  # (the copy keeps the shipped bot's friendly name)
+        assert label not in s.tab(cid)["opponent_options"]
         shutil.copy(REPO / "static/bots/sumo_ppo.safetensors", models / "fresh_sumo.safetensors")
         shutil.copy(REPO / "static/bots/tank_dqn.safetensors", models / "fresh_tank.safetensors")
-        wait_for(lambda: "fresh_tank.safetensors" in s.tab(cid)["opponent_options"], 20, "the new bot in the list")
+        wait_for(lambda: label in s.tab(cid)["opponent_options"], 20, "the new bot in the list")
         page.get_by_text("New in the Opponent list").first.wait_for(timeout=10_000)
-        assert "fresh_sumo.safetensors" not in s.tab(cid)["opponent_options"]
+        assert not any("fresh_sumo" in o for o in s.tab(cid)["opponent_options"])
         gui_input(page, "Switch at once").check()
         wait_for(lambda: s.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
-        choose(page, "Opponent", "fresh_tank.safetensors")
+        choose(page, "Opponent", label)
         wait_for(lambda: s.tab(cid)["session"]["opponent"].endswith("fresh_tank.safetensors"), 15, "the new bot in seat 1")
         page.close()
     finally:
@@ -421,7 +422,7 @@ def test_arena_switch_away_from_a_checkpoint_bot_keeps_the_fallback_it_shows(tab
     page, cid = tab
     gui_input(page, "Switch at once").check()
     wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
-    choose(page, "Opponent", "tank_dqn.safetensors")
+    choose(page, "Opponent", "Tank DQN (tank_dqn.safetensors)")  # (its friendly name, then its file)
     wait_for(lambda: server.tab(cid)["session"]["opponent"].endswith("tank_dqn.safetensors"), 15, "the DQN bot in seat 1")
     gui_input(page, "Switch at once").uncheck()  # a spurious pick would now be queued for the next round
     wait_for(lambda: not server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once off")
@@ -657,7 +658,8 @@ def test_a_second_tab_of_the_same_player_sees_the_first_tabs_rounds_in_its_talli
         box = gui_input(pa, "Player name")
         box.fill(name)
         box.press("Enter")
-        wait_for(lambda: server.tab(a)["session"]["player"] == name, 5, "the name")
+        # (typed mid-round, it plays from A's next round: this one stays whole under the old name)
+        wait_for(lambda: server.tab(a)["session"]["pending_player"] == name, 5, "the name")
         pb = context.new_page()
         pb.goto(server.url)
         b = wait_for(lambda: (c := pb.evaluate(connected)) is not None and [c], 45, "tab B")[0]

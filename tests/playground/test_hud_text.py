@@ -146,6 +146,25 @@ def test_short_names_read_a_person_as_a_person_and_a_checkpoint_by_its_file():
     assert short_name("heuristic:5") == "heuristic:5"
 
 
+def test_the_opponent_list_names_a_checkpoint_by_its_friendly_name_and_its_file(tmp_path):
+    import shutil
+
+    from playground.opponents import menu_label
+
+    assert menu_label("static/bots/tank_dqn.safetensors") == "Tank DQN (tank_dqn.safetensors)"
+    assert menu_label("static/bots/sumo_ppo.safetensors") == "Sumo self-play PPO (sumo_ppo.safetensors)"
+    clone = tmp_path / "ada_tank_clone.safetensors"  # named after its file (the UI's clones): said once
+    shutil.copy("static/bots/tank_dqn.safetensors", clone)
+    from agents.checkpoint import load_checkpoint, save_checkpoint
+
+    ck = load_checkpoint(clone)
+    save_checkpoint(clone, ck.tensors, {**ck.metadata, "name": "ada_tank_clone"})
+    assert menu_label(str(clone)) == "ada_tank_clone.safetensors"
+    broken = tmp_path / "broken.safetensors"
+    broken.write_bytes(b"not a checkpoint")
+    assert menu_label(str(broken)) == "broken.safetensors" and menu_label("heuristic:5") == "heuristic:5"
+
+
 def test_the_tallies_table_from_a_real_store(tmp_path):
     from playground.hud import NB_HYPHEN, tallies_markdown
     from playground.store import Store

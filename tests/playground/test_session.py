@@ -1169,3 +1169,24 @@ def test_a_name_given_before_the_first_key_records_that_round_under_it(store, tm
         time.sleep(0.05)
     assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
     assert store.tally("zoe", "tank", "random").games == 1 and store.tally("guest", "tank", "random").games == 0
+
+
+def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rather_than_split_it(store, tmp_path):
+    from playground.recorder import Recorder, load_dataset
+
+    s, pilot, rec = make(store=store, best_of=3, recorder_factory=lambda arena, player: Recorder(
+        tmp_path / "datasets", arena, player, durable=False))
+    s.set_recording(True)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    s.set_player("zoe", at_once=True)  # the browser's stored name, arriving late
+    s.tick()
+    assert s.player == "zoe" and s.snapshot()["pending_player"] is None
+    run_until(s, lambda: len(s.round_results) == 2)
+    assert store.tally("zoe", "tank", "random").games == 2 and store.tally("guest", "tank", "random").games == 0
+    deadline = time.time() + 20
+    while s.episodes_saved < 1 and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    assert s.episodes_saved == 1  # round 2 only: round 1 began under guest, and is not split into zoe's
+    assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
