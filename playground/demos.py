@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import difflib
 import json
 import os
 import shutil
@@ -278,6 +279,85 @@ def scan(root: Path | str | None = None) -> list[DatasetSummary]:
     return out
 
 
+ROOT_HINT = "if `serve --demos-root DIR` recorded it elsewhere, --demos-root DIR picks that folder"
+MISSING_ROOT_HINT = "give --demos-root with the folder `serve --demos-root` recorded into"
+
+
+def _ids_under(base: Path) -> list[str]:
+    """The dataset ids under a root (``<namespace>/<arena>/<name>``), cheaply: no file is opened."""
+    try:
+        return sorted(d.parent.relative_to(base).as_posix() for d in base.glob("*/*/*/data") if d.is_dir())
+    except OSError:
+        return []
+
+
+def _listing(ids: list[str], item: str = "", limit: int = 4) -> str:
+    """A few ids, those of the item's arena first (``playground/soccer/...``), then how many more."""
+    prefix = item.rsplit("/", 1)[0] + "/" if "/" in item else None
+    ids = sorted(ids, key=lambda i: not (prefix and i.startswith(prefix)))
+    more = f" and {len(ids) - limit} more" if len(ids) > limit else ""
+    return ", ".join(ids[:limit]) + more
+
+
+def _near_id(item: str, known: list[str]) -> str:
+    """``did you mean`` for a near id whose own name is near too: ``playground/soccer/bob-v0`` is
+    not a typo of ``playground/soccer/alice-v0`` although the two ids share most letters."""
+    for cand in difflib.get_close_matches(item, known, n=3):
+        if difflib.SequenceMatcher(None, item.rsplit("/", 1)[-1], cand.rsplit("/", 1)[-1]).ratio() >= 0.6:
+            return did_you_mean(cand, [cand])
+    return ""
+
+
+def _not_found(item: str | Path, p: Path, base: Path, root: Path | str | None) -> DatasetError:
+    """Why ``item`` names no dataset, and how to name one: an existing folder that holds none, a
+    datasets root that does not exist or is empty, or an id the root lacks (with what it holds)."""
+    if p.is_dir():  # a folder, just not a dataset's
+        ids = _ids_under(p)
+        if ids:
+            return DatasetError(p, f"a datasets root, not one dataset: give an id under it with --demos-root {p} "
+                                   f"(it holds {_listing(ids)})")
+        inner = sorted(d.parent for pattern in ("*/data", "*/*/data") for d in p.glob(pattern) if d.is_dir())
+        if inner:
+            more = f" and {len(inner) - 3} more" if len(inner) > 3 else ""
+            return DatasetError(p, f"a folder of datasets, not one dataset: give one of {', '.join(map(str, inner[:3]))}{more}")
+        return DatasetError(p, f"holds no dataset (a recorded dataset is a folder with data/{METADATA} in it)")
+    text = str(item)
+    if isinstance(item, Path) or p.is_absolute() or text.startswith((".", "~")) or p.suffix in (".hdf5", ".h5"):
+        # a path, not an id: say so, with a near dataset folder beside it
+        parent = p.parent
+        try:
+            siblings = [str(c) for c in parent.iterdir() if (c / "data").is_dir()] if parent.is_dir() else []
+        except OSError:
+            siblings = []
+        near = did_you_mean(str(p), siblings)
+        return DatasetError(p, f"no such dataset: no such file or folder{near}" if parent.is_dir()
+                               else f"no such dataset: the folder {parent} does not exist")
+    default = resolve_root(None)
+    try:
+        given = root is not None and base.resolve() != default.resolve()
+    except (OSError, RuntimeError):
+        given = root is not None
+    elsewhere = ""  # the id where it is: the default root when another was given, or a folder above the root
+    if given and (default / text / "data").is_dir():
+        elsewhere = f"; {text} is under the default root {default} (leave out --demos-root)"
+    else:
+        above = next((a for a in list(base.parents)[:3] if (a / text / "data").is_dir()), None)
+        if above is not None:
+            elsewhere = f"; {text} is under {above} (give --demos-root {above})"
+    if not base.exists():
+        which = "the datasets root" if given else "the default datasets root"
+        return DatasetError(p, f"no such dataset: {which} {base} does not exist" + (
+            elsewhere or f" ({MISSING_ROOT_HINT})"))
+    if not base.is_dir():
+        return DatasetError(p, f"no such dataset: the datasets root {base} is a file, not a folder ({MISSING_ROOT_HINT})")
+    known = _ids_under(base)
+    if not known:
+        return DatasetError(p, f"no such dataset: the datasets root {base} holds no datasets" + (elsewhere or f"; {ROOT_HINT}"))
+    near = _near_id(text, known)
+    return DatasetError(p, f"no such dataset (looked for an id under {base}, which holds {_listing(known, text)})"
+                           + (elsewhere or near or f"; {ROOT_HINT}"))
+
+
 def resolve(item: str | Path, root: Path | str | None = None) -> tuple[str, Path]:
     """A dataset id under the root, a dataset folder, its data folder or its HDF5 file ->
     (dataset id, data folder). Raises DatasetError when nothing is there."""
@@ -294,9 +374,7 @@ def resolve(item: str | Path, root: Path | str | None = None) -> tuple[str, Path
     elif (p / METADATA).exists():
         data = p
     else:
-        known = [str(d.parent.relative_to(base)) for d in base.glob("*/*/*/data") if d.is_dir()] if base.is_dir() else []
-        near = did_you_mean(str(item), known) if isinstance(item, str) else ""
-        raise DatasetError(p, f"no such dataset (looked for an id under {base}, a folder, or an HDF5 file){near}")
+        raise _not_found(item, p, base, root)
     try:
         dataset_id = json.loads((data / METADATA).read_text()).get("dataset_id") or data.parent.name
     except (OSError, ValueError):
