@@ -9,6 +9,7 @@ job, and a file it rejects is reported in the UI while the match carries on.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, file_name
@@ -18,6 +19,7 @@ from playground.store import HUMAN_PREFIX
 # what the loaders play: safetensors checkpoints and Stable-Baselines3 zips (read without
 # unpickling); torch's .pt / .pth / .ckpt pickles can run code when loaded, so they are not listed
 CHECKPOINT_SUFFIXES = (".safetensors", ".zip")
+MARKOV_SUFFIX = ".markov.json"  # `train ... distill`'s ensemble beside its net: JSON tables, no code
 
 
 def models_dir() -> Path:
@@ -31,15 +33,27 @@ def checkpoint_files(folders: list[Path] | None = None) -> list[Path]:
     out: list[Path] = []
     for folder in folders:
         try:
-            files = sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in CHECKPOINT_SUFFIXES)
+            files = sorted(p for p in folder.rglob("*") if p.is_file() and _listed(p))
         except OSError:
             continue
         out.extend(files)
     return out
 
 
+def _listed(path: Path) -> bool:
+    return path.suffix.lower() in CHECKPOINT_SUFFIXES or path.name.lower().endswith(MARKOV_SUFFIX)
+
+
 def _trained_on(path: Path, arenas) -> str | None:
     """The arena a checkpoint was trained on, as far as can be told cheaply (None: unknown)."""
+    if path.name.lower().endswith(MARKOV_SUFFIX):
+        try:  # its arena is among the first keys it writes: the head will do, not the tables
+            with open(path, "rb") as f:
+                head = f.read(4096).decode("utf-8", "replace")
+        except OSError:
+            return None
+        found = re.search(r'"arena"\s*:\s*"([^"]+)"', head)
+        return found.group(1) if found else None
     if path.suffix.lower() == ".safetensors":
         from agents.checkpoint import read_metadata
 
@@ -72,7 +86,8 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None, 
         # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader;
         # a shipped bot as static/bots/NAME, the name its tallies have in every checkout
         name = file_name(path.resolve())
-        specs.append(f"sb3:{name}" if path.suffix.lower() == ".zip" else name)
+        kind = "sb3:" if path.suffix.lower() == ".zip" else "markov:" if path.name.lower().endswith(MARKOV_SUFFIX) else ""
+        specs.append(kind + name)
     for spec in extra:
         path = _checkpoint_path(spec)
         if spec in specs or (arena is not None and path is not None and _trained_on(path, ARENAS) not in (None, arena)):
@@ -85,7 +100,7 @@ def _checkpoint_path(spec: str) -> Path | None:
     """The file a checkpoint spec (``PATH.safetensors``, ``dqn:``/``sb3:``… PATH) names, else None."""
     kind, sep, rest = spec.partition(":")
     path = rest if sep and kind in SPEC_KINDS and kind not in ("random", "heuristic", USER_BOT_KIND) else spec
-    return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) else None
+    return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) or path.lower().endswith(MARKOV_SUFFIX) else None
 
 
 def short_name(spec: str) -> str:

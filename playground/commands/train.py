@@ -592,7 +592,7 @@ def _distill(args: argparse.Namespace):
     snap = axes_snapped_to_zero(ens.table, np.concatenate([a for _, a in episodes]))
     summary = [_net_line(res.stats),
                f"  ensemble: {report['contexts']} contexts at levels {_levels(ens.levels)} over {report['actions']} "
-               f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file})",
+               f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file}; the web UI lists it where it lists the net)",
                _features_line(args, ens.selected), _bootstrap_line(report, opponent), _snap_line(args, snap),
                f"  pipeline {report['total_seconds']:g} s (training {report['train_seconds']:g} s)"]
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"], summary,

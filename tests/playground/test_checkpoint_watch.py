@@ -21,3 +21,23 @@ def test_a_new_file_is_reported_once_it_holds_still_and_a_removal_relists(tmp_pa
     net.unlink()
     watch.check()
     assert watch.check() == [] and calls[-1] == []  # gone: the lists are redrawn without it
+
+
+def test_a_markov_ensemble_in_the_models_folder_is_offered_in_its_arena_and_plays(tmp_path):
+    """`train shooter distill` writes NAME.markov.json beside its net: the list offers both."""
+    from agents.markov import fit_markov
+    from agents.bc import collect
+    from agents.specs import make_policy
+    from playground.opponents import menu_label, opponent_specs
+
+    teacher, opp = make_policy("heuristic:5", "shooter"), make_policy("random", "shooter")
+    o, a, _ = collect("shooter", teacher, opp, 1, seed=0, time_limit=4.0)
+    fit_markov("shooter", [(o, a)], features=4).save(tmp_path / "mine.markov.json")
+    (tmp_path / "notes.json").write_text("{}")  # other JSON is not a bot
+    specs = opponent_specs("shooter", folders=[tmp_path])
+    assert f"markov:{tmp_path / 'mine.markov.json'}" in specs and not any("notes" in s for s in specs)
+    assert not any("mine" in s for s in opponent_specs("tank", folders=[tmp_path]))  # a shooter bot, in shooter only
+    spec = f"markov:{tmp_path / 'mine.markov.json'}"
+    assert menu_label(spec) == "mine.markov.json"
+    o, a, tally = collect("shooter", make_policy(spec, "shooter"), opp, 1, seed=1, time_limit=2.0)
+    assert tally["games"] == 1 and len(a) > 0
