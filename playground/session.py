@@ -61,7 +61,7 @@ import numpy as np
 from agents.checkpoint import OtherArenaError
 from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
-from envs.arena import DECISION_INTERVAL, Arena
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
 from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
 from playground.opponents import short_name
@@ -1059,6 +1059,7 @@ class Session:
             self._emit("opponent", spec=spec, when="applied")
 
     def _abandon_round(self) -> None:
+        self._say_unrecorded()
         self._rec_abort()
         if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched:
             if not self.bot_drove:
@@ -1108,6 +1109,20 @@ class Session:
         take = getattr(s0.pilot, "take_devices", None) if s0.kind == "pilot" else None
         device = take() if callable(take) else None
         self.rec.end(self.arena, input_device=device)
+
+    def _say_unrecorded(self) -> None:
+        """A round being recorded is cut short (a switch, a new match, the tab closing): a
+        demonstration keeps whole rounds only, so its decisions so far are dropped. Say so, in
+        the tab and in the server's log (a closed tab shows nothing), rather than lose them quietly."""
+        rec = self.rec.recorder
+        if rec is None or not rec.recording or not rec.round_steps or self.arena.done:
+            return
+        seconds = self.arena.step_count * PHYSICS_DT
+        self._emit("notice", title="Round cut short: not recorded", color="yellow",
+                   message=f"The {seconds:.0f} s of round {self.round_index} played so far are not kept: a "
+                           f"demonstration holds whole rounds only. The rounds before it are saved.")
+        print(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
+              f"{seconds:.0f} s and is not recorded (datasets keep whole rounds)", flush=True)
 
     def _rec_abort(self) -> None:
         self.rec.abort(started=self.arena.step_count > 0)

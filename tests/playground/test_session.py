@@ -1190,3 +1190,26 @@ def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rathe
     time.sleep(0.3)
     assert s.episodes_saved == 1  # round 2 only: round 1 began under guest, and is not split into zoe's
     assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
+
+
+def test_a_recorded_round_cut_short_says_it_is_not_kept(store, tmp_path, capsys):
+    """An arena switch mid-round dropped 17 s of a demonstration without a word."""
+    from playground.recorder import Recorder
+
+    s, pilot, rec = make(store=store, best_of=3, round_seconds=30.0, recorder_factory=lambda arena, player: Recorder(
+        tmp_path / "datasets", arena, player, durable=False))
+    s.set_recording(True)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 130)
+    s.set_arena("soccer")
+    s.tick()
+    notes = [d for k, d in rec.events if k == "notice" and d["title"] == "Round cut short: not recorded"]
+    assert len(notes) == 1 and "The 2 s of round 1 played so far are not kept" in notes[0]["message"], notes
+    assert "guest's round 1 in tank was cut short after 2 s and is not recorded" in capsys.readouterr().out
+    s.set_recording(False)  # not recording: nothing to say when a round is cut
+    s.set_arena("tank")
+    s.tick()
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    s.rematch()
+    s.tick()
+    assert len([d for k, d in rec.events if k == "notice" and d["title"].startswith("Round cut short")]) == 1
