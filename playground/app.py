@@ -281,6 +281,10 @@ class TabUI:
     # -------------------------------------------------------------- setup
     def _inject(self) -> None:
         self._injected_at = time.monotonic()
+        if self.client.client_id not in self.app.server.get_clients():
+            # the tab closed while it was set up (a quick reload): viser would warn that the
+            # script was queued on a closed connection, which is no fault of anyone's
+            return
         src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id,
                            pad=self.pilot.pad_buttons())
         self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
