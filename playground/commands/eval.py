@@ -7,6 +7,7 @@ import json
 import os
 import shlex
 import sys
+import time
 from pathlib import Path
 
 from agents.specs import make_policy, valid_spec_help
@@ -19,6 +20,7 @@ from playground import argtypes
 
 MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
 SPRT_EXIT = {"H1": 0, "H0": 1, "inconclusive": 3}  # 2 stays the usage error
+PROGRESS_LINE_SECONDS = 10.0  # how often a log or a pipe gets a progress line
 STYLE_SEED_OFFSET = 10_000  # --style games play on seeds of their own, clear of the scored pairs
 
 
@@ -50,6 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (a terminal gets a bar; a log or a pipe a line every 10 s)")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
     p.add_argument("--no-db", action="store_true", help="do not record the games")
     p.add_argument("--style", nargs="+", metavar="DATASET", default=None,
@@ -166,12 +170,45 @@ def warn_changed_files(specs: list[str], versions, command: str) -> None:
 
 
 def progress_bar(total: int, enabled: bool, desc: str):
+    """A bar on a terminal; in a log or a pipe, a plain line now and then (a bar there is a
+    stream of carriage-return redraws); nothing when not ``enabled``."""
     from tqdm import tqdm
 
+    if enabled and not sys.stderr.isatty():
+        return ProgressLines(total, desc)
     # no monitor thread: with a second thread alive the worker pool cannot simply fork and
     # falls back to the slower forkserver start
     tqdm.monitor_interval = 0
     return tqdm(total=total, unit="game", desc=desc, file=sys.stderr, disable=not enabled, leave=False)
+
+
+class ProgressLines:
+    """The bar's twin for logs: ``DESC: 12/200 games, 4.1 games/s`` at the first games, then at
+    most every ``every`` seconds and at the end, each a line of its own."""
+
+    def __init__(self, total: int, desc: str, every: float = PROGRESS_LINE_SECONDS):
+        self.total, self.desc, self.every = total, desc, every
+        self.n, self._start, self._said = 0, time.monotonic(), None
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        now = time.monotonic()
+        if self._said is None or now - self._said >= self.every or self.n >= self.total:
+            self._said = now
+            rate = self.n / max(now - self._start, 1e-9)
+            print(f"{self.desc}: {self.n}/{self.total} games, {rate:.1f} games/s", file=sys.stderr, flush=True)
+
+    def write(self, text: str, file=None) -> None:
+        print(text, file=file or sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> "ProgressLines":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def _refuse_idle_flags(args: argparse.Namespace) -> None:
@@ -211,7 +248,7 @@ def run(args: argparse.Namespace) -> int:
               f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
 
-    with progress_bar(2 * pairs, not args.json, f"{a} vs {b}") as bar:
+    with progress_bar(2 * pairs, not (args.json or args.no_progress), f"{a} vs {b}") as bar:
         run_ = evaluate(
             args.arena, a, b, pairs=pairs, seed=args.seed, workers=args.workers, backend=args.backend,
             sprt=sprt, time_limit=args.time_limit, move_time=args.move_time, progress=bar.update,

@@ -52,6 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "best first; entered_as lists the specs as given)")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
     p.add_argument("--no-db", action="store_true", help="do not record the games")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (a terminal gets a bar; a log or a pipe a line every 10 s)")
     p.set_defaults(func=run)
 
 
@@ -101,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
 
-    with progress_bar(2 * pairs * n_matchups, not args.json, f"{args.arena} round robin") as bar:
+    with progress_bar(2 * pairs * n_matchups, not (args.json or args.no_progress), f"{args.arena} round robin") as bar:
         warned: set[str] = set()
 
         def on_forfeit(spec: str, r) -> None:  # the first one at once: a long run can be stopped and the bot fixed

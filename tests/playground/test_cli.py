@@ -79,7 +79,7 @@ def test_user_errors_are_one_line(argv, needle, capsys):
     (["trian"], "did you mean 'train'?", "playground --help"),
     (["demos", "lst"], "did you mean 'list'?", "playground demos --help"),
     # an option the command does not have: its own help lists the ones it has, not the top level's
-    (["tournament", "tank", "random", "heuristic:1", "--no-progress"], "unrecognized arguments: --no-progress",
+    (["tournament", "tank", "random", "heuristic:1", "--quiet"], "unrecognized arguments: --quiet",
      "playground tournament --help"),
     # eval's positional habit in match: how match takes them
     (["match", "tank", "random", "heuristic:3"],

@@ -388,7 +388,7 @@ def _interrupt_after_some_games(argv: list[str], tmp_path, sig=None) -> tuple[in
     for r in readers:
         r.start()
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not re.search(r"\b([1-9]\d*)/\d+ \[", "".join(err)):
+    while time.monotonic() < deadline and not re.search(r"\b([1-9]\d*)/\d+ (\[|games)", "".join(err)):
         time.sleep(0.1)
     if sig is None:
         os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group, pool workers too
@@ -479,7 +479,7 @@ def test_eval_workers_do_not_outlive_a_parent_killed_with_sigkill(tmp_path):
                             cwd=tmp_path)
     err = ""
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not re.search(r"\b[1-9]\d*/\d+ \[", err):
+    while time.monotonic() < deadline and not re.search(r"\b[1-9]\d*/\d+ (\[|games)", err):
         err += proc.stderr.read(1)  # the progress bar shows games: the workers are busy
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(10)
@@ -593,3 +593,17 @@ def test_an_sprt_stop_does_not_wait_on_a_worker_stuck_in_a_later_chunk(tmp_path)
                        timeout=120, cwd=Path(__file__).resolve().parents[2])
     rep = json.loads(r.stdout)
     assert rep["stopped_early"] and rep["games"] == 16 and rep["sprt"]["verdict"] == "H1", r.stderr
+
+
+def test_in_a_log_eval_prints_progress_lines_not_bar_redraws(tmp_path):
+    """`playground eval ... 2>log`: a bar there is a stream of carriage-return redraws."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "playground", "eval", "tank", "random", "heuristic:1", "--games", "6",
+                        "--no-db"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("random vs heuristic:1: ")]
+    assert lines and lines[-1].startswith("random vs heuristic:1: 6/6 games, ")  # (games come by the chunk)
+    assert all(re.fullmatch(r"random vs heuristic:1: [1-6]/6 games, [\d.]+ games/s", ln) for ln in lines), lines
