@@ -503,6 +503,7 @@ class TrainResult:
     # the kept checkpoint replayed on seeds no evaluation used ({} when nothing was picked):
     # picking the best of several evaluations flatters it on their own games
     fresh_results: dict[str, dict] = field(default_factory=dict)
+    curriculum_climbed: bool = False  # the opponent was raised at least once
 
 
 def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrides) -> Args:
@@ -914,7 +915,8 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                          f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
     return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted,
-                       curriculum.current if args.curriculum and not args.offline else "", unevaluated, fresh)
+                       curriculum.current if args.curriculum and not args.offline else "", unevaluated, fresh,
+                       curriculum_climbed=curriculum.level > 0)
 
 
 FRESH_SEED_BASE = 2_000_000  # far from EVAL_SEED_BASE's games, which picked the checkpoint

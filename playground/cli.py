@@ -65,6 +65,7 @@ class Parser(argparse.ArgumentParser):
             message += usage_hints.arena_as_command(self, self.tokens)
         elif choices:  # a mistyped command: suggest the nearest
             message += did_you_mean(choices.group(1), [c.strip(" '") for c in choices.group(2).split(",")])
+        message += usage_hints.dash_value_hint(message, self.tokens)  # `--sprt -10,10`
         message += usage_hints.arena_form_hint(self, self.tokens)  # eval's arena form in match, or back
         self.exit(2, f"{self.prog}: error: {message}\n  (`{self.prog} --help` lists every option)\n")
 

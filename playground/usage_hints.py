@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import re
 import shlex
 
 from envs.registry import ARENAS
@@ -81,6 +82,19 @@ def arena_form_hint(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
     if all(a.option_strings for a in parser._actions):  # with no arguments of its own, every word is a stray
         return _arguments_for_options(parser, tokens)
     return ""
+
+
+def dash_value_hint(message: str, tokens: list[str]) -> str:
+    """argparse reads ``--sprt -10,10``'s value as an option and says only "expected one
+    argument": name the spelling that works."""
+    found = re.match(r"argument (--[\w-]+)(?:/\S+)?: expected one argument", message)
+    if not found:
+        return ""
+    option = found.group(1)
+    at = next((i for i, t in enumerate(tokens) if t == option), None)
+    if at is None or at + 1 >= len(tokens) or not re.fullmatch(r"-[\d.][^ ]*", tokens[at + 1]):
+        return ""
+    return f" (a value that starts with '-' goes after '=': {option}={tokens[at + 1]})"
 
 
 def _nearest_option(parser: argparse.ArgumentParser, token: str) -> argparse.Action | None:

@@ -268,7 +268,8 @@ def format_text(rep: dict) -> str:
         )
     lines += [
         "",
-        f"Elo: {rep['elo_method']}. openskill: Plackett-Luce ordinal (mu - 3 sigma).",
+        f"Ranked by Elo. Elo: {rep['elo_method']}. openskill: Plackett-Luce ordinal (mu - 3 sigma), the number "
+        f"`playground leaderboard` sorts by, so the two orders can differ.",
         *([PRIOR_NOTE] if any(p["prior_bound"] for p in rep["players"]) else []),
         *(["", "Forfeits (each counted as a loss above):", *forfeit_lines(rep), ""] if rep["forfeits"] else []),
         f"{rep['games_per_second']:.1f} games/s, {rep['wall_seconds']:.2f} s wall; report in {rep['out']}/report.html"

@@ -1027,8 +1027,9 @@ def run(args: argparse.Namespace) -> int:
     took = f"{result.seconds / 60:.1f} min" if result.seconds >= 60 else f"{result.seconds:.0f} s"
     imitation = args.algo in IMITATION  # trained once on its data: samples, and one checkpoint, not a best of many
     unit = "training samples" if imitation else "gradient steps" if args.offline else "steps"
+    level, climbed = getattr(result, "curriculum_level", ""), getattr(result, "curriculum_climbed", True)
     print(f"{'interrupted' if result.interrupted else 'finished'}: {result.steps:,} {unit} "
-          f"in {took}" + (f", curriculum reached {result.curriculum_level}" if getattr(result, "curriculum_level", "") else ""))
+          f"in {took}" + ((f", curriculum reached {level}" if climbed else f", curriculum stayed at {level}") if level else ""))
     for line in getattr(result, "summary", ()):  # imitation: the net's fit, the ensemble, the bootstrap...
         print(line)
     if args.minutes is not None and args.steps is None and not imitation and not result.interrupted and result.steps:
@@ -1040,7 +1041,9 @@ def run(args: argparse.Namespace) -> int:
         fresh = getattr(result, "fresh_results", {})
         print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}"
               + (f", picked as the best of {len(result.history)} evaluations on their own games, which flatters it:"
-                 if fresh else f"; {result.measured_on}:" if getattr(result, "measured_on", "") else ""))
+                 if fresh else f"; {result.measured_on}:" if getattr(result, "measured_on", "")
+                 else f", the best of {len(result.history)} evaluations on their own games, which flatters it "
+                      f"(a stopped run gets no fresh check):" if result.interrupted and len(result.history) > 1 else ""))
         _print_results(result.best_results, "  ")
         if fresh:
             from agents.dqn import FRESH_SEED_BASE
@@ -1052,7 +1055,7 @@ def run(args: argparse.Namespace) -> int:
             print(line)
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
-        print(f"measure it: playground match --arena {args.arena} --p0 {getattr(result, 'spec', '') or result.out} --p1 heuristic:5 --games 200")
+        print(f"measure it: playground eval {args.arena} {getattr(result, 'spec', '') or result.out} heuristic:5 --games 200")
         print(_where_the_ui_finds_it(Path(result.out), getattr(result, "spec", "")))
     elif getattr(result, "unevaluated", False):
         print(f"stopped before an evaluation finished: the checkpoint {result.out} holds the net as it was, not measured; "

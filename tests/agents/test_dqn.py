@@ -223,7 +223,7 @@ def test_cli_replays_the_picked_checkpoint_on_fresh_seeds(tmp_path, capsys):
     again = evaluate_many("tank", load_policy(out, "tank"), opponents, 4, FRESH_SEED_BASE)
     for opp, r in again.items():
         assert (fresh[opp]["wins"], fresh[opp]["losses"]) == (r.wins, r.losses)
-        assert f"    vs {opp:<12} {100 * r.win_rate:5.1f}%" in text.split("on fresh seeds")[1]
+        assert f"    vs {opp:<12} won {100 * r.win_rate:5.1f}%" in text.split("on fresh seeds")[1]
     assert main(["train", "tank", "dqn", "--steps", "300", "--eval-games", "2", "--no-progress", "--out", str(out),
                  "--force", "--log-dir", str(tmp_path / "tb")]) == 0
     assert "fresh seeds" not in capsys.readouterr().out  # one evaluation picked nothing

@@ -175,6 +175,9 @@ def test_a_word_that_is_no_arena_gets_no_arena_hint(capsys):
      "--minuts 1 --sed 3; did you mean --minutes for --minuts, --seed for --sed?"),
     # the mistyped option's value is its value, not an arena given in the wrong form
     (["tallies", "--arnea", "tank"], "playground tallies: error: unrecognized arguments: --arnea tank; did you mean --arena?"),
+    # a value that starts with '-' reads as an option: argparse says only "expected one argument"
+    (["eval", "tank", "random", "heuristic:1", "--sprt", "-10,10"], "playground eval: error: argument --sprt: "
+     "expected one argument (a value that starts with '-' goes after '=': --sprt=-10,10)"),
     # nothing near: nothing guessed, and with match's options all given, no form hint either
     (["match", "--arena", "tank", "--p0", "random", "--p1", "random", "--xyz", "3"],
      "playground match: error: unrecognized arguments: --xyz 3"),

@@ -56,7 +56,7 @@ def test_tiny_lstm_run_writes_an_sb3_file_that_plays(tmp_path, capsys):
                  "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
     printed = capsys.readouterr().out
     zip_path = tmp_path / "sumo_lstm.zip"
-    assert "recurrent (LSTM) PPO on sumo" in printed and f"--p0 sb3:{zip_path}" in printed
+    assert "recurrent (LSTM) PPO on sumo" in printed and f"playground eval sumo sb3:{zip_path} heuristic:5" in printed
     bot = make_policy(f"sb3:{zip_path}", "sumo")
     assert all(r.steps > 0 for r in play_pair("sumo", bot, make_policy("random", "sumo"), 0))
 
