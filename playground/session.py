@@ -456,18 +456,19 @@ class Session:
         self.submit(apply)
 
     def set_player(self, name: str, at_once: bool = False) -> None:
-        """A new name takes over at once between rounds; a round under way stays whole under the
-        name it began with (its tally and its recording, which is already that name's dataset),
-        and the new name plays from the next round. ``at_once``: the name the browser kept from
-        an earlier visit, which was the person's all along: it takes this round too, whose
-        recording (if any) is then dropped rather than split between two names."""
+        """A new name takes over at once, the round under way with it, unless that round is being
+        recorded: its episode already goes to the old name's dataset, so the round stays whole
+        under the old name (tally and recording) and the new name plays from the next round.
+        ``at_once``: the name the browser kept from an earlier visit, the person's all along: it
+        takes a recorded round too, whose recording is then dropped rather than split."""
         name = (name or "").strip()[:40] or "guest"
 
         def apply() -> None:
             if name == self.player:  # (the box sent the same name again, or took back a queued one)
                 self.pending_player = None
                 return
-            live = self.phase in ("countdown", "playing") and not self.branched and self.seats[0].kind == "pilot"
+            live = (self.phase in ("countdown", "playing") and not self.branched and self.seats[0].kind == "pilot"
+                    and self.rec.recorder is not None and self.rec.recorder.recording)
             if live and self.arena.step_count > 0 and not at_once:
                 self.pending_player = name
                 self._emit("notice", title="New name from the next round", color="blue",
@@ -476,7 +477,7 @@ class Session:
                 return
             self.pending_player = None
             self._rename(name)
-            if live:
+            if live:  # a recording under the old name is under way
                 self.rec.abort(started=False)
                 if self.arena.step_count == 0:  # nothing played yet (a countdown, a wait for the first key)
                     self._rec_begin()  # record the round under the new name; else it goes unrecorded

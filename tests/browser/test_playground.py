@@ -658,8 +658,7 @@ def test_a_second_tab_of_the_same_player_sees_the_first_tabs_rounds_in_its_talli
         box = gui_input(pa, "Player name")
         box.fill(name)
         box.press("Enter")
-        # (typed mid-round, it plays from A's next round: this one stays whole under the old name)
-        wait_for(lambda: server.tab(a)["session"]["pending_player"] == name, 5, "the name")
+        wait_for(lambda: server.tab(a)["session"]["player"] == name, 5, "the name")
         pb = context.new_page()
         pb.goto(server.url)
         b = wait_for(lambda: (c := pb.evaluate(connected)) is not None and [c], 45, "tab B")[0]

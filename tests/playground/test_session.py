@@ -1213,3 +1213,15 @@ def test_a_recorded_round_cut_short_says_it_is_not_kept(store, tmp_path, capsys)
     s.rematch()
     s.tick()
     assert len([d for k, d in rec.events if k == "notice" and d["title"].startswith("Round cut short")]) == 1
+
+
+def test_a_name_given_mid_round_with_nothing_recorded_takes_that_round_at_once(store):
+    """Only a recording ties a round to the old name; a tally alone goes to the person's name."""
+    s, pilot, rec = make(store=store, best_of=1)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    s.set_player("ada")
+    s.tick()
+    assert s.player == "ada" and s.snapshot()["pending_player"] is None
+    run_until(s, lambda: s.phase == "match_over")
+    assert store.tally("ada", "tank", "random").games == 1 and store.tallies("guest", "tank") == []
