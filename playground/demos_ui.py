@@ -1,12 +1,17 @@
 """The "Demonstrations" folder of a tab: what is recorded, curation, takeover, and a clone.
 
-A REC indicator and this player's recorded rounds and minutes per opponent (the recorder's
-dataset summary, re-read off the loop after each saved round); *Discard last 5 s* (or the
-X key) drops the end of the round being recorded; *Round tag* tags it; *Bot drives me* is
-takeover training (a bot drives my seat, hold T to take over; those decisions are recorded
-with ``takeover=True``); *Train a bot from my recordings* runs ``playground train ARENA bc``
-in a background process (``playground.clone_training``) with a progress bar, and the
-finished checkpoint joins the opponent dropdowns.
+A REC indicator and this player's recorded rounds and minutes per opponent in the current
+arena, recording or not (the recorder's dataset summary, re-read off the loop when the tab
+opens, the name or arena changes, recording is switched and a round is saved, never per
+tick); *Discard last 5 s* (or the X key) drops the end of the round being recorded (enabled
+while that round holds decisions); *Round tag* tags it; *Bot drives me* is takeover training
+(a bot drives my seat, hold T to take over; those decisions are recorded with
+``takeover=True``); *Train a bot from my recordings* (enabled whenever the dataset has
+rounds) runs ``playground train ARENA dagger`` in a background process
+(``playground.clone_training``) with a progress bar and the run's stage, and the finished
+checkpoint, with its evaluation games, joins the opponent dropdowns; the clone it replaces
+is kept as ``….prev.safetensors``, as the button's hint says. A run belongs to the player and
+arena, not the tab: a reloaded tab of the same name shows it and gets its "ready" notice.
 
 The tab's *Record demos* checkbox (in the Match folder) turns recording on; the recorders,
 one per (arena, player), live here, and the tab's ``Session`` gets them through
@@ -18,8 +23,12 @@ from __future__ import annotations
 import threading
 from typing import TYPE_CHECKING, Any
 
+from playground.clone_training import (AlreadyTraining, clock_time, clone_path, latest_training, previous_clone_path,
+                                       results_text, start_training)
 from playground.opponents import short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS
+
+TRAIN_HINT = "Behavioural cloning from your dataset, in the background; the bot joins the opponent list"
 
 if TYPE_CHECKING:  # pragma: no cover
     from playground.app import TabUI
@@ -30,9 +39,14 @@ class DemosPanel:
         self.tab = tab
         self._recorders: dict[tuple[str, str], Any] = {}
         self._recorders_lock = threading.Lock()
-        self._shown_key: tuple | None = None  # (arena, player, episodes saved, recording) the panel shows
+        self._read_key: tuple | None = None  # (arena, player, episodes saved) the dataset was last asked for
+        self._reads_wanted = self._reads_done = 0  # refreshes asked for / run: a burst of asks reads once
+        self.dataset_reads = 0  # summaries read from disk (a test checks it is not every tick)
+        self._shown_recording: bool | None = None
         self.summary: dict[str, Any] | None = None
-        self.training = None  # the CloneTraining of "Train a bot from my recordings"
+        self._summary_of: tuple[str, str] | None = None  # the (arena, player) ``summary`` is about
+        self.training = None  # the CloneTraining of this player and arena (``clone_training.latest_training``)
+        self._subscribed: list = []  # runs whose end this panel is told of
         self._training_shown = None
         gui = tab.client.gui
         with gui.add_folder("Demonstrations"):
@@ -41,7 +55,7 @@ class DemosPanel:
             self.discard_btn = gui.add_button(f"Discard last {DISCARD_SECONDS:g} s", disabled=True, hint=f"Key {DISCARD_KEY.removeprefix('Key')}: drop the last seconds of this round from the recording")
             self.assist_box = gui.add_dropdown("Bot drives me", ["off"] + bot_labels, initial_value="off",
                                                hint="Takeover training: the bot drives your seat; hold T to take over, release to hand back")
-            self.train_btn = gui.add_button("Train a bot from my recordings", disabled=True, hint="Behavioural cloning from your dataset, in the background; the bot joins the opponent list")
+            self.train_btn = gui.add_button("Train a bot from my recordings", disabled=True, hint=TRAIN_HINT)
             self.train_bar = gui.add_progress_bar(0.0, visible=False)
             self.train_md = gui.add_markdown("")
 
@@ -82,45 +96,73 @@ class DemosPanel:
 
     def invalidate(self) -> None:
         """Recording went on or off: re-read the panel on the next HUD tick."""
-        self._shown_key = None
+        self._read_key = None
 
     def update(self) -> None:
-        """10 Hz, from the tab's frame: re-read the dataset when a round was saved (off the loop)."""
+        """10 Hz, from the tab's frame: ask for the dataset (off the loop) when the tab opens,
+        the name or arena changes or a round was saved; the buttons follow the round."""
         tab, s = self.tab, self.tab.session
-        key = (s.arena_name, tab.player, s.episodes_saved, s.recording)
-        if key != self._shown_key:
-            self._shown_key = key
-            if s.recording or s.episodes_saved or self.summary is not None:
-                tab.panels.submit(self.refresh)
-            else:
-                self.render()
+        key = (s.arena_name, tab.player, s.episodes_saved)
+        if key != self._read_key:
+            self._read_key = key
+            self._reads_wanted += 1
+            tab.panels.submit(self.refresh)
+        if s.recording != self._shown_recording:
+            self._shown_recording = s.recording
+            self.render()
         if self.training is not None:
             self.show_training()
         self.update_buttons()
 
     def refresh(self) -> None:
-        """Re-read this player's dataset for the panel (episodes, minutes, per opponent)."""
+        """Re-read this player's dataset for the panel (episodes, minutes, per opponent), and
+        find their clone's training (on the tab's panels worker)."""
         tab = self.tab
-        if tab.closed:
-            return
+        if tab.closed or self._reads_done == self._reads_wanted:
+            return  # (a burst of name keystrokes: the first refresh read the latest name)
+        self._reads_done = self._reads_wanted
+        arena, player = tab.session.arena_name, tab.player
+        self._follow_training(arena, player)
+        self._show_clone_hint(arena, player)
         try:
-            rec = self.recorder_for(tab.session.arena_name, tab.player)
+            rec = self.recorder_for(arena, player)
             summ = rec.summary()  # it reads under the dataset's commit lock itself
         except Exception as exc:
-            self.summary = {"error": str(exc)}
+            self.summary, self._summary_of = {"error": str(exc)}, (arena, player)
             self.md.content = f"_demonstrations unavailable: {exc}_"
+            self.update_buttons()
             return
+        self.dataset_reads += 1
         if summ is None:
-            self.summary = {"dataset_id": rec.dataset_id, "episodes": 0, "minutes": 0.0, "opponents": {}}
+            summary = {"dataset_id": rec.dataset_id, "episodes": 0, "minutes": 0.0, "opponents": {}}
         elif not summ.ok:
-            self.summary = {"dataset_id": rec.dataset_id, "error": summ.error}
+            summary = {"dataset_id": rec.dataset_id, "error": summ.error}
         else:
-            self.summary = summ.as_dict()
+            summary = summ.as_dict()
+        self.summary, self._summary_of = summary, (arena, player)
         self.render()
+
+    def _current_summary(self) -> dict[str, Any]:
+        """The summary if it is about the arena and player on screen (not the name before a rename)."""
+        s = self.tab.session
+        return (self.summary or {}) if self._summary_of == (s.arena_name, self.tab.player) else {}
+
+    def _show_clone_hint(self, arena: str, player: str) -> None:
+        """The Train button says which clone a new run replaces (kept as .prev)."""
+        out = clone_path(player, arena)
+        try:
+            trained = out.stat().st_mtime
+        except OSError:
+            hint = TRAIN_HINT
+        else:
+            hint = (f"{TRAIN_HINT}. Replaces your clone of {clock_time(trained)} ({out.name}), "
+                    f"which is kept as {previous_clone_path(out).name}")
+        if self.train_btn.hint != hint:
+            self.train_btn.hint = hint
 
     def render(self) -> None:
         tab = self.tab
-        d = self.summary or {}
+        d = self._current_summary()
         head = "● **REC** — recording my rounds" if tab.session.recording else "○ recording off (tick *Record demos*)"
         lines = [head]
         if d.get("error"):
@@ -146,18 +188,18 @@ class DemosPanel:
         self.update_buttons()
 
     def update_buttons(self) -> None:
-        """Buttons that could do nothing now look it: nothing to discard unless recording, nothing
-        to train on before a round is saved (or while a training runs)."""
-        tab, d = self.tab, self.summary or {}
+        """Buttons that could do nothing now look it: nothing to discard unless the round on
+        screen is being recorded and holds decisions (not before the first key, between rounds
+        or at match over), nothing to train on in an empty dataset (or while a training runs)."""
+        s, d = self.tab.session, self._current_summary()
         busy = self.training is not None and self.training.running
-        for button, idle in ((self.discard_btn, not tab.session.recording),
-                             (self.train_btn, busy or not (d.get("episodes") or tab.session.episodes_saved))):
+        discardable = s.recording_this_round and s.rec.round_steps > 0
+        for button, idle in ((self.discard_btn, not discardable),
+                             (self.train_btn, busy or not d.get("episodes"))):
             if button.disabled != idle:
                 button.disabled = idle
 
     def start_training(self) -> None:
-        from playground.clone_training import CloneTraining
-
         tab = self.tab
         if self.training is not None and self.training.running:
             tab.notify("Already training", "Wait for the current run to finish.", "yellow")
@@ -173,44 +215,85 @@ class DemosPanel:
             why = summ.error if summ is not None and not summ.ok else "record a few rounds first (tick Record demos)"
             tab.notify("Nothing to learn from", why, "red")
             return
-        self.training = CloneTraining(arena, player, rec.dataset_id, rec.root, on_done=self._training_done)
         try:
-            self.training.start()
+            run = start_training(arena, player, rec.dataset_id, rec.root)
+        except AlreadyTraining as busy:  # started from another tab of this player
+            self._follow(busy.run)
+            tab.notify("Already training", "Wait for the current run to finish.", "yellow")
+            return
         except Exception as exc:
-            self.training = None
             tab.notify("Cannot train", str(exc), "red")
             return
-        self.train_bar.visible = True
-        self.train_bar.value = 0.0
-        tab.notify("Training started", f"A bot learns from {summ.episodes} of your rounds; keep playing.", "blue")
+        self._follow(run)
+        replaces = (f" It replaces your clone of {clock_time(run.replaced_at)}, which is kept as {run.replaced.name}."
+                    if run.replaced is not None else "")
+        tab.notify("Training started", f"A bot learns from {summ.episodes} of your rounds; keep playing.{replaces}", "blue")
 
-    def _training_done(self, run) -> None:
-        tab = self.tab
-        if tab.closed:
+    def _follow_training(self, arena: str, player: str) -> None:
+        """Show the training of this player's clone in this arena, whichever tab started it."""
+        run = latest_training(clone_path(player, arena))
+        if run is None:
+            if self.training is not None:
+                self.training = self._training_shown = None
+                self.train_bar.visible = False
+                self.train_md.content = ""
             return
+        if run is not self.training:
+            self._follow(run)
+
+    def _follow(self, run) -> None:
+        self.training, self._training_shown = run, None
+        self.train_bar.visible = run.running
+        if not any(r is run for r in self._subscribed):
+            self._subscribed.append(run)
+            if not run.subscribe(self._training_done) and run.claim_announcement():
+                self._announce(run)  # it ended while no tab of this player was open
+        self.show_training()
+
+    def _training_done(self, run) -> bool:
+        """The run ended (on its reader thread): True if this tab told the person."""
+        if self.tab.closed:
+            return False
+        self._announce(run)
+        if run is self.training:
+            self.show_training()
+        return True
+
+    def _announce(self, run) -> None:
+        tab = self.tab
         if run.stage == "done":
             tab.refresh_opponents()
-            tab.notify("Your clone is ready", f"{run.out.name} is in the opponent list.", "green")
+            self._show_clone_hint(run.arena, run.player)  # training again now replaces this clone
+            results = results_text(run.results)
+            tab.notify("Your clone is ready", f"{run.out.name} is in the opponent list."
+                       + (f" Against the evaluation bots: {results}." if results else ""), "green", seconds=10.0)
         else:
             tab.notify("Training failed", run.error or "see the server log", "red")
-        self.show_training()
 
     def show_training(self) -> None:
         run = self.training
         if run is None:
             return
         st = run.status()
-        key = (st["stage"], round(st["progress"], 2), int(st["elapsed"]))
+        key = (st["stage"], st["activity"], round(st["progress"], 2), int(st["elapsed"]))
         if key == self._training_shown:
             return
         self._training_shown = key
         self.train_bar.value = 100.0 * st["progress"]
         if st["stage"] == "done":
-            text = f"✓ trained **{run.out.name}** in {st['elapsed']:.0f} s — pick it as your opponent"
+            lines = [f"✓ trained **{run.out.name}** at {clock_time(run.finished_at)} in {st['elapsed']:.0f} s — pick it as your opponent"]
+            if st["results"]:
+                lines += ["", "| vs | W-D-L | won |", "|---|---|---|"]
+                lines += [f"| {opp} | {r.get('wins', 0)}-{r.get('draws', 0)}-{r.get('losses', 0)} | "
+                          f"{100 * float(r.get('win_rate', 0.0)):.0f}% |" for opp, r in st["results"].items()]
+            if run.replaced is not None:
+                lines.append(f"\n_your clone of {clock_time(run.replaced_at)} is kept as {run.replaced.name}_")
+            text = "\n".join(lines)
             self.train_bar.visible = False
         elif st["stage"] == "failed":
             text = f"✗ training failed: {st['error']}"
             self.train_bar.visible = False
         else:
-            text = f"training ({st['stage']}) · {st['elapsed']:.0f} s"
-        self.train_md.content = text
+            text = f"training: {st['activity']} · {st['elapsed']:.0f} s"
+        if self.train_md.content != text:
+            self.train_md.content = text

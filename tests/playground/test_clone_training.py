@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from playground.clone_training import CloneTraining, clone_path
+from playground.clone_training import CloneTraining, clone_path, previous_clone_path, results_text
 from playground.opponents import opponent_specs
 
 REPO = Path(__file__).resolve().parents[2]
@@ -25,9 +25,19 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
     run = CloneTraining("tank", "Bob Smith", "playground/tank/bob-smith-v0", demos, out=out, eval_games=2,
                         on_done=done.append).start()
     assert run.running and 0.0 <= run.progress() < 1.0  # start() returns at once: the caller stays responsive
-    assert run.wait(180), run.status()
+    assert run.replaced is None  # no earlier clone to keep
+    activities = []
+    while not run.wait(0.02):
+        activities.append(run.status()["activity"])
     st = run.status()
     assert st["stage"] == "done" and st["returncode"] == 0, st
+    # what the run does, in the command's words: fitting N decisions, then its evaluation games
+    assert any(a.startswith("fitting: ") and a.endswith(" decisions") for a in activities), set(activities)
+    assert "evaluating: 2 games against each of random, heuristic:1, heuristic:5" in activities, set(activities)
+    # its result against the evaluation bots, as the command printed it (W-D-L per opponent)
+    assert list(st["results"]) == ["random", "heuristic:1", "heuristic:5"], st["results"]
+    assert all(r["wins"] + r["draws"] + r["losses"] == r["games"] == 2 for r in st["results"].values())
+    assert results_text(st["results"]).startswith("random ") and "(W-D-L of 2 games each)" in results_text(st["results"])
     assert st["progress"] == 1.0 and st["elapsed"] > 0
     assert done == [run]
     assert out.exists()
@@ -40,8 +50,13 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
     meta = read_metadata(out)  # DAgger over the recordings: takeover corrections would count 3x
     assert meta["algorithm"] == "dagger" and meta["training"]["correction_weight"] == 3.0
     assert meta["training"]["takeover"]["demonstration_rows"] > 0 and "action_table" in meta
+    first = out.read_bytes()
     again = CloneTraining("tank", "Bob Smith", "playground/tank/bob-smith-v0", demos, out=out, eval_games=2).start()
     assert again.wait(180) and again.status()["returncode"] == 0, again.status()  # training again replaces the clone
+    prev = previous_clone_path(out)  # ... and keeps the one it replaced, still offered in its arena
+    assert prev.name == "bob_smith_tank_clone.prev.safetensors" and again.replaced == prev
+    assert prev.read_bytes() == first and out.read_bytes() != first
+    assert str(prev) in opponent_specs("tank", [models])
 
 
 def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):
@@ -52,3 +67,18 @@ def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):
     assert st["stage"] == "failed" and st["returncode"] != 0
     assert "nobody" in st["error"] or "error" in st["error"].lower(), st
     assert not (tmp_path / "models" / "nobody_tank_clone.safetensors").exists()
+
+
+def test_a_run_that_ended_with_no_tab_open_is_announced_once(tmp_path):
+    """A tab that closed is told the end but tells nobody (False): the next tab of that
+    player claims the notice, once; a run that has ended takes no more listeners."""
+    run = CloneTraining("tank", "nobody", "playground/tank/nobody-v0", tmp_path / "demos",
+                        out=tmp_path / "models" / "nobody_tank_clone.safetensors", eval_games=2)
+    told = []
+    assert run.subscribe(lambda r: told.append(r) and False)  # (a closed tab's listener)
+    run.start()
+    assert not run.claim_announcement()  # still running
+    assert run.wait(120)
+    assert told == [run] and not run.announced
+    assert not run.subscribe(lambda r: True)
+    assert run.claim_announcement() and not run.claim_announcement()
