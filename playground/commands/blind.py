@@ -45,7 +45,9 @@ def _open(db: Path | None):
     """The store, read-only (a report changes nothing in it); StoreError becomes a one-line CLI error."""
     from playground.store import Store, StoreError, default_db_path
 
-    path = db if db is not None else default_db_path()
+    from playground.commands.eval import db_path
+
+    path = db_path(db) if db is not None else default_db_path()  # (a folder given as --db is said as such)
     if not Path(path).is_file():  # a report never creates an empty store
         raise CliError(f"no store at {path}; pass the --db the UI used (playground serve --db)")
     try:

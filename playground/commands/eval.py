@@ -133,6 +133,8 @@ def db_path(path: str | Path) -> Path:
     """``--db PATH`` with ``~`` expanded; its folder must exist (a mistyped folder is a
     mistake, not a place to create)."""
     p = Path(path).expanduser()
+    if p.is_dir():  # (SQLite says only "unable to open database file")
+        raise CliError(f"--db {path} is a folder; give a file in it, e.g. --db {p / 'playground.sqlite3'}")
     if not p.parent.is_dir():
         raise CliError(f"--db {path}: the folder {p.parent} does not exist; create it first or give another path")
     return p

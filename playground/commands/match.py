@@ -115,7 +115,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  score {100 * summary['p0_score']:.1f}% [{100 * lo:.1f}%, {100 * hi:.1f}%] for {a.spec}; ends: "
               + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
         tot = summary["score_totals"]
-        print(f"  {summary['score_name']} at the end, in all: {a.spec} {tot[0]:g}, {b.spec} {tot[1]:g}")
+        n = max(len(results), 1)  # a mean per game reads; a sum of distances over 200 games does not
+        print(f"  scoreboard at the end ({summary['score_name']}), per game: {a.spec} {tot[0] / n:.2f}, "
+              f"{b.spec} {tot[1] / n:.2f}; {round(tot[0], 2):g} : {round(tot[1], 2):g} in all")
         print(f"  mean game {summary['mean_game_seconds']:.1f} s of play; {len(results) / elapsed:.1f} games/s")
         if film is not None:
             print(f"  the first game filmed: {args.gif}")

@@ -328,6 +328,14 @@ def test_a_reader_that_leaves_a_run_that_writes_stops_it_with_141_not_success(tm
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("command", [["tallies"], ["leaderboard", "tank"], ["blind", "report"],
+                                     ["eval", "tank", "random", "heuristic:1", "--games", "2"]])
+def test_a_folder_given_as_the_db_is_said_to_be_one(tmp_path, capsys, command):
+    assert main([*command, "--db", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"--db {tmp_path} is a folder; give a file in it, e.g. --db {tmp_path / 'playground.sqlite3'}" in err, err
+
+
 def test_eval_of_a_bot_against_itself_plays_but_records_nothing(tmp_path, capsys):
     """The tallies list no side against itself, so such games stored would be there yet never shown."""
     db = tmp_path / "self.sqlite3"
