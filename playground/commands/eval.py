@@ -105,7 +105,9 @@ def parse_sprt(text: str | None, alpha: float, beta: float) -> SprtSpec | None:
 
 def check_workers(workers: int) -> None:
     if not 1 <= workers <= MAX_WORKERS:
-        raise CliError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+        # (train's ppo --workers 0 means env workers in its own process; here 1 is this process)
+        in_process = " (1 plays the games in this process)" if workers == 0 else ""
+        raise CliError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}{in_process}")
 
 
 def check_backend_or_fail(backend: str) -> None:
