@@ -51,7 +51,7 @@ from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
 from playground.checkpoint_watch import CheckpointWatch
-from playground.opponents import display_labels, folder_and_name, menu_label, opponent_specs, short_name
+from playground.opponents import display_labels, folder_and_name, menu_label, listed_file, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
@@ -271,12 +271,20 @@ class TabUI:
         self._aimed: tuple | None = None  # (aspect, page layout) the top view was last fitted to
         self._panel_folded = False  # a phone's docked panel was minimized once
         self._ladder_opp: str | None = None  # the opponent the Leaderboard's chance line is about
+        self._tallied_player: str | None = None  # the name the Tallies panel shows
+        self._opp_lock = threading.RLock()  # the Opponent lists are re-listed from several threads
         self.panels = SerialWorker(f"tab-{client.client_id}-panels")  # tallies/leaderboard/demos refreshes, in order
         self._build_gui()
         self._ensure_scene(arena)
         self._set_lighting(lighting_for(app.lighting, None))
         self.session.viewers.append(self)
         self._inject()
+
+    @property
+    def playing_as(self) -> str:
+        """The name this tab's rounds are stored under now: the session's while a new name waits
+        for the next round (a recorded round stays whole under the old one), else the box's."""
+        return self.session.player if self.session.pending_player is not None else self.player
 
     # -------------------------------------------------------------- setup
     def _inject(self) -> None:
@@ -519,31 +527,37 @@ class TabUI:
             self.session.discard_last(DISCARD_SECONDS)
 
     def refresh_opponents(self) -> None:
-        """Re-list the opponents (a new checkpoint in the models folder), keeping the choices."""
-        arena = self.session.arena_name
-        old = dict(self._opp_by_label)
-        current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.demos.assist_box)]
-        labels = self._opponent_labels(arena)
-        for box, spec in current:
-            if box is self.opp_box and self.blind_panel.locked:  # it shows "?" until the reveal re-lists it
-                continue
-            opts = (["off"] if box is self.demos.assist_box else []) + labels
-            label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
-            if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
-                label = _unused_label(spec, self._opp_by_label)
-                self._opp_by_label[label] = spec
-                opts.append(label)
-            box.options = opts
-            box.value = label if label is not None else spec
+        """Re-list the opponents (a new checkpoint in the models folder), keeping the choices.
+        Under the tab's list lock: the checkpoint watch, a clone training's end and an arena
+        switch each re-list from their own thread."""
+        with self._opp_lock:
+            arena = self.session.arena_name
+            old = dict(self._opp_by_label)
+            current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.demos.assist_box)]
+            labels = self._opponent_labels(arena)
+            for box, spec in current:
+                if box is self.opp_box and self.blind_panel.locked:  # it shows "?" until the reveal re-lists it
+                    continue
+                opts = (["off"] if box is self.demos.assist_box else []) + labels
+                label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
+                if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
+                    label = _unused_label(spec, self._opp_by_label)
+                    self._opp_by_label[label] = spec
+                    opts.append(label)
+                box.options = opts
+                box.value = label if label is not None else spec
+            self.blind_panel.relist(labels)
 
     def checkpoints_changed(self, added: list) -> None:
         """Checkpoint files came or went: re-list them, and name the new ones this arena can play."""
         if self.closed:
             return
-        before = set(self._opp_by_label)
-        self.refresh_opponents()
-        new = [label for label, spec in self._opp_by_label.items() if label not in before
-               and any(spec.endswith(path.name) for path in added)]
+        with self._opp_lock:
+            before = set(self._opp_by_label.values())
+            self.refresh_opponents()
+            files = {p.resolve() for p in added}
+            new = [label for label, spec in self._opp_by_label.items() if spec not in before
+                   and (path := listed_file(spec)) is not None and path.resolve() in files]
         if new:
             self.notify("New in the Opponent list", ", ".join(new), "blue")
 
@@ -557,14 +571,13 @@ class TabUI:
         return spec
 
     def _opponent_labels(self, arena: str) -> list[str]:
-        self._opp_by_label = {}
-        labels = []
+        by_label: dict[str, str] = {}  # built aside and swapped in whole: a reader never sees it half filled
         extra = tuple(s for s, arenas in self.app.extra_opponents.items() if arena in arenas)
         for spec in opponent_specs(arena, extra=extra):
-            label = _unused_label(spec, self._opp_by_label)
-            self._opp_by_label[label] = spec
-            labels.append(label)
-        return labels
+            by_label[_unused_label(spec, by_label)] = spec
+        with self._opp_lock:
+            self._opp_by_label = by_label
+        return list(by_label)
 
     def _build_touch(self) -> None:
         for b in self._touch_buttons:
@@ -781,7 +794,7 @@ class TabUI:
                                 {"win": "green", "loss": "red"}.get(outcome, "gray"), seconds=2.5)
             self.panels.submit(self.refresh_tallies)
             if session is self.session:
-                self.app.tallies_changed(self.player, session.arena_name, self)
+                self.app.tallies_changed(self.playing_as, session.arena_name, self)
         elif kind == "branch":  # replay "play from here": I may sit in seat 1 for that round
             self.seat = int(data["seat"])
             self.top_until = time.monotonic() + 1.0  # re-aim the top view for that seat
@@ -791,6 +804,8 @@ class TabUI:
                 self.top_until = time.monotonic() + 1.0
             if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
                 self.panels.submit(self.refresh_leaderboard)
+            if self.playing_as != self._tallied_player:  # a name given during the last round took over
+                self.panels.submit(self.refresh_tallies)
         elif kind == "match_end" and session.branched:  # the one round played on from a replay
             w = data["winner"]
             result = "a draw" if w is None else ("won" if w == me else "lost")
@@ -842,15 +857,16 @@ class TabUI:
                 self.arena_box.value = name
             self._apply_keymap(name)
             self.replay.arena_changed(name)
-            labels = self._opponent_labels(name)
-            self.opp_box.options = labels
-            self.spec_box.options = labels
-            self.demos.assist_box.options = ["off"] + labels
-            self.blind_panel.set_options(labels)
-            assist = session.seats[0].policy.spec if session.seats[0].assisted else None
-            alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
-            self.demos.assist_box.value = alabel or "off"
-            self._show_opponent(session.seats[1].name)
+            with self._opp_lock:
+                labels = self._opponent_labels(name)
+                self.opp_box.options = labels
+                self.spec_box.options = labels
+                self.demos.assist_box.options = ["off"] + labels
+                self.blind_panel.set_options(labels)
+                assist = session.seats[0].policy.spec if session.seats[0].assisted else None
+                alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
+                self.demos.assist_box.value = alabel or "off"
+                self._show_opponent(session.seats[1].name)
             self.panels.submit(self.refresh_tallies)
         elif kind == "arena" and self.seat == 1:
             self._apply_keymap(data["name"])
@@ -897,14 +913,15 @@ class TabUI:
         session = self.watching
         arena = session.arena_name
         opponent = session.seats[1 - self.seat].name if session.seats[1 - self.seat].kind == "bot" else f"human:{session.seats[1 - self.seat].name}"
+        player = self._tallied_player = self.playing_as
         try:
-            rows = store.tallies(self.player, arena)
-            curve = store.running_score(self.player, arena, opponent)
+            rows = store.tallies(player, arena)
+            curve = store.running_score(player, arena, opponent)
         except Exception as exc:
             self.tally_md.content = f"_tallies unavailable: {exc}_"
             return
         labels = self._table_labels([t.opponent for t in rows] + [opponent])
-        self.tally_md.content = tallies_markdown(self.player, arena, rows, label=labels.get)
+        self.tally_md.content = tallies_markdown(player, arena, rows, label=labels.get)
         title = f"Running score (%) vs {labels[opponent]}"
         if self.plot.title != title:
             self.plot.title = title

@@ -94,6 +94,16 @@ class BlindPanel:
                 self._checks[label] = self.tab.client.gui.add_checkbox(
                     label, False, order=self.pick_md.order + (i + 1) / (len(names) + 1), visible=self.pick_md.visible)
 
+    def relist(self, labels: list[str]) -> None:
+        """The opponent list changed (a checkpoint came or went): the same boxes, ticks kept,
+        unless the labels differ. Not while a session is on (its boxes are its picks)."""
+        if self.locked or [*labels, PERSON_LABEL] == list(self._checks):
+            return
+        ticked = {label for label, box in self._checks.items() if box.value}
+        self.set_options(labels)
+        for label in ticked & set(self._checks):
+            self._checks[label].value = True
+
     def _show_picks(self, on: bool) -> None:
         self.pick_md.visible = on
         for box in self._checks.values():

@@ -130,8 +130,11 @@ def main(argv: list[str] | None = None) -> int:
         if _only_reads(args):  # `playground demos show ID | head`: the reader left, which is no error
             return 0
         # a training run or evaluation cut off by its reader stopped half done: no success to report
-        print(f"playground {args.command}: stopped: the program reading its output (| head?) closed the pipe, so "
-              f"it did not finish", file=sys.stderr)
+        try:
+            print(f"playground {args.command}: stopped: the program reading its output (| head?) closed the pipe, "
+                  f"so it did not finish", file=sys.stderr, flush=True)
+        except BrokenPipeError:  # `2>&1 | head`: stderr went with it (its progress lines were what broke)
+            _quiet(sys.stderr)
         return BROKEN_PIPE
     except Exception:  # a bug, not a user mistake: keep the traceback, but don't exit 1 (SPRT's "H0")
         traceback.print_exc()
@@ -157,7 +160,11 @@ def _only_reads(args: argparse.Namespace) -> bool:
 
 def _quiet_stdout() -> None:
     """Point stdout at /dev/null: the interpreter's exit flush must not fail on a closed pipe again."""
-    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    _quiet(sys.stdout)
+
+
+def _quiet(stream) -> None:
+    os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
 
 
 if __name__ == "__main__":

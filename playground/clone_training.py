@@ -133,6 +133,7 @@ class CloneTraining:
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._keep_previous()
         self.started = self.stage_started = time.monotonic()
+        self._wall_started = time.time() - 1.0  # (file times are wall clock; a second's slack for coarse ones)
         env = {**os.environ, **(self.env or {}), "PYTHONUNBUFFERED": "1"}
         self._proc = subprocess.Popen(self.command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, text=True, env=env, bufsize=1)
@@ -151,6 +152,19 @@ class CloneTraining:
         prev = previous_clone_path(self.out)
         shutil.copy2(self.out, prev)  # (copy2 keeps its time: "your clone of 14:02")
         self.replaced = prev
+
+    def _undo_partial_write(self) -> None:
+        """A run that failed after saving its net (stopped in its evaluation, say) leaves an
+        unmeasured clone at ``out``: put the one it replaced back, or remove it if there was none,
+        so a failed run leaves the Opponent list as it was."""
+        try:
+            written = self.out.stat().st_mtime
+        except OSError:
+            return  # nothing written
+        if self.replaced is not None and written != self.replaced_at:
+            shutil.copy2(self.replaced, self.out)
+        elif self.replaced is None and written >= self._wall_started:
+            self.out.unlink(missing_ok=True)
 
     def _set_stage(self, stage: str, activity: str | None = None) -> None:
         with self._lock:
@@ -176,6 +190,8 @@ class CloneTraining:
                 self._set_stage("evaluating", text.split(" (", 1)[0])
         rc = proc.wait()
         ok = rc == 0 and self.out.exists()
+        if not ok:
+            self._undo_partial_write()
         results = self._read_results() if ok else {}
         with self._lock:
             self.returncode = rc

@@ -102,7 +102,7 @@ class DemosPanel:
         """10 Hz, from the tab's frame: ask for the dataset (off the loop) when the tab opens,
         the name or arena changes or a round was saved; the buttons follow the round."""
         tab, s = self.tab, self.tab.session
-        key = (s.arena_name, tab.player, s.episodes_saved)
+        key = (s.arena_name, tab.playing_as, s.episodes_saved)
         if key != self._read_key:
             self._read_key = key
             self._reads_wanted += 1
@@ -121,7 +121,7 @@ class DemosPanel:
         if tab.closed or self._reads_done == self._reads_wanted:
             return  # (a burst of name keystrokes: the first refresh read the latest name)
         self._reads_done = self._reads_wanted
-        arena, player = tab.session.arena_name, tab.player
+        arena, player = tab.session.arena_name, tab.playing_as
         self._follow_training(arena, player)
         self._show_clone_hint(arena, player)
         try:
@@ -145,7 +145,7 @@ class DemosPanel:
     def _current_summary(self) -> dict[str, Any]:
         """The summary if it is about the arena and player on screen (not the name before a rename)."""
         s = self.tab.session
-        return (self.summary or {}) if self._summary_of == (s.arena_name, self.tab.player) else {}
+        return (self.summary or {}) if self._summary_of == (s.arena_name, self.tab.playing_as) else {}
 
     def _show_clone_hint(self, arena: str, player: str) -> None:
         """The Train button says which clone a new run replaces (kept as .prev)."""
@@ -171,7 +171,7 @@ class DemosPanel:
             eps, mins = d.get("episodes", 0), d.get("minutes", 0.0)
             length = f"{mins:.1f} min" if mins >= 0.1 or not eps else f"{60 * mins:.0f} s"  # not "0.0 min" for a short round
             driven = d.get("bot_drove", 0)
-            lines.append(f"**{tab.player}** in {tab.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
+            lines.append(f"**{tab.playing_as}** in {tab.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
                          f"{length} recorded" + (f"; a bot drove {driven} of them (*Bot drives me*: its own decisions "
                                                  f"are context, not what a clone learns)" if driven else ""))
             opps = {} if tab.blind_panel.active else d.get("opponents") or {}  # blind: it would name them
@@ -204,7 +204,7 @@ class DemosPanel:
         if self.training is not None and self.training.running:
             tab.notify("Already training", "Wait for the current run to finish.", "yellow")
             return
-        arena, player = tab.session.arena_name, tab.player
+        arena, player = tab.session.arena_name, tab.playing_as
         try:
             rec = self.recorder_for(arena, player)
             summ = rec.summary()
@@ -262,7 +262,7 @@ class DemosPanel:
     def _announce(self, run) -> None:
         tab = self.tab
         if run.stage == "done":
-            tab.refresh_opponents()
+            tab.panels.submit(tab.refresh_opponents)  # (on the tab's panel worker, in order)
             self._show_clone_hint(run.arena, run.player)  # training again now replaces this clone
             results = results_text(run.results)
             tab.notify("Your clone is ready", f"{run.out.name} is in the opponent list."

@@ -89,14 +89,14 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None, 
         kind = "sb3:" if path.suffix.lower() == ".zip" else "markov:" if path.name.lower().endswith(MARKOV_SUFFIX) else ""
         specs.append(kind + name)
     for spec in extra:
-        path = _checkpoint_path(spec)
+        path = listed_file(spec)
         if spec in specs or (arena is not None and path is not None and _trained_on(path, ARENAS) not in (None, arena)):
             continue
         specs.append(spec)
     return specs
 
 
-def _checkpoint_path(spec: str) -> Path | None:
+def listed_file(spec: str) -> Path | None:
     """The file a checkpoint spec (``PATH.safetensors``, ``dqn:``/``sb3:``… PATH) names, else None."""
     kind, sep, rest = spec.partition(":")
     path = rest if sep and kind in SPEC_KINDS and kind not in ("random", "heuristic", USER_BOT_KIND) else spec
@@ -120,7 +120,7 @@ def menu_label(spec: str) -> str:
     --name``, the shipped bots') as ``Tank DQN (tank_dqn.safetensors)``, the file name kept so
     two runs of one recipe stay apart; anything else by its ``short_name``."""
     label = short_name(spec)
-    path = _checkpoint_path(spec)
+    path = listed_file(spec)
     if path is None or path.suffix.lower() != ".safetensors":
         return label
     name = _friendly_name(path)

@@ -470,17 +470,23 @@ class Session:
             live = (self.phase in ("countdown", "playing") and not self.branched and self.seats[0].kind == "pilot"
                     and self.rec.recorder is not None and self.rec.recorder.recording)
             if live and self.arena.step_count > 0 and not at_once:
+                if self.pending_player is None:  # once, not per keystroke: the box sends each one
+                    where = "the recording" if self.bot_drove else "the tallies and the recording"
+                    self._emit("notice", title="New name from the next round", color="blue",
+                               message=f"This round stays {self.player}'s, in {where}; the new name plays "
+                                       f"from the next round.")
                 self.pending_player = name
-                self._emit("notice", title="New name from the next round", color="blue",
-                           message=f"This round stays {self.player}'s, in the tallies and the recording; "
-                                   f"{name} plays from the next round.")
                 return
             self.pending_player = None
+            if live and self.arena.step_count > 0:  # a restored name: this round is the person's, unsplit
+                self._say_unrecorded()
+                self.rec.abort(started=True)
+                self._rename(name)
+                return
             self._rename(name)
-            if live:  # a recording under the old name is under way
+            if live:  # nothing played yet (a countdown, a wait for the first key): record it under the new name
                 self.rec.abort(started=False)
-                if self.arena.step_count == 0:  # nothing played yet (a countdown, a wait for the first key)
-                    self._rec_begin()  # record the round under the new name; else it goes unrecorded
+                self._rec_begin()
 
         self.submit(apply)
 
@@ -1119,9 +1125,10 @@ class Session:
         if rec is None or not rec.recording or not rec.round_steps or self.arena.done:
             return
         seconds = self.arena.step_count * PHYSICS_DT
+        kept = " The rounds saved before it are kept." if self.episodes_saved else ""
         self._emit("notice", title="Round cut short: not recorded", color="yellow",
                    message=f"The {seconds:.0f} s of round {self.round_index} played so far are not kept: a "
-                           f"demonstration holds whole rounds only. The rounds before it are saved.")
+                           f"demonstration holds whole rounds only.{kept}")
         print(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
               f"{seconds:.0f} s and is not recorded (datasets keep whole rounds)", flush=True)
 

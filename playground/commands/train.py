@@ -590,9 +590,11 @@ def _distill(args: argparse.Namespace):
     ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
     ens.save(ensemble_file)
     snap = axes_snapped_to_zero(ens.table, np.concatenate([a for _, a in episodes]))
+    listed = any(ensemble_file.resolve().is_relative_to(d.resolve()) for d in (models_dir(), SHIPPED_BOTS))
     summary = [_net_line(res.stats),
                f"  ensemble: {report['contexts']} contexts at levels {_levels(ens.levels)} over {report['actions']} "
-               f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file}; the web UI lists it where it lists the net)",
+               f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file}"
+               + ("; the web UI's Opponent list has it too)" if listed else ")"),
                _features_line(args, ens.selected), _bootstrap_line(report, opponent), _snap_line(args, snap),
                f"  pipeline {report['total_seconds']:g} s (training {report['train_seconds']:g} s)"]
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"], summary,

@@ -336,6 +336,16 @@ def test_a_folder_given_as_the_db_is_said_to_be_one(tmp_path, capsys, command):
     assert f"--db {tmp_path} is a folder; give a file in it, e.g. --db {tmp_path / 'playground.sqlite3'}" in err, err
 
 
+def test_a_reader_of_both_streams_that_leaves_stops_the_run_with_141(tmp_path):
+    """`playground eval ... 2>&1 | head -2`: the stop's own message cannot be said either, and
+    must not turn the exit into 1 (which eval --sprt uses for "H0 accepted")."""
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", "random", "heuristic:1", "--games",
+                             "40", "--no-db"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+    first = proc.stdout.readline()  # the first progress line
+    proc.stdout.close()
+    assert proc.wait(120) == 141, first
+
+
 def test_eval_of_a_bot_against_itself_plays_but_records_nothing(tmp_path, capsys):
     """The tallies list no side against itself, so such games stored would be there yet never shown."""
     db = tmp_path / "self.sqlite3"

@@ -82,3 +82,34 @@ def test_a_run_that_ended_with_no_tab_open_is_announced_once(tmp_path):
     assert told == [run] and not run.announced
     assert not run.subscribe(lambda r: True)
     assert run.claim_announcement() and not run.claim_announcement()
+
+
+def test_a_run_stopped_after_saving_its_net_puts_the_earlier_clone_back(tmp_path):
+    """`train dagger` saves the net before its evaluation games: a run stopped there ended
+    "failed" with an unmeasured net already in the Opponent list in place of the earlier clone."""
+    import time
+
+    demos, models = tmp_path / "demos", tmp_path / "models"
+    subprocess.run([sys.executable, "-m", "playground", "demos", "generate", "--root", str(demos), "--arena", "tank",
+                    "--teacher", "heuristic:3", "--opponent", "random", "--minutes", "0.5", "--player", "ann"],
+                   cwd=REPO, check=True, capture_output=True, timeout=120)
+    out = clone_path("ann", "tank", models)
+    models.mkdir()
+    out.write_bytes(b"the clone ann liked")  # (its bytes, not a real net: only that they come back matters)
+    run = CloneTraining("tank", "ann", "playground/tank/ann-v0", demos, out=out, eval_games=200).start()
+    deadline = time.monotonic() + 120
+    while run.status()["stage"] != "evaluating" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert run.status()["stage"] == "evaluating" and out.read_bytes() != b"the clone ann liked"  # the new net is saved
+    run.cancel()
+    assert run.wait(60) and run.status()["stage"] == "failed"
+    assert out.read_bytes() == b"the clone ann liked"
+    # with no earlier clone, a stopped run leaves no unmeasured one behind
+    out.unlink()
+    previous_clone_path(out).unlink()
+    run = CloneTraining("tank", "ann", "playground/tank/ann-v0", demos, out=out, eval_games=200).start()
+    deadline = time.monotonic() + 120
+    while run.status()["stage"] != "evaluating" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    run.cancel()
+    assert run.wait(60) and run.status()["stage"] == "failed" and not out.exists()

@@ -248,3 +248,24 @@ def test_a_reloaded_tab_follows_the_training_gets_the_ready_notice_and_the_resul
         assert again.wait(30)
     finally:
         page.close()
+
+
+def test_a_name_typed_during_a_recorded_round_shows_where_that_round_goes_until_it_ends(make_app):
+    """The round stays the old name's (its episode, its tally): the panels say so, then follow."""
+    app = make_app("tank", round_seconds=3.0, best_of=3, wait_for_input=False)
+    page, tab = _open(app)
+    try:
+        tab.rec_box.value = True
+        _wait(lambda: tab.session.recording_this_round and tab.session.arena.step_count > 30, 10, "a recorded round")
+        first_round = tab.session.round_index
+        tab.name_box.value = "bob"
+        _wait(lambda: tab.player == "bob" and tab.session.pending_player == "bob", 5, "the rename, queued")
+        assert tab.playing_as == "guest"
+        _wait(lambda: "**guest** in tank" in tab.demos.md.content, 10, "the panel on the round's own dataset")
+        assert "**bob**" not in tab.demos.md.content
+        _wait(lambda: tab.session.round_index > first_round, 15, "the next round")
+        assert tab.session.player == "bob" and tab.playing_as == "bob"
+        _wait(lambda: "**bob** in tank" in tab.demos.md.content, 10, "the panel on the new name's dataset")
+        _wait(lambda: "**bob**" in tab.tally_md.content, 10, "the tallies on the new name")
+    finally:
+        page.close()

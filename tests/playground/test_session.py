@@ -1131,10 +1131,11 @@ def test_a_name_given_mid_round_takes_over_from_the_next_round_so_the_round_stay
     s.set_recording(True)
     pilot.key("KeyW", True)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
-    s.set_player("gamedev2")
-    s.tick()
+    for typed in ("g", "gamedev", "gamedev2"):  # the name box sends every keystroke
+        s.set_player(typed)
+        s.tick()
     assert s.player == "guest" and s.snapshot()["pending_player"] == "gamedev2"
-    assert [d["title"] for k, d in rec.events if k == "notice"] == ["New name from the next round"]
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["New name from the next round"]  # said once
     run_until(s, lambda: s.round_index == 2)  # round 1 over: stored as guest's; round 2 is gamedev2's
     assert s.player == "gamedev2" and s.seats[0].name == "gamedev2"
     assert store.tally("guest", "tank", "random").games == 1 and store.tally("gamedev2", "tank", "random").games == 0
@@ -1179,9 +1180,12 @@ def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rathe
     s.set_recording(True)
     pilot.key("KeyW", True)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    s.tag_round("mytag")
     s.set_player("zoe", at_once=True)  # the browser's stored name, arriving late
     s.tick()
     assert s.player == "zoe" and s.snapshot()["pending_player"] is None
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["Round cut short: not recorded"]
+    assert s.rec._pending_tags == []  # the dropped round's tag is not stamped on the next one
     run_until(s, lambda: len(s.round_results) == 2)
     assert store.tally("zoe", "tank", "random").games == 2 and store.tally("guest", "tank", "random").games == 0
     deadline = time.time() + 20
@@ -1205,6 +1209,7 @@ def test_a_recorded_round_cut_short_says_it_is_not_kept(store, tmp_path, capsys)
     s.tick()
     notes = [d for k, d in rec.events if k == "notice" and d["title"] == "Round cut short: not recorded"]
     assert len(notes) == 1 and "The 2 s of round 1 played so far are not kept" in notes[0]["message"], notes
+    assert "saved before it" not in notes[0]["message"]  # (round 1: there were none)
     assert "guest's round 1 in tank was cut short after 2 s and is not recorded" in capsys.readouterr().out
     s.set_recording(False)  # not recording: nothing to say when a round is cut
     s.set_arena("tank")
