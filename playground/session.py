@@ -177,7 +177,7 @@ class Session:
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
-        self.pending_player: str | None = None  # a new name given mid-round, for the next round
+        self.pending_player: str | None = None  # a name given during a recorded round, for the next one
         self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
         self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
         self._best_of_next: int | None = None  # best_of from before a blind session, for the next match
