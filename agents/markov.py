@@ -84,7 +84,7 @@ from typing import Any
 import numpy as np
 
 from agents.bc import BCDataError, BCResult, _check_data, collect, demo_episodes, train_bc
-from agents.checkpoint import CheckpointError, validate_against_arena
+from agents.checkpoint import CheckpointError, OtherArenaError, validate_against_arena
 from agents.demo_actions import (DEFAULT_AXIS_LEVELS, ActionTableError, label_actions, resolve_table, table_doc,
                                  table_of)
 from agents.policy import Policy
@@ -100,6 +100,10 @@ NO_ACTION = -1  # history slot before the first decision
 
 class MarkovError(CheckpointError):
     """A Markov ensemble file or input that cannot be used; the message says why."""
+
+
+class MarkovOtherArenaError(MarkovError, OtherArenaError):
+    """An ensemble trained on another arena: a Markov error, and the expected kind of refusal."""
 
 
 # ---------------------------------------------------------------------- feature selection
@@ -367,6 +371,8 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
     try:
         validate_against_arena(doc, arena or doc["arena"], where)
         actions = table_of(doc["arena"], doc, where)
+    except OtherArenaError as exc:  # a sound ensemble of another arena: the UI says so in a notice, not as a fault
+        raise MarkovOtherArenaError(str(exc), exc.trained_on) from None
     except (CheckpointError, ActionTableError) as exc:
         raise MarkovError(str(exc)) from None
     n_a = len(doc["actions"])

@@ -43,7 +43,7 @@ import viser
 import viser.uplot
 from viser import _messages
 
-from agents.specs import canonical_spec
+from agents.specs import canonical_spec, locate_file
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel
 from playground.demos_ui import DemosPanel
@@ -557,7 +557,7 @@ class TabUI:
             self.refresh_opponents()
             files = {p.resolve() for p in added}
             new = [label for label, spec in self._opp_by_label.items() if spec not in before
-                   and (path := listed_file(spec)) is not None and path.resolve() in files]
+                   and (path := listed_file(spec)) is not None and (locate_file(str(path)) or path.resolve()) in files]
         if new:
             self.notify("New in the Opponent list", ", ".join(new), "blue")
 

@@ -12,7 +12,7 @@ import os
 import re
 from pathlib import Path
 
-from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, file_name
+from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, file_name, locate_file
 from agents.user_bot import KIND as USER_BOT_KIND
 from playground.store import HUMAN_PREFIX
 
@@ -123,7 +123,7 @@ def menu_label(spec: str) -> str:
     path = listed_file(spec)
     if path is None or path.suffix.lower() != ".safetensors":
         return label
-    name = _friendly_name(path)
+    name = _friendly_name(locate_file(str(path)) or path)  # (static/bots/NAME is ours from any working folder)
     return f"{name} ({label})" if name and name != path.stem else label
 
 

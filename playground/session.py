@@ -1125,10 +1125,9 @@ class Session:
         if rec is None or not rec.recording or not rec.round_steps or self.arena.done:
             return
         seconds = self.arena.step_count * PHYSICS_DT
-        kept = " The rounds saved before it are kept." if self.episodes_saved else ""
         self._emit("notice", title="Round cut short: not recorded", color="yellow",
                    message=f"The {seconds:.0f} s of round {self.round_index} played so far are not kept: a "
-                           f"demonstration holds whole rounds only.{kept}")
+                           f"demonstration holds whole rounds only (the Demonstrations panel counts those saved).")
         print(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
               f"{seconds:.0f} s and is not recorded (datasets keep whole rounds)", flush=True)
 

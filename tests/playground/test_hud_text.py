@@ -146,15 +146,17 @@ def test_short_names_read_a_person_as_a_person_and_a_checkpoint_by_its_file():
     assert short_name("heuristic:5") == "heuristic:5"
 
 
-def test_the_opponent_list_names_a_checkpoint_by_its_friendly_name_and_its_file(tmp_path):
+def test_the_opponent_list_names_a_checkpoint_by_its_friendly_name_and_its_file(tmp_path, monkeypatch):
     import shutil
 
+    from agents.specs import SHIPPED_BOTS
     from playground.opponents import menu_label
 
+    monkeypatch.chdir(tmp_path)  # a server started elsewhere than the repository still names ours
     assert menu_label("static/bots/tank_dqn.safetensors") == "Tank DQN (tank_dqn.safetensors)"
     assert menu_label("static/bots/sumo_ppo.safetensors") == "Sumo self-play PPO (sumo_ppo.safetensors)"
     clone = tmp_path / "ada_tank_clone.safetensors"  # named after its file (the UI's clones): said once
-    shutil.copy("static/bots/tank_dqn.safetensors", clone)
+    shutil.copy(SHIPPED_BOTS / "tank_dqn.safetensors", clone)
     from agents.checkpoint import load_checkpoint, save_checkpoint
 
     ck = load_checkpoint(clone)

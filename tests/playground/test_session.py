@@ -1230,3 +1230,19 @@ def test_a_name_given_mid_round_with_nothing_recorded_takes_that_round_at_once(s
     assert s.player == "ada" and s.snapshot()["pending_player"] is None
     run_until(s, lambda: s.phase == "match_over")
     assert store.tally("ada", "tank", "random").games == 1 and store.tallies("guest", "tank") == []
+
+
+def test_switching_arena_away_from_a_markov_ensemble_is_a_notice_too(store, tmp_path):
+    from agents.bc import collect
+    from agents.markov import fit_markov
+    from agents.specs import make_policy
+
+    teacher, opp = make_policy("heuristic:5", "shooter"), make_policy("random", "shooter")
+    o, a, _ = collect("shooter", teacher, opp, 1, seed=0, time_limit=4.0)
+    path = fit_markov("shooter", [(o, a)], features=4).save(tmp_path / "eve.markov.json")
+    s, _, rec = make("shooter", store=store, best_of=9, opponent=f"markov:{path}")
+    s.set_arena("tank")
+    s.tick()
+    assert not [d for k, d in rec.events if k == "error"], rec.events
+    notes = [d for k, d in rec.events if k == "notice"]
+    assert notes and notes[-1]["message"] == "eve.markov.json plays shooter only, so tank starts against heuristic:3."
