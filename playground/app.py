@@ -831,7 +831,8 @@ class TabUI:
             elif data["when"] == "kept":
                 self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
-                self.notify("Opponent switched", f"Now playing {spec}.", "green")
+                if not data.get("said"):  # (an arena switch's fallback has its own notice)
+                    self.notify("Opponent switched", f"Now playing {spec}.", "green")
                 self._show_opponent(session.seats[1].name)
                 self.panels.submit(self.refresh_tallies)
         elif kind == "error":

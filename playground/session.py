@@ -566,10 +566,10 @@ class Session:
         queued = self.pending_opponent[0] if self.pending_opponent is not None else None
         self.pending_opponent = None
         seat1 = self.seats[1]
+        refused, elsewhere = [], []  # bots that could not play here: by fault, or made for another arena
         if seat1.kind == "bot" and built is not None:
             self.seats[1] = Seat("bot", built.spec, policy=built)
         elif seat1.kind == "bot":
-            refused, elsewhere = [], []
             for spec in dict.fromkeys(s for s in (queued, seat1.name, DEFAULT_OPPONENT) if s is not None):
                 try:
                     self.seats[1] = self._bot_seat(spec, name)
@@ -583,8 +583,8 @@ class Session:
             elif elsewhere:
                 self._emit("notice", title=f"{short_name(self.seats[1].name)} plays {name}", color="blue",
                            message="; ".join(elsewhere) + f", so {name} starts against {short_name(self.seats[1].name)}.")
-        if self.seats[1].name != seat1.name:
-            self._emit("opponent", spec=self.seats[1].name, when="now")
+        if self.seats[1].name != seat1.name:  # ("said": that notice named the new opponent already)
+            self._emit("opponent", spec=self.seats[1].name, when="now", said=bool(elsewhere) and not refused)
         seat0 = self.seats[0]
         if seat0.assisted:
             try:

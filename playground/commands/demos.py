@@ -446,7 +446,8 @@ def run_generate(args: argparse.Namespace) -> int:
         return 0
     print(
         f"{r.dataset_id}: recorded {r.rounds} round{'s' if r.rounds != 1 else ''}, {r.seconds / 60:.1f} min of play "
-        f"({r.wins}W {r.draws}D {r.losses}L for {args.teacher}, seeds {r.first_seed}..{r.first_seed + r.rounds - 1}) "
+        f"(the teacher {args.teacher} {r.wins}W {r.draws}D {r.losses}L against {args.opponent}, "
+        f"seeds {r.first_seed}..{r.first_seed + r.rounds - 1}) "
         f"in {r.wall_seconds:.1f} s -> {r.path}"
     )
     if r.rounds_before:  # the same player name: a model trained on it before saw fewer rounds

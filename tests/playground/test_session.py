@@ -1246,3 +1246,5 @@ def test_switching_arena_away_from_a_markov_ensemble_is_a_notice_too(store, tmp_
     assert not [d for k, d in rec.events if k == "error"], rec.events
     notes = [d for k, d in rec.events if k == "notice"]
     assert notes and notes[-1]["message"] == "eve.markov.json plays shooter only, so tank starts against heuristic:3."
+    # that notice named the new opponent: the tab's "Opponent switched" toast is not said again
+    assert [(d["spec"], d.get("said")) for k, d in rec.events if k == "opponent"] == [("heuristic:3", True)]
