@@ -392,6 +392,7 @@ class EvalRun:
     interrupted: bool = False  # Ctrl-C: ``results`` are the whole pairs played before it
     error: Exception | None = None  # a bot's own error stopped the run: ``results`` are the pairs before it
     error_seed: int | None = None  # the seed of the pair the error happened in
+    workers_used: int = 1  # processes that played: one chunk plays in this process, however many were asked for
 
 
 def evaluate(
@@ -429,9 +430,10 @@ def evaluate(
 
     start = time.perf_counter()
     interrupted, error, error_seed = False, None, None
+    chunks = make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit, move_time=move_time)
+    used = 1 if backend == "local" and len(chunks) == 1 else min(workers, len(chunks))
     try:
-        run_chunks(make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit, move_time=move_time),
-                   on_chunk, workers=workers, backend=backend)
+        run_chunks(chunks, on_chunk, workers=workers, backend=backend)
     except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
         interrupted = True
     except ChunkError as exc:  # the same prefix, with the failing chunk's pairs before the error
@@ -443,7 +445,7 @@ def evaluate(
         error = exc
     wall = time.perf_counter() - start
     summary = summarize(results, arena=arena, a=a_spec, b=b_spec, sprt=sprt)
-    return EvalRun(summary, results, stopped, wall, interrupted, error, error_seed)
+    return EvalRun(summary, results, stopped, wall, interrupted, error, error_seed, max(1, used))
 
 
 # ---------------------------------------------------------------- round robin

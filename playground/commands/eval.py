@@ -261,7 +261,8 @@ def run(args: argparse.Namespace) -> int:
     out.update(
         seed=args.seed,
         seeds=[args.seed, args.seed + out["pairs"] - 1],
-        workers=args.workers,
+        workers=run_.workers_used,  # (what played: --workers 64 for one chunk is this process)
+        workers_asked=args.workers,
         backend=args.backend,
         stopped_early=run_.stopped_early,
         interrupted=run_.interrupted,

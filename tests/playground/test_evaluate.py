@@ -13,7 +13,7 @@ from playground.cli import main
 from playground.evaluate import SprtSpec, evaluate, make_chunks, pair_scores, run_tournament
 from playground.store import Store
 
-TIMING_KEYS = {"wall_seconds", "games_per_second", "workers", "db", "match_id"}
+TIMING_KEYS = {"wall_seconds", "games_per_second", "workers", "workers_asked", "db", "match_id"}
 
 
 def _eval(capsys, *argv: str) -> tuple[int, dict]:
@@ -607,3 +607,10 @@ def test_in_a_log_eval_prints_progress_lines_not_bar_redraws(tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("random vs heuristic:1: ")]
     assert lines and lines[-1].startswith("random vs heuristic:1: 6/6 games, ")  # (games come by the chunk)
     assert all(re.fullmatch(r"random vs heuristic:1: [1-6]/6 games, [\d.]+ games/s", ln) for ln in lines), lines
+
+
+def test_the_report_counts_the_processes_that_played_not_the_ones_asked_for(capsys):
+    """--workers 64 for 4 games: one chunk, played in this process."""
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "4", "--workers", "64", "--no-db", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["workers"], out["workers_asked"]) == (1, 64)
