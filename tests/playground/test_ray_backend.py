@@ -85,7 +85,7 @@ def test_ray_eval_matches_local_and_stops_at_the_same_pair(tmp_path):
     local, ray = out["local"], out["ray"]
     assert (local["backend"], ray["backend"]) == ("local", "ray")
     assert local["stopped_early"] and local["games"] < 400 and local["sprt"]["verdict"] == "H1"
-    ignore = (*TIMING, "workers", "backend", "db", "match_id")
+    ignore = (*TIMING, "workers", "workers_asked", "backend", "db", "match_id")
     assert _without(ray, ignore) == _without(local, ignore)
     assert _games(tmp_path / "ray.sqlite3") == _games(tmp_path / "local.sqlite3")
 
