@@ -9,11 +9,11 @@ written changes between looks, so it is reported once its size and time hold sti
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from pathlib import Path
 
 from playground.opponents import checkpoint_files
+from playground.periodic_watch import PeriodicWatch
 
 WATCH_SECONDS = 2.0
 
@@ -31,29 +31,16 @@ def signature(folders: list[Path] | None = None) -> Signature:
     return out
 
 
-class CheckpointWatch:
+class CheckpointWatch(PeriodicWatch):
+    name = "checkpoint-watch"
+
     def __init__(self, on_change: Callable[[list[Path]], None], folders: list[Path] | None = None,
                  period: float = WATCH_SECONDS):
+        super().__init__(period)
         self._on_change = on_change  # (files added since the last call) -> None; called for removals too, with []
         self._folders = folders
-        self.period = period
         self._seen = signature(folders)
         self._moving: Signature | None = None  # the last look, while it differs from what was reported
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="checkpoint-watch", daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-
-    def _run(self) -> None:
-        while not self._stop.wait(self.period):
-            try:
-                self.check()
-            except Exception as exc:  # noqa: BLE001 - a watcher must never take the server down
-                print(f"playground: checkpoint watch error: {exc!r}", flush=True)
 
     def check(self) -> list[Path] | None:
         """Look once; the files added when the folders changed and have held still since the

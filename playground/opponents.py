@@ -40,13 +40,17 @@ def checkpoint_files(folders: list[Path] | None = None) -> list[Path]:
     return out
 
 
+def _is_markov(path: Path | str) -> bool:
+    return str(path).lower().endswith(MARKOV_SUFFIX)
+
+
 def _listed(path: Path) -> bool:
-    return path.suffix.lower() in CHECKPOINT_SUFFIXES or path.name.lower().endswith(MARKOV_SUFFIX)
+    return path.suffix.lower() in CHECKPOINT_SUFFIXES or _is_markov(path)
 
 
 def _trained_on(path: Path, arenas) -> str | None:
     """The arena a checkpoint was trained on, as far as can be told cheaply (None: unknown)."""
-    if path.name.lower().endswith(MARKOV_SUFFIX):
+    if _is_markov(path):
         try:  # its arena is among the first keys it writes: the head will do, not the tables
             with open(path, "rb") as f:
                 head = f.read(4096).decode("utf-8", "replace")
@@ -86,7 +90,7 @@ def opponent_specs(arena: str | None = None, folders: list[Path] | None = None, 
         # a Stable-Baselines3 file (`train ... --lstm` writes one) plays through the sb3: loader;
         # a shipped bot as static/bots/NAME, the name its tallies have in every checkout
         name = file_name(path.resolve())
-        kind = "sb3:" if path.suffix.lower() == ".zip" else "markov:" if path.name.lower().endswith(MARKOV_SUFFIX) else ""
+        kind = "sb3:" if path.suffix.lower() == ".zip" else "markov:" if _is_markov(path) else ""
         specs.append(kind + name)
     for spec in extra:
         path = listed_file(spec)
@@ -100,7 +104,7 @@ def listed_file(spec: str) -> Path | None:
     """The file a checkpoint spec (``PATH.safetensors``, ``dqn:``/``sb3:``… PATH) names, else None."""
     kind, sep, rest = spec.partition(":")
     path = rest if sep and kind in SPEC_KINDS and kind not in ("random", "heuristic", USER_BOT_KIND) else spec
-    return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) or path.lower().endswith(MARKOV_SUFFIX) else None
+    return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) or _is_markov(path) else None
 
 
 def short_name(spec: str) -> str:

@@ -9,37 +9,24 @@ notifies the tab, once per stall. When the tick ends after all, the tab is told 
 
 from __future__ import annotations
 
-import threading
 import time
 import traceback
 from collections.abc import Callable
 
 from agents.bot_calls import is_users_code, stuck_at
+from playground.periodic_watch import PeriodicWatch
 
 STALL_SECONDS = 3.0
 
 
-class StallWatch:
+class StallWatch(PeriodicWatch):
+    name = "stall-watch"
+
     def __init__(self, tabs: Callable[[], list], stall_seconds: float = STALL_SECONDS, period: float = 1.0):
+        super().__init__(period)
         self._tabs = tabs  # () -> the live TabUIs (each has .runner and .notify)
         self.stall_seconds = stall_seconds
-        self.period = period
         self._stuck: dict[int, float] = {}  # id(runner) -> busy_since of the stall already reported
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="stall-watch", daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-
-    def _run(self) -> None:
-        while not self._stop.wait(self.period):
-            try:
-                self.check()
-            except Exception as exc:  # noqa: BLE001 - a watcher must never take the server down
-                print(f"playground: stall watch error: {exc!r}", flush=True)
 
     def check(self) -> None:
         now = time.monotonic()

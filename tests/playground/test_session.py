@@ -1122,13 +1122,28 @@ def test_serve_with_a_sumo_bot_alone_starts_in_sumo_and_with_tank_asked_says_whe
         proc.wait(20)
 
 
+def make_recorded(store, tmp_path, **kw):
+    """``make`` with Record demos on, into datasets under ``tmp_path``."""
+    from playground.recorder import Recorder
+
+    s, pilot, rec = make(store=store, recorder_factory=lambda arena, player: Recorder(
+        tmp_path / "datasets", arena, player, durable=False), **kw)
+    s.set_recording(True)
+    return s, pilot, rec
+
+
+def wait_saved(s, episodes: int) -> None:
+    """Until the writer has saved ``episodes`` rounds (it writes on its own thread), 20 s at most."""
+    deadline = time.time() + 20
+    while s.episodes_saved < episodes and time.time() < deadline:
+        time.sleep(0.05)
+
+
 def test_a_name_given_mid_round_takes_over_from_the_next_round_so_the_round_stays_whole(store, tmp_path):
     """Renamed 8 s into a round: its tally went to the new name, its recording to the old one's dataset."""
-    from playground.recorder import Recorder, load_dataset
+    from playground.recorder import load_dataset
 
-    s, pilot, rec = make(store=store, best_of=3, recorder_factory=lambda arena, player: Recorder(
-        tmp_path / "datasets", arena, player, durable=False))
-    s.set_recording(True)
+    s, pilot, rec = make_recorded(store, tmp_path, best_of=3)
     pilot.key("KeyW", True)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
     for typed in ("g", "gamedev", "gamedev2"):  # the name box sends every keystroke
@@ -1141,9 +1156,7 @@ def test_a_name_given_mid_round_takes_over_from_the_next_round_so_the_round_stay
     assert store.tally("guest", "tank", "random").games == 1 and store.tally("gamedev2", "tank", "random").games == 0
     run_until(s, lambda: len(s.round_results) == 2)
     assert store.tally("gamedev2", "tank", "random").games == 1
-    deadline = time.time() + 20
-    while s.episodes_saved < 2 and time.time() < deadline:
-        time.sleep(0.05)
+    wait_saved(s, 2)
     root = tmp_path / "datasets"
     assert load_dataset("playground/tank/guest-v0", root).total_episodes == 1
     assert load_dataset("playground/tank/gamedev2-v0", root).total_episodes == 1
@@ -1153,11 +1166,9 @@ def test_a_name_given_mid_round_takes_over_from_the_next_round_so_the_round_stay
 
 
 def test_a_name_given_before_the_first_key_records_that_round_under_it(store, tmp_path):
-    from playground.recorder import Recorder, load_dataset
+    from playground.recorder import load_dataset
 
-    s, pilot, rec = make(store=store, best_of=1, wait_for_pilot=True, recorder_factory=lambda arena, player: Recorder(
-        tmp_path / "datasets", arena, player, durable=False))
-    s.set_recording(True)
+    s, pilot, rec = make_recorded(store, tmp_path, best_of=1, wait_for_pilot=True)
     s.tick()
     assert s.waiting
     s.set_player("zoe")  # the restored name arrives while the tab waits for its first key
@@ -1165,19 +1176,15 @@ def test_a_name_given_before_the_first_key_records_that_round_under_it(store, tm
     assert s.player == "zoe" and s.snapshot()["pending_player"] is None
     pilot.key("KeyW", True)
     run_until(s, lambda: len(s.round_results) == 1)
-    deadline = time.time() + 20
-    while s.episodes_saved < 1 and time.time() < deadline:
-        time.sleep(0.05)
+    wait_saved(s, 1)
     assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
     assert store.tally("zoe", "tank", "random").games == 1 and store.tally("guest", "tank", "random").games == 0
 
 
 def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rather_than_split_it(store, tmp_path):
-    from playground.recorder import Recorder, load_dataset
+    from playground.recorder import load_dataset
 
-    s, pilot, rec = make(store=store, best_of=3, recorder_factory=lambda arena, player: Recorder(
-        tmp_path / "datasets", arena, player, durable=False))
-    s.set_recording(True)
+    s, pilot, rec = make_recorded(store, tmp_path, best_of=3)
     pilot.key("KeyW", True)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
     s.tag_round("mytag")
@@ -1188,9 +1195,7 @@ def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rathe
     assert s.rec._pending_tags == []  # the dropped round's tag is not stamped on the next one
     run_until(s, lambda: len(s.round_results) == 2)
     assert store.tally("zoe", "tank", "random").games == 2 and store.tally("guest", "tank", "random").games == 0
-    deadline = time.time() + 20
-    while s.episodes_saved < 1 and time.time() < deadline:
-        time.sleep(0.05)
+    wait_saved(s, 1)
     time.sleep(0.3)
     assert s.episodes_saved == 1  # round 2 only: round 1 began under guest, and is not split into zoe's
     assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
@@ -1198,11 +1203,7 @@ def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rathe
 
 def test_a_recorded_round_cut_short_says_it_is_not_kept(store, tmp_path, capsys):
     """An arena switch mid-round dropped 17 s of a demonstration without a word."""
-    from playground.recorder import Recorder
-
-    s, pilot, rec = make(store=store, best_of=3, round_seconds=30.0, recorder_factory=lambda arena, player: Recorder(
-        tmp_path / "datasets", arena, player, durable=False))
-    s.set_recording(True)
+    s, pilot, rec = make_recorded(store, tmp_path, best_of=3, round_seconds=30.0)
     pilot.key("KeyW", True)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 130)
     s.set_arena("soccer")
