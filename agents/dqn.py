@@ -504,6 +504,7 @@ class TrainResult:
     # picking the best of several evaluations flatters it on their own games
     fresh_results: dict[str, dict] = field(default_factory=dict)
     curriculum_climbed: bool = False  # the opponent was raised at least once
+    check_seconds: float = 0.0  # after ``seconds`` of training: checking the kept checkpoint on fresh seeds
 
 
 def make_args(algorithm: str = "dueling-dqn", preset: str = "default", **overrides) -> Args:
@@ -894,6 +895,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
             evaluate_and_keep(global_step)
         except KeyboardInterrupt:
             interrupted = True
+    trained = time.time() - start  # the clock budget's part; the fresh check below comes on top
     fresh: dict[str, dict] = {}
     if not interrupted and len(history) > 1:
         try:
@@ -904,7 +906,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     if unevaluated:  # hours of training are not thrown away for want of a measurement
         save_checkpoint(out, q_network.numpy_tensors(), checkpoint_metadata(
             **meta_base, training={**training_info(global_step), "unevaluated": True}))
-    seconds = time.time() - start
+    check_seconds = time.time() - start - trained
     writer.close()
     out.parent.mkdir(parents=True, exist_ok=True)
     # the learning curve as CSV (not .json: the UI offers every .json in static/bots/ as an opponent)
@@ -914,9 +916,9 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
             lines.append(f"{row['step']},{row['seconds']:.1f},{opp},{r['games']},{r['wins']},{r['losses']},{r['draws']},"
                          f"{r['win_rate']:.4f},{r['wilson_low']:.4f},{r['wilson_high']:.4f}")
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
-    return TrainResult(out, global_step, seconds, best["step"], best["score"], best["results"], history, interrupted,
+    return TrainResult(out, global_step, trained, best["step"], best["score"], best["results"], history, interrupted,
                        curriculum.current if args.curriculum and not args.offline else "", unevaluated, fresh,
-                       curriculum_climbed=curriculum.level > 0)
+                       curriculum_climbed=curriculum.level > 0, check_seconds=check_seconds)
 
 
 FRESH_SEED_BASE = 2_000_000  # far from EVAL_SEED_BASE's games, which picked the checkpoint

@@ -395,6 +395,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     }
     if args.elo_games:
         summary["elo"] = _rate_the_pool(args, pool, out)
+    summary["check_seconds"] = time.monotonic() - started - wall  # finalists, export check, snapshot Elo
     return summary
 
 

@@ -243,6 +243,17 @@ def _shown(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
+def _duration(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+
+def took_line(seconds: float, check_seconds: float) -> str:
+    """How long a run took: every trainer times its training alone (what a --minutes clock
+    bounds), and the checks of the kept checkpoint after it are said apart."""
+    took = _duration(seconds)
+    return took + (f" (then {_duration(check_seconds)} checking the kept checkpoint)" if check_seconds >= 1 else "")
+
+
 @dataclass
 class ImitationResult:
     """What ``run`` prints for trainers other than the DQN family (ppo, bc, distill)."""
@@ -259,6 +270,7 @@ class ImitationResult:
     summary: list = field(default_factory=list)  # lines about the training, printed after "finished:"
     replay: list = field(default_factory=list)  # lines naming the final evaluation's seeds and how to replay them
     measured_on: str = ""  # which games the printed results are, when not the evaluations' own
+    check_seconds: float = 0.0  # after ``seconds`` of training: choosing and checking the exported net
 
 
 def _recorded_demos(args: argparse.Namespace):
@@ -700,6 +712,7 @@ def _ppo(args: argparse.Namespace):
         spec=f"sb3:{summary['checkpoint']}" if args.lstm else "",
         # (the export's own check, not the periodic evaluations that picked it)
         measured_on=f"its own check, {2 * targs.eval_games} fresh games per opponent (seeds 20,000+)",
+        check_seconds=float(summary.get("check_seconds", 0.0)),
     )
 
 
@@ -1026,7 +1039,7 @@ def run(args: argparse.Namespace) -> int:
 
         plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})")
     print()
-    took = f"{result.seconds / 60:.1f} min" if result.seconds >= 60 else f"{result.seconds:.0f} s"
+    took = took_line(result.seconds, getattr(result, "check_seconds", 0.0))
     imitation = args.algo in IMITATION  # trained once on its data: samples, and one checkpoint, not a best of many
     unit = "training samples" if imitation else "gradient steps" if args.offline else "steps"
     level, climbed = getattr(result, "curriculum_level", ""), getattr(result, "curriculum_climbed", True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -515,3 +516,17 @@ def test_curriculum_settings_reach_the_trainer_from_the_command_line(tmp_path, c
                  "--no-progress", "--log-dir", str(tmp_path / "tb2")]) == 0
     assert "opponent heuristic:5" in capsys.readouterr().out
     assert load_checkpoint(flat, "tank").metadata["training"]["args"]["curriculum"] is False
+
+
+def test_the_training_time_leaves_out_the_fresh_check_after_it(tmp_path):
+    # a --minutes clock bounds the training; "finished in" says that time, and the check apart
+    from playground.commands.train import took_line
+
+    args = make_args("dqn", out=str(tmp_path / "q.safetensors"), log_dir=str(tmp_path / "tb"),
+                     **{**TINY, "eval_every": 300, "eval_games": 4})
+    began = time.time()
+    result = train(args, progress=False, log=lambda *_: None)
+    took = time.time() - began
+    assert len(result.history) > 1 and result.fresh_results  # several evaluations, so a fresh check ran
+    assert result.check_seconds > 0 and result.seconds + result.check_seconds <= took
+    assert took_line(75, 0.4) == "1.2 min" and took_line(30, 90) == "30 s (then 1.5 min checking the kept checkpoint)"

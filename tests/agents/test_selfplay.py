@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tempfile
+import time
 from collections import Counter
 from dataclasses import replace
 
@@ -190,8 +191,12 @@ def test_tiny_selfplay_run_gives_a_loadable_checkpoint(tmp_path):
         anchors=("random",), curriculum=("heuristic:1", "heuristic:3"), promote_window=5, out=str(out),
         warm_start="heuristic:5", warm_games=4, warm_epochs=1, finalists=2, final_games=4,
     )
+    began = time.monotonic()
     summary = train_selfplay(args, progress=False)
+    took = time.monotonic() - began
     assert summary["steps"] >= 5000 and out.exists()
+    # the training and the checks after it (finalists, export check, Elo) are timed apart
+    assert summary["check_seconds"] > 0 and summary["seconds"] + summary["check_seconds"] <= took
     # the two best evaluations were replayed on fresh seeds; the export is one of them
     assert len(summary["finalists"]) == 2 and all(f["games"] == 4 for f in summary["finalists"])
     assert summary["best_step"] in {f["step"] for f in summary["finalists"]}
