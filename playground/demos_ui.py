@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Any
 
 from playground.clone_training import (AlreadyTraining, clock_time, clone_path, latest_training, previous_clone_path,
                                        results_text, start_training)
-from playground.opponents import short_name
+from playground.hud import NB_HYPHEN
+from playground.opponents import clipped, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS
 
 TRAIN_HINT = "Behavioural cloning from your dataset, in the background; the bot joins the opponent list"
@@ -178,8 +179,9 @@ class DemosPanel:
             if opps:
                 lines += ["", "| opponent | rounds | min | W-D-L |", "|---|---|---|---|"]  # the Tallies' order
                 for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
-                    lines.append(f"| {short_name(opp)} | {int(v.get('episodes', 0))} | {float(v.get('minutes', 0.0)):.1f} | "
-                                 f"{v.get('win', 0)}-{v.get('draw', 0)}-{v.get('loss', 0)} |")
+                    wdl = NB_HYPHEN.join(str(v.get(k, 0)) for k in ("win", "draw", "loss"))
+                    lines.append(f"| {clipped(short_name(opp))} | {int(v.get('episodes', 0))} | "
+                                 f"{float(v.get('minutes', 0.0)):.1f} | {wdl} |")
             if d.get("dataset_id"):
                 lines.append(f"\n_dataset `{d['dataset_id']}`_")
         text = "  \n".join(lines[:2]) + ("\n" + "\n".join(lines[2:]) if len(lines) > 2 else "")
@@ -284,7 +286,7 @@ class DemosPanel:
             lines = [f"✓ trained **{run.out.name}** at {clock_time(run.finished_at)} in {st['elapsed']:.0f} s — pick it as your opponent"]
             if st["results"]:
                 lines += ["", "| vs | W-D-L | won |", "|---|---|---|"]
-                lines += [f"| {opp} | {r.get('wins', 0)}-{r.get('draws', 0)}-{r.get('losses', 0)} | "
+                lines += [f"| {opp} | {NB_HYPHEN.join(str(r.get(k, 0)) for k in ('wins', 'draws', 'losses'))} | "
                           f"{100 * float(r.get('win_rate', 0.0)):.0f}% |" for opp, r in st["results"].items()]
             if run.replaced is not None:
                 lines.append(f"\n_your clone of {clock_time(run.replaced_at)} is kept as {run.replaced.name}_")

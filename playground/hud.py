@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from envs.arena import PHYSICS_DT
-from playground.opponents import short_name
+from playground.opponents import clipped, short_name
 
 GO_SECONDS = 1.0  # the HUD says GO! this long into a round
 
@@ -56,7 +56,7 @@ def status_text(st: dict[str, float]) -> str:
 
 def _labels(snap: dict) -> list[str]:
     """The seats' names as the HUD shows them; one bot against itself gets its seat numbers."""
-    names = [short_name(s["name"]) for s in snap["seats"]]
+    names = [clipped(short_name(s["name"])) for s in snap["seats"]]
     if snap["spectating"] and names[0] == names[1]:
         names = [f"{n} (seat {i})" for i, n in enumerate(names)]
     return names
@@ -119,8 +119,8 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         head += " · not tallied (a bot drove)"
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
-    me_line = (f"**{short_name(full[me])}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
-               else f"**You** ({full[me]}): {status_text(snap['status'][me])}")
+    me_line = (f"**{clipped(short_name(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
+               else f"**You** ({clipped(full[me])}): {status_text(snap['status'][me])}")
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
     if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how
         clock_text = "after overtime"
@@ -165,7 +165,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
         score = f"{100 * t.score:.0f}%" if t.games else "–"
         interval = f"{100 * t.wilson_low:.0f}{NB_HYPHEN}{100 * t.wilson_high:.0f}%" if t.games else "–"  # never split
         counts = NB_HYPHEN.join(str(n) for n in (t.wins, t.draws, t.losses))
-        md.append(f"| {label(t.opponent)}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
+        md.append(f"| {clipped(label(t.opponent))}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
     if abandoned:  # left mid-round: not in the counts, but not hidden either
         md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
     if earlier:  # the bot's file was retrained or edited since: those rounds rate another bot

@@ -119,6 +119,18 @@ def short_name(spec: str) -> str:
     return spec
 
 
+TABLE_NAME_CHARS = 32  # a name longer than this, one unbreakable word, squeezed the side panel's tables
+
+
+def clipped(label: str, limit: int = TABLE_NAME_CHARS) -> str:
+    """``label`` cut in the middle to ``limit`` characters, for a narrow table or HUD line:
+    its start and its end (the run's number, the file type) are what tell two bots apart."""
+    if len(label) <= limit:
+        return label
+    tail = (limit - 1) // 2
+    return label[:limit - 1 - tail] + "…" + label[-tail:]
+
+
 def menu_label(spec: str) -> str:
     """The Opponent list's entry: a checkpoint with a friendly name in its metadata (``train
     --name``, the shipped bots') as ``Tank DQN (tank_dqn.safetensors)``, the file name kept so

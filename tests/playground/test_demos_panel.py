@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import re
 import subprocess
 import sys
 import threading
@@ -160,6 +161,8 @@ def test_a_new_tab_shows_my_recordings_and_trains_from_them_with_recording_off(m
         _wait(lambda: f"**{n}** rounds" in demos.md.content, 20, f"the panel to show my {n} rounds")
         assert "recording off" in demos.md.content and not tab.session.recording
         assert "| random |" in demos.md.content, demos.md.content  # the per-opponent table, as when recording
+        # its W-D-L holds together in the narrow panel (non-breaking hyphens, as the Tallies')
+        assert re.search(r"\| random \| \d+ \| [\d.]+ \| \d+\u2011\d+\u2011\d+ \|", demos.md.content), demos.md.content
         _wait(lambda: not demos.train_btn.disabled, 5, "Train to be enabled with recording off")
         # the dataset is read when asked for, not on every HUD tick
         reads, frames = demos.dataset_reads, tab.frames

@@ -257,3 +257,26 @@ def test_sudden_death_overtime_shows_on_the_hud_instead_of_a_stopped_clock():
     assert "after overtime" in text and "next goal wins" not in text
     last = {**s.snapshot(), "phase": "match_over"}  # the overtime round was the match's last
     assert "after overtime" in hud_markdown(last, 0) and "next goal wins" not in hud_markdown(last, 0)
+
+
+def test_a_long_bot_name_is_cut_in_the_middle_in_the_hud_and_the_tallies(tmp_path):
+    # one unbreakable 50-character file name squeezed the side panel's columns and wrapped the HUD
+    from playground.hud import tallies_markdown
+    from playground.opponents import TABLE_NAME_CHARS, clipped
+    from playground.store import Store
+
+    long = "tank_dqn_curriculum_seed_7_long_run_number_3.safetensors"
+    cut = clipped(long)
+    assert len(cut) == TABLE_NAME_CHARS and cut.startswith("tank_dqn_curric") and cut.endswith("3.safetensors")
+    assert "…" in cut and clipped("heuristic:5") == "heuristic:5"
+    s = session(opponent="heuristic:1")
+    assert s.spectate("random") is None
+    tick_until(s, lambda: s.spectating and s.phase == "playing")
+    snap = s.snapshot()
+    snap["seats"][1]["name"] = str(tmp_path / long)
+    text = hud_markdown(snap, 0)
+    assert f"**{cut}**:" in text and long not in text
+    with Store(tmp_path / "t.sqlite3") as store:
+        store.record_round(player="ada", arena="tank", opponent=str(tmp_path / long), outcome="win")
+        md = tallies_markdown("ada", "tank", store.tallies("ada", "tank"))
+    assert f"| {cut} ⚠ few games |" in md and long not in md
