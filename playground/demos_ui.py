@@ -2,8 +2,8 @@
 
 A REC indicator and this player's recorded rounds and minutes per opponent in the current
 arena, recording or not (the recorder's dataset summary, re-read off the loop when the tab
-opens, the name or arena changes, recording is switched and a round is saved, never per
-tick); *Discard last 5 s* (or the X key) drops the end of the round being recorded (enabled
+opens, the name or arena changes, recording is switched and a round is saved, by this tab or
+another of the same player, never per tick); *Discard last 5 s* (or the X key) drops the end of the round being recorded (enabled
 while that round holds decisions); *Round tag* tags it; *Bot drives me* is takeover training
 (a bot drives my seat, hold T to take over; those decisions are recorded with
 ``takeover=True``); *Train a bot from my recordings* (enabled whenever the dataset has
@@ -28,6 +28,7 @@ from playground.clone_training import (AlreadyTraining, clock_time, clone_path, 
 from playground.hud import NB_HYPHEN
 from playground.opponents import clipped, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS
+from playground.recorder import rounds_saved_here
 
 TRAIN_HINT = "Behavioural cloning from your dataset, in the background; the bot joins the opponent list"
 
@@ -103,7 +104,8 @@ class DemosPanel:
         """10 Hz, from the tab's frame: ask for the dataset (off the loop) when the tab opens,
         the name or arena changes or a round was saved; the buttons follow the round."""
         tab, s = self.tab, self.tab.session
-        key = (s.arena_name, tab.playing_as, s.episodes_saved)
+        # (a round saved by another tab of this player counts too: both show one dataset)
+        key = (s.arena_name, tab.playing_as, s.episodes_saved, rounds_saved_here(s.arena_name, tab.playing_as))
         if key != self._read_key:
             self._read_key = key
             self._reads_wanted += 1

@@ -155,6 +155,17 @@ DEFAULT_ACTION_TOLERANCE = 0.05  # per control: how near a row the clean control
 _INFO_KEYS = {"events", "step", "frame_time", "input_latency_ms", "takeover", "assisted", "executed", "dart_noise"}
 
 
+# rounds this process committed per (arena, player): every tab of that player re-reads its
+# Demonstrations counts when it changes, not only the tab that played the round
+_saved_rounds: dict[tuple[str, str], int] = {}
+_saved_rounds_lock = threading.Lock()
+
+
+def rounds_saved_here(arena: str, player: str) -> int:
+    """How many rounds of ``player`` in ``arena`` any recorder of this process has committed."""
+    return _saved_rounds.get((arena, str(player)), 0)
+
+
 class RecorderError(RuntimeError):
     """Recording or storage failed; the message names the file and the reason."""
 
@@ -698,6 +709,9 @@ class Recorder:
             return None
         buffer, meta = self._episode(r, final_obs, winner, end_cause, score)
         episode_id = self._commit(buffer, meta, self._replay_image(r))
+        with _saved_rounds_lock:
+            key = (self.arena, self.player)
+            _saved_rounds[key] = _saved_rounds.get(key, 0) + 1
         return SavedEpisode(self.dataset_id, episode_id, n, float(meta["duration_s"]), self.h5_path)
 
     def retag(self, episode_id: int, tags: Iterable[str]) -> None:

@@ -272,3 +272,21 @@ def test_a_name_typed_during_a_recorded_round_shows_where_that_round_goes_until_
         _wait(lambda: "**bob**" in tab.tally_md.content, 10, "the tallies on the new name")
     finally:
         page.close()
+
+
+def test_a_round_recorded_in_one_tab_shows_in_the_counts_of_another_tab_of_that_player(make_app):
+    app = make_app("tank", round_seconds=1.0, best_of=3, wait_for_input=False)
+    page_a, tab_a = _open(app)
+    page_b, tab_b = _open(app)
+    try:
+        assert tab_a.playing_as == tab_b.playing_as == "guest"
+        _wait(lambda: tab_b.demos.dataset_reads >= 1, 10, "the other tab's first read")
+        assert "**0** rounds" in tab_b.demos.md.content or "**guest**" not in tab_b.demos.md.content
+        tab_a.rec_box.value = True  # only tab A records
+        _wait(lambda: tab_a.session.episodes_saved >= 1, 20, "a round saved by tab A")
+        assert tab_b.session.episodes_saved == 0 and not tab_b.session.recording
+        _wait(lambda: "**guest** in tank: **" in tab_b.demos.md.content
+              and "**0** rounds" not in tab_b.demos.md.content, 10, "tab B to show tab A's round")
+    finally:
+        page_a.close()
+        page_b.close()
