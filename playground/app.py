@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 import secrets
+import sys
 import threading
 import time
 from typing import Any
@@ -51,6 +52,7 @@ from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
 from playground.checkpoint_watch import CheckpointWatch
+from playground.clone_training import stop_trainings
 from playground.opponents import display_labels, folder_and_name, menu_label, listed_file, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
@@ -190,6 +192,9 @@ class PlaygroundApp:
             self.codes.clear()
         for tab in tabs:
             tab.close()
+        for run in stop_trainings():  # a clone run would outlive the server and write unseen
+            kept = f"; the clone it was replacing is kept as {run.out.name}" if run.replaced else ""
+            print(f"playground: stopped the clone training of {run.player} in {run.arena}{kept}", file=sys.stderr)
 
     # -------------------------------------------------------------- test hooks
     def test_state(self) -> dict[str, Any]:

@@ -28,6 +28,8 @@ and losing a clone that played well should not be).
 The runs live here, not in a tab: ``start_training`` keeps the latest run per clone file, so
 a reloaded tab of the same player finds its run (``latest_training``) and ``subscribe``s to
 its end, and a run that ended while no tab was open is announced once (``claim_announcement``).
+A server that stops stops its runs (``stop_trainings``), each putting back the clone it was
+replacing, rather than leave them to write a clone no tab is told of.
 """
 
 from __future__ import annotations
@@ -331,3 +333,16 @@ def latest_training(out: Path) -> CloneTraining | None:
     """The latest run (going or ended) started with ``start_training`` for the clone file ``out``."""
     with _latest_lock:
         return _latest.get(str(out))
+
+
+def stop_trainings(timeout: float = 10.0) -> list[CloneTraining]:
+    """Stop every run still going (the server is stopping) and wait for each to put back the
+    clone it was replacing, so a stopped server leaves no half-measured clone behind; the runs
+    it stopped."""
+    with _latest_lock:
+        going = [run for run in _latest.values() if run.running]
+    for run in going:
+        run.cancel()
+    for run in going:
+        run.wait(timeout)
+    return going

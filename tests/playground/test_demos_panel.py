@@ -290,3 +290,26 @@ def test_a_round_recorded_in_one_tab_shows_in_the_counts_of_another_tab_of_that_
     finally:
         page_a.close()
         page_b.close()
+
+
+def test_a_server_stopped_mid_training_stops_the_run_and_keeps_the_clone_it_was_replacing(make_app, tmp_path, capfd):
+    from playground.clone_training import clone_path
+
+    _generate(tmp_path / "demos", "tank", "gamedev")
+    out = clone_path("gamedev", "tank")  # (the fixture's models folder)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_bytes(b"the earlier clone")  # any bytes: the run copies it aside and puts it back
+    app = make_app("tank")
+    page, tab = _open(app)
+    try:
+        _name(tab, "gamedev")
+        _wait(lambda: not tab.demos.train_btn.disabled, 20, "Train enabled")
+        tab.demos.start_training()
+        run = tab.demos.training
+        _wait(lambda: run.stage in ("training", "evaluating"), 60, "the run to be under way")
+    finally:
+        page.close()
+    app.close()  # what SIGTERM / Ctrl-C to `playground serve` runs
+    assert not run.running and run.stage == "failed" and run._proc.poll() is not None
+    assert out.read_bytes() == b"the earlier clone"
+    assert "stopped the clone training of gamedev in tank" in capfd.readouterr().err
