@@ -964,6 +964,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.algo not in TRAINERS:
+        if args.algo.lower() in ("markov", "ensemble", "markov-ensemble"):  # seed 000's ensemble is distill's first half
+            raise CliError(f"unknown ALGO {args.algo!r}: the Markov ensemble (seed 000) is built by "
+                           f"`playground train {args.arena} distill`, which saves it beside the distilled net as "
+                           f"NAME.markov.json (play it as markov:NAME.markov.json)")
         raise CliError(f"unknown ALGO {args.algo!r}; choose one of: {', '.join(TRAINERS)}{did_you_mean(args.algo, TRAINERS)}")
     if args.preset not in PRESETS and args.algo in DQN:  # ppo has its own (ppo_args); imitation none (_ignored_flags)
         raise CliError(f"unknown --preset {args.preset!r}; choose one of: {', '.join(PRESETS)}"

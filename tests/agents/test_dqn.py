@@ -163,6 +163,7 @@ def test_cli_bad_arguments_are_one_line_errors(tmp_path, capsys):
     cases = [
         (["train", "tank", "ppo3"], "unknown ALGO"),
         (["train", "shooter", "distil"], "did you mean 'distill'?"),
+        (["train", "shooter", "markov"], "is built by `playground train shooter distill`"),
         (["train", "tank", "dqn", "--preset", "x"], "unknown --preset"),
         (["train", "tank", "dqn", "--preset", "seed_table8"], "did you mean 'seed-table8'?"),
         (["train", "tank", "dqn", "--out", str(tmp_path / "a.pt")], "must end in .safetensors"),
