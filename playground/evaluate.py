@@ -306,6 +306,27 @@ def score_totals(results: Sequence[GameResult]) -> list[float]:
     return [sum(r.score[k] for r in results) for k in (0, 1)]
 
 
+def forfeits_of(results: Sequence[GameResult], a: str, b: str) -> list[dict]:
+    """Per side that lost games by its own error (over the move time, a ``py:`` bot's bug in a
+    tournament): its spec, how many games, and the first such game's seed and error, which
+    say what to fix (an end cause alone does not)."""
+    out: dict[str, dict] = {}
+    for r in results:
+        if r.end_cause == "forfeit":
+            side = "B" if r.winner == "A" else "A"
+            entry = out.setdefault(side, {"side": side, "spec": a if side == "A" else b, "games": 0,
+                                          "first_seed": r.seed, "error": r.error})
+            entry["games"] += 1
+    return [out[k] for k in sorted(out)]
+
+
+def forfeit_lines(forfeits: Sequence[dict]) -> list[str]:
+    """``forfeits_of``'s entries as a report's lines."""
+    return [f"{f['spec']} lost {f['games']} game{'s' * (f['games'] != 1)} by forfeit; the first, on seed "
+            f"{f['first_seed']}: {(f['error'] or 'no reason recorded').removeprefix(f['spec'] + ': ')}"
+            for f in forfeits]
+
+
 def _wdl(results: Sequence[GameResult]) -> tuple[int, int, int]:
     w = sum(r.winner == "A" for r in results)
     l = sum(r.winner == "B" for r in results)
@@ -374,6 +395,7 @@ def summarize(
         "sprt": None if sprt is None else sprt.test(results).as_dict(),
         "by_seat": by_seat,
         "end_causes": dict(sorted(causes.items())),
+        "forfeits": forfeits_of(results, a, b),
         "draws_by_cause": dict(sorted(draw_causes.items())),
         "score_name": arena_class(arena).score_name,
         "score_totals": totals,

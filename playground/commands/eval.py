@@ -15,7 +15,8 @@ from envs.registry import ARENAS, arena_class
 from playground import stats
 from playground.bot_versions import file_version
 from playground.errors import CliError
-from playground.evaluate import BACKENDS, BackendUnavailable, EvalRun, SprtSpec, check_backend, evaluate, games_per_second
+from playground.evaluate import (BACKENDS, BackendUnavailable, EvalRun, SprtSpec, check_backend, evaluate, forfeit_lines,
+                                 games_per_second)
 from playground import argtypes
 
 MAX_WORKERS = max(64, 4 * (os.cpu_count() or 1))
@@ -349,6 +350,7 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
     draws = ", ".join(f"{k or '?'} {v}" for k, v in o["draws_by_cause"].items()) or "none"
     lines += [
         f"  ends         {ends}; draws by cause: {draws}",
+        *(f"  forfeit      {line}" for line in forfeit_lines(o.get("forfeits") or ())),
         f"  scoreboard   {o['score_name']} at the end: A {o['score_means'][0]:.2f} : B {o['score_means'][1]:.2f} per game, "
         f"{o['score_totals'][0]:g} : {o['score_totals'][1]:g} in all",
         f"  length       mean {o['mean_game_seconds']:.1f} s of play ({o['mean_game_steps']:.0f} steps)",

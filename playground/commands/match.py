@@ -15,7 +15,7 @@ from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import argtypes, stats, usage_hints
 from playground.errors import CliError
-from playground.evaluate import score_totals
+from playground.evaluate import forfeit_lines, forfeits_of, score_totals
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -94,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         "p0_score": (wins_a + 0.5 * draws) / len(results),
         "p0_score_interval": list(stats.wilson_interval(wins_a, draws, wins_b)),  # 95%, as eval's
         "end_causes": causes,
+        "forfeits": forfeits_of(results, a.spec, b.spec),  # what the forfeiting bot did wrong
         "score_name": arena_class(args.arena).score_name,  # the arena's scoreboard at the end (goals, ...)
         "score_totals": score_totals(results),
         "mean_game_seconds": sum(r.steps for r in results) / len(results) / 60.0,
@@ -108,12 +109,15 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{args.arena}: {a.spec} vs {b.spec}, {len(results)} games (seeds {args.seed}..{args.seed + pairs - 1}, sides swapped)")
+        played = max(1, len(results) // 2)  # (a bot's error can stop it before the pairs asked for)
+        print(f"{args.arena}: {a.spec} vs {b.spec}, {len(results)} games (seeds {args.seed}..{args.seed + played - 1}, sides swapped)")
         na, nb = (f"P0 {a.spec}", f"P1 {b.spec}") if a.spec == b.spec else (a.spec, b.spec)  # a bot against itself
         print(f"  {na:>14} wins {wins_a:4d}   {nb} wins {wins_b:4d}   draws {draws:4d}")
         lo, hi = summary["p0_score_interval"]
         print(f"  score {100 * summary['p0_score']:.1f}% [{100 * lo:.1f}%, {100 * hi:.1f}%] for {a.spec}; ends: "
               + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
+        for line in forfeit_lines(summary["forfeits"]):
+            print(f"  forfeit: {line}")
         tot = summary["score_totals"]
         n = max(len(results), 1)  # a mean per game reads; a sum of distances over 200 games does not
         print(f"  scoreboard at the end ({summary['score_name']}), per game: {a.spec} {tot[0] / n:.2f}, "

@@ -99,6 +99,8 @@ def test_match_and_tournament_count_time_losses_and_a_hung_bot_does_not_stall_th
                  "--move-time", "0.3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["p1_wins"] == 4 and out["end_causes"] == {"forfeit": 4}
+    [f] = out["forfeits"]  # the end cause says a bot lost; this says which, and why
+    assert (f["spec"], f["games"], f["first_seed"]) == (f"py:{slow}", 4, 0) and "stopped after 0.3 s" in f["error"]
     assert main(["tournament", "sumo", f"py:{hung}", "random", "heuristic:1", "--games", "2", "--workers", "2",
                  "--move-time", "0.3", "--no-db", "--out", str(tmp_path / "t"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
@@ -164,3 +166,19 @@ def test_tiny_limits_never_break_the_bookkeeping_around_a_py_bot(tmp_path, capsy
     assert stopped > 0
     assert getattr(bot_calls._IN_BOT, "depth", 0) == 0 and bot_calls._routed == 0 and not bot_calls._BUSY
     assert not isinstance(sys.stdout, bot_calls._StdoutRouter)
+
+
+def test_match_and_eval_say_why_a_bot_forfeited_not_only_that_it_did(capsys, tmp_path):
+    slow = tmp_path / "slow.py"
+    slow.write_text("import time\ndef act(obs):\n    time.sleep(0.05)\n    return [1.0, 0.0, 0.0]\n")
+    assert main(["match", "--arena", "soccer", "--p0", f"py:{slow}", "--p1", "heuristic:1", "--games", "2",
+                 "--move-time", "0.02"]) == 0
+    text = capsys.readouterr().out
+    assert f"forfeit: py:{slow} lost 2 games by forfeit; the first, on seed 0: act was stopped after 0.02 s" in text
+    assert main(["eval", "soccer", "heuristic:1", f"py:{slow}", "--games", "2", "--move-time", "0.02", "--no-db",
+                 "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert f"forfeit      py:{slow} lost 2 games by forfeit; the first, on seed 0: act was stopped" in text
+    assert main(["eval", "soccer", "heuristic:1", "random", "--games", "2", "--move-time", "5", "--no-db",
+                 "--no-progress", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["forfeits"] == []  # nobody over the limit

@@ -453,6 +453,9 @@ def test_match_reports_the_games_before_a_bots_error_and_the_error_in_json(capsy
     assert out["games"] == 2 and "tired" in out["error"]["message"] and out["error"]["seed"] == 1
     assert "stopped the match after 2 games" in captured.err and "tired" in captured.err
     assert out["p0_score_interval"][0] <= out["p0_score"] <= out["p0_score_interval"][1]
+    assert main(["match", "--arena", "tank", "--p0", f"py:{bot}", "--p1", "random", "--games", "6", "--seed", "7"]) == 2
+    # the header names the seeds played (one pair), not the three pairs asked for
+    assert "tank: py:" in (text := capsys.readouterr().out) and "2 games (seeds 7..7, sides swapped)" in text, text
 
 
 def test_arenas_tank_says_how_the_reward_sets_read_the_paper(capsys):
