@@ -46,6 +46,25 @@ _LOADING = threading.RLock()  # one load at a time: loads share sys.path and sys
 KIND = "py"
 
 
+
+_OBSERVATION_NAMES = {"obs", "observation", "observations", "features", "state"}
+
+
+def _act_named_hint(factory, spec: str, name: str) -> str:
+    """For ``py:FILE.py:act`` (a plain act function named as the bot): NAME is called with the
+    arena's name to build the bot, so that act got a string; say how to name it instead."""
+    import inspect
+
+    if not inspect.isfunction(factory):
+        return ""
+    params = list(inspect.signature(factory).parameters)
+    if name != "act" and not (params and params[0] in _OBSERVATION_NAMES):
+        return ""
+    file = spec[:-(len(name) + 1)]
+    return (f"\n  (py:...:{name} is called once with the arena's name to build the bot; {name} looks like an "
+            f"act(observation) function. A file's top-level act, with no make_bot beside it, plays as {file}; "
+            f"or return the function from a make_bot(arena))")
+
 class UserBotError(PolicySpecError):
     """A ``py:`` bot that could not be loaded or that failed while playing; the message names
     the spec, says what went wrong and where in the user's file. (A PolicySpecError, so every
@@ -223,13 +242,14 @@ class UserBot:
                 bot = factory(self.arena)
         except _USER_ERRORS as exc:
             raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) raised {type(exc).__name__}: {exc}"
-                               f"{_where(exc, self._roots)}\n{_user_frames(exc, self._roots)}".rstrip()) from None
+                               f"{_where(exc, self._roots)}{_act_named_hint(factory, self.spec, self.name)}"
+                               f"\n{_user_frames(exc, self._roots)}".rstrip()) from None
         if not callable(getattr(bot, "act", None)):
             if callable(bot) and not isinstance(bot, type):  # a plain function of the observation is a bot too
                 return _FunctionBot(bot)
             raise UserBotError(f"{self.spec!r}: {self.name}({self.arena!r}) returned {type(bot).__name__}, which has "
                                f"no act(observation) method; return an object that has one (or a function of the "
-                               f"observation)")
+                               f"observation){_act_named_hint(factory, self.spec, self.name)}")
         reset = getattr(bot, "reset", None)
         if reset is not None and not callable(reset):
             raise UserBotError(f"{self.spec!r}: the bot's reset is not a method")

@@ -39,8 +39,10 @@ minutes = _checked(float, "a number of minutes", lambda v: math.isfinite(v) and 
                    "must be a finite number of minutes > 0")
 move_seconds = _checked(float, "a number of seconds", lambda v: math.isfinite(v) and v > 0,
                         "must be a finite number of seconds > 0")
-MOVE_TIME_HELP = ("seconds a bot may take per decision: one whose act takes longer loses that game on time (a forfeit), "
-                  "as a chess engine does, and one that never returns is stopped there (default: no limit)")
+MOVE_TIME_HELP = ("seconds a bot may take per decision: one whose act (or reset) takes longer loses that game on time "
+                  "(a forfeit), as a chess engine does, and one that never returns is stopped there. Building the bot "
+                  "(a py: bot's make_bot or class) is not timed: load a model there, not in the first act "
+                  "(default: no limit)")
 discount = _checked(float, "a discount factor", lambda v: 0 < v <= 1, "must be in (0, 1]")
 weight = _checked(float, "a weight", lambda v: math.isfinite(v) and v >= 0, "must be a finite number >= 0")
 

@@ -399,3 +399,23 @@ def test_prints_of_code_beside_a_bot_in_another_thread_stay_on_stdout(capsys):
     t.join(5)
     out, err = capsys.readouterr()
     assert out == "from the host\n" and err == "from the bot\n"
+
+
+@pytest.mark.parametrize("text", [
+    "def act(obs):\n    return [float(obs[0]), 0.0, 0.0]\n",  # raises on the arena's name
+    "def act(observation):\n    return [0.0, 0.0, 0.0]\n",  # returns a list, no bot
+])
+def test_an_act_function_named_as_the_bot_is_refused_saying_how_to_name_it(tmp_path, text):
+    path = write(tmp_path, "chaser.py", text)
+    with pytest.raises(UserBotError) as info:
+        make_policy(f"py:{path}:act", "sumo")
+    assert "act looks like an act(observation) function" in str(info.value)
+    assert f"plays as py:{path};" in str(info.value)
+    assert make_policy(f"py:{path}", "sumo") is not None  # the way the hint names
+
+
+def test_a_factory_that_fails_gets_no_act_hint(tmp_path):
+    path = write(tmp_path, "bot.py", "def build(arena):\n    raise ValueError('tank only')\n")
+    with pytest.raises(UserBotError) as info:
+        make_policy(f"py:{path}:build", "sumo")
+    assert "tank only" in str(info.value) and "looks like an act" not in str(info.value)
