@@ -41,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             ratings = leaderboard(store, args.arena)
             recorded = {a for a, _, _ in store.matchups()}
-            # what the unrated games were, for the line that says why nothing is rated
-            unrated = [store.tally(a, args.arena, b) for _, a, b in store.matchups(arena=args.arena)] if not ratings else []
+            # the games the ladder leaves out (a bot's file changed since, rounds abandoned): said below it
+            tallies = [store.tally(a, args.arena, b) for _, a, b in store.matchups(arena=args.arena)]
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         print(nothing_yet(path))
         return 0
     if not ratings:
-        earlier, abandoned = sum(t.earlier_versions for t in unrated), sum(t.abandoned for t in unrated)
+        earlier, abandoned = sum(t.earlier_versions for t in tallies), sum(t.abandoned for t in tallies)
         if args.arena not in recorded:
             why = f"games are stored in {', '.join(sorted(recorded))}"
         elif earlier and abandoned:
@@ -71,6 +71,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"ladder of {args.arena} from {path} (openskill; sorted by ordinal = mu - 3 sigma)")
     print(format_table(ratings))
+    earlier = [t for t in tallies if t.earlier_versions]
+    if earlier:  # a bot edited or retrained since (even a comment) counts afresh: its old games are not lost
+        print("not rated, as the bot's file has changed since they were played (a new version counts afresh; "
+              "playground tallies lists them): "
+              + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
     return 0
 
 

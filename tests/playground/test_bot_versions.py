@@ -139,6 +139,22 @@ def test_leaderboard_says_the_bots_file_changed_when_that_left_nothing_to_rate(t
     assert "the bots' files have changed since their 4 games there were played" in out and "abandoned" not in out, out
 
 
+def test_the_ladder_says_which_games_it_leaves_out_because_a_bots_file_changed(tmp_path, capsys):
+    # the edited bot drops off the ladder (and the bot only it played): said, not silent
+    net = tmp_path / "net.safetensors"
+    net.write_bytes(b"v1")
+    db = tmp_path / "s.sqlite3"
+    with Store(db) as store:
+        _eval(store, str(net), "heuristic:5", ["win"] * 3)
+        _eval(store, "random", "heuristic:1", ["loss"] * 2, first_seed=100)
+    net.write_bytes(b"v1 # a comment")
+    assert main(["leaderboard", "tank", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "ladder of tank" in out and "net.safetensors" not in out.split("not rated")[0], out
+    assert f"not rated, as the bot's file has changed since they were played" in out
+    assert f"{net} vs heuristic:5: 3 games" in out
+
+
 def test_eval_stamps_the_version_that_played_not_the_file_at_the_end(tmp_path, capsys, monkeypatch):
     """A bot whose file changes mid-run (here it rewrites itself, as a retrain would) has its games
     stored as the version it started with: they are not the new file's."""
