@@ -125,6 +125,7 @@ SB3_ENTRIES = ("data", "policy.pth")  # the entries of its zip that the sb3: loa
 # prefixes a user might guess for an SB3 file (algorithm names, lowercased without - and _): all mean sb3:
 SB3_GUESSES = ("ppo", "a2c", "sac", "td3", "ddpg", "trpo", "ars", "tqc", "crossq", "qrdqn", "recurrentppo",
                "maskableppo", "lstm", "sb", "sb3contrib", "stablebaselines", "stablebaselines3", "zip")
+PICKLE_SUFFIXES = (".pt", ".pth", ".pkl", ".pickle", ".ckpt", ".bin")  # torch.save's and pickle's usual names
 FILE_KINDS = ("dqn", "bc", "distilled", "markov", "sb3")  # kinds whose argument is a file path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_BOTS = REPO_ROOT / "static" / "bots"
@@ -192,6 +193,11 @@ def _spec_hint(spec: str, kind: str, arg: str) -> str:
         if guessed and arg.lower().endswith(CHECKPOINT_SUFFIX):  # `train ... ppo` writes one, played by its path
             return f" ({missing}a {CHECKPOINT_SUFFIX} checkpoint is played by its path alone: {arg})"
         return f" ({missing}{sb3_hint(path)})"
+    if Path(spec).suffix.lower() in PICKLE_SUFFIXES:  # a torch.save / pickle file: never loaded
+        missing = "" if Path(spec).expanduser().is_file() else "no such file; "
+        return (f" ({missing}{Path(spec).suffix} files are Python pickles, which can run code when loaded, so none "
+                f"is ever loaded: save the weights as .safetensors (agents.checkpoint.save_checkpoint, or "
+                f"`playground train`) or a Stable-Baselines3 model as .zip and play it as sb3:PATH.zip)")
     if spec.endswith(".json") and Path(spec).expanduser().is_file():
         try:
             ensemble = b'"markov_ensemble"' in Path(spec).expanduser().read_bytes()[:4096]

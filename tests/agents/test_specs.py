@@ -86,6 +86,12 @@ def test_an_unknown_spec_suggests_what_was_meant(tmp_path, monkeypatch):
         make_policy("heurstic:3", "tank")
     with pytest.raises(PolicySpecError, match=r"'Random' \(did you mean 'random'\?\)"):
         make_policy("Random", "tank")
+    (tmp_path / "model.pt").write_bytes(b"\x80\x04 a torch.save pickle")
+    with pytest.raises(PolicySpecError, match=r"'model.pt' \(.pt files are Python pickles, which can run code .* "
+                                              r"save the weights as .safetensors"):
+        make_policy("model.pt", "tank")
+    with pytest.raises(PolicySpecError, match=r"'net.pth' \(no such file; .pth files are Python pickles"):
+        make_policy("net.pth", "tank")
     with pytest.raises(PolicySpecError, match=r"unknown policy spec 'zzz'; valid"):  # nothing near: no guess
         make_policy("zzz", "tank")
     (tmp_path / "ens.json").write_text('{"format": 1, "kind": "markov_ensemble"}')
