@@ -350,6 +350,12 @@ def load_checkpoint(path: str | os.PathLike, arena: str | None = None) -> Checkp
         tensors = load_file(str(path))
     except Exception as exc:  # safetensors raises its own error types
         raise CheckpointError(f"{where} is truncated or not a safetensors file ({exc})") from None
+    for name, t in tensors.items():  # bytes damaged inside a tensor pass every check above
+        if np.issubdtype(t.dtype, np.floating) and not np.isfinite(t).all():
+            bad = int(t.size - np.isfinite(t).sum())
+            raise CheckpointError(f"{where}: tensor {name!r} holds {bad} non-finite value{'s' * (bad != 1)} (NaN or "
+                                  f"inf), so its bot cannot play: the file is damaged or its training diverged; "
+                                  f"retrain it or copy it again")
     return Checkpoint(path, meta, tensors)
 
 

@@ -68,6 +68,18 @@ def test_spec_kinds_and_bare_path_play_a_match(tmp_path):
         assert a.steps > 0 and b.steps > 0
 
 
+def test_bytes_damaged_inside_a_tensor_are_refused_naming_the_tensor(tmp_path):
+    _, path = _save(tmp_path / "bot.safetensors")
+    blob = bytearray(path.read_bytes())
+    blob[-4:] = struct.pack("<f", float("nan"))  # the last weight of the last tensor (safetensors keeps header order)
+    path.write_bytes(bytes(blob))
+    with pytest.raises(CheckpointError, match=r"tensor '.+' holds 1 non-finite value \(NaN or inf\), so its bot "
+                                              r"cannot play: the file is damaged"):
+        load_checkpoint(path, "tank")
+    with pytest.raises(PolicySpecError, match="non-finite"):  # what eval / match / the UI say
+        make_policy(str(path), "tank")
+
+
 def test_other_arena_is_refused(tmp_path):
     _, path = _save(tmp_path / "bot.safetensors", arena="sumo")
     with pytest.raises(CheckpointError, match="trained on sumo, not tank: play it in the sumo arena$"):
