@@ -28,7 +28,7 @@ terminates, a draw on time included: the clock is observed as ``time_left``.
 ``info`` of a step: ``events``, the step's ``(kind, seat)`` pairs (kinds per arena:
 ``playground arenas ARENA``); the seat is the absolute one (0 or 1, not "me"), and it is
 the seat the arena credits: a sumo ``ring_out`` names the seat that stayed in, a tank
-``hit`` the shooter. At the end also ``winner`` (a seat, or None for a draw) and
+``hit`` the shooter; an event of neither seat (``timeout``, soccer's ``kickoff``) has -1. At the end also ``winner`` (a seat, or None for a draw) and
 ``end_cause`` (the arena's ``end_causes``). ``reset`` returns an empty info.
 
 Seeding: ``reset(seed=s)`` starts the match that ``agents.play.play_game`` (so

@@ -8,7 +8,7 @@ winner and -1 to the loser when the match is decided, 0 otherwise. Every end of 
 match terminates (the clock is part of the game and observed as ``time_left``). Infos carry
 the step's events and the outcome, the same for both agents: ``events``, ``(kind, seat)``
 pairs with the absolute seat the arena credits (a sumo ``ring_out`` names the seat that
-stayed in, a tank ``hit`` the shooter), and at the end ``winner`` (a seat or None) and
+stayed in, a tank ``hit`` the shooter; -1 for an event of neither seat, a ``timeout``), and at the end ``winner`` (a seat or None) and
 ``end_cause``.
 
 Seeding: ``reset(seed=s)`` starts the arena with ``Arena.reset(s)``, the very match
