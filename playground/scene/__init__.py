@@ -212,15 +212,13 @@ class ArenaScene:
                 ey = self._drawer.extent()[1]
                 follow = (0.0, -0.6 * ey if seat == 0 else 0.6 * ey)
         fx, fy = float(follow[0]), float(follow[1])
-        if heading is not None:
+        if heading is not None:  # a car steers by its heading: the camera rides behind it
             dx, dy = math.cos(heading), math.sin(heading)
         else:
-            dx, dy = -fx, -fy
-            norm = math.hypot(dx, dy)
-            if norm < 0.5:  # at the centre: look the way the seat attacks
-                dx, dy = (0.0, 1.0) if seat == 0 else (0.0, -1.0)
-            else:
-                dx, dy = dx / norm, dy / norm
+            # keys move along the seat's own axes (W: towards the rival's side), so the camera
+            # looks that way from behind, whatever the position: W is "away from me" on screen.
+            # (Looking at the centre turned W sideways or backwards, and whipped round there.)
+            dx, dy = (0.0, 1.0) if seat == 0 else (0.0, -1.0)
         back, height, ahead = self._drawer.chase
         position = np.array([fx - dx * back, fy - dy * back, height])
         look_at = np.array([fx + dx * ahead, fy + dy * ahead, 0.3])

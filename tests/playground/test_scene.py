@@ -297,8 +297,13 @@ def test_view_poses(server):
     assert half < fov / 2  # the whole pitch fits
     pos, look = scene.chase_pose((2.0, 3.0), 0.0, seat=0)
     assert pos[0] < 2.0 < look[0] and pos[1] == pytest.approx(3.0) and pos[2] > 2
-    pos, look = scene.chase_pose((0.0, -10.0), None, seat=0)  # towards the centre
-    assert pos[1] < -10 < look[1]
+    # an entity without a heading (tank, sumo, shooter) is followed looking the seat's "up", the way
+    # W pushes, wherever it is: on the far side, at the centre, on the left
+    for where in ((0.0, 6.0), (0.0, 0.1), (-5.0, 0.0)):
+        for seat, up in ((0, 1.0), (1, -1.0)):
+            pos, look = scene.chase_pose(where, None, seat=seat)
+            view = look[:2] - pos[:2]
+            assert view[0] == pytest.approx(0.0) and np.sign(view[1]) == up, (where, seat)
     state = play("soccer", 5, seed=1).render_state()
     scene.update(state)
     car = state["cars"][1]
