@@ -89,8 +89,9 @@ KEY_BINDINGS: dict[str, list[Binding]] = {
         _b("ShiftLeft ShiftRight Space", "boost", 1.0, "Shift / Space", "boost"),
     ],
     "shooter": [
-        _b("KeyW", "move_y", 1.0, "W", "move up"),
-        _b("KeyS", "move_y", -1.0, "S", "move down"),
+        # (↑ / ↓ move as in the other arenas; ← / → turn, the aim, as the stick's right axis)
+        _b("KeyW ArrowUp", "move_y", 1.0, "W / ↑", "move up"),
+        _b("KeyS ArrowDown", "move_y", -1.0, "S / ↓", "move down"),
         _b("KeyA", "move_x", -1.0, "A", "move left"),
         _b("KeyD", "move_x", 1.0, "D", "move right"),
         _b("KeyQ ArrowLeft", "turn", 1.0, "Q / ←", "turn left"),

@@ -39,6 +39,12 @@ def test_soccer_and_shooter_maps():
     names = s.controller.names
     c = s.controls({"KeyW", "KeyA", "ShiftLeft"})
     assert c[names.index("throttle")] == 1 and c[names.index("steer")] == -1 and c[names.index("boost")] == 1
+    # shooter: the arrows up and down move as in every other arena, left and right turn
+    sh = km("shooter")
+    names = sh.controller.names
+    c = sh.controls({"ArrowUp", "ArrowLeft"})
+    assert c[names.index("move_y")] == 1 and c[names.index("turn")] == 1 and c[names.index("move_x")] == 0
+    assert sh.controls({"ArrowDown"})[names.index("move_y")] == -1
 
 
 def test_gamepad_axes():
