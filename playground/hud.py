@@ -14,6 +14,7 @@ from envs.arena import PHYSICS_DT
 from playground.opponents import clipped, short_name
 
 GO_SECONDS = 1.0  # the HUD says GO! this long into a round
+GOAL_SECONDS = 2.0  # and GOAL this long after one (of game time)
 
 
 # how a round ended (the arenas' end causes), in words for the round's toast
@@ -81,6 +82,11 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if phase == "countdown":
         return f"## {math.ceil(snap['countdown'])}…"
     if phase == "playing":
+        goal = snap.get("goal")
+        if goal is not None and goal["ago"] < GOAL_SECONDS:  # play is back at kick-off already
+            if spectating:
+                return f"## GOAL for {names[goal['seat']]}"
+            return "## GOAL! You scored" if goal["seat"] == me else "## Goal against you"
         return "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
     if phase == "round_over":
         return _round_result(snap["winner"], me, names, spectating)

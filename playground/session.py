@@ -174,6 +174,7 @@ class Session:
         self.ticks = 0  # session ticks ever run
         self.last_events: list = []  # arena events of the newest physics step
         self.recent_events: deque = deque(maxlen=64)  # (tick, kind, seat) for tests and the HUD
+        self.last_goal: tuple[int, int] | None = None  # (arena step, scorer) of this round's latest goal, for the HUD
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
@@ -258,6 +259,7 @@ class Session:
         self.phase = "countdown" if self.countdown_ticks else "playing"
         self.phase_ticks = self.countdown_ticks
         self.last_events = []
+        self.last_goal = None
         for times in self._decision_seconds:
             times.clear()
         self._rec_begin()
@@ -963,6 +965,8 @@ class Session:
         self.rec.add_events(events)
         for e in events:
             self.recent_events.append((self.ticks, e.kind, e.seat))
+            if e.kind == "goal":  # soccer resets to kick-off at once: the HUD says it for a moment
+                self.last_goal = (arena.step_count, e.seat)
         if arena.done:
             self._end_round()
 
@@ -1192,6 +1196,9 @@ class Session:
                 "time_left": a.time_left,
                 "overtime_left": a.overtime_left,  # None unless the round plays on past its clock
                 "step": a.step_count,
+                # this round's latest goal: its scorer and how long ago in game time
+                "goal": None if self.last_goal is None else
+                {"seat": self.last_goal[1], "ago": (a.step_count - self.last_goal[0]) * PHYSICS_DT},
                 "score": list(a.score()),
                 "status": [a.seat_status(0), a.seat_status(1)],
                 "seats": [{"kind": s.kind, "name": s.name} for s in self.seats],

@@ -280,3 +280,25 @@ def test_a_long_bot_name_is_cut_in_the_middle_in_the_hud_and_the_tallies(tmp_pat
         store.record_round(player="ada", arena="tank", opponent=str(tmp_path / long), outcome="win")
         md = tallies_markdown("ada", "tank", store.tallies("ada", "tank"))
     assert f"| {cut} ⚠ few games |" in md and long not in md
+
+
+def test_a_goal_shows_on_the_hud_for_a_moment_since_play_is_back_at_kick_off_at_once():
+    from playground.hud import GOAL_SECONDS
+
+    s = Session("soccer", pilot=PilotInput(KeyMap("soccer", arena_class("soccer").controller)), seed=0,
+                opponent="random", wait_for_pilot=False, round_seconds=120.0, countdown=0.1, result_seconds=5.0)
+    assert s.spectate("heuristic:5") is None
+    tick_until(s, lambda: s.spectating and s.phase == "playing")
+    tick_until(s, lambda: s.last_goal is not None, limit=60 * 120)
+    snap = s.snapshot()
+    scorer = snap["goal"]["seat"]
+    assert snap["goal"]["ago"] < 0.1 and snap["score"][scorer] >= 1
+    name = "heuristic:5" if scorer == 0 else "random"
+    assert hud_markdown(snap, 0).startswith(f"## GOAL for {name}")
+    # as the player sees it: their own goal, or one against them
+    snap["spectating"] = False
+    assert hud_markdown(snap, scorer).startswith("## GOAL! You scored")
+    assert hud_markdown(snap, 1 - scorer).startswith("## Goal against you")
+    step = s.arena.step_count
+    tick_until(s, lambda: s.arena.step_count - step > GOAL_SECONDS * 60 + 2 or s.phase != "playing")
+    assert "GOAL" not in hud_markdown(s.snapshot(), 0)
