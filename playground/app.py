@@ -829,7 +829,7 @@ class TabUI:
         elif kind == "opponent" and self.host is not None:
             pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
         elif kind == "opponent":
-            spec = short_name(data["spec"])
+            spec = self.bot_label(data["spec"])
             if data["when"] == "next_round":
                 self.notify("Opponent switch queued", f"{spec} plays from the next round, which starts a new match "
                             "(a match is against one opponent; every round still counts in the tallies).", "blue")
@@ -902,7 +902,8 @@ class TabUI:
 
     def _update_hud(self, session: Session) -> None:
         snap = self.blind_panel.mask(session.snapshot(), self.seat)
-        text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, self.seat))
+        text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, self.seat),
+                            label=self.bot_label)
         pause_label = "Resume" if snap["paused"] else "Pause"
         if self.round_row.options[0] != pause_label:
             self.round_row.options = (pause_label, "Rematch")
@@ -960,6 +961,14 @@ class TabUI:
             )
         except Exception as exc:
             self.ladder_md.content = f"_leaderboard unavailable: {exc}_"
+
+    def bot_label(self, spec: str) -> str:
+        """A bot as this tab's Opponent list names it ("Tank DQN (tank_dqn.safetensors)"), else
+        by its short name: the HUD and the notices use the list's name, so one bot has one name."""
+        if self.blind_panel.active:  # (its notices scrub names they know: short ones)
+            return short_name(spec)
+        listed = next((lb for lb, sp in list(self._opp_by_label.items()) if sp == spec), None)
+        return listed or short_name(spec)
 
     def _table_labels(self, specs: list[str]) -> dict[str, str]:
         """Bot labels for the Tallies and ladder tables: as the Opponent list shows them, and

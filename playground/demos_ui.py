@@ -165,6 +165,8 @@ class DemosPanel:
 
     def render(self) -> None:
         tab = self.tab
+        if tab.closed:  # a dataset read outlived its tab (a quick reload): viser would warn of a closed socket
+            return
         d = self._current_summary()
         head = "● **REC** — recording my rounds" if tab.session.recording else "○ recording off (tick *Record demos*)"
         lines = [head]

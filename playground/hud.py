@@ -55,9 +55,9 @@ def status_text(st: dict[str, float]) -> str:
     return " · ".join(parts) or "–"
 
 
-def _labels(snap: dict) -> list[str]:
+def _labels(snap: dict, label=short_name) -> list[str]:
     """The seats' names as the HUD shows them; one bot against itself gets its seat numbers."""
-    names = [clipped(short_name(s["name"])) for s in snap["seats"]]
+    names = [clipped(label(s["name"])) for s in snap["seats"]]
     if snap["spectating"] and names[0] == names[1]:
         names = [f"{n} (seat {i})" for i, n in enumerate(names)]
     return names
@@ -104,12 +104,13 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     return banner + (" — press Rematch" if spectating else " — press Rematch, or any key or button, to play again")
 
 
-def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = ()) -> str:
+def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = (), label=short_name) -> str:
     """The HUD for the player in seat ``me``; ``takeover``: they hold T while a bot drives
-    their seat; ``extra``: lines another panel adds (the blind session's)."""
+    their seat; ``extra``: lines another panel adds (the blind session's); ``label`` names a
+    bot (the tab passes its Opponent list's label, so one bot has one name on the page)."""
     other = 1 - me
     full = [s["name"] for s in snap["seats"]]
-    names = _labels(snap)
+    names = _labels(snap, label)
     wins = snap["round_wins"]
     spectating = bool(snap["spectating"])  # a bot drives my seat, so "you" would be wrong
     mine, theirs = (names[me], names[other]) if spectating else ("you", "them")
@@ -120,12 +121,12 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         between = snap["phase"] in ("round_over", "match_over") and not snap["spectating"]
         head += " · ● REC" if snap["rec_this_round"] or between else " · ● REC on: records from the next round"
     if snap["assist"]:
-        head += " · TAKEOVER (you drive)" if takeover else f" · bot {short_name(snap['assist'])} drives (hold T)"
+        head += " · TAKEOVER (you drive)" if takeover else f" · bot {clipped(label(snap['assist']))} drives (hold T)"
     if snap.get("bot_drove") and not snap.get("branched"):
         head += " · not tallied (a bot drove)"
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
-    me_line = (f"**{clipped(short_name(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
+    me_line = (f"**{clipped(label(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
                else f"**You** ({clipped(full[me])}): {status_text(snap['status'][me])}")
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
     if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how
@@ -143,7 +144,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         f"**{names[other]}**: {status_text(snap['status'][other])}",
     ]
     if snap["pending_opponent"]:
-        lines.append(f"_next round: {short_name(snap['pending_opponent'])}, in a new match_")
+        lines.append(f"_next round: {clipped(label(snap['pending_opponent']))}, in a new match_")
     lines += list(extra)
     return "  \n".join(lines)
 

@@ -2,6 +2,8 @@ import socket
 
 import pytest
 
+from app_harness import make_app  # noqa: F401  (the fixture: a real PlaygroundApp, pages without a browser)
+
 
 @pytest.fixture(scope="module")
 def gui():
