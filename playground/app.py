@@ -792,7 +792,7 @@ class TabUI:
                 cause = cause_text(data.get("cause") or "")
                 if session.spectating:  # two bots: name the winner (the seat-0 "WIN" would be nobody's)
                     w = data.get("winner")
-                    title = "draw" if w is None else f"{short_name(session.seats[w].name)} wins"
+                    title = "draw" if w is None else f"{self.bot_label(session.seats[w].name)} wins"
                     self.notify(f"Round {data['round']}: {title}", cause, "gray", seconds=2.5)
                 else:  # short-lived: the HUD keeps the result, and toasts stack over the arena
                     self.notify(f"Round {data['round']}: {outcome.upper()}", cause,
@@ -821,7 +821,7 @@ class TabUI:
             if w is None:
                 text = "Match drawn"
             elif session.spectating:
-                text = f"{short_name(session.seats[w].name)} won the match"
+                text = f"{self.bot_label(session.seats[w].name)} won the match"
             else:
                 text = "You won the match" if w == me else "You lost the match"
             again = "Press Rematch to watch again." if session.spectating else "Press Rematch, or any key or button, to play again."
@@ -853,9 +853,9 @@ class TabUI:
             if self.host is None:  # the whole message, with the bot's traceback, where its author looks
                 print(f"playground: bot {data['spec']} failed: {data['message']}", flush=True)
             first = data["message"].splitlines()[0]
-            after = (f"The round was abandoned; {short_name(data['replaced_by'])} plays from a new match."
+            after = (f"The round was abandoned; {self.bot_label(data['replaced_by'])} plays from a new match."
                      if data["replaced_by"] else "It no longer drives your seat; your keys do.")
-            self.notify(f"Bot {short_name(data['spec'])} failed", f"{first}. {after} Fix it and pick it "
+            self.notify(f"Bot {self.bot_label(data['spec'])} failed", f"{first}. {after} Fix it and pick it "
                         "again (the terminal running playground shows the traceback).", "red", seconds=12.0)
         elif kind == "arena" and session is self.session and self.host is None:
             name = data["name"]
@@ -889,7 +889,7 @@ class TabUI:
                 self.pilot.takeover_pad = bool(data["spec"])
                 self._send_keys()
             if data["spec"]:
-                self.notify("Bot drives you", f"{short_name(data['spec'])} drives your seat; hold T to take over (on a touch screen: the pad's take over button).", "blue")
+                self.notify("Bot drives you", f"{self.bot_label(data['spec'])} drives your seat; hold T to take over (on a touch screen: the pad's take over button).", "blue")
             else:
                 self.notify("You drive", "Your keys drive your seat again.", "blue")
         elif kind == "recording":
