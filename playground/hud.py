@@ -163,7 +163,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
     md = [f"**{player}** in {arena}", "", f"| opponent | {wdl} | score | 95%{NBSP}CI | last{NBSP}10 |", "|---|---|---|---|---|"]
     abandoned, earlier = [], []
     for t in rows:
-        badge = " ⚠ few games" if t.few_games else ""
+        badge = " ⚠ few games" if t.few_games and t.games else ""  # (none counted: the dashes say it)
         if t.abandoned:
             abandoned.append(f"{label(t.opponent)} {t.abandoned}")
         if t.earlier_versions:
@@ -173,6 +173,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> s
         interval = f"{100 * t.wilson_low:.0f}{NB_HYPHEN}{100 * t.wilson_high:.0f}%" if t.games else "–"  # never split
         counts = NB_HYPHEN.join(str(n) for n in (t.wins, t.draws, t.losses))
         md.append(f"| {clipped(label(t.opponent))}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
+    md += ["", "_last 10: oldest first, the newest on the right_"]
     if abandoned:  # left mid-round: not in the counts, but not hidden either
         md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]
     if earlier:  # the bot's file was retrained or edited since: those rounds rate another bot

@@ -181,6 +181,8 @@ def test_the_tallies_table_from_a_real_store(tmp_path):
             for line in md.splitlines() if line.startswith("| ") and "opponent" not in line}
     assert rows["random"][1] == NB_HYPHEN.join("211") and rows["random"][2] == "62%"  # (2 + 0.5) / 4
     assert rows["heuristic:5"][1:4] == [NB_HYPHEN.join("000"), "–", "–"]  # abandoned only: no score to show
+    assert rows["heuristic:5"][0] == "heuristic:5" and "⚠ few games" in rows["random"][0]  # no games: no "few" badge
+    assert "_last 10: oldest first, the newest on the right_" in md
     assert "_abandoned rounds (not counted): heuristic:5 1_" in md
 
 
