@@ -174,7 +174,9 @@ def ladder_markdown(
     chance = win_probability(me or default_rating(player, "human"), them or default_rating(opponent, opponent_kind))
     unrated = [n for n, r in ((player, me), (label(opponent), them)) if r is None]
     note = f" _(no games yet for {', '.join(unrated)}: newcomer rating)_" if unrated else ""
-    return "\n".join([f"Your chance to win the next game vs **{label(opponent)}**: **{100 * chance:.0f}%**{note}", "",
+    # from the two ratings, which every game of both moves: it can differ from the head-to-head tally
+    basis = "" if unrated else " _(from both ratings, over all your games and theirs, not only this matchup)_"
+    return "\n".join([f"Your chance to win the next game vs **{label(opponent)}**: **{100 * chance:.0f}%**{note}{basis}", "",
                       ladder_table_markdown(ratings, arena, player=player, top=top, label=label)])
 
 

@@ -107,11 +107,11 @@ def test_ladder_markdown(tmp_path):
         chance = win_probability(find(ladder, "ada", "human"), find(ladder, "noop", "bot"))
         assert f"vs **noop**: **{100 * chance:.0f}%**" in md
         assert "| 1 | heuristic:5 | bot |" in md and "2 more not shown" in md
-        assert "newcomer" not in md
+        assert "newcomer" not in md and "from both ratings, over all your games and theirs" in md
         top = ladder[0]  # its uncertainty beside the ordinal, and why the order can still move
         assert f"| {top.ordinal:.1f} | {top.games} | {top.mu:.1f} ± {top.sigma:.1f} |" in md and "σ narrows" in md
         md = ladder_markdown(ladder, "tank", "zoe", "noop", "bot")
-        assert "no games yet for zoe" in md and "| ada (you)" not in md
+        assert "no games yet for zoe" in md and "| ada (you)" not in md and "from both ratings" not in md
 
 
 def test_a_round_between_two_people_is_rated_once(tmp_path):
