@@ -21,6 +21,9 @@ import viser
 from envs.drawing import SEAT_COLORS  # seat 0 green, seat 1 red (the flat pictures share them)
 NEUTRAL = (236, 236, 230)
 DARK = (52, 56, 62)
+# m of floor beyond the arena on each side: a top view that moves the arena aside for the HUD
+# (or a wide window) still looks down on floor, not on the dark background
+GROUND_MARGIN = 40.0
 LINE_WHITE = (245, 245, 240)
 
 Color = tuple[int, int, int]

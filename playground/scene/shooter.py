@@ -21,6 +21,7 @@ import numpy as np
 from playground.scene._base import Drawer
 from playground.scene._kit import (
     DARK,
+    GROUND_MARGIN,
     box,
     cylinder,
     quat_z,
@@ -70,7 +71,7 @@ class ShooterDrawer(Drawer):
         walls = np.asarray(state["walls"], np.float32).reshape(-1, 4)
         self.half = float(max(np.abs(walls).max(), h)) if len(walls) else h
         out = self.half
-        self.static("ground", box(2 * out + 6, 2 * out + 6, 0.05, z0=-0.07), [(0, 0, 0)], GROUND,
+        self.static("ground", box(2 * (out + GROUND_MARGIN), 2 * (out + GROUND_MARGIN), 0.05, z0=-0.07), [(0, 0, 0)], GROUND,
                     flat_shading=True, cast_shadow=False)
         self.static("floor", box(2 * h, 2 * h, 0.05, z0=-0.05), [(0, 0, 0)], FLOOR,
                     flat_shading=True, cast_shadow=False)

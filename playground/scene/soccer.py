@@ -18,6 +18,7 @@ import numpy as np
 from playground.scene._base import Drawer
 from playground.scene._kit import (
     DARK,
+    GROUND_MARGIN,
     LINE_WHITE,
     box,
     cone_x,
@@ -78,7 +79,7 @@ class SoccerDrawer(Drawer):
         outline = state.get("outline")
         outline = pitch_outline(w, h, c, g, d) if outline is None else [tuple(map(float, p)) for p in outline]
 
-        self.static("ground", box(2 * w + 12, 2 * (h + d) + 12, 0.05, z0=-0.07), [(0, 0, 0)], GROUND,
+        self.static("ground", box(2 * (w + GROUND_MARGIN), 2 * (h + d + GROUND_MARGIN), 0.05, z0=-0.07), [(0, 0, 0)], GROUND,
                     flat_shading=True, cast_shadow=False)
         self.static("pitch", fan(outline, z=0.0), [(0, 0, 0)], GRASS, flat_shading=True, cast_shadow=False)
         band = 2 * (h - c) / STRIPES

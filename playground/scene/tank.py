@@ -15,6 +15,7 @@ import numpy as np
 from playground.scene._base import Drawer
 from playground.scene._kit import (
     DARK,
+    GROUND_MARGIN,
     box,
     cylinder,
     quat_z,
@@ -48,7 +49,7 @@ class TankDrawer(Drawer):
         th = float(state["tank_half"])
         self.half = h
         out = h + WALL_THICKNESS / 2
-        self.static("ground", box(2 * out + 6, 2 * out + 6, 0.05, z0=-0.06), [(0, 0, 0)], GROUND,
+        self.static("ground", box(2 * (out + GROUND_MARGIN), 2 * (out + GROUND_MARGIN), 0.05, z0=-0.06), [(0, 0, 0)], GROUND,
                     flat_shading=True, cast_shadow=False)
         self.static("floor", box(2 * h, 2 * h, 0.05, z0=-0.05), [(0, 0, 0)], FLOOR,
                     flat_shading=True, cast_shadow=False)
