@@ -433,6 +433,10 @@ class TabUI:
         def _(_e) -> None:
             self.player = (self.name_box.value or "").strip()[:40] or "guest"
             self.session.set_player(self.player)
+            host = self.host
+            if host is not None:  # I sit in a friend's match: my seat there goes by the new name too
+                host.session.rename_guest(self.pilot, self.player)
+                host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
             try:
                 self.client.local_storage.set_item(STORE_PLAYER, self.player)
             except Exception:

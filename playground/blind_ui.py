@@ -41,6 +41,9 @@ HIDDEN = "?"  # what the opponent dropdown shows during a blind session
 PERSON_LABEL = "A person (join code)"
 
 
+HIDDEN_SEAT_BOT = "a hidden bot plays your seat"  # the person's HUD in a bot round of a blind session
+
+
 class BlindPanel:
     def __init__(self, tab: TabUI, labels: list[str]):
         self.tab = tab
@@ -218,14 +221,33 @@ class BlindPanel:
 
     # ------------------------------------------------------------ hooks the tab calls
     def mask(self, snap: dict, seat: int) -> dict:
-        """The HUD snapshot with the opponent hidden (only for the blind player's own view)."""
-        if seat != 0 or not self.active:
+        """The HUD snapshot with the opponent hidden: for the blind player's own view, and for
+        the person who joined (seat 1), whose seat a hidden bot plays in the other rounds."""
+        if seat != 0:
+            return self._mask_for_the_person(snap)
+        if not self.active:
             return snap
         b = snap.get("blind") or self.run.public()  # the schedule is done, the last answer not given yet
         snap = dict(snap)
         seats = [dict(s) for s in snap["seats"]]
         seats[1]["name"] = b["label"]
         snap.update(seats=seats, opponent=b["label"], pending_opponent=None, round=b["round"], best_of=b["rounds"])
+        return snap
+
+    @staticmethod
+    def _mask_for_the_person(snap: dict) -> dict:
+        """The joined person's view of the host's blind session: the bot that plays their seat in
+        a bot round is not named (nor its rounds won, credited to "you"), and the round count is
+        the session's, as on the host's page."""
+        b = snap.get("blind")
+        if b is None:
+            return snap
+        snap = dict(snap)
+        seats = [dict(s) for s in snap["seats"]]
+        if seats[1]["kind"] == "bot":
+            seats[1]["name"] = HIDDEN_SEAT_BOT
+            snap["round_wins"] = None
+        snap.update(seats=seats, opponent=None, pending_opponent=None, round=b["round"], best_of=b["rounds"])
         return snap
 
     def hud_lines(self, snap: dict, seat: int) -> list[str]:

@@ -89,9 +89,13 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
             return "## GOAL! You scored" if goal["seat"] == me else "## Goal against you"
         return "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
     if phase == "round_over":
+        if snap["winner"] is None and snap.get("end_cause") is None:  # not played out: the person left
+            return "Round abandoned (not counted)"
         return _round_result(snap["winner"], me, names, spectating)
     if snap.get("branched"):  # one round played on from a replay: no match was won or lost
         return _round_result(snap["winner"], me, names, spectating) + " — press Rematch (or any key) for a new match"
+    if snap.get("blind_over") and me != 0:  # the person who joined: the reveal is the host's
+        return "**Blind session over** — thank you for playing; your host's reveal names who played"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
         return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]} again"
     w = snap["match_winner"]
@@ -138,7 +142,8 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     lines = [
         head,
         f"One round from a replay · {clock_text}" if snap.get("branched") else
-        f"Round **{snap['round']}** of {snap['best_of']} · rounds won: {mine} {wins[me]}, {theirs} {wins[other]} · {clock_text}",
+        f"Round **{snap['round']}** of {snap['best_of']} · "
+        + (f"rounds won: {mine} {wins[me]}, {theirs} {wins[other]} · " if wins is not None else "") + clock_text,
         # each arena's score is already in its status (health, goals, edge distance)
         me_line,
         f"**{names[other]}**: {status_text(snap['status'][other])}",

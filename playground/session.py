@@ -630,6 +630,26 @@ class Session:
         if speed in SPECTATE_SPEEDS:
             self.submit(lambda: setattr(self, "speed", speed if self.spectating else 1))
 
+    def rename_guest(self, pilot: Pilot, name: str) -> None:
+        """The tab that joined with ``pilot`` renamed its player: seat 1, and a blind session's
+        person, go by the new name from now on (the rounds are stored under it; nothing of seat 1
+        is recorded, so no round is split). A blind session says nothing: a notice naming the
+        person would tell the host which label is the person."""
+        name = (name or "").strip()[:40] or "guest"
+
+        def apply() -> None:
+            run = self.blind
+            if run is not None and run.guest is not None and run.guest[0] is pilot:
+                run.guest = (pilot, name)
+            seat = self.seats[1]
+            if seat.kind == "pilot" and seat.pilot is pilot and seat.name != name:
+                old, seat.name = seat.name, name
+                if run is None:
+                    self._emit("notice", title="Seat 1 renamed", color="blue",
+                               message=f"{old} plays as {name} from now on (its rounds are tallied under {name}).")
+
+        self.submit(apply)
+
     def seat_remote_pilot(self, pilot: Pilot | None, name: str = "friend") -> None:
         """Human vs human: another tab's pilot takes seat 1 (``None`` gives it back to a bot)."""
 

@@ -739,3 +739,68 @@ def test_after_the_reveal_with_a_friend_in_seat_1_the_dropdown_shows_the_bot_fro
     _wait(lambda: not p.locked)
     assert s.seats[1].kind == "pilot"  # the friend is still joined: human vs human again
     assert tab.opp_box.value == "heuristic:1" and "?" not in tab.opp_box.options
+
+
+# ---------------------------------------------------------------- the person's own tab (a study walk-through)
+
+
+def test_the_persons_hud_names_no_hidden_bot_and_counts_the_sessions_rounds(store):
+    from playground.blind_ui import HIDDEN_SEAT_BOT, BlindPanel
+    from playground.hud import hud_markdown
+
+    s, _ = _session(store)
+    run = BlindRun([PERSON, "random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "bob")
+    s.start_blind(run)
+    seen = {"bot": 0, "pilot": 0}
+    for _ in range(20000):
+        if run.complete:
+            break
+        s.tick()
+        if s.phase != "playing":
+            continue
+        snap = s.snapshot()
+        text = hud_markdown(BlindPanel._mask_for_the_person(snap), 1)
+        kind = snap["seats"][1]["kind"]
+        seen[kind] += 1
+        assert f"Round **{snap['blind']['round']}** of 3" in text
+        if kind == "bot":  # a hidden bot plays the person's seat: neither named nor its wins called "you"
+            assert "random" not in text and "heuristic:1" not in text and "rounds won" not in text, text
+            assert f"**You** ({HIDDEN_SEAT_BOT})" in text
+        else:
+            assert "**You** (bob)" in text and "rounds won: you" in text
+    assert run.complete and seen["bot"] > 0 and seen["pilot"] > 0
+
+
+def test_a_joined_persons_new_name_is_what_their_rounds_are_stored_under(store):
+    s, ev = _session(store)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "p04")
+    _tick_until(s, lambda: s.seats[1].kind == "pilot" and s.phase == "playing")
+    s.rename_guest(guest, "p04b")
+    _tick_until(s, lambda: s.seats[1].name == "p04b")
+    _tick_until(s, lambda: any(g["b_name"] == "human:p04b" for g in store.games()))
+    assert not any(g["b_name"] == "human:p04" and g["outcome"] != "abandoned" for g in store.games())
+    # in a blind session the person's name is the truth the reveal and the store give
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    s.start_blind(run)
+    s.rename_guest(guest, "p04c")
+    _tick_until(s, lambda: run.complete)
+    person = next(r for r in store.blind_rounds(run.id) if r["truth_kind"] == "human")
+    assert person["truth_name"] == "p04c"
+
+
+def test_a_round_the_person_left_reads_abandoned_not_draw(store):
+    from playground.hud import hud_markdown
+
+    s, _ = _session(store)
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "bob")
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing" and s.seats[1].kind == "pilot" and s.arena.step_count > 5)
+    s.blind_guest(None)
+    s.tick()
+    assert s.phase == "round_over"
+    assert hud_markdown(s.snapshot(), 0).startswith("Round abandoned (not counted)")
