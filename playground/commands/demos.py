@@ -372,7 +372,8 @@ def _replay(args: argparse.Namespace) -> int:
               f"{rnd.log.seconds:.1f} s): every tab opens at it", flush=True)
         ns = argparse.Namespace(
             host=args.host, port=args.port, arena=s.arena, opponent=["heuristic:3"], db=args.db, best_of=5,
-            round_seconds=None, countdown=3.0, result_seconds=2.5, demos_dir=args.root,
+            round_seconds=None, countdown=3.0, result_seconds=2.5,
+            demos_dir=None if args.root is None else Path(args.root),  # (serve checks a Path, as its --demos-root)
             test_hooks=args.test_hooks,
             replay=(str(s.path.resolve()), rnd.episode_id),  # the data folder: tabs open it by path, not by id under the root
         )

@@ -348,7 +348,8 @@ def test_cli_help_documents_the_exit_codes(capsys):
     assert "Exit codes with --check: 0" in text and "1 a round differs" in text and "2 nothing could be checked" in text
 
 
-def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
+@pytest.mark.parametrize("with_root", [False, True])
+def test_cli_replay_serves_the_ui_at_that_round(tmp_path, with_root):
     import json
     import os
     import signal
@@ -365,8 +366,10 @@ def test_cli_replay_serves_the_ui_at_that_round(tmp_path):
     p = subprocess.Popen(
         # a relative dataset folder and no --root (the default root does not hold it): the
         # tabs must open it by its path, not by id under the root
+        # (or by its id under --root, which the serve it starts checks as its demos root)
         [sys.executable, "-m", "playground", "demos", "replay", g.dataset_id, "--episode", "1",
-         "--port", str(port), "--db", str(tmp_path / "t.sqlite3"), "--test-hooks"],
+         "--port", str(port), "--db", str(tmp_path / "t.sqlite3"), "--test-hooks"]
+        + (["--root", str(tmp_path)] if with_root else []),
         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(repo), "XDG_DATA_HOME": str(tmp_path / "xdg")},
     )
