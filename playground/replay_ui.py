@@ -224,6 +224,10 @@ class ReplayPanel:
         self.slider.value = 0.0
         self.slider.disabled = False
         m = rnd.meta
+        # "play from here" offers the round's own opponent first, where this tab lists it
+        recorded = next((lb for lb, sp in list(tab._opp_by_label.items()) if sp == m.get("opponent")), None)
+        if recorded is not None and recorded in self.branch_box.options:
+            self.branch_box.value = recorded
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")

@@ -623,6 +623,13 @@ def test_demos_replay_of_a_folder_outside_the_root_opens_in_the_tab(tab, tmp_pat
     assert st["showing"] and st["episode"] == 1 and st["dataset"] == g.dataset_id, tab.notes
 
 
+def test_play_from_here_offers_the_recorded_opponent_first(tab, tmp_path):
+    _g, data = _generated(tmp_path / "r", minutes=0.05)  # heuristic:5 vs random
+    tab.replay.branch_box.value = "heuristic:3"  # the live match's opponent, the box's start
+    assert tab.replay.open(str(data), 0)
+    assert tab.replay.branch_box.value == "random"
+
+
 def test_back_and_play_from_here_are_refused_in_a_friends_match(tab, tmp_path):
     g, data = _generated(tmp_path / "r", minutes=0.05)
     s = tab.session
