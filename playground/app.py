@@ -46,7 +46,7 @@ from viser import _messages
 
 from agents.specs import canonical_spec, locate_file
 from envs.registry import ARENAS, arena_class
-from playground.blind_ui import BlindPanel
+from playground.blind_ui import BlindPanel, claim_cut_short, note_cut_short
 from playground.demos_ui import DemosPanel
 from playground.hud import cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
@@ -284,6 +284,13 @@ class TabUI:
         self._set_lighting(lighting_for(app.lighting, None))
         self.session.viewers.append(self)
         self._inject()
+        self._tell_cut_short()
+
+    def _tell_cut_short(self) -> None:
+        """A blind session this player's last page ended by closing (a reload): said once here."""
+        text = claim_cut_short(self.player)
+        if text is not None:
+            self.notify("Your blind session ended", text, "yellow", seconds=None)
 
     @property
     def playing_as(self) -> str:
@@ -301,6 +308,12 @@ class TabUI:
         src = pilot_script(self.app.inputs.port, self.token, self.pilot.keymap.codes, client_id=self.client.client_id,
                            pad=self.pilot.pad_buttons())
         self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=src))
+
+    def run_javascript(self, source: str) -> None:
+        """Run ``source`` in this tab's page (nothing if the page has gone)."""
+        if self.closed or self.client.client_id not in self.app.server.get_clients():
+            return
+        self.client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=source))
 
     def _renderer_reported(self, renderer: str) -> None:
         # on the input server's event loop: the scene messages go from the panels' worker
@@ -433,6 +446,7 @@ class TabUI:
         def _(_e) -> None:
             self.player = (self.name_box.value or "").strip()[:40] or "guest"
             self.session.set_player(self.player)
+            self._tell_cut_short()
             host = self.host
             if host is not None:  # I sit in a friend's match: my seat there goes by the new name too
                 host.session.rename_guest(self.pilot, self.player)
@@ -727,6 +741,9 @@ class TabUI:
             guest.leave(host_gone=True)
         if self.host is not None:
             self.leave()
+        run = self.session.blind
+        if run is not None and not run.complete:  # closing ends it (abandoned): the next tab says so
+            note_cut_short(self.player, run)
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()

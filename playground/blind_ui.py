@@ -27,6 +27,7 @@ The schedule, the storage and the statistics are ``playground.blind``'s; the ses
 from __future__ import annotations
 
 import threading
+import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -42,6 +43,33 @@ PERSON_LABEL = "A person (join code)"
 
 
 HIDDEN_SEAT_BOT = "a hidden bot plays your seat"  # the person's HUD in a bot round of a blind session
+# a page that leaves during a blind session (a reload, a closed tab) ends it; the browser asks first
+LEAVE_GUARD_ON = "window.onbeforeunload = (e) => { e.preventDefault(); e.returnValue = ''; };"
+LEAVE_GUARD_OFF = "window.onbeforeunload = null;"
+CUT_SHORT_TOLD_WITHIN = 600.0  # s: the player's next tab says their session ended, if it opens this soon
+
+# player -> (when, what to tell them): blind sessions their closed page ended, for their next tab
+_cut_short: dict[str, tuple[float, str]] = {}
+_cut_short_lock = threading.Lock()
+
+
+def note_cut_short(player: str, run: BlindRun) -> None:
+    """The page of ``player`` closed while ``run`` was on (it is stored as abandoned): their
+    next tab says so once, instead of opening on an ordinary match as if nothing happened."""
+    b = run.public()
+    answered = sum(r["guess"] is not None for r in b["results"])
+    text = (f"It ended when its page closed, after {len(b['results'])} of {b['rounds']} rounds "
+            f"({answered} answered); what was played is kept: playground blind report --session {run.id}. "
+            f"Start a new session to go on.")
+    with _cut_short_lock:
+        _cut_short[player] = (time.monotonic(), text)
+
+
+def claim_cut_short(player: str) -> str | None:
+    """What to tell ``player``'s new tab about a blind session their last page ended (once)."""
+    with _cut_short_lock:
+        when, text = _cut_short.pop(player, (0.0, None))
+    return text if text is not None and time.monotonic() - when < CUT_SHORT_TOLD_WITHIN else None
 
 
 class BlindPanel:
@@ -198,6 +226,7 @@ class BlindPanel:
             box.disabled = True
         self._show_picks(False)
         self.stop_btn.visible = True
+        tab.run_javascript(LEAVE_GUARD_ON)  # a reload would end the session: the browser asks first
         self.status_md.content = "_blind session on: the opponent's name is hidden everywhere until the end_"
 
     def _unlock_controls(self) -> None:
@@ -218,6 +247,7 @@ class BlindPanel:
             box.disabled = False
         self._show_picks(True)
         self.stop_btn.visible = False
+        tab.run_javascript(LEAVE_GUARD_OFF)
 
     # ------------------------------------------------------------ hooks the tab calls
     def mask(self, snap: dict, seat: int) -> dict:

@@ -180,3 +180,41 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
     assert rows["human"]["truth_name"] == "personbob" and rows["human"]["guess"] == "human"
     assert games[rows["human"]["game_id"]]["b_name"] == "human:personbob"
     assert rows["bot"]["truth_name"] == "random" and rows["bot"]["guess"] == "bot"
+
+
+def test_a_reload_mid_session_is_asked_first_and_the_next_page_says_the_session_ended(browser, blind_server):
+    server = blind_server
+    page, cid = open_tab(browser, server)
+    dialogs: list[str] = []
+
+    def dismiss(dialog) -> None:
+        dialogs.append(dialog.type)
+        dialog.dismiss()
+
+    try:
+        _name(page, server, cid, "reloader")
+        _open_blind_folder(page)
+        for name in HIDDEN:
+            _pick(page, server, cid, name)
+        centred(page.get_by_role("button", name="Start blind session")).click(no_wait_after=True)
+        page.get_by_role("button", name="Stop blind session").wait_for(timeout=10_000)
+        wait_for(lambda: page.evaluate("typeof window.onbeforeunload === 'function'"), 10, "the leave guard")
+        page.keyboard.press("KeyW")  # (a browser asks only on a page the person has used)
+        page.on("dialog", dismiss)
+        try:
+            page.reload(timeout=3_000)
+        except Exception:  # the dismissed dialog keeps the page: the reload never completes
+            pass
+        page.remove_listener("dialog", dismiss)
+        assert dialogs == ["beforeunload"], dialogs
+        assert server.tab(cid)["session"]["blind"], "dismissing the dialog kept the session"
+    finally:
+        page.close(run_before_unload=False)  # leaves without asking: the server ends the session
+    page, cid = open_tab(browser, server)
+    try:
+        _name(page, server, cid, "reloader")
+        wait_for(lambda: "Your blind session ended" in page.evaluate("document.body.innerText"), 15,
+                 "the new page to say the session ended")
+        assert "what was played is kept" in page.evaluate("document.body.innerText")
+    finally:
+        page.close()

@@ -509,6 +509,7 @@ class _Tab:
         self.tally_md, self.ladder_md = gui.add_markdown(""), gui.add_markdown("")
         self.plot = types.SimpleNamespace(data=None)
         self.notes: list[tuple] = []
+        self.scripts: list[str] = []  # what the page was asked to run
         self.refreshed_blind: list[bool] = []
         self.blind_panel = BlindPanel(self, list(self._opp_by_label))
         session.viewers.append(self)
@@ -519,6 +520,9 @@ class _Tab:
 
     def notify(self, *a) -> None:
         self.notes.append(a)
+
+    def run_javascript(self, source: str) -> None:
+        self.scripts.append(source)
 
     def refresh_tallies(self) -> None:
         self.refreshed_blind.append(self.blind_panel.active)  # what a real refresh would hide or show
@@ -804,3 +808,22 @@ def test_a_round_the_person_left_reads_abandoned_not_draw(store):
     s.tick()
     assert s.phase == "round_over"
     assert hud_markdown(s.snapshot(), 0).startswith("Round abandoned (not counted)")
+
+
+def test_the_page_asks_before_leaving_a_blind_session_and_a_closed_page_is_told_to_the_next_tab(tab, store):
+    from playground.blind_ui import LEAVE_GUARD_OFF, LEAVE_GUARD_ON, claim_cut_short, note_cut_short
+
+    p, s = tab.blind_panel, tab.session
+    p.rounds_box.value = 1
+    p.start()
+    assert tab.scripts[-1] == LEAVE_GUARD_ON  # a reload would end it: the browser asks first
+    _tick_until(s, lambda: _question_open(p))
+    p.answer(p.run.question, "bot")
+    run = p.run
+    note_cut_short("ann", run)  # what TabUI.close does when the page goes mid-session
+    text = claim_cut_short("ann")
+    assert text is not None and "after 1 of 2 rounds (1 answered)" in text and f"--session {run.id}" in text
+    assert claim_cut_short("ann") is None and claim_cut_short("bob") is None  # said once, to that player
+    p.stop()
+    _tick_until(s, lambda: not p.locked)  # the loop ends it, and the reveal unlocks the panel
+    _wait(lambda: tab.scripts[-1] == LEAVE_GUARD_OFF)
