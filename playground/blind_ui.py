@@ -261,7 +261,8 @@ class BlindPanel:
         snap = dict(snap)
         seats = [dict(s) for s in snap["seats"]]
         seats[1]["name"] = b["label"]
-        snap.update(seats=seats, opponent=b["label"], pending_opponent=None, round=b["round"], best_of=b["rounds"])
+        snap.update(seats=seats, opponent=b["label"], pending_opponent=None, round=b["round"], best_of=b["rounds"],
+                    blind_question=b["question"])  # (the last one still open: no reveal yet)
         return snap
 
     @staticmethod

@@ -96,6 +96,8 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         return _round_result(snap["winner"], me, names, spectating) + " — press Rematch (or any key) for a new match"
     if snap.get("blind_over") and me != 0:  # the person who joined: the reveal is the host's
         return "**Blind session over** — thank you for playing; your host's reveal names who played"
+    if snap.get("blind_over") and snap.get("blind_question"):  # the reveal waits for the last answer
+        return "**All rounds played** — answer the last question, then the reveal names who played"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
         return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]} again"
     w = snap["match_winner"]

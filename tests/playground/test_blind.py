@@ -584,6 +584,10 @@ def test_panel_stop_after_the_last_round_reveals_and_rematch_waits_for_it(tab, s
     p.answer(p.run.question, "bot")
     _tick_until(s, lambda: s.phase == "match_over" and _question_open(p))  # the last question is open
     assert s.blind is None and p.active
+    from playground.hud import hud_markdown
+
+    # not "Blind session over" yet: a participant who believed it could close the page unanswered
+    assert hud_markdown(p.mask(s.snapshot(), 0), 0).startswith("**All rounds played** — answer the last question")
     assert p.refuses_rematch() and "Answer the last question" in tab.notes[-1][1]
     rendered = tab.demos.rendered
     p.stop()
