@@ -463,6 +463,17 @@
     }, 0);
   }
 
+  // A dialog's buttons (the blind session's "Human or bot?") answer to a click or a touch, not
+  // to Enter or Space: the dialog opens with its first button focused, so a stray key would
+  // answer for the person.
+  function onDialogKey(ev) {
+    var t = ev.target;
+    if ((ev.key !== "Enter" && ev.key !== " ") || !t || t.tagName !== "BUTTON" || !t.closest) return;
+    if (!t.closest('[role="dialog"]')) return;
+    ev.preventDefault();
+    ev.stopImmediatePropagation();
+  }
+
   function onKeyDown(ev) {
     var code = ev.code;
     if (!P.codes[code] || typing(ev.target)) return;
@@ -509,6 +520,8 @@
   toastCss.textContent = '.mantine-Notifications-root[data-position="top-left"]{top:var(--arena-toast-top,1em)!important}';
   document.head.appendChild(toastCss);
 
+  window.addEventListener("keydown", onDialogKey, true);
+  window.addEventListener("keyup", onDialogKey, true);
   window.addEventListener("keydown", onKeyDown, true);
   window.addEventListener("keydown", onEnter, true);
   window.addEventListener("keyup", onKeyUp, true);

@@ -84,6 +84,11 @@ def test_blind_session_hides_both_bots_asks_each_round_and_reveals(browser, blin
             seen_labels |= {lb for lb in ("Opponent A", "Opponent B") if lb in text}
             q = page.get_by_text("was your opponent a human or a bot?")
             if q.count() and q.first.is_visible():
+                if not answers:  # the dialog opens with a button focused: a stray Enter must not answer
+                    page.keyboard.press("Enter")
+                    time.sleep(0.5)
+                    assert q.first.is_visible() and not [r for r in server.tab(cid)["session"]["blind"]["results"]
+                                                         if r["guess"]], "Enter answered the question"
                 guess = "Human" if not answers else "Bot"
                 centred(page.get_by_role("button", name=guess, exact=True)).click(no_wait_after=True)
                 answers.append(guess.lower())
