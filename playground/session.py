@@ -241,7 +241,10 @@ class Session:
         self._apply_pending_player()  # (renamed during the last round)
         if self.blind is not None:  # blind: the schedule says who sits in seat 1 this round
             self.seats[1], self.match_id = self.blind.seat()
-        self.round_index += 1
+            # and which round it is: one played again (the person had left) keeps its number
+            self.round_index = self.blind.position + 1
+        else:
+            self.round_index += 1
         self.bot_drove = False  # a takeover bot drove my seat at some point of this round
         self.input_this_round, self._round_presses = False, self._pilot_presses()
         self.round_seed = int(self.rng.integers(2**31 - 1))

@@ -357,6 +357,10 @@ def test_person_leaving_mid_round_abandons_it_and_the_round_is_played_again(stor
     _tick_until(s, lambda: run.complete)
     rows = store.blind_rounds(run.id)
     assert sorted(r["truth_kind"] for r in rows) == ["bot", "human"]  # the abandoned try is not a blind round
+    for _ in range(5):
+        s.tick()
+    snap = s.snapshot()
+    assert (snap["round"], snap["best_of"]) == (2, 2)  # the round played again kept its number: not "3 of 2"
 
 
 # ---------------------------------------------------------------- review fixes (issue 7 item 4)
