@@ -615,6 +615,10 @@ class Session:
                 return self._report(f"cannot spectate {spec!r}: {_without_spec(exc, spec)}")
 
         def apply() -> None:
+            if policy is not None and self.seats[1].kind == "pilot":  # bot vs my friend would be tallied as theirs
+                self._emit("notice", title="A friend is in seat 1", color="yellow",
+                           message="Watching two bots needs both seats: it starts once your friend has left.")
+                return
             self._abandon_round()
             self._drop_blind()
             self.seats[0] = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()

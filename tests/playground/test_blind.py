@@ -835,3 +835,14 @@ def test_the_page_asks_before_leaving_a_blind_session_and_a_closed_page_is_told_
     p.stop()
     _tick_until(s, lambda: not p.locked)  # the loop ends it, and the reveal unlocks the panel
     _wait(lambda: tab.scripts[-1] == LEAVE_GUARD_OFF)
+
+
+def test_watching_two_bots_is_refused_while_a_friend_sits_in_seat_1(store):
+    s, ev = _session(store)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "bob")
+    _tick_until(s, lambda: s.seats[1].kind == "pilot")
+    assert s.spectate("heuristic:5") is None
+    s.tick()
+    assert not s.spectating and s.seats[0].kind == "pilot" and s.seats[1].name == "bob"
+    assert any(k == "notice" and d["title"] == "A friend is in seat 1" for k, d in ev.seen), ev.seen
