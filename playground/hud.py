@@ -99,7 +99,8 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if snap.get("blind_over") and snap.get("blind_question"):  # the reveal waits for the last answer
         return "**All rounds played** — answer the last question, then the reveal names who played"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
-        return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]} again"
+        return (f"**Blind session over** — the reveal names who played; press Rematch to play "
+                f"{names[1 - me]}, your opponent from before the session")
     w = snap["match_winner"]
     if w is None:
         banner = "**Match drawn**"

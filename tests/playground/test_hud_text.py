@@ -211,7 +211,7 @@ def test_after_a_blind_session_the_hud_says_it_is_over_not_who_won_the_hidden_ma
     run.answer(run.question, "bot")
     tick_until(s, lambda: s.phase == "match_over" and s.blind is None)
     text = hud_markdown(s.snapshot(), 0)
-    assert text.startswith("**Blind session over**") and "play heuristic:4 again" in text, text
+    assert text.startswith("**Blind session over**") and "play heuristic:4, your opponent from before" in text, text
     assert "Match drawn" not in text and "Match won" not in text
 
 
