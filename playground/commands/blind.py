@@ -6,6 +6,7 @@ import argparse
 import datetime as dt
 import json
 import sqlite3
+from collections import Counter
 from pathlib import Path
 
 from playground.blind import summarize
@@ -37,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--db", type=Path, default=None, help="the store (default: the user data folder's)")
     r.add_argument("--session", default=None, help="only the session whose id starts with this; lists its rounds")
     r.add_argument("--player", default=None, help="only this player's sessions")
+    r.add_argument("--complete", action="store_true",
+                   help="only sessions that ran to their end (not stopped early or abandoned by a closed page)")
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.set_defaults(func=run_report)
 
@@ -69,6 +72,9 @@ def run_report(args: argparse.Namespace) -> int:
                 raise CliError(f"no blind session id starts with {args.session!r}; `playground blind report` lists them")
             if len(sessions) > 1:
                 raise CliError(f"{args.session!r} matches {len(sessions)} sessions; give more of the id")
+            rows = {s["id"]: rows[s["id"]] for s in sessions}
+        if args.complete:
+            sessions = [s for s in sessions if s.get("state") == "complete"]
             rows = {s["id"]: rows[s["id"]] for s in sessions}
     out = []
     for s in sessions:
@@ -103,7 +109,10 @@ def run_report(args: argparse.Namespace) -> int:
                       f" {r['outcome']:<5} guess {r['guess'] or '-'}")
         print()
     if len(sessions) > 1:
-        print(f"all {len(sessions)} sessions: {overall.rounds} rounds, {overall.answered} answered")
+        states = Counter(s.get("state") or "not ended" for s in sessions)
+        kinds = ", ".join(f"{n} {state}" for state, n in sorted(states.items()))
+        print(f"all {len(sessions)} sessions ({kinds}): {overall.rounds} rounds, {overall.answered} answered"
+              + ("" if set(states) == {"complete"} else "; --complete pools only the sessions that ran to their end"))
         _print_shares(overall)
         for op in overall.opponents:
             said = (op.bot_taken_for_person.text() if op.bot_taken_for_person is not None  # k of n, %, interval

@@ -846,3 +846,20 @@ def test_watching_two_bots_is_refused_while_a_friend_sits_in_seat_1(store):
     s.tick()
     assert not s.spectating and s.seats[0].kind == "pilot" and s.seats[1].name == "bob"
     assert any(k == "notice" and d["title"] == "A friend is in seat 1" for k, d in ev.seen), ev.seen
+
+
+def test_cli_report_says_how_the_pooled_sessions_ended_and_complete_pools_only_finished_ones(tmp_path, capsys):
+    from playground.cli import main
+
+    db = tmp_path / "cli.sqlite3"
+    done = _stored_run(db)
+    with Store(db) as st:  # a second session, left after one round (its page closed)
+        cut = BlindRun(["random", "heuristic:1"], 5, arena="tank", player="ann", store=st, seed=3)
+        cut.finish_round(outcome="win", player="ann", game_id=None)
+        cut.close("abandoned")
+    assert main(["blind", "report", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "all 2 sessions (1 abandoned, 1 complete): 11 rounds" in out and "--complete pools only" in out, out
+    assert main(["blind", "report", "--db", str(db), "--complete", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [s["id"] for s in data["sessions"]] == [done.id] and data["overall"]["rounds"] == 10
