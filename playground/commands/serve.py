@@ -9,6 +9,7 @@ import signal
 import socket
 import sys
 import threading
+import warnings
 from pathlib import Path
 
 from envs.registry import ARENAS, arena_class
@@ -114,6 +115,9 @@ def _arenas_it_plays(spec: str, start_arena: str) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
+    # a tab's frame can be on its way while its page closes (a reload): viser then warns that
+    # the update went to a closed connection, which is no fault and nothing a user can act on
+    warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
     if not 0 < args.port < 65536:
         raise CliError(f"--port must be between 1 and 65535, got {args.port}")
     if args.best_of < 1:
