@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from envs.arena import PHYSICS_DT
+from envs.drawing import SEAT_COLOR_NAMES
 from playground.opponents import clipped, short_name
 
 GO_SECONDS = 1.0  # the HUD says GO! this long into a round
@@ -134,7 +135,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
     me_line = (f"**{clipped(label(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
-               else f"**You** ({clipped(full[me])}): {status_text(snap['status'][me])}")
+               else f"**You** ({clipped(full[me])}, {SEAT_COLOR_NAMES[me]}): {status_text(snap['status'][me])}")
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
     if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how
         clock_text = "after overtime"

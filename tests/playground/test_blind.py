@@ -779,9 +779,9 @@ def test_the_persons_hud_names_no_hidden_bot_and_counts_the_sessions_rounds(stor
         assert f"Round **{snap['blind']['round']}** of 3" in text
         if kind == "bot":  # a hidden bot plays the person's seat: neither named nor its wins called "you"
             assert "random" not in text and "heuristic:1" not in text and "rounds won" not in text, text
-            assert f"**You** ({HIDDEN_SEAT_BOT})" in text
+            assert f"**You** ({HIDDEN_SEAT_BOT}, red)" in text
         else:
-            assert "**You** (bob)" in text and "rounds won: you" in text
+            assert "**You** (bob, red)" in text and "rounds won: you" in text
     assert run.complete and seen["bot"] > 0 and seen["pilot"] > 0
 
 

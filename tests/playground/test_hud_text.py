@@ -45,7 +45,8 @@ def test_a_player_reads_you_and_them_and_their_own_round_result():
     s = session()
     tick_until(s, lambda: s.phase == "playing")
     text = hud_markdown(s.snapshot(), 0)
-    assert "**GO!**" in text and "rounds won: you 0, them 0" in text and "**You** (" in text
+    assert "**GO!**" in text and "rounds won: you 0, them 0" in text and "**You** (guest, green)" in text
+    assert "**You** (random, red)" in hud_markdown(s.snapshot(), 1)  # seat 1 (a joined friend) is red
     tick_until(s, lambda: s.phase in ("round_over", "match_over"))
     snap = s.snapshot()
     text = hud_markdown(snap, 0)
