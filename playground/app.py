@@ -432,7 +432,8 @@ class TabUI:
         self.blind_panel = BlindPanel(self, self._initial_labels)
         with gui.add_folder("Spectate", expand_by_default=False):
             self.spec_box = gui.add_dropdown("Seat 0 bot", self._initial_labels, initial_value=SPECTATOR_BOT)
-            self.speed_box = gui.add_button_group("Speed", tuple(f"{s}×" for s in SPECTATE_SPEEDS))
+            # (a button group shows no pick of its own: its label says the one in force)
+            self.speed_box = gui.add_button_group("Speed: 1×", tuple(f"{s}×" for s in SPECTATE_SPEEDS))
             self.watch_btn = gui.add_button("Watch bot vs bot")
             self.play_btn = gui.add_button("Take my seat back")
         with gui.add_folder("Play a friend", expand_by_default=False):
@@ -515,6 +516,7 @@ class TabUI:
         def _(e) -> None:
             self.watch_speed = int(e.target.value.rstrip("×"))  # also picked before watching: Watch uses it
             self.session.set_speed(self.watch_speed)
+            self.speed_box.label = f"Speed: {self.watch_speed}×"
 
         @self.watch_btn.on_click
         def _(_e) -> None:

@@ -491,6 +491,8 @@ def test_spectate_bot_vs_bot_at_4x(tab, server):
     wait_for(lambda: server.tab(cid)["session"]["spectating"], 10, "spectating")
     page.get_by_role("button", name="4×").click(no_wait_after=True)
     wait_for(lambda: server.tab(cid)["session"]["speed"] == 4, 10, "4x speed")
+    # the buttons show no pick of their own: the group's label says the one in force
+    wait_for(lambda: "Speed: 4×" in page.evaluate("document.body.innerText"), 10, "the speed label")
     s0, t0 = server.tab(cid)["session"]["ticks"], time.monotonic()
     time.sleep(2.0)
     rate = (server.tab(cid)["session"]["ticks"] - s0) / (time.monotonic() - t0)
