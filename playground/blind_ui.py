@@ -222,6 +222,7 @@ class BlindPanel:
         self._opp_before = tab.opp_box.value  # shown again after the reveal when seat 1 is not a listed bot
         tab.opp_box.options = [HIDDEN]
         tab.opp_box.value = HIDDEN
+        tab.opp_box.label = "Opponent (hidden: blind session)"  # the "?" and the locked boxes say why
         for box in self._frozen():
             box.disabled = True
         self._show_picks(False)
@@ -242,6 +243,7 @@ class BlindPanel:
             current = self._opp_before if self._opp_before in labels else labels[0]
         tab.opp_box.options = labels
         tab.opp_box.value = current
+        tab.opp_box.label = "Opponent"
         self.locked = False
         for box in self._frozen():
             box.disabled = False

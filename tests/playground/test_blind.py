@@ -832,9 +832,11 @@ def test_the_page_asks_before_leaving_a_blind_session_and_a_closed_page_is_told_
     text = claim_cut_short("ann")
     assert text is not None and "after 1 of 2 rounds (1 answered)" in text and f"--session {run.id}" in text
     assert claim_cut_short("ann") is None and claim_cut_short("bob") is None  # said once, to that player
+    assert tab.opp_box.label == "Opponent (hidden: blind session)"  # why it shows "?" and is locked
     p.stop()
     _tick_until(s, lambda: not p.locked)  # the loop ends it, and the reveal unlocks the panel
     _wait(lambda: tab.scripts[-1] == LEAVE_GUARD_OFF)
+    assert tab.opp_box.label == "Opponent"
 
 
 def test_watching_two_bots_is_refused_while_a_friend_sits_in_seat_1(store):
