@@ -75,6 +75,7 @@ STORE_PLAYER = "arena-playground-player"
 STORE_ARENA = "arena-playground-arena"
 STORE_OPPONENT = "arena-playground-opponent"
 STORE_RECORD = "arena-playground-record"  # "1": the player ticked Record demos (a reload keeps it)
+STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was ticked (kept too)
 
 
 def available_arenas() -> list[str]:
@@ -342,6 +343,7 @@ class TabUI:
             arena = storage.get_item(STORE_ARENA, timeout=5.0) if self.app.restore_choices else None
             opponent = storage.get_item(STORE_OPPONENT, timeout=5.0) if self.app.restore_choices else None
             record = storage.get_item(STORE_RECORD, timeout=5.0)
+            at_once = storage.get_item(STORE_AT_ONCE, timeout=5.0)
         except Exception:
             return
         name = (name or "").strip()[:40]
@@ -352,6 +354,8 @@ class TabUI:
             self.panels.submit(self.refresh_tallies)
         if record == "1" and not self.closed and not self.rec_box.value:
             self.rec_box.value = True  # its callback builds the recorder, and the toast says it records
+        if at_once == "1" and not self.closed:
+            self.at_once_box.value = True  # (a switch queued for the next round would surprise a player who ticked it)
         if self.closed or self.host is not None or self.replay.showing:
             return
         arena = arena if arena in ARENAS else self.session.arena_name
@@ -499,6 +503,11 @@ class TabUI:
                     return
             self.session.set_recording(on)
             self._remember(STORE_RECORD, "1" if on else "0")
+
+        @self.at_once_box.on_update
+        def _(e) -> None:
+            if e.client is not None:  # a click, not the restore
+                self._remember(STORE_AT_ONCE, "1" if self.at_once_box.value else "0")
 
         @self.view_box.on_update
         def _(_e) -> None:

@@ -637,12 +637,17 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: server.tab(cid)["session"]["recording"], 15, "recording on")
         wait_for(lambda: 'arena-playground-record":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
                  "the choice in localStorage")
+        gui_input(page, "Switch at once").check()  # and Switch at once
+        wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "Switch at once ticked")
+        wait_for(lambda: 'switch-at-once":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
+                 "Switch at once in localStorage")
         page.reload()
         wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected && window.__arenaPilot.cfg.client_id !== %d ? window.__arenaPilot.cfg.client_id : null" % cid) is not None, 45, "pilot.js after reload")
         cid2 = page.evaluate("window.__arenaPilot.cfg.client_id")
         wait_for(lambda: server.tab(cid2)["session"]["player"] == "carol", 25, "the name restored from localStorage")
         wait_for(lambda: server.tab(cid2)["session"]["recording"], 25, "recording restored")
         wait_for(lambda: gui_input(page, "Record demos").is_checked(), 10, "Record demos ticked again on the page")
+        wait_for(lambda: server.tab(cid2)["switch_at_once"], 25, "Switch at once restored")
     finally:
         context.close()
 
