@@ -194,7 +194,7 @@ def _spec_hint(spec: str, kind: str, arg: str) -> str:
             return f" ({missing}a {CHECKPOINT_SUFFIX} checkpoint is played by its path alone: {arg})"
         return f" ({missing}{sb3_hint(path)})"
     if Path(spec).suffix.lower() in PICKLE_SUFFIXES:  # a torch.save / pickle file: never loaded
-        missing = "" if Path(spec).expanduser().is_file() else "no such file; "
+        missing = "" if locate_file(spec) is not None else "no such file; "
         return (f" ({missing}{Path(spec).suffix} files are Python pickles, which can run code when loaded, so none "
                 f"is ever loaded: save the weights as .safetensors (agents.checkpoint.save_checkpoint, or "
                 f"`playground train`) or a Stable-Baselines3 model as .zip and play it as sb3:PATH.zip)")

@@ -60,6 +60,10 @@ def _act_named_hint(factory, spec: str, name: str) -> str:
     params = list(inspect.signature(factory).parameters)
     if name != "act" and not (params and params[0] in _OBSERVATION_NAMES):
         return ""
+    if not spec.endswith(":" + name):  # the file's own make_bot (no :NAME given) takes an observation
+        return (f"\n  ({name} is called once with the arena's name to build the bot, and it looks like an "
+                f"act(observation) function: rename it act (a file's top-level act is a bot), or make it take "
+                f"the arena's name and return the bot)")
     file = spec[:-(len(name) + 1)]
     return (f"\n  (py:...:{name} is called once with the arena's name to build the bot; {name} looks like an "
             f"act(observation) function. A file's top-level act, with no make_bot beside it, plays as {file}; "

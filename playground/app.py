@@ -194,8 +194,15 @@ class PlaygroundApp:
         for tab in tabs:
             tab.close()
         for run in stop_trainings():  # a clone run would outlive the server and write unseen
-            kept = f"; the clone it was replacing is kept as {run.out.name}" if run.replaced else ""
-            print(f"playground: stopped the clone training of {run.player} in {run.arena}{kept}", file=sys.stderr)
+            if run.running:  # (it did not end within the wait: say so, not that all is well)
+                print(f"playground: the clone training of {run.player} in {run.arena} did not stop in time; "
+                      f"{run.out} may hold a half-measured clone", file=sys.stderr)
+            elif run.stage == "done":  # it finished as the server stopped: its new clone stands
+                print(f"playground: the clone training of {run.player} in {run.arena} finished as the server "
+                      f"stopped: {run.out.name}", file=sys.stderr)
+            else:
+                kept = f"; the clone it was replacing is kept as {run.out.name}" if run.replaced else ""
+                print(f"playground: stopped the clone training of {run.player} in {run.arena}{kept}", file=sys.stderr)
 
     # -------------------------------------------------------------- test hooks
     def test_state(self) -> dict[str, Any]:
@@ -455,7 +462,8 @@ class TabUI:
             host = self.host
             if host is not None:  # I sit in a friend's match: my seat there goes by the new name too
                 host.session.rename_guest(self.pilot, self.player)
-                host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
+                if host.guest is self:  # (not if I left meanwhile: its text is the host's own again)
+                    host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
             try:
                 self.client.local_storage.set_item(STORE_PLAYER, self.player)
             except Exception:
@@ -737,7 +745,9 @@ class TabUI:
         if self.closed:
             return
         try:
-            title, body = self.blind_panel.scrub(title), self.blind_panel.scrub(body)
+            # a joined person's page hides the host's blind opponents as the host's page does
+            panel = self.host.blind_panel if self.host is not None else self.blind_panel
+            title, body = panel.scrub(title), panel.scrub(body)
             self.client.add_notification(title, body, auto_close_seconds=seconds, color=color)
         except Exception:
             pass
@@ -752,9 +762,9 @@ class TabUI:
             guest.leave(host_gone=True)
         if self.host is not None:
             self.leave()
-        run = self.session.blind
-        if run is not None and not run.complete:  # closing ends it (abandoned): the next tab says so
-            note_cut_short(self.player, run)
+        run = self.session.blind or (self.blind_panel.run if self.blind_panel.active else None)
+        if run is not None and (not run.complete or run.question is not None):  # closing ends it: the next tab says so
+            note_cut_short(self.player, run)  # (the schedule may be done with its last answer still open)
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()
@@ -816,6 +826,8 @@ class TabUI:
             return
         self.blind_panel.on_event(session, kind, data)
         me = self.seat
+        if kind == "round_end" and me == 1 and session.blind is not None and session.seats[1].kind == "bot":
+            return  # a blind session's person: a hidden bot played their seat, its result is not theirs
         if kind == "round_end":
             outcome = data["outcome"]
             if me == 1 and outcome in ("win", "loss"):

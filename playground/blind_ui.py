@@ -277,10 +277,12 @@ class BlindPanel:
             return snap
         snap = dict(snap)
         seats = [dict(s) for s in snap["seats"]]
-        if seats[1]["kind"] == "bot":
+        if seats[1]["kind"] == "bot":  # its round is not the person's: no result or goal of its is theirs
             seats[1]["name"] = HIDDEN_SEAT_BOT
-            snap["round_wins"] = None
-        snap.update(seats=seats, opponent=None, pending_opponent=None, round=b["round"], best_of=b["rounds"])
+            snap.update(hidden_bot_seat=True, goal=None)
+        # (the session's rounds won mix the hidden bots' rounds into the person's)
+        snap.update(seats=seats, opponent=None, pending_opponent=None, round=b["round"], best_of=b["rounds"],
+                    round_wins=None)
         return snap
 
     def hud_lines(self, snap: dict, seat: int) -> list[str]:

@@ -82,16 +82,22 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         return "❚❚ **PAUSED** — press Resume"
     if phase == "countdown":
         return f"## {math.ceil(snap['countdown'])}…"
+    if snap.get("hidden_bot_seat") and phase in ("countdown", "playing", "round_over"):
+        # a blind session's person, in a round a hidden bot plays for them: nothing of it is theirs
+        return "A hidden bot plays your seat this round (you watch)" if phase != "round_over" else "Round over"
     if phase == "playing":
         goal = snap.get("goal")
-        if goal is not None and goal["ago"] < GOAL_SECONDS:  # play is back at kick-off already
+        if goal is not None and 0 <= goal["ago"] < GOAL_SECONDS:  # play is back at kick-off already
             if spectating:
                 return f"## GOAL for {names[goal['seat']]}"
             return "## GOAL! You scored" if goal["seat"] == me else "## Goal against you"
         return "**GO!**" if snap["step"] * PHYSICS_DT < GO_SECONDS else "▶ in play"
     if phase == "round_over":
-        if snap["winner"] is None and snap.get("end_cause") is None:  # not played out: the person left
+        if snap.get("round_abandoned"):  # not played out: the person left
             return "Round abandoned (not counted)"
+        blind = snap.get("blind") or {}
+        if blind.get("waiting") and not blind.get("results"):  # nothing played yet: not "Round draw"
+            return "Blind session: waiting to start"
         return _round_result(snap["winner"], me, names, spectating)
     if snap.get("branched"):  # one round played on from a replay: no match was won or lost
         return _round_result(snap["winner"], me, names, spectating) + " — press Rematch (or any key) for a new match"
@@ -100,8 +106,9 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if snap.get("blind_over") and snap.get("blind_question"):  # the reveal waits for the last answer
         return "**All rounds played** — answer the last question, then the reveal names who played"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
-        return (f"**Blind session over** — the reveal names who played; press Rematch to play "
-                f"{names[1 - me]}, your opponent from before the session")
+        after = ("who is still in seat 1" if snap["seats"][1 - me]["kind"] == "pilot"  # the person stayed
+                 else "your opponent from before the session")
+        return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]}, {after}"
     w = snap["match_winner"]
     if w is None:
         banner = "**Match drawn**"

@@ -127,6 +127,8 @@ def clipped(label: str, limit: int = TABLE_NAME_CHARS) -> str:
     its start and its end (the run's number, the file type) are what tell two bots apart."""
     if len(label) <= limit:
         return label
+    if limit < 3:
+        return label[:limit]
     tail = (limit - 1) // 2
     return label[:limit - 1 - tail] + "…" + label[-tail:]
 

@@ -175,6 +175,7 @@ class Session:
         self.last_events: list = []  # arena events of the newest physics step
         self.recent_events: deque = deque(maxlen=64)  # (tick, kind, seat) for tests and the HUD
         self.last_goal: tuple[int, int] | None = None  # (arena step, scorer) of this round's latest goal, for the HUD
+        self.round_abandoned = False  # the round on screen was cut off (a blind session's person left)
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
@@ -252,7 +253,8 @@ class Session:
         for i, seat in enumerate(self.seats):
             seat.last = None
             if seat.policy is not None:
-                if self._reload_if_changed(seat.policy) and seat.kind == "bot":
+                # (a blind session's hidden bot is not announced: "Bot reloaded" would say it is one)
+                if self._reload_if_changed(seat.policy, quiet=self.blind is not None and i == 1) and seat.kind == "bot":
                     seat.version = file_version(seat.name)  # the new code plays from here
                 try:
                     seat.policy.reset(self.round_seed + 1 + i)
@@ -263,20 +265,24 @@ class Session:
         self.phase_ticks = self.countdown_ticks
         self.last_events = []
         self.last_goal = None
+        self.round_abandoned = False
         for times in self._decision_seconds:
             times.clear()
         self._rec_begin()
         self._emit("round_start", round=self.round_index, of=self.best_of)
 
-    def _reload_if_changed(self, policy: Policy) -> bool:
+    def _reload_if_changed(self, policy: Policy, quiet: bool = False) -> bool:
         """A bot written in Python (``py:``) whose file changed plays its new version from this
-        round on; one that no longer loads keeps the old one. Either way the tab is told.
-        Returns whether the new version was loaded."""
+        round on; one that no longer loads keeps the old one. Either way the tab is told (with
+        ``quiet``, only the server log). Returns whether the new version was loaded."""
         reload = getattr(policy, "reload_if_changed", None)
         outcome = reload() if reload is not None else None
         if outcome is None:
             return False
         reloaded, message = outcome
+        if quiet:
+            print(f"playground: {message}", file=sys.stderr, flush=True)
+            return reloaded
         self._emit("notice", title="Bot reloaded" if reloaded else "Bot not reloaded", message=message,
                    color="blue" if reloaded else "yellow")
         return reloaded
@@ -615,9 +621,11 @@ class Session:
                 return self._report(f"cannot spectate {spec!r}: {_without_spec(exc, spec)}")
 
         def apply() -> None:
-            if policy is not None and self.seats[1].kind == "pilot":  # bot vs my friend would be tallied as theirs
+            friend = self.seats[1].kind == "pilot" and self.seats[1].pilot is not self.pilot
+            if policy is not None and friend and self.blind is None:  # bot vs my friend: tallied as theirs
                 self._emit("notice", title="A friend is in seat 1", color="yellow",
-                           message="Watching two bots needs both seats: it starts once your friend has left.")
+                           message="Watching two bots needs both seats: seat 1 is the friend's until they leave "
+                                   "the match (Leave match on their page); then Watch again.")
                 return
             self._abandon_round()
             self._drop_blind()
@@ -640,8 +648,8 @@ class Session:
     def rename_guest(self, pilot: Pilot, name: str) -> None:
         """The tab that joined with ``pilot`` renamed its player: seat 1, and a blind session's
         person, go by the new name from now on (the rounds are stored under it; nothing of seat 1
-        is recorded, so no round is split). A blind session says nothing: a notice naming the
-        person would tell the host which label is the person."""
+        is recorded, so no round is split). No notice: the box sends every keystroke, and the
+        host's HUD shows the name anyway."""
         name = (name or "").strip()[:40] or "guest"
 
         def apply() -> None:
@@ -649,11 +657,8 @@ class Session:
             if run is not None and run.guest is not None and run.guest[0] is pilot:
                 run.guest = (pilot, name)
             seat = self.seats[1]
-            if seat.kind == "pilot" and seat.pilot is pilot and seat.name != name:
-                old, seat.name = seat.name, name
-                if run is None:
-                    self._emit("notice", title="Seat 1 renamed", color="blue",
-                               message=f"{old} plays as {name} from now on (its rounds are tallied under {name}).")
+            if seat.kind == "pilot" and seat.pilot is pilot:
+                seat.name = name
 
         self.submit(apply)
 
@@ -730,6 +735,7 @@ class Session:
             self.phase = "countdown" if self.countdown_ticks else "playing"
             self.phase_ticks = self.countdown_ticks
             self.last_events = []
+            self.last_goal = None  # (the match's own: its step counts are another arena's)
             self.rec.forget_decision()
             self._emit("branch", origin=self.branched, step=arena.step_count, opponent=policy.spec, seat=seat)
             self._emit("round_start", round=1, of=1)
@@ -814,6 +820,7 @@ class Session:
                 self._abandon_round()
                 self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)  # nobody drives it: a placeholder
                 self.phase, self.phase_ticks = "round_over", self.result_ticks
+                self.round_abandoned = True  # (the HUD: not a draw)
 
         self.submit(apply)
 
@@ -1045,7 +1052,8 @@ class Session:
         bot (a user's ``py:`` bot doing a search, typically), with the number."""
         for index, times in enumerate(self._decision_seconds):
             seat = self.seats[index]
-            if len(times) >= 10 and seat.policy is not None and seat.policy.spec not in self._slow_said:
+            hidden = self.blind is not None and index == 1  # a blind session's opponent: "Slow bot" would unmask it
+            if len(times) >= 10 and seat.policy is not None and seat.policy.spec not in self._slow_said and not hidden:
                 median = float(np.median(times))
                 if median > SLOW_DECISION_SECONDS:
                     self._slow_said.add(seat.policy.spec)
@@ -1119,6 +1127,7 @@ class Session:
         if self.pending_opponent is None:  # a switch queued during the branch is the newer choice
             self.pending_opponent = pending
         self.branched = None
+        self.last_goal = None
         self.arena = self._new_arena(self.arena_name)
         for seat in self.seats:
             seat.last, seat.taking_over = None, False
@@ -1224,6 +1233,7 @@ class Session:
                 "overtime_left": a.overtime_left,  # None unless the round plays on past its clock
                 "step": a.step_count,
                 # this round's latest goal: its scorer and how long ago in game time
+                "round_abandoned": self.round_abandoned,
                 "goal": None if self.last_goal is None else
                 {"seat": self.last_goal[1], "ago": (a.step_count - self.last_goal[0]) * PHYSICS_DT},
                 "score": list(a.score()),

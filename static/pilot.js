@@ -470,8 +470,10 @@
     var t = ev.target;
     if ((ev.key !== "Enter" && ev.key !== " ") || !t || t.tagName !== "BUTTON" || !t.closest) return;
     if (!t.closest('[role="dialog"]')) return;
-    ev.preventDefault();
-    ev.stopImmediatePropagation();
+    ev.preventDefault(); // (no click)
+    // a press goes no further; a release still reaches onKeyUp, or a key held into the dialog
+    // would stay down in the game
+    if (ev.type === "keydown") ev.stopImmediatePropagation();
   }
 
   function onKeyDown(ev) {

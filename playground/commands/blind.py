@@ -73,6 +73,7 @@ def run_report(args: argparse.Namespace) -> int:
             if len(sessions) > 1:
                 raise CliError(f"{args.session!r} matches {len(sessions)} sessions; give more of the id")
             rows = {s["id"]: rows[s["id"]] for s in sessions}
+        stored = len(sessions)
         if args.complete:
             sessions = [s for s in sessions if s.get("state") == "complete"]
             rows = {s["id"]: rows[s["id"]] for s in sessions}
@@ -90,6 +91,9 @@ def run_report(args: argparse.Namespace) -> int:
         }))
         return 0
     if not sessions:
+        if args.complete and stored:  # sessions are stored, none ran to its end
+            print(f"none of the {stored} blind session{'s' * (stored != 1)} shown without --complete ran to its end")
+            return 0
         print("no blind sessions stored" + (f" for {args.player}" if args.player else "") + "; start one in the web UI (Blind session folder)")
         return 0
     for o in out:

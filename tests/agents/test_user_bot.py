@@ -419,3 +419,12 @@ def test_a_factory_that_fails_gets_no_act_hint(tmp_path):
     with pytest.raises(UserBotError) as info:
         make_policy(f"py:{path}:build", "sumo")
     assert "tank only" in str(info.value) and "looks like an act" not in str(info.value)
+
+
+def test_a_make_bot_that_takes_an_observation_is_told_to_take_the_arenas_name(tmp_path):
+    path = write(tmp_path, "bot.py", "def make_bot(obs):\n    return obs[0] + 1\n")
+    with pytest.raises(UserBotError) as info:
+        make_policy(f"py:{path}", "sumo")
+    says = str(info.value)
+    assert "make_bot is called once with the arena's name" in says and "rename it act" in says
+    assert "plays as" not in says  # (no file name cut from the spec)

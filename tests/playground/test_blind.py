@@ -770,6 +770,8 @@ def test_the_persons_hud_names_no_hidden_bot_and_counts_the_sessions_rounds(stor
         if run.complete:
             break
         s.tick()
+        if s.phase == "round_over" and s.seats[1].kind == "bot" and s.blind is not None:  # not "Round won"
+            assert hud_markdown(BlindPanel._mask_for_the_person(s.snapshot()), 1).startswith("Round over")
         if s.phase != "playing":
             continue
         snap = s.snapshot()
@@ -777,11 +779,13 @@ def test_the_persons_hud_names_no_hidden_bot_and_counts_the_sessions_rounds(stor
         kind = snap["seats"][1]["kind"]
         seen[kind] += 1
         assert f"Round **{snap['blind']['round']}** of 3" in text
-        if kind == "bot":  # a hidden bot plays the person's seat: neither named nor its wins called "you"
-            assert "random" not in text and "heuristic:1" not in text and "rounds won" not in text, text
+        assert "rounds won" not in text  # the session's count mixes the hidden bots' rounds into theirs
+        if kind == "bot":  # a hidden bot plays the person's seat: not named, and nothing of its round is theirs
+            assert "random" not in text and "heuristic:1" not in text, text
             assert f"**You** ({HIDDEN_SEAT_BOT}, red)" in text
+            assert text.startswith("A hidden bot plays your seat this round")
         else:
-            assert "**You** (bob, red)" in text and "rounds won: you" in text
+            assert "**You** (bob, red)" in text
     assert run.complete and seen["bot"] > 0 and seen["pilot"] > 0
 
 
@@ -865,3 +869,20 @@ def test_cli_report_says_how_the_pooled_sessions_ended_and_complete_pools_only_f
     assert main(["blind", "report", "--db", str(db), "--complete", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert [s["id"] for s in data["sessions"]] == [done.id] and data["overall"]["rounds"] == 10
+    assert main(["blind", "report", "--db", str(db), "--complete", "--session", cut.id[:8]]) == 0
+    assert "none of the 1 blind session shown without --complete ran to its end" in capsys.readouterr().out
+
+
+def test_before_its_first_round_a_blind_session_that_waits_for_the_person_reads_waiting_not_draw(store):
+    from playground.hud import hud_markdown
+
+    s, _ = _session(store)
+    _tick_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
+    run = next(r for seed in range(20) if (r := BlindRun([PERSON, "random"], 1, arena="tank", player="ann",
+                                                         store=store, seed=seed, ask=False)).plan[0] == PERSON)
+    s.start_blind(run)
+    for _ in range(30):
+        s.tick()
+    assert s.phase == "round_over" and "join code" in run.waiting()
+    text = hud_markdown(s.snapshot(), 0)
+    assert text.startswith("Blind session: waiting to start") and "abandoned" not in text, text

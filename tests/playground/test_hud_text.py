@@ -305,3 +305,16 @@ def test_a_goal_shows_on_the_hud_for_a_moment_since_play_is_back_at_kick_off_at_
     step = s.arena.step_count
     tick_until(s, lambda: s.arena.step_count - step > GOAL_SECONDS * 60 + 2 or s.phase != "playing")
     assert "GOAL" not in hud_markdown(s.snapshot(), 0)
+
+
+def test_a_round_played_on_from_a_replay_shows_no_goal_of_the_match_before():
+    s = Session("soccer", pilot=PilotInput(KeyMap("soccer", arena_class("soccer").controller)), seed=0,
+                opponent="heuristic:5", wait_for_pilot=False, round_seconds=120.0, countdown=0.1, result_seconds=5.0)
+    assert s.set_assist("heuristic:5") is None  # a bot drives my seat, so goals come
+    tick_until(s, lambda: s.last_goal is not None, limit=60 * 120)
+    replayed = arena_class("soccer")()
+    replayed.reset(3)
+    assert s.branch(replayed, "random", seat=0) is None
+    tick_until(s, lambda: s.branched and s.phase == "playing")
+    snap = s.snapshot()
+    assert snap["goal"] is None and "oal" not in hud_markdown(snap, 0).splitlines()[0]

@@ -1249,3 +1249,17 @@ def test_switching_arena_away_from_a_markov_ensemble_is_a_notice_too(store, tmp_
     assert notes and notes[-1]["message"] == "eve.markov.json plays shooter only, so tank starts against heuristic:3."
     # that notice named the new opponent: the tab's "Opponent switched" toast is not said again
     assert [(d["spec"], d.get("said")) for k, d in rec.events if k == "opponent"] == [("heuristic:3", True)]
+
+
+def test_in_a_blind_session_a_slow_hidden_bot_is_not_announced_as_one(tmp_path):
+    # "Slow bot: Opponent B took ..." would tell the player that Opponent B is a bot
+    from playground.blind import BlindRun
+
+    path = tmp_path / "thinker.py"
+    path.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        pass\n"
+                    "    def act(self, obs):\n        time.sleep(0.012)\n        return 7\nmake_bot = Bot\n")
+    s, _, rec = make(opponent="random", round_seconds=1.5, best_of=3)
+    run = BlindRun([f"py:{path}", "random"], 1, arena="tank", player="guest", seed=0, ask=False)
+    s.start_blind(run)
+    run_until(s, lambda: run.complete)
+    assert not [d for k, d in rec.events if k == "notice" and d["title"] == "Slow bot"]
