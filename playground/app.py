@@ -957,9 +957,21 @@ class TabUI:
         else:
             self.hud.sync()
 
+    def blind_elsewhere(self) -> bool:
+        """Another tab of this player runs a blind session: this one's tables would name its
+        hidden opponents as their rounds are stored, so they wait until it is over."""
+        with self.app.lock:
+            tabs = list(self.app.tabs.values())
+        return any(t is not self and not t.closed and t.blind_panel.active and t.playing_as == self.playing_as
+                   for t in tabs)
+
     def refresh_tallies(self) -> None:
         store = self.app.store
         if store is None or self.closed or self.blind_panel.tallies():
+            return
+        if self.blind_elsewhere():
+            self.tally_md.content = "_hidden while your blind session runs in another tab_"
+            self.ladder_md.content = "_hidden while your blind session runs in another tab_"
             return
         session = self.watching
         arena = session.arena_name

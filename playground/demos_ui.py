@@ -179,7 +179,8 @@ class DemosPanel:
             lines.append(f"**{tab.playing_as}** in {tab.session.arena_name}: **{eps}** round{'s' if eps != 1 else ''}, "
                          f"{length} recorded" + (f"; a bot drove {driven} of them (*Bot drives me*: its own decisions "
                                                  f"are context, not what a clone learns)" if driven else ""))
-            opps = {} if tab.blind_panel.active else d.get("opponents") or {}  # blind: it would name them
+            blind = tab.blind_panel.active or tab.blind_elsewhere()  # (this tab's or another of mine)
+            opps = {} if blind else d.get("opponents") or {}  # blind: it would name them
             if opps:
                 lines += ["", "| opponent | rounds | min | W-D-L |", "|---|---|---|---|"]  # the Tallies' order
                 for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
