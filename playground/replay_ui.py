@@ -80,7 +80,11 @@ class ReplayPanel:
         self._stop = threading.Event()
         self._seeks = 0  # seeks so far: a draw writes the slider only if none came since its frame
         gui = tab.client.gui
-        with gui.add_folder("Replay", expand_by_default=False):
+        # open from the start when the server was started to show a replay (`playground demos replay`):
+        # its Play control is then in view
+        opened = getattr(tab.app, "initial_replay", None) is not None
+        self.folder = gui.add_folder("Replay", expand_by_default=opened)
+        with self.folder:
             self.dataset_box = gui.add_dropdown("Replay dataset", [NONE], hint="Recorded datasets of this arena")
             self.round_box = gui.add_dropdown("Replay round", [NONE], hint="episode · date · opponent · outcome · length")
             self.list_btn = gui.add_button("List recorded rounds")

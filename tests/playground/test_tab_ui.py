@@ -1,0 +1,45 @@
+"""A tab of a real app (``app_harness``): one bot has one name on it (the HUD and the notices name a
+bot as its Opponent list does), and a server started for a replay opens the Replay folder."""
+
+from __future__ import annotations
+
+from app_harness import open_tab, wait_for
+
+SHIPPED = "static/bots/tank_dqn.safetensors"
+LISTED = "Tank DQN (tank_dqn.safetensors)"  # the Opponent list's label: friendly name, then file
+
+
+def test_the_hud_and_the_switch_notice_name_a_bot_as_the_opponent_list_does(make_app):
+    app = make_app("tank", wait_for_input=False, round_seconds=5.0)
+    page, tab = open_tab(app)
+    try:
+        assert tab.bot_label(SHIPPED) == LISTED and LISTED in tab._opp_by_label
+        assert tab.session.set_opponent(SHIPPED, at_once=True) is None
+        wait_for(lambda: page.saw(f"Now playing {LISTED}."), 10, "the switch notice with the listed name")
+        wait_for(lambda: f"**{LISTED}**:" in tab.hud.content, 10, "the HUD's opponent line with the listed name")
+        assert tab.bot_label("heuristic:3") == "heuristic:3"
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_server_started_to_show_a_replay_opens_the_replay_folder(make_app, tmp_path):
+    # `playground demos replay ID`: the round is on screen, and its Play control in view
+    from playground.demos import generate
+
+    g = generate("tank", "heuristic:5", "random", 0.05, root=tmp_path / "r", time_limit=3.0, progress=False)
+    data = tmp_path / "r" / g.dataset_id / "data"
+    plain = make_app("tank")
+    page, tab = open_tab(plain)
+    try:
+        assert tab.replay.folder.expand_by_default is False  # an ordinary server keeps it folded
+    finally:
+        page.close()
+    app = make_app("tank", initial_replay=(str(data.resolve()), 0))
+    page, tab = open_tab(app)
+    try:
+        assert tab.replay.folder.expand_by_default is True
+        wait_for(lambda: tab.replay.debug_state()["showing"], 20, "the replay to open")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
