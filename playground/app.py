@@ -76,6 +76,7 @@ STORE_ARENA = "arena-playground-arena"
 STORE_OPPONENT = "arena-playground-opponent"
 STORE_RECORD = "arena-playground-record"  # "1": the player ticked Record demos (a reload keeps it)
 STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was ticked (kept too)
+STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: a blind session its closed page ended is told to its next page
 
 
 def available_arenas() -> list[str]:
@@ -285,6 +286,7 @@ class TabUI:
         self._panel_folded = False  # a phone's docked panel was minimized once
         self._ladder_opp: str | None = None  # the opponent the Leaderboard's chance line is about
         self._tallied_player: str | None = None  # the name the Tallies panel shows
+        self.browser_id: str | None = None  # this browser's id (localStorage), once the page has said it
         self._opp_lock = threading.RLock()  # the Opponent lists are re-listed from several threads
         self.panels = SerialWorker(f"tab-{client.client_id}-panels")  # tallies/leaderboard/demos refreshes, in order
         self._build_gui()
@@ -292,11 +294,15 @@ class TabUI:
         self._set_lighting(lighting_for(app.lighting, None))
         self.session.viewers.append(self)
         self._inject()
-        self._tell_cut_short()
 
-    def _tell_cut_short(self) -> None:
-        """A blind session this player's last page ended by closing (a reload): said once here."""
-        text = claim_cut_short(self.player)
+    def _cut_short_key(self) -> str:
+        """Whose blind session a closed page ended: this browser's (its localStorage id), or
+        failing that the player's name."""
+        return f"browser:{self.browser_id}" if self.browser_id else f"player:{self.player}"
+
+    def _tell_cut_short(self, key: str) -> None:
+        """A blind session this browser's last page ended by closing (a reload): said once here."""
+        text = claim_cut_short(key)
         if text is not None:
             self.notify("Your blind session ended", text, "yellow", seconds=None)
 
@@ -351,8 +357,14 @@ class TabUI:
             opponent = storage.get_item(STORE_OPPONENT, timeout=5.0) if self.app.restore_choices else None
             record = storage.get_item(STORE_RECORD, timeout=5.0)
             at_once = storage.get_item(STORE_AT_ONCE, timeout=5.0)
+            browser = storage.get_item(STORE_BROWSER, timeout=5.0)
         except Exception:
             return
+        if not browser:  # this browser's first visit: an id its later pages share (not its person's name)
+            browser = secrets.token_hex(8)
+            self._remember(STORE_BROWSER, browser)
+        self.browser_id = browser
+        self._tell_cut_short(f"browser:{browser}")
         name = (name or "").strip()[:40]
         if name and not self.closed and self.player == "guest":
             self.player = name
@@ -458,7 +470,6 @@ class TabUI:
         def _(_e) -> None:
             self.player = (self.name_box.value or "").strip()[:40] or "guest"
             self.session.set_player(self.player)
-            self._tell_cut_short()
             host = self.host
             if host is not None:  # I sit in a friend's match: my seat there goes by the new name too
                 host.session.rename_guest(self.pilot, self.player)
@@ -764,7 +775,7 @@ class TabUI:
             self.leave()
         run = self.session.blind or (self.blind_panel.run if self.blind_panel.active else None)
         if run is not None and (not run.complete or run.question is not None):  # closing ends it: the next tab says so
-            note_cut_short(self.player, run)  # (the schedule may be done with its last answer still open)
+            note_cut_short(self._cut_short_key(), run)  # (the schedule may be done with its last answer still open)
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()
@@ -1063,6 +1074,7 @@ class TabUI:
                            "y": [float(v) for v in self.plot.data[1]],
                            "y_range": list(self.plot.scales["y"]["range"])},
             "switch_at_once": self.at_once_box.value,
+            "browser_id": self.browser_id,
             "blind_panel": {"active": self.blind_panel.active, "locked": self.blind_panel.locked,
                             "picked": self.blind_panel.picked(),
                             "rounds_per_opponent": self.blind_panel.rounds_box.value, "status": self.blind_panel.status_md.content},

@@ -48,27 +48,29 @@ LEAVE_GUARD_ON = "window.onbeforeunload = (e) => { e.preventDefault(); e.returnV
 LEAVE_GUARD_OFF = "window.onbeforeunload = null;"
 CUT_SHORT_TOLD_WITHIN = 600.0  # s: the player's next tab says their session ended, if it opens this soon
 
-# player -> (when, what to tell them): blind sessions their closed page ended, for their next tab
+# whose (a browser's id, or a player's name) -> (when, what to tell them): blind sessions a closed
+# page ended, for that browser's next page
 _cut_short: dict[str, tuple[float, str]] = {}
 _cut_short_lock = threading.Lock()
 
 
-def note_cut_short(player: str, run: BlindRun) -> None:
-    """The page of ``player`` closed while ``run`` was on (it is stored as abandoned): their
-    next tab says so once, instead of opening on an ordinary match as if nothing happened."""
+def note_cut_short(whose: str, run: BlindRun) -> None:
+    """A page closed while ``run`` was on (it is stored as abandoned): the next page of
+    ``whose`` (its browser) says so once, instead of opening on an ordinary match as if
+    nothing happened."""
     b = run.public()
     answered = sum(r["guess"] is not None for r in b["results"])
     text = (f"It ended when its page closed, after {len(b['results'])} of {b['rounds']} rounds "
             f"({answered} answered); what was played is kept: playground blind report --session {run.id}. "
             f"Start a new session to go on.")
     with _cut_short_lock:
-        _cut_short[player] = (time.monotonic(), text)
+        _cut_short[whose] = (time.monotonic(), text)
 
 
-def claim_cut_short(player: str) -> str | None:
-    """What to tell ``player``'s new tab about a blind session their last page ended (once)."""
+def claim_cut_short(whose: str) -> str | None:
+    """What to tell a new page of ``whose`` about a blind session its last page ended (once)."""
     with _cut_short_lock:
-        when, text = _cut_short.pop(player, (0.0, None))
+        when, text = _cut_short.pop(whose, (0.0, None))
     return text if text is not None and time.monotonic() - when < CUT_SHORT_TOLD_WITHIN else None
 
 

@@ -187,9 +187,19 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
     assert rows["bot"]["truth_name"] == "random" and rows["bot"]["guess"] == "bot"
 
 
+def _open_in(context, server):
+    """A page of ``context`` (one browser: one localStorage) on the server, once pilot.js is up."""
+    page = context.new_page()
+    page.goto(server.url)
+    probe = "window.__arenaPilot && window.__arenaPilot.connected ? window.__arenaPilot.cfg.client_id : null"
+    cid = wait_for(lambda: (c := page.evaluate(probe)) is not None and [c], 45, "pilot.js")[0]
+    wait_for(lambda: (server.tab(cid) or {}).get("pilot", {}).get("connected"), 10, "the server to see the pilot")
+    return page, cid
+
+
 def test_a_reload_mid_session_is_asked_first_and_the_next_page_says_the_session_ended(browser, blind_server):
     server = blind_server
-    page, cid = open_tab(browser, server)
+    context = browser.new_context(viewport={"width": 640, "height": 400})  # one browser, as a reload keeps
     dialogs: list[str] = []
 
     def dismiss(dialog) -> None:
@@ -197,6 +207,7 @@ def test_a_reload_mid_session_is_asked_first_and_the_next_page_says_the_session_
         dialog.dismiss()
 
     try:
+        page, cid = _open_in(context, server)
         _name(page, server, cid, "reloader")
         _open_blind_folder(page)
         for name in HIDDEN:
@@ -213,13 +224,15 @@ def test_a_reload_mid_session_is_asked_first_and_the_next_page_says_the_session_
         page.remove_listener("dialog", dismiss)
         assert dialogs == ["beforeunload"], dialogs
         assert server.tab(cid)["session"]["blind"], "dismissing the dialog kept the session"
-    finally:
+        wait_for(lambda: server.tab(cid).get("browser_id"), 10, "the page's browser id")
         page.close(run_before_unload=False)  # leaves without asking: the server ends the session
-    page, cid = open_tab(browser, server)
-    try:
-        _name(page, server, cid, "reloader")
+        page, cid = _open_in(context, server)  # the next page of this browser
         wait_for(lambda: "Your blind session ended" in page.evaluate("document.body.innerText"), 15,
                  "the new page to say the session ended")
         assert "what was played is kept" in page.evaluate("document.body.innerText")
+        other, _ = open_tab(browser, server)  # another browser's page is told nothing
+        time.sleep(1.0)
+        assert "Your blind session ended" not in other.evaluate("document.body.innerText")
+        other.close()
     finally:
-        page.close()
+        context.close()
