@@ -152,15 +152,25 @@ def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | Non
             f"--seed {seed}{limit}")
 
 
-def _warn_repeated(store, arena: str, a: str, b: str, seeds: list[int]) -> int:
-    """Say when the store already holds games of this pair on these seeds: bots that play the
-    same seed alike play those games again, and the tallies (and ladder) would count them twice."""
-    held, top = store.stored_seeds(arena, a, b, seeds[0], seeds[1])
+def warn_repeated(store, arena: str, pairs_of_bots: list[tuple[str, str]], first: int, last: int,
+                  command: str) -> int:
+    """Before any game: say when the store already holds games of these pairs of bots with seeds
+    in ``first..last``. Bots that play a seed alike play those games again, and the tallies (and
+    ladder) would count them twice, their intervals narrowing on copies. Returns how many."""
+    held, top, repeated = 0, None, []
+    for a, b in pairs_of_bots:
+        n, t = store.stored_seeds(arena, a, b, first, last)
+        held += n
+        if t is not None:
+            top = t if top is None else max(top, t)
+        if n:
+            repeated.append(f"{a} vs {b}")
     if held:
-        print(f"playground eval: the store already held {held} games of {a} against {b} on seeds "
-              f"{seeds[0]}..{seeds[1]}; these games are recorded too, so a deterministic pair counts them twice "
-              f"in the tallies. For new games give --seed {max(top, seeds[1]) + 1} (after every seed stored now), or --no-db.",
-              file=sys.stderr)
+        which = repeated[0] if len(repeated) == 1 else f"{len(repeated)} of the {len(pairs_of_bots)} pairings"
+        print(f"playground {command}: the store already holds {held} games of {which} with seeds in {first}..{last}, "
+              f"the ones this run plays; its games are recorded too, so a deterministic pair counts them twice in "
+              f"the tallies. For new games give --seed {max(top, last) + 1} (after every seed stored now), or --no-db.",
+              file=sys.stderr, flush=True)
     return held
 
 
@@ -252,6 +262,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"playground eval: A and B are the same bot ({a}): its games are played and reported, not recorded "
               f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
+    repeated = warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval") if store else 0
 
     with progress_bar(2 * pairs, not (args.json or args.no_progress), f"{a} vs {b}") as bar:
         run_ = evaluate(
@@ -274,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if store is not None and run_.results:
         try:
-            out["repeated_games"] = _warn_repeated(store, args.arena, a, b, out["seeds"])
+            out["repeated_games"] = repeated  # (said before the games, so a run can be stopped and re-seeded)
             match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
             store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval",
                                versions=versions)

@@ -52,10 +52,24 @@ def test_eval_says_when_the_store_already_holds_the_pairs_games_on_these_seeds(c
     captured = capsys.readouterr()
     again = json.loads(captured.out)
     assert again["repeated_games"] == 2  # seed 4's pair, stored by the first run (the pair either way round)
-    assert "already held 2 games of random against heuristic:2 on seeds 4..6" in captured.err
+    assert "already holds 2 games of random vs heuristic:2 with seeds in 4..6, the ones this run plays" in captured.err
     assert "--seed 7" in captured.err  # after the highest seed stored for the pair
+    # said before the games: the warning comes ahead of the first progress line
+    assert main(["eval", "tank", "random", "heuristic:2", "--games", "2", "--seed", "4", "--db", db]) == 0
+    err = capsys.readouterr().err
+    assert err.index("already holds") < err.index("random vs heuristic:2: ")
     code, fresh = _eval(capsys, "tank", "heuristic:2", "random", "--games", "2", "--seed", "7", "--db", db)
     assert fresh["repeated_games"] == 0
+
+
+def test_a_tournament_says_before_playing_which_pairings_the_store_holds_on_its_seeds(capsys, tmp_path):
+    db = str(tmp_path / "p.sqlite3")
+    assert main(["eval", "tank", "random", "heuristic:2", "--games", "2", "--db", db, "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["tournament", "tank", "random", "heuristic:2", "heuristic:3", "--games", "2", "--db", db,
+                 "--out", str(tmp_path / "t"), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "the store already holds 2 games of random vs heuristic:2 with seeds in 0..0" in err and "--seed 1" in err
 
 
 def test_eval_text_report(capsys, tmp_path):
