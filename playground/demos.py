@@ -615,8 +615,13 @@ def generate(
     rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart, durable=False)
     try:
         held = rec.summary()
-    except DatasetError:  # a damaged dataset (its new rounds still go in): count from 0
-        held = None
+    except DatasetError as exc:
+        if seed is None:  # its seeds are unknown: counting from 0 would record copies of rounds it holds
+            raise DatasetError(exc.path, f"{exc.reason.split('; `playground demos repair', 1)[0]}; its rounds' seeds "
+                               f"cannot be read, so new rounds could copy old ones: run `playground demos repair "
+                               f"{rec.dataset_id}` first (it keeps every readable round), or give --seed for where "
+                               f"the new rounds start") from None
+        held = None  # (the seed was given: the new rounds still go in)
     before = list(held.episode_meta) if held is not None else []
     if seed is None:
         seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]

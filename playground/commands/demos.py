@@ -430,11 +430,14 @@ def run_generate(args: argparse.Namespace) -> int:
     if args.time_limit is not None and not args.time_limit > 0:
         raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     arena_class(args.arena)
-    r = generate(
-        args.arena, args.teacher, args.opponent, args.minutes, root=args.root, player=args.player,
-        dart=args.dart, dart_switch=args.dart_switch, seed=args.seed, time_limit=args.time_limit,
-        progress=False if args.json else None,
-    )
+    try:
+        r = generate(
+            args.arena, args.teacher, args.opponent, args.minutes, root=args.root, player=args.player,
+            dart=args.dart, dart_switch=args.dart_switch, seed=args.seed, time_limit=args.time_limit,
+            progress=False if args.json else None,
+        )
+    except DatasetError as exc:  # a damaged dataset whose seeds cannot be read: repair it first
+        raise CliError(str(exc)) from None
     if args.player is not None and r.dataset_id.rsplit("/", 1)[-1] != f"{args.player}-v{r.dataset_id.rsplit('-v', 1)[-1]}":
         print(f"playground demos generate: note: --player {args.player!r} is stored as {r.dataset_id!r} (dataset names "
               "keep lower-case letters, digits, - and _): name it that way in --demos", file=sys.stderr)

@@ -416,12 +416,19 @@ def test_repair_refuses_a_layout_it_did_not_write(seeded_root, tmp_path, capsys)
     assert (data / "main_data.hdf5").read_bytes() == image and not (data / "broken").exists()
 
 
-def test_generate_into_a_dataset_with_a_damaged_round_records_and_warns(seeded_root, tmp_path, capsys):
+def test_generate_into_a_dataset_with_a_damaged_round_asks_for_a_repair_or_a_seed(seeded_root, tmp_path, capsys):
     root = fresh(seeded_root, tmp_path)
     ep = root / "playground/tank/tess-v0/data/episodes/episode_000000.hdf5"
     ep.write_bytes(ep.read_bytes()[:3000])
+    files = sorted(p.name for p in ep.parent.iterdir())
+    # its seeds cannot be read: counting from 0 would record copies of the rounds it holds
     assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.02", "--player", "Tess", "--root", str(root),
-                 "--json", "--time-limit", "2"]) == 0
+                 "--time-limit", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "so new rounds could copy old ones: run `playground demos repair playground/tank/tess-v0` first" in err
+    assert sorted(p.name for p in ep.parent.iterdir()) == files  # nothing recorded, nothing touched
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.02", "--player", "Tess", "--root", str(root),
+                 "--json", "--time-limit", "2", "--seed", "500"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["rounds"] >= 1
     assert "warning: the dataset does not load" in err and f"demos repair {root / 'playground/tank/tess-v0'}`" in err
