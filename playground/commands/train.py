@@ -1026,8 +1026,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out.exists() and args.out.is_dir():
         raise CliError(f"--out {str(args.out)!r} is a directory; give a file name ending in {SUFFIX}")
     written = args.out.with_suffix(".zip") if args.lstm else args.out  # --lstm writes OUT.zip
-    if written.exists() and not args.force:  # a trained bot is hours of work: never replace one silently
-        raise CliError(f"{written} exists; give --out NEWPATH, or --force to overwrite it")
+    # distill writes its Markov ensemble beside the net: a bot of its own, as hard to make again
+    for kept in (written, *([args.out.with_suffix(".markov.json")] if args.algo == "distill" else [])):
+        if kept.exists() and not args.force:  # a trained bot is hours of work: never replace one silently
+            raise CliError(f"{kept} exists; give --out NEWPATH, or --force to overwrite it")
     _writable_folder(args.out.parent, "--out")
     if args.log_dir is not None:
         _writable_folder(Path(args.log_dir), "--log-dir")

@@ -179,6 +179,14 @@ def test_distill_warns_that_a_few_seconds_of_demonstrations_are_too_little(tmp_p
     assert main(["train", "tank", "distill", "--demos", "playground/tank/tiny-v0", "--demos-root", str(root),
                  "--bootstrap", "0", "--out", str(out), "--eval-games", "2"]) == 0
     assert "is little for a Markov ensemble" in capsys.readouterr().err and out.exists()
+    # the net gone, its ensemble still there: that is a bot too, not replaced without --force
+    ensemble = out.with_suffix(".markov.json")
+    before = ensemble.read_bytes()
+    out.unlink()
+    assert main(["train", "tank", "distill", "--demos", "playground/tank/tiny-v0", "--demos-root", str(root),
+                 "--bootstrap", "0", "--out", str(out), "--eval-games", "2"]) == 2
+    assert f"{ensemble} exists; give --out NEWPATH, or --force" in capsys.readouterr().err
+    assert ensemble.read_bytes() == before and not out.exists()
 
 
 def test_a_ctrl_c_in_imitation_training_says_nothing_was_saved(capsys):
