@@ -443,16 +443,19 @@ class _NothingWritten:
     """Around one pass of imitation training: a Ctrl-C in it says that no checkpoint was written
     (imitation trains to the end in one go; there is no best-so-far to keep), then stops as usual."""
 
-    def __init__(self, what: str):
+    def __init__(self, what: str, kept: Path | None = None):
         self.what = what
+        self.kept = kept  # a file written before this pass (distill's ensemble), which stays
 
     def __enter__(self):
         return self
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            saved = (f"only {self.kept} is saved (play it as markov:{self.kept})" if self.kept is not None
+                     else "nothing is saved")
             print(f"playground train: stopped during {self.what}, before the checkpoint was written: "
-                  "nothing is saved (imitation trains in one pass; run it again to finish)", file=sys.stderr)
+                  f"{saved} (imitation trains in one pass; run it again to finish)", file=sys.stderr)
         return False
 
 
@@ -570,7 +573,7 @@ def _distill(args: argparse.Namespace):
 
     from agents.bc import BCDataError, axes_snapped_to_zero, demo_episodes
     from agents.demo_actions import ActionTableError
-    from agents.markov import MarkovError, distill  # (MarkovError: levels out of order, unknown features...)
+    from agents.markov import MarkovError, distill, fit_markov  # (MarkovError: levels out of order, unknown features...)
 
     n_features = len(arena_class(args.arena).features)
     if isinstance(args.features, int) and args.features > n_features:  # (names are checked by the ensemble)
@@ -587,20 +590,24 @@ def _distill(args: argparse.Namespace):
               f"come from them; the measured bot learnt from 9,101, 5 minutes of play): record more, e.g. "
               f"`playground demos generate --arena {args.arena} --minutes 5`", file=sys.stderr)
     t0 = time.perf_counter()
+    ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
+    markov_kwargs = {"action_table": args.action_table, **_table_options(args),
+                     **({"levels": args.levels} if args.levels else {}),
+                     **({"features": args.features} if args.features else {})}
     try:
-        with _NothingWritten("the ensemble fit, bootstrap or training"), _Stages(_progress_on(args)) as bars:
+        with _NothingWritten("the ensemble fit"):
+            fitted = fit_markov(args.arena, episodes, **markov_kwargs)
+        t_fit = time.perf_counter() - t0
+        fitted.save(ensemble_file)  # saved at once: it is a bot of its own, and a Ctrl-C later keeps it
+        with _NothingWritten("the bootstrap or training", kept=ensemble_file), _Stages(_progress_on(args)) as bars:
             res, report = distill(args.arena, episodes, bootstrap_factor=args.bootstrap, seed=args.seed, opponent=opponent,
                                   path=args.out, name=args.name, history=args.history, heads=args.heads, **_net_options(args),
-                                  markov_kwargs={"action_table": args.action_table, **_table_options(args),
-                                                 **({"levels": args.levels} if args.levels else {}),
-                                                 **({"features": args.features} if args.features else {})},
-                                  bootstrap_progress=bars.stage("bootstrap", "decision"),
+                                  ensemble=fitted, bootstrap_progress=bars.stage("bootstrap", "decision"),
                                   train_progress=bars.stage("training", "epoch", _loss))
     except (BCDataError, ActionTableError, MarkovError) as exc:
         raise CliError(str(exc)) from None
+    report["markov_seconds"] = round(t_fit, 2)  # (fitted here, before distill's own clock started)
     ens = report["ensemble"]
-    ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
-    ens.save(ensemble_file)
     snap = axes_snapped_to_zero(ens.table, np.concatenate([a for _, a in episodes]))
     listed = any(ensemble_file.resolve().is_relative_to(d.resolve()) for d in (models_dir(), SHIPPED_BOTS))
     summary = [_net_line(res.stats),

@@ -189,6 +189,29 @@ def test_distill_warns_that_a_few_seconds_of_demonstrations_are_too_little(tmp_p
     assert ensemble.read_bytes() == before and not out.exists()
 
 
+def test_a_ctrl_c_after_distills_ensemble_fit_keeps_the_ensemble(tmp_path, capsys, monkeypatch):
+    import agents.markov
+
+    root = tmp_path / "demos"
+    assert main(["demos", "generate", "--root", str(root), "--arena", "tank", "--teacher", "heuristic:5",
+                 "--opponent", "random", "--minutes", "0.1", "--player", "tiny", "--json"]) == 0
+    capsys.readouterr()
+
+    def ctrl_c(*_a, **_k):  # the bootstrap or the net's training, interrupted
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(agents.markov, "distill", ctrl_c)
+    out = tmp_path / "cut.safetensors"
+    assert main(["train", "tank", "distill", "--demos", "playground/tank/tiny-v0", "--demos-root", str(root),
+                 "--bootstrap", "1", "--out", str(out), "--eval-games", "2"]) == 130
+    ensemble = out.with_suffix(".markov.json")
+    assert ensemble.exists() and not out.exists()
+    assert f"only {ensemble} is saved (play it as markov:{ensemble})" in capsys.readouterr().err
+    from agents.specs import make_policy
+
+    assert make_policy(f"markov:{ensemble}", "tank") is not None  # a bot that plays
+
+
 def test_a_ctrl_c_in_imitation_training_says_nothing_was_saved(capsys):
     from playground.commands.train import _NothingWritten
 
