@@ -689,10 +689,24 @@ class MarkovPolicy:
             del self.history[0]
 
 
+# ``markov:PATH.json:OPTION``: 000_'s ablations of the agent (the ensemble with less of its rules)
+MARKOV_OPTIONS = {
+    "norules": {"rules": False, "overrides": False},  # the ensemble alone: unseen contexts sample all actions
+    "nooverrides": {"rules": True, "overrides": False},  # rules answer unseen contexts, never overrule the ensemble
+}
+
+
 def markov_policy_from_spec(arena: str, arg: str | None, spec: str) -> MarkovPolicy:
-    """``SPEC_KINDS`` factory for ``markov:PATH.json``."""
+    """``SPEC_KINDS`` factory for ``markov:PATH.json`` (ensemble + rules + overrides) and its
+    ablations ``markov:PATH.json:norules`` / ``:nooverrides`` (``MARKOV_OPTIONS``)."""
     if not arg:
         raise MarkovError(f"{spec!r}: give an ensemble file, markov:PATH.json")  # none is shipped to name
+    path, _, option = arg.rpartition(":")
+    if path and option in MARKOV_OPTIONS:
+        return MarkovPolicy(load_markov(path, arena), spec=spec, **MARKOV_OPTIONS[option])
+    if path and Path(path).expanduser().is_file() and not Path(arg).expanduser().exists():  # a mistyped option
+        raise MarkovError(f"{spec!r}: unknown option {option!r}; markov:PATH.json takes "
+                          f"{' or '.join(':' + o for o in MARKOV_OPTIONS)} (000_'s ablations), or none")
     return MarkovPolicy(load_markov(arg, arena), spec=spec)
 
 

@@ -8,7 +8,7 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
   narrower ranges (sumo: ``push_alignment``, ``middle_radius``, ``reflex``)
 - ``PATH.safetensors`` or ``dqn:PATH``   a trained checkpoint, acting greedily
 - ``bc:PATH`` / ``distilled:PATH``       an imitation checkpoint, sampling its softmax
-- ``markov:PATH.json``                   a Markov ensemble + rules (seed 000_…)
+- ``markov:PATH.json[:norules|:nooverrides]``  a Markov ensemble + rules (seed 000_…), or an ablation
 - ``rules``                              those rules alone, no ensemble (tank, shooter)
 - ``sb3:PATH.zip``                       a Stable-Baselines3 PPO / DQN / RecurrentPPO file,
   acting greedily; read without unpickling (``agents.sb3_policy``)

@@ -614,6 +614,8 @@ def _distill(args: argparse.Namespace):
                f"  ensemble: {report['contexts']} contexts at levels {_levels(ens.levels)} over {report['actions']} "
                f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file}"
                + ("; the web UI's Opponent list has it too)" if listed else ")"),
+               f"  000_'s ablations: markov:{ensemble_file}:norules (the ensemble alone), "
+               f"markov:{ensemble_file}:nooverrides (rules only for unseen contexts), rules (the rules alone)",
                _features_line(args, ens.selected), _bootstrap_line(report, opponent), _snap_line(args, snap),
                f"  pipeline {report['total_seconds']:g} s (training {report['train_seconds']:g} s)"]
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"], summary,
@@ -644,7 +646,8 @@ def _bootstrap_line(report: dict, opponent: str) -> str:
     who = ", ".join(f"{'' if name in ('rules', 'overrides') else 'level '}{name} {100 * h / total:.0f}% ({h:,})"
                     for name, h in zip(report["level_names"], hits))
     return (f"  bootstrap: {boot['games']} games against {opponent} in {report['bootstrap_seconds']:g} s, "
-            f"{boot['kills']} kills / {boot['deaths']} deaths; its {sum(hits):,} decisions were answered by {who}")
+            f"{boot['kills']} kills / {boot['deaths']} deaths; its {sum(hits):,} decisions were answered by {who} "
+            f"(rules: a context the ensemble never saw; overrides: the rules overruling it, to aim or reload)")
 
 
 def ppo_args(args: argparse.Namespace):

@@ -349,3 +349,20 @@ def test_the_bootstrap_reports_its_progress_up_to_the_samples_asked(ensemble):
                            progress=lambda done, total: calls.append((done, total)))
     assert len(calls) == tally["games"] and {t for _, t in calls} == {300}
     assert [d for d, _ in calls] == sorted(d for d, _ in calls) and calls[-1][0] == 300 <= tally["samples"]
+
+
+def test_the_ablation_specs_play_the_ensemble_without_its_rules_or_its_overrides(teacher_episodes, tmp_path):
+    from agents.markov import MarkovError
+
+    path = tmp_path / "ens.markov.json"
+    fit_markov(ARENA, teacher_episodes, features=6).save(path)
+    full, alone, no_over = (make_policy(f"markov:{path}{o}", ARENA) for o in ("", ":norules", ":nooverrides"))
+    assert (full.use_rules, full.use_overrides) == (True, True)
+    assert (alone.use_rules, alone.use_overrides) == (False, False)
+    assert (no_over.use_rules, no_over.use_overrides) == (True, False)
+    assert alone.spec == f"markov:{path}:norules"  # stored apart from the full agent
+    with pytest.raises(MarkovError, match=r"unknown option 'norule'; markov:PATH.json takes :norules or :nooverrides"):
+        make_policy(f"markov:{path}:norule", ARENA)
+    from agents.play import play_pair
+
+    assert all(g.steps > 0 for g in play_pair(ARENA, alone, make_policy("random", ARENA), seed=0, time_limit=3.0))
