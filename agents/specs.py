@@ -304,7 +304,13 @@ def spec_file(spec: str) -> Path | None:
         found = _py_file(rest, spec)
         return None if found is None else found[0]
     if sep and kind in FILE_KINDS:
-        return locate_file(rest)
+        found = locate_file(rest)
+        path, _, option = rest.rpartition(":")
+        if found is None and kind == "markov" and path:  # an ablation (markov:PATH.json:norules) plays PATH
+            from agents.markov import MARKOV_OPTIONS
+
+            return locate_file(path) if option in MARKOV_OPTIONS else None
+        return found
     if not sep and spec.endswith(CHECKPOINT_SUFFIX):
         return locate_file(spec)
     return None

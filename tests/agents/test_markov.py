@@ -361,6 +361,9 @@ def test_the_ablation_specs_play_the_ensemble_without_its_rules_or_its_overrides
     assert (alone.use_rules, alone.use_overrides) == (False, False)
     assert (no_over.use_rules, no_over.use_overrides) == (True, False)
     assert alone.spec == f"markov:{path}:norules"  # stored apart from the full agent
+    from agents.specs import spec_file
+
+    assert spec_file(alone.spec) == spec_file(full.spec) == path  # (a refit file counts its games afresh)
     with pytest.raises(MarkovError, match=r"unknown option 'norule'; markov:PATH.json takes :norules or :nooverrides"):
         make_policy(f"markov:{path}:norule", ARENA)
     from agents.play import play_pair
