@@ -325,6 +325,19 @@ def run_replay(args: argparse.Namespace) -> int:
         raise
 
 
+def _held_now(args: argparse.Namespace) -> str:
+    """How many rounds the dataset ``generate`` wrote to holds now (for its Ctrl-C line)."""
+    from playground.demos import DatasetError, summary
+    from playground.recorder import dataset_id_for
+
+    did = dataset_id_for(args.arena, args.player or f"script-{args.teacher}")
+    try:
+        s = summary(did, args.root)
+    except (DatasetError, OSError):
+        return ""
+    return f" ({did} holds {s.episodes} rounds)" if s is not None else ""
+
+
 def _replay_gif(args: argparse.Namespace, s, episode: int) -> int:
     """The round re-simulated from its replay log, filmed as ``match --gif`` films a game."""
     from playground.commands.match import filmstrip_for
@@ -438,6 +451,10 @@ def run_generate(args: argparse.Namespace) -> int:
         )
     except DatasetError as exc:  # a damaged dataset whose seeds cannot be read: repair it first
         raise CliError(str(exc)) from None
+    except KeyboardInterrupt:  # each round is committed as it ends: say what a Ctrl-C kept
+        print(f"playground demos generate: interrupted; the rounds finished before it are kept"
+              f"{_held_now(args)}, the one in progress is not", file=sys.stderr)
+        return 130
     if args.player is not None and r.dataset_id.rsplit("/", 1)[-1] != f"{args.player}-v{r.dataset_id.rsplit('-v', 1)[-1]}":
         print(f"playground demos generate: note: --player {args.player!r} is stored as {r.dataset_id!r} (dataset names "
               "keep lower-case letters, digits, - and _): name it that way in --demos", file=sys.stderr)

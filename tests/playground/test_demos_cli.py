@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from playground.cli import main
-from playground.demos import DatasetError, load_demonstrations, scan
+from playground.demos import DatasetError, load_demonstrations, scan, summary
 from playground.recorder import load_dataset
 
 
@@ -591,3 +591,30 @@ def test_replay_check_names_what_the_arenas_score_counts(tmp_path, capsys):
     assert main(["demos", "replay", "playground/tank/hc-v0", "--root", str(tmp_path), "--check"]) == 0
     line = capsys.readouterr().out
     assert re.search(r"the player \(seat \d\) (won|lost|drew) \(health left \d : \d\): matches the recording", line), line
+
+
+def test_a_ctrl_c_in_generate_says_the_finished_rounds_are_kept(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = tmp_path / "root"
+    episodes = root / "playground/tank/ctrlc-v0/data/episodes"
+    p = subprocess.Popen([sys.executable, "-m", "playground", "demos", "generate", "--arena", "tank", "--minutes", "30",
+                          "--player", "ctrlc", "--root", str(root), "--time-limit", "3"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=Path(__file__).resolve().parents[2])
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(list(episodes.glob("episode_*.hdf5"))) < 2:
+            time.sleep(0.1)
+        assert len(list(episodes.glob("episode_*.hdf5"))) >= 2, "no rounds recorded in time"
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    held = summary("playground/tank/ctrlc-v0", root).episodes
+    assert p.returncode == 130 and held >= 2
+    assert f"interrupted; the rounds finished before it are kept (playground/tank/ctrlc-v0 holds {held} rounds)" in err, err
