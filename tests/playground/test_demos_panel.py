@@ -9,8 +9,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from app_harness import name_player, open_tab, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
