@@ -269,11 +269,14 @@ class DemosPanel:
     def _announce(self, run) -> None:
         tab = self.tab
         if run.stage == "done":
-            tab.panels.submit(tab.refresh_opponents)  # (on the tab's panel worker, in order)
-            self._show_clone_hint(run.arena, run.player)  # training again now replaces this clone
-            results = results_text(run.results)
-            tab.notify("Your clone is ready", f"{run.out.name} is in the opponent list."
-                       + (f" Against the evaluation bots: {results}." if results else ""), "green", seconds=10.0)
+            def relist_then_say() -> None:  # (on the tab's panel worker, in order)
+                tab.refresh_opponents()  # first: the notice says the clone is in the list
+                self._show_clone_hint(run.arena, run.player)  # training again now replaces this clone
+                results = results_text(run.results)
+                tab.notify("Your clone is ready", f"{run.out.name} is in the opponent list."
+                           + (f" Against the evaluation bots: {results}." if results else ""), "green", seconds=10.0)
+
+            tab.panels.submit(relist_then_say)
         else:
             tab.notify("Training failed", run.error or "see the server log", "red")
 
