@@ -175,6 +175,16 @@ def _tick_until(s, cond, limit=20000):
         s.tick()
     raise AssertionError("condition not reached")
 
+def _blind_with_bob(store):
+    """A session with bob joined in seat 1, then a one-round-each blind run of him and random."""
+    s, _ = _session(store)
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
+    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    s.seat_remote_pilot(guest, "bob")
+    s.start_blind(run)
+    return s, run, guest
+
+
 
 def test_a_blind_session_turns_takeover_off_and_links_its_own_rounds_game_rows(store):
     s, ev = _session(store)
@@ -632,11 +642,7 @@ def _state(store, run):
 
 
 def test_every_games_row_of_a_blind_session_is_flagged_abandoned_and_the_persons_own_too(store):
-    s, _ = _session(store)
-    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
-    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
-    s.seat_remote_pilot(guest, "bob")
-    s.start_blind(run)
+    s, run, guest = _blind_with_bob(store)
     _tick_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
     s.stop_blind()  # the round in play is abandoned
     s.tick()
@@ -810,11 +816,7 @@ def test_a_joined_persons_new_name_is_what_their_rounds_are_stored_under(store):
 def test_a_round_the_person_left_reads_abandoned_not_draw(store):
     from playground.hud import hud_markdown
 
-    s, _ = _session(store)
-    run = BlindRun([PERSON, "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False)
-    guest = PilotInput(KeyMap("tank", arena_class("tank").controller))
-    s.seat_remote_pilot(guest, "bob")
-    s.start_blind(run)
+    s, run, guest = _blind_with_bob(store)
     _tick_until(s, lambda: s.phase == "playing" and s.seats[1].kind == "pilot" and s.arena.step_count > 5)
     s.blind_guest(None)
     s.tick()
