@@ -67,6 +67,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.checkpoint import recorded_args
+from agents.interrupts import redelivered_interrupts
 from agents.policy import Policy
 from agents.selfplay_rewards import DENSE_ARENA, DENSE_TERMS, AnnealedReward
 from agents.selfplay_warm_start import collect_demonstrations, pretrain
@@ -783,7 +784,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = _parse(argv)
     if args.log_dir is None:
         args = replace(args, log_dir=default_log_dir(args))
-    summary = train_selfplay(args, progress=True)
+    with redelivered_interrupts():  # a Ctrl-C that lands in a pymunk finalizer still stops the run
+        summary = train_selfplay(args, progress=True)
     print(f"{summary['steps']:,} steps in {summary['seconds'] / 60:.1f} min; exported snapshot @{summary['best_step']:,}")
     for r in summary["evaluation"].values():
         print(f"  {r}")

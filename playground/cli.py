@@ -16,6 +16,7 @@ import warnings
 import playground.commands
 from playground import usage_hints
 from playground.errors import CliError, did_you_mean
+from agents.interrupts import redelivered_interrupts
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
 from envs.registry import ARENAS, UnknownArenaError
@@ -114,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, stop_on_sigterm) if main_thread else None
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), redelivered_interrupts(Terminated):  # no Ctrl-C lost in a pymunk finalizer
             warnings.showwarning = one_line
             usage_hints.check_arenas(used, used.tokens, args)  # one wording for every command, before any work
             code = int(args.func(args) or 0)

@@ -441,6 +441,37 @@ def test_sigterm_stops_eval_like_ctrl_c_and_keeps_the_games_played(tmp_path, wor
         assert len(store.games(source="eval")) == games
 
 
+def test_an_eval_whose_ctrl_c_lands_in_a_finalizer_still_stops(monkeypatch, capsys):
+    import cffi
+
+    import playground.evaluate as evaluate
+
+    ffi = cffi.FFI()
+
+    def raise_in_a_gc_callback(exc):  # as a Ctrl-C landing in pymunk's shape finalizer (tests/agents/test_interrupts.py)
+        def callback(_cdata):
+            raise exc
+
+        doomed = ffi.gc(ffi.new("int *"), callback)
+        del doomed
+
+    real_play_chunk = evaluate.play_chunk
+    chunks = []
+
+    def ctrl_c_in_a_finalizer_during_the_second_chunk(chunk):
+        if len(chunks) == 1:  # once some pairs are in: what a stop keeps is then reported
+            raise_in_a_gc_callback(KeyboardInterrupt())
+        chunks.append(chunk)
+        return real_play_chunk(chunk)
+
+    monkeypatch.setattr(evaluate, "play_chunk", ctrl_c_in_a_finalizer_during_the_second_chunk)
+    code = main(["eval", "tank", "random", "heuristic:1", "--games", "400", "--no-db", "--workers", "1"])
+    out = capsys.readouterr().out
+    assert code == 130, out
+    assert "(interrupted: the pairs played before the stop)" in out
+    assert len(chunks) < len(evaluate.make_chunks("tank", "random", "heuristic:1", 0, 200))
+
+
 def test_sigterm_before_the_first_game_ends_still_exits_143(monkeypatch, capsys):
     import os
     import signal

@@ -1,0 +1,56 @@
+"""A Ctrl-C (or SIGTERM) that lands in a finalizer is delivered again instead of lost.
+
+Python raises a signal's KeyboardInterrupt wherever the main thread happens to be. When
+that is inside a callback which may not raise, the interpreter prints "Exception ignored
+..." and carries on as if nothing had been pressed. pymunk frees its shapes and bodies in
+cffi ``ffi.gc`` callbacks, which run in the middle of the game loop: about one stop in 50 of
+a headless tank eval was swallowed that way, and the eval played on.
+
+``redelivered_interrupts`` hooks ``sys.unraisablehook``: such a swallowed interrupt is sent
+to the main thread again from a short-lived thread, so it arrives after the callback has
+returned. (Sent from inside the hook it would be raised, and swallowed, in the hook itself.)
+"""
+
+from __future__ import annotations
+
+import _thread
+import contextlib
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+
+REDELIVER_AFTER_SECONDS = 0.01  # long enough for the callback (and the hook) to have returned
+
+
+def _signal_of(exc: BaseException, sigterm_type: type[BaseException] | None) -> int | None:
+    """The signal whose interrupt ``exc`` is, or None for any other exception."""
+    if sigterm_type is not None and isinstance(exc, sigterm_type):
+        return signal.SIGTERM
+    if isinstance(exc, KeyboardInterrupt):
+        return signal.SIGINT
+    return None
+
+
+@contextlib.contextmanager
+def redelivered_interrupts(sigterm_type: type[BaseException] | None = None) -> Iterator[None]:
+    """While inside, a KeyboardInterrupt (or ``sigterm_type``, the exception a SIGTERM handler
+    raises) swallowed by a callback in the main thread is raised again a moment later: as
+    SIGINT or SIGTERM, so the handler in force decides what it becomes. Other unraisable
+    exceptions go to the hook that was there before."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable) -> None:
+        signum = _signal_of(unraisable.exc_value, sigterm_type) if unraisable.exc_value is not None else None
+        if signum is None or threading.current_thread() is not threading.main_thread():
+            previous(unraisable)
+            return
+        timer = threading.Timer(REDELIVER_AFTER_SECONDS, _thread.interrupt_main, args=(signum,))
+        timer.daemon = True  # a process on its way out does not wait for it
+        timer.start()
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous

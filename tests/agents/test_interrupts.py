@@ -1,0 +1,104 @@
+"""A Ctrl-C raised inside a finalizer (pymunk frees its shapes in cffi ``ffi.gc`` callbacks)
+is swallowed by Python; ``redelivered_interrupts`` delivers it again."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+
+import cffi
+import pytest
+
+from agents.interrupts import _signal_of, redelivered_interrupts
+
+_FFI = cffi.FFI()
+
+
+def raise_in_a_gc_callback(exc: BaseException) -> None:
+    """Free a cdata whose ``ffi.gc`` callback raises ``exc``: as a signal landing in pymunk's
+    shape finalizer does, the interpreter reports it as unraisable and goes on."""
+
+    def callback(_cdata):
+        raise exc
+
+    doomed = _FFI.gc(_FFI.new("int *"), callback)
+    del doomed
+
+
+def _raised_within(seconds: float) -> BaseException | None:
+    """Run Python code for up to ``seconds``; return the exception that stopped it, if any."""
+    deadline = time.monotonic() + seconds
+    try:
+        while time.monotonic() < deadline:
+            time.sleep(0.001)
+    except BaseException as exc:  # noqa: BLE001 (the interrupt is what is tested)
+        return exc
+    return None
+
+
+def test_a_ctrl_c_swallowed_by_a_gc_callback_is_raised_again(capsys):
+    with redelivered_interrupts():
+        raise_in_a_gc_callback(KeyboardInterrupt())
+        got = _raised_within(2.0)
+    assert type(got) is KeyboardInterrupt
+    assert "Exception ignored" not in capsys.readouterr().err  # not an error to report
+
+
+def test_without_it_python_loses_the_ctrl_c():
+    # the control: what the interpreter does on its own, and so what the hook is for
+    seen = []
+    before, sys.unraisablehook = sys.unraisablehook, seen.append
+    try:
+        raise_in_a_gc_callback(KeyboardInterrupt())
+        assert _raised_within(0.3) is None
+    finally:
+        sys.unraisablehook = before
+    assert [type(u.exc_value) for u in seen] == [KeyboardInterrupt]
+
+
+def test_a_swallowed_sigterm_goes_back_to_the_sigterm_handler():
+    class Stopped(KeyboardInterrupt):
+        pass
+
+    calls = []
+
+    def on_sigterm(signum, _frame):
+        calls.append(signum)
+        raise Stopped()
+
+    before = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        with redelivered_interrupts(Stopped):
+            raise_in_a_gc_callback(Stopped())
+            got = _raised_within(2.0)
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    assert type(got) is Stopped and calls == [signal.SIGTERM]
+
+
+def test_other_unraisable_errors_go_to_the_hook_before_and_the_hook_is_put_back():
+    seen = []
+    before, sys.unraisablehook = sys.unraisablehook, seen.append
+    try:
+        with redelivered_interrupts():
+            raise_in_a_gc_callback(ValueError("a finalizer's own bug"))
+            assert _raised_within(0.1) is None
+        assert sys.unraisablehook == seen.append
+    finally:
+        sys.unraisablehook = before
+    assert [str(u.exc_value) for u in seen] == ["a finalizer's own bug"]
+
+
+def test_a_swallowed_exception_is_told_apart_by_its_kind():
+    class Stopped(KeyboardInterrupt):
+        pass
+
+    assert _signal_of(Stopped(), Stopped) == signal.SIGTERM
+    assert _signal_of(KeyboardInterrupt(), Stopped) == signal.SIGINT
+    assert _signal_of(KeyboardInterrupt(), None) == signal.SIGINT
+    assert _signal_of(ValueError(), Stopped) is None
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-q"]))
