@@ -489,10 +489,15 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
 
     def _write_csv(f) -> None:
         kinds = list(info.get("event_kinds", EVENT_KINDS))
+        # rounds recorded before these columns existed lack them: then so does the file
+        assisted = step_infos.get("assisted")
+        dart = step_infos.get("dart_noise")
         header = (
             ["episode", "seat", "opponent", "step", "time"] + list(info["feature_names"])
             + list(info["controls"])
             + ["action_index", "reward", "terminated", "truncated", "takeover", "input_latency_ms", "cut"]
+            + ["assisted"] * (assisted is not None)
+            + [f"dart_noise_{c}" for c in info["controls"] if dart is not None]  # executed minus recorded
             + [f"{row}_{k}" for row in EVENT_ROWS[:2] for k in kinds]
         )
         w = csv.writer(f)
@@ -506,6 +511,8 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
                 + [f"{v:.6g}" for v in obs[i]] + [f"{v:.6g}" for v in actions[i]]
                 + [int(step_infos["action_index"][i]), f"{rewards[i]:g}", int(terms[i]), int(truncs[i]),
                    int(step_infos["takeover"][i]), f"{step_infos['input_latency_ms'][i]:g}", int(step_infos["cut"][i])]
+                + ([int(assisted[i])] if assisted is not None else [])
+                + ([f"{v:.6g}" for v in dart[i]] if dart is not None else [])
                 + [int(x) for x in ev[:2].ravel()]
             )
 

@@ -117,6 +117,12 @@ def test_export_npz_and_csv_hold_every_decision(seeded_root, tmp_path, capsys):
     assert len(rows) == ds.total_steps
     assert float(rows[0]["move_x"]) == pytest.approx(float(eps[0].actions[0][0]), abs=1e-5)
     assert "self_x" in rows[0] and "self_hit" in rows[0] and "action_index" in rows[0]
+    # the DART noise and the bot-assisted flag, as the npz has them (the dataset was generated with --dart 0.2)
+    controls = list(z["control_names"])
+    noise = np.array([[float(r[f"dart_noise_{c}"]) for c in controls] for r in rows])
+    np.testing.assert_allclose(noise, z["info_dart_noise"], atol=1e-5)
+    assert np.abs(noise).max() > 0
+    assert [int(r["assisted"]) for r in rows] == [int(x) for x in z["info_assisted"]]
 
 
 def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_root, tmp_path, capsys):
