@@ -334,13 +334,19 @@
           ? Math.max(150, Math.min(260, 0.27 * c.width))
           : Math.max(200, Math.min(560, c.width > 700 ? c.width - 350 : c.width - 16))) + "px";
     }
-    var hud = el && el.style.display !== "none" && el.innerHTML ? el.getBoundingClientRect() : null;
-    if (hud) {
+    var hud = null;
+    if (el && el.style.display !== "none" && el.innerHTML) {
       // the HUD's box as reserved for it in this window: the largest it has been, and a
       // line more, so the arena is not refitted (and does not wobble) whenever the clock's
       // digits or a status line change the HUD's size a little
       var dims = [c.width, c.height, el.style.maxWidth, P.padKey].join();
-      if (!P.hudMax || P.hudMax.dims !== dims) P.hudMax = { dims: dims, w: 0, h: 0 };
+      if (!P.hudMax || P.hudMax.dims !== dims) {
+        P.hudMax = { dims: dims, w: 0, h: 0 };
+        el.style.minWidth = ""; // measured afresh in a new window size
+      }
+      hud = el.getBoundingClientRect();
+      // nor does the box itself narrow again: its edge would jump as a line gets shorter
+      el.style.minWidth = hud.width + "px";
       if (hud.width > P.hudMax.w) P.hudMax.w = hud.width + 24;
       if (hud.height > P.hudMax.h) P.hudMax.h = hud.height + 18;
       hud = { left: hud.right - P.hudMax.w, top: hud.top, right: hud.right, bottom: hud.top + P.hudMax.h };
@@ -417,7 +423,7 @@
     if (!P.hudEl) {
       P.hudEl = overlay("arena-hud", "status",
         "z-index:150;pointer-events:none;background:rgba(16,18,24,0.72);color:#f1f3f5;padding:6px 12px;" +
-        "font-size:13px;line-height:1.4;white-space:normal");
+        "font-size:13px;line-height:1.4;white-space:normal;box-sizing:border-box;font-variant-numeric:tabular-nums");
     }
     P.hudEl.innerHTML = hudHtml(md || "");
     P.hudEl.style.display = "";

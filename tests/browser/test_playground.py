@@ -62,6 +62,15 @@ def test_page_loads_and_pilot_connects(tab, server):
     wait_for(lambda: page.get_by_text("rounds won: you").count() == 1, 10, "one HUD on screen, not two")
     first = hud.text_content()
     wait_for(lambda: hud.text_content() != first, 5, "the HUD to update")
+    # its box does not narrow when a line gets shorter (a notice gone, the clock's digits): its edge would jump.
+    # (three HUD messages as the stream delivers them, in one script: no server update comes between)
+    widths = page.evaluate("""(() => {
+        const P = window.__arenaPilot, el = document.getElementById('arena-hud');
+        P.hudMax = null;  // as in a window of a new size, where the box is measured afresh
+        const show = md => { P.ws.onmessage({data: JSON.stringify({t: 'hud', md: md})}); return el.getBoundingClientRect().width; };
+        return [show('short'), show('a much longer line than any the HUD has shown, as a notice can be'), show('short')];
+    })()""")
+    assert widths[1] > widths[0] and widths[2] == widths[1], widths
     # the loop runs at 60 Hz on the server
     # (2 s, with wide bounds: a loaded machine's loop drops late ticks, yet 60 Hz paced is
     # far from both a stalled loop and a free-running one's thousands)
