@@ -600,6 +600,7 @@ class TabUI:
                 box.options = opts
                 box.value = label if label is not None else spec
             self.blind_panel.relist(labels)
+            self.replay.offer_opponents()
 
     def checkpoints_changed(self, added: list) -> None:
         """Checkpoint files came or went: re-list them, and name the new ones this arena can play."""
@@ -927,6 +928,7 @@ class TabUI:
                 assist = session.seats[0].policy.spec if session.seats[0].assisted else None
                 alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
                 self.demos.assist_box.value = alabel or "off"
+                self.replay.offer_opponents(recorded_first=True)  # a replay that moved the match to its arena
                 self._show_opponent(session.seats[1].name)
             self.panels.submit(self.refresh_tallies)
         elif kind == "arena" and self.seat == 1:

@@ -159,7 +159,7 @@ class ReplayPanel:
         ids = [s.dataset_id for s in found]
         mine = dataset_id_for(arena, tab.player)
         ids.sort(key=lambda d: (not d.startswith(mine.rsplit("-v", 1)[0] + "-v"), d))
-        self.branch_box.options = list(tab.opp_box.options)
+        self.offer_opponents()
         if not ids:
             self.dataset_box.options = [NONE]
             self.round_box.options = [NONE]
@@ -228,14 +228,33 @@ class ReplayPanel:
         self.slider.value = 0.0
         self.slider.disabled = False
         m = rnd.meta
-        # "play from here" offers the round's own opponent first, where this tab lists it
-        recorded = next((lb for lb, sp in list(tab._opp_by_label.items()) if sp == m.get("opponent")), None)
-        if recorded is not None and recorded in self.branch_box.options:
-            self.branch_box.value = recorded
+        # (in another arena the list is rebuilt on the arena event, which offers it again)
+        self.offer_opponents(recorded_first=True)
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
         return True
+
+    def offer_opponents(self, recorded_first: bool = False) -> None:
+        """"Play from here vs" lists the tab's opponents; with ``recorded_first``, the shown
+        round's own recorded opponent is picked where this tab lists it, else the choice
+        already made is kept while it is still listed."""
+        tab = self.tab
+        by_label = dict(tab._opp_by_label)
+        labels = list(by_label) or [NONE]
+        recorded = None
+        if self.showing and self.rnd is not None:
+            spec = self.rnd.meta.get("opponent")
+            recorded = next((lb for lb, sp in by_label.items() if sp == spec), None)
+        keep = self.branch_box.value
+        if recorded_first and recorded is not None:
+            pick = recorded
+        elif keep in labels:
+            pick = keep
+        else:
+            pick = recorded or (tab.opp_box.value if tab.opp_box.value in labels else labels[0])
+        self.branch_box.options = labels
+        self.branch_box.value = pick
 
     def _blind(self) -> bool:
         """Recorded rounds name their opponents, so a running blind session keeps replays shut."""

@@ -1,5 +1,6 @@
 """A tab of a real app (``app_harness``): one bot has one name on it (the HUD and the notices name a
-bot as its Opponent list does), and a server started for a replay opens the Replay folder."""
+bot as its Opponent list does), a server started for a replay opens the Replay folder, and a replay
+from another arena offers that arena's bots to play from here."""
 
 from __future__ import annotations
 
@@ -40,6 +41,26 @@ def test_a_server_started_to_show_a_replay_opens_the_replay_folder(make_app, tmp
     try:
         assert tab.replay.folder.expand_by_default is True
         wait_for(lambda: tab.replay.debug_state()["showing"], 20, "the replay to open")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_replay_from_another_arena_offers_that_arenas_bots_and_its_recorded_one_first(make_app, tmp_path):
+    # the match follows the replay to sumo, and "Play from here vs" with it: sumo's list, its recorded bot picked
+    from playground.demos import generate
+
+    sumo_bot = "static/bots/sumo_ppo.safetensors"  # listed in sumo only
+    g = generate("sumo", "heuristic:5", sumo_bot, 0.05, root=tmp_path / "demos", time_limit=3.0, progress=False)
+    app = make_app("tank", wait_for_input=False)
+    page, tab = open_tab(app)
+    try:
+        assert tab.replay.open(g.dataset_id, 0)
+        listed = wait_for(lambda: next((lb for lb, sp in tab._opp_by_label.items() if sp == sumo_bot), None), 10,
+                          "the sumo opponents listed")
+        wait_for(lambda: tab.replay.branch_box.value == listed, 10, "the recorded bot offered first")
+        assert list(tab.replay.branch_box.options) == list(tab._opp_by_label)
+        assert SHIPPED not in tab._opp_by_label.values()  # no tank bot left on offer
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
