@@ -364,7 +364,7 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         *(f"  forfeit      {line}" for line in forfeit_lines(o.get("forfeits") or ())),
         f"  scoreboard   {o['score_name']} at the end: A {o['score_means'][0]:.2f} : B {o['score_means'][1]:.2f} per game, "
         f"{o['score_totals'][0]:g} : {o['score_totals'][1]:g} in all",
-        f"  length       mean {o['mean_game_seconds']:.1f} s of play ({o['mean_game_steps']:.0f} steps)",
+        f"  length       mean {o['mean_game_seconds']:.1f} s of play ({o['mean_game_steps']:.0f} physics steps at 60 Hz)",
         f"  speed        {o['games_per_second']:.1f} games/s, {o['wall_seconds']:.2f} s wall, {o['workers']} worker(s), {o['backend']}",
     ]
     if o["db"]:
