@@ -337,22 +337,22 @@ def test_set_view_moves_a_real_tab_camera(server):
             assert "/arena" not in server.scene._handle_from_node_name
             scene.update(play("tank", 10).render_state())
 
-            def camera_settles_at(position) -> bool:
+            def camera_settles_at(position, look) -> bool:
+                # both: a loaded page can report the new position before the new look-at
                 end = time.monotonic() + 10
                 while time.monotonic() < end:
-                    if np.allclose(client.camera.position, position, atol=0.05):
+                    if (np.allclose(client.camera.position, position, atol=0.05)
+                            and np.allclose(client.camera.look_at, look, atol=0.05)):
                         return True
                     time.sleep(0.05)
                 return False
 
             scene.set_view(client, "top", seat=1)
             want, _ = scene.top_pose(client.camera.fov, client.camera.aspect, seat=1)
-            assert camera_settles_at(want), (client.camera.position, want)
-            assert np.allclose(client.camera.look_at, 0.0, atol=0.05)
+            assert camera_settles_at(want, 0.0), (client.camera.position, client.camera.look_at, want)
             scene.set_view(client, "chase", seat=0)
             want, look = scene.chase_pose(None, None, seat=0)
-            assert camera_settles_at(want), (client.camera.position, want)
-            assert np.allclose(client.camera.look_at, look, atol=0.05)
+            assert camera_settles_at(want, look), (client.camera.position, client.camera.look_at, want, look)
             scene.remove()
         finally:
             browser.close()
