@@ -39,14 +39,23 @@ def redelivered_interrupts(sigterm_type: type[BaseException] | None = None) -> I
     SIGINT or SIGTERM, so the handler in force decides what it becomes. Other unraisable
     exceptions go to the hook that was there before."""
     previous = sys.unraisablehook
+    lock = threading.Lock()
+    active = [True]  # once the block is left, an interrupt not yet sent is dropped with it
+    timers: list[threading.Timer] = []
+
+    def send(signum: int) -> None:
+        with lock:
+            if active[0]:
+                _thread.interrupt_main(signum)
 
     def hook(unraisable) -> None:
         signum = _signal_of(unraisable.exc_value, sigterm_type) if unraisable.exc_value is not None else None
         if signum is None or threading.current_thread() is not threading.main_thread():
             previous(unraisable)
             return
-        timer = threading.Timer(REDELIVER_AFTER_SECONDS, _thread.interrupt_main, args=(signum,))
+        timer = threading.Timer(REDELIVER_AFTER_SECONDS, send, args=(signum,))
         timer.daemon = True  # a process on its way out does not wait for it
+        timers.append(timer)
         timer.start()
 
     sys.unraisablehook = hook
@@ -54,3 +63,7 @@ def redelivered_interrupts(sigterm_type: type[BaseException] | None = None) -> I
         yield
     finally:
         sys.unraisablehook = previous
+        with lock:
+            active[0] = False
+        for timer in timers:
+            timer.cancel()

@@ -90,6 +90,13 @@ def test_other_unraisable_errors_go_to_the_hook_before_and_the_hook_is_put_back(
     assert [str(u.exc_value) for u in seen] == ["a finalizer's own bug"]
 
 
+def test_an_interrupt_swallowed_as_the_block_ends_is_not_sent_after_it():
+    # the command it was meant for has finished: a Ctrl-C raised later would land in its caller
+    with redelivered_interrupts():
+        raise_in_a_gc_callback(KeyboardInterrupt())
+    assert _raised_within(0.3) is None
+
+
 def test_a_swallowed_exception_is_told_apart_by_its_kind():
     class Stopped(KeyboardInterrupt):
         pass
