@@ -9,6 +9,7 @@ a headless tank eval was swallowed that way, and the eval played on.
 ``redelivered_interrupts`` hooks ``sys.unraisablehook``: such a swallowed interrupt is sent
 to the main thread again from a short-lived thread, so it arrives after the callback has
 returned. (Sent from inside the hook it would be raised, and swallowed, in the hook itself.)
+Once the block is left, nothing more is sent: the command it was meant for is over.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import contextlib
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterator
 
 REDELIVER_AFTER_SECONDS = 0.01  # long enough for the callback (and the hook) to have returned
@@ -38,32 +40,39 @@ def redelivered_interrupts(sigterm_type: type[BaseException] | None = None) -> I
     raises) swallowed by a callback in the main thread is raised again a moment later: as
     SIGINT or SIGTERM, so the handler in force decides what it becomes. Other unraisable
     exceptions go to the hook that was there before."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals reach the main thread only; and the hook is the process's, not this caller's
+        return
     previous = sys.unraisablehook
+    main_ident = threading.get_ident()
     lock = threading.Lock()
     active = [True]  # once the block is left, an interrupt not yet sent is dropped with it
-    timers: list[threading.Timer] = []
 
-    def send(signum: int) -> None:
+    def send_later(signum: int) -> None:
+        time.sleep(REDELIVER_AFTER_SECONDS)
         with lock:
-            if active[0]:
+            if not active[0]:
+                return
+            if callable(signal.getsignal(signum)):
+                # a real signal, so a main thread blocked in a wait (a lock, a future) wakes for it
+                signal.pthread_kill(main_ident, signum)
+            else:  # SIG_DFL or SIG_IGN: sent, it could kill the process; this does what Python would
                 _thread.interrupt_main(signum)
 
     def hook(unraisable) -> None:
         signum = _signal_of(unraisable.exc_value, sigterm_type) if unraisable.exc_value is not None else None
-        if signum is None or threading.current_thread() is not threading.main_thread():
+        if signum is None or threading.get_ident() != main_ident:
             previous(unraisable)
             return
-        timer = threading.Timer(REDELIVER_AFTER_SECONDS, send, args=(signum,))
-        timer.daemon = True  # a process on its way out does not wait for it
-        timers.append(timer)
-        timer.start()
+        # a bare thread: threading.Thread.start takes a lock the interrupted code may hold
+        _thread.start_new_thread(send_later, (signum,))
 
     sys.unraisablehook = hook
     try:
         yield
     finally:
-        sys.unraisablehook = previous
-        with lock:
-            active[0] = False
-        for timer in timers:
-            timer.cancel()
+        try:
+            with lock:
+                active[0] = False
+        finally:
+            sys.unraisablehook = previous

@@ -240,21 +240,24 @@ class ReplayPanel:
         round's own recorded opponent is picked where this tab lists it, else the choice
         already made is kept while it is still listed."""
         tab = self.tab
-        by_label = dict(tab._opp_by_label)
-        labels = list(by_label) or [NONE]
-        recorded = None
-        if self.showing and self.rnd is not None:
-            spec = self.rnd.meta.get("opponent")
-            recorded = next((lb for lb, sp in by_label.items() if sp == spec), None)
-        keep = self.branch_box.value
-        if recorded_first and recorded is not None:
-            pick = recorded
-        elif keep in labels:
-            pick = keep
-        else:
-            pick = recorded or (tab.opp_box.value if tab.opp_box.value in labels else labels[0])
-        self.branch_box.options = labels
-        self.branch_box.value = pick
+        # under the tab's list lock, as its other lists: an arena switch re-lists from the loop
+        # thread, and a list read before it must not be written after it
+        with tab._opp_lock:
+            by_label = dict(tab._opp_by_label)
+            labels = list(by_label) or [NONE]
+            recorded = None
+            if self.showing and self.rnd is not None:
+                spec = self.rnd.meta.get("opponent")
+                recorded = next((lb for lb, sp in by_label.items() if sp == spec), None)
+            keep = self.branch_box.value
+            if recorded_first and recorded is not None:
+                pick = recorded
+            elif keep in labels:
+                pick = keep
+            else:
+                pick = recorded or (tab.opp_box.value if tab.opp_box.value in labels else labels[0])
+            self.branch_box.options = labels
+            self.branch_box.value = pick
 
     def _blind(self) -> bool:
         """Recorded rounds name their opponents, so a running blind session keeps replays shut."""

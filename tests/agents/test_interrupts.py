@@ -37,12 +37,36 @@ def _raised_within(seconds: float) -> BaseException | None:
     return None
 
 
-def test_a_ctrl_c_swallowed_by_a_gc_callback_is_raised_again(capsys):
-    with redelivered_interrupts():
-        raise_in_a_gc_callback(KeyboardInterrupt())
-        got = _raised_within(2.0)
+def test_a_ctrl_c_swallowed_by_a_gc_callback_is_raised_again():
+    reported = []
+    before, sys.unraisablehook = sys.unraisablehook, reported.append
+    try:
+        with redelivered_interrupts():
+            raise_in_a_gc_callback(KeyboardInterrupt())
+            got = _raised_within(2.0)
+    finally:
+        sys.unraisablehook = before
     assert type(got) is KeyboardInterrupt
-    assert "Exception ignored" not in capsys.readouterr().err  # not an error to report
+    assert reported == []  # not passed on as an error ("Exception ignored ...")
+
+
+def test_the_ctrl_c_raised_again_wakes_a_main_thread_blocked_in_a_wait():
+    # as eval's main thread waits on a worker's result: a real Ctrl-C cuts such a wait short
+    import threading
+
+    held = threading.Lock()
+    held.acquire()
+    releaser = threading.Timer(5.0, held.release)  # bounded: the wait ends by itself after 5 s
+    releaser.start()
+    start = time.monotonic()
+    try:
+        with redelivered_interrupts():
+            raise_in_a_gc_callback(KeyboardInterrupt())
+            with pytest.raises(KeyboardInterrupt):
+                held.acquire()
+    finally:
+        releaser.cancel()
+    assert time.monotonic() - start < 2.0
 
 
 def test_without_it_python_loses_the_ctrl_c():
@@ -95,6 +119,21 @@ def test_an_interrupt_swallowed_as_the_block_ends_is_not_sent_after_it():
     with redelivered_interrupts():
         raise_in_a_gc_callback(KeyboardInterrupt())
     assert _raised_within(0.3) is None
+
+
+def test_off_the_main_thread_it_leaves_the_process_hook_alone():
+    import threading
+
+    seen = []
+
+    def call() -> None:
+        with redelivered_interrupts():
+            seen.append(sys.unraisablehook)
+
+    t = threading.Thread(target=call)
+    t.start()
+    t.join(5)
+    assert seen == [sys.unraisablehook]
 
 
 def test_a_swallowed_exception_is_told_apart_by_its_kind():

@@ -125,6 +125,22 @@ def test_export_npz_and_csv_hold_every_decision(seeded_root, tmp_path, capsys):
     assert [int(r["assisted"]) for r in rows] == [int(x) for x in z["info_assisted"]]
 
 
+def test_csv_export_of_rounds_recorded_before_the_dart_and_assist_columns_leaves_them_out(seeded_root, tmp_path):
+    import h5py
+
+    root = fresh(seeded_root, tmp_path)
+    first = root / "playground/tank/tess-v0/data/episodes/episode_000000.hdf5"
+    with h5py.File(first, "r+") as f:  # as an older playground wrote it
+        del f["infos/assisted"], f["infos/dart_noise"]
+    out = tmp_path / "old.csv"
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(root), "--format", "csv", "--out", str(out)]) == 0
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == load_dataset("playground/tank/tess-v0", root).total_steps
+    assert "assisted" not in rows[0] and not any(k.startswith("dart_noise_") for k in rows[0])
+    assert all(None not in r for r in rows)  # no row longer than the header
+
+
 def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_root, tmp_path, capsys):
     folder = tmp_path / "exports"
     folder.mkdir()

@@ -4,6 +4,7 @@ clearly; "play from here" continues a live session from the replayed state."""
 from __future__ import annotations
 
 import hashlib
+import threading
 import time
 from pathlib import Path
 
@@ -590,6 +591,7 @@ class _Tab:
         self._last_state, self._last_hud = None, ""
         self.opp_box = types.SimpleNamespace(options=["random", "heuristic:3"], value="random")
         self._opp_by_label = {"random": "random", "heuristic:3": "heuristic:3"}
+        self._opp_lock = threading.RLock()
         self.notes: list[tuple] = []
         self.replay = ReplayPanel(self)
 
