@@ -83,6 +83,10 @@ class DatasetSummary:
     opponents: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
     episode_meta: list[dict[str, Any]] = dataclasses.field(default_factory=list)
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # a dataset refused because some rounds cannot be read: the others, by episode number, for
+    # `demos list` / `show` to name (nothing trains on it until it is repaired)
+    readable: dict[int, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    unreadable: list[int] = dataclasses.field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -148,6 +152,29 @@ def _decode_attrs(attrs) -> dict[str, Any]:
     return out
 
 
+def _episode_meta(f: h5py.File, i: int, data: Path, h5: Path, dataset_id: str) -> dict[str, Any]:
+    """Round ``i``'s attributes, read through ``main_data.hdf5``'s link; DatasetError naming
+    its file if it cannot be read."""
+    name = f"episode_{i}"
+    link = f.get(name, getlink=True)
+    where = data / link.filename if isinstance(link, h5py.ExternalLink) else h5
+    try:
+        g = f[name]
+        m = _decode_attrs(g.attrs)
+    except Exception as exc:
+        raise DatasetError(where, f"{name} cannot be read ({exc}); {repair_hint(dataset_id, data)}") from None
+    for key in ("observations", "actions", "rewards"):
+        if key not in g:
+            raise DatasetError(where, f"{name} has no {key!r}; {repair_hint(dataset_id, data)}")
+    for key in ("total_steps", "duration_s"):  # summed for every listing
+        try:
+            float(m.get(key, 0))
+        except (TypeError, ValueError):
+            raise DatasetError(where, f"{name}'s {key} is {m.get(key)!r}, not a number "
+                                      "(the file was edited or damaged)") from None
+    return m
+
+
 def _check(data: Path, dataset_id: str) -> DatasetSummary:
     """Load one dataset's metadata and episode attributes; never raises."""
     s = DatasetSummary(dataset_id, data)
@@ -189,25 +216,19 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                 if len(groups) < total:
                     raise DatasetError(h5, f"holds {len(groups)} episodes but metadata.json counts {total}; "
                                            + repair_hint(dataset_id, data))
+                first_error: DatasetError | None = None  # the first unreadable round names the file
                 for i in range(total):
-                    name = f"episode_{i}"
-                    link = f.get(name, getlink=True)
-                    where = data / link.filename if isinstance(link, h5py.ExternalLink) else h5
                     try:
-                        g = f[name]
-                        m = _decode_attrs(g.attrs)
-                    except Exception as exc:
-                        raise DatasetError(where, f"{name} cannot be read ({exc}); {repair_hint(dataset_id, data)}") from None
-                    for key in ("observations", "actions", "rewards"):
-                        if key not in g:
-                            raise DatasetError(where, f"{name} has no {key!r}")
-                    for key in ("total_steps", "duration_s"):  # summed for every listing
-                        try:
-                            float(m.get(key, 0))
-                        except (TypeError, ValueError):
-                            raise DatasetError(where, f"{name}'s {key} is {m.get(key)!r}, not a number "
-                                                      "(the file was edited or damaged)") from None
-                    s.episode_meta.append(m)
+                        s.readable[i] = _episode_meta(f, i, data, h5, dataset_id)
+                    except DatasetError as exc:
+                        s.unreadable.append(i)
+                        first_error = first_error or exc
+                if first_error is not None:
+                    more = len(s.unreadable) - 1
+                    raise DatasetError(first_error.path, first_error.reason + (
+                        f" (and {more} more of its {total} rounds cannot be read)" if more else ""))
+                s.episode_meta = list(s.readable.values())
+                s.readable = {}
         except DatasetError:
             raise
         except Exception as exc:  # truncated or foreign file: h5py's reason is the useful part
@@ -221,22 +242,29 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
     except DatasetError as exc:
         s.error, s.error_path, s.error_reason = str(exc), exc.path, exc.reason
         s.episode_meta = []
+        if not s.unreadable:  # (only a dataset refused for its unreadable rounds lists the others)
+            s.readable = {}
         return s
     s.episodes = len(s.episode_meta)
     for m in s.episode_meta:
         s.player = s.player or str(m.get("player", ""))
         s.steps += int(m.get("total_steps", 0))
-        secs = float(m.get("duration_s", 0.0))
-        s.seconds += secs
-        o = s.opponents.setdefault(
-            str(m.get("opponent", "?")), {"episodes": 0, "minutes": 0.0, "win": 0, "loss": 0, "draw": 0}
-        )
+        s.seconds += float(m.get("duration_s", 0.0))
+    s.opponents = opponent_breakdown(s.episode_meta)
+    return s
+
+
+def opponent_breakdown(metas: Iterable[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Rounds, minutes and W / D / L per opponent, from the rounds' attributes."""
+    out: dict[str, dict[str, float]] = {}
+    for m in metas:
+        o = out.setdefault(str(m.get("opponent", "?")), {"episodes": 0, "minutes": 0.0, "win": 0, "loss": 0, "draw": 0})
         o["episodes"] += 1
-        o["minutes"] += secs / 60.0
+        o["minutes"] += float(m.get("duration_s", 0.0)) / 60.0
         outcome = m.get("outcome")
         if outcome in ("win", "loss", "draw"):
             o[outcome] += 1
-    return s
+    return out
 
 
 def scan(root: Path | str | None = None) -> list[DatasetSummary]:
@@ -384,11 +412,17 @@ def resolve(item: str | Path, root: Path | str | None = None) -> tuple[str, Path
 
 def summary(dataset_id: str, root: Path | str | None = None) -> DatasetSummary:
     """One dataset's summary; raises DatasetError if it cannot be loaded."""
-    did, data = resolve(dataset_id, root)
-    s = _check(data, did)
+    s = checked(dataset_id, root)
     if s.error:
-        raise DatasetError(s.error_path or data, s.error_reason)
+        raise DatasetError(s.error_path or s.path, s.error_reason)
     return s
+
+
+def checked(dataset_id: str, root: Path | str | None = None) -> DatasetSummary:
+    """One dataset's summary, its ``error`` set rather than raised (an unknown id still raises):
+    for the listings, which show what a damaged dataset still holds."""
+    did, data = resolve(dataset_id, root)
+    return _check(data, did)
 
 
 def load_demonstrations(

@@ -189,31 +189,56 @@ def run_list(args: argparse.Namespace) -> int:
     if bad:
         print(f"{len(bad)} could not be loaded:")
         for s in bad:
+            if s.readable:  # the rounds still there, beside what is wrong with the others
+                minutes = sum(float(m.get("duration_s", 0.0)) for m in s.readable.values()) / 60
+                print(f"  {s.dataset_id:<40} {len(s.readable):5d} readable, {len(s.unreadable)} not, "
+                      f"{minutes:7.1f} min")
             print(f"  {s.error}")
     return 0
 
 
 @_guard
 def run_show(args: argparse.Namespace) -> int:
-    from playground.demos import summary
+    from playground.demos import DatasetError, checked
 
-    s = summary(args.dataset_id, args.root)
+    s = checked(args.dataset_id, args.root)
+    if s.error and not (s.readable and not args.json):
+        raise DatasetError(s.error_path or s.path, s.error_reason)
+    if s.error:  # some rounds cannot be read: list the others, then say what is wrong and how to repair it
+        _print_show(s, sorted([*s.readable.items(), *((i, None) for i in s.unreadable)], key=lambda r: r[0]))
+        print(f"  ({len(s.unreadable)} of {len(s.readable) + len(s.unreadable)} rounds cannot be read)")
+        raise DatasetError(s.error_path or s.path, s.error_reason)
     if args.json:
         d = s.as_dict()
         d["info"] = s.info
         d["episodes_meta"] = s.episode_meta
         print(json.dumps(d, default=str))
         return 0
+    _print_show(s, list(enumerate(s.episode_meta)))
+    return 0
+
+
+def _print_show(s, rounds: list[tuple[int, dict | None]]) -> None:
+    """``demos show``'s text: the dataset, then a line per round (None: a round that cannot be read)."""
+    from playground.demos import opponent_breakdown
+
     info = s.info
+    metas = [m for _, m in rounds if m is not None]
+    steps = sum(int(m.get("total_steps", 0)) for m in metas)
+    minutes = sum(float(m.get("duration_s", 0.0)) for m in metas) / 60
+    player = s.player or next((str(m.get("player", "")) for m in metas if m.get("player")), "")
     print(f"{s.dataset_id}   {s.path / 'main_data.hdf5'}")
-    print(f"  arena {info.get('arena')} v{info.get('arena_version')}, player {s.player!r}, "
-          f"{s.episodes} episode{'s' * (s.episodes != 1)}, {s.steps} decisions, {s.seconds / 60:.1f} min")
+    print(f"  arena {info.get('arena')} v{info.get('arena_version')}, player {player!r}, "
+          f"{len(metas)} episode{'s' * (len(metas) != 1)}, {steps} decisions, {minutes:.1f} min")
     print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
     print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
-    print(f"  opponents: {_breakdown(s.opponents)}")
+    print(f"  opponents: {_breakdown(opponent_breakdown(metas))}")
     print(f"  {'ep':>4} {'seconds':>8} {'steps':>6} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} "
           f"{'takeover':>8} {'bot':>5} {'device':<9} tags")
-    for i, m in enumerate(s.episode_meta):
+    for i, m in rounds:
+        if m is None:
+            print(f"  {i:>4} cannot be read")
+            continue
         dart = m.get("dart_level", 0.0)
         if (m.get("extra") or {}).get("dart_switch"):  # seed 002_'s variant: random spells, no per-step noise
             dart_text = f"sw{float(m['extra']['dart_switch']):g}"
@@ -227,7 +252,6 @@ def run_show(args: argparse.Namespace) -> int:
         )
     print("  (dart: noise level, or swN: --dart-switch N s; takeover: decisions you took over; bot: decisions a bot "
           "drove for you)")
-    return 0
 
 
 @_guard

@@ -331,6 +331,31 @@ def _tess_with_round_1_truncated(seeded_root, tmp_path):
     return root, did, data, before, ep
 
 
+def test_show_and_list_of_a_dataset_with_unreadable_rounds_name_the_others_and_say_how_to_repair(
+        seeded_root, tmp_path, capsys):
+    root, did, data, before, ep = _tess_with_round_1_truncated(seeded_root, tmp_path)
+    third = data / "episodes/episode_000003.hdf5"
+    third.write_bytes(third.read_bytes()[:3000])
+    assert main(["demos", "show", did, "--root", str(root)]) == 2  # still refused: nothing trains on it
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    rows = [ln.split() for ln in lines if re.match(r"^\s+\d+ ", ln)]
+    assert [int(r[0]) for r in rows] == list(range(len(before)))  # every round, in order
+    assert [int(r[0]) for r in rows if r[1:] == ["cannot", "be", "read"]] == [1, 3]
+    kept = [b for b in before if b.episode_id not in (1, 3)]
+    assert [int(r[2]) for r in rows if r[1:3] != ["cannot", "be"]] == [len(b) for b in kept]  # their steps
+    assert f"{len(kept)} episodes, {sum(len(b) for b in kept)} decisions" in captured.out
+    assert f"(2 of {len(before)} rounds cannot be read)" in captured.out
+    err = captured.err
+    assert f"{ep}: episode_1 cannot be read" in err and "demos repair" in err
+    assert f"(and 1 more of its {len(before)} rounds cannot be read)" in err
+    assert main(["demos", "list", "--root", str(root)]) == 0
+    listed = capsys.readouterr().out
+    assert re.search(rf"{did}\s+{len(kept)} readable, 2 not", listed) and f"{ep}: episode_1 cannot be read" in listed
+    assert main(["demos", "show", did, "--root", str(root), "--json"]) == 2  # JSON: the error alone, as before
+    assert capsys.readouterr().out == ""
+
+
 def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, tmp_path, capsys):
     root, did, data, before, ep = _tess_with_round_1_truncated(seeded_root, tmp_path)
     assert main(["demos", "show", did, "--root", str(root)]) == 2
