@@ -3,8 +3,8 @@
 Python raises a signal's KeyboardInterrupt wherever the main thread happens to be. When
 that is inside a callback which may not raise, the interpreter prints "Exception ignored
 ..." and carries on as if nothing had been pressed. pymunk frees its shapes and bodies in
-cffi ``ffi.gc`` callbacks, which run in the middle of the game loop: about one stop in 50 of
-a headless tank eval was swallowed that way, and the eval played on.
+cffi ``ffi.gc`` callbacks, which run in the middle of the game loop: between one in 40 and
+one in 200 Ctrl-Cs of a headless tank eval were swallowed that way, and the eval played on.
 
 ``redelivered_interrupts`` hooks ``sys.unraisablehook``: such a swallowed interrupt is sent
 to the main thread again from a short-lived thread, so it arrives after the callback has
