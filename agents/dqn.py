@@ -37,7 +37,7 @@ TensorBoard: ``charts/episodic_return``, ``charts/episodic_length``,
 ``charts/win_rate``, ``charts/epsilon``, ``charts/opponent_level`` (the curriculum's level,
 0 = its first; at the start, at every evaluation and when it rises), ``charts/SPS``,
 ``charts/eval_win_rate/<opponent>`` (with ``charts/eval_wilson_low|high/<opponent>``),
-``charts/eval_score``, ``charts/dense_reward_alpha``, ``losses/td_loss``, ``losses/q_values``,
+``charts/eval_mean_win_rate`` (what picks the checkpoint kept), ``charts/dense_reward_alpha``, ``losses/td_loss``, ``losses/q_values``,
 and ``rewards/<term>``: each reward term's sum over a finished episode (weighted, annealed,
 so they add up to ``charts/episodic_return``).
 
@@ -457,6 +457,7 @@ class Curriculum:
         self.rng = rng
         self.level = 0
         self.recent: collections.deque[bool] = collections.deque(maxlen=window)
+        self.raised_on = 0  # the wins of the window that raised the level last
 
     @property
     def current(self) -> str:
@@ -483,6 +484,7 @@ class Curriculum:
             and self.win_rate >= self.threshold
         ):
             self.level += 1
+            self.raised_on = sum(self.recent)
             self.recent.clear()
             return True
         return False
@@ -734,7 +736,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
             writer.add_scalar(f"charts/eval_win_rate/{opp}", r.win_rate, step)
             writer.add_scalar(f"charts/eval_wilson_low/{opp}", lo, step)
             writer.add_scalar(f"charts/eval_wilson_high/{opp}", hi, step)
-        writer.add_scalar("charts/eval_score", score, step)
+        writer.add_scalar("charts/eval_mean_win_rate", score, step)  # (a win rate: draws count nothing here)
         writer.add_scalar("charts/opponent_level", curriculum.level, step)
         kept = score > best["score"]
         if kept:
@@ -850,7 +852,10 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                             writer.add_scalar(f"rewards/{name}", total, global_step)
                         ep_terms[i] = dict.fromkeys(term_names, 0.0)
                         if not demo_episode[i] and curriculum.record(specs[i], won):
-                            log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}")
+                            # training games, exploring moves and all: early on, ε's random moves can win them
+                            log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}: won "
+                                f"{curriculum.raised_on} of the last {curriculum.window} training games against "
+                                f"{specs[i]} at ε {epsilon:.2f}")
                             writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
                         ep_return[i], ep_length[i] = 0.0, 0
                         next_raw, specs[i] = start_episode(i, episode)

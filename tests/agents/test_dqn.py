@@ -32,6 +32,7 @@ def test_curriculum_raises_after_threshold_and_only_on_current_level():
     # the oldest results leave the window first: six more wins keep it at 6/10, the seventh makes 7/10
     raised = [c.record("random", True) for _ in range(7)]
     assert raised == [False] * 6 + [True] and c.current == "heuristic:1"
+    assert c.raised_on == 7  # what the raise was won on, for its log line
     # games against other levels do not count
     for _ in range(20):
         assert not c.record("random", True)
@@ -469,6 +470,7 @@ def test_tensorboard_has_the_opponent_level_from_the_start_and_each_reward_terms
     scalars = {tag: [(e.step, e.value) for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]}
     # no level was raised in 800 steps, yet the series is there: at the start and at each evaluation
     assert scalars["charts/opponent_level"] == [(0, 0.0), (400, 0.0), (800, 0.0)]
+    assert [step for step, _ in scalars["charts/eval_mean_win_rate"]] == [400, 800]  # the pick, named for what it is
     terms = [t for t in scalars if t.startswith("rewards/")]
     assert set(terms) == {f"rewards/{k}" for k in parse_reward("tank", "table10")}
     returns = scalars["charts/episodic_return"]
