@@ -174,8 +174,10 @@ class SelfPlayArgs:
 
 # The settings the shipped sumo bot (static/bots/sumo_ppo.safetensors) was trained with;
 # ``playground train sumo ppo`` starts from these (its "default" preset), so the documented
-# command reproduces the shipped file. The dataclass defaults above stay the seed's plain
-# self-play ("seed-001" preset): no warm start, half the swaps against the scripted anchor.
+# command reproduces the shipped file. The "seed-001" preset is the seed's plain self-play:
+# the dataclass defaults with every swap picking a past snapshot (a scripted anchor only
+# before the first snapshot exists) and each snapshot's Elo rated and plotted at the end.
+SEED_001 = {"anchor_share": 0.0, "elo_games": 10}
 RECIPES: dict[str, dict[str, Any]] = {
     "sumo": {
         # the second anchor is heuristic:5 with its middle radius held to 0.75-1.25 m: styles a bot
@@ -191,11 +193,11 @@ RECIPES: dict[str, dict[str, Any]] = {
 
 def recipe_args(arena: str, preset: str = "default", **overrides: Any) -> SelfPlayArgs:
     """``SelfPlayArgs`` of a preset: "default" is the arena's shipped recipe (``RECIPES``;
-    the plain defaults where it has none), "seed-001" the dataclass defaults. ``overrides``
-    (None values ignored) win over both."""
+    the plain defaults where it has none), "seed-001" the seed's plain self-play (``SEED_001``
+    over the dataclass defaults). ``overrides`` (None values ignored) win over both."""
     if preset not in PPO_PRESETS:
         raise ValueError(f"unknown ppo preset {preset!r}; choose one of: {', '.join(PPO_PRESETS)}")
-    base = dict(RECIPES.get(arena, {})) if preset == "default" else {}
+    base = dict(RECIPES.get(arena, {})) if preset == "default" else dict(SEED_001)
     base.update({k: v for k, v in overrides.items() if v is not None})
     return SelfPlayArgs(arena=arena, **base)
 

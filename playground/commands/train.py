@@ -683,6 +683,7 @@ def ppo_args(args: argparse.Namespace):
         warm_start=args.demos[0] if args.demos else None,
         eval_every=args.eval_every, eval_games=args.eval_games, lstm=args.lstm or None,
         workers=args.workers, finalists=args.finalists, lr_decay=args.lr_decay or None, name=args.name,
+        anchor_share=_share(args.anchor_share, "--anchor-share"),
         # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
         dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
@@ -794,7 +795,8 @@ def _ignored_flags(args: argparse.Namespace) -> None:
     """Refuse flags the chosen algorithm would silently ignore. "Given" = not the parser's default."""
     groups = [  # (who uses them, what to call them, [(flag, given)])
         (("ppo",), "self-play PPO options",
-         [("--workers", args.workers is not None), ("--finalists", args.finalists is not None), ("--lr-decay", args.lr_decay)]),
+         [("--workers", args.workers is not None), ("--finalists", args.finalists is not None), ("--lr-decay", args.lr_decay),
+          ("--anchor-share", args.anchor_share is not None)]),
         (DQN, "DQN-family options",
          [("--curriculum", args.curriculum), ("--reward", args.reward is not None),
           ("--no-curriculum", args.no_curriculum),
@@ -863,6 +865,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "whatever the preset (seed-table3 / seed-table8 print the paper's budget beside it: give "
                              f"that here to run it), {PPO_DEFAULT_STEPS:,} for ppo")
     p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
+                   "ppo: the scripted anchor mixed into the pool of past snapshots (--anchor-share of the swaps); "
                    f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
     p.add_argument("--no-curriculum", action="store_true",
@@ -888,7 +891,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="DQN family: fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
-                        "seed-001 (plain self-play, no warm start)")
+                        "seed-001 (the seed's plain self-play: every opponent a past snapshot, no warm start, "
+                        "the snapshots' Elo plotted)")
     p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: "
                    f"ARENA_ALGO_DATE-TIME{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as opponents)")
@@ -969,6 +973,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="replay the top K evaluations on 200 fresh games each at the end and export the best "
                           "(default: the preset's; 4 for the sumo recipe, else 1: off)")
     ppo.add_argument("--lr-decay", action="store_true", help="decay the PPO step size linearly to 5%% over the budget")
+    ppo.add_argument("--anchor-share", type=float, default=None, metavar="P",
+                     help="share of the opponent swaps that pick a scripted anchor (--opponent, or the preset's) "
+                          "instead of a past snapshot (default: the preset's; 0.8 for the sumo recipe, 0 for seed-001)")
     p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is one only on a terminal: a log or a pipe gets the lines alone)")
     p.set_defaults(func=run)
@@ -1049,6 +1056,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"note: --log-dir {args.log_dir} already holds a TensorBoard run; this one's events go beside it "
                   f"and TensorBoard draws both as one run (give a new folder to keep them apart)", file=sys.stderr)
 
+    started_at = time.time()  # (a plot older than this run is not its own)
     result = TRAINERS[args.algo](args)
 
     png = Path(result.out).with_suffix(".png")
@@ -1088,6 +1096,9 @@ def run(args: argparse.Namespace) -> int:
             print(line)
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
+        elo_png = Path(result.out).with_name(Path(result.out).stem + "_elo.png")
+        if args.algo == "ppo" and elo_png.exists() and elo_png.stat().st_mtime >= started_at:
+            print(f"snapshot Elo: {elo_png}")
         print(f"measure it: playground eval {args.arena} {getattr(result, 'spec', '') or result.out} heuristic:5 --games 200")
         print(_where_the_ui_finds_it(Path(result.out), getattr(result, "spec", "")))
     elif getattr(result, "unevaluated", False):

@@ -22,6 +22,19 @@ def test_tiny_selfplay_run_gives_a_playable_checkpoint(tmp_path, capsys):
     assert len(results) == 2 and all(r.steps > 0 for r in results)
 
 
+def test_the_seed_001_preset_plays_only_past_snapshots_and_plots_their_elo(tmp_path, capsys):
+    out = tmp_path / "s001.safetensors"
+    assert main(["train", "sumo", "ppo", "--preset", "seed-001", "--steps", "2048", "--eval-every", "2048",
+                 "--eval-games", "2", "--out", str(out), "--log-dir", str(tmp_path / "tb"), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "anchors heuristic:5 (share 0)" in printed  # (the anchor plays only until the first snapshot exists)
+    assert f"snapshot Elo: {tmp_path / 's001_elo.png'}" in printed and (tmp_path / "s001_elo.png").stat().st_size > 0
+    assert main(["train", "sumo", "ppo", "--anchor-share", "1.5", "--steps", "10", "--out", str(tmp_path / "x.safetensors")]) == 2
+    assert "--anchor-share is a share from 0 to 1, got 1.5" in capsys.readouterr().err
+    assert main(["train", "tank", "dqn", "--anchor-share", "0.5", "--steps", "10", "--out", str(tmp_path / "y.safetensors")]) == 2
+    assert "--anchor-share" in capsys.readouterr().err
+
+
 def test_ppo_trains_the_other_arenas_on_the_sparse_outcome(tmp_path, capsys):
     """The dense terms are sumo's; tank (like soccer and shooter) trains on win/loss alone."""
     out = tmp_path / "tank_ppo.safetensors"
@@ -102,7 +115,9 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
     d = resolved("--steps", "10")
     assert (d.workers, d.finalists, d.lr_decay) == (0, 4, False)  # the recipe replays 4 finalists
     plain = resolved("--preset", "seed-001", "--steps", "10")
-    assert plain.warm_start == "" and plain.anchor_share == 0.5 and plain.dense == "sumo"
+    # the seed's self-play: every swap a past snapshot, and their Elo rated at the end
+    assert plain.warm_start == "" and plain.anchor_share == 0.0 and plain.elo_games > 0 and plain.dense == "sumo"
+    assert resolved("--preset", "seed-001", "--steps", "10", "--anchor-share", "0.3").anchor_share == 0.3
     lstm = resolved("--lstm", "--steps", "10")
     assert (lstm.warm_start, lstm.finalists) == ("", 1)  # the recipe's warm start and finalists are MLP-only
 
