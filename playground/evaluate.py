@@ -381,8 +381,10 @@ def summarize(
         "draws": d,
         "losses": l,
         "score": stats.score_of(w, d, l),
-        "score_low": low,
+        "score_low": low,  # Wilson, draws as half wins
         "score_high": high,
+        # over the pairs, as the Elo interval: narrower when draws are many
+        **dict(zip(("score_pairs_low", "score_pairs_high"), stats.score_interval_pairs(penta) or (None, None))),
         "decisive_games": w + l,
         "decisive_win_rate": w / (w + l) if w + l else None,
         "elo": None if elo is None else elo.elo,

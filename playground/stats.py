@@ -94,6 +94,22 @@ def elo_estimate(wins: int, draws: int, losses: int, z: float = Z95) -> EloEstim
     return EloEstimate(elo + 0.0, margin, low, high)  # (+ 0.0: an even score is 0, not -0)
 
 
+def score_interval_pairs(counts: Sequence[int], z: float = Z95) -> tuple[float, float] | None:
+    """The score's 95 % interval with its variance taken over the seeded pairs (pentanomial
+    ``counts``, as ``elo_estimate_pairs``), clipped to [0, 1]: the interval behind the Elo
+    interval. Narrower than the Wilson one when draws are many (a draw is not half a coin
+    toss). With no spread at all, the Wilson interval over the games; None with no pair."""
+    pairs = sum(counts)
+    if pairs == 0:
+        return None
+    mu = sum(k * c for k, c in enumerate(counts)) / (4 * pairs)
+    var = sum(c * (k / 4 - mu) ** 2 for k, c in enumerate(counts)) / pairs
+    if var <= 0:
+        return wilson(mu * 2 * pairs, 2 * pairs, z)
+    sd = math.sqrt(var / pairs)
+    return max(0.0, mu - z * sd), min(1.0, mu + z * sd)
+
+
 def elo_estimate_pairs(counts: Sequence[int], z: float = Z95) -> EloEstimate | None:
     """Elo difference with a 95 % interval from the pentanomial pair counts (as fishtest).
 
@@ -111,12 +127,7 @@ def elo_estimate_pairs(counts: Sequence[int], z: float = Z95) -> EloEstimate | N
     elo = elo_from_score(mu)
     if elo is None:
         return None
-    var = sum(c * (k / 4 - mu) ** 2 for k, c in enumerate(counts)) / pairs
-    if var > 0:
-        sd = math.sqrt(var / pairs)
-        lo_score, hi_score = mu - z * sd, mu + z * sd
-    else:  # every pair the same result: no spread to measure, so the score's Wilson interval over the games
-        lo_score, hi_score = wilson(mu * 2 * pairs, 2 * pairs, z)
+    lo_score, hi_score = score_interval_pairs(counts, z)
     low, high = elo_from_score(lo_score), elo_from_score(hi_score)
     margin = (high - low) / 2 if low is not None and high is not None else None
     return EloEstimate(elo + 0.0, margin, low, high)

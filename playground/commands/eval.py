@@ -31,10 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="head-to-head evaluation of two bots: score interval, Elo, SPRT",
         description=(
             "Play A against B in seeded pairs of games with seats swapped (pair i uses seed "
-            "SEED+i) and report A's score with a Wilson 95% interval, the Elo difference with "
+            "SEED+i) and report A's score with a Wilson 95% interval (draws as half wins; with "
+            "draws, also the interval over the pairs, which the Elo's is), the Elo difference with "
             "its 95% margin, LOS, pentanomial pair counts and, with --sprt, a sequential test "
             "that stops as soon as it is decided. Exit status with --sprt: 0 H1 accepted "
-            "(A is at least ELO1 stronger), 1 H0 accepted, 3 inconclusive after --games. "
+            "(the games favour elo = ELO1 over elo = ELO0 at the error rates --alpha and --beta; "
+            "the estimate itself may lie between the two), 1 H0 accepted, 3 inconclusive after --games. "
             "Results are recorded in the store (--db)."
         ),
     )
@@ -341,7 +343,9 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         + (" (interrupted: the pairs played before the stop)" if o.get("interrupted") else "")
         + (" (stopped by a bot's error: the pairs played before it)" if o.get("error") else ""),
         f"  W / D / L    {_wdl(o)}  (A's view)",
-        f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%",
+        f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%"
+        + (f"; [{stats.fmt_pct(o['score_pairs_low'])}, {stats.fmt_pct(o['score_pairs_high'])}] over the pairs, as the Elo"
+           if o.get("score_pairs_low") is not None and o["draws"] else ""),
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",
         f"  Elo          {stats.fmt_elo(elo)}{' (95%, over the pairs)' if elo is not None else ' (a 0% or 100% score, or too few games: no finite Elo)'}"
         f"    LOS {stats.fmt_pct(o['los'])}",

@@ -66,6 +66,20 @@ def test_elo_interval_from_the_pentanomial_pair_variance():
     assert stats.elo_estimate_pairs([0, 0, 0, 0, 9]) is None  # a sweep: no finite Elo
 
 
+def test_the_score_interval_over_the_pairs_is_the_one_behind_the_elo_and_narrower_with_draws():
+    counts = [5, 5, 20, 10, 10]  # as above: mu 0.575 over 50 pairs
+    mu = 0.575
+    var = sum(c * (k / 4 - mu) ** 2 for k, c in enumerate(counts)) / 50
+    half = 1.959964 * math.sqrt(var / 50)
+    assert stats.score_interval_pairs(counts) == pytest.approx((mu - half, mu + half))
+    # draw-heavy sumo, 20 pairs [WD 11, DD/WL 4, WW 5]: 21 W 19 D 0 L, where Wilson (draws as half wins) is far wider
+    lo, hi = stats.score_interval_pairs([0, 0, 4, 11, 5])
+    w_lo, w_hi = stats.wilson_interval(21, 19, 0)
+    assert w_lo < lo < 0.7625 < hi < w_hi
+    assert stats.score_interval_pairs([0, 0, 0, 0, 0]) is None
+    assert stats.score_interval_pairs([0, 0, 0, 0, 9])[1] == 1.0  # clipped: a score is at most 100%
+
+
 def test_elo_is_none_when_it_is_infinite_or_unknown():
     assert stats.elo_estimate(10, 0, 0) is None
     assert stats.elo_estimate(0, 0, 7) is None
