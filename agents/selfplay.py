@@ -384,7 +384,9 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     wall = time.monotonic() - started
     last = state["steps"]
     _finish_training(model, pool, evaluate, last)
-    layers, best_step, replayed = _choose_export(args, evaluate, log)
+    if interrupted and (len(evaluate.finalists) > 1 or args.elo_games):  # a stop asked for is not kept waiting
+        say("  (stopped: no finalists' replay and no snapshot Elo; the best evaluation is exported as it is)")
+    layers, best_step, replayed = _choose_export(args, evaluate, log, replay=not interrupted)
     training = {
         "steps": last, "exported_step": best_step, "seconds": wall, "args": recorded_args(_jsonable(asdict(args))),
         "ladder": ladder.current, "promotions": promotions, "opponents": pool.history[-50:],
@@ -396,7 +398,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
         "history": evaluate.history, "best_step": best_step, "ladder": ladder.current, "promotions": promotions, "finalists": replayed,
         "warm_start": warm, "interrupted": interrupted,
     }
-    if args.elo_games:
+    if args.elo_games and not interrupted:
         summary["elo"] = _rate_the_pool(args, pool, out)
     summary["check_seconds"] = time.monotonic() - started - wall  # finalists, export check, snapshot Elo
     return summary
@@ -622,14 +624,14 @@ def _finish_training(model, pool: OpponentPool, evaluate: _Evaluator, last: int)
         model.logger.close()
 
 
-def _choose_export(args: SelfPlayArgs, evaluate: _Evaluator, log) -> tuple[Any, int, list[dict]]:
+def _choose_export(args: SelfPlayArgs, evaluate: _Evaluator, log, replay: bool = True) -> tuple[Any, int, list[dict]]:
     """The snapshot to export, as ``(layers, step, finalists replayed)``: the best evaluation or,
-    with ``finalists`` > 1, whichever of the top few wins most when replayed against ``target``
-    on fresh seeds (the best of many short, noisy evaluations flatters itself)."""
+    with ``finalists`` > 1 and ``replay``, whichever of the top few wins most when replayed
+    against ``target`` on fresh seeds (the best of many short, noisy evaluations flatters itself)."""
     from agents.evaluation import evaluate_many
 
     layers, best_step = evaluate.best["layers"], evaluate.best["step"]
-    if len(evaluate.finalists) <= 1:
+    if len(evaluate.finalists) <= 1 or not replay:
         return layers, best_step, []
 
     def final_rate(f) -> float:

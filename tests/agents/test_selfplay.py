@@ -341,9 +341,13 @@ def test_ctrl_c_mid_training_keeps_a_checkpoint_and_says_interrupted(tmp_path, m
     out = tmp_path / "int.safetensors"
     args = SelfPlayArgs(
         total_steps=100_000, n_envs=4, n_steps=128, batch_size=128, n_epochs=1, hidden=(16, 16),
-        save_steps=1024, swap_steps=512, eval_every=1024, eval_games=2, elo_games=0, anchors=("random",),
-        out=str(out), warm_start="", finalists=1,
+        save_steps=1024, swap_steps=512, eval_every=1024, eval_games=2, elo_games=2, anchors=("random",),
+        out=str(out), warm_start="", finalists=3,
     )
-    summary = train_selfplay(args, progress=False)
+    said: list[str] = []
+    summary = train_selfplay(args, progress=False, log=lambda line, **_kw: said.append(line))
     assert summary["interrupted"] and summary["steps"] < 100_000
     assert load_checkpoint(out, "sumo").metadata["training"]["steps"] == summary["steps"]
+    # the stop asked for is not kept waiting: no finalists' replay, no snapshot Elo, and it says so
+    assert summary["finalists"] == [] and "elo" not in summary
+    assert any("no finalists' replay and no snapshot Elo" in line for line in said), said
