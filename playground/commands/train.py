@@ -1077,7 +1077,7 @@ def run(args: argparse.Namespace) -> int:
         # a clock budget buys fewer steps on a slower or busier machine: name the budget that travels
         print(f"the {args.minutes:g}-minute clock stopped it at {result.steps:,} {unit} "
               f"({result.steps / max(result.seconds, 1e-9):,.0f} per second in all); --steps {result.steps} "
-              f"instead of --minutes trains as long on any machine, its schedules over steps rather than the clock")
+              f"instead of --minutes trains as many steps on any machine, its schedules over steps rather than the clock")
     if result.best_results:
         fresh = getattr(result, "fresh_results", {})
         print(f"checkpoint: {result.out}" if imitation else f"best checkpoint (step {result.best_step:,}): {result.out}"
@@ -1099,7 +1099,9 @@ def run(args: argparse.Namespace) -> int:
         elo_png = Path(result.out).with_name(Path(result.out).stem + "_elo.png")
         if args.algo == "ppo" and elo_png.exists() and elo_png.stat().st_mtime >= started_at:
             print(f"snapshot Elo: {elo_png}")
-        print(f"measure it: playground eval {args.arena} {getattr(result, 'spec', '') or result.out} heuristic:5 --games 200")
+        # against the hardest opponent the run was measured on (a seed preset's are random and heuristic:1)
+        hardest = list(result.best_results)[-1] if result.best_results else "heuristic:5"
+        print(f"measure it: playground eval {args.arena} {getattr(result, 'spec', '') or result.out} {hardest} --games 200")
         print(_where_the_ui_finds_it(Path(result.out), getattr(result, "spec", "")))
     elif getattr(result, "unevaluated", False):
         print(f"stopped before an evaluation finished: the checkpoint {result.out} holds the net as it was, not measured; "
