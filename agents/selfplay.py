@@ -571,7 +571,6 @@ def _train_against_pool(args: SelfPlayArgs, model, venv, pool: OpponentPool, lad
             if t >= self.next_eval:
                 self.next_eval += args.eval_every
                 evaluate(t)
-                self.logger.record("charts/dense_reward_alpha", state["alpha"])
                 self.logger.record("charts/ladder_level", ladder.level)
                 if self.games:
                     self.logger.record("charts/train_win_rate", sum(self.games) / len(self.games))
@@ -586,6 +585,10 @@ def _train_against_pool(args: SelfPlayArgs, model, venv, pool: OpponentPool, lad
                         promotions.append((t, ladder.current))
                         refresh_anchors()
                         say(f"step {t:,}: ladder -> {ladder.current}")
+
+        def _on_rollout_end(self) -> None:
+            # once per rollout (SB3 writes its logs after each): Eq. 1's anneal as a curve, not a point per evaluation
+            self.logger.record("charts/dense_reward_alpha", state["alpha"])
 
         def _on_training_end(self) -> None:
             if self.bar is not None:

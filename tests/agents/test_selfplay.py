@@ -237,11 +237,15 @@ def test_tensorboard_logs_use_the_charts_and_losses_layout_and_nothing_lands_in_
         out=str(tmp_path / "sumo.safetensors"), log_dir=str(tmp_path / "tb"),
     )
     train_selfplay(args, progress=False)
-    tags = set()
+    tags, alpha = set(), []
     for events in (tmp_path / "tb").glob("events.out.tfevents.*"):
         acc = EventAccumulator(str(events))
         acc.Reload()
         tags |= set(acc.Tags()["scalars"])
+        if "charts/dense_reward_alpha" in acc.Tags()["scalars"]:
+            alpha += [e.value for e in acc.Scalars("charts/dense_reward_alpha")]
+    # Eq. 1's anneal is a curve: a point per rollout (4 of 256 steps here), falling from 1 to 0
+    assert len(alpha) == 4 and alpha == sorted(alpha, reverse=True) and alpha[0] < 1.0, alpha
     for tag in ("losses/policy_loss", "losses/value_loss", "losses/entropy_loss", "charts/SPS",
                 "charts/eval_win_rate/heuristic:5", "charts/eval_wilson_low/heuristic:5", "charts/snapshot_elo"):
         assert tag in tags, sorted(tags)
