@@ -40,6 +40,27 @@ class RandomPolicy:
         return self.table[int(self.rng.integers(len(self.table)))]
 
 
+class EpsilonGreedy:
+    """Another policy that, with probability ``epsilon`` per decision, plays a uniformly random
+    row of the arena's action table instead: a DQN's test-time ε (seed 003_'s tables play 0.05).
+    Reseeded with the inner policy, from a seed of its own, so paired games stay paired."""
+
+    def __init__(self, inner: Policy, epsilon: float, arena_cls: type[Arena], spec: str):
+        self.inner, self.epsilon, self.spec = inner, float(epsilon), spec
+        self.table = arena_cls.actions.table
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.inner.reset(seed)
+        self.rng = np.random.default_rng(None if seed is None else [seed, 0xE95])
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        chosen = self.inner.act(observation)  # asked every decision: a bot with memory keeps it
+        if self.rng.random() < self.epsilon:
+            return self.table[int(self.rng.integers(len(self.table)))]
+        return chosen
+
+
 class _Function:
     """A plain function of the observation, with ``act`` and a spec: its name."""
 

@@ -94,6 +94,22 @@ def _style_ranges(text: str, spec: str) -> dict[str, tuple[float, float]]:
     return ranges
 
 
+def _epsilon(arena: str, arg: str | None, spec: str) -> Policy:
+    """``eps:EPS:SPEC``: SPEC with a random action table row a share EPS of its decisions."""
+    from agents.policy import EpsilonGreedy
+
+    eps_text, _, inner = (arg or "").partition(":")
+    try:
+        eps = float(eps_text)
+    except ValueError:
+        eps = -1.0
+    if not 0.0 <= eps <= 1.0 or not inner:
+        raise PolicySpecError(f"bad {spec!r}: use eps:EPS:SPEC with EPS from 0 to 1, e.g. "
+                              f"eps:0.05:PATH.safetensors (a DQN at seed 003_'s test ε)")
+    policy = make_policy(inner, arena)
+    return EpsilonGreedy(policy, eps, arena_class(arena), f"eps:{eps:g}:{policy.spec}")
+
+
 def _checkpoint(arena: str, arg: str | None, spec: str) -> Policy:
     return _load("agents.checkpoint:policy_from_spec")(arena, arg, spec)
 
@@ -118,6 +134,7 @@ SPEC_KINDS: dict[str, Callable[[str, str | None, str], Policy]] = {
     "rules": _lazy("agents.markov:rules_policy_from_spec"),  # the ensemble's rules alone
     "sb3": _lazy("agents.sb3_policy:sb3_policy_from_spec"),  # sb3:PATH.zip, a Stable-Baselines3 model file
     "py": _lazy("agents.user_bot:user_bot_from_spec"),  # py:FILE.py[:NAME], a bot written in Python
+    "eps": _epsilon,  # eps:EPS:SPEC, SPEC with test-time random actions (003_'s ε 0.05)
 }
 CHECKPOINT_SUFFIX = ".safetensors"
 SB3_SUFFIX = ".zip"  # what Stable-Baselines3's model.save writes

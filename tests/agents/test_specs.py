@@ -176,3 +176,29 @@ def test_play_pair_takes_spec_strings_as_well_as_policies():
     assert by_spec == by_policy
     with pytest.raises(TypeError, match="b must be a policy .* not int"):
         play_pair("sumo", "random", 3, seed=1)
+
+
+def test_eps_plays_another_spec_with_that_share_of_random_decisions():
+    import numpy as np
+
+    from agents.play import play_pair
+    from envs.registry import arena_class
+
+    greedy = make_policy("static/bots/tank_dqn.safetensors", "tank")
+    noisy = make_policy("eps:0.25:static/bots/tank_dqn.safetensors", "tank")
+    assert noisy.spec == f"eps:0.25:{greedy.spec}"
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(400, len(arena_class("tank").features))).astype(np.float32)
+    noisy.reset(7)
+    differs = [not np.array_equal(noisy.act(o), greedy.act(o)) for o in obs]
+    # a random row differs from the greedy one unless it happens to be it (1 in 8 rows): about 0.25 * 7/8
+    assert 0.12 < np.mean(differs) < 0.33, np.mean(differs)
+    # paired games stay paired: the same seed gives the same games
+    a = [g.winner for g in play_pair("tank", make_policy("eps:0.05:heuristic:5", "tank"), make_policy("random", "tank"), 3)]
+    b = [g.winner for g in play_pair("tank", make_policy("eps:0.05:heuristic:5", "tank"), make_policy("random", "tank"), 3)]
+    assert a == b
+    for bad in ("eps:1.5:random", "eps:x:random", "eps:0.05", "eps:0.05:nosuch"):
+        with pytest.raises(PolicySpecError):
+            make_policy(bad, "tank")
+    with pytest.raises(PolicySpecError, match="use eps:EPS:SPEC with EPS from 0 to 1"):
+        make_policy("eps:1.5:random", "tank")
