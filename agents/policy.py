@@ -49,6 +49,8 @@ class EpsilonGreedy:
         self.inner, self.epsilon, self.spec = inner, float(epsilon), spec
         self.table = arena_cls.actions.table
         self.rng = np.random.default_rng()
+        if hasattr(inner, "reload_if_changed"):  # an edited py: bot reloads behind its ε as without it
+            self.reload_if_changed = inner.reload_if_changed
 
     def reset(self, seed: int | None = None) -> None:
         self.inner.reset(seed)

@@ -384,8 +384,10 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     wall = time.monotonic() - started
     last = state["steps"]
     _finish_training(model, pool, evaluate, last)
-    if interrupted and (len(evaluate.finalists) > 1 or args.elo_games):  # a stop asked for is not kept waiting
-        say("  (stopped: no finalists' replay and no snapshot Elo; the best evaluation is exported as it is)")
+    skipped = [what for what, on in (("no finalists' replay", len(evaluate.finalists) > 1),
+                                     ("no snapshot Elo", bool(args.elo_games))) if on]
+    if interrupted and skipped:  # a stop asked for is not kept waiting
+        say(f"  (stopped: {' and '.join(skipped)}; the best evaluation is exported as it is)")
     layers, best_step, replayed = _choose_export(args, evaluate, log, replay=not interrupted)
     training = {
         "steps": last, "exported_step": best_step, "seconds": wall, "args": recorded_args(_jsonable(asdict(args))),

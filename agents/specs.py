@@ -14,6 +14,8 @@ A spec names a policy everywhere (CLI, UI dropdown, store, config):
   acting greedily; read without unpickling (``agents.sb3_policy``)
 - ``py:FILE.py[:NAME]`` / ``py:module:NAME``  a bot written in Python (``agents.user_bot``);
   this one runs the file's code, so the web UI offers it only when started with it
+- ``eps:EPS:SPEC``                       SPEC with a random action a share EPS of its decisions
+  (a DQN's test-time ε); its file, version and label are SPEC's
 
 Other kinds (checkpoints, Stable-Baselines3 files, Markov ensembles) register a
 factory in ``SPEC_KINDS`` under their prefix.
@@ -98,16 +100,24 @@ def _epsilon(arena: str, arg: str | None, spec: str) -> Policy:
     """``eps:EPS:SPEC``: SPEC with a random action table row a share EPS of its decisions."""
     from agents.policy import EpsilonGreedy
 
-    eps_text, _, inner = (arg or "").partition(":")
+    eps, inner = _eps_parts(arg or "")
+    if eps is None:
+        raise PolicySpecError(f"bad {spec!r}: use eps:EPS:SPEC with EPS from 0 to 1, e.g. "
+                              f"eps:0.05:PATH.safetensors (a DQN at seed 003_'s test ε)")
+    if inner.partition(":")[0] == "eps":
+        raise PolicySpecError(f"{spec!r} wraps an eps: spec in another: give one eps:EPS with the whole share")
+    policy = make_policy(inner, arena)
+    return EpsilonGreedy(policy, eps, arena_class(arena), f"eps:{eps:g}:{policy.spec}")
+
+
+def _eps_parts(arg: str) -> tuple[float | None, str]:
+    """``EPS:SPEC`` -> (EPS, SPEC), EPS None unless a number from 0 to 1 with a SPEC after it."""
+    eps_text, _, inner = arg.partition(":")
     try:
         eps = float(eps_text)
     except ValueError:
-        eps = -1.0
-    if not 0.0 <= eps <= 1.0 or not inner:
-        raise PolicySpecError(f"bad {spec!r}: use eps:EPS:SPEC with EPS from 0 to 1, e.g. "
-                              f"eps:0.05:PATH.safetensors (a DQN at seed 003_'s test ε)")
-    policy = make_policy(inner, arena)
-    return EpsilonGreedy(policy, eps, arena_class(arena), f"eps:{eps:g}:{policy.spec}")
+        return None, inner
+    return (eps if 0.0 <= eps <= 1.0 and inner else None), inner
 
 
 def _checkpoint(arena: str, arg: str | None, spec: str) -> Policy:
@@ -288,6 +298,9 @@ def canonical_spec(spec: str) -> str:
     once, by ``playground.store``'s schema-2 migration.)"""
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
+    if kind == "eps" and sep:  # the wrapped bot's name, behind the share spelled one way
+        eps, inner = _eps_parts(rest)
+        return spec if eps is None else f"eps:{eps:g}:{canonical_spec(inner)}"
     if kind == "py" and sep:
         from agents.user_bot import file_spec  # (user_bot imports this module)
 
@@ -317,6 +330,8 @@ def spec_file(spec: str) -> Path | None:
     a module, or a file that is not there."""
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
+    if kind == "eps" and sep:
+        return spec_file(rest.partition(":")[2])
     if kind == "py" and sep:
         found = _py_file(rest, spec)
         return None if found is None else found[0]

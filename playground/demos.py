@@ -220,7 +220,9 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
                 for i in range(total):
                     try:
                         s.readable[i] = _episode_meta(f, i, data, h5, dataset_id)
-                    except DatasetError as exc:
+                    except Exception as exc:  # noqa: BLE001 - any damage to one round is that round's
+                        if not isinstance(exc, DatasetError):
+                            exc = DatasetError(h5, f"episode_{i} cannot be read ({exc}); {repair_hint(dataset_id, data)}")
                         s.unreadable.append(i)
                         first_error = first_error or exc
                 if first_error is not None:

@@ -36,7 +36,7 @@ from agents.bot_calls import WATCH_THREAD, watch_stuck_bots
 from agents.child_process import die_with_parent
 from agents.play import BOT_ERRORS, GameResult, play_pair
 from agents.policy import Policy
-from agents.specs import locate_file, make_policy
+from agents.specs import make_policy, spec_file
 from envs.arena import PHYSICS_DT
 from envs.registry import arena_class
 from playground import stats
@@ -105,7 +105,7 @@ def _init_worker() -> None:
 
 
 def _policy(spec: str, arena: str, side: str) -> Policy:
-    found = locate_file(spec.partition(":")[2] if ":" in spec else spec)
+    found = spec_file(spec)  # (any kind: eps:, markov:...:norules and py: name their file apart)
     mtime = found.stat().st_mtime_ns if found is not None else None
     key = (arena, spec, side, mtime)
     if key not in _POLICIES:

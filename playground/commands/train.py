@@ -891,7 +891,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reward-anneal", type=int, default=None, metavar="STEPS", help="DQN family: fade the dense reward terms to zero over STEPS (seed 001 Eq. 1); outcome terms stay")
     p.add_argument("--preset", default="default", help=f"hyperparameter preset: {', '.join(PRESETS)} (DQN family); ppo: default (for sumo the shipped "
                         "bot's recipe: warm start from heuristic:5, 16 envs, anchor share 0.8, dense term sumo_pin) or "
-                        "seed-001 (the seed's plain self-play: every opponent a past snapshot, no warm start, "
+                        "seed-001 (the seed's plain self-play: every swap picks a past snapshot, no warm start, "
                         "the snapshots' Elo plotted)")
     p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: "
@@ -975,7 +975,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ppo.add_argument("--lr-decay", action="store_true", help="decay the PPO step size linearly to 5%% over the budget")
     ppo.add_argument("--anchor-share", type=float, default=None, metavar="P",
                      help="share of the opponent swaps that pick a scripted anchor (--opponent, or the preset's) "
-                          "instead of a past snapshot (default: the preset's; 0.8 for the sumo recipe, 0 for seed-001)")
+                          "instead of a past snapshot (default: the preset's; 0.8 for the sumo recipe, 0.5 for the other arenas' "
+                          "default, 0 for seed-001)")
     p.add_argument("--log-dir", default=None, help="TensorBoard directory (default: runs/<arena>_<algo>_<seed>_<time>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is one only on a terminal: a log or a pipe gets the lines alone)")
     p.set_defaults(func=run)

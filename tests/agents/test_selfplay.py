@@ -335,13 +335,13 @@ def test_ctrl_c_mid_training_keeps_a_checkpoint_and_says_interrupted(tmp_path, m
 
     real, calls = evaluation.evaluate_many, []
 
-    def ctrl_c_after_the_first_evaluation(*a, **kw):
+    def ctrl_c_after_two_evaluations(*a, **kw):
         calls.append(1)
-        if len(calls) == 2:  # the first evaluation inside training is done: Ctrl-C arrives now
+        if len(calls) == 3:  # two evaluations done (two finalists to replay): Ctrl-C arrives now
             raise KeyboardInterrupt
         return real(*a, **kw)
 
-    monkeypatch.setattr(evaluation, "evaluate_many", ctrl_c_after_the_first_evaluation)
+    monkeypatch.setattr(evaluation, "evaluate_many", ctrl_c_after_two_evaluations)
     out = tmp_path / "int.safetensors"
     args = SelfPlayArgs(
         total_steps=100_000, n_envs=4, n_steps=128, batch_size=128, n_epochs=1, hidden=(16, 16),

@@ -193,11 +193,21 @@ def test_eps_plays_another_spec_with_that_share_of_random_decisions():
     differs = [not np.array_equal(noisy.act(o), greedy.act(o)) for o in obs]
     # a random row differs from the greedy one unless it happens to be it (1 in 8 rows): about 0.25 * 7/8
     assert 0.12 < np.mean(differs) < 0.33, np.mean(differs)
-    # paired games stay paired: the same seed gives the same games
-    a = [g.winner for g in play_pair("tank", make_policy("eps:0.05:heuristic:5", "tank"), make_policy("random", "tank"), 3)]
-    b = [g.winner for g in play_pair("tank", make_policy("eps:0.05:heuristic:5", "tank"), make_policy("random", "tank"), 3)]
-    assert a == b
-    for bad in ("eps:1.5:random", "eps:x:random", "eps:0.05", "eps:0.05:nosuch"):
+    # paired games stay paired: a reset to a seed replays the same random choices
+    runs = []
+    for _ in range(2):
+        noisy.reset(11)
+        runs.append([noisy.act(o).tolist() for o in obs])
+    noisy.reset(12)
+    assert runs[0] == runs[1] and [noisy.act(o).tolist() for o in obs] != runs[0]
+    assert [g.steps for g in play_pair("tank", make_policy("eps:0.3:heuristic:5", "tank"), make_policy("random", "tank"), 3)] \
+        == [g.steps for g in play_pair("tank", make_policy("eps:0.3:heuristic:5", "tank"), make_policy("random", "tank"), 3)]
+    # one name whatever the spelling; its file is the wrapped bot's (tallies, versions, the Opponent list)
+    from agents.specs import canonical_spec, spec_file
+
+    assert canonical_spec("eps:0.050:./static/bots/tank_dqn.safetensors") == f"eps:0.05:{greedy.spec}" == noisy.spec.replace("0.25", "0.05")
+    assert spec_file("eps:0.05:static/bots/tank_dqn.safetensors") == spec_file("static/bots/tank_dqn.safetensors") is not None
+    for bad in ("eps:1.5:random", "eps:x:random", "eps:0.05", "eps:0.05:nosuch", "eps:0.5:eps:0.5:random"):
         with pytest.raises(PolicySpecError):
             make_policy(bad, "tank")
     with pytest.raises(PolicySpecError, match="use eps:EPS:SPEC with EPS from 0 to 1"):

@@ -41,3 +41,13 @@ def test_a_markov_ensemble_in_the_models_folder_is_offered_in_its_arena_and_play
     assert menu_label(spec) == "mine.markov.json"
     o, a, tally = collect("shooter", make_policy(spec, "shooter"), opp, 1, seed=1, time_limit=2.0)
     assert tally["games"] == 1 and len(a) > 0
+
+
+def test_an_eps_bot_named_at_serve_is_listed_with_its_share_and_only_where_its_file_plays():
+    from playground.opponents import menu_label, opponent_specs
+
+    spec = "eps:0.05:static/bots/sumo_ppo.safetensors"
+    assert spec in opponent_specs("sumo", extra=(spec,))
+    assert spec not in opponent_specs("tank", extra=(spec,))  # a sumo checkpoint, ε or not
+    assert menu_label(spec) == f"{menu_label('static/bots/sumo_ppo.safetensors')} at ε 0.05"
+    assert menu_label("eps:0.2:heuristic:5") == "heuristic:5 at ε 0.2"

@@ -106,7 +106,7 @@ def test_the_default_preset_is_the_shipped_sumo_recipe_and_flags_win():
         assert getattr(a, key) == (tuple(want) if isinstance(want, list) else want), key
     assert a.minutes == 20 and a.seed == shipped["seed"] == 2 and a.total_steps >= 10**9
     assert recorded_args(asdict(a))["total_steps"] is None  # the clock alone stops it: no step budget recorded
-    # flags on top of the recipe; the plain preset is the dataclass defaults
+    # flags on top of the recipe
     b = resolved("--steps", "5000", "--opponent", "heuristic:3", "--demos", "random", "--eval-games", "4")
     assert (b.total_steps, b.anchors, b.warm_start, b.eval_games, b.n_envs) == (5000, ("heuristic:3",), "random", 4, 16)
     assert b.curriculum == ()  # an explicit opponent is trained against alone: no recipe ladder beside it
