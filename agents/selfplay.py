@@ -402,6 +402,7 @@ def _learn_and_export(args: SelfPlayArgs, venv, pool: OpponentPool, ladder: Ladd
     }
     if args.elo_games and not interrupted:
         summary["elo"] = _rate_the_pool(args, pool, out)
+        summary["elo_plot"] = str(elo_plot_path(out))
     summary["check_seconds"] = time.monotonic() - started - wall  # finalists, export check, snapshot Elo
     return summary
 
@@ -697,10 +698,15 @@ def _export(args: SelfPlayArgs, model, layers, best_step: int, best_weights: dic
     return out, results
 
 
+def elo_plot_path(out: Path) -> Path:
+    """Where the snapshots' Elo plot goes: beside the checkpoint, ``NAME_elo.png``."""
+    return out.with_name(out.stem + "_elo.png")
+
+
 def _rate_the_pool(args: SelfPlayArgs, pool: OpponentPool, out: Path) -> list[tuple[str, int | None, float]]:
     """Every snapshot's Elo (``agents.snapshot_elo``), plotted beside the checkpoint and logged to TensorBoard."""
     ratings = rate_snapshots(args.arena, pool, list(dict.fromkeys([*REFERENCES, *args.anchors])), games=args.elo_games)
-    plot_elo(ratings, out.with_name(out.stem + "_elo.png"), title=f"{args.arena} self-play PPO: snapshot Elo")
+    plot_elo(ratings, elo_plot_path(out), title=f"{args.arena} self-play PPO: snapshot Elo")
     if args.log_dir:
         log_snapshot_elo(args.log_dir, ratings)
     return ratings

@@ -100,7 +100,7 @@ def _epsilon(arena: str, arg: str | None, spec: str) -> Policy:
     """``eps:EPS:SPEC``: SPEC with a random action table row a share EPS of its decisions."""
     from agents.policy import EpsilonGreedy
 
-    eps, inner = _eps_parts(arg or "")
+    eps, inner = eps_parts(arg or "")
     if eps is None:
         raise PolicySpecError(f"bad {spec!r}: use eps:EPS:SPEC with EPS from 0 to 1, e.g. "
                               f"eps:0.05:PATH.safetensors (a DQN at seed 003_'s test ε)")
@@ -110,8 +110,9 @@ def _epsilon(arena: str, arg: str | None, spec: str) -> Policy:
     return EpsilonGreedy(policy, eps, arena_class(arena), f"eps:{eps:g}:{policy.spec}")
 
 
-def _eps_parts(arg: str) -> tuple[float | None, str]:
-    """``EPS:SPEC`` -> (EPS, SPEC), EPS None unless a number from 0 to 1 with a SPEC after it."""
+def eps_parts(arg: str) -> tuple[float | None, str]:
+    """``eps:``'s argument ``EPS:SPEC`` -> (EPS, SPEC), EPS None unless a number from 0 to 1
+    with a SPEC after it."""
     eps_text, _, inner = arg.partition(":")
     try:
         eps = float(eps_text)
@@ -299,7 +300,7 @@ def canonical_spec(spec: str) -> str:
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
     if kind == "eps" and sep:  # the wrapped bot's name, behind the share spelled one way
-        eps, inner = _eps_parts(rest)
+        eps, inner = eps_parts(rest)
         return spec if eps is None else f"eps:{eps:g}:{canonical_spec(inner)}"
     if kind == "py" and sep:
         from agents.user_bot import file_spec  # (user_bot imports this module)
@@ -331,7 +332,7 @@ def spec_file(spec: str) -> Path | None:
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
     if kind == "eps" and sep:
-        return spec_file(rest.partition(":")[2])
+        return spec_file(eps_parts(rest)[1])
     if kind == "py" and sep:
         found = _py_file(rest, spec)
         return None if found is None else found[0]

@@ -247,17 +247,21 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
         if not s.unreadable:  # (only a dataset refused for its unreadable rounds lists the others)
             s.readable = {}
         return s
-    s.episodes = len(s.episode_meta)
-    for m in s.episode_meta:
-        s.player = s.player or str(m.get("player", ""))
-        s.steps += int(m.get("total_steps", 0))
-        s.seconds += float(m.get("duration_s", 0.0))
-    s.opponents = opponent_breakdown(s.episode_meta)
+    s.episodes, s.steps, s.seconds, s.player, s.opponents = round_totals(s.episode_meta)
     return s
 
 
-def opponent_breakdown(metas: Iterable[dict[str, Any]]) -> dict[str, dict[str, float]]:
-    """Rounds, minutes and W / D / L per opponent, from the rounds' attributes."""
+def round_totals(metas: Iterable[dict[str, Any]]) -> tuple[int, int, float, str, dict[str, dict[str, float]]]:
+    """(rounds, decisions, seconds, player, per-opponent rounds, minutes and W / D / L) of
+    rounds' attributes: a dataset's, or the readable rounds of a damaged one."""
+    metas = list(metas)
+    player = next((str(m["player"]) for m in metas if m.get("player")), "")
+    steps = sum(int(m.get("total_steps", 0)) for m in metas)
+    seconds = sum(float(m.get("duration_s", 0.0)) for m in metas)
+    return len(metas), steps, seconds, player, _opponent_breakdown(metas)
+
+
+def _opponent_breakdown(metas: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
     for m in metas:
         o = out.setdefault(str(m.get("opponent", "?")), {"episodes": 0, "minutes": 0.0, "win": 0, "loss": 0, "draw": 0})

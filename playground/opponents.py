@@ -12,7 +12,7 @@ import os
 import re
 from pathlib import Path
 
-from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, file_name, locate_file
+from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, eps_parts, file_name, locate_file
 from agents.user_bot import KIND as USER_BOT_KIND
 from playground.store import HUMAN_PREFIX
 
@@ -104,9 +104,16 @@ def listed_file(spec: str) -> Path | None:
     """The file a checkpoint spec (``PATH.safetensors``, ``dqn:``/``sb3:``… PATH) names, else None."""
     kind, sep, rest = spec.partition(":")
     if kind == "eps" and sep:  # eps:EPS:SPEC plays SPEC's file
-        return listed_file(rest.partition(":")[2])
+        return listed_file(eps_parts(rest)[1])
     path = rest if sep and kind in SPEC_KINDS and kind not in ("random", "heuristic", USER_BOT_KIND) else spec
     return Path(path) if path.endswith(CHECKPOINT_SUFFIXES) or _is_markov(path) else None
+
+
+def _eps_of(spec: str) -> tuple[float, str] | None:
+    """An ``eps:EPS:SPEC`` bot's (EPS, SPEC), else None."""
+    kind, sep, rest = spec.partition(":")
+    eps, inner = eps_parts(rest) if kind == "eps" and sep else (None, "")
+    return None if eps is None else (eps, inner)
 
 
 def short_name(spec: str) -> str:
@@ -114,9 +121,8 @@ def short_name(spec: str) -> str:
     opponent (the store's ``human:NAME``) as ``NAME (person)``."""
     if spec.startswith(HUMAN_PREFIX):
         return f"{spec[len(HUMAN_PREFIX):]} (person)"
-    if spec.startswith("eps:") and spec.count(":") >= 2:  # eps:0.05:/abs/run.safetensors -> run.safetensors at ε 0.05
-        eps, _, inner = spec[4:].partition(":")
-        return f"{short_name(inner)} at ε {eps}"
+    if (eps := _eps_of(spec)) is not None:  # eps:0.05:/abs/run.safetensors -> run.safetensors at ε 0.05
+        return f"{short_name(eps[1])} at ε {eps[0]:g}"
     if spec.startswith(USER_BOT_KIND + ":") and os.sep in spec:  # py:/abs/dir/mybot.py:Charger -> mybot.py:Charger
         return spec[spec.rindex(os.sep) + 1:]
     if os.sep in spec or spec.endswith(CHECKPOINT_SUFFIXES):
@@ -142,9 +148,8 @@ def menu_label(spec: str) -> str:
     """The Opponent list's entry: a checkpoint with a friendly name in its metadata (``train
     --name``, the shipped bots') as ``Tank DQN (tank_dqn.safetensors)``, the file name kept so
     two runs of one recipe stay apart; anything else by its ``short_name``."""
-    if spec.startswith("eps:") and spec.count(":") >= 2:
-        eps, _, inner = spec[4:].partition(":")
-        return f"{menu_label(inner)} at ε {eps}"
+    if (eps := _eps_of(spec)) is not None:
+        return f"{menu_label(eps[1])} at ε {eps[0]:g}"
     label = short_name(spec)
     path = listed_file(spec)
     if path is None or path.suffix.lower() != ".safetensors":

@@ -168,7 +168,7 @@ def _breakdown(opponents: dict) -> str:
 
 @_guard
 def run_list(args: argparse.Namespace) -> int:
-    from playground.demos import scan
+    from playground.demos import round_totals, scan
 
     root = resolve_root(args.root)
     if root.exists() and not root.is_dir():
@@ -190,9 +190,9 @@ def run_list(args: argparse.Namespace) -> int:
         print(f"{len(bad)} could not be loaded:")
         for s in bad:
             if s.readable:  # the rounds still there, beside what is wrong with the others
-                minutes = sum(float(m.get("duration_s", 0.0)) for m in s.readable.values()) / 60
+                _, _, seconds, _, _ = round_totals(s.readable.values())
                 print(f"  {s.dataset_id:<40} {len(s.readable):5d} readable, {len(s.unreadable)} not, "
-                      f"{minutes:7.1f} min")
+                      f"{seconds / 60:7.1f} min")
             print(f"  {s.error}")
     return 0
 
@@ -220,19 +220,17 @@ def run_show(args: argparse.Namespace) -> int:
 
 def _print_show(s, rounds: list[tuple[int, dict | None]]) -> None:
     """``demos show``'s text: the dataset, then a line per round (None: a round that cannot be read)."""
-    from playground.demos import opponent_breakdown
+    from playground.demos import round_totals
 
     info = s.info
-    metas = [m for _, m in rounds if m is not None]
-    steps = sum(int(m.get("total_steps", 0)) for m in metas)
-    minutes = sum(float(m.get("duration_s", 0.0)) for m in metas) / 60
-    player = s.player or next((str(m.get("player", "")) for m in metas if m.get("player")), "")
+    episodes, steps, seconds, player, opponents = round_totals(m for _, m in rounds if m is not None)
+    minutes = seconds / 60
     print(f"{s.dataset_id}   {s.path / 'main_data.hdf5'}")
     print(f"  arena {info.get('arena')} v{info.get('arena_version')}, player {player!r}, "
-          f"{len(metas)} episode{'s' * (len(metas) != 1)}, {steps} decisions, {minutes:.1f} min")
+          f"{episodes} episode{'s' * (episodes != 1)}, {steps} decisions, {minutes:.1f} min")
     print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
     print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
-    print(f"  opponents: {_breakdown(opponent_breakdown(metas))}")
+    print(f"  opponents: {_breakdown(opponents)}")
     print(f"  {'ep':>4} {'seconds':>8} {'steps':>6} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} "
           f"{'takeover':>8} {'bot':>5} {'device':<9} tags")
     for i, m in rounds:

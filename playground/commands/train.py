@@ -273,6 +273,7 @@ class ImitationResult:
     replay: list = field(default_factory=list)  # lines naming the final evaluation's seeds and how to replay them
     measured_on: str = ""  # which games the printed results are, when not the evaluations' own
     check_seconds: float = 0.0  # after ``seconds`` of training: choosing and checking the exported net
+    elo_plot: str = ""  # ppo: the snapshots' Elo plot, when this run rated them
 
 
 def _recorded_demos(args: argparse.Namespace):
@@ -726,6 +727,7 @@ def _ppo(args: argparse.Namespace):
         # (the export's own check, not the periodic evaluations that picked it)
         measured_on=f"its own check, {2 * targs.eval_games} fresh games per opponent (seeds 20,000+)",
         check_seconds=float(summary.get("check_seconds", 0.0)),
+        elo_plot=summary.get("elo_plot", ""),
     )
 
 
@@ -1057,7 +1059,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"note: --log-dir {args.log_dir} already holds a TensorBoard run; this one's events go beside it "
                   f"and TensorBoard draws both as one run (give a new folder to keep them apart)", file=sys.stderr)
 
-    started_at = time.time()  # (a plot older than this run is not its own)
     result = TRAINERS[args.algo](args)
 
     png = Path(result.out).with_suffix(".png")
@@ -1097,9 +1098,8 @@ def run(args: argparse.Namespace) -> int:
             print(line)
         if result.history:  # imitation evaluates once at the end: no curve is plotted
             print(f"learning curve: {png}")
-        elo_png = Path(result.out).with_name(Path(result.out).stem + "_elo.png")
-        if args.algo == "ppo" and elo_png.exists() and elo_png.stat().st_mtime >= started_at:
-            print(f"snapshot Elo: {elo_png}")
+        if getattr(result, "elo_plot", ""):
+            print(f"snapshot Elo: {result.elo_plot}")
         # against the hardest opponent the run was measured on (a seed preset's are random and heuristic:1)
         hardest = list(result.best_results)[-1] if result.best_results else "heuristic:5"
         print(f"measure it: playground eval {args.arena} {getattr(result, 'spec', '') or result.out} {hardest} --games 200")
