@@ -458,6 +458,7 @@ class Curriculum:
         self.level = 0
         self.recent: collections.deque[bool] = collections.deque(maxlen=window)
         self.raised_on = 0  # the wins of the window that raised the level last
+        self.raises: list[tuple[int, str]] = []  # (training step, new level): the learning curve marks them
 
     @property
     def current(self) -> str:
@@ -506,6 +507,7 @@ class TrainResult:
     # picking the best of several evaluations flatters it on their own games
     fresh_results: dict[str, dict] = field(default_factory=dict)
     curriculum_climbed: bool = False  # the opponent was raised at least once
+    curriculum_raises: list[tuple[int, str]] = field(default_factory=list)  # (step, new opponent level)
     check_seconds: float = 0.0  # after ``seconds`` of training: checking the kept checkpoint on fresh seeds
 
 
@@ -714,6 +716,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
         """The checkpoint's ``training`` section at ``step`` (offline: gradient steps)."""
         return {"steps": step, "seconds": round(time.time() - start, 1), "preset": args.preset, "args": _jsonable(args),
                 **({} if args.offline else {"curriculum_level": curriculum.current}),
+                **({"curriculum_raises": [list(r) for r in curriculum.raises]} if curriculum.raises else {}),
                 "reward": {"set": args.reward, "weights": weights},
                 **({"demonstrations": recorded.sources} if recorded is not None else {}),
                 **({"command": command} if command is not None else {})}
@@ -852,6 +855,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                             writer.add_scalar(f"rewards/{name}", total, global_step)
                         ep_terms[i] = dict.fromkeys(term_names, 0.0)
                         if not demo_episode[i] and curriculum.record(specs[i], won):
+                            curriculum.raises.append((global_step, curriculum.current))
                             # training games, exploring moves and all: early on, ε's random moves can win them
                             log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}: won "
                                 f"{curriculum.raised_on} of the last {curriculum.window} training games against "
@@ -923,7 +927,8 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     out.with_suffix(".curve.csv").write_text("\n".join(lines) + "\n")
     return TrainResult(out, global_step, trained, best["step"], best["score"], best["results"], history, interrupted,
                        curriculum.current if args.curriculum and not args.offline else "", unevaluated, fresh,
-                       curriculum_climbed=curriculum.level > 0, check_seconds=check_seconds)
+                       curriculum_climbed=curriculum.level > 0, curriculum_raises=list(curriculum.raises),
+                       check_seconds=check_seconds)
 
 
 FRESH_SEED_BASE = 2_000_000  # far from EVAL_SEED_BASE's games, which picked the checkpoint

@@ -147,10 +147,27 @@ def overall_score(results: dict[str, EvalResult]) -> float:
     return sum(r.win_rate for r in results.values()) / max(1, len(results))
 
 
-def plot_learning_curve(history: list[dict], path, title: str = "") -> None:
+def label_steps_axis(ax) -> None:
+    """Training steps on the x axis as 250k / 1.5M: no "1e7" offset to multiply in one's head."""
+    from matplotlib.ticker import FuncFormatter
+
+    def short(x: float, _pos) -> str:
+        for size, unit in ((1e6, "M"), (1e3, "k")):
+            if abs(x) >= size:
+                return f"{x / size:g}{unit}"
+        return f"{x:g}"
+
+    ax.xaxis.set_major_formatter(FuncFormatter(short))
+    ax.set_xlabel("training steps (decisions)")
+
+
+def plot_learning_curve(history: list[dict], path, title: str = "",
+                        marks: tuple[tuple[int, str], ...] | list = ()) -> list[str]:
     """Win rate (with Wilson band) against training steps, one line per opponent, to a PNG.
 
-    ``history`` rows: ``{"step": int, "results": {opponent: EvalResult.as_dict()}}``.
+    ``history`` rows: ``{"step": int, "results": {opponent: EvalResult.as_dict()}}``. ``marks``,
+    ``(step, opponent)`` pairs, are the curriculum's raises: a dotted line at each, labelled with
+    the opponent it moved to. Returns the texts the plot shows (legend, then marks) for a test to read.
     """
     import matplotlib
 
@@ -176,13 +193,23 @@ def plot_learning_curve(history: list[dict], path, title: str = "") -> None:
             ax.errorbar(steps, wins, yerr=[[max(0.0, w - lo) for w, lo in zip(wins, low)],
                                            [max(0.0, hi - w) for w, hi in zip(wins, high)]],
                         fmt="none", capsize=4, color=line.get_color())
-    ax.set_xlabel("training steps (decisions)")
+    mark_texts = []
+    for step, level in marks:  # where the training opponent changed: the curve's bends often sit there
+        ax.axvline(step, color="grey", ls=":", lw=1)
+        text = f"→ {level}"
+        ax.annotate(text, (step, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -2), textcoords="offset points",
+                    rotation=90, ha="left", va="top", fontsize=7, color="dimgrey",
+                    bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.8), zorder=5)
+        mark_texts.append(text)
+    if marks:
+        ax.plot([], [], color="grey", ls=":", lw=1, label="training opponent raised")
+    label_steps_axis(ax)
     ax.set_ylabel("win rate % (95% Wilson)")
     ax.set_ylim(-3, 103)  # a line at 0% or 100% clear of the frame
     ax.grid(alpha=0.3)
-    if opponents:
-        ax.legend(loc="best")
+    legend = ax.legend(loc="best") if opponents or marks else None
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+    return [t.get_text() for t in legend.get_texts()] + mark_texts if legend else mark_texts

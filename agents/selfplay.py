@@ -694,7 +694,8 @@ def _export(args: SelfPlayArgs, model, layers, best_step: int, best_weights: dic
     else:
         save_checkpoint(out, export_tensors(layers), meta)
     if history:
-        plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO")
+        plot_learning_curve(history, out.with_suffix(".png"), title=f"{args.arena} self-play PPO",
+                            marks=training.get("promotions", ()))  # the ladder's rungs, where it climbed
     return out, results
 
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agents.evaluation import bradley_terry
+from agents.evaluation import bradley_terry, label_steps_axis
 from agents.policy import Policy
 from agents.specs import make_policy
 
@@ -85,9 +85,14 @@ def plot_elo(ratings: list[tuple[str, int | None, float]], path, title: str = ""
         else:  # a line through two or three points is no trend, and its slope extrapolates wildly
             ax.plot([], [], ls="", label=f"no trend: {len(pts)} snapshot{'s' if len(pts) != 1 else ''}, "
                                           f"fewer than {MIN_TREND_SNAPSHOTS}")
-    for k, (tag, step, e) in enumerate(r for r in ratings if r[1] is None):
-        ax.axhline(e, ls="--", lw=1, color=f"C{k + 1}", label=tag)
-    ax.set_xlabel("training steps (decisions)")
+    # anchors often rate within a few Elo of each other: each its own dash, and its rating in the
+    # legend, so a line drawn over another still shows and reads
+    dashes = ["--", "-.", (0, (1, 1.5)), (0, (6, 2, 1, 2, 1, 2)), (0, (8, 3))]
+    anchors = sorted((r for r in ratings if r[1] is None), key=lambda r: -r[2])  # legend top to bottom as the lines
+    for k, (tag, _, e) in enumerate(anchors):
+        ax.axhline(e, ls=dashes[k % len(dashes)], lw=2.5 - 1.5 * k / max(1, len(anchors) - 1), color=f"C{k + 1}",
+                   label=f"{tag} ({e:+.0f})")
+    label_steps_axis(ax)
     ax.set_ylabel("Elo (Bradley-Terry, mean 0)")
     ax.grid(alpha=0.3)
     legend = ax.legend(loc="best", fontsize=8)

@@ -274,6 +274,7 @@ class ImitationResult:
     measured_on: str = ""  # which games the printed results are, when not the evaluations' own
     check_seconds: float = 0.0  # after ``seconds`` of training: choosing and checking the exported net
     elo_plot: str = ""  # ppo: the snapshots' Elo plot, when this run rated them
+    curriculum_raises: list = field(default_factory=list)  # ppo: (step, rung) where its ladder climbed
 
 
 def _recorded_demos(args: argparse.Namespace):
@@ -728,6 +729,7 @@ def _ppo(args: argparse.Namespace):
         measured_on=f"its own check, {2 * targs.eval_games} fresh games per opponent (seeds 20,000+)",
         check_seconds=float(summary.get("check_seconds", 0.0)),
         elo_plot=summary.get("elo_plot", ""),
+        curriculum_raises=list(summary.get("promotions") or []),
     )
 
 
@@ -1065,7 +1067,8 @@ def run(args: argparse.Namespace) -> int:
     if result.history:
         from agents.evaluation import plot_learning_curve
 
-        plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})")
+        plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})",
+                            marks=getattr(result, "curriculum_raises", ()))
     print()
     took = took_line(result.seconds, getattr(result, "check_seconds", 0.0))
     imitation = args.algo in IMITATION  # trained once on its data: samples, and one checkpoint, not a best of many

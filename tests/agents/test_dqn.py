@@ -533,3 +533,21 @@ def test_the_training_time_leaves_out_the_fresh_check_after_it(tmp_path):
     assert len(result.history) > 1 and result.fresh_results  # several evaluations, so a fresh check ran
     assert result.check_seconds > 0 and result.seconds + result.check_seconds <= took
     assert took_line(75, 0.4) == "1.2 min" and took_line(30, 90) == "30 s (then 1.5 min checking the kept checkpoint)"
+
+
+def test_curriculum_raises_are_kept_and_marked_on_the_learning_curve(tmp_path):
+    # threshold 0 over a window of 1: every finished game against the current level raises it
+    from agents.evaluation import plot_learning_curve
+
+    out = tmp_path / "cur.safetensors"
+    args = make_args("dqn", out=str(out), log_dir=str(tmp_path / "tb"), curriculum=True, curriculum_threshold=0.0,
+                     curriculum_window=1, curriculum_mix=0.0, curriculum_levels=("random", "heuristic:1", "heuristic:2"),
+                     **{**TINY, "eval_every": 400})
+    result = train(args, progress=False, log=lambda *_: None)
+    assert [level for _, level in result.curriculum_raises] == ["heuristic:1", "heuristic:2"]
+    steps = [step for step, _ in result.curriculum_raises]
+    assert 0 < steps[0] < steps[1] <= result.steps
+    assert load_checkpoint(out, "tank").metadata["training"]["curriculum_raises"] == [list(r) for r in result.curriculum_raises]
+    texts = plot_learning_curve(result.history, tmp_path / "cur.png", marks=result.curriculum_raises)
+    assert texts[-3:] == ["training opponent raised", "→ heuristic:1", "→ heuristic:2"]
+    assert "training opponent raised" not in plot_learning_curve(result.history, tmp_path / "plain.png")

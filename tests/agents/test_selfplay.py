@@ -122,7 +122,7 @@ def test_the_elo_plot_draws_a_trend_only_through_enough_snapshots(tmp_path):
     assert not any(line.startswith("trend") for line in legend) and f"fewer than {MIN_TREND_SNAPSHOTS}" in " ".join(legend)
     many = [(f"s{i}", i * 400_000, 10.0 * i) for i in range(MIN_TREND_SNAPSHOTS)] + [anchor]
     legend = plot_elo(many, tmp_path / "many.png")
-    assert "trend +25 Elo / 1M steps" in legend and "heuristic:5" in legend
+    assert "trend +25 Elo / 1M steps" in legend and "heuristic:5 (+40)" in legend
     assert (tmp_path / "two.png").stat().st_size > 0 and (tmp_path / "many.png").stat().st_size > 0
 
 
@@ -355,3 +355,13 @@ def test_ctrl_c_mid_training_keeps_a_checkpoint_and_says_interrupted(tmp_path, m
     # the stop asked for is not kept waiting: no finalists' replay, no snapshot Elo, and it says so
     assert summary["finalists"] == [] and "elo" not in summary
     assert any("no finalists' replay and no snapshot Elo" in line for line in said), said
+
+
+def test_the_elo_plot_tells_anchors_of_nearly_one_rating_apart(tmp_path):
+    # heuristic:5 and its middle-radius variant rate 5 Elo apart: one line would hide the other
+    from agents.snapshot_elo import plot_elo
+
+    ratings = [(f"s{i}", i * 400_000, 20.0 * i) for i in range(6)] + [
+        ("heuristic:5", None, -65.0), ("heuristic:5:middle_radius=0.75-1.25", None, -70.0), ("random", None, -1172.0)]
+    legend = plot_elo(ratings, tmp_path / "elo.png")
+    assert legend[-3:] == ["heuristic:5 (-65)", "heuristic:5:middle_radius=0.75-1.25 (-70)", "random (-1172)"]
