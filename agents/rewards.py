@@ -393,6 +393,15 @@ REWARD_NOTES: dict[str, dict[str, str]] = {
 }
 
 
+# terms a variant's rules make meaningless: its named sets leave them out, an override is refused
+INERT_TERMS: dict[str, dict[str, str]] = {
+    "tank-stationary": {
+        "strafe": "its tanks cannot move, so it is always 0",
+        "danger": "its tanks cannot move, so no tank can dodge a bullet it warns of",
+    },
+}
+
+
 class RewardError(ValueError):
     """An unknown reward set or term, or a malformed weight override."""
 
@@ -413,13 +422,15 @@ def reward_notes(arena: str) -> dict[str, str]:
 
 
 def reward_sets(arena: str) -> dict[str, dict[str, float]]:
-    return {k: dict(v) for k, v in REWARD_SETS.get(family(arena), {}).items()}
+    """The arena's named sets, less the terms its rules make inert (``INERT_TERMS``)."""
+    inert = INERT_TERMS.get(arena, {})
+    return {k: {t: w for t, w in v.items() if t not in inert} for k, v in REWARD_SETS.get(family(arena), {}).items()}
 
 
 def parse_reward(arena: str, name: str) -> dict[str, float]:
     """``NAME`` or ``NAME:term=w,term=w`` to the weights of a reward set for ``arena``."""
     base, _, overrides = name.partition(":")
-    sets = REWARD_SETS.get(family(arena), {})
+    sets = reward_sets(arena)
     if base not in sets:
         raise RewardError(f"unknown reward {base!r} for {arena}; choose one of: {', '.join(sets) or '(none)'}")
     weights = dict(sets[base])
@@ -430,6 +441,9 @@ def parse_reward(arena: str, name: str) -> dict[str, float]:
             raise RewardError(f"reward override {item!r}: write term=weight, e.g. {base}:aim=0.01")
         if key not in terms:
             raise RewardError(f"reward override {item!r}: unknown term {key!r}; {arena} has {', '.join(terms)}")
+        if key in INERT_TERMS.get(arena, {}):
+            raise RewardError(f"reward override {item!r}: {arena} has no use for {key!r}: {INERT_TERMS[arena][key]} "
+                              f"({family(arena)} has it)")
         try:
             weights[key] = float(value)
         except ValueError:

@@ -15,7 +15,7 @@ import argparse
 import importlib
 import json
 
-from agents.rewards import reward_notes, reward_sets
+from agents.rewards import INERT_TERMS, reward_notes, reward_sets
 from agents.specs import HEURISTICS
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import ARENAS, arena_class
@@ -78,6 +78,7 @@ def describe(name: str) -> dict:
         "heuristic_styles": {k: [float(lo), float(hi)] for k, (lo, hi) in styles.items()},
         "reward_sets": reward_sets(name),
         "reward_notes": reward_notes(name),  # how a set reads its source, where that needs saying
+        "inert_reward_terms": dict(INERT_TERMS.get(name, {})),  # the family's terms this variant's sets leave out
     }
 
 
@@ -131,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
         for line in _table([[k, ", ".join(f"{t}={w:g}" for t, w in v.items())] for k, v in d["reward_sets"].items()],
                            ["set", "terms"]):
             print(line)
+        for term, why in d["inert_reward_terms"].items():
+            print(f"  ({d['family']}'s {term} is left out: {why})")
         if d["reward_notes"]:
             print("How the sets read their papers:")
         for k, note in d["reward_notes"].items():

@@ -189,3 +189,33 @@ def test_the_share_of_time_used_stays_1_through_sudden_deaths_overtime():
     assert a.overtime_left is not None
     obs = a.observe(0)
     assert step_context(a, 0, obs, obs, []).elapsed == 1.0
+
+
+def test_stationary_tanks_leave_out_the_terms_that_need_moving(capsys):
+    from agents.rewards import RewardError, reward_sets
+
+    default = parse_reward("tank-stationary", "default")
+    assert {"strafe", "danger"} & set(default) == set() and {"strafe", "danger"} <= set(parse_reward("tank", "default"))
+    assert default == {k: w for k, w in parse_reward("tank", "default").items() if k not in ("strafe", "danger")}
+    assert all("strafe" not in w and "danger" not in w for w in reward_sets("tank-stationary").values())
+    with pytest.raises(RewardError, match="tank-stationary has no use for 'strafe': its tanks cannot move"):
+        parse_reward("tank-stationary", "default:strafe=0.1")
+    assert parse_reward("tank", "default:strafe=0.1")["strafe"] == 0.1  # the moving tanks keep it
+    # the claim itself: whatever the stationary tank does (turret, fire, idle), strafe never scores
+    env = ShapedReward(SingleSeatEnv("tank-stationary", opponent="heuristic:5"), {"strafe": 1.0})
+    env.reset(seed=3)
+    scored = []
+    for k in range(200):
+        _, _, terminated, truncated, info = env.step(k % env.action_space.n)
+        scored.append(info["reward_terms"].get("strafe", 0.0))
+        if terminated or truncated:
+            env.reset(seed=4 + k)
+    assert len(scored) == 200 and max(abs(v) for v in scored) == 0.0
+    moving = ShapedReward(SingleSeatEnv("tank", opponent="heuristic:5"), {"strafe": 1.0})
+    moving.reset(seed=3)
+    rows = [arena_class("tank").actions.names.index(n) for n in ("up", "left")]
+    assert any(moving.step(rows[k % 2])[4]["reward_terms"].get("strafe", 0.0) > 0 for k in range(60))  # a control
+    from playground.cli import main
+
+    assert main(["arenas", "tank-stationary"]) == 0
+    assert "(tank's strafe is left out: its tanks cannot move, so it is always 0)" in capsys.readouterr().out
