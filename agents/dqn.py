@@ -549,7 +549,7 @@ def policy_from_network(net: QNetwork, meta: dict, out: Path) -> QPolicy:
 
 
 def fit_to_budget(args: Args) -> tuple[Args, list[str]]:
-    """Shrink the warm-up phases to fit a small step budget, and say so.
+    """Shrink the warm-up phases (and a schedule of ε in fixed steps) to fit a small step budget, and say so.
 
     With the defaults, a run of fewer than ``learning_starts`` steps (or ``demo_steps`` with
     demonstrations) would end before its first gradient step and save an untrained net as its
@@ -565,6 +565,10 @@ def fit_to_budget(args: Args) -> tuple[Args, list[str]]:
     if args.learning_starts > args.total_steps // 2 and not args.demo_datasets:
         changes["learning_starts"] = args.total_steps // 5
         notes.append(f"learning starts after {changes['learning_starts']:,} steps (not {args.learning_starts:,})")
+    if args.exploration_steps and args.exploration_steps > args.total_steps // 2:
+        # a preset's schedule in the paper's steps (Table 8: 10,000) would keep a short run exploring to its end
+        changes["exploration_steps"] = max(1, args.total_steps // 2)
+        notes.append(f"ε anneals over {changes['exploration_steps']:,} steps (not {args.exploration_steps:,})")
     if not changes:
         return args, []
     return dataclasses.replace(args, **changes), [f"a {args.total_steps:,}-step budget: " + ", ".join(notes)]

@@ -551,3 +551,19 @@ def test_curriculum_raises_are_kept_and_marked_on_the_learning_curve(tmp_path):
     texts = plot_learning_curve(result.history, tmp_path / "cur.png", marks=result.curriculum_raises)
     assert texts[-3:] == ["training opponent raised", "→ heuristic:1", "→ heuristic:2"]
     assert "training opponent raised" not in plot_learning_curve(result.history, tmp_path / "plain.png")
+
+
+def test_a_short_run_of_a_seed_preset_finishes_its_exploration(tmp_path):
+    # Table 8 anneals ε over 10,000 steps: a 2,000-step check of the preset would explore to its end
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out, seen = tmp_path / "t8.safetensors", []
+    args = make_args("dueling-dqn", "seed-table8", out=str(out), log_dir=str(tmp_path / "tb"), total_steps=2000,
+                     num_envs=2, eval_every=10**9, eval_games=2, eval_opponents=("random",), time_limit=3.0)
+    assert args.exploration_steps == 10_000
+    train(args, progress=False, log=seen.append)
+    assert any("ε anneals over 1,000 steps (not 10,000)" in m for m in seen), seen
+    assert load_checkpoint(out, "tank").metadata["training"]["args"]["exploration_steps"] == 1000
+    acc = EventAccumulator(str(tmp_path / "tb"))
+    acc.Reload()
+    assert acc.Scalars("charts/epsilon")[-1].value == pytest.approx(args.end_e)  # explored down to the preset's end
