@@ -72,9 +72,24 @@ class Skipped:
     bot: int = 0
 
 
-def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: int, gamma: float, deltas: bool,
-                      skipped: Skipped) -> list[tuple]:
-    """One recorded round's transitions (``NStepWindow`` tuples); ``ReplayError`` when it does not replay."""
+@dataclasses.dataclass
+class ReplayedDecision:
+    """One recorded decision as its round's re-simulation played it."""
+
+    index: int
+    raw: np.ndarray  # the seat's observation before it (checked against the recording)
+    prev: np.ndarray | None  # the one before that; None at the start of a chain
+    next_raw: np.ndarray  # after the decision's physics steps
+    ctx: object  # agents.rewards.StepContext of the decision, what a reward set scores
+    action: int | None  # the action-table row it demonstrates, None when it starts no transition
+    done: bool  # the game ended in it
+    chain_breaks: bool  # a discard_last cut follows: the next decision starts a new chain
+
+
+def replay_decisions(rnd: RecordedRound, demo: Demonstration, skipped: Skipped):
+    """Re-simulate one recorded round and yield its decisions (``ReplayedDecision``), counting in
+    ``skipped`` those that start no transition; ``ReplayError`` when it does not replay (raised
+    as the walk reaches the fault, so consume it whole)."""
     log = rnd.log
     if log.decision_interval != DECISION_INTERVAL:
         raise ReplayError(rnd.log_path, f"recorded at {log.decision_interval} physics steps per decision; "
@@ -105,15 +120,11 @@ def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: in
                                             "the round does not replay")
         return o
 
-    window = NStepWindow(n_step, gamma)
-    out: list[tuple] = []
     raw = prev = None  # this decision's observation and the previous one's; None at the start of a chain
-    done = False
     for i in range(n):
         if raw is None:
             advance_to(int(steps[i]), f"observation row {i}")
             raw = replayed(i, arena.observe(seat))
-        x = net_input(raw, raw if prev is None else prev, deltas)
         row = cls.actions.nearest(actions[i])
         executed = controls[int(steps[i]), seat]
         # every physics step of the decision (a pilot's keys are read each step, so they can change mid-decision)
@@ -137,23 +148,37 @@ def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: in
         ctx = step_context(arena, seat, raw, next_raw, [(e.kind, e.seat) for e in events],
                            action=names[row] if action is not None else "",
                            controls=table[row] if action is not None else executed)
-        reward = sum(score(terms, ctx).values(), 0.0)
-        next_x = net_input(next_raw, raw, deltas)
         done = bool(arena.done)
-        out.extend(window.push(x, action, float(reward), next_x, done))
+        if done and i != n - 1:
+            raise ReplayError(rnd.log_path, f"the re-simulated round ended at decision {i} of {n}")
+        breaks = not done and i + 1 < n and int(steps[i + 1]) != arena.step_count
+        yield ReplayedDecision(i, raw, prev, next_raw, ctx, action, done, breaks)
         if done:
-            if i != n - 1:
-                raise ReplayError(rnd.log_path, f"the re-simulated round ended at decision {i} of {n}")
             break
-        if i + 1 < n and int(steps[i + 1]) != arena.step_count:  # a discard_last cut: the chain breaks here
-            out.extend(window.cut(next_x))
+        if breaks:
             raw = prev = None
         elif i + 1 < n:
             raw, prev = replayed(i + 1, next_raw), raw
-    if not done:  # left unfinished, or cut at its end
-        out.extend(window.cut(next_x))
     advance_to(int(steps[n]), "the final observation")
     replayed(n, arena.observe(seat))
+
+
+def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: int, gamma: float, deltas: bool,
+                      skipped: Skipped) -> list[tuple]:
+    """One recorded round's transitions (``NStepWindow`` tuples); ``ReplayError`` when it does not replay."""
+    window = NStepWindow(n_step, gamma)
+    out: list[tuple] = []
+    done, next_x = False, None
+    for d in replay_decisions(rnd, demo, skipped):
+        x = net_input(d.raw, d.raw if d.prev is None else d.prev, deltas)
+        reward = sum(score(terms, d.ctx).values(), 0.0)
+        next_x = net_input(d.next_raw, d.raw, deltas)
+        done = d.done
+        out.extend(window.push(x, d.action, float(reward), next_x, done))
+        if d.chain_breaks:
+            out.extend(window.cut(next_x))
+    if not done and next_x is not None:  # left unfinished, or cut at its end
+        out.extend(window.cut(next_x))
     return out
 
 

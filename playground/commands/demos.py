@@ -1,4 +1,4 @@
-"""``playground demos``: list, show, export, delete, replay and generate demonstration datasets."""
+"""``playground demos``: list, show, score, export, delete, repair, replay and generate demonstration datasets."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ ID_HELP = "a dataset id as `playground demos list` shows it (e.g. playground/tan
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demos",
-        help="list, show, export, delete, repair, replay or generate recorded demonstrations (Minari datasets)",
+        help="list, show, score, export, delete, repair, replay or generate recorded demonstrations (Minari datasets)",
         description=(
             "Demonstrations are Minari datasets (HDF5), one per arena and player, id "
             "playground/<arena>/<player>-v<N>, under the datasets root (default "
@@ -49,6 +49,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=run_show)
+
+    a = add(
+        "score",
+        "score a reward set on a dataset's rounds: each round's return and each term's share",
+        description=(
+            "Re-simulate each round from its replay log and score the reward set at every decision, as "
+            "`train ARENA dqn --demos ID --reward NAME` would (dense terms at full weight): a line per round "
+            "with its result and return, then each term's mean per round and the mean return by result. "
+            "For seeing what a reward makes of the play before training on it. Rounds without a usable "
+            "replay log are named and left out."
+        ),
+    )
+    a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
+    a.add_argument("--reward", default="default", metavar="NAME",
+                   help="reward set, NAME or NAME:term=w,... (default: default; `playground arenas ARENA` lists "
+                        "each arena's sets)")
+    a.add_argument("--episode", default="all", metavar="N", help="one episode, or 'all' (default)")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=run_score)
 
     a = add("export", "write a dataset as npz (flat arrays) or csv (a row per decision)")
     a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
@@ -250,6 +269,54 @@ def _print_show(s, rounds: list[tuple[int, dict | None]]) -> None:
         )
     print("  (dart: noise level, or swN: --dart-switch N s; takeover: decisions you took over; bot: decisions a bot "
           "drove for you)")
+
+
+@_guard
+def run_score(args: argparse.Namespace) -> int:
+    from agents.rewards import RewardError, parse_reward
+    from playground.demos import summary
+    from playground.recorded_rewards import score_dataset
+
+    s = summary(args.dataset_id, args.root)
+    try:
+        weights = parse_reward(s.arena, args.reward)
+    except RewardError as exc:
+        raise CliError(f"--reward: {exc}") from None
+    episodes = None if args.episode == "all" else _episodes(args.episode, s.episodes, allow_all=False)
+    scored = score_dataset(args.dataset_id, s.arena, weights, args.root, episodes)
+    if args.json:
+        print(json.dumps({**scored.as_dict(), "reward": args.reward}, indent=1))
+        return 0 if scored.rounds else 1
+    terms = [t for t, w in scored.weights.items()]
+    print(f"{scored.dataset_id} ({s.arena}), reward {args.reward}: "
+          + ", ".join(f"{t}={w:g}" for t, w in scored.weights.items()) + " (dense terms at full weight)")
+    rows = [[str(r.episode), f"{r.decisions:,}", r.result, f"{r.total:.4g}"] for r in scored.rounds]
+    for line in _table(rows, ["episode", "decisions", "result", "return"]):
+        print(line)
+    for episode, why in sorted(scored.skipped.items()):
+        print(f"  episode {episode}: not scored: {why}")
+    if not scored.rounds:
+        print("no round could be scored: they need replay logs (rounds recorded before replays existed have none)")
+        return 1
+    n = len(scored.rounds)
+    mean = scored.mean_terms()
+    total = sum(abs(v) for v in mean.values()) or 1.0
+    print(f"\nper term, mean per round over {n} round{'s' if n != 1 else ''}:")
+    for line in _table([[t, f"{scored.weights[t]:g}", f"{mean[t]:.4g}", f"{100 * abs(mean[t]) / total:.0f}%"]
+                        for t in sorted(terms, key=lambda t: -abs(mean[t]))],
+                       ["term", "weight", "mean", "share of |sum|"]):
+        print(line)
+    by_result = {}
+    for r in scored.rounds:
+        by_result.setdefault(r.result, []).append(r.total)
+    print("mean return by result: " + ", ".join(f"{k} {sum(v) / len(v):.4g} ({len(v)})"
+                                                for k, v in sorted(by_result.items())))
+    return 0
+
+
+def _table(rows: list[list[str]], header: list[str]) -> list[str]:
+    widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
+    return ["  " + "  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip() for r in [header, *rows]]
 
 
 @_guard

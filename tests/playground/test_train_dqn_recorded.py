@@ -326,3 +326,42 @@ def test_a_decision_whose_keys_changed_mid_decision_starts_no_transition_and_a_d
     twice = recorded_transitions([rec.dataset_id, rec.dataset_id], "soccer", tmp_path, weights, n_step=1, gamma=0.9,
                                  deltas=False, log=lambda line: None)
     assert twice.size == got.size  # named twice, counted once
+
+
+def test_demos_score_gives_each_round_the_return_the_online_env_pays(root, capsys):
+    import json
+
+    demos = load_demonstrations([SOCCER], "soccer", root)
+    assert main(["demos", "score", SOCCER, "--root", str(root), "--reward", "sec4.1", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert [r["episode"] for r in got["rounds"]] == [d.episode_id for d in demos] and not got["skipped"]
+    for r, d in zip(got["rounds"], demos):
+        online, _ = _online(root, SOCCER, d.episode_id, "soccer", "sec4.1")
+        assert r["return"] == pytest.approx(float(online.astype(np.float64).sum()), rel=1e-5)
+        assert r["return"] == pytest.approx(sum(r["terms"].values()))
+        # the re-simulation's result is the recorded one
+        assert {"win": "won", "loss": "lost", "draw": "draw"}[d.metadata["outcome"]] == r["result"]
+        assert r["decisions"] == len(d)
+    means = got["mean_terms"]
+    assert set(means) == set(parse_reward("soccer", "sec4.1")) and means["near_ball"] > 0
+    # the text report: a line per round, then the terms by size
+    assert main(["demos", "score", SOCCER, "--root", str(root), "--reward", "sec4.1", "--episode", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "per term, mean per round over 1 round:" in text and "mean return by result:" in text
+    assert re.search(r"^  0 +[\d,]+ +(won|lost|draw) ", text, re.M)
+
+
+def test_demos_score_names_a_round_it_cannot_replay_and_refuses_a_bad_reward(root, tmp_path, capsys):
+    from playground.demos import summary
+    from playground.replay import log_path_for
+
+    copy = tmp_path / "demos"
+    shutil.copytree(root, copy)
+    log_path_for(summary(SOCCER, copy).path, 0).unlink()
+    assert main(["demos", "score", SOCCER, "--root", str(copy), "--reward", "sec4.1"]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"episode 0: not scored: .*", text) and not re.search(r"^  0 +[\d,]+ ", text, re.M)
+    assert main(["demos", "score", SOCCER, "--root", str(copy), "--reward", "table4"]) == 2
+    assert "--reward: unknown reward 'table4' for soccer; choose one of: sparse, default, sec4.1" in capsys.readouterr().err
+    assert main(["demos", "score", SOCCER, "--root", str(copy), "--episode", "99"]) == 2
+    assert "--episode 99: the dataset holds episodes 0.." in capsys.readouterr().err
