@@ -251,6 +251,7 @@ class TabUI:
         self.client = client
         self.code = code
         self.closed = False
+        self._last_round_cause = ""  # how the last round ended, for the match-end toast
         self.view = "top"
         self.frames = 0
         self.top_until = time.monotonic() + 3.0  # keep re-aiming the top view until the camera reports
@@ -846,7 +847,10 @@ class TabUI:
                 outcome = "loss" if outcome == "win" else "win"
             if outcome != "abandoned":
                 cause = cause_text(data.get("cause") or "")
-                if session.spectating:  # two bots: name the winner (the seat-0 "WIN" would be nobody's)
+                self._last_round_cause = cause
+                if data.get("ends_match"):
+                    pass  # the match's toast, next, says how it ended: one toast, not two stacked over the arena
+                elif session.spectating:  # two bots: name the winner (the seat-0 "WIN" would be nobody's)
                     w = data.get("winner")
                     title = "draw" if w is None else f"{self.bot_label(session.seats[w].name)} wins"
                     self.notify(f"Round {data['round']}: {title}", cause, "gray", seconds=2.5)
@@ -870,7 +874,8 @@ class TabUI:
         elif kind == "match_end" and session.branched:  # the one round played on from a replay
             w = data["winner"]
             result = "a draw" if w is None else ("won" if w == me else "lost")
-            self.notify(f"Round from the replay: {result}", "Not tallied. Press Rematch or Back to my match for a new match.", "blue")
+            self.notify(f"Round from the replay: {result}", f"{self._last_round_cause}. Not tallied. Press Rematch or "
+                        "Back to my match for a new match.", "blue")
         elif kind == "match_end":
             w = data["winner"]
             wins = data["wins"]
@@ -881,7 +886,7 @@ class TabUI:
             else:
                 text = "You won the match" if w == me else "You lost the match"
             again = "Press Rematch to watch again." if session.spectating else "Press Rematch, or any key or button, to play again."
-            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds. {again}", "blue")
+            self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds (the last: {self._last_round_cause}). {again}", "blue")
         elif kind == "opponent" and self.host is not None:
             pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
         elif kind == "opponent":

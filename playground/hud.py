@@ -56,6 +56,16 @@ def status_text(st: dict[str, float]) -> str:
     return " · ".join(parts) or "–"
 
 
+def reload_hint(st: dict[str, float]) -> str:
+    """For the person's own line: an empty magazine with rounds in reserve does not reload by itself."""
+    if st.get("ammo", 1) == 0 and st.get("reserve", 0) > 0 and not st.get("reloading"):
+        from playground.pilot import KEY_BINDINGS
+
+        keys = [b.label for bindings in KEY_BINDINGS.values() for b in bindings if b.control == "reload"]
+        return f" · **empty: press {keys[0]} to reload**" if keys else ""
+    return ""
+
+
 def _labels(snap: dict, label=short_name) -> list[str]:
     """The seats' names as the HUD shows them; one bot against itself gets its seat numbers."""
     names = [clipped(label(s["name"])) for s in snap["seats"]]
@@ -142,7 +152,8 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
     me_line = (f"**{clipped(label(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
-               else f"**You** ({clipped(full[me])}, {SEAT_COLOR_NAMES[me]}): {status_text(snap['status'][me])}")
+               else f"**You** ({clipped(full[me])}, {SEAT_COLOR_NAMES[me]}): {status_text(snap['status'][me])}"
+               + reload_hint(snap["status"][me]))
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
     if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how
         clock_text = "after overtime"
@@ -150,15 +161,18 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         clock_text = f"**OVERTIME**, next goal wins · {int(overtime // 60)}:{overtime % 60:04.1f} left"
     else:
         clock_text = f"clock {int(clock // 60)}:{clock % 60:04.1f}"
-    lines = [
-        head,
-        f"One round from a replay · {clock_text}" if snap.get("branched") else
-        f"Round **{snap['round']}** of {snap['best_of']} · "
-        + (f"rounds won: {mine} {wins[me]}, {theirs} {wins[other]} · " if wins is not None else "") + clock_text,
-        # each arena's score is already in its status (health, goals, edge distance)
-        me_line,
-        f"**{names[other]}**: {status_text(snap['status'][other])}",
-    ]
+    blind_over = snap.get("blind_over") and snap["seats"][other]["kind"] != "pilot"
+    if blind_over:  # the score is the hidden opponents', and seat 1 is back to the bot from before the session
+        round_line = (f"Blind session: {snap['round']} of {snap['best_of']} rounds played"
+                      + (f" · rounds won: {mine} {wins[me]}, the hidden opponents {wins[other]}" if wins is not None else ""))
+        other_line = f"**the last hidden opponent**: {status_text(snap['status'][other])}"
+    else:
+        round_line = (f"One round from a replay · {clock_text}" if snap.get("branched") else
+                      f"Round **{snap['round']}** of {snap['best_of']} · "
+                      + (f"rounds won: {mine} {wins[me]}, {theirs} {wins[other]} · " if wins is not None else "") + clock_text)
+        other_line = f"**{names[other]}**: {status_text(snap['status'][other])}"
+    # each arena's score is already in its status (health, goals, edge distance)
+    lines = [head, round_line, me_line, other_line]
     if snap["pending_opponent"]:
         lines.append(f"_next round: {clipped(label(snap['pending_opponent']))}, in a new match_")
     lines += list(extra)

@@ -140,6 +140,14 @@ def clipped(label: str, limit: int = TABLE_NAME_CHARS) -> str:
         return label
     if limit < 3:
         return label[:limit]
+    named = re.fullmatch(r"(.+) \((.+)\)", label)  # a menu label, "Tank DQN (tank_dqn.safetensors)"
+    if named and limit >= 16:  # each part clipped on its own, so the brackets stay paired; the name first
+        name, inner = named.groups()
+        room = limit - 3
+        if len(name) + len(inner) > room and "." in inner:  # a file's type tells no two bots apart: drop it first
+            inner = inner.rsplit(".", 1)[0]
+        inner_room = min(len(inner), max(room - len(name), 11))
+        return f"{clipped(name, room - inner_room)} ({clipped(inner, inner_room)})"
     tail = (limit - 1) // 2
     return label[:limit - 1 - tail] + "…" + label[-tail:]
 

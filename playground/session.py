@@ -1089,7 +1089,8 @@ class Session:
             else:
                 self.phase = "match_over"
                 self.phase_ticks = self.result_ticks  # then a fresh key, touch or stick starts a rematch
-            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index)
+            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index,
+                       ends_match=True)  # (a match_end follows at once)
             self._emit("match_end", winner=self.match_winner, wins=wins)
         else:
             self.phase = "round_over"

@@ -71,6 +71,14 @@ def test_page_loads_and_pilot_connects(tab, server):
         return [show('short'), show('a much longer line than any the HUD has shown, as a notice can be'), show('short')];
     })()""")
     assert widths[1] > widths[0] and widths[2] == widths[1], widths
+    # _italic_ lines whose names hold underscores (every shipped bot's file) are italic, with no stray marks
+    html = page.evaluate("""(() => {
+        const P = window.__arenaPilot, el = document.getElementById('arena-hud');
+        const show = md => { P.ws.onmessage({data: JSON.stringify({t: 'hud', md: md})}); return el.innerHTML; };
+        return [show('_next round: Tank DQN (tank_dqn.safetensors), in a new match_'), show('vs my_bot_v2.py: 3 HP')];
+    })()""")
+    assert html[0] == "<div><i>next round: Tank DQN (tank_dqn.safetensors), in a new match</i></div>", html
+    assert html[1] == "<div>vs my_bot_v2.py: 3 HP</div>", html
     # the loop runs at 60 Hz on the server
     # (2 s, with wide bounds: a loaded machine's loop drops late ticks, yet 60 Hz paced is
     # far from both a stalled loop and a free-running one's thousands)

@@ -214,6 +214,22 @@ def test_after_a_blind_session_the_hud_says_it_is_over_not_who_won_the_hidden_ma
     text = hud_markdown(s.snapshot(), 0)
     assert text.startswith("**Blind session over**") and "play heuristic:4, your opponent from before" in text, text
     assert "Match drawn" not in text and "Match won" not in text
+    # the score is the session's, and heuristic:4 (back in seat 1) played none of it
+    lines = text.split("  \n")
+    assert lines[1].startswith("Blind session: 2 of 2 rounds played · rounds won: you ") and "the hidden opponents" in lines[1]
+    assert lines[3].startswith("**the last hidden opponent**: ") and not any(l.startswith("**heuristic:4**") for l in lines)
+
+
+def test_a_long_menu_label_is_clipped_with_its_brackets_paired_and_its_runs_apart():
+    from playground.opponents import TABLE_NAME_CHARS, clipped
+
+    one, two = "Sumo self-play PPO (sumo_ppo.safetensors)", "Sumo self-play PPO (sumo_ppo_run_2.safetensors)"
+    assert clipped(one) == "Sumo self-play PPO (sumo_ppo)"  # the file type goes first
+    assert clipped(two) == "Sumo self-play PPO (sumo_…run_2)" and clipped(one) != clipped(two)
+    for label in (one, two, "A very long friendly name of a bot (x.safetensors)", "Tank DQN (tank_dqn.safetensors)"):
+        c = clipped(label)
+        assert len(c) <= TABLE_NAME_CHARS and c.count("(") == c.count(")") == 1 and c.endswith(")"), c
+    assert clipped("alice_tank_clone.prev.safetensors") == "alice_tank_clone…rev.safetensors"  # no brackets: as before
 
 
 def test_two_files_of_one_name_are_told_apart_in_the_tables_and_listed_ones_keep_their_list_label():
@@ -318,3 +334,19 @@ def test_a_round_played_on_from_a_replay_shows_no_goal_of_the_match_before():
     tick_until(s, lambda: s.branched and s.phase == "playing")
     snap = s.snapshot()
     assert snap["goal"] is None and "oal" not in hud_markdown(snap, 0).splitlines()[0]
+
+
+def test_an_empty_magazine_tells_the_person_how_to_reload():
+    # the shooter does not reload by itself: a person new to it stood at "ammo 0 (+24)" for 20 s
+    s = session("shooter")
+    s.tick()
+    fighter = s.arena.fighters[0]
+    assert "to reload" not in hud_markdown(s.snapshot(), 0)
+    fighter.ammo = 0
+    me = hud_markdown(s.snapshot(), 0).split("  \n")[2]
+    assert me.startswith("**You**") and me.endswith("ammo 0 (+24) · **empty: press R to reload**"), me
+    fighter.reserve = 0  # nothing to reload from: no hint
+    assert "to reload" not in hud_markdown(s.snapshot(), 0)
+    s.arena.fighters[1].ammo = 0  # the rival's empty magazine is not the person's business
+    fighter.reserve = 24
+    assert hud_markdown(s.snapshot(), 0).count("to reload") == 1
