@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from playground.clone_training import (AlreadyTraining, clock_time, clone_path, latest_training, previous_clone_path,
                                        results_text, start_training)
 from playground.hud import NB_HYPHEN
-from playground.opponents import clipped, short_name
+from playground.opponents import clipped
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS
 from playground.recorder import rounds_saved_here
 
@@ -185,7 +185,7 @@ class DemosPanel:
                 lines += ["", "| opponent | rounds | min | W-D-L |", "|---|---|---|---|"]  # the Tallies' order
                 for opp, v in sorted(opps.items(), key=lambda kv: -kv[1].get("episodes", 0)):
                     wdl = NB_HYPHEN.join(str(v.get(k, 0)) for k in ("win", "draw", "loss"))
-                    lines.append(f"| {clipped(short_name(opp))} | {int(v.get('episodes', 0))} | "
+                    lines.append(f"| {clipped(tab.bot_label(opp))} | {int(v.get('episodes', 0))} | "
                                  f"{float(v.get('minutes', 0.0)):.1f} | {wdl} |")
             if d.get("dataset_id"):
                 lines.append(f"\n_dataset `{d['dataset_id']}`_")

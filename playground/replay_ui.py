@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from envs.arena import PHYSICS_DT
 from playground.hud import status_text
-from playground.opponents import short_name
+from playground.opponents import clipped
 
 if TYPE_CHECKING:  # pragma: no cover
     from playground.app import TabUI
@@ -231,7 +231,7 @@ class ReplayPanel:
         # (in another arena the list is rebuilt on the arena event, which offers it again)
         self.offer_opponents(recorded_first=True)
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
-        self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {short_name(str(m.get('opponent', '?')))} · "
+        self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {self.tab.bot_label(str(m.get('opponent', '?')))} · "
                                 f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
         return True
 
@@ -353,7 +353,7 @@ class ReplayPanel:
         self._hide()
         with self.lock:
             self.branch_step = k
-        tab.notify("Playing from here", f"{short_name(spec)} takes the other seat at {_clock(k / FPS)}.", "green")
+        tab.notify("Playing from here", f"{tab.bot_label(spec)} takes the other seat at {_clock(k / FPS)}.", "green")
 
     def open_initial(self, dataset: str, episode: int) -> None:
         """``playground demos replay``: every tab opens at that round. ``dataset`` is its data
@@ -430,7 +430,7 @@ class ReplayPanel:
             me = rnd.log.seat
             text = (f"**REPLAY** {'▶' if playing else '▮▮'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
                     f"**{rnd.meta.get('player', 'me')}** (seat {me}): {status_text(f['status'][me])} · "  # as the live HUD
-                    f"**{short_name(str(rnd.meta.get('opponent', '?')))}**: {status_text(f['status'][1 - me])}")
+                    f"**{clipped(tab.bot_label(str(rnd.meta.get('opponent', '?'))))}**: {status_text(f['status'][1 - me])}")
             if f["done"]:
                 w = f["winner"]
                 text += "  \n" + ("draw" if w is None else "won" if w == me else "lost")

@@ -598,6 +598,11 @@ class _Tab:
     def notify(self, *a) -> None:
         self.notes.append(a)
 
+    def bot_label(self, spec: str) -> str:  # as TabUI's: the Opponent list's name, else the short one
+        from playground.opponents import short_name
+
+        return next((lb for lb, sp in list(self._opp_by_label.items()) if sp == spec), short_name(spec))
+
     def change_arena(self, name: str) -> None:
         self.session.set_arena(name)
 
