@@ -615,8 +615,10 @@ class MarkovPolicy:
     """The ensemble (finest matching level, sampled) + rules, as a ``Policy``.
 
     ``rules``: answer unseen contexts with ``Rules.act_index`` (else blind sampling of all
-    demonstrated actions). ``overrides``: let ``Rules.override`` (aim at a visible rival,
-    reload an empty magazine) overrule the ensemble. ``hits`` counts the decisions answered
+    demonstrated actions) and bar the recorded actions that push into a blocked direction
+    (``Rules.allowed``, 000_'s own example rule), so ``:norules`` is the ensemble alone, unfiltered.
+    ``overrides``: let ``Rules.override`` (aim at a visible rival, reload an empty magazine)
+    overrule the ensemble. ``hits`` counts the decisions answered
     by each level, then by the fallback rules, then by overrides (last two slots).
     """
 
@@ -649,7 +651,7 @@ class MarkovPolicy:
     def _lookup(self, obs: np.ndarray) -> tuple[int, int]:
         ens = self.ens
         q = ens.quantise(obs).tolist()
-        ok = self.rules.allowed(obs)
+        ok = self.rules.allowed(obs) if self.use_rules else None  # (a rule: the ensemble alone plays it all)
         for level, comp in enumerate(ens.compiled):
             hit = comp.get(ens.context(level, q, self.history))
             if hit is None:
@@ -691,8 +693,8 @@ class MarkovPolicy:
 
 # ``markov:PATH.json:OPTION``: 000_'s ablations of the agent (the ensemble with less of its rules)
 MARKOV_OPTIONS = {
-    "norules": {"rules": False, "overrides": False},  # the ensemble alone: unseen contexts sample all actions
-    "nooverrides": {"rules": True, "overrides": False},  # rules answer unseen contexts, never overrule the ensemble
+    "norules": {"rules": False, "overrides": False},  # the ensemble alone: unseen contexts sample all actions, no filter
+    "nooverrides": {"rules": True, "overrides": False},  # rules answer unseen contexts and bar walls, never overrule
 }
 
 

@@ -612,6 +612,14 @@ class GenerateResult:
     draws: int
     first_seed: int = 0  # round i played arena seed first_seed + i
     rounds_before: int = 0  # rounds the dataset held already (the new ones were appended to them)
+    stopped_at_copy: int | None = None  # the seed whose round the dataset already held, where it stopped early
+
+
+def _same_play(meta: dict, teacher: str, opponent: str, dart: float, dart_switch: float) -> bool:
+    """A held round recorded with these settings: at its seed, a scripted teacher plays it again bit for bit."""
+    extra = meta.get("extra") or {}
+    return (extra.get("teacher") == teacher and meta.get("opponent") == opponent
+            and float(meta.get("dart_level") or 0.0) == float(dart) and float(extra.get("dart_switch") or 0.0) == float(dart_switch))
 
 
 # a random spell's rows are held this long: a fresh row every decision (30 a second) only
@@ -635,7 +643,7 @@ def generate(
     progress: bool | None = None,
 ) -> GenerateResult:
     """Play ``teacher`` against ``opponent`` headless until ``minutes`` of game time are
-    recorded (whole rounds), the teacher's seat alternating; record through ``Recorder``.
+    recorded (whole rounds), the teacher in seat ``round seed % 2``; record through ``Recorder``.
 
     With ``dart`` > 0 the teacher's controls are perturbed by ``dart_perturb`` before they
     are executed, and the clean controls are recorded. With ``dart_switch`` > 0 (seed 002_'s
@@ -670,19 +678,29 @@ def generate(
                                f"the new rounds start") from None
         held = None  # (the seed was given: the new rounds still go in)
     before = list(held.episode_meta) if held is not None else []
+    seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
+    copies = {int(m["seed"]): m.get("id", k) for k, m in enumerate(before) if isinstance(m.get("seed"), (int, np.integer))
+              and _same_play(m, t_pol.spec, o_pol.spec, dart, dart_switch)}
     if seed is None:
-        seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
         seed = max(seeds, default=-1) + 1
+    elif seed in copies:  # a rerun with the same --seed: every round would be a copy of one held
+        raise DatasetError(rec.path, f"seed {seed} is already recorded with this teacher, opponent and noise (episode "
+                           f"{copies[seed]}), so its round would be a copy: leave --seed out to start after the highest "
+                           f"seed held ({max(seeds)}), or give --player NAME for a dataset of its own")
     a = arena_class(arena)(time_limit=time_limit)
     target = minutes * 60.0
     done_s = 0.0
     rounds = steps = wins = losses = draws = 0
+    stopped_at = None
     start = time.perf_counter()
     bar = tqdm(total=round(target), unit="s", desc=f"{arena} {teacher} vs {opponent}", disable=progress is False if progress is not None else None, leave=False)
     try:
         while done_s < target:
-            seat = rounds % 2
             round_seed = seed + rounds
+            if round_seed in copies:  # the rounds from here on are held already
+                stopped_at = round_seed
+                break
+            seat = round_seed % 2  # (by the seed, not the run's count: short runs appended in turn use both seats)
             a.reset(round_seed)
             ss = np.random.SeedSequence(round_seed)
             s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
@@ -733,4 +751,4 @@ def generate(
     finally:
         bar.close()
     return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws,
-                          first_seed=seed, rounds_before=len(before))
+                          first_seed=seed, rounds_before=len(before), stopped_at_copy=stopped_at)

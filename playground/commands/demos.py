@@ -138,7 +138,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "record a scripted teacher playing headless, through the same recorder as live play",
         description=(
             "Play TEACHER against OPPONENT headless until MINUTES of game time are recorded "
-            "(whole rounds; the teacher's seat alternates; round i uses seed SEED+i) and record "
+            "(whole rounds; round i uses seed SEED+i, the teacher in seat SEED+i mod 2; a seed the dataset "
+            "already holds with the same teacher, opponent and noise is refused, as its round would be a copy) and record "
             "the teacher's rounds into the player's dataset. With --dart, noise of that level is "
             "added to the executed controls while the clean teacher controls are recorded (DART, "
             "Laskey et al. 2017); with --dart-switch S, control swaps every S seconds between the "
@@ -529,6 +530,9 @@ def run_generate(args: argparse.Namespace) -> int:
         raise CliError(f"--dart must be between 0 and 1, got {args.dart}")
     if not (args.dart_switch >= 0 and math.isfinite(args.dart_switch)):
         raise CliError(f"--dart-switch must be 0 (off) or a positive number of seconds, got {args.dart_switch}")
+    if args.dart and args.dart_switch:  # two kinds of disturbance; a dataset's listing shows one per round
+        raise CliError("--dart (noise on every decision) and --dart-switch (spells of random actions, seed 002_'s) "
+                       "are two ways to disturb the teacher: give one")
     if args.time_limit is not None and not args.time_limit > 0:
         raise CliError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     arena_class(args.arena)
@@ -560,6 +564,9 @@ def run_generate(args: argparse.Namespace) -> int:
         f"seeds {r.first_seed}..{r.first_seed + r.rounds - 1}) "
         f"in {r.wall_seconds:.1f} s -> {r.path}"
     )
+    if r.stopped_at_copy is not None:
+        print(f"  stopped before seed {r.stopped_at_copy}: the dataset holds that round already (same teacher, opponent "
+              "and noise), and the ones after it; leave --seed out to record new rounds")
     if r.rounds_before:  # the same player name: a model trained on it before saw fewer rounds
         print(f"  appended to the {r.rounds_before} rounds it held ({r.rounds_before} -> {r.rounds_before + r.rounds}); "
               "--player NAME starts a dataset of its own")

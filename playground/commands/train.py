@@ -593,6 +593,15 @@ def _distill(args: argparse.Namespace):
         print(f"playground train: warning: {n:,} demonstrated decisions is little for a Markov ensemble (its contexts "
               f"come from them; the measured bot learnt from 9,101, 5 minutes of play): record more, e.g. "
               f"`playground demos generate --arena {args.arena} --minutes 5`", file=sys.stderr)
+    from agents.markov import rules_arenas
+
+    has_rules = args.arena in rules_arenas()
+    if not has_rules:  # 000_'s agent is ensemble + rules: here an unseen context has one constant answer
+        print(f"playground train: warning: {args.arena} has no hand-written rules (they read an aim error or the "
+              f"rival's offset, which {', '.join(rules_arenas())} have): a context the ensemble never saw plays the "
+              "most frequent recorded action, so the bootstrap the net distils is that action wherever the "
+              "recordings are thin; record more rounds, or give --bootstrap 0 to distil the recordings alone",
+              file=sys.stderr)
     t0 = time.perf_counter()
     ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
     markov_kwargs = {"action_table": args.action_table, **_table_options(args),
@@ -619,7 +628,8 @@ def _distill(args: argparse.Namespace):
                f"actions, fit in {report['markov_seconds']:g} s; saved as {ensemble_file} (play it as markov:{ensemble_file}"
                + ("; the web UI's Opponent list has it too)" if listed else ")"),
                f"  000_'s ablations: markov:{ensemble_file}:norules (the ensemble alone), "
-               f"markov:{ensemble_file}:nooverrides (rules only for unseen contexts), rules (the rules alone)",
+               f"markov:{ensemble_file}:nooverrides (rules only for unseen contexts)"
+               + (", rules (the rules alone)" if has_rules else f" ({args.arena} has no rules: see above)"),
                _features_line(args, ens.selected), _bootstrap_line(report, opponent), _snap_line(args, snap),
                f"  pipeline {report['total_seconds']:g} s (training {report['train_seconds']:g} s)"]
     return _evaluate_imitation(args, args.out, "distilled", time.perf_counter() - t0, report["samples"], summary,
@@ -649,8 +659,9 @@ def _bootstrap_line(report: dict, opponent: str) -> str:
     total = max(1, sum(hits))
     who = ", ".join(f"{'' if name in ('rules', 'overrides') else 'level '}{name} {100 * h / total:.0f}% ({h:,})"
                     for name, h in zip(report["level_names"], hits))
-    return (f"  bootstrap: {boot['games']} games against {opponent} in {report['bootstrap_seconds']:g} s, "
-            f"{boot['kills']} kills / {boot['deaths']} deaths; its {sum(hits):,} decisions were answered by {who} "
+    kd = f", {boot['kills']} kills / {boot['deaths']} deaths" if boot["kills"] or boot["deaths"] else ""
+    return (f"  bootstrap: {boot['games']} games against {opponent} in {report['bootstrap_seconds']:g} s{kd}; "
+            f"its {sum(hits):,} decisions were answered by {who} "
             f"(rules: a context the ensemble never saw; overrides: the rules overruling it, to aim or reload)")
 
 
@@ -837,6 +848,9 @@ def _ignored_flags(args: argparse.Namespace) -> None:
         given = [f for f, on in flags if on]
         if given and args.algo not in users:
             raise CliError(f"{', '.join(given)}: {what}, not for {args.algo}")
+    if args.continuous and args.heads == "split":  # (bc's control heads ride on the single MLP's trunk)
+        raise CliError("--continuous fits its control heads on the single MLP: leave out --heads split, or "
+                       "--continuous for 000_'s split heads over the table rows")
     if args.algo == "dagger" and args.opponent is not None and args.expert is None:  # only --expert rounds play one
         raise CliError("--opponent is who the clone plays in --expert rounds: give dagger --expert SPEC, or leave --opponent out")
 
@@ -853,7 +867,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "--out, log to TensorBoard under runs/ and draw a PNG learning curve beside the "
             "checkpoint. bc, dagger and distill learn from recorded demonstrations (--demos) to the "
             "end of their data and are evaluated once, against the same three. Ctrl-C (or SIGTERM) "
-            "stops cleanly and keeps the best so far."
+            "stops cleanly: the DQN family and ppo keep their best checkpoint so far; bc, dagger and distill "
+            "train in one pass and keep nothing of it (distill keeps its Markov ensemble, saved once fit)."
         ),
     )
     p.add_argument("arena", metavar="ARENA", help=f"arena to train on: {', '.join(ARENAS)}")
@@ -868,9 +883,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help=f"budget in decisions (env steps); default: {DQN_DEFAULT_STEPS:,} for the DQN family "
                              "whatever the preset (seed-table3 / seed-table8 print the paper's budget beside it: give "
                              f"that here to run it), {PPO_DEFAULT_STEPS:,} for ppo")
-    p.add_argument("--opponent", default=None, help="train against this policy spec only; with --curriculum, the ladder's last level; "
+    p.add_argument("--opponent", default=None, help="DQN family: train against this policy spec only (default, with "
+                   "--no-curriculum: heuristic:5); with --curriculum, the ladder's last level; "
                    "ppo: the scripted anchor mixed into the pool of past snapshots (--anchor-share of the swaps); "
-                   f"dagger --expert: the labelled games' opponent; distill: the bootstrap's (default: {DEFAULT_BOOTSTRAP_OPPONENT})")
+                   "dagger --expert: the labelled games' opponent (default: heuristic:3); distill: the bootstrap's "
+                   f"(default: {DEFAULT_BOOTSTRAP_OPPONENT})")
     p.add_argument("--curriculum", action="store_true", help="raise the opponent random > heuristic:1..5 as win rates pass the threshold (DQN family; on in its default preset)")
     p.add_argument("--no-curriculum", action="store_true",
                    help="DQN family: no ladder, every game against --opponent (default: heuristic:5; the default "
@@ -948,7 +965,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                            f"'single': one MLP over the table rows (default: {DEFAULT_HEADS}, which departs from 000_: "
                            "here split heads and a history gained no style; for 000_'s net give --heads split --history 29)")
     imit.add_argument("--epochs", type=argtypes.positive_int, default=None, metavar="N",
-                      help="passes over the data (default: bc 30, dagger 20 per round, distill 15)")
+                      help="passes over the data (default: bc 30, dagger 30, or 20 per round with --expert, distill 15)")
     imit.add_argument("--batch-size", type=argtypes.positive_int, default=None, metavar="N",
                       help="bc / dagger: samples per gradient step (default: 256; seed 002 used 100)")
     imit.add_argument("--correction-weight", type=float, default=None, metavar="W",

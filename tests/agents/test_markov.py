@@ -12,6 +12,7 @@ import torch
 from agents.bc import BCDataError, collect, kill_death
 from agents.checkpoint import load_checkpoint
 from agents.markov import (
+    MARKOV_OPTIONS,
     MarkovEnsemble,
     MarkovError,
     MarkovPolicy,
@@ -369,3 +370,16 @@ def test_the_ablation_specs_play_the_ensemble_without_its_rules_or_its_overrides
     from agents.play import play_pair
 
     assert all(g.steps > 0 for g in play_pair(ARENA, alone, make_policy("random", ARENA), seed=0, time_limit=3.0))
+
+
+def test_the_ensemble_alone_plays_its_recorded_actions_unfiltered():
+    # "never push into a blocked direction" is one of 000_'s rules: :norules, the ensemble alone,
+    # plays what was recorded; the agents with rules bar it (see test_never_pushes_into_a_blocked_direction)
+    ens = MarkovEnsemble(ARENA, ["aim_error"], levels=[(3, 0), (1, 0)])
+    ens.add_episode(np.stack([obs_with(aim_error=0.9)] * 4), np.full(4, A["up"]))
+    ens.add_episode(np.stack([obs_with(aim_error=0.6)] * 2), np.full(2, A["left"]))
+    blocked = obs_with(aim_error=0.9, blocked_up=1)
+    alone = MarkovPolicy(ens, seed=0, **MARKOV_OPTIONS["norules"])
+    no_over = MarkovPolicy(ens, seed=0, **MARKOV_OPTIONS["nooverrides"])
+    assert alone.choose(blocked) == (A["up"], 0)  # the fine level's own answer, wall or not
+    assert no_over.choose(blocked) == (A["left"], 1)  # the rules bar "up": the coarse level answers

@@ -45,7 +45,7 @@ def test_generate_records_whole_rounds_with_alternating_seats(seeded_root):
     seeds = [int(m["seed"]) for m in metas]  # two runs into it, the second without --seed: no round twice
     assert len(set(seeds)) == len(seeds) and seeds[0] == 5
     seats = [m["seat"] for m in metas]
-    assert seats[:4] == [0, 1, 0, 1]
+    assert seats == [int(m["seed"]) % 2 for m in metas] and seats[:4] == [1, 0, 1, 0]  # the seat is the seed's
     opponents = [m["opponent"] for m in metas]
     assert "heuristic:3" in opponents and "random" in opponents
     dart = [m["dart_level"] for m in metas if m["opponent"] == "heuristic:3"]
@@ -70,6 +70,33 @@ def test_generate_is_reproducible(tmp_path, capsys):
     assert main(["demos", "generate", "--root", str(tmp_path), "--player", "a", "--minutes", "0.05", "--seed", "9"]) == 0
     n = len(out[0])
     assert f"appended to the {n} rounds it held ({n} -> " in capsys.readouterr().out
+
+
+def test_generate_records_no_copy_of_a_round_it_holds(tmp_path, capsys):
+    # a scripted teacher replays a seed bit for bit: a rerun with the same --seed would append copies
+    common = ["demos", "generate", "--root", str(tmp_path), "--player", "c", "--time-limit", "2", "--json"]
+    first = run_json(capsys, *common, "--minutes", "0.05", "--seed", "0")
+    assert first["rounds"] >= 2
+    assert main([*common, "--minutes", "0.05", "--seed", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "seed 0 is already recorded with this teacher, opponent and noise (episode 0), so its round would be a copy" in err
+    assert f"start after the highest seed held ({first['rounds'] - 1})" in err
+    assert load_dataset("playground/tank/c-v0", tmp_path).total_episodes == first["rounds"]  # nothing appended
+    assert run_json(capsys, *common, "--minutes", "0.02", "--seed", "0", "--opponent", "random")["rounds"] == 1  # not a copy
+    # a free first seed, then a held one: it stops there and says so
+    held = run_json(capsys, *common, "--minutes", "0.02", "--seed", "20")
+    assert held["rounds"] == 1
+    assert main(["demos", "generate", "--root", str(tmp_path), "--player", "c", "--time-limit", "2", "--minutes", "0.5",
+                 "--seed", "19"]) == 0
+    out = capsys.readouterr().out
+    assert "recorded 1 round," in out and "stopped before seed 20: the dataset holds that round already" in out
+    # seats follow the seeds, so one-round runs appended in turn play both
+    ds = load_dataset("playground/tank/c-v0", tmp_path)
+    seats = {int(m["seed"]): m["seat"] for m in ds.storage.get_episode_metadata(range(ds.total_episodes))}
+    assert seats[19] == 1 and seats[20] == 0
+    # --dart and --dart-switch are two disturbances, not one
+    assert main([*common, "--minutes", "0.02", "--dart", "0.2", "--dart-switch", "5"]) == 2
+    assert "give one" in capsys.readouterr().err
 
 
 def test_list_counts_minutes_and_opponents(seeded_root, capsys):

@@ -101,6 +101,22 @@ def test_bc_continuous_fits_control_heads_and_the_bot_plays_them(demo_root, tmp_
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
                  "--continuous", "--out", str(tmp_path / "d.safetensors")]) == 2
     assert "--continuous" in capsys.readouterr().err
+    # 002_'s loss with 000_'s heads: refused before any data is read, not a traceback after
+    assert main(["train", "tank", "bc", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--continuous", "--heads", "split", "--out", str(tmp_path / "s.safetensors")]) == 2
+    err = capsys.readouterr().err
+    assert "--continuous fits its control heads on the single MLP: leave out --heads split" in err
+    assert not (tmp_path / "s.safetensors").exists()
+
+
+def test_distill_on_an_arena_without_rules_says_what_unseen_contexts_play(demo_root, tmp_path, capsys):
+    out = tmp_path / "sumo_distilled.safetensors"
+    assert main(["train", "sumo", "distill", "--demos", "playground/sumo/teach-v0", "--demos-root", str(demo_root),
+                 "--bootstrap", "0.2", "--epochs", "1", "--out", str(out), "--eval-games", "2"]) == 0
+    printed = capsys.readouterr()
+    assert "warning: sumo has no hand-written rules" in printed.err and "most frequent recorded action" in printed.err
+    assert "(sumo has no rules: see above)" in printed.out and "rules (the rules alone)" not in printed.out
+    assert "kills" not in printed.out  # nobody is knocked out in sumo
 
 
 def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(demo_root, tmp_path, capsys):
@@ -134,7 +150,7 @@ def test_distill_runs_the_whole_pipeline_against_the_bootstrap_opponent_asked_fo
     assert (f"net: training accuracy {100 * training['train_accuracy']:.1f}%, final loss {training['final_loss']:g} "
             f"({training['epochs']} epochs over {training['samples']:,} samples") in printed.out
     # the bootstrap: its games and time, and who answered its decisions, level by level
-    boot = re.search(r"bootstrap: (\d+) games against heuristic:1 in ([\d.]+) s, \d+ kills / \d+ deaths; its ([\d,]+) "
+    boot = re.search(r"bootstrap: (\d+) games against heuristic:1 in ([\d.]+) s(?:, \d+ kills / \d+ deaths)?; its ([\d,]+) "
                      r"decisions were answered by (.*)", printed.out)
     assert boot and int(boot.group(1)) == report["bootstrap"]["games"] > 0, printed.out
     assert float(boot.group(2)) == report["bootstrap_seconds"]
