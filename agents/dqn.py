@@ -214,10 +214,13 @@ PRESETS: dict[str, dict] = {
         "batch_size": 32, "train_frequency": 1, "paper_steps": 5_000_000,
         "curriculum": True, **PAPER_EVALUATION,
     },
-    # seed 002_... section 4: the BC net's shape (32, 8) and batches of 100, one mean-squared-error loss, Adam,
-    # double Q with the target network switched now and then (hard updates), gamma 0.7 (section 4.2: higher
-    # gammas converged too slowly or blew up), the section 4.1 rewards, and no margin loss: a Q-network fitted
-    # to the recordings (use it with --demos DATASET --offline, as the paper trained on its replays)
+    # seed 002_... section 4: the BC net's widths (32, 8; the paper's batch normalisation is left out) and batches
+    # of 100, one mean-squared-error loss, Adam, double Q with the target network switched now and then (hard
+    # updates), gamma 0.7 (section 4.5: higher gammas converged too slowly or blew up), the section 4.1 rewards,
+    # and no margin loss: a Q-network fitted to the recordings (use it with --demos DATASET --offline, as the
+    # paper trained on its replays). The paper's net reads state and action and gives one Q, tried for each of
+    # the 18 actions (section 4.2); ours reads the state and gives the 18 Qs at once: the same function of
+    # (state, action) on that set, one pass instead of 18
     "seed-002": {
         "hidden": (32, 8), "double": True, "dueling": False, "gamma": 0.7, "batch_size": 100, "loss": "mse",
         "optimizer": "adam", "learning_rate": 1e-3, "n_step": 1, "tau": 1.0, "target_network_frequency": 2000,

@@ -141,8 +141,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "(whole rounds; round i uses seed SEED+i, the teacher in seat SEED+i mod 2; a seed the dataset "
             "already holds with the same teacher, opponent and noise is refused, as its round would be a copy) and record "
             "the teacher's rounds into the player's dataset. With --dart, noise of that level is "
-            "added to the executed controls while the clean teacher controls are recorded (DART, "
-            "Laskey et al. 2017); with --dart-switch S, control swaps every S seconds between the "
+            "added to the executed controls while the clean teacher controls are recorded (after DART, "
+            "Laskey et al. 2017, at a fixed level: DART itself fits the noise to the learner's errors, round by "
+            "round); with --dart-switch S, control swaps every S seconds between the "
             "teacher and random actions (seed 002's variant), the teacher's own controls recorded "
             "throughout, so its recoveries from unusual states are in the data."
         ),
