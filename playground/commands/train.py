@@ -484,7 +484,9 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     t0 = time.perf_counter()
     if algorithm == "dagger" and args.expert and not args.demos:  # the heuristic expert alone, from its own games
         print(f"DAgger on {args.arena}: {args.expert} labels {args.rounds} rounds, opponent {args.opponent or 'heuristic:3'}; "
-              f"{args.action_table} action table from its first games, history {args.history}, {args.heads} heads")
+              f"{args.action_table} action table from its first games, history {args.history}, {args.heads} heads"
+              + ("\n  (--rounds 0: behavioural cloning on the expert's own first games; no round has the clone play)"
+                 if args.rounds == 0 else ""))
         try:
             with _NothingWritten("the DAgger rounds"), _Stages(_progress_on(args)) as bars:
                 res = dagger(args.arena, args.expert, args.rounds, opponent=args.opponent or "heuristic:3", path=args.out,
@@ -506,7 +508,9 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
         print(f"playground train: warning: {', '.join(map(str, args.demos))} holds no takeover corrections (rounds "
               "played with 'Bot drives me', holding T) and no --expert labels them, so this is plain behavioural "
               "cloning; record corrections or give --expert heuristic:5", file=sys.stderr)
-    what = "behavioural cloning" if algorithm == "bc" else "DAgger from takeover labels"
+    what = ("behavioural cloning" if algorithm == "bc" else
+            f"DAgger from takeover labels and {args.expert}'s over {args.rounds} rounds" if args.expert else
+            "DAgger from takeover labels")
     bot = "" if args.keep_bot_rows else f", {s['bot_rows']:,} bot decisions as context only"
     print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
           f"({s['demonstration_rows']:,} demonstrated, {s['correction_rows']:,} takeover corrections "
