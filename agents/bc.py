@@ -517,8 +517,14 @@ def train_bc(
             pred = (lm + ld).argmax(dim=1).numpy()
         else:
             pred = net(x_all).argmax(dim=1).numpy()
+    control_fit = {}
     if continuous:
         extra = extra.eval()
+        with torch.no_grad():  # how well the heads the bot plays fit the recorded controls
+            e = extra(trunk(x_all))
+            control_fit = {"axes_mse": round(float(F.mse_loss(torch.tanh(e[:, :n_axes]), ax_all)), 5),
+                           "buttons_accuracy": round(float(((e[:, n_axes:] > 0).float() == (bt_all > 0.5).float())
+                                                           .float().mean()), 4)}
     seconds = time.perf_counter() - start
     tensors: dict[str, np.ndarray] = {}
     for prefix, (m, hid, _) in nets.items():
@@ -544,6 +550,7 @@ def train_bc(
         "table_distance_mean": round(float(dist.mean()), 4),
         "exact_table_rows": round(float((dist < 1e-4).mean()), 4),
         "actions": n_rows,
+        **control_fit,
     }
     training = {
         **stats,

@@ -420,8 +420,11 @@ def _loss(loss: float) -> str:
 
 def _net_line(stats: dict) -> str:
     """The trained net's fit, for the summary (the checkpoint's ``training`` holds the same numbers)."""
-    return (f"  net: training accuracy {100 * stats['train_accuracy']:.1f}%, final loss {stats['final_loss']:g} "
-            f"({stats['epochs']} epochs over {stats['samples']:,} samples, {stats['seconds']:g} s)")
+    heads = (f"; the control heads it plays: axes mean squared error {stats['axes_mse']:g}, buttons "
+             f"{100 * stats['buttons_accuracy']:.1f}% right" if "axes_mse" in stats else "")
+    return (f"  net: training accuracy {100 * stats['train_accuracy']:.1f}%"
+            + (" (its table head)" if heads else "") + f", final loss {stats['final_loss']:g} "
+            f"({stats['epochs']} epochs over {stats['samples']:,} samples, {stats['seconds']:g} s){heads}")
 
 
 SNAP_HINT_SHARE = 0.1  # a tenth of the decisions losing an axis is a visible change of style

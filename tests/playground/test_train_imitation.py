@@ -96,6 +96,12 @@ def test_bc_continuous_fits_control_heads_and_the_bot_plays_them(demo_root, tmp_
                  "--continuous", "--epochs", "3", "--out", str(out), "--eval-games", "2"]) == 0
     meta = read_metadata(out)
     assert meta["training"]["args"]["continuous"] is True and meta["network"]["control_heads"] == ["axes", "buttons"]
+    # the summary measures the heads the bot plays, not only the table head's accuracy
+    t = meta["training"]
+    assert 0.0 <= t["axes_mse"] < 1.0 and 0.5 < t["buttons_accuracy"] <= 1.0, t
+    printed = capsys.readouterr().out
+    assert (f"(its table head), final loss" in printed and f"the control heads it plays: axes mean squared error "
+            f"{t['axes_mse']:g}, buttons {100 * t['buttons_accuracy']:.1f}% right") in printed, printed
     bot = make_policy(str(out), "tank")
     assert type(bot).__name__ == "ControlPolicy"
     assert main(["train", "tank", "distill", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
