@@ -48,7 +48,7 @@ from agents.specs import canonical_spec, locate_file
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel, claim_cut_short, note_cut_short
 from playground.demos_ui import DemosPanel
-from playground.hud import cause_text, hud_markdown, tallies_markdown
+from playground.hud import NBSP, cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
 from playground.checkpoint_watch import CheckpointWatch
@@ -1030,9 +1030,11 @@ class TabUI:
         try:
             ratings = leaderboard(store, session.arena_name)
             labels = self._table_labels([r.name for r in ratings if r.kind == "bot"] + [opp.name])
-            self.ladder_md.content = ladder_markdown(
+            md = ladder_markdown(
                 ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=labels.get
             )
+            # (the narrow panel broke "25.0 ± 8.3" over two lines: one unbreakable value)
+            self.ladder_md.content = md.replace(" ± ", f"{NBSP}±{NBSP}")
         except Exception as exc:
             self.ladder_md.content = f"_leaderboard unavailable: {exc}_"
 

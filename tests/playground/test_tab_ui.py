@@ -66,7 +66,7 @@ def test_a_replay_from_another_arena_offers_that_arenas_bots_and_its_recorded_on
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
 
 
-def test_the_round_that_ends_a_match_gets_one_toast_not_two(make_app):
+def test_the_round_that_ends_a_match_gets_one_toast_not_two_and_the_ladder_values_keep_together(make_app):
     # toasts stack over the arena's top left: the match's own toast says how its last round ended
     app = make_app("tank", wait_for_input=False, round_seconds=1.0, best_of=3, play_all=True)
     page, tab = open_tab(app)
@@ -76,6 +76,9 @@ def test_the_round_that_ends_a_match_gets_one_toast_not_two(make_app):
         rounds = [n for n in list(page.notes) if n.startswith("Round ")]
         assert [n.split(":")[0] for n in rounds] == ["Round 1", "Round 2"], page.notes  # not round 3's as well
         assert "in rounds (the last: time up" in match or "in rounds (the last: knocked out" in match, match
+        # the ladder's "μ ± σ" values do not break over two lines in the narrow panel
+        ladder = wait_for(lambda: "| 1 |" in tab.ladder_md.content and tab.ladder_md.content, 20, "a rated row")
+        assert ladder.count("\u00a0±\u00a0") >= 2 and " ± " not in ladder, ladder  # (the header and each row)
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
