@@ -252,6 +252,7 @@ class TabUI:
         self.code = code
         self.closed = False
         self._last_round_cause = ""  # how the last round ended, for the match-end toast
+        self._sheet_paused = False  # my match is paused because a phone's panel sheet is open
         self.view = "top"
         self.frames = 0
         self.top_until = time.monotonic() + 3.0  # keep re-aiming the top view until the camera reports
@@ -813,8 +814,22 @@ class TabUI:
             self._last_state = state
         self.aim_camera(scene, self.seat, self.frames)
         if self.frames % HUD_EVERY == 0:
+            self._pause_for_sheet(session)
             self._update_hud(session)
             self.demos.update()
+
+    def _pause_for_sheet(self, session: Session) -> None:
+        """A phone's panel sheet, open, hides the touch pad and most of the arena: my own match
+        waits meanwhile, and plays on when it is folded (a pause of my own is left alone)."""
+        mine = session is self.session and self.host is None and self.guest is None and not session.spectating
+        if self.pilot.sheet_open and mine and not session.paused and not self._sheet_paused:
+            self._sheet_paused = True
+            session.set_paused(True)
+            self.notify("Paused while the panel is open", "Fold it (tap its bar) to play on.", "blue", seconds=2.5)
+        elif self._sheet_paused and (not self.pilot.sheet_open or not mine):
+            self._sheet_paused = False
+            if session.paused and mine:
+                session.set_paused(False)
 
     def aim_camera(self, scene, seat: int, frame: int) -> None:
         """Chase: follow ``seat`` every frame; top: re-aim every 15 frames until the camera
@@ -1070,6 +1085,7 @@ class TabUI:
                 "events_received": self.pilot.events_received,
                 "controls": self.pilot.peek().tolist(),
                 "small_screen": self.pilot.small_screen,
+                "sheet_open": self.pilot.sheet_open,
                 "view": self.pilot.view,  # the layout pilot.js reported (where the top view fits the arena)
                 "renderer": self.pilot.renderer,
                 "latency_ms": self.pilot.latency_ms()[-500:],

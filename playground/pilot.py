@@ -268,6 +268,7 @@ class PilotInput:
         # ({"fit": [...], "avoid": [...]}, see ArenaScene.top_pose) and whether it is a phone
         self.view: dict | None = None
         self.small_screen = False
+        self.sheet_open = False
         self.renderer: str | None = None  # the page's WebGL renderer, once pilot.js reports it
         self.on_renderer: Callable[[str], None] | None = None  # called (off the lock) with each report
 
@@ -276,7 +277,7 @@ class PilotInput:
         extra = [[TAKEOVER_KEY, "take over (hold)"]] if self.takeover_pad else []
         return self.keymap.pad_buttons() + extra
 
-    def set_view(self, fit, avoid, small) -> None:
+    def set_view(self, fit, avoid, small, sheet=False) -> None:
         def rects(v) -> list[list[float]]:
             out = []
             for r in list(v or [])[:6]:
@@ -287,6 +288,7 @@ class PilotInput:
 
         self.view = {"fit": rects(fit), "avoid": rects(avoid)}  # one assignment: readers see old or new
         self.small_screen = bool(small)
+        self.sheet_open = bool(sheet)  # a touch device's panel sheet is open over the arena and its pad
 
     def set_renderer(self, renderer) -> None:
         self.renderer = str(renderer or "")[:200]
@@ -578,7 +580,7 @@ class InputServer:
                         elif kind == "pad":
                             client.pilot.gamepad(msg.get("ax"), msg.get("bt"))
                         elif kind == "view":
-                            client.pilot.set_view(msg.get("fit"), msg.get("avoid"), msg.get("small"))
+                            client.pilot.set_view(msg.get("fit"), msg.get("avoid"), msg.get("small"), msg.get("sheet"))
                         elif kind == "gl":
                             client.pilot.set_renderer(msg.get("r"))
                     except (ValueError, KeyError, TypeError, AttributeError):

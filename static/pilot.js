@@ -387,7 +387,8 @@
     fit.push(frac({ left: left, top: top, right: right, bottom: box.bottom }, c));
     // phones and tablets: the docked panel (beside the arena, half a tablet's width) starts minimized
     var small = touch && Math.min(window.innerWidth, window.innerHeight) < 900;
-    var msg = JSON.stringify({ t: "view", fit: fit, avoid: avoid, small: small });
+    // a touch device's open sheet hides the pad and most of the arena: the server pauses my match meanwhile
+    var msg = JSON.stringify({ t: "view", fit: fit, avoid: avoid, small: small, sheet: !!(touch && sheetOpen) });
     if (msg !== P.lastView && send(JSON.parse(msg))) P.lastView = msg;
   }
 

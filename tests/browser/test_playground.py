@@ -415,6 +415,17 @@ def test_a_phone_gets_a_touch_pad_that_drives_and_the_arena_clear_of_hud_and_pad
             return p && p.getBoundingClientRect().height < 80 ? p.getBoundingClientRect().height : null; }"""),
             15, "the bottom sheet folded")
         assert sheet_height > 0
+        # opening the sheet (its bar) hides the pad and most of the arena: the match waits until it is folded again
+        assert not server.tab(cid)["session"]["paused"]
+        bar = """() => { const p = [...document.querySelectorAll('.mantine-Paper-root')].find(e =>
+            getComputedStyle(e).position === 'fixed' && Math.abs(e.getBoundingClientRect().bottom - innerHeight) < 2);
+            const d = [...p.querySelectorAll('div')].find(e => getComputedStyle(e).cursor === 'pointer'); d.click(); }"""
+        page.evaluate(bar)
+        wait_for(lambda: server.tab(cid)["pilot"]["sheet_open"] and server.tab(cid)["session"]["paused"], 10,
+                 "the open sheet to pause the match")
+        page.evaluate(bar)
+        wait_for(lambda: not server.tab(cid)["pilot"]["sheet_open"] and not server.tab(cid)["session"]["paused"], 10,
+                 "the folded sheet to let the match play on")
     finally:
         ctx.close()
 
