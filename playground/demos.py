@@ -615,11 +615,17 @@ class GenerateResult:
     stopped_at_copy: int | None = None  # the seed whose round the dataset already held, where it stopped early
 
 
-def _same_play(meta: dict, teacher: str, opponent: str, dart: float, dart_switch: float) -> bool:
-    """A held round recorded with these settings: at its seed, a scripted teacher plays it again bit for bit."""
+def _same_play(meta: dict, seed: int, teacher: str, opponent: str, dart: float, dart_switch: float,
+               time_limit: float, version: int) -> bool:
+    """A held round a scripted teacher would play again bit for bit at ``seed``: the same seed and
+    seat (the seed's), teacher, opponent, noise, time limit and arena version. A round that does
+    not record its time limit (one generated before it was kept) is never taken for a copy."""
     extra = meta.get("extra") or {}
-    return (extra.get("teacher") == teacher and meta.get("opponent") == opponent
-            and float(meta.get("dart_level") or 0.0) == float(dart) and float(extra.get("dart_switch") or 0.0) == float(dart_switch))
+    return (isinstance(meta.get("seed"), (int, np.integer)) and int(meta["seed"]) == seed and meta.get("seat") == seed % 2
+            and extra.get("teacher") == teacher and meta.get("opponent") == opponent
+            and float(meta.get("dart_level") or 0.0) == float(dart) and float(extra.get("dart_switch") or 0.0) == float(dart_switch)
+            and extra.get("time_limit_s") is not None and float(extra["time_limit_s"]) == float(time_limit)
+            and meta.get("arena_version") == version)
 
 
 # a random spell's rows are held this long: a fresh row every decision (30 a second) only
@@ -679,15 +685,19 @@ def generate(
         held = None  # (the seed was given: the new rounds still go in)
     before = list(held.episode_meta) if held is not None else []
     seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
-    copies = {int(m["seed"]): m.get("id", k) for k, m in enumerate(before) if isinstance(m.get("seed"), (int, np.integer))
-              and _same_play(m, t_pol.spec, o_pol.spec, dart, dart_switch)}
+    a = arena_class(arena)(time_limit=time_limit)
+
+    def copy_of(round_seed: int):
+        """The episode the dataset holds that this seed's round would repeat exactly, or None."""
+        return next((m.get("id", k) for k, m in enumerate(before) if _same_play(
+            m, round_seed, t_pol.spec, o_pol.spec, dart, dart_switch, a.time_limit, a.version)), None)
+
     if seed is None:
         seed = max(seeds, default=-1) + 1
-    elif seed in copies:  # a rerun with the same --seed: every round would be a copy of one held
-        raise DatasetError(rec.path, f"seed {seed} is already recorded with this teacher, opponent and noise (episode "
-                           f"{copies[seed]}), so its round would be a copy: leave --seed out to start after the highest "
-                           f"seed held ({max(seeds)}), or give --player NAME for a dataset of its own")
-    a = arena_class(arena)(time_limit=time_limit)
+    elif (held_ep := copy_of(seed)) is not None:  # a rerun with the same --seed: every round would be a copy
+        raise DatasetError(rec.path, f"seed {seed} is already recorded with this teacher, opponent, noise and time "
+                           f"limit (episode {held_ep}), so its round would be a copy: leave --seed out to start after "
+                           f"the highest seed held ({max(seeds)}), or give --player NAME for a dataset of its own")
     target = minutes * 60.0
     done_s = 0.0
     rounds = steps = wins = losses = draws = 0
@@ -697,7 +707,7 @@ def generate(
     try:
         while done_s < target:
             round_seed = seed + rounds
-            if round_seed in copies:  # the rounds from here on are held already
+            if copy_of(round_seed) is not None:  # the rounds from here on are held already
                 stopped_at = round_seed
                 break
             seat = round_seed % 2  # (by the seed, not the run's count: short runs appended in turn use both seats)
@@ -709,6 +719,7 @@ def generate(
             t_pol.reset(s_t)
             o_pol.reset(s_o)
             rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit,
+                            time_limit_s=float(a.time_limit),  # (in the metadata too: a rerun's copies are told by it)
                             **({"dart_switch": float(dart_switch)} if dart_switch else {}))
             while not a.done:
                 tick = time.perf_counter()

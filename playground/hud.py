@@ -161,11 +161,12 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         clock_text = f"**OVERTIME**, next goal wins · {int(overtime // 60)}:{overtime % 60:04.1f} left"
     else:
         clock_text = f"clock {int(clock // 60)}:{clock % 60:04.1f}"
-    blind_over = snap.get("blind_over") and snap["seats"][other]["kind"] != "pilot"
-    if blind_over:  # the score is the hidden opponents', and seat 1 is back to the bot from before the session
-        round_line = (f"Blind session: {snap['round']} of {snap['best_of']} rounds played"
-                      + (f" · rounds won: {mine} {wins[me]}, the hidden opponents {wins[other]}" if wins is not None else ""))
-        other_line = f"**the last hidden opponent**: {status_text(snap['status'][other])}"
+    if snap.get("blind_over"):  # the score is the hidden opponents', whoever sits in seat 1 now
+        # (the person who joined played only some of the rounds, beside a hidden bot: no score of theirs)
+        score = (f" · rounds won: {mine} {wins[me]}, the hidden opponents {wins[other]}"
+                 if wins is not None and me == 0 else "")
+        round_line = f"Blind session: {snap['round']} of {snap['best_of']} rounds played{score}"
+        other_line = f"**the last round's opponent**: {status_text(snap['status'][other])}"
     else:
         round_line = (f"One round from a replay · {clock_text}" if snap.get("branched") else
                       f"Round **{snap['round']}** of {snap['best_of']} · "

@@ -140,14 +140,15 @@ def clipped(label: str, limit: int = TABLE_NAME_CHARS) -> str:
         return label
     if limit < 3:
         return label[:limit]
-    named = re.fullmatch(r"(.+) \((.+)\)", label)  # a menu label, "Tank DQN (tank_dqn.safetensors)"
-    if named and limit >= 16:  # each part clipped on its own, so the brackets stay paired; the name first
-        name, inner = named.groups()
-        room = limit - 3
+    # a menu label, "Tank DQN (tank_dqn.safetensors)", perhaps played at an ε ("... at ε 0.05", kept whole)
+    named = re.fullmatch(r"(.+) \((.+)\)( at ε [\d.]+)?", label)
+    if named and limit >= 16 + len(named.group(3) or ""):  # each part clipped on its own, so the brackets stay paired
+        name, inner, eps = named.group(1), named.group(2), named.group(3) or ""
+        room = limit - 3 - len(eps)
         if len(name) + len(inner) > room and "." in inner:  # a file's type tells no two bots apart: drop it first
             inner = inner.rsplit(".", 1)[0]
         inner_room = min(len(inner), max(room - len(name), 11))
-        return f"{clipped(name, room - inner_room)} ({clipped(inner, inner_room)})"
+        return f"{clipped(name, room - inner_room)} ({clipped(inner, inner_room)}){eps}"
     tail = (limit - 1) // 2
     return label[:limit - 1 - tail] + "…" + label[-tail:]
 

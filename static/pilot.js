@@ -140,7 +140,7 @@
         var html = escapeHtml(h ? line.slice(3) : line).replace(/\*\*(.+?)\*\*/g, "<b>$1</b>");
         // _italic_ as a whole word or phrase: it opens after a space and closes before one, so the
         // underscores inside a file name (tank_dqn.safetensors) neither open, close nor end it
-        html = html.replace(/(^|\s)_(\S(?:.*?\S)?)_(?=\s|$)/g, "$1<i>$2</i>");
+        html = html.replace(/(^|\s)_(\S(?:.*?\S)??)_(?=\s|$)/g, "$1<i>$2</i>");
         return h ? '<div style="font-size:1.7em;font-weight:700">' + html + "</div>" : "<div>" + html + "</div>";
       })
       .join("");

@@ -512,8 +512,12 @@ def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
               "played with 'Bot drives me', holding T) and no --expert labels them, so this is plain behavioural "
               "cloning; record corrections or give --expert heuristic:5", file=sys.stderr)
     what = ("behavioural cloning" if algorithm == "bc" else
-            f"DAgger from takeover labels and {args.expert}'s over {args.rounds} rounds" if args.expert else
+            f"DAgger from takeover labels and {args.expert}'s over {args.rounds} rounds" if args.expert and args.rounds else
             "DAgger from takeover labels")
+    if algorithm == "dagger" and args.expert and not args.rounds:
+        print(f"playground train: note: --rounds 0: {args.expert} labels no round, so this learns from the recordings "
+              "alone" + ("" if s["correction_rows"] else ", which hold no takeover corrections: plain behavioural cloning"),
+              file=sys.stderr)
     bot = "" if args.keep_bot_rows else f", {s['bot_rows']:,} bot decisions as context only"
     print(f"{what} on {args.arena}: {int(labelled.sum()):,} decisions from {', '.join(map(str, args.demos))} "
           f"({s['demonstration_rows']:,} demonstrated, {s['correction_rows']:,} takeover corrections "
@@ -606,9 +610,10 @@ def _distill(args: argparse.Namespace):
     if not has_rules:  # 000_'s agent is ensemble + rules: here an unseen context has one constant answer
         print(f"playground train: warning: {args.arena} has no hand-written rules (they read an aim error or the "
               f"rival's offset, which {', '.join(rules_arenas())} have): a context the ensemble never saw plays the "
-              "most frequent recorded action, so the bootstrap the net distils is that action wherever the "
-              "recordings are thin; record more rounds, or give --bootstrap 0 to distil the recordings alone",
-              file=sys.stderr)
+              "most frequent recorded action"
+              + ("; the net distils the recordings alone here (--bootstrap 0)" if not args.bootstrap else
+                 ", so the bootstrap the net distils is that action wherever the recordings are thin; record more "
+                 "rounds, or give --bootstrap 0 to distil the recordings alone"), file=sys.stderr)
     t0 = time.perf_counter()
     ensemble_file = Path(args.out).with_suffix(".markov.json")  # the ensemble + rules agent, for ablations
     markov_kwargs = {"action_table": args.action_table, **_table_options(args),

@@ -75,8 +75,10 @@ def test_page_loads_and_pilot_connects(tab, server):
     html = page.evaluate("""(() => {
         const P = window.__arenaPilot, el = document.getElementById('arena-hud');
         const show = md => { P.ws.onmessage({data: JSON.stringify({t: 'hud', md: md})}); return el.innerHTML; };
-        return [show('_next round: Tank DQN (tank_dqn.safetensors), in a new match_'), show('vs my_bot_v2.py: 3 HP')];
+        return [show('_next round: Tank DQN (tank_dqn.safetensors), in a new match_'), show('vs my_bot_v2.py: 3 HP'),
+                show('_a_ and _b_')];
     })()""")
+    assert html[2] == "<div><i>a</i> and <i>b</i></div>", html  # two spans stay two
     assert html[0] == "<div><i>next round: Tank DQN (tank_dqn.safetensors), in a new match</i></div>", html
     assert html[1] == "<div>vs my_bot_v2.py: 3 HP</div>", html
     # the loop runs at 60 Hz on the server

@@ -79,10 +79,13 @@ def test_generate_records_no_copy_of_a_round_it_holds(tmp_path, capsys):
     assert first["rounds"] >= 2
     assert main([*common, "--minutes", "0.05", "--seed", "0"]) == 2
     err = capsys.readouterr().err
-    assert "seed 0 is already recorded with this teacher, opponent and noise (episode 0), so its round would be a copy" in err
+    assert "seed 0 is already recorded with this teacher, opponent, noise and time limit (episode 0), so its round " \
+           "would be a copy" in err
     assert f"start after the highest seed held ({first['rounds'] - 1})" in err
     assert load_dataset("playground/tank/c-v0", tmp_path).total_episodes == first["rounds"]  # nothing appended
     assert run_json(capsys, *common, "--minutes", "0.02", "--seed", "0", "--opponent", "random")["rounds"] == 1  # not a copy
+    longer = [a if a != "2" else "3" for a in common]  # another time limit: another game from the same seed
+    assert run_json(capsys, *longer, "--minutes", "0.02", "--seed", "0")["rounds"] == 1
     # a free first seed, then a held one: it stops there and says so
     held = run_json(capsys, *common, "--minutes", "0.02", "--seed", "20")
     assert held["rounds"] == 1

@@ -217,7 +217,7 @@ def test_after_a_blind_session_the_hud_says_it_is_over_not_who_won_the_hidden_ma
     # the score is the session's, and heuristic:4 (back in seat 1) played none of it
     lines = text.split("  \n")
     assert lines[1].startswith("Blind session: 2 of 2 rounds played · rounds won: you ") and "the hidden opponents" in lines[1]
-    assert lines[3].startswith("**the last hidden opponent**: ") and not any(l.startswith("**heuristic:4**") for l in lines)
+    assert lines[3].startswith("**the last round's opponent**: ") and not any(l.startswith("**heuristic:4**") for l in lines)
 
 
 def test_a_long_menu_label_is_clipped_with_its_brackets_paired_and_its_runs_apart():
@@ -230,6 +230,8 @@ def test_a_long_menu_label_is_clipped_with_its_brackets_paired_and_its_runs_apar
         c = clipped(label)
         assert len(c) <= TABLE_NAME_CHARS and c.count("(") == c.count(")") == 1 and c.endswith(")"), c
     assert clipped("alice_tank_clone.prev.safetensors") == "alice_tank_clone…rev.safetensors"  # no brackets: as before
+    played = clipped("Sumo self-play PPO (sumo_ppo_run_2.safetensors) at ε 0.05")  # an eps: bot's label
+    assert played.endswith(") at ε 0.05") and played.count("(") == played.count(")") == 1 and len(played) <= 32, played
 
 
 def test_two_files_of_one_name_are_told_apart_in_the_tables_and_listed_ones_keep_their_list_label():
@@ -350,3 +352,24 @@ def test_an_empty_magazine_tells_the_person_how_to_reload():
     s.arena.fighters[1].ammo = 0  # the rival's empty magazine is not the person's business
     fighter.reserve = 24
     assert hud_markdown(s.snapshot(), 0).count("to reload") == 1
+
+
+def test_after_a_blind_session_with_a_person_neither_page_credits_them_with_its_score():
+    from playground.blind import PERSON, BlindRun
+
+    s = session(opponent="heuristic:4")
+    run = BlindRun([PERSON, "heuristic:1"], 1, arena="tank", player="guest", seed=0)
+    s.start_blind(run)
+    s.tick()
+    s.blind_guest(PilotInput(KeyMap("tank", arena_class("tank").controller)), "bob")  # bob joins and stays
+    for _ in range(60000):
+        if run.complete and run.question is None:
+            break
+        if run.question is not None:
+            run.answer(run.question, "human")
+        s.tick()
+    tick_until(s, lambda: s.phase == "match_over" and s.blind is None)
+    host, joiner = (hud_markdown(s.snapshot(), me).split("  \n") for me in (0, 1))
+    assert host[1].startswith("Blind session: 2 of 2 rounds played · rounds won: you ") and "hidden opponents" in host[1]
+    assert host[3].startswith("**the last round's opponent**: ") and not any(l.startswith("**bob**") for l in host)
+    assert joiner[1] == "Blind session: 2 of 2 rounds played", joiner  # bob played one of them: no score is his

@@ -123,6 +123,20 @@ def test_distill_on_an_arena_without_rules_says_what_unseen_contexts_play(demo_r
     assert "warning: sumo has no hand-written rules" in printed.err and "most frequent recorded action" in printed.err
     assert "(sumo has no rules: see above)" in printed.out and "rules (the rules alone)" not in printed.out
     assert "kills" not in printed.out  # nobody is knocked out in sumo
+    assert main(["train", "sumo", "distill", "--demos", "playground/sumo/teach-v0", "--demos-root", str(demo_root),
+                 "--bootstrap", "0", "--epochs", "1", "--out", str(tmp_path / "b0.safetensors"), "--eval-games", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "the net distils the recordings alone here (--bootstrap 0)" in err and "give --bootstrap 0" not in err
+
+
+def test_dagger_with_an_expert_but_no_rounds_says_it_learns_from_the_recordings_alone(demo_root, tmp_path, capsys):
+    assert main(["train", "tank", "dagger", "--demos", "playground/tank/teach-v0", "--demos-root", str(demo_root),
+                 "--expert", "heuristic:5", "--rounds", "0", "--epochs", "1", "--out", str(tmp_path / "d.safetensors"),
+                 "--eval-games", "2"]) == 0
+    printed = capsys.readouterr()
+    assert "--rounds 0: heuristic:5 labels no round, so this learns from the recordings alone, which hold no " \
+           "takeover corrections: plain behavioural cloning" in printed.err
+    assert printed.out.startswith("DAgger from takeover labels on tank") and "heuristic:5's over" not in printed.out
 
 
 def test_dagger_on_data_without_corrections_or_an_expert_warns_it_is_plain_bc(demo_root, tmp_path, capsys):
