@@ -343,6 +343,9 @@ class DemoTransitions(NamedTuple):
     dones: np.ndarray  # (T,) float32
     discounts: np.ndarray  # (T,) float32
     sources: dict  # datasets (ids, episodes used / skipped, transitions), decisions skipped, table tolerance, n_step, gamma
+    # transitions of rows executed without being decided (DART noise that landed on a row, random spells, a bot's
+    # own decisions): (obs, actions, returns, next_obs, dones, discounts), learnt by the TD loss alone
+    experience: tuple | None = None
 
     @property
     def size(self) -> int:
@@ -669,6 +672,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     loss_fn = F.smooth_l1_loss if args.loss == "huber" else F.mse_loss
     rb = ReplayBuffer(1 if args.offline else min(args.buffer_size, max(args.total_steps, 1)), n_inputs, rng)
     db = None  # demonstrations, kept all run
+    xb = None  # recordings' executed-row experience (TD only), kept all run
     if args.demos:
         db = ReplayBuffer(max(1, args.demo_steps), n_inputs, rng)
     elif recorded is not None:
@@ -678,15 +682,28 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
         db = ReplayBuffer(recorded.size, n_inputs, rng)
         for t in zip(recorded.obs, recorded.actions, recorded.returns, recorded.next_obs, recorded.dones, recorded.discounts):
             db.add(*t)
+        if recorded.experience is not None:  # off-policy rows: sampled with the demonstrations, no margin on them
+            if int(recorded.experience[1].max()) >= n_actions:
+                raise ValueError(f"recorded experience has actions up to {int(recorded.experience[1].max())}: this net "
+                                 f"has {n_actions}")
+            xb = ReplayBuffer(len(recorded.experience[1]), n_inputs, rng)
+            for t in zip(*recorded.experience):
+                xb.add(*t)
     demo_left = args.demo_steps if args.demos else 0
 
     def learn(batch_size: int, demo_share: float):
-        """One gradient step: n-step (double) TD loss, plus the large-margin loss on demonstrations."""
+        """One gradient step: n-step (double) TD loss, plus the large-margin loss on demonstrations.
+
+        A share ``demo_share`` of the batch comes from the recordings: their demonstrations and,
+        by their sizes, their executed-row experience (``xb``), which the margin loss leaves out."""
         have_rb, have_db = len(rb) > 0, db is not None and len(db) > 0
         if not (have_rb or have_db):  # nothing stored yet: a budget of a few dozen steps ends before the n-step windows fill
             return None, None
-        n_demo = 0 if not have_db else (batch_size if not have_rb else int(round(batch_size * demo_share)))
-        parts = ([rb.sample(batch_size - n_demo)] if n_demo < batch_size else []) + ([db.sample(n_demo)] if n_demo else [])
+        n_rec = 0 if not have_db else (batch_size if not have_rb else int(round(batch_size * demo_share)))
+        n_exp = 0 if xb is None or not n_rec else int(rng.binomial(n_rec, len(xb) / (len(xb) + len(db))))
+        n_demo = n_rec - n_exp
+        parts = ([rb.sample(batch_size - n_rec)] if n_rec < batch_size else []) + ([xb.sample(n_exp)] if n_exp else []) \
+            + ([db.sample(n_demo)] if n_demo else [])  # (the demonstrations last: the margin loss takes the tail)
         b_obs, b_act, b_ret, b_next, b_done, b_disc = (torch.cat(t) for t in zip(*parts))
         with torch.no_grad():
             if args.double:
@@ -770,6 +787,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                 target_network.load_state_dict(q_network.state_dict())
         target_network.load_state_dict(q_network.state_dict())
         log(f"[demos @ {step:,} steps] {len(db):,} demonstrated transitions from {source}, "
+            + (f"{len(xb):,} of executed rows beside them (TD only), " if xb is not None else "")
             + (f"{args.demo_pretrain} pretraining steps (loss {loss.item():.3f})" if loss is not None
                else "too few to pretrain on"))
         evaluate_and_keep(step)

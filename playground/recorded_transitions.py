@@ -32,6 +32,12 @@ A decision starts a transition (is *demonstrated*) when:
 - the pilot drove: in "bot drives me" rounds the bot's own decisions are context, as for
   bc (``agents.bc.takeover_data``).
 
+A decision that is no demonstration because it was executed otherwise, or was the bot's, but
+whose executed controls held one table row all decision long (a random spell of ``--dart-switch``,
+DART noise clipped onto a row, a bot's table row) is off-policy *experience*: a transition with
+the executed row, learnt by the TD loss alone (``DemoTransitions.experience``), never a label for
+the large-margin loss, as nobody chose it as the best action.
+
 A skipped decision still happened: its reward counts in the n-step returns of the decisions
 before it. A cut (``discard_last``) or a round left unfinished ends the chain without an end
 of game: the decisions before it bootstrap from the state after the last one kept.
@@ -43,6 +49,7 @@ when none is usable, ``RecordedDemosError``.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -70,6 +77,9 @@ class Skipped:
     off_table: int = 0
     not_as_recorded: int = 0
     bot: int = 0
+    # of the not_as_recorded and bot decisions, those whose executed controls held one table row all
+    # decision long: learnt as experience with that row (the TD loss only: no one chose it as the best)
+    executed_rows: int = 0
 
 
 @dataclasses.dataclass
@@ -81,7 +91,8 @@ class ReplayedDecision:
     prev: np.ndarray | None  # the one before that; None at the start of a chain
     next_raw: np.ndarray  # after the decision's physics steps
     ctx: object  # agents.rewards.StepContext of the decision, what a reward set scores
-    action: int | None  # the action-table row it demonstrates, None when it starts no transition
+    action: int | None  # the action-table row it demonstrates, None when it starts no demonstration
+    executed_row: int | None  # with action None: the table row its executed controls held all decision long
     done: bool  # the game ended in it
     chain_breaks: bool  # a discard_last cut follows: the next decision starts a new chain
 
@@ -129,30 +140,35 @@ def replay_decisions(rnd: RecordedRound, demo: Demonstration, skipped: Skipped):
         executed = controls[int(steps[i]), seat]
         # every physics step of the decision (a pilot's keys are read each step, so they can change mid-decision)
         ran = controls[int(steps[i]):min(int(steps[i]) + DECISION_INTERVAL, log.steps), seat]
+        erow = cls.actions.nearest(ran[0])
+        held = float(np.abs(table[erow] - ran).max()) <= ACTION_TOLERANCE  # one row, every physics step of it
+        executed_row = None
         if float(np.abs(table[row] - actions[i]).max()) > ACTION_TOLERANCE:
             skipped.off_table += 1
             action = None
         elif float(np.abs(table[row] - ran).max()) > ACTION_TOLERANCE:
             skipped.not_as_recorded += 1
-            action = None
+            action, executed_row = None, erow if held else None
         elif not pilot[i]:
             skipped.bot += 1
-            action = None
+            action, executed_row = None, row
         else:
             action = row
+        skipped.executed_rows += executed_row is not None
+        played = action if action is not None else executed_row  # what the action terms score
         events = []
         end = min(int(steps[i]) + DECISION_INTERVAL, log.steps)
         while arena.step_count < end and not arena.done:
             events.extend(arena.step_trusted(controls[arena.step_count, 0], controls[arena.step_count, 1]))
         next_raw = arena.observe(seat)
         ctx = step_context(arena, seat, raw, next_raw, [(e.kind, e.seat) for e in events],
-                           action=names[row] if action is not None else "",
-                           controls=table[row] if action is not None else executed)
+                           action=names[played] if played is not None else "",
+                           controls=table[played] if played is not None else executed)
         done = bool(arena.done)
         if done and i != n - 1:
             raise ReplayError(rnd.log_path, f"the re-simulated round ended at decision {i} of {n}")
         breaks = not done and i + 1 < n and int(steps[i + 1]) != arena.step_count
-        yield ReplayedDecision(i, raw, prev, next_raw, ctx, action, done, breaks)
+        yield ReplayedDecision(i, raw, prev, next_raw, ctx, action, executed_row, done, breaks)
         if done:
             break
         if breaks:
@@ -164,21 +180,35 @@ def replay_decisions(rnd: RecordedRound, demo: Demonstration, skipped: Skipped):
 
 
 def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: int, gamma: float, deltas: bool,
-                      skipped: Skipped) -> list[tuple]:
-    """One recorded round's transitions (``NStepWindow`` tuples); ``ReplayError`` when it does not replay."""
+                      skipped: Skipped, experience: list | None = None) -> list[tuple]:
+    """One recorded round's demonstrated transitions (``NStepWindow`` tuples); with ``experience``
+    a list, the transitions of its executed rows (``Skipped.executed_rows``) are appended to it.
+    ``ReplayError`` when the round does not replay."""
     window = NStepWindow(n_step, gamma)
+    demonstrated: collections.deque[bool] = collections.deque()  # per transition pushed, in the order they come out
     out: list[tuple] = []
+
+    def take(ts: list[tuple]) -> None:
+        for t in ts:
+            if demonstrated.popleft():
+                out.append(t)
+            else:
+                experience.append(t)
+
     done, next_x = False, None
     for d in replay_decisions(rnd, demo, skipped):
         x = net_input(d.raw, d.raw if d.prev is None else d.prev, deltas)
         reward = sum(score(terms, d.ctx).values(), 0.0)
         next_x = net_input(d.next_raw, d.raw, deltas)
         done = d.done
-        out.extend(window.push(x, d.action, float(reward), next_x, done))
+        action = d.action if d.action is not None else d.executed_row if experience is not None else None
+        if action is not None:
+            demonstrated.append(d.action is not None)
+        take(window.push(x, action, float(reward), next_x, done))
         if d.chain_breaks:
-            out.extend(window.cut(next_x))
+            take(window.cut(next_x))
     if not done and next_x is not None:  # left unfinished, or cut at its end
-        out.extend(window.cut(next_x))
+        take(window.cut(next_x))
     return out
 
 
@@ -198,6 +228,7 @@ def recorded_transitions(
                                      "to score each decision's reward; give the dataset it was exported from (its id "
                                      "or folder)")
     rows: list[tuple] = []
+    experience: list[tuple] = []  # executed rows that no one decided: TD targets, never margin labels
     datasets = []
     skipped = Skipped()
     for item in items:
@@ -207,7 +238,7 @@ def recorded_transitions(
         for d in demos:
             try:
                 rnd = open_round(item, d.episode_id, root)
-                rows.extend(round_transitions(rnd, d, terms, n_step, gamma, deltas, skipped))
+                rows.extend(round_transitions(rnd, d, terms, n_step, gamma, deltas, skipped, experience))
                 used += 1
             except (ReplayError, DatasetError) as exc:
                 failed.setdefault(exc.reason, []).append(d.episode_id)
@@ -230,11 +261,17 @@ def recorded_transitions(
                                  f"{skipped.off_table:,} are farther than {ACTION_TOLERANCE:g} from every action-table row, "
                                  f"{skipped.not_as_recorded:,} were executed otherwise (DART noise, random spells), "
                                  f"{skipped.bot:,} were the bot's ('bot drives me')")
+    sources = {"datasets": datasets, "transitions": len(rows), "experience_transitions": len(experience),
+               "skipped_decisions": dataclasses.asdict(skipped), "action_tolerance": ACTION_TOLERANCE,
+               "n_step": n_step, "gamma": gamma}
+    return DemoTransitions(*_arrays(rows), sources, experience=_arrays(experience) if experience else None)
+
+
+def _arrays(rows: list[tuple]) -> tuple[np.ndarray, ...]:
+    """``NStepWindow`` tuples as (obs, actions, returns, next_obs, dones, discounts) arrays."""
     obs, act, ret, nxt, done, disc = zip(*rows)
-    sources = {"datasets": datasets, "transitions": len(rows), "skipped_decisions": dataclasses.asdict(skipped),
-               "action_tolerance": ACTION_TOLERANCE, "n_step": n_step, "gamma": gamma}
-    return DemoTransitions(np.asarray(obs, np.float32), np.asarray(act, np.int64), np.asarray(ret, np.float32),
-                           np.asarray(nxt, np.float32), np.asarray(done, np.float32), np.asarray(disc, np.float32), sources)
+    return (np.asarray(obs, np.float32), np.asarray(act, np.int64), np.asarray(ret, np.float32),
+            np.asarray(nxt, np.float32), np.asarray(done, np.float32), np.asarray(disc, np.float32))
 
 
 def _ranges(episodes: list[int]) -> str:

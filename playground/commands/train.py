@@ -188,10 +188,11 @@ def _dqn(args: argparse.Namespace):
         rounds = sum(d["episodes"] for d in src["datasets"])
         print(f"  demonstrations: {recorded.size:,} transitions from {rounds} recorded rounds of "
               f"{', '.join(d['id'] for d in src['datasets'])}"
-              + (f" (skipped: {skip['off_table']:,} decisions off the action table, {skip['not_as_recorded']:,} executed "
-                 f"otherwise than decided (DART noise, --dart-switch's random spells: a transition is learnt from the "
-                 f"action decided, so those are left out, and the rest lean to the decisions the noise missed), "
-                 f"{skip['bot']:,} the bot's)" if sum(skip.values()) else "")
+              + (f" (not demonstrations: {skip['off_table']:,} decisions off the action table, {skip['not_as_recorded']:,} "
+                 f"executed otherwise than decided (DART noise, --dart-switch's random spells), {skip['bot']:,} the bot's; "
+                 f"of the last two, {src.get('experience_transitions', 0):,} whose executed controls held one table row "
+                 f"are learnt as experience with that row, by the TD loss alone: nobody chose them as the best)"
+                 if sum(skip.values()) else "")
               + ("" if targs.offline else f"; {targs.demo_pretrain:,} pretraining steps, then {targs.demo_fraction:g} "
                  "of every minibatch"))
     note = preset_arena_note(args.preset, targs.arena, args.algo)

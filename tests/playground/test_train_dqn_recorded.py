@@ -365,3 +365,41 @@ def test_demos_score_names_a_round_it_cannot_replay_and_refuses_a_bad_reward(roo
     assert "--reward: unknown reward 'table4' for soccer; choose one of: sparse, default, sec4.1" in capsys.readouterr().err
     assert main(["demos", "score", SOCCER, "--root", str(copy), "--episode", "99"]) == 2
     assert "--episode 99: the dataset holds episodes 0.." in capsys.readouterr().err
+
+
+def test_rows_executed_without_being_decided_are_learnt_as_experience_not_demonstrations(tmp_path, capsys):
+    # 002_'s random spells (--dart-switch) drive the arena with table rows nobody decided: off-policy data a
+    # Q-network can learn from by its TD loss, but no label for the large-margin loss
+    from envs.arena import DECISION_INTERVAL
+
+    assert main(["demos", "generate", "--root", str(tmp_path), "--arena", "soccer", "--teacher", "random", "--opponent",
+                 "heuristic:5", "--minutes", "0.3", "--time-limit", "10", "--player", "sw", "--dart-switch", "1",
+                 "--json"]) == 0
+    did = "playground/soccer/sw-v0"
+    weights = parse_reward("soccer", "sec4.1")
+    got = recorded_transitions([did], "soccer", tmp_path, weights, n_step=1, gamma=0.9, deltas=False, log=print)
+    skip = got.sources["skipped_decisions"]
+    assert 0 < skip["executed_rows"] <= skip["not_as_recorded"] and got.experience is not None
+    assert got.sources["experience_transitions"] == len(got.experience[1]) == skip["executed_rows"]
+    # independently, from the replay logs: the decisions whose executed controls held one row other than the decided one
+    table = arena_class("soccer").actions.table
+    want_obs, want_rows = [], []
+    for d in load_demonstrations([did], "soccer", tmp_path):
+        rnd = open_round(did, d.episode_id, tmp_path)
+        for i, step in enumerate(rnd.obs_steps[:-1]):
+            ran = rnd.log.controls[int(step):int(step) + DECISION_INTERVAL, rnd.log.seat]
+            row = int(np.argmin(np.abs(table - ran[0]).max(axis=1)))
+            decided = int(np.argmin(np.abs(table - d.actions[i]).max(axis=1)))
+            if np.abs(table[row] - ran).max() <= ACTION_TOLERANCE and row != decided:
+                want_obs.append(d.observations[i])
+                want_rows.append(row)
+    np.testing.assert_array_equal(got.experience[1], want_rows)
+    np.testing.assert_array_equal(got.experience[0], np.array(want_obs, np.float32))
+    # (spells of whole seconds start on a decision: here every decision is a demonstration or experience)
+    assert got.size + len(want_rows) == sum(len(d) for d in load_demonstrations([did], "soccer", tmp_path))
+    out = tmp_path / "q.safetensors"
+    assert main(["train", "soccer", "dqn", "--demos", did, "--demos-root", str(tmp_path), "--reward", "sec4.1", "--offline",
+                 "--steps", "200", "--eval-games", "2", "--no-progress", "--out", str(out), "--log-dir", str(tmp_path / "tb")]) == 0
+    text = capsys.readouterr().out
+    assert f"of the last two, {len(want_rows):,} whose executed controls held one table row are learnt as experience" in text
+    assert read_metadata(out)["training"]["demonstrations"]["experience_transitions"] == len(want_rows)
