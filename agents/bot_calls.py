@@ -20,6 +20,8 @@ import time
 import traceback
 from pathlib import Path
 
+from envs.arena import DECISION_INTERVAL, PHYSICS_DT
+
 # our own packages: their frames are never "the user's line", even for a bot kept in the repository
 OURS = tuple(str(Path(__file__).resolve().parent.parent / d) + "/" for d in ("agents", "envs", "playground"))
 _INSTALLED = tuple({p for key in ("stdlib", "platstdlib", "purelib", "platlib")
@@ -107,8 +109,15 @@ def set_clock_limit(seconds: float | None) -> None:
     _clock_limit = seconds
 
 
+DECISION_SECONDS = DECISION_INTERVAL * PHYSICS_DT
+SLOW_CALL_SECONDS = 0.25  # an act this slow makes a game of thousands of decisions take many minutes
+_told_slow: set[str] = set()  # specs whose slowness was said (once per process)
+
+
 class watched:
-    """Marks a bot's call as under way in this thread, for ``watch_stuck_bots``."""
+    """Marks a bot's call as under way in this thread, for ``watch_stuck_bots``; where that
+    watch runs (headless commands), a first ``act`` slower than ``SLOW_CALL_SECONDS`` is said
+    once, so a slow bot is not taken for a hang."""
 
     def __init__(self, spec: str, method: str):
         self.spec, self.method = spec, method
@@ -117,7 +126,16 @@ class watched:
         _BUSY[threading.get_ident()] = (self.spec, self.method, time.monotonic())
 
     def __exit__(self, *exc):
-        _BUSY.pop(threading.get_ident(), None)
+        busy = _BUSY.pop(threading.get_ident(), None)
+        took = time.monotonic() - busy[2] if busy else 0.0
+        if (took > SLOW_CALL_SECONDS and self.method == "act" and _watching_pid == os.getpid()
+                and self.spec not in _told_slow):
+            _told_slow.add(self.spec)
+            stop = ("" if _clock_limit is not None else
+                    "; --move-time S makes a decision slower than S lose its game")
+            print(f"\nplayground: {self.spec}: one decision took {took:.2f} s, and a game is a decision every "
+                  f"{DECISION_SECONDS:.3f} s of play (a 60 s round: {round(60 / DECISION_SECONDS):,}), so its games "
+                  f"will take a while{stop}", file=sys.stderr, flush=True)
         return False
 
 
@@ -143,7 +161,7 @@ def watch_stuck_bots(seconds: float = 3.0, period: float = 0.5) -> None:
                 # (a new line first: a progress bar may be on this one)
                 limit = _clock_limit
                 stop = (f"the move clock stops it at {limit:g} s (--move-time)" if limit is not None
-                        else "Python cannot stop it: Ctrl-C ends the run")
+                        else "Python cannot stop it: Ctrl-C ends the run, and --move-time S would stop it")
                 print(f"\nplayground: {spec}: {method} has run for more than {seconds:g} s, in {where}, and may "
                       f"never return (an endless loop?); {stop}", file=sys.stderr, flush=True)
 

@@ -314,21 +314,30 @@ def canonical_spec(spec: str) -> str:
 
 
 def _py_file(rest: str, spec: str) -> tuple[Path, str, bool] | None:
-    """A ``py:`` spec's bot file, its NAME and whether NAME was given; None for a module named
-    by import path (no one file) or a file that is not there."""
+    """A ``py:`` spec's bot file (for a module named by import path, the file it imports from),
+    its NAME and whether NAME was given; None for a file or module that is not there."""
     from agents.user_bot import parse_spec  # (user_bot imports this module)
 
     try:
         target, name, named = parse_spec(rest, spec)
     except PolicySpecError:
         return None
+    if not target.endswith(".py"):  # a module by import path: the file it imports from, found without running it
+        import importlib.util
+
+        try:
+            found = importlib.util.find_spec(target)
+        except (ImportError, ValueError):  # (a package on the way that does not import)
+            return None
+        origin = getattr(found, "origin", None)
+        return (Path(origin), name, named) if origin and origin.endswith(".py") and Path(origin).is_file() else None
     path = Path(target).expanduser()
-    return (path, name, named) if target.endswith(".py") and path.is_file() else None
+    return (path, name, named) if path.is_file() else None
 
 
 def spec_file(spec: str) -> Path | None:
-    """The file a bot spec plays from (as ``locate_file`` finds it), None for a built-in bot,
-    a module, or a file that is not there."""
+    """The file a bot spec plays from (as ``locate_file`` finds it; a ``py:`` module's own
+    file), None for a built-in bot or a file that is not there."""
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
     if kind == "eps" and sep:

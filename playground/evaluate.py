@@ -124,23 +124,33 @@ class ChunkError(Exception):
         self.error, self.partial, self.seed = error, partial, seed
 
 
-def play_chunk(chunk: Chunk) -> list[GameResult]:
-    """Play a chunk's pairs (two games per seed, A in seat 0 then seat 1)."""
+def play_chunk(chunk: Chunk, on_pair: Callable[[list[GameResult]], None] | None = None) -> list[GameResult]:
+    """Play a chunk's pairs (two games per seed, A in seat 0 then seat 1); ``on_pair`` hears of
+    each pair as it ends. A Ctrl-C (or SIGTERM) leaves with the chunk's whole pairs played so far
+    on the exception (``partial``, with ``chunk``): a stop keeps every game that had finished."""
     a = _policy(chunk.a_spec, chunk.arena, "A")
     b = _policy(chunk.b_spec, chunk.arena, "B")
     out: list[GameResult] = []
-    for seed in chunk.seeds:
-        try:
-            out.extend(play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit,
-                                 move_time=chunk.move_time))
-        except BOT_ERRORS as exc:
-            raise ChunkError(exc, out, seed) from None
+    try:
+        for seed in chunk.seeds:
+            try:
+                pair = play_pair(chunk.arena, a, b, seed, time_limit=chunk.time_limit, forfeit=chunk.forfeit,
+                                 move_time=chunk.move_time)
+            except BOT_ERRORS as exc:
+                raise ChunkError(exc, out, seed) from None
+            out.extend(pair)
+            if on_pair is not None:  # (a progress bar: a Ctrl-C often lands while it draws)
+                on_pair(pair)
+    except KeyboardInterrupt as exc:
+        exc.partial, exc.chunk = list(out), chunk
+        raise
     return out
 
 
 # ---------------------------------------------------------------- running chunks in order
 
 OnChunk = Callable[[Chunk, list[GameResult]], bool]  # return True to stop early
+OnPair = Callable[[list[GameResult]], None]  # a pair just played (in-process runs only: progress, not results)
 
 
 def _mp_context():
@@ -163,11 +173,11 @@ def _window(workers: int) -> int:
     return 2 * workers  # chunks in flight: keeps every worker busy while we wait on the oldest
 
 
-def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None:
+def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk, on_pair: OnPair | None = None) -> None:
     if workers == 1 or len(chunks) == 1:  # one chunk: starting processes could only slow it down
         watch_stuck_bots()  # the games run here (a worker watches its own)
         for chunk in chunks:
-            if on_chunk(chunk, play_chunk(chunk)):
+            if on_chunk(chunk, play_chunk(chunk, on_pair)):
                 return
         return
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_init_worker)
@@ -178,9 +188,25 @@ def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk) -> None
             while submitted < len(chunks) and len(pending) < _window(workers):
                 pending[submitted] = pool.submit(play_chunk, chunks[submitted])
                 submitted += 1
-            results = pending.pop(k).result()
+            results = pending[k].result()
+            del pending[k]
             if on_chunk(chunks[k], results):
                 return
+    except KeyboardInterrupt as stop:  # keep the chunks that had finished, in order, and an interrupted one's pairs
+        for k in sorted(pending):
+            fut = pending[k]
+            if not fut.done() or fut.cancelled():
+                break
+            exc = fut.exception()
+            if exc is None:
+                del pending[k]
+                if on_chunk(chunks[k], fut.result()):
+                    break
+                continue
+            if isinstance(exc, KeyboardInterrupt) and getattr(exc, "partial", None) is not None:
+                stop.partial, stop.chunk = exc.partial, chunks[k]  # (a worker's Ctrl-C: the same terminal's)
+            break
+        raise
     finally:  # an early stop, Ctrl-C, SIGTERM, a bot's error: the chunks still under way are not wanted
         for fut in pending.values():
             fut.cancel()
@@ -273,17 +299,24 @@ def check_backend(backend: str) -> None:
         _import_ray()
 
 
-def run_chunks(chunks: Sequence[Chunk], on_chunk: OnChunk, *, workers: int = 1, backend: str = "local") -> None:
+def run_chunks(chunks: Sequence[Chunk], on_chunk: OnChunk, *, workers: int = 1, backend: str = "local",
+               on_pair: OnPair | None = None) -> None:
     """Play ``chunks`` and hand each chunk's results to ``on_chunk`` in chunk order.
 
     Stops (cancelling the work still queued) as soon as ``on_chunk`` returns True; results
     of chunks that finished after the stopping one are discarded, so what is reported
-    never depends on the worker count.
+    never depends on the worker count. ``on_pair`` hears of each pair as it ends when the
+    games run in this process (for a progress bar; the results still come by ``on_chunk``).
+    A KeyboardInterrupt leaves with the whole pairs of the chunk it cut short (``partial``
+    and ``chunk`` on it, when there are any), after the chunks before it reached ``on_chunk``.
     """
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     check_backend(backend)
-    (_run_ray if backend == "ray" else _run_local)(chunks, workers, on_chunk)
+    if backend == "ray":
+        _run_ray(chunks, workers, on_chunk)
+    else:
+        _run_local(chunks, workers, on_chunk, on_pair)
 
 
 # ---------------------------------------------------------------- head to head
@@ -442,12 +475,24 @@ def evaluate(
         raise ValueError(f"need at least one pair of games, got {pairs}")
     results: list[GameResult] = []
     stopped = False
+    reported = 0  # games handed to ``progress``: pair by pair in this process, chunk by chunk from workers
+
+    def catch_up() -> None:
+        nonlocal reported
+        if progress and len(results) > reported:
+            progress(len(results) - reported)
+            reported = len(results)
+
+    def on_pair(rs: list[GameResult]) -> None:
+        nonlocal reported
+        if progress:
+            progress(len(rs))
+            reported += len(rs)
 
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
         nonlocal stopped
         results.extend(rs)
-        if progress:
-            progress(len(rs))
+        catch_up()
         if sprt is not None and len(results) < 2 * pairs and sprt.test(results).verdict != "inconclusive":
             stopped = True
         return stopped
@@ -457,13 +502,14 @@ def evaluate(
     chunks = make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit, move_time=move_time)
     used = 1 if backend == "local" and len(chunks) == 1 else min(workers, len(chunks))
     try:
-        run_chunks(chunks, on_chunk, workers=workers, backend=backend)
-    except KeyboardInterrupt:  # keep what was played: chunks arrive in pair order, so it is a prefix
-        interrupted = True
+        run_chunks(chunks, on_chunk, workers=workers, backend=backend, on_pair=on_pair)
+    except KeyboardInterrupt as exc:  # keep what was played: chunks arrive in pair order, so it is a prefix,
+        interrupted = True  # and the chunk cut short adds its whole pairs
+        results.extend(getattr(exc, "partial", None) or [])
+        catch_up()
     except ChunkError as exc:  # the same prefix, with the failing chunk's pairs before the error
         results.extend(exc.partial)  # (no SPRT verdict on them: the error is what ended the run)
-        if progress:
-            progress(len(exc.partial))
+        catch_up()
         error, error_seed = exc.error, exc.seed
     except BOT_ERRORS as exc:  # (one raised outside a game)
         error = exc
@@ -613,21 +659,35 @@ def run_tournament(
                               start_index=len(chunks), forfeit=forfeit)
     results: dict[tuple[int, int], list[GameResult]] = {key: [] for key in matchups}
 
+    reported = 0  # games handed to ``progress`` (pair by pair in this process)
+    played = 0  # games filed in ``results``
+
+    def on_pair(rs: list[GameResult]) -> None:
+        nonlocal reported
+        if progress:
+            progress(len(rs))
+            reported += len(rs)
+
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
+        nonlocal reported, played
         results[matchups[chunk.matchup]].extend(rs)
+        played += len(rs)
         for r in rs:
             if on_forfeit and r.end_cause == "forfeit":
                 on_forfeit(chunk.b_spec if r.winner == "A" else chunk.a_spec, r)
-        if progress:
-            progress(len(rs))
+        if progress and played > reported:
+            progress(played - reported)
+            reported = played
         return False
 
     start = time.perf_counter()
     interrupted = False
     try:
-        run_chunks(chunks, on_chunk, workers=workers, backend=backend)
-    except KeyboardInterrupt:  # keep the games played; the caller decides what a partial table is worth
+        run_chunks(chunks, on_chunk, workers=workers, backend=backend, on_pair=on_pair)
+    except KeyboardInterrupt as exc:  # keep the games played; the caller decides what a partial table is worth
         interrupted = True
+        if getattr(exc, "partial", None):  # the whole pairs of the chunk it cut short
+            on_chunk(exc.chunk, exc.partial)
     except ChunkError as exc:  # forfeit=False: the bot's own error ends the run
         raise exc.error from None
     return Tournament(arena, specs, matchups, results, time.perf_counter() - start, interrupted)

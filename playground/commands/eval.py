@@ -154,6 +154,18 @@ def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | Non
             f"--seed {seed}{limit}")
 
 
+def warn_conditions(args: argparse.Namespace, command: str) -> None:
+    """Before games that go into the store: say when they play under other conditions than the
+    arena's own (a shorter round, a move clock), as the tallies and the ladder count every game alike."""
+    full = arena_class(args.arena).DEFAULT_TIME_LIMIT
+    other = ([f"--time-limit {args.time_limit:g} s (the arena's rounds are {full:g} s)"]
+             if args.time_limit is not None and args.time_limit != full else [])
+    other += [f"--move-time {args.move_time:g} s (a slower decision loses its game)"] if args.move_time is not None else []
+    if other:
+        print(f"playground {command}: note: these games play under {' and '.join(other)}; the tallies and the "
+              "ladder count them with every other game of these bots (--no-db keeps them out)", file=sys.stderr)
+
+
 def warn_repeated(store, arena: str, pairs_of_bots: list[tuple[str, str]], first: int, last: int,
                   command: str) -> int:
     """Before any game: say when the store already holds games of these pairs of bots with seeds
@@ -265,6 +277,8 @@ def run(args: argparse.Namespace) -> int:
               f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
     repeated = warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval") if store else 0
+    if store is not None:
+        warn_conditions(args, "eval")
 
     with progress_bar(2 * pairs, not (args.json or args.no_progress), f"{a} vs {b}") as bar:
         run_ = evaluate(

@@ -13,7 +13,7 @@ from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground.bot_versions import file_version
 from playground.commands.eval import (check_backend_or_fail, check_workers, match_command, open_store, progress_bar,
-                                      warn_changed_files, warn_repeated)
+                                      warn_changed_files, warn_conditions, warn_repeated)
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
     if store is not None:
+        warn_conditions(args, "tournament")
         warn_repeated(store, args.arena, [(specs[i], specs[j]) for i in range(len(specs)) for j in range(i + 1, len(specs))],
                       args.seed, args.seed + pairs - 1, "tournament")
 

@@ -198,6 +198,15 @@ def test_a_module_on_the_path_works_as_a_bot(tmp_path, monkeypatch):
     assert bot.bot.arena == "sumo"
     assert bot.act(np.zeros(23, np.float32)).tolist() == [0.0, 0.0, 0.0]
     assert bot.reload_if_changed() is None  # nothing changed
+    # its games are kept by the module's own file, as a file bot's are: an edit counts afresh
+    from agents.specs import spec_file
+    from playground.bot_versions import file_version
+
+    assert spec_file("py:my_team_bots:Idle") == tmp_path / "my_team_bots.py"
+    before = file_version("py:my_team_bots:Idle")
+    (tmp_path / "my_team_bots.py").write_text((tmp_path / "my_team_bots.py").read_text() + "# tuned\n")
+    assert before is not None and file_version("py:my_team_bots:Idle") not in (None, before)
+    assert spec_file("py:no_such_module_anywhere:Bot") is None
 
 
 def test_the_tank_example_is_seeded_so_headless_games_repeat_and_it_beats_heuristic_1():

@@ -419,7 +419,9 @@ def test_ctrl_c_in_eval_reports_and_records_the_pairs_played(tmp_path):
     code, out, err = _interrupt_after_some_games(
         ["eval", "tank", "random", "heuristic:1", "--games", "200000", "--time-limit", "3", "--db", str(db)], tmp_path)
     assert code == 130, err
-    games, pairs = map(int, re.search(r"(\d+) games = (\d+) pairs", out).groups())
+    found = re.search(r"(\d+) games = (\d+) pairs?\b", out)
+    assert found, (out, err)
+    games, pairs = map(int, found.groups())
     assert "(interrupted: the pairs played before the stop)" in out
     assert 0 < games < 200000 and games == 2 * pairs
     with Store(db) as store:
@@ -435,7 +437,7 @@ def test_sigterm_stops_eval_like_ctrl_c_and_keeps_the_games_played(tmp_path, wor
         ["eval", "tank", "random", "heuristic:1", "--games", "200000", "--time-limit", "3", "--db", str(db),
          "--workers", workers], tmp_path, sig=signal.SIGTERM)
     assert code == 143, err
-    games = int(re.search(r"(\d+) games = \d+ pairs", out).group(1))
+    games = int(re.search(r"(\d+) games = \d+ pairs?\b", out).group(1))
     assert "(interrupted: the pairs played before the stop)" in out and games > 0
     with Store(db) as store:
         assert len(store.games(source="eval")) == games
@@ -458,11 +460,11 @@ def test_an_eval_whose_ctrl_c_lands_in_a_finalizer_still_stops(monkeypatch, caps
     real_play_chunk = evaluate.play_chunk
     chunks = []
 
-    def ctrl_c_in_a_finalizer_during_the_second_chunk(chunk):
+    def ctrl_c_in_a_finalizer_during_the_second_chunk(chunk, on_pair=None):
         if len(chunks) == 1:  # once some pairs are in: what a stop keeps is then reported
             raise_in_a_gc_callback(KeyboardInterrupt())
         chunks.append(chunk)
-        return real_play_chunk(chunk)
+        return real_play_chunk(chunk, on_pair)
 
     monkeypatch.setattr(evaluate, "play_chunk", ctrl_c_in_a_finalizer_during_the_second_chunk)
     code = main(["eval", "tank", "random", "heuristic:1", "--games", "400", "--no-db", "--workers", "1"])
@@ -478,7 +480,7 @@ def test_sigterm_before_the_first_game_ends_still_exits_143(monkeypatch, capsys)
 
     import playground.evaluate as evaluate
 
-    def terminated_mid_chunk(_chunk):
+    def terminated_mid_chunk(_chunk, _on_pair=None):
         os.kill(os.getpid(), signal.SIGTERM)  # main() turns it into an interrupt, here in the main thread
         raise AssertionError("SIGTERM did not interrupt")
 
@@ -659,3 +661,56 @@ def test_the_report_counts_the_processes_that_played_not_the_ones_asked_for(caps
     assert main(["eval", "tank", "random", "heuristic:1", "--games", "4", "--workers", "64", "--no-db", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert (out["workers"], out["workers_asked"]) == (1, 64)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_stop_in_the_middle_of_a_chunk_keeps_its_finished_pairs(monkeypatch, workers):
+    # a chunk is 8 pairs: a Ctrl-C in its third pair kept none of them, and "nothing played" was said
+    import playground.evaluate as ev
+
+    real, calls = ev.play_pair, []
+
+    def ctrl_c_in_the_third_pair(*a, **kw):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(ev, "play_pair", ctrl_c_in_the_third_pair)
+    shown = []
+    run = evaluate("tank", "random", "heuristic:1", pairs=20, time_limit=2.0, workers=workers, progress=shown.append)
+    # the two pairs before it (with workers, the worker's own Ctrl-C comes back with them)
+    assert run.interrupted and [r.seed for r in run.results] == [0, 0, 1, 1], [r.seed for r in run.results]
+    assert shown == [2, 2] if workers == 1 else [4]  # in this process the bar moves pair by pair
+    calls.clear()
+    t = run_tournament("tank", ["random", "heuristic:1", "heuristic:2"], pairs=3, time_limit=2.0, workers=1)
+    assert t.interrupted and sum(len(v) for v in t.results.values()) == 4  # the first matchup's two finished pairs
+
+
+def test_a_slow_bot_is_said_to_be_slow_once_rather_than_looking_like_a_hang(tmp_path, capsys):
+    slow = tmp_path / "slow.py"  # 0.3 s a decision: a 60 s round would take 9 minutes
+    slow.write_text("import time\ndef act(obs):\n    time.sleep(0.3)\n    return 0\n")
+    assert main(["eval", "tank", f"py:{slow}", "random", "--games", "2", "--time-limit", "0.2", "--no-db"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("one decision took") == 1, err  # once, not every decision
+    assert re.search(r"slow\.py: one decision took 0\.3\d s, and a game is a decision every 0\.033 s of play "
+                     r"\(a 60 s round: 1,800\), so its games will take a while; --move-time S makes", err), err
+    fast = tmp_path / "fast.py"
+    fast.write_text("def act(obs):\n    return 0\n")
+    assert main(["eval", "tank", f"py:{fast}", "random", "--games", "2", "--time-limit", "0.2", "--no-db"]) == 0
+    assert "one decision took" not in capsys.readouterr().err
+
+
+def test_games_under_a_shorter_round_or_a_move_clock_are_said_to_join_the_tallies(tmp_path, capsys):
+    db = ["--db", str(tmp_path / "c.sqlite3")]
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--time-limit", "0.5", *db]) == 0
+    err = capsys.readouterr().err
+    assert "note: these games play under --time-limit 0.5 s (the arena's rounds are 60 s); the tallies and the ladder " \
+           "count them with every other game of these bots (--no-db keeps them out)" in err, err
+    assert main(["tournament", "tank", "random", "heuristic:1", "--games", "2", "--move-time", "1", "--out",
+                 str(tmp_path / "t"), *db]) == 0
+    assert "note: these games play under --move-time 1 s (a slower decision loses its game)" in capsys.readouterr().err
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--seed", "9", *db]) == 0  # the arena's own
+    assert "these games play under" not in capsys.readouterr().err
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--time-limit", "0.5", "--no-db"]) == 0
+    assert "these games play under" not in capsys.readouterr().err  # nothing recorded: nothing to say
