@@ -12,7 +12,8 @@ A bot's own error (``BOT_ERRORS``: a ``py:`` bot's bug, any bot's controls out o
 not an error in our own loaders, which still ends the run) ends the game by default with
 the error, named with the game it happened in. With ``forfeit=True`` (tournaments) it ends
 only that game instead: the failing seat loses with cause ``"forfeit"``, as a chess engine
-that crashes loses its game, and the error travels in the result.
+that crashes loses its game, and the error travels in the result. Both seats failing on one
+decision is a draw, cause ``"double_forfeit"``, both errors in the result.
 
 With a ``move_time`` (seconds per decision, ``agents.move_clock``) a bot whose ``act`` (or
 ``reset``) takes longer loses the game on time, whether or not ``forfeit`` is set: overrunning the clock is
@@ -176,17 +177,39 @@ def play_game(
                 observer(a)
             while not a.done:
                 if a.step_count % decision_interval == 0 or c0 is None:
-                    c0 = _decision(p0, 0, a, ctl, bounds, seed, clock)
+                    try:
+                        c0 = _decision(p0, 0, a, ctl, bounds, seed, clock)
+                    except (*BOT_ERRORS, OutOfTime) as first:
+                        try:  # seat 1 decides too: both failing on one decision is nobody's win
+                            _decision(p1, 1, a, ctl, bounds, seed, clock)
+                        except (*BOT_ERRORS, OutOfTime) as second:
+                            raise _BothFailed(first, second) from None
+                        raise
                     c1 = _decision(p1, 1, a, ctl, bounds, seed, clock)
                 events.extend(a.step_trusted(c0, c1))
                 if observer is not None:
                     observer(a)
+    except _BothFailed as both:
+        crash = next((e for e in both.errors if not isinstance(e, OutOfTime)), None)
+        if not forfeit and crash is not None:
+            raise crash from None
+        events.extend(Event("forfeit", e.seat, a.step_count, str(e)) for e in both.errors)
+        return None, DOUBLE_FORFEIT, a.step_count, a.score(), events
     except (*BOT_ERRORS, OutOfTime) as exc:
         if not forfeit and not isinstance(exc, OutOfTime):
             raise
         events.append(Event("forfeit", exc.seat, a.step_count, str(exc)))
         return 1 - exc.seat, "forfeit", a.step_count, a.score(), events
     return a.winner, a.end_cause or "", a.step_count, a.score(), events
+
+
+DOUBLE_FORFEIT = "double_forfeit"  # both bots failed on one decision (an error or over the clock): a draw
+
+
+class _BothFailed(Exception):
+    def __init__(self, *errors: Exception):
+        super().__init__(*errors)
+        self.errors = errors
 
 
 BOT_ERRORS = (PolicySpecError, ControlError)  # a bot's own failure, as opposed to ours
@@ -248,6 +271,7 @@ def play_pair(arena: str, a: Policy | str, b: Policy | str, seed: int, **kwargs)
             key = f"{e.kind}:{who}"
             counts[key] = counts.get(key, 0) + 1
         sc = score if a_seat == 0 else (score[1], score[0])
-        error = events[-1].detail if cause == "forfeit" else ""
+        error = (events[-1].detail if cause == "forfeit" else
+                 " | ".join(e.detail for e in events if e.kind == "forfeit") if cause == DOUBLE_FORFEIT else "")
         out.append(GameResult(seed, a_seat, label, cause, steps, sc, counts, error))
     return out[0], out[1]

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from agents.bot_calls import WATCH_THREAD, watch_stuck_bots
 from agents.child_process import die_with_parent
-from agents.play import BOT_ERRORS, GameResult, play_pair
+from agents.play import BOT_ERRORS, DOUBLE_FORFEIT, GameResult, play_pair
 from agents.policy import Policy
 from agents.specs import make_policy, spec_file
 from envs.arena import PHYSICS_DT
@@ -346,9 +346,16 @@ def forfeits_of(results: Sequence[GameResult], a: str, b: str) -> list[dict]:
     out: dict[str, dict] = {}
     for r in results:
         if r.end_cause == "forfeit":
-            side = "B" if r.winner == "A" else "A"
+            failed = [("B" if r.winner == "A" else "A", r.error)]
+        elif r.end_cause == DOUBLE_FORFEIT:  # both at once: a draw, and each side's error to fix
+            by_seat = dict(zip((r.a_seat, 1 - r.a_seat), ("A", "B")))
+            parts = r.error.split(" | ")
+            failed = [(by_seat[k], parts[k] if k < len(parts) else r.error) for k in (0, 1)]
+        else:
+            continue
+        for side, error in failed:
             entry = out.setdefault(side, {"side": side, "spec": a if side == "A" else b, "games": 0,
-                                          "first_seed": r.seed, "error": r.error})
+                                          "first_seed": r.seed, "error": error})
             entry["games"] += 1
     return [out[k] for k in sorted(out)]
 
@@ -534,12 +541,11 @@ class Tournament:
         """Per spec that lost games by its own error: how many, and the first such game."""
         out: dict[int, dict] = {}
         for (i, j), rs in self.results.items():
-            for r in rs:
-                if r.end_cause == "forfeit":
-                    loser = j if r.winner == "A" else i
-                    entry = out.setdefault(loser, {"spec": self.specs[loser], "games": 0, "first_seed": r.seed,
-                                                   "opponent": self.specs[i + j - loser], "error": r.error})
-                    entry["games"] += 1
+            for f in forfeits_of(rs, self.specs[i], self.specs[j]):  # (a double forfeit counts for both)
+                loser = i if f["side"] == "A" else j
+                entry = out.setdefault(loser, {"spec": self.specs[loser], "games": 0, "first_seed": f["first_seed"],
+                                               "opponent": self.specs[i + j - loser], "error": f["error"]})
+                entry["games"] += f["games"]
         return [out[k] for k in sorted(out)]
 
     def points_and_games(self, pair_sample: dict[tuple[int, int], Sequence[float]] | None = None):
@@ -675,6 +681,9 @@ def run_tournament(
         for r in rs:
             if on_forfeit and r.end_cause == "forfeit":
                 on_forfeit(chunk.b_spec if r.winner == "A" else chunk.a_spec, r)
+            elif on_forfeit and r.end_cause == DOUBLE_FORFEIT:
+                on_forfeit(chunk.a_spec, r)
+                on_forfeit(chunk.b_spec, r)
         if progress and played > reported:
             progress(played - reported)
             reported = played

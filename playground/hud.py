@@ -29,6 +29,7 @@ CAUSE_TEXT = {
     "timeout": "time up",
     "sudden_death": "level at full time, then the next goal won",
     "overtime_draw": "level at full time, no goal in overtime",
+    "double_forfeit": "both bots failed on one decision: a draw",
 }
 
 

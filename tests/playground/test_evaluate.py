@@ -714,3 +714,23 @@ def test_games_under_a_shorter_round_or_a_move_clock_are_said_to_join_the_tallie
     assert "these games play under" not in capsys.readouterr().err
     assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--time-limit", "0.5", "--no-db"]) == 0
     assert "these games play under" not in capsys.readouterr().err  # nothing recorded: nothing to say
+
+
+def test_two_bots_failing_on_one_decision_draw_and_both_are_named(tmp_path):
+    # seat 0 was asked first, so it alone lost every such game: "2-0-2" for two broken bots
+    from agents.play import DOUBLE_FORFEIT, play_pair
+
+    nan = tmp_path / "nan.py"
+    nan.write_text("def act(obs):\n    return [float('nan')] * 4\n")
+    shape = tmp_path / "shape.py"
+    shape.write_text("def act(obs):\n    return [0.0]\n")
+    games = play_pair("tank", f"py:{nan}", f"py:{shape}", 0, forfeit=True, time_limit=2.0)
+    assert [(g.winner, g.end_cause) for g in games] == [(None, DOUBLE_FORFEIT)] * 2
+    assert all("nan.py" in g.error and "shape.py" in g.error for g in games)
+    t = run_tournament("tank", [f"py:{nan}", f"py:{shape}", "random"], pairs=1, time_limit=2.0)
+    lost = {f["spec"]: f["games"] for f in t.forfeits()}
+    assert lost == {f"py:{nan}": 4, f"py:{shape}": 4}, lost  # 2 double forfeits each, 2 forfeits to random each
+    totals = {spec: (row["wins"], row["draws"], row["losses"]) for spec, row in zip(t.specs, t.totals())}
+    assert totals[f"py:{nan}"] == totals[f"py:{shape}"] == (0, 2, 2) and totals["random"] == (4, 0, 0), totals
+    with pytest.raises(Exception, match="nan"):  # without forfeits the first bot's error still ends the run
+        play_pair("tank", f"py:{nan}", f"py:{shape}", 0, time_limit=2.0)
