@@ -664,26 +664,23 @@ def test_the_report_counts_the_processes_that_played_not_the_ones_asked_for(caps
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_a_stop_in_the_middle_of_a_chunk_keeps_its_finished_pairs(monkeypatch, workers):
-    # a chunk is 8 pairs: a Ctrl-C in its third pair kept none of them, and "nothing played" was said
-    import playground.evaluate as ev
+def test_a_stop_in_the_middle_of_a_chunk_keeps_its_finished_pairs(tmp_path, workers):
+    # a chunk is 8 pairs: a Ctrl-C in its third pair kept none of them, and "nothing played" was said.
+    # The Ctrl-C comes from a bot's reset at the third pair's first game (in a worker too, whatever its start method)
+    def bot(name: str):
+        path = tmp_path / name
+        path.write_text("n = [0]\nclass Bot:\n    def __init__(self, arena):\n        pass\n"
+                        "    def reset(self, seed):\n        n[0] += 1\n        if n[0] == 5:\n"
+                        "            raise KeyboardInterrupt\n    def act(self, obs):\n        return 0\n"
+                        "def make_bot(arena):\n    return Bot(arena)\n")
+        return f"py:{path}"
 
-    real, calls = ev.play_pair, []
-
-    def ctrl_c_in_the_third_pair(*a, **kw):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return real(*a, **kw)
-
-    monkeypatch.setattr(ev, "play_pair", ctrl_c_in_the_third_pair)
     shown = []
-    run = evaluate("tank", "random", "heuristic:1", pairs=20, time_limit=2.0, workers=workers, progress=shown.append)
-    # the two pairs before it (with workers, the worker's own Ctrl-C comes back with them)
+    run = evaluate("tank", bot("e.py"), "random", pairs=20, time_limit=2.0, workers=workers, progress=shown.append)
+    # the two pairs before it (from a worker, its own interrupted chunk comes back with them)
     assert run.interrupted and [r.seed for r in run.results] == [0, 0, 1, 1], [r.seed for r in run.results]
-    assert shown == [2, 2] if workers == 1 else [4]  # in this process the bar moves pair by pair
-    calls.clear()
-    t = run_tournament("tank", ["random", "heuristic:1", "heuristic:2"], pairs=3, time_limit=2.0, workers=1)
+    assert shown == ([2, 2] if workers == 1 else [4])  # in this process the bar moves pair by pair
+    t = run_tournament("tank", [bot("t.py"), "heuristic:1", "heuristic:2"], pairs=3, time_limit=2.0, workers=workers)
     assert t.interrupted and sum(len(v) for v in t.results.values()) == 4  # the first matchup's two finished pairs
 
 
