@@ -128,8 +128,8 @@ class watched:
     def __exit__(self, *exc):
         busy = _BUSY.pop(threading.get_ident(), None)
         took = time.monotonic() - busy[2] if busy else 0.0
-        if (took > SLOW_CALL_SECONDS and self.method == "act" and _watching_pid == os.getpid()
-                and self.spec not in _told_slow):
+        if (exc[0] is None and took > SLOW_CALL_SECONDS and self.method == "act" and _watching_pid == os.getpid()
+                and self.spec not in _told_slow):  # (a call that returned: not one stopped, stuck or raising)
             _told_slow.add(self.spec)
             stop = ("" if _clock_limit is not None else
                     "; --move-time S makes a decision slower than S lose its game")

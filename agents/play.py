@@ -47,6 +47,7 @@ class GameResult:
     score: tuple[float, float]  # A's then B's
     events: dict[str, int] = field(default_factory=dict)  # event counts, "kind:A|B"
     error: str = ""  # a forfeit: the losing bot's error, with the game it happened in
+    side_errors: tuple[str, str] = ("", "")  # a double forfeit: A's error, then B's
 
 
 def policy_seeds(seed: int) -> tuple[int, int]:
@@ -271,7 +272,11 @@ def play_pair(arena: str, a: Policy | str, b: Policy | str, seed: int, **kwargs)
             key = f"{e.kind}:{who}"
             counts[key] = counts.get(key, 0) + 1
         sc = score if a_seat == 0 else (score[1], score[0])
-        error = (events[-1].detail if cause == "forfeit" else
-                 " | ".join(e.detail for e in events if e.kind == "forfeit") if cause == DOUBLE_FORFEIT else "")
-        out.append(GameResult(seed, a_seat, label, cause, steps, sc, counts, error))
+        error = events[-1].detail if cause == "forfeit" else ""
+        sides = ("", "")
+        if cause == DOUBLE_FORFEIT:
+            failed = {e.seat: e.detail for e in events if e.kind == "forfeit"}
+            sides = (failed.get(a_seat, ""), failed.get(1 - a_seat, ""))
+            error = " / ".join(sides)
+        out.append(GameResult(seed, a_seat, label, cause, steps, sc, counts, error, sides))
     return out[0], out[1]

@@ -313,26 +313,39 @@ def canonical_spec(spec: str) -> str:
     return (kind_prefix(kind, found) if sep else "") + file_name(found)
 
 
-def _py_file(rest: str, spec: str) -> tuple[Path, str, bool] | None:
-    """A ``py:`` spec's bot file (for a module named by import path, the file it imports from),
-    its NAME and whether NAME was given; None for a file or module that is not there."""
+def _py_file(rest: str, spec: str, modules: bool = False) -> tuple[Path, str, bool] | None:
+    """A ``py:`` spec's bot file, its NAME and whether NAME was given; None for a file that is
+    not there, and for a module named by import path unless ``modules`` (then the file it would
+    import from, found without running any of its code)."""
     from agents.user_bot import parse_spec  # (user_bot imports this module)
 
     try:
         target, name, named = parse_spec(rest, spec)
     except PolicySpecError:
         return None
-    if not target.endswith(".py"):  # a module by import path: the file it imports from, found without running it
-        import importlib.util
-
-        try:
-            found = importlib.util.find_spec(target)
-        except (ImportError, ValueError):  # (a package on the way that does not import)
-            return None
-        origin = getattr(found, "origin", None)
-        return (Path(origin), name, named) if origin and origin.endswith(".py") and Path(origin).is_file() else None
+    if not target.endswith(".py"):
+        found = _module_file(target) if modules else None
+        return None if found is None else (found, name, named)
     path = Path(target).expanduser()
     return (path, name, named) if path.is_file() else None
+
+
+def _module_file(dotted: str) -> Path | None:
+    """The ``.py`` file ``import dotted`` would run, found on ``sys.path`` package by package
+    (``PathFinder``: nothing is imported, so no package's ``__init__`` runs); None if not found."""
+    from importlib.machinery import PathFinder
+
+    where, found = None, None
+    try:
+        for k, part in enumerate(dotted.split(".")):
+            found = PathFinder.find_spec(".".join(dotted.split(".")[:k + 1]), where)
+            if found is None:
+                return None
+            where = found.submodule_search_locations
+    except (ImportError, ValueError, OSError):
+        return None
+    origin = getattr(found, "origin", None)
+    return Path(origin) if origin and origin.endswith(".py") and Path(origin).is_file() else None
 
 
 def spec_file(spec: str) -> Path | None:
@@ -342,8 +355,8 @@ def spec_file(spec: str) -> Path | None:
     kind, sep, rest = spec.partition(":")
     if kind == "eps" and sep:
         return spec_file(eps_parts(rest)[1])
-    if kind == "py" and sep:
-        found = _py_file(rest, spec)
+    if kind == "py" and sep:  # (a module: its file, so an edit counts afresh; its name stays the spec's)
+        found = _py_file(rest, spec, modules=True)
         return None if found is None else found[0]
     if sep and kind in FILE_KINDS:
         found = locate_file(rest)

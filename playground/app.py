@@ -252,7 +252,7 @@ class TabUI:
         self.code = code
         self.closed = False
         self._last_round_cause = ""  # how the last round ended, for the match-end toast
-        self._sheet_paused = False  # my match is paused because a phone's panel sheet is open
+        self._sheet_paused: Session | None = None  # the match a phone's open panel sheet paused
         self.view = "top"
         self.frames = 0
         self.top_until = time.monotonic() + 3.0  # keep re-aiming the top view until the camera reports
@@ -822,14 +822,15 @@ class TabUI:
         """A phone's panel sheet, open, hides the touch pad and most of the arena: my own match
         waits meanwhile, and plays on when it is folded (a pause of my own is left alone)."""
         mine = session is self.session and self.host is None and self.guest is None and not session.spectating
-        if self.pilot.sheet_open and mine and not session.paused and not self._sheet_paused:
-            self._sheet_paused = True
+        if self.pilot.sheet_open and mine and not session.paused and self._sheet_paused is None:
+            self._sheet_paused = session
             session.set_paused(True)
             self.notify("Paused while the panel is open", "Fold it (tap its bar) to play on.", "blue", seconds=2.5)
-        elif self._sheet_paused and (not self.pilot.sheet_open or not mine):
-            self._sheet_paused = False
-            if session.paused and mine:
-                session.set_paused(False)
+        elif self._sheet_paused is not None and (not self.pilot.sheet_open or not mine):
+            # the sheet folded, or the match became a friend's or a bots' one: the pause it made ends either way
+            paused, self._sheet_paused = self._sheet_paused, None
+            if paused.paused and self.host is None:  # (away in a friend's match: my own waits, as joining left it)
+                paused.set_paused(False)
 
     def aim_camera(self, scene, seat: int, frame: int) -> None:
         """Chase: follow ``seat`` every frame; top: re-aim every 15 frames until the camera

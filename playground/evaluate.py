@@ -29,7 +29,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
 from agents.bot_calls import WATCH_THREAD, watch_stuck_bots
@@ -193,6 +193,8 @@ def _run_local(chunks: Sequence[Chunk], workers: int, on_chunk: OnChunk, on_pair
             if on_chunk(chunks[k], results):
                 return
     except KeyboardInterrupt as stop:  # keep the chunks that had finished, in order, and an interrupted one's pairs
+        if pending:  # a terminal's Ctrl-C reaches the workers too: give the oldest a moment to send what it kept
+            wait([pending[min(pending)]], timeout=1.0)
         for k in sorted(pending):
             fut = pending[k]
             if not fut.done() or fut.cancelled():
@@ -348,9 +350,7 @@ def forfeits_of(results: Sequence[GameResult], a: str, b: str) -> list[dict]:
         if r.end_cause == "forfeit":
             failed = [("B" if r.winner == "A" else "A", r.error)]
         elif r.end_cause == DOUBLE_FORFEIT:  # both at once: a draw, and each side's error to fix
-            by_seat = dict(zip((r.a_seat, 1 - r.a_seat), ("A", "B")))
-            parts = r.error.split(" | ")
-            failed = [(by_seat[k], parts[k] if k < len(parts) else r.error) for k in (0, 1)]
+            failed = [("A", r.side_errors[0]), ("B", r.side_errors[1])]
         else:
             continue
         for side, error in failed:
@@ -487,14 +487,14 @@ def evaluate(
     def catch_up() -> None:
         nonlocal reported
         if progress and len(results) > reported:
-            progress(len(results) - reported)
-            reported = len(results)
+            behind, reported = len(results) - reported, len(results)
+            progress(behind)
 
     def on_pair(rs: list[GameResult]) -> None:
         nonlocal reported
         if progress:
+            reported += len(rs)  # (first: a Ctrl-C inside the bar's update must not have it counted again)
             progress(len(rs))
-            reported += len(rs)
 
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
         nonlocal stopped
@@ -671,8 +671,8 @@ def run_tournament(
     def on_pair(rs: list[GameResult]) -> None:
         nonlocal reported
         if progress:
+            reported += len(rs)  # (first: a Ctrl-C inside the bar's update must not have it counted again)
             progress(len(rs))
-            reported += len(rs)
 
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
         nonlocal reported, played
@@ -685,8 +685,8 @@ def run_tournament(
                 on_forfeit(chunk.a_spec, r)
                 on_forfeit(chunk.b_spec, r)
         if progress and played > reported:
-            progress(played - reported)
-            reported = played
+            behind, reported = played - reported, played
+            progress(behind)
         return False
 
     start = time.perf_counter()

@@ -187,13 +187,14 @@ def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: in
     window = NStepWindow(n_step, gamma)
     demonstrated: collections.deque[bool] = collections.deque()  # per transition pushed, in the order they come out
     out: list[tuple] = []
+    mine: list[tuple] = []  # this round's experience: handed over only once the whole round has replayed
 
     def take(ts: list[tuple]) -> None:
         for t in ts:
             if demonstrated.popleft():
                 out.append(t)
             else:
-                experience.append(t)
+                mine.append(t)
 
     done, next_x = False, None
     for d in replay_decisions(rnd, demo, skipped):
@@ -209,6 +210,8 @@ def round_transitions(rnd: RecordedRound, demo: Demonstration, terms, n_step: in
             take(window.cut(next_x))
     if not done and next_x is not None:  # left unfinished, or cut at its end
         take(window.cut(next_x))
+    if experience is not None:
+        experience.extend(mine)
     return out
 
 

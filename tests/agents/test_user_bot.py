@@ -207,6 +207,16 @@ def test_a_module_on_the_path_works_as_a_bot(tmp_path, monkeypatch):
     (tmp_path / "my_team_bots.py").write_text((tmp_path / "my_team_bots.py").read_text() + "# tuned\n")
     assert before is not None and file_version("py:my_team_bots:Idle") not in (None, before)
     assert spec_file("py:no_such_module_anywhere:Bot") is None
+    from agents.specs import canonical_spec
+
+    assert canonical_spec("py:my_team_bots:Idle") == "py:my_team_bots:Idle"  # the name its games are stored under
+    # a module in a package is found without running the package (whose __init__ here would fail and print)
+    pkg = tmp_path / "team_pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("print('imported!')\nraise RuntimeError('never run me')\n")
+    (pkg / "bot.py").write_text("def act(obs):\n    return 0\n")
+    assert spec_file("py:team_pkg.bot") == pkg / "bot.py" and "team_pkg" not in sys.modules
+    assert canonical_spec("py:team_pkg.bot") == "py:team_pkg.bot"
 
 
 def test_the_tank_example_is_seeded_so_headless_games_repeat_and_it_beats_heuristic_1():

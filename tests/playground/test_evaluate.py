@@ -717,8 +717,8 @@ def test_two_bots_failing_on_one_decision_draw_and_both_are_named(tmp_path):
     # seat 0 was asked first, so it alone lost every such game: "2-0-2" for two broken bots
     from agents.play import DOUBLE_FORFEIT, play_pair
 
-    nan = tmp_path / "nan.py"
-    nan.write_text("def act(obs):\n    return [float('nan')] * 4\n")
+    nan = tmp_path / "nan.py"  # (its error has a " | " in it: each side's error is kept apart, not split from one string)
+    nan.write_text("def act(obs):\n    raise ValueError('bad | mask')\n")
     shape = tmp_path / "shape.py"
     shape.write_text("def act(obs):\n    return [0.0]\n")
     games = play_pair("tank", f"py:{nan}", f"py:{shape}", 0, forfeit=True, time_limit=2.0)
@@ -727,6 +727,10 @@ def test_two_bots_failing_on_one_decision_draw_and_both_are_named(tmp_path):
     t = run_tournament("tank", [f"py:{nan}", f"py:{shape}", "random"], pairs=1, time_limit=2.0)
     lost = {f["spec"]: f["games"] for f in t.forfeits()}
     assert lost == {f"py:{nan}": 4, f"py:{shape}": 4}, lost  # 2 double forfeits each, 2 forfeits to random each
+    from playground.evaluate import forfeits_of
+
+    errors = {f["side"]: f["error"] for f in forfeits_of(games, "nan", "shape")}
+    assert "bad | mask" in errors["A"] and "shape.py" in errors["B"] and "bad | mask" not in errors["B"], errors
     totals = {spec: (row["wins"], row["draws"], row["losses"]) for spec, row in zip(t.specs, t.totals())}
     assert totals[f"py:{nan}"] == totals[f"py:{shape}"] == (0, 2, 2) and totals["random"] == (4, 0, 0), totals
     with pytest.raises(Exception, match="nan"):  # without forfeits the first bot's error still ends the run

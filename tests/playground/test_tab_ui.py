@@ -82,3 +82,19 @@ def test_the_round_that_ends_a_match_gets_one_toast_not_two_and_the_ladder_value
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_phone_sheets_pause_ends_when_the_match_becomes_a_bots_one(make_app):
+    # the sheet opened, then Watch tapped in it: the pause the sheet made must not freeze the bots' match
+    app = make_app("tank", wait_for_input=False, round_seconds=5.0)
+    page, tab = open_tab(app)
+    try:
+        tab.pilot.set_view([], [], True, sheet=True)  # what pilot.js reports for an open sheet on a phone
+        wait_for(lambda: tab.session.paused, 10, "the open sheet to pause my match")
+        assert tab.session.spectate("random") is None
+        wait_for(lambda: tab.session.spectating and not tab.session.paused, 10, "the bots' match to play")
+        steps = tab.session.arena.step_count
+        wait_for(lambda: tab.session.arena.step_count > steps, 10, "the arena to move")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
