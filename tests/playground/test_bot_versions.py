@@ -4,6 +4,7 @@ games of the file as it is now, saying how many they left out."""
 
 from __future__ import annotations
 
+import os
 import sqlite3
 
 from agents.specs import spec_file
@@ -194,3 +195,36 @@ def test_a_ui_seat_keeps_the_version_it_loaded(tmp_path):
         store.record_round(player="ada", arena="tank", opponent=str(net), outcome="win", opponent_version=seat.version)
         assert store.games()[0]["b_version"] == loaded
         assert store.tally("ada", "tank", str(net)).earlier_versions == 1
+
+
+def test_a_py_bots_version_covers_the_helper_modules_it_imports_from_its_folder(tmp_path):
+    from playground.bot_versions import file_version, local_helpers
+
+    bot = tmp_path / "hbot.py"
+    (tmp_path / "helpers.py").write_text("from tactics.aim import lead\nDIRECTION = 1\n")
+    (tmp_path / "tactics").mkdir()
+    (tmp_path / "tactics" / "__init__.py").write_text("")
+    (tmp_path / "tactics" / "aim.py").write_text("def lead():\n    return 0\n")
+    (tmp_path / "unused.py").write_text("X = 1\n")
+    bot.write_text("import math, numpy\nfrom helpers import DIRECTION\ndef act(obs):\n    return DIRECTION\n")
+    assert local_helpers(bot) == sorted([tmp_path / "helpers.py", tmp_path / "tactics" / "__init__.py",
+                                         tmp_path / "tactics" / "aim.py"])  # not unused.py, nor math or numpy
+    first = file_version(f"py:{bot}")
+    (tmp_path / "tactics" / "aim.py").write_text("def lead():\n    return 1\n")  # two imports away
+    second = file_version(f"py:{bot}")
+    (tmp_path / "unused.py").write_text("X = 2\n")
+    assert first != second == file_version(f"py:{bot}")  # a helper's edit is a new version; another file's is not
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]  # a bot at the repository's root, importing the playground's modules
+    beside = repo / f"_version_probe_bot_{os.getpid()}.py"
+    try:
+        beside.write_text("from envs.registry import arena_class\nimport agents.policy\ndef act(obs):\n    return 0\n")
+        assert local_helpers(beside) == []  # they sit in its folder, but they are ours, never a bot's helpers
+    finally:
+        beside.unlink()
+    alone = tmp_path / "alone.py"  # a bot with no helpers keeps its file's own digest, as stored before
+    alone.write_text("def act(obs):\n    return 0\n")
+    import hashlib
+
+    assert file_version(f"py:{alone}") == hashlib.sha256(alone.read_bytes()).hexdigest()[:12]
