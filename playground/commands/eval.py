@@ -292,7 +292,8 @@ def run(args: argparse.Namespace) -> int:
         workers=run_.workers_used,  # (what played: --workers 64 for one chunk is this process)
         workers_asked=args.workers,
         backend=args.backend,
-        stopped_early=run_.stopped_early,
+        stopped_early=run_.stopped_early,  # (the SPRT's verdict)
+        stopped_by_error=run_.error is not None,  # (a bot's error; "error" says which)
         interrupted=run_.interrupted,
         wall_seconds=run_.wall_seconds,
         games_per_second=games_per_second(out["games"], run_.wall_seconds),

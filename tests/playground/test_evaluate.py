@@ -286,6 +286,7 @@ def test_a_bot_failing_mid_eval_ends_it_with_its_error_and_every_pair_before_it_
     out, err = capsys.readouterr()
     rep = json.loads(out)
     assert rep["games"] == 18 and rep["error"]["seed"] == 9 and "late failure" in rep["error"]["message"]
+    assert rep["stopped_by_error"] is True and rep["stopped_early"] is False  # (stopped_early is the SPRT's)
     assert "not recorded (--no-db)" in err
 
 
