@@ -252,6 +252,7 @@ class TabUI:
         self.code = code
         self.closed = False
         self._last_round_cause = ""  # how the last round ended, for the match-end toast
+        self._told_next: str | None = None  # the queued bot a match-end toast already named
         self._sheet_paused: Session | None = None  # the match a phone's open panel sheet paused
         self.view = "top"
         self.frames = 0
@@ -901,7 +902,14 @@ class TabUI:
                 text = f"{self.bot_label(session.seats[w].name)} won the match"
             else:
                 text = "You won the match" if w == me else "You lost the match"
-            again = "Press Rematch to watch again." if session.spectating else "Press Rematch, or any key or button, to play again."
+            queued = session.pending_opponent[0] if session.pending_opponent is not None else None
+            if queued is not None:  # the switch starts the next match by itself: no Rematch to press
+                again = f"{self.bot_label(queued)} plays next, in a new match that starts by itself."
+                self._told_next = queued  # (its "Opponent switched" would stack a second toast on this one)
+            elif session.spectating:
+                again = "Press Rematch to watch again."
+            else:
+                again = "Press Rematch, or any key or button, to play again."
             self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds (the last: {self._last_round_cause}). {again}", "blue")
         elif kind == "opponent" and self.host is not None:
             pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
@@ -913,7 +921,9 @@ class TabUI:
             elif data["when"] == "kept":
                 self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
-                if not data.get("said"):  # (an arena switch's fallback has its own notice)
+                told, self._told_next = self._told_next, None
+                if not data.get("said") and not (data["when"] == "applied" and data["spec"] == told):
+                    # (an arena switch's fallback has its own notice; a match's end toast named the queued bot)
                     self.notify("Opponent switched", f"Now playing {spec}.", "green")
                 self._show_opponent(session.seats[1].name)
                 self.panels.submit(self.refresh_tallies)

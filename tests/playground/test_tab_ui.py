@@ -4,6 +4,8 @@ from another arena offers that arena's bots to play from here."""
 
 from __future__ import annotations
 
+import time
+
 from app_harness import open_tab, wait_for
 
 SHIPPED = "static/bots/tank_dqn.safetensors"
@@ -95,6 +97,24 @@ def test_a_phone_sheets_pause_ends_when_the_match_becomes_a_bots_one(make_app):
         wait_for(lambda: tab.session.spectating and not tab.session.paused, 10, "the bots' match to play")
         steps = tab.session.arena.step_count
         wait_for(lambda: tab.session.arena.step_count > steps, 10, "the arena to move")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_match_that_ends_with_a_switch_queued_says_the_next_match_starts_by_itself(make_app):
+    # "press Rematch" was wrong there (the queued bot's match starts on its own), and "Opponent switched" stacked on it
+    app = make_app("tank", wait_for_input=False, round_seconds=1.0, best_of=1)
+    page, tab = open_tab(app)
+    try:
+        wait_for(lambda: tab.session.phase == "playing", 20, "the round to start")
+        assert tab.session.set_opponent("heuristic:2", at_once=False) is None  # queued for the next round
+        match = wait_for(lambda: [n for n in list(page.notes) if "the match" in n or n.startswith("Match drawn")], 30,
+                         "the match's toast")[0]
+        assert "heuristic:2 plays next, in a new match that starts by itself." in match and "Rematch" not in match, match
+        wait_for(lambda: tab.session.seats[1].name == "heuristic:2", 20, "the queued bot in seat 1")
+        time.sleep(0.5)
+        assert not [n for n in list(page.notes) if n.startswith("Opponent switched")], page.notes
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
