@@ -100,7 +100,7 @@ def test_bc_continuous_fits_control_heads_and_the_bot_plays_them(demo_root, tmp_
     t = meta["training"]
     assert 0.0 <= t["axes_mse"] < 1.0 and 0.5 < t["buttons_accuracy"] <= 1.0, t
     printed = capsys.readouterr().out
-    assert (f"(its table head), final loss" in printed and f"the control heads it plays: axes mean squared error "
+    assert ("(its table head), final loss" in printed and f"the control heads it plays: axes mean squared error "
             f"{t['axes_mse']:g}, buttons {100 * t['buttons_accuracy']:.1f}% right") in printed, printed
     bot = make_policy(str(out), "tank")
     assert type(bot).__name__ == "ControlPolicy"
