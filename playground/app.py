@@ -990,6 +990,8 @@ class TabUI:
 
     def _update_hud(self, session: Session) -> None:
         snap = self.blind_panel.mask(session.snapshot(), self.seat)
+        if self._sheet_paused is session:
+            snap = {**snap, "paused_by": "sheet"}
         text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, self.seat),
                             label=self.bot_label)
         pause_label = "Resume" if snap["paused"] else "Pause"

@@ -89,6 +89,8 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         return "**Paused: nobody played that round**, so it does not count — press a key to play it again"
     if snap["waiting"]:
         return "**Press a key to start** (or move a stick, or touch a button): the first round waits for you"
+    if snap["paused"] and snap.get("paused_by") == "sheet":  # (a phone's open panel: folding it plays on)
+        return "❚❚ **PAUSED** while the panel is open — fold it to play on"
     if snap["paused"]:
         return "❚❚ **PAUSED** — press Resume"
     if phase == "countdown":

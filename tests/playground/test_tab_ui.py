@@ -93,6 +93,8 @@ def test_a_phone_sheets_pause_ends_when_the_match_becomes_a_bots_one(make_app):
     try:
         tab.pilot.set_view([], [], True, sheet=True)  # what pilot.js reports for an open sheet on a phone
         wait_for(lambda: tab.session.paused, 10, "the open sheet to pause my match")
+        wait_for(lambda: "PAUSED** while the panel is open — fold it to play on" in tab.hud.content, 10,
+                 "the HUD to say how to play on")
         assert tab.session.spectate("random") is None
         wait_for(lambda: tab.session.spectating and not tab.session.paused, 10, "the bots' match to play")
         steps = tab.session.arena.step_count
