@@ -335,10 +335,10 @@ def _module_file(dotted: str) -> Path | None:
     (``PathFinder``: nothing is imported, so no package's ``__init__`` runs); None if not found."""
     from importlib.machinery import PathFinder
 
-    where, found = None, None
+    parts, where, found = dotted.split("."), None, None
     try:
-        for k, part in enumerate(dotted.split(".")):
-            found = PathFinder.find_spec(".".join(dotted.split(".")[:k + 1]), where)
+        for k in range(1, len(parts) + 1):
+            found = PathFinder.find_spec(".".join(parts[:k]), where)
             if found is None:
                 return None
             where = found.submodule_search_locations

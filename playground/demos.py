@@ -615,13 +615,13 @@ class GenerateResult:
     stopped_at_copy: int | None = None  # the seed whose round the dataset already held, where it stopped early
 
 
-def _same_play(meta: dict, seed: int, teacher: str, opponent: str, dart: float, dart_switch: float,
+def _same_play(meta: dict, teacher: str, opponent: str, dart: float, dart_switch: float,
                time_limit: float, version: int) -> bool:
-    """A held round a scripted teacher would play again bit for bit at ``seed``: the same seed and
-    seat (the seed's), teacher, opponent, noise, time limit and arena version. A round that does
+    """A held round a scripted teacher would play again bit for bit at its seed: seated by that
+    seed, with this teacher, opponent, noise, time limit and arena version. A round that does
     not record its time limit (one generated before it was kept) is never taken for a copy."""
     extra = meta.get("extra") or {}
-    return (isinstance(meta.get("seed"), (int, np.integer)) and int(meta["seed"]) == seed and meta.get("seat") == seed % 2
+    return (isinstance(meta.get("seed"), (int, np.integer)) and meta.get("seat") == int(meta["seed"]) % 2
             and extra.get("teacher") == teacher and meta.get("opponent") == opponent
             and float(meta.get("dart_level") or 0.0) == float(dart) and float(extra.get("dart_switch") or 0.0) == float(dart_switch)
             and extra.get("time_limit_s") is not None and float(extra["time_limit_s"]) == float(time_limit)
@@ -687,14 +687,12 @@ def generate(
     seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
     a = arena_class(arena)(time_limit=time_limit)
 
-    def copy_of(round_seed: int):
-        """The episode the dataset holds that this seed's round would repeat exactly, or None."""
-        return next((m.get("id", k) for k, m in enumerate(before) if _same_play(
-            m, round_seed, t_pol.spec, o_pol.spec, dart, dart_switch, a.time_limit, a.version)), None)
-
+    # seed -> the held episode a round on that seed would repeat exactly
+    copies = {int(m["seed"]): m.get("id", k) for k, m in reversed(list(enumerate(before)))
+              if _same_play(m, t_pol.spec, o_pol.spec, dart, dart_switch, a.time_limit, a.version)}
     if seed is None:
         seed = max(seeds, default=-1) + 1
-    elif (held_ep := copy_of(seed)) is not None:  # a rerun with the same --seed: every round would be a copy
+    elif (held_ep := copies.get(seed)) is not None:  # a rerun with the same --seed: every round would be a copy
         raise DatasetError(rec.path, f"seed {seed} is already recorded with this teacher, opponent, noise and time "
                            f"limit (episode {held_ep}), so its round would be a copy: leave --seed out to start after "
                            f"the highest seed held ({max(seeds)}), or give --player NAME for a dataset of its own")
@@ -707,7 +705,7 @@ def generate(
     try:
         while done_s < target:
             round_seed = seed + rounds
-            if copy_of(round_seed) is not None:  # the rounds from here on are held already
+            if round_seed in copies:  # the rounds from here on are held already
                 stopped_at = round_seed
                 break
             seat = round_seed % 2  # (by the seed, not the run's count: short runs appended in turn use both seats)

@@ -341,19 +341,23 @@ def score_totals(results: Sequence[GameResult]) -> list[float]:
     return [sum(r.score[k] for r in results) for k in (0, 1)]
 
 
+def failed_sides(r: GameResult) -> list[tuple[str, str]]:
+    """The sides ("A", "B") that lost ``r`` by their own error or on time, each with its error:
+    one for a forfeit, both for a double forfeit (a draw), none otherwise."""
+    if r.end_cause == "forfeit":
+        return [("B" if r.winner == "A" else "A", r.error)]
+    if r.end_cause == DOUBLE_FORFEIT:
+        return [("A", r.side_errors[0]), ("B", r.side_errors[1])]
+    return []
+
+
 def forfeits_of(results: Sequence[GameResult], a: str, b: str) -> list[dict]:
     """Per side that lost games by its own error (over the move time, a ``py:`` bot's bug in a
     tournament): its spec, how many games, and the first such game's seed and error, which
     say what to fix (an end cause alone does not)."""
     out: dict[str, dict] = {}
     for r in results:
-        if r.end_cause == "forfeit":
-            failed = [("B" if r.winner == "A" else "A", r.error)]
-        elif r.end_cause == DOUBLE_FORFEIT:  # both at once: a draw, and each side's error to fix
-            failed = [("A", r.side_errors[0]), ("B", r.side_errors[1])]
-        else:
-            continue
-        for side, error in failed:
+        for side, error in failed_sides(r):
             entry = out.setdefault(side, {"side": side, "spec": a if side == "A" else b, "games": 0,
                                           "first_seed": r.seed, "error": error})
             entry["games"] += 1
@@ -459,6 +463,24 @@ class EvalRun:
     workers_used: int = 1  # processes that played: one chunk plays in this process, however many were asked for
 
 
+class _ProgressCount:
+    """Games handed to a ``progress`` callback, none twice: pair by pair as they end in this
+    process (``on_pair``), and whatever a chunk from a worker adds (``caught_up_to``)."""
+
+    def __init__(self, progress: Callable[[int], None] | None):
+        self.progress, self.reported = progress, 0
+
+    def on_pair(self, rs: list[GameResult]) -> None:
+        if self.progress:
+            self.reported += len(rs)  # (first: a Ctrl-C inside the bar's update must not have it counted again)
+            self.progress(len(rs))
+
+    def caught_up_to(self, total: int) -> None:
+        if self.progress and total > self.reported:
+            behind, self.reported = total - self.reported, total
+            self.progress(behind)
+
+
 def evaluate(
     arena: str,
     a_spec: str,
@@ -476,30 +498,18 @@ def evaluate(
     """Play up to ``pairs`` seeded pairs of A against B; with ``sprt`` stop once a bound is crossed.
 
     The SPRT is checked after every chunk, in pair order. ``progress`` is called with the
-    number of games each finished chunk added.
+    number of games played since its last call: each pair in this process, each chunk from workers.
     """
     if pairs < 1:
         raise ValueError(f"need at least one pair of games, got {pairs}")
     results: list[GameResult] = []
     stopped = False
-    reported = 0  # games handed to ``progress``: pair by pair in this process, chunk by chunk from workers
-
-    def catch_up() -> None:
-        nonlocal reported
-        if progress and len(results) > reported:
-            behind, reported = len(results) - reported, len(results)
-            progress(behind)
-
-    def on_pair(rs: list[GameResult]) -> None:
-        nonlocal reported
-        if progress:
-            reported += len(rs)  # (first: a Ctrl-C inside the bar's update must not have it counted again)
-            progress(len(rs))
+    shown = _ProgressCount(progress)
 
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
         nonlocal stopped
         results.extend(rs)
-        catch_up()
+        shown.caught_up_to(len(results))
         if sprt is not None and len(results) < 2 * pairs and sprt.test(results).verdict != "inconclusive":
             stopped = True
         return stopped
@@ -509,14 +519,14 @@ def evaluate(
     chunks = make_chunks(arena, a_spec, b_spec, seed, pairs, time_limit=time_limit, move_time=move_time)
     used = 1 if backend == "local" and len(chunks) == 1 else min(workers, len(chunks))
     try:
-        run_chunks(chunks, on_chunk, workers=workers, backend=backend, on_pair=on_pair)
+        run_chunks(chunks, on_chunk, workers=workers, backend=backend, on_pair=shown.on_pair)
     except KeyboardInterrupt as exc:  # keep what was played: chunks arrive in pair order, so it is a prefix,
         interrupted = True  # and the chunk cut short adds its whole pairs
         results.extend(getattr(exc, "partial", None) or [])
-        catch_up()
+        shown.caught_up_to(len(results))
     except ChunkError as exc:  # the same prefix, with the failing chunk's pairs before the error
         results.extend(exc.partial)  # (no SPRT verdict on them: the error is what ended the run)
-        catch_up()
+        shown.caught_up_to(len(results))
         error, error_seed = exc.error, exc.seed
     except BOT_ERRORS as exc:  # (one raised outside a game)
         error = exc
@@ -665,34 +675,23 @@ def run_tournament(
                               start_index=len(chunks), forfeit=forfeit)
     results: dict[tuple[int, int], list[GameResult]] = {key: [] for key in matchups}
 
-    reported = 0  # games handed to ``progress`` (pair by pair in this process)
+    shown = _ProgressCount(progress)
     played = 0  # games filed in ``results``
 
-    def on_pair(rs: list[GameResult]) -> None:
-        nonlocal reported
-        if progress:
-            reported += len(rs)  # (first: a Ctrl-C inside the bar's update must not have it counted again)
-            progress(len(rs))
-
     def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
-        nonlocal reported, played
+        nonlocal played
         results[matchups[chunk.matchup]].extend(rs)
         played += len(rs)
-        for r in rs:
-            if on_forfeit and r.end_cause == "forfeit":
-                on_forfeit(chunk.b_spec if r.winner == "A" else chunk.a_spec, r)
-            elif on_forfeit and r.end_cause == DOUBLE_FORFEIT:
-                on_forfeit(chunk.a_spec, r)
-                on_forfeit(chunk.b_spec, r)
-        if progress and played > reported:
-            behind, reported = played - reported, played
-            progress(behind)
+        for r in rs if on_forfeit else ():
+            for side, _ in failed_sides(r):
+                on_forfeit(chunk.a_spec if side == "A" else chunk.b_spec, r)
+        shown.caught_up_to(played)
         return False
 
     start = time.perf_counter()
     interrupted = False
     try:
-        run_chunks(chunks, on_chunk, workers=workers, backend=backend, on_pair=on_pair)
+        run_chunks(chunks, on_chunk, workers=workers, backend=backend, on_pair=shown.on_pair)
     except KeyboardInterrupt as exc:  # keep the games played; the caller decides what a partial table is worth
         interrupted = True
         if getattr(exc, "partial", None):  # the whole pairs of the chunk it cut short

@@ -14,11 +14,10 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from agents.bc import BCDataError
 from agents.rewards import score, weighted_terms
-from playground.demos import DatasetError, load_demonstrations
-from playground.recorded_transitions import Skipped, replay_decisions
-from playground.replay import ReplayError, open_round
+from playground.demos import load_demonstrations
+from playground.recorded_transitions import REPLAY_FAILURES, Skipped, replay_decisions, replay_failure
+from playground.replay import open_round
 
 
 @dataclasses.dataclass
@@ -74,11 +73,8 @@ def score_dataset(dataset: str | Path, arena: str, weights: dict[str, float], ro
             for last in replay_decisions(rnd, d, Skipped()):
                 for name, share in score(terms, last.ctx).items():
                     sums[name] += share
-        except (ReplayError, DatasetError) as exc:
-            skipped[d.episode_id] = exc.reason
-            continue
-        except BCDataError as exc:  # its info columns do not match its decisions
-            skipped[d.episode_id] = str(exc)
+        except REPLAY_FAILURES as exc:
+            skipped[d.episode_id] = replay_failure(exc)
             continue
         result = "unfinished"
         if last is not None and last.done:

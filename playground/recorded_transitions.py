@@ -70,6 +70,15 @@ class RecordedDemosError(ValueError):
     """Recordings that give no transitions (no round replays, or none has a demonstrated decision)."""
 
 
+# why one recorded round cannot be replayed: its log or file (ReplayError, DatasetError), or its
+# info columns against its decisions (BCDataError); ``replay_failure`` words it
+REPLAY_FAILURES = (ReplayError, DatasetError, BCDataError)
+
+
+def replay_failure(exc: Exception) -> str:
+    return exc.reason if isinstance(exc, (ReplayError, DatasetError)) else str(exc)
+
+
 @dataclasses.dataclass
 class Skipped:
     """Decisions that start no transition, by reason (see the module doc)."""
@@ -243,10 +252,8 @@ def recorded_transitions(
                 rnd = open_round(item, d.episode_id, root)
                 rows.extend(round_transitions(rnd, d, terms, n_step, gamma, deltas, skipped, experience))
                 used += 1
-            except (ReplayError, DatasetError) as exc:
-                failed.setdefault(exc.reason, []).append(d.episode_id)
-            except BCDataError as exc:  # its info columns do not match its decisions
-                failed.setdefault(str(exc), []).append(d.episode_id)
+            except REPLAY_FAILURES as exc:
+                failed.setdefault(replay_failure(exc), []).append(d.episode_id)
         dataset_id = demos[0].dataset_id if demos else item
         for reason, episodes in failed.items():
             which = f"episode {episodes[0]}" if len(episodes) == 1 else f"episodes {_ranges(episodes)}"
