@@ -776,7 +776,7 @@ def _parse(argv: list[str] | None = None) -> SelfPlayArgs:
     import argparse
     import dataclasses
 
-    p = argparse.ArgumentParser(prog="python -m agents.selfplay", description=__doc__.splitlines()[0],
+    p = argparse.ArgumentParser(prog="python -m agents.selfplay", description=__doc__.splitlines()[0], allow_abbrev=False,
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     docs = _field_docs(SelfPlayArgs)
     for f in dataclasses.fields(SelfPlayArgs):

@@ -56,6 +56,11 @@ class Parser(argparse.ArgumentParser):
 
     tokens: list[str] = []  # what this parser was last given: the hints rebuild the line from it
 
+    def __init__(self, *args, allow_abbrev: bool = False, **kwargs):
+        # no abbreviations: `--game 4` read as --games today would change meaning the day an
+        # option --game-* is added, so an unknown option is refused (with the nearest one named)
+        super().__init__(*args, allow_abbrev=allow_abbrev, **kwargs)
+
     def parse_known_args(self, args=None, namespace=None):
         self.tokens = list(sys.argv[1:] if args is None else args)
         return super().parse_known_args(args, namespace)

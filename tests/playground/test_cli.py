@@ -87,6 +87,11 @@ def test_user_errors_are_one_line(argv, needle, capsys):
      "playground match --help"),
     (["match", "random", "heuristic:3"], "match takes its arena and players as options: --arena ARENA --p0 SPEC --p1 SPEC",
      "playground match --help"),
+    # an abbreviation is refused, not read as the option it starts (it would change meaning the
+    # day a second option shares the prefix); the option meant is named
+    (["eval", "sumo", "random", "random", "--game", "4"], "unrecognized arguments: --game 4; did you mean --games?",
+     "playground eval --help"),
+    (["demos", "generate", "--arena", "sumo", "--minu", "1"], "did you mean --minutes?", "playground demos generate --help"),
     # a nested command's stray word is said by its own parser
     (["demos", "generate", "sumo"], "demos generate takes the arena as an option: playground demos generate --arena sumo",
      "playground demos generate --help"),
