@@ -44,9 +44,13 @@ class Controller:
     def validate(self, controls, who: str = "controls") -> np.ndarray:
         """Return controls as a float32 vector, or raise ControlError saying what is wrong."""
         try:
-            c = np.asarray(controls, dtype=np.float32)
+            raw = np.asarray(controls)
+            text = raw.dtype.kind in "USaO" and _holds_text(raw)  # float32 would read "1" quietly
+            c = None if text else raw.astype(np.float32, copy=False)
         except (TypeError, ValueError) as exc:
             raise ControlError(f"{who}: cannot read {controls!r} as numbers ({exc})") from None
+        if text:
+            raise ControlError(f"{who}: expected numbers, got text {controls!r}")
         if c.shape != (self.size,):
             raise ControlError(
                 f"{who}: expected shape ({self.size},) for {list(self.names)}, got shape {c.shape}"
@@ -61,6 +65,12 @@ class Controller:
                 f"{who}: {self.names[i]}={c[i]:g} is out of range [{lo[i]:g}, {hi[i]:g}]"
             )
         return c
+
+
+def _holds_text(raw: np.ndarray) -> bool:
+    if raw.dtype.kind == "O":
+        return any(isinstance(x, (str, bytes)) for x in raw.ravel())
+    return True  # a str or bytes array
 
 
 class ActionTable:

@@ -128,6 +128,11 @@ def test_bad_controls_are_named(arena_name):
         a.step(c.neutral(), too_big)
     with pytest.raises(ControlError, match="finite"):
         a.step(np.full(c.size, np.nan), c.neutral())
+    # numbers as text would pass a float conversion; a bot that returns them has a bug to hear of
+    with pytest.raises(ControlError, match="expected numbers, got text"):
+        a.step(["0"] * c.size, c.neutral())
+    with pytest.raises(ControlError, match="expected numbers, got text"):
+        a.step([0.0] * (c.size - 1) + ["1"], c.neutral())
 
 
 def test_action_table_rows_are_valid_controls(arena_name):
