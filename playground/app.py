@@ -53,7 +53,8 @@ from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
 from playground.checkpoint_watch import CheckpointWatch
 from playground.clone_training import stop_trainings
-from playground.opponents import display_labels, folder_and_name, menu_label, listed_file, opponent_specs, short_name
+from playground.opponent_menu import OpponentMenu
+from playground.opponents import listed_file, opponent_specs, short_name
 from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, PilotInput, pilot_script
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
@@ -221,7 +222,7 @@ class PlaygroundApp:
         if tab is None:
             return {"ok": False, "error": "no such client"}
         op = q.get("op")
-        if op in ("opponent", "assist") and q.get("spec") and q["spec"] not in tab._opp_by_label.values():
+        if op in ("opponent", "assist") and q.get("spec") and not tab.opponents.offers(q["spec"]):
             # any web page can send this GET to loopback: it builds only what the tab offers
             return {"ok": False, "error": f"{q['spec']!r} is not one of the bots this tab offers"}
         if op == "opponent":
@@ -283,14 +284,13 @@ class TabUI:
         self.watch_speed = 1  # the Spectate folder's speed pick
         self._injected_at = 0.0
         self._last_state: dict[str, Any] | None = None
-        self._opp_by_label: dict[str, str] = {}
+        self.opponents = OpponentMenu()  # every dropdown's label <-> spec, under its lock
         self._touch_buttons: list = []
         self._aimed: tuple | None = None  # (aspect, page layout) the top view was last fitted to
         self._panel_folded = False  # a phone's docked panel was minimized once
         self._ladder_opp: str | None = None  # the opponent the Leaderboard's chance line is about
         self._tallied_player: str | None = None  # the name the Tallies panel shows
         self.browser_id: str | None = None  # this browser's id (localStorage), once the page has said it
-        self._opp_lock = threading.RLock()  # the Opponent lists are re-listed from several threads
         self.panels = SerialWorker(f"tab-{client.client_id}-panels")  # tallies/leaderboard/demos refreshes, in order
         self._build_gui()
         self._ensure_scene(arena)
@@ -390,7 +390,7 @@ class TabUI:
         restore or an arena change moved it; viser calls back with no client, which is ignored)."""
         if self.host is not None or self.blind_panel.locked:
             return
-        label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
+        label = self.opponents.label(spec)
         if label is not None and self.opp_box.value != label:
             self.opp_box.value = label
 
@@ -421,12 +421,9 @@ class TabUI:
             self.name_box = gui.add_text("Player name", initial_value=self.player, hint="Tallies are kept per name")
             arenas = available_arenas()
             self.arena_box = gui.add_dropdown("Arena", arenas, initial_value=app.arena)
-            labels = self._opponent_labels(app.arena)
-            opp = self.session.opponent
-            opp_label = next((lb for lb, sp in self._opp_by_label.items() if sp == opp), None)
-            if opp_label is None:  # e.g. --opponent names a checkpoint outside the listed folders
-                opp_label = _unused_label(opp, self._opp_by_label)
-                self._opp_by_label[opp_label] = opp
+            labels = self.opponent_labels(app.arena)
+            opp_label = self.opponents.add_unlisted(self.session.opponent)  # --opponent may name any file
+            if opp_label not in labels:
                 labels.append(opp_label)
             self._initial_labels = list(labels)
             self.opp_box = gui.add_dropdown("Opponent", labels, initial_value=opp_label)
@@ -586,19 +583,18 @@ class TabUI:
         """Re-list the opponents (a new checkpoint in the models folder), keeping the choices.
         Under the tab's list lock: the checkpoint watch, a clone training's end and an arena
         switch each re-list from their own thread."""
-        with self._opp_lock:
+        with self.opponents.lock:
             arena = self.session.arena_name
-            old = dict(self._opp_by_label)
+            old = self.opponents.snapshot()
             current = [(box, old.get(box.value, box.value)) for box in (self.opp_box, self.spec_box, self.demos.assist_box)]
-            labels = self._opponent_labels(arena)
+            labels = self.opponent_labels(arena)
             for box, spec in current:
                 if box is self.opp_box and self.blind_panel.locked:  # it shows "?" until the reveal re-lists it
                     continue
                 opts = (["off"] if box is self.demos.assist_box else []) + labels
-                label = next((lb for lb, sp in self._opp_by_label.items() if sp == spec), None)
+                label = self.opponents.label(spec)
                 if label is None and spec not in opts:  # e.g. a checkpoint outside the listed folders
-                    label = _unused_label(spec, self._opp_by_label)
-                    self._opp_by_label[label] = spec
+                    label = self.opponents.add_unlisted(spec)
                     opts.append(label)
                 box.options = opts
                 box.value = label if label is not None else spec
@@ -609,11 +605,11 @@ class TabUI:
         """Checkpoint files came or went: re-list them, and name the new ones this arena can play."""
         if self.closed:
             return
-        with self._opp_lock:
-            before = set(self._opp_by_label.values())
+        with self.opponents.lock:
+            before = set(self.opponents.specs())
             self.refresh_opponents()
             files = {p.resolve() for p in added}
-            new = [label for label, spec in self._opp_by_label.items() if spec not in before
+            new = [label for label, spec in self.opponents.snapshot().items() if spec not in before
                    and (path := listed_file(spec)) is not None and (locate_file(str(path)) or path.resolve()) in files]
         if new:
             self.notify("New in the Opponent list", ", ".join(new), "blue")
@@ -622,19 +618,16 @@ class TabUI:
         """The bot behind a dropdown label this tab was offered, or None (said in a notice).
         A browser can send any value, and a spec may name code to run (``py:``), so only
         what the server listed is ever built."""
-        spec = self._opp_by_label.get(label)
+        spec = self.opponents.spec(label)
         if spec is None:
             self.notify("Not on the list", f"{label!r} is not one of the bots this server offers.", "red")
         return spec
 
-    def _opponent_labels(self, arena: str) -> list[str]:
-        by_label: dict[str, str] = {}  # built aside and swapped in whole: a reader never sees it half filled
+    def opponent_labels(self, arena: str) -> list[str]:
+        """List ``arena``'s bots afresh (the shipped, the models folder's, ``serve --opponent``'s);
+        their labels."""
         extra = tuple(s for s, arenas in self.app.extra_opponents.items() if arena in arenas)
-        for spec in opponent_specs(arena, extra=extra):
-            by_label[_unused_label(spec, by_label)] = spec
-        with self._opp_lock:
-            self._opp_by_label = by_label
-        return list(by_label)
+        return self.opponents.relist(opponent_specs(arena, extra=extra))
 
     def _build_touch(self) -> None:
         for b in self._touch_buttons:
@@ -950,14 +943,14 @@ class TabUI:
                 self.arena_box.value = name
             self._apply_keymap(name)
             self.replay.arena_changed(name)
-            with self._opp_lock:
-                labels = self._opponent_labels(name)
+            with self.opponents.lock:
+                labels = self.opponent_labels(name)
                 self.opp_box.options = labels
                 self.spec_box.options = labels
                 self.demos.assist_box.options = ["off"] + labels
                 self.blind_panel.set_options(labels)
                 assist = session.seats[0].policy.spec if session.seats[0].assisted else None
-                alabel = next((lb for lb, sp in self._opp_by_label.items() if sp == assist), None) if assist else None
+                alabel = self.opponents.label(assist) if assist else None
                 self.demos.assist_box.value = alabel or "off"
                 self.replay.offer_opponents(recorded_first=True)  # a replay that moved the match to its arena
                 self._show_opponent(session.seats[1].name)
@@ -1029,7 +1022,7 @@ class TabUI:
         except Exception as exc:
             self.tally_md.content = f"_tallies unavailable: {exc}_"
             return
-        labels = self._table_labels([t.opponent for t in rows] + [opponent])
+        labels = self.opponents.table_labels([t.opponent for t in rows] + [opponent])
         self.tally_md.content = tallies_markdown(player, arena, rows, label=labels.get)
         title = f"Running score (%) vs {labels[opponent]}"
         if self.plot.title != title:
@@ -1057,7 +1050,7 @@ class TabUI:
         self._ladder_opp = opp.name
         try:
             ratings = leaderboard(store, session.arena_name)
-            labels = self._table_labels([r.name for r in ratings if r.kind == "bot"] + [opp.name])
+            labels = self.opponents.table_labels([r.name for r in ratings if r.kind == "bot"] + [opp.name])
             md = ladder_markdown(
                 ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=labels.get
             )
@@ -1071,14 +1064,7 @@ class TabUI:
         by its short name: the HUD and the notices use the list's name, so one bot has one name."""
         if self.blind_panel.active:  # (its notices scrub names they know: short ones)
             return short_name(spec)
-        listed = next((lb for lb, sp in list(self._opp_by_label.items()) if sp == spec), None)
-        return listed or short_name(spec)
-
-    def _table_labels(self, specs: list[str]) -> dict[str, str]:
-        """Bot labels for the Tallies and ladder tables: as the Opponent list shows them, and
-        two files of one name told apart (``models/tank_dqn.safetensors``)."""
-        listed = {spec: label for label, spec in dict(self._opp_by_label).items()}
-        return display_labels(specs, listed)
+        return self.opponents.label(spec) or short_name(spec)
 
     # -------------------------------------------------------------- test hooks
     def debug_state(self) -> dict[str, Any]:
@@ -1120,18 +1106,6 @@ class TabUI:
             "lighting": self.lighting,
             "replay": _jsonable(self.replay.debug_state()),
         }
-
-
-def _unused_label(spec: str, taken) -> str:
-    """The dropdown label of ``spec`` that no entry has yet: its short name, or for a second
-    file of that name its folder too (``v2/bot.py``), primed as a last resort. The browser's
-    dropdown refuses duplicate options (and draws a blank page instead)."""
-    label = menu_label(spec)
-    if label in taken:
-        label = folder_and_name(spec)
-    while label in taken:
-        label += "'"
-    return label
 
 
 def _same(a, b) -> bool:

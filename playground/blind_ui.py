@@ -163,7 +163,7 @@ class BlindPanel:
     def _start(self) -> None:
         tab = self.tab
         picked = self.picked()
-        entries = [PERSON if lb == PERSON_LABEL else tab._opp_by_label.get(lb, lb) for lb in picked]
+        entries = [PERSON if lb == PERSON_LABEL else (tab.opponents.spec(lb) or lb) for lb in picked]
         if tab.host is not None:
             return tab.notify("Cannot start", "Leave the joined match first: a blind session is played in your own match.", "red")
         if tab.session.spectating:
@@ -234,17 +234,17 @@ class BlindPanel:
 
     def _unlock_controls(self) -> None:
         tab = self.tab
-        labels = tab._opponent_labels(tab.session.arena_name)
-        seat = tab.session.seats[1]
-        current = next((lb for lb, sp in tab._opp_by_label.items() if sp == seat.name), None)
-        if current is None and seat.kind == "bot":  # e.g. a checkpoint outside the listed folders
-            current = short_name(seat.name)
-            tab._opp_by_label[current] = seat.name
-            labels = [*labels, current]
-        if current is None:  # a person is in seat 1: the dropdown shows the bot from before
-            current = self._opp_before if self._opp_before in labels else labels[0]
-        tab.opp_box.options = labels
-        tab.opp_box.value = current
+        with tab.opponents.lock:  # a re-list from another thread lands before or after, not between
+            labels = tab.opponent_labels(tab.session.arena_name)
+            seat = tab.session.seats[1]
+            current = tab.opponents.label(seat.name)
+            if current is None and seat.kind == "bot":  # e.g. a checkpoint outside the listed folders
+                current = tab.opponents.add_unlisted(seat.name)  # (a label of its own: one shared blanks the page)
+                labels = [*labels, current]
+            if current is None:  # a person is in seat 1: the dropdown shows the bot from before
+                current = self._opp_before if self._opp_before in labels else labels[0]
+            tab.opp_box.options = labels
+            tab.opp_box.value = current
         tab.opp_box.label = "Opponent"
         self.locked = False
         for box in self._frozen():

@@ -242,8 +242,8 @@ class ReplayPanel:
         tab = self.tab
         # under the tab's list lock, as its other lists: an arena switch re-lists from the loop
         # thread, and a list read before it must not be written after it
-        with tab._opp_lock:
-            by_label = dict(tab._opp_by_label)
+        with tab.opponents.lock:
+            by_label = tab.opponents.snapshot()
             labels = list(by_label) or [NONE]
             recorded = None
             if self.showing and self.rnd is not None:

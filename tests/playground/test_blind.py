@@ -507,6 +507,7 @@ class _Tab:
         import types
 
         from playground.blind_ui import BlindPanel
+        from playground.opponent_menu import OpponentMenu
         from playground.serial_worker import SerialWorker
 
         self.client = types.SimpleNamespace(gui=gui)
@@ -514,8 +515,8 @@ class _Tab:
         self.app = types.SimpleNamespace(store=store)
         self.session, self.player, self.host, self.guest, self.code = session, "ann", None, None, "CODE"
         self.replay = types.SimpleNamespace(showing=False)
-        self._opp_by_label = {}
-        self.opp_box = gui.add_dropdown("Opponent", self._opponent_labels("tank"), initial_value="heuristic:2")
+        self.opponents = OpponentMenu()
+        self.opp_box = gui.add_dropdown("Opponent", self.opponent_labels("tank"), initial_value="heuristic:2")
         self.arena_box, self.watch_btn, self.play_btn, assist_box, self.join_btn = (
             gui.add_button(n) for n in ("arena", "watch", "play", "assist", "join"))
         self.demos = types.SimpleNamespace(assist_box=assist_box, rendered=0)  # the Demonstrations folder's part in it
@@ -525,12 +526,11 @@ class _Tab:
         self.notes: list[tuple] = []
         self.scripts: list[str] = []  # what the page was asked to run
         self.refreshed_blind: list[bool] = []
-        self.blind_panel = BlindPanel(self, list(self._opp_by_label))
+        self.blind_panel = BlindPanel(self, self.opponents.labels())
         session.viewers.append(self)
 
-    def _opponent_labels(self, _arena):
-        self._opp_by_label = {s: s for s in ("random", "heuristic:1", "heuristic:2")}
-        return list(self._opp_by_label)
+    def opponent_labels(self, _arena):
+        return self.opponents.relist(("random", "heuristic:1", "heuristic:2"))
 
     def notify(self, *a) -> None:
         self.notes.append(a)

@@ -111,7 +111,7 @@ def test_a_reloaded_tab_follows_the_training_gets_the_ready_notice_and_the_resul
         wait_for(lambda: "| random |" in tab.demos.train_md.content and "W-D-L" in tab.demos.train_md.content, 5,
               "the results in the panel")
         out = clone_path("gamedev", "tank")
-        assert out.exists() and str(out) in tab._opp_by_label.values()
+        assert out.exists() and tab.opponents.offers(str(out))
         # training again says which clone it replaces, and keeps that one
         wait_for(lambda: "Replaces your clone of" in tab.demos.train_btn.hint, 5, "the button's hint")
         first = out.read_bytes()

@@ -14,6 +14,7 @@ import pytest
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT
 from envs.registry import arena_class
 from playground.demos import DatasetError, generate
+from playground.opponent_menu import OpponentMenu
 from playground.pilot import TAKEOVER_KEY, KeyMap, PilotInput
 from playground.recorder import Recorder, load_dataset
 from playground.replay import (
@@ -590,8 +591,8 @@ class _Tab:
         self._scene_lock = threading.Lock()
         self._last_state, self._last_hud = None, ""
         self.opp_box = types.SimpleNamespace(options=["random", "heuristic:3"], value="random")
-        self._opp_by_label = {"random": "random", "heuristic:3": "heuristic:3"}
-        self._opp_lock = threading.RLock()
+        self.opponents = OpponentMenu()
+        self.opponents.relist(("random", "heuristic:3"))
         self.notes: list[tuple] = []
         self.replay = ReplayPanel(self)
 
@@ -601,7 +602,7 @@ class _Tab:
     def bot_label(self, spec: str) -> str:  # as TabUI's: the Opponent list's name, else the short one
         from playground.opponents import short_name
 
-        return next((lb for lb, sp in list(self._opp_by_label.items()) if sp == spec), short_name(spec))
+        return self.opponents.label(spec) or short_name(spec)
 
     def change_arena(self, name: str) -> None:
         self.session.set_arena(name)

@@ -1056,11 +1056,11 @@ def test_serve_lists_each_named_bot_in_the_arenas_it_plays_and_refuses_one_that_
 
 
 def test_two_bots_of_one_file_name_are_told_apart_by_folder_in_the_opponent_list():
-    from playground.app import _unused_label
+    from playground.opponent_menu import unused_label
 
     taken: dict[str, str] = {}
     for spec in ("py:/bots/v1/bot.py", "py:/bots/v2/bot.py", "py:/other/v2/bot.py", "heuristic:3"):
-        taken[_unused_label(spec, taken)] = spec
+        taken[unused_label(spec, taken)] = spec
     assert list(taken) == ["bot.py", "v2/bot.py", "v2/bot.py'", "heuristic:3"]
 
 

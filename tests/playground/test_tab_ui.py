@@ -16,7 +16,7 @@ def test_the_hud_and_the_switch_notice_name_a_bot_as_the_opponent_list_does(make
     app = make_app("tank", wait_for_input=False, round_seconds=5.0)
     page, tab = open_tab(app)
     try:
-        assert tab.bot_label(SHIPPED) == LISTED and LISTED in tab._opp_by_label
+        assert tab.bot_label(SHIPPED) == LISTED and LISTED in tab.opponents.labels()
         assert tab.session.set_opponent(SHIPPED, at_once=True) is None
         wait_for(lambda: page.saw(f"Now playing {LISTED}."), 10, "the switch notice with the listed name")
         wait_for(lambda: f"**{LISTED}**:" in tab.hud.content, 10, "the HUD's opponent line with the listed name")
@@ -58,11 +58,11 @@ def test_a_replay_from_another_arena_offers_that_arenas_bots_and_its_recorded_on
     page, tab = open_tab(app)
     try:
         assert tab.replay.open(g.dataset_id, 0)
-        listed = wait_for(lambda: next((lb for lb, sp in tab._opp_by_label.items() if sp == sumo_bot), None), 10,
+        listed = wait_for(lambda: tab.opponents.label(sumo_bot), 10,
                           "the sumo opponents listed")
         wait_for(lambda: tab.replay.branch_box.value == listed, 10, "the recorded bot offered first")
-        assert list(tab.replay.branch_box.options) == list(tab._opp_by_label)
-        assert SHIPPED not in tab._opp_by_label.values()  # no tank bot left on offer
+        assert list(tab.replay.branch_box.options) == tab.opponents.labels()
+        assert not tab.opponents.offers(SHIPPED)  # no tank bot left on offer
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
