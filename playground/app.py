@@ -59,7 +59,8 @@ from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, 
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
-from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session, SessionRunner
+from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
+from playground.session_runner import SessionRunner
 from playground.stall_watch import StallWatch
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz

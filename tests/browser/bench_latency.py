@@ -95,7 +95,8 @@ def loop_only(tabs: int, seconds: float) -> dict:
     the lateness is the machine's scheduling rather than the playground or the browsers."""
     from envs.tank import TankArena
     from playground.pilot import KeyMap, PilotInput
-    from playground.session import Session, SessionRunner
+    from playground.session import Session
+    from playground.session_runner import SessionRunner
 
     sys.setswitchinterval(0.001)
     runners = []

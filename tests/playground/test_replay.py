@@ -4,7 +4,6 @@ clearly; "play from here" continues a live session from the replayed state."""
 from __future__ import annotations
 
 import hashlib
-import threading
 import time
 from pathlib import Path
 

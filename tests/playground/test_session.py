@@ -11,7 +11,8 @@ import pytest
 
 from envs.registry import arena_class
 from playground.pilot import KeyMap, PilotInput
-from playground.session import Session, SessionRunner
+from playground.session import Session
+from playground.session_runner import SessionRunner
 from playground.store import Store
 
 REPO = Path(__file__).resolve().parents[2]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import time
 
 from playground.pilot import KeyMap, PilotInput
-from playground.session import Session, SessionRunner
+from playground.session import Session
+from playground.session_runner import SessionRunner
 from agents.bot_calls import stuck_at
 from playground.stall_watch import StallWatch
 from envs.registry import arena_class
