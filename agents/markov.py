@@ -83,7 +83,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.bc import BCDataError, BCResult, _check_data, collect, demo_episodes, train_bc
+from agents.bc import BCResult, collect, train_bc
+from agents.demo_data import BCDataError, check_data, demo_episodes
 from agents.checkpoint import CheckpointError, OtherArenaError, validate_against_arena
 from agents.demo_actions import (DEFAULT_AXIS_LEVELS, ActionTableError, label_actions, resolve_table, table_doc,
                                  table_of)
@@ -466,7 +467,7 @@ def fit_markov(
         if obs.ndim != 2 or obs.shape[1] != len(cls.features):
             raise BCDataError(f"observations have shape {obs.shape}, {cls.name} needs (N, {len(cls.features)}) (data of another arena?)")
         if len(obs) or len(act):
-            raw.append(_check_data(arena, obs, act))
+            raw.append(check_data(arena, obs, act))
     if not raw:
         raise BCDataError("no training data: no episode has any step")
     table, source = resolve_table(arena, np.concatenate([a for _, a in raw]), action_table, axis_levels=axis_levels,

@@ -2,7 +2,7 @@
 
 Plain functions (numpy in, small dataclasses out); agents never import playground, so
 recorded datasets come in duck-typed (anything with ``observations`` and ``actions``, see
-``agents.bc.demo_episodes``) or as ``(obs[N, F], action_idx[N])`` pairs.
+``agents.demo_data.demo_episodes``) or as ``(obs[N, F], action_idx[N])`` pairs.
 
 - ``action_indices(arena, actions)``: nearest action-table row of each controller vector
   (re-exported from ``agents.bc``).
@@ -34,8 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.bc import action_indices as _bc_action_indices
-from agents.bc import demo_episodes, kill_death
+from agents.bc import kill_death
+from agents.demo_data import action_indices as _bc_action_indices
+from agents.demo_data import demo_episodes
 from agents.play import policy_seeds
 from agents.policy import Policy
 from envs.arena import DECISION_INTERVAL
@@ -57,7 +58,7 @@ Episode = tuple[np.ndarray, np.ndarray]  # (obs[N, F] float32, action_idx[N] int
 
 def action_indices(arena: str, actions: np.ndarray) -> np.ndarray:
     """Nearest action-table row (``ActionTable.nearest``) of each controller vector ``[N, C]``;
-    int64 ``[N]`` (``agents.bc.action_indices`` without the distances)."""
+    int64 ``[N]`` (``agents.demo_data.action_indices`` without the distances)."""
     return _bc_action_indices(arena, actions)[0]
 
 

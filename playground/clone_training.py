@@ -8,7 +8,7 @@ The web UI starts one ``CloneTraining`` per click (``start_training``). It runs:
 ``dagger`` over recordings is behavioural cloning on the aggregate of what the person did:
 the rounds they drove are demonstrations, and in "bot drives me" rounds the decisions where
 they held the takeover key are corrections (DAgger labels, weighted 3x), while the bot's own
-decisions there are not learnt from (``agents.bc.takeover_data``). Before this, the button ran
+decisions there are not learnt from (``agents.demo_data.takeover_data``). Before this, the button ran
 ``bc`` over every recorded row, so the bot's driving in takeover rounds was cloned as if the
 person had played it. The clone acts over the control combinations the person used
 (``--action-table extracted``, the command's default).

@@ -30,7 +30,7 @@ A decision starts a transition (is *demonstrated*) when:
   ``demos generate --dart-switch`` drove the arena with other controls, or the pilot's keys
   changed mid-decision);
 - the pilot drove: in "bot drives me" rounds the bot's own decisions are context, as for
-  bc (``agents.bc.takeover_data``).
+  bc (``agents.demo_data.takeover_data``).
 
 A decision that is no demonstration because it was executed otherwise, or was the bot's, but
 whose executed controls held one table row all decision long (a random spell of ``--dart-switch``,
@@ -56,7 +56,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.bc import BCDataError, _is_assisted, _step_flags
+from agents.demo_data import BCDataError, is_assisted_round, step_flags
 from agents.dqn import DemoTransitions, NStepWindow, net_input
 from agents.rewards import score, step_context, weighted_terms
 from envs.arena import DECISION_INTERVAL
@@ -120,10 +120,10 @@ def replay_decisions(rnd: RecordedRound, demo: Demonstration, skipped: Skipped):
     n = len(actions)
     if len(rnd.observations) != n + 1:
         raise ReplayError(rnd.log_path, f"{len(rnd.observations)} observation rows for {n} decisions")
-    takeover = _step_flags(demo, "takeover", n)
+    takeover = step_flags(demo, "takeover", n)
     takeover = np.zeros(n, bool) if takeover is None else takeover
-    assisted = _step_flags(demo, "assisted", n)
-    assisted = np.full(n, _is_assisted(demo, takeover)) if assisted is None else assisted
+    assisted = step_flags(demo, "assisted", n)
+    assisted = np.full(n, is_assisted_round(demo, takeover)) if assisted is None else assisted
     pilot = ~assisted | takeover
     arena = Replayer(log, rnd.log_path).start()
     seat, controls, steps = log.seat, log.controls, rnd.obs_steps

@@ -9,7 +9,7 @@ Imitation (bc, dagger, distill) shares the flags ``--action-table`` (``extracted
 recordings' own control combinations, the default; ``fixed``: the arena's table, refused
 when more than ``--max-unexpressed`` of the recordings need other rows), ``--history N`` and
 ``--heads single|split``. ``bc`` and ``dagger`` read "bot drives me" rounds the same way
-(``agents.bc.takeover_data``): the person's takeover rows are labels (weight
+(``agents.demo_data.takeover_data``): the person's takeover rows are labels (weight
 ``--correction-weight``: 1 for bc, 3 for dagger), the bot's own rows are context only.
 ``dagger --expert SPEC --rounds R`` then runs R rounds where the clone plays and SPEC labels;
 the action table is resolved again from all labels before each training (extracted: the
@@ -481,8 +481,9 @@ def _table_options(args: argparse.Namespace) -> dict:
 def _clone(args: argparse.Namespace, algorithm: str, correction_weight: float):
     """bc / dagger from recordings: the person's rounds as demonstrations, their takeover
     corrections in "bot drives me" rounds weighted ``correction_weight``, the bot's own
-    decisions there as history context only (``agents.bc.takeover_data``)."""
-    from agents.bc import BCDataError, axes_snapped_to_zero, dagger, takeover_data, train_bc
+    decisions there as history context only (``agents.demo_data.takeover_data``)."""
+    from agents.bc import dagger, train_bc
+    from agents.demo_data import BCDataError, axes_snapped_to_zero, takeover_data
     from agents.demo_actions import ActionTableError, resolve_table, table_of
 
     t0 = time.perf_counter()
@@ -587,7 +588,7 @@ def _distill(args: argparse.Namespace):
     """The 000_ pipeline: Markov ensemble + rules, bootstrap, distilled DNN."""
     import numpy as np
 
-    from agents.bc import BCDataError, axes_snapped_to_zero, demo_episodes
+    from agents.demo_data import BCDataError, axes_snapped_to_zero, demo_episodes
     from agents.demo_actions import ActionTableError
     from agents.markov import MarkovError, distill, fit_markov  # (MarkovError: levels out of order, unknown features...)
 

@@ -36,7 +36,8 @@ def median_us(policy, obs: np.ndarray, repeats: int = 7, number: int = 2000) -> 
 def main(argv: list[str]) -> int:
     import torch
 
-    from agents.bc import demo_episodes, train_bc
+    from agents.bc import train_bc
+    from agents.demo_data import demo_episodes
     from agents.demo_actions import extract_table
     from agents.markov import MarkovPolicy, fit_markov
     from agents.specs import make_policy

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from agents.bc import BCDataError, action_indices, collect, dagger, demo_arrays, kill_death, train_bc
+from agents.bc import collect, dagger, kill_death, train_bc
+from agents.demo_data import BCDataError, action_indices, demo_arrays
 from agents.checkpoint import Checkpoint, CheckpointError, QPolicy, load_checkpoint
 from agents.specs import make_policy
 from envs.shooter import ShooterArena
@@ -323,7 +324,7 @@ def _episode(n, **infos):
 
 
 def test_who_drove_is_read_per_decision_when_bot_drives_me_is_switched_mid_round():
-    from agents.bc import takeover_data
+    from agents.demo_data import takeover_data
 
     on = np.r_[np.zeros(4, bool), np.ones(6, bool)]  # switched on after 4 decisions, no takeover
     off = ~on  # begun assisted (extra.assist), switched off after 4: the person drives the rest
@@ -343,7 +344,7 @@ def test_who_drove_is_read_per_decision_when_bot_drives_me_is_switched_mid_round
 
 
 def test_a_discard_cut_starts_the_action_history_afresh():
-    from agents.bc import demo_episodes, takeover_data
+    from agents.demo_data import demo_episodes, takeover_data
 
     cut = np.zeros(10, bool)
     cut[6] = True
@@ -408,7 +409,7 @@ def test_training_reports_each_epochs_loss_and_the_last_is_the_final_loss(teache
 
 
 def test_the_share_of_stick_movement_a_table_plays_at_zero_is_counted_per_axis():
-    from agents.bc import axes_snapped_to_zero
+    from agents.demo_data import axes_snapped_to_zero
     from agents.demo_actions import extract_table
 
     # move_x, move_y, turn, fire, sprint, reload: small turns while moving, a full turn, and pad noise

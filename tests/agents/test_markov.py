@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from agents.bc import BCDataError, collect, kill_death
+from agents.bc import collect, kill_death
+from agents.demo_data import BCDataError
 from agents.checkpoint import load_checkpoint
 from agents.markov import (
     MARKOV_OPTIONS,

@@ -644,7 +644,7 @@ def test_takeover_bot_drives_my_seat_and_held_key_hands_me_control(tmp_path):
     meta = ds.storage.get_episode_metadata([0])
     meta = next(iter(meta))
     assert int(meta["takeover_steps"]) == int(take.sum())
-    assert meta["extra"]["assist"] == "backer"  # the round is marked: its other rows are the bot's (agents.bc.takeover_data)
+    assert meta["extra"]["assist"] == "backer"  # the round is marked: its other rows are the bot's (agents.demo_data.takeover_data)
     # off again: my keys drive without T
     s.set_assist(None)
     s.tick()
@@ -715,7 +715,7 @@ def test_a_bot_driving_me_sees_my_takeover_decisions_and_acts_only_at_decisions(
 
 
 def test_bot_drives_me_switched_on_and_off_mid_round_is_recorded_per_decision(tmp_path):
-    from agents.bc import takeover_data
+    from agents.demo_data import takeover_data
     from playground.demos import load_demonstrations
     from playground.recorder import Recorder
 
