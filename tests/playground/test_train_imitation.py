@@ -78,7 +78,7 @@ def test_a_ctrl_c_in_the_final_evaluation_keeps_the_net_and_still_prints_the_sum
 def test_a_large_share_of_axes_snapped_to_zero_says_which_axis_levels_to_try():
     from argparse import Namespace
 
-    from playground.commands.train import _snap_line
+    from playground.train_imitation import _snap_line
 
     snap = {"share": 0.36, "axes": {"move_x": 0.0, "turn": 0.36}, "threshold": 0.05}
     line = _snap_line(Namespace(action_table="extracted", axis_levels=3), snap)
@@ -249,7 +249,7 @@ def test_a_ctrl_c_after_distills_ensemble_fit_keeps_the_ensemble(tmp_path, capsy
 
 
 def test_a_ctrl_c_in_imitation_training_says_nothing_was_saved(capsys):
-    from playground.commands.train import _NothingWritten
+    from playground.train_imitation import _NothingWritten
 
     with pytest.raises(KeyboardInterrupt), _NothingWritten("the bootstrap"):
         raise KeyboardInterrupt
