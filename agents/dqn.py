@@ -943,7 +943,7 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
     check_seconds = time.time() - start - trained
     writer.close()
     out.parent.mkdir(parents=True, exist_ok=True)
-    # the learning curve as CSV (not .json: the UI offers every .json in static/bots/ as an opponent)
+    # the learning curve as CSV (not .json: a .json path reads as a Markov ensemble's spec)
     lines = ["step,seconds,opponent,games,wins,losses,draws,win_rate,wilson_low,wilson_high"]
     for row in history:
         for opp, r in row["results"].items():

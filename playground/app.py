@@ -574,7 +574,7 @@ class TabUI:
         def _(_e) -> None:
             self.leave()
 
-    # -------------------------------------------------------------- demonstrations
+    # -------------------------------------------------------------- the discard key, opponent lists, touch buttons
     def _ui_key(self, code: str) -> None:
         """A UI key went down (input thread)."""
         if code == DISCARD_KEY and self.host is None:
@@ -1015,7 +1015,7 @@ class TabUI:
             return
         session = self.watching
         arena = session.arena_name
-        opponent = session.seats[1 - self.seat].name if session.seats[1 - self.seat].kind == "bot" else f"human:{session.seats[1 - self.seat].name}"
+        opponent = session.seats[1 - self.seat].opponent_name
         player = self._tallied_player = self.playing_as
         try:
             rows = store.tallies(player, arena)

@@ -62,6 +62,7 @@ from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
 from playground.opponents import short_name
 from playground.round_recording import RoundRecording
+from playground.store import HUMAN_PREFIX
 
 TICK_HZ = 60
 DEFAULT_BEST_OF = 5
@@ -83,7 +84,7 @@ def _without_spec(exc: Exception, spec: str) -> str:
     return text[len(repr(spec)) + 2:] if text.startswith(f"{spec!r}: ") else text
 
 
-def _message(exc: Exception) -> str:
+def _bot_error_text(exc: Exception) -> str:
     """A bot's error as the user reads it: our own errors say it all; others get their type."""
     return str(exc) if isinstance(exc, (PolicySpecError, ValueError)) else f"{type(exc).__name__}: {exc}"
 
@@ -125,6 +126,11 @@ class Seat:
     @property
     def assisted(self) -> bool:
         return self.kind == "pilot" and self.policy is not None
+
+    @property
+    def opponent_name(self) -> str:
+        """This seat as the store names an opponent: a bot's spec, a person as ``human:NAME``."""
+        return self.name if self.kind == "bot" else HUMAN_PREFIX + self.name
 
 
 class Session:
@@ -189,10 +195,9 @@ class Session:
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
         self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name), Seat("bot", opp.spec, policy=opp)]
-        # the first round waits for the person's first key, stick or touch: a tab left open while
-        # its pilot reads the controls must not lose rounds that then count in the tallies
-        # ... and so does every round after one that nobody played (no key, stick or touch at all):
-        # that round is not counted, tallied or recorded, and is played again (``_nobody_played``)
+        # the first round waits for the person's first key, stick or touch, and so does the replay
+        # of a round nobody played (``_nobody_played``: not counted, tallied or recorded): a tab
+        # left open while its pilot reads the controls must not lose rounds that count in the tallies
         self.wait_for_pilot = bool(wait_for_pilot)
         self.waiting = bool(wait_for_pilot and pilot is not None)
         self.idle_paused = False  # waiting again after a round nobody played
@@ -293,7 +298,7 @@ class Session:
         seat = self.seats[index]
         failing = seat.policy
         spec = failing.spec if failing is not None else seat.name
-        message = _message(exc)
+        message = _bot_error_text(exc)
         if seat.kind == "pilot":  # my takeover driver: my keys drive again, the round goes on
             seat.policy, seat.last, seat.taking_over = None, None, False
             if self.branched and self._pre_branch[0]:
@@ -433,7 +438,7 @@ class Session:
                 try:
                     policy.reset(self.round_seed + 1)
                 except Exception as exc:  # noqa: BLE001 - its own bug: it does not drive, and the tab is told
-                    self._emit("bot_failed", spec=policy.spec, message=_message(exc), replaced_by=None)
+                    self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                     return
             seat.policy, seat.last, seat.taking_over = policy, None, False
             if self.branched and self._pre_branch[0]:
@@ -672,7 +677,7 @@ class Session:
                 if self.seats[1].kind == "bot":  # the friend leaving gives this bot its seat back
                     self._bot_before_friend = self.seats[1].name
                 self.seats[1] = Seat("pilot", name, pilot=pilot)
-                self._emit("opponent", spec=f"human:{name}", when="now")
+                self._emit("opponent", spec=HUMAN_PREFIX + name, when="now")
             else:
                 try:  # (the arena may have changed meanwhile, to one this bot cannot play)
                     self.seats[1] = self._bot_seat(self._bot_before_friend, self.arena_name)
@@ -716,7 +721,7 @@ class Session:
             try:  # before anything changes: a bot that cannot start leaves the match as it was
                 policy.reset(int(self.rng.integers(2**31 - 1)))
             except Exception as exc:  # noqa: BLE001
-                self._emit("bot_failed", spec=policy.spec, message=_message(exc), replaced_by=None)
+                self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                 return
             self._abandon_round()
             self.idle_paused = False
@@ -1075,7 +1080,7 @@ class Session:
         outcome = _outcome(winner, 0)
         self.last_game_id = None  # (an untallied round has no game row for a blind session to link)
         if not (self.branched or self.bot_drove):  # neither a branched round (see ``branch``) nor a bot's is tallied
-            self._record(outcome)
+            self._tally_round(outcome)
         if self.blind is not None:
             self._end_blind_round(outcome, winner)
             return
@@ -1110,7 +1115,7 @@ class Session:
         self._rec_abort()
         if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched:
             if not self.bot_drove:
-                self._record("abandoned")
+                self._tally_round("abandoned")
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
             self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index)
@@ -1149,7 +1154,7 @@ class Session:
         if callable(getattr(s0.pilot, "take_devices", None)):
             s0.pilot.take_devices()  # count this round's input devices from here
         self.rec.begin(self.arena, self.arena_name, s0.name, self.round_seed,
-                       opponent=other.name if other.kind == "bot" else f"human:{other.name}",
+                       opponent=other.opponent_name,
                        assist=s0.policy.spec if s0.assisted else None)
 
     def _rec_end(self) -> None:
@@ -1175,7 +1180,7 @@ class Session:
     def _rec_abort(self) -> None:
         self.rec.abort(started=self.arena.step_count > 0)
 
-    def _record(self, outcome: str) -> None:
+    def _tally_round(self, outcome: str) -> None:
         """Store the round for every person in it (from their own seat's view)."""
         self.last_game_id = None
         if self.store is None:
@@ -1186,7 +1191,7 @@ class Session:
             if seat.kind != "pilot":
                 continue
             other = self.seats[1 - i]
-            opponent = other.name if other.kind == "bot" else f"human:{other.name}"
+            opponent = other.opponent_name
             mine = outcome if i == 0 or outcome == "abandoned" else _outcome(self.arena.winner, 1)
             try:
                 gid = self.store.record_round(
