@@ -751,6 +751,12 @@ class Store:
             self._conn.execute("UPDATE blind_sessions SET state = ?, ended_at = ? WHERE id = ? AND state IS NULL",
                       (state, time.time(), blind_id))
 
+    def blind_sessions_of_games(self) -> dict[int, str]:
+        """``games`` row id -> the blind session it was played in, for the rows played blind."""
+        rows = self._query("SELECT game_id, blind_id FROM blind_games UNION "
+                           "SELECT game_id, blind_id FROM blind_rounds WHERE game_id IS NOT NULL")
+        return {int(g): b for g, b in rows}
+
     def blind_game_ids(self) -> set[int]:
         """Ids of the ``games`` rows played in a blind session."""
         return {g for (g,) in self._query(

@@ -77,6 +77,18 @@ def _stored_name(name: str | None) -> str | None:
     return canonical_spec(name)
 
 
+def as_stored(name: str | None, stored: set[str]) -> str | None:
+    """``--player`` / ``--opponent`` as the store names it: as given when stored so, else the one
+    stored bot the web UI shows by that name ("Tank DQN (tank_dqn.safetensors)", or its file's
+    name), else as given (the caller then says what is near)."""
+    if name is None or name in stored:
+        return name
+    from playground.opponents import menu_label, short_name
+
+    named = {n for n in stored if name in (menu_label(n), short_name(n))}
+    return named.pop() if len(named) == 1 else name
+
+
 def _since_time(day: dt.date | None) -> float | None:
     return None if day is None else dt.datetime.combine(day, dt.time()).timestamp()
 
@@ -97,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
     with open_to_read(args.db) as store:
         try:
             everything = store.matchups()
+            stored = {n for _, a, b in everything for n in (a, b)}
+            player, opponent = as_stored(player, stored), as_stored(opponent, stored)
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
             rows = [store.tally(a, arena, b, since=since) for arena, a, b in _asked_for(pairs, player, opponent)]
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape

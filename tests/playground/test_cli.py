@@ -136,16 +136,16 @@ BOT = "static/bots/sumo_ppo.safetensors"
      "takes its arena and players as options: playground match --arena sumo --p0 random --games 2)"),
     # an arena where the command goes: no "did you mean 'train'" for tank, but the line that plays it
     (["sumo"], "playground: error: argument COMMAND: invalid choice: 'sumo' (choose from 'arenas', 'bench', 'blind', "
-     "'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'sumo' is an arena, not a "
+     "'demos', 'eval', 'games', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'sumo' is an arena, not a "
      "command: to play it in the browser, playground serve --arena sumo"),
     (["tank", "--port", "9000"], "playground: error: argument COMMAND: invalid choice: 'tank' (choose from 'arenas', "
-     "'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'tank' is "
+     "'bench', 'blind', 'demos', 'eval', 'games', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); 'tank' is "
      "an arena, not a command: to play it in the browser, playground serve --arena tank --port 9000"),
     (["tank", "dqn", "--steps", "100"], "playground: error: argument COMMAND: invalid choice: 'tank' (choose from "
-     "'arenas', 'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); "
+     "'arenas', 'bench', 'blind', 'demos', 'eval', 'games', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); "
      "'tank' is an arena, not a command: to train a bot there, playground train tank dqn --steps 100"),
     (["sumo", "random", "heuristic:1"], "playground: error: argument COMMAND: invalid choice: 'sumo' (choose from "
-     "'arenas', 'bench', 'blind', 'demos', 'eval', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); "
+     "'arenas', 'bench', 'blind', 'demos', 'eval', 'games', 'leaderboard', 'match', 'serve', 'tallies', 'tournament', 'train'); "
      "'sumo' is an arena, not a command: the command comes first (eval, tournament, leaderboard, train and arenas then "
      "take the arena, e.g. playground eval sumo A B; serve, match, tallies and bench take --arena sumo)"),
     # an option before the command: serve, which a line of options alone runs, is not the command meant

@@ -89,6 +89,11 @@ def test_each_filter_narrows_the_rows(db, capsys, argv, expected):
     assert _rows(capsys, "--db", str(db), *argv) == expected
 
 
+@pytest.mark.parametrize("shown", ["Tank DQN (tank_dqn.safetensors)", "tank_dqn.safetensors"])
+def test_a_bot_is_found_by_the_name_the_web_ui_shows_it_by(db, capsys, shown):
+    assert _rows(capsys, "--db", str(db), "--opponent", shown) == {("tank", "ada", DQN)}
+
+
 def test_a_pair_stored_both_ways_round_is_one_row_from_its_first_a(db, capsys):
     [t] = _json(capsys, "--db", str(db), "--opponent", "random")["tallies"]
     assert (t["player"], t["wins"], t["draws"], t["losses"]) == ("heuristic:5", 11, 1, 0)

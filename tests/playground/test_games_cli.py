@@ -1,0 +1,131 @@
+"""``playground games``: the stored games (or matches) one row each, through ``main`` on real stores."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+import pytest
+
+from envs.arena import PHYSICS_DT
+from playground.cli import main
+from playground.commands.games import GAME_COLUMNS, MATCH_COLUMNS
+from playground.stats import wilson_interval
+from playground.store import Store
+
+DQN = "static/bots/tank_dqn.safetensors"
+_OUTCOME = {"W": "win", "D": "draw", "L": "loss", "A": "abandoned"}
+
+
+def _series(store: Store, player: str, opponent: str, outcomes: str) -> str:
+    """One best-of-N match a person played in the web UI (outcomes from the person's side)."""
+    mid = store.new_match(arena="tank", a=player, b=opponent)
+    for i, ch in enumerate(outcomes):
+        store.record_round(player=player, arena="tank", opponent=opponent, outcome=_OUTCOME[ch], seed=100 + i,
+                           steps=60 * (i + 1), end_cause="kill", match_id=mid)
+    return mid
+
+
+@pytest.fixture
+def db(tmp_path):
+    """ada: a blind match vs heuristic:1, then a 10-game series vs heuristic:1 and one vs the DQN;
+    an eval of heuristic:5 vs ada's opponent heuristic:1 (in the store the other way round)."""
+    path = tmp_path / "p.sqlite3"
+    with Store(path) as store:
+        blind = _series(store, "ada", "heuristic:1", "WDL")
+        store.new_blind_session(blind_id="b1", player="ada", arena="tank", seed=0, rounds_per_opponent=3,
+                                labels={"heuristic:1": "A"}, plan=["heuristic:1"] * 3)
+        store.link_blind_games("b1", [g["id"] for g in store.games(match_id=blind)])
+        _series(store, "ada", "heuristic:1", "WWWDLWWWLA")
+        _series(store, "ada", DQN, "LLD")
+        mid = store.new_match(arena="tank", a="heuristic:1", b="heuristic:5", source="eval")
+        store.record_games(arena="tank", a_spec="heuristic:1", b_spec="heuristic:5", match_id=mid, source="eval",
+                           rows=[("loss", 0, 7, 300, "kill"), ("draw", 1, 7, 3600, "timeout")])
+    return path
+
+
+def _json(capsys, *argv) -> list[dict]:
+    assert main(["games", *argv, "--format", "json"]) == 0
+    return json.loads(capsys.readouterr().out)["rows"]
+
+
+def test_each_game_is_a_row_from_the_asked_for_players_side(db, capsys):
+    rows = _json(capsys, "--db", str(db), "--opponent", "heuristic:1")
+    assert [r["player"] for r in rows] == ["ada"] * 13 + ["heuristic:5"] * 2
+    evals = rows[-2:]  # stored as heuristic:1's games: turned round, seat and outcome too
+    assert [(r["outcome"], r["player_seat"], r["opponent"]) for r in evals] == [("win", 1, "heuristic:1"),
+                                                                              ("draw", 0, "heuristic:1")]
+    assert [r["seconds"] for r in evals] == [round(300 * PHYSICS_DT, 2), round(3600 * PHYSICS_DT, 2)]
+    assert {r["source"] for r in evals} == {"eval"} and evals[0]["match"] == evals[1]["match"]
+    mine = _json(capsys, "--db", str(db), "--player", "ada")
+    assert "".join(r["outcome"][0].upper() for r in mine) == "WDLWWWDLWWWLALLD"
+    assert [r["counted"] for r in mine].count(False) == 1  # the abandoned round
+    assert [r["blind"] for r in mine] == ["b1"] * 3 + [""] * 13
+    assert set(rows[0]) == set(GAME_COLUMNS)
+
+
+def test_per_match_rows_say_won_x_of_n_as_the_tallies_count(db, capsys):
+    rows = _json(capsys, "--db", str(db), "--player", "ada", "--per-match")
+    assert [(r["wins"], r["draws"], r["losses"], r["abandoned"]) for r in rows] == [(1, 1, 1, 0), (6, 1, 2, 1),
+                                                                                    (0, 1, 2, 0)]
+    series = rows[1]
+    assert series["games"] == 9 and series["score"] == round(6.5 / 9, 4)
+    low, high = wilson_interval(6, 1, 2)
+    assert (series["wilson_low"], series["wilson_high"]) == (round(low, 4), round(high, 4))
+    assert set(series) == set(MATCH_COLUMNS) and rows[0]["blind"] == "b1" and series["blind"] == ""
+
+
+def test_blind_games_can_be_kept_apart(db, capsys):
+    assert len(_json(capsys, "--db", str(db), "--player", "ada", "--blind", "only")) == 3
+    apart = _json(capsys, "--db", str(db), "--player", "ada", "--blind", "exclude", "--opponent", "heuristic:1")
+    assert len(apart) == 10 and not any(r["blind"] for r in apart)
+
+
+def test_a_match_by_a_shortened_id_and_a_bot_by_the_name_the_ui_shows(db, capsys):
+    with Store(db) as store:
+        dqn_match = next(g["match_id"] for g in store.games() if g["b_name"] == DQN)
+    rows = _json(capsys, "--db", str(db), "--match", dqn_match[:8])
+    assert [r["outcome"] for r in rows] == ["loss", "loss", "draw"]
+    named = _json(capsys, "--db", str(db), "--opponent", "Tank DQN (tank_dqn.safetensors)")
+    assert [r["game"] for r in named] == [r["game"] for r in rows]
+    assert main(["games", "--db", str(db), "--match", dqn_match[:5]]) == 2
+    assert "at least its first 8 characters" in capsys.readouterr().err
+
+
+def test_csv_to_a_file_is_not_written_over_without_force(db, tmp_path, capsys):
+    out = tmp_path / "ada.csv"
+    assert main(["games", "--db", str(db), "--player", "ada", "--format", "csv", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(io.StringIO(out.read_text())))
+    assert len(rows) == 16 and tuple(rows[0]) == GAME_COLUMNS and rows[0]["counted"] == "True"
+    out.write_text("notes")
+    assert main(["games", "--db", str(db), "--format", "csv", "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err and out.read_text() == "notes"
+    assert main(["games", "--db", str(db), "--format", "csv", "--out", str(out), "--force"]) == 0
+    assert len(out.read_text().splitlines()) == 1 + 18
+
+
+def test_the_table_names_bots_by_their_files_and_marks_blind_and_uncounted_rounds(db, capsys):
+    assert main(["games", "--db", str(db), "--player", "ada"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("16 games from") and "tank_dqn.safetensors" in text and DQN not in text
+    assert sum(" blind" in line for line in text.splitlines()) == 3
+    assert main(["games", "--db", str(db), "--player", "adda"]) == 0
+    assert "did you mean 'ada'?" in capsys.readouterr().out
+
+
+def test_a_game_of_an_earlier_version_of_a_bots_file_is_listed_not_counted(tmp_path, capsys):
+    bot = tmp_path / "bot.py"
+    bot.write_text("def act(observation):\n    return [0.0] * 6\n")
+    spec = f"py:{bot}"
+    path = tmp_path / "v.sqlite3"
+    with Store(path) as store:
+        _series(store, "ada", spec, "WW")
+    bot.write_text("def act(observation):\n    return [1.0] * 6\n")  # edited: a new version
+    with Store(path) as store:
+        _series(store, "ada", spec, "L")
+    rows = _json(capsys, "--db", str(path), "--player", "ada")
+    assert [r["counted"] for r in rows] == [False, False, True]
+    assert rows[0]["opponent_version"] != rows[2]["opponent_version"] != ""
+    per_match = _json(capsys, "--db", str(path), "--player", "ada", "--per-match")
+    assert [(m["games"], m["not_counted"]) for m in per_match] == [(0, 2), (1, 0)]
