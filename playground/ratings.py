@@ -42,6 +42,7 @@ class Rating:
     sigma: float
     ordinal: float  # mu - 3 sigma, the conservative estimate the ladder sorts by
     games: int  # counted games (abandoned rounds excluded)
+    anchored: bool = False  # a bot rated by bot-vs-bot games, so games against people leave it still
 
 
 def _model():
@@ -128,7 +129,7 @@ def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
             play(g, keep_bots=False)
 
     out = [
-        Rating(name, kind, float(r.mu), float(r.sigma), float(r.ordinal()), games[(kind, name)])
+        Rating(name, kind, float(r.mu), float(r.sigma), float(r.ordinal()), games[(kind, name)], (kind, name) in anchored)
         for (kind, name), r in ratings.items()
     ]
     out.sort(key=lambda r: (-r.ordinal, -r.games, r.kind, r.name))
@@ -199,4 +200,22 @@ def ladder_table_markdown(
     # (the order surprises without this: one lucky win over a strong bot can rank above many games)
     lines.append("\n_μ − 3σ is a cautious rating: σ narrows as games add up, so a name with few games can still "
                  "move far, up or down._")
+    loose = unanchored_bots(ratings)
+    if loose:
+        lines.append(f"\n_{anchoring_note(loose, arena, label)}_")
     return "\n".join(lines)
+
+
+def unanchored_bots(ratings: list[Rating]) -> list[str]:
+    """The bots on the ladder that no bot-vs-bot game anchors: their games against people move them."""
+    return [r.name for r in ratings if r.kind == "bot" and not r.anchored]
+
+
+def anchoring_note(bots: list[str], arena: str, label=lambda name: name) -> str:
+    """Why the bots named are not a fixed scale, and the command that would make them one."""
+    if len(bots) == 1:
+        return (f"{label(bots[0])} has no games against other bots here, so its games against people move its "
+                f"rating too; `playground eval {arena} {bots[0]} random` anchors it")
+    return (f"{len(bots)} bots ({', '.join(label(b) for b in bots[:4])}{', …' if len(bots) > 4 else ''}) have no "
+            f"games against other bots here, so their games against people move their ratings too; "
+            f"`playground tournament {arena} {' '.join(bots[:4])}` anchors them")

@@ -9,6 +9,7 @@ import sqlite3
 
 from envs.registry import ARENAS
 from playground.commands.tallies import aligned, nothing_yet, open_to_read
+from playground.ratings import anchoring_note, unanchored_bots
 from playground.errors import CliError
 
 
@@ -19,7 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "Every person and bot with a counted game in ARENA, best first, rated as the web UI's "
             "Leaderboard panel rates them (playground.ratings.leaderboard): openskill Plackett-Luce, "
-            "bots anchored by their games against bots, people's games then moving only the people. "
+            "bots anchored by their games against bots, people's games then moving only the people (a bot with "
+            "no game against another bot is not anchored: its games against people move it too, and the "
+            "ladder names it). "
             "Sorted by the ordinal mu - 3 sigma (a conservative rating); sigma is the rating's "
             "uncertainty (there is no other interval). Abandoned rounds are not rated. Reads the "
             "store without changing it; no store there is an error (exit 2), one with nothing "
@@ -71,6 +74,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"ladder of {args.arena} from {path} (openskill; sorted by ordinal = mu - 3 sigma)")
     print(format_table(ratings))
+    loose = unanchored_bots(ratings)
+    if loose:
+        print(anchoring_note(loose, args.arena))
     earlier = [t for t in tallies if t.earlier_versions]
     if earlier:  # a bot edited or retrained since (even a comment) counts afresh: its old games are not lost
         print("not rated, as the bot's file has changed since they were played (a new version counts afresh; "

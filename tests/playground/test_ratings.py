@@ -73,6 +73,22 @@ def test_human_games_do_not_move_anchored_bots(tmp_path):
         assert free.mu < before.mu
 
 
+def test_a_bot_without_bot_games_is_named_as_not_anchored_with_the_command_that_anchors_it(tmp_path):
+    from playground.ratings import ladder_table_markdown
+
+    with Store(tmp_path / "p.sqlite3") as store:
+        _tournament(store)
+        for i in range(3):
+            store.record_round(player="ada", arena="tank", opponent="heuristic:2", outcome="win", seed=i)
+        ladder = leaderboard(store, "tank")
+    assert {r.name: r.anchored for r in ladder} == {"heuristic:5": True, "random": True, "noop": True,
+                                                    "heuristic:2": False, "ada": False}
+    md = ladder_table_markdown(ladder, "tank")
+    assert "heuristic:2 has no games against other bots here" in md and "`playground eval tank heuristic:2 random`" in md
+    anchored_only = [r for r in ladder if r.name != "heuristic:2"]
+    assert "no games against other bots" not in ladder_table_markdown(anchored_only, "tank")
+
+
 def test_chance_against_a_beaten_weak_bot(tmp_path):
     with Store(tmp_path / "p.sqlite3") as store:
         _tournament(store)
