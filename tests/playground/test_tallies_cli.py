@@ -224,8 +224,9 @@ def test_leaderboard_prints_the_ratings_ladder(db, capsys):
     assert lines[2].split() == ["1", first.name, first.kind, f"{first.ordinal:.1f}", f"{first.mu:.1f}",
                                 f"{first.sigma:.1f}", str(first.games)]
     assert len(lines) == 2 + len(ratings) + 1
-    # the DQN played only ada: nothing anchors it, and the line says how to
-    assert lines[-1].startswith(f"{DQN} has no games against other bots here") and f"playground eval tank {DQN}" in lines[-1]
+    # the DQN and heuristic:3 played only ada: nothing anchors them, and the line says how to
+    assert lines[-1].startswith(f"2 bots ({DQN}, heuristic:3) have no games against other bots here")
+    assert f"`playground tournament tank {DQN} heuristic:3` anchors them" in lines[-1]
     # the round between two people is one game for each of them, though stored once per person
     assert next(r for r in ratings if r.name == "cy").games == 1
 
