@@ -47,6 +47,7 @@ from dataclasses import asdict, dataclass, field
 from agents.evaluation import wilson
 from agents.specs import make_policy
 from playground.opponents import menu_label, short_name
+from playground.stats import wilson_interval
 
 PERSON = "person"  # schedule entry: the person who joined this tab's match with its join code
 GUESSES = ("human", "bot")
@@ -432,18 +433,36 @@ def _right(r: dict) -> bool:
 
 
 def summary_markdown(s: BlindSummary, label=short_name) -> str:
-    """The reveal: who each opponent was, and the shares."""
-    lines = [
-        f"**Blind session over** — {s.rounds} round{'s' if s.rounds != 1 else ''}, {s.answered} answered",
-        "",
-        f"Bot taken for a person: **{s.bot_taken_for_person.text()}**",
-        "",
-    ]
+    """The reveal: who each opponent was, and the shares. A session that asked nothing (the
+    question was off: an A/B comparison) shows each opponent's score and interval instead."""
+    plural = "s" if s.rounds != 1 else ""
+    if not s.answered:
+        lines = [f"**Blind session over** — {s.rounds} round{plural} (no human-or-bot answers)", "",
+                 "| opponent | was | rounds | W-D-L | your score (95% CI) |", "|---|---|---|---|---|"]
+        for o in s.opponents:
+            lines.append(f"| {o.label} | {_was(o, label)} | {o.rounds} | {o.wins}-{o.draws}-{o.losses} | {score_text(o)} |")
+        return "\n".join(lines)
+    lines = [f"**Blind session over** — {s.rounds} round{plural}, {s.answered} answered", "",
+             f"Bot taken for a person: **{s.bot_taken_for_person.text()}**", ""]
     if s.human_accuracy is not None:
         lines += [f"Person taken for a person: **{s.human_accuracy.text()}**", ""]
-    lines += [f"All answers right: {s.accuracy.text()}", "",
+    lines += [f"Answers right: {s.accuracy.text()}", "",
               "| opponent | was | rounds | W-D-L | said human |", "|---|---|---|---|---|"]
     for o in s.opponents:
-        was = (f"person ({o.truth_name})" if o.truth_name else "person") if o.truth_kind == "human" else label(o.truth_name)
-        lines.append(f"| {o.label} | {was} | {o.rounds} | {o.wins}-{o.draws}-{o.losses} | {o.said_human} of {o.answered} |")
+        lines.append(f"| {o.label} | {_was(o, label)} | {o.rounds} | {o.wins}-{o.draws}-{o.losses} | {o.said_human} of {o.answered} |")
     return "\n".join(lines)
+
+
+def _was(o: OpponentSummary, label) -> str:
+    if o.truth_kind == "human":
+        return f"person ({o.truth_name})" if o.truth_name else "person"
+    return label(o.truth_name)
+
+
+def score_text(o: OpponentSummary) -> str:
+    """The player's score against one opponent with its Wilson 95% interval ("58% (31–81%)")."""
+    n = o.wins + o.draws + o.losses
+    if not n:
+        return "no rounds"
+    low, high = wilson_interval(o.wins, o.draws, o.losses)
+    return f"{100 * (o.wins + 0.5 * o.draws) / n:.0f}% ({100 * low:.0f}–{100 * high:.0f}%)"

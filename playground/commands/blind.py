@@ -9,7 +9,7 @@ import sqlite3
 from collections import Counter
 from pathlib import Path
 
-from playground.blind import summarize
+from playground.blind import score_text, summarize
 from playground.errors import CliError
 from playground.opponents import short_name
 
@@ -105,8 +105,9 @@ def run_report(args: argparse.Namespace) -> int:
         _print_shares(summ)
         for op in summ.opponents:
             was = f"person {op.truth_name}".strip() if op.truth_kind == "human" else short_name(op.truth_name)
+            said = f"  said human {op.said_human} of {op.answered}" if summ.answered else ""
             print(f"    {op.label:<11} was {was:<24} rounds {op.rounds:3d}  W-D-L {op.wins}-{op.draws}-{op.losses}"
-                  f"  said human {op.said_human} of {op.answered}")
+                  f"  score {score_text(op)}{said}")
         if args.session:
             for r in o["rounds"]:
                 print(f"    round {r['round']:3d}  {r['label']:<11} {r['truth_kind']:<5} {short_name(r['truth_name']):<24}"
@@ -127,6 +128,9 @@ def run_report(args: argparse.Namespace) -> int:
 
 
 def _print_shares(s) -> None:
+    if not s.answered:  # the question was off (an A/B comparison): no shares to give
+        print("  no human-or-bot answers; scores are the player's, with their Wilson 95% intervals")
+        return
     print(f"  bot taken for a person: {s.bot_taken_for_person.text()}")
     if s.human_accuracy is not None:
         print(f"  person taken for a person: {s.human_accuracy.text()}")

@@ -122,6 +122,30 @@ def test_bot_taken_for_a_person_share_and_wilson_from_the_store(store):
     assert summarize(rows, blind_id=run.id, labels=run.labels) == s  # the CLI's path gives the same numbers
 
 
+def test_a_session_that_asked_nothing_reveals_scores_not_turing_test_shares(store, tmp_path, capsys):
+    from playground.blind import summary_markdown
+    from playground.cli import main
+
+    run = BlindRun(["random", "heuristic:1"], 2, arena="tank", player="ann", store=store, seed=0, ask=False)
+    outcomes = {"random": ["win", "draw"], "heuristic:1": ["loss", "loss"]}
+    for _ in range(4):
+        e = run.seat()[0].name
+        run.finish_round(outcome=outcomes[e].pop(0), player="ann", game_id=None)
+    md = summary_markdown(run.summary(), label=str)
+    assert "no human-or-bot answers" in md and "Bot taken for a person" not in md and "said human" not in md
+    assert "| 1-1-0 | 75% (20–97%) |" in md and "| 0-0-2 | 0% (0–66%) |" in md
+    asked = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
+    asked.seat()
+    asked.finish_round(outcome="win", player="ann", game_id=None)
+    asked.answer(asked.question, "bot")
+    shown = summary_markdown(asked.summary())
+    assert "Answers right: 1 of 1" in shown and "All answers" not in shown and "said human" in shown
+    assert main(["blind", "report", "--db", str(store.path), "--session", run.id[:8]]) == 0
+    out = capsys.readouterr().out
+    assert "no human-or-bot answers" in out and "bot taken for a person" not in out
+    assert "W-D-L 1-1-0  score 75% (20–97%)" in out and "said human" not in out
+
+
 def test_person_rounds_give_accuracy(store):
     run = BlindRun(["random", PERSON], 2, arena="tank", player="ann", store=store, seed=2)
     _play_out(run, {"random": ["human", "bot"], PERSON: ["human", "bot"]})
