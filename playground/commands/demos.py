@@ -252,7 +252,7 @@ def _print_show(s, rounds: list[tuple[int, dict | None]]) -> None:
     print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
     print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
     print(f"  opponents: {_breakdown(opponents)}")
-    print(f"  {'ep':>4} {'seconds':>8} {'steps':>6} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} "
+    print(f"  {'ep':>4} {'seconds':>8} {'decisions':>9} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} "
           f"{'takeover':>8} {'bot':>5} {'device':<9} tags")
     for i, m in rounds:
         if m is None:
@@ -264,7 +264,7 @@ def _print_show(s, rounds: list[tuple[int, dict | None]]) -> None:
         else:
             dart_text = f"{dart if not math.isnan(dart) else 0:.2f}"
         print(
-            f"  {i:>4} {m.get('duration_s', 0):8.1f} {m.get('total_steps', 0):6d} {m.get('seat', '?'):>4} "
+            f"  {i:>4} {m.get('duration_s', 0):8.1f} {m.get('total_steps', 0):9d} {m.get('seat', '?'):>4} "
             f"{str(m.get('opponent', '?')):<14} {str(m.get('outcome', '?')):<10} {str(m.get('end_cause', '')):<9} "
             f"{dart_text:>5} {m.get('takeover_steps', 0):8d} {m.get('assisted_steps', 0):5d} "
             f"{str(m.get('input_device', '')):<9} {','.join(m.get('tags', []))}"
