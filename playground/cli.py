@@ -41,13 +41,18 @@ Exit codes:
        you answer no."""
 
 INTERNAL_ERROR = 70
-INTERRUPTED, TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
+INTERRUPTED, TERMINATED, HUNG_UP = 130, 143, 129  # 128 + SIGINT, SIGTERM, SIGHUP
 BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a program whose reader left
 
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised where Ctrl-C's KeyboardInterrupt would be: every command already stops
     cleanly on Ctrl-C (keeping what it finished), and ``kill`` deserves the same."""
+
+
+class HungUp(Terminated):
+    """SIGHUP: the terminal closed (an SSH session dropped). A stop like SIGTERM's, so what is
+    finished is kept, said to nobody: the terminal is gone."""
 
 
 class Parser(argparse.ArgumentParser):
@@ -116,21 +121,34 @@ def main(argv: list[str] | None = None) -> int:
         stopped_by.append(Terminated)
         raise Terminated()
 
+    def stop_on_hangup(_signum, _frame):
+        for stream in (sys.stdout, sys.stderr):  # a write to the closed terminal would fail the stop itself
+            try:
+                stream.flush()
+            except OSError:
+                pass
+            _quiet(stream)
+        stopped_by.append(HungUp)
+        raise HungUp()
+
     # (``serve`` installs its own stop instead; a caller off the main thread keeps its own handling)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, stop_on_sigterm) if main_thread else None
+    # (under nohup SIGHUP is ignored, and stays so)
+    hangup = main_thread and signal.getsignal(signal.SIGHUP) is signal.SIG_DFL
+    previous_hup = signal.signal(signal.SIGHUP, stop_on_hangup) if hangup else None
     try:
         with warnings.catch_warnings(), redelivered_interrupts(Terminated):  # no Ctrl-C lost in a pymunk finalizer
             warnings.showwarning = one_line
             usage_hints.check_arenas(used, used.tokens, args)  # one wording for every command, before any work
             code = int(args.func(args) or 0)
-            return TERMINATED if code == INTERRUPTED and stopped_by else code
+            return _stop_code(stopped_by) if code == INTERRUPTED and stopped_by else code
     except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:
         print(f"playground {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # a command may catch the Terminated and raise a plain one of its own
         print(f"playground {args.command}: {'terminated' if stopped_by else 'interrupted'}", file=sys.stderr)
-        return TERMINATED if stopped_by else INTERRUPTED
+        return _stop_code(stopped_by) if stopped_by else INTERRUPTED
     except BrokenPipeError:
         _quiet_stdout()
         if _only_reads(args):  # `playground demos show ID | head`: the reader left, which is no error
@@ -150,10 +168,16 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
+        if hangup:
+            signal.signal(signal.SIGHUP, previous_hup)
         try:  # what is still buffered goes now, where a closed pipe can be caught (not at exit)
             sys.stdout.flush()
         except BrokenPipeError:
             _quiet_stdout()
+
+
+def _stop_code(stopped_by: list[type]) -> int:
+    return HUNG_UP if HungUp in stopped_by else TERMINATED
 
 
 def _only_reads(args: argparse.Namespace) -> bool:
