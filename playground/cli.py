@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import pkgutil
@@ -160,11 +161,16 @@ def main(argv: list[str] | None = None) -> int:
         except BrokenPipeError:  # `2>&1 | head`: stderr went with it (its progress lines were what broke)
             _quiet(sys.stderr)
         return BROKEN_PIPE
+    except OSError as exc:
+        if exc.errno not in _DISK_ERRORS:
+            return _internal_error(args)
+        # the machine's state, not a bug: a read-only or full disk, a folder one may not write
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"playground {args.command}: error: cannot use{where}: {exc.strerror or exc} "
+              f"({_DISK_ERRORS[exc.errno]})", file=sys.stderr)
+        return 2
     except Exception:  # a bug, not a user mistake: keep the traceback, but don't exit 1 (SPRT's "H0")
-        traceback.print_exc()
-        print(f"playground {args.command}: internal error (exit 70); please report it with the traceback above",
-              file=sys.stderr)
-        return INTERNAL_ERROR
+        return _internal_error(args)
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
@@ -174,6 +180,21 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.flush()
         except BrokenPipeError:
             _quiet_stdout()
+
+
+_DISK_ERRORS = {
+    errno.EROFS: "a read-only file system: give a writable place (--db, --out, --root, or XDG_DATA_HOME)",
+    errno.ENOSPC: "the disk is full: free some space and run it again",
+    errno.EDQUOT: "the disk quota is used up: free some space and run it again",
+    errno.EACCES: "no permission to write there: give a place you may write to",
+}
+
+
+def _internal_error(args: argparse.Namespace) -> int:
+    traceback.print_exc()
+    print(f"playground {args.command}: internal error (exit 70); please report it with the traceback above",
+          file=sys.stderr)
+    return INTERNAL_ERROR
 
 
 def _stop_code(stopped_by: list[type]) -> int:

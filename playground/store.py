@@ -222,7 +222,11 @@ def default_db_path(*, make_folder: bool = True) -> Path:
     base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
     folder = Path(base) / "arena-playground"
     if make_folder:
-        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(f"cannot make the data folder {folder} ({exc.strerror or exc}); pass --db PATH "
+                             "somewhere writable, or set XDG_DATA_HOME") from None
     return folder / "playground.sqlite3"
 
 

@@ -50,7 +50,7 @@ def _open(db: Path | None):
 
     from playground.commands.eval import db_path
 
-    path = db_path(db) if db is not None else default_db_path()  # (a folder given as --db is said as such)
+    path = db_path(db) if db is not None else default_db_path(make_folder=False)  # (a report makes no folder)
     if not Path(path).is_file():  # a report never creates an empty store
         raise CliError(f"no store at {path}; pass the --db the UI used (playground serve --db)")
     try:

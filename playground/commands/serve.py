@@ -147,11 +147,14 @@ def run(args: argparse.Namespace) -> int:
         _check_demos_root(args.demos_dir)
     _check_address(args.host, args.port)
 
-    from playground.store import Store, default_db_path
+    from playground.store import Store, StoreError, default_db_path
 
     from playground.commands.eval import db_path
 
-    db = db_path(args.db) if args.db is not None else default_db_path()
+    try:
+        db = db_path(args.db) if args.db is not None else default_db_path()
+    except StoreError as exc:  # (the data folder cannot be made: a read-only home, say)
+        raise CliError(str(exc)) from None
     try:
         db.parent.mkdir(parents=True, exist_ok=True)
         store = Store(db)

@@ -473,3 +473,32 @@ def test_arenas_tank_says_how_the_reward_sets_read_the_paper(capsys):
     notes = {ln.split(":")[0].strip(): ln for ln in lines[lines.index("How the sets read their papers:") + 1:]}
     assert "130/180" in notes["table4"] and "x < 90" in notes["table4"] and "share of the time limit" in notes["table4"]
     assert "100/180" in notes["table10"] and "share of the match's time limit" in notes["table9"]
+
+
+def test_a_data_folder_that_cannot_be_made_is_a_one_line_error(tmp_path, monkeypatch, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("XDG_DATA_HOME", str(blocker / "below"))  # a folder under a file: never made
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot make the data folder" in err and "--db PATH" in err and "Traceback" not in err
+
+
+def test_a_read_only_disk_is_a_one_line_error_that_says_so(tmp_path, capsys):
+    import subprocess
+
+    mnt = tmp_path / "ro"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("mounting a tmpfs needs root (CI runs as root)")
+    try:
+        assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)]) == 0
+        subprocess.run(["mount", "-o", "remount,ro", str(mnt)], check=True)
+        capsys.readouterr()
+        for argv in (["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)],
+                     ["demos", "repair", "playground/tank/script-heuristic-5-v0", "--root", str(mnt)]):
+            assert main(argv) == 2, argv
+            err = capsys.readouterr().err
+            assert "Read-only file system" in err and "give a writable place" in err and "Traceback" not in err, err
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
