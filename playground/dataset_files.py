@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import h5py
+import numpy as np
 
 MAIN_DATA = "main_data.hdf5"
 METADATA = "metadata.json"
@@ -69,3 +70,40 @@ def fsync_file(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def round_arrays_problem(observations, actions, info: dict) -> str | None:
+    """Why a recorded round's arrays do not fit its dataset (``info``: its ``playground``
+    section), or None. The file reads back whole, but a trainer would refuse or crash on it: a
+    row of another width, one more action than observations, a NaN, a control out of range."""
+    obs, act = np.asarray(observations), np.asarray(actions)
+    features, controls = list(info.get("feature_names", [])), list(info.get("controls", []))
+    if obs.ndim != 2 or obs.shape[1] != len(features):
+        return f"its observations have shape {obs.shape}, the dataset's {len(features)} features need (N, {len(features)})"
+    if act.ndim != 2 or act.shape[1] != len(controls):
+        return f"its actions have shape {act.shape}, the dataset's {len(controls)} controls need (N, {len(controls)})"
+    if len(obs) not in (len(act), len(act) + 1):
+        return f"it has {len(obs)} observations for {len(act)} actions (a round has one more observation than actions)"
+    bad = ~np.isfinite(obs)
+    if bad.any():
+        step, col = (int(v[0]) for v in np.nonzero(bad))
+        return f"observation {step} has {features[col]}={obs[step, col]:g}"
+    low, high = _control_bounds(info, len(controls))
+    bad = ~np.isfinite(act) | (act < low - 1e-4) | (act > high + 1e-4)
+    if bad.any():
+        step, col = (int(v[0]) for v in np.nonzero(bad))
+        return f"action {step} has {controls[col]}={act[step, col]:g}, outside [{low[col]:g}, {high[col]:g}]"
+    return None
+
+
+def _control_bounds(info: dict, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The arena's control ranges when the dataset's controls are its own, else no bound."""
+    from envs.registry import UnknownArenaError, arena_class
+
+    try:
+        controller = arena_class(str(info.get("arena", ""))).controller
+    except UnknownArenaError:
+        controller = None
+    if controller is None or list(controller.names) != list(info.get("controls", [])):
+        return np.full(n, -np.inf), np.full(n, np.inf)
+    return controller.low.astype(np.float64), controller.high.astype(np.float64)

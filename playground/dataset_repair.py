@@ -54,6 +54,7 @@ from playground.dataset_files import (
     file_lock,
     lock_path,
     replay_file,
+    round_arrays_problem,
 )
 from playground.recorder import NAMESPACE
 
@@ -87,8 +88,9 @@ class RepairError(RuntimeError):
     """The dataset cannot be repaired here (the message says why and what to do)."""
 
 
-def _read_problem(path: Path) -> tuple[str | None, int]:
-    """Why the episode file cannot be read (None: it can), and its decision count."""
+def _read_problem(path: Path, info: dict | None = None) -> tuple[str | None, int]:
+    """Why the episode file cannot be read (None: it can), and its decision count; with the
+    dataset's ``info``, also why its arrays do not fit the dataset (``round_arrays_problem``)."""
 
     def read_all(group) -> None:
         def read(_name, obj) -> None:  # returns None: h5py stops visiting at a callback's first other value
@@ -110,6 +112,9 @@ def _read_problem(path: Path) -> tuple[str | None, int]:
             if "infos" in f:
                 read_all(f["infos"])
             dict(f.attrs)
+            misfit = round_arrays_problem(f["observations"][()], f["actions"][()], info) if info else None
+            if misfit is not None:
+                return misfit, 0
             return None, int(f["rewards"].shape[0])
     except Exception as exc:  # h5py's reason (truncated file, bad signature, ...) is the useful part
         return str(exc) or type(exc).__name__, 0
@@ -307,7 +312,7 @@ def repair(folder: Path) -> RepairResult:
 
         good: list[tuple[int, int]] = []  # (old number, decisions)
         for n in sorted(files):
-            problem, steps = _read_problem(files[n])
+            problem, steps = _read_problem(files[n], meta[NAMESPACE])
             if problem is None:
                 good.append((n, steps))
             else:

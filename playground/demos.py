@@ -32,7 +32,7 @@ import numpy as np
 
 from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT
 from envs.registry import arena_class
-from playground.dataset_files import EPISODES_DIR, MAIN_DATA, METADATA, file_lock, lock_path
+from playground.dataset_files import EPISODES_DIR, MAIN_DATA, METADATA, file_lock, lock_path, round_arrays_problem
 from playground.errors import did_you_mean
 from playground.recorder import (
     EVENT_ROWS,
@@ -56,7 +56,7 @@ def repair_command(dataset_id: str, data: Path) -> str:
 
 
 def repair_hint(dataset_id: str, data: Path) -> str:
-    return f"{repair_command(dataset_id, data)} sets unreadable rounds aside and keeps the rest"
+    return f"{repair_command(dataset_id, data)} sets unreadable or damaged rounds aside and keeps the rest"
 
 
 class DatasetError(RuntimeError):
@@ -431,6 +431,10 @@ def checked(dataset_id: str, root: Path | str | None = None) -> DatasetSummary:
     return _check(data, did)
 
 
+class _Misfit(Exception):
+    """A round that reads back whole but does not fit its dataset (``round_arrays_problem``)."""
+
+
 def load_demonstrations(
     paths_or_ids: Iterable[str | Path] | str | Path, arena: str, root: Path | str | None = None,
     purpose: str = "to train for",
@@ -472,6 +476,11 @@ def load_demonstrations(
                         {k: np.asarray(v) for k, v in (ep.infos or {}).items()}, meta,
                     )
                 )
+                misfit = round_arrays_problem(out[-1].observations, out[-1].actions, s.info)
+                if misfit is not None:
+                    raise _Misfit(f"episode {out[-1].episode_id}: {misfit}")
+        except _Misfit as exc:
+            raise DatasetError(data / MAIN_DATA, f"{exc}; {repair_hint(did, data)}") from None
         except Exception as exc:
             raise DatasetError(data / MAIN_DATA, f"episode {len(out) - first} cannot be read ({exc}); "
                                f"{repair_hint(did, data)}") from None

@@ -414,6 +414,39 @@ def test_repair_sets_a_truncated_round_aside_and_keeps_every_other(seeded_root, 
     assert len(load_demonstrations([did], "tank", root=root)) > len(before) - 2
 
 
+def _rewrite(episode: Path, key: str, change) -> None:
+    """Replace one array of a round file in place: a file that reads back whole, with damage inside."""
+    with h5py.File(episode, "r+") as f:
+        value = change(f[key][()])
+        del f[key]
+        f[key] = value
+
+
+@pytest.mark.parametrize("key,change,said", [
+    ("observations", lambda o: np.concatenate([o, np.zeros((len(o), 3), o.dtype)], axis=1),
+     "its observations have shape"),
+    ("observations", lambda o: np.where(np.arange(o.size).reshape(o.shape) == 7, np.nan, o).astype(o.dtype),
+     "observation 0 has"),
+    ("actions", lambda a: np.where(np.arange(a.size).reshape(a.shape) == 4, 50.0, a).astype(a.dtype), "outside ["),
+    ("actions", lambda a: a[:10], "observations for 10 actions"),
+])
+def test_a_round_that_reads_whole_but_does_not_fit_is_named_and_repair_sets_it_aside(
+        seeded_root, tmp_path, capsys, key, change, said):
+    root = fresh(seeded_root, tmp_path)
+    did = "playground/tank/tess-v0"
+    before = load_demonstrations([did], "tank", root=root)
+    _rewrite(root / did / "data/episodes/episode_000001.hdf5", key, change)
+    with pytest.raises(DatasetError, match=rf"episode 1: .*{re.escape(said)}.*demos repair"):
+        load_demonstrations([did], "tank", root=root)
+    assert main(["train", "tank", "bc", "--demos", did, "--demos-root", str(root), "--out", str(tmp_path / "c.safetensors"),
+                 "--no-progress"]) == 2  # (it crashed with exit 70 on a row of another width)
+    assert "episode 1: " in capsys.readouterr().err
+    r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")
+    assert r["kept"] == len(before) - 1 and [m["file"] for m in r["moved"]][0] == "episode_000001.hdf5"
+    assert said.split()[0] in r["moved"][0]["reason"]
+    _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
+
+
 def test_repair_reports_a_round_file_already_gone_and_keeps_its_log_apart(seeded_root, tmp_path, capsys):
     root = fresh(seeded_root, tmp_path)
     did = "playground/tank/tess-v0"
