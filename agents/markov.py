@@ -391,17 +391,26 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
                 state, hist = _parse_ints(state_s, where), _parse_ints(hist_s, where)
                 ctx = state + (None,) + hist if hist else state
                 c = {int(a): int(n) for a, n in counts.items()}
+                if not c:  # (sampling from it would fail at the first decision it is met)
+                    raise ValueError(f"context {k!r} has no action counts")
                 if any(not (0 <= a < n_a) or n < 1 for a, n in c.items()):
                     raise ValueError(f"context {k!r} has an action or count out of range")
                 table[ctx] = c
             tables.append(table)
         prior = {int(a): int(n) for a, n in (doc.get("prior") or {}).items()}
         low = None if doc.get("low") is None else [float(v) for v in doc["low"]]  # (files from before: declared lows)
+        min_count = doc.get("min_count", 1)
+        if isinstance(min_count, bool) or not isinstance(min_count, int) or min_count < 1:
+            raise ValueError(f"min_count must be a whole number of at least 1, got {min_count!r}")
+        if not isinstance(doc.get("info") or {}, dict):
+            raise ValueError(f"info must be an object, got {type(doc['info']).__name__}")
+        if not isinstance(doc["selected"], list) or not all(isinstance(n, str) for n in doc["selected"]):
+            raise ValueError(f"selected must be a list of feature names, got {doc['selected']!r}")
     except (TypeError, ValueError, AttributeError) as exc:
         raise MarkovError(f"{where} is malformed ({exc})") from None
     source = (doc.get("action_table") or {}).get("source", "fixed")
     try:
-        return MarkovEnsemble(doc["arena"], doc["selected"], levels, int(doc.get("min_count", 1)), tables, prior,
+        return MarkovEnsemble(doc["arena"], doc["selected"], levels, min_count, tables, prior,
                               doc.get("info") or {}, actions if "action_table" in doc else None, source, low)
     except MarkovError as exc:
         raise MarkovError(f"{where}: {exc}") from None

@@ -169,6 +169,20 @@ def test_bad_files_and_data_are_refused(tmp_path, teacher_episodes):
         fit_markov(ARENA, [(np.zeros((5, 25)), np.zeros((5, 6)))])
 
 
+@pytest.mark.parametrize("edit,said", [
+    (lambda d: d["tables"][0].update({next(iter(d["tables"][0])): {}}), "has no action counts"),
+    (lambda d: d.update(min_count="many"), "min_count must be a whole number"),
+    (lambda d: d.update(info=[1]), "info must be an object"),
+    (lambda d: d.update(selected="self_x"), "selected must be a list of feature names"),
+])
+def test_a_file_that_would_fail_at_its_first_decision_is_refused_when_loaded(tmp_path, teacher_episodes, edit, said):
+    doc = fit_markov(ARENA, teacher_episodes[:2], features=3).to_dict()
+    edit(doc)
+    (tmp_path / "m.json").write_text(json.dumps(doc))
+    with pytest.raises(MarkovError, match=said):  # (an IndexError, a ValueError or a TypeError mid-game before)
+        load_markov(tmp_path / "m.json", ARENA)
+
+
 def test_select_features_skips_constants_and_finds_the_signal():
     rng = np.random.default_rng(0)
     obs = rng.uniform(ShooterArena.features.low, ShooterArena.features.high, (2000, N_F)).astype(np.float32)
