@@ -118,6 +118,7 @@ class Seat:
     last: np.ndarray | None = None  # a bot's repeated action
     taking_over: bool = False  # a driven pilot seat: the person holds the takeover key this decision
     version: str | None = None  # a bot seat's file digest as loaded (``bot_versions``): what its rounds are stamped with
+    unloadable: str | None = None  # the digest of a changed file that failed to load (said once, not every round)
 
     def __post_init__(self) -> None:
         if self.kind == "bot":
@@ -255,8 +256,11 @@ class Session:
             seat.last = None
             if seat.policy is not None:
                 # (a blind session's hidden bot is not announced: "Bot reloaded" would say it is one)
-                if self._reload_if_changed(seat.policy, quiet=self.blind is not None and i == 1) and seat.kind == "bot":
+                quiet = self.blind is not None and i == 1
+                if self._reload_if_changed(seat.policy, quiet=quiet) and seat.kind == "bot":
                     seat.version = file_version(seat.name)  # the new code plays from here
+                elif seat.kind == "bot" and not hasattr(seat.policy, "reload_if_changed"):
+                    self._reload_changed_file(seat, quiet)
                 try:
                     seat.policy.reset(self.round_seed + 1 + i)
                 except Exception as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
@@ -287,6 +291,30 @@ class Session:
         self._emit("notice", title="Bot reloaded" if reloaded else "Bot not reloaded", message=message,
                    color="blue" if reloaded else "yellow")
         return reloaded
+
+    def _reload_changed_file(self, seat: Seat, quiet: bool) -> None:
+        """A checkpoint (or ensemble, SB3 zip) rewritten since it was loaded (``train --force``,
+        a copy over it) plays its new file from this round, so a round is stamped with the
+        version that played it. A new file that does not load leaves the old net playing, and
+        the tab is told: its rounds then count for no version the tallies still count."""
+        now = file_version(seat.name)
+        if seat.version is None or now is None or now in (seat.version, seat.unloadable):
+            return
+        try:
+            policy = self.policy_factory(seat.name, self.arena_name)
+        except Exception as exc:  # noqa: BLE001 - a truncated copy, another arena's net: said, not fatal
+            seat.unloadable = now
+            title, message = "Bot not reloaded", (
+                f"{short_name(seat.name)} changed on disk, and its new file cannot be used ({str(exc).splitlines()[0]}); "
+                "the one loaded before plays on, and its rounds do not count in the tallies (they count the file "
+                "as it is now). Pick the bot again once the file is whole.")
+        else:
+            seat.policy, seat.version = policy, now
+            title, message = "Bot reloaded", f"{short_name(seat.name)} changed on disk: its new file plays from this round."
+        if quiet:
+            print(f"playground: {title}: {message}", file=sys.stderr, flush=True)
+        else:
+            self._emit("notice", title=title, message=message, color="blue" if title == "Bot reloaded" else "yellow")
 
     def _bot_failed(self, index: int, exc: Exception) -> bool:
         """The bot in seat ``index`` (or driving it) raised: a user's ``py:`` bot with a bug, a

@@ -1013,6 +1013,34 @@ def test_a_python_bot_reloads_between_rounds_when_its_file_changed(tmp_path):
     assert np.array_equal(s.seats[1].last, table[0])  # up
 
 
+def test_a_checkpoint_rewritten_while_it_plays_is_reloaded_between_rounds_and_its_rounds_stamped_so(tmp_path, store):
+    import shutil
+
+    from agents.checkpoint import update_metadata
+    from playground.bot_versions import file_version
+
+    live = tmp_path / "live.safetensors"
+    shutil.copy(REPO / "static/bots/tank_dqn.safetensors", live)
+    first = file_version(str(live))
+    s, _, rec = make(store=store, opponent=str(live), round_seconds=0.5, best_of=9)
+    run_until(s, lambda: s.round_index == 1 and s.phase == "playing")
+    update_metadata(live, {"name": "Tank DQN retrained"})  # as `train --force` into the same file
+    second = file_version(str(live))
+    assert second != first
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
+    notices = [d for k, d in rec.events if k == "notice"]
+    assert [n["title"] for n in notices] == ["Bot reloaded"] and "live.safetensors changed on disk" in notices[0]["message"]
+    assert s.seats[1].version == second
+    run_until(s, lambda: s.round_index == 3 and s.phase == "playing")
+    stamps = [g["b_version"] for g in store.games()]
+    assert stamps[:2] == [first, second]  # each round under the version that played it, so both count
+    live.write_bytes(live.read_bytes()[:500])  # a copy caught half written
+    run_until(s, lambda: s.round_index == 5 and s.phase == "playing")
+    refused = [d for k, d in rec.events if k == "notice" and d["title"] == "Bot not reloaded"]
+    assert len(refused) == 1 and "cannot be used" in refused[0]["message"]  # once, not every round
+    assert s.seats[1].version == second and s.opponent == str(live)  # the loaded net plays on
+
+
 def test_a_bot_slower_than_the_game_is_reported_once_with_its_time(tmp_path):
     path = tmp_path / "thinker.py"
     path.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        pass\n"
