@@ -508,7 +508,11 @@ class TabUI:
                 self._show_opponent(self.session._bot_before_friend)
                 return
             # the loop thread decides (a switch may be queued that this pick calls off)
-            self.session.set_opponent(spec, at_once=self.at_once_box.value)
+            if self.session.set_opponent(spec, at_once=self.at_once_box.value) is not None:
+                # refused (the notice says why): the list shows who plays, and the pick is not kept
+                pending = self.session.pending_opponent
+                self._show_opponent(pending[0] if pending is not None else self.session.opponent)
+                return
             self._remember(STORE_OPPONENT, spec)
 
         @self.rec_box.on_update

@@ -80,6 +80,15 @@ class Page:
         self._thread.start()
         assert opened.wait(10), "the page did not connect"
 
+    def pick(self, handle, value) -> None:
+        """Set a GUI control from the page, as a person's click does (viser calls back with this client)."""
+        import msgspec
+        from viser import _messages
+
+        message = _messages.GuiUpdateMessage(uuid=handle._impl.uuid, updates={"value": value})
+        data = msgspec.msgpack.encode(message.as_serializable_dict())
+        asyncio.run_coroutine_threadsafe(self._ws.send(data), self._loop).result(10)
+
     def saw(self, text: str) -> bool:
         """A notification (title or body) holding ``text`` was shown."""
         return any(text in note for note in list(self.notes))

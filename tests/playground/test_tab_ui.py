@@ -120,3 +120,25 @@ def test_a_match_that_ends_with_a_switch_queued_says_the_next_match_starts_by_it
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_refused_pick_puts_the_playing_bot_back_in_the_list(make_app):
+    from playground.opponents import models_dir
+
+    folder = models_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    broken = folder / "trunc.safetensors"  # listed (a file of the models folder), refused when picked
+    broken.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{")  # a safetensors header cut short
+    app = make_app("tank", wait_for_input=False)
+    page, tab = open_tab(app)
+    try:
+        label = wait_for(lambda: tab.opponents.label(str(broken.resolve())) or tab.opponents.label(str(broken)), 10,
+                         "the broken file in the Opponent list")
+        before = tab.opp_box.value
+        page.pick(tab.opp_box, label)
+        wait_for(lambda: page.saw("cannot use opponent"), 10, "the refusal notice")
+        wait_for(lambda: tab.opp_box.value == before, 10, "the list to show the bot that plays")
+        assert tab.session.opponent == "random"
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
