@@ -46,6 +46,7 @@ import queue
 import sys
 import threading
 import time
+import traceback
 import uuid
 from collections import deque
 from collections.abc import Callable
@@ -85,8 +86,13 @@ def _without_spec(exc: Exception, spec: str) -> str:
 
 
 def _bot_error_text(exc: Exception) -> str:
-    """A bot's error as the user reads it: our own errors say it all; others get their type."""
-    return str(exc) if isinstance(exc, (PolicySpecError, ValueError)) else f"{type(exc).__name__}: {exc}"
+    """A bot's error as the user reads it: our own errors say it all; others get their type. The
+    first line is the notice's; the traceback below it is for the terminal (a ``py:`` bot's error
+    carries its own, the user's frames only)."""
+    if isinstance(exc, PolicySpecError):
+        return str(exc)
+    first = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+    return first + "\n" + "".join(traceback.format_exception(exc)).rstrip()
 
 
 class _BotRaised(Exception):

@@ -59,7 +59,7 @@ def test_training_in_the_background_puts_the_clone_in_the_opponent_list(tmp_path
     assert str(prev) in opponent_specs("tank", [models])
 
 
-def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):
+def test_a_missing_dataset_fails_with_the_commands_error(tmp_path, capsys):
     run = CloneTraining("tank", "nobody", "playground/tank/nobody-v0", tmp_path / "demos",
                         out=tmp_path / "models" / "nobody_tank_clone.safetensors", eval_games=2).start()
     assert run.wait(120)
@@ -67,6 +67,9 @@ def test_a_missing_dataset_fails_with_the_commands_error(tmp_path):
     assert st["stage"] == "failed" and st["returncode"] != 0
     assert "nobody" in st["error"] or "error" in st["error"].lower(), st
     assert not (tmp_path / "models" / "nobody_tank_clone.safetensors").exists()
+    # the run's own output goes to the server's terminal, where a failure's error line sends the user
+    err = wait_for_text(capsys, "training nobody_tank_clone.safetensors failed (exit ")
+    assert st["error"] in err
 
 
 def test_a_run_that_ended_with_no_tab_open_is_announced_once(tmp_path):
@@ -113,3 +116,17 @@ def test_a_run_stopped_after_saving_its_net_puts_the_earlier_clone_back(tmp_path
         time.sleep(0.05)
     run.cancel()
     assert run.wait(60) and run.status()["stage"] == "failed" and not out.exists()
+
+
+def wait_for_text(capsys, text: str, seconds: float = 10.0) -> str:
+    """stderr captured so far, once it holds ``text`` (a run's thread prints after its status is set)."""
+    import time
+
+    seen = ""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        seen += capsys.readouterr().err
+        if text in seen:
+            return seen
+        time.sleep(0.05)
+    raise AssertionError(f"never printed {text!r}; printed {seen!r}")

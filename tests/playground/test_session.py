@@ -970,6 +970,27 @@ def test_an_opponent_that_raises_mid_round_is_replaced_and_the_round_abandoned(s
     assert s.phase in ("countdown", "playing") and rec.kinds().count("bot_failed") == 1
 
 
+def test_a_library_bots_error_carries_its_traceback_for_the_terminal(store):
+    from agents.specs import make_policy
+
+    class Faulty:  # a bot of our own kinds failing inside (as a malformed ensemble did): not a py: bot's UserBotError
+        spec = "faulty"
+
+        def reset(self, seed=None):
+            pass
+
+        def act(self, observation):
+            return [][0]
+
+    s, _, rec = make(store=store, round_seconds=5.0,
+                     policy_factory=lambda spec, arena: Faulty() if spec == "faulty" else make_policy(spec, arena))
+    assert s.set_opponent("faulty", at_once=True) is None
+    run_until(s, lambda: "bot_failed" in rec.kinds(), limit=600)
+    message = dict(rec.events)["bot_failed"]["message"]
+    assert message.splitlines()[0] == "IndexError: list index out of range"  # the notice's line
+    assert "Traceback (most recent call last)" in message and "in act" in message  # the terminal's
+
+
 def test_an_opponent_whose_reset_raises_is_replaced_before_the_round(tmp_path):
     spec = _broken_bot(tmp_path, fail_reset=True)
     s, _, rec = make()
