@@ -344,6 +344,17 @@ class Store:
         except (sqlite3.Error, OSError) as exc:
             raise StoreError(f"cannot open the store {self.path}: {exc}") from None
         try:
+            self._conn.execute("PRAGMA user_version").fetchone()
+        except sqlite3.OperationalError as exc:
+            # a WAL store on a read-only disk: reading needs a -shm file that cannot be made there,
+            # and on such a disk nobody writes the file meanwhile, so it is read as it stands
+            if "unable to open" not in str(exc):
+                self._conn.close()
+                raise self._unusable(exc, writing=False) from None
+            self._conn.close()
+            self._conn = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro&immutable=1", uri=True,
+                                         check_same_thread=False, isolation_level=None)
+        try:
             self._conn.execute("PRAGMA busy_timeout = 10000")
             # a schema-1 file is not migrated here (a report changes nothing): its names are, as read
             self._renames = _shipped_renames(self._conn) if self._schema_version() < 2 else {}

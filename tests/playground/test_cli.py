@@ -484,21 +484,40 @@ def test_a_data_folder_that_cannot_be_made_is_a_one_line_error(tmp_path, monkeyp
     assert "cannot make the data folder" in err and "--db PATH" in err and "Traceback" not in err
 
 
-def test_a_read_only_disk_is_a_one_line_error_that_says_so(tmp_path, capsys):
+@pytest.fixture
+def disk(tmp_path):
+    """A small tmpfs of the test's own and ``read_only()`` to remount it so (it needs root, as CI runs)."""
     import subprocess
+    import types
 
-    mnt = tmp_path / "ro"
+    mnt = tmp_path / "disk"
     mnt.mkdir()
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(mnt)], capture_output=True).returncode:
         pytest.skip("mounting a tmpfs needs root (CI runs as root)")
     try:
-        assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)]) == 0
-        subprocess.run(["mount", "-o", "remount,ro", str(mnt)], check=True)
-        capsys.readouterr()
-        for argv in (["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)],
-                     ["demos", "repair", "playground/tank/script-heuristic-5-v0", "--root", str(mnt)]):
-            assert main(argv) == 2, argv
-            err = capsys.readouterr().err
-            assert "Read-only file system" in err and "give a writable place" in err and "Traceback" not in err, err
+        yield types.SimpleNamespace(path=mnt, read_only=lambda: subprocess.run(
+            ["mount", "-o", "remount,ro", str(mnt)], check=True))
     finally:
         subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_a_read_only_disk_is_a_one_line_error_that_says_so(disk, capsys):
+    mnt = disk.path
+    assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)]) == 0
+    disk.read_only()
+    capsys.readouterr()
+    for argv in (["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)],
+                 ["demos", "repair", "playground/tank/script-heuristic-5-v0", "--root", str(mnt)]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "Read-only file system" in err and "give a writable place" in err and "Traceback" not in err, err
+
+
+def test_the_reports_read_a_store_on_a_read_only_disk(disk, capsys):
+    db = disk.path / "s.sqlite3"
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "4", "--db", str(db), "--no-progress"]) == 0
+    disk.read_only()  # (a WAL store's reader needs a -shm file, which cannot be made there)
+    capsys.readouterr()
+    for argv in (["tallies"], ["leaderboard", "tank"], ["games"]):
+        assert main([*argv, "--db", str(db)]) == 0, capsys.readouterr().err
+        assert "random" in capsys.readouterr().out
