@@ -275,6 +275,10 @@ def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
         value = meta[key]
         if not isinstance(value, kind) or (kind is list and not all(isinstance(v, str) for v in value)):
             raise CheckpointError(f"checkpoint {str(path)!r}: metadata {key!r} must be {what}, got {str(value)[:60]!r}")
+    activation = meta["network"].get("activation", "relu")  # (what every net here is; older files do not say)
+    if activation != "relu":
+        raise CheckpointError(f"checkpoint {str(path)!r}: its network's activation is {str(activation)[:40]!r}; "
+                              "the playground plays ReLU nets (an SB3 model plays as sb3:PATH.zip)")
     return meta
 
 

@@ -203,6 +203,7 @@ MALFORMED = {  # name: (net kind, mutation(tensors, metadata), what the refusal 
     "continuous heads on a split net": ("split", lambda t, m: (_tensor("axes.weight", (3, 8))(t, m), _tensor("axes.bias", (3,))(t, m)),
                                         "not part of its network"),
     "temperature NaN": ("single", _net(temperature=float("nan")), "network.temperature"),
+    "an activation other than ReLU": ("single", _net(activation="tanh"), "activation is 'tanh'"),  # (it played as ReLU)
 }
 
 
