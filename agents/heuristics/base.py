@@ -67,7 +67,7 @@ class HeuristicPolicy(ABC):
                                  f"its styles: {', '.join(self.STYLE_RANGES)}")
             own_lo, own_hi = self.STYLE_RANGES[name]
             if not own_lo <= lo <= hi <= own_hi:
-                asked = f"{name}={lo:g}" if lo == hi else f"{name}={lo:g}-{hi:g}"
+                asked = f"{name}={lo:g}" if lo == hi or (lo != lo and hi != hi) else f"{name}={lo:g}-{hi:g}"  # (nan: once)
                 raise StyleError(f"{asked} is not inside the heuristic's own range {own_lo:g}-{own_hi:g} (low first)")
         self.style_ranges.update(ranges)
         self.reset_rules()
