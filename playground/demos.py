@@ -209,7 +209,7 @@ def _check(data: Path, dataset_id: str) -> DatasetSummary:
         except (TypeError, ValueError):
             raise DatasetError(meta_file, f"total_episodes is {meta.get('total_episodes')!r}, not a number") from None
         if not h5.exists():
-            raise DatasetError(h5, "missing")
+            raise DatasetError(h5, f"missing{rebuild()}")
         try:
             with h5py.File(h5, "r") as f:
                 groups = [k for k in f.keys() if k.startswith("episode_")]

@@ -549,6 +549,10 @@ def test_repair_rebuilds_lost_links_and_a_lost_metadata_file(seeded_root, tmp_pa
     did = "playground/sumo/sam-v0"
     data = root / did / "data"
     n = len(load_demonstrations([did], "sumo", root=root))
+    (data / "main_data.hdf5").unlink()  # gone: the listing says the round files can rebuild it
+    with pytest.raises(DatasetError, match=r"main_data.hdf5: missing; its round files are still there, and "
+                                           r"`playground demos repair .*` writes it anew"):
+        load_demonstrations([did], "sumo", root=root)
     (data / "main_data.hdf5").write_bytes(b"not hdf5")
     assert main(["demos", "repair", did, "--root", str(root)]) == 0
     assert f"kept {n} rounds" in capsys.readouterr().out
