@@ -310,11 +310,19 @@ def repair(folder: Path) -> RepairResult:
             os.rename(path, target)
             moved.append((target.name, why))
 
+        from playground.replay import ReplayError, read_log
+
         good: list[tuple[int, int]] = []  # (old number, decisions)
         for n in sorted(files):
             problem, steps = _read_problem(files[n], meta[NAMESPACE])
             if problem is None:
                 good.append((n, steps))
+                try:  # a round with a damaged replay log still trains; only its replay is lost
+                    if n in logs:
+                        read_log(logs[n])
+                except ReplayError as exc:
+                    set_aside(logs.pop(n), f"the replay log of episode {n} ({exc.reason}); the round stays, "
+                                           "without a replay")
             else:
                 set_aside(files[n], problem)
                 if n in logs:
