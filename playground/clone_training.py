@@ -195,19 +195,17 @@ class CloneTraining:
         if not ok:
             self._undo_partial_write()
         results = self._read_results() if ok else {}
+        if not ok and rc != 0:  # the run's own output (a traceback, say) is what its error line points at
+            print(f"playground: training {self.out.name} failed (exit {rc}); the last of its output:\n  "
+                  + "\n  ".join(list(self.lines)), file=sys.stderr, flush=True)
         with self._lock:
             self.returncode = rc
             self.finished = time.monotonic()
             self.finished_at = time.time()
             if not ok:
                 errors = [ln for ln in self.lines if "error" in ln.lower()]
-                self.error = (errors[-1] if errors else (self.lines[-1] if self.lines else f"exit code {rc}"))[:300]
-                tail = list(self.lines)[-40:]
-        if not ok and rc != 0:  # the run's own output (a traceback, say) is what its error line points at
-            print(f"playground: training {self.out.name} failed (exit {rc}); the last of its output:\n  "
-                  + "\n  ".join(tail), file=sys.stderr, flush=True)
-            with self._lock:
-                self.error = self.error.replace("the traceback above", "the traceback in the terminal running playground")
+                error = (errors[-1] if errors else (self.lines[-1] if self.lines else f"exit code {rc}"))[:300]
+                self.error = error.replace("the traceback above", "the traceback in the terminal running playground")
             self.results = results
             self.stage = "done" if ok else "failed"
             self.activity = ACTIVITY[self.stage]
