@@ -1022,13 +1022,13 @@ class TabUI:
         opponent = session.seats[1 - self.seat].opponent_name
         player = self._tallied_player = self.playing_as
         try:
-            rows = store.tallies(player, arena)
-            curve = store.running_score(player, arena, opponent)
+            rows = store.tallies(player, arena, conditions=session.conditions)
+            curve = store.running_score(player, arena, opponent, conditions=session.conditions)
         except Exception as exc:
             self.tally_md.content = f"_tallies unavailable: {exc}_"
             return
         labels = self.opponents.table_labels([t.opponent for t in rows] + [opponent])
-        self.tally_md.content = tallies_markdown(player, arena, rows, label=labels.get)
+        self.tally_md.content = tallies_markdown(player, arena, rows, label=labels.get, conditions=session.conditions)
         title = f"Running score (%) vs {labels[opponent]}"
         if self.plot.title != title:
             self.plot.title = title
@@ -1054,7 +1054,7 @@ class TabUI:
         opp = session.seats[1 - self.seat]
         self._ladder_opp = opp.name
         try:
-            ratings = leaderboard(store, session.arena_name)
+            ratings = leaderboard(store, session.arena_name, conditions=session.conditions)
             labels = self.opponents.table_labels([r.name for r in ratings if r.kind == "bot"] + [opp.name])
             md = ladder_markdown(
                 ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=labels.get

@@ -187,14 +187,19 @@ NB_HYPHEN = "\u2011"  # a hyphen the narrow side panel will not break a W-D-L li
 NBSP = "\u00a0"  # a space the narrow side panel will not break a header at
 
 
-def tallies_markdown(player: str, arena: str, rows: list, label=short_name) -> str:
+def tallies_markdown(player: str, arena: str, rows: list, label=short_name, conditions: str = "") -> str:
     """The Tallies table: ``rows`` are ``Store.tallies(player, arena)``'s per-opponent tallies;
-    ``label`` names an opponent (``opponents.display_labels`` tells same-named files apart)."""
+    ``label`` names an opponent (``opponents.display_labels`` tells same-named files apart);
+    ``conditions``: the server's, when its rounds are not the arena's own (counted apart)."""
+    from playground.conditions import describe
+
+    apart = f" (tallied apart: {describe(conditions)})" if conditions else ""
+    rows = [t for t in rows if t.games or t.abandoned or t.earlier_versions]  # (only other conditions': not here)
     if not rows:
-        return f"_no rounds yet for **{player}** in {arena}_"
+        return f"_no rounds yet for **{player}** in {arena}{apart}_"
     # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped
     wdl = NB_HYPHEN.join("WDL")
-    md = [f"**{player}** in {arena}", "", f"| opponent | {wdl} | score | 95%{NBSP}CI | last{NBSP}10 |", "|---|---|---|---|---|"]
+    md = [f"**{player}** in {arena}{apart}", "", f"| opponent | {wdl} | score | 95%{NBSP}CI | last{NBSP}10 |", "|---|---|---|---|---|"]
     abandoned, earlier = [], []
     for t in rows:
         badge = " ⚠ few games" if t.few_games and t.games else ""  # (none counted: the dashes say it)

@@ -85,10 +85,12 @@ def _one_row_per_round(rows: list[dict]) -> list[dict]:
     return out
 
 
-def leaderboard(store, arena: str, anchor_bots: bool = True) -> list[Rating]:
+def leaderboard(store, arena: str, anchor_bots: bool = True, conditions: str = "") -> list[Rating]:
     """Ratings of every person and bot with a counted game in ``arena``, best ordinal first (a
-    file bot's games from an earlier version of its file are not counted: it is another bot)."""
-    rows = _one_row_per_round([g for g in store.games(arena=arena, current_versions=True) if g["outcome"] in _RANKS])
+    file bot's games from an earlier version of its file are not counted: it is another bot),
+    from the games played under ``conditions`` (the arena's own by default: ``playground.conditions``)."""
+    games = store.games(arena=arena, current_versions=True, conditions=conditions)
+    rows = _one_row_per_round([g for g in games if g["outcome"] in _RANKS])
     if not rows:
         return []
     model = _model()

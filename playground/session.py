@@ -61,6 +61,7 @@ from agents.specs import PolicySpecError, make_policy
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
 from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
+from playground.conditions import conditions_text
 from playground.opponents import short_name
 from playground.round_recording import RoundRecording
 from playground.store import HUMAN_PREFIX
@@ -230,6 +231,12 @@ class Session:
     @property
     def opponent(self) -> str:
         return self.seats[1].name
+
+    @property
+    def conditions(self) -> str:
+        """How this server's rounds differ from the arena's own (``serve --round-seconds``), as
+        the store keeps it: the tallies count such rounds apart (``playground.conditions``)."""
+        return conditions_text(self.arena_name, time_limit=self.round_seconds)
 
     @property
     def spectating(self) -> bool:
@@ -1232,6 +1239,7 @@ class Session:
                     player=seat.name, arena=self.arena_name, opponent=opponent, outcome=mine, seat=i,
                     seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
                     match_id=self.match_id, source="ui", opponent_version=other.version,
+                    conditions=self.conditions,
                 )
                 self.rounds_recorded += 1
                 gids.append(gid)

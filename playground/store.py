@@ -15,7 +15,9 @@ their absolute path before, to ``static/bots/NAME``: one name in every checkout)
                   and ``a_version`` / ``b_version``: the digest of a file-backed bot's file as it
                   played (``playground.bot_versions``; NULL for people, built-ins and older rows).
                   A tally counts a file bot's games of the file as it is now; those of an earlier
-                  version are listed, not counted, as abandoned rounds are.
+                  version are listed, not counted, as abandoned rounds are. ``conditions``: ''
+                  for the arena's own, else what changed the game (``playground.conditions``:
+                  "time_limit=15", a move clock); a tally counts one conditions text at a time.
     ``blind_sessions``  a blind session (``playground.blind``): player, arena, seed, rounds per
                   opponent, the reveal (label -> true entry, JSON), the schedule (JSON list) and
                   how it ended: ``state`` 'complete'|'stopped'|'abandoned' and ``ended_at``
@@ -61,6 +63,7 @@ FEW_GAMES = 10  # below this a tally is flagged as thin
 _FLIP = {"win": "loss", "loss": "win", "draw": "draw", "abandoned": "abandoned"}
 NOW = object()  # a version argument left out: the file's digest as it is now
 EARLIER_VERSION = "earlier version"  # as read: a game of a file bot whose file has changed since
+OTHER_CONDITIONS = "other conditions"  # as read: a game played under conditions other than those asked for
 _LETTER = {"win": "W", "draw": "D", "loss": "L"}
 
 _SCHEMA = """
@@ -139,6 +142,7 @@ _ADDED_COLUMNS = (
     ("blind_sessions", "state", "TEXT CHECK (state IS NULL OR state IN ('complete', 'stopped', 'abandoned'))"),
     ("games", "a_version", "TEXT"),
     ("games", "b_version", "TEXT"),
+    ("games", "conditions", "TEXT NOT NULL DEFAULT ''"),
 )
 
 
@@ -247,6 +251,8 @@ class Tally:
     few_games: bool  # games < 10
     # games against (or by) an earlier version of a file bot's file, not counted (see ``bot_versions``)
     earlier_versions: int = 0
+    # games under other conditions than the tally's (``playground.conditions``), not counted
+    other_conditions: int = 0
 
 
 def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally:
@@ -260,7 +266,7 @@ def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally
     return Tally(
         player, arena, opponent, w, d, l, ab, n,
         (w + 0.5 * d) / n if n else 0.0, low, high, "".join(counted[-10:]), n < FEW_GAMES,
-        outcomes.count(EARLIER_VERSION),
+        outcomes.count(EARLIER_VERSION), outcomes.count(OTHER_CONDITIONS),
     )
 
 
@@ -288,6 +294,7 @@ class Store:
         self._lock = threading.RLock()
         self._renames: dict[str, str] = {}  # names as read: only a read-only schema-1 file has any
         self._versioned = True  # games keep the bots' file versions (added to older files on open)
+        self._conditioned = True  # games keep their conditions (likewise)
         try:
             if self.path.parent and not self.path.parent.exists():
                 self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -345,10 +352,10 @@ class Store:
             raise StoreError(f"cannot open the store {self.path}: {exc}") from None
         try:
             self._conn.execute("PRAGMA user_version").fetchone()
-        except sqlite3.OperationalError as exc:
+        except sqlite3.DatabaseError as exc:
             # a WAL store on a read-only disk: reading needs a -shm file that cannot be made there,
             # and on such a disk nobody writes the file meanwhile, so it is read as it stands
-            if "unable to open" not in str(exc):
+            if not (isinstance(exc, sqlite3.OperationalError) and "unable to open" in str(exc)):
                 self._conn.close()
                 raise self._unusable(exc, writing=False) from None
             self._conn.close()
@@ -359,7 +366,8 @@ class Store:
             # a schema-1 file is not migrated here (a report changes nothing): its names are, as read
             self._renames = _shipped_renames(self._conn) if self._schema_version() < 2 else {}
             have = {n for (n,) in self._conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-            self._versioned = "a_version" in {r[1] for r in self._conn.execute("PRAGMA table_info(games)")}
+            columns = {r[1] for r in self._conn.execute("PRAGMA table_info(games)")}
+            self._versioned, self._conditioned = "a_version" in columns, "conditions" in columns
             missing = [t for t in tables if t not in have]
             if missing:
                 raise StoreError(
@@ -432,7 +440,8 @@ class Store:
     def _insert_game(self, row: tuple) -> int:
         cur = self._conn.execute(
             "INSERT INTO games (match_id, arena, a_name, a_kind, b_name, b_kind, a_seat, outcome, seed, steps,"
-            " end_cause, source, created_at, a_version, b_version) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " end_cause, source, created_at, a_version, b_version, conditions)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             row,
         )
         return int(cur.lastrowid)
@@ -461,8 +470,10 @@ class Store:
         match_id: str | None = None,
         source: str = "ui",
         opponent_version: str | None | object = NOW,
+        conditions: str = "",
     ) -> int:
         """Record one round a person played, outcome from the player's view; return the row id.
+        ``conditions``: how the round differed from the arena's own (``playground.conditions``).
 
         ``opponent_version``: the digest of a file bot's file as it played (``bot_versions``);
         by default the file's now, which a caller that loaded the bot earlier should not rely on.
@@ -490,7 +501,7 @@ class Store:
                 self._ensure_match(match_id, arena, player, opponent, source, now)
             return self._insert_game(
                 (match_id, arena, player, "player", opponent, opp_kind, seat, outcome, seed,
-                 int(steps), end_cause or "", source, now, None, opponent_version)
+                 int(steps), end_cause or "", source, now, None, opponent_version, conditions)
             )
 
     def record_game(
@@ -506,11 +517,12 @@ class Store:
         end_cause: str = "",
         match_id: str | None = None,
         source: str = "eval",
+        conditions: str = "",
     ) -> int:
         """Record one headless game between two policies, outcome from A's view; return the row id."""
         return self.record_games(
             arena=arena, a_spec=a_spec, b_spec=b_spec, match_id=match_id, source=source,
-            rows=[(outcome, a_seat, seed, steps, end_cause)],
+            rows=[(outcome, a_seat, seed, steps, end_cause)], conditions=conditions,
         )[0]
 
     def record_games(
@@ -524,12 +536,14 @@ class Store:
         match_id: str | None = None,
         source: str = "eval",
         versions: tuple[str | None, str | None] | None = None,
+        conditions: str = "",
     ) -> list[int]:
         """Record many headless games in one transaction; return their row ids.
 
         Pass ``rows`` of ``(outcome, a_seat, seed, steps, end_cause)`` and/or ``results``
         (``agents.play.GameResult``, whose ``winner`` is "A", "B" or None). ``versions``: A's
-        and B's file digests as they played (``bot_versions``; by default the files' now).
+        and B's file digests as they played (``bot_versions``; by default the files' now);
+        ``conditions``: how the games differed from the arena's own (``playground.conditions``).
         """
         _check_source(source)
         all_rows = [tuple(r) for r in rows]
@@ -551,7 +565,8 @@ class Store:
             for outcome, a_seat, seed, steps, end_cause in all_rows:
                 ids.append(self._insert_game(
                     (match_id, arena, a_spec, "policy", b_spec, "policy", int(a_seat), outcome,
-                     None if seed is None else int(seed), int(steps), end_cause or "", source, now, a_version, b_version)
+                     None if seed is None else int(seed), int(steps), end_cause or "", source, now, a_version, b_version,
+                     conditions)
                 ))
         return ids
 
@@ -561,37 +576,43 @@ class Store:
         """``name`` and, in a read-only schema-1 file, the older names it is read as (see ``_renames``)."""
         return [name, *(old for old, new in self._renames.items() if new == name)]
 
-    def _outcomes(self, player: str, arena: str, opponent: str, since: float | None = None) -> list[str]:
+    def _outcomes(self, player: str, arena: str, opponent: str, since: float | None = None,
+                  conditions: str = "") -> list[str]:
         """Outcomes from ``player``'s view, oldest first, ``EARLIER_VERSION`` for a game that a
-        file bot played from an earlier version of its file; ``since``: only games stored at or
-        after that time."""
+        file bot played from an earlier version of its file and ``OTHER_CONDITIONS`` for one
+        played under other ``conditions``; ``since``: only games stored at or after that time."""
         ps, os_ = self._spellings(player), self._spellings(opponent)
         p_in, o_in = ", ".join("?" * len(ps)), ", ".join("?" * len(os_))
         versions = "a_version, b_version" if self._versioned else "NULL, NULL"
+        played_under = "conditions" if self._conditioned else "''"
         rows = self._query(
-            f"SELECT outcome, a_name IN ({p_in}), {versions} FROM games WHERE arena = ? AND "
+            f"SELECT outcome, a_name IN ({p_in}), {versions}, {played_under} FROM games WHERE arena = ? AND "
             f"((a_name IN ({p_in}) AND b_name IN ({o_in})) OR (a_name IN ({o_in}) AND b_name IN ({p_in})))"
             + (" AND created_at >= ?" if since is not None else "") + " ORDER BY id",
             (*ps, arena, *ps, *os_, *os_, *ps, *(() if since is None else (since,))),
         )
         now = {player: file_version(player), opponent: file_version(opponent)}
         out = []
-        for o, is_a, a_version, b_version in rows:
+        for o, is_a, a_version, b_version, under in rows:
             mine, theirs = (a_version, b_version) if is_a else (b_version, a_version)
-            if _earlier(mine, now[player]) or _earlier(theirs, now[opponent]):
+            if under != conditions:
+                out.append(OTHER_CONDITIONS)
+            elif _earlier(mine, now[player]) or _earlier(theirs, now[opponent]):
                 out.append(EARLIER_VERSION)
             else:
                 out.append(o if is_a else _FLIP[o])
         return out
 
-    def tally(self, player: str, arena: str, opponent: str, *, since: float | None = None) -> Tally:
+    def tally(self, player: str, arena: str, opponent: str, *, since: float | None = None,
+              conditions: str = "") -> Tally:
         """Wins, draws, losses and the score interval of ``player`` against ``opponent``
-        (``since``: only games stored at or after that ``time.time()``)."""
-        return _tally(player, arena, opponent, self._outcomes(player, arena, opponent, since))
+        (``since``: only games stored at or after that ``time.time()``) under ``conditions``
+        (the arena's own by default; the others' are counted apart, in ``other_conditions``)."""
+        return _tally(player, arena, opponent, self._outcomes(player, arena, opponent, since, conditions))
 
-    def tallies(self, player: str, arena: str, *, since: float | None = None) -> list[Tally]:
+    def tallies(self, player: str, arena: str, *, since: float | None = None, conditions: str = "") -> list[Tally]:
         """One tally per opponent ``player`` has met in ``arena``, most games first."""
-        out = [self.tally(player, arena, name, since=since)
+        out = [self.tally(player, arena, name, since=since, conditions=conditions)
                for name in self.opponents(player, arena, since=since) if name != player]
         out.sort(key=lambda t: (-t.games, -t.abandoned, t.opponent))
         return out
@@ -628,15 +649,17 @@ class Store:
                 out.append((arena_, a, b))
         return out
 
-    def stored_seeds(self, arena: str, a: str, b: str, first: int, last: int) -> tuple[int, int | None]:
+    def stored_seeds(self, arena: str, a: str, b: str, first: int, last: int,
+                     conditions: str = "") -> tuple[int, int | None]:
         """Bot games between ``a`` and ``b`` (either side A) already stored on seeds ``first..last``:
         ``(how many, the highest seed stored for the pair)``, so an eval about to replay seeds can
         say that deterministic bots would play those games again and the tallies count them twice."""
         rows = self._query(
             f"SELECT seed, a_name = ?, {'a_version, b_version' if self._versioned else 'NULL, NULL'} FROM games "
             "WHERE arena = ? AND a_kind = 'policy' AND b_kind = 'policy' AND seed IS NOT NULL "
-            "AND ((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))",
-            (a, arena, a, b, b, a),
+            "AND ((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))"
+            + (" AND conditions = ?" if self._conditioned else ""),  # (under other conditions a seed plays another game)
+            (a, arena, a, b, b, a, *((conditions,) if self._conditioned else ())),
         )
         now_a, now_b = file_version(a), file_version(b)
         # another version of a bot's file plays other games on the same seeds: those do not repeat
@@ -644,11 +667,11 @@ class Store:
                  if not (_earlier(va if a_first else vb, now_a) or _earlier(vb if a_first else va, now_b))]
         return sum(first <= s <= last for s in seeds), max(seeds, default=None)
 
-    def running_score(self, player: str, arena: str, opponent: str) -> list[float]:
+    def running_score(self, player: str, arena: str, opponent: str, conditions: str = "") -> list[float]:
         """Score in percent (0..100) after each counted game, oldest first, for a plot."""
         out, points, n = [], 0.0, 0
-        for o in self._outcomes(player, arena, opponent):
-            if o not in _LETTER:  # abandoned, or an earlier version's
+        for o in self._outcomes(player, arena, opponent, conditions=conditions):
+            if o not in _LETTER:  # abandoned, an earlier version's, or under other conditions
                 continue
             n += 1
             points += 1.0 if o == "win" else 0.5 if o == "draw" else 0.0
@@ -656,16 +679,23 @@ class Store:
         return out
 
     def games(self, *, match_id: str | None = None, arena: str | None = None, source: str | None = None,
-              current_versions: bool = False) -> list[dict]:
+              current_versions: bool = False, conditions: str | None = None) -> list[dict]:
         """Raw game rows as dicts, oldest first, optionally filtered; ``current_versions``: only
-        games whose file bots played from their files as they are now (what a rating counts)."""
+        games whose file bots played from their files as they are now (what a rating counts);
+        ``conditions``: only games played under these (every row has a ``conditions`` key)."""
+        if conditions is not None and not self._conditioned:  # an older file: every game is the arena's own
+            if conditions:
+                return []
+            conditions = None
         where, params = [], []
-        for col, val in (("match_id", match_id), ("arena", arena), ("source", source)):
+        for col, val in (("match_id", match_id), ("arena", arena), ("source", source), ("conditions", conditions)):
             if val is not None:
                 where.append(f"{col} = ?")
                 params.append(val)
         sql = "SELECT * FROM games" + (" WHERE " + " AND ".join(where) if where else "") + " ORDER BY id"
         rows = self._dicts(sql, tuple(params))
+        for g in rows:
+            g.setdefault("conditions", "")
         if current_versions:
             now: dict[str, str | None] = {}  # each bot's file looked at once per call, not per row
 

@@ -154,26 +154,34 @@ def match_command(arena: str, a: str, b: str, seed: int, time_limit: float | Non
             f"--seed {seed}{limit}")
 
 
+def run_conditions(args: argparse.Namespace) -> str:
+    """This run's games' conditions as the store keeps them (``playground.conditions``)."""
+    from playground.conditions import conditions_text
+
+    return conditions_text(args.arena, time_limit=args.time_limit, move_time=args.move_time)
+
+
 def warn_conditions(args: argparse.Namespace, command: str) -> None:
     """Before games that go into the store: say when they play under other conditions than the
-    arena's own (a shorter round, a move clock), as the tallies and the ladder count every game alike."""
-    full = arena_class(args.arena).DEFAULT_TIME_LIMIT
-    other = ([f"--time-limit {args.time_limit:g} s (the arena's rounds are {full:g} s)"]
-             if args.time_limit is not None and args.time_limit != full else [])
-    other += [f"--move-time {args.move_time:g} s (a slower decision loses its game)"] if args.move_time is not None else []
-    if other:
-        print(f"playground {command}: note: these games play under {' and '.join(other)}; the tallies and the "
-              "ladder count them with every other game of these bots (--no-db keeps them out)", file=sys.stderr)
+    arena's own (a shorter round, a move clock), which the tallies and the ladder count apart."""
+    from playground.conditions import describe
+
+    conditions = run_conditions(args)
+    if conditions:
+        print(f"playground {command}: note: these games play under {describe(conditions)}, not the arena's own "
+              f"conditions; the tallies and the ladder count them apart (`playground tallies --conditions "
+              f"{conditions}` and `playground leaderboard {args.arena} --conditions {conditions}` show them)",
+              file=sys.stderr)
 
 
 def warn_repeated(store, arena: str, pairs_of_bots: list[tuple[str, str]], first: int, last: int,
-                  command: str) -> int:
+                  command: str, conditions: str = "") -> int:
     """Before any game: say when the store already holds games of these pairs of bots with seeds
     in ``first..last``. Bots that play a seed alike play those games again, and the tallies (and
     ladder) would count them twice, their intervals narrowing on copies. Returns how many."""
     held, top, repeated = 0, None, []
     for a, b in pairs_of_bots:
-        n, t = store.stored_seeds(arena, a, b, first, last)
+        n, t = store.stored_seeds(arena, a, b, first, last, conditions)
         held += n
         if t is not None:
             top = t if top is None else max(top, t)
@@ -276,7 +284,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"playground eval: A and B are the same bot ({a}): its games are played and reported, not recorded "
               f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
-    repeated = warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval") if store else 0
+    conditions = run_conditions(args)
+    repeated = (warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval", conditions)
+                if store else 0)
     if store is not None:
         warn_conditions(args, "eval")
 
@@ -305,7 +315,7 @@ def run(args: argparse.Namespace) -> int:
             out["repeated_games"] = repeated  # (said before the games, so a run can be stopped and re-seeded)
             match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
             store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval",
-                               versions=versions)
+                               versions=versions, conditions=conditions)
             warn_changed_files([a, b], versions, "eval")
             out.update(db=str(store.path), match_id=match_id)
         finally:

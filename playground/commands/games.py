@@ -19,7 +19,16 @@ from pathlib import Path
 
 from envs.arena import PHYSICS_DT
 from playground import argtypes
-from playground.commands.tallies import _since_time, _stored_name, aligned, as_stored, nothing_yet, open_to_read
+from playground.commands.tallies import (
+    _own_text,
+    _since_time,
+    _stored_name,
+    aligned,
+    as_stored,
+    conditions_arg,
+    nothing_yet,
+    open_to_read,
+)
 from playground.errors import CliError, did_you_mean
 from playground.stats import wilson_interval
 
@@ -27,19 +36,21 @@ FORMATS = ("table", "csv", "json")
 BLIND_CHOICES = ("include", "only", "exclude")
 _FLIP = {"win": "loss", "loss": "win", "draw": "draw", "abandoned": "abandoned"}
 _KIND = {"player": "person", "policy": "bot"}
-GAME_COLUMNS = ("game", "time", "arena", "match", "source", "blind", "player", "player_kind", "player_version",
-                "opponent", "opponent_kind", "opponent_version", "player_seat", "outcome", "counted", "seed",
-                "physics_steps", "seconds", "end_cause")
-MATCH_COLUMNS = ("match", "started", "arena", "source", "blind", "player", "opponent", "games", "wins", "draws",
-                 "losses", "abandoned", "not_counted", "score", "wilson_low", "wilson_high")
+GAME_COLUMNS = ("game", "time", "arena", "match", "source", "blind", "conditions", "player", "player_kind",
+                "player_version", "opponent", "opponent_kind", "opponent_version", "player_seat", "outcome", "counted",
+                "seed", "physics_steps", "seconds", "end_cause")
+MATCH_COLUMNS = ("match", "started", "arena", "source", "blind", "conditions", "player", "opponent", "games", "wins",
+                 "draws", "losses", "abandoned", "not_counted", "score", "wilson_low", "wilson_high")
 COLUMN_DOCS = (
     "Columns: game (the store's row id), time (when it was stored, local ISO 8601), match (the series it "
     "belongs to: a best-of-N match in the web UI, one eval or tournament pairing), source (ui, eval, "
-    "tournament), blind (the blind session's id, empty if not blind), player / opponent with their kind "
+    "tournament), blind (the blind session's id, empty if not blind), conditions (empty for the arena's own, "
+    "else what changed the game: time_limit=15 for a shorter round, move_time=0.05 for a move clock), "
+    "player / opponent with their kind "
     "(person, bot) and version (the digest of a file bot's file as it played; empty for people and "
     "built-in bots), player_seat (0 or 1), outcome from the player's side (win, draw, loss, abandoned), "
-    "counted (whether the tallies and the ladder count it: not an abandoned round, nor a game of a "
-    "file bot's earlier version), seed, physics_steps (at 60 Hz) and seconds of play, end_cause. "
+    "counted (whether the tallies and the ladder of its conditions count it: not an abandoned round, nor a "
+    "game of a file bot's earlier version), seed, physics_steps (at 60 Hz) and seconds of play, end_cause. "
     "Without --player or --opponent, player is the side stored first (a person in their own rounds, "
     "an eval's first bot)."
 )
@@ -77,6 +88,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="only this match (its id, or the first 8 or more characters the table shows)")
     p.add_argument("--blind", choices=BLIND_CHOICES, default="include",
                    help="blind-session games: include them (default), only them, or exclude them")
+    p.add_argument("--conditions", type=conditions_arg, default=None, metavar="KEY=VALUE,...",
+                   help="only games played under these conditions (time_limit=15,move_time=0.05; own: the arena's "
+                        "own); default: every game, its conditions in a column")
     p.add_argument("--per-match", action="store_true",
                    help="one row per match (series) instead of per game: W-D-L, score and its interval")
     p.add_argument("--format", choices=FORMATS, default="table", help="table (default), csv or json")
@@ -104,8 +118,9 @@ def _oriented(g: dict, player: str | None, opponent: str | None) -> dict | None:
 
 
 def game_rows(store, *, arena=None, player=None, opponent=None, since=None, source=None, match=None,
-              blind="include") -> list[dict]:
-    """The stored games the filters ask for, as rows of ``GAME_COLUMNS``, oldest first."""
+              blind="include", conditions=None) -> list[dict]:
+    """The stored games the filters ask for, as rows of ``GAME_COLUMNS``, oldest first
+    (``conditions``: only those played under them, in each game's arena's terms)."""
     games = store.games(arena=arena, source=source)
     counted_ids = {g["id"] for g in store.games(arena=arena, source=source, current_versions=True)}
     blind_of = store.blind_sessions_of_games()
@@ -114,6 +129,8 @@ def game_rows(store, *, arena=None, player=None, opponent=None, since=None, sour
         if since is not None and g["created_at"] < since:
             continue
         if match is not None and g["match_id"] != match:
+            continue
+        if conditions is not None and g["conditions"] != _own_text(conditions, g["arena"]):
             continue
         in_blind = blind_of.get(g["id"], "")
         if (blind == "only" and not in_blind) or (blind == "exclude" and in_blind):
@@ -124,7 +141,7 @@ def game_rows(store, *, arena=None, player=None, opponent=None, since=None, sour
         me, them = side["me"], side["them"]
         out.append({
             "game": g["id"], "time": _local_time(g["created_at"]), "arena": g["arena"], "match": g["match_id"] or "",
-            "source": g["source"], "blind": in_blind,
+            "source": g["source"], "blind": in_blind, "conditions": g["conditions"],
             "player": g[f"{me}_name"], "player_kind": _KIND[g[f"{me}_kind"]], "player_version": g.get(f"{me}_version") or "",
             "opponent": g[f"{them}_name"], "opponent_kind": _KIND[g[f"{them}_kind"]],
             "opponent_version": g.get(f"{them}_version") or "",
@@ -151,7 +168,7 @@ def match_rows(games: list[dict]) -> list[dict]:
         first = gs[0]
         out.append({
             "match": first["match"], "started": first["time"], "arena": first["arena"], "source": first["source"],
-            "blind": first["blind"], "player": first["player"], "opponent": " / ".join(dict.fromkeys(g["opponent"] for g in gs)),
+            "blind": first["blind"], "conditions": first["conditions"], "player": first["player"], "opponent": " / ".join(dict.fromkeys(g["opponent"] for g in gs)),
             "games": n, "wins": w, "draws": d, "losses": l,
             "abandoned": sum(g["outcome"] == "abandoned" for g in gs),
             "not_counted": sum(not g["counted"] and g["outcome"] != "abandoned" for g in gs),
@@ -236,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
             stored = {n for g in everything for n in (g["a_name"], g["b_name"])}
             player, opponent = as_stored(player, stored), as_stored(opponent, stored)
             rows = game_rows(store, arena=args.arena, player=player, opponent=opponent, since=_since_time(args.since),
-                             source=args.source, match=match, blind=args.blind)
+                             source=args.source, match=match, blind=args.blind, conditions=args.conditions)
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path

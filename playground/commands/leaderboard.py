@@ -8,7 +8,7 @@ import json
 import sqlite3
 
 from envs.registry import ARENAS
-from playground.commands.tallies import aligned, nothing_yet, open_to_read
+from playground.commands.tallies import _own_text, aligned, conditions_arg, nothing_yet, open_to_read
 from playground.ratings import anchoring_note, unanchored_bots
 from playground.errors import CliError
 
@@ -31,6 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("arena", metavar="ARENA", help=f"arena whose games to rate ({', '.join(ARENAS)})")
     p.add_argument("--db", default=None, metavar="PATH", help="the store (default: the user data folder's, as serve/eval use)")
+    p.add_argument("--conditions", type=conditions_arg, default="", metavar="KEY=VALUE,...",
+                   help="rate the games played under these conditions, as eval's --time-limit / --move-time or serve's "
+                        "--round-seconds set them (time_limit=15,move_time=0.05; default: the arena's own)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print one JSON object")
     out.add_argument("--markdown", action="store_true", help="print the ladder as the UI's markdown table")
@@ -42,10 +45,11 @@ def run(args: argparse.Namespace) -> int:
 
     with open_to_read(args.db) as store:
         try:
-            ratings = leaderboard(store, args.arena)
+            conditions = _own_text(args.conditions, args.arena)
+            ratings = leaderboard(store, args.arena, conditions=conditions)
             recorded = {a for a, _, _ in store.matchups()}
             # the games the ladder leaves out (a bot's file changed since, rounds abandoned): said below it
-            tallies = [store.tally(a, args.arena, b) for _, a, b in store.matchups(arena=args.arena)]
+            tallies = [store.tally(a, args.arena, b, conditions=conditions) for _, a, b in store.matchups(arena=args.arena)]
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -58,10 +62,14 @@ def run(args: argparse.Namespace) -> int:
     if not recorded:
         print(nothing_yet(path))
         return 0
+    other = sum(t.other_conditions for t in tallies)
     if not ratings:
         earlier, abandoned = sum(t.earlier_versions for t in tallies), sum(t.abandoned for t in tallies)
         if args.arena not in recorded:
             why = f"games are stored in {', '.join(sorted(recorded))}"
+        elif other and not earlier and not abandoned:
+            why = (f"its {other} games were played under other conditions (`playground games --arena {args.arena}` "
+                   "lists them with theirs; --conditions rates them)")
         elif earlier and abandoned:
             why = (f"the bots' files have changed since their {earlier} games there were played (a retrained bot "
                    f"counts afresh), and {abandoned} rounds were abandoned")
@@ -72,7 +80,10 @@ def run(args: argparse.Namespace) -> int:
             why = "its rounds there were all abandoned"
         print(f"no rated games in {args.arena} in {path}: {why}")
         return 0
-    print(f"ladder of {args.arena} from {path} (openskill; sorted by ordinal = mu - 3 sigma)")
+    from playground.conditions import describe
+
+    under = f"; games under {describe(conditions)} only" if conditions else ""
+    print(f"ladder of {args.arena} from {path} (openskill; sorted by ordinal = mu - 3 sigma{under})")
     print(format_table(ratings))
     loose = unanchored_bots(ratings)
     if loose:
@@ -82,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
         print("not rated, as the bot's file has changed since they were played (a new version counts afresh; "
               "playground tallies lists them): "
               + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
+    if other:
+        print(f"not rated here: {other} games played under other conditions (`playground games --arena {args.arena}` "
+              "lists them with theirs; --conditions rates them)")
     return 0
 
 

@@ -42,8 +42,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="only rows against this bot spec (or human:NAME for a person), from the other side")
     p.add_argument("--since", type=argtypes.day, default=None, metavar="YYYY-MM-DD",
                    help="only games recorded on or after that day (from local midnight)")
+    p.add_argument("--conditions", type=conditions_arg, default="", metavar="KEY=VALUE,...",
+                   help="only games played under these conditions, as eval's --time-limit / --move-time or serve's "
+                        "--round-seconds set them (time_limit=15,move_time=0.05; default: the arena's own)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
+
+
+def conditions_arg(text: str) -> str:
+    """``--conditions`` as the store keeps them (``playground.conditions.parse_conditions``)."""
+    from playground.conditions import ConditionsError, parse_conditions
+
+    try:
+        return parse_conditions(text)
+    except ConditionsError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--conditions {text!r}: ")) from None
 
 
 def open_to_read(db: str | None):
@@ -89,6 +102,13 @@ def as_stored(name: str | None, stored: set[str]) -> str | None:
     return named.pop() if len(named) == 1 else name
 
 
+def _own_text(conditions: str, arena: str) -> str:
+    """``--conditions`` in ``arena``'s terms: its own round length is its own conditions."""
+    from playground.conditions import parse_conditions
+
+    return parse_conditions(conditions, arena) if conditions else ""
+
+
 def _since_time(day: dt.date | None) -> float | None:
     return None if day is None else dt.datetime.combine(day, dt.time()).timestamp()
 
@@ -112,13 +132,15 @@ def run(args: argparse.Namespace) -> int:
             stored = {n for _, a, b in everything for n in (a, b)}
             player, opponent = as_stored(player, stored), as_stored(opponent, stored)
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
-            rows = [store.tally(a, arena, b, since=since) for arena, a, b in _asked_for(pairs, player, opponent)]
+            rows = [store.tally(a, arena, b, since=since, conditions=_own_text(args.conditions, arena))
+                    for arena, a, b in _asked_for(pairs, player, opponent)]
+            rows = [t for t in rows if t.games or t.abandoned or t.earlier_versions or t.other_conditions]
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
     rows.sort(key=lambda t: (t.arena, t.player, -t.games, -t.abandoned, t.opponent))
     filters = {"arena": args.arena, "player": player, "opponent": opponent,
-               "since": None if args.since is None else args.since.isoformat()}
+               "since": None if args.since is None else args.since.isoformat(), "conditions": args.conditions or None}
     if args.json:
         print(json.dumps({"db": str(path), "filters": filters, "tallies": [dataclasses.asdict(t) for t in rows]}))
         return 0
@@ -131,8 +153,16 @@ def run(args: argparse.Namespace) -> int:
         hints = "".join(did_you_mean(n, names) for n in (player, opponent) if n is not None and n not in names)
         print(f"no games in {path} match {asked}{hints}")
         return 0
-    print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score)")
+    from playground.conditions import describe
+
+    under = f"; games under {describe(args.conditions)} only" if args.conditions else ""
+    print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score{under})")
     print(format_table(rows))
+    other = [t for t in rows if t.other_conditions]
+    if other:  # a shortened round or a move clock plays another game: its tally is another one
+        print("not counted above, as they were played under other conditions (`playground games` lists them, "
+              "--conditions tallies them): " + "; ".join(f"{t.player} vs {t.opponent}: {t.other_conditions} games"
+                                                        for t in other))
     earlier = [t for t in rows if t.earlier_versions]
     if earlier:  # said below the table, not as a column: it is rare and the table is wide already
         print("not counted above, as the bot's file has changed since they were played: "

@@ -13,7 +13,7 @@ from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground.bot_versions import file_version
 from playground.commands.eval import (check_backend_or_fail, check_workers, match_command, open_store, progress_bar,
-                                      warn_changed_files, warn_conditions, warn_repeated)
+                                      run_conditions, warn_changed_files, warn_conditions, warn_repeated)
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
@@ -102,10 +102,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"cannot create the report folder {out_dir}: {exc.strerror}") from None
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
+    conditions = run_conditions(args)
     if store is not None:
         warn_conditions(args, "tournament")
         warn_repeated(store, args.arena, [(specs[i], specs[j]) for i in range(len(specs)) for j in range(i + 1, len(specs))],
-                      args.seed, args.seed + pairs - 1, "tournament")
+                      args.seed, args.seed + pairs - 1, "tournament", conditions)
 
     with progress_bar(2 * pairs * n_matchups, not (args.json or args.no_progress), f"{args.arena} round robin") as bar:
         warned: set[str] = set()
@@ -125,8 +126,8 @@ def run(args: argparse.Namespace) -> int:
                 if not rs:
                     continue
                 mid = store.new_match(arena=args.arena, a=specs[i], b=specs[j], source="tournament")
-                store.record_games(arena=args.arena, a_spec=specs[i], b_spec=specs[j], results=rs,
-                                   match_id=mid, source="tournament", versions=(versions[i], versions[j]))
+                store.record_games(arena=args.arena, a_spec=specs[i], b_spec=specs[j], results=rs, match_id=mid,
+                                   source="tournament", versions=(versions[i], versions[j]), conditions=conditions)
             warn_changed_files(specs, versions, "tournament")
         finally:
             store.close()

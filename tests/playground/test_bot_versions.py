@@ -178,7 +178,7 @@ def test_eval_stamps_the_version_that_played_not_the_file_at_the_end(tmp_path, c
     assert file_version(spec) != first
     with Store(db) as store:
         assert {g["a_version"] for g in store.games()} == {first}
-        t = store.tally(spec, "tank", "random")
+        t = store.tally(spec, "tank", "random", conditions="time_limit=1")  # (the games ran under --time-limit 1)
         assert (t.games, t.earlier_versions) == (0, 2)
 
 

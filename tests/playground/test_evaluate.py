@@ -713,19 +713,33 @@ def test_a_slow_bot_is_said_to_be_slow_once_rather_than_looking_like_a_hang(tmp_
     assert "one decision took" not in capsys.readouterr().err
 
 
-def test_games_under_a_shorter_round_or_a_move_clock_are_said_to_join_the_tallies(tmp_path, capsys):
+def test_games_under_a_shorter_round_or_a_move_clock_are_tallied_and_rated_apart(tmp_path, capsys):
     db = ["--db", str(tmp_path / "c.sqlite3")]
     assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--time-limit", "0.5", *db]) == 0
     err = capsys.readouterr().err
-    assert "note: these games play under --time-limit 0.5 s (the arena's rounds are 60 s); the tallies and the ladder " \
-           "count them with every other game of these bots (--no-db keeps them out)" in err, err
+    assert "note: these games play under rounds of 0.5 s, not the arena's own conditions; the tallies and the ladder " \
+           "count them apart (`playground tallies --conditions time_limit=0.5`" in err, err
     assert main(["tournament", "tank", "random", "heuristic:1", "--games", "2", "--move-time", "1", "--out",
                  str(tmp_path / "t"), *db]) == 0
-    assert "note: these games play under --move-time 1 s (a slower decision loses its game)" in capsys.readouterr().err
-    assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--seed", "9", *db]) == 0  # the arena's own
+    assert "these games play under a 1 s move clock" in capsys.readouterr().err
+    assert main(["eval", "tank", "random", "heuristic:1", "--games", "4", "--seed", "9", *db]) == 0  # the arena's own
     assert "these games play under" not in capsys.readouterr().err
     assert main(["eval", "tank", "random", "heuristic:1", "--games", "2", "--time-limit", "0.5", "--no-db"]) == 0
     assert "these games play under" not in capsys.readouterr().err  # nothing recorded: nothing to say
+    with Store(tmp_path / "c.sqlite3") as store:
+        assert [g["conditions"] for g in store.games()] == ["time_limit=0.5"] * 2 + ["move_time=1"] * 2 + [""] * 4
+        assert store.tally("random", "tank", "heuristic:1").games == 4  # the arena's own games only ...
+        assert store.tally("random", "tank", "heuristic:1").other_conditions == 4  # ... the others said apart
+        assert store.tally("random", "tank", "heuristic:1", conditions="time_limit=0.5").games == 2
+    assert main(["tallies", *db, "--json", "--conditions", "time_limit=0.5"]) == 0
+    assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [2]
+    assert main(["tallies", *db]) == 0
+    assert "random vs heuristic:1: 4 games" in capsys.readouterr().out  # (said below the table)
+    assert main(["leaderboard", "tank", *db, "--conditions", "move_time=1", "--json"]) == 0
+    assert {r["name"]: r["games"] for r in json.loads(capsys.readouterr().out)["ratings"]} == {"random": 2, "heuristic:1": 2}
+    with pytest.raises(SystemExit) as usage:
+        main(["tallies", *db, "--conditions", "time_limit=often"])
+    assert usage.value.code == 2 and "time_limit must be a positive number of seconds" in capsys.readouterr().err
 
 
 def test_two_bots_failing_on_one_decision_draw_and_both_are_named(tmp_path):

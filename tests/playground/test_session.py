@@ -66,7 +66,7 @@ def test_best_of_three_plays_to_match_over_and_records_every_round(store):
     s, _, rec = make(store=store, best_of=3)
     run_until(s, lambda: s.phase == "match_over")
     assert 2 <= len(s.round_results) <= 3
-    t = store.tally("guest", "tank", "random")
+    t = store.tally("guest", "tank", "random", conditions=s.conditions)
     assert t.games == len(s.round_results)
     assert rec.kinds().count("round_end") == len(s.round_results)
     assert "match_end" in rec.kinds()
@@ -81,7 +81,7 @@ def test_play_all_plays_every_round_of_a_decided_match(store):
     run_until(s, lambda: s.phase == "match_over", limit=200000)
     assert s.round_wins()[1] >= 2  # decided after two rounds: a best-of-3 would have stopped there
     assert len(s.round_results) == 3 and rec.kinds().count("round_end") == 3
-    assert store.tally("guest", "tank", "heuristic:5").games == 3
+    assert store.tally("guest", "tank", "heuristic:5", conditions=s.conditions).games == 3
 
 
 def test_countdown_then_play(store):
@@ -146,7 +146,7 @@ def test_opponent_switch_applies_next_round_and_says_so(store):
     r = s.round_index
     run_until(s, lambda: s.opponent == "heuristic:2")
     assert s.round_index == 1 and s.round_results == []  # a new match against the new bot
-    assert store.tally("guest", "tank", "random").games >= 1
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games >= 1
     assert r == 1
 
 
@@ -172,7 +172,7 @@ def test_an_opponent_picked_before_anything_is_played_takes_the_seat_at_once(sto
     assert ("opponent", {"spec": "heuristic:2", "when": "now"}) in rec.events
     pilot.key("KeyW", True)
     run_until(s, lambda: s.round_index == 2)
-    assert store.tally("guest", "tank", "heuristic:2").games == 1 and store.tally("guest", "tank", "random").games == 0
+    assert store.tally("guest", "tank", "heuristic:2", conditions=s.conditions).games == 1 and store.tally("guest", "tank", "random", conditions=s.conditions).games == 0
 
 
 def test_a_queued_switch_survives_an_arena_change(store):
@@ -221,7 +221,7 @@ def test_opponent_switch_at_once_abandons_the_round(store):
     s.set_opponent("heuristic:4", at_once=True)
     s.tick()
     assert s.opponent == "heuristic:4"
-    t = store.tally("guest", "tank", "random")
+    t = store.tally("guest", "tank", "random", conditions=s.conditions)
     assert t.abandoned == 1 and t.games == 0
 
 
@@ -243,7 +243,7 @@ def test_closing_mid_round_records_abandoned_not_lost(store):
     s, _, _ = make(store=store)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
     s.close()
-    t = store.tally("guest", "tank", "random")
+    t = store.tally("guest", "tank", "random", conditions=s.conditions)
     assert (t.abandoned, t.games, t.losses) == (1, 0, 0)
     s.tick()  # a closed session does nothing
     assert s.closed
@@ -253,7 +253,7 @@ def test_closing_during_countdown_records_nothing(store):
     s, _, _ = make(store=store, countdown=1.0)
     s.tick()
     s.close()
-    assert store.tallies("guest", "tank") == []
+    assert store.tallies("guest", "tank", conditions=s.conditions) == []
 
 
 def test_pause_stops_the_clock():
@@ -280,8 +280,8 @@ def test_player_name_is_used_for_the_tally(store):
     s, _, _ = make(store=store, best_of=1)
     s.set_player("alice")
     run_until(s, lambda: s.phase == "match_over")
-    assert store.tally("alice", "tank", "random").games == 1
-    assert store.tallies("guest", "tank") == []
+    assert store.tally("alice", "tank", "random", conditions=s.conditions).games == 1
+    assert store.tallies("guest", "tank", conditions=s.conditions) == []
 
 
 def test_spectate_bot_vs_bot_records_nothing(store):
@@ -290,7 +290,7 @@ def test_spectate_bot_vs_bot_records_nothing(store):
     s.tick()
     assert s.spectating and s.speed == 4 and s.seats[0].kind == "bot"
     run_until(s, lambda: s.phase == "match_over")
-    assert store.tallies("guest", "tank") == []
+    assert store.tallies("guest", "tank", conditions=s.conditions) == []
     s.spectate(None)
     s.tick()
     assert not s.spectating and s.speed == 1
@@ -307,10 +307,10 @@ def test_taking_the_seat_back_waits_for_the_pilots_first_input_as_a_page_load_do
     for _ in range(2000):
         s.tick()
     assert s.waiting and s.phase == "countdown" and s.arena.step_count == 0  # nothing played in my name
-    assert store.tallies("guest", "tank") == []
+    assert store.tallies("guest", "tank", conditions=s.conditions) == []
     pilot.key("KeyD", True)
     run_until(s, lambda: s.phase == "match_over", limit=200000)
-    assert store.tally("guest", "tank", "heuristic:5").games == 1
+    assert store.tally("guest", "tank", "heuristic:5", conditions=s.conditions).games == 1
 
 
 def test_a_fresh_press_after_the_result_has_shown_starts_a_rematch(store):
@@ -345,8 +345,8 @@ def test_human_vs_human_records_both_views(store):
     assert s.seats[1].kind == "pilot" and s.seats[1].name == "bob"
     friend.key("Space", True)  # bob fires, guest idles
     run_until(s, lambda: s.phase == "match_over")
-    a = store.tally("guest", "tank", "human:bob")
-    b = store.tally("bob", "tank", "human:guest")
+    a = store.tally("guest", "tank", "human:bob", conditions=s.conditions)
+    b = store.tally("bob", "tank", "human:guest", conditions=s.conditions)
     assert a.games == b.games == 1
     assert (a.wins, a.losses) == (b.losses, b.wins)
 
@@ -661,13 +661,13 @@ def test_a_round_a_bot_drove_is_not_tallied_and_the_hud_says_so(store):
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 5)
     assert s.snapshot()["bot_drove"] and "not tallied (a bot drove)" in hud_markdown(s.snapshot(), 0)
     run_until(s, lambda: s.phase == "match_over")
-    assert store.tally("guest", "tank", "random").games == 0 and s.rounds_recorded == 0
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 0 and s.rounds_recorded == 0
     s.set_assist(None)  # my own round again: tallied
     s.rematch()
     run_until(s, lambda: s.phase == "playing")
     assert not s.snapshot()["bot_drove"]
     run_until(s, lambda: s.phase == "match_over")
-    assert store.tally("guest", "tank", "random").games == 1
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 1
 
 
 class _Historian(_Backer):
@@ -788,13 +788,13 @@ def test_a_waiting_first_round_starts_on_the_pilots_first_input_only(store):
         s.tick()
     snap = s.snapshot()
     assert snap["waiting"] and snap["phase"] == "countdown" and snap["step"] == 0
-    assert store.tally("guest", "tank", "random").games == 0
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 0
     pilot.key("KeyW", True)
     run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10, limit=600)
     assert not s.snapshot()["waiting"] and "started" in rec.kinds()
     pilot.key("KeyW", False)
     run_until(s, lambda: s.round_index == 2, limit=2000)  # later rounds start by themselves
-    assert store.tally("guest", "tank", "random").games == 1
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 1
 
 
 def test_a_round_nobody_plays_is_not_counted_tallied_or_recorded_and_waits_for_a_key(store, tmp_path):
@@ -812,15 +812,15 @@ def test_a_round_nobody_plays_is_not_counted_tallied_or_recorded_and_waits_for_a
     run_until(s, lambda: s.waiting, limit=2000)  # round 2: no key, stick or touch all round
     snap = s.snapshot()
     assert snap["idle_paused"] and s.round_index == 2 and len(s.round_results) == 1 and s.arena.step_count == 0
-    assert store.tally("guest", "tank", "random").games == 1
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 1
     assert [d["title"] for k, d in rec.events if k == "notice"] == ["Nobody played that round"]
     assert [d["round"] for k, d in rec.events if k == "round_end"] == [1]  # the idle one ended nothing
     for _ in range(600):  # and it stays paused, whatever the time
         s.tick()
-    assert s.waiting and s.arena.step_count == 0 and store.tally("guest", "tank", "random").games == 1
+    assert s.waiting and s.arena.step_count == 0 and store.tally("guest", "tank", "random", conditions=s.conditions).games == 1
     pilot.key("KeyD", True)  # back: round 2 is played, and counts
     run_until(s, lambda: len(s.round_results) == 2, limit=2000)
-    assert not s.snapshot()["idle_paused"] and store.tally("guest", "tank", "random").games == 2
+    assert not s.snapshot()["idle_paused"] and store.tally("guest", "tank", "random", conditions=s.conditions).games == 2
     deadline = time.time() + 20
     while s.episodes_saved < 2 and time.time() < deadline:
         time.sleep(0.05)
@@ -851,7 +851,7 @@ def test_after_a_round_nobody_played_a_queued_switch_starts_its_match_and_a_pick
     s.set_opponent("heuristic:1")  # picked during the pause of a match under way: queued, the match is kept
     s.tick()
     assert s.opponent == "heuristic:2" and s.pending_opponent[0] == "heuristic:1" and len(s.round_results) == 1
-    assert store.tally("guest", "tank", "random").games == 1 and store.tally("guest", "tank", "heuristic:2").games == 1
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 1 and store.tally("guest", "tank", "heuristic:2", conditions=s.conditions).games == 1
     s.rematch()  # a new match leaves the pause behind
     s.tick()
     assert not s.idle_paused
@@ -861,7 +861,7 @@ def test_without_waiting_for_a_pilot_a_round_nobody_plays_still_counts(store):
     # (a library session, a test's or a script's: only the web UI's tabs wait for their person)
     s, _, _ = make(store=store, best_of=3)
     run_until(s, lambda: s.round_index == 2)
-    assert not s.waiting and store.tally("guest", "tank", "random").games == 1
+    assert not s.waiting and store.tally("guest", "tank", "random", conditions=s.conditions).games == 1
 
 
 def test_a_tap_shorter_than_a_tick_starts_the_waiting_round():
@@ -963,7 +963,7 @@ def test_an_opponent_that_raises_mid_round_is_replaced_and_the_round_abandoned(s
     assert failed["spec"] == spec and failed["replaced_by"] == "heuristic:3"
     assert "act raised ZeroDivisionError" in failed["message"] and "broken.py line 11" in failed["message"]
     assert s.opponent == "heuristic:3" and s.round_index == 1  # a new match against the built-in bot
-    t = store.tally("guest", "tank", spec)
+    t = store.tally("guest", "tank", spec, conditions=s.conditions)
     assert (t.abandoned, t.games) == (1, 0)
     for _ in range(200):  # and it plays on
         s.tick()
@@ -1203,9 +1203,9 @@ def test_a_name_given_mid_round_takes_over_from_the_next_round_so_the_round_stay
     assert [d["title"] for k, d in rec.events if k == "notice"] == ["New name from the next round"]  # said once
     run_until(s, lambda: s.round_index == 2)  # round 1 over: stored as guest's; round 2 is gamedev2's
     assert s.player == "gamedev2" and s.seats[0].name == "gamedev2"
-    assert store.tally("guest", "tank", "random").games == 1 and store.tally("gamedev2", "tank", "random").games == 0
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 1 and store.tally("gamedev2", "tank", "random", conditions=s.conditions).games == 0
     run_until(s, lambda: len(s.round_results) == 2)
-    assert store.tally("gamedev2", "tank", "random").games == 1
+    assert store.tally("gamedev2", "tank", "random", conditions=s.conditions).games == 1
     wait_saved(s, 2)
     root = tmp_path / "datasets"
     assert load_dataset("playground/tank/guest-v0", root).total_episodes == 1
@@ -1228,7 +1228,7 @@ def test_a_name_given_before_the_first_key_records_that_round_under_it(store, tm
     run_until(s, lambda: len(s.round_results) == 1)
     wait_saved(s, 1)
     assert load_dataset("playground/tank/zoe-v0", tmp_path / "datasets").total_episodes == 1
-    assert store.tally("zoe", "tank", "random").games == 1 and store.tally("guest", "tank", "random").games == 0
+    assert store.tally("zoe", "tank", "random", conditions=s.conditions).games == 1 and store.tally("guest", "tank", "random", conditions=s.conditions).games == 0
 
 
 def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rather_than_split_it(store, tmp_path):
@@ -1244,7 +1244,7 @@ def test_a_restored_name_takes_the_round_under_way_and_drops_its_recording_rathe
     assert [d["title"] for k, d in rec.events if k == "notice"] == ["Round cut short: not recorded"]
     assert s.rec._pending_tags == []  # the dropped round's tag is not stamped on the next one
     run_until(s, lambda: len(s.round_results) == 2)
-    assert store.tally("zoe", "tank", "random").games == 2 and store.tally("guest", "tank", "random").games == 0
+    assert store.tally("zoe", "tank", "random", conditions=s.conditions).games == 2 and store.tally("guest", "tank", "random", conditions=s.conditions).games == 0
     wait_saved(s, 1)
     time.sleep(0.3)
     assert s.episodes_saved == 1  # round 2 only: round 1 began under guest, and is not split into zoe's
@@ -1280,7 +1280,7 @@ def test_a_name_given_mid_round_with_nothing_recorded_takes_that_round_at_once(s
     s.tick()
     assert s.player == "ada" and s.snapshot()["pending_player"] is None
     run_until(s, lambda: s.phase == "match_over")
-    assert store.tally("ada", "tank", "random").games == 1 and store.tallies("guest", "tank") == []
+    assert store.tally("ada", "tank", "random", conditions=s.conditions).games == 1 and store.tallies("guest", "tank", conditions=s.conditions) == []
 
 
 def test_switching_arena_away_from_a_markov_ensemble_is_a_notice_too(store, tmp_path):
