@@ -53,7 +53,7 @@ class Terminated(KeyboardInterrupt):
 
 class HungUp(Terminated):
     """SIGHUP: the terminal closed (an SSH session dropped). A stop like SIGTERM's, so what is
-    finished is kept, said to nobody: the terminal is gone."""
+    finished is kept; what would go to the gone terminal goes nowhere, a file or pipe still gets it."""
 
 
 class Parser(argparse.ArgumentParser):
@@ -125,10 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     def stop_on_hangup(_signum, _frame):
         for stream in (sys.stdout, sys.stderr):  # a write to the closed terminal would fail the stop itself
             try:
+                on_terminal = os.isatty(stream.fileno())
                 stream.flush()
-            except OSError:
-                pass
-            _quiet(stream)
+            except (OSError, ValueError):
+                on_terminal = True
+            if on_terminal:  # (a file or a pipe still takes the report: `eval ... > report.txt`)
+                _quiet(stream)
         stopped_by.append(HungUp)
         raise HungUp()
 

@@ -448,14 +448,16 @@ def test_a_closed_terminal_stops_eval_and_keeps_the_games_played(tmp_path):
     import signal
 
     db = tmp_path / "e.sqlite3"  # (SIGHUP: the terminal closed or an SSH session dropped; the default ends it all)
-    code, _out, err = _interrupt_after_some_games(
+    code, out, err = _interrupt_after_some_games(
         ["eval", "tank", "random", "heuristic:1", "--games", "200000", "--time-limit", "3", "--db", str(db)],
         tmp_path, sig=signal.SIGHUP)
     assert code == 129, err
     with Store(db) as store:
         games = len(store.games(source="eval"))
-    assert games > 0 and games % 2 == 0  # whole pairs, said to nobody: the terminal is gone
+    assert games > 0 and games % 2 == 0  # whole pairs
     assert "Traceback" not in err
+    # the output went to pipes, not the gone terminal: the report is there, as after SIGTERM
+    assert f"{games} games = {games // 2} pairs" in out and "(interrupted: the pairs played before the stop)" in out
 
 
 def test_an_eval_whose_ctrl_c_lands_in_a_finalizer_still_stops(monkeypatch, capsys):
