@@ -21,6 +21,7 @@ from agents.interrupts import redelivered_interrupts
 from agents.specs import PolicySpecError
 from envs.controls import ControlError
 from envs.registry import ARENAS, UnknownArenaError
+from playground.store import StoreError
 
 DESCRIPTION = """\
 Arena Playground: pilot an agent in a physics arena against scripted or trained bots,
@@ -146,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
             usage_hints.check_arenas(used, used.tokens, args)  # one wording for every command, before any work
             code = int(args.func(args) or 0)
             return _stop_code(stopped_by) if code == INTERRUPTED and stopped_by else code
-    except (CliError, UnknownArenaError, PolicySpecError, ControlError) as exc:
+    except (CliError, UnknownArenaError, PolicySpecError, ControlError, StoreError) as exc:
         print(f"playground {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # a command may catch the Terminated and raise a plain one of its own

@@ -402,6 +402,17 @@ class Store:
             return StoreError(f"the store {self.path} is not writable ({msg})")
         return StoreError(f"cannot use the store {self.path}: {msg}")
 
+    def _cannot_write(self, exc: sqlite3.OperationalError) -> StoreError | None:
+        """The one-line StoreError for a write the disk refused (full, or read-only), else None
+        (any other error is left as it is: it may be a bug)."""
+        msg = str(exc)
+        if "disk is full" in msg:
+            return StoreError(f"the store {self.path} cannot take more: the disk is full ({msg}); free some space "
+                              "and run it again, or pass --db elsewhere")
+        if "readonly" in msg or "read-only" in msg:
+            return StoreError(f"the store {self.path} is not writable ({msg}); pass --db somewhere writable")
+        return None
+
     def _tx(self):
         store = self
 
@@ -417,8 +428,12 @@ class Store:
             def __exit__(self, exc_type, exc, tb):
                 try:
                     store._conn.execute("COMMIT" if exc_type is None else "ROLLBACK")
+                except sqlite3.OperationalError as failed:  # a COMMIT that cannot be written (a full disk)
+                    raise store._cannot_write(failed) from None
                 finally:
                     store._lock.release()
+                if isinstance(exc, sqlite3.OperationalError) and store._cannot_write(exc) is not None:
+                    raise store._cannot_write(exc) from None
                 return False
 
         return _Tx()

@@ -485,14 +485,16 @@ def test_a_data_folder_that_cannot_be_made_is_a_one_line_error(tmp_path, monkeyp
 
 
 @pytest.fixture
-def disk(tmp_path):
-    """A small tmpfs of the test's own and ``read_only()`` to remount it so (it needs root, as CI runs)."""
+def disk(tmp_path, request):
+    """A small tmpfs of the test's own (``size`` by indirect parametrization, 16m by default) and
+    ``read_only()`` to remount it so (mounting needs root, as CI runs)."""
     import subprocess
     import types
 
     mnt = tmp_path / "disk"
     mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(mnt)], capture_output=True).returncode:
+    size = getattr(request, "param", "16m")
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True).returncode:
         pytest.skip("mounting a tmpfs needs root (CI runs as root)")
     try:
         yield types.SimpleNamespace(path=mnt, read_only=lambda: subprocess.run(
@@ -521,3 +523,12 @@ def test_the_reports_read_a_store_on_a_read_only_disk(disk, capsys):
     for argv in (["tallies"], ["leaderboard", "tank"], ["games"]):
         assert main([*argv, "--db", str(db)]) == 0, capsys.readouterr().err
         assert "random" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("disk", ["200k"], indirect=True)
+def test_a_full_disk_under_the_store_is_a_one_line_error(disk, capsys):
+    db = disk.path / "s.sqlite3"
+    code = main(["eval", "tank", "random", "heuristic:1", "--games", "4000", "--time-limit", "0.2", "--db", str(db),
+                 "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "the disk is full" in err and "Traceback" not in err, err
