@@ -46,6 +46,7 @@ from dataclasses import asdict, dataclass, field
 
 from agents.evaluation import wilson
 from agents.specs import make_policy
+from playground.bot_versions import file_version
 from playground.opponents import menu_label, short_name
 from playground.stats import wilson_interval
 
@@ -141,11 +142,13 @@ class BlindRun:
         self.arena, self.player, self.store, self.ask = arena, player, store, bool(ask)
         self.rounds_per_opponent = int(rounds_per_opponent)
         self.policies = {}
+        self.versions: dict[str, str | None] = {}  # each bot's file digest as loaded
         for e in entries:
             if e == PERSON:
                 continue
             try:
                 self.policies[e] = policy_factory(e, arena)
+                self.versions[e] = file_version(self.policies[e].spec)
             except Exception as exc:
                 raise BlindError(f"cannot use opponent {e!r} in {arena}: {exc}") from None
         self.id = uuid.uuid4().hex
@@ -256,7 +259,16 @@ class BlindRun:
             pilot, name = self.guest
             return Seat("pilot", name, pilot=pilot), self._match_ids[e]
         p = self.policies[e]
-        return Seat("bot", p.spec, policy=p), self._match_ids[e]
+        seat = Seat("bot", p.spec, policy=p)
+        seat.version = self.versions[e]  # the file as this bot was loaded, not as it is now: the rounds say what played
+        return seat, self._match_ids[e]
+
+    def reloaded(self, old, new, version: str | None) -> None:
+        """The session loaded a bot's changed file (``Session._reload_changed_file``): the
+        schedule's later rounds play the new one."""
+        for e, p in self.policies.items():
+            if p is old:
+                self.policies[e], self.versions[e] = new, version
 
     def finish_round(self, *, outcome: str, player: str, game_id: int | None) -> None:
         """A round of the schedule was played to its end: store it and move on."""

@@ -320,8 +320,10 @@ class Session:
             title, message = "Bot not reloaded", (
                 f"{short_name(seat.name)} changed on disk, and its new file cannot be used ({str(exc).splitlines()[0]}); "
                 "the one loaded before plays on, and its rounds do not count in the tallies (they count the file "
-                "as it is now). Pick the bot again once the file is whole.")
+                "as it is now). Once the file is whole again, it is loaded at the next round.")
         else:
+            if self.blind is not None:  # (its schedule hands out the bot again each round)
+                self.blind.reloaded(seat.policy, policy, now)
             seat.policy, seat.version = policy, now
             title, message = "Bot reloaded", f"{short_name(seat.name)} changed on disk: its new file plays from this round."
         if quiet:

@@ -277,6 +277,33 @@ def test_session_hides_the_opponent_waits_for_answers_and_records_the_truth(stor
     assert s.best_of == 3 and s.round_index == 1 and s.opponent == "heuristic:2"
 
 
+def test_a_checkpoint_rewritten_during_a_blind_session_is_reloaded_and_each_round_stamped_with_what_played(store, tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from agents.checkpoint import update_metadata
+    from playground.bot_versions import file_version
+
+    live = tmp_path / "live.safetensors"
+    shutil.copy(Path(__file__).resolve().parents[2] / "static/bots/tank_dqn.safetensors", live)
+    first = file_version(str(live))
+    s, _ev = _session(store)
+    run = BlindRun([str(live), "random"], 2, arena="tank", player="ann", store=store, seed=5, ask=False)
+    loaded = run.policies[str(live)]
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing")
+    update_metadata(live, {"name": "retrained"})  # as `train --force` into the same file, mid-session
+    while not run.complete:
+        _tick_until(s, lambda: run.complete or s.phase == "playing")
+        if not run.complete:
+            _tick_until(s, lambda: s.phase != "playing")
+    stamps = [g["b_version"] for g in store.games(arena="tank") if g["b_name"] == str(live)]
+    # round 1 was under way when the file changed: it played the old net, every later round the new
+    new = file_version(str(live))
+    assert stamps == [first if i == 0 else new for i, e in enumerate(run.plan) if e == str(live)] and new != first
+    assert run.policies[str(live)] is not loaded  # the schedule's later rounds play the new file
+
+
 def test_public_state_names_no_opponent(store):
     s, _ = _session(store)
     run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
