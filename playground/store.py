@@ -813,9 +813,14 @@ class Store:
 
     def blind_sessions_of_games(self) -> dict[int, str]:
         """``games`` row id -> the blind session it was played in, for the rows played blind."""
-        rows = self._query("SELECT game_id, blind_id FROM blind_games UNION "
-                           "SELECT game_id, blind_id FROM blind_rounds WHERE game_id IS NOT NULL")
-        return {int(g): b for g, b in rows}
+        out: dict[int, str] = {}
+        for sql in ("SELECT game_id, blind_id FROM blind_rounds WHERE game_id IS NOT NULL",
+                    "SELECT game_id, blind_id FROM blind_games"):
+            try:
+                out.update({int(g): b for g, b in self._query(sql)})
+            except sqlite3.OperationalError:  # an older file without that table (read-only opens take it as it is)
+                continue
+        return out
 
     def blind_game_ids(self) -> set[int]:
         """Ids of the ``games`` rows played in a blind session."""

@@ -156,9 +156,9 @@ def game_rows(store, *, arena=None, player=None, opponent=None, since=None, sour
 def match_rows(games: list[dict]) -> list[dict]:
     """One row of ``MATCH_COLUMNS`` per match of ``games`` (a game stored without a match is its
     own), in the order of their first game; W-D-L from the player's side, counted games only."""
-    by_match: dict[str, list[dict]] = {}
-    for g in games:
-        by_match.setdefault(g["match"] or f"game {g['game']}", []).append(g)
+    by_match: dict[tuple, list[dict]] = {}
+    for g in games:  # (a match between two people holds each one's rows: one row per side)
+        by_match.setdefault((g["match"] or f"game {g['game']}", g["player"]), []).append(g)
     out = []
     for key, gs in by_match.items():
         counted = [g["outcome"] for g in gs if g["counted"]]

@@ -76,6 +76,18 @@ def test_per_match_rows_say_won_x_of_n_as_the_tallies_count(db, capsys):
     assert set(series) == set(MATCH_COLUMNS) and rows[0]["blind"] == "b1" and series["blind"] == ""
 
 
+def test_a_match_between_two_people_is_a_row_for_each_of_them(tmp_path, capsys):
+    path = tmp_path / "hh.sqlite3"
+    with Store(path) as store:
+        mid = store.new_match(arena="tank", a="alice", b="human:bob")
+        for i, (alice, bob) in enumerate((("win", "loss"), ("win", "loss"), ("loss", "win"))):
+            store.record_round(player="alice", arena="tank", opponent="human:bob", outcome=alice, seat=0, seed=i, match_id=mid)
+            store.record_round(player="bob", arena="tank", opponent="human:alice", outcome=bob, seat=1, seed=i, match_id=mid)
+    rows = _json(capsys, "--db", str(path), "--per-match")
+    assert [(r["player"], r["opponent"], r["wins"], r["losses"]) for r in rows] == [("alice", "human:bob", 2, 1),
+                                                                                    ("bob", "human:alice", 1, 2)]
+
+
 def test_blind_games_can_be_kept_apart(db, capsys):
     assert len(_json(capsys, "--db", str(db), "--player", "ada", "--blind", "only")) == 3
     apart = _json(capsys, "--db", str(db), "--player", "ada", "--blind", "exclude", "--opponent", "heuristic:1")
@@ -129,3 +141,13 @@ def test_a_game_of_an_earlier_version_of_a_bots_file_is_listed_not_counted(tmp_p
     assert rows[0]["opponent_version"] != rows[2]["opponent_version"] != ""
     per_match = _json(capsys, "--db", str(path), "--player", "ada", "--per-match")
     assert [(m["games"], m["not_counted"]) for m in per_match] == [(0, 2), (1, 0)]
+
+
+def test_a_store_from_before_blind_sessions_is_listed_too(db, capsys):
+    import sqlite3
+
+    conn = sqlite3.connect(db)
+    conn.executescript("DROP TABLE blind_games; DROP TABLE blind_rounds; DROP TABLE blind_sessions;")
+    conn.close()
+    rows = _json(capsys, "--db", str(db), "--player", "ada")
+    assert len(rows) == 16 and not any(r["blind"] for r in rows)
