@@ -216,8 +216,9 @@ def unanchored_bots(ratings: list[Rating]) -> list[str]:
 def anchoring_note(bots: list[str], arena: str, label=lambda name: name) -> str:
     """Why the bots named are not a fixed scale, and the command that would make them one."""
     if len(bots) == 1:
+        partner = "heuristic:1" if bots[0] == "random" else "random"  # (a bot against itself anchors nothing)
         return (f"{label(bots[0])} has no games against other bots here, so its games against people move its "
-                f"rating too; `playground eval {arena} {bots[0]} random` anchors it")
+                f"rating too; `playground eval {arena} {bots[0]} {partner}` anchors it")
     return (f"{len(bots)} bots ({', '.join(label(b) for b in bots[:4])}{', …' if len(bots) > 4 else ''}) have no "
             f"games against other bots here, so their games against people move their ratings too; "
-            f"`playground tournament {arena} {' '.join(bots[:4])}` anchors them")
+            f"`playground tournament {arena} {' '.join(bots)}` anchors them")

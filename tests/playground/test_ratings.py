@@ -87,6 +87,9 @@ def test_a_bot_without_bot_games_is_named_as_not_anchored_with_the_command_that_
     assert "heuristic:2 has no games against other bots here" in md and "`playground eval tank heuristic:2 random`" in md
     anchored_only = [r for r in ladder if r.name != "heuristic:2"]
     assert "no games against other bots" not in ladder_table_markdown(anchored_only, "tank")
+    from playground.ratings import anchoring_note
+
+    assert "`playground eval tank random heuristic:1`" in anchoring_note(["random"], "tank")  # never random vs random
 
 
 def test_chance_against_a_beaten_weak_bot(tmp_path):
