@@ -400,6 +400,8 @@ def from_dict(doc: Any, arena: str | None = None, where: str = "Markov ensemble"
         prior = {int(a): int(n) for a, n in (doc.get("prior") or {}).items()}
         low = None if doc.get("low") is None else [float(v) for v in doc["low"]]  # (files from before: declared lows)
         min_count = doc.get("min_count", 1)
+        if isinstance(min_count, float) and min_count.is_integer():  # (2.0: what older files may hold)
+            min_count = int(min_count)
         if isinstance(min_count, bool) or not isinstance(min_count, int) or min_count < 1:
             raise ValueError(f"min_count must be a whole number of at least 1, got {min_count!r}")
         if not isinstance(doc.get("info") or {}, dict):

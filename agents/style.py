@@ -5,7 +5,7 @@ recorded datasets come in duck-typed (anything with ``observations`` and ``actio
 ``agents.demo_data.demo_episodes``) or as ``(obs[N, F], action_idx[N])`` pairs.
 
 - ``action_indices(arena, actions)``: nearest action-table row of each controller vector
-  (re-exported from ``agents.bc``).
+  (``agents.demo_data.action_indices`` without the distances).
 - ``rollout_episodes(arena, policy, opponent, games, seed)``: play seeded, side-swapped games
   with the decision loop of ``agents.play`` and return the policy's own
   ``(obs[N, F], action_idx[N])`` per game.

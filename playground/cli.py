@@ -189,7 +189,7 @@ _DISK_ERRORS = {
     errno.EROFS: "a read-only file system: give a writable place (--db, --out, --root, or XDG_DATA_HOME)",
     errno.ENOSPC: "the disk is full: free some space and run it again",
     errno.EDQUOT: "the disk quota is used up: free some space and run it again",
-    errno.EACCES: "no permission to write there: give a place you may write to",
+    errno.EACCES: "no permission there: give a place you may use",
 }
 
 
