@@ -359,8 +359,7 @@ class Store:
                 self._conn.close()
                 raise self._unusable(exc, writing=False) from None
             self._conn.close()
-            self._conn = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro&immutable=1", uri=True,
-                                         check_same_thread=False, isolation_level=None)
+            self._conn = self._read_in_place_or_copy()
         try:
             self._conn.execute("PRAGMA busy_timeout = 10000")
             # a schema-1 file is not migrated here (a report changes nothing): its names are, as read
@@ -381,6 +380,23 @@ class Store:
             self._conn.close()
             raise self._unusable(exc, writing=False) from None
         return self
+
+    def _read_in_place_or_copy(self) -> sqlite3.Connection:
+        """A connection to a store on a read-only disk. Without a write-ahead log beside it the
+        file is read as it stands; with one (a writer that never closed), a copy of both is read,
+        so the games only the log holds are counted too."""
+        wal = self.path.with_name(self.path.name + "-wal")
+        if not (wal.is_file() and wal.stat().st_size > 0):
+            return sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro&immutable=1", uri=True,
+                                   check_same_thread=False, isolation_level=None)
+        import shutil
+        import tempfile
+
+        self._copy_dir = tempfile.TemporaryDirectory(prefix="playground-store-")
+        copy = Path(self._copy_dir.name) / self.path.name
+        shutil.copyfile(self.path, copy)
+        shutil.copyfile(wal, copy.with_name(copy.name + "-wal"))
+        return sqlite3.connect(str(copy), check_same_thread=False, isolation_level=None)
 
     # ------------------------------------------------------------------ plumbing
 
@@ -847,6 +863,9 @@ class Store:
     def close(self) -> None:
         with self._lock:
             self._conn.close()
+            copy = getattr(self, "_copy_dir", None)  # (a read-only disk's store read from a copy)
+            if copy is not None:
+                copy.cleanup()
 
     def __enter__(self) -> Store:
         return self

@@ -525,6 +525,24 @@ def test_the_reports_read_a_store_on_a_read_only_disk(disk, capsys):
         assert "random" in capsys.readouterr().out
 
 
+def test_a_store_whose_writer_never_closed_is_read_whole_on_a_read_only_disk(disk, capsys):
+    import subprocess
+    import sys
+
+    db = disk.path / "s.sqlite3"
+    # a writer killed before it closed: its games are in the write-ahead log beside the file only
+    code = ("import os\nfrom playground.store import Store\n"
+            f"s = Store({str(db)!r})\n"
+            "for i in range(6):\n"
+            "    s.record_game(arena='tank', a_spec='random', b_spec='heuristic:1', outcome='win', seed=i)\n"
+            "os._exit(0)\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+    assert (disk.path / "s.sqlite3-wal").stat().st_size > 0
+    disk.read_only()
+    assert main(["tallies", "--db", str(db), "--json"]) == 0
+    assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [6]
+
+
 @pytest.mark.parametrize("disk", ["200k"], indirect=True)
 def test_a_full_disk_under_the_store_is_a_one_line_error(disk, capsys):
     db = disk.path / "s.sqlite3"
