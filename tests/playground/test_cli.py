@@ -538,6 +538,7 @@ def test_a_store_whose_writer_never_closed_is_read_whole_on_a_read_only_disk(dis
             "os._exit(0)\n")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
     assert (disk.path / "s.sqlite3-wal").stat().st_size > 0
+    (disk.path / "s.sqlite3-shm").unlink(missing_ok=True)  # (a copy of the folder without it; with it, ro reads work)
     disk.read_only()
     assert main(["tallies", "--db", str(db), "--json"]) == 0
     assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [6]
