@@ -310,7 +310,7 @@ def repair(folder: Path) -> RepairResult:
             os.rename(path, target)
             moved.append((target.name, why))
 
-        from playground.replay import ReplayError, read_log
+        from playground.replay import ReplayError, check_log_fits, read_log
 
         good: list[tuple[int, int]] = []  # (old number, decisions)
         for n in sorted(files):
@@ -319,7 +319,11 @@ def repair(folder: Path) -> RepairResult:
                 good.append((n, steps))
                 try:  # a round with a damaged replay log still trains; only its replay is lost
                     if n in logs:
-                        read_log(logs[n])
+                        log = read_log(logs[n])
+                        with h5py.File(files[n], "r") as f:
+                            if "infos" in f and "step" in f["infos"]:  # (the replay's own check: it needs them)
+                                check_log_fits(log, logs[n], str(meta[NAMESPACE].get("arena", "")), n,
+                                               f["observations"].shape[0], f["infos"]["step"][()])
                 except ReplayError as exc:
                     set_aside(logs.pop(n), f"the replay log of episode {n} ({exc.reason}); the round stays, "
                                            "without a replay")

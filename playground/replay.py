@@ -274,13 +274,7 @@ def open_round(dataset: str | Path, episode: int, root: Path | str | None = None
             steps = np.asarray(g["infos"]["step"]).astype(np.int64)
             path = log_path_for(s.path, ep, f)
     log = read_log(path)
-    _check_arena(log, path)
-    if log.arena != s.arena:
-        raise ReplayError(path, f"log of arena {log.arena!r} beside an episode of {s.arena!r}")
-    if len(obs) < 2 or len(steps) != len(obs):
-        raise ReplayError(path, f"episode {ep} has {len(obs)} observation rows and {len(steps)} infos/step")
-    if int(steps[-1]) > log.steps:
-        raise ReplayError(path, f"the log holds {log.steps} physics steps but the episode ends at step {int(steps[-1])}")
+    check_log_fits(log, path, s.arena, ep, len(obs), steps)
     d = log.decision_interval
     obs_steps = np.empty(len(obs), np.int64)
     obs_steps[:-1] = ((steps[1:] - 1) // d) * d
@@ -288,6 +282,20 @@ def open_round(dataset: str | Path, episode: int, root: Path | str | None = None
     # discard cut in the last decision leaves infos/step at the last kept decision's step
     obs_steps[-1] = log.steps
     return RecordedRound(s.dataset_id, ep, path, meta, obs, obs_steps, log)
+
+
+def check_log_fits(log: ReplayLog, path: Path, arena: str, episode: int, n_observations: int, steps) -> None:
+    """Raise ``ReplayError`` unless the replay log ``log`` (read from ``path``) can replay
+    ``episode`` of ``arena``: its arena and version, and as many physics steps as the episode's
+    ``infos/step`` column says it lasted. ``demos repair`` asks the same of every log."""
+    _check_arena(log, path)
+    if log.arena != arena:
+        raise ReplayError(path, f"log of arena {log.arena!r} beside an episode of {arena!r}")
+    steps = np.asarray(steps).astype(np.int64)
+    if n_observations < 2 or len(steps) != n_observations:
+        raise ReplayError(path, f"episode {episode} has {n_observations} observation rows and {len(steps)} infos/step")
+    if int(steps[-1]) > log.steps:
+        raise ReplayError(path, f"the log holds {log.steps} physics steps but the episode ends at step {int(steps[-1])}")
 
 
 def list_rounds(dataset: str | Path, root: Path | str | None = None) -> list[dict[str, Any]]:

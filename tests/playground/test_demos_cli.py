@@ -447,19 +447,30 @@ def test_a_round_that_reads_whole_but_does_not_fit_is_named_and_repair_sets_it_a
     _same_rounds(load_demonstrations([did], "tank", root=root), [before[0], *before[2:]])
 
 
-def test_repair_sets_a_damaged_replay_log_aside_and_keeps_its_round(seeded_root, tmp_path, capsys):
+def _cut_log(log: Path) -> None:
+    """Keep only the first 10 physics steps of a replay log: it reads, but cannot replay its round."""
+    with np.load(log, allow_pickle=False) as z:
+        fields = {k: z[k] for k in z.files}
+    fields["controls"] = fields["controls"][:10]
+    with open(log, "wb") as f:
+        np.savez(f, **fields)
+
+
+@pytest.mark.parametrize("damage", [lambda log: log.write_bytes(b"garbage"), _cut_log])
+def test_repair_sets_a_damaged_replay_log_aside_and_keeps_its_round(seeded_root, tmp_path, capsys, damage):
     root = fresh(seeded_root, tmp_path)
     did = "playground/tank/tess-v0"
     before = load_demonstrations([did], "tank", root=root)
     log = root / did / "data/episodes/episode_000002.replay.npz"
-    log.write_bytes(b"garbage")
+    damage(log)
+    damaged = log.read_bytes()
     assert main(["demos", "replay", did, "--root", str(root), "--check", "--episode", "2"]) == 1
     capsys.readouterr()
     r = run_json(capsys, "demos", "repair", did, "--root", str(root), "--json")  # (it said "nothing to repair")
     assert r["changed"] and r["kept"] == len(before)
     assert [m["file"] for m in r["moved"]] == ["episode_000002.replay.npz"] and "the round stays" in r["moved"][0]["reason"]
     _same_rounds(load_demonstrations([did], "tank", root=root), before)
-    assert (Path(r["aside"]) / "episode_000002.replay.npz").read_bytes() == b"garbage"
+    assert (Path(r["aside"]) / "episode_000002.replay.npz").read_bytes() == damaged
 
 
 def test_repair_reports_a_round_file_already_gone_and_keeps_its_log_apart(seeded_root, tmp_path, capsys):
