@@ -1057,7 +1057,8 @@ class TabUI:
             ratings = leaderboard(store, session.arena_name, conditions=session.conditions)
             labels = self.opponents.table_labels([r.name for r in ratings if r.kind == "bot"] + [opp.name])
             md = ladder_markdown(
-                ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=labels.get
+                ratings, session.arena_name, self.player, opp.name, "bot" if opp.kind == "bot" else "human", label=labels.get,
+                conditions=session.conditions,
             )
             # (the narrow panel broke "25.0 ± 8.3" over two lines: one unbreakable value)
             self.ladder_md.content = md.replace(" ± ", f"{NBSP}±{NBSP}")

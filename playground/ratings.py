@@ -166,8 +166,10 @@ def ladder_markdown(
     *,
     top: int = 10,
     label=lambda name: name,
+    conditions: str = "",
 ) -> str:
-    """The UI's Leaderboard panel: the top ``top`` ratings and ``player``'s chance against ``opponent``.
+    """The UI's Leaderboard panel: the top ``top`` ratings and ``player``'s chance against ``opponent``
+    (``conditions``: the server's, when its rounds are not the arena's own: rated apart).
 
     ``opponent_kind`` is 'bot' or 'human'; someone without games gets the newcomer prior
     (and the line says so). ``label`` shortens bot specs (checkpoint paths) for display.
@@ -180,18 +182,22 @@ def ladder_markdown(
     # from the two ratings, which every game of both moves: it can differ from the head-to-head tally
     basis = "" if unrated else " _(from both ratings, over all your games and theirs, not only this matchup)_"
     return "\n".join([f"Your chance to win the next game vs **{label(opponent)}**: **{100 * chance:.0f}%**{note}{basis}", "",
-                      ladder_table_markdown(ratings, arena, player=player, top=top, label=label)])
+                      ladder_table_markdown(ratings, arena, player=player, top=top, label=label, conditions=conditions)])
 
 
 def ladder_table_markdown(
     ratings: list[Rating], arena: str, *, player: str | None = None, top: int | None = None, label=lambda name: name,
+    conditions: str = "",
 ) -> str:
     """The ladder as a markdown table (the top ``top``, or all), ``player`` marked "(you)";
     a line saying so when nobody is rated yet. ``label`` shortens bot specs for display."""
+    from playground.conditions import describe
+
+    apart = f", games under {describe(conditions)} only" if conditions else ""
     if not ratings:
-        return f"_no rated games yet in {arena}_"
+        return f"_no rated games yet in {arena}{apart}_"
     shown = ratings if top is None else ratings[:top]
-    lines = [f"Ladder of {arena} (openskill ordinal = μ − 3σ)", "",
+    lines = [f"Ladder of {arena} (openskill ordinal = μ − 3σ{apart})", "",
              "| # | name | kind | ordinal | games | μ ± σ |", "|---|---|---|---|---|---|"]
     for i, r in enumerate(shown, 1):
         you = " (you)" if r.kind == "human" and r.name == player else ""

@@ -1312,6 +1312,7 @@ class Session:
                 "blind_over": self._best_of_next is not None and self.phase == "match_over",
                 "bot_drove": self.bot_drove,
                 "branch_seat": self.branch_seat,
+                "conditions": self.conditions,  # (how the store keeps this server's rounds apart)
                 "blind": self.blind.public() if self.blind is not None else None,
             }
 

@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"db": str(path), "arena": args.arena, "ratings": [dataclasses.asdict(r) for r in ratings]}))
         return 0
     if args.markdown:
-        print(ladder_table_markdown(ratings, args.arena))
+        print(ladder_table_markdown(ratings, args.arena, conditions=conditions))
         return 0
     if not recorded:
         print(nothing_yet(path))

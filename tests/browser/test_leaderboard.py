@@ -26,6 +26,7 @@ _LADDER = """() => {
   return null;
 }"""
 _CHANCE = re.compile(r"Your chance to win the next game vs (\S+): (\d+)%")
+SHORT = "time_limit=5"  # the server's --round-seconds: its ladder is of games under them
 
 
 def _panel(page):
@@ -40,7 +41,7 @@ def _expected(db, player: str, opponent: str):
     from playground.store import Store
 
     with Store(db) as store:
-        ratings = leaderboard(store, "tank")
+        ratings = leaderboard(store, "tank", conditions=SHORT)
     me = find(ratings, player, "human") or default_rating(player, "human")
     them = find(ratings, opponent, "bot")
     return ratings, round(100 * win_probability(me, them))
@@ -49,10 +50,10 @@ def _expected(db, player: str, opponent: str):
 def test_leaderboard_ranks_tournament_bots_and_gives_my_chance(browser, tmp_path):
     db = tmp_path / "ladder.sqlite3"
     specs = ["random", "heuristic:1", "heuristic:5"]
-    subprocess.run([sys.executable, "-m", "playground", "tournament", "tank", *specs, "--games", "8",
+    subprocess.run([sys.executable, "-m", "playground", "tournament", "tank", *specs, "--games", "8", "--time-limit", "5",
                     "--db", str(db), "--out", str(tmp_path / "report"), "--bootstrap", "0"],
                    cwd=REPO, check=True, capture_output=True, timeout=120)
-    server = ServerProc(db, "--opponent", "random", "--round-seconds", "1.5", "--best-of", "3",
+    server = ServerProc(db, "--opponent", "random", "--round-seconds", "5", "--best-of", "3",
                         "--countdown", "0.2", "--result-seconds", "0.3", env={"XDG_DATA_HOME": str(tmp_path / "data")})
     page = None
     try:
@@ -96,7 +97,7 @@ def test_leaderboard_ranks_tournament_bots_and_gives_my_chance(browser, tmp_path
             from playground.store import Store
 
             with Store(db) as store:
-                return store.tally(player, "tank", "heuristic:5").games
+                return store.tally(player, "tank", "heuristic:5", conditions=SHORT).games
 
         wait_for(lambda: my_games() >= 2, 30, "two of my rounds to be recorded")
 

@@ -156,8 +156,8 @@ def test_short_round_plays_to_the_end_and_tally_increments(tab, server):
     before = server.tab(cid)["session"]["rounds_recorded"]
     wait_for(lambda: server.tab(cid)["session"]["rounds_recorded"] >= before + 1, 15, "a round to be recorded")
     store = Store(server.db)
-    try:
-        tally = store.tally(name, "tank", "random")
+    try:  # (this server's short rounds are tallied apart: under its conditions)
+        tally = store.tally(name, "tank", "random", conditions=server.tab(cid)["session"]["conditions"])
     finally:
         store.close()
     assert tally.games + tally.abandoned >= 1
@@ -204,7 +204,7 @@ def test_tally_survives_a_server_restart(browser, tmp_path):
     offline = "(() => { const e = document.getElementById('arena-offline'); return !!e && e.style.display !== 'none'; })()"
     wait_for(lambda: old_page.evaluate(offline), 15, "the open page to say the server is gone")  # not a blank page
     with Store(db) as store:
-        first = store.tally("guest", "tank", "random")
+        first = store.tally("guest", "tank", "random", conditions="time_limit=1.5")  # (its --round-seconds)
     assert first.games >= 1
     s2 = ServerProc(db, *args, port=s1.port)  # the same address: the open page finds it again
     try:
@@ -546,6 +546,7 @@ def test_closing_a_tab_mid_round_records_abandoned(browser, server):
     box.press("Enter")
     wait_for(lambda: server.tab(cid)["session"]["player"] == name, 5, "the player name")
     wait_for(lambda: (lambda s: s["phase"] == "playing" and s["step"] > 20)(server.tab(cid)["session"]), 15, "a round under way")
+    conditions = server.tab(cid)["session"]["conditions"]  # (this server's 5 s rounds are tallied apart)
     # paused, the round is still under way however long the close takes (5 s rounds here)
     server.command(client=cid, op="pause", on="1")
     wait_for(lambda: (lambda s: s["phase"] == "playing" and s["paused"])(server.tab(cid)["session"]), 5, "the pause")
@@ -554,7 +555,7 @@ def test_closing_a_tab_mid_round_records_abandoned(browser, server):
 
     def tally():  # the tab leaves the list before its session writes the abandoned round
         with Store(server.db) as store:
-            return store.tally(name, "tank", "random")
+            return store.tally(name, "tank", "random", conditions=conditions)
 
     t = wait_for(lambda: (lambda t: t.abandoned and t)(tally()), 15, "the abandoned round in the store")
     assert t.abandoned == 1

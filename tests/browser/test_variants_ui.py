@@ -125,7 +125,7 @@ def test_stationary_tank_turns_its_turret_only_and_sudden_death_shows_overtime(b
                         "the overtime round to be recorded")
         assert snap["round_results"] and snap["match_winner"] is None, snap
         with Store(server.db) as store:
-            tally = store.tally("guest", "soccer-sudden-death", "random")
+            tally = store.tally("guest", "soccer-sudden-death", "random", conditions=snap["conditions"])
         assert tally.games >= 1 and tally.wins + tally.draws + tally.losses == tally.games, tally
     finally:
         page.close()

@@ -35,3 +35,9 @@ def test_a_server_with_shorter_rounds_tallies_them_apart_from_the_arenas_own(tmp
         md = tallies_markdown("ada", "tank", store.tallies("ada", "tank", conditions=short.conditions),
                               conditions=short.conditions)
         assert "**ada** in tank (tallied apart: rounds of 2 s)" in md and "| 0‑0‑1 |" in md
+        from playground.ratings import ladder_markdown, leaderboard
+
+        ladder = ladder_markdown(leaderboard(store, "tank", conditions=short.conditions), "tank", "ada", "random", "bot",
+                                 conditions=short.conditions)
+        assert "Ladder of tank (openskill ordinal = μ − 3σ, games under rounds of 2 s only)" in ladder
+        assert [r.games for r in leaderboard(store, "tank", conditions=short.conditions) if r.name == "ada"] == [1]
