@@ -442,14 +442,25 @@ class Store:
                     raise
 
             def __exit__(self, exc_type, exc, tb):
+                failed = None
                 try:
                     store._conn.execute("COMMIT" if exc_type is None else "ROLLBACK")
-                except sqlite3.OperationalError as failed:  # a COMMIT that cannot be written (a full disk)
-                    raise store._cannot_write(failed) from None
+                except sqlite3.OperationalError as end_failed:  # a COMMIT that cannot be written (a full disk)
+                    failed = end_failed
+                    if store._conn.in_transaction:  # (sqlite ends a transaction itself on some errors, not all)
+                        try:
+                            store._conn.execute("ROLLBACK")
+                        except sqlite3.Error:
+                            pass
                 finally:
                     store._lock.release()
-                if isinstance(exc, sqlite3.OperationalError) and store._cannot_write(exc) is not None:
-                    raise store._cannot_write(exc) from None
+                # the body's error first: its disk-full INSERT explains the ROLLBACK that found nothing to undo
+                for error in (exc, failed):
+                    mapped = store._cannot_write(error) if isinstance(error, sqlite3.OperationalError) else None
+                    if mapped is not None:
+                        raise mapped from None
+                if failed is not None and exc is None:
+                    raise failed
                 return False
 
         return _Tx()

@@ -545,6 +545,20 @@ def test_a_store_whose_writer_never_closed_is_read_whole_on_a_read_only_disk(dis
 
 
 @pytest.mark.parametrize("disk", ["200k"], indirect=True)
+@pytest.mark.parametrize("rows", [200, 20000])  # (a big batch overflows sqlite's cache: the INSERT fails, not the COMMIT)
+def test_a_full_disk_under_a_store_write_is_a_store_error_and_the_store_takes_writes_after(disk, rows):
+    from playground.store import Store, StoreError
+
+    with Store(disk.path / "s.sqlite3") as store:
+        with pytest.raises(StoreError, match="the disk is full"):
+            store.record_games(arena="tank", a_spec="random", b_spec="heuristic:1",
+                               rows=[("win", i % 2, i, 100, "x" * 200) for i in range(rows)])
+        assert not store._conn.in_transaction and store.games() == []  # nothing half written, nothing held open
+        store.record_game(arena="tank", a_spec="random", b_spec="heuristic:1", outcome="draw")  # it still writes
+        assert len(store.games()) == 1
+
+
+@pytest.mark.parametrize("disk", ["200k"], indirect=True)
 def test_a_full_disk_under_the_store_is_a_one_line_error(disk, capsys):
     db = disk.path / "s.sqlite3"
     code = main(["eval", "tank", "random", "heuristic:1", "--games", "4000", "--time-limit", "0.2", "--db", str(db),
