@@ -272,6 +272,8 @@ class Session:
                 quiet = self.blind is not None and i == 1
                 if self._reload_if_changed(seat.policy, quiet=quiet) and seat.kind == "bot":
                     seat.version = file_version(seat.name)  # the new code plays from here
+                    if self.blind is not None:  # (the schedule hands out the bot, and its version, each round)
+                        self.blind.reloaded(seat.policy, seat.policy, seat.version)
                 elif seat.kind == "bot" and not hasattr(seat.policy, "reload_if_changed"):
                     self._reload_changed_file(seat, quiet)
                 try:

@@ -304,6 +304,31 @@ def test_a_checkpoint_rewritten_during_a_blind_session_is_reloaded_and_each_roun
     assert run.policies[str(live)] is not loaded  # the schedule's later rounds play the new file
 
 
+def test_a_python_bot_edited_during_a_blind_session_stamps_its_later_rounds_with_the_new_version(store, tmp_path):
+    import os
+
+    from playground.bot_versions import file_version
+
+    bot = tmp_path / "mine.py"
+    bot.write_text("def act(observation):\n    return 7\n")
+    spec = f"py:{bot}"
+    first = file_version(spec)
+    s, _ev = _session(store)
+    run = BlindRun([spec, "random"], 2, arena="tank", player="ann", store=store, seed=5, ask=False)
+    s.start_blind(run)
+    _tick_until(s, lambda: s.phase == "playing")
+    before = bot.stat().st_mtime_ns
+    bot.write_text("def act(observation):\n    return 0\n")  # edited mid-session: it reloads between rounds
+    os.utime(bot, ns=(before + 10**9, before + 10**9))
+    new = file_version(spec)
+    while not run.complete:
+        _tick_until(s, lambda: run.complete or s.phase == "playing")
+        if not run.complete:
+            _tick_until(s, lambda: s.phase != "playing")
+    stamps = [g["b_version"] for g in store.games(arena="tank") if g["b_name"] == spec]
+    assert stamps == [first if i == 0 else new for i, e in enumerate(run.plan) if e == spec] and new != first
+
+
 def test_public_state_names_no_opponent(store):
     s, _ = _session(store)
     run = BlindRun(["random", "heuristic:1"], 1, arena="tank", player="ann", store=store, seed=0)
