@@ -314,7 +314,8 @@ def test_a_python_bot_edited_during_a_blind_session_stamps_its_later_rounds_with
     spec = f"py:{bot}"
     first = file_version(spec)
     s, _ev = _session(store)
-    run = BlindRun([spec, "random"], 2, arena="tank", player="ann", store=store, seed=5, ask=False)
+    run = BlindRun([spec, "random"], 2, arena="tank", player="ann", store=store, seed=4, ask=False)
+    assert run.plan == ["random", spec, spec, "random"]  # its two rounds both after the edit: the second took the old stamp
     s.start_blind(run)
     _tick_until(s, lambda: s.phase == "playing")
     before = bot.stat().st_mtime_ns
