@@ -31,6 +31,7 @@ from playground.commands.tallies import (
 )
 from playground.errors import CliError, did_you_mean
 from playground.stats import wilson_interval
+from playground.store import HUMAN_PREFIX
 
 FORMATS = ("table", "csv", "json")
 BLIND_CHOICES = ("include", "only", "exclude")
@@ -108,6 +109,8 @@ def _oriented(g: dict, player: str | None, opponent: str | None) -> dict | None:
     when it is not one of theirs. Without either, the side stored first is the player."""
     a, b = g["a_name"], g["b_name"]
     flip = (player is not None and b == player and a != player) or (player is None and opponent is not None and a == opponent)
+    if flip and g["a_kind"] == g["b_kind"] == "player":
+        return None  # a round between two people: each person's own row says it, turned round it would count twice
     me, them = ("b", "a") if flip else ("a", "b")
     if player is not None and g[f"{me}_name"] != player:
         return None
@@ -205,6 +208,8 @@ def _short(name: str, width: int = 28) -> str:
 
 
 def _table(rows: list[dict], per_match: bool) -> str:
+    """The rows as columns; a conditions column only when some row was played under other conditions."""
+    apart = any(r["conditions"] for r in rows)
     if per_match:
         head = ("match", "started", "arena", "player", "opponent", "W-D-L", "games", "score", "95% CI", "abandoned", "blind")
         body = [(r["match"][:8], r["started"][:16].replace("T", " "), r["arena"], _short(r["player"]), _short(r["opponent"]),
@@ -213,13 +218,21 @@ def _table(rows: list[dict], per_match: bool) -> str:
                  "–" if r["score"] is None else f"{100 * r['wilson_low']:.1f}%–{100 * r['wilson_high']:.1f}%",
                  str(r["abandoned"]), "blind" if r["blind"] else "")
                 for r in rows]
-        return aligned(head, body, right={5, 6, 7, 8, 9})
+        return aligned(*_with_conditions(head, body, rows, apart, at=3), right={6, 7, 8, 9, 10} if apart else {5, 6, 7, 8, 9})
     head = ("game", "time", "arena", "match", "player", "opponent", "seat", "outcome", "seconds", "end cause", "")
     body = [(str(r["game"]), r["time"][:19].replace("T", " "), r["arena"], r["match"][:8], _short(r["player"]),
              _short(r["opponent"]), str(r["player_seat"]), r["outcome"], f"{r['seconds']:.1f}", r["end_cause"],
              ("blind " if r["blind"] else "") + ("" if r["counted"] or r["outcome"] == "abandoned" else "not counted"))
             for r in rows]
-    return aligned(head, body, right={0, 6, 8})
+    return aligned(*_with_conditions(head, body, rows, apart, at=3), right={0, 7, 9} if apart else {0, 6, 8})
+
+
+def _with_conditions(head: tuple, body: list[tuple], rows: list[dict], apart: bool, at: int) -> tuple[tuple, list[tuple]]:
+    """``head`` and ``body`` with a conditions column at ``at`` ("own" for the arena's own), if ``apart``."""
+    if not apart:
+        return head, body
+    return (head[:at] + ("conditions",) + head[at:],
+            [cells[:at] + (r["conditions"] or "own",) + cells[at:] for cells, r in zip(body, rows)])
 
 
 def _csv(rows: list[dict], columns: tuple[str, ...]) -> str:
@@ -246,6 +259,8 @@ def _write(out: Path, text: str, force: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     player, opponent = _stored_name(args.player), _stored_name(args.opponent)
+    if player is not None and player.startswith(HUMAN_PREFIX):  # a person's own rows name them bare
+        player = player[len(HUMAN_PREFIX):]
     with open_to_read(args.db) as store:
         try:
             match = _match_id(store, args.match)

@@ -86,6 +86,11 @@ def test_a_match_between_two_people_is_a_row_for_each_of_them(tmp_path, capsys):
     rows = _json(capsys, "--db", str(path), "--per-match")
     assert [(r["player"], r["opponent"], r["wins"], r["losses"]) for r in rows] == [("alice", "human:bob", 2, 1),
                                                                                     ("bob", "human:alice", 1, 2)]
+    # asked for one of them, each round once, from their side (bob's own row is not turned round into a second)
+    for asked in (["--player", "alice"], ["--player", "human:alice"], ["--opponent", "human:bob"]):
+        [one] = _json(capsys, "--db", str(path), "--per-match", *asked)
+        assert (one["player"], one["wins"], one["losses"], one["games"]) == ("alice", 2, 1, 3), asked
+        assert len(_json(capsys, "--db", str(path), *asked)) == 3
 
 
 def test_blind_games_can_be_kept_apart(db, capsys):
@@ -151,3 +156,15 @@ def test_a_store_from_before_blind_sessions_is_listed_too(db, capsys):
     conn.close()
     rows = _json(capsys, "--db", str(db), "--player", "ada")
     assert len(rows) == 16 and not any(r["blind"] for r in rows)
+
+
+def test_the_table_has_a_conditions_column_once_a_game_was_played_under_others(db, capsys):
+    with Store(db) as store:
+        store.record_game(arena="tank", a_spec="heuristic:1", b_spec="heuristic:5", outcome="draw", seed=99,
+                          source="eval", conditions="time_limit=2")
+    assert main(["games", "--db", str(db), "--opponent", "heuristic:5"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split()[:5] == ["game", "time", "arena", "conditions", "match"]
+    assert [line.split()[4] for line in lines[2:]] == ["own", "own", "time_limit=2"]
+    assert main(["games", "--db", str(db), "--player", "ada"]) == 0  # none of ada's: no such column
+    assert "conditions" not in capsys.readouterr().out.splitlines()[1]
