@@ -68,8 +68,9 @@ def run(args: argparse.Namespace) -> int:
         if args.arena not in recorded:
             why = f"games are stored in {', '.join(sorted(recorded))}"
         elif other and not earlier and not abandoned:
-            why = (f"its {other} games were played under other conditions (`playground games --arena {args.arena}` "
-                   "lists them with theirs; --conditions rates them)")
+            asked = "these conditions" if conditions else "the arena's own conditions"
+            why = (f"none was played under {asked}: its {other} games were played under others (`playground games "
+                   f"--arena {args.arena}` lists them in its conditions column; --conditions rates them)")
         elif earlier and abandoned:
             why = (f"the bots' files have changed since their {earlier} games there were played (a retrained bot "
                    f"counts afresh), and {abandoned} rounds were abandoned")
@@ -95,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
               + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
     if other:
         print(f"not rated here: {other} games played under other conditions (`playground games --arena {args.arena}` "
-              "lists them with theirs; --conditions rates them)")
+              "lists them in its conditions column; --conditions rates them)")
     return 0
 
 

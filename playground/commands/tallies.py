@@ -147,7 +147,8 @@ def run(args: argparse.Namespace) -> int:
     if not everything:
         print(nothing_yet(path))
         return 0
-    if not rows:
+    shown = [t for t in rows if t.games or t.abandoned or t.earlier_versions]  # (others' games: said below)
+    if not shown and not rows:
         asked = " ".join(f"--{k} {v}" for k, v in filters.items() if v is not None)
         names = {n for _, a, b in everything for n in (a, b)}
         hints = "".join(did_you_mean(n, names) for n in (player, opponent) if n is not None and n not in names)
@@ -155,15 +156,19 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from playground.conditions import describe
 
-    under = f"; games under {describe(args.conditions)} only" if args.conditions else ""
-    print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score{under})")
-    print(format_table(rows))
+    asked_for = _own_text(args.conditions, args.arena) if args.arena else args.conditions
+    under = f"; games under {describe(asked_for)} only" if args.conditions else ""
+    if shown:
+        print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score{under})")
+        print(format_table(shown))
+    else:
+        print(f"no games in {path} under {describe(asked_for)}")
     other = [t for t in rows if t.other_conditions]
     if other:  # a shortened round or a move clock plays another game: its tally is another one
-        print("not counted above, as they were played under other conditions (`playground games` lists them, "
-              "--conditions tallies them): " + "; ".join(f"{t.player} vs {t.opponent}: {t.other_conditions} games"
-                                                        for t in other))
-    earlier = [t for t in rows if t.earlier_versions]
+        print(f"not counted{' above' if shown else ''}, as they were played under other conditions (`playground games` "
+              "lists them in its conditions column, --conditions tallies them): "
+              + "; ".join(f"{t.arena}: {t.player} vs {t.opponent}: {t.other_conditions} games" for t in other))
+    earlier = [t for t in shown if t.earlier_versions]
     if earlier:  # said below the table, not as a column: it is rare and the table is wide already
         print("not counted above, as the bot's file has changed since they were played: "
               + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))

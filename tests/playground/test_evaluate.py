@@ -736,7 +736,10 @@ def test_games_under_a_shorter_round_or_a_move_clock_are_tallied_and_rated_apart
     assert main(["tallies", *db, "--json", "--conditions", "time_limit=0.5"]) == 0
     assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [2]
     assert main(["tallies", *db]) == 0
-    assert "random vs heuristic:1: 4 games" in capsys.readouterr().out  # (said below the table)
+    assert "tank: random vs heuristic:1: 4 games" in capsys.readouterr().out  # (said below the table)
+    assert main(["tallies", *db, "--conditions", "time_limit=9"]) == 0  # none such: no row of zeros, the others said
+    text = capsys.readouterr().out
+    assert text.startswith("no games in") and "under rounds of 9 s" in text and "tank: random vs heuristic:1: 8 games" in text
     assert main(["leaderboard", "tank", *db, "--conditions", "move_time=1", "--json"]) == 0
     assert {r["name"]: r["games"] for r in json.loads(capsys.readouterr().out)["ratings"]} == {"random": 2, "heuristic:1": 2}
     with pytest.raises(SystemExit) as usage:
