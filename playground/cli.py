@@ -155,6 +155,9 @@ def main(argv: list[str] | None = None) -> int:
         return _stop_code(stopped_by) if stopped_by else INTERRUPTED
     except BrokenPipeError:
         _quiet_stdout()
+        if HungUp in stopped_by:  # (a pipe's reader went with the terminal: `| tee` over SSH; the games are kept)
+            _quiet(sys.stderr)
+            return HUNG_UP
         if _only_reads(args):  # `playground demos show ID | head`: the reader left, which is no error
             return 0
         # a training run or evaluation cut off by its reader stopped half done: no success to report

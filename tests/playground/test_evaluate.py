@@ -460,6 +460,31 @@ def test_a_closed_terminal_stops_eval_and_keeps_the_games_played(tmp_path):
     assert f"{games} games = {games // 2} pairs" in out and "(interrupted: the pairs played before the stop)" in out
 
 
+def test_a_closed_terminal_whose_pipe_reader_went_with_it_still_keeps_the_games(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    db = tmp_path / "e.sqlite3"  # (`eval ... | tee log` over SSH: tee goes with the session)
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", "random", "heuristic:1", "--games",
+                             "200000", "--time-limit", "3", "--db", str(db)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not re.search(r"\b([1-9]\d*)/\d+ (\[|games)", "".join(err)):
+        time.sleep(0.1)
+    proc.stdout.close()  # the report's reader is gone
+    proc.send_signal(signal.SIGHUP)
+    assert proc.wait(30) == 129, "".join(err)
+    reader.join(5)
+    with Store(db) as store:
+        assert len(store.games(source="eval")) > 0
+
+
 def test_an_eval_whose_ctrl_c_lands_in_a_finalizer_still_stops(monkeypatch, capsys):
     import cffi
 
