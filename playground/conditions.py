@@ -29,7 +29,12 @@ def conditions_text(arena: str, *, time_limit: float | None = None, move_time: f
         parts["move_time"] = float(move_time)
     if time_limit is not None and float(time_limit) != float(arena_class(arena).DEFAULT_TIME_LIMIT):
         parts["time_limit"] = float(time_limit)
-    return ",".join(f"{k}={parts[k]:g}" for k in KEYS if k in parts)
+    return _text(parts)
+
+
+def _text(parts: dict[str, float]) -> str:
+    # 10 significant digits: one spelling per value (2 and 2.0 alike), and no two values merged
+    return ",".join(f"{k}={parts[k]:.10g}" for k in KEYS if k in parts)
 
 
 def parse_conditions(text: str, arena: str | None = None) -> str:
@@ -50,10 +55,12 @@ def parse_conditions(text: str, arena: str | None = None) -> str:
             number = math.nan
         if not (number > 0 and math.isfinite(number)):
             raise ConditionsError(f"--conditions {text!r}: {key} must be a positive number of seconds, got {value!r}")
+        if key in values:
+            raise ConditionsError(f"--conditions {text!r}: {key} is given twice")
         values[key] = number
     if arena is not None:
         return conditions_text(arena, time_limit=values.get("time_limit"), move_time=values.get("move_time"))
-    return ",".join(f"{k}={values[k]:g}" for k in KEYS if k in values)
+    return _text(values)
 
 
 def describe(text: str) -> str:

@@ -15,9 +15,11 @@ def test_the_arenas_own_conditions_are_empty_and_others_have_one_spelling():
     assert conditions_text("tank", time_limit=15.0, move_time=0.05) == "move_time=0.05,time_limit=15"
     assert parse_conditions(" time_limit=15 , move_time=0.050 ") == "move_time=0.05,time_limit=15"
     assert parse_conditions("time_limit=60", "tank") == "" and parse_conditions("own") == ""
+    assert conditions_text("tank", time_limit=1234567) != conditions_text("tank", time_limit=1234568)  # never merged
     assert describe("move_time=0.05,time_limit=15") == "rounds of 15 s, a 0.05 s move clock"
     for bad, said in (("speed=2", "KEY=VALUE with KEY one of"), ("time_limit=-1", "positive number"),
-                      ("time_limit", "KEY=VALUE"), ("move_time=nan", "positive number")):
+                      ("time_limit", "KEY=VALUE"), ("move_time=nan", "positive number"),
+                      ("time_limit=15,time_limit=20", "given twice")):
         with pytest.raises(ConditionsError, match=said):
             parse_conditions(bad)
 
