@@ -10,6 +10,7 @@ from collections import Counter
 from pathlib import Path
 
 from playground.blind import score_text, summarize
+from playground.conditions import describe
 from playground.errors import CliError
 from playground.opponents import short_name
 
@@ -64,6 +65,7 @@ def run_report(args: argparse.Namespace) -> int:
         try:
             sessions = store.blind_sessions(player=args.player)
             rows = {s["id"]: store.blind_rounds(s["id"]) for s in sessions}
+            played_under = {g["id"]: g["conditions"] for g in store.games()}  # (a short-round server's, say)
         except sqlite3.DatabaseError as exc:  # damaged past its header, or tables of another shape
             raise CliError(f"cannot read the blind sessions in {store.path}: {exc}") from None
         if args.session:
@@ -80,6 +82,7 @@ def run_report(args: argparse.Namespace) -> int:
     out = []
     for s in sessions:
         labels = {entry: label for label, entry in sorted(s["reveal"].items())}
+        s["conditions"] = next((played_under.get(r["game_id"], "") for r in rows[s["id"]] if r["game_id"] is not None), "")
         out.append({"session": s, "summary": summarize(rows[s["id"]], blind_id=s["id"], labels=labels), "rounds": rows[s["id"]]})
     # over every session shown, per true opponent (labels differ between sessions)
     everything = [{**r, "label": f"{r['truth_kind']}:{r['truth_name']}"} for rs in rows.values() for r in rs]
@@ -101,7 +104,8 @@ def run_report(args: argparse.Namespace) -> int:
         when = dt.datetime.fromtimestamp(s["created_at"]).strftime("%Y-%m-%d %H:%M")
         print(f"blind session {s['id'][:8]}  {when}  {s['player']} in {s['arena']}, "
               f"{summ.rounds}/{len(s['schedule'])} rounds played, {summ.answered} answered, "
-              f"{s.get('state') or 'not ended'} (seed {s['seed']})")
+              f"{s.get('state') or 'not ended'} (seed {s['seed']}"
+              + (f"; {describe(s['conditions'])}" if s["conditions"] else "") + ")")
         _print_shares(summ)
         for op in summ.opponents:
             was = f"person {op.truth_name}".strip() if op.truth_kind == "human" else short_name(op.truth_name)

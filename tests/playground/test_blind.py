@@ -143,6 +143,7 @@ def test_a_session_that_asked_nothing_reveals_scores_not_turing_test_shares(stor
     assert main(["blind", "report", "--db", str(store.path), "--session", run.id[:8]]) == 0
     out = capsys.readouterr().out
     assert "no human-or-bot answers" in out and "bot taken for a person" not in out
+    assert "(seed 0)" in out  # rounds with no game row here: no conditions to name
     assert "W-D-L 1-1-0  score 75% (20–97%)" in out and "said human" not in out
 
 
@@ -277,7 +278,8 @@ def test_session_hides_the_opponent_waits_for_answers_and_records_the_truth(stor
     assert s.best_of == 3 and s.round_index == 1 and s.opponent == "heuristic:2"
 
 
-def test_a_checkpoint_rewritten_during_a_blind_session_is_reloaded_and_each_round_stamped_with_what_played(store, tmp_path):
+def test_a_checkpoint_rewritten_during_a_blind_session_is_reloaded_and_each_round_stamped_with_what_played(
+        store, tmp_path, capsys):
     import shutil
     from pathlib import Path
 
@@ -302,6 +304,10 @@ def test_a_checkpoint_rewritten_during_a_blind_session_is_reloaded_and_each_roun
     new = file_version(str(live))
     assert stamps == [first if i == 0 else new for i, e in enumerate(run.plan) if e == str(live)] and new != first
     assert run.policies[str(live)] is not loaded  # the schedule's later rounds play the new file
+    from playground.cli import main
+
+    assert main(["blind", "report", "--db", str(store.path), "--session", run.id[:8]]) == 0
+    assert "; rounds of 1 s)" in capsys.readouterr().out  # the session's header names its server's short rounds
 
 
 def test_a_python_bot_edited_during_a_blind_session_stamps_its_later_rounds_with_the_new_version(store, tmp_path):
