@@ -394,8 +394,13 @@ class Store:
 
         self._copy_dir = tempfile.TemporaryDirectory(prefix="playground-store-")
         copy = Path(self._copy_dir.name) / self.path.name
-        shutil.copyfile(self.path, copy)
-        shutil.copyfile(wal, copy.with_name(copy.name + "-wal"))
+        try:
+            shutil.copyfile(self.path, copy)
+            shutil.copyfile(wal, copy.with_name(copy.name + "-wal"))
+        except OSError as exc:
+            self._copy_dir.cleanup()
+            raise StoreError(f"cannot read the store {self.path} on its read-only disk: its copy to "
+                             f"{self._copy_dir.name} failed ({exc.strerror or exc}); set TMPDIR to a folder with room") from None
         return sqlite3.connect(str(copy), check_same_thread=False, isolation_level=None)
 
     # ------------------------------------------------------------------ plumbing
