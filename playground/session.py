@@ -189,6 +189,7 @@ class Session:
         self.rounds_recorded = 0
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
+        self._pending_version: tuple[Policy | None, str | None] = (None, None)  # the queued bot's file as loaded
         self.pending_player: str | None = None  # a name given during a recorded round, for the next one
         self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
         self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
@@ -397,6 +398,7 @@ class Session:
             return self._report(f"cannot use opponent {spec!r}: {_without_spec(exc, spec)}")
         except Exception as exc:  # a corrupt checkpoint can fail in many ways
             return self._report(f"cannot use opponent {spec!r}: {exc!r}")
+        version = file_version(policy.spec)  # the file as loaded now: what its rounds are stamped with
 
         def apply() -> None:
             self._drop_blind()
@@ -405,6 +407,7 @@ class Session:
             if at_once or self.untouched or self.phase == "match_over":
                 self._abandon_round()
                 self.seats[1] = Seat("bot", policy.spec, policy=policy)
+                self.seats[1].version = version
                 self.pending_opponent = None
                 self._emit("opponent", spec=policy.spec, when="now")
                 self._new_match()
@@ -415,6 +418,7 @@ class Session:
                     self._emit("opponent", spec=policy.spec, when="kept")
             else:
                 self.pending_opponent = (policy.spec, policy)
+                self._pending_version = (policy, version)
                 self._emit("opponent", spec=policy.spec, when="next_round")
 
         self.submit(apply)
@@ -1152,6 +1156,9 @@ class Session:
         if self.pending_opponent is not None:
             spec, policy = self.pending_opponent
             self.seats[1] = Seat("bot", spec, policy=policy)
+            loaded, version = self._pending_version
+            if loaded is policy:  # (as loaded when picked, a round or more ago: a file changed since is reloaded)
+                self.seats[1].version = version
             self.pending_opponent = None
             self._emit("opponent", spec=spec, when="applied")
 

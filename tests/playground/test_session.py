@@ -1062,6 +1062,27 @@ def test_a_checkpoint_rewritten_while_it_plays_is_reloaded_between_rounds_and_it
     assert s.seats[1].version == second and s.opponent == str(live)  # the loaded net plays on
 
 
+def test_a_queued_opponent_whose_file_changes_before_its_round_plays_its_new_file(tmp_path, store):
+    import shutil
+
+    from agents.checkpoint import update_metadata
+
+    live = tmp_path / "queued.safetensors"
+    shutil.copy(REPO / "static/bots/tank_dqn.safetensors", live)
+    s, _, rec = make(store=store, round_seconds=0.5, best_of=9)
+    run_until(s, lambda: s.round_index == 1 and s.phase == "playing" and s.arena.step_count > 5)
+    assert s.set_opponent(str(live)) is None  # queued for the next round, loaded now
+    s.tick()
+    queued = s.pending_opponent[1]
+    update_metadata(live, {"name": "retrained"})  # before its first round
+    run_until(s, lambda: s.opponent == str(live) and s.phase == "playing")
+    # it takes the seat as loaded, and the round start sees the file changed: the new file plays, stamped so
+    assert s.seats[1].policy is not queued and [d["title"] for k, d in rec.events if k == "notice"] == ["Bot reloaded"]
+    from playground.bot_versions import file_version
+
+    assert s.seats[1].version == file_version(str(live))
+
+
 def test_a_bot_slower_than_the_game_is_reported_once_with_its_time(tmp_path):
     path = tmp_path / "thinker.py"
     path.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        pass\n"
