@@ -211,7 +211,9 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name, cond
         score = f"{100 * t.score:.0f}%" if t.games else "–"
         interval = f"{100 * t.wilson_low:.0f}{NB_HYPHEN}{100 * t.wilson_high:.0f}%" if t.games else "–"  # never split
         counts = NB_HYPHEN.join(str(n) for n in (t.wins, t.draws, t.losses))
-        md.append(f"| {clipped(label(t.opponent))}{badge} | {counts} | {score} | {interval} | {t.last10 or '–'} |")
+        # (ten letters in one word overflowed the narrow panel: a space after the fifth lets it wrap there)
+        last = t.last10 if len(t.last10) <= 5 else f"{t.last10[:-5]} {t.last10[-5:]}"
+        md.append(f"| {clipped(label(t.opponent))}{badge} | {counts} | {score} | {interval} | {last or '–'} |")
     md += ["", "_last 10: oldest first, the newest on the right_"]
     if abandoned:  # left mid-round: not in the counts, but not hidden either
         md += ["", f"_abandoned rounds (not counted): {', '.join(abandoned)}_"]

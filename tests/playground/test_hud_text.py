@@ -174,15 +174,18 @@ def test_the_tallies_table_from_a_real_store(tmp_path):
 
     with Store(tmp_path / "t.sqlite3") as store:
         assert "no rounds yet for **ada** in tank" in tallies_markdown("ada", "tank", store.tallies("ada", "tank"))
-        for outcome in ("win", "win", "draw", "loss"):
+        for outcome in ("win", "win", "draw", "loss") + ("loss",) * 4 + ("win",) * 4:
             store.record_round(player="ada", arena="tank", opponent="random", outcome=outcome)
         store.record_round(player="ada", arena="tank", opponent="heuristic:5", outcome="abandoned")
+        store.record_round(player="ada", arena="tank", opponent="heuristic:2", outcome="win")
         md = tallies_markdown("ada", "tank", store.tallies("ada", "tank"))
     rows = {line.split("|")[1].strip().split(" ")[0]: [c.strip() for c in line.split("|")[1:-1]]
             for line in md.splitlines() if line.startswith("| ") and "opponent" not in line}
-    assert rows["random"][1] == NB_HYPHEN.join("211") and rows["random"][2] == "62%"  # (2 + 0.5) / 4
+    assert rows["random"][1] == NB_HYPHEN.join("615") and rows["random"][2] == "54%"  # (6 + 0.5) / 12
+    assert rows["random"][4] == "DLLLL LWWWW"  # the last ten, able to wrap in the narrow panel
     assert rows["heuristic:5"][1:4] == [NB_HYPHEN.join("000"), "–", "–"]  # abandoned only: no score to show
-    assert rows["heuristic:5"][0] == "heuristic:5" and "⚠ few games" in rows["random"][0]  # no games: no "few" badge
+    assert rows["heuristic:5"][0] == "heuristic:5" and "⚠ few games" in rows["heuristic:2"][0]  # no games: no badge
+    assert "⚠ few games" not in rows["random"][0] and rows["heuristic:2"][4] == "W"  # 12 games are not few
     assert "_last 10: oldest first, the newest on the right_" in md
     assert "_abandoned rounds (not counted): heuristic:5 1_" in md
 
