@@ -457,7 +457,8 @@ def test_a_closed_terminal_stops_eval_and_keeps_the_games_played(tmp_path):
     assert games > 0 and games % 2 == 0  # whole pairs
     assert "Traceback" not in err
     # the output went to pipes, not the gone terminal: the report is there, as after SIGTERM
-    assert f"{games} games = {games // 2} pairs" in out and "(interrupted: the pairs played before the stop)" in out
+    reported = re.search(r"(\d+) games = (\d+) pairs?\b", out)  # ("1 pair" when the stop came that soon)
+    assert reported and int(reported.group(1)) == games and "(interrupted: the pairs played before the stop)" in out
 
 
 def test_a_closed_terminal_whose_pipe_reader_went_with_it_still_keeps_the_games(tmp_path):
