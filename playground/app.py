@@ -104,6 +104,7 @@ class PlaygroundApp:
         extra_opponents: dict[str, tuple[str, ...]] | None = None,
         best_of: int = 5,
         play_all: bool = False,
+        rematch_on_key: bool = True,
         round_seconds: float | None = None,
         countdown: float = 3.0,
         result_seconds: float = 2.5,
@@ -129,6 +130,7 @@ class PlaygroundApp:
         self.extra_opponents.setdefault(self.opponent, (arena,))
         self.best_of = best_of
         self.play_all = play_all
+        self.rematch_on_key = rematch_on_key  # after a match, a key starts the next (else only the Rematch button)
         self.round_seconds = round_seconds
         self.countdown = countdown
         self.result_seconds = result_seconds
@@ -268,7 +270,7 @@ class TabUI:
         self.token = app.inputs.register(self.pilot)
         self.session = Session(
             arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
-            play_all=app.play_all, round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
+            play_all=app.play_all, rematch_on_key=app.rematch_on_key, round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
             store=app.store, recorder_factory=lambda arena, player: self.demos.recorder_for(arena, player),
             wait_for_pilot=app.wait_for_input,
         )
@@ -906,8 +908,10 @@ class TabUI:
                 self._told_next = queued  # (its "Opponent switched" would stack a second toast on this one)
             elif session.spectating:
                 again = "Press Rematch to watch again."
-            else:
+            elif session.rematch_on_key:
                 again = "Press Rematch, or any key or button, to play again."
+            else:
+                again = "Press Rematch to play again."
             self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds (the last: {self._last_round_cause}). {again}", "blue")
         elif kind == "opponent" and self.host is not None:
             pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast

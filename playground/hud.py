@@ -129,7 +129,9 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         banner = f"★ Match to **{names[w]}**"
     else:
         banner = "★ **Match won!**" if w == me else "**Match lost**"
-    return banner + (" — press Rematch" if spectating else " — press Rematch, or any key or button, to play again")
+    if spectating or not snap.get("rematch_on_key", True):
+        return banner + " — press Rematch" + ("" if spectating else " to play again")
+    return banner + " — press Rematch, or any key or button, to play again"
 
 
 def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = (), label=short_name) -> str:

@@ -153,6 +153,7 @@ class Session:
         player: str = "guest",
         best_of: int = DEFAULT_BEST_OF,
         play_all: bool = False,
+        rematch_on_key: bool = True,
         round_seconds: float | None = None,
         countdown: float = COUNTDOWN_SECONDS,
         result_seconds: float = RESULT_SECONDS,
@@ -172,6 +173,7 @@ class Session:
         self.store = store
         self.best_of = int(best_of)
         self.play_all = bool(play_all)  # play every one of the best_of rounds, even once the match is decided
+        self.rematch_on_key = bool(rematch_on_key)  # after a match a fresh press starts the next (else only Rematch)
         self.round_seconds = round_seconds
         self.countdown_ticks = max(0, int(round(countdown * TICK_HZ)))
         self.result_ticks = max(1, int(round(result_seconds * TICK_HZ)))
@@ -972,7 +974,7 @@ class Session:
                 # is a rematch too: a phone's touch pad has no panel button to reach
                 if self.phase_ticks > 0:
                     self.phase_ticks -= 1
-                elif fresh:
+                elif fresh and self.rematch_on_key:
                     self._apply_pending_opponent()
                     self._new_match()
 
@@ -1322,6 +1324,7 @@ class Session:
                 "bot_drove": self.bot_drove,
                 "branch_seat": self.branch_seat,
                 "conditions": self.conditions,  # (how the store keeps this server's rounds apart)
+                "rematch_on_key": self.rematch_on_key,
                 "blind": self.blind.public() if self.blind is not None else None,
             }
 

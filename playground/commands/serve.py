@@ -42,6 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--play-all", action="store_true",
                    help="play all --best-of rounds even once one side has won the match, as a fixed series "
                         "(003_'s 10-game human matchups: --best-of 10 --play-all)")
+    p.add_argument("--rematch-by-button", action="store_true",
+                   help="after a match only the Rematch button starts the next one, not any key: a study's "
+                        "participant plays one series, and a stray key after it plays no more")
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
     p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
     p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
@@ -190,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
     app = PlaygroundApp(
         server, inputs, store, arena=args.arena, opponent=opponents[0], extra_opponents=listed,
         best_of=args.best_of, play_all=getattr(args, "play_all", False),
+        rematch_on_key=not getattr(args, "rematch_by_button", False),
         round_seconds=args.round_seconds, countdown=args.countdown, result_seconds=args.result_seconds,
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,

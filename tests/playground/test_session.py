@@ -337,6 +337,27 @@ def test_a_fresh_press_after_the_result_has_shown_starts_a_rematch(store):
     assert s.phase in ("countdown", "playing") and s.match_id != first and s.round_results == []
 
 
+def test_with_rematch_by_button_a_press_after_the_series_starts_nothing_and_rematch_does(store):
+    from playground.hud import hud_markdown
+
+    s, pilot, _ = make(store=store, best_of=1, result_seconds=0.2, rematch_on_key=False)  # serve --rematch-by-button
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "match_over")
+    first = s.match_id
+    for _ in range(30):  # past the result's pause
+        s.tick()
+    pilot.key("KeyW", False)
+    pilot.key("KeyW", True)  # a fresh press: with a key rematch it would start the next match
+    for _ in range(30):
+        s.tick()
+    assert s.phase == "match_over" and s.match_id == first
+    hud = hud_markdown(s.snapshot(), 0)
+    assert "press Rematch to play again" in hud and "any key" not in hud
+    s.rematch()
+    s.tick()
+    assert s.match_id != first and s.phase in ("countdown", "playing")
+
+
 def test_human_vs_human_records_both_views(store):
     s, _, _ = make(store=store, best_of=1)
     friend = PilotInput(KeyMap("tank", arena_class("tank").controller))

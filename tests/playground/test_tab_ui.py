@@ -142,3 +142,19 @@ def test_a_refused_pick_puts_the_playing_bot_back_in_the_list(make_app):
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_server_with_rematch_by_button_says_so_when_the_match_ends(make_app):
+    from playground.cli import build_parser
+
+    args = build_parser().parse_args(["serve", "--rematch-by-button"])
+    assert args.rematch_by_button  # (serve hands it to the app as rematch_on_key=False)
+    app = make_app("tank", wait_for_input=False, rematch_on_key=False, best_of=1, round_seconds=0.5)
+    page, tab = open_tab(app)
+    try:
+        assert tab.session.rematch_on_key is False
+        wait_for(lambda: page.saw("Press Rematch to play again."), 20, "the match-end toast")
+        assert not page.saw("any key or button")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
