@@ -494,11 +494,15 @@ def evaluate(
     time_limit: float | None = None,
     move_time: float | None = None,
     progress: Callable[[int], None] | None = None,
+    on_results: Callable[[list[GameResult]], None] | None = None,
 ) -> EvalRun:
     """Play up to ``pairs`` seeded pairs of A against B; with ``sprt`` stop once a bound is crossed.
 
     The SPRT is checked after every chunk, in pair order. ``progress`` is called with the
     number of games played since its last call: each pair in this process, each chunk from workers.
+    ``on_results`` gets each finished chunk's games in pair order, as they come (``eval`` stores
+    them then, so a run killed outright keeps its finished chunks); a stop's or an error's cut
+    chunk is in the returned results only.
     """
     if pairs < 1:
         raise ValueError(f"need at least one pair of games, got {pairs}")
@@ -510,6 +514,8 @@ def evaluate(
         nonlocal stopped
         results.extend(rs)
         shown.caught_up_to(len(results))
+        if on_results is not None:
+            on_results(rs)
         if sprt is not None and len(results) < 2 * pairs and sprt.test(results).verdict != "inconclusive":
             stopped = True
         return stopped

@@ -290,10 +290,21 @@ def run(args: argparse.Namespace) -> int:
     if store is not None:
         warn_conditions(args, "eval")
 
+    recorded = {"match": None, "games": 0}  # stored as they finish: a run killed outright keeps its chunks
+
+    def record(results) -> None:
+        if store is None or not results:
+            return
+        if recorded["match"] is None:
+            recorded["match"] = store.new_match(arena=args.arena, a=a, b=b, source="eval")
+        store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=results, match_id=recorded["match"],
+                           source="eval", versions=versions, conditions=conditions)
+        recorded["games"] += len(results)
+
     with progress_bar(2 * pairs, not (args.json or args.no_progress), f"{a} vs {b}") as bar:
         run_ = evaluate(
             args.arena, a, b, pairs=pairs, seed=args.seed, workers=args.workers, backend=args.backend,
-            sprt=sprt, time_limit=args.time_limit, move_time=args.move_time, progress=bar.update,
+            sprt=sprt, time_limit=args.time_limit, move_time=args.move_time, progress=bar.update, on_results=record,
         )
     out = dict(run_.summary)
     out.update(
@@ -310,18 +321,15 @@ def run(args: argparse.Namespace) -> int:
         db=None,
         match_id=None,
     )
-    if store is not None and run_.results:
-        try:
-            out["repeated_games"] = repeated  # (said before the games, so a run can be stopped and re-seeded)
-            match_id = store.new_match(arena=args.arena, a=a, b=b, source="eval")
-            store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=run_.results, match_id=match_id, source="eval",
-                               versions=versions, conditions=conditions)
-            warn_changed_files([a, b], versions, "eval")
-            out.update(db=str(store.path), match_id=match_id)
+    if store is not None:
+        try:  # what was not stored as it came: the pairs of a chunk a stop or an error cut short
+            record(run_.results[recorded["games"]:])
+            if recorded["games"]:
+                out["repeated_games"] = repeated  # (said before the games, so a run can be stopped and re-seeded)
+                warn_changed_files([a, b], versions, "eval")
+                out.update(db=str(store.path), match_id=recorded["match"])
         finally:
             store.close()
-    if store is not None and not run_.results:
-        store.close()
     if run_.error is not None:  # the games before it are reported (and recorded), as after a stop; then the error
         out["error"] = {"message": str(run_.error).splitlines()[0], "seed": run_.error_seed}
         if run_.results:

@@ -486,6 +486,32 @@ def test_a_closed_terminal_whose_pipe_reader_went_with_it_still_keeps_the_games(
         assert len(store.games(source="eval")) > 0
 
 
+def test_an_eval_killed_outright_keeps_the_chunks_it_finished(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    db = tmp_path / "e.sqlite3"  # (SIGKILL: the OOM killer, a `kill -9`; nothing of the process runs after it)
+    proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", "random", "heuristic:1", "--games",
+                             "200000", "--time-limit", "3", "--db", str(db)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 90
+    played = lambda: max((int(n) for n in re.findall(r"\b(\d+)/200000", "".join(err))), default=0)  # noqa: E731
+    while time.monotonic() < deadline and played() < 40:  # more than two chunks of 8 pairs
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    assert proc.wait(30) == -signal.SIGKILL
+    reader.join(5)
+    with Store(db) as store:
+        kept = len(store.games(source="eval"))
+    assert kept >= 32 and kept % 2 == 0, (kept, "".join(err)[-300:])  # (all of them were lost, written at the end)
+
+
 def test_an_eval_whose_ctrl_c_lands_in_a_finalizer_still_stops(monkeypatch, capsys):
     import cffi
 
