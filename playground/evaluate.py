@@ -660,12 +660,15 @@ def run_tournament(
     progress: Callable[[int], None] | None = None,
     forfeit: bool = True,
     on_forfeit: Callable[[str, GameResult], None] | None = None,
+    on_results: Callable[[tuple[int, int], list[GameResult]], None] | None = None,
 ) -> Tournament:
     """Every spec against every other, ``pairs`` seeded side-swapped pairs per matchup (same seeds for all).
 
     A bot's error loses it that game (``forfeit``; cause ``"forfeit"``, as a crashing chess
     engine loses its game) and the round robin goes on; ``on_forfeit(spec, result)`` hears
     of each such game as its chunk comes in. ``forfeit=False`` ends the run with the error.
+    ``on_results((i, j), games)`` gets each finished chunk's games as they come (``tournament``
+    stores them then); a stop's cut chunk is in the returned results only.
     """
     specs = list(specs)
     if len(specs) < 2:
@@ -684,7 +687,7 @@ def run_tournament(
     shown = _ProgressCount(progress)
     played = 0  # games filed in ``results``
 
-    def on_chunk(chunk: Chunk, rs: list[GameResult]) -> bool:
+    def on_chunk(chunk: Chunk, rs: list[GameResult], finished: bool = True) -> bool:
         nonlocal played
         results[matchups[chunk.matchup]].extend(rs)
         played += len(rs)
@@ -692,6 +695,8 @@ def run_tournament(
             for side, _ in failed_sides(r):
                 on_forfeit(chunk.a_spec if side == "A" else chunk.b_spec, r)
         shown.caught_up_to(played)
+        if finished and on_results is not None:
+            on_results(matchups[chunk.matchup], rs)
         return False
 
     start = time.perf_counter()
@@ -701,7 +706,7 @@ def run_tournament(
     except KeyboardInterrupt as exc:  # keep the games played; the caller decides what a partial table is worth
         interrupted = True
         if getattr(exc, "partial", None):  # the whole pairs of the chunk it cut short
-            on_chunk(exc.chunk, exc.partial)
+            on_chunk(exc.chunk, exc.partial, finished=False)
     except ChunkError as exc:  # forfeit=False: the bot's own error ends the run
         raise exc.error from None
     return Tournament(arena, specs, matchups, results, time.perf_counter() - start, interrupted)

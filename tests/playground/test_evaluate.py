@@ -486,7 +486,8 @@ def test_a_closed_terminal_whose_pipe_reader_went_with_it_still_keeps_the_games(
         assert len(store.games(source="eval")) > 0
 
 
-def test_an_eval_killed_outright_keeps_the_chunks_it_finished(tmp_path):
+@pytest.mark.parametrize("command", [["eval"], ["tournament", "--out", "t"]])
+def test_an_eval_or_tournament_killed_outright_keeps_the_chunks_it_finished(tmp_path, command):
     import signal
     import subprocess
     import sys
@@ -494,8 +495,8 @@ def test_an_eval_killed_outright_keeps_the_chunks_it_finished(tmp_path):
     import time
 
     db = tmp_path / "e.sqlite3"  # (SIGKILL: the OOM killer, a `kill -9`; nothing of the process runs after it)
-    proc = subprocess.Popen([sys.executable, "-m", "playground", "eval", "tank", "random", "heuristic:1", "--games",
-                             "200000", "--time-limit", "3", "--db", str(db)], stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen([sys.executable, "-m", "playground", command[0], "tank", "random", "heuristic:1", "--games",
+                             "200000", "--time-limit", "3", "--db", str(db), *command[1:]], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path)
     err: list[str] = []
     reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
@@ -508,7 +509,7 @@ def test_an_eval_killed_outright_keeps_the_chunks_it_finished(tmp_path):
     assert proc.wait(30) == -signal.SIGKILL
     reader.join(5)
     with Store(db) as store:
-        kept = len(store.games(source="eval"))
+        kept = len(store.games(source=command[0]))
     assert kept >= 32 and kept % 2 == 0, (kept, "".join(err)[-300:])  # (all of them were lost, written at the end)
 
 
