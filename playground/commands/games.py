@@ -20,14 +20,13 @@ from pathlib import Path
 from envs.arena import PHYSICS_DT
 from playground import argtypes
 from playground.commands.tallies import (
-    _own_text,
-    _since_time,
-    _stored_name,
     aligned,
     as_stored,
     conditions_arg,
     nothing_yet,
     open_to_read,
+    since_time,
+    stored_name,
 )
 from playground.errors import CliError, did_you_mean
 from playground.stats import wilson_interval
@@ -124,7 +123,10 @@ def game_rows(store, *, arena=None, player=None, opponent=None, since=None, sour
               blind="include", conditions=None) -> list[dict]:
     """The stored games the filters ask for, as rows of ``GAME_COLUMNS``, oldest first
     (``conditions``: only those played under them, in each game's arena's terms)."""
+    from playground.conditions import parse_conditions
+
     games = store.games(arena=arena, source=source)
+    wanted: dict[str, str] = {}  # --conditions in each arena's own terms (its own round length is its own)
     counted_ids = {g["id"] for g in store.games(arena=arena, source=source, current_versions=True)}
     blind_of = store.blind_sessions_of_games()
     out = []
@@ -133,8 +135,11 @@ def game_rows(store, *, arena=None, player=None, opponent=None, since=None, sour
             continue
         if match is not None and g["match_id"] != match:
             continue
-        if conditions is not None and g["conditions"] != _own_text(conditions, g["arena"]):
-            continue
+        if conditions is not None:
+            if g["arena"] not in wanted:
+                wanted[g["arena"]] = parse_conditions(conditions, g["arena"])
+            if g["conditions"] != wanted[g["arena"]]:
+                continue
         in_blind = blind_of.get(g["id"], "")
         if (blind == "only" and not in_blind) or (blind == "exclude" and in_blind):
             continue
@@ -258,7 +263,7 @@ def _write(out: Path, text: str, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    player, opponent = _stored_name(args.player), _stored_name(args.opponent)
+    player, opponent = stored_name(args.player), stored_name(args.opponent)
     if player is not None and player.startswith(HUMAN_PREFIX):  # a person's own rows name them bare
         player = player[len(HUMAN_PREFIX):]
     with open_to_read(args.db) as store:
@@ -267,7 +272,7 @@ def run(args: argparse.Namespace) -> int:
             everything = store.games()
             stored = {n for g in everything for n in (g["a_name"], g["b_name"])}
             player, opponent = as_stored(player, stored), as_stored(opponent, stored)
-            rows = game_rows(store, arena=args.arena, player=player, opponent=opponent, since=_since_time(args.since),
+            rows = game_rows(store, arena=args.arena, player=player, opponent=opponent, since=since_time(args.since),
                              source=args.source, match=match, blind=args.blind, conditions=args.conditions)
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None

@@ -8,7 +8,7 @@ import json
 import sqlite3
 
 from envs.registry import ARENAS
-from playground.commands.tallies import _own_text, aligned, conditions_arg, nothing_yet, open_to_read
+from playground.commands.tallies import aligned, conditions_arg, nothing_yet, open_to_read
 from playground.ratings import anchoring_note, unanchored_bots
 from playground.errors import CliError
 
@@ -41,11 +41,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from playground.conditions import parse_conditions
     from playground.ratings import ladder_table_markdown, leaderboard
 
     with open_to_read(args.db) as store:
         try:
-            conditions = _own_text(args.conditions, args.arena)
+            conditions = parse_conditions(args.conditions, args.arena)
             ratings = leaderboard(store, args.arena, conditions=conditions)
             recorded = {a for a, _, _ in store.matchups()}
             # the games the ladder leaves out (a bot's file changed since, rounds abandoned): said below it

@@ -80,7 +80,7 @@ def nothing_yet(path: Path) -> str:
             "(--db picks another store)")
 
 
-def _stored_name(name: str | None) -> str | None:
+def stored_name(name: str | None) -> str | None:
     """A bot spec as the store names it (``./static/bots/x`` is ``static/bots/x``, a checkpoint its
     absolute path); a person's name, a built-in and ``human:NAME`` as given."""
     if name is None:
@@ -102,14 +102,7 @@ def as_stored(name: str | None, stored: set[str]) -> str | None:
     return named.pop() if len(named) == 1 else name
 
 
-def _own_text(conditions: str, arena: str) -> str:
-    """``--conditions`` in ``arena``'s terms: its own round length is its own conditions."""
-    from playground.conditions import parse_conditions
-
-    return parse_conditions(conditions, arena) if conditions else ""
-
-
-def _since_time(day: dt.date | None) -> float | None:
+def since_time(day: dt.date | None) -> float | None:
     return None if day is None else dt.datetime.combine(day, dt.time()).timestamp()
 
 
@@ -124,15 +117,17 @@ def _asked_for(pairs, player: str | None, opponent: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    player, opponent = _stored_name(args.player), _stored_name(args.opponent)
-    since = _since_time(args.since)
+    from playground.conditions import parse_conditions  # ("" is the arena's own, in each arena's terms)
+
+    player, opponent = stored_name(args.player), stored_name(args.opponent)
+    since = since_time(args.since)
     with open_to_read(args.db) as store:
         try:
             everything = store.matchups()
             stored = {n for _, a, b in everything for n in (a, b)}
             player, opponent = as_stored(player, stored), as_stored(opponent, stored)
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
-            rows = [store.tally(a, arena, b, since=since, conditions=_own_text(args.conditions, arena))
+            rows = [store.tally(a, arena, b, since=since, conditions=parse_conditions(args.conditions, arena))
                     for arena, a, b in _asked_for(pairs, player, opponent)]
             rows = [t for t in rows if t.games or t.abandoned or t.earlier_versions or t.other_conditions]
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
@@ -156,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from playground.conditions import describe
 
-    asked_for = _own_text(args.conditions, args.arena) if args.arena else args.conditions
+    asked_for = parse_conditions(args.conditions, args.arena) if args.arena else args.conditions
     under = f"; games under {describe(asked_for)} only" if args.conditions else ""
     if shown:
         print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score{under})")
