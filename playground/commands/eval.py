@@ -134,6 +134,29 @@ def open_store(path: str | None, no_db: bool):
         raise CliError(str(exc)) from None
 
 
+class GamesAsTheyFinish:
+    """A run's games stored as they finish, one store match per pairing (made at its first games),
+    so a run killed outright keeps the chunks it finished. ``rest(key, results)`` is what is not
+    stored yet: the pairs of a chunk that a stop or an error cut short, stored at the end."""
+
+    def __init__(self, store, arena: str, source: str, conditions: str):
+        self.store, self.arena, self.source, self.conditions = store, arena, source, conditions
+        self.matches: dict = {}  # pairing key -> its store match id
+        self.stored: dict = {}  # pairing key -> games stored
+
+    def add(self, key, a: str, b: str, versions, results) -> None:
+        if self.store is None or not results:
+            return
+        if key not in self.matches:
+            self.matches[key] = self.store.new_match(arena=self.arena, a=a, b=b, source=self.source)
+        self.store.record_games(arena=self.arena, a_spec=a, b_spec=b, results=results, match_id=self.matches[key],
+                                source=self.source, versions=versions, conditions=self.conditions)
+        self.stored[key] = self.stored.get(key, 0) + len(results)
+
+    def rest(self, key, results: list) -> list:
+        return results[self.stored.get(key, 0):]
+
+
 def db_path(path: str | Path) -> Path:
     """``--db PATH`` with ``~`` expanded; its folder must exist (a mistyped folder is a
     mistake, not a place to create)."""
@@ -290,16 +313,10 @@ def run(args: argparse.Namespace) -> int:
     if store is not None:
         warn_conditions(args, "eval")
 
-    recorded = {"match": None, "games": 0}  # stored as they finish: a run killed outright keeps its chunks
+    recorded = GamesAsTheyFinish(store, args.arena, "eval", conditions)
 
     def record(results) -> None:
-        if store is None or not results:
-            return
-        if recorded["match"] is None:
-            recorded["match"] = store.new_match(arena=args.arena, a=a, b=b, source="eval")
-        store.record_games(arena=args.arena, a_spec=a, b_spec=b, results=results, match_id=recorded["match"],
-                           source="eval", versions=versions, conditions=conditions)
-        recorded["games"] += len(results)
+        recorded.add((a, b), a, b, versions, results)
 
     with progress_bar(2 * pairs, not (args.json or args.no_progress), f"{a} vs {b}") as bar:
         run_ = evaluate(
@@ -323,11 +340,11 @@ def run(args: argparse.Namespace) -> int:
     )
     if store is not None:
         try:  # what was not stored as it came: the pairs of a chunk a stop or an error cut short
-            record(run_.results[recorded["games"]:])
-            if recorded["games"]:
+            record(recorded.rest((a, b), run_.results))
+            if recorded.stored:
                 out["repeated_games"] = repeated  # (said before the games, so a run can be stopped and re-seeded)
                 warn_changed_files([a, b], versions, "eval")
-                out.update(db=str(store.path), match_id=recorded["match"])
+                out.update(db=str(store.path), match_id=recorded.matches[(a, b)])
         finally:
             store.close()
     if run_.error is not None:  # the games before it are reported (and recorded), as after a stop; then the error

@@ -12,8 +12,8 @@ from pathlib import Path
 from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground.bot_versions import file_version
-from playground.commands.eval import (check_backend_or_fail, check_workers, match_command, open_store, progress_bar,
-                                      run_conditions, warn_changed_files, warn_conditions, warn_repeated)
+from playground.commands.eval import (GamesAsTheyFinish, check_backend_or_fail, check_workers, match_command, open_store,
+                                      progress_bar, run_conditions, warn_changed_files, warn_conditions, warn_repeated)
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
@@ -117,18 +117,11 @@ def run(args: argparse.Namespace) -> int:
                 bar.write(f"playground tournament: {spec} lost a game by its own error{' or on time' * bool(args.move_time)}; "
                           f"it forfeits every game it fails and the round robin goes on.\n{r.error}", file=sys.stderr)
 
-        matches: dict[tuple[int, int], str] = {}  # each matchup's store match, made at its first games
-        stored: dict[tuple[int, int], int] = {}  # games stored as they finished: a run killed outright keeps them
+        recorded = GamesAsTheyFinish(store, args.arena, "tournament", conditions)
 
         def record(key: tuple[int, int], rs) -> None:
-            if store is None or not rs:
-                return
             i, j = key
-            if key not in matches:
-                matches[key] = store.new_match(arena=args.arena, a=specs[i], b=specs[j], source="tournament")
-            store.record_games(arena=args.arena, a_spec=specs[i], b_spec=specs[j], results=rs, match_id=matches[key],
-                               source="tournament", versions=(versions[i], versions[j]), conditions=conditions)
-            stored[key] = stored.get(key, 0) + len(rs)
+            recorded.add(key, specs[i], specs[j], (versions[i], versions[j]), rs)
 
         t = run_tournament(args.arena, specs, pairs=pairs, seed=args.seed, workers=args.workers,
                            backend=args.backend, time_limit=args.time_limit, move_time=args.move_time, progress=bar.update,
@@ -136,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     if store is not None:  # the games first: a Ctrl-C must not lose those played
         try:  # what was not stored as it came: the pairs of a chunk a stop cut short
             for key, rs in t.results.items():
-                record(key, rs[stored.get(key, 0):])
+                record(key, recorded.rest(key, rs))
             warn_changed_files(specs, versions, "tournament")
         finally:
             store.close()
