@@ -196,7 +196,7 @@ def tallies_markdown(player: str, arena: str, rows: list, label=short_name, cond
     from playground.conditions import describe
 
     apart = f" (tallied apart: {describe(conditions)})" if conditions else ""
-    rows = [t for t in rows if t.games or t.abandoned or t.earlier_versions]  # (only other conditions': not here)
+    rows = [t for t in rows if t.played_here]
     if not rows:
         return f"_no rounds yet for **{player}** in {arena}{apart}_"
     # five columns, not seven: the side panel is narrow, and W / D / L one per column wrapped

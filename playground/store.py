@@ -254,6 +254,12 @@ class Tally:
     # games under other conditions than the tally's (``playground.conditions``), not counted
     other_conditions: int = 0
 
+    @property
+    def played_here(self) -> bool:
+        """Any game under the tally's conditions (counted, abandoned or an earlier version's): a
+        matchup played only under others has no row of its own, just a mention."""
+        return bool(self.games or self.abandoned or self.earlier_versions)
+
 
 def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally:
     w = outcomes.count("win")

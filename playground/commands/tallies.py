@@ -129,7 +129,6 @@ def run(args: argparse.Namespace) -> int:
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
             rows = [store.tally(a, arena, b, since=since, conditions=parse_conditions(args.conditions, arena))
                     for arena, a, b in _asked_for(pairs, player, opponent)]
-            rows = [t for t in rows if t.games or t.abandoned or t.earlier_versions or t.other_conditions]
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -142,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     if not everything:
         print(nothing_yet(path))
         return 0
-    shown = [t for t in rows if t.games or t.abandoned or t.earlier_versions]  # (others' games: said below)
+    shown = [t for t in rows if t.played_here]  # (games under other conditions only: said below)
     if not shown and not rows:
         asked = " ".join(f"--{k} {v}" for k, v in filters.items() if v is not None)
         names = {n for _, a, b in everything for n in (a, b)}
