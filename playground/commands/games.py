@@ -29,6 +29,7 @@ from playground.commands.tallies import (
     stored_name,
 )
 from playground.errors import CliError, did_you_mean
+from playground.output_paths import output_file
 from playground.stats import wilson_interval
 from playground.store import HUMAN_PREFIX
 
@@ -94,7 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--per-match", action="store_true",
                    help="one row per match (series) instead of per game: W-D-L, score and its interval")
     p.add_argument("--format", choices=FORMATS, default="table", help="table (default), csv or json")
-    p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write to FILE instead of the terminal")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write to FILE instead of the terminal (missing folders are made)")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
     p.set_defaults(func=run)
 
@@ -249,13 +250,7 @@ def _csv(rows: list[dict], columns: tuple[str, ...]) -> str:
     return buf.getvalue()
 
 
-def _write(out: Path, text: str, force: bool) -> None:
-    if out.is_dir():
-        raise CliError(f"--out {out} is a folder; give a file name")
-    if out.exists() and not force:
-        raise CliError(f"--out {out} already exists; give --force to replace it, or another --out")
-    if not out.parent.is_dir():
-        raise CliError(f"--out {out}: the folder {out.parent} does not exist")
+def _write(out: Path, text: str) -> None:
     try:
         out.write_text(text)
     except OSError as exc:
@@ -266,6 +261,8 @@ def run(args: argparse.Namespace) -> int:
     player, opponent = stored_name(args.player), stored_name(args.opponent)
     if player is not None and player.startswith(HUMAN_PREFIX):  # a person's own rows name them bare
         player = player[len(HUMAN_PREFIX):]
+    if args.out is not None:  # before the reading: a bad path fails first
+        output_file(args.out, "--out", args.force)
     with open_to_read(args.db) as store:
         try:
             match = _match_id(store, args.match)
@@ -296,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
                 if args.per_match else "outcome from the player's side; seconds of play")
         text = f"{what} from {path} ({note})\n{_table(rows, args.per_match)}\n"
     if args.out is not None:
-        _write(args.out, text, args.force)
+        _write(args.out, text)
         print(f"wrote {len(rows)} row{'s' * (len(rows) != 1)} to {args.out}")
     else:
         print(text, end="")

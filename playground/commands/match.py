@@ -15,6 +15,7 @@ from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import argtypes, stats, usage_hints
 from playground.errors import CliError
+from playground.output_paths import output_file
 from playground.evaluate import forfeit_lines, forfeits_of, score_totals
 
 
@@ -142,9 +143,8 @@ def filmstrip_for(path: Path, size: int):
 
     if path.suffix.lower() != ".gif":
         raise CliError(f"--gif {path}: give a file name ending in .gif")
-    if not path.parent.is_dir():
-        raise CliError(f"--gif {path}: the folder {path.parent} does not exist; create it first")
     if not 32 <= size <= 800:
         raise CliError(f"--gif-size {size}: must be 32..800 pixels")
+    output_file(path, "--gif")
     return Filmstrip(size=size)
 

@@ -36,6 +36,7 @@ from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError, did_you_mean
 from playground.opponents import models_dir
+from playground.output_paths import writable_folder
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -444,23 +445,6 @@ def _print_results(results: dict[str, dict], indent: str) -> None:
               f"score {100 * score:5.1f}%  ({r['wins']}W {r['draws']}D {r['losses']}L of {r['games']})")
 
 
-def _writable_folder(folder: Path, flag: str) -> None:
-    """Create ``folder`` and a scratch file in it now: a bad path fails before training, not after it."""
-    import tempfile
-
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
-            pass
-    except OSError as exc:
-        # a file where a folder should be (or above it) fails with "File exists" or "Not a directory"
-        blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
-        if blocker is not None:
-            where = "" if blocker == folder else f", so there can be no folder {folder}"
-            raise CliError(f"{flag}: {blocker} is a file, not a folder{where}; give a path in a folder") from None
-        raise CliError(f"{flag}: cannot write in {folder} ({exc.strerror or exc})") from None
-
-
 def _ignored_flags(args: argparse.Namespace) -> None:
     """Refuse flags the chosen algorithm would silently ignore. "Given" = not the parser's default."""
     groups = [  # (who uses them, what to call them, [(flag, given)])
@@ -726,9 +710,9 @@ def run(args: argparse.Namespace) -> int:
     for kept in (written, *([args.out.with_suffix(".markov.json")] if args.algo == "distill" else [])):
         if kept.exists() and not args.force:  # a trained bot is hours of work: never replace one silently
             raise CliError(f"{kept} exists; give --out NEWPATH, or --force to overwrite it")
-    _writable_folder(args.out.parent, "--out")
+    writable_folder(args.out.parent, "--out")
     if args.log_dir is not None:
-        _writable_folder(Path(args.log_dir), "--log-dir")
+        writable_folder(Path(args.log_dir), "--log-dir")
         if any(Path(args.log_dir).glob("events.out.tfevents.*")):
             print(f"note: --log-dir {args.log_dir} already holds a TensorBoard run; this one's events go beside it "
                   f"and TensorBoard draws both as one run (give a new folder to keep them apart)", file=sys.stderr)

@@ -422,7 +422,7 @@ def test_a_variant_says_whose_variant_it_is_and_plays_a_match(capsys):
 def test_match_gif_films_the_first_game_to_its_end(capsys, tmp_path):
     from PIL import Image
 
-    gif = tmp_path / "first.gif"
+    gif = tmp_path / "films" / "first.gif"  # its folder is made
     assert main(["match", "--arena", "tank", "--p0", "heuristic:5", "--p1", "random", "--games", "4", "--seed", "2",
                  "--gif", str(gif), "--gif-size", "120", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

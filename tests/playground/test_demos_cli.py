@@ -177,8 +177,8 @@ def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_ro
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     for fmt, out, needle in [("npz", folder, "is a folder"), ("csv", folder, "is a folder"),
-                             ("npz", blocker / "x.npz", "cannot write the export"),
-                             ("csv", blocker / "x.csv", "cannot write the export")]:
+                             ("npz", blocker / "x.npz", f"{blocker} is a file, not a folder"),
+                             ("csv", blocker / "x.csv", f"{blocker} is a file, not a folder")]:
         assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", fmt,
                      "--out", str(out)]) == 2
         err = capsys.readouterr().err
@@ -201,6 +201,16 @@ def test_export_to_a_folder_or_an_unwritable_place_is_a_one_line_error(seeded_ro
     assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
                  "--out", str(notes), "--force"]) == 0
     assert notes.read_text().startswith("episode")
+
+
+def test_export_makes_the_folders_its_out_names_but_not_for_a_dataset_that_is_not_there(seeded_root, tmp_path):
+    missing = tmp_path / "no" / "such"
+    assert main(["demos", "export", "playground/tank/nobody-v0", "--root", str(seeded_root), "--format", "csv",
+                 "--out", str(missing / "x.csv")]) == 2
+    assert not (tmp_path / "no").exists()
+    assert main(["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root), "--format", "csv",
+                 "--out", str(missing / "x.csv")]) == 0
+    assert (missing / "x.csv").read_text().startswith("episode") and [p.name for p in missing.iterdir()] == ["x.csv"]
 
 
 def test_a_dataset_mixing_rounds_with_and_without_a_new_info_column_still_exports(seeded_root, tmp_path):

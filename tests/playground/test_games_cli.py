@@ -122,6 +122,19 @@ def test_csv_to_a_file_is_not_written_over_without_force(db, tmp_path, capsys):
     assert len(out.read_text().splitlines()) == 1 + 18
 
 
+def test_out_makes_missing_folders_and_names_a_file_in_the_way(db, tmp_path, capsys):
+    out = tmp_path / "study" / "day1" / "games.json"
+    assert main(["games", "--db", str(db), "--format", "json", "--out", str(out)]) == 0
+    assert len(json.loads(out.read_text())["rows"]) == 18
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("keep")
+    assert main(["games", "--db", str(db), "--out", str(blocker / "games.txt")]) == 2
+    err = capsys.readouterr().err
+    assert f"{blocker} is a file, not a folder" in err and "Traceback" not in err and blocker.read_text() == "keep"
+    assert main(["games", "--db", str(db), "--out", str(tmp_path / "study")]) == 2
+    assert "is a folder; give a file name" in capsys.readouterr().err
+
+
 def test_the_table_names_bots_by_their_files_and_marks_blind_and_uncounted_rounds(db, capsys):
     assert main(["games", "--db", str(db), "--player", "ada"]) == 0
     text = capsys.readouterr().out
