@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "One block per blind session (oldest first): the reveal, the share of answered bot rounds "
             "in which the bot was taken for a person with its Wilson 95% interval, the accuracy on "
-            "person rounds, then the same over all the sessions shown, per true opponent."
+            "person rounds, then the same over all the sessions shown, per true opponent, pooled per arena and game conditions."
         ),
     )
     r.add_argument("--db", type=Path, default=None, help="the store (default: the user data folder's)")
@@ -84,13 +84,15 @@ def run_report(args: argparse.Namespace) -> int:
         labels = {entry: label for label, entry in sorted(s["reveal"].items())}
         s["conditions"] = next((played_under.get(r["game_id"], "") for r in rows[s["id"]] if r["game_id"] is not None), "")
         out.append({"session": s, "summary": summarize(rows[s["id"]], blind_id=s["id"], labels=labels), "rounds": rows[s["id"]]})
-    # over every session shown, per true opponent (labels differ between sessions)
-    everything = [{**r, "label": f"{r['truth_kind']}:{r['truth_name']}"} for rs in rows.values() for r in rs]
-    overall = summarize(everything)
+    pools = _pools(sessions, rows)
     if args.json:
         print(json.dumps({
             "sessions": [{**o["session"], "summary": o["summary"].as_dict(), "rounds": o["rounds"]} for o in out],
-            "overall": overall.as_dict(),
+            # sessions pooled only within one arena and one set of conditions; "overall" is the pool
+            # when there is one (null when the sessions shown hold several)
+            "pools": [{"arena": arena, "conditions": cond, "sessions": [s["id"] for s in group],
+                       "summary": summ.as_dict()} for (arena, cond), (group, summ) in pools.items()],
+            "overall": next(iter(pools.values()))[1].as_dict() if len(pools) == 1 else None,
         }))
         return 0
     if not sessions:
@@ -117,10 +119,13 @@ def run_report(args: argparse.Namespace) -> int:
                 print(f"    round {r['round']:3d}  {r['label']:<11} {r['truth_kind']:<5} {short_name(r['truth_name']):<24}"
                       f" {r['outcome']:<5} guess {r['guess'] or '-'}")
         print()
-    if len(sessions) > 1:
-        states = Counter(s.get("state") or "not ended" for s in sessions)
+    for (arena, cond), (group, overall) in pools.items():
+        if len(group) < 2:
+            continue
+        states = Counter(s.get("state") or "not ended" for s in group)
         kinds = ", ".join(f"{n} {state}" for state, n in sorted(states.items()))
-        print(f"all {len(sessions)} sessions ({kinds}): {overall.rounds} rounds, {overall.answered} answered"
+        where = f" in {arena}" + (f", {describe(cond)}" if cond else "") if len(pools) > 1 else ""
+        print(f"all {len(group)} sessions{where} ({kinds}): {overall.rounds} rounds, {overall.answered} answered"
               + ("" if set(states) == {"complete"} else "; --complete pools only the sessions that ran to their end"))
         _print_shares(overall)
         for op in overall.opponents:
@@ -128,7 +133,20 @@ def run_report(args: argparse.Namespace) -> int:
                     else f"{op.said_human} of {op.answered}")
             print(f"    {short_name(op.truth_name) if op.truth_kind == 'bot' else 'person ' + op.truth_name:<24}"
                   f" rounds {op.rounds:3d}  said human {said}")
+    if len(pools) > 1:
+        print("sessions are pooled per arena and conditions: the same bot name plays another game elsewhere")
     return 0
+
+
+def _pools(sessions: list[dict], rows: dict[str, list[dict]]) -> dict:
+    """(arena, conditions) -> (its sessions, their rounds summarized per true opponent): a bot
+    under 5-second rounds, or in another arena, is not the opponent it is under the arena's own."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for s in sessions:
+        groups.setdefault((s["arena"], s["conditions"]), []).append(s)
+    return {key: (group, summarize([{**r, "label": f"{r['truth_kind']}:{r['truth_name']}"}  # labels differ by session
+                                    for s in group for r in rows[s["id"]]]))
+            for key, group in groups.items()}
 
 
 def _print_shares(s) -> None:

@@ -416,6 +416,50 @@ def test_cli_report_gives_the_reveal_and_wilson(tmp_path, capsys):
     assert per == {"bot:random": 8, "bot:heuristic:1": 6}
 
 
+def _stored_run_under(path, arena: str, conditions: str, seed: int) -> BlindRun:
+    """A session whose every round is a draw stored as a game under ``conditions``, all bots said human."""
+    with Store(path) as st:
+        run = BlindRun(["random", "heuristic:1"], 2, arena=arena, player="ann", store=st, seed=seed)
+        while not run.complete:
+            game = st.record_round(player="ann", arena=arena, opponent=run.policies[run.entry].spec, outcome="draw",
+                                   conditions=conditions)
+            run.finish_round(outcome="draw", player="ann", game_id=game)
+            run.answer(run.question, "human")
+        return run
+
+
+def test_cli_report_pools_sessions_only_within_one_arena_and_one_set_of_conditions(tmp_path, capsys):
+    from playground.cli import main
+
+    db = tmp_path / "cli.sqlite3"
+    own = [_stored_run_under(db, "tank", "", seed) for seed in (1, 2)]
+    short = [_stored_run_under(db, "tank", "time_limit=5", seed) for seed in (3, 4)]
+    sumo = _stored_run_under(db, "sumo", "", 5)
+    assert main(["blind", "report", "--db", str(db), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    pools = {(p["arena"], p["conditions"]): p for p in data["pools"]}
+    assert set(pools) == {("tank", ""), ("tank", "time_limit=5"), ("sumo", "")} and data["overall"] is None
+    assert pools[("tank", "")]["sessions"] == [r.id for r in own]
+    assert pools[("tank", "time_limit=5")]["sessions"] == [r.id for r in short]
+    assert pools[("sumo", "")]["sessions"] == [sumo.id]
+    assert [p["summary"]["rounds"] for p in data["pools"]] == [8, 8, 4]
+    assert main(["blind", "report", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "all 2 sessions in tank (2 complete): 8 rounds" in out
+    assert "all 2 sessions in tank, rounds of 5 s (2 complete): 8 rounds" in out
+    assert "all 3 sessions" not in out and "all 5 sessions" not in out and "sessions in sumo" not in out  # one session
+    assert "pooled per arena and conditions" in out
+    db2 = tmp_path / "one.sqlite3"
+    for seed in (1, 2):  # one pool: "overall" is it, and the lines need not say where
+        _stored_run_under(db2, "tank", "time_limit=5", seed)
+    assert main(["blind", "report", "--db", str(db2), "--json"]) == 0
+    one = json.loads(capsys.readouterr().out)
+    assert one["overall"] == one["pools"][0]["summary"] and one["overall"]["rounds"] == 8
+    assert main(["blind", "report", "--db", str(db2)]) == 0
+    out = capsys.readouterr().out
+    assert "all 2 sessions (2 complete): 8 rounds" in out and "pooled per arena" not in out
+
+
 @pytest.mark.parametrize("args,needle", [
     (["--db", "{missing}"], "no store at"),
     (["--db", "{db}", "--session", "zzzz"], "no blind session id starts with 'zzzz'"),
