@@ -41,6 +41,7 @@ the command queue and is applied at the start of the next tick under the session
 
 from __future__ import annotations
 
+import json
 import math
 import queue
 import sys
@@ -189,6 +190,9 @@ class Session:
         self.last_goal: tuple[int, int] | None = None  # (arena step, scorer) of this round's latest goal, for the HUD
         self.round_abandoned = False  # the round on screen was cut off (a blind session's person left)
         self.rounds_recorded = 0
+        # rounds the store refused (a full disk, a locked file): (row, blind run), stored again
+        # before each later round and at close, so a freed disk loses none of them
+        self.unstored_rounds: list[tuple[dict, Any]] = []
         self.closed = False
         self.pending_opponent: tuple[str, Policy] | None = None
         self._pending_version: tuple[Policy | None, str | None] = (None, None)  # the queued bot's file as loaded
@@ -923,6 +927,8 @@ class Session:
         with self.lock:
             self._drain()
             self._abandon_round()
+            self._store_unstored()
+            self._say_unstored()
             if self.blind is not None:  # the tab went away mid-session: stored as abandoned
                 self.blind.close("abandoned")
             self.closed = True
@@ -1239,32 +1245,64 @@ class Session:
         self.last_game_id = None
         if self.store is None:
             return
+        self._store_unstored()
         cause = self.arena.end_cause or ("abandoned" if outcome == "abandoned" else "")
         gids = []
         for i, seat in enumerate(self.seats):
             if seat.kind != "pilot":
                 continue
             other = self.seats[1 - i]
-            opponent = other.opponent_name
             mine = outcome if i == 0 or outcome == "abandoned" else _outcome(self.arena.winner, 1)
+            row = dict(player=seat.name, arena=self.arena_name, opponent=other.opponent_name, outcome=mine, seat=i,
+                       seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
+                       match_id=self.match_id, source="ui", opponent_version=other.version,
+                       conditions=self.conditions, played_at=time.time())
             try:
-                gid = self.store.record_round(
-                    player=seat.name, arena=self.arena_name, opponent=opponent, outcome=mine, seat=i,
-                    seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
-                    match_id=self.match_id, source="ui", opponent_version=other.version,
-                    conditions=self.conditions,
-                )
-                self.rounds_recorded += 1
-                gids.append(gid)
-                if i == 0:
-                    self.last_game_id = gid
+                gid = self.store.record_round(**row)
             except Exception as exc:  # the match goes on even if the database is unhappy
-                self._emit("error", message=f"could not record the round: {exc}")
-        if self.blind is not None:  # every row of a blind round is flagged, abandoned ones and the person's too
+                self.unstored_rounds.append((row, self.blind))
+                self._emit("error", message=f"could not record the round: {exc}. It is kept here and stored "
+                                            f"after a later round, once the store can take it.")
+                continue
+            self.rounds_recorded += 1
+            gids.append(gid)
+            if i == 0:
+                self.last_game_id = gid
+        self._link_blind(self.blind, gids)
+
+    def _link_blind(self, blind, gids: list[int]) -> None:
+        """Every row of a blind round is flagged, abandoned ones and the person's too."""
+        if blind is None or not gids:
+            return
+        try:
+            blind.link_games(gids)
+        except Exception as exc:
+            self._emit("error", message=f"could not flag the round as blind: {exc}")
+
+    def _store_unstored(self) -> None:
+        """Store the rounds the store refused before, oldest first, and stop at the first refusal."""
+        stored = 0
+        while self.unstored_rounds and self.store is not None:
+            row, blind = self.unstored_rounds[0]
             try:
-                self.blind.link_games(gids)
-            except Exception as exc:
-                self._emit("error", message=f"could not flag the round as blind: {exc}")
+                gid = self.store.record_round(**row)
+            except Exception:
+                break
+            self.unstored_rounds.pop(0)
+            self.rounds_recorded += 1
+            stored += 1
+            self._link_blind(blind, [gid])
+        if stored:
+            left = f"; {len(self.unstored_rounds)} still wait" if self.unstored_rounds else ""
+            self._emit("notice", title="Earlier rounds stored", color="green",
+                       message=f"{stored} round{'s' * (stored != 1)} the store refused before "
+                               f"{'are' if stored != 1 else 'is'} stored now{left}.")
+
+    def _say_unstored(self) -> None:
+        """The tab is going: rounds the store still refuses are written to the server's log, one
+        JSON line each, so the person running it can see what the tallies miss."""
+        for row, _ in self.unstored_rounds:
+            print(f"playground: a round the store refused is lost with this tab: {json.dumps(row)}", flush=True)
 
     # ------------------------------------------------------------------ reading
     def round_wins(self) -> tuple[int, int]:

@@ -524,9 +524,11 @@ class Store:
         source: str = "ui",
         opponent_version: str | None | object = NOW,
         conditions: str = "",
+        played_at: float | None = None,
     ) -> int:
         """Record one round a person played, outcome from the player's view; return the row id.
         ``conditions``: how the round differed from the arena's own (``playground.conditions``).
+        ``played_at``: when it ended (default now; a round stored late, after a full disk, keeps its time).
 
         ``opponent_version``: the digest of a file bot's file as it played (``bot_versions``);
         by default the file's now, which a caller that loaded the bot earlier should not rely on.
@@ -540,7 +542,7 @@ class Store:
             raise ValueError(f"seat must be 0 or 1, got {seat!r}")
         if not player or not opponent:
             raise ValueError("player and opponent names must not be empty")
-        now = time.time()
+        now = time.time() if played_at is None else float(played_at)
         # the UI names a human opponent "human:NAME"; anything else is a policy spec
         opp_kind = "player" if opponent.startswith(HUMAN_PREFIX) else "policy"
         if opp_kind == "player":

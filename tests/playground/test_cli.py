@@ -484,25 +484,6 @@ def test_a_data_folder_that_cannot_be_made_is_a_one_line_error(tmp_path, monkeyp
     assert "cannot make the data folder" in err and "--db PATH" in err and "Traceback" not in err
 
 
-@pytest.fixture
-def disk(tmp_path, request):
-    """A small tmpfs of the test's own (``size`` by indirect parametrization, 16m by default) and
-    ``read_only()`` to remount it so (mounting needs root, as CI runs)."""
-    import subprocess
-    import types
-
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    size = getattr(request, "param", "16m")
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True).returncode:
-        pytest.skip("mounting a tmpfs needs root (CI runs as root)")
-    try:
-        yield types.SimpleNamespace(path=mnt, read_only=lambda: subprocess.run(
-            ["mount", "-o", "remount,ro", str(mnt)], check=True))
-    finally:
-        subprocess.run(["umount", "-l", str(mnt)], check=False)
-
-
 def test_a_read_only_disk_is_a_one_line_error_that_says_so(disk, capsys):
     mnt = disk.path
     assert main(["demos", "generate", "--arena", "tank", "--minutes", "0.05", "--root", str(mnt)]) == 0

@@ -1355,3 +1355,33 @@ def test_in_a_blind_session_a_slow_hidden_bot_is_not_announced_as_one(tmp_path):
     s.start_blind(run)
     run_until(s, lambda: run.complete)
     assert not [d for k, d in rec.events if k == "notice" and d["title"] == "Slow bot"]
+
+
+def test_rounds_a_full_disk_refused_are_stored_once_it_has_room_and_named_in_the_log_if_never(disk, capsys):
+    with Store(disk.path / "s.sqlite3") as store:
+        s, _, rec = make(store=store, best_of=9, play_all=True)
+        run_until(s, lambda: len(s.round_results) == 1)
+        assert len(store.games()) == 1
+        disk.fill()
+        run_until(s, lambda: len(s.round_results) == 2)
+        errors = [d["message"] for k, d in rec.events if k == "error"]
+        assert len(store.games()) == 1 and len(s.unstored_rounds) == 1
+        assert any("could not record the round" in m and "stored after a later round" in m for m in errors), errors
+        ended_second = time.time()
+        disk.free()
+        run_until(s, lambda: len(s.round_results) == 3)
+        games = store.games()
+        assert len(games) == 3 and s.unstored_rounds == [] and s.rounds_recorded == 3
+        assert [g["seed"] for g in games] == [g["seed"] for g in sorted(games, key=lambda g: g["created_at"])]
+        assert games[1]["created_at"] <= ended_second < games[2]["created_at"]  # the late one keeps its time
+        assert ("notice", "Earlier rounds stored") in [(k, d.get("title")) for k, d in rec.events]
+        assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 3
+        disk.fill()  # and a round the store still refuses when the tab goes is named in the server's log
+        run_until(s, lambda: len(s.round_results) == 4)
+        capsys.readouterr()
+        s.close()
+        lost = [line for line in capsys.readouterr().out.splitlines() if "lost with this tab" in line]
+        assert len(lost) == 1 and json.loads(lost[0].split(": ", 2)[2])["seed"] == s.round_seed
+        disk.free()
+    with Store(disk.path / "s.sqlite3") as store:
+        assert len(store.games()) == 3  # nothing stored twice, nothing half written
