@@ -125,7 +125,9 @@ class Seat:
     policy: Policy | None = None  # a bot seat's policy, or the bot that drives a pilot seat ("bot drives me")
     last: np.ndarray | None = None  # a bot's repeated action
     taking_over: bool = False  # a driven pilot seat: the person holds the takeover key this decision
-    version: str | None = None  # a bot seat's file digest as loaded (``bot_versions``): what its rounds are stamped with
+    # the file digest of the bot in this seat as loaded (``bot_versions``): a bot seat's, what its
+    # rounds are stamped with, or my takeover driver's, so a rewritten file drives from the next round
+    version: str | None = None
     unloadable: str | None = None  # the digest of a changed file that failed to load (said once, not every round)
 
     def __post_init__(self) -> None:
@@ -281,7 +283,7 @@ class Session:
                     seat.version = file_version(seat.name)  # the new code plays from here
                     if self.blind is not None:  # (the schedule hands out the bot, and its version, each round)
                         self.blind.reloaded(seat.policy, seat.policy, seat.version)
-                elif seat.kind == "bot" and not hasattr(seat.policy, "reload_if_changed"):
+                elif not hasattr(seat.policy, "reload_if_changed"):
                     self._reload_changed_file(seat, quiet)
                 try:
                     seat.policy.reset(self.round_seed + 1 + i)
@@ -319,22 +321,25 @@ class Session:
         a copy over it) plays its new file from this round, so a round is stamped with the
         version that played it. A new file that does not load leaves the old net playing, and
         the tab is told: its rounds then count for no version the tallies still count."""
-        now = file_version(seat.name)
+        spec = seat.name if seat.kind == "bot" else seat.policy.spec  # (a pilot seat: my takeover driver)
+        now = file_version(spec)
         if seat.version is None or now is None or now in (seat.version, seat.unloadable):
             return
         try:
-            policy = self.policy_factory(seat.name, self.arena_name)
+            policy = self.policy_factory(spec, self.arena_name)
         except Exception as exc:  # noqa: BLE001 - a truncated copy, another arena's net: said, not fatal
             seat.unloadable = now
             title, message = "Bot not reloaded", (
-                f"{short_name(seat.name)} changed on disk, and its new file cannot be used ({str(exc).splitlines()[0]}); "
-                "the one loaded before plays on, and its rounds do not count in the tallies (they count the file "
-                "as it is now). Once the file is whole again, it is loaded at the next round.")
+                f"{short_name(spec)} changed on disk, and its new file cannot be used ({str(exc).splitlines()[0]}); "
+                + ("the one loaded before plays on, and its rounds do not count in the tallies (they count the file "
+                   "as it is now). " if seat.kind == "bot" else "the one loaded before drives on. ")
+                + "Once the file is whole again, it is loaded at the next round.")
         else:
-            if self.blind is not None:  # (its schedule hands out the bot again each round)
+            if self.blind is not None and seat.kind == "bot":  # (its schedule hands out the bot again each round)
                 self.blind.reloaded(seat.policy, policy, now)
             seat.policy, seat.version = policy, now
-            title, message = "Bot reloaded", f"{short_name(seat.name)} changed on disk: its new file plays from this round."
+            title, message = "Bot reloaded", (f"{short_name(spec)} changed on disk: its new file "
+                                              f"{'plays' if seat.kind == 'bot' else 'drives'} from this round.")
         if quiet:
             print(f"playground: {title}: {message}", file=sys.stderr, flush=True)
         else:
@@ -496,6 +501,7 @@ class Session:
                     self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                     return
             seat.policy, seat.last, seat.taking_over = policy, None, False
+            seat.version, seat.unloadable = (file_version(spec) if policy is not None else None), None
             if self.branched and self._pre_branch[0]:
                 self._pre_branch[0][0].policy = policy  # still my choice when the branch ends
             self._emit("assist", spec=policy.spec if policy is not None else None)

@@ -1083,6 +1083,32 @@ def test_a_checkpoint_rewritten_while_it_plays_is_reloaded_between_rounds_and_it
     assert s.seats[1].version == second and s.opponent == str(live)  # the loaded net plays on
 
 
+def test_a_takeover_driver_rewritten_while_it_drives_me_drives_its_new_file_from_the_next_round(tmp_path, store):
+    import shutil
+
+    from agents.checkpoint import update_metadata
+    from playground.bot_versions import file_version
+
+    live = tmp_path / "driver.safetensors"
+    shutil.copy(REPO / "static/bots/tank_dqn.safetensors", live)
+    s, _, rec = make(store=store, round_seconds=0.5, best_of=9)
+    assert s.set_assist(str(live)) is None
+    run_until(s, lambda: s.round_index == 1 and s.phase == "playing")
+    loaded = s.seats[0].policy
+    assert loaded is not None and s.seats[0].version == file_version(str(live))
+    update_metadata(live, {"name": "retrained driver"})
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
+    notices = [d for k, d in rec.events if k == "notice"]
+    assert [n["title"] for n in notices] == ["Bot reloaded"] and "drives from this round" in notices[0]["message"]
+    assert s.seats[0].policy is not loaded and s.seats[0].version == file_version(str(live))
+    reloaded = s.seats[0].policy
+    live.write_bytes(live.read_bytes()[:500])  # a copy caught half written
+    run_until(s, lambda: s.round_index == 4 and s.phase == "playing")
+    refused = [d for k, d in rec.events if k == "notice" and d["title"] == "Bot not reloaded"]
+    assert len(refused) == 1 and "drives on" in refused[0]["message"] and "tallies" not in refused[0]["message"]
+    assert s.seats[0].policy is reloaded and s.seats[0].kind == "pilot"
+
+
 def test_a_queued_opponent_whose_file_changes_before_its_round_plays_its_new_file(tmp_path, store):
     import shutil
 
