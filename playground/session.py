@@ -1265,6 +1265,9 @@ class Session:
                        conditions=self.conditions, played_at=time.time())
             try:
                 gid = self.store.record_round(**row)
+            except ValueError as exc:  # a row the store can never take (no name): trying again would not help
+                self._emit("error", message=f"could not record the round: {exc}")
+                continue
             except Exception as exc:  # the match goes on even if the database is unhappy
                 self.unstored_rounds.append((row, self.blind))
                 self._emit("error", message=f"could not record the round: {exc}. It is kept here and stored "
