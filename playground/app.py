@@ -268,12 +268,22 @@ class TabUI:
         self.pilot.on_renderer = self._renderer_reported
         self.lighting: str | None = None  # "full" or "simple" once known (playground.lighting)
         self.token = app.inputs.register(self.pilot)
-        self.session = Session(
-            arena, opponent=app.opponent, pilot=self.pilot, player=self.player, best_of=app.best_of,
-            play_all=app.play_all, rematch_on_key=app.rematch_on_key, round_seconds=app.round_seconds, countdown=app.countdown, result_seconds=app.result_seconds,
-            store=app.store, recorder_factory=lambda arena, player: self.demos.recorder_for(arena, player),
-            wait_for_pilot=app.wait_for_input,
+        options = dict(
+            pilot=self.pilot, player=self.player, best_of=app.best_of, play_all=app.play_all,
+            rematch_on_key=app.rematch_on_key, round_seconds=app.round_seconds, countdown=app.countdown,
+            result_seconds=app.result_seconds, store=app.store,
+            recorder_factory=lambda arena, player: self.demos.recorder_for(arena, player), wait_for_pilot=app.wait_for_input,
         )
+        self._start_problem: str | None = None  # the server's opponent could not play in this tab: said once built
+        try:
+            self.session = Session(arena, opponent=app.opponent, **options)
+        except Exception as exc:  # noqa: BLE001 - its py: file edited into a syntax error since the server started
+            if app.opponent == DEFAULT_OPPONENT:
+                raise
+            self.session = Session(arena, opponent=DEFAULT_OPPONENT, **options)  # (the tab works; its list offers the rest)
+            self._start_problem = (f"{short_name(app.opponent)} cannot play now ({str(exc).splitlines()[0]}), so "
+                                   f"{DEFAULT_OPPONENT} plays instead. Fix its file and pick it in the Opponent list.")
+            print(f"playground: tab {client.client_id}: {self._start_problem}", file=sys.stderr, flush=True)
         self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")
         # which match this tab shows: its own, or a host's when joined by code
         self.watching: Session = self.session
@@ -346,6 +356,8 @@ class TabUI:
         apply_lighting(self.client.scene, lighting)
 
     def start(self) -> None:
+        if self._start_problem is not None:
+            self.notify("Opponent replaced", self._start_problem, "yellow", seconds=None)
         self.runner.start()
         self.panels.submit(self.refresh_tallies)
         threading.Thread(target=self._restore_choices, daemon=True).start()

@@ -158,3 +158,25 @@ def test_a_server_with_rematch_by_button_says_so_when_the_match_ends(make_app):
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_new_tab_whose_server_bot_no_longer_loads_plays_the_default_bot_and_says_why(make_app, tmp_path):
+    bot = tmp_path / "flanker.py"
+    bot.write_text("def act(observation):\n    return 7\n")  # a row of the action table: idle
+    app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False)
+    page, tab = open_tab(app)  # the file loads: it plays
+    try:
+        assert tab.session.opponent == f"py:{bot}"
+    finally:
+        page.close()
+    bot.write_text("def act(observation:\n")  # edited into a syntax error while the server runs
+    page, tab = open_tab(app)
+    try:
+        assert tab.session.opponent == "heuristic:3"
+        wait_for(lambda: page.saw("flanker.py cannot play now") and page.saw("heuristic:3 plays instead"), 10,
+                 "the notice that says why another bot plays")
+        wait_for(lambda: tab.session.snapshot()["step"] > 0, 10, "the match to run")
+        assert tab.opponents.label(f"py:{bot}") is not None  # still offered, to pick once fixed
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
