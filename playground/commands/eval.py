@@ -25,6 +25,11 @@ PROGRESS_LINE_SECONDS = 10.0  # how often a log or a pipe gets a progress line
 STYLE_SEED_OFFSET = 10_000  # --style games play on seeds of their own, clear of the scored pairs
 
 
+NEW_SEED_HELP = ("seed of the first pair (default: the seed after the last one the store holds for these bots, "
+                 "so a rerun plays new games rather than copies the tallies would count twice; 0 on a fresh store "
+                 "or with --no-db. Give --seed 0 to replay a documented run)")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "eval",
@@ -51,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--beta", type=float, default=None, help="with --sprt: false-negative rate (default: 0.05)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
-    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
+    p.add_argument("--seed", type=argtypes.seed, default=None, help=NEW_SEED_HELP)
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
@@ -197,6 +202,27 @@ def warn_conditions(args: argparse.Namespace, command: str) -> None:
               file=sys.stderr)
 
 
+def first_seed(args: argparse.Namespace, store, pairs_of_bots: list[tuple[str, str]], pairs: int, command: str,
+               conditions: str = "") -> int:
+    """``--seed``, or without it the seed after every seed the store holds for these pairs of
+    bots (their files as they are now, under these conditions), said when it is not 0: bots
+    that play a seed alike would play the stored games again, copies the tallies count twice."""
+    if args.seed is not None:
+        return args.seed
+    top = None
+    if store is not None:
+        for a, b in pairs_of_bots:
+            t = store.stored_seeds(args.arena, a, b, 0, argtypes.MAX_SEED, conditions)[1]
+            top = t if top is None or (t is not None and t > top) else top
+    seed = 0 if top is None else top + 1
+    if seed:
+        which = f"seed {seed}" if pairs == 1 else f"seeds {seed}..{seed + pairs - 1}"
+        print(f"playground {command}: {which}: the store holds games of "
+              f"{'these bots' if len(pairs_of_bots) == 1 else 'these pairings'} on seeds up to {top}, and this run "
+              f"plays new ones (--seed 0 plays the first seeds again)", file=sys.stderr, flush=True)
+    return seed
+
+
 def warn_repeated(store, arena: str, pairs_of_bots: list[tuple[str, str]], first: int, last: int,
                   command: str, conditions: str = "") -> int:
     """Before any game: say when the store already holds games of these pairs of bots with seeds
@@ -296,9 +322,12 @@ def run(args: argparse.Namespace) -> int:
     a = make_policy(args.a, args.arena).spec  # unknown spec -> error listing the valid ones
     b = make_policy(args.b, args.arena).spec
     pairs = (args.games + 1) // 2
-    argtypes.check_seed_range(args.seed, pairs)
-    if args.style:  # the style games play on their own seeds, from --seed + STYLE_SEED_OFFSET
-        argtypes.check_seed_range(args.seed, (args.style_games + 1) // 2, STYLE_SEED_OFFSET, "pairs of --style games")
+    def check_seeds(seed: int) -> None:
+        argtypes.check_seed_range(seed, pairs)
+        if args.style:  # the style games play on their own seeds, from --seed + STYLE_SEED_OFFSET
+            argtypes.check_seed_range(seed, (args.style_games + 1) // 2, STYLE_SEED_OFFSET, "pairs of --style games")
+
+    check_seeds(0 if args.seed is None else args.seed)  # before the store and the datasets (a default is known later)
     reference = style_reference(args) if args.style else None
     store = open_store(args.db, args.no_db)
     if a == b and store is not None:  # (a sanity check of the seats, say; the tallies list no side against itself)
@@ -308,6 +337,8 @@ def run(args: argparse.Namespace) -> int:
               f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
     conditions = run_conditions(args)
+    args.seed = first_seed(args, store, [(a, b)], pairs, "eval", conditions)
+    check_seeds(args.seed)
     repeated = (warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval", conditions)
                 if store else 0)
     if store is not None:

@@ -12,8 +12,9 @@ from pathlib import Path
 from agents.specs import SPEC_KINDS, make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground.bot_versions import file_version
-from playground.commands.eval import (GamesAsTheyFinish, check_backend_or_fail, check_workers, match_command, open_store,
-                                      progress_bar, run_conditions, warn_changed_files, warn_conditions, warn_repeated)
+from playground.commands.eval import (NEW_SEED_HELP, GamesAsTheyFinish, check_backend_or_fail, check_workers, first_seed,
+                                      match_command, open_store, progress_bar, run_conditions, warn_changed_files,
+                                      warn_conditions, warn_repeated)
 from playground.errors import CliError
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
@@ -43,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="write into an --out folder that already holds a report")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1, in this process)")
     p.add_argument("--backend", default="local", choices=BACKENDS, help="where games run (default: local processes)")
-    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the first pair (default: 0)")
+    p.add_argument("--seed", type=argtypes.seed, default=None, help=NEW_SEED_HELP.replace("these bots", "these pairings"))
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
@@ -90,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else Path(f"tournament-{args.arena}-{dt.datetime.now():%Y%m%d-%H%M%S}")
     if (out_dir / "results.json").exists() and not args.force:  # before the games: nothing is lost either way
         raise CliError(f"{out_dir} already holds a tournament report; pick another --out or pass --force to replace it")
-    argtypes.check_seed_range(args.seed, (args.games + 1) // 2)  # before the report folder is made
+    # before the report folder is made (a default seed is known once the store is open: checked again then)
+    argtypes.check_seed_range(0 if args.seed is None else args.seed, (args.games + 1) // 2)
     if out_dir.exists() and not out_dir.is_dir():
         raise CliError(f"--out {out_dir} is a file; the report is a folder (results, heatmap, ratings): pick another --out")
     store = open_store(args.db, args.no_db)
@@ -103,10 +105,12 @@ def run(args: argparse.Namespace) -> int:
     pairs = (args.games + 1) // 2
     n_matchups = len(specs) * (len(specs) - 1) // 2
     conditions = run_conditions(args)
+    pairings = [(specs[i], specs[j]) for i in range(len(specs)) for j in range(i + 1, len(specs))]
+    args.seed = first_seed(args, store, pairings, pairs, "tournament", conditions)
+    argtypes.check_seed_range(args.seed, pairs)
     if store is not None:
         warn_conditions(args, "tournament")
-        warn_repeated(store, args.arena, [(specs[i], specs[j]) for i in range(len(specs)) for j in range(i + 1, len(specs))],
-                      args.seed, args.seed + pairs - 1, "tournament", conditions)
+        warn_repeated(store, args.arena, pairings, args.seed, args.seed + pairs - 1, "tournament", conditions)
 
     with progress_bar(2 * pairs * n_matchups, not (args.json or args.no_progress), f"{args.arena} round robin") as bar:
         warned: set[str] = set()

@@ -67,9 +67,31 @@ def test_a_tournament_says_before_playing_which_pairings_the_store_holds_on_its_
     assert main(["eval", "tank", "random", "heuristic:2", "--games", "2", "--db", db, "--no-progress"]) == 0
     capsys.readouterr()
     assert main(["tournament", "tank", "random", "heuristic:2", "heuristic:3", "--games", "2", "--db", db,
-                 "--out", str(tmp_path / "t"), "--no-progress"]) == 0
+                 "--out", str(tmp_path / "t"), "--no-progress", "--seed", "0"]) == 0
     err = capsys.readouterr().err
     assert "the store already holds 2 games of random vs heuristic:2 with seeds in 0..0" in err and "--seed 1" in err
+
+
+def test_without_seed_a_rerun_plays_the_seeds_after_the_stored_ones_so_the_tallies_count_no_copies(capsys, tmp_path):
+    db = str(tmp_path / "p.sqlite3")
+    code, first = _eval(capsys, "tank", "heuristic:2", "random", "--games", "4", "--db", db)
+    assert code == 0 and first["seeds"] == [0, 1]
+    assert main(["eval", "tank", "random", "heuristic:2", "--games", "4", "--db", db, "--json"]) == 0  # either way round
+    captured = capsys.readouterr()
+    again = json.loads(captured.out)
+    assert again["seeds"] == [2, 3] and again["repeated_games"] == 0
+    assert "seeds 2..3: the store holds games of these bots on seeds up to 1" in captured.err
+    assert main(["tournament", "tank", "random", "heuristic:2", "heuristic:3", "--games", "2", "--db", db,
+                 "--out", str(tmp_path / "t"), "--no-progress"]) == 0
+    assert "seed 4: the store holds games of these pairings on seeds up to 3" in capsys.readouterr().err
+    with Store(db) as store:
+        seeds = [g["seed"] for g in store.games() if {g["a_name"], g["b_name"]} == {"random", "heuristic:2"}]
+        assert sorted(seeds) == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]  # every game its own: no copy counted twice
+        assert store.tally("heuristic:2", "tank", "random").games == 10
+    code, fresh = _eval(capsys, "tank", "heuristic:1", "random", "--games", "2", "--db", db)  # a new pair: seed 0
+    assert fresh["seeds"] == [0, 0]
+    code, none = _eval(capsys, "tank", "heuristic:2", "random", "--games", "2", "--no-db")
+    assert none["seeds"] == [0, 0]
 
 
 def test_eval_text_report(capsys, tmp_path):
