@@ -63,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="every stored game (or match), one row each, as a table, CSV or JSON: a study's raw data",
         description=(
             "One row per stored game, oldest first, or with --per-match one row per match (series) with its "
-            "W-D-L, score and Wilson 95%% interval, as `tallies` counts them. " + COLUMN_DOCS.replace("%", "%%")
+            "W-D-L, score and Wilson 95% interval, as `tallies` counts them. " + COLUMN_DOCS
             + " Reads the store without changing it."
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -256,6 +256,7 @@ def test_every_subcommand_has_a_working_help(capsys):
         out = capsys.readouterr().out
         assert exit_.value.code == 0, f"playground {' '.join(path)} --help exited {exit_.value.code}"
         assert "usage: playground " + " ".join(path) in out
+        assert "%%" not in out, f"playground {' '.join(path)} --help prints a doubled %"  # (descriptions are not %-formatted)
 
 
 def test_a_command_with_actions_alone_prints_its_help(capsys):
