@@ -76,3 +76,31 @@ def redelivered_interrupts(sigterm_type: type[BaseException] | None = None) -> I
                 active[0] = False
         finally:
             sys.unraisablehook = previous
+
+
+_STOP_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Ctrl-C, SIGTERM and SIGHUP arriving inside wait until the block is done, then act as
+    they would have. For a write and its bookkeeping that must happen together: games stored,
+    and the count of what is stored (a stop between the two stored them a second time).
+    Signals with no Python handler (the default: the process dies) are left as they are."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # (handlers can be set, and signals are handled, in the main thread only)
+        return
+    arrived: list[tuple[int, object]] = []
+    previous = {s: signal.getsignal(s) for s in _STOP_SIGNALS}
+    for s, handler in previous.items():
+        if callable(handler):
+            signal.signal(s, lambda signum, frame: arrived.append((signum, frame)))
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            if callable(handler):
+                signal.signal(s, handler)
+        if arrived:  # the first one decides, as it would have (a KeyboardInterrupt, a Terminated)
+            signum, frame = arrived[0]
+            previous[signum](signum, frame)

@@ -70,3 +70,12 @@ def describe(text: str) -> str:
     words = {"time_limit": "rounds of {} s", "move_time": "a {} s move clock"}
     parts = dict(p.split("=", 1) for p in text.split(","))
     return ", ".join(words[k].format(parts[k]) for k in reversed(KEYS) if k in parts)
+
+
+def conditions_hint(played: list[str], asked: str) -> str:
+    """The ``--conditions`` options that would show the games left out under ``asked``: the
+    other conditions texts of ``played``, the arena's own as ``''``."""
+    others = [f"--conditions {c or chr(39) * 2}" for c in played if c != asked]
+    if not others:
+        return "--conditions"
+    return " or ".join(f"`{o}`" for o in others[:3]) + (" (or another)" if len(others) > 3 else "")

@@ -652,6 +652,8 @@ class Store:
             mine, theirs = (a_version, b_version) if is_a else (b_version, a_version)
             if under != conditions:
                 out.append(OTHER_CONDITIONS)
+            elif o == "abandoned":  # never counted, whichever version played it: not "an earlier version's" game
+                out.append(o)
             elif _earlier(mine, now[player]) or _earlier(theirs, now[opponent]):
                 out.append(EARLIER_VERSION)
             else:
@@ -683,6 +685,14 @@ class Store:
             (*ps, arena, *after, *ps, arena, *after),
         )
         return sorted({self._renames.get(n, n) for (n,) in rows})
+
+    def conditions_played(self, arena: str | None = None) -> list[str]:
+        """The conditions texts games were played under (in ``arena``), the arena's own ('') too, sorted."""
+        if not self._conditioned:
+            return [""] if self._query("SELECT 1 FROM games LIMIT 1") else []
+        rows = self._query("SELECT DISTINCT conditions FROM games" + (" WHERE arena = ?" if arena else ""),
+                           (arena,) if arena else ())
+        return sorted(c for (c,) in rows)
 
     def matchups(self, *, arena: str | None = None, since: float | None = None) -> list[tuple[str, str, str]]:
         """``(arena, A, B)`` for each pair with a stored game, side A as stored first (a person's

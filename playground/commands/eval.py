@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+from agents.interrupts import deferred_interrupts
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import stats
@@ -152,11 +153,13 @@ class GamesAsTheyFinish:
     def add(self, key, a: str, b: str, versions, results) -> None:
         if self.store is None or not results:
             return
-        if key not in self.matches:
-            self.matches[key] = self.store.new_match(arena=self.arena, a=a, b=b, source=self.source)
-        self.store.record_games(arena=self.arena, a_spec=a, b_spec=b, results=results, match_id=self.matches[key],
-                                source=self.source, versions=versions, conditions=self.conditions)
-        self.stored[key] = self.stored.get(key, 0) + len(results)
+        # a stop between the write and the count would store these games again at the end
+        with deferred_interrupts():
+            if key not in self.matches:
+                self.matches[key] = self.store.new_match(arena=self.arena, a=a, b=b, source=self.source)
+            self.store.record_games(arena=self.arena, a_spec=a, b_spec=b, results=results, match_id=self.matches[key],
+                                    source=self.source, versions=versions, conditions=self.conditions)
+            self.stored[key] = self.stored.get(key, 0) + len(results)
 
     def rest(self, key, results: list) -> list:
         return results[self.stored.get(key, 0):]

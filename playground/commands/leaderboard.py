@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from playground.conditions import parse_conditions
+    from playground.conditions import conditions_hint, parse_conditions
     from playground.ratings import ladder_table_markdown, leaderboard
 
     with open_to_read(args.db) as store:
@@ -51,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
             recorded = {a for a, _, _ in store.matchups()}
             # the games the ladder leaves out (a bot's file changed since, rounds abandoned): said below it
             tallies = [store.tally(a, args.arena, b, conditions=conditions) for _, a, b in store.matchups(arena=args.arena)]
+            hint = conditions_hint(store.conditions_played(args.arena), conditions)
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         elif other and not earlier and not abandoned:
             asked = "these conditions" if conditions else "the arena's own conditions"
             why = (f"none was played under {asked}: its {other} games were played under others (`playground games "
-                   f"--arena {args.arena}` lists them in its conditions column; --conditions rates them)")
+                   f"--arena {args.arena}` lists them in its conditions column; {hint} rates them)")
         elif earlier and abandoned:
             why = (f"the bots' files have changed since their {earlier} games there were played (a retrained bot "
                    f"counts afresh), and {abandoned} rounds were abandoned")
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
               + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
     if other:
         print(f"not rated here: {other} games played under other conditions (`playground games --arena {args.arena}` "
-              "lists them in its conditions column; --conditions rates them)")
+              f"lists them in its conditions column; {hint} rates them)")
     return 0
 
 

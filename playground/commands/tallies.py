@@ -129,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
             rows = [store.tally(a, arena, b, since=since, conditions=parse_conditions(args.conditions, arena))
                     for arena, a, b in _asked_for(pairs, player, opponent)]
+            played_under = store.conditions_played(args.arena)
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -148,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         hints = "".join(did_you_mean(n, names) for n in (player, opponent) if n is not None and n not in names)
         print(f"no games in {path} match {asked}{hints}")
         return 0
-    from playground.conditions import describe
+    from playground.conditions import conditions_hint, describe
 
     asked_for = parse_conditions(args.conditions, args.arena) if args.arena else args.conditions
     under = f"; games under {describe(asked_for)} only" if args.conditions else ""
@@ -160,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     other = [t for t in rows if t.other_conditions]
     if other:  # a shortened round or a move clock plays another game: its tally is another one
         print(f"not counted{' above' if shown else ''}, as they were played under other conditions (`playground games` "
-              "lists them in its conditions column, --conditions tallies them): "
+              f"lists them in its conditions column; {conditions_hint(played_under, asked_for)} tallies them): "
               + "; ".join(f"{t.arena}: {t.player} vs {t.opponent}: {t.other_conditions} games" for t in other))
     earlier = [t for t in shown if t.earlier_versions]
     if earlier:  # said below the table, not as a column: it is rare and the table is wide already

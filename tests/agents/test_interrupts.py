@@ -148,3 +148,44 @@ def test_a_swallowed_exception_is_told_apart_by_its_kind():
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-q"]))
+
+
+def test_a_ctrl_c_inside_a_deferred_block_arrives_as_it_ends_and_the_handlers_are_put_back():
+    import os
+
+    from agents.interrupts import deferred_interrupts
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            assert _raised_within(0.2) is None  # it does not land inside
+            done.append("the rest of the block")
+    assert done == ["the rest of the block"]
+    assert {s: signal.getsignal(s) for s in before} == before
+    with deferred_interrupts():  # and a block no signal reached ends as any block does
+        done.append("quiet")
+    assert done[-1] == "quiet"
+
+
+def test_a_sigterm_inside_a_deferred_block_goes_to_the_sigterm_handler_after_it():
+    import os
+
+    from agents.interrupts import deferred_interrupts
+
+    class Terminated(Exception):
+        pass
+
+    def on_term(signum, frame):
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        with pytest.raises(Terminated):
+            with deferred_interrupts():
+                os.kill(os.getpid(), signal.SIGTERM)
+                assert _raised_within(0.2) is None
+        assert signal.getsignal(signal.SIGTERM) is on_term
+    finally:
+        signal.signal(signal.SIGTERM, previous)

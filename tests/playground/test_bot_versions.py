@@ -195,6 +195,10 @@ def test_a_ui_seat_keeps_the_version_it_loaded(tmp_path):
         store.record_round(player="ada", arena="tank", opponent=str(net), outcome="win", opponent_version=seat.version)
         assert store.games()[0]["b_version"] == loaded
         assert store.tally("ada", "tank", str(net)).earlier_versions == 1
+        # an abandoned round of the old version is just abandoned: it was never going to count
+        store.record_round(player="ada", arena="tank", opponent=str(net), outcome="abandoned", opponent_version=loaded)
+        t = store.tally("ada", "tank", str(net))
+        assert (t.earlier_versions, t.abandoned) == (1, 1)
 
 
 def test_a_py_bots_version_covers_the_helper_modules_it_imports_from_its_folder(tmp_path):

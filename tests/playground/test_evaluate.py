@@ -811,7 +811,11 @@ def test_games_under_a_shorter_round_or_a_move_clock_are_tallied_and_rated_apart
     assert main(["tallies", *db, "--json", "--conditions", "time_limit=0.5"]) == 0
     assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [2]
     assert main(["tallies", *db]) == 0
-    assert "tank: random vs heuristic:1: 4 games" in capsys.readouterr().out  # (said below the table)
+    text = capsys.readouterr().out
+    assert "tank: random vs heuristic:1: 4 games" in text  # (said below the table, with the options that show them)
+    assert "`--conditions move_time=1` or `--conditions time_limit=0.5` tallies them" in text
+    assert main(["leaderboard", "tank", *db, "--conditions", "move_time=1"]) == 0
+    assert "`--conditions ''` or `--conditions time_limit=0.5` rates them" in capsys.readouterr().out
     assert main(["tallies", *db, "--conditions", "time_limit=9"]) == 0  # none such: no row of zeros, the others said
     text = capsys.readouterr().out
     assert text.startswith("no games in") and "under rounds of 9 s" in text and "tank: random vs heuristic:1: 8 games" in text
@@ -844,3 +848,23 @@ def test_two_bots_failing_on_one_decision_draw_and_both_are_named(tmp_path):
     assert totals[f"py:{nan}"] == totals[f"py:{shape}"] == (0, 2, 2) and totals["random"] == (4, 0, 0), totals
     with pytest.raises(Exception, match="nan"):  # without forfeits the first bot's error still ends the run
         play_pair("tank", f"py:{nan}", f"py:{shape}", 0, time_limit=2.0)
+
+
+def test_a_stop_while_a_finished_chunk_is_written_stores_it_once_and_counts_it(tmp_path):
+    # a Ctrl-C landing as the write commits used to leave the chunk uncounted, so the run's end
+    # stored it again: 96 games in the store for an eval that reported 80
+    import os
+    import signal
+
+    from agents.play import play_pair
+    from playground.commands.eval import GamesAsTheyFinish
+
+    results = [r for seed in (0, 1) for r in play_pair("tank", "random", "heuristic:1", seed, time_limit=1.0)]
+    with Store(tmp_path / "s.sqlite3") as store:
+        store._conn.set_trace_callback(lambda sql: sql.startswith("COMMIT") and os.kill(os.getpid(), signal.SIGINT))
+        recorded = GamesAsTheyFinish(store, "tank", "eval", "time_limit=1")
+        with pytest.raises(KeyboardInterrupt):
+            recorded.add(("random", "heuristic:1"), "random", "heuristic:1", (None, None), results)
+        store._conn.set_trace_callback(None)
+        assert recorded.rest(("random", "heuristic:1"), results) == []  # nothing left to store at the end
+        assert len(store.games()) == 4
