@@ -113,8 +113,20 @@ def _arenas_it_plays(spec: str, start_arena: str) -> tuple[str, ...]:
         except Exception as exc:  # noqa: BLE001 - whatever it is, it is the reason it cannot play there
             reasons[arena] = exc
     if not plays:
-        raise CliError(f"--opponent {spec}: plays no arena; in {start_arena}: {reasons[start_arena]}")
+        # a bot made for one arena fails the others on their shapes alone: the arena where it fails
+        # for another reason (an SB3 algorithm the loader cannot rebuild) has the reason worth saying
+        telling = [a for a, exc in reasons.items() if not _made_for_another_arena(exc)]
+        where = start_arena if start_arena in telling or not telling else telling[0]
+        raise CliError(f"--opponent {spec}: plays no arena; in {where}: {reasons[where]}")
     return tuple(plays)
+
+
+def _made_for_another_arena(exc: Exception) -> bool:
+    """Whether ``exc`` says only that a bot is shaped for another arena (its features, actions)."""
+    from agents.checkpoint import OtherArenaError
+
+    text = str(exc)
+    return isinstance(exc, OtherArenaError) or "does not match" in text or "another arena" in text
 
 
 def run(args: argparse.Namespace) -> int:

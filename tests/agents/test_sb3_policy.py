@@ -287,3 +287,18 @@ def test_a_zip_named_for_a_variant_is_listed_in_that_arena_alone(tmp_path):
               for arena in ("tank", "tank-stationary", "soccer", "soccer-sudden-death", "sumo")}
     assert listed == {"tank": {"tank_ppo_1.zip"}, "tank-stationary": {"tank-stationary_ppo_1.zip"}, "soccer": set(),
                       "soccer-sudden-death": {"soccer-sudden-death_ppo_1.zip"}, "sumo": set()}
+
+
+def test_serve_names_the_real_reason_an_sb3_file_plays_no_arena(tmp_path):
+    from stable_baselines3 import SAC
+
+    from playground.commands.serve import _arenas_it_plays
+    from playground.errors import CliError
+
+    path = tmp_path / "sumo_sac.zip"  # trained on sumo, by an algorithm the safe loader does not rebuild
+    SAC("MlpPolicy", SingleSeatEnv("sumo", "random", action_mode="continuous"), policy_kwargs={"net_arch": [8]},
+        device="cpu").save(path)
+    with pytest.raises(CliError) as refused:
+        _arenas_it_plays(f"sb3:{path}", "tank")  # (the start arena, where its shapes alone are wrong)
+    said = str(refused.value)
+    assert "plays no arena; in sumo:" in said and "SACPolicy not supported" in said, said
