@@ -118,6 +118,9 @@ def checked_controls(controls, controller: Controller, bounds: list[tuple[float,
         if not 0 <= row < len(table):
             raise ControlError(f"{who}: action row {row} is not a row of the action table (0..{len(table) - 1})")
         return table[row]
+    if isinstance(controls, tuple) and len(controls) == 2 and (controls[1] is None or isinstance(controls[1], tuple)):
+        raise ControlError(f"{who}: got a pair (action, state), as a Stable-Baselines3 model's predict returns; "
+                           "give its first item: model.predict(obs, deterministic=True)[0]")
     return controller.validate(c, who)
 
 

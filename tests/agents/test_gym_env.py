@@ -304,6 +304,12 @@ def test_an_opponent_may_return_a_row_of_the_action_table():
         env.reset(seed=3)
         with pytest.raises(ControlError, match=r"expected shape \(3,\)"):
             env.step(0)
+    # predict's whole (action, state) pair, the [0] forgotten: said so, not "expected shape (3,), got (2,)"
+    for pair in ((np.array(east), None), (np.array([0.5, 0.0, 1.0]), None)):
+        env = SingleSeatEnv("sumo", opponent=lambda obs, p=pair: p)
+        env.reset(seed=3)
+        with pytest.raises(ControlError, match=r"a pair \(action, state\).*model\.predict\(obs, deterministic=True\)\[0\]"):
+            env.step(0)
     # the headless games take a row too
     winner, cause, *_ = play_game("sumo", lambda obs: east, make_policy("random", "sumo"), seed=0)
     assert cause in SingleSeatEnv("sumo").arena_cls.end_causes
