@@ -29,6 +29,7 @@ shipped bots, which are ``static/bots/NAME`` wherever the checkout lives; a ship
 from __future__ import annotations
 
 import importlib
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -160,6 +161,12 @@ SHIPPED_BOTS = REPO_ROOT / "static" / "bots"
 SHIPPED_PREFIX = "static/bots/"  # a shipped bot's name, the same for every checkout
 
 
+def models_dir() -> Path:
+    """Where ``playground train`` writes by default and the web UI lists a person's own bots."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "arena-playground" / "models"
+
+
 def builtin_specs() -> list[str]:
     """The specs every arena always offers, in dropdown order."""
     return ["random"] + [f"heuristic:{lv}" for lv in LEVELS]
@@ -266,7 +273,8 @@ def locate_file(path: str) -> Path | None:
     """The file (resolved) a spec's path names, None if there is none. ``static/bots/NAME`` is
     a shipped bot's name, ours whatever the working folder holds (a folder's own copy is
     ``./static/bots/NAME``); any other path is read from the working folder, and a bare
-    ``NAME`` found nowhere there is a shipped bot's."""
+    ``NAME`` found nowhere there is a shipped bot's or else one in the models folder (where
+    ``train`` writes, and the UI lists it by that name)."""
     try:
         shipped = REPO_ROOT / path
         if path.startswith(SHIPPED_PREFIX) and shipped.is_file() and shipped.resolve().is_relative_to(SHIPPED_BOTS):
@@ -276,8 +284,10 @@ def locate_file(path: str) -> Path | None:
             return p.resolve()
         if p.is_absolute() or p.parent != Path("."):
             return None
-        shipped = SHIPPED_BOTS / p
-        return shipped.resolve() if shipped.is_file() else None
+        for folder in (SHIPPED_BOTS, models_dir()):
+            if (folder / p).is_file():
+                return (folder / p).resolve()
+        return None
     except (OSError, RuntimeError):  # a name too long, a ~user with no home: no such file, said by the loader
         return None
 

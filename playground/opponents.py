@@ -12,7 +12,7 @@ import os
 import re
 from pathlib import Path
 
-from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, eps_parts, file_name, locate_file
+from agents.specs import SHIPPED_BOTS, SPEC_KINDS, builtin_specs, eps_parts, file_name, locate_file, models_dir
 from agents.user_bot import KIND as USER_BOT_KIND
 from playground.store import HUMAN_PREFIX
 
@@ -20,11 +20,6 @@ from playground.store import HUMAN_PREFIX
 # unpickling); torch's .pt / .pth / .ckpt pickles can run code when loaded, so they are not listed
 CHECKPOINT_SUFFIXES = (".safetensors", ".zip")
 MARKOV_SUFFIX = ".markov.json"  # `train ... distill`'s ensemble beside its net: JSON tables, no code
-
-
-def models_dir() -> Path:
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "arena-playground" / "models"
 
 
 def checkpoint_files(folders: list[Path] | None = None) -> list[Path]:

@@ -212,3 +212,23 @@ def test_eps_plays_another_spec_with_that_share_of_random_decisions():
             make_policy(bad, "tank")
     with pytest.raises(PolicySpecError, match="use eps:EPS:SPEC with EPS from 0 to 1"):
         make_policy("eps:1.5:random", "tank")
+
+
+def test_a_bare_file_name_finds_the_models_folder_as_the_ui_lists_it(tmp_path, monkeypatch):
+    import shutil
+
+    from agents.specs import locate_file, models_dir
+
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    monkeypatch.chdir(tmp_path)
+    folder = models_dir()
+    folder.mkdir(parents=True)
+    shutil.copy(Path(__file__).resolve().parents[2] / "static/bots/tank_dqn.safetensors", folder / "mine.safetensors")
+    (folder / "mine.zip").write_bytes(b"PK")
+    # as `train` says to pick it: by its file name, from any working folder
+    assert make_policy("mine.safetensors", "tank").spec == str((folder / "mine.safetensors").resolve())
+    assert locate_file("mine.zip") == (folder / "mine.zip").resolve()  # (sb3:mine.zip reads the same path)
+    assert locate_file("tank_dqn.safetensors").parent.name == "bots"  # a shipped bot's name stays the shipped bot
+    shutil.copy(folder / "mine.safetensors", tmp_path / "mine.safetensors")  # the working folder's own comes first
+    assert make_policy("mine.safetensors", "tank").spec == str(tmp_path / "mine.safetensors")
+    assert locate_file("elsewhere/mine.safetensors") is None  # a path with a folder is read where it says
