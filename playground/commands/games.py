@@ -205,17 +205,22 @@ def _match_id(store, given: str | None) -> str | None:
                    + "; `playground games --per-match` lists them")
 
 
-def _short(name: str, width: int = 28) -> str:
-    """A side as the table shows it: a bot by its short name (the file's, not its path)."""
-    from playground.opponents import short_name
+def _labels(rows: list[dict]) -> dict[str, str]:
+    """Each side's label in the table: a bot by its short name (the file's, not its path), with
+    its folder in front where two bots' files share a name (as the ladder shows them)."""
+    from playground.opponents import display_labels
 
-    text = " / ".join(short_name(n) for n in name.split(" / "))
-    return text if len(text) <= width else text[: width - 1] + "…"
+    return display_labels(n for r in rows for side in ("player", "opponent") for n in r[side].split(" / "))
 
 
 def _table(rows: list[dict], per_match: bool) -> str:
     """The rows as columns; a conditions column only when some row was played under other conditions."""
     apart = any(r["conditions"] for r in rows)
+    labels = _labels(rows)
+
+    def _short(name: str, width: int = 28) -> str:
+        text = " / ".join(labels[n] for n in name.split(" / "))
+        return text if len(text) <= width else text[: width - 1] + "…"
     if per_match:
         head = ("match", "started", "arena", "player", "opponent", "W-D-L", "games", "score", "95% CI", "abandoned", "blind")
         body = [(r["match"][:8], r["started"][:16].replace("T", " "), r["arena"], _short(r["player"]), _short(r["opponent"]),
@@ -225,12 +230,13 @@ def _table(rows: list[dict], per_match: bool) -> str:
                  str(r["abandoned"]), "blind" if r["blind"] else "")
                 for r in rows]
         return aligned(*_with_conditions(head, body, rows, apart, at=3), right={6, 7, 8, 9, 10} if apart else {5, 6, 7, 8, 9})
-    head = ("game", "time", "arena", "match", "player", "opponent", "seat", "outcome", "seconds", "end cause", "")
+    head = ("game", "time", "arena", "match", "player", "opponent", "seat", "outcome", "seed", "seconds", "end cause", "")
     body = [(str(r["game"]), r["time"][:19].replace("T", " "), r["arena"], r["match"][:8], _short(r["player"]),
-             _short(r["opponent"]), str(r["player_seat"]), r["outcome"], f"{r['seconds']:.1f}", r["end_cause"],
+             _short(r["opponent"]), str(r["player_seat"]), r["outcome"], "" if r["seed"] is None else str(r["seed"]),
+             f"{r['seconds']:.1f}", r["end_cause"],
              ("blind " if r["blind"] else "") + ("" if r["counted"] or r["outcome"] == "abandoned" else "not counted"))
             for r in rows]
-    return aligned(*_with_conditions(head, body, rows, apart, at=3), right={0, 7, 9} if apart else {0, 6, 8})
+    return aligned(*_with_conditions(head, body, rows, apart, at=3), right={0, 7, 9, 10} if apart else {0, 6, 8, 9})
 
 
 def _with_conditions(head: tuple, body: list[tuple], rows: list[dict], apart: bool, at: int) -> tuple[tuple, list[tuple]]:
@@ -268,7 +274,7 @@ def run(args: argparse.Namespace) -> int:
             match = _match_id(store, args.match)
             everything = store.games()
             stored = {n for g in everything for n in (g["a_name"], g["b_name"])}
-            player, opponent = as_stored(player, stored), as_stored(opponent, stored)
+            player, opponent = as_stored(player, stored, "--player"), as_stored(opponent, stored, "--opponent")
             rows = game_rows(store, arena=args.arena, player=player, opponent=opponent, since=since_time(args.since),
                              source=args.source, match=match, blind=args.blind, conditions=args.conditions)
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape

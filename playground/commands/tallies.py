@@ -90,16 +90,19 @@ def stored_name(name: str | None) -> str | None:
     return canonical_spec(name)
 
 
-def as_stored(name: str | None, stored: set[str]) -> str | None:
-    """``--player`` / ``--opponent`` as the store names it: as given when stored so, else the one
-    stored bot the web UI shows by that name ("Tank DQN (tank_dqn.safetensors)", or its file's
-    name), else as given (the caller then says what is near)."""
+def as_stored(name: str | None, stored: set[str], flag: str) -> str | None:
+    """``flag``'s name as the store names it: as given when stored so, else the one stored bot
+    the web UI shows by that name ("Tank DQN (tank_dqn.safetensors)", or its file's name), else
+    as given (the caller then says what is near). A name two stored bots go by is refused."""
     if name is None or name in stored:
         return name
     from playground.opponents import menu_label, short_name
 
-    named = {n for n in stored if name in (menu_label(n), short_name(n))}
-    return named.pop() if len(named) == 1 else name
+    named = sorted(n for n in stored if name in (menu_label(n), short_name(n)))
+    if len(named) > 1:
+        raise CliError(f"{flag} {name}: {len(named)} stored bots go by that name ({', '.join(named[:4])}"
+                       f"{', …' if len(named) > 4 else ''}); give the one meant by its path")
+    return named[0] if named else name
 
 
 def since_time(day: dt.date | None) -> float | None:
@@ -125,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             everything = store.matchups()
             stored = {n for _, a, b in everything for n in (a, b)}
-            player, opponent = as_stored(player, stored), as_stored(opponent, stored)
+            player, opponent = as_stored(player, stored, "--player"), as_stored(opponent, stored, "--opponent")
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
             rows = [store.tally(a, arena, b, since=since, conditions=parse_conditions(args.conditions, arena))
                     for arena, a, b in _asked_for(pairs, player, opponent)]

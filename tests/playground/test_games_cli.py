@@ -181,3 +181,24 @@ def test_the_table_has_a_conditions_column_once_a_game_was_played_under_others(d
     assert [line.split()[4] for line in lines[2:]] == ["own", "own", "time_limit=2"]
     assert main(["games", "--db", str(db), "--player", "ada"]) == 0  # none of ada's: no such column
     assert "conditions" not in capsys.readouterr().out.splitlines()[1]
+
+
+def test_two_bots_whose_files_share_a_name_are_told_apart_and_that_name_alone_is_refused(tmp_path, capsys):
+    db = tmp_path / "p.sqlite3"
+    with Store(db) as store:
+        for folder, seed in (("mine", 3), ("theirs", 4)):
+            store.record_game(arena="tank", a_spec=str(tmp_path / folder / "net.safetensors"), b_spec="random",
+                              outcome="win", seed=seed, steps=600, end_cause="kill")
+    assert main(["games", "--db", str(db)]) == 0
+    table = capsys.readouterr().out
+    assert "mine/net.safetensors" in table and "theirs/net.safetensors" in table
+    head = table.splitlines()[1]
+    assert head.split()[:9] == ["game", "time", "arena", "match", "player", "opponent", "seat", "outcome", "seed"]
+    at = head.index("seed")  # (right-aligned under its header)
+    assert [line[at - 2:at + 4].strip() for line in table.splitlines()[2:4]] == ["3", "4"]
+    for command in (["games"], ["tallies"]):
+        assert main([*command, "--db", str(db), "--player", "net.safetensors"]) == 2
+        err = capsys.readouterr().err
+        assert "--player net.safetensors: 2 stored bots go by that name" in err and "give the one meant by its path" in err
+    assert main(["tallies", "--db", str(db), "--player", str(tmp_path / "mine" / "net.safetensors"), "--json"]) == 0
+    assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [1]
