@@ -345,7 +345,8 @@ def write_html(rep: dict, path: Path, image: str) -> None:
     page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(rep['arena'])} round robin</title>
 <style>body{{font-family:system-ui,sans-serif;margin:2em;}} table{{border-collapse:collapse;margin:1em 0;}}
-th,td{{border:1px solid #ccc;padding:.3em .6em;text-align:right;}} th{{background:#f4f4f4;}}</style></head>
+th,td{{border:1px solid #ccc;padding:.3em .6em;text-align:right;}} th{{background:#f4f4f4;}}
+td{{white-space:nowrap;}}</style></head>
 <body>
 <h1>{e(rep['arena'])} round robin</h1>
 <p>{len(rep['specs'])} specs, {rep['games_per_pairing']} games per pairing in seeded pairs with seats swapped
