@@ -179,15 +179,24 @@ def _pct(x: float) -> str:
 
 def format_table(rows: list) -> str:
     """The tallies as aligned columns; a matchup with only abandoned rounds has no score ("–")."""
-    head = ("arena", "player", "opponent", "W-D-L", "games", "score", "95% CI", "abandoned", "")
+    head = ("arena", "player", "opponent", "W-D-L", "games", "score", "95% CI", "abandoned", "note")
     body = [
         (t.arena, t.player, t.opponent, f"{t.wins}-{t.draws}-{t.losses}", str(t.games),
          _pct(t.score) if t.games else "–",
          f"{_pct(t.wilson_low)}–{_pct(t.wilson_high)}" if t.games else "–",
-         str(t.abandoned), "few games" if t.few_games else "")
+         str(t.abandoned), _note(t))
         for t in rows
     ]
     return aligned(head, body, right={3, 4, 5, 6, 7})  # the numbers line up on the right
+
+
+def _note(t) -> str:
+    """Why a row's numbers say little: few games, or none counted and why."""
+    if t.games:
+        return "few games" if t.few_games else ""
+    if t.earlier_versions:
+        return "none by the file as it is now (see below)"
+    return "abandoned rounds only" if t.abandoned else ""
 
 
 def aligned(head: tuple[str, ...], body: list[tuple[str, ...]], right: set[int]) -> str:

@@ -125,6 +125,10 @@ def test_tallies_cli_says_which_games_an_earlier_version_played(tmp_path, capsys
 
     (row,) = json.loads(capsys.readouterr().out)["tallies"]
     assert (row["games"], row["earlier_versions"]) == (1, 4)
+    net.write_bytes(b"v3, retrained again: no game of this one yet")
+    assert main(["tallies", "--db", str(db)]) == 0
+    head, line = capsys.readouterr().out.splitlines()[1:3]
+    assert head.split()[-1] == "note" and "0-0-0" in line and line.endswith("none by the file as it is now (see below)")
 
 
 def test_leaderboard_says_the_bots_file_changed_when_that_left_nothing_to_rate(tmp_path, capsys):
