@@ -252,23 +252,27 @@ def _print_show(s, rounds: list[tuple[int, dict | None]]) -> None:
     print(f"  features ({len(info.get('feature_names', []))}): {', '.join(info.get('feature_names', []))}")
     print(f"  controls: {', '.join(info.get('controls', []))}; actions: {', '.join(info.get('action_names', []))}")
     print(f"  opponents: {_breakdown(opponents)}")
-    print(f"  {'ep':>4} {'seconds':>8} {'decisions':>9} {'seat':>4} {'opponent':<14} {'outcome':<10} {'cause':<9} {'dart':>5} "
-          f"{'takeover':>8} {'bot':>5} {'device':<9} tags")
+    from playground.commands.tallies import aligned
+    from playground.opponents import display_labels
+
+    labels = display_labels(str(m.get("opponent", "?")) for _, m in rounds if m is not None)  # (a bot by its file's name)
+    head = ("ep", "seconds", "decisions", "seat", "opponent", "outcome", "cause", "dart", "takeover", "bot", "device", "tags")
+    body = []
     for i, m in rounds:
         if m is None:
-            print(f"  {i:>4} cannot be read")
+            body.append((str(i), "", "", "", "cannot be read", *[""] * 7))
             continue
         dart = m.get("dart_level", 0.0)
         if (m.get("extra") or {}).get("dart_switch"):  # seed 002_'s variant: random spells, no per-step noise
             dart_text = f"sw{float(m['extra']['dart_switch']):g}"
         else:
             dart_text = f"{dart if not math.isnan(dart) else 0:.2f}"
-        print(
-            f"  {i:>4} {m.get('duration_s', 0):8.1f} {m.get('total_steps', 0):9d} {m.get('seat', '?'):>4} "
-            f"{str(m.get('opponent', '?')):<14} {str(m.get('outcome', '?')):<10} {str(m.get('end_cause', '')):<9} "
-            f"{dart_text:>5} {m.get('takeover_steps', 0):8d} {m.get('assisted_steps', 0):5d} "
-            f"{str(m.get('input_device', '')):<9} {','.join(m.get('tags', []))}"
-        )
+        body.append((str(i), f"{m.get('duration_s', 0):.1f}", str(m.get("total_steps", 0)), str(m.get("seat", "?")),
+                     labels[str(m.get("opponent", "?"))], str(m.get("outcome", "?")), str(m.get("end_cause", "")),
+                     dart_text, str(m.get("takeover_steps", 0)), str(m.get("assisted_steps", 0)),
+                     str(m.get("input_device", "")), ",".join(m.get("tags", []))))
+    for line in aligned(head, body, right={0, 1, 2, 3, 7, 8, 9}).splitlines():
+        print("  " + line)
     print("  (dart: noise level, or swN: --dart-switch N s; takeover: decisions you took over; bot: decisions a bot "
           "drove for you)")
 
