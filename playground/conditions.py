@@ -79,3 +79,9 @@ def conditions_hint(played: list[str], asked: str) -> str:
     if not others:
         return "--conditions"
     return " or ".join(f"`{o}`" for o in others[:3]) + (" (or another)" if len(others) > 3 else "")
+
+
+def settings(text: str) -> dict[str, float]:
+    """A stored conditions text as the keyword arguments that play a game under it
+    (``{"time_limit": 15.0}``; empty for the arena's own)."""
+    return {} if not text else {k: float(v) for k, v in (p.split("=", 1) for p in text.split(","))}

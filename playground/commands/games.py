@@ -72,7 +72,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "  playground games --player alice --arena tank               alice's rounds, from her side\n"
             "  playground games --player alice --per-match                each series she played: won X of N\n"
             "  playground games --player alice --blind exclude --format csv --out alice.csv\n"
-            "  playground games --match 3f2a9c1d                          one series, game by game"
+            "  playground games --match 3f2a9c1d                          one series, game by game\n"
+            "  playground games --film 313 --gif lost.gif                 watch bot-vs-bot game 313, played again"
         ),
     )
     p.add_argument("--db", default=None, metavar="PATH", help="the store (default: the user data folder's, as serve/eval use)")
@@ -97,6 +98,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--format", choices=FORMATS, default="table", help="table (default), csv or json")
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write to FILE instead of the terminal (missing folders are made)")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    film = p.add_argument_group("watching a game (bot-vs-bot games: eval, tournament)")
+    film.add_argument("--film", type=argtypes.positive_int, default=None, metavar="GAME",
+                      help="play stored game GAME again (its seed, seats and conditions) and film it to --gif; "
+                           "says whether the replay is the stored game (bots that play a seed alike replay it)")
+    film.add_argument("--gif", type=Path, default=None, metavar="FILE.gif", help="with --film: where the film goes")
+    film.add_argument("--gif-size", type=argtypes.positive_int, default=320, metavar="PX",
+                      help="with --film: the picture's larger side (default: 320)")
     p.set_defaults(func=run)
 
 
@@ -264,6 +272,8 @@ def _write(out: Path, text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.film is not None or args.gif is not None:
+        return _film(args)
     player, opponent = stored_name(args.player), stored_name(args.opponent)
     if player is not None and player.startswith(HUMAN_PREFIX):  # a person's own rows name them bare
         player = player[len(HUMAN_PREFIX):]
@@ -303,4 +313,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {len(rows)} row{'s' * (len(rows) != 1)} to {args.out}")
     else:
         print(text, end="")
+    return 0
+
+
+def _film(args: argparse.Namespace) -> int:
+    from playground.game_film import film_report, film_stored_game
+
+    if args.film is None or args.gif is None:
+        raise CliError("--film GAME and --gif FILE.gif go together: the game to play again and where its film goes")
+    if args.per_match or args.out is not None:
+        raise CliError("--film plays one game: leave out --per-match and --out (the film goes to --gif)")
+    with open_to_read(args.db) as store:
+        report = film_stored_game(store, args.film, args.gif, args.gif_size)
+    print(json.dumps(report) if args.format == "json" else film_report(report))
     return 0

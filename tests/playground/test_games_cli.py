@@ -202,3 +202,34 @@ def test_two_bots_whose_files_share_a_name_are_told_apart_and_that_name_alone_is
         assert "--player net.safetensors: 2 stored bots go by that name" in err and "give the one meant by its path" in err
     assert main(["tallies", "--db", str(db), "--player", str(tmp_path / "mine" / "net.safetensors"), "--json"]) == 0
     assert [t["games"] for t in json.loads(capsys.readouterr().out)["tallies"]] == [1]
+
+
+def test_film_plays_a_stored_bot_game_again_and_says_whether_it_is_the_stored_one(tmp_path, capsys):
+    from PIL import Image
+
+    db = str(tmp_path / "e.sqlite3")
+    bot = tmp_path / "sitter.py"
+    bot.write_text("def act(observation):\n    return 7\n")  # idle: heuristic:1 shoots it where it sits
+    assert main(["eval", "tank", f"py:{bot}", "heuristic:1", "--games", "2", "--seed", "5", "--db", db,
+                 "--no-progress"]) == 0
+    with Store(db) as store:
+        second = store.games()[1]  # the bot in seat 1
+        store.record_round(player="ada", arena="tank", opponent="random", outcome="win", seed=1)
+    capsys.readouterr()
+    gif = tmp_path / "films" / "second.gif"
+    assert main(["games", "--db", db, "--film", str(second["id"]), "--gif", str(gif), "--format", "json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["same"] and r["a_seat"] == 1 and r["seed"] == 5 and r["changed_files"] == []
+    assert r["replayed"] == {"outcome": second["outcome"], "end_cause": second["end_cause"], "physics_steps": second["steps"]}
+    with Image.open(gif) as im:
+        assert 10 < im.n_frames <= r["pictures"]  # (the GIF writer merges pictures that did not change)
+    bot.write_text("def act(observation):\n    return 0\n")  # edited since: it drives up now
+    assert main(["games", "--db", db, "--film", str(second["id"]), "--gif", str(gif)]) == 0
+    said = capsys.readouterr().out
+    assert f"game {second['id']} (tank: sitter.py in seat 1 vs heuristic:1, seed 5)" in said
+    assert "another game than the stored one, as sitter.py changed since it was played" in said  # (41.6 s, not 24.6)
+    for argv, needle in ((["--film", "3", "--gif", str(gif)], "a round a person played cannot be played again"),
+                         (["--film", "99", "--gif", str(gif)], "--film 99: no game of that id"),
+                         (["--film", "1"], "--film GAME and --gif FILE.gif go together")):
+        assert main(["games", "--db", db, *argv]) == 2
+        assert needle in capsys.readouterr().err
