@@ -92,15 +92,20 @@ def deferred_interrupts() -> Iterator[None]:
         return
     arrived: list[tuple[int, object]] = []
     previous = {s: signal.getsignal(s) for s in _STOP_SIGNALS}
-    for s, handler in previous.items():
-        if callable(handler):
-            signal.signal(s, lambda signum, frame: arrived.append((signum, frame)))
+
+    def note(signum, frame) -> None:
+        arrived.append((signum, frame))
+
+    # each handler's way back is registered before it is replaced, so a signal that lands while
+    # they are being swapped (a second Ctrl-C) still leaves every handler as it was
     try:
-        yield
+        with contextlib.ExitStack() as restore:
+            for s, handler in previous.items():
+                if callable(handler):
+                    restore.callback(signal.signal, s, handler)
+                    signal.signal(s, note)
+            yield
     finally:
-        for s, handler in previous.items():
-            if callable(handler):
-                signal.signal(s, handler)
         if arrived:  # the first one decides, as it would have (a KeyboardInterrupt, a Terminated)
             signum, frame = arrived[0]
             previous[signum](signum, frame)

@@ -48,6 +48,7 @@ from agents.specs import canonical_spec, locate_file
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel, claim_cut_short, note_cut_short
 from playground.demos_ui import DemosPanel
+from playground.errors import first_line
 from playground.hud import NBSP, cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
@@ -281,7 +282,7 @@ class TabUI:
             if app.opponent == DEFAULT_OPPONENT:
                 raise
             self.session = Session(arena, opponent=DEFAULT_OPPONENT, **options)  # (the tab works; its list offers the rest)
-            self._start_problem = (f"{short_name(app.opponent)} cannot play now ({str(exc).splitlines()[0]}), so "
+            self._start_problem = (f"{short_name(app.opponent)} cannot play now ({first_line(exc)}), so "
                                    f"{DEFAULT_OPPONENT} plays instead. Fix its file and pick it in the Opponent list.")
             print(f"playground: tab {client.client_id}: {self._start_problem}", file=sys.stderr, flush=True)
         self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")

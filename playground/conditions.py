@@ -72,10 +72,10 @@ def describe(text: str) -> str:
     return ", ".join(words[k].format(parts[k]) for k in reversed(KEYS) if k in parts)
 
 
-def conditions_hint(played: list[str], asked: str) -> str:
-    """The ``--conditions`` options that would show the games left out under ``asked``: the
-    other conditions texts of ``played``, the arena's own as ``''``."""
-    others = [f"--conditions {c or chr(39) * 2}" for c in played if c != asked]
+def conditions_hint(left_out: list[str]) -> str:
+    """The ``--conditions`` options that show games left out: one per conditions text they were
+    played under, the arena's own as ``''``."""
+    others = [f"--conditions {c or chr(39) * 2}" for c in left_out]
     if not others:
         return "--conditions"
     return " or ".join(f"`{o}`" for o in others[:3]) + (" (or another)" if len(others) > 3 else "")

@@ -508,6 +508,9 @@ def export(dataset_id: str, fmt: str, out: Path | str, root: Path | str | None =
     info = s.info
     if not demos:
         raise DatasetError(s.path, "has no episodes to export")
+    from playground.output_paths import writable_folder
+
+    writable_folder(path.parent, f"--out {out}")  # (made only now: a refused export leaves no folder behind)
     ep_index = np.concatenate([np.full(len(d), i, np.int32) for i, d in enumerate(demos)])
     # the columns every episode has (a dataset may mix rounds recorded before a column was added)
     step_infos = {k: np.concatenate([d.step_infos[k] for d in demos]) for k in demos[0].infos

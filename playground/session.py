@@ -63,6 +63,7 @@ from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
 from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
 from playground.conditions import conditions_text
+from playground.errors import first_line
 from playground.opponents import short_name
 from playground.round_recording import RoundRecording
 from playground.store import HUMAN_PREFIX
@@ -330,7 +331,7 @@ class Session:
         except Exception as exc:  # noqa: BLE001 - a truncated copy, another arena's net: said, not fatal
             seat.unloadable = now
             title, message = "Bot not reloaded", (
-                f"{short_name(spec)} changed on disk, and its new file cannot be used ({str(exc).splitlines()[0]}); "
+                f"{short_name(spec)} changed on disk, and its new file cannot be used ({first_line(exc)}); "
                 + ("the one loaded before plays on, and its rounds do not count in the tallies (they count the file "
                    "as it is now). " if seat.kind == "bot" else "the one loaded before drives on. ")
                 + "Once the file is whole again, it is loaded at the next round.")
@@ -482,8 +483,9 @@ class Session:
         """Takeover mode ("bot drives me"): the bot ``spec`` drives my seat while I watch;
         holding the pilot's takeover key hands control to my keys, and releasing it gives it
         back. Recorded decisions carry ``takeover=True`` while I hold it. ``None``: I drive."""
-        policy = None
+        policy = version = None
         if spec is not None:
+            version = file_version(spec)  # before the load: a rewrite meanwhile is then seen, and loaded, next round
             try:
                 policy = self.policy_factory(spec, self.arena_name)
             except Exception as exc:
@@ -501,9 +503,10 @@ class Session:
                     self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                     return
             seat.policy, seat.last, seat.taking_over = policy, None, False
-            seat.version, seat.unloadable = (file_version(spec) if policy is not None else None), None
-            if self.branched and self._pre_branch[0]:
-                self._pre_branch[0][0].policy = policy  # still my choice when the branch ends
+            seat.version, seat.unloadable = version, None
+            if self.branched and self._pre_branch[0]:  # still my choice when the branch ends
+                kept = self._pre_branch[0][0]
+                kept.policy, kept.version, kept.unloadable = policy, version, None
             self._emit("assist", spec=policy.spec if policy is not None else None)
 
         self.submit(apply)
@@ -1308,10 +1311,11 @@ class Session:
                                f"{'are' if stored != 1 else 'is'} stored now{left}.")
 
     def _say_unstored(self) -> None:
-        """The tab is going: rounds the store still refuses are written to the server's log, one
-        JSON line each, so the person running it can see what the tallies miss."""
+        """The tab is going: rounds the store still refuses are written to the server's log (stderr),
+        each as a line ending in its row as JSON, so the person running it can see what the tallies miss."""
         for row, _ in self.unstored_rounds:
-            print(f"playground: a round the store refused is lost with this tab: {json.dumps(row)}", flush=True)
+            print(f"playground: a round the store refused is lost with this tab: {json.dumps(row)}", file=sys.stderr,
+                  flush=True)
 
     # ------------------------------------------------------------------ reading
     def round_wins(self) -> tuple[int, int]:

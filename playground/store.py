@@ -686,13 +686,20 @@ class Store:
         )
         return sorted({self._renames.get(n, n) for (n,) in rows})
 
-    def conditions_played(self, arena: str | None = None) -> list[str]:
-        """The conditions texts games were played under (in ``arena``), the arena's own ('') too, sorted."""
+    def conditions_played(self, arena: str | None = None, between: tuple[str, str] | None = None) -> list[str]:
+        """The conditions texts games were played under (in ``arena``; ``between``: only games of
+        these two sides, either way round), the arena's own ('') too, sorted."""
+        where, params = [], []
+        if arena:
+            where.append("arena = ?")
+            params.append(arena)
+        if between is not None:
+            where.append("((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))")
+            params += [between[0], between[1], between[1], between[0]]
+        found = " FROM games" + (" WHERE " + " AND ".join(where) if where else "")
         if not self._conditioned:
-            return [""] if self._query("SELECT 1 FROM games LIMIT 1") else []
-        rows = self._query("SELECT DISTINCT conditions FROM games" + (" WHERE arena = ?" if arena else ""),
-                           (arena,) if arena else ())
-        return sorted(c for (c,) in rows)
+            return [""] if self._query("SELECT 1" + found + " LIMIT 1", tuple(params)) else []
+        return sorted(c for (c,) in self._query("SELECT DISTINCT conditions" + found, tuple(params)))
 
     def matchups(self, *, arena: str | None = None, since: float | None = None) -> list[tuple[str, str, str]]:
         """``(arena, A, B)`` for each pair with a stored game, side A as stored first (a person's

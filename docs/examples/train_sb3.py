@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> dict:
     model = PPO("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0)
     model.learn(args.steps, progress_bar=True)
 
-    out = args.out or models_dir() / f"{args.arena.replace('-', '_')}_sb3_ppo.zip"
+    out = args.out or models_dir() / f"{args.arena}_sb3_ppo.zip"  # (the UI lists a file under the arena its name starts with)
     out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
 

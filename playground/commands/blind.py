@@ -86,13 +86,14 @@ def run_report(args: argparse.Namespace) -> int:
         out.append({"session": s, "summary": summarize(rows[s["id"]], blind_id=s["id"], labels=labels), "rounds": rows[s["id"]]})
     pools = _pools(sessions, rows)
     if args.json:
+        # "overall" is the one pool (zeros when no session is shown), null when the sessions make several
+        one = next(iter(pools.values()))[1] if len(pools) == 1 else summarize([]) if not pools else None
         print(json.dumps({
             "sessions": [{**o["session"], "summary": o["summary"].as_dict(), "rounds": o["rounds"]} for o in out],
-            # sessions pooled only within one arena and one set of conditions; "overall" is the pool
-            # when there is one (null when the sessions shown hold several)
+            # sessions pooled only within one arena and one set of conditions
             "pools": [{"arena": arena, "conditions": cond, "sessions": [s["id"] for s in group],
                        "summary": summ.as_dict()} for (arena, cond), (group, summ) in pools.items()],
-            "overall": next(iter(pools.values()))[1].as_dict() if len(pools) == 1 else None,
+            "overall": None if one is None else one.as_dict(),
         }))
         return 0
     if not sessions:

@@ -327,11 +327,8 @@ def _table(rows: list[list[str]], header: list[str]) -> list[str]:
 
 @_guard
 def run_export(args: argparse.Namespace) -> int:
-    from playground.demos import export, summary
-    from playground.output_paths import writable_folder
+    from playground.demos import export
 
-    summary(args.dataset_id, args.root)  # a dataset that is not there makes no folder
-    writable_folder(Path(args.out).parent, f"--out {args.out}")
     path, rows = export(args.dataset_id, args.format, args.out, args.root, force=args.force)
     print(f"wrote {rows} decisions of {args.dataset_id} to {path}")
     return 0

@@ -15,7 +15,7 @@ from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import stats
 from playground.bot_versions import file_version
-from playground.errors import CliError
+from playground.errors import CliError, first_line
 from playground.evaluate import (BACKENDS, BackendUnavailable, EvalRun, SprtSpec, check_backend, evaluate, forfeit_lines,
                                  games_per_second)
 from playground import argtypes
@@ -382,7 +382,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             store.close()
     if run_.error is not None:  # the games before it are reported (and recorded), as after a stop; then the error
-        out["error"] = {"message": str(run_.error).splitlines()[0], "seed": run_.error_seed}
+        out["error"] = {"message": first_line(run_.error), "seed": run_.error_seed}
         if run_.results:
             print(json.dumps(out) if args.json else format_report(out, run_))
             where = f"recorded in {out['db']}" if out["db"] else "not recorded (--no-db)"

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
             recorded = {a for a, _, _ in store.matchups()}
             # the games the ladder leaves out (a bot's file changed since, rounds abandoned): said below it
             tallies = [store.tally(a, args.arena, b, conditions=conditions) for _, a, b in store.matchups(arena=args.arena)]
-            hint = conditions_hint(store.conditions_played(args.arena), conditions)
+            hint = conditions_hint([c for c in store.conditions_played(args.arena) if c != conditions])
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path

@@ -14,7 +14,7 @@ from agents.play import BOT_ERRORS, play_pair
 from agents.specs import make_policy, valid_spec_help
 from envs.registry import ARENAS, arena_class
 from playground import argtypes, stats, usage_hints
-from playground.errors import CliError
+from playground.errors import CliError, first_line
 from playground.output_paths import output_file
 from playground.evaluate import forfeit_lines, forfeits_of, score_totals
 
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     if error is not None and not results:
         if args.json:
             print(json.dumps({"arena": args.arena, "p0": a.spec, "p1": b.spec, "games": 0, "seed": args.seed,
-                              "error": {"message": str(error).splitlines()[0], "seed": args.seed}}))
+                              "error": {"message": first_line(error), "seed": args.seed}}))
         raise error
     wins_a = sum(r.winner == "A" for r in results)
     wins_b = sum(r.winner == "B" for r in results)
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         film.save(args.gif)
         summary["gif"] = str(args.gif)
     if error is not None:
-        summary["error"] = {"message": str(error).splitlines()[0], "seed": args.seed + len(results) // 2}
+        summary["error"] = {"message": first_line(error), "seed": args.seed + len(results) // 2}
     if args.json:
         print(json.dumps(summary))
     else:

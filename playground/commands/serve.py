@@ -14,7 +14,7 @@ from pathlib import Path
 
 from envs.registry import ARENAS, arena_class
 from playground import argtypes
-from playground.errors import CliError
+from playground.errors import CliError, first_line
 from playground.lighting import LIGHTING_MODES
 
 
@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         try:  # (only for its reason)
             make_policy(opponents[0], args.arena)
         except Exception as exc:  # noqa: BLE001 - any reason it cannot: said in a line, with the arenas it plays
-            raise CliError(f"--opponent {opponents[0]} cannot play {args.arena}: {str(exc).splitlines()[0]}; it "
+            raise CliError(f"--opponent {opponents[0]} cannot play {args.arena}: {first_line(exc)}; it "
                            f"plays {', '.join(first)}: start there with --arena {first[0]}") from None
     if args.demos_dir is not None:
         _check_demos_root(args.demos_dir)

@@ -132,7 +132,10 @@ def run(args: argparse.Namespace) -> int:
             pairs = everything if args.arena is None and since is None else store.matchups(arena=args.arena, since=since)
             rows = [store.tally(a, arena, b, since=since, conditions=parse_conditions(args.conditions, arena))
                     for arena, a, b in _asked_for(pairs, player, opponent)]
-            played_under = store.conditions_played(args.arena)
+            # the conditions the games left out were played under, for the hint below the table
+            left_out = sorted({c for t in rows if t.other_conditions
+                               for c in store.conditions_played(t.arena, between=(t.player, t.opponent))
+                               if c != parse_conditions(args.conditions, t.arena)})
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
@@ -164,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     other = [t for t in rows if t.other_conditions]
     if other:  # a shortened round or a move clock plays another game: its tally is another one
         print(f"not counted{' above' if shown else ''}, as they were played under other conditions (`playground games` "
-              f"lists them in its conditions column; {conditions_hint(played_under, asked_for)} tallies them): "
+              f"lists them in its conditions column; {conditions_hint(left_out)} tallies them): "
               + "; ".join(f"{t.arena}: {t.player} vs {t.opponent}: {t.other_conditions} games" for t in other))
     earlier = [t for t in shown if t.earlier_versions]
     if earlier:  # said below the table, not as a column: it is rare and the table is wide already

@@ -189,3 +189,17 @@ def test_a_sigterm_inside_a_deferred_block_goes_to_the_sigterm_handler_after_it(
         assert signal.getsignal(signal.SIGTERM) is on_term
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_a_deferred_block_that_fails_puts_the_handlers_back_and_still_delivers_the_ctrl_c():
+    import os
+
+    from agents.interrupts import deferred_interrupts
+
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            _raised_within(0.1)
+            raise OSError("the disk is full")  # the write failed, and the person asked to stop: the stop wins
+    assert signal.getsignal(signal.SIGINT) is before

@@ -1406,7 +1406,7 @@ def test_rounds_a_full_disk_refused_are_stored_once_it_has_room_and_named_in_the
         run_until(s, lambda: len(s.round_results) == 4)
         capsys.readouterr()
         s.close()
-        lost = [line for line in capsys.readouterr().out.splitlines() if "lost with this tab" in line]
+        lost = [line for line in capsys.readouterr().err.splitlines() if "lost with this tab" in line]
         assert len(lost) == 1 and json.loads(lost[0].split(": ", 2)[2])["seed"] == s.round_seed
         disk.free()
     with Store(disk.path / "s.sqlite3") as store:
