@@ -1109,6 +1109,34 @@ def test_a_takeover_driver_rewritten_while_it_drives_me_drives_its_new_file_from
     assert s.seats[0].policy is reloaded and s.seats[0].kind == "pilot"
 
 
+def test_a_takeover_driver_picked_during_a_replay_branch_keeps_its_version_after_it(tmp_path, store):
+    import shutil
+
+    from agents.checkpoint import update_metadata
+    from playground.bot_versions import file_version
+
+    first, second = tmp_path / "first.safetensors", tmp_path / "second.safetensors"
+    for path in (first, second):
+        shutil.copy(REPO / "static/bots/tank_dqn.safetensors", path)
+    update_metadata(second, {"name": "another driver"})
+    s, _, rec = make(store=store, round_seconds=0.5, best_of=9)
+    assert s.set_assist(str(first)) is None
+    run_until(s, lambda: s.round_index == 1 and s.phase == "playing")
+    replayed = arena_class("tank")()
+    replayed.reset(3)
+    assert s.branch(replayed, "random", seat=0) is None
+    run_until(s, lambda: s.branched and s.phase == "playing")
+    assert s.set_assist(str(second)) is None  # picked while playing on from the replay: still mine after it
+    s.tick()
+    s.rematch()  # the branch ends with the match
+    run_until(s, lambda: not s.branched and s.phase == "playing")
+    assert s.seats[0].policy.spec == str(second) and s.seats[0].version == file_version(str(second))
+    assert not [d for k, d in rec.events if k == "notice" and d["title"].startswith("Bot")]  # no false "changed on disk"
+    update_metadata(second, {"name": "retrained"})
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["Bot reloaded"]
+
+
 def test_a_queued_opponent_whose_file_changes_before_its_round_plays_its_new_file(tmp_path, store):
     import shutil
 
