@@ -325,6 +325,7 @@ def run(args: argparse.Namespace) -> int:
     a = make_policy(args.a, args.arena).spec  # unknown spec -> error listing the valid ones
     b = make_policy(args.b, args.arena).spec
     pairs = (args.games + 1) // 2
+
     def check_seeds(seed: int) -> None:
         argtypes.check_seed_range(seed, pairs)
         if args.style:  # the style games play on their own seeds, from --seed + STYLE_SEED_OFFSET
