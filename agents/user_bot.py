@@ -157,6 +157,10 @@ class UserBot:
 
     def _load_factory(self, reload: bool = False):
         with _LOADING:
+            if self.path is not None:
+                # its helpers import afresh, from its own folder (not another bot's); forgotten before
+                # the look at what is loaded, so a helper of a name another bot's had counts as its own
+                _forget_helpers()
             before = set(sys.modules)
             module = self._import_module(reload) if self.path is None else self._exec_file()
             own = _module_file(module)
@@ -220,7 +224,6 @@ class UserBot:
         digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
         module_name = f"playground_user_bot_{digest}_{path.stem}"
         folder = path.parent
-        _forget_helpers()  # its helpers import afresh, from its own folder (not another bot's)
         if str(folder) in sys.path:
             sys.path.remove(str(folder))
         sys.path.insert(0, str(folder))  # first: its helpers next to it import, as with `python FILE.py`

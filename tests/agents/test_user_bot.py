@@ -258,6 +258,15 @@ def test_two_bot_folders_with_a_helper_of_the_same_name_each_get_their_own(tmp_p
     v2 = make_policy(f"py:{tmp_path / 'v2' / 'bot.py'}", "tank")
     assert np.array_equal(v1.act(obs), table[6]) and np.array_equal(v2.act(obs), table[0])
     assert v1.spec != v2.spec
+    # loaded again after the other (a tournament builds each bot per game; the UI per arena): still its own
+    for _ in range(2):
+        again1 = make_policy(f"py:{tmp_path / 'v1' / 'bot.py'}", "tank")
+        again2 = make_policy(f"py:{tmp_path / 'v2' / 'bot.py'}", "tank")
+        assert np.array_equal(again1.act(obs), table[6]) and np.array_equal(again2.act(obs), table[0])
+    _touch_newer(tmp_path / "v2" / "helpers.py", "def pick():\n    return 1\n")  # v2's own helper, edited
+    reloaded, message = again2.reload_if_changed()
+    assert reloaded and message.startswith("helpers.py changed") and np.array_equal(again2.act(obs), table[1])
+    assert again1.reload_if_changed() is None and np.array_equal(again1.act(obs), table[6])
 
 
 def test_an_edit_to_a_helper_reloads_the_bot_and_says_which_file(tmp_path):
