@@ -15,7 +15,7 @@ from playground.bot_versions import file_version
 from playground.commands.eval import (NEW_SEED_HELP, GamesAsTheyFinish, check_backend_or_fail, check_workers, first_seed,
                                       match_command, open_store, progress_bar, run_conditions, warn_changed_files,
                                       warn_conditions, warn_repeated)
-from playground.errors import CliError
+from playground.errors import CliError, first_line
 from playground.evaluate import BACKENDS, Tournament, games_per_second, run_tournament
 from playground import argtypes
 
@@ -47,6 +47,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=argtypes.seed, default=None, help=NEW_SEED_HELP.replace("these bots", "these pairings"))
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
+    p.add_argument("--skip-broken", action="store_true",
+                   help="leave out the bots that cannot be built (a py: file with a syntax error or a failing import, "
+                        "a missing or damaged file) and play the rest; the report names them. Without it every such "
+                        "bot is named and nothing is played")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of tables (specs, players and crosstable in rank order, "
@@ -68,6 +72,32 @@ def _identity(spec: str, policy) -> tuple:
     return (type(policy).__name__, str(Path(path).expanduser().resolve()))
 
 
+def _built(args: argparse.Namespace) -> tuple[list, list[dict]]:
+    """Every SPEC built for the arena, and the ones that cannot be (``--skip-broken``: left out and
+    said; without it, a class's five broken bots are named at once, not one per run)."""
+    policies, broken = [], []
+    for spec in args.specs:
+        try:
+            policies.append(make_policy(spec, args.arena))
+        except Exception as exc:  # noqa: BLE001 - whatever stops a bot being built is its reason
+            broken.append((spec, exc))
+
+    def reason(spec: str, exc: Exception) -> str:
+        text = first_line(exc)  # (most begin with the spec, which the list gives already)
+        return text[len(repr(spec)) + 2:] if text.startswith(f"{spec!r}: ") else text
+
+    if broken and not args.skip_broken:
+        if len(broken) == 1:  # (its own message, as any command gives it)
+            print("playground tournament: --skip-broken plays the other bots without it", file=sys.stderr)
+            raise broken[0][1]
+        raise CliError(f"{len(broken)} bots cannot play {args.arena} (--skip-broken plays the others):\n"
+                       + "\n".join(f"  {spec}: {reason(spec, exc)}" for spec, exc in broken))
+    left_out = [{"spec": spec, "reason": reason(spec, exc)} for spec, exc in broken]
+    for item in left_out:
+        print(f"playground tournament: left out {item['spec']}: {item['reason']}", file=sys.stderr)
+    return policies, left_out
+
+
 def run(args: argparse.Namespace) -> int:
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")
@@ -78,10 +108,10 @@ def run(args: argparse.Namespace) -> int:
     check_workers(args.workers)
     check_backend_or_fail(args.backend)
     arena_class(args.arena)
-    policies = [make_policy(s, args.arena) for s in args.specs]
+    policies, left_out = _built(args)
     specs = [p.spec for p in policies]
     if len(specs) < 2:
-        raise CliError("a tournament needs at least two specs")
+        raise CliError("a tournament needs at least two specs" + (" that can play" if left_out else ""))
     same: dict[tuple, list[str]] = {}  # one bot under two spellings (PATH, dqn:PATH, ./PATH) is still one bot
     for spec, policy in zip(specs, policies):
         same.setdefault(_identity(spec, policy), []).append(spec)
@@ -163,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
     report = build_report(t, bootstrap=args.bootstrap, seed=args.seed)
     report.update(seeds=[args.seed, args.seed + pairs - 1], workers=args.workers, out=str(out_dir),
                   time_limit=args.time_limit, move_time=args.move_time,
-                  db=None if store is None else str(store.path))
+                  db=None if store is None else str(store.path), left_out=left_out)
     write_report(report, out_dir)
     if args.json:
         print(json.dumps(report))
@@ -283,6 +313,8 @@ def format_text(rep: dict) -> str:
         f"`playground leaderboard` sorts by, so the two orders can differ.",
         *([PRIOR_NOTE] if any(p["prior_bound"] for p in rep["players"]) else []),
         *(["", "Forfeits (each counted as a loss above):", *forfeit_lines(rep), ""] if rep["forfeits"] else []),
+        *(["", "Left out (could not be built, --skip-broken):", *(f"  {b['spec']}: {b['reason']}" for b in rep["left_out"]),
+           ""] if rep.get("left_out") else []),
         f"{rep['games_per_second']:.1f} games/s, {rep['wall_seconds']:.2f} s wall; report in {rep['out']}/report.html"
         + (f"; recorded in {rep['db']}" if rep["db"] else ""),
     ]
@@ -356,7 +388,7 @@ td{{white-space:nowrap;}}</style></head>
 {rating_rows}</table>
 <p>{e(rep['elo_method'])}. openskill: Plackett-Luce, ordinal = mu &minus; 3 sigma.</p>
 {f"<p>{e(PRIOR_NOTE)}</p>" if any(p["prior_bound"] for p in rep["players"]) else ""}
-{_forfeits_html(rep)}<h2>Crosstable</h2>
+{_left_out_html(rep)}{_forfeits_html(rep)}<h2>Crosstable</h2>
 <p>Each cell: the row's score against the column, then its wins-draws-losses.</p>
 <table><tr><th></th>{head}<th>score</th></tr>
 {cross_rows}</table>
@@ -365,6 +397,14 @@ td{{white-space:nowrap;}}</style></head>
 </body></html>
 """
     path.write_text(page, encoding="utf-8")
+
+
+def _left_out_html(rep: dict) -> str:
+    if not rep.get("left_out"):
+        return ""
+    e = html.escape
+    items = "".join(f"<li><b>{e(b['spec'])}</b>: {e(b['reason'])}</li>" for b in rep["left_out"])
+    return f"<h2>Left out</h2>\n<p>Bots that could not be built (--skip-broken), so they played no game.</p><ul>{items}</ul>\n"
 
 
 def _forfeits_html(rep: dict) -> str:

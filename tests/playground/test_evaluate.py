@@ -868,3 +868,23 @@ def test_a_stop_while_a_finished_chunk_is_written_stores_it_once_and_counts_it(t
         store._conn.set_trace_callback(None)
         assert recorded.rest(("random", "heuristic:1"), results) == []  # nothing left to store at the end
         assert len(store.games()) == 4
+
+
+def test_a_tournament_names_every_bot_that_cannot_be_built_and_skip_broken_plays_the_rest(tmp_path, capsys):
+    (tmp_path / "carol.py").write_text("def act(obs:\n")  # a syntax error
+    (tmp_path / "dan.py").write_text("import nothing_here\n")  # a failing import
+    (tmp_path / "ok.py").write_text("def act(obs):\n    return 7\n")
+    specs = [f"py:{tmp_path / n}.py" for n in ("carol", "dan", "ok")] + ["random"]
+    assert main(["tournament", "tank", *specs, "--games", "2", "--no-db", "--out", str(tmp_path / "r"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "2 bots cannot play tank (--skip-broken plays the others)" in err
+    assert f"  {specs[0]}: carol.py line 1:" in err and f"  {specs[1]}: running dan.py raised ModuleNotFoundError" in err
+    assert not (tmp_path / "r").exists()  # nothing played, no report
+    assert main(["tournament", "tank", *specs, "--games", "2", "--no-db", "--out", str(tmp_path / "r"), "--no-progress",
+                 "--skip-broken"]) == 0
+    said = capsys.readouterr()
+    assert f"playground tournament: left out {specs[0]}: carol.py line 1:" in said.err
+    assert "Left out (could not be built, --skip-broken):" in said.out
+    rep = json.loads((tmp_path / "r" / "results.json").read_text())
+    assert [b["spec"] for b in rep["left_out"]] == specs[:2] and sorted(rep["specs"]) == sorted(specs[2:])
+    assert "<h2>Left out</h2>" in (tmp_path / "r" / "report.html").read_text()
