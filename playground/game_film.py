@@ -53,20 +53,21 @@ def film_report(r: dict) -> str:
     """What ``film_stored_game`` did, in words: the game, the pictures, and whether it is the stored one."""
     from envs.arena import PHYSICS_DT
     from playground.conditions import describe
-    from playground.opponents import short_name
+    from playground.opponents import display_labels
 
     def told(x: dict) -> str:
         cause = _CAUSE_WORDS.get(x["end_cause"], f"by {x['end_cause']}" if x["end_cause"] else "")
-        return f"{short_name(r['a'])}'s {x['outcome']} {cause} after {x['physics_steps'] * PHYSICS_DT:.1f} s".replace("  ", " ")
+        return f"{label[r['a']]}'s {x['outcome']} {cause} after {x['physics_steps'] * PHYSICS_DT:.1f} s".replace("  ", " ")
 
+    label = display_labels([r["a"], r["b"]])  # (alice/bot.py vs bob/bot.py, not bot.py vs bot.py)
     under = f", {describe(r['conditions'])}" if r["conditions"] else ""
-    lines = [f"game {r['game']} ({r['arena']}: {short_name(r['a'])} in seat {r['a_seat']} vs {short_name(r['b'])}, "
+    lines = [f"game {r['game']} ({r['arena']}: {label[r['a']]} in seat {r['a_seat']} vs {label[r['b']]}, "
              f"seed {r['seed']}{under}): {r['pictures']} pictures written to {r['gif']}",
              f"  stored: {told(r['stored'])}"]
-    if r["same"]:
-        lines.append("  replayed: the same game")
+    if r["same"]:  # (the store keeps how a game ended, not its moves: this is as far as it can be checked)
+        lines.append("  replayed: it ends as the stored game did (outcome, how and when alike)")
     else:
-        why = (f"{', '.join(short_name(n) for n in r['changed_files'])} changed since it was played, and this is the file "
+        why = (f"{', '.join(label[n] for n in r['changed_files'])} changed since it was played, and this is the file "
                "as it is now" if r["changed_files"] else
                "a bot here does not play a seed alike (a py: bot drawing random numbers of its own, say)")
         lines.append(f"  replayed: {told(r['replayed'])}: another game than the stored one, as {why}")

@@ -335,10 +335,11 @@ def write_heatmap(rep: dict, path: Path) -> None:
         for j, c in enumerate(row):
             if c is not None:
                 m[i, j] = 100 * c["score"]
-    from playground.opponents import short_name
+    from playground.opponents import display_labels
 
     # checkpoints by file name (the report's tables give the full specs), numbered like the tables
-    labels = [f"{n}. {short_name(spec)}" for n, spec in enumerate(specs, 1)]
+    names = display_labels(specs)  # (two students' bot.py read alice/bot.py and bob/bot.py)
+    labels = [f"{n}. {names[spec]}" for n, spec in enumerate(specs, 1)]
     size = 2.0 + 0.9 * k
     fig, ax = plt.subplots(figsize=(size + 2.0, size + 0.5))
     im = ax.imshow(m, cmap="RdYlGn", vmin=0, vmax=100)
