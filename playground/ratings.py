@@ -210,7 +210,7 @@ def ladder_table_markdown(
                  "move far, up or down._")
     loose = unanchored_bots(ratings)
     if loose:
-        lines.append(f"\n_{anchoring_note(loose, arena, label)}_")
+        lines.append(f"\n_{anchoring_note(loose, arena, label, conditions)}_")
     return "\n".join(lines)
 
 
@@ -219,12 +219,16 @@ def unanchored_bots(ratings: list[Rating]) -> list[str]:
     return [r.name for r in ratings if r.kind == "bot" and not r.anchored]
 
 
-def anchoring_note(bots: list[str], arena: str, label=lambda name: name) -> str:
-    """Why the bots named are not a fixed scale, and the command that would make them one."""
+def anchoring_note(bots: list[str], arena: str, label=lambda name: name, conditions: str = "") -> str:
+    """Why the bots named are not a fixed scale, and the command that would make them one (under
+    the ladder's ``conditions``: games under others would anchor another ladder)."""
+    from playground.conditions import settings
+
+    flags = "".join(f" --{k.replace('_', '-')} {v:g}" for k, v in sorted(settings(conditions).items()))
     if len(bots) == 1:
         partner = "heuristic:1" if bots[0] == "random" else "random"  # (a bot against itself anchors nothing)
         return (f"{label(bots[0])} has no games against other bots here, so its games against people move its "
-                f"rating too; `playground eval {arena} {bots[0]} {partner}` anchors it")
+                f"rating too; `playground eval {arena} {bots[0]} {partner}{flags}` anchors it")
     return (f"{len(bots)} bots ({', '.join(label(b) for b in bots[:4])}{', …' if len(bots) > 4 else ''}) have no "
             f"games against other bots here, so their games against people move their ratings too; "
-            f"`playground tournament {arena} {' '.join(bots)}` anchors them")
+            f"`playground tournament {arena} {' '.join(bots)}{flags}` anchors them")

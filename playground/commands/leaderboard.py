@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(ratings))
     loose = unanchored_bots(ratings)
     if loose:
-        print(anchoring_note(loose, args.arena))
+        print(anchoring_note(loose, args.arena, conditions=conditions))
     earlier = [t for t in tallies if t.earlier_versions]
     if earlier:  # a bot edited or retrained since (even a comment) counts afresh: its old games are not lost
         print("not rated, as the bot's file has changed since they were played (a new version counts afresh; "

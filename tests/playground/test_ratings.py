@@ -90,6 +90,9 @@ def test_a_bot_without_bot_games_is_named_as_not_anchored_with_the_command_that_
     from playground.ratings import anchoring_note
 
     assert "`playground eval tank random heuristic:1`" in anchoring_note(["random"], "tank")  # never random vs random
+    # a ladder of 10-second rounds is anchored by games under them, not by the arena's own 60 s
+    assert "`playground tournament tank a.py b.py --move-time 0.5 --time-limit 10` anchors them" in anchoring_note(
+        ["a.py", "b.py"], "tank", conditions="move_time=0.5,time_limit=10")
 
 
 def test_chance_against_a_beaten_weak_bot(tmp_path):
