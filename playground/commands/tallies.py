@@ -163,17 +163,24 @@ def run(args: argparse.Namespace) -> int:
         print(f"tallies from {path} (abandoned rounds are not counted in W-D-L, games or score{under})")
         print(format_table(shown))
     else:
-        print(f"no games in {path} under {describe(asked_for)}")
+        print(f"no games in {path} under {describe(asked_for)}{' conditions' if not asked_for else ''}")
     other = [t for t in rows if t.other_conditions]
     if other:  # a shortened round or a move clock plays another game: its tally is another one
-        print(f"not counted{' above' if shown else ''}, as they were played under other conditions (`playground games` "
-              f"lists them in its conditions column; {conditions_hint(left_out)} tallies them): "
-              + "; ".join(f"{t.arena}: {t.player} vs {t.opponent}: {t.other_conditions} games" for t in other))
+        print(_listed(f"not counted{' above' if shown else ''}, as they were played under other conditions "
+                      f"(`playground games` lists them in its conditions column; {conditions_hint(left_out)} tallies them)",
+                      [f"{t.arena}: {t.player} vs {t.opponent}: {t.other_conditions} games" for t in other]))
     earlier = [t for t in shown if t.earlier_versions]
     if earlier:  # said below the table, not as a column: it is rare and the table is wide already
-        print("not counted above, as the bot's file has changed since they were played: "
-              + "; ".join(f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier))
+        print(_listed("not counted above, as the bot's file has changed since they were played",
+                      [f"{t.player} vs {t.opponent}: {t.earlier_versions} games" for t in earlier]))
     return 0
+
+
+def _listed(head: str, items: list[str]) -> str:
+    """``head: a; b`` for a few items, else one item a line below it (a class's 55 pairings)."""
+    if len(items) <= 3:
+        return f"{head}: " + "; ".join(items)
+    return f"{head}:\n" + "\n".join(f"  {item}" for item in items)
 
 
 def _pct(x: float) -> str:

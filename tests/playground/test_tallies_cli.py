@@ -232,3 +232,16 @@ def test_leaderboard_prints_the_ratings_ladder(db, capsys):
 
     assert main(["leaderboard", "soccer", "--db", str(db)]) == 0
     assert capsys.readouterr().out == f"no rated games in soccer in {db}: games are stored in sumo, tank\n"
+
+
+def test_many_matchups_left_out_are_listed_one_a_line(tmp_path, capsys):
+    db = tmp_path / "s.sqlite3"
+    with Store(db) as store:
+        for opponent in ("random", "heuristic:1", "heuristic:2", "heuristic:3"):
+            store.record_game(arena="tank", a_spec="heuristic:5", b_spec=opponent, outcome="win", seed=0,
+                              conditions="time_limit=10")
+    assert main(["tallies", "--db", str(db)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("no games in") and lines[0].endswith("under the arena's own conditions")
+    assert "`--conditions time_limit=10` tallies them):" in lines[1]
+    assert lines[2:] == [f"  tank: heuristic:5 vs {o}: 1 games" for o in ("heuristic:1", "heuristic:2", "heuristic:3", "random")]
