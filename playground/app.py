@@ -953,8 +953,8 @@ class TabUI:
             self.notify(data["title"], data["message"], data.get("color"), seconds=6.0)
         elif kind == "bot_failed":
             if self.host is None:  # the whole message, with the bot's traceback, where its author looks
-                print(f"playground: bot {data['spec']} failed: {data['message']}", flush=True)
-            first = data["message"].splitlines()[0]
+                print(f"playground: bot {data['spec']} failed: {data['message']}", file=sys.stderr, flush=True)
+            first = (data["message"].splitlines() or ["its error says nothing"])[0]
             after = (f"The round was abandoned; {self.bot_label(data['replaced_by'])} plays from a new match."
                      if data["replaced_by"] else "It no longer drives your seat; your keys do.")
             self.notify(f"Bot {self.bot_label(data['spec'])} failed", f"{first}. {after} Fix it and pick it "

@@ -351,7 +351,7 @@ def test_python_bots_named_at_serve_are_listed_and_a_failing_one_is_replaced_wit
         page.get_by_text("Bot broken_bot.py failed").first.wait_for(timeout=15_000)
         assert page.get_by_text("act raised ZeroDivisionError").count() >= 1
         wait_for(lambda: s.tab(cid)["session"]["opponent"] == "heuristic:3", 10, "heuristic:3 in seat 1")
-        wait_for(lambda: "broken_bot.py\", line 6, in act" in s.out_path.read_text(), 10, "the traceback in the terminal")
+        wait_for(lambda: "broken_bot.py\", line 6, in act" in s.log_path.read_text(), 10, "the traceback in the terminal")
         choose(page, "Arena", "tank")  # the sumo bot plays only sumo, so tank does not list it
         wait_for(lambda: s.tab(cid)["session"]["arena"] == "tank", 10, "the tank arena")
         options = wait_for(lambda: (o := s.tab(cid)["opponent_options"]) and "sumo_bot.py" not in o and o, 10,
