@@ -12,6 +12,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterable
 
+from agents.specs import SHIPPED_PREFIX
 from playground.opponents import display_labels, folder_and_name, menu_label
 
 
@@ -38,8 +39,16 @@ class OpponentMenu:
     def relist(self, specs: Iterable[str]) -> list[str]:
         """List ``specs`` afresh (an arena switch, a checkpoint that came or went); their labels."""
         by_label: dict[str, str] = {}  # built aside and swapped in whole: a reader never sees it half filled
-        for spec in specs:
-            by_label[unused_label(spec, by_label)] = spec
+        specs = list(specs)
+        plain = [menu_label(spec) for spec in specs]
+        for spec, label in zip(specs, plain):
+            # two files of one name (alice/bot.py, bob/bot.py) are each listed by their folder, not the
+            # first one bare; a shipped bot keeps its own label beside a copy of it
+            if plain.count(label) > 1 and not spec.startswith(SHIPPED_PREFIX):
+                label = folder_and_name(spec)
+            while label in by_label:
+                label += "'"
+            by_label[label] = spec
         with self.lock:
             self._by_label = by_label
         return list(by_label)

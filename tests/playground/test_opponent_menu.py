@@ -18,6 +18,20 @@ def test_an_unlisted_bot_gets_a_label_of_its_own_and_a_listed_one_keeps_its_labe
     assert menu.offers("random") and not menu.offers("heuristic:9") and menu.spec("heuristic:9") is None
 
 
+def test_two_listed_files_of_one_name_are_both_listed_by_their_folder_and_a_shipped_bot_keeps_its_name(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    menu = OpponentMenu()
+    assert menu.relist(["random", "py:/class/alice/bot.py", "py:/class/bob/bot.py"]) == [
+        "random", "alice/bot.py", "bob/bot.py"]  # not "bot.py" for whichever came first
+    models = tmp_path / "models"
+    models.mkdir()
+    copy = shutil.copy(Path(__file__).resolve().parents[2] / "static/bots/tank_dqn.safetensors", models)
+    assert menu.relist(["static/bots/tank_dqn.safetensors", str(copy)]) == [
+        "Tank DQN (tank_dqn.safetensors)", "models/tank_dqn.safetensors"]  # (the copy has the same friendly name)
+
+
 def test_a_relist_replaces_the_whole_list():
     menu = OpponentMenu()
     menu.relist(["random", "heuristic:1"])
