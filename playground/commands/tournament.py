@@ -38,7 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("arena", help=f"arena to play ({', '.join(ARENAS)})")
-    p.add_argument("specs", metavar="SPEC", nargs="+", help=f"two or more policy specs ({', '.join(valid_spec_help())})")
+    p.add_argument("specs", metavar="SPEC", nargs="+",
+                   help=f"two or more policy specs ({', '.join(valid_spec_help())}); a file spec with a wildcard, "
+                        f"quoted ('py:class/*/bot.py'), enters every file it matches")
     p.add_argument("--games", type=int, default=20, help="games per pairing, rounded up to pairs (default: 20)")
     p.add_argument("--out", default=None, help="report folder (default: ./tournament-ARENA-TIMESTAMP)")
     p.add_argument("--force", action="store_true", help="write into an --out folder that already holds a report")
@@ -72,11 +74,30 @@ def _identity(spec: str, policy) -> tuple:
     return (type(policy).__name__, str(Path(path).expanduser().resolve()))
 
 
+def _expanded(specs: list[str]) -> list[str]:
+    """Specs with a wildcard in their file (``'py:class/*/bot.py'``, quoted so the shell leaves it)
+    as one spec per matching file, in order; the others as given."""
+    import glob
+
+    out = []
+    for spec in specs:
+        kind, sep, rest = spec.partition(":")
+        prefix, path = (f"{kind}:", rest) if sep and kind in SPEC_KINDS else ("", spec)
+        if not any(c in path for c in "*?[") or not path.endswith((".py", ".safetensors", ".zip", ".json")):
+            out.append(spec)
+            continue
+        found = sorted(glob.glob(str(Path(path).expanduser()), recursive=True))
+        if not found:
+            raise CliError(f"{spec}: no file matches {path}")
+        out += [prefix + f for f in found]
+    return out
+
+
 def _built(args: argparse.Namespace) -> tuple[list, list[dict]]:
     """Every SPEC built for the arena, and the ones that cannot be (``--skip-broken``: left out and
     said; without it, a class's five broken bots are named at once, not one per run)."""
     policies, broken = [], []
-    for spec in args.specs:
+    for spec in _expanded(args.specs):
         try:
             policies.append(make_policy(spec, args.arena))
         except Exception as exc:  # noqa: BLE001 - whatever stops a bot being built is its reason

@@ -888,3 +888,17 @@ def test_a_tournament_names_every_bot_that_cannot_be_built_and_skip_broken_plays
     rep = json.loads((tmp_path / "r" / "results.json").read_text())
     assert [b["spec"] for b in rep["left_out"]] == specs[:2] and sorted(rep["specs"]) == sorted(specs[2:])
     assert "<h2>Left out</h2>" in (tmp_path / "r" / "report.html").read_text()
+
+
+def test_a_tournament_spec_with_a_wildcard_enters_every_file_it_matches(tmp_path, capsys):
+    for student, row in (("alice", 7), ("bob", 0)):
+        (tmp_path / student).mkdir()
+        (tmp_path / student / "bot.py").write_text(f"def act(obs):\n    return {row}\n")
+        (tmp_path / student / "helpers.py").write_text("X = 1\n")  # not a bot: the pattern names bot.py
+    assert main(["tournament", "tank", f"py:{tmp_path}/*/bot.py", "random", "--games", "2", "--no-db",
+                 "--out", str(tmp_path / "r"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert sorted(rep["entered_as"]) == sorted([f"py:{tmp_path / 'alice' / 'bot.py'}", f"py:{tmp_path / 'bob' / 'bot.py'}",
+                                                "random"])
+    assert main(["tournament", "tank", f"py:{tmp_path}/*/nobot.py", "random", "--no-db"]) == 2
+    assert "no file matches" in capsys.readouterr().err
