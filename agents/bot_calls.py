@@ -49,15 +49,38 @@ def stuck_at(stack: list[traceback.FrameSummary]) -> str:
 
 
 # ---------------------------------------------------------------------- a bot's prints
+MUTE_ENV = "PLAYGROUND_MUTE_BOTS"  # set (``--mute-bots``): bots' prints are dropped, in worker processes too
+
+
+def mute_bot_prints() -> None:
+    """Drop what bots print from here on, in this process and the workers it starts (a class's
+    chatty bot buried a tournament's progress under 3,000 lines)."""
+    os.environ[MUTE_ENV] = "1"
+
+
+class _Dropped:
+    def write(self, text):
+        return len(text)
+
+    def writelines(self, lines):
+        pass
+
+
+_DROPPED = _Dropped()
+
+
 class _StdoutRouter:
     """Stands in for sys.stdout while bots run: what a bot's own call writes (its thread is
-    inside ``prints_to_stderr``) goes to stderr, anything else to the stream it replaced."""
+    inside ``prints_to_stderr``) goes to stderr (or nowhere, muted), anything else to the
+    stream it replaced."""
 
     def __init__(self, real):
         self.real = real
 
     def _target(self):
-        return sys.stderr if getattr(_IN_BOT, "depth", 0) else self.real
+        if not getattr(_IN_BOT, "depth", 0):
+            return self.real
+        return _DROPPED if os.environ.get(MUTE_ENV) else sys.stderr
 
     def write(self, text):
         return self._target().write(text)

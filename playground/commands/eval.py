@@ -61,6 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds of play per game (default: the arena's)")
     p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
+    p.add_argument("--mute-bots", action="store_true", help="drop what py: bots print (by default it goes to stderr, beside the progress)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar (a terminal gets a bar; a log or a pipe a line every 10 s)")
     p.add_argument("--db", default=None, help="SQLite store to record games in (default: the user data folder)")
@@ -313,6 +314,10 @@ def _refuse_idle_flags(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.mute_bots:
+        from agents.bot_calls import mute_bot_prints
+
+        mute_bot_prints()
     _refuse_idle_flags(args)
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")

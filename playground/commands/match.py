@@ -39,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=argtypes.seconds, default=None, help="seconds per game (default: the arena's)")
     p.add_argument("--move-time", type=argtypes.move_seconds, default=None, metavar="SECONDS", help=argtypes.MOVE_TIME_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--mute-bots", action="store_true", help="drop what py: bots print (by default it goes to stderr, beside the progress)")
     p.add_argument("--gif", type=Path, default=None, metavar="FILE.gif",
                    help="also film the first game (P0 in seat 0, the first seed) as an animated top-down GIF, "
                         "15 pictures a second in real time; for a README, a paper or a bug report")
@@ -49,6 +50,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.mute_bots:
+        from agents.bot_calls import mute_bot_prints
+
+        mute_bot_prints()
     arena_class(args.arena)
     a = make_policy(args.p0, args.arena)
     b = make_policy(args.p1, args.arena)

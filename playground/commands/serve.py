@@ -53,6 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the first round waits for the player's first key, stick or touch, and a round with no input "
                         "at all is left out of the match, tallies and recording and waits for a key to be played "
                         "again, so rounds nobody played stay out of the tallies")
+    p.add_argument("--mute-bots", action="store_true", help="drop what py: bots print (by default it goes to the terminal's stderr)")
     p.add_argument("--demos-root", "--demos-dir", dest="demos_dir", metavar="DIR", type=Path, default=None,
                    help="datasets root recorded demonstrations go to, as train, eval and demos --root take it "
                         "(default: $XDG_DATA_HOME/arena-playground/datasets)")
@@ -130,6 +131,10 @@ def _made_for_another_arena(exc: Exception) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.mute_bots:
+        from agents.bot_calls import mute_bot_prints
+
+        mute_bot_prints()
     # a tab's frame can be on its way while its page closes (a reload): viser then warns that
     # the update went to a closed connection, which is no fault and nothing a user can act on
     warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)

@@ -54,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "a missing or damaged file) and play the rest; the report names them. Without it every such "
                         "bot is named and nothing is played")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the Elo intervals (default: 200)")
+    p.add_argument("--mute-bots", action="store_true", help="drop what py: bots print (by default it goes to stderr, beside the progress)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of tables (specs, players and crosstable in rank order, "
                         "best first; entered_as lists the specs as given)")
@@ -120,6 +121,10 @@ def _built(args: argparse.Namespace) -> tuple[list, list[dict]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.mute_bots:
+        from agents.bot_calls import mute_bot_prints
+
+        mute_bot_prints()
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")
     if args.bootstrap < 0:

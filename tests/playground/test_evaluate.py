@@ -902,3 +902,21 @@ def test_a_tournament_spec_with_a_wildcard_enters_every_file_it_matches(tmp_path
                                                 "random"])
     assert main(["tournament", "tank", f"py:{tmp_path}/*/nobot.py", "random", "--no-db"]) == 2
     assert "no file matches" in capsys.readouterr().err
+
+
+def test_mute_bots_drops_what_a_bot_prints_in_workers_too(tmp_path, capfd, monkeypatch):
+    from agents.bot_calls import MUTE_ENV
+
+    monkeypatch.setenv(MUTE_ENV, "")  # (restored after the test: --mute-bots sets it for the process)
+    # (capfd: the worker processes write to the file descriptors, which capsys does not see)
+    chatty = tmp_path / "chatty.py"
+    chatty.write_text("def act(obs):\n    print('CHATTY', obs[0])\n    return 7\n")
+    spec = f"py:{chatty}"
+    assert main(["match", "--arena", "tank", "--p0", spec, "--p1", "random", "--games", "2", "--time-limit", "1", "--json"]) == 0
+    said = capfd.readouterr()
+    assert "CHATTY" in said.err and "CHATTY" not in said.out  # to stderr by default
+    assert main(["eval", "tank", spec, "random", "--games", "40", "--time-limit", "0.5", "--no-db", "--workers", "2",
+                 "--mute-bots", "--json"]) == 0  # (more than one chunk of pairs: the worker processes play)
+    said = capfd.readouterr()
+    out = json.loads(said.out)
+    assert "CHATTY" not in said.err and out["games"] == 40 and out["workers"] == 2
