@@ -6,6 +6,7 @@ import argparse
 import datetime as dt
 import html
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -343,6 +344,7 @@ def format_text(rep: dict) -> str:
            ""] if rep.get("left_out") else []),
         f"{rep['games_per_second']:.1f} games/s, {rep['wall_seconds']:.2f} s wall; report in {rep['out']}/report.html"
         + (f"; recorded in {rep['db']}" if rep["db"] else ""),
+        f"play the winner in the browser: playground serve --arena {rep['arena']} --opponent {shlex.quote(specs[0])}",
     ]
     return "\n".join(lines)
 

@@ -885,6 +885,8 @@ def test_a_tournament_names_every_bot_that_cannot_be_built_and_skip_broken_plays
     said = capsys.readouterr()
     assert f"playground tournament: left out {specs[0]}: carol.py line 1:" in said.err
     assert "Left out (could not be built, --skip-broken):" in said.out
+    rep_specs = json.loads((tmp_path / "r" / "results.json").read_text())["specs"]
+    assert f"play the winner in the browser: playground serve --arena tank --opponent {rep_specs[0]}" in said.out
     rep = json.loads((tmp_path / "r" / "results.json").read_text())
     assert [b["spec"] for b in rep["left_out"]] == specs[:2] and sorted(rep["specs"]) == sorted(specs[2:])
     assert "<h2>Left out</h2>" in (tmp_path / "r" / "report.html").read_text()
