@@ -128,6 +128,7 @@ import gymnasium as gym
 import h5py
 import numpy as np
 
+from agents.interrupts import deferred_interrupts
 import envs  # noqa: F401  (registers the playground/<Arena>-v0 gym ids)
 from envs import GYM_IDS
 from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT, Arena, Event
@@ -828,7 +829,9 @@ class Recorder:
         target = self.h5_path
         staging = None
         try:
-            with file_lock(lock_path(folder)):
+            # a finished round is saved whole: a Ctrl-C that lands while it is written waits for the end
+            # (``demos generate`` says the finished rounds are kept; one half-saved would be dropped)
+            with deferred_interrupts(), file_lock(lock_path(folder)):
                 _remove_leftovers(folder)  # of a commit killed midway; we hold the lock
                 try:
                     if not (folder / "data" / METADATA).exists():
