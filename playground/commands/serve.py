@@ -131,7 +131,7 @@ def _made_for_another_arena(exc: Exception) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.mute_bots:
+    if getattr(args, "mute_bots", False):  # (demos replay builds its own arguments for serve)
         from agents.bot_calls import mute_bot_prints
 
         mute_bot_prints()
