@@ -20,13 +20,25 @@ def _tank0(render) -> tuple[float, float]:
     return (round(float(t["x"]), 5), round(float(t["y"]), 5))
 
 
-def _scrub(page, server, cid, seconds: float) -> dict:
-    """Type a time into the slider's box and wait for its frame to be drawn."""
+def _scrub(page, server, cid, seconds: float, attempts: int = 3) -> dict:
+    """Type a time into the slider's box and wait for its frame to be drawn.
+
+    Typed again if the frame never comes: just after a Pause, a slider position the server
+    sent while still playing can reach the browser after the fill and overwrite the typed
+    time before Enter (on a loaded machine; twice in CI). The server drew the frame it was
+    given, which each miss prints."""
     frame = int(round(seconds * 60))
     box = gui_input(page, "Time (s)")
-    box.fill(f"{seconds:g}")
-    box.press("Enter")
-    return wait_for(lambda: (r := _replay(server, cid)).get("drawn") == frame and r, 20, f"frame {frame} drawn")
+    for _ in range(attempts):
+        box.fill(f"{seconds:g}")
+        box.press("Enter")
+        try:
+            return wait_for(lambda: (r := _replay(server, cid)).get("drawn") == frame and r, 8, f"frame {frame} drawn")
+        except AssertionError:
+            r = _replay(server, cid)
+            print(f"scrub to {seconds:g} s: frame {r.get('drawn')} drawn, not {frame} (box {box.input_value()!r},"
+                  f" playing {r.get('playing')}): typing it again")
+    raise AssertionError(f"frame {frame} never drawn after {attempts} tries: {_replay(server, cid).get('drawn')} is")
 
 
 def _list_rounds(page, server, cid, target: int, attempts: int = 3) -> None:
