@@ -33,6 +33,7 @@ side. A third tab gets "that match is full".
 from __future__ import annotations
 
 import json
+import math
 import secrets
 import sys
 import threading
@@ -62,7 +63,7 @@ from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
 from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
 from playground.session_runner import SessionRunner
-from playground.stall_watch import StallWatch
+from playground.stall_watch import STOP_SECONDS, StallWatch
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
 SCORE_AXIS = (0.0, 100.0)  # the running-score plot's y axis: Store.running_score is in percent
@@ -114,6 +115,7 @@ class PlaygroundApp:
         wait_for_input: bool = True,
         restore_choices: bool = False,
         lighting: str = "auto",
+        stop_stuck_bots: float = STOP_SECONDS,
     ):
         self.server = server
         lighting_for(lighting, None)  # an unknown mode fails here, not in the first tab
@@ -144,7 +146,8 @@ class PlaygroundApp:
         server.gui.main_panel.dock_right()
         server.on_client_connect(self._connect)
         server.on_client_disconnect(self._disconnect)
-        self.stall_watch = StallWatch(self._live_tabs)  # a tick that never ends (a bot's endless loop) is named
+        # a tick that never ends (a bot's endless loop) is named, and the bot stopped (0: never)
+        self.stall_watch = StallWatch(self._live_tabs, stop_seconds=stop_stuck_bots or math.inf)
         self.stall_watch.start()
         self.checkpoint_watch = CheckpointWatch(self._checkpoints_changed)  # a bot trained meanwhile is listed
         self.checkpoint_watch.start()

@@ -59,6 +59,7 @@ import numpy as np
 from agents.checkpoint import OtherArenaError
 from agents.policy import Policy
 from agents.specs import PolicySpecError, make_policy
+from agents.stoppable_calls import BotStopped, StoppableCalls
 from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
 from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
@@ -92,7 +93,7 @@ def _bot_error_text(exc: Exception) -> str:
     """A bot's error as the user reads it: our own errors say it all; others get their type. The
     first line is the notice's; the traceback below it is for the terminal (a ``py:`` bot's error
     carries its own, the user's frames only)."""
-    if isinstance(exc, PolicySpecError):
+    if isinstance(exc, (PolicySpecError, BotStopped)):
         return str(exc)
     first = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
     return first + "\n" + "".join(traceback.format_exception(exc)).rstrip()
@@ -101,7 +102,7 @@ def _bot_error_text(exc: Exception) -> str:
 class _BotRaised(Exception):
     """A seat's bot raised while deciding (carried out of the seat loop to ``_bot_failed``)."""
 
-    def __init__(self, index: int, error: Exception):
+    def __init__(self, index: int, error: Exception | BotStopped):
         super().__init__(index, error)
         self.index, self.error = index, error
 
@@ -172,6 +173,7 @@ class Session:
         if round_seconds is not None and not (round_seconds > 0 and math.isfinite(round_seconds)):
             raise ValueError(f"round_seconds must be a positive number, got {round_seconds}")
         self.lock = threading.RLock()
+        self.bot_calls = StoppableCalls()  # the loop's calls into bots: a stuck one is stopped (playground.stall_watch)
         self._commands: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self.policy_factory = policy_factory
         self.store = store
@@ -287,8 +289,8 @@ class Session:
                 elif not hasattr(seat.policy, "reload_if_changed"):
                     self._reload_changed_file(seat, quiet)
                 try:
-                    seat.policy.reset(self.round_seed + 1 + i)
-                except Exception as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
+                    self.bot_calls.run(seat.policy.reset, self.round_seed + 1 + i)
+                except (Exception, BotStopped) as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
                     if self._bot_failed(i, exc):
                         return  # (a new match started, and with it this round afresh)
         self.phase = "countdown" if self.countdown_ticks else "playing"
@@ -498,8 +500,8 @@ class Session:
                 return
             if policy is not None:
                 try:
-                    policy.reset(self.round_seed + 1)
-                except Exception as exc:  # noqa: BLE001 - its own bug: it does not drive, and the tab is told
+                    self.bot_calls.run(policy.reset, self.round_seed + 1)
+                except (Exception, BotStopped) as exc:  # noqa: BLE001 - its own bug: it does not drive, and the tab is told
                     self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                     return
             seat.policy, seat.last, seat.taking_over = policy, None, False
@@ -783,8 +785,8 @@ class Session:
                 self._emit("error", message=f"cannot play from here: {problem}")
                 return
             try:  # before anything changes: a bot that cannot start leaves the match as it was
-                policy.reset(int(self.rng.integers(2**31 - 1)))
-            except Exception as exc:  # noqa: BLE001
+                self.bot_calls.run(policy.reset, int(self.rng.integers(2**31 - 1)))
+            except (Exception, BotStopped) as exc:  # noqa: BLE001
                 self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                 return
             self._abandon_round()
@@ -1108,8 +1110,8 @@ class Session:
         observation = self.arena.observe(index)  # (ours: an error here is no bot's fault)
         start = time.perf_counter()
         try:
-            controls = self.arena.controller.validate(policy.act(observation), who)
-        except Exception as exc:  # noqa: BLE001
+            controls = self.arena.controller.validate(self.bot_calls.run(policy.act, observation), who)
+        except (Exception, BotStopped) as exc:  # noqa: BLE001
             raise _BotRaised(index, exc) from exc
         times = self._decision_seconds[index]
         times.append(time.perf_counter() - start)

@@ -16,6 +16,7 @@ from collections import deque
 
 import numpy as np
 
+from agents.stoppable_calls import BotStopped
 from playground.session import TICK_HZ, Session
 
 
@@ -79,7 +80,7 @@ class SessionRunner:
                     state = session.render_state()
                     for v in list(session.viewers):
                         v.on_frame(session, state)
-            except Exception as exc:  # keep the tab alive; say what broke
+            except (Exception, BotStopped) as exc:  # keep the tab alive; say what broke (a stop that went off late too)
                 print(f"playground: session loop error: {exc!r}")
                 session.loop_failed(exc)
                 time.sleep(0.5)

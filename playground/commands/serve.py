@@ -16,6 +16,7 @@ from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError, first_line
 from playground.lighting import LIGHTING_MODES
+from playground.stall_watch import STOP_SECONDS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,6 +54,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the first round waits for the player's first key, stick or touch, and a round with no input "
                         "at all is left out of the match, tallies and recording and waits for a key to be played "
                         "again, so rounds nobody played stay out of the tallies")
+    p.add_argument("--stop-stuck-bots", type=argtypes.pause_seconds, default=STOP_SECONDS, metavar="SECONDS",
+                   help="stop a bot's act or reset that has run this long without returning (an endless loop "
+                        "in a py: bot would hold its tab's game and a core until a restart); a built-in bot "
+                        f"plays on and the tab says where it was stuck. 0 never stops one (default: {STOP_SECONDS:g})")
     p.add_argument("--mute-bots", action="store_true", help="drop what py: bots print (by default it goes to the terminal's stderr)")
     p.add_argument("--demos-root", "--demos-dir", dest="demos_dir", metavar="DIR", type=Path, default=None,
                    help="datasets root recorded demonstrations go to, as train, eval and demos --root take it "
@@ -215,6 +220,7 @@ def run(args: argparse.Namespace) -> int:
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,
         lighting=getattr(args, "lighting", "auto"),
+        stop_stuck_bots=getattr(args, "stop_stuck_bots", STOP_SECONDS),
     )
     app_ref["app"] = app
 

@@ -58,3 +58,47 @@ def test_stuck_at_prefers_the_users_frame_and_copes_with_an_empty_stack():
               traceback.FrameSummary("/usr/lib/python3.11/random.py", 3, "random")]
     assert stuck_at(frames) == "mine.py line 12 (act)"
     assert stuck_at([]) == "an unknown place"
+
+
+def test_a_bot_in_an_endless_loop_is_stopped_and_a_built_in_bot_plays_on(tmp_path, capsys):
+    bot = tmp_path / "forever.py"
+    bot.write_text("class Bot:\n    def __init__(self, arena):\n        self.n = 0\n"
+                   "    def act(self, obs):\n        self.n += 1\n        while self.n > 3:\n"
+                   "            try:\n                self.n += 1\n            except Exception:\n"
+                   "                pass\n        return 0\nmake_bot = Bot\n")
+    pilot = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    session = Session("tank", pilot=pilot, opponent=f"py:{bot}", countdown=0.0, seed=0)
+    events = []
+
+    class Viewer:
+        def on_frame(self, session, state):
+            pass
+
+        def on_event(self, session, kind, data):
+            events.append((kind, data))
+
+    session.viewers.append(Viewer())
+    runner = SessionRunner(session, name="stop-test")
+    tab = Tab(runner)
+    watch = StallWatch(lambda: [tab], stall_seconds=0.5, period=0.2, stop_seconds=1.5)
+    runner.start()
+    watch.start()
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and session.seats[1].name == f"py:{bot}":
+            time.sleep(0.1)
+        frames = runner.frames
+        time.sleep(0.5)
+        ticking_on = runner.frames - frames
+    finally:
+        watch.stop()
+        runner.stop()
+        session.close()
+    assert session.seats[1].name == "heuristic:3", session.seats[1].name
+    assert ticking_on > 10, "the game loop runs again"
+    failed = [d for k, d in events if k == "bot_failed"]
+    assert len(failed) == 1 and failed[0]["replaced_by"] == "heuristic:3", failed
+    assert "forever.py line" in failed[0]["message"] and "was stopped" in failed[0]["message"], failed[0]["message"]
+    titles = [t for t, _ in tab.notes]
+    assert titles == ["The game is stuck"], tab.notes  # the session's "Bot ... failed" notice says the rest
+    assert "stopped a bot stuck" in capsys.readouterr().out

@@ -180,3 +180,23 @@ def test_a_new_tab_whose_server_bot_no_longer_loads_plays_the_default_bot_and_sa
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_bot_in_an_endless_loop_is_stopped_and_the_tab_plays_on_against_the_default_bot(make_app, tmp_path):
+    bot = tmp_path / "looper.py"
+    bot.write_text("calls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
+                   "    while calls > 3:\n        pass\n    return 7\n")
+    app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=2.0)
+    page, tab = open_tab(app)
+    try:
+        wait_for(lambda: page.saw("The game is stuck"), 20, "the stall notice")
+        wait_for(lambda: page.saw("Bot looper.py failed"), 20, "the bot to be stopped")
+        assert page.saw("looper.py line 6 (act), and was stopped") or page.saw("looper.py line 7 (act), and was stopped"), \
+            page.notes  # (the loop's two lines)
+        assert page.saw("heuristic:3 plays from a new match"), page.notes
+        assert tab.session.opponent == "heuristic:3"
+        step = tab.session.snapshot()["step"]
+        wait_for(lambda: tab.session.snapshot()["step"] > step + 30, 10, "the game to run on")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
