@@ -406,13 +406,13 @@ class Session:
         """Switch seat 1 to the bot ``spec`` from the next round (or at once, which starts a
         new match). Returns an error message if the spec cannot be built; the match then
         carries on with the current opponent."""
+        version = file_version(spec)  # before the load, as set_assist: a rewrite meanwhile is seen, and loaded, next round
         try:
             policy = self.policy_factory(spec, self.arena_name)
         except (PolicySpecError, UnknownArenaError, ValueError, OSError, RuntimeError) as exc:
             return self._report(f"cannot use opponent {spec!r}: {_without_spec(exc, spec)}")
         except Exception as exc:  # a corrupt checkpoint can fail in many ways
             return self._report(f"cannot use opponent {spec!r}: {exc!r}")
-        version = file_version(policy.spec)  # the file as loaded now: what its rounds are stamped with
 
         def apply() -> None:
             self._drop_blind()

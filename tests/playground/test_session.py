@@ -1068,7 +1068,7 @@ def test_a_checkpoint_rewritten_while_it_plays_is_reloaded_between_rounds_and_it
     run_until(s, lambda: s.round_index == 1 and s.phase == "playing")
     update_metadata(live, {"name": "Tank DQN retrained"})  # as `train --force` into the same file
     second = file_version(str(live))
-    assert second != first
+    assert second != first, loads
     run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
     notices = [d for k, d in rec.events if k == "notice"]
     assert [n["title"] for n in notices] == ["Bot reloaded"] and "live.safetensors changed on disk" in notices[0]["message"]
@@ -1081,6 +1081,39 @@ def test_a_checkpoint_rewritten_while_it_plays_is_reloaded_between_rounds_and_it
     refused = [d for k, d in rec.events if k == "notice" and d["title"] == "Bot not reloaded"]
     assert len(refused) == 1 and "cannot be used" in refused[0]["message"]  # once, not every round
     assert s.seats[1].version == second and s.opponent == str(live)  # the loaded net plays on
+
+
+def test_an_opponent_rewritten_while_it_loads_plays_its_new_file_from_its_first_round(tmp_path, store):
+    # the file's version is read before the load: a rewrite landing during the load (a `train --force`
+    # finishing) is then seen when the round starts, not stamped on the old weights for good
+    import shutil
+
+    from agents.checkpoint import update_metadata
+    from agents.specs import make_policy
+    from playground.bot_versions import file_version
+
+    live = tmp_path / "live.safetensors"
+    shutil.copy(REPO / "static/bots/tank_dqn.safetensors", live)
+    first = file_version(str(live))
+    loads = []
+
+    def rewritten_while_loading(spec, arena):
+        policy = make_policy(spec, arena)
+        if spec == str(live) and spec not in loads:
+            update_metadata(live, {"name": "Tank DQN retrained"})  # lands just after the file was read
+        loads.append(spec)
+        return policy
+
+    s, _, rec = make(store=store, round_seconds=0.5, best_of=9, policy_factory=rewritten_while_loading)
+    assert s.set_opponent(str(live), at_once=True) is None
+    run_until(s, lambda: s.round_index == 1 and s.phase == "playing" and s.opponent == str(live))
+    second = file_version(str(live))
+    assert second != first, loads
+    assert loads.count(str(live)) == 2, "the new file was loaded for the round"
+    assert s.seats[1].version == second and s.seats[1].policy.name == "Tank DQN retrained"
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["Bot reloaded"]
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
+    assert loads.count(str(live)) == 2 and [g["b_version"] for g in store.games()] == [second]
 
 
 def test_a_takeover_driver_rewritten_while_it_drives_me_drives_its_new_file_from_the_next_round(tmp_path, store):
