@@ -219,6 +219,10 @@ def first_seed(args: argparse.Namespace, store, pairs_of_bots: list[tuple[str, s
             t = store.stored_seeds(args.arena, a, b, 0, argtypes.MAX_SEED, conditions)[1]
             top = t if top is None or (t is not None and t > top) else top
     seed = 0 if top is None else top + 1
+    if seed + pairs - 1 > argtypes.MAX_SEED:  # (seeds end at 2**32 - 1: after a run given such a high --seed)
+        raise CliError(f"the store holds games of {'these bots' if len(pairs_of_bots) == 1 else 'these pairings'} on "
+                       f"seeds up to {top}, and the {pairs} after it would pass the last seed, {argtypes.MAX_SEED}: "
+                       f"give --seed S for the first of {pairs} (--seed 0 plays the first seeds again)")
     if seed:
         which = f"seed {seed}" if pairs == 1 else f"seeds {seed}..{seed + pairs - 1}"
         print(f"playground {command}: {which}: the store holds games of "

@@ -94,6 +94,15 @@ def test_without_seed_a_rerun_plays_the_seeds_after_the_stored_ones_so_the_talli
     assert none["seeds"] == [0, 0]
 
 
+def test_without_seed_after_a_run_on_the_last_seeds_the_error_says_to_give_one(capsys, tmp_path):
+    db = str(tmp_path / "p.sqlite3")
+    code, first = _eval(capsys, "tank", "heuristic:2", "random", "--games", "2", "--db", db, "--seed", "4294967295")
+    assert code == 0 and first["seeds"] == [4294967295, 4294967295]  # (one seed per pair of games, sides swapped)
+    assert main(["eval", "tank", "heuristic:2", "random", "--games", "2", "--db", db]) == 2
+    err = capsys.readouterr().err
+    assert "seeds up to 4294967295" in err and "give --seed S" in err, err
+
+
 def test_eval_text_report(capsys, tmp_path):
     code = main(["eval", "tank", "heuristic:5", "random", "--games", "4", "--no-db"])
     out = capsys.readouterr().out
