@@ -112,6 +112,10 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    if getattr(args, "mute_bots", False):  # (match, eval, tournament, serve: set before any bot is built)
+        from agents.bot_calls import mute_bot_prints
+
+        mute_bot_prints()
 
     def one_line(message, category, filename, lineno, file=None, line=None):
         # a warning is for the user: say it in a line, without the library source line under it

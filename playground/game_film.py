@@ -23,6 +23,7 @@ def film_stored_game(store, game_id: int, gif: Path, size: int) -> dict:
     from playground.bot_versions import file_version
     from playground.commands.match import filmstrip_for
     from playground.conditions import settings
+    from playground.store import earlier_version
 
     g = next((g for g in store.games() if g["id"] == game_id), None)
     if g is None:
@@ -36,7 +37,7 @@ def film_stored_game(store, game_id: int, gif: Path, size: int) -> dict:
     film = filmstrip_for(gif, size)
     a, b = make_policy(g["a_name"], g["arena"]), make_policy(g["b_name"], g["arena"])
     changed = [g[f"{side}_name"] for side in ("a", "b")
-               if g.get(f"{side}_version") is not None and file_version(g[f"{side}_name"]) not in (None, g[f"{side}_version"])]
+               if earlier_version(g.get(f"{side}_version"), file_version(g[f"{side}_name"]))]
     p0, p1 = (a, b) if g["a_seat"] == 0 else (b, a)
     winner, cause, steps, _, _ = play_game(g["arena"], p0, p1, g["seed"], forfeit=True, observer=film,
                                            **settings(g["conditions"]))

@@ -276,7 +276,7 @@ def _tally(player: str, arena: str, opponent: str, outcomes: list[str]) -> Tally
     )
 
 
-def _earlier(stored: str | None, now: str | None) -> bool:
+def earlier_version(stored: str | None, now: str | None) -> bool:
     """Whether a game's stored file version is not the file's version now (a row from before
     versions were kept, a built-in bot and a file that is gone compare as the same)."""
     return stored is not None and now is not None and stored != now
@@ -654,7 +654,7 @@ class Store:
                 out.append(OTHER_CONDITIONS)
             elif o == "abandoned":  # never counted, whichever version played it: not "an earlier version's" game
                 out.append(o)
-            elif _earlier(mine, now[player]) or _earlier(theirs, now[opponent]):
+            elif earlier_version(mine, now[player]) or earlier_version(theirs, now[opponent]):
                 out.append(EARLIER_VERSION)
             else:
                 out.append(o if is_a else _FLIP[o])
@@ -736,7 +736,7 @@ class Store:
         now_a, now_b = file_version(a), file_version(b)
         # another version of a bot's file plays other games on the same seeds: those do not repeat
         seeds = [seed for seed, a_first, va, vb in rows
-                 if not (_earlier(va if a_first else vb, now_a) or _earlier(vb if a_first else va, now_b))]
+                 if not (earlier_version(va if a_first else vb, now_a) or earlier_version(vb if a_first else va, now_b))]
         return sum(first <= s <= last for s in seeds), max(seeds, default=None)
 
     def running_score(self, player: str, arena: str, opponent: str, conditions: str = "") -> list[float]:
@@ -777,7 +777,7 @@ class Store:
                 name = g[f"{side}_name"]
                 if name not in now:
                     now[name] = file_version(name)
-                return _earlier(g.get(f"{side}_version"), now[name])
+                return earlier_version(g.get(f"{side}_version"), now[name])
 
             rows = [g for g in rows if not (earlier(g, "a") or earlier(g, "b"))]
         return rows

@@ -87,7 +87,10 @@ def run_report(args: argparse.Namespace) -> int:
     pools = _pools(sessions, rows)
     if args.json:
         # "overall" is the one pool (zeros when no session is shown), null when the sessions make several
-        one = next(iter(pools.values()))[1] if len(pools) == 1 else summarize([]) if not pools else None
+        if len(pools) > 1:
+            one = None
+        else:
+            one = next(iter(pools.values()))[1] if pools else summarize([])
         print(json.dumps({
             "sessions": [{**o["session"], "summary": o["summary"].as_dict(), "rounds": o["rounds"]} for o in out],
             # sessions pooled only within one arena and one set of conditions

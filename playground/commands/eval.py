@@ -318,10 +318,6 @@ def _refuse_idle_flags(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.mute_bots:
-        from agents.bot_calls import mute_bot_prints
-
-        mute_bot_prints()
     _refuse_idle_flags(args)
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")
@@ -350,10 +346,11 @@ def run(args: argparse.Namespace) -> int:
               f"(a bot against itself has no tally or rating)", file=sys.stderr)
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
     conditions = run_conditions(args)
+    chosen = args.seed is not None  # (a default seed comes after every stored one: it repeats none)
     args.seed = first_seed(args, store, [(a, b)], pairs, "eval", conditions)
     check_seeds(args.seed)
     repeated = (warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval", conditions)
-                if store else 0)
+                if store and chosen else 0)
     if store is not None:
         warn_conditions(args, "eval")
 

@@ -50,10 +50,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.mute_bots:
-        from agents.bot_calls import mute_bot_prints
-
-        mute_bot_prints()
     arena_class(args.arena)
     a = make_policy(args.p0, args.arena)
     b = make_policy(args.p1, args.arena)

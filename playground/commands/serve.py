@@ -136,10 +136,6 @@ def _made_for_another_arena(exc: Exception) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    if getattr(args, "mute_bots", False):  # (demos replay builds its own arguments for serve)
-        from agents.bot_calls import mute_bot_prints
-
-        mute_bot_prints()
     # a tab's frame can be on its way while its page closes (a reload): viser then warns that
     # the update went to a closed connection, which is no fault and nothing a user can act on
     warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)

@@ -122,10 +122,6 @@ def _built(args: argparse.Namespace) -> tuple[list, list[dict]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.mute_bots:
-        from agents.bot_calls import mute_bot_prints
-
-        mute_bot_prints()
     if args.games < 1:
         raise CliError(f"--games must be at least 1, got {args.games}")
     if args.bootstrap < 0:
@@ -163,11 +159,13 @@ def run(args: argparse.Namespace) -> int:
     n_matchups = len(specs) * (len(specs) - 1) // 2
     conditions = run_conditions(args)
     pairings = [(specs[i], specs[j]) for i in range(len(specs)) for j in range(i + 1, len(specs))]
+    chosen = args.seed is not None  # (a default seed comes after every stored one: it repeats none)
     args.seed = first_seed(args, store, pairings, pairs, "tournament", conditions)
     argtypes.check_seed_range(args.seed, pairs)
     if store is not None:
         warn_conditions(args, "tournament")
-        warn_repeated(store, args.arena, pairings, args.seed, args.seed + pairs - 1, "tournament", conditions)
+        if chosen:
+            warn_repeated(store, args.arena, pairings, args.seed, args.seed + pairs - 1, "tournament", conditions)
 
     with progress_bar(2 * pairs * n_matchups, not (args.json or args.no_progress), f"{args.arena} round robin") as bar:
         warned: set[str] = set()
