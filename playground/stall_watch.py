@@ -13,6 +13,7 @@ after all, the tab is told that too.
 
 from __future__ import annotations
 
+import math
 import time
 import traceback
 from collections.abc import Callable
@@ -67,9 +68,10 @@ class StallWatch(PeriodicWatch):
         print(f"playground: tab {_tab_id(tab)}: the game loop has been stuck for {seconds:.0f} s in {where}; its stack:\n"
               f"{''.join(traceback.format_list(stack)).rstrip()}", flush=True)
         if any(is_users_code(f.filename) for f in stack):  # a bot's own code: it may never return
+            then = (f"The bot is stopped if it still runs at {self.stop_seconds:.0f} s" if math.isfinite(self.stop_seconds)
+                    else "This server does not stop bots (--stop-stuck-bots 0): fix it and restart playground")
             tab.notify("The game is stuck", f"One tick has run for {seconds:.0f} s, in {where} (a bot's act that "
-                       f"does not return?). The bot is stopped if it still runs at {self.stop_seconds:.0f} s "
-                       "(the terminal shows the stack).", "red", seconds=20.0)
+                       f"does not return?). {then} (the terminal shows the stack).", "red", seconds=20.0)
         else:  # ours or a library's: loading something big, most likely; it should end
             tab.notify("The game is waiting", f"One tick has run for {seconds:.0f} s, in {where}.", "yellow")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 from playground.pilot import KeyMap, PilotInput
@@ -33,7 +34,7 @@ def test_a_bot_stuck_in_act_is_named_by_its_line_once_and_the_recovery_is_said(t
     session = Session("tank", pilot=pilot, opponent=f"py:{bot}", countdown=0.0, seed=0)
     runner = SessionRunner(session, name="stall-test")
     tab = Tab(runner)
-    watch = StallWatch(lambda: [tab], stall_seconds=1.0, period=0.2)
+    watch = StallWatch(lambda: [tab], stall_seconds=1.0, period=0.2, stop_seconds=math.inf)  # (serve --stop-stuck-bots 0)
     runner.start()
     watch.start()
     try:
@@ -47,6 +48,7 @@ def test_a_bot_stuck_in_act_is_named_by_its_line_once_and_the_recovery_is_said(t
     titles = [t for t, _ in tab.notes]
     assert titles == ["The game is stuck", "The game runs again"], tab.notes
     assert "spinner.py line 10 (act)" in tab.notes[0][1] or "spinner.py line 9 (act)" in tab.notes[0][1]
+    assert "does not stop bots (--stop-stuck-bots 0)" in tab.notes[0][1], tab.notes
     assert "spinner.py" in capsys.readouterr().out  # the whole stack in the terminal
 
 
@@ -101,4 +103,5 @@ def test_a_bot_in_an_endless_loop_is_stopped_and_a_built_in_bot_plays_on(tmp_pat
     assert "forever.py line" in failed[0]["message"] and "was stopped" in failed[0]["message"], failed[0]["message"]
     titles = [t for t, _ in tab.notes]
     assert titles == ["The game is stuck"], tab.notes  # the session's "Bot ... failed" notice says the rest
+    assert "The bot is stopped if it still runs at 2 s" in tab.notes[0][1], tab.notes
     assert "stopped a bot stuck" in capsys.readouterr().out
