@@ -383,4 +383,5 @@ def spec_file(spec: str) -> Path | None:
 
 def valid_spec_help() -> list[str]:
     bare = ("random", "rules")  # kinds that take no argument
-    return ["random", "heuristic:1..5", "rules"] + [f"{k}:..." for k in SPEC_KINDS if k not in (*bare, "heuristic")]
+    return (["random", "heuristic:1..5 (heuristic:5:NAME=LO-HI pins a style)", "rules"]
+            + [f"{k}:..." for k in SPEC_KINDS if k not in (*bare, "heuristic")] + [f"PATH{CHECKPOINT_SUFFIX}"])
