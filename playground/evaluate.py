@@ -429,6 +429,9 @@ def summarize(
         "score_high": high,
         # over the pairs, as the Elo interval: narrower when draws are many
         **dict(zip(("score_pairs_low", "score_pairs_high"), stats.score_interval_pairs(penta) or (None, None))),
+        # the share of games won, a draw counting as no win (the bars read so): Wilson on wins vs the rest
+        "win_rate": w / n if n else None,
+        **dict(zip(("win_rate_low", "win_rate_high"), stats.wilson_interval(w, 0, n - w) if n else (None, None))),
         "decisive_games": w + l,
         "decisive_win_rate": w / (w + l) if w + l else None,
         "elo": None if elo is None else elo.elo,

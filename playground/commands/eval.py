@@ -437,6 +437,8 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         f"  score        {stats.fmt_pct(o['score'])}  [{stats.fmt_pct(o['score_low'])}, {stats.fmt_pct(o['score_high'])}] Wilson 95%"
         + (f"; [{stats.fmt_pct(o['score_pairs_low'])}, {stats.fmt_pct(o['score_pairs_high'])}] over the pairs, as the Elo"
            if o.get("score_pairs_low") is not None and o["draws"] else ""),
+        *([f"  won          {stats.fmt_pct(o['win_rate'])}  [{stats.fmt_pct(o['win_rate_low'])}, "
+           f"{stats.fmt_pct(o['win_rate_high'])}] Wilson 95% of all games, a draw no win"] if o["draws"] else []),
         f"  decisive     {stats.fmt_pct(o['decisive_win_rate'])} won of {o['decisive_games']} decisive games",
         f"  Elo          {stats.fmt_elo(elo)}{' (95%, over the pairs)' if elo is not None else ' (a 0% or 100% score, or too few games: no finite Elo)'}"
         f"    LOS {stats.fmt_pct(o['los'])}",

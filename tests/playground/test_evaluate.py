@@ -112,6 +112,20 @@ def test_eval_text_report(capsys, tmp_path):
     assert "A in seat 1" in out and "games/s" in out
 
 
+def test_with_draws_the_report_gives_the_share_of_games_won_with_its_interval(capsys):
+    from playground.stats import wilson
+
+    code, o = _eval(capsys, "sumo", "static/bots/sumo_ppo.safetensors", "heuristic:5", "--games", "10", "--no-db")
+    assert code == 0 and o["draws"] > 0 and o["wins"] > 0, o  # (the shipped bot draws most games and wins some)
+    assert o["win_rate"] == o["wins"] / o["games"] < o["score"]
+    assert (o["win_rate_low"], o["win_rate_high"]) == pytest.approx(wilson(o["wins"], o["games"]), abs=1e-4)  # (JSON rounds)
+    main(["eval", "sumo", "static/bots/sumo_ppo.safetensors", "heuristic:5", "--games", "10", "--no-db"])
+    out = capsys.readouterr().out
+    assert f"  won          {100 * o['win_rate']:.1f}%  [" in out and "a draw no win" in out, out
+    main(["eval", "tank", "heuristic:5", "random", "--games", "4", "--no-db"])
+    assert "  won  " not in capsys.readouterr().out  # no draws: the score says it
+
+
 def test_one_and_two_workers_play_identical_games_and_stop_at_the_same_pair(capsys, tmp_path):
     argv = ["tank", "heuristic:3", "heuristic:2", "--games", "200", "--sprt", "0,100", "--seed", "0", "--no-db"]
     code1, one = _eval(capsys, *argv, "--workers", "1")
