@@ -95,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
         "draws": draws,
         "p0_score": (wins_a + 0.5 * draws) / len(results),
         "p0_score_interval": list(stats.wilson_interval(wins_a, draws, wins_b)),  # 95%, as eval's
+        "p0_win_rate": wins_a / len(results),  # a draw no win, as the bars read
+        "p0_win_rate_interval": list(stats.wilson_interval(wins_a, 0, len(results) - wins_a)),
         "end_causes": causes,
         "forfeits": forfeits_of(results, a.spec, b.spec),  # what the forfeiting bot did wrong
         "score_name": arena_class(args.arena).score_name,  # the arena's scoreboard at the end (goals, ...)
@@ -118,6 +120,10 @@ def run(args: argparse.Namespace) -> int:
         lo, hi = summary["p0_score_interval"]
         print(f"  score {100 * summary['p0_score']:.1f}% [{100 * lo:.1f}%, {100 * hi:.1f}%] for {a.spec}; ends: "
               + ", ".join(f"{k} {v}" for k, v in sorted(causes.items())))
+        if draws:
+            lo, hi = summary["p0_win_rate_interval"]
+            print(f"  won {100 * summary['p0_win_rate']:.1f}% [{100 * lo:.1f}%, {100 * hi:.1f}%] of the games by {a.spec}, "
+                  "a draw no win")
         for line in forfeit_lines(summary["forfeits"]):
             print(f"  forfeit: {line}")
         tot = summary["score_totals"]

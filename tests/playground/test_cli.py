@@ -547,3 +547,14 @@ def test_a_full_disk_under_the_store_is_a_one_line_error(disk, capsys):
                  "--no-progress"])
     err = capsys.readouterr().err
     assert code == 2 and "the disk is full" in err and "Traceback" not in err, err
+
+
+def test_match_with_draws_gives_the_share_of_games_won_beside_the_score(capsys):
+    argv = ["match", "--arena", "sumo", "--p0", "static/bots/sumo_ppo.safetensors", "--p1", "heuristic:5", "--games", "10"]
+    assert main(argv + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["draws"] > 0 and out["p0_win_rate"] == out["p0_wins"] / out["games"] < out["p0_score"], out
+    lo, hi = out["p0_win_rate_interval"]
+    assert lo < out["p0_win_rate"] < hi < out["p0_score_interval"][1]
+    assert main(argv) == 0
+    assert f"won {100 * out['p0_win_rate']:.1f}% [{100 * lo:.1f}%" in capsys.readouterr().out
