@@ -95,6 +95,18 @@ class _StdoutRouter:
 _IN_BOT = threading.local()
 _ROUTING = threading.Lock()
 _routed = 0  # bot calls under way in every thread: the router stays while any is
+# one router per stream it stood in for, kept for good: CPython 3.11's print() holds sys.stdout
+# without a reference of its own while it writes, so a router swapped out (a bot's call ending)
+# while another thread prints through it must never be freed. Freed, it crashed the server (a
+# segfault in the stall watch's print as a stopped bot's call ended).
+_ROUTERS: dict[int, _StdoutRouter] = {}
+
+
+def _router_for(real) -> _StdoutRouter:
+    router = _ROUTERS.get(id(real))  # (the router holds ``real``, so its id is not reused)
+    if router is None:
+        router = _ROUTERS[id(real)] = _StdoutRouter(real)
+    return router
 
 
 class prints_to_stderr:
@@ -106,7 +118,7 @@ class prints_to_stderr:
         global _routed
         with _ROUTING:
             if _routed == 0 and not isinstance(sys.stdout, _StdoutRouter):
-                sys.stdout = _StdoutRouter(sys.stdout)
+                sys.stdout = _router_for(sys.stdout)
             _routed += 1
         _IN_BOT.depth = getattr(_IN_BOT, "depth", 0) + 1
         return self

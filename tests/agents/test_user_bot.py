@@ -456,3 +456,34 @@ def test_a_make_bot_that_takes_an_observation_is_told_to_take_the_arenas_name(tm
     says = str(info.value)
     assert "make_bot is called once with the arena's name" in says and "rename it act" in says
     assert "plays as" not in says  # (no file name cut from the spec)
+
+
+def test_printing_beside_bot_calls_that_start_and_end_never_crashes():
+    """CPython 3.11's print() writes through sys.stdout without holding a reference to it: the
+    stdout router swapped out as a bot's call ended was freed under another thread's print, a
+    segfault (every run of this within 3 s, before routers were kept). A subprocess, so a crash
+    fails this test rather than the whole run."""
+    import subprocess
+
+    script = textwrap.dedent("""
+        import io, sys, threading, time
+        from agents.bot_calls import prints_to_stderr
+        sys.stdout = io.TextIOWrapper(io.BytesIO(), write_through=True)
+        stop = time.monotonic() + 2.0
+        def bot_calls():
+            while time.monotonic() < stop:
+                with prints_to_stderr():
+                    pass
+        def host():
+            while time.monotonic() < stop:
+                print("the host says something")
+        threads = [threading.Thread(target=bot_calls), threading.Thread(target=host)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        sys.__stdout__.write("clean")
+    """)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0 and done.stdout == "clean", (done.returncode, done.stderr[-2000:])
