@@ -783,6 +783,16 @@ class TabUI:
         except Exception:
             pass
 
+    def _stop_stuck_bot(self, seconds: float = 2.0) -> None:
+        """The tab closes while a bot's call holds its loop: stop that call (asked again until it
+        lands in the bot's own code), so the loop ends and the round is stored as abandoned."""
+        calls, deadline = self.session.bot_calls, time.monotonic() + seconds
+        while self.runner.alive and time.monotonic() < deadline:
+            call = calls.current()
+            if call is not None:
+                calls.stop(call, f"its tab closed while its {call.label} was running")
+            self.runner.join(0.1)
+
     def close(self) -> None:
         if self.closed:
             return
@@ -799,7 +809,9 @@ class TabUI:
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()
-        if self.runner.alive:  # stuck in a tick (a bot's endless act) that holds the session's lock
+        if self.runner.alive:  # stuck in a tick (a bot's endless act) that holds the session's lock: stop the bot
+            self._stop_stuck_bot()
+        if self.runner.alive:
             print(f"playground: tab {self.client.client_id} closed while its game loop is stuck; its round stays unrecorded")
         else:
             self.session.close()  # records a round in progress as abandoned

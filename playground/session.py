@@ -282,14 +282,20 @@ class Session:
             if seat.policy is not None:
                 # (a blind session's hidden bot is not announced: "Bot reloaded" would say it is one)
                 quiet = self.blind is not None and i == 1
-                if self._reload_if_changed(seat.policy, quiet=quiet) and seat.kind == "bot":
+                try:
+                    reloaded = self._reload_if_changed(seat.policy, quiet=quiet)
+                except BotStopped as exc:  # its edited file's make_bot (or top level) never returned
+                    if self._bot_failed(i, exc):
+                        return
+                    continue
+                if reloaded and seat.kind == "bot":
                     seat.version = file_version(seat.name)  # the new code plays from here
                     if self.blind is not None:  # (the schedule hands out the bot, and its version, each round)
                         self.blind.reloaded(seat.policy, seat.policy, seat.version)
                 elif not hasattr(seat.policy, "reload_if_changed"):
                     self._reload_changed_file(seat, quiet)
                 try:
-                    self.bot_calls.run(seat.policy.reset, self.round_seed + 1 + i)
+                    self.bot_calls.run(seat.policy.reset, self.round_seed + 1 + i, label="reset")
                 except (Exception, BotStopped) as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
                     if self._bot_failed(i, exc):
                         return  # (a new match started, and with it this round afresh)
@@ -308,7 +314,7 @@ class Session:
         round on; one that no longer loads keeps the old one. Either way the tab is told (with
         ``quiet``, only the server log). Returns whether the new version was loaded."""
         reload = getattr(policy, "reload_if_changed", None)
-        outcome = reload() if reload is not None else None
+        outcome = self.bot_calls.run(reload, label="reload") if reload is not None else None  # (BotStopped: the caller's)
         if outcome is None:
             return False
         reloaded, message = outcome
@@ -500,7 +506,7 @@ class Session:
                 return
             if policy is not None:
                 try:
-                    self.bot_calls.run(policy.reset, self.round_seed + 1)
+                    self.bot_calls.run(policy.reset, self.round_seed + 1, label="reset")
                 except (Exception, BotStopped) as exc:  # noqa: BLE001 - its own bug: it does not drive, and the tab is told
                     self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                     return
@@ -653,12 +659,12 @@ class Session:
             self.seats[1] = Seat("bot", built.spec, policy=built)
         elif seat1.kind == "bot":
             for spec in dict.fromkeys(s for s in (queued, seat1.name, DEFAULT_OPPONENT) if s is not None):
-                try:
-                    self.seats[1] = self._bot_seat(spec, name)
+                try:  # (a py: bot's make_bot runs here, on the loop: stoppable)
+                    self.seats[1] = self.bot_calls.run(self._bot_seat, spec, name, label="make_bot")
                     break
                 except OtherArenaError as exc:  # a bot of the arena left behind: expected, not a fault
                     elsewhere.append(f"{short_name(spec)} plays {exc.trained_on} only")
-                except Exception as exc:
+                except (Exception, BotStopped) as exc:
                     refused.append(f"{spec} cannot play {name} ({exc})")
             if refused:
                 self._emit("error", message="; ".join(refused) + f"; using {self.seats[1].name}")
@@ -785,7 +791,7 @@ class Session:
                 self._emit("error", message=f"cannot play from here: {problem}")
                 return
             try:  # before anything changes: a bot that cannot start leaves the match as it was
-                self.bot_calls.run(policy.reset, int(self.rng.integers(2**31 - 1)))
+                self.bot_calls.run(policy.reset, int(self.rng.integers(2**31 - 1)), label="reset")
             except (Exception, BotStopped) as exc:  # noqa: BLE001
                 self._emit("bot_failed", spec=policy.spec, message=_bot_error_text(exc), replaced_by=None)
                 return
@@ -1110,7 +1116,7 @@ class Session:
         observation = self.arena.observe(index)  # (ours: an error here is no bot's fault)
         start = time.perf_counter()
         try:
-            controls = self.arena.controller.validate(self.bot_calls.run(policy.act, observation), who)
+            controls = self.arena.controller.validate(self.bot_calls.run(policy.act, observation, label="act"), who)
         except (Exception, BotStopped) as exc:  # noqa: BLE001
             raise _BotRaised(index, exc) from exc
         times = self._decision_seconds[index]

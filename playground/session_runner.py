@@ -57,6 +57,10 @@ class SessionRunner:
         if join and self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(2.0)
 
+    def join(self, timeout: float) -> None:
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
     @property
     def alive(self) -> bool:
         return self._thread.is_alive()

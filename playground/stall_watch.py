@@ -1,14 +1,16 @@
 """A tab whose game loop is stuck in one tick (a ``py:`` bot's endless loop, say) is told where,
-and the bot is stopped.
+and the bot's call is stopped.
 
 ``StallWatch`` looks at every tab's loop once a second. When one tick has run for
 ``STALL_SECONDS`` it names the line it is stuck on (the innermost frame of code that is not ours
 or installed: the user's), prints the whole stack to the terminal and notifies the tab, once
-per stall. When a bot's own code has held the tick for ``STOP_SECONDS`` (and it is not importing
-something), the bot's call is stopped (``agents.stoppable_calls``): the session then treats it
-as a bot that raised, and a built-in bot plays on. A call blocked in C ends only when that
-returns; the tab is told so if the stop has not worked some seconds later. When the tick ends
-after all, the tab is told that too.
+per stall; when the tick ends after all, the tab is told that too.
+
+A call into a bot (``Session.bot_calls``: act, reset, a reload) that has run ``stop_seconds``
+is stopped (``agents.stoppable_calls``), asked again every second while it runs on (a bare
+``except:`` in the bot catches one): the session then treats it as a bot that raised, and a
+built-in bot plays on. A call blocked in C ends only when that returns; the tab is told so if
+the stop has not worked some seconds later.
 """
 
 from __future__ import annotations
@@ -36,31 +38,33 @@ class StallWatch(PeriodicWatch):
         self.stall_seconds = stall_seconds
         self.stop_seconds = stop_seconds
         self._stuck: dict[int, float] = {}  # id(runner) -> busy_since of the stall already reported
-        self._stopped: dict[int, tuple[float, float, bool]] = {}  # id(runner) -> (busy_since, when stopped, told it failed)
+        self._stopping: dict[int, list] = {}  # id(runner) -> [call id, first asked, told it did not work]
+        self._stopped_in: dict[int, float] = {}  # id(runner) -> busy_since of a tick a stop was asked in
 
     def check(self) -> None:
         now = time.monotonic()
         tabs = self._tabs()
         live = {id(tab.runner) for tab in tabs}
-        for key in [k for k in self._stuck if k not in live]:  # a closed tab's (its id may be reused)
-            del self._stuck[key]
-            self._stopped.pop(key, None)
+        for table in (self._stuck, self._stopping, self._stopped_in):
+            for key in [k for k in table if k not in live]:  # a closed tab's (its id may be reused)
+                del table[key]
         for tab in tabs:
             runner = tab.runner
             since = runner.busy_since
             key = id(runner)
             if key in self._stuck and since != self._stuck[key]:  # that tick ended at last
                 lasted = now - self._stuck.pop(key)
-                stopped = self._stopped.pop(key, None)
-                if stopped is None:  # (a stopped bot's own notice, from the session, says what happened)
+                if self._stopped_in.pop(key, None) is None:  # (a stopped bot's own notice says what happened)
                     tab.notify("The game runs again", f"A tick took about {lasted:.0f} s.", "blue")
-            if since is None or now - since < self.stall_seconds:
-                continue
-            if self._stuck.get(key) != since:
+            if since is not None and now - since >= self.stall_seconds and self._stuck.get(key) != since:
                 self._stuck[key] = since
                 self._report(tab, runner, now - since)
-            if now - since >= self.stop_seconds:
-                self._stop_bot(tab, runner, key, since, now)
+            calls = getattr(getattr(runner, "session", None), "bot_calls", None)
+            call = calls.current() if calls is not None else None
+            if call is None:
+                self._stopping.pop(key, None)
+            elif now - call.started >= self.stop_seconds:
+                self._stop_call(tab, runner, calls, call, key, since, now)
 
     def _report(self, tab, runner, seconds: float) -> None:
         stack = runner.current_stack()
@@ -68,39 +72,36 @@ class StallWatch(PeriodicWatch):
         print(f"playground: tab {_tab_id(tab)}: the game loop has been stuck for {seconds:.0f} s in {where}; its stack:\n"
               f"{''.join(traceback.format_list(stack)).rstrip()}", flush=True)
         if any(is_users_code(f.filename) for f in stack):  # a bot's own code: it may never return
-            then = (f"The bot is stopped if it still runs at {self.stop_seconds:.0f} s" if math.isfinite(self.stop_seconds)
+            then = (f"A bot's call still running at {self.stop_seconds:g} s is stopped" if math.isfinite(self.stop_seconds)
                     else "This server does not stop bots (--stop-stuck-bots 0): fix it and restart playground")
-            tab.notify("The game is stuck", f"One tick has run for {seconds:.0f} s, in {where} (a bot's act that "
+            tab.notify("The game is stuck", f"One tick has run for {seconds:.0f} s, in {where} (a bot's code that "
                        f"does not return?). {then} (the terminal shows the stack).", "red", seconds=20.0)
         else:  # ours or a library's: loading something big, most likely; it should end
             tab.notify("The game is waiting", f"One tick has run for {seconds:.0f} s, in {where}.", "yellow")
 
-    def _stop_bot(self, tab, runner, key: int, since: float, now: float) -> None:
-        done = self._stopped.get(key)
-        if done is not None and done[0] == since:  # asked already: say once if it did not work
-            if not done[2] and now - done[1] >= STOP_GRACE_SECONDS:
-                self._stopped[key] = (since, done[1], True)
-                where = stuck_at(runner.current_stack())
-                tab.notify("The bot does not stop", f"It was stopped {now - done[1]:.0f} s ago and still runs, in {where}: "
-                           "a call outside Python (a long sleep, a read) ends only when that returns. Fix the bot "
-                           "and restart playground.", "red", seconds=30.0)
-            return
-        stack = runner.current_stack()
-        if not any(is_users_code(f.filename) for f in stack) or any(_importing(f.filename) for f in stack):
-            return  # ours or a library's, or an import: not a bot's loop to cut short
-        where = stuck_at(stack)
-        reason = f"it ran {now - since:.0f} s without returning, in {where}, and was stopped (an endless loop?)"
-        session = getattr(runner, "session", None)
-        calls = getattr(session, "bot_calls", None)
-        if calls is not None and calls.stop(reason):
-            self._stopped[key] = (since, now, False)
-            print(f"playground: tab {_tab_id(tab)}: stopped a bot stuck for {now - since:.0f} s in {where}", flush=True)
+    def _stop_call(self, tab, runner, calls, call, key: int, since: float | None, now: float) -> None:
+        state = self._stopping.get(key)
+        if state is None or state[0] != call.id:
+            state = self._stopping[key] = [call.id, None, False]
+        where = stuck_at(runner.current_stack())
+        reason = (f"its {call.label} ran {now - call.started:.0f} s without returning, in {where}, and was stopped "
+                  "(an endless loop?)")
+        if calls.stop(call, reason):  # (asked again each period while it runs: a bare except: catches one)
+            if state[1] is None:
+                state[1] = now
+                print(f"playground: tab {_tab_id(tab)}: stopping a bot's {call.label} stuck for {now - call.started:.0f} s "
+                      f"in {where}", flush=True)
+            if since is not None:
+                self._stopped_in[key] = since
+        asked = state[1] if state[1] is not None else call.started + self.stop_seconds
+        if not state[2] and now - asked >= STOP_GRACE_SECONDS:
+            state[2] = True
+            why = ("a call outside Python (a long sleep, a read) ends only when that returns, and a bare except: in "
+                   "the bot catches the stop" if state[1] is not None else
+                   "it runs in a library's code, not the bot's own, and is stopped only there")
+            tab.notify("The bot does not stop", f"Its {call.label} has run {now - call.started:.0f} s, in {where}: {why}. "
+                       "Fix the bot and restart playground.", "red", seconds=30.0)
 
 
 def _tab_id(tab) -> str:
     return str(getattr(getattr(tab, "client", None), "client_id", "?"))
-
-
-def _importing(filename: str) -> bool:
-    """A frame of Python's import machinery: a bot importing a big library is slow, not stuck."""
-    return filename.startswith("<frozen importlib")

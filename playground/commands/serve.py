@@ -55,9 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "at all is left out of the match, tallies and recording and waits for a key to be played "
                         "again, so rounds nobody played stay out of the tallies")
     p.add_argument("--stop-stuck-bots", type=argtypes.pause_seconds, default=STOP_SECONDS, metavar="SECONDS",
-                   help="stop a bot's act or reset that has run this long without returning (an endless loop "
-                        "in a py: bot would hold its tab's game and a core until a restart); a built-in bot "
-                        f"plays on and the tab says where it was stuck. 0 never stops one (default: {STOP_SECONDS:g})")
+                   help="stop a bot's act, reset or reload that has run this long without returning (an endless "
+                        "loop in a py: bot would hold its tab's game and a core until a restart); a built-in bot "
+                        f"takes its seat and the tab says where it was stuck. 0 never stops one (default: {STOP_SECONDS:g})")
     p.add_argument("--mute-bots", action="store_true", help="drop what py: bots print (by default it goes to the terminal's stderr)")
     p.add_argument("--demos-root", "--demos-dir", dest="demos_dir", metavar="DIR", type=Path, default=None,
                    help="datasets root recorded demonstrations go to, as train, eval and demos --root take it "

@@ -1,5 +1,5 @@
-"""StoppableCalls: another thread stops a bot's call that does not return, and a stop never
-goes off in our own code once the call is over."""
+"""StoppableCalls: another thread stops a bot's call that does not return, only that call, and a
+stop never goes off in our own code."""
 
 from __future__ import annotations
 
@@ -24,12 +24,18 @@ def _in_thread(fn):
     return t, out
 
 
+def _wait_for_call(calls: StoppableCalls, seconds: float = 5.0):
+    deadline = time.monotonic() + seconds
+    while (call := calls.current()) is None:
+        assert time.monotonic() < deadline, "the call never began"
+        time.sleep(0.005)
+    return call
+
+
 def test_an_endless_loop_that_swallows_exceptions_is_stopped_with_the_reason_and_the_thread_goes_on():
     calls = StoppableCalls()
-    entered = threading.Event()
 
     def endless():
-        entered.set()
         while True:
             try:
                 sum(range(10))
@@ -38,37 +44,111 @@ def test_an_endless_loop_that_swallows_exceptions_is_stopped_with_the_reason_and
 
     def loop_thread():
         try:
-            calls.run(endless)
+            calls.run(endless, label="act")
         except BotStopped as exc:
             return ("stopped", str(exc), calls.run(lambda x: x * 2, 21))
 
     t, out = _in_thread(loop_thread)
-    assert entered.wait(5)
-    assert calls.busy
-    assert calls.stop("it ran too long")
+    call = _wait_for_call(calls)
+    assert call.label == "act" and call.thread == t.ident
+    deadline = time.monotonic() + 5
+    while not calls.stop(call, "it ran too long"):  # (refused while the frame is sum's: asked again)
+        assert time.monotonic() < deadline
     t.join(5)
     assert not t.is_alive()
     assert out == {"value": ("stopped", "it ran too long", 42)}
-    assert not calls.busy and not calls.stop("again"), "nothing left to stop"
+    assert calls.current() is None and not calls.stop(call, "again"), "nothing left to stop"
 
 
-def test_stop_between_calls_does_nothing():
+def test_a_stop_names_its_call_so_it_never_lands_in_the_next_one():
     calls = StoppableCalls()
-    assert calls.run(lambda: 7) == 7
-    assert not calls.stop("late")
-    assert calls.run(lambda: 8) == 8
+    release = threading.Event()
+    seen = []
+
+    def first():
+        seen.append(calls.current())
+        return 1
+
+    def second():
+        while not release.is_set():
+            pass
+        return 2
+
+    def loop_thread():
+        return calls.run(first), calls.run(second)
+
+    t, out = _in_thread(loop_thread)
+    running = _wait_for_call(calls)
+    while running.id == seen[0].id:  # wait for the second call
+        running = _wait_for_call(calls)
+    assert not calls.stop(seen[0], "meant for the first call")  # it is over: nothing is raised
+    release.set()
+    t.join(5)
+    assert out == {"value": (1, 2)}
 
 
-def test_a_stop_racing_the_end_of_a_call_never_goes_off_after_it_returned():
-    """Hammer ``stop`` while the loop thread makes short calls: a stop either ends a call (inside
-    ``run``) or does nothing, never raising in the code between the calls."""
+def test_a_call_waiting_in_library_code_is_not_stopped_there():
+    calls = StoppableCalls()
+    event = threading.Event()
+    t, out = _in_thread(lambda: calls.run(event.wait, 10.0))
+    call = _wait_for_call(calls)
+    time.sleep(0.05)  # (inside threading.py's wait now)
+    assert not calls.stop(call, "not in the bot's code"), "a stop must not raise in a library's frame"
+    event.set()
+    t.join(5)
+    assert out == {"value": True}
+
+
+def test_a_bare_except_swallows_one_stop_and_the_next_one_ends_it():
+    calls = StoppableCalls()
+    swallowed = []
+
+    def stubborn():
+        while True:
+            try:
+                while True:
+                    pass
+            except:  # noqa: E722 - a beginner's retry loop
+                swallowed.append(1)
+                if len(swallowed) > 1:
+                    raise
+
+    t, out = _in_thread(lambda: calls.run(stubborn))
+    call = _wait_for_call(calls)
+    deadline = time.monotonic() + 10
+    while t.is_alive():
+        calls.stop(call, "stuck")
+        t.join(0.05)
+        assert time.monotonic() < deadline, "asking again never ended it"
+    assert isinstance(out.get("raised"), BotStopped) and str(out["raised"]) == "stuck" and len(swallowed) == 2
+
+
+def test_a_call_inside_a_call_is_part_of_it():
+    calls = StoppableCalls()
+    outer = []
+
+    def inner():
+        return calls.current()
+
+    def body():
+        outer.append(calls.current())
+        return calls.run(inner, label="reset")
+
+    assert calls.run(body, label="reload") is outer[0] and outer[0].label == "reload"
+    assert calls.current() is None
+
+
+def test_stops_racing_short_calls_end_a_call_inside_run_or_do_nothing():
+    """Hammer ``stop`` on whatever call is under way while the loop thread makes short ones: a
+    stop ends one call (raised from ``run``, with its reason) or does nothing; none goes off
+    in the code between the calls, and none leaves a call marked as under way."""
     calls = StoppableCalls()
     halt = threading.Event()
-    counts = {"calls": 0, "stopped": 0}
+    counts = {"calls": 0, "stopped": 0, "bare": 0}
 
-    def short():
+    def short():  # (long enough that most stops find it running, short enough for hundreds of calls)
         x = 0
-        for i in range(200):
+        for i in range(5000):
             x += i
         return x
 
@@ -76,8 +156,9 @@ def test_a_stop_racing_the_end_of_a_call_never_goes_off_after_it_returned():
         while not halt.is_set():
             try:
                 calls.run(short)
-            except BotStopped:
+            except BotStopped as exc:
                 counts["stopped"] += 1
+                counts["bare"] += str(exc) != "race"
             counts["calls"] += 1
             for _ in range(50):  # our own code between calls: a stop going off here escapes
                 pass
@@ -85,32 +166,13 @@ def test_a_stop_racing_the_end_of_a_call_never_goes_off_after_it_returned():
 
     t, out = _in_thread(loop_thread)
     deadline = time.monotonic() + 2.0
-    asked = 0
     while time.monotonic() < deadline and t.is_alive():
-        asked += calls.stop("race")
+        call = calls.current()
+        if call is not None:
+            calls.stop(call, "race")
+        time.sleep(0.0002)  # (a breath: the loop thread gets the GIL for whole calls too)
     halt.set()
     t.join(5)
     assert out.get("value") == "clean", f"a stop escaped the call: {out.get('raised')!r}"
-    assert counts["calls"] > 100 and asked > 0, (counts, asked)
-
-
-def test_a_stopped_call_raises_bot_stopped_which_except_exception_does_not_catch():
-    calls = StoppableCalls()
-    started = threading.Event()
-
-    def stuck():
-        started.set()
-        while True:
-            pass
-
-    def loop_thread():
-        try:
-            calls.run(stuck)
-        except Exception:  # noqa: BLE001 - what the test rules out
-            return "caught as Exception"
-
-    t, out = _in_thread(loop_thread)
-    assert started.wait(5)
-    calls.stop("stuck")
-    t.join(5)
-    assert isinstance(out.get("raised"), BotStopped) and str(out["raised"]) == "stuck"
+    assert counts["calls"] > 50 and counts["stopped"] > 0 and counts["bare"] == 0, counts
+    assert calls.current() is None

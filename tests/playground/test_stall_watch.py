@@ -103,5 +103,33 @@ def test_a_bot_in_an_endless_loop_is_stopped_and_a_built_in_bot_plays_on(tmp_pat
     assert "forever.py line" in failed[0]["message"] and "was stopped" in failed[0]["message"], failed[0]["message"]
     titles = [t for t, _ in tab.notes]
     assert titles == ["The game is stuck"], tab.notes  # the session's "Bot ... failed" notice says the rest
-    assert "The bot is stopped if it still runs at 2 s" in tab.notes[0][1], tab.notes
-    assert "stopped a bot stuck" in capsys.readouterr().out
+    assert "A bot's call still running at 1.5 s is stopped" in tab.notes[0][1], tab.notes
+    assert "stopping a bot's act stuck" in capsys.readouterr().out
+
+
+def test_a_bot_edited_into_a_make_bot_that_never_returns_is_stopped_at_its_reload(tmp_path):
+    bot = tmp_path / "edited.py"
+    bot.write_text("def make_bot(arena):\n    return lambda obs: 7\n")
+    pilot = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    session = Session("tank", pilot=pilot, opponent=f"py:{bot}", countdown=0.0, result_seconds=0.1, round_seconds=0.5,
+                      seed=0, wait_for_pilot=False)
+    runner = SessionRunner(session, name="reload-test")
+    tab = Tab(runner)
+    watch = StallWatch(lambda: [tab], stall_seconds=0.5, period=0.2, stop_seconds=1.5)
+    runner.start()
+    watch.start()
+    try:
+        deadline = time.monotonic() + 20
+        while session.snapshot()["step"] < 10:
+            assert time.monotonic() < deadline, "the first round never ran"
+            time.sleep(0.05)
+        bot.write_text("def make_bot(arena):\n    while True:\n        pass\n")  # edited while it plays
+        while session.seats[1].name == f"py:{bot}":
+            assert time.monotonic() < deadline, f"never stopped: {tab.notes}"
+            time.sleep(0.1)
+    finally:
+        watch.stop()
+        runner.stop()
+        if not runner.alive:
+            session.close()
+    assert session.seats[1].name == "heuristic:3" and runner.alive is False

@@ -189,8 +189,7 @@ def test_a_bot_in_an_endless_loop_is_stopped_and_the_tab_plays_on_against_the_de
     app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=2.0)
     page, tab = open_tab(app)
     try:
-        wait_for(lambda: page.saw("The game is stuck"), 20, "the stall notice")
-        wait_for(lambda: page.saw("Bot looper.py failed"), 20, "the bot to be stopped")
+        wait_for(lambda: page.saw("Bot looper.py failed"), 20, "the bot to be stopped")  # (at 2 s: before the 3 s stall notice)
         assert page.saw("looper.py line 6 (act), and was stopped") or page.saw("looper.py line 7 (act), and was stopped"), \
             page.notes  # (the loop's two lines)
         assert page.saw("heuristic:3 plays from a new match"), page.notes
@@ -200,3 +199,19 @@ def test_a_bot_in_an_endless_loop_is_stopped_and_the_tab_plays_on_against_the_de
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_tab_closed_while_its_bot_is_stuck_stops_the_bot_and_stores_the_round_as_abandoned(make_app, tmp_path):
+    # (the person reloads at the "stuck" notice, long before the stop: the loop must not spin on for good)
+    bot = tmp_path / "looper.py"
+    bot.write_text("calls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
+                   "    while calls > 30:\n        pass\n    return 7\n")
+    app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=600.0)
+    page, tab = open_tab(app)
+    wait_for(lambda: tab.session.bot_calls.current() is not None and tab.runner.busy_since is not None
+             and time.monotonic() - tab.runner.busy_since > 1.0, 20, "the bot to be stuck")
+    page.close()
+    wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+    wait_for(lambda: not tab.runner.alive, 10, "the tab's game loop to end")
+    games = app.store.games()
+    assert [g["outcome"] for g in games] == ["abandoned"], games
