@@ -432,7 +432,10 @@ def parse_reward(arena: str, name: str) -> dict[str, float]:
     base, _, overrides = name.partition(":")
     sets = reward_sets(arena)
     if base not in sets:
-        raise RewardError(f"unknown reward {base!r} for {arena}; choose one of: {', '.join(sets) or '(none)'}")
+        if not sets:
+            raise RewardError(f"arena {arena!r} has no reward sets: add its terms and sets to TERMS and REWARD_SETS "
+                              "in agents/rewards.py (README: Adding an arena)")
+        raise RewardError(f"unknown reward {base!r} for {arena}; choose one of: {', '.join(sets)}")
     weights = dict(sets[base])
     terms = TERMS.get(family(arena), {})
     for item in filter(None, (s.strip() for s in overrides.split(","))):

@@ -50,6 +50,15 @@ class PolicySpecError(ValueError):
     """A spec string that names no policy for this arena."""
 
 
+def heuristic_target(arena: str) -> str:
+    """``module:Class`` of the arena's scripted bot (its family's), or an error saying where one goes."""
+    try:
+        return HEURISTICS[arena_family(arena)]
+    except KeyError:
+        raise PolicySpecError(f"arena {arena!r} has no scripted bot: write a HeuristicPolicy in agents/heuristics/ and "
+                              "add it to HEURISTICS in agents/specs.py (README: Adding an arena)") from None
+
+
 def _load(target: str):
     module, name = target.split(":")
     return getattr(importlib.import_module(module), name)
@@ -71,7 +80,7 @@ def _heuristic(arena: str, arg: str | None, spec: str) -> Policy:
         raise PolicySpecError(
             f"bad heuristic level in {spec!r}: use heuristic:1 .. heuristic:5 (5 is strongest)"
         )
-    policy = _load(HEURISTICS[arena_family(arena)])(arena_class(arena), level)
+    policy = _load(heuristic_target(arena))(arena_class(arena), level)
     if style:
         try:
             policy.pin_style(_style_ranges(style, spec))

@@ -180,7 +180,8 @@ def draw(arena: Arena, size: int = DEFAULT_SIZE) -> np.ndarray:
     match is in overtime (soccer's sudden death).
     """
     if arena.family not in DRAWERS:
-        raise ValueError(f"no drawing for arena {arena.name!r}; arenas with one: {sorted(DRAWERS)}")
+        raise ValueError(f"no drawing for arena {arena.name!r} (arenas with one: {', '.join(sorted(DRAWERS))}): add a "
+                         "drawing function to DRAWERS in envs/drawing.py (README: Adding an arena)")
     if arena.end_cause is None and arena.done:
         raise RuntimeError(f"{arena.name}: nothing to draw before the first reset(); call reset() first")
     cv = DRAWERS[arena.family](arena.render_state(), size)

@@ -34,6 +34,11 @@ def arena_class(name: str) -> type[Arena]:
     return getattr(importlib.import_module(module), cls)
 
 
+def gym_id(name: str) -> str:
+    """The Gymnasium id an arena registers as: ``soccer-sudden-death`` -> ``playground/SoccerSuddenDeath-v0``."""
+    return "playground/" + "".join(part.capitalize() for part in name.split("-")) + "-v0"
+
+
 def arena_family(name: str) -> str:
     """The arena ``name`` is a variant of (``tank`` for ``tank-stationary``), or ``name`` itself:
     the key of whatever is written once per kind of arena (scripted bots, reward sets)."""

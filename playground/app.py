@@ -88,7 +88,9 @@ def available_arenas() -> list[str]:
     for name in ARENAS:
         try:
             arena_class(name)
-        except Exception:
+        except Exception as exc:  # a broken arena must not take the others down, but is named
+            print(f"playground: arena {name} is left out of the list: it does not load ({first_line(exc)})",
+                  file=sys.stderr, flush=True)
             continue
         out.append(name)
     return out

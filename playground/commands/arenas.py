@@ -53,8 +53,9 @@ def describe(name: str) -> dict:
     """The arena's interface as plain data (what ``--json`` prints)."""
     cls = arena_class(name)
     ctl = cls.controller
-    heuristic_module, _, heuristic_cls = HEURISTICS[cls.family].partition(":")
-    styles = getattr(getattr(importlib.import_module(heuristic_module), heuristic_cls), "STYLE_RANGES", {})
+    target = HEURISTICS.get(cls.family)  # (a new arena may have no scripted bot yet: its interface is still shown)
+    heuristic_module, _, heuristic_cls = (target or "").partition(":")
+    styles = getattr(getattr(importlib.import_module(heuristic_module), heuristic_cls), "STYLE_RANGES", {}) if target else {}
     return {
         "arena": name,
         "family": cls.family,  # the arena this one is a variant of (itself when it is none)

@@ -69,7 +69,8 @@ class ArenaScene:
             drawer_cls = DRAWERS[arena_class(arena_name).family]
         except KeyError:
             raise ValueError(
-                f"no scene drawer for arena {arena_name!r}; drawers exist for: {', '.join(DRAWERS)}"
+                f"no scene drawer for arena {arena_name!r} (drawers exist for: {', '.join(DRAWERS)}): add a Drawer in "
+                "playground/scene/ and list it in DRAWERS in playground/scene/__init__.py (README: Adding an arena)"
             ) from None
         self.arena_name = arena_name
         self.prefix = "/" + prefix.strip("/")

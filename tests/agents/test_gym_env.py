@@ -16,6 +16,7 @@ from agents.play import own_copy, play_game, play_pair, policy_seeds
 from agents.specs import make_policy
 from envs.controls import ControlError
 from envs.parallel import parallel_env
+from envs.registry import ARENAS, arena_class
 
 
 class FixedBot:
@@ -191,7 +192,7 @@ def test_an_object_is_copied_only_while_another_live_env_plays_it():
 
 
 # ---------------------------------------------------------------------- one seed, one match
-@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter"])
+@pytest.mark.parametrize("arena", [a for a, c in ((a, arena_class(a)) for a in ARENAS) if c.family == a])
 def test_a_seed_is_the_same_match_in_the_gym_env_the_parallel_env_and_play_game(arena):
     seed, limit = 3, 6.0
     for seat in (0, 1):

@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 
 from agents.specs import PolicySpecError, builtin_specs, make_policy
+from envs.registry import ARENAS
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -52,7 +53,7 @@ def test_an_arena_without_styles_refuses_a_pinned_style():
         make_policy("heuristic:5:reflex=1", "tank")
 
 
-@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"])
+@pytest.mark.parametrize("arena", list(ARENAS))
 def test_every_built_in_bot_acts_before_its_first_reset(arena):
     """A Python user calls act on a fresh bot; the shooter and soccer bots' episode state used to
     exist only after reset (AttributeError)."""

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from envs.registry import ARENAS
 from playground.cli import main
 
 
@@ -194,7 +195,7 @@ def test_a_mistyped_option_gets_the_nearest_one_the_command_has(argv, line, caps
     assert capsys.readouterr().err.splitlines()[0] == line
 
 
-ONE_OF = "choose one of: tank, sumo, soccer, shooter, tank-stationary, soccer-sudden-death"
+ONE_OF = "choose one of: " + ", ".join(ARENAS)
 
 
 @pytest.mark.parametrize("argv,line", [
@@ -370,7 +371,7 @@ def sqlite_games(db) -> int:
         return con.execute("SELECT COUNT(*) FROM games").fetchone()[0] if "games" in tables else 0
 
 
-@pytest.mark.parametrize("arena", ["tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"])
+@pytest.mark.parametrize("arena", list(ARENAS))
 def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys, arena):
     from envs.registry import arena_class
 
@@ -398,7 +399,7 @@ def test_arenas_lists_the_features_controls_and_actions_a_bot_works_with(capsys,
 def test_arenas_without_a_name_lists_them_and_a_bad_name_is_a_usage_error(capsys):
     assert main(["arenas"]) == 0
     out = capsys.readouterr().out
-    assert all(f"  {a} " in out for a in ("tank", "sumo", "soccer", "shooter", "tank-stationary", "soccer-sudden-death"))
+    assert all(f"  {a} " in out for a in ARENAS)
     # a variant is summed up by its own docstring, not its family module's
     assert "  tank-stationary      Stationary tanks (seed 003_… Experiment 1)" in out
     assert main(["arenas", "golf"]) == 2

@@ -1226,8 +1226,9 @@ def test_serve_lists_each_named_bot_in_the_arenas_it_plays_and_refuses_one_that_
 
     assert _arenas_it_plays(f"py:{REPO / 'docs/examples/sumo_bot.py'}", "tank") == ("sumo",)
     assert _arenas_it_plays(str(REPO / "static/bots/tank_dqn.safetensors"), "sumo") == ("tank",)
-    assert _arenas_it_plays("heuristic:2", "tank") == ("tank", "sumo", "soccer", "shooter", "tank-stationary",
-                                                       "soccer-sudden-death")  # the variants play their family's bot
+    from envs.registry import ARENAS
+
+    assert _arenas_it_plays("heuristic:2", "tank") == tuple(ARENAS)  # the variants play their family's bot
     nowhere = tmp_path / "nowhere.py"
     nowhere.write_text("def make_bot(arena):\n    raise ValueError(f'not {arena} either')\n")
     with pytest.raises(CliError, match=r"plays no arena; in soccer: .*not soccer either"):
