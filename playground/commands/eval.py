@@ -207,7 +207,7 @@ def warn_conditions(args: argparse.Namespace, command: str) -> None:
 
 
 def first_seed(args: argparse.Namespace, store, pairs_of_bots: list[tuple[str, str]], pairs: int, command: str,
-               conditions: str = "") -> int:
+               conditions: str = "", reach: int | None = None) -> int:
     """``--seed``, or without it the seed after every seed the store holds for these pairs of
     bots (their files as they are now, under these conditions), said when it is not 0: bots
     that play a seed alike would play the stored games again, copies the tallies count twice."""
@@ -219,10 +219,11 @@ def first_seed(args: argparse.Namespace, store, pairs_of_bots: list[tuple[str, s
             t = store.stored_seeds(args.arena, a, b, 0, argtypes.MAX_SEED, conditions)[1]
             top = t if top is None or (t is not None and t > top) else top
     seed = 0 if top is None else top + 1
-    if seed + pairs - 1 > argtypes.MAX_SEED:  # (seeds end at 2**32 - 1: after a run given such a high --seed)
+    reach = pairs if reach is None else reach  # (seeds the run plays from its first: eval's --style games go further)
+    if seed + reach - 1 > argtypes.MAX_SEED:  # (seeds end at 2**32 - 1: after a run given such a high --seed)
         raise CliError(f"the store holds games of {'these bots' if len(pairs_of_bots) == 1 else 'these pairings'} on "
-                       f"seeds up to {top}, and the {pairs} after it would pass the last seed, {argtypes.MAX_SEED}: "
-                       f"give --seed S for the first of {pairs} (--seed 0 plays the first seeds again)")
+                       f"seeds up to {top}, and the {reach} seeds this run plays after it would pass the last seed, "
+                       f"{argtypes.MAX_SEED}: give --seed S for its first (--seed 0 plays the first seeds again)")
     if seed:
         which = f"seed {seed}" if pairs == 1 else f"seeds {seed}..{seed + pairs - 1}"
         print(f"playground {command}: {which}: the store holds games of "
@@ -347,7 +348,8 @@ def run(args: argparse.Namespace) -> int:
     versions = (file_version(a), file_version(b))  # as the bots play, before a retrain can rewrite a file
     conditions = run_conditions(args)
     chosen = args.seed is not None  # (a default seed comes after every stored one: it repeats none)
-    args.seed = first_seed(args, store, [(a, b)], pairs, "eval", conditions)
+    reach = max(pairs, STYLE_SEED_OFFSET + (args.style_games + 1) // 2) if args.style else pairs
+    args.seed = first_seed(args, store, [(a, b)], pairs, "eval", conditions, reach)
     check_seeds(args.seed)
     repeated = (warn_repeated(store, args.arena, [(a, b)], args.seed, args.seed + pairs - 1, "eval", conditions)
                 if store and chosen else 0)
