@@ -893,7 +893,7 @@ class TabUI:
             if me == 1 and outcome in ("win", "loss"):
                 outcome = "loss" if outcome == "win" else "win"
             if outcome != "abandoned":
-                cause = cause_text(data.get("cause") or "")
+                cause = cause_text(data.get("cause") or "", session.arena.end_causes)
                 self._last_round_cause = cause
                 if data.get("ends_match"):
                     pass  # the match's toast, next, says how it ended: one toast, not two stacked over the arena

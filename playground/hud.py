@@ -33,8 +33,10 @@ CAUSE_TEXT = {
 }
 
 
-def cause_text(cause: str) -> str:
-    return CAUSE_TEXT.get(cause, cause.replace("_", " "))
+def cause_text(cause: str, end_causes: dict[str, str] | None = None) -> str:
+    """How a round ended, in words: ours above, else the arena's own ``end_causes`` entry (an arena
+    added since), else the cause's name."""
+    return CAUSE_TEXT.get(cause) or (end_causes or {}).get(cause) or cause.replace("_", " ")
 
 
 def status_text(st: dict[str, float]) -> str:

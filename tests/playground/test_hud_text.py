@@ -376,3 +376,11 @@ def test_after_a_blind_session_with_a_person_neither_page_credits_them_with_its_
     assert host[1].startswith("Blind session: 2 of 2 rounds played · rounds won: you ") and "hidden opponents" in host[1]
     assert host[3].startswith("**the last round's opponent**: ") and not any(l.startswith("**bob**") for l in host)
     assert joiner[1] == "Blind session: 2 of 2 rounds played", joiner  # bob played one of them: no score is his
+
+
+def test_a_cause_the_hud_has_no_words_for_reads_as_the_arena_says_it():
+    from playground.hud import cause_text
+
+    assert cause_text("ring_out", {"ring_out": "another meaning"}) == "pushed off the ring"  # ours first
+    assert cause_text("paddle_miss", {"paddle_miss": "the ball got past a paddle"}) == "the ball got past a paddle"
+    assert cause_text("paddle_miss") == "paddle miss"
