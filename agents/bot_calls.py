@@ -133,6 +133,26 @@ class prints_to_stderr:
         return False
 
 
+def print_depth() -> int:
+    """How many ``prints_to_stderr`` blocks this thread is inside."""
+    return getattr(_IN_BOT, "depth", 0)
+
+
+def repair_after_stop(depth: int) -> None:
+    """A stop raised in a bot's call (``agents.stoppable_calls``) can go off inside the wrappers
+    around it, skipping the end of their exits: put this thread's routing back to ``depth`` (what
+    it was before the call) and forget its call as under way."""
+    global _routed
+    extra = print_depth() - depth
+    if extra > 0:
+        _IN_BOT.depth = depth
+        with _ROUTING:
+            _routed = max(0, _routed - extra)
+            if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
+                sys.stdout = sys.stdout.real
+    _BUSY.pop(threading.get_ident(), None)
+
+
 # ---------------------------------------------------------------------- a call that does not return
 _BUSY: dict[int, tuple[str, str, float]] = {}  # thread id -> (spec, method, since) of a bot call under way
 _watching_pid: int | None = None  # the process whose watch runs (a forked worker starts its own)

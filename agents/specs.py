@@ -52,8 +52,9 @@ class PolicySpecError(ValueError):
 
 def heuristic_target(arena: str) -> str:
     """``module:Class`` of the arena's scripted bot (its family's), or an error saying where one goes."""
+    family = arena_family(arena)  # (an unknown arena: its own error, listing the arenas)
     try:
-        return HEURISTICS[arena_family(arena)]
+        return HEURISTICS[family]
     except KeyError:
         raise PolicySpecError(f"arena {arena!r} has no scripted bot: write a HeuristicPolicy in agents/heuristics/ and "
                               "add it to HEURISTICS in agents/specs.py (README: Adding an arena)") from None

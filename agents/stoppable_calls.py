@@ -10,8 +10,8 @@ bot catches it: ``stop`` may be asked again.
 ``BotStopped`` derives from ``BaseException``, so a bot's own ``except Exception`` does not
 swallow it.
 
-The exception must never go off in our own code (in a round being stored, in the stdout
-routing around the bot), so:
+The exception must not go off in our own code (in a round being stored, in the stdout routing
+around the bot), so:
 
 - only a call made through ``StoppableCalls.run`` can be stopped, and only that call: ``stop``
   names it (``current()``), so a stop meant for one bot never lands in the next one's call;
@@ -19,6 +19,10 @@ routing around the bot), so:
   otherwise, to be asked again a moment later);
 - on its way out, ``run`` withdraws an exception asked for that has not gone off yet, and one
   that goes off while it is leaving is absorbed there.
+
+The check and the raise cannot be one step from Python: a bot returning in the microseconds between
+them takes the exception into the wrappers around its call (``prints_to_stderr``, ``watched``),
+whose state ``run`` then repairs (``bot_calls.repair_after_stop``).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeVar
 
+from agents import bot_calls
 from agents.bot_calls import is_users_code
 
 T = TypeVar("T")
@@ -77,6 +82,7 @@ class StoppableCalls:
                 self._current, self._reason = Call(self._ids, label, time.monotonic(), me), None
         if nested:
             return fn(*args)
+        depth = bot_calls.print_depth()
         try:
             try:
                 return fn(*args)
@@ -84,6 +90,7 @@ class StoppableCalls:
                 self._leave()
         except BotStopped:
             reason = self._leave_surely()
+            bot_calls.repair_after_stop(depth)  # (it may have gone off in the wrappers around the bot's call)
             raise BotStopped(reason or "the bot was stopped") from None
 
     def _leave(self) -> str | None:

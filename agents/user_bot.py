@@ -162,11 +162,14 @@ class UserBot:
                 # the look at what is loaded, so a helper of a name another bot's had counts as its own
                 _forget_helpers()
             before = set(sys.modules)
-            module = self._import_module(reload) if self.path is None else self._exec_file()
+            try:
+                module = self._import_module(reload) if self.path is None else self._exec_file()
+            except BaseException:  # (a load that fails or is stopped: its helpers are still forgotten next time)
+                if self.path is not None:
+                    _HELPERS.update(self._new_helpers(before, None))
+                raise
             own = _module_file(module)
-            helpers = {} if self.path is None else {
-                n: f for n in set(sys.modules) - before
-                if (f := _module_file(sys.modules.get(n))) is not None and _is_local(f, self.path.parent) and f != own}
+            helpers = {} if self.path is None else self._new_helpers(before, own)
             _HELPERS.update(helpers)
         self._sources = ([own] if own is not None else []) + sorted(set(helpers.values()))
         self._stamp = self._stamps()
@@ -190,6 +193,11 @@ class UserBot:
             hint = "; " + ", or ".join(fixes)
             raise UserBotError(f"{self.spec!r}: {where} {what} {self.name!r}{hint}")
         return factory
+
+    def _new_helpers(self, before: set[str], own: Path | None) -> dict[str, Path]:
+        """The modules of this bot's folder imported since ``before`` (its file ``own`` aside)."""
+        return {n: f for n in set(sys.modules) - before
+                if (f := _module_file(sys.modules.get(n))) is not None and _is_local(f, self.path.parent) and f != own}
 
     def _import_module(self, reload: bool):
         try:

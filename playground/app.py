@@ -49,7 +49,7 @@ from agents.specs import canonical_spec, locate_file
 from envs.registry import ARENAS, arena_class
 from playground.blind_ui import BlindPanel, claim_cut_short, note_cut_short
 from playground.demos_ui import DemosPanel
-from playground.errors import first_line
+from playground.errors import first_line, log
 from playground.hud import NBSP, cause_text, hud_markdown, tallies_markdown
 from playground.hud_view import HudView
 from playground.lighting import apply_lighting, lighting_for
@@ -166,7 +166,7 @@ class PlaygroundApp:
         try:
             tab = TabUI(self, client, code)
         except Exception as exc:
-            print(f"playground: could not set up tab {client.client_id}: {exc!r}")
+            log(f"playground: could not set up tab {client.client_id}: {exc!r}")
             client.add_notification("Could not start a match", str(exc), color="red")
             return
         with self.lock:
@@ -811,12 +811,12 @@ class TabUI:
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()
-        if self.runner.alive:  # stuck in a tick (a bot's endless act) that holds the session's lock: stop the bot
+        if self.runner.alive and math.isfinite(self.app.stall_watch.stop_seconds):  # stuck in a bot's call: stop it
             self._stop_stuck_bot()
-        if self.runner.alive:
-            print(f"playground: tab {self.client.client_id} closed while its game loop is stuck; its round stays unrecorded")
-        else:
-            self.session.close()  # records a round in progress as abandoned
+        if self.runner.alive:  # (--stop-stuck-bots 0, or a call blocked outside Python): closed when it returns
+            log(f"playground: tab {self.client.client_id} closed while its game loop is stuck; its round is stored "
+                "as abandoned if the bot ever returns")
+        self.runner.when_done(self.session.close)  # records a round in progress as abandoned
         self.panels.close()
         self.app.inputs.unregister(self.token)
         with self._scene_lock:
@@ -963,7 +963,7 @@ class TabUI:
             first, _, rest = data["message"].partition("\n")
             if rest:  # a traceback (a py: bot's file that does not load): the terminal gets it whole
                 if self.host is None:
-                    print(f"playground: {data['message']}", flush=True)
+                    log(f"playground: {data['message']}", flush=True)
                 first += " (the terminal running playground shows the traceback)"
             self.notify("Problem", first, "red")
         elif kind == "notice":

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import threading
 
+from playground.errors import log
+
 
 class PeriodicWatch:
     name = "watch"  # the thread's name, and the word its errors are printed with
@@ -26,7 +28,7 @@ class PeriodicWatch:
             try:
                 self.check()
             except Exception as exc:  # noqa: BLE001 - see the module's docstring
-                print(f"playground: {self.name.replace('-', ' ')} error: {exc!r}", flush=True)
+                log(f"playground: {self.name.replace('-', ' ')} error: {exc!r}", flush=True)
 
     def check(self):
         raise NotImplementedError

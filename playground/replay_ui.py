@@ -30,6 +30,7 @@ import time
 from typing import TYPE_CHECKING, Any
 
 from envs.arena import PHYSICS_DT
+from playground.errors import log
 from playground.hud import status_text
 from playground.opponents import clipped
 
@@ -397,7 +398,7 @@ class ReplayPanel:
                 try:
                     frames[k]  # re-simulate to it (a seek back: a few ms) before taking the scene lock
                 except Exception as exc:
-                    print(f"playground: replay error: {exc!r}")
+                    log(f"playground: replay error: {exc!r}")
                 # under the scene lock, re-checked: "Back" (``_hide``) flips ``showing`` under it,
                 # so this frame cannot land after the live match's redraw
                 with self.tab._scene_lock:
@@ -407,7 +408,7 @@ class ReplayPanel:
                         try:
                             self._draw(rnd, frames, k, playing, speed, redraw, n, seeks)
                         except Exception as exc:  # keep the thread alive; say what broke
-                            print(f"playground: replay draw error: {exc!r}")
+                            log(f"playground: replay draw error: {exc!r}")
                 n += 1
             deadline += period
             delay = deadline - time.perf_counter()

@@ -64,7 +64,7 @@ from envs.arena import DECISION_INTERVAL, PHYSICS_DT, Arena
 from envs.registry import UnknownArenaError, arena_class
 from playground.bot_versions import file_version
 from playground.conditions import conditions_text
-from playground.errors import first_line
+from playground.errors import first_line, log
 from playground.opponents import short_name
 from playground.round_recording import RoundRecording
 from playground.store import HUMAN_PREFIX
@@ -402,7 +402,7 @@ class Session:
             try:
                 v.on_event(self, kind, data)
             except Exception as exc:  # a broken viewer must not stop the match
-                print(f"playground: viewer error on {kind}: {exc!r}")
+                log(f"playground: viewer error on {kind}: {exc!r}")
 
     # ------------------------------------------------------------------ commands (any thread)
     def submit(self, fn: Callable[[], None]) -> None:
@@ -888,7 +888,7 @@ class Session:
                 try:
                     then(run is not None)
                 except Exception as exc:  # a broken notification must not stop the seat change
-                    print(f"playground: blind_guest callback error: {exc!r}")
+                    log(f"playground: blind_guest callback error: {exc!r}")
             if run is None:  # no blind session (or it ended meanwhile): plain human vs human
                 self.seat_remote_pilot(pilot, name)
                 return
@@ -1251,7 +1251,7 @@ class Session:
         self._emit("notice", title="Round cut short: not recorded", color="yellow",
                    message=f"The {seconds:.0f} s of round {self.round_index} played so far are not kept: a "
                            f"demonstration holds whole rounds only (the Demonstrations panel counts those saved).")
-        print(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
+        log(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
               f"{seconds:.0f} s and is not recorded (datasets keep whole rounds)", flush=True)
 
     def _rec_abort(self) -> None:

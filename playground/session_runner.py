@@ -17,6 +17,7 @@ from collections import deque
 import numpy as np
 
 from agents.stoppable_calls import BotStopped
+from playground.errors import log
 from playground.session import TICK_HZ, Session
 
 
@@ -42,8 +43,10 @@ class SessionRunner:
         self.resyncs = 0
         self.frames = 0
         self.busy_since: float | None = None  # time.monotonic() the tick under way began (None: between ticks)
+        self._started, self._done, self._when_done, self._done_lock = False, False, [], threading.Lock()  # see ``when_done``
 
     def start(self) -> None:
+        self._started = True
         self._thread.start()
 
     def current_stack(self) -> list:
@@ -57,6 +60,15 @@ class SessionRunner:
         if join and self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(2.0)
 
+    def when_done(self, fn) -> None:
+        """Call ``fn`` once the loop has ended: now if it has, else from the loop thread as it ends
+        (a tab closed while a bot's call held the loop closes its session when the call returns)."""
+        with self._done_lock:
+            if self._started and not self._done:
+                self._when_done.append(fn)
+                return
+        fn()
+
     def join(self, timeout: float) -> None:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout)
@@ -66,6 +78,19 @@ class SessionRunner:
         return self._thread.is_alive()
 
     def _run(self) -> None:
+        try:
+            self._loop()
+        finally:
+            with self._done_lock:
+                self._done, then = True, self._when_done
+                self._when_done = []
+            for fn in then:
+                try:
+                    fn()
+                except Exception as exc:  # (a session's close that fails: said, the thread still ends)
+                    log(f"playground: closing the session after its loop failed: {exc!r}")
+
+    def _loop(self) -> None:
         session = self.session
         deadline = time.perf_counter()
         last_start = None
@@ -85,7 +110,7 @@ class SessionRunner:
                     for v in list(session.viewers):
                         v.on_frame(session, state)
             except (Exception, BotStopped) as exc:  # keep the tab alive; say what broke (a stop that went off late too)
-                print(f"playground: session loop error: {exc!r}")
+                log(f"playground: session loop error: {exc!r}")
                 session.loop_failed(exc)
                 time.sleep(0.5)
             self.busy_since = None

@@ -21,6 +21,7 @@ import traceback
 from collections.abc import Callable
 
 from agents.bot_calls import is_users_code, stuck_at
+from playground.errors import log
 from playground.periodic_watch import PeriodicWatch
 
 STALL_SECONDS = 3.0
@@ -53,9 +54,9 @@ class StallWatch(PeriodicWatch):
             since = runner.busy_since
             key = id(runner)
             if key in self._stuck and since != self._stuck[key]:  # that tick ended at last
-                lasted = now - self._stuck.pop(key)
-                if self._stopped_in.pop(key, None) is None:  # (a stopped bot's own notice says what happened)
-                    tab.notify("The game runs again", f"A tick took about {lasted:.0f} s.", "blue")
+                stuck_since = self._stuck.pop(key)
+                if self._stopped_in.pop(key, None) != stuck_since:  # (a stopped bot's own notice says what happened)
+                    tab.notify("The game runs again", f"A tick took about {now - stuck_since:.0f} s.", "blue")
             if since is not None and now - since >= self.stall_seconds and self._stuck.get(key) != since:
                 self._stuck[key] = since
                 self._report(tab, runner, now - since)
@@ -69,7 +70,7 @@ class StallWatch(PeriodicWatch):
     def _report(self, tab, runner, seconds: float) -> None:
         stack = runner.current_stack()
         where = stuck_at(stack)
-        print(f"playground: tab {_tab_id(tab)}: the game loop has been stuck for {seconds:.0f} s in {where}; its stack:\n"
+        log(f"playground: tab {_tab_id(tab)}: the game loop has been stuck for {seconds:.0f} s in {where}; its stack:\n"
               f"{''.join(traceback.format_list(stack)).rstrip()}", flush=True)
         if any(is_users_code(f.filename) for f in stack):  # a bot's own code: it may never return
             then = (f"A bot's call still running at {self.stop_seconds:g} s is stopped" if math.isfinite(self.stop_seconds)
@@ -89,18 +90,17 @@ class StallWatch(PeriodicWatch):
         if calls.stop(call, reason):  # (asked again each period while it runs: a bare except: catches one)
             if state[1] is None:
                 state[1] = now
-                print(f"playground: tab {_tab_id(tab)}: stopping a bot's {call.label} stuck for {now - call.started:.0f} s "
+                log(f"playground: tab {_tab_id(tab)}: stopping a bot's {call.label} stuck for {now - call.started:.0f} s "
                       f"in {where}", flush=True)
             if since is not None:
                 self._stopped_in[key] = since
-        asked = state[1] if state[1] is not None else call.started + self.stop_seconds
-        if not state[2] and now - asked >= STOP_GRACE_SECONDS:
+        # (a call that never got back to the bot's own code is left alone, unsaid: a slow import or
+        # first load in a library ends by itself, and one that does not is named by the stall notice)
+        if state[1] is not None and not state[2] and now - state[1] >= STOP_GRACE_SECONDS:
             state[2] = True
-            why = ("a call outside Python (a long sleep, a read) ends only when that returns, and a bare except: in "
-                   "the bot catches the stop" if state[1] is not None else
-                   "it runs in a library's code, not the bot's own, and is stopped only there")
-            tab.notify("The bot does not stop", f"Its {call.label} has run {now - call.started:.0f} s, in {where}: {why}. "
-                       "Fix the bot and restart playground.", "red", seconds=30.0)
+            tab.notify("The bot does not stop", f"Its {call.label} was stopped {now - state[1]:.0f} s ago and still runs, "
+                       f"in {where}: a call outside Python (a long sleep, a read) ends only when that returns, and a "
+                       "bare except: in the bot catches the stop. Fix the bot and restart playground.", "red", seconds=30.0)
 
 
 def _tab_id(tab) -> str:

@@ -176,3 +176,26 @@ def test_stops_racing_short_calls_end_a_call_inside_run_or_do_nothing():
     assert out.get("value") == "clean", f"a stop escaped the call: {out.get('raised')!r}"
     assert counts["calls"] > 50 and counts["stopped"] > 0 and counts["bare"] == 0, counts
     assert calls.current() is None
+
+
+def test_a_stop_going_off_in_the_print_routing_around_a_bot_leaves_it_as_it_was():
+    """The bot returned just as a stop was raised: it went off in ``prints_to_stderr``'s exit, before
+    the thread's routing was undone. ``run`` puts it back, so this thread's own prints are not sent
+    to stderr (or dropped, muted) for good."""
+    import sys
+
+    from agents import bot_calls
+
+    calls = StoppableCalls()
+
+    def bot_returning_into_a_stop():
+        bot_calls.prints_to_stderr().__enter__()  # its exit never ran
+        bot_calls._BUSY[threading.get_ident()] = ("py:bot.py", "act", time.monotonic())
+        raise BotStopped()
+
+    try:
+        calls.run(bot_returning_into_a_stop)
+    except BotStopped:
+        pass
+    assert bot_calls.print_depth() == 0 and bot_calls._routed == 0 and threading.get_ident() not in bot_calls._BUSY
+    assert not isinstance(sys.stdout, bot_calls._StdoutRouter)

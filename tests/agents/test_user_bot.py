@@ -487,3 +487,18 @@ def test_printing_beside_bot_calls_that_start_and_end_never_crashes():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
                           cwd=Path(__file__).resolve().parents[2])
     assert done.returncode == 0 and done.stdout == "clean", (done.returncode, done.stderr[-2000:])
+
+
+def test_a_bot_whose_load_fails_after_importing_a_helper_does_not_lend_it_to_another_bot(tmp_path):
+    for name, tail in (("a", "raise ValueError('broken after its import')"), ("b", "")):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "helpers2.py").write_text(f"OWNER = {name!r}\n")
+        (folder / "bot.py").write_text(
+            "import helpers2\n" + tail + "\n"
+            "def make_bot(arena):\n"
+            "    assert helpers2.OWNER == 'b', f'got the helpers of {helpers2.OWNER}'\n"
+            "    return lambda obs: 0\n")
+    with pytest.raises(PolicySpecError, match="broken after its import"):
+        make_policy(f"py:{tmp_path / 'a' / 'bot.py'}", "tank")
+    make_policy(f"py:{tmp_path / 'b' / 'bot.py'}", "tank")  # its own helpers2, not a's left behind

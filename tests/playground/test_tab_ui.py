@@ -215,3 +215,22 @@ def test_a_tab_closed_while_its_bot_is_stuck_stops_the_bot_and_stores_the_round_
     wait_for(lambda: not tab.runner.alive, 10, "the tab's game loop to end")
     games = app.store.games()
     assert [g["outcome"] for g in games] == ["abandoned"], games
+
+
+def test_a_server_that_never_stops_bots_closes_a_stuck_tabs_session_when_its_bot_returns(make_app, tmp_path):
+    flag = tmp_path / "go"
+    bot = tmp_path / "waiter.py"
+    bot.write_text(f"import os\ncalls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
+                   f"    while calls > 30 and not os.path.exists({str(flag)!r}):\n        pass\n    return 7\n")
+    app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=0)
+    page, tab = open_tab(app)
+    wait_for(lambda: tab.runner.busy_since is not None and time.monotonic() - tab.runner.busy_since > 0.5, 20,
+             "the bot to be stuck")
+    page.close()
+    wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+    assert tab.runner.alive and tab.session.bot_calls.current() is not None, "--stop-stuck-bots 0: not stopped"
+    assert app.store.games() == []
+    flag.write_text("")  # the bot returns at last
+    wait_for(lambda: not tab.runner.alive, 10, "the loop to end")
+    wait_for(lambda: tab.session.closed, 10, "the session to close")
+    assert [g["outcome"] for g in app.store.games()] == ["abandoned"]
