@@ -412,9 +412,8 @@ class Session:
         """Switch seat 1 to the bot ``spec`` from the next round (or at once, which starts a
         new match). Returns an error message if the spec cannot be built; the match then
         carries on with the current opponent."""
-        version = file_version(spec)  # before the load, as set_assist: a rewrite meanwhile is seen, and loaded, next round
         try:
-            policy = self.policy_factory(spec, self.arena_name)
+            policy, version = self._load_versioned(spec)
         except (PolicySpecError, UnknownArenaError, ValueError, OSError, RuntimeError) as exc:
             return self._report(f"cannot use opponent {spec!r}: {_without_spec(exc, spec)}")
         except Exception as exc:  # a corrupt checkpoint can fail in many ways
@@ -487,15 +486,25 @@ class Session:
 
         self.submit(apply)
 
+    def _load_versioned(self, spec: str) -> tuple[Policy, str | None]:
+        """The bot ``spec`` and the version of its file that it is: read before the load and again
+        after it, and loaded again if the file changed meanwhile (a `train --force` finishing, an
+        editor saving a py: file), so no round is stamped with a version other than the one playing."""
+        version = file_version(spec)
+        policy = self.policy_factory(spec, self.arena_name)
+        if file_version(spec) != version:
+            version = file_version(spec)
+            policy = self.policy_factory(spec, self.arena_name)
+        return policy, version
+
     def set_assist(self, spec: str | None) -> str | None:
         """Takeover mode ("bot drives me"): the bot ``spec`` drives my seat while I watch;
         holding the pilot's takeover key hands control to my keys, and releasing it gives it
         back. Recorded decisions carry ``takeover=True`` while I hold it. ``None``: I drive."""
         policy = version = None
         if spec is not None:
-            version = file_version(spec)  # before the load: a rewrite meanwhile is then seen, and loaded, next round
             try:
-                policy = self.policy_factory(spec, self.arena_name)
+                policy, version = self._load_versioned(spec)
             except Exception as exc:
                 return self._report(f"cannot let {spec!r} drive: {_without_spec(exc, spec)}")
 

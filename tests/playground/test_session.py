@@ -1084,8 +1084,8 @@ def test_a_checkpoint_rewritten_while_it_plays_is_reloaded_between_rounds_and_it
 
 
 def test_an_opponent_rewritten_while_it_loads_plays_its_new_file_from_its_first_round(tmp_path, store):
-    # the file's version is read before the load: a rewrite landing during the load (a `train --force`
-    # finishing) is then seen when the round starts, not stamped on the old weights for good
+    # the file's version is read before the load and after it: a rewrite landing during the load (a
+    # `train --force` finishing) loads the new file at once, not the old weights stamped as the new
     import shutil
 
     from agents.checkpoint import update_metadata
@@ -1111,9 +1111,34 @@ def test_an_opponent_rewritten_while_it_loads_plays_its_new_file_from_its_first_
     assert second != first, loads
     assert loads.count(str(live)) == 2, "the new file was loaded for the round"
     assert s.seats[1].version == second and s.seats[1].policy.name == "Tank DQN retrained"
-    assert [d["title"] for k, d in rec.events if k == "notice"] == ["Bot reloaded"]
+    assert [d["title"] for k, d in rec.events if k == "notice"] == []  # (loaded again at the pick: no reload to say)
     run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
     assert loads.count(str(live)) == 2 and [g["b_version"] for g in store.games()] == [second]
+
+
+def test_a_python_bot_edited_while_it_loads_is_loaded_again_and_stamped_as_it_is_now(tmp_path, store):
+    # a py: bot reloads on its own stamps (taken after the load), so only the second look at its
+    # version catches an edit that lands while its file runs
+    from agents.specs import make_policy
+    from playground.bot_versions import file_version
+
+    bot = tmp_path / "edited.py"
+    bot.write_text("VERSION = 1\ndef act(observation):\n    return 7\n")
+    loads = []
+
+    def edited_while_loading(spec, arena):
+        policy = make_policy(spec, arena)
+        if spec == f"py:{bot}" and spec not in loads:
+            bot.write_text("VERSION = 2\ndef act(observation):\n    return 6\n")  # saved as it ran
+        loads.append(spec)
+        return policy
+
+    s, _, rec = make(store=store, round_seconds=0.5, best_of=9, policy_factory=edited_while_loading)
+    assert s.set_opponent(f"py:{bot}", at_once=True) is None
+    run_until(s, lambda: s.round_index == 1 and s.phase == "playing" and s.opponent == f"py:{bot}")
+    assert loads.count(f"py:{bot}") == 2 and s.seats[1].version == file_version(f"py:{bot}")
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
+    assert [g["b_version"] for g in store.games()] == [file_version(f"py:{bot}")]
 
 
 def test_a_takeover_driver_rewritten_while_it_drives_me_drives_its_new_file_from_the_next_round(tmp_path, store):
