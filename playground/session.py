@@ -684,9 +684,9 @@ class Session:
             self._emit("opponent", spec=self.seats[1].name, when="now", said=bool(elsewhere) and not refused)
         seat0 = self.seats[0]
         if seat0.assisted:
-            try:
-                seat0.policy = self.policy_factory(seat0.policy.spec, name)
-            except Exception as exc:
+            try:  # (stoppable, as seat 1's above)
+                seat0.policy = self.bot_calls.run(self.policy_factory, seat0.policy.spec, name, label="make_bot")
+            except (Exception, BotStopped) as exc:
                 seat0.policy = None
                 self._emit("error", message=f"{seat0.name}'s driver cannot play {name} ({exc}); you drive")
             seat0.last, seat0.taking_over = None, False
