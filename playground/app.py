@@ -66,6 +66,7 @@ from playground.session_runner import SessionRunner
 from playground.stall_watch import STOP_SECONDS, StallWatch
 
 HUD_EVERY = 6  # frames between HUD refreshes: 10 Hz at 60 Hz
+CLOSE_WAIT_SECONDS = 15.0  # the server waits this long, at most, for closing tabs to store their rounds
 SCORE_AXIS = (0.0, 100.0)  # the running-score plot's y axis: Store.running_score is in percent
 ROUND_TICKS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)  # tick steps of its x axis, in rounds
 JOIN_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"
@@ -142,6 +143,8 @@ class PlaygroundApp:
         self.tabs: dict[int, TabUI] = {}
         self.codes: dict[str, TabUI] = {}
         self.lock = threading.Lock()
+        self._closing: set[TabUI] = set()  # tabs whose session is still closing (see ``close``)
+        self._closing_cv = threading.Condition()
         # the panel docked right (what the deprecated control_layout="fixed" did); below
         # viser's mobile breakpoint (576 px) it is a bottom sheet instead, whatever this says
         server.gui.configure_theme(control_width="large", dark_mode=True, show_logo=False)
@@ -191,6 +194,15 @@ class PlaygroundApp:
             if not tab.closed and tab.watching.arena_name == arena:
                 tab.panels.submit(tab.refresh_tallies)
 
+    def closing_started(self, tab: "TabUI") -> None:
+        with self._closing_cv:
+            self._closing.add(tab)
+
+    def closing_done(self, tab: "TabUI") -> None:
+        with self._closing_cv:
+            self._closing.discard(tab)
+            self._closing_cv.notify_all()
+
     def _checkpoints_changed(self, added: list) -> None:
         for tab in self._live_tabs():
             tab.panels.submit(lambda tab=tab: tab.checkpoints_changed(added))
@@ -204,6 +216,13 @@ class PlaygroundApp:
             self.codes.clear()
         for tab in tabs:
             tab.close()
+        # tabs closed by their pages just before (a disconnect's thread), or whose stuck bot returns
+        # only now: their rounds are stored before the caller closes the store
+        with self._closing_cv:
+            self._closing_cv.wait_for(lambda: not self._closing, timeout=CLOSE_WAIT_SECONDS)
+            left = list(self._closing)
+        for tab in left:
+            log(f"playground: tab {tab.client.client_id}'s game loop is still stuck; its round is not stored")
         for run in stop_trainings():  # a clone run would outlive the server and write unseen
             if run.running:  # (it did not end within the wait: say so, not that all is well)
                 print(f"playground: the clone training of {run.player} in {run.arena} did not stop in time; "
@@ -785,6 +804,12 @@ class TabUI:
         except Exception:
             pass
 
+    def _close_session(self) -> None:
+        try:
+            self.session.close()  # records a round in progress as abandoned
+        finally:
+            self.app.closing_done(self)
+
     def _stop_stuck_bot(self, seconds: float = 2.0) -> None:
         """The tab closes while a bot's call holds its loop: stop that call (asked again until it
         lands in the bot's own code), so the loop ends and the round is stored as abandoned."""
@@ -799,6 +824,7 @@ class TabUI:
         if self.closed:
             return
         self.closed = True
+        self.app.closing_started(self)  # (the server waits for its round to be stored before it closes the store)
         if self.guest is not None:
             guest = self.guest
             guest.notify("The host left", "Back to your own match.", "yellow")
@@ -816,7 +842,7 @@ class TabUI:
         if self.runner.alive:  # (--stop-stuck-bots 0, or a call blocked outside Python): closed when it returns
             log(f"playground: tab {self.client.client_id} closed while its game loop is stuck; its round is stored "
                 "as abandoned if the bot ever returns")
-        self.runner.when_done(self.session.close)  # records a round in progress as abandoned
+        self.runner.when_done(self._close_session)
         self.panels.close()
         self.app.inputs.unregister(self.token)
         with self._scene_lock:

@@ -234,3 +234,18 @@ def test_a_server_that_never_stops_bots_closes_a_stuck_tabs_session_when_its_bot
     wait_for(lambda: not tab.runner.alive, 10, "the loop to end")
     wait_for(lambda: tab.session.closed, 10, "the session to close")
     assert [g["outcome"] for g in app.store.games()] == ["abandoned"]
+
+
+def test_a_server_stopped_just_after_a_stuck_tab_closed_stores_its_round_before_closing_the_store(make_app, tmp_path):
+    # (the browser closes, SIGTERM follows at once: the round used to be written to a store already closed)
+    bot = tmp_path / "looper.py"
+    bot.write_text("calls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
+                   "    while calls > 30:\n        pass\n    return 7\n")
+    app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=600.0)
+    page, tab = open_tab(app)
+    wait_for(lambda: tab.runner.busy_since is not None and time.monotonic() - tab.runner.busy_since > 0.5, 20,
+             "the bot to be stuck")
+    page.close()  # the disconnect closes the tab in viser's thread...
+    wait_for(lambda: tab.closed, 10, "the tab's close to begin")
+    app.close()  # ...while the server stops
+    assert [g["outcome"] for g in app.store.games()] == ["abandoned"]
