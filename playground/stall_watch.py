@@ -72,13 +72,14 @@ class StallWatch(PeriodicWatch):
         where = stuck_at(stack)
         log(f"playground: tab {_tab_id(tab)}: the game loop has been stuck for {seconds:.0f} s in {where}; its stack:\n"
               f"{''.join(traceback.format_list(stack)).rstrip()}", flush=True)
+        shown = _shown_where(runner, where)
         if any(is_users_code(f.filename) for f in stack):  # a bot's own code: it may never return
             then = (f"A bot's call still running at {self.stop_seconds:g} s is stopped" if math.isfinite(self.stop_seconds)
                     else "This server does not stop bots (--stop-stuck-bots 0): fix it and restart playground")
-            tab.notify("The game is stuck", f"One tick has run for {seconds:.0f} s, in {where} (a bot's code that "
+            tab.notify("The game is stuck", f"One tick has run for {seconds:.0f} s, in {shown} (a bot's code that "
                        f"does not return?). {then} (the terminal shows the stack).", "red", seconds=20.0)
         else:  # ours or a library's: loading something big, most likely; it should end
-            tab.notify("The game is waiting", f"One tick has run for {seconds:.0f} s, in {where}.", "yellow")
+            tab.notify("The game is waiting", f"One tick has run for {seconds:.0f} s, in {shown}.", "yellow")
 
     def _stop_call(self, tab, runner, calls, call, key: int, since: float | None, now: float) -> None:
         state = self._stopping.get(key)
@@ -99,8 +100,15 @@ class StallWatch(PeriodicWatch):
         if state[1] is not None and not state[2] and now - state[1] >= STOP_GRACE_SECONDS:
             state[2] = True
             tab.notify("The bot does not stop", f"Its {call.label} was stopped {now - state[1]:.0f} s ago and still runs, "
-                       f"in {where}: a call outside Python (a long sleep, a read) ends only when that returns, and a "
+                       f"in {_shown_where(runner, where)}: a call outside Python (a long sleep, a read) ends only when that returns, and a "
                        "bare except: in the bot catches the stop. Fix the bot and restart playground.", "red", seconds=30.0)
+
+
+def _shown_where(runner, where: str) -> str:
+    """Where a tab is told its game is stuck: in a blind session the line would name the hidden bot's
+    file, so the tab hears only that it is a bot's code (the terminal, for the organiser, has it all)."""
+    hidden = getattr(getattr(runner, "session", None), "blind", None) is not None
+    return "the hidden opponent's code" if hidden else where
 
 
 def _tab_id(tab) -> str:

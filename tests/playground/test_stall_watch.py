@@ -133,3 +133,35 @@ def test_a_bot_edited_into_a_make_bot_that_never_returns_is_stopped_at_its_reloa
         if not runner.alive:
             session.close()
     assert session.seats[1].name == "heuristic:3" and runner.alive is False
+
+
+def test_a_blind_sessions_stall_notice_does_not_name_the_hidden_bots_file(tmp_path, capsys):
+    from playground.blind import BlindRun
+    from playground.store import Store
+
+    bot = tmp_path / "secretbot.py"
+    bot.write_text("import time\nclass Bot:\n    def __init__(self, arena):\n        self.n = 0\n"
+                   "    def act(self, obs):\n        self.n += 1\n        if self.n == 5:\n"
+                   "            deadline = time.monotonic() + 2.5\n            while time.monotonic() < deadline:\n"
+                   "                pass\n        return 0\nmake_bot = Bot\n")
+    store = Store(tmp_path / "t.sqlite3")
+    pilot = PilotInput(KeyMap("tank", arena_class("tank").controller))
+    session = Session("tank", pilot=pilot, opponent="random", countdown=0.0, seed=0, store=store, wait_for_pilot=False)
+    session.start_blind(BlindRun([f"py:{bot}", "random"], 1, arena="tank", player="ann", store=store, seed=0, ask=False))
+    runner = SessionRunner(session, name="blind-stall-test")
+    tab = Tab(runner)
+    watch = StallWatch(lambda: [tab], stall_seconds=1.0, period=0.2, stop_seconds=math.inf)
+    runner.start()
+    watch.start()
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not tab.notes:
+            time.sleep(0.1)
+    finally:
+        watch.stop()
+        runner.stop()
+        session.close()
+        store.close()
+    assert tab.notes and tab.notes[0][0] == "The game is stuck", tab.notes
+    assert "secretbot" not in tab.notes[0][1] and "the hidden opponent's code" in tab.notes[0][1], tab.notes
+    assert "secretbot.py" in capsys.readouterr().out  # the organiser's terminal has the line
