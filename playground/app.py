@@ -84,14 +84,19 @@ STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was tic
 STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: a blind session its closed page ended is told to its next page
 
 
+_SAID_BROKEN: set[tuple[str, str]] = set()  # (arena, error) already said: a tab connecting says it no more
+
+
 def available_arenas() -> list[str]:
     out = []
     for name in ARENAS:
         try:
             arena_class(name)
-        except Exception as exc:  # a broken arena must not take the others down, but is named
-            print(f"playground: arena {name} is left out of the list: it does not load ({first_line(exc)})",
-                  file=sys.stderr, flush=True)
+        except Exception as exc:  # a broken arena must not take the others down, but is named (once per error)
+            if (name, first_line(exc)) not in _SAID_BROKEN:
+                _SAID_BROKEN.add((name, first_line(exc)))
+                print(f"playground: arena {name} is left out of the list: it does not load ({first_line(exc)})",
+                      file=sys.stderr, flush=True)
             continue
         out.append(name)
     return out

@@ -54,8 +54,10 @@ def test_arenas_shows_a_new_arena_without_a_scripted_bot(new_arena, capsys):
 
 
 def test_the_web_ui_names_an_arena_it_leaves_out_because_it_does_not_load(monkeypatch, capsys):
+    from playground import app
     from playground.app import available_arenas
 
+    monkeypatch.setattr(app, "_SAID_BROKEN", set())  # (what earlier tests had said)
     monkeypatch.setitem(registry.ARENAS, "broken", "envs.no_such_module:Nothing")
     assert "broken" not in available_arenas() and "tank" in available_arenas()
-    assert "arena broken is left out of the list: it does not load" in capsys.readouterr().err
+    assert capsys.readouterr().err.count("arena broken is left out of the list: it does not load") == 1  # said once
