@@ -124,13 +124,18 @@ class prints_to_stderr:
         return self
 
     def __exit__(self, *exc):
-        global _routed
         _IN_BOT.depth -= 1
-        with _ROUTING:
-            _routed -= 1
-            if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
-                sys.stdout = sys.stdout.real
+        _unroute(1)
         return False
+
+
+def _unroute(calls: int) -> None:
+    """``calls`` bot calls are over: the router goes once none is under way in any thread."""
+    global _routed
+    with _ROUTING:
+        _routed = max(0, _routed - calls)
+        if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
+            sys.stdout = sys.stdout.real
 
 
 def print_depth() -> int:
@@ -142,14 +147,10 @@ def repair_after_stop(depth: int) -> None:
     """A stop raised in a bot's call (``agents.stoppable_calls``) can go off inside the wrappers
     around it, skipping the end of their exits: put this thread's routing back to ``depth`` (what
     it was before the call) and forget its call as under way."""
-    global _routed
     extra = print_depth() - depth
     if extra > 0:
         _IN_BOT.depth = depth
-        with _ROUTING:
-            _routed = max(0, _routed - extra)
-            if _routed == 0 and isinstance(sys.stdout, _StdoutRouter):
-                sys.stdout = sys.stdout.real
+        _unroute(extra)
     _BUSY.pop(threading.get_ident(), None)
 
 

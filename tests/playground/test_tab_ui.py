@@ -12,6 +12,21 @@ SHIPPED = "static/bots/tank_dqn.safetensors"
 LISTED = "Tank DQN (tank_dqn.safetensors)"  # the Opponent list's label: friendly name, then file
 
 
+def _looping_bot(tmp_path, after_calls: int, until: str = ""):
+    """``looper.py``: a bot whose act loops for good from call ``after_calls`` on (or until the
+    file ``until`` exists)."""
+    bot = tmp_path / "looper.py"
+    cond = f"calls > {after_calls}" + (f" and not os.path.exists({until!r})" if until else "")
+    bot.write_text(f"import os\ncalls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
+                   f"    while {cond}:\n        pass\n    return 7\n")
+    return bot
+
+
+def _wait_until_stuck(tab, seconds: float) -> None:
+    wait_for(lambda: tab.session.bot_calls.current() is not None and tab.runner.busy_since is not None
+             and time.monotonic() - tab.runner.busy_since > seconds, 20, "the bot to be stuck")
+
+
 def test_the_hud_and_the_switch_notice_name_a_bot_as_the_opponent_list_does(make_app):
     app = make_app("tank", wait_for_input=False, round_seconds=5.0)
     page, tab = open_tab(app)
@@ -183,14 +198,12 @@ def test_a_new_tab_whose_server_bot_no_longer_loads_plays_the_default_bot_and_sa
 
 
 def test_a_bot_in_an_endless_loop_is_stopped_and_the_tab_plays_on_against_the_default_bot(make_app, tmp_path):
-    bot = tmp_path / "looper.py"
-    bot.write_text("calls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
-                   "    while calls > 3:\n        pass\n    return 7\n")
+    bot = _looping_bot(tmp_path, 3)
     app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=2.0)
     page, tab = open_tab(app)
     try:
         wait_for(lambda: page.saw("Bot looper.py failed"), 20, "the bot to be stopped")  # (at 2 s: before the 3 s stall notice)
-        assert page.saw("looper.py line 6 (act), and was stopped") or page.saw("looper.py line 7 (act), and was stopped"), \
+        assert page.saw("looper.py line 7 (act), and was stopped") or page.saw("looper.py line 8 (act), and was stopped"), \
             page.notes  # (the loop's two lines)
         assert page.saw("heuristic:3 plays from a new match"), page.notes
         assert tab.session.opponent == "heuristic:3"
@@ -203,13 +216,10 @@ def test_a_bot_in_an_endless_loop_is_stopped_and_the_tab_plays_on_against_the_de
 
 def test_a_tab_closed_while_its_bot_is_stuck_stops_the_bot_and_stores_the_round_as_abandoned(make_app, tmp_path):
     # (the person reloads at the "stuck" notice, long before the stop: the loop must not spin on for good)
-    bot = tmp_path / "looper.py"
-    bot.write_text("calls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
-                   "    while calls > 30:\n        pass\n    return 7\n")
+    bot = _looping_bot(tmp_path, 30)
     app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=600.0)
     page, tab = open_tab(app)
-    wait_for(lambda: tab.session.bot_calls.current() is not None and tab.runner.busy_since is not None
-             and time.monotonic() - tab.runner.busy_since > 1.0, 20, "the bot to be stuck")
+    _wait_until_stuck(tab, 1.0)
     page.close()
     wait_for(lambda: tab.closed, 10, "the tab to close with its page")
     wait_for(lambda: not tab.runner.alive, 10, "the tab's game loop to end")
@@ -219,13 +229,10 @@ def test_a_tab_closed_while_its_bot_is_stuck_stops_the_bot_and_stores_the_round_
 
 def test_a_server_that_never_stops_bots_closes_a_stuck_tabs_session_when_its_bot_returns(make_app, tmp_path):
     flag = tmp_path / "go"
-    bot = tmp_path / "waiter.py"
-    bot.write_text(f"import os\ncalls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
-                   f"    while calls > 30 and not os.path.exists({str(flag)!r}):\n        pass\n    return 7\n")
+    bot = _looping_bot(tmp_path, 30, until=str(flag))
     app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=0)
     page, tab = open_tab(app)
-    wait_for(lambda: tab.runner.busy_since is not None and time.monotonic() - tab.runner.busy_since > 0.5, 20,
-             "the bot to be stuck")
+    _wait_until_stuck(tab, 0.5)
     page.close()
     wait_for(lambda: tab.closed, 10, "the tab to close with its page")
     assert tab.runner.alive and tab.session.bot_calls.current() is not None, "--stop-stuck-bots 0: not stopped"
@@ -238,13 +245,10 @@ def test_a_server_that_never_stops_bots_closes_a_stuck_tabs_session_when_its_bot
 
 def test_a_server_stopped_just_after_a_stuck_tab_closed_stores_its_round_before_closing_the_store(make_app, tmp_path):
     # (the browser closes, SIGTERM follows at once: the round used to be written to a store already closed)
-    bot = tmp_path / "looper.py"
-    bot.write_text("calls = 0\n\ndef act(observation):\n    global calls\n    calls += 1\n"
-                   "    while calls > 30:\n        pass\n    return 7\n")
+    bot = _looping_bot(tmp_path, 30)
     app = make_app("tank", opponent=f"py:{bot}", wait_for_input=False, stop_stuck_bots=600.0)
     page, tab = open_tab(app)
-    wait_for(lambda: tab.runner.busy_since is not None and time.monotonic() - tab.runner.busy_since > 0.5, 20,
-             "the bot to be stuck")
+    _wait_until_stuck(tab, 0.5)
     page.close()  # the disconnect closes the tab in viser's thread...
     wait_for(lambda: tab.closed, 10, "the tab's close to begin")
     app.close()  # ...while the server stops
