@@ -61,7 +61,9 @@ from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, 
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
-from playground.session import DEFAULT_OPPONENT, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
+from playground.session import DEFAULT_OPPONENT, SIDES, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
+
+SIDE_LABELS = {"swap": "swap each round", "0": "always seat 0", "1": "always seat 1"}  # the Your seat list
 from playground.session_runner import SessionRunner
 from playground.stall_watch import STOP_SECONDS, StallWatch
 
@@ -124,7 +126,10 @@ class PlaygroundApp:
         restore_choices: bool = False,
         lighting: str = "auto",
         stop_stuck_bots: float = STOP_SECONDS,
+        sides: str = "swap",
     ):
+        if sides not in SIDES:
+            raise ValueError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
         self.server = server
         lighting_for(lighting, None)  # an unknown mode fails here, not in the first tab
         self.lighting = lighting  # playground.lighting: "auto" picks by each page's WebGL renderer
@@ -140,6 +145,7 @@ class PlaygroundApp:
         self.extra_opponents = {canonical_spec(s): tuple(arenas) for s, arenas in (extra_opponents or {}).items()}
         self.extra_opponents.setdefault(self.opponent, (arena,))
         self.best_of = best_of
+        self.sides = sides  # a new tab's pick of the seat its person plays (playground.session.SIDES)
         self.play_all = play_all
         self.rematch_on_key = rematch_on_key  # after a match, a key starts the next (else only the Rematch button)
         self.round_seconds = round_seconds
@@ -301,7 +307,7 @@ class TabUI:
         options = dict(
             pilot=self.pilot, player=self.player, best_of=app.best_of, play_all=app.play_all,
             rematch_on_key=app.rematch_on_key, round_seconds=app.round_seconds, countdown=app.countdown,
-            result_seconds=app.result_seconds, store=app.store,
+            result_seconds=app.result_seconds, store=app.store, sides=app.sides,
             recorder_factory=lambda arena, player: self.demos.recorder_for(arena, player), wait_for_pilot=app.wait_for_input,
         )
         self._start_problem: str | None = None  # the server's opponent could not play in this tab: said once built
@@ -473,6 +479,9 @@ class TabUI:
             self._initial_labels = list(labels)
             self.opp_box = gui.add_dropdown("Opponent", labels, initial_value=opp_label)
             self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent starts a new match at the next round")
+            self.sides_box = gui.add_dropdown("Your seat", tuple(SIDE_LABELS.values()), initial_value=SIDE_LABELS[app.sides],
+                                              hint="Seats are not alike in every arena: swapping them each round "
+                                                   "keeps the tallies fair. From the next round")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos): from this round if it has not started, else the next")
             row = self.round_row = gui.add_button_group("Round", ("Pause", "Rematch"))
@@ -519,7 +528,7 @@ class TabUI:
             if host is not None:  # I sit in a friend's match: my seat there goes by the new name too
                 host.session.rename_guest(self.pilot, self.player)
                 if host.guest is self:  # (not if I left meanwhile: its text is the host's own again)
-                    host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
+                    host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in your match."
             try:
                 self.client.local_storage.set_item(STORE_PLAYER, self.player)
             except Exception:
@@ -548,7 +557,7 @@ class TabUI:
                 return
             guest = self.guest
             if guest is not None:  # a friend sits in seat 1: a bot would silently unseat them
-                self.notify("A friend is in seat 1", f"{guest.player} plays you; when they leave, your bot comes back.", "yellow")
+                self.notify("A friend is in your match", f"{guest.player} plays you; when they leave, your bot comes back.", "yellow")
                 self._show_opponent(self.session._bot_before_friend)
                 return
             # the loop thread decides (a switch may be queued that this pick calls off)
@@ -576,6 +585,15 @@ class TabUI:
         def _(e) -> None:
             if e.client is not None:  # a click, not the restore
                 self._remember(STORE_AT_ONCE, "1" if self.at_once_box.value else "0")
+
+        @self.sides_box.on_update
+        def _(e) -> None:
+            sides = next((k for k, v in SIDE_LABELS.items() if v == self.sides_box.value), None)
+            if sides is None or sides == self.session.sides:  # (a value no option has; the same pick again)
+                return
+            self.session.set_sides(sides)
+            if e.client is not None:
+                self.notify("Your seat", f"{self.sides_box.value.capitalize()} from the next round.", "blue")
 
         @self.view_box.on_update
         def _(_e) -> None:
@@ -715,7 +733,7 @@ class TabUI:
         self._build_touch()
 
     def _own_code_text(self) -> str:
-        return f"Your join code: **{self.code}** — a friend enters it in their tab to take seat 1."
+        return f"Your join code: **{self.code}** — a friend enters it in their tab to play you."
 
     def join(self, code: str) -> None:
         app = self.app
@@ -743,14 +761,14 @@ class TabUI:
         if self in self.session.viewers:
             self.session.viewers.remove(self)
         self.watching = host.session
-        self.seat = 1
+        self.seat = 1 - host.session.mine
         self.top_until = time.monotonic() + 1.0  # re-aim the top view: seat 1 sees the arena turned round
         if self.arena_box.value != host.session.arena_name:  # the match I am in is the host's arena
             self.arena_box.value = host.session.arena_name
         self._apply_keymap(host.session.arena_name)
         def joined(blind: bool) -> None:  # loop thread: whether a blind session is on is decided there
             if not blind:
-                host.notify("A friend joined", f"{self.player} took seat 1.", "green")
+                host.notify("A friend joined", f"{self.player} plays you now.", "green")
             else:
                 host.notify("The person joined", "They play your blind session's person rounds." if host.session.blind.has_person
                             else "Your blind session has no person rounds: they watch.", "green")
@@ -761,9 +779,9 @@ class TabUI:
         self.leave_btn.visible = True
         self.join_btn.visible = False
         # my own code leads nowhere while I sit in another match (it counts as full)
-        self.code_md.content = f"You are in seat 1 of match **{code}**. *Leave match* to go back to your own."
-        host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in seat 1."
-        self.notify("Joined", f"You are in seat 1 of match {code}.", "green")
+        self.code_md.content = f"You are playing in match **{code}**. *Leave match* to go back to your own."
+        host.code_md.content = f"{host._own_code_text()}  \nA friend ({self.player}) is in your match."
+        self.notify("Joined", f"You are playing in match {code}.", "green")
         self.panels.submit(self.refresh_tallies)
 
     def leave(self, host_gone: bool = False) -> None:
@@ -779,13 +797,13 @@ class TabUI:
                 if blind:
                     host.notify("The person left", "Person rounds wait until someone joins with your code.", "yellow")
                 else:
-                    host.notify("Your friend left", "A bot takes seat 1 again.", "yellow")
+                    host.notify("Your friend left", "A bot plays you again.", "yellow")
 
             host.session.blind_guest(None, then=left)
         self.host = None
         self.watching = self.session
-        self.seat = 0
-        self.top_until = time.monotonic() + 1.0  # back to seat 0's view
+        self.seat = self.session.mine
+        self.top_until = time.monotonic() + 1.0  # back to my own match's view
         if self.arena_box.value != self.session.arena_name:
             self.arena_box.value = self.session.arena_name
         self._apply_keymap(self.session.arena_name)
@@ -917,11 +935,11 @@ class TabUI:
             return
         self.blind_panel.on_event(session, kind, data)
         me = self.seat
-        if kind == "round_end" and me == 1 and session.blind is not None and session.seats[1].kind == "bot":
+        if kind == "round_end" and self.host is not None and session.blind is not None and session.them.kind == "bot":
             return  # a blind session's person: a hidden bot played their seat, its result is not theirs
         if kind == "round_end":
-            outcome = data["outcome"]
-            if me == 1 and outcome in ("win", "loss"):
+            outcome = data["outcome"]  # (the host's: a joined friend's is the other)
+            if self.host is not None and outcome in ("win", "loss"):
                 outcome = "loss" if outcome == "win" else "win"
             if outcome != "abandoned":
                 cause = cause_text(data.get("cause") or "", session.arena.end_causes)
@@ -942,9 +960,10 @@ class TabUI:
             self.seat = int(data["seat"])
             self.top_until = time.monotonic() + 1.0  # re-aim the top view for that seat
         elif kind == "round_start":
-            if self.host is None and not session.branched and self.seat != 0:  # a branch in seat 1 is over
-                self.seat = 0
-                self.top_until = time.monotonic() + 1.0
+            seat = data["seat"] if self.host is None else 1 - data["seat"]  # the seats may swap each round
+            if seat != self.seat:
+                self.seat = seat
+                self.top_until = time.monotonic() + 1.0  # re-aim the top view: my own side at the bottom
             if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
                 self.panels.submit(self.refresh_leaderboard)
             if self.playing_as != self._tallied_player:  # a name given during the last round took over
@@ -975,7 +994,7 @@ class TabUI:
                 again = "Press Rematch to play again."
             self.notify(text, f"{wins[me]}–{wins[1 - me]} in rounds (the last: {self._last_round_cause}). {again}", "blue")
         elif kind == "opponent" and self.host is not None:
-            pass  # I sit in a friend's match: its seat 1 is me ("Joined" said so), not news to toast
+            pass  # I sit in a friend's match: its other side is me ("Joined" said so), not news to toast
         elif kind == "opponent":
             spec = self.bot_label(data["spec"])
             if data["when"] == "next_round":
@@ -988,7 +1007,7 @@ class TabUI:
                 if not data.get("said") and not (data["when"] == "applied" and data["spec"] == told):
                     # (an arena switch's fallback has its own notice; a match's end toast named the queued bot)
                     self.notify("Opponent switched", f"Now playing {spec}.", "green")
-                self._show_opponent(session.seats[1].name)
+                self._show_opponent(session.them.name)
                 self.panels.submit(self.refresh_tallies)
         elif kind == "error":
             first, _, rest = data["message"].partition("\n")
@@ -1019,13 +1038,13 @@ class TabUI:
                 self.spec_box.options = labels
                 self.demos.assist_box.options = ["off"] + labels
                 self.blind_panel.set_options(labels)
-                assist = session.seats[0].policy.spec if session.seats[0].assisted else None
+                assist = session.me.policy.spec if session.me.assisted else None
                 alabel = self.opponents.label(assist) if assist else None
                 self.demos.assist_box.value = alabel or "off"
                 self.replay.offer_opponents(recorded_first=True)  # a replay that moved the match to its arena
-                self._show_opponent(session.seats[1].name)
+                self._show_opponent(session.them.name)
             self.panels.submit(self.refresh_tallies)
-        elif kind == "arena" and self.seat == 1:
+        elif kind == "arena" and self.host is not None:
             self._apply_keymap(data["name"])
         elif kind == "discarded":
             if data["decisions"]:
@@ -1049,14 +1068,15 @@ class TabUI:
             self.notify("Recording" if data["on"] else "Recording off",
                         f"Your rounds are saved as demonstrations {when}." if data["on"] else "Rounds are no longer saved.", "blue")
         elif kind == "spectate":
-            self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot seat 0 again.", "blue")
+            self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot your seat again.", "blue")
 
     def _update_hud(self, session: Session) -> None:
-        snap = self.blind_panel.mask(session.snapshot(), self.seat)
+        guest = self.host is not None
+        snap = self.blind_panel.mask(session.snapshot(), self.seat, guest)
         if self._sheet_paused is session:
             snap = {**snap, "paused_by": "sheet"}
-        text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, self.seat),
-                            label=self.bot_label)
+        text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, guest),
+                            label=self.bot_label, guest=guest)
         pause_label = "Resume" if snap["paused"] else "Pause"
         if self.round_row.options[0] != pause_label:
             self.round_row.options = (pause_label, "Rematch")

@@ -236,7 +236,7 @@ class BlindPanel:
         tab = self.tab
         with tab.opponents.lock:  # a re-list from another thread lands before or after, not between
             labels = tab.opponent_labels(tab.session.arena_name)
-            seat = tab.session.seats[1]
+            seat = tab.session.them
             current = tab.opponents.label(seat.name)
             if current is None and seat.kind == "bot":  # e.g. a checkpoint outside the listed folders
                 current = tab.opponents.add_unlisted(seat.name)  # (a label of its own: one shared blanks the page)
@@ -254,23 +254,23 @@ class BlindPanel:
         tab.run_javascript(LEAVE_GUARD_OFF)
 
     # ------------------------------------------------------------ hooks the tab calls
-    def mask(self, snap: dict, seat: int) -> dict:
-        """The HUD snapshot with the opponent hidden: for the blind player's own view, and for
-        the person who joined (seat 1), whose seat a hidden bot plays in the other rounds."""
-        if seat != 0:
-            return self._mask_for_the_person(snap)
+    def mask(self, snap: dict, seat: int, guest: bool = False) -> dict:
+        """The HUD snapshot with the opponent hidden: for the blind player's own view (in ``seat``),
+        and for the person who joined (``guest``), whose seat a hidden bot plays in the other rounds."""
+        if guest:
+            return self._mask_for_the_person(snap, seat)
         if not self.active:
             return snap
         b = snap.get("blind") or self.run.public()  # the schedule is done, the last answer not given yet
         snap = dict(snap)
         seats = [dict(s) for s in snap["seats"]]
-        seats[1]["name"] = b["label"]
+        seats[1 - seat]["name"] = b["label"]
         snap.update(seats=seats, opponent=b["label"], pending_opponent=None, round=b["round"], best_of=b["rounds"],
                     blind_question=b["question"])  # (the last one still open: no reveal yet)
         return snap
 
     @staticmethod
-    def _mask_for_the_person(snap: dict) -> dict:
+    def _mask_for_the_person(snap: dict, seat: int) -> dict:
         """The joined person's view of the host's blind session: the bot that plays their seat in
         a bot round is not named (nor its rounds won, credited to "you"), and the round count is
         the session's, as on the host's page."""
@@ -279,22 +279,22 @@ class BlindPanel:
             return snap
         snap = dict(snap)
         seats = [dict(s) for s in snap["seats"]]
-        if seats[1]["kind"] == "bot":  # its round is not the person's: no result or goal of its is theirs
-            seats[1]["name"] = HIDDEN_SEAT_BOT
+        if seats[seat]["kind"] == "bot":  # its round is not the person's: no result or goal of its is theirs
+            seats[seat]["name"] = HIDDEN_SEAT_BOT
             snap.update(hidden_bot_seat=True, goal=None)
         # (the session's rounds won mix the hidden bots' rounds into the person's)
         snap.update(seats=seats, opponent=None, pending_opponent=None, round=b["round"], best_of=b["rounds"],
                     round_wins=None)
         return snap
 
-    def hud_lines(self, snap: dict, seat: int) -> list[str]:
+    def hud_lines(self, snap: dict, guest: bool = False) -> list[str]:
         b = snap.get("blind")
-        if seat == 0 and self.active:
+        if not guest and self.active:
             b = b or self.run.public()
         if b is None:
             return []
-        if seat != 0:
-            return ["_blind session of your host: you play their person rounds; in the others a bot plays seat 1_"]
+        if guest:
+            return ["_blind session of your host: you play their person rounds; in the others a bot plays your seat_"]
         line = f"**Blind session** · round {b['round']} of {b['rounds']} · {b['label']}"
         if b["waiting"]:
             line += f" · _{b['waiting']}_"

@@ -85,7 +85,7 @@ def _round_result(w: int | None, me: int, names: list[str], spectating: bool) ->
     return "**Round won**" if w == me else "Round lost"
 
 
-def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
+def _banner(snap: dict, me: int, names: list[str], spectating: bool, guest: bool) -> str:
     phase = snap["phase"]
     if snap["waiting"] and snap.get("idle_paused"):
         return "**Paused: nobody played that round**, so it does not count — press a key to play it again"
@@ -96,7 +96,10 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     if snap["paused"]:
         return "❚❚ **PAUSED** — press Resume"
     if phase == "countdown":
-        return f"## {math.ceil(snap['countdown'])}…"
+        count = f"## {math.ceil(snap['countdown'])}…"
+        if snap.get("sides") == "swap" and not spectating and not snap.get("branched"):  # (seats swap each round)
+            count += f" you play **{SEAT_COLOR_NAMES[me]}** (seat {me})"
+        return count
     if snap.get("hidden_bot_seat") and phase in ("countdown", "playing", "round_over"):
         # a blind session's person, in a round a hidden bot plays for them: nothing of it is theirs
         return "A hidden bot plays your seat this round (you watch)" if phase != "round_over" else "Round over"
@@ -116,12 +119,12 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
         return _round_result(snap["winner"], me, names, spectating)
     if snap.get("branched"):  # one round played on from a replay: no match was won or lost
         return _round_result(snap["winner"], me, names, spectating) + " — press Rematch (or any key) for a new match"
-    if snap.get("blind_over") and me != 0:  # the person who joined: the reveal is the host's
+    if snap.get("blind_over") and guest:  # the person who joined: the reveal is the host's
         return "**Blind session over** — thank you for playing; your host's reveal names who played"
     if snap.get("blind_over") and snap.get("blind_question"):  # the reveal waits for the last answer
         return "**All rounds played** — answer the last question, then the reveal names who played"
     if snap.get("blind_over"):  # the hidden opponents are gone; the reveal names them
-        after = ("who is still in seat 1" if snap["seats"][1 - me]["kind"] == "pilot"  # the person stayed
+        after = ("who is still in this match" if snap["seats"][1 - me]["kind"] == "pilot"  # the person stayed
                  else "your opponent from before the session")
         return f"**Blind session over** — the reveal names who played; press Rematch to play {names[1 - me]}, {after}"
     w = snap["match_winner"]
@@ -136,10 +139,12 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool) -> str:
     return banner + " — press Rematch, or any key or button, to play again"
 
 
-def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = (), label=short_name) -> str:
+def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] = (), label=short_name,
+                 guest: bool = False) -> str:
     """The HUD for the player in seat ``me``; ``takeover``: they hold T while a bot drives
     their seat; ``extra``: lines another panel adds (the blind session's); ``label`` names a
-    bot (the tab passes its Opponent list's label, so one bot has one name on the page)."""
+    bot (the tab passes its Opponent list's label, so one bot has one name on the page);
+    ``guest``: they joined another tab's match."""
     other = 1 - me
     full = [s["name"] for s in snap["seats"]]
     names = _labels(snap, label)
@@ -147,7 +152,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     spectating = bool(snap["spectating"])  # a bot drives my seat, so "you" would be wrong
     mine, theirs = (names[me], names[other]) if spectating else ("you", "them")
     clock = snap["time_left"]
-    head = _banner(snap, me, names, spectating)
+    head = _banner(snap, me, names, spectating, guest)
     if snap["recording"] and not snap.get("branched"):  # a branched round is not recorded
         # (between rounds the next one records: "from the next round" would read as "that one was not")
         between = snap["phase"] in ("round_over", "match_over") and not snap["spectating"]
@@ -168,10 +173,10 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         clock_text = f"**OVERTIME**, next goal wins · {int(overtime // 60)}:{overtime % 60:04.1f} left"
     else:
         clock_text = f"clock {int(clock // 60)}:{clock % 60:04.1f}"
-    if snap.get("blind_over"):  # the score is the hidden opponents', whoever sits in seat 1 now
+    if snap.get("blind_over"):  # the score is the hidden opponents', whoever plays the other side now
         # (the person who joined played only some of the rounds, beside a hidden bot: no score of theirs)
         score = (f" · rounds won: {mine} {wins[me]}, the hidden opponents {wins[other]}"
-                 if wins is not None and me == 0 else "")
+                 if wins is not None and not guest else "")
         round_line = f"Blind session: {snap['round']} of {snap['best_of']} rounds played{score}"
         other_line = f"**the last round's opponent**: {status_text(snap['status'][other])}"
     else:

@@ -32,6 +32,7 @@ class RoundRecording:
         self.on = False  # the person asked to record their rounds
         self.recorder = None
         self._pending = None  # (obs, controls, events, takeover, assisted) of the decision in progress
+        self.seat = 0  # the seat the person plays in the round being recorded
         self._pending_tags: list[str] = []  # tags given between rounds: they go on the next one
         self.episodes_saved = 0
         self._commits = SerialWorker("demo-commit")  # finished rounds being written, in round order
@@ -58,9 +59,11 @@ class RoundRecording:
         self._commits.close()
 
     # -------------------------------------------------------------- the round's life
-    def begin(self, arena: Arena, arena_name: str, player: str, seed: int, opponent: str, assist: str | None) -> None:
-        """A round starts with the person in seat 0 (the session checks that it is theirs)."""
+    def begin(self, arena: Arena, arena_name: str, player: str, seed: int, opponent: str, assist: str | None,
+              seat: int = 0) -> None:
+        """A round starts with the person in ``seat`` (the session checks that the round is theirs)."""
         self._pending = None
+        self.seat = seat
         if not self.on or self.factory is None:
             return
         try:
@@ -68,7 +71,7 @@ class RoundRecording:
             if rec is None or rec.arena != arena_name or rec.player != player:
                 rec = self.recorder = self.factory(arena_name, player)
             tags, self._pending_tags = self._pending_tags, []
-            rec.begin_round(seed=seed, seat=0, opponent=opponent, tags=tags, time_limit=arena.time_limit,
+            rec.begin_round(seed=seed, seat=seat, opponent=opponent, tags=tags, time_limit=arena.time_limit,
                             **({"assist": assist} if assist is not None else {}))
         except Exception as exc:
             self.on = False
@@ -79,13 +82,13 @@ class RoundRecording:
         """Whether a decision boundary matters to the recording: a decision is open, or a round is recorded."""
         return self._pending is not None or (self.recorder is not None and self.recorder.recording)
 
-    def decision(self, arena: Arena, controls: np.ndarray, takeover: bool, assisted: bool) -> None:
-        """At a decision boundary: close the previous decision, open the next one."""
+    def decision(self, arena: Arena, seat: int, controls: np.ndarray, takeover: bool, assisted: bool) -> None:
+        """At a decision boundary: close the previous decision, open the next one (``seat``'s)."""
         if self._pending is not None:
             obs, c, events, tk, assisted_then = self._pending
             self.recorder.record(obs, c, info={"events": events, "step": arena.step_count, "takeover": tk,
                                                "assisted": assisted_then})
-        self._pending = (arena.observe(0), np.array(controls, np.float32), [], bool(takeover), bool(assisted))
+        self._pending = (arena.observe(seat), np.array(controls, np.float32), [], bool(takeover), bool(assisted))
 
     def log_step(self, c0: np.ndarray, c1: np.ndarray) -> None:
         """The replay log: both seats' controls of the physics step about to run."""
@@ -102,7 +105,7 @@ class RoundRecording:
 
     def end(self, arena: Arena, input_device: str | None = None) -> None:
         """The round ended: its last decision is recorded, with the outcome as its reward (+1 a
-        win, -1 a loss of seat 0, the person's), and the round goes to the writer. Every end of
+        win, -1 a loss of the person's seat), and the round goes to the writer. Every end of
         the match terminates the episode, a draw on time too: the clock is observed
         (``time_left``), as in the Gym env. ``input_device``: what the person drove with."""
         rec, pending = self.recorder, self._pending
@@ -112,9 +115,9 @@ class RoundRecording:
         try:
             if pending is not None:
                 obs, c, events, tk, assisted = pending
-                rec.record(obs, c, reward=outcome_reward(arena, seat=0), terminated=True, truncated=False,
+                rec.record(obs, c, reward=outcome_reward(arena, seat=self.seat), terminated=True, truncated=False,
                            info={"events": events, "step": arena.step_count, "takeover": tk, "assisted": assisted})
-            final = arena.observe(0)
+            final = arena.observe(self.seat)
             winner, cause, score = arena.winner, arena.end_cause, arena.score()  # the arena resets before the commit runs
         except Exception as exc:
             self._emit("error", message=f"recording failed: {exc}")

@@ -6,8 +6,13 @@ can drive a whole match by calling ``tick()`` in a loop as fast as the CPU allow
 what it sees is exactly what a person plays. A browser tab paces it with
 ``playground.session_runner.SessionRunner``.
 
-Seats: seat 0 is the person at this tab (a ``pilot``, anything with ``controls()``) or, when
-spectating, a bot; seat 1 is a bot or another tab's pilot (human vs human). A pilot's
+Sides and seats: my side (``me``) is the person at this tab (a ``pilot``, anything with
+``controls()``) or, when spectating, a bot; their side (``them``) is a bot or another tab's pilot
+(human vs human). ``sides`` says which arena seat my side plays: ``swap`` (seat 0 in odd rounds,
+seat 1 in even ones: seats are not alike in every arena, so the tallies stay fair), or always
+``0`` or ``1``; ``mine`` is the seat of the round on screen (a watched bot always plays seat 0).
+Round results count sides, so a match's score is the person's whatever seat each round gave
+them; the snapshot and the events give them in seats, as the round on screen sits. A pilot's
 controls are read every physics tick, so input latency stays under one tick; a bot decides
 every ``DECISION_INTERVAL`` ticks and its action repeats in between, as in headless play.
 
@@ -24,7 +29,7 @@ Replay branch ("play from here", ``branch``): a replayed arena re-simulated to s
 becomes the match's arena and one round plays on from it, me in my recorded seat against a
 chosen bot; such rounds are neither tallied nor recorded.
 
-Blind sessions (``start_blind``, ``playground.blind.BlindRun``): the run chooses seat 1
+Blind sessions (``start_blind``, ``playground.blind.BlindRun``): the run chooses their side
 before every round (a bot of its schedule, or the joined person's pilot), every scheduled
 round is played (no early end on a majority), the next round waits while the run says so
 (an unanswered "human or bot?", a person round with nobody joined), and events carry no
@@ -74,6 +79,9 @@ DEFAULT_BEST_OF = 5
 COUNTDOWN_SECONDS = 3.0
 RESULT_SECONDS = 2.5  # the round result stays on screen this long before the next countdown
 SPECTATE_SPEEDS = (1, 2, 4)  # physics ticks per paced tick
+# the seat a person plays: swapped every round (seats are not alike: shooter's seat 1 wins 57% of
+# heuristic:5's mirror games to seat 0's 37%), or always seat 0 or seat 1
+SIDES = ("swap", "0", "1")
 DEFAULT_OPPONENT = "heuristic:3"  # the bot a new tab meets, and the placeholder when a seat needs one
 SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates without naming one
 # a decision every 2 ticks of 16.7 ms, which also step physics and draw: a bot slower than this
@@ -167,11 +175,14 @@ class Session:
         policy_factory: Callable[[str, str], Policy] = make_policy,
         recorder_factory: Callable[[str, str], Any] | None = None,
         wait_for_pilot: bool = False,
+        sides: str = "0",
     ):
         if best_of < 1:
             raise ValueError(f"best_of must be at least 1, got {best_of}")
         if round_seconds is not None and not (round_seconds > 0 and math.isfinite(round_seconds)):
             raise ValueError(f"round_seconds must be a positive number, got {round_seconds}")
+        if sides not in SIDES:
+            raise ValueError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
         self.lock = threading.RLock()
         self.bot_calls = StoppableCalls()  # the loop's calls into bots: a stuck one is stopped (playground.stall_watch)
         self._commands: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
@@ -202,19 +213,25 @@ class Session:
         self.pending_opponent: tuple[str, Policy] | None = None
         self._pending_version: tuple[Policy | None, str | None] = (None, None)  # the queued bot's file as loaded
         self.pending_player: str | None = None  # a name given during a recorded round, for the next one
-        self.blind = None  # a playground.blind.BlindRun choosing seat 1 round by round, or None
-        self._before_blind: tuple[Seat, int] | None = None  # seat 1 and best_of to restore after it
+        self.blind = None  # a playground.blind.BlindRun choosing their side round by round, or None
+        self._before_blind: tuple[Seat, int] | None = None  # their side and best_of to restore after it
         self._best_of_next: int | None = None  # best_of from before a blind session, for the next match
-        self.last_game_id: int | None = None  # store row of seat 0's newest recorded round
+        self.last_game_id: int | None = None  # store row of my side's newest recorded round
         # demonstrations (playground.recorder): off until ``set_recording(True)``
         self.rec = RoundRecording(recorder_factory, self._emit, self.submit)
         self.branched: str | None = None  # "play from here": the replayed round this match continues
-        self._bot_before_friend = DEFAULT_OPPONENT  # the bot a joining friend took seat 1 from
-        self._pre_branch: tuple[list[Seat], tuple[str, Policy] | None] = ([], None)  # seats, pending switch
+        self._bot_before_friend = DEFAULT_OPPONENT  # the bot a joining friend took the other side from
+        # [my side, theirs], my seat, and the queued opponent switch from before a branch
+        self._pre_branch: tuple[list[Seat], int, tuple[str, Policy] | None] = ([], 0, None)
         self.arena_name = arena_name
         self.arena: Arena = self._new_arena(arena_name)
         opp = self.policy_factory(opponent, arena_name)
-        self.seats = [self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name), Seat("bot", opp.spec, policy=opp)]
+        # my side (this tab's pilot, or the bot it watches) and theirs; ``mine`` is the seat my side
+        # sits in this round (``sides``), ``seats`` the two in seat order
+        self.sides = sides
+        self.mine = 0
+        self.me = self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name)
+        self.them = Seat("bot", opp.spec, policy=opp)
         # the first round waits for the person's first key, stick or touch, and so does the replay
         # of a round nobody played (``_nobody_played``: not counted, tallied or recorded): a tab
         # left open while its pilot reads the controls must not lose rounds that count in the tallies
@@ -241,8 +258,26 @@ class Session:
         return Seat("bot", p.spec, policy=p)
 
     @property
+    def seats(self) -> list[Seat]:
+        """The two seats in seat order (the arena's): mine is ``self.mine``."""
+        return [self.me, self.them] if self.mine == 0 else [self.them, self.me]
+
+    def _my_seat_this_round(self) -> int:
+        """Where my side sits in the round starting now: a bot I watch in seat 0; a pilot as
+        ``sides`` says (``swap``: seat 0 in odd rounds, seat 1 in even ones)."""
+        if self.me.kind != "pilot" or self.sides == "0":
+            return 0
+        if self.sides == "1":
+            return 1
+        return (self.round_index - 1) % 2
+
+    def _side_of(self, seat: int | None) -> int | None:
+        """The side (0 mine, 1 theirs) sitting in ``seat`` this round (None stays None: a draw)."""
+        return None if seat is None else (0 if seat == self.mine else 1)
+
+    @property
     def opponent(self) -> str:
-        return self.seats[1].name
+        return self.them.name
 
     @property
     def conditions(self) -> str:
@@ -252,7 +287,7 @@ class Session:
 
     @property
     def spectating(self) -> bool:
-        return self.seats[0].kind == "bot" and self.branch_seat != 1
+        return self.me.kind == "bot"
 
     def _new_match(self) -> None:
         self._unbranch()
@@ -261,18 +296,19 @@ class Session:
         self.match_id = uuid.uuid4().hex
         self.idle_paused = False  # (a pause for a round nobody played is the old match's)
         self.round_index = 0  # rounds started in this match
-        self.round_results: list[int | None] = []  # winner seat per finished round
+        self.round_results: list[int | None] = []  # winner side per finished round (0 mine, 1 theirs)
         self.match_winner: int | None = None
         self._start_round()
 
     def _start_round(self) -> None:
         self._apply_pending_player()  # (renamed during the last round)
-        if self.blind is not None:  # blind: the schedule says who sits in seat 1 this round
-            self.seats[1], self.match_id = self.blind.seat()
+        if self.blind is not None:  # blind: the schedule says who plays the other side this round
+            self.them, self.match_id = self.blind.seat()
             # and which round it is: one played again (the person had left) keeps its number
             self.round_index = self.blind.position + 1
         else:
             self.round_index += 1
+        self.mine = self._my_seat_this_round()
         self.bot_drove = False  # a takeover bot drove my seat at some point of this round
         self.input_this_round, self._round_presses = False, self._pilot_presses()
         self.round_seed = int(self.rng.integers(2**31 - 1))
@@ -281,7 +317,7 @@ class Session:
             seat.last = None
             if seat.policy is not None:
                 # (a blind session's hidden bot is not announced: "Bot reloaded" would say it is one)
-                quiet = self.blind is not None and i == 1
+                quiet = self.blind is not None and seat is self.them
                 try:
                     reloaded = self._reload_if_changed(seat.policy, quiet=quiet)
                 except BotStopped as exc:  # its edited file's make_bot (or top level) never returned
@@ -307,7 +343,7 @@ class Session:
         for times in self._decision_seconds:
             times.clear()
         self._rec_begin()
-        self._emit("round_start", round=self.round_index, of=self.best_of)
+        self._emit("round_start", round=self.round_index, of=self.best_of, seat=self.mine)
 
     def _reload_if_changed(self, policy: Policy, quiet: bool = False) -> bool:
         """A bot written in Python (``py:``) whose file changed plays its new version from this
@@ -368,7 +404,7 @@ class Session:
         if seat.kind == "pilot":  # my takeover driver: my keys drive again, the round goes on
             seat.policy, seat.last, seat.taking_over = None, None, False
             if self.branched and self._pre_branch[0]:
-                self._pre_branch[0][0].policy = None  # nor after the branch
+                self._pre_branch[0][0].policy = None  # nor after the branch (its first seat is my side's)
             self._emit("bot_failed", spec=spec, message=message, replaced_by=None)
             self._emit("assist", spec=None)
             return False
@@ -378,14 +414,17 @@ class Session:
             self.pending_opponent = None
         # the failing bot may sit elsewhere now, or nowhere (it was the branch's or the blind
         # session's): only a seat it still holds gets a built-in bot; a person keeps theirs
-        where = next((i for i, st in enumerate(self.seats) if st.kind == "bot" and st.policy is failing), None)
+        where = next((side for side, st in enumerate((self.me, self.them)) if st.kind == "bot" and st.policy is failing), None)
         fallback = None
         if where is not None:
             fallback = SPECTATOR_BOT if where == 0 else DEFAULT_OPPONENT
             if fallback == spec:
                 fallback = "random"
-            self.seats[where] = self._bot_seat(fallback, self.arena_name)
-        self._emit("bot_failed", spec=spec, message=message, replaced_by=fallback or self.seats[1].name)
+            if where == 0:
+                self.me = self._bot_seat(fallback, self.arena_name)
+            else:
+                self.them = self._bot_seat(fallback, self.arena_name)
+        self._emit("bot_failed", spec=spec, message=message, replaced_by=fallback or self.them.name)
         if where == 0:
             self._emit("spectate", spec=fallback, speed=self.speed)
         elif where == 1:
@@ -409,7 +448,7 @@ class Session:
         self._commands.put(fn)
 
     def set_opponent(self, spec: str, at_once: bool = False) -> str | None:
-        """Switch seat 1 to the bot ``spec`` from the next round (or at once, which starts a
+        """Switch their side to the bot ``spec`` from the next round (or at once, which starts a
         new match). Returns an error message if the spec cannot be built; the match then
         carries on with the current opponent."""
         try:
@@ -425,12 +464,12 @@ class Session:
             # play round 1 against the bot just replaced
             if at_once or self.untouched or self.phase == "match_over":
                 self._abandon_round()
-                self.seats[1] = Seat("bot", policy.spec, policy=policy)
-                self.seats[1].version = version
+                self.them = Seat("bot", policy.spec, policy=policy)
+                self.them.version = version
                 self.pending_opponent = None
                 self._emit("opponent", spec=policy.spec, when="now")
                 self._new_match()
-            elif self.seats[1].kind == "bot" and policy.spec == self.seats[1].name:
+            elif self.them.kind == "bot" and policy.spec == self.them.name:
                 # picked back the bot that plays: a queued switch is called off
                 if self.pending_opponent is not None:
                     self.pending_opponent = None
@@ -509,7 +548,7 @@ class Session:
                 return self._report(f"cannot let {spec!r} drive: {_without_spec(exc, spec)}")
 
         def apply() -> None:
-            seat = self.seats[0]
+            seat = self.me
             if seat.kind != "pilot":
                 self._emit("error", message="take your seat back before letting a bot drive it")
                 return
@@ -564,7 +603,7 @@ class Session:
             if name == self.player:  # (the box sent the same name again, or took back a queued one)
                 self.pending_player = None
                 return
-            live = (self.phase in ("countdown", "playing") and not self.branched and self.seats[0].kind == "pilot"
+            live = (self.phase in ("countdown", "playing") and not self.branched and self.me.kind == "pilot"
                     and self.rec.recorder is not None and self.rec.recorder.recording)
             if live and self.arena.step_count > 0 and not at_once:
                 if self.pending_player is None:  # once, not per keystroke: the box sends each one
@@ -589,13 +628,19 @@ class Session:
 
     def _rename(self, name: str) -> None:
         self.player = name
-        if self.seats[0].kind == "pilot":
-            self.seats[0].name = name
+        if self.me.kind == "pilot":
+            self.me.name = name
 
     def _apply_pending_player(self) -> None:
         if self.pending_player is not None:
             self._rename(self.pending_player)
             self.pending_player = None
+
+    def set_sides(self, sides: str) -> None:
+        """Which seat my side plays (``SIDES``), from the next round: the round on screen keeps its seats."""
+        if sides not in SIDES:
+            raise ValueError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
+        self.submit(lambda: setattr(self, "sides", sides))
 
     def set_paused(self, paused: bool) -> None:
         def apply() -> None:
@@ -641,20 +686,20 @@ class Session:
             policy = None
 
         def apply() -> None:
-            if not self.untouched or self.blind is not None or self.seats[1].kind != "bot":
+            if not self.untouched or self.blind is not None or self.them.kind != "bot":
                 return
-            take = policy is not None and policy.spec != self.seats[1].name
+            take = policy is not None and policy.spec != self.them.name
             if arena != self.arena_name:
                 self._switch_arena(arena, built=policy if take else None)
             elif take:
-                self.seats[1] = Seat("bot", policy.spec, policy=policy)
+                self.them = Seat("bot", policy.spec, policy=policy)
                 self._emit("opponent", spec=policy.spec, when="now")
                 self._new_match()
 
         self.submit(apply)
 
     def _switch_arena(self, name: str, built: Policy | None = None) -> None:
-        """``built``: seat 1's bot, already built for ``name`` (a restore), so none is built here."""
+        """``built``: their side's bot, already built for ``name`` (a restore), so none is built here."""
         self._abandon_round()
         self._drop_blind()
         self.arena_name = name
@@ -662,41 +707,41 @@ class Session:
         # a queued switch was promised for the next round, and the new arena's match is it
         queued = self.pending_opponent[0] if self.pending_opponent is not None else None
         self.pending_opponent = None
-        seat1 = self.seats[1]
+        before = self.them
         refused, elsewhere = [], []  # bots that could not play here: by fault, or made for another arena
-        if seat1.kind == "bot" and built is not None:
-            self.seats[1] = Seat("bot", built.spec, policy=built)
-        elif seat1.kind == "bot":
-            for spec in dict.fromkeys(s for s in (queued, seat1.name, DEFAULT_OPPONENT) if s is not None):
+        if before.kind == "bot" and built is not None:
+            self.them = Seat("bot", built.spec, policy=built)
+        elif before.kind == "bot":
+            for spec in dict.fromkeys(s for s in (queued, before.name, DEFAULT_OPPONENT) if s is not None):
                 try:  # (a py: bot's make_bot runs here, on the loop: stoppable)
-                    self.seats[1] = self.bot_calls.run(self._bot_seat, spec, name, label="make_bot")
+                    self.them = self.bot_calls.run(self._bot_seat, spec, name, label="make_bot")
                     break
                 except OtherArenaError as exc:  # a bot of the arena left behind: expected, not a fault
                     elsewhere.append(f"{short_name(spec)} plays {exc.trained_on} only")
                 except (Exception, BotStopped) as exc:
                     refused.append(f"{spec} cannot play {name} ({exc})")
             if refused:
-                self._emit("error", message="; ".join(refused) + f"; using {self.seats[1].name}")
+                self._emit("error", message="; ".join(refused) + f"; using {self.them.name}")
             elif elsewhere:
-                self._emit("notice", title=f"{short_name(self.seats[1].name)} plays {name}", color="blue",
-                           message="; ".join(elsewhere) + f", so {name} starts against {short_name(self.seats[1].name)}.")
-        if self.seats[1].name != seat1.name:  # ("said": that notice named the new opponent already)
-            self._emit("opponent", spec=self.seats[1].name, when="now", said=bool(elsewhere) and not refused)
-        seat0 = self.seats[0]
-        if seat0.assisted:
-            try:  # (stoppable, as seat 1's above)
-                seat0.policy = self.bot_calls.run(self.policy_factory, seat0.policy.spec, name, label="make_bot")
+                self._emit("notice", title=f"{short_name(self.them.name)} plays {name}", color="blue",
+                           message="; ".join(elsewhere) + f", so {name} starts against {short_name(self.them.name)}.")
+        if self.them.name != before.name:  # ("said": that notice named the new opponent already)
+            self._emit("opponent", spec=self.them.name, when="now", said=bool(elsewhere) and not refused)
+        me = self.me
+        if me.assisted:
+            try:  # (stoppable, as the opponent's above)
+                me.policy = self.bot_calls.run(self.policy_factory, me.policy.spec, name, label="make_bot")
             except (Exception, BotStopped) as exc:
-                seat0.policy = None
-                self._emit("error", message=f"{seat0.name}'s driver cannot play {name} ({exc}); you drive")
-            seat0.last, seat0.taking_over = None, False
-        if self.seats[0].kind == "bot":
-            self.seats[0] = self._bot_seat(self.seats[0].name if self.seats[0].name.split(":")[0] in ("random", "heuristic") else SPECTATOR_BOT, name)
+                me.policy = None
+                self._emit("error", message=f"{me.name}'s driver cannot play {name} ({exc}); you drive")
+            me.last, me.taking_over = None, False
+        if me.kind == "bot":
+            self.me = self._bot_seat(me.name if me.name.split(":")[0] in ("random", "heuristic") else SPECTATOR_BOT, name)
         self._emit("arena", name=name)
         self._new_match()
 
     def spectate(self, spec: str | None, speed: int = 1) -> str | None:
-        """Put the bot ``spec`` in seat 0 and watch (``None``: take the seat back)."""
+        """Put the bot ``spec`` on my side, in seat 0, and watch (``None``: take the seat back)."""
         if speed not in SPECTATE_SPEEDS:
             return f"speed must be one of {SPECTATE_SPEEDS}"
         policy = None
@@ -707,15 +752,15 @@ class Session:
                 return self._report(f"cannot spectate {spec!r}: {_without_spec(exc, spec)}")
 
         def apply() -> None:
-            friend = self.seats[1].kind == "pilot" and self.seats[1].pilot is not self.pilot
+            friend = self.them.kind == "pilot" and self.them.pilot is not self.pilot
             if policy is not None and friend and self.blind is None:  # bot vs my friend: tallied as theirs
-                self._emit("notice", title="A friend is in seat 1", color="yellow",
-                           message="Watching two bots needs both seats: seat 1 is the friend's until they leave "
+                self._emit("notice", title="A friend is in your match", color="yellow",
+                           message="Watching two bots needs both seats: one is the friend's until they leave "
                                    "the match (Leave match on their page); then Watch again.")
                 return
             self._abandon_round()
             self._drop_blind()
-            self.seats[0] = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()
+            self.me = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()
             self.speed = speed if policy is not None else 1
             self._emit("spectate", spec=policy.spec if policy else None, speed=self.speed)
             self._new_match()
@@ -732,8 +777,8 @@ class Session:
             self.submit(lambda: setattr(self, "speed", speed if self.spectating else 1))
 
     def rename_guest(self, pilot: Pilot, name: str) -> None:
-        """The tab that joined with ``pilot`` renamed its player: seat 1, and a blind session's
-        person, go by the new name from now on (the rounds are stored under it; nothing of seat 1
+        """The tab that joined with ``pilot`` renamed its player: their side, and a blind session's
+        person, go by the new name from now on (the rounds are stored under it; nothing of their side
         is recorded, so no round is split). No notice: the box sends every keystroke, and the
         host's HUD shows the name anyway."""
         name = (name or "").strip()[:40] or "guest"
@@ -742,29 +787,29 @@ class Session:
             run = self.blind
             if run is not None and run.guest is not None and run.guest[0] is pilot:
                 run.guest = (pilot, name)
-            seat = self.seats[1]
+            seat = self.them
             if seat.kind == "pilot" and seat.pilot is pilot:
                 seat.name = name
 
         self.submit(apply)
 
     def seat_remote_pilot(self, pilot: Pilot | None, name: str = "friend") -> None:
-        """Human vs human: another tab's pilot takes seat 1 (``None`` gives it back to a bot)."""
+        """Human vs human: another tab's pilot takes their side (``None`` gives it back to a bot)."""
 
         def apply() -> None:
             self._abandon_round()
             self._drop_blind()
             if pilot is not None:
-                if self.seats[1].kind == "bot":  # the friend leaving gives this bot its seat back
-                    self._bot_before_friend = self.seats[1].name
-                self.seats[1] = Seat("pilot", name, pilot=pilot)
+                if self.them.kind == "bot":  # the friend leaving gives this bot its seat back
+                    self._bot_before_friend = self.them.name
+                self.them = Seat("pilot", name, pilot=pilot)
                 self._emit("opponent", spec=HUMAN_PREFIX + name, when="now")
             else:
                 try:  # (the arena may have changed meanwhile, to one this bot cannot play)
-                    self.seats[1] = self._bot_seat(self._bot_before_friend, self.arena_name)
+                    self.them = self._bot_seat(self._bot_before_friend, self.arena_name)
                 except Exception:
-                    self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
-                self._emit("opponent", spec=self.seats[1].name, when="now")
+                    self.them = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
+                self._emit("opponent", spec=self.them.name, when="now")
             self._new_match()
 
         self.submit(apply)
@@ -780,7 +825,7 @@ class Session:
         A branched round is neither tallied nor recorded as a demonstration: its start is a
         replayed position, not a fresh round, so it would skew tallies and ratings, and its
         episode would have no replayable start. The match is that one round; Rematch (or an
-        arena or opponent change) returns to ordinary rounds, me in seat 0 again, with the
+        arena or opponent change) returns to ordinary rounds, in the seats ``sides`` gives, with the
         seats, takeover driver and queued opponent switch the match had before the branch.
 
         Checked here (an immediate answer for the caller, who shows it) and again when the
@@ -806,12 +851,11 @@ class Session:
                 return
             self._abandon_round()
             self.idle_paused = False
-            self._pre_branch = (list(self.seats), self.pending_opponent)  # _unbranch puts them back
+            self._pre_branch = ([self.me, self.them], self.mine, self.pending_opponent)  # _unbranch puts them back
             self.paused = False
             self.speed = 1
             self.pending_opponent = None
-            bot = Seat("bot", policy.spec, policy=policy)
-            self.seats = [self._pilot_seat(), bot] if seat == 0 else [bot, self._pilot_seat()]
+            self.me, self.them, self.mine = self._pilot_seat(), Seat("bot", policy.spec, policy=policy), seat
             self.arena = arena
             self.match_id = uuid.uuid4().hex
             self.round_index, self.round_results, self.match_winner = 1, [], None
@@ -824,7 +868,7 @@ class Session:
             self.last_goal = None  # (the match's own: its step counts are another arena's)
             self.rec.forget_decision()
             self._emit("branch", origin=self.branched, step=arena.step_count, opponent=policy.spec, seat=seat)
-            self._emit("round_start", round=1, of=1)
+            self._emit("round_start", round=1, of=1, seat=seat)
 
         self.submit(apply)
         return None
@@ -836,16 +880,14 @@ class Session:
             return f"cannot play from here in seat {seat!r} without a pilot"
         if self.blind is not None:  # a branch would replace the hidden opponent and break the schedule
             return "a blind session is running: stop it before playing from a replay"
-        if any(x.kind == "pilot" and x.pilot is not self.pilot for x in self.seats):
-            return "a friend sits in seat 1: leave the joined match before playing from a replay"
+        if self.them.kind == "pilot" and self.them.pilot is not self.pilot:
+            return "a friend is in this match: leave the joined match before playing from a replay"
         return None
 
     @property
     def branch_seat(self) -> int | None:
         """My seat in a branched match (None when not branched)."""
-        if not self.branched:
-            return None
-        return 1 if self.seats[1].kind == "pilot" else 0
+        return self.mine if self.branched else None
     # ------------------------------------------------------------------ blind sessions (playground.blind)
     def start_blind(self, run) -> None:
         """Play the schedule of ``run`` (a ``BlindRun``) from the next tick; the round in progress is abandoned."""
@@ -857,12 +899,12 @@ class Session:
                     self._emit("error", message="a blind session is already running: stop it first")
                 return
             self._abandon_round()
-            if self.seats[0].assisted:  # a blind round is the person's own play: no bot drives it
-                self.seats[0].policy, self.seats[0].last, self.seats[0].taking_over = None, None, False
+            if self.me.assisted:  # a blind round is the person's own play: no bot drives it
+                self.me.policy, self.me.last, self.me.taking_over = None, None, False
                 self._emit("assist", spec=None)
-            self._before_blind = (self.seats[1], self._best_of_next or self.best_of)
-            if self.seats[1].kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
-                run.guest = (self.seats[1].pilot, self.seats[1].name)
+            self._before_blind = (self.them, self._best_of_next or self.best_of)
+            if self.them.kind == "pilot" and run.guest is None:  # a friend already joined: they are the person
+                run.guest = (self.them.pilot, self.them.name)
             self.blind, self.pending_opponent, self.paused, self.idle_paused = run, None, False, False
             self.best_of = run.rounds
             self.match_id = uuid.uuid4().hex
@@ -902,9 +944,9 @@ class Session:
                 self.seat_remote_pilot(pilot, name)
                 return
             run.guest = (pilot, name) if pilot is not None else None
-            if pilot is None and self.seats[1].kind == "pilot":
+            if pilot is None and self.them.kind == "pilot":
                 self._abandon_round()
-                self.seats[1] = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)  # nobody drives it: a placeholder
+                self.them = self._bot_seat(DEFAULT_OPPONENT, self.arena_name)  # nobody drives it: a placeholder
                 self.phase, self.phase_ticks = "round_over", self.result_ticks
                 self.round_abandoned = True  # (the HUD: not a draw)
 
@@ -913,14 +955,13 @@ class Session:
     def _end_blind_round(self, outcome: str, winner: int | None) -> None:
         run = self.blind
         try:
-            run.finish_round(outcome=outcome, player=self.seats[0].name, game_id=self.last_game_id)
+            run.finish_round(outcome=outcome, player=self.me.name, game_id=self.last_game_id)
         except Exception as exc:  # the round itself is in the games table already
             self._emit("error", message=f"could not store the blind round: {exc}")
             run.position += 1
         self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=run.position)
         if run.complete:
-            wins = self.round_wins()
-            self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+            self.match_winner = self._side_ahead()
             self._leave_blind()
             self.phase = "match_over"
             self._emit("blind", state="over", id=run.id)
@@ -942,9 +983,9 @@ class Session:
         if run.guest is not None:  # the person is still joined: back to human vs human
             if seat.kind == "bot":  # and when they leave, the bot from before the session comes back
                 self._bot_before_friend = seat.name
-            self.seats[1] = Seat("pilot", run.guest[1], pilot=run.guest[0])
+            self.them = Seat("pilot", run.guest[1], pilot=run.guest[0])
         else:
-            self.seats[1] = seat if seat.kind == "bot" else self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
+            self.them = seat if seat.kind == "bot" else self._bot_seat(DEFAULT_OPPONENT, self.arena_name)
         return run
 
     def close(self, commit_timeout: float = 10.0) -> None:
@@ -1072,11 +1113,11 @@ class Session:
         except _BotRaised as failure:
             self._bot_failed(failure.index, failure.error)
             return
-        if self.seats[0].assisted and not self.seats[0].taking_over:
+        me = self.me
+        if me.assisted and not me.taking_over:
             self.bot_drove = True
         if decide and self.rec.wants_decision():
-            s0 = self.seats[0]
-            self.rec.decision(arena, controls[0], s0.assisted and s0.taking_over, s0.assisted)
+            self.rec.decision(arena, self.mine, controls[self.mine], me.assisted and me.taking_over, me.assisted)
         # float32, the controller's type: the replay log stores these exact values
         c0, c1 = np.asarray(controls[0], np.float32), np.asarray(controls[1], np.float32)
         self.rec.log_step(c0, c1)  # replay log: what this physics step executed
@@ -1140,7 +1181,7 @@ class Session:
         bot (a user's ``py:`` bot doing a search, typically), with the number."""
         for index, times in enumerate(self._decision_seconds):
             seat = self.seats[index]
-            hidden = self.blind is not None and index == 1  # a blind session's opponent: "Slow bot" would unmask it
+            hidden = self.blind is not None and seat is self.them  # a blind session's opponent: "Slow bot" would unmask it
             if len(times) >= 10 and seat.policy is not None and seat.policy.spec not in self._slow_said and not hidden:
                 median = float(np.median(times))
                 if median > SLOW_DECISION_SECONDS:
@@ -1159,18 +1200,18 @@ class Session:
             self._void_idle_round()
             return
         self._rec_end()
-        self.round_results.append(winner)
-        outcome = _outcome(winner, 0)
+        self.round_results.append(self._side_of(winner))
+        outcome = _outcome(winner, self.mine)  # (my side's: the tab's, the tally's and a blind round's)
         self.last_game_id = None  # (an untallied round has no game row for a blind session to link)
         if not (self.branched or self.bot_drove):  # neither a branched round (see ``branch``) nor a bot's is tallied
             self._tally_round(outcome)
         if self.blind is not None:
             self._end_blind_round(outcome, winner)
             return
-        wins = self.round_wins()
+        wins = self._side_wins()
         need = self.best_of + 1 if self.play_all else self.best_of // 2 + 1  # (play_all: only the count ends it)
         if self.branched or max(wins) >= need or len(self.round_results) >= self.best_of:
-            self.match_winner = None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+            self.match_winner = self._side_ahead()
             if self.pending_opponent is not None:  # a queued switch starts the next match by itself
                 self.phase = "round_over"
                 self.phase_ticks = self.result_ticks
@@ -1179,7 +1220,8 @@ class Session:
                 self.phase_ticks = self.result_ticks  # then a fresh key, touch or stick starts a rematch
             self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, round=self.round_index,
                        ends_match=True)  # (a match_end follows at once)
-            self._emit("match_end", winner=self.match_winner, wins=wins)
+            # (in seats, as this last round sat, as the round events are)
+            self._emit("match_end", winner=self._seat_of(self.match_winner), wins=self.round_wins())
         else:
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
@@ -1189,10 +1231,10 @@ class Session:
         self._unbranch()
         if self.pending_opponent is not None:
             spec, policy = self.pending_opponent
-            self.seats[1] = Seat("bot", spec, policy=policy)
+            self.them = Seat("bot", spec, policy=policy)
             loaded, version = self._pending_version
             if loaded is policy:  # (as loaded when picked, a round or more ago: a file changed since is reloaded)
-                self.seats[1].version = version
+                self.them.version = version
             self.pending_opponent = None
             self._emit("opponent", spec=spec, when="applied")
 
@@ -1209,13 +1251,13 @@ class Session:
 
     def _unbranch(self) -> None:
         """Leave a branched match: the replayed arena (and its time limit) goes; the seats (me in
-        seat 0, the opponent, my takeover driver) and a queued opponent switch are as before
+        my side, the opponent, my takeover driver) and a queued opponent switch are as before
         the branch, and the events the tab's dropdowns and notices follow say so."""
         if not self.branched:
             return
-        branch_bot = self.seats[1 - (self.branch_seat or 0)].name
-        seats, pending = self._pre_branch
-        self.seats, self._pre_branch = seats, ([], None)
+        branch_bot = self.them.name
+        (self.me, self.them), self.mine, pending = self._pre_branch
+        self._pre_branch = ([], 0, None)
         if self.pending_opponent is None:  # a switch queued during the branch is the newer choice
             self.pending_opponent = pending
         self.branched = None
@@ -1225,27 +1267,27 @@ class Session:
             seat.last, seat.taking_over = None, False
             if seat.pilot is self.pilot:
                 seat.name = self.player  # renamed while branched
-        if self.seats[1].name != branch_bot:
-            self._emit("opponent", spec=self.seats[1].name, when="now")
-        if self.seats[0].assisted:
-            self._emit("assist", spec=self.seats[0].policy.spec)
+        if self.them.name != branch_bot:
+            self._emit("opponent", spec=self.them.name, when="now")
+        if self.me.assisted:
+            self._emit("assist", spec=self.me.policy.spec)
 
     # ------------------------------------------------------------------ demonstrations
     def _rec_begin(self) -> None:
-        """Record this round if it is the person's own (seat 0 theirs, not a replay branch)."""
-        s0, other = self.seats
-        if s0.kind != "pilot" or self.branched:
+        """Record this round if it is the person's own (my side a pilot, not a replay branch)."""
+        me = self.me
+        if me.kind != "pilot" or self.branched:
             self.rec.forget_decision()
             return
-        if callable(getattr(s0.pilot, "take_devices", None)):
-            s0.pilot.take_devices()  # count this round's input devices from here
-        self.rec.begin(self.arena, self.arena_name, s0.name, self.round_seed,
-                       opponent=other.opponent_name,
-                       assist=s0.policy.spec if s0.assisted else None)
+        if callable(getattr(me.pilot, "take_devices", None)):
+            me.pilot.take_devices()  # count this round's input devices from here
+        self.rec.begin(self.arena, self.arena_name, me.name, self.round_seed, seat=self.mine,
+                       opponent=self.them.opponent_name,
+                       assist=me.policy.spec if me.assisted else None)
 
     def _rec_end(self) -> None:
-        s0 = self.seats[0]
-        take = getattr(s0.pilot, "take_devices", None) if s0.kind == "pilot" else None
+        me = self.me
+        take = getattr(me.pilot, "take_devices", None) if me.kind == "pilot" else None
         device = take() if callable(take) else None
         self.rec.end(self.arena, input_device=device)
 
@@ -1278,7 +1320,7 @@ class Session:
             if seat.kind != "pilot":
                 continue
             other = self.seats[1 - i]
-            mine = outcome if i == 0 or outcome == "abandoned" else _outcome(self.arena.winner, 1)
+            mine = "abandoned" if outcome == "abandoned" else _outcome(self.arena.winner, i)
             row = dict(player=seat.name, arena=self.arena_name, opponent=other.opponent_name, outcome=mine, seat=i,
                        seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
                        match_id=self.match_id, source="ui", opponent_version=other.version,
@@ -1295,7 +1337,7 @@ class Session:
                 continue
             self.rounds_recorded += 1
             gids.append(gid)
-            if i == 0:
+            if seat is self.me:
                 self.last_game_id = gid
         self._link_blind(self.blind, gids)
 
@@ -1335,8 +1377,23 @@ class Session:
                   flush=True)
 
     # ------------------------------------------------------------------ reading
-    def round_wins(self) -> tuple[int, int]:
+    def _side_wins(self) -> tuple[int, int]:
+        """Rounds won in this match: my side's, theirs."""
         return (sum(w == 0 for w in self.round_results), sum(w == 1 for w in self.round_results))
+
+    def _side_ahead(self) -> int | None:
+        wins = self._side_wins()
+        return None if wins[0] == wins[1] else (0 if wins[0] > wins[1] else 1)
+
+    def _seat_of(self, side: int | None) -> int | None:
+        """The seat ``side`` (0 mine, 1 theirs) sits in this round (None stays None)."""
+        return None if side is None else (self.mine if side == 0 else 1 - self.mine)
+
+    def round_wins(self) -> tuple[int, int]:
+        """Rounds won in this match by whoever sits in seat 0 and seat 1 this round (the sides
+        swap seats between rounds with ``sides="swap"``): what the HUD, seen from a seat, shows."""
+        wins = self._side_wins()
+        return wins if self.mine == 0 else (wins[1], wins[0])
 
     def render_state(self) -> dict[str, Any]:
         with self.lock:
@@ -1356,8 +1413,8 @@ class Session:
                 "round": self.round_index,
                 "best_of": self.best_of,
                 "round_wins": list(self.round_wins()),
-                "round_results": list(self.round_results),
-                "match_winner": self.match_winner,
+                "round_results": [self._seat_of(w) for w in self.round_results],  # (as round_wins: seats as now)
+                "match_winner": self._seat_of(self.match_winner),
                 "time_left": a.time_left,
                 "overtime_left": a.overtime_left,  # None unless the round plays on past its clock
                 "step": a.step_count,
@@ -1368,6 +1425,8 @@ class Session:
                 "score": list(a.score()),
                 "status": [a.seat_status(0), a.seat_status(1)],
                 "seats": [{"kind": s.kind, "name": s.name} for s in self.seats],
+                "mine": self.mine,  # the seat my side (this tab's pilot or watched bot) sits in this round
+                "sides": self.sides,
                 "opponent": self.opponent,
                 "pending_opponent": self.pending_opponent[0] if self.pending_opponent else None,
                 "player": self.player,
@@ -1379,8 +1438,8 @@ class Session:
                 "recording": self.recording,
                 "episodes_saved": self.episodes_saved,
                 "commits_pending": self.rec.commits_pending,
-                "assist": self.seats[0].policy.spec if self.seats[0].assisted else None,
-                "taking_over": bool(self.seats[0].assisted and self.seats[0].taking_over),
+                "assist": self.me.policy.spec if self.me.assisted else None,
+                "taking_over": bool(self.me.assisted and self.me.taking_over),
                 "rec_round_steps": self.rec.round_steps,
                 # this round is being recorded (recording switched on mid-round starts with the next one)
                 "rec_this_round": self.recording_this_round,

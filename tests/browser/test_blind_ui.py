@@ -150,7 +150,7 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         centred(host.get_by_role("button", name="Start blind session")).click(no_wait_after=True)
         blind = wait_for(lambda: server.tab(a)["session"]["blind"], 10, "the blind session to start")
         assert blind["rounds"] == 2
-        if server.tab(a)["session"]["seats"][1]["kind"] == "bot" and blind["round"] == 1:
+        if (x := server.tab(a)["session"])["seats"][1 - x["mine"]]["kind"] == "bot" and blind["round"] == 1:
             # the bot round may come first: play and answer it; the person round is next
             wait_for(lambda: server.tab(a)["session"]["blind"]["round"] == 1 and server.tab(a)["session"]["phase"] == "playing"
                      or "join code" in (server.tab(a)["session"]["blind"]["waiting"] or ""), 20, "round 1 or the wait")
@@ -164,7 +164,8 @@ def test_person_round_waits_for_the_join_code_then_the_joined_tab_plays_seat_1(b
         guest.bring_to_front()
         centred(guest.get_by_text("Play a friend")).click(no_wait_after=True)
         gui_input(guest, "Join code").fill(server.tab(a)["code"])  # a whole code joins as it is entered
-        wait_for(lambda: server.tab(a)["session"]["seats"][1] == {"kind": "pilot", "name": "personbob"}, 15, "the person in seat 1")
+        wait_for(lambda: (x := server.tab(a)["session"])["seats"][1 - x["mine"]] == {"kind": "pilot", "name": "personbob"},
+                 15, "the person in the other seat")  # (the seats swap each round)
         host.bring_to_front()
         assert "personbob" not in host.evaluate(_PAGE_TEXT)  # the host is not told who it is
         _answer_when_asked(host, "Human")

@@ -29,6 +29,16 @@ def _tank(t: dict, seat: int = 0) -> tuple[float, float]:
     return tk["x"], tk["y"]
 
 
+def _up(t: dict, seat: int) -> float:
+    """How far ``seat``'s tank is up the screen of that seat (egocentric: seat 1 sees the arena turned)."""
+    return _tank(t, seat)[1] if seat == 0 else -_tank(t, seat)[1]
+
+
+def _theirs(session: dict) -> dict:
+    """The other side's seat in a tab's session snapshot (the person's seat swaps each round)."""
+    return session["seats"][1 - session["mine"]]
+
+
 def test_page_loads_and_pilot_connects(tab, server):
     page, cid = tab
     t = server.tab(cid)
@@ -94,7 +104,7 @@ def test_page_loads_and_pilot_connects(tab, server):
 
     def chasing():
         t = server.tab(cid)
-        cam, (x, y) = t["camera"], _tank(t)
+        cam, (x, y) = t["camera"], _tank(t, t["seat"])
         return cam is not None and math.dist(cam[3:5], (x, y)) < 6.0 and cam[2] > 1.0
 
     wait_for(chasing, 10, "the chase camera on my tank")
@@ -104,15 +114,17 @@ def test_holding_w_moves_my_tank_and_release_stops_it(tab, server):
     page, cid = tab
     time.sleep(3.2)  # past the initial top-view aiming window, so the camera is settled
     t = _playing(server, cid, 3.0)
-    x0, y0 = _tank(t)
+    me = t["seat"]  # (seat 0 in odd rounds, 1 in even ones)
+    assert me == t["session"]["mine"]
+    x0, y0 = _tank(t, me)[0], _up(t, me)
     cam0 = t["camera"]
     rnd = t["session"]["round"]
     page.keyboard.down("w")
     try:
-        t = wait_for(lambda: (lambda t: t if _tank(t)[1] - y0 > 1.0 else None)(server.tab(cid)), 3, "my tank to move up")
+        t = wait_for(lambda: (lambda t: t if _up(t, me) - y0 > 1.0 else None)(server.tab(cid)), 3, "my tank to move up")
         assert t["pilot"]["held"] == ["KeyW"]
         assert t["session"]["round"] == rnd
-        assert abs(_tank(t)[0] - x0) < 0.2  # straight up, no sideways drift
+        assert abs(_tank(t, me)[0] - x0) < 0.2  # straight up, no sideways drift
         assert t["camera"] == pytest.approx(cam0, abs=1e-3), "pilot keys must not move viser's camera"
     finally:
         page.keyboard.up("w")
@@ -122,18 +134,18 @@ def test_holding_w_moves_my_tank_and_release_stops_it(tab, server):
     time.sleep(0.4)
     b = server.tab(cid)
     if a["session"]["round"] == b["session"]["round"] and b["session"]["phase"] == "playing":
-        assert math.dist(_tank(a), _tank(b)) < 1e-6, "the tank must stop when the key is released"
+        assert math.dist(_tank(a, me), _tank(b, me)) < 1e-6, "the tank must stop when the key is released"
     assert b["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0]
 
 
 def test_space_fires(tab, server):
     page, cid = tab
     t = _playing(server, cid, 2.0)
-    start_tick = t["session"]["ticks"]
+    start_tick, me = t["session"]["ticks"], t["seat"]
     page.keyboard.down("Space")
     try:
         wait_for(
-            lambda: any(k == "shot" and seat == 0 and tick > start_tick for tick, k, seat in server.tab(cid)["recent_events"]),
+            lambda: any(k == "shot" and seat == me and tick > start_tick for tick, k, seat in server.tab(cid)["recent_events"]),
             3, "a shot from my tank",
         )
     finally:
@@ -229,17 +241,18 @@ def test_two_tabs_play_independent_matches(browser, server):
         assert a != b
         ta = _playing(server, a, 2.5)
         _playing(server, b, 0.5)
-        ya = _tank(ta)[1]
+        sa_, sb_ = ta["seat"], server.tab(b)["seat"]
+        ya = _up(ta, sa_)
         rb = server.tab(b)["session"]["round"]
-        yb = _tank(server.tab(b))[1]
+        yb = _up(server.tab(b), sb_)
         pa.bring_to_front()
         pa.keyboard.down("w")
         try:
-            wait_for(lambda: _tank(server.tab(a))[1] - ya > 1.0, 3, "tab A's tank to move")
+            wait_for(lambda: _up(server.tab(a), sa_) - ya > 1.0, 3, "tab A's tank to move")
             tb = server.tab(b)
             assert tb["pilot"]["held"] == []
             if tb["session"]["round"] == rb:
-                assert abs(_tank(tb)[1] - yb) < 1e-6, "tab B's tank must not move with tab A's keys"
+                assert abs(_up(tb, sb_) - yb) < 1e-6, "tab B's tank must not move with tab A's keys"
         finally:
             pa.keyboard.up("w")
         sa, sb = server.tab(a)["session"], server.tab(b)["session"]
@@ -259,7 +272,7 @@ def test_switching_opponent_takes_effect(tab, server):
     wait_for(lambda: "heuristic:5" in (lambda x: (x["pending_opponent"], x["opponent"]))(server.tab(cid)["session"]), 15, "the switch to be queued")
     page.get_by_text("Opponent switch queued").first.wait_for(timeout=15_000)
     wait_for(lambda: server.tab(cid)["session"]["opponent"] == "heuristic:5", 15, "the next round to bring heuristic:5")
-    assert server.tab(cid)["session"]["seats"][1] == {"kind": "bot", "name": "heuristic:5"}
+    assert _theirs(server.tab(cid)["session"]) == {"kind": "bot", "name": "heuristic:5"}
     # and at once, when asked
     gui_input(page, "Switch at once").check()
     wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "the server to see Switch at once")
@@ -465,7 +478,7 @@ def test_arena_switch_away_from_a_checkpoint_bot_keeps_the_fallback_it_shows(tab
     assert sess["opponent"] == "heuristic:3" and sess["pending_opponent"] is None, sess
 
 
-def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
+def test_join_code_puts_a_second_tab_in_the_other_seat(browser, server):
     (pa, a), (pb, b) = open_tab(browser, server), open_tab(browser, server)
     pc = None
     try:
@@ -473,19 +486,21 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         pb.get_by_text("Play a friend").first.click(no_wait_after=True)  # open the folder
         # typing the code's last character joins (no Enter, no button: viser sends no Enter)
         gui_input(pb, "Join code").press_sequentially(code.lower(), delay=50)
-        wait_for(lambda: server.tab(a)["session"]["seats"][1]["kind"] == "pilot", 10, "tab B in seat 1 of A's match")
-        assert server.tab(b)["seat"] == 1 and not server.tab(b)["watching_own"]
+        wait_for(lambda: _theirs(server.tab(a)["session"])["kind"] == "pilot", 10, "tab B in A's match")
+        wait_for(lambda: server.tab(b)["seat"] == 1 - server.tab(a)["session"]["mine"], 5, "tab B in the other seat")
+        assert not server.tab(b)["watching_own"]
         # the joined tab no longer offers its own code (it leads nowhere while away); the host sees who joined
-        pb.get_by_text(f"You are in seat 1 of match {code}").first.wait_for(timeout=10_000)
+        pb.get_by_text(f"You are playing in match {code}").first.wait_for(timeout=10_000)
         assert pb.get_by_text(f"Your join code: {server.tab(b)['code']}").count() == 0
         pa.get_by_text("Play a friend").first.click(no_wait_after=True)
-        pa.get_by_text("A friend (guest) is in seat 1").first.wait_for(timeout=10_000)
+        pa.get_by_text("A friend (guest) is in your match").first.wait_for(timeout=10_000)
         t = _playing(server, a, 2.0)
-        y0 = _tank(t, seat=1)[1]
+        seat_b = 1 - t["session"]["mine"]
+        y0 = _up(t, seat_b)
         pb.bring_to_front()
         pb.keyboard.down("w")  # egocentric: "up" for seat 1 is world -y
         try:
-            wait_for(lambda: y0 - _tank(server.tab(a), seat=1)[1] > 0.8, 4, "seat 1 to move toward seat 0")
+            wait_for(lambda: _up(server.tab(a), seat_b) - y0 > 0.8, 4, "B's tank to move toward A's")
         finally:
             pb.keyboard.up("w")
         # a third tab is told the match is full, and nothing changes
@@ -497,17 +512,17 @@ def test_join_code_puts_a_second_tab_in_seat_1(browser, server):
         wait_for(lambda: pc.get_by_text("That match is full").count() == 0, 15, "the first notice to close")
         pc.get_by_role("button", name="Join match").click(no_wait_after=True)  # the button tries again
         pc.get_by_text("That match is full").first.wait_for(timeout=10_000)
-        assert server.tab(c)["seat"] == 0
-        assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot"
+        assert server.tab(c)["seat"] == server.tab(c)["session"]["mine"]  # in its own match
+        assert _theirs(server.tab(a)["session"])["kind"] == "pilot"
         # while B sits there, A picking a bot is refused (it would unseat B without a word)
-        choose(pa, "Opponent", "heuristic:2", done=lambda: pa.get_by_text("A friend is in seat 1").count() > 0)
+        choose(pa, "Opponent", "heuristic:2", done=lambda: pa.get_by_text("A friend is in your match").count() > 0)
         time.sleep(0.5)
-        assert server.tab(a)["session"]["seats"][1]["kind"] == "pilot" and server.tab(a)["session"]["pending_opponent"] is None
+        assert _theirs(server.tab(a)["session"])["kind"] == "pilot" and server.tab(a)["session"]["pending_opponent"] is None
                 # B leaves: A's own bot takes seat 1 back, and B is back in its own match
         pb.get_by_role("button", name="Leave match").click(no_wait_after=True)
-        wait_for(lambda: server.tab(a)["session"]["seats"][1]["kind"] == "bot", 10, "a bot back in A's seat 1")
-        assert server.tab(a)["session"]["seats"][1]["name"] == "random"  # the bot A played before
-        assert server.tab(b)["seat"] == 0 and server.tab(b)["watching_own"]
+        wait_for(lambda: _theirs(server.tab(a)["session"])["kind"] == "bot", 10, "a bot back in A's match")
+        assert _theirs(server.tab(a)["session"])["name"] == "random"  # the bot A played before
+        assert server.tab(b)["seat"] == server.tab(b)["session"]["mine"] and server.tab(b)["watching_own"]
     finally:
         for p in (pa, pb, pc):
             if p is not None:
@@ -588,10 +603,10 @@ def test_keys_drive_after_a_click_on_a_button_or_an_enter_in_a_text_field(tab, s
     wait_for(lambda: not server.tab(cid)["session"]["paused"], 5, "play to resume")
     assert page.evaluate("document.activeElement.tagName") == "BUTTON"
     t = _playing(server, cid, 2.0)
-    ticks = t["session"]["ticks"]
+    ticks, me = t["session"]["ticks"], t["seat"]
     page.keyboard.down("Space")  # fires; it must not press the focused Pause button again
     try:
-        wait_for(lambda: any(k == "shot" and seat == 0 and tick > ticks for tick, k, seat in server.tab(cid)["recent_events"]),
+        wait_for(lambda: any(k == "shot" and seat == me and tick > ticks for tick, k, seat in server.tab(cid)["recent_events"]),
                  3, "a shot from my tank")
     finally:
         page.keyboard.up("Space")
@@ -630,8 +645,9 @@ def test_gamepad_left_stick_drives(tab, server):
         # left shows it driving: a round ending mid-wait would put the tank back at its start
         wait_for(lambda: server.tab(cid)["pilot"]["controls"][1] == 1.0, 10, "the stick at the server")
         t = _playing(server, cid, 2.5)
-        y0 = _tank(t)[1]
-        wait_for(lambda: _tank(server.tab(cid))[1] - y0 > 0.8, 4, "the stick to drive my tank up")
+        me = t["seat"]
+        y0 = _up(t, me)
+        wait_for(lambda: _up(server.tab(cid), me) - y0 > 0.8, 4, "the stick to drive my tank up")
     finally:
         page.evaluate("() => { window.__fakePad.axes = [0, 0, 0, 0]; }")
     wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 10, "the stick released")
@@ -643,11 +659,12 @@ def test_on_screen_button_held_drives(tab, server):
     btn = page.get_by_role("button", name="move up", exact=True)
     btn.wait_for(timeout=10_000)
     t = _playing(server, cid, 2.5)
-    y0 = _tank(t)[1]
+    me = t["seat"]
+    y0 = _up(t, me)
     btn.hover()
     page.mouse.down()
     try:
-        wait_for(lambda: _tank(server.tab(cid))[1] - y0 > 0.5, 5, "holding the on-screen button to drive")
+        wait_for(lambda: _up(server.tab(cid), me) - y0 > 0.5, 5, "holding the on-screen button to drive")
     finally:
         page.mouse.up()
     wait_for(lambda: server.tab(cid)["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0], 3, "the button released")
@@ -841,15 +858,16 @@ def test_bot_drives_me_and_holding_t_takes_over(tab, server):
     page, cid = tab
     choose(page, "Bot drives me", "heuristic:5")
     wait_for(lambda: server.tab(cid)["session"]["assist"] == "heuristic:5", 15, "heuristic:5 driving my seat")
-    assert server.tab(cid)["session"]["seats"][0]["kind"] == "pilot"
+    assert (x := server.tab(cid)["session"])["seats"][x["mine"]]["kind"] == "pilot"
     page.get_by_text("hold T to take over").first.wait_for(timeout=10_000)
     _blur(page)
     t = _playing(server, cid, 2.5)
-    y0 = _tank(t)[1]
+    me = t["seat"]
+    y0 = _up(t, me)
     page.keyboard.down("t")
     page.keyboard.down("w")
     try:
-        wait_for(lambda: (lambda x: x["session"]["taking_over"] and _tank(x)[1] - y0 > 0.8)(server.tab(cid)), 5,
+        wait_for(lambda: (lambda x: x["session"]["taking_over"] and _up(x, me) - y0 > 0.8)(server.tab(cid)), 5,
                  "T held: my W drives my tank up")
         assert sorted(server.tab(cid)["pilot"]["held"]) == ["KeyT", "KeyW"]
     finally:

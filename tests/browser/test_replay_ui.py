@@ -15,8 +15,9 @@ def _replay(server, cid) -> dict:
     return (server.tab(cid) or {}).get("replay") or {}
 
 
-def _tank0(render) -> tuple[float, float]:
-    t = render["tanks"][0]
+def _my_tank(render, seat: int = 1) -> tuple[float, float]:
+    """The person's tank: seat 1 here (the server runs with --sides 1)."""
+    t = render["tanks"][seat]
     return (round(float(t["x"]), 5), round(float(t["y"]), 5))
 
 
@@ -60,7 +61,8 @@ def _list_rounds(page, server, cid, target: int, attempts: int = 3) -> None:
 
 def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
     data = tmp_path / "data"
-    s = ServerProc(tmp_path / "t.sqlite3", "--opponent", "random", "--round-seconds", "3", "--best-of", "9",
+    # --sides 1: the person plays seat 1 every round, so a seat-1 round is recorded, replayed and played on from
+    s = ServerProc(tmp_path / "t.sqlite3", "--opponent", "random", "--sides", "1", "--round-seconds", "3", "--best-of", "9",
                    "--countdown", "1.5", "--result-seconds", "0.5", env={"XDG_DATA_HOME": str(data)})
     try:
         page, cid = open_tab(browser, s)
@@ -97,20 +99,20 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
             wait_for(lambda: rounds.input_value().startswith(f"#{target} "), 10, f"round #{target} chosen")
         page.get_by_role("button", name="Open replay").click(no_wait_after=True)
         r = wait_for(lambda: (r := _replay(s, cid)).get("showing") and r.get("drawn") == 0 and r, 20, "the replay open")
-        assert r["episode"] == target and r["frames"] > 60 and r["seat"] == 0
+        assert r["episode"] == target and r["frames"] > 60 and r["seat"] == 1
         dur = (r["frames"] - 1) / 60  # the rival may end the round early: scrub within it
         # whole tenths: a time such as 1.85 s is drawn at frame 111, which the HUD may print as 1.8
         at = [round(f * dur, 1) for f in (0.9, 0.5, 0.25)]
         wait_for(lambda: s.tab(cid)["session"]["paused"], 5, "the live match to pause under the replay")
         page.get_by_text("REPLAY").first.wait_for(timeout=10_000)
-        start_pos = _tank0(r["render"])
+        start_pos = _my_tank(r["render"])
 
         # scrub: the drawn frame, the tank and the HUD clock follow
         late = _scrub(page, s, cid, at[0])
-        assert _tank0(late["render"]) != start_pos
+        assert _my_tank(late["render"]) != start_pos
         page.get_by_text(f"0:{at[0]:04.1f} /").first.wait_for(timeout=10_000)
         mid = _scrub(page, s, cid, at[1])
-        assert _tank0(mid["render"]) not in (start_pos, _tank0(late["render"]))
+        assert _my_tank(mid["render"]) not in (start_pos, _my_tank(late["render"]))
         page.get_by_text(f"0:{at[1]:04.1f} /").first.wait_for(timeout=10_000)
 
         # play at 2x from the middle, then pause: the frame moved on
@@ -120,7 +122,7 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
         page.get_by_role("button", name="▮▮ Pause", exact=True).click(no_wait_after=True)
         wait_for(lambda: not _replay(s, cid).get("playing"), 10, "playback paused")
         r = _scrub(page, s, cid, at[2])
-        want, k = _tank0(r["render"]), int(round(at[2] * 60))
+        want, k = _my_tank(r["render"]), int(round(at[2] * 60))
 
         # play from here against heuristic:2: the live match starts at that exact state
         gui_input(page, "Record demos").check()  # on, but a branched round is not recorded: no REC on the HUD
@@ -132,16 +134,16 @@ def test_record_replay_scrub_play_and_play_from_here(browser, tmp_path):
                      and not t["replay"]["showing"] and t, 15, "the branch")
         assert t["replay"]["branch_step"] == k and not t["replay"]["showing"]
         sess = t["session"]
-        assert sess["seats"][1]["name"] == "heuristic:2" and not sess["paused"]
+        assert sess["seats"][0]["name"] == "heuristic:2" and sess["mine"] == 1 and not sess["paused"]
         assert sess["phase"] == "countdown"  # 1.5 s of it, with the world frozen
-        assert sess["step"] == k and _tank0(t["render"]) == want, "the live match starts at the replayed frame"
+        assert sess["step"] == k and _my_tank(t["render"]) == want, "the live match starts at the replayed frame"
         page.evaluate("document.activeElement && document.activeElement.blur()")
         page.keyboard.down("w")
         wait_for(lambda: s.tab(cid)["session"]["step"] > k + 30, 20, "the live match to go on from the branch")
         page.keyboard.up("w")
         after = s.tab(cid)
         assert after["session"]["branched"] and after["session"]["time_left"] < 3.0 - (k + 30) / 60
-        assert _tank0(after["render"]) != want
+        assert _my_tank(after["render"]) != want
         hud = page.get_by_text("from replay").first
         hud.wait_for(timeout=10_000)
         assert "REC" not in hud.text_content(), hud.text_content()

@@ -68,8 +68,9 @@ def test_stationary_tank_turns_its_turret_only_and_sudden_death_shows_overtime(b
         wait_for(lambda: len(server.tab(cid)["pilot"]["controls"]) == 2, 10,
                  "the pilot's controls to be turret and fire only (no move axes)")
         t = _playing(server, cid, 1.6)
-        rnd, tick0, (x0, y0) = t["session"]["round"], t["session"]["ticks"], (t["render"]["tanks"][0]["x"], t["render"]["tanks"][0]["y"])
-        turret0 = t["render"]["tanks"][0]["turret"]
+        me = t["seat"]  # my tank (the seats swap each round)
+        rnd, tick0, (x0, y0) = t["session"]["round"], t["session"]["ticks"], (t["render"]["tanks"][me]["x"], t["render"]["tanks"][me]["y"])
+        turret0 = t["render"]["tanks"][me]["turret"]
         page.keyboard.down("w")  # drives the plain tank 4 m/s: 2 m in the half second below
         try:
             time.sleep(0.5)
@@ -78,29 +79,30 @@ def test_stationary_tank_turns_its_turret_only_and_sudden_death_shows_overtime(b
             page.keyboard.up("w")
         if t["session"]["round"] == rnd:  # (a round that ended meanwhile put the tanks back on their spots)
             assert t["session"]["ticks"] - tick0 >= 10, "the loop must have run while W was held"
-            tk = t["render"]["tanks"][0]
+            tk = t["render"]["tanks"][me]
             assert math.dist((tk["x"], tk["y"]), (x0, y0)) < 1e-6, f"W moved the stationary tank: {(x0, y0)} -> {tk}"
             assert _turned(turret0, tk["turret"]) < 1e-6, "W turned the turret"
 
         t = _playing(server, cid, 1.2)
-        rnd, tk0 = t["session"]["round"], t["render"]["tanks"][0]
+        me = t["seat"]
+        rnd, tk0 = t["session"]["round"], t["render"]["tanks"][me]
         page.keyboard.down("q")
         try:
             t = wait_for(lambda: (lambda t: t if t["session"]["round"] != rnd or
-                                  _turned(tk0["turret"], t["render"]["tanks"][0]["turret"]) > 0.3 else None)(server.tab(cid)),
+                                  _turned(tk0["turret"], t["render"]["tanks"][me]["turret"]) > 0.3 else None)(server.tab(cid)),
                          3, "Q to turn my turret")
             assert t["session"]["round"] == rnd, "the round ended before Q turned the turret"
             assert t["pilot"]["held"] == ["KeyQ"] and t["pilot"]["controls"][0] == 1.0, t["pilot"]
-            tk = t["render"]["tanks"][0]
+            tk = t["render"]["tanks"][me]
             assert (tk["x"], tk["y"]) == (tk0["x"], tk0["y"]), "turning the turret moved the hull"
         finally:
             page.keyboard.up("q")
 
         t = _playing(server, cid, 1.0)
-        start_tick = t["session"]["ticks"]
+        start_tick, me = t["session"]["ticks"], t["seat"]
         page.keyboard.down("Space")
         try:
-            wait_for(lambda: any(k == "shot" and seat == 0 and tick > start_tick
+            wait_for(lambda: any(k == "shot" and seat == me and tick > start_tick
                                  for tick, k, seat in server.tab(cid)["recent_events"]), 3, "a shot from my tank")
         finally:
             page.keyboard.up("Space")

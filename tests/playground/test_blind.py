@@ -904,11 +904,11 @@ def test_the_persons_hud_names_no_hidden_bot_and_counts_the_sessions_rounds(stor
             break
         s.tick()
         if s.phase == "round_over" and s.seats[1].kind == "bot" and s.blind is not None:  # not "Round won"
-            assert hud_markdown(BlindPanel._mask_for_the_person(s.snapshot()), 1).startswith("Round over")
+            assert hud_markdown(BlindPanel._mask_for_the_person(s.snapshot(), 1), 1, guest=True).startswith("Round over")
         if s.phase != "playing":
             continue
         snap = s.snapshot()
-        text = hud_markdown(BlindPanel._mask_for_the_person(snap), 1)
+        text = hud_markdown(BlindPanel._mask_for_the_person(snap, 1), 1, guest=True)
         kind = snap["seats"][1]["kind"]
         seen[kind] += 1
         assert f"Round **{snap['blind']['round']}** of 3" in text
@@ -980,7 +980,7 @@ def test_watching_two_bots_is_refused_while_a_friend_sits_in_seat_1(store):
     assert s.spectate("heuristic:5") is None
     s.tick()
     assert not s.spectating and s.seats[0].kind == "pilot" and s.seats[1].name == "bob"
-    assert any(k == "notice" and d["title"] == "A friend is in seat 1" for k, d in ev.seen), ev.seen
+    assert any(k == "notice" and d["title"] == "A friend is in your match" for k, d in ev.seen), ev.seen
 
 
 def test_cli_report_says_how_the_pooled_sessions_ended_and_complete_pools_only_finished_ones(tmp_path, capsys):

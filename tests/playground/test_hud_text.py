@@ -372,7 +372,7 @@ def test_after_a_blind_session_with_a_person_neither_page_credits_them_with_its_
             run.answer(run.question, "human")
         s.tick()
     tick_until(s, lambda: s.phase == "match_over" and s.blind is None)
-    host, joiner = (hud_markdown(s.snapshot(), me).split("  \n") for me in (0, 1))
+    host, joiner = (hud_markdown(s.snapshot(), me, guest=me == 1).split("  \n") for me in (0, 1))
     assert host[1].startswith("Blind session: 2 of 2 rounds played · rounds won: you ") and "hidden opponents" in host[1]
     assert host[3].startswith("**the last round's opponent**: ") and not any(l.startswith("**bob**") for l in host)
     assert joiner[1] == "Blind session: 2 of 2 rounds played", joiner  # bob played one of them: no score is his

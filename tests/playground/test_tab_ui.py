@@ -253,3 +253,25 @@ def test_a_server_stopped_just_after_a_stuck_tab_closed_stores_its_round_before_
     wait_for(lambda: tab.closed, 10, "the tab's close to begin")
     app.close()  # ...while the server stops
     assert [g["outcome"] for g in app.store.games()] == ["abandoned"]
+
+
+def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_the_countdown_says_which_colour(make_app):
+    # the swapped seats (the default): the tab's seat, camera and HUD follow the session's round by round
+    app = make_app("tank", wait_for_input=False, round_seconds=1.0, countdown=1.0, result_seconds=0.2)
+    page, tab = open_tab(app)
+    try:
+        assert tab.sides_box.value == "swap each round"
+        wait_for(lambda: tab.session.round_index == 1 and tab.session.phase == "countdown", 20, "round 1's countdown")
+        wait_for(lambda: "you play **green** (seat 0)" in tab.hud.content, 10, "round 1's countdown naming seat 0")
+        assert tab.seat == 0
+        wait_for(lambda: tab.session.round_index == 2 and tab.session.phase == "countdown", 20, "round 2's countdown")
+        wait_for(lambda: "you play **red** (seat 1)" in tab.hud.content, 10, "round 2's countdown naming seat 1")
+        assert tab.seat == 1 and tab.session.mine == 1
+        assert "**You** (guest, red)" in tab.hud.content
+        tab.sides_box.value = "always seat 0"  # as picked in the list (viser calls its on_update)
+        wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
+        wait_for(lambda: tab.session.round_index == 3 and tab.session.phase == "countdown", 20, "round 3's countdown")
+        assert tab.seat == 0 and "you play" not in tab.hud.content  # a fixed seat needs no reminder
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
