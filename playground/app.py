@@ -25,9 +25,9 @@ Blind session panel (``playground.blind_ui.BlindPanel``): hide which opponent pl
 counterbalanced order, ask "human or bot?" after each round, reveal at the end; while it
 runs, the HUD, dropdown, notifications, Tallies and Leaderboard go through its hooks.
 
-Human vs human: each tab shows a short join code. A second tab that enters it takes seat 1
-of the first tab's match; its keys drive seat 1 and it watches that match from seat 1's
-side. A third tab gets "that match is full".
+Human vs human: each tab shows a short join code. A second tab that enters it takes the other
+side of the first tab's match (the seats swap between rounds as the host's *Your seat* says);
+its keys drive its seat and it watches from that seat's side. A third tab gets "that match is full".
 """
 
 from __future__ import annotations
@@ -83,6 +83,7 @@ STORE_ARENA = "arena-playground-arena"
 STORE_OPPONENT = "arena-playground-opponent"
 STORE_RECORD = "arena-playground-record"  # "1": the player ticked Record demos (a reload keeps it)
 STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was ticked (kept too)
+STORE_SIDES = "arena-playground-sides"  # the Your seat pick (playground.session.SIDES), kept unless serve set --sides
 STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: a blind session its closed page ended is told to its next page
 
 
@@ -127,6 +128,7 @@ class PlaygroundApp:
         lighting: str = "auto",
         stop_stuck_bots: float = STOP_SECONDS,
         sides: str = "swap",
+        restore_sides: bool = False,
     ):
         if sides not in SIDES:
             raise ValueError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
@@ -146,6 +148,7 @@ class PlaygroundApp:
         self.extra_opponents.setdefault(self.opponent, (arena,))
         self.best_of = best_of
         self.sides = sides  # a new tab's pick of the seat its person plays (playground.session.SIDES)
+        self.restore_sides = restore_sides  # a reload keeps the browser's last pick (the server named none)
         self.play_all = play_all
         self.rematch_on_key = rematch_on_key  # after a match, a key starts the next (else only the Rematch button)
         self.round_seconds = round_seconds
@@ -323,7 +326,7 @@ class TabUI:
         self.runner = SessionRunner(self.session, name=f"tab-{client.client_id}")
         # which match this tab shows: its own, or a host's when joined by code
         self.watching: Session = self.session
-        self.seat = 0
+        self._view_seat = 0  # the seat the camera was last aimed for (the top view turns for seat 1)
         self.host: TabUI | None = None  # when this tab sits in another tab's match
         self.guest: TabUI | None = None  # when another tab sits in this tab's match
         self.scene = None
@@ -411,6 +414,7 @@ class TabUI:
             opponent = storage.get_item(STORE_OPPONENT, timeout=5.0) if self.app.restore_choices else None
             record = storage.get_item(STORE_RECORD, timeout=5.0)
             at_once = storage.get_item(STORE_AT_ONCE, timeout=5.0)
+            sides = storage.get_item(STORE_SIDES, timeout=5.0) if self.app.restore_sides else None
             browser = storage.get_item(STORE_BROWSER, timeout=5.0)
         except Exception:
             return
@@ -429,6 +433,8 @@ class TabUI:
             self.rec_box.value = True  # its callback builds the recorder, and the toast says it records
         if at_once == "1" and not self.closed:
             self.at_once_box.value = True  # (a switch queued for the next round would surprise a player who ticked it)
+        if sides in SIDE_LABELS and not self.closed:
+            self.sides_box.value = SIDE_LABELS[sides]  # (its callback tells the session: round 1 takes the seat if unplayed)
         if self.closed or self.host is not None or self.replay.showing:
             return
         arena = arena if arena in ARENAS else self.session.arena_name
@@ -437,7 +443,7 @@ class TabUI:
             self.session.restore(arena, opponent if opponent in opponent_specs(arena) else None)
 
     def _show_opponent(self, spec: str) -> None:
-        """The Opponent dropdown shows the bot in seat 1 (set here: a pick made elsewhere, a
+        """The Opponent dropdown shows the bot I play (set here: a pick made elsewhere, a
         restore or an arena change moved it; viser calls back with no client, which is ignored)."""
         if self.host is not None or self.blind_panel.locked:
             return
@@ -556,7 +562,7 @@ class TabUI:
             if spec is None:
                 return
             guest = self.guest
-            if guest is not None:  # a friend sits in seat 1: a bot would silently unseat them
+            if guest is not None:  # a friend plays me: a bot would silently unseat them
                 self.notify("A friend is in your match", f"{guest.player} plays you; when they leave, your bot comes back.", "yellow")
                 self._show_opponent(self.session._bot_before_friend)
                 return
@@ -592,8 +598,10 @@ class TabUI:
             if sides is None or sides == self.session.sides:  # (a value no option has; the same pick again)
                 return
             self.session.set_sides(sides)
-            if e.client is not None:
-                self.notify("Your seat", f"{self.sides_box.value.capitalize()} from the next round.", "blue")
+            if e.client is not None:  # a click, not the restore
+                self._remember(STORE_SIDES, sides)
+                where = " of your own match (a friend's match goes by theirs)" if self.host is not None else ""
+                self.notify("Your seat", f"{self.sides_box.value.capitalize()} from the next round{where}.", "blue")
 
         @self.view_box.on_update
         def _(_e) -> None:
@@ -748,7 +756,7 @@ class TabUI:
         if self.host is not None:
             self.notify("Already joined", "Leave the current match first.", "yellow")
             return
-        with app.lock:  # check and claim seat 1 at once: two tabs joining together get one seat
+        with app.lock:  # check and claim the seat at once: two tabs joining together get one seat
             full = host.guest is not None or host.host is not None or host.session.spectating
             if not full:
                 host.guest = self
@@ -761,8 +769,6 @@ class TabUI:
         if self in self.session.viewers:
             self.session.viewers.remove(self)
         self.watching = host.session
-        self.seat = 1 - host.session.mine
-        self.top_until = time.monotonic() + 1.0  # re-aim the top view: seat 1 sees the arena turned round
         if self.arena_box.value != host.session.arena_name:  # the match I am in is the host's arena
             self.arena_box.value = host.session.arena_name
         self._apply_keymap(host.session.arena_name)
@@ -802,8 +808,6 @@ class TabUI:
             host.session.blind_guest(None, then=left)
         self.host = None
         self.watching = self.session
-        self.seat = self.session.mine
-        self.top_until = time.monotonic() + 1.0  # back to my own match's view
         if self.arena_box.value != self.session.arena_name:
             self.arena_box.value = self.session.arena_name
         self._apply_keymap(self.session.arena_name)
@@ -892,7 +896,11 @@ class TabUI:
         if not _same(state, self._last_state):  # a still scene sends nothing: the page idles
             scene.update(state)
             self._last_state = state
-        self.aim_camera(scene, self.seat, self.frames)
+        seat = self.seat
+        if seat != self._view_seat:  # a new round in the other seat, a join, a branch: my own side at the bottom
+            self._view_seat = seat
+            self.top_until = time.monotonic() + 1.0
+        self.aim_camera(scene, seat, self.frames)
         if self.frames % HUD_EVERY == 0:
             self._pause_for_sheet(session)
             self._update_hud(session)
@@ -956,15 +964,8 @@ class TabUI:
             self.panels.submit(self.refresh_tallies)
             if session is self.session:
                 self.app.tallies_changed(self.playing_as, session.arena_name, self)
-        elif kind == "branch":  # replay "play from here": I may sit in seat 1 for that round
-            self.seat = int(data["seat"])
-            self.top_until = time.monotonic() + 1.0  # re-aim the top view for that seat
         elif kind == "round_start":
-            seat = data["seat"] if self.host is None else 1 - data["seat"]  # the seats may swap each round
-            if seat != self.seat:
-                self.seat = seat
-                self.top_until = time.monotonic() + 1.0  # re-aim the top view: my own side at the bottom
-            if session.seats[1 - self.seat].name != self._ladder_opp:  # a queued opponent switch applied
+            if self.opponent_of_mine(session).name != self._ladder_opp:  # a queued opponent switch applied
                 self.panels.submit(self.refresh_leaderboard)
             if self.playing_as != self._tallied_player:  # a name given during the last round took over
                 self.panels.submit(self.refresh_tallies)
@@ -1072,10 +1073,12 @@ class TabUI:
 
     def _update_hud(self, session: Session) -> None:
         guest = self.host is not None
-        snap = self.blind_panel.mask(session.snapshot(), self.seat, guest)
+        snap = session.snapshot()
+        seat = snap["mine"] if not guest else 1 - snap["mine"]  # (as the snapshot sits: a round may start meanwhile)
+        snap = self.blind_panel.mask(snap, seat, guest)
         if self._sheet_paused is session:
             snap = {**snap, "paused_by": "sheet"}
-        text = hud_markdown(snap, self.seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, guest),
+        text = hud_markdown(snap, seat, self.pilot.takeover, self.blind_panel.hud_lines(snap, guest),
                             label=self.bot_label, guest=guest)
         pause_label = "Resume" if snap["paused"] else "Pause"
         if self.round_row.options[0] != pause_label:
@@ -1104,7 +1107,7 @@ class TabUI:
             return
         session = self.watching
         arena = session.arena_name
-        opponent = session.seats[1 - self.seat].opponent_name
+        opponent = self.opponent_of_mine(session).opponent_name
         player = self._tallied_player = self.playing_as
         try:
             rows = store.tallies(player, arena, conditions=session.conditions)
@@ -1136,7 +1139,7 @@ class TabUI:
         if store is None or self.closed or self.blind_panel.ladder():
             return
         session = self.watching
-        opp = session.seats[1 - self.seat]
+        opp = self.opponent_of_mine(session)
         self._ladder_opp = opp.name
         try:
             ratings = leaderboard(store, session.arena_name, conditions=session.conditions)
@@ -1149,6 +1152,18 @@ class TabUI:
             self.ladder_md.content = md.replace(" ± ", f"{NBSP}±{NBSP}")
         except Exception as exc:
             self.ladder_md.content = f"_leaderboard unavailable: {exc}_"
+
+    @property
+    def seat(self) -> int:
+        """The arena seat this tab's person sits in now: my own match's ``mine`` (a branch's seat,
+        seat 0 while watching bots), or the other seat of a friend's match I joined."""
+        mine = self.watching.mine
+        return mine if self.host is None else 1 - mine
+
+    def opponent_of_mine(self, session: Session):
+        """Who this tab's person plays in ``session``, by side (seats swap between rounds): their
+        side for the host, the host's own for a tab that joined."""
+        return session.them if self.host is None else session.me
 
     def bot_label(self, spec: str) -> str:
         """A bot as this tab's Opponent list names it ("Tank DQN (tank_dqn.safetensors)"), else

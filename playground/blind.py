@@ -249,6 +249,14 @@ class BlindRun:
         }
 
     # ------------------------------------------------------------ the loop side
+    def person_seat(self) -> int:
+        """The seat the player takes in the current round when seats swap: each opponent's rounds
+        alternate seats, the opponents starting on alternate seats in the order they first play,
+        so no opponent meets the player in one seat more than once more than in the other."""
+        e = self.entry
+        first = list(dict.fromkeys(self.plan))
+        return (self.plan[: self.position].count(e) + first.index(e)) % 2
+
     def seat(self):
         """The seat-1 occupant of the current round: a bot's ``Seat``, or the guest's pilot."""
         from playground.session import Seat  # here: the session imports nothing of this module

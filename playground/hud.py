@@ -97,7 +97,8 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool, guest: bool
         return "❚❚ **PAUSED** — press Resume"
     if phase == "countdown":
         count = f"## {math.ceil(snap['countdown'])}…"
-        if snap.get("sides") == "swap" and not spectating and not snap.get("branched"):  # (seats swap each round)
+        # (seats swap each round; not for a blind session's joined person while a hidden bot plays their seat)
+        if snap.get("sides") == "swap" and not spectating and not snap.get("branched") and not snap.get("hidden_bot_seat"):
             count += f" you play **{SEAT_COLOR_NAMES[me]}** (seat {me})"
         return count
     if snap.get("hidden_bot_seat") and phase in ("countdown", "playing", "round_over"):

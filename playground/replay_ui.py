@@ -327,6 +327,8 @@ class ReplayPanel:
             if was:
                 self.tab._last_state = None  # redraw the live match
                 self.tab._last_hud = ""
+                self.tab._aimed = None  # and aim the top view at it again: the replay's seat may not be mine
+                self.tab.top_until = time.monotonic() + 1.0
             if self.frames is not None:
                 self.frames.release()  # the re-simulated arena; reopening starts it again
         self.slider.disabled = True

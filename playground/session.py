@@ -8,8 +8,9 @@ what it sees is exactly what a person plays. A browser tab paces it with
 
 Sides and seats: my side (``me``) is the person at this tab (a ``pilot``, anything with
 ``controls()``) or, when spectating, a bot; their side (``them``) is a bot or another tab's pilot
-(human vs human). ``sides`` says which arena seat my side plays: ``swap`` (seat 0 in odd rounds,
-seat 1 in even ones: seats are not alike in every arena, so the tallies stay fair), or always
+(human vs human). ``sides`` says which arena seat my side plays: ``swap`` (the person's rounds
+alternate seats, across matches too, in pairs on one seed: seats are not alike in every arena, so
+the tallies stay fair), or always
 ``0`` or ``1``; ``mine`` is the seat of the round on screen (a watched bot always plays seat 0).
 Round results count sides, so a match's score is the person's whatever seat each round gave
 them; the snapshot and the events give them in seats, as the round on screen sits. A pilot's
@@ -230,6 +231,8 @@ class Session:
         # sits in this round (``sides``), ``seats`` the two in seat order
         self.sides = sides
         self.mine = 0
+        self._pair_seed: int | None = None  # the seed of the seat-0 round a swapped seat-1 round replays
+        self._seat_turns = 0  # the person's rounds played here (played out or cut off): swap alternates on it
         self.me = self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name)
         self.them = Seat("bot", opp.spec, policy=opp)
         # the first round waits for the person's first key, stick or touch, and so does the replay
@@ -264,12 +267,21 @@ class Session:
 
     def _my_seat_this_round(self) -> int:
         """Where my side sits in the round starting now: a bot I watch in seat 0; a pilot as
-        ``sides`` says (``swap``: seat 0 in odd rounds, seat 1 in even ones)."""
+        ``sides`` says. ``swap`` alternates over the person's rounds in this tab, across matches
+        (a match restarting at round 1 would hand seat 0 the extra round of every odd-length
+        match); in a blind session each hidden opponent's rounds alternate (``BlindRun.person_seat``)."""
         if self.me.kind != "pilot" or self.sides == "0":
             return 0
         if self.sides == "1":
             return 1
-        return (self.round_index - 1) % 2
+        if self.blind is not None:
+            return self.blind.person_seat()
+        return self._seat_turns % 2
+
+    def _count_seat_turn(self) -> None:
+        """A round of the person's own was played out or cut off mid-play: the next one takes the other seat."""
+        if self.me.kind == "pilot" and not self.branched:
+            self._seat_turns += 1
 
     def _side_of(self, seat: int | None) -> int | None:
         """The side (0 mine, 1 theirs) sitting in ``seat`` this round (None stays None: a draw)."""
@@ -311,7 +323,12 @@ class Session:
         self.mine = self._my_seat_this_round()
         self.bot_drove = False  # a takeover bot drove my seat at some point of this round
         self.input_this_round, self._round_presses = False, self._pilot_presses()
-        self.round_seed = int(self.rng.integers(2**31 - 1))
+        # swapped seats come in pairs on one seed, as headless games do: the round in seat 1
+        # replays the start of the round before it in seat 0, so neither side gets the luckier start
+        paired = self.sides == "swap" and self.mine == 1 and self._pair_seed is not None and self.blind is None
+        self.round_seed = self._pair_seed if paired else int(self.rng.integers(2**31 - 1))
+        if self.sides != "swap" or self.mine == 0:  # (a seat-1 round played again, nobody having played it, keeps it)
+            self._pair_seed = self.round_seed if self.sides == "swap" else None
         self.arena.reset(self.round_seed)
         for i, seat in enumerate(self.seats):
             seat.last = None
@@ -331,7 +348,8 @@ class Session:
                 elif not hasattr(seat.policy, "reload_if_changed"):
                     self._reload_changed_file(seat, quiet)
                 try:
-                    self.bot_calls.run(seat.policy.reset, self.round_seed + 1 + i, label="reset")
+                    # (seeded by side, not seat: a bot draws the same style in both rounds of a pair)
+                    self.bot_calls.run(seat.policy.reset, self.round_seed + 1 + (seat is self.them), label="reset")
                 except (Exception, BotStopped) as exc:  # noqa: BLE001 - a bot's own bug; the match goes on without it
                     if self._bot_failed(i, exc):
                         return  # (a new match started, and with it this round afresh)
@@ -637,10 +655,21 @@ class Session:
             self.pending_player = None
 
     def set_sides(self, sides: str) -> None:
-        """Which seat my side plays (``SIDES``), from the next round: the round on screen keeps its seats."""
+        """Which seat my side plays (``SIDES``), from the next round: a round under way keeps its
+        seats, and one nothing of which is played yet (a fresh tab's, a countdown) starts again in its new seat."""
         if sides not in SIDES:
             raise ValueError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
-        self.submit(lambda: setattr(self, "sides", sides))
+
+        def apply() -> None:
+            self.sides = sides
+            unplayed = (self.phase == "countdown" or self.waiting) and self.arena.step_count == 0
+            fresh = unplayed and not self.branched and self.blind is None
+            if fresh and self._my_seat_this_round() != self.mine:
+                self.rec.abort(started=False)  # (its tags go to the round played instead)
+                self.round_index -= 1  # the same round, in the new seat
+                self._start_round()
+
+        self.submit(apply)
 
     def set_paused(self, paused: bool) -> None:
         def apply() -> None:
@@ -1199,6 +1228,7 @@ class Session:
         if self._nobody_played():
             self._void_idle_round()
             return
+        self._count_seat_turn()
         self._rec_end()
         self.round_results.append(self._side_of(winner))
         outcome = _outcome(winner, self.mine)  # (my side's: the tab's, the tally's and a blind round's)
@@ -1242,6 +1272,7 @@ class Session:
         self._say_unrecorded()
         self._rec_abort()
         if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched:
+            self._count_seat_turn()
             if not self.bot_drove:
                 self._tally_round("abandoned")
             self.phase = "round_over"

@@ -47,10 +47,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rematch-by-button", action="store_true",
                    help="after a match only the Rematch button starts the next one, not any key: a study's "
                         "participant plays one series, and a stray key after it plays no more")
-    p.add_argument("--sides", choices=SIDES, default="swap",
-                   help="the seat a person plays: swap (seat 0 in odd rounds, seat 1 in even ones, so the tallies "
-                        "are fair in arenas whose seats are not alike), 0 or 1 (always that seat); each tab can "
-                        "change it under Match (default: swap)")
+    p.add_argument("--sides", choices=SIDES, default=None,
+                   help="the seat a person plays: swap (their rounds alternate seats, in pairs on one seed, so the "
+                        "tallies are fair in arenas whose seats are not alike), 0 or 1 (always that seat); each tab can "
+                        "change it under Match, and a reload keeps its pick unless --sides was given (default: swap)")
     p.add_argument("--round-seconds", type=argtypes.seconds, default=None, help="length of a round in seconds (default: the arena's)")
     p.add_argument("--countdown", type=argtypes.pause_seconds, default=3.0, help="seconds of countdown before each round (default: 3)")
     p.add_argument("--result-seconds", type=argtypes.pause_seconds, default=2.5, help="seconds the round result shows before the next round (default: 2.5)")
@@ -221,7 +221,8 @@ def run(args: argparse.Namespace) -> int:
         demos_root=args.demos_dir, initial_replay=getattr(args, "replay", None),
         wait_for_input=not getattr(args, "start_at_once", False), restore_choices=restore_choices,
         lighting=getattr(args, "lighting", "auto"),
-        stop_stuck_bots=getattr(args, "stop_stuck_bots", STOP_SECONDS), sides=getattr(args, "sides", "swap"),
+        stop_stuck_bots=getattr(args, "stop_stuck_bots", STOP_SECONDS), sides=getattr(args, "sides", None) or "swap",
+        restore_sides=getattr(args, "sides", None) is None,
     )
     app_ref["app"] = app
 

@@ -114,7 +114,7 @@ def test_holding_w_moves_my_tank_and_release_stops_it(tab, server):
     page, cid = tab
     time.sleep(3.2)  # past the initial top-view aiming window, so the camera is settled
     t = _playing(server, cid, 3.0)
-    me = t["seat"]  # (seat 0 in odd rounds, 1 in even ones)
+    me = t["seat"]  # (the person's rounds alternate seats)
     assert me == t["session"]["mine"]
     x0, y0 = _tank(t, me)[0], _up(t, me)
     cam0 = t["camera"]
@@ -689,6 +689,10 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "Switch at once ticked")
         wait_for(lambda: 'switch-at-once":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
                  "Switch at once in localStorage")
+        choose(page, "Your seat", "always seat 1")  # and the seat picked (the server gave no --sides)
+        wait_for(lambda: server.tab(cid)["session"]["sides"] == "1", 10, "always seat 1 picked")
+        wait_for(lambda: 'arena-playground-sides":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
+                 "the seat pick in localStorage")
         page.reload()
         wait_for(lambda: page.evaluate("window.__arenaPilot && window.__arenaPilot.connected && window.__arenaPilot.cfg.client_id !== %d ? window.__arenaPilot.cfg.client_id : null" % cid) is not None, 45, "pilot.js after reload")
         cid2 = page.evaluate("window.__arenaPilot.cfg.client_id")
@@ -696,6 +700,10 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: server.tab(cid2)["session"]["recording"], 25, "recording restored")
         wait_for(lambda: gui_input(page, "Record demos").is_checked(), 10, "Record demos ticked again on the page")
         wait_for(lambda: server.tab(cid2)["switch_at_once"], 25, "Switch at once restored")
+        # restored while round 1 waits for the first key: that round already sits in seat 1
+        wait_for(lambda: (x := server.tab(cid2))["session"]["sides"] == "1" and x["session"]["mine"] == 1
+                 and x["seat"] == 1 and x["session"]["round"] == 1, 25, "the seat pick restored, round 1 in seat 1")
+        wait_for(lambda: gui_input(page, "Your seat").input_value() == "always seat 1", 10, "the Your seat list to follow")
     finally:
         context.close()
 

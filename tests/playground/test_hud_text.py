@@ -384,3 +384,14 @@ def test_a_cause_the_hud_has_no_words_for_reads_as_the_arena_says_it():
     assert cause_text("ring_out", {"ring_out": "another meaning"}) == "pushed off the ring"  # ours first
     assert cause_text("paddle_miss", {"paddle_miss": "the ball got past a paddle"}) == "the ball got past a paddle"
     assert cause_text("paddle_miss") == "paddle miss"
+
+
+def test_the_countdown_names_the_persons_colour_when_seats_swap_and_not_over_a_hidden_bots_round():
+    s = session(sides="swap")
+    snap = s.snapshot()
+    assert snap["phase"] == "countdown" and snap["mine"] == 0
+    assert hud_markdown(snap, 0).split("  \n")[0] == "## 1… you play **green** (seat 0)"
+    # a blind session's joined person, while a hidden bot plays their seat: nothing of the round is theirs
+    hidden = {**snap, "hidden_bot_seat": True}
+    assert "you play" not in hud_markdown(hidden, 1, guest=True)
+    assert "you play" not in hud_markdown({**snap, "sides": "0"}, 0)  # a fixed seat needs no reminder

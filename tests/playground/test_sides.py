@@ -147,3 +147,75 @@ def test_a_spectated_bot_stays_in_seat_0_and_taking_the_seat_back_swaps_again():
     pilot.key("KeyW", True)
     _play(s, lambda: not s.spectating and s.round_index == 2 and s.phase == "playing")
     assert s.mine == 1 and s.seats[1].kind == "pilot"
+
+
+def test_a_side_picked_before_anything_is_played_seats_that_round_at_once(tmp_path):
+    # a reloaded tab restores its "always seat 1" while round 1 waits for the first key: round 1 is in seat 1
+    root = tmp_path / "datasets"
+    s, pilot, ev = _session("tank", sides="swap", best_of=3, round_seconds=0.5, opponent="random", wait_for_pilot=True,
+                            recorder_factory=lambda arena, player: Recorder(root, arena, player, durable=False))
+    s.set_recording(True)
+    s.tick()
+    assert s.waiting and s.mine == 0 and s.round_index == 1
+    s.set_sides("1")
+    s.tick()
+    assert s.mine == 1 and s.round_index == 1 and s.waiting  # the same round 1, still waiting for the key
+    assert ev.of("round_start")[-1] == {"round": 1, "of": 3, "seat": 1}
+    pilot.key("KeyW", True)
+    _play(s, lambda: s.round_index == 2 and s.phase == "countdown")
+    deadline = time.time() + 20
+    while s.episodes_saved < 1 and time.time() < deadline:
+        time.sleep(0.05)
+    ds = load_dataset(s.rec.recorder.dataset_id, root)
+    assert [m["seat"] for m in ds.storage.get_episode_metadata([0])] == [1]  # recorded from the seat it played
+
+
+def test_swapped_rounds_come_in_pairs_on_one_seed_and_the_bot_keeps_its_draw(store):
+    # as headless games do: round 2 replays round 1's start with the seats swapped; round 3 is a new pair
+    s, pilot, _ = _session("sumo", sides="swap", best_of=4, play_all=True, round_seconds=0.5, store=store)
+    pilot.key("KeyW", True)
+    styles = []
+    _play(s, lambda: (s.phase == "playing" and len(styles) < s.round_index
+                      and styles.append(s.them.policy.middle_radius)) or s.phase == "match_over")
+    seeds = [r["seed"] for r in store.games(match_id=s.match_id)]
+    assert seeds[0] == seeds[1] and seeds[2] == seeds[3] and seeds[0] != seeds[2], seeds
+    assert styles[0] == styles[1] and styles[2] == styles[3] and styles[0] != styles[2], styles  # heuristic:5's style
+    s0, _, _ = _session("sumo", sides="0", best_of=2, play_all=True, round_seconds=0.5, store=store)
+    s0.pilot.key("KeyW", True)
+    _play(s0, lambda: s0.phase == "match_over")
+    fixed = [r["seed"] for r in store.games(match_id=s0.match_id)]
+    assert fixed[0] != fixed[1]  # a fixed seat: every round a new start
+
+
+def test_seats_keep_alternating_across_matches_so_one_round_matches_are_fair_too(store):
+    # a match restarts at round 1; the person's seat does not: best-of-1 matches alternate seats
+    s, pilot, _ = _session("tank", sides="swap", best_of=1, round_seconds=0.3, opponent="random", store=store)
+    pilot.key("KeyW", True)
+    for _ in range(4):
+        _play(s, lambda: s.phase == "match_over")
+        s.rematch()
+        s.tick()
+    seats = [r["a_seat"] for r in store.games()]
+    assert seats == [0, 1, 0, 1], seats
+
+
+def test_a_blind_session_seats_each_hidden_opponent_on_both_seats():
+    # the schedule says who plays; the seat alternates per opponent, so no opponent is met in one seat only
+    from playground.blind import BlindRun
+
+    s, pilot, _ = _session("tank", sides="swap", round_seconds=0.3, opponent="random")
+    run = BlindRun(["random", "heuristic:1", "heuristic:2"], 2, arena="tank", player="guest", seed=0)
+    s.start_blind(run)
+    pilot.key("KeyW", True)
+    seen: list[tuple[str, int]] = []
+    for _ in range(200_000):
+        if run.complete and run.question is None:
+            break
+        if run.question is not None:
+            run.answer(run.question, "bot")
+        if s.phase == "playing" and s.blind is not None and len(seen) < run.position + 1:
+            seen.append((run.entry, s.mine))
+        s.tick()
+    assert len(seen) == 6
+    for entry in ("random", "heuristic:1", "heuristic:2"):
+        assert sorted(seat for e, seat in seen if e == entry) == [0, 1], seen

@@ -275,3 +275,56 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_the_countdown_says_wh
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_friend_who_joins_sits_in_the_other_seat_every_round_and_reads_their_own_colour(make_app):
+    # the host swaps seats each round; the joined tab's seat, HUD and opponent follow by side
+    app = make_app("tank", wait_for_input=False, round_seconds=1.0, countdown=0.6, result_seconds=0.2)
+    (page_a, a), (page_b, b) = open_tab(app), open_tab(app)
+    try:
+        b.join(a.code)
+        wait_for(lambda: a.session.them.kind == "pilot", 10, "the friend in A's match")
+        seen = set()
+        deadline = time.monotonic() + 30
+        while len(seen) < 2 and time.monotonic() < deadline:
+            with a.session.lock:  # one look at the match: its seat cannot change under it
+                mine, phase = a.session.mine, a.session.phase
+                assert a.seat == mine and b.seat == 1 - mine
+                assert b.opponent_of_mine(a.session) is a.session.me and a.opponent_of_mine(a.session) is a.session.them
+            if phase == "playing":
+                seen.add(mine)
+            time.sleep(0.02)
+        assert seen == {0, 1}, seen  # both seats came round
+        colour = ("green", "red")[b.seat]
+        wait_for(lambda: f"**You** (guest, {('green', 'red')[b.seat]})" in b.hud.content, 10,
+                 f"the friend's HUD naming their colour ({colour} when it started)")
+    finally:
+        page_a.close()
+        page_b.close()
+        wait_for(lambda: a.closed and b.closed, 10, "the tabs to close with their pages")
+
+
+def test_closing_a_replay_of_the_other_seat_aims_the_top_view_at_my_seat_again(make_app, tmp_path):
+    from playground.demos import generate
+
+    from playground.recorder import load_dataset
+
+    g = generate("tank", "heuristic:5", "random", 0.05, root=tmp_path / "demos", time_limit=1.0, progress=False)
+    ds = load_dataset(g.dataset_id, tmp_path / "demos")
+    metas = list(ds.storage.get_episode_metadata(list(range(ds.total_episodes))))
+    episode = next(i for i, m in enumerate(metas) if m["seat"] == 1)  # (the teacher's seat alternates)
+    app = make_app("tank", wait_for_input=False, sides="0")
+    page, tab = open_tab(app)
+    try:
+        assert tab.replay.open(g.dataset_id, episode)
+        wait_for(lambda: tab.replay.debug_state()["showing"], 20, "the seat-1 replay to open")
+        time.sleep(2.5)  # past the replay's own aiming window: the view has settled on seat 1's side
+        aims = []
+        set_view = type(tab.scene).set_view
+        tab.scene.set_view = lambda client, view, seat=0, **kw: (aims.append(seat), set_view(tab.scene, client, view, seat=seat, **kw))[1]
+        tab.replay.back()
+        wait_for(lambda: not tab.replay.debug_state()["showing"], 10, "the replay to close")
+        wait_for(lambda: aims and aims[-1] == 0, 10, "the top view aimed at seat 0 again")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
