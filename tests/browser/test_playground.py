@@ -700,9 +700,9 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: server.tab(cid2)["session"]["recording"], 25, "recording restored")
         wait_for(lambda: gui_input(page, "Record demos").is_checked(), 10, "Record demos ticked again on the page")
         wait_for(lambda: server.tab(cid2)["switch_at_once"], 25, "Switch at once restored")
-        # restored while round 1 waits for the first key: that round already sits in seat 1
-        wait_for(lambda: (x := server.tab(cid2))["session"]["sides"] == "1" and x["session"]["mine"] == 1
-                 and x["seat"] == 1 and x["session"]["round"] == 1, 25, "the seat pick restored, round 1 in seat 1")
+        # (this server starts rounds at once: the round under way may keep seat 0, the next one is in seat 1)
+        wait_for(lambda: server.tab(cid2)["session"]["sides"] == "1", 25, "the seat pick restored")
+        wait_for(lambda: (x := server.tab(cid2))["session"]["mine"] == 1 and x["seat"] == 1, 25, "a round in seat 1")
         wait_for(lambda: gui_input(page, "Your seat").input_value() == "always seat 1", 10, "the Your seat list to follow")
     finally:
         context.close()

@@ -129,7 +129,7 @@ def test_a_match_that_ends_with_a_switch_queued_says_the_next_match_starts_by_it
         match = wait_for(lambda: [n for n in list(page.notes) if "the match" in n or n.startswith("Match drawn")], 30,
                          "the match's toast")[0]
         assert "heuristic:2 plays next, in a new match that starts by itself." in match and "Rematch" not in match, match
-        wait_for(lambda: tab.session.seats[1].name == "heuristic:2", 20, "the queued bot in seat 1")
+        wait_for(lambda: tab.session.them.name == "heuristic:2", 20, "the queued bot in the new match")
         time.sleep(0.5)
         assert not [n for n in list(page.notes) if n.startswith("Opponent switched")], page.notes
     finally:
