@@ -61,9 +61,11 @@ from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, 
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
+from envs.drawing import SEAT_COLOR_NAMES
 from playground.session import DEFAULT_OPPONENT, SIDES, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
 
-SIDE_LABELS = {"swap": "swap each round", "0": "always seat 0", "1": "always seat 1"}  # the Your seat list
+# the Your seat list: its labels by playground.session.SIDES value
+SIDE_LABELS = {"swap": "swap each round", "0": f"always seat 0 ({SEAT_COLOR_NAMES[0]})", "1": f"always seat 1 ({SEAT_COLOR_NAMES[1]})"}
 from playground.session_runner import SessionRunner
 from playground.stall_watch import STOP_SECONDS, StallWatch
 
@@ -327,6 +329,7 @@ class TabUI:
         # which match this tab shows: its own, or a host's when joined by code
         self.watching: Session = self.session
         self._view_seat = 0  # the seat the camera was last aimed for (the top view turns for seat 1)
+        self._sides_clicked = False  # the last Your seat pick was a click (toasted), not a reload's restore
         self.host: TabUI | None = None  # when this tab sits in another tab's match
         self.guest: TabUI | None = None  # when another tab sits in this tab's match
         self.scene = None
@@ -486,8 +489,7 @@ class TabUI:
             self.opp_box = gui.add_dropdown("Opponent", labels, initial_value=opp_label)
             self.at_once_box = gui.add_checkbox("Switch at once", False, hint="Otherwise the new opponent starts a new match at the next round")
             self.sides_box = gui.add_dropdown("Your seat", tuple(SIDE_LABELS.values()), initial_value=SIDE_LABELS[app.sides],
-                                              hint="Seats are not alike in every arena: swapping them each round "
-                                                   "keeps the tallies fair. From the next round")
+                                              hint="Seats differ in some arenas: swapping keeps tallies fair")
             self.view_box = gui.add_dropdown("View", ("top", "chase"), initial_value="top")
             self.rec_box = gui.add_checkbox("Record demos", False, hint="Save my rounds as a Minari dataset (playground demos): from this round if it has not started, else the next")
             row = self.round_row = gui.add_button_group("Round", ("Pause", "Rematch"))
@@ -597,11 +599,13 @@ class TabUI:
             sides = next((k for k, v in SIDE_LABELS.items() if v == self.sides_box.value), None)
             if sides is None or sides == self.session.sides:  # (a value no option has; the same pick again)
                 return
+            self._sides_clicked = e.client is not None  # (the session's "sides" event toasts a click, not the restore)
             self.session.set_sides(sides)
-            if e.client is not None:  # a click, not the restore
+            if e.client is not None:
                 self._remember(STORE_SIDES, sides)
-                where = " of your own match (a friend's match goes by theirs)" if self.host is not None else ""
-                self.notify("Your seat", f"{self.sides_box.value.capitalize()} from the next round{where}.", "blue")
+            if e.client is not None and self.host is not None:  # (my own match is paused meanwhile: no event reaches me)
+                self.notify("Your seat", f"{self.sides_box.value.capitalize()} in your own match; a friend's match "
+                            "goes by theirs.", "blue")
 
         @self.view_box.on_update
         def _(_e) -> None:
@@ -1068,6 +1072,9 @@ class TabUI:
             when = "from this round" if data.get("this_round") else "from the next round"
             self.notify("Recording" if data["on"] else "Recording off",
                         f"Your rounds are saved as demonstrations {when}." if data["on"] else "Rounds are no longer saved.", "blue")
+        elif kind == "sides" and self._sides_clicked:
+            when = "from this round (nothing of it was played)" if data["when"] == "now" else "from the next round"
+            self.notify("Your seat", f"{SIDE_LABELS[data['sides']].capitalize()} {when}.", "blue")
         elif kind == "spectate":
             self.notify("Spectating" if data["spec"] else "Your seat", f"{data['spec']} in seat 0 at {data['speed']}×" if data["spec"] else "You pilot your seat again.", "blue")
 

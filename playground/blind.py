@@ -154,6 +154,7 @@ class BlindRun:
         self.id = uuid.uuid4().hex
         self._match_ids = {e: uuid.uuid4().hex for e in self.labels}  # one store match per opponent
         self.position = 0  # finished rounds
+        self._pair_seeds: dict[tuple[str, int], int] = {}  # (entry, pair number) -> its seed (``round_seed``)
         self.question: int | None = None  # the round whose "human or bot?" is unanswered
         self.shown = 0  # index in ``plan`` of the round on screen: the last finished one until the next starts
         self.closed = False  # stopped or dropped: no more answers (its reveal is up)
@@ -249,6 +250,15 @@ class BlindRun:
         }
 
     # ------------------------------------------------------------ the loop side
+    def round_seed(self, fresh: int) -> int:
+        """The current round's seed when seats swap: an opponent's two rounds in a row of its own
+        (its first and second, third and fourth...) share one, as a headless pair does, so each
+        start is played from both seats against it; ``fresh`` for the first of a pair. A round
+        played again (the person had left) keeps its seed."""
+        e = self.entry
+        key = (e, self.plan[: self.position].count(e) // 2)
+        return self._pair_seeds.setdefault(key, fresh)
+
     def person_seat(self) -> int:
         """The seat the player takes in the current round when seats swap: each opponent's rounds
         alternate seats, the opponents starting on alternate seats in the order they first play,

@@ -319,6 +319,9 @@ class BlindPanel:
         points = np.cumsum([{"win": 1.0, "draw": 0.5}.get(r["outcome"], 0.0) for r in results])
         n = np.arange(1, len(points) + 1, dtype=float)
         tab.plot.data = (n, 100.0 * points / n) if len(points) else (np.zeros(1), np.zeros(1))
+        title = "Running score (%) in this blind session"  # (the title before it named the opponent from before)
+        if tab.plot.title != title:
+            tab.plot.title = title
         self.ladder()
         return True
 

@@ -231,8 +231,9 @@ class Session:
         # sits in this round (``sides``), ``seats`` the two in seat order
         self.sides = sides
         self.mine = 0
-        self._pair_seed: int | None = None  # the seed of the seat-0 round a swapped seat-1 round replays
-        self._seat_turns = 0  # the person's rounds played here (played out or cut off): swap alternates on it
+        # (seat, seed) of the person's last round played here (out, or cut off mid-play): swap takes
+        # the other seat next, and a seat-1 round replays the seat-0 round before it (a pair)
+        self._last_turn: tuple[int, int] | None = None
         self.me = self._pilot_seat() if pilot is not None else self._bot_seat(SPECTATOR_BOT, arena_name)
         self.them = Seat("bot", opp.spec, policy=opp)
         # the first round waits for the person's first key, stick or touch, and so does the replay
@@ -276,12 +277,12 @@ class Session:
             return 1
         if self.blind is not None:
             return self.blind.person_seat()
-        return self._seat_turns % 2
+        return 0 if self._last_turn is None else 1 - self._last_turn[0]
 
     def _count_seat_turn(self) -> None:
         """A round of the person's own was played out or cut off mid-play: the next one takes the other seat."""
         if self.me.kind == "pilot" and not self.branched:
-            self._seat_turns += 1
+            self._last_turn = (self.mine, self.round_seed)
 
     def _side_of(self, seat: int | None) -> int | None:
         """The side (0 mine, 1 theirs) sitting in ``seat`` this round (None stays None: a draw)."""
@@ -324,11 +325,16 @@ class Session:
         self.bot_drove = False  # a takeover bot drove my seat at some point of this round
         self.input_this_round, self._round_presses = False, self._pilot_presses()
         # swapped seats come in pairs on one seed, as headless games do: the round in seat 1
-        # replays the start of the round before it in seat 0, so neither side gets the luckier start
-        paired = self.sides == "swap" and self.mine == 1 and self._pair_seed is not None and self.blind is None
-        self.round_seed = self._pair_seed if paired else int(self.rng.integers(2**31 - 1))
-        if self.sides != "swap" or self.mine == 0:  # (a seat-1 round played again, nobody having played it, keeps it)
-            self._pair_seed = self.round_seed if self.sides == "swap" else None
+        # replays the start of the seat-0 round before it, so neither seat gets the luckier start
+        # (in a blind session, the same hidden opponent's rounds pair up: ``BlindRun.round_seed``)
+        fresh = int(self.rng.integers(2**31 - 1))
+        last = self._last_turn
+        if self.blind is not None:
+            self.round_seed = self.blind.round_seed(fresh) if self.sides == "swap" and self.me.kind == "pilot" else fresh
+        elif self.sides == "swap" and self.mine == 1 and last is not None and last[0] == 0:
+            self.round_seed = last[1]
+        else:
+            self.round_seed = fresh
         self.arena.reset(self.round_seed)
         for i, seat in enumerate(self.seats):
             seat.last = None
@@ -663,11 +669,12 @@ class Session:
         def apply() -> None:
             self.sides = sides
             unplayed = (self.phase == "countdown" or self.waiting) and self.arena.step_count == 0
-            fresh = unplayed and not self.branched and self.blind is None
-            if fresh and self._my_seat_this_round() != self.mine:
+            now = unplayed and not self.branched and self.blind is None and self._my_seat_this_round() != self.mine
+            if now:
                 self.rec.abort(started=False)  # (its tags go to the round played instead)
                 self.round_index -= 1  # the same round, in the new seat
                 self._start_round()
+            self._emit("sides", sides=sides, when="now" if now else "next_round")
 
         self.submit(apply)
 
@@ -939,6 +946,7 @@ class Session:
             self.match_id = uuid.uuid4().hex
             self.round_index, self.round_results, self.match_winner = 0, [], None
             self.phase, self.phase_ticks = "round_over", 1  # the first round starts once the run is ready
+            self.mine = self._my_seat_this_round()  # (the wait for it shows the person in the seat they will play)
             self._emit("blind", state="started", id=run.id, rounds=run.rounds)
 
         self.submit(apply)

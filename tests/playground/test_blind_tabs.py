@@ -19,6 +19,8 @@ def test_another_tab_of_the_player_hides_its_tables_while_the_blind_session_runs
         wait_for(lambda: tab_a.session.round_results, 20, "a blind round played")
         tab_b.refresh_tallies()
         assert tab_b.tally_md.content == "_hidden while your blind session runs in another tab_"
+        tab_a.refresh_tallies()  # the session's own tab: its running score names no opponent (it named random before)
+        assert tab_a.plot.title == "Running score (%) in this blind session", tab_a.plot.title
         assert "heuristic:1" not in tab_b.ladder_md.content and "heuristic:2" not in tab_b.ladder_md.content
         tab_a.blind_panel.stop()
         wait_for(lambda: not tab_a.blind_panel.active, 20, "the session to end")

@@ -395,3 +395,11 @@ def test_the_countdown_names_the_persons_colour_when_seats_swap_and_not_over_a_h
     hidden = {**snap, "hidden_bot_seat": True}
     assert "you play" not in hud_markdown(hidden, 1, guest=True)
     assert "you play" not in hud_markdown({**snap, "sides": "0"}, 0)  # a fixed seat needs no reminder
+
+
+def test_the_clock_rounds_before_it_splits_minutes_so_it_never_reads_sixty_seconds():
+    from playground.hud import _clock
+
+    assert [_clock(t) for t in (59.96, 60.0, 75.34, 0.04, 119.97)] == ["1:00.0", "1:00.0", "1:15.3", "0:00.0", "2:00.0"]
+    snap = {**session().snapshot(), "time_left": 59.96}  # a minute's round, just begun
+    assert "clock 1:00.0" in hud_markdown(snap, 0) and "0:60" not in hud_markdown(snap, 0)

@@ -214,8 +214,40 @@ def test_a_blind_session_seats_each_hidden_opponent_on_both_seats():
         if run.question is not None:
             run.answer(run.question, "bot")
         if s.phase == "playing" and s.blind is not None and len(seen) < run.position + 1:
-            seen.append((run.entry, s.mine))
+            seen.append((run.entry, s.mine, s.round_seed))
         s.tick()
     assert len(seen) == 6
     for entry in ("random", "heuristic:1", "heuristic:2"):
-        assert sorted(seat for e, seat in seen if e == entry) == [0, 1], seen
+        assert sorted(seat for e, seat, _ in seen if e == entry) == [0, 1], seen
+        assert len({seed for e, _, seed in seen if e == entry}) == 1, seen  # one start, played from both seats
+
+
+def test_going_back_to_swapping_seats_the_next_round_in_the_other_seat_on_the_last_rounds_seed(store):
+    s, pilot, ev = _session("tank", sides="0", best_of=5, play_all=True, round_seconds=0.3, opponent="random", store=store)
+    pilot.key("KeyW", True)
+    _play(s, lambda: s.round_index == 2 and s.phase == "countdown")  # round 1 played in seat 0
+    s.set_sides("swap")
+    s.tick()
+    assert ev.of("sides")[-1] == {"sides": "swap", "when": "now"}  # round 2 had not been played: it moved at once
+    _play(s, lambda: s.round_index == 3 and s.phase == "countdown")
+    rows = store.games(match_id=s.match_id)
+    assert [r["a_seat"] for r in rows] == [0, 1] and rows[0]["seed"] == rows[1]["seed"], rows
+    _play(s, lambda: s.phase == "playing")
+    s.set_sides("1")
+    s.tick()
+    assert ev.of("sides")[-1] == {"sides": "1", "when": "next_round"}  # the round under way keeps its seat
+
+
+def test_the_wait_for_a_blind_sessions_first_round_shows_the_seat_it_is_played_in():
+    from playground.blind import PERSON, BlindRun
+
+    s, pilot, _ = _session("tank", sides="swap", round_seconds=0.3, opponent="random")
+    pilot.key("KeyW", True)
+    _play(s, lambda: s.round_index == 2 and s.phase == "playing")
+    assert s.mine == 1  # the round before the session: seat 1
+    run = BlindRun([PERSON, "random"], 1, arena="tank", player="guest", seed=0)
+    assert run.plan[0] == PERSON  # (seed 0) so round 1 waits for a person to join
+    s.start_blind(run)
+    for _ in range(30):
+        s.tick()
+    assert s.blind is run and s.phase == "round_over" and s.mine == run.person_seat() == 0  # the wait: in seat 0

@@ -268,7 +268,7 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_the_countdown_says_wh
         wait_for(lambda: "you play **red** (seat 1)" in tab.hud.content, 10, "round 2's countdown naming seat 1")
         assert tab.seat == 1 and tab.session.mine == 1
         assert "**You** (guest, red)" in tab.hud.content
-        tab.sides_box.value = "always seat 0"  # as picked in the list (viser calls its on_update)
+        tab.sides_box.value = "always seat 0 (green)"  # as picked in the list (viser calls its on_update)
         wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
         wait_for(lambda: tab.session.round_index == 3 and tab.session.phase == "countdown", 20, "round 3's countdown")
         assert tab.seat == 0 and "you play" not in tab.hud.content  # a fixed seat needs no reminder
