@@ -41,7 +41,8 @@ GAME_COLUMNS = ("game", "time", "arena", "match", "source", "blind", "conditions
                 "player_version", "opponent", "opponent_kind", "opponent_version", "player_seat", "outcome", "counted",
                 "seed", "physics_steps", "seconds", "end_cause")
 MATCH_COLUMNS = ("match", "started", "arena", "source", "blind", "conditions", "player", "opponent", "games", "wins",
-                 "draws", "losses", "abandoned", "not_counted", "score", "wilson_low", "wilson_high")
+                 "draws", "losses", "abandoned", "not_counted", "score", "wilson_low", "wilson_high", "seat0_games",
+                 "seat1_games")
 COLUMN_DOCS = (
     "Columns: game (the store's row id), time (when it was stored, local ISO 8601), match (the series it "
     "belongs to: a best-of-N match in the web UI, one eval or tournament pairing), source (ui, eval, "
@@ -94,7 +95,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="only games played under these conditions (time_limit=15,move_time=0.05; own: the arena's "
                         "own); default: every game, its conditions in a column")
     p.add_argument("--per-match", action="store_true",
-                   help="one row per match (series) instead of per game: W-D-L, score and its interval")
+                   help="one row per match (series) instead of per game: W-D-L, score and its interval, and "
+                        "its counted games in each seat (seats 0/1: the web UI swaps a person's seat)")
     p.add_argument("--format", choices=FORMATS, default="table", help="table (default), csv or json")
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write to FILE instead of the terminal (missing folders are made)")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
@@ -179,6 +181,7 @@ def match_rows(games: list[dict]) -> list[dict]:
     out = []
     for key, gs in by_match.items():
         counted = [g["outcome"] for g in gs if g["counted"]]
+        seats = [g["player_seat"] for g in gs if g["counted"]]  # (the web UI swaps a person's seat: a series' balance)
         w, d, l = (counted.count(o) for o in ("win", "draw", "loss"))
         n = w + d + l
         low, high = wilson_interval(w, d, l)
@@ -191,6 +194,7 @@ def match_rows(games: list[dict]) -> list[dict]:
             "not_counted": sum(not g["counted"] and g["outcome"] != "abandoned" for g in gs),
             "score": round((w + 0.5 * d) / n, 4) if n else None,
             "wilson_low": round(low, 4) if n else None, "wilson_high": round(high, 4) if n else None,
+            "seat0_games": seats.count(0), "seat1_games": seats.count(1),
         })
     return out
 
@@ -230,15 +234,17 @@ def _table(rows: list[dict], per_match: bool) -> str:
         text = " / ".join(labels[n] for n in name.split(" / "))
         return text if len(text) <= width else text[: width - 1] + "…"
     if per_match:
-        head = ("match", "started", "arena", "player", "opponent", "W-D-L", "games", "score", "95% CI", "abandoned", "blind")
+        head = ("match", "started", "arena", "player", "opponent", "W-D-L", "games", "seats 0/1", "score", "95% CI",
+                "abandoned", "note")
         body = [(r["match"][:8], r["started"][:16].replace("T", " "), r["arena"], _short(r["player"]), _short(r["opponent"]),
-                 f"{r['wins']}-{r['draws']}-{r['losses']}", str(r["games"]),
+                 f"{r['wins']}-{r['draws']}-{r['losses']}", str(r["games"]), f"{r['seat0_games']}/{r['seat1_games']}",
                  "–" if r["score"] is None else f"{100 * r['score']:.1f}%",
                  "–" if r["score"] is None else f"{100 * r['wilson_low']:.1f}%–{100 * r['wilson_high']:.1f}%",
                  str(r["abandoned"]), "blind" if r["blind"] else "")
                 for r in rows]
-        return aligned(*_with_conditions(head, body, rows, apart, at=3), right={6, 7, 8, 9, 10} if apart else {5, 6, 7, 8, 9})
-    head = ("game", "time", "arena", "match", "player", "opponent", "seat", "outcome", "seed", "seconds", "end cause", "")
+        return aligned(*_with_conditions(head, body, rows, apart, at=3),
+                       right={6, 7, 8, 9, 10, 11} if apart else {5, 6, 7, 8, 9, 10})
+    head = ("game", "time", "arena", "match", "player", "opponent", "seat", "outcome", "seed", "seconds", "end cause", "note")
     body = [(str(r["game"]), r["time"][:19].replace("T", " "), r["arena"], r["match"][:8], _short(r["player"]),
              _short(r["opponent"]), str(r["player_seat"]), r["outcome"], "" if r["seed"] is None else str(r["seed"]),
              f"{r['seconds']:.1f}", r["end_cause"],

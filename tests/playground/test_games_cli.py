@@ -19,11 +19,11 @@ _OUTCOME = {"W": "win", "D": "draw", "L": "loss", "A": "abandoned"}
 
 
 def _series(store: Store, player: str, opponent: str, outcomes: str) -> str:
-    """One best-of-N match a person played in the web UI (outcomes from the person's side)."""
+    """One best-of-N match a person played in the web UI (outcomes from the person's side), seats swapped each round."""
     mid = store.new_match(arena="tank", a=player, b=opponent)
     for i, ch in enumerate(outcomes):
         store.record_round(player=player, arena="tank", opponent=opponent, outcome=_OUTCOME[ch], seed=100 + i,
-                           steps=60 * (i + 1), end_cause="kill", match_id=mid)
+                           steps=60 * (i + 1), end_cause="kill", match_id=mid, seat=i % 2)
     return mid
 
 
@@ -74,6 +74,11 @@ def test_per_match_rows_say_won_x_of_n_as_the_tallies_count(db, capsys):
     low, high = wilson_interval(6, 1, 2)
     assert (series["wilson_low"], series["wilson_high"]) == (round(low, 4), round(high, 4))
     assert set(series) == set(MATCH_COLUMNS) and rows[0]["blind"] == "b1" and series["blind"] == ""
+    # each series' seat balance, counted games only (the abandoned 10th round sat in seat 1)
+    assert [(r["seat0_games"], r["seat1_games"]) for r in rows] == [(2, 1), (5, 4), (2, 1)]
+    assert main(["games", "--db", str(db), "--player", "ada", "--per-match"]) == 0
+    table = capsys.readouterr().out
+    assert "seats 0/1" in table and " 5/4 " in table, table
 
 
 def test_a_match_between_two_people_is_a_row_for_each_of_them(tmp_path, capsys):
