@@ -901,6 +901,7 @@ class TabUI:
             scene.update(state)
             self._last_state = state
         seat = self.seat
+        scene.mark(None if session.spectating else seat)  # "you" over my own entity (its colour swaps with the seats)
         if seat != self._view_seat:  # a new round in the other seat, a join, a branch: my own side at the bottom
             self._view_seat = seat
             self.top_until = time.monotonic() + 1.0

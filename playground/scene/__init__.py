@@ -53,6 +53,9 @@ TOP_MARGIN = 1.06
 TOP_TILT = 1e-3
 #: chase view: share of the gap to the entity's heading the camera turns per call
 CHASE_EASE = 0.2
+#: the "you" label: this high (m) over the person's entity and this far (m) up their screen from it (so it
+#: does not hide it), moved once it is this far (m) off
+YOU_HEIGHT, YOU_AHEAD, YOU_STEP = 1.2, 0.8, 0.03
 
 
 class ArenaScene:
@@ -83,6 +86,8 @@ class ArenaScene:
         self._lock = threading.Lock()  # a tab closing (remove) may race the game loop (update)
         self._state: dict[str, Any] | None = None
         self._heading: float | None = None  # eased entity heading of the chase view
+        self._you = None  # the "you" label over the person's own entity (``mark``), made on first use
+        self._you_at: tuple[float, float] | None = None
         with self._atomic():
             self._root = scene.add_frame(self.prefix, show_axes=False)
             self._drawer = drawer_cls(scene, self.prefix, state)
@@ -110,6 +115,38 @@ class ArenaScene:
             b.handle.remove()
         self._drawer = type(self._drawer)(self.scene, self.prefix, state)
         self._layout = layout
+
+    def mark(self, seat: int | None) -> None:
+        """Label ``seat``'s own entity "you" in the last state drawn (None hides the label: two
+        bots play). The seats swap between rounds, and so do their colours: the label says which
+        one is the person's. Sends nothing while the entity stays within ``YOU_STEP``."""
+        with self._lock:
+            if self._removed or self._state is None:
+                return
+            if seat is None:
+                if self._you is not None and self._you.visible:
+                    with self._atomic():
+                        self._you.visible = False
+                return
+            x, y = (float(v) for v in self._drawer.entity_xy(self._state, seat))
+            y += YOU_AHEAD if seat == 0 else -YOU_AHEAD  # (up the screen of that seat's view, top or chase)
+            with self._atomic():
+                if self._you is None:
+                    self._you = self.scene.add_label(self.prefix + "/you", "you", position=(x, y, YOU_HEIGHT),
+                                                     anchor="bottom-center", font_screen_scale=1.2)
+                elif self._you_at is None or math.dist(self._you_at, (x, y)) > YOU_STEP:
+                    self._you.position = (x, y, YOU_HEIGHT)
+                else:
+                    x, y = self._you_at
+                if not self._you.visible:
+                    self._you.visible = True
+            self._you_at = (x, y)
+
+    @property
+    def marked(self) -> tuple[float, float] | None:
+        """Where the "you" label stands (x, y: ``YOU_AHEAD`` up the seat's screen from its entity),
+        None when hidden or not made: for tests and tools."""
+        return self._you_at if self._you is not None and self._you.visible else None
 
     @property
     def batches(self):

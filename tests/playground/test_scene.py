@@ -14,7 +14,7 @@ import pytest
 import viser
 
 from envs.registry import make_arena
-from playground.scene import DRAWERS, VIEWS, ArenaScene
+from playground.scene import DRAWERS, VIEWS, YOU_AHEAD, ArenaScene
 from playground.scene._kit import SEAT_COLORS, SRGB_TO_LINEAR, Batch, box, quat_z, shade
 from playground.scene.shooter import TRACER_LINGER
 
@@ -376,3 +376,26 @@ def test_top_view_fits_the_arena_clear_of_the_page_overlays(server):
         assert pos[:2] - look[:2] == pytest.approx(p_free[:2] * (1 if seat == 0 else -1), abs=1e-6)
     assert scene.top_pose(fov, aspect, 0, {"fit": [], "avoid": []})[0] == pytest.approx(p_free)
     scene.remove()
+
+
+@pytest.mark.parametrize("arena_name", ["tank", "sumo", "soccer", "shooter"])
+def test_the_you_label_stands_over_the_persons_own_entity_and_hides_for_two_bots(server, arena_name):
+    prefix = f"/you_{arena_name}"
+    scene = ArenaScene(server.scene, arena_name, prefix=prefix)
+    arena = play(arena_name, 30, seed=5)
+    state = arena.render_state()
+    scene.update(state)
+    for seat in (0, 1):  # the seats swap between rounds: the label follows the seat it is given
+        scene.mark(seat)
+        x, y = scene._drawer.entity_xy(state, seat)
+        ahead = YOU_AHEAD if seat == 0 else -YOU_AHEAD  # up that seat's screen: over the entity, not on it
+        assert scene.marked == pytest.approx((x, y + ahead), abs=0.031)
+        assert f"{prefix}/you" in nodes_under(server.scene, prefix)
+    assert math.dist(scene._drawer.entity_xy(state, 0), scene._drawer.entity_xy(state, 1)) > 0.5
+    scene.mark(None)  # watching two bots: nobody here is "you"
+    assert scene.marked is None
+    scene.mark(1)
+    assert scene.marked is not None
+    scene.remove()
+    assert nodes_under(server.scene, prefix) == set()
+    scene.mark(0)  # harmless after removal

@@ -4,9 +4,13 @@ from another arena offers that arena's bots to play from here."""
 
 from __future__ import annotations
 
+import math
 import time
 
+import numpy as np
+
 from app_harness import open_tab, wait_for
+from playground.scene import YOU_AHEAD
 
 SHIPPED = "static/bots/tank_dqn.safetensors"
 LISTED = "Tank DQN (tank_dqn.safetensors)"  # the Opponent list's label: friendly name, then file
@@ -268,6 +272,10 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_the_countdown_says_wh
         wait_for(lambda: "you play **red** (seat 1)" in tab.hud.content, 10, "round 2's countdown naming seat 1")
         assert tab.seat == 1 and tab.session.mine == 1
         assert "**You** (guest, red)" in tab.hud.content
+        # the "you" label stands over seat 1's tank now
+        wait_for(lambda: tab.scene.marked is not None and math.dist(  # (YOU_AHEAD up seat 1's screen: -y)
+            tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1) + np.array([0.0, -YOU_AHEAD])) < 0.05,
+            10, "the you label on seat 1")
         tab.sides_box.value = "always seat 0 (green)"  # as picked in the list (viser calls its on_update)
         wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
         wait_for(lambda: tab.session.round_index == 3 and tab.session.phase == "countdown", 20, "round 3's countdown")
