@@ -526,6 +526,22 @@
 
   window.addEventListener("resize", layout);
   setInterval(layout, 500); // a sheet opened, a panel minimized: the canvas moves without a resize event
+  // viser's "Software WebGL rendering detected" notice never closes by itself and sits over the
+  // arena's corner; the server already gives such a page simple lighting, so the notice closes
+  // after WEBGL_NOTICE_MS (looked for during the page's first half minute only)
+  var WEBGL_NOTICE_MS = 10000, started = now();
+  var webglNotice = setInterval(function () {
+    if (now() - started > 30000 + WEBGL_NOTICE_MS) return clearInterval(webglNotice);
+    document.querySelectorAll(".mantine-Notification-root").forEach(function (n) {
+      if (n.textContent.indexOf("Software WebGL rendering detected") !== 0) return;
+      if (!n.dataset.arenaSeen) n.dataset.arenaSeen = String(now());
+      var close = n.querySelector(".mantine-Notification-closeButton");
+      if (close && now() - Number(n.dataset.arenaSeen) > WEBGL_NOTICE_MS) {
+        close.click();
+        P.webglNoticeClosed = true;
+      }
+    });
+  }, 1000);
   var toastCss = document.createElement("style");
   toastCss.textContent = '.mantine-Notifications-root[data-position="top-left"]{top:var(--arena-toast-top,1em)!important}';
   document.head.appendChild(toastCss);

@@ -138,6 +138,13 @@ def test_holding_w_moves_my_tank_and_release_stops_it(tab, server):
     assert b["pilot"]["controls"] == [0.0, 0.0, 0.0, 0.0]
 
 
+def test_visers_software_webgl_notice_closes_by_itself(tab, server):
+    # this Chromium renders WebGL in software: viser's notice says so, and never closed, over the arena's corner
+    page, cid = tab
+    wait_for(lambda: page.evaluate("window.__arenaPilot.webglNoticeClosed === true")
+             and page.get_by_text("Software WebGL rendering detected").count() == 0, 40, "the notice to close by itself")
+
+
 def test_space_fires(tab, server):
     page, cid = tab
     t = _playing(server, cid, 2.0)
