@@ -59,7 +59,7 @@ def status_text(st: dict[str, float]) -> str:
     return " · ".join(parts) or "–"
 
 
-def _clock(seconds: float) -> str:
+def mm_ss(seconds: float) -> str:
     """m:ss.s, rounded to the tenth before it is split: 59.96 s reads 1:00.0, not 0:60.0."""
     tenths = round(max(0.0, seconds) * 10)
     return f"{tenths // 600}:{tenths % 600 / 10:04.1f}"
@@ -177,9 +177,9 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how
         clock_text = "after overtime"
     elif overtime is not None:
-        clock_text = f"**OVERTIME**, next goal wins · {_clock(overtime)} left"
+        clock_text = f"**OVERTIME**, next goal wins · {mm_ss(overtime)} left"
     else:
-        clock_text = f"clock {_clock(clock)}"
+        clock_text = f"clock\u00a0{mm_ss(clock)}"  # (a no-break space: the time wrapped alone onto its own line)
     if snap.get("blind_over"):  # the score is the hidden opponents', whoever plays the other side now
         # (the person who joined played only some of the rounds, beside a hidden bot: no score of theirs)
         score = (f" · rounds won: {mine} {wins[me]}, the hidden opponents {wins[other]}"

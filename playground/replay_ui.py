@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from envs.arena import PHYSICS_DT
 from playground.errors import log
-from playground.hud import status_text
+from playground.hud import mm_ss, status_text
 from playground.opponents import clipped
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -41,10 +41,6 @@ REPLAY_SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
 FPS = 60.0
 SLIDER_STEP = 0.05  # seconds
 NONE = "(none)"
-
-
-def _clock(t: float) -> str:
-    return f"{int(t // 60)}:{t % 60:04.1f}"
 
 
 def _speed_label(s: float) -> str:
@@ -233,7 +229,7 @@ class ReplayPanel:
         self.offer_opponents(recorded_first=True)
         seat_note = "" if rnd.log.seat == 0 else " · recorded in seat 1 (play from here puts you there)"
         self.info_md.content = (f"**{rnd.dataset_id}** #{rnd.episode_id} · {self.tab.bot_label(str(m.get('opponent', '?')))} · "
-                                f"{m.get('outcome', '?')} · {_clock(duration)}{seat_note}")
+                                f"{m.get('outcome', '?')} · {mm_ss(duration)}{seat_note}")
         return True
 
     def offer_opponents(self, recorded_first: bool = False) -> None:
@@ -349,14 +345,14 @@ class ReplayPanel:
         if arena.done:
             tab.notify("The round is over", "Scrub back to a frame before the end.", "yellow")
             return
-        err = tab.session.branch(arena, spec, origin=f"{rnd.label} at {_clock(k / FPS)}", seat=rnd.log.seat)
+        err = tab.session.branch(arena, spec, origin=f"{rnd.label} at {mm_ss(k / FPS)}", seat=rnd.log.seat)
         if err:
             tab.notify("Cannot play from here", err, "red")
             return
         self._hide()
         with self.lock:
             self.branch_step = k
-        tab.notify("Playing from here", f"{tab.bot_label(spec)} takes the other seat at {_clock(k / FPS)}.", "green")
+        tab.notify("Playing from here", f"{tab.bot_label(spec)} takes the other seat at {mm_ss(k / FPS)}.", "green")
 
     def open_initial(self, dataset: str, episode: int) -> None:
         """``playground demos replay``: every tab opens at that round. ``dataset`` is its data
@@ -432,7 +428,7 @@ class ReplayPanel:
             f = frames[k]
             duration = (len(frames) - 1) / FPS
             me = rnd.log.seat
-            text = (f"**REPLAY** {'▶' if playing else '▮▮'} {_speed_label(speed)} · {_clock(f['time'])} / {_clock(duration)}  \n"
+            text = (f"**REPLAY** {'▶' if playing else '▮▮'} {_speed_label(speed)} · {mm_ss(f['time'])} / {mm_ss(duration)}  \n"
                     f"**{rnd.meta.get('player', 'me')}** (seat {me}): {status_text(f['status'][me])} · "  # as the live HUD
                     f"**{clipped(tab.bot_label(str(rnd.meta.get('opponent', '?'))))}**: {status_text(f['status'][1 - me])}")
             if f["done"]:

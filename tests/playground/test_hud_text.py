@@ -270,7 +270,7 @@ def test_the_ui_text_uses_no_colour_emoji_that_a_browser_without_an_emoji_font_s
 def test_sudden_death_overtime_shows_on_the_hud_instead_of_a_stopped_clock():
     s = session("soccer-sudden-death")  # 1 s rounds: nobody scores from the kickoff spots that fast
     tick_until(s, lambda: s.phase == "playing")
-    assert s.snapshot()["overtime_left"] is None and "clock 0:0" in hud_markdown(s.snapshot(), 0)
+    assert s.snapshot()["overtime_left"] is None and "clock\u00a00:0" in hud_markdown(s.snapshot(), 0)
     tick_until(s, lambda: s.arena.overtime_left is not None)
     snap = s.snapshot()
     assert snap["time_left"] == 0.0 and 0.0 < snap["overtime_left"] <= 1.0
@@ -398,8 +398,8 @@ def test_the_countdown_names_the_persons_colour_when_seats_swap_and_not_over_a_h
 
 
 def test_the_clock_rounds_before_it_splits_minutes_so_it_never_reads_sixty_seconds():
-    from playground.hud import _clock
+    from playground.hud import mm_ss
 
-    assert [_clock(t) for t in (59.96, 60.0, 75.34, 0.04, 119.97)] == ["1:00.0", "1:00.0", "1:15.3", "0:00.0", "2:00.0"]
+    assert [mm_ss(t) for t in (59.96, 60.0, 75.34, 0.04, 119.97)] == ["1:00.0", "1:00.0", "1:15.3", "0:00.0", "2:00.0"]
     snap = {**session().snapshot(), "time_left": 59.96}  # a minute's round, just begun
-    assert "clock 1:00.0" in hud_markdown(snap, 0) and "0:60" not in hud_markdown(snap, 0)
+    assert "clock\u00a01:00.0" in hud_markdown(snap, 0) and "0:60" not in hud_markdown(snap, 0)  # (never wrapped apart)
