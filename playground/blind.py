@@ -3,7 +3,7 @@
 A Turing-test-style / blind A/B study in the web UI. The player picks two or more entries
 (bot specs from the opponent list, and optionally ``PERSON``: whoever joined this tab's
 match with its join code), a number of rounds per entry, and starts. A ``BlindRun`` then
-decides who sits in seat 1 before every round (``Session.start_blind`` hands it the match);
+decides who plays the other side before every round (``Session.start_blind`` hands it the match);
 everything the player sees names the opponent only by a neutral label ("Opponent A", "B",
 ...), given in the order opponents first appear, so the label says nothing about the pick.
 
@@ -117,7 +117,7 @@ def neutral_labels(plan: Sequence[str]) -> dict[str, str]:
 
 
 class BlindRun:
-    """One blind session of one player: the schedule, the seat-1 occupant per round, the answers.
+    """One blind session of one player: the schedule, the other side per round, the answers.
 
     The loop-thread side (``ready``, ``seat``, ``finish_round``) is called by ``Session``
     under its lock; ``answer`` comes from a GUI thread. Bots are built up front, so a bad
@@ -268,7 +268,7 @@ class BlindRun:
         return (self.plan[: self.position].count(e) + first.index(e)) % 2
 
     def seat(self):
-        """The seat-1 occupant of the current round: a bot's ``Seat``, or the guest's pilot."""
+        """The other side of the current round: a bot's ``Seat``, or the guest's pilot (its seat: ``person_seat``)."""
         from playground.session import Seat  # here: the session imports nothing of this module
 
         e = self.entry

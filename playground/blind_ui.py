@@ -21,7 +21,7 @@ reveals at once and Rematch is refused (``refuses_rematch``), since the new matc
 be masked. Start is refused while a replay is open and ignores a second click.
 
 The schedule, the storage and the statistics are ``playground.blind``'s; the session side
-(who sits in seat 1, waiting for the answer) is ``Session.start_blind``.
+(who plays the other side, waiting for the answer) is ``Session.start_blind``.
 """
 
 from __future__ import annotations
@@ -180,7 +180,7 @@ class BlindPanel:
             return tab.notify("Cannot start a blind session", str(exc), "red")
         except Exception as exc:  # e.g. the store is locked or unwritable: say so, play nothing blind
             return tab.notify("Cannot start a blind session", f"{exc!r}", "red")
-        if tab.guest is not None:  # a friend already sits in seat 1: they are the person
+        if tab.guest is not None:  # a friend already joined: they are the person
             run.guest = (tab.guest.pilot, tab.guest.player)
         self.run, self._revealed = run, False
         self._lock_controls()
@@ -241,7 +241,7 @@ class BlindPanel:
             if current is None and seat.kind == "bot":  # e.g. a checkpoint outside the listed folders
                 current = tab.opponents.add_unlisted(seat.name)  # (a label of its own: one shared blanks the page)
                 labels = [*labels, current]
-            if current is None:  # a person is in seat 1: the dropdown shows the bot from before
+            if current is None:  # a person plays me: the dropdown shows the bot from before
                 current = self._opp_before if self._opp_before in labels else labels[0]
             tab.opp_box.options = labels
             tab.opp_box.value = current
