@@ -268,7 +268,7 @@ class BlindRun:
         return (self.plan[: self.position].count(e) + first.index(e)) % 2
 
     def seat(self):
-        """The other side of the current round: a bot's ``Seat``, or the guest's pilot (its seat: ``person_seat``)."""
+        """The other side of the current round: a bot's ``Seat``, or the guest's pilot (the player's own seat: ``person_seat``)."""
         from playground.session import Seat  # here: the session imports nothing of this module
 
         e = self.entry
