@@ -86,6 +86,7 @@ STORE_OPPONENT = "arena-playground-opponent"
 STORE_RECORD = "arena-playground-record"  # "1": the player ticked Record demos (a reload keeps it)
 STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was ticked (kept too)
 STORE_SIDES = "arena-playground-sides"  # the Your seat pick (playground.session.SIDES), kept unless serve set --sides
+STORE_TURN = "arena-playground-turn"  # "SEAT:SEED" of this browser's last round: a reload takes the other seat next
 STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: a blind session its closed page ended is told to its next page
 
 
@@ -418,6 +419,7 @@ class TabUI:
             record = storage.get_item(STORE_RECORD, timeout=5.0)
             at_once = storage.get_item(STORE_AT_ONCE, timeout=5.0)
             sides = storage.get_item(STORE_SIDES, timeout=5.0) if self.app.restore_sides else None
+            turn = storage.get_item(STORE_TURN, timeout=5.0)
             browser = storage.get_item(STORE_BROWSER, timeout=5.0)
         except Exception:
             return
@@ -438,6 +440,9 @@ class TabUI:
             self.at_once_box.value = True  # (a switch queued for the next round would surprise a player who ticked it)
         if sides in SIDE_LABELS and not self.closed:
             self.sides_box.value = SIDE_LABELS[sides]  # (its callback tells the session: round 1 takes the seat if unplayed)
+        seat, _, seed = (turn or "").partition(":")
+        if seat in ("0", "1") and seed.isdigit() and not self.closed:
+            self.session.resume_turn(int(seat), int(seed))  # the seat swap goes on across the reload, its pair too
         if self.closed or self.host is not None or self.replay.showing:
             return
         arena = arena if arena in ARENAS else self.session.arena_name
@@ -969,6 +974,8 @@ class TabUI:
             self.panels.submit(self.refresh_tallies)
             if session is self.session:
                 self.app.tallies_changed(self.playing_as, session.arena_name, self)
+                if session.last_turn is not None:  # (a reload goes on from it: the other seat next)
+                    self._remember(STORE_TURN, "{}:{}".format(*session.last_turn))
         elif kind == "round_start":
             if self.opponent_of_mine(session).name != self._ladder_opp:  # a queued opponent switch applied
                 self.panels.submit(self.refresh_leaderboard)

@@ -668,15 +668,40 @@ class Session:
 
         def apply() -> None:
             self.sides = sides
-            unplayed = (self.phase == "countdown" or self.waiting) and self.arena.step_count == 0
-            now = unplayed and not self.branched and self.blind is None and self._my_seat_this_round() != self.mine
-            if now:
-                self.rec.abort(started=False)  # (its tags go to the round played instead)
-                self.round_index -= 1  # the same round, in the new seat
-                self._start_round()
+            now = self._reseat_unplayed_round()
             self._emit("sides", sides=sides, when="now" if now else "next_round")
 
         self.submit(apply)
+
+    @property
+    def last_turn(self) -> tuple[int, int] | None:
+        """(seat, seed) of the person's last round here, played out or cut off: what ``resume_turn`` takes."""
+        return self._last_turn
+
+    def resume_turn(self, seat: int, seed: int) -> None:
+        """Go on from a person's last round in an earlier page (a reload): the next round takes the
+        other seat, a seat-1 one on that round's seed. Only before this session has a turn of its
+        own; a round nothing of which is played yet is seated afresh."""
+        if seat not in (0, 1) or not isinstance(seed, int) or isinstance(seed, bool):
+            raise ValueError(f"a turn is a seat (0 or 1) and an integer seed, got {seat!r}, {seed!r}")
+
+        def apply() -> None:
+            if self._last_turn is None and self.me.kind == "pilot":
+                self._last_turn = (seat, seed)
+                self._reseat_unplayed_round()
+
+        self.submit(apply)
+
+    def _reseat_unplayed_round(self) -> bool:
+        """The round on screen, if nothing of it is played yet (a countdown, a wait for the first
+        key) and ``sides`` now puts me in the other seat, starts again there; whether it did."""
+        unplayed = (self.phase == "countdown" or self.waiting) and self.arena.step_count == 0
+        if not unplayed or self.branched or self.blind is not None or self._my_seat_this_round() == self.mine:
+            return False
+        self.rec.abort(started=False)  # (its tags go to the round played instead)
+        self.round_index -= 1  # the same round, in the new seat
+        self._start_round()
+        return True
 
     def set_paused(self, paused: bool) -> None:
         def apply() -> None:
@@ -1466,6 +1491,8 @@ class Session:
                 "seats": [{"kind": s.kind, "name": s.name} for s in self.seats],
                 "mine": self.mine,  # the seat my side (this tab's pilot or watched bot) sits in this round
                 "sides": self.sides,
+                "round_seed": self.round_seed,
+                "last_turn": list(self._last_turn) if self._last_turn is not None else None,
                 "opponent": self.opponent,
                 "pending_opponent": self.pending_opponent[0] if self.pending_opponent else None,
                 "player": self.player,

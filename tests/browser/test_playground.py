@@ -696,6 +696,10 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: server.tab(cid)["switch_at_once"], 10, "Switch at once ticked")
         wait_for(lambda: 'switch-at-once":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
                  "Switch at once in localStorage")
+        # a round's end stores where the seat swap stood, for the next page
+        wait_for(lambda: (lt := server.tab(cid)["session"]["last_turn"]) is not None
+                 and f'arena-playground-turn":"{lt[0]}:{lt[1]}"' in page.evaluate("JSON.stringify(window.localStorage)"),
+                 20, "the last turn in localStorage")
         choose(page, "Your seat", "always seat 1 (red)")  # and the seat picked (the server gave no --sides)
         wait_for(lambda: server.tab(cid)["session"]["sides"] == "1", 10, "always seat 1 picked")
         wait_for(lambda: 'arena-playground-sides":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
@@ -761,6 +765,8 @@ def test_a_reload_reopens_the_arena_and_bot_last_picked(browser, tmp_path):
         stored = "JSON.stringify(window.localStorage)"
         wait_for(lambda: '"heuristic:2"' in page.evaluate(stored) and '"sumo"' in page.evaluate(stored), 10,
                  "the picks to reach the browser's localStorage")
+        # and where the seat swap stood: this browser's last round was in seat 0 on seed 4242 (as a round's end stores it)
+        page.evaluate("window.localStorage.setItem('viser-user:arena-playground-turn', '0:4242')")  # (viser's key prefix)
         page.reload()
         cid2 = wait_for(lambda: (c := page.evaluate(connected)) not in (None, cid) and [c], 45, "pilot.js after reload")[0]
         wait_for(lambda: (x := s.tab(cid2)["session"])["arena"] == "sumo" and x["opponent"] == "heuristic:2", 25,
@@ -768,6 +774,9 @@ def test_a_reload_reopens_the_arena_and_bot_last_picked(browser, tmp_path):
         wait_for(lambda: gui_input(page, "Arena").input_value() == "sumo", 10, "the Arena dropdown to follow")
         wait_for(lambda: gui_input(page, "Opponent").input_value() == "heuristic:2", 10, "the Opponent dropdown to follow")
         assert s.tab(cid2)["session"]["waiting"] and s.tab(cid2)["session"]["rounds_recorded"] == 0
+        # the swap goes on across the reload: the unplayed round 1 is the pair's seat-1 round, on its seed
+        wait_for(lambda: (x := s.tab(cid2)["session"])["mine"] == 1 and x["round_seed"] == 4242 and x["round"] == 1, 15,
+                 "round 1 in seat 1 on the stored turn's seed")
     finally:
         context.close()
         s.stop()

@@ -251,3 +251,22 @@ def test_the_wait_for_a_blind_sessions_first_round_shows_the_seat_it_is_played_i
     for _ in range(30):
         s.tick()
     assert s.blind is run and s.phase == "round_over" and s.mine == run.person_seat() == 0  # the wait: in seat 0
+
+
+def test_a_reloaded_page_goes_on_from_the_browsers_last_turn():
+    # the last round of the page before was in seat 0 on seed 4242: the unplayed round 1 becomes its seat-1 pair
+    s, pilot, ev = _session("tank", sides="swap", round_seconds=0.3, opponent="random", wait_for_pilot=True)
+    s.tick()
+    assert s.waiting and s.mine == 0
+    s.resume_turn(0, 4242)
+    s.tick()
+    assert s.mine == 1 and s.round_seed == 4242 and s.round_index == 1 and s.waiting
+    s.resume_turn(1, 7)  # once the session has a turn of its own (or took one), a later one changes nothing
+    s.tick()
+    assert s.last_turn == (0, 4242) and s.mine == 1
+    t, _, _ = _session("tank", sides="swap", round_seconds=0.3, opponent="random", wait_for_pilot=True)
+    t.resume_turn(1, 99)  # the last round was in seat 1: seat 0 next, a fresh start
+    t.tick()
+    assert t.mine == 0 and t.round_seed != 99
+    with pytest.raises(ValueError, match="a turn is a seat"):
+        t.resume_turn(2, 5)
