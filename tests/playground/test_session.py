@@ -34,6 +34,9 @@ class Recorder:
     def kinds(self):
         return [k for k, _ in self.events]
 
+    def of(self, kind):
+        return [d for k, d in self.events if k == kind]
+
 
 def make(arena="tank", store=None, **kw):
     pilot = PilotInput(KeyMap(arena, arena_class(arena).controller))

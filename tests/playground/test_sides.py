@@ -12,21 +12,7 @@ from envs.registry import arena_class
 from playground.pilot import KeyMap, PilotInput
 from playground.recorder import Recorder, load_dataset
 from playground.session import Session
-from playground.store import Store
-
-
-class Events:
-    def __init__(self):
-        self.seen: list[tuple[str, dict]] = []
-
-    def on_frame(self, session, state):
-        pass
-
-    def on_event(self, session, kind, data):
-        self.seen.append((kind, data))
-
-    def of(self, kind):
-        return [d for k, d in self.seen if k == kind]
+from test_session import Recorder as Events, run_until as _play, store  # noqa: F401  (the same headless-session helpers)
 
 
 def _session(arena="sumo", **kw):
@@ -38,21 +24,6 @@ def _session(arena="sumo", **kw):
     ev = Events()
     s.viewers.append(ev)
     return s, pilot, ev
-
-
-def _play(s, until, limit=400_000):
-    for _ in range(limit):
-        if until():
-            return
-        s.tick()
-    raise AssertionError("the session never got there")
-
-
-@pytest.fixture
-def store(tmp_path):
-    st = Store(tmp_path / "t.sqlite3")
-    yield st
-    st.close()
 
 
 def test_swapped_sides_seat_the_person_in_seat_0_then_1_and_score_each_round_from_that_seat(store, tmp_path):
