@@ -17,7 +17,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from envs.arena import PHYSICS_DT, Arena
 
-SEAT_COLORS = ((46, 164, 79), (218, 54, 51))  # seat 0 green, seat 1 red (the web UI's too)
+SEAT_COLORS = ((46, 164, 79), (218, 54, 51))  # seat 0 green, seat 1 red (the web UI's: green is the person's seat there)
 SEAT_COLOR_NAMES = ("green", "red")  # how the HUD says which one is yours
 FLOOR = (226, 226, 220)
 WALL = (90, 90, 96)

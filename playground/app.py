@@ -61,11 +61,7 @@ from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, 
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
-from envs.drawing import SEAT_COLOR_NAMES
 from playground.session import DEFAULT_OPPONENT, SIDES, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
-
-# the Your seat list: its labels by playground.session.SIDES value
-SIDE_LABELS = {"swap": "swap each round", "0": f"always seat 0 ({SEAT_COLOR_NAMES[0]})", "1": f"always seat 1 ({SEAT_COLOR_NAMES[1]})"}
 from playground.session_runner import SessionRunner
 from playground.stall_watch import STOP_SECONDS, StallWatch
 
@@ -88,6 +84,8 @@ STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was tic
 STORE_SIDES = "arena-playground-sides"  # the Your seat pick (playground.session.SIDES), kept unless serve set --sides
 STORE_TURN = "arena-playground-turn"  # "SEAT:SEED" of this browser's last round: a reload takes the other seat next
 STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: a blind session its closed page ended is told to its next page
+# the Your seat list: its labels by playground.session.SIDES value (no colours: a person is green in either seat)
+SIDE_LABELS = {"swap": "swap each round", "0": "always seat 0", "1": "always seat 1"}
 
 
 _SAID_BROKEN: set[tuple[str, str]] = set()  # (arena, error) already said: a tab connecting says it no more
@@ -906,7 +904,8 @@ class TabUI:
             scene.update(state)
             self._last_state = state
         seat = self.seat
-        scene.mark(None if session.spectating else seat)  # "you" over my own entity (its colour swaps with the seats)
+        scene.paint(None if session.spectating else seat)  # my own seat green, whichever it is this round
+        scene.mark(None if session.spectating else seat)  # and "you" over my own entity
         if seat != self._view_seat:  # a new round in the other seat, a join, a branch: my own side at the bottom
             self._view_seat = seat
             self.top_until = time.monotonic() + 1.0

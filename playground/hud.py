@@ -105,7 +105,7 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool, guest: bool
         count = f"## {math.ceil(snap['countdown'])}…"
         # (seats swap each round; not for a blind session's joined person while a hidden bot plays their seat)
         if snap.get("sides") == "swap" and not spectating and not snap.get("branched") and not snap.get("hidden_bot_seat"):
-            count += f" you play **{SEAT_COLOR_NAMES[me]}** (seat {me})"
+            count += f" you are **{SEAT_COLOR_NAMES[0]}**, in seat {me} this round"  # (a tab paints its person green)
         return count
     if snap.get("hidden_bot_seat") and phase in ("countdown", "playing", "round_over"):
         # a blind session's person, in a round a hidden bot plays for them: nothing of it is theirs
@@ -171,7 +171,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
     me_line = (f"**{clipped(label(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
-               else f"**You** ({clipped(full[me])}, {SEAT_COLOR_NAMES[me]}): {status_text(snap['status'][me])}"
+               else f"**You** ({clipped(full[me])}, {SEAT_COLOR_NAMES[0]}): {status_text(snap['status'][me])}"
                + reload_hint(snap["status"][me]))
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
     if overtime is not None and snap["phase"] in ("round_over", "match_over"):  # decided: the banner says how

@@ -422,6 +422,7 @@ class ReplayPanel:
             scene.update(frames[k]["render"])
             self.drawn = k
         if scene is not None:
+            scene.paint(rnd.log.seat)  # the round's player in green, as they saw it
             scene.mark(None)  # (the live match's "you": a replayed round's player may be anyone, a bot too)
             tab.aim_camera(scene, rnd.log.seat, n)
         if n % 6 == 0 or redraw:  # HUD and slider at 10 Hz

@@ -7,7 +7,9 @@ from typing import Any, ClassVar, Hashable
 
 import viser
 
-from playground.scene._kit import Batch, Color, Mesh, NEUTRAL
+import numpy as np
+
+from playground.scene._kit import Batch, Color, Mesh, NEUTRAL, seat_colors
 
 
 class Drawer(ABC):
@@ -16,6 +18,9 @@ class Drawer(ABC):
     ``__init__`` builds the static geometry from a first state; ``update`` moves the
     dynamic batches. ``layout(state)`` names what the static geometry depends on:
     when it changes (a seeded cover layout, say) ``ArenaScene`` rebuilds the drawer.
+
+    ``own_seat``: the seat drawn in the first seat colour (green), the person's own; the other
+    seat gets the second (red). Seat 0 by default, as for two bots.
     """
 
     arena: ClassVar[str]
@@ -24,13 +29,18 @@ class Drawer(ABC):
     #: height (m) of the tallest thing near the arena's edge; the top view keeps it in frame
     tallest: ClassVar[float] = 1.5
 
-    def __init__(self, scene: viser.SceneApi, prefix: str, state: dict[str, Any]):
+    def __init__(self, scene: viser.SceneApi, prefix: str, state: dict[str, Any], own_seat: int = 0):
         self.scene = scene
         self.prefix = prefix
+        self.own_seat = own_seat
         self.batches: dict[str, Batch] = {}
         self.build(state)
 
     # ------------------------------------------------------------------ helpers
+    def colors(self, seats, factor: float = 1.0) -> np.ndarray:
+        """(N, 3) colours of these seats' things: ``own_seat``'s in green, the other's in red."""
+        return seat_colors(np.asarray(seats, dtype=np.int64) ^ self.own_seat, factor)
+
     def batch(self, key: str, mesh: Mesh, color: Color = NEUTRAL, **kw) -> Batch:
         b = Batch(self.scene, f"{self.prefix}/{key}", mesh, color, **kw)
         self.batches[key] = b

@@ -18,7 +18,7 @@ import trimesh
 import viser
 
 # ---------------------------------------------------------------------- colours
-from envs.drawing import SEAT_COLORS  # seat 0 green, seat 1 red (the flat pictures share them)
+from envs.drawing import SEAT_COLORS  # green, red: Drawer.colors gives the person's seat the first (flat pictures: seat 0)
 NEUTRAL = (236, 236, 230)
 DARK = (52, 56, 62)
 # m of floor beyond the arena on each side: a top view that moves the arena aside for the HUD

@@ -2,7 +2,7 @@
 
 Looks: a concrete floor with a 2 m grid inside dark walls; cover blocks are tall
 brown crates (taller than a fighter, so they read as cover in the chase view).
-Fighters are seat-coloured cylinders (seat 0 green, seat 1 red) with a dark gun
+Fighters are seat-coloured cylinders (the person's green, the rival's red) with a dark gun
 pointing along ``facing`` and a health bar over the head (shrinks with health); a
 yellow cube floats above a reloading fighter. Med packs are white boxes with a red
 cross, ammo packs olive boxes; a taken pickup is hidden until it respawns. Shots
@@ -25,7 +25,6 @@ from playground.scene._kit import (
     box,
     cylinder,
     quat_z,
-    seat_colors,
     segment_blocks,
     sphere,
     unit_box,
@@ -125,7 +124,7 @@ class ShooterDrawer(Drawer):
         pos[:, 0] = [f["x"] for f in fighters]
         pos[:, 1] = [f["y"] for f in fighters]
         seats = np.arange(n)
-        self.fighters.set(pos, colors=seat_colors(seats))
+        self.fighters.set(pos, colors=self.colors(seats))
         self.guns.set(pos, quat_z([f["facing"] for f in fighters]))
         max_health = float(state.get("max_health", DEFAULT_MAX_HEALTH))
         frac = np.clip(np.array([f["health"] for f in fighters], np.float32) / max_health, 0.0, 1.0)
@@ -135,7 +134,7 @@ class ShooterDrawer(Drawer):
         bar_pos[:, 0] -= (1.0 - frac) * HEALTH_BAR[0] / 2  # shrink towards the left end
         bar_scales = np.ones((n, 3), np.float32)
         bar_scales[:, 0] = np.maximum(frac, 1e-3)
-        self.health_bars.set(bar_pos[alive], scales=bar_scales[alive], colors=seat_colors(seats[alive], 1.3))
+        self.health_bars.set(bar_pos[alive], scales=bar_scales[alive], colors=self.colors(seats[alive], 1.3))
         rel = np.array([f.get("reloading", 0.0) > 0.5 for f in fighters], bool)
         mark = pos[rel].copy()
         mark[:, 2] = HEALTH_BAR_Z + 0.35
@@ -166,7 +165,7 @@ class ShooterDrawer(Drawer):
         segs = allshots[:, :4].reshape(-1, 2, 2)
         pos, wxyz, scales = segment_blocks(segs, TRACER_WIDTH, TRACER_WIDTH, z0=GUN_Z - TRACER_WIDTH / 2)
         fade = 1.0 - ages / TRACER_LINGER  # 1 when fired, dimmer as it lingers
-        colors = seat_colors(allshots[:, 4], 1.5).astype(np.float32) * (0.35 + 0.65 * fade[:, None])
+        colors = self.colors(allshots[:, 4], 1.5).astype(np.float32) * (0.35 + 0.65 * fade[:, None])
         self.tracers.set(pos, wxyz, scales, colors.astype(np.uint8))
         hit = allshots[:, 5] > 0.5
         spark = np.zeros((int(hit.sum()), 3), np.float32)

@@ -3,8 +3,8 @@
 Looks: a green pitch (long axis y, corners cut at 45 degrees) with mown stripes,
 white halfway line, centre circle and spot, penalty boxes and goal lines, inside
 low grey walls. Each goal has white posts and crossbar and a translucent net
-tinted with the colour of the seat that defends it (seat 0 green at -y, seat 1
-red at +y), over a tinted goal floor. The ball is a big white sphere; each car is a
+tinted with the colour of the seat that defends it (seat 0 at -y, seat 1 at +y;
+the person's green, the rival's red), over a tinted goal floor. The ball is a big white sphere; each car is a
 seat-coloured body with a dark cabin set back from the nose and four dark wheels,
 and an orange flame cone out of its tail while it boosts.
 """
@@ -27,7 +27,6 @@ from playground.scene._kit import (
     quat_z,
     rect_outline_segments,
     ring,
-    seat_colors,
     segment_blocks,
     sphere,
     unit_box,
@@ -111,14 +110,14 @@ class SoccerDrawer(Drawer):
         self.static("walls", unit_box(), pos, WALL, wxyzs=wxyz, scales=scales, flat_shading=True)
         pos, wxyz, scales = segment_blocks(nets, 0.06, GOAL_HEIGHT, extend=0.03)
         defender = [0 if s[0][1] + s[1][1] < 0 else 1 for s in nets]  # seat 0 defends -y
-        self.static("nets", unit_box(), pos, wxyzs=wxyz, scales=scales, colors=seat_colors(defender, 1.4),
+        self.static("nets", unit_box(), pos, wxyzs=wxyz, scales=scales, colors=self.colors(defender, 1.4),
                     opacity=0.45, flat_shading=True, side="double", cast_shadow=False)
         ends = (-1.0, 1.0)
         self.static("net_roofs", unit_box(), [(0, s * (h + d / 2), GOAL_HEIGHT) for s in ends],
-                    scales=np.array([(2 * g, d, 0.04)] * 2, np.float32), colors=seat_colors([0, 1], 1.4),
+                    scales=np.array([(2 * g, d, 0.04)] * 2, np.float32), colors=self.colors([0, 1], 1.4),
                     opacity=0.35, flat_shading=True, side="double", cast_shadow=False)
         self.static("goal_floors", unit_box(), [(0, s * (h + d / 2), 0.001) for s in ends],
-                    scales=np.array([(2 * g, d, 0.002)] * 2, np.float32), colors=seat_colors([0, 1], 0.6),
+                    scales=np.array([(2 * g, d, 0.002)] * 2, np.float32), colors=self.colors([0, 1], 0.6),
                     flat_shading=True, cast_shadow=False)
         self.static("posts", cylinder(POST_RADIUS, GOAL_HEIGHT, sections=12),
                     [(x, s * h, 0) for s in ends for x in (-g, g)], LINE_WHITE, flat_shading=True)
@@ -145,7 +144,7 @@ class SoccerDrawer(Drawer):
         self.wheels = self.batch("car_wheels", wheels, DARK, flat_shading=True)
         self.flames = self.batch("boost_flames", cone_x(0.3, 1.3).moved(dx=-length / 2, dz=cabin_z - 0.2),
                                  FLAME, cast_shadow=False, flat_shading=True)
-        self._car_colors = seat_colors([0, 1])
+        self._car_colors = self.colors([0, 1])
 
     def layout(self, state: dict[str, Any]):
         return (

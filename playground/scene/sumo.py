@@ -2,8 +2,8 @@
 
 Looks: a straw-coloured disc (a flat cylinder) with a white edge ring just inside
 its rim marking the ring-out line (a ball is out when its centre crosses it), over
-a dark floor far below. The balls are seat-coloured spheres (seat 0 green, seat 1
-red); a ball whose centre is past the edge sinks as it goes. A light halo on the
+a dark floor far below. The balls are seat-coloured spheres (the person's green, the
+rival's red); a ball whose centre is past the edge sinks as it goes. A light halo on the
 platform under a ball means its shove is ready (off cooldown).
 """
 
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from playground.scene._base import Drawer
-from playground.scene._kit import box, cylinder, ring, seat_colors, sphere
+from playground.scene._kit import box, cylinder, ring, sphere
 
 PLATFORM = (214, 196, 150)
 EDGE = (250, 250, 244)
@@ -44,7 +44,7 @@ class SumoDrawer(Drawer):
         self.balls = self.batch("balls", sphere(br, 3), per_instance_colors=True)
         self.halos = self.batch("ready_halos", ring(br * 0.9, br * 1.3, 0.01, z0=0.012, sections=32),
                                 per_instance_colors=True, flat_shading=True, cast_shadow=False)
-        self._ball_colors = seat_colors([0, 1])
+        self._ball_colors = self.colors([0, 1])
 
     def layout(self, state: dict[str, Any]):
         return (state["platform_radius"], state["ball_radius"])
@@ -69,7 +69,7 @@ class SumoDrawer(Drawer):
                 halos.append((x, y, 0.0))
                 owners.append(seat)
         self.balls.set(pos, colors=self._ball_colors)
-        self.halos.set(np.array(halos, np.float32).reshape(-1, 3), colors=seat_colors(owners, 1.5))
+        self.halos.set(np.array(halos, np.float32).reshape(-1, 3), colors=self.colors(owners, 1.5))
 
 
 def _ready(ball: dict[str, Any]) -> bool:

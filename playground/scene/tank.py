@@ -1,8 +1,8 @@
 """Tank duel: a walled square floor, two turret tanks, bullets and health pips.
 
 Looks: a sand floor with a faint 2 m tile grid inside grey walls; each tank is a
-seat-coloured hull (seat 0 green, seat 1 red) on two dark tracks, with a darker
-turret dome and barrel turned to ``turret``; bullets are small bright spheres in
+seat-coloured hull (the person's green, the rival's red) on two dark tracks, with a
+darker turret dome and barrel turned to ``turret``; bullets are small bright spheres in
 their owner's colour at barrel height; one small cube per HP floats above each tank.
 """
 
@@ -19,7 +19,6 @@ from playground.scene._kit import (
     box,
     cylinder,
     quat_z,
-    seat_colors,
     segment_blocks,
     sphere,
     unit_box,
@@ -79,8 +78,8 @@ class TankDrawer(Drawer):
                                   per_instance_colors=True, cast_shadow=False)
         self.pips = self.batch("health_pips", box(PIP_SIZE, PIP_SIZE, PIP_SIZE), per_instance_colors=True,
                                flat_shading=True, cast_shadow=False)
-        self._hull_colors = seat_colors([0, 1])
-        self._turret_colors = seat_colors([0, 1], 0.72)
+        self._hull_colors = self.colors([0, 1])
+        self._turret_colors = self.colors([0, 1], 0.72)
 
     def layout(self, state: dict[str, Any]):
         return (state["arena_half"], state["tank_half"], state["turret_length"], state["bullet_radius"])
@@ -107,7 +106,7 @@ class TankDrawer(Drawer):
         pos = np.empty((n, 3), np.float32)
         pos[:, :2] = bullets[:, :2]
         pos[:, 2] = TURRET_Z
-        self.bullets.set(pos, colors=seat_colors(bullets[:, 2], 1.35))
+        self.bullets.set(pos, colors=self.colors(bullets[:, 2], 1.35))
 
         pips, owners = [], []
         for seat, t in enumerate(tanks):
@@ -115,4 +114,4 @@ class TankDrawer(Drawer):
             for i in range(hp):
                 pips.append((t["x"] + (i - (hp - 1) / 2) * PIP_GAP, t["y"], PIP_Z))
                 owners.append(seat)
-        self.pips.set(np.array(pips, np.float32).reshape(-1, 3), colors=seat_colors(owners, 1.15))
+        self.pips.set(np.array(pips, np.float32).reshape(-1, 3), colors=self.colors(owners, 1.15))

@@ -700,7 +700,7 @@ def test_player_name_survives_a_reload(browser, server):
         wait_for(lambda: (lt := server.tab(cid)["session"]["last_turn"]) is not None
                  and f'arena-playground-turn":"{lt[0]}:{lt[1]}"' in page.evaluate("JSON.stringify(window.localStorage)"),
                  20, "the last turn in localStorage")
-        choose(page, "Your seat", "always seat 1 (red)")  # and the seat picked (the server gave no --sides)
+        choose(page, "Your seat", "always seat 1")  # and the seat picked (the server gave no --sides)
         wait_for(lambda: server.tab(cid)["session"]["sides"] == "1", 10, "always seat 1 picked")
         wait_for(lambda: 'arena-playground-sides":"1"' in page.evaluate("JSON.stringify(window.localStorage)"), 10,
                  "the seat pick in localStorage")
@@ -714,7 +714,7 @@ def test_player_name_survives_a_reload(browser, server):
         # (this server starts rounds at once: the round under way may keep seat 0, the next one is in seat 1)
         wait_for(lambda: server.tab(cid2)["session"]["sides"] == "1", 25, "the seat pick restored")
         wait_for(lambda: (x := server.tab(cid2))["session"]["mine"] == 1 and x["seat"] == 1, 25, "a round in seat 1")
-        wait_for(lambda: gui_input(page, "Your seat").input_value() == "always seat 1 (red)", 10, "the Your seat list to follow")
+        wait_for(lambda: gui_input(page, "Your seat").input_value() == "always seat 1", 10, "the Your seat list to follow")
     finally:
         context.close()
 

@@ -915,10 +915,10 @@ def test_the_persons_hud_names_no_hidden_bot_and_counts_the_sessions_rounds(stor
         assert "rounds won" not in text  # the session's count mixes the hidden bots' rounds into theirs
         if kind == "bot":  # a hidden bot plays the person's seat: not named, and nothing of its round is theirs
             assert "random" not in text and "heuristic:1" not in text, text
-            assert f"**You** ({HIDDEN_SEAT_BOT}, red)" in text
+            assert f"**You** ({HIDDEN_SEAT_BOT}, green)" in text
             assert text.startswith("A hidden bot plays your seat this round")
         else:
-            assert "**You** (bob, red)" in text
+            assert "**You** (bob, green)" in text
     assert run.complete and seen["bot"] > 0 and seen["pilot"] > 0
 
 

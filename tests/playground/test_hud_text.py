@@ -46,7 +46,7 @@ def test_a_player_reads_you_and_them_and_their_own_round_result():
     tick_until(s, lambda: s.phase == "playing")
     text = hud_markdown(s.snapshot(), 0)
     assert "**GO!**" in text and "rounds won: you 0, them 0" in text and "**You** (guest, green)" in text
-    assert "**You** (random, red)" in hud_markdown(s.snapshot(), 1)  # seat 1 (a joined friend) is red
+    assert "**You** (random, green)" in hud_markdown(s.snapshot(), 1)  # seat 1 (a joined friend) is green in its own tab
     tick_until(s, lambda: s.phase in ("round_over", "match_over"))
     snap = s.snapshot()
     text = hud_markdown(snap, 0)
@@ -386,15 +386,15 @@ def test_a_cause_the_hud_has_no_words_for_reads_as_the_arena_says_it():
     assert cause_text("paddle_miss") == "paddle miss"
 
 
-def test_the_countdown_names_the_persons_colour_when_seats_swap_and_not_over_a_hidden_bots_round():
+def test_the_countdown_names_the_persons_seat_when_seats_swap_and_not_over_a_hidden_bots_round():
     s = session(sides="swap")
     snap = s.snapshot()
     assert snap["phase"] == "countdown" and snap["mine"] == 0
-    assert hud_markdown(snap, 0).split("  \n")[0] == "## 1… you play **green** (seat 0)"
+    assert hud_markdown(snap, 0).split("  \n")[0] == "## 1… you are **green**, in seat 0 this round"
     # a blind session's joined person, while a hidden bot plays their seat: nothing of the round is theirs
     hidden = {**snap, "hidden_bot_seat": True}
-    assert "you play" not in hud_markdown(hidden, 1, guest=True)
-    assert "you play" not in hud_markdown({**snap, "sides": "0"}, 0)  # a fixed seat needs no reminder
+    assert "you are" not in hud_markdown(hidden, 1, guest=True)
+    assert "you are" not in hud_markdown({**snap, "sides": "0"}, 0)  # a fixed seat needs no reminder
 
 
 def test_the_clock_rounds_before_it_splits_minutes_so_it_never_reads_sixty_seconds():

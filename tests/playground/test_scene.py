@@ -378,6 +378,36 @@ def test_top_view_fits_the_arena_clear_of_the_page_overlays(server):
     scene.remove()
 
 
+ENTITY_BATCH = {"tank": "hulls", "sumo": "balls", "soccer": "car_bodies", "shooter": "fighters"}
+
+
+@pytest.mark.parametrize("arena_name", ["tank", "sumo", "soccer", "shooter"])
+def test_paint_draws_the_persons_seat_green_whichever_seat_it_is(server, arena_name):
+    prefix = f"/paint_{arena_name}"
+    scene = ArenaScene(server.scene, arena_name, prefix=prefix)
+    state = play(arena_name, 30, seed=5).render_state()
+    scene.update(state)
+    key = ENTITY_BATCH[arena_name]
+    green, red = linear(SEAT_COLORS[0]), linear(SEAT_COLORS[1])
+    np.testing.assert_array_equal(scene.batches[key].handle.batched_colors, [green, red])  # two bots: seat 0 green
+    scene.paint(1)  # the person sits in seat 1 this round
+    assert scene.own_seat == 1
+    np.testing.assert_array_equal(scene.batches[key].handle.batched_colors, [red, green])
+    assert scene.batches[key].handle.batched_positions.shape[0] == 2  # redrawn at once, not on the next tick
+    if arena_name == "soccer":  # the goal seat 1 defends (+y) is the person's: green
+        floors = scene.batches["goal_floors"].handle.batched_colors
+        np.testing.assert_array_equal(floors, [linear(SEAT_COLORS[1], 0.6), linear(SEAT_COLORS[0], 0.6)])
+    scene.update(state)
+    np.testing.assert_array_equal(scene.batches[key].handle.batched_colors, [red, green])  # and it stays
+    scene.paint(None)  # two bots again
+    np.testing.assert_array_equal(scene.batches[key].handle.batched_colors, [green, red])
+    with pytest.raises(ValueError, match="own_seat"):
+        scene.paint(2)
+    scene.remove()
+    scene.paint(1)  # harmless after removal
+    assert nodes_under(server.scene, prefix) == set()
+
+
 @pytest.mark.parametrize("arena_name", ["tank", "sumo", "soccer", "shooter"])
 def test_the_you_label_stands_over_the_persons_own_entity_and_hides_for_two_bots(server, arena_name):
     prefix = f"/you_{arena_name}"

@@ -259,33 +259,40 @@ def test_a_server_stopped_just_after_a_stuck_tab_closed_stores_its_round_before_
     assert [g["outcome"] for g in app.store.games()] == ["abandoned"]
 
 
-def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_the_countdown_says_which_colour(make_app):
+def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_keeps_them_green(make_app):
     # the swapped seats (the default): the tab's seat, camera and HUD follow the session's round by round
     app = make_app("tank", wait_for_input=False, round_seconds=1.0, countdown=1.0, result_seconds=0.2)
     page, tab = open_tab(app)
     try:
         assert tab.sides_box.value == "swap each round"
         wait_for(lambda: tab.session.round_index == 1 and tab.session.phase == "countdown", 20, "round 1's countdown")
-        wait_for(lambda: "you play **green** (seat 0)" in tab.hud.content, 10, "round 1's countdown naming seat 0")
+        wait_for(lambda: "you are **green**, in seat 0 this round" in tab.hud.content, 10, "round 1's countdown naming seat 0")
         assert tab.seat == 0
+        wait_for(lambda: tab.scene.own_seat == 0, 10, "seat 0 painted green")
+        green_hull = tab.scene.batches["hulls"].handle.batched_colors[0].copy()
         wait_for(lambda: tab.session.round_index == 2 and tab.session.phase == "countdown", 20, "round 2's countdown")
-        wait_for(lambda: "you play **red** (seat 1)" in tab.hud.content, 10, "round 2's countdown naming seat 1")
+        wait_for(lambda: "you are **green**, in seat 1 this round" in tab.hud.content, 10, "round 2's countdown naming seat 1")
         assert tab.seat == 1 and tab.session.mine == 1
-        assert "**You** (guest, red)" in tab.hud.content
+        assert "**You** (guest, green)" in tab.hud.content
+        # the person's tank is green in seat 1 too: the seats' colours swap with them
+        wait_for(lambda: tab.scene.own_seat == 1, 10, "seat 1 painted green")
+        hulls = tab.scene.batches["hulls"].handle.batched_colors
+        np.testing.assert_array_equal(hulls[1], green_hull)
+        assert not np.array_equal(hulls[0], green_hull)
         # the "you" label stands over seat 1's tank now
         wait_for(lambda: tab.scene.marked is not None and math.dist(  # (YOU_AHEAD up seat 1's screen: -y)
             tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1) + np.array([0.0, -YOU_AHEAD])) < 0.05,
             10, "the you label on seat 1")
-        tab.sides_box.value = "always seat 0 (green)"  # as picked in the list (viser calls its on_update)
+        tab.sides_box.value = "always seat 0"  # as picked in the list (viser calls its on_update)
         wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
         wait_for(lambda: tab.session.round_index == 3 and tab.session.phase == "countdown", 20, "round 3's countdown")
-        assert tab.seat == 0 and "you play" not in tab.hud.content  # a fixed seat needs no reminder
+        assert tab.seat == 0 and "you are" not in tab.hud.content  # a fixed seat needs no reminder
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
 
 
-def test_a_friend_who_joins_sits_in_the_other_seat_every_round_and_reads_their_own_colour(make_app):
+def test_a_friend_who_joins_sits_in_the_other_seat_every_round_and_is_green_in_their_own_tab(make_app):
     # the host swaps seats each round; the joined tab's seat, HUD and opponent follow by side
     app = make_app("tank", wait_for_input=False, round_seconds=1.0, countdown=0.6, result_seconds=0.2)
     (page_a, a), (page_b, b) = open_tab(app), open_tab(app)
@@ -303,9 +310,9 @@ def test_a_friend_who_joins_sits_in_the_other_seat_every_round_and_reads_their_o
                 seen.add(mine)
             time.sleep(0.02)
         assert seen == {0, 1}, seen  # both seats came round
-        colour = ("green", "red")[b.seat]
-        wait_for(lambda: f"**You** (guest, {('green', 'red')[b.seat]})" in b.hud.content, 10,
-                 f"the friend's HUD naming their colour ({colour} when it started)")
+        # each tab paints its own person green: the host's seat in A's scene, the friend's in B's
+        wait_for(lambda: a.scene.own_seat == a.seat and b.scene.own_seat == b.seat, 10, "each tab's own seat green")
+        assert "**You** (guest, green)" in b.hud.content
     finally:
         page_a.close()
         page_b.close()
@@ -327,12 +334,14 @@ def test_closing_a_replay_of_the_other_seat_aims_the_top_view_at_my_seat_again(m
         assert tab.replay.open(g.dataset_id, episode)
         wait_for(lambda: tab.replay.debug_state()["showing"], 20, "the seat-1 replay to open")
         time.sleep(2.5)  # past the replay's own aiming window: the view has settled on seat 1's side
+        assert tab.scene.own_seat == 1  # the replayed round's player is green, as in their round
         aims = []
         set_view = type(tab.scene).set_view
         tab.scene.set_view = lambda client, view, seat=0, **kw: (aims.append(seat), set_view(tab.scene, client, view, seat=seat, **kw))[1]
         tab.replay.back()
         wait_for(lambda: not tab.replay.debug_state()["showing"], 10, "the replay to close")
         wait_for(lambda: aims and aims[-1] == 0, 10, "the top view aimed at seat 0 again")
+        wait_for(lambda: tab.scene.own_seat == 0, 10, "my own seat 0 green again")
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
