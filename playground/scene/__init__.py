@@ -88,7 +88,6 @@ class ArenaScene:
         self._heading: float | None = None  # eased entity heading of the chase view
         self._you = None  # the "you" label over the person's own entity (``mark``), made on first use
         self._you_at: tuple[float, float] | None = None
-        self._first_state = state  # what a repaint rebuilds from before anything was drawn
         with self._atomic():
             self._root = scene.add_frame(self.prefix, show_axes=False)
             self._drawer = drawer_cls(scene, self.prefix, state)
@@ -111,27 +110,26 @@ class ArenaScene:
                 self._drawer.update(state)
             self._state = state
 
-    def _rebuild(self, state: dict[str, Any], layout, own_seat: int | None = None) -> None:
+    def _rebuild(self, state: dict[str, Any], layout) -> None:
         for b in self._drawer.batches.values():
             b.handle.remove()
-        own = self._drawer.own_seat if own_seat is None else own_seat
-        self._drawer = type(self._drawer)(self.scene, self.prefix, state, own_seat=own)
+        self._drawer = type(self._drawer)(self.scene, self.prefix, state, own_seat=self._drawer.own_seat)
         self._layout = layout
 
     def paint(self, own_seat: int | None) -> None:
         """Draw ``own_seat``'s things (body, bullets, halos, the goal it defends) green and the
         other seat's red; None: seat 0 green, as when two bots play. A person's seat swaps
         between rounds and their colour stays: the one they steer is green in every round.
-        Rebuilds the drawer when the colours change (between rounds), else sends nothing."""
+        A change (between rounds) sends the new colours only, no geometry: rebuilding the
+        meshes held up a software-rendered page for seconds. Else it sends nothing."""
         own = 0 if own_seat is None else own_seat
         if own not in (0, 1):
             raise ValueError(f"own_seat must be 0, 1 or None, got {own_seat!r}")
         with self._lock:
             if self._removed or own == self._drawer.own_seat:
                 return
-            state = self._state if self._state is not None else self._first_state
             with self._atomic():
-                self._rebuild(state, self._drawer.layout(state), own)
+                self._drawer.repaint(own)
                 if self._state is not None:
                     self._drawer.update(self._state)
 

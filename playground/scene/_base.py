@@ -54,7 +54,16 @@ class Drawer(ABC):
         b.set(positions, wxyzs, scales, colors)
         return b
 
+    def repaint(self, own_seat: int) -> None:
+        """Draw ``own_seat`` green from now on: the static seat-coloured things at once, the
+        moving ones from the next ``update``."""
+        self.own_seat = own_seat
+        self.recolor_static()
+
     # ------------------------------------------------------------------ what drawers provide
+    def recolor_static(self) -> None:
+        """Colour the static seat-coloured batches (soccer's goals) for ``own_seat``; most arenas have none."""
+
     @abstractmethod
     def build(self, state: dict[str, Any]) -> None:
         """Create every batch (static ones filled in) under ``self.prefix``."""

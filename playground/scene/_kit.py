@@ -263,3 +263,9 @@ class Batch:
         if not self.count:
             h.visible = True
         self.count = n
+
+    def recolor(self, colors: np.ndarray) -> None:
+        """New (N, 3) colours for the instances shown, which stay where they are."""
+        if not self.per_instance_colors or np.shape(colors) != (self.count, 3):
+            raise ValueError(f"{self.name}: recolor needs (N, 3) colours of a per-instance batch, N = {self.count}")
+        self.handle.batched_colors = SRGB_TO_LINEAR[np.asarray(colors, np.uint8)]

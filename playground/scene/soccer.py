@@ -109,15 +109,15 @@ class SoccerDrawer(Drawer):
         pos, wxyz, scales = segment_blocks(walls, WALL_THICKNESS, WALL_HEIGHT, extend=WALL_THICKNESS / 2)
         self.static("walls", unit_box(), pos, WALL, wxyzs=wxyz, scales=scales, flat_shading=True)
         pos, wxyz, scales = segment_blocks(nets, 0.06, GOAL_HEIGHT, extend=0.03)
-        defender = [0 if s[0][1] + s[1][1] < 0 else 1 for s in nets]  # seat 0 defends -y
-        self.static("nets", unit_box(), pos, wxyzs=wxyz, scales=scales, colors=self.colors(defender, 1.4),
+        self._defender = [0 if s[0][1] + s[1][1] < 0 else 1 for s in nets]  # seat 0 defends -y
+        self.static("nets", unit_box(), pos, wxyzs=wxyz, scales=scales, colors=self._goal_colors("nets"),
                     opacity=0.45, flat_shading=True, side="double", cast_shadow=False)
         ends = (-1.0, 1.0)
         self.static("net_roofs", unit_box(), [(0, s * (h + d / 2), GOAL_HEIGHT) for s in ends],
-                    scales=np.array([(2 * g, d, 0.04)] * 2, np.float32), colors=self.colors([0, 1], 1.4),
+                    scales=np.array([(2 * g, d, 0.04)] * 2, np.float32), colors=self._goal_colors("net_roofs"),
                     opacity=0.35, flat_shading=True, side="double", cast_shadow=False)
         self.static("goal_floors", unit_box(), [(0, s * (h + d / 2), 0.001) for s in ends],
-                    scales=np.array([(2 * g, d, 0.002)] * 2, np.float32), colors=self.colors([0, 1], 0.6),
+                    scales=np.array([(2 * g, d, 0.002)] * 2, np.float32), colors=self._goal_colors("goal_floors"),
                     flat_shading=True, cast_shadow=False)
         self.static("posts", cylinder(POST_RADIUS, GOAL_HEIGHT, sections=12),
                     [(x, s * h, 0) for s in ends for x in (-g, g)], LINE_WHITE, flat_shading=True)
@@ -144,7 +144,15 @@ class SoccerDrawer(Drawer):
         self.wheels = self.batch("car_wheels", wheels, DARK, flat_shading=True)
         self.flames = self.batch("boost_flames", cone_x(0.3, 1.3).moved(dx=-length / 2, dz=cabin_z - 0.2),
                                  FLAME, cast_shadow=False, flat_shading=True)
-        self._car_colors = self.colors([0, 1])
+
+    def _goal_colors(self, key: str) -> np.ndarray:
+        """The goal batches' colours, each part tinted for the seat that defends it."""
+        return {"nets": lambda: self.colors(self._defender, 1.4), "net_roofs": lambda: self.colors([0, 1], 1.4),
+                "goal_floors": lambda: self.colors([0, 1], 0.6)}[key]()
+
+    def recolor_static(self) -> None:
+        for key in ("nets", "net_roofs", "goal_floors"):
+            self.batches[key].recolor(self._goal_colors(key))
 
     def layout(self, state: dict[str, Any]):
         return (
@@ -171,7 +179,7 @@ class SoccerDrawer(Drawer):
         pos[:, 0] = [car["x"] for car in cars]
         pos[:, 1] = [car["y"] for car in cars]
         wxyz = quat_z([car["angle"] for car in cars])
-        self.bodies.set(pos, wxyz, colors=self._car_colors)
+        self.bodies.set(pos, wxyz, colors=self.colors(range(len(cars))))
         self.cabins.set(pos, wxyz)
         self.wheels.set(pos, wxyz)
         boosting = np.array([bool(car["boosting"]) for car in cars], bool)

@@ -44,7 +44,6 @@ class SumoDrawer(Drawer):
         self.balls = self.batch("balls", sphere(br, 3), per_instance_colors=True)
         self.halos = self.batch("ready_halos", ring(br * 0.9, br * 1.3, 0.01, z0=0.012, sections=32),
                                 per_instance_colors=True, flat_shading=True, cast_shadow=False)
-        self._ball_colors = self.colors([0, 1])
 
     def layout(self, state: dict[str, Any]):
         return (state["platform_radius"], state["ball_radius"])
@@ -68,7 +67,7 @@ class SumoDrawer(Drawer):
             if _ready(b) and past_edge == 0.0:
                 halos.append((x, y, 0.0))
                 owners.append(seat)
-        self.balls.set(pos, colors=self._ball_colors)
+        self.balls.set(pos, colors=self.colors(range(len(balls))))
         self.halos.set(np.array(halos, np.float32).reshape(-1, 3), colors=self.colors(owners, 1.5))
 
 

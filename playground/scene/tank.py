@@ -78,8 +78,6 @@ class TankDrawer(Drawer):
                                   per_instance_colors=True, cast_shadow=False)
         self.pips = self.batch("health_pips", box(PIP_SIZE, PIP_SIZE, PIP_SIZE), per_instance_colors=True,
                                flat_shading=True, cast_shadow=False)
-        self._hull_colors = self.colors([0, 1])
-        self._turret_colors = self.colors([0, 1], 0.72)
 
     def layout(self, state: dict[str, Any]):
         return (state["arena_half"], state["tank_half"], state["turret_length"], state["bullet_radius"])
@@ -98,8 +96,9 @@ class TankDrawer(Drawer):
         ground = np.zeros((len(tanks), 3), np.float32)
         ground[:, :2] = xy
         self.tracks.set(ground)
-        self.hulls.set(ground, colors=self._hull_colors)
-        self.turrets.set(ground, quat_z([t["turret"] for t in tanks]), colors=self._turret_colors)
+        seats = range(len(tanks))
+        self.hulls.set(ground, colors=self.colors(seats))
+        self.turrets.set(ground, quat_z([t["turret"] for t in tanks]), colors=self.colors(seats, 0.72))
 
         bullets = np.asarray(state["bullets"], np.float32).reshape(-1, 3)
         n = bullets.shape[0]
