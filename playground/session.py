@@ -1079,6 +1079,8 @@ class Session:
                 fresh = self._pressed_since_last_look()
                 moved |= fresh
             if self.paused:  # (a tab away in a friend's match is paused: its keys there start nothing here)
+                if not self.input_this_round:  # keys in a pause (a replay's, a phone's panel) are not play either
+                    self._round_presses = self._pilot_presses()
                 return
             if self.waiting:
                 if not moved and any(seat.kind == "pilot" for seat in self.seats):

@@ -858,6 +858,37 @@ def test_a_round_nobody_plays_is_not_counted_tallied_or_recorded_and_waits_for_a
     assert ["ambush" in (t if isinstance(t, list) else json.loads(t)) for t in tags] == [False, True]
 
 
+def test_keys_pressed_while_the_match_is_paused_do_not_make_a_round_nobody_played_count(store):
+    # the person pauses (a replay opened, a phone's panel) in a round they have not touched, presses
+    # keys there (Space to pause the replay), comes back and plays nothing: nobody played that round
+    s, pilot, rec = make(store=store, best_of=3, wait_for_pilot=True)
+    pilot.key("KeyW", True)  # round 1: played
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 30)
+    pilot.key("KeyW", False)
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing")
+    s.set_paused(True)
+    run_until(s, lambda: s.paused)
+    for key in ("Space", "KeyQ", "Space"):  # pressed and let go while paused
+        pilot.key(key, True)
+        s.tick()
+        pilot.key(key, False)
+        s.tick()
+    s.set_paused(False)
+    run_until(s, lambda: s.waiting, limit=2000)
+    assert s.idle_paused and len(s.round_results) == 1 and s.round_index == 2
+    assert [d["title"] for k, d in rec.events if k == "notice"] == ["Nobody played that round"]
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 1
+    # a key before the pause is play: that round counts, whatever the pause did
+    pilot.key("KeyD", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 10)
+    pilot.key("KeyD", False)
+    s.set_paused(True)
+    run_until(s, lambda: s.paused)
+    s.set_paused(False)
+    run_until(s, lambda: len(s.round_results) == 2, limit=2000)
+    assert store.tally("guest", "tank", "random", conditions=s.conditions).games == 2
+
+
 def test_after_a_round_nobody_played_a_queued_switch_starts_its_match_and_a_pick_waits_for_the_next(store):
     s, pilot, rec = make(store=store, best_of=5, wait_for_pilot=True)
     pilot.key("KeyW", True)
