@@ -47,7 +47,8 @@ from viser import _messages
 
 from agents.specs import canonical_spec, locate_file
 from envs.registry import ARENAS, arena_class
-from playground.blind_ui import BlindPanel, claim_cut_short, note_cut_short
+from playground import next_page
+from playground.blind_ui import BlindPanel, note_cut_short
 from playground.demos_ui import DemosPanel
 from playground.errors import first_line, log
 from playground.hud import NBSP, cause_text, hud_markdown, tallies_markdown
@@ -61,7 +62,7 @@ from playground.pilot import DISCARD_KEY, DISCARD_SECONDS, InputServer, KeyMap, 
 from playground.ratings import ladder_markdown, leaderboard
 from playground.replay_ui import ReplayPanel
 from playground.serial_worker import SerialWorker
-from playground.session import DEFAULT_OPPONENT, SIDES, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
+from playground.session import ABANDONED_NOTE, DEFAULT_OPPONENT, SIDES, SPECTATE_SPEEDS, SPECTATOR_BOT, Session
 from playground.session_runner import SessionRunner
 from playground.stall_watch import STOP_SECONDS, StallWatch
 
@@ -353,15 +354,14 @@ class TabUI:
         self._inject()
 
     def _cut_short_key(self) -> str:
-        """Whose blind session a closed page ended: this browser's (its localStorage id), or
-        failing that the player's name."""
+        """Whose page this is, for the notes its close leaves (``playground.next_page``): this
+        browser's (its localStorage id), or failing that the player's name."""
         return f"browser:{self.browser_id}" if self.browser_id else f"player:{self.player}"
 
     def _tell_cut_short(self, key: str) -> None:
-        """A blind session this browser's last page ended by closing (a reload): said once here."""
-        text = claim_cut_short(key)
-        if text is not None:
-            self.notify("Your blind session ended", text, "yellow", seconds=None)
+        """What this browser's last page cut short by closing (a reload): a blind session, a round. Said once here."""
+        for title, text, seconds in next_page.take(key):
+            self.notify(title, text, "yellow", seconds=seconds)
 
     @property
     def playing_as(self) -> str:
@@ -868,6 +868,8 @@ class TabUI:
         run = self.session.blind or (self.blind_panel.run if self.blind_panel.active else None)
         if run is not None and (not run.complete or run.question is not None):  # closing ends it: the next tab says so
             note_cut_short(self._cut_short_key(), run)  # (the schedule may be done with its last answer still open)
+        elif self.host is None and (note := self.session.cut_short_note()) is not None:  # a round of mine under way
+            next_page.leave(self._cut_short_key(), "Your last round was cut short", note)
         self.session.viewers.clear()
         self.replay.close()
         self.runner.stop()
@@ -958,7 +960,10 @@ class TabUI:
             outcome = data["outcome"]  # (the host's: a joined friend's is the other)
             if self.host is not None and outcome in ("win", "loss"):
                 outcome = "loss" if outcome == "win" else "win"
-            if outcome != "abandoned":
+            if outcome == "abandoned" and not data.get("said") and not session.spectating:
+                self.notify(f"Round {data['round']} abandoned", f"It was cut short before its end. {ABANDONED_NOTE}",
+                            "gray", seconds=4.0)
+            elif outcome != "abandoned":
                 cause = cause_text(data.get("cause") or "", session.arena.end_causes)
                 self._last_round_cause = cause
                 if data.get("ends_match"):
@@ -1016,8 +1021,9 @@ class TabUI:
                 self.notify("Opponent switch called off", f"{spec} plays on.", "blue")
             else:
                 told, self._told_next = self._told_next, None
-                if not data.get("said") and not (data["when"] == "applied" and data["spec"] == told):
-                    # (an arena switch's fallback has its own notice; a match's end toast named the queued bot)
+                if not data.get("said") and not data.get("restored") and not (data["when"] == "applied" and data["spec"] == told):
+                    # (an arena switch's fallback has its own notice; a match's end toast named the queued bot;
+                    # a reload's restore puts back the person's own last pick, which the list shows)
                     self.notify("Opponent switched", f"Now playing {spec}.", "green")
                 self._show_opponent(session.them.name)
                 self.panels.submit(self.refresh_tallies)

@@ -27,11 +27,11 @@ The schedule, the storage and the statistics are ``playground.blind``'s; the ses
 from __future__ import annotations
 
 import threading
-import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from playground import next_page
 from playground.blind import PERSON, BlindError, BlindRun, summary_markdown
 from playground.opponents import short_name
 
@@ -46,12 +46,7 @@ HIDDEN_SEAT_BOT = "a hidden bot plays your seat"  # the person's HUD in a bot ro
 # a page that leaves during a blind session (a reload, a closed tab) ends it; the browser asks first
 LEAVE_GUARD_ON = "window.onbeforeunload = (e) => { e.preventDefault(); e.returnValue = ''; };"
 LEAVE_GUARD_OFF = "window.onbeforeunload = null;"
-CUT_SHORT_TOLD_WITHIN = 600.0  # s: the player's next tab says their session ended, if it opens this soon
-
-# whose (a browser's id, or a player's name) -> (when, what to tell them): blind sessions a closed
-# page ended, for that browser's next page
-_cut_short: dict[str, tuple[float, str]] = {}
-_cut_short_lock = threading.Lock()
+BLIND_CUT_SHORT = "Your blind session ended"  # the next page's note about a session its last page ended
 
 
 def note_cut_short(whose: str, run: BlindRun) -> None:
@@ -60,18 +55,9 @@ def note_cut_short(whose: str, run: BlindRun) -> None:
     nothing happened."""
     b = run.public()
     answered = sum(r["guess"] is not None for r in b["results"])
-    text = (f"It ended when its page closed, after {len(b['results'])} of {b['rounds']} rounds "
-            f"({answered} answered); what was played is kept: playground blind report --session {run.id}. "
-            f"Start a new session to go on.")
-    with _cut_short_lock:
-        _cut_short[whose] = (time.monotonic(), text)
-
-
-def claim_cut_short(whose: str) -> str | None:
-    """What to tell a new page of ``whose`` about a blind session its last page ended (once)."""
-    with _cut_short_lock:
-        when, text = _cut_short.pop(whose, (0.0, None))
-    return text if text is not None and time.monotonic() - when < CUT_SHORT_TOLD_WITHIN else None
+    next_page.leave(whose, BLIND_CUT_SHORT, f"It ended when its page closed, after {len(b['results'])} of "
+                    f"{b['rounds']} rounds ({answered} answered); what was played is kept: playground blind report "
+                    f"--session {run.id}. Start a new session to go on.", seconds=None)
 
 
 class BlindPanel:

@@ -85,6 +85,8 @@ SPECTATE_SPEEDS = (1, 2, 4)  # physics ticks per paced tick
 SIDES = ("swap", "0", "1")
 DEFAULT_OPPONENT = "heuristic:3"  # the bot a new tab meets, and the placeholder when a seat needs one
 SPECTATOR_BOT = "heuristic:5"  # the bot that takes seat 0 when a tab spectates without naming one
+#: what becomes of a round a switch, a rematch or a reload cuts short, as the tab says it
+ABANDONED_NOTE = "The round is stored as abandoned: it counts in neither the match nor your W-D-L."
 # a decision every 2 ticks of 16.7 ms, which also step physics and draw: a bot slower than this
 # per decision (median) makes the game fall behind real time
 SLOW_DECISION_SECONDS = 0.008
@@ -750,17 +752,18 @@ class Session:
             if not self.untouched or self.blind is not None or self.them.kind != "bot":
                 return
             take = policy is not None and policy.spec != self.them.name
+            # ("restored": the person's own pick from their last page, no news to toast)
             if arena != self.arena_name:
-                self._switch_arena(arena, built=policy if take else None)
+                self._switch_arena(arena, built=policy if take else None, restored=True)
             elif take:
                 self.them = Seat("bot", policy.spec, policy=policy)
-                self._emit("opponent", spec=policy.spec, when="now")
+                self._emit("opponent", spec=policy.spec, when="now", restored=True)
                 self._new_match()
 
         self.submit(apply)
 
-    def _switch_arena(self, name: str, built: Policy | None = None) -> None:
-        """``built``: their side's bot, already built for ``name`` (a restore), so none is built here."""
+    def _switch_arena(self, name: str, built: Policy | None = None, restored: bool = False) -> None:
+        """``built``: their side's bot, already built for ``name`` (a restore, ``restored``), so none is built here."""
         self._abandon_round()
         self._drop_blind()
         self.arena_name = name
@@ -787,7 +790,8 @@ class Session:
                 self._emit("notice", title=f"{short_name(self.them.name)} plays {name}", color="blue",
                            message="; ".join(elsewhere) + f", so {name} starts against {short_name(self.them.name)}.")
         if self.them.name != before.name:  # ("said": that notice named the new opponent already)
-            self._emit("opponent", spec=self.them.name, when="now", said=bool(elsewhere) and not refused)
+            self._emit("opponent", spec=self.them.name, when="now", said=bool(elsewhere) and not refused,
+                       restored=restored)
         me = self.me
         if me.assisted:
             try:  # (stoppable, as the opponent's above)
@@ -1304,15 +1308,18 @@ class Session:
             self._emit("opponent", spec=spec, when="applied")
 
     def _abandon_round(self) -> None:
-        self._say_unrecorded()
+        cut = self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched
+        said = self._say_unrecorded(abandoned=cut)
         self._rec_abort()
-        if self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched:
+        if cut:
             self._count_seat_turn()
             if not self.bot_drove:
                 self._tally_round("abandoned")
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
-            self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index)
+            # ("said": the notice above told the person already; else the tab says what became of the round)
+            self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index,
+                       said=said)
         self._unbranch()  # every command that changes the match starts here
 
     def _unbranch(self) -> None:
@@ -1357,19 +1364,23 @@ class Session:
         device = take() if callable(take) else None
         self.rec.end(self.arena, input_device=device)
 
-    def _say_unrecorded(self) -> None:
+    def _say_unrecorded(self, abandoned: bool = False) -> bool:
         """A round being recorded is cut short (a switch, a new match, the tab closing): a
         demonstration keeps whole rounds only, so its decisions so far are dropped. Say so, in
-        the tab and in the server's log (a closed tab shows nothing), rather than lose them quietly."""
+        the tab and in the server's log (a closed tab shows nothing), rather than lose them quietly.
+        ``abandoned``: the round ends here too (it does not count), which the notice says as well.
+        True if it said anything."""
         rec = self.rec.recorder
         if rec is None or not rec.recording or not rec.round_steps or self.arena.done:
-            return
+            return False
         seconds = self.arena.step_count * PHYSICS_DT
         self._emit("notice", title="Round cut short: not recorded", color="yellow",
                    message=f"The {seconds:.0f} s of round {self.round_index} played so far are not kept: a "
-                           f"demonstration holds whole rounds only (the Demonstrations panel counts those saved).")
+                           f"demonstration holds whole rounds only (the Demonstrations panel counts those saved)."
+                           + (f" {ABANDONED_NOTE}" if abandoned else ""))
         log(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
               f"{seconds:.0f} s and is not recorded (datasets keep whole rounds)", flush=True)
+        return True
 
     def _rec_abort(self) -> None:
         self.rec.abort(started=self.arena.step_count > 0)
@@ -1464,6 +1475,24 @@ class Session:
     def render_state(self) -> dict[str, Any]:
         with self.lock:
             return self.arena.render_state()
+
+    def cut_short_note(self) -> str | None:
+        """What closing the page now does to the person's round under way, for their next page
+        (``playground.next_page``); None when no round of theirs is being played, or when the loop is
+        stuck in a bot's call (it holds the lock; a closing tab must not wait for it)."""
+        if not self.lock.acquire(timeout=0.25):
+            return None
+        try:
+            if (self.phase != "playing" or self.arena.step_count == 0 or self.arena.done or self.branched
+                    or self.spectating or self.blind is not None or self.me.kind != "pilot" or (self.wait_for_pilot and not self.input_this_round)):
+                return None
+            rec = self.rec.recorder
+            unrecorded = rec is not None and rec.recording and rec.round_steps
+            return (f"Round {self.round_index} in {self.arena_name} against {short_name(self.them.name)} ended when "
+                    f"the page closed, after {self.arena.step_count * PHYSICS_DT:.0f} s. {ABANDONED_NOTE}"
+                    + (" It is not recorded either: a demonstration holds whole rounds only." if unrecorded else ""))
+        finally:
+            self.lock.release()
 
     def snapshot(self) -> dict[str, Any]:
         """HUD values (and what tests assert on), as plain JSON-able data."""

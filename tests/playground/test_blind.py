@@ -952,7 +952,8 @@ def test_a_round_the_person_left_reads_abandoned_not_draw(store):
 
 
 def test_the_page_asks_before_leaving_a_blind_session_and_a_closed_page_is_told_to_the_next_tab(tab, store):
-    from playground.blind_ui import LEAVE_GUARD_OFF, LEAVE_GUARD_ON, claim_cut_short, note_cut_short
+    from playground import next_page
+    from playground.blind_ui import BLIND_CUT_SHORT, LEAVE_GUARD_OFF, LEAVE_GUARD_ON, note_cut_short
 
     p, s = tab.blind_panel, tab.session
     p.rounds_box.value = 1
@@ -962,9 +963,10 @@ def test_the_page_asks_before_leaving_a_blind_session_and_a_closed_page_is_told_
     p.answer(p.run.question, "bot")
     run = p.run
     note_cut_short("ann", run)  # what TabUI.close does when the page goes mid-session
-    text = claim_cut_short("ann")
-    assert text is not None and "after 1 of 2 rounds (1 answered)" in text and f"--session {run.id}" in text
-    assert claim_cut_short("ann") is None and claim_cut_short("bob") is None  # said once, to that player
+    (title, text, seconds), = next_page.take("ann")
+    assert title == BLIND_CUT_SHORT and seconds is None  # (it stays up until closed)
+    assert "after 1 of 2 rounds (1 answered)" in text and f"--session {run.id}" in text
+    assert next_page.take("ann") == [] and next_page.take("bob") == []  # said once, to that player
     assert tab.opp_box.label == "Opponent (hidden: blind session)"  # why it shows "?" and is locked
     p.stop()
     _tick_until(s, lambda: not p.locked)  # the loop ends it, and the reveal unlocks the panel

@@ -11,7 +11,7 @@ import pytest
 
 from envs.registry import arena_class
 from playground.pilot import KeyMap, PilotInput
-from playground.session import Session
+from playground.session import ABANDONED_NOTE, Session
 from playground.session_runner import SessionRunner
 from playground.store import Store
 
@@ -1449,6 +1449,8 @@ def test_a_recorded_round_cut_short_says_it_is_not_kept(store, tmp_path, capsys)
     s.tick()
     notes = [d for k, d in rec.events if k == "notice" and d["title"] == "Round cut short: not recorded"]
     assert len(notes) == 1 and "The 2 s of round 1 played so far are not kept" in notes[0]["message"], notes
+    assert ABANDONED_NOTE in notes[0]["message"]  # the switch ended the round too: one toast says both
+    assert [d["said"] for k, d in rec.events if k == "round_end" and d["outcome"] == "abandoned"] == [True]
     assert "saved before it" not in notes[0]["message"]  # (round 1: there were none)
     assert "guest's round 1 in tank was cut short after 2 s and is not recorded" in capsys.readouterr().out
     s.set_recording(False)  # not recording: nothing to say when a round is cut
@@ -1458,6 +1460,34 @@ def test_a_recorded_round_cut_short_says_it_is_not_kept(store, tmp_path, capsys)
     s.rematch()
     s.tick()
     assert len([d for k, d in rec.events if k == "notice" and d["title"].startswith("Round cut short")]) == 1
+    # not recording: the tab says what became of the round (``said`` False), once
+    assert [d["said"] for k, d in rec.events if k == "round_end" and d["outcome"] == "abandoned"] == [True, False]
+
+
+def test_a_reloaded_pages_own_picks_come_back_without_an_opponent_switched_toast(store):
+    s, pilot, rec = make(store=store, wait_for_pilot=True)
+    s.restore("sumo", "heuristic:1")  # the last page's arena and bot, from localStorage
+    s.tick()
+    assert s.arena_name == "sumo" and s.opponent == "heuristic:1"
+    assert [d.get("restored") for k, d in rec.events if k == "opponent"] == [True]
+    s.restore("sumo", "heuristic:2")  # (the same arena: only the bot)
+    s.tick()
+    assert s.opponent == "heuristic:2" and [d.get("restored") for k, d in rec.events if k == "opponent"] == [True, True]
+    s.set_opponent("heuristic:3")  # a pick of the person's own is news
+    s.tick()
+    assert [d.get("restored") for k, d in rec.events if k == "opponent"][-1] in (None, False)
+
+
+def test_the_note_for_a_closed_pages_next_page_names_the_round_under_way_and_only_one_that_was_played(store):
+    s, pilot, rec = make(store=store, wait_for_pilot=True, best_of=3)
+    assert s.cut_short_note() is None  # waiting for the first key: nothing to lose
+    pilot.key("KeyW", True)
+    run_until(s, lambda: s.phase == "playing" and s.arena.step_count > 60)
+    note = s.cut_short_note()
+    assert note.startswith("Round 1 in tank against random ended when the page closed, after 1 s.") and ABANDONED_NOTE in note
+    pilot.key("KeyW", False)
+    run_until(s, lambda: s.round_index == 2 and s.phase == "playing" and s.arena.step_count > 10)
+    assert s.cut_short_note() is None  # round 2, untouched so far: it would not count anyway
 
 
 def test_a_name_given_mid_round_with_nothing_recorded_takes_that_round_at_once(store):

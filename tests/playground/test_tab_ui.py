@@ -345,3 +345,35 @@ def test_closing_a_replay_of_the_other_seat_aims_the_top_view_at_my_seat_again(m
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+
+
+def test_a_round_cut_short_says_so_and_a_closed_pages_round_is_told_to_its_next_page(make_app):
+    # an arena switch mid-round threw the round away without a word; a reload's page cannot say it
+    from playground import next_page
+    from playground.session import ABANDONED_NOTE
+
+    app = make_app("tank", wait_for_input=False, round_seconds=30.0)
+    page, tab = open_tab(app)
+    try:
+        wait_for(lambda: tab.session.phase == "playing" and tab.session.arena.step_count > 60, 20, "round 1 under way")
+        page.pick(tab.arena_box, "sumo")  # as picked in the Arena list, mid-round
+        note = wait_for(lambda: [n for n in list(page.notes) if n.startswith("Round 1 abandoned")], 10,
+                        "the round's toast")[0]
+        assert ABANDONED_NOTE in note, note
+        wait_for(lambda: tab.session.arena_name == "sumo" and tab.session.phase == "playing"
+                 and tab.session.arena.step_count > 120, 20, "a sumo round under way")
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
+    key = tab._cut_short_key()  # (this harness's page keeps no localStorage: the player's name)
+    assert key == "player:guest"
+    page2, tab2 = open_tab(app)
+    try:
+        tab2._tell_cut_short(key)  # what the next page does once it knows whose it is
+        told = wait_for(lambda: [n for n in list(page2.notes) if n.startswith("Your last round was cut short")], 10,
+                        "the next page's note")[0]
+        assert "Round 1 in sumo against random ended when the page closed, after" in told and ABANDONED_NOTE in told, told
+        assert next_page.take(key) == []  # said once
+    finally:
+        page2.close()
+        wait_for(lambda: tab2.closed, 10, "the second tab to close")
