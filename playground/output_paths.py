@@ -8,8 +8,11 @@ split a person's records in two, so it is refused instead.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import tempfile
 from pathlib import Path
+from typing import Iterator
 
 from playground.errors import CliError
 
@@ -38,3 +41,59 @@ def output_file(path: Path, flag: str, force: bool | None = None) -> None:
     if force is False and path.exists():
         raise CliError(f"{flag} {path} already exists; give --force to replace it, or another {flag}")
     writable_folder(path.parent, f"{flag} {path}")
+
+
+CLAIM_SUFFIX = ".writing"  # the mark beside an output a run is writing: PATH.writing, holding its pid
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
+def try_claim(path: Path) -> bool:
+    """Mark ``path`` as this process's to write (``PATH.writing`` with the pid), atomically: False
+    when a live run holds it. A mark a dead run left behind is taken over."""
+    mark = path.with_name(path.name + CLAIM_SUFFIX)
+    for _ in range(2):
+        try:
+            fd = os.open(mark, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(mark.read_text().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _alive(pid):
+                return False
+            with contextlib.suppress(OSError):
+                mark.unlink()  # (stale: its run died without its finally)
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return True
+    return False
+
+
+def claim_holder(path: Path) -> str:
+    """Who holds ``path``'s mark, for an error message."""
+    try:
+        return f"pid {int(path.with_name(path.name + CLAIM_SUFFIX).read_text().strip())}"
+    except (OSError, ValueError):
+        return "another run"
+
+
+@contextlib.contextmanager
+def claimed(path: Path) -> Iterator[Path]:
+    """Hold ``path``'s mark (taken by ``try_claim``) until the block ends, however it ends."""
+    try:
+        yield path
+    finally:
+        with contextlib.suppress(OSError):
+            mark = path.with_name(path.name + CLAIM_SUFFIX)
+            if mark.read_text().strip() == str(os.getpid()):
+                mark.unlink()

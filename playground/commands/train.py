@@ -36,7 +36,7 @@ from envs.registry import ARENAS, arena_class
 from playground import argtypes
 from playground.errors import CliError, did_you_mean
 from playground.opponents import models_dir
-from playground.output_paths import writable_folder
+from playground.output_paths import claim_holder, claimed, try_claim, writable_folder
 
 SUFFIX = ".safetensors"
 TABLE_SOURCES = ("extracted", "fixed")
@@ -555,7 +555,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the snapshots' Elo plotted)")
     p.add_argument("--seed", type=argtypes.seed, default=1, help="seed (default: 1)")
     p.add_argument("--out", type=Path, default=None, help=f"checkpoint path ending in {SUFFIX} (default: "
-                   f"ARENA_ALGO_DATE-TIME{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as opponents)")
+                   f"ARENA_ALGO_DATE-TIME_seedS{SUFFIX} in the models folder, {models_dir()}, whose bots the web UI lists as "
+                   "opponents; a run started in the same second takes -2, -3, ...)")
     p.add_argument("--force", action="store_true", help="overwrite an existing checkpoint at --out")
     p.add_argument("--demos", nargs="+", default=None, metavar="DEMOS",
                    help="DQN family: start from demonstrations (DQfD-style) of one demonstrator that plays, 'strafe' "
@@ -696,11 +697,18 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(str(exc)) from None
     elif args.algo in DQN and "default" not in reward_names(args.arena):
         raise CliError(f"no reward sets for {args.arena} yet")
+    if args.log_dir is not None:
+        writable_folder(Path(args.log_dir), "--log-dir")
+        if any(Path(args.log_dir).glob("events.out.tfevents.*")):
+            print(f"note: --log-dir {args.log_dir} already holds a TensorBoard run; this one's events go beside it "
+                  f"and TensorBoard draws both as one run (give a new folder to keep them apart)", file=sys.stderr)
     # by default where the web UI lists opponents from, so the bot is there to play at once
     # named for the run's time: never the shipped bots' names (tank_dqn.safetensors is one), and a
-    # second run does not collide with the first
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    args.out = args.out or models_dir() / f"{cls.name}_{args.algo.replace('-', '_')}_{stamp}{SUFFIX}"
+    # second run does not collide with the first (runs started in one second, a loop over seeds, are
+    # told apart by their seed, or failing that a number)
+    default_out = args.out is None
+    if default_out:  # (claimed as it is named: nothing below refuses a free name in a writable folder)
+        args.out = _free_default_out(cls.name, args.algo, args.seed)
     if args.out.suffix != SUFFIX:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
     if args.out.exists() and args.out.is_dir():
@@ -711,12 +719,28 @@ def run(args: argparse.Namespace) -> int:
         if kept.exists() and not args.force:  # a trained bot is hours of work: never replace one silently
             raise CliError(f"{kept} exists; give --out NEWPATH, or --force to overwrite it")
     writable_folder(args.out.parent, "--out")
-    if args.log_dir is not None:
-        writable_folder(Path(args.log_dir), "--log-dir")
-        if any(Path(args.log_dir).glob("events.out.tfevents.*")):
-            print(f"note: --log-dir {args.log_dir} already holds a TensorBoard run; this one's events go beside it "
-                  f"and TensorBoard draws both as one run (give a new folder to keep them apart)", file=sys.stderr)
+    # two runs given one --out would overwrite each other's checkpoint as they go: the second is refused
+    if not default_out and not try_claim(args.out):
+        raise CliError(f"--out {args.out} is being written by another training run ({claim_holder(args.out)}); "
+                       f"give another --out, or wait for that run to finish")
+    with claimed(args.out):
+        return _train_and_report(args)
 
+
+def _free_default_out(arena: str, algo: str, seed: int) -> Path:
+    """The default --out, in the models folder, claimed for this run: ARENA_ALGO_STAMP_seedS, with
+    -2, -3, ... after it while another run holds that name or a file has it."""
+    folder = models_dir()
+    writable_folder(folder, "--out")
+    base = f"{arena}_{algo.replace('-', '_')}_{time.strftime('%Y%m%d-%H%M%S')}_seed{seed}"
+    for n in range(1, 1000):
+        out = folder / f"{base}{'' if n == 1 else f'-{n}'}{SUFFIX}"
+        if not out.exists() and not out.with_suffix(".zip").exists() and try_claim(out):
+            return out
+    raise CliError(f"no free checkpoint name {base}-N{SUFFIX} in {folder}; give --out PATH")
+
+
+def _train_and_report(args: argparse.Namespace) -> int:
     result = TRAINERS[args.algo](args)
 
     png = Path(result.out).with_suffix(".png")

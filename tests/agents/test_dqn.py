@@ -197,7 +197,7 @@ def test_cli_default_out_is_the_models_folder_the_ui_lists(tmp_path, capsys, mon
     assert main(["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress"]) == 0
     [out] = (tmp_path / "data" / "arena-playground" / "models").glob("tank_dqn_*.safetensors")
     # named for the run's time: not the shipped bot's tank_dqn.safetensors, which the list also holds
-    assert re.fullmatch(r"tank_dqn_\d{8}-\d{6}\.safetensors", out.name) and str(out) in opponent_specs("tank")
+    assert re.fullmatch(r"tank_dqn_\d{8}-\d{6}_seed1\.safetensors", out.name) and str(out) in opponent_specs("tank")
     assert f"pick {out.name} in the Opponent list" in capsys.readouterr().out
     monkeypatch.chdir(tmp_path)
     assert main(["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress",
@@ -567,3 +567,35 @@ def test_a_short_run_of_a_seed_preset_finishes_its_exploration(tmp_path):
     acc = EventAccumulator(str(tmp_path / "tb"))
     acc.Reload()
     assert acc.Scalars("charts/epsilon")[-1].value == pytest.approx(args.end_e)  # explored down to the preset's end
+
+
+def test_two_runs_cannot_write_one_checkpoint_and_default_names_stay_apart(tmp_path, capsys, monkeypatch):
+    """Two runs started in one second (a shell loop over seeds) wrote one file: the second seed's bot won."""
+    import subprocess
+    import sys
+
+    from playground.commands.train import _free_default_out
+    from playground.output_paths import CLAIM_SUFFIX
+
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])  # a run still going
+    try:
+        out = tmp_path / "bot.safetensors"
+        mark = out.with_name(out.name + CLAIM_SUFFIX)
+        mark.write_text(str(other.pid))
+        argv = ["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress", "--out", str(out)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"is being written by another training run (pid {other.pid})" in err and not out.exists(), err
+        # the same name by default, taken by that run: this one gets the next
+        first = _free_default_out("tank", "dqn", 3)
+        first_mark = first.with_name(first.name + CLAIM_SUFFIX)
+        first_mark.write_text(str(other.pid))
+        second = _free_default_out("tank", "dqn", 3)
+        assert "_seed3" in first.name and second != first, (first, second)
+        second.with_name(second.name + CLAIM_SUFFIX).unlink()
+    finally:
+        other.kill()
+        other.wait()
+    # a mark its run left behind when it died is taken over, and gone when this run ends
+    assert main(argv) == 0 and out.exists() and not mark.exists()
