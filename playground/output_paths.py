@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Iterator
 
 from playground.errors import CliError
+from playground.processes import alive
 
 
 def writable_folder(folder: Path, flag: str) -> None:
@@ -46,16 +47,6 @@ def output_file(path: Path, flag: str, force: bool | None = None) -> None:
 CLAIM_SUFFIX = ".writing"  # the mark beside an output a run is writing: PATH.writing, holding its pid
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process: alive
-        return True
-    return True
-
-
 def try_claim(path: Path) -> bool:
     """Mark ``path`` as this process's to write (``PATH.writing`` with the pid), atomically: False
     when a live run holds it. A mark a dead run left behind is taken over."""
@@ -68,7 +59,7 @@ def try_claim(path: Path) -> bool:
                 pid = int(mark.read_text().strip() or 0)
             except (OSError, ValueError):
                 pid = 0
-            if pid and pid != os.getpid() and _alive(pid):
+            if pid and pid != os.getpid() and alive(pid):
                 return False
             with contextlib.suppress(OSError):
                 mark.unlink()  # (stale: its run died without its finally)

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from playground.bot_versions import file_version
+from playground.processes import alive
 from playground.stats import wilson_interval
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -135,7 +136,18 @@ CREATE TABLE IF NOT EXISTS blind_games (
     game_id INTEGER NOT NULL REFERENCES games(id),
     PRIMARY KEY (blind_id, game_id)
 );
+CREATE TABLE IF NOT EXISTS seed_claims (
+    arena TEXT NOT NULL,
+    a_name TEXT NOT NULL,
+    b_name TEXT NOT NULL,
+    conditions TEXT NOT NULL DEFAULT '',
+    first INTEGER NOT NULL,
+    last INTEGER NOT NULL,
+    pid INTEGER NOT NULL,
+    claimed_at REAL NOT NULL
+);
 """
+CLAIM_HOURS = 24.0  # a seed claim older than this is stale, its process alive or not (a reused pid)
 # columns added after a table first shipped: (table, column, declaration), added to older files on open
 _ADDED_COLUMNS = (
     ("blind_sessions", "ended_at", "REAL"),
@@ -738,6 +750,35 @@ class Store:
         seeds = [seed for seed, a_first, va, vb in rows
                  if not (earlier_version(va if a_first else vb, now_a) or earlier_version(vb if a_first else va, now_b))]
         return sum(first <= s <= last for s in seeds), max(seeds, default=None)
+
+    def claim_new_seeds(self, arena: str, pairs_of_bots: list[tuple[str, str]], count: int,
+                        conditions: str = "") -> tuple[int, int | None, int | None]:
+        """The first of ``count`` new seeds for these pairs of bots, claimed for this process:
+        after every seed the store holds for them (``stored_seeds``) and every seed a run still
+        going in another process has claimed, so two evals started at once play different games
+        rather than the same ones twice. ``(first, highest stored, highest claimed by others)``.
+        A claim lapses with its process (or after ``CLAIM_HOURS``): its games are stored by then."""
+        now = time.time()
+        with self._tx():
+            top_stored = top_claimed = None
+            for a, b in pairs_of_bots:
+                t = self.stored_seeds(arena, a, b, 0, 2**63 - 1, conditions)[1]
+                top_stored = t if top_stored is None or (t is not None and t > top_stored) else top_stored
+                for last, pid, at in self._conn.execute(
+                        "SELECT last, pid, claimed_at FROM seed_claims WHERE arena = ? AND conditions = ? "
+                        "AND ((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))",
+                        (arena, conditions, a, b, b, a)).fetchall():
+                    if pid != os.getpid() and now - at < CLAIM_HOURS * 3600 and alive(pid):
+                        top_claimed = last if top_claimed is None else max(top_claimed, last)
+            top = max((t for t in (top_stored, top_claimed) if t is not None), default=None)
+            first = 0 if top is None else top + 1
+            self._conn.execute("DELETE FROM seed_claims WHERE pid = ? OR claimed_at < ?",
+                               (os.getpid(), now - CLAIM_HOURS * 3600))
+            self._conn.executemany(
+                "INSERT INTO seed_claims (arena, a_name, b_name, conditions, first, last, pid, claimed_at) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                [(arena, a, b, conditions, first, first + count - 1, os.getpid(), now) for a, b in pairs_of_bots])
+        return first, top_stored, top_claimed
 
     def running_score(self, player: str, arena: str, opponent: str, conditions: str = "") -> list[float]:
         """Score in percent (0..100) after each counted game, oldest first, for a plot."""

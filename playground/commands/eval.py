@@ -213,22 +213,21 @@ def first_seed(args: argparse.Namespace, store, pairs_of_bots: list[tuple[str, s
     that play a seed alike would play the stored games again, copies the tallies count twice."""
     if args.seed is not None:
         return args.seed
-    top = None
-    if store is not None:
-        for a, b in pairs_of_bots:
-            t = store.stored_seeds(args.arena, a, b, 0, argtypes.MAX_SEED, conditions)[1]
-            top = t if top is None or (t is not None and t > top) else top
-    seed = 0 if top is None else top + 1
     reach = pairs if reach is None else reach  # (seeds the run plays from its first: eval's --style games go further)
+    seed, stored, claimed = 0, None, None
+    if store is not None:  # (claimed: a run started alongside, on the same bots, takes the seeds after these)
+        seed, stored, claimed = store.claim_new_seeds(args.arena, pairs_of_bots, reach, conditions)
+    bots = 'these bots' if len(pairs_of_bots) == 1 else 'these pairings'
+    held = (f"the store holds games of {bots} on seeds up to {stored}" if stored is not None else "")
+    if claimed is not None and (stored is None or claimed > stored):
+        held += (" and " if held else "") + f"a run still going plays {bots} on seeds up to {claimed}"
     if seed + reach - 1 > argtypes.MAX_SEED:  # (seeds end at 2**32 - 1: after a run given such a high --seed)
-        raise CliError(f"the store holds games of {'these bots' if len(pairs_of_bots) == 1 else 'these pairings'} on "
-                       f"seeds up to {top}, and the {reach} seeds this run plays after it would pass the last seed, "
+        raise CliError(f"{held}, and the {reach} seeds this run plays after it would pass the last seed, "
                        f"{argtypes.MAX_SEED}: give --seed S for its first (--seed 0 plays the first seeds again)")
     if seed:
         which = f"seed {seed}" if pairs == 1 else f"seeds {seed}..{seed + pairs - 1}"
-        print(f"playground {command}: {which}: the store holds games of "
-              f"{'these bots' if len(pairs_of_bots) == 1 else 'these pairings'} on seeds up to {top}, and this run "
-              f"plays new ones (--seed 0 plays the first seeds again)", file=sys.stderr, flush=True)
+        print(f"playground {command}: {which}: {held}, and this run plays new ones (--seed 0 plays the first seeds "
+              f"again)", file=sys.stderr, flush=True)
     return seed
 
 

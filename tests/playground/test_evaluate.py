@@ -72,6 +72,32 @@ def test_a_tournament_says_before_playing_which_pairings_the_store_holds_on_its_
     assert "the store already holds 2 games of random vs heuristic:2 with seeds in 0..0" in err and "--seed 1" in err
 
 
+def test_two_evals_of_the_same_bots_started_at_once_play_different_seeds(capsys, tmp_path):
+    # both read the store before either stored a game: they played one set of seeds twice, counted twice
+    import subprocess
+    import sys
+
+    db = tmp_path / "p.sqlite3"
+    holder = subprocess.Popen(  # another eval's process, its 50 pairs claimed, its games not stored yet
+        [sys.executable, "-c", "import sys, time; from playground.store import Store; "
+         "Store(sys.argv[1]).claim_new_seeds('tank', [('heuristic:2', 'random')], 50); print('claimed', flush=True); "
+         "time.sleep(60)", str(db)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "claimed"
+        assert main(["eval", "tank", "random", "heuristic:2", "--games", "4", "--db", str(db), "--json"]) == 0
+    finally:
+        holder.kill()
+        holder.wait()
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["seeds"] == [50, 51]  # (either way round: one pairing)
+    assert "seeds 50..51: a run still going plays these bots on seeds up to 49" in captured.err, captured.err
+    # a claim lapses with its run: the seeds it never played are free again, after the stored ones
+    code, later = _eval(capsys, "tank", "random", "heuristic:2", "--games", "2", "--db", str(db))
+    assert code == 0 and later["seeds"] == [52, 52]  # (first and last)
+    with Store(db) as store:
+        assert store.claim_new_seeds("tank", [("random", "heuristic:3")], 3) == (0, None, None)
+
+
 def test_without_seed_a_rerun_plays_the_seeds_after_the_stored_ones_so_the_tallies_count_no_copies(capsys, tmp_path):
     db = str(tmp_path / "p.sqlite3")
     code, first = _eval(capsys, "tank", "heuristic:2", "random", "--games", "4", "--db", db)
