@@ -64,6 +64,37 @@ def file_lock(path: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+class DatasetBusy(RuntimeError):
+    """Another process is generating rounds into the dataset: a second writer would record
+    the same seeds again (both read the dataset's seeds before either wrote)."""
+
+
+@contextlib.contextmanager
+def sole_generator(folder: Path) -> Iterator[None]:
+    """Hold the dataset's generate lock (``.NAME.generating`` beside ``folder``) for the block, or
+    raise ``DatasetBusy`` at once while another process holds it. The system drops the lock
+    with its process, so a killed run leaves nothing to clear."""
+    path = folder.parent / f".{folder.name}.generating"
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip()
+            raise DatasetBusy(f"another `playground demos generate` (pid {holder or '?'}) is recording into "
+                              f"{folder} now; wait for it to finish, or give --player NAME for a dataset of "
+                              f"its own") from None
+        try:
+            f.seek(0)
+            f.truncate()
+            f.write(str(os.getpid()))
+            f.flush()
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def fsync_file(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:

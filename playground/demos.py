@@ -32,7 +32,8 @@ import numpy as np
 
 from envs.arena import DECISION_INTERVAL, EVENT_KINDS, PHYSICS_DT
 from envs.registry import arena_class
-from playground.dataset_files import EPISODES_DIR, MAIN_DATA, METADATA, file_lock, lock_path, round_arrays_problem
+from playground.dataset_files import (EPISODES_DIR, MAIN_DATA, METADATA, file_lock, lock_path,
+                                     round_arrays_problem, sole_generator)
 from playground.errors import did_you_mean
 from playground.recorder import (
     EVENT_ROWS,
@@ -686,90 +687,91 @@ def generate(
     o_pol = make_policy(opponent, arena)
     # scripted data can be regenerated: no fsync per round (a kill still loses at most one)
     rec = Recorder(root, arena, player or f"script-{teacher}", input_device="script", dart_level=dart, durable=False)
-    try:
-        held = rec.summary()
-    except DatasetError as exc:
-        if seed is None:  # its seeds are unknown: counting from 0 would record copies of rounds it holds
-            raise DatasetError(exc.path, f"{exc.reason.split('; `playground demos repair', 1)[0]}; its rounds' seeds "
-                               f"cannot be read, so new rounds could copy old ones: run `playground demos repair "
-                               f"{rec.dataset_id}` first (it keeps every readable round), or give --seed for where "
-                               f"the new rounds start") from None
-        held = None  # (the seed was given: the new rounds still go in)
-    before = list(held.episode_meta) if held is not None else []
-    seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
-    a = arena_class(arena)(time_limit=time_limit)
+    with sole_generator(rec.path):  # (two runs at once would both start after the seeds held: copies)
+        try:
+            held = rec.summary()
+        except DatasetError as exc:
+            if seed is None:  # its seeds are unknown: counting from 0 would record copies of rounds it holds
+                raise DatasetError(exc.path, f"{exc.reason.split('; `playground demos repair', 1)[0]}; its rounds' seeds "
+                                   f"cannot be read, so new rounds could copy old ones: run `playground demos repair "
+                                   f"{rec.dataset_id}` first (it keeps every readable round), or give --seed for where "
+                                   f"the new rounds start") from None
+            held = None  # (the seed was given: the new rounds still go in)
+        before = list(held.episode_meta) if held is not None else []
+        seeds = [int(m["seed"]) for m in before if isinstance(m.get("seed"), (int, np.integer))]
+        a = arena_class(arena)(time_limit=time_limit)
 
-    # seed -> the held episode a round on that seed would repeat exactly
-    copies = {int(m["seed"]): m.get("id", k) for k, m in reversed(list(enumerate(before)))
-              if _same_play(m, t_pol.spec, o_pol.spec, dart, dart_switch, a.time_limit, a.version)}
-    if seed is None:
-        seed = max(seeds, default=-1) + 1
-    elif (held_ep := copies.get(seed)) is not None:  # a rerun with the same --seed: every round would be a copy
-        raise DatasetError(rec.path, f"seed {seed} is already recorded with this teacher, opponent, noise and time "
-                           f"limit (episode {held_ep}), so its round would be a copy: leave --seed out to start after "
-                           f"the highest seed held ({max(seeds)}), or give --player NAME for a dataset of its own")
-    target = minutes * 60.0
-    done_s = 0.0
-    rounds = steps = wins = losses = draws = 0
-    stopped_at = None
-    start = time.perf_counter()
-    bar = tqdm(total=round(target), unit="s", desc=f"{arena} {teacher} vs {opponent}", disable=progress is False if progress is not None else None, leave=False)
-    try:
-        while done_s < target:
-            round_seed = seed + rounds
-            if round_seed in copies:  # the rounds from here on are held already
-                stopped_at = round_seed
-                break
-            seat = round_seed % 2  # (by the seed, not the run's count: short runs appended in turn use both seats)
-            a.reset(round_seed)
-            ss = np.random.SeedSequence(round_seed)
-            s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
-            rng = np.random.default_rng([round_seed, NOISE_STREAM])  # this round's DART noise and random spells
-            held_row, held_until, held_spell = None, -1, -1
-            t_pol.reset(s_t)
-            o_pol.reset(s_o)
-            rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit,
-                            time_limit_s=float(a.time_limit),  # (in the metadata too: a rerun's copies are told by it)
-                            **({"dart_switch": float(dart_switch)} if dart_switch else {}))
-            while not a.done:
-                tick = time.perf_counter()
-                obs = a.observe(seat)
-                clean = np.asarray(t_pol.act(obs), np.float32)
-                executed = dart_perturb(clean, dart, rng, a.controller) if dart > 0 else clean
-                spell = int(a.step_count * PHYSICS_DT / dart_switch) if dart_switch else 0
-                if spell % 2 == 1:  # a random spell
-                    if a.step_count >= held_until or spell != held_spell:  # (each spell draws its own first row)
-                        held_spell = spell
-                        held_row = a.actions.table[int(rng.integers(len(a.actions.table)))]
-                        held_until = a.step_count + round(RANDOM_HOLD_SECONDS / PHYSICS_DT)
-                    executed = held_row
-                theirs = np.asarray(o_pol.act(a.observe(1 - seat)), np.float32)
-                c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
-                events = []
-                c0, c1 = a.controller.validate(c0), a.controller.validate(c1)
-                for _ in range(DECISION_INTERVAL):
-                    rec.log_step(c0, c1)  # replay log: executed controls of both seats
-                    events.extend(a.step_trusted(c0, c1))
-                    if a.done:
-                        break
-                rec.record(  # every end terminates, a draw on time too (time_left is observed)
-                    obs, clean, reward=outcome_reward(a, seat), terminated=a.done, truncated=False,
-                    info={"events": events, "step": a.step_count, "executed": executed,
-                          "frame_time": time.perf_counter() - tick},
-                )
-            saved = rec.end_round(a.observe(seat), winner=a.winner, end_cause=a.end_cause, score=a.score())
-            rounds += 1
-            if saved is not None:
-                steps += saved.steps
-                done_s += saved.seconds
-                bar.update(min(round(target), round(done_s)) - bar.n)
-            if a.winner is None:
-                draws += 1
-            elif a.winner == seat:
-                wins += 1
-            else:
-                losses += 1
-    finally:
-        bar.close()
-    return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws,
-                          first_seed=seed, rounds_before=len(before), stopped_at_copy=stopped_at)
+        # seed -> the held episode a round on that seed would repeat exactly
+        copies = {int(m["seed"]): m.get("id", k) for k, m in reversed(list(enumerate(before)))
+                  if _same_play(m, t_pol.spec, o_pol.spec, dart, dart_switch, a.time_limit, a.version)}
+        if seed is None:
+            seed = max(seeds, default=-1) + 1
+        elif (held_ep := copies.get(seed)) is not None:  # a rerun with the same --seed: every round would be a copy
+            raise DatasetError(rec.path, f"seed {seed} is already recorded with this teacher, opponent, noise and time "
+                               f"limit (episode {held_ep}), so its round would be a copy: leave --seed out to start after "
+                               f"the highest seed held ({max(seeds)}), or give --player NAME for a dataset of its own")
+        target = minutes * 60.0
+        done_s = 0.0
+        rounds = steps = wins = losses = draws = 0
+        stopped_at = None
+        start = time.perf_counter()
+        bar = tqdm(total=round(target), unit="s", desc=f"{arena} {teacher} vs {opponent}", disable=progress is False if progress is not None else None, leave=False)
+        try:
+            while done_s < target:
+                round_seed = seed + rounds
+                if round_seed in copies:  # the rounds from here on are held already
+                    stopped_at = round_seed
+                    break
+                seat = round_seed % 2  # (by the seed, not the run's count: short runs appended in turn use both seats)
+                a.reset(round_seed)
+                ss = np.random.SeedSequence(round_seed)
+                s_t, s_o = (int(x.generate_state(1)[0]) for x in ss.spawn(2))
+                rng = np.random.default_rng([round_seed, NOISE_STREAM])  # this round's DART noise and random spells
+                held_row, held_until, held_spell = None, -1, -1
+                t_pol.reset(s_t)
+                o_pol.reset(s_o)
+                rec.begin_round(seed=round_seed, seat=seat, opponent=o_pol.spec, teacher=t_pol.spec, time_limit=a.time_limit,
+                                time_limit_s=float(a.time_limit),  # (in the metadata too: a rerun's copies are told by it)
+                                **({"dart_switch": float(dart_switch)} if dart_switch else {}))
+                while not a.done:
+                    tick = time.perf_counter()
+                    obs = a.observe(seat)
+                    clean = np.asarray(t_pol.act(obs), np.float32)
+                    executed = dart_perturb(clean, dart, rng, a.controller) if dart > 0 else clean
+                    spell = int(a.step_count * PHYSICS_DT / dart_switch) if dart_switch else 0
+                    if spell % 2 == 1:  # a random spell
+                        if a.step_count >= held_until or spell != held_spell:  # (each spell draws its own first row)
+                            held_spell = spell
+                            held_row = a.actions.table[int(rng.integers(len(a.actions.table)))]
+                            held_until = a.step_count + round(RANDOM_HOLD_SECONDS / PHYSICS_DT)
+                        executed = held_row
+                    theirs = np.asarray(o_pol.act(a.observe(1 - seat)), np.float32)
+                    c0, c1 = (executed, theirs) if seat == 0 else (theirs, executed)
+                    events = []
+                    c0, c1 = a.controller.validate(c0), a.controller.validate(c1)
+                    for _ in range(DECISION_INTERVAL):
+                        rec.log_step(c0, c1)  # replay log: executed controls of both seats
+                        events.extend(a.step_trusted(c0, c1))
+                        if a.done:
+                            break
+                    rec.record(  # every end terminates, a draw on time too (time_left is observed)
+                        obs, clean, reward=outcome_reward(a, seat), terminated=a.done, truncated=False,
+                        info={"events": events, "step": a.step_count, "executed": executed,
+                              "frame_time": time.perf_counter() - tick},
+                    )
+                saved = rec.end_round(a.observe(seat), winner=a.winner, end_cause=a.end_cause, score=a.score())
+                rounds += 1
+                if saved is not None:
+                    steps += saved.steps
+                    done_s += saved.seconds
+                    bar.update(min(round(target), round(done_s)) - bar.n)
+                if a.winner is None:
+                    draws += 1
+                elif a.winner == seat:
+                    wins += 1
+                else:
+                    losses += 1
+        finally:
+            bar.close()
+        return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws,
+                              first_seed=seed, rounds_before=len(before), stopped_at_copy=stopped_at)

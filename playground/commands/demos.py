@@ -71,8 +71,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     a = add("export", "write a dataset as npz (flat arrays) or csv (a row per decision)")
     a.add_argument("dataset_id", metavar="ID", help=ID_HELP)
-    a.add_argument("--format", choices=("npz", "csv"), default="npz", help="output format (default: npz)")
-    a.add_argument("--out", required=True, help="output file (.npz is added for npz when missing)")
+    a.add_argument("--format", choices=("npz", "csv"), default=None,
+                   help="output format (default: from --out's ending, .csv or .npz; npz for any other)")
+    a.add_argument("--out", required=True, help="output file (.npz is added for npz when it has another ending)")
     a.add_argument("--force", action="store_true", help="replace --out if it exists")
     a.set_defaults(func=run_export)
 
@@ -329,7 +330,12 @@ def _table(rows: list[list[str]], header: list[str]) -> list[str]:
 def run_export(args: argparse.Namespace) -> int:
     from playground.demos import export
 
-    path, rows = export(args.dataset_id, args.format, args.out, args.root, force=args.force)
+    ending = Path(args.out).suffix.lower()
+    fmt = args.format or ("csv" if ending == ".csv" else "npz")
+    if ending in (".csv", ".npz") and ending != f".{fmt}":  # csv text in x.npz would not load as npz
+        raise CliError(f"--out {args.out} ends in {ending}, but --format is {fmt}: give an --out ending in .{fmt}, "
+                       f"or leave --format out (it follows the ending)")
+    path, rows = export(args.dataset_id, fmt, args.out, args.root, force=args.force)
     print(f"wrote {rows} decisions of {args.dataset_id} to {path}")
     return 0
 
@@ -527,6 +533,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 @_guard
 def run_generate(args: argparse.Namespace) -> int:
+    from playground.dataset_files import DatasetBusy
     from playground.demos import DatasetError, generate, summary
 
     if not args.minutes > 0:
@@ -547,7 +554,7 @@ def run_generate(args: argparse.Namespace) -> int:
             dart=args.dart, dart_switch=args.dart_switch, seed=args.seed, time_limit=args.time_limit,
             progress=False if args.json else None,
         )
-    except DatasetError as exc:  # a damaged dataset whose seeds cannot be read: repair it first
+    except (DatasetError, DatasetBusy) as exc:  # a damaged dataset whose seeds cannot be read; another run in it
         raise CliError(str(exc)) from None
     except KeyboardInterrupt:  # each round is committed as it ends: say what a Ctrl-C kept
         print(f"playground demos generate: interrupted; the rounds finished before it are kept"

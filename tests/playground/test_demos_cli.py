@@ -768,3 +768,43 @@ def test_a_ctrl_c_in_generate_says_the_finished_rounds_are_kept(tmp_path):
     held = summary("playground/tank/ctrlc-v0", root).episodes
     assert p.returncode == 130 and held >= 2
     assert f"interrupted; the rounds finished before it are kept (playground/tank/ctrlc-v0 holds {held} rounds)" in err, err
+
+
+def test_a_second_generate_into_a_dataset_another_is_recording_into_is_refused(tmp_path, capsys):
+    # both read the seeds held before either wrote, so both recorded the same seeds: copies
+    import subprocess
+    import sys
+
+    root = tmp_path / "demos"
+    holder = subprocess.Popen(  # a generate still recording into race's dataset
+        [sys.executable, "-c", "import sys, time; from playground.recorder import Recorder; "
+         "from playground.dataset_files import sole_generator\n"
+         "with sole_generator(Recorder(sys.argv[1], 'tank', 'race', durable=False).path):\n"
+         "    print('recording', flush=True); time.sleep(60)", str(root)], stdout=subprocess.PIPE, text=True)
+    argv = ["demos", "--root", str(root), "generate", "--arena", "tank", "--minutes", "0.05", "--player", "race"]
+    try:
+        assert holder.stdout.readline().strip() == "recording"
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"another `playground demos generate` (pid {holder.pid}) is recording into" in err, err
+        assert "give --player NAME for a dataset of its own" in err and "Traceback" not in err
+        assert main([*argv[:-1], "racer"]) == 0  # another dataset is free meanwhile
+    finally:
+        holder.kill()
+        holder.wait()
+    capsys.readouterr()
+    assert main(argv) == 0  # its lock went with its process
+    assert "recorded" in capsys.readouterr().out
+
+
+def test_export_takes_its_format_from_the_out_ending_and_refuses_one_that_contradicts_it(seeded_root, tmp_path, capsys):
+    # `--out y.csv` wrote y.csv.npz; `--format csv --out x.npz` wrote csv text that no npz reader loads
+    base = ["demos", "export", "playground/tank/tess-v0", "--root", str(seeded_root)]
+    assert main([*base, "--out", str(tmp_path / "y.csv")]) == 0
+    assert (tmp_path / "y.csv").read_text().startswith("episode") and not (tmp_path / "y.csv.npz").exists()
+    assert main([*base, "--out", str(tmp_path / "z")]) == 0 and (tmp_path / "z.npz").is_file()  # npz by default
+    for fmt, out in (("csv", "x.npz"), ("npz", "x.CSV")):
+        assert main([*base, "--format", fmt, "--out", str(tmp_path / out)]) == 2
+        err = capsys.readouterr().err
+        assert f"but --format is {fmt}" in err and "Traceback" not in err, err
+        assert not (tmp_path / out).exists()
