@@ -53,9 +53,10 @@ TOP_MARGIN = 1.06
 TOP_TILT = 1e-3
 #: chase view: share of the gap to the entity's heading the camera turns per call
 CHASE_EASE = 0.2
-#: the "you" label: this high (m) over the person's entity and this far (m) up their screen from it (so it
-#: does not hide it), moved once it is this far (m) off
-YOU_HEIGHT, YOU_AHEAD, YOU_STEP = 1.2, 0.8, 0.03
+#: the "you" label: this high (m) over the ground and this far (m) right of the person's entity on their
+#: screen, reading rightwards from there (up their screen it hid a tank's barrel aimed at the rival), moved
+#: once it is this far (m) off
+YOU_HEIGHT, YOU_BESIDE, YOU_STEP = 1.2, 0.9, 0.03
 
 
 class ArenaScene:
@@ -150,11 +151,11 @@ class ArenaScene:
                         self._you.visible = False
                 return
             x, y = (float(v) for v in self._drawer.entity_xy(self._state, seat))
-            y += YOU_AHEAD if seat == 0 else -YOU_AHEAD  # (up the screen of that seat's view, top or chase)
+            x += YOU_BESIDE if seat == 0 else -YOU_BESIDE  # (right on that seat's screen: its view is turned)
             with self._atomic():
                 if self._you is None:
                     self._you = self.scene.add_label(self.prefix + "/you", "you", position=(x, y, YOU_HEIGHT),
-                                                     anchor="bottom-center", font_screen_scale=1.2)
+                                                     anchor="center-left", font_screen_scale=1.2)
                 elif self._you_at is None or math.dist(self._you_at, (x, y)) > YOU_STEP:
                     self._you.position = (x, y, YOU_HEIGHT)
                 else:
@@ -165,7 +166,7 @@ class ArenaScene:
 
     @property
     def marked(self) -> tuple[float, float] | None:
-        """Where the "you" label stands (x, y: ``YOU_AHEAD`` up the seat's screen from its entity),
+        """Where the "you" label stands (x, y: ``YOU_BESIDE`` right of its entity on the seat's screen),
         None when hidden or not made: for tests and tools."""
         return self._you_at if self._you is not None and self._you.visible else None
 

@@ -14,7 +14,7 @@ import pytest
 import viser
 
 from envs.registry import make_arena
-from playground.scene import DRAWERS, VIEWS, YOU_AHEAD, ArenaScene
+from playground.scene import DRAWERS, VIEWS, YOU_BESIDE, ArenaScene
 from playground.scene._kit import SEAT_COLORS, SRGB_TO_LINEAR, Batch, box, quat_z, shade
 from playground.scene.shooter import TRACER_LINGER
 
@@ -418,8 +418,8 @@ def test_the_you_label_stands_over_the_persons_own_entity_and_hides_for_two_bots
     for seat in (0, 1):  # the seats swap between rounds: the label follows the seat it is given
         scene.mark(seat)
         x, y = scene._drawer.entity_xy(state, seat)
-        ahead = YOU_AHEAD if seat == 0 else -YOU_AHEAD  # up that seat's screen: over the entity, not on it
-        assert scene.marked == pytest.approx((x, y + ahead), abs=0.031)
+        beside = YOU_BESIDE if seat == 0 else -YOU_BESIDE  # right on that seat's screen: beside the entity, not on it
+        assert scene.marked == pytest.approx((x + beside, y), abs=0.031)
         assert f"{prefix}/you" in nodes_under(server.scene, prefix)
     assert math.dist(scene._drawer.entity_xy(state, 0), scene._drawer.entity_xy(state, 1)) > 0.5
     scene.mark(None)  # watching two bots: nobody here is "you"

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from app_harness import open_tab, wait_for
-from playground.scene import YOU_AHEAD
+from playground.scene import YOU_BESIDE
 
 SHIPPED = "static/bots/tank_dqn.safetensors"
 LISTED = "Tank DQN (tank_dqn.safetensors)"  # the Opponent list's label: friendly name, then file
@@ -280,8 +280,8 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_keeps_them_green(make
         np.testing.assert_array_equal(hulls[1], green_hull)
         assert not np.array_equal(hulls[0], green_hull)
         # the "you" label stands over seat 1's tank now
-        wait_for(lambda: tab.scene.marked is not None and math.dist(  # (YOU_AHEAD up seat 1's screen: -y)
-            tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1) + np.array([0.0, -YOU_AHEAD])) < 0.05,
+        wait_for(lambda: tab.scene.marked is not None and math.dist(  # (YOU_BESIDE right on seat 1's screen: -x)
+            tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1) + np.array([-YOU_BESIDE, 0.0])) < 0.05,
             10, "the you label on seat 1")
         tab.sides_box.value = "always seat 0"  # as picked in the list (viser calls its on_update)
         wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
