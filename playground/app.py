@@ -964,7 +964,7 @@ class TabUI:
                 self.notify(f"Round {data['round']} abandoned", f"It was cut short before its end. {ABANDONED_NOTE}",
                             "gray", seconds=4.0)
             elif outcome != "abandoned":
-                cause = cause_text(data.get("cause") or "", session.arena.end_causes)
+                cause = cause_text(data.get("cause") or "", session.arena.end_causes, data.get("detail") or "")
                 self._last_round_cause = cause
                 if data.get("ends_match"):
                     pass  # the match's toast, next, says how it ended: one toast, not two stacked over the arena

@@ -22,7 +22,9 @@ GOAL_SECONDS = 2.0  # and GOAL this long after one (of game time)
 CAUSE_TEXT = {
     "kill": "knocked out: no health left",
     "double_kill": "both knocked out at once",
-    "ring_out": "pushed off the ring",
+    "ring_out": "off the ring",
+    "ring_out:pushed": "pushed off the ring",
+    "ring_out:fell": "off the ring, nobody pushed",  # (no touch in the last 2 s: it drove off by itself)
     "double_ring_out": "both off the ring at once",
     "goals": "time up, more goals wins",
     "stalemate": "time up, both still on the ring",
@@ -33,10 +35,12 @@ CAUSE_TEXT = {
 }
 
 
-def cause_text(cause: str, end_causes: dict[str, str] | None = None) -> str:
-    """How a round ended, in words: ours above, else the arena's own ``end_causes`` entry (an arena
-    added since), else the cause's name."""
-    return CAUSE_TEXT.get(cause) or (end_causes or {}).get(cause) or cause.replace("_", " ")
+def cause_text(cause: str, end_causes: dict[str, str] | None = None, detail: str = "") -> str:
+    """How a round ended, in words: ours above (for ``CAUSE:DETAIL`` first, the detail of the event
+    that ended it: a sumo ring-out "pushed" or "fell"), else the arena's own ``end_causes`` entry (an
+    arena added since), else the cause's name."""
+    return (CAUSE_TEXT.get(f"{cause}:{detail}") or CAUSE_TEXT.get(cause) or (end_causes or {}).get(cause)
+            or cause.replace("_", " "))
 
 
 def status_text(st: dict[str, float]) -> str:

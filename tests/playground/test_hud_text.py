@@ -381,7 +381,9 @@ def test_after_a_blind_session_with_a_person_neither_page_credits_them_with_its_
 def test_a_cause_the_hud_has_no_words_for_reads_as_the_arena_says_it():
     from playground.hud import cause_text
 
-    assert cause_text("ring_out", {"ring_out": "another meaning"}) == "pushed off the ring"  # ours first
+    assert cause_text("ring_out", {"ring_out": "another meaning"}) == "off the ring"  # ours first
+    assert cause_text("ring_out", detail="pushed") == "pushed off the ring"
+    assert cause_text("ring_out", detail="fell") == "off the ring, nobody pushed"  # it drove off by itself
     assert cause_text("paddle_miss", {"paddle_miss": "the ball got past a paddle"}) == "the ball got past a paddle"
     assert cause_text("paddle_miss") == "paddle miss"
 

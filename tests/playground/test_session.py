@@ -1562,3 +1562,18 @@ def test_rounds_a_full_disk_refused_are_stored_once_it_has_room_and_named_in_the
         disk.free()
     with Store(disk.path / "s.sqlite3") as store:
         assert len(store.games()) == 3  # nothing stored twice, nothing half written
+
+
+def test_a_sumo_ball_that_drives_off_by_itself_is_not_told_it_was_pushed(store, tmp_path):
+    # "Round 2: LOSS / pushed off the ring" when the person drove off the edge alone, far from the bot
+    from playground.hud import cause_text
+
+    still = tmp_path / "still.py"  # a rival that never moves: nobody pushes anybody
+    still.write_text("def make_bot(arena):\n    class B:\n        def act(self, obs):\n"
+                     "            return 16  # idle\n    return B()\n")
+    s, pilot, rec = make("sumo", store=store, opponent=f"py:{still}", round_seconds=20.0)
+    pilot.key("KeyD", True)  # straight off the side of the disc
+    run_until(s, lambda: any(k == "round_end" for k, _ in rec.events), limit=4000)
+    end = next(d for k, d in rec.events if k == "round_end")
+    assert end["cause"] == "ring_out" and end["outcome"] == "loss" and end["detail"] == "fell", end
+    assert cause_text(end["cause"], detail=end["detail"]) == "off the ring, nobody pushed"
