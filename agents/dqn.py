@@ -884,7 +884,8 @@ def train(args: Args, progress: bool = True, log=print, command: dict | None = N
                             # training games, exploring moves and all: early on, ε's random moves can win them
                             log(f"[curriculum @ {global_step:,} steps] opponent raised to {curriculum.current}: won "
                                 f"{curriculum.raised_on} of the last {curriculum.window} training games against "
-                                f"{specs[i]} at ε {epsilon:.2f}")
+                                f"{specs[i]} at ε {epsilon:.2f} (training games, exploring moves and all; the "
+                                f"greedy evaluations can read lower while the net catches up)")
                             writer.add_scalar("charts/opponent_level", curriculum.level, global_step)
                         ep_return[i], ep_length[i] = 0.0, 0
                         next_raw, specs[i] = start_episode(i, episode)

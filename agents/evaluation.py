@@ -147,7 +147,7 @@ def overall_score(results: dict[str, EvalResult]) -> float:
     return sum(r.win_rate for r in results.values()) / max(1, len(results))
 
 
-def label_steps_axis(ax) -> None:
+def label_steps_axis(ax, label: str = "training steps (decisions)") -> None:
     """Training steps on the x axis as 250k / 1.5M: no "1e7" offset to multiply in one's head."""
     from matplotlib.ticker import FuncFormatter
 
@@ -158,16 +158,18 @@ def label_steps_axis(ax) -> None:
         return f"{x:g}"
 
     ax.xaxis.set_major_formatter(FuncFormatter(short))
-    ax.set_xlabel("training steps (decisions)")
+    ax.set_xlabel(label)
 
 
 def plot_learning_curve(history: list[dict], path, title: str = "",
-                        marks: tuple[tuple[int, str], ...] | list = ()) -> list[str]:
+                        marks: tuple[tuple[int, str], ...] | list = (),
+                        x_label: str = "training steps (decisions)") -> list[str]:
     """Win rate (with Wilson band) against training steps, one line per opponent, to a PNG.
 
     ``history`` rows: ``{"step": int, "results": {opponent: EvalResult.as_dict()}}``. ``marks``,
     ``(step, opponent)`` pairs, are the curriculum's raises: a dotted line at each, labelled with
-    the opponent it moved to. Returns the texts the plot shows (legend, then marks) for a test to read.
+    the opponent it moved to. ``x_label``: what a step is (an offline run counts gradient steps).
+    Returns the texts the plot shows (legend, then marks) for a test to read.
     """
     import matplotlib
 
@@ -203,7 +205,7 @@ def plot_learning_curve(history: list[dict], path, title: str = "",
         mark_texts.append(text)
     if marks:
         ax.plot([], [], color="grey", ls=":", lw=1, label="training opponent raised")
-    label_steps_axis(ax)
+    label_steps_axis(ax, x_label)
     ax.set_ylabel("win rate % (95% Wilson)")
     ax.set_ylim(-3, 103)  # a line at 0% or 100% clear of the frame
     ax.grid(alpha=0.3)

@@ -150,7 +150,7 @@ def _dqn(args: argparse.Namespace):
             curriculum=True if args.curriculum else (False if args.no_curriculum else None),
             reward=args.reward,
             out=str(args.out),
-            log_dir=args.log_dir,
+            log_dir=_run_log_dir(args),
             eval_every=args.eval_every,
             eval_games=args.eval_games,
             name=args.name,
@@ -325,7 +325,7 @@ def _distill(args: argparse.Namespace):
 def ppo_args(args: argparse.Namespace):
     """The ``SelfPlayArgs`` for ``train ARENA ppo``: the preset's (for sumo, "default" is the
     shipped bot's recipe) with the command-line flags on top."""
-    from agents.selfplay import PPO_PRESETS, default_log_dir, recipe_args
+    from agents.selfplay import PPO_PRESETS, recipe_args
     from agents.selfplay_rewards import DENSE_ARENA
 
     if args.preset not in PPO_PRESETS:
@@ -357,7 +357,7 @@ def ppo_args(args: argparse.Namespace):
         # the dense terms are sumo's: elsewhere the sparse win/loss outcome alone
         dense=None if args.arena in DENSE_ARENA.values() else "none",
     )
-    targs.log_dir = args.log_dir or default_log_dir(targs)
+    targs.log_dir = _run_log_dir(args)
     if args.lstm:
         # the recipe's warm start trains an MLP actor, and its finalists replay MLP snapshots
         # (an explicit --finalists K stays, for train_selfplay to refuse)
@@ -428,12 +428,24 @@ DEFAULT_AXIS_LEVELS = 3
 DEFAULT_MAX_UNEXPRESSED = 0.05
 
 
-def _tensorboard_dir(args: argparse.Namespace, log_dir: str | None) -> str:
-    """The folder to point TensorBoard at: the --log-dir given, else the runs folder that holds
-    this run beside the earlier ones (so they can be compared)."""
+def _run_log_dir(args: argparse.Namespace) -> str:
+    """This run's TensorBoard folder: the --log-dir given, else runs/ (under the working folder, as
+    TensorBoard users expect) named as the checkpoint is, so a curve and its bot are found together
+    (the checkpoint's metadata keeps it too)."""
     if args.log_dir is not None:
         return str(args.log_dir)
-    return str(Path(log_dir).parent) if log_dir else "runs"
+    run = Path("runs") / (Path(args.out).stem if args.out else f"{args.arena}_{args.algo.replace('-', '_')}_seed{args.seed}")
+    if run.exists():  # an earlier run to the same --out: its events kept apart from this one's
+        run = run.with_name(f"{run.name}_{time.strftime('%Y%m%d-%H%M%S')}")
+    return str(run)
+
+
+def _tensorboard_dir(args: argparse.Namespace, log_dir: str | None) -> str:
+    """The TensorBoard command's folder: the --log-dir given, else the runs folder that holds this
+    run beside the earlier ones (so they can be compared), and which of them this run is."""
+    if args.log_dir is not None or not log_dir:
+        return str(args.log_dir or "runs")
+    return f"{Path(log_dir).parent} (this run: {log_dir})"
 
 
 def _print_results(results: dict[str, dict], indent: str) -> None:
@@ -748,7 +760,8 @@ def _train_and_report(args: argparse.Namespace) -> int:
         from agents.evaluation import plot_learning_curve
 
         plot_learning_curve(result.history, png, title=f"{args.arena} {args.algo} (seed {args.seed})",
-                            marks=getattr(result, "curriculum_raises", ()))
+                            marks=getattr(result, "curriculum_raises", ()),
+                            x_label="gradient steps (offline: no play)" if args.offline else "training steps (decisions)")
     print()
     took = took_line(result.seconds, getattr(result, "check_seconds", 0.0))
     imitation = args.algo in IMITATION  # trained once on its data: samples, and one checkpoint, not a best of many

@@ -316,7 +316,9 @@ def test_cli_tiny_training_run_plays_a_match(tmp_path, capsys, monkeypatch):
     assert code == 0, text
     assert out.exists() and out.with_suffix(".png").stat().st_size > 1000
     assert "best checkpoint" in text and "heuristic:5" in text
-    assert list((tmp_path / "runs").glob("tank_dqn_3_*/events.out.tfevents.*"))
+    assert list((tmp_path / "runs" / "tiny").glob("events.out.tfevents.*"))  # named as its checkpoint
+    assert "TensorBoard: tensorboard --logdir runs (this run: runs/tiny)" in text
+    assert load_checkpoint(out, "tank").metadata["training"]["args"]["log_dir"] == "runs/tiny"
     assert main(["match", "--arena", "tank", "--p0", str(out), "--p1", "random", "--games", "2", "--time-limit", "5"]) == 0
     assert main(["match", "--arena", "tank", "--p0", f"dqn:{out}", "--p1", "heuristic:1", "--games", "2", "--time-limit", "5"]) == 0
 
