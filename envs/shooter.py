@@ -295,6 +295,7 @@ class Pickup:
 class ShooterArena(Arena):
     name = "shooter"
     score_name = "health left"
+    objective = "knock the rival out; ammo and med packs lie about the map"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS

@@ -124,6 +124,7 @@ class Tank:
 class TankArena(Arena):
     name = "tank"
     score_name = "health left"
+    objective = "hit the rival's tank 3 times before it hits yours 3 times"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS
@@ -323,6 +324,7 @@ class TankStationaryArena(TankArena):
     """
 
     name = "tank-stationary"
+    objective = "neither tank moves: turn your turret and hit the rival 3 times before it hits you 3 times"
     family = "tank"
     version = 1
     controller = STATIONARY_CONTROLLER

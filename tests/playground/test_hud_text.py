@@ -405,3 +405,14 @@ def test_the_clock_rounds_before_it_splits_minutes_so_it_never_reads_sixty_secon
     assert [mm_ss(t) for t in (59.96, 60.0, 75.34, 0.04, 119.97)] == ["1:00.0", "1:00.0", "1:15.3", "0:00.0", "2:00.0"]
     snap = {**session().snapshot(), "time_left": 59.96}  # a minute's round, just begun
     assert "clock\u00a01:00.0" in hud_markdown(snap, 0) and "0:60" not in hud_markdown(snap, 0)  # (never wrapped apart)
+
+
+def test_a_matchs_first_countdown_says_what_the_arena_asks_of_the_person(arena_name):
+    from envs.registry import arena_class
+
+    snap = session(arena_name).snapshot()
+    assert snap["phase"] == "countdown" and snap["round"] == 1
+    objective = arena_class(arena_name).objective
+    assert objective and f"_Your aim: {objective}._" in hud_markdown(snap, 0)
+    assert "Your aim" not in hud_markdown({**snap, "round": 2}, 0)  # once a match, not every round
+    assert "Your aim" not in hud_markdown({**snap, "phase": "playing"}, 0)
