@@ -175,7 +175,7 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         head += " · not tallied (a bot drove)"
     if snap.get("branched"):
         head += " · ⑂ from replay (not tallied)"
-    me_line = (f"**{clipped(label(full[me]))}** (seat {me}): {status_text(snap['status'][me])} · {snap['speed']}×" if spectating
+    me_line = (f"**{clipped(label(full[me]))}** (seat {me}): {status_text(snap['status'][me])}" if spectating
                else f"**You** ({clipped(full[me])}, {SEAT_COLOR_NAMES[0]}): {status_text(snap['status'][me])}"
                + reload_hint(snap["status"][me]))
     overtime = snap.get("overtime_left")  # soccer's sudden death: the clock has run out, the cap has not
@@ -185,6 +185,8 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         clock_text = f"**OVERTIME**, next goal wins · {mm_ss(overtime)} left"
     else:
         clock_text = f"clock\u00a0{mm_ss(clock)}"  # (a no-break space: the time wrapped alone onto its own line)
+    if spectating:  # (the speed on the round's line: beside seat 0's numbers it read as one of them)
+        clock_text += f" · {snap['speed']}×\u00a0speed"
     if snap.get("blind_over"):  # the score is the hidden opponents', whoever plays the other side now
         # (the person who joined played only some of the rounds, beside a hidden bot: no score of theirs)
         score = (f" · rounds won: {mine} {wins[me]}, the hidden opponents {wins[other]}"

@@ -64,6 +64,8 @@ def test_spectating_names_the_bots_instead_of_you():
     assert "you" not in text.lower() and "them" not in text
     assert "rounds won: heuristic:5 0, heuristic:1 0" in text
     assert "**heuristic:5** (seat 0)" in text
+    lines = text.split("  \n")  # the speed on the round's line, not tacked onto seat 0's numbers
+    assert lines[1].endswith("· 1×\u00a0speed") and "×" not in lines[2], lines
     tick_until(s, lambda: s.phase in ("round_over", "match_over"))
     snap = s.snapshot()
     text = hud_markdown(snap, 0)
