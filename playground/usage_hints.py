@@ -78,7 +78,7 @@ def arena_form_hint(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
     if action is None:
         return ""
     if not action.option_strings:
-        return _arena_option_for_argument(parser, tokens)
+        return _arena_option_for_argument(parser, tokens) or _players_as_arguments(parser, tokens)
     if all(a.option_strings for a in parser._actions):  # with no arguments of its own, every word is a stray
         return _arguments_for_options(parser, tokens)
     return ""
@@ -132,6 +132,27 @@ def _arena_option_for_argument(parser: argparse.ArgumentParser, tokens: list[str
     if not value and at < len(rest) and not rest[at].startswith("-"):
         value = rest.pop(at)
     return f" ({said}: {_line(parser, [value, *rest])})" if value else f" ({said})"
+
+
+def _players_as_arguments(parser: argparse.ArgumentParser, tokens: list[str]) -> str:
+    """eval's hint for ``eval sumo --p0 A --p1 B`` (match's form): the bots are its arguments."""
+    given = {}
+    rest = []
+    it = iter(range(len(tokens)))
+    for i in it:
+        name, eq, value = tokens[i].partition("=")
+        if name in ("--p0", "--p1") and name not in parser._option_string_actions:
+            if not eq and i + 1 < len(tokens):
+                value = tokens[next(it)]
+            given[name] = value
+        else:
+            rest.append(tokens[i])
+    if not given:
+        return ""
+    said = f"{_name(parser)} takes the two bots as its arguments A B, not as --p0 / --p1"
+    if len(given) < 2 or not rest or rest[0] not in ARENAS:
+        return f" ({said})"
+    return f" ({said}: {_line(parser, [rest[0], given['--p0'], given['--p1'], *rest[1:]])})"
 
 
 def _arguments_for_options(parser: argparse.ArgumentParser, tokens: list[str]) -> str:

@@ -126,6 +126,10 @@ BOT = "static/bots/sumo_ppo.safetensors"
      "arena as its first argument, not as --arena: playground train sumo ppo)"),
     (["arenas", "--arena", "sumo"], "playground arenas: error: unrecognized arguments: --arena (arenas takes the arena "
      "as its first argument, not as --arena: playground arenas sumo)"),
+    # match's --p0 / --p1 where eval takes the bots as its arguments
+    (["eval", "sumo", "--p0", "random", "--p1", "heuristic:1", "--games", "4"],
+     "playground eval: error: unrecognized arguments: --p0 --p1 (eval takes the two bots as its arguments A B, not as "
+     "--p0 / --p1: playground eval sumo random heuristic:1 --games 4)"),
     # the arena as an argument where the command takes it as --arena
     (["tallies", "sumo", "--json"], "playground tallies: error: unrecognized arguments: sumo (tallies takes the arena "
      "as an option: playground tallies --arena sumo --json)"),
