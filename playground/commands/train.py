@@ -377,10 +377,12 @@ def _ppo(args: argparse.Namespace):
           + (f"{args.minutes:g} min" if args.minutes else f"{targs.total_steps:,} steps")
           + f", pool window {targs.window}, anchors {', '.join(targs.anchors) or 'none'} (share {targs.anchor_share:g}), "
           + (f"ladder {' > '.join(targs.curriculum)} (climbed at {targs.promote_at:.0%} wins), " if targs.curriculum else "")
-          + f"warm start {targs.warm_start or 'none'}, "
+          + f"warm start {targs.warm_start or ('none (it trains an MLP actor; an LSTM starts from scratch)' if args.lstm else 'none')}, "
           + ("sparse reward only (win/loss; the dense terms are sumo's)" if targs.dense == "none" else f"dense reward {targs.dense}")
           + f", seed {targs.seed}")
-    print(f"  checkpoint {targs.out}; TensorBoard: tensorboard --logdir {_tensorboard_dir(args, targs.log_dir)}")
+    written = Path(targs.out).with_suffix(".zip") if args.lstm else targs.out  # (a recurrent policy is an SB3 file)
+    print(f"  checkpoint {written}{' (with its metadata beside it, .json)' if args.lstm else ''}; "
+          f"TensorBoard: tensorboard --logdir {_tensorboard_dir(args, targs.log_dir)}")
     try:
         summary = train_selfplay(targs, progress=progress_on(args), log=print)  # lines even without the bar
     except ValueError as exc:

@@ -70,6 +70,8 @@ def test_tiny_lstm_run_writes_an_sb3_file_that_plays(tmp_path, capsys):
     printed = capsys.readouterr().out
     zip_path = tmp_path / "sumo_lstm.zip"
     assert "recurrent (LSTM) PPO on sumo" in printed and f"playground eval sumo sb3:{zip_path} heuristic:5" in printed
+    assert f"  checkpoint {zip_path} (with its metadata beside it, .json)" in printed  # the file it writes, not OUT
+    assert "warm start none (it trains an MLP actor; an LSTM starts from scratch)" in printed
     bot = make_policy(f"sb3:{zip_path}", "sumo")
     assert all(r.steps > 0 for r in play_pair("sumo", bot, make_policy("random", "sumo"), 0))
 
