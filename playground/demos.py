@@ -626,6 +626,8 @@ class GenerateResult:
     first_seed: int = 0  # round i played arena seed first_seed + i
     rounds_before: int = 0  # rounds the dataset held already (the new ones were appended to them)
     stopped_at_copy: int | None = None  # the seed whose round the dataset already held, where it stopped early
+    time_limit: float = 0.0  # the new rounds' time limit (s)
+    other_time_limits: tuple[float, ...] = ()  # time limits (s) of held rounds other than the new ones'
 
 
 def _same_play(meta: dict, teacher: str, opponent: str, dart: float, dart_switch: float,
@@ -774,4 +776,6 @@ def generate(
         finally:
             bar.close()
         return GenerateResult(rec.dataset_id, rec.path, rounds, steps, done_s, time.perf_counter() - start, wins, losses, draws,
-                              first_seed=seed, rounds_before=len(before), stopped_at_copy=stopped_at)
+                              first_seed=seed, rounds_before=len(before), stopped_at_copy=stopped_at, time_limit=a.time_limit,
+                          other_time_limits=tuple(sorted({float(t) for m in before if (t := (m.get("extra") or {})
+                                                          .get("time_limit_s")) is not None} - {float(a.time_limit)})))

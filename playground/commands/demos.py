@@ -579,6 +579,10 @@ def run_generate(args: argparse.Namespace) -> int:
     if r.stopped_at_copy is not None:
         print(f"  stopped before seed {r.stopped_at_copy}: the dataset holds that round already (same teacher, opponent "
               "and noise), and the ones after it; leave --seed out to record new rounds")
+    if r.other_time_limits:  # one dataset, rounds of two lengths: a model trained on it learns from both
+        print(f"  note: the dataset also holds rounds with a time limit of "
+              f"{', '.join(f'{t:g}' for t in r.other_time_limits)} s, these {r.time_limit:g} s: training on it mixes "
+              f"them (give --player NAME to keep rounds of another length in a dataset of their own)")
     if r.rounds_before:  # the same player name: a model trained on it before saw fewer rounds
         print(f"  appended to the {r.rounds_before} rounds it held ({r.rounds_before} -> {r.rounds_before + r.rounds}); "
               "--player NAME starts a dataset of its own")

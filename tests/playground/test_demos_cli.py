@@ -808,3 +808,15 @@ def test_export_takes_its_format_from_the_out_ending_and_refuses_one_that_contra
         err = capsys.readouterr().err
         assert f"but --format is {fmt}" in err and "Traceback" not in err, err
         assert not (tmp_path / out).exists()
+
+
+def test_generate_says_when_it_appends_rounds_of_another_length_than_those_held(tmp_path, capsys):
+    root = str(tmp_path / "demos")
+    base = ["demos", "--root", root, "generate", "--arena", "tank", "--player", "mix"]
+    assert main([*base, "--minutes", "0.05"]) == 0
+    assert "note:" not in capsys.readouterr().out  # a new dataset: nothing to mix
+    assert main([*base, "--minutes", "0.02", "--time-limit", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "note: the dataset also holds rounds with a time limit of 60 s, these 2 s: training on it mixes them" in out
+    assert main([*base, "--minutes", "0.02", "--time-limit", "2"]) == 0
+    assert "60 s, these 2 s" in capsys.readouterr().out  # (still: the 60 s rounds are there)
