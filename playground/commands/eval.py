@@ -206,6 +206,12 @@ def warn_conditions(args: argparse.Namespace, command: str) -> None:
               file=sys.stderr)
 
 
+def _total(x: float) -> str:
+    """A scoreboard total as the per-game means are shown: whole counts (goals, health) as integers,
+    else two decimals (sumo's metres from the edge), never "40.387" beside "-0.4586"."""
+    return f"{x:.0f}" if float(x).is_integer() else f"{x:.2f}"
+
+
 def first_seed(args: argparse.Namespace, store, pairs_of_bots: list[tuple[str, str]], pairs: int, command: str,
                conditions: str = "", reach: int | None = None) -> int:
     """``--seed``, or without it the seed after every seed the store holds for these pairs of
@@ -461,7 +467,7 @@ def format_report(o: dict, run_: EvalRun | None = None) -> str:
         f"  ends         {ends}; draws by cause: {draws}",
         *(f"  forfeit      {line}" for line in forfeit_lines(o.get("forfeits") or ())),
         f"  scoreboard   {o['score_name']} at the end: A {o['score_means'][0]:.2f} : B {o['score_means'][1]:.2f} per game, "
-        f"{o['score_totals'][0]:g} : {o['score_totals'][1]:g} in all",
+        f"{_total(o['score_totals'][0])} : {_total(o['score_totals'][1])} in all",
         f"  length       mean {o['mean_game_seconds']:.1f} s of play ({o['mean_game_steps']:.0f} physics steps at 60 Hz)",
         f"  speed        {o['games_per_second']:.1f} games/s, {o['wall_seconds']:.2f} s wall, {o['workers']} worker(s), {o['backend']}",
     ]
