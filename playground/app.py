@@ -297,6 +297,7 @@ class TabUI:
         self.code = code
         self.closed = False
         self._last_round_cause = ""  # how the last round ended, for the match-end toast
+        self._until_started = None  # the "nobody played that round" toast, closed once the round is played
         self._told_next: str | None = None  # the queued bot a match-end toast already named
         self._sheet_paused: Session | None = None  # the match a phone's open panel sheet paused
         self.view = "top"
@@ -827,16 +828,17 @@ class TabUI:
         self.panels.submit(self.refresh_tallies)  # my own match's tallies and ladder, not the friend's
         host.panels.submit(host.refresh_tallies)
 
-    def notify(self, title: str, body: str, color: str | None = None, seconds: float = 4.0) -> None:
+    def notify(self, title: str, body: str, color: str | None = None, seconds: float = 4.0):
+        """Show a toast; its handle (None if the page has gone), for one that should close early."""
         if self.closed:
-            return
+            return None
         try:
             # a joined person's page hides the host's blind opponents as the host's page does
             panel = self.host.blind_panel if self.host is not None else self.blind_panel
             title, body = panel.scrub(title), panel.scrub(body)
-            self.client.add_notification(title, body, auto_close_seconds=seconds, color=color)
+            return self.client.add_notification(title, body, auto_close_seconds=seconds, color=color)
         except Exception:
-            pass
+            return None
 
     def _close_session(self) -> None:
         try:
@@ -1035,7 +1037,15 @@ class TabUI:
                 first += " (the terminal running playground shows the traceback)"
             self.notify("Problem", first, "red")
         elif kind == "notice":
-            self.notify(data["title"], data["message"], data.get("color"), seconds=6.0)
+            shown = self.notify(data["title"], data["message"], data.get("color"), seconds=6.0)
+            if data.get("until") == "started":  # ("press a key to play it again": wrong once a key did)
+                self._until_started = shown
+        elif kind == "started" and self._until_started is not None:
+            shown, self._until_started = self._until_started, None
+            try:
+                shown.remove()
+            except Exception:  # closed already, or the page has gone
+                pass
         elif kind == "bot_failed":
             if self.host is None:  # the whole message, with the bot's traceback, where its author looks
                 print(f"playground: bot {data['spec']} failed: {data['message']}", file=sys.stderr, flush=True)

@@ -1142,7 +1142,7 @@ class Session:
         """Nobody played the round just over: drop it (no result, tally or demonstration) and
         wait for a key before playing it again."""
         self.rec.abort(started=False)  # (tags given for it go to the round played instead)
-        self._emit("notice", title="Nobody played that round", color="yellow",
+        self._emit("notice", title="Nobody played that round", color="yellow", until="started",  # (gone once played)
                    message="No key, stick or touch all round, so it does not count: not in the match, the tallies "
                            "or the recording. Press a key to play it again.")
         if self.pending_opponent is not None:  # a switch queued for the next round starts its match, as a round end does

@@ -377,3 +377,23 @@ def test_a_round_cut_short_says_so_and_a_closed_pages_round_is_told_to_its_next_
     finally:
         page2.close()
         wait_for(lambda: tab2.closed, 10, "the second tab to close")
+
+
+def test_the_nobody_played_toast_closes_once_the_round_is_played(make_app):
+    # it said "press a key to play it again" for seconds after a key had
+    app = make_app("tank", round_seconds=1.0, countdown=0.2, result_seconds=0.2, best_of=5)
+    page, tab = open_tab(app)
+    try:
+        tab.pilot.key("KeyW", True)  # round 1: played
+        wait_for(lambda: tab.session.phase == "playing" and tab.session.arena.step_count > 10, 20, "round 1 played")
+        tab.pilot.key("KeyW", False)
+        wait_for(lambda: tab.session.idle_paused, 30, "round 2, which nobody played, voided")
+        toast = wait_for(lambda: tab._until_started, 10, "the toast's handle")
+        assert page.saw("Nobody played that round") and not toast._impl.removed
+        tab.pilot.key("KeyD", True)  # back: the round is played again, and the toast goes
+        wait_for(lambda: toast._impl.removed, 10, "the toast closed")
+        assert tab._until_started is None
+        tab.pilot.key("KeyD", False)
+    finally:
+        page.close()
+        wait_for(lambda: tab.closed, 10, "the tab to close with its page")
