@@ -1406,7 +1406,9 @@ class Session:
             row = dict(player=seat.name, arena=self.arena_name, opponent=other.opponent_name, outcome=mine, seat=i,
                        seed=self.round_seed, steps=self.arena.step_count, end_cause=cause,
                        match_id=self.match_id, source="ui", opponent_version=other.version,
-                       conditions=self.conditions, played_at=time.time())
+                       conditions=self.conditions, played_at=time.time(),
+                       # (a blind session's match is its schedule, not a best-of series)
+                       best_of=None if self.blind is not None else self.best_of, play_all=self.play_all)
             try:
                 gid = self.store.record_round(**row)
             except ValueError as exc:  # a row the store can never take (no name): trying again would not help

@@ -155,6 +155,8 @@ _ADDED_COLUMNS = (
     ("games", "a_version", "TEXT"),
     ("games", "b_version", "TEXT"),
     ("games", "conditions", "TEXT NOT NULL DEFAULT ''"),
+    ("matches", "best_of", "INTEGER"),  # a web UI series' planned length (NULL: an eval run, a blind session)
+    ("matches", "play_all", "INTEGER"),  # 1: every one of best_of rounds is played (a fixed series)
 )
 
 
@@ -496,10 +498,12 @@ class Store:
         table, col = ("players", "name") if kind == "player" else ("policies", "spec")
         self._conn.execute(f"INSERT OR IGNORE INTO {table} ({col}, created_at) VALUES (?, ?)", (name, now))
 
-    def _ensure_match(self, match_id: str, arena: str, a: str, b: str, source: str, now: float) -> None:
+    def _ensure_match(self, match_id: str, arena: str, a: str, b: str, source: str, now: float,
+                      best_of: int | None = None, play_all: bool = False) -> None:
         self._conn.execute(
-            "INSERT OR IGNORE INTO matches (id, arena, a_name, b_name, source, created_at) VALUES (?, ?, ?, ?, ?, ?)",
-            (match_id, arena, a, b, source, now),
+            "INSERT OR IGNORE INTO matches (id, arena, a_name, b_name, source, created_at, best_of, play_all)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+            (match_id, arena, a, b, source, now, best_of, int(bool(play_all)) if best_of is not None else None),
         )
 
     def _insert_game(self, row: tuple) -> int:
@@ -537,8 +541,11 @@ class Store:
         opponent_version: str | None | object = NOW,
         conditions: str = "",
         played_at: float | None = None,
+        best_of: int | None = None,
+        play_all: bool = False,
     ) -> int:
         """Record one round a person played, outcome from the player's view; return the row id.
+        ``best_of`` / ``play_all``: the series the round belongs to, as planned (kept with its match).
         ``conditions``: how the round differed from the arena's own (``playground.conditions``).
         ``played_at``: when it ended (default now; a round stored late, after a full disk, keeps its time).
 
@@ -565,7 +572,7 @@ class Store:
             self._ensure_side(player, "player", now)
             self._ensure_side(opponent[len(HUMAN_PREFIX):] if opp_kind == "player" else opponent, opp_kind, now)
             if match_id is not None:
-                self._ensure_match(match_id, arena, player, opponent, source, now)
+                self._ensure_match(match_id, arena, player, opponent, source, now, best_of, play_all)
             return self._insert_game(
                 (match_id, arena, player, "player", opponent, opp_kind, seat, outcome, seed,
                  int(steps), end_cause or "", source, now, None, opponent_version, conditions)
@@ -790,6 +797,14 @@ class Store:
             points += 1.0 if o == "win" else 0.5 if o == "draw" else 0.0
             out.append(100.0 * points / n)
         return out
+
+    def match_plans(self) -> dict[str, tuple[int, bool]]:
+        """Each web UI series' planned length: match id -> (best_of, play_all). Matches stored
+        without one (eval runs, blind sessions, stores from before it was kept) are left out."""
+        if "best_of" not in {r[1] for r in self._query("PRAGMA table_info(matches)")}:  # an older file, read only
+            return {}
+        return {m: (int(n), bool(a)) for m, n, a in self._query(
+            "SELECT id, best_of, play_all FROM matches WHERE best_of IS NOT NULL")}
 
     def games(self, *, match_id: str | None = None, arena: str | None = None, source: str | None = None,
               current_versions: bool = False, conditions: str | None = None) -> list[dict]:

@@ -42,7 +42,7 @@ GAME_COLUMNS = ("game", "time", "arena", "match", "source", "blind", "conditions
                 "seed", "physics_steps", "seconds", "end_cause")
 MATCH_COLUMNS = ("match", "started", "arena", "source", "blind", "conditions", "player", "opponent", "games", "wins",
                  "draws", "losses", "abandoned", "not_counted", "score", "wilson_low", "wilson_high", "seat0_games",
-                 "seat1_games")
+                 "seat1_games", "best_of", "play_all")
 COLUMN_DOCS = (
     "Columns: game (the store's row id), time (when it was stored, local ISO 8601), match (the series it "
     "belongs to: a best-of-N match in the web UI, one eval or tournament pairing), source (ui, eval, "
@@ -96,7 +96,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "own); default: every game, its conditions in a column")
     p.add_argument("--per-match", action="store_true",
                    help="one row per match (series) instead of per game: W-D-L, score and its interval, and "
-                        "its counted games in each seat (seats 0/1: the web UI swaps a person's seat)")
+                        "its counted games (of the series' planned length: 7 of 10, 3, best of 5) and those in each "
+                        "seat (seats 0/1: the web UI swaps a person's seat)")
     p.add_argument("--format", choices=FORMATS, default="table", help="table (default), csv or json")
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write to FILE instead of the terminal (missing folders are made)")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
@@ -172,9 +173,10 @@ def game_rows(store, *, arena=None, player=None, opponent=None, since=None, sour
     return out
 
 
-def match_rows(games: list[dict]) -> list[dict]:
+def match_rows(games: list[dict], plans: dict[str, tuple[int, bool]] | None = None) -> list[dict]:
     """One row of ``MATCH_COLUMNS`` per match of ``games`` (a game stored without a match is its
-    own), in the order of their first game; W-D-L from the player's side, counted games only."""
+    own), in the order of their first game; W-D-L from the player's side, counted games only.
+    ``plans``: a web UI series' planned length by match id (``Store.match_plans``)."""
     by_match: dict[tuple, list[dict]] = {}
     for g in games:  # (a match between two people holds each one's rows: one row per side)
         by_match.setdefault((g["match"] or f"game {g['game']}", g["player"]), []).append(g)
@@ -195,6 +197,9 @@ def match_rows(games: list[dict]) -> list[dict]:
             "score": round((w + 0.5 * d) / n, 4) if n else None,
             "wilson_low": round(low, 4) if n else None, "wilson_high": round(high, 4) if n else None,
             "seat0_games": seats.count(0), "seat1_games": seats.count(1),
+            # the series as planned: a study's 10-game matchup reads "of 10" (None: an eval, a blind session)
+            "best_of": (plans or {}).get(first["match"], (None, None))[0],
+            "play_all": (plans or {}).get(first["match"], (None, None))[1],
         })
     return out
 
@@ -237,7 +242,7 @@ def _table(rows: list[dict], per_match: bool) -> str:
         head = ("match", "started", "arena", "player", "opponent", "W-D-L", "games", "seats 0/1", "score", "95% CI",
                 "abandoned", "note")
         body = [(r["match"][:8], r["started"][:16].replace("T", " "), r["arena"], _short(r["player"]), _short(r["opponent"]),
-                 f"{r['wins']}-{r['draws']}-{r['losses']}", str(r["games"]), f"{r['seat0_games']}/{r['seat1_games']}",
+                 f"{r['wins']}-{r['draws']}-{r['losses']}", _games_of(r), f"{r['seat0_games']}/{r['seat1_games']}",
                  "–" if r["score"] is None else f"{100 * r['score']:.1f}%",
                  "–" if r["score"] is None else f"{100 * r['wilson_low']:.1f}%–{100 * r['wilson_high']:.1f}%",
                  str(r["abandoned"]), "blind" if r["blind"] else "")
@@ -251,6 +256,14 @@ def _table(rows: list[dict], per_match: bool) -> str:
              ("blind " if r["blind"] else "") + ("" if r["counted"] or r["outcome"] == "abandoned" else "not counted"))
             for r in rows]
     return aligned(*_with_conditions(head, body, rows, apart, at=3), right={0, 7, 9, 10} if apart else {0, 6, 8, 9})
+
+
+def _games_of(row: dict) -> str:
+    """A series' counted games beside its plan: "7 of 10" (every round played), "3, best of 5"."""
+    n, planned = str(row["games"]), row.get("best_of")
+    if planned is None:
+        return n
+    return f"{n} of {planned}" if row.get("play_all") else f"{n}, best of {planned}"
 
 
 def _with_conditions(head: tuple, body: list[tuple], rows: list[dict], apart: bool, at: int) -> tuple[tuple, list[tuple]]:
@@ -293,11 +306,12 @@ def run(args: argparse.Namespace) -> int:
             player, opponent = as_stored(player, stored, "--player"), as_stored(opponent, stored, "--opponent")
             rows = game_rows(store, arena=args.arena, player=player, opponent=opponent, since=since_time(args.since),
                              source=args.source, match=match, blind=args.blind, conditions=args.conditions)
+            plans = store.match_plans() if args.per_match else {}
         except sqlite3.DatabaseError as exc:  # damaged past its header, or a games table of another shape
             raise CliError(f"cannot read the games in {store.path}: {exc}") from None
         path = store.path
     if args.per_match:
-        rows, columns = match_rows(rows), MATCH_COLUMNS
+        rows, columns = match_rows(rows, plans), MATCH_COLUMNS
     else:
         columns = GAME_COLUMNS
     if args.format == "json":

@@ -18,12 +18,15 @@ DQN = "static/bots/tank_dqn.safetensors"
 _OUTCOME = {"W": "win", "D": "draw", "L": "loss", "A": "abandoned"}
 
 
-def _series(store: Store, player: str, opponent: str, outcomes: str) -> str:
-    """One best-of-N match a person played in the web UI (outcomes from the person's side), seats swapped each round."""
-    mid = store.new_match(arena="tank", a=player, b=opponent)
+def _series(store: Store, player: str, opponent: str, outcomes: str, best_of: int | None = None,
+            play_all: bool = False) -> str:
+    """One best-of-N match a person played in the web UI (outcomes from the person's side), seats swapped each
+    round; with ``best_of``, stored as the web UI does, its plan with its first round."""
+    mid = store.new_match(arena="tank", a=player, b=opponent) if best_of is None else f"series-{len(outcomes)}-{best_of}"
     for i, ch in enumerate(outcomes):
         store.record_round(player=player, arena="tank", opponent=opponent, outcome=_OUTCOME[ch], seed=100 + i,
-                           steps=60 * (i + 1), end_cause="kill", match_id=mid, seat=i % 2)
+                           steps=60 * (i + 1), end_cause="kill", match_id=mid, seat=i % 2, best_of=best_of,
+                           play_all=play_all)
     return mid
 
 
@@ -37,8 +40,8 @@ def db(tmp_path):
         store.new_blind_session(blind_id="b1", player="ada", arena="tank", seed=0, rounds_per_opponent=3,
                                 labels={"heuristic:1": "A"}, plan=["heuristic:1"] * 3)
         store.link_blind_games("b1", [g["id"] for g in store.games(match_id=blind)])
-        _series(store, "ada", "heuristic:1", "WWWDLWWWLA")
-        _series(store, "ada", DQN, "LLD")
+        _series(store, "ada", "heuristic:1", "WWWDLWWWLA", best_of=10, play_all=True)  # a study's 10-game matchup
+        _series(store, "ada", DQN, "LLD", best_of=5)
         mid = store.new_match(arena="tank", a="heuristic:1", b="heuristic:5", source="eval")
         store.record_games(arena="tank", a_spec="heuristic:1", b_spec="heuristic:5", match_id=mid, source="eval",
                            rows=[("loss", 0, 7, 300, "kill"), ("draw", 1, 7, 3600, "timeout")])
@@ -79,6 +82,9 @@ def test_per_match_rows_say_won_x_of_n_as_the_tallies_count(db, capsys):
     assert main(["games", "--db", str(db), "--player", "ada", "--per-match"]) == 0
     table = capsys.readouterr().out
     assert "seats 0/1" in table and " 5/4 " in table, table
+    # each series beside its planned length: the blind one and the eval have none
+    assert [(r["best_of"], r["play_all"]) for r in rows] == [(None, None), (10, True), (5, False)]
+    assert " 9 of 10 " in table and " 3, best of 5 " in table, table
 
 
 def test_a_match_between_two_people_is_a_row_for_each_of_them(tmp_path, capsys):

@@ -1577,3 +1577,11 @@ def test_a_sumo_ball_that_drives_off_by_itself_is_not_told_it_was_pushed(store, 
     end = next(d for k, d in rec.events if k == "round_end")
     assert end["cause"] == "ring_out" and end["outcome"] == "loss" and end["detail"] == "fell", end
     assert cause_text(end["cause"], detail=end["detail"]) == "off the ring, nobody pushed"
+
+
+def test_a_series_is_stored_with_its_planned_length(store):
+    # a study's `games --per-match` reads "7 of 10": the store keeps best-of with the match
+    s, pilot, rec = make(store=store, best_of=3, play_all=True)
+    pilot.key("KeyW", True)
+    run_until(s, lambda: len(s.round_results) == 1, limit=4000)
+    assert store.match_plans() == {s.match_id: (3, True)}
