@@ -178,8 +178,10 @@ def plot_learning_curve(history: list[dict], path, title: str = "",
 
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     opponents = sorted({o for row in history for o in row["results"]})
+    drew = False  # some opponent's games had draws: its score (draws half) is drawn too, dotted
     # each opponent its own marker and dash, so lines that coincide (all 100%, all 0%) still show
-    styles = [("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1, 1, 1)))]
+    # (dots alone are kept for the score lines)
+    styles = [("o", "-"), ("s", "--"), ("^", (0, (3, 1, 1, 1, 1, 1))), ("D", "-."), ("v", (0, (5, 1, 1, 1)))]
     for i, opp in enumerate(opponents):
         rows = [(row["step"], row["results"][opp]) for row in history if opp in row["results"]]
         steps = [s for s, _ in rows]
@@ -188,6 +190,10 @@ def plot_learning_curve(history: list[dict], path, title: str = "",
         last = i == len(opponents) - 1  # later markers are smaller, the earlier ones hollow: nested, all seen
         line, = ax.plot(steps, wins, marker=marker, ms=4 + 2.5 * (len(opponents) - 1 - i), linestyle=dash, label=opp,
                         markerfacecolor=None if last else "none", markeredgewidth=1.5)
+        draws = [r.get("draws", 0) for _, r in rows]
+        if any(draws) and all("score" in r for _, r in rows):  # a bot that draws shows it: 2% won can be 48% score
+            ax.plot(steps, [100 * r["score"] for _, r in rows], color=line.get_color(), lw=1, ls=(0, (1, 2)), alpha=0.9)
+            drew = True
         if len(rows) > 1:
             ax.fill_between(steps, low, high, alpha=0.15, color=line.get_color())
         else:  # one evaluation: its interval as an error bar (a band needs two points)
@@ -203,6 +209,8 @@ def plot_learning_curve(history: list[dict], path, title: str = "",
                     rotation=90, ha="left", va="top", fontsize=7, color="dimgrey",
                     bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.8), zorder=5)
         mark_texts.append(text)
+    if drew:
+        ax.plot([], [], color="grey", lw=1, ls=(0, (1, 2)), label="score % (draws half), dotted")
     if marks:
         ax.plot([], [], color="grey", ls=":", lw=1, label="training opponent raised")
     label_steps_axis(ax, x_label)

@@ -269,6 +269,18 @@ def test_a_learning_curve_of_one_perfect_evaluation_plots(tmp_path):
     assert (tmp_path / "one.png").stat().st_size > 1000
 
 
+def test_a_learning_curve_draws_the_score_beside_the_win_rate_when_games_were_drawn(tmp_path):
+    # sumo's bot won 8% of heuristic:5's games and drew the rest: its curve looked like a bot that loses
+    from agents.evaluation import EvalResult, plot_learning_curve
+
+    drawn = [{"step": s, "results": {"heuristic:5": EvalResult("heuristic:5", 20, w, 0, 20 - w).as_dict()}}  # (games, W, L, D)
+             for s, w in ((100, 1), (200, 2))]
+    assert "score % (draws half), dotted" in plot_learning_curve(drawn, tmp_path / "drawn.png")
+    decided = [{"step": s, "results": {"random": EvalResult("random", 20, w, 20 - w, 0).as_dict()}}
+               for s, w in ((100, 5), (200, 9))]
+    assert plot_learning_curve(decided, tmp_path / "decided.png") == ["random"]  # win rate is the score there
+
+
 def test_cli_a_clock_budget_names_the_steps_it_bought(tmp_path, capsys):
     # --minutes buys fewer steps on a slower machine; the summary names the --steps that repeat the budget
     out = tmp_path / "q.safetensors"
