@@ -295,7 +295,7 @@ class Pickup:
 class ShooterArena(Arena):
     name = "shooter"
     score_name = "health left"
-    objective = "knock the rival out; ammo and med packs lie about the map"
+    objective = "knock the rival out; pick up ammo and med packs"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS

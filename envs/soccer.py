@@ -236,7 +236,7 @@ def seed_shaped_reward(obs: np.ndarray, controls: np.ndarray) -> float:
 class SoccerArena(Arena):
     name = "soccer"
     score_name = "goals"
-    objective = "score in the rival's goal, at the top of your view; defend yours, at the bottom"
+    objective = "score in the top goal, defend the bottom one"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS
@@ -490,7 +490,7 @@ class SoccerSuddenDeathArena(SoccerArena):
     """
 
     name = "soccer-sudden-death"
-    objective = SoccerArena.objective + " (level at full time: the next goal wins)"
+    objective = SoccerArena.objective + "; level at full time, next goal wins"
     family = "soccer"
     version = 1
     end_causes = {

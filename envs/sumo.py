@@ -133,7 +133,7 @@ class Ball:
 class SumoArena(Arena):
     name = "sumo"
     score_name = "m from the edge"
-    objective = "push the rival off the ring, and stay on it yourself"
+    objective = "push the rival off the ring and stay on"
     version = 3  # 2: the push-and-shove rows; 3: 16 directions instead of 8
     replays_from = (1, 2)  # the physics has not changed since version 1
     controller = CONTROLLER

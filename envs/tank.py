@@ -124,7 +124,7 @@ class Tank:
 class TankArena(Arena):
     name = "tank"
     score_name = "health left"
-    objective = "hit the rival's tank 3 times before it hits yours 3 times"
+    objective = "hit the rival 3 times before it hits you 3 times"
     version = 1
     controller = CONTROLLER
     actions = ACTIONS
@@ -324,7 +324,7 @@ class TankStationaryArena(TankArena):
     """
 
     name = "tank-stationary"
-    objective = "neither tank moves: turn your turret and hit the rival 3 times before it hits you 3 times"
+    objective = "aim your turret (tanks stay put): hit the rival 3 times before it hits you"
     family = "tank"
     version = 1
     controller = STATIONARY_CONTROLLER

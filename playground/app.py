@@ -870,7 +870,8 @@ class TabUI:
         run = self.session.blind or (self.blind_panel.run if self.blind_panel.active else None)
         if run is not None and (not run.complete or run.question is not None):  # closing ends it: the next tab says so
             note_cut_short(self._cut_short_key(), run)  # (the schedule may be done with its last answer still open)
-        elif self.host is None and (note := self.session.cut_short_note()) is not None:  # a round of mine under way
+        elif self.host is None and self.browser_id and (note := self.session.cut_short_note()) is not None:
+            # a round of mine under way, told to this browser's next page (not by name: "guest" is many people)
             next_page.leave(self._cut_short_key(), "Your last round was cut short", note)
         self.session.viewers.clear()
         self.replay.close()
@@ -963,8 +964,9 @@ class TabUI:
             if self.host is not None and outcome in ("win", "loss"):
                 outcome = "loss" if outcome == "win" else "win"
             if outcome == "abandoned" and not data.get("said") and not session.spectating:
-                self.notify(f"Round {data['round']} abandoned", f"It was cut short before its end. {ABANDONED_NOTE}",
-                            "gray", seconds=4.0)
+                why = data.get("why") or "a change of match"
+                self.notify(f"Round {data['round']} abandoned", f"{why[0].upper()}{why[1:]} cut it short. {ABANDONED_NOTE}",
+                            "yellow", seconds=4.0)
             elif outcome != "abandoned":
                 cause = cause_text(data.get("cause") or "", session.arena.end_causes, data.get("detail") or "")
                 self._last_round_cause = cause

@@ -110,7 +110,7 @@ def _banner(snap: dict, me: int, names: list[str], spectating: bool, guest: bool
         count = f"## {math.ceil(snap['countdown'])}…"
         # (seats swap each round; not for a blind session's joined person while a hidden bot plays their seat)
         if snap.get("sides") == "swap" and not spectating and not snap.get("branched") and not snap.get("hidden_bot_seat"):
-            count += f" you are **{SEAT_COLOR_NAMES[0]}**, in seat {me} this round"  # (a tab paints its person green)
+            count += f" you are **{SEAT_COLOR_NAMES[0]}** (seat {me})"  # (a tab paints its person green)
         return count
     if snap.get("hidden_bot_seat") and phase in ("countdown", "playing", "round_over"):
         # a blind session's person, in a round a hidden bot plays for them: nothing of it is theirs

@@ -489,7 +489,7 @@ class Session:
             # nothing of this match played yet: switching now costs nothing, and queueing would
             # play round 1 against the bot just replaced
             if at_once or self.untouched or self.phase == "match_over":
-                self._abandon_round()
+                self._abandon_round(why="the opponent switch")
                 self.them = Seat("bot", policy.spec, policy=policy)
                 self.them.version = version
                 self.pending_opponent = None
@@ -727,7 +727,7 @@ class Session:
                 self._emit("error", message="a blind session is on: stop it first to start a new match")
                 return
             self.waiting = self.idle_paused = False  # a click on Rematch is the person's go too
-            self._abandon_round()
+            self._abandon_round(why="the rematch")
             self.paused = False
             self._apply_pending_opponent()
             self._new_match()
@@ -764,7 +764,7 @@ class Session:
 
     def _switch_arena(self, name: str, built: Policy | None = None, restored: bool = False) -> None:
         """``built``: their side's bot, already built for ``name`` (a restore, ``restored``), so none is built here."""
-        self._abandon_round()
+        self._abandon_round(why="the arena switch")
         self._drop_blind()
         self.arena_name = name
         self.arena = self._new_arena(name)
@@ -823,7 +823,7 @@ class Session:
                            message="Watching two bots needs both seats: one is the friend's until they leave "
                                    "the match (Leave match on their page); then Watch again.")
                 return
-            self._abandon_round()
+            self._abandon_round(why="watching two bots")
             self._drop_blind()
             self.me = Seat("bot", policy.spec, policy=policy) if policy is not None else self._pilot_seat()
             self.speed = speed if policy is not None else 1
@@ -1312,7 +1312,8 @@ class Session:
             self.pending_opponent = None
             self._emit("opponent", spec=spec, when="applied")
 
-    def _abandon_round(self) -> None:
+    def _abandon_round(self, why: str = "") -> None:
+        """End the round under way as abandoned, if one is (``why``: what cut it short, for the toast)."""
         cut = self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched
         said = self._say_unrecorded(abandoned=cut)
         self._rec_abort()
@@ -1324,7 +1325,7 @@ class Session:
             self.phase_ticks = self.result_ticks
             # ("said": the notice above told the person already; else the tab says what became of the round)
             self._emit("round_end", outcome="abandoned", winner=None, cause="abandoned", round=self.round_index,
-                       said=said)
+                       said=said, why=why)
         self._unbranch()  # every command that changes the match starts here
 
     def _unbranch(self) -> None:

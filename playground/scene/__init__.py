@@ -53,10 +53,11 @@ TOP_MARGIN = 1.06
 TOP_TILT = 1e-3
 #: chase view: share of the gap to the entity's heading the camera turns per call
 CHASE_EASE = 0.2
-#: the "you" label: this high (m) over the ground and this far (m) right of the person's entity on their
-#: screen, reading rightwards from there (up their screen it hid a tank's barrel aimed at the rival), moved
-#: once it is this far (m) off
-YOU_HEIGHT, YOU_BESIDE, YOU_STEP = 1.2, 0.9, 0.03
+#: the "you" label: this high (m) over the ground, this far (m) clear of the person's entity's edge, to
+#: its right on their screen (up their screen it hid a tank's barrel aimed at the rival), or to its left
+#: within this far (m) of the arena's right edge (where a narrow window's panel cut it off); moved once it
+#: is this far (m) off
+YOU_HEIGHT, YOU_GAP, YOU_ROOM, YOU_STEP = 1.2, 0.35, 2.5, 0.03
 
 
 class ArenaScene:
@@ -151,22 +152,27 @@ class ArenaScene:
                         self._you.visible = False
                 return
             x, y = (float(v) for v in self._drawer.entity_xy(self._state, seat))
-            x += YOU_BESIDE if seat == 0 else -YOU_BESIDE  # (right on that seat's screen: its view is turned)
+            right = 1.0 if seat == 0 else -1.0  # screen right, in world x: seat 1's view is turned
+            side = -right if right * x > self._drawer.extent()[0] - YOU_ROOM else right
+            x += side * (self._drawer.entity_radius(self._state) + YOU_GAP)
+            anchor = "center-left" if side == right else "center-right"  # (it reads away from the entity)
             with self._atomic():
                 if self._you is None:
                     self._you = self.scene.add_label(self.prefix + "/you", "you", position=(x, y, YOU_HEIGHT),
-                                                     anchor="center-left", font_screen_scale=1.2)
+                                                     anchor=anchor, font_screen_scale=1.2)
                 elif self._you_at is None or math.dist(self._you_at, (x, y)) > YOU_STEP:
                     self._you.position = (x, y, YOU_HEIGHT)
                 else:
                     x, y = self._you_at
+                if self._you.anchor != anchor:
+                    self._you.anchor = anchor
                 if not self._you.visible:
                     self._you.visible = True
             self._you_at = (x, y)
 
     @property
     def marked(self) -> tuple[float, float] | None:
-        """Where the "you" label stands (x, y: ``YOU_BESIDE`` right of its entity on the seat's screen),
+        """Where the "you" label stands (x, y: beside its entity, ``YOU_GAP`` clear of it),
         None when hidden or not made: for tests and tools."""
         return self._you_at if self._you is not None and self._you.visible else None
 

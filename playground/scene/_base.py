@@ -84,6 +84,10 @@ class Drawer(ABC):
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         """Where the seat's own entity (tank, ball, car, fighter) is."""
 
+    def entity_radius(self, state: dict[str, Any]) -> float:
+        """How far (m) an entity reaches from its centre, about: the "you" label keeps clear of it."""
+        return 0.5
+
     def entity_heading(self, state: dict[str, Any], seat: int) -> float | None:
         """The way the seat's entity points, if a chase camera should follow it (cars do)."""
         return None

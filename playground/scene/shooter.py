@@ -107,6 +107,9 @@ class ShooterDrawer(Drawer):
     def extent(self) -> tuple[float, float]:
         return self.half, self.half
 
+    def entity_radius(self, state: dict[str, Any]) -> float:
+        return float(state["fighter_radius"])
+
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         f = state["fighters"][seat]
         return float(f["x"]), float(f["y"])

@@ -5,7 +5,7 @@ white halfway line, centre circle and spot, penalty boxes and goal lines, inside
 low grey walls. Each goal has white posts and crossbar and a translucent net
 tinted with the colour of the seat that defends it (seat 0 at -y, seat 1 at +y;
 the person's green, the rival's red), over a tinted goal floor. The ball is a big white sphere; each car is a
-seat-coloured body with a dark cabin set back from the nose and four dark wheels,
+seat-coloured body with a cabin set back from the nose (dark; white on the person's car) and four dark wheels,
 and an orange flame cone out of its tail while it boosts.
 """
 
@@ -38,6 +38,7 @@ GROUND = (58, 64, 70)
 WALL = (150, 160, 176)
 BALL = (242, 242, 236)
 CABIN = (38, 46, 58)
+OWN_CABIN = (245, 245, 240)  # the person's car's cabin
 FLAME = (255, 152, 36)
 WALL_THICKNESS = 0.25  # m (the pymunk wall segments have radius 0.1)
 WALL_HEIGHT = 1.0  # m
@@ -133,7 +134,7 @@ class SoccerDrawer(Drawer):
                                  per_instance_colors=True, flat_shading=True)
         cabin_z = CAR_CLEARANCE + CAR_BODY_HEIGHT
         self.cabins = self.batch("car_cabins", box(0.5 * length, 0.85 * width, 0.32, z0=cabin_z - 0.01).moved(
-            dx=-0.12 * length), CABIN, flat_shading=True)
+            dx=-0.12 * length), CABIN, per_instance_colors=True, flat_shading=True)
         wheel = cylinder(WHEEL_RADIUS, 0.22, z0=-0.11, sections=12)
         wheel = type(wheel)(wheel.vertices[:, [0, 2, 1]], wheel.faces[:, ::-1])  # axle along y
         wheels = None
@@ -164,6 +165,9 @@ class SoccerDrawer(Drawer):
     def extent(self) -> tuple[float, float]:
         return self.half[0] + WALL_THICKNESS, self.half[1] + WALL_THICKNESS
 
+    def entity_radius(self, state: dict[str, Any]) -> float:
+        return 0.5 * float(state["car_length"])  # (it turns: its nose reaches this far whichever way it points)
+
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         car = state["cars"][seat]
         return float(car["x"]), float(car["y"])
@@ -180,7 +184,9 @@ class SoccerDrawer(Drawer):
         pos[:, 1] = [car["y"] for car in cars]
         wxyz = quat_z([car["angle"] for car in cars])
         self.bodies.set(pos, wxyz, colors=self.colors(range(len(cars))))
-        self.cabins.set(pos, wxyz)
+        # the person's car (green, on a green pitch) gets a white cabin: it stands out as the red one does
+        self.cabins.set(pos, wxyz, colors=np.array([OWN_CABIN if seat == self.own_seat else CABIN
+                                                    for seat in range(len(cars))], np.uint8))
         self.wheels.set(pos, wxyz)
         boosting = np.array([bool(car["boosting"]) for car in cars], bool)
         self.flames.set(pos[boosting], wxyz[boosting])

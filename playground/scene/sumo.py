@@ -52,6 +52,9 @@ class SumoDrawer(Drawer):
         e = self.radius + self.ball_radius
         return e, e
 
+    def entity_radius(self, state: dict[str, Any]) -> float:
+        return float(state["ball_radius"])
+
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         b = state["balls"][seat]
         return float(b["x"]), float(b["y"])

@@ -86,6 +86,9 @@ class TankDrawer(Drawer):
         e = self.half + WALL_THICKNESS
         return e, e
 
+    def entity_radius(self, state: dict[str, Any]) -> float:
+        return 1.2 * float(state["tank_half"])  # (its tracks stand out past the hull)
+
     def entity_xy(self, state: dict[str, Any], seat: int) -> tuple[float, float]:
         t = state["tanks"][seat]
         return float(t["x"]), float(t["y"])

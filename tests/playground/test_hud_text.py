@@ -394,7 +394,7 @@ def test_the_countdown_names_the_persons_seat_when_seats_swap_and_not_over_a_hid
     s = session(sides="swap")
     snap = s.snapshot()
     assert snap["phase"] == "countdown" and snap["mine"] == 0
-    assert hud_markdown(snap, 0).split("  \n")[0] == "## 1… you are **green**, in seat 0 this round"
+    assert hud_markdown(snap, 0).split("  \n")[0] == "## 1… you are **green** (seat 0)"
     # a blind session's joined person, while a hidden bot plays their seat: nothing of the round is theirs
     hidden = {**snap, "hidden_bot_seat": True}
     assert "you are" not in hud_markdown(hidden, 1, guest=True)

@@ -14,7 +14,7 @@ import pytest
 import viser
 
 from envs.registry import make_arena
-from playground.scene import DRAWERS, VIEWS, YOU_BESIDE, ArenaScene
+from playground.scene import DRAWERS, VIEWS, YOU_GAP, YOU_ROOM, ArenaScene
 from playground.scene._kit import SEAT_COLORS, SRGB_TO_LINEAR, Batch, box, quat_z, shade
 from playground.scene.shooter import TRACER_LINGER
 
@@ -418,8 +418,9 @@ def test_the_you_label_stands_over_the_persons_own_entity_and_hides_for_two_bots
     for seat in (0, 1):  # the seats swap between rounds: the label follows the seat it is given
         scene.mark(seat)
         x, y = scene._drawer.entity_xy(state, seat)
-        beside = YOU_BESIDE if seat == 0 else -YOU_BESIDE  # right on that seat's screen: beside the entity, not on it
-        assert scene.marked == pytest.approx((x + beside, y), abs=0.031)
+        right = 1.0 if seat == 0 else -1.0  # that seat's screen right: beside the entity, clear of it
+        side = -right if right * x > scene._drawer.extent()[0] - YOU_ROOM else right
+        assert scene.marked == pytest.approx((x + side * (scene._drawer.entity_radius(state) + YOU_GAP), y), abs=0.031)
         assert f"{prefix}/you" in nodes_under(server.scene, prefix)
     assert math.dist(scene._drawer.entity_xy(state, 0), scene._drawer.entity_xy(state, 1)) > 0.5
     scene.mark(None)  # watching two bots: nobody here is "you"
@@ -429,3 +430,25 @@ def test_the_you_label_stands_over_the_persons_own_entity_and_hides_for_two_bots
     scene.remove()
     assert nodes_under(server.scene, prefix) == set()
     scene.mark(0)  # harmless after removal
+
+
+def test_the_you_label_goes_left_of_an_entity_near_the_right_edge_of_the_screen(server):
+    # right of a ball at the ring's right edge, a narrow window's panel cut it to "yo"
+    import copy
+
+    scene = ArenaScene(server.scene, "sumo", prefix="/you_edge")
+    state = play("sumo", 5, seed=5).render_state()
+    r = scene._drawer.entity_radius(state) + YOU_GAP
+    edge = copy.deepcopy(state)
+    edge["balls"][0]["x"], edge["balls"][0]["y"] = 4.0, 0.0  # (the ring's radius is 5 m)
+    edge["balls"][1]["x"], edge["balls"][1]["y"] = -4.0, 0.0
+    scene.update(edge)
+    scene.mark(0)  # seat 0's screen right is +x: no room there
+    assert scene.marked == pytest.approx((4.0 - r, 0.0)) and scene._you.anchor == "center-right"
+    scene.mark(1)  # seat 1's screen right is -x, where its ball at -4 m has none either
+    assert scene.marked == pytest.approx((-4.0 + r, 0.0)) and scene._you.anchor == "center-right"
+    edge["balls"][0]["x"] = 0.0
+    scene.update(edge)
+    scene.mark(0)  # room again: to its right, reading away from it
+    assert scene.marked == pytest.approx((r, 0.0)) and scene._you.anchor == "center-left"
+    scene.remove()

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from app_harness import open_tab, wait_for
-from playground.scene import YOU_BESIDE
+from playground.scene import YOU_GAP
 
 SHIPPED = "static/bots/tank_dqn.safetensors"
 LISTED = "Tank DQN (tank_dqn.safetensors)"  # the Opponent list's label: friendly name, then file
@@ -266,12 +266,12 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_keeps_them_green(make
     try:
         assert tab.sides_box.value == "swap each round"
         wait_for(lambda: tab.session.round_index == 1 and tab.session.phase == "countdown", 20, "round 1's countdown")
-        wait_for(lambda: "you are **green**, in seat 0 this round" in tab.hud.content, 10, "round 1's countdown naming seat 0")
+        wait_for(lambda: "you are **green** (seat 0)" in tab.hud.content, 10, "round 1's countdown naming seat 0")
         assert tab.seat == 0
         wait_for(lambda: tab.scene.own_seat == 0, 10, "seat 0 painted green")
         green_hull = tab.scene.batches["hulls"].handle.batched_colors[0].copy()
         wait_for(lambda: tab.session.round_index == 2 and tab.session.phase == "countdown", 20, "round 2's countdown")
-        wait_for(lambda: "you are **green**, in seat 1 this round" in tab.hud.content, 10, "round 2's countdown naming seat 1")
+        wait_for(lambda: "you are **green** (seat 1)" in tab.hud.content, 10, "round 2's countdown naming seat 1")
         assert tab.seat == 1 and tab.session.mine == 1
         assert "**You** (guest, green)" in tab.hud.content
         # the person's tank is green in seat 1 too: the seats' colours swap with them
@@ -280,8 +280,9 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_keeps_them_green(make
         np.testing.assert_array_equal(hulls[1], green_hull)
         assert not np.array_equal(hulls[0], green_hull)
         # the "you" label stands over seat 1's tank now
-        wait_for(lambda: tab.scene.marked is not None and math.dist(  # (YOU_BESIDE right on seat 1's screen: -x)
-            tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1) + np.array([-YOU_BESIDE, 0.0])) < 0.05,
+        wait_for(lambda: tab.scene.marked is not None and abs(  # (beside seat 1's tank, on its screen's left or right)
+            math.dist(tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1))
+            - tab.scene._drawer.entity_radius(tab.scene._state) - YOU_GAP) < 0.05,
             10, "the you label on seat 1")
         tab.sides_box.value = "always seat 0"  # as picked in the list (viser calls its on_update)
         wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
@@ -359,14 +360,15 @@ def test_a_round_cut_short_says_so_and_a_closed_pages_round_is_told_to_its_next_
         page.pick(tab.arena_box, "sumo")  # as picked in the Arena list, mid-round
         note = wait_for(lambda: [n for n in list(page.notes) if n.startswith("Round 1 abandoned")], 10,
                         "the round's toast")[0]
-        assert ABANDONED_NOTE in note, note
+        assert f"The arena switch cut it short. {ABANDONED_NOTE}" in note, note
         wait_for(lambda: tab.session.arena_name == "sumo" and tab.session.phase == "playing"
                  and tab.session.arena.step_count > 120, 20, "a sumo round under way")
+        tab.browser_id = "b0"  # (this harness's page keeps no localStorage: the id a browser's page reads from it)
     finally:
         page.close()
         wait_for(lambda: tab.closed, 10, "the tab to close with its page")
-    key = tab._cut_short_key()  # (this harness's page keeps no localStorage: the player's name)
-    assert key == "player:guest"
+    key = tab._cut_short_key()
+    assert key == "browser:b0"
     page2, tab2 = open_tab(app)
     try:
         tab2._tell_cut_short(key)  # what the next page does once it knows whose it is
