@@ -84,7 +84,7 @@ STORE_RECORD = "arena-playground-record"  # "1": the player ticked Record demos 
 STORE_AT_ONCE = "arena-playground-switch-at-once"  # "1": Switch at once was ticked (kept too)
 STORE_SIDES = "arena-playground-sides"  # the Your seat pick (playground.session.SIDES), kept unless serve set --sides
 STORE_TURN = "arena-playground-turn"  # "SEAT:SEED" of this browser's last round: a reload takes the other seat next
-STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: a blind session its closed page ended is told to its next page
+STORE_BROWSER = "arena-playground-browser"  # a random id of this browser: what its closed page cut short is told to its next
 # the Your seat list: its labels by playground.session.SIDES value (no colours: a person is green in either seat)
 SIDE_LABELS = {"swap": "swap each round", "0": "always seat 0", "1": "always seat 1"}
 
@@ -910,7 +910,7 @@ class TabUI:
             self._last_state = state
         seat = self.seat
         scene.paint(None if session.spectating else seat)  # my own seat green, whichever it is this round
-        scene.mark(None if session.spectating else seat)  # and "you" over my own entity
+        scene.mark(None if session.spectating else seat)  # and "you" beside my own entity
         if seat != self._view_seat:  # a new round in the other seat, a join, a branch: my own side at the bottom
             self._view_seat = seat
             self.top_until = time.monotonic() + 1.0

@@ -1025,7 +1025,8 @@ class Session:
         except Exception as exc:  # the round itself is in the games table already
             self._emit("error", message=f"could not store the blind round: {exc}")
             run.position += 1
-        self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, detail=self._end_detail(), round=run.position)
+        self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, detail=self._end_detail(),
+                   round=run.position)
         if run.complete:
             self.match_winner = self._side_ahead()
             self._leave_blind()
@@ -1287,14 +1288,15 @@ class Session:
             else:
                 self.phase = "match_over"
                 self.phase_ticks = self.result_ticks  # then a fresh key, touch or stick starts a rematch
-            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, detail=self._end_detail(), round=self.round_index,
-                       ends_match=True)  # (a match_end follows at once)
+            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause,
+                       detail=self._end_detail(), round=self.round_index, ends_match=True)  # (a match_end follows at once)
             # (in seats, as this last round sat, as the round events are)
             self._emit("match_end", winner=self._seat_of(self.match_winner), wins=self.round_wins())
         else:
             self.phase = "round_over"
             self.phase_ticks = self.result_ticks
-            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause, detail=self._end_detail(), round=self.round_index)
+            self._emit("round_end", outcome=outcome, winner=winner, cause=self.arena.end_cause,
+                       detail=self._end_detail(), round=self.round_index)
 
     def _end_detail(self) -> str:
         """The detail of the event that ended the round (a sumo ring-out's "pushed" or "fell"), if any."""
@@ -1492,7 +1494,8 @@ class Session:
             return None
         try:
             if (self.phase != "playing" or self.arena.step_count == 0 or self.arena.done or self.branched
-                    or self.spectating or self.blind is not None or self.me.kind != "pilot" or (self.wait_for_pilot and not self.input_this_round)):
+                    or self.spectating or self.blind is not None or self.me.kind != "pilot"
+                    or (self.wait_for_pilot and not self.input_this_round)):  # (nobody played it: it would not count)
                 return None
             rec = self.rec.recorder
             unrecorded = rec is not None and rec.recording and rec.round_steps
