@@ -80,7 +80,7 @@ class Arena(ABC):
     features: ClassVar[FeatureSpec]
     DEFAULT_TIME_LIMIT: ClassVar[float]  # seconds of play before the match ends
     score_name: ClassVar[str] = "score"  # what ``score()`` counts, for reports ("goals", "health left")
-    objective: ClassVar[str] = ""  # what a round asks of a seat, in a player's words (the web UI's first countdown)
+    objective: ClassVar[str] = ""  # what a round asks of a seat, in a player's words (the web UI's Controls folder)
     end_causes: ClassVar[dict[str, str]] = {"timeout": "time ran out: a draw"}  # every end_cause here: its meaning
     control_docs: ClassVar[dict[str, str]] = {}  # control name -> what it does, signs included
 

@@ -500,7 +500,7 @@ class TabUI:
         self.demos = DemosPanel(self, self._initial_labels)  # the "Demonstrations" folder
         self.replay = ReplayPanel(self)  # the "Replay" folder: timeline and play from here
         with gui.add_folder("Controls"):
-            self.controls_md = gui.add_markdown(self.pilot.keymap.markdown())
+            self.controls_md = gui.add_markdown(self._controls_text(self.session.arena_name))
             self.touch_folder = gui.add_folder("Touch buttons", expand_by_default=False)
         with gui.add_folder("Tallies"):
             self.tally_md = gui.add_markdown("_no rounds yet_")
@@ -745,7 +745,7 @@ class TabUI:
     def _apply_keymap(self, arena: str) -> None:
         self.pilot.set_keymap(KeyMap(arena, arena_class(arena).controller))
         self._send_keys()
-        self.controls_md.content = self.pilot.keymap.markdown()
+        self.controls_md.content = self._controls_text(arena)
         self._build_touch()
 
     def _own_code_text(self) -> str:
@@ -827,6 +827,12 @@ class TabUI:
         self.code_md.content = self._own_code_text()
         self.panels.submit(self.refresh_tallies)  # my own match's tallies and ladder, not the friend's
         host.panels.submit(host.refresh_tallies)
+
+    def _controls_text(self, arena: str) -> str:
+        """The Controls folder: what the arena asks of a player (soccer: which goal is theirs), then the keys.
+        (In the panel, not the HUD: a taller HUD pushed the top view's arena aside.)"""
+        objective = arena_class(arena).objective if arena in ARENAS else ""
+        return (f"**Your aim:** {objective}.\n\n" if objective else "") + self.pilot.keymap.markdown()
 
     def notify(self, title: str, body: str, color: str | None = None, seconds: float = 4.0):
         """Show a toast; its handle (None if the page has gone), for one that should close early."""

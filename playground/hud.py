@@ -12,7 +12,6 @@ import math
 
 from envs.arena import PHYSICS_DT
 from envs.drawing import SEAT_COLOR_NAMES
-from envs.registry import ARENAS, arena_class
 from playground.opponents import clipped, short_name
 
 GO_SECONDS = 1.0  # the HUD says GO! this long into a round
@@ -200,11 +199,6 @@ def hud_markdown(snap: dict, me: int, takeover: bool = False, extra: list[str] =
         other_line = f"**{names[other]}**: {status_text(snap['status'][other])}"
     # each arena's score is already in its status (health, goals, edge distance)
     lines = [head, round_line, me_line, other_line]
-    if (snap["phase"] == "countdown" and snap["round"] == 1 and not spectating and not snap["waiting"]
-            and not snap.get("branched") and not snap.get("hidden_bot_seat")):  # a match's start: what to do
-        objective = getattr(arena_class(snap["arena"]), "objective", "") if snap["arena"] in ARENAS else ""
-        if objective:
-            lines.append(f"_Your aim: {objective}._")
     if snap["pending_opponent"]:
         lines.append(f"_next round: {clipped(label(snap['pending_opponent']))}, in a new match_")
     lines += list(extra)

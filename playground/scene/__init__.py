@@ -154,7 +154,8 @@ class ArenaScene:
             x, y = (float(v) for v in self._drawer.entity_xy(self._state, seat))
             right = 1.0 if seat == 0 else -1.0  # screen right, in world x: seat 1's view is turned
             side = -right if right * x > self._drawer.extent()[0] - YOU_ROOM else right
-            x += side * (self._drawer.entity_radius(self._state) + YOU_GAP)
+            # (on the left the label's box lands nearer its point: measured 10-13 px, so a second gap there)
+            x += side * (self._drawer.entity_radius(self._state) + YOU_GAP * (1 if side == right else 2))
             anchor = "center-left" if side == right else "center-right"  # (it reads away from the entity)
             with self._atomic():
                 if self._you is None:

@@ -409,12 +409,11 @@ def test_the_clock_rounds_before_it_splits_minutes_so_it_never_reads_sixty_secon
     assert "clock\u00a01:00.0" in hud_markdown(snap, 0) and "0:60" not in hud_markdown(snap, 0)  # (never wrapped apart)
 
 
-def test_a_matchs_first_countdown_says_what_the_arena_asks_of_the_person(arena_name):
+def test_every_arena_says_what_a_round_asks_of_a_player_and_the_hud_keeps_its_height(arena_name):
+    # the Controls folder shows it; in the HUD, its extra line pushed the top view's arena aside
     from envs.registry import arena_class
 
-    snap = session(arena_name).snapshot()
-    assert snap["phase"] == "countdown" and snap["round"] == 1
     objective = arena_class(arena_name).objective
-    assert objective and f"_Your aim: {objective}._" in hud_markdown(snap, 0)
-    assert "Your aim" not in hud_markdown({**snap, "round": 2}, 0)  # once a match, not every round
-    assert "Your aim" not in hud_markdown({**snap, "phase": "playing"}, 0)
+    assert objective and not objective.endswith(".") and len(objective) < 100, objective  # (one line or two in the panel)
+    snap = session(arena_name).snapshot()
+    assert snap["phase"] == "countdown" and objective not in hud_markdown(snap, 0)

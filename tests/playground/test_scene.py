@@ -420,7 +420,8 @@ def test_the_you_label_stands_over_the_persons_own_entity_and_hides_for_two_bots
         x, y = scene._drawer.entity_xy(state, seat)
         right = 1.0 if seat == 0 else -1.0  # that seat's screen right: beside the entity, clear of it
         side = -right if right * x > scene._drawer.extent()[0] - YOU_ROOM else right
-        assert scene.marked == pytest.approx((x + side * (scene._drawer.entity_radius(state) + YOU_GAP), y), abs=0.031)
+        gap = YOU_GAP if side == right else 2 * YOU_GAP
+        assert scene.marked == pytest.approx((x + side * (scene._drawer.entity_radius(state) + gap), y), abs=0.031)
         assert f"{prefix}/you" in nodes_under(server.scene, prefix)
     assert math.dist(scene._drawer.entity_xy(state, 0), scene._drawer.entity_xy(state, 1)) > 0.5
     scene.mark(None)  # watching two bots: nobody here is "you"
@@ -439,14 +440,15 @@ def test_the_you_label_goes_left_of_an_entity_near_the_right_edge_of_the_screen(
     scene = ArenaScene(server.scene, "sumo", prefix="/you_edge")
     state = play("sumo", 5, seed=5).render_state()
     r = scene._drawer.entity_radius(state) + YOU_GAP
+    left = r + YOU_GAP  # (a second gap on the left, where the label's box lands nearer)
     edge = copy.deepcopy(state)
     edge["balls"][0]["x"], edge["balls"][0]["y"] = 4.0, 0.0  # (the ring's radius is 5 m)
     edge["balls"][1]["x"], edge["balls"][1]["y"] = -4.0, 0.0
     scene.update(edge)
     scene.mark(0)  # seat 0's screen right is +x: no room there
-    assert scene.marked == pytest.approx((4.0 - r, 0.0)) and scene._you.anchor == "center-right"
+    assert scene.marked == pytest.approx((4.0 - left, 0.0)) and scene._you.anchor == "center-right"
     scene.mark(1)  # seat 1's screen right is -x, where its ball at -4 m has none either
-    assert scene.marked == pytest.approx((-4.0 + r, 0.0)) and scene._you.anchor == "center-right"
+    assert scene.marked == pytest.approx((-4.0 + left, 0.0)) and scene._you.anchor == "center-right"
     edge["balls"][0]["x"] = 0.0
     scene.update(edge)
     scene.mark(0)  # room again: to its right, reading away from it

@@ -280,9 +280,9 @@ def test_a_tab_follows_its_person_to_seat_1_in_round_2_and_keeps_them_green(make
         np.testing.assert_array_equal(hulls[1], green_hull)
         assert not np.array_equal(hulls[0], green_hull)
         # the "you" label stands over seat 1's tank now
-        wait_for(lambda: tab.scene.marked is not None and abs(  # (beside seat 1's tank, on its screen's left or right)
-            math.dist(tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1))
-            - tab.scene._drawer.entity_radius(tab.scene._state) - YOU_GAP) < 0.05,
+        wait_for(lambda: tab.scene.marked is not None and min(  # (beside seat 1's tank: one gap on its right, two on its left)
+            abs(math.dist(tab.scene.marked, tab.scene._drawer.entity_xy(tab.scene._state, 1))
+                - tab.scene._drawer.entity_radius(tab.scene._state) - k * YOU_GAP) for k in (1, 2)) < 0.05,
             10, "the you label on seat 1")
         tab.sides_box.value = "always seat 0"  # as picked in the list (viser calls its on_update)
         wait_for(lambda: tab.session.sides == "0", 5, "the pick to reach the session")
@@ -363,6 +363,8 @@ def test_a_round_cut_short_says_so_and_a_closed_pages_round_is_told_to_its_next_
         assert f"The arena switch cut it short. {ABANDONED_NOTE}" in note, note
         wait_for(lambda: tab.session.arena_name == "sumo" and tab.session.phase == "playing"
                  and tab.session.arena.step_count > 120, 20, "a sumo round under way")
+        # the Controls folder says what sumo asks, above its keys
+        assert tab.controls_md.content.startswith("**Your aim:** push the rival off the ring and stay on.\n\n| keys |")
         tab.browser_id = "b0"  # (this harness's page keeps no localStorage: the id a browser's page reads from it)
     finally:
         page.close()
