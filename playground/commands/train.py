@@ -725,6 +725,9 @@ def run(args: argparse.Namespace) -> int:
         args.out = _free_default_out(cls.name, args.algo, args.seed)
     if args.out.suffix != SUFFIX:
         raise CliError(f"--out must end in {SUFFIX} (safe checkpoint format), got {str(args.out)!r}")
+    if not default_out and _shadowed_by_shipped(args.out):  # a bare NAME in a spec would never reach it
+        raise CliError(f"--out {args.out}: {args.out.name} is a shipped bot's name too, and a spec of the bare name "
+                       f"plays the shipped one ({SHIPPED_BOTS.name}/{args.out.name}), not this file: give it another name")
     if args.out.exists() and args.out.is_dir():
         raise CliError(f"--out {str(args.out)!r} is a directory; give a file name ending in {SUFFIX}")
     written = args.out.with_suffix(".zip") if args.lstm else args.out  # --lstm writes OUT.zip
@@ -739,6 +742,15 @@ def run(args: argparse.Namespace) -> int:
                        f"give another --out, or wait for that run to finish")
     with claimed(args.out):
         return _train_and_report(args)
+
+
+def _shadowed_by_shipped(out: Path) -> bool:
+    """A checkpoint for the models folder named as a shipped bot is: ``tank_dqn.safetensors`` in a spec
+    finds the shipped file first (``agents.specs.locate_file``), so this one would play only by its path."""
+    try:
+        return out.parent.resolve() == models_dir().resolve() and (SHIPPED_BOTS / out.name).is_file()
+    except OSError:
+        return False
 
 
 def _free_default_out(arena: str, algo: str, seed: int) -> Path:

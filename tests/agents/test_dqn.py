@@ -613,3 +613,15 @@ def test_two_runs_cannot_write_one_checkpoint_and_default_names_stay_apart(tmp_p
         other.wait()
     # a mark its run left behind when it died is taken over, and gone when this run ends
     assert main(argv) == 0 and out.exists() and not mark.exists()
+
+
+def test_a_checkpoint_for_the_models_folder_may_not_take_a_shipped_bots_name(tmp_path, capsys, monkeypatch):
+    # a bare `tank_dqn.safetensors` plays the shipped bot, so a file of that name in the models folder never played
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    models = tmp_path / "data" / "arena-playground" / "models"
+    argv = ["train", "tank", "dqn", "--steps", "1000", "--eval-games", "2", "--no-progress"]
+    assert main([*argv, "--out", str(models / "tank_dqn.safetensors")]) == 2
+    err = capsys.readouterr().err
+    assert "tank_dqn.safetensors is a shipped bot's name too" in err and "give it another name" in err, err
+    assert not (models / "tank_dqn.safetensors").exists()
+    assert main([*argv, "--out", str(tmp_path / "tank_dqn.safetensors")]) == 0  # elsewhere the path names it
