@@ -1316,7 +1316,7 @@ class Session:
 
     def _abandon_round(self, why: str = "") -> None:
         """End the round under way as abandoned, if one is (``why``: what cut it short, for the toast)."""
-        cut = self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched
+        cut = self._round_under_way()
         said = self._say_unrecorded(abandoned=cut)
         self._rec_abort()
         if cut:
@@ -1378,8 +1378,7 @@ class Session:
         the tab and in the server's log (a closed tab shows nothing), rather than lose them quietly.
         ``abandoned``: the round ends here too (it does not count), which the notice says as well.
         True if it said anything."""
-        rec = self.rec.recorder
-        if rec is None or not rec.recording or not rec.round_steps or self.arena.done:
+        if not self._recording_under_way():
             return False
         seconds = self.arena.step_count * PHYSICS_DT
         self._emit("notice", title="Round cut short: not recorded", color="yellow",
@@ -1389,6 +1388,15 @@ class Session:
         log(f"playground: {self.player}'s round {self.round_index} in {self.arena_name} was cut short after "
               f"{seconds:.0f} s and is not recorded (datasets keep whole rounds)", flush=True)
         return True
+
+    def _round_under_way(self) -> bool:
+        """A round is being played and not over: cutting it now leaves it abandoned."""
+        return self.phase == "playing" and self.arena.step_count > 0 and not self.arena.done and not self.branched
+
+    def _recording_under_way(self) -> bool:
+        """The round under way is being recorded and has decisions a cut would drop."""
+        rec = self.rec.recorder
+        return rec is not None and bool(rec.recording) and bool(rec.round_steps) and not self.arena.done
 
     def _rec_abort(self) -> None:
         self.rec.abort(started=self.arena.step_count > 0)
@@ -1493,12 +1501,10 @@ class Session:
         if not self.lock.acquire(timeout=0.25):
             return None
         try:
-            if (self.phase != "playing" or self.arena.step_count == 0 or self.arena.done or self.branched
-                    or self.spectating or self.blind is not None or self.me.kind != "pilot"
+            if (not self._round_under_way() or self.spectating or self.blind is not None or self.me.kind != "pilot"
                     or (self.wait_for_pilot and not self.input_this_round)):  # (nobody played it: it would not count)
                 return None
-            rec = self.rec.recorder
-            unrecorded = rec is not None and rec.recording and rec.round_steps
+            unrecorded = self._recording_under_way()
             return (f"Round {self.round_index} in {self.arena_name} against {short_name(self.them.name)} ended when "
                     f"the page closed, after {self.arena.step_count * PHYSICS_DT:.0f} s. {ABANDONED_NOTE}"
                     + (" It is not recorded either: a demonstration holds whole rounds only." if unrecorded else ""))

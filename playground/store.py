@@ -766,11 +766,15 @@ class Store:
         rather than the same ones twice. ``(first, highest stored, highest claimed by others)``.
         A claim lapses with its process (or after ``CLAIM_HOURS``): its games are stored by then."""
         now = time.time()
+        # the stored seeds outside the write transaction (they hash the bots' files): a run storing games
+        # meanwhile claimed its seeds first, and the claims are read inside it
+        top_stored = None
+        for a, b in pairs_of_bots:
+            t = self.stored_seeds(arena, a, b, 0, 2**63 - 1, conditions)[1]
+            top_stored = t if top_stored is None or (t is not None and t > top_stored) else top_stored
         with self._tx():
-            top_stored = top_claimed = None
+            top_claimed = None
             for a, b in pairs_of_bots:
-                t = self.stored_seeds(arena, a, b, 0, 2**63 - 1, conditions)[1]
-                top_stored = t if top_stored is None or (t is not None and t > top_stored) else top_stored
                 for last, pid, at in self._conn.execute(
                         "SELECT last, pid, claimed_at FROM seed_claims WHERE arena = ? AND conditions = ? "
                         "AND ((a_name = ? AND b_name = ?) OR (a_name = ? AND b_name = ?))",

@@ -10,6 +10,8 @@ empty buffers are ever sent).
 
 from __future__ import annotations
 
+import functools
+
 import math
 from typing import Sequence
 
@@ -48,10 +50,17 @@ def shade(color: Sequence[int], factor: float) -> Color:
     return tuple(int(round(c + (255 - c) * t)) for c in color)  # type: ignore[return-value]
 
 
+@functools.lru_cache(maxsize=32)
+def _seat_table(factor: float) -> np.ndarray:
+    """The two seat colours at one shade; made once per shade (the drawers ask every tick)."""
+    table = np.array([shade(SEAT_COLORS[0], factor), shade(SEAT_COLORS[1], factor)], np.uint8)
+    table.flags.writeable = False  # (shared between calls)
+    return table
+
+
 def seat_colors(seats: np.ndarray, factor: float = 1.0) -> np.ndarray:
     """(N, 3) uint8 colours for an array of seat numbers (0 or 1)."""
-    table = np.array([shade(SEAT_COLORS[0], factor), shade(SEAT_COLORS[1], factor)], np.uint8)
-    return table[np.asarray(seats, dtype=np.int64).clip(0, 1)]
+    return _seat_table(float(factor))[np.asarray(seats, dtype=np.int64).clip(0, 1)]
 
 
 # ---------------------------------------------------------------------- rotations
