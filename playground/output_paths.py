@@ -47,10 +47,14 @@ def output_file(path: Path, flag: str, force: bool | None = None) -> None:
 CLAIM_SUFFIX = ".writing"  # the mark beside an output a run is writing: PATH.writing, holding its pid
 
 
+def _mark(path: Path) -> Path:
+    return path.with_name(path.name + CLAIM_SUFFIX)
+
+
 def try_claim(path: Path) -> bool:
     """Mark ``path`` as this process's to write (``PATH.writing`` with the pid), atomically: False
     when a live run holds it. A mark a dead run left behind is taken over."""
-    mark = path.with_name(path.name + CLAIM_SUFFIX)
+    mark = _mark(path)
     for _ in range(2):
         try:
             fd = os.open(mark, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
@@ -73,7 +77,7 @@ def try_claim(path: Path) -> bool:
 def claim_holder(path: Path) -> str:
     """Who holds ``path``'s mark, for an error message."""
     try:
-        return f"pid {int(path.with_name(path.name + CLAIM_SUFFIX).read_text().strip())}"
+        return f"pid {int(_mark(path).read_text().strip())}"
     except (OSError, ValueError):
         return "another run"
 
@@ -85,6 +89,5 @@ def claimed(path: Path) -> Iterator[Path]:
         yield path
     finally:
         with contextlib.suppress(OSError):
-            mark = path.with_name(path.name + CLAIM_SUFFIX)
-            if mark.read_text().strip() == str(os.getpid()):
-                mark.unlink()
+            if _mark(path).read_text().strip() == str(os.getpid()):
+                _mark(path).unlink()
